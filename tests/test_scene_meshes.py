@@ -146,3 +146,46 @@ def test_uniform_faces_triangulate_like_mixed_ones(left):
         expected = [[a, c, b] for a, b, c in expected]
     assert fast.corner_tris.tolist() == expected
     np.testing.assert_array_equal(fast.face_of_corner, [0, 0, 0, 0, 1, 1, 1, 1])
+
+
+def test_chunked_parallel_extraction_equals_one_batch(monkeypatch, capsys):
+    """Large scenes are read in chunks triangulated on worker threads: the results, and the
+    warnings for broken meshes, are those of one serial batch."""
+    from usdrender import log
+    from usdrender.scene import meshes
+
+    stage = Usd.Stage.CreateInMemory()
+    rng = np.random.default_rng(3)
+    requests = []
+    for k in range(12):
+        mesh = UsdGeom.Mesh.Define(stage, f"/M{k}")
+        n = 4 + k
+        mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(rng.random((n, 3)).astype(np.float32)))
+        counts = [3] * (n - 2) if k % 3 else [4] + [3] * (n - 4)
+        indices = np.concatenate([[0, 1, 2, 3] if not k % 3 else [0, 1, 2]] +
+                                 [[0, i, i + 1] for i in range(2 if k % 3 else 3, n - 1)])
+        if k == 5:
+            indices[-1] = 99  # out of range: skipped with a warning
+        mesh.CreateFaceVertexCountsAttr(counts)
+        mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(indices.astype(np.int32)))
+        mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+        if k == 7:  # a per-corner primvar takes the one-mesh path
+            pv = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray,
+                                                         UsdGeom.Tokens.faceVarying)
+            pv.Set(Vt.Vec3fArray.FromNumpy(rng.random((len(indices), 3)).astype(np.float32)))
+        requests.append((mesh, ("displayColor", (0.5, 0.5, 0.5)), "st"))
+    time = Usd.TimeCode.Default()
+    log.take_warnings()
+    serial = meshes.extract_meshes(requests, time)
+    serial_warnings = log.take_warnings()
+    monkeypatch.setattr(meshes, "_CHUNK_FACES", 5)
+    monkeypatch.setattr(meshes, "_WORKERS", 2)
+    chunked = meshes.extract_meshes(requests, time)
+    assert sorted(log.take_warnings()) == sorted(serial_warnings)
+    assert any("/M5" in w for w in serial_warnings)
+    assert serial[5] is None and chunked[5] is None
+    for a, b in zip(serial, chunked, strict=True):
+        if a is None:
+            continue
+        for field in ("positions", "normals", "uvs", "colors", "indices", "tri_face"):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field))

@@ -212,6 +212,9 @@ def bench_lights(
 
 
 def main() -> None:
+    from usdrender.memory import tune_for_batch
+
+    tune_for_batch()
     try:
         app()
     except SystemExit as exc:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,18 +17,40 @@ from usdrender.scene.types import FALLBACK_DISPLAY_COLOR
 class Topology:
     """Triangulation of a polygon mesh in terms of its face-vertex corners."""
 
-    corner_tris: np.ndarray  # (T, 3) index into faceVertexIndices
-    face_of_corner: np.ndarray  # (C,) face id of every corner
+    fan_corner_tris: np.ndarray | None  # (T, 3) index into faceVertexIndices; None: uniform
+    counts: np.ndarray  # (F,) faceVertexCounts
     face_vertex_indices: np.ndarray  # (C,) point index of every corner
+    uniform_fan: np.ndarray | None = None  # (n - 2, 3) corners of each face's fan, all faces n-gons
+
+    @property
+    def corner_tris(self) -> np.ndarray:
+        """(T, 3) index into faceVertexIndices of every triangle's corners."""
+        if self.fan_corner_tris is not None:
+            return self.fan_corner_tris
+        n = self.face_vertex_indices.size // max(self.counts.size, 1)
+        return (np.arange(self.counts.size)[:, None, None] * n + self.uniform_fan[None]).reshape(-1, 3)
+
+    @property
+    def face_of_corner(self) -> np.ndarray:
+        """(C,) face id of every corner (only per-corner primvars need it)."""
+        return np.repeat(np.arange(self.counts.size), self.counts)
+
+    def point_tris(self) -> np.ndarray:
+        """(T, 3) point indices of the triangles."""
+        if self.uniform_fan is not None:
+            # one gather of the corners instead of building corner_tris and then taking
+            faces = self.face_vertex_indices.reshape(self.counts.size, -1)
+            return faces[:, self.uniform_fan].reshape(-1, 3)
+        return np.take(self.face_vertex_indices, self.corner_tris)
 
 
 def triangulate(counts: np.ndarray, indices: np.ndarray, left_handed: bool) -> Topology:
     """Fan-triangulate faces of any size (faces with fewer than 3 corners are dropped)."""
     counts = np.asarray(counts, dtype=np.int64)
+    indices = np.asarray(indices, dtype=np.int64)
     if counts.size and counts.min() == counts.max() and counts[0] >= 3:
-        return _triangulate_uniform(int(counts[0]), counts.size, indices, left_handed)
+        return _triangulate_uniform(int(counts[0]), counts, indices, left_handed)
     starts = np.cumsum(counts) - counts
-    face_of_corner = np.repeat(np.arange(counts.size), counts)
     ntri = np.maximum(counts - 2, 0)
     tri_face = np.repeat(np.arange(counts.size), ntri)
     # k runs 1..count-2 inside each face
@@ -37,16 +61,14 @@ def triangulate(counts: np.ndarray, indices: np.ndarray, left_handed: bool) -> T
     if left_handed:
         second, third = third, second
     corner_tris = np.stack([base, second, third], axis=1)
-    return Topology(corner_tris, face_of_corner, np.asarray(indices, dtype=np.int64))
+    return Topology(corner_tris, counts, indices)
 
 
-def _triangulate_uniform(n: int, faces: int, indices: np.ndarray, left_handed: bool) -> Topology:
+def _triangulate_uniform(n: int, counts: np.ndarray, indices: np.ndarray, left_handed: bool) -> Topology:
     """The common all-triangles / all-quads case without the per-face bookkeeping."""
     k = np.arange(1, n - 1)
     fan = np.stack([np.zeros_like(k), k + 1, k] if left_handed else [np.zeros_like(k), k, k + 1], 1)
-    corner_tris = (np.arange(faces)[:, None, None] * n + fan[None]).reshape(-1, 3)
-    face_of_corner = np.repeat(np.arange(faces), n)
-    return Topology(corner_tris, face_of_corner, np.asarray(indices, dtype=np.int64))
+    return Topology(None, counts, indices, fan)
 
 
 def face_normals(points: np.ndarray, point_tris: np.ndarray) -> np.ndarray:
@@ -279,7 +301,7 @@ def _batch(raws: list[_Raw]) -> list[MeshArrays | None]:
     tri_face = np.repeat(np.arange(counts.size), np.maximum(counts - 2, 0))
     tri_mesh = np.searchsorted(face_start, tri_face, side="right") - 1
     left = np.array([r.left for r in raws])
-    tris = np.take(topo.face_vertex_indices, topo.corner_tris)
+    tris = topo.point_tris()
     if left.any():
         flip = left[tri_mesh]
         tris[flip] = tris[flip][:, [0, 2, 1]]
@@ -351,18 +373,61 @@ def extract_meshes(requests: list[tuple[UsdGeom.Mesh, ColorSource | None, str]],
     """Triangles and per-vertex attributes of meshes given as (mesh, colour primvar and its
     fallback or None for white, UV primvar name); None for a mesh that is unusable (with a
     warning) or empty."""
-    raws = [_read(mesh, time, color, uv) for mesh, color, uv in requests]
-    present = [i for i, r in enumerate(raws) if r is not None]
-    if present:
-        for i, problem in zip(present, _problems([raws[i] for i in present]), strict=True):
-            if problem:
-                log.warn(f"{raws[i].path}: {problem}; mesh skipped", True)
-                raws[i] = None
+    out: list[MeshArrays | None] = [None] * len(requests)
+    pending: list[tuple[list[int], Future]] = []
+    chunk: list[tuple[int, _Raw]] = []
+    faces = 0
+    for i, (mesh, color, uv) in enumerate(requests):
+        raw = _read(mesh, time, color, uv)
+        if raw is not None:
+            chunk.append((i, raw))
+            faces += raw.counts.size
+        # Reading holds the GIL (USD's Python API); triangulation is numpy, which releases it
+        # in its large operations: a chunk read is processed on a worker while the next is
+        # read, and the last one here while the workers finish.
+        if faces >= _CHUNK_FACES or i == len(requests) - 1:
+            pending += _submit(chunk, out, parallel=i < len(requests) - 1)
+            chunk, faces = [], 0
+    for indices, future in pending:
+        for i, arrays in zip(indices, future.result(), strict=True):
+            out[i] = arrays
+    return out
+
+
+_WORKERS = max(1, min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                      else os.cpu_count() or 1))
+_CHUNK_FACES = 50_000  # below this, handing work to a thread costs more than it gains
+_POOL: ThreadPoolExecutor | None = None
+
+
+def _submit(chunk: list[tuple[int, _Raw]], out: list, parallel: bool) -> list[tuple[list[int], Future]]:
+    """Start checking and triangulating a chunk of read meshes: on the worker pool when more
+    chunks follow, else here, straight into out."""
+    if not chunk:
+        return []
+    indices, raws = [i for i, _ in chunk], [r for _, r in chunk]
+    if not parallel or _WORKERS == 1:
+        for i, arrays in zip(indices, _process(raws), strict=True):
+            out[i] = arrays
+        return []
+    global _POOL
+    if _POOL is None:
+        _POOL = ThreadPoolExecutor(_WORKERS, thread_name_prefix="usdrender-meshes")
+    return [(indices, _POOL.submit(_process, raws))]
+
+
+def _process(raws: list[_Raw]) -> list[MeshArrays | None]:
+    """Unusable meshes warned about and dropped, the rest triangulated: those with per-corner
+    primvars one by one, all others in one batch."""
     out: list[MeshArrays | None] = [None] * len(raws)
-    simple = [i for i, r in enumerate(raws) if r is not None and not r.per_corner]
-    for i, r in enumerate(raws):
-        if r is not None and r.per_corner:
-            out[i] = _single(r)
+    simple = []
+    for i, (raw, problem) in enumerate(zip(raws, _problems(raws), strict=True)):
+        if problem:
+            log.warn(f"{raw.path}: {problem}; mesh skipped", True)
+        elif raw.per_corner:
+            out[i] = _single(raw)
+        else:
+            simple.append(i)
     if simple:
         for i, arrays in zip(simple, _batch([raws[i] for i in simple]), strict=True):
             out[i] = arrays
