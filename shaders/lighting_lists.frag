@@ -33,23 +33,31 @@ void main() {
     out_color = vec4(shade_distant(s, V) + ambient + texelFetch(u_accumulated, px, 0).rgb, 1.0);
 #else
     float depth = -(u_view * vec4(s.position, 1.0)).z;
-    CellRange range = cell_ranges[cell_index(px / TILE_SIZE, slice_of(depth))];
 #if COUNT_ONLY
+    CellRange range = cell_ranges[cell_index(px / TILE_SIZE, slice_of(depth))];
     uint reached = 0u;
     for (uint i = 0u; i < range.count; ++i) {
         reached += light_reaches(lights[cell_lights[range.offset + i]], s.position) ? 1u : 0u;
     }
     out_color = vec4(float(reached), 0.0, 0.0, 1.0);
 #else
-    vec3 V = normalize(u_camera_position - s.position);
-    vec3 color = shade_distant(s, V) + ambient_term(s) * occlusion_at(px);
-    for (uint i = 0u; i < range.count; ++i) {
-        Light light = lights[cell_lights[range.offset + i]];
+    Shading p = prepare_shading(s, normalize(u_camera_position - s.position));
+    vec3 color = s.emissive + ambient_term(s) * occlusion_at(px);
+    CellRange range = cell_ranges[cell_index(px / TILE_SIZE, slice_of(depth))];
+    uint distant = uint(u_distant_count);
+    // one loop for the distant lights and the cell's list: a second copy of the BRDF in a
+    // second loop costs llvmpipe about 16 ms a 1080p frame even when it runs no iteration
+    for (uint i = 0u; i < distant + range.count; ++i) {
+        bool is_distant = i < distant;
+        Light light = lights[is_distant ? i : cell_lights[range.offset + i - distant]];
 #if FLOOR
-        color += shade_light(s, V, light);  // the benchmark's floor: every light reaches
+        color += shade_prepared(p, s.position, light);  // the benchmark's floor: every light reaches
 #else
-        // llvmpipe skips the BRDF for a block of pixels only when none of them is reached
-        if (light_reaches(light, s.position)) color += shade_light(s, V, light);
+        // A light that does not reach the pixel adds exactly 0 (its window). llvmpipe runs
+        // both sides of a branch masked (a group vote making it uniform, a loop skipping to
+        // the next reaching light, and scalarized list reads were all measured no faster), so
+        // the test saves nothing there; GPUs that branch per SIMD group skip the BRDF.
+        if (is_distant || light_reaches(light, s.position)) color += shade_prepared(p, s.position, light);
 #endif
     }
     out_color = vec4(color, 1.0);

@@ -4,7 +4,10 @@ const float PI = 3.14159265358979;
 const float STORM_EPSILON = 0.001;
 
 float schlick_fresnel(float e_dot_h) {
-    return pow(max(0.0, 1.0 - e_dot_h), 5.0);
+    // (1 - e.h)^5 by multiplication: pow() is exp2(5 log2 x) on llvmpipe, 15 % of a light's cost
+    float x = max(0.0, 1.0 - e_dot_h);
+    float x2 = x * x;
+    return x2 * x2 * x;
 }
 
 float ggx_distribution(float roughness, float n_dot_h) {
@@ -41,46 +44,78 @@ void specular_colors(Surface s, Material m, out vec3 f0, out vec3 f90) {
     }
 }
 
-// Radiance towards V from irradiance E arriving along L (E measured facing the light).
-vec3 preview_surface(Surface s, vec3 V, vec3 L, vec3 E) {
+// What the shading of one point needs from its Surface, whatever the light: worked out once
+// per pixel (or fragment) before the loop over lights, which then only adds per-light terms.
+struct Shading {
+    vec3 N;
+    vec3 V;
+    float n_dot_e;
+    vec3 diffuse;     // preview_surface: albedo / pi, times 1 - metallic (metallic workflow)
+    vec3 f0;
+    vec3 f90;
+    float roughness;
+    float coat;       // clearcoat weight; 0: no second lobe
+    float coat_roughness;
+    float coat_f0;    // ((1 - ior) / (1 + ior))^2
+    float occlusion;
+};
+
+Shading preview_surface_prepare(Surface s, vec3 V) {
     Material m = materials[s.material];
-    vec3 N = s.normal;
-    vec3 H = normalize(V + L);
-    float n_dot_l = max(0.0, dot(N, L));
-    float n_dot_e = max(0.0, dot(N, V));
-    float n_dot_h = max(0.0, dot(N, H));
-    float e_dot_h = max(0.0, dot(V, H));
-    float roughness = max(0.001, s.roughness);
+    Shading p;
+    p.N = s.normal;
+    p.V = V;
+    p.n_dot_e = max(0.0, dot(s.normal, V));
+    specular_colors(s, m, p.f0, p.f90);
+    p.diffuse = s.albedo / PI;
+    if (m.specular_workflow.w < 0.5) p.diffuse *= 1.0 - s.metallic;
+    p.roughness = max(0.001, s.roughness);
+    float R = (1.0 - s.ior) / (1.0 + s.ior);
+    p.coat = s.clearcoat;
+    p.coat_roughness = max(0.001, s.clearcoat_roughness);
+    p.coat_f0 = R * R;
+    p.occlusion = s.occlusion;
+    return p;
+}
+
+// Radiance towards V from irradiance E arriving along L (E measured facing the light).
+vec3 preview_surface_lit(Shading p, vec3 L, vec3 E) {
+    vec3 H = normalize(p.V + L);
+    float n_dot_l = max(0.0, dot(p.N, L));
+    float n_dot_h = max(0.0, dot(p.N, H));
+    float e_dot_h = max(0.0, dot(p.V, H));
     float fresnel = schlick_fresnel(e_dot_h);
-    float ior = s.ior;
-    float R = (1.0 - ior) / (1.0 + ior);
-
-    vec3 d = s.albedo / PI;
-    vec3 f0, f90;
-    specular_colors(s, m, f0, f90);
-    if (m.specular_workflow.w < 0.5) d *= 1.0 - s.metallic;
-    vec3 s1 = specular_lobe(f0, f90, roughness, fresnel, n_dot_l, n_dot_e, n_dot_h);
-    d *= 1.0 - mix(f0, f90, fresnel);
-
+    vec3 s1 = specular_lobe(p.f0, p.f90, p.roughness, fresnel, n_dot_l, p.n_dot_e, n_dot_h);
+    vec3 d = p.diffuse * (1.0 - mix(p.f0, p.f90, fresnel));
     vec3 s2 = vec3(0.0);
-    float clearcoat = s.clearcoat;
-    if (clearcoat > 0.0) {
-        s2 = clearcoat * specular_lobe(vec3(R * R), vec3(1.0), max(0.001, s.clearcoat_roughness),
-                                       fresnel,
-                                       n_dot_l, n_dot_e, n_dot_h);
+    if (p.coat > 0.0) {
+        s2 = p.coat * specular_lobe(vec3(p.coat_f0), vec3(1.0), p.coat_roughness, fresnel,
+                                    n_dot_l, p.n_dot_e, n_dot_h);
     }
-    return s.occlusion * n_dot_l * (d + s1 + s2) * E;
+    return p.occlusion * n_dot_l * (d + s1 + s2) * E;
+}
+
+vec3 preview_surface(Surface s, vec3 V, vec3 L, vec3 E) {
+    return preview_surface_lit(preview_surface_prepare(s, V), L, E);
 }
 
 uniform float u_shininess;
 uniform float u_specular_strength;
 
-vec3 blinn_phong(Surface s, vec3 V, vec3 L, vec3 E) {
-    vec3 normal = s.normal;
-    float diff = max(dot(normal, L), 0.0);
+// The seed's Blinn-Phong: diffuse is the albedo itself, no energy terms.
+Shading blinn_phong_prepare(Surface s, vec3 V) {
+    Shading p;
+    p.N = s.normal;
+    p.V = V;
+    p.diffuse = s.albedo;
+    return p;
+}
+
+vec3 blinn_phong_lit(Shading p, vec3 L, vec3 E) {
+    float diff = max(dot(p.N, L), 0.0);
     vec3 diffuse = diff * E;
-    vec3 halfway_dir = normalize(L + V);
-    float spec = pow(max(dot(normal, halfway_dir), 0.0), u_shininess);
+    vec3 halfway_dir = normalize(L + p.V);
+    float spec = pow(max(dot(p.N, halfway_dir), 0.0), u_shininess);
     vec3 specular = spec * u_specular_strength * E;
-    return diffuse * s.albedo + specular;
+    return diffuse * p.diffuse + specular;
 }

@@ -1,5 +1,6 @@
 // The loop over lights shared by the forward pass and the deferred lighting pass.
-// SHADING_MODEL is defined by the pass (preview_surface or blinn_phong).
+// BLINN_PHONG is defined to 1 by a pass whose shading model is the seed's blinn_phong;
+// otherwise shading is UsdPreviewSurface.
 #include "common/light_range.glsl"
 
 // Direction to the light and the irradiance it delivers to a surface facing it.
@@ -19,10 +20,31 @@ void light_at(Light light, vec3 P, out vec3 L, out vec3 E) {
     E = light.radiance.rgb / max(d2, max(r * r, 1e-8)) * range_window(d2, light_range2(light));
 }
 
-vec3 shade_light(Surface s, vec3 V, Light light) {
+#ifndef BLINN_PHONG
+#define BLINN_PHONG 0
+#endif
+
+Shading prepare_shading(Surface s, vec3 V) {
+#if BLINN_PHONG
+    return blinn_phong_prepare(s, V);
+#else
+    return preview_surface_prepare(s, V);
+#endif
+}
+
+// One light's radiance towards the viewer at P, for a point prepared once for all its lights.
+vec3 shade_prepared(Shading p, vec3 P, Light light) {
     vec3 L, E;
-    light_at(light, s.position, L, E);
-    return SHADING_MODEL(s, V, L, E);
+    light_at(light, P, L, E);
+#if BLINN_PHONG
+    return blinn_phong_lit(p, L, E);
+#else
+    return preview_surface_lit(p, L, E);
+#endif
+}
+
+vec3 shade_light(Surface s, vec3 V, Light light) {
+    return shade_prepared(prepare_shading(s, V), s.position, light);
 }
 
 // False only where the window is exactly 0: culled modes skip such lights per pixel.
@@ -33,19 +55,20 @@ bool light_reaches(Light light, vec3 P) {
 
 // Emission plus the distant lights: what every mode applies once per pixel.
 vec3 shade_distant(Surface s, vec3 V) {
+    Shading p = prepare_shading(s, V);
     vec3 color = s.emissive;
     for (int i = 0; i < u_distant_count; ++i) {
-        color += shade_light(s, V, lights[i]);
+        color += shade_prepared(p, s.position, lights[i]);
     }
     return color;
 }
 
 // The seed's loop over every light (forward pass, fullscreen mode).
 vec3 shade(Surface s, vec3 camera_position) {
-    vec3 V = normalize(camera_position - s.position);
+    Shading p = prepare_shading(s, normalize(camera_position - s.position));
     vec3 color = s.emissive;
     for (int i = 0; i < u_light_count; ++i) {
-        color += shade_light(s, V, lights[i]);
+        color += shade_prepared(p, s.position, lights[i]);
     }
     return color;
 }

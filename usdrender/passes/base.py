@@ -130,6 +130,11 @@ def read_texture(tex: moderngl.Texture, components: int | None = None) -> np.nda
     return np.ascontiguousarray(data)
 
 
+def shading_defines(model: str) -> dict[str, object]:
+    """Shader defines selecting a shading model (see shaders/common/lights.glsl)."""
+    return {"BLINN_PHONG": int(model == "blinn_phong")}
+
+
 def set_uniform(program: moderngl.Program, name: str, value) -> None:
     """Set a uniform if the compiler kept it (unused ones are optimized away)."""
     if name in program:

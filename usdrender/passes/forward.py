@@ -7,7 +7,7 @@ import moderngl
 
 from usdrender.gpu.depth import CLEAR_DEPTH, DEPTH_FUNC
 from usdrender.gpu.shaders import program
-from usdrender.passes.base import Aov, Frame, RenderPass, ResourceDesc, draw_scene
+from usdrender.passes.base import Aov, Frame, RenderPass, ResourceDesc, draw_scene, shading_defines
 from usdrender.passes.gbuffer import depth_aov
 from usdrender.passes.lighting import ShadingParams, apply_shading_uniforms, hdr_aov
 
@@ -26,7 +26,7 @@ class ForwardPass(RenderPass):
 
     def setup(self, frame: Frame) -> None:
         self.program = program(frame.ctx, "geometry.vert", "forward.frag",
-                               {"SHADING_MODEL": self.params.shading_model})
+                               shading_defines(self.params.shading_model))
         self.vao = frame.scene.vertex_array(self.program)
         self.fbo = frame.ctx.framebuffer(color_attachments=[frame.textures["lighting"]],
                                          depth_attachment=frame.textures["forward.depth"])

@@ -27,6 +27,7 @@ from usdrender.passes.base import (
     fullscreen_vao,
     read_texture,
     set_uniform,
+    shading_defines,
 )
 from usdrender.passes.gbuffer import EXTENDED, TARGETS
 from usdrender.passes.light_grid import LightGrid
@@ -118,7 +119,7 @@ class LightingPass(RenderPass):
 
     def setup(self, frame: Frame) -> None:
         ctx, mode = frame.ctx, self.params.mode
-        self.defines: dict[str, object] = {"SHADING_MODEL": self.params.shading_model}
+        self.defines: dict[str, object] = shading_defines(self.params.shading_model)
         if EXTENDED[0].name in frame.textures:
             self.defines["EXTENDED_GBUFFER"] = 1
         self.grid: LightGrid | None = None

@@ -14,6 +14,7 @@ from usdrender.passes.base import (
     RenderPass,
     ResourceDesc,
     set_uniform,
+    shading_defines,
 )
 from usdrender.passes.screen import bind_view_space, upsample_by_depth
 
@@ -49,7 +50,7 @@ class SsrPass(RenderPass):
         self.trace_colour = ctx.texture(size, 4, dtype="f2")
         self.trace = program(ctx, "fullscreen.vert", "ssr.frag")
         self.composite = program(ctx, "fullscreen.vert", "ssr_composite.frag",
-                                 {"SHADING_MODEL": "preview_surface"})
+                                 shading_defines("preview_surface"))
         self.trace_vao = ctx.vertex_array(self.trace, [])
         self.composite_vao = ctx.vertex_array(self.composite, [])
         self.trace_fbo = ctx.framebuffer(color_attachments=[self.trace_colour])

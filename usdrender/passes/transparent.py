@@ -11,7 +11,7 @@ from pydantic import Field
 
 from usdrender.gpu.depth import DEPTH_FUNC
 from usdrender.gpu.shaders import program
-from usdrender.passes.base import Aov, Frame, RenderPass, ResourceDesc, draw_scene
+from usdrender.passes.base import Aov, Frame, RenderPass, ResourceDesc, draw_scene, shading_defines
 from usdrender.passes.lighting import ShadingParams, apply_shading_uniforms, hdr_aov
 from usdrender.scene import Scene
 
@@ -62,7 +62,7 @@ class TransparentPass(RenderPass):
     def setup(self, frame: Frame) -> None:
         ctx = frame.ctx
         self.program = program(ctx, "geometry.vert", "transparent.frag",
-                               {"SHADING_MODEL": self.params.shading_model})
+                               shading_defines(self.params.shading_model))
         self.vao = frame.scene.vertex_array(self.program)
         self.source_fbo = ctx.framebuffer(color_attachments=[frame.textures[self.params.source]])
         self.fbo = ctx.framebuffer(color_attachments=[frame.textures["hdr.transparent"]],
