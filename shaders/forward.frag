@@ -16,7 +16,7 @@ void main() {
     uint material = objects[v_object].info.x;
     // transparent surfaces are drawn by the transparent pass; cutouts are masked below
     if (is_transparent(material)) discard;
-    Surface s = surface_from_material(material, v_color, v_uv, v_world, N);
+    Surface s = fragment_surface(N);
     if (cut_out(s)) discard;
     out_color = vec4(shade(s, u_camera_position) + ambient_term(s), 1.0);
 }

@@ -17,7 +17,7 @@ void main() {
     // transparent surfaces are drawn by the transparent pass; cutouts are masked below
     if (is_transparent(objects[v_object].info.x)) discard;
     uint material = objects[v_object].info.x;
-    Surface s = surface_from_material(material, v_color, v_uv, v_world, N);
+    Surface s = fragment_surface(N);
     if (cut_out(s)) discard;
     out_normal_material = pack_normal_material(s.normal, s.metallic, material);
     out_albedo_roughness = vec4(s.albedo, s.roughness);

@@ -6,7 +6,7 @@
 in vec3 in_position;
 in vec3 in_normal;
 in vec2 in_uv;
-in vec3 in_color;
+in vec4 in_primvar;
 in uint in_object;
 
 uniform mat4 u_view_projection;
@@ -17,7 +17,7 @@ out float gl_ClipDistance[8];
 out vec3 v_world;
 out vec3 v_normal;
 out vec2 v_uv;
-out vec3 v_color;
+out vec4 v_primvar;
 flat out uint v_object;
 
 void main() {
@@ -26,7 +26,7 @@ void main() {
     v_world = world.xyz;
     v_normal = mat3(o.normal_matrix) * in_normal;
     v_uv = in_uv;
-    v_color = in_color;
+    v_primvar = in_primvar;
     v_object = in_object;
     gl_Position = u_view_projection * world;
     for (int i = 0; i < 8; ++i) gl_ClipDistance[i] = dot(u_clip_planes[i], world);

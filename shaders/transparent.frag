@@ -16,7 +16,7 @@ void main() {
     vec3 N = shading_normal();
     uint material = objects[v_object].info.x;
     if (!is_transparent(material)) discard;
-    Surface s = surface_from_material(material, v_color, v_uv, v_world, N);
+    Surface s = fragment_surface(N);
     float alpha = clamp(s.opacity, 0.0, 1.0);
     vec3 radiance = shade(s, u_camera_position) + ambient_term(s);
     out_color = vec4(radiance * alpha, alpha);

@@ -92,7 +92,7 @@ def test_indexed_face_varying_st_and_display_color():
     by_point = {tuple(p): tuple(uv) for p, uv in zip(arrays.positions, arrays.uvs, strict=True)}
     assert by_point[(0.0, 0.0, 0.0)] == (0.0, 1.0)  # corner 0 takes st index 3
     assert by_point[(1.0, 1.0, 0.0)] == (1.0, 0.0)
-    np.testing.assert_allclose(arrays.colors, [[0.2, 0.4, 0.6]] * 4, atol=1e-6)
+    np.testing.assert_allclose(arrays.colors, [[0.2, 0.4, 0.6, 1.0]] * 4, atol=1e-6)
 
 
 def test_bad_topology_and_bad_points_skip_the_mesh(capsys):

@@ -63,8 +63,8 @@ def Xform "B" {
     scene = _scene(write_stage(stage_dir, body))
     a, b = sorted(scene.meshes, key=lambda m: m.path)
     assert scene.materials[a.groups[0].material].diffuse_color == pytest.approx((0.1, 0.2, 0.3))
-    assert b.groups[0].material == 0  # the displayColor material: white, modulated by vertex colour
-    np.testing.assert_allclose(b.colors, [[0.9, 0.1, 0.1]] * 4, atol=1e-6)
+    assert b.groups[0].material == 0  # the displayColor material: diffuseColor from the vertex colour
+    np.testing.assert_allclose(b.colors, [[0.9, 0.1, 0.1, 1.0]] * 4, atol=1e-6)
 
 
 def test_world_transforms_compose(stage_dir):

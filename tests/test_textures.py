@@ -345,7 +345,11 @@ def Mesh "Untinted" (prepend apiSchemas = ["MaterialBindingAPI"]) {
     albedo = channels_by_name(out / "albedo.exr", ("R", "G", "B"))
     np.testing.assert_allclose(albedo[16, 20], [0.1, 0.7, 0.2], atol=1e-3)  # the primvar
     np.testing.assert_allclose(albedo[16, 44], [1, 0, 1], atol=1e-3)  # the reader's fallback
-    assert any("input roughness reads primvar 'rough'" in w for w in manifest["warnings"])
+    # roughness reads the primvar 'rough', which neither mesh has: the reader's fallback, 0
+    # (not UsdPreviewSurface's 0.5), as Storm shows it
+    rough = channels_by_name(out / "material.exr", ("roughness",))
+    np.testing.assert_allclose(rough[16, [20, 44], 0], [0.0, 0.0], atol=1e-3)
+    assert not any("roughness" in w for w in manifest["warnings"])
 
 
 def test_specular_clearcoat_ior_textures_deferred_equals_forward(render_to, stage_dir):

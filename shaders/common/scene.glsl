@@ -2,7 +2,7 @@
 struct Object {
     mat4 model;
     mat4 normal_matrix;
-    uvec4 info;  // x: material index, y: double sided
+    uvec4 info;  // x: material index, y: double sided, z: PRIMVAR_RGB | PRIMVAR_A (surface.glsl)
 };
 layout(std430, binding = 0) readonly buffer Objects { Object objects[]; };
 
@@ -12,6 +12,8 @@ struct Material {
     vec4 specular_workflow;  // rgb: specularColor, w: useSpecularWorkflow
     vec4 params;             // metallic, roughness, clearcoat, clearcoatRoughness
     vec4 extra;              // occlusion, opacityThreshold
+    vec4 primvar;            // x, y: PV_* bits of the inputs the vertex primvar's rgb, a feed;
+                             // z: camera exposure, for primvar emission
 };
 layout(std430, binding = 1) readonly buffer Materials { Material materials[]; };
 

@@ -47,6 +47,23 @@ uniform int u_udim_layer[TEX_COUNT * 100];
 
 bool textured(int i) { return u_tex_channel[i] >= 0; }
 
+// UsdPrimvarReader inputs: the vertex primvar (rgb: a float3 reader's primvar, a: a float
+// reader's) feeds the inputs whose bits are set in the material's primvar.xy, in the order of
+// usdrender.scene.materials.RGB_PRIMVAR_INPUTS and A_PRIMVAR_INPUTS.
+const uint PV_DIFFUSE = 1u;
+const uint PV_EMISSIVE = 2u;
+const uint PV_SPECULAR = 4u;
+const uint PV_OPACITY = 1u;
+const uint PV_ROUGHNESS = 2u;
+const uint PV_METALLIC = 4u;
+const uint PV_CLEARCOAT = 8u;
+const uint PV_CLEARCOAT_ROUGHNESS = 16u;
+const uint PV_IOR = 32u;
+const uint PV_OCCLUSION = 64u;
+// Object.info.z: which channels of the vertex primvar hold what the object's material reads
+const uint PRIMVAR_RGB = 1u;
+const uint PRIMVAR_A = 2u;
+
 float mirror_wrap(float x) { return 1.0 - abs(mod(x, 2.0) - 1.0); }
 
 // UsdUVTexture: texel * scale + bias, after the wrap modes; 'black' outside [0, 1] is 0.
@@ -78,6 +95,18 @@ float texture_scalar(int i, vec2 st) {
     return c == 4 ? v.r : v[c];
 }
 
+// An input: its texture, else the vertex primvar if a reader feeds it (its bit in ``fed``),
+// else its constant.
+vec3 input3(int tex, uint fed, uint bit, vec3 primvar, vec3 constant, vec2 st) {
+    if (textured(tex)) return texture_input(tex, st).rgb;
+    return (fed & bit) != 0u ? primvar : constant;
+}
+
+float input1(int tex, uint fed, uint bit, float primvar, float constant, vec2 st) {
+    if (textured(tex)) return texture_scalar(tex, st);
+    return (fed & bit) != 0u ? primvar : constant;
+}
+
 // Tangent-space normal maps with the frame taken from screen-space derivatives of position
 // and st, as Storm's previewSurface does ("Surface Gradient-Based Bump Mapping", 2020).
 vec3 perturb_normal(vec3 P, vec3 N, vec2 st, vec3 tangent_normal) {
@@ -97,25 +126,32 @@ vec3 perturb_normal(vec3 P, vec3 N, vec2 st, vec3 tangent_normal) {
     return normalize(mat3(T, B, N) * normalize(tangent_normal));
 }
 
-Surface surface_from_material(uint material, vec3 vertex_color, vec2 st, vec3 position,
-                              vec3 normal) {
+// Each input: its texture, else the vertex primvar where a reader feeds it, else its constant
+// (for a reader-fed input that is the reader's fallback, used where the primvar is missing).
+// ``primvar_valid``: the object's PRIMVAR_RGB | PRIMVAR_A.
+Surface surface_from_material(uint material, vec4 primvar, uint primvar_valid, vec2 st,
+                              vec3 position, vec3 normal) {
     Material m = materials[material];
+    uint rgb = (primvar_valid & PRIMVAR_RGB) != 0u ? uint(m.primvar.x) : 0u;
+    uint a = (primvar_valid & PRIMVAR_A) != 0u ? uint(m.primvar.y) : 0u;
+    float pv = primvar.a;
     Surface s;
     s.position = position;
     s.normal = normal;
-    vec3 diffuse = textured(TEX_DIFFUSE) ? texture_input(TEX_DIFFUSE, st).rgb : m.diffuse_opacity.rgb;
-    s.albedo = clamp(diffuse * vertex_color, 0.0, 1.0);
-    s.metallic = clamp(textured(TEX_METALLIC) ? texture_scalar(TEX_METALLIC, st) : m.params.x, 0.0, 1.0);
-    s.roughness = clamp(textured(TEX_ROUGHNESS) ? texture_scalar(TEX_ROUGHNESS, st) : m.params.y,
-                        0.0, 1.0);
-    s.opacity = textured(TEX_OPACITY) ? texture_scalar(TEX_OPACITY, st) : m.diffuse_opacity.a;
-    s.emissive = textured(TEX_EMISSIVE) ? texture_input(TEX_EMISSIVE, st).rgb : m.emissive_ior.rgb;
-    s.occlusion = textured(TEX_OCCLUSION) ? texture_scalar(TEX_OCCLUSION, st) : m.extra.x;
-    s.specular = textured(TEX_SPECULAR) ? texture_input(TEX_SPECULAR, st).rgb : m.specular_workflow.rgb;
-    s.ior = textured(TEX_IOR) ? texture_scalar(TEX_IOR, st) : m.emissive_ior.w;
-    s.clearcoat = textured(TEX_CLEARCOAT) ? texture_scalar(TEX_CLEARCOAT, st) : m.params.z;
-    s.clearcoat_roughness = textured(TEX_CLEARCOAT_ROUGHNESS) ?
-        texture_scalar(TEX_CLEARCOAT_ROUGHNESS, st) : m.params.w;
+    s.albedo = clamp(input3(TEX_DIFFUSE, rgb, PV_DIFFUSE, primvar.rgb, m.diffuse_opacity.rgb, st),
+                     0.0, 1.0);
+    s.metallic = clamp(input1(TEX_METALLIC, a, PV_METALLIC, pv, m.params.x, st), 0.0, 1.0);
+    s.roughness = clamp(input1(TEX_ROUGHNESS, a, PV_ROUGHNESS, pv, m.params.y, st), 0.0, 1.0);
+    s.opacity = input1(TEX_OPACITY, a, PV_OPACITY, pv, m.diffuse_opacity.a, st);
+    // the constant is stored exposed; the primvar is scaled here like it
+    s.emissive = input3(TEX_EMISSIVE, rgb, PV_EMISSIVE, primvar.rgb * m.primvar.z, m.emissive_ior.rgb,
+                        st);
+    s.occlusion = input1(TEX_OCCLUSION, a, PV_OCCLUSION, pv, m.extra.x, st);
+    s.specular = input3(TEX_SPECULAR, rgb, PV_SPECULAR, primvar.rgb, m.specular_workflow.rgb, st);
+    s.ior = input1(TEX_IOR, a, PV_IOR, pv, m.emissive_ior.w, st);
+    s.clearcoat = input1(TEX_CLEARCOAT, a, PV_CLEARCOAT, pv, m.params.z, st);
+    s.clearcoat_roughness = input1(TEX_CLEARCOAT_ROUGHNESS, a, PV_CLEARCOAT_ROUGHNESS, pv, m.params.w,
+                                   st);
     if (textured(TEX_NORMAL)) {
         s.normal = perturb_normal(position, normal, st, texture_input(TEX_NORMAL, st).xyz);
     }

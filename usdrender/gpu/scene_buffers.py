@@ -11,8 +11,10 @@ import numpy as np
 from usdrender.gpu.materials import MaterialTextures
 from usdrender.scene import DISTANT, Scene
 from usdrender.scene.camera import camera_position, projection_matrix, view_matrix
+from usdrender.scene.materials import A_PRIMVAR_INPUTS, RGB_PRIMVAR_INPUTS, feed_bits
 
-VERTEX_LAYOUT = (("in_position", 3), ("in_normal", 3), ("in_uv", 2), ("in_color", 3))
+# in_primvar: the vertex colour, rgb and a from the material's primvar readers (PrimvarSource)
+VERTEX_LAYOUT = (("in_position", 3), ("in_normal", 3), ("in_uv", 2), ("in_primvar", 4))
 
 # SSBO binding points shared with shaders/common/scene.glsl
 OBJECTS_BINDING = 0
@@ -21,6 +23,7 @@ LIGHTS_BINDING = 2
 
 
 def pack_materials(scene: Scene) -> np.ndarray:
+    """(N, 24) float32 rows as shaders/common/scene.glsl's Material."""
     rows = []
     exposure = scene.camera.exposure_scale  # the camera's exposure scales all emitted light
     for m in scene.materials:
@@ -30,6 +33,9 @@ def pack_materials(scene: Scene) -> np.ndarray:
             *m.specular_color, float(m.use_specular_workflow),
             m.metallic, m.roughness, m.clearcoat, m.clearcoat_roughness,
             m.occlusion, m.opacity_threshold, 0.0, 0.0,
+            # small integers, exact in a float
+            feed_bits(m.rgb_inputs, RGB_PRIMVAR_INPUTS), feed_bits(m.a_inputs, A_PRIMVAR_INPUTS),
+            exposure, 0.0,
         ])
     return np.asarray(rows, dtype=np.float32)
 
@@ -78,7 +84,7 @@ def pack_objects(scene: Scene):
             block = np.zeros(n, dtype=OBJECT_DTYPE)
             block["model"] = model
             block["normal"] = normal.reshape(n, 16)
-            block["info"] = (group.material, int(mesh.double_sided), 0, 0)
+            block["info"] = (group.material, int(mesh.double_sided), group.primvars, 0)
             objects.append(block)
             commands.append((group.count * 3, n, first_index + group.start * 3, base_vertex,
                              first_object))

@@ -23,7 +23,8 @@ TARGETS = (
     ResourceDesc("gbuffer.normal_material", 4, "u2"),
     ResourceDesc("gbuffer.albedo_roughness", 4, "nu2"),
 )
-# Added only when a material textures an input the two lean targets lack (needs_extended).
+# Added only when a material textures an input the two lean targets lack, or reads it from a
+# primvar (needs_extended).
 EXTENDED = (ResourceDesc("gbuffer.emissive_occlusion", 4, "f2"),
             ResourceDesc("gbuffer.specular_ior", 4, "f2"),
             ResourceDesc("gbuffer.clearcoat", 2, "f2"))
@@ -33,7 +34,8 @@ OCT_SCALE = 2**18 - 1
 def needs_extended(scene) -> bool:
     from usdrender.scene.materials import EXTENDED_INPUTS
 
-    return any(name in m.textures for m in scene.materials for name in EXTENDED_INPUTS)
+    return any(name in m.textures or name in m.rgb_inputs or name in m.a_inputs
+               for m in scene.materials for name in EXTENDED_INPUTS)
 METALLIC_SCALE = 2**12 - 1
 
 

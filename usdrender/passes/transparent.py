@@ -19,7 +19,8 @@ from usdrender.scene import Scene
 def is_transparent(material) -> bool:
     """Python twin of is_transparent() in shaders/common/opacity.glsl."""
     return material.opacity_threshold <= 0.0 and (material.opacity < 1.0 or
-                                                  "opacity" in material.textures)
+                                                  "opacity" in material.textures or
+                                                  "opacity" in material.a_inputs)
 
 
 def transparent_commands(scene: Scene, owners: list[tuple[int, int]]) -> list[int]:

@@ -14,12 +14,12 @@ from pxr import Tf, Usd, UsdGeom, UsdLux, UsdShade
 from usdrender import log
 from usdrender.errors import InputError
 from usdrender.scene.camera import extract_camera, framing_camera, view_direction
-from usdrender.scene.implicit import display_color, extract_implicit, is_implicit
+from usdrender.scene.implicit import extract_implicit, is_implicit, primvar_color
 from usdrender.scene.lights import dome_radiance, drop_invalid, extract_light, headlight
 from usdrender.scene.materials import MaterialTable
 from usdrender.scene.meshes import MeshArrays, extract_meshes
 from usdrender.scene.texture_files import TextureFiles
-from usdrender.scene.types import Group, LightSet, Mesh, Scene
+from usdrender.scene.types import PRIMVAR_A, PRIMVAR_RGB, Group, LightSet, Mesh, PrimvarSource, Scene
 
 DEFAULT_PURPOSES = ("default", "render")
 IDENTITY = np.eye(4)
@@ -228,12 +228,14 @@ class _Walker:
 
     def finish(self) -> None:
         """Extract every mesh met in the walk: polygon meshes together in one batch."""
+        subsets = {key: self.subset_materials(prim) for key, (prim, _, _) in self.pending.items()}
+        sources = {key: self.primvar_source(index, subsets[key])
+                   for key, (_, index, _) in self.pending.items()}
         polygon = [(key, prim, index) for key, (prim, index, _) in self.pending.items()
                    if prim.IsA(UsdGeom.Mesh)]
         arrays_by_key = dict(zip((k for k, _, _ in polygon), extract_meshes(
-            [(UsdGeom.Mesh(prim), self.materials.color_source_for(index),
-              self.materials.uv_primvar_for(index)) for _, prim, index in polygon],
-            self.time), strict=True))
+            [(UsdGeom.Mesh(prim), sources[key], self.materials.uv_primvar_for(index))
+             for key, prim, index in polygon], self.time), strict=True))
         for key, (prim, index, instances) in self.pending.items():
             if key in arrays_by_key:
                 arrays = arrays_by_key[key]
@@ -241,36 +243,65 @@ class _Walker:
                     self.subdivided.append(key[0])
             else:
                 arrays = extract_implicit(prim, self.time)
-                color = self.materials.color_source_for(index)
-                if arrays is not None and color is not None:
-                    arrays.colors[:] = display_color(prim, self.time, *color)
+                if arrays is not None:
+                    arrays.colors[:] = primvar_color(prim, self.time, sources[key])
             if arrays is not None:
-                self.make_mesh(key, prim, index, arrays, np.concatenate(instances))
+                self.make_mesh(key, prim, index, arrays, np.concatenate(instances), subsets[key],
+                               sources[key])
+
+    def subset_materials(self, prim: Usd.Prim) -> list[tuple[UsdGeom.Subset, int | None]]:
+        """GeomSubsets of family materialBind and their bound materials (None: the mesh's)."""
+        if not prim.IsA(UsdGeom.Mesh) or not prim.GetChildrenNames():
+            return []
+        subsets = UsdGeom.Subset.GetGeomSubsets(UsdGeom.Imageable(prim), UsdGeom.Tokens.face,
+                                                "materialBind")
+        return [(subset, self.materials.index_for(subset.GetPrim())) for subset in subsets]
+
+    def primvar_source(self, index: int | None, subsets: list) -> PrimvarSource:
+        """The primvars a mesh's one vertex colour carries: its material's, and for a channel
+        that material reads nothing into, the first GeomSubset material's that does."""
+        table = self.materials.materials
+        own = table[0 if index is None else index].primvars
+        sources = [own] + [table[i].primvars for _, i in subsets if i is not None]
+        rgb = next((src for src in sources if src.rgb), own)
+        a = next((src for src in sources if src.a), own)
+        return PrimvarSource(rgb.rgb, rgb.rgb_fallback, a.a, a.a_fallback)
 
     def make_mesh(self, key: tuple, prim: Usd.Prim, index: int | None, arrays: MeshArrays,
-                  instances: np.ndarray) -> None:
-        indices, groups = self.material_groups(prim, arrays, 0 if index is None else index)
+                  instances: np.ndarray, subsets: list, source: PrimvarSource) -> None:
+        indices, groups = self.material_groups(arrays, 0 if index is None else index, subsets)
         self.meshes[key] = Mesh(
             path=key[0], positions=arrays.positions, normals=arrays.normals, uvs=arrays.uvs,
-            colors=arrays.colors, indices=indices, instances=instances, groups=groups,
+            colors=arrays.colors, indices=indices, instances=instances,
+            groups=tuple(self.primvar_group(key[0], g, source) for g in groups),
             double_sided=bool(UsdGeom.Gprim(prim).GetDoubleSidedAttr().Get(self.time)),
         )
 
-    def material_groups(self, prim: Usd.Prim, arrays: MeshArrays, default: int):
+    def primvar_group(self, path: str, group: Group, source: PrimvarSource) -> Group:
+        """``group`` with the channels of the vertex colour that hold what its material reads;
+        the inputs of a GeomSubset material whose primvars differ get their readers' fallbacks."""
+        m = self.materials.materials[group.material]
+        rgb = m.primvars.rgb is None or (m.primvars.rgb, m.primvars.rgb_fallback) == \
+            (source.rgb, source.rgb_fallback)
+        a = m.primvars.a is None or (m.primvars.a, m.primvars.a_fallback) == (source.a, source.a_fallback)
+        if not (rgb and a):
+            lost = (m.rgb_inputs if not rgb else ()) + (m.a_inputs if not a else ())
+            log.warn(f"{path}: material {m.path} reads other primvars than the mesh's other "
+                     f"materials (one float3 and one float primvar per mesh); its {', '.join(lost)} "
+                     "get their readers' fallbacks")
+        return Group(group.start, group.count, group.material,
+                     (PRIMVAR_RGB if rgb else 0) | (PRIMVAR_A if a else 0))
+
+    def material_groups(self, arrays: MeshArrays, default: int, subsets: list):
         """Triangles sorted by material: GeomSubsets of family materialBind override the mesh's."""
         count = arrays.indices.shape[0]
-        subsets = []
-        if arrays.tri_face is not None and prim.GetChildrenNames():
-            subsets = UsdGeom.Subset.GetGeomSubsets(UsdGeom.Imageable(prim), UsdGeom.Tokens.face,
-                                                    "materialBind")
-        if not subsets:
+        if arrays.tri_face is None or not subsets:
             return arrays.indices, (Group(0, count, default),)
         n_faces = int(arrays.tri_face.max()) + 1
         face_material = np.full(n_faces, default, dtype=np.int64)
-        for subset in subsets:
+        for subset, index in subsets:
             faces = np.asarray(subset.GetIndicesAttr().Get(self.time) or [], dtype=np.int64)
             faces = faces[(faces >= 0) & (faces < n_faces)]
-            index = self.materials.index_for(subset.GetPrim())
             face_material[faces] = default if index is None else index
         tri_material = face_material[arrays.tri_face]
         order = np.argsort(tri_material, kind="stable")

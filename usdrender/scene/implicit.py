@@ -11,7 +11,7 @@ import numpy as np
 from pxr import Usd, UsdGeom
 
 from usdrender.scene.meshes import MeshArrays
-from usdrender.scene.types import FALLBACK_DISPLAY_COLOR
+from usdrender.scene.types import PrimvarSource
 
 SEGMENTS = 96
 RINGS = 48  # per half circle of latitude
@@ -54,7 +54,7 @@ def _combine(parts) -> MeshArrays:
         positions=np.ascontiguousarray(p, dtype=np.float32),
         normals=np.ascontiguousarray(n, dtype=np.float32),
         uvs=np.ascontiguousarray(uv, dtype=np.float32),
-        colors=np.ones((len(p), 3), dtype=np.float32),
+        colors=np.ones((len(p), 4), dtype=np.float32),
         indices=np.ascontiguousarray(t, dtype=np.uint32),
     )
 
@@ -163,11 +163,18 @@ def extract_implicit(prim: Usd.Prim, time: Usd.TimeCode) -> MeshArrays | None:
     return None
 
 
-def display_color(prim: Usd.Prim, time: Usd.TimeCode, name: str = "displayColor",
-                  fallback=FALLBACK_DISPLAY_COLOR) -> np.ndarray:
-    """The first value of a colour primvar (implicit prims are drawn in one colour)."""
-    pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar(name)
-    value = pv.ComputeFlattened(time) if pv and pv.HasAuthoredValue() else None
-    if value is None or len(value) == 0:
-        return np.array(fallback, dtype=np.float32)
-    return np.asarray(value[0], dtype=np.float32)[:3]
+def primvar_color(prim: Usd.Prim, time: Usd.TimeCode, source: PrimvarSource) -> np.ndarray:
+    """The vertex colour (rgb, a) of an implicit prim: the first value of each primvar the
+    source names (implicit prims are drawn in one colour), else the readers' fallbacks."""
+    out = np.array(source.vertex_value(), dtype=np.float32)
+    for name, channels in ((source.rgb, slice(0, 3)), (source.a, slice(3, 4))):
+        pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar(name) if name else None
+        value = pv.ComputeFlattened(time) if pv and pv.HasAuthoredValue() else None
+        if value is not None and not pv.GetTypeName().isArray:
+            value = [value]  # a primvar may hold one value rather than an array
+        if value is not None and len(value):
+            first = np.asarray(value[0], dtype=np.float32).reshape(-1)
+            width = channels.stop - channels.start
+            if first.size >= width:
+                out[channels] = first[:width]
+    return out

@@ -10,7 +10,7 @@ from pxr import Usd, UsdShade
 from usdrender import log
 from usdrender.scene.texture_files import TextureFiles
 from usdrender.scene.textures import CHANNELS, TextureRef, input_value, texture_for
-from usdrender.scene.types import FALLBACK_DISPLAY_COLOR, Material
+from usdrender.scene.types import FALLBACK_DISPLAY_COLOR, Material, PrimvarSource
 
 # UsdPreviewSurface input name -> Material field
 _INPUTS = {
@@ -57,17 +57,57 @@ def _fallback_value(ref: TextureRef, field: str | None):
 
 
 def _primvar_reader(inp: UsdShade.Input, time: Usd.TimeCode):
-    """(varname, fallback) when a UsdPrimvarReader_float/float2/float3 drives the input."""
+    """(reader id, varname, fallback) when a UsdPrimvarReader_* drives the input."""
     for attr in inp.GetValueProducingAttributes(shaderOutputsOnly=True):
         shader = UsdShade.Shader(attr.GetPrim())
-        if not str(shader.GetIdAttr().Get() or "").startswith("UsdPrimvarReader_float"):
+        shader_id = str(shader.GetIdAttr().Get() or "")
+        if not shader_id.startswith("UsdPrimvarReader_"):
             return None
         value = input_value(shader.GetInput("varname"), time, "")
-        fb = input_value(shader.GetInput("fallback"), time, (0.0, 0.0, 0.0))
-        if not hasattr(fb, "__len__"):
-            fb = (float(fb),) * 3
-        return str(value or ""), tuple(fb)
+        fb = input_value(shader.GetInput("fallback"), time, 0.0)  # the readers' default is 0
+        fb = tuple(float(c) for c in fb) if hasattr(fb, "__len__") else (float(fb),)
+        return shader_id, str(value or ""), fb
     return None
+
+
+# What a UsdPrimvarReader may drive, by the channel of the vertex colour that carries its
+# primvar: float3 (or float4's rgb) readers on colour inputs the rgb, float readers on float
+# inputs the a. Input i is bit 1 << i of the material's feeds (PV_* in shaders/common/surface.glsl).
+RGB_PRIMVAR_INPUTS = ("diffuseColor", "emissiveColor", "specularColor")
+A_PRIMVAR_INPUTS = ("opacity", "roughness", "metallic", "clearcoat", "clearcoatRoughness", "ior",
+                    "occlusion")
+_READER_CHANNEL = {"UsdPrimvarReader_float": "a", "UsdPrimvarReader_float3": "rgb",
+                   "UsdPrimvarReader_float4": "rgb"}
+
+
+def feed_bits(inputs: tuple[str, ...], names: tuple[str, ...]) -> int:
+    return sum(1 << names.index(name) for name in inputs)
+
+
+def _assign_readers(path: str, readers: list[tuple[str, str, str, tuple]]):
+    """The primvars the vertex colour carries and the inputs they feed. Per channel the first
+    reader's (primvar, fallback), in UsdPreviewSurface input order, wins and every reader of the
+    same pair shares it; the others keep their fallback (already their input's constant), with
+    one warning per material."""
+    chosen: dict[str, tuple[str, tuple]] = {}
+    fed: dict[str, list[tuple[str, str]]] = {"rgb": [], "a": []}  # (input, primvar)
+    left: dict[str, list[tuple[str, str]]] = {"rgb": [], "a": []}
+    for name, channel, varname, fallback in readers:
+        pair = chosen.setdefault(channel, (varname, fallback))
+        (fed if pair == (varname, fallback) else left)[channel].append((name, varname))
+
+    def listed(entries: list[tuple[str, str]]) -> str:
+        return ", ".join(f"{name} ({varname!r})" for name, varname in entries)
+
+    for channel, kind in (("rgb", "float3"), ("a", "float")):
+        if left[channel]:
+            log.warn(f"{path}: one UsdPrimvarReader_{kind} primvar (and fallback) per material "
+                     f"reaches the vertex data, read by {listed(fed[channel])}; reader fallback "
+                     f"used for {listed(left[channel])}")
+    rgb, a = chosen.get("rgb"), chosen.get("a")
+    source = PrimvarSource(rgb=rgb[0] if rgb else None, rgb_fallback=rgb[1] if rgb else (1.0,) * 3,
+                           a=a[0] if a else None, a_fallback=a[1][0] if a else 1.0)
+    return source, tuple(n for n, _ in fed["rgb"]), tuple(n for n, _ in fed["a"])
 
 
 class MaterialTable:
@@ -76,7 +116,9 @@ class MaterialTable:
     def __init__(self, time: Usd.TimeCode, files: TextureFiles | None = None):
         self.time = time
         self.files = files or TextureFiles()
-        self.materials: list[Material] = [Material(path="<displayColor>", diffuse_color=(1.0, 1.0, 1.0))]
+        self.materials: list[Material] = [Material(
+            path="<displayColor>", diffuse_color=FALLBACK_DISPLAY_COLOR, rgb_inputs=("diffuseColor",),
+            primvars=PrimvarSource(rgb="displayColor", rgb_fallback=FALLBACK_DISPLAY_COLOR))]
         self._index: dict[str, int] = {}
 
     def index_for(self, prim: Usd.Prim) -> int | None:
@@ -98,12 +140,9 @@ class MaterialTable:
     def uv_primvar_for(self, index: int | None) -> str:
         return "st" if index is None else self.materials[index].uv_primvar
 
-    def color_source_for(self, index: int | None):
-        """The vertex colour a mesh needs: displayColor without a material, the primvar a
-        material reads for its diffuseColor, else None (white)."""
-        if index is None:
-            return ("displayColor", FALLBACK_DISPLAY_COLOR)
-        return self.materials[index].color_primvar
+    def color_source_for(self, index: int | None) -> PrimvarSource:
+        """The primvars a mesh's vertex colour carries for its material (None: index 0)."""
+        return self.materials[0 if index is None else index].primvars
 
     def _read(self, material: UsdShade.Material) -> Material | None:
         shader = material.ComputeSurfaceSource()[0]
@@ -118,7 +157,7 @@ class MaterialTable:
             return None
         values: dict = {}
         textures: dict[str, TextureRef] = {}
-        color_primvar = None
+        readers: list[tuple[str, str, str, tuple]] = []  # input, channel, varname, fallback
         for name in list(_INPUTS) + ["normal"]:
             inp = shader.GetInput(name)
             if not inp:
@@ -149,13 +188,21 @@ class MaterialTable:
                 continue
             reader = _primvar_reader(inp, self.time)
             if reader is not None:
-                varname, fallback = reader
-                if name == "diffuseColor":
-                    color_primvar = (varname, tuple(float(c) for c in fallback)[:3])
-                    values[field] = (1.0, 1.0, 1.0)
-                else:
-                    log.warn(f"{path}: input {name} reads primvar {varname!r}; only diffuseColor "
-                             "may come from a primvar so far, its fallback is used")
+                shader_id, varname, fallback = reader
+                channel = _READER_CHANNEL.get(shader_id)
+                wanted = "rgb" if name in RGB_PRIMVAR_INPUTS else "a" if name in A_PRIMVAR_INPUTS \
+                    else None
+                if channel is None or channel != wanted or not fallback:
+                    log.warn(f"{path}: input {name} reads primvar {varname!r} through {shader_id}, "
+                             "which usdrender does not evaluate there; the input's fallback is used")
+                    continue
+                # a scalar (the unauthored 0) stands for all three components
+                fallback = (fallback * 3)[:3] if channel == "rgb" else fallback[:1]
+                # Storm shows the reader's fallback, not the input's value, where the primvar is
+                # missing; the constant holds it for meshes whose vertex colour lacks the primvar
+                values[field] = _coerce(field, fallback if channel == "rgb" else fallback[0])
+                if varname:  # an empty varname reads nothing: the fallback everywhere
+                    readers.append((name, channel, varname, fallback))
                 continue
             if producers and not UsdShade.Input.IsInput(producers[0]):
                 shader_id = UsdShade.Shader(producers[0].GetPrim()).GetIdAttr().Get()
@@ -174,8 +221,10 @@ class MaterialTable:
                 continue
             values[field] = _coerce(field, value)
         uv = next((t.uv_primvar for t in textures.values()), "st")
-        return Material(path=path, textures=textures, uv_primvar=uv, color_primvar=color_primvar,
-                        **values)
+        source, rgb_inputs, a_inputs = _assign_readers(path, readers)
+        return Material(path=path, textures=textures, uv_primvar=uv, primvars=source,
+                        rgb_inputs=rgb_inputs, a_inputs=a_inputs, **values)
 
 
-__all__ = ["CHANNELS", "MaterialTable", "TEXTURED_INPUTS"]
+__all__ = ["A_PRIMVAR_INPUTS", "CHANNELS", "MaterialTable", "RGB_PRIMVAR_INPUTS",
+           "TEXTURED_INPUTS"]

@@ -8,7 +8,7 @@ import numpy as np
 from pxr import Usd, UsdGeom
 
 from usdrender import log
-from usdrender.scene.types import FALLBACK_DISPLAY_COLOR
+from usdrender.scene.types import FALLBACK_DISPLAY_COLOR, PrimvarSource
 
 
 @dataclass
@@ -91,7 +91,10 @@ def _primvar(authored: dict, name: str, time: Usd.TimeCode, width: int):
     pv = authored.get(name)
     if pv is None:
         return None
-    values = as_vectors(pv.ComputeFlattened(time), width)
+    value = pv.ComputeFlattened(time)
+    if not pv.GetTypeName().isArray and value is not None:
+        value = np.atleast_1d(np.asarray(value, dtype=np.float64))[None]  # one constant value
+    values = as_vectors(value, width)
     if values is None:
         return None
     return values, str(pv.GetInterpolation())
@@ -107,6 +110,8 @@ def as_vectors(value, width: int) -> np.ndarray | None:
             arr = arr.astype(np.float64)
     except (TypeError, ValueError):
         return None
+    if arr.ndim == 1 and width == 1:  # float[] primvars
+        arr = arr[:, None]
     if arr.ndim != 2 or arr.shape[1] < width:
         return None
     return arr[:, :width]
@@ -122,7 +127,7 @@ class MeshArrays:
     positions: np.ndarray
     normals: np.ndarray
     uvs: np.ndarray
-    colors: np.ndarray
+    colors: np.ndarray  # (V, 4): rgb, a as the PrimvarSource asked
     indices: np.ndarray
     tri_face: np.ndarray | None = None  # authored face of every triangle, for GeomSubsets
 
@@ -137,17 +142,14 @@ class _Raw:
     indices: np.ndarray
     left: bool
     attrs: dict
-    color_fallback: tuple | None  # vertex colour when the colour primvar is missing; None: white
+    color_fallback: tuple[float, float, float, float]  # vertex colour where its primvars are missing
 
     @property
     def per_corner(self) -> bool:
         return any(interp in ("faceVarying", "uniform") for _, interp in self.attrs.values())
 
 
-ColorSource = tuple[str, tuple[float, float, float]]  # primvar name, fallback colour
-
-
-def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: ColorSource | None, uv_primvar: str
+def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primvar: str
           ) -> _Raw | None:
     path = mesh.GetPath()
     points = mesh.GetPointsAttr().Get(time)
@@ -173,12 +175,14 @@ def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: ColorSource | None, uv_
     uv_names = tuple(dict.fromkeys((uv_primvar, "st", "st0", "UVMap")))
     authored = {pv.GetPrimvarName(): pv
                 for pv in UsdGeom.PrimvarsAPI(mesh.GetPrim()).GetPrimvarsWithAuthoredValues()}
-    color_names = (color[0],) if color else ()
-    for key, names in (("normals", ("normals",)), ("uvs", uv_names), ("colors", color_names)):
-        if (key == "colors" and not color) or (key == "normals" and subdivided):
+    width = {"uvs": 2, "alpha": 1}
+    for key, names in (("normals", ("normals",)), ("uvs", uv_names),
+                       ("colors", (color.rgb,) if color.rgb else ()),
+                       ("alpha", (color.a,) if color.a else ())):
+        if key == "normals" and subdivided:
             continue
         for name in names:
-            found = _primvar(authored, name, time, 2 if key == "uvs" else 3)
+            found = _primvar(authored, name, time, width.get(key, 3))
             if found is None and key == "normals":
                 raw = as_vectors(mesh.GetNormalsAttr().Get(time), 3)
                 if raw is not None and len(raw):
@@ -192,7 +196,7 @@ def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: ColorSource | None, uv_
                 continue
             attrs[key] = found
             break
-    return _Raw(str(path), points, counts, indices, left, attrs, color[1] if color else None)
+    return _Raw(str(path), points, counts, indices, left, attrs, color.vertex_value())
 
 
 def _vertex_attributes(raw: _Raw, n_vertices: int, gather) -> tuple[np.ndarray, np.ndarray]:
@@ -200,12 +204,13 @@ def _vertex_attributes(raw: _Raw, n_vertices: int, gather) -> tuple[np.ndarray, 
         uvs = gather(*raw.attrs["uvs"])[:, :2]
     else:
         uvs = np.zeros((n_vertices, 2), dtype=np.float32)
+    # rgb and a come from two primvars of any interpolations, or the readers' fallbacks
+    colors = np.empty((n_vertices, 4), dtype=np.float32)
+    colors[:] = raw.color_fallback
     if "colors" in raw.attrs:
-        colors = gather(*raw.attrs["colors"])[:, :3]
-    elif raw.color_fallback is not None:
-        colors = np.full((n_vertices, 3), raw.color_fallback, dtype=np.float32)
-    else:
-        colors = np.ones((n_vertices, 3), dtype=np.float32)
+        colors[:, :3] = gather(*raw.attrs["colors"])[:, :3]
+    if "alpha" in raw.attrs:
+        colors[:, 3] = gather(*raw.attrs["alpha"])[:, 0]
     return uvs, colors
 
 
@@ -346,11 +351,11 @@ def _problems(raws: list[_Raw]) -> list[str | None]:
     return out
 
 
-def extract_meshes(requests: list[tuple[UsdGeom.Mesh, ColorSource | None, str]],
+def extract_meshes(requests: list[tuple[UsdGeom.Mesh, PrimvarSource, str]],
                    time: Usd.TimeCode) -> list[MeshArrays | None]:
-    """Triangles and per-vertex attributes of meshes given as (mesh, colour primvar and its
-    fallback or None for white, UV primvar name); None for a mesh that is unusable (with a
-    warning) or empty."""
+    """Triangles and per-vertex attributes of meshes given as (mesh, the primvars its vertex
+    colour carries, UV primvar name); None for a mesh that is unusable (with a warning) or
+    empty."""
     raws = [_read(mesh, time, color, uv) for mesh, color, uv in requests]
     present = [i for i, r in enumerate(raws) if r is not None]
     if present:
@@ -372,5 +377,6 @@ def extract_meshes(requests: list[tuple[UsdGeom.Mesh, ColorSource | None, str]],
 def extract_mesh(mesh: UsdGeom.Mesh, time: Usd.TimeCode, use_display_color: bool,
                  uv_primvar: str = "st") -> MeshArrays | None:
     """Triangles and per-vertex attributes of one mesh; None (with a warning) if unusable."""
-    color = ("displayColor", FALLBACK_DISPLAY_COLOR) if use_display_color else None
+    color = PrimvarSource("displayColor", FALLBACK_DISPLAY_COLOR) if use_display_color \
+        else PrimvarSource()
     return extract_meshes([(mesh, color, uv_primvar)], time)[0]

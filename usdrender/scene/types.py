@@ -11,12 +11,36 @@ FALLBACK_DISPLAY_COLOR = (0.5, 0.5, 0.5)
 
 
 @dataclass(frozen=True)
+class PrimvarSource:
+    """The primvars a mesh's per-vertex ``colors`` (vec4) carry for its material's
+    UsdPrimvarReaders: rgb from a float3 reader, a from a float reader, each the reader's
+    fallback where the mesh lacks the primvar; None: no such reader (rgb white, a 1)."""
+
+    rgb: str | None = None
+    rgb_fallback: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    a: str | None = None
+    a_fallback: float = 1.0
+
+    def vertex_value(self) -> tuple[float, float, float, float]:
+        """The vertex colour where the mesh has neither primvar."""
+        return (*self.rgb_fallback, self.a_fallback)
+
+
+# Bits of Group.primvars: the vertex colour's rgb / a hold what the group's material reads.
+PRIMVAR_RGB = 1
+PRIMVAR_A = 2
+
+
+@dataclass(frozen=True)
 class Group:
     """A run of triangles sharing one material (a GeomSubset, or the whole mesh)."""
 
     start: int  # first triangle
     count: int
     material: int  # index into Scene.materials
+    # PRIMVAR_RGB | PRIMVAR_A where the mesh's vertex colour holds the primvars this group's
+    # material reads; a GeomSubset's material reading other primvars gets its readers' fallbacks
+    primvars: int = PRIMVAR_RGB | PRIMVAR_A
 
 
 @dataclass
@@ -27,7 +51,7 @@ class Mesh:
     positions: np.ndarray  # (V, 3) float32
     normals: np.ndarray  # (V, 3) float32, unit length
     uvs: np.ndarray  # (V, 2) float32
-    colors: np.ndarray  # (V, 3) float32, linear displayColor (ones when a material is bound)
+    colors: np.ndarray  # (V, 4) float32, the material's primvar readers' values (PrimvarSource)
     indices: np.ndarray  # (T, 3) uint32, counter-clockwise front faces, sorted by group
     instances: np.ndarray  # (N, 4, 4) float64 object-to-world, USD row-vector convention
     groups: tuple[Group, ...]
@@ -64,9 +88,11 @@ class Material:
     # UsdPreviewSurface input name -> texture driving it (usdrender.scene.textures.TextureRef)
     textures: dict = field(default_factory=dict)
     uv_primvar: str = "st"
-    # diffuseColor from a UsdPrimvarReader_float3: (primvar name, reader fallback); the
-    # primvar becomes the vertex colour and diffuse_color is white
-    color_primvar: tuple | None = None
+    # UsdPrimvarReader_float3/_float inputs: the primvars the vertex colour's rgb and a carry,
+    # and the inputs each feeds (those inputs' constants above hold the readers' fallbacks)
+    primvars: PrimvarSource = field(default_factory=PrimvarSource)
+    rgb_inputs: tuple[str, ...] = ()
+    a_inputs: tuple[str, ...] = ()
 
 
 DISTANT = 0
