@@ -1,6 +1,6 @@
 """UsdPrimvarReader_float3 / _float on UsdPreviewSurface inputs, as Storm renders them: the
 mesh's primvar of that varname (any interpolation), the reader's fallback where the mesh lacks
-it."""
+it; Storm's fallback surface (displayColor, displayOpacity) for unbound meshes."""
 
 from __future__ import annotations
 
@@ -377,6 +377,32 @@ def test_a_second_float_reader_warns_once_and_gets_its_fallback(render_to, stage
     scene = _scene(stage_dir / "stage.usda")
     two = next(m for m in scene.materials if m.path == "/Looks/Two")
     assert two.a_inputs == ("metallic", "clearcoat") and two.roughness == 0.25
+
+
+def test_unbound_mesh_with_display_opacity_is_translucent_like_storm(render_to, stage_dir):
+    """Storm's fallback surface shows displayColor and displayOpacity, and a prim with a
+    displayOpacity primvar is translucent: equal to a bound material with those constants."""
+    ov = ["aovs=[transparent]", "output.exr_precision=float", "lighting.occlusion=null"]
+    wall = quad("Wall", -2, 2, -2, 2, z=-1, bound="Wall")
+    wall_look = material("Wall", constants={"diffuseColor": "(0.5, 0.5, 0.5)"})
+    unbound = quad("Panel", -1, 1, -1, 1, primvars=[
+        'color3f[] primvars:displayColor = [(0.9, 0.1, 0.1)] (interpolation = "constant")',
+        'float[] primvars:displayOpacity = [0.4] (interpolation = "constant")'])
+    bound = quad("Panel", -1, 1, -1, 1, bound="Red")
+    red = material("Red", constants={"diffuseColor": "(0.9, 0.1, 0.1)", "opacity": 0.4})
+    storm, manifest = _render(render_to, stage_dir, "unbound", PERSPECTIVE + SUN + looks(wall_look) + wall
+                              + unbound, pipeline="default", overrides=ov)
+    assert manifest["stats"]["transparent_objects"] == 1 and manifest["scene"]["materials"] == 1
+    ref, _ = _render(render_to, stage_dir, "bound", PERSPECTIVE + SUN + looks(wall_look, red) + wall
+                     + bound, pipeline="default", overrides=ov)
+    a = channels_by_name(storm / "transparent.exr", RGBA)
+    b = channels_by_name(ref / "transparent.exr", RGBA)
+    np.testing.assert_allclose(a, b, atol=1e-5)
+    # without displayOpacity the unbound panel stays opaque, in the G-buffer
+    opaque = unbound.replace("primvars:displayOpacity", "primvars:other")
+    _, manifest = _render(render_to, stage_dir, "opaque", PERSPECTIVE + SUN + looks(wall_look) + wall
+                          + opaque, pipeline="default", overrides=ov)
+    assert manifest["stats"]["transparent_objects"] == 0
 
 
 def _scene(path):

@@ -31,7 +31,7 @@ def stage_info(path: str, load_payloads: bool = True) -> dict:
         "cameras": [str(p.GetPath()) for p in prims if p.IsA(UsdGeom.Camera)],
         "lights": [{"path": light.path, "kind": "distant" if light.kind == DISTANT else "sphere",
                     "radiant": light.radiant} for light in scene.lights],
-        "materials": [m.path for m in scene.materials[1:]],
+        "materials": [m.path for m in scene.materials if not m.is_fallback],
         "meshes": len(scene.meshes),
         "instances": int(sum(m.instances.shape[0] for m in scene.meshes)),
         "triangles": scene.triangle_count,

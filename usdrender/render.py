@@ -341,7 +341,7 @@ def _manifest(req, pipeline, scene, colour, renderer, records, stats, open_ms, u
         "ssaa": pipeline.spec.ssaa,
         "camera": first["camera"],
         "scene": {"meshes": len(scene.meshes), "triangles": scene.triangle_count,
-                  "materials": len(scene.materials) - 1, "lights": len(scene.lights),
+                  "materials": sum(not m.is_fallback for m in scene.materials), "lights": len(scene.lights),
                   "up_axis": scene.metadata["up_axis"],
                   "meters_per_unit": scene.metadata["meters_per_unit"],
                   "purposes": scene.metadata["purposes"]},

@@ -220,6 +220,8 @@ class _Walker:
             if proxy:
                 binding_prim = proxy
         index = self.materials.index_for(binding_prim)
+        if index is None:
+            index = self.materials.unbound_index_for(prim)
         key = (str(prim.GetPath()), index)  # one mesh per prototype prim and material
         if key in self.pending:  # the same prototype reached again: only more instances
             self.pending[key][2].append(instances)

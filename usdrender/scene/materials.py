@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import fields
 
-from pxr import Usd, UsdShade
+from pxr import Usd, UsdGeom, UsdShade
 
 from usdrender import log
 from usdrender.scene.texture_files import TextureFiles
@@ -120,6 +120,7 @@ class MaterialTable:
             path="<displayColor>", diffuse_color=FALLBACK_DISPLAY_COLOR, rgb_inputs=("diffuseColor",),
             primvars=PrimvarSource(rgb="displayColor", rgb_fallback=FALLBACK_DISPLAY_COLOR))]
         self._index: dict[str, int] = {}
+        self._display_opacity: int | None = None
 
     def index_for(self, prim: Usd.Prim) -> int | None:
         """Material index bound to ``prim``; None when nothing usable is bound."""
@@ -136,6 +137,23 @@ class MaterialTable:
                 self._index[key] = len(self.materials) - 1
         found = self._index[key]
         return None if found < 0 else found
+
+    def unbound_index_for(self, prim: Usd.Prim) -> int | None:
+        """Material of a prim without a usable material: Storm's fallback surface shows
+        displayColor and displayOpacity, and a prim with a displayOpacity primvar is translucent
+        there (HdStGetMaterialTag), so it gets a fallback material whose opacity reads it; None
+        (index 0, opaque displayColor) for the others."""
+        pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar("displayOpacity")
+        if not (pv and pv.HasAuthoredValue()):
+            return None
+        if self._display_opacity is None:
+            self.materials.append(Material(
+                path="<displayColor, displayOpacity>", diffuse_color=FALLBACK_DISPLAY_COLOR,
+                rgb_inputs=("diffuseColor",), a_inputs=("opacity",),
+                primvars=PrimvarSource(rgb="displayColor", rgb_fallback=FALLBACK_DISPLAY_COLOR,
+                                       a="displayOpacity", a_fallback=1.0)))
+            self._display_opacity = len(self.materials) - 1
+        return self._display_opacity
 
     def uv_primvar_for(self, index: int | None) -> str:
         return "st" if index is None else self.materials[index].uv_primvar

@@ -8,6 +8,8 @@ import numpy as np
 
 # Unauthored displayColor: the mid grey Storm shows, not the 0.18 of a preview material.
 FALLBACK_DISPLAY_COLOR = (0.5, 0.5, 0.5)
+# Materials made by usdrender (no bound UsdPreviewSurface) have paths in angle brackets.
+FALLBACK_MATERIAL_PREFIX = "<"
 
 
 @dataclass(frozen=True)
@@ -93,6 +95,11 @@ class Material:
     primvars: PrimvarSource = field(default_factory=PrimvarSource)
     rgb_inputs: tuple[str, ...] = ()
     a_inputs: tuple[str, ...] = ()
+
+    @property
+    def is_fallback(self) -> bool:
+        """Made by usdrender for prims without a usable bound material (displayColor)."""
+        return self.path.startswith(FALLBACK_MATERIAL_PREFIX)
 
 
 DISTANT = 0
