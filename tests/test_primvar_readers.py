@@ -447,6 +447,19 @@ def test_geom_subset_materials_share_the_vertex_primvar(stage_dir):
     assert any("/Looks/Other reads other primvars" in w and "emissiveColor" in w for w in warnings)
 
 
+def test_info_lists_primvar_readers(stage_dir):
+    from usdrender.info import stage_info
+
+    body = ORTHO + DARK + looks(material("M", readers={"diffuseColor": ("tint", None),
+                                                       "roughness": ("r", None),
+                                                       "metallic": ("m", None)}))
+    body += quad("Q", -1, 1, -1, 1, bound="M")
+    info = stage_info(str(write_stage(stage_dir, body)))
+    assert info["materials"] == ["/Looks/M"]
+    assert info["primvar_readers"] == {"/Looks/M": {"diffuseColor": "tint", "metallic": "m"}}
+    assert any("reader fallback used for roughness ('r')" in w for w in info["skipped"])
+
+
 def test_instances_keep_their_prototype_primvars(render_to, stage_dir):
     body = ORTHO + DARK + looks(material("Glow", readers={"emissiveColor": ("glow", None)}))
     proto = quad("Q", -0.4, 0.4, -0.4, 0.4, bound="Glow", primvars=[

@@ -32,6 +32,12 @@ def stage_info(path: str, load_payloads: bool = True) -> dict:
         "lights": [{"path": light.path, "kind": "distant" if light.kind == DISTANT else "sphere",
                     "radiant": light.radiant} for light in scene.lights],
         "materials": [m.path for m in scene.materials if not m.is_fallback],
+        # UsdPreviewSurface input -> the primvar it reads, for the readers that reach the
+        # vertex data (the others are in "skipped")
+        "primvar_readers": {m.path: {**{name: m.primvars.rgb for name in m.rgb_inputs},
+                                     **{name: m.primvars.a for name in m.a_inputs}}
+                            for m in scene.materials
+                            if not m.is_fallback and (m.rgb_inputs or m.a_inputs)},
         "meshes": len(scene.meshes),
         "instances": int(sum(m.instances.shape[0] for m in scene.meshes)),
         "triangles": scene.triangle_count,
@@ -57,6 +63,10 @@ def print_info(path: str, as_json: bool, load_payloads: bool = True) -> dict:
     table.add_row("cameras", ", ".join(info["cameras"]) or "none (the stage is framed)")
     table.add_row("lights", ", ".join(f"{x['path']} ({x['kind']})" for x in info["lights"]))
     table.add_row("materials", str(len(info["materials"])))
+    if info["primvar_readers"]:
+        table.add_row("primvar readers", "\n".join(
+            f"{path}: " + ", ".join(f"{name} <- {pv}" for name, pv in inputs.items())
+            for path, inputs in info["primvar_readers"].items()))
     table.add_row("meshes / instances", f"{info['meshes']} / {info['instances']}")
     table.add_row("triangles drawn", f"{info['triangles']:,}")
     table.add_row("point instancers", ", ".join(f"{x['path']} ({x['instances']})"
