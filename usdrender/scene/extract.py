@@ -262,9 +262,8 @@ class _Walker:
     def primvar_source(self, index: int | None, subsets: list) -> PrimvarSource:
         """The primvars a mesh's one vertex colour carries: its material's, and for a channel
         that material reads nothing into, the first GeomSubset material's that does."""
-        table = self.materials.materials
-        own = table[0 if index is None else index].primvars
-        sources = [own] + [table[i].primvars for _, i in subsets if i is not None]
+        own = self.materials.color_source_for(index)
+        sources = [own] + [self.materials.color_source_for(i) for _, i in subsets if i is not None]
         rgb = next((src for src in sources if src.rgb), own)
         a = next((src for src in sources if src.a), own)
         return PrimvarSource(rgb.rgb, rgb.rgb_fallback, a.a, a.a_fallback)
