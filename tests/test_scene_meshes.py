@@ -5,6 +5,7 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
 from usdrender.scene.meshes import extract_mesh, smooth_point_normals, triangulate
+from usdrender.scene.types import PrimvarSource
 
 
 def _mesh(counts, indices, points, **attrs):
@@ -92,7 +93,7 @@ def test_indexed_face_varying_st_and_display_color():
     by_point = {tuple(p): tuple(uv) for p, uv in zip(arrays.positions, arrays.uvs, strict=True)}
     assert by_point[(0.0, 0.0, 0.0)] == (0.0, 1.0)  # corner 0 takes st index 3
     assert by_point[(1.0, 1.0, 0.0)] == (1.0, 0.0)
-    np.testing.assert_allclose(arrays.colors, [[0.2, 0.4, 0.6]] * 4, atol=1e-6)
+    np.testing.assert_allclose(arrays.colors, [[0.2, 0.4, 0.6, 1.0]] * 4, atol=1e-6)
 
 
 def test_bad_topology_and_bad_points_skip_the_mesh(capsys):
@@ -173,7 +174,7 @@ def test_chunked_parallel_extraction_equals_one_batch(monkeypatch, capsys):
             pv = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray,
                                                          UsdGeom.Tokens.faceVarying)
             pv.Set(Vt.Vec3fArray.FromNumpy(rng.random((len(indices), 3)).astype(np.float32)))
-        requests.append((mesh, ("displayColor", (0.5, 0.5, 0.5)), "st"))
+        requests.append((mesh, PrimvarSource("displayColor", (0.5, 0.5, 0.5)), "st"))
     time = Usd.TimeCode.Default()
     log.take_warnings()
     serial = meshes.extract_meshes(requests, time)
