@@ -183,8 +183,9 @@ def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primv
     if points is None:
         log.warn(f"{path}: points value is not an array of 3-vectors; mesh skipped", True)
         return None
-    counts = np.asarray(counts, dtype=np.int64)
-    indices = np.asarray(indices, dtype=np.int64)
+    # int32 views of USD's arrays: widened later, on the worker threads (see extract_meshes)
+    counts = np.asarray(counts)
+    indices = np.asarray(indices)
     if len(points) == 0 or counts.size == 0 or indices.size == 0:
         return None
     # NaN points and indices that do not fit are found by _problems(), for many meshes at once
@@ -301,7 +302,8 @@ def _batch(raws: list[_Raw]) -> list[MeshArrays | None]:
     face_start = np.concatenate([[0], np.cumsum(n_faces)])
     points = np.concatenate([r.points for r in raws]).astype(np.float32, copy=False)
     counts = np.concatenate([r.counts for r in raws])
-    indices = np.concatenate([r.indices + point_start[i] for i, r in enumerate(raws)])
+    n_corners = np.array([r.indices.size for r in raws])
+    indices = np.concatenate([r.indices for r in raws]) + np.repeat(point_start[:-1], n_corners)
     topo = triangulate(counts, indices, False)
     tri_face = np.repeat(np.arange(counts.size), np.maximum(counts - 2, 0))
     tri_mesh = np.searchsorted(face_start, tri_face, side="right") - 1
@@ -323,6 +325,11 @@ def _batch(raws: list[_Raw]) -> list[MeshArrays | None]:
     local_tris = (tris - point_start[tri_mesh][:, None]).astype(np.uint32)
     local_face = tri_face - face_start[tri_mesh]
     tri_bounds = np.searchsorted(tri_mesh, np.arange(len(raws) + 1))
+    # per-vertex attributes for the whole batch, then views per mesh: per-mesh numpy calls hold
+    # the GIL and would serialize the worker threads (see extract_meshes)
+    positions = np.ascontiguousarray(points, dtype=np.float32)
+    uvs = np.zeros((points.shape[0], 2), dtype=np.float32)
+    colors = np.repeat(np.array([r.color_fallback for r in raws], dtype=np.float32), n_points, axis=0)
     out: list[MeshArrays | None] = []
     for i, raw in enumerate(raws):
         a, b = tri_bounds[i], tri_bounds[i + 1]
@@ -330,19 +337,23 @@ def _batch(raws: list[_Raw]) -> list[MeshArrays | None]:
             out.append(None)
             continue
         p0, p1 = point_start[i], point_start[i + 1]
-        n = p1 - p0
-        if "normals" in raw.attrs:
-            values, interp = raw.attrs["normals"]
-            normals = _normalize((np.repeat(values[:1], n, 0) if interp == "constant" else values)
-                                 .astype(np.float64))
-        else:
-            normals = smooth[p0:p1]
+        normals = smooth[p0:p1]
+        if raw.attrs:
+            n = p1 - p0
 
-        def gather(values, interp, n=n):
-            return np.repeat(values[:1], n, axis=0) if interp == "constant" else values
+            def gather(values, interp, n=n):
+                return np.repeat(values[:1], n, axis=0) if interp == "constant" else values
 
-        uvs, colors = _vertex_attributes(raw, n, gather)
-        out.append(_arrays(raw.points, normals, uvs, colors, local_tris[a:b], local_face[a:b]))
+            if "normals" in raw.attrs:
+                normals = _normalize(gather(*raw.attrs["normals"]).astype(np.float64)).astype(np.float32)
+            if "uvs" in raw.attrs:
+                uvs[p0:p1] = gather(*raw.attrs["uvs"])[:, :2]
+            if "colors" in raw.attrs:
+                colors[p0:p1, :3] = gather(*raw.attrs["colors"])[:, :3]
+            if "alpha" in raw.attrs:
+                colors[p0:p1, 3] = gather(*raw.attrs["alpha"])[:, 0]
+        out.append(MeshArrays(positions=positions[p0:p1], normals=normals, uvs=uvs[p0:p1],
+                              colors=colors[p0:p1], indices=local_tris[a:b], tri_face=local_face[a:b]))
     return out
 
 
@@ -362,14 +373,12 @@ def _problems(raws: list[_Raw]) -> list[str | None]:
     corners = np.add.reduceat(counts, face_start)
     low = np.minimum.reduceat(indices, corner_start)
     high = np.maximum.reduceat(indices, corner_start)
-    out: list[str | None] = []
-    for i, r in enumerate(raws):
-        if not finite[i]:
-            out.append(_NAN)
-        elif corners[i] != r.indices.size or low[i] < 0 or high[i] >= len(r.points):
-            out.append(_TOPOLOGY)
-        else:
-            out.append(None)
+    n_points = np.array([len(r.points) for r in raws])
+    n_corners = np.array([r.indices.size for r in raws])
+    broken = (corners != n_corners) | (low < 0) | (high >= n_points)
+    out: list[str | None] = [None] * len(raws)
+    for i in np.flatnonzero(~finite | broken):
+        out[i] = _NAN if not finite[i] else _TOPOLOGY
     return out
 
 
@@ -379,21 +388,22 @@ def extract_meshes(requests: list[tuple[UsdGeom.Mesh, PrimvarSource, str]],
     colour carries, UV primvar name); None for a mesh that is unusable (with a warning) or
     empty."""
     out: list[MeshArrays | None] = [None] * len(requests)
-    pending: list[tuple[list[int], Future]] = []
-    chunk: list[tuple[int, _Raw]] = []
+    chunks: list[list[tuple[int, _Raw]]] = [[]]
     faces = 0
     for i, (mesh, color, uv) in enumerate(requests):
         raw = _read(mesh, time, color, uv)
-        if raw is not None:
-            chunk.append((i, raw))
-            faces += raw.counts.size
-        # Reading holds the GIL (USD's Python API); triangulation is numpy, which releases it
-        # in its large operations: a chunk read is processed on a worker while the next is
-        # read, and the last one here while the workers finish.
-        if faces >= _CHUNK_FACES or i == len(requests) - 1:
-            pending += _submit(chunk, out, parallel=i < len(requests) - 1)
-            chunk, faces = [], 0
-    for indices, future in pending:
+        if raw is None:
+            continue
+        if faces >= _CHUNK_FACES:
+            chunks.append([])
+            faces = 0
+        chunks[-1].append((i, raw))
+        faces += raw.counts.size
+    # Reading holds the GIL (USD's Python API), so it is done first, alone: overlapped with
+    # the workers it waited for the GIL at every call. Triangulation is numpy, which releases
+    # the GIL in its large operations: the chunks run on one worker per core.
+    pending = [_submit(chunk, out, parallel=len(chunks) > 1) for chunk in chunks]
+    for indices, future in (p for p in pending if p is not None):
         for i, arrays in zip(indices, future.result(), strict=True):
             out[i] = arrays
     return out
@@ -405,20 +415,20 @@ _CHUNK_FACES = 50_000  # below this, handing work to a thread costs more than it
 _POOL: ThreadPoolExecutor | None = None
 
 
-def _submit(chunk: list[tuple[int, _Raw]], out: list, parallel: bool) -> list[tuple[list[int], Future]]:
-    """Start checking and triangulating a chunk of read meshes: on the worker pool when more
-    chunks follow, else here, straight into out."""
+def _submit(chunk: list[tuple[int, _Raw]], out: list, parallel: bool) -> tuple[list[int], Future] | None:
+    """Check and triangulate a chunk of read meshes: started on the worker pool (parallel),
+    else done here, straight into out."""
     if not chunk:
-        return []
+        return None
     indices, raws = [i for i, _ in chunk], [r for _, r in chunk]
     if not parallel or _WORKERS == 1:
         for i, arrays in zip(indices, _process(raws), strict=True):
             out[i] = arrays
-        return []
+        return None
     global _POOL
     if _POOL is None:
         _POOL = ThreadPoolExecutor(_WORKERS, thread_name_prefix="usdrender-meshes")
-    return [(indices, _POOL.submit(_process, raws))]
+    return indices, _POOL.submit(_process, raws)
 
 
 def _process(raws: list[_Raw]) -> list[MeshArrays | None]:
