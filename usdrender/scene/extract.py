@@ -148,8 +148,10 @@ class _Walker:
                 self.instancer(prim, np.matmul(rel, frame), proxies)
                 it.PruneChildren()
             elif prim.IsA(UsdGeom.Mesh) or is_implicit(prim):
-                rel = self.world(prim) @ root_inv
-                self.add_mesh(prim, np.matmul(rel, frame), proxies)
+                # at the top level the frame and root are identities: the world matrix itself
+                instances = self.world(prim)[None] if top_level else \
+                    np.matmul(self.world(prim) @ root_inv, frame)
+                self.add_mesh(prim, instances, proxies)
             elif prim.HasAPI(UsdLux.LightAPI):
                 if top_level and prim.IsA(UsdLux.DomeLight):
                     self.dome = tuple(a + b for a, b in zip(self.dome, dome_radiance(
@@ -241,7 +243,7 @@ class _Walker:
         for key, (prim, index, instances) in self.pending.items():
             if key in arrays_by_key:
                 arrays = arrays_by_key[key]
-                if UsdGeom.Mesh(prim).GetSubdivisionSchemeAttr().Get(self.time) != UsdGeom.Tokens.none:
+                if arrays is not None and arrays.subdivided:
                     self.subdivided.append(key[0])
             else:
                 arrays = extract_implicit(prim, self.time)

@@ -152,6 +152,7 @@ class MeshArrays:
     colors: np.ndarray  # (V, 4): rgb, a as the PrimvarSource asked
     indices: np.ndarray
     tri_face: np.ndarray | None = None  # authored face of every triangle, for GeomSubsets
+    subdivided: bool = False  # a subdivision surface: these are its control cage's triangles
 
 
 @dataclass
@@ -165,6 +166,7 @@ class _Raw:
     left: bool
     attrs: dict
     color_fallback: tuple[float, float, float, float]  # vertex colour where its primvars are missing
+    subdivided: bool = False
 
     @property
     def per_corner(self) -> bool:
@@ -219,7 +221,7 @@ def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primv
                 continue
             attrs[key] = found
             break
-    return _Raw(str(path), points, counts, indices, left, attrs, color.vertex_value())
+    return _Raw(str(path), points, counts, indices, left, attrs, color.vertex_value(), subdivided)
 
 
 def _vertex_attributes(raw: _Raw, n_vertices: int, gather) -> tuple[np.ndarray, np.ndarray]:
@@ -289,7 +291,9 @@ def _single(raw: _Raw) -> MeshArrays | None:
         if vertex_point is not None:
             normals = normals[vertex_point]
     uvs, colors = _vertex_attributes(raw, n_vertices, gather)
-    return _arrays(positions, normals, uvs, colors, tris, tri_face)
+    arrays = _arrays(positions, normals, uvs, colors, tris, tri_face)
+    arrays.subdivided = raw.subdivided
+    return arrays
 
 
 def _batch(raws: list[_Raw]) -> list[MeshArrays | None]:
@@ -353,7 +357,8 @@ def _batch(raws: list[_Raw]) -> list[MeshArrays | None]:
             if "alpha" in raw.attrs:
                 colors[p0:p1, 3] = gather(*raw.attrs["alpha"])[:, 0]
         out.append(MeshArrays(positions=positions[p0:p1], normals=normals, uvs=uvs[p0:p1],
-                              colors=colors[p0:p1], indices=local_tris[a:b], tri_face=local_face[a:b]))
+                              colors=colors[p0:p1], indices=local_tris[a:b], tri_face=local_face[a:b],
+                              subdivided=raw.subdivided))
     return out
 
 
