@@ -4,7 +4,8 @@
 // this pixel's cell, each tested against the pixel before it is shaded. With VOLUMES the
 // sphere lights were already summed by the light-volume draw into u_accumulated.
 // COUNT_ONLY writes the number of lights that reach the pixel instead (for k_mean); FLOOR
-// shades every listed light without the test (the benchmark's floor).
+// shades every listed light without the test (the benchmark's floor). REFINED reads the
+// lists of tile quarters (tiled mode, see light_refine.comp) instead of the cells'.
 #include "common/scene.glsl"
 #include "common/surface.glsl"
 #include "common/gbuffer.glsl"
@@ -33,23 +34,28 @@ void main() {
     out_color = vec4(shade_distant(s, V) + ambient + texelFetch(u_accumulated, px, 0).rgb, 1.0);
 #else
     float depth = -(u_view * vec4(s.position, 1.0)).z;
-#if COUNT_ONLY
+#if REFINED
+    CellRange range = sub_ranges[sub_index(px)];
+#define LIST sub_lights
+#else
     CellRange range = cell_ranges[cell_index(px / TILE_SIZE, slice_of(depth))];
+#define LIST cell_lights
+#endif
+#if COUNT_ONLY
     uint reached = 0u;
     for (uint i = 0u; i < range.count; ++i) {
-        reached += light_reaches(lights[cell_lights[range.offset + i]], s.position) ? 1u : 0u;
+        reached += light_reaches(lights[LIST[range.offset + i]], s.position) ? 1u : 0u;
     }
     out_color = vec4(float(reached), 0.0, 0.0, 1.0);
 #else
     Shading p = prepare_shading(s, normalize(u_camera_position - s.position));
     vec3 color = s.emissive + ambient_term(s) * occlusion_at(px);
-    CellRange range = cell_ranges[cell_index(px / TILE_SIZE, slice_of(depth))];
     uint distant = uint(u_distant_count);
     // one loop for the distant lights and the cell's list: a second copy of the BRDF in a
     // second loop costs llvmpipe about 16 ms a 1080p frame even when it runs no iteration
     for (uint i = 0u; i < distant + range.count; ++i) {
         bool is_distant = i < distant;
-        Light light = lights[is_distant ? i : cell_lights[range.offset + i - distant]];
+        Light light = lights[is_distant ? i : LIST[range.offset + i - distant]];
 #if FLOOR
         color += shade_prepared(p, s.position, light);  // the benchmark's floor: every light reaches
 #else

@@ -1,11 +1,14 @@
 #version 430
 // Per screen tile, the view-depth range of the covered pixels (empty tiles get min > max) and
-// the mask of occupied depth bins.
+// the mask of occupied depth bins; for tiled shading also the view-space box of each
+// quarter's pixels (light_refine.comp).
 // One invocation per tile: on llvmpipe a serial loop beats a shared-memory reduction.
 #include "common/light_grid.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
 uniform sampler2D u_depth;
+uniform mat4 u_inverse_projection;
+uniform vec2 u_size;
 
 void main() {
     ivec2 tile = ivec2(gl_GlobalInvocationID.xy);
@@ -23,6 +26,7 @@ void main() {
         }
     }
     int i = tile.y * u_tiles.x + tile.x;
+    for (int q = 0; q < 4; ++q) sub_boxes[i * 4 + q] = SubBox(vec4(1e30), vec4(-1e30));
     if (nearest == 0.0) {
         tile_depth[i] = TileDepth(vec2(1.0, 0.0), 0u, 0u);
         return;
@@ -32,6 +36,8 @@ void main() {
     vec2 range = vec2(view_depth(nearest) * (1.0 - DEPTH_MARGIN) - 1e-5,
                       view_depth(farthest) * (1.0 + DEPTH_MARGIN) + 1e-5);
     uint mask = 0u;
+    vec3 lo[4] = vec3[4](vec3(1e30), vec3(1e30), vec3(1e30), vec3(1e30));
+    vec3 hi[4] = vec3[4](vec3(-1e30), vec3(-1e30), vec3(-1e30), vec3(-1e30));
     for (int y = p0.y; y < p1.y; ++y) {
         for (int x = p0.x; x < p1.x; ++x) {
             float d = texelFetch(u_depth, ivec2(x, y), 0).r;
@@ -40,8 +46,19 @@ void main() {
                 // both neighbours of a pixel near a bin edge, for the same rounding reason
                 mask |= 1u << depth_bin(z * (1.0 - DEPTH_MARGIN), range);
                 mask |= 1u << depth_bin(z * (1.0 + DEPTH_MARGIN), range);
+#if SLICES == 1
+                vec4 v = u_inverse_projection * vec4((vec2(x, y) + 0.5) / u_size * 2.0 - 1.0, d, 1.0);
+                int q = ((y - p0.y) >= TILE_SIZE / 2 ? 2 : 0) + ((x - p0.x) >= TILE_SIZE / 2 ? 1 : 0);
+                lo[q] = min(lo[q], v.xyz / v.w);
+                hi[q] = max(hi[q], v.xyz / v.w);
+#endif
             }
         }
     }
     tile_depth[i] = TileDepth(range, mask, 0u);
+    for (int q = 0; q < 4; ++q) {
+        // widened like the depth range: the shading pass rebuilds positions a little differently
+        vec3 pad = DEPTH_MARGIN * max(abs(lo[q]), abs(hi[q])) + 1e-5;
+        sub_boxes[i * 4 + q] = SubBox(vec4(lo[q] - pad, 0.0), vec4(hi[q] + pad, 0.0));
+    }
 }

@@ -68,9 +68,11 @@ def test_mode_matches_fullscreen(field, mode):
         assert 0 < entries < 0.2 * cells * count  # the lists cull: far from every light everywhere
 
 
-def test_light_lists_count_every_light_that_reaches(ctx):
-    """Lights per pixel from the tiled lists equal a brute-force count over all lights from the
-    G-buffer positions: the lists miss no light that reaches a pixel."""
+@pytest.mark.parametrize("refined", [False, True])
+def test_light_lists_count_every_light_that_reaches(ctx, refined):
+    """Lights per pixel from the tiled lists (and from their quarter-tile refinement) equal a
+    brute-force count over all lights from the G-buffer positions: no list misses a light that
+    reaches a pixel."""
     from usdrender.bench_lights import LightingRig, lights_per_pixel
     from usdrender.passes.base import read_texture
     from usdrender.passes.gbuffer import world_positions
@@ -81,7 +83,11 @@ def test_light_lists_count_every_light_that_reaches(ctx):
     rig = LightingRig(ctx, scene, *SIZE)
     graph = rig.graph("tiled")
     graph.execute()
-    counted = lights_per_pixel(rig, graph.passes[-1])
+    grid = graph.passes[-1].grid
+    assert grid.refined
+    counted = lights_per_pixel(rig, graph.passes[-1], refined)
+    # the quarters' lists, each read by a quarter of a tile's pixels, hold fewer lights
+    assert grid.shaded_entries() < 0.9 * 4 * grid.pairs
     depth = read_texture(rig.frame.textures["gbuffer.depth"])
     P = world_positions(depth, np.linalg.inv(rig.frame.camera.view_projection))[depth[..., 0] > 0]
     lights = scene.lights
@@ -176,6 +182,34 @@ def test_saved_light_field_reads_back_to_the_same_scene(tmp_path):
     np.testing.assert_allclose(b.radius, a.radius, rtol=1e-6)
     np.testing.assert_allclose(back.camera.world, scene.camera.world, atol=1e-9)
     assert light_field(25, seed=5).lights.position.tolist() == a.position.tolist()  # seeded
+
+
+def test_tiled_without_room_for_quarter_lists_shades_the_tile_lists(ctx, monkeypatch):
+    """Where the quarter-tile lists would not fit a storage buffer, tiled shading reads the
+    tile lists instead, and gives the same image."""
+    from usdrender.bench_lights import LightingRig
+    from usdrender.passes import light_grid
+    from usdrender.scene.many_lights import light_field
+
+    rig = LightingRig(ctx, light_field(300, seed=5), *SIZE)
+    reference = rig.image("fullscreen")
+    refined = rig.image("tiled")
+    graph = rig.graph("tiled")
+    graph.execute()
+    pairs = graph.passes[-1].grid.pairs
+    rig.release_graph(graph)
+    monkeypatch.setattr(light_grid, "MAX_STORAGE_BYTES", 8 * pairs)  # tile lists fit, 4 x not
+    graph = rig.graph("tiled")
+    graph.execute()
+    assert not graph.passes[-1].grid.refined
+    from usdrender.passes.base import read_texture
+    unrefined = read_texture(rig.frame.textures["lighting"])
+    rig.release_graph(graph)
+    rig.release()
+    peak = reference[..., :3].max()
+    assert peak > 0
+    assert np.abs(refined - reference).max() < 1e-3 * peak
+    assert np.abs(unrefined - reference).max() < 1e-3 * peak
 
 
 def test_light_volume_polyhedron_contains_the_unit_sphere():

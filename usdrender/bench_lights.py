@@ -96,14 +96,15 @@ class LightingRig:
         self.gpu.release()
 
 
-def lights_per_pixel(rig: LightingRig, lighting) -> np.ndarray:
-    """Per covered pixel, how many lights reach it (from tiled lists, tested per pixel)."""
+def lights_per_pixel(rig: LightingRig, lighting, refined: bool = False) -> np.ndarray:
+    """Per covered pixel, how many lights reach it (from the tiled lists, or their quarter-tile
+    refinement, tested per pixel)."""
     from usdrender.passes.base import read_texture
 
     ctx, frame = rig.ctx, rig.frame
     target = ctx.texture(frame.size, 4, dtype="f4")
     fbo = ctx.framebuffer(color_attachments=[target])
-    prog = lighting.lists_program(frame, COUNT_ONLY=1)
+    prog = lighting.lists_program(frame, COUNT_ONLY=1, REFINED=int(refined))
     lighting.shade(frame, prog, fbo)
     counts = read_texture(target)
     for obj in (prog, fbo, target):
@@ -184,7 +185,8 @@ def time_mode(rig: LightingRig, mode: str, frames: int, floor: Floor) -> dict:
     for _ in range(frames):
         runs.append(graph.execute())
         floors.append(floor.run())
-    entries = rig.frame.stats.get("light_list_entries") if mode in ("tiled", "clustered") else None
+    grid = getattr(graph.passes[-1], "grid", None)
+    entries = grid.shaded_entries() if grid is not None else None
     rig.release_graph(graph)
     return {"gbuffer_ms": statistics.median(r.get("gbuffer", 0.0) for r in runs),
             "lighting_ms": statistics.median(r[name] for r in runs),

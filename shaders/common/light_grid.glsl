@@ -16,6 +16,16 @@ struct CellRange { uint offset; uint count; };
 layout(std430, binding = 4) buffer CellRanges { CellRange cell_ranges[]; };
 layout(std430, binding = 5) buffer CellLights { uint cell_lights[]; };
 
+// Tiled mode refines each tile's list per quarter (a sub-tile of TILE_SIZE / 2 pixels): the
+// view-space box of the quarter's pixels (from tile_depth.comp) against each listed light's
+// sphere. A quarter's list sits in its tile's slot of 4 x the tile's count, so no second
+// prefix sum is needed (light_refine.comp, passes/light_grid.py).
+struct SubBox { vec4 lo; vec4 hi; };  // view space; lo.x > hi.x: no covered pixel
+layout(std430, binding = 6) buffer SubBoxes { SubBox sub_boxes[]; };
+layout(std430, binding = 7) buffer SubRanges { CellRange sub_ranges[]; };
+layout(std430, binding = 8) buffer SubLights { uint sub_lights[]; };
+
+
 uniform ivec2 u_tiles;            // tiles across, down
 uniform vec2 u_slicing;           // near depth of slice 1, slices per e-fold of depth
 uniform mat4 u_view;
@@ -48,4 +58,11 @@ int cell_index(ivec2 tile, int slice) {
 float view_depth(float raw) {
     mat4 P = u_projection;
     return -(P[3][2] - raw * P[3][3]) / (raw * P[2][3] - P[2][2]);
+}
+
+// Index of the tile quarter holding pixel px (REFINED lists).
+int sub_index(ivec2 px) {
+    ivec2 tile = px / TILE_SIZE;
+    ivec2 q = (px / (TILE_SIZE / 2)) & 1;
+    return (tile.y * u_tiles.x + tile.x) * 4 + q.y * 2 + q.x;
 }

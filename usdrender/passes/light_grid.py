@@ -5,6 +5,8 @@ dispatches: the depth range of each tile (tile_depth.comp), a count of the spher
 cell and, after an exclusive prefix sum of the counts, the lists themselves (light_cull.comp,
 one invocation per light). The prefix sum of at most a few 10^5 counts runs in numpy between
 the two culling dispatches: it is the only read-back and sizes the list buffer exactly.
+Tiled shading then refines each tile's list per quarter tile (light_refine.comp): shading on
+llvmpipe costs what the lists hold, so tighter lists are the speed (README, Many lights).
 """
 
 from __future__ import annotations
@@ -23,6 +25,9 @@ from usdrender.passes.base import Frame, set_uniform
 TILE_DEPTH_BINDING = 3
 CELL_RANGES_BINDING = 4
 CELL_LIGHTS_BINDING = 5
+SUB_BOXES_BINDING = 6
+SUB_RANGES_BINDING = 7
+SUB_LIGHTS_BINDING = 8
 MAX_STORAGE_BYTES = 128 * 2**20  # GL_MAX_SHADER_STORAGE_BLOCK_SIZE on llvmpipe
 CULL_GROUP = 64  # local_size_x of light_cull.comp
 
@@ -53,24 +58,36 @@ class LightGrid:
         self.ranges = ctx.buffer(reserve=self.cells * 8)
         self.lists = ctx.buffer(reserve=4096)
         self.pairs = 0
+        # tiled shading refines each tile's list per quarter (light_refine.comp)
+        self.refine_program = compute(ctx, "light_refine.comp", self.defines) if slices == 1 else None
+        quarters = self.tiles[0] * self.tiles[1] * 4
+        self.sub_boxes = ctx.buffer(reserve=quarters * 32)
+        self.sub_ranges = ctx.buffer(reserve=quarters * 8)
+        self.sub_lists = ctx.buffer(reserve=4096)
+        self.refined = False
 
     def set_uniforms(self, prog: moderngl.Program | moderngl.ComputeShader, frame: Frame) -> None:
         set_uniform(prog, "u_tiles", self.tiles)
         set_uniform(prog, "u_slicing", slicing(frame, self.slices))
         set_uniform(prog, "u_view", gl_matrix(frame.camera.view))
         set_uniform(prog, "u_projection", gl_matrix(frame.camera.projection))
+        set_uniform(prog, "u_inverse_projection", gl_matrix(np.linalg.inv(frame.camera.projection)))
 
     def bind(self) -> None:
         self.tile_depth.bind_to_storage_buffer(TILE_DEPTH_BINDING)
         self.ranges.bind_to_storage_buffer(CELL_RANGES_BINDING)
         self.lists.bind_to_storage_buffer(CELL_LIGHTS_BINDING)
+        self.sub_boxes.bind_to_storage_buffer(SUB_BOXES_BINDING)
+        self.sub_ranges.bind_to_storage_buffer(SUB_RANGES_BINDING)
+        self.sub_lists.bind_to_storage_buffer(SUB_LIGHTS_BINDING)
 
     def build(self, frame: Frame, cutoff: float) -> None:
         ctx, scene = self.ctx, frame.scene
         scene.bind_storage()
         self.bind()
         frame.textures["gbuffer.depth"].use(0)
-        for prog in (self.depth_program, self.count_program, self.fill_program):
+        programs = (self.depth_program, self.count_program, self.fill_program, self.refine_program)
+        for prog in (p for p in programs if p is not None):
             self.set_uniforms(prog, frame)
             set_uniform(prog, "u_depth", 0)
             set_uniform(prog, "u_light_count", scene.light_count)
@@ -94,6 +111,20 @@ class LightGrid:
         if groups:
             self.fill_program.run(groups)
             ctx.memory_barrier()
+        # each quarter's list gets a slot the size of its tile's: 4 x the tile lists in all
+        self.refined = self.refine_program is not None and 16 * max(self.pairs, 1) <= MAX_STORAGE_BYTES
+        if self.refined:
+            self.sub_lists = self._grown(self.sub_lists, 16 * max(self.pairs, 1))
+            self.bind()
+            self.refine_program.run(math.ceil(2 * self.tiles[0] / 8), math.ceil(2 * self.tiles[1] / 8))
+            ctx.memory_barrier()
+
+    def shaded_entries(self) -> int:
+        """How many (pixel-group list, light) entries the shading pass reads: the quarter lists'
+        when refined (a read-back, for the benchmark's records), else the cells'."""
+        if not self.refined:
+            return self.pairs
+        return int(np.frombuffer(self.sub_ranges.read(), dtype=np.uint32)[1::2].sum(dtype=np.uint64))
 
     def fill_every_cell(self, light_indices: np.ndarray) -> None:
         """Every cell lists the same lights (the benchmark's floor)."""
@@ -103,6 +134,7 @@ class LightGrid:
         ranges[:, 1] = light_indices.size
         self.ranges.write(ranges.tobytes())
         self.pairs = light_indices.size * self.cells
+        self.refined = False
 
     def _reserve(self, entries: int) -> None:
         need = max(entries, 1) * 4
@@ -110,10 +142,16 @@ class LightGrid:
             raise InputError(f"light lists need {need / 2**20:.0f} MiB, more than a storage "
                               f"buffer holds ({MAX_STORAGE_BYTES >> 20} MiB); raise "
                               "lighting.cutoff or lighting.tile_size")
-        if self.lists.size < need:
-            self.lists.release()
-            self.lists = self.ctx.buffer(reserve=1 << (need - 1).bit_length())
+        self.lists = self._grown(self.lists, need)
+
+    def _grown(self, buffer: moderngl.Buffer, need: int) -> moderngl.Buffer:
+        if buffer.size >= need:
+            return buffer
+        buffer.release()
+        return self.ctx.buffer(reserve=1 << (need - 1).bit_length())
 
     def release(self) -> None:
-        for b in (self.tile_depth, self.ranges, self.lists):
-            b.release()
+        for b in (self.tile_depth, self.ranges, self.lists, self.sub_boxes, self.sub_ranges,
+                  self.sub_lists, self.refine_program):
+            if b is not None:
+                b.release()

@@ -132,14 +132,17 @@ class LightingPass(RenderPass):
         else:
             slices = self.params.slices if mode == "clustered" else 1
             self.grid = LightGrid(ctx, frame.size, self.params.tile_size, slices)
-            self.program = self.lists_program(frame)
+            # tiled mode reads the quarter-tile lists; the tile lists when those would not fit
+            self.program = self.lists_program(frame, REFINED=int(slices == 1))
+        self.unrefined: moderngl.Program | None = None
         self.vao = fullscreen_vao(ctx, self.program)
         self.fbo = ctx.framebuffer(color_attachments=[frame.textures["lighting"]])
 
     def lists_program(self, frame: Frame, **extra: object) -> moderngl.Program:
         """lighting_lists.frag for this mode's grid; ``extra`` defines select variants."""
         grid = self.grid.defines if self.grid else {"TILE_SIZE": 16, "SLICES": 1}
-        defines = {**self.defines, **grid, "VOLUMES": 0, "COUNT_ONLY": 0, "FLOOR": 0, **extra}
+        defines = {**self.defines, **grid, "VOLUMES": 0, "COUNT_ONLY": 0, "FLOOR": 0, "REFINED": 0,
+                   **extra}
         return program(frame.ctx, "fullscreen.vert", "lighting_lists.frag", defines)
 
     def execute(self, frame: Frame) -> None:
@@ -149,10 +152,15 @@ class LightingPass(RenderPass):
             apply_shading_uniforms(prog, self.params, frame)
             set_uniform(prog, "u_view_projection", gl_matrix(frame.camera.view_projection))
             self.volumes.draw(frame)
+        prog = self.program
         if self.grid:
             self.grid.build(frame, self.params.cutoff)
             frame.stats["light_list_entries"] = self.grid.pairs
-        self.shade(frame, self.program)
+            if self.grid.refine_program is not None and not self.grid.refined:
+                if self.unrefined is None:
+                    self.unrefined = self.lists_program(frame)
+                prog = self.unrefined
+        self.shade(frame, prog)
 
     def shade(self, frame: Frame, prog: moderngl.Program,
               target: moderngl.Framebuffer | None = None) -> None:
@@ -182,6 +190,6 @@ class LightingPass(RenderPass):
 
     def release(self) -> None:
         """Free the mode's buffers (the benchmark runs many modes on one context)."""
-        for obj in (self.grid, self.volumes, self.vao, self.fbo, self.program):
+        for obj in (self.grid, self.volumes, self.vao, self.fbo, self.program, self.unrefined):
             if obj is not None:
                 obj.release()
