@@ -12,13 +12,6 @@ layout(local_size_x = 64) in;
 uniform vec2 u_size;
 uniform float u_near;
 
-// View-space x (or y) at NDC coordinate n and view depth D: affine in D for a fixed n.
-float view_xy(int axis, float n, float D) {
-    mat4 P = u_projection;
-    float w = P[3][3] - P[2][3] * D;  // w of the point at z = -D
-    return (n * w + P[2][axis] * D - P[3][axis]) / P[axis][axis];
-}
-
 // Does the sphere (view-space centre c, squared radius r2) meet the box spanned by the
 // NDC rectangle lo..hi between view depths z0 and z1?
 bool meets(vec3 c, float r2, vec2 lo, vec2 hi, float z0, float z1) {

@@ -7,7 +7,6 @@
 
 layout(local_size_x = 8, local_size_y = 8) in;
 uniform sampler2D u_depth;
-uniform mat4 u_inverse_projection;
 uniform vec2 u_size;
 
 void main() {
@@ -36,29 +35,34 @@ void main() {
     vec2 range = vec2(view_depth(nearest) * (1.0 - DEPTH_MARGIN) - 1e-5,
                       view_depth(farthest) * (1.0 + DEPTH_MARGIN) + 1e-5);
     uint mask = 0u;
-    vec3 lo[4] = vec3[4](vec3(1e30), vec3(1e30), vec3(1e30), vec3(1e30));
-    vec3 hi[4] = vec3[4](vec3(-1e30), vec3(-1e30), vec3(-1e30), vec3(-1e30));
-    for (int y = p0.y; y < p1.y; ++y) {
-        for (int x = p0.x; x < p1.x; ++x) {
-            float d = texelFetch(u_depth, ivec2(x, y), 0).r;
-            if (d > 0.0) {
-                float z = view_depth(d);
-                // both neighbours of a pixel near a bin edge, for the same rounding reason
-                mask |= 1u << depth_bin(z * (1.0 - DEPTH_MARGIN), range);
-                mask |= 1u << depth_bin(z * (1.0 + DEPTH_MARGIN), range);
+    vec2 ndc_step = 2.0 / u_size;
+    // quarter by quarter, so each quarter's box stays in registers (no indexed local array)
+    for (int q = 0; q < 4; ++q) {
+        ivec2 a = p0 + ivec2(q & 1, q >> 1) * (TILE_SIZE / 2);
+        ivec2 b = min(a + TILE_SIZE / 2, p1);
+        vec3 lo = vec3(1e30), hi = vec3(-1e30);
+        for (int y = a.y; y < b.y; ++y) {
+            for (int x = a.x; x < b.x; ++x) {
+                float d = texelFetch(u_depth, ivec2(x, y), 0).r;
+                if (d > 0.0) {
+                    float z = view_depth(d);
+                    // both neighbours of a pixel near a bin edge, for the same rounding reason
+                    mask |= 1u << depth_bin(z * (1.0 - DEPTH_MARGIN), range);
+                    mask |= 1u << depth_bin(z * (1.0 + DEPTH_MARGIN), range);
 #if SLICES == 1
-                vec4 v = u_inverse_projection * vec4((vec2(x, y) + 0.5) / u_size * 2.0 - 1.0, d, 1.0);
-                int q = ((y - p0.y) >= TILE_SIZE / 2 ? 2 : 0) + ((x - p0.x) >= TILE_SIZE / 2 ? 1 : 0);
-                lo[q] = min(lo[q], v.xyz / v.w);
-                hi[q] = max(hi[q], v.xyz / v.w);
+                    vec2 ndc = (vec2(x, y) + 0.5) * ndc_step - 1.0;
+                    vec3 v = vec3(view_xy(0, ndc.x, z), view_xy(1, ndc.y, z), -z);
+                    lo = min(lo, v);
+                    hi = max(hi, v);
 #endif
+                }
             }
         }
+#if SLICES == 1
+        // widened like the depth range: the shading pass rebuilds positions a little differently
+        vec3 pad = DEPTH_MARGIN * max(abs(lo), abs(hi)) + 1e-5;
+        sub_boxes[i * 4 + q] = SubBox(vec4(lo - pad, 0.0), vec4(hi + pad, 0.0));
+#endif
     }
     tile_depth[i] = TileDepth(range, mask, 0u);
-    for (int q = 0; q < 4; ++q) {
-        // widened like the depth range: the shading pass rebuilds positions a little differently
-        vec3 pad = DEPTH_MARGIN * max(abs(lo[q]), abs(hi[q])) + 1e-5;
-        sub_boxes[i * 4 + q] = SubBox(vec4(lo[q] - pad, 0.0), vec4(hi[q] + pad, 0.0));
-    }
 }

@@ -60,6 +60,13 @@ float view_depth(float raw) {
     return -(P[3][2] - raw * P[3][3]) / (raw * P[2][3] - P[2][2]);
 }
 
+// View-space x (or y) at NDC coordinate n and view depth D: affine in D for a fixed n.
+float view_xy(int axis, float n, float D) {
+    mat4 P = u_projection;
+    float w = P[3][3] - P[2][3] * D;  // w of the point at z = -D
+    return (n * w + P[2][axis] * D - P[3][axis]) / P[axis][axis];
+}
+
 // Index of the tile quarter holding pixel px (REFINED lists).
 int sub_index(ivec2 px) {
     ivec2 tile = px / TILE_SIZE;

@@ -71,7 +71,6 @@ class LightGrid:
         set_uniform(prog, "u_slicing", slicing(frame, self.slices))
         set_uniform(prog, "u_view", gl_matrix(frame.camera.view))
         set_uniform(prog, "u_projection", gl_matrix(frame.camera.projection))
-        set_uniform(prog, "u_inverse_projection", gl_matrix(np.linalg.inv(frame.camera.projection)))
 
     def bind(self) -> None:
         self.tile_depth.bind_to_storage_buffer(TILE_DEPTH_BINDING)
