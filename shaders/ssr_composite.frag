@@ -1,7 +1,7 @@
 #version 430
 // Adds the traced reflections (brought to full resolution by depth, common/upsample.glsl)
 // to the HDR image, weighted by the material's Schlick Fresnel at n.v (UsdPreviewSurface's
-// F0/F90, common/brdf.glsl), the fades, a roughness fade and the material's occlusion.
+// F0/F90, common/brdf.glsl), the fades, a roughness fade and the surface's occlusion.
 #include "common/scene.glsl"
 #include "common/surface.glsl"
 #include "common/gbuffer.glsl"
@@ -10,6 +10,11 @@
 #include "common/upsample.glsl"
 
 uniform sampler2D u_albedo_roughness;
+#ifdef EXTENDED_GBUFFER
+// textured or primvar-driven specularColor, ior, occlusion (see passes/gbuffer.py)
+uniform sampler2D u_emissive_occlusion;
+uniform sampler2D u_specular_ior;
+#endif
 uniform sampler2D u_source;
 uniform sampler2D u_trace;  // rgb: reflected colour, a: fades (0: no hit)
 uniform int u_scale;
@@ -36,9 +41,17 @@ void main() {
     s.roughness = ar.a;
     vec3 f0, f90;
     Material m = materials[s.material];
-    s.specular = m.specular_workflow.rgb;  // the material's constants: not in the lean G-buffer
+#ifdef EXTENDED_GBUFFER
+    vec4 si = texelFetch(u_specular_ior, px, 0);
+    s.specular = si.rgb;
+    s.ior = si.a;
+    float occlusion = texelFetch(u_emissive_occlusion, px, 0).a;
+#else
+    s.specular = m.specular_workflow.rgb;  // the lean G-buffer: these are the material's constants
     s.ior = m.emissive_ior.w;
+    float occlusion = m.extra.x;
+#endif
     specular_colors(s, m, f0, f90);
     vec3 F = mix(f0, f90, schlick_fresnel(max(dot(s.normal, -normalize(s.position)), 0.0)));
-    out_hdr = vec4(base.rgb + F * fade * reflection.rgb * m.extra.x, base.a);  // constant occlusion
+    out_hdr = vec4(base.rgb + F * fade * reflection.rgb * occlusion, base.a);
 }

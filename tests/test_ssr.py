@@ -140,3 +140,38 @@ def test_ssr_without_lighting_is_a_graph_error(tmp_path):
     assert ("passes[2].ssr: pass ssr reads 'lighting', which no earlier pass produces; add a "
             "pass that produces it (forward or lighting) before ssr") in message
     assert "p.yaml:" in message
+
+
+def test_reflections_weigh_a_primvar_driven_specular_colour_like_the_constant(render_to, stage_dir):
+    """specularColor from a UsdPrimvarReader goes through the extended G-buffer; the reflection's
+    Fresnel weight must read it there, not the material's constant (the reader's fallback)."""
+    floor = {"diffuseColor": "(0.2, 0.2, 0.2)", "roughness": 0, "useSpecularWorkflow": 1,
+             "specularColor": "(0.6, 0.6, 0.6)"}
+    for name in ("constant", "primvar"):
+        (stage_dir / name).mkdir()
+    constant = _render(render_to, _stage(stage_dir / "constant", floor))
+    path = _stage(stage_dir / "primvar", floor)
+    text = path.read_text()
+    text = text.replace("color3f inputs:specularColor = (0.6, 0.6, 0.6)",
+                        "color3f inputs:specularColor.connect = </Looks/Floor/Tint.outputs:result>", 1)
+    text = text.replace('''            token outputs:surface
+        }''', '''            token outputs:surface
+        }
+        def Shader "Tint"
+        {
+            uniform token info:id = "UsdPrimvarReader_float3"
+            string inputs:varname = "tint"
+            float3 inputs:fallback = (0, 0, 0)
+            float3 outputs:result
+        }''', 1)
+    text = text.replace('def Mesh "Floor" (prepend apiSchemas = ["MaterialBindingAPI"]) {',
+                        'def Mesh "Floor" (prepend apiSchemas = ["MaterialBindingAPI"]) {\n'
+                        '    color3f[] primvars:tint = [(0.6, 0.6, 0.6)] (interpolation = "constant")', 1)
+    assert "primvars:tint" in text and "Tint.outputs:result" in text
+    path.write_text(text)
+    driven = _render(render_to, path)
+    floor_px = _floor(constant) & (constant["ssr"][..., 3] > 0.5)
+    assert floor_px.sum() > 500
+    added = (constant["transparent"] - constant["lighting"])[floor_px]
+    assert added.max() > 0.02  # the reflections are there and strong enough to compare
+    np.testing.assert_allclose((driven["transparent"] - driven["lighting"])[floor_px], added, atol=2e-3)
