@@ -3,7 +3,8 @@
 // rectangle bounds the tiles it visits, the tile's depth range and the cell's view-space box
 // reject the rest, so the work is proportional to the (light, cell) pairs found rather than
 // cells x lights. Run twice: COUNT_PASS 1 counts per cell; after an exclusive prefix sum
-// of the counts (offsets), COUNT_PASS 0 writes the light indices.
+// of the counts (offsets), COUNT_PASS 0 writes the light indices. Once a frame has sized
+// them, later frames run COUNT_PASS 0 alone into fixed slots per cell (u_capacity).
 #include "common/scene.glsl"
 #include "common/light_range.glsl"
 #include "common/light_grid.glsl"
@@ -11,6 +12,7 @@
 layout(local_size_x = 64) in;
 uniform vec2 u_size;
 uniform float u_near;
+uniform uint u_capacity;  // lights a cell's slot holds (one-pass culling); 0: exact lists
 
 // Does the sphere (view-space centre c, squared radius r2) meet the box spanned by the
 // NDC rectangle lo..hi between view depths z0 and z1?
@@ -34,7 +36,8 @@ void add(int cell, uint light) {
     atomicAdd(cell_ranges[cell].count, 1u);
 #else
     uint slot = atomicAdd(cell_ranges[cell].count, 1u);
-    cell_lights[cell_ranges[cell].offset + slot] = light;
+    // one-pass culling into fixed slots counts past a full slot (the caller then redoes it)
+    if (u_capacity == 0u || slot < u_capacity) cell_lights[cell_ranges[cell].offset + slot] = light;
 #endif
 }
 

@@ -212,6 +212,30 @@ def test_tiled_without_room_for_quarter_lists_shades_the_tile_lists(ctx, monkeyp
     assert np.abs(unrefined - reference).max() < 1e-3 * peak
 
 
+@pytest.mark.parametrize("mode", ["tiled", "clustered"])
+def test_later_frames_cull_in_one_pass_and_redo_an_overflowing_one(ctx, mode):
+    """After the first frame sizes per-cell slots, frames cull in one pass; a frame whose lists
+    outgrow the slots is redone exactly. Every frame gives the fullscreen image."""
+    from usdrender.bench_lights import LightingRig
+    from usdrender.passes.base import read_texture
+    from usdrender.scene.many_lights import light_field
+
+    rig = LightingRig(ctx, light_field(300, seed=11), *SIZE)
+    reference = rig.image("fullscreen")
+    peak = reference[..., :3].max()
+    graph = rig.graph(mode)
+    grid = graph.passes[-1].grid
+    for frame in range(3):
+        if frame == 2:
+            grid.capacity = 2  # slots too small: this frame overflows and is redone
+        graph.execute()
+        assert grid.capacity > (0 if frame == 0 else 2)
+        got = read_texture(rig.frame.textures["lighting"])
+        assert np.abs(got - reference).max() < 1e-3 * peak, f"frame {frame}"
+    rig.release_graph(graph)
+    rig.release()
+
+
 def test_light_volume_polyhedron_contains_the_unit_sphere():
     from usdrender.passes.light_volumes import icosphere
 

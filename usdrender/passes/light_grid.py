@@ -1,10 +1,11 @@
 """Per-cell light lists built on the GPU for tiled and clustered shading.
 
-Cells are screen tiles times exponential view-depth slices (one slice: tiled). Three compute
-dispatches: the depth range of each tile (tile_depth.comp), a count of the sphere lights per
-cell and, after an exclusive prefix sum of the counts, the lists themselves (light_cull.comp,
-one invocation per light). The prefix sum of at most a few 10^5 counts runs in numpy between
-the two culling dispatches: it is the only read-back and sizes the list buffer exactly.
+Cells are screen tiles times exponential view-depth slices (one slice: tiled). The depth range
+of each tile (tile_depth.comp), then per light (light_cull.comp, one invocation each) the cells
+it meets. The first frame counts per cell, takes an exclusive prefix sum of the counts in
+numpy (sizing the list buffer exactly) and writes the lists; later frames write straight into
+per-cell slots as long as the previous frame's longest list, with room to spare, and redo the
+frame the exact way when a slot overflows (the counts read back are exact either way).
 Tiled shading then refines each tile's list per quarter tile (light_refine.comp): shading on
 llvmpipe costs what the lists hold, so tighter lists are the speed (README, Many lights).
 """
@@ -65,6 +66,8 @@ class LightGrid:
         self.sub_ranges = ctx.buffer(reserve=quarters * 8)
         self.sub_lists = ctx.buffer(reserve=4096)
         self.refined = False
+        self.capacity = 0  # lights a cell's slot holds in one-pass culling; 0: not sized yet
+        self._slots: tuple[int, bytes] = (0, b"")
 
     def set_uniforms(self, prog: moderngl.Program | moderngl.ComputeShader, frame: Frame) -> None:
         set_uniform(prog, "u_tiles", self.tiles)
@@ -96,27 +99,58 @@ class LightGrid:
             set_uniform(prog, "u_near", float(frame.camera.near))
         self.depth_program.run(math.ceil(self.tiles[0] / 8), math.ceil(self.tiles[1] / 8))
         ctx.memory_barrier()
-        self.ranges.clear()
         groups = math.ceil((scene.light_count - scene.distant_count) / CULL_GROUP)
-        if groups:
-            self.count_program.run(groups)
-            ctx.memory_barrier()
-        counts = np.frombuffer(self.ranges.read(), dtype=np.uint32)[1::2]
+        slots = self.cells * self.capacity
+        if self.capacity and 4 * slots <= MAX_STORAGE_BYTES:
+            # One culling pass into slots of `capacity` lights a cell, the previous frame's
+            # longest list with room to spare; its counts are exact even where a slot
+            # overflows, and then serve the two-pass path below.
+            self.lists = self._grown(self.lists, 4 * slots)
+            self.ranges.write(self._slot_ranges())
+            self.bind()
+            set_uniform(self.fill_program, "u_capacity", self.capacity)
+            if groups:
+                self.fill_program.run(groups)
+                ctx.memory_barrier()
+            counts = np.frombuffer(self.ranges.read(), dtype=np.uint32)[1::2]
+            fits = int(counts.max(initial=0)) <= self.capacity
+        else:
+            self.ranges.clear()
+            if groups:
+                self.count_program.run(groups)
+                ctx.memory_barrier()
+            counts = np.frombuffer(self.ranges.read(), dtype=np.uint32)[1::2]
+            fits = False
         self.pairs = int(counts.sum(dtype=np.uint64))
-        self._reserve(self.pairs)
-        offsets = np.concatenate([[0], np.cumsum(counts, dtype=np.uint64)[:-1]]).astype(np.uint32)
-        self.ranges.write(np.stack([offsets, np.zeros_like(offsets)], axis=1).tobytes())
-        self.bind()  # the list buffer may have grown
-        if groups:
-            self.fill_program.run(groups)
-            ctx.memory_barrier()
-        # each quarter's list gets a slot the size of its tile's: 4 x the tile lists in all
-        self.refined = self.refine_program is not None and 16 * max(self.pairs, 1) <= MAX_STORAGE_BYTES
+        if not fits:
+            # exact lists from the counts (the prefix sum sizes the buffer), then room for
+            # the next frames' lists
+            self._reserve(self.pairs)
+            offsets = np.concatenate([[0], np.cumsum(counts, dtype=np.uint64)[:-1]]).astype(np.uint32)
+            self.ranges.write(np.stack([offsets, np.zeros_like(offsets)], axis=1).tobytes())
+            self.bind()  # the list buffer may have grown
+            set_uniform(self.fill_program, "u_capacity", 0)
+            if groups:
+                self.fill_program.run(groups)
+                ctx.memory_barrier()
+            self.capacity = 1 << int(counts.max(initial=0) * 5 // 4).bit_length()
+            extent = 4 * max(self.pairs, 1)
+        else:
+            extent = 4 * slots
+        # each quarter's list gets a slot the size of its tile's: 4 x the tile lists' extent
+        self.refined = self.refine_program is not None and 4 * extent <= MAX_STORAGE_BYTES
         if self.refined:
-            self.sub_lists = self._grown(self.sub_lists, 16 * max(self.pairs, 1))
+            self.sub_lists = self._grown(self.sub_lists, 4 * extent)
             self.bind()
             self.refine_program.run(math.ceil(2 * self.tiles[0] / 8), math.ceil(2 * self.tiles[1] / 8))
             ctx.memory_barrier()
+
+    def _slot_ranges(self) -> bytes:
+        """(offset, 0) per cell for slots of `capacity` lights, made once per capacity."""
+        if self._slots[0] != self.capacity:
+            offsets = np.arange(self.cells, dtype=np.uint32) * np.uint32(self.capacity)
+            self._slots = (self.capacity, np.stack([offsets, np.zeros_like(offsets)], axis=1).tobytes())
+        return self._slots[1]
 
     def shaded_entries(self) -> int:
         """How many (pixel-group list, light) entries the shading pass reads: the quarter lists'
