@@ -30,8 +30,12 @@ void main() {
         ivec2 q = clamp(ao_px + u_direction * i, ivec2(0), hi);
         float dq = texelFetch(u_depth, q * u_scale, 0).r;
         if (dq <= 0.0) continue;
-        float w = max(0.0, 1.0 - abs(view_z(dq) - z) / (0.05 * abs(z)))
-                  * pow(max(dot(normal_at(q * u_scale), n), 0.0), 16.0);
+        // (n.n_q)^16 by squaring: pow() is exp2(16 log2 x) on llvmpipe, per tap
+        float c = max(dot(normal_at(q * u_scale), n), 0.0);
+        c *= c;
+        c *= c;
+        c *= c;
+        float w = max(0.0, 1.0 - abs(view_z(dq) - z) / (0.05 * abs(z))) * c * c;
         sum += w * texelFetch(u_ao, q, 0).r;
         weight += w;
     }

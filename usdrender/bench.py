@@ -94,7 +94,8 @@ def frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: i
     if result["post_ratio"] is not None:
         console.print(f"ssao + ssr + bloom = {result['post_ratio']:.2f} x (gbuffer + lighting)")
     gbuffer = result["gbuffer_bytes_per_pixel"]
-    console.print(f"G-buffer: {gbuffer if gbuffer else 'none'} bytes/pixel; peak RSS "
+    layout = f"{gbuffer} bytes/pixel" if gbuffer else "none (forward)"
+    console.print(f"G-buffer: {layout}; peak RSS "
                   f"{result['peak_rss_mib']:.0f} MiB; {result['gl_renderer']}", soft_wrap=True)
     if json_path:
         Path(json_path).parent.mkdir(parents=True, exist_ok=True)
