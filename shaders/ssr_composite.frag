@@ -15,7 +15,6 @@ uniform sampler2D u_albedo_roughness;
 uniform sampler2D u_emissive_occlusion;
 uniform sampler2D u_specular_ior;
 #endif
-uniform sampler2D u_source;
 uniform sampler2D u_trace;  // rgb: reflected colour, a: fades (0: no hit)
 uniform int u_scale;
 uniform float u_max_roughness;
@@ -23,17 +22,18 @@ uniform float u_max_roughness;
 out vec4 out_hdr;
 
 void main() {
+    // The pass has copied the source image here; this adds the reflection (blending ONE, ONE)
+    // and discards pixels that get none: llvmpipe skips a block whose pixels all discard.
     ivec2 px = ivec2(gl_FragCoord.xy);
-    vec4 base = texelFetch(u_source, px, 0);
-    out_hdr = base;
     float d = texelFetch(u_depth, px, 0).r;
-    if (d <= 0.0) return;
+    if (d <= 0.0) discard;
     vec4 ar = texelFetch(u_albedo_roughness, px, 0);
     float rough_fade = 1.0 - smoothstep(0.5 * u_max_roughness, u_max_roughness, ar.a);
-    if (rough_fade <= 0.0) return;
+    if (rough_fade <= 0.0) discard;
     float z = view_z(d);
     vec4 reflection = upsample(u_trace, u_depth, px, u_scale, z);
     float fade = reflection.a * rough_fade;
+    if (fade <= 0.0) discard;
     Surface s;
     s.position = view_position(px);
     s.normal = view_normal(px, s.metallic, s.material);
@@ -53,5 +53,5 @@ void main() {
 #endif
     specular_colors(s, m, f0, f90);
     vec3 F = mix(f0, f90, schlick_fresnel(max(dot(s.normal, -normalize(s.position)), 0.0)));
-    out_hdr = vec4(base.rgb + F * fade * reflection.rgb * occlusion, base.a);
+    out_hdr = vec4(F * fade * reflection.rgb * occlusion, 0.0);
 }

@@ -59,6 +59,7 @@ class SsrPass(RenderPass):
         self.composite_vao = ctx.vertex_array(self.composite, [])
         self.trace_fbo = ctx.framebuffer(color_attachments=[self.trace_colour])
         self.fbo = ctx.framebuffer(color_attachments=[frame.textures["hdr.ssr"]])
+        self.source_fbo = ctx.framebuffer(color_attachments=[frame.textures[self.params.source]])
         self.upsample = program(ctx, "fullscreen.vert", "depth_upsample.frag")
 
     def _bind(self, prog, frame: Frame) -> int:
@@ -83,6 +84,7 @@ class SsrPass(RenderPass):
         self.trace_fbo.use()
         ctx.viewport = (0, 0, *self.trace_colour.size)
         self.trace_vao.render(vertices=3)
+        ctx.copy_framebuffer(self.fbo, self.source_fbo)  # the composite adds onto the source
         unit = self._bind(self.composite, frame)
         self.trace_colour.use(unit)
         set_uniform(self.composite, "u_trace", unit)
@@ -94,7 +96,10 @@ class SsrPass(RenderPass):
         frame.scene.bind_storage()
         self.fbo.use()
         ctx.viewport = (0, 0, frame.width, frame.height)
+        ctx.enable_only(moderngl.BLEND)
+        ctx.blend_func = moderngl.ONE, moderngl.ONE
         self.composite_vao.render(vertices=3)
+        ctx.enable_only(moderngl.NOTHING)
 
     def read_aov(self, name: str, frame: Frame) -> Aov:
         """The traced colour and hit mask at full resolution, upsampled by depth as the
