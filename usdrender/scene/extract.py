@@ -129,10 +129,13 @@ class _Walker:
         for prim in it:
             if prim.IsA(UsdGeom.Imageable):
                 img = UsdGeom.Imageable(prim)
-                # an unauthored purpose is the parent's, which was kept: only authored ones
-                # can exclude a subtree (ComputePurpose walks the ancestors, so ask it then)
-                if img.GetVisibilityAttr().Get(self.time) == UsdGeom.Tokens.invisible or (
-                        img.GetPurposeAttr().HasAuthoredValue() and
+                names = prim.GetAuthoredPropertyNames()
+                # unauthored visibility is inherited and an unauthored purpose is the parent's,
+                # both of which were kept: only authored ones can exclude a subtree
+                # (ComputePurpose walks the ancestors, so ask it then)
+                if ("visibility" in names and
+                        img.GetVisibilityAttr().Get(self.time) == UsdGeom.Tokens.invisible) or (
+                        "purpose" in names and img.GetPurposeAttr().HasAuthoredValue() and
                         str(img.ComputePurpose()) not in self.purposes):
                     it.PruneChildren()
                     continue

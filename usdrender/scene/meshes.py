@@ -191,15 +191,22 @@ def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primv
     if len(points) == 0 or counts.size == 0 or indices.size == 0:
         return None
     # NaN points and indices that do not fit are found by _problems(), for many meshes at once
-    left = mesh.GetOrientationAttr().Get(time) == UsdGeom.Tokens.leftHanded
     n_points, n_faces, n_corners = len(points), counts.size, indices.size
+    # one call for what is authored: the schema's fallbacks for the rest, without a Get each
+    # (these calls are most of the per-mesh time in scenes of many small meshes)
+    names = set(mesh.GetPrim().GetAuthoredPropertyNames())
+    left = "orientation" in names and mesh.GetOrientationAttr().Get(time) == UsdGeom.Tokens.leftHanded
 
     attrs: dict[str, tuple[np.ndarray, str]] = {}
-    # subdivision surfaces ignore authored normals (UsdGeomMesh); their cage gets smooth ones
-    subdivided = mesh.GetSubdivisionSchemeAttr().Get(time) != UsdGeom.Tokens.none
+    # subdivision surfaces ignore authored normals (UsdGeomMesh); their cage gets smooth ones;
+    # unauthored, the scheme is the schema's fallback, catmullClark
+    subdivided = "subdivisionScheme" not in names or \
+        mesh.GetSubdivisionSchemeAttr().Get(time) != UsdGeom.Tokens.none
     uv_names = tuple(dict.fromkeys((uv_primvar, "st", "st0", "UVMap")))
+    has_primvars = any(n.startswith("primvars:") for n in names)
     authored = {pv.GetPrimvarName(): pv
-                for pv in UsdGeom.PrimvarsAPI(mesh.GetPrim()).GetPrimvarsWithAuthoredValues()}
+                for pv in UsdGeom.PrimvarsAPI(mesh.GetPrim()).GetPrimvarsWithAuthoredValues()
+                } if has_primvars else {}
     width = {"uvs": 2, "alpha": 1}
     for key, names in (("normals", ("normals",)), ("uvs", uv_names),
                        ("colors", (color.rgb,) if color.rgb else ()),
@@ -208,7 +215,7 @@ def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primv
             continue
         for name in names:
             found = _primvar(authored, name, time, width.get(key, 3))
-            if found is None and key == "normals":
+            if found is None and key == "normals" and "normals" in names:
                 raw = as_vectors(mesh.GetNormalsAttr().Get(time), 3)
                 if raw is not None and len(raw):
                     found = (raw, str(mesh.GetNormalsInterpolation()))
