@@ -2,13 +2,51 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
 import textwrap
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED_ASSETS = REPO.parent / "shared" / "assets"
+
+
+def _shared_assets() -> Path:
+    """The project's shared test assets: $USDRENDER_SHARED_ASSETS, else shared/assets beside
+    this checkout, else beside the checkout a local clone was made from (a fresh clone in a
+    temporary folder has no shared/ beside it)."""
+    if os.environ.get("USDRENDER_SHARED_ASSETS"):
+        return Path(os.environ["USDRENDER_SHARED_ASSETS"])
+    candidates = [REPO.parent / "shared" / "assets"]
+    try:
+        origin = subprocess.run(["git", "-C", str(REPO), "config", "--get", "remote.origin.url"],
+                                capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        origin = ""
+    if origin and "://" not in origin and Path(origin).is_dir():
+        candidates.append(Path(origin).resolve().parent / "shared" / "assets")
+    return next((c for c in candidates if c.is_dir()), candidates[0])
+
+
+SHARED_ASSETS = _shared_assets()
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests marked ``assets`` need SHARED_ASSETS. Where it is missing: under CI (``$CI`` set)
+    the run stops with one clear message, since CI must test them; elsewhere they are skipped
+    with that message."""
+    if SHARED_ASSETS.is_dir():
+        return
+    reason = (f"shared test assets not found at {SHARED_ASSETS}: put shared/ beside the checkout "
+              "or set USDRENDER_SHARED_ASSETS")
+    if os.environ.get("CI"):
+        raise pytest.UsageError(reason)
+    for item in items:
+        if item.get_closest_marker("assets"):
+            item.add_marker(pytest.mark.skip(reason=reason))
+
+
 DEFAULT_SCENE = REPO / "scenes" / "default.usda"
 
 
@@ -19,13 +57,34 @@ def write_stage(folder: Path, body: str, name: str = "stage.usda", up_axis: str 
     return path
 
 
-def preview_material(name: str, **inputs) -> str:
-    """A UsdPreviewSurface Material prim as usda text."""
-    lines = []
+COLOUR_INPUTS = ("diffuseColor", "emissiveColor", "specularColor")
+
+
+def _input_type(name: str) -> str:
+    if name in COLOUR_INPUTS:
+        return "color3f"
+    return "int" if name == "useSpecularWorkflow" else "float"
+
+
+def preview_material(name: str, readers: dict | None = None, **inputs) -> str:
+    """A UsdPreviewSurface Material prim (under /Looks) as usda text. ``readers``: input ->
+    (varname, fallback or None) for a UsdPrimvarReader_float3 on colour inputs and a
+    UsdPrimvarReader_float on the others."""
+    lines, nodes = [], []
     for key, value in inputs.items():
-        kind = {"diffuseColor": "color3f", "emissiveColor": "color3f", "specularColor": "color3f",
-                "useSpecularWorkflow": "int"}.get(key, "float")
-        lines.append(f"            {kind} inputs:{key} = {value}")
+        lines.append(f"            {_input_type(key)} inputs:{key} = {value}")
+    for i, (key, (varname, fallback)) in enumerate((readers or {}).items()):
+        kind = "float3" if key in COLOUR_INPUTS else "float"
+        lines.append(f"            {_input_type(key)} inputs:{key}.connect = "
+                     f"</Looks/{name}/Reader{i}.outputs:result>")
+        fb = f"\n            {kind} inputs:fallback = {fallback}" if fallback is not None else ""
+        nodes.append(f'''
+        def Shader "Reader{i}"
+        {{
+            uniform token info:id = "UsdPrimvarReader_{kind}"
+            string inputs:varname = "{varname}"{fb}
+            {kind} outputs:result
+        }}''')
     body = "\n".join(lines)
     return f'''
     def Material "{name}"
@@ -36,7 +95,7 @@ def preview_material(name: str, **inputs) -> str:
             uniform token info:id = "UsdPreviewSurface"
 {body}
             token outputs:surface
-        }}
+        }}{"".join(nodes)}
     }}
 '''
 

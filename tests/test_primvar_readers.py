@@ -8,7 +8,7 @@ import re
 
 import numpy as np
 import pytest
-from conftest import SHARED_ASSETS, write_stage
+from conftest import SHARED_ASSETS, preview_material, write_stage
 
 from usdrender.output.images import channels_by_name
 from usdrender.scene import extract_scene, open_stage, resolve_time
@@ -16,7 +16,6 @@ from usdrender.scene.types import PRIMVAR_A, PRIMVAR_RGB
 
 RGB = ("R", "G", "B")
 RGBA = ("R", "G", "B", "A")
-COLOUR_INPUTS = ("diffuseColor", "emissiveColor", "specularColor")
 # an orthographic camera 4 units across: pixel (row, col) of a 32x32 image sees
 # x = (col + 0.5) / 8 - 2, y = 2 - (row + 0.5) / 8
 ORTHO = '''
@@ -54,43 +53,8 @@ def DistantLight "Sun" {
 '''
 
 
-def _type(name: str) -> str:
-    if name in COLOUR_INPUTS:
-        return "color3f"
-    return "int" if name == "useSpecularWorkflow" else "float"
-
-
 def material(name: str, constants: dict | None = None, readers: dict | None = None) -> str:
-    """A UsdPreviewSurface under /Looks; ``readers``: input -> (varname, fallback or None) for
-    a UsdPrimvarReader_float3 on colour inputs and a UsdPrimvarReader_float on float inputs."""
-    lines, nodes = [], []
-    for key, value in (constants or {}).items():
-        lines.append(f"            {_type(key)} inputs:{key} = {value}")
-    for i, (key, (varname, fallback)) in enumerate((readers or {}).items()):
-        kind = "float3" if key in COLOUR_INPUTS else "float"
-        lines.append(f"            {_type(key)} inputs:{key}.connect = "
-                     f"</Looks/{name}/Reader{i}.outputs:result>")
-        fb = f"\n            {kind} inputs:fallback = {fallback}" if fallback is not None else ""
-        nodes.append(f'''
-        def Shader "Reader{i}"
-        {{
-            uniform token info:id = "UsdPrimvarReader_{kind}"
-            string inputs:varname = "{varname}"{fb}
-            {kind} outputs:result
-        }}''')
-    body = "\n".join(lines)
-    return f'''
-    def Material "{name}"
-    {{
-        token outputs:surface.connect = </Looks/{name}/Surface.outputs:surface>
-        def Shader "Surface"
-        {{
-            uniform token info:id = "UsdPreviewSurface"
-{body}
-            token outputs:surface
-        }}{"".join(nodes)}
-    }}
-'''
+    return preview_material(name, readers, **(constants or {}))
 
 
 def looks(*materials: str) -> str:
@@ -476,6 +440,7 @@ def PointInstancer "Field" {
         np.testing.assert_allclose(lit[16, col], (0.5, 1, 0.25), rtol=2e-3)
 
 
+@pytest.mark.assets
 def test_openusd_connected_scalar_roughness(render_to):
     """testPreviewSurfaceConnectedScalar: six referenced spheres whose roughness comes from a
     scalar ``float primvars:roughness`` (0, 0.2, ..., 1) through a UsdPrimvarReader_float."""

@@ -282,6 +282,7 @@ def test_missing_broken_and_empty_stages(stage_dir):
         _scene(empty)
 
 
+@pytest.mark.assets
 @pytest.mark.parametrize("name", ["meshes/5_face/5_face.usda", "meshes/normals_types/normalsTypes.usda",
                                   "meshes/mixed_faceVertexCounts/mixed.usda",
                                   "meshes/doubleSided/doubleSided_quad.usda"])

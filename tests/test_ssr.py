@@ -150,24 +150,14 @@ def test_reflections_weigh_a_primvar_driven_specular_colour_like_the_constant(re
     for name in ("constant", "primvar"):
         (stage_dir / name).mkdir()
     constant = _render(render_to, _stage(stage_dir / "constant", floor))
-    path = _stage(stage_dir / "primvar", floor)
-    text = path.read_text()
-    text = text.replace("color3f inputs:specularColor = (0.6, 0.6, 0.6)",
-                        "color3f inputs:specularColor.connect = </Looks/Floor/Tint.outputs:result>", 1)
-    text = text.replace('''            token outputs:surface
-        }''', '''            token outputs:surface
-        }
-        def Shader "Tint"
-        {
-            uniform token info:id = "UsdPrimvarReader_float3"
-            string inputs:varname = "tint"
-            float3 inputs:fallback = (0, 0, 0)
-            float3 outputs:result
-        }''', 1)
-    text = text.replace('def Mesh "Floor" (prepend apiSchemas = ["MaterialBindingAPI"]) {',
-                        'def Mesh "Floor" (prepend apiSchemas = ["MaterialBindingAPI"]) {\n'
-                        '    color3f[] primvars:tint = [(0.6, 0.6, 0.6)] (interpolation = "constant")', 1)
-    assert "primvars:tint" in text and "Tint.outputs:result" in text
+    driven_floor = {k: v for k, v in floor.items() if k != "specularColor"}
+    driven_floor["readers"] = {"specularColor": ("tint", "(0, 0, 0)")}
+    path = _stage(stage_dir / "primvar", driven_floor)
+    text = path.read_text().replace(
+        'def Mesh "Floor" (prepend apiSchemas = ["MaterialBindingAPI"]) {',
+        'def Mesh "Floor" (prepend apiSchemas = ["MaterialBindingAPI"]) {\n'
+        '    color3f[] primvars:tint = [(0.6, 0.6, 0.6)] (interpolation = "constant")', 1)
+    assert "primvars:tint" in text and "UsdPrimvarReader_float3" in text
     path.write_text(text)
     driven = _render(render_to, path)
     floor_px = _floor(constant) & (constant["ssr"][..., 3] > 0.5)

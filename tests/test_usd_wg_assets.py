@@ -11,6 +11,8 @@ from conftest import SHARED_ASSETS
 
 from usdrender.output.images import channels_by_name
 
+pytestmark = pytest.mark.assets
+
 SCHEMA_TESTS = SHARED_ASSETS / "usd-wg" / "schemaTests" / "usdGeom"
 # stage, screenshot, least intersection-over-union of the covered pixels
 CASES = [
