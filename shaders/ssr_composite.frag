@@ -8,13 +8,9 @@
 #include "common/brdf.glsl"
 #include "common/view_space.glsl"
 #include "common/upsample.glsl"
+#include "common/gbuffer_inputs.glsl"
 
 uniform sampler2D u_albedo_roughness;
-#ifdef EXTENDED_GBUFFER
-// textured or primvar-driven specularColor, ior, occlusion (see passes/gbuffer.py)
-uniform sampler2D u_emissive_occlusion;
-uniform sampler2D u_specular_ior;
-#endif
 uniform sampler2D u_trace;  // rgb: reflected colour, a: fades (0: no hit)
 uniform int u_scale;
 uniform float u_max_roughness;
@@ -39,19 +35,10 @@ void main() {
     s.normal = view_normal(px, s.metallic, s.material);
     s.albedo = ar.rgb;
     s.roughness = ar.a;
+    gbuffer_inputs(px, s);
     vec3 f0, f90;
     Material m = materials[s.material];
-#ifdef EXTENDED_GBUFFER
-    vec4 si = texelFetch(u_specular_ior, px, 0);
-    s.specular = si.rgb;
-    s.ior = si.a;
-    float occlusion = texelFetch(u_emissive_occlusion, px, 0).a;
-#else
-    s.specular = m.specular_workflow.rgb;  // the lean G-buffer: these are the material's constants
-    s.ior = m.emissive_ior.w;
-    float occlusion = m.extra.x;
-#endif
     specular_colors(s, m, f0, f90);
     vec3 F = mix(f0, f90, schlick_fresnel(max(dot(s.normal, -normalize(s.position)), 0.0)));
-    out_hdr = vec4(F * fade * reflection.rgb * occlusion, 0.0);
+    out_hdr = vec4(F * fade * reflection.rgb * s.occlusion, 0.0);
 }

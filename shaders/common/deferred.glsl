@@ -5,12 +5,7 @@ uniform usampler2D u_normal_material;
 uniform sampler2D u_albedo_roughness;
 uniform mat4 u_inverse_view_projection;
 uniform vec2 u_size;
-#ifdef EXTENDED_GBUFFER
-// only when some material textures an input the lean G-buffer lacks (see passes/gbuffer.py)
-uniform sampler2D u_emissive_occlusion;
-uniform sampler2D u_specular_ior;
-uniform sampler2D u_clearcoat;
-#endif
+#include "common/gbuffer_inputs.glsl"
 
 bool gbuffer_surface(ivec2 px, out Surface s) {
     float depth = texelFetch(u_depth, px, 0).r;
@@ -23,24 +18,6 @@ bool gbuffer_surface(ivec2 px, out Surface s) {
     s.albedo = ar.rgb;
     s.roughness = ar.a;
     s.opacity = 1.0;
-#ifdef EXTENDED_GBUFFER
-    vec4 eo = texelFetch(u_emissive_occlusion, px, 0);
-    vec4 si = texelFetch(u_specular_ior, px, 0);
-    vec2 cc = texelFetch(u_clearcoat, px, 0).rg;
-    s.emissive = eo.rgb;
-    s.occlusion = eo.a;
-    s.specular = si.rgb;
-    s.ior = si.a;
-    s.clearcoat = cc.x;
-    s.clearcoat_roughness = cc.y;
-#else
-    Material m = materials[s.material];
-    s.emissive = m.emissive_ior.rgb;
-    s.occlusion = m.extra.x;
-    s.specular = m.specular_workflow.rgb;
-    s.ior = m.emissive_ior.w;
-    s.clearcoat = m.params.z;
-    s.clearcoat_roughness = m.params.w;
-#endif
+    gbuffer_inputs(px, s);
     return true;
 }

@@ -15,6 +15,7 @@ from usdrender.passes.base import (
     ResourceDesc,
     draw_scene,
     read_texture,
+    set_uniform,
 )
 
 # See shaders/common/gbuffer.glsl for the packing; the numpy twins below decode it.
@@ -28,7 +29,18 @@ TARGETS = (
 EXTENDED = (ResourceDesc("gbuffer.emissive_occlusion", 4, "f2"),
             ResourceDesc("gbuffer.specular_ior", 4, "f2"),
             ResourceDesc("gbuffer.clearcoat", 2, "f2"))
+EXTENDED_UNIFORMS = ("u_emissive_occlusion", "u_specular_ior", "u_clearcoat")
 OCT_SCALE = 2**18 - 1
+
+
+def bind_extended(prog: moderngl.Program, frame: Frame, first_unit: int) -> None:
+    """The extended targets (when the G-buffer has them) on texture units from ``first_unit``,
+    named as shaders/common/gbuffer_inputs.glsl reads them."""
+    if EXTENDED[0].name not in frame.textures:
+        return
+    for i, (desc, uniform) in enumerate(zip(EXTENDED, EXTENDED_UNIFORMS, strict=True)):
+        frame.textures[desc.name].use(first_unit + i)
+        set_uniform(prog, uniform, first_unit + i)
 
 
 def needs_extended(scene) -> bool:

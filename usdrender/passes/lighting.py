@@ -29,7 +29,7 @@ from usdrender.passes.base import (
     set_uniform,
     shading_defines,
 )
-from usdrender.passes.gbuffer import EXTENDED, TARGETS
+from usdrender.passes.gbuffer import EXTENDED, TARGETS, bind_extended
 from usdrender.passes.light_grid import LightGrid
 from usdrender.passes.light_volumes import LightVolumes
 from usdrender.scene.lights import DEFAULT_CUTOFF
@@ -97,11 +97,7 @@ def bind_gbuffer(prog: moderngl.Program, frame: Frame) -> None:
     set_uniform(prog, "u_inverse_view_projection",
                 gl_matrix(np.linalg.inv(frame.camera.view_projection)))
     set_uniform(prog, "u_size", (float(frame.width), float(frame.height)))
-    if EXTENDED[0].name in frame.textures:
-        for i, (desc, uniform) in enumerate(zip(EXTENDED, ("u_emissive_occlusion", "u_specular_ior",
-                                                           "u_clearcoat"), strict=True)):
-            frame.textures[desc.name].use(EXTENDED_UNIT + i)
-            set_uniform(prog, uniform, EXTENDED_UNIT + i)
+    bind_extended(prog, frame, EXTENDED_UNIT)
 
 
 class LightingPass(RenderPass):

@@ -16,7 +16,7 @@ from usdrender.passes.base import (
     set_uniform,
     shading_defines,
 )
-from usdrender.passes.gbuffer import EXTENDED
+from usdrender.passes.gbuffer import EXTENDED, bind_extended
 from usdrender.passes.screen import bind_view_space, upsample_by_depth
 
 
@@ -51,8 +51,7 @@ class SsrPass(RenderPass):
         self.trace_colour = ctx.texture(size, 4, dtype="f2")
         self.trace = program(ctx, "fullscreen.vert", "ssr.frag")
         defines = shading_defines("preview_surface")
-        self.extended = EXTENDED[0].name in frame.textures
-        if self.extended:
+        if EXTENDED[0].name in frame.textures:
             defines["EXTENDED_GBUFFER"] = 1
         self.composite = program(ctx, "fullscreen.vert", "ssr_composite.frag", defines)
         self.trace_vao = ctx.vertex_array(self.trace, [])
@@ -88,11 +87,7 @@ class SsrPass(RenderPass):
         unit = self._bind(self.composite, frame)
         self.trace_colour.use(unit)
         set_uniform(self.composite, "u_trace", unit)
-        if self.extended:
-            for i, (desc, uniform) in enumerate(zip(EXTENDED[:2], ("u_emissive_occlusion", "u_specular_ior"),
-                                                    strict=True)):
-                frame.textures[desc.name].use(unit + 1 + i)
-                set_uniform(self.composite, uniform, unit + 1 + i)
+        bind_extended(self.composite, frame, unit + 1)
         frame.scene.bind_storage()
         self.fbo.use()
         ctx.viewport = (0, 0, frame.width, frame.height)
