@@ -301,3 +301,66 @@ def test_gf_matrix_conventions_match():
     m = Gf.Matrix4d().SetTranslate(Gf.Vec3d(1, 2, 3))
     p = np.array([1.0, 1.0, 1.0, 1.0]) @ np.array(m)
     assert p.tolist() == [2, 3, 4, 1]
+
+
+QUAD = '''
+def Mesh "%s" {
+    int[] faceVertexCounts = [4]
+    int[] faceVertexIndices = [0, 1, 2, 3]
+    point3f[] points = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)]
+    uniform token subdivisionScheme = "none"%s
+}
+'''
+
+
+def test_unsupported_prim_types_are_skipped_with_one_warning_per_type(stage_dir):
+    from usdrender import log
+
+    body = (QUAD % ("Quad", "") + '''
+def BasisCurves "HairA" {
+    int[] curveVertexCounts = [2]
+    point3f[] points = [(0, 0, 0), (0, 1, 0)]
+}
+def BasisCurves "HairB" {
+    int[] curveVertexCounts = [2]
+    point3f[] points = [(1, 0, 0), (1, 1, 0)]
+}
+def Points "Dust" {
+    point3f[] points = [(0, 0, 1)]
+}
+''')
+    stage = open_stage(str(write_stage(stage_dir, body)))
+    log.take_warnings()
+    scene = extract_scene(stage, resolve_time(stage, None))
+    warnings = log.take_warnings()
+    assert [m.path for m in scene.meshes] == ["/Quad"]
+    assert sum("2 BasisCurves prim(s) skipped" in w for w in warnings) == 1
+    assert sum("1 Points prim(s) skipped" in w for w in warnings) == 1
+
+
+def test_authored_extent_is_not_trusted(stage_dir):
+    """A wrong extent (authored, stale) does not move the computed bounds or the framing."""
+    stage = open_stage(str(write_stage(stage_dir, QUAD % (
+        "Quad", "\n    float3[] extent = [(-100, -100, -100), (-90, -90, -90)]"))))
+    lo, hi = extract_scene(stage, resolve_time(stage, None)).bounds
+    np.testing.assert_allclose(lo, [0, 0, 0], atol=1e-6)
+    np.testing.assert_allclose(hi, [1, 1, 0], atol=1e-6)
+
+
+def test_point_instancer_velocities_are_ignored(stage_dir):
+    """Instances sit at their authored positions at every time, whatever their velocities."""
+    body = '''
+def PointInstancer "Field" {
+    rel prototypes = [</Field/Protos/Quad>]
+    int[] protoIndices = [0, 0]
+    point3f[] positions = [(0, 0, 0), (5, 0, 0)]
+    vector3f[] velocities = [(100, 0, 0), (0, 100, 0)]
+    def Scope "Protos" {''' + QUAD % ("Quad", "") + '''
+    }
+}
+'''
+    stage = open_stage(str(write_stage(stage_dir, body)))
+    stage.SetTimeCodesPerSecond(24)
+    for time in (Usd.TimeCode.Default(), Usd.TimeCode(3.5)):
+        (mesh,) = extract_scene(stage, time).meshes
+        np.testing.assert_allclose(mesh.instances[:, 3, :3], [[0, 0, 0], [5, 0, 0]], atol=1e-6)

@@ -376,3 +376,16 @@ def test_specular_clearcoat_ior_textures_deferred_equals_forward(render_to, stag
     ref, _ = render_to(plain, pipeline="deferred_basic", resolution=f"{SIZE}x{SIZE}", headlight=True)
     c = channels_by_name(ref / "lighting.exr", ("R", "G", "B"))
     assert np.abs(a - c).max() > 0.01
+
+
+def test_minified_texture_is_filtered_through_mipmaps(render_to, stage_dir):
+    """A one-texel black-and-white checkerboard of 512 x 512 texels, 8 texels a pixel: sampled
+    from mipmaps it reads as its average grey everywhere, where one level would alias to
+    black and white."""
+    y, x = np.mgrid[0:512, 0:512]
+    checker = np.repeat((((x + y) % 2) * 255).astype(np.uint8)[..., None], 3, axis=2)
+    _png(stage_dir, texels=checker)
+    img, _ = _albedo(render_to, _stage(stage_dir, 'token inputs:sourceColorSpace = "raw"'))
+    inner = img[8:-8, 8:-8]
+    assert abs(inner.mean() - 0.5) < 0.02
+    assert inner.std() < 0.03
