@@ -389,3 +389,31 @@ def test_minified_texture_is_filtered_through_mipmaps(render_to, stage_dir):
     inner = img[8:-8, 8:-8]
     assert abs(inner.mean() - 0.5) < 0.02
     assert inner.std() < 0.03
+
+
+@pytest.mark.parametrize("name, fmt, scale", [("tex16.tif", "uint16", 65535), ("texf.exr", "float", 1.0),
+                                              ("tex.jpg", "uint8", 255), ("tex.tif", "uint8", 255)])
+def test_texture_formats_and_bit_depths(render_to, stage_dir, name, fmt, scale):
+    """16-bit TIFF, float EXR, JPEG and 8-bit TIFF read through OpenImageIO to the same texels
+    (raw colour space: the stored values themselves)."""
+    v = 128 / 255
+    texels = (TEXELS / 128 * v * scale).astype(np.float32 if fmt == "float" else fmt)
+    path = stage_dir / name
+    out = oiio.ImageOutput.create(str(path))
+    out.open(str(path), oiio.ImageSpec(texels.shape[1], texels.shape[0], 3, fmt))
+    out.write_image(np.ascontiguousarray(texels))
+    out.close()
+    got = _quadrants(_albedo(render_to, _stage(stage_dir, 'token inputs:sourceColorSpace = "raw"',
+                                               file=f"@./{name}@"))[0])
+    tol = 0.03 if name.endswith(".jpg") else 0.005
+    np.testing.assert_allclose(got["tl"], [v, 0, 0], atol=tol)
+    np.testing.assert_allclose(got["br"], [v, v, v], atol=tol)
+
+
+def test_grey_texture_feeds_all_three_channels(render_to, stage_dir):
+    grey = TEXELS[..., :1].copy()  # red channel only: 128 top-left and bottom-right
+    _png(stage_dir, texels=grey)
+    got = _quadrants(_albedo(render_to, _stage(stage_dir, 'token inputs:sourceColorSpace = "raw"'))[0])
+    v = 128 / 255
+    np.testing.assert_allclose(got["tl"], [v, v, v], atol=0.005)
+    np.testing.assert_allclose(got["tr"], [0, 0, 0], atol=0.005)
