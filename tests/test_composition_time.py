@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 from conftest import write_stage
+from pxr import Usd
 
 from usdrender.errors import InputError
 from usdrender.frames import frame_suffix, parse_frames
@@ -148,3 +149,51 @@ def Cube "C" {
     assert manifest["warnings"].count(
         "stage has no lights; using a camera headlight (--headlight forces it)") == 1
     assert capsys.readouterr().err.count("stage has no lights") == 1
+
+
+def test_time_sampled_points_normals_camera_and_light(render_to, stage_dir):
+    """Points, normals, camera and light attributes are read at each frame's time; a frame
+    whose points change uploads the vertex data again, and only what changed."""
+    from usdrender.scene import extract_scene, open_stage
+
+    body = '''
+def Camera "Cam" {
+    float focalLength.timeSamples = { 1: 35, 3: 70 }
+    double3 xformOp:translate = (0, 0, 12)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+def SphereLight "Bulb" {
+    float inputs:intensity.timeSamples = { 1: 10, 3: 30 }
+    double3 xformOp:translate = (0, 0, 3)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+def Mesh "Quad" {
+    int[] faceVertexCounts = [4]
+    int[] faceVertexIndices = [0, 1, 2, 3]
+    point3f[] points.timeSamples = {
+        1: [(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)],
+        3: [(-3, -1, 0), (3, -1, 0), (3, 1, 0), (-3, 1, 0)],
+    }
+    normal3f[] normals.timeSamples = {
+        1: [(0, 0, 1), (0, 0, 1), (0, 0, 1), (0, 0, 1)],
+        3: [(0, 0.6, 0.8), (0, 0.6, 0.8), (0, 0.6, 0.8), (0, 0.6, 0.8)],
+    }
+    uniform token normals:interpolation = "vertex"
+    uniform token subdivisionScheme = "none"
+}
+'''
+    path = write_stage(stage_dir, body)
+    stage = open_stage(str(path))
+    scenes = {t: extract_scene(stage, Usd.TimeCode(t)) for t in (1, 2, 3)}
+    for t, half_width, focal, intensity in ((1, 1, 35, 10), (2, 2, 52.5, 20), (3, 3, 70, 30)):
+        (quad,) = scenes[t].meshes
+        assert quad.positions[:, 0].max() == pytest.approx(half_width)
+        assert scenes[t].camera.focal_length == pytest.approx(focal)
+        assert scenes[t].lights.radiant[0] / scenes[1].lights.radiant[0] == pytest.approx(intensity / 10)
+    n1, n3 = scenes[1].meshes[0].normals[0], scenes[3].meshes[0].normals[0]
+    np.testing.assert_allclose(n1, [0, 0, 1], atol=1e-6)
+    np.testing.assert_allclose(n3, [0, 0.6, 0.8], atol=1e-6)
+    _, manifest = render_to(path, resolution="32x32", frames="1:3")
+    frames = manifest["frames"]
+    # new points and normals (vertex buffer) and intensities (lights); topology stays
+    assert [sorted(f["uploaded"]) for f in frames[1:]] == [["lights", "vbo"], ["lights", "vbo"]]

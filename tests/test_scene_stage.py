@@ -364,3 +364,18 @@ def PointInstancer "Field" {
     for time in (Usd.TimeCode.Default(), Usd.TimeCode(3.5)):
         (mesh,) = extract_scene(stage, time).meshes
         np.testing.assert_allclose(mesh.instances[:, 3, :3], [[0, 0, 0], [5, 0, 0]], atol=1e-6)
+
+
+def test_usdc_and_usda_read_the_same(tmp_path):
+    """The crate format reads to the same scene as the text format."""
+    usda = open_stage(str(DEFAULT_SCENE))
+    usdc_path = tmp_path / "default.usdc"
+    assert usda.Export(str(usdc_path))
+    usdc = open_stage(str(usdc_path))
+    a = extract_scene(usda, resolve_time(usda, None))
+    b = extract_scene(usdc, resolve_time(usdc, None))
+    assert [m.path for m in a.meshes] == [m.path for m in b.meshes]
+    for ma, mb in zip(a.meshes, b.meshes, strict=True):
+        np.testing.assert_array_equal(ma.positions, mb.positions)
+        np.testing.assert_array_equal(ma.indices, mb.indices)
+    np.testing.assert_array_equal(a.lights.radiant, b.lights.radiant)
