@@ -197,3 +197,25 @@ def Mesh "Quad" {
     frames = manifest["frames"]
     # new points and normals (vertex buffer) and intensities (lights); topology stays
     assert [sorted(f["uploaded"]) for f in frames[1:]] == [["lights", "vbo"], ["lights", "vbo"]]
+
+
+def test_broken_payload_warns_and_strict_fails(render_to, stage_dir):
+    body = CAMERA + 'def Xform "Gone" (prepend payload = @./missing_payload.usda@) {\n}\ndef Cube "C" {\n}\n'
+    stage = write_stage(stage_dir, body)
+    out, manifest = render_to(stage, resolution="32x32")
+    assert any("missing_payload.usda" in w for w in manifest["warnings"])
+    with pytest.raises(InputError, match="--strict: composition: .*missing_payload.usda"):
+        render_to(stage, resolution="32x32", strict=True)
+
+
+def test_subdivision_meshes_render_their_cage_with_one_warning(render_to, stage_dir):
+    quads = "".join(f'''
+def Mesh "Cage{i}" {{
+    int[] faceVertexCounts = [4]
+    int[] faceVertexIndices = [0, 1, 2, 3]
+    point3f[] points = [({i}, 0, 0), ({i + 1}, 0, 0), ({i + 1}, 1, 0), ({i}, 1, 0)]
+}}''' for i in range(3))  # subdivisionScheme unauthored: catmullClark
+    out, manifest = render_to(write_stage(stage_dir, CAMERA + quads), resolution="32x32")
+    cage = [w for w in manifest["warnings"] if "subdivision mesh(es) render their control cage" in w]
+    assert len(cage) == 1 and cage[0].startswith("3 subdivision mesh(es)")
+    assert channels_by_name(out / "beauty.exr", ("A",)).max() > 0  # the cages are drawn
