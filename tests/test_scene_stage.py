@@ -303,7 +303,7 @@ def test_gf_matrix_conventions_match():
     assert p.tolist() == [2, 3, 4, 1]
 
 
-QUAD = '''
+NAMED_QUAD = '''
 def Mesh "%s" {
     int[] faceVertexCounts = [4]
     int[] faceVertexIndices = [0, 1, 2, 3]
@@ -316,7 +316,7 @@ def Mesh "%s" {
 def test_unsupported_prim_types_are_skipped_with_one_warning_per_type(stage_dir):
     from usdrender import log
 
-    body = (QUAD % ("Quad", "") + '''
+    body = (NAMED_QUAD % ("Quad", "") + '''
 def BasisCurves "HairA" {
     int[] curveVertexCounts = [2]
     point3f[] points = [(0, 0, 0), (0, 1, 0)]
@@ -340,7 +340,7 @@ def Points "Dust" {
 
 def test_authored_extent_is_not_trusted(stage_dir):
     """A wrong extent (authored, stale) does not move the computed bounds or the framing."""
-    stage = open_stage(str(write_stage(stage_dir, QUAD % (
+    stage = open_stage(str(write_stage(stage_dir, NAMED_QUAD % (
         "Quad", "\n    float3[] extent = [(-100, -100, -100), (-90, -90, -90)]"))))
     lo, hi = extract_scene(stage, resolve_time(stage, None)).bounds
     np.testing.assert_allclose(lo, [0, 0, 0], atol=1e-6)
@@ -355,7 +355,7 @@ def PointInstancer "Field" {
     int[] protoIndices = [0, 0]
     point3f[] positions = [(0, 0, 0), (5, 0, 0)]
     vector3f[] velocities = [(100, 0, 0), (0, 100, 0)]
-    def Scope "Protos" {''' + QUAD % ("Quad", "") + '''
+    def Scope "Protos" {''' + NAMED_QUAD % ("Quad", "") + '''
     }
 }
 '''
