@@ -17,16 +17,8 @@ uniform uint u_capacity;  // lights a cell's slot holds (one-pass culling); 0: e
 // Does the sphere (view-space centre c, squared radius r2) meet the box spanned by the
 // NDC rectangle lo..hi between view depths z0 and z1?
 bool meets(vec3 c, float r2, vec2 lo, vec2 hi, float z0, float z1) {
-    vec3 bmin = vec3(min(min(view_xy(0, lo.x, z0), view_xy(0, lo.x, z1)),
-                         min(view_xy(0, hi.x, z0), view_xy(0, hi.x, z1))),
-                     min(min(view_xy(1, lo.y, z0), view_xy(1, lo.y, z1)),
-                         min(view_xy(1, hi.y, z0), view_xy(1, hi.y, z1))),
-                     -z1);
-    vec3 bmax = vec3(max(max(view_xy(0, lo.x, z0), view_xy(0, lo.x, z1)),
-                         max(view_xy(0, hi.x, z0), view_xy(0, hi.x, z1))),
-                     max(max(view_xy(1, lo.y, z0), view_xy(1, lo.y, z1)),
-                         max(view_xy(1, hi.y, z0), view_xy(1, hi.y, z1))),
-                     -z0);
+    vec3 bmin, bmax;
+    view_box(lo, hi, z0, z1, bmin, bmax);
     vec3 d = max(max(bmin - c, c - bmax), 0.0);
     return dot(d, d) < r2;
 }

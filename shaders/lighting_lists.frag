@@ -5,7 +5,8 @@
 // sphere lights were already summed by the light-volume draw into u_accumulated.
 // COUNT_ONLY writes the number of lights that reach the pixel instead (for k_mean); FLOOR
 // shades every listed light without the test (the benchmark's floor). REFINED reads the
-// lists of tile quarters (tiled mode, see light_refine.comp) instead of the cells'.
+// lists of 4 x 4 pixel blocks (tiled mode, see light_refine.comp) instead of the cells'; with
+// FACING those hold only lights in front of a pixel, and COUNT_ONLY counts those.
 #include "common/scene.glsl"
 #include "common/surface.glsl"
 #include "common/gbuffer.glsl"
@@ -35,8 +36,8 @@ void main() {
 #else
     float depth = -(u_view * vec4(s.position, 1.0)).z;
 #if REFINED
-    CellRange range = sub_ranges[sub_index(px)];
-#define LIST sub_lights
+    CellRange range = block_ranges[block_index(px)];
+#define LIST block_lights
 #else
     CellRange range = cell_ranges[cell_index(px / TILE_SIZE, slice_of(depth))];
 #define LIST cell_lights
@@ -44,7 +45,12 @@ void main() {
 #if COUNT_ONLY
     uint reached = 0u;
     for (uint i = 0u; i < range.count; ++i) {
-        reached += light_reaches(lights[LIST[range.offset + i]], s.position) ? 1u : 0u;
+        Light light = lights[LIST[range.offset + i]];
+        bool counts = light_reaches(light, s.position);
+#if REFINED && FACING
+        counts = counts && dot(s.normal, light.position_kind.xyz - s.position) > 0.0;
+#endif
+        reached += counts ? 1u : 0u;
     }
     out_color = vec4(float(reached), 0.0, 0.0, 1.0);
 #else

@@ -1,13 +1,11 @@
 #version 430
 // Per screen tile, the view-depth range of the covered pixels (empty tiles get min > max) and
-// the mask of occupied depth bins; for tiled shading also the view-space box of each
-// quarter's pixels (light_refine.comp).
+// the mask of occupied depth bins.
 // One invocation per tile: on llvmpipe a serial loop beats a shared-memory reduction.
 #include "common/light_grid.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
 uniform sampler2D u_depth;
-uniform vec2 u_size;
 
 void main() {
     ivec2 tile = ivec2(gl_GlobalInvocationID.xy);
@@ -25,7 +23,6 @@ void main() {
         }
     }
     int i = tile.y * u_tiles.x + tile.x;
-    for (int q = 0; q < 4; ++q) sub_boxes[i * 4 + q] = SubBox(vec4(1e30), vec4(-1e30));
     if (nearest == 0.0) {
         tile_depth[i] = TileDepth(vec2(1.0, 0.0), 0u, 0u);
         return;
@@ -35,34 +32,16 @@ void main() {
     vec2 range = vec2(view_depth(nearest) * (1.0 - DEPTH_MARGIN) - 1e-5,
                       view_depth(farthest) * (1.0 + DEPTH_MARGIN) + 1e-5);
     uint mask = 0u;
-    vec2 ndc_step = 2.0 / u_size;
-    // quarter by quarter, so each quarter's box stays in registers (no indexed local array)
-    for (int q = 0; q < 4; ++q) {
-        ivec2 a = p0 + ivec2(q & 1, q >> 1) * (TILE_SIZE / 2);
-        ivec2 b = min(a + TILE_SIZE / 2, p1);
-        vec3 lo = vec3(1e30), hi = vec3(-1e30);
-        for (int y = a.y; y < b.y; ++y) {
-            for (int x = a.x; x < b.x; ++x) {
-                float d = texelFetch(u_depth, ivec2(x, y), 0).r;
-                if (d > 0.0) {
-                    float z = view_depth(d);
-                    // both neighbours of a pixel near a bin edge, for the same rounding reason
-                    mask |= 1u << depth_bin(z * (1.0 - DEPTH_MARGIN), range);
-                    mask |= 1u << depth_bin(z * (1.0 + DEPTH_MARGIN), range);
-#if SLICES == 1
-                    vec2 ndc = (vec2(x, y) + 0.5) * ndc_step - 1.0;
-                    vec3 v = vec3(view_xy(0, ndc.x, z), view_xy(1, ndc.y, z), -z);
-                    lo = min(lo, v);
-                    hi = max(hi, v);
-#endif
-                }
+    for (int y = p0.y; y < p1.y; ++y) {
+        for (int x = p0.x; x < p1.x; ++x) {
+            float d = texelFetch(u_depth, ivec2(x, y), 0).r;
+            if (d > 0.0) {
+                float z = view_depth(d);
+                // both neighbours of a pixel near a bin edge, for the same rounding reason
+                mask |= 1u << depth_bin(z * (1.0 - DEPTH_MARGIN), range);
+                mask |= 1u << depth_bin(z * (1.0 + DEPTH_MARGIN), range);
             }
         }
-#if SLICES == 1
-        // widened like the depth range: the shading pass rebuilds positions a little differently
-        vec3 pad = DEPTH_MARGIN * max(abs(lo), abs(hi)) + 1e-5;
-        sub_boxes[i * 4 + q] = SubBox(vec4(lo - pad, 0.0), vec4(hi + pad, 0.0));
-#endif
     }
     tile_depth[i] = TileDepth(range, mask, 0u);
 }

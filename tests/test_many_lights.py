@@ -70,12 +70,13 @@ def test_mode_matches_fullscreen(field, mode):
 
 @pytest.mark.parametrize("refined", [False, True])
 def test_light_lists_count_every_light_that_reaches(ctx, refined):
-    """Lights per pixel from the tiled lists (and from their quarter-tile refinement) equal a
-    brute-force count over all lights from the G-buffer positions: no list misses a light that
-    reaches a pixel."""
+    """Lights per pixel from the tiled lists equal a brute-force count over all lights from the
+    G-buffer positions; those from the 4 x 4 block lists equal the count of lights that reach
+    the pixel and lie in front of its tangent plane (n.l > 0). No list misses a light that
+    lights a pixel."""
     from usdrender.bench_lights import LightingRig, lights_per_pixel
     from usdrender.passes.base import read_texture
-    from usdrender.passes.gbuffer import world_positions
+    from usdrender.passes.gbuffer import unpack_normal_material, world_positions
     from usdrender.scene.lights import DEFAULT_CUTOFF
     from usdrender.scene.many_lights import light_field
 
@@ -86,20 +87,47 @@ def test_light_lists_count_every_light_that_reaches(ctx, refined):
     grid = graph.passes[-1].grid
     assert grid.refined
     counted = lights_per_pixel(rig, graph.passes[-1], refined)
-    # the quarters' lists, each read by a quarter of a tile's pixels, hold fewer lights
-    assert grid.shaded_entries() < 0.9 * 4 * grid.pairs
+    # the blocks' lists, each read by a sixteenth of a tile's pixels, hold fewer lights
+    assert grid.shaded_entries() < 0.5 * 16 * grid.pairs
     depth = read_texture(rig.frame.textures["gbuffer.depth"])
-    P = world_positions(depth, np.linalg.inv(rig.frame.camera.view_projection))[depth[..., 0] > 0]
+    covered = depth[..., 0] > 0
+    P = world_positions(depth, np.linalg.inv(rig.frame.camera.view_projection))[covered]
+    N = unpack_normal_material(read_texture(rig.frame.textures["gbuffer.normal_material"]))[0][covered]
     lights = scene.lights
     r2 = light_range(lights.color * lights.radiant[:, None], DEFAULT_CUTOFF) ** 2
-    d2 = ((P[:, None, :] - lights.position[None]) ** 2).sum(-1)
-    brute = (d2 < r2[None]).sum(1)
-    assert brute.mean() > 1.0
-    # pixels are listed top row first in both; allow the rare light exactly at the range edge
-    assert np.abs(np.sort(counted) - np.sort(brute)).max() <= 1
-    assert abs(counted.mean() - brute.mean()) < 0.01 * brute.mean()
+    to_light = lights.position[None] - P[:, None, :]
+    lit = (to_light * to_light).sum(-1) < r2[None]
+    facing = (to_light * N[:, None, :]).sum(-1) > 0
+    brute = (lit & facing if refined else lit).sum(1)
+    assert brute.mean() > 1.0 and (lit & ~facing).sum() > 0.1 * lit.sum()
+    # pixel by pixel; allow the rare light exactly at the range edge or in the tangent plane
+    assert np.abs(counted - brute).max() <= 1
+    assert (counted != brute).mean() < 0.01
     rig.release_graph(graph)
     rig.release()
+
+
+def test_block_lists_drop_lights_behind_the_surface_only_where_every_term_has_n_dot_l(ctx):
+    """UsdPreviewSurface's block lists leave out lights behind every pixel of a block; the
+    seed's blinn_phong, whose specular term lacks n.l, keeps them and still matches the
+    fullscreen loop."""
+    from usdrender.bench_lights import LightingRig
+    from usdrender.scene.many_lights import light_field
+
+    # blocks as small in the scene as at 1080p cull by their tangent planes
+    rig = LightingRig(ctx, light_field(300, seed=3), 480, 270)
+    entries = {}
+    for model in ("preview_surface", "blinn_phong"):
+        graph = rig.graph("tiled", shading_model=model)
+        graph.execute()
+        entries[model] = graph.passes[-1].grid.shaded_entries()
+        rig.release_graph(graph)
+    assert entries["preview_surface"] < 0.95 * entries["blinn_phong"]  # 0.89 here, 0.75 at 1080p
+    reference = rig.image("fullscreen", shading_model="blinn_phong")
+    got = rig.image("tiled", shading_model="blinn_phong")
+    rig.release()
+    peak = reference[..., :3].max()
+    assert np.abs(got - reference).max() < 1e-3 * peak
 
 
 BULB = '''
@@ -184,11 +212,54 @@ def test_saved_light_field_reads_back_to_the_same_scene(tmp_path):
     assert light_field(25, seed=5).lights.position.tolist() == a.position.tolist()  # seeded
 
 
-def test_tiled_without_room_for_quarter_lists_shades_the_tile_lists(ctx, monkeypatch):
-    """Where the quarter-tile lists would not fit a storage buffer, tiled shading reads the
-    tile lists instead, and gives the same image."""
+@pytest.mark.parametrize("tile_size", [8, 10, 32])
+def test_tiled_matches_fullscreen_at_other_tile_sizes(ctx, tile_size):
+    """Tiles of 2 x 2 and 8 x 8 blocks refine their lists; 10-pixel tiles, not made of whole
+    4 x 4 blocks, shade the tile lists. All give the fullscreen image."""
+    from usdrender.bench_lights import LightingRig
+    from usdrender.scene.many_lights import light_field
+
+    rig = LightingRig(ctx, light_field(300, seed=5), *SIZE)
+    reference = rig.image("fullscreen")
+    graph = rig.graph("tiled", tile_size=tile_size)
+    graph.execute()
+    assert graph.passes[-1].grid.refined == (tile_size % 4 == 0)
+    rig.release_graph(graph)
+    got = rig.image("tiled", tile_size=tile_size)
+    rig.release()
+    peak = reference[..., :3].max()
+    assert np.abs(got - reference).max() < 1e-3 * peak
+
+
+@pytest.mark.parametrize("count", [3, 300])
+def test_tiled_refines_only_long_tile_lists(ctx, count):
+    """Tile lists averaging under REFINE_MIN_LIGHTS_PER_TILE lights are shaded as they are (the
+    block lists would cost more to build than they save); longer ones are refined. Both give
+    the fullscreen image."""
+    from usdrender.bench_lights import LightingRig
+    from usdrender.passes.light_grid import REFINE_MIN_LIGHTS_PER_TILE
+    from usdrender.scene.many_lights import light_field
+
+    rig = LightingRig(ctx, light_field(count, seed=5), *SIZE)
+    reference = rig.image("fullscreen")
+    graph = rig.graph("tiled")
+    graph.execute()
+    grid = graph.passes[-1].grid
+    per_tile = grid.pairs / (grid.tiles[0] * grid.tiles[1])
+    assert (per_tile >= REFINE_MIN_LIGHTS_PER_TILE) == (count == 300) == grid.refined
+    rig.release_graph(graph)
+    got = rig.image("tiled")
+    rig.release()
+    peak = reference[..., :3].max()
+    assert peak > 0 and np.abs(got - reference).max() < 1e-3 * peak
+
+
+def test_tiled_without_room_for_block_lists_shades_the_tile_lists(ctx, monkeypatch):
+    """Where the block lists would not fit a storage buffer, tiled shading reads the tile
+    lists instead, and gives the same image."""
     from usdrender.bench_lights import LightingRig
     from usdrender.passes import light_grid
+    from usdrender.passes.base import read_texture
     from usdrender.scene.many_lights import light_field
 
     rig = LightingRig(ctx, light_field(300, seed=5), *SIZE)
@@ -196,14 +267,23 @@ def test_tiled_without_room_for_quarter_lists_shades_the_tile_lists(ctx, monkeyp
     refined = rig.image("tiled")
     graph = rig.graph("tiled")
     graph.execute()
-    pairs = graph.passes[-1].grid.pairs
+    grid = graph.passes[-1].grid
+    pairs, entries = grid.pairs, grid.shaded_entries()
     rig.release_graph(graph)
-    monkeypatch.setattr(light_grid, "MAX_STORAGE_BYTES", 8 * pairs)  # tile lists fit, 4 x not
+    assert entries > 2 * pairs
+    monkeypatch.setattr(light_grid, "MAX_STORAGE_BYTES", 8 * pairs)  # tile lists fit, blocks not
     graph = rig.graph("tiled")
     graph.execute()
-    assert not graph.passes[-1].grid.refined
-    from usdrender.passes.base import read_texture
+    grid = graph.passes[-1].grid
+    assert not grid.refined
     unrefined = read_texture(rig.frame.textures["lighting"])
+    # the next frame knows the block lists would not fit and skips their dispatch
+    dispatches = []
+    run = grid.refine_program.run
+    monkeypatch.setattr(grid.refine_program, "run", lambda *a: (dispatches.append(a), run(*a)))
+    graph.execute()
+    assert not grid.refined and dispatches == []
+    np.testing.assert_array_equal(read_texture(rig.frame.textures["lighting"]), unrefined)
     rig.release_graph(graph)
     rig.release()
     peak = reference[..., :3].max()
@@ -225,11 +305,18 @@ def test_later_frames_cull_in_one_pass_and_redo_an_overflowing_one(ctx, mode):
     peak = reference[..., :3].max()
     graph = rig.graph(mode)
     grid = graph.passes[-1].grid
-    for frame in range(3):
+    for frame in range(4):
         if frame == 2:
             grid.capacity = 2  # slots too small: this frame overflows and is redone
+        if frame == 3:  # block lists too small: refined again with room for them
+            grid.block_capacity = 8
+            grid.block_lists.release()
+            grid.block_lists = ctx.buffer(reserve=4 * 8)
         graph.execute()
         assert grid.capacity > (0 if frame == 0 else 2)
+        assert grid.refined == (mode == "tiled")
+        if mode == "tiled":
+            assert grid.block_capacity > grid.shaded_entries() > 8
         got = read_texture(rig.frame.textures["lighting"])
         assert np.abs(got - reference).max() < 1e-3 * peak, f"frame {frame}"
     rig.release_graph(graph)

@@ -97,8 +97,9 @@ class LightingRig:
 
 
 def lights_per_pixel(rig: LightingRig, lighting, refined: bool = False) -> np.ndarray:
-    """Per covered pixel, how many lights reach it (from the tiled lists, or their quarter-tile
-    refinement, tested per pixel)."""
+    """Per covered pixel, how many lights reach it (from the tiled lists, tested per pixel), or
+    with ``refined`` how many of its block's list reach it and lie in front of its tangent
+    plane (all a block list must hold; without facing culling, those that reach)."""
     from usdrender.passes.base import read_texture
 
     ctx, frame = rig.ctx, rig.frame

@@ -17,13 +17,19 @@ vec2 encode_normal(vec3 n) {
     return e * 0.5 + 0.5;
 }
 
-vec3 decode_normal(vec2 e) {
+// The octahedral direction before normalization: 1/sqrt(3) <= length <= 1, and the same
+// sign of dot product with any vector as the normal (light culling needs no more).
+vec3 decode_direction(vec2 e) {
     e = e * 2.0 - 1.0;
     vec3 n = vec3(e, 1.0 - abs(e.x) - abs(e.y));
     float t = clamp(-n.z, 0.0, 1.0);
     n.x += n.x >= 0.0 ? -t : t;
     n.y += n.y >= 0.0 ? -t : t;
-    return normalize(n);
+    return n;
+}
+
+vec3 decode_normal(vec2 e) {
+    return normalize(decode_direction(e));
 }
 
 uvec4 pack_normal_material(vec3 n, float metallic, uint material) {
@@ -36,12 +42,15 @@ uvec4 pack_normal_material(vec3 n, float metallic, uint material) {
     return uvec4(lo & 0xFFFFu, lo >> 16, hi & 0xFFFFu, hi >> 16);
 }
 
-void unpack_normal_material(uvec4 p, out vec3 n, out float metallic, out uint material) {
+vec2 unpack_octahedral(uvec4 p) {
     uint lo = p.x | (p.y << 16);
     uint hi = p.z | (p.w << 16);
-    uint ux = lo & 0x3FFFFu;
-    uint uy = (lo >> 18) | ((hi & 0xFu) << 14);
-    n = decode_normal(vec2(ux, uy) / OCT_SCALE);
+    return vec2(lo & 0x3FFFFu, (lo >> 18) | ((hi & 0xFu) << 14)) / OCT_SCALE;
+}
+
+void unpack_normal_material(uvec4 p, out vec3 n, out float metallic, out uint material) {
+    uint hi = p.z | (p.w << 16);
+    n = decode_normal(unpack_octahedral(p));
     metallic = float((hi >> 4) & 0xFFFu) / METALLIC_SCALE;
     material = hi >> 16;
 }

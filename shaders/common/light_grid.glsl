@@ -16,17 +16,19 @@ struct CellRange { uint offset; uint count; };
 layout(std430, binding = 4) buffer CellRanges { CellRange cell_ranges[]; };
 layout(std430, binding = 5) buffer CellLights { uint cell_lights[]; };
 
-// Tiled mode refines each tile's list per quarter (a sub-tile of TILE_SIZE / 2 pixels): the
-// view-space box of the quarter's pixels (from tile_depth.comp) against each listed light's
-// sphere. A quarter's list sits in its tile's slot of 4 x the tile's count, so no second
-// prefix sum is needed (light_refine.comp, passes/light_grid.py).
-struct SubBox { vec4 lo; vec4 hi; };  // view space; lo.x > hi.x: no covered pixel
-layout(std430, binding = 6) buffer SubBoxes { SubBox sub_boxes[]; };
-layout(std430, binding = 7) buffer SubRanges { CellRange sub_ranges[]; };
-layout(std430, binding = 8) buffer SubLights { uint sub_lights[]; };
+// Tiled mode refines each tile's list per block of BLOCK_SIZE x BLOCK_SIZE pixels, the stamp
+// llvmpipe's fragment function shades in one call: a block keeps the lights of its tile's
+// list whose sphere meets the view-space box of its pixels and, unless FACING is 0, that lie
+// in front of the tangent plane of one of its pixels (light_refine.comp). Block lists are
+// packed one after another from a counter (passes/light_grid.py sizes the buffer).
+const int BLOCK_SIZE = 4;
+layout(std430, binding = 6) buffer BlockTotal { uint block_total; };
+layout(std430, binding = 7) buffer BlockRanges { CellRange block_ranges[]; };
+layout(std430, binding = 8) buffer BlockLights { uint block_lights[]; };
 
 
 uniform ivec2 u_tiles;            // tiles across, down
+uniform ivec2 u_blocks;           // blocks across, down (tiled refinement)
 uniform vec2 u_slicing;           // near depth of slice 1, slices per e-fold of depth
 uniform mat4 u_view;
 uniform mat4 u_projection;
@@ -67,9 +69,23 @@ float view_xy(int axis, float n, float D) {
     return (n * w + P[2][axis] * D - P[3][axis]) / P[axis][axis];
 }
 
-// Index of the tile quarter holding pixel px (REFINED lists).
-int sub_index(ivec2 px) {
-    ivec2 tile = px / TILE_SIZE;
-    ivec2 q = (px / (TILE_SIZE / 2)) & 1;
-    return (tile.y * u_tiles.x + tile.x) * 4 + q.y * 2 + q.x;
+// View-space box around the frustum piece over the NDC rectangle lo..hi between view depths
+// z0 and z1.
+void view_box(vec2 lo, vec2 hi, float z0, float z1, out vec3 bmin, out vec3 bmax) {
+    bmin = vec3(min(min(view_xy(0, lo.x, z0), view_xy(0, lo.x, z1)),
+                    min(view_xy(0, hi.x, z0), view_xy(0, hi.x, z1))),
+                min(min(view_xy(1, lo.y, z0), view_xy(1, lo.y, z1)),
+                    min(view_xy(1, hi.y, z0), view_xy(1, hi.y, z1))),
+                -z1);
+    bmax = vec3(max(max(view_xy(0, lo.x, z0), view_xy(0, lo.x, z1)),
+                    max(view_xy(0, hi.x, z0), view_xy(0, hi.x, z1))),
+                max(max(view_xy(1, lo.y, z0), view_xy(1, lo.y, z1)),
+                    max(view_xy(1, hi.y, z0), view_xy(1, hi.y, z1))),
+                -z0);
+}
+
+// Index of the block holding pixel px (REFINED lists).
+int block_index(ivec2 px) {
+    ivec2 b = px / BLOCK_SIZE;
+    return b.y * u_blocks.x + b.x;
 }

@@ -6,8 +6,9 @@ it meets. The first frame counts per cell, takes an exclusive prefix sum of the 
 numpy (sizing the list buffer exactly) and writes the lists; later frames write straight into
 per-cell slots as long as the previous frame's longest list, with room to spare, and redo the
 frame the exact way when a slot overflows (the counts read back are exact either way).
-Tiled shading then refines each tile's list per quarter tile (light_refine.comp): shading on
-llvmpipe costs what the lists hold, so tighter lists are the speed (README, Many lights).
+Tiled shading then refines each tile's list per 4 x 4 pixel block (light_refine.comp), by
+the block's box and, for UsdPreviewSurface, by its pixels' tangent planes: shading on llvmpipe
+costs what the lists hold, so tighter lists are the speed (README, Many lights).
 """
 
 from __future__ import annotations
@@ -26,9 +27,13 @@ from usdrender.passes.base import Frame, set_uniform
 TILE_DEPTH_BINDING = 3
 CELL_RANGES_BINDING = 4
 CELL_LIGHTS_BINDING = 5
-SUB_BOXES_BINDING = 6
-SUB_RANGES_BINDING = 7
-SUB_LIGHTS_BINDING = 8
+BLOCK_TOTAL_BINDING = 6
+BLOCK_RANGES_BINDING = 7
+BLOCK_LIGHTS_BINDING = 8
+BLOCK = 4  # BLOCK_SIZE: side of a refined block in pixels
+# Block lists pay for reading every pixel once more where tile lists average this many lights
+# or more (measured break-even on the light field at 1080p: about 3.5; README, Many lights).
+REFINE_MIN_LIGHTS_PER_TILE = 4.0
 MAX_STORAGE_BYTES = 128 * 2**20  # GL_MAX_SHADER_STORAGE_BLOCK_SIZE on llvmpipe
 CULL_GROUP = 64  # local_size_x of light_cull.comp
 
@@ -46,12 +51,16 @@ def slicing(frame: Frame, slices: int) -> tuple[float, float]:
 
 
 class LightGrid:
-    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], tile_size: int, slices: int):
+    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], tile_size: int, slices: int,
+                 facing: bool = True):
+        """``facing``: block lists may drop lights behind every pixel of a block, right for
+        shading whose every term carries n.l (not the seed's blinn_phong specular)."""
         self.ctx = ctx
         self.tile_size, self.slices = tile_size, slices
         self.tiles = (math.ceil(size[0] / tile_size), math.ceil(size[1] / tile_size))
+        self.blocks = (math.ceil(size[0] / BLOCK), math.ceil(size[1] / BLOCK))
         self.cells = self.tiles[0] * self.tiles[1] * slices
-        self.defines = {"TILE_SIZE": tile_size, "SLICES": slices}
+        self.defines = {"TILE_SIZE": tile_size, "SLICES": slices, "FACING": int(facing)}
         self.depth_program = compute(ctx, "tile_depth.comp", self.defines)
         self.count_program = compute(ctx, "light_cull.comp", {**self.defines, "COUNT_PASS": 1})
         self.fill_program = compute(ctx, "light_cull.comp", {**self.defines, "COUNT_PASS": 0})
@@ -59,18 +68,22 @@ class LightGrid:
         self.ranges = ctx.buffer(reserve=self.cells * 8)
         self.lists = ctx.buffer(reserve=4096)
         self.pairs = 0
-        # tiled shading refines each tile's list per quarter (light_refine.comp)
-        self.refine_program = compute(ctx, "light_refine.comp", self.defines) if slices == 1 else None
-        quarters = self.tiles[0] * self.tiles[1] * 4
-        self.sub_boxes = ctx.buffer(reserve=quarters * 32)
-        self.sub_ranges = ctx.buffer(reserve=quarters * 8)
-        self.sub_lists = ctx.buffer(reserve=4096)
+        # tiled shading refines each tile's list per block (light_refine.comp); blocks must not
+        # straddle tiles
+        refines = slices == 1 and tile_size % BLOCK == 0
+        self.refine_program = compute(ctx, "light_refine.comp", self.defines) if refines else None
+        self.block_total = ctx.buffer(reserve=4)
+        self.block_ranges = ctx.buffer(reserve=self.blocks[0] * self.blocks[1] * 8)
+        self.block_lists = ctx.buffer(reserve=4096)
+        self.block_capacity = 0  # entries the next refinement reserves; 0: not sized yet
+        self.kept = 0.0  # the last refinement's entries over their bound; 0: none yet
         self.refined = False
         self.capacity = 0  # lights a cell's slot holds in one-pass culling; 0: not sized yet
         self._slots: tuple[int, bytes] = (0, b"")
 
     def set_uniforms(self, prog: moderngl.Program | moderngl.ComputeShader, frame: Frame) -> None:
         set_uniform(prog, "u_tiles", self.tiles)
+        set_uniform(prog, "u_blocks", self.blocks)
         set_uniform(prog, "u_slicing", slicing(frame, self.slices))
         set_uniform(prog, "u_view", gl_matrix(frame.camera.view))
         set_uniform(prog, "u_projection", gl_matrix(frame.camera.projection))
@@ -79,19 +92,21 @@ class LightGrid:
         self.tile_depth.bind_to_storage_buffer(TILE_DEPTH_BINDING)
         self.ranges.bind_to_storage_buffer(CELL_RANGES_BINDING)
         self.lists.bind_to_storage_buffer(CELL_LIGHTS_BINDING)
-        self.sub_boxes.bind_to_storage_buffer(SUB_BOXES_BINDING)
-        self.sub_ranges.bind_to_storage_buffer(SUB_RANGES_BINDING)
-        self.sub_lists.bind_to_storage_buffer(SUB_LIGHTS_BINDING)
+        self.block_total.bind_to_storage_buffer(BLOCK_TOTAL_BINDING)
+        self.block_ranges.bind_to_storage_buffer(BLOCK_RANGES_BINDING)
+        self.block_lists.bind_to_storage_buffer(BLOCK_LIGHTS_BINDING)
 
     def build(self, frame: Frame, cutoff: float) -> None:
         ctx, scene = self.ctx, frame.scene
         scene.bind_storage()
         self.bind()
         frame.textures["gbuffer.depth"].use(0)
+        frame.textures["gbuffer.normal_material"].use(1)
         programs = (self.depth_program, self.count_program, self.fill_program, self.refine_program)
         for prog in (p for p in programs if p is not None):
             self.set_uniforms(prog, frame)
             set_uniform(prog, "u_depth", 0)
+            set_uniform(prog, "u_normal_material", 1)
             set_uniform(prog, "u_light_count", scene.light_count)
             set_uniform(prog, "u_distant_count", scene.distant_count)
             set_uniform(prog, "u_light_cutoff", cutoff)
@@ -134,16 +149,40 @@ class LightGrid:
                 self.fill_program.run(groups)
                 ctx.memory_barrier()
             self.capacity = 1 << int(counts.max(initial=0) * 5 // 4).bit_length()
-            extent = 4 * max(self.pairs, 1)
-        else:
-            extent = 4 * slots
-        # each quarter's list gets a slot the size of its tile's: 4 x the tile lists' extent
-        self.refined = self.refine_program is not None and 4 * extent <= MAX_STORAGE_BYTES
-        if self.refined:
-            self.sub_lists = self._grown(self.sub_lists, 4 * extent)
+        self.refined = self.refine_program is not None and self._refine(frame)
+
+    def _refine(self, frame: Frame) -> bool:
+        """Block lists from the tile lists; False where they would not fit a storage buffer
+        (the shading pass then reads the tile lists)."""
+        prog, limit = self.refine_program, MAX_STORAGE_BYTES // 4
+        if self.pairs < REFINE_MIN_LIGHTS_PER_TILE * self.tiles[0] * self.tiles[1]:
+            return False
+        # each block's list is part of its tile's: at most blocks-per-tile times the pairs
+        bound = max((self.tile_size // BLOCK) ** 2 * self.pairs, 1)
+        if self.kept * bound > limit:
+            return False  # the last frame's share of the bound would not fit: skip the dispatch
+        reserve = min(self.block_capacity or bound // 2, bound, limit)
+        inverse = np.linalg.inv(frame.camera.view)
+        set_uniform(prog, "u_inverse_view", gl_matrix(inverse))
+        set_uniform(prog, "u_view_scale", float(np.linalg.norm(inverse[:3, :3], 2)))
+        for _ in range(2):
+            self.block_lists = self._grown(self.block_lists, 4 * reserve)
+            capacity = min(self.block_lists.size // 4, limit)
+            self.block_total.write(bytes(4))
             self.bind()
-            self.refine_program.run(math.ceil(2 * self.tiles[0] / 8), math.ceil(2 * self.tiles[1] / 8))
-            ctx.memory_barrier()
+            set_uniform(prog, "u_block_capacity", capacity)
+            prog.run(math.ceil(self.blocks[0] / 8), math.ceil(self.blocks[1] / 8))
+            self.ctx.memory_barrier()
+            total = int(np.frombuffer(self.block_total.read(), dtype=np.uint32)[0])
+            self.kept = total / bound
+            # room for the next frames' lists, as for the cells' slots
+            self.block_capacity = 1 << int(total * 5 // 4).bit_length()
+            if total <= capacity:
+                return True
+            if total > limit:
+                return False
+            reserve = total  # the counter reached the exact total: redo with room for it
+        return False
 
     def _slot_ranges(self) -> bytes:
         """(offset, 0) per cell for slots of `capacity` lights, made once per capacity."""
@@ -153,11 +192,11 @@ class LightGrid:
         return self._slots[1]
 
     def shaded_entries(self) -> int:
-        """How many (pixel-group list, light) entries the shading pass reads: the quarter lists'
+        """How many (pixel-group list, light) entries the shading pass reads: the block lists'
         when refined (a read-back, for the benchmark's records), else the cells'."""
         if not self.refined:
             return self.pairs
-        return int(np.frombuffer(self.sub_ranges.read(), dtype=np.uint32)[1::2].sum(dtype=np.uint64))
+        return int(np.frombuffer(self.block_total.read(), dtype=np.uint32)[0])
 
     def fill_every_cell(self, light_indices: np.ndarray) -> None:
         """Every cell lists the same lights (the benchmark's floor)."""
@@ -184,7 +223,7 @@ class LightGrid:
         return self.ctx.buffer(reserve=1 << (need - 1).bit_length())
 
     def release(self) -> None:
-        for b in (self.tile_depth, self.ranges, self.lists, self.sub_boxes, self.sub_ranges,
-                  self.sub_lists, self.refine_program):
+        for b in (self.tile_depth, self.ranges, self.lists, self.block_total, self.block_ranges,
+                  self.block_lists, self.refine_program):
             if b is not None:
                 b.release()

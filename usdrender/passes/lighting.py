@@ -127,9 +127,12 @@ class LightingPass(RenderPass):
             self.program = self.lists_program(frame, VOLUMES=1)
         else:
             slices = self.params.slices if mode == "clustered" else 1
-            self.grid = LightGrid(ctx, frame.size, self.params.tile_size, slices)
-            # tiled mode reads the quarter-tile lists; the tile lists when those would not fit
-            self.program = self.lists_program(frame, REFINED=int(slices == 1))
+            # blinn_phong's specular lacks the n.l factor: a light behind a surface still adds
+            self.grid = LightGrid(ctx, frame.size, self.params.tile_size, slices,
+                                  facing=self.params.shading_model != "blinn_phong")
+            # tiled mode reads the block lists; the tile lists when those would not fit, or
+            # when tiles are not made of whole blocks
+            self.program = self.lists_program(frame, REFINED=int(self.grid.refine_program is not None))
         self.unrefined: moderngl.Program | None = None
         self.vao = fullscreen_vao(ctx, self.program)
         self.fbo = ctx.framebuffer(color_attachments=[frame.textures["lighting"]])
