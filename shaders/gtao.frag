@@ -15,6 +15,8 @@ uniform float u_power;
 const float PI = 3.14159265358979;
 const float HALF_PI = 1.5707963267949;
 out float out_ao;
+// for the blur: the view-space normal and z of this texel's surface (z = 0: nothing drawn)
+layout(location = 1) out vec4 out_surface;
 
 float horizon_cos(vec3 P, vec3 V, vec2 frag, float low, float falloff_mul, float falloff_add) {
     ivec2 q = ivec2(floor(frag));
@@ -29,10 +31,12 @@ float horizon_cos(vec3 P, vec3 V, vec2 frag, float low, float falloff_mul, float
 
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy) * u_scale;  // the G-buffer texel this AO texel stands for
+    out_surface = vec4(0.0);
     if (!covered(px)) { out_ao = 1.0; return; }
     vec3 P = view_position(px);
     float metallic; uint material;
     vec3 N = view_normal(px, metallic, material);
+    out_surface = vec4(N, P.z);
     vec3 V = normalize(-P);
     // the radius in pixels at this depth
     float screen_radius = abs(project_to_window(P + vec3(u_radius, 0.0, 0.0)).x

@@ -14,13 +14,17 @@ uniform float u_bias;
 uniform float u_power;
 
 out float out_ao;
+// for the blur: the view-space normal and z of this texel's surface (z = 0: nothing drawn)
+layout(location = 1) out vec4 out_surface;
 
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy) * u_scale;  // the G-buffer texel this AO texel stands for
+    out_surface = vec4(0.0);
     if (!covered(px)) { out_ao = 1.0; return; }
     vec3 P = view_position(px);
     float metallic; uint material;
     vec3 N = view_normal(px, metallic, material);
+    out_surface = vec4(N, P.z);
     vec3 r = texelFetch(u_noise, ivec2(gl_FragCoord.xy) % NOISE_SIZE, 0).xyz;
     vec3 T = normalize(r - N * dot(r, N));
     if (any(isnan(T))) T = normalize(cross(N, abs(N.x) < 0.9 ? vec3(1, 0, 0) : vec3(0, 1, 0)));

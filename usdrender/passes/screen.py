@@ -24,12 +24,14 @@ def bind_view_space(prog: moderngl.Program, frame: Frame, first_unit: int = 0) -
 
 
 class FullScreen:
-    """One program drawing a full-screen triangle into one texture."""
+    """One program drawing a full-screen triangle into one texture (and ``more`` of the same
+    size, for shaders with further outputs)."""
 
-    def __init__(self, ctx: moderngl.Context, prog: moderngl.Program, target: moderngl.Texture):
+    def __init__(self, ctx: moderngl.Context, prog: moderngl.Program, target: moderngl.Texture,
+                 *more: moderngl.Texture):
         self.ctx, self.program, self.target = ctx, prog, target
         self.vao = ctx.vertex_array(prog, [])
-        self.fbo = ctx.framebuffer(color_attachments=[target])
+        self.fbo = ctx.framebuffer(color_attachments=[target, *more])
 
     def draw(self, blend: bool = False) -> None:
         self.fbo.use()

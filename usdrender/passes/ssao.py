@@ -71,9 +71,12 @@ class SsaoPass(RenderPass):
         ctx = frame.ctx
         self.blurred = frame.textures["ssao.low"]
         self.raw, self.blurred_x = (ctx.texture(self.blurred.size, 1, dtype="f2") for _ in range(2))
+        # view-space normal and z per AO texel, written by the AO pass for the blur's taps
+        self.surface = ctx.texture(self.blurred.size, 4, dtype="f4")
         defines = {"MAX_SAMPLES": MAX_SAMPLES, "NOISE_SIZE": NOISE_SIZE}
         shader = "ssao.frag" if self.params.method == "ssao" else "gtao.frag"
-        self.main = FullScreen(ctx, program(ctx, "fullscreen.vert", shader, defines), self.raw)
+        self.main = FullScreen(ctx, program(ctx, "fullscreen.vert", shader, defines), self.raw,
+                               self.surface)
         blur = program(ctx, "fullscreen.vert", "ssao_blur.frag")
         self.blur_x = FullScreen(ctx, blur, self.blurred_x)
         self.blur_y = FullScreen(ctx, blur, self.blurred)
@@ -109,8 +112,8 @@ class SsaoPass(RenderPass):
         blur = self.blur_x.program
         set_uniform(blur, "u_ao", 0)
         set_uniform(blur, "u_blur_radius", p.blur_radius)
-        set_uniform(blur, "u_scale", self.scale)
-        bind_view_space(blur, frame, first_unit=1)
+        self.surface.use(1)
+        set_uniform(blur, "u_surface", 1)
         for source, target, direction in ((self.raw, self.blur_x, (1, 0)),
                                           (self.blurred_x, self.blur_y, (0, 1))):
             source.use(0)
