@@ -212,14 +212,15 @@ def test_saved_light_field_reads_back_to_the_same_scene(tmp_path):
     assert light_field(25, seed=5).lights.position.tolist() == a.position.tolist()  # seeded
 
 
-@pytest.mark.parametrize("tile_size", [8, 10, 32])
-def test_tiled_matches_fullscreen_at_other_tile_sizes(ctx, tile_size):
+@pytest.mark.parametrize(("tile_size", "size"), [(8, SIZE), (10, SIZE), (32, SIZE), (16, (131, 77))])
+def test_tiled_matches_fullscreen_at_other_tile_sizes(ctx, tile_size, size):
     """Tiles of 2 x 2 and 8 x 8 blocks refine their lists; 10-pixel tiles, not made of whole
-    4 x 4 blocks, shade the tile lists. All give the fullscreen image."""
+    4 x 4 blocks, shade the tile lists; at 131 x 77 the last tiles and blocks are cut by the
+    screen's edge. All give the fullscreen image."""
     from usdrender.bench_lights import LightingRig
     from usdrender.scene.many_lights import light_field
 
-    rig = LightingRig(ctx, light_field(300, seed=5), *SIZE)
+    rig = LightingRig(ctx, light_field(300, seed=5), *size)
     reference = rig.image("fullscreen")
     graph = rig.graph("tiled", tile_size=tile_size)
     graph.execute()
