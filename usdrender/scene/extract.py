@@ -113,6 +113,7 @@ class _Walker:
         self.subdivided: list[str] = []
         self.instanced_lights = 0
         self.dome = (0.0, 0.0, 0.0)
+        self.authored_names: dict = {}  # mesh prim path -> its authored property names
 
     def world(self, prim: Usd.Prim) -> np.ndarray:
         return np.array(self.xforms.GetLocalToWorldTransform(prim), dtype=np.float64)
@@ -151,6 +152,7 @@ class _Walker:
                 self.instancer(prim, np.matmul(rel, frame), proxies)
                 it.PruneChildren()
             elif prim.IsA(UsdGeom.Mesh) or is_implicit(prim):
+                self.authored_names[prim.GetPath()] = names  # read again by the extraction
                 # at the top level the frame and root are identities: the world matrix itself
                 instances = self.world(prim)[None] if top_level else \
                     np.matmul(self.world(prim) @ root_inv, frame)
@@ -242,7 +244,7 @@ class _Walker:
                    if prim.IsA(UsdGeom.Mesh)]
         arrays_by_key = dict(zip((k for k, _, _ in polygon), extract_meshes(
             [(UsdGeom.Mesh(prim), sources[key], self.materials.uv_primvar_for(index))
-             for key, prim, index in polygon], self.time), strict=True))
+             for key, prim, index in polygon], self.time, self.authored_names), strict=True))
         for key, (prim, index, instances) in self.pending.items():
             if key in arrays_by_key:
                 arrays = arrays_by_key[key]

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from pxr import Usd, UsdGeom
 
-from usdrender.scene.meshes import MeshArrays
+from usdrender.scene.meshes import MeshArrays, primvar_values
 from usdrender.scene.types import PrimvarSource
 
 SEGMENTS = 96
@@ -169,12 +169,9 @@ def primvar_color(prim: Usd.Prim, time: Usd.TimeCode, source: PrimvarSource) -> 
     out = np.array(source.vertex_value(), dtype=np.float32)
     for name, channels in ((source.rgb, slice(0, 3)), (source.a, slice(3, 4))):
         pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar(name) if name else None
-        value = pv.ComputeFlattened(time) if pv and pv.HasAuthoredValue() else None
-        if value is not None and not pv.GetTypeName().isArray:
-            value = [value]  # a primvar may hold one value rather than an array
-        if value is not None and len(value):
-            first = np.asarray(value[0], dtype=np.float32).reshape(-1)
-            width = channels.stop - channels.start
-            if first.size >= width:
-                out[channels] = first[:width]
+        if not (pv and pv.HasAuthoredValue()):
+            continue
+        found = primvar_values({name: pv}, name, time, channels.stop - channels.start)
+        if found is not None and len(found[0]):
+            out[channels] = found[0][0]
     return out

@@ -108,7 +108,7 @@ def _normalize(v: np.ndarray) -> np.ndarray:
     return out
 
 
-def _primvar(authored: dict, name: str, time: Usd.TimeCode, width: int):
+def primvar_values(authored: dict, name: str, time: Usd.TimeCode, width: int):
     """Flattened primvar values and interpolation, or None when not authored."""
     pv = authored.get(name)
     if pv is None:
@@ -173,8 +173,9 @@ class _Raw:
         return any(interp in ("faceVarying", "uniform") for _, interp in self.attrs.values())
 
 
-def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primvar: str
-          ) -> _Raw | None:
+def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primvar: str,
+          authored_names=None) -> _Raw | None:
+    """``authored_names``: the prim's GetAuthoredPropertyNames() where the caller has them."""
     path = mesh.GetPath()
     points = mesh.GetPointsAttr().Get(time)
     counts = mesh.GetFaceVertexCountsAttr().Get(time)
@@ -194,7 +195,8 @@ def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primv
     n_points, n_faces, n_corners = len(points), counts.size, indices.size
     # one call for what is authored: the schema's fallbacks for the rest, without a Get each
     # (these calls are most of the per-mesh time in scenes of many small meshes)
-    names = set(mesh.GetPrim().GetAuthoredPropertyNames())
+    names = set(mesh.GetPrim().GetAuthoredPropertyNames() if authored_names is None
+                else authored_names)
     left = "orientation" in names and mesh.GetOrientationAttr().Get(time) == UsdGeom.Tokens.leftHanded
 
     attrs: dict[str, tuple[np.ndarray, str]] = {}
@@ -208,13 +210,13 @@ def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primv
                 for pv in UsdGeom.PrimvarsAPI(mesh.GetPrim()).GetPrimvarsWithAuthoredValues()
                 } if has_primvars else {}
     width = {"uvs": 2, "alpha": 1}
-    for key, names in (("normals", ("normals",)), ("uvs", uv_names),
-                       ("colors", (color.rgb,) if color.rgb else ()),
-                       ("alpha", (color.a,) if color.a else ())):
+    for key, candidates in (("normals", ("normals",)), ("uvs", uv_names),
+                            ("colors", (color.rgb,) if color.rgb else ()),
+                            ("alpha", (color.a,) if color.a else ())):
         if key == "normals" and subdivided:
             continue
-        for name in names:
-            found = _primvar(authored, name, time, width.get(key, 3))
+        for name in candidates:
+            found = primvar_values(authored, name, time, width.get(key, 3))
             if found is None and key == "normals" and "normals" in names:
                 raw = as_vectors(mesh.GetNormalsAttr().Get(time), 3)
                 if raw is not None and len(raw):
@@ -231,18 +233,22 @@ def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primv
     return _Raw(str(path), points, counts, indices, left, attrs, color.vertex_value(), subdivided)
 
 
-def _vertex_attributes(raw: _Raw, n_vertices: int, gather) -> tuple[np.ndarray, np.ndarray]:
+def _fill_attributes(raw: _Raw, gather, uvs: np.ndarray, colors: np.ndarray) -> None:
+    """Write the mesh's authored uvs and vertex colour (rgb and a from two primvars of any
+    interpolations) over ``uvs`` and ``colors``, which hold the defaults."""
     if "uvs" in raw.attrs:
-        uvs = gather(*raw.attrs["uvs"])[:, :2]
-    else:
-        uvs = np.zeros((n_vertices, 2), dtype=np.float32)
-    # rgb and a come from two primvars of any interpolations, or the readers' fallbacks
-    colors = np.empty((n_vertices, 4), dtype=np.float32)
-    colors[:] = raw.color_fallback
+        uvs[:] = gather(*raw.attrs["uvs"])[:, :2]
     if "colors" in raw.attrs:
         colors[:, :3] = gather(*raw.attrs["colors"])[:, :3]
     if "alpha" in raw.attrs:
         colors[:, 3] = gather(*raw.attrs["alpha"])[:, 0]
+
+
+def _vertex_attributes(raw: _Raw, n_vertices: int, gather) -> tuple[np.ndarray, np.ndarray]:
+    uvs = np.zeros((n_vertices, 2), dtype=np.float32)
+    colors = np.empty((n_vertices, 4), dtype=np.float32)
+    colors[:] = raw.color_fallback  # the readers' fallbacks where a primvar is missing
+    _fill_attributes(raw, gather, uvs, colors)
     return uvs, colors
 
 
@@ -357,12 +363,7 @@ def _batch(raws: list[_Raw]) -> list[MeshArrays | None]:
 
             if "normals" in raw.attrs:
                 normals = _normalize(gather(*raw.attrs["normals"]).astype(np.float64)).astype(np.float32)
-            if "uvs" in raw.attrs:
-                uvs[p0:p1] = gather(*raw.attrs["uvs"])[:, :2]
-            if "colors" in raw.attrs:
-                colors[p0:p1, :3] = gather(*raw.attrs["colors"])[:, :3]
-            if "alpha" in raw.attrs:
-                colors[p0:p1, 3] = gather(*raw.attrs["alpha"])[:, 0]
+            _fill_attributes(raw, gather, uvs[p0:p1], colors[p0:p1])
         out.append(MeshArrays(positions=positions[p0:p1], normals=normals, uvs=uvs[p0:p1],
                               colors=colors[p0:p1], indices=local_tris[a:b], tri_face=local_face[a:b],
                               subdivided=raw.subdivided))
@@ -395,15 +396,17 @@ def _problems(raws: list[_Raw]) -> list[str | None]:
 
 
 def extract_meshes(requests: list[tuple[UsdGeom.Mesh, PrimvarSource, str]],
-                   time: Usd.TimeCode) -> list[MeshArrays | None]:
+                   time: Usd.TimeCode, authored_names: dict | None = None) -> list[MeshArrays | None]:
     """Triangles and per-vertex attributes of meshes given as (mesh, the primvars its vertex
     colour carries, UV primvar name); None for a mesh that is unusable (with a warning) or
-    empty."""
+    empty. ``authored_names``: prim path -> its authored property names, where the caller has
+    already asked USD for them."""
+    authored_names = authored_names or {}
     out: list[MeshArrays | None] = [None] * len(requests)
     chunks: list[list[tuple[int, _Raw]]] = [[]]
     faces = 0
     for i, (mesh, color, uv) in enumerate(requests):
-        raw = _read(mesh, time, color, uv)
+        raw = _read(mesh, time, color, uv, authored_names.get(mesh.GetPath()))
         if raw is None:
             continue
         if faces >= _CHUNK_FACES:
