@@ -14,9 +14,9 @@ layout(location = 4) out vec2 out_clearcoat;
 
 void main() {
     vec3 N = shading_normal();
-    // transparent surfaces are drawn by the transparent pass; cutouts are masked below
-    if (is_transparent(objects[v_object].info.x)) discard;
     uint material = objects[v_object].info.x;
+    // transparent surfaces are drawn by the transparent pass; cutouts are masked below
+    if (is_transparent(material)) discard;
     Surface s = fragment_surface(N);
     if (cut_out(s)) discard;
     out_normal_material = pack_normal_material(s.normal, s.metallic, material);

@@ -95,10 +95,6 @@ vec3 preview_surface_lit(Shading p, vec3 L, vec3 E) {
     return p.occlusion * n_dot_l * (d + s1 + s2) * E;
 }
 
-vec3 preview_surface(Surface s, vec3 V, vec3 L, vec3 E) {
-    return preview_surface_lit(preview_surface_prepare(s, V), L, E);
-}
-
 uniform float u_shininess;
 uniform float u_specular_strength;
 
