@@ -118,12 +118,14 @@ def Sphere "Always" {
     assert loaded["scene"]["meshes"] == 2 and unloaded["scene"]["meshes"] == 1
 
 
-def test_broken_reference_warns_and_strict_fails(render_to, stage_dir):
-    body = CAMERA + 'def Xform "Gone" (prepend references = @./missing.usda@) {\n}\ndef Cube "C" {\n}\n'
+@pytest.mark.parametrize("arc, layer", [("references", "missing.usda"),
+                                        ("payload", "missing_payload.usda")])
+def test_broken_reference_or_payload_warns_and_strict_fails(render_to, stage_dir, arc, layer):
+    body = CAMERA + f'def Xform "Gone" (prepend {arc} = @./{layer}@) {{\n}}\ndef Cube "C" {{\n}}\n'
     stage = write_stage(stage_dir, body)
     out, manifest = render_to(stage, resolution="32x32")
-    assert any("missing.usda" in w for w in manifest["warnings"])
-    with pytest.raises(InputError, match="--strict: composition: .*missing.usda"):
+    assert any(layer in w for w in manifest["warnings"])
+    with pytest.raises(InputError, match=f"--strict: composition: .*{layer}"):
         render_to(stage, resolution="32x32", strict=True)
 
 
@@ -197,15 +199,6 @@ def Mesh "Quad" {
     frames = manifest["frames"]
     # new points and normals (vertex buffer) and intensities (lights); topology stays
     assert [sorted(f["uploaded"]) for f in frames[1:]] == [["lights", "vbo"], ["lights", "vbo"]]
-
-
-def test_broken_payload_warns_and_strict_fails(render_to, stage_dir):
-    body = CAMERA + 'def Xform "Gone" (prepend payload = @./missing_payload.usda@) {\n}\ndef Cube "C" {\n}\n'
-    stage = write_stage(stage_dir, body)
-    out, manifest = render_to(stage, resolution="32x32")
-    assert any("missing_payload.usda" in w for w in manifest["warnings"])
-    with pytest.raises(InputError, match="--strict: composition: .*missing_payload.usda"):
-        render_to(stage, resolution="32x32", strict=True)
 
 
 def test_subdivision_meshes_render_their_cage_with_one_warning(render_to, stage_dir):

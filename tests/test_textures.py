@@ -18,10 +18,11 @@ def srgb_decode(v):
     return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
 
 
-def _png(folder, name="tex.png", texels=TEXELS):
+def _write_texture(folder, name="tex.png", texels=TEXELS, fmt="uint8"):
+    """Write ``texels`` as an image file (any format OpenImageIO writes, by the name's extension)."""
     path = folder / name
     out = oiio.ImageOutput.create(str(path))
-    out.open(str(path), oiio.ImageSpec(texels.shape[1], texels.shape[0], texels.shape[2], "uint8"))
+    out.open(str(path), oiio.ImageSpec(texels.shape[1], texels.shape[0], texels.shape[2], fmt))
     out.write_image(np.ascontiguousarray(texels))
     out.close()
     return path
@@ -98,7 +99,7 @@ def _quadrants(img):
 
 @pytest.mark.parametrize("space, decode", [("sRGB", True), ("raw", False), ("auto", True)])
 def test_orientation_and_colour_space(render_to, stage_dir, space, decode):
-    _png(stage_dir)
+    _write_texture(stage_dir)
     stage = _stage(stage_dir, f'token inputs:sourceColorSpace = "{space}"')
     img, _ = _albedo(render_to, stage)
     v = srgb_decode(128 / 255) if decode else 128 / 255
@@ -111,7 +112,7 @@ def test_orientation_and_colour_space(render_to, stage_dir, space, decode):
 
 
 def test_scale_and_bias(render_to, stage_dir):
-    _png(stage_dir)
+    _write_texture(stage_dir)
     stage = _stage(stage_dir, 'token inputs:sourceColorSpace = "raw"\n'
                               '            float4 inputs:scale = (2, 1, 0.5, 1)\n'
                               '            float4 inputs:bias = (-0.5, 0.1, 0.2, 0)')
@@ -122,7 +123,7 @@ def test_scale_and_bias(render_to, stage_dir):
 
 
 def test_transform2d_rotates_counter_clockwise(render_to, stage_dir):
-    _png(stage_dir)
+    _write_texture(stage_dir)
     node = '''def Shader "Xf" {
             uniform token info:id = "UsdTransform2d"
             float2 inputs:in.connect = </Looks/M/Reader.outputs:result>
@@ -151,7 +152,7 @@ def _wrapped(x: float, mode: str) -> float | None:
 
 @pytest.mark.parametrize("wrap", ["black", "clamp", "repeat", "mirror"])
 def test_wrap_modes(render_to, stage_dir, wrap):
-    _png(stage_dir)
+    _write_texture(stage_dir)
     stage = _stage(stage_dir, f'token inputs:sourceColorSpace = "raw"\n'
                               f'            token inputs:wrapS = "{wrap}"\n'
                               f'            token inputs:wrapT = "{wrap}"', st_range=(-1, 2))
@@ -183,7 +184,7 @@ def test_missing_texture_uses_fallback_with_warning(render_to, stage_dir):
 def test_textures_are_read_once(render_to, stage_dir, monkeypatch):
     from usdrender.scene import texture_files
 
-    _png(stage_dir)
+    _write_texture(stage_dir)
     reads = []
     real = texture_files.TextureFiles._read
 
@@ -199,8 +200,8 @@ def test_textures_are_read_once(render_to, stage_dir, monkeypatch):
 def test_normal_map_tilts_normals_and_deferred_matches_forward(render_to, stage_dir):
     # a constant normal map tilted towards +u: n = (0.6, 0, 0.8)
     nm = np.full((2, 2, 3), [round((0.6 + 1) / 2 * 255), 128, round((0.8 + 1) / 2 * 255)], np.uint8)
-    _png(stage_dir, "normal.png", nm)
-    _png(stage_dir)
+    _write_texture(stage_dir, "normal.png", nm)
+    _write_texture(stage_dir)
     normal = '''normal3f inputs:normal.connect = </Looks/M/Nrm.outputs:rgb>'''
     node = '''def Shader "Nrm" {
             uniform token info:id = "UsdUVTexture"
@@ -224,7 +225,7 @@ def test_normal_map_tilts_normals_and_deferred_matches_forward(render_to, stage_
 def test_texture_inside_usdz(render_to, stage_dir):
     from pxr import UsdUtils
 
-    _png(stage_dir)
+    _write_texture(stage_dir)
     src = _stage(stage_dir, 'token inputs:sourceColorSpace = "raw"')
     usdz = stage_dir / "pkg.usdz"
     assert UsdUtils.CreateNewUsdzPackage(str(src), str(usdz))
@@ -257,7 +258,7 @@ def Cube "C" (prepend apiSchemas = ["MaterialBindingAPI"]) {
 def test_udim_tiles(render_to, stage_dir):
     for tile, colour in ((1001, [200, 0, 0]), (1002, [0, 200, 0]), (1011, [0, 0, 200])):
         size = 8 if tile != 1002 else 16  # tiles of different sizes are resized to one
-        _png(stage_dir, f"udim.{tile}.png", np.full((size, size, 3), colour, np.uint8))
+        _write_texture(stage_dir, f"udim.{tile}.png", np.full((size, size, 3), colour, np.uint8))
     stage = _stage(stage_dir, 'token inputs:sourceColorSpace = "raw"', st_range=(0, 2),
                    file="@./udim.<UDIM>.png@")
     got = _quadrants(_albedo(render_to, stage)[0])
@@ -271,7 +272,7 @@ def test_udim_tiles(render_to, stage_dir):
 def test_emissive_and_occlusion_textures_deferred_and_forward(render_to, stage_dir):
     """Textured emission and occlusion need the extended G-buffer: the lighting result is then
     the emission texture plus the ambient term times the occlusion texture, in both paths."""
-    _png(stage_dir)
+    _write_texture(stage_dir)
     extra = '''color3f inputs:emissiveColor.connect = </Looks/M/Tex.outputs:rgb>
             float inputs:occlusion.connect = </Looks/M/Tex.outputs:r>'''
     stage = _stage(stage_dir, 'token inputs:sourceColorSpace = "raw"\n'
@@ -353,7 +354,7 @@ def Mesh "Untinted" (prepend apiSchemas = ["MaterialBindingAPI"]) {
 
 
 def test_specular_clearcoat_ior_textures_deferred_equals_forward(render_to, stage_dir):
-    _png(stage_dir)
+    _write_texture(stage_dir)
     extra = '''int inputs:useSpecularWorkflow = 1
             color3f inputs:specularColor.connect = </Looks/M/Tex.outputs:rgb>
             float inputs:clearcoat.connect = </Looks/M/Tex.outputs:r>
@@ -384,7 +385,7 @@ def test_minified_texture_is_filtered_through_mipmaps(render_to, stage_dir):
     black and white."""
     y, x = np.mgrid[0:512, 0:512]
     checker = np.repeat((((x + y) % 2) * 255).astype(np.uint8)[..., None], 3, axis=2)
-    _png(stage_dir, texels=checker)
+    _write_texture(stage_dir, texels=checker)
     img, _ = _albedo(render_to, _stage(stage_dir, 'token inputs:sourceColorSpace = "raw"'))
     inner = img[8:-8, 8:-8]
     assert abs(inner.mean() - 0.5) < 0.02
@@ -398,11 +399,7 @@ def test_texture_formats_and_bit_depths(render_to, stage_dir, name, fmt, scale):
     (raw colour space: the stored values themselves)."""
     v = 128 / 255
     texels = (TEXELS / 128 * v * scale).astype(np.float32 if fmt == "float" else fmt)
-    path = stage_dir / name
-    out = oiio.ImageOutput.create(str(path))
-    out.open(str(path), oiio.ImageSpec(texels.shape[1], texels.shape[0], 3, fmt))
-    out.write_image(np.ascontiguousarray(texels))
-    out.close()
+    _write_texture(stage_dir, name, texels, fmt)
     got = _quadrants(_albedo(render_to, _stage(stage_dir, 'token inputs:sourceColorSpace = "raw"',
                                                file=f"@./{name}@"))[0])
     tol = 0.03 if name.endswith(".jpg") else 0.005
@@ -412,7 +409,7 @@ def test_texture_formats_and_bit_depths(render_to, stage_dir, name, fmt, scale):
 
 def test_grey_texture_feeds_all_three_channels(render_to, stage_dir):
     grey = TEXELS[..., :1].copy()  # red channel only: 128 top-left and bottom-right
-    _png(stage_dir, texels=grey)
+    _write_texture(stage_dir, texels=grey)
     got = _quadrants(_albedo(render_to, _stage(stage_dir, 'token inputs:sourceColorSpace = "raw"'))[0])
     v = 128 / 255
     np.testing.assert_allclose(got["tl"], [v, v, v], atol=0.005)
