@@ -10,6 +10,8 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+# a uniform, texture or buffer name no shader declares is an error in the tests (a misspelling)
+os.environ.setdefault("USDRENDER_STRICT_SHADERS", "1")
 
 
 def _shared_assets() -> Path:

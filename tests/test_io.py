@@ -46,12 +46,13 @@ def test_shader_errors_name_the_file_and_line(tmp_path, monkeypatch):
     monkeypatch.setattr(shaders, "shader_dir", lambda: tmp_path)
     ctx = moderngl.create_standalone_context(backend="egl", require=430)
     with pytest.raises(shaders.ShaderError, match=r"shaders/common/bad\.glsl:3"):
-        shaders.program(ctx, "main.vert", "main.frag")
+        shaders.ProgramCache(ctx).program("main.vert", "main.frag")
     ctx.release()
 
 
 def test_includes_expand_once_with_line_directives():
     src = shaders.ShaderSource("lighting.frag", {"SHADING_MODEL": "preview_surface"})
-    assert src.text.startswith("#version 430\n#define SHADING_MODEL preview_surface\n")
+    assert src.text.startswith("#version 430\n#define BINDING_OBJECTS 0\n")
+    assert "\n#define SHADING_MODEL preview_surface\n#line 2 0\n" in src.text
     assert src.files[0] == "lighting.frag" and "common/brdf.glsl" in src.files
     assert src.text.count("struct Surface") == 1

@@ -64,7 +64,7 @@ def test_mode_matches_fullscreen(field, mode):
     got = rig.image(mode)
     assert np.abs(got - reference).max() < 1e-3 * peak
     if mode in ("tiled", "clustered") and count == 1000:
-        entries, cells = rig.frame.stats["light_list_entries"], math.prod(rig.frame.size) / 16**2
+        entries, cells = rig.stats["light_list_entries"], math.prod(rig.size) / 16**2
         assert 0 < entries < 0.2 * cells * count  # the lists cull: far from every light everywhere
 
 
@@ -75,7 +75,7 @@ def test_light_lists_count_every_light_that_reaches(ctx, refined):
     the pixel and lie in front of its tangent plane (n.l > 0). No list misses a light that
     lights a pixel."""
     from usdrender.bench_lights import LightingRig, lights_per_pixel
-    from usdrender.passes.base import read_texture
+    from usdrender.gpu.draw import read_texture
     from usdrender.passes.gbuffer import unpack_normal_material, world_positions
     from usdrender.scene.lights import DEFAULT_CUTOFF
     from usdrender.scene.many_lights import light_field
@@ -86,13 +86,13 @@ def test_light_lists_count_every_light_that_reaches(ctx, refined):
     graph.execute()
     grid = graph.passes[-1].grid
     assert grid.refined
-    counted = lights_per_pixel(rig, graph.passes[-1], refined)
+    counted = lights_per_pixel(rig, graph, refined)
     # the blocks' lists, each read by a sixteenth of a tile's pixels, hold fewer lights
     assert grid.shaded_entries() < 0.5 * 16 * grid.pairs
-    depth = read_texture(rig.frame.textures["gbuffer.depth"])
+    depth = read_texture(graph.textures["gbuffer.depth"])
     covered = depth[..., 0] > 0
-    P = world_positions(depth, np.linalg.inv(rig.frame.camera.view_projection))[covered]
-    N = unpack_normal_material(read_texture(rig.frame.textures["gbuffer.normal_material"]))[0][covered]
+    P = world_positions(depth, np.linalg.inv(rig.camera.view_projection))[covered]
+    N = unpack_normal_material(read_texture(graph.textures["gbuffer.normal_material"]))[0][covered]
     lights = scene.lights
     r2 = light_range(lights.color * lights.radiant[:, None], DEFAULT_CUTOFF) ** 2
     to_light = lights.position[None] - P[:, None, :]
@@ -238,7 +238,7 @@ def test_tiled_refines_only_long_tile_lists(ctx, count):
     block lists would cost more to build than they save); longer ones are refined. Both give
     the fullscreen image."""
     from usdrender.bench_lights import LightingRig
-    from usdrender.passes.light_grid import REFINE_MIN_LIGHTS_PER_TILE
+    from usdrender.gpu.light_grid import REFINE_MIN_LIGHTS_PER_TILE
     from usdrender.scene.many_lights import light_field
 
     rig = LightingRig(ctx, light_field(count, seed=5), *SIZE)
@@ -259,8 +259,8 @@ def test_tiled_without_room_for_block_lists_shades_the_tile_lists(ctx, monkeypat
     """Where the block lists would not fit a storage buffer, tiled shading reads the tile
     lists instead, and gives the same image."""
     from usdrender.bench_lights import LightingRig
-    from usdrender.passes import light_grid
-    from usdrender.passes.base import read_texture
+    from usdrender.gpu import light_grid
+    from usdrender.gpu.draw import read_texture
     from usdrender.scene.many_lights import light_field
 
     rig = LightingRig(ctx, light_field(300, seed=5), *SIZE)
@@ -277,14 +277,14 @@ def test_tiled_without_room_for_block_lists_shades_the_tile_lists(ctx, monkeypat
     graph.execute()
     grid = graph.passes[-1].grid
     assert not grid.refined
-    unrefined = read_texture(rig.frame.textures["lighting"])
+    unrefined = read_texture(graph.textures["lighting.out"])
     # the next frame knows the block lists would not fit and skips their dispatch
     dispatches = []
     run = grid.refine_program.run
     monkeypatch.setattr(grid.refine_program, "run", lambda *a: (dispatches.append(a), run(*a)))
     graph.execute()
     assert not grid.refined and dispatches == []
-    np.testing.assert_array_equal(read_texture(rig.frame.textures["lighting"]), unrefined)
+    np.testing.assert_array_equal(read_texture(graph.textures["lighting.out"]), unrefined)
     rig.release_graph(graph)
     rig.release()
     peak = reference[..., :3].max()
@@ -298,7 +298,7 @@ def test_later_frames_cull_in_one_pass_and_redo_an_overflowing_one(ctx, mode):
     """After the first frame sizes per-cell slots, frames cull in one pass; a frame whose lists
     outgrow the slots is redone exactly. Every frame gives the fullscreen image."""
     from usdrender.bench_lights import LightingRig
-    from usdrender.passes.base import read_texture
+    from usdrender.gpu.draw import read_texture
     from usdrender.scene.many_lights import light_field
 
     rig = LightingRig(ctx, light_field(300, seed=11), *SIZE)
@@ -318,14 +318,14 @@ def test_later_frames_cull_in_one_pass_and_redo_an_overflowing_one(ctx, mode):
         assert grid.refined == (mode == "tiled")
         if mode == "tiled":
             assert grid.block_capacity > grid.shaded_entries() > 8
-        got = read_texture(rig.frame.textures["lighting"])
+        got = read_texture(graph.textures["lighting.out"])
         assert np.abs(got - reference).max() < 1e-3 * peak, f"frame {frame}"
     rig.release_graph(graph)
     rig.release()
 
 
 def test_light_volume_polyhedron_contains_the_unit_sphere():
-    from usdrender.passes.light_volumes import icosphere
+    from usdrender.gpu.light_volumes import icosphere
 
     positions, faces = icosphere()
     tri = positions[faces].astype(np.float64)

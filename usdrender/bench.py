@@ -12,7 +12,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
-from usdrender.gpu.shaders import shader_dir
+from usdrender.resources import shader_dir
 
 DEFAULT_STAGE = "scenes/default.usda"
 
@@ -35,50 +35,44 @@ def post_ratio(per_pass: dict[str, float]) -> float | None:
 def frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: int,
                     json_path: str | None) -> dict:
     from usdrender import log
-    from usdrender.gpu.context import create_context, renderer_string
-    from usdrender.gpu.scene_buffers import GpuScene, camera_data
-    from usdrender.graph import RenderGraph
+    from usdrender.gpu.scene_buffers import camera_data
     from usdrender.output.colour import ColourManager
-    from usdrender.passes.base import Frame
     from usdrender.pipeline import load_pipeline
-    from usdrender.scene import extract_scene, open_stage, resolve_time
+    from usdrender.scene import resolve_time
+    from usdrender.session import RenderSession
 
     stage = stage or str(shader_dir().parent / DEFAULT_STAGE)
     pl = load_pipeline(pipeline, [], res)
     width, height = (side * pl.spec.ssaa for side in pl.spec.resolution)
-    t0 = time.perf_counter()
-    usd = open_stage(stage)
-    scene = extract_scene(usd, resolve_time(usd, None), stage_path=stage)
-    t_extract = time.perf_counter() - t0
-    tonemap = pl.pass_named("tonemap")
-    colour = ColourManager(pl.spec.colour, tone_mapped=bool(tonemap and tonemap.tone_maps))
-    ctx = create_context()
-    gpu = GpuScene(ctx, scene)
-    frame = Frame(ctx, gpu, camera_data(scene, width, height), width, height, {}, colour=colour)
-    graph = RenderGraph(pl, frame)
-    graph.execute()  # warm-up: shader compilation and first-touch allocation
-    runs = [graph.execute() for _ in range(frames)]
-    per_pass = {name: statistics.median(r[name] for r in runs) for name in runs[0]}
-    result = {
-        "benchmark": "frame",
-        "stage": stage,
-        "pipeline": pl.source,
-        "width": width,
-        "height": height,
-        "frames": frames,
-        "triangles": scene.triangle_count,
-        "lights": len(scene.lights),
-        "extract_ms": t_extract * 1000.0,
-        "pass_ms": per_pass,
-        "total_ms": sum(per_pass.values()),
-        "post_ratio": post_ratio(per_pass),
-        "gbuffer_bytes_per_pixel": frame.stats.get("gbuffer_bytes_per_pixel"),
-        "peak_rss_mib": _peak_rss_mib(),
-        "gl_renderer": renderer_string(ctx),
-    }
-    graph.release()
-    gpu.release()
-    ctx.release()
+    colour = ColourManager(pl.spec.colour, tone_mapped=pl.tone_maps)
+    with RenderSession() as session:
+        t0 = time.perf_counter()
+        usd = session.open_stage(stage)
+        scene = session.extract(resolve_time(usd, None))
+        t_extract = time.perf_counter() - t0
+        session.upload(scene)
+        graph = session.graph(pl, (width, height), colour)
+        graph.camera = camera_data(scene, width, height)
+        graph.execute()  # warm-up: shader compilation and first-touch allocation
+        runs = [graph.execute() for _ in range(frames)]
+        per_pass = {name: statistics.median(r[name] for r in runs) for name in runs[0]}
+        result = {
+            "benchmark": "frame",
+            "stage": stage,
+            "pipeline": pl.source,
+            "width": width,
+            "height": height,
+            "frames": frames,
+            "triangles": scene.triangle_count,
+            "lights": len(scene.lights),
+            "extract_ms": t_extract * 1000.0,
+            "pass_ms": per_pass,
+            "total_ms": sum(per_pass.values()),
+            "post_ratio": post_ratio(per_pass),
+            "gbuffer_bytes_per_pixel": graph.stats.get("gbuffer_bytes_per_pixel"),
+            "peak_rss_mib": _peak_rss_mib(),
+            "gl_renderer": session.renderer,
+        }
     log.take_warnings()
 
     console = Console(width=140)

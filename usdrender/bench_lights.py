@@ -46,24 +46,25 @@ def parse_modes(text: str) -> list[str]:
 
 
 class LightingRig:
-    """One scene on one context at one size: G-buffer + lighting (any mode) or forward."""
+    """One scene on one context at one size, in a render session: G-buffer + lighting (any
+    mode) or forward graphs built from code."""
 
     def __init__(self, ctx, scene, width: int, height: int):
-        from usdrender.gpu.scene_buffers import GpuScene, camera_data
+        from usdrender.gpu.scene_buffers import camera_data
+        from usdrender.session import RenderSession
 
         self.ctx = ctx
-        self.gpu = GpuScene(ctx, scene)
+        self.session = RenderSession(ctx)
+        self.session.upload(scene)
         self.camera = camera_data(scene, width, height)
         self.size = width, height
-        self.frame = self.new_frame()
+        self.stats: dict = {}
 
-    def new_frame(self):
-        from usdrender.passes.base import Frame
+    @property
+    def gpu(self):
+        return self.session.gpu_scene
 
-        return Frame(self.ctx, self.gpu, self.camera, *self.size, {})
-
-    def graph(self, mode: str, frame=None, **params):
-        from usdrender.graph import RenderGraph
+    def graph(self, mode: str, **params):
         from usdrender.passes.forward import ForwardPass
         from usdrender.passes.gbuffer import GBufferPass
         from usdrender.passes.lighting import LightingPass
@@ -74,41 +75,41 @@ class LightingRig:
         else:
             passes = [GBufferPass(GBufferPass.Params()),
                       LightingPass(LightingPass.Params(mode=mode, **params))]
-        return RenderGraph(Pipeline(f"<bench {mode}>", None, passes, {}), frame or self.frame)
+        pipeline = Pipeline.build(passes, ["lighting"], f"<bench {mode}>", self.size)
+        graph = self.session.graph(pipeline, self.size, aovs=["lighting"])
+        graph.camera = self.camera
+        self.stats = graph.stats
+        return graph
 
     def image(self, mode: str, **params) -> np.ndarray:
         """The lighting result (H x W x 4, float32) of one frame in one mode."""
-        from usdrender.passes.base import read_texture
-
         graph = self.graph(mode, **params)
         graph.execute()
-        out = read_texture(self.frame.textures["lighting"])
+        out = graph.read_aov("lighting").pixels
         self.release_graph(graph)
         return out
 
     def release_graph(self, graph) -> None:
-        for p in graph.passes:
-            if hasattr(p, "release"):
-                p.release()
-        graph.release()
+        self.session.release_graph(graph)
 
     def release(self) -> None:
-        self.gpu.release()
+        self.session.close()
 
 
-def lights_per_pixel(rig: LightingRig, lighting, refined: bool = False) -> np.ndarray:
+def lights_per_pixel(rig: LightingRig, graph, refined: bool = False) -> np.ndarray:
     """Per covered pixel, how many lights reach it (from the tiled lists, tested per pixel), or
     with ``refined`` how many of its block's list reach it and lie in front of its tangent
     plane (all a block list must hold; without facing culling, those that reach)."""
-    from usdrender.passes.base import read_texture
+    from usdrender.gpu.draw import read_texture
 
-    ctx, frame = rig.ctx, rig.frame
-    target = ctx.texture(frame.size, 4, dtype="f4")
+    ctx, io = rig.ctx, graph.contexts["lighting"]
+    lighting = graph.instance("lighting")
+    target = ctx.texture(rig.size, 4, dtype="f4")
     fbo = ctx.framebuffer(color_attachments=[target])
-    prog = lighting.lists_program(frame, COUNT_ONLY=1, REFINED=int(refined))
-    lighting.shade(frame, prog, fbo)
+    prog = lighting.lists_program(io, COUNT_ONLY=1, REFINED=int(refined))
+    lighting.shade(io, prog, fbo)
     counts = read_texture(target)
-    for obj in (prog, fbo, target):
+    for obj in (fbo, target):
         obj.release()
     return counts[..., 0][counts[..., 3] > 0]
 
@@ -122,10 +123,10 @@ class Floor:
         from usdrender.gpu.scene_buffers import pack_lights
 
         self.rig = rig
-        self.frame = rig.new_frame()  # its own G-buffer, whatever the mode timed beside it
-        self.graph = rig.graph("tiled", self.frame)
+        self.graph = rig.graph("tiled")  # its own G-buffer, whatever the mode timed beside it
         self.graph.execute()
-        self.lighting = self.graph.passes[-1]
+        self.io = self.graph.contexts["lighting"]
+        self.lighting = self.graph.instance("lighting")
         gpu = rig.gpu
         rows = pack_lights(gpu.scene)
         spheres = rows[gpu.distant_count:]
@@ -134,7 +135,7 @@ class Floor:
                                      or bytes(48))
         self.count = gpu.distant_count + k
         self.lighting.grid.fill_every_cell(np.arange(gpu.distant_count, self.count))
-        self.program = self.lighting.lists_program(rig.frame, FLOOR=1)
+        self.program = self.lighting.lists_program(self.io, FLOOR=1)
         self.run()  # warm-up: llvmpipe compiles a shader variant at its first draw
 
     def run(self) -> float:
@@ -146,7 +147,7 @@ class Floor:
         try:
             ctx.finish()
             t0 = time.perf_counter()
-            lighting.shade(self.frame, self.program)
+            lighting.shade(self.io, self.program)
             ctx.finish()
             return (time.perf_counter() - t0) * 1000.0
         finally:
@@ -154,7 +155,6 @@ class Floor:
 
     def release(self) -> None:
         self.lights.release()
-        self.program.release()
         self.rig.release_graph(self.graph)
 
 
@@ -221,7 +221,7 @@ def lights_benchmark(counts: str, modes: str, res: str, frames: int, json_path: 
         rig = LightingRig(ctx, scene, width, height)
         graph = rig.graph("tiled")
         graph.execute()
-        counts_px = lights_per_pixel(rig, graph.passes[-1])
+        counts_px = lights_per_pixel(rig, graph)
         rig.release_graph(graph)
         k_mean = float(counts_px.mean()) if counts_px.size else 0.0
         floor = Floor(rig, round(k_mean))

@@ -71,39 +71,31 @@ def build_stages(folder: Path, meshes: int = 1000, instances: int = 100_000):
 
 def _measure(path: Path, res: str, frames: int) -> dict:
     from usdrender import log
-    from usdrender.gpu.context import create_context
-    from usdrender.gpu.scene_buffers import GpuScene, camera_data
-    from usdrender.graph import RenderGraph
+    from usdrender.gpu.scene_buffers import camera_data
     from usdrender.output.colour import ColourManager
-    from usdrender.passes.base import Frame
     from usdrender.pipeline import load_pipeline
-    from usdrender.scene import extract_scene, open_stage, resolve_time
+    from usdrender.scene import resolve_time
+    from usdrender.session import RenderSession
 
     pl = load_pipeline(None, [], res)
     width, height = pl.spec.resolution
-    t0 = time.perf_counter()
-    stage = open_stage(str(path))
-    t1 = time.perf_counter()
-    scene = extract_scene(stage, resolve_time(stage, None), stage_path=str(path))
-    t2 = time.perf_counter()
-    # again on the open stage (as for the next frame): our code alone, without USD's first
-    # decoding of the crate file's compressed arrays
-    warm = time.perf_counter()
-    extract_scene(stage, resolve_time(stage, None), stage_path=str(path))
-    warm = time.perf_counter() - warm
-    t3 = time.perf_counter()
-    ctx = create_context()
-    gpu = GpuScene(ctx, scene)
-    ctx.finish()
-    t4 = time.perf_counter()
-    frame = Frame(ctx, gpu, camera_data(scene, width, height), width, height, {},
-                  colour=ColourManager(pl.spec.colour, tone_mapped=True))
-    graph = RenderGraph(pl, frame)
-    graph.execute()
-    runs = [graph.execute() for _ in range(frames)]
-    graph.release()
-    gpu.release()
-    ctx.release()
+    with RenderSession() as session:
+        t0 = time.perf_counter()
+        stage = session.open_stage(str(path))
+        t1 = time.perf_counter()
+        scene = session.extract(resolve_time(stage, None))
+        t2 = time.perf_counter()
+        warm = time.perf_counter()
+        session.extract(resolve_time(stage, None))
+        warm = time.perf_counter() - warm
+        t3 = time.perf_counter()
+        session.upload(scene)
+        session.ctx.finish()
+        t4 = time.perf_counter()
+        graph = session.graph(pl, (width, height), ColourManager(pl.spec.colour, tone_mapped=True))
+        graph.camera = camera_data(scene, width, height)
+        graph.execute()
+        runs = [graph.execute() for _ in range(frames)]
     log.take_warnings()
     triangles = sum(m.indices.shape[0] for m in scene.meshes)
     return {"stage": path.name, "meshes": len(scene.meshes), "triangles": scene.triangle_count,

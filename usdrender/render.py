@@ -1,5 +1,6 @@
 """`usdrender render`: stage + pipeline -> EXR AOVs, beauty.exr, beauty.png and render.json,
-for one time code or a frame range (one GL context and one scene upload for all frames)."""
+for one time code or a frame range (one render session: one GL context, one scene upload and
+one graph for all frames). Orchestration only: the session, graph and writers do the work."""
 
 from __future__ import annotations
 
@@ -20,10 +21,10 @@ from usdrender.output.files import Staging, check_output_dir
 from usdrender.output.images import write_exr, write_png
 from usdrender.output.supersample import resolve
 from usdrender.pipeline import Pipeline, load_pipeline
+from usdrender.pipeline.wiring import resource_bytes
 
 # What a pixel costs beyond the pass targets: readback and conversion copies of the AOVs.
 READBACK_BYTES_PER_PIXEL = 96
-COLOUR_AOVS = {"beauty", "lighting", "albedo", "ssr", "transparent", "bloom"}
 
 
 @dataclass
@@ -54,9 +55,9 @@ def _ndc_matrix() -> np.ndarray:
 
 
 def check_memory(pipeline: Pipeline, width: int, height: int) -> None:
-    from usdrender.graph import resource_bytes
-
-    need = resource_bytes(pipeline.passes, width, height) + READBACK_BYTES_PER_PIXEL * width * height
+    """Every texture the graph would allocate (internal ones too) and the readback copies, at
+    this resolution, against the machine's memory: before any GL work."""
+    need = resource_bytes(pipeline.wire(), width, height) + READBACK_BYTES_PER_PIXEL * width * height
     try:
         have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     except (ValueError, OSError):
@@ -81,8 +82,15 @@ def _strict_check(strict: bool) -> None:
         raise InputError(f"--strict: {problems[0]}{more}")
 
 
+def _numbered(filename: str, suffix: str) -> str:
+    """beauty.exr -> beauty.0001.exr for frame suffix .0001."""
+    path = Path(filename)
+    return str(path.with_name(f"{path.stem}{suffix}{path.suffix}"))
+
+
 class _Writer:
-    """Writes one frame's AOVs into the staging folder and lists them."""
+    """Writes one frame's AOVs into the staging folder and lists them; how each is written
+    (EXR or PNG, precision, colour-space tag, SSAA filter) follows its AovSpec."""
 
     def __init__(self, staging: Staging, pipeline: Pipeline, colour: ColourManager, renderer: str,
                  stage: str, ssaa: int = 1):
@@ -90,10 +98,11 @@ class _Writer:
         self.renderer, self.stage, self.ssaa = renderer, stage, ssaa
 
     def read(self, graph, name: str):
-        return resolve(graph.read_aov(name), self.ssaa)
+        spec = graph.aov_spec(name)
+        return resolve(graph.read_aov(name), self.ssaa, spec.resolve_filter == "nearest")
 
     def metadata(self, graph, camera_path: str) -> dict:
-        cam = graph.frame.camera
+        cam = graph.camera
         return {
             "worldtocamera": cam.view.T,
             "worldtoNDC": (_ndc_matrix() @ cam.view_projection).T,
@@ -105,23 +114,22 @@ class _Writer:
 
     def write(self, graph, names: list[str], camera_path: str, suffix: str) -> list[dict]:
         metadata = self.metadata(graph, camera_path)
-        spec = self.pipeline.spec.output
+        output = self.pipeline.spec.output
         written = []
         for name in names:
-            aov = self.read(graph, name)
-            if aov.precision == "uint8":
-                filename = f"beauty{suffix}.png"
-                write_png(self.staging.temp_path(filename), aov.pixels,
+            spec = graph.aov_spec(name)
+            image = self.read(graph, name)
+            filename = _numbered(spec.filename, suffix)
+            if spec.kind == "display":
+                write_png(self.staging.temp_path(filename), image.pixels,
                           {"Software": f"usdrender {__version__}"})
             else:
-                filename = f"{name}{suffix}.exr"
-                precision = "float" if aov.precision == "float" else spec.exr_precision
-                extra = {"oiio:ColorSpace": self.colour.working_space} if name in COLOUR_AOVS else {}
-                write_exr(self.staging.temp_path(filename), aov.pixels, aov.channels, precision,
-                          spec.compression, {**metadata, **extra})
-            written.append({"aov": name, "file": filename, "channels": list(aov.channels)})
+                precision = "float" if spec.precision == "float" else output.exr_precision
+                extra = {"oiio:ColorSpace": self.colour.working_space} if spec.kind == "colour" else {}
+                write_exr(self.staging.temp_path(filename), image.pixels, image.channels, precision,
+                          output.compression, {**metadata, **extra})
+            written.append({"aov": name, "file": filename, "channels": list(image.channels)})
         return written
-
 
     def write_products(self, graph, products, camera_path: str, frame: float, padding: int,
                        numbered: bool) -> list[dict]:
@@ -214,6 +222,8 @@ def _plan(req: RenderRequest, pipeline: Pipeline, stage, timecode) -> _Plan:
 
 
 def render(req: RenderRequest) -> dict:
+    from usdrender.session import RenderSession
+
     log.begin_render()
     overrides = list(req.overrides)
     if req.display:
@@ -226,68 +236,54 @@ def render(req: RenderRequest) -> dict:
     variants = [parse_variant(v) for v in req.variants]
     times = parse_frames(req.frames) if req.frames else None
     outdir = check_output_dir(Path(req.outdir))
-    tonemap = pipeline.pass_named("tonemap")
-    colour = ColourManager(pipeline.spec.colour, tone_mapped=bool(tonemap and tonemap.tone_maps))
+    colour = ColourManager(pipeline.spec.colour, tone_mapped=pipeline.tone_maps)
 
     from pxr import Usd
 
-    from usdrender.scene import extract_scene, open_stage, resolve_time
+    from usdrender.scene import resolve_time
     from usdrender.scene.camera import CONFORM_POLICIES
-    from usdrender.scene.texture_files import TextureFiles
+    from usdrender.scene.render_settings import bind_vars
 
     if req.conform is not None and req.conform not in CONFORM_POLICIES:
         raise InputError(f"--conform {req.conform}: expected one of {', '.join(CONFORM_POLICIES)}")
-    t0 = time.perf_counter()
-    stage = open_stage(req.stage, req.load_payloads, variants)
-    t_open = time.perf_counter()
-    timecodes = [Usd.TimeCode(t) for t in times] if times else [resolve_time(stage, req.time)]
-    plan = _plan(req, pipeline, stage, timecodes[0])
-    texture_files = TextureFiles()  # shared by all frames: each texture file is read once
+    with RenderSession() as session:
+        t0 = time.perf_counter()
+        stage = session.open_stage(req.stage, req.load_payloads, variants)
+        t_open = time.perf_counter()
+        timecodes = [Usd.TimeCode(t) for t in times] if times else [resolve_time(stage, req.time)]
+        plan = _plan(req, pipeline, stage, timecodes[0])
+        bind_vars(plan.products, pipeline.wire().offered())
 
-    def extract(timecode):
-        scene = extract_scene(stage, timecode, camera=plan.camera, force_headlight=req.headlight,
-                              stage_path=req.stage, purposes=plan.purposes,
-                              texture_files=texture_files)
-        _strict_check(req.strict)
-        return scene
+        def extract(timecode):
+            scene = session.extract(timecode, camera=plan.camera, force_headlight=req.headlight,
+                                    purposes=plan.purposes)
+            _strict_check(req.strict)
+            return scene
 
-    scene = extract(timecodes[0])
-    t_extract = time.perf_counter()
+        scene = extract(timecodes[0])
+        t_extract = time.perf_counter()
+        # GL only from here on: everything above can fail on bad input without a context.
+        from usdrender.gpu.scene_buffers import camera_data
 
-    # GL only from here on: everything above can fail on bad input without a context.
-    from usdrender.gpu.context import create_context, renderer_string
-    from usdrender.gpu.scene_buffers import GpuScene, camera_data
-    from usdrender.graph import RenderGraph
-    from usdrender.passes.base import Frame
-
-    ctx = create_context()
-    gpu_scene = graph = None
-    try:
-        gpu_scene = GpuScene(ctx, scene)
-        ctx.finish()
+        uploaded = session.upload(scene)
+        session.ctx.finish()
         t_upload = time.perf_counter()
         # with SSAA every pass runs at ssaa x the output resolution; AOVs are resolved on readback
-        w, h = plan.width * ssaa, plan.height * ssaa
-
-        def camera(scene):
-            return camera_data(scene, w, h, plan.pixel_aspect, plan.conform)
-
-        frame = Frame(ctx, gpu_scene, camera(scene), w, h, {}, colour=colour)
-        graph = RenderGraph(pipeline, frame)
+        size = plan.width * ssaa, plan.height * ssaa
+        graph = session.graph(pipeline, size, colour)
         names = list(dict.fromkeys(pipeline.spec.aovs + [
             n for n in ("beauty", "display") if graph.aov_owner(n) is not None]))
         records = []
         with Staging(outdir) as staging:
-            writer = _Writer(staging, pipeline, colour, renderer_string(ctx), req.stage, ssaa)
+            writer = _Writer(staging, pipeline, colour, session.renderer, req.stage, ssaa)
             for i, timecode in enumerate(timecodes):
-                uploaded = list(GpuScene.NAMES) if i == 0 else []
                 extract_ms = (t_extract - t_open) * 1000
                 if i > 0:
                     start = time.perf_counter()
                     scene = extract(timecode)
                     extract_ms = (time.perf_counter() - start) * 1000
-                    uploaded = gpu_scene.update(scene)
-                    frame.camera = camera(scene)
+                    uploaded = session.upload(scene)
+                graph.camera = camera_data(scene, *size, plan.pixel_aspect, plan.conform)
                 timings = graph.execute()
                 if plan.products:
                     # $F of a single render is its time code, or frame 1 at the default time
@@ -298,11 +294,11 @@ def render(req: RenderRequest) -> dict:
                     suffix = f".{frame_suffix(timecode.GetValue(), req.frame_padding)}" if times else ""
                     files = writer.write(graph, names, scene.camera.path, suffix)
                 records.append({"time": scene.metadata["time"], "files": files,
-                                "camera": _camera_record(scene, frame.camera),
+                                "camera": _camera_record(scene, graph.camera),
                                 "timings_ms": {"extract": extract_ms, "passes": timings},
                                 "uploaded": uploaded})
-            manifest = _manifest(req, pipeline, scene, colour, renderer_string(ctx), records,
-                                 frame.stats, (t_open - t0) * 1000, (t_upload - t_extract) * 1000,
+            manifest = _manifest(req, pipeline, graph, scene, colour, session.renderer, records,
+                                 (t_open - t0) * 1000, (t_upload - t_extract) * 1000,
                                  plan.width, plan.height)
             if plan.settings:
                 manifest["render_settings"] = {"path": plan.settings.path, "conform": plan.conform,
@@ -311,13 +307,6 @@ def render(req: RenderRequest) -> dict:
             with open(staging.temp_path("render.json"), "w") as fh:
                 json.dump(manifest, fh, indent=2)
             staging.commit()
-    finally:
-        if graph is not None:
-            graph.release()
-        if gpu_scene is not None:
-            gpu_scene.release()
-        ctx.release()
-        texture_files.close()
     return manifest
 
 
@@ -328,7 +317,7 @@ def _camera_record(scene, cam) -> dict:
             "world_to_camera": cam.view.T.tolist()}
 
 
-def _manifest(req, pipeline, scene, colour, renderer, records, stats, open_ms, upload_ms,
+def _manifest(req, pipeline, graph, scene, colour, renderer, records, open_ms, upload_ms,
               width, height) -> dict:
     first = records[0]
     manifest = {
@@ -336,7 +325,8 @@ def _manifest(req, pipeline, scene, colour, renderer, records, stats, open_ms, u
         "stage": req.stage,
         "time": first["time"],
         "pipeline": {"source": pipeline.source, "digest": pipeline.digest,
-                     "passes": [p.type_name for p in pipeline.passes]},
+                     "passes": [p.name for p in pipeline.passes],
+                     "culled": [n.name for n in graph.wiring.nodes if n.culled]},
         "resolution": [width, height],
         "ssaa": pipeline.spec.ssaa,
         "camera": first["camera"],
@@ -349,7 +339,7 @@ def _manifest(req, pipeline, scene, colour, renderer, records, stats, open_ms, u
         "gl_renderer": renderer,
         "timings_ms": {"stage_open": open_ms, "extract": first["timings_ms"]["extract"],
                        "upload": upload_ms, "passes": first["timings_ms"]["passes"]},
-        "stats": stats,
+        "stats": graph.stats,
         "files": [f for r in records for f in r["files"]] + [{"file": "render.json"}],
         "warnings": log.take_warnings(),
     }

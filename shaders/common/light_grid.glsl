@@ -1,11 +1,11 @@
 // Light lists per cell for tiled and clustered shading. A cell is a TILE_SIZE x TILE_SIZE
 // pixel tile times one of SLICES exponential view-depth slices (SLICES = 1: tiled shading,
 // one slice bounded by the tile's depth range). Built by light_cull.comp, read by
-// lighting_lists.frag; buffer bindings match usdrender/passes/light_grid.py.
+// lighting_lists.frag; binding points come from usdrender/gpu/binder.py BUFFER_BINDINGS.
 // Per tile: view-depth range of its covered pixels and which of 32 equal bins of that range
 // hold any (Harada's 2.5D culling: a light between two surfaces of a tile misses it).
 struct TileDepth { vec2 range; uint mask; uint pad; };
-layout(std430, binding = 3) buffer TileDepths { TileDepth tile_depth[]; };
+layout(std430, binding = BINDING_TILE_DEPTHS) buffer TileDepths { TileDepth tile_depth[]; };
 const float DEPTH_MARGIN = 1e-4;  // relative: depths rebuilt in other passes round differently
 
 // Bin (0..31) of depth z in a tile's range.
@@ -13,8 +13,8 @@ int depth_bin(float z, vec2 range) {
     return int(clamp((z - range.x) / max(range.y - range.x, 1e-30) * 32.0, 0.0, 31.0));
 }
 struct CellRange { uint offset; uint count; };
-layout(std430, binding = 4) buffer CellRanges { CellRange cell_ranges[]; };
-layout(std430, binding = 5) buffer CellLights { uint cell_lights[]; };
+layout(std430, binding = BINDING_CELL_RANGES) buffer CellRanges { CellRange cell_ranges[]; };
+layout(std430, binding = BINDING_CELL_LIGHTS) buffer CellLights { uint cell_lights[]; };
 
 // Tiled mode refines each tile's list per block of BLOCK_SIZE x BLOCK_SIZE pixels, the stamp
 // llvmpipe's fragment function shades in one call: a block keeps the lights of its tile's
@@ -22,9 +22,9 @@ layout(std430, binding = 5) buffer CellLights { uint cell_lights[]; };
 // in front of the tangent plane of one of its pixels (light_refine.comp). Block lists are
 // packed one after another from a counter (passes/light_grid.py sizes the buffer).
 const int BLOCK_SIZE = 4;
-layout(std430, binding = 6) buffer BlockTotal { uint block_total; };
-layout(std430, binding = 7) buffer BlockRanges { CellRange block_ranges[]; };
-layout(std430, binding = 8) buffer BlockLights { uint block_lights[]; };
+layout(std430, binding = BINDING_BLOCK_TOTAL) buffer BlockTotal { uint block_total; };
+layout(std430, binding = BINDING_BLOCK_RANGES) buffer BlockRanges { CellRange block_ranges[]; };
+layout(std430, binding = BINDING_BLOCK_LIGHTS) buffer BlockLights { uint block_lights[]; };
 
 
 uniform ivec2 u_tiles;            // tiles across, down

@@ -1,10 +1,11 @@
-// Scene data in SSBOs; layouts match usdrender/gpu/scene_buffers.py (std430).
+// Scene data in SSBOs; layouts match usdrender/gpu/scene_buffers.py (std430), binding points
+// come from usdrender/gpu/binder.py BUFFER_BINDINGS.
 struct Object {
     mat4 model;
     mat4 normal_matrix;
     uvec4 info;  // x: material index, y: double sided, z: PRIMVAR_RGB | PRIMVAR_A (surface.glsl)
 };
-layout(std430, binding = 0) readonly buffer Objects { Object objects[]; };
+layout(std430, binding = BINDING_OBJECTS) readonly buffer Objects { Object objects[]; };
 
 struct Material {
     vec4 diffuse_opacity;
@@ -15,7 +16,7 @@ struct Material {
     vec4 primvar;            // x, y: PV_* bits of the inputs the vertex primvar's rgb, a feed;
                              // z: camera exposure, for primvar emission
 };
-layout(std430, binding = 1) readonly buffer Materials { Material materials[]; };
+layout(std430, binding = BINDING_MATERIALS) readonly buffer Materials { Material materials[]; };
 
 const int LIGHT_DISTANT = 0;
 const int LIGHT_SPHERE = 1;
@@ -24,6 +25,6 @@ struct Light {
     vec4 direction_radius;  // xyz: direction light travels, w: radius
     vec4 radiance;          // rgb: irradiance (distant) or intensity (sphere) times colour
 };
-layout(std430, binding = 2) readonly buffer Lights { Light lights[]; };
+layout(std430, binding = BINDING_LIGHTS) readonly buffer Lights { Light lights[]; };
 uniform int u_light_count;
 uniform int u_distant_count;  // lights [0, u_distant_count) are distant (sorted on upload)

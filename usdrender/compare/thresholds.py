@@ -14,7 +14,8 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from usdrender.errors import InputError, UsdRenderError
-from usdrender.pipeline import _line_map, _pydantic_message, _Where, read_yaml
+from usdrender.pipeline import pydantic_message
+from usdrender.pipeline.source import Located, line_map, read_yaml
 
 EXIT_UNREADABLE = 4
 
@@ -110,7 +111,7 @@ def load_thresholds(path: str | Path | None) -> ThresholdConfig:
         raise ConfigError(str(exc)) from None
     if raw is None:
         return ThresholdConfig(source=source)
-    where = _Where(source, _line_map(node), {})
+    where = Located(raw, {p: (source, line) for p, line in line_map(node).items()}, {}, source)
     if not isinstance(raw, dict):
         raise ConfigError(f"{source}: a thresholds file maps AOV name patterns to settings, e.g. "
                           "'depth*: {max_abs: 1e-4}'")
@@ -123,7 +124,7 @@ def load_thresholds(path: str | Path | None) -> ThresholdConfig:
             Thresholds.model_validate(values)
         except ValidationError as exc:
             err = exc.errors()[0]
-            message = _pydantic_message(err)
+            message = pydantic_message(err)
             if err["type"] == "extra_forbidden":
                 message += f" (keys: {', '.join(Thresholds.model_fields)})"
             raise _config_error(where, (pattern, *err["loc"]), message) from None
@@ -131,5 +132,5 @@ def load_thresholds(path: str | Path | None) -> ThresholdConfig:
     return ThresholdConfig(rules, source)
 
 
-def _config_error(where: _Where, loc: tuple, message: str) -> ConfigError:
+def _config_error(where: Located, loc: tuple, message: str) -> ConfigError:
     return ConfigError(str(where.error(loc, message)))

@@ -14,16 +14,14 @@ from functools import cache
 
 import moderngl
 
+from usdrender.gpu.conventions import CLEAR_DEPTH, DEPTH_FUNC  # noqa: F401  (re-exported)
+
 GL_TEXTURE_2D = 0x0DE1
 GL_DEPTH_COMPONENT = 0x1902
 GL_DEPTH_COMPONENT32F = 0x8CAC
 GL_FLOAT = 0x1406
 GL_LOWER_LEFT = 0x8CA1
 GL_ZERO_TO_ONE = 0x935F
-
-# Window depth of the far plane / empty pixels, and the depth test that keeps the nearest.
-CLEAR_DEPTH = 0.0
-DEPTH_FUNC = ">"
 
 
 @cache

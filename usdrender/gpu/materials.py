@@ -11,7 +11,6 @@ from usdrender.scene.texture_files import TextureFiles
 from usdrender.scene.textures import TextureRef
 from usdrender.scene.types import Scene
 
-FIRST_UNIT = 8  # units below are the passes' own inputs; UDIM arrays follow the 2D slots
 UDIM_TILES = 100  # 1001-1100
 EMISSIVE_SLOT = TEXTURED_INPUTS.index("emissiveColor")
 GL_SRGB8 = 0x8C41
@@ -112,20 +111,20 @@ class MaterialTextures:
             self._samplers[wraps] = sampler
         return self._samplers[wraps]
 
-    def bind(self, program: moderngl.Program, material: int) -> None:
-        """Uniforms and texture units for one material's draws (-1 channel = untextured)."""
+    def bind(self, program, material: int) -> None:
+        """Uniforms and textures for one material's draws (-1 channel = untextured); units
+        come from the program's binder (usdrender.gpu.binder.Program)."""
         n = len(TEXTURED_INPUTS)
         channels, scales, biases = [-1] * n, [(1.0,) * 4] * n, [(0.0,) * 4] * n
         row0, row1, wrap = [(1.0, 0.0, 0.0)] * n, [(0.0, 1.0, 0.0)] * n, [(2, 2)] * n
         udim, layers = [0] * n, [-1] * (n * UDIM_TILES)
         for slot, ref, wraps, _srgb, key in self.bindings.get(material, []):
             if key in self._udim_layers:
-                self._textures[key].use(FIRST_UNIT + n + slot)
+                program.texture("u_tex_udim", self._textures[key], index=slot)
                 udim[slot] = 1
                 layers[slot * UDIM_TILES:(slot + 1) * UDIM_TILES] = self._udim_layers[key]
             else:
-                self._textures[key].use(FIRST_UNIT + slot)
-                self._sampler(wraps).use(FIRST_UNIT + slot)
+                program.texture("u_tex", self._textures[key], index=slot, sampler=self._sampler(wraps))
             channels[slot] = _CHANNEL[ref.channel]
             scales[slot], biases[slot] = ref.scale, ref.bias
             if slot == EMISSIVE_SLOT:
@@ -135,9 +134,7 @@ class MaterialTextures:
             m = ref.transform_matrix()
             row0[slot], row1[slot] = tuple(m[0]), tuple(m[1])
             wrap[slot] = wraps
-        for name, value in (("u_tex", [FIRST_UNIT + i for i in range(n)]),
-                            ("u_tex_udim", [FIRST_UNIT + n + i for i in range(n)]),
-                            ("u_tex_is_udim", udim), ("u_udim_layer", layers),
+        for name, value in (("u_tex_is_udim", udim), ("u_udim_layer", layers),
                             ("u_tex_channel", channels), ("u_tex_scale", scales),
                             ("u_tex_bias", biases), ("u_tex_row0", row0), ("u_tex_row1", row1),
                             ("u_tex_wrap", wrap)):

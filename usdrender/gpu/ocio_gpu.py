@@ -7,7 +7,8 @@ import moderngl
 import numpy as np
 import PyOpenColorIO as ocio
 
-from usdrender.gpu.shaders import ShaderError
+from usdrender.gpu.binder import Program
+from usdrender.gpu.shaders import ShaderError, strict_uniforms
 
 FUNCTION = "ocio_display"
 PREFIX = "ocio_"
@@ -46,9 +47,10 @@ class OcioGpuProgram:
         processor.getDefaultGPUProcessor().extractGpuShaderInfo(desc)
         self.text = FRAGMENT.format(ocio=desc.getShaderText(), function=FUNCTION)
         try:
-            self.program = ctx.program(vertex_shader=VERTEX, fragment_shader=self.text)
+            linked = ctx.program(vertex_shader=VERTEX, fragment_shader=self.text)
         except moderngl.Error as exc:
             raise ShaderError("OCIO GPU shader: " + " ".join(str(exc).split())) from None
+        self.program = Program(linked, self.text, "OCIO display transform", strict_uniforms())
         self.textures: list[tuple[str, moderngl.Texture | moderngl.Texture3D]] = []
         for t in desc.getTextures():
             components = 1 if t.channel == ocio.GpuShaderDesc.TEXTURE_RED_CHANNEL else 3
@@ -66,7 +68,7 @@ class OcioGpuProgram:
             self.textures.append((t.samplerName, tex))
         for name, uniform in desc.getUniforms():
             self._set_uniform(name, uniform)
-        self.vao = ctx.vertex_array(self.program, [])
+        self.vao = ctx.vertex_array(self.program.mgl, [])
 
     def _set_uniform(self, name: str, u) -> None:
         if name not in self.program:
@@ -85,12 +87,9 @@ class OcioGpuProgram:
 
     def render(self, source: moderngl.Texture) -> None:
         """Draw into the bound framebuffer."""
-        source.use(0)
-        self.program["u_source"].value = 0
-        for unit, (sampler, tex) in enumerate(self.textures, start=1):
-            tex.use(unit)
-            if sampler in self.program:
-                self.program[sampler].value = unit
+        self.program.texture("u_source", source)
+        for sampler, tex in self.textures:
+            self.program.texture(sampler, tex)
         self.vao.render(vertices=3)
 
     def release(self) -> None:

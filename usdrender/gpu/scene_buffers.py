@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import moderngl
 import numpy as np
 
+from usdrender.gpu.binder import BUFFER_BINDINGS, Program
 from usdrender.gpu.materials import MaterialTextures
 from usdrender.scene import DISTANT, Scene
 from usdrender.scene.camera import camera_position, projection_matrix, view_matrix
@@ -15,11 +16,6 @@ from usdrender.scene.materials import A_PRIMVAR_INPUTS, RGB_PRIMVAR_INPUTS, feed
 
 # in_primvar: the vertex colour, rgb and a from the material's primvar readers (PrimvarSource)
 VERTEX_LAYOUT = (("in_position", 3), ("in_normal", 3), ("in_uv", 2), ("in_primvar", 4))
-
-# SSBO binding points shared with shaders/common/scene.glsl
-OBJECTS_BINDING = 0
-MATERIALS_BINDING = 1
-LIGHTS_BINDING = 2
 
 
 def pack_materials(scene: Scene) -> np.ndarray:
@@ -125,11 +121,6 @@ def camera_data(scene: Scene, width: int, height: int, pixel_aspect: float = 1.0
     return CameraData(view, projection, camera_position(cam), cam.near, cam.far, planes)
 
 
-def gl_matrix(m: np.ndarray) -> bytes:
-    """Bytes of a column-vector-convention matrix as GLSL's column-major mat4 expects."""
-    return np.ascontiguousarray(m.T, dtype=np.float32).tobytes()
-
-
 class GpuScene:
     """All buffers of one scene on one context; ``update`` re-uploads only what changed."""
 
@@ -182,11 +173,12 @@ class GpuScene:
         return changed
 
     def bind_storage(self) -> None:
-        self.objects.bind_to_storage_buffer(OBJECTS_BINDING)
-        self.materials.bind_to_storage_buffer(MATERIALS_BINDING)
-        self.lights.bind_to_storage_buffer(LIGHTS_BINDING)
+        """The scene's storage blocks (shaders/common/scene.glsl) at their BUFFER_BINDINGS."""
+        for block, buffer in (("Objects", self.objects), ("Materials", self.materials),
+                              ("Lights", self.lights)):
+            buffer.bind_to_storage_buffer(BUFFER_BINDINGS[block])
 
-    def vertex_array(self, program: moderngl.Program) -> moderngl.VertexArray:
+    def vertex_array(self, program: Program) -> moderngl.VertexArray:
         # attributes a program does not use become padding in the format
         fmt, names = [], []
         for name, size in VERTEX_LAYOUT:
@@ -196,24 +188,24 @@ class GpuScene:
             else:
                 fmt.append(f"{size * 4}x")
         return self.ctx.vertex_array(
-            program,
+            program.mgl,
             [(self.vbo, " ".join(fmt), *names), (self.object_ids, "1u /i", "in_object")],
             index_buffer=self.ibo, index_element_size=4,
         )
 
-    def draw(self, vao: moderngl.VertexArray) -> None:
+    def draw(self, program: Program, vao: moderngl.VertexArray) -> None:
         """The whole scene: one multi-draw per material, with that material's textures bound."""
         self.bind_storage()
         for material, first, count in self.runs:
-            self.textures.bind(vao.program, material)
+            self.textures.bind(program, material)
             vao.render_indirect(self.commands, mode=moderngl.TRIANGLES, count=count, first=first)
 
-    def draw_commands(self, vao: moderngl.VertexArray, commands: list[int]) -> None:
+    def draw_commands(self, program: Program, vao: moderngl.VertexArray, commands: list[int]) -> None:
         """Single commands in the given order (for sorted transparent draws)."""
         self.bind_storage()
         for c in commands:
             mesh, group = self.command_owners[c]
-            self.textures.bind(vao.program, self.scene.meshes[mesh].groups[group].material)
+            self.textures.bind(program, self.scene.meshes[mesh].groups[group].material)
             vao.render_indirect(self.commands, mode=moderngl.TRIANGLES, count=1, first=c)
 
     def release(self) -> None:

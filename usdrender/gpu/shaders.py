@@ -1,14 +1,18 @@
-"""GLSL loading from shaders/: `#include "file"` expansion and compile errors mapped to file:line."""
+"""GLSL from shaders/: `#include "file"` expansion (each file once per stage, so every include
+may include what it needs), the storage-buffer binding table injected as defines, compile
+errors mapped to file:line, and a per-session cache of linked programs."""
 
 from __future__ import annotations
 
+import os
 import re
-from importlib import resources
 from pathlib import Path
 
 import moderngl
 
 from usdrender.errors import UsdRenderError
+from usdrender.gpu.binder import BUFFER_BINDINGS, Program
+from usdrender.resources import shader_dir
 
 _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$')
 _ERROR_REF = re.compile(r"\b(\d+):(\d+)\((\d+)\)")
@@ -18,34 +22,51 @@ class ShaderError(UsdRenderError):
     """A shader failed to compile or link; the message names the GLSL file and line."""
 
 
-def shader_dir() -> Path:
-    """shaders/ inside an installed wheel, else the repository's top-level shaders/."""
-    packaged = Path(str(resources.files("usdrender"))) / "shaders"
-    if packaged.is_dir():
-        return packaged
-    return Path(__file__).resolve().parents[2] / "shaders"
+def binding_defines() -> str:
+    """`#define BINDING_<NAME> <point>` for every storage block of BUFFER_BINDINGS: shaders
+    declare `layout(std430, binding = BINDING_LIGHTS)` and Python binds by block name."""
+    return "".join(f"#define BINDING_{_snake(name).upper()} {point}\n"
+                   for name, point in BUFFER_BINDINGS.items())
+
+
+def _snake(name: str) -> str:
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", name)
 
 
 class ShaderSource:
-    """One expanded GLSL stage and the file table its #line directives refer to."""
+    """One expanded GLSL stage and the file table its #line directives refer to. ``root``
+    resolves the entry file (a user's shader); includes come from it, then from shaders/."""
 
-    def __init__(self, name: str, defines: dict[str, object] | None = None):
+    def __init__(self, name: str, defines: dict[str, object] | None = None,
+                 root: Path | None = None):
         self.files: list[str] = []
         self._seen: set[str] = set()
-        body = self._expand(name)
+        self.root = root
+        body = self._expand(name, entry=True)
         version, _, rest = body.partition("\n")
         define_lines = "".join(f"#define {k} {v}\n" for k, v in (defines or {}).items())
         # #line 2 0: the line after #version is line 2 of file 0
-        self.text = f"{version}\n{define_lines}#line 2 0\n{rest}"
+        self.text = f"{version}\n{binding_defines()}{define_lines}#line 2 0\n{rest}"
 
-    def _expand(self, name: str) -> str:
-        path = shader_dir() / name
+    def _path(self, name: str, entry: bool) -> tuple[Path, str]:
+        """The file and the name errors show for it: NAME under shaders/ (shown as
+        shaders/NAME), or the user's file by its path."""
+        if self.root is not None:
+            local = self.root / name
+            if local.exists() or entry:
+                return local, str(local)
+        return shader_dir() / name, name
+
+    def _expand(self, name: str, entry: bool = False) -> str:
+        path, shown = self._path(name, entry)
         try:
             lines = path.read_text().splitlines()
         except OSError as exc:
-            raise ShaderError(f"shader {name}: {exc.strerror}") from None
+            raise ShaderError(f"shader {self.shown(shown)}: {exc.strerror}") from None
+        except UnicodeDecodeError:
+            raise ShaderError(f"shader {self.shown(shown)}: not UTF-8 text") from None
         index = len(self.files)
-        self.files.append(name)
+        self.files.append(shown)
         out = []
         for number, line in enumerate(lines, start=1):
             m = _INCLUDE.match(line)
@@ -53,26 +74,32 @@ class ShaderSource:
                 out.append(line)
                 continue
             include = m.group(1)
-            if include not in self._seen:  # include once: shared files hold no guards
+            if include not in self._seen:  # the include guard: each file once per stage
                 self._seen.add(include)
                 out.append(f"#line 1 {len(self.files)}")
                 out.append(self._expand(include))
             out.append(f"#line {number + 1} {index}")
         return "\n".join(out)
 
+    @staticmethod
+    def shown(name: str) -> str:
+        return name if Path(name).is_absolute() else f"shaders/{name}"
+
     def map_errors(self, log: str) -> str:
         def repl(m: re.Match) -> str:
             file_index = int(m.group(1))
             name = self.files[file_index] if file_index < len(self.files) else f"<{file_index}>"
-            return f"shaders/{name}:{m.group(2)}"
+            return f"{self.shown(name)}:{m.group(2)}"
 
         return _ERROR_REF.sub(repl, log)
 
 
-def program(ctx: moderngl.Context, vertex: str, fragment: str | None = None,
-            defines: dict[str, object] | None = None) -> moderngl.Program:
-    vs = ShaderSource(vertex, defines)
-    fs = ShaderSource(fragment, defines) if fragment else None
+def strict_uniforms() -> bool:
+    """Unknown uniform names raise (tests set USDRENDER_STRICT_SHADERS=1) or warn once."""
+    return os.environ.get("USDRENDER_STRICT_SHADERS", "") not in ("", "0")
+
+
+def _link(ctx: moderngl.Context, vs: ShaderSource, fs: ShaderSource | None) -> moderngl.Program:
     try:
         return ctx.program(vertex_shader=vs.text, fragment_shader=fs.text if fs else None)
     except moderngl.Error as exc:
@@ -82,9 +109,46 @@ def program(ctx: moderngl.Context, vertex: str, fragment: str | None = None,
         raise ShaderError(" ".join(mapped.split())) from None
 
 
-def compute(ctx: moderngl.Context, name: str, defines: dict[str, object] | None = None):
-    src = ShaderSource(name, defines)
-    try:
-        return ctx.compute_shader(src.text)
-    except moderngl.Error as exc:
-        raise ShaderError(" ".join(src.map_errors(str(exc)).split())) from None
+class ProgramCache:
+    """Linked programs of one context, keyed by their expanded sources: passes and pass
+    instances asking for the same shader with the same defines share one program."""
+
+    def __init__(self, ctx: moderngl.Context):
+        self.ctx = ctx
+        self._programs: dict[tuple[str, ...], Program] = {}
+        self.compiled = 0
+
+    def program(self, vertex: str, fragment: str | None = None,
+                defines: dict[str, object] | None = None, root: Path | None = None) -> Program:
+        vs = ShaderSource(vertex, defines, root)
+        fs = ShaderSource(fragment, defines, root) if fragment else None
+        key = ("program", vs.text, fs.text if fs else "")
+        if key not in self._programs:
+            label = fragment or vertex
+            sources = vs.text + (fs.text if fs else "")
+            files = tuple(vs.files) + (tuple(fs.files) if fs else ())
+            self._programs[key] = Program(_link(self.ctx, vs, fs), sources, label, strict_uniforms(),
+                                          files)
+            self.compiled += 1
+        return self._programs[key]
+
+    def compute(self, name: str, defines: dict[str, object] | None = None,
+                root: Path | None = None) -> Program:
+        src = ShaderSource(name, defines, root)
+        key = ("compute", src.text)
+        if key not in self._programs:
+            try:
+                shader = self.ctx.compute_shader(src.text)
+            except moderngl.Error as exc:
+                raise ShaderError(" ".join(src.map_errors(str(exc)).split())) from None
+            self._programs[key] = Program(shader, src.text, name, strict_uniforms(), tuple(src.files))
+            self.compiled += 1
+        return self._programs[key]
+
+    def __len__(self) -> int:
+        return len(self._programs)
+
+    def release(self) -> None:
+        for prog in self._programs.values():
+            prog.release()
+        self._programs.clear()

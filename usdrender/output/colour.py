@@ -7,24 +7,13 @@ import os
 
 import numpy as np
 import PyOpenColorIO as ocio
-from pydantic import BaseModel, ConfigDict
 
 from usdrender.errors import InputError
+from usdrender.pipeline.schema import DEFAULT_WORKING_SPACE, ColourSettings
 
 DEFAULT_CONFIG = "ocio://default"
-# USD colours are linear Rec.709 unless a stage says otherwise; scene_linear is the fallback.
-DEFAULT_WORKING_SPACE = "Linear Rec.709 (sRGB)"
 # The view a built-in OCIO config offers for an image that is already tone mapped.
 UNTONEMAPPED_VIEWS = ("Un-tone-mapped",)
-
-
-class ColourSettings(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
-    config: str | None = None  # None: $OCIO, else ocio://default
-    display: str | None = None  # None: the config's default display
-    view: str | None = None  # None: see ColourManager.pick_view
-    working_space: str = DEFAULT_WORKING_SPACE
 
 
 def _load_config(source: str, origin: str) -> ocio.Config:

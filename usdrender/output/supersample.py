@@ -4,23 +4,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from usdrender.passes.base import Aov
-
-# Averaging depths, positions or normals across a silhouette invents surfaces that are not
-# there: these take one sample per output pixel instead.
-GEOMETRIC = {"depth", "position", "normal", "material"}
+from usdrender.passes.base import AovImage
 
 
-def resolve(aov: Aov, factor: int) -> Aov:
+def resolve(image: AovImage, factor: int, nearest: bool) -> AovImage:
     """Box filter over each factor x factor block (for the display image: in display space,
-    before quantizing, the usual SSAA resolve); geometric AOVs keep the block's sample nearest
-    the pixel centre."""
+    before quantizing, the usual SSAA resolve); ``nearest`` AOVs (depth, position, normals)
+    keep the block's sample nearest the pixel centre."""
     if factor == 1:
-        return aov
-    h, w, c = aov.pixels.shape
-    if aov.name in GEOMETRIC:
-        pixels = aov.pixels[factor // 2::factor, factor // 2::factor]
+        return image
+    h, w, c = image.pixels.shape
+    if nearest:
+        pixels = image.pixels[factor // 2::factor, factor // 2::factor]
     else:
-        blocks = aov.pixels.astype(np.float64).reshape(h // factor, factor, w // factor, factor, c)
+        blocks = image.pixels.astype(np.float64).reshape(h // factor, factor, w // factor, factor, c)
         pixels = blocks.mean(axis=(1, 3))
-    return Aov(aov.name, np.ascontiguousarray(pixels, dtype=np.float32), aov.channels, aov.precision)
+    return AovImage(image.name, np.ascontiguousarray(pixels, dtype=np.float32), image.channels,
+                    image.precision)

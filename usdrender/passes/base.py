@@ -1,77 +1,163 @@
-"""The render-pass contract: declared parameters, inputs, outputs and AOVs, in the spirit of
-Falcor's RenderPass::reflect() and Frostbite's FrameGraph. Passes never reach into each other;
-they meet only through named resources held by the graph."""
+"""The render-pass contract, in the spirit of Falcor's RenderPass::reflect() and Frostbite's
+FrameGraph: a pass declares its parameters, named input and output ports, the textures it
+keeps for itself and the AOVs it can write. The graph (usdrender/graph.py) wires ports,
+allocates, checks memory for and releases everything; passes never reach into each other.
+
+This module holds no GL and no USD: pipelines are validated and passes listed without either.
+GL reaches a pass only through the PassContext (usdrender/gpu/pass_context.py) given to its
+``setup``, ``execute`` and ``read_aov``."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar, Literal
 
-import moderngl
 import numpy as np
 from pydantic import BaseModel, ConfigDict
 
-from usdrender.gpu.scene_buffers import CameraData, GpuScene
+if TYPE_CHECKING:
+    from usdrender.gpu.pass_context import PassContext
 
 REGISTRY: dict[str, type[RenderPass]] = {}
 
+PREVIOUS = "previous"  # an input's default: the primary output of the nearest earlier pass
+
 
 class PassParams(BaseModel):
-    """Base for a pass's YAML parameters: unknown keys are errors."""
+    """Base for a pass's YAML parameters: unknown keys, NaN and infinity are errors."""
 
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
+
+
+_BYTES = {"f1": 1, "nu1": 1, "u1": 1, "f2": 2, "nu2": 2, "u2": 2, "f4": 4, "u4": 4, "i4": 4}
 
 
 @dataclass(frozen=True)
-class ResourceDesc:
-    """A texture a pass writes: allocated by the graph before any pass runs."""
+class TextureFormat:
+    """A texture the graph allocates: components and moderngl dtype, a size of 1/scale of the
+    frame's (rounded up, or down for mip-like chains), and its sampling filter."""
 
-    name: str
     components: int
-    dtype: str  # moderngl dtype: f1, f2, f4, nu2, ...
+    dtype: str  # moderngl dtype: f1, f2, f4, nu2, u2, ...
     depth: bool = False
-    scale: int = 1  # 2: half the frame's resolution (rounded up)
+    scale: int = 1
+    round_down: bool = False
+    linear: bool = False  # LINEAR filtering (else NEAREST)
 
     def size(self, width: int, height: int) -> tuple[int, int]:
+        if self.round_down:
+            return width // self.scale, height // self.scale
         return -(-width // self.scale), -(-height // self.scale)
 
     @property
-    def bytes_per_pixel(self) -> int:
-        """Per texel of this resource (a pixel of the frame when scale is 1)."""
-        size = {"f1": 1, "nu1": 1, "u1": 1, "f2": 2, "nu2": 2, "u2": 2, "f4": 4, "u4": 4, "i4": 4}
-        return 4 if self.depth else size[self.dtype] * self.components
+    def bytes_per_texel(self) -> int:
+        return 4 if self.depth else _BYTES[self.dtype] * self.components
+
+    def bytes(self, width: int, height: int) -> int:
+        w, h = self.size(width, height)
+        return self.bytes_per_texel * w * h
+
+    def describe(self) -> str:
+        kind = "depth32f" if self.depth else f"{self.components}x{self.dtype}"
+        return kind + (f" at 1/{self.scale}" if self.scale != 1 else "")
+
+
+@dataclass(frozen=True)
+class Input:
+    """A named input port. ``default``: resources tried in order when the YAML does not wire
+    the port (PREVIOUS, an instance name, or ``instance.port``); an optional port that
+    resolves to nothing is left unbound."""
+
+    name: str
+    default: tuple[str, ...] = (PREVIOUS,)
+    optional: bool = False
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class Output:
+    """A named output port. The ``primary`` output is the image a following pass reads by
+    default; ``alias`` is the resource name pipelines used before ports had names."""
+
+    name: str
+    format: TextureFormat
+    primary: bool = False
+    alias: str | None = None
+    description: str = ""
+
+
+AovKind = Literal["colour", "data", "depth", "display"]
+
+
+@dataclass(frozen=True)
+class AovSpec:
+    """An image a pass can write: its channels, kind (colour AOVs are tagged with the working
+    colour space; display is the 8-bit PNG), precision and the RenderVar sourceNames that
+    ask for it (besides its own name)."""
+
+    name: str
+    channels: tuple[str, ...]
+    kind: AovKind = "colour"
+    precision: Literal["half", "float", "uint8"] = "half"
+    sources: tuple[str, ...] = ()
+    description: str = ""
+    file: str | None = None  # None: NAME.exr
+    # SSAA resolve: "box" averages each block (colour, display, AO); "nearest" keeps one sample,
+    # since averaging depths, positions or normals across a silhouette invents surfaces
+    ssaa_filter: Literal["box", "nearest"] | None = None
+
+    @property
+    def filename(self) -> str:
+        return self.file or f"{self.name}.exr"
+
+    @property
+    def resolve_filter(self) -> str:
+        return self.ssaa_filter or ("box" if self.kind in ("colour", "display") else "nearest")
+
+    def renamed(self, name: str) -> AovSpec:
+        return AovSpec(name, self.channels, self.kind, self.precision, (), self.description,
+                       self.file, self.ssaa_filter)
 
 
 @dataclass
-class Aov:
-    """An image ready for a writer: float32 H x W x C pixels (top row first) and channel names."""
+class Reflection:
+    """What one pass instance declares for the graph, given its parameters."""
+
+    inputs: list[Input] = field(default_factory=list)
+    outputs: list[Output] = field(default_factory=list)
+    internal: dict[str, TextureFormat] = field(default_factory=dict)  # per frame, pass-private
+    persistent: dict[str, TextureFormat] = field(default_factory=dict)  # kept across frames
+    aovs: list[AovSpec] = field(default_factory=list)
+
+    def output(self, name: str) -> Output | None:
+        return next((o for o in self.outputs if o.name == name), None)
+
+    @property
+    def primary(self) -> Output | None:
+        return next((o for o in self.outputs if o.primary), None)
+
+
+@dataclass
+class AovImage:
+    """An image ready for a writer: float32 H x W x C pixels (top row first) and channels."""
 
     name: str
     pixels: np.ndarray
     channels: tuple[str, ...]
-    precision: str = "half"  # "half" or "float" in EXR
+    precision: str = "half"  # "half", "float" or "uint8"
 
 
-@dataclass
-class Frame:
-    """What a pass sees while the graph runs."""
+@dataclass(frozen=True)
+class SceneFeatures:
+    """What a scene asks of the passes beyond their parameters (None while validating a
+    pipeline without a scene: passes then declare everything they might need)."""
 
-    ctx: moderngl.Context
-    scene: GpuScene
-    camera: CameraData
-    width: int
-    height: int
-    textures: dict[str, moderngl.Texture]
-    colour: object = None  # usdrender.output.colour.ColourManager
-    stats: dict = field(default_factory=dict)  # pass-specific figures for render.json
-
-    @property
-    def size(self) -> tuple[int, int]:
-        return self.width, self.height
+    extended_gbuffer: bool = False
 
 
 class RenderPass:
-    """One pass: subclasses set ``type_name`` and ``Params`` and register themselves."""
+    """One pass type: subclasses set ``type_name`` and ``Params`` and register themselves.
+    Instances are cheap and GL-free until the graph calls ``setup``."""
 
     type_name: ClassVar[str] = ""
     Params: ClassVar[type[PassParams]] = PassParams
@@ -81,91 +167,33 @@ class RenderPass:
         if cls.type_name:
             REGISTRY[cls.type_name] = cls
 
-    def __init__(self, params: PassParams):
+    def __init__(self, params: PassParams, name: str | None = None):
         self.params = params
+        self.name = name or self.type_name
+
+    @classmethod
+    def summary(cls) -> str:
+        return (cls.__doc__ or "").strip().split("\n\n")[0].replace("\n", " ")
 
     # -- declaration, before any GL work --------------------------------------------------
-    def inputs(self) -> list[str]:
-        return []
-
-    def outputs(self) -> list[ResourceDesc]:
-        return []
-
-    def aovs(self) -> dict[str, str]:
-        """AOV name -> one-line description of what this pass can write."""
-        return {}
+    def reflect(self, features: SceneFeatures | None = None) -> Reflection:
+        return Reflection()
 
     # -- execution ---------------------------------------------------------------------------
-    def setup(self, frame: Frame) -> None:
-        """Compile programs and make framebuffers; called once per render."""
+    def setup(self, io: PassContext) -> None:
+        """Compile programs and make framebuffers; called once per graph."""
 
-    def execute(self, frame: Frame) -> None:
+    def execute(self, io: PassContext) -> None:
         raise NotImplementedError
 
-    def read_aov(self, name: str, frame: Frame) -> Aov:
+    def read_aov(self, name: str, io: PassContext) -> AovImage:
+        """Pixels of one of the AOVs this pass declared (by its declared name)."""
         raise KeyError(name)
 
-
-_READ_TYPES = {"f1": np.uint8, "nu1": np.uint8, "f2": np.float16, "nu2": np.uint16,
-               "u2": np.uint16, "f4": np.float32}
-
-
-def read_texture(tex: moderngl.Texture, components: int | None = None) -> np.ndarray:
-    """Texture contents, top row first (GL's origin is bottom-left): float32 H x W x C for
-    float and normalized formats, the raw integers for integer formats."""
-    if tex.depth:
-        data = np.frombuffer(tex.read(), dtype=np.float32).reshape(tex.height, tex.width, 1)
-    else:
-        arr = np.frombuffer(tex.read(), dtype=_READ_TYPES[tex.dtype])
-        data = arr.reshape(tex.height, tex.width, tex.components)
-        if tex.dtype in ("f1", "nu1"):
-            data = data.astype(np.float32) / 255.0
-        elif tex.dtype == "nu2":
-            data = data.astype(np.float32) / 65535.0
-        elif tex.dtype != "u2":
-            data = data.astype(np.float32)
-    data = data[::-1]
-    if components is not None:
-        data = data[:, :, :components]
-    return np.ascontiguousarray(data)
+    def release(self) -> None:
+        """Free what the pass made outside its PassContext (the context frees the rest)."""
 
 
 def shading_defines(model: str) -> dict[str, object]:
     """Shader defines selecting a shading model (see shaders/common/lights.glsl)."""
     return {"BLINN_PHONG": int(model == "blinn_phong")}
-
-
-def set_uniform(program: moderngl.Program, name: str, value) -> None:
-    """Set a uniform if the compiler kept it (unused ones are optimized away)."""
-    if name in program:
-        member = program[name]
-        if isinstance(value, bytes):
-            member.write(value)
-        else:
-            member.value = value
-
-
-def fullscreen_vao(ctx: moderngl.Context, program: moderngl.Program) -> moderngl.VertexArray:
-    return ctx.vertex_array(program, [])
-
-
-def draw_scene(frame: Frame, vao: moderngl.VertexArray, commands: list[int] | None = None) -> None:
-    """Draw the scene (or only ``commands``, in that order) with a program built on
-    geometry.vert: camera uniforms, the camera's clipping planes enabled only for these draws."""
-    from usdrender.gpu.depth import enable_clip_planes
-    from usdrender.gpu.scene_buffers import gl_matrix
-
-    program = vao.program
-    cam = frame.camera
-    program["u_view_projection"].write(gl_matrix(cam.view_projection))
-    planes = np.zeros((8, 4), dtype=np.float32)
-    planes[: len(cam.clip_planes)] = cam.clip_planes
-    set_uniform(program, "u_clip_planes", [tuple(p) for p in planes])
-    enable_clip_planes(len(cam.clip_planes))
-    try:
-        if commands is None:
-            frame.scene.draw(vao)
-        else:
-            frame.scene.draw_commands(vao, commands)
-    finally:
-        enable_clip_planes(0)

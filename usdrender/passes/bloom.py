@@ -4,20 +4,19 @@ upsamples accumulated back up, added to the HDR image before tone mapping."""
 
 from __future__ import annotations
 
-import moderngl
 import numpy as np
 from pydantic import Field
 
-from usdrender.gpu.shaders import program
 from usdrender.passes.base import (
-    Aov,
-    Frame,
+    AovSpec,
+    Input,
+    Output,
     PassParams,
+    Reflection,
     RenderPass,
-    ResourceDesc,
-    read_texture,
-    set_uniform,
+    TextureFormat,
 )
+from usdrender.passes.lighting import HDR
 
 
 def bilinear_upsample(low: np.ndarray, width: int, height: int) -> np.ndarray:
@@ -49,6 +48,9 @@ def level_sizes(width: int, height: int, levels: int) -> list[tuple[int, int]]:
 
 
 class BloomPass(RenderPass):
+    """HDR bloom (Jimenez 2014): a chain of 13-tap downsamples and tent upsamples, added to the
+    HDR image before tone mapping; an optional bright pass with a soft knee."""
+
     type_name = "bloom"
 
     class Params(PassParams):
@@ -57,77 +59,76 @@ class BloomPass(RenderPass):
         knee: float = Field(0.5, ge=0.0, le=1.0, description="soft knee, fraction of threshold")
         levels: int = Field(6, ge=1, le=16, description="downsample levels (1/2, 1/4, ...)")
         radius: float = Field(1.0, gt=0.0, le=8.0, description="tent radius, texels of each level")
-        source: str = Field("hdr.transparent", description="HDR image to bloom")
 
-    def inputs(self) -> list[str]:
-        return [self.params.source]
+    def reflect(self, features=None) -> Reflection:
+        # level k is 1/2^k of the frame, rounded down as each halving rounds down; levels a
+        # small frame cannot hold are not drawn (setup)
+        levels = {f"level{k}": TextureFormat(4, "f2", scale=2**k, round_down=True, linear=True)
+                  for k in range(1, self.params.levels + 1)}
+        return Reflection(
+            inputs=[Input("source", description="HDR image to bloom")],
+            outputs=[Output("out", HDR, primary=True, alias="hdr.bloom",
+                            description="the HDR image with bloom added")],
+            internal=levels,
+            aovs=[AovSpec("bloom", ("R", "G", "B"), "colour",
+                          description="the bloom added to the HDR image (before intensity)")])
 
-    def outputs(self) -> list[ResourceDesc]:
-        return [ResourceDesc("hdr.bloom", 4, "f2")]
-
-    def aovs(self) -> dict[str, str]:
-        return {"bloom": "R G B: the bloom added to the HDR image (before intensity)"}
-
-    def setup(self, frame: Frame) -> None:
-        ctx = frame.ctx
-        self.down = program(ctx, "fullscreen.vert", "bloom_down.frag")
-        self.up = program(ctx, "fullscreen.vert", "bloom_up.frag")
-        self.composite = program(ctx, "fullscreen.vert", "bloom_up.frag", {"COMPOSITE": 1})
+    def setup(self, io) -> None:
+        ctx = io.ctx
+        self.down = io.program("fullscreen.vert", "bloom_down.frag")
+        self.up = io.program("fullscreen.vert", "bloom_up.frag")
+        self.composite = io.program("fullscreen.vert", "bloom_up.frag", {"COMPOSITE": 1})
+        count = len(level_sizes(io.width, io.height, self.params.levels))
         self.levels = []
-        for size in level_sizes(frame.width, frame.height, self.params.levels):
-            tex = ctx.texture(size, 4, dtype="f2")
-            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
-            tex.repeat_x = tex.repeat_y = False
-            self.levels.append((tex, ctx.framebuffer(color_attachments=[tex])))
-        self.vao_down = ctx.vertex_array(self.down, [])
-        self.vao_up = ctx.vertex_array(self.up, [])
-        self.vao_composite = ctx.vertex_array(self.composite, [])
-        self.fbo = ctx.framebuffer(color_attachments=[frame.textures["hdr.bloom"]])
+        for k in range(1, count + 1):
+            tex = io.texture(f"level{k}")
+            self.levels.append((tex, io.framebuffer([tex])))
+        self.vao_down = io.fullscreen_vao(self.down)
+        self.vao_up = io.fullscreen_vao(self.up)
+        self.vao_composite = io.fullscreen_vao(self.composite)
+        self.fbo = io.framebuffer([io.output("out")])
+        # the source is read with filtering, whatever the filter its producer gave it
+        self.linear = io.own(ctx.sampler(filter=(ctx.LINEAR, ctx.LINEAR), repeat_x=False,
+                                         repeat_y=False))
 
-    def execute(self, frame: Frame) -> None:
-        ctx, p = frame.ctx, self.params
-        source = frame.textures[p.source]
-        source.filter = (moderngl.LINEAR, moderngl.LINEAR)
-        ctx.enable_only(moderngl.NOTHING)
-        set_uniform(self.down, "u_threshold", p.threshold)
-        set_uniform(self.down, "u_knee", p.knee * p.threshold)
+    def execute(self, io) -> None:
+        ctx, p = io.ctx, self.params
+        source = io.input("source")
+        ctx.enable_only(ctx.NOTHING)
+        self.down.uniforms(u_threshold=p.threshold, u_knee=p.knee * p.threshold)
         previous = source
         for i, (tex, fbo) in enumerate(self.levels):
-            previous.use(0)
-            set_uniform(self.down, "u_source", 0)
-            set_uniform(self.down, "u_texel", (1.0 / previous.width, 1.0 / previous.height))
-            set_uniform(self.down, "u_prefilter", i == 0)
+            self.down.texture("u_source", previous, sampler=self.linear if i == 0 else None)
+            self.down.uniforms(u_texel=(1.0 / previous.width, 1.0 / previous.height),
+                               u_prefilter=i == 0)
             fbo.use()
             ctx.viewport = (0, 0, *tex.size)
             self.vao_down.render(vertices=3)
             previous = tex
-        source.filter = (moderngl.NEAREST, moderngl.NEAREST)
         # accumulate upwards: level i += tent(level i + 1)
-        ctx.enable_only(moderngl.BLEND)
-        ctx.blend_func = moderngl.ONE, moderngl.ONE
-        set_uniform(self.up, "u_radius", p.radius)
+        ctx.enable_only(ctx.BLEND)
+        ctx.blend_func = ctx.ONE, ctx.ONE
+        self.up.set("u_radius", p.radius)
         for (small, _), (tex, fbo) in zip(self.levels[:0:-1], self.levels[-2::-1], strict=True):
-            small.use(0)
-            set_uniform(self.up, "u_source", 0)
-            set_uniform(self.up, "u_target_size", (float(tex.width), float(tex.height)))
+            self.up.texture("u_source", small)
+            self.up.set("u_target_size", (float(tex.width), float(tex.height)))
             fbo.use()
             ctx.viewport = (0, 0, *tex.size)
             self.vao_up.render(vertices=3)
-        ctx.enable_only(moderngl.NOTHING)
+        ctx.enable_only(ctx.NOTHING)
         prog = self.composite
-        self.levels[0][0].use(0)
-        source.use(1)
-        for name, value in (("u_source", 0), ("u_hdr", 1), ("u_radius", p.radius),
-                            ("u_intensity", p.intensity), ("u_normalize", 1.0 / len(self.levels)),
-                            ("u_target_size", (float(frame.width), float(frame.height)))):
-            set_uniform(prog, name, value)
+        prog.texture("u_source", self.levels[0][0])
+        prog.texture("u_hdr", source)
+        prog.uniforms(u_radius=p.radius, u_intensity=p.intensity,
+                      u_normalize=1.0 / len(self.levels),
+                      u_target_size=(float(io.width), float(io.height)))
         self.fbo.use()
-        ctx.viewport = (0, 0, frame.width, frame.height)
+        ctx.viewport = (0, 0, io.width, io.height)
         self.vao_composite.render(vertices=3)
 
-    def read_aov(self, name: str, frame: Frame) -> Aov:
+    def read_aov(self, name: str, io) -> np.ndarray:
         """The bloom the composite added (before intensity): the half-resolution level
         bilinearly upsampled as GL's texture() does, over the level count."""
-        low = read_texture(self.levels[0][0], components=3).astype(np.float64)
-        pixels = bilinear_upsample(low, frame.width, frame.height) / len(self.levels)
-        return Aov(name, pixels.astype(np.float32), ("R", "G", "B"))
+        low = io.read(self.levels[0][0], components=3).astype(np.float64)
+        pixels = bilinear_upsample(low, io.width, io.height) / len(self.levels)
+        return pixels.astype(np.float32)

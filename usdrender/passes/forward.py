@@ -1,46 +1,50 @@
-"""The seed's forward renderer: one pass, every fragment loops over every light. Kept as the
-reference for the deferred path and the baseline to beat."""
+"""The lecture's forward renderer: one pass, every fragment loops over every light. Kept as
+the reference for the deferred path and the baseline to beat."""
 
 from __future__ import annotations
 
-import moderngl
+import numpy as np
 
-from usdrender.gpu.depth import CLEAR_DEPTH, DEPTH_FUNC
-from usdrender.gpu.shaders import program
-from usdrender.passes.base import Aov, Frame, RenderPass, ResourceDesc, draw_scene, shading_defines
-from usdrender.passes.gbuffer import depth_aov
-from usdrender.passes.lighting import ShadingParams, apply_shading_uniforms, hdr_aov
+from usdrender.gpu.conventions import CLEAR_DEPTH, DEPTH_FUNC
+from usdrender.passes.base import AovSpec, Output, Reflection, RenderPass, TextureFormat, shading_defines
+from usdrender.passes.gbuffer import DEPTH_AOVS, depth_aov
+from usdrender.passes.lighting import HDR, ShadingParams, apply_shading_uniforms
 
 
 class ForwardPass(RenderPass):
+    """Forward shading: every opaque fragment loops over every light with the same BRDF and
+    light code as the deferred path (the reference deferred is tested against)."""
+
     type_name = "forward"
     Params = ShadingParams
 
-    def outputs(self) -> list[ResourceDesc]:
-        return [ResourceDesc("lighting", 4, "f2"), ResourceDesc("forward.depth", 1, "f4", depth=True)]
+    def reflect(self, features=None) -> Reflection:
+        return Reflection(
+            outputs=[Output("out", HDR, primary=True, alias="lighting",
+                            description="scene-linear HDR result"),
+                     Output("depth", TextureFormat(1, "f4", depth=True), alias="forward.depth",
+                            description="depth of the opaque surfaces")],
+            aovs=[AovSpec("lighting", ("R", "G", "B", "A"), "colour", sources=("lighting",),
+                          description="scene-linear forward-shaded image, A = coverage"),
+                  *DEPTH_AOVS])
 
-    def aovs(self) -> dict[str, str]:
-        return {"lighting": "R G B A: scene-linear forward-shaded image, A = coverage",
-                "depth": "Z: camera-space depth, float",
-                "position": "P.x P.y P.z: world-space position, float"}
+    def setup(self, io) -> None:
+        self.program = io.program("geometry.vert", "forward.frag",
+                                  shading_defines(self.params.shading_model))
+        self.vao = io.scene_vao(self.program)
+        self.fbo = io.framebuffer([io.output("out")], io.output("depth"))
 
-    def setup(self, frame: Frame) -> None:
-        self.program = program(frame.ctx, "geometry.vert", "forward.frag",
-                               shading_defines(self.params.shading_model))
-        self.vao = frame.scene.vertex_array(self.program)
-        self.fbo = frame.ctx.framebuffer(color_attachments=[frame.textures["lighting"]],
-                                         depth_attachment=frame.textures["forward.depth"])
-
-    def execute(self, frame: Frame) -> None:
+    def execute(self, io) -> None:
+        ctx = io.ctx
         self.fbo.use()
         self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=CLEAR_DEPTH)
-        frame.ctx.enable_only(moderngl.DEPTH_TEST)
-        frame.ctx.depth_func = DEPTH_FUNC
-        apply_shading_uniforms(self.program, self.params, frame)
-        draw_scene(frame, self.vao)
-        frame.ctx.disable(moderngl.DEPTH_TEST)
+        ctx.enable_only(ctx.DEPTH_TEST)
+        ctx.depth_func = DEPTH_FUNC
+        apply_shading_uniforms(self.program, self.params, io)
+        io.draw_scene(self.program, self.vao)
+        ctx.disable(ctx.DEPTH_TEST)
 
-    def read_aov(self, name: str, frame: Frame) -> Aov:
+    def read_aov(self, name: str, io) -> np.ndarray:
         if name in ("depth", "position"):
-            return depth_aov(name, frame, "forward.depth")
-        return hdr_aov(name, frame, "lighting")
+            return depth_aov(name, io, io.output("depth"))
+        return io.read(io.output("out"))

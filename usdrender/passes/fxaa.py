@@ -3,16 +3,16 @@ over the display AOV, so beauty.png is the anti-aliased image."""
 
 from __future__ import annotations
 
-import moderngl
+import numpy as np
 from pydantic import Field
 
-from usdrender.gpu.shaders import program
-from usdrender.passes.base import Aov, Frame, PassParams, RenderPass, ResourceDesc, set_uniform
-from usdrender.passes.display import display_aov
-from usdrender.passes.screen import FullScreen
+from usdrender.passes.base import Input, Output, PassParams, Reflection, RenderPass, TextureFormat
+from usdrender.passes.display import DISPLAY_AOV
 
 
 class FxaaPass(RenderPass):
+    """Lottes' FXAA on the display-referred image; beauty.png is its result."""
+
     type_name = "fxaa"
 
     class Params(PassParams):
@@ -20,30 +20,26 @@ class FxaaPass(RenderPass):
         edge_threshold_min: float = Field(0.0312, ge=0.0, le=1.0, description="absolute, dark areas")
         subpixel: float = Field(0.75, ge=0.0, le=1.0, description="sub-pixel blending amount")
 
-    def inputs(self) -> list[str]:
-        return ["display"]
+    def reflect(self, features=None) -> Reflection:
+        return Reflection(
+            inputs=[Input("source", description="display-referred image")],
+            outputs=[Output("out", TextureFormat(4, "f4"), primary=True, alias="fxaa",
+                            description="the anti-aliased display image")],
+            aovs=[DISPLAY_AOV])
 
-    def outputs(self) -> list[ResourceDesc]:
-        return [ResourceDesc("fxaa", 4, "f4")]
+    def setup(self, io) -> None:
+        ctx = io.ctx
+        self.draw = io.fullscreen(io.program("fullscreen.vert", "fxaa.frag"), io.output("out"))
+        self.linear = io.own(ctx.sampler(filter=(ctx.LINEAR, ctx.LINEAR), repeat_x=False,
+                                         repeat_y=False))
 
-    def aovs(self) -> dict[str, str]:
-        return {"display": "beauty.png: the display image after FXAA"}
-
-    def setup(self, frame: Frame) -> None:
-        self.draw = FullScreen(frame.ctx, program(frame.ctx, "fullscreen.vert", "fxaa.frag"),
-                               frame.textures["fxaa"])
-
-    def execute(self, frame: Frame) -> None:
-        source = frame.textures["display"]
-        source.filter = (moderngl.LINEAR, moderngl.LINEAR)
-        source.use(0)
+    def execute(self, io) -> None:
         prog = self.draw.program
-        set_uniform(prog, "u_source", 0)
-        set_uniform(prog, "u_edge_threshold", self.params.edge_threshold)
-        set_uniform(prog, "u_edge_threshold_min", self.params.edge_threshold_min)
-        set_uniform(prog, "u_subpixel", self.params.subpixel)
+        prog.texture("u_source", io.input("source"), sampler=self.linear)
+        prog.uniforms(u_edge_threshold=self.params.edge_threshold,
+                      u_edge_threshold_min=self.params.edge_threshold_min,
+                      u_subpixel=self.params.subpixel)
         self.draw.draw()
-        source.filter = (moderngl.NEAREST, moderngl.NEAREST)
 
-    def read_aov(self, name: str, frame: Frame) -> Aov:
-        return display_aov(frame, "fxaa")
+    def read_aov(self, name: str, io) -> np.ndarray:
+        return io.read(io.output("out"), components=3)

@@ -2,45 +2,49 @@
 
 from __future__ import annotations
 
-import moderngl
 import numpy as np
 
-from usdrender.gpu.depth import CLEAR_DEPTH, DEPTH_FUNC
-from usdrender.gpu.shaders import program
-from usdrender.passes.base import (
-    Aov,
-    Frame,
-    PassParams,
-    RenderPass,
-    ResourceDesc,
-    draw_scene,
-    read_texture,
-    set_uniform,
-)
+from usdrender.gpu.conventions import CLEAR_DEPTH, DEPTH_FUNC
+from usdrender.passes.base import AovSpec, Input, Output, PassParams, Reflection, RenderPass, TextureFormat
 
 # See shaders/common/gbuffer.glsl for the packing; the numpy twins below decode it.
-TARGETS = (
-    ResourceDesc("gbuffer.depth", 1, "f4", depth=True),
-    ResourceDesc("gbuffer.normal_material", 4, "u2"),
-    ResourceDesc("gbuffer.albedo_roughness", 4, "nu2"),
-)
+TARGETS = {
+    "depth": TextureFormat(1, "f4", depth=True),
+    "normal_material": TextureFormat(4, "u2"),
+    "albedo_roughness": TextureFormat(4, "nu2"),
+}
 # Added only when a material textures an input the two lean targets lack, or reads it from a
 # primvar (needs_extended).
-EXTENDED = (ResourceDesc("gbuffer.emissive_occlusion", 4, "f2"),
-            ResourceDesc("gbuffer.specular_ior", 4, "f2"),
-            ResourceDesc("gbuffer.clearcoat", 2, "f2"))
-EXTENDED_UNIFORMS = ("u_emissive_occlusion", "u_specular_ior", "u_clearcoat")
+EXTENDED = {
+    "emissive_occlusion": TextureFormat(4, "f2"),
+    "specular_ior": TextureFormat(4, "f2"),
+    "clearcoat": TextureFormat(2, "f2"),
+}
 OCT_SCALE = 2**18 - 1
+METALLIC_SCALE = 2**12 - 1
 
 
-def bind_extended(prog: moderngl.Program, frame: Frame, first_unit: int) -> None:
-    """The extended targets (when the G-buffer has them) on texture units from ``first_unit``,
-    named as shaders/common/gbuffer_inputs.glsl reads them."""
-    if EXTENDED[0].name not in frame.textures:
-        return
-    for i, (desc, uniform) in enumerate(zip(EXTENDED, EXTENDED_UNIFORMS, strict=True)):
-        frame.textures[desc.name].use(first_unit + i)
-        set_uniform(prog, uniform, first_unit + i)
+def gbuffer_inputs(*names: str) -> list[Input]:
+    """Input ports reading G-buffer targets (the gbuffer instance's by default); the extended
+    targets are optional: a scene whose materials need none has none."""
+    ports = []
+    for name in names or (*TARGETS, *EXTENDED):
+        ports.append(Input(name, (f"gbuffer.{name}",), optional=name in EXTENDED,
+                           description=f"G-buffer {name.replace('_', ' ')}"))
+    return ports
+
+
+def extended_defines(io) -> dict[str, object]:
+    """EXTENDED_GBUFFER for shaders/common/gbuffer_inputs.glsl when the targets are wired."""
+    return {"EXTENDED_GBUFFER": 1} if io.input("emissive_occlusion") is not None else {}
+
+
+def bind_extended(program, io) -> None:
+    """The extended targets, named as shaders/common/gbuffer_inputs.glsl reads them."""
+    for name in EXTENDED:
+        texture = io.input(name)
+        if texture is not None:
+            program.texture(f"u_{name}", texture)
 
 
 def needs_extended(scene) -> bool:
@@ -48,7 +52,6 @@ def needs_extended(scene) -> bool:
 
     return any(name in m.textures or name in m.rgb_inputs or name in m.a_inputs
                for m in scene.materials for name in EXTENDED_INPUTS)
-METALLIC_SCALE = 2**12 - 1
 
 
 def decode_octahedral(e: np.ndarray) -> np.ndarray:
@@ -82,76 +85,84 @@ def world_positions(depth: np.ndarray, inverse_vp: np.ndarray) -> np.ndarray:
     return world[..., :3] / world[..., 3:4]
 
 
-def depth_aov(name: str, frame: Frame, texture: str) -> Aov:
+def depth_aov(name: str, io, texture) -> np.ndarray:
     """``depth`` (camera-space Z) or ``position`` (world P) from a depth texture; 0 where empty."""
-    depth = read_texture(frame.textures[texture])
+    depth = io.read(texture)
     cov = (depth[..., 0] > CLEAR_DEPTH)[..., None].astype(np.float32)
-    world = world_positions(depth, np.linalg.inv(frame.camera.view_projection))
+    world = world_positions(depth, np.linalg.inv(io.camera.view_projection))
     if name == "position":
-        return Aov(name, (world * cov).astype(np.float32), ("P.x", "P.y", "P.z"), "float")
+        return (world * cov).astype(np.float32)
     homog = np.concatenate([world, np.ones_like(world[..., :1])], axis=-1)
-    z = -(homog @ frame.camera.view.T)[..., 2:3]
-    return Aov(name, (z * cov).astype(np.float32), ("Z",), "float")
+    z = -(homog @ io.camera.view.T)[..., 2:3]
+    return (z * cov).astype(np.float32)
+
+
+DEPTH_AOVS = (
+    AovSpec("depth", ("Z",), "depth", "float", ("depth", "z", "Z"),
+            "camera-space depth (distance along the view axis), 0 where empty"),
+    AovSpec("position", ("P.x", "P.y", "P.z"), "data", "float", ("P", "position"),
+            "world-space position"),
+)
 
 
 class GBufferPass(RenderPass):
+    """Rasterizes the scene once into the G-buffer: reversed-Z float depth, octahedral normal
+    with metallic and material index, albedo with roughness, and three extended targets when
+    the scene's materials texture inputs the lean ones lack."""
+
     type_name = "gbuffer"
 
     class Params(PassParams):
         pass
 
-    def outputs(self) -> list[ResourceDesc]:
-        return list(TARGETS)
+    def reflect(self, features=None) -> Reflection:
+        targets = dict(TARGETS)
+        if features is None or features.extended_gbuffer:
+            targets.update(EXTENDED)
+        outputs = [Output(name, fmt, alias=f"gbuffer.{name}", description=f"G-buffer {name}")
+                   for name, fmt in targets.items()]
+        return Reflection(outputs=outputs, aovs=[
+            *DEPTH_AOVS,
+            AovSpec("normal", ("N.x", "N.y", "N.z"), "data", sources=("normal", "N", "Nn"),
+                    description="world-space shading normal"),
+            AovSpec("albedo", ("R", "G", "B", "A"), "colour",
+                    sources=("albedo", "diffuseColor", "basecolor"),
+                    description="diffuseColor as the G-buffer holds it, A = coverage"),
+            AovSpec("material", ("roughness", "metallic"), "data",
+                    description="roughness and metallic as the G-buffer holds them"),
+        ])
 
-    def aovs(self) -> dict[str, str]:
-        return {
-            "depth": "Z: camera-space depth (distance along the view axis), float",
-            "position": "P.x P.y P.z: world-space position, float",
-            "normal": "N.x N.y N.z: world-space shading normal",
-            "albedo": "R G B A: diffuseColor as stored in the G-buffer, A = coverage",
-            "material": "roughness metallic: as stored in the G-buffer",
-        }
-
-    def setup(self, frame: Frame) -> None:
-        from usdrender.graph import allocate
-
-        self.program = program(frame.ctx, "geometry.vert", "gbuffer.frag")
-        self.vao = frame.scene.vertex_array(self.program)
-        t = frame.textures
-        colour = [t[d.name] for d in TARGETS[1:]]
-        bytes_per_pixel = sum(d.bytes_per_pixel for d in TARGETS)
-        if needs_extended(frame.scene.scene):
+    def setup(self, io) -> None:
+        self.program = io.program("geometry.vert", "gbuffer.frag")
+        self.vao = io.scene_vao(self.program)
+        colour = [io.output(name) for name in TARGETS if name != "depth"]
+        bytes_per_pixel = sum(f.bytes_per_texel for f in TARGETS.values())
+        if io.features.extended_gbuffer:
             # these inputs per pixel only for scenes whose materials texture them
-            for desc in EXTENDED:
-                if desc.name not in t:
-                    t[desc.name] = allocate(frame.ctx, desc, frame.size)
-                colour.append(t[desc.name])
-                bytes_per_pixel += desc.bytes_per_pixel
-        self.fbo = frame.ctx.framebuffer(color_attachments=colour,
-                                         depth_attachment=t["gbuffer.depth"])
-        frame.stats["gbuffer_bytes_per_pixel"] = bytes_per_pixel
+            colour += [io.output(name) for name in EXTENDED]
+            bytes_per_pixel += sum(f.bytes_per_texel for f in EXTENDED.values())
+        self.fbo = io.framebuffer(colour, io.output("depth"))
+        io.stats["gbuffer_bytes_per_pixel"] = bytes_per_pixel
 
-    def execute(self, frame: Frame) -> None:
-        ctx = frame.ctx
+    def execute(self, io) -> None:
+        ctx = io.ctx
         self.fbo.use()
         self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=CLEAR_DEPTH)
-        ctx.enable_only(moderngl.DEPTH_TEST)
+        ctx.enable_only(ctx.DEPTH_TEST)
         ctx.depth_func = DEPTH_FUNC
-        draw_scene(frame, self.vao)
-        ctx.disable(moderngl.DEPTH_TEST)
+        io.draw_scene(self.program, self.vao)
+        ctx.disable(ctx.DEPTH_TEST)
 
-    def read_aov(self, name: str, frame: Frame) -> Aov:
-        t = frame.textures
+    def read_aov(self, name: str, io) -> np.ndarray:
         if name in ("depth", "position"):
-            return depth_aov(name, frame, "gbuffer.depth")
-        cov = (read_texture(t["gbuffer.depth"])[..., 0] > CLEAR_DEPTH)[..., None].astype(np.float32)
-        normal, metallic, _ = unpack_normal_material(read_texture(t["gbuffer.normal_material"]))
-        ar = read_texture(t["gbuffer.albedo_roughness"])
+            return depth_aov(name, io, io.output("depth"))
+        cov = (io.read(io.output("depth"))[..., 0] > CLEAR_DEPTH)[..., None].astype(np.float32)
+        normal, metallic, _ = unpack_normal_material(io.read(io.output("normal_material")))
+        ar = io.read(io.output("albedo_roughness"))
         if name == "normal":
-            return Aov(name, (normal * cov).astype(np.float32), ("N.x", "N.y", "N.z"))
+            return (normal * cov).astype(np.float32)
         if name == "albedo":
-            return Aov(name, np.concatenate([ar[..., :3] * cov, cov], axis=-1), ("R", "G", "B", "A"))
+            return np.concatenate([ar[..., :3] * cov, cov], axis=-1)
         if name == "material":
-            pixels = np.stack([ar[..., 3], metallic.astype(np.float32)], axis=-1) * cov
-            return Aov(name, pixels.astype(np.float32), ("roughness", "metallic"))
+            return (np.stack([ar[..., 3], metallic.astype(np.float32)], axis=-1) * cov).astype(np.float32)
         raise KeyError(name)

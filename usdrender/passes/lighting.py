@@ -1,10 +1,10 @@
 """Deferred lighting from the G-buffer, in one of four modes that give the same image and
-differ only in which lights each pixel visits (README "Many lights"):
+differ only in which lights each pixel visits (docs/many-lights.md):
 
-- ``fullscreen``: the seed's design, one full-screen pass looping over every light;
-- ``volumes``: the seed's light volumes, one instanced sphere per light (light_volumes.py);
-- ``tiled``: per-tile light lists bounded by each tile's depth range (light_grid.py);
-- ``clustered``: per-cluster lists, tiles times exponential depth slices (light_grid.py).
+- ``fullscreen``: the lecture's design, one full-screen pass looping over every light;
+- ``volumes``: the lecture's light volumes, one instanced sphere per light;
+- ``tiled``: per-tile light lists bounded by each tile's depth range;
+- ``clustered``: per-cluster lists, tiles times exponential depth slices.
 
 Every mode shares its BRDF, light range and falloff with the forward pass."""
 
@@ -12,47 +12,40 @@ from __future__ import annotations
 
 from typing import Literal
 
-import moderngl
 import numpy as np
 from pydantic import Field, field_validator
 
-from usdrender.gpu.scene_buffers import gl_matrix
-from usdrender.gpu.shaders import program
 from usdrender.passes.base import (
-    Aov,
-    Frame,
+    AovSpec,
+    Input,
+    Output,
     PassParams,
+    Reflection,
     RenderPass,
-    ResourceDesc,
-    fullscreen_vao,
-    read_texture,
-    set_uniform,
+    TextureFormat,
     shading_defines,
 )
-from usdrender.passes.gbuffer import EXTENDED, TARGETS, bind_extended
-from usdrender.passes.light_grid import LightGrid
-from usdrender.passes.light_volumes import LightVolumes
-from usdrender.scene.lights import DEFAULT_CUTOFF
+from usdrender.passes.gbuffer import bind_extended, extended_defines, gbuffer_inputs
+from usdrender.scene.types import DEFAULT_CUTOFF
 
-EXTENDED_UNIT = 5  # 5-7: after the G-buffer (0-2), the volume accumulation (3), occlusion (4)
 ShadingModel = Literal["preview_surface", "blinn_phong"]
-
-
 LightingMode = Literal["fullscreen", "volumes", "tiled", "clustered"]
+HDR = TextureFormat(4, "f2")
 
 
 class ShadingParams(PassParams):
-    """Shared by the lighting and forward passes so both shade alike."""
+    """Shared by the lighting, forward and transparent passes so all shade alike."""
 
-    shading_model: ShadingModel = "preview_surface"
+    shading_model: ShadingModel = Field("preview_surface", description=(
+        "UsdPreviewSurface as Hydra Storm shades it, or the lecture's Blinn-Phong"))
     shininess: float = Field(32.0, gt=0.0, le=10000.0, description="blinn_phong exponent")
     specular_strength: float = Field(0.5, ge=0.0, le=100.0, description="blinn_phong weight")
     cutoff: float = Field(DEFAULT_CUTOFF, gt=0.0, le=1e6, description=(
         "irradiance (the units of E) where a sphere light ends: its range is "
         "R = sqrt(max(I) / cutoff), with a smooth window to 0 at R"))
-
     ambient: tuple[float, float, float] = Field(
-        (0.0, 0.0, 0.0), description="radiance of a uniform dome (diffuse only, see ambient.glsl)")
+        (0.0, 0.0, 0.0), description="radiance of a uniform dome added to the stage's "
+                                     "(diffuse only, see ambient.glsl)")
 
     @field_validator("ambient")
     @classmethod
@@ -63,132 +56,139 @@ class ShadingParams(PassParams):
 
 
 class LightingParams(ShadingParams):
-    mode: LightingMode = "tiled"
+    mode: LightingMode = Field("tiled", description="which lights each pixel visits; same image")
     tile_size: int = Field(16, ge=4, le=128, description="tile side in pixels (tiled, clustered)")
     slices: int = Field(16, ge=2, le=128, description="exponential depth slices (clustered)")
-    occlusion: str | None = Field(None, description="AO resource (ssao) for the ambient term")
 
 
-def apply_shading_uniforms(prog, params: ShadingParams, frame: Frame) -> None:
-    set_uniform(prog, "u_light_count", frame.scene.light_count)
-    set_uniform(prog, "u_distant_count", frame.scene.distant_count)
-    set_uniform(prog, "u_light_cutoff", params.cutoff)
-    set_uniform(prog, "u_shininess", params.shininess)
-    set_uniform(prog, "u_specular_strength", params.specular_strength)
-    set_uniform(prog, "u_camera_position", tuple(float(c) for c in frame.camera.position))
-    # the dome is a light too: the camera's exposure scales it like the others
-    exposure = frame.scene.scene.camera.exposure_scale
-    # a stage's DomeLight adds to the pipeline's ambient: both are a uniform sky
-    dome = frame.scene.scene.dome
-    set_uniform(prog, "u_ambient", tuple((float(a) + float(d)) * exposure
-                                         for a, d in zip(params.ambient, dome, strict=True)))
+def apply_shading_uniforms(prog, params: ShadingParams, io) -> None:
+    scene = io.scene
+    prog.uniforms(u_light_count=scene.light_count, u_distant_count=scene.distant_count,
+                  u_light_cutoff=params.cutoff, u_shininess=params.shininess,
+                  u_specular_strength=params.specular_strength,
+                  u_camera_position=tuple(float(c) for c in io.camera.position))
+    if prog.includes("common/ambient.glsl"):
+        # the dome is a light too: the camera's exposure scales it like the others; a stage's
+        # DomeLight adds to the pipeline's ambient, both a uniform sky
+        exposure = scene.scene.camera.exposure_scale
+        dome = scene.scene.dome
+        prog.set("u_ambient", tuple((float(a) + float(d)) * exposure
+                                    for a, d in zip(params.ambient, dome, strict=True)))
 
 
-def hdr_aov(name: str, frame: Frame, texture: str) -> Aov:
-    return Aov(name, read_texture(frame.textures[texture]), ("R", "G", "B", "A"))
-
-
-def bind_gbuffer(prog: moderngl.Program, frame: Frame) -> None:
+def bind_gbuffer(prog, io) -> None:
     """The G-buffer textures and what common/deferred.glsl needs to rebuild positions."""
-    for unit, (uniform, desc) in enumerate(zip(
-            ("u_depth", "u_normal_material", "u_albedo_roughness"), TARGETS, strict=True)):
-        frame.textures[desc.name].use(unit)
-        set_uniform(prog, uniform, unit)
-    set_uniform(prog, "u_inverse_view_projection",
-                gl_matrix(np.linalg.inv(frame.camera.view_projection)))
-    set_uniform(prog, "u_size", (float(frame.width), float(frame.height)))
-    bind_extended(prog, frame, EXTENDED_UNIT)
+    from usdrender.gpu.draw import gl_matrix
+
+    prog.textures(u_depth=io.input("depth"), u_normal_material=io.input("normal_material"),
+                  u_albedo_roughness=io.input("albedo_roughness"))
+    prog.uniforms(u_inverse_view_projection=gl_matrix(np.linalg.inv(io.camera.view_projection)),
+                  u_size=(float(io.width), float(io.height)))
+    bind_extended(prog, io)
+
+
+def bind_occlusion(prog, io) -> None:
+    occlusion = io.input("occlusion")
+    prog.set("u_use_occlusion", occlusion is not None)
+    if occlusion is not None:
+        prog.texture("u_occlusion", occlusion)
 
 
 class LightingPass(RenderPass):
+    """Shades every G-buffer pixel once with the stage's lights (UsdPreviewSurface or
+    Blinn-Phong), in fullscreen, light-volume, tiled or clustered mode; emission, distant
+    lights and the dome once per pixel, the ambient occlusion input on the dome's term."""
+
     type_name = "lighting"
     Params = LightingParams
 
-    def inputs(self) -> list[str]:
-        return [d.name for d in TARGETS] + ([self.params.occlusion] if self.params.occlusion else [])
+    def reflect(self, features=None) -> Reflection:
+        internal = {"accumulated": TextureFormat(4, "f4")} if self.params.mode == "volumes" else {}
+        return Reflection(
+            inputs=[*gbuffer_inputs(),
+                    Input("occlusion", ("ssao",), optional=True,
+                          description="ambient occlusion (an ssao pass) on the dome's term")],
+            outputs=[Output("out", HDR, primary=True, alias="lighting",
+                            description="scene-linear HDR result")],
+            internal=internal,
+            aovs=[AovSpec("lighting", ("R", "G", "B", "A"), "colour", sources=("lighting",),
+                          description="scene-linear result of the lighting pass, A = coverage")])
 
-    def outputs(self) -> list[ResourceDesc]:
-        return [ResourceDesc("lighting", 4, "f2")]
+    def setup(self, io) -> None:
+        from usdrender.gpu.light_grid import LightGrid
+        from usdrender.gpu.light_volumes import LightVolumes
 
-    def aovs(self) -> dict[str, str]:
-        return {"lighting": "R G B A: scene-linear result of the lighting pass, A = coverage"}
-
-    def setup(self, frame: Frame) -> None:
-        ctx, mode = frame.ctx, self.params.mode
-        self.defines: dict[str, object] = shading_defines(self.params.shading_model)
-        if EXTENDED[0].name in frame.textures:
-            self.defines["EXTENDED_GBUFFER"] = 1
+        mode = self.params.mode
+        self.defines: dict[str, object] = {**shading_defines(self.params.shading_model),
+                                           **extended_defines(io)}
         self.grid: LightGrid | None = None
         self.volumes: LightVolumes | None = None
         if mode == "fullscreen":
-            self.program = program(ctx, "fullscreen.vert", "lighting.frag", self.defines)
+            self.program = io.program("fullscreen.vert", "lighting.frag", self.defines)
         elif mode == "volumes":
-            self.volumes = LightVolumes(frame, self.defines)
-            self.program = self.lists_program(frame, VOLUMES=1)
+            self.volumes = LightVolumes(io, self.defines, io.texture("accumulated"))
+            self.program = self.lists_program(io, VOLUMES=1)
         else:
             slices = self.params.slices if mode == "clustered" else 1
             # blinn_phong's specular lacks the n.l factor: a light behind a surface still adds
-            self.grid = LightGrid(ctx, frame.size, self.params.tile_size, slices,
+            self.grid = LightGrid(io, self.params.tile_size, slices,
                                   facing=self.params.shading_model != "blinn_phong")
             # tiled mode reads the block lists; the tile lists when those would not fit, or
             # when tiles are not made of whole blocks
-            self.program = self.lists_program(frame, REFINED=int(self.grid.refine_program is not None))
-        self.unrefined: moderngl.Program | None = None
-        self.vao = fullscreen_vao(ctx, self.program)
-        self.fbo = ctx.framebuffer(color_attachments=[frame.textures["lighting"]])
+            self.program = self.lists_program(io, REFINED=int(self.grid.refine_program is not None))
+        self.unrefined = None
+        self.vao = io.fullscreen_vao(self.program)
+        self.fbo = io.framebuffer([io.output("out")])
 
-    def lists_program(self, frame: Frame, **extra: object) -> moderngl.Program:
+    def lists_program(self, io, **extra: object):
         """lighting_lists.frag for this mode's grid; ``extra`` defines select variants."""
         grid = self.grid.defines if self.grid else {"TILE_SIZE": 16, "SLICES": 1}
         defines = {**self.defines, **grid, "VOLUMES": 0, "COUNT_ONLY": 0, "FLOOR": 0, "REFINED": 0,
                    **extra}
-        return program(frame.ctx, "fullscreen.vert", "lighting_lists.frag", defines)
+        return io.program("fullscreen.vert", "lighting_lists.frag", defines)
 
-    def execute(self, frame: Frame) -> None:
+    def execute(self, io) -> None:
+        from usdrender.gpu.draw import gl_matrix
+
         if self.volumes:
             prog = self.volumes.program
-            bind_gbuffer(prog, frame)
-            apply_shading_uniforms(prog, self.params, frame)
-            set_uniform(prog, "u_view_projection", gl_matrix(frame.camera.view_projection))
-            self.volumes.draw(frame)
+            bind_gbuffer(prog, io)
+            apply_shading_uniforms(prog, self.params, io)
+            prog.set("u_view_projection", gl_matrix(io.camera.view_projection))
+            self.volumes.draw(io)
         prog = self.program
         if self.grid:
-            self.grid.build(frame, self.params.cutoff)
-            frame.stats["light_list_entries"] = self.grid.pairs
+            self.grid.build(io, self.params.cutoff)
+            io.stats["light_list_entries"] = self.grid.pairs
             if self.grid.refine_program is not None and not self.grid.refined:
                 if self.unrefined is None:
-                    self.unrefined = self.lists_program(frame)
+                    self.unrefined = self.lists_program(io)
                 prog = self.unrefined
-        self.shade(frame, prog)
+        self.shade(io, prog)
 
-    def shade(self, frame: Frame, prog: moderngl.Program,
-              target: moderngl.Framebuffer | None = None) -> None:
-        """The full-screen shading draw of the current mode (into ``lighting`` by default)."""
-        bind_gbuffer(prog, frame)
-        apply_shading_uniforms(prog, self.params, frame)
+    def shade(self, io, prog, target=None) -> None:
+        """The full-screen shading draw of the current mode (into the output by default)."""
+        bind_gbuffer(prog, io)
+        apply_shading_uniforms(prog, self.params, io)
         if self.volumes:
-            self.volumes.accumulated.use(3)
-            set_uniform(prog, "u_accumulated", 3)
+            prog.texture("u_accumulated", self.volumes.accumulated)
         if self.grid:
-            self.grid.set_uniforms(prog, frame)
+            self.grid.set_uniforms(prog, io)
             self.grid.bind()
-        set_uniform(prog, "u_use_occlusion", self.params.occlusion is not None)
-        if self.params.occlusion:
-            frame.textures[self.params.occlusion].use(len(TARGETS) + 1)
-            set_uniform(prog, "u_occlusion", len(TARGETS) + 1)
+        bind_occlusion(prog, io)
         (target or self.fbo).use()
-        frame.ctx.enable_only(moderngl.NOTHING)
-        frame.scene.bind_storage()
-        vao = self.vao if prog is self.program else fullscreen_vao(frame.ctx, prog)
-        vao.render(vertices=3)
-        if vao is not self.vao:
+        io.ctx.enable_only(io.ctx.NOTHING)
+        io.scene.bind_storage()
+        if prog is self.program:
+            self.vao.render(vertices=3)
+        else:
+            vao = io.ctx.vertex_array(prog.mgl, [])
+            vao.render(vertices=3)
             vao.release()
 
-    def read_aov(self, name: str, frame: Frame) -> Aov:
-        return hdr_aov(name, frame, "lighting")
+    def read_aov(self, name: str, io) -> np.ndarray:
+        return io.read(io.output("out"))
 
     def release(self) -> None:
-        """Free the mode's buffers (the benchmark runs many modes on one context)."""
-        for obj in (self.grid, self.volumes, self.vao, self.fbo, self.program, self.unrefined):
-            if obj is not None:
-                obj.release()
+        if self.grid is not None:
+            self.grid.release()

@@ -1,6 +1,6 @@
-"""Screen-space ambient occlusion from the G-buffer: the seed's hemisphere-kernel SSAO or
+"""Screen-space ambient occlusion from the G-buffer: the lecture's hemisphere-kernel SSAO or
 horizon-based GTAO (Jimenez et al. 2016), then a depth-aware blur. The lighting pass
-multiplies only its ambient term by the result (see README)."""
+multiplies only its ambient (dome) term by the result."""
 
 from __future__ import annotations
 
@@ -9,17 +9,8 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from usdrender.gpu.shaders import program
-from usdrender.passes.base import (
-    Aov,
-    Frame,
-    PassParams,
-    RenderPass,
-    ResourceDesc,
-    read_texture,
-    set_uniform,
-)
-from usdrender.passes.screen import FullScreen, bind_view_space
+from usdrender.passes.base import AovSpec, Output, PassParams, Reflection, RenderPass, TextureFormat
+from usdrender.passes.gbuffer import gbuffer_inputs
 
 MAX_SAMPLES = 256
 NOISE_SIZE = 4
@@ -41,10 +32,14 @@ def hemisphere_kernel(samples: int, rng: np.random.Generator) -> np.ndarray:
 
 
 class SsaoPass(RenderPass):
+    """Ambient visibility from the G-buffer (1 = open): the lecture's hemisphere kernel or
+    horizon-based GTAO, at half or full resolution, then a depth- and normal-aware blur and a
+    depth-aware upsample."""
+
     type_name = "ssao"
 
     class Params(PassParams):
-        method: Literal["ssao", "gtao"] = "ssao"
+        method: Literal["ssao", "gtao"] = Field("ssao", description="hemisphere kernel or GTAO")
         radius: float = Field(0.5, gt=0.0, le=1000.0, description="world units")
         bias: float = Field(0.025, ge=0.0, le=10.0, description="ssao: depth bias, world units")
         samples: int = Field(16, ge=1, le=MAX_SAMPLES, description="ssao: kernel size")
@@ -54,41 +49,40 @@ class SsaoPass(RenderPass):
         blur_radius: int = Field(2, ge=0, le=16, description="AO texels; 0: no blur")
         half_resolution: bool = Field(True, description="AO at half resolution, upsampled by depth")
 
-    def inputs(self) -> list[str]:
-        return ["gbuffer.depth", "gbuffer.normal_material"]
-
     @property
     def scale(self) -> int:
         return 2 if self.params.half_resolution else 1
 
-    def outputs(self) -> list[ResourceDesc]:
-        return [ResourceDesc("ssao.low", 1, "f2", scale=self.scale), ResourceDesc("ssao", 1, "f2")]
+    def reflect(self, features=None) -> Reflection:
+        low = TextureFormat(1, "f2", scale=self.scale)
+        return Reflection(
+            inputs=gbuffer_inputs("depth", "normal_material"),
+            outputs=[Output("out", TextureFormat(1, "f2"), alias="ssao",
+                            description="ambient visibility at full resolution, 1 = open")],
+            # the AO, its blur's two halves, and each AO texel's view-space normal and z (the
+            # blur's taps read one texel each)
+            internal={"raw": low, "blurred_x": low, "blurred": low,
+                      "surface": TextureFormat(4, "f4", scale=self.scale)},
+            aovs=[AovSpec("ssao", ("ao",), "data", sources=("ao", "ssao"), ssaa_filter="box",
+                          description="ambient visibility after the blur, 1 = unoccluded")])
 
-    def aovs(self) -> dict[str, str]:
-        return {"ssao": "ao: ambient visibility after the blur, 1 = unoccluded"}
-
-    def setup(self, frame: Frame) -> None:
-        ctx = frame.ctx
-        self.blurred = frame.textures["ssao.low"]
-        self.raw, self.blurred_x = (ctx.texture(self.blurred.size, 1, dtype="f2") for _ in range(2))
-        # view-space normal and z per AO texel, written by the AO pass for the blur's taps
-        self.surface = ctx.texture(self.blurred.size, 4, dtype="f4")
+    def setup(self, io) -> None:
         defines = {"MAX_SAMPLES": MAX_SAMPLES, "NOISE_SIZE": NOISE_SIZE}
         shader = "ssao.frag" if self.params.method == "ssao" else "gtao.frag"
-        self.main = FullScreen(ctx, program(ctx, "fullscreen.vert", shader, defines), self.raw,
-                               self.surface)
-        blur = program(ctx, "fullscreen.vert", "ssao_blur.frag")
-        self.blur_x = FullScreen(ctx, blur, self.blurred_x)
-        self.blur_y = FullScreen(ctx, blur, self.blurred)
-        self.upsample = FullScreen(ctx, program(ctx, "fullscreen.vert", "depth_upsample.frag"),
-                                   frame.textures["ssao"])
+        self.main = io.fullscreen(io.program("fullscreen.vert", shader, defines),
+                                  io.texture("raw"), io.texture("surface"))
+        blur = io.program("fullscreen.vert", "ssao_blur.frag")
+        self.blur_x = io.fullscreen(blur, io.texture("blurred_x"))
+        self.blur_y = io.fullscreen(blur, io.texture("blurred"))
+        self.upsample = io.fullscreen(io.program("fullscreen.vert", "depth_upsample.frag"),
+                                      io.output("out"))
         rng = np.random.default_rng(SEED)
         if self.params.method == "ssao":
             noise = rng.uniform(-1.0, 1.0, (NOISE_SIZE, NOISE_SIZE, 3))
             noise[..., 2] = 0.0
             kernel = np.zeros((MAX_SAMPLES, 4), np.float32)
             kernel[: self.params.samples] = hemisphere_kernel(self.params.samples, rng)
-            set_uniform(self.main.program, "u_kernel", kernel.tobytes())
+            self.main.program.set("u_kernel", kernel.tobytes())
         else:
             # slice rotation and step jitter, stratified over the tile so the blur averages
             # a full set of directions
@@ -96,36 +90,34 @@ class SsaoPass(RenderPass):
             noise = np.stack([(order + 0.5) / order.size,
                               rng.permutation(order.size) / order.size + 0.5 / order.size,
                               np.zeros(order.size)], -1).reshape(NOISE_SIZE, NOISE_SIZE, 3)
-        self.noise = ctx.texture((NOISE_SIZE, NOISE_SIZE), 3, noise.astype(np.float32).tobytes(),
-                                 dtype="f4")
+        self.noise = io.new_texture((NOISE_SIZE, NOISE_SIZE), 3,
+                                    noise.astype(np.float32).tobytes(), dtype="f4")
 
-    def execute(self, frame: Frame) -> None:
+    def execute(self, io) -> None:
+        from usdrender.gpu.screen import bind_view_space
+
         p, prog = self.params, self.main.program
-        unit = bind_view_space(prog, frame)
-        self.noise.use(unit)
-        set_uniform(prog, "u_noise", unit)
-        for name, value in (("u_samples", p.samples), ("u_radius", p.radius), ("u_bias", p.bias),
-                            ("u_power", p.power), ("u_slices", p.slices), ("u_steps", p.steps),
-                            ("u_scale", self.scale)):
-            set_uniform(prog, name, value)
+        bind_view_space(prog, io)
+        prog.texture("u_noise", self.noise)
+        prog.uniforms(u_radius=p.radius, u_power=p.power, u_scale=self.scale)
+        if p.method == "ssao":
+            prog.uniforms(u_samples=p.samples, u_bias=p.bias)
+        else:
+            prog.uniforms(u_slices=p.slices, u_steps=p.steps)
         self.main.draw()
         blur = self.blur_x.program
-        set_uniform(blur, "u_ao", 0)
-        set_uniform(blur, "u_blur_radius", p.blur_radius)
-        self.surface.use(1)
-        set_uniform(blur, "u_surface", 1)
-        for source, target, direction in ((self.raw, self.blur_x, (1, 0)),
-                                          (self.blurred_x, self.blur_y, (0, 1))):
-            source.use(0)
-            set_uniform(blur, "u_direction", direction)
+        blur.set("u_blur_radius", p.blur_radius)
+        blur.texture("u_surface", io.texture("surface"))
+        for source, target, direction in ((io.texture("raw"), self.blur_x, (1, 0)),
+                                          (io.texture("blurred_x"), self.blur_y, (0, 1))):
+            blur.texture("u_ao", source)
+            blur.set("u_direction", direction)
             target.draw()
         up = self.upsample.program
-        self.blurred.use(0)
-        set_uniform(up, "u_low", 0)
-        set_uniform(up, "u_scale", self.scale)
-        set_uniform(up, "u_empty", (1.0, 1.0, 1.0, 1.0))
-        bind_view_space(up, frame, first_unit=1)
+        up.texture("u_low", io.texture("blurred"))
+        up.uniforms(u_scale=self.scale, u_empty=(1.0, 1.0, 1.0, 1.0))
+        bind_view_space(up, io)
         self.upsample.draw()
 
-    def read_aov(self, name: str, frame: Frame) -> Aov:
-        return Aov(name, read_texture(frame.textures["ssao"]), ("ao",))
+    def read_aov(self, name: str, io) -> np.ndarray:
+        return io.read(io.output("out"))

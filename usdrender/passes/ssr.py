@@ -3,102 +3,95 @@ Writes the reflection colour and hit mask (the ssr AOV) and the HDR image with r
 
 from __future__ import annotations
 
-import moderngl
+import numpy as np
 from pydantic import Field
 
-from usdrender.gpu.shaders import program
 from usdrender.passes.base import (
-    Aov,
-    Frame,
+    AovSpec,
+    Input,
+    Output,
     PassParams,
+    Reflection,
     RenderPass,
-    ResourceDesc,
-    set_uniform,
+    TextureFormat,
     shading_defines,
 )
-from usdrender.passes.gbuffer import EXTENDED, bind_extended
-from usdrender.passes.screen import bind_view_space, upsample_by_depth
+from usdrender.passes.gbuffer import bind_extended, extended_defines, gbuffer_inputs
+from usdrender.passes.lighting import HDR
 
 
 class SsrPass(RenderPass):
+    """Screen-space reflections: each pixel's mirror ray traced over the depth buffer with
+    McGuire & Mara's DDA, weighted by the material's Fresnel and roughness, added to the HDR
+    image."""
+
     type_name = "ssr"
 
     class Params(PassParams):
         max_distance: float = Field(20.0, gt=0.0, le=1e6, description="world units along the ray")
         thickness: float = Field(0.3, gt=0.0, le=1e3, description="assumed depth of surfaces")
-        max_steps: int = Field(128, ge=1, le=4096)
+        max_steps: int = Field(128, ge=1, le=4096, description="DDA steps per ray")
         stride: float = Field(1.0, ge=1.0, le=64.0, description="traced texels per step, jittered")
         refine_steps: int = Field(4, ge=0, le=16, description="binary refinement after a hit")
         edge_fade: float = Field(0.1, ge=0.0, le=0.5, description="fraction of the screen")
         max_roughness: float = Field(0.6, gt=0.0, le=1.0, description="no reflection above")
         half_resolution: bool = Field(True, description="trace at half resolution, upsample by depth")
-        source: str = Field("lighting", description="HDR image to reflect and add to")
 
-    def inputs(self) -> list[str]:
-        return ["gbuffer.depth", "gbuffer.normal_material", "gbuffer.albedo_roughness",
-                self.params.source]
+    @property
+    def scale(self) -> int:
+        return 2 if self.params.half_resolution else 1
 
-    def outputs(self) -> list[ResourceDesc]:
-        return [ResourceDesc("hdr.ssr", 4, "f2")]
+    def reflect(self, features=None) -> Reflection:
+        return Reflection(
+            inputs=[*gbuffer_inputs(), Input("source", description="HDR image to reflect and add to")],
+            outputs=[Output("out", HDR, primary=True, alias="hdr.ssr",
+                            description="the HDR image with reflections added")],
+            internal={"trace": TextureFormat(4, "f2", scale=self.scale)},
+            aovs=[AovSpec("ssr", ("R", "G", "B", "hit"), "colour",
+                          description="reflected colour at each ray's hit, and the hit mask")])
 
-    def aovs(self) -> dict[str, str]:
-        return {"ssr": "R G B hit: reflected colour at the ray's hit, and the hit mask"}
+    def setup(self, io) -> None:
+        self.trace = io.fullscreen(io.program("fullscreen.vert", "ssr.frag"), io.texture("trace"))
+        defines = {**shading_defines("preview_surface"), **extended_defines(io)}
+        self.composite = io.program("fullscreen.vert", "ssr_composite.frag", defines)
+        self.composite_vao = io.fullscreen_vao(self.composite)
+        self.fbo = io.framebuffer([io.output("out")])
+        self.source_fbo = io.framebuffer([io.input("source")])
+        self.upsample = io.program("fullscreen.vert", "depth_upsample.frag")
 
-    def setup(self, frame: Frame) -> None:
-        ctx = frame.ctx
-        self.scale = 2 if self.params.half_resolution else 1
-        size = (-(-frame.width // self.scale), -(-frame.height // self.scale))
-        self.trace_colour = ctx.texture(size, 4, dtype="f2")
-        self.trace = program(ctx, "fullscreen.vert", "ssr.frag")
-        defines = shading_defines("preview_surface")
-        if EXTENDED[0].name in frame.textures:
-            defines["EXTENDED_GBUFFER"] = 1
-        self.composite = program(ctx, "fullscreen.vert", "ssr_composite.frag", defines)
-        self.trace_vao = ctx.vertex_array(self.trace, [])
-        self.composite_vao = ctx.vertex_array(self.composite, [])
-        self.trace_fbo = ctx.framebuffer(color_attachments=[self.trace_colour])
-        self.fbo = ctx.framebuffer(color_attachments=[frame.textures["hdr.ssr"]])
-        self.source_fbo = ctx.framebuffer(color_attachments=[frame.textures[self.params.source]])
-        self.upsample = program(ctx, "fullscreen.vert", "depth_upsample.frag")
+    def _bind(self, prog, io) -> None:
+        from usdrender.gpu.screen import bind_view_space
 
-    def _bind(self, prog, frame: Frame) -> int:
-        unit = bind_view_space(prog, frame)
-        frame.textures["gbuffer.albedo_roughness"].use(unit)
-        frame.textures[self.params.source].use(unit + 1)
-        set_uniform(prog, "u_albedo_roughness", unit)
-        set_uniform(prog, "u_source", unit + 1)
-        set_uniform(prog, "u_scale", self.scale)
-        set_uniform(prog, "u_max_roughness", self.params.max_roughness)
-        return unit + 2
+        bind_view_space(prog, io)
+        prog.texture("u_albedo_roughness", io.input("albedo_roughness"))
+        prog.uniforms(u_scale=self.scale, u_max_roughness=self.params.max_roughness)
 
-    def execute(self, frame: Frame) -> None:
-        p, prog, ctx = self.params, self.trace, frame.ctx
-        self._bind(prog, frame)
-        for name, value in (("u_near", frame.camera.near), ("u_max_distance", p.max_distance),
-                            ("u_thickness", p.thickness), ("u_stride", p.stride * self.scale),
-                            ("u_max_steps", p.max_steps), ("u_refine_steps", p.refine_steps),
-                            ("u_edge_fade", p.edge_fade)):
-            set_uniform(prog, name, value)
-        ctx.enable_only(moderngl.NOTHING)
-        self.trace_fbo.use()
-        ctx.viewport = (0, 0, *self.trace_colour.size)
-        self.trace_vao.render(vertices=3)
+    def execute(self, io) -> None:
+        p, prog, ctx = self.params, self.trace.program, io.ctx
+        self._bind(prog, io)
+        prog.texture("u_source", io.input("source"))
+        prog.uniforms(u_near=io.camera.near, u_max_distance=p.max_distance,
+                      u_thickness=p.thickness, u_stride=p.stride * self.scale,
+                      u_max_steps=p.max_steps, u_refine_steps=p.refine_steps,
+                      u_edge_fade=p.edge_fade)
+        self.trace.draw()
         ctx.copy_framebuffer(self.fbo, self.source_fbo)  # the composite adds onto the source
-        unit = self._bind(self.composite, frame)
-        self.trace_colour.use(unit)
-        set_uniform(self.composite, "u_trace", unit)
-        bind_extended(self.composite, frame, unit + 1)
-        frame.scene.bind_storage()
+        self._bind(self.composite, io)
+        self.composite.texture("u_trace", io.texture("trace"))
+        bind_extended(self.composite, io)
+        io.scene.bind_storage()
         self.fbo.use()
-        ctx.viewport = (0, 0, frame.width, frame.height)
-        ctx.enable_only(moderngl.BLEND)
-        ctx.blend_func = moderngl.ONE, moderngl.ONE
+        ctx.viewport = (0, 0, io.width, io.height)
+        ctx.enable_only(ctx.BLEND)
+        ctx.blend_func = ctx.ONE, ctx.ONE
         self.composite_vao.render(vertices=3)
-        ctx.enable_only(moderngl.NOTHING)
+        ctx.enable_only(ctx.NOTHING)
 
-    def read_aov(self, name: str, frame: Frame) -> Aov:
+    def read_aov(self, name: str, io) -> np.ndarray:
         """The traced colour and hit mask at full resolution, upsampled by depth as the
         composite reads them."""
-        pixels = upsample_by_depth(frame, self.upsample, self.trace_colour, self.scale, (0.0,) * 4)
+        from usdrender.gpu.screen import upsample_by_depth
+
+        pixels = upsample_by_depth(io, self.upsample, io.texture("trace"), self.scale, (0.0,) * 4)
         pixels[..., 3] = pixels[..., 3] > 0.0  # alpha holds the fades; the AOV is the hit mask
-        return Aov(name, pixels, ("R", "G", "B", "hit"))
+        return pixels

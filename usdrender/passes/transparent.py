@@ -1,19 +1,22 @@
-"""Forward transparency over the deferred result (the seed's hybrid): objects whose material
-has opacity < 1 and no opacityThreshold are drawn after lighting, sorted back to front per
-object, lit by the same BRDF and lights, depth-tested against the opaque depth without
-writing it, and blended premultiplied over a copy of the HDR image."""
+"""Forward transparency over the deferred result (the lecture's hybrid): objects whose
+material has opacity < 1 and no opacityThreshold are drawn after lighting, sorted back to
+front per object, lit by the same BRDF and lights, depth-tested against the opaque depth
+without writing it, and blended premultiplied over a copy of the HDR image."""
 
 from __future__ import annotations
 
-import moderngl
 import numpy as np
-from pydantic import Field
 
-from usdrender.gpu.depth import DEPTH_FUNC
-from usdrender.gpu.shaders import program
-from usdrender.passes.base import Aov, Frame, RenderPass, ResourceDesc, draw_scene, shading_defines
-from usdrender.passes.lighting import ShadingParams, apply_shading_uniforms, hdr_aov
-from usdrender.scene import Scene
+from usdrender.gpu.conventions import DEPTH_FUNC
+from usdrender.passes.base import (
+    AovSpec,
+    Input,
+    Output,
+    Reflection,
+    RenderPass,
+    shading_defines,
+)
+from usdrender.passes.lighting import HDR, ShadingParams, apply_shading_uniforms
 
 
 def is_transparent(material) -> bool:
@@ -23,13 +26,13 @@ def is_transparent(material) -> bool:
                                                   "opacity" in material.a_inputs)
 
 
-def transparent_commands(scene: Scene, owners: list[tuple[int, int]]) -> list[int]:
+def transparent_commands(scene, owners: list[tuple[int, int]]) -> list[int]:
     """Draw commands (mesh groups) the G-buffer skips."""
     return [c for c, (mesh, group) in enumerate(owners)
             if is_transparent(scene.materials[scene.meshes[mesh].groups[group].material])]
 
 
-def back_to_front(scene: Scene, commands: list[int], owners: list[tuple[int, int]],
+def back_to_front(scene, commands: list[int], owners: list[tuple[int, int]],
                   view: np.ndarray) -> list[int]:
     """Commands ordered by the view depth of their mesh's bounding-box centre (averaged over
     its instances), farthest first (camera space looks down -z)."""
@@ -42,59 +45,54 @@ def back_to_front(scene: Scene, commands: list[int], owners: list[tuple[int, int
     return [commands[k] for k in np.argsort(depths, kind="stable")]
 
 
-class TransparentParams(ShadingParams):
-    source: str = Field("hdr.ssr", description="HDR image to blend over")
-    depth: str = Field("gbuffer.depth", description="opaque depth to test against")
-
-
 class TransparentPass(RenderPass):
+    """Draws surfaces with opacity < 1 forward, back to front, over the HDR image, lit by the
+    same lights and BRDF, depth-tested against the opaque depth."""
+
     type_name = "transparent"
-    Params = TransparentParams
+    Params = ShadingParams
 
-    def inputs(self) -> list[str]:
-        return [self.params.source, self.params.depth]
+    def reflect(self, features=None) -> Reflection:
+        return Reflection(
+            inputs=[Input("source", description="HDR image to blend over"),
+                    Input("depth", ("gbuffer.depth", "forward.depth"),
+                          description="opaque depth to test against")],
+            outputs=[Output("out", HDR, primary=True, alias="hdr.transparent",
+                            description="the HDR image with transparent surfaces blended in")],
+            aovs=[AovSpec("transparent", ("R", "G", "B", "A"), "colour",
+                          description="HDR after transparency")])
 
-    def outputs(self) -> list[ResourceDesc]:
-        return [ResourceDesc("hdr.transparent", 4, "f2")]
-
-    def aovs(self) -> dict[str, str]:
-        return {"transparent": "R G B A: the HDR image with transparent surfaces blended in"}
-
-    def setup(self, frame: Frame) -> None:
-        ctx = frame.ctx
-        self.program = program(ctx, "geometry.vert", "transparent.frag",
-                               shading_defines(self.params.shading_model))
-        self.vao = frame.scene.vertex_array(self.program)
-        self.source_fbo = ctx.framebuffer(color_attachments=[frame.textures[self.params.source]])
-        self.fbo = ctx.framebuffer(color_attachments=[frame.textures["hdr.transparent"]],
-                                   depth_attachment=frame.textures[self.params.depth])
+    def setup(self, io) -> None:
+        self.program = io.program("geometry.vert", "transparent.frag",
+                                  shading_defines(self.params.shading_model))
+        self.vao = io.scene_vao(self.program)
+        self.source_fbo = io.framebuffer([io.input("source")])
+        self.fbo = io.framebuffer([io.output("out")], io.input("depth"))
         self.order: list[int] = []
-        self.count = 0
 
-    def _sort(self, frame: Frame) -> None:
+    def _sort(self, io) -> None:
         """Back-to-front order for this frame's camera (cheap: transparent objects are few)."""
-        gpu = frame.scene
+        gpu = io.scene
         owners = gpu.command_owners
         self.order = back_to_front(gpu.scene, transparent_commands(gpu.scene, owners), owners,
-                                   frame.camera.view)
-        self.count = len(self.order)
-        frame.stats["transparent_objects"] = self.count
+                                   io.camera.view)
+        io.stats["transparent_objects"] = len(self.order)
 
-    def execute(self, frame: Frame) -> None:
-        ctx = frame.ctx
+    def execute(self, io) -> None:
+        ctx = io.ctx
         ctx.copy_framebuffer(self.fbo, self.source_fbo)
-        self._sort(frame)
-        if not self.count:
+        self._sort(io)
+        if not self.order:
             return
         self.fbo.use()
-        ctx.enable_only(moderngl.DEPTH_TEST | moderngl.BLEND)
+        ctx.enable_only(ctx.DEPTH_TEST | ctx.BLEND)
         ctx.depth_func = DEPTH_FUNC
         self.fbo.depth_mask = False
-        ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
-        apply_shading_uniforms(self.program, self.params, frame)
-        draw_scene(frame, self.vao, commands=self.order)
+        ctx.blend_func = ctx.ONE, ctx.ONE_MINUS_SRC_ALPHA
+        apply_shading_uniforms(self.program, self.params, io)
+        io.draw_scene(self.program, self.vao, commands=self.order)
         self.fbo.depth_mask = True
-        ctx.enable_only(moderngl.NOTHING)
+        ctx.enable_only(ctx.NOTHING)
 
-    def read_aov(self, name: str, frame: Frame) -> Aov:
-        return hdr_aov(name, frame, "hdr.transparent")
+    def read_aov(self, name: str, io) -> np.ndarray:
+        return io.read(io.output("out"))

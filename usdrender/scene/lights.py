@@ -17,11 +17,7 @@ import numpy as np
 from pxr import Gf, Usd, UsdGeom, UsdLux
 
 from usdrender import log
-from usdrender.scene.types import DISTANT, SPHERE, Light, LightSet
-
-# Irradiance (W/m^2 per unit colour, the units of E) where a sphere light's range ends:
-# a white Lambert surface under it reads 0.01 / pi, about 8.3 stops below one under E = pi.
-DEFAULT_CUTOFF = 0.01
+from usdrender.scene.types import DEFAULT_CUTOFF, DISTANT, SPHERE, Light, LightSet  # noqa: F401
 
 
 @lru_cache(maxsize=256)

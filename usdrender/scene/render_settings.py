@@ -9,23 +9,14 @@ from pxr import Usd, UsdRender
 from usdrender import log
 from usdrender.errors import InputError
 
-# RenderVar sourceName -> our AOV. LPE-style beauty names map to the beauty image.
-SOURCE_TO_AOV = {
-    "color": "beauty", "Ci": "beauty", "C.*": "beauty", "beauty": "beauty", "rgba": "beauty",
-    "lighting": "lighting",
-    "depth": "depth", "z": "depth", "Z": "depth",
-    "normal": "normal", "N": "normal", "Nn": "normal",
-    "P": "position", "position": "position",
-    "albedo": "albedo", "diffuseColor": "albedo", "basecolor": "albedo",
-}
-
 
 @dataclass
 class RenderVarSpec:
+    path: str
     name: str  # the RenderVar prim's name, used to prefix colour channels
     source: str
-    aov: str
     precision: str  # "half" or "float", from dataType
+    aov: str | None = None  # the AOV answering to ``source`` (bind_vars, once the graph is known)
 
 
 @dataclass
@@ -87,13 +78,29 @@ def read_render_settings(stage: Usd.Stage, wanted: str | None, time: Usd.TimeCod
                 log.warn(f"{target}: ordered var {var_path} is not a RenderVar; skipped", True)
                 continue
             source = str(var.GetSourceNameAttr().Get(time) or "")
-            aov = SOURCE_TO_AOV.get(source)
-            if aov is None:
-                log.warn(f"{var_path}: RenderVar sourceName {source!r} has no usdrender AOV "
-                         f"(known: {', '.join(sorted(SOURCE_TO_AOV))}); skipped")
-                continue
             data_type = str(var.GetDataTypeAttr().Get(time) or "color3f")
             precision = "half" if data_type.startswith("half") else "float"
-            item.vars.append(RenderVarSpec(var.GetPrim().GetName(), source, aov, precision))
+            item.vars.append(RenderVarSpec(str(var_path), var.GetPrim().GetName(), source, precision))
         spec.products.append(item)
     return spec
+
+
+def bind_vars(products: list[RenderProductSpec], aovs: dict) -> None:
+    """Map each var's sourceName to an AOV the pipeline offers: the AOV of that name, else the
+    one whose spec answers to it (usdrender.passes.base.AovSpec.sources). A var no AOV
+    answers is dropped with a warning."""
+    by_source = {}
+    for name, spec in aovs.items():
+        for source in spec.sources:
+            by_source.setdefault(source, name)
+    for product in products:
+        kept = []
+        for var in product.vars:
+            var.aov = var.source if var.source in aovs else by_source.get(var.source)
+            if var.aov is None:
+                known = sorted(set(aovs) | set(by_source))
+                log.warn(f"{var.path}: RenderVar sourceName {var.source!r} has no usdrender AOV "
+                         f"in this pipeline (known: {', '.join(known)}); skipped")
+                continue
+            kept.append(var)
+        product.vars = kept

@@ -10,6 +10,9 @@ import numpy as np
 FALLBACK_DISPLAY_COLOR = (0.5, 0.5, 0.5)
 # Materials made by usdrender (no bound UsdPreviewSurface) have paths in angle brackets.
 FALLBACK_MATERIAL_PREFIX = "<"
+# Irradiance (W/m^2 per unit colour, the units of E) where a sphere light's range ends:
+# a white Lambert surface under it reads 0.01 / pi, about 8.3 stops below one under E = pi.
+DEFAULT_CUTOFF = 0.01
 
 
 @dataclass(frozen=True)

@@ -9,9 +9,6 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
-from usdrender.gpu.shaders import program
-from usdrender.passes.base import Frame
-
 
 def icosphere(subdivisions: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """A sphere polyhedron (80 triangles for 1 subdivision) whose faces all lie outside the
@@ -49,21 +46,22 @@ def icosphere(subdivisions: int = 1) -> tuple[np.ndarray, np.ndarray]:
 
 
 class LightVolumes:
-    def __init__(self, frame: Frame, defines: dict[str, object]):
-        ctx = frame.ctx
-        self.program = program(ctx, "light_volume.vert", "light_volume.frag", defines)
-        positions, faces = icosphere()
-        self.vbo = ctx.buffer(positions.tobytes())
-        self.ibo = ctx.buffer(faces.tobytes())
-        self.vao = ctx.vertex_array(self.program, [(self.vbo, "3f", "in_position")],
-                                    index_buffer=self.ibo, index_element_size=4)
-        self.accumulated = ctx.texture(frame.size, 4, dtype="f4")
-        self.clear_fbo = ctx.framebuffer(color_attachments=[self.accumulated])
-        self.fbo = ctx.framebuffer(color_attachments=[self.accumulated],
-                                   depth_attachment=frame.textures["gbuffer.depth"])
+    """The instanced sphere draw, into the lighting pass's float accumulation texture."""
 
-    def draw(self, frame: Frame) -> None:
-        ctx, scene = frame.ctx, frame.scene
+    def __init__(self, io, defines: dict[str, object], accumulated: moderngl.Texture):
+        ctx = io.ctx
+        self.program = io.program("light_volume.vert", "light_volume.frag", defines)
+        positions, faces = icosphere()
+        vbo = io.buffer(positions.tobytes())
+        ibo = io.buffer(faces.tobytes())
+        self.vao = io.own(ctx.vertex_array(self.program.mgl, [(vbo, "3f", "in_position")],
+                                           index_buffer=ibo, index_element_size=4))
+        self.accumulated = accumulated
+        self.clear_fbo = io.framebuffer([accumulated])
+        self.fbo = io.framebuffer([accumulated], io.input("depth"))
+
+    def draw(self, io) -> None:
+        ctx, scene = io.ctx, io.scene
         self.clear_fbo.use()
         self.clear_fbo.clear(0.0, 0.0, 0.0, 0.0)
         spheres = scene.light_count - scene.distant_count
@@ -80,8 +78,3 @@ class LightVolumes:
         self.vao.render(moderngl.TRIANGLES, instances=spheres)
         ctx.enable_only(moderngl.NOTHING)
         ctx.cull_face = "back"
-
-    def release(self) -> None:
-        for obj in (self.vao, self.vbo, self.ibo, self.fbo, self.clear_fbo, self.accumulated,
-                    self.program):
-            obj.release()

@@ -19,17 +19,9 @@ import moderngl
 import numpy as np
 
 from usdrender.errors import InputError
-from usdrender.gpu.scene_buffers import gl_matrix
-from usdrender.gpu.shaders import compute
-from usdrender.passes.base import Frame, set_uniform
+from usdrender.gpu.binder import BUFFER_BINDINGS, Program
+from usdrender.gpu.draw import gl_matrix
 
-# SSBO bindings shared with shaders/common/light_grid.glsl
-TILE_DEPTH_BINDING = 3
-CELL_RANGES_BINDING = 4
-CELL_LIGHTS_BINDING = 5
-BLOCK_TOTAL_BINDING = 6
-BLOCK_RANGES_BINDING = 7
-BLOCK_LIGHTS_BINDING = 8
 BLOCK = 4  # BLOCK_SIZE: side of a refined block in pixels
 # Block lists pay for reading every pixel once more where tile lists average this many lights
 # or more (measured break-even on the light field at 1080p: about 3.5; README, Many lights).
@@ -38,32 +30,32 @@ MAX_STORAGE_BYTES = 128 * 2**20  # GL_MAX_SHADER_STORAGE_BLOCK_SIZE on llvmpipe
 CULL_GROUP = 64  # local_size_x of light_cull.comp
 
 
-def slicing(frame: Frame, slices: int) -> tuple[float, float]:
+def slicing(io, slices: int) -> tuple[float, float]:
     """(depth where slice 1 starts, slices per e-fold of depth): slices 1..S-1 cover the view
     depths of the scene's bounding box exponentially; slice 0 holds everything nearer."""
-    lo, hi = frame.scene.scene.bounds
+    lo, hi = io.scene.scene.bounds
     corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
                         for z in (lo[2], hi[2])])
-    depth = -(corners @ frame.camera.view.T)[:, 2]
-    near = max(frame.camera.near, float(depth.min()), 1e-6)
+    depth = -(corners @ io.camera.view.T)[:, 2]
+    near = max(io.camera.near, float(depth.min()), 1e-6)
     far = max(float(depth.max()), near * 1.001)
     return near, max(slices - 1, 1) / math.log(far / near)
 
 
 class LightGrid:
-    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], tile_size: int, slices: int,
-                 facing: bool = True):
+    def __init__(self, io, tile_size: int, slices: int, facing: bool = True):
         """``facing``: block lists may drop lights behind every pixel of a block, right for
-        shading whose every term carries n.l (not the seed's blinn_phong specular)."""
+        shading whose every term carries n.l (not the lecture's blinn_phong specular)."""
+        ctx, size = io.ctx, io.size
         self.ctx = ctx
         self.tile_size, self.slices = tile_size, slices
         self.tiles = (math.ceil(size[0] / tile_size), math.ceil(size[1] / tile_size))
         self.blocks = (math.ceil(size[0] / BLOCK), math.ceil(size[1] / BLOCK))
         self.cells = self.tiles[0] * self.tiles[1] * slices
         self.defines = {"TILE_SIZE": tile_size, "SLICES": slices, "FACING": int(facing)}
-        self.depth_program = compute(ctx, "tile_depth.comp", self.defines)
-        self.count_program = compute(ctx, "light_cull.comp", {**self.defines, "COUNT_PASS": 1})
-        self.fill_program = compute(ctx, "light_cull.comp", {**self.defines, "COUNT_PASS": 0})
+        self.depth_program = io.compute("tile_depth.comp", self.defines)
+        self.count_program = io.compute("light_cull.comp", {**self.defines, "COUNT_PASS": 1})
+        self.fill_program = io.compute("light_cull.comp", {**self.defines, "COUNT_PASS": 0})
         self.tile_depth = ctx.buffer(reserve=self.tiles[0] * self.tiles[1] * 16)
         self.ranges = ctx.buffer(reserve=self.cells * 8)
         self.lists = ctx.buffer(reserve=4096)
@@ -71,7 +63,7 @@ class LightGrid:
         # tiled shading refines each tile's list per block (light_refine.comp); blocks must not
         # straddle tiles
         refines = slices == 1 and tile_size % BLOCK == 0
-        self.refine_program = compute(ctx, "light_refine.comp", self.defines) if refines else None
+        self.refine_program = io.compute("light_refine.comp", self.defines) if refines else None
         self.block_total = ctx.buffer(reserve=4)
         self.block_ranges = ctx.buffer(reserve=self.blocks[0] * self.blocks[1] * 8)
         self.block_lists = ctx.buffer(reserve=4096)
@@ -81,37 +73,32 @@ class LightGrid:
         self.capacity = 0  # lights a cell's slot holds in one-pass culling; 0: not sized yet
         self._slots: tuple[int, bytes] = (0, b"")
 
-    def set_uniforms(self, prog: moderngl.Program | moderngl.ComputeShader, frame: Frame) -> None:
-        set_uniform(prog, "u_tiles", self.tiles)
-        set_uniform(prog, "u_blocks", self.blocks)
-        set_uniform(prog, "u_slicing", slicing(frame, self.slices))
-        set_uniform(prog, "u_view", gl_matrix(frame.camera.view))
-        set_uniform(prog, "u_projection", gl_matrix(frame.camera.projection))
+    def set_uniforms(self, prog: Program, io) -> None:
+        prog.uniforms(u_tiles=self.tiles, u_blocks=self.blocks, u_slicing=slicing(io, self.slices),
+                      u_view=gl_matrix(io.camera.view), u_projection=gl_matrix(io.camera.projection))
 
     def bind(self) -> None:
-        self.tile_depth.bind_to_storage_buffer(TILE_DEPTH_BINDING)
-        self.ranges.bind_to_storage_buffer(CELL_RANGES_BINDING)
-        self.lists.bind_to_storage_buffer(CELL_LIGHTS_BINDING)
-        self.block_total.bind_to_storage_buffer(BLOCK_TOTAL_BINDING)
-        self.block_ranges.bind_to_storage_buffer(BLOCK_RANGES_BINDING)
-        self.block_lists.bind_to_storage_buffer(BLOCK_LIGHTS_BINDING)
+        for block, buffer in (("TileDepths", self.tile_depth), ("CellRanges", self.ranges),
+                              ("CellLights", self.lists), ("BlockTotal", self.block_total),
+                              ("BlockRanges", self.block_ranges), ("BlockLights", self.block_lists)):
+            buffer.bind_to_storage_buffer(BUFFER_BINDINGS[block])
 
-    def build(self, frame: Frame, cutoff: float) -> None:
-        ctx, scene = self.ctx, frame.scene
+    def build(self, io, cutoff: float) -> None:
+        ctx, scene = self.ctx, io.scene
         scene.bind_storage()
         self.bind()
-        frame.textures["gbuffer.depth"].use(0)
-        frame.textures["gbuffer.normal_material"].use(1)
-        programs = (self.depth_program, self.count_program, self.fill_program, self.refine_program)
-        for prog in (p for p in programs if p is not None):
-            self.set_uniforms(prog, frame)
-            set_uniform(prog, "u_depth", 0)
-            set_uniform(prog, "u_normal_material", 1)
-            set_uniform(prog, "u_light_count", scene.light_count)
-            set_uniform(prog, "u_distant_count", scene.distant_count)
-            set_uniform(prog, "u_light_cutoff", cutoff)
-            set_uniform(prog, "u_size", (float(frame.width), float(frame.height)))
-            set_uniform(prog, "u_near", float(frame.camera.near))
+        lights = dict(u_light_count=scene.light_count, u_distant_count=scene.distant_count,
+                      u_light_cutoff=cutoff, u_size=(float(io.width), float(io.height)))
+        self.set_uniforms(self.depth_program, io)
+        self.depth_program.texture("u_depth", io.input("depth"))
+        for prog in (self.count_program, self.fill_program):
+            self.set_uniforms(prog, io)
+            prog.uniforms(u_near=float(io.camera.near), **lights)
+        if self.refine_program is not None:
+            self.set_uniforms(self.refine_program, io)
+            self.refine_program.textures(u_depth=io.input("depth"),
+                                         u_normal_material=io.input("normal_material"))
+            self.refine_program.uniforms(**lights)
         self.depth_program.run(math.ceil(self.tiles[0] / 8), math.ceil(self.tiles[1] / 8))
         ctx.memory_barrier()
         groups = math.ceil((scene.light_count - scene.distant_count) / CULL_GROUP)
@@ -123,7 +110,7 @@ class LightGrid:
             self.lists = self._grown(self.lists, 4 * slots)
             self.ranges.write(self._slot_ranges())
             self.bind()
-            set_uniform(self.fill_program, "u_capacity", self.capacity)
+            self.fill_program.set("u_capacity", self.capacity)
             if groups:
                 self.fill_program.run(groups)
                 ctx.memory_barrier()
@@ -144,14 +131,14 @@ class LightGrid:
             offsets = np.concatenate([[0], np.cumsum(counts, dtype=np.uint64)[:-1]]).astype(np.uint32)
             self.ranges.write(np.stack([offsets, np.zeros_like(offsets)], axis=1).tobytes())
             self.bind()  # the list buffer may have grown
-            set_uniform(self.fill_program, "u_capacity", 0)
+            self.fill_program.set("u_capacity", 0)
             if groups:
                 self.fill_program.run(groups)
                 ctx.memory_barrier()
             self.capacity = 1 << int(counts.max(initial=0) * 5 // 4).bit_length()
-        self.refined = self.refine_program is not None and self._refine(frame)
+        self.refined = self.refine_program is not None and self._refine(io)
 
-    def _refine(self, frame: Frame) -> bool:
+    def _refine(self, io) -> bool:
         """Block lists from the tile lists; False where they would not fit a storage buffer
         (the shading pass then reads the tile lists)."""
         prog, limit = self.refine_program, MAX_STORAGE_BYTES // 4
@@ -162,15 +149,15 @@ class LightGrid:
         if self.kept * bound > limit:
             return False  # the last frame's share of the bound would not fit: skip the dispatch
         reserve = min(self.block_capacity or bound // 2, bound, limit)
-        inverse = np.linalg.inv(frame.camera.view)
-        set_uniform(prog, "u_inverse_view", gl_matrix(inverse))
-        set_uniform(prog, "u_view_scale", float(np.linalg.norm(inverse[:3, :3], 2)))
+        inverse = np.linalg.inv(io.camera.view)
+        prog.uniforms(u_inverse_view=gl_matrix(inverse),
+                      u_view_scale=float(np.linalg.norm(inverse[:3, :3], 2)))
         for _ in range(2):
             self.block_lists = self._grown(self.block_lists, 4 * reserve)
             capacity = min(self.block_lists.size // 4, limit)
             self.block_total.write(bytes(4))
             self.bind()
-            set_uniform(prog, "u_block_capacity", capacity)
+            prog.set("u_block_capacity", capacity)
             prog.run(math.ceil(self.blocks[0] / 8), math.ceil(self.blocks[1] / 8))
             self.ctx.memory_barrier()
             total = int(np.frombuffer(self.block_total.read(), dtype=np.uint32)[0])
@@ -223,7 +210,7 @@ class LightGrid:
         return self.ctx.buffer(reserve=1 << (need - 1).bit_length())
 
     def release(self) -> None:
+        # the programs belong to the session's cache
         for b in (self.tile_depth, self.ranges, self.lists, self.block_total, self.block_ranges,
-                  self.block_lists, self.refine_program):
-            if b is not None:
-                b.release()
+                  self.block_lists):
+            b.release()

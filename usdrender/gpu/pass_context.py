@@ -1,0 +1,127 @@
+"""What one pass instance sees of the GL world: its wired inputs, its outputs, internal and
+persistent textures (all allocated by the graph), programs from the session's cache, and GL
+objects it makes through here, which are released with the graph."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import moderngl
+import numpy as np
+
+from usdrender.gpu.binder import Program
+from usdrender.gpu.draw import FullScreen, draw_scene, read_texture
+
+if TYPE_CHECKING:
+    from usdrender.graph import RenderGraph
+    from usdrender.pipeline.wiring import Node
+
+
+class PassContext:
+    def __init__(self, graph: RenderGraph, node: Node):
+        self._graph, self._node = graph, node
+        self.ctx: moderngl.Context = graph.ctx
+        self._owned: list = []
+
+    # -- the frame ------------------------------------------------------------------------------
+    @property
+    def scene(self):
+        """The GpuScene: buffers, material textures and the extracted Scene (``.scene``)."""
+        return self._graph.gpu_scene
+
+    @property
+    def camera(self):
+        return self._graph.camera
+
+    @property
+    def width(self) -> int:
+        return self._graph.size[0]
+
+    @property
+    def height(self) -> int:
+        return self._graph.size[1]
+
+    @property
+    def size(self) -> tuple[int, int]:
+        return self._graph.size
+
+    @property
+    def colour(self):
+        return self._graph.colour
+
+    @property
+    def stats(self) -> dict:
+        """Pass figures for render.json."""
+        return self._graph.stats
+
+    @property
+    def features(self):
+        return self._graph.features
+
+    @property
+    def name(self) -> str:
+        return self._node.name
+
+    # -- resources ------------------------------------------------------------------------------
+    def input(self, port: str) -> moderngl.Texture | None:
+        """The texture wired to input ``port``; None for an unbound optional port."""
+        key = self._node.inputs.get(port)
+        return None if key is None else self._graph.textures[key]
+
+    def output(self, port: str) -> moderngl.Texture:
+        return self._graph.textures[f"{self.name}.{port}"]
+
+    def texture(self, name: str) -> moderngl.Texture:
+        """An internal or persistent texture this pass declared."""
+        return self._graph.private[(self.name, name)]
+
+    def is_new(self, name: str) -> bool:
+        """True until the pass has run once since this persistent texture was allocated."""
+        return (self.name, name) in self._graph.fresh
+
+    def program(self, vertex: str, fragment: str | None = None,
+                defines: dict[str, object] | None = None, root=None) -> Program:
+        return self._graph.programs.program(vertex, fragment, defines, root)
+
+    def compute(self, name: str, defines: dict[str, object] | None = None, root=None) -> Program:
+        return self._graph.programs.compute(name, defines, root)
+
+    def own(self, obj):
+        """Release ``obj`` with the graph; returns it."""
+        self._owned.append(obj)
+        return obj
+
+    def framebuffer(self, color_attachments=(), depth_attachment=None) -> moderngl.Framebuffer:
+        return self.own(self.ctx.framebuffer(color_attachments=list(color_attachments),
+                                             depth_attachment=depth_attachment))
+
+    def fullscreen(self, program: Program, target: moderngl.Texture,
+                   *more: moderngl.Texture) -> FullScreen:
+        return self.own(FullScreen(self.ctx, program, target, *more))
+
+    def fullscreen_vao(self, program: Program) -> moderngl.VertexArray:
+        return self.own(self.ctx.vertex_array(program.mgl, []))
+
+    def scene_vao(self, program: Program) -> moderngl.VertexArray:
+        """The scene's vertex array for a program built on geometry.vert."""
+        return self.own(self.scene.vertex_array(program))
+
+    def new_texture(self, size, components: int, data=None, dtype: str = "f1") -> moderngl.Texture:
+        """A texture with contents the pass uploads itself (noise, lookup tables)."""
+        return self.own(self.ctx.texture(size, components, data, dtype=dtype))
+
+    def buffer(self, data=None, reserve: int = 0) -> moderngl.Buffer:
+        return self.own(self.ctx.buffer(data, reserve=reserve))
+
+    # -- drawing and reading ----------------------------------------------------------------------
+    def draw_scene(self, program: Program, vao: moderngl.VertexArray,
+                   commands: list[int] | None = None) -> None:
+        draw_scene(self.scene, self.camera, program, vao, commands)
+
+    def read(self, texture: moderngl.Texture, components: int | None = None) -> np.ndarray:
+        return read_texture(texture, components)
+
+    def release(self) -> None:
+        for obj in reversed(self._owned):
+            obj.release()
+        self._owned.clear()

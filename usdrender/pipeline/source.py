@@ -1,0 +1,96 @@
+"""YAML documents that remember where each value came from, so that an error in a pipeline,
+in the pipeline it extends or in a --set names the right file, line and key."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from usdrender.errors import InputError
+
+Path_ = tuple  # a document path: keys and list indices
+
+
+def line_map(node: yaml.Node, path: Path_ = (), out: dict | None = None) -> dict[Path_, int]:
+    """Document path -> 1-based line, from a composed YAML node tree."""
+    out = {} if out is None else out
+    out.setdefault(path, node.start_mark.line + 1)
+    if isinstance(node, yaml.MappingNode):
+        for key, value in node.value:
+            line_map(value, path + (key.value,), out)
+            out[path + (key.value,)] = key.start_mark.line + 1
+    elif isinstance(node, yaml.SequenceNode):
+        for i, item in enumerate(node.value):
+            line_map(item, path + (i,), out)
+    return out
+
+
+def read_yaml(path: Path, what: str) -> tuple[Any, yaml.Node | None]:
+    """The document and its node tree (for line numbers); errors name the file and line."""
+    source = str(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise InputError(f"{source}: cannot read {what} ({exc.strerror})") from None
+    try:
+        return yaml.safe_load(text), yaml.compose(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        line = f":{mark.line + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise InputError(f"{source}{line}: invalid YAML ({problem})") from None
+
+
+def dotted(path: Path_) -> str:
+    text = ""
+    for part in path:
+        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
+    return text
+
+
+@dataclass
+class Located:
+    """A YAML mapping and, per document path, the (file, line) it was written at; paths that
+    an override wrote map to the override's text instead (``--set x=y``)."""
+
+    data: dict
+    where: dict[Path_, tuple[str, int | None]] = field(default_factory=dict)
+    overrides: dict[Path_, str] = field(default_factory=dict)
+    source: str = ""
+
+    @classmethod
+    def load(cls, path: Path, what: str = "pipeline") -> Located:
+        data, node = read_yaml(path, what)
+        source = str(path)
+        if not isinstance(data, dict):
+            raise InputError(f"{source}: a pipeline file is a YAML mapping with at least 'passes'")
+        lines = line_map(node) if node is not None else {}
+        return cls(data, {p: (source, line) for p, line in lines.items()}, {}, source)
+
+    def subtree(self, path: Path_) -> dict[Path_, tuple[str, int | None]]:
+        """Locations below ``path``, relative to it."""
+        n = len(path)
+        return {p[n:]: w for p, w in self.where.items() if p[:n] == path}
+
+    def graft(self, path: Path_, locations: dict[Path_, tuple[str, int | None]]) -> None:
+        """Replace the locations under ``path`` by ``locations`` (relative to it)."""
+        n = len(path)
+        self.where = {p: w for p, w in self.where.items() if p[:n] != path}
+        self.where.update({path + p: w for p, w in locations.items()})
+
+    def error(self, path: Path_, message: str) -> InputError:
+        for opath, text in self.overrides.items():
+            if path[: len(opath)] == opath or opath[: len(path)] == path:
+                return InputError(f"{text}: {message}")
+        where = None
+        for cut in range(len(path), -1, -1):
+            if path[:cut] in self.where:
+                where = self.where[path[:cut]]
+                break
+        source, line = where if where else (self.source, None)
+        prefix = f"{source}:{line}" if line else source
+        key = dotted(path)
+        return InputError(f"{prefix}: {key}: {message}" if key else f"{prefix}: {message}")

@@ -1,0 +1,195 @@
+"""Port wiring, without GL: every input port of every pass instance is bound to an output of
+an earlier instance, culled passes are found, and the AOVs each instance offers are named.
+
+A reference names a resource as ``instance.port``, ``instance`` (its primary output), or the
+alias an output had before ports had names (``hdr.ssr``, ``lighting``, ``ssao``); the latest
+earlier producer of a reference wins. An unwired port takes the first of its defaults that
+resolves; PREVIOUS is the primary output of the nearest earlier pass that has one."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from usdrender.passes.base import PREVIOUS, AovSpec, Reflection, RenderPass, SceneFeatures
+
+
+class WiringError(ValueError):
+    """``index``: the pass instance at fault; ``port``: its input port, when one is."""
+
+    def __init__(self, index: int, message: str, port: str | None = None):
+        super().__init__(message)
+        self.index, self.port = index, port
+
+
+@dataclass
+class Node:
+    """One wired pass instance."""
+
+    index: int
+    instance: RenderPass
+    reflection: Reflection
+    inputs: dict[str, str] = field(default_factory=dict)  # port -> "producer.port"
+    aovs: dict[str, AovSpec] = field(default_factory=dict)  # offered name -> declared spec
+    culled: bool = False
+
+    @property
+    def name(self) -> str:
+        return self.instance.name
+
+
+def resource_key(instance: str, port: str) -> str:
+    return f"{instance}.{port}"
+
+
+@dataclass
+class Wiring:
+    nodes: list[Node]
+
+    def producer(self, key: str) -> tuple[Node, str]:
+        instance, _, port = key.rpartition(".")
+        return next(n for n in self.nodes if n.name == instance), port
+
+    def aov_owner(self, name: str) -> Node | None:
+        """The last live instance offering AOV ``name``: later passes refine earlier results."""
+        owner = None
+        for node in self.nodes:
+            if not node.culled and name in node.aovs:
+                owner = node
+        return owner
+
+    def offered(self) -> dict[str, AovSpec]:
+        """Every AOV name a live instance offers, with the spec of its owner."""
+        out: dict[str, AovSpec] = {}
+        for node in self.nodes:
+            if not node.culled:
+                for name, spec in node.aovs.items():
+                    out[name] = spec.renamed(name) if spec.name != name else spec
+        return out
+
+    def live(self) -> list[Node]:
+        return [n for n in self.nodes if not n.culled]
+
+
+def _offered_aovs(instance: RenderPass, reflection: Reflection) -> dict[str, AovSpec]:
+    """AOVs under the names this instance offers them: an AOV named after the pass type takes
+    the instance's name (a second ssao named ao_wide writes ao_wide.exr)."""
+    out = {}
+    for spec in reflection.aovs:
+        name = instance.name if spec.name == instance.type_name else spec.name
+        out[name] = spec
+    return out
+
+
+class _Producers:
+    def __init__(self):
+        self.refs: dict[str, str] = {}
+        self.last_primary: str | None = None
+
+    def add(self, node: Node) -> None:
+        for out in node.reflection.outputs:
+            key = resource_key(node.name, out.name)
+            self.refs[key] = key
+            if out.alias:
+                self.refs[out.alias] = key
+            if out.primary:
+                self.refs[node.name] = key
+                self.last_primary = key
+
+    def resolve(self, ref: str) -> str | None:
+        if ref == PREVIOUS:
+            return self.last_primary
+        return self.refs.get(ref)
+
+
+def _describe(ref: str) -> str:
+    return "the previous pass's image" if ref == PREVIOUS else repr(ref)
+
+
+def wire(instances: list[RenderPass], explicit: list[dict[str, str | None]],
+         features: SceneFeatures | None = None, requested: list[str] | None = None) -> Wiring:
+    """Bind every input; with ``requested`` AOVs, mark the passes nothing needs as culled."""
+    nodes = [Node(i, p, p.reflect(features)) for i, p in enumerate(instances)]
+    producers = _Producers()
+    for node, wired in zip(nodes, explicit, strict=True):
+        ports = {port.name: port for port in node.reflection.inputs}
+        for name in wired:
+            if name not in ports:
+                raise WiringError(node.index, f"pass {node.name} has no input port {name!r} "
+                                  f"(ports: {', '.join(ports) or 'none'})", name)
+        for port in node.reflection.inputs:
+            if port.name in wired and wired[port.name] is None:  # unwired on purpose (null)
+                if not port.optional:
+                    raise WiringError(node.index, f"pass {node.name} needs its input {port.name!r}",
+                                      port.name)
+                continue
+            refs = (wired[port.name],) if port.name in wired else port.default
+            key = next((k for k in map(producers.resolve, refs) if k is not None), None)
+            if key is not None:
+                node.inputs[port.name] = key
+            elif port.name in wired or not port.optional:
+                raise WiringError(node.index, _unresolved(node, refs[0], nodes), port.name)
+        node.aovs = _offered_aovs(node.instance, node.reflection)
+        producers.add(node)
+    wiring = Wiring(nodes)
+    if requested is not None:
+        _cull(wiring, requested)
+    return wiring
+
+
+def _unresolved(node: Node, ref: str, nodes: list[Node]) -> str:
+    later = None
+    if ref != PREVIOUS:
+        probe = _Producers()
+        for other in nodes[node.index + 1:]:
+            probe.add(other)
+            if probe.resolve(ref) is not None:
+                later = other.name
+                break
+    text = f"pass {node.name} reads {_describe(ref)}, which no earlier pass produces"
+    if later:
+        return f"{text}; pass {later} produces it later, move it before {node.name}"
+    makers = producer_types(ref)
+    hint = f" ({' or '.join(makers)})" if makers else ""
+    return f"{text}; add a pass that produces it{hint} before {node.name}"
+
+
+def producer_types(ref: str) -> list[str]:
+    """Registered pass types whose default instance produces ``ref``."""
+    from usdrender.passes import REGISTRY
+
+    found = []
+    for type_name, cls in REGISTRY.items():
+        probe = _Producers()
+        instance = cls(cls.Params())
+        probe.add(Node(0, instance, instance.reflect(None)))
+        key = probe.resolve(ref)
+        if key is not None and ref != PREVIOUS:
+            found.append(type_name)
+    return sorted(found)
+
+
+def _cull(wiring: Wiring, requested: list[str]) -> None:
+    """Keep the owners of requested AOVs and, transitively, the producers of their inputs."""
+    needed: set[int] = set()
+    stack = [owner.index for name in requested if (owner := wiring.aov_owner(name)) is not None]
+    while stack:
+        index = stack.pop()
+        if index in needed:
+            continue
+        needed.add(index)
+        for key in wiring.nodes[index].inputs.values():
+            stack.append(wiring.producer(key)[0].index)
+    for node in wiring.nodes:
+        node.culled = node.index not in needed
+
+
+def resource_bytes(wiring: Wiring, width: int, height: int) -> int:
+    """Bytes of every texture the live passes declare (outputs, internal and persistent) at a
+    frame of width x height."""
+    total = 0
+    for node in wiring.live():
+        refl = node.reflection
+        formats = [o.format for o in refl.outputs] + list(refl.internal.values()) + \
+            list(refl.persistent.values())
+        total += sum(f.bytes(width, height) for f in formats)
+    return total

@@ -1,0 +1,25 @@
+"""Package data: shaders/ and pipelines/ inside an installed wheel, else the repository's."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+
+def data_dir(name: str) -> Path:
+    packaged = Path(str(resources.files("usdrender"))) / name
+    if packaged.is_dir():
+        return packaged
+    return Path(__file__).resolve().parents[1] / name
+
+
+def shader_dir() -> Path:
+    return data_dir("shaders")
+
+
+def pipeline_dir() -> Path:
+    return data_dir("pipelines")
+
+
+def builtin_pipelines() -> list[str]:
+    return sorted(p.stem for p in pipeline_dir().glob("*.yaml"))

@@ -1,0 +1,124 @@
+"""One render session: a stage (or a prepared Scene), one GL context, the scene's GPU upload,
+the texture-file and program caches, persistent textures, and the graphs built on them.
+`usdrender render` and every benchmark set up through here.
+
+Nothing touches GL until the first upload, so a broken stage fails before a context exists."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import moderngl
+
+    from usdrender.graph import RenderGraph
+    from usdrender.pipeline import Pipeline
+    from usdrender.scene.types import Scene
+
+
+class RenderSession:
+    def __init__(self, ctx: moderngl.Context | None = None):
+        from usdrender.scene.texture_files import TextureFiles
+
+        self._ctx = ctx
+        self._owns_ctx = ctx is None
+        self.stage = None
+        self.stage_path: str | None = None
+        self.scene: Scene | None = None
+        self.gpu_scene = None
+        self.texture_files = TextureFiles()  # each texture file decoded once per session
+        self._programs = None
+        self._persistent = None
+        self.graphs: list[RenderGraph] = []
+
+    # -- GL, made on first use ------------------------------------------------------------------
+    @property
+    def ctx(self) -> moderngl.Context:
+        if self._ctx is None:
+            from usdrender.gpu.context import create_context
+
+            self._ctx = create_context()
+        return self._ctx
+
+    @property
+    def programs(self):
+        if self._programs is None:
+            from usdrender.gpu.shaders import ProgramCache
+
+            self._programs = ProgramCache(self.ctx)
+        return self._programs
+
+    @property
+    def persistent(self):
+        if self._persistent is None:
+            from usdrender.graph import PersistentTextures
+
+            self._persistent = PersistentTextures(self.ctx)
+        return self._persistent
+
+    @property
+    def renderer(self) -> str:
+        from usdrender.gpu.context import renderer_string
+
+        return renderer_string(self.ctx)
+
+    # -- the scene ---------------------------------------------------------------------------
+    def open_stage(self, path: str, load_payloads: bool = True, variants=None):
+        from usdrender.scene import open_stage
+
+        self.stage = open_stage(path, load_payloads, variants)
+        self.stage_path = path
+        return self.stage
+
+    def extract(self, timecode, **options) -> Scene:
+        """The stage at ``timecode`` as plain data (options: see scene.extract_scene)."""
+        from usdrender.scene import extract_scene
+
+        return extract_scene(self.stage, timecode, stage_path=self.stage_path,
+                             texture_files=self.texture_files, **options)
+
+    def upload(self, scene: Scene) -> list[str]:
+        """Make ``scene`` the one on the GPU; returns the buffers that were (re)uploaded."""
+        from usdrender.gpu.scene_buffers import GpuScene
+
+        self.scene = scene
+        if self.gpu_scene is None:
+            self.gpu_scene = GpuScene(self.ctx, scene)
+            return list(GpuScene.NAMES)
+        return self.gpu_scene.update(scene)
+
+    # -- graphs -------------------------------------------------------------------------------
+    def graph(self, pipeline: Pipeline, size: tuple[int, int], colour=None,
+              aovs: list[str] | None = None) -> RenderGraph:
+        from usdrender.graph import RenderGraph
+
+        graph = RenderGraph(pipeline, self, size, colour, aovs)
+        self.graphs.append(graph)
+        return graph
+
+    def release_graph(self, graph: RenderGraph) -> None:
+        graph.release()
+        if graph in self.graphs:
+            self.graphs.remove(graph)
+
+    def close(self) -> None:
+        for graph in self.graphs:
+            graph.release()
+        self.graphs.clear()
+        if self._persistent is not None:
+            self._persistent.release()
+        if self._programs is not None:
+            self._programs.release()
+        if self.gpu_scene is not None:
+            self.gpu_scene.release()
+            self.gpu_scene = None
+        self.texture_files.close()
+        if self._ctx is not None and self._owns_ctx:
+            self._ctx.release()
+        self._ctx = None
+
+    def __enter__(self) -> RenderSession:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
