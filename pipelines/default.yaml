@@ -1,12 +1,14 @@
-# usdrender pipeline: the deferred path of the seed lecture.
-# Every key is validated before any GL work; `usdrender render --set PASS.KEY=VALUE` overrides.
+# usdrender pipeline: the deferred path of the lecture this pipeline follows, with every
+# post-processing pass. Every key is validated before any GL work; `usdrender render --set
+# PASS.KEY=VALUE` overrides one, `usdrender passes` lists them all. Each pass reads the previous
+# pass's image unless its `inputs:` say otherwise; other pipelines `extends: default`.
 version: 1
 resolution: [960, 540]
 
 passes:
   - gbuffer: {}                       # depth32F + normal RG16 + albedo/metallic RGBA16 + roughness/material RG16
   - ssao:
-      method: ssao                    # hemisphere kernel (the seed's); gtao: horizon-based
+      method: ssao                    # hemisphere kernel (the lecture's); gtao: horizon-based
       radius: 0.5                     # world units
       bias: 0.025
       samples: 16
@@ -14,7 +16,7 @@ passes:
       blur_radius: 2                  # AO texels, depth- and normal-aware
       half_resolution: true           # AO at half resolution, upsampled by depth
   - lighting:
-      shading_model: preview_surface  # or blinn_phong (the seed's shader)
+      shading_model: preview_surface  # or blinn_phong (the lecture's shader)
       mode: tiled                     # fullscreen, volumes, tiled or clustered: same image, other speed
       cutoff: 0.01                    # irradiance where a sphere light's range ends (README "Many lights")
       ambient: [0.12, 0.13, 0.15]     # uniform dome radiance, diffuse only; AO multiplies only this
@@ -28,9 +30,7 @@ passes:
       edge_fade: 0.1                  # fraction of the screen
       max_roughness: 0.6              # fades out from half of this
       half_resolution: true           # trace at half resolution, upsampled by depth
-      source: lighting
   - transparent:                      # forward-shaded opacity < 1, blended back to front
-      source: hdr.ssr
       ambient: [0.12, 0.13, 0.15]     # the same dome as lighting
   - bloom:                            # Jimenez 2014, added to the HDR image before tone mapping
       intensity: 0.04
@@ -38,9 +38,7 @@ passes:
       knee: 0.5
       levels: 6
       radius: 1.0
-      source: hdr.transparent
-  - tonemap:
-      source: hdr.bloom               # the HDR image it maps (= beauty.exr)
+  - tonemap:                          # its input is beauty.exr
       operator: reinhard              # L / (1 + L), per channel; `none` leaves it to the OCIO view
       exposure: 0.0                   # stops
   - display: {}                       # OpenColorIO display transform -> beauty.png

@@ -1,15 +1,13 @@
-# usdrender pipeline: the seed's forward renderer, the reference and baseline for deferred.
+# usdrender pipeline: the lecture's forward renderer, the reference and baseline for deferred:
+# every fragment loops over every light; transparency is blended over it as in the deferred path.
 version: 1
 resolution: [960, 540]
 
 passes:
   - forward:
       shading_model: preview_surface
-  - transparent:
-      source: lighting
-      depth: forward.depth
+  - transparent: {}                   # tests against the forward pass's depth
   - tonemap:
-      source: hdr.transparent
       operator: reinhard
       exposure: 0.0
   - display: {}

@@ -1,58 +1,7 @@
-# usdrender pipeline: the quality settings: GTAO, full-resolution AO and SSR, 2x SSAA.
-# Every key is validated before any GL work; `usdrender render --set PASS.KEY=VALUE` overrides.
-version: 1
-resolution: [960, 540]
-ssaa: 2                               # every pass at 2x, box-filtered down
-
-passes:
-  - gbuffer: {}                       # depth32F + normal RG16 + albedo/metallic RGBA16 + roughness/material RG16
-  - ssao:
-      method: gtao                    # horizon-based (Jimenez et al. 2016)
-      radius: 0.5                     # world units
-      bias: 0.025
-      samples: 16
-      power: 1.0
-      blur_radius: 2                  # AO texels, depth-aware
-      half_resolution: false
-  - lighting:
-      shading_model: preview_surface  # or blinn_phong (the seed's shader)
-      ambient: [0.12, 0.13, 0.15]     # uniform dome radiance, diffuse only; AO multiplies only this
-      occlusion: ssao
-  - ssr:                              # McGuire & Mara 2014 DDA over the depth buffer
-      max_distance: 20.0              # world units
-      thickness: 0.3                  # world units
-      max_steps: 256
-      stride: 2.0                     # traced texels per step, jittered
-      refine_steps: 4
-      edge_fade: 0.1                  # fraction of the screen
-      max_roughness: 0.6              # fades out from half of this
-      half_resolution: false
-      source: lighting
-  - transparent:                      # forward-shaded opacity < 1, blended back to front
-      source: hdr.ssr
-      ambient: [0.12, 0.13, 0.15]     # the same dome as lighting
-  - bloom:                            # Jimenez 2014, added to the HDR image before tone mapping
-      intensity: 0.04
-      threshold: 0.0                  # bright pass off (physically based); > 0 with a soft knee
-      knee: 0.5
-      levels: 6
-      radius: 1.0
-      source: hdr.transparent
-  - tonemap:
-      source: hdr.bloom               # the HDR image it maps (= beauty.exr)
-      operator: reinhard              # L / (1 + L), per channel; `none` leaves it to the OCIO view
-      exposure: 0.0                   # stops
-  - display: {}                       # OpenColorIO display transform -> beauty.png
-
-# AOVs written as <name>.exr besides beauty.exr and beauty.png
-aovs: [depth, normal, albedo, material, position, lighting, ssao, ssr, bloom]
-
-colour:
-  config: null         # null: $OCIO, else the built-in ocio://default
-  display: null        # null: the config's default display
-  view: null           # null: the config's default view (its un-tone-mapped view after our tone map)
-  working_space: Linear Rec.709 (sRGB)
-
-output:
-  exr_precision: half  # colour AOVs; depth and position are always float
-  compression: zip
+# usdrender pipeline: the default chain at quality settings: GTAO, full-resolution AO and SSR,
+# 2x SSAA (every pass at twice the resolution, box-filtered down).
+extends: default
+ssaa: 2
+override:
+  ssao: {method: gtao, half_resolution: false}
+  ssr: {max_steps: 256, stride: 2.0, half_resolution: false}

@@ -10,7 +10,7 @@
 #include "common/light_grid.glsl"
 
 layout(local_size_x = 64) in;
-uniform vec2 u_size;
+#include "common/gbuffer_textures.glsl"
 uniform float u_near;
 uniform uint u_capacity;  // lights a cell's slot holds (one-pass culling); 0: exact lists
 

@@ -13,9 +13,7 @@
 #include "common/gbuffer.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
-uniform sampler2D u_depth;
-uniform usampler2D u_normal_material;
-uniform vec2 u_size;
+#include "common/gbuffer_textures.glsl"
 uniform mat4 u_inverse_view;
 uniform float u_view_scale;  // largest stretch of u_inverse_view's 3 x 3: 1 for a rigid camera
 uniform uint u_block_capacity;

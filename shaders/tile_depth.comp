@@ -5,7 +5,7 @@
 #include "common/light_grid.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
-uniform sampler2D u_depth;
+#include "common/gbuffer_textures.glsl"
 
 void main() {
     ivec2 tile = ivec2(gl_GlobalInvocationID.xy);

@@ -1,7 +1,7 @@
 #version 430
 // Exposure in stops, then the tone curve; alpha passes through. numpy twins in
 // tests/reference.py (tonemap_reference).
-uniform sampler2D u_hdr;
+uniform sampler2D u_source;  // the HDR image
 uniform float u_exposure_scale;
 uniform float u_white_point;
 uniform int u_operator;  // see OPERATORS in usdrender/passes/tonemap.py
@@ -58,7 +58,7 @@ vec3 agx(vec3 v) {
 }
 
 void main() {
-    vec4 hdr = texelFetch(u_hdr, ivec2(gl_FragCoord.xy), 0);
+    vec4 hdr = texelFetch(u_source, ivec2(gl_FragCoord.xy), 0);
     vec3 c = max(hdr.rgb, vec3(0.0)) * u_exposure_scale;
     if (u_operator == 1) c = reinhard(c);
     else if (u_operator == 2) c = reinhard_extended(c, u_white_point);

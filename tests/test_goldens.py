@@ -130,8 +130,8 @@ def test_render_compare_to(tmp_path):
 @pytest.mark.parametrize("extra, code, message", [
     (["--compare-to", "nowhere"], 4, "--compare-to nowhere: no such folder"),
     (["--compare-to", "tests/golden/scenes"], 3, "no EXR or PNG images in this folder"),
-    (["--compare-to", "tests/golden/default", "--compare-config", "pipelines/default.yaml"], 4,
-     "pipelines/default.yaml:3: version: expected a mapping"),
+    (["--compare-to", "tests/golden/default", "--compare-config", "tests/golden/pipeline.yaml"], 4,
+     "tests/golden/pipeline.yaml:4: version: expected a mapping"),
 ])
 def test_render_compare_to_bad_input_fails_before_rendering(tmp_path, extra, code, message):
     result = _cli("render", "scenes/default.usda", "--res", "32x18", "-o", str(tmp_path / "out"), *extra)

@@ -137,8 +137,9 @@ def test_ssr_without_lighting_is_a_graph_error(tmp_path):
     with pytest.raises(InputError) as info:
         load_pipeline(str(path))
     message = str(info.value)
-    assert ("passes[2].ssr: pass ssr reads 'lighting', which no earlier pass produces; add a "
-            "pass that produces it (forward or lighting) before ssr") in message
+    # ssr reads the previous pass's image by default (pipelines/default.yaml wires no source)
+    assert ("passes[2].ssr: pass ssr reads the previous pass's image, which no earlier pass "
+            "produces; add a pass that produces it (forward or lighting) before ssr") in message
     assert "p.yaml:" in message
 
 

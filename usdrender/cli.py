@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 import traceback
 from typing import Annotated
@@ -130,6 +131,33 @@ def info(
     from usdrender.info import print_info
 
     _run(print_info, stage, json_out, payloads)
+
+
+@app.command("passes")
+def passes_cmd(
+    json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,
+    markdown: Annotated[bool, typer.Option("--markdown", help="Markdown tables (docs/passes.md).")] = False,
+    builtin_only: Annotated[bool, typer.Option("--builtin-only", help="Leave out plugin passes.")] = False,
+) -> None:
+    """Every pass type: its input and output ports, AOVs and parameters (types, defaults,
+    ranges, descriptions)."""
+    from usdrender.catalog import catalog, print_catalog
+    from usdrender.catalog import markdown as as_markdown
+
+    if json_out:
+        typer.echo(json.dumps(catalog(builtin_only), indent=2))
+    elif markdown:
+        typer.echo(as_markdown(builtin_only), nl=False)
+    else:
+        print_catalog()
+
+
+@app.command("schema")
+def schema_cmd() -> None:
+    """The pipeline file's JSON Schema, for editors (`# yaml-language-server: $schema=FILE`)."""
+    from usdrender.catalog import schema_text
+
+    typer.echo(schema_text(), nl=False)
 
 
 @app.command()

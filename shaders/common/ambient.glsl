@@ -1,6 +1,8 @@
 // A constant ambient ("dome") term: a uniform dome of radiance A gives a Lambert surface the
 // irradiance pi * A, which it reflects as albedo * A. Diffuse only (no ambient specular);
 // metals get none. The occlusion input (SSAO) multiplies this term and nothing else.
+#include "common/scene.glsl"
+#include "common/surface.glsl"
 uniform vec3 u_ambient;
 
 vec3 ambient_term(Surface s) {

@@ -1,5 +1,7 @@
 // Shading models. preview_surface is UsdPreviewSurface as Hydra Storm's previewSurface.glslfx
 // evaluates it; blinn_phong is the seed lecture's shader verbatim.
+#include "common/scene.glsl"
+#include "common/surface.glsl"
 const float PI = 3.14159265358979;
 const float STORM_EPSILON = 0.001;
 

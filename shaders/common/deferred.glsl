@@ -1,11 +1,12 @@
 // Reads one G-buffer pixel back into a Surface (position rebuilt from reversed-Z depth).
 // Shared by every deferred lighting mode.
-uniform sampler2D u_depth;
-uniform usampler2D u_normal_material;
+#include "common/scene.glsl"
+#include "common/surface.glsl"
+#include "common/gbuffer.glsl"
+#include "common/gbuffer_textures.glsl"
+#include "common/gbuffer_inputs.glsl"
 uniform sampler2D u_albedo_roughness;
 uniform mat4 u_inverse_view_projection;
-uniform vec2 u_size;
-#include "common/gbuffer_inputs.glsl"
 
 bool gbuffer_surface(ivec2 px, out Surface s) {
     float depth = texelFetch(u_depth, px, 0).r;

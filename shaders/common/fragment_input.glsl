@@ -1,4 +1,6 @@
 // Fragment-side geometry inputs and the shading normal (back faces flipped or culled).
+#include "common/scene.glsl"
+#include "common/surface.glsl"
 in vec3 v_world;
 in vec3 v_normal;
 in vec2 v_uv;

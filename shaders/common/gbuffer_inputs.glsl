@@ -2,6 +2,8 @@
 // three extended targets when a material textures them or reads them from a primvar
 // (EXTENDED_GBUFFER, see passes/gbuffer.py), else the material's constants. Shared by every
 // pass that rebuilds surfaces from the G-buffer. Needs scene.glsl and surface.glsl.
+#include "common/scene.glsl"
+#include "common/surface.glsl"
 #ifdef EXTENDED_GBUFFER
 uniform sampler2D u_emissive_occlusion;
 uniform sampler2D u_specular_ior;

@@ -4,6 +4,12 @@
 // lighting_lists.frag; binding points come from usdrender/gpu/binder.py BUFFER_BINDINGS.
 // Per tile: view-depth range of its covered pixels and which of 32 equal bins of that range
 // hold any (Harada's 2.5D culling: a light between two surfaces of a tile misses it).
+#ifndef TILE_SIZE
+#define TILE_SIZE 16
+#endif
+#ifndef SLICES
+#define SLICES 1
+#endif
 struct TileDepth { vec2 range; uint mask; uint pad; };
 layout(std430, binding = BINDING_TILE_DEPTHS) buffer TileDepths { TileDepth tile_depth[]; };
 const float DEPTH_MARGIN = 1e-4;  // relative: depths rebuilt in other passes round differently
@@ -30,8 +36,7 @@ layout(std430, binding = BINDING_BLOCK_LIGHTS) buffer BlockLights { uint block_l
 uniform ivec2 u_tiles;            // tiles across, down
 uniform ivec2 u_blocks;           // blocks across, down (tiled refinement)
 uniform vec2 u_slicing;           // near depth of slice 1, slices per e-fold of depth
-uniform mat4 u_view;
-uniform mat4 u_projection;
+#include "common/camera.glsl"
 
 int slice_of(float depth) {
 #if SLICES == 1

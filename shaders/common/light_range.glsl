@@ -3,6 +3,7 @@
 // saturate(1 - (d/R)^4)^2 on top of the physical falloff, so the cut at R is invisible.
 // Every lighting mode and the forward pass use these, so modes differ only in speed.
 // numpy twins: usdrender/scene/lights.py (light_range, range_window).
+#include "common/scene.glsl"
 uniform float u_light_cutoff;
 
 float light_range2(Light light) {

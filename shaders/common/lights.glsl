@@ -1,6 +1,9 @@
 // The loop over lights shared by the forward pass and the deferred lighting pass.
 // BLINN_PHONG is defined to 1 by a pass whose shading model is the seed's blinn_phong;
 // otherwise shading is UsdPreviewSurface.
+#include "common/scene.glsl"
+#include "common/surface.glsl"
+#include "common/brdf.glsl"
 #include "common/light_range.glsl"
 
 // Direction to the light and the irradiance it delivers to a surface facing it.

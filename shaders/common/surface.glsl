@@ -1,6 +1,7 @@
 // What the lighting needs at one shading point, whether it came from the G-buffer or a
 // forward-rasterized fragment: both paths build it with surface_from_material, which
 // evaluates the material's constants and the textured inputs (see gpu/materials.py).
+#include "common/scene.glsl"
 struct Surface {
     vec3 position;
     vec3 normal;

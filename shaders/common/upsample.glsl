@@ -2,6 +2,7 @@
 // G-buffer's resolution: the four nearest low-resolution texels, bilinear weights times a
 // depth-similarity weight, so values do not leak across silhouettes. Needs view_z.glsl.
 // depth: the full-resolution depth buffer; z: this pixel's view-space z.
+#include "common/view_z.glsl"
 vec4 upsample(sampler2D low, sampler2D depth, ivec2 px, int scale, float z) {
     vec2 c = (vec2(px) + 0.5) / float(scale) - 0.5;
     ivec2 base = ivec2(floor(c));

@@ -1,9 +1,8 @@
 // View-space positions and normals from the G-buffer, for the screen-space passes.
 // View space is USD's camera space: x right, y up, looking down -z.
-uniform sampler2D u_depth;
-uniform usampler2D u_normal_material;
-uniform mat4 u_view;
-uniform vec2 u_size;
+#include "common/gbuffer.glsl"
+#include "common/gbuffer_textures.glsl"
+#include "common/camera.glsl"
 
 bool covered(ivec2 px) { return texelFetch(u_depth, px, 0).r > 0.0; }  // reversed Z, cleared to 0
 

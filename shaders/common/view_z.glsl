@@ -1,6 +1,6 @@
 // View-space z from window depth, inverting the projection's z and w rows (cheaper than the
 // inverse matrix; our projections have no skew, see scene/camera.py).
-uniform mat4 u_projection;
+#include "common/camera.glsl"
 
 float view_z(float depth) {
     mat4 p = u_projection;

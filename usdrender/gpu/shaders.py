@@ -51,11 +51,12 @@ class ShaderSource:
     def _path(self, name: str, entry: bool) -> tuple[Path, str]:
         """The file and the name errors show for it: NAME under shaders/ (shown as
         shaders/NAME), or the user's file by its path."""
+        builtin = shader_dir() / name
         if self.root is not None:
             local = self.root / name
-            if local.exists() or entry:
+            if local.exists() or (entry and not builtin.exists()):
                 return local, str(local)
-        return shader_dir() / name, name
+        return builtin, name
 
     def _expand(self, name: str, entry: bool = False) -> str:
         path, shown = self._path(name, entry)
@@ -99,14 +100,24 @@ def strict_uniforms() -> bool:
     return os.environ.get("USDRENDER_STRICT_SHADERS", "") not in ("", "0")
 
 
+def compile_message(log: str, source: ShaderSource | None) -> str:
+    """One line from a driver's compile log: the first errors, mapped to file:line."""
+    mapped = source.map_errors(log) if source is not None else log
+    errors = [" ".join(line.split()) for line in mapped.splitlines() if "error" in line.lower()
+              and "failed" not in line.lower()]
+    if not errors:
+        return " ".join(mapped.split())
+    more = f" (and {len(errors) - 3} more)" if len(errors) > 3 else ""
+    return "shader compile error: " + "; ".join(errors[:3]) + more
+
+
 def _link(ctx: moderngl.Context, vs: ShaderSource, fs: ShaderSource | None) -> moderngl.Program:
     try:
         return ctx.program(vertex_shader=vs.text, fragment_shader=fs.text if fs else None)
     except moderngl.Error as exc:
         text = str(exc)
-        mapped = vs.map_errors(text) if "vertex" in text.lower().split("\n")[0] else (
-            fs.map_errors(text) if fs else text)
-        raise ShaderError(" ".join(mapped.split())) from None
+        stage = vs if "vertex" in text.lower()[:80] else fs
+        raise ShaderError(compile_message(text, stage)) from None
 
 
 class ProgramCache:
@@ -140,7 +151,7 @@ class ProgramCache:
             try:
                 shader = self.ctx.compute_shader(src.text)
             except moderngl.Error as exc:
-                raise ShaderError(" ".join(src.map_errors(str(exc)).split())) from None
+                raise ShaderError(compile_message(str(exc), src)) from None
             self._programs[key] = Program(shader, src.text, name, strict_uniforms(), tuple(src.files))
             self.compiled += 1
         return self._programs[key]

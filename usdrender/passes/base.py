@@ -10,6 +10,7 @@ GL reaches a pass only through the PassContext (usdrender/gpu/pass_context.py) g
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING, ClassVar, Literal
 
 import numpy as np
@@ -173,7 +174,7 @@ class RenderPass:
 
     @classmethod
     def summary(cls) -> str:
-        return (cls.__doc__ or "").strip().split("\n\n")[0].replace("\n", " ")
+        return " ".join((cls.__doc__ or "").strip().split("\n\n")[0].split())
 
     # -- declaration, before any GL work --------------------------------------------------
     def reflect(self, features: SceneFeatures | None = None) -> Reflection:
@@ -192,6 +193,55 @@ class RenderPass:
 
     def release(self) -> None:
         """Free what the pass made outside its PassContext (the context frees the rest)."""
+
+
+class FullScreenPass(RenderPass):
+    """A pass that runs one fragment shader over the frame into its output ``out``: each
+    input port is bound to the sampler ``u_<port>`` and each parameter to the uniform
+    ``u_<name>`` (override ``uniforms`` to derive them). A post pass is a subclass naming its
+    shader (found beside the module with ``shader_root``, else in shaders/), its Params and
+    its AOV."""
+
+    shader: ClassVar[str] = ""
+    shader_root: ClassVar[Path | None] = None
+    input_ports: ClassVar[tuple[Input, ...]] = (Input("source", description="image to process"),)
+    output_format: ClassVar[TextureFormat] = TextureFormat(4, "f2")
+    output_alias: ClassVar[str | None] = None
+    aov: ClassVar[AovSpec | None] = None
+    linear_inputs: ClassVar[frozenset[str]] = frozenset()  # ports sampled with filtering
+
+    def reflect(self, features: SceneFeatures | None = None) -> Reflection:
+        return Reflection(inputs=list(self.input_ports),
+                          outputs=[Output("out", self.output_format, primary=True,
+                                          alias=self.output_alias, description="the result")],
+                          aovs=[self.aov] if self.aov else [])
+
+    def defines(self) -> dict[str, object]:
+        return {}
+
+    def uniforms(self, io: PassContext) -> dict[str, object]:
+        return {f"u_{name}": value for name, value in self.params.model_dump().items()}
+
+    def setup(self, io: PassContext) -> None:
+        program = io.program("fullscreen.vert", self.shader, self.defines(), root=self.shader_root)
+        self.draw = io.fullscreen(program, io.output("out"))
+        ctx = io.ctx
+        self.linear = io.own(ctx.sampler(filter=(ctx.LINEAR, ctx.LINEAR), repeat_x=False,
+                                         repeat_y=False)) if self.linear_inputs else None
+
+    def execute(self, io: PassContext) -> None:
+        program = self.draw.program
+        for port in self.input_ports:
+            texture = io.input(port.name)
+            if texture is not None:
+                sampler = self.linear if port.name in self.linear_inputs else None
+                program.texture(f"u_{port.name}", texture, sampler=sampler)
+        program.uniforms(**self.uniforms(io))
+        self.draw.draw()
+
+    def read_aov(self, name: str, io: PassContext) -> np.ndarray:
+        channels = len(self.aov.channels) if self.aov else None
+        return io.read(io.output("out"), components=channels)
 
 
 def shading_defines(model: str) -> dict[str, object]:

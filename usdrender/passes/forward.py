@@ -25,7 +25,7 @@ class ForwardPass(RenderPass):
                      Output("depth", TextureFormat(1, "f4", depth=True), alias="forward.depth",
                             description="depth of the opaque surfaces")],
             aovs=[AovSpec("lighting", ("R", "G", "B", "A"), "colour", sources=("lighting",),
-                          description="scene-linear forward-shaded image, A = coverage"),
+                          description="scene-linear result of the lighting pass, A = coverage"),
                   *DEPTH_AOVS])
 
     def setup(self, io) -> None:

@@ -8,17 +8,21 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from usdrender.passes.base import AovSpec, Input, Output, PassParams, Reflection, RenderPass, TextureFormat
+from usdrender.passes.base import AovSpec, FullScreenPass, Input, PassParams, Reflection, TextureFormat
 
 OPERATORS = {"none": 0, "reinhard": 1, "reinhard_extended": 2, "aces_fitted": 3,
              "khronos_pbr_neutral": 4, "agx": 5}
 Operator = Literal["reinhard", "reinhard_extended", "aces_fitted", "khronos_pbr_neutral", "agx", "none"]
 
 
-class TonemapPass(RenderPass):
+class TonemapPass(FullScreenPass):
     """Exposure (stops) and a tone curve on the HDR image; its input is the beauty AOV."""
 
     type_name = "tonemap"
+    shader = "tonemap.frag"
+    input_ports = (Input("source", description="HDR image to tone map (the beauty AOV)"),)
+    output_format = TextureFormat(4, "f4")
+    output_alias = "tonemapped"
 
     class Params(PassParams):
         operator: Operator = Field("reinhard", description=(
@@ -32,26 +36,19 @@ class TonemapPass(RenderPass):
         return self.params.operator != "none"
 
     def reflect(self, features=None) -> Reflection:
-        return Reflection(
-            inputs=[Input("source", description="HDR image to tone map (the beauty AOV)")],
-            outputs=[Output("out", TextureFormat(4, "f4"), primary=True, alias="tonemapped",
-                            description="after exposure and the tone curve")],
-            aovs=[AovSpec("beauty", ("R", "G", "B", "A"), "colour",
-                          sources=("color", "Ci", "C.*", "beauty", "rgba"),
-                          description="scene-linear HDR image before tone mapping, A = coverage"),
-                  AovSpec("tonemapped", ("R", "G", "B", "A"), "colour",
-                          description="after exposure and the tone curve, before the display")])
+        refl = super().reflect(features)
+        refl.aovs = [
+            AovSpec("beauty", ("R", "G", "B", "A"), "colour",
+                    sources=("color", "Ci", "C.*", "beauty", "rgba"),
+                    description="scene-linear HDR image before tone mapping, A = coverage"),
+            AovSpec("tonemapped", ("R", "G", "B", "A"), "colour",
+                    description="after exposure and the tone curve, before the display")]
+        return refl
 
-    def setup(self, io) -> None:
-        self.draw = io.fullscreen(io.program("fullscreen.vert", "tonemap.frag"), io.output("out"))
-
-    def execute(self, io) -> None:
-        prog = self.draw.program
-        prog.texture("u_hdr", io.input("source"))
-        prog.uniforms(u_exposure_scale=2.0 ** self.params.exposure,
-                      u_operator=OPERATORS[self.params.operator],
-                      u_white_point=self.params.white_point)
-        self.draw.draw()
+    def uniforms(self, io) -> dict[str, object]:
+        p = self.params
+        return {"u_exposure_scale": 2.0 ** p.exposure, "u_operator": OPERATORS[p.operator],
+                "u_white_point": p.white_point}
 
     def read_aov(self, name: str, io) -> np.ndarray:
         return io.read(io.output("out") if name == "tonemapped" else io.input("source"))

@@ -15,7 +15,7 @@ import yaml
 from pydantic import ValidationError
 
 from usdrender.errors import InputError
-from usdrender.passes import REGISTRY, RenderPass
+from usdrender.passes import REGISTRY, RenderPass, load_plugins
 from usdrender.passes.base import PassParams, SceneFeatures
 from usdrender.pipeline.inherit import item_name, resolve_extends
 from usdrender.pipeline.schema import MAX_SIDE, PipelineFile, parse_resolution
@@ -107,6 +107,7 @@ def resolve_pipeline_path(name: str | None, relative_to: Path | None = None) -> 
 
 
 def load_pipeline(name: str | None, overrides: list[str] = (), resolution: str | None = None) -> Pipeline:
+    load_plugins()
     doc = Located.load(resolve_pipeline_path(name))
     doc = resolve_extends(doc, resolve_pipeline_path)
     for text in overrides:
@@ -198,6 +199,10 @@ def validate(doc: Located) -> Pipeline:
         where = passes[exc.index]
         raise doc.error(where.location, str(exc)) from None
     offered = wiring.offered()
+    if doc.where.get(("aovs",), (doc.source,))[0] != doc.source and ("aovs",) not in doc.overrides:
+        # inherited from the pipeline this one extends: drop what its edits removed
+        spec.aovs = [a for a in spec.aovs if a in offered]
+        doc.data["aovs"] = list(spec.aovs)
     for j, aov in enumerate(spec.aovs):
         if aov not in offered:
             raise doc.error(("aovs", j), f"no pass in this pipeline writes AOV {aov!r} "

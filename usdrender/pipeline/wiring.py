@@ -1,7 +1,8 @@
 """Port wiring, without GL: every input port of every pass instance is bound to an output of
 an earlier instance, culled passes are found, and the AOVs each instance offers are named.
 
-A reference names a resource as ``instance.port``, ``instance`` (its primary output), or the
+A reference names a resource as ``instance.port``, ``instance`` (its primary output, else its
+first), or the
 alias an output had before ports had names (``hdr.ssr``, ``lighting``, ``ssao``); the latest
 earlier producer of a reference wins. An unwired port takes the first of its defaults that
 resolves; PREVIOUS is the primary output of the nearest earlier pass that has one."""
@@ -86,14 +87,17 @@ class _Producers:
         self.last_primary: str | None = None
 
     def add(self, node: Node) -> None:
-        for out in node.reflection.outputs:
+        outputs = node.reflection.outputs
+        for out in outputs:
             key = resource_key(node.name, out.name)
             self.refs[key] = key
             if out.alias:
                 self.refs[out.alias] = key
             if out.primary:
-                self.refs[node.name] = key
                 self.last_primary = key
+        main = node.reflection.primary or (outputs[0] if outputs else None)
+        if main is not None:  # the instance's name alone: its primary (else first) output
+            self.refs[node.name] = resource_key(node.name, main.name)
 
     def resolve(self, ref: str) -> str | None:
         if ref == PREVIOUS:
@@ -148,7 +152,7 @@ def _unresolved(node: Node, ref: str, nodes: list[Node]) -> str:
     text = f"pass {node.name} reads {_describe(ref)}, which no earlier pass produces"
     if later:
         return f"{text}; pass {later} produces it later, move it before {node.name}"
-    makers = producer_types(ref)
+    makers = first_image_types() if ref == PREVIOUS else producer_types(ref)
     hint = f" ({' or '.join(makers)})" if makers else ""
     return f"{text}; add a pass that produces it{hint} before {node.name}"
 
@@ -164,6 +168,19 @@ def producer_types(ref: str) -> list[str]:
         probe.add(Node(0, instance, instance.reflect(None)))
         key = probe.resolve(ref)
         if key is not None and ref != PREVIOUS:
+            found.append(type_name)
+    return sorted(found)
+
+
+def first_image_types() -> list[str]:
+    """Registered pass types that make an image from the scene alone (lighting, forward):
+    a primary output and no input taking the previous pass's image."""
+    from usdrender.passes import REGISTRY
+
+    found = []
+    for type_name, cls in REGISTRY.items():
+        refl = cls(cls.Params()).reflect(None)
+        if refl.primary and not any(PREVIOUS in p.default for p in refl.inputs if not p.optional):
             found.append(type_name)
     return sorted(found)
 
