@@ -228,7 +228,7 @@ def test_ocio_env_config_and_view_selection(render_to, tmp_path, monkeypatch):
 
 
 def test_failed_write_leaves_no_files(render_to, tmp_path, monkeypatch):
-    import usdrender.render as render_module
+    import usdrender.output.writer as render_module
 
     calls = {"n": 0}
     real = render_module.write_exr

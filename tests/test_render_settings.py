@@ -8,7 +8,7 @@ from conftest import write_stage
 
 from usdrender.errors import InputError
 from usdrender.output.images import channels_by_name
-from usdrender.render import expand_frame_tokens
+from usdrender.output.writer import expand_frame_tokens
 
 SETTINGS = '''
 def Xform "World" {

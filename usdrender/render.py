@@ -5,26 +5,18 @@ one graph for all frames). Orchestration only: the session, graph and writers do
 from __future__ import annotations
 
 import json
-import os
-import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-
-import numpy as np
 
 from usdrender import __version__, log
 from usdrender.errors import InputError
 from usdrender.frames import frame_suffix, parse_frames
 from usdrender.output.colour import ColourManager
 from usdrender.output.files import Staging, check_output_dir
-from usdrender.output.images import write_exr, write_png
-from usdrender.output.supersample import resolve
-from usdrender.pipeline import Pipeline, load_pipeline
-from usdrender.pipeline.wiring import resource_bytes
-
-# What a pixel costs beyond the pass targets: readback and conversion copies of the AOVs.
-READBACK_BYTES_PER_PIXEL = 96
+from usdrender.output.writer import AovWriter
+from usdrender.pipeline import load_pipeline
+from usdrender.plan import check_memory, make_plan, parse_variant, strict_check
 
 
 @dataclass
@@ -47,178 +39,6 @@ class RenderRequest:
     conform: str | None = None  # UsdRender aspectRatioConformPolicy; None: settings, else expand
     variants: list[str] = field(default_factory=list)  # "/Prim:set=value"
     strict: bool = False
-
-
-def _ndc_matrix() -> np.ndarray:
-    """Clip space to RenderMan/OIIO NDC: [0, 1] with (0, 0) at the top-left."""
-    return np.array([[0.5, 0, 0, 0.5], [0, -0.5, 0, 0.5], [0, 0, 1, 0], [0, 0, 0, 1]])
-
-
-def check_memory(pipeline: Pipeline, width: int, height: int) -> None:
-    """Every texture the graph would allocate (internal ones too) and the readback copies, at
-    this resolution, against the machine's memory: before any GL work."""
-    need = resource_bytes(pipeline.wire(), width, height) + READBACK_BYTES_PER_PIXEL * width * height
-    try:
-        have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (ValueError, OSError):
-        return
-    if need > have * 0.75:
-        raise InputError(f"resolution {width}x{height} needs about {need / 2**30:.1f} GiB, more "
-                         f"than this machine can give ({have / 2**30:.1f} GiB)")
-
-
-def parse_variant(text: str) -> tuple[str, str, str]:
-    path, sep, rest = text.partition(":")
-    vset, eq, value = rest.partition("=")
-    if not (sep and eq and path.startswith("/") and vset and value):
-        raise InputError(f"--variant {text}: expected /Prim/Path:variantSet=variant")
-    return path, vset, value
-
-
-def _strict_check(strict: bool) -> None:
-    problems = log.bad_input_warnings()
-    if strict and problems:
-        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
-        raise InputError(f"--strict: {problems[0]}{more}")
-
-
-def _numbered(filename: str, suffix: str) -> str:
-    """beauty.exr -> beauty.0001.exr for frame suffix .0001."""
-    path = Path(filename)
-    return str(path.with_name(f"{path.stem}{suffix}{path.suffix}"))
-
-
-class _Writer:
-    """Writes one frame's AOVs into the staging folder and lists them; how each is written
-    (EXR or PNG, precision, colour-space tag, SSAA filter) follows its AovSpec."""
-
-    def __init__(self, staging: Staging, pipeline: Pipeline, colour: ColourManager, renderer: str,
-                 stage: str, ssaa: int = 1):
-        self.staging, self.pipeline, self.colour = staging, pipeline, colour
-        self.renderer, self.stage, self.ssaa = renderer, stage, ssaa
-
-    def read(self, graph, name: str):
-        spec = graph.aov_spec(name)
-        return resolve(graph.read_aov(name), self.ssaa, spec.resolve_filter == "nearest")
-
-    def metadata(self, graph, camera_path: str) -> dict:
-        cam = graph.camera
-        return {
-            "worldtocamera": cam.view.T,
-            "worldtoNDC": (_ndc_matrix() @ cam.view_projection).T,
-            "Software": f"usdrender {__version__}",
-            "usdrender:stage": self.stage,
-            "usdrender:camera": camera_path,
-            "usdrender:renderer": self.renderer,
-        }
-
-    def write(self, graph, names: list[str], camera_path: str, suffix: str) -> list[dict]:
-        metadata = self.metadata(graph, camera_path)
-        output = self.pipeline.spec.output
-        written = []
-        for name in names:
-            spec = graph.aov_spec(name)
-            image = self.read(graph, name)
-            filename = _numbered(spec.filename, suffix)
-            if spec.kind == "display":
-                write_png(self.staging.temp_path(filename), image.pixels,
-                          {"Software": f"usdrender {__version__}"})
-            else:
-                precision = "float" if spec.precision == "float" else output.exr_precision
-                extra = {"oiio:ColorSpace": self.colour.working_space} if spec.kind == "colour" else {}
-                write_exr(self.staging.temp_path(filename), image.pixels, image.channels, precision,
-                          output.compression, {**metadata, **extra})
-            written.append({"aov": name, "file": filename, "channels": list(image.channels)})
-        return written
-
-    def write_products(self, graph, products, camera_path: str, frame: float, padding: int,
-                       numbered: bool) -> list[dict]:
-        """One file per RenderProduct, its channels the product's ordered vars."""
-        written = []
-        for product in products:
-            name = expand_frame_tokens(product.name, frame, padding, numbered)
-            available = [v for v in product.vars if graph.aov_owner(v.aov) is not None]
-            for var in product.vars:
-                if var not in available:
-                    log.warn(f"{product.path}: the pipeline writes no {var.aov!r} for RenderVar "
-                             f"{var.name}; skipped")
-            if not available:
-                continue
-            if Path(name).suffix.lower() in (".png", ".jpg", ".jpeg", ".tif", ".tiff"):
-                aov = self.read(graph, "display")
-                write_png(self.staging.temp_path(name), aov.pixels)
-                written.append({"product": product.path, "file": name, "channels": ["R", "G", "B"]})
-                continue
-            pixels, channels = [], []
-            for var in available:
-                aov = self.read(graph, var.aov)
-                prefix = var.name + "." if (channels and aov.channels[0] in ("R", "A")) else ""
-                names = [prefix + c for c in aov.channels]
-                if set(names) & set(channels):
-                    names = [f"{var.name}.{c}" for c in aov.channels]
-                pixels.append(aov.pixels)
-                channels += names
-            precision = "float" if any(v.precision == "float" for v in available) else "half"
-            write_exr(self.staging.temp_path(name), np.concatenate(pixels, axis=-1), tuple(channels),
-                      precision, self.pipeline.spec.output.compression,
-                      self.metadata(graph, camera_path))
-            written.append({"product": product.path, "file": name, "channels": channels})
-        return written
-
-
-def expand_frame_tokens(name: str, frame: float, padding: int, numbered: bool) -> str:
-    """husk-style $F / $F4 and #### in product names; in a frame range (``numbered``) a name
-    without a token gets the frame number before its extension."""
-    out, n = re.subn(r"\$F(\d?)", lambda m: frame_suffix(frame, int(m.group(1) or 1)), name)
-    out, k = re.subn(r"#+", lambda m: frame_suffix(frame, len(m.group(0))), out)
-    if n or k or not numbered:
-        return out
-    path = Path(name)
-    return str(path.with_name(f"{path.stem}.{frame_suffix(frame, padding)}{path.suffix}"))
-
-
-@dataclass
-class _Plan:
-    """What the stage's RenderSettings and the request decide together (flags win)."""
-
-    width: int
-    height: int
-    camera: str | None
-    purposes: tuple[str, ...]
-    conform: str
-    pixel_aspect: float
-    settings: object = None  # RenderSettingsSpec
-    products: list = field(default_factory=list)
-
-
-def _plan(req: RenderRequest, pipeline: Pipeline, stage, timecode) -> _Plan:
-    from usdrender.pipeline import parse_resolution
-    from usdrender.scene.camera import CONFORM_POLICIES
-    from usdrender.scene.extract import DEFAULT_PURPOSES
-    from usdrender.scene.render_settings import read_render_settings
-
-    width, height = pipeline.spec.resolution
-    settings = read_render_settings(stage, req.settings, timecode)
-    if settings and settings.resolution and req.resolution is None:
-        try:
-            width, height = parse_resolution(list(settings.resolution))
-        except ValueError as exc:
-            raise InputError(f"{settings.path}.resolution: {exc}") from None
-        check_memory(pipeline, width * pipeline.spec.ssaa, height * pipeline.spec.ssaa)
-    conform = req.conform or (settings.conform if settings else "expandAperture")
-    if conform not in CONFORM_POLICIES:
-        raise InputError(f"{settings.path}.aspectRatioConformPolicy: {conform!r} is not one of "
-                         f"{', '.join(CONFORM_POLICIES)}")
-    return _Plan(
-        width, height,
-        camera=req.camera or (settings.camera if settings else None),
-        purposes=req.purposes or (settings.purposes if settings and settings.purposes
-                                  else DEFAULT_PURPOSES),
-        conform=conform,
-        pixel_aspect=settings.pixel_aspect if settings else 1.0,
-        settings=settings,
-        products=settings.products if settings else [],
-    )
 
 
 def render(req: RenderRequest) -> dict:
@@ -251,13 +71,13 @@ def render(req: RenderRequest) -> dict:
         stage = session.open_stage(req.stage, req.load_payloads, variants)
         t_open = time.perf_counter()
         timecodes = [Usd.TimeCode(t) for t in times] if times else [resolve_time(stage, req.time)]
-        plan = _plan(req, pipeline, stage, timecodes[0])
+        plan = make_plan(req, pipeline, stage, timecodes[0])
         bind_vars(plan.products, pipeline.wire().offered())
 
         def extract(timecode):
             scene = session.extract(timecode, camera=plan.camera, force_headlight=req.headlight,
                                     purposes=plan.purposes)
-            _strict_check(req.strict)
+            strict_check(req.strict)
             return scene
 
         scene = extract(timecodes[0])
@@ -275,7 +95,7 @@ def render(req: RenderRequest) -> dict:
             n for n in ("beauty", "display") if graph.aov_owner(n) is not None]))
         records = []
         with Staging(outdir) as staging:
-            writer = _Writer(staging, pipeline, colour, session.renderer, req.stage, ssaa)
+            writer = AovWriter(staging, pipeline, colour, session.renderer, req.stage, ssaa)
             for i, timecode in enumerate(timecodes):
                 extract_ms = (t_extract - t_open) * 1000
                 if i > 0:

@@ -1,0 +1,89 @@
+"""What a render will do, decided before any GL work: the stage's RenderSettings and the
+request's flags together (flags win), and the checks that need only the pipeline."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+from usdrender import log
+from usdrender.errors import InputError
+from usdrender.pipeline import Pipeline
+from usdrender.pipeline.wiring import resource_bytes
+
+# What a pixel costs beyond the pass targets: readback and conversion copies of the AOVs.
+READBACK_BYTES_PER_PIXEL = 96
+
+
+def check_memory(pipeline: Pipeline, width: int, height: int) -> None:
+    """Every texture the graph would allocate (internal ones too) and the readback copies, at
+    this resolution, against the machine's memory: before any GL work."""
+    need = resource_bytes(pipeline.wire(), width, height) + READBACK_BYTES_PER_PIXEL * width * height
+    try:
+        have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError):
+        return
+    if need > have * 0.75:
+        raise InputError(f"resolution {width}x{height} needs about {need / 2**30:.1f} GiB, more "
+                         f"than this machine can give ({have / 2**30:.1f} GiB)")
+
+
+def parse_variant(text: str) -> tuple[str, str, str]:
+    path, sep, rest = text.partition(":")
+    vset, eq, value = rest.partition("=")
+    if not (sep and eq and path.startswith("/") and vset and value):
+        raise InputError(f"--variant {text}: expected /Prim/Path:variantSet=variant")
+    return path, vset, value
+
+
+def strict_check(strict: bool) -> None:
+    problems = log.bad_input_warnings()
+    if strict and problems:
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise InputError(f"--strict: {problems[0]}{more}")
+
+
+@dataclass
+class RenderPlan:
+    """What the stage's RenderSettings and the request decide together (flags win)."""
+
+    width: int
+    height: int
+    camera: str | None
+    purposes: tuple[str, ...]
+    conform: str
+    pixel_aspect: float
+    settings: object = None  # RenderSettingsSpec
+    products: list = field(default_factory=list)
+
+
+def make_plan(req, pipeline: Pipeline, stage, timecode) -> RenderPlan:
+    from usdrender.pipeline import parse_resolution
+    from usdrender.scene.camera import CONFORM_POLICIES
+    from usdrender.scene.extract import DEFAULT_PURPOSES
+    from usdrender.scene.render_settings import read_render_settings
+
+    width, height = pipeline.spec.resolution
+    settings = read_render_settings(stage, req.settings, timecode)
+    if settings and settings.resolution and req.resolution is None:
+        try:
+            width, height = parse_resolution(list(settings.resolution))
+        except ValueError as exc:
+            raise InputError(f"{settings.path}.resolution: {exc}") from None
+        check_memory(pipeline, width * pipeline.spec.ssaa, height * pipeline.spec.ssaa)
+    conform = req.conform or (settings.conform if settings else "expandAperture")
+    if conform not in CONFORM_POLICIES:
+        raise InputError(f"{settings.path}.aspectRatioConformPolicy: {conform!r} is not one of "
+                         f"{', '.join(CONFORM_POLICIES)}")
+    return RenderPlan(
+        width, height,
+        camera=req.camera or (settings.camera if settings else None),
+        purposes=req.purposes or (settings.purposes if settings and settings.purposes
+                                  else DEFAULT_PURPOSES),
+        conform=conform,
+        pixel_aspect=settings.pixel_aspect if settings else 1.0,
+        settings=settings,
+        products=settings.products if settings else [],
+    )
+
+
