@@ -47,6 +47,17 @@ def _alive(objects) -> list:
     return [o for o in objects if not isinstance(o.mglo, moderngl.mgl.InvalidObject)]
 
 
+def _instance(type_name: str):
+    cls = REGISTRY[type_name]
+    if type_name != "glsl":
+        return cls.example()
+    params = cls.Params(shader="vignette.frag", uniforms={"strength": 0.5},
+                        aov={"name": "glsl", "kind": "colour"})
+    instance = cls(cls.resolve_files(params, REPO / "pipelines" / "examples"))
+    instance.wired = {"source": "bloom"}
+    return instance
+
+
 def _chain_for(type_name: str) -> list[str]:
     if type_name == "forward":
         return ["forward"]
@@ -73,7 +84,7 @@ def test_every_pass_reflects_allocates_runs_and_releases(type_name):
     scene = session.extract(resolve_time(stage, None))
     session.upload(scene)
     before = len(made)
-    passes = [REGISTRY[t](REGISTRY[t].Params()) for t in _chain_for(type_name)]
+    passes = [_instance(t) for t in _chain_for(type_name)]
     target = passes[-1]
     offered = [a.name for a in target.reflect(None).aovs]
     pipeline = Pipeline.build(passes, offered, resolution=(16, 16))
@@ -254,7 +265,7 @@ def test_persistent_textures_survive_a_new_graph(tmp_path, monkeypatch):
     from usdrender.session import RenderSession
 
     load_plugins()
-    pipeline = Pipeline.build([REGISTRY[t](REGISTRY[t].Params()) for t in
+    pipeline = Pipeline.build([REGISTRY[t].example() for t in
                                ("gbuffer", "lighting", "frame_count")], ["frame_count"],
                               resolution=(8, 8))
     with RenderSession() as session:

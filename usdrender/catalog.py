@@ -43,7 +43,7 @@ def parameters(cls: type[RenderPass]) -> list[dict]:
 
 def describe(type_name: str) -> dict:
     cls = REGISTRY[type_name]
-    refl = cls(cls.Params()).reflect(None)
+    refl = cls.example().reflect(None)
     return {
         "type": type_name,
         "summary": cls.summary(),
@@ -125,7 +125,7 @@ def _pass_item_schemas(defs: dict) -> list[dict]:
         cls = REGISTRY[type_name]
         params = cls.Params.model_json_schema(ref_template="#/$defs/{model}")
         defs.update(params.pop("$defs", {}))
-        ports = [p.name for p in cls(cls.Params()).reflect(None).inputs]
+        ports = [p.name for p in cls.example().reflect(None).inputs]
         props = dict(params.get("properties", {}))
         port_ref = {"type": ["string", "null"],
                     "description": "resource: INSTANCE.PORT, an instance (its primary output), "

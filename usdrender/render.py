@@ -67,6 +67,7 @@ def render(req: RenderRequest) -> dict:
     if req.conform is not None and req.conform not in CONFORM_POLICIES:
         raise InputError(f"--conform {req.conform}: expected one of {', '.join(CONFORM_POLICIES)}")
     with RenderSession() as session:
+        session.precompile(pipeline)
         t0 = time.perf_counter()
         stage = session.open_stage(req.stage, req.load_payloads, variants)
         t_open = time.perf_counter()

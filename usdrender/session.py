@@ -87,6 +87,15 @@ class RenderSession:
             return list(GpuScene.NAMES)
         return self.gpu_scene.update(scene)
 
+    def precompile(self, pipeline: Pipeline) -> None:
+        """Compile the pipeline's user shaders now, before a stage is opened, so that their
+        errors come first (the context is made only if a pass has something to compile)."""
+        from usdrender.passes.base import RenderPass
+
+        for instance in pipeline.instances():
+            if type(instance).precompile is not RenderPass.precompile:
+                instance.precompile(self.programs)
+
     # -- graphs -------------------------------------------------------------------------------
     def graph(self, pipeline: Pipeline, size: tuple[int, int], colour=None,
               aovs: list[str] | None = None) -> RenderGraph:

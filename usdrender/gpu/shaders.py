@@ -10,7 +10,7 @@ from pathlib import Path
 
 import moderngl
 
-from usdrender.errors import UsdRenderError
+from usdrender.errors import InputError, UsdRenderError
 from usdrender.gpu.binder import BUFFER_BINDINGS, Program
 from usdrender.resources import shader_dir
 
@@ -20,6 +20,10 @@ _ERROR_REF = re.compile(r"\b(\d+):(\d+)\((\d+)\)")
 
 class ShaderError(UsdRenderError):
     """A shader failed to compile or link; the message names the GLSL file and line."""
+
+
+class UserShaderError(InputError):
+    """A user's shader (a glsl pass, a plugin's file) failed: bad input, exit 2."""
 
 
 def binding_defines() -> str:
@@ -111,13 +115,17 @@ def compile_message(log: str, source: ShaderSource | None) -> str:
     return "shader compile error: " + "; ".join(errors[:3]) + more
 
 
+def _error(source: ShaderSource) -> type[Exception]:
+    return UserShaderError if source.root is not None else ShaderError
+
+
 def _link(ctx: moderngl.Context, vs: ShaderSource, fs: ShaderSource | None) -> moderngl.Program:
     try:
         return ctx.program(vertex_shader=vs.text, fragment_shader=fs.text if fs else None)
     except moderngl.Error as exc:
         text = str(exc)
         stage = vs if "vertex" in text.lower()[:80] else fs
-        raise ShaderError(compile_message(text, stage)) from None
+        raise _error(stage or vs)(compile_message(text, stage)) from None
 
 
 class ProgramCache:
@@ -151,7 +159,7 @@ class ProgramCache:
             try:
                 shader = self.ctx.compute_shader(src.text)
             except moderngl.Error as exc:
-                raise ShaderError(compile_message(str(exc), src)) from None
+                raise _error(src)(compile_message(str(exc), src)) from None
             self._programs[key] = Program(shader, src.text, name, strict_uniforms(), tuple(src.files))
             self.compiled += 1
         return self._programs[key]

@@ -162,6 +162,7 @@ class RenderPass:
 
     type_name: ClassVar[str] = ""
     Params: ClassVar[type[PassParams]] = PassParams
+    renders_scene: ClassVar[bool] = False  # makes the first image of a chain (lighting, forward)
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -171,6 +172,26 @@ class RenderPass:
     def __init__(self, params: PassParams, name: str | None = None):
         self.params = params
         self.name = name or self.type_name
+        self.wired: dict[str, str | None] = {}  # ports the YAML wires: port -> reference
+
+    @classmethod
+    def param_path(cls, params: dict, key: str) -> tuple[str, ...]:
+        """Where `--set INSTANCE.KEY=...` writes in the raw parameters (a pass may route keys)."""
+        return (key,)
+
+    @classmethod
+    def resolve_files(cls, params: PassParams, folder: Path) -> PassParams:
+        """Parameters naming files, made absolute against the YAML file's ``folder`` (and
+        checked to exist); raises ValueError naming the key."""
+        return params
+
+    def precompile(self, programs) -> None:
+        """Compile what can be compiled before any stage is opened (user shaders)."""
+
+    @classmethod
+    def example(cls) -> RenderPass:
+        """An instance with default parameters, for listings and wiring hints."""
+        return cls(cls.Params())
 
     @classmethod
     def summary(cls) -> str:

@@ -16,6 +16,7 @@ class ForwardPass(RenderPass):
     light code as the deferred path (the reference deferred is tested against)."""
 
     type_name = "forward"
+    renders_scene = True
     Params = ShadingParams
 
     def reflect(self, features=None) -> Reflection:

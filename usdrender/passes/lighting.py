@@ -100,6 +100,7 @@ class LightingPass(RenderPass):
     lights and the dome once per pixel, the ambient occlusion input on the dome's term."""
 
     type_name = "lighting"
+    renders_scene = True
     Params = LightingParams
 
     def reflect(self, features=None) -> Reflection:

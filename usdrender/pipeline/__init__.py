@@ -41,7 +41,9 @@ class PassSpec:
     input_paths: dict[str, tuple] = field(default_factory=dict)
 
     def instantiate(self) -> RenderPass:
-        return REGISTRY[self.type_name](self.params.model_copy(), self.name)
+        instance = REGISTRY[self.type_name](self.params.model_copy(), self.name)
+        instance.wired = dict(self.inputs)
+        return instance
 
 
 class Pipeline:
@@ -56,7 +58,7 @@ class Pipeline:
         """A pipeline made in code (benchmarks, tests) from pass instances."""
         raw = {"passes": [{p.type_name: p.params.model_dump()} for p in passes],
                "aovs": list(aovs), "resolution": list(resolution)}
-        specs = [PassSpec(p.name, p.type_name, p.params, dict((inputs or [{}] * len(passes))[i]))
+        specs = [PassSpec(p.name, p.type_name, p.params, {**p.wired, **(inputs or [{}] * len(passes))[i]})
                  for i, p in enumerate(passes)]
         pipeline = cls(source, PipelineFile.model_validate(raw), specs, raw)
         pipeline.wire()  # raises WiringError on a broken chain
@@ -100,7 +102,7 @@ def resolve_pipeline_path(name: str | None, relative_to: Path | None = None) -> 
     if path.is_file():
         return path
     candidate = builtin / (name if name.endswith((".yaml", ".yml")) else f"{name}.yaml")
-    if candidate.exists() and path.parent == Path("."):
+    if candidate.is_file() and not path.is_absolute():  # default, examples/vignette
         return candidate
     raise InputError(f"{name}: no such pipeline file (built-in pipelines: "
                      f"{', '.join(builtin_pipelines())})")
@@ -140,11 +142,13 @@ def _apply_override(raw: dict, keys: list[str], value: Any, text: str) -> tuple:
         index = names.index(keys[0])
         item = passes[index]
         if "type" in item:
-            target, path = item, ("passes", index)
+            target, path, type_name = item, ("passes", index), item["type"]
         else:
             (type_name, params), = item.items()
             item[type_name] = target = dict(params or {})
             path = ("passes", index, type_name)
+        cls = REGISTRY.get(type_name)
+        keys = [keys[0], *(cls.param_path(target, keys[1]) if cls else (keys[1],)), *keys[2:]]
         for key in keys[1:-1]:
             if not isinstance(target.get(key), dict):
                 target[key] = {}
@@ -233,7 +237,7 @@ def _pass_spec(i: int, item: Any, doc: Located) -> PassSpec:
     if not isinstance(name, str) or not INSTANCE_NAME.match(name):
         raise doc.error(location + ("name",), f"instance names are letters, digits and _ (got {name!r})")
     cls = REGISTRY[type_name]
-    ports = [p.name for p in cls(cls.Params()).reflect(None).inputs]
+    ports = [p.name for p in cls.example().reflect(None).inputs]
     inputs, input_paths = _explicit_inputs(params, ports, cls, location, doc)
     try:
         model = cls.Params.model_validate(params)
@@ -244,6 +248,12 @@ def _pass_spec(i: int, item: Any, doc: Located) -> PassSpec:
             keys = [*cls.Params.model_fields, *ports, "inputs"]
             message += f" for pass {type_name} (keys: {', '.join(keys)})"
         raise doc.error(location + tuple(err["loc"]), message) from None
+    source = doc.where.get(location, (doc.source, None))[0]
+    try:
+        model = cls.resolve_files(model, Path(source).parent)
+    except ValueError as exc:
+        key, _, message = str(exc).partition(": ")
+        raise doc.error(location + (key,), message) from None
     return PassSpec(name, type_name, model, inputs, location, input_paths)
 
 

@@ -164,7 +164,7 @@ def producer_types(ref: str) -> list[str]:
     found = []
     for type_name, cls in REGISTRY.items():
         probe = _Producers()
-        instance = cls(cls.Params())
+        instance = cls.example()
         probe.add(Node(0, instance, instance.reflect(None)))
         key = probe.resolve(ref)
         if key is not None and ref != PREVIOUS:
@@ -173,16 +173,10 @@ def producer_types(ref: str) -> list[str]:
 
 
 def first_image_types() -> list[str]:
-    """Registered pass types that make an image from the scene alone (lighting, forward):
-    a primary output and no input taking the previous pass's image."""
+    """Registered pass types that make an image from the scene (lighting, forward)."""
     from usdrender.passes import REGISTRY
 
-    found = []
-    for type_name, cls in REGISTRY.items():
-        refl = cls(cls.Params()).reflect(None)
-        if refl.primary and not any(PREVIOUS in p.default for p in refl.inputs if not p.optional):
-            found.append(type_name)
-    return sorted(found)
+    return sorted(name for name, cls in REGISTRY.items() if cls.renders_scene)
 
 
 def _cull(wiring: Wiring, requested: list[str]) -> None:

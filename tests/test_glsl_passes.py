@@ -1,0 +1,165 @@
+"""User GLSL passes declared in YAML: the three shipped examples against numpy versions of the
+same maths, uniforms typed from YAML and changed by --set, compile and wiring errors that name
+the user's file before any stage is opened."""
+
+from __future__ import annotations
+
+import shutil
+import textwrap
+
+import numpy as np
+import pytest
+from conftest import DEFAULT_SCENE, REPO
+
+from usdrender.errors import InputError
+from usdrender.output.images import channels_by_name
+from usdrender.pipeline import load_pipeline
+
+pytestmark = pytest.mark.gl
+EXAMPLES = REPO / "pipelines" / "examples"
+RES = "96x54"
+
+
+def _uv(h: int, w: int) -> np.ndarray:
+    ys, xs = np.mgrid[0:h, 0:w]
+    return np.stack([(xs + 0.5) / w, 1.0 - (ys + 0.5) / h], -1)  # GL's origin is bottom-left
+
+
+def test_vignette_example_matches_numpy_and_takes_set(render_to):
+    base, _ = render_to(DEFAULT_SCENE, resolution=RES, overrides=["aovs=[]"])
+    source = channels_by_name(base / "beauty.exr", ("R", "G", "B"))
+    for strength in (0.6, 0.9):
+        out, manifest = render_to(DEFAULT_SCENE, pipeline=str(EXAMPLES / "vignette.yaml"),
+                                  resolution=RES, overrides=[f"vignette.strength={strength}"])
+        got = channels_by_name(out / "vignette.exr", ("R", "G", "B"))
+        r2 = 2.0 * ((_uv(*got.shape[:2]) - 0.5) ** 2).sum(-1)
+        np.testing.assert_allclose(got, source * (1.0 - strength * r2)[..., None], rtol=2e-3, atol=1e-3)
+        # the chain continues through it: the tone map's input is the vignette's image
+        np.testing.assert_array_equal(channels_by_name(out / "beauty.exr", ("R", "G", "B")), got)
+        assert manifest["pipeline"]["passes"].index("vignette") == \
+            manifest["pipeline"]["passes"].index("bloom") + 1
+
+
+def test_heatmap_example_matches_numpy_and_is_a_side_view(render_to):
+    out, _ = render_to(DEFAULT_SCENE, pipeline=str(EXAMPLES / "heatmap.yaml"), resolution=RES)
+    lit = channels_by_name(out / "lighting.exr", ("R", "G", "B", "A")).astype(np.float64)
+    y = lit[..., :3] @ [0.2126, 0.7152, 0.0722]
+    with np.errstate(divide="ignore"):
+        t = np.where(y > 0, np.clip((np.log2(y) + 6.0) / 8.0, 0.0, 1.0), 0.0)
+    ramp = np.array([[0, 0, 1], [0, 1, 1], [0, 1, 0], [1, 1, 0], [1, 0, 0]], float)
+    x = t * 4.0
+    i = np.minimum(np.floor(x).astype(int), 3)
+    expected = ramp[i] + (ramp[i + 1] - ramp[i]) * (x - i)[..., None]
+    got = channels_by_name(out / "heatmap.exr", ("R", "G", "B", "A"))
+    assert np.abs(got[..., :3] - expected).max() < 2e-3
+    np.testing.assert_array_equal(got[..., 3], lit[..., 3])
+    assert (got[..., 0] > 0.5).mean() > 0.05 and (got[..., 2] > 0.5).mean() > 0.05  # a real spread
+    # chain: false: the beauty is the default pipeline's
+    base, _ = render_to(DEFAULT_SCENE, resolution=RES, overrides=["aovs=[]"])
+    np.testing.assert_array_equal(channels_by_name(out / "beauty.exr", ("R", "G", "B")),
+                                  channels_by_name(base / "beauty.exr", ("R", "G", "B")))
+
+
+def _shifted(a: np.ndarray, k: int, axis: int) -> tuple[np.ndarray, np.ndarray]:
+    """a at p + k along ``axis``, and whether p + k is inside the image."""
+    out = np.zeros_like(a)
+    inside = np.zeros(a.shape[:2], bool)
+    src, dst = [slice(None)] * 2, [slice(None)] * 2
+    src[axis] = slice(max(k, 0), a.shape[axis] + min(k, 0))
+    dst[axis] = slice(max(-k, 0), a.shape[axis] + min(-k, 0))
+    out[tuple(dst)] = a[tuple(src)]
+    inside[tuple(dst)] = True
+    return out, inside
+
+
+def test_outline_compute_example_matches_numpy(render_to):
+    out, _ = render_to(DEFAULT_SCENE, pipeline=str(EXAMPLES / "outline.yaml"), resolution="192x108",
+                       overrides=["outline.ink=[1.0, 0.0, 1.0]"])
+    z = channels_by_name(out / "depth.exr", ("Z",))[..., 0].astype(np.float64)
+    n = channels_by_name(out / "normal.exr", ("N.x", "N.y", "N.z")).astype(np.float64)
+    covered = z > 0
+    h, w = z.shape
+    edge = np.zeros_like(covered)
+    for axis in (0, 1):
+        (za, ina), (zb, inb) = _shifted(z, -1, axis), _shifted(z, 1, axis)
+        (na, _), (nb, _) = _shifted(n, -1, axis), _shifted(n, 1, axis)
+        ca, cb = ina & (za > 0), inb & (zb > 0)
+        edge |= (ina & (ca != covered)) | (inb & (cb != covered))
+        both = covered & ca & cb
+        edge |= both & (np.abs(za + zb - 2 * z) > 0.02 * z)
+        edge |= covered & ca & ((na * n).sum(-1) < 0.7)
+        edge |= covered & cb & ((nb * n).sum(-1) < 0.7)
+    got = channels_by_name(out / "outline.exr", ("R", "G", "B"))
+    inked = np.all(got == [1.0, 0.0, 1.0], axis=-1)
+    assert 0.02 < edge.mean() < 0.15  # object outlines, not the grazing floor
+    assert (inked == edge).mean() > 0.995  # a few pixels at the threshold round the other way
+
+
+def _user_pass(tmp_path, frag: str, uniforms: str = "{strength: 0.5}", source: str = "bloom") -> str:
+    folder = tmp_path / "mine"
+    folder.mkdir(exist_ok=True)
+    (folder / "mine.frag").write_text(frag)
+    (folder / "p.yaml").write_text(textwrap.dedent(f"""\
+        extends: default
+        insert_after:
+          bloom:
+            - name: mine
+              type: glsl
+              shader: mine.frag
+              inputs: {{source: {source}}}
+              uniforms: {uniforms}
+              aov: {{name: mine}}
+        aovs: [mine]
+        """))
+    return str(folder / "p.yaml")
+
+
+VIGNETTE = (EXAMPLES / "vignette.frag").read_text()
+
+
+def test_a_user_pass_from_a_temporary_folder_renders(tmp_path, render_to):
+    out, _ = render_to(DEFAULT_SCENE, pipeline=_user_pass(tmp_path, VIGNETTE), resolution=RES)
+    assert channels_by_name(out / "mine.exr", ("R",)).max() > 0
+
+
+def test_a_syntax_error_names_the_users_file_and_line_before_the_stage_opens(tmp_path, render_to):
+    broken = VIGNETTE.replace("float r2 = ", "float r2 = )")
+    path = _user_pass(tmp_path, broken)
+    with pytest.raises(InputError) as info:
+        render_to(tmp_path / "no_such_stage.usda", pipeline=path, resolution=RES)
+    line = 1 + broken.splitlines().index(next(x for x in broken.splitlines() if "r2 = )" in x))
+    assert f"{tmp_path / 'mine' / 'mine.frag'}:{line}:" in str(info.value)
+    assert "no_such_stage" not in str(info.value)
+
+
+@pytest.mark.parametrize("uniforms, message", [
+    ("{strength: [1, 2]}", "mine.uniforms.strength: mine.frag: uniform u_strength is a float in the "
+                           "shader, not [1, 2]"),
+    ("{strenght: 0.5}", "mine.uniforms.strenght: mine.frag declares no uniform u_strenght"),
+])
+def test_uniforms_are_typed_from_their_yaml_values(tmp_path, render_to, uniforms, message):
+    with pytest.raises(InputError) as info:
+        render_to(DEFAULT_SCENE, pipeline=_user_pass(tmp_path, VIGNETTE, uniforms), resolution=RES)
+    assert message in str(info.value)
+
+
+def test_a_user_pass_reading_nothing_names_both(tmp_path):
+    with pytest.raises(InputError) as info:
+        load_pipeline(_user_pass(tmp_path, VIGNETTE, source="nowhere"))
+    assert "pass mine reads 'nowhere', which no earlier pass produces" in str(info.value)
+
+
+def test_a_missing_shader_file_is_named_at_validation(tmp_path):
+    path = _user_pass(tmp_path, VIGNETTE)
+    (tmp_path / "mine" / "mine.frag").unlink()
+    with pytest.raises(InputError) as info:
+        load_pipeline(path)
+    assert "p.yaml:6: passes[6].shader: no such file" in str(info.value) and "mine.frag" in str(info.value)
+
+
+def test_examples_ship_in_the_package(tmp_path):
+    copy = tmp_path / "examples"
+    shutil.copytree(EXAMPLES, copy)
+    for name in ("vignette", "heatmap", "outline"):
+        assert load_pipeline(f"examples/{name}").pass_named(name).type_name == "glsl"
+        assert load_pipeline(str(copy / f"{name}.yaml")).pass_named(name) is not None

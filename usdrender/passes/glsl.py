@@ -1,0 +1,243 @@
+"""User passes declared in YAML: a fragment shader drawn over the frame, or a compute shader
+dispatched over it, with named inputs, outputs of a given format, uniforms typed from their
+YAML values and an optional AOV. No Python needed:
+
+    - name: vignette
+      type: glsl
+      shader: shaders/vignette.frag     # relative to the YAML file
+      inputs: {source: bloom}
+      outputs: {out: {format: rgba16f}}
+      uniforms: {strength: 0.6}         # the uniform u_strength; --set vignette.strength=0.8
+      aov: {name: vignette, kind: colour}
+
+Inputs are bound to the samplers ``u_<port>``; a fragment shader writes its outputs in the
+order they are listed (``layout(location = i)``), a compute shader to the images
+``u_<output>``. The shader may include the project's files (``common/view_space.glsl``, ...)
+and read the frame uniforms listed in FRAME_UNIFORMS."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from usdrender.errors import InputError
+from usdrender.passes.base import (
+    AovSpec,
+    Input,
+    Output,
+    PassParams,
+    Reflection,
+    RenderPass,
+    TextureFormat,
+)
+
+FORMATS = {
+    "r8": (1, "f1"), "rg8": (2, "f1"), "rgba8": (4, "f1"),
+    "r16f": (1, "f2"), "rg16f": (2, "f2"), "rgba16f": (4, "f2"),
+    "r32f": (1, "f4"), "rg32f": (2, "f4"), "rgba32f": (4, "f4"),
+}
+# What every user shader may declare and read; the pass sets those it declares.
+FRAME_UNIFORMS = ("u_size", "u_view", "u_projection", "u_view_projection",
+                  "u_inverse_view_projection", "u_camera_position", "u_near", "u_far", "u_frame")
+UniformValue = bool | int | float | list[int | float]
+_GL_FLOAT, _GL_INT, _GL_UINT, _GL_BOOL = 0x1406, 0x1404, 0x1405, 0x8B56
+_VECTORS = {0x8B50: ("float", 2), 0x8B51: ("float", 3), 0x8B52: ("float", 4),
+            0x8B53: ("int", 2), 0x8B54: ("int", 3), 0x8B55: ("int", 4)}
+
+
+class OutputDecl(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    format: Literal[tuple(FORMATS)] = Field("rgba16f", description=", ".join(FORMATS))
+    scale: int = Field(1, ge=1, le=16, description="1/scale of the frame's size")
+
+
+class AovDecl(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    name: str = Field(pattern=r"^[A-Za-z_][A-Za-z0-9_.]*$")
+    kind: Literal["colour", "data"] = "colour"
+    output: str | None = Field(None, description="which output (default: the first)")
+    channels: list[str] | None = Field(None, description="default: R G B A, cut to the format")
+
+
+class GlslParams(PassParams):
+    shader: str | None = Field(None, description="fragment shader file, relative to the YAML file")
+    compute: str | None = Field(None, description="compute shader file (instead of shader)")
+    workgroup: tuple[int, int] = Field((8, 8), description="compute: the shader's local size")
+    outputs: dict[str, OutputDecl] = Field(default_factory=lambda: {"out": OutputDecl()})
+    uniforms: dict[str, UniformValue] = Field(default_factory=dict,
+                                              description="u_<name> = value; type from the value")
+    aov: AovDecl | None = None
+    defines: dict[str, int | float | str] = Field(default_factory=dict)
+    chain: bool = Field(True, description=("its first output is the image the next pass reads by "
+                                           "default; false for a side view (a heat map)"))
+    root: str = Field("", description="folder the shader paths are relative to (set on load)")
+
+    @field_validator("outputs")
+    @classmethod
+    def _some_output(cls, v):
+        if not v:
+            raise ValueError("a glsl pass needs at least one output")
+        return v
+
+    @model_validator(mode="after")
+    def _one_shader(self):
+        if (self.shader is None) == (self.compute is None):
+            raise ValueError("give exactly one of shader (fragment) or compute")
+        if self.aov and self.aov.output and self.aov.output not in self.outputs:
+            raise ValueError(f"aov.output {self.aov.output!r} is not one of the outputs "
+                             f"({', '.join(self.outputs)})")
+        return self
+
+
+def _channels(aov: AovDecl, components: int) -> tuple[str, ...]:
+    if aov.channels:
+        return tuple(aov.channels)
+    if components == 1 and aov.kind == "data":
+        return (aov.name.split(".")[-1],)
+    return ("R", "G", "B", "A")[:components]
+
+
+def _type_error(name: str, value: Any, gl_type: int) -> str | None:
+    """Why ``value`` cannot set a uniform of GL type ``gl_type`` (None: it can)."""
+    if gl_type == _GL_BOOL:
+        ok = isinstance(value, bool)
+        want = "bool"
+    elif gl_type in (_GL_INT, _GL_UINT):
+        ok = isinstance(value, (int, bool)) and not isinstance(value, float)
+        want = "int"
+    elif gl_type == _GL_FLOAT:
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        want = "float"
+    elif gl_type in _VECTORS:
+        kind, n = _VECTORS[gl_type]
+        ok = isinstance(value, list) and len(value) == n and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value) and (
+            kind == "float" or all(isinstance(v, int) for v in value))
+        want = f"{'i' if kind == 'int' else ''}vec{n}"
+    else:
+        return f"uniform {name} has a type YAML values cannot set"
+    return None if ok else f"uniform {name} is a {want} in the shader, not {value!r}"
+
+
+class GlslPass(RenderPass):
+    """A user's fragment or compute shader from the YAML: inputs as samplers u_<port>,
+    outputs of a given format, uniforms from their YAML values, an optional AOV."""
+
+    type_name = "glsl"
+    Params = GlslParams
+
+    @classmethod
+    def example(cls) -> GlslPass:
+        return cls(GlslParams.model_construct(**{**{k: f.get_default(call_default_factory=True)
+                                                    for k, f in GlslParams.model_fields.items()},
+                                                 "shader": "SHADER.frag"}))
+
+    @classmethod
+    def resolve_files(cls, params: GlslParams, folder: Path) -> GlslParams:
+        root = Path(params.root) if params.root else folder
+        for key in ("shader", "compute"):
+            name = getattr(params, key)
+            if name is not None and not (root / name).is_file():
+                raise ValueError(f"{key}: no such file {root / name}")
+        return params.model_copy(update={"root": str(root.resolve())})
+
+    @classmethod
+    def param_path(cls, params: dict, key: str) -> tuple[str, ...]:
+        """`--set NAME.strength=...` sets the uniform strength."""
+        uniforms = params.get("uniforms")
+        if key not in GlslParams.model_fields and isinstance(uniforms, dict) and key in uniforms:
+            return ("uniforms", key)
+        return (key,)
+
+    @property
+    def source(self) -> str:
+        return self.params.shader or self.params.compute
+
+    def reflect(self, features=None) -> Reflection:
+        p = self.params
+        outputs = [Output(name, TextureFormat(*FORMATS[o.format], scale=o.scale),
+                          primary=i == 0 and p.chain,
+                          description=f"{o.format} output of {self.source}")
+                   for i, (name, o) in enumerate(p.outputs.items())]
+        aovs = []
+        if p.aov:
+            first = p.aov.output or next(iter(p.outputs))
+            components = FORMATS[p.outputs[first].format][0]
+            aovs = [AovSpec(p.aov.name, _channels(p.aov, components), p.aov.kind,
+                            description=f"output {first} of {self.source}")]
+        return Reflection(inputs=[Input(port, ()) for port in self.wired], outputs=outputs,
+                          aovs=aovs)
+
+    # -- GL ------------------------------------------------------------------------------------
+    def precompile(self, programs) -> None:
+        self.compile(programs)
+
+    def compile(self, programs) -> object:
+        """Compile (and check the uniforms' types) without a scene: done before any stage is
+        opened, so a user's error names the user's file and line first. ``programs``: the
+        session's ProgramCache or a PassContext."""
+        p = self.params
+        root = Path(p.root) if p.root else None
+        defines = dict(p.defines)
+        program = (programs.compute(p.compute, defines, root) if p.compute else
+                   programs.program("fullscreen.vert", p.shader, defines, root))
+        for name, value in p.uniforms.items():
+            uniform = f"u_{name}"
+            if uniform not in program:
+                if uniform in program.declared:
+                    continue  # declared, unused: the compiler dropped it
+                raise InputError(f"{self.name}.uniforms.{name}: {self.source} declares no uniform "
+                                 f"{uniform}")
+            problem = _type_error(uniform, value, program[uniform].gl_type)
+            if problem:
+                raise InputError(f"{self.name}.uniforms.{name}: {self.source}: {problem}")
+        return program
+
+    def setup(self, io) -> None:
+        self.program = self.compile(io)
+        targets = [io.output(name) for name in self.params.outputs]
+        if self.params.compute is None:
+            self.fbo = io.framebuffer(targets)
+            self.vao = io.fullscreen_vao(self.program)
+        self.frame = 0
+
+    def execute(self, io) -> None:
+        from usdrender.gpu.draw import gl_matrix
+
+        prog, cam = self.program, io.camera
+        for port in self.wired:
+            prog.texture(f"u_{port}", io.input(port))
+        frame = {"u_size": (float(io.width), float(io.height)), "u_view": gl_matrix(cam.view),
+                 "u_projection": gl_matrix(cam.projection),
+                 "u_view_projection": gl_matrix(cam.view_projection),
+                 "u_inverse_view_projection": gl_matrix(np.linalg.inv(cam.view_projection)),
+                 "u_camera_position": tuple(float(c) for c in cam.position),
+                 "u_near": float(cam.near), "u_far": float(cam.far), "u_frame": self.frame}
+        prog.uniforms(**{k: v for k, v in frame.items() if k in prog.declared})
+        for name, value in self.params.uniforms.items():
+            if f"u_{name}" in prog:
+                prog.set(f"u_{name}", tuple(value) if isinstance(value, list) else value)
+        ctx = io.ctx
+        ctx.enable_only(ctx.NOTHING)
+        if self.params.compute is not None:
+            for name in self.params.outputs:
+                prog.image(f"u_{name}", io.output(name), read=False, write=True)
+            w, h = io.output(next(iter(self.params.outputs))).size
+            gx, gy = self.params.workgroup
+            prog.run(-(-w // gx), -(-h // gy), 1)
+            ctx.memory_barrier()
+        else:
+            self.fbo.use()
+            ctx.viewport = (0, 0, *io.output(next(iter(self.params.outputs))).size)
+            self.vao.render(vertices=3)
+        self.frame += 1
+
+    def read_aov(self, name: str, io) -> np.ndarray:
+        aov = self.params.aov
+        output = aov.output or next(iter(self.params.outputs))
+        return io.read(io.output(output))
