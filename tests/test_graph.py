@@ -201,6 +201,9 @@ def test_extends_edits_passes_by_instance_name(tmp_path):
                                           "ao_again", "tonemap", "display"]
     assert p.pass_named("tonemap").params.operator == "agx"
     assert p.spec.colour.view == "Raw" and p.spec.colour.working_space == base.spec.colour.working_space
+    rewired = _write(tmp_path, "extends: default\noverride:\n  lighting: {inputs: {occlusion: null}}\n",
+                     "p4.yaml")
+    assert load_pipeline(str(rewired)).pass_named("lighting").inputs == {"occlusion": None}
     grandchild = _write(tmp_path, "extends: p2.yaml\noverride:\n  ao_again: {radius: 2}\n", "p3.yaml")
     _write(tmp_path, child.read_text(), "p2.yaml")
     assert load_pipeline(str(grandchild)).pass_named("ao_again").params.radius == 2

@@ -147,6 +147,7 @@ def _pass_item_schemas(defs: dict) -> list[dict]:
 
 
 def json_schema() -> dict:
+    load_plugins()
     schema = PipelineFile.model_json_schema(ref_template="#/$defs/{model}")
     defs = schema.pop("$defs", {})
     item = {"anyOf": _pass_item_schemas(defs)}

@@ -91,12 +91,18 @@ def render(
                              "as usdrender compare).")] = None,
     compare_config: Annotated[str | None, typer.Option(
         "--compare-config", help="Thresholds YAML for --compare-to.")] = None,
+    shader_cache: Annotated[str | None, typer.Option(
+        "--shader-cache", help="Folder for the driver's compiled-shader cache, shared between "
+                               "runs and machines (default: $USDRENDER_SHADER_CACHE).")] = None,
 ) -> None:
     """Render STAGE through a pipeline into OUTDIR."""
     from usdrender.render import RenderRequest
     from usdrender.render import render as do_render
 
     _state["debug"] = _state["debug"] or debug
+    from usdrender.gpu.shader_cache import use_shader_cache
+
+    _run(use_shader_cache, shader_cache)
     thresholds = None
     if compare_to is not None:  # bad thresholds or a missing reference fail before rendering
         from usdrender.compare.run import check_reference
@@ -158,6 +164,24 @@ def schema_cmd() -> None:
     from usdrender.catalog import schema_text
 
     typer.echo(schema_text(), nl=False)
+
+
+@app.command()
+def warmup(
+    stage: Annotated[str | None, typer.Argument(help="Stage to warm up for (default: the "
+                                                     "default scene).")] = None,
+    pipeline: Annotated[list[str] | None, typer.Option(
+        "-p", "--pipeline", help="Pipeline file or built-in name (repeatable; default: default).")] = None,
+    shader_cache: Annotated[str | None, typer.Option(
+        "--shader-cache", help="Folder for the driver's compiled-shader cache (default: "
+                               "$USDRENDER_SHADER_CACHE, else the driver's own).")] = None,
+    res: Annotated[str | None, typer.Option(
+        "--res", help="Resolution the renders will use, WxH (default: the pipeline's).")] = None,
+) -> None:
+    """Compile every shader a render of STAGE will use into the shader cache, ahead of time."""
+    from usdrender.warmup import warmup as do_warmup
+
+    _run(do_warmup, stage, list(pipeline or []), shader_cache, res)
 
 
 @app.command()

@@ -137,7 +137,9 @@ class LightingPass(RenderPass):
             # tiled mode reads the block lists; the tile lists when those would not fit, or
             # when tiles are not made of whole blocks
             self.program = self.lists_program(io, REFINED=int(self.grid.refine_program is not None))
-        self.unrefined = None
+        # the frames whose tile lists are too short to refine shade the tile lists: made here,
+        # not at the first such frame, so that `usdrender warmup` compiles it
+        self.unrefined = self.lists_program(io) if self.grid and self.grid.refine_program else None
         self.vao = io.fullscreen_vao(self.program)
         self.fbo = io.framebuffer([io.output("out")])
 
@@ -162,8 +164,6 @@ class LightingPass(RenderPass):
             self.grid.build(io, self.params.cutoff)
             io.stats["light_list_entries"] = self.grid.pairs
             if self.grid.refine_program is not None and not self.grid.refined:
-                if self.unrefined is None:
-                    self.unrefined = self.lists_program(io)
                 prog = self.unrefined
         self.shade(io, prog)
 

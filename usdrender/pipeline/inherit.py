@@ -105,9 +105,15 @@ def _edit_passes(entries: list, child: Located) -> list:
         inner = _params_path(item)
         target = item if not inner else (item.get(inner[0]) or {})
         for key, value in params.items():
-            if key == "inputs" and isinstance(value, dict) and isinstance(target.get("inputs"), dict):
-                target["inputs"] = {**target["inputs"], **value}
+            if key == "inputs" and isinstance(value, dict):
+                # a port is wired once: in inputs, or by a key of its name in the base
+                for port in value:
+                    target.pop(port, None)
+                wired = target.get("inputs") if isinstance(target.get("inputs"), dict) else {}
+                target["inputs"] = {**wired, **value}
             else:
+                if isinstance(target.get("inputs"), dict):
+                    target["inputs"].pop(key, None)
                 target[key] = copy.deepcopy(value)
         if inner:
             item[inner[0]] = target

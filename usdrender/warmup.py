@@ -1,0 +1,56 @@
+"""`usdrender warmup`: compile ahead of time every program a render of STAGE through the given
+pipelines will use, into the driver's disk cache (`--shader-cache DIR`), so that the first real
+render on this or another machine sharing DIR starts warm. It renders one small frame of each
+pipeline (llvmpipe compiles some variants only at their first draw) and writes nothing else."""
+
+from __future__ import annotations
+
+import time
+
+from usdrender import log
+from usdrender.gpu.shader_cache import cache_files, use_shader_cache
+from usdrender.resources import data_dir
+
+DEFAULT_STAGE = "scenes/default.usda"
+# power-of-two and other widths and heights, at full and half resolution alike
+SIZES = ((62, 34), (64, 32), (62, 32), (64, 34))
+
+
+def warmup(stage: str | None, pipelines: list[str], shader_cache: str | None,
+           resolution: str | None = None) -> dict:
+    from usdrender.gpu.scene_buffers import camera_data
+    from usdrender.output.colour import ColourManager
+    from usdrender.pipeline import load_pipeline
+    from usdrender.scene import resolve_time
+    from usdrender.session import RenderSession
+
+    folder = use_shader_cache(shader_cache)
+    loaded = [load_pipeline(name, [], resolution) for name in pipelines or ["default"]]
+    stage = stage or str(data_dir("scenes").parent / DEFAULT_STAGE)
+    start = time.perf_counter()
+    with RenderSession() as session:
+        for pipeline in loaded:
+            session.precompile(pipeline)
+        usd = session.open_stage(stage)
+        scene = session.extract(resolve_time(usd, None))
+        session.upload(scene)
+        for pipeline in loaded:
+            colour = ColourManager(pipeline.spec.colour, tone_mapped=pipeline.tone_maps)
+            full = tuple(side * pipeline.spec.ssaa for side in pipeline.spec.resolution)
+            for size in (full, *SIZES):
+                graph = session.graph(pipeline, size, colour)
+                graph.camera = camera_data(scene, *size)
+                graph.execute()
+                for name in graph.aov_specs():
+                    graph.read_aov(name)  # some readbacks draw (SSR's upsample)
+                session.release_graph(graph)
+        programs = len(session.programs)
+    seconds = time.perf_counter() - start
+    log.take_warnings()
+    result = {"stage": stage, "pipelines": [p.source for p in loaded], "programs": programs,
+              "seconds": seconds, "shader_cache": str(folder) if folder else None,
+              "cache_files": cache_files(folder) if folder else None}
+    where = f"into {folder} ({result['cache_files']} files)" if folder else \
+        "into the driver's default cache (use --shader-cache DIR to choose it)"
+    log.info(f"compiled {programs} programs for {len(loaded)} pipeline(s) in {seconds:.1f} s {where}")
+    return result
