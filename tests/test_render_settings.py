@@ -79,7 +79,8 @@ def test_products_vars_resolution_camera_purposes(render_to, stage_dir):
     out, manifest = render_to(_stage(stage_dir), frames="3")
     exr = out / "images" / "shot.0003.exr"
     assert exr.is_file() and (out / "preview.0003.png").is_file()
-    assert sorted(p.name for p in out.iterdir()) == ["images", "preview.0003.png", "render.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["images", "preview.0003.png", "render.0003.json",
+                                                     "render.json"]
     spec = oiio.ImageInput.open(str(exr)).spec()
     assert (spec.width, spec.height) == (64, 48)
     assert set(spec.channelnames) == {"R", "G", "B", "A", "Z", "N.x", "N.y", "N.z"}

@@ -87,3 +87,42 @@ def make_plan(req, pipeline: Pipeline, stage, timecode) -> RenderPlan:
     )
 
 
+
+
+@dataclass
+class Prepared:
+    """A render request checked without USD or GL: its pipeline, frames and output folder."""
+
+    pipeline: Pipeline
+    times: list[float] | None  # None: one frame at --time (or the stage's start)
+    variants: list[tuple[str, str, str]]
+    outdir: object  # pathlib.Path
+
+    @property
+    def size_factor(self) -> int:
+        return self.pipeline.spec.ssaa
+
+
+def prepare(req) -> Prepared:
+    """Everything about a request that can be refused before a stage is opened."""
+    from pathlib import Path
+
+    from usdrender.frames import parse_frames
+    from usdrender.output.files import check_output_dir
+    from usdrender.pipeline import load_pipeline
+    from usdrender.scene.camera import CONFORM_POLICIES
+
+    overrides = list(req.overrides)
+    if req.display:
+        overrides.append(f"colour.display={req.display}")
+    if req.view:
+        overrides.append(f"colour.view={req.view}")
+    pipeline = load_pipeline(req.pipeline, overrides, req.resolution)
+    ssaa = pipeline.spec.ssaa
+    check_memory(pipeline, pipeline.spec.resolution[0] * ssaa, pipeline.spec.resolution[1] * ssaa)
+    variants = [parse_variant(v) for v in req.variants]
+    times = parse_frames(req.frames) if req.frames else None
+    if req.conform is not None and req.conform not in CONFORM_POLICIES:
+        raise InputError(f"--conform {req.conform}: expected one of {', '.join(CONFORM_POLICIES)}")
+    outdir = check_output_dir(Path(req.outdir))
+    return Prepared(pipeline, times, variants, outdir)

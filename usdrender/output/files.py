@@ -48,6 +48,10 @@ class Staging:
         self._pending.append((temp, final))
         return temp
 
+    def pending(self) -> list[tuple[Path, Path]]:
+        """(temporary, final) paths of the files written so far."""
+        return list(self._pending)
+
     def commit(self) -> list[Path]:
         done = []
         for temp, final in self._pending:

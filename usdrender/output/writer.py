@@ -5,6 +5,7 @@ multi-channel file each."""
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -27,12 +28,31 @@ def numbered(filename: str, suffix: str) -> str:
     return str(path.with_name(f"{path.stem}{suffix}{path.suffix}"))
 
 
-class AovWriter:
-    """Writes one frame's AOVs into the staging folder and lists them; how each is written
-    (EXR or PNG, precision, colour-space tag, SSAA filter) follows its AovSpec."""
+@dataclass
+class PendingFile:
+    """One image read back from the GPU and waiting to be written (on any thread)."""
 
-    def __init__(self, staging: Staging, pipeline, colour, renderer: str, stage: str, ssaa: int = 1):
-        self.staging, self.pipeline, self.colour = staging, pipeline, colour
+    name: str  # relative to the output folder
+    pixels: np.ndarray
+    channels: tuple[str, ...]
+    precision: str  # half, float or uint8 (PNG)
+    metadata: dict
+    record: dict  # what the manifest lists for it
+
+    def write(self, path: Path, compression: str) -> None:
+        if self.precision == "uint8":
+            write_png(path, self.pixels, self.metadata)
+        else:
+            write_exr(path, self.pixels, self.channels, self.precision, compression, self.metadata)
+
+
+class AovWriter:
+    """Reads one frame's AOVs back (on the GL thread) into PendingFiles, then writes them into
+    a staging folder; how each is written (EXR or PNG, precision, colour-space tag, SSAA
+    filter) follows its AovSpec."""
+
+    def __init__(self, pipeline, colour, renderer: str, stage: str, ssaa: int = 1):
+        self.pipeline, self.colour = pipeline, colour
         self.renderer, self.stage, self.ssaa = renderer, stage, ssaa
 
     def read(self, graph, name: str):
@@ -50,29 +70,32 @@ class AovWriter:
             "usdrender:renderer": self.renderer,
         }
 
-    def write(self, graph, names: list[str], camera_path: str, suffix: str) -> list[dict]:
+    def png_metadata(self) -> dict:
+        return {"Software": f"usdrender {__version__}"}
+
+    def collect(self, graph, names: list[str], camera_path: str, suffix: str) -> list[PendingFile]:
         metadata = self.metadata(graph, camera_path)
         output = self.pipeline.spec.output
-        written = []
+        files = []
         for name in names:
             spec = graph.aov_spec(name)
             image = self.read(graph, name)
             filename = numbered(spec.filename, suffix)
+            record = {"aov": name, "file": filename, "channels": list(image.channels)}
             if spec.kind == "display":
-                write_png(self.staging.temp_path(filename), image.pixels,
-                          {"Software": f"usdrender {__version__}"})
-            else:
-                precision = "float" if spec.precision == "float" else output.exr_precision
-                extra = {"oiio:ColorSpace": self.colour.working_space} if spec.kind == "colour" else {}
-                write_exr(self.staging.temp_path(filename), image.pixels, image.channels, precision,
-                          output.compression, {**metadata, **extra})
-            written.append({"aov": name, "file": filename, "channels": list(image.channels)})
-        return written
+                files.append(PendingFile(filename, image.pixels, image.channels, "uint8",
+                                         self.png_metadata(), record))
+                continue
+            precision = "float" if spec.precision == "float" else output.exr_precision
+            extra = {"oiio:ColorSpace": self.colour.working_space} if spec.kind == "colour" else {}
+            files.append(PendingFile(filename, image.pixels, image.channels, precision,
+                                     {**metadata, **extra}, record))
+        return files
 
-    def write_products(self, graph, products, camera_path: str, frame: float, padding: int,
-                       numbered: bool) -> list[dict]:
+    def collect_products(self, graph, products, camera_path: str, frame: float, padding: int,
+                         numbered: bool) -> list[PendingFile]:
         """One file per RenderProduct, its channels the product's ordered vars."""
-        written = []
+        files = []
         for product in products:
             name = expand_frame_tokens(product.name, frame, padding, numbered)
             available = [v for v in product.vars if graph.aov_owner(v.aov) is not None]
@@ -84,8 +107,9 @@ class AovWriter:
                 continue
             if Path(name).suffix.lower() in (".png", ".jpg", ".jpeg", ".tif", ".tiff"):
                 aov = self.read(graph, "display")
-                write_png(self.staging.temp_path(name), aov.pixels)
-                written.append({"product": product.path, "file": name, "channels": ["R", "G", "B"]})
+                files.append(PendingFile(name, aov.pixels, ("R", "G", "B"), "uint8", {},
+                                         {"product": product.path, "file": name,
+                                          "channels": ["R", "G", "B"]}))
                 continue
             pixels, channels = [], []
             for var in available:
@@ -97,11 +121,16 @@ class AovWriter:
                 pixels.append(aov.pixels)
                 channels += names
             precision = "float" if any(v.precision == "float" for v in available) else "half"
-            write_exr(self.staging.temp_path(name), np.concatenate(pixels, axis=-1), tuple(channels),
-                      precision, self.pipeline.spec.output.compression,
-                      self.metadata(graph, camera_path))
-            written.append({"product": product.path, "file": name, "channels": channels})
-        return written
+            files.append(PendingFile(name, np.concatenate(pixels, axis=-1), tuple(channels),
+                                     precision, self.metadata(graph, camera_path),
+                                     {"product": product.path, "file": name, "channels": channels}))
+        return files
+
+    def write(self, files: list[PendingFile], staging: Staging) -> list[dict]:
+        compression = self.pipeline.spec.output.compression
+        for f in files:
+            f.write(staging.temp_path(f.name), compression)
+        return [f.record for f in files]
 
 
 def expand_frame_tokens(name: str, frame: float, padding: int, numbered: bool) -> str:

@@ -1,0 +1,174 @@
+"""One process's renderer for a request: the stage opened once, the scene uploaded once (later
+frames upload only what changed), the graph built once; then one frame at a time, read back
+into PendingFiles on the GL thread and committed on its own (any thread)."""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from usdrender import __version__
+from usdrender.batch.manifests import file_digest, frame_manifest_name
+from usdrender.frames import frame_suffix
+from usdrender.output.files import Staging
+from usdrender.output.writer import AovWriter, PendingFile
+from usdrender.plan import Prepared, make_plan, prepare, strict_check
+
+
+@dataclass
+class RenderedFrame:
+    number: float  # the frame number in file names ($F); 1 for a single render at the default time
+    files: list[PendingFile]
+    record: dict  # time, camera, timings, uploaded buffers
+    warnings: list[str] = field(default_factory=list)
+
+
+def camera_record(scene, cam) -> dict:
+    return {"path": scene.camera.path, "projection": scene.camera.projection,
+            "focal_length": scene.camera.focal_length,
+            "clipping_range": [scene.camera.near, scene.camera.far],
+            "world_to_camera": cam.view.T.tolist()}
+
+
+class FrameRenderer:
+    def __init__(self, req, prepared: Prepared | None = None):
+        from usdrender.output.colour import ColourManager
+        from usdrender.scene.render_settings import bind_vars
+        from usdrender.session import RenderSession
+
+        self.req = req
+        self.prepared = prepared or prepare(req)
+        self.pipeline = self.prepared.pipeline
+        self.colour = ColourManager(self.pipeline.spec.colour, tone_mapped=self.pipeline.tone_maps)
+        self.session = RenderSession()
+        try:
+            self.session.precompile(self.pipeline)
+            start = time.perf_counter()
+            self.stage = self.session.open_stage(req.stage, req.load_payloads, self.prepared.variants)
+            self.open_ms = (time.perf_counter() - start) * 1000
+            self.plan = make_plan(req, self.pipeline, self.stage, self.timecode(self.first_time))
+            bind_vars(self.plan.products, self.pipeline.wire().offered())
+        except BaseException:
+            self.session.close()
+            raise
+        self.graph = None
+        self.writer: AovWriter | None = None
+        self.scene = None
+        self.upload_ms = 0.0
+
+    @property
+    def first_time(self) -> float | None:
+        times = self.prepared.times
+        return times[0] if times else self.req.time
+
+    @property
+    def numbered(self) -> bool:
+        return self.prepared.times is not None
+
+    def timecode(self, t: float | None):
+        from pxr import Usd
+
+        from usdrender.scene import resolve_time
+
+        return Usd.TimeCode(t) if self.numbered else resolve_time(self.stage, t)
+
+    @property
+    def size(self) -> tuple[int, int]:
+        ssaa = self.pipeline.spec.ssaa
+        return self.plan.width * ssaa, self.plan.height * ssaa
+
+    def names(self) -> list[str]:
+        return list(dict.fromkeys(self.pipeline.spec.aovs + [
+            n for n in ("beauty", "display") if self.graph.aov_owner(n) is not None]))
+
+    def render(self, t: float | None) -> RenderedFrame:
+        """Render the frame at time ``t`` and read its AOVs back (GL thread)."""
+        from usdrender.gpu.scene_buffers import camera_data
+
+        timecode = self.timecode(t)
+        start = time.perf_counter()
+        scene = self.session.extract(timecode, camera=self.plan.camera,
+                                     force_headlight=self.req.headlight, purposes=self.plan.purposes)
+        strict_check(self.req.strict)
+        extract_ms = (time.perf_counter() - start) * 1000
+        start = time.perf_counter()
+        uploaded = self.session.upload(scene)
+        if self.graph is None:
+            self.session.ctx.finish()
+            self.upload_ms = (time.perf_counter() - start) * 1000
+            self.graph = self.session.graph(self.pipeline, self.size, self.colour)
+            self.writer = AovWriter(self.pipeline, self.colour, self.session.renderer, self.req.stage,
+                                    self.pipeline.spec.ssaa)
+        self.scene = scene
+        graph = self.graph
+        graph.camera = camera_data(scene, *self.size, self.plan.pixel_aspect, self.plan.conform)
+        timings = graph.execute()
+        # $F of a single render is its time code, or frame 1 at the default time
+        number = 1.0 if timecode.IsDefault() else timecode.GetValue()
+        if self.plan.products:
+            files = self.writer.collect_products(graph, self.plan.products, scene.camera.path, number,
+                                                 self.req.frame_padding, self.numbered)
+        else:
+            suffix = f".{frame_suffix(number, self.req.frame_padding)}" if self.numbered else ""
+            files = self.writer.collect(graph, self.names(), scene.camera.path, suffix)
+        record = {"time": scene.metadata["time"], "camera": camera_record(scene, graph.camera),
+                  "timings_ms": {"extract": extract_ms, "passes": timings}, "uploaded": uploaded}
+        return RenderedFrame(number, files, record)
+
+    def summary(self, first: dict | None = None) -> dict:
+        """What render.json says about the whole render: the first frame's scene and graph,
+        and with ``first`` (a frame's record) its time, camera and timings."""
+        scene, pipeline, plan = self.scene, self.pipeline, self.plan
+        out = {
+            "usdrender": __version__,
+            "stage": self.req.stage,
+            "pipeline": {"source": pipeline.source, "digest": pipeline.digest,
+                         "passes": [p.name for p in pipeline.passes],
+                         "culled": [n.name for n in self.graph.wiring.nodes if n.culled]
+                         if self.graph else []},
+            "resolution": [plan.width, plan.height],
+            "ssaa": pipeline.spec.ssaa,
+            "colour": self.colour.describe(),
+            "gl_renderer": self.session.renderer,
+            "stats": self.graph.stats if self.graph else {},
+        }
+        if scene is not None:
+            out["scene"] = {"meshes": len(scene.meshes), "triangles": scene.triangle_count,
+                            "materials": sum(not m.is_fallback for m in scene.materials),
+                            "lights": len(scene.lights), "up_axis": scene.metadata["up_axis"],
+                            "meters_per_unit": scene.metadata["meters_per_unit"],
+                            "purposes": scene.metadata["purposes"]}
+        if plan.settings:
+            out["render_settings"] = {"path": plan.settings.path, "conform": plan.conform,
+                                      "pixel_aspect": plan.pixel_aspect,
+                                      "products": [p.name for p in plan.products]}
+        if first is not None:
+            timings = first["timings_ms"]
+            out.update({"time": first["time"], "camera": first["camera"],
+                        "timings_ms": {"stage_open": self.open_ms, "extract": timings["extract"],
+                                       "upload": self.upload_ms, "passes": timings["passes"],
+                                       **({"frame": timings["frame"]} if "frame" in timings else {})}})
+        return out
+
+    def close(self) -> None:
+        self.session.close()
+
+
+def commit_frame(folder: Path, writer: AovWriter, frame: RenderedFrame, padding: int) -> dict:
+    """Write a frame's files under temporary names, then its manifest (the files' sizes and
+    digests), and move them all into place, the manifest last: a frame whose manifest is in
+    place is complete. Returns the frame's record for the summary."""
+    manifest_name = frame_manifest_name(frame.number, padding)
+    with Staging(folder) as staging:
+        files = writer.write(frame.files, staging)
+        temps = {str(final.relative_to(folder)): temp for temp, final in staging.pending()}
+        described = [{**f, "bytes": temps[f["file"]].stat().st_size,
+                      "digest": file_digest(temps[f["file"]])} for f in files]
+        record = {"frame": frame.number, "status": "done", "manifest": manifest_name,
+                  **frame.record, "files": described}
+        with open(staging.temp_path(manifest_name), "w") as fh:
+            json.dump({**record, "warnings": frame.warnings}, fh, indent=2)
+        staging.commit()
+    return {**record, "warnings": frame.warnings}

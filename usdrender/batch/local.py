@@ -1,0 +1,96 @@
+"""--workers N: local worker processes, each with its own EGL context and its own FrameRenderer
+(stage opened and scene uploaded once per process), taking frames from one queue as they
+become free. Each worker commits the frames it renders; the parent keeps the summary. A worker
+that dies has its frame tried once more by a fresh pool; a frame that fails twice is failed."""
+
+from __future__ import annotations
+
+import multiprocessing
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+
+from usdrender import log
+from usdrender.batch.run import failed_record
+from usdrender.errors import InputError, UsdRenderError
+
+_renderer = None  # the worker process's FrameRenderer
+
+
+def _start(req) -> None:
+    from usdrender.memory import tune_for_batch
+
+    global _renderer
+    tune_for_batch()
+    log.begin_render()
+    _renderer = None
+    try:
+        from usdrender.batch.frame import FrameRenderer
+
+        _renderer = FrameRenderer(req)
+    except UsdRenderError as exc:  # reported with the first frame this worker takes
+        _renderer = exc
+
+
+def render_and_commit(t: float) -> dict:
+    """In a worker: render frame ``t`` and commit it; the frame's record (or its failure)."""
+    from usdrender.batch.frame import commit_frame
+
+    renderer = _renderer
+    if isinstance(renderer, BaseException):
+        raise renderer
+    start = time.perf_counter()
+    try:
+        frame = renderer.render(t)
+        frame.warnings = log.new_warnings()
+        ms = (time.perf_counter() - start) * 1000
+        record = commit_frame(renderer.prepared.outdir, renderer.writer, frame,
+                              renderer.req.frame_padding)
+        record["timings_ms"]["frame"] = ms
+        record["header"] = renderer.summary(record)
+        return record
+    except (UsdRenderError, OSError) as exc:
+        return {**failed_record(t, renderer.req.frame_padding, exc), "warnings": log.new_warnings()}
+
+
+def run_local(req, prepared, batch, todo: list[float], progress) -> None:
+    """Keep one frame in flight per worker, so a dead worker costs only the frames then
+    rendering (each such frame is tried again by a fresh pool, twice at most)."""
+    context = multiprocessing.get_context("spawn")  # a fresh process: no inherited GL state
+    attempts = {t: 0 for t in todo}
+    queued = list(todo)
+    while queued:
+        with ProcessPoolExecutor(max_workers=req.workers, mp_context=context,
+                                 initializer=_start, initargs=(req,)) as pool:
+            futures: dict = {}
+            try:
+                while queued or futures:
+                    while queued and len(futures) < req.workers:
+                        t = queued.pop(0)
+                        attempts[t] += 1
+                        futures[pool.submit(render_and_commit, t)] = t
+                    done, _ = wait(futures, return_when=FIRST_COMPLETED)
+                    for future in done:
+                        t = futures.pop(future)
+                        _finish(req, batch, progress, t, future.result())
+            except BrokenProcessPool:
+                # a worker died (killed, out of memory): its frames go to a fresh pool
+                for t in futures.values():
+                    if attempts[t] >= 2:
+                        record = failed_record(t, req.frame_padding,
+                                               RuntimeError("its worker process died twice"))
+                        _finish(req, batch, progress, t, record)
+                    else:
+                        queued.insert(0, t)
+
+
+def _finish(req, batch, progress, t: float, record: dict) -> None:
+    header = record.pop("header", None)
+    if header and not batch.header:
+        batch.header = header
+    batch.add(record)
+    progress.frame(t, record["status"], record.get("timings_ms", {}).get("frame"), record.get("error"))
+    if record["status"] == "failed":
+        log.warn(f"frame {t:g} failed: {record['error']}")
+        if req.fail_fast:
+            raise InputError(f"frame {t:g}: {record['error']}")

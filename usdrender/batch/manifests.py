@@ -1,0 +1,114 @@
+"""What a frame range leaves on disk besides the images:
+
+- ``render.NNNN.json`` per frame, written last, when every file of the frame is in place: the
+  files with their sizes and SHA-256 digests, the frame's timings and camera. A frame is complete
+  when its manifest is there and its files match it.
+- ``render.json``, the batch summary, rewritten atomically after every frame: the digests of
+  the stage, the pipeline and the settings, and per frame its status (done, failed, skipped),
+  time and error.
+``--resume`` trusts a frame only when its manifest's files are all there with their sizes and
+digests, and refuses a folder whose summary names another stage, pipeline or settings."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from usdrender.errors import InputError
+from usdrender.frames import frame_suffix
+
+SUMMARY = "render.json"
+
+
+def frame_manifest_name(number: float, padding: int) -> str:
+    return f"render.{frame_suffix(number, padding)}.json"
+
+
+def file_digest(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return "sha256:" + h.hexdigest()
+
+
+def describe_files(folder: Path, files: list[dict]) -> list[dict]:
+    """The records of written files with their sizes and digests (paths relative to folder)."""
+    out = []
+    for record in files:
+        path = folder / record["file"]
+        out.append({**record, "bytes": path.stat().st_size, "digest": file_digest(path)})
+    return out
+
+
+def write_json_atomic(path: Path, data: dict) -> None:
+    """Write under a temporary name in the same folder, then rename: readers see the old file
+    or the new one, never half of one."""
+    temp = path.with_name(f".{path.name}.partial-{os.getpid()}")
+    with open(temp, "w") as fh:
+        json.dump(data, fh, indent=2)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(temp, path)
+
+
+def frame_is_complete(folder: Path, manifest_name: str) -> bool:
+    """The manifest exists and every file it lists is there with its size and digest."""
+    path = folder / manifest_name
+    try:
+        manifest = json.loads(path.read_text())
+        for record in manifest["files"]:
+            file = folder / record["file"]
+            if file.stat().st_size != record["bytes"] or file_digest(file) != record["digest"]:
+                return False
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+    return True
+
+
+@dataclass(frozen=True)
+class Digests:
+    """What must match for --resume to trust frames already in a folder."""
+
+    stage: str
+    pipeline: str
+    settings: str
+
+    def as_dict(self) -> dict:
+        return {"stage": self.stage, "pipeline": self.pipeline, "settings": self.settings}
+
+
+def settings_digest(settings: dict) -> str:
+    canonical = json.dumps(settings, sort_keys=True, separators=(",", ":"), default=str)
+    return "sha256:" + hashlib.sha256(canonical.encode()).hexdigest()
+
+
+def stage_digest(path: str) -> str:
+    """The root layer's bytes (sublayers and references are not followed)."""
+    try:
+        return file_digest(Path(path))
+    except OSError:
+        return "missing"
+
+
+def check_resume(folder: Path, digests: Digests, force: bool) -> dict | None:
+    """The folder's previous summary, when --resume may trust its frames; None when there is
+    none. Raises (exit 2) naming what differs, unless ``force``."""
+    path = folder / SUMMARY
+    if not path.is_file():
+        return None
+    try:
+        previous = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    old = previous.get("digests") or {}
+    differs = [name for name, value in digests.as_dict().items() if old.get(name) != value]
+    if differs and not force:
+        names = " and ".join(differs)
+        raise InputError(f"{folder}: --resume: the {names} differ{'s' if len(differs) == 1 else ''} "
+                         f"from the render already in this folder ({SUMMARY}); use --force to "
+                         "render over it anyway")
+    return previous

@@ -1,0 +1,164 @@
+"""Running a frame range: serially on this process (file writing overlaps the next frame's
+render on a writer thread), on local worker processes (--workers N), or on Dask workers
+(--scheduler). Every frame is committed on its own as it completes; render.json, the summary, is
+rewritten after each one."""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from usdrender import log
+from usdrender.batch.frame import FrameRenderer, commit_frame
+from usdrender.batch.manifests import (
+    SUMMARY,
+    Digests,
+    check_resume,
+    frame_is_complete,
+    frame_manifest_name,
+    settings_digest,
+    stage_digest,
+    write_json_atomic,
+)
+from usdrender.batch.progress import make_progress
+from usdrender.errors import UsdRenderError
+
+WRITE_QUEUE = 2  # frames read back and waiting for the writer: bounds memory
+
+
+def digests(req, prepared) -> Digests:
+    settings = {k: getattr(req, k) for k in (
+        "camera", "resolution", "frame_padding", "headlight", "display", "view", "purposes",
+        "load_payloads", "settings", "conform", "variants", "strict")}
+    return Digests(stage_digest(req.stage), prepared.pipeline.digest, settings_digest(settings))
+
+
+@dataclass
+class Batch:
+    """The summary of a frame range, kept in memory and rewritten to render.json."""
+
+    folder: Path
+    req: object
+    digests: Digests
+    times: list[float]
+    records: dict[float, dict] = field(default_factory=dict)
+    header: dict = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+    def add(self, record: dict) -> None:
+        self.records[record["frame"]] = record
+        self.warnings += [w for w in record.pop("warnings", []) if w not in self.warnings]
+        self.write()
+
+    def counts(self) -> dict:
+        statuses = [r["status"] for r in self.records.values()]
+        return {"requested": len(self.times), "done": statuses.count("done"),
+                "failed": statuses.count("failed"), "skipped": statuses.count("skipped")}
+
+    def as_dict(self) -> dict:
+        frames = [self.records[t] for t in self.times if t in self.records]
+        done = [r for r in frames if r["status"] in ("done", "skipped")]
+        files = [f for r in done for f in r.get("files", [])]
+        files += [{"file": r["manifest"]} for r in done] + [{"file": SUMMARY}]
+        return {**self.header, "digests": self.digests.as_dict(), "frame_counts": self.counts(),
+                "frames": frames, "files": files, "warnings": self.warnings}
+
+    def write(self) -> None:
+        write_json_atomic(self.folder / SUMMARY, self.as_dict())
+
+
+def failed_record(number: float, padding: int, error: BaseException) -> dict:
+    return {"frame": number, "status": "failed", "manifest": frame_manifest_name(number, padding),
+            "error": str(error) if isinstance(error, UsdRenderError) else
+            f"{type(error).__name__}: {error}"}
+
+
+def render_range(req, prepared) -> dict:
+    """Render every frame of ``prepared.times`` into the output folder (see the module doc)."""
+    from usdrender.batch.lock import FolderLock
+
+    folder = Path(prepared.outdir)
+    with FolderLock(folder):
+        batch = Batch(folder, req, digests(req, prepared), list(prepared.times))
+        todo = list(batch.times)
+        if req.resume:
+            previous = check_resume(folder, batch.digests, req.force)
+            old = {r["frame"]: r for r in (previous or {}).get("frames", [])}
+            for t in list(todo):
+                name = frame_manifest_name(t, req.frame_padding)
+                if frame_is_complete(folder, name):
+                    record = {**old.get(t, {"frame": t, "manifest": name}), "status": "skipped"}
+                    batch.records[t] = record
+                    todo.remove(t)
+        progress = make_progress(req.progress, len(batch.times))
+        progress.start()
+        for t in batch.records:
+            progress.frame(t, "skipped")
+        try:
+            if req.scheduler:
+                from usdrender.batch.distributed import run_distributed
+
+                run_distributed(req, prepared, batch, todo, progress)
+            elif req.workers > 1:
+                from usdrender.batch.local import run_local
+
+                run_local(req, prepared, batch, todo, progress)
+            else:
+                run_serial(req, prepared, batch, todo, progress)
+        finally:
+            progress.finish()
+            progress.close()
+        batch.write()
+        return batch.as_dict()
+
+
+def run_serial(req, prepared, batch: Batch, todo: list[float], progress) -> None:
+    """Frames in order on this process; a writer thread commits each frame while the next one
+    renders (OpenImageIO releases the GIL while it compresses)."""
+    renderer = FrameRenderer(req, prepared)
+    pending: queue.Queue = queue.Queue(maxsize=WRITE_QUEUE)
+    errors: list[BaseException] = []
+
+    def write_frames() -> None:
+        while (item := pending.get()) is not None:
+            frame, ms = item
+            try:
+                record = commit_frame(batch.folder, renderer.writer, frame, req.frame_padding)
+                record["timings_ms"]["frame"] = ms
+                batch.add(record)
+                progress.frame(frame.number, "done", ms)
+            except BaseException as exc:  # noqa: BLE001  (handed to the main thread)
+                errors.append(exc)
+                return
+
+    writer = threading.Thread(target=write_frames, name="usdrender-writer", daemon=True)
+    writer.start()
+    try:
+        for t in todo:
+            if errors:
+                break
+            start = time.perf_counter()
+            try:
+                frame = renderer.render(t)
+            except (UsdRenderError, OSError) as exc:
+                if req.fail_fast:
+                    raise
+                batch.add(failed_record(t, req.frame_padding, exc))
+                progress.frame(t, "failed", error=batch.records[t]["error"])
+                log.warn(f"frame {t:g} failed: {batch.records[t]['error']}")
+                continue
+            frame.warnings = log.new_warnings()
+            ms = (time.perf_counter() - start) * 1000
+            if not batch.header:
+                batch.header = renderer.summary({**frame.record, "timings_ms": {
+                    **frame.record["timings_ms"], "frame": ms}})
+            pending.put((frame, ms))
+    finally:
+        pending.put(None)
+        writer.join()
+        renderer.close()
+    if errors:
+        raise errors[0]
