@@ -6,6 +6,7 @@
 #include "common/brdf.glsl"
 #include "common/lights.glsl"
 #include "common/ambient.glsl"
+#include "common/ibl.glsl"
 #include "common/fragment_input.glsl"
 
 uniform vec3 u_camera_position;
@@ -18,5 +19,6 @@ void main() {
     if (is_transparent(material)) discard;
     Surface s = fragment_surface(N);
     if (cut_out(s)) discard;
-    out_color = vec4(shade(s, u_camera_position) + ambient_term(s), 1.0);
+    vec3 dome = dome_light(prepare_shading(s, normalize(u_camera_position - s.position)), 1.0);
+    out_color = vec4(shade(s, u_camera_position) + ambient_term(s) + dome, 1.0);
 }

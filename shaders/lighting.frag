@@ -9,16 +9,20 @@
 #include "common/lights.glsl"
 #include "common/deferred.glsl"
 #include "common/ambient.glsl"
+#include "common/ibl.glsl"
 
 uniform vec3 u_camera_position;
 out vec4 out_color;
 
 void main() {
+    ivec2 px = ivec2(gl_FragCoord.xy);
     Surface s;
-    if (!gbuffer_surface(ivec2(gl_FragCoord.xy), s)) {
-        out_color = vec4(0.0);
+    if (!gbuffer_surface(px, s)) {
+        out_color = vec4(dome_background_at(u_inverse_view_projection, u_size, gl_FragCoord.xy), 0.0);
         return;
     }
-    vec3 ambient = ambient_term(s) * occlusion_at(ivec2(gl_FragCoord.xy));
+    float ao = occlusion_at(px);
+    vec3 V = normalize(u_camera_position - s.position);
+    vec3 ambient = ambient_term(s) * ao + dome_light(prepare_shading(s, V), ao);
     out_color = vec4(shade(s, u_camera_position) + ambient, 1.0);
 }

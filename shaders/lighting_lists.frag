@@ -1,6 +1,6 @@
 #version 430
 // Deferred lighting from per-cell light lists (tiled and clustered modes, and the benchmark's
-// floor): emission, ambient and distant lights once per pixel, then only the sphere lights listed for
+// floor): emission, ambient, the domes and distant lights once per pixel, then only the sphere lights listed for
 // this pixel's cell, each tested against the pixel before it is shaded. With VOLUMES the
 // sphere lights were already summed by the light-volume draw into u_accumulated.
 // COUNT_ONLY writes the number of lights that reach the pixel instead (for k_mean); FLOOR
@@ -15,6 +15,7 @@
 #include "common/deferred.glsl"
 #include "common/light_grid.glsl"
 #include "common/ambient.glsl"
+#include "common/ibl.glsl"
 
 uniform vec3 u_camera_position;
 #if VOLUMES
@@ -26,12 +27,13 @@ void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
     Surface s;
     if (!gbuffer_surface(px, s)) {
-        out_color = vec4(0.0);
+        out_color = vec4(dome_background_at(u_inverse_view_projection, u_size, gl_FragCoord.xy), 0.0);
         return;
     }
+    float ao = occlusion_at(px);
 #if VOLUMES
     vec3 V = normalize(u_camera_position - s.position);
-    vec3 ambient = ambient_term(s) * occlusion_at(px);
+    vec3 ambient = ambient_term(s) * ao + dome_light(prepare_shading(s, V), ao);
     out_color = vec4(shade_distant(s, V) + ambient + texelFetch(u_accumulated, px, 0).rgb, 1.0);
 #else
     float depth = -(u_view * vec4(s.position, 1.0)).z;
@@ -55,7 +57,7 @@ void main() {
     out_color = vec4(float(reached), 0.0, 0.0, 1.0);
 #else
     Shading p = prepare_shading(s, normalize(u_camera_position - s.position));
-    vec3 color = s.emissive + ambient_term(s) * occlusion_at(px);
+    vec3 color = s.emissive + ambient_term(s) * ao + dome_light(p, ao);
     uint distant = uint(u_distant_count);
     // one loop for the distant lights and the cell's list: a second copy of the BRDF in a
     // second loop costs llvmpipe about 16 ms a 1080p frame even when it runs no iteration

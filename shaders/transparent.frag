@@ -7,6 +7,7 @@
 #include "common/brdf.glsl"
 #include "common/lights.glsl"
 #include "common/ambient.glsl"
+#include "common/ibl.glsl"
 #include "common/fragment_input.glsl"
 
 uniform vec3 u_camera_position;
@@ -18,6 +19,7 @@ void main() {
     if (!is_transparent(material)) discard;
     Surface s = fragment_surface(N);
     float alpha = clamp(s.opacity, 0.0, 1.0);
-    vec3 radiance = shade(s, u_camera_position) + ambient_term(s);
+    vec3 dome = dome_light(prepare_shading(s, normalize(u_camera_position - s.position)), 1.0);
+    vec3 radiance = shade(s, u_camera_position) + ambient_term(s) + dome;
     out_color = vec4(radiance * alpha, alpha);
 }

@@ -304,30 +304,3 @@ def DistantLight "Sun" {
     assert (two[..., 1] > 0).sum() > 10 * (one[..., 1] > 0).sum()  # 4x focal length zooms in
     assert two[16, 16, 0] == pytest.approx(4 * one[16, 16, 0], rel=2e-3)
     assert manifest["frames"][1]["camera"]["focal_length"] == 100
-
-
-def test_dome_light_is_a_uniform_sky(render_to, stage_dir):
-    body = '''
-def Camera "Cam" {
-    double3 xformOp:translate = (0, 0, 5)
-    uniform token[] xformOpOrder = ["xformOp:translate"]
-}
-def Scope "Looks" {''' + preview_material("White", diffuseColor="(0.8, 0.8, 0.8)") + '''}
-def Mesh "Quad" (prepend apiSchemas = ["MaterialBindingAPI"]) {
-    int[] faceVertexCounts = [4]
-    int[] faceVertexIndices = [0, 1, 2, 3]
-    point3f[] points = [(-9, -9, 0), (9, -9, 0), (9, 9, 0), (-9, 9, 0)]
-    uniform token subdivisionScheme = "none"
-    rel material:binding = </Looks/White>
-}
-def DomeLight "Sky" {
-    float inputs:intensity = 2
-    color3f inputs:color = (0.5, 0.25, 0.125)
-}
-'''
-    out, manifest = render_to(write_stage(stage_dir, body), pipeline="deferred_basic",
-                              resolution="16x16")
-    assert not any("no lights" in w or "DomeLight" in w for w in manifest["warnings"])
-    lit = channels_by_name(out / "lighting.exr", RGB)
-    # a uniform sky of radiance L lights a Lambert surface to albedo * L, whatever its normal
-    np.testing.assert_allclose(lit, np.broadcast_to([0.8, 0.4, 0.2], lit.shape), rtol=2e-3)

@@ -11,7 +11,15 @@ from rich.table import Table
 from usdrender import log
 from usdrender.scene import extract_scene, open_stage, resolve_time
 from usdrender.scene.render_settings import read_render_settings
-from usdrender.scene.types import DISTANT
+from usdrender.scene.types import DISTANT, Dome
+
+
+def dome_info(dome: Dome) -> dict:
+    """A DomeLight as `info` shows it: its texture (None: a uniform sky), layout and size."""
+    return {"path": dome.path, "texture": dome.texture,
+            "format": dome.format if dome.texture else None,
+            "resolution": list(dome.resolution) if dome.resolution else None,
+            "radiance": list(dome.radiance)}
 
 
 def stage_info(path: str, load_payloads: bool = True) -> dict:
@@ -31,6 +39,7 @@ def stage_info(path: str, load_payloads: bool = True) -> dict:
         "cameras": [str(p.GetPath()) for p in prims if p.IsA(UsdGeom.Camera)],
         "lights": [{"path": light.path, "kind": "distant" if light.kind == DISTANT else "sphere",
                     "radiant": light.radiant} for light in scene.lights],
+        "domes": [dome_info(d) for d in scene.domes],
         "materials": [m.path for m in scene.materials if not m.is_fallback],
         # UsdPreviewSurface input -> the primvar it reads, for the readers that reach the
         # vertex data (the others are in "skipped")
@@ -62,6 +71,10 @@ def print_info(path: str, as_json: bool, load_payloads: bool = True) -> dict:
     table.add_row("up axis / metersPerUnit", f"{info['up_axis']} / {info['meters_per_unit']}")
     table.add_row("cameras", ", ".join(info["cameras"]) or "none (the stage is framed)")
     table.add_row("lights", ", ".join(f"{x['path']} ({x['kind']})" for x in info["lights"]))
+    if info["domes"]:
+        table.add_row("domes", "\n".join(
+            f"{d['path']}: {d['texture']} ({d['format']}, {d['resolution'][0]}x{d['resolution'][1]})"
+            if d["texture"] else f"{d['path']}: uniform sky" for d in info["domes"]))
     table.add_row("materials", str(len(info["materials"])))
     if info["primvar_readers"]:
         table.add_row("primvar readers", "\n".join(

@@ -1,6 +1,7 @@
-// A constant ambient ("dome") term: a uniform dome of radiance A gives a Lambert surface the
-// irradiance pi * A, which it reflects as albedo * A. Diffuse only (no ambient specular);
-// metals get none. The occlusion input (SSAO) multiplies this term and nothing else.
+// The pipeline's ``ambient`` option, kept for experiments: a uniform radiance A that a Lambert
+// surface reflects as albedo * A. Diffuse only (no ambient specular); metals get none. The
+// occlusion input (SSAO) multiplies this term and the domes' (common/ibl.glsl), nothing else.
+// A stage's DomeLights are not this term: they are image-based lighting (common/ibl.glsl).
 uniform vec3 u_ambient;
 
 vec3 ambient_term(Surface s) {

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import moderngl
 import numpy as np
 
+from usdrender.gpu.dome import DomeLighting
 from usdrender.gpu.materials import MaterialTextures
 from usdrender.scene import DISTANT, Scene
 from usdrender.scene.camera import camera_position, projection_matrix, view_matrix
@@ -139,6 +140,7 @@ class GpuScene:
         self.ctx = ctx
         self._bytes: dict[str, bytes] = {}
         self.textures = MaterialTextures(ctx, scene.texture_files)
+        self.dome = DomeLighting(ctx)  # the DomeLights' IBL: bound by every shading program
         self.update(scene)
 
     def _contents(self, scene: Scene) -> dict[str, bytes]:
@@ -175,6 +177,8 @@ class GpuScene:
             changed.append(name)
         if "materials" in changed:
             self.textures.prepare(scene)
+        if self.dome.update(scene):
+            changed.append("dome")
         self.draw_count = len(self._bytes["commands"]) // 20
         self.light_count = len(scene.lights)
         self.distant_count = int(np.count_nonzero(scene.lights.kind == DISTANT))
@@ -220,3 +224,4 @@ class GpuScene:
         for name in self.NAMES:
             getattr(self, name).release()
         self.textures.release()
+        self.dome.release()

@@ -8,13 +8,18 @@ import moderngl
 from usdrender.gpu.depth import CLEAR_DEPTH, DEPTH_FUNC
 from usdrender.gpu.shaders import program
 from usdrender.passes.base import Aov, Frame, RenderPass, ResourceDesc, draw_scene, shading_defines
+from usdrender.passes.dome_background import BACKGROUND_FIELD, DomeBackground
 from usdrender.passes.gbuffer import depth_aov
 from usdrender.passes.lighting import ShadingParams, apply_shading_uniforms, hdr_aov
 
 
+class ForwardParams(ShadingParams):
+    dome_background: bool = BACKGROUND_FIELD  # as lighting's
+
+
 class ForwardPass(RenderPass):
     type_name = "forward"
-    Params = ShadingParams
+    Params = ForwardParams
 
     def outputs(self) -> list[ResourceDesc]:
         return [ResourceDesc("lighting", 4, "f2"), ResourceDesc("forward.depth", 1, "f4", depth=True)]
@@ -30,10 +35,14 @@ class ForwardPass(RenderPass):
         self.vao = frame.scene.vertex_array(self.program)
         self.fbo = frame.ctx.framebuffer(color_attachments=[frame.textures["lighting"]],
                                          depth_attachment=frame.textures["forward.depth"])
+        self.background = DomeBackground(frame.ctx) if self.params.dome_background else None
 
     def execute(self, frame: Frame) -> None:
         self.fbo.use()
         self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=CLEAR_DEPTH)
+        if self.background:
+            self.background.draw(frame)
+        frame.stats["dome"] = frame.scene.dome.stats
         frame.ctx.enable_only(moderngl.DEPTH_TEST)
         frame.ctx.depth_func = DEPTH_FUNC
         apply_shading_uniforms(self.program, self.params, frame)

@@ -29,6 +29,7 @@ from usdrender.passes.base import (
     set_uniform,
     shading_defines,
 )
+from usdrender.passes.dome_background import BACKGROUND_FIELD
 from usdrender.passes.gbuffer import EXTENDED, TARGETS, bind_extended
 from usdrender.passes.light_grid import LightGrid
 from usdrender.passes.light_volumes import LightVolumes
@@ -52,7 +53,8 @@ class ShadingParams(PassParams):
         "R = sqrt(max(I) / cutoff), with a smooth window to 0 at R"))
 
     ambient: tuple[float, float, float] = Field(
-        (0.0, 0.0, 0.0), description="radiance of a uniform dome (diffuse only, see ambient.glsl)")
+        (0.0, 0.0, 0.0), description="uniform radiance, diffuse only, for experiments (ambient.glsl); "
+        "the stage's DomeLights light through common/ibl.glsl")
 
     @field_validator("ambient")
     @classmethod
@@ -67,6 +69,7 @@ class LightingParams(ShadingParams):
     tile_size: int = Field(16, ge=4, le=128, description="tile side in pixels (tiled, clustered)")
     slices: int = Field(16, ge=2, le=128, description="exponential depth slices (clustered)")
     occlusion: str | None = Field(None, description="AO resource (ssao) for the ambient term")
+    dome_background: bool = BACKGROUND_FIELD
 
 
 def apply_shading_uniforms(prog, params: ShadingParams, frame: Frame) -> None:
@@ -76,12 +79,11 @@ def apply_shading_uniforms(prog, params: ShadingParams, frame: Frame) -> None:
     set_uniform(prog, "u_shininess", params.shininess)
     set_uniform(prog, "u_specular_strength", params.specular_strength)
     set_uniform(prog, "u_camera_position", tuple(float(c) for c in frame.camera.position))
-    # the dome is a light too: the camera's exposure scales it like the others
+    # the ambient is a light too: the camera's exposure scales it like the others
     exposure = frame.scene.scene.camera.exposure_scale
-    # a stage's DomeLight adds to the pipeline's ambient: both are a uniform sky
-    dome = frame.scene.scene.dome
-    set_uniform(prog, "u_ambient", tuple((float(a) + float(d)) * exposure
-                                         for a, d in zip(params.ambient, dome, strict=True)))
+    set_uniform(prog, "u_ambient", tuple(float(a) * exposure for a in params.ambient))
+    frame.scene.dome.bind(prog)
+    set_uniform(prog, "u_dome_background", bool(getattr(params, "dome_background", False)))
 
 
 def hdr_aov(name: str, frame: Frame, texture: str) -> Aov:
@@ -176,6 +178,7 @@ class LightingPass(RenderPass):
         if self.params.occlusion:
             frame.textures[self.params.occlusion].use(len(TARGETS) + 1)
             set_uniform(prog, "u_occlusion", len(TARGETS) + 1)
+        frame.stats["dome"] = frame.scene.dome.stats
         (target or self.fbo).use()
         frame.ctx.enable_only(moderngl.NOTHING)
         frame.scene.bind_storage()

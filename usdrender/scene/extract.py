@@ -14,8 +14,9 @@ from pxr import Tf, Usd, UsdGeom, UsdLux, UsdShade
 from usdrender import log
 from usdrender.errors import InputError
 from usdrender.scene.camera import extract_camera, framing_camera, view_direction
+from usdrender.scene.dome import extract_dome, is_dome
 from usdrender.scene.implicit import extract_implicit, is_implicit, primvar_color
-from usdrender.scene.lights import dome_radiance, drop_invalid, extract_light, headlight
+from usdrender.scene.lights import drop_invalid, extract_light, headlight
 from usdrender.scene.materials import MaterialTable
 from usdrender.scene.meshes import MeshArrays, extract_meshes
 from usdrender.scene.texture_files import TextureFiles
@@ -112,7 +113,7 @@ class _Walker:
         self.skipped: dict[str, int] = {}
         self.subdivided: list[str] = []
         self.instanced_lights = 0
-        self.dome = (0.0, 0.0, 0.0)
+        self.domes = []
         self.authored_names: dict = {}  # mesh prim path -> its authored property names
 
     def world(self, prim: Usd.Prim) -> np.ndarray:
@@ -158,9 +159,10 @@ class _Walker:
                     np.matmul(self.world(prim) @ root_inv, frame)
                 self.add_mesh(prim, instances, proxies)
             elif prim.HasAPI(UsdLux.LightAPI):
-                if top_level and prim.IsA(UsdLux.DomeLight):
-                    self.dome = tuple(a + b for a, b in zip(self.dome, dome_radiance(
-                        prim, self.time), strict=True))
+                if top_level and is_dome(prim):
+                    dome = extract_dome(prim, self.time, self.world(prim), self.materials.files)
+                    if dome is not None:
+                        self.domes.append(dome)
                 elif top_level:
                     light = extract_light(prim, self.time, self.xforms)
                     if light is not None:
@@ -348,7 +350,7 @@ def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = Non
     else:
         cam = framing_camera(*bounds, up_axis)
     lights = list(drop_invalid(LightSet.from_lights(walker.lights)))
-    lit = bool(lights) or any(c > 0.0 for c in walker.dome)
+    lit = bool(lights) or any(dome.emits for dome in walker.domes)
     if not lit and not force_headlight:
         log.warn("stage has no lights; using a camera headlight (--headlight forces it)")
     if force_headlight or not lit:
@@ -363,5 +365,5 @@ def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = Non
     scene = Scene(meshes, walker.materials.materials, LightSet.from_lights(lights), cam, bounds,
                   metadata)
     scene.texture_files = walker.materials.files
-    scene.dome = walker.dome
+    scene.domes = tuple(walker.domes)
     return scene

@@ -49,18 +49,6 @@ def _emission(light: UsdLux.LightAPI, time: Usd.TimeCode) -> tuple[float, tuple[
     return intensity * 2.0**exposure, tuple(float(c) for c in color)
 
 
-def dome_radiance(prim: Usd.Prim, time: Usd.TimeCode) -> tuple[float, float, float]:
-    """A DomeLight as a uniform sky of radiance intensity * 2^exposure * color (diffuse only,
-    through the lighting's ambient term); an environment texture on it is not read."""
-    api = UsdLux.LightAPI(prim)
-    scale, color = _emission(api, time)
-    texture = UsdLux.DomeLight(prim).GetTextureFileAttr().Get(time)
-    if texture is not None and texture.path:
-        log.warn(f"{prim.GetPath()}: DomeLight texture {texture.path} is not read; the dome is "
-                 "drawn as a uniform sky of its color and intensity")
-    return tuple(float(c) * scale for c in color)
-
-
 def extract_light(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.XformCache) -> Light | None:
     path = str(prim.GetPath())
     api = UsdLux.LightAPI(prim)

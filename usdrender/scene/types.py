@@ -185,6 +185,33 @@ class Camera:
 
 
 @dataclass
+class Dome:
+    """A UsdLux DomeLight: the environment at infinity, lit from its texture or, without one,
+    a uniform sky of its colour (usdrender.scene.dome; the IBL is docs/lights.md's)."""
+
+    path: str
+    radiance: tuple[float, float, float]  # intensity * 2^exposure * color (* blackbody)
+    rotation: np.ndarray  # (3, 3) dome-to-world, column vectors, poleAxis included
+    diffuse: float = 1.0  # inputs:diffuse and inputs:specular multipliers
+    specular: float = 1.0
+    texture: str | None = None  # the resolved file, None: a uniform sky
+    format: str = "latlong"  # the texture's layout (automatic resolved; usdrender.scene.envmap)
+    image: object = None  # usdrender.scene.texture_files.TextureImage, decoded once per run
+
+    @property
+    def resolution(self) -> tuple[int, int] | None:
+        """The texture's width and height in pixels."""
+        if self.image is None:
+            return None
+        h, w = self.image.pixels.shape[:2]
+        return int(w), int(h)
+
+    @property
+    def emits(self) -> bool:
+        return max(self.radiance) > 0.0 and max(self.diffuse, self.specular) > 0.0
+
+
+@dataclass
 class Scene:
     meshes: list[Mesh]
     materials: list[Material]
@@ -193,7 +220,7 @@ class Scene:
     bounds: tuple[np.ndarray, np.ndarray]  # world-space min, max
     metadata: dict = field(default_factory=dict)
     texture_files: object = None  # usdrender.scene.texture_files.TextureFiles, decoded images
-    dome: tuple[float, float, float] = (0.0, 0.0, 0.0)  # DomeLight radiance, a uniform sky
+    domes: tuple[Dome, ...] = ()  # the stage's DomeLights, summed by the lighting
 
     @property
     def triangle_count(self) -> int:

@@ -1,0 +1,88 @@
+// The stage's DomeLights as image-based lighting (usdrender/gpu/dome.py, docs/lights.md):
+// - diffuse: irradiance from 9 SH coefficients (Ramamoorthi & Hanrahan 2001), already convolved
+//   with the clamped cosine, scaled and in world space;
+// - specular: the split sum (Karis 2013), a lat-long GGX mip chain (level k prefiltered at
+//   roughness k / max_lod) times the BRDF table of brdf.glsl's lobe (gpu/brdf_lut.py), for the
+//   base lobe and the clearcoat;
+// - occlusion: the AO resource scales the diffuse, and gives the specular Lagarde &
+//   de Rousiers' (2014) occlusion; the material's occlusion scales both, as in Storm.
+// Needs brdf.glsl (Shading, PI) and latlong.glsl; the textures are bound by DomeLighting.bind.
+#include "common/latlong.glsl"
+#include "common/view_ray.glsl"
+
+#ifndef BLINN_PHONG
+#define BLINN_PHONG 0
+#endif
+
+uniform bool u_dome_enabled;
+uniform vec3 u_dome_sh[9];
+uniform mat3 u_dome_world_to_env;   // the maps are stored in the first textured dome's frame
+uniform float u_dome_specular_scale;
+uniform float u_dome_max_lod;
+uniform sampler2D u_dome_environment;  // lat-long radiance, mipmapped (the background)
+uniform sampler2D u_dome_prefiltered;  // the GGX chain
+uniform sampler2D u_dome_brdf;         // A, B, C at (n.v, roughness)
+
+vec3 dome_irradiance(vec3 n) {
+    // the basis of usdrender/scene/envmap.py's sh9_basis, in its order
+    vec3 e = 0.28209479177 * u_dome_sh[0]
+           + 0.48860251190 * (u_dome_sh[1] * n.y + u_dome_sh[2] * n.z + u_dome_sh[3] * n.x)
+           + 1.09254843059 * (u_dome_sh[4] * (n.x * n.y) + u_dome_sh[5] * (n.y * n.z)
+                              + u_dome_sh[7] * (n.x * n.z))
+           + 0.31539156525 * u_dome_sh[6] * (3.0 * n.z * n.z - 1.0)
+           + 0.54627421529 * u_dome_sh[8] * (n.x * n.x - n.y * n.y);
+    return max(e, vec3(0.0));
+}
+
+// Radiance along a world direction, prefiltered for a GGX lobe of this roughness.
+vec3 dome_prefiltered(vec3 dir, float roughness) {
+    vec2 uv = latlong_uv(u_dome_world_to_env * dir);
+    return textureLod(u_dome_prefiltered, uv, roughness * u_dome_max_lod).rgb * u_dome_specular_scale;
+}
+
+// Lagarde & de Rousiers 2014 ("Moving Frostbite to PBR"), with alpha = roughness^2.
+float specular_occlusion(float n_dot_v, float ao, float roughness) {
+    float alpha = roughness * roughness;
+    return clamp(pow(n_dot_v + ao, exp2(-16.0 * alpha - 1.0)) - 1.0 + ao, 0.0, 1.0);
+}
+
+// The domes' radiance towards the viewer for a point prepared for shading; ``ao`` is the
+// screen-space occlusion (1 without one).
+vec3 dome_light(Shading p, float ao) {
+    if (!u_dome_enabled) return vec3(0.0);
+#if BLINN_PHONG
+    // the seed's model: a Lambert diffuse from the dome, no dome specular
+    return p.diffuse / PI * dome_irradiance(p.N) * ao;
+#else
+    vec3 lut = texture(u_dome_brdf, vec2(p.n_dot_e, p.roughness)).rgb;
+    vec3 diffuse = p.diffuse * dome_irradiance(p.N) * ((1.0 - p.f0) - (p.f90 - p.f0) * lut.b);
+    vec3 R = reflect(-p.V, p.N);
+    vec3 specular = dome_prefiltered(R, p.roughness) * (p.f0 * lut.r + p.f90 * lut.g);
+    if (p.coat > 0.0) {
+        vec2 coat = texture(u_dome_brdf, vec2(p.n_dot_e, p.coat_roughness)).rg;
+        specular += p.coat * dome_prefiltered(R, p.coat_roughness) * (p.coat_f0 * coat.r + coat.g);
+    }
+    float so = specular_occlusion(p.n_dot_e, ao, p.roughness);
+    return p.occlusion * (diffuse * ao + specular * so);
+#endif
+}
+
+// The dome seen directly where no geometry covers a pixel (alpha stays 0 = coverage). The
+// environment's mip level follows the pixel's angular footprint ``footprint`` (radians).
+uniform bool u_dome_background;
+
+vec3 dome_background(vec3 dir, float footprint) {
+    if (!(u_dome_enabled && u_dome_background)) return vec3(0.0);
+    float texels = footprint * float(textureSize(u_dome_environment, 0).x) / (2.0 * PI);
+    float lod = max(0.0, log2(max(texels, 1e-6)));
+    return textureLod(u_dome_environment, latlong_uv(u_dome_world_to_env * dir), lod).rgb *
+           u_dome_specular_scale;
+}
+
+// dome_background for a pixel of a camera given by its inverse view-projection.
+vec3 dome_background_at(mat4 inverse_view_projection, vec2 size, vec2 pixel) {
+    vec3 d = view_ray(inverse_view_projection, size, pixel);
+    vec3 dx = view_ray(inverse_view_projection, size, pixel + vec2(1.0, 0.0));
+    vec3 dy = view_ray(inverse_view_projection, size, pixel + vec2(0.0, 1.0));
+    return dome_background(d, max(length(dx - d), length(dy - d)));
+}

@@ -1,0 +1,233 @@
+"""The stage's DomeLights on the GPU, as image-based lighting (shaders/common/ibl.glsl).
+
+One object per GPU scene holds everything the shading programs read, and ``bind`` is the one
+call each of them makes:
+
+- the environment: every emitting dome summed into one lat-long (each scaled by its radiance
+  and ``inputs:specular``; an untextured dome adds its colour), stored in the frame of the
+  first textured dome so that one dome is never resampled; mipmapped, it is the background;
+- the GGX chain: the environment prefiltered on the GPU (dome_prefilter.comp), level k at
+  roughness k / (levels - 1), the coarsest level 16 texels wide;
+- the BRDF table of brdf.glsl's lobe (gpu/brdf_lut.py, made once per process);
+- 9 SH coefficients of the domes' irradiance in world space (each dome scaled by its radiance
+  and ``inputs:diffuse``), from each texture's coefficients rotated by its dome's transform.
+
+The maps are rebuilt only when the domes' textures, formats, relative orientations or relative
+colours change: a render's frames reuse them, and a single dome that turns or brightens over
+the frames only changes uniforms (its rotation, its scale and the rotated SH)."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+from usdrender.gpu.brdf_lut import brdf_lut
+from usdrender.gpu.shaders import compute
+from usdrender.scene.envmap import (
+    SH_COSINE,
+    SH_Y0,
+    radiance_rgb,
+    rotate_latlong,
+    sh9_project,
+    sh9_rotation,
+    to_latlong,
+)
+from usdrender.scene.types import Dome, Scene
+
+DOME_FIRST_UNIT = 40  # three units (environment, GGX chain, BRDF table), clear of the materials'
+PREFILTER_SAMPLES = 128
+MIN_LEVEL_WIDTH = 16  # the roughest level still resolves a lobe of roughness 1
+PREFILTER_WIDTHS = (512, 1024)  # the chain's first level: at least 6 roughness levels
+UNIFORM_WIDTH = 32  # the environment of untextured domes only (constant)
+MAX_ENVIRONMENT_WIDTH = 8192
+SH_CONSTANT = SH_Y0 * 4.0 * math.pi  # band-0 coefficient of a unit constant
+
+
+@dataclass
+class _Source:
+    """A dome texture converted once per run: lat-long radiance and its SH coefficients."""
+
+    latlong: np.ndarray  # (H, W, 3) float32
+    sh: np.ndarray  # (9, 3) in the dome's own frame
+
+
+def _halve(image: np.ndarray) -> np.ndarray:
+    h, w = image.shape[0] // 2 * 2, image.shape[1] // 2 * 2
+    return image[:h, :w].reshape(h // 2, 2, w // 2, 2, -1).mean(axis=(1, 3))
+
+
+def _source(dome: Dome) -> _Source:
+    latlong = to_latlong(radiance_rgb(dome.image.pixels, dome.image.eight_bit), dome.format)
+    while latlong.shape[1] > MAX_ENVIRONMENT_WIDTH:
+        latlong = _halve(latlong)
+    latlong = np.ascontiguousarray(latlong, dtype=np.float32)
+    return _Source(latlong, sh9_project(latlong))
+
+
+def _key_array(a: np.ndarray) -> tuple:
+    return tuple(np.round(np.asarray(a, dtype=np.float64), 9).ravel().tolist())
+
+
+class DomeLighting:
+    def __init__(self, ctx: moderngl.Context):
+        self.ctx = ctx
+        self._sources: dict[tuple[str, str], _Source] = {}
+        self._key: tuple | None = None
+        self._program: moderngl.ComputeShader | None = None
+        self.lut = self._constant_map(np.zeros(3))  # the BRDF table once a dome needs it
+        self._lut_ready = False
+        self.environment = self._constant_map(np.zeros(3))
+        self.prefiltered = self._constant_map(np.zeros(3))
+        self.enabled = True  # bench frame turns the domes off to time them
+        self.active = False  # the scene has an emitting dome
+        self.sh = np.zeros((9, 3))
+        self.world_to_env = np.eye(3)
+        self.specular_scale = 0.0
+        self.max_lod = 0.0
+        self.stats: dict = {"domes": 0}
+
+    # -- per frame ---------------------------------------------------------------------------
+    def update(self, scene: Scene) -> bool:
+        """Follow the scene's domes; True when the maps were rebuilt (not once per frame)."""
+        domes = [d for d in scene.domes if d.emits]
+        self.active = bool(domes)
+        if not domes:
+            self.stats = {"domes": 0}
+            return False
+        textured = [d for d in domes if d.image is not None]
+        frame = textured[0].rotation if textured else np.eye(3)
+        specular = [np.asarray(d.radiance) * d.specular for d in domes]
+        scale = max(float(s.max()) for s in specular) or 1.0
+        parts = tuple((d.texture, d.format, _key_array(frame.T @ d.rotation) if d.image is not None
+                       else (), _key_array(s / scale)) for d, s in zip(domes, specular, strict=True))
+        rebuilt = parts != self._key
+        if rebuilt:
+            self._build(domes, frame, [s / scale for s in specular])
+            self._key = parts
+        exposure = scene.camera.exposure_scale
+        self.world_to_env = frame.T
+        self.specular_scale = scale * exposure
+        self.sh = self._irradiance_sh(domes) * SH_COSINE[:, None] * exposure
+        self.stats["domes"] = len(domes)
+        return rebuilt
+
+    def _irradiance_sh(self, domes: list[Dome]) -> np.ndarray:
+        sh = np.zeros((9, 3))
+        for dome in domes:
+            weight = np.asarray(dome.radiance) * dome.diffuse
+            if dome.image is None:
+                sh[0] += SH_CONSTANT * weight
+            else:
+                local = self._source_for(dome).sh
+                sh += (sh9_rotation(dome.rotation) @ local) * weight
+        return sh
+
+    def _source_for(self, dome: Dome) -> _Source:
+        key = (dome.texture, dome.format)
+        if key not in self._sources:
+            self._sources[key] = _source(dome)
+        return self._sources[key]
+
+    # -- the maps ----------------------------------------------------------------------------
+    def _build(self, domes: list[Dome], frame: np.ndarray, colours: list[np.ndarray]) -> None:
+        start = time.perf_counter()
+        if not self._lut_ready:
+            lut = brdf_lut()
+            self.lut.release()
+            self.lut = self.ctx.texture(lut.shape[1::-1], 3, lut.tobytes(), dtype="f4")
+            self.lut.repeat_x = self.lut.repeat_y = False
+            self._lut_ready = True
+        sources = [self._source_for(d) if d.image is not None else None for d in domes]
+        widths = [s.latlong.shape[1] for s in sources if s is not None]
+        width = max(widths) if widths else UNIFORM_WIDTH
+        height = max(1, width // 2)
+        env = np.zeros((height, width, 3), dtype=np.float32)
+        for dome, source, colour in zip(domes, sources, colours, strict=True):
+            if source is None:
+                env += colour.astype(np.float32)
+                continue
+            relative = frame.T @ dome.rotation  # env-from-dome
+            image = source.latlong
+            if not (np.allclose(relative, np.eye(3), atol=1e-9) and image.shape[:2] == (height, width)):
+                image = rotate_latlong(image, relative, width, height)
+            env += image * colour.astype(np.float32)
+        self.environment.release()
+        self.environment = self.ctx.texture((width, height), 3, np.ascontiguousarray(env).tobytes(),
+                                            dtype="f4")
+        self.environment.build_mipmaps()
+        self._latlong_sampler(self.environment)
+        first = UNIFORM_WIDTH if not widths else int(np.clip(
+            2 ** math.ceil(math.log2(width)), *PREFILTER_WIDTHS))
+        self.prefiltered.release()
+        self.prefiltered = self._prefilter(first)
+        self.stats = {
+            "domes": len(domes),
+            "textures": [{"dome": d.path, "file": d.texture, "format": d.format,
+                          "resolution": list(d.resolution)} for d in domes if d.image is not None],
+            "environment": [width, height],
+            "prefiltered": [first, first // 2],
+            "levels": int(self.max_lod) + 1,
+            "bake_ms": (time.perf_counter() - start) * 1000.0,
+        }
+
+    def _prefilter(self, width: int) -> moderngl.Texture:
+        """The GGX chain: level k, (width >> k) wide, at roughness k / (levels - 1)."""
+        levels = int(math.log2(max(width // MIN_LEVEL_WIDTH, 1))) + 1
+        chain = self.ctx.texture((width, width // 2), 4, dtype="f4")
+        chain.build_mipmaps(0, levels - 1)
+        if self._program is None:
+            self._program = compute(self.ctx, "dome_prefilter.comp")
+        prog = self._program
+        self.environment.use(0)
+        prog["u_environment"].value = 0
+        prog["u_environment_size"].value = tuple(float(s) for s in self.environment.size)
+        if "u_samples" in prog:
+            prog["u_samples"].value = PREFILTER_SAMPLES
+        for k in range(levels):
+            size = (max(1, width >> k), max(1, (width // 2) >> k))
+            chain.bind_to_image(0, read=False, write=True, level=k)
+            prog["u_level_size"].value = size
+            prog["u_roughness"].value = k / (levels - 1) if levels > 1 else 0.0
+            prog.run(-(-size[0] // 8), -(-size[1] // 8))
+        self.ctx.memory_barrier()
+        self._latlong_sampler(chain)
+        self.max_lod = float(levels - 1)
+        return chain
+
+    def _constant_map(self, colour: np.ndarray) -> moderngl.Texture:
+        tex = self.ctx.texture((1, 1), 3, np.asarray(colour, dtype=np.float32).tobytes(), dtype="f4")
+        self._latlong_sampler(tex)
+        return tex
+
+    @staticmethod
+    def _latlong_sampler(tex: moderngl.Texture) -> None:
+        tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        tex.repeat_x = True  # longitude wraps around
+        tex.repeat_y = False
+
+    # -- the seam every shading program calls -----------------------------------------------
+    def bind(self, program: moderngl.Program, first_unit: int = DOME_FIRST_UNIT) -> None:
+        """Textures (units first_unit .. first_unit + 2) and uniforms of common/ibl.glsl."""
+        from usdrender.passes.base import set_uniform
+
+        set_uniform(program, "u_dome_enabled", bool(self.enabled and self.active))
+        for offset, (name, tex) in enumerate((("u_dome_environment", self.environment),
+                                              ("u_dome_prefiltered", self.prefiltered),
+                                              ("u_dome_brdf", self.lut))):
+            if name in program:
+                tex.use(first_unit + offset)
+                program[name].value = first_unit + offset
+        set_uniform(program, "u_dome_sh", [tuple(float(c) for c in row) for row in self.sh])
+        set_uniform(program, "u_dome_world_to_env",
+                    np.ascontiguousarray(self.world_to_env.T, dtype=np.float32).tobytes())
+        set_uniform(program, "u_dome_specular_scale", float(self.specular_scale))
+        set_uniform(program, "u_dome_max_lod", float(self.max_lod))
+
+    def release(self) -> None:
+        for obj in (self.environment, self.prefiltered, self.lut, self._program):
+            if obj is not None:
+                obj.release()
