@@ -1,7 +1,10 @@
 #version 430
 // Adds the traced reflections (brought to full resolution by depth, common/upsample.glsl)
 // to the HDR image, weighted by the material's Schlick Fresnel at n.v (UsdPreviewSurface's
-// F0/F90, common/brdf.glsl), the fades, a roughness fade and the surface's occlusion.
+// F0/F90, common/brdf.glsl), the fades, a roughness fade and the surface's occlusion. Where a
+// ray hits, its reflection replaces the domes' (common/ibl.glsl) base-lobe reflection that the
+// lighting pass added: the hit geometry hides that part of the sky. The domes' term is taken
+// without the AO's specular occlusion (SSR does not read AO), and never more than the pixel has.
 #include "common/scene.glsl"
 #include "common/surface.glsl"
 #include "common/gbuffer.glsl"
@@ -9,9 +12,11 @@
 #include "common/view_space.glsl"
 #include "common/upsample.glsl"
 #include "common/gbuffer_inputs.glsl"
+#include "common/ibl.glsl"
 
 uniform sampler2D u_albedo_roughness;
 uniform sampler2D u_trace;  // rgb: reflected colour, a: fades (0: no hit)
+uniform sampler2D u_source;  // the lit image this adds onto
 uniform int u_scale;
 uniform float u_max_roughness;
 
@@ -39,6 +44,16 @@ void main() {
     vec3 f0, f90;
     Material m = materials[s.material];
     specular_colors(s, m, f0, f90);
-    vec3 F = mix(f0, f90, schlick_fresnel(max(dot(s.normal, -normalize(s.position)), 0.0)));
-    out_hdr = vec4(F * fade * reflection.rgb * s.occlusion, 0.0);
+    vec3 V = -normalize(s.position);
+    float n_dot_v = max(dot(s.normal, V), 0.0);
+    vec3 F = mix(f0, f90, schlick_fresnel(n_dot_v));
+    vec3 hidden = vec3(0.0);
+    if (u_dome_enabled) {
+        float roughness = max(0.001, s.roughness);
+        vec2 ab = texture(u_dome_brdf, vec2(n_dot_v, roughness)).rg;
+        vec3 R = transpose(mat3(u_view)) * reflect(-V, s.normal);  // to world space
+        hidden = dome_prefiltered(R, roughness) * (f0 * ab.x + f90 * ab.y) * s.occlusion;
+        hidden = min(fade * hidden, texelFetch(u_source, px, 0).rgb);
+    }
+    out_hdr = vec4(F * fade * reflection.rgb * s.occlusion - hidden, 0.0);
 }

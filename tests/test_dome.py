@@ -514,3 +514,52 @@ def test_info_lists_each_dome(stage_dir):
     assert domes["/Probe"]["format"] == "angular" and domes["/Probe"]["resolution"] == [40, 40]
     assert domes["/Fill"]["texture"] is None and domes["/Fill"]["format"] is None
     assert json.dumps(info)  # serializable for --json
+
+
+SSR_PIPELINE = '''version: 1
+resolution: [64, 64]
+passes:
+  - gbuffer: {}
+  - lighting: {}
+  - ssr: {half_resolution: false, edge_fade: 0.0, thickness: 5.0}
+  - tonemap: {source: hdr.ssr}
+  - display: {}
+aovs: [lighting, ssr]
+'''
+
+
+def test_a_screen_space_reflection_replaces_the_domes_reflection(render_to, stage_dir):
+    """A white mirror floor under a uniform dome reflects the dome (radiance 1) everywhere, and
+    the sphere where SSR finds it: there the floor shows the sphere alone, not the sky too."""
+    looks = 'def Scope "Looks" {' + preview_material("Mirror", diffuseColor="(1, 1, 1)", metallic=1,
+                                                     roughness=0) + \
+        preview_material("Red", diffuseColor="(0.8, 0.1, 0.1)", roughness=0.8) + "}\n"
+    body = square_camera("(0, 2.5, 7)", -20) + looks + '''
+def Mesh "Floor" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    int[] faceVertexCounts = [4]
+    int[] faceVertexIndices = [0, 1, 2, 3]
+    point3f[] points = [(-20, 0, 20), (20, 0, 20), (20, 0, -20), (-20, 0, -20)]
+    rel material:binding = </Looks/Mirror>
+}
+def Sphere "Ball" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    double radius = 1
+    double3 xformOp:translate = (0, 1, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+    rel material:binding = </Looks/Red>
+}
+''' + dome()
+    pipeline = stage_dir / "ssr.yaml"
+    pipeline.write_text(SSR_PIPELINE)
+    out, _ = render_to(write_stage(stage_dir, body), pipeline=str(pipeline))
+    lit = channels_by_name(out / "lighting.exr", RGB)
+    ssr = channels_by_name(out / "ssr.exr", ("R", "G", "B", "hit"))
+    beauty = channels_by_name(out / "beauty.exr", RGB)
+    # the floor's pixels: the lighting shows them reflecting the uniform sky, white (1, 1, 1)
+    floor = np.all(np.abs(lit - 1.0) < 0.02, axis=-1)
+    hits = floor & (ssr[..., 3] > 0) & interior(ssr[..., 3] > 0, 2)
+    assert hits.sum() > 30 and (floor & (ssr[..., 3] == 0)).sum() > 100
+    # hit: the sphere's reflection (F = 1 for a white metal), the sky behind it removed
+    np.testing.assert_allclose(beauty[hits], ssr[hits][:, :3], atol=0.03)
+    # no hit: the sky's reflection stays
+    missed = floor & (ssr[..., 3] == 0)
+    np.testing.assert_allclose(beauty[missed], lit[missed], atol=1e-3)

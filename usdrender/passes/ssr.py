@@ -88,6 +88,7 @@ class SsrPass(RenderPass):
         self.trace_colour.use(unit)
         set_uniform(self.composite, "u_trace", unit)
         bind_extended(self.composite, frame, unit + 1)
+        frame.scene.dome.bind(self.composite)  # the domes' reflection a hit replaces
         frame.scene.bind_storage()
         self.fbo.use()
         ctx.viewport = (0, 0, frame.width, frame.height)
