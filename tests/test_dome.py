@@ -563,3 +563,14 @@ def Sphere "Ball" (prepend apiSchemas = ["MaterialBindingAPI"]) {
     # no hit: the sky's reflection stays
     missed = floor & (ssr[..., 3] == 0)
     np.testing.assert_allclose(beauty[missed], lit[missed], atol=1e-3)
+
+
+def test_bench_frame_reports_what_the_domes_cost(tmp_path):
+    from usdrender.bench import frame_benchmark
+
+    result = frame_benchmark(None, "deferred_basic", "64x36", 1, str(tmp_path / "bench.json"))
+    domes = result["domes"]
+    assert domes["pass"] == "lighting" and domes["with_domes_ms"] > 0 and domes["without_domes_ms"] > 0
+    assert domes["dome_ms"] == pytest.approx(domes["with_domes_ms"] - domes["without_domes_ms"])
+    assert domes["environment"] == [256, 128] and domes["bake_ms"] > 0
+    assert json.loads((tmp_path / "bench.json").read_text())[0]["domes"] == domes

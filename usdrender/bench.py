@@ -12,6 +12,8 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
+from usdrender.dome_cost import describe as describe_domes
+from usdrender.dome_cost import dome_cost
 from usdrender.gpu.shaders import shader_dir
 
 DEFAULT_STAGE = "scenes/default.usda"
@@ -59,6 +61,7 @@ def frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: i
     graph.execute()  # warm-up: shader compilation and first-touch allocation
     runs = [graph.execute() for _ in range(frames)]
     per_pass = {name: statistics.median(r[name] for r in runs) for name in runs[0]}
+    domes = dome_cost(graph, gpu.dome, frames)  # the same frames again, domes on and off
     result = {
         "benchmark": "frame",
         "stage": stage,
@@ -72,6 +75,7 @@ def frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: i
         "pass_ms": per_pass,
         "total_ms": sum(per_pass.values()),
         "post_ratio": post_ratio(per_pass),
+        "domes": domes,
         "gbuffer_bytes_per_pixel": frame.stats.get("gbuffer_bytes_per_pixel"),
         "peak_rss_mib": _peak_rss_mib(),
         "gl_renderer": renderer_string(ctx),
@@ -93,6 +97,8 @@ def frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: i
     console.print(table)
     if result["post_ratio"] is not None:
         console.print(f"ssao + ssr + bloom = {result['post_ratio']:.2f} x (gbuffer + lighting)")
+    if domes and domes["dome_ratio"] is not None:
+        console.print(describe_domes(domes), soft_wrap=True)
     gbuffer = result["gbuffer_bytes_per_pixel"]
     layout = f"{gbuffer} bytes/pixel" if gbuffer else "none (forward)"
     console.print(f"G-buffer: {layout}; peak RSS "

@@ -134,13 +134,13 @@ class DomeLighting:
 
     # -- the maps ----------------------------------------------------------------------------
     def _build(self, domes: list[Dome], frame: np.ndarray, colours: list[np.ndarray]) -> None:
-        start = time.perf_counter()
         if not self._lut_ready:
             lut = brdf_lut()
             self.lut.release()
             self.lut = self.ctx.texture(lut.shape[1::-1], 3, lut.tobytes(), dtype="f4")
             self.lut.repeat_x = self.lut.repeat_y = False
             self._lut_ready = True
+        start = time.perf_counter()  # the table is once per process, this once per texture
         sources = [self._source_for(d) if d.image is not None else None for d in domes]
         widths = [s.latlong.shape[1] for s in sources if s is not None]
         width = max(widths) if widths else UNIFORM_WIDTH
