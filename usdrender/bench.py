@@ -61,7 +61,7 @@ def frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: i
     graph.execute()  # warm-up: shader compilation and first-touch allocation
     runs = [graph.execute() for _ in range(frames)]
     per_pass = {name: statistics.median(r[name] for r in runs) for name in runs[0]}
-    domes = dome_cost(graph, gpu.dome, frames)  # the same frames again, domes on and off
+    domes = dome_cost(graph, gpu.dome, frames)  # the shading pass again, domes on and off
     result = {
         "benchmark": "frame",
         "stage": stage,

@@ -1,11 +1,12 @@
-"""What the stage's DomeLights cost the shading pass, for `usdrender bench frame`: the same
-graph run with the domes on and off, alternating frame by frame on one context, so that both
-medians see the same machine load (the issue's target: dome lighting <= 0.3 x the lighting
+"""What the stage's DomeLights cost the shading pass, for `usdrender bench frame`: the
+shading pass run with the domes on and off, alternating on one context, so that both medians
+see the same machine load (the issue's target: dome lighting <= 0.3 x the lighting
 pass). The prefilter, made once per render, is reported apart (``bake_ms``)."""
 
 from __future__ import annotations
 
 import statistics
+import time
 
 SHADING_PASSES = ("lighting", "forward")
 
@@ -13,28 +14,36 @@ SHADING_PASSES = ("lighting", "forward")
 def dome_cost(graph, dome, frames: int) -> dict | None:
     """Median milliseconds of the shading pass with and without the domes; None when the
     scene has no emitting dome or the pipeline no shading pass. ``dome``: the GpuScene's
-    DomeLighting."""
-    if not dome.active:
+    DomeLighting. Only the shading pass is rerun (its inputs are the last frame's), so that
+    more alternations fit the time of one frame and the machine's noise averages out."""
+    shading = next((p for p in graph.passes if p.type_name in SHADING_PASSES), None)
+    if not dome.active or shading is None:
         return None
+    ctx = graph.frame.ctx
+    ctx.viewport = (0, 0, graph.frame.width, graph.frame.height)
     on, off = [], []
     try:
-        for _ in range(frames):
+        for _ in range(max(2 * frames, 6)):
             for enabled, runs in ((True, on), (False, off)):
                 dome.enabled = enabled
-                runs.append(graph.execute())
+                ctx.finish()
+                start = time.perf_counter()
+                shading.execute(graph.frame)
+                ctx.finish()
+                runs.append((time.perf_counter() - start) * 1000.0)
     finally:
         dome.enabled = True
-    name = next((n for n in SHADING_PASSES if n in on[0]), None)
-    if name is None:
-        return None
-    with_domes = statistics.median(r[name] for r in on)
-    without = statistics.median(r[name] for r in off)
+    graph.execute()  # leave every target as a full frame with the domes made them
+    with_domes, without = statistics.median(on), statistics.median(off)
     return {
-        "pass": name,
+        "pass": shading.type_name,
+        "runs": len(on),
         "with_domes_ms": with_domes,
         "without_domes_ms": without,
         "dome_ms": with_domes - without,
         "dome_ratio": (with_domes - without) / with_domes if with_domes > 0 else None,
+        # the fastest run of each: the least disturbed by other work on a shared machine
+        "fastest_ratio": (min(on) - min(off)) / min(on) if min(on) > 0 else None,
         "bake_ms": dome.stats.get("bake_ms"),
         "environment": dome.stats.get("environment"),
         "prefiltered": dome.stats.get("prefiltered"),
@@ -43,6 +52,7 @@ def dome_cost(graph, dome, frames: int) -> dict | None:
 
 def describe(cost: dict) -> str:
     return (f"domes: {cost['dome_ms']:.1f} ms of the {cost['pass']} pass's {cost['with_domes_ms']:.1f} "
-            f"(without them {cost['without_domes_ms']:.1f}) = {cost['dome_ratio']:.2f} x; "
+            f"(without them {cost['without_domes_ms']:.1f}) = {cost['dome_ratio']:.2f} x "
+            f"(fastest runs: {cost['fastest_ratio']:.2f} x, {cost['runs']} runs each); "
             f"prefilter once per render {cost['bake_ms']:.0f} ms "
             f"({cost['environment'][0]}x{cost['environment'][1]} environment)")
