@@ -279,3 +279,26 @@ def DomeLight "Sky" {{
     bad = log.bad_input_warnings()
     log.take_warnings()
     assert len(bad) == 1 and "/Sky" in bad[0] and file in bad[0] and reason in bad[0]
+
+
+def test_radiance_hdr_texture_reads_as_scene_linear(tmp_path):
+    import OpenImageIO as oiio
+
+    pixels = guide_latlong(32, 16, smooth_colour).astype(np.float32) * 3.0
+    out = oiio.ImageOutput.create(str(tmp_path / "sky.hdr"))
+    assert out.open(str(tmp_path / "sky.hdr"), oiio.ImageSpec(32, 16, 3, "float"))
+    out.write_image(pixels)
+    out.close()
+    (dome,) = _domes(tmp_path, 'def DomeLight "Sky" {\n    asset inputs:texture:file = @sky.hdr@\n}\n')
+    assert dome.format == "latlong" and dome.resolution == (32, 16)
+    rgb = envmap.radiance_rgb(dome.image.pixels, dome.image.eight_bit)
+    # RGBE: 8-bit mantissas sharing the brightest channel's exponent
+    assert (np.abs(rgb - pixels) <= pixels.max(-1, keepdims=True) / 128).all()
+
+
+def test_eight_bit_dome_textures_are_decoded_from_srgb():
+    texel = np.array([[[188, 128, 0]]], dtype=np.uint8)
+    np.testing.assert_allclose(envmap.radiance_rgb(texel, True)[0, 0],
+                               [0.5029, 0.2158, 0.0], atol=1e-3)
+    grey = envmap.radiance_rgb(np.array([[[np.nan], [-1.0], [2.0]]], np.float32), False)
+    np.testing.assert_array_equal(grey[0], [[0, 0, 0], [0, 0, 0], [2, 2, 2]])
