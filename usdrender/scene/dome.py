@@ -69,18 +69,20 @@ def world_rotation(world: np.ndarray) -> np.ndarray:
     return u @ vt
 
 
+def _schema(prim: Usd.Prim) -> UsdLux.DomeLight | UsdLux.DomeLight_1:
+    return UsdLux.DomeLight(prim) if prim.IsA(UsdLux.DomeLight) else UsdLux.DomeLight_1(prim)
+
+
 def _texture(prim: Usd.Prim, time: Usd.TimeCode) -> tuple[str, str] | None:
     """(file to read, path as authored) of inputs:texture:file, None when not authored."""
-    value = _value(UsdLux.DomeLight(prim).GetTextureFileAttr() if prim.IsA(UsdLux.DomeLight)
-                   else UsdLux.DomeLight_1(prim).GetTextureFileAttr(), time, None)
+    value = _value(_schema(prim).GetTextureFileAttr(), time, None)
     if not isinstance(value, Sdf.AssetPath) or not value.path:
         return None
     return (value.resolvedPath or value.path), value.path
 
 
 def _format(prim: Usd.Prim, time: Usd.TimeCode) -> str:
-    schema = UsdLux.DomeLight(prim) if prim.IsA(UsdLux.DomeLight) else UsdLux.DomeLight_1(prim)
-    fmt = str(_value(schema.GetTextureFormatAttr(), time, AUTOMATIC))
+    fmt = str(_value(_schema(prim).GetTextureFormatAttr(), time, AUTOMATIC))
     if fmt not in FORMATS:
         log.warn(f"{prim.GetPath()}: texture:format {fmt!r} is not one of {', '.join(FORMATS)}; "
                  "automatic used", bad_input=True)
