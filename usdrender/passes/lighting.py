@@ -31,6 +31,8 @@ from usdrender.scene.types import DEFAULT_CUTOFF
 ShadingModel = Literal["preview_surface", "blinn_phong"]
 LightingMode = Literal["fullscreen", "volumes", "tiled", "clustered"]
 HDR = TextureFormat(4, "f2")
+DOME_BACKGROUND = Field(True, description=(
+    "show the stage's DomeLights where no geometry covers a pixel (alpha stays 0)"))
 
 
 class ShadingParams(PassParams):
@@ -44,8 +46,8 @@ class ShadingParams(PassParams):
         "irradiance (the units of E) where a sphere light ends: its range is "
         "R = sqrt(max(I) / cutoff), with a smooth window to 0 at R"))
     ambient: tuple[float, float, float] = Field(
-        (0.0, 0.0, 0.0), description="radiance of a uniform dome added to the stage's "
-                                     "(diffuse only, see ambient.glsl)")
+        (0.0, 0.0, 0.0), description="a uniform radiance, diffuse only, for experiments "
+        "(ambient.glsl); the stage's DomeLights are image-based lighting (docs/lights.md)")
 
     @field_validator("ambient")
     @classmethod
@@ -59,6 +61,7 @@ class LightingParams(ShadingParams):
     mode: LightingMode = Field("tiled", description="which lights each pixel visits; same image")
     tile_size: int = Field(16, ge=4, le=128, description="tile side in pixels (tiled, clustered)")
     slices: int = Field(16, ge=2, le=128, description="exponential depth slices (clustered)")
+    dome_background: bool = DOME_BACKGROUND
 
 
 def apply_shading_uniforms(prog, params: ShadingParams, io) -> None:
@@ -68,12 +71,12 @@ def apply_shading_uniforms(prog, params: ShadingParams, io) -> None:
                   u_specular_strength=params.specular_strength,
                   u_camera_position=tuple(float(c) for c in io.camera.position))
     if prog.includes("common/ambient.glsl"):
-        # the dome is a light too: the camera's exposure scales it like the others; a stage's
-        # DomeLight adds to the pipeline's ambient, both a uniform sky
+        # the ambient is a light too: the camera's exposure scales it like the others
         exposure = scene.scene.camera.exposure_scale
-        dome = scene.scene.dome
-        prog.set("u_ambient", tuple((float(a) + float(d)) * exposure
-                                    for a, d in zip(params.ambient, dome, strict=True)))
+        prog.set("u_ambient", tuple(float(a) * exposure for a in params.ambient))
+    if prog.includes("common/ibl.glsl"):
+        scene.dome.bind(prog)
+        prog.set("u_dome_background", bool(getattr(params, "dome_background", False)))
 
 
 def bind_gbuffer(prog, io) -> None:
@@ -97,7 +100,8 @@ def bind_occlusion(prog, io) -> None:
 class LightingPass(RenderPass):
     """Shades every G-buffer pixel once with the stage's lights (UsdPreviewSurface or
     Blinn-Phong), in fullscreen, light-volume, tiled or clustered mode; emission, distant
-    lights and the dome once per pixel, the ambient occlusion input on the dome's term."""
+    lights and the DomeLights (image-based) once per pixel, the ambient occlusion input on
+    the domes' light and the ambient term; the domes are the background of empty pixels."""
 
     type_name = "lighting"
     renders_scene = True
@@ -108,7 +112,7 @@ class LightingPass(RenderPass):
         return Reflection(
             inputs=[*gbuffer_inputs(),
                     Input("occlusion", ("ssao",), optional=True,
-                          description="ambient occlusion (an ssao pass) on the dome's term")],
+                          description="ambient occlusion (an ssao pass) on the domes and the ambient")],
             outputs=[Output("out", HDR, primary=True, alias="lighting",
                             description="scene-linear HDR result")],
             internal=internal,
@@ -177,6 +181,7 @@ class LightingPass(RenderPass):
             self.grid.set_uniforms(prog, io)
             self.grid.bind()
         bind_occlusion(prog, io)
+        io.stats["dome"] = io.scene.dome.stats
         (target or self.fbo).use()
         io.ctx.enable_only(io.ctx.NOTHING)
         io.scene.bind_storage()

@@ -77,8 +77,9 @@ class SsrPass(RenderPass):
         self.trace.draw()
         ctx.copy_framebuffer(self.fbo, self.source_fbo)  # the composite adds onto the source
         self._bind(self.composite, io)
-        self.composite.texture("u_trace", io.texture("trace"))
+        self.composite.textures(u_trace=io.texture("trace"), u_source=io.input("source"))
         bind_extended(self.composite, io)
+        io.scene.dome.bind(self.composite)  # the domes' reflection a hit replaces
         io.scene.bind_storage()
         self.fbo.use()
         ctx.viewport = (0, 0, io.width, io.height)

@@ -1,0 +1,32 @@
+"""The stage's DomeLights as a forward pass's background: one full-screen draw before the
+geometry, which then covers it (the deferred lighting draws the domes where the G-buffer is
+empty, in the same shading draw)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from usdrender.gpu.draw import gl_matrix
+
+if TYPE_CHECKING:
+    from usdrender.gpu.pass_context import PassContext
+
+
+class DomeBackground:
+    """The program and vertex array come from the pass's context and go with its graph."""
+
+    def __init__(self, io: PassContext):
+        self.program = io.program("fullscreen.vert", "dome_background.frag")
+        self.vao = io.fullscreen_vao(self.program)
+
+    def draw(self, io: PassContext) -> None:
+        """Into the bound framebuffer, every pixel, alpha 0; depth neither tested nor written."""
+        prog = self.program
+        io.scene.dome.bind(prog)
+        prog.uniforms(u_dome_background=True,
+                      u_inverse_view_projection=gl_matrix(np.linalg.inv(io.camera.view_projection)),
+                      u_size=(float(io.width), float(io.height)))
+        io.ctx.enable_only(io.ctx.NOTHING)
+        self.vao.render(vertices=3)
