@@ -218,7 +218,7 @@ class DomeLighting:
         program.texture("u_dome_brdf", self.lut)
         program.uniforms(
             u_dome_sh=[tuple(float(c) for c in row) for row in self.sh],
-            # GLSL's mat3 is column-major: the transpose's rows are its columns
+            # GLSL reads a mat3 column by column: world_to_env.T in C order
             u_dome_world_to_env=np.ascontiguousarray(self.world_to_env.T, dtype=np.float32).tobytes(),
             u_dome_specular_scale=float(self.specular_scale),
             u_dome_max_lod=float(self.max_lod))
