@@ -53,7 +53,8 @@ def test_heatmap_example_matches_numpy_and_is_a_side_view(render_to):
     got = channels_by_name(out / "heatmap.exr", ("R", "G", "B", "A"))
     assert np.abs(got[..., :3] - expected).max() < 2e-3
     np.testing.assert_array_equal(got[..., 3], lit[..., 3])
-    assert (got[..., 0] > 0.5).mean() > 0.05 and (got[..., 2] > 0.5).mean() > 0.05  # a real spread
+    # a real spread: red highlights and blue-cyan (the sky dome's zenith, shaded sides)
+    assert (got[..., 0] > 0.5).mean() > 0.05 and (got[..., 2] > 0.2).mean() > 0.05
     # chain: false: the beauty is the default pipeline's
     base, _ = render_to(DEFAULT_SCENE, resolution=RES, overrides=["aovs=[]"])
     np.testing.assert_array_equal(channels_by_name(out / "beauty.exr", ("R", "G", "B")),

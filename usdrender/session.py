@@ -83,7 +83,7 @@ class RenderSession:
 
         self.scene = scene
         if self.gpu_scene is None:
-            self.gpu_scene = GpuScene(self.ctx, scene)
+            self.gpu_scene = GpuScene(self.ctx, scene, self.programs)
             return list(GpuScene.NAMES)
         return self.gpu_scene.update(scene)
 

@@ -4,15 +4,20 @@ material and light SSBOs, and an indirect command list so the whole scene is one
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import moderngl
 import numpy as np
 
 from usdrender.gpu.binder import BUFFER_BINDINGS, Program
+from usdrender.gpu.dome import DomeLighting
 from usdrender.gpu.materials import MaterialTextures
 from usdrender.scene import DISTANT, Scene
 from usdrender.scene.camera import camera_position, projection_matrix, view_matrix
 from usdrender.scene.materials import A_PRIMVAR_INPUTS, RGB_PRIMVAR_INPUTS, feed_bits
+
+if TYPE_CHECKING:
+    from usdrender.gpu.shaders import ProgramCache
 
 # in_primvar: the vertex colour, rgb and a from the material's primvar readers (PrimvarSource)
 VERTEX_LAYOUT = (("in_position", 3), ("in_normal", 3), ("in_uv", 2), ("in_primvar", 4))
@@ -126,10 +131,14 @@ class GpuScene:
 
     NAMES = ("vbo", "ibo", "object_ids", "commands", "objects", "materials", "lights")
 
-    def __init__(self, ctx: moderngl.Context, scene: Scene):
+    def __init__(self, ctx: moderngl.Context, scene: Scene, programs: ProgramCache | None = None):
+        """``programs``: the session's cache, for the domes' prefilter (else a cache of its own)."""
         self.ctx = ctx
         self._bytes: dict[str, bytes] = {}
         self.textures = MaterialTextures(ctx, scene.texture_files)
+        # the DomeLights' IBL is scene data like the material textures: every shading pass
+        # (lighting, forward, transparent, ssr) binds it through DomeLighting.bind
+        self.dome = DomeLighting(ctx, programs)
         self.update(scene)
 
     def _contents(self, scene: Scene) -> dict[str, bytes]:
@@ -166,6 +175,8 @@ class GpuScene:
             changed.append(name)
         if "materials" in changed:
             self.textures.prepare(scene)
+        if self.dome.update(scene):
+            changed.append("dome")
         self.draw_count = len(self._bytes["commands"]) // 20
         self.light_count = len(scene.lights)
         self.distant_count = int(np.count_nonzero(scene.lights.kind == DISTANT))
@@ -212,3 +223,4 @@ class GpuScene:
         for name in self.NAMES:
             getattr(self, name).release()
         self.textures.release()
+        self.dome.release()

@@ -8,7 +8,11 @@ import numpy as np
 from usdrender.gpu.conventions import CLEAR_DEPTH, DEPTH_FUNC
 from usdrender.passes.base import AovSpec, Output, Reflection, RenderPass, TextureFormat, shading_defines
 from usdrender.passes.gbuffer import DEPTH_AOVS, depth_aov
-from usdrender.passes.lighting import HDR, ShadingParams, apply_shading_uniforms
+from usdrender.passes.lighting import DOME_BACKGROUND, HDR, ShadingParams, apply_shading_uniforms
+
+
+class ForwardParams(ShadingParams):
+    dome_background: bool = DOME_BACKGROUND  # as lighting's
 
 
 class ForwardPass(RenderPass):
@@ -17,7 +21,7 @@ class ForwardPass(RenderPass):
 
     type_name = "forward"
     renders_scene = True
-    Params = ShadingParams
+    Params = ForwardParams
 
     def reflect(self, features=None) -> Reflection:
         return Reflection(
@@ -34,11 +38,19 @@ class ForwardPass(RenderPass):
                                   shading_defines(self.params.shading_model))
         self.vao = io.scene_vao(self.program)
         self.fbo = io.framebuffer([io.output("out")], io.output("depth"))
+        self.background = None
+        if self.params.dome_background:
+            from usdrender.gpu.dome_background import DomeBackground
+
+            self.background = DomeBackground(io)
 
     def execute(self, io) -> None:
         ctx = io.ctx
         self.fbo.use()
         self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=CLEAR_DEPTH)
+        if self.background:
+            self.background.draw(io)
+        io.stats["dome"] = io.scene.dome.stats
         ctx.enable_only(ctx.DEPTH_TEST)
         ctx.depth_func = DEPTH_FUNC
         apply_shading_uniforms(self.program, self.params, io)
