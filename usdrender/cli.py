@@ -10,7 +10,7 @@ from typing import Annotated
 import typer
 
 from usdrender import __version__, log
-from usdrender.errors import EXIT_INTERNAL, UsdRenderError
+from usdrender.errors import EXIT_FRAMES_FAILED, EXIT_INTERNAL, UsdRenderError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Deferred-shading renderer for USD stages: YAML pipelines in, EXR AOVs "
@@ -43,6 +43,7 @@ def _run(fn, *args, **kwargs):
     except UsdRenderError as exc:
         if _state["debug"]:
             traceback.print_exc()
+        log.error(str(exc))
         log.console.print(f"[red]error:[/red] {exc}", soft_wrap=True, markup=True)
         raise typer.Exit(exc.exit_code) from None
     except KeyboardInterrupt:
@@ -94,15 +95,40 @@ def render(
     shader_cache: Annotated[str | None, typer.Option(
         "--shader-cache", help="Folder for the driver's compiled-shader cache, shared between "
                                "runs and machines (default: $USDRENDER_SHADER_CACHE).")] = None,
+    resume: Annotated[bool, typer.Option(
+        "--resume", "--skip-existing", help="Frame ranges: keep frames whose manifest and files "
+                                            "are complete in OUTDIR; render the rest.")] = False,
+    force: Annotated[bool, typer.Option(
+        help="With --resume: go on although OUTDIR was rendered from another stage, pipeline "
+             "or settings.")] = False,
+    fail_fast: Annotated[bool, typer.Option(
+        "--fail-fast", help="Stop at the first frame that fails (else it is recorded and the "
+                            "range goes on).")] = False,
+    workers: Annotated[int, typer.Option(
+        help="Local worker processes rendering frames of a range in parallel.")] = 1,
+    scheduler: Annotated[str | None, typer.Option(
+        help="Dask scheduler address, tcp://HOST:PORT (default: $DASK_SCHEDULER_ADDRESS when "
+             "set with --workers unset): frames on its workers.")] = None,
+    chunk: Annotated[int, typer.Option(help="Frames per Dask task.")] = 1,
+    progress: Annotated[str, typer.Option(
+        help="Progress of a frame range: auto (a bar on a terminal), bar, json (one line per "
+             "frame event on stderr), alf (ALF_PROGRESS n%, as Tractor and husk), none.")] = "auto",
+    quiet: Annotated[bool, typer.Option("-q", "--quiet", help="Only errors on the terminal.")] = False,
+    verbose: Annotated[bool, typer.Option("-v", "--verbose", help="A line per frame.")] = False,
+    log_file: Annotated[str | None, typer.Option(
+        "--log-file", help="Also write every message, with times, to this file.")] = None,
 ) -> None:
     """Render STAGE through a pipeline into OUTDIR."""
     from usdrender.render import RenderRequest
     from usdrender.render import render as do_render
 
     _state["debug"] = _state["debug"] or debug
+    from usdrender.batch.options import check_batch_options
     from usdrender.gpu.shader_cache import use_shader_cache
 
+    _run(log.configure, quiet, verbose, log_file)
     _run(use_shader_cache, shader_cache)
+    scheduler = _run(check_batch_options, frames, workers, scheduler, chunk, progress, resume)
     thresholds = None
     if compare_to is not None:  # bad thresholds or a missing reference fail before rendering
         from usdrender.compare.run import check_reference
@@ -114,17 +140,31 @@ def render(
                         headlight=headlight, overrides=list(set_ or []), display=display, view=view,
                         purposes=("default", *wanted) if wanted is not None else None,
                         load_payloads=payloads, variants=list(variant or []), strict=strict,
-                        settings=settings, conform=conform)
+                        settings=settings, conform=conform, resume=resume, force=force,
+                        fail_fast=fail_fast, workers=workers, scheduler=scheduler, chunk=chunk,
+                        progress="none" if quiet and progress == "auto" else progress)
     manifest = _run(do_render, req)
-    passes = ", ".join(f"{k} {v:.1f} ms" for k, v in manifest["timings_ms"]["passes"].items())
-    count = len(manifest.get("frames", [None]))
-    log.info(f"wrote {len(manifest['files'])} files to {outdir} "
-             f"({count} frame(s), {manifest['resolution'][0]}x{manifest['resolution'][1]}; {passes})")
+    log.info(summary_line(manifest, outdir))
+    failed = manifest.get("frame_counts", {}).get("failed", 0)
+    if failed:
+        raise typer.Exit(EXIT_FRAMES_FAILED)
     if compare_to is not None:
         from usdrender.compare.run import run_compare
 
         # the render writes every AOV; the folder decides which of them are approved
         raise typer.Exit(_run(run_compare, compare_to, outdir, thresholds, ignore_extra=True))
+
+
+def summary_line(manifest: dict, outdir: str) -> str:
+    """What a render wrote, in one line."""
+    size = f"{manifest['resolution'][0]}x{manifest['resolution'][1]}" if "resolution" in manifest else ""
+    counts = manifest.get("frame_counts")
+    if counts is None:
+        passes = ", ".join(f"{k} {v:.1f} ms" for k, v in manifest["timings_ms"]["passes"].items())
+        return f"wrote {len(manifest['files'])} files to {outdir} (1 frame, {size}; {passes})"
+    parts = [f"{counts['done']} done"] + [f"{counts[k]} {k}" for k in ("skipped", "failed") if counts[k]]
+    return (f"wrote {len(manifest['files'])} files to {outdir}: {counts['requested']} frame(s), "
+            f"{', '.join(parts)}{'; ' + size if size else ''}")
 
 
 @app.command()

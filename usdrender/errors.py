@@ -3,6 +3,7 @@
 EXIT_OK = 0
 EXIT_INTERNAL = 1
 EXIT_BAD_INPUT = 2
+EXIT_FRAMES_FAILED = 5  # render: the range finished but some frames failed (render.json says which)
 
 
 class UsdRenderError(Exception):

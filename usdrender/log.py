@@ -1,11 +1,20 @@
 """Warnings and progress on stderr, collected so render.json can list them and --strict can
-turn the ones about bad input into an error."""
+turn the ones about bad input into an error. ``configure`` sets the command line's -q, -v and
+--log-file: quiet keeps only errors on the terminal, verbose adds detail lines, and the log
+file gets every message with its time."""
 
 from __future__ import annotations
 
+import time
+
 from rich.console import Console
+from rich.markup import escape
+
+from usdrender.errors import InputError
 
 console = Console(stderr=True, highlight=False)
+_settings = {"quiet": False, "verbose": False}
+_log_file = None
 _warnings: list[tuple[str, bool]] = []
 _once = False  # within a render, a message already given is not repeated
 _seen = 0  # how many of _warnings new_warnings() has handed out
@@ -26,12 +35,46 @@ def warn(message: str, bad_input: bool = False) -> None:
     if _once and (message, bad_input) in _warnings:
         return
     _warnings.append((message, bad_input))
-    console.print(f"[yellow]warning:[/yellow] {message}", soft_wrap=True, markup=True,
-                  highlight=False)
+    _to_file("warning", message)
+    if not _settings["quiet"]:
+        console.print(f"[yellow]warning:[/yellow] {escape(message)}", soft_wrap=True, markup=True,
+                      highlight=False)
 
 
 def info(message: str) -> None:
-    console.print(message, soft_wrap=True, markup=False)
+    _to_file("info", message)
+    if not _settings["quiet"]:
+        console.print(message, soft_wrap=True, markup=False)
+
+
+def detail(message: str) -> None:
+    """A line shown with -v (and always written to the log file)."""
+    _to_file("detail", message)
+    if _settings["verbose"] and not _settings["quiet"]:
+        console.print(message, soft_wrap=True, markup=False)
+
+
+def error(message: str) -> None:
+    _to_file("error", message)
+
+
+def configure(quiet: bool = False, verbose: bool = False, log_file: str | None = None) -> None:
+    global _log_file
+    _settings.update(quiet=quiet, verbose=verbose)
+    if log_file is not None:
+        try:
+            _log_file = open(log_file, "a", buffering=1)  # noqa: SIM115  (open for the process)
+        except OSError as exc:
+            raise InputError(f"--log-file {log_file}: cannot write it ({exc.strerror})") from None
+
+
+def _to_file(kind: str, message: str) -> None:
+    if _log_file is not None:
+        _log_file.write(f"{time.strftime('%Y-%m-%dT%H:%M:%S')} {kind}: {message}\n")
+
+
+def given_warnings() -> list[str]:
+    return [m for m, _ in _warnings]
 
 
 def bad_input_warnings() -> list[str]:

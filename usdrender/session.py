@@ -65,17 +65,21 @@ class RenderSession:
     # -- the scene ---------------------------------------------------------------------------
     def open_stage(self, path: str, load_payloads: bool = True, variants=None):
         from usdrender.scene import open_stage
+        from usdrender.usd_diagnostics import captured
 
-        self.stage = open_stage(path, load_payloads, variants)
+        with captured():
+            self.stage = open_stage(path, load_payloads, variants)
         self.stage_path = path
         return self.stage
 
     def extract(self, timecode, **options) -> Scene:
         """The stage at ``timecode`` as plain data (options: see scene.extract_scene)."""
         from usdrender.scene import extract_scene
+        from usdrender.usd_diagnostics import captured
 
-        return extract_scene(self.stage, timecode, stage_path=self.stage_path,
-                             texture_files=self.texture_files, **options)
+        with captured():
+            return extract_scene(self.stage, timecode, stage_path=self.stage_path,
+                                 texture_files=self.texture_files, **options)
 
     def upload(self, scene: Scene) -> list[str]:
         """Make ``scene`` the one on the GPU; returns the buffers that were (re)uploaded."""

@@ -9,7 +9,6 @@
 from __future__ import annotations
 
 import json
-import sys
 import time
 from typing import Literal
 
@@ -54,11 +53,18 @@ class Progress:
         pass
 
 
+def _write(line: str) -> None:
+    """To the terminal's stderr (usdrender's console stream, which USD captures leave alone)."""
+    from usdrender import log
+
+    stream = log.console.file
+    stream.write(line + "\n")
+    stream.flush()
+
+
 class JsonProgress(Progress):
     def emit(self, event: dict) -> None:
-        event = {"time": round(time.time(), 3), **event}
-        sys.stderr.write(json.dumps(event, separators=(",", ":")) + "\n")
-        sys.stderr.flush()
+        _write(json.dumps({"time": round(time.time(), 3), **event}, separators=(",", ":")))
 
 
 class AlfProgress(Progress):
@@ -66,9 +72,7 @@ class AlfProgress(Progress):
 
     def emit(self, event: dict) -> None:
         if event["event"] in ("start", "frame"):
-            percent = int(100 * self.finished / max(self.total, 1))
-            sys.stderr.write(f"ALF_PROGRESS {percent}%\n")
-            sys.stderr.flush()
+            _write(f"ALF_PROGRESS {int(100 * self.finished / max(self.total, 1))}%")
 
 
 class BarProgress(Progress):

@@ -1,0 +1,220 @@
+"""Frame ranges that survive a farm: frames committed one by one with their manifests, kill -9
+at any moment, resume, progress lines, local workers and Dask workers giving the serial pixels,
+the output-folder lock, failed frames, and USD's own diagnostics routed through our warnings."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import DEFAULT_SCENE, write_stage
+
+from usdrender.batch.manifests import file_digest
+
+pytestmark = pytest.mark.gl
+RES = "48x27"
+
+
+def _cli(*args, **kwargs):
+    return subprocess.run([sys.executable, "-m", "usdrender", *args], capture_output=True,
+                          text=True, timeout=600, **kwargs)
+
+
+def _render(out, frames="1:3", *extra):
+    return _cli("render", str(DEFAULT_SCENE), "-o", str(out), "--res", RES, "--frames", frames,
+                "-p", "deferred_basic", *extra)
+
+
+def _complete_frames(folder: Path) -> dict[str, dict]:
+    """Frame manifests whose files are all there with their sizes and digests."""
+    out = {}
+    for manifest in sorted(folder.glob("render.*.json")):
+        record = json.loads(manifest.read_text())
+        for f in record["files"]:
+            path = folder / f["file"]
+            assert path.stat().st_size == f["bytes"] and file_digest(path) == f["digest"], path
+        out[manifest.name] = record
+    return out
+
+
+def _pixels(path: Path) -> np.ndarray:
+    import OpenImageIO as oiio
+
+    return oiio.ImageBuf(str(path)).get_pixels(oiio.FLOAT)
+
+
+def test_each_frame_is_committed_with_its_manifest_and_the_summary_counts_them(tmp_path):
+    out = tmp_path / "out"
+    result = _render(out)
+    assert result.returncode == 0, result.stderr
+    frames = _complete_frames(out)
+    assert sorted(frames) == ["render.0001.json", "render.0002.json", "render.0003.json"]
+    assert {f["file"] for f in frames["render.0002.json"]["files"]} == {
+        f"{n}.0002.exr" for n in ("depth", "normal", "albedo", "material", "position", "lighting",
+                                  "beauty")} | {"beauty.0002.png"}
+    summary = json.loads((out / "render.json").read_text())
+    assert summary["frame_counts"] == {"requested": 3, "done": 3, "failed": 0, "skipped": 0}
+    assert [f["status"] for f in summary["frames"]] == ["done"] * 3
+    assert set(summary["digests"]) == {"stage", "pipeline", "settings"}
+    assert summary["digests"]["pipeline"] == summary["pipeline"]["digest"]
+    assert not list(out.glob(".*"))  # no partial or lock file left
+    single = tmp_path / "single"
+    assert _cli("render", str(DEFAULT_SCENE), "-o", str(single), "--res", RES).returncode == 0
+    assert not list(single.glob("render.*.json")) and (single / "render.json").is_file()
+
+
+def test_kill_9_leaves_only_complete_frames_and_the_next_run_finishes_them(tmp_path):
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "usdrender", "render", str(DEFAULT_SCENE), "-o", str(out),
+           "--res", RES, "--frames", "1:40", "-p", "deferred_basic"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 240
+    while not (out / "render.0004.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done = _complete_frames(out)
+    assert 4 <= len(done) < 40
+    numbers = {name.split(".")[1] for name in done}
+    for path in out.iterdir():
+        if not path.name.startswith("."):
+            assert path.name == "render.json" or path.name.split(".")[1] in numbers, path.name
+    resumed = _cli(*cmd[3:], "--resume", "--progress", "json")
+    assert resumed.returncode == 0, resumed.stderr
+    events = [json.loads(line) for line in resumed.stderr.splitlines() if line.startswith("{")]
+    assert sum(e.get("status") == "skipped" for e in events) == len(done)
+    assert len(_complete_frames(out)) == 40
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no stray temporary files
+    summary = json.loads((out / "render.json").read_text())
+    counts = summary["frame_counts"]
+    assert counts["skipped"] == len(done) and counts["done"] == 40 - len(done)
+
+
+def test_resume_rerenders_what_does_not_match_and_refuses_other_settings(tmp_path):
+    out = tmp_path / "out"
+    assert _render(out).returncode == 0
+    before = (out / "beauty.0001.exr").stat().st_mtime_ns
+    damaged = out / "depth.0002.exr"
+    damaged.write_bytes(damaged.read_bytes()[:100])
+    again = _render(out, "1:3", "--resume", "--progress", "json")
+    assert again.returncode == 0, again.stderr
+    statuses = {e["frame"]: e["status"] for e in map(json.loads, again.stderr.splitlines()[:-1])
+                if e.get("event") == "frame"}
+    assert statuses == {1.0: "skipped", 2.0: "done", 3.0: "skipped"}
+    assert (out / "beauty.0001.exr").stat().st_mtime_ns == before
+    assert len(_complete_frames(out)) == 3
+    other = _render(out, "1:3", "--resume", "--set", "tonemap.exposure=1")
+    lines = [x for x in other.stderr.splitlines() if x.strip()]
+    assert other.returncode == 2 and len(lines) == 1 and "the pipeline differs" in lines[0]
+    assert _render(out, "1:3", "--resume", "--force", "--set", "tonemap.exposure=1").returncode == 0
+
+
+def test_progress_as_farms_read_it(tmp_path):
+    alf = _render(tmp_path / "a", "1:4", "--progress", "alf")
+    percents = [int(x.split()[1].rstrip("%")) for x in alf.stderr.splitlines()
+                if x.startswith("ALF_PROGRESS")]
+    assert percents == sorted(percents) and percents[-1] == 100 and len(percents) == 5
+    quiet = _render(tmp_path / "q", "1:2", "-q", "--log-file", str(tmp_path / "log.txt"))
+    assert quiet.returncode == 0 and quiet.stderr == "" and quiet.stdout == ""
+    log = (tmp_path / "log.txt").read_text()
+    assert "info: wrote" in log and "frame(s)" in log
+
+
+def test_local_workers_give_the_serial_pixels(tmp_path):
+    serial, parallel = tmp_path / "serial", tmp_path / "parallel"
+    assert _render(serial, "1:4").returncode == 0
+    result = _render(parallel, "1:4", "--workers", "2")
+    assert result.returncode == 0, result.stderr
+    files = sorted(p.name for p in serial.glob("*.exr")) + sorted(p.name for p in serial.glob("*.png"))
+    assert len(files) == 32
+    for name in files:
+        np.testing.assert_array_equal(_pixels(parallel / name), _pixels(serial / name), err_msg=name)
+    assert len(_complete_frames(parallel)) == 4
+
+
+def test_a_second_run_into_the_same_folder_is_refused(tmp_path):
+    from usdrender.batch.lock import FolderLock
+
+    out = tmp_path / "out"
+    with FolderLock(out):
+        result = _render(out)
+    lines = [x for x in result.stderr.splitlines() if x.strip()]
+    assert result.returncode == 2 and len(lines) == 1
+    assert f"another render is writing this folder (process {os.getpid()}" in lines[0]
+    assert not list(out.glob("*.exr"))
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--workers", "0"], "--workers 0: expected 1 to 256 worker processes"),
+    (["--scheduler", "not an address"], "--scheduler not an address: expected a Dask scheduler address"),
+    (["--scheduler", "tcp://127.0.0.1:9"], "--scheduler tcp://127.0.0.1:9: cannot reach the scheduler"),
+    (["--progress", "loud"], "--progress loud: expected one of auto, bar, json, alf, none"),
+])
+def test_bad_batch_options_are_one_line_and_exit_2(tmp_path, args, message):
+    result = _render(tmp_path / "out", "1:2", *args)
+    lines = [x for x in result.stderr.splitlines() if x.strip()]
+    assert result.returncode == 2 and len(lines) == 1 and message in lines[0], result.stderr
+    assert not list((tmp_path / "out").glob("*.exr")) if (tmp_path / "out").exists() else True
+
+
+def test_usd_diagnostics_go_through_our_warnings(tmp_path):
+    stage = write_stage(tmp_path, 'def Xform "A" (\n    prepend references = @./nope.usda@\n)\n{\n}\n'
+                                  'def Sphere "S" {\n}\n')
+    result = _cli("render", str(stage), "-o", str(tmp_path / "out"), "--res", "16x16")
+    assert result.returncode == 0
+    assert "Warning: in" not in result.stderr  # USD's raw line is not on the terminal
+    warnings = json.loads((tmp_path / "out" / "render.json").read_text())["warnings"]
+    assert sum("nope.usda" in w for w in warnings) == 1
+
+
+def test_usd_diagnostic_text_is_parsed_into_warnings():
+    from usdrender import log
+    from usdrender.usd_diagnostics import messages, report
+
+    text = ("Warning: in _Fn at line 12 of /x/stage.cpp -- In </A>: Something odd happened "
+            "(instantiating stage on stage @/s.usda@ <0x1>)\n"
+            "Coding Error: in Do at line 3 of f.cpp -- a bug\n  continued here\n")
+    assert messages(text) == [("Warning", "In </A>: Something odd happened"),
+                              ("Coding Error", "a bug continued here")]
+    log.begin_render()
+    report(text)
+    assert log.take_warnings() == ["USD warning: In </A>: Something odd happened",
+                                   "USD coding error: a bug continued here"]
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    import distributed
+
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                       host="127.0.0.1", dashboard_address=None)
+    yield cluster
+    cluster.close()
+
+
+def test_dask_workers_render_every_frame_even_when_one_dies(tmp_path, cluster):
+    from distributed import Client
+
+    serial, out = tmp_path / "serial", tmp_path / "dask"
+    assert _render(serial, "1:8").returncode == 0
+    cmd = [sys.executable, "-m", "usdrender", "render", str(DEFAULT_SCENE), "-o", str(out), "--res",
+           RES, "--frames", "1:8", "-p", "deferred_basic", "--scheduler", cluster.scheduler_address]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    with Client(cluster) as client:
+        deadline = time.monotonic() + 240
+        while not (out / "render.0002.json").exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        pids = client.run(os.getpid)
+        os.kill(next(iter(pids.values())), signal.SIGKILL)  # one worker dies mid-run
+    _, stderr = proc.communicate(timeout=600)
+    assert proc.returncode == 0, stderr
+    assert len(_complete_frames(out)) == 8
+    for name in sorted(p.name for p in serial.glob("*.exr")):
+        np.testing.assert_array_equal(_pixels(out / name), _pixels(serial / name), err_msg=name)
