@@ -259,6 +259,19 @@ def bench_scene(
     _run(scene_benchmark, res, frames, json_path)
 
 
+@bench_app.command("batch")
+def bench_batch(
+    res: Annotated[str, typer.Option("--res")] = "960x540",
+    frames: Annotated[int, typer.Option(min=20, max=1000, help="Frames of the animated stage.")] = 100,
+    json_path: Annotated[str | None, typer.Option("--json", help="Write results here.")] = None,
+) -> None:
+    """Frame ranges as a farm runs them: an animated stage serially, with --workers 2 and on a
+    Dask LocalCluster; frame period over pass time, start-up cold and warm, RSS."""
+    from usdrender.bench_batch import batch_benchmark
+
+    _run(batch_benchmark, res, frames, json_path)
+
+
 @app.command("compare")
 def compare_cmd(
     ref: Annotated[str, typer.Argument(help="Reference image or folder of EXR/PNG AOVs.")],

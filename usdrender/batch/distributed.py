@@ -9,31 +9,19 @@ the scheduler; a frame that raises is tried once more, then reported failed."""
 from __future__ import annotations
 
 import hashlib
-import os
 import pickle
-import re
 from concurrent.futures import ThreadPoolExecutor
 
 from usdrender import log
 from usdrender.errors import InputError, UsdRenderError
 
 PLUGIN = "usdrender-renderer"
-ADDRESS = re.compile(r"^(tcp|tls|inproc|ucx|ws|wss)://[^\s/]+(:\d+)?/?$")
 CONNECT_TIMEOUT = "10s"
 
 try:  # the plugin's base class, when distributed is installed (workers always have it)
     from distributed.diagnostics.plugin import WorkerPlugin
 except ImportError:  # pragma: no cover - checked by run_distributed before use
     WorkerPlugin = object
-
-
-def scheduler_address(value: str | None) -> str | None:
-    """--scheduler, else $DASK_SCHEDULER_ADDRESS; checked for form (exit 2 otherwise)."""
-    address = value or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
-    if address is not None and not ADDRESS.match(address):
-        raise InputError(f"--scheduler {address}: expected a Dask scheduler address such as "
-                         "tcp://10.0.0.5:8786")
-    return address
 
 
 def _key(req) -> str:
@@ -131,6 +119,7 @@ def run_distributed(req, prepared, batch, todo: list[float], progress) -> None:
     from distributed import as_completed
 
     from usdrender.batch.local import _finish
+    from usdrender.batch.options import scheduler_address
     from usdrender.batch.run import failed_record
 
     address = scheduler_address(req.scheduler)

@@ -5,6 +5,7 @@ into PendingFiles on the GL thread and committed on its own (any thread)."""
 from __future__ import annotations
 
 import json
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -57,6 +58,7 @@ class FrameRenderer:
         self.writer: AovWriter | None = None
         self.scene = None
         self.upload_ms = 0.0
+        self.first_pass_at: float | None = None  # wall time of the first pass (start-up)
 
     @property
     def first_time(self) -> float | None:
@@ -104,6 +106,8 @@ class FrameRenderer:
         self.scene = scene
         graph = self.graph
         graph.camera = camera_data(scene, *self.size, self.plan.pixel_aspect, self.plan.conform)
+        if self.first_pass_at is None:
+            self.first_pass_at = time.time()
         timings = graph.execute()
         # $F of a single render is its time code, or frame 1 at the default time
         number = 1.0 if timecode.IsDefault() else timecode.GetValue()
@@ -133,6 +137,7 @@ class FrameRenderer:
             "colour": self.colour.describe(),
             "gl_renderer": self.session.renderer,
             "stats": self.graph.stats if self.graph else {},
+            "started_first_pass_at": self.first_pass_at,
         }
         if scene is not None:
             out["scene"] = {"meshes": len(scene.meshes), "triangles": scene.triangle_count,
@@ -171,4 +176,14 @@ def commit_frame(folder: Path, writer: AovWriter, frame: RenderedFrame, padding:
         with open(staging.temp_path(manifest_name), "w") as fh:
             json.dump({**record, "warnings": frame.warnings}, fh, indent=2)
         staging.commit()
-    return {**record, "warnings": frame.warnings}
+    return {**record, "committed_at": time.time(), "rss_mib": resident_mib(),
+            "warnings": frame.warnings}
+
+
+def resident_mib() -> float:
+    """This process's resident memory now (Linux), MiB."""
+    try:
+        with open("/proc/self/statm") as fh:
+            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except (OSError, ValueError, IndexError):
+        return float("nan")

@@ -2,17 +2,28 @@
 
 from __future__ import annotations
 
+import os
+import re
+
 from usdrender.batch.progress import MODES
 from usdrender.errors import InputError
 
 MAX_WORKERS = 256
+ADDRESS = re.compile(r"^(tcp|tls|inproc|ucx|ws|wss)://[^\s/]+(:\d+)?/?$")
+
+
+def scheduler_address(value: str | None) -> str | None:
+    """--scheduler, else $DASK_SCHEDULER_ADDRESS; checked for form (exit 2 otherwise)."""
+    address = value or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
+    if address is not None and not ADDRESS.match(address):
+        raise InputError(f"--scheduler {address}: expected a Dask scheduler address such as "
+                         "tcp://10.0.0.5:8786")
+    return address
 
 
 def check_batch_options(frames: str | None, workers: int, scheduler: str | None, chunk: int,
                         progress: str, resume: bool) -> str | None:
     """The Dask scheduler to use, if any."""
-    from usdrender.batch.distributed import scheduler_address
-
     if not 1 <= workers <= MAX_WORKERS:
         raise InputError(f"--workers {workers}: expected 1 to {MAX_WORKERS} worker processes")
     if chunk < 1:
