@@ -16,7 +16,6 @@ passes:
       half_resolution: false
   - lighting:
       shading_model: preview_surface  # or blinn_phong (the seed's shader)
-      ambient: [0.12, 0.13, 0.15]     # uniform dome radiance, diffuse only; AO multiplies only this
       occlusion: ssao
   - ssr:                              # McGuire & Mara 2014 DDA over the depth buffer
       max_distance: 20.0              # world units
@@ -30,7 +29,6 @@ passes:
       source: lighting
   - transparent:                      # forward-shaded opacity < 1, blended back to front
       source: hdr.ssr
-      ambient: [0.12, 0.13, 0.15]     # the same dome as lighting
   - bloom:                            # Jimenez 2014, added to the HDR image before tone mapping
       intensity: 0.04
       threshold: 0.0                  # bright pass off (physically based); > 0 with a soft knee

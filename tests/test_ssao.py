@@ -60,7 +60,7 @@ def test_ao_multiplies_only_the_ambient_term(render_to, stage_dir):
     ("radius: 0.5 ", "radius: -1 ", "passes[1].ssao.radius: input should be greater than 0 (got -1)"),
     ("samples: 16", "samples: 0", "passes[1].ssao.samples: input should be greater than or equal to 1"),
     ("method: ssao", "method: hbao", "passes[1].ssao.method: input should be 'ssao' or 'gtao'"),
-    ("ambient: [0.12, 0.13, 0.15]", "ambient: [-1, 0, 0]",
+    ("      occlusion: ssao", "      ambient: [-1, 0, 0]\n      occlusion: ssao",
      "passes[2].lighting.ambient: each component must be >= 0"),
 ])
 def test_ssao_parameters_are_validated(tmp_path, old, new, message):
