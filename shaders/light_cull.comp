@@ -37,7 +37,7 @@ void main() {
     uint j = gl_GlobalInvocationID.x + uint(u_distant_count);
     if (j >= uint(u_light_count)) return;
     Light light = lights[j];
-    float r2 = light_range2(light);
+    float r2 = light_bound2(light);  // the range plus the shape's extent
     if (!(r2 > 0.0)) return;
     float r = sqrt(r2);
     vec3 c = (u_view * vec4(light.position_kind.xyz, 1.0)).xyz;

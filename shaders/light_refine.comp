@@ -32,11 +32,13 @@ struct Block { vec3 lo; vec3 hi; vec3 c; vec3 a; float eps; float h; };
 bool keeps(Light light, Block b) {
     vec3 x = (u_view * vec4(light.position_kind.xyz, 1.0)).xyz;
     vec3 d = max(max(b.lo - x, x - b.hi), 0.0);
-    bool meets = dot(d, d) < light_range2(light);
+    bool meets = dot(d, d) < light_bound2(light);
 #if FACING
     vec3 to = light.position_kind.xyz - b.c;
     float len = length(to);
-    return meets && dot(b.a, to) + b.eps * len + b.h > -FACING_MARGIN * len;
+    // an area light's shape reaches light.axis_u_extent.w past its centre (|N| <= 1)
+    float extent = light.axis_u_extent.w;
+    return meets && dot(b.a, to) + b.eps * len + b.h + extent > -FACING_MARGIN * len;
 #else
     return meets;
 #endif

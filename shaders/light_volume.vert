@@ -11,6 +11,6 @@ flat out int v_light;
 void main() {
     v_light = gl_InstanceID + u_distant_count;
     Light light = lights[v_light];
-    vec3 world = light.position_kind.xyz + in_position * sqrt(light_range2(light));
+    vec3 world = light.position_kind.xyz + in_position * sqrt(light_bound2(light));
     gl_Position = u_view_projection * vec4(world, 1.0);
 }

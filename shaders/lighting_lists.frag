@@ -48,7 +48,8 @@ void main() {
         Light light = lights[LIST[range.offset + i]];
         bool counts = light_reaches(light, s.position);
 #if REFINED && FACING
-        counts = counts && dot(s.normal, light.position_kind.xyz - s.position) > 0.0;
+        // some of the light's shape in front of the tangent plane
+        counts = counts && dot(s.normal, light.position_kind.xyz - s.position) > -light.axis_u_extent.w;
 #endif
         reached += counts ? 1u : 0u;
     }

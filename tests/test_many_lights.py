@@ -8,7 +8,7 @@ import pytest
 from conftest import floor_stage
 
 from usdrender.output.images import channels_by_name
-from usdrender.scene.lights import light_range, range_window
+from usdrender.scene.lights import light_extent, light_range, range_window
 from usdrender.scene.types import DISTANT, LightSet
 
 SIZE = (128, 72)
@@ -62,10 +62,62 @@ def test_mode_matches_fullscreen(field, mode):
     assert peak > 0 and lit >= (5 if count == 1 else 0.2 * reference[..., 0].size)
     assert (reference[..., 3] > 0).mean() > 0.5
     got = rig.image(mode)
-    assert np.abs(got - reference).max() < 1e-3 * peak
+    keep = _away_from_bulbs(rig) if mode == "forward" else np.ones(got.shape[:2], bool)
+    assert keep.mean() > 0.999
+    assert np.abs(got - reference)[keep].max() < 1e-3 * peak
     if mode in ("tiled", "clustered") and count == 1000:
         entries, cells = rig.frame.stats["light_list_entries"], math.prod(rig.frame.size) / 16**2
         assert 0 < entries < 0.2 * cells * count  # the lists cull: far from every light everywhere
+
+
+def _away_from_bulbs(rig) -> np.ndarray:
+    """Pixels whose surface is not within 1 % of a sphere light's radius of its surface. Where
+    a bulb touches a surface the sphere fills nearly half the directions and the irradiance
+    turns on the last bits of the position, which forward and deferred shading rebuild
+    differently (one pixel of the field at 1,000 lights: a bulb 24 um off a ball)."""
+    from usdrender.passes.base import read_texture
+    from usdrender.passes.gbuffer import world_positions
+
+    graph = rig.graph("fullscreen")
+    graph.execute()
+    depth = read_texture(rig.frame.textures["gbuffer.depth"])
+    rig.release_graph(graph)
+    P = world_positions(depth, np.linalg.inv(rig.frame.camera.view_projection)).reshape(-1, 3)
+    lights = rig.gpu.scene.lights
+    spheres = lights.kind == 1
+    gap = np.full(len(P), np.inf)
+    for c, r in zip(lights.position[spheres], lights.radius[spheres], strict=True):
+        gap = np.minimum(gap, (np.linalg.norm(P - c, axis=1) - r) / r)
+    return (gap > 0.01).reshape(depth.shape[:2])
+
+
+AREA_KINDS = ("sphere", "rect", "disk", "cylinder")
+
+
+@pytest.fixture(scope="module")
+def area_field(ctx):
+    """300 lights of every area kind, tilted and turned (scene/many_lights.py)."""
+    from usdrender.bench_lights import LightingRig
+    from usdrender.scene.many_lights import light_field
+
+    scene = light_field(300, seed=9, kinds=AREA_KINDS)
+    assert set(scene.lights.kind.tolist()) == {1, 2, 3, 4}
+    rig = LightingRig(ctx, scene, *SIZE)
+    yield rig, rig.image("fullscreen")
+    rig.release()
+
+
+@pytest.mark.parametrize("mode", ["forward", *CULLED])
+def test_mode_matches_fullscreen_with_every_area_light_kind(area_field, mode):
+    """Rect, disk, cylinder and sphere lights: every culled mode and the forward pass give the
+    fullscreen image (deferred = forward), so the culling bounds hold their shapes."""
+    rig, reference = area_field
+    peak = reference[..., :3].max()
+    assert peak > 0 and (reference[..., :3].max(axis=-1) > 1e-3 * peak).mean() > 0.2
+    got = rig.image(mode)
+    keep = _away_from_bulbs(rig) if mode == "forward" else np.ones(got.shape[:2], bool)
+    assert keep.mean() > 0.999
+    assert np.abs(got - reference)[keep].max() < 1e-3 * peak
 
 
 @pytest.mark.parametrize("refined", [False, True])
@@ -80,7 +132,7 @@ def test_light_lists_count_every_light_that_reaches(ctx, refined):
     from usdrender.scene.lights import DEFAULT_CUTOFF
     from usdrender.scene.many_lights import light_field
 
-    scene = light_field(300, seed=3)
+    scene = light_field(300, seed=3, kinds=AREA_KINDS if refined else ("sphere",))
     rig = LightingRig(ctx, scene, *SIZE)
     graph = rig.graph("tiled")
     graph.execute()
@@ -94,10 +146,11 @@ def test_light_lists_count_every_light_that_reaches(ctx, refined):
     P = world_positions(depth, np.linalg.inv(rig.frame.camera.view_projection))[covered]
     N = unpack_normal_material(read_texture(rig.frame.textures["gbuffer.normal_material"]))[0][covered]
     lights = scene.lights
-    r2 = light_range(lights.color * lights.radiant[:, None], DEFAULT_CUTOFF) ** 2
+    extent = light_extent(lights)  # area lights: their shape reaches this far past the centre
+    r2 = (light_range(lights.color * lights.radiant[:, None], DEFAULT_CUTOFF) + extent) ** 2
     to_light = lights.position[None] - P[:, None, :]
     lit = (to_light * to_light).sum(-1) < r2[None]
-    facing = (to_light * N[:, None, :]).sum(-1) > 0
+    facing = (to_light * N[:, None, :]).sum(-1) > -extent[None]
     brute = (lit & facing if refined else lit).sum(1)
     assert brute.mean() > 1.0 and (lit & ~facing).sum() > 0.1 * lit.sum()
     # pixel by pixel; allow the rare light exactly at the range edge or in the tangent plane

@@ -119,7 +119,7 @@ class Floor:
     shader with its per-pixel tests taken out (FLOOR), the cost floor of any culling scheme."""
 
     def __init__(self, rig: LightingRig, k: int):
-        from usdrender.gpu.scene_buffers import pack_lights
+        from usdrender.gpu.scene_buffers import LIGHT_ROW, pack_lights
 
         self.rig = rig
         self.frame = rig.new_frame()  # its own G-buffer, whatever the mode timed beside it
@@ -131,7 +131,7 @@ class Floor:
         spheres = rows[gpu.distant_count:]
         picked = spheres[np.arange(k) % max(len(spheres), 1)] if k else spheres[:0]
         self.lights = rig.ctx.buffer(np.concatenate([rows[:gpu.distant_count], picked]).tobytes()
-                                     or bytes(48))
+                                     or bytes(4 * LIGHT_ROW))
         self.count = gpu.distant_count + k
         self.lighting.grid.fill_every_cell(np.arange(gpu.distant_count, self.count))
         self.program = self.lighting.lists_program(rig.frame, FLOOR=1)
@@ -171,6 +171,7 @@ class Record:
     ideal_ms: float
     frames: int
     list_entries: int | None = None
+    kinds: str = "sphere"
 
 
 def time_mode(rig: LightingRig, mode: str, frames: int, floor: Floor) -> dict:
@@ -195,29 +196,30 @@ def time_mode(rig: LightingRig, mode: str, frames: int, floor: Floor) -> dict:
 
 
 def lights_benchmark(counts: str, modes: str, res: str, frames: int, json_path: str | None,
-                     seed: int, save: str | None, skip_unculled_above: int) -> list[dict]:
+                     seed: int, save: str | None, skip_unculled_above: int,
+                     kinds: str = "sphere") -> list[dict]:
     from rich.console import Console
 
     from usdrender import log
     from usdrender.gpu.context import create_context, renderer_string
     from usdrender.pipeline import parse_resolution
-    from usdrender.scene.many_lights import light_field, save_usda
+    from usdrender.scene.many_lights import light_field, parse_kinds, save_usda
 
-    light_counts, mode_list = parse_counts(counts), parse_modes(modes)
+    light_counts, mode_list, kind_list = parse_counts(counts), parse_modes(modes), parse_kinds(kinds)
     try:
         width, height = parse_resolution(res)
     except ValueError as exc:
         raise InputError(f"--res {res}: {exc}") from None
     console = Console(width=150)
     if save:
-        scene = light_field(light_counts[0], seed)
+        scene = light_field(light_counts[0], seed, kinds=kind_list)
         save_usda(scene, save)
         console.print(f"saved {save}: {scene.triangle_count:,} triangles, {len(scene.lights):,} lights")
     ctx = create_context()
     records: list[Record] = []
     skipped: list[str] = []
     for n in light_counts:
-        scene = light_field(n, seed)
+        scene = light_field(n, seed, kinds=kind_list)
         rig = LightingRig(ctx, scene, width, height)
         graph = rig.graph("tiled")
         graph.execute()
@@ -232,7 +234,7 @@ def lights_benchmark(counts: str, modes: str, res: str, frames: int, json_path: 
             t = time_mode(rig, mode, frames, floor)
             records.append(Record(mode, n, width, height, t["gbuffer_ms"], t["lighting_ms"],
                                   t["gbuffer_ms"] + t["lighting_ms"], k_mean, t["ideal_ms"],
-                                  t["frames"], t["list_entries"]))
+                                  t["frames"], t["list_entries"], ",".join(kind_list)))
             console.print(f"  {mode:>10} {n:>7,} lights: {t['lighting_ms']:9.1f} ms "
                           f"(k_mean {k_mean:.2f}, floor {t['ideal_ms']:.1f} ms)")
         floor.release()
@@ -252,7 +254,9 @@ def _print_table(console, records: list[Record], width: int, height: int, frames
                  renderer: str, skipped: list[str], limit: int) -> None:
     from rich.table import Table
 
-    console.print(f"bench lights at {width}x{height}: lighting pass alone, median of {frames} "
+    kinds = sorted({r.kinds for r in records})
+    console.print(f"bench lights at {width}x{height}, {' / '.join(kinds) or 'sphere'} lights: "
+                  f"lighting pass alone, median of {frames} "
                   f"frames after a warm-up (1 frame where the warm-up took over {SLOW_FRAME_S:.0f} s); "
                   f"{renderer}", soft_wrap=True)
     table = Table()

@@ -203,12 +203,14 @@ def bench_lights(
     unculled_max: Annotated[int, typer.Option(
         help="Skip forward and fullscreen above this many lights.")] = 1000,
     json_path: Annotated[str | None, typer.Option("--json", help="Write results here.")] = None,
+    kinds: Annotated[str, typer.Option(help="Comma-separated light kinds mixed in the field: "
+                                            "sphere, rect, disk, cylinder.")] = "sphere",
 ) -> None:
     """Many lights: every lighting mode and forward against the floor, on a field of ~100k
-    triangles under N coloured sphere lights."""
+    triangles under N coloured area lights (sphere lights unless --kinds mixes others)."""
     from usdrender.bench_lights import lights_benchmark
 
-    _run(lights_benchmark, count, modes, res, frames, json_path, seed, save, unculled_max)
+    _run(lights_benchmark, count, modes, res, frames, json_path, seed, save, unculled_max, kinds)
 
 
 def main() -> None:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import math
 
+import numpy as np
 from pxr import Usd, UsdGeom
 from rich.console import Console
 from rich.table import Table
@@ -11,7 +13,7 @@ from rich.table import Table
 from usdrender import log
 from usdrender.scene import extract_scene, open_stage, resolve_time
 from usdrender.scene.render_settings import read_render_settings
-from usdrender.scene.types import DISTANT
+from usdrender.scene.types import CYLINDER, DISK, DISTANT, KIND_NAMES, NO_CONE, RECT, SPHERE
 
 
 def stage_info(path: str, load_payloads: bool = True) -> dict:
@@ -29,8 +31,7 @@ def stage_info(path: str, load_payloads: bool = True) -> dict:
         "time_codes": [stage.GetStartTimeCode(), stage.GetEndTimeCode()]
         if stage.HasAuthoredTimeCodeRange() else None,
         "cameras": [str(p.GetPath()) for p in prims if p.IsA(UsdGeom.Camera)],
-        "lights": [{"path": light.path, "kind": "distant" if light.kind == DISTANT else "sphere",
-                    "radiant": light.radiant} for light in scene.lights],
+        "lights": [light_info(light, scene) for light in scene.lights],
         "materials": [m.path for m in scene.materials if not m.is_fallback],
         # UsdPreviewSurface input -> the primvar it reads, for the readers that reach the
         # vertex data (the others are in "skipped")
@@ -52,6 +53,50 @@ def stage_info(path: str, load_payloads: bool = True) -> dict:
     }
 
 
+def light_info(light, scene) -> dict:
+    """Type, world size, shaping and texture of one light, for `usdrender info`."""
+    def length(v) -> float:
+        return round(float(np.linalg.norm(v)), 6)
+
+    size: dict = {}
+    if light.kind == SPHERE:
+        size = {"radius": round(light.radius, 6)}
+    elif light.kind == RECT:
+        size = {"width": 2 * length(light.axis_u), "height": 2 * length(light.axis_v)}
+    elif light.kind == DISK:
+        size = {"radius": length(light.axis_u)}
+    elif light.kind == CYLINDER:
+        size = {"length": 2 * length(light.axis_u), "radius": round(light.radius, 6)}
+    shaping: dict = {}
+    if light.cone[0] < NO_CONE:
+        shaping["cone_angle"] = round(math.degrees(light.cone[0]), 4)
+        if light.cone[1] < light.cone[0]:
+            shaping["cone_softness"] = round(1.0 - light.cone[1] / light.cone[0], 4)
+    if light.focus > 0.0:
+        shaping["focus"] = light.focus
+        shaping["focus_tint"] = list(light.focus_tint)
+    if light.ies >= 0:
+        shaping["ies"] = scene.ies_profiles[light.ies].path
+        shaping["ies_angle_scale"] = light.ies_angle_scale
+        shaping["ies_normalize"] = light.ies_scale != 1.0
+    out = {"path": light.path, "kind": KIND_NAMES[light.kind], "radiant": light.radiant, **size,
+           "shaping": shaping or None,
+           "texture": scene.light_textures[light.texture].path if light.texture >= 0 else None}
+    if light.kind != DISTANT and (light.diffuse != 1.0 or light.specular != 1.0):
+        out.update(diffuse=light.diffuse, specular=light.specular)
+    return out
+
+
+def _light_line(x: dict) -> str:
+    size = ", ".join(f"{k} {x[k]:g}" for k in ("width", "height", "length", "radius") if k in x)
+    parts = [f"{x['path']} ({x['kind']}{': ' + size if size else ''})"]
+    if x["shaping"]:
+        parts.append("shaping " + ", ".join(f"{k} {v}" for k, v in x["shaping"].items()))
+    if x["texture"]:
+        parts.append(f"texture {x['texture']}")
+    return "; ".join(parts)
+
+
 def print_info(path: str, as_json: bool, load_payloads: bool = True) -> dict:
     info = stage_info(path, load_payloads)
     console = Console()
@@ -61,7 +106,7 @@ def print_info(path: str, as_json: bool, load_payloads: bool = True) -> dict:
     table = Table(title=path, show_header=False, title_justify="left")
     table.add_row("up axis / metersPerUnit", f"{info['up_axis']} / {info['meters_per_unit']}")
     table.add_row("cameras", ", ".join(info["cameras"]) or "none (the stage is framed)")
-    table.add_row("lights", ", ".join(f"{x['path']} ({x['kind']})" for x in info["lights"]))
+    table.add_row("lights", "\n".join(_light_line(x) for x in info["lights"]))
     table.add_row("materials", str(len(info["materials"])))
     if info["primvar_readers"]:
         table.add_row("primvar readers", "\n".join(

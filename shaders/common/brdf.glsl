@@ -2,6 +2,7 @@
 // evaluates it; blinn_phong is the seed lecture's shader verbatim.
 const float PI = 3.14159265358979;
 const float STORM_EPSILON = 0.001;
+#include "common/ltc.glsl"
 
 float schlick_fresnel(float e_dot_h) {
     // (1 - e.h)^5 by multiplication: pow() is exp2(5 log2 x) on llvmpipe, 15 % of a light's cost
@@ -58,6 +59,8 @@ struct Shading {
     float coat_roughness;
     float coat_f0;    // ((1 - ior) / (1 + ior))^2
     float occlusion;
+    Lobe base;        // the lobes as linearly transformed cosines, for area lights
+    Lobe coat_lobe;
 };
 
 Shading preview_surface_prepare(Surface s, vec3 V) {
@@ -75,11 +78,14 @@ Shading preview_surface_prepare(Surface s, vec3 V) {
     p.coat_roughness = max(0.001, s.clearcoat_roughness);
     p.coat_f0 = R * R;
     p.occlusion = s.occlusion;
+    p.base = ltc_lobe(p.N, V, p.n_dot_e, p.roughness);
+    p.coat_lobe = p.coat > 0.0 ? ltc_lobe(p.N, V, p.n_dot_e, p.coat_roughness) : p.base;
     return p;
 }
 
-// Radiance towards V from irradiance E arriving along L (E measured facing the light).
-vec3 preview_surface_lit(Shading p, vec3 L, vec3 E) {
+// Radiance towards V from irradiance E arriving along L (E measured facing the light);
+// ``weights``: the light's inputs:diffuse and inputs:specular.
+vec3 preview_surface_lit(Shading p, vec3 L, vec3 E, vec2 weights) {
     vec3 H = normalize(p.V + L);
     float n_dot_l = max(0.0, dot(p.N, L));
     float n_dot_h = max(0.0, dot(p.N, H));
@@ -92,7 +98,31 @@ vec3 preview_surface_lit(Shading p, vec3 L, vec3 E) {
         s2 = p.coat * specular_lobe(vec3(p.coat_f0), vec3(1.0), p.coat_roughness, fresnel,
                                     n_dot_l, p.n_dot_e, n_dot_h);
     }
-    return p.occlusion * n_dot_l * (d + s1 + s2) * E;
+    return p.occlusion * n_dot_l * (d * weights.x + (s1 + s2) * weights.y) * E;
+}
+
+// What an area light delivers to a point, from its integrals (lights.glsl, area_light()).
+struct AreaTerms {
+    float diffuse;     // clamped-cosine form factor: irradiance / (pi L)
+    vec3 L;            // the diffuse's representative direction (normalized vector form factor)
+    float unclipped;   // |vector form factor|: irradiance / (pi L) facing the light
+    float specular;    // integral of the base lobe's LTC over the light
+    float coat;        // the same for the clearcoat lobe
+    vec3 tint_diffuse;   // the light's texture as each integral sees it (1: untextured)
+    vec3 tint_specular;
+};
+
+// Radiance towards V from an area light of radiance L_e: Lambert diffuse with Storm's
+// (1 - Fresnel) weight at the light's representative direction, and each GGX lobe as its LTC
+// integral times its Fresnel-weighted magnitude f0 A + (f90 - f0) B.
+vec3 preview_surface_area(Shading p, AreaTerms t, vec3 L_e, vec2 weights) {
+    vec3 H = normalize(p.V + t.L);
+    float fresnel = schlick_fresnel(max(0.0, dot(p.V, H)));
+    vec3 d = p.diffuse * (1.0 - mix(p.f0, p.f90, fresnel)) * (PI * t.diffuse) * t.tint_diffuse;
+    vec3 s1 = (p.f0 * p.base.ab.x + (p.f90 - p.f0) * p.base.ab.y) * t.specular * t.tint_specular;
+    vec3 s2 = vec3(p.coat * (p.coat_f0 * p.coat_lobe.ab.x + (1.0 - p.coat_f0) * p.coat_lobe.ab.y)
+                   * t.coat) * t.tint_specular;
+    return p.occlusion * (d * weights.x + (s1 + s2) * weights.y) * L_e;
 }
 
 uniform float u_shininess;
@@ -104,14 +134,24 @@ Shading blinn_phong_prepare(Surface s, vec3 V) {
     p.N = s.normal;
     p.V = V;
     p.diffuse = s.albedo;
+    p.coat = 0.0;
     return p;
 }
 
-vec3 blinn_phong_lit(Shading p, vec3 L, vec3 E) {
+vec3 blinn_phong_lit(Shading p, vec3 L, vec3 E, vec2 weights) {
     float diff = max(dot(p.N, L), 0.0);
     vec3 diffuse = diff * E;
     vec3 halfway_dir = normalize(L + p.V);
     float spec = pow(max(dot(p.N, halfway_dir), 0.0), u_shininess);
     vec3 specular = spec * u_specular_strength * E;
-    return diffuse * p.diffuse + specular;
+    return diffuse * p.diffuse * weights.x + specular * weights.y;
+}
+
+// The seed's shader under an area light: diffuse from the light's irradiance (its clamped
+// form factor), the highlight at its representative direction scaled by the irradiance
+// facing it, as for a point light.
+vec3 blinn_phong_area(Shading p, AreaTerms t, vec3 L_e, vec2 weights) {
+    vec3 E = PI * L_e * t.tint_diffuse;
+    float spec = pow(max(dot(p.N, normalize(t.L + p.V)), 0.0), u_shininess);
+    return p.diffuse * (t.diffuse * E) * weights.x + spec * u_specular_strength * (t.unclipped * E) * weights.y;
 }

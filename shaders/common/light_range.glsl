@@ -1,13 +1,21 @@
-// A sphere light's finite influence: the range R where its irradiance I / d^2 falls to the
-// cutoff (lighting.cutoff, in the units of E), and Karis's window (Real Shading in UE4, 2013)
-// saturate(1 - (d/R)^4)^2 on top of the physical falloff, so the cut at R is invisible.
-// Every lighting mode and the forward pass use these, so modes differ only in speed.
-// numpy twins: usdrender/scene/lights.py (light_range, range_window).
+// A light's finite influence: the range R where the irradiance of a point of its intensity I
+// (its radiance times its projected area and the shaping's peak) falls to the cutoff
+// (lighting.cutoff, in the units of E), widened by the extent of its shape, and Karis's window
+// (Real Shading in UE4, 2013) saturate(1 - (d/R)^4)^2 on top of the physical falloff, with d
+// the distance to the light's centre, so the cut at the bound is invisible. Every lighting
+// mode, the culling and the forward pass use these, so modes differ only in speed.
+// numpy twins: usdrender/scene/lights.py (light_range, light_extent, range_window).
 uniform float u_light_cutoff;
 
 float light_range2(Light light) {
-    vec3 I = light.radiance.rgb;
+    vec3 I = light.radiance.rgb * light.radiance.w;
     return max(max(I.r, I.g), I.b) / u_light_cutoff;
+}
+
+// Squared radius of the sphere around the light's centre beyond which it adds nothing.
+float light_bound2(Light light) {
+    float R = sqrt(light_range2(light)) + light.axis_u_extent.w;
+    return R * R;
 }
 
 float range_window(float d2, float range2) {

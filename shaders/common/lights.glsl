@@ -2,23 +2,7 @@
 // BLINN_PHONG is defined to 1 by a pass whose shading model is the seed's blinn_phong;
 // otherwise shading is UsdPreviewSurface.
 #include "common/light_range.glsl"
-
-// Direction to the light and the irradiance it delivers to a surface facing it.
-void light_at(Light light, vec3 P, out vec3 L, out vec3 E) {
-    if (int(light.position_kind.w) == LIGHT_DISTANT) {
-        L = -light.direction_radius.xyz;
-        E = light.radiance.rgb;
-        return;
-    }
-    // Sphere light as a point source of intensity I: E = I / d^2. Inside the sphere the
-    // distance is held at the radius so the irradiance stays finite; the window ends it at
-    // the light's range.
-    vec3 to_light = light.position_kind.xyz - P;
-    float d2 = dot(to_light, to_light);
-    L = to_light * inversesqrt(max(d2, 1e-20));
-    float r = light.direction_radius.w;
-    E = light.radiance.rgb / max(d2, max(r * r, 1e-8)) * range_window(d2, light_range2(light));
-}
+#include "common/area_lights.glsl"
 
 #ifndef BLINN_PHONG
 #define BLINN_PHONG 0
@@ -32,14 +16,39 @@ Shading prepare_shading(Surface s, vec3 V) {
 #endif
 }
 
-// One light's radiance towards the viewer at P, for a point prepared once for all its lights.
+// One light's radiance towards the viewer at P, for a point prepared once for all its lights:
+// distant lights and points (sphere lights of radius 0) by their irradiance along one
+// direction, area lights by their integrals (area_lights.glsl). Branches on the light's kind
+// and shaping cost nothing where no pixel of a SIMD group takes them (llvmpipe skips them).
 vec3 shade_prepared(Shading p, vec3 P, Light light) {
-    vec3 L, E;
-    light_at(light, P, L, E);
+    vec2 weights = light.weights.xy;
+    int kind = int(light.position_kind.w);
+    if (kind == LIGHT_DISTANT) {
 #if BLINN_PHONG
-    return blinn_phong_lit(p, L, E);
+        return blinn_phong_lit(p, -light.direction_radius.xyz, light.radiance.rgb, weights);
 #else
-    return preview_surface_lit(p, L, E);
+        return preview_surface_lit(p, -light.direction_radius.xyz, light.radiance.rgb, weights);
+#endif
+    }
+    vec3 to_light = light.position_kind.xyz - P;
+    float d2 = dot(to_light, to_light);
+    vec3 scale = vec3(range_window(d2, light_bound2(light)));
+    if (light_is_shaped(light)) scale *= light_shaping(light, -to_light * inversesqrt(max(d2, 1e-30)));
+    if (kind == LIGHT_SPHERE && light.direction_radius.w <= 0.0) {
+        // a point of intensity I: E = I / d^2
+        vec3 L = to_light * inversesqrt(max(d2, 1e-20));
+        vec3 E = light.radiance.rgb / max(d2, 1e-8) * scale;
+#if BLINN_PHONG
+        return blinn_phong_lit(p, L, E, weights);
+#else
+        return preview_surface_lit(p, L, E, weights);
+#endif
+    }
+    AreaTerms t = area_light(p, P, light);
+#if BLINN_PHONG
+    return blinn_phong_area(p, t, light.radiance.rgb * scale, weights);
+#else
+    return preview_surface_area(p, t, light.radiance.rgb * scale, weights);
 #endif
 }
 
@@ -50,7 +59,7 @@ vec3 shade_light(Surface s, vec3 V, Light light) {
 // False only where the window is exactly 0: culled modes skip such lights per pixel.
 bool light_reaches(Light light, vec3 P) {
     vec3 to_light = light.position_kind.xyz - P;
-    return dot(to_light, to_light) < light_range2(light);
+    return dot(to_light, to_light) < light_bound2(light);
 }
 
 // Emission plus the distant lights: what every mode applies once per pixel.

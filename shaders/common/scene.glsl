@@ -17,12 +17,27 @@ struct Material {
 };
 layout(std430, binding = 1) readonly buffer Materials { Material materials[]; };
 
+// Lights (docs/lights.md); rows packed by usdrender/gpu/scene_buffers.py pack_lights().
 const int LIGHT_DISTANT = 0;
 const int LIGHT_SPHERE = 1;
+const int LIGHT_RECT = 2;
+const int LIGHT_DISK = 3;
+const int LIGHT_CYLINDER = 4;
 struct Light {
-    vec4 position_kind;     // xyz: world position, w: kind
-    vec4 direction_radius;  // xyz: direction light travels, w: radius
-    vec4 radiance;          // rgb: irradiance (distant) or intensity (sphere) times colour
+    vec4 position_kind;     // xyz: world position (the shape's centre), w: kind
+    vec4 direction_radius;  // xyz: direction light travels (local -Z), w: sphere or cylinder
+                            // radius (a sphere of radius 0 is a point)
+    vec4 radiance;          // rgb: radiance L times colour (area lights), intensity I (a point)
+                            // or irradiance E (distant); w: intensity per unit radiance (the
+                            // projected area, 1 for a point) times the shaping's peak
+    vec4 axis_u_extent;     // xyz: local X scaled to half the size, w: radius of the sphere
+                            // around the centre that holds the shape (0 for sphere lights)
+    vec4 axis_v_texture;    // xyz: local Y scaled to half the size, w: texture layer or -1
+    vec4 cone_focus_ies;    // x: cone cutoff, y: where its smooth fall starts (radians, > pi:
+                            // no cone), z: focus exponent, w: IES layer or -1
+    vec4 focus_tint_scale;  // rgb: focus tint, w: IES angleScale
+    vec4 weights;           // x: inputs:diffuse, y: inputs:specular, z: IES scale (1 / power
+                            // with shaping:ies:normalize), w: shadow map index, -1: unshadowed
 };
 layout(std430, binding = 2) readonly buffer Lights { Light lights[]; };
 uniform int u_light_count;

@@ -8,10 +8,13 @@ from dataclasses import dataclass, field
 import moderngl
 import numpy as np
 
+from usdrender.gpu.light_textures import LIGHT_TEXTURE_UNIT, LightTextures
 from usdrender.gpu.materials import MaterialTextures
 from usdrender.scene import DISTANT, Scene
 from usdrender.scene.camera import camera_position, projection_matrix, view_matrix
+from usdrender.scene.lights import light_extent
 from usdrender.scene.materials import A_PRIMVAR_INPUTS, RGB_PRIMVAR_INPUTS, feed_bits
+from usdrender.scene.types import CYLINDER, DISK, RECT, SPHERE
 
 # in_primvar: the vertex colour, rgb and a from the material's primvar readers (PrimvarSource)
 VERTEX_LAYOUT = (("in_position", 3), ("in_normal", 3), ("in_uv", 2), ("in_primvar", 4))
@@ -46,19 +49,66 @@ def light_order(scene: Scene) -> np.ndarray:
     return np.argsort(scene.lights.kind != DISTANT, kind="stable")
 
 
+LIGHT_ROW = 32  # floats per light: shaders/common/scene.glsl's Light, 8 vec4
+
+
 def pack_lights(scene: Scene) -> np.ndarray:
-    """(N, 12) float32 rows as shaders/common/scene.glsl's Light, in light_order()."""
+    """(N, LIGHT_ROW) float32 rows as shaders/common/scene.glsl's Light, in light_order()."""
     lights = scene.lights
     n = len(lights)
     if n == 0:
-        return np.zeros((1, 12), dtype=np.float32)
-    rows = np.zeros((n, 12), dtype=np.float64)
+        return np.zeros((1, LIGHT_ROW), dtype=np.float32)
+    exposure = scene.camera.exposure_scale
+    # radiance from the intensity along the main direction: L = I / projected area (a point,
+    # radius 0, keeps I); the row's w is the intensity per radiance, times the shaping's peak
+    projected = projected_area(lights)
+    radiance = lights.radiant / np.where(projected > 0.0, projected, 1.0)
+    per_radiance = np.where(lights.kind == DISTANT, 0.0, np.where(projected > 0.0, projected, 1.0))
+    rows = np.zeros((n, LIGHT_ROW), dtype=np.float64)
     rows[:, 0:3] = lights.position
     rows[:, 3] = lights.kind
     rows[:, 4:7] = lights.direction
     rows[:, 7] = lights.radius
-    rows[:, 8:11] = lights.color * (lights.radiant * scene.camera.exposure_scale)[:, None]
+    rows[:, 8:11] = lights.color * (radiance * exposure)[:, None]
+    rows[:, 11] = per_radiance * shaping_peak(scene)
+    rows[:, 12:15] = lights.axis_u
+    rows[:, 15] = light_extent(lights)
+    rows[:, 16:19] = lights.axis_v
+    rows[:, 19] = lights.texture
+    rows[:, 20:22] = lights.cone
+    rows[:, 22] = lights.focus
+    rows[:, 23] = lights.ies
+    rows[:, 24:27] = lights.focus_tint
+    rows[:, 27] = lights.ies_angle_scale
+    rows[:, 28] = lights.diffuse
+    rows[:, 29] = lights.specular
+    rows[:, 30] = lights.ies_scale
+    rows[:, 31] = -1.0  # shadow map index: none yet
     return rows[light_order(scene)].astype(np.float32)
+
+
+def projected_area(lights) -> np.ndarray:
+    """Area each light shows along its main direction (0 for distant lights and points): the
+    radiant intensity over the radiance (Light.radiant)."""
+    u = np.linalg.norm(lights.axis_u, axis=-1)
+    cross = np.linalg.norm(np.cross(lights.axis_u, lights.axis_v), axis=-1)
+    area = np.zeros(len(lights))
+    area = np.where(lights.kind == SPHERE, np.pi * lights.radius**2, area)
+    area = np.where(lights.kind == RECT, 4.0 * cross, area)
+    area = np.where(lights.kind == DISK, np.pi * cross, area)
+    return np.where(lights.kind == CYLINDER, 4.0 * u * lights.radius, area)
+
+
+def shaping_peak(scene: Scene) -> np.ndarray:
+    """The largest factor each light's shaping applies in any direction (1 unshaped): what its
+    range is widened by. Focus tints lie between the tint and white; cones only cut."""
+    lights = scene.lights
+    peak = np.where(lights.focus > 0.0, np.maximum(lights.focus_tint.max(axis=-1), 1.0), 1.0)
+    ies_peak = np.array([p.grid.max() for p in scene.ies_profiles] + [1.0])
+    peak = peak * np.where(lights.ies >= 0, ies_peak[lights.ies] * lights.ies_scale, 1.0)
+    # a textured rect is as bright as its texture's mean from afar
+    texture_peak = np.array(list(scene.light_texture_peaks) + [1.0])
+    return peak * np.where(lights.texture >= 0, texture_peak[lights.texture], 1.0)
 
 
 OBJECT_DTYPE = np.dtype([("model", "f4", (16,)), ("normal", "f4", (16,)), ("info", "u4", (4,))])
@@ -139,6 +189,7 @@ class GpuScene:
         self.ctx = ctx
         self._bytes: dict[str, bytes] = {}
         self.textures = MaterialTextures(ctx, scene.texture_files)
+        self.light_textures = LightTextures(ctx)
         self.update(scene)
 
     def _contents(self, scene: Scene) -> dict[str, bytes]:
@@ -175,11 +226,19 @@ class GpuScene:
             changed.append(name)
         if "materials" in changed:
             self.textures.prepare(scene)
+        if "lights" in changed:
+            self.light_textures.prepare(scene)
         self.draw_count = len(self._bytes["commands"]) // 20
         self.light_count = len(scene.lights)
         self.distant_count = int(np.count_nonzero(scene.lights.kind == DISTANT))
         self.upload_bytes = sum(len(b) for b in self._bytes.values())
         return changed
+
+    def bind_light_textures(self, program: moderngl.Program,
+                            first_unit: int = LIGHT_TEXTURE_UNIT) -> None:
+        """The textures every shading program's light loop reads (LTC tables, IES profiles,
+        RectLight textures) on units first_unit.. (the one seam for them)."""
+        self.light_textures.bind(program, first_unit)
 
     def bind_storage(self) -> None:
         self.objects.bind_to_storage_buffer(OBJECTS_BINDING)
@@ -220,3 +279,4 @@ class GpuScene:
         for name in self.NAMES:
             getattr(self, name).release()
         self.textures.release()
+        self.light_textures.release()

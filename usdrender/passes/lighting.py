@@ -76,6 +76,7 @@ def apply_shading_uniforms(prog, params: ShadingParams, frame: Frame) -> None:
     set_uniform(prog, "u_shininess", params.shininess)
     set_uniform(prog, "u_specular_strength", params.specular_strength)
     set_uniform(prog, "u_camera_position", tuple(float(c) for c in frame.camera.position))
+    frame.scene.bind_light_textures(prog)  # LTC tables, IES profiles, RectLight textures
     # the dome is a light too: the camera's exposure scales it like the others
     exposure = frame.scene.scene.camera.exposure_scale
     # a stage's DomeLight adds to the pipeline's ambient: both are a uniform sky

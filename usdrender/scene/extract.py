@@ -15,7 +15,7 @@ from usdrender import log
 from usdrender.errors import InputError
 from usdrender.scene.camera import extract_camera, framing_camera, view_direction
 from usdrender.scene.implicit import extract_implicit, is_implicit, primvar_color
-from usdrender.scene.lights import dome_radiance, drop_invalid, extract_light, headlight
+from usdrender.scene.lights import LightAssets, dome_radiance, drop_invalid, extract_light, headlight
 from usdrender.scene.materials import MaterialTable
 from usdrender.scene.meshes import MeshArrays, extract_meshes
 from usdrender.scene.texture_files import TextureFiles
@@ -105,6 +105,7 @@ class _Walker:
         self.purposes = set(purposes) | {"default"}
         self.xforms = UsdGeom.XformCache(time)
         self.materials = MaterialTable(time, texture_files)
+        self.light_assets = LightAssets(self.materials.files)  # IES profiles, RectLight textures
         self.meshes: dict[tuple, Mesh] = {}
         self.pending: dict[tuple, tuple[Usd.Prim, int | None, list[np.ndarray]]] = {}
         self.lights = []
@@ -162,7 +163,7 @@ class _Walker:
                     self.dome = tuple(a + b for a, b in zip(self.dome, dome_radiance(
                         prim, self.time), strict=True))
                 elif top_level:
-                    light = extract_light(prim, self.time, self.xforms)
+                    light = extract_light(prim, self.time, self.xforms, self.light_assets)
                     if light is not None:
                         self.lights.append(light)
                 else:
@@ -364,4 +365,7 @@ def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = Non
                   metadata)
     scene.texture_files = walker.materials.files
     scene.dome = walker.dome
+    scene.ies_profiles = walker.light_assets.ies_profiles
+    scene.light_textures = walker.light_assets.textures
+    scene.light_texture_peaks = walker.light_assets.texture_peaks
     return scene

@@ -1,11 +1,14 @@
-"""UsdLux SphereLight and DistantLight to radiometric point and directional lights.
+"""UsdLux lights to the lights the lighting pass evaluates (docs/lights.md).
 
-Units follow UsdLux: emitted radiance L = intensity * 2^exposure * color (* blackbody colour).
-- SphereLight: a sphere of radius r and radiance L (divided by its area 4 pi r^2 when
-  ``normalize``) seen from outside delivers E = L pi r^2 cos / d^2, so it becomes a point light of
-  intensity I = L pi r^2 (I = L / 4 when normalized).
+Units follow UsdLux: emitted radiance L = intensity * 2^exposure * color (* blackbody colour),
+divided by the light's world-space surface area with ``normalize``.
+- Sphere, rect, disk and cylinder lights are area lights of radiance L; ``Light.radiant`` is
+  their intensity along the main direction (L times the projected area: pi r^2, w h, pi r^2,
+  2 r l), which sets the range. A SphereLight with treatAsPoint is a point of that intensity.
 - DistantLight: a disc of half-angle t = angle / 2 delivers E = L pi sin^2(t) (E = L when
   normalized or when the angle is 0), per the UsdLux quantities clarification.
+- ShapingAPI (cone, softness, focus, focus tint, IES profiles) and RectLight textures are read
+  here; the shaders apply them.
 """
 
 from __future__ import annotations
@@ -14,10 +17,12 @@ import math
 from functools import lru_cache
 
 import numpy as np
-from pxr import Gf, Usd, UsdGeom, UsdLux
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
 
 from usdrender import log
-from usdrender.scene.types import DISTANT, SPHERE, Light, LightSet
+from usdrender.scene.ies import IesError, IesProfile, read_ies
+from usdrender.scene.texture_files import TextureFiles, TextureImage
+from usdrender.scene.types import CYLINDER, DISK, DISTANT, NO_CONE, RECT, SPHERE, Light, LightSet
 
 # Irradiance (W/m^2 per unit colour, the units of E) where a sphere light's range ends:
 # a white Lambert surface under it reads 0.01 / pi, about 8.3 stops below one under E = pi.
@@ -61,27 +66,194 @@ def dome_radiance(prim: Usd.Prim, time: Usd.TimeCode) -> tuple[float, float, flo
     return tuple(float(c) * scale for c in color)
 
 
-def extract_light(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.XformCache) -> Light | None:
+def _source(prim: Usd.Prim) -> str:
+    """The file of the prim's strongest spec, for messages."""
+    stack = prim.GetPrimStack()
+    if not stack:
+        return "<unknown file>"
+    layer = stack[0].layer
+    return layer.realPath or layer.identifier
+
+
+def _attr(prim: Usd.Prim, name: str, time: Usd.TimeCode, fallback):
+    attr = prim.GetAttribute(name)
+    value = attr.Get(time) if attr else None
+    return fallback if value is None else value
+
+
+def _asset(prim: Usd.Prim, name: str, time: Usd.TimeCode) -> tuple[str, str] | None:
+    """(resolved or anchored path, authored path) of an asset attribute, None when unset."""
+    value = _attr(prim, name, time, None)
+    if not isinstance(value, Sdf.AssetPath) or not value.path:
+        return None
+    if value.resolvedPath:
+        return value.resolvedPath, value.path
+    attr = prim.GetAttribute(name)
+    stack = attr.GetPropertyStack(time)
+    if stack:
+        return Sdf.ComputeAssetPathRelativeToLayer(stack[0].layer, value.path), value.path
+    return value.path, value.path
+
+
+class LightAssets:
+    """The IES profiles and RectLight textures the lights of one extraction index: each file
+    read once (textures through the scene's TextureFiles cache); a file that cannot be read
+    warns (bad input) and the light goes without it."""
+
+    def __init__(self, files: TextureFiles | None):
+        self.files = files or TextureFiles()
+        self.ies_profiles: list[IesProfile] = []
+        self.textures: list[TextureImage] = []
+        self.texture_peaks: list[float] = []  # brightest channel of each texture's mean
+        self._ies: dict[str, int] = {}
+        self._textures: dict[str, int] = {}
+
+    def ies(self, path: str, light: str) -> int:
+        if path not in self._ies:
+            try:
+                self.ies_profiles.append(read_ies(path))
+                self._ies[path] = len(self.ies_profiles) - 1
+            except IesError as exc:
+                log.warn(f"{light}: IES profile {exc}; the light is unshaped by it", bad_input=True)
+                self._ies[path] = -1
+        return self._ies[path]
+
+    def texture(self, path: str, light: str) -> int:
+        if path not in self._textures:
+            image = self.files.get(path)
+            if isinstance(image, str):
+                log.warn(f"{light}: texture {path}: {image}; the light uses its colour",
+                         bad_input=True)
+                self._textures[path] = -1
+            else:
+                from usdrender.gpu.light_textures import texture_means
+
+                self.textures.append(image)
+                self.texture_peaks.append(float(texture_means([image]).max()))
+                self._textures[path] = len(self.textures) - 1
+        return self._textures[path]
+
+
+_SHAPING = ("inputs:shaping:focus", "inputs:shaping:focusTint", "inputs:shaping:cone:angle",
+            "inputs:shaping:cone:softness", "inputs:shaping:ies:file")
+
+
+def _shaping(prim: Usd.Prim, time: Usd.TimeCode, assets: LightAssets, path: str) -> dict:
+    """ShapingAPI inputs (when the API is applied or any of them is authored), as Light fields."""
+    authored = any(prim.GetAttribute(n) and prim.GetAttribute(n).HasAuthoredValue() for n in _SHAPING)
+    if not (prim.HasAPI(UsdLux.ShapingAPI) or authored):
+        return {}
+    cone = math.radians(min(max(float(_attr(prim, "inputs:shaping:cone:angle", time, 90.0)), 0.0),
+                            180.0))
+    softness = min(max(float(_attr(prim, "inputs:shaping:cone:softness", time, 0.0)), 0.0), 1.0)
+    out = {"cone": (cone, cone * (1.0 - softness)) if cone < math.pi else (NO_CONE, NO_CONE),
+           "focus": max(float(_attr(prim, "inputs:shaping:focus", time, 0.0)), 0.0),
+           "focus_tint": tuple(float(c) for c in _attr(prim, "inputs:shaping:focusTint", time,
+                                                       (0.0, 0.0, 0.0)))}
+    ies = _asset(prim, "inputs:shaping:ies:file", time)
+    if ies is not None:
+        index = assets.ies(ies[0], path)
+        if index >= 0:
+            profile = assets.ies_profiles[index]
+            normalize = bool(_attr(prim, "inputs:shaping:ies:normalize", time, False))
+            power = profile.power
+            out.update(ies=index, ies_angle_scale=float(_attr(prim, "inputs:shaping:ies:angleScale",
+                                                             time, 0.0)),
+                       ies_scale=(1.0 / power if power > 0 else 0.0) if normalize else 1.0)
+    return out
+
+
+def extract_light(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.XformCache,
+                  assets: LightAssets | None = None) -> Light | None:
+    """A UsdLux light as a Light (docs/lights.md): sizes in world space, emitted radiance
+    L = intensity * 2^exposure * colour (/ world area with normalize), ``radiant`` the
+    intensity along the main direction (L times the projected area)."""
+    assets = assets or LightAssets(None)
     path = str(prim.GetPath())
     api = UsdLux.LightAPI(prim)
     scale, color = _emission(api, time)
     normalize = bool(api.GetNormalizeAttr().Get(time))
     world = xforms.GetLocalToWorldTransform(prim)
-    if prim.IsA(UsdLux.SphereLight):
-        sphere = UsdLux.SphereLight(prim)
-        radius = float(sphere.GetRadiusAttr().Get(time) or 0.0)
-        radius *= abs(world.ExtractRotationMatrix().GetDeterminant()) ** (1.0 / 3.0)
-        radiant = scale / 4.0 if normalize else scale * math.pi * radius * radius
-        pos = world.ExtractTranslation()
-        return Light(path, SPHERE, color, radiant, position=tuple(pos), radius=radius)
+    m = np.array(world, dtype=np.float64)
+    x_axis, y_axis, z_axis, pos = m[0, :3], m[1, :3], m[2, :3], m[3, :3]
+    direction = tuple(-z_axis / max(np.linalg.norm(z_axis), 1e-300))
+    common = {"direction": direction, "position": tuple(pos), "source": _source(prim),
+              "diffuse": float(_attr(prim, "inputs:diffuse", time, 1.0)),
+              "specular": float(_attr(prim, "inputs:specular", time, 1.0))}
     if prim.IsA(UsdLux.DistantLight):
         angle = float(UsdLux.DistantLight(prim).GetAngleAttr().Get(time) or 0.0)
         half = math.radians(angle) / 2.0
         radiant = scale if (normalize or half <= 0.0) else scale * math.pi * math.sin(half) ** 2
         d = world.TransformDir(Gf.Vec3d(0.0, 0.0, -1.0)).GetNormalized()
-        return Light(path, DISTANT, color, radiant, direction=tuple(d))
-    log.warn(f"{path}: {prim.GetTypeName()} is not supported yet; light skipped")
+        return Light(path, DISTANT, color, radiant, direction=tuple(d), source=common["source"],
+                     diffuse=common["diffuse"], specular=common["specular"])
+    shape = _shape(prim, time, x_axis, y_axis, z_axis)
+    if shape is None:
+        log.warn(f"{path}: {prim.GetTypeName()} is not supported yet; light skipped")
+        return None
+    kind, axis_u, axis_v, radius, area, projected, sizes = shape
+    if all(math.isfinite(x) for x in sizes) and min(sizes) <= 0.0:
+        names = {SPHERE: "radius", RECT: "width or height", DISK: "radius",
+                 CYLINDER: "length or radius"}
+        log.warn(f"{path}: non-positive {names[kind]}; light skipped ({common['source']})",
+                 bad_input=True)
+        return None
+    radiance = scale / area if (normalize and area > 0.0) else scale
+    light = Light(path, kind, color, radiance * projected, radius=radius,
+                  axis_u=tuple(axis_u), axis_v=tuple(axis_v), **common,
+                  **_shaping(prim, time, assets, path))
+    if kind == RECT:
+        texture = _asset(prim, "inputs:texture:file", time)
+        if texture is not None:
+            light.texture = assets.texture(texture[0], path)
+    return light
+
+
+def _shape(prim: Usd.Prim, time: Usd.TimeCode, x: np.ndarray, y: np.ndarray, z: np.ndarray):
+    """(kind, axis_u, axis_v, radius, world surface area, projected area along the main
+    direction, authored sizes) of an area light, in world space; None for unsupported types.
+    treatAsPoint and treatAsLine are hints UsdLux lets area-light renderers disregard: they are."""
+    sx, sy, sz = (float(np.linalg.norm(a)) for a in (x, y, z))
+    ux, uy = x / max(sx, 1e-300), y / max(sy, 1e-300)
+    if prim.IsA(UsdLux.SphereLight):
+        authored = float(_attr(prim, "inputs:radius", time, 0.5))
+        r = authored * (sx * sy * sz) ** (1.0 / 3.0)
+        return SPHERE, ux * r, uy * r, r, 4.0 * math.pi * r * r, math.pi * r * r, (authored,)
+    if prim.IsA(UsdLux.RectLight):
+        w, h = float(_attr(prim, "inputs:width", time, 1.0)), float(_attr(prim, "inputs:height", time, 1.0))
+        u, v = x * (w / 2.0), y * (h / 2.0)
+        area = float(np.linalg.norm(np.cross(u, v))) * 4.0
+        return RECT, u, v, 0.0, area, area, (w, h)
+    if prim.IsA(UsdLux.DiskLight):
+        r = float(_attr(prim, "inputs:radius", time, 0.5))
+        u, v = x * r, y * r
+        area = float(np.linalg.norm(np.cross(u, v))) * math.pi
+        return DISK, u, v, r * math.sqrt(sx * sy), area, area, (r,)
+    if prim.IsA(UsdLux.CylinderLight):
+        length = float(_attr(prim, "inputs:length", time, 1.0))
+        authored = float(_attr(prim, "inputs:radius", time, 0.5))
+        r = authored * math.sqrt(sy * sz)
+        u = x * (length / 2.0)
+        half = float(np.linalg.norm(u))
+        return (CYLINDER, u, uy * r, r, 2.0 * math.pi * r * 2.0 * half, 2.0 * r * 2.0 * half,
+                (length, authored))
     return None
+
+
+def light_extent(lights: LightSet) -> np.ndarray:
+    """Radius of the sphere around each light's centre that holds its shape (0 for sphere
+    lights, whose irradiance outside is exactly that of a point at the centre). numpy twin of
+    light_extent() in shaders/common/light_range.glsl."""
+    u = np.linalg.norm(lights.axis_u, axis=-1)
+    v = np.linalg.norm(lights.axis_v, axis=-1)
+    extent = np.zeros(len(lights))
+    rect = lights.kind == RECT
+    extent[rect] = np.hypot(u, v)[rect]
+    disk = lights.kind == DISK
+    extent[disk] = np.maximum(u, v)[disk]
+    cyl = lights.kind == CYLINDER
+    extent[cyl] = np.hypot(u, lights.radius)[cyl]
+    return extent
 
 
 def light_range(intensity: np.ndarray, cutoff: float) -> np.ndarray:
@@ -104,23 +276,29 @@ def headlight(view_dir: np.ndarray) -> Light:
 
 
 def drop_invalid(lights: LightSet) -> LightSet:
-    """Lights every lighting mode can evaluate: a non-finite intensity, colour or transform, or
-    a sphere light of non-positive radius, is skipped with a warning naming it (vectorized, so
-    it is cheap for 100,000 lights)."""
-    def finite(a: np.ndarray) -> np.ndarray:
-        return np.isfinite(a).reshape(len(lights), -1).all(axis=1) if len(lights) else \
-            np.zeros(0, dtype=bool)
+    """Lights every lighting mode can evaluate: a light with a non-finite intensity, colour,
+    input or transform, or a sphere light of non-positive radius, is skipped with a warning
+    naming it and its file (bad input: --strict fails; vectorized, so it is cheap for 100,000
+    lights)."""
+    def finite(*columns: np.ndarray) -> np.ndarray:
+        if not len(lights):
+            return np.zeros(0, dtype=bool)
+        return np.all([np.isfinite(a).reshape(len(lights), -1).all(axis=1) for a in columns], axis=0)
 
-    reasons = {  # a broken transform also spoils the radius and intensity: name it first
-        "non-finite transform": ~(finite(lights.position) & finite(lights.direction)
-                                  & finite(lights.radius)),
-        "non-finite intensity or colour": ~(finite(lights.radiant) & finite(lights.color)),
+    reasons = {  # a broken transform also spoils the sizes and intensity: name it first
+        "non-finite transform": ~finite(lights.position, lights.direction, lights.radius,
+                                        lights.axis_u, lights.axis_v),
+        "non-finite intensity or colour": ~finite(lights.radiant, lights.color),
+        "non-finite diffuse, specular or shaping input": ~finite(
+            lights.diffuse, lights.specular, lights.cone, lights.focus, lights.focus_tint,
+            lights.ies_angle_scale, lights.ies_scale),
         "non-positive radius": (lights.kind == SPHERE) & ~(lights.radius > 0.0),
     }
     bad = np.zeros(len(lights), dtype=bool)
     for reason, mask in reasons.items():
         mask = mask & ~bad  # one warning per light, for its first problem
         for i in np.flatnonzero(mask):
-            log.warn(f"{lights.paths[i]}: {reason}; light skipped")
+            where = f" ({lights.sources[i]})" if lights.sources[i] else ""
+            log.warn(f"{lights.paths[i]}: {reason}; light skipped{where}", bad_input=True)
         bad |= mask
     return lights.select(~bad) if bad.any() else lights

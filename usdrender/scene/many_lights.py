@@ -1,7 +1,8 @@
 """The many-lights benchmark scene: a field of spheres and boxes (about 100k triangles) under
-N coloured SphereLights of random positions, sizes and ranges, seeded and reproducible. Built
-straight into a Scene (no USD round trip for 100,000 lights); ``save_usda`` writes the same
-scene as a stage that ``usdrender render`` reads back to the same lights."""
+N coloured area lights (SphereLights, or a mix of sphere, rect, disk and cylinder lights) of
+random positions, sizes, orientations and ranges, seeded and reproducible. Built straight into
+a Scene (no USD round trip for 100,000 lights); ``save_usda`` writes the same scene as a stage
+that ``usdrender render`` reads back to the same lights."""
 
 from __future__ import annotations
 
@@ -10,17 +11,27 @@ import math
 
 import numpy as np
 
+from usdrender.errors import InputError
 from usdrender.scene.implicit import cube, sphere
 from usdrender.scene.lights import DEFAULT_CUTOFF
-from usdrender.scene.types import SPHERE, Camera, Group, LightSet, Material, Mesh, Scene
+from usdrender.scene.types import CYLINDER, DISK, RECT, SPHERE, Camera, Group, LightSet, Material, Mesh, Scene
 
 FIELD = 12.0  # the field spans [-FIELD, FIELD] in x and z (Y up)
 GRID = 13  # GRID x GRID spheres, boxes in between
 SPHERE_SEGMENTS = 24  # 576 triangles a sphere: 169 spheres + 144 boxes + ground = 99,650
 RANGE = (1.0, 2.5)  # light ranges R (the cutoff sets each light's intensity from it)
 HEIGHT = (0.2, 2.0)  # light heights above the ground
-BULB = (0.03, 0.1)  # SphereLight radii
-BYTES_PER_LIGHT = 48 + 8 * 12 + 64  # GPU row, numpy columns, list entries and slack
+BULB = (0.03, 0.1)  # SphereLight radii, disk radii, half sizes of rects, cylinder lengths / 4
+BYTES_PER_LIGHT = 128 + 8 * 36 + 64  # GPU row, numpy columns, list entries and slack
+KINDS = {"sphere": SPHERE, "rect": RECT, "disk": DISK, "cylinder": CYLINDER}
+
+
+def parse_kinds(text: str) -> list[str]:
+    kinds = [k.strip() for k in text.split(",") if k.strip()]
+    bad = [k for k in kinds if k not in KINDS]
+    if bad or not kinds:
+        raise InputError(f"--kinds {text}: expected some of {', '.join(KINDS)}")
+    return kinds
 
 
 def _look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -66,22 +77,38 @@ def field_meshes(rng: np.random.Generator) -> tuple[list[Mesh], list[Material]]:
     return meshes, materials
 
 
-def field_lights(count: int, rng: np.random.Generator, cutoff: float) -> LightSet:
-    """Sphere lights whose intensity puts their range (at ``cutoff``) in RANGE."""
+def field_lights(count: int, rng: np.random.Generator, cutoff: float,
+                 kinds: tuple[str, ...] = ("sphere",)) -> LightSet:
+    """Lights whose intensity puts their range (at ``cutoff``) in RANGE; with several kinds,
+    light i is of kind i mod len(kinds). Rects, disks and cylinders face down, tilted by up to
+    60 degrees, and turned at random about the vertical."""
     position = np.stack([rng.uniform(-FIELD, FIELD, count), rng.uniform(*HEIGHT, count),
                          rng.uniform(-FIELD, FIELD, count)], axis=1)
     reach = rng.uniform(*RANGE, count)
     hue, sat = rng.uniform(0.0, 1.0, count), rng.uniform(0.4, 1.0, count)
     color = np.array(np.vectorize(colorsys.hsv_to_rgb)(hue, sat, 1.0)).T  # max channel 1
-    return LightSet([f"/Lights/L{i}" for i in range(count)], np.full(count, SPHERE, np.int32),
-                    color, cutoff * reach**2, position, np.tile([0.0, 0.0, -1.0], (count, 1)),
-                    rng.uniform(*BULB, count))
+    size = rng.uniform(*BULB, count)
+    kind = np.array([KINDS[kinds[i % len(kinds)]] for i in range(count)], np.int32)
+    # local frames: -Z (the emission) down and tilted, X and Y across
+    tilt, turn = rng.uniform(0.0, math.pi / 3, count), rng.uniform(0.0, 2 * math.pi, count)
+    z = np.stack([np.sin(tilt) * np.cos(turn), np.cos(tilt), np.sin(tilt) * np.sin(turn)], 1)
+    x = np.cross([0.0, 0.0, 1.0], z)
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    y = np.cross(z, x)
+    half = np.where(kind == CYLINDER, 2.0 * size, size)
+    axis_u = x * half[:, None]
+    axis_v = y * np.where(kind == RECT, 0.6 * size, size)[:, None]
+    radius = np.where((kind == SPHERE) | (kind == CYLINDER), np.where(kind == CYLINDER, 0.3, 1.0) * size,
+                      0.0)
+    return LightSet([f"/Lights/L{i}" for i in range(count)], kind, color, cutoff * reach**2,
+                    position, -z, radius, axis_u, axis_v)
 
 
-def light_field(count: int, seed: int = 1, cutoff: float = DEFAULT_CUTOFF) -> Scene:
+def light_field(count: int, seed: int = 1, cutoff: float = DEFAULT_CUTOFF,
+                kinds: tuple[str, ...] | list[str] = ("sphere",)) -> Scene:
     rng = np.random.default_rng(seed)
     meshes, materials = field_meshes(rng)
-    lights = field_lights(count, np.random.default_rng([seed, count]), cutoff)
+    lights = field_lights(count, np.random.default_rng([seed, count]), cutoff, tuple(kinds))
     camera = Camera("/Camera", _look_at(np.array([0.0, 7.0, 14.0]), np.array([0.0, 0.0, -4.0])),
                     focal_length=24.0, horizontal_aperture=36.0, vertical_aperture=20.25,
                     near=0.1, far=200.0)
@@ -120,14 +147,36 @@ def save_usda(scene: Scene, path: str) -> None:
         prim.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(mesh.indices.reshape(-1).astype(np.int32)))
         prim.AddTranslateOp().Set(Gf.Vec3d(*mesh.world[3, :3]))
         UsdShade.MaterialBindingAPI.Apply(prim.GetPrim()).Bind(shaders[mesh.groups[0].material - 1])
+    from usdrender.gpu.scene_buffers import projected_area
+
     lights = scene.lights
+    area = projected_area(lights)
     for i, p in enumerate(lights.paths):
-        light = UsdLux.SphereLight.Define(stage, p)
-        r = float(lights.radius[i])
-        light.CreateRadiusAttr(r)
-        light.CreateIntensityAttr(float(lights.radiant[i] / (math.pi * r * r)))  # I = L pi r^2
+        kind = int(lights.kind[i])
+        u, v = lights.axis_u[i], lights.axis_v[i]
+        hu, hv = float(np.linalg.norm(u)), float(np.linalg.norm(v))
+        if kind == SPHERE:
+            light = UsdLux.SphereLight.Define(stage, p)
+            light.CreateRadiusAttr(float(lights.radius[i]))
+        elif kind == RECT:
+            light = UsdLux.RectLight.Define(stage, p)
+            light.CreateWidthAttr(2 * hu)
+            light.CreateHeightAttr(2 * hv)
+        elif kind == DISK:
+            light = UsdLux.DiskLight.Define(stage, p)
+            light.CreateRadiusAttr(hu)
+        else:
+            light = UsdLux.CylinderLight.Define(stage, p)
+            light.CreateLengthAttr(2 * hu)
+            light.CreateRadiusAttr(float(lights.radius[i]))
+        light.CreateIntensityAttr(float(lights.radiant[i] / area[i]))  # I = L * projected area
         light.CreateColorAttr(Gf.Vec3f(*lights.color[i]))
-        light.AddTranslateOp().Set(Gf.Vec3d(*lights.position[i]))
+        frame = np.eye(4)
+        frame[0, :3] = u / hu if hu > 0 else (1, 0, 0)
+        frame[1, :3] = v / hv if hv > 0 else (0, 1, 0)
+        frame[2, :3] = -lights.direction[i]
+        frame[3, :3] = lights.position[i]
+        light.AddTransformOp().Set(Gf.Matrix4d(frame.tolist()))
     cam = scene.camera
     camera = UsdGeom.Camera.Define(stage, cam.path)
     camera.CreateFocalLengthAttr(cam.focal_length)

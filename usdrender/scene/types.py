@@ -104,15 +104,25 @@ class Material:
 
 DISTANT = 0
 SPHERE = 1
+RECT = 2
+DISK = 3
+CYLINDER = 4
+KIND_NAMES = {DISTANT: "distant", SPHERE: "sphere", RECT: "rect", DISK: "disk", CYLINDER: "cylinder"}
+NO_CONE = 4.0  # a cone cutoff (radians) past pi: the light is not cut by a cone
 
 
 @dataclass
 class Light:
-    """A light reduced to what the lighting pass evaluates.
+    """A light reduced to what the lighting pass evaluates (docs/lights.md).
 
-    For a distant light ``radiant`` is the irradiance (W/m^2 per unit colour) it delivers to a
-    surface facing it; for a sphere light it is the radiant intensity (W/sr) of the equivalent
-    point source, so irradiance at distance d is radiant * cos / d^2.
+    ``radiant``: for a distant light the irradiance (W/m^2 per unit colour) it delivers to a
+    surface facing it; for the others the radiant intensity (W/sr) along the light's main
+    direction seen from afar, radiance times the projected area (pi r^2 for a sphere or disk,
+    w h for a rect, 2 r l for a cylinder), so irradiance far away is radiant * cos / d^2.
+    ``axis_u``, ``axis_v``: the light's local X and Y in world space, scaled to its half sizes
+    (rect: width / 2, height / 2; disk: the radius; cylinder: length / 2 along X and the
+    radius; sphere: the radius). ``radius`` is the sphere's or cylinder's world radius, 0 for a
+    SphereLight with treatAsPoint (shaded as a point of the same intensity).
     """
 
     path: str
@@ -120,22 +130,65 @@ class Light:
     color: tuple[float, float, float]
     radiant: float
     position: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    direction: tuple[float, float, float] = (0.0, 0.0, -1.0)  # direction light travels
+    direction: tuple[float, float, float] = (0.0, 0.0, -1.0)  # direction light travels (-Z)
     radius: float = 0.0
+    axis_u: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    axis_v: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    diffuse: float = 1.0  # inputs:diffuse and inputs:specular multipliers
+    specular: float = 1.0
+    cone: tuple[float, float] = (NO_CONE, NO_CONE)  # ShapingAPI: cutoff and smooth start, radians
+    focus: float = 0.0
+    focus_tint: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    ies: int = -1  # index into Scene.ies_profiles, -1: none
+    ies_angle_scale: float = 0.0
+    ies_scale: float = 1.0  # 1 / the profile's power with shaping:ies:normalize, else 1
+    texture: int = -1  # index into Scene.light_textures (RectLight inputs:texture:file), -1: none
+    source: str = ""  # the file whose spec defines the light, for messages
+
+
+LIGHT_COLUMNS = (("kind", 1), ("color", 3), ("radiant", 1), ("position", 3), ("direction", 3),
+                 ("radius", 1), ("axis_u", 3), ("axis_v", 3), ("diffuse", 1), ("specular", 1),
+                 ("cone", 2), ("focus", 1), ("focus_tint", 3), ("ies", 1), ("ies_angle_scale", 1),
+                 ("ies_scale", 1), ("texture", 1))
+_DEFAULTS = Light("", 0, (0.0, 0.0, 0.0), 0.0)
 
 
 @dataclass
 class LightSet:
     """All lights of a scene as arrays (one row per light), so that scenes with 100,000 lights
-    upload without a Python loop; indexing and iteration still give ``Light`` records."""
+    upload without a Python loop; indexing and iteration still give ``Light`` records. Columns
+    after ``radius`` may be left out (None): they take Light's defaults."""
 
     paths: list[str]
-    kind: np.ndarray  # (N,) int32: DISTANT or SPHERE
+    kind: np.ndarray  # (N,) int32: DISTANT, SPHERE, RECT, DISK or CYLINDER
     color: np.ndarray  # (N, 3) float64
     radiant: np.ndarray  # (N,) float64, see Light
     position: np.ndarray  # (N, 3) float64
     direction: np.ndarray  # (N, 3) float64, the direction light travels
     radius: np.ndarray  # (N,) float64
+    axis_u: np.ndarray | None = None  # (N, 3)
+    axis_v: np.ndarray | None = None  # (N, 3)
+    diffuse: np.ndarray | None = None  # (N,)
+    specular: np.ndarray | None = None  # (N,)
+    cone: np.ndarray | None = None  # (N, 2)
+    focus: np.ndarray | None = None  # (N,)
+    focus_tint: np.ndarray | None = None  # (N, 3)
+    ies: np.ndarray | None = None  # (N,) int32
+    ies_angle_scale: np.ndarray | None = None  # (N,)
+    ies_scale: np.ndarray | None = None  # (N,)
+    texture: np.ndarray | None = None  # (N,) int32
+    sources: list[str] | None = None
+
+    def __post_init__(self):
+        n = len(self.paths)
+        for name, width in LIGHT_COLUMNS:
+            if getattr(self, name) is None:
+                value = np.asarray(getattr(_DEFAULTS, name), dtype=np.float64)
+                setattr(self, name, np.tile(value, (n, 1)).reshape((n,) if width == 1 else (n, width)))
+        for name in ("kind", "ies", "texture"):
+            setattr(self, name, np.asarray(getattr(self, name), dtype=np.int32).reshape(n))
+        if self.sources is None:
+            self.sources = [""] * n
 
     @classmethod
     def from_lights(cls, lights: list[Light]) -> LightSet:
@@ -143,24 +196,34 @@ class LightSet:
             values = [getattr(light, name) for light in lights]
             return np.asarray(values, dtype=np.float64).reshape(len(lights), width)
 
-        return cls([light.path for light in lights],
-                   np.asarray([light.kind for light in lights], dtype=np.int32).reshape(-1),
-                   col("color", 3), col("radiant", 1)[:, 0], col("position", 3),
-                   col("direction", 3), col("radius", 1)[:, 0])
+        columns = {name: col(name, width)[:, 0] if width == 1 else col(name, width)
+                   for name, width in LIGHT_COLUMNS}
+        return cls([light.path for light in lights], sources=[light.source for light in lights],
+                   **columns)
 
     def select(self, mask: np.ndarray) -> LightSet:
         keep = np.flatnonzero(mask)
-        return LightSet([self.paths[i] for i in keep], self.kind[keep], self.color[keep],
-                        self.radiant[keep], self.position[keep], self.direction[keep],
-                        self.radius[keep])
+        return LightSet([self.paths[i] for i in keep], sources=[self.sources[i] for i in keep],
+                        **{name: getattr(self, name)[keep] for name, _ in LIGHT_COLUMNS})
+
+    @classmethod
+    def concatenate(cls, sets: list[LightSet]) -> LightSet:
+        return cls(sum((s.paths for s in sets), []), sources=sum((s.sources for s in sets), []),
+                   **{name: np.concatenate([getattr(s, name) for s in sets])
+                      for name, _ in LIGHT_COLUMNS})
 
     def __len__(self) -> int:
         return len(self.paths)
 
     def __getitem__(self, i: int) -> Light:
-        return Light(self.paths[i], int(self.kind[i]), tuple(self.color[i].tolist()),
-                     float(self.radiant[i]), tuple(self.position[i].tolist()),
-                     tuple(self.direction[i].tolist()), float(self.radius[i]))
+        def value(name: str, width: int):
+            v = getattr(self, name)[i]
+            if name in ("kind", "ies", "texture"):
+                return int(v)
+            return float(v) if width == 1 else tuple(float(x) for x in v)
+
+        return Light(self.paths[i], source=self.sources[i],
+                     **{name: value(name, width) for name, width in LIGHT_COLUMNS})
 
     def __iter__(self):
         return (self[i] for i in range(len(self)))
@@ -194,6 +257,11 @@ class Scene:
     metadata: dict = field(default_factory=dict)
     texture_files: object = None  # usdrender.scene.texture_files.TextureFiles, decoded images
     dome: tuple[float, float, float] = (0.0, 0.0, 0.0)  # DomeLight radiance, a uniform sky
+    # what lights index (Light.ies, Light.texture): parsed IES profiles (usdrender.scene.ies)
+    # and RectLight textures (texture_files.TextureImage)
+    ies_profiles: list = field(default_factory=list)
+    light_textures: list = field(default_factory=list)
+    light_texture_peaks: list = field(default_factory=list)  # max channel of each one's mean
 
     @property
     def triangle_count(self) -> int:

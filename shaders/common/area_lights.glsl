@@ -1,0 +1,143 @@
+// Area lights (RectLight, DiskLight, SphereLight, CylinderLight) as the integrals of
+// common/ltc.glsl, their textures, and UsdLux ShapingAPI (docs/lights.md). Needs scene.glsl's
+// Light and brdf.glsl's Shading / AreaTerms.
+uniform sampler2DArray u_light_textures;  // RectLight inputs:texture:file, one layer each
+uniform sampler2DArray u_ies;             // IES profiles: theta 0..pi down, phi 0..2 pi across
+uniform vec2 u_light_texture_size;        // texels across a light texture layer, its mip count
+
+// A RectLight's texture where the direction F (from the shaded point, in the space where the
+// rect has centre c and half axes u, v) meets it; the level of detail grows with the distance
+// to its plane over its size, the spread of the lobe the lookup stands for.
+vec3 rect_texture(float layer, vec3 F, vec3 c, vec3 u, vec3 v) {
+    vec3 n = cross(u, v);
+    float h = dot(c, n);
+    float along = dot(F, n);
+    vec3 hit = (abs(along) > 1e-30 ? F * (h / along) : c) - c;
+    // coordinates of the hit in the (u, v) basis (not orthogonal in a lobe's cosine space)
+    float uu = dot(u, u), uv = dot(u, v), vv = dot(v, v);
+    float hu = dot(hit, u), hv = dot(hit, v);
+    float det = max(uu * vv - uv * uv, 1e-30);
+    vec2 st = clamp(vec2(vv * hu - uv * hv, uu * hv - uv * hu) / det, -1.0, 1.0) * 0.5 + 0.5;
+    float distance = abs(h) * inversesqrt(max(dot(n, n), 1e-30));
+    float lod = log2(max(distance * inversesqrt(sqrt(det)) * u_light_texture_size.x * 0.5, 1.0));
+    return textureLod(u_light_textures, vec3(st, layer), min(lod, u_light_texture_size.y)).rgb;
+}
+
+// The integrals of one area light at P (every vector relative to P). BLINN_PHONG needs only
+// the diffuse's.
+AreaTerms area_light(Shading p, vec3 P, Light light) {
+    AreaTerms t;
+    t.diffuse = 0.0;
+    t.unclipped = 0.0;
+    t.specular = 0.0;
+    t.coat = 0.0;
+    t.L = p.N;
+    t.tint_diffuse = vec3(1.0);
+    t.tint_specular = vec3(1.0);
+    int kind = int(light.position_kind.w);
+    vec3 c = light.position_kind.xyz - P;
+    vec3 u = light.axis_u_extent.xyz, v = light.axis_v_texture.xyz;
+    vec3 axis = light.direction_radius.xyz;
+    float r = light.direction_radius.w;
+    vec3 Fd = vec3(0.0);
+    mat3 Mb = p.base.to_cosine, Mc = p.coat_lobe.to_cosine;
+    vec3 Fs = vec3(0.0), Fc = vec3(0.0);
+    if (kind == LIGHT_SPHERE) {
+        // inside the sphere the distance is held at the radius (just outside), where the
+        // sphere fills the half of the directions around its centre's: continuous across it
+        float d2 = max(dot(c, c), r * r * 1.000001);
+        c *= sqrt(d2 / max(dot(c, c), 1e-30));
+        // the sphere as the disk of its silhouette (the circle where the tangent cone touches
+        // it), facing P: the same solid angle, so exact for any lobe
+        float sin2 = r * r / d2;
+        vec3 ch = normalize(c);
+        Fd = ch * sin2;
+#if !BLINN_PHONG
+        vec3 t1 = normalize(abs(ch.x) < 0.9 ? cross(ch, vec3(1.0, 0.0, 0.0)) : cross(ch, vec3(0.0, 1.0, 0.0)));
+        vec3 t2 = cross(ch, t1);
+        float rho = r * sqrt(1.0 - sin2);
+        vec3 centre = c * (1.0 - sin2);
+        Fs = ellipse_form_factor(Mb * centre, Mb * (t1 * rho), Mb * (t2 * rho));
+        if (p.coat > 0.0) Fc = ellipse_form_factor(Mc * centre, Mc * (t1 * rho), Mc * (t2 * rho));
+#endif
+    } else {
+        if (kind != LIGHT_CYLINDER && dot(c, axis) >= 0.0) return t;  // behind a one-sided light
+        if (kind == LIGHT_CYLINDER) {
+            // the cylinder as the rectangle of its silhouette facing P: between the two lines
+            // where the tangent planes from P touch it, its length long
+            float half_length = length(u);
+            vec3 a = u / max(half_length, 1e-30);
+            vec3 w = -c - a * dot(-c, a);  // from the axis to P, across it
+            float d = length(w);
+            if (d <= r) return t;  // inside the (infinite) cylinder: its outside faces away
+            vec3 n = w / d;
+            c += n * (r * r / d);
+            v = cross(a, n) * (r * sqrt(1.0 - r * r / (d * d)));
+        }
+        if (kind == LIGHT_DISK) {
+            Fd = ellipse_form_factor(c, u, v);
+#if !BLINN_PHONG
+            Fs = ellipse_form_factor(Mb * c, Mb * u, Mb * v);
+            if (p.coat > 0.0) Fc = ellipse_form_factor(Mc * c, Mc * u, Mc * v);
+#endif
+        } else {
+            vec3 q0 = c - u - v, q1 = c + u - v, q2 = c + u + v, q3 = c - u + v;
+            Fd = quad_form_factor(q0, q1, q2, q3);
+#if !BLINN_PHONG
+            Fs = quad_form_factor(Mb * q0, Mb * q1, Mb * q2, Mb * q3);
+            if (p.coat > 0.0) Fc = quad_form_factor(Mc * q0, Mc * q1, Mc * q2, Mc * q3);
+#endif
+        }
+        float layer = light.axis_v_texture.w;
+        if (kind == LIGHT_RECT && layer >= 0.0) {
+            t.tint_diffuse = rect_texture(layer, Fd, c, u, v);
+#if !BLINN_PHONG
+            t.tint_specular = rect_texture(layer, Fs, Mb * c, Mb * u, Mb * v);
+#endif
+        }
+    }
+    t.unclipped = length(Fd);
+    t.L = t.unclipped > 0.0 ? Fd / t.unclipped : p.N;
+    t.diffuse = horizon_clamped(Fd, dot(Fd, p.N));
+#if !BLINN_PHONG
+    t.specular = horizon_clamped(Fs, Fs.z);
+    t.coat = p.coat > 0.0 ? horizon_clamped(Fc, Fc.z) : 0.0;
+#endif
+    return t;
+}
+
+// UsdLux ShapingAPI for the emission direction e (unit, world space, from the light's centre
+// towards the shaded point): focus with its tint, the cone with its softness, the IES profile.
+// Area lights take it at their centre's direction (docs/lights.md).
+vec3 light_shaping(Light light, vec3 e) {
+    vec4 s = light.cone_focus_ies;
+    float cos_off = clamp(dot(e, light.direction_radius.xyz), -1.0, 1.0);
+    vec3 f = vec3(1.0);
+    if (s.z > 0.0) {
+        float focus = pow(abs(cos_off), s.z);
+        f = mix(light.focus_tint_scale.rgb, vec3(1.0), focus);
+    }
+    float theta = acos(cos_off);
+    if (s.x < PI + 0.5) {
+        float cone = theta > s.x ? 0.0 : (s.y < s.x ? 1.0 - smoothstep(s.y, s.x, theta) : 1.0);
+        f *= cone;
+    }
+    if (s.w >= 0.0) {
+        vec3 x = light.axis_u_extent.xyz, y = light.axis_v_texture.xyz;
+        float lx = length(x), ly = length(y);
+        float phi = lx > 0.0 && ly > 0.0 ? atan(dot(e, y) / ly, dot(e, x) / lx) : 0.0;
+        phi = phi < 0.0 ? phi + 2.0 * PI : phi;
+        float scale = light.focus_tint_scale.w;
+        float theta_ies = scale > 0.0 ? theta / scale : scale < 0.0 ? (theta - PI) / -scale + PI : theta;
+        vec3 size = vec3(textureSize(u_ies, 0));
+        vec2 uv = vec2(phi / (2.0 * PI) * size.x + 0.5, clamp(theta_ies / PI, 0.0, 1.0) * (size.y - 1.0) + 0.5)
+                / size.xy;
+        f *= texture(u_ies, vec3(uv, s.w)).r * light.weights.z;
+    }
+    return f;
+}
+
+bool light_is_shaped(Light light) {
+    vec4 s = light.cone_focus_ies;
+    return s.x < PI + 0.5 || s.z > 0.0 || s.w >= 0.0;
+}

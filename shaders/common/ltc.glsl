@@ -1,0 +1,113 @@
+// Linearly transformed cosines (Heitz, Dupuy, Hill & Neubelt 2016) fitted to Storm's
+// UsdPreviewSurface specular lobe by tools/fit_ltc.py, and the form-factor integrals they need
+// (docs/lights.md). A light's solid angle is carried into the lobe's "cosine space" by M^-1;
+// there its clamped-cosine integral is the lobe's integral over the light.
+//
+// u_ltc layer 0: M^-1 / M^-1[1][1] as (m00, m02, m20, m22) in the frame (T1, T2, N) with the
+// view in the T1-N plane; layer 1: (A, B), the lobe's integral without and with the Schlick
+// weight (1 - v.h)^5, so that Fresnel integrates as f0 A + (f90 - f0) B. Rows: roughness from
+// u_ltc_grid.y to 1; columns: sqrt(1 - n.v).
+uniform sampler2DArray u_ltc;
+uniform vec2 u_ltc_grid;  // table size, smallest roughness fitted
+
+struct Lobe {
+    mat3 to_cosine;  // world -> the lobe's cosine space (M^-1 times the tangent frame)
+    vec2 ab;         // (A, B), Storm's epsilon in D included
+};
+
+// The lobe of roughness r (already clamped to Storm's 0.001) for normal N and view V.
+Lobe ltc_lobe(vec3 N, vec3 V, float n_dot_v, float r) {
+    vec3 T1 = V - N * dot(N, V);
+    float len = length(T1);
+    // at normal incidence the lobe is symmetric about N: any tangent will do
+    T1 = len > 1e-6 ? T1 / len : normalize(abs(N.x) < 0.9 ? cross(N, vec3(1.0, 0.0, 0.0))
+                                                          : cross(N, vec3(0.0, 1.0, 0.0)));
+    vec3 T2 = cross(N, T1);
+    float size = u_ltc_grid.x;
+    vec2 uv = vec2(sqrt(max(1.0 - n_dot_v, 0.0)),
+                   clamp((r - u_ltc_grid.y) / (1.0 - u_ltc_grid.y), 0.0, 1.0));
+    uv = (uv * (size - 1.0) + 0.5) / size;
+    vec4 m = texture(u_ltc, vec3(uv, 0.0));
+    vec2 ab = texture(u_ltc, vec3(uv, 1.0)).xy;
+    mat3 minv = mat3(vec3(m.x, 0.0, m.z), vec3(0.0, 1.0, 0.0), vec3(m.y, 0.0, m.w));
+    Lobe lobe;
+    lobe.to_cosine = minv * transpose(mat3(T1, T2, N));
+    // Storm's D is (alpha^2 + epsilon) / (pi denom^2): the fitted GGX lobe times this factor
+    float alpha2 = r * r * r * r;
+    lobe.ab = ab * (1.0 + STORM_EPSILON / alpha2);
+    return lobe;
+}
+
+// Vector form factor of the great-circle arc a -> b (unit vectors): its cross product scaled
+// to the arc's angle; atan keeps short arcs (far lights) exact.
+vec3 arc_form_factor(vec3 a, vec3 b) {
+    vec3 c = cross(a, b);
+    float s = length(c);
+    return s > 1e-20 ? c * (atan(s, dot(a, b)) / s) : vec3(0.0);
+}
+
+// Vector form factor (1/pi) int w dw of the quad q0..q3 (seen from the origin), unclipped,
+// pointing towards the quad.
+vec3 quad_form_factor(vec3 q0, vec3 q1, vec3 q2, vec3 q3) {
+    q0 = normalize(q0);
+    q1 = normalize(q1);
+    q2 = normalize(q2);
+    q3 = normalize(q3);
+    vec3 F = arc_form_factor(q0, q1) + arc_form_factor(q1, q2) + arc_form_factor(q2, q3)
+           + arc_form_factor(q3, q0);
+    F *= 0.5 / PI;
+    return dot(F, q0 + q2) < 0.0 ? -F : F;
+}
+
+// Vector form factor of the ellipse C + cos(t) V1 + sin(t) V2 (seen from the origin), exact:
+// the cone through it is the quadric of K^-1 = V1 V1^T + V2 V2^T - C C^T, whose one negative
+// eigenvalue -m3 has the cone's axis for eigenvector, and whose others m1, m2 give its
+// half-angle tangents a^2 = m1 / m3, b^2 = m2 / m3; the form factor of an elliptic cone is
+// its axis times a b / sqrt((1 + a^2)(1 + b^2)) (docs/lights.md).
+vec3 ellipse_form_factor(vec3 C, vec3 V1, vec3 V2) {
+    float s = inversesqrt(max(dot(C, C), max(dot(V1, V1), dot(V2, V2))));
+    C *= s;
+    V1 *= s;
+    V2 *= s;
+    vec3 x12 = cross(V1, V2), x1c = cross(V1, C), x2c = cross(V2, C);
+    float tr = dot(V1, V1) + dot(V2, V2) - dot(C, C);
+    float m2 = dot(x12, x12) - dot(x1c, x1c) - dot(x2c, x2c);
+    float det_b = dot(x12, C);
+    float det = -det_b * det_b;
+    // the negative root of mu^3 - tr mu^2 + m2 mu - det: Newton from -|C|^2, below it, where
+    // the cubic is increasing and concave, so the steps climb to the root without passing it
+    float mu = -dot(C, C);
+    for (int i = 0; i < 8; ++i) {
+        float p = ((mu - tr) * mu + m2) * mu - det;
+        float dp = (3.0 * mu - 2.0 * tr) * mu + m2;
+        mu -= p / dp;
+    }
+    float a3 = max(-mu, 1e-20);
+    float prod12 = det_b * det_b / a3;  // m1 m2 from det(B)^2 = m1 m2 m3: no cancellation
+    float sum12 = tr + a3;
+    float F2 = prod12 / (a3 * a3 + a3 * sum12 + prod12);
+    // the axis: the null vector of K^-1 + a3 I, from the largest cross product of its rows
+    mat3 A = outerProduct(V1, V1) + outerProduct(V2, V2) - outerProduct(C, C) + mat3(a3);
+    vec3 e0 = cross(A[0], A[1]), e1 = cross(A[1], A[2]), e2 = cross(A[2], A[0]);
+    vec3 e = dot(e0, e0) > dot(e1, e1) ? e0 : e1;
+    e = dot(e, e) > dot(e2, e2) ? e : e2;
+    e *= inversesqrt(max(dot(e, e), 1e-38));
+    return (dot(e, C) < 0.0 ? -e : e) * sqrt(max(F2, 0.0));
+}
+
+// Clamped-cosine integral (1/pi) int max(cos, 0) dw of the light whose vector form factor is
+// F, with z = F's component along the normal: exact when the light is above the horizon, and
+// for a light crossing it, that of the spherical cap with the same vector form factor (Hill &
+// Heitz 2016's horizon approximation, exact for spheres; Snyder 1996's cap formula).
+float horizon_clamped(vec3 F, float z) {
+    float sin2 = length(F);
+    if (sin2 < 1e-30) return 0.0;
+    float c = clamp(z / sin2, -1.0, 1.0);
+    sin2 = min(sin2, 0.999999);
+    if (c * c > sin2) return max(c * sin2, 0.0);
+    float sin_w = sqrt(max(1.0 - c * c, 1e-12));
+    float x = sqrt(1.0 / sin2 - 1.0);
+    float y = clamp(-x * c / sin_w, -1.0, 1.0);
+    float t = sin_w * sqrt(1.0 - y * y);
+    return max(((c * acos(y) - x * t) * sin2 + atan(t, x)) / PI, 0.0);
+}

@@ -1,0 +1,444 @@
+"""Area lights, UsdLux units, ShapingAPI and IES (docs/lights.md) against closed forms and
+independent numpy references: the rectangle's and the disk's form factors, a sphere's exact
+irradiance (above and partly below the horizon), the LTC specular against Monte Carlo
+integration of Storm's BRDF, cone / focus / IES shaping against their definitions."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import floor_stage, preview_material, write_stage
+
+from usdrender.output.images import channels_by_name, write_exr
+
+SIZE = "96x96"
+DIFFUSE = ["lighting.shading_model=blinn_phong", "lighting.specular_strength=0",
+           "lighting.cutoff=1e-6"]  # irradiance times albedo 0.5, no range window to speak of
+
+
+def _light(kind: str, name: str, attrs: str, translate=(0.0, 1.5, 0.0), rotate_x=-90.0,
+           schemas: str = "") -> str:
+    api = f' (prepend apiSchemas = ["{schemas}"])' if schemas else ""
+    return f'''
+def {kind} "{name}"{api} {{
+{attrs}
+    double3 xformOp:translate = ({", ".join(f"{float(c):.9g}" for c in translate)})
+    float xformOp:rotateX = {rotate_x}
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateX"]
+}}
+'''
+
+
+def _floor_irradiance(render_to, stage, overrides=()):
+    out, manifest = render_to(stage, pipeline="deferred_basic", resolution=SIZE,
+                              overrides=[*DIFFUSE, *overrides])
+    P = channels_by_name(out / "position.exr", ("P.x", "P.y", "P.z"))
+    rgb = channels_by_name(out / "lighting.exr", ("R", "G", "B"))
+    return P, rgb / 0.5, manifest  # the floor's albedo is 0.5
+
+
+def _corner(a, b, c):
+    """Form factor of a rectangle a x b parallel to the receiver, one corner above it (GUIDE 8),
+    odd in a and b so that signed corners add up."""
+    X, Y = a / c, b / c
+    sx, sy = np.sqrt(1 + X * X), np.sqrt(1 + Y * Y)
+    return (X / sx * np.arctan(Y / sx) + Y / sy * np.arctan(X / sy)) / (2 * np.pi)
+
+
+@pytest.mark.parametrize("normalize", [False, True])
+def test_rect_light_irradiance_matches_the_form_factor(render_to, stage_dir, normalize):
+    w, h, L, centre = 1.2, 0.8, 10.0, np.array([0.3, 1.5, -0.2])
+    attrs = (f"    float inputs:width = {w}\n    float inputs:height = {h}\n"
+             f"    float inputs:intensity = {L}\n    bool inputs:normalize = {int(normalize)}")
+    stage = floor_stage(stage_dir, _light("RectLight", "Panel", attrs, tuple(centre)))
+    P, E, _ = _floor_irradiance(render_to, stage)
+    # rotateX(-90): local X is world X, local Y world -Z, the light faces down
+    x0, x1 = centre[0] - w / 2 - P[..., 0], centre[0] + w / 2 - P[..., 0]
+    z0, z1 = centre[2] - h / 2 - P[..., 2], centre[2] + h / 2 - P[..., 2]
+    c = centre[1] - P[..., 1]
+    F = _corner(x1, z1, c) - _corner(x0, z1, c) - _corner(x1, z0, c) + _corner(x0, z0, c)
+    radiance = L / (w * h) if normalize else L
+    expected = np.pi * radiance * F
+    under = (x0 < 0) & (x1 > 0) & (z0 < 0) & (z1 > 0)
+    assert 0.05 < under.mean() < 0.5  # points under the light and beside it
+    np.testing.assert_allclose(E, np.repeat(expected[..., None], 3, -1), rtol=2e-3,
+                               atol=1e-3 * expected.max())
+
+
+def test_disk_light_irradiance_matches_the_closed_form(render_to, stage_dir):
+    r, L, centre = 0.6, 5.0, np.array([-0.2, 1.2, 0.3])
+    attrs = f"    float inputs:radius = {r}\n    float inputs:intensity = {L}"
+    stage = floor_stage(stage_dir, _light("DiskLight", "Disk", attrs, tuple(centre)))
+    P, E, _ = _floor_irradiance(render_to, stage)
+    h = centre[1] - P[..., 1]
+    a2 = (P[..., 0] - centre[0]) ** 2 + (P[..., 2] - centre[2]) ** 2
+    # element parallel to a disk of radius r at height h, offset a from its axis
+    X = h * h + a2 + r * r
+    F = 0.5 * (1 - (h * h + a2 - r * r) / np.sqrt(X * X - 4 * a2 * r * r))
+    expected = np.pi * L * F
+    assert (a2 < r * r).mean() > 0.05 and (a2 > 4 * r * r).mean() > 0.2
+    np.testing.assert_allclose(E, np.repeat(expected[..., None], 3, -1), rtol=2e-3,
+                               atol=1e-3 * expected.max())
+
+
+def _cone_irradiance(P, centre, r, L, n=64):
+    """E = L int_cone max(n.w, 0) dw over the directions that hit the sphere, integrated on a
+    polar grid of the cone (numpy, per point): independent of the renderer's cap formula."""
+    to = centre - P
+    d = np.linalg.norm(to, axis=-1)
+    axis = to / d[..., None]
+    sin_s = np.minimum(r / d, 1.0)
+    cos_s = np.sqrt(1 - sin_s**2)
+    # a frame around each axis
+    helper = np.where(np.abs(axis[..., :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
+    t1 = np.cross(axis, helper)
+    t1 /= np.linalg.norm(t1, axis=-1, keepdims=True)
+    t2 = np.cross(axis, t1)
+    u = (np.arange(n) + 0.5) / n
+    cos_t = 1 - u[:, None] * (1 - cos_s[None])  # uniform in solid angle
+    sin_t = np.sqrt(np.maximum(0, 1 - cos_t**2))
+    phi = 2 * np.pi * u
+    E = np.zeros(len(P))
+    for k in range(n):  # phi
+        dirs = (cos_t[..., None] * axis[None] + sin_t[..., None] *
+                (np.cos(phi[k]) * t1[None] + np.sin(phi[k]) * t2[None]))
+        E += np.maximum(dirs[..., 1], 0).mean(axis=0)
+    solid = 2 * np.pi * (1 - cos_s)
+    return L * solid * E / n  # inside: the half of the directions around the centre's
+
+
+def test_sphere_light_matches_its_exact_irradiance_above_and_below_the_horizon(render_to, stage_dir):
+    """A sphere light cut by the floor: points beside it see it partly below their horizon, far
+    points as a point light; inside it, the distance is held at the radius."""
+    r, L, centre = 0.45, 4.0, np.array([0.2, 0.15, -0.1])
+    attrs = f"    float inputs:radius = {r}\n    float inputs:intensity = {L}"
+    stage = floor_stage(stage_dir, _light("SphereLight", "Ball", attrs, tuple(centre)))
+    P, E, _ = _floor_irradiance(render_to, stage)
+    flat = P.reshape(-1, 3)
+    expected = _cone_irradiance(flat, centre, r, L).reshape(P.shape[:2])
+    d = np.linalg.norm(flat - centre, axis=-1).reshape(P.shape[:2])
+    elevation = np.arcsin(np.clip(centre[1] / d, -1, 1))
+    crossing = (d > r) & (elevation < np.arcsin(np.minimum(r / d, 1)))
+    assert (d <= r).mean() > 0.02 and crossing.mean() > 0.2
+    err = np.abs(E - expected[..., None])
+    assert err.max() < 4e-3 * expected.max()
+
+
+def _oblique_stage(stage_dir, material_inputs: dict, light: str):
+    camera = '''
+def Camera "Cam" {
+    float focalLength = 35
+    float horizontalAperture = 24
+    float verticalAperture = 24
+    float2 clippingRange = (0.1, 100)
+    double3 xformOp:translate = (0, 2.2, 4.0)
+    float xformOp:rotateX = -30
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateX"]
+}
+def Mesh "Floor" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    int[] faceVertexCounts = [4]
+    int[] faceVertexIndices = [0, 1, 2, 3]
+    point3f[] points = [(-6, 0, 6), (6, 0, 6), (6, 0, -6), (-6, 0, -6)]
+    rel material:binding = </Looks/M>
+}
+'''
+    looks = 'def Scope "Looks" {' + preview_material("M", **material_inputs) + "}\n"
+    return write_stage(stage_dir, camera + looks + light)
+
+
+def _storm_specular(N, V, Ls, rough, f0, f90):
+    """Storm's specular lobe times n.l (tests/reference.py's formula, vectorized over samples)."""
+    H = V + Ls
+    H /= np.linalg.norm(H, axis=-1, keepdims=True)
+    n_l = np.maximum(Ls @ N, 0)
+    n_e = max(float(V @ N), 0.0)
+    n_h = np.maximum(H @ N, 0)
+    e_h = np.maximum(H @ V, 0)
+    fresnel = np.maximum(0, 1 - e_h) ** 5
+    a2 = (rough * rough) ** 2
+    D = (a2 + 0.001) / (np.pi * (n_h * n_h * (a2 - 1) + 1) ** 2)
+    k = rough * rough / 2
+    G = (n_e / (n_e * (1 - k) + k)) * (n_l / (n_l * (1 - k) + k))
+    F = f0 + (f90 - f0) * fresnel
+    return F * G * D / (4 * n_l * n_e + 0.001) * n_l, fresnel
+
+
+@pytest.mark.parametrize("rough", [0.25, 0.5, 0.8])
+def test_ltc_specular_matches_monte_carlo_of_storms_brdf(render_to, stage_dir, rough):
+    """A white metal floor (F = 1, no diffuse) under a tilted rect light, seen at 20 to 60
+    degrees from the normal: each pixel against a stratified integral of Storm's specular
+    over the rectangle's area."""
+    w, h, L = 1.6, 0.9, 3.0
+    centre = np.array([0.0, 1.0, -1.2])
+    tilt = -60.0  # towards the camera: the light's reflection lands on the floor in view
+    attrs = f"    float inputs:width = {w}\n    float inputs:height = {h}\n    float inputs:intensity = {L}"
+    stage = _oblique_stage(stage_dir, {"diffuseColor": "(1, 1, 1)", "metallic": 1, "roughness": rough},
+                           _light("RectLight", "Panel", attrs, tuple(centre), tilt))
+    out, _ = render_to(stage, pipeline="deferred_basic", resolution="64x64",
+                       overrides=["lighting.cutoff=1e-6"])
+    P = channels_by_name(out / "position.exr", ("P.x", "P.y", "P.z"))
+    got = channels_by_name(out / "lighting.exr", ("R",))[..., 0]
+    covered = channels_by_name(out / "lighting.exr", ("A",))[..., 0] > 0
+    eye = np.array([0.0, 2.2, 4.0])
+    a = math.radians(tilt)
+    ux = np.array([1.0, 0, 0]) * (w / 2)
+    uy = np.array([0, math.cos(a), math.sin(a)]) * (h / 2)
+    n_light = -np.cross(ux, uy) / np.linalg.norm(np.cross(ux, uy))  # emission: local -Z
+    s = (np.arange(48) + 0.5) / 48 * 2 - 1
+    grid = centre + s[:, None, None] * ux + s[None, :, None] * uy  # 48 x 48 points on the light
+    pts = grid.reshape(-1, 3)
+    dA = (w * h) / len(pts)
+    N = np.array([0.0, 1.0, 0.0])
+    expected = np.zeros_like(got)
+    ys, xs = np.nonzero(covered)
+    for y, x in zip(ys[::3], xs[::3], strict=True):  # every third covered pixel
+        p = P[y, x]
+        to = pts - p
+        d2 = (to * to).sum(-1)
+        Ls = to / np.sqrt(d2)[:, None]
+        cos_src = np.maximum(-(Ls @ n_light), 0)
+        V = (eye - p) / np.linalg.norm(eye - p)
+        f, _ = _storm_specular(N, V, Ls, rough, 1.0, 1.0)
+        expected[y, x] = L * np.sum(f * cos_src / d2) * dA
+    sampled = np.zeros_like(covered)
+    sampled[ys[::3], xs[::3]] = True
+    ref, test = expected[sampled], got[sampled]
+    peak = ref.max()
+    bright = ref > 0.1 * peak
+    assert peak > 0.1 and bright.sum() > 20
+    # LTC is an approximation: the error bound here is its accuracy, measured (docs/lights.md)
+    assert abs(test[bright].sum() / ref[bright].sum() - 1) < 0.03
+    assert np.abs(test - ref).max() < 0.08 * peak
+
+
+SPOT = '''    float inputs:radius = 0.01
+    float inputs:intensity = {L}
+    float inputs:shaping:cone:angle = {cone}
+    float inputs:shaping:cone:softness = {softness}
+    float inputs:shaping:focus = {focus}
+    color3f inputs:shaping:focusTint = (0.2, 0.5, 1.0)'''
+
+
+def _point_irradiance(P, centre, intensity):
+    """I cos / d^2 on the floor (exact for a sphere above the horizon) and the emission
+    direction's angle from the light's axis (straight down)."""
+    to = centre - P
+    d2 = (to * to).sum(-1)
+    cos_off = to[..., 1] / np.sqrt(d2)
+    return intensity * cos_off / d2, np.arccos(np.clip(cos_off, -1, 1))
+
+
+def test_spot_cone_softness_and_focus_follow_usdlux(render_to, stage_dir):
+    """ShapingAPI per the UsdLux docs: focus |cos|^focus blended from focusTint to white, the
+    cone cut at its angle, smoothed over the last `softness` of it."""
+    L, cone, softness, focus, centre = 2.0e4, 28.0, 0.4, 3.0, np.array([0.1, 2.0, -0.1])
+    attrs = SPOT.format(L=L, cone=cone, softness=softness, focus=focus)
+    stage = floor_stage(stage_dir, _light("SphereLight", "Spot", attrs, tuple(centre),
+                                          schemas="ShapingAPI"))
+    P, E, _ = _floor_irradiance(render_to, stage)
+    E0, theta = _point_irradiance(P, centre, L * math.pi * 0.01**2)
+    ff = np.abs(np.cos(theta)) ** focus
+    tint = np.array([0.2, 0.5, 1.0])
+    focus_colour = tint * (1 - ff[..., None]) + ff[..., None]
+    cut, start = math.radians(cone), math.radians(cone) * (1 - softness)
+    t = np.clip((theta - start) / (cut - start), 0, 1)
+    cone_f = np.where(theta > cut, 0.0, 1 - t * t * (3 - 2 * t))
+    expected = E0[..., None] * focus_colour * cone_f[..., None]
+    assert (cone_f == 0).mean() > 0.2 and ((cone_f > 0) & (cone_f < 1)).mean() > 0.05
+    np.testing.assert_allclose(E, expected, rtol=5e-3, atol=2e-3 * expected.max())
+
+
+def _ies_text(vertical, horizontal, candela, multiplier=1.0) -> str:
+    rows = "\n".join(" ".join(f"{c:g}" for c in row) for row in candela)
+    return (f"IESNA:LM-63-2002\n[TEST] usdrender\n[MANUFAC] none\nTILT=NONE\n"
+            f"1 -1 {multiplier} {len(vertical)} {len(horizontal)} 1 2 0.1 0.1 0\n1.0 1.0 10\n"
+            f"{' '.join(f'{v:g}' for v in vertical)}\n{' '.join(f'{h:g}' for h in horizontal)}\n"
+            f"{rows}\n")
+
+
+def _profile(theta_deg, phi_deg):
+    """The test luminaire: a down light falling linearly to 0 at 60 degrees, brighter along
+    local X (phi 0) than along Y (phi 90), piecewise linear between its knots."""
+    base = np.interp(theta_deg, [0, 30, 60, 90], [100, 80, 0, 0])
+    phi = np.abs(((phi_deg + 90) % 180) - 90)  # quadrant symmetry: 0..90
+    return base * np.interp(phi, [0, 45, 90], [1.0, 0.7, 0.4])
+
+
+def test_ies_profile_shapes_the_light_with_angle_scale_and_normalize(render_to, stage_dir):
+    vertical = np.arange(0, 91, 5.0)
+    horizontal = np.array([0, 45, 90.0])
+    candela = _profile(vertical[None], horizontal[:, None])  # rows: horizontal angles
+    (stage_dir / "lum.ies").write_text(_ies_text(vertical, horizontal, candela / 2, multiplier=2.0))
+    L, centre, scale = 50.0, np.array([0.0, 2.0, 0.0]), 0.5  # narrowed to half its angles
+    for normalize in (0, 1):
+        sub = stage_dir / f"n{normalize}"
+        sub.mkdir()
+        (sub / "lum.ies").write_text((stage_dir / "lum.ies").read_text())
+        attrs = (f"    float inputs:radius = 0.01\n    float inputs:intensity = {L}\n"
+                 f"    asset inputs:shaping:ies:file = @lum.ies@\n"
+                 f"    float inputs:shaping:ies:angleScale = {scale}\n"
+                 f"    bool inputs:shaping:ies:normalize = {normalize}")
+        stage = floor_stage(sub, _light("SphereLight", "Lamp", attrs, tuple(centre), schemas="ShapingAPI"))
+        P, E, _ = _floor_irradiance(render_to, stage)
+        E0, theta = _point_irradiance(P, centre, L * math.pi * 0.01**2)
+        # light space: rotateX(-90) takes local X to world X and local Y to world -Z
+        to_p = P - centre
+        phi = np.degrees(np.arctan2(-to_p[..., 2], to_p[..., 0]))
+        shaped = _profile(np.degrees(theta) / scale, phi)
+        if normalize:  # by the mean intensity over the hemisphere the profile covers
+            t = np.radians(np.linspace(0, 90, 901))
+            p = np.radians(np.linspace(0, 360, 721))
+            cd = _profile(np.degrees(t)[None], np.degrees(p)[:, None])
+            power = np.trapezoid(np.trapezoid(cd * np.sin(t)[None], t, axis=1), p) / (2 * np.pi)
+            shaped = shaped / power
+        expected = E0 * shaped
+        assert (shaped == 0).mean() > 0.1 and (np.abs(phi) < 20).any()
+        np.testing.assert_allclose(E, np.repeat(expected[..., None], 3, -1), rtol=1e-2,
+                                   atol=3e-3 * expected.max())
+
+
+def test_ies_parser_reads_the_type_c_symmetries():
+    from usdrender.scene.ies import THETA_SAMPLES, parse_ies
+
+    vertical = [0, 45, 90]
+    for horizontal, candela in (([0], [[10, 5, 0]]),
+                                ([0, 90], [[10, 5, 0], [8, 4, 0]]),
+                                ([0, 90, 180], [[10, 5, 0], [8, 4, 0], [6, 3, 0]]),
+                                ([90, 180, 270], [[10, 5, 0], [8, 4, 0], [6, 3, 0]])):
+        p = parse_ies(_ies_text(vertical, horizontal, candela))
+        assert p.horizontal[0] == 0 and p.horizontal[-1] == 360
+        assert p.grid.shape[0] == THETA_SAMPLES and p.peak == 10
+        assert p.grid[0].max() == pytest.approx(10) and p.grid[-1].max() == 0
+    # bilateral: 270 degrees mirrors 90
+    p = parse_ies(_ies_text(vertical, [0, 90, 180], [[10, 5, 0], [8, 4, 0], [6, 3, 0]]))
+    assert p.candela[list(p.horizontal).index(270)].tolist() == [8, 4, 0]
+
+
+@pytest.mark.parametrize("text, why", [
+    ("not an ies file", "no TILT"),
+    ("IESNA\nTILT=NONE\n1 -1 1 3", "truncated header"),
+    (_ies_text([0, 45, 90], [0], [[1, 2, 3]]).replace(" 1 2 0.1", " 2 2 0.1", 1), "type 2"),
+    (_ies_text([0, 45, 90], [0], [[1, 2, 3]]).rsplit("\n", 2)[0], "candela values"),
+])
+def test_unreadable_ies_files_say_why(text, why):
+    from usdrender.scene.ies import IesError, parse_ies
+
+    with pytest.raises(IesError, match=why):
+        parse_ies(text, "x.ies")
+
+
+def _render_cli(stage, out, *extra):
+    return subprocess.run([sys.executable, "-m", "usdrender", "render", str(stage), "-o", str(out),
+                           "-p", "deferred_basic", "--res", "32x32", *extra],
+                          capture_output=True, text=True, timeout=300)
+
+
+BAD = '''
+def RectLight "Flat" {
+    float inputs:width = 0
+}
+def DiskLight "NoDisk" {
+    float inputs:radius = 0
+}
+def CylinderLight "NoTube" {
+    float inputs:length = -1
+}
+def RectLight "NanPanel" {
+    float inputs:width = nan
+}
+def RectLight "Missing" {
+    asset inputs:texture:file = @nowhere.png@
+}
+def SphereLight "BadIes" (prepend apiSchemas = ["ShapingAPI"]) {
+    float inputs:radius = 0.1
+    asset inputs:shaping:ies:file = @broken.ies@
+}
+'''
+
+
+def test_bad_area_lights_warn_naming_light_and_file_and_fail_strict(render_to, stage_dir, tmp_path):
+    (stage_dir / "broken.ies").write_text("IESNA\nTILT=NONE\n1 2 3\n")
+    good = _light("RectLight", "Good", "    float inputs:intensity = 5")
+    stage = floor_stage(stage_dir, good + BAD)
+    out, manifest = render_to(stage, pipeline="deferred_basic", resolution="32x32")
+    text = "\n".join(manifest["warnings"])
+    assert manifest["scene"]["lights"] == 3  # Good, Missing (its colour), BadIes (unshaped)
+    for name, why in (("Flat", "non-positive width or height"), ("NoDisk", "non-positive radius"),
+                      ("NoTube", "non-positive length or radius"), ("NanPanel", "non-finite"),
+                      ("Missing", "nowhere.png"), ("BadIes", "broken.ies")):
+        line = next(w for w in manifest["warnings"] if w.startswith(f"/{name}:"))
+        assert why in line, line
+    for name in ("Flat", "NoDisk", "NoTube", "NanPanel"):
+        assert str(stage) in next(w for w in manifest["warnings"] if w.startswith(f"/{name}:"))
+    assert "light skipped" in text and "uses its colour" in text and "unshaped" in text
+    strict = _render_cli(stage, tmp_path / "strict", "--strict")
+    assert strict.returncode == 2 and "Traceback" not in strict.stderr
+    assert not (tmp_path / "strict" / "beauty.exr").exists()
+
+
+def test_rect_light_texture_colours_its_light(render_to, stage_dir):
+    """A texture red on its left half (local -X) and green on its right: the floor under the
+    left half is lit red, the right green; mean colour white over the whole."""
+    img = np.zeros((8, 16, 3), np.float32)
+    img[:, :8, 0] = 2.0
+    img[:, 8:, 1] = 2.0
+    write_exr(stage_dir / "panel.exr", img, ("R", "G", "B"), "float")
+    attrs = ("    float inputs:width = 2\n    float inputs:height = 1\n    float inputs:intensity = 2\n"
+             "    asset inputs:texture:file = @panel.exr@")
+    stage = floor_stage(stage_dir, _light("RectLight", "Panel", attrs, (0.0, 0.6, 0.0)))
+    P, E, manifest = _floor_irradiance(render_to, stage)
+    left = (P[..., 0] < -0.5) & (P[..., 0] > -0.9) & (np.abs(P[..., 2]) < 0.3)
+    right = (P[..., 0] > 0.5) & (P[..., 0] < 0.9) & (np.abs(P[..., 2]) < 0.3)
+    assert left.sum() > 10 and right.sum() > 10
+    assert (E[left, 0] > 3 * E[left, 1]).all() and (E[right, 1] > 3 * E[right, 0]).all()
+    assert not any("panel.exr" in w for w in manifest["warnings"])
+
+
+def test_light_multipliers_scale_diffuse_and_specular(render_to, stage_dir):
+    """inputs:diffuse scales only the diffuse response and inputs:specular only the specular."""
+    looks = {"diffuseColor": "(0.5, 0.5, 0.5)", "roughness": 0.3}
+    images = {}
+    for d, s in ((1, 1), (0.5, 1), (1, 0)):
+        sub = stage_dir / f"{d}_{s}"
+        sub.mkdir()
+        attrs = (f"    float inputs:width = 1\n    float inputs:height = 1\n    float inputs:intensity = 4\n"
+                 f"    float inputs:diffuse = {d}\n    float inputs:specular = {s}")
+        stage = _oblique_stage(sub, looks, _light("RectLight", "Panel", attrs, (0.0, 1.0, -1.2), -60))
+        out, _ = render_to(stage, pipeline="deferred_basic", resolution="48x48")
+        images[d, s] = channels_by_name(out / "lighting.exr", ("R", "G", "B"))
+    full, half_diffuse, no_spec = images[1, 1], images[0.5, 1], images[1, 0]
+    spec = full - no_spec
+    assert spec.max() > 0.05 * full.max()
+    np.testing.assert_allclose(half_diffuse, spec + 0.5 * no_spec, atol=2e-3 * full.max())
+
+
+def test_info_lists_each_light_with_type_size_shaping_and_texture(stage_dir):
+    (stage_dir / "lum.ies").write_text(_ies_text([0, 45, 90], [0], [[10, 5, 0]]))
+    write_exr(stage_dir / "panel.exr", np.ones((4, 4, 3), np.float32), ("R", "G", "B"), "float")
+    lights = (_light("RectLight", "Panel", "    float inputs:width = 2\n    float inputs:height = 0.5\n"
+                     "    asset inputs:texture:file = @panel.exr@")
+              + _light("DiskLight", "Disk", "    float inputs:radius = 0.25")
+              + _light("CylinderLight", "Tube", "    float inputs:length = 3\n    float inputs:radius = 0.1")
+              + _light("SphereLight", "Spot", "    float inputs:radius = 0.05\n"
+                       "    float inputs:shaping:cone:angle = 30\n"
+                       "    float inputs:shaping:cone:softness = 0.2\n"
+                       "    asset inputs:shaping:ies:file = @lum.ies@", schemas="ShapingAPI"))
+    stage = floor_stage(stage_dir, lights)
+    result = subprocess.run([sys.executable, "-m", "usdrender", "info", str(stage), "--json"],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    info = {x["path"]: x for x in json.loads(result.stdout)["lights"]}
+    assert info["/Panel"]["kind"] == "rect" and info["/Panel"]["width"] == pytest.approx(2)
+    assert info["/Panel"]["height"] == pytest.approx(0.5) and info["/Panel"]["texture"].endswith("panel.exr")
+    assert info["/Disk"]["kind"] == "disk" and info["/Disk"]["radius"] == pytest.approx(0.25)
+    assert info["/Tube"]["length"] == pytest.approx(3) and info["/Tube"]["radius"] == pytest.approx(0.1)
+    spot = info["/Spot"]["shaping"]
+    assert spot["cone_angle"] == pytest.approx(30) and spot["cone_softness"] == pytest.approx(0.2)
+    assert spot["ies"].endswith("lum.ies") and info["/Disk"]["shaping"] is None
+    text = subprocess.run([sys.executable, "-m", "usdrender", "info", str(stage)], capture_output=True,
+                          text=True, timeout=120, env={**os.environ, "COLUMNS": "300"}).stdout
+    assert "/Tube (cylinder: length 3, radius 0.1)" in text and "cone_angle 30" in text

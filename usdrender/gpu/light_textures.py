@@ -1,0 +1,122 @@
+"""Textures the light loop samples (shaders/common/ltc.glsl, area_lights.glsl): the LTC tables
+fitted to UsdPreviewSurface (usdrender/data, made by tools/fit_ltc.py), every IES profile of
+the scene in one texture array, and every RectLight texture in another, each resized to one
+size and mipmapped. Lights index their layers from their rows (Light.ies, Light.texture)."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+import moderngl
+import numpy as np
+
+# After the material textures (units 8..29, usdrender/gpu/materials.py): LTC, IES, rect.
+LIGHT_TEXTURE_UNIT = 30
+LTC_TABLE = Path(__file__).resolve().parents[1] / "data" / "ltc_preview_surface.npz"
+MAX_TEXTURE_SIZE = 512  # RectLight textures are resized to at most this (they are lit blurred)
+
+
+@lru_cache(maxsize=1)
+def ltc_table() -> tuple[np.ndarray, float]:
+    """(size, size, 2, 4) float32: layer 0 M^-1 coefficients, layer 1 (A, B, 0, 0); rows
+    roughness, columns sqrt(1 - n.v); and the smallest roughness fitted."""
+    with np.load(LTC_TABLE) as data:
+        table = np.stack([data["minv"], data["magnitude"]], axis=2).astype(np.float32)
+        return table, float(data["rough_min"])
+
+
+def _set(program: moderngl.Program, name: str, value) -> None:
+    if name in program:
+        program[name].value = value
+
+
+def _linear_rgb(image) -> np.ndarray:
+    """H x W x 3 float32 linear colour of a decoded texture (8-bit colour files are sRGB, as
+    UsdUVTexture's sourceColorSpace 'auto' reads them; float files are linear)."""
+    px = image.pixels.astype(np.float32)
+    if image.eight_bit:
+        px = px / 255.0
+    if px.shape[2] < 3:
+        px = np.repeat(px[..., :1], 3, axis=-1)
+    rgb = px[..., :3]
+    if image.eight_bit:
+        rgb = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+    return np.ascontiguousarray(rgb, dtype=np.float32)
+
+
+def texture_means(images: list) -> np.ndarray:
+    """(N, 3) mean linear colour of each light texture: what a far point sees of it."""
+    return np.array([_linear_rgb(im).reshape(-1, 3).mean(axis=0) for im in images]).reshape(-1, 3)
+
+
+class LightTextures:
+    def __init__(self, ctx: moderngl.Context):
+        self.ctx = ctx
+        table, self.rough_min = ltc_table()
+        size = table.shape[0]
+        # (size, size, layers) texture array: layer-major data, rows bottom-up as GL reads them
+        self.ltc = ctx.texture_array((size, size, 2), 4,
+                                     np.ascontiguousarray(table.transpose(2, 0, 1, 3)).tobytes(),
+                                     dtype="f4")
+        self.ltc.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self.ltc.repeat_x = self.ltc.repeat_y = False
+        self.ltc_size = float(size)
+        self.ies = self.rect = None
+        self._keys: tuple = (None, None)
+        self.rect_size = (1.0, 0.0)
+
+    def prepare(self, scene) -> None:
+        """Upload the scene's IES profiles and light textures (kept while they are the same)."""
+        ies_key = tuple(p.path for p in scene.ies_profiles)
+        rect_key = tuple(t.path for t in scene.light_textures)
+        if ies_key != self._keys[0] or self.ies is None:
+            if self.ies is not None:
+                self.ies.release()
+            grids = [p.grid for p in scene.ies_profiles] or [np.ones((2, 2), np.float32)]
+            rows, cols = grids[0].shape
+            data = np.stack(grids).astype(np.float32)  # (layers, theta rows, phi columns)
+            self.ies = self.ctx.texture_array((cols, rows, len(grids)), 1, data.tobytes(), dtype="f4")
+            self.ies.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            self.ies.repeat_x, self.ies.repeat_y = True, False
+        if rect_key != self._keys[1] or self.rect is None:
+            if self.rect is not None:
+                self.rect.release()
+            self.rect, self.rect_size = self._upload_rect(scene.light_textures)
+        self._keys = (ies_key, rect_key)
+
+    def _upload_rect(self, images: list):
+        import OpenImageIO as oiio
+
+        if not images:
+            tex = self.ctx.texture_array((1, 1, 1), 3, np.ones(3, np.float32).tobytes(), dtype="f4")
+            return tex, (1.0, 0.0)
+        side = max(max(im.pixels.shape[0], im.pixels.shape[1]) for im in images)
+        side = min(MAX_TEXTURE_SIZE, 1 << (int(side) - 1).bit_length())
+        layers = []
+        for im in images:
+            rgb = _linear_rgb(im)
+            if rgb.shape[:2] != (side, side):
+                buf = oiio.ImageBufAlgo.resize(oiio.ImageBuf(rgb), roi=oiio.ROI(0, side, 0, side, 0, 1, 0, 3))
+                rgb = np.asarray(buf.get_pixels(oiio.FLOAT)).reshape(side, side, 3)
+            layers.append(rgb[::-1])  # GL's first row is the image's bottom (t = 0 at -Y)
+        data = np.ascontiguousarray(np.stack(layers), dtype=np.float16)
+        tex = self.ctx.texture_array((side, side, len(layers)), 3, data.tobytes(), dtype="f2")
+        tex.build_mipmaps()
+        tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        tex.repeat_x = tex.repeat_y = False
+        return tex, (float(side), float(int(side).bit_length() - 1))
+
+    def bind(self, program: moderngl.Program, first_unit: int) -> None:
+        for offset, (name, tex) in enumerate((("u_ltc", self.ltc), ("u_ies", self.ies),
+                                               ("u_light_textures", self.rect))):
+            if name in program:
+                tex.use(first_unit + offset)
+                program[name].value = first_unit + offset
+        _set(program, "u_ltc_grid", (self.ltc_size, self.rough_min))
+        _set(program, "u_light_texture_size", self.rect_size)
+
+    def release(self) -> None:
+        for tex in (self.ltc, self.ies, self.rect):
+            if tex is not None:
+                tex.release()
