@@ -100,13 +100,14 @@ def preview_material(name: str, readers: dict | None = None, **inputs) -> str:
 '''
 
 
-def square_camera(translate: str, rotate_x: float | None = None) -> str:
-    """A 50 mm camera with a 24 x 24 aperture, as usda text (tests/reference.py's rays)."""
+def square_camera(translate: str, rotate_x: float | None = None, focal: float = 50) -> str:
+    """A camera (50 mm by default) with a 24 x 24 aperture, as usda text (tests/reference.py's
+    rays)."""
     ops = '["xformOp:translate"]' if rotate_x is None else \
         f'["xformOp:translate", "xformOp:rotateX"]\n    float xformOp:rotateX = {rotate_x}'
     return f'''
 def Camera "Cam" {{
-    float focalLength = 50
+    float focalLength = {focal}
     float horizontalAperture = 24
     float verticalAperture = 24
     float2 clippingRange = (1, 100)

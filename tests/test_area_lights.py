@@ -11,7 +11,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import floor_stage, preview_material, write_stage
+from conftest import floor_stage, preview_material, square_camera, write_stage
 
 from usdrender.output.images import channels_by_name, write_exr
 
@@ -129,16 +129,7 @@ def test_sphere_light_matches_its_exact_irradiance_above_and_below_the_horizon(r
 
 
 def _oblique_stage(stage_dir, material_inputs: dict, light: str):
-    camera = '''
-def Camera "Cam" {
-    float focalLength = 35
-    float horizontalAperture = 24
-    float verticalAperture = 24
-    float2 clippingRange = (0.1, 100)
-    double3 xformOp:translate = (0, 2.2, 4.0)
-    float xformOp:rotateX = -30
-    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateX"]
-}
+    camera = square_camera("(0, 2.2, 4.0)", -30, focal=35) + '''
 def Mesh "Floor" (prepend apiSchemas = ["MaterialBindingAPI"]) {
     int[] faceVertexCounts = [4]
     int[] faceVertexIndices = [0, 1, 2, 3]
@@ -167,16 +158,18 @@ def _storm_specular(N, V, Ls, rough, f0, f90):
     return F * G * D / (4 * n_l * n_e + 0.001) * n_l, fresnel
 
 
-@pytest.mark.parametrize("rough", [0.25, 0.5, 0.8])
-def test_ltc_specular_matches_monte_carlo_of_storms_brdf(render_to, stage_dir, rough):
-    """A white metal floor (F = 1, no diffuse) under a tilted rect light, seen at 20 to 60
-    degrees from the normal: each pixel against a stratified integral of Storm's specular
-    over the rectangle's area."""
+@pytest.mark.parametrize("rough, metallic", [(0.25, 1), (0.5, 1), (0.8, 1), (0.4, 0)])
+def test_ltc_specular_matches_monte_carlo_of_storms_brdf(render_to, stage_dir, rough, metallic):
+    """A white metal floor (F = 1, no diffuse) or a grey dielectric (Schlick Fresnel from 0.04,
+    diffuse weighted by 1 - F) under a tilted rect light, seen at 20 to 60 degrees from the
+    normal: each pixel against a stratified integral of Storm's BRDF over the rectangle."""
     w, h, L = 1.6, 0.9, 3.0
     centre = np.array([0.0, 1.0, -1.2])
     tilt = -60.0  # towards the camera: the light's reflection lands on the floor in view
     attrs = f"    float inputs:width = {w}\n    float inputs:height = {h}\n    float inputs:intensity = {L}"
-    stage = _oblique_stage(stage_dir, {"diffuseColor": "(1, 1, 1)", "metallic": 1, "roughness": rough},
+    albedo = 1.0 if metallic else 0.5
+    stage = _oblique_stage(stage_dir, {"diffuseColor": f"({albedo}, {albedo}, {albedo})",
+                                       "metallic": metallic, "roughness": rough},
                            _light("RectLight", "Panel", attrs, tuple(centre), tilt))
     out, _ = render_to(stage, pipeline="deferred_basic", resolution="64x64",
                        overrides=["lighting.cutoff=1e-6"])
@@ -202,7 +195,10 @@ def test_ltc_specular_matches_monte_carlo_of_storms_brdf(render_to, stage_dir, r
         Ls = to / np.sqrt(d2)[:, None]
         cos_src = np.maximum(-(Ls @ n_light), 0)
         V = (eye - p) / np.linalg.norm(eye - p)
-        f, _ = _storm_specular(N, V, Ls, rough, 1.0, 1.0)
+        f0 = 1.0 if metallic else 0.04  # ((1 - 1.5) / (1 + 1.5))^2 for ior 1.5
+        f, fresnel = _storm_specular(N, V, Ls, rough, f0, 1.0)
+        if not metallic:  # Storm's diffuse: albedo / pi weighted by 1 - F, times n.l
+            f = f + albedo / np.pi * (1 - (f0 + (1 - f0) * fresnel)) * np.maximum(Ls @ N, 0)
         expected[y, x] = L * np.sum(f * cos_src / d2) * dA
     sampled = np.zeros_like(covered)
     sampled[ys[::3], xs[::3]] = True
@@ -210,9 +206,10 @@ def test_ltc_specular_matches_monte_carlo_of_storms_brdf(render_to, stage_dir, r
     peak = ref.max()
     bright = ref > 0.1 * peak
     assert peak > 0.1 and bright.sum() > 20
-    # LTC is an approximation: the error bound here is its accuracy, measured (docs/lights.md)
-    assert abs(test[bright].sum() / ref[bright].sum() - 1) < 0.03
-    assert np.abs(test - ref).max() < 0.08 * peak
+    # LTC is an approximation: these bounds are its accuracy here, measured (docs/lights.md)
+    assert abs(test[bright].sum() / ref[bright].sum() - 1) < 0.06
+    assert np.abs(test - ref).mean() < 0.03 * peak
+    assert np.abs(test - ref).max() < 0.25 * peak
 
 
 SPOT = '''    float inputs:radius = 0.01

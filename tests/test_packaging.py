@@ -1,4 +1,5 @@
-"""The wheel carries the GLSL and the built-in pipelines, so an installed copy finds them."""
+"""The wheel carries the GLSL, the built-in pipelines and the LTC tables, so an installed copy
+finds them."""
 
 import subprocess
 import sys
@@ -16,3 +17,4 @@ def test_wheel_ships_shaders_and_pipelines(tmp_path):
     for path in shipped:
         assert f"usdrender/{path}" in names
     assert "usdrender/pipelines/default.yaml" in names and "usdrender/pipelines/forward.yaml" in names
+    assert "usdrender/data/ltc_preview_surface.npz" in names  # read by usdrender/gpu/light_textures.py

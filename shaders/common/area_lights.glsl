@@ -81,11 +81,13 @@ AreaTerms area_light(Shading p, vec3 P, Light light) {
             if (p.coat > 0.0) Fc = ellipse_form_factor(Mc * c, Mc * u, Mc * v);
 #endif
         } else {
+            // quads are clipped to the horizon exactly (area lights are often large)
             vec3 q0 = c - u - v, q1 = c + u - v, q2 = c + u + v, q3 = c - u + v;
-            Fd = quad_form_factor(q0, q1, q2, q3);
+            const vec3 Z = vec3(0.0, 0.0, 1.0);
+            t.diffuse = quad_clamped(q0, q1, q2, q3, p.N, Fd);
 #if !BLINN_PHONG
-            Fs = quad_form_factor(Mb * q0, Mb * q1, Mb * q2, Mb * q3);
-            if (p.coat > 0.0) Fc = quad_form_factor(Mc * q0, Mc * q1, Mc * q2, Mc * q3);
+            t.specular = quad_clamped(Mb * q0, Mb * q1, Mb * q2, Mb * q3, Z, Fs);
+            if (p.coat > 0.0) t.coat = quad_clamped(Mc * q0, Mc * q1, Mc * q2, Mc * q3, Z, Fc);
 #endif
         }
         float layer = light.axis_v_texture.w;
@@ -98,11 +100,13 @@ AreaTerms area_light(Shading p, vec3 P, Light light) {
     }
     t.unclipped = length(Fd);
     t.L = t.unclipped > 0.0 ? Fd / t.unclipped : p.N;
-    t.diffuse = horizon_clamped(Fd, dot(Fd, p.N));
+    if (kind == LIGHT_SPHERE || kind == LIGHT_DISK) {  // ellipses: the cap's horizon
+        t.diffuse = horizon_clamped(Fd, dot(Fd, p.N));
 #if !BLINN_PHONG
-    t.specular = horizon_clamped(Fs, Fs.z);
-    t.coat = p.coat > 0.0 ? horizon_clamped(Fc, Fc.z) : 0.0;
+        t.specular = horizon_clamped(Fs, Fs.z);
+        t.coat = p.coat > 0.0 ? horizon_clamped(Fc, Fc.z) : 0.0;
 #endif
+    }
     return t;
 }
 

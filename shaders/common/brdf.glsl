@@ -78,8 +78,10 @@ Shading preview_surface_prepare(Surface s, vec3 V) {
     p.coat_roughness = max(0.001, s.clearcoat_roughness);
     p.coat_f0 = R * R;
     p.occlusion = s.occlusion;
-    p.base = ltc_lobe(p.N, V, p.n_dot_e, p.roughness);
-    p.coat_lobe = p.coat > 0.0 ? ltc_lobe(p.N, V, p.n_dot_e, p.coat_roughness) : p.base;
+    if (u_area_lights) {  // uniform: a scene of distant lights and points skips the lookups
+        p.base = ltc_lobe(p.N, V, p.n_dot_e, p.roughness);
+        p.coat_lobe = p.coat > 0.0 ? ltc_lobe(p.N, V, p.n_dot_e, p.coat_roughness) : p.base;
+    }
     return p;
 }
 

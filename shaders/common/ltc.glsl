@@ -9,6 +9,7 @@
 // u_ltc_grid.y to 1; columns: sqrt(1 - n.v).
 uniform sampler2DArray u_ltc;
 uniform vec2 u_ltc_grid;  // table size, smallest roughness fitted
+uniform bool u_area_lights;  // the scene has area lights (else the lobes are not looked up)
 
 struct Lobe {
     mat3 to_cosine;  // world -> the lobe's cosine space (M^-1 times the tangent frame)
@@ -57,6 +58,45 @@ vec3 quad_form_factor(vec3 q0, vec3 q1, vec3 q2, vec3 q3) {
            + arc_form_factor(q3, q0);
     F *= 0.5 / PI;
     return dot(F, q0 + q2) < 0.0 ? -F : F;
+}
+
+// The quad's clamped-cosine integral above the plane n.x = 0 (the horizon: N in world space,
+// +z in a lobe's cosine space), exact: a quad crossing the plane is clipped to it (at most 5
+// vertices) before its edges are integrated. F: the vector form factor of what is above.
+float quad_clamped(vec3 q0, vec3 q1, vec3 q2, vec3 q3, vec3 n, out vec3 F) {
+    vec4 h = vec4(dot(q0, n), dot(q1, n), dot(q2, n), dot(q3, n));
+    if (all(lessThanEqual(h, vec4(0.0)))) {
+        F = vec3(0.0);
+        return 0.0;
+    }
+    if (all(greaterThanEqual(h, vec4(0.0)))) {
+        F = quad_form_factor(q0, q1, q2, q3);
+        return max(dot(F, n), 0.0);
+    }
+    vec3 q[4] = vec3[4](q0, q1, q2, q3);
+    vec3 poly[5];
+    int count = 0;
+    for (int i = 0; i < 4; ++i) {
+        int j = (i + 1) & 3;
+        float a = h[i], b = h[j];
+        if (a >= 0.0) poly[count++] = q[i];
+        if ((a >= 0.0) != (b >= 0.0)) poly[count++] = mix(q[i], q[j], a / (a - b));
+    }
+    F = vec3(0.0);
+    vec3 first = normalize(poly[0]), prev = first;
+    for (int i = 1; i < count; ++i) {
+        vec3 next = normalize(poly[i]);
+        F += arc_form_factor(prev, next);
+        prev = next;
+    }
+    F += arc_form_factor(prev, first);
+    F *= 0.5 / PI;
+    float z = dot(F, n);
+    if (z < 0.0) {  // wound the other way round as seen from the origin
+        F = -F;
+        z = -z;
+    }
+    return z;
 }
 
 // Vector form factor of the ellipse C + cos(t) V1 + sin(t) V2 (seen from the origin), exact:

@@ -65,9 +65,14 @@ class LightTextures:
         self.ies = self.rect = None
         self._keys: tuple = (None, None)
         self.rect_size = (1.0, 0.0)
+        self.area_lights = True
 
     def prepare(self, scene) -> None:
         """Upload the scene's IES profiles and light textures (kept while they are the same)."""
+        from usdrender.scene.types import DISTANT
+
+        lights = scene.lights
+        self.area_lights = bool(((lights.kind != DISTANT) & (lights.radius > 0) | (lights.kind > 1)).any())
         ies_key = tuple(p.path for p in scene.ies_profiles)
         rect_key = tuple(t.path for t in scene.light_textures)
         if ies_key != self._keys[0] or self.ies is None:
@@ -114,6 +119,7 @@ class LightTextures:
                 tex.use(first_unit + offset)
                 program[name].value = first_unit + offset
         _set(program, "u_ltc_grid", (self.ltc_size, self.rough_min))
+        _set(program, "u_area_lights", self.area_lights)
         _set(program, "u_light_texture_size", self.rect_size)
 
     def release(self) -> None:
