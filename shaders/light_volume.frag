@@ -16,5 +16,5 @@ void main() {
     Surface s;
     Light light = lights[v_light];
     if (!gbuffer_surface(ivec2(gl_FragCoord.xy), s) || !light_reaches(light, s.position)) discard;
-    out_color = vec4(shade_light(s, normalize(u_camera_position - s.position), light), 0.0);
+    out_color = vec4(shade_light(s, normalize(u_camera_position - s.position), v_light), 0.0);
 }

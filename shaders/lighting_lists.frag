@@ -62,15 +62,16 @@ void main() {
     // second loop costs llvmpipe about 16 ms a 1080p frame even when it runs no iteration
     for (uint i = 0u; i < distant + range.count; ++i) {
         bool is_distant = i < distant;
-        Light light = lights[is_distant ? i : LIST[range.offset + i - distant]];
+        uint index = is_distant ? i : LIST[range.offset + i - distant];
+        Light light = lights[index];
 #if FLOOR
-        color += shade_prepared(p, s.position, light);  // the benchmark's floor: every light reaches
+        color += shade_prepared(p, s.position, light, int(index));  // the benchmark's floor: every light reaches
 #else
         // A light that does not reach the pixel adds exactly 0 (its window). llvmpipe runs
         // both sides of a branch masked (a group vote making it uniform, a loop skipping to
         // the next reaching light, and scalarized list reads were all measured no faster), so
         // the test saves nothing there; GPUs that branch per SIMD group skip the BRDF.
-        if (is_distant || light_reaches(light, s.position)) color += shade_prepared(p, s.position, light);
+        if (is_distant || light_reaches(light, s.position)) color += shade_prepared(p, s.position, light, int(index));
 #endif
     }
     out_color = vec4(color, 1.0);

@@ -119,7 +119,7 @@ class Floor:
     shader with its per-pixel tests taken out (FLOOR), the cost floor of any culling scheme."""
 
     def __init__(self, rig: LightingRig, k: int):
-        from usdrender.gpu.scene_buffers import LIGHT_ROW, pack_lights
+        from usdrender.gpu.scene_buffers import LIGHT_ROW, pack_lights, split_light_rows
 
         self.rig = rig
         self.frame = rig.new_frame()  # its own G-buffer, whatever the mode timed beside it
@@ -130,8 +130,9 @@ class Floor:
         rows = pack_lights(gpu.scene)
         spheres = rows[gpu.distant_count:]
         picked = spheres[np.arange(k) % max(len(spheres), 1)] if k else spheres[:0]
-        self.lights = rig.ctx.buffer(np.concatenate([rows[:gpu.distant_count], picked]).tobytes()
-                                     or bytes(4 * LIGHT_ROW))
+        chosen = np.concatenate([rows[:gpu.distant_count], picked]) if len(rows) else rows
+        hot, detail = split_light_rows(chosen if len(chosen) else np.zeros((1, LIGHT_ROW), np.float32))
+        self.lights, self.details = rig.ctx.buffer(hot), rig.ctx.buffer(detail)
         self.count = gpu.distant_count + k
         self.lighting.grid.fill_every_cell(np.arange(gpu.distant_count, self.count))
         self.program = self.lighting.lists_program(rig.frame, FLOOR=1)
@@ -140,8 +141,8 @@ class Floor:
     def run(self) -> float:
         """One frame of the floor, in ms."""
         gpu, lighting, ctx = self.rig.gpu, self.lighting, self.rig.ctx
-        real = gpu.lights, gpu.light_count, lighting.params.cutoff
-        gpu.lights, gpu.light_count = self.lights, self.count
+        real = gpu.lights, gpu.light_details, gpu.light_count, lighting.params.cutoff
+        gpu.lights, gpu.light_details, gpu.light_count = self.lights, self.details, self.count
         lighting.params.cutoff = 1e-30  # every light reaches every pixel, the window is 1
         try:
             ctx.finish()
@@ -150,10 +151,11 @@ class Floor:
             ctx.finish()
             return (time.perf_counter() - t0) * 1000.0
         finally:
-            gpu.lights, gpu.light_count, lighting.params.cutoff = real
+            gpu.lights, gpu.light_details, gpu.light_count, lighting.params.cutoff = real
 
     def release(self) -> None:
         self.lights.release()
+        self.details.release()
         self.program.release()
         self.rig.release_graph(self.graph)
 

@@ -25,7 +25,7 @@ vec3 rect_texture(float layer, vec3 F, vec3 c, vec3 u, vec3 v) {
 
 // The integrals of one area light at P (every vector relative to P). BLINN_PHONG needs only
 // the diffuse's.
-AreaTerms area_light(Shading p, vec3 P, Light light) {
+AreaTerms area_light(Shading p, vec3 P, Light light, int index) {
     AreaTerms t;
     t.diffuse = 0.0;
     t.unclipped = 0.0;
@@ -34,9 +34,9 @@ AreaTerms area_light(Shading p, vec3 P, Light light) {
     t.L = p.N;
     t.tint_diffuse = vec3(1.0);
     t.tint_specular = vec3(1.0);
-    int kind = int(light.position_kind.w);
+    int kind = light_kind(light);
     vec3 c = light.position_kind.xyz - P;
-    vec3 u = light.axis_u_extent.xyz, v = light.axis_v_texture.xyz;
+    vec3 u = light.axis_u_extent.xyz, v = vec3(0.0);
     vec3 axis = light.direction_radius.xyz;
     float r = light.direction_radius.w;
     vec3 Fd = vec3(0.0);
@@ -62,6 +62,8 @@ AreaTerms area_light(Shading p, vec3 P, Light light) {
 #endif
     } else {
         if (kind != LIGHT_CYLINDER && dot(c, axis) >= 0.0) return t;  // behind a one-sided light
+        vec4 v_texture = light_details[index].axis_v_texture;
+        v = v_texture.xyz;
         if (kind == LIGHT_CYLINDER) {
             // the cylinder as the rectangle of its silhouette facing P: between the two lines
             // where the tangent planes from P touch it, its length long
@@ -90,7 +92,7 @@ AreaTerms area_light(Shading p, vec3 P, Light light) {
             if (p.coat > 0.0) t.coat = quad_clamped(Mc * q0, Mc * q1, Mc * q2, Mc * q3, Z, Fc);
 #endif
         }
-        float layer = light.axis_v_texture.w;
+        float layer = v_texture.w;
         if (kind == LIGHT_RECT && layer >= 0.0) {
             t.tint_diffuse = rect_texture(layer, Fd, c, u, v);
 #if !BLINN_PHONG
@@ -113,13 +115,13 @@ AreaTerms area_light(Shading p, vec3 P, Light light) {
 // UsdLux ShapingAPI for the emission direction e (unit, world space, from the light's centre
 // towards the shaded point): focus with its tint, the cone with its softness, the IES profile.
 // Area lights take it at their centre's direction (docs/lights.md).
-vec3 light_shaping(Light light, vec3 e) {
-    vec4 s = light.cone_focus_ies;
+vec3 light_shaping(Light light, LightDetail detail, vec3 e) {
+    vec4 s = detail.cone_focus_ies;
     float cos_off = clamp(dot(e, light.direction_radius.xyz), -1.0, 1.0);
     vec3 f = vec3(1.0);
     if (s.z > 0.0) {
         float focus = pow(abs(cos_off), s.z);
-        f = mix(light.focus_tint_scale.rgb, vec3(1.0), focus);
+        f = mix(detail.focus_tint_scale.rgb, vec3(1.0), focus);
     }
     float theta = acos(cos_off);
     if (s.x < PI + 0.5) {
@@ -127,21 +129,16 @@ vec3 light_shaping(Light light, vec3 e) {
         f *= cone;
     }
     if (s.w >= 0.0) {
-        vec3 x = light.axis_u_extent.xyz, y = light.axis_v_texture.xyz;
+        vec3 x = light.axis_u_extent.xyz, y = detail.axis_v_texture.xyz;
         float lx = length(x), ly = length(y);
         float phi = lx > 0.0 && ly > 0.0 ? atan(dot(e, y) / ly, dot(e, x) / lx) : 0.0;
         phi = phi < 0.0 ? phi + 2.0 * PI : phi;
-        float scale = light.focus_tint_scale.w;
+        float scale = detail.focus_tint_scale.w;
         float theta_ies = scale > 0.0 ? theta / scale : scale < 0.0 ? (theta - PI) / -scale + PI : theta;
         vec3 size = vec3(textureSize(u_ies, 0));
         vec2 uv = vec2(phi / (2.0 * PI) * size.x + 0.5, clamp(theta_ies / PI, 0.0, 1.0) * (size.y - 1.0) + 0.5)
                 / size.xy;
-        f *= texture(u_ies, vec3(uv, s.w)).r * light.weights.z;
+        f *= texture(u_ies, vec3(uv, s.w)).r * detail.weights.z;
     }
     return f;
-}
-
-bool light_is_shaped(Light light) {
-    vec4 s = light.cone_focus_ies;
-    return s.x < PI + 0.5 || s.z > 0.0 || s.w >= 0.0;
 }

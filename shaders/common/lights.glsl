@@ -20,9 +20,9 @@ Shading prepare_shading(Surface s, vec3 V) {
 // distant lights and points (sphere lights of radius 0) by their irradiance along one
 // direction, area lights by their integrals (area_lights.glsl). Branches on the light's kind
 // and shaping cost nothing where no pixel of a SIMD group takes them (llvmpipe skips them).
-vec3 shade_prepared(Shading p, vec3 P, Light light) {
-    vec2 weights = light.weights.xy;
-    int kind = int(light.position_kind.w);
+vec3 shade_prepared(Shading p, vec3 P, Light light, int index) {
+    vec2 weights = light_has(light, LIGHT_WEIGHTED) ? light_details[index].weights.xy : vec2(1.0);
+    int kind = light_kind(light);
     if (kind == LIGHT_DISTANT) {
 #if BLINN_PHONG
         return blinn_phong_lit(p, -light.direction_radius.xyz, light.radiance.rgb, weights);
@@ -33,7 +33,9 @@ vec3 shade_prepared(Shading p, vec3 P, Light light) {
     vec3 to_light = light.position_kind.xyz - P;
     float d2 = dot(to_light, to_light);
     vec3 scale = vec3(range_window(d2, light_bound2(light)));
-    if (light_is_shaped(light)) scale *= light_shaping(light, -to_light * inversesqrt(max(d2, 1e-30)));
+    if (light_has(light, LIGHT_SHAPED)) {
+        scale *= light_shaping(light, light_details[index], -to_light * inversesqrt(max(d2, 1e-30)));
+    }
     if (kind == LIGHT_SPHERE && light.direction_radius.w <= 0.0) {
         // a point of intensity I: E = I / d^2
         vec3 L = to_light * inversesqrt(max(d2, 1e-20));
@@ -44,7 +46,7 @@ vec3 shade_prepared(Shading p, vec3 P, Light light) {
         return preview_surface_lit(p, L, E, weights);
 #endif
     }
-    AreaTerms t = area_light(p, P, light);
+    AreaTerms t = area_light(p, P, light, index);
 #if BLINN_PHONG
     return blinn_phong_area(p, t, light.radiance.rgb * scale, weights);
 #else
@@ -52,8 +54,8 @@ vec3 shade_prepared(Shading p, vec3 P, Light light) {
 #endif
 }
 
-vec3 shade_light(Surface s, vec3 V, Light light) {
-    return shade_prepared(prepare_shading(s, V), s.position, light);
+vec3 shade_light(Surface s, vec3 V, int index) {
+    return shade_prepared(prepare_shading(s, V), s.position, lights[index], index);
 }
 
 // False only where the window is exactly 0: culled modes skip such lights per pixel.
@@ -67,7 +69,7 @@ vec3 shade_distant(Surface s, vec3 V) {
     Shading p = prepare_shading(s, V);
     vec3 color = s.emissive;
     for (int i = 0; i < u_distant_count; ++i) {
-        color += shade_prepared(p, s.position, lights[i]);
+        color += shade_prepared(p, s.position, lights[i], i);
     }
     return color;
 }
@@ -77,7 +79,7 @@ vec3 shade(Surface s, vec3 camera_position) {
     Shading p = prepare_shading(s, normalize(camera_position - s.position));
     vec3 color = s.emissive;
     for (int i = 0; i < u_light_count; ++i) {
-        color += shade_prepared(p, s.position, lights[i]);
+        color += shade_prepared(p, s.position, lights[i], i);
     }
     return color;
 }

@@ -60,9 +60,25 @@ vec3 quad_form_factor(vec3 q0, vec3 q1, vec3 q2, vec3 q3) {
     return dot(F, q0 + q2) < 0.0 ? -F : F;
 }
 
+// An edge a -> b of a convex polygon clipped to the half-space above n.x = 0 (h: the heights
+// of a and b): its arc, and where it leaves or enters the half-space.
+vec3 clipped_arc(vec3 a, vec3 b, float ha, float hb, inout vec3 leave, inout vec3 enter) {
+    if (ha < 0.0 && hb < 0.0) return vec3(0.0);
+    if (ha >= 0.0 && hb >= 0.0) return arc_form_factor(normalize(a), normalize(b));
+    vec3 x = normalize(mix(a, b, ha / (ha - hb)));
+    if (ha >= 0.0) {
+        leave = x;
+        return arc_form_factor(normalize(a), x);
+    }
+    enter = x;
+    return arc_form_factor(x, normalize(b));
+}
+
 // The quad's clamped-cosine integral above the plane n.x = 0 (the horizon: N in world space,
-// +z in a lobe's cosine space), exact: a quad crossing the plane is clipped to it (at most 5
-// vertices) before its edges are integrated. F: the vector form factor of what is above.
+// +z in a lobe's cosine space), exact: a quad crossing the plane is clipped to it, its edges
+// cut where they cross and closed along the horizon from where it leaves to where it enters
+// (no arrays: llvmpipe spills dynamically indexed ones, slowing the whole light loop).
+// F: the vector form factor of what is above.
 float quad_clamped(vec3 q0, vec3 q1, vec3 q2, vec3 q3, vec3 n, out vec3 F) {
     vec4 h = vec4(dot(q0, n), dot(q1, n), dot(q2, n), dot(q3, n));
     if (all(lessThanEqual(h, vec4(0.0)))) {
@@ -73,24 +89,10 @@ float quad_clamped(vec3 q0, vec3 q1, vec3 q2, vec3 q3, vec3 n, out vec3 F) {
         F = quad_form_factor(q0, q1, q2, q3);
         return max(dot(F, n), 0.0);
     }
-    vec3 q[4] = vec3[4](q0, q1, q2, q3);
-    vec3 poly[5];
-    int count = 0;
-    for (int i = 0; i < 4; ++i) {
-        int j = (i + 1) & 3;
-        float a = h[i], b = h[j];
-        if (a >= 0.0) poly[count++] = q[i];
-        if ((a >= 0.0) != (b >= 0.0)) poly[count++] = mix(q[i], q[j], a / (a - b));
-    }
-    F = vec3(0.0);
-    vec3 first = normalize(poly[0]), prev = first;
-    for (int i = 1; i < count; ++i) {
-        vec3 next = normalize(poly[i]);
-        F += arc_form_factor(prev, next);
-        prev = next;
-    }
-    F += arc_form_factor(prev, first);
-    F *= 0.5 / PI;
+    vec3 leave = vec3(0.0), enter = vec3(0.0);
+    F = clipped_arc(q0, q1, h.x, h.y, leave, enter) + clipped_arc(q1, q2, h.y, h.z, leave, enter)
+      + clipped_arc(q2, q3, h.z, h.w, leave, enter) + clipped_arc(q3, q0, h.w, h.x, leave, enter);
+    F = (F + arc_form_factor(leave, enter)) * (0.5 / PI);
     float z = dot(F, n);
     if (z < 0.0) {  // wound the other way round as seen from the origin
         F = -F;

@@ -17,14 +17,18 @@ struct Material {
 };
 layout(std430, binding = 1) readonly buffer Materials { Material materials[]; };
 
-// Lights (docs/lights.md); rows packed by usdrender/gpu/scene_buffers.py pack_lights().
+// Lights (docs/lights.md); rows packed by usdrender/gpu/scene_buffers.py pack_lights(). Every
+// light loop reads Light; only lights that need them read their LightDetail (same index): on
+// llvmpipe each member read is a gather, and the loop's cost follows the bytes it reads.
 const int LIGHT_DISTANT = 0;
 const int LIGHT_SPHERE = 1;
 const int LIGHT_RECT = 2;
 const int LIGHT_DISK = 3;
 const int LIGHT_CYLINDER = 4;
+const int LIGHT_SHAPED = 8;     // flags added to the kind: ShapingAPI cone, focus or IES
+const int LIGHT_WEIGHTED = 16;  // inputs:diffuse or inputs:specular other than 1
 struct Light {
-    vec4 position_kind;     // xyz: world position (the shape's centre), w: kind
+    vec4 position_kind;     // xyz: world position (the shape's centre), w: kind + flags
     vec4 direction_radius;  // xyz: direction light travels (local -Z), w: sphere or cylinder
                             // radius (a sphere of radius 0 is a point)
     vec4 radiance;          // rgb: radiance L times colour (area lights), intensity I (a point)
@@ -32,6 +36,8 @@ struct Light {
                             // projected area, 1 for a point) times the shaping's peak
     vec4 axis_u_extent;     // xyz: local X scaled to half the size, w: radius of the sphere
                             // around the centre that holds the shape (0 for sphere lights)
+};
+struct LightDetail {
     vec4 axis_v_texture;    // xyz: local Y scaled to half the size, w: texture layer or -1
     vec4 cone_focus_ies;    // x: cone cutoff, y: where its smooth fall starts (radians, > pi:
                             // no cone), z: focus exponent, w: IES layer or -1
@@ -39,6 +45,15 @@ struct Light {
     vec4 weights;           // x: inputs:diffuse, y: inputs:specular, z: IES scale (1 / power
                             // with shaping:ies:normalize), w: shadow map index, -1: unshadowed
 };
+layout(std430, binding = 9) readonly buffer LightDetails { LightDetail light_details[]; };
+
+int light_kind(Light light) {
+    return int(light.position_kind.w) & 7;
+}
+
+bool light_has(Light light, int flag) {
+    return (int(light.position_kind.w) & flag) != 0;
+}
 layout(std430, binding = 2) readonly buffer Lights { Light lights[]; };
 uniform int u_light_count;
 uniform int u_distant_count;  // lights [0, u_distant_count) are distant (sorted on upload)

@@ -14,7 +14,7 @@ from usdrender.scene import DISTANT, Scene
 from usdrender.scene.camera import camera_position, projection_matrix, view_matrix
 from usdrender.scene.lights import light_extent
 from usdrender.scene.materials import A_PRIMVAR_INPUTS, RGB_PRIMVAR_INPUTS, feed_bits
-from usdrender.scene.types import CYLINDER, DISK, RECT, SPHERE
+from usdrender.scene.types import CYLINDER, DISK, NO_CONE, RECT, SPHERE
 
 # in_primvar: the vertex colour, rgb and a from the material's primvar readers (PrimvarSource)
 VERTEX_LAYOUT = (("in_position", 3), ("in_normal", 3), ("in_uv", 2), ("in_primvar", 4))
@@ -23,6 +23,7 @@ VERTEX_LAYOUT = (("in_position", 3), ("in_normal", 3), ("in_uv", 2), ("in_primva
 OBJECTS_BINDING = 0
 MATERIALS_BINDING = 1
 LIGHTS_BINDING = 2
+LIGHT_DETAILS_BINDING = 9  # after the light grid's 3..8 (passes/light_grid.py)
 
 
 def pack_materials(scene: Scene) -> np.ndarray:
@@ -49,7 +50,9 @@ def light_order(scene: Scene) -> np.ndarray:
     return np.argsort(scene.lights.kind != DISTANT, kind="stable")
 
 
-LIGHT_ROW = 32  # floats per light: shaders/common/scene.glsl's Light, 8 vec4
+LIGHT_ROW = 32  # floats per light: shaders/common/scene.glsl's Light then its LightDetail
+LIGHT_HOT = 16  # the first 16 (Light) every light loop reads; LightDetail only where needed
+LIGHT_SHAPED, LIGHT_WEIGHTED = 8, 16  # flags added to the kind (scene.glsl)
 
 
 def pack_lights(scene: Scene) -> np.ndarray:
@@ -66,7 +69,9 @@ def pack_lights(scene: Scene) -> np.ndarray:
     per_radiance = np.where(lights.kind == DISTANT, 0.0, np.where(projected > 0.0, projected, 1.0))
     rows = np.zeros((n, LIGHT_ROW), dtype=np.float64)
     rows[:, 0:3] = lights.position
-    rows[:, 3] = lights.kind
+    shaped = (lights.cone[:, 0] < NO_CONE) | (lights.focus > 0.0) | (lights.ies >= 0)
+    weighted = (lights.diffuse != 1.0) | (lights.specular != 1.0)
+    rows[:, 3] = lights.kind + LIGHT_SHAPED * shaped + LIGHT_WEIGHTED * weighted
     rows[:, 4:7] = lights.direction
     rows[:, 7] = lights.radius
     rows[:, 8:11] = lights.color * (radiance * exposure)[:, None]
@@ -85,6 +90,12 @@ def pack_lights(scene: Scene) -> np.ndarray:
     rows[:, 30] = lights.ies_scale
     rows[:, 31] = -1.0  # shadow map index: none yet
     return rows[light_order(scene)].astype(np.float32)
+
+
+def split_light_rows(rows: np.ndarray) -> tuple[bytes, bytes]:
+    """The Lights and LightDetails buffers' bytes from pack_lights() rows."""
+    return (np.ascontiguousarray(rows[:, :LIGHT_HOT]).tobytes(),
+            np.ascontiguousarray(rows[:, LIGHT_HOT:]).tobytes())
 
 
 def projected_area(lights) -> np.ndarray:
@@ -183,7 +194,8 @@ def gl_matrix(m: np.ndarray) -> bytes:
 class GpuScene:
     """All buffers of one scene on one context; ``update`` re-uploads only what changed."""
 
-    NAMES = ("vbo", "ibo", "object_ids", "commands", "objects", "materials", "lights")
+    NAMES = ("vbo", "ibo", "object_ids", "commands", "objects", "materials", "lights",
+             "light_details")
 
     def __init__(self, ctx: moderngl.Context, scene: Scene):
         self.ctx = ctx
@@ -197,6 +209,7 @@ class GpuScene:
                               for m in scene.meshes])
         indices = np.concatenate([m.indices.reshape(-1) for m in scene.meshes])
         objects, commands, self.runs, self.command_owners = pack_objects(scene)
+        lights, light_details = split_light_rows(pack_lights(scene))
         return {
             "vbo": np.ascontiguousarray(vertices, dtype=np.float32).tobytes(),
             "ibo": indices.astype(np.uint32).tobytes(),
@@ -205,7 +218,8 @@ class GpuScene:
             "commands": commands.tobytes(),
             "objects": objects.tobytes(),
             "materials": pack_materials(scene).tobytes(),
-            "lights": pack_lights(scene).tobytes(),
+            "lights": lights,
+            "light_details": light_details,
         }
 
     def update(self, scene: Scene) -> list[str]:
@@ -226,7 +240,7 @@ class GpuScene:
             changed.append(name)
         if "materials" in changed:
             self.textures.prepare(scene)
-        if "lights" in changed:
+        if "lights" in changed or "light_details" in changed:
             self.light_textures.prepare(scene)
         self.draw_count = len(self._bytes["commands"]) // 20
         self.light_count = len(scene.lights)
@@ -244,6 +258,7 @@ class GpuScene:
         self.objects.bind_to_storage_buffer(OBJECTS_BINDING)
         self.materials.bind_to_storage_buffer(MATERIALS_BINDING)
         self.lights.bind_to_storage_buffer(LIGHTS_BINDING)
+        self.light_details.bind_to_storage_buffer(LIGHT_DETAILS_BINDING)
 
     def vertex_array(self, program: moderngl.Program) -> moderngl.VertexArray:
         # attributes a program does not use become padding in the format
