@@ -414,6 +414,7 @@ def _cli(*args):
     (["--count", "10,abc"], "expected comma-separated integers"),
     (["--count", "100000000000"], "--count 100000000000: too many lights for memory"),
     (["--modes", "tiled,magic"], "--modes tiled,magic: expected some of"),
+    (["--kinds", "sphere,laser"], "--kinds sphere,laser: expected some of sphere, rect, disk, cylinder"),
 ])
 def test_bench_lights_bad_input_exits_2_before_allocating(tmp_path, args, message):
     result = _cli("bench", "lights", *args, "--json", str(tmp_path / "b.json"))
