@@ -439,3 +439,38 @@ def test_info_lists_each_light_with_type_size_shaping_and_texture(stage_dir):
     text = subprocess.run([sys.executable, "-m", "usdrender", "info", str(stage)], capture_output=True,
                           text=True, timeout=120, env={**os.environ, "COLUMNS": "300"}).stdout
     assert "/Tube (cylinder: length 3, radius 0.1)" in text and "cone_angle 30" in text
+
+
+def test_cylinder_light_irradiance_against_its_surface_integral(render_to, stage_dir):
+    """A CylinderLight (along local X) over the floor against a numpy integral over its side
+    (the part facing each point). The silhouette rectangle is exact for an infinitely long
+    cylinder; the finite one's ends subtend a little less from the rectangle's plane than from
+    the nearer side, which leaves it about 4 % low here (r / d = 0.19, docs/lights.md)."""
+    length, r, L, centre = 2.0, 0.15, 6.0, np.array([0.2, 0.8, -0.1])
+    attrs = (f"    float inputs:length = {length}\n    float inputs:radius = {r}\n"
+             f"    float inputs:intensity = {L}")
+    stage = floor_stage(stage_dir, _light("CylinderLight", "Tube", attrs, tuple(centre), rotate_x=0.0))
+    P, E, _ = _floor_irradiance(render_to, stage)
+    x = centre[0] + (np.arange(200) + 0.5) / 200 * length - length / 2
+    phi = (np.arange(120) + 0.5) / 120 * 2 * np.pi
+    n_s = np.stack([np.zeros_like(phi), np.cos(phi), np.sin(phi)], -1)  # outward normals
+    pts = (np.stack([x[:, None].repeat(len(phi), 1), centre[1] + r * n_s[None, :, 1].repeat(len(x), 0),
+                     centre[2] + r * n_s[None, :, 2].repeat(len(x), 0)], -1)).reshape(-1, 3)
+    normals = np.tile(n_s, (len(x), 1))
+    dA = length * 2 * np.pi * r / len(pts)
+    flat = P.reshape(-1, 3)[::7]
+    expected = np.empty(len(flat))
+    for i, p in enumerate(flat):
+        to = p - pts
+        d2 = (to * to).sum(-1)
+        w = to / np.sqrt(d2)[:, None]
+        cos_s = np.maximum((w * normals).sum(-1), 0)  # the side faces the point
+        cos_r = np.maximum(-w[:, 1], 0)  # the floor's normal is +Y
+        expected[i] = L * np.sum(cos_s * cos_r / d2) * dA
+    got = E.reshape(-1, 3)[::7, 0]
+    peak = expected.max()
+    beside = np.abs(flat[:, 0] - centre[0]) < 0.6 * length / 2  # away from the ends
+    assert beside.mean() > 0.2
+    err = (got - expected) / peak
+    assert err[beside].min() > -0.06 and err[beside].max() < 0.01  # low, as it should be
+    assert np.abs(err).max() < 0.08
