@@ -413,6 +413,40 @@ def test_binder_gives_each_sampler_its_own_unit_and_refuses_unknown_names(progra
     prog.strict = True
 
 
+def test_light_textures_bind_by_name_where_their_includes_are(programs, tmp_path):
+    """The LTC table goes to every program with ltc.glsl (brdf.glsl brings it), the IES and
+    RectLight arrays only to those with area_lights.glsl: elsewhere the strict binder would
+    refuse their names."""
+    from types import SimpleNamespace
+
+    from usdrender.gpu.light_textures import LightTextures
+    from usdrender.scene.types import RECT, Light, LightSet
+
+    (tmp_path / "brdf_only.frag").write_text(
+        '#version 430\n#include "common/brdf.glsl"\nout vec4 c;\nvoid main() {\n'
+        "    Lobe l = ltc_lobe(vec3(0.0, 0.0, 1.0), vec3(0.0, 0.6, 0.8), 0.8, 0.5);\n"
+        "    c = vec4(u_area_lights ? l.ab : vec2(0.0), 0.0, 1.0);\n}\n")
+    (tmp_path / "area.frag").write_text(
+        '#version 430\n#include "common/area_lights.glsl"\nout vec4 c;\nvoid main() {\n'
+        "    vec3 x = vec3(1.0, 0.0, 0.0), y = vec3(0.0, 1.0, 0.0), z = vec3(0.0, 0.0, -1.0);\n"
+        "    c = vec4(rect_texture(0.0, z, z, x, y), 1.0);\n}\n")
+    rect = Light("/Rect", RECT, (1.0, 1.0, 1.0), 1.0, axis_u=(0.5, 0.0, 0.0), axis_v=(0.0, 0.5, 0.0))
+    textures = LightTextures(programs.ctx)
+    try:
+        textures.prepare(SimpleNamespace(lights=LightSet.from_lights([rect]), ies_profiles=[],
+                                         light_textures=[]))
+        brdf = programs.program("geometry.vert", "brdf_only.frag", root=tmp_path)
+        assert brdf.includes("common/ltc.glsl") and not brdf.includes("common/area_lights.glsl")
+        textures.bind(brdf)
+        assert brdf["u_area_lights"].value and "u_ltc" in brdf.units
+        area = programs.program("geometry.vert", "area.frag", root=tmp_path)
+        textures.bind(area)
+        assert "u_light_textures" in area.units
+        assert tuple(area["u_light_texture_size"].value) == textures.rect_size
+    finally:
+        textures.release()
+
+
 def test_programs_are_cached_by_source_and_defines(programs):
     a = programs.program("fullscreen.vert", "tonemap.frag")
     assert programs.program("fullscreen.vert", "tonemap.frag") is a

@@ -43,8 +43,8 @@ class ShadingParams(PassParams):
     shininess: float = Field(32.0, gt=0.0, le=10000.0, description="blinn_phong exponent")
     specular_strength: float = Field(0.5, ge=0.0, le=100.0, description="blinn_phong weight")
     cutoff: float = Field(DEFAULT_CUTOFF, gt=0.0, le=1e6, description=(
-        "irradiance (the units of E) where a sphere light ends: its range is "
-        "R = sqrt(max(I) / cutoff), with a smooth window to 0 at R"))
+        "irradiance (the units of E) where a light ends: its range is sqrt(max(I) / cutoff) "
+        "past its shape (I: its peak intensity), with a smooth window to 0 at the end"))
     ambient: tuple[float, float, float] = Field(
         (0.0, 0.0, 0.0), description="a uniform radiance, diffuse only, for experiments "
         "(ambient.glsl); the stage's DomeLights are image-based lighting (docs/lights.md)")
@@ -70,6 +70,8 @@ def apply_shading_uniforms(prog, params: ShadingParams, io) -> None:
                   u_light_cutoff=params.cutoff, u_shininess=params.shininess,
                   u_specular_strength=params.specular_strength,
                   u_camera_position=tuple(float(c) for c in io.camera.position))
+    # LTC tables, IES profiles and RectLight textures, for the programs with the light loop
+    scene.light_textures.bind(prog)
     if prog.includes("common/ambient.glsl"):
         # the ambient is a light too: the camera's exposure scales it like the others
         exposure = scene.scene.camera.exposure_scale
