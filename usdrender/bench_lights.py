@@ -18,7 +18,7 @@ from usdrender.scene.many_lights import BYTES_PER_LIGHT
 
 MODES = ("forward", "fullscreen", "volumes", "tiled", "clustered")
 UNCULLED = ("forward", "fullscreen")
-MAX_LIGHTS = 2_000_000  # 96 MiB of light rows: under the 128 MiB storage-block limit
+MAX_LIGHTS = 2_000_000  # 122 MiB in each of the two light buffers: under the 128 MiB limit
 SLOW_FRAME_S = 4.0  # a warm-up slower than this is followed by one timed frame, not several
 
 
@@ -120,7 +120,7 @@ class Floor:
     shader with its per-pixel tests taken out (FLOOR), the cost floor of any culling scheme."""
 
     def __init__(self, rig: LightingRig, k: int):
-        from usdrender.gpu.scene_buffers import pack_lights
+        from usdrender.gpu.scene_buffers import LIGHT_ROW, pack_lights, split_light_rows
 
         self.rig = rig
         self.graph = rig.graph("tiled")  # its own G-buffer, whatever the mode timed beside it
@@ -131,8 +131,9 @@ class Floor:
         rows = pack_lights(gpu.scene)
         spheres = rows[gpu.distant_count:]
         picked = spheres[np.arange(k) % max(len(spheres), 1)] if k else spheres[:0]
-        self.lights = rig.ctx.buffer(np.concatenate([rows[:gpu.distant_count], picked]).tobytes()
-                                     or bytes(48))
+        chosen = np.concatenate([rows[:gpu.distant_count], picked]) if len(rows) else rows
+        hot, detail = split_light_rows(chosen if len(chosen) else np.zeros((1, LIGHT_ROW), np.float32))
+        self.lights, self.details = rig.ctx.buffer(hot), rig.ctx.buffer(detail)
         self.count = gpu.distant_count + k
         self.lighting.grid.fill_every_cell(np.arange(gpu.distant_count, self.count))
         self.program = self.lighting.lists_program(self.io, FLOOR=1)
@@ -141,8 +142,8 @@ class Floor:
     def run(self) -> float:
         """One frame of the floor, in ms."""
         gpu, lighting, ctx = self.rig.gpu, self.lighting, self.rig.ctx
-        real = gpu.lights, gpu.light_count, lighting.params.cutoff
-        gpu.lights, gpu.light_count = self.lights, self.count
+        real = gpu.lights, gpu.light_details, gpu.light_count, lighting.params.cutoff
+        gpu.lights, gpu.light_details, gpu.light_count = self.lights, self.details, self.count
         lighting.params.cutoff = 1e-30  # every light reaches every pixel, the window is 1
         try:
             ctx.finish()
@@ -151,10 +152,11 @@ class Floor:
             ctx.finish()
             return (time.perf_counter() - t0) * 1000.0
         finally:
-            gpu.lights, gpu.light_count, lighting.params.cutoff = real
+            gpu.lights, gpu.light_details, gpu.light_count, lighting.params.cutoff = real
 
     def release(self) -> None:
         self.lights.release()
+        self.details.release()
         self.rig.release_graph(self.graph)
 
 
@@ -171,6 +173,7 @@ class Record:
     ideal_ms: float
     frames: int
     list_entries: int | None = None
+    kinds: str = "sphere"
 
 
 def time_mode(rig: LightingRig, mode: str, frames: int, floor: Floor) -> dict:
@@ -195,29 +198,30 @@ def time_mode(rig: LightingRig, mode: str, frames: int, floor: Floor) -> dict:
 
 
 def lights_benchmark(counts: str, modes: str, res: str, frames: int, json_path: str | None,
-                     seed: int, save: str | None, skip_unculled_above: int) -> list[dict]:
+                     seed: int, save: str | None, skip_unculled_above: int,
+                     kinds: str = "sphere") -> list[dict]:
     from rich.console import Console
 
     from usdrender import log
     from usdrender.gpu.context import create_context, renderer_string
     from usdrender.pipeline import parse_resolution
-    from usdrender.scene.many_lights import light_field, save_usda
+    from usdrender.scene.many_lights import light_field, parse_kinds, save_usda
 
-    light_counts, mode_list = parse_counts(counts), parse_modes(modes)
+    light_counts, mode_list, kind_list = parse_counts(counts), parse_modes(modes), parse_kinds(kinds)
     try:
         width, height = parse_resolution(res)
     except ValueError as exc:
         raise InputError(f"--res {res}: {exc}") from None
     console = Console(width=150)
     if save:
-        scene = light_field(light_counts[0], seed)
+        scene = light_field(light_counts[0], seed, kinds=kind_list)
         save_usda(scene, save)
         console.print(f"saved {save}: {scene.triangle_count:,} triangles, {len(scene.lights):,} lights")
     ctx = create_context()
     records: list[Record] = []
     skipped: list[str] = []
     for n in light_counts:
-        scene = light_field(n, seed)
+        scene = light_field(n, seed, kinds=kind_list)
         rig = LightingRig(ctx, scene, width, height)
         graph = rig.graph("tiled")
         graph.execute()
@@ -232,7 +236,7 @@ def lights_benchmark(counts: str, modes: str, res: str, frames: int, json_path: 
             t = time_mode(rig, mode, frames, floor)
             records.append(Record(mode, n, width, height, t["gbuffer_ms"], t["lighting_ms"],
                                   t["gbuffer_ms"] + t["lighting_ms"], k_mean, t["ideal_ms"],
-                                  t["frames"], t["list_entries"]))
+                                  t["frames"], t["list_entries"], ",".join(kind_list)))
             console.print(f"  {mode:>10} {n:>7,} lights: {t['lighting_ms']:9.1f} ms "
                           f"(k_mean {k_mean:.2f}, floor {t['ideal_ms']:.1f} ms)")
         floor.release()
@@ -252,7 +256,9 @@ def _print_table(console, records: list[Record], width: int, height: int, frames
                  renderer: str, skipped: list[str], limit: int) -> None:
     from rich.table import Table
 
-    console.print(f"bench lights at {width}x{height}: lighting pass alone, median of {frames} "
+    kinds = sorted({r.kinds for r in records})
+    console.print(f"bench lights at {width}x{height}, {' / '.join(kinds) or 'sphere'} lights: "
+                  f"lighting pass alone, median of {frames} "
                   f"frames after a warm-up (1 frame where the warm-up took over {SLOW_FRAME_S:.0f} s); "
                   f"{renderer}", soft_wrap=True)
     table = Table()

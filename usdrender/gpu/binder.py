@@ -22,6 +22,7 @@ BUFFER_BINDINGS = {
     "Objects": 0, "Materials": 1, "Lights": 2,
     "TileDepths": 3, "CellRanges": 4, "CellLights": 5,
     "BlockTotal": 6, "BlockRanges": 7, "BlockLights": 8,
+    "LightDetails": 9,
 }
 
 # GL enums of sampler and image uniform types (glGetActiveUniform)

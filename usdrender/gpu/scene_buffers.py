@@ -11,10 +11,13 @@ import numpy as np
 
 from usdrender.gpu.binder import BUFFER_BINDINGS, Program
 from usdrender.gpu.dome import DomeLighting
+from usdrender.gpu.light_textures import LightTextures
 from usdrender.gpu.materials import MaterialTextures
 from usdrender.scene import DISTANT, Scene
 from usdrender.scene.camera import camera_position, projection_matrix, view_matrix
+from usdrender.scene.lights import light_extent
 from usdrender.scene.materials import A_PRIMVAR_INPUTS, RGB_PRIMVAR_INPUTS, feed_bits
+from usdrender.scene.types import CYLINDER, DISK, NO_CONE, RECT, SPHERE
 
 if TYPE_CHECKING:
     from usdrender.gpu.shaders import ProgramCache
@@ -47,19 +50,76 @@ def light_order(scene: Scene) -> np.ndarray:
     return np.argsort(scene.lights.kind != DISTANT, kind="stable")
 
 
+LIGHT_ROW = 32  # floats per light: shaders/common/scene.glsl's Light then its LightDetail
+LIGHT_HOT = 16  # the first 16 (Light) every light loop reads; LightDetail only where needed
+LIGHT_SHAPED, LIGHT_WEIGHTED = 8, 16  # flags added to the kind (scene.glsl)
+
+
 def pack_lights(scene: Scene) -> np.ndarray:
-    """(N, 12) float32 rows as shaders/common/scene.glsl's Light, in light_order()."""
+    """(N, LIGHT_ROW) float32 rows as shaders/common/scene.glsl's Light, in light_order()."""
     lights = scene.lights
     n = len(lights)
     if n == 0:
-        return np.zeros((1, 12), dtype=np.float32)
-    rows = np.zeros((n, 12), dtype=np.float64)
+        return np.zeros((1, LIGHT_ROW), dtype=np.float32)
+    exposure = scene.camera.exposure_scale
+    # radiance from the intensity along the main direction: L = I / projected area (a point,
+    # radius 0, keeps I); the row's w is the intensity per radiance, times the shaping's peak
+    projected = projected_area(lights)
+    radiance = lights.radiant / np.where(projected > 0.0, projected, 1.0)
+    per_radiance = np.where(lights.kind == DISTANT, 0.0, np.where(projected > 0.0, projected, 1.0))
+    rows = np.zeros((n, LIGHT_ROW), dtype=np.float64)
     rows[:, 0:3] = lights.position
-    rows[:, 3] = lights.kind
+    shaped = (lights.cone[:, 0] < NO_CONE) | (lights.focus > 0.0) | (lights.ies >= 0)
+    weighted = (lights.diffuse != 1.0) | (lights.specular != 1.0)
+    rows[:, 3] = lights.kind + LIGHT_SHAPED * shaped + LIGHT_WEIGHTED * weighted
     rows[:, 4:7] = lights.direction
     rows[:, 7] = lights.radius
-    rows[:, 8:11] = lights.color * (lights.radiant * scene.camera.exposure_scale)[:, None]
+    rows[:, 8:11] = lights.color * (radiance * exposure)[:, None]
+    rows[:, 11] = per_radiance * shaping_peak(scene)
+    rows[:, 12:15] = lights.axis_u
+    rows[:, 15] = light_extent(lights)
+    rows[:, 16:19] = lights.axis_v
+    rows[:, 19] = lights.texture
+    rows[:, 20:22] = lights.cone
+    rows[:, 22] = lights.focus
+    rows[:, 23] = lights.ies
+    rows[:, 24:27] = lights.focus_tint
+    rows[:, 27] = lights.ies_angle_scale
+    rows[:, 28] = lights.diffuse
+    rows[:, 29] = lights.specular
+    rows[:, 30] = lights.ies_scale
+    rows[:, 31] = -1.0  # shadow map index: none yet
     return rows[light_order(scene)].astype(np.float32)
+
+
+def split_light_rows(rows: np.ndarray) -> tuple[bytes, bytes]:
+    """The Lights and LightDetails buffers' bytes from pack_lights() rows."""
+    return (np.ascontiguousarray(rows[:, :LIGHT_HOT]).tobytes(),
+            np.ascontiguousarray(rows[:, LIGHT_HOT:]).tobytes())
+
+
+def projected_area(lights) -> np.ndarray:
+    """Area each light shows along its main direction (0 for distant lights and points): the
+    radiant intensity over the radiance (Light.radiant)."""
+    u = np.linalg.norm(lights.axis_u, axis=-1)
+    cross = np.linalg.norm(np.cross(lights.axis_u, lights.axis_v), axis=-1)
+    area = np.zeros(len(lights))
+    area = np.where(lights.kind == SPHERE, np.pi * lights.radius**2, area)
+    area = np.where(lights.kind == RECT, 4.0 * cross, area)
+    area = np.where(lights.kind == DISK, np.pi * cross, area)
+    return np.where(lights.kind == CYLINDER, 4.0 * u * lights.radius, area)
+
+
+def shaping_peak(scene: Scene) -> np.ndarray:
+    """The largest factor each light's shaping applies in any direction (1 unshaped): what its
+    range is widened by. Focus tints lie between the tint and white; cones only cut."""
+    lights = scene.lights
+    peak = np.where(lights.focus > 0.0, np.maximum(lights.focus_tint.max(axis=-1), 1.0), 1.0)
+    ies_peak = np.array([p.grid.max() for p in scene.ies_profiles] + [1.0])
+    peak = peak * np.where(lights.ies >= 0, ies_peak[lights.ies] * lights.ies_scale, 1.0)
+    # a textured rect is as bright as its texture's mean from afar
+    texture_peak = np.array(list(scene.light_texture_peaks) + [1.0])
+    return peak * np.where(lights.texture >= 0, texture_peak[lights.texture], 1.0)
 
 
 OBJECT_DTYPE = np.dtype([("model", "f4", (16,)), ("normal", "f4", (16,)), ("info", "u4", (4,))])
@@ -129,7 +189,8 @@ def camera_data(scene: Scene, width: int, height: int, pixel_aspect: float = 1.0
 class GpuScene:
     """All buffers of one scene on one context; ``update`` re-uploads only what changed."""
 
-    NAMES = ("vbo", "ibo", "object_ids", "commands", "objects", "materials", "lights")
+    NAMES = ("vbo", "ibo", "object_ids", "commands", "objects", "materials", "lights",
+             "light_details")
 
     def __init__(self, ctx: moderngl.Context, scene: Scene, programs: ProgramCache | None = None):
         """``programs``: the session's cache, for the domes' prefilter (else a cache of its own)."""
@@ -139,6 +200,8 @@ class GpuScene:
         # the DomeLights' IBL is scene data like the material textures: every shading pass
         # (lighting, forward, transparent, ssr) binds it through DomeLighting.bind
         self.dome = DomeLighting(ctx, programs)
+        # LTC tables, IES profiles and RectLight textures, bound by LightTextures.bind
+        self.light_textures = LightTextures(ctx)
         self.update(scene)
 
     def _contents(self, scene: Scene) -> dict[str, bytes]:
@@ -146,6 +209,7 @@ class GpuScene:
                               for m in scene.meshes])
         indices = np.concatenate([m.indices.reshape(-1) for m in scene.meshes])
         objects, commands, self.runs, self.command_owners = pack_objects(scene)
+        lights, light_details = split_light_rows(pack_lights(scene))
         return {
             "vbo": np.ascontiguousarray(vertices, dtype=np.float32).tobytes(),
             "ibo": indices.astype(np.uint32).tobytes(),
@@ -154,7 +218,8 @@ class GpuScene:
             "commands": commands.tobytes(),
             "objects": objects.tobytes(),
             "materials": pack_materials(scene).tobytes(),
-            "lights": pack_lights(scene).tobytes(),
+            "lights": lights,
+            "light_details": light_details,
         }
 
     def update(self, scene: Scene) -> list[str]:
@@ -175,6 +240,7 @@ class GpuScene:
             changed.append(name)
         if "materials" in changed:
             self.textures.prepare(scene)
+        self.light_textures.prepare(scene)  # re-uploads only the files that changed
         if self.dome.update(scene):
             changed.append("dome")
         self.draw_count = len(self._bytes["commands"]) // 20
@@ -186,7 +252,7 @@ class GpuScene:
     def bind_storage(self) -> None:
         """The scene's storage blocks (shaders/common/scene.glsl) at their BUFFER_BINDINGS."""
         for block, buffer in (("Objects", self.objects), ("Materials", self.materials),
-                              ("Lights", self.lights)):
+                              ("Lights", self.lights), ("LightDetails", self.light_details)):
             buffer.bind_to_storage_buffer(BUFFER_BINDINGS[block])
 
     def vertex_array(self, program: Program) -> moderngl.VertexArray:
@@ -224,3 +290,4 @@ class GpuScene:
             getattr(self, name).release()
         self.textures.release()
         self.dome.release()
+        self.light_textures.release()
