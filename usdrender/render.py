@@ -60,17 +60,21 @@ def _render_one(req: RenderRequest, prepared) -> dict:
 
     renderer = FrameRenderer(req, prepared)
     try:
-        start = time.perf_counter()
-        frame = renderer.render(req.time)
-        frame_ms = (time.perf_counter() - start) * 1000
-        with Staging(prepared.outdir) as staging:
-            files = renderer.writer.write(frame.files, staging)
-            frame.record["timings_ms"]["frame"] = frame_ms
-            manifest = {**renderer.summary(frame.record), "files": files + [{"file": "render.json"}],
-                        "warnings": log.take_warnings()}
-            with open(staging.temp_path("render.json"), "w") as fh:
-                json.dump(manifest, fh, indent=2)
-            staging.commit()
+        return render_single_frame(renderer, prepared.outdir)
     finally:
         renderer.close()
+
+
+def render_single_frame(renderer, folder) -> dict:
+    """Render ``renderer``'s frame and commit its files with their render.json, as one."""
+    start = time.perf_counter()
+    frame = renderer.render(renderer.req.time)
+    frame.record["timings_ms"]["frame"] = (time.perf_counter() - start) * 1000
+    with Staging(folder) as staging:
+        files = renderer.writer.write(frame.files, staging)
+        manifest = {**renderer.summary(frame.record), "files": files + [{"file": "render.json"}],
+                    "warnings": log.new_warnings() if renderer.shared_log else log.take_warnings()}
+        with open(staging.temp_path("render.json"), "w") as fh:
+            json.dump(manifest, fh, indent=2)
+        staging.commit()
     return manifest

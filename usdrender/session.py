@@ -24,7 +24,10 @@ class RenderSession:
         self._owns_ctx = ctx is None
         self.stage = None
         self.stage_path: str | None = None
+        self.stage_key: tuple | None = None  # (path, load_payloads) of the open stage
+        self.stage_opens = 0  # how many times a stage was opened (a sweep opens one once)
         self.scene: Scene | None = None
+        self.scene_key: tuple | None = None  # what the uploaded scene was extracted with
         self.gpu_scene = None
         self.texture_files = TextureFiles()  # each texture file decoded once per session
         self._programs = None
@@ -69,7 +72,17 @@ class RenderSession:
 
         with captured():
             self.stage = open_stage(path, load_payloads, variants)
-        self.stage_path = path
+        self.stage_path, self.stage_key = path, (path, load_payloads)
+        self.stage_opens += 1
+        return self.stage
+
+    def select_variants(self, variants) -> object:
+        """Variant selections on the open stage (in memory: the layers on disk are untouched)."""
+        from usdrender.scene.extract import select_variants
+        from usdrender.usd_diagnostics import captured
+
+        with captured():
+            select_variants(self.stage, variants or [])
         return self.stage
 
     def extract(self, timecode, **options) -> Scene:

@@ -34,7 +34,10 @@ def camera_record(scene, cam) -> dict:
 
 
 class FrameRenderer:
-    def __init__(self, req, prepared: Prepared | None = None):
+    """``session``: a session to share (a sweep's variants): its stage is reused when it is the
+    request's, with the request's variant selections applied, and it is not closed here."""
+
+    def __init__(self, req, prepared: Prepared | None = None, session=None):
         from usdrender.output.colour import ColourManager
         from usdrender.scene.render_settings import bind_vars
         from usdrender.session import RenderSession
@@ -43,16 +46,22 @@ class FrameRenderer:
         self.prepared = prepared or prepare(req)
         self.pipeline = self.prepared.pipeline
         self.colour = ColourManager(self.pipeline.spec.colour, tone_mapped=self.pipeline.tone_maps)
-        self.session = RenderSession()
+        self.owns_session = session is None
+        self.shared_log = session is not None  # a sweep's variants: warnings per variant
+        self.session = session or RenderSession()
         try:
             self.session.precompile(self.pipeline)
             start = time.perf_counter()
-            self.stage = self.session.open_stage(req.stage, req.load_payloads, self.prepared.variants)
+            if self.session.stage is not None and self.session.stage_key == (req.stage, req.load_payloads):
+                self.stage = self.session.select_variants(self.prepared.variants)
+            else:
+                self.stage = self.session.open_stage(req.stage, req.load_payloads, self.prepared.variants)
             self.open_ms = (time.perf_counter() - start) * 1000
             self.plan = make_plan(req, self.pipeline, self.stage, self.timecode(self.first_time))
             bind_vars(self.plan.products, self.pipeline.wire().offered())
         except BaseException:
-            self.session.close()
+            if self.owns_session:
+                self.session.close()
             raise
         self.graph = None
         self.writer: AovWriter | None = None
@@ -91,12 +100,23 @@ class FrameRenderer:
 
         timecode = self.timecode(t)
         start = time.perf_counter()
-        scene = self.session.extract(timecode, camera=self.plan.camera,
-                                     force_headlight=self.req.headlight, purposes=self.plan.purposes)
-        strict_check(self.req.strict)
-        extract_ms = (time.perf_counter() - start) * 1000
+        # what the scene depends on: a sweep's variants that change none of it reuse the scene
+        key = (timecode.GetValue() if not timecode.IsDefault() else None, self.plan.camera,
+               self.req.headlight, self.plan.purposes, tuple(self.prepared.variants))
+        if self.session.scene is not None and self.session.scene_key == key:
+            scene, uploaded = self.session.scene, []
+            extract_ms = 0.0
+        else:
+            scene = self.session.extract(timecode, camera=self.plan.camera,
+                                         force_headlight=self.req.headlight,
+                                         purposes=self.plan.purposes)
+            strict_check(self.req.strict)
+            extract_ms = (time.perf_counter() - start) * 1000
+            uploaded = None
         start = time.perf_counter()
-        uploaded = self.session.upload(scene)
+        if uploaded is None:
+            uploaded = self.session.upload(scene)
+            self.session.scene_key = key
         if self.graph is None:
             self.session.ctx.finish()
             self.upload_ms = (time.perf_counter() - start) * 1000
@@ -158,7 +178,11 @@ class FrameRenderer:
         return out
 
     def close(self) -> None:
-        self.session.close()
+        if self.owns_session:
+            self.session.close()
+        elif self.graph is not None:
+            self.session.release_graph(self.graph)
+            self.graph = None
 
 
 def commit_frame(folder: Path, writer: AovWriter, frame: RenderedFrame, padding: int) -> dict:

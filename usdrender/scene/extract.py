@@ -41,7 +41,15 @@ def open_stage(path: str, load_payloads: bool = True,
         raise InputError(f"{path}: cannot open stage ({detail})") from None
     if stage is None:
         raise InputError(f"{path}: cannot open stage")
-    for prim_path, vset, value in variants or []:
+    select_variants(stage, variants or [])
+    for err in stage.GetCompositionErrors():
+        log.warn(f"composition: {' '.join(str(err).split())}", True)
+    return stage
+
+
+def select_variants(stage: Usd.Stage, variants: list[tuple[str, str, str]]) -> None:
+    """(prim path, set, value) selections, each checked: exit 2 naming the one that is wrong."""
+    for prim_path, vset, value in variants:
         prim = stage.GetPrimAtPath(prim_path)
         if not prim:
             raise InputError(f"--variant {prim_path}:{vset}={value}: no prim at {prim_path}")
@@ -54,9 +62,6 @@ def open_stage(path: str, load_payloads: bool = True,
             raise InputError(f"--variant {prim_path}:{vset}={value}: no variant {value!r} "
                              f"(variants: {', '.join(names)})")
         sets.GetVariantSet(vset).SetVariantSelection(value)
-    for err in stage.GetCompositionErrors():
-        log.warn(f"composition: {' '.join(str(err).split())}", True)
-    return stage
 
 
 def resolve_time(stage: Usd.Stage, time: float | None) -> Usd.TimeCode:

@@ -1,0 +1,135 @@
+"""Running a sweep: every variant checked first, then rendered in one session (one GL context,
+one stage load and upload; programs compiled once per distinct source; a variant whose scene
+inputs match the previous one's reuses the uploaded scene), each into its own folder with the
+usual files; then the scores against the baseline, sweep.json, the contact sheet and the
+HTML index."""
+
+from __future__ import annotations
+
+import json
+import resource
+import time
+from pathlib import Path
+
+from usdrender import log
+from usdrender.errors import InputError
+from usdrender.sweep.spec import Variant, make_variants
+
+INDEX = "index.html"
+
+
+def _check_on_stage(stage, variants: list[Variant]) -> None:
+    """What needs the stage: cameras and USD variant selections, all before any render."""
+    from usdrender.scene.extract import find_camera, select_variants
+
+    for v in variants:
+        described = ", ".join(f"{k}={val}" for k, val in v.labels.items())
+        try:
+            if v.request.camera:
+                find_camera(stage, v.request.camera)
+            select_variants(stage, v.prepared.variants)
+        except InputError as exc:
+            raise InputError(f"variant {described}: {exc}") from None
+
+
+def _compare(baseline: Path, folder: Path, thresholds) -> dict:
+    from usdrender.compare import compare
+
+    if thresholds is None:  # the FLIP score of the display image, default thresholds
+        summary = compare(baseline / "beauty.png", folder / "beauty.png")
+    else:
+        summary = compare(baseline, folder, thresholds)
+    flip = next((r.metrics.flip_mean for r in summary.results
+                 if r.name.endswith("beauty.png") and r.metrics), None)
+    return {"status": {0: "pass", 1: "warn"}.get(summary.exit_code, "fail"), "exit_code": summary.exit_code,
+            "flip": flip, "results": {r.name: r.status for r in summary.results}}
+
+
+def run_sweep(base, axes, zipped: bool, baseline: str | None, sheet: list[str], thresholds,
+              confirmed: bool) -> dict:
+    from usdrender.batch.frame import FrameRenderer, resident_mib
+    from usdrender.batch.lock import FolderLock
+    from usdrender.batch.manifests import write_json_atomic
+    from usdrender.output.files import check_output_dir
+    from usdrender.render import render_single_frame
+    from usdrender.session import RenderSession
+    from usdrender.sweep.html import write_index
+    from usdrender.sweep.sheet import write_contact_sheet, write_previews
+
+    log.begin_render()
+    folder = check_output_dir(Path(base.outdir))
+    variants = make_variants(base, axes, zipped, confirmed)
+    names = [v.name for v in variants]
+    baseline = baseline or names[0]
+    if baseline not in names:
+        raise InputError(f"--baseline {baseline}: no such variant (variants: {', '.join(names)})")
+    started = time.perf_counter()
+    rows = []
+    with FolderLock(folder), RenderSession() as session:
+        for v in variants:  # user shaders' errors before the stage is opened
+            session.precompile(v.prepared.pipeline)
+        session.open_stage(base.stage, base.load_payloads, variants[0].prepared.variants)
+        _check_on_stage(session.stage, variants)
+        for v in variants:
+            renderer = FrameRenderer(v.request, v.prepared, session=session)
+            try:
+                start = time.perf_counter()
+                manifest = render_single_frame(renderer, Path(v.request.outdir))
+                wall_ms = (time.perf_counter() - start) * 1000
+            finally:
+                renderer.close()
+            passes = manifest["timings_ms"]["passes"]
+            rows.append({"name": v.name, "folder": v.name, "params": v.params, "labels": v.labels,
+                         "pass_ms": passes, "total_ms": sum(passes.values()), "wall_ms": wall_ms,
+                         "extract_ms": manifest["timings_ms"]["extract"],
+                         "rss_mib": resident_mib(),
+                         "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                         "files": [f["file"] for f in manifest["files"]],
+                         "warnings": manifest["warnings"]})
+            log.detail(f"variant {v.name}: {sum(passes.values()):.0f} ms")
+        session_info = {"stage_opens": session.stage_opens, "programs": len(session.programs),
+                        "gl_contexts": 1, "gl_renderer": session.renderer}
+        base_folder = folder / baseline
+        for row in rows:
+            row["compare"] = _compare(base_folder, folder / row["folder"], thresholds)
+        seconds = time.perf_counter() - started
+        aovs = sheet or ["beauty"]
+        labelled = [(", ".join(f"{k}={val}" for k, val in r["labels"].items()), folder / r["folder"])
+                    for r in rows]
+        layout = write_contact_sheet(folder / "contact_sheet.png", labelled, aovs)
+        previews = write_previews(folder, labelled, aovs)
+        summary = {"stage": base.stage, "pipeline": base.pipeline or "default",
+                   "keys": [a.key for a in axes], "zip": zipped, "baseline": baseline,
+                   "variants": rows, "sheet": {"file": "contact_sheet.png", **layout},
+                   "session": session_info, "seconds": seconds,
+                   "exit_code": max((r["compare"]["exit_code"] for r in rows), default=0)
+                   if thresholds is not None else 0}
+        write_json_atomic(folder / "sweep.json", summary)
+        write_index(folder / INDEX, summary, aovs, previews)
+    _print_table(summary)
+    return summary
+
+
+def _print_table(summary: dict) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table()
+    table.add_column("variant")
+    names = sorted({p for r in summary["variants"] for p in r["pass_ms"]},
+                   key=lambda p: list(summary["variants"][0]["pass_ms"]).index(p)
+                   if p in summary["variants"][0]["pass_ms"] else 99)
+    for col in ("total ms", *names, "FLIP", "vs baseline"):
+        table.add_column(col, justify="right")
+    for r in summary["variants"]:
+        flip = r["compare"]["flip"]
+        table.add_row(r["name"], f"{r['total_ms']:.1f}", *(f"{r['pass_ms'].get(p, 0):.1f}" for p in names),
+                      "–" if flip is None else f"{flip:.4f}", r["compare"]["status"])
+    Console(stderr=True, width=max(log.console.width, 160)).print(table)
+    s = summary["session"]
+    log.info(f"{len(summary['variants'])} variants in {summary['seconds']:.1f} s: one GL context, "
+             f"{s['stage_opens']} stage load, {s['programs']} programs")
+
+
+def load_summary(folder: Path) -> dict:
+    return json.loads((folder / "sweep.json").read_text())
