@@ -35,11 +35,20 @@ def _load_file(path: Path) -> None:
         raise InputError(f"{path}: cannot load pass plugin ({type(exc).__name__}: {exc})") from None
 
 
-def load_plugins() -> None:
-    """Import plugin passes (idempotent: each file and entry point once per process)."""
+_entry_points_loaded = False
+
+
+def load_plugins(entry_points_too: bool = True) -> None:
+    """Import plugin passes (idempotent: each file and entry point once per process). Scanning
+    the installed packages' entry points costs tens of milliseconds, so validation asks for it
+    only when a pipeline names a pass type nothing registered yet."""
+    global _entry_points_loaded
     for folder in filter(None, os.environ.get(PASS_PATH, "").split(os.pathsep)):
         for path in sorted(Path(folder).glob("*.py")):
             _load_file(path)
+    if not entry_points_too or _entry_points_loaded:
+        return
+    _entry_points_loaded = True
     for ep in entry_points(group="usdrender.passes"):
         try:
             ep.load()

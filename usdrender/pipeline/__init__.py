@@ -109,7 +109,7 @@ def resolve_pipeline_path(name: str | None, relative_to: Path | None = None) -> 
 
 
 def load_pipeline(name: str | None, overrides: list[str] = (), resolution: str | None = None) -> Pipeline:
-    load_plugins()
+    load_plugins(entry_points_too=False)
     doc = Located.load(resolve_pipeline_path(name))
     doc = resolve_extends(doc, resolve_pipeline_path)
     for text in overrides:
@@ -232,6 +232,8 @@ def _pass_spec(i: int, item: Any, doc: Located) -> PassSpec:
         if params is not None and not isinstance(params, dict):
             raise doc.error(location, "expected a mapping of parameters")
         params = dict(params or {})
+    if isinstance(type_name, str) and type_name not in REGISTRY:
+        load_plugins()  # an installed package's entry point may provide it
     if not isinstance(type_name, str) or type_name not in REGISTRY:
         raise doc.error(type_path, f"unknown pass (known passes: {', '.join(sorted(REGISTRY))})")
     if not isinstance(name, str) or not INSTANCE_NAME.match(name):
