@@ -10,6 +10,7 @@ from typing import Annotated
 import typer
 
 from usdrender import __version__, log
+from usdrender import cli_options as opt
 from usdrender.errors import EXIT_FRAMES_FAILED, EXIT_INTERNAL, UsdRenderError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
@@ -58,43 +59,31 @@ def _run(fn, *args, **kwargs):
 
 @app.command()
 def render(
-    stage: Annotated[str, typer.Argument(help="USD stage (.usda, .usdc, .usd).")],
-    pipeline: Annotated[str | None, typer.Option(
-        "-p", "--pipeline", help="Pipeline YAML file or built-in name (default, forward).")] = None,
-    outdir: Annotated[str, typer.Option("-o", "--outdir", help="Output folder.")] = "out",
-    camera: Annotated[str | None, typer.Option(help="Camera prim path or name.")] = None,
-    res: Annotated[str | None, typer.Option("--res", help="Resolution WxH, e.g. 1920x1080.")] = None,
-    time: Annotated[float | None, typer.Option("--time", help="USD time code.")] = None,
+    stage: opt.Stage,
+    pipeline: opt.PipelineName = None,
+    outdir: opt.OutDir = "out",
+    camera: opt.CameraOpt = None,
+    res: opt.Res = None,
+    time: opt.Time = None,
     frames: Annotated[str | None, typer.Option(
         help="Frames as usdrecord takes them: 1:10, 1:10x2, 1,5,9; files get frame numbers.")] = None,
     frame_padding: Annotated[int, typer.Option(min=1, max=9, help="Digits in frame numbers.")] = 4,
-    purposes: Annotated[str | None, typer.Option(
-        help="Purposes to render besides default, comma-separated (default: the RenderSettings' "
-             "includedPurposes, else render).")] = None,
-    payloads: Annotated[bool, typer.Option("--payloads/--no-payloads", help="Load payloads.")] = True,
-    variant: Annotated[list[str] | None, typer.Option(
-        help="Variant selection /Prim:set=value (repeatable).")] = None,
-    settings: Annotated[str | None, typer.Option(
-        help="RenderSettings prim (default: the stage's renderSettingsPrimPath).")] = None,
-    conform: Annotated[str | None, typer.Option(
-        help="Aspect-ratio conform policy: expandAperture, cropAperture, adjustApertureWidth, "
-             "adjustApertureHeight, adjustPixelAspectRatio.")] = None,
-    strict: Annotated[bool, typer.Option(
-        help="Treat problems in the stage (skipped prims, broken references) as errors.")] = False,
-    headlight: Annotated[bool, typer.Option(help="Add a camera headlight.")] = False,
-    set_: Annotated[list[str] | None, typer.Option(
-        "--set", help="Override a pipeline value: PASS.KEY=VALUE or SECTION.KEY=VALUE.")] = None,
-    display: Annotated[str | None, typer.Option(help="OCIO display.")] = None,
-    view: Annotated[str | None, typer.Option(help="OCIO view.")] = None,
-    debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks for errors.")] = False,
+    purposes: opt.Purposes = None,
+    payloads: opt.Payloads = True,
+    variant: opt.Variants = None,
+    settings: opt.Settings = None,
+    conform: opt.Conform = None,
+    strict: opt.Strict = False,
+    headlight: opt.Headlight = False,
+    set_: opt.Sets = None,
+    display: opt.Display = None,
+    view: opt.View = None,
+    debug: opt.Debug = False,
     compare_to: Annotated[str | None, typer.Option(
         "--compare-to", help="Then compare OUTDIR with the approved AOVs in this folder (exit codes "
                              "as usdrender compare).")] = None,
-    compare_config: Annotated[str | None, typer.Option(
-        "--compare-config", help="Thresholds YAML for --compare-to.")] = None,
-    shader_cache: Annotated[str | None, typer.Option(
-        "--shader-cache", help="Folder for the driver's compiled-shader cache, shared between "
-                               "runs and machines (default: $USDRENDER_SHADER_CACHE).")] = None,
+    compare_config: opt.CompareConfig = None,
+    shader_cache: opt.ShaderCache = None,
     resume: Annotated[bool, typer.Option(
         "--resume", "--skip-existing", help="Frame ranges: keep frames whose manifest and files "
                                             "are complete in OUTDIR; render the rest.")] = False,
@@ -113,10 +102,9 @@ def render(
     progress: Annotated[str, typer.Option(
         help="Progress of a frame range: auto (a bar on a terminal), bar, json (one line per "
              "frame event on stderr), alf (ALF_PROGRESS n%, as Tractor and husk), none.")] = "auto",
-    quiet: Annotated[bool, typer.Option("-q", "--quiet", help="Only errors on the terminal.")] = False,
-    verbose: Annotated[bool, typer.Option("-v", "--verbose", help="A line per frame.")] = False,
-    log_file: Annotated[str | None, typer.Option(
-        "--log-file", help="Also write every message, with times, to this file.")] = None,
+    quiet: opt.Quiet = False,
+    verbose: opt.Verbose = False,
+    log_file: opt.LogFile = None,
 ) -> None:
     """Render STAGE through a pipeline into OUTDIR."""
     from usdrender.render import RenderRequest
@@ -134,11 +122,10 @@ def render(
         from usdrender.compare.run import check_reference
 
         thresholds = _run(check_reference, compare_to, compare_config)
-    wanted = tuple(p.strip() for p in purposes.split(",") if p.strip()) if purposes else None
     req = RenderRequest(stage=stage, pipeline=pipeline, outdir=outdir, camera=camera,
                         resolution=res, time=time, frames=frames, frame_padding=frame_padding,
                         headlight=headlight, overrides=list(set_ or []), display=display, view=view,
-                        purposes=("default", *wanted) if wanted is not None else None,
+                        purposes=opt.purposes_tuple(purposes),
                         load_payloads=payloads, variants=list(variant or []), strict=strict,
                         settings=settings, conform=conform, resume=resume, force=force,
                         fail_fast=fail_fast, workers=workers, scheduler=scheduler, chunk=chunk,
@@ -165,6 +152,76 @@ def summary_line(manifest: dict, outdir: str) -> str:
     parts = [f"{counts['done']} done"] + [f"{counts[k]} {k}" for k in ("skipped", "failed") if counts[k]]
     return (f"wrote {len(manifest['files'])} files to {outdir}: {counts['requested']} frame(s), "
             f"{', '.join(parts)}{'; ' + size if size else ''}")
+
+
+@app.command()
+def sweep(
+    stage: opt.Stage,
+    vary: Annotated[list[str] | None, typer.Option(
+        "--vary", help="KEY=V1,V2,...: a pipeline key (ssao.radius), camera, time, res or "
+                       "variant:/Prim:set, and its values (repeatable).")] = None,
+    zip_: Annotated[bool, typer.Option(
+        "--zip", help="Pair the --vary values (all the same length) instead of every combination.")] = False,
+    sweep_file: Annotated[str | None, typer.Option(
+        "--sweep", help="A YAML file: {vary: {KEY: [V1, V2]}, zip, baseline, sheet}.")] = None,
+    baseline: Annotated[str | None, typer.Option(
+        help="The variant (folder name) the others are compared with (default: the first).")] = None,
+    sheet: Annotated[str | None, typer.Option(
+        help="AOVs in the contact sheet and the index, comma-separated (default: beauty).")] = None,
+    compare_config: opt.CompareConfig = None,
+    yes: Annotated[bool, typer.Option("--yes", help="Render more than 100 variants.")] = False,
+    pipeline: opt.PipelineName = None,
+    outdir: opt.OutDir = "sweep",
+    camera: opt.CameraOpt = None,
+    res: opt.Res = None,
+    time: opt.Time = None,
+    purposes: opt.Purposes = None,
+    payloads: opt.Payloads = True,
+    variant: opt.Variants = None,
+    settings: opt.Settings = None,
+    conform: opt.Conform = None,
+    strict: opt.Strict = False,
+    headlight: opt.Headlight = False,
+    set_: opt.Sets = None,
+    display: opt.Display = None,
+    view: opt.View = None,
+    debug: opt.Debug = False,
+    shader_cache: opt.ShaderCache = None,
+    quiet: opt.Quiet = False,
+    verbose: opt.Verbose = False,
+    log_file: opt.LogFile = None,
+) -> None:
+    """Render STAGE once per combination of values, in one process, each variant in its own
+    folder of OUTDIR, with sweep.json, contact_sheet.png and index.html; exit codes as compare
+    when --compare-config is given."""
+    from usdrender.gpu.shader_cache import use_shader_cache
+    from usdrender.render import RenderRequest
+    from usdrender.sweep.run import run_sweep
+    from usdrender.sweep.spec import load_sweep_file, parse_vary
+
+    _state["debug"] = _state["debug"] or debug
+    _run(log.configure, quiet, verbose, log_file)
+    _run(use_shader_cache, shader_cache)
+    axes = [_run(parse_vary, text) for text in vary or []]
+    sheet_aovs = [a.strip() for a in sheet.split(",") if a.strip()] if sheet else None
+    if sweep_file:
+        spec = _run(load_sweep_file, sweep_file)
+        axes += spec["axes"]
+        zip_ = zip_ or spec["zip"]
+        baseline = baseline or spec["baseline"]
+        sheet_aovs = sheet_aovs or spec["sheet"]
+    thresholds = None
+    if compare_config is not None:
+        from usdrender.compare.thresholds import load_thresholds
+
+        thresholds = _run(load_thresholds, compare_config)
+    base = RenderRequest(stage=stage, pipeline=pipeline, outdir=outdir, camera=camera,
+                         resolution=res, time=time, headlight=headlight, overrides=list(set_ or []),
+                         display=display, view=view, purposes=opt.purposes_tuple(purposes),
+                         load_payloads=payloads, variants=list(variant or []), strict=strict,
+                         settings=settings, conform=conform)
+    summary = _run(run_sweep, base, axes, zip_, baseline, sheet_aovs, thresholds, yes)
+    raise typer.Exit(summary["exit_code"])
 
 
 @app.command()
