@@ -97,7 +97,7 @@ def test_every_pass_reflects_allocates_runs_and_releases(type_name):
         image = graph.read_aov(name)
         spec = graph.aov_spec(name)
         assert image.pixels.shape == (16, 16, len(spec.channels)) and np.isfinite(image.pixels).all()
-    programs = {id(p.mgl) for p in session.programs._programs.values()}
+    programs = {id(o) for o in session.kept_gl_objects()}
     session.release_graph(graph)
     leaked = [o for o in _alive(made[before:]) if id(o) not in programs]
     assert leaked == [], f"{type_name} left {len(leaked)} GL objects: {leaked[:5]}"

@@ -142,6 +142,12 @@ def render(
         raise typer.Exit(_run(run_compare, compare_to, outdir, thresholds, ignore_extra=True))
 
 
+def _refuse(message: str) -> None:
+    from usdrender.errors import InputError
+
+    raise InputError(message)
+
+
 def summary_line(manifest: dict, outdir: str) -> str:
     """What a render wrote, in one line."""
     size = f"{manifest['resolution'][0]}x{manifest['resolution'][1]}" if "resolution" in manifest else ""
@@ -170,6 +176,9 @@ def sweep(
         help="AOVs in the contact sheet and the index, comma-separated (default: beauty).")] = None,
     compare_config: opt.CompareConfig = None,
     yes: Annotated[bool, typer.Option("--yes", help="Render more than 100 variants.")] = False,
+    score: Annotated[str, typer.Option(
+        help="flip: each variant's beauty.png against the baseline's (FLIP mean); none: no "
+             "comparison unless --compare-config asks for one.")] = "flip",
     pipeline: opt.PipelineName = None,
     outdir: opt.OutDir = "sweep",
     camera: opt.CameraOpt = None,
@@ -220,7 +229,9 @@ def sweep(
                          display=display, view=view, purposes=opt.purposes_tuple(purposes),
                          load_payloads=payloads, variants=list(variant or []), strict=strict,
                          settings=settings, conform=conform)
-    summary = _run(run_sweep, base, axes, zip_, baseline, sheet_aovs, thresholds, yes)
+    if score not in ("flip", "none"):
+        _run(_refuse, f"--score {score}: expected flip or none")
+    summary = _run(run_sweep, base, axes, zip_, baseline, sheet_aovs, thresholds, yes, score)
     raise typer.Exit(summary["exit_code"])
 
 
@@ -327,6 +338,17 @@ def bench_batch(
     from usdrender.bench_batch import batch_benchmark
 
     _run(batch_benchmark, res, frames, json_path)
+
+
+@bench_app.command("sweep")
+def bench_sweep(
+    res: Annotated[str, typer.Option("--res")] = "960x540",
+    json_path: Annotated[str | None, typer.Option("--json", help="Write results here.")] = None,
+) -> None:
+    """A 3 x 3 sweep of SSAO and SSR parameters against 9 x one variant's pass time + start-up."""
+    from usdrender.bench_sweep import sweep_benchmark
+
+    _run(sweep_benchmark, res, json_path)
 
 
 @app.command("compare")

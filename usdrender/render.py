@@ -67,13 +67,26 @@ def _render_one(req: RenderRequest, prepared) -> dict:
 
 def render_single_frame(renderer, folder) -> dict:
     """Render ``renderer``'s frame and commit its files with their render.json, as one."""
+    frame, manifest = render_frame_manifest(renderer)
+    return commit_single_frame(renderer.writer, frame, manifest, folder)
+
+
+def render_frame_manifest(renderer):
+    """Render the frame (GL thread) and make its render.json; nothing is written yet."""
     start = time.perf_counter()
     frame = renderer.render(renderer.req.time)
     frame.record["timings_ms"]["frame"] = (time.perf_counter() - start) * 1000
+    manifest = {**renderer.summary(frame.record),
+                "warnings": log.new_warnings() if renderer.shared_log else log.take_warnings()}
+    return frame, manifest
+
+
+def commit_single_frame(writer, frame, manifest: dict, folder) -> dict:
+    """Write a rendered frame's files and its render.json, and move them into place together
+    (any thread)."""
     with Staging(folder) as staging:
-        files = renderer.writer.write(frame.files, staging)
-        manifest = {**renderer.summary(frame.record), "files": files + [{"file": "render.json"}],
-                    "warnings": log.new_warnings() if renderer.shared_log else log.take_warnings()}
+        files = writer.write(frame.files, staging)
+        manifest = {**manifest, "files": files + [{"file": "render.json"}]}
         with open(staging.temp_path("render.json"), "w") as fh:
             json.dump(manifest, fh, indent=2)
         staging.commit()

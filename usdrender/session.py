@@ -32,6 +32,7 @@ class RenderSession:
         self.texture_files = TextureFiles()  # each texture file decoded once per session
         self._programs = None
         self._persistent = None
+        self._ocio: dict[str, object] = {}  # OCIO GPU programs by processor cache ID
         self.graphs: list[RenderGraph] = []
 
     # -- GL, made on first use ------------------------------------------------------------------
@@ -58,6 +59,22 @@ class RenderSession:
 
             self._persistent = PersistentTextures(self.ctx)
         return self._persistent
+
+    def ocio_program(self, processor):
+        """OCIO's display transform as a GPU program, one per distinct transform per session."""
+        from usdrender.gpu.ocio_gpu import OcioGpuProgram
+
+        key = processor.getCacheID()
+        if key not in self._ocio:
+            self._ocio[key] = OcioGpuProgram(self.ctx, processor)
+        return self._ocio[key]
+
+    def kept_gl_objects(self) -> list:
+        """GL objects the session keeps across graphs (compiled programs, OCIO programs)."""
+        kept = [p.mgl for p in (self._programs._programs.values() if self._programs else [])]
+        for ocio in self._ocio.values():
+            kept += [ocio.program.mgl, ocio.vao, *(tex for _, tex in ocio.textures)]
+        return kept
 
     @property
     def renderer(self) -> str:
@@ -131,6 +148,9 @@ class RenderSession:
         for graph in self.graphs:
             graph.release()
         self.graphs.clear()
+        for program in self._ocio.values():
+            program.release()
+        self._ocio.clear()
         if self._persistent is not None:
             self._persistent.release()
         if self._programs is not None:

@@ -86,6 +86,10 @@ class PassContext:
     def compute(self, name: str, defines: dict[str, object] | None = None, root=None) -> Program:
         return self._graph.programs.compute(name, defines, root)
 
+    def ocio_program(self, processor):
+        """The session's GPU program for an OCIO processor (kept for the session)."""
+        return self._graph.session.ocio_program(processor)
+
     def own(self, obj):
         """Release ``obj`` with the graph; returns it."""
         self._owned.append(obj)

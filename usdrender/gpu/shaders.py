@@ -37,6 +37,19 @@ def _snake(name: str) -> str:
     return re.sub(r"(?<!^)(?=[A-Z])", "_", name)
 
 
+_FILES: dict[tuple[str, int, int], list[str]] = {}
+
+
+def _lines(path: Path) -> list[str]:
+    """A shader file's lines, read once per version of the file (graphs ask for the same
+    sources again and again: the program cache keys on the expanded text)."""
+    stat = path.stat()
+    key = (str(path), stat.st_mtime_ns, stat.st_size)
+    if key not in _FILES:
+        _FILES[key] = path.read_text().splitlines()
+    return _FILES[key]
+
+
 class ShaderSource:
     """One expanded GLSL stage and the file table its #line directives refer to. ``root``
     resolves the entry file (a user's shader); includes come from it, then from shaders/."""
@@ -65,7 +78,7 @@ class ShaderSource:
     def _expand(self, name: str, entry: bool = False) -> str:
         path, shown = self._path(name, entry)
         try:
-            lines = path.read_text().splitlines()
+            lines = _lines(path)
         except OSError as exc:
             raise ShaderError(f"shader {self.shown(shown)}: {exc.strerror}") from None
         except UnicodeDecodeError:

@@ -35,9 +35,7 @@ class DisplayPass(RenderPass):
     def setup(self, io) -> None:
         self.gpu = None
         if self.params.gpu:
-            from usdrender.gpu.ocio_gpu import OcioGpuProgram
-
-            self.gpu = io.own(OcioGpuProgram(io.ctx, io.colour.processor))
+            self.gpu = io.ocio_program(io.colour.processor)
             self.fbo = io.framebuffer([io.output("out")])
         io.stats["display"] = "ocio-gpu" if self.gpu else "ocio-cpu"
 

@@ -143,9 +143,11 @@ class GBufferPass(RenderPass):
             bytes_per_pixel += sum(f.bytes_per_texel for f in EXTENDED.values())
         self.fbo = io.framebuffer(colour, io.output("depth"))
         io.stats["gbuffer_bytes_per_pixel"] = bytes_per_pixel
+        self._cache = None
 
     def execute(self, io) -> None:
         ctx = io.ctx
+        self._cache = None
         self.fbo.use()
         self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=CLEAR_DEPTH)
         ctx.enable_only(ctx.DEPTH_TEST)
@@ -153,16 +155,26 @@ class GBufferPass(RenderPass):
         io.draw_scene(self.program, self.vao)
         ctx.disable(ctx.DEPTH_TEST)
 
+    def _decoded(self, io) -> dict:
+        """The G-buffer read back and decoded once per frame, for all its AOVs."""
+        if self._cache is None:
+            depth = io.read(io.output("depth"))
+            normal, metallic, _ = unpack_normal_material(io.read(io.output("normal_material")))
+            self._cache = {"depth": depth, "normal": normal, "metallic": metallic,
+                           "cov": (depth[..., 0] > CLEAR_DEPTH)[..., None].astype(np.float32),
+                           "ar": io.read(io.output("albedo_roughness"))}
+        return self._cache
+
     def read_aov(self, name: str, io) -> np.ndarray:
         if name in ("depth", "position"):
             return depth_aov(name, io, io.output("depth"))
-        cov = (io.read(io.output("depth"))[..., 0] > CLEAR_DEPTH)[..., None].astype(np.float32)
-        normal, metallic, _ = unpack_normal_material(io.read(io.output("normal_material")))
-        ar = io.read(io.output("albedo_roughness"))
+        d = self._decoded(io)
+        cov, ar = d["cov"], d["ar"]
         if name == "normal":
-            return (normal * cov).astype(np.float32)
+            return (d["normal"] * cov).astype(np.float32)
         if name == "albedo":
             return np.concatenate([ar[..., :3] * cov, cov], axis=-1)
         if name == "material":
-            return (np.stack([ar[..., 3], metallic.astype(np.float32)], axis=-1) * cov).astype(np.float32)
+            material = np.stack([ar[..., 3], d["metallic"].astype(np.float32)], axis=-1)
+            return (material * cov).astype(np.float32)
         raise KeyError(name)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import resource
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from usdrender import log
@@ -32,9 +33,11 @@ def _check_on_stage(stage, variants: list[Variant]) -> None:
             raise InputError(f"variant {described}: {exc}") from None
 
 
-def _compare(baseline: Path, folder: Path, thresholds) -> dict:
+def _compare(baseline: Path, folder: Path, thresholds, score: str) -> dict:
     from usdrender.compare import compare
 
+    if score == "none" and thresholds is None:
+        return {"status": "not compared", "exit_code": 0, "flip": None, "results": {}}
     if thresholds is None:  # the FLIP score of the display image, default thresholds
         summary = compare(baseline / "beauty.png", folder / "beauty.png")
     else:
@@ -46,12 +49,14 @@ def _compare(baseline: Path, folder: Path, thresholds) -> dict:
 
 
 def run_sweep(base, axes, zipped: bool, baseline: str | None, sheet: list[str], thresholds,
-              confirmed: bool) -> dict:
+              confirmed: bool, score: str = "flip") -> dict:
+    """``score``: flip (the FLIP of beauty.png against the baseline) or none (no comparison
+    unless ``thresholds`` ask for one; FLIP costs about a second per 960x540 image on a CPU)."""
     from usdrender.batch.frame import FrameRenderer, resident_mib
     from usdrender.batch.lock import FolderLock
     from usdrender.batch.manifests import write_json_atomic
     from usdrender.output.files import check_output_dir
-    from usdrender.render import render_single_frame
+    from usdrender.render import commit_single_frame, render_frame_manifest
     from usdrender.session import RenderSession
     from usdrender.sweep.html import write_index
     from usdrender.sweep.sheet import write_contact_sheet, write_previews
@@ -64,44 +69,61 @@ def run_sweep(base, axes, zipped: bool, baseline: str | None, sheet: list[str], 
     if baseline not in names:
         raise InputError(f"--baseline {baseline}: no such variant (variants: {', '.join(names)})")
     started = time.perf_counter()
+    phases: dict[str, float] = {}
     rows = []
     with FolderLock(folder), RenderSession() as session:
         for v in variants:  # user shaders' errors before the stage is opened
             session.precompile(v.prepared.pipeline)
         session.open_stage(base.stage, base.load_payloads, variants[0].prepared.variants)
         _check_on_stage(session.stage, variants)
-        for v in variants:
-            renderer = FrameRenderer(v.request, v.prepared, session=session)
-            try:
-                start = time.perf_counter()
-                manifest = render_single_frame(renderer, Path(v.request.outdir))
-                wall_ms = (time.perf_counter() - start) * 1000
-            finally:
-                renderer.close()
-            passes = manifest["timings_ms"]["passes"]
-            rows.append({"name": v.name, "folder": v.name, "params": v.params, "labels": v.labels,
-                         "pass_ms": passes, "total_ms": sum(passes.values()), "wall_ms": wall_ms,
-                         "extract_ms": manifest["timings_ms"]["extract"],
-                         "rss_mib": resident_mib(),
-                         "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-                         "files": [f["file"] for f in manifest["files"]],
-                         "warnings": manifest["warnings"]})
-            log.detail(f"variant {v.name}: {sum(passes.values()):.0f} ms")
+        phases["check"] = time.perf_counter() - started
+        # each variant's files are written on a writer thread while the next one renders
+        with ThreadPoolExecutor(1, thread_name_prefix="usdrender-writer") as writer:
+            pending = []
+            for v in variants:
+                renderer = FrameRenderer(v.request, v.prepared, session=session)
+                try:
+                    start = time.perf_counter()
+                    frame, manifest = render_frame_manifest(renderer)
+                    render_ms = (time.perf_counter() - start) * 1000
+                finally:
+                    renderer.close()
+                if len(pending) >= 2:  # bound the frames held in memory
+                    pending[-2][1].result()
+                future = writer.submit(commit_single_frame, renderer.writer, frame, manifest,
+                                       Path(v.request.outdir))
+                pending.append((v, future, render_ms))
+                log.detail(f"variant {v.name}: {sum(manifest['timings_ms']['passes'].values()):.0f} ms")
+            for v, future, render_ms in pending:
+                manifest = future.result()
+                passes = manifest["timings_ms"]["passes"]
+                rows.append({"name": v.name, "folder": v.name, "params": v.params, "labels": v.labels,
+                             "pass_ms": passes, "total_ms": sum(passes.values()), "render_ms": render_ms,
+                             "extract_ms": manifest["timings_ms"]["extract"],
+                             "rss_mib": resident_mib(),
+                             "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                             "files": [f["file"] for f in manifest["files"]],
+                             "warnings": manifest["warnings"]})
         session_info = {"stage_opens": session.stage_opens, "programs": len(session.programs),
                         "gl_contexts": 1, "gl_renderer": session.renderer}
+        phases["render"] = time.perf_counter() - started - phases["check"]
         base_folder = folder / baseline
+        mark = time.perf_counter()
         for row in rows:
-            row["compare"] = _compare(base_folder, folder / row["folder"], thresholds)
+            row["compare"] = _compare(base_folder, folder / row["folder"], thresholds, score)
+        phases["compare"] = time.perf_counter() - mark
         seconds = time.perf_counter() - started
         aovs = sheet or ["beauty"]
         labelled = [(", ".join(f"{k}={val}" for k, val in r["labels"].items()), folder / r["folder"])
                     for r in rows]
+        mark = time.perf_counter()
         layout = write_contact_sheet(folder / "contact_sheet.png", labelled, aovs)
         previews = write_previews(folder, labelled, aovs)
+        phases["sheet"] = time.perf_counter() - mark
         summary = {"stage": base.stage, "pipeline": base.pipeline or "default",
                    "keys": [a.key for a in axes], "zip": zipped, "baseline": baseline,
                    "variants": rows, "sheet": {"file": "contact_sheet.png", **layout},
-                   "session": session_info, "seconds": seconds,
+                   "session": session_info, "seconds": seconds, "phases_s": phases,
                    "exit_code": max((r["compare"]["exit_code"] for r in rows), default=0)
                    if thresholds is not None else 0}
         write_json_atomic(folder / "sweep.json", summary)

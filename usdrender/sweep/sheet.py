@@ -69,8 +69,8 @@ def _cell(rgb: np.ndarray, width: int) -> np.ndarray:
         return rgb
     buf = oiio.ImageBuf(oiio.ImageSpec(w, h, 3, "float"))
     buf.set_pixels(oiio.ROI(), np.ascontiguousarray(rgb, np.float32))
-    out = oiio.ImageBufAlgo.resize(buf, roi=oiio.ROI(0, width, 0, max(1, round(h * width / w)), 0, 1, 0, 3))
-    return out.get_pixels(oiio.FLOAT)
+    roi = oiio.ROI(0, width, 0, max(1, round(h * width / w)), 0, 1, 0, 3)
+    return oiio.ImageBufAlgo.resample(buf, roi=roi).get_pixels(oiio.FLOAT)
 
 
 def write_contact_sheet(path: Path, rows: list[tuple[str, Path]], aovs: list[str]) -> dict:
