@@ -28,7 +28,7 @@ def bilinear_upsample(low: np.ndarray, width: int, height: int) -> np.ndarray:
         c = np.clip((np.arange(n_out) + 0.5) * n_in / n_out - 0.5, 0.0, n_in - 1)
         i0 = np.floor(c).astype(int)
         i1 = np.minimum(i0 + 1, n_in - 1)
-        return i0, i1, (c - i0)[:, None]
+        return i0, i1, (c - i0)[:, None].astype(low.dtype)
 
     y0, y1, fy = axis(height, h)
     x0, x1, fx = axis(width, w)
@@ -129,6 +129,6 @@ class BloomPass(RenderPass):
     def read_aov(self, name: str, io) -> np.ndarray:
         """The bloom the composite added (before intensity): the half-resolution level
         bilinearly upsampled as GL's texture() does, over the level count."""
-        low = io.read(self.levels[0][0], components=3).astype(np.float64)
-        pixels = bilinear_upsample(low, io.width, io.height) / len(self.levels)
+        low = io.read(self.levels[0][0], components=3)
+        pixels = bilinear_upsample(low, io.width, io.height) / np.float32(len(self.levels))
         return pixels.astype(np.float32)

@@ -85,16 +85,19 @@ def world_positions(depth: np.ndarray, inverse_vp: np.ndarray) -> np.ndarray:
     return world[..., :3] / world[..., 3:4]
 
 
-def depth_aov(name: str, io, texture) -> np.ndarray:
-    """``depth`` (camera-space Z) or ``position`` (world P) from a depth texture; 0 where empty."""
-    depth = io.read(texture)
+def depth_aovs(io, depth: np.ndarray) -> dict[str, np.ndarray]:
+    """``depth`` (camera-space Z) and ``position`` (world P) from a depth texture's pixels;
+    0 where empty."""
     cov = (depth[..., 0] > CLEAR_DEPTH)[..., None].astype(np.float32)
     world = world_positions(depth, np.linalg.inv(io.camera.view_projection))
-    if name == "position":
-        return (world * cov).astype(np.float32)
-    homog = np.concatenate([world, np.ones_like(world[..., :1])], axis=-1)
-    z = -(homog @ io.camera.view.T)[..., 2:3]
-    return (z * cov).astype(np.float32)
+    view = io.camera.view
+    z = -(world @ view[2, :3] + view[2, 3])[..., None]
+    return {"position": (world * cov).astype(np.float32), "depth": (z * cov).astype(np.float32)}
+
+
+def depth_aov(name: str, io, texture) -> np.ndarray:
+    """One of depth_aovs from a depth texture (the forward pass's)."""
+    return depth_aovs(io, io.read(texture))[name]
 
 
 DEPTH_AOVS = (
@@ -160,15 +163,17 @@ class GBufferPass(RenderPass):
         if self._cache is None:
             depth = io.read(io.output("depth"))
             normal, metallic, _ = unpack_normal_material(io.read(io.output("normal_material")))
-            self._cache = {"depth": depth, "normal": normal, "metallic": metallic,
+            self._cache = {"window_depth": depth, "normal": normal, "metallic": metallic,
                            "cov": (depth[..., 0] > CLEAR_DEPTH)[..., None].astype(np.float32),
                            "ar": io.read(io.output("albedo_roughness"))}
         return self._cache
 
     def read_aov(self, name: str, io) -> np.ndarray:
-        if name in ("depth", "position"):
-            return depth_aov(name, io, io.output("depth"))
         d = self._decoded(io)
+        if name in ("depth", "position"):  # both from one reconstruction of the world positions
+            if "depth_aovs" not in d:
+                d["depth_aovs"] = depth_aovs(io, d["window_depth"])
+            return d["depth_aovs"][name]
         cov, ar = d["cov"], d["ar"]
         if name == "normal":
             return (d["normal"] * cov).astype(np.float32)
