@@ -80,6 +80,9 @@ def render(
     strict: Annotated[bool, typer.Option(
         help="Treat problems in the stage (skipped prims, broken references) as errors.")] = False,
     headlight: Annotated[bool, typer.Option(help="Add a camera headlight.")] = False,
+    material_purpose: Annotated[str, typer.Option(
+        help="Material binding purpose: preview (as Storm), full (final-frame renderers) or all; "
+             "preview and full fall back to all-purpose bindings.")] = "preview",
     set_: Annotated[list[str] | None, typer.Option(
         "--set", help="Override a pipeline value: PASS.KEY=VALUE or SECTION.KEY=VALUE.")] = None,
     display: Annotated[str | None, typer.Option(help="OCIO display.")] = None,
@@ -107,7 +110,7 @@ def render(
                         headlight=headlight, overrides=list(set_ or []), display=display, view=view,
                         purposes=("default", *wanted) if wanted is not None else None,
                         load_payloads=payloads, variants=list(variant or []), strict=strict,
-                        settings=settings, conform=conform)
+                        settings=settings, conform=conform, material_purpose=material_purpose)
     manifest = _run(do_render, req)
     passes = ", ".join(f"{k} {v:.1f} ms" for k, v in manifest["timings_ms"]["passes"].items())
     count = len(manifest.get("frames", [None]))
@@ -125,11 +128,13 @@ def info(
     stage: Annotated[str, typer.Argument(help="USD stage.")],
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,
     payloads: Annotated[bool, typer.Option("--payloads/--no-payloads", help="Load payloads.")] = True,
+    material_purpose: Annotated[str, typer.Option(
+        help="Material binding purpose: preview, full or all (as render).")] = "preview",
 ) -> None:
     """Cameras, lights, materials, meshes, instancers, render settings, and what is skipped."""
     from usdrender.info import print_info
 
-    _run(print_info, stage, json_out, payloads)
+    _run(print_info, stage, json_out, payloads, material_purpose)
 
 
 @app.command()

@@ -14,11 +14,11 @@ from usdrender.scene.render_settings import read_render_settings
 from usdrender.scene.types import DISTANT
 
 
-def stage_info(path: str, load_payloads: bool = True) -> dict:
+def stage_info(path: str, load_payloads: bool = True, material_purpose: str = "preview") -> dict:
     log.take_warnings()
     stage = open_stage(path, load_payloads)
     time = resolve_time(stage, None)
-    scene = extract_scene(stage, time, stage_path=path)
+    scene = extract_scene(stage, time, stage_path=path, material_purpose=material_purpose)
     prims = list(Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies()))
     instancers = [p for p in prims if p.IsA(UsdGeom.PointInstancer)]
     settings = read_render_settings(stage, None, time)
@@ -31,7 +31,11 @@ def stage_info(path: str, load_payloads: bool = True) -> dict:
         "cameras": [str(p.GetPath()) for p in prims if p.IsA(UsdGeom.Camera)],
         "lights": [{"path": light.path, "kind": "distant" if light.kind == DISTANT else "sphere",
                     "radiant": light.radiant} for light in scene.lights],
+        "material_purpose": material_purpose,
         "materials": [m.path for m in scene.materials if not m.is_fallback],
+        # material -> the binding rules (direct or collection, purpose, strength) that bound it,
+        # with how many prims each bound
+        "bindings": {m.path: m.bindings for m in scene.materials if not m.is_fallback},
         # UsdPreviewSurface input -> the primvar it reads, for the readers that reach the
         # vertex data (the others are in "skipped")
         "primvar_readers": {m.path: {**{name: m.primvars.rgb for name in m.rgb_inputs},
@@ -52,8 +56,9 @@ def stage_info(path: str, load_payloads: bool = True) -> dict:
     }
 
 
-def print_info(path: str, as_json: bool, load_payloads: bool = True) -> dict:
-    info = stage_info(path, load_payloads)
+def print_info(path: str, as_json: bool, load_payloads: bool = True,
+               material_purpose: str = "preview") -> dict:
+    info = stage_info(path, load_payloads, material_purpose)
     console = Console()
     if as_json:
         print(json.dumps(info, indent=2))
@@ -62,7 +67,9 @@ def print_info(path: str, as_json: bool, load_payloads: bool = True) -> dict:
     table.add_row("up axis / metersPerUnit", f"{info['up_axis']} / {info['meters_per_unit']}")
     table.add_row("cameras", ", ".join(info["cameras"]) or "none (the stage is framed)")
     table.add_row("lights", ", ".join(f"{x['path']} ({x['kind']})" for x in info["lights"]))
-    table.add_row("materials", str(len(info["materials"])))
+    table.add_row(f"materials ({info['material_purpose']} purpose)", "\n".join(
+        f"{path}: " + "; ".join(f"{rule} x{count}" for rule, count in info["bindings"][path].items())
+        for path in info["materials"]) or "none")
     if info["primvar_readers"]:
         table.add_row("primvar readers", "\n".join(
             f"{path}: " + ", ".join(f"{name} <- {pv}" for name, pv in inputs.items())

@@ -46,6 +46,7 @@ class RenderRequest:
     conform: str | None = None  # UsdRender aspectRatioConformPolicy; None: settings, else expand
     variants: list[str] = field(default_factory=list)  # "/Prim:set=value"
     strict: bool = False
+    material_purpose: str = "preview"  # UsdShade binding purpose: preview (as Storm), full, all
 
 
 def _ndc_matrix() -> np.ndarray:
@@ -247,7 +248,7 @@ def render(req: RenderRequest) -> dict:
     def extract(timecode):
         scene = extract_scene(stage, timecode, camera=plan.camera, force_headlight=req.headlight,
                               stage_path=req.stage, purposes=plan.purposes,
-                              texture_files=texture_files)
+                              texture_files=texture_files, material_purpose=req.material_purpose)
         _strict_check(req.strict)
         return scene
 

@@ -9,14 +9,14 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from pxr import Tf, Usd, UsdGeom, UsdLux, UsdShade
+from pxr import Tf, Usd, UsdGeom, UsdLux
 
 from usdrender import log
 from usdrender.errors import InputError
 from usdrender.scene.camera import extract_camera, framing_camera, view_direction
 from usdrender.scene.implicit import extract_implicit, is_implicit, primvar_color
 from usdrender.scene.lights import dome_radiance, drop_invalid, extract_light, headlight
-from usdrender.scene.materials import MaterialTable
+from usdrender.scene.materials import DEFAULT_MATERIAL_PURPOSE, MaterialTable
 from usdrender.scene.meshes import MeshArrays, extract_meshes
 from usdrender.scene.texture_files import TextureFiles
 from usdrender.scene.types import PRIMVAR_A, PRIMVAR_RGB, Group, LightSet, Mesh, PrimvarSource, Scene
@@ -100,13 +100,17 @@ def _world_bounds(meshes: list[Mesh]) -> tuple[np.ndarray, np.ndarray]:
 
 class _Walker:
     def __init__(self, stage: Usd.Stage, time: Usd.TimeCode, purposes: tuple[str, ...],
-                 texture_files: TextureFiles | None):
+                 texture_files: TextureFiles | None, material_purpose: str = DEFAULT_MATERIAL_PURPOSE):
         self.time = time
         self.purposes = set(purposes) | {"default"}
         self.xforms = UsdGeom.XformCache(time)
-        self.materials = MaterialTable(time, texture_files)
+        self.materials = MaterialTable(time, texture_files, material_purpose)
         self.meshes: dict[tuple, Mesh] = {}
+        # gprims met in the walk: (prim, prim whose bindings apply, instance transforms); their
+        # materials are resolved together in finish()
+        self.found: list[tuple[Usd.Prim, Usd.Prim, np.ndarray]] = []
         self.pending: dict[tuple, tuple[Usd.Prim, int | None, list[np.ndarray]]] = {}
+        self.subsets: dict[tuple, list] = {}
         self.lights = []
         self.cameras: list[Usd.Prim] = []
         self.skipped: dict[str, int] = {}
@@ -125,8 +129,7 @@ class _Walker:
         it = iter(Usd.PrimRange(root))
         if not include_root:
             next(it)
-        # instances of one prototype (and one inherited material) are walked once, together
-        groups: dict[tuple, tuple[Usd.Prim, Usd.Prim, list[np.ndarray]]] = {}
+        instance_prims: list[Usd.Prim] = []
         for prim in it:
             if prim.IsA(UsdGeom.Imageable):
                 img = UsdGeom.Imageable(prim)
@@ -141,11 +144,7 @@ class _Walker:
                     it.PruneChildren()
                     continue
             if prim.IsInstance():
-                rel = self.world(prim) @ root_inv
-                proto = prim.GetPrototype()
-                bound, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
-                key = (str(proto.GetPath()), str(bound.GetPath()) if bound else "")
-                groups.setdefault(key, (proto, prim, []))[2].append(np.matmul(rel, frame))
+                instance_prims.append(prim)
                 it.PruneChildren()
             elif prim.IsA(UsdGeom.PointInstancer):
                 rel = self.world(prim) @ root_inv
@@ -173,6 +172,14 @@ class _Walker:
             elif prim.IsA(UsdGeom.Gprim):
                 name = str(prim.GetTypeName())
                 self.skipped[name] = self.skipped.get(name, 0) + 1
+        # instances of one prototype (and one inherited material) are walked once, together
+        groups: dict[tuple, tuple[Usd.Prim, Usd.Prim, list[np.ndarray]]] = {}
+        bound = self.materials.indices_for(instance_prims)
+        for prim, index in zip(instance_prims, bound, strict=True):
+            proto = prim.GetPrototype()
+            rel = self.world(prim) @ root_inv
+            groups.setdefault((str(proto.GetPath()), index), (proto, prim, []))[2].append(
+                np.matmul(rel, frame))
         for proto, first, frames in groups.values():
             # the first instance stands for the group when bindings are read through proxies
             self.walk(proto, np.concatenate(frames), IDENTITY, False, False,
@@ -226,18 +233,34 @@ class _Walker:
             proxy = prim.GetStage().GetPrimAtPath(path)
             if proxy:
                 binding_prim = proxy
-        index = self.materials.index_for(binding_prim)
-        if index is None:
-            index = self.materials.unbound_index_for(prim)
-        key = (str(prim.GetPath()), index)  # one mesh per prototype prim and material
-        if key in self.pending:  # the same prototype reached again: only more instances
-            self.pending[key][2].append(instances)
-            return
-        self.pending[key] = (prim, index, [instances])
+        self.found.append((prim, binding_prim, instances))
+
+    def bind_found(self) -> None:
+        """Materials of every gprim and GeomSubset met in the walk, in one batched UsdShade call;
+        then one pending mesh per prototype prim, material and subset materials."""
+        subsets = [self.geom_subsets(binding) for _, binding, _ in self.found]
+        flat = [s.GetPrim() for found in subsets for s in found]
+        indices = self.materials.indices_for([b for _, b, _ in self.found] + flat)
+        subset_indices = iter(indices[len(self.found):])
+        for (prim, _, instances), index, found in zip(self.found, indices[:len(self.found)], subsets,
+                                                      strict=True):
+            if index is None:
+                index = self.materials.unbound_index_for(prim)
+            bound = [(subset, next(subset_indices)) for subset in found]
+            # one mesh per prototype prim and its materials
+            key = (str(prim.GetPath()), index, tuple(i for _, i in bound))
+            if key in self.pending:  # the same prototype reached again: only more instances
+                self.pending[key][2].append(instances)
+                continue
+            self.pending[key] = (prim, index, [instances])
+            self.subsets[key] = bound
+        self.found.clear()
 
     def finish(self) -> None:
         """Extract every mesh met in the walk: polygon meshes together in one batch."""
-        subsets = {key: self.subset_materials(prim) for key, (prim, _, _) in self.pending.items()}
+        self.bind_found()
+        self.materials.finish()
+        subsets = self.subsets
         sources = {key: self.primvar_source(index, subsets[key])
                    for key, (_, index, _) in self.pending.items()}
         polygon = [(key, prim, index) for key, (prim, index, _) in self.pending.items()
@@ -258,13 +281,13 @@ class _Walker:
                 self.make_mesh(key, prim, index, arrays, np.concatenate(instances), subsets[key],
                                sources[key])
 
-    def subset_materials(self, prim: Usd.Prim) -> list[tuple[UsdGeom.Subset, int | None]]:
-        """GeomSubsets of family materialBind and their bound materials (None: the mesh's)."""
+    @staticmethod
+    def geom_subsets(prim: Usd.Prim) -> list[UsdGeom.Subset]:
+        """GeomSubsets of family materialBind (their bound materials override the mesh's)."""
         if not prim.IsA(UsdGeom.Mesh) or not prim.GetChildrenNames():
             return []
-        subsets = UsdGeom.Subset.GetGeomSubsets(UsdGeom.Imageable(prim), UsdGeom.Tokens.face,
-                                                "materialBind")
-        return [(subset, self.materials.index_for(subset.GetPrim())) for subset in subsets]
+        return UsdGeom.Subset.GetGeomSubsets(UsdGeom.Imageable(prim), UsdGeom.Tokens.face,
+                                             "materialBind")
 
     def primvar_source(self, index: int | None, subsets: list) -> PrimvarSource:
         """The primvars a mesh's one vertex colour carries: its material's, and for a channel
@@ -322,9 +345,11 @@ class _Walker:
 def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = None,
                   force_headlight: bool = False, stage_path: str = "",
                   purposes: tuple[str, ...] = DEFAULT_PURPOSES,
-                  texture_files: TextureFiles | None = None) -> Scene:
-    """``texture_files`` is shared between frames so each texture file is read once."""
-    walker = _Walker(stage, time, purposes, texture_files)
+                  texture_files: TextureFiles | None = None,
+                  material_purpose: str = DEFAULT_MATERIAL_PURPOSE) -> Scene:
+    """``texture_files`` is shared between frames so each texture file is read once;
+    ``material_purpose``: preview (as Storm), full or all (MATERIAL_PURPOSES)."""
+    walker = _Walker(stage, time, purposes, texture_files, material_purpose)
     walker.walk(stage.GetPseudoRoot(), IDENTITY[None], IDENTITY, False, True)
     walker.finish()
     for type_name, count in sorted(walker.skipped.items()):

@@ -3,11 +3,13 @@ inputs both the G-buffer and the forward pass evaluate per pixel."""
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import fields
 
 from pxr import Usd, UsdGeom, UsdShade
 
 from usdrender import log
+from usdrender.errors import InputError
 from usdrender.scene.texture_files import TextureFiles
 from usdrender.scene.textures import CHANNELS, TextureRef, input_value, texture_for
 from usdrender.scene.types import FALLBACK_DISPLAY_COLOR, Material, PrimvarSource
@@ -110,12 +112,46 @@ def _assign_readers(path: str, readers: list[tuple[str, str, str, tuple]]):
     return source, tuple(n for n, _ in fed["rgb"]), tuple(n for n, _ in fed["a"])
 
 
-class MaterialTable:
-    """Reads each bound material once; index 0 is the displayColor fallback."""
+# --material-purpose: the binding purpose asked for, as Storm asks for "preview" and final-frame
+# renderers (Karma, RenderMan) for "full"; UsdShade falls back to all-purpose bindings for both.
+MATERIAL_PURPOSES = {"preview": UsdShade.Tokens.preview, "full": UsdShade.Tokens.full,
+                     "all": UsdShade.Tokens.allPurpose}
+DEFAULT_MATERIAL_PURPOSE = "preview"
 
-    def __init__(self, time: Usd.TimeCode, files: TextureFiles | None = None):
+
+def purpose_token(name: str) -> str:
+    if name not in MATERIAL_PURPOSES:
+        raise InputError(f"--material-purpose {name}: expected one of {', '.join(MATERIAL_PURPOSES)}")
+    return MATERIAL_PURPOSES[name]
+
+
+def binding_rule(rel: Usd.Relationship) -> str:
+    """How a material was bound, from the binding relationship UsdShade chose: direct or
+    collection (with its path), the binding's purpose and its bindMaterialAs strength."""
+    parts = rel.GetName().split(":")[2:]  # after material:binding
+    collection = bool(parts) and parts[0] == "collection"
+    if collection:
+        parts = parts[1:]
+    purpose = parts[0] if parts and parts[0] in (UsdShade.Tokens.preview, UsdShade.Tokens.full) \
+        and (not collection or len(parts) > 1) else "all"
+    strength = UsdShade.MaterialBindingAPI.GetMaterialBindingStrength(rel)
+    if collection:
+        path = UsdShade.MaterialBindingAPI.CollectionBinding(rel).GetCollectionPath()
+        return f"collection {path} ({purpose} purpose, {strength})"
+    return f"direct on {rel.GetPrim().GetPath()} ({purpose} purpose, {strength})"
+
+
+class MaterialTable:
+    """Reads each bound material once; index 0 is the displayColor fallback. ``purpose`` is a
+    key of MATERIAL_PURPOSES."""
+
+    def __init__(self, time: Usd.TimeCode, files: TextureFiles | None = None,
+                 purpose: str = DEFAULT_MATERIAL_PURPOSE):
         self.time = time
         self.files = files or TextureFiles()
+        self.purpose = purpose_token(purpose)
+        # material index -> binding rule -> prims bound by it (usdrender info)
+        self.rules: dict[int, Counter] = {}
         self.materials: list[Material] = [Material(
             path="<displayColor>", diffuse_color=FALLBACK_DISPLAY_COLOR, rgb_inputs=("diffuseColor",),
             primvars=PrimvarSource(rgb="displayColor", rgb_fallback=FALLBACK_DISPLAY_COLOR))]
@@ -124,9 +160,29 @@ class MaterialTable:
 
     def index_for(self, prim: Usd.Prim) -> int | None:
         """Material index bound to ``prim``; None when nothing usable is bound."""
-        material, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
-        if not material:
-            return None
+        return self.indices_for([prim])[0]
+
+    def indices_for(self, prims: list[Usd.Prim]) -> list[int | None]:
+        """Material indices bound to ``prims`` for the table's purpose, resolved in one batched
+        UsdShade call (direct and collection bindings, bindMaterialAs strength, the purpose's
+        bindings falling back to all-purpose ones); None where nothing usable is bound."""
+        if not prims:
+            return []
+        materials, rels = UsdShade.MaterialBindingAPI.ComputeBoundMaterials(prims, self.purpose)
+        out: list[int | None] = []
+        for material, rel in zip(materials, rels, strict=True):
+            index = self._material_index(material) if material else None
+            if index is not None:
+                self.rules.setdefault(index, Counter())[binding_rule(rel)] += 1
+            out.append(index)
+        return out
+
+    def bound_path(self, prim: Usd.Prim) -> str:
+        """Path of the material bound to ``prim`` for the table's purpose ('' if none)."""
+        material, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial(self.purpose)
+        return str(material.GetPath()) if material else ""
+
+    def _material_index(self, material: UsdShade.Material) -> int | None:
         key = str(material.GetPath())
         if key not in self._index:
             read = self._read(material)
@@ -137,6 +193,11 @@ class MaterialTable:
                 self._index[key] = len(self.materials) - 1
         found = self._index[key]
         return None if found < 0 else found
+
+    def finish(self) -> None:
+        """Record on each material the binding rules that bound it and how many prims each."""
+        for index, rules in self.rules.items():
+            self.materials[index].bindings = dict(rules.most_common())
 
     def unbound_index_for(self, prim: Usd.Prim) -> int | None:
         """Material of a prim without a usable material: Storm's fallback surface shows
@@ -244,5 +305,5 @@ class MaterialTable:
                         rgb_inputs=rgb_inputs, a_inputs=a_inputs, **values)
 
 
-__all__ = ["A_PRIMVAR_INPUTS", "CHANNELS", "MaterialTable", "RGB_PRIMVAR_INPUTS",
-           "TEXTURED_INPUTS"]
+__all__ = ["A_PRIMVAR_INPUTS", "CHANNELS", "DEFAULT_MATERIAL_PURPOSE", "MATERIAL_PURPOSES",
+           "MaterialTable", "RGB_PRIMVAR_INPUTS", "TEXTURED_INPUTS"]

@@ -95,6 +95,8 @@ class Material:
     primvars: PrimvarSource = field(default_factory=PrimvarSource)
     rgb_inputs: tuple[str, ...] = ()
     a_inputs: tuple[str, ...] = ()
+    # binding rule (usdrender.scene.materials.binding_rule) -> prims it bound this material to
+    bindings: dict = field(default_factory=dict)
 
     @property
     def is_fallback(self) -> bool:
