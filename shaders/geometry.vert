@@ -26,7 +26,10 @@ void main() {
     v_world = world.xyz;
     v_normal = mat3(o.normal_matrix) * in_normal;
     v_uv = in_uv;
-    v_primvar = in_primvar;
+    // per-instance values (a point's colour, a primvar inherited from the instance root)
+    // replace the vertex primvar's channels the object names (bits as PRIMVAR_RGB, PRIMVAR_A)
+    v_primvar = vec4((o.info.w & 1u) != 0u ? o.primvar.rgb : in_primvar.rgb,
+                     (o.info.w & 2u) != 0u ? o.primvar.a : in_primvar.a);
     v_object = in_object;
     gl_Position = u_view_projection * world;
     for (int i = 0; i < 8; ++i) gl_ClipDistance[i] = dot(u_clip_planes[i], world);

@@ -317,15 +317,15 @@ def test_unsupported_prim_types_are_skipped_with_one_warning_per_type(stage_dir)
     from usdrender import log
 
     body = (NAMED_QUAD % ("Quad", "") + '''
-def BasisCurves "HairA" {
+def NurbsCurves "HairA" {
     int[] curveVertexCounts = [2]
     point3f[] points = [(0, 0, 0), (0, 1, 0)]
 }
-def BasisCurves "HairB" {
+def NurbsCurves "HairB" {
     int[] curveVertexCounts = [2]
     point3f[] points = [(1, 0, 0), (1, 1, 0)]
 }
-def Points "Dust" {
+def NurbsPatch "Sheet" {
     point3f[] points = [(0, 0, 1)]
 }
 ''')
@@ -334,8 +334,8 @@ def Points "Dust" {
     scene = extract_scene(stage, resolve_time(stage, None))
     warnings = log.take_warnings()
     assert [m.path for m in scene.meshes] == ["/Quad"]
-    assert sum("2 BasisCurves prim(s) skipped" in w for w in warnings) == 1
-    assert sum("1 Points prim(s) skipped" in w for w in warnings) == 1
+    assert sum("2 NurbsCurves prim(s) skipped" in w for w in warnings) == 1
+    assert sum("1 NurbsPatch prim(s) skipped" in w for w in warnings) == 1
 
 
 def test_authored_extent_is_not_trusted(stage_dir):

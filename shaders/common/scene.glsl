@@ -2,7 +2,9 @@
 struct Object {
     mat4 model;
     mat4 normal_matrix;
-    uvec4 info;  // x: material index, y: double sided, z: PRIMVAR_RGB | PRIMVAR_A (surface.glsl)
+    uvec4 info;  // x: material index, y: double sided, z: PRIMVAR_RGB | PRIMVAR_A (surface.glsl),
+                 // w: the channels of ``primvar`` that replace the vertex primvar (same bits)
+    vec4 primvar;  // per-instance primvar (points' per-point values, inherited from instance roots)
 };
 layout(std430, binding = 0) readonly buffer Objects { Object objects[]; };
 

@@ -61,7 +61,8 @@ def pack_lights(scene: Scene) -> np.ndarray:
     return rows[light_order(scene)].astype(np.float32)
 
 
-OBJECT_DTYPE = np.dtype([("model", "f4", (16,)), ("normal", "f4", (16,)), ("info", "u4", (4,))])
+OBJECT_DTYPE = np.dtype([("model", "f4", (16,)), ("normal", "f4", (16,)), ("info", "u4", (4,)),
+                         ("primvar", "f4", (4,))])
 
 
 def pack_objects(scene: Scene):
@@ -84,7 +85,10 @@ def pack_objects(scene: Scene):
             block = np.zeros(n, dtype=OBJECT_DTYPE)
             block["model"] = model
             block["normal"] = normal.reshape(n, 16)
-            block["info"] = (group.material, int(mesh.double_sided), group.primvars, 0)
+            block["info"] = (group.material, int(mesh.double_sided), group.primvars,
+                             mesh.instance_primvar_mask)
+            if mesh.instance_primvars is not None:
+                block["primvar"] = mesh.instance_primvars
             objects.append(block)
             commands.append((group.count * 3, n, first_index + group.start * 3, base_vertex,
                              first_object))

@@ -14,10 +14,13 @@ from pxr import Tf, Usd, UsdGeom, UsdLux
 from usdrender import log
 from usdrender.errors import InputError
 from usdrender.scene.camera import extract_camera, framing_camera, view_direction
+from usdrender.scene.curves import extract_curves
 from usdrender.scene.implicit import extract_implicit, is_implicit, primvar_color
+from usdrender.scene.inherited import InheritedPrimvars, own_primvar
 from usdrender.scene.lights import dome_radiance, drop_invalid, extract_light, headlight
 from usdrender.scene.materials import DEFAULT_MATERIAL_PURPOSE, MaterialTable
 from usdrender.scene.meshes import MeshArrays, extract_meshes
+from usdrender.scene.points import PointSet, extract_points
 from usdrender.scene.texture_files import TextureFiles
 from usdrender.scene.types import PRIMVAR_A, PRIMVAR_RGB, Group, LightSet, Mesh, PrimvarSource, Scene
 
@@ -78,6 +81,32 @@ def find_camera(stage: Usd.Stage, wanted: str) -> Usd.Prim:
     return matches[0]
 
 
+def is_drawn_gprim(prim: Usd.Prim) -> bool:
+    """Gprims drawn as triangles: meshes, the implicit shapes, points (spheres), basis curves."""
+    return prim.IsA(UsdGeom.Mesh) or is_implicit(prim) or prim.IsA(UsdGeom.Points) or \
+        prim.IsA(UsdGeom.BasisCurves)
+
+
+def combine_per_instance(points: PointSet, per_row: np.ndarray | None, mask: int, rows: int):
+    """Per-instance primvars of a point set drawn ``rows`` times: instance k * rows + r is point
+    k in row r; a point's own per-point value wins over what its row inherits."""
+    if not (mask or points.mask):
+        return None, 0
+    k = len(points.transforms)
+    base = np.tile(points.arrays.colors[0], (k * rows, 1))
+    if mask:
+        rows_part = np.tile(per_row, (k, 1))
+        for bit, channels in ((PRIMVAR_RGB, slice(0, 3)), (PRIMVAR_A, slice(3, 4))):
+            if mask & bit:
+                base[:, channels] = rows_part[:, channels]
+    if points.mask:
+        own = np.repeat(points.primvars, rows, axis=0)
+        for bit, channels in ((PRIMVAR_RGB, slice(0, 3)), (PRIMVAR_A, slice(3, 4))):
+            if points.mask & bit:
+                base[:, channels] = own[:, channels]
+    return base, mask | points.mask
+
+
 _CORNERS = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=bool)
 
 
@@ -106,11 +135,16 @@ class _Walker:
         self.xforms = UsdGeom.XformCache(time)
         self.materials = MaterialTable(time, texture_files, material_purpose)
         self.meshes: dict[tuple, Mesh] = {}
-        # gprims met in the walk: (prim, prim whose bindings apply, instance transforms); their
-        # materials are resolved together in finish()
-        self.found: list[tuple[Usd.Prim, Usd.Prim, np.ndarray]] = []
-        self.pending: dict[tuple, tuple[Usd.Prim, int | None, list[np.ndarray]]] = {}
+        # gprims met in the walk: (prim, prim whose bindings apply, instance transforms, the
+        # chain of each instance); their materials are resolved together in finish()
+        self.found: list[tuple[Usd.Prim, Usd.Prim, np.ndarray, np.ndarray]] = []
+        self.pending: dict[tuple, tuple[Usd.Prim, int | None, list[np.ndarray], list[np.ndarray]]] = {}
         self.subsets: dict[tuple, list] = {}
+        # instance chains: per instance transform, the (prototype, instance) pairs entered to
+        # reach it, outermost first, so each instance's inherited primvars can be found
+        self.chains: list[tuple] = [()]
+        self._chain_ids: dict[tuple, int] = {(): 0}
+        self.inherited = InheritedPrimvars(time)
         self.lights = []
         self.cameras: list[Usd.Prim] = []
         self.skipped: dict[str, int] = {}
@@ -122,11 +156,24 @@ class _Walker:
     def world(self, prim: Usd.Prim) -> np.ndarray:
         return np.array(self.xforms.GetLocalToWorldTransform(prim), dtype=np.float64)
 
+    def chain_id(self, chain: tuple) -> int:
+        found = self._chain_ids.get(chain)
+        if found is None:
+            found = self._chain_ids[chain] = len(self.chains)
+            self.chains.append(chain)
+        return found
+
     def walk(self, root: Usd.Prim, frame: np.ndarray, root_inv: np.ndarray, include_root: bool,
-             top_level: bool, proxies: tuple = ()) -> None:
+             top_level: bool, proxies: tuple = (), rows: np.ndarray | None = None,
+             defined_only: bool = True) -> None:
         """``proxies``: (prototype path, instance path) of the instances entered so far,
-        innermost last, to find the instance proxies whose material bindings apply."""
-        it = iter(Usd.PrimRange(root))
+        innermost last, to find the instance proxies whose material bindings apply; ``rows``:
+        the chain (self.chains) of each row of ``frame``; ``defined_only``: False for
+        PointInstancer prototypes, which draw even when defined under an ``over`` (as in Storm)."""
+        rows = np.zeros(len(frame), np.int32) if rows is None else rows
+        predicate = Usd.PrimDefaultPredicate if defined_only else \
+            Usd.PrimIsActive & Usd.PrimIsLoaded & ~Usd.PrimIsAbstract
+        it = iter(Usd.PrimRange(root, predicate))
         if not include_root:
             next(it)
         instance_prims: list[Usd.Prim] = []
@@ -148,14 +195,14 @@ class _Walker:
                 it.PruneChildren()
             elif prim.IsA(UsdGeom.PointInstancer):
                 rel = self.world(prim) @ root_inv
-                self.instancer(prim, np.matmul(rel, frame), proxies)
+                self.instancer(prim, np.matmul(rel, frame), proxies, rows)
                 it.PruneChildren()
-            elif prim.IsA(UsdGeom.Mesh) or is_implicit(prim):
+            elif is_drawn_gprim(prim):
                 self.authored_names[prim.GetPath()] = names  # read again by the extraction
                 # at the top level the frame and root are identities: the world matrix itself
                 instances = self.world(prim)[None] if top_level else \
                     np.matmul(self.world(prim) @ root_inv, frame)
-                self.add_mesh(prim, instances, proxies)
+                self.add_mesh(prim, instances, proxies, rows)
             elif prim.HasAPI(UsdLux.LightAPI):
                 if top_level and prim.IsA(UsdLux.DomeLight):
                     self.dome = tuple(a + b for a, b in zip(self.dome, dome_radiance(
@@ -173,19 +220,25 @@ class _Walker:
                 name = str(prim.GetTypeName())
                 self.skipped[name] = self.skipped.get(name, 0) + 1
         # instances of one prototype (and one inherited material) are walked once, together
-        groups: dict[tuple, tuple[Usd.Prim, Usd.Prim, list[np.ndarray]]] = {}
+        groups: dict[tuple, tuple[Usd.Prim, Usd.Prim, list[np.ndarray], list[np.ndarray]]] = {}
         bound = self.materials.indices_for(instance_prims)
+        outer, outer_rows = np.unique(rows, return_inverse=True)
         for prim, index in zip(instance_prims, bound, strict=True):
             proto = prim.GetPrototype()
             rel = self.world(prim) @ root_inv
-            groups.setdefault((str(proto.GetPath()), index), (proto, prim, []))[2].append(
-                np.matmul(rel, frame))
-        for proto, first, frames in groups.values():
+            group = groups.setdefault((str(proto.GetPath()), index), (proto, prim, [], []))
+            group[2].append(np.matmul(rel, frame))
+            step = ((proto.GetPath(), prim.GetPath()),)
+            ids = np.array([self.chain_id(self.chains[c] + step) for c in outer], np.int32)
+            group[3].append(ids[outer_rows.reshape(-1)])
+        for proto, first, frames, chains in groups.values():
             # the first instance stands for the group when bindings are read through proxies
             self.walk(proto, np.concatenate(frames), IDENTITY, False, False,
-                      proxies + ((proto.GetPath(), first.GetPath()),))
+                      proxies + ((proto.GetPath(), first.GetPath()),), np.concatenate(chains))
 
-    def instancer(self, prim: Usd.Prim, frame: np.ndarray, proxies: tuple = ()) -> None:
+    def instancer(self, prim: Usd.Prim, frame: np.ndarray, proxies: tuple = (),
+                  rows: np.ndarray | None = None) -> None:
+        rows = np.zeros(len(frame), np.int32) if rows is None else rows
         pi = UsdGeom.PointInstancer(prim)
         path = prim.GetPath()
         proto_paths = pi.GetPrototypesRel().GetTargets()
@@ -219,67 +272,127 @@ class _Walker:
             if not proto:
                 log.warn(f"{path}: prototype {proto_path} does not exist", True)
                 continue
+            # row k * len(frame) + r: prototype instance k inside outer row r
             combined = np.matmul(inner[sel][:, None], frame[None]).reshape(-1, 4, 4)
             parent_inv = np.linalg.inv(self.world(proto.GetParent()))
-            self.walk(proto, combined, parent_inv, True, False, proxies)
+            self.walk(proto, combined, parent_inv, True, False, proxies,
+                      np.tile(rows, int(sel.sum())), defined_only=False)
 
-    def add_mesh(self, prim: Usd.Prim, instances: np.ndarray, proxies: tuple = ()) -> None:
-        binding_prim = prim
-        if proxies:
-            # bindings on an instance root reach the prototype's meshes through the proxies
-            path = prim.GetPath()
-            for proto_path, instance_path in reversed(proxies):
-                path = path.ReplacePrefix(proto_path, instance_path)
-            proxy = prim.GetStage().GetPrimAtPath(path)
-            if proxy:
-                binding_prim = proxy
-        self.found.append((prim, binding_prim, instances))
+    def add_mesh(self, prim: Usd.Prim, instances: np.ndarray, proxies: tuple = (),
+                 rows: np.ndarray | None = None) -> None:
+        binding_prim = self.proxy_prim(prim, proxies)
+        rows = np.zeros(len(instances), np.int32) if rows is None else rows
+        self.found.append((prim, binding_prim, instances, rows))
+
+    @staticmethod
+    def proxy_prim(prim: Usd.Prim, chain: tuple) -> Usd.Prim:
+        """The instance proxy of a prototype prim through a chain of instances (bindings and
+        inherited primvars on an instance root reach the prototype's prims through it)."""
+        if not chain:
+            return prim
+        path = prim.GetPath()
+        for proto_path, instance_path in reversed(chain):
+            path = path.ReplacePrefix(proto_path, instance_path)
+        proxy = prim.GetStage().GetPrimAtPath(path)
+        return proxy if proxy else prim
 
     def bind_found(self) -> None:
         """Materials of every gprim and GeomSubset met in the walk, in one batched UsdShade call;
         then one pending mesh per prototype prim, material and subset materials."""
-        subsets = [self.geom_subsets(binding) for _, binding, _ in self.found]
+        subsets = [self.geom_subsets(binding) for _, binding, _, _ in self.found]
         flat = [s.GetPrim() for found in subsets for s in found]
-        indices = self.materials.indices_for([b for _, b, _ in self.found] + flat)
+        indices = self.materials.indices_for([b for _, b, _, _ in self.found] + flat)
         subset_indices = iter(indices[len(self.found):])
-        for (prim, _, instances), index, found in zip(self.found, indices[:len(self.found)], subsets,
-                                                      strict=True):
+        for (prim, binding, instances, rows), index, found in zip(
+                self.found, indices[:len(self.found)], subsets, strict=True):
             if index is None:
-                index = self.materials.unbound_index_for(prim)
+                index = self.materials.unbound_index_for(
+                    prim, lambda binding=binding: self.inherited.of_parent(binding),
+                    self.authored_names.get(prim.GetPath()))
             bound = [(subset, next(subset_indices)) for subset in found]
             # one mesh per prototype prim and its materials
             key = (str(prim.GetPath()), index, tuple(i for _, i in bound))
             if key in self.pending:  # the same prototype reached again: only more instances
                 self.pending[key][2].append(instances)
+                self.pending[key][3].append(rows)
                 continue
-            self.pending[key] = (prim, index, [instances])
+            self.pending[key] = (prim, index, [instances], [rows])
             self.subsets[key] = bound
         self.found.clear()
 
+    def inherited_for(self, prim: Usd.Prim, rows: np.ndarray, source: PrimvarSource):
+        """The primvars of ``source`` that ``prim`` inherits instead of authoring: those every
+        instance inherits alike ({name: primvar}, read like the prim's own), and per instance
+        the ones that differ between instances ((N, 4) values and their PRIMVAR_* channels)."""
+        same: dict = {}
+        per_row = None
+        mask = 0
+        names = self.authored_names.get(prim.GetPath(), ())
+        chains = np.unique(rows) if len(rows) > 1 else rows
+        sets = None
+        for name, channels, bit in ((source.rgb, slice(0, 3), PRIMVAR_RGB),
+                                    (source.a, slice(3, 4), PRIMVAR_A)):
+            # the authored names spare a USD call for the common prim that has no such primvar
+            if not name or (f"primvars:{name}" in names and own_primvar(prim, name)):
+                continue
+            if sets is None:
+                sets = [self.inherited.of_parent(self.proxy_prim(prim, self.chains[c])) for c in chains]
+            found = [inherited.get(name) for inherited in sets]
+            if all(pv is None for pv in found):
+                continue
+            width = channels.stop - channels.start
+            values = [None if pv is None else self.inherited.value(pv, width) for pv in found]
+            if len(set(values)) == 1:
+                same[name] = found[0]
+                continue
+            fallback = source.vertex_value()[channels]
+            table = np.array([fallback if v is None else v for v in values], np.float32)
+            if per_row is None:
+                per_row = np.tile(np.array(source.vertex_value(), np.float32), (len(rows), 1))
+            per_row[:, channels] = table[np.searchsorted(chains, rows)]
+            mask |= bit
+        return same, per_row, mask
+
     def finish(self) -> None:
-        """Extract every mesh met in the walk: polygon meshes together in one batch."""
+        """Extract every gprim met in the walk: polygon meshes together in one batch."""
         self.bind_found()
         self.materials.finish()
         subsets = self.subsets
         sources = {key: self.primvar_source(index, subsets[key])
-                   for key, (_, index, _) in self.pending.items()}
-        polygon = [(key, prim, index) for key, (prim, index, _) in self.pending.items()
+                   for key, (_, index, _, _) in self.pending.items()}
+        inherited = {key: self.inherited_for(prim, np.concatenate(rows), sources[key])
+                     for key, (prim, _, _, rows) in self.pending.items()}
+        polygon = [(key, prim, index) for key, (prim, index, _, _) in self.pending.items()
                    if prim.IsA(UsdGeom.Mesh)]
         arrays_by_key = dict(zip((k for k, _, _ in polygon), extract_meshes(
             [(UsdGeom.Mesh(prim), sources[key], self.materials.uv_primvar_for(index))
-             for key, prim, index in polygon], self.time, self.authored_names), strict=True))
-        for key, (prim, index, instances) in self.pending.items():
+             for key, prim, index in polygon], self.time, self.authored_names,
+            [inherited[key][0] for key, _, _ in polygon]), strict=True))
+        for key, (prim, index, instances, _) in self.pending.items():
+            same, per_row, mask = inherited[key]
+            instances = np.concatenate(instances)
             if key in arrays_by_key:
                 arrays = arrays_by_key[key]
                 if arrays is not None and arrays.subdivided:
                     self.subdivided.append(key[0])
+            elif prim.IsA(UsdGeom.Points):
+                points = extract_points(prim, self.time, sources[key], same)
+                if points is None:
+                    continue
+                arrays = points.arrays
+                per_row, mask = combine_per_instance(points, per_row, mask, len(instances))
+                instances = np.matmul(points.transforms[:, None], instances[None]).reshape(-1, 4, 4)
+            elif prim.IsA(UsdGeom.BasisCurves):
+                arrays = extract_curves(prim, self.time, sources[key], same)
             else:
                 arrays = extract_implicit(prim, self.time)
                 if arrays is not None:
-                    arrays.colors[:] = primvar_color(prim, self.time, sources[key])
+                    arrays.colors[:] = primvar_color(prim, self.time, sources[key], same)
             if arrays is not None:
-                self.make_mesh(key, prim, index, arrays, np.concatenate(instances), subsets[key],
-                               sources[key])
+                self.make_mesh(key, prim, index, arrays, instances, subsets[key], sources[key])
+                if mask:
+                    self.meshes[key].instance_primvars = per_row
+                    self.meshes[key].instance_primvar_mask = mask
 
     @staticmethod
     def geom_subsets(prim: Usd.Prim) -> list[UsdGeom.Subset]:
@@ -305,7 +418,8 @@ class _Walker:
             path=key[0], positions=arrays.positions, normals=arrays.normals, uvs=arrays.uvs,
             colors=arrays.colors, indices=indices, instances=instances,
             groups=tuple(self.primvar_group(key[0], g, source) for g in groups),
-            double_sided=bool(UsdGeom.Gprim(prim).GetDoubleSidedAttr().Get(self.time)),
+            double_sided=arrays.double_sided or bool(UsdGeom.Gprim(prim).GetDoubleSidedAttr().Get(
+                self.time)),
         )
 
     def primvar_group(self, path: str, group: Group, source: PrimvarSource) -> Group:

@@ -163,13 +163,17 @@ def extract_implicit(prim: Usd.Prim, time: Usd.TimeCode) -> MeshArrays | None:
     return None
 
 
-def primvar_color(prim: Usd.Prim, time: Usd.TimeCode, source: PrimvarSource) -> np.ndarray:
+def primvar_color(prim: Usd.Prim, time: Usd.TimeCode, source: PrimvarSource,
+                  inherited: dict | None = None) -> np.ndarray:
     """The vertex colour (rgb, a) of an implicit prim: the first value of each primvar the
-    source names (implicit prims are drawn in one colour), else the readers' fallbacks."""
+    source names (implicit prims are drawn in one colour), its own or ``inherited`` from its
+    ancestors, else the readers' fallbacks."""
     out = np.array(source.vertex_value(), dtype=np.float32)
     for name, channels in ((source.rgb, slice(0, 3)), (source.a, slice(3, 4))):
         pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar(name) if name else None
         if not (pv and pv.HasAuthoredValue()):
+            pv = (inherited or {}).get(name)
+        if not pv:
             continue
         found = primvar_values({name: pv}, name, time, channels.stop - channels.start)
         if found is not None and len(found[0]):

@@ -199,13 +199,17 @@ class MaterialTable:
         for index, rules in self.rules.items():
             self.materials[index].bindings = dict(rules.most_common())
 
-    def unbound_index_for(self, prim: Usd.Prim) -> int | None:
+    def unbound_index_for(self, prim: Usd.Prim, inherited=None, names=None) -> int | None:
         """Material of a prim without a usable material: Storm's fallback surface shows
         displayColor and displayOpacity, and a prim with a displayOpacity primvar is translucent
         there (HdStGetMaterialTag), so it gets a fallback material whose opacity reads it; None
-        (index 0, opaque displayColor) for the others."""
-        pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar("displayOpacity")
-        if not (pv and pv.HasAuthoredValue()):
+        (index 0, opaque displayColor) for the others. ``inherited``: a function giving the
+        constant primvars the prim inherits (a displayOpacity on an ancestor counts); ``names``:
+        the prim's authored property names where the caller has them."""
+        own = names is None or "primvars:displayOpacity" in names
+        pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar("displayOpacity") if own else None
+        if not (pv and pv.HasAuthoredValue()) and "displayOpacity" not in (
+                inherited() if inherited else {}):
             return None
         if self._display_opacity is None:
             self.materials.append(Material(

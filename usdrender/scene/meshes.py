@@ -153,6 +153,7 @@ class MeshArrays:
     indices: np.ndarray
     tri_face: np.ndarray | None = None  # authored face of every triangle, for GeomSubsets
     subdivided: bool = False  # a subdivision surface: these are its control cage's triangles
+    double_sided: bool = False  # drawn double-sided whatever the prim says (curve ribbons)
 
 
 @dataclass
@@ -174,8 +175,9 @@ class _Raw:
 
 
 def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primvar: str,
-          authored_names=None) -> _Raw | None:
-    """``authored_names``: the prim's GetAuthoredPropertyNames() where the caller has them."""
+          authored_names=None, inherited: dict | None = None) -> _Raw | None:
+    """``authored_names``: the prim's GetAuthoredPropertyNames() where the caller has them;
+    ``inherited``: constant primvars from its ancestors, read where the mesh lacks them."""
     path = mesh.GetPath()
     points = mesh.GetPointsAttr().Get(time)
     counts = mesh.GetFaceVertexCountsAttr().Get(time)
@@ -209,6 +211,8 @@ def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primv
     authored = {pv.GetPrimvarName(): pv
                 for pv in UsdGeom.PrimvarsAPI(mesh.GetPrim()).GetPrimvarsWithAuthoredValues()
                 } if has_primvars else {}
+    for name, pv in (inherited or {}).items():
+        authored.setdefault(name, pv)
     width = {"uvs": 2, "alpha": 1}
     for key, candidates in (("normals", ("normals",)), ("uvs", uv_names),
                             ("colors", (color.rgb,) if color.rgb else ()),
@@ -396,17 +400,20 @@ def _problems(raws: list[_Raw]) -> list[str | None]:
 
 
 def extract_meshes(requests: list[tuple[UsdGeom.Mesh, PrimvarSource, str]],
-                   time: Usd.TimeCode, authored_names: dict | None = None) -> list[MeshArrays | None]:
+                   time: Usd.TimeCode, authored_names: dict | None = None,
+                   inherited: list[dict] | None = None) -> list[MeshArrays | None]:
     """Triangles and per-vertex attributes of meshes given as (mesh, the primvars its vertex
     colour carries, UV primvar name); None for a mesh that is unusable (with a warning) or
     empty. ``authored_names``: prim path -> its authored property names, where the caller has
-    already asked USD for them."""
+    already asked USD for them; ``inherited``: per request, the constant primvars the mesh
+    inherits from its ancestors (UsdGeomPrimvarsAPI), used where it authors none of its own."""
     authored_names = authored_names or {}
     out: list[MeshArrays | None] = [None] * len(requests)
     chunks: list[list[tuple[int, _Raw]]] = [[]]
     faces = 0
     for i, (mesh, color, uv) in enumerate(requests):
-        raw = _read(mesh, time, color, uv, authored_names.get(mesh.GetPath()))
+        raw = _read(mesh, time, color, uv, authored_names.get(mesh.GetPath()),
+                    inherited[i] if inherited else None)
         if raw is None:
             continue
         if faces >= _CHUNK_FACES:

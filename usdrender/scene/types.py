@@ -58,6 +58,10 @@ class Mesh:
     instances: np.ndarray  # (N, 4, 4) float64 object-to-world, USD row-vector convention
     groups: tuple[Group, ...]
     double_sided: bool = False
+    # per instance: the vertex primvar's rgb / a replaced where instance_primvar_mask has
+    # PRIMVAR_RGB / PRIMVAR_A (points' per-point colours, primvars inherited from instance roots)
+    instance_primvars: np.ndarray | None = None  # (N, 4) float32
+    instance_primvar_mask: int = 0
 
     @property
     def triangle_count(self) -> int:
