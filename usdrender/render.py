@@ -243,7 +243,8 @@ def render(req: RenderRequest) -> dict:
     t_open = time.perf_counter()
     timecodes = [Usd.TimeCode(t) for t in times] if times else [resolve_time(stage, req.time)]
     plan = _plan(req, pipeline, stage, timecodes[0])
-    texture_files = TextureFiles()  # shared by all frames: each texture file is read once
+    # shared by all frames: each texture file is read once, converted into the working space
+    texture_files = TextureFiles(colour.texture_colour())
 
     def extract(timecode):
         scene = extract_scene(stage, timecode, camera=plan.camera, force_headlight=req.headlight,

@@ -7,6 +7,7 @@ import moderngl
 import numpy as np
 
 from usdrender.scene.materials import TEXTURED_INPUTS
+from usdrender.scene.texture_colour import LINEAR, SRGB
 from usdrender.scene.texture_files import TextureFiles
 from usdrender.scene.textures import TextureRef
 from usdrender.scene.types import Scene
@@ -14,21 +15,14 @@ from usdrender.scene.types import Scene
 FIRST_UNIT = 8  # units below are the passes' own inputs; UDIM arrays follow the 2D slots
 UDIM_TILES = 100  # 1001-1100
 EMISSIVE_SLOT = TEXTURED_INPUTS.index("emissiveColor")
+# inputs whose textures are colours (a tagged colour space applies); the others are data
+COLOUR_INPUTS = ("diffuseColor", "emissiveColor", "specularColor")
 GL_SRGB8 = 0x8C41
 GL_SRGB8_ALPHA8 = 0x8C43
 _SWIZZLE = {1: "RRR1", 2: "RRRG", 3: "RGB1", 4: "RGBA"}
 _CHANNEL = {"r": 0, "g": 1, "b": 2, "a": 3, "rgb": 4}
 _WRAP = {"black": 0, "clamp": 1, "repeat": 2, "mirror": 3}
 _FILE_WRAP = {"black": "black", "clamp": "clamp", "periodic": "repeat", "mirror": "mirror"}
-
-
-def is_srgb(ref: TextureRef, eight_bit: bool, channels: int) -> bool:
-    """UsdUVTexture sourceColorSpace: 'auto' means sRGB for 8-bit colour images, as Storm does."""
-    if ref.color_space == "sRGB":
-        return True
-    if ref.color_space == "raw":
-        return False
-    return eight_bit and channels >= 3
 
 
 def wrap_mode(mode: str, from_file: str | None) -> int:
@@ -57,8 +51,13 @@ class MaterialTextures:
                 image = self.files.get(ref.file) if self.files else "no texture cache"
                 if isinstance(image, str):
                     continue  # the scene layer warned and used the fallback already
-                srgb = is_srgb(ref, image.eight_bit, image.channels)
-                key = (ref.file, srgb)
+                # texture colour spaces: linear, the hardware's sRGB decode, or OCIO on the CPU
+                decode = self.files.colour.decode(ref.color_space, image.eight_bit, image.channels,
+                                                  colour=name in COLOUR_INPUTS)
+                if decode not in (LINEAR, SRGB):
+                    image = self.files.converted(ref.file, decode)
+                srgb = decode == SRGB
+                key = (ref.file, decode)
                 if key not in self._textures:
                     self._textures[key] = self._upload_udim(image, srgb, key) if image.tiles \
                         else self._upload(image, srgb)

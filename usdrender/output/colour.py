@@ -71,6 +71,12 @@ class ColourManager:
             raise InputError(f"colour: cannot build the display transform ({exc})") from None
         self.cpu = self.processor.getDefaultCPUProcessor()
 
+    def texture_colour(self):
+        """Texture decoding into this render's working space, with this config."""
+        from usdrender.scene.texture_colour import TextureColour
+
+        return TextureColour(self.config, self.working_space)
+
     def pick_view(self, views: list[str], tone_mapped: bool) -> str:
         """The config's default view; when the pipeline has tone mapped already, the config's
         un-tone-mapped view instead, so the image is not tone mapped twice."""

@@ -4,7 +4,7 @@ inputs both the G-buffer and the forward pass evaluate per pixel."""
 from __future__ import annotations
 
 from collections import Counter
-from dataclasses import fields
+from dataclasses import fields, replace
 
 from pxr import Usd, UsdGeom, UsdShade
 
@@ -194,6 +194,15 @@ class MaterialTable:
         found = self._index[key]
         return None if found < 0 else found
 
+    def checked_space(self, path: str, ref: TextureRef) -> TextureRef:
+        """``ref`` with a colour space the OCIO config knows; an unknown one is warned about
+        (naming the material and the file) and replaced by auto."""
+        if self.files.colour.known(ref.color_space):
+            return ref
+        log.warn(f"{path}: texture {ref.authored} has colour space {ref.color_space!r}, which the "
+                 "OCIO config does not know; read as auto (sRGB for 8-bit colour images)", True)
+        return replace(ref, color_space="auto")
+
     def finish(self) -> None:
         """Record on each material the binding rules that bound it and how many prims each."""
         for index, rules in self.rules.items():
@@ -261,7 +270,7 @@ class MaterialTable:
                         values[field] = _fallback_value(ref, field)
                     continue
                 if name in TEXTURED_INPUTS:
-                    textures[name] = ref
+                    textures[name] = self.checked_space(path, ref)
                     continue
                 log.warn(f"{path}: a texture on {name} is not supported yet; its fallback is used")
                 if field:

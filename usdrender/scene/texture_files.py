@@ -27,11 +27,37 @@ class TextureImage:
 
 
 class TextureFiles:
-    """Cache of decoded texture files; a failed read is remembered with its reason."""
+    """Cache of decoded texture files; a failed read is remembered with its reason. ``colour``
+    converts textures into the working space (usdrender.scene.texture_colour); the built-in
+    OCIO config (or $OCIO) and linear Rec.709 when not given."""
 
-    def __init__(self):
+    def __init__(self, colour=None):
         self._images: dict[str, TextureImage | str] = {}
+        self._converted: dict[tuple[str, str], TextureImage] = {}
         self._tmp: list[str] = []
+        self._colour = colour
+
+    @property
+    def colour(self):
+        if self._colour is None:
+            from usdrender.scene.texture_colour import TextureColour
+
+            self._colour = TextureColour()
+        return self._colour
+
+    def converted(self, path: str, source: str) -> TextureImage | str:
+        """The image converted from OCIO colour space ``source`` into the working space, as
+        float32 (for UDIM sets every layer), decoded once per file and space."""
+        key = (path, source)
+        if key not in self._converted:
+            image = self.get(path)
+            if isinstance(image, str):
+                return image
+            pixels = image.pixels.astype(np.float32) / (255.0 if image.eight_bit and not image.tiles
+                                                       else 1.0)
+            self._converted[key] = TextureImage(image.path, self.colour.convert(pixels, source),
+                                                False, image.wrap, image.tiles)
+        return self._converted[key]
 
     def get(self, path: str) -> TextureImage | str:
         """The image, or a one-line reason it could not be read."""

@@ -22,7 +22,7 @@ class TextureRef:
     fallback: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
     wrap_s: str = "useMetadata"
     wrap_t: str = "useMetadata"
-    color_space: str = "auto"
+    color_space: str = "auto"  # raw, sRGB, auto or an OCIO colour space (texture_colour.py)
     uv_primvar: str = "st"
     uv_transform: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0)  # 2x3, row-major
 
@@ -50,6 +50,26 @@ def _source_output(inp: UsdShade.Input):
     for attr in inp.GetValueProducingAttributes(shaderOutputsOnly=True):
         return UsdShade.Shader(attr.GetPrim()), attr.GetBaseName()
     return None
+
+
+def asset_color_space(inp: UsdShade.Input) -> str:
+    """The ``colorSpace`` metadata of the attribute that holds an asset input's value (the
+    input itself or the Material interface input it reads), '' when none is authored."""
+    for attr in inp.GetValueProducingAttributes() or [inp.GetAttr()]:
+        if UsdShade.Input.IsInput(attr) and attr.HasColorSpace():
+            return str(attr.GetColorSpace())
+    attr = inp.GetAttr()
+    return str(attr.GetColorSpace()) if attr.HasColorSpace() else ""
+
+
+def texture_color_space(shader: UsdShade.Shader, time: Usd.TimeCode) -> str:
+    """UsdUVTexture: an explicit sourceColorSpace raw or sRGB wins; under auto (authored or
+    not) the file's colorSpace metadata, else auto."""
+    token = str(input_value(shader.GetInput("sourceColorSpace"), time, "auto"))
+    if token != "auto":
+        return token
+    file_input = shader.GetInput("file")
+    return (asset_color_space(file_input) if file_input else "") or "auto"
 
 
 def _resolve_asset(inp: UsdShade.Input, time: Usd.TimeCode) -> tuple[str, str] | None:
@@ -110,6 +130,6 @@ def texture_for(inp: UsdShade.Input, time: Usd.TimeCode) -> TextureRef | None:
         fallback=vec4("fallback", (0, 0, 0, 1)),
         wrap_s=str(input_value(shader.GetInput("wrapS"), time, "useMetadata")),
         wrap_t=str(input_value(shader.GetInput("wrapT"), time, "useMetadata")),
-        color_space=str(input_value(shader.GetInput("sourceColorSpace"), time, "auto")),
+        color_space=texture_color_space(shader, time),
         uv_primvar=uv_primvar, uv_transform=uv_transform,
     )
