@@ -91,3 +91,16 @@ def test_unknown_colour_space_warns_naming_the_material_and_reads_auto(render_to
     np.testing.assert_allclose(_quadrants(img)["tl"], [srgb_decode(128 / 255), 0, 0], atol=0.01)
     with pytest.raises(InputError, match="no_such_space"):
         _albedo(render_to, stage, strict=True)
+
+
+def test_materialx_colorspace_attribute_converts_like_metadata(render_to, stage_dir):
+    """A MaterialX image with colorspace="acescg" in a .mtlx file: the same conversion."""
+    from test_materialx import MTLX, _mtlx_stage
+
+    _write_texture(stage_dir, "tex.exr", ACES_TEXELS, "float")
+    document = MTLX.replace('value="tex.png" colorspace="srgb_texture"',
+                            'value="tex.exr" colorspace="acescg"')
+    img, manifest = _albedo(render_to, _mtlx_stage(stage_dir, document))
+    assert not manifest["warnings"] or all("colour space" not in w for w in manifest["warnings"])
+    want = _ocio("ACEScg", "Linear Rec.709 (sRGB)", ACES_BLOCKS[0, 1][None])[0]
+    np.testing.assert_allclose(_quadrants(img)["tr"], want, atol=2e-3)

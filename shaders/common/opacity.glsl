@@ -1,10 +1,13 @@
 // UsdPreviewSurface opacity. opacityThreshold > 0 makes a cutout: kept (and opaque) where
 // opacity >= threshold (cut_out() in surface.glsl, texture- and primvar-aware). Otherwise
-// opacity below 1 or a connected opacity (a texture or a primvar reader; Storm's translucent
+// opacity below 1 or a connected opacity (a texture, a primvar reader or a MaterialX graph; Storm's translucent
 // material tag) is transparent: the G-buffer and forward passes skip it and the transparent
 // pass blends it over the lit image. Needs surface.glsl (textured(), PV_OPACITY).
+const uint MATERIAL_GRAPH_OPACITY = 1u;  // Material.extra.w: a MaterialX graph drives opacity
+
 bool is_transparent(uint material) {
     Material m = materials[material];
     return m.extra.y <= 0.0 && (m.diffuse_opacity.w < 1.0 || textured(TEX_OPACITY) ||
-                                (uint(m.primvar.y) & PV_OPACITY) != 0u);
+                                (uint(m.primvar.y) & PV_OPACITY) != 0u ||
+                                (uint(m.extra.w) & MATERIAL_GRAPH_OPACITY) != 0u);
 }

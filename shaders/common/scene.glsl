@@ -13,7 +13,8 @@ struct Material {
     vec4 emissive_ior;
     vec4 specular_workflow;  // rgb: specularColor, w: useSpecularWorkflow
     vec4 params;             // metallic, roughness, clearcoat, clearcoatRoughness
-    vec4 extra;              // occlusion, opacityThreshold
+    vec4 extra;              // occlusion, opacityThreshold, MaterialX graph + 1 (0: none),
+                             // flags (opacity.glsl MATERIAL_GRAPH_OPACITY)
     vec4 primvar;            // x, y: PV_* bits of the inputs the vertex primvar's rgb, a feed;
                              // z: camera exposure, for primvar emission
 };

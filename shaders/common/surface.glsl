@@ -126,6 +126,11 @@ vec3 perturb_normal(vec3 P, vec3 N, vec2 st, vec3 tangent_normal) {
     return normalize(mat3(T, B, N) * normalize(tangent_normal));
 }
 
+// MaterialX graphs: a material's constants reach its generated GLSL as parameters, set with its
+// textures before its draws (usdrender/gpu/materials.py); Material.extra.z is its graph + 1.
+uniform vec4 u_graph_param[64];
+#include "common/material_graphs.glsl"
+
 // Each input: its texture, else the vertex primvar where a reader feeds it, else its constant
 // (for a reader-fed input that is the reader's fallback, used where the primvar is missing).
 // ``primvar_valid``: the object's PRIMVAR_RGB | PRIMVAR_A.
@@ -154,6 +159,10 @@ Surface surface_from_material(uint material, vec4 primvar, uint primvar_valid, v
                                    st);
     if (textured(TEX_NORMAL)) {
         s.normal = perturb_normal(position, normal, st, texture_input(TEX_NORMAL, st).xyz);
+    }
+    int graph = int(m.extra.z) - 1;
+    if (graph >= 0) {
+        evaluate_graph(graph, st, position, normal, primvar, primvar_valid, m.primvar.z, s);
     }
     s.material = material;
     return s;

@@ -6,6 +6,7 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
+from usdrender.gpu.material_graphs import PARAM_VEC4, graph_params
 from usdrender.scene.materials import TEXTURED_INPUTS
 from usdrender.scene.texture_colour import LINEAR, SRGB
 from usdrender.scene.texture_files import TextureFiles
@@ -20,7 +21,9 @@ COLOUR_INPUTS = ("diffuseColor", "emissiveColor", "specularColor")
 GL_SRGB8 = 0x8C41
 GL_SRGB8_ALPHA8 = 0x8C43
 _SWIZZLE = {1: "RRR1", 2: "RRRG", 3: "RGB1", 4: "RGBA"}
-_CHANNEL = {"r": 0, "g": 1, "b": 2, "a": 3, "rgb": 4}
+# "graph": a MaterialX image, read by the graph's code (textured() stays false for its slot)
+_CHANNEL = {"r": 0, "g": 1, "b": 2, "a": 3, "rgb": 4, "graph": -1}
+_NO_PARAMS = [(0.0, 0.0, 0.0, 0.0)] * PARAM_VEC4
 _WRAP = {"black": 0, "clamp": 1, "repeat": 2, "mirror": 3}
 _FILE_WRAP = {"black": "black", "clamp": "clamp", "periodic": "repeat", "mirror": "mirror"}
 
@@ -39,21 +42,29 @@ class MaterialTextures:
         self._udim_layers: dict[tuple[str, bool], list[int]] = {}
         self._samplers: dict[tuple[int, int], moderngl.Sampler] = {}
         self.bindings: dict[int, list[tuple[int, TextureRef, tuple[int, int], bool]]] = {}
+        self.params: dict[int, list] = {}  # material -> its MaterialX graph parameters
         self.exposure = 1.0
 
     def prepare(self, scene: Scene) -> None:
         """Upload what the scene's materials need (textures already uploaded are kept)."""
         self.bindings = {}
+        self.params = {}
         self.exposure = scene.camera.exposure_scale  # textured emission is scaled like lights
         for index, material in enumerate(scene.materials):
             slots = []
-            for name, ref in material.textures.items():
+            # UsdPreviewSurface textures by input; a MaterialX graph's images by slot
+            textures = [(TEXTURED_INPUTS.index(name), ref, name in COLOUR_INPUTS)
+                        for name, ref in material.textures.items()]
+            if material.graph is not None:
+                textures += list(zip(range(len(material.graph.images)), material.graph.images,
+                                     material.graph.image_colour, strict=True))
+            for slot, ref, colour in textures:
                 image = self.files.get(ref.file) if self.files else "no texture cache"
                 if isinstance(image, str):
                     continue  # the scene layer warned and used the fallback already
                 # texture colour spaces: linear, the hardware's sRGB decode, or OCIO on the CPU
                 decode = self.files.colour.decode(ref.color_space, image.eight_bit, image.channels,
-                                                  colour=name in COLOUR_INPUTS)
+                                                  colour=colour)
                 if decode not in (LINEAR, SRGB):
                     image = self.files.converted(ref.file, decode)
                 srgb = decode == SRGB
@@ -62,9 +73,11 @@ class MaterialTextures:
                     self._textures[key] = self._upload_udim(image, srgb, key) if image.tiles \
                         else self._upload(image, srgb)
                 wraps = (wrap_mode(ref.wrap_s, image.wrap[0]), wrap_mode(ref.wrap_t, image.wrap[1]))
-                slots.append((TEXTURED_INPUTS.index(name), ref, wraps, srgb, key))
+                slots.append((slot, ref, wraps, srgb, key))
             if slots:
                 self.bindings[index] = slots
+            if material.graph is not None:
+                self.params[index] = graph_params(material)
 
     def _upload(self, image, srgb: bool) -> moderngl.Texture:
         h, w, c = image.pixels.shape
@@ -127,7 +140,7 @@ class MaterialTextures:
                 self._sampler(wraps).use(FIRST_UNIT + slot)
             channels[slot] = _CHANNEL[ref.channel]
             scales[slot], biases[slot] = ref.scale, ref.bias
-            if slot == EMISSIVE_SLOT:
+            if slot == EMISSIVE_SLOT and ref.channel != "graph":  # graphs expose in GLSL
                 k = self.exposure
                 scales[slot] = (*(c * k for c in ref.scale[:3]), ref.scale[3])
                 biases[slot] = (*(c * k for c in ref.bias[:3]), ref.bias[3])
@@ -139,7 +152,8 @@ class MaterialTextures:
                             ("u_tex_is_udim", udim), ("u_udim_layer", layers),
                             ("u_tex_channel", channels), ("u_tex_scale", scales),
                             ("u_tex_bias", biases), ("u_tex_row0", row0), ("u_tex_row1", row1),
-                            ("u_tex_wrap", wrap)):
+                            ("u_tex_wrap", wrap),
+                            ("u_graph_param", self.params.get(material, _NO_PARAMS))):
             if name in program:
                 member = program[name]
                 # the compiler may keep only the leading elements an array shader uses

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import moderngl
 import numpy as np
 
+from usdrender.gpu.material_graphs import GraphRegistry
 from usdrender.gpu.materials import MaterialTextures
 from usdrender.scene import DISTANT, Scene
 from usdrender.scene.camera import camera_position, projection_matrix, view_matrix
@@ -16,23 +17,28 @@ from usdrender.scene.materials import A_PRIMVAR_INPUTS, RGB_PRIMVAR_INPUTS, feed
 # in_primvar: the vertex colour, rgb and a from the material's primvar readers (PrimvarSource)
 VERTEX_LAYOUT = (("in_position", 3), ("in_normal", 3), ("in_uv", 2), ("in_primvar", 4))
 
+MATERIAL_GRAPH_OPACITY = 1  # Material.extra.w flag, shaders/common/opacity.glsl
+
 # SSBO binding points shared with shaders/common/scene.glsl
 OBJECTS_BINDING = 0
 MATERIALS_BINDING = 1
 LIGHTS_BINDING = 2
 
 
-def pack_materials(scene: Scene) -> np.ndarray:
-    """(N, 24) float32 rows as shaders/common/scene.glsl's Material."""
+def pack_materials(scene: Scene, graph_ids: list[int] | None = None) -> np.ndarray:
+    """(N, 24) float32 rows as shaders/common/scene.glsl's Material; ``graph_ids``: each
+    material's MaterialX graph case (GraphRegistry), -1 for none."""
     rows = []
     exposure = scene.camera.exposure_scale  # the camera's exposure scales all emitted light
-    for m in scene.materials:
+    graph_ids = graph_ids or [-1] * len(scene.materials)
+    for m, graph in zip(scene.materials, graph_ids, strict=True):
+        flags = MATERIAL_GRAPH_OPACITY if m.graph is not None and "opacity" in m.graph.fields else 0
         rows.append([
             *m.diffuse_color, m.opacity,
             *(np.asarray(m.emissive_color) * exposure), m.ior,
             *m.specular_color, float(m.use_specular_workflow),
             m.metallic, m.roughness, m.clearcoat, m.clearcoat_roughness,
-            m.occlusion, m.opacity_threshold, 0.0, 0.0,
+            m.occlusion, m.opacity_threshold, float(graph + 1), float(flags),
             # small integers, exact in a float
             feed_bits(m.rgb_inputs, RGB_PRIMVAR_INPUTS), feed_bits(m.a_inputs, A_PRIMVAR_INPUTS),
             exposure, 0.0,
@@ -143,6 +149,9 @@ class GpuScene:
         self.ctx = ctx
         self._bytes: dict[str, bytes] = {}
         self.textures = MaterialTextures(ctx, scene.texture_files)
+        # MaterialX graphs: the passes drawing materials compile these into their programs
+        self.graphs = GraphRegistry(scene)
+        self.shader_includes = self.graphs.includes()
         self.update(scene)
 
     def _contents(self, scene: Scene) -> dict[str, bytes]:
@@ -157,7 +166,7 @@ class GpuScene:
             "object_ids": np.arange(len(objects), dtype=np.uint32).tobytes(),
             "commands": commands.tobytes(),
             "objects": objects.tobytes(),
-            "materials": pack_materials(scene).tobytes(),
+            "materials": pack_materials(scene, self.graphs.graph_ids(scene)).tobytes(),
             "lights": pack_lights(scene).tobytes(),
         }
 

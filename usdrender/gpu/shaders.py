@@ -29,9 +29,13 @@ def shader_dir() -> Path:
 class ShaderSource:
     """One expanded GLSL stage and the file table its #line directives refer to."""
 
-    def __init__(self, name: str, defines: dict[str, object] | None = None):
+    def __init__(self, name: str, defines: dict[str, object] | None = None,
+                 includes: dict[str, str] | None = None):
+        """``includes``: generated text replacing included files by name (the scene's MaterialX
+        graphs in place of common/material_graphs.glsl)."""
         self.files: list[str] = []
         self._seen: set[str] = set()
+        self._includes = includes or {}
         body = self._expand(name)
         version, _, rest = body.partition("\n")
         define_lines = "".join(f"#define {k} {v}\n" for k, v in (defines or {}).items())
@@ -41,9 +45,10 @@ class ShaderSource:
     def _expand(self, name: str) -> str:
         path = shader_dir() / name
         try:
-            lines = path.read_text().splitlines()
+            text = self._includes[name] if name in self._includes else path.read_text()
         except OSError as exc:
             raise ShaderError(f"shader {name}: {exc.strerror}") from None
+        lines = text.splitlines()
         index = len(self.files)
         self.files.append(name)
         out = []
@@ -70,9 +75,10 @@ class ShaderSource:
 
 
 def program(ctx: moderngl.Context, vertex: str, fragment: str | None = None,
-            defines: dict[str, object] | None = None) -> moderngl.Program:
-    vs = ShaderSource(vertex, defines)
-    fs = ShaderSource(fragment, defines) if fragment else None
+            defines: dict[str, object] | None = None,
+            includes: dict[str, str] | None = None) -> moderngl.Program:
+    vs = ShaderSource(vertex, defines, includes)
+    fs = ShaderSource(fragment, defines, includes) if fragment else None
     try:
         return ctx.program(vertex_shader=vs.text, fragment_shader=fs.text if fs else None)
     except moderngl.Error as exc:

@@ -26,7 +26,8 @@ class ForwardPass(RenderPass):
 
     def setup(self, frame: Frame) -> None:
         self.program = program(frame.ctx, "geometry.vert", "forward.frag",
-                               shading_defines(self.params.shading_model))
+                               shading_defines(self.params.shading_model),
+                               includes=frame.scene.shader_includes)
         self.vao = frame.scene.vertex_array(self.program)
         self.fbo = frame.ctx.framebuffer(color_attachments=[frame.textures["lighting"]],
                                          depth_attachment=frame.textures["forward.depth"])

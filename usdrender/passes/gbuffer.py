@@ -46,8 +46,7 @@ def bind_extended(prog: moderngl.Program, frame: Frame, first_unit: int) -> None
 def needs_extended(scene) -> bool:
     from usdrender.scene.materials import EXTENDED_INPUTS
 
-    return any(name in m.textures or name in m.rgb_inputs or name in m.a_inputs
-               for m in scene.materials for name in EXTENDED_INPUTS)
+    return any(m.per_pixel(name) for m in scene.materials for name in EXTENDED_INPUTS)
 METALLIC_SCALE = 2**12 - 1
 
 
@@ -115,7 +114,8 @@ class GBufferPass(RenderPass):
     def setup(self, frame: Frame) -> None:
         from usdrender.graph import allocate
 
-        self.program = program(frame.ctx, "geometry.vert", "gbuffer.frag")
+        self.program = program(frame.ctx, "geometry.vert", "gbuffer.frag",
+                               includes=frame.scene.shader_includes)
         self.vao = frame.scene.vertex_array(self.program)
         t = frame.textures
         colour = [t[d.name] for d in TARGETS[1:]]

@@ -19,8 +19,7 @@ from usdrender.scene import Scene
 def is_transparent(material) -> bool:
     """Python twin of is_transparent() in shaders/common/opacity.glsl."""
     return material.opacity_threshold <= 0.0 and (material.opacity < 1.0 or
-                                                  "opacity" in material.textures or
-                                                  "opacity" in material.a_inputs)
+                                                  material.per_pixel("opacity"))
 
 
 def transparent_commands(scene: Scene, owners: list[tuple[int, int]]) -> list[int]:
@@ -63,7 +62,8 @@ class TransparentPass(RenderPass):
     def setup(self, frame: Frame) -> None:
         ctx = frame.ctx
         self.program = program(ctx, "geometry.vert", "transparent.frag",
-                               shading_defines(self.params.shading_model))
+                               shading_defines(self.params.shading_model),
+                               includes=frame.scene.shader_includes)
         self.vao = frame.scene.vertex_array(self.program)
         self.source_fbo = ctx.framebuffer(color_attachments=[frame.textures[self.params.source]])
         self.fbo = ctx.framebuffer(color_attachments=[frame.textures["hdr.transparent"]],

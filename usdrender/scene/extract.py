@@ -20,6 +20,7 @@ from usdrender.scene.inherited import InheritedPrimvars, own_primvar
 from usdrender.scene.lights import dome_radiance, drop_invalid, extract_light, headlight
 from usdrender.scene.materials import DEFAULT_MATERIAL_PURPOSE, MaterialTable
 from usdrender.scene.meshes import MeshArrays, extract_meshes
+from usdrender.scene.mtlx_files import attach_materialx
 from usdrender.scene.points import PointSet, extract_points
 from usdrender.scene.texture_files import TextureFiles
 from usdrender.scene.types import PRIMVAR_A, PRIMVAR_RGB, Group, LightSet, Mesh, PrimvarSource, Scene
@@ -56,8 +57,13 @@ def open_stage(path: str, load_payloads: bool = True,
             raise InputError(f"--variant {prim_path}:{vset}={value}: no variant {value!r} "
                              f"(variants: {', '.join(names)})")
         sets.GetVariantSet(vset).SetVariantSelection(value)
+    # MaterialX documents: read with the materialx package (usd-core cannot compose them)
+    documents = attach_materialx(stage)
     for err in stage.GetCompositionErrors():
-        log.warn(f"composition: {' '.join(str(err).split())}", True)
+        text = " ".join(str(err).split())
+        if any(doc in text for doc in documents):
+            continue  # a .mtlx reference, handled above
+        log.warn(f"composition: {text}", True)
     return stage
 
 

@@ -10,6 +10,7 @@ from pxr import Usd, UsdGeom, UsdShade
 
 from usdrender import log
 from usdrender.errors import InputError
+from usdrender.scene.mtlx_material import is_materialx_surface, read_materialx
 from usdrender.scene.texture_files import TextureFiles
 from usdrender.scene.textures import CHANNELS, TextureRef, input_value, texture_for
 from usdrender.scene.types import FALLBACK_DISPLAY_COLOR, Material, PrimvarSource
@@ -237,8 +238,17 @@ class MaterialTable:
         return self.materials[0 if index is None else index].primvars
 
     def _read(self, material: UsdShade.Material) -> Material | None:
-        shader = material.ComputeSurfaceSource()[0]
         path = str(material.GetPath())
+        # Storm's render contexts: a MaterialX surface (outputs:mtlx:surface) wins over the
+        # universal one, which is the fallback where the MaterialX network cannot be read
+        shader = material.ComputeSurfaceSource("mtlx")[0]
+        if shader and is_materialx_surface(shader):
+            read = read_materialx(self, path, shader)
+            if read is not None:
+                return read
+            shader = material.ComputeSurfaceSource()[0]
+            if not shader or shader.GetIdAttr().Get() != "UsdPreviewSurface":
+                return None  # read_materialx warned, naming the fallback
         if not shader:
             log.warn(f"{path}: material has no surface shader; displayColor used")
             return None

@@ -74,6 +74,19 @@ class Mesh:
         return self.instances[0]
 
 
+@dataclass(frozen=True)
+class MaterialGraph:
+    """A MaterialX pattern graph as GLSL (usdrender.scene.mtlx_graph): statements assigning
+    the Surface fields it drives per pixel, reading ``u_graph_param`` (``params``) and the
+    images in u_tex[0..] (``images``, TextureRefs); materials of one graph shape share ``code``."""
+
+    code: str
+    params: tuple[float, ...]
+    images: tuple = ()
+    image_colour: tuple[bool, ...] = ()  # per image: a colour (its colour space applies)
+    fields: tuple[str, ...] = ()  # UsdPreviewSurface input names driven per pixel
+
+
 @dataclass
 class Material:
     """UsdPreviewSurface inputs, constant values; fallbacks from the UsdPreviewSurface spec."""
@@ -101,6 +114,13 @@ class Material:
     a_inputs: tuple[str, ...] = ()
     # binding rule (usdrender.scene.materials.binding_rule) -> prims it bound this material to
     bindings: dict = field(default_factory=dict)
+    graph: MaterialGraph | None = None  # MaterialX inputs evaluated per pixel
+
+    def per_pixel(self, name: str) -> bool:
+        """Whether UsdPreviewSurface input ``name`` varies per pixel (a texture, a primvar
+        reader or a MaterialX graph drives it)."""
+        return name in self.textures or name in self.rgb_inputs or name in self.a_inputs or (
+            self.graph is not None and name in self.graph.fields)
 
     @property
     def is_fallback(self) -> bool:

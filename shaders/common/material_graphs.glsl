@@ -1,0 +1,7 @@
+// MaterialX pattern graphs, evaluated per pixel: the G-buffer, forward and transparent passes
+// replace this file with the scene's generated cases (usdrender/gpu/material_graphs.py); other
+// programs keep this one, which drives nothing. Needs surface.glsl (Surface, texture_input,
+// perturb_normal, u_graph_param).
+void evaluate_graph(int graph, vec2 st, vec3 P, vec3 N, vec4 primvar, uint primvar_valid,
+                    float exposure, inout Surface s) {
+}
