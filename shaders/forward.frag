@@ -14,8 +14,9 @@ out vec4 out_color;
 void main() {
     vec3 N = shading_normal();
     uint material = objects[v_object].info.x;
-    // transparent surfaces are drawn by the transparent pass; cutouts are masked below
-    if (is_transparent(material)) discard;
+    // transparent surfaces are drawn by the transparent pass (or opaque, in pipelines that have
+    // none: u_transparent_opaque); cutouts are masked below
+    if (is_transparent(material) && !u_transparent_opaque) discard;
     Surface s = fragment_surface(N);
     if (cut_out(s)) discard;
     out_color = vec4(shade(s, u_camera_position) + ambient_term(s), 1.0);

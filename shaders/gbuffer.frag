@@ -15,8 +15,9 @@ layout(location = 4) out vec2 out_clearcoat;
 void main() {
     vec3 N = shading_normal();
     uint material = objects[v_object].info.x;
-    // transparent surfaces are drawn by the transparent pass; cutouts are masked below
-    if (is_transparent(material)) discard;
+    // transparent surfaces are drawn by the transparent pass (or opaque, in pipelines that have
+    // none: u_transparent_opaque); cutouts are masked below
+    if (is_transparent(material) && !u_transparent_opaque) discard;
     Surface s = fragment_surface(N);
     if (cut_out(s)) discard;
     out_normal_material = pack_normal_material(s.normal, s.metallic, material);

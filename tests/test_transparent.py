@@ -102,3 +102,31 @@ def test_cutout_stays_in_gbuffer(render_to, stage_dir, opacity, visible):
     cut, manifest = _render(render_to, _stage(stage_dir, "cut", far_opacity=opacity, threshold=0.5))
     assert manifest["stats"]["transparent_objects"] == 0
     np.testing.assert_allclose(cut, solid if visible else background, atol=1e-5)
+
+
+@pytest.mark.parametrize("pipeline", ["deferred_basic", "forward_only"])
+def test_pipeline_without_transparent_pass_draws_them_opaque_and_warns(render_to, stage_dir, pipeline):
+    """Every built-in pipeline draws every prim: without a transparent pass, transparent panels
+    are drawn opaque (the same image as the panels at opacity 1), with one warning."""
+    if pipeline == "forward_only":
+        path = stage_dir / "forward_only.yaml"
+        path.write_text("version: 1\npasses:\n  - forward: {}\n  - tonemap: {source: lighting}\n"
+                        "  - display: {}\naovs: [lighting]\n")
+        pipeline = str(path)
+    translucent, manifest = render_to(_stage(stage_dir, "both", 0.5, 0.4), pipeline=pipeline,
+                                      resolution="48x48")
+    opaque, clean = render_to(_stage(stage_dir, "solid", 1.0, 1.0), pipeline=pipeline,
+                              resolution="48x48")
+    warned = [w for w in manifest["warnings"] if "drawn opaque" in w]
+    assert warned == ["2 prim(s) with transparent materials drawn opaque: the pipeline has no "
+                      "transparent pass (first: /Far)"]
+    assert not [w for w in clean["warnings"] if "drawn opaque" in w]
+    a = channels_by_name(translucent / "lighting.exr", RGBA)
+    b = channels_by_name(opaque / "lighting.exr", RGBA)
+    np.testing.assert_allclose(a, b, atol=1e-3)
+
+
+def test_default_pipeline_does_not_warn_about_transparency(render_to, stage_dir):
+    _, manifest = render_to(_stage(stage_dir, "both", 0.5, 0.4), resolution="32x32")
+    assert not [w for w in manifest["warnings"] if "drawn opaque" in w]
+    assert manifest["stats"]["transparent_objects"] == 2

@@ -261,11 +261,13 @@ def render(req: RenderRequest) -> dict:
     from usdrender.gpu.scene_buffers import GpuScene, camera_data
     from usdrender.graph import RenderGraph
     from usdrender.passes.base import Frame
+    from usdrender.passes.transparent import opaque_fallback
 
     ctx = create_context()
     gpu_scene = graph = None
     try:
         gpu_scene = GpuScene(ctx, scene)
+        gpu_scene.transparent_opaque = opaque_fallback(pipeline.passes, scene)
         ctx.finish()
         t_upload = time.perf_counter()
         # with SSAA every pass runs at ssaa x the output resolution; AOVs are resolved on readback

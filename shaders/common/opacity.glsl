@@ -3,6 +3,9 @@
 // opacity below 1 or a connected opacity (a texture, a primvar reader or a MaterialX graph; Storm's translucent
 // material tag) is transparent: the G-buffer and forward passes skip it and the transparent
 // pass blends it over the lit image. Needs surface.glsl (textured(), PV_OPACITY).
+// Set where the pipeline has no transparent pass: transparent materials are drawn opaque.
+uniform bool u_transparent_opaque;
+
 const uint MATERIAL_GRAPH_OPACITY = 1u;  // Material.extra.w: a MaterialX graph drives opacity
 
 bool is_transparent(uint material) {

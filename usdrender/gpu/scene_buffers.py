@@ -152,6 +152,9 @@ class GpuScene:
         # MaterialX graphs: the passes drawing materials compile these into their programs
         self.graphs = GraphRegistry(scene)
         self.shader_includes = self.graphs.includes()
+        # pipelines without a transparent pass draw transparent materials opaque
+        # (usdrender.passes.transparent.opaque_fallback)
+        self.transparent_opaque = False
         self.update(scene)
 
     def _contents(self, scene: Scene) -> dict[str, bytes]:

@@ -7,7 +7,15 @@ import moderngl
 
 from usdrender.gpu.depth import CLEAR_DEPTH, DEPTH_FUNC
 from usdrender.gpu.shaders import program
-from usdrender.passes.base import Aov, Frame, RenderPass, ResourceDesc, draw_scene, shading_defines
+from usdrender.passes.base import (
+    Aov,
+    Frame,
+    RenderPass,
+    ResourceDesc,
+    draw_scene,
+    set_uniform,
+    shading_defines,
+)
 from usdrender.passes.gbuffer import depth_aov
 from usdrender.passes.lighting import ShadingParams, apply_shading_uniforms, hdr_aov
 
@@ -38,6 +46,7 @@ class ForwardPass(RenderPass):
         frame.ctx.enable_only(moderngl.DEPTH_TEST)
         frame.ctx.depth_func = DEPTH_FUNC
         apply_shading_uniforms(self.program, self.params, frame)
+        set_uniform(self.program, "u_transparent_opaque", frame.scene.transparent_opaque)
         draw_scene(frame, self.vao)
         frame.ctx.disable(moderngl.DEPTH_TEST)
 

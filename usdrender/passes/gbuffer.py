@@ -137,6 +137,7 @@ class GBufferPass(RenderPass):
         self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=CLEAR_DEPTH)
         ctx.enable_only(moderngl.DEPTH_TEST)
         ctx.depth_func = DEPTH_FUNC
+        set_uniform(self.program, "u_transparent_opaque", frame.scene.transparent_opaque)
         draw_scene(frame, self.vao)
         ctx.disable(moderngl.DEPTH_TEST)
 

@@ -9,6 +9,7 @@ import moderngl
 import numpy as np
 from pydantic import Field
 
+from usdrender import log
 from usdrender.gpu.depth import DEPTH_FUNC
 from usdrender.gpu.shaders import program
 from usdrender.passes.base import Aov, Frame, RenderPass, ResourceDesc, draw_scene, shading_defines
@@ -20,6 +21,20 @@ def is_transparent(material) -> bool:
     """Python twin of is_transparent() in shaders/common/opacity.glsl."""
     return material.opacity_threshold <= 0.0 and (material.opacity < 1.0 or
                                                   material.per_pixel("opacity"))
+
+
+def opaque_fallback(passes, scene: Scene) -> bool:
+    """Whether a pipeline of ``passes`` must draw transparent materials opaque: it has no
+    transparent pass, which would be the only one to draw them. Warns once with how many prims
+    that concerns and the first."""
+    if any(p.type_name == TransparentPass.type_name for p in passes):
+        return False
+    prims = [m.path for m in scene.meshes
+             if any(is_transparent(scene.materials[g.material]) for g in m.groups)]
+    if prims:
+        log.warn(f"{len(prims)} prim(s) with transparent materials drawn opaque: the pipeline has no "
+                 f"transparent pass (first: {prims[0]})")
+    return True
 
 
 def transparent_commands(scene: Scene, owners: list[tuple[int, int]]) -> list[int]:
