@@ -8,6 +8,7 @@ uniform float u_radius;      // tent radius in source texels
 uniform vec2 u_target_size;
 
 #ifdef COMPOSITE
+#include "common/hdr_output.glsl"
 uniform sampler2D u_hdr;
 uniform float u_intensity;
 uniform float u_normalize;   // 1 / levels: each level holds the whole image's energy
@@ -30,7 +31,7 @@ void main() {
 #ifdef COMPOSITE
     vec3 bloom = texture(u_source, gl_FragCoord.xy / u_target_size).rgb * u_normalize;
     vec4 hdr = texelFetch(u_hdr, ivec2(gl_FragCoord.xy), 0);
-    out_hdr = vec4(hdr.rgb + u_intensity * bloom, hdr.a);
+    out_hdr = vec4(finite_hdr(hdr.rgb + u_intensity * bloom), hdr.a);
 #else
     out_color = vec4(tent(gl_FragCoord.xy / u_target_size), 1.0);
 #endif

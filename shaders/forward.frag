@@ -7,6 +7,7 @@
 #include "common/lights.glsl"
 #include "common/ambient.glsl"
 #include "common/fragment_input.glsl"
+#include "common/hdr_output.glsl"
 
 uniform vec3 u_camera_position;
 out vec4 out_color;
@@ -19,5 +20,5 @@ void main() {
     if (is_transparent(material) && !u_transparent_opaque) discard;
     Surface s = fragment_surface(N);
     if (cut_out(s)) discard;
-    out_color = vec4(shade(s, u_camera_position) + ambient_term(s), 1.0);
+    out_color = vec4(finite_hdr(shade(s, u_camera_position) + ambient_term(s)), 1.0);
 }

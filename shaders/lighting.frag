@@ -9,6 +9,7 @@
 #include "common/lights.glsl"
 #include "common/deferred.glsl"
 #include "common/ambient.glsl"
+#include "common/hdr_output.glsl"
 
 uniform vec3 u_camera_position;
 out vec4 out_color;
@@ -20,5 +21,5 @@ void main() {
         return;
     }
     vec3 ambient = ambient_term(s) * occlusion_at(ivec2(gl_FragCoord.xy));
-    out_color = vec4(shade(s, u_camera_position) + ambient, 1.0);
+    out_color = vec4(finite_hdr(shade(s, u_camera_position) + ambient), 1.0);
 }

@@ -15,6 +15,7 @@
 #include "common/deferred.glsl"
 #include "common/light_grid.glsl"
 #include "common/ambient.glsl"
+#include "common/hdr_output.glsl"
 
 uniform vec3 u_camera_position;
 #if VOLUMES
@@ -32,7 +33,8 @@ void main() {
 #if VOLUMES
     vec3 V = normalize(u_camera_position - s.position);
     vec3 ambient = ambient_term(s) * occlusion_at(px);
-    out_color = vec4(shade_distant(s, V) + ambient + texelFetch(u_accumulated, px, 0).rgb, 1.0);
+    out_color = vec4(finite_hdr(shade_distant(s, V) + ambient + texelFetch(u_accumulated, px, 0).rgb),
+                     1.0);
 #else
     float depth = -(u_view * vec4(s.position, 1.0)).z;
 #if REFINED
@@ -72,7 +74,7 @@ void main() {
         if (is_distant || light_reaches(light, s.position)) color += shade_prepared(p, s.position, light);
 #endif
     }
-    out_color = vec4(color, 1.0);
+    out_color = vec4(finite_hdr(color), 1.0);
 #endif
 #endif
 }

@@ -9,9 +9,11 @@
 #include "common/view_space.glsl"
 #include "common/upsample.glsl"
 #include "common/gbuffer_inputs.glsl"
+#include "common/hdr_output.glsl"
 
 uniform sampler2D u_albedo_roughness;
 uniform sampler2D u_trace;  // rgb: reflected colour, a: fades (0: no hit)
+uniform sampler2D u_source;  // the image the reflections are added onto (its copy is the target)
 uniform int u_scale;
 uniform float u_max_roughness;
 
@@ -40,5 +42,7 @@ void main() {
     Material m = materials[s.material];
     specular_colors(s, m, f0, f90);
     vec3 F = mix(f0, f90, schlick_fresnel(max(dot(s.normal, -normalize(s.position)), 0.0)));
-    out_hdr = vec4(F * fade * reflection.rgb * s.occlusion, 0.0);
+    // added by blending: limited so that the sum stays within HDR_MAX
+    vec3 below = max(vec3(HDR_MAX) - texelFetch(u_source, px, 0).rgb, vec3(0.0));
+    out_hdr = vec4(min(finite_hdr(F * fade * reflection.rgb * s.occlusion), below), 0.0);
 }

@@ -8,6 +8,7 @@
 #include "common/lights.glsl"
 #include "common/ambient.glsl"
 #include "common/fragment_input.glsl"
+#include "common/hdr_output.glsl"
 
 uniform vec3 u_camera_position;
 out vec4 out_color;
@@ -18,6 +19,7 @@ void main() {
     if (!is_transparent(material)) discard;
     Surface s = fragment_surface(N);
     float alpha = clamp(s.opacity, 0.0, 1.0);
-    vec3 radiance = shade(s, u_camera_position) + ambient_term(s);
+    // clamped before premultiplying: "over" is then a convex mix, never above HDR_MAX
+    vec3 radiance = finite_hdr(shade(s, u_camera_position) + ambient_term(s));
     out_color = vec4(radiance * alpha, alpha);
 }

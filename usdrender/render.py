@@ -293,6 +293,8 @@ def render(req: RenderRequest) -> dict:
                     uploaded = gpu_scene.update(scene)
                     frame.camera = camera(scene)
                 timings = graph.execute()
+                frame.stats["nonfinite_pixels"] = frame.stats.get("nonfinite_pixels", 0) + \
+                    gpu_scene.nonfinite.take()
                 if plan.products:
                     # $F of a single render is its time code, or frame 1 at the default time
                     number = 1.0 if timecode.IsDefault() else timecode.GetValue()

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import moderngl
 import numpy as np
 
+from usdrender.gpu.finite import NonFiniteCounter
 from usdrender.gpu.material_graphs import GraphRegistry
 from usdrender.gpu.materials import MaterialTextures
 from usdrender.scene import DISTANT, Scene
@@ -155,6 +156,7 @@ class GpuScene:
         # pipelines without a transparent pass draw transparent materials opaque
         # (usdrender.passes.transparent.opaque_fallback)
         self.transparent_opaque = False
+        self.nonfinite = NonFiniteCounter(ctx)  # NaNs the shading passes turned into 0
         self.update(scene)
 
     def _contents(self, scene: Scene) -> dict[str, bytes]:
@@ -198,6 +200,7 @@ class GpuScene:
         return changed
 
     def bind_storage(self) -> None:
+        self.nonfinite.bind()
         self.objects.bind_to_storage_buffer(OBJECTS_BINDING)
         self.materials.bind_to_storage_buffer(MATERIALS_BINDING)
         self.lights.bind_to_storage_buffer(LIGHTS_BINDING)
@@ -236,3 +239,4 @@ class GpuScene:
         for name in self.NAMES:
             getattr(self, name).release()
         self.textures.release()
+        self.nonfinite.release()
