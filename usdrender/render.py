@@ -233,7 +233,7 @@ def render(req: RenderRequest) -> dict:
     from pxr import Usd
 
     from usdrender.scene import extract_scene, open_stage, resolve_time
-    from usdrender.scene.camera import CONFORM_POLICIES
+    from usdrender.scene.camera import CONFORM_POLICIES, sequence_framing
     from usdrender.scene.texture_files import TextureFiles
 
     if req.conform is not None and req.conform not in CONFORM_POLICIES:
@@ -246,14 +246,18 @@ def render(req: RenderRequest) -> dict:
     # shared by all frames: each texture file is read once, converted into the working space
     texture_files = TextureFiles(colour.texture_colour())
 
-    def extract(timecode):
+    def extract(timecode, framing=None):
         scene = extract_scene(stage, timecode, camera=plan.camera, force_headlight=req.headlight,
                               stage_path=req.stage, purposes=plan.purposes,
-                              texture_files=texture_files, material_purpose=req.material_purpose)
+                              texture_files=texture_files, material_purpose=req.material_purpose,
+                              framing_bounds=framing)
         _strict_check(req.strict)
         return scene
 
     scene = extract(timecodes[0])
+    framing = sequence_framing(scene, timecodes, extract)
+    if framing is not None:
+        scene = extract(timecodes[0], framing)
     t_extract = time.perf_counter()
 
     # GL only from here on: everything above can fail on bad input without a context.
@@ -288,7 +292,7 @@ def render(req: RenderRequest) -> dict:
                 extract_ms = (t_extract - t_open) * 1000
                 if i > 0:
                     start = time.perf_counter()
-                    scene = extract(timecode)
+                    scene = extract(timecode, framing)
                     extract_ms = (time.perf_counter() - start) * 1000
                     uploaded = gpu_scene.update(scene)
                     frame.camera = camera(scene)

@@ -32,22 +32,30 @@ def extract_camera(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.XformCach
     )
 
 
+FRAMED = "<framed>"  # Camera.path of a camera made by framing_camera
+# each side of the frame keeps this fraction of the half field of view free
+FRAMING_MARGIN = 0.05
+
+
 def framing_camera(lo: np.ndarray, hi: np.ndarray, up_axis: str) -> Camera:
     """A front view of the bounds like usdview's free camera (looking down -Z for Y-up stages,
-    along +Y for Z-up) with Gf.Camera's default lens: the largest side, plus 10 %, spans the
-    horizontal field of view, moved back if needed so the nearest face fits whole."""
+    along +Y for Z-up) with Gf.Camera's default lens, at the nearest distance where every
+    corner of the box lies inside the field of view less FRAMING_MARGIN on each side (the
+    aperture conform only widens the view, so that holds at any output aspect)."""
     center = (lo + hi) / 2.0
     size = np.maximum(hi - lo, 1e-6)
     radius = float(np.linalg.norm(size)) / 2.0
-    cam = Camera(path="<framed>", world=np.eye(4))
-    tan_h = cam.horizontal_aperture / 2.0 / cam.focal_length
-    tan_v = cam.vertical_aperture / 2.0 / cam.focal_length
+    cam = Camera(path=FRAMED, world=np.eye(4))
+    fit = 1.0 - FRAMING_MARGIN
+    tan_h = cam.horizontal_aperture / 2.0 / cam.focal_length * fit
+    tan_v = cam.vertical_aperture / 2.0 / cam.focal_length * fit
     # screen-aligned extents: x and the up axis; the remaining axis is depth
     up = 2 if up_axis == "Z" else 1
     depth_axis = 1 if up_axis == "Z" else 2
-    dist = max(float(size.max()) * 0.55 / tan_h,
-               size[0] * 0.51 / tan_h + size[depth_axis] / 2.0,
-               size[up] * 0.51 / tan_v + size[depth_axis] / 2.0)
+    half = size / 2.0
+    # the near face is the widest on screen: its corners decide (toward the camera is +depth
+    # for Y-up, -y for Z-up; the box is symmetric about its centre either way)
+    dist = half[depth_axis] + max(half[0] / tan_h, half[up] / tan_v)
     world = np.eye(4)
     if up_axis == "Z":
         # camera -Z looks along world +Y, camera +Y is world +Z
@@ -59,6 +67,11 @@ def framing_camera(lo: np.ndarray, hi: np.ndarray, up_axis: str) -> Camera:
     cam.near = max(dist - radius * 1.5, dist * 1e-3)
     cam.far = dist + radius * 1.5
     return cam
+
+
+def union_bounds(bounds: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """The box holding every (lo, hi) box: a camera-less frame range is framed once by it."""
+    return (np.min([lo for lo, _ in bounds], axis=0), np.max([hi for _, hi in bounds], axis=0))
 
 
 # UsdRender's aspectRatioConformPolicy values
@@ -125,3 +138,12 @@ def view_direction(cam: Camera) -> np.ndarray:
     """World direction of the camera's -Z axis."""
     d = np.array([0.0, 0.0, -1.0, 0.0]) @ cam.world
     return d[:3] / np.linalg.norm(d[:3])
+
+
+def sequence_framing(first, timecodes: list, extract) -> tuple[np.ndarray, np.ndarray] | None:
+    """For a frame range of a stage without a camera (``first`` is its first frame's scene):
+    the union of the bounds of every frame, extracted with ``extract(timecode)``, so the
+    framing is the same in every frame. None when a camera is used or there is one frame."""
+    if len(timecodes) < 2 or first.camera.path != FRAMED:
+        return None
+    return union_bounds([first.bounds] + [extract(t).bounds for t in timecodes[1:]])

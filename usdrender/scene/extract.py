@@ -466,9 +466,12 @@ def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = Non
                   force_headlight: bool = False, stage_path: str = "",
                   purposes: tuple[str, ...] = DEFAULT_PURPOSES,
                   texture_files: TextureFiles | None = None,
-                  material_purpose: str = DEFAULT_MATERIAL_PURPOSE) -> Scene:
+                  material_purpose: str = DEFAULT_MATERIAL_PURPOSE,
+                  framing_bounds: tuple[np.ndarray, np.ndarray] | None = None) -> Scene:
     """``texture_files`` is shared between frames so each texture file is read once;
-    ``material_purpose``: preview (as Storm), full or all (MATERIAL_PURPOSES)."""
+    ``material_purpose``: preview (as Storm), full or all (MATERIAL_PURPOSES);
+    ``framing_bounds``: what a stage without a camera is framed by (default: this time's
+    bounds; a frame range passes the union over its frames so the framing does not move)."""
     walker = _Walker(stage, time, purposes, texture_files, material_purpose)
     walker.walk(stage.GetPseudoRoot(), IDENTITY[None], IDENTITY, False, True)
     walker.finish()
@@ -491,7 +494,7 @@ def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = Non
     elif walker.cameras:
         cam = extract_camera(walker.cameras[0], time, walker.xforms)
     else:
-        cam = framing_camera(*bounds, up_axis)
+        cam = framing_camera(*(bounds if framing_bounds is None else framing_bounds), up_axis)
     lights = list(drop_invalid(LightSet.from_lights(walker.lights)))
     lit = bool(lights) or any(c > 0.0 for c in walker.dome)
     if not lit and not force_headlight:
