@@ -1,0 +1,221 @@
+"""Fidelity against Hydra Storm on public stages: each stage is framed by the same camera
+(shared/tools/frame_stage.py), rendered by Storm (shared/tools/storm_ref.py, in a venv with the
+`bpy` wheel) and by usdrender, each image normalised by its 99th-percentile luminance and
+compared with FLIP (LDR). Prints the table of docs/fidelity.md and writes side-by-side PNGs.
+
+Not needed by the tests or CI. Storm references are cached in OUT/<stage>/storm.png.
+
+    python tools/storm_fidelity.py OUT [--storm-python /work/storm/bin/python]
+        [--renderer NAME=PYTHON]... [--width 512] [--storm-timeout 900] [--only TEXT]
+
+``--renderer`` adds another usdrender to compare side by side, the one installed for that
+Python interpreter (e.g. the code before a change, ``git archive``d and pip-installed into
+its own venv); the checkout this script belongs to, run with this interpreter, is ``ours``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import OpenImageIO as oiio
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("USDRENDER_SHARED_ASSETS", REPO.parent / "shared" / "assets")).resolve()
+TOOLS = SHARED.parent / "tools"
+LUMA = np.array([0.2126, 0.7152, 0.0722])
+AMBIENT = "[0.02, 0.02, 0.02]"
+
+
+def preview_surface_stages() -> list[Path]:
+    return sorted((SHARED / "openusd" / "testUsdImagingGLPreviewSurface").glob("*.usda"))
+
+
+def held_out_stages() -> list[Path]:
+    wg = SHARED / "usd-wg"
+    return (sorted((wg / "schemaTests").rglob("*.usda"))
+            + [wg / "Teapot" / "Teapot.usd", wg / "TextureTransformTest" / "TextureTransformTest.usd"]
+            + sorted((wg / "TextureCoordinateTest").glob("*.usda"))
+            + sorted((wg / "MaterialXTest").glob("*.usda"))
+            + [wg / "OpenChessSet" / "chess_set.usda",
+               wg / "StandardShaderBall" / "standard_shader_ball_scene.usda"])
+
+
+def stage_id(stage: Path) -> str:
+    return str(stage.relative_to(SHARED)).replace("/", "__").rsplit(".", 1)[0]
+
+
+def run(cmd: list[str], timeout: float, env: dict | None = None, cwd: Path | None = None
+        ) -> tuple[int, str, float]:
+    start = time.perf_counter()
+    try:
+        done = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env, cwd=cwd)
+        return done.returncode, (done.stderr or "")[-2000:], time.perf_counter() - start
+    except subprocess.TimeoutExpired:
+        return 124, f"timed out after {timeout:.0f} s", time.perf_counter() - start
+
+
+def load_rgb(path: Path) -> np.ndarray:
+    """RGB in [0, 1], composited over black where the file has alpha."""
+    px = np.asarray(oiio.ImageBuf(str(path)).get_pixels(oiio.FLOAT), dtype=np.float64)
+    if px.shape[2] == 4:
+        return px[..., :3] * px[..., 3:4]
+    return px[..., :3] if px.shape[2] >= 3 else np.repeat(px[..., :1], 3, axis=2)
+
+
+def normalised(rgb: np.ndarray) -> np.ndarray:
+    """Divided by the 99th percentile of the luminance of the lit pixels, clipped to [0, 1]:
+    exposures, light units and tone curves differ between the renderers, shapes and materials
+    should not."""
+    lum = rgb @ LUMA
+    lit = lum[lum > 1.0 / 255.0]
+    scale = np.percentile(lit, 99) if lit.size else 1.0
+    return np.clip(rgb / max(scale, 1e-6), 0.0, 1.0)
+
+
+def flip_mean(ref: np.ndarray, test: np.ndarray) -> tuple[float, np.ndarray]:
+    import flip_evaluator as flip
+
+    fmap, mean, _ = flip.evaluate(np.ascontiguousarray(ref, np.float32),
+                                  np.ascontiguousarray(test, np.float32), "LDR")
+    return float(mean), np.asarray(fmap, np.float32)
+
+
+def render_ours(wrapper: Path, out: Path, width: int, python: str | None, timeout: float):
+    """usdrender through the stage's FrameCam with a camera light, as storm_ref.py renders."""
+    env = dict(os.environ)
+    if python is None:  # this checkout
+        env["PYTHONPATH"] = str(REPO)
+    cmd = [python or sys.executable, "-m", "usdrender", "render", str(wrapper), "-o", str(out),
+           "--camera", "/FrameCam", "--res", f"{width}x{width}", "--headlight", "-p", "forward",
+           "--set", "tonemap.operator=none", "--set", "colour.view=Un-tone-mapped",
+           # the small ambient of Storm's camera light (usdAppUtils' frame recorder: 0.01 scene
+           # ambient on the 0.2 material ambient), which keeps back faces from going black
+           "--set", f"forward.ambient={AMBIENT}", "--set", f"transparent.ambient={AMBIENT}"]
+    # run away from any checkout: python -m puts the working folder first on sys.path
+    return run(cmd, timeout, env, cwd=out.parent)
+
+
+def side_by_side(images: list[np.ndarray], path: Path) -> None:
+    h = max(i.shape[0] for i in images)
+    row = np.concatenate([np.pad(i, ((0, h - i.shape[0]), (0, 4), (0, 0))) for i in images], axis=1)
+    buf = oiio.ImageBuf(oiio.ImageSpec(row.shape[1], row.shape[0], 3, "uint8"))
+    buf.set_pixels(oiio.ROI(), np.ascontiguousarray(row, np.float32))
+    buf.write(str(path))
+
+
+def evaluate(stage: Path, out: Path, args, renderers: dict[str, str | None]) -> dict:
+    folder = out / stage_id(stage)
+    folder.mkdir(parents=True, exist_ok=True)
+    wrapper = folder / "wrap.usda"
+    record: dict = {"stage": str(stage.relative_to(SHARED))}
+    if not wrapper.exists():
+        code, err, _ = run([sys.executable, str(TOOLS / "frame_stage.py"), str(stage), str(wrapper)], 300)
+        if code != 0:
+            record["error"] = f"frame_stage: {err.strip().splitlines()[-1] if err.strip() else code}"
+            return record
+    storm = folder / "storm.png"
+    # storm_ref.py's "very high" complexity (smooth implicit shapes, refined subdivision
+    # surfaces); where that takes too long on llvmpipe, "low" (the cages, as usdrender draws them)
+    for complexity in args.storm_complexity.split(","):
+        if storm.exists():
+            break
+        code, err, secs = run([args.storm_python, str(TOOLS / "storm_ref.py"), str(wrapper), str(storm),
+                               "--width", str(args.width), "--camera", "/FrameCam", "--complexity",
+                               complexity], args.storm_timeout)
+        record["storm_s"] = round(secs, 1)
+        record["storm_complexity"] = complexity
+        if code != 124:
+            break
+    if not storm.exists():
+        record["storm"] = "timed out" if code == 124 else "failed"
+        return record
+    ref = normalised(load_rgb(storm))
+    images = [ref]
+    for name, python in renderers.items():
+        dest = folder / name
+        code, err, secs = render_ours(wrapper, dest, args.width, python, args.timeout)
+        record[f"{name}_s"] = round(secs, 1)
+        png = dest / "beauty.png"
+        if code != 0 or not png.exists():
+            record[name] = None
+            record[f"{name}_error"] = err.strip().splitlines()[-1] if err.strip() else f"exit {code}"
+            images.append(np.zeros_like(ref))
+            continue
+        test = normalised(load_rgb(png))
+        if test.shape != ref.shape:
+            record[name] = None
+            record[f"{name}_error"] = f"size {test.shape[:2]} against Storm's {ref.shape[:2]}"
+            continue
+        record[name], fmap = flip_mean(ref, test)
+        images += [test, fmap]
+    side_by_side(images, folder / "side_by_side.png")
+    return record
+
+
+def summary(records: list[dict], names: list[str], preview: set[str]) -> str:
+    lines = ["| what | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+
+    def values(name, in_preview):
+        return [r[name] for r in records if (r["stage"] in preview) == in_preview
+                and r.get(name) is not None]
+
+    def fails(name, in_preview):
+        return sum(1 for r in records if (r["stage"] in preview) == in_preview and name in r
+                   and r[name] is None)
+
+    for label, in_preview, fn in (("median FLIP, UsdPreviewSurface test stages", True, np.median),
+                                  ("worst FLIP, UsdPreviewSurface test stages", True, np.max),
+                                  ("median FLIP, held-out public stages", False, np.median)):
+        cells = []
+        for n in names:
+            v = values(n, in_preview)
+            cells.append(f"{fn(v):.3f} ({len(v)} stages)" if v else "–")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines.append("| held-out stages that fail to render | "
+                 + " | ".join(str(fails(n, False)) for n in names) + " |")
+    no_ref = [r["stage"] for r in records if "storm" in r]
+    lines.append(f"\nNo Storm reference (not counted): {', '.join(no_ref) or 'none'}")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("out", type=Path)
+    ap.add_argument("--storm-python", default="/work/storm/bin/python")
+    ap.add_argument("--renderer", action="append", default=[],
+                    help="NAME=PYTHON: the usdrender of another interpreter to compare (repeatable)")
+    ap.add_argument("--width", type=int, default=512)
+    ap.add_argument("--storm-timeout", type=float, default=900)
+    ap.add_argument("--timeout", type=float, default=900, help="per usdrender render")
+    ap.add_argument("--only", default="", help="only stages whose path contains this")
+    ap.add_argument("--storm-complexity", default="1.3,1.0",
+                    help="storm_ref.py complexities to try in turn while Storm times out")
+    args = ap.parse_args()
+    renderers: dict[str, str | None] = {"ours": None}
+    for item in args.renderer:
+        name, _, path = item.partition("=")
+        renderers[name] = path
+    preview = {str(s.relative_to(SHARED)) for s in preview_surface_stages()}
+    stages = [s for s in preview_surface_stages() + held_out_stages() if args.only in str(s)]
+    args.out.mkdir(parents=True, exist_ok=True)
+    records = []
+    for stage in stages:
+        record = evaluate(stage, args.out, args, renderers)
+        records.append(record)
+        cells = "  ".join(f"{n} {record[n]:.3f}" if record.get(n) is not None else
+                          f"{n} {record.get(n + '_error', record.get('storm', '-'))}" for n in renderers)
+        print(f"{record['stage']}: {cells}", flush=True)
+        (args.out / "records.json").write_text(json.dumps(records, indent=1))
+    print()
+    print(summary(records, list(renderers), preview))
+
+
+if __name__ == "__main__":
+    main()
