@@ -41,10 +41,10 @@ class Topology:
 def _pinned_expansion(counts: np.ndarray, starts: np.ndarray, repeat: int) -> tuple[np.ndarray, np.ndarray]:
     """Authored point index of each point after repeating each curve's end points ``repeat``
     times (the phantom points that make a pinned curve reach its ends), and the new counts."""
-    pieces = []
-    for s, n in zip(starts, counts, strict=True):  # per curve: index arrays only, no point data
-        pieces.append(np.concatenate([np.full(repeat, s), np.arange(s, s + n), np.full(repeat, s + n - 1)]))
-    return (np.concatenate(pieces) if pieces else np.zeros(0, np.int64)), counts + 2 * repeat
+    grown = counts + 2 * repeat
+    curve = np.repeat(np.arange(counts.size), grown)
+    k = np.arange(int(grown.sum())) - np.repeat(np.cumsum(grown) - grown, grown)  # index in curve
+    return starts[curve] + np.clip(k - repeat, 0, counts[curve] - 1), grown
 
 
 def curve_topology(counts: np.ndarray, kind: str, basis: str, wrap: str) -> Topology | str:
