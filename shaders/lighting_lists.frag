@@ -16,6 +16,7 @@
 #include "common/light_grid.glsl"
 #include "common/ambient.glsl"
 #include "common/ibl.glsl"
+#include "common/hdr_output.glsl"
 
 uniform vec3 u_camera_position;
 #if VOLUMES
@@ -27,14 +28,16 @@ void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
     Surface s;
     if (!gbuffer_surface(px, s)) {
-        out_color = vec4(dome_background_at(u_inverse_view_projection, u_size, gl_FragCoord.xy), 0.0);
+        vec3 sky = dome_background_at(u_inverse_view_projection, u_size, gl_FragCoord.xy);
+        out_color = vec4(finite_hdr(sky), 0.0);
         return;
     }
     float ao = occlusion_at(px);
 #if VOLUMES
     vec3 V = normalize(u_camera_position - s.position);
     vec3 ambient = ambient_term(s) * ao + dome_light(prepare_shading(s, V), ao);
-    out_color = vec4(shade_distant(s, V) + ambient + texelFetch(u_accumulated, px, 0).rgb, 1.0);
+    out_color = vec4(finite_hdr(shade_distant(s, V) + ambient + texelFetch(u_accumulated, px, 0).rgb),
+                     1.0);
 #else
     float depth = -(u_view * vec4(s.position, 1.0)).z;
 #if REFINED
@@ -76,7 +79,7 @@ void main() {
         if (is_distant || light_reaches(light, s.position)) color += shade_prepared(p, s.position, light, int(index));
 #endif
     }
-    out_color = vec4(color, 1.0);
+    out_color = vec4(finite_hdr(color), 1.0);
 #endif
 #endif
 }

@@ -24,11 +24,11 @@ def dome_info(dome: Dome) -> dict:
             "radiance": list(dome.radiance)}
 
 
-def stage_info(path: str, load_payloads: bool = True) -> dict:
+def stage_info(path: str, load_payloads: bool = True, material_purpose: str = "preview") -> dict:
     log.take_warnings()
     stage = open_stage(path, load_payloads)
     time = resolve_time(stage, None)
-    scene = extract_scene(stage, time, stage_path=path)
+    scene = extract_scene(stage, time, stage_path=path, material_purpose=material_purpose)
     prims = list(Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies()))
     instancers = [p for p in prims if p.IsA(UsdGeom.PointInstancer)]
     settings = read_render_settings(stage, None, time)
@@ -41,7 +41,11 @@ def stage_info(path: str, load_payloads: bool = True) -> dict:
         "cameras": [str(p.GetPath()) for p in prims if p.IsA(UsdGeom.Camera)],
         "lights": [light_info(light, scene) for light in scene.lights],
         "domes": [dome_info(d) for d in scene.domes],
+        "material_purpose": material_purpose,
         "materials": [m.path for m in scene.materials if not m.is_fallback],
+        # material -> the binding rules (direct or collection, purpose, strength) that bound it,
+        # with how many prims each bound
+        "bindings": {m.path: m.bindings for m in scene.materials if not m.is_fallback},
         # UsdPreviewSurface input -> the primvar it reads, for the readers that reach the
         # vertex data (the others are in "skipped")
         "primvar_readers": {m.path: {**{name: m.primvars.rgb for name in m.rgb_inputs},
@@ -106,8 +110,9 @@ def _light_line(x: dict) -> str:
     return "; ".join(parts)
 
 
-def print_info(path: str, as_json: bool, load_payloads: bool = True) -> dict:
-    info = stage_info(path, load_payloads)
+def print_info(path: str, as_json: bool, load_payloads: bool = True,
+               material_purpose: str = "preview") -> dict:
+    info = stage_info(path, load_payloads, material_purpose)
     console = Console()
     if as_json:
         print(json.dumps(info, indent=2))
@@ -120,7 +125,9 @@ def print_info(path: str, as_json: bool, load_payloads: bool = True) -> dict:
         table.add_row("domes", "\n".join(
             f"{d['path']}: {d['texture']} ({d['format']}, {d['resolution'][0]}x{d['resolution'][1]})"
             if d["texture"] else f"{d['path']}: uniform sky" for d in info["domes"]))
-    table.add_row("materials", str(len(info["materials"])))
+    table.add_row(f"materials ({info['material_purpose']} purpose)", "\n".join(
+        f"{path}: " + "; ".join(f"{rule} x{count}" for rule, count in info["bindings"][path].items())
+        for path in info["materials"]) or "none")
     if info["primvar_readers"]:
         table.add_row("primvar readers", "\n".join(
             f"{path}: " + ", ".join(f"{name} <- {pv}" for name, pv in inputs.items())

@@ -34,6 +34,7 @@ class RenderRequest:
     conform: str | None = None  # UsdRender aspectRatioConformPolicy; None: settings, else expand
     variants: list[str] = field(default_factory=list)  # "/Prim:set=value"
     strict: bool = False
+    material_purpose: str = "preview"  # UsdShade binding purpose: preview (as Storm), full, all
     # frame ranges (usdrender/batch)
     resume: bool = False  # skip frames whose manifest and files are complete
     force: bool = False  # resume over a folder rendered with other settings

@@ -3,7 +3,9 @@
 struct Object {
     mat4 model;
     mat4 normal_matrix;
-    uvec4 info;  // x: material index, y: double sided, z: PRIMVAR_RGB | PRIMVAR_A (surface.glsl)
+    uvec4 info;  // x: material index, y: double sided, z: PRIMVAR_RGB | PRIMVAR_A (surface.glsl),
+                 // w: the channels of ``primvar`` that replace the vertex primvar (same bits)
+    vec4 primvar;  // per-instance primvar (points' per-point values, inherited from instance roots)
 };
 layout(std430, binding = BINDING_OBJECTS) readonly buffer Objects { Object objects[]; };
 
@@ -12,7 +14,8 @@ struct Material {
     vec4 emissive_ior;
     vec4 specular_workflow;  // rgb: specularColor, w: useSpecularWorkflow
     vec4 params;             // metallic, roughness, clearcoat, clearcoatRoughness
-    vec4 extra;              // occlusion, opacityThreshold
+    vec4 extra;              // occlusion, opacityThreshold, MaterialX graph + 1 (0: none),
+                             // flags (opacity.glsl MATERIAL_GRAPH_OPACITY)
     vec4 primvar;            // x, y: PV_* bits of the inputs the vertex primvar's rgb, a feed;
                              // z: camera exposure, for primvar emission
 };

@@ -127,6 +127,13 @@ vec3 perturb_normal(vec3 P, vec3 N, vec2 st, vec3 tangent_normal) {
     return normalize(mat3(T, B, N) * normalize(tangent_normal));
 }
 
+// MaterialX graphs: a material's constants reach its generated GLSL as parameters, set with its
+// textures before its draws (usdrender/gpu/materials.py); Material.extra.z is its graph + 1.
+// evaluate_graph is defined in common/material_graphs.glsl, included at the end of this file.
+uniform vec4 u_graph_param[64];
+void evaluate_graph(int graph, vec2 st, vec3 P, vec3 N, vec4 primvar, uint primvar_valid,
+                    float exposure, inout Surface s);
+
 // Each input: its texture, else the vertex primvar where a reader feeds it, else its constant
 // (for a reader-fed input that is the reader's fallback, used where the primvar is missing).
 // ``primvar_valid``: the object's PRIMVAR_RGB | PRIMVAR_A.
@@ -156,6 +163,10 @@ Surface surface_from_material(uint material, vec4 primvar, uint primvar_valid, v
     if (textured(TEX_NORMAL)) {
         s.normal = perturb_normal(position, normal, st, texture_input(TEX_NORMAL, st).xyz);
     }
+    int graph = int(m.extra.z) - 1;
+    if (graph >= 0) {
+        evaluate_graph(graph, st, position, normal, primvar, primvar_valid, m.primvar.z, s);
+    }
     s.material = material;
     return s;
 }
@@ -165,3 +176,6 @@ bool cut_out(Surface s) {
     float threshold = materials[s.material].extra.y;
     return threshold > 0.0 && s.opacity < threshold;
 }
+
+// after everything it may call (the generated graphs use texture_input and perturb_normal)
+#include "common/material_graphs.glsl"

@@ -23,6 +23,7 @@ BUFFER_BINDINGS = {
     "TileDepths": 3, "CellRanges": 4, "CellLights": 5,
     "BlockTotal": 6, "BlockRanges": 7, "BlockLights": 8,
     "LightDetails": 9,
+    "NonFinite": 10,  # the HDR clamp's NaN counter (shaders/common/hdr_output.glsl)
 }
 
 # GL enums of sampler and image uniform types (glGetActiveUniform)

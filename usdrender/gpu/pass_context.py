@@ -80,8 +80,11 @@ class PassContext:
         return (self.name, name) in self._graph.fresh
 
     def program(self, vertex: str, fragment: str | None = None,
-                defines: dict[str, object] | None = None, root=None) -> Program:
-        return self._graph.programs.program(vertex, fragment, defines, root)
+                defines: dict[str, object] | None = None, root=None,
+                includes: dict[str, str] | None = None) -> Program:
+        """``includes``: generated text for included files by name (``scene.shader_includes``:
+        the scene's MaterialX graphs, for programs that draw materials)."""
+        return self._graph.programs.program(vertex, fragment, defines, root, includes)
 
     def compute(self, name: str, defines: dict[str, object] | None = None, root=None) -> Program:
         return self._graph.programs.compute(name, defines, root)

@@ -39,13 +39,16 @@ def _snake(name: str) -> str:
 
 class ShaderSource:
     """One expanded GLSL stage and the file table its #line directives refer to. ``root``
-    resolves the entry file (a user's shader); includes come from it, then from shaders/."""
+    resolves the entry file (a user's shader); includes come from it, then from shaders/.
+    ``includes``: generated text replacing included files by name (the scene's MaterialX
+    graphs in place of common/material_graphs.glsl)."""
 
     def __init__(self, name: str, defines: dict[str, object] | None = None,
-                 root: Path | None = None):
+                 root: Path | None = None, includes: dict[str, str] | None = None):
         self.files: list[str] = []
         self._seen: set[str] = set()
         self.root = root
+        self._includes = includes or {}
         body = self._expand(name, entry=True)
         version, _, rest = body.partition("\n")
         define_lines = "".join(f"#define {k} {v}\n" for k, v in (defines or {}).items())
@@ -65,11 +68,12 @@ class ShaderSource:
     def _expand(self, name: str, entry: bool = False) -> str:
         path, shown = self._path(name, entry)
         try:
-            lines = path.read_text().splitlines()
+            text = self._includes[name] if name in self._includes else path.read_text()
         except OSError as exc:
             raise ShaderError(f"shader {self.shown(shown)}: {exc.strerror}") from None
         except UnicodeDecodeError:
             raise ShaderError(f"shader {self.shown(shown)}: not UTF-8 text") from None
+        lines = text.splitlines()
         index = len(self.files)
         self.files.append(shown)
         out = []
@@ -138,9 +142,12 @@ class ProgramCache:
         self.compiled = 0
 
     def program(self, vertex: str, fragment: str | None = None,
-                defines: dict[str, object] | None = None, root: Path | None = None) -> Program:
-        vs = ShaderSource(vertex, defines, root)
-        fs = ShaderSource(fragment, defines, root) if fragment else None
+                defines: dict[str, object] | None = None, root: Path | None = None,
+                includes: dict[str, str] | None = None) -> Program:
+        """``includes``: generated files (ShaderSource); the key is the expanded text, so
+        programs built with other generated text are other programs."""
+        vs = ShaderSource(vertex, defines, root, includes)
+        fs = ShaderSource(fragment, defines, root, includes) if fragment else None
         key = ("program", vs.text, fs.text if fs else "")
         if key not in self._programs:
             label = fragment or vertex

@@ -50,8 +50,7 @@ def bind_extended(program, io) -> None:
 def needs_extended(scene) -> bool:
     from usdrender.scene.materials import EXTENDED_INPUTS
 
-    return any(name in m.textures or name in m.rgb_inputs or name in m.a_inputs
-               for m in scene.materials for name in EXTENDED_INPUTS)
+    return any(m.per_pixel(name) for m in scene.materials for name in EXTENDED_INPUTS)
 
 
 def decode_octahedral(e: np.ndarray) -> np.ndarray:
@@ -133,7 +132,9 @@ class GBufferPass(RenderPass):
         ])
 
     def setup(self, io) -> None:
-        self.program = io.program("geometry.vert", "gbuffer.frag")
+        self.program = io.program("geometry.vert", "gbuffer.frag",
+                                  includes=io.scene.shader_includes)
+        self.graph_cases = io.scene.graphs.count  # the MaterialX graphs compiled in
         self.vao = io.scene_vao(self.program)
         colour = [io.output(name) for name in TARGETS if name != "depth"]
         bytes_per_pixel = sum(f.bytes_per_texel for f in TARGETS.values())
@@ -150,6 +151,8 @@ class GBufferPass(RenderPass):
         self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=CLEAR_DEPTH)
         ctx.enable_only(ctx.DEPTH_TEST)
         ctx.depth_func = DEPTH_FUNC
+        self.program.set("u_transparent_opaque", io.scene.transparent_opaque)
+        io.scene.graphs.check(self.graph_cases)
         io.draw_scene(self.program, self.vao)
         ctx.disable(ctx.DEPTH_TEST)
 

@@ -3,11 +3,14 @@ inputs both the G-buffer and the forward pass evaluate per pixel."""
 
 from __future__ import annotations
 
-from dataclasses import fields
+from collections import Counter
+from dataclasses import fields, replace
 
 from pxr import Usd, UsdGeom, UsdShade
 
 from usdrender import log
+from usdrender.errors import InputError
+from usdrender.scene.mtlx_material import is_materialx_surface, read_materialx
 from usdrender.scene.texture_files import TextureFiles
 from usdrender.scene.textures import CHANNELS, TextureRef, input_value, texture_for
 from usdrender.scene.types import FALLBACK_DISPLAY_COLOR, Material, PrimvarSource
@@ -110,12 +113,46 @@ def _assign_readers(path: str, readers: list[tuple[str, str, str, tuple]]):
     return source, tuple(n for n, _ in fed["rgb"]), tuple(n for n, _ in fed["a"])
 
 
-class MaterialTable:
-    """Reads each bound material once; index 0 is the displayColor fallback."""
+# --material-purpose: the binding purpose asked for, as Storm asks for "preview" and final-frame
+# renderers (Karma, RenderMan) for "full"; UsdShade falls back to all-purpose bindings for both.
+MATERIAL_PURPOSES = {"preview": UsdShade.Tokens.preview, "full": UsdShade.Tokens.full,
+                     "all": UsdShade.Tokens.allPurpose}
+DEFAULT_MATERIAL_PURPOSE = "preview"
 
-    def __init__(self, time: Usd.TimeCode, files: TextureFiles | None = None):
+
+def purpose_token(name: str) -> str:
+    if name not in MATERIAL_PURPOSES:
+        raise InputError(f"--material-purpose {name}: expected one of {', '.join(MATERIAL_PURPOSES)}")
+    return MATERIAL_PURPOSES[name]
+
+
+def binding_rule(rel: Usd.Relationship) -> str:
+    """How a material was bound, from the binding relationship UsdShade chose: direct or
+    collection (with its path), the binding's purpose and its bindMaterialAs strength."""
+    parts = rel.GetName().split(":")[2:]  # after material:binding
+    collection = bool(parts) and parts[0] == "collection"
+    if collection:
+        parts = parts[1:]
+    purpose = parts[0] if parts and parts[0] in (UsdShade.Tokens.preview, UsdShade.Tokens.full) \
+        and (not collection or len(parts) > 1) else "all"
+    strength = UsdShade.MaterialBindingAPI.GetMaterialBindingStrength(rel)
+    if collection:
+        path = UsdShade.MaterialBindingAPI.CollectionBinding(rel).GetCollectionPath()
+        return f"collection {path} ({purpose} purpose, {strength})"
+    return f"direct on {rel.GetPrim().GetPath()} ({purpose} purpose, {strength})"
+
+
+class MaterialTable:
+    """Reads each bound material once; index 0 is the displayColor fallback. ``purpose`` is a
+    key of MATERIAL_PURPOSES."""
+
+    def __init__(self, time: Usd.TimeCode, files: TextureFiles | None = None,
+                 purpose: str = DEFAULT_MATERIAL_PURPOSE):
         self.time = time
         self.files = files or TextureFiles()
+        self.purpose = purpose_token(purpose)
+        # material index -> binding rule -> prims bound by it (usdrender info)
+        self.rules: dict[int, Counter] = {}
         self.materials: list[Material] = [Material(
             path="<displayColor>", diffuse_color=FALLBACK_DISPLAY_COLOR, rgb_inputs=("diffuseColor",),
             primvars=PrimvarSource(rgb="displayColor", rgb_fallback=FALLBACK_DISPLAY_COLOR))]
@@ -124,9 +161,29 @@ class MaterialTable:
 
     def index_for(self, prim: Usd.Prim) -> int | None:
         """Material index bound to ``prim``; None when nothing usable is bound."""
-        material, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
-        if not material:
-            return None
+        return self.indices_for([prim])[0]
+
+    def indices_for(self, prims: list[Usd.Prim]) -> list[int | None]:
+        """Material indices bound to ``prims`` for the table's purpose, resolved in one batched
+        UsdShade call (direct and collection bindings, bindMaterialAs strength, the purpose's
+        bindings falling back to all-purpose ones); None where nothing usable is bound."""
+        if not prims:
+            return []
+        materials, rels = UsdShade.MaterialBindingAPI.ComputeBoundMaterials(prims, self.purpose)
+        out: list[int | None] = []
+        for material, rel in zip(materials, rels, strict=True):
+            index = self._material_index(material) if material else None
+            if index is not None:
+                self.rules.setdefault(index, Counter())[binding_rule(rel)] += 1
+            out.append(index)
+        return out
+
+    def bound_path(self, prim: Usd.Prim) -> str:
+        """Path of the material bound to ``prim`` for the table's purpose ('' if none)."""
+        material, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial(self.purpose)
+        return str(material.GetPath()) if material else ""
+
+    def _material_index(self, material: UsdShade.Material) -> int | None:
         key = str(material.GetPath())
         if key not in self._index:
             read = self._read(material)
@@ -138,13 +195,31 @@ class MaterialTable:
         found = self._index[key]
         return None if found < 0 else found
 
-    def unbound_index_for(self, prim: Usd.Prim) -> int | None:
+    def checked_space(self, path: str, ref: TextureRef) -> TextureRef:
+        """``ref`` with a colour space the OCIO config knows; an unknown one is warned about
+        (naming the material and the file) and replaced by auto."""
+        if self.files.colour.known(ref.color_space):
+            return ref
+        log.warn(f"{path}: texture {ref.authored} has colour space {ref.color_space!r}, which the "
+                 "OCIO config does not know; read as auto (sRGB for 8-bit colour images)", True)
+        return replace(ref, color_space="auto")
+
+    def finish(self) -> None:
+        """Record on each material the binding rules that bound it and how many prims each."""
+        for index, rules in self.rules.items():
+            self.materials[index].bindings = dict(rules.most_common())
+
+    def unbound_index_for(self, prim: Usd.Prim, inherited=None, names=None) -> int | None:
         """Material of a prim without a usable material: Storm's fallback surface shows
         displayColor and displayOpacity, and a prim with a displayOpacity primvar is translucent
         there (HdStGetMaterialTag), so it gets a fallback material whose opacity reads it; None
-        (index 0, opaque displayColor) for the others."""
-        pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar("displayOpacity")
-        if not (pv and pv.HasAuthoredValue()):
+        (index 0, opaque displayColor) for the others. ``inherited``: a function giving the
+        constant primvars the prim inherits (a displayOpacity on an ancestor counts); ``names``:
+        the prim's authored property names where the caller has them."""
+        own = names is None or "primvars:displayOpacity" in names
+        pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar("displayOpacity") if own else None
+        if not (pv and pv.HasAuthoredValue()) and "displayOpacity" not in (
+                inherited() if inherited else {}):
             return None
         if self._display_opacity is None:
             self.materials.append(Material(
@@ -163,8 +238,17 @@ class MaterialTable:
         return self.materials[0 if index is None else index].primvars
 
     def _read(self, material: UsdShade.Material) -> Material | None:
-        shader = material.ComputeSurfaceSource()[0]
         path = str(material.GetPath())
+        # Storm's render contexts: a MaterialX surface (outputs:mtlx:surface) wins over the
+        # universal one, which is the fallback where the MaterialX network cannot be read
+        shader = material.ComputeSurfaceSource("mtlx")[0]
+        if shader and is_materialx_surface(shader):
+            read = read_materialx(self, path, shader)
+            if read is not None:
+                return read
+            shader = material.ComputeSurfaceSource()[0]
+            if not shader or shader.GetIdAttr().Get() != "UsdPreviewSurface":
+                return None  # read_materialx warned, naming the fallback
         if not shader:
             log.warn(f"{path}: material has no surface shader; displayColor used")
             return None
@@ -196,7 +280,7 @@ class MaterialTable:
                         values[field] = _fallback_value(ref, field)
                     continue
                 if name in TEXTURED_INPUTS:
-                    textures[name] = ref
+                    textures[name] = self.checked_space(path, ref)
                     continue
                 log.warn(f"{path}: a texture on {name} is not supported yet; its fallback is used")
                 if field:
@@ -244,5 +328,5 @@ class MaterialTable:
                         rgb_inputs=rgb_inputs, a_inputs=a_inputs, **values)
 
 
-__all__ = ["A_PRIMVAR_INPUTS", "CHANNELS", "MaterialTable", "RGB_PRIMVAR_INPUTS",
-           "TEXTURED_INPUTS"]
+__all__ = ["A_PRIMVAR_INPUTS", "CHANNELS", "DEFAULT_MATERIAL_PURPOSE", "MATERIAL_PURPOSES",
+           "MaterialTable", "RGB_PRIMVAR_INPUTS", "TEXTURED_INPUTS"]
