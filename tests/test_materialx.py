@@ -295,6 +295,24 @@ def test_mtlx_file_referenced_from_usd_renders_as_its_usd_twin(render_to, stage_
     assert rough[SIZE // 2, SIZE // 2, 0] == pytest.approx(0.35, abs=2e-3)
 
 
+def test_usd_diagnostics_about_a_read_mtlx_file_are_not_warnings(stage_dir, tmp_path):
+    """usd-core reports the .mtlx reference it cannot open on stderr; usdrender reads the
+    document itself, so from the command line (where USD's diagnostics become warnings) the
+    render neither repeats that report nor fails --strict."""
+    import json
+    import subprocess
+    import sys
+
+    _write_texture(stage_dir)
+    out = tmp_path / "out"
+    result = subprocess.run([sys.executable, "-m", "usdrender", "render", str(_mtlx_stage(stage_dir)),
+                             "-o", str(out), "--res", "16x16", "-p", "deferred_basic", "--strict"],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    warnings = json.loads((out / "render.json").read_text())["warnings"]
+    assert not [w for w in warnings if "mtlx" in w], warnings
+
+
 def test_mtlx_file_that_does_not_parse_warns_and_falls_back(render_to, stage_dir):
     _write_texture(stage_dir)
     stage = _mtlx_stage(stage_dir, "<materialx version='1.38'><nodegraph name='NG'>")

@@ -39,6 +39,13 @@ def _real_stderr() -> bool:
 
 
 _terminal = None  # a copy of the terminal's stderr that captures leave alone
+_explained: set[str] = set()  # text whose diagnostics usdrender has handled itself
+
+
+def explain(text: str) -> None:
+    """USD's diagnostics naming ``text`` are no problem: usdrender handles what they report
+    (a referenced .mtlx document, which usd-core cannot open, read with the materialx package)."""
+    _explained.add(text)
 
 
 def terminal():
@@ -75,6 +82,6 @@ def report(text: str) -> None:
     given = log.given_warnings()
     for kind, message in messages(text):
         bare = re.sub(r"^In <[^>]*>: ", "", message)
-        if not bare or any(bare in g for g in given):
+        if not bare or any(bare in g for g in given) or any(e in message for e in _explained):
             continue
         log.warn(f"USD {kind.lower()}: {message}", bad_input=kind != "Status")

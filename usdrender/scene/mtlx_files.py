@@ -18,6 +18,7 @@ from pxr import Gf, Sdf, Usd
 
 from usdrender import log
 from usdrender.scene.mtlx_graph import library
+from usdrender.usd_diagnostics import explain
 
 _SDF_TYPES = {
     "float": Sdf.ValueTypeNames.Float, "integer": Sdf.ValueTypeNames.Int,
@@ -246,6 +247,7 @@ def attach_materialx(stage: Usd.Stage) -> set[str]:
     for prim, resolved, target in _mtlx_references(stage, deps):
         layer = translate(resolved)
         handled.add(resolved)
+        explain(f"@{resolved}@")  # USD's own "could not open asset" for it is answered here
         if isinstance(layer, str):
             log.warn(f"{prim.GetPath()}: MaterialX document {resolved} {layer}; the materials it "
                      "defines are missing (their prims fall back to displayColor)", True)
