@@ -311,6 +311,10 @@ def test_usd_diagnostics_about_a_read_mtlx_file_are_not_warnings(stage_dir, tmp_
     assert result.returncode == 0, result.stderr
     warnings = json.loads((out / "render.json").read_text())["warnings"]
     assert not [w for w in warnings if "mtlx" in w], warnings
+    info = subprocess.run([sys.executable, "-m", "usdrender", "info", str(_mtlx_stage(stage_dir)),
+                           "--json"], capture_output=True, text=True, timeout=300)
+    assert info.returncode == 0 and "Warning: in" not in info.stderr, info.stderr
+    assert not [w for w in json.loads(info.stdout)["skipped"] if "mtlx" in w]
 
 
 def test_mtlx_file_that_does_not_parse_warns_and_falls_back(render_to, stage_dir):

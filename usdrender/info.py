@@ -25,10 +25,13 @@ def dome_info(dome: Dome) -> dict:
 
 
 def stage_info(path: str, load_payloads: bool = True, material_purpose: str = "preview") -> dict:
+    from usdrender.usd_diagnostics import captured
+
     log.take_warnings()
-    stage = open_stage(path, load_payloads)
-    time = resolve_time(stage, None)
-    scene = extract_scene(stage, time, stage_path=path, material_purpose=material_purpose)
+    with captured():  # USD's own diagnostics become warnings, as in render
+        stage = open_stage(path, load_payloads)
+        time = resolve_time(stage, None)
+        scene = extract_scene(stage, time, stage_path=path, material_purpose=material_purpose)
     prims = list(Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies()))
     instancers = [p for p in prims if p.IsA(UsdGeom.PointInstancer)]
     settings = read_render_settings(stage, None, time)
