@@ -8,6 +8,7 @@
 #include "common/ambient.glsl"
 #include "common/ibl.glsl"
 #include "common/fragment_input.glsl"
+#include "common/hdr_output.glsl"
 
 uniform vec3 u_camera_position;
 out vec4 out_color;
@@ -15,10 +16,11 @@ out vec4 out_color;
 void main() {
     vec3 N = shading_normal();
     uint material = objects[v_object].info.x;
-    // transparent surfaces are drawn by the transparent pass; cutouts are masked below
-    if (is_transparent(material)) discard;
+    // transparent surfaces are drawn by the transparent pass (or opaque, in pipelines that have
+    // none: u_transparent_opaque); cutouts are masked below
+    if (is_transparent(material) && !u_transparent_opaque) discard;
     Surface s = fragment_surface(N);
     if (cut_out(s)) discard;
     vec3 dome = dome_light(prepare_shading(s, normalize(u_camera_position - s.position)), 1.0);
-    out_color = vec4(shade(s, u_camera_position) + ambient_term(s) + dome, 1.0);
+    out_color = vec4(finite_hdr(shade(s, u_camera_position) + ambient_term(s) + dome), 1.0);
 }

@@ -13,6 +13,7 @@
 #include "common/upsample.glsl"
 #include "common/gbuffer_inputs.glsl"
 #include "common/ibl.glsl"
+#include "common/hdr_output.glsl"
 
 uniform sampler2D u_albedo_roughness;
 uniform sampler2D u_trace;  // rgb: reflected colour, a: fades (0: no hit)
@@ -55,5 +56,7 @@ void main() {
         hidden = dome_prefiltered(R, roughness) * (f0 * ab.x + f90 * ab.y) * s.occlusion;
         hidden = min(fade * hidden, texelFetch(u_source, px, 0).rgb);
     }
-    out_hdr = vec4(F * fade * reflection.rgb * s.occlusion - hidden, 0.0);
+    // added by blending: limited so that the sum stays within HDR_MAX
+    vec3 below = max(vec3(HDR_MAX) - texelFetch(u_source, px, 0).rgb, vec3(0.0));
+    out_hdr = vec4(min(finite_hdr(F * fade * reflection.rgb * s.occlusion - hidden), below), 0.0);
 }

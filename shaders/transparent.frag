@@ -9,6 +9,7 @@
 #include "common/ambient.glsl"
 #include "common/ibl.glsl"
 #include "common/fragment_input.glsl"
+#include "common/hdr_output.glsl"
 
 uniform vec3 u_camera_position;
 out vec4 out_color;
@@ -20,6 +21,7 @@ void main() {
     Surface s = fragment_surface(N);
     float alpha = clamp(s.opacity, 0.0, 1.0);
     vec3 dome = dome_light(prepare_shading(s, normalize(u_camera_position - s.position)), 1.0);
-    vec3 radiance = shade(s, u_camera_position) + ambient_term(s) + dome;
+    // clamped before premultiplying: "over" is then a convex mix, never above HDR_MAX
+    vec3 radiance = finite_hdr(shade(s, u_camera_position) + ambient_term(s) + dome);
     out_color = vec4(radiance * alpha, alpha);
 }

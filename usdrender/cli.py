@@ -75,6 +75,7 @@ def render(
     conform: opt.Conform = None,
     strict: opt.Strict = False,
     headlight: opt.Headlight = False,
+    material_purpose: opt.MaterialPurpose = "preview",
     set_: opt.Sets = None,
     display: opt.Display = None,
     view: opt.View = None,
@@ -127,8 +128,9 @@ def render(
                         headlight=headlight, overrides=list(set_ or []), display=display, view=view,
                         purposes=opt.purposes_tuple(purposes),
                         load_payloads=payloads, variants=list(variant or []), strict=strict,
-                        settings=settings, conform=conform, resume=resume, force=force,
-                        fail_fast=fail_fast, workers=workers, scheduler=scheduler, chunk=chunk,
+                        settings=settings, conform=conform, material_purpose=material_purpose,
+                        resume=resume, force=force, fail_fast=fail_fast, workers=workers,
+                        scheduler=scheduler, chunk=chunk,
                         progress="none" if quiet and progress == "auto" else progress)
     manifest = _run(do_render, req)
     log.info(summary_line(manifest, outdir))
@@ -191,6 +193,7 @@ def sweep(
     conform: opt.Conform = None,
     strict: opt.Strict = False,
     headlight: opt.Headlight = False,
+    material_purpose: opt.MaterialPurpose = "preview",
     set_: opt.Sets = None,
     display: opt.Display = None,
     view: opt.View = None,
@@ -228,7 +231,7 @@ def sweep(
                          resolution=res, time=time, headlight=headlight, overrides=list(set_ or []),
                          display=display, view=view, purposes=opt.purposes_tuple(purposes),
                          load_payloads=payloads, variants=list(variant or []), strict=strict,
-                         settings=settings, conform=conform)
+                         settings=settings, conform=conform, material_purpose=material_purpose)
     if score not in ("flip", "none"):
         _run(_refuse, f"--score {score}: expected flip or none")
     summary = _run(run_sweep, base, axes, zip_, baseline, sheet_aovs, thresholds, yes, score)
@@ -240,11 +243,12 @@ def info(
     stage: Annotated[str, typer.Argument(help="USD stage.")],
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,
     payloads: Annotated[bool, typer.Option("--payloads/--no-payloads", help="Load payloads.")] = True,
+    material_purpose: opt.MaterialPurpose = "preview",
 ) -> None:
     """Cameras, lights, materials, meshes, instancers, render settings, and what is skipped."""
     from usdrender.info import print_info
 
-    _run(print_info, stage, json_out, payloads)
+    _run(print_info, stage, json_out, payloads, material_purpose)
 
 
 @app.command("passes")

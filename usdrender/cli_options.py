@@ -29,6 +29,10 @@ Conform = Annotated[str | None, typer.Option(
 Strict = Annotated[bool, typer.Option(
     "--strict", help="Treat problems in the stage (skipped prims, broken references) as errors.")]
 Headlight = Annotated[bool, typer.Option("--headlight", help="Add a camera headlight.")]
+MaterialPurpose = Annotated[str, typer.Option(
+    "--material-purpose",
+    help="Material binding purpose: preview (as Storm), full (final-frame renderers) or all; "
+         "preview and full fall back to all-purpose bindings.")]
 Sets = Annotated[list[str] | None, typer.Option(
     "--set", help="Override a pipeline value: INSTANCE.KEY=VALUE or SECTION.KEY=VALUE.")]
 Display = Annotated[str | None, typer.Option("--display", help="OCIO display.")]

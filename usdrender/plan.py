@@ -111,6 +111,7 @@ def prepare(req) -> Prepared:
     from usdrender.output.files import check_output_dir
     from usdrender.pipeline import load_pipeline
     from usdrender.scene.camera import CONFORM_POLICIES
+    from usdrender.scene.materials import purpose_token
 
     overrides = list(req.overrides)
     if req.display:
@@ -124,5 +125,6 @@ def prepare(req) -> Prepared:
     times = parse_frames(req.frames) if req.frames else None
     if req.conform is not None and req.conform not in CONFORM_POLICIES:
         raise InputError(f"--conform {req.conform}: expected one of {', '.join(CONFORM_POLICIES)}")
+    purpose_token(req.material_purpose)  # an unknown purpose: exit 2 before the stage opens
     outdir = check_output_dir(Path(req.outdir))
     return Prepared(pipeline, times, variants, outdir)

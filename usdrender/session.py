@@ -96,10 +96,12 @@ class RenderSession:
     def select_variants(self, variants) -> object:
         """Variant selections on the open stage (in memory: the layers on disk are untouched)."""
         from usdrender.scene.extract import select_variants
+        from usdrender.scene.mtlx_files import attach_materialx
         from usdrender.usd_diagnostics import captured
 
         with captured():
             select_variants(self.stage, variants or [])
+            attach_materialx(self.stage)  # a selected variant may reference .mtlx documents
         return self.stage
 
     def extract(self, timecode, **options) -> Scene:

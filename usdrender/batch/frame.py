@@ -49,6 +49,8 @@ class FrameRenderer:
         self.owns_session = session is None
         self.shared_log = session is not None  # a sweep's variants: warnings per variant
         self.session = session or RenderSession()
+        # textures decode into this render's working space
+        self.session.texture_files.use_colour(self.colour.texture_colour())
         try:
             self.session.precompile(self.pipeline)
             start = time.perf_counter()
@@ -68,6 +70,11 @@ class FrameRenderer:
         self.scene = None
         self.upload_ms = 0.0
         self.first_pass_at: float | None = None  # wall time of the first pass (start-up)
+        # a camera-less stage over a frame range: the bounds it is framed by (union over the
+        # range), found with the first frame rendered here, whichever it is
+        self.framing = None
+        self._framing_checked = not self.numbered
+        self.transparent_opaque: bool | None = None  # opaque_fallback, decided at the first frame
 
     @property
     def first_time(self) -> float | None:
@@ -102,14 +109,13 @@ class FrameRenderer:
         start = time.perf_counter()
         # what the scene depends on: a sweep's variants that change none of it reuse the scene
         key = (timecode.GetValue() if not timecode.IsDefault() else None, self.plan.camera,
-               self.req.headlight, self.plan.purposes, tuple(self.prepared.variants))
+               self.req.headlight, self.plan.purposes, tuple(self.prepared.variants),
+               self.req.material_purpose, self.session.texture_files.colour.key, self.req.frames)
         if self.session.scene is not None and self.session.scene_key == key:
             scene, uploaded = self.session.scene, []
             extract_ms = 0.0
         else:
-            scene = self.session.extract(timecode, camera=self.plan.camera,
-                                         force_headlight=self.req.headlight,
-                                         purposes=self.plan.purposes)
+            scene = self.extract(timecode)
             strict_check(self.req.strict)
             extract_ms = (time.perf_counter() - start) * 1000
             uploaded = None
@@ -126,9 +132,16 @@ class FrameRenderer:
         self.scene = scene
         graph = self.graph
         graph.camera = camera_data(scene, *self.size, self.plan.pixel_aspect, self.plan.conform)
+        if self.transparent_opaque is None:
+            from usdrender.passes.transparent import opaque_fallback
+
+            self.transparent_opaque = opaque_fallback(self.pipeline.passes, scene)
+        self.session.gpu_scene.transparent_opaque = self.transparent_opaque
         if self.first_pass_at is None:
             self.first_pass_at = time.time()
         timings = graph.execute()
+        nonfinite = self.session.gpu_scene.nonfinite.take()  # NaNs the HDR clamp replaced
+        graph.stats["nonfinite_pixels"] = graph.stats.get("nonfinite_pixels", 0) + nonfinite
         # $F of a single render is its time code, or frame 1 at the default time
         number = 1.0 if timecode.IsDefault() else timecode.GetValue()
         if self.plan.products:
@@ -138,8 +151,31 @@ class FrameRenderer:
             suffix = f".{frame_suffix(number, self.req.frame_padding)}" if self.numbered else ""
             files = self.writer.collect(graph, self.names(), scene.camera.path, suffix)
         record = {"time": scene.metadata["time"], "camera": camera_record(scene, graph.camera),
-                  "timings_ms": {"extract": extract_ms, "passes": timings}, "uploaded": uploaded}
+                  "timings_ms": {"extract": extract_ms, "passes": timings}, "uploaded": uploaded,
+                  "nonfinite_pixels": nonfinite}
         return RenderedFrame(number, files, record)
+
+    def extract(self, timecode):
+        """The scene at ``timecode``; a camera-less stage over a frame range is framed by the
+        union of its bounds over the whole range (workers render frames out of order, so the
+        framing comes from the range, not from the frames seen so far)."""
+        from usdrender.scene.camera import sequence_framing
+
+        def at(tc, framing=None):
+            return self.session.extract(tc, camera=self.plan.camera,
+                                        force_headlight=self.req.headlight,
+                                        purposes=self.plan.purposes,
+                                        material_purpose=self.req.material_purpose,
+                                        framing_bounds=framing)
+
+        scene = at(timecode, self.framing)
+        if not self._framing_checked:
+            self._framing_checked = True
+            self.framing = sequence_framing(scene, [self.timecode(t) for t in self.prepared.times],
+                                            at)
+            if self.framing is not None:
+                scene = at(timecode, self.framing)
+        return scene
 
     def summary(self, first: dict | None = None) -> dict:
         """What render.json says about the whole render: the first frame's scene and graph,

@@ -11,7 +11,9 @@ import numpy as np
 
 from usdrender.gpu.binder import BUFFER_BINDINGS, Program
 from usdrender.gpu.dome import DomeLighting
+from usdrender.gpu.finite import NonFiniteCounter
 from usdrender.gpu.light_textures import LightTextures
+from usdrender.gpu.material_graphs import GraphRegistry
 from usdrender.gpu.materials import MaterialTextures
 from usdrender.scene import DISTANT, Scene
 from usdrender.scene.camera import camera_position, projection_matrix, view_matrix
@@ -25,18 +27,23 @@ if TYPE_CHECKING:
 # in_primvar: the vertex colour, rgb and a from the material's primvar readers (PrimvarSource)
 VERTEX_LAYOUT = (("in_position", 3), ("in_normal", 3), ("in_uv", 2), ("in_primvar", 4))
 
+MATERIAL_GRAPH_OPACITY = 1  # Material.extra.w flag, shaders/common/opacity.glsl
 
-def pack_materials(scene: Scene) -> np.ndarray:
-    """(N, 24) float32 rows as shaders/common/scene.glsl's Material."""
+
+def pack_materials(scene: Scene, graph_ids: list[int] | None = None) -> np.ndarray:
+    """(N, 24) float32 rows as shaders/common/scene.glsl's Material; ``graph_ids``: each
+    material's MaterialX graph case (GraphRegistry), -1 for none."""
     rows = []
     exposure = scene.camera.exposure_scale  # the camera's exposure scales all emitted light
-    for m in scene.materials:
+    graph_ids = graph_ids or [-1] * len(scene.materials)
+    for m, graph in zip(scene.materials, graph_ids, strict=True):
+        flags = MATERIAL_GRAPH_OPACITY if m.graph is not None and "opacity" in m.graph.fields else 0
         rows.append([
             *m.diffuse_color, m.opacity,
             *(np.asarray(m.emissive_color) * exposure), m.ior,
             *m.specular_color, float(m.use_specular_workflow),
             m.metallic, m.roughness, m.clearcoat, m.clearcoat_roughness,
-            m.occlusion, m.opacity_threshold, 0.0, 0.0,
+            m.occlusion, m.opacity_threshold, float(graph + 1), float(flags),
             # small integers, exact in a float
             feed_bits(m.rgb_inputs, RGB_PRIMVAR_INPUTS), feed_bits(m.a_inputs, A_PRIMVAR_INPUTS),
             exposure, 0.0,
@@ -122,7 +129,8 @@ def shaping_peak(scene: Scene) -> np.ndarray:
     return peak * np.where(lights.texture >= 0, texture_peak[lights.texture], 1.0)
 
 
-OBJECT_DTYPE = np.dtype([("model", "f4", (16,)), ("normal", "f4", (16,)), ("info", "u4", (4,))])
+OBJECT_DTYPE = np.dtype([("model", "f4", (16,)), ("normal", "f4", (16,)), ("info", "u4", (4,)),
+                         ("primvar", "f4", (4,))])
 
 
 def pack_objects(scene: Scene):
@@ -145,7 +153,10 @@ def pack_objects(scene: Scene):
             block = np.zeros(n, dtype=OBJECT_DTYPE)
             block["model"] = model
             block["normal"] = normal.reshape(n, 16)
-            block["info"] = (group.material, int(mesh.double_sided), group.primvars, 0)
+            block["info"] = (group.material, int(mesh.double_sided), group.primvars,
+                             mesh.instance_primvar_mask)
+            if mesh.instance_primvars is not None:
+                block["primvar"] = mesh.instance_primvars
             objects.append(block)
             commands.append((group.count * 3, n, first_index + group.start * 3, base_vertex,
                              first_object))
@@ -202,6 +213,12 @@ class GpuScene:
         self.dome = DomeLighting(ctx, programs)
         # LTC tables, IES profiles and RectLight textures, bound by LightTextures.bind
         self.light_textures = LightTextures(ctx)
+        # MaterialX graphs: the passes drawing materials compile them into their programs
+        self.graphs = GraphRegistry()
+        # pipelines without a transparent pass draw transparent materials opaque (set per
+        # render: usdrender.passes.transparent.opaque_fallback)
+        self.transparent_opaque = False
+        self.nonfinite = NonFiniteCounter(ctx)  # NaNs the shading passes turned into 0
         self.update(scene)
 
     def _contents(self, scene: Scene) -> dict[str, bytes]:
@@ -217,7 +234,7 @@ class GpuScene:
             "object_ids": np.arange(len(objects), dtype=np.uint32).tobytes(),
             "commands": commands.tobytes(),
             "objects": objects.tobytes(),
-            "materials": pack_materials(scene).tobytes(),
+            "materials": pack_materials(scene, self.graphs.graph_ids(scene)).tobytes(),
             "lights": lights,
             "light_details": light_details,
         }
@@ -238,7 +255,7 @@ class GpuScene:
                 buffer.write(data)
             self._bytes[name] = data
             changed.append(name)
-        if "materials" in changed:
+        if "materials" in changed or self.textures.stale():
             self.textures.prepare(scene)
         self.light_textures.prepare(scene)  # re-uploads only the files that changed
         if self.dome.update(scene):
@@ -249,11 +266,18 @@ class GpuScene:
         self.upload_bytes = sum(len(b) for b in self._bytes.values())
         return changed
 
+    @property
+    def shader_includes(self) -> dict[str, str]:
+        """Generated includes for programs that draw materials (the MaterialX graphs' code)."""
+        return self.graphs.includes()
+
     def bind_storage(self) -> None:
-        """The scene's storage blocks (shaders/common/scene.glsl) at their BUFFER_BINDINGS."""
+        """The scene's storage blocks (shaders/common/scene.glsl) and the NaN counter
+        (common/hdr_output.glsl) at their BUFFER_BINDINGS."""
         for block, buffer in (("Objects", self.objects), ("Materials", self.materials),
                               ("Lights", self.lights), ("LightDetails", self.light_details)):
             buffer.bind_to_storage_buffer(BUFFER_BINDINGS[block])
+        self.nonfinite.bind()
 
     def vertex_array(self, program: Program) -> moderngl.VertexArray:
         # attributes a program does not use become padding in the format
@@ -291,3 +315,4 @@ class GpuScene:
         self.textures.release()
         self.dome.release()
         self.light_textures.release()
+        self.nonfinite.release()

@@ -52,13 +52,16 @@ def _lines(path: Path) -> list[str]:
 
 class ShaderSource:
     """One expanded GLSL stage and the file table its #line directives refer to. ``root``
-    resolves the entry file (a user's shader); includes come from it, then from shaders/."""
+    resolves the entry file (a user's shader); includes come from it, then from shaders/.
+    ``includes``: generated text replacing included files by name (the scene's MaterialX
+    graphs in place of common/material_graphs.glsl)."""
 
     def __init__(self, name: str, defines: dict[str, object] | None = None,
-                 root: Path | None = None):
+                 root: Path | None = None, includes: dict[str, str] | None = None):
         self.files: list[str] = []
         self._seen: set[str] = set()
         self.root = root
+        self._includes = includes or {}
         body = self._expand(name, entry=True)
         version, _, rest = body.partition("\n")
         define_lines = "".join(f"#define {k} {v}\n" for k, v in (defines or {}).items())
@@ -78,7 +81,8 @@ class ShaderSource:
     def _expand(self, name: str, entry: bool = False) -> str:
         path, shown = self._path(name, entry)
         try:
-            lines = _lines(path)
+            lines = (self._includes[name].splitlines() if name in self._includes
+                     else _lines(path))
         except OSError as exc:
             raise ShaderError(f"shader {self.shown(shown)}: {exc.strerror}") from None
         except UnicodeDecodeError:
@@ -151,9 +155,12 @@ class ProgramCache:
         self.compiled = 0
 
     def program(self, vertex: str, fragment: str | None = None,
-                defines: dict[str, object] | None = None, root: Path | None = None) -> Program:
-        vs = ShaderSource(vertex, defines, root)
-        fs = ShaderSource(fragment, defines, root) if fragment else None
+                defines: dict[str, object] | None = None, root: Path | None = None,
+                includes: dict[str, str] | None = None) -> Program:
+        """``includes``: generated files (ShaderSource); the key is the expanded text, so
+        programs built with other generated text are other programs."""
+        vs = ShaderSource(vertex, defines, root, includes)
+        fs = ShaderSource(fragment, defines, root, includes) if fragment else None
         key = ("program", vs.text, fs.text if fs else "")
         if key not in self._programs:
             label = fragment or vertex

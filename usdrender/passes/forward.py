@@ -35,7 +35,9 @@ class ForwardPass(RenderPass):
 
     def setup(self, io) -> None:
         self.program = io.program("geometry.vert", "forward.frag",
-                                  shading_defines(self.params.shading_model))
+                                  shading_defines(self.params.shading_model),
+                                  includes=io.scene.shader_includes)
+        self.graph_cases = io.scene.graphs.count  # the MaterialX graphs compiled in
         self.vao = io.scene_vao(self.program)
         self.fbo = io.framebuffer([io.output("out")], io.output("depth"))
         self.background = None
@@ -54,6 +56,8 @@ class ForwardPass(RenderPass):
         ctx.enable_only(ctx.DEPTH_TEST)
         ctx.depth_func = DEPTH_FUNC
         apply_shading_uniforms(self.program, self.params, io)
+        self.program.set("u_transparent_opaque", io.scene.transparent_opaque)
+        io.scene.graphs.check(self.graph_cases)
         io.draw_scene(self.program, self.vao)
         ctx.disable(ctx.DEPTH_TEST)
 

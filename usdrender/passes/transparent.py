@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from usdrender import log
 from usdrender.gpu.conventions import DEPTH_FUNC
 from usdrender.passes.base import (
     AovSpec,
@@ -22,8 +23,21 @@ from usdrender.passes.lighting import HDR, ShadingParams, apply_shading_uniforms
 def is_transparent(material) -> bool:
     """Python twin of is_transparent() in shaders/common/opacity.glsl."""
     return material.opacity_threshold <= 0.0 and (material.opacity < 1.0 or
-                                                  "opacity" in material.textures or
-                                                  "opacity" in material.a_inputs)
+                                                  material.per_pixel("opacity"))
+
+
+def opaque_fallback(passes, scene) -> bool:
+    """Whether a pipeline of ``passes`` (PassSpecs or RenderPasses) must draw transparent
+    materials opaque: it has no transparent pass, which would be the only one to draw them.
+    Warns once with how many prims that concerns and the first."""
+    if any(p.type_name == TransparentPass.type_name for p in passes):
+        return False
+    prims = [m.path for m in scene.meshes
+             if any(is_transparent(scene.materials[g.material]) for g in m.groups)]
+    if prims:
+        log.warn(f"{len(prims)} prim(s) with transparent materials drawn opaque: the pipeline has no "
+                 f"transparent pass (first: {prims[0]})")
+    return True
 
 
 def transparent_commands(scene, owners: list[tuple[int, int]]) -> list[int]:
@@ -64,7 +78,9 @@ class TransparentPass(RenderPass):
 
     def setup(self, io) -> None:
         self.program = io.program("geometry.vert", "transparent.frag",
-                                  shading_defines(self.params.shading_model))
+                                  shading_defines(self.params.shading_model),
+                                  includes=io.scene.shader_includes)
+        self.graph_cases = io.scene.graphs.count  # the MaterialX graphs compiled in
         self.vao = io.scene_vao(self.program)
         self.source_fbo = io.framebuffer([io.input("source")])
         self.fbo = io.framebuffer([io.output("out")], io.input("depth"))
@@ -90,6 +106,7 @@ class TransparentPass(RenderPass):
         self.fbo.depth_mask = False
         ctx.blend_func = ctx.ONE, ctx.ONE_MINUS_SRC_ALPHA
         apply_shading_uniforms(self.program, self.params, io)
+        io.scene.graphs.check(self.graph_cases)
         io.draw_scene(self.program, self.vao, commands=self.order)
         self.fbo.depth_mask = True
         ctx.enable_only(ctx.NOTHING)

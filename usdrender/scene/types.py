@@ -61,6 +61,10 @@ class Mesh:
     instances: np.ndarray  # (N, 4, 4) float64 object-to-world, USD row-vector convention
     groups: tuple[Group, ...]
     double_sided: bool = False
+    # per instance: the vertex primvar's rgb / a replaced where instance_primvar_mask has
+    # PRIMVAR_RGB / PRIMVAR_A (points' per-point colours, primvars inherited from instance roots)
+    instance_primvars: np.ndarray | None = None  # (N, 4) float32
+    instance_primvar_mask: int = 0
 
     @property
     def triangle_count(self) -> int:
@@ -71,6 +75,19 @@ class Mesh:
     def world(self) -> np.ndarray:
         """The first instance's transform (the only one for an uninstanced mesh)."""
         return self.instances[0]
+
+
+@dataclass(frozen=True)
+class MaterialGraph:
+    """A MaterialX pattern graph as GLSL (usdrender.scene.mtlx_graph): statements assigning
+    the Surface fields it drives per pixel, reading ``u_graph_param`` (``params``) and the
+    images in u_tex[0..] (``images``, TextureRefs); materials of one graph shape share ``code``."""
+
+    code: str
+    params: tuple[float, ...]
+    images: tuple = ()
+    image_colour: tuple[bool, ...] = ()  # per image: a colour (its colour space applies)
+    fields: tuple[str, ...] = ()  # UsdPreviewSurface input names driven per pixel
 
 
 @dataclass
@@ -98,6 +115,15 @@ class Material:
     primvars: PrimvarSource = field(default_factory=PrimvarSource)
     rgb_inputs: tuple[str, ...] = ()
     a_inputs: tuple[str, ...] = ()
+    # binding rule (usdrender.scene.materials.binding_rule) -> prims it bound this material to
+    bindings: dict = field(default_factory=dict)
+    graph: MaterialGraph | None = None  # MaterialX inputs evaluated per pixel
+
+    def per_pixel(self, name: str) -> bool:
+        """Whether UsdPreviewSurface input ``name`` varies per pixel (a texture, a primvar
+        reader or a MaterialX graph drives it)."""
+        return name in self.textures or name in self.rgb_inputs or name in self.a_inputs or (
+            self.graph is not None and name in self.graph.fields)
 
     @property
     def is_fallback(self) -> bool:
