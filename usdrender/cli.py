@@ -9,7 +9,7 @@ from typing import Annotated
 import typer
 
 from usdrender import __version__, log
-from usdrender.errors import EXIT_INTERNAL, UsdRenderError
+from usdrender.errors import EXIT_INTERNAL, InputError, UnusableInputError, UsdRenderError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Deferred-shading renderer for USD stages: YAML pipelines in, EXR AOVs "
@@ -54,6 +54,33 @@ def _run(fn, *args, **kwargs):
         raise typer.Exit(EXIT_INTERNAL) from None
 
 
+def _check_yaml(pipeline: str | None = None, overrides: list[str] | None = None,
+                thresholds: str | None = None) -> None:
+    """The YAML a command reads, checked (size, encoding, nesting, aliases, duplicate keys)
+    before USD, OpenGL, OCIO or OIIO are imported; the full validation comes later."""
+    from pathlib import Path
+
+    from usdrender.builtin import resolve_pipeline_path
+    from usdrender.yaml_safe import parse_value, read_yaml
+
+    if thresholds is None:
+        read_yaml(resolve_pipeline_path(pipeline), "pipeline")
+    else:
+        read_yaml(Path(thresholds), "thresholds file")
+    for text in overrides or []:
+        parse_value(text.partition("=")[2], f"--set {text}")
+
+
+def _check_thresholds(path: str | None) -> None:
+    """A thresholds file that cannot be used is compare's exit 4, not 2 (images differ)."""
+    if path is None:
+        return
+    try:
+        _check_yaml(thresholds=path)
+    except InputError as exc:
+        raise UnusableInputError(str(exc)) from None
+
+
 @app.command()
 def render(
     stage: Annotated[str, typer.Argument(help="USD stage (.usda, .usdc, .usd).")],
@@ -92,10 +119,12 @@ def render(
         "--compare-config", help="Thresholds YAML for --compare-to.")] = None,
 ) -> None:
     """Render STAGE through a pipeline into OUTDIR."""
+    _state["debug"] = _state["debug"] or debug
+    _run(_check_yaml, pipeline, set_)
+    _run(_check_thresholds, compare_config)
     from usdrender.render import RenderRequest
     from usdrender.render import render as do_render
 
-    _state["debug"] = _state["debug"] or debug
     thresholds = None
     if compare_to is not None:  # bad thresholds or a missing reference fail before rendering
         from usdrender.compare.run import check_reference
@@ -181,9 +210,10 @@ def compare_cmd(
     debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks for errors.")] = False,
 ) -> None:
     """Compare AOVs: exit 0 pass, 1 warnings, 2 failure, 3 missing/mismatched, 4 unreadable."""
+    _state["debug"] = _state["debug"] or debug
+    _run(_check_thresholds, config)
     from usdrender.compare.run import run_compare
 
-    _state["debug"] = _state["debug"] or debug
     raise typer.Exit(_run(run_compare, ref, test, config, report, junit, as_json, warn_as_error,
                           ignore_extra))
 

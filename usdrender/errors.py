@@ -1,8 +1,10 @@
-"""Error types and the exit codes they map to (idiff-style: 0 ok, 1 internal, 2 bad input)."""
+"""Error types and the exit codes they map to (idiff-style: 0 ok, 1 internal, 2 bad input;
+`compare` keeps 2 for images that differ and uses 4 for input it cannot use)."""
 
 EXIT_OK = 0
 EXIT_INTERNAL = 1
 EXIT_BAD_INPUT = 2
+EXIT_UNUSABLE = 4  # compare: an unreadable image or thresholds file, a usage error
 
 
 class UsdRenderError(Exception):
@@ -21,3 +23,9 @@ class GLUnavailableError(UsdRenderError):
     """No usable OpenGL 4.3 context could be made."""
 
     exit_code = EXIT_BAD_INPUT
+
+
+class UnusableInputError(UsdRenderError):
+    """compare's input cannot be used at all (exit 4: 2 means the images differ)."""
+
+    exit_code = EXIT_UNUSABLE

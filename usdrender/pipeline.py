@@ -4,15 +4,16 @@ from __future__ import annotations
 
 import hashlib
 import json
-from pathlib import Path
 from typing import Any
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from usdrender.builtin import resolve_pipeline_path
 from usdrender.errors import InputError
 from usdrender.output.colour import ColourSettings
 from usdrender.passes import REGISTRY, RenderPass
+from usdrender.yaml_safe import parse_value, read_yaml
 
 MAX_SIDE = 16384  # GL_MAX_TEXTURE_SIZE on llvmpipe and common GPUs
 
@@ -147,48 +148,12 @@ def _pydantic_message(err: dict) -> str:
 
 # ---- loading ------------------------------------------------------------------------------------
 
-def resolve_pipeline_path(name: str | None) -> Path:
-    """A file path, or the name of a built-in pipeline (default, forward)."""
-    from usdrender.gpu.shaders import shader_dir
-
-    builtin = shader_dir().parent / "pipelines"
-    if name is None:
-        return builtin / "default.yaml"
-    path = Path(name)
-    if path.exists():
-        return path
-    candidate = builtin / (name if name.endswith((".yaml", ".yml")) else f"{name}.yaml")
-    if candidate.exists() and path.parent == Path("."):
-        return candidate
-    raise InputError(f"{name}: no such pipeline file (built-in pipelines: "
-                     f"{', '.join(sorted(p.stem for p in builtin.glob('*.yaml')))})")
-
-
 def _parse_override(text: str) -> tuple[list[str], Any]:
     key, sep, value = text.partition("=")
     if not sep or not key.strip():
         raise InputError(f"--set {text}: expected KEY=VALUE such as lighting.shading_model=blinn_phong")
-    try:
-        parsed = yaml.safe_load(value) if value.strip() else ""
-    except yaml.YAMLError:
-        parsed = value
+    parsed = parse_value(value, f"--set {text}") if value.strip() else ""
     return key.strip().split("."), parsed
-
-
-def read_yaml(path: Path, what: str) -> tuple[Any, yaml.Node | None]:
-    """The document and its node tree (for line numbers); errors name the file and line."""
-    source = str(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise InputError(f"{source}: cannot read {what} ({exc.strerror})") from None
-    try:
-        return yaml.safe_load(text), yaml.compose(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = f":{mark.line + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise InputError(f"{source}{line}: invalid YAML ({problem})") from None
 
 
 def load_pipeline(name: str | None, overrides: list[str] = (), resolution: str | None = None) -> Pipeline:

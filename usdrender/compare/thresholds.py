@@ -13,20 +13,19 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from usdrender.errors import InputError, UsdRenderError
-from usdrender.pipeline import _line_map, _pydantic_message, _Where, read_yaml
+from usdrender.errors import EXIT_UNUSABLE, InputError, UnusableInputError
+from usdrender.pipeline import _line_map, _pydantic_message, _Where
+from usdrender.yaml_safe import read_yaml
 
-EXIT_UNREADABLE = 4
+EXIT_UNREADABLE = EXIT_UNUSABLE
 
 # What an image is decides how it is compared: display-referred images perceptually with LDR
 # FLIP, scene-linear colour with HDR FLIP, everything else (depth, normals, ids) numerically.
 Kind = Literal["display", "colour", "data"]
 
 
-class ConfigError(UsdRenderError):
+class ConfigError(UnusableInputError):
     """The thresholds file cannot be used: treated like unreadable input (exit 4)."""
-
-    exit_code = EXIT_UNREADABLE
 
 
 class Thresholds(BaseModel):
