@@ -37,14 +37,20 @@ def main_options(
 
 def _run(fn, *args, **kwargs):
     """Call fn; map errors to one line on stderr and the documented exit code."""
+    from usdrender.signals import Interrupted
+
     try:
         return fn(*args, **kwargs)
+    except Interrupted as exc:  # one line: what was complete
+        log.console.print(f"[yellow]interrupted:[/yellow] {exc}", soft_wrap=True, markup=True)
+        raise typer.Exit(exc.exit_code) from None
     except UsdRenderError as exc:
         if _state["debug"]:
             traceback.print_exc()
         log.console.print(f"[red]error:[/red] {exc}", soft_wrap=True, markup=True)
         raise typer.Exit(exc.exit_code) from None
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # outside a render (see usdrender.signals)
+        log.console.print("[yellow]interrupted:[/yellow] SIGINT", markup=True)
         raise typer.Exit(130) from None
     except Exception as exc:  # an internal error: still one line unless --debug
         if _state["debug"]:
@@ -117,6 +123,10 @@ def render(
                              "as usdrender compare).")] = None,
     compare_config: Annotated[str | None, typer.Option(
         "--compare-config", help="Thresholds YAML for --compare-to.")] = None,
+    allow_absolute_products: Annotated[bool, typer.Option(
+        "--allow-absolute-products", help="Let RenderProducts with absolute productNames write "
+                                          "there (render.json lists them); names that lead out "
+                                          "of OUTDIR are refused either way.")] = False,
 ) -> None:
     """Render STAGE through a pipeline into OUTDIR."""
     _state["debug"] = _state["debug"] or debug
@@ -136,8 +146,12 @@ def render(
                         headlight=headlight, overrides=list(set_ or []), display=display, view=view,
                         purposes=("default", *wanted) if wanted is not None else None,
                         load_payloads=payloads, variants=list(variant or []), strict=strict,
-                        settings=settings, conform=conform)
-    manifest = _run(do_render, req)
+                        settings=settings, conform=conform,
+                        allow_absolute_products=allow_absolute_products)
+    from usdrender.signals import stop_on_signals
+
+    with stop_on_signals():
+        manifest = _run(do_render, req)
     passes = ", ".join(f"{k} {v:.1f} ms" for k, v in manifest["timings_ms"]["passes"].items())
     count = len(manifest.get("frames", [None]))
     log.info(f"wrote {len(manifest['files'])} files to {outdir} "

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 from usdrender.errors import InputError
 
@@ -41,3 +42,14 @@ def frame_suffix(frame: float, padding: int) -> str:
     if abs(frac) > 1e-9:
         text += "." + f"{frac:.3f}"[2:]
     return text
+
+
+def expand_frame_tokens(name: str, frame: float, padding: int, numbered: bool) -> str:
+    """husk-style $F / $F4 and #### in product names; in a frame range (``numbered``) a name
+    without a token gets the frame number before its extension."""
+    out, n = re.subn(r"\$F(\d?)", lambda m: frame_suffix(frame, int(m.group(1) or 1)), name)
+    out, k = re.subn(r"#+", lambda m: frame_suffix(frame, len(m.group(0))), out)
+    path = Path(name)
+    if n or k or not numbered or not path.name or path.name == "..":
+        return out  # (a name that is not a file's is refused by usdrender.output.paths)
+    return str(path.with_name(f"{path.stem}.{frame_suffix(frame, padding)}{path.suffix}"))

@@ -5,19 +5,19 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from usdrender import __version__, log
+from usdrender import __version__, log, signals
 from usdrender.errors import InputError
-from usdrender.frames import frame_suffix, parse_frames
+from usdrender.frames import expand_frame_tokens, frame_suffix, parse_frames
 from usdrender.output.colour import ColourManager
-from usdrender.output.files import Staging, check_output_dir
+from usdrender.output.files import Staging, check_output_dir, remove_stale_partials
 from usdrender.output.images import write_exr, write_png
+from usdrender.output.paths import plan_outputs, render_outputs
 from usdrender.output.supersample import resolve
 from usdrender.pipeline import Pipeline, load_pipeline
 
@@ -46,6 +46,7 @@ class RenderRequest:
     conform: str | None = None  # UsdRender aspectRatioConformPolicy; None: settings, else expand
     variants: list[str] = field(default_factory=list)  # "/Prim:set=value"
     strict: bool = False
+    allow_absolute_products: bool = False  # RenderProducts may name files outside outdir
 
 
 def _ndc_matrix() -> np.ndarray:
@@ -158,17 +159,6 @@ class _Writer:
         return written
 
 
-def expand_frame_tokens(name: str, frame: float, padding: int, numbered: bool) -> str:
-    """husk-style $F / $F4 and #### in product names; in a frame range (``numbered``) a name
-    without a token gets the frame number before its extension."""
-    out, n = re.subn(r"\$F(\d?)", lambda m: frame_suffix(frame, int(m.group(1) or 1)), name)
-    out, k = re.subn(r"#+", lambda m: frame_suffix(frame, len(m.group(0))), out)
-    if n or k or not numbered:
-        return out
-    path = Path(name)
-    return str(path.with_name(f"{path.stem}.{frame_suffix(frame, padding)}{path.suffix}"))
-
-
 @dataclass
 class _Plan:
     """What the stage's RenderSettings and the request decide together (flags win)."""
@@ -242,6 +232,10 @@ def render(req: RenderRequest) -> dict:
     t_open = time.perf_counter()
     timecodes = [Usd.TimeCode(t) for t in times] if times else [resolve_time(stage, req.time)]
     plan = _plan(req, pipeline, stage, timecodes[0])
+    outputs = plan_outputs(outdir, render_outputs(
+        plan.products, pipeline.spec.aovs, [1.0 if t.IsDefault() else t.GetValue() for t in timecodes],
+        req.frame_padding, bool(times)), req.allow_absolute_products)
+    remove_stale_partials(outputs.folders())
     texture_files = TextureFiles()  # shared by all frames: each texture file is read once
 
     def extract(timecode):
@@ -277,9 +271,10 @@ def render(req: RenderRequest) -> dict:
         names = list(dict.fromkeys(pipeline.spec.aovs + [
             n for n in ("beauty", "display") if graph.aov_owner(n) is not None]))
         records = []
-        with Staging(outdir) as staging:
+        with Staging(outdir, outputs.files) as staging:
             writer = _Writer(staging, pipeline, colour, renderer_string(ctx), req.stage, ssaa)
             for i, timecode in enumerate(timecodes):
+                signals.progress(i, len(timecodes))
                 uploaded = list(GpuScene.NAMES) if i == 0 else []
                 extract_ms = (t_extract - t_open) * 1000
                 if i > 0:
@@ -301,9 +296,11 @@ def render(req: RenderRequest) -> dict:
                                 "camera": _camera_record(scene, frame.camera),
                                 "timings_ms": {"extract": extract_ms, "passes": timings},
                                 "uploaded": uploaded})
+            signals.progress(len(timecodes), len(timecodes))
             manifest = _manifest(req, pipeline, scene, colour, renderer_string(ctx), records,
                                  frame.stats, (t_open - t0) * 1000, (t_upload - t_extract) * 1000,
                                  plan.width, plan.height)
+            manifest.update(outputs.manifest())
             if plan.settings:
                 manifest["render_settings"] = {"path": plan.settings.path, "conform": plan.conform,
                                                "pixel_aspect": plan.pixel_aspect,

@@ -1,13 +1,25 @@
 """Atomic output: every file is written under a temporary name in the output folder and all of
-them are renamed into place only when the whole render has succeeded."""
+them are renamed into place only when the whole render has succeeded.
+
+Temporary names are ``.NAME.partial-PID@HOST.EXT`` (the extension last: OpenImageIO picks the
+format from it). The host is there because render nodes often share one output folder: a
+partial file is stale only when its process is gone, and that can be known only on its host."""
 
 from __future__ import annotations
 
 import os
+import re
+import socket
 import tempfile
 from pathlib import Path
 
+from usdrender import log, signals
 from usdrender.errors import InputError
+
+# the host's first label, in characters that cannot be confused with the name around it
+HOST = re.sub(r"[^A-Za-z0-9-]", "-", socket.gethostname().split(".")[0]) or "localhost"
+_PARTIAL = re.compile(r"^\.(?P<name>.+)\.partial-(?P<pid>\d+)(?:@(?P<host>[A-Za-z0-9-]+))?"
+                      r"(?P<rest>\..*)?$")
 
 
 def check_output_dir(path: Path) -> Path:
@@ -30,31 +42,101 @@ def check_output_dir(path: Path) -> Path:
     return path
 
 
+def partial_name(final: Path, pid: int | None = None, tag: str = "") -> Path:
+    """Where ``final`` is written until it is complete (``tag`` for the previous version kept
+    while a commit runs)."""
+    pid = os.getpid() if pid is None else pid
+    return final.with_name(f".{final.stem}.partial-{pid}@{HOST}{tag}{final.suffix}")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process: alive
+        return True
+    return True
+
+
+def remove_stale_partials(folders) -> list[Path]:
+    """Remove partial files in ``folders`` left by processes of this host that no longer run
+    (a ``kill -9``, a power cut), and name them in a warning. Other hosts' are left alone."""
+    removed = []
+    for folder in dict.fromkeys(Path(f) for f in folders):
+        try:
+            entries = list(os.scandir(folder))
+        except OSError:
+            continue
+        for entry in entries:
+            m = _PARTIAL.match(entry.name)
+            if not m or (m["host"] or HOST) != HOST or int(m["pid"]) == os.getpid() or \
+                    _alive(int(m["pid"])) or not entry.is_file(follow_symlinks=False):
+                continue
+            try:
+                os.unlink(entry.path)
+            except OSError:
+                continue
+            removed.append(Path(entry.path))
+    if removed:
+        shown = ", ".join(str(p) for p in removed[:5]) + (f" and {len(removed) - 5} more"
+                                                         if len(removed) > 5 else "")
+        log.warn(f"removed {len(removed)} partial file(s) left by renders that were killed: {shown}")
+    return removed
+
+
 class Staging:
     """Collects temporary files and renames them all on commit (or removes them on abort)."""
 
-    def __init__(self, folder: Path):
+    def __init__(self, folder: Path, finals: dict[str, Path] | None = None):
+        """``finals``: resolved final paths by name (usdrender.output.paths.OutputPlan.files)."""
         self.folder = folder
+        self.finals = finals or {}
         self._pending: list[tuple[Path, Path]] = []
 
     def temp_path(self, name: str) -> Path:
-        final = self.folder / name
+        signals.check()  # a signal stops the render here: after one write, before the next
+        final = self.finals.get(name) or self.folder / name
         try:
             final.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise InputError(f"{final.parent}: cannot create output folder ({exc.strerror})") from None
-        # keep the extension last: OpenImageIO picks the format from it
-        temp = final.with_name(f".{final.stem}.partial-{os.getpid()}{final.suffix}")
+        temp = partial_name(final)
         self._pending.append((temp, final))
         return temp
 
     def commit(self) -> list[Path]:
-        done = []
-        for temp, final in self._pending:
-            os.replace(temp, final)
-            done.append(final)
+        """Move every file into place, or none: a final name that cannot take its file (a
+        folder there, a file another user owns in a sticky folder) puts back what was moved."""
+        finals = [final for _, final in self._pending]
+        clash = next((f for f in finals if f.is_dir() or finals.count(f) > 1), None)
+        if clash is not None:
+            self.abort()
+            what = "is a folder" if clash.is_dir() else "is the name of two outputs"
+            raise InputError(f"{clash}: {what}; nothing was written")
+        moved: list[Path] = []
+        kept: list[tuple[Path, Path]] = []  # (previous version, its final name)
+        with signals.deferred():
+            try:
+                for temp, final in self._pending:
+                    if os.path.lexists(final):
+                        previous = partial_name(final, tag=".previous")
+                        os.replace(final, previous)
+                        kept.append((previous, final))
+                    os.replace(temp, final)
+                    moved.append(final)
+            except OSError as exc:
+                for final in moved:
+                    final.unlink(missing_ok=True)
+                for previous, final in kept:
+                    os.replace(previous, final)
+                self.abort()
+                raise InputError(f"{exc.filename}: cannot move the output into place "
+                                 f"({exc.strerror}); nothing was written") from None
+            for previous, _ in kept:
+                previous.unlink(missing_ok=True)
         self._pending.clear()
-        return done
+        return moved
 
     def abort(self) -> None:
         for temp, _ in self._pending:
