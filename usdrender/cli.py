@@ -7,6 +7,7 @@ import traceback
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 
 from usdrender import __version__, log
 from usdrender.errors import EXIT_INTERNAL, InputError, UnusableInputError, UsdRenderError
@@ -18,6 +19,11 @@ bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks (JSON results).")
 app.add_typer(bench_app, name="bench")
 
 _state = {"debug": False}
+PURPOSES = ("default", "render", "proxy", "guide")  # UsdGeom's; `default` is always drawn
+
+
+def _fail(message: str) -> None:
+    raise InputError(message)
 
 
 def _version(value: bool) -> None:
@@ -42,12 +48,13 @@ def _run(fn, *args, **kwargs):
     try:
         return fn(*args, **kwargs)
     except Interrupted as exc:  # one line: what was complete
-        log.console.print(f"[yellow]interrupted:[/yellow] {exc}", soft_wrap=True, markup=True)
+        log.console.print(f"[yellow]interrupted:[/yellow] {escape(str(exc))}", soft_wrap=True,
+                          markup=True)
         raise typer.Exit(exc.exit_code) from None
     except UsdRenderError as exc:
         if _state["debug"]:
             traceback.print_exc()
-        log.console.print(f"[red]error:[/red] {exc}", soft_wrap=True, markup=True)
+        log.console.print(f"[red]error:[/red] {escape(str(exc))}", soft_wrap=True, markup=True)
         raise typer.Exit(exc.exit_code) from None
     except KeyboardInterrupt:  # outside a render (see usdrender.signals)
         log.console.print("[yellow]interrupted:[/yellow] SIGINT", markup=True)
@@ -55,7 +62,7 @@ def _run(fn, *args, **kwargs):
     except Exception as exc:  # an internal error: still one line unless --debug
         if _state["debug"]:
             traceback.print_exc()
-        log.console.print(f"[red]internal error:[/red] {type(exc).__name__}: {exc} "
+        log.console.print(f"[red]internal error:[/red] {type(exc).__name__}: {escape(str(exc))} "
                           "(run with --debug for the traceback)", soft_wrap=True)
         raise typer.Exit(EXIT_INTERNAL) from None
 
@@ -141,6 +148,10 @@ def render(
 
         thresholds = _run(check_reference, compare_to, compare_config)
     wanted = tuple(p.strip() for p in purposes.split(",") if p.strip()) if purposes else None
+    unknown = sorted(set(wanted or ()) - set(PURPOSES))
+    if unknown:
+        _run(_fail, f"--purposes {purposes}: {', '.join(unknown)} is not a UsdGeom purpose "
+                    f"({', '.join(PURPOSES)})")
     req = RenderRequest(stage=stage, pipeline=pipeline, outdir=outdir, camera=camera,
                         resolution=res, time=time, frames=frames, frame_padding=frame_padding,
                         headlight=headlight, overrides=list(set_ or []), display=display, view=view,

@@ -4,6 +4,7 @@ turn the ones about bad input into an error."""
 from __future__ import annotations
 
 from rich.console import Console
+from rich.markup import escape
 
 console = Console(stderr=True, highlight=False)
 _warnings: list[tuple[str, bool]] = []
@@ -24,7 +25,7 @@ def warn(message: str, bad_input: bool = False) -> None:
     if _once and (message, bad_input) in _warnings:
         return
     _warnings.append((message, bad_input))
-    console.print(f"[yellow]warning:[/yellow] {message}", soft_wrap=True, markup=True,
+    console.print(f"[yellow]warning:[/yellow] {escape(message)}", soft_wrap=True, markup=True,
                   highlight=False)
 
 

@@ -31,7 +31,7 @@ class ConfigError(UnusableInputError):
 class Thresholds(BaseModel):
     """Every key is optional in the file; unset keys keep the defaults of the image's kind."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
     # per pixel: a pixel's error is its largest channel error
     fail: float = Field(0.02, ge=0)          # a pixel with error > fail is a failing pixel

@@ -19,7 +19,7 @@ REGISTRY: dict[str, type[RenderPass]] = {}
 class PassParams(BaseModel):
     """Base for a pass's YAML parameters: unknown keys are errors."""
 
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
 
 
 @dataclass(frozen=True)

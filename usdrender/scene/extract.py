@@ -20,6 +20,7 @@ from usdrender.scene.materials import MaterialTable
 from usdrender.scene.meshes import MeshArrays, extract_meshes
 from usdrender.scene.texture_files import TextureFiles
 from usdrender.scene.types import PRIMVAR_A, PRIMVAR_RGB, Group, LightSet, Mesh, PrimvarSource, Scene
+from usdrender.scene.validate import check_camera, finite_instances
 
 DEFAULT_PURPOSES = ("default", "render")
 IDENTITY = np.eye(4)
@@ -254,9 +255,9 @@ class _Walker:
                 arrays = extract_implicit(prim, self.time)
                 if arrays is not None:
                     arrays.colors[:] = primvar_color(prim, self.time, sources[key])
-            if arrays is not None:
-                self.make_mesh(key, prim, index, arrays, np.concatenate(instances), subsets[key],
-                               sources[key])
+            instances = finite_instances(key[0], np.concatenate(instances))
+            if arrays is not None and instances is not None:
+                self.make_mesh(key, prim, index, arrays, instances, subsets[key], sources[key])
 
     def subset_materials(self, prim: Usd.Prim) -> list[tuple[UsdGeom.Subset, int | None]]:
         """GeomSubsets of family materialBind and their bound materials (None: the mesh's)."""
@@ -347,6 +348,7 @@ def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = Non
         cam = extract_camera(walker.cameras[0], time, walker.xforms)
     else:
         cam = framing_camera(*bounds, up_axis)
+    check_camera(cam)
     lights = list(drop_invalid(LightSet.from_lights(walker.lights)))
     lit = bool(lights) or any(c > 0.0 for c in walker.dome)
     if not lit and not force_headlight:

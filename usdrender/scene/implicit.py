@@ -12,6 +12,7 @@ from pxr import Usd, UsdGeom
 
 from usdrender.scene.meshes import MeshArrays, primvar_values
 from usdrender.scene.types import PrimvarSource
+from usdrender.scene.validate import positive_size
 
 SEGMENTS = 96
 RINGS = 48  # per half circle of latitude
@@ -147,19 +148,28 @@ def extract_implicit(prim: Usd.Prim, time: Usd.TimeCode) -> MeshArrays | None:
     def get(schema, name):
         return float(getattr(schema, f"Get{name}Attr")().Get(time))
 
+    def sizes(schema, *names):
+        """The dimensions, or None (warned) when one is not a positive finite number."""
+        values = [get(schema, name) for name in names]
+        ok = all([positive_size(str(prim.GetPath()), name[0].lower() + name[1:], v, name == "Height")
+                  for name, v in zip(names, values, strict=True)])
+        return values if ok else None
+
     if prim.IsA(UsdGeom.Sphere):
-        return sphere(get(UsdGeom.Sphere(prim), "Radius"))
+        dims = sizes(UsdGeom.Sphere(prim), "Radius")
+        return sphere(*dims) if dims else None
     if prim.IsA(UsdGeom.Cube):
-        return cube(get(UsdGeom.Cube(prim), "Size"))
+        dims = sizes(UsdGeom.Cube(prim), "Size")
+        return cube(*dims) if dims else None
     for kind, build in ((UsdGeom.Cylinder, cylinder), (UsdGeom.Cone, cone), (UsdGeom.Capsule, capsule)):
         if prim.IsA(kind):
             schema = kind(prim)
-            arrays = build(get(schema, "Radius"), get(schema, "Height"))
-            return _to_axis(arrays, schema.GetAxisAttr().Get(time))
+            dims = sizes(schema, "Radius", "Height")
+            return _to_axis(build(*dims), schema.GetAxisAttr().Get(time)) if dims else None
     if prim.IsA(UsdGeom.Plane):
         schema = UsdGeom.Plane(prim)
-        arrays = plane(get(schema, "Width"), get(schema, "Length"))
-        return _to_axis(arrays, schema.GetAxisAttr().Get(time))
+        dims = sizes(schema, "Width", "Length")
+        return _to_axis(plane(*dims), schema.GetAxisAttr().Get(time)) if dims else None
     return None
 
 

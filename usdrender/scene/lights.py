@@ -121,6 +121,6 @@ def drop_invalid(lights: LightSet) -> LightSet:
     for reason, mask in reasons.items():
         mask = mask & ~bad  # one warning per light, for its first problem
         for i in np.flatnonzero(mask):
-            log.warn(f"{lights.paths[i]}: {reason}; light skipped")
+            log.warn(f"{lights.paths[i]}: {reason}; light skipped", True)
         bad |= mask
     return lights.select(~bad) if bad.any() else lights

@@ -11,6 +11,7 @@ from usdrender import log
 from usdrender.scene.texture_files import TextureFiles
 from usdrender.scene.textures import CHANNELS, TextureRef, input_value, texture_for
 from usdrender.scene.types import FALLBACK_DISPLAY_COLOR, Material, PrimvarSource
+from usdrender.scene.validate import finite_material_values
 
 # UsdPreviewSurface input name -> Material field
 _INPUTS = {
@@ -238,6 +239,7 @@ class MaterialTable:
             if value is None:
                 continue
             values[field] = _coerce(field, value)
+        values, textures = finite_material_values(path, values, textures)
         uv = next((t.uv_primvar for t in textures.values()), "st")
         source, rgb_inputs, a_inputs = _assign_readers(path, readers)
         return Material(path=path, textures=textures, uv_primvar=uv, primvars=source,

@@ -75,12 +75,13 @@ def face_normals(points: np.ndarray, point_tris: np.ndarray) -> np.ndarray:
     """Unnormalized triangle normals; their length is twice the triangle's area."""
     # np.take is several times faster than fancy indexing for row gathers
     p0 = np.take(points, point_tris[:, 0], axis=0)
-    e1 = np.take(points, point_tris[:, 1], axis=0) - p0
-    e2 = np.take(points, point_tris[:, 2], axis=0) - p0
-    # by components: np.cross is several times slower on (N, 3) arrays
-    return np.stack([e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1],
-                     e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2],
-                     e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]], axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):  # points near the float limit overflow
+        e1 = np.take(points, point_tris[:, 1], axis=0) - p0
+        e2 = np.take(points, point_tris[:, 2], axis=0) - p0
+        # by components: np.cross is several times slower on (N, 3) arrays
+        return np.stack([e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1],
+                         e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2],
+                         e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]], axis=1)
 
 
 def smooth_point_normals(points: np.ndarray, point_tris: np.ndarray,
@@ -100,9 +101,11 @@ def smooth_point_normals(points: np.ndarray, point_tris: np.ndarray,
 
 
 def _normalize(v: np.ndarray) -> np.ndarray:
-    length = np.sqrt(np.einsum("ij,ij->i", v, v))[:, None]
-    out = v / np.maximum(length, 1e-30)
-    bad = length[:, 0] <= 1e-20
+    with np.errstate(over="ignore", invalid="ignore"):
+        length = np.sqrt(np.einsum("ij,ij->i", v, v))[:, None]
+        out = v / np.maximum(length, 1e-30)
+    # zero, and overflowed (points near the float limit), normals point up
+    bad = ~(length[:, 0] > 1e-20) | ~np.isfinite(out).all(axis=1)
     if bad.any():
         out[bad] = (0.0, 0.0, 1.0)
     return out
@@ -227,6 +230,9 @@ def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primv
             if values.shape[0] != _expected_length(interp, n_points, n_faces, n_corners):
                 log.warn(f"{path}: primvar {name} has {values.shape[0]} values for "
                          f"'{interp}' interpolation; ignored", True)
+                continue
+            if not np.isfinite(values).all():
+                log.warn(f"{path}: primvar {name} has NaN or infinite values; ignored", True)
                 continue
             attrs[key] = found
             break
@@ -382,7 +388,7 @@ def _problems(raws: list[_Raw]) -> list[str | None]:
     points = np.concatenate([r.points for r in raws])
     counts = np.concatenate([r.counts for r in raws])
     indices = np.concatenate([r.indices for r in raws])
-    finite = np.isfinite(np.add.reduceat(points.sum(axis=1), point_start))  # NaN/inf survive
+    finite = np.logical_and.reduceat(np.isfinite(points).all(axis=1), point_start)
     corners = np.add.reduceat(counts, face_start)
     low = np.minimum.reduceat(indices, corner_start)
     high = np.maximum.reduceat(indices, corner_start)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from pxr import Usd, UsdRender
@@ -67,6 +68,9 @@ def read_render_settings(stage: Usd.Stage, wanted: str | None, time: Usd.TimeCod
     if resolution is not None:
         spec.resolution = (int(resolution[0]), int(resolution[1]))
     spec.pixel_aspect = float(settings.GetPixelAspectRatioAttr().Get(time) or 1.0)
+    if not (math.isfinite(spec.pixel_aspect) and spec.pixel_aspect > 0.0):
+        raise InputError(f"{spec.path}.pixelAspectRatio: must be a positive, finite number (got "
+                         f"{spec.pixel_aspect!r})")
     cameras = settings.GetCameraRel().GetForwardedTargets()
     if cameras:
         spec.camera = str(cameras[0])

@@ -1,0 +1,122 @@
+"""Non-finite and degenerate values in a stage, found before they reach the GPU (where they
+become black or NaN pixels, or a division by zero in a projection matrix).
+
+- a camera that cannot make an image is an error naming the camera and the attribute;
+- a mesh whose transform is not finite is skipped, an implicit prim with a size that is not a
+  positive finite number is skipped, and a non-finite material value falls back to its spec
+  default: each with a warning about bad input, so --strict makes it exit 2.
+
+Values are judged as float32, what the GPU receives: 1e39 is finite in the stage's doubles but
+infinite on the GPU."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from usdrender import log
+from usdrender.errors import InputError
+from usdrender.scene.types import Camera, Material
+
+FRAMED = "<framed>"
+
+
+def _finite32(value) -> bool:
+    with np.errstate(over="ignore", invalid="ignore"):
+        return bool(np.isfinite(np.asarray(value, dtype=np.float64).astype(np.float32)).all())
+
+
+def check_camera(cam: Camera) -> None:
+    """Raise InputError for the first attribute of ``cam`` that cannot make an image."""
+    def bad(attr: str, why: str, value=None) -> InputError:
+        got = "" if value is None else f" (got {value!r})"
+        if cam.path == FRAMED:
+            return InputError(f"the stage's bounds are too large or not finite, so no camera can "
+                              f"frame them ({attr}: {why}{got}); give the stage a camera")
+        return InputError(f"{cam.path}.{attr}: {why}{got}")
+
+    world = np.asarray(cam.world, dtype=np.float64)
+    if not _finite32(world):
+        raise bad("xformOp:*", "its world transform has NaN or infinite (beyond float) values")
+    if abs(np.linalg.det(world[:3, :3])) < 1e-30:
+        raise bad("xformOp:*", "its world transform is singular (a scale of 0?)")
+    perspective = cam.projection != "orthographic"
+    checks = [("horizontalAperture", cam.horizontal_aperture, True),
+              ("verticalAperture", cam.vertical_aperture, True),
+              ("horizontalApertureOffset", cam.horizontal_aperture_offset, False),
+              ("verticalApertureOffset", cam.vertical_aperture_offset, False),
+              ("focalLength", cam.focal_length, perspective)]
+    for attr, value, positive in checks:
+        if not _finite32(value) or (positive and not value > 0.0):
+            raise bad(attr, "must be a positive, finite number" if positive else "is not finite", value)
+    near, far = cam.near, cam.far
+    if not (_finite32(near) and _finite32(far)):
+        raise bad("clippingRange", "must be finite", (near, far))
+    if perspective and not near > 0.0:
+        raise bad("clippingRange", "near must be greater than 0 for a perspective camera", (near, far))
+    if not near < far:
+        raise bad("clippingRange", "near must be less than far", (near, far))
+    if not _finite32(cam.exposure_scale) or cam.exposure_scale < 0.0:
+        raise bad("exposure", "exposure, exposure:iso, :time, :fStop and :responsivity give a "
+                  "scale that is not a non-negative, finite number", cam.exposure_scale)
+    for plane in cam.clipping_planes:
+        if not _finite32(plane):
+            raise bad("clippingPlanes", "each plane must be finite", plane)
+
+
+def finite_instances(path: str, instances: np.ndarray) -> np.ndarray | None:
+    """The instance transforms of a mesh that are finite (as float32); None, with a warning,
+    when none are."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        ok = np.isfinite(instances.astype(np.float32)).reshape(len(instances), -1).all(axis=1)
+    if ok.all():
+        return instances
+    if not ok.any():
+        log.warn(f"{path}: its transform is not finite (NaN, infinite or beyond float range); "
+                 "mesh skipped", True)
+        return None
+    log.warn(f"{path}: {int((~ok).sum())} of {len(ok)} instance transforms are not finite; "
+             "those instances skipped", True)
+    return instances[ok]
+
+
+def positive_size(prim_path: str, attr: str, value: float, allow_zero: bool = False) -> bool:
+    """An implicit prim's radius, size, width or length (height: ``allow_zero``) is usable;
+    otherwise warn (the prim is skipped)."""
+    if _finite32(value) and (value >= 0.0 if allow_zero else value > 0.0):
+        return True
+    need = "non-negative" if allow_zero else "positive"
+    log.warn(f"{prim_path}.{attr}: {value!r} is not a {need}, finite number; prim skipped", True)
+    return False
+
+
+_DEFAULTS = {f.name: f.default for f in dataclasses.fields(Material)
+             if f.default is not dataclasses.MISSING}
+_TEXTURE_FIELDS = ("scale", "bias", "fallback", "uv_transform")
+
+
+def finite_material_values(path: str, values: dict, textures: dict) -> tuple[dict, dict]:
+    """``values`` (Material field -> constant) and ``textures`` (input -> TextureRef) with every
+    non-finite number replaced by its UsdPreviewSurface default, warned about once per material."""
+    fields = [name for name, value in values.items()
+              if not isinstance(value, bool) and name in _DEFAULTS and not _finite32(value)]
+    fixed = {**values, **{name: _DEFAULTS[name] for name in fields}}
+    bad = [_input_name(name) for name in fields]
+    refs = dict(textures)
+    for name, ref in textures.items():
+        broken = [f for f in _TEXTURE_FIELDS if not _finite32(getattr(ref, f))]
+        if broken:
+            defaults = {f.name: f.default for f in dataclasses.fields(ref)}
+            refs[name] = dataclasses.replace(ref, **{f: defaults[f] for f in broken})
+            bad += [f"{name} texture {f}" for f in broken]
+    if bad:
+        log.warn(f"{path}: {', '.join(bad)} not finite (NaN, infinite or beyond float range); "
+                 "the UsdPreviewSurface default is used", True)
+    return fixed, refs
+
+
+def _input_name(field: str) -> str:
+    """UsdPreviewSurface's name of a Material field (emissive_color -> emissiveColor)."""
+    head, *rest = field.split("_")
+    return head + "".join(part.title() for part in rest)
