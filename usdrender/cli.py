@@ -2,15 +2,25 @@
 
 from __future__ import annotations
 
+import math
+import os
 import sys
 import traceback
 from typing import Annotated
 
 import typer
 from rich.markup import escape
+from typer.core import TyperCommand
 
 from usdrender import __version__, log
-from usdrender.errors import EXIT_INTERNAL, InputError, UnusableInputError, UsdRenderError
+from usdrender.errors import (
+    EXIT_BAD_INPUT,
+    EXIT_INTERNAL,
+    EXIT_UNUSABLE,
+    InputError,
+    UnusableInputError,
+    UsdRenderError,
+)
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Deferred-shading renderer for USD stages: YAML pipelines in, EXR AOVs "
@@ -24,6 +34,17 @@ PURPOSES = ("default", "render", "proxy", "guide")  # UsdGeom's; `default` is al
 
 def _fail(message: str) -> None:
     raise InputError(message)
+
+
+def _check_paths(**paths: str | None) -> None:
+    """Paths must be UTF-8: USD, OpenImageIO and OpenColorIO take no other (Python hands
+    other bytes over as surrogates, which they cannot encode)."""
+    for flag, value in paths.items():
+        try:
+            (value or "").encode("utf-8")
+        except UnicodeEncodeError:
+            raise InputError(f"{flag} {os.fsencode(value)!r}: not a UTF-8 path (USD and "
+                             "OpenImageIO take only UTF-8 paths)") from None
 
 
 def _version(value: bool) -> None:
@@ -137,6 +158,8 @@ def render(
 ) -> None:
     """Render STAGE through a pipeline into OUTDIR."""
     _state["debug"] = _state["debug"] or debug
+    _run(_check_paths, STAGE=stage, **{"-o": outdir, "-p": pipeline, "--compare-to": compare_to,
+                                      "--compare-config": compare_config})
     _run(_check_yaml, pipeline, set_)
     _run(_check_thresholds, compare_config)
     from usdrender.render import RenderRequest
@@ -148,6 +171,8 @@ def render(
 
         thresholds = _run(check_reference, compare_to, compare_config)
     wanted = tuple(p.strip() for p in purposes.split(",") if p.strip()) if purposes else None
+    if time is not None and not math.isfinite(time):
+        _run(_fail, f"--time {time}: a time code must be a finite number")
     unknown = sorted(set(wanted or ()) - set(PURPOSES))
     if unknown:
         _run(_fail, f"--purposes {purposes}: {', '.join(unknown)} is not a UsdGeom purpose "
@@ -183,6 +208,7 @@ def info(
     """Cameras, lights, materials, meshes, instancers, render settings, and what is skipped."""
     from usdrender.info import print_info
 
+    _run(_check_paths, STAGE=stage)
     _run(print_info, stage, json_out, payloads)
 
 
@@ -221,7 +247,20 @@ def bench_scene(
     _run(scene_benchmark, res, frames, json_path)
 
 
-@app.command("compare")
+class _CompareCommand(TyperCommand):
+    """compare's usage errors exit 4: its 2 means "the images differ", and a CI job must not
+    read a typo in its own command line as a failed comparison."""
+
+    def parse_args(self, ctx, args):
+        try:
+            return super().parse_args(ctx, args)
+        except typer.TyperException as exc:  # click's UsageError and its kinds (exit 2)
+            if getattr(exc, "exit_code", None) == EXIT_BAD_INPUT:
+                exc.exit_code = EXIT_UNUSABLE
+            raise
+
+
+@app.command("compare", cls=_CompareCommand)
 def compare_cmd(
     ref: Annotated[str, typer.Argument(help="Reference image or folder of EXR/PNG AOVs.")],
     test: Annotated[str, typer.Argument(help="Test image or folder, matched to REF by relative path.")],

@@ -7,7 +7,9 @@ import moderngl
 import numpy as np
 import PyOpenColorIO as ocio
 
+from usdrender.errors import InputError
 from usdrender.gpu.shaders import ShaderError
+from usdrender.output.colour import OCIO_ERRORS
 
 FUNCTION = "ocio_display"
 PREFIX = "ocio_"
@@ -43,7 +45,11 @@ class OcioGpuProgram:
         desc = ocio.GpuShaderDesc.CreateShaderDesc(language=ocio.GPU_LANGUAGE_GLSL_4_0,
                                                    functionName=FUNCTION, resourcePrefix=PREFIX)
         desc.setAllowTexture1D(False)
-        processor.getDefaultGPUProcessor().extractGpuShaderInfo(desc)
+        try:
+            processor.getDefaultGPUProcessor().extractGpuShaderInfo(desc)
+        except OCIO_ERRORS as exc:
+            raise InputError(f"colour: OCIO cannot make a GPU shader of the display transform "
+                             f"({exc}); display.gpu=false uses its CPU processor") from None
         self.text = FRAGMENT.format(ocio=desc.getShaderText(), function=FUNCTION)
         try:
             self.program = ctx.program(vertex_shader=VERTEX, fragment_shader=self.text)

@@ -16,6 +16,9 @@ DEFAULT_CONFIG = "ocio://default"
 DEFAULT_WORKING_SPACE = "Linear Rec.709 (sRGB)"
 # The view a built-in OCIO config offers for an image that is already tone mapped.
 UNTONEMAPPED_VIEWS = ("Un-tone-mapped",)
+# What a config (a missing or broken file, a LUT it names that is missing) makes OCIO raise:
+# ExceptionMissingFile is not a subclass of ocio.Exception.
+OCIO_ERRORS = (ocio.Exception, ocio.ExceptionMissingFile)
 
 
 class ColourSettings(BaseModel):
@@ -30,7 +33,7 @@ class ColourSettings(BaseModel):
 def _load_config(source: str, origin: str) -> ocio.Config:
     try:
         return ocio.Config.CreateFromFile(source)
-    except ocio.Exception as exc:
+    except OCIO_ERRORS as exc:
         raise InputError(f"{origin} {source}: cannot load OCIO config ({exc})") from None
 
 
@@ -67,9 +70,10 @@ class ColourManager:
                                               view=self.view)
         try:
             self.processor = cfg.getProcessor(transform)
-        except ocio.Exception as exc:
-            raise InputError(f"colour: cannot build the display transform ({exc})") from None
-        self.cpu = self.processor.getDefaultCPUProcessor()
+            self.cpu = self.processor.getDefaultCPUProcessor()
+        except OCIO_ERRORS as exc:
+            raise InputError(f"colour: cannot build the display transform from {self.source} "
+                             f"({exc})") from None
 
     def pick_view(self, views: list[str], tone_mapped: bool) -> str:
         """The config's default view; when the pipeline has tone mapped already, the config's

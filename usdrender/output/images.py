@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import OpenImageIO as oiio
 
-from usdrender.errors import UsdRenderError
+from usdrender.errors import InputError
 
 
 def write_exr(path: Path, pixels: np.ndarray, channels: tuple[str, ...], precision: str = "half",
@@ -41,19 +41,19 @@ def _write(path: Path, spec: oiio.ImageSpec, pixels: np.ndarray) -> None:
     out = oiio.ImageOutput.create(str(path))
     if out is None or not out.open(str(path), spec):
         message = oiio.geterror() if out is None else out.geterror()
-        raise UsdRenderError(f"{path}: cannot write image ({message})")
+        raise InputError(f"{path}: cannot write image ({message})")
     ok = out.write_image(pixels)
     message = out.geterror()
     out.close()
     if not ok:
-        raise UsdRenderError(f"{path}: cannot write image ({message})")
+        raise InputError(f"{path}: cannot write image ({message})")
 
 
 def read_image(path: Path) -> tuple[np.ndarray, tuple[str, ...], oiio.ImageSpec]:
     """Pixels (float32 H x W x C), channel names and spec of an image file."""
     inp = oiio.ImageInput.open(str(path))
     if inp is None:
-        raise UsdRenderError(f"{path}: cannot read image ({oiio.geterror()})")
+        raise InputError(f"{path}: cannot read image ({oiio.geterror()})")
     spec = inp.spec()
     pixels = inp.read_image(format="float")
     inp.close()

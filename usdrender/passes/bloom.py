@@ -45,7 +45,8 @@ def level_sizes(width: int, height: int, levels: int) -> list[tuple[int, int]]:
             break
         w, h = w // 2, h // 2
         sizes.append((w, h))
-    return sizes
+    # an image one pixel wide or high still gets one level: the composite reads level 0
+    return sizes or [(max(1, width // 2), max(1, height // 2))]
 
 
 class BloomPass(RenderPass):

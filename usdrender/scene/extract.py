@@ -20,6 +20,7 @@ from usdrender.scene.materials import MaterialTable
 from usdrender.scene.meshes import MeshArrays, extract_meshes
 from usdrender.scene.texture_files import TextureFiles
 from usdrender.scene.types import PRIMVAR_A, PRIMVAR_RGB, Group, LightSet, Mesh, PrimvarSource, Scene
+from usdrender.scene.usd_errors import composition_error_text, not_utf8, tf_error_text
 from usdrender.scene.validate import check_camera, finite_instances
 
 DEFAULT_PURPOSES = ("default", "render")
@@ -37,10 +38,10 @@ def open_stage(path: str, load_payloads: bool = True,
     try:
         stage = Usd.Stage.Open(path, load)
     except Tf.ErrorException as exc:
-        detail = " ".join(str(exc).split())[:300]
-        raise InputError(f"{path}: cannot open stage ({detail})") from None
+        raise InputError(f"{path}: cannot open stage ({tf_error_text(exc, path)})") from None
     if stage is None:
-        raise InputError(f"{path}: cannot open stage")
+        where = not_utf8(path)
+        raise InputError(f"{path}: cannot open stage" + (f" (not UTF-8 text at {where})" if where else ""))
     for prim_path, vset, value in variants or []:
         prim = stage.GetPrimAtPath(prim_path)
         if not prim:
@@ -55,7 +56,7 @@ def open_stage(path: str, load_payloads: bool = True,
                              f"(variants: {', '.join(names)})")
         sets.GetVariantSet(vset).SetVariantSelection(value)
     for err in stage.GetCompositionErrors():
-        log.warn(f"composition: {' '.join(str(err).split())}", True)
+        log.warn(f"composition: {composition_error_text(err)}", True)
     return stage
 
 
