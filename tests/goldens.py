@@ -82,8 +82,8 @@ def main() -> int:
                 shutil.rmtree(scene.folder)
             scene.folder.mkdir(parents=True)
             for name in scene.files:
-                # an image whose pixels did not change keeps its old bytes (OIIO stamps a
-                # DateTime into every file), so git shows only real changes
+                # an image whose pixels did not change keeps its old bytes (goldens made
+                # before files were reproducible carry a DateTime), so git shows only real changes
                 unchanged = (old / name).is_file() and same_pixels(old / name, fresh / name)
                 shutil.copy2(old / name if unchanged else fresh / name, scene.folder / name)
             if old.is_dir():

@@ -162,6 +162,9 @@ def render(
                                       "--compare-config": compare_config})
     _run(_check_yaml, pipeline, set_)
     _run(_check_thresholds, compare_config)
+    from usdrender.output.images import file_datetime
+
+    _run(file_datetime)  # a malformed SOURCE_DATE_EPOCH fails before rendering
     from usdrender.render import RenderRequest
     from usdrender.render import render as do_render
 

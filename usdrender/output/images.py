@@ -1,7 +1,13 @@
-"""EXR and PNG writing with OpenImageIO."""
+"""EXR and PNG writing with OpenImageIO.
+
+Files are reproducible: the same input gives the same bytes. OpenImageIO stamps the current
+time into every EXR (DateTime, OpenEXR's capDate); here that is the time SOURCE_DATE_EPOCH
+gives (the reproducible-builds convention), and no time at all without it."""
 
 from __future__ import annotations
 
+import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -10,12 +16,26 @@ import OpenImageIO as oiio
 from usdrender.errors import InputError
 
 
+def file_datetime() -> str:
+    """The DateTime to record: SOURCE_DATE_EPOCH as an EXIF date (UTC), else "" (none)."""
+    value = os.environ.get("SOURCE_DATE_EPOCH", "").strip()
+    if not value:
+        return ""
+    try:
+        seconds = int(value)
+        return time.strftime("%Y:%m:%d %H:%M:%S", time.gmtime(seconds))
+    except (ValueError, OverflowError, OSError):
+        raise InputError(f"SOURCE_DATE_EPOCH={value}: expected whole seconds since 1970-01-01 "
+                         "UTC, e.g. $(git log -1 --format=%ct)") from None
+
+
 def write_exr(path: Path, pixels: np.ndarray, channels: tuple[str, ...], precision: str = "half",
               compression: str = "zip", metadata: dict | None = None) -> None:
     h, w, c = pixels.shape
     spec = oiio.ImageSpec(w, h, c, "half" if precision == "half" else "float")
     spec.channelnames = tuple(channels)
     spec.attribute("compression", compression)
+    spec.attribute("DateTime", file_datetime())  # "" keeps OpenImageIO from stamping the time
     for key, value in (metadata or {}).items():
         if isinstance(value, np.ndarray) and value.shape == (4, 4):
             spec.attribute(key, oiio.TypeMatrix, tuple(float(v) for v in value.reshape(-1)))
