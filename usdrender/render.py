@@ -113,7 +113,7 @@ class _Writer:
             if aov.precision == "uint8":
                 filename = f"beauty{suffix}.png"
                 write_png(self.staging.temp_path(filename), aov.pixels,
-                          {"Software": f"usdrender {__version__}"})
+                          {"Software": f"usdrender {__version__}", **self.colour.png_metadata()})
             else:
                 filename = f"{name}{suffix}.exr"
                 precision = "float" if aov.precision == "float" else spec.exr_precision
@@ -139,7 +139,7 @@ class _Writer:
                 continue
             if Path(name).suffix.lower() in (".png", ".jpg", ".jpeg", ".tif", ".tiff"):
                 aov = self.read(graph, "display")
-                write_png(self.staging.temp_path(name), aov.pixels)
+                write_png(self.staging.temp_path(name), aov.pixels, self.colour.png_metadata())
                 written.append({"product": product.path, "file": name, "channels": ["R", "G", "B"]})
                 continue
             pixels, channels = [], []

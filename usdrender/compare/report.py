@@ -47,9 +47,9 @@ class Views:
         if space not in self._managers:
             try:
                 settings = self.settings.model_copy(update={"working_space": space})
-                self._managers[space] = ColourManager(settings, tone_mapped=True)
+                self._managers[space] = ColourManager(settings, tone_mapped=True, warn_twice=False)
             except UsdRenderError:  # a colour space the config lacks: use the render's
-                self._managers[space] = ColourManager(self.settings, tone_mapped=True)
+                self._managers[space] = ColourManager(self.settings, tone_mapped=True, warn_twice=False)
         return self._managers[space]
 
     def picture(self, image: Image, data_range: tuple[float, float]) -> np.ndarray:
