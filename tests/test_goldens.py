@@ -139,3 +139,58 @@ def test_render_compare_to_bad_input_fails_before_rendering(tmp_path, extra, cod
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and message in lines[0], result.stderr
     assert not (tmp_path / "out").exists()
+
+
+@pytest.fixture(scope="module")
+def fresh_320(tmp_path_factory):
+    """The default golden scene at 320 x 180: 100 pixels are 0.17 % of it, under failpercent."""
+    from dataclasses import replace
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.chdir(REPO)
+        return render_scene(replace(DEFAULT, resolution="320x180"), tmp_path_factory.mktemp("f320") / "d")
+
+
+def _patched(fresh, tmp_path, name, delta):
+    pixels, channels, spec = read_image(fresh / name)
+    pixels = pixels.copy()
+    pixels[80:90, 150:160, :3] += delta  # a 10 x 10 patch, on the spheres
+    out = tmp_path / "patched"
+    shutil.copytree(fresh, out)
+    if name.endswith(".png"):
+        write_png(out / name, np.clip(pixels, 0, 1))
+    else:
+        write_exr(out / name, pixels, channels, str(spec.format))
+    return out
+
+
+@pytest.mark.parametrize("name, delta", [("albedo.exr", 0.5), ("beauty.png", 0.5), ("beauty.exr", 0.25),
+                                         ("normal.exr", 0.05)])
+def test_a_small_patch_fails_as_in_idiff(fresh_320, tmp_path, name, delta):
+    patched = _patched(fresh_320, tmp_path, name, delta)
+    summary = compare(fresh_320, patched)  # the defaults, no thresholds file
+    result = next(r for r in summary.results if r.name == name)
+    assert result.metrics.fail_percent < 1.0  # failpercent alone would pass it
+    assert result.status == "fail" and "an area over fail" in result.message, result.message
+    assert summary.exit_code == 2
+
+
+def test_edges_rasterised_the_other_way_still_pass_at_320(fresh_320, tmp_path):
+    """Every silhouette pixel of the display image (and the AOVs) takes its left neighbour's
+    value, as if the other GL implementation covered it the other way: thin lines, no area."""
+    out = tmp_path / "edges"
+    shutil.copytree(fresh_320, out)
+    depth = read_image(out / "depth.exr")[0][..., 0]
+    edge = np.abs(depth - np.roll(depth, 1, axis=1)) > 0.5
+    edge[:, 0] = False
+    assert 100 < edge.sum() < 0.01 * edge.size
+    for name in ("beauty.png", "beauty.exr", "albedo.exr", "normal.exr", "depth.exr", "position.exr"):
+        pixels, channels, spec = read_image(out / name)
+        pixels[edge] = np.roll(pixels, 1, axis=1)[edge]
+        if name.endswith(".png"):
+            write_png(out / name, pixels)
+        else:
+            write_exr(out / name, pixels, channels, str(spec.format))
+    summary = compare(fresh_320, out)
+    # every edge at once moves FLIP's mean over flip_warn on the colour images: warnings, no failure
+    assert summary.exit_code <= 1, [(r.name, r.message) for r in summary.results]

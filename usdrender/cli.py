@@ -276,7 +276,8 @@ def compare_cmd(
         "--ignore-extra", help="Images only TEST has are listed, not errors.")] = False,
     debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks for errors.")] = False,
 ) -> None:
-    """Compare AOVs: exit 0 pass, 1 warnings, 2 failure, 3 missing/mismatched, 4 unreadable."""
+    """Compare AOVs: exit 0 pass, 1 warnings, 2 failure, 3 missing/mismatched, 4 unreadable
+    input or a usage error."""
     _state["debug"] = _state["debug"] or debug
     _run(_check_thresholds, config)
     from usdrender.compare.run import run_compare

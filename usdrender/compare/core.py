@@ -156,6 +156,9 @@ def judge(m: Metrics, th: Thresholds) -> tuple[str, list[str]]:
                      f"(failpercent {th.failpercent:g})")
     if m.hardfail_pixels:
         fails.append(f"{m.hardfail_pixels} pixels over hardfail {th.hardfail:g}")
+    if m.cluster_blocks:
+        fails.append(f"an area over fail {th.fail:g} ({m.cluster_blocks} blocks of {th.cluster} x "
+                     f"{th.cluster} failing pixels)")
     for key, value in (("max_abs", m.max_abs), ("mean_abs", m.mean_abs), ("rms", m.rms),
                        ("flip_mean", m.flip_mean)):
         bound = getattr(th, key)

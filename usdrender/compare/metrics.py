@@ -33,6 +33,7 @@ class Metrics:
     fail_pixels: int
     warn_pixels: int
     hardfail_pixels: int
+    cluster_blocks: int  # cluster x cluster blocks whose pixels are all over fail
     nonfinite: dict[str, int]  # nan_ref, inf_ref, nan_test, inf_test (pixels)
     flip_mode: str | None = None
     flip_mean: float | None = None
@@ -57,8 +58,8 @@ class Metrics:
                 "psnr": self.psnr, "pixels": self.pixels, "fail_pixels": self.fail_pixels,
                 "fail_percent": self.fail_percent, "warn_pixels": self.warn_pixels,
                 "warn_percent": self.warn_percent, "hardfail_pixels": self.hardfail_pixels,
-                "nonfinite": self.nonfinite, "flip_mode": self.flip_mode,
-                "flip_mean": self.flip_mean}
+                "cluster_blocks": self.cluster_blocks, "nonfinite": self.nonfinite,
+                "flip_mode": self.flip_mode, "flip_mean": self.flip_mean}
 
 
 def flip_mode(th: Thresholds, ref: Image) -> str | None:
@@ -78,6 +79,18 @@ def _flip(ref: np.ndarray, test: np.ndarray, mode: str) -> tuple[np.ndarray, flo
         params = {"startExposure": 0.0, "stopExposure": 0.0}
     fmap, mean, _ = flip.evaluate(ref, test, mode.upper(), applyMagma=True, parameters=params)
     return np.asarray(fmap, np.float32), float(mean)
+
+
+def full_blocks(mask: np.ndarray, k: int) -> int:
+    """How many k x k blocks (at every offset) of an H x W mask are all true: from its summed
+    area table, in a few array operations."""
+    h, w = mask.shape
+    if h < k or w < k:
+        return 0
+    table = np.zeros((h + 1, w + 1), np.int64)
+    table[1:, 1:] = mask.astype(np.int64).cumsum(0).cumsum(1)
+    sums = table[k:, k:] - table[:-k, k:] - table[k:, :-k] + table[:-k, :-k]
+    return int((sums == k * k).sum())
 
 
 def compute(ref: Image, test: Image, th: Thresholds, maps: bool = True) -> Metrics:
@@ -109,6 +122,7 @@ def compute(ref: Image, test: Image, th: Thresholds, maps: bool = True) -> Metri
         pixels=int(finite.size), fail_pixels=int((err > th.fail).sum()),
         warn_pixels=int((err > th.warn).sum()),
         hardfail_pixels=int((err > th.hardfail).sum()) if th.hardfail is not None else 0,
+        cluster_blocks=full_blocks(err > th.fail, th.cluster) if th.cluster else 0,
         nonfinite=nonfinite, error_map=err.astype(np.float32) if maps else None)
     mode = flip_mode(th, ref)
     if mode is not None:

@@ -39,6 +39,10 @@ class Thresholds(BaseModel):
     warn: float = Field(0.005, ge=0)
     warnpercent: float = Field(1.0, ge=0, le=100)
     hardfail: float | None = Field(None, ge=0)  # any one pixel above this fails the image
+    # any cluster x cluster block of pixels all over `fail` fails the image: idiff fails a changed
+    # area however small (any pixel over 1e-6); this does too, while the thin lines of edge
+    # pixels that two GL implementations rasterise differently (one pixel wide) still pass
+    cluster: int | None = Field(None, ge=1, le=64)
     # relative: pixel error = |test - ref| / max(|ref|, 1), so HDR highlights and far depths are
     # judged relative to their size while values up to 1 keep absolute errors
     relative: bool = False
@@ -64,10 +68,11 @@ class Thresholds(BaseModel):
 # flipped, shifted or darkened image, or one in the wrong colour space, fails.
 DEFAULTS: dict[str, dict] = {
     "display": {"fail": 0.02, "failpercent": 1.0, "warn": 0.008, "warnpercent": 1.0,
-                "flip_mean": 0.02, "flip_warn": 0.01},
+                "cluster": 3, "flip_mean": 0.02, "flip_warn": 0.01},
     "colour": {"fail": 0.02, "failpercent": 1.0, "warn": 0.005, "warnpercent": 1.0,
-               "relative": True, "flip_mean": 0.02, "flip_warn": 0.01},
-    "data": {"fail": 4e-3, "failpercent": 1.0, "warn": 2e-3, "warnpercent": 1.0, "relative": True},
+               "cluster": 3, "relative": True, "flip_mean": 0.02, "flip_warn": 0.01},
+    "data": {"fail": 4e-3, "failpercent": 1.0, "warn": 2e-3, "warnpercent": 1.0, "cluster": 3,
+             "relative": True},
 }
 
 
