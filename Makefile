@@ -28,8 +28,9 @@ bench: $(STAMP)
 		--res 1920x1080 --json out/bench_lights.json
 
 # Re-render tests/golden and write review reports to out/goldens-review (README: Comparing renders).
+# Exits 1 when a golden changed, unless ACCEPT=1.
 goldens: $(STAMP)
-	$(BIN)/python tests/goldens.py
+	$(BIN)/python tests/goldens.py $(if $(ACCEPT),--accept)
 
 lint: $(STAMP)
 	$(BIN)/ruff check usdrender tests

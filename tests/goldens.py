@@ -68,11 +68,32 @@ def same_pixels(a: Path, b: Path) -> bool:
         np.array_equal(x.pixels, y.pixels, equal_nan=True)
 
 
-def main() -> int:
+def _shown(path: Path) -> str:
+    return str(path.relative_to(REPO)) if path.is_relative_to(REPO) else str(path)
+
+
+def _change(result) -> str:
+    """What changed in one rewritten golden, from the review comparison."""
+    m = result.metrics
+    if m is None:
+        return result.message
+    return (f"pixels changed: max {m.max_abs:.3g}, {m.fail_percent:.2g}% over fail; "
+            f"compare says {result.status}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Re-render every golden scene; name each file rewritten and why. Exit 1 when any golden
+    changed (review the reports, then commit), unless --accept; 4 when one cannot be read."""
+    import argparse
+
     from usdrender.compare import compare
     from usdrender.compare.report import colour_of, write_report
 
-    worst = 0
+    args = argparse.ArgumentParser(prog="make goldens", description=main.__doc__)
+    args.add_argument("--accept", action="store_true",
+                      help="exit 0 even when goldens changed (make goldens ACCEPT=1)")
+    accept = args.parse_args(argv).accept
+    worst, rewritten = 0, []
     with tempfile.TemporaryDirectory(prefix="usdrender-goldens-") as tmp:
         for scene in SCENES:
             fresh = render_scene(scene, Path(tmp) / scene.name)
@@ -81,23 +102,45 @@ def main() -> int:
                 shutil.copytree(scene.folder, old)
                 shutil.rmtree(scene.folder)
             scene.folder.mkdir(parents=True)
+            changed = []
             for name in scene.files:
                 # an image whose pixels did not change keeps its old bytes (goldens made
                 # before files were reproducible carry a DateTime), so git shows only real changes
                 unchanged = (old / name).is_file() and same_pixels(old / name, fresh / name)
                 shutil.copy2(old / name if unchanged else fresh / name, scene.folder / name)
+                if not unchanged:
+                    changed.append(name)
+            removed = sorted(p.name for p in old.iterdir() if p.name not in scene.files) \
+                if old.is_dir() else []
             if old.is_dir():
                 # reference = the previous goldens, test = the new ones, shown like the render
                 summary = compare(old, scene.folder, THRESHOLDS, keep_maps=True)
                 page = write_report(summary, REVIEW / scene.name, colour_of(fresh))
-                worst = max(worst, summary.exit_code)
-                print(f"{scene.name}: {summary.line()}; review {page}")
+                worst = max(worst, summary.exit_code if summary.exit_code >= 4 else 0)
+                results = {r.name: r for r in summary.results}
+                print(f"{scene.name}: {len(changed)} of {len(scene.files)} file(s) changed; "
+                      f"review {page}")
             else:
+                results = {}
                 print(f"{scene.name}: new goldens in {scene.folder}")
+            for name in changed:
+                why = _change(results[name]) if name in results else "new"
+                print(f"  rewrote {_shown(scene.folder / name)} ({why})")
+                rewritten.append(scene.folder / name)
+            for name in removed:
+                print(f"  removed {_shown(scene.folder / name)} (no longer a golden)")
+                rewritten.append(scene.folder / name)
     size = sum(p.stat().st_size for p in GOLDEN.rglob("*") if p.is_file())
-    print(f"tests/golden holds {size / 1024:.0f} KiB. Review the reports, then `git diff --stat "
-          "tests/golden` and commit the goldens with the reason they changed.")
-    return 0 if worst < 4 else worst
+    print(f"tests/golden holds {size / 1024:.0f} KiB.")
+    if worst:
+        return worst
+    if not rewritten:
+        print("goldens unchanged.")
+        return 0
+    print(f"{len(rewritten)} golden file(s) rewritten. Review the reports, then `git diff --stat "
+          "tests/golden` and commit the goldens with the reason they changed"
+          + ("." if accept else " (make goldens ACCEPT=1 accepts them with exit 0)."))
+    return 0 if accept else 1
 
 
 if __name__ == "__main__":

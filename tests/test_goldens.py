@@ -194,3 +194,30 @@ def test_edges_rasterised_the_other_way_still_pass_at_320(fresh_320, tmp_path):
     summary = compare(fresh_320, out)
     # every edge at once moves FLIP's mean over flip_warn on the colour images: warnings, no failure
     assert summary.exit_code <= 1, [(r.name, r.message) for r in summary.results]
+
+
+def test_make_goldens_names_what_it_rewrote_and_fails_unless_accepted(tmp_path, monkeypatch, capsys):
+    import goldens
+
+    copy = tmp_path / "golden"
+    shutil.copytree(GOLDEN, copy)
+    monkeypatch.setattr(goldens, "GOLDEN", copy)
+    monkeypatch.setattr(goldens, "REVIEW", tmp_path / "review")
+    monkeypatch.setattr(goldens, "SCENES", [DEFAULT])  # one scene keeps the test short
+    monkeypatch.chdir(REPO)
+    assert goldens.main(["--accept"]) == 0  # bring the copy up to date with this code
+    capsys.readouterr()
+    before = {p: p.read_bytes() for p in copy.rglob("*") if p.is_file()}
+    assert goldens.main([]) == 0  # a second run changes nothing, byte for byte
+    assert "goldens unchanged." in capsys.readouterr().out
+    assert {p: p.read_bytes() for p in copy.rglob("*") if p.is_file()} == before
+    png = copy / "default" / "beauty.png"
+    write_png(png, read_image(png)[0][::-1])  # a golden someone broke: rewritten, and said so
+    (copy / "default" / "stale.exr").write_bytes(before[copy / "default" / "depth.exr"])
+    assert goldens.main([]) == 1
+    out = capsys.readouterr().out
+    assert "default: 1 of 7 file(s) changed" in out
+    assert "rewrote tests/golden/default/beauty.png (pixels changed: max" in out.replace(str(copy), "tests/golden")
+    assert "removed tests/golden/default/stale.exr (no longer a golden)" in out.replace(str(copy), "tests/golden")
+    assert "2 golden file(s) rewritten" in out and "make goldens ACCEPT=1" in out
+    assert png.read_bytes() == before[png]
