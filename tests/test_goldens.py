@@ -215,9 +215,9 @@ def test_make_goldens_names_what_it_rewrote_and_fails_unless_accepted(tmp_path, 
     write_png(png, read_image(png)[0][::-1])  # a golden someone broke: rewritten, and said so
     (copy / "default" / "stale.exr").write_bytes(before[copy / "default" / "depth.exr"])
     assert goldens.main([]) == 1
-    out = capsys.readouterr().out
+    out = capsys.readouterr().out.replace(str(copy), "tests/golden")
     assert "default: 1 of 7 file(s) changed" in out
-    assert "rewrote tests/golden/default/beauty.png (pixels changed: max" in out.replace(str(copy), "tests/golden")
-    assert "removed tests/golden/default/stale.exr (no longer a golden)" in out.replace(str(copy), "tests/golden")
+    assert "rewrote tests/golden/default/beauty.png (pixels changed: max" in out
+    assert "removed tests/golden/default/stale.exr (no longer a golden)" in out
     assert "2 golden file(s) rewritten" in out and "make goldens ACCEPT=1" in out
     assert png.read_bytes() == before[png]

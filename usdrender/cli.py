@@ -13,6 +13,7 @@ from rich.markup import escape
 from typer.core import TyperCommand
 
 from usdrender import __version__, log
+from usdrender.builtin import builtin_pipelines
 from usdrender.errors import (
     EXIT_BAD_INPUT,
     EXIT_INTERNAL,
@@ -22,13 +23,18 @@ from usdrender.errors import (
     UsdRenderError,
 )
 
+# Plain (click) help, not rich's panels: those cut option names and help text with an
+# ellipsis on narrow terminals; click wraps every word at any width.
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  rich_markup_mode=None,
                   help="Deferred-shading renderer for USD stages: YAML pipelines in, EXR AOVs "
                        "and an OCIO display image out.")
-bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks (JSON results).")
+bench_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None,
+                        help="Benchmarks (JSON results).")
 app.add_typer(bench_app, name="bench")
 
 _state = {"debug": False}
+PIPELINE_HELP = f"Pipeline YAML file or built-in name: {', '.join(builtin_pipelines())}."
 PURPOSES = ("default", "render", "proxy", "guide")  # UsdGeom's; `default` is always drawn
 
 
@@ -45,6 +51,13 @@ def _check_paths(**paths: str | None) -> None:
         except UnicodeEncodeError:
             raise InputError(f"{flag} {os.fsencode(value)!r}: not a UTF-8 path (USD and "
                              "OpenImageIO take only UTF-8 paths)") from None
+
+
+class _Command(TyperCommand):
+    """Lists itself in full in the parent's help (click cuts a summary to fit one line)."""
+
+    def get_short_help_str(self, limit: int = 45) -> str:
+        return " ".join((self.short_help or self.help or "").split("\n\n")[0].split())
 
 
 def _version(value: bool) -> None:
@@ -77,6 +90,9 @@ def _run(fn, *args, **kwargs):
             traceback.print_exc()
         log.console.print(f"[red]error:[/red] {escape(str(exc))}", soft_wrap=True, markup=True)
         raise typer.Exit(exc.exit_code) from None
+    except BrokenPipeError:  # `usdrender doctor --json | head`: the reader left, not our bug
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        raise typer.Exit(141) from None  # 128 + SIGPIPE, as a shell reports it
     except KeyboardInterrupt:  # outside a render (see usdrender.signals)
         log.console.print("[yellow]interrupted:[/yellow] SIGINT", markup=True)
         raise typer.Exit(130) from None
@@ -115,11 +131,11 @@ def _check_thresholds(path: str | None) -> None:
         raise UnusableInputError(str(exc)) from None
 
 
-@app.command()
+@app.command(cls=_Command)
 def render(
     stage: Annotated[str, typer.Argument(help="USD stage (.usda, .usdc, .usd).")],
     pipeline: Annotated[str | None, typer.Option(
-        "-p", "--pipeline", help="Pipeline YAML file or built-in name (default, forward).")] = None,
+        "-p", "--pipeline", help=PIPELINE_HELP)] = None,
     outdir: Annotated[str, typer.Option("-o", "--outdir", help="Output folder.")] = "out",
     camera: Annotated[str | None, typer.Option(help="Camera prim path or name.")] = None,
     res: Annotated[str | None, typer.Option("--res", help="Resolution WxH, e.g. 1920x1080.")] = None,
@@ -202,7 +218,7 @@ def render(
         raise typer.Exit(_run(run_compare, compare_to, outdir, thresholds, ignore_extra=True))
 
 
-@app.command()
+@app.command(cls=_Command)
 def info(
     stage: Annotated[str, typer.Argument(help="USD stage.")],
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,
@@ -215,19 +231,22 @@ def info(
     _run(print_info, stage, json_out, payloads)
 
 
-@app.command()
-def doctor() -> None:
-    """Report the GL renderer and the versions of USD, OCIO, OIIO and the OCIO config."""
+@app.command(cls=_Command)
+def doctor(
+    json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,
+) -> None:
+    """Report the GL renderer and EGL devices, the versions of USD, OCIO and OIIO, and the OCIO
+    config with its displays and views."""
     from usdrender.doctor import report
 
-    ok = _run(report)
+    ok = _run(report, json_out)
     raise typer.Exit(0 if ok else 2)
 
 
-@bench_app.command("frame")
+@bench_app.command("frame", cls=_Command)
 def bench_frame(
     stage: Annotated[str, typer.Option(help="Stage to render.")] = "",
-    pipeline: Annotated[str | None, typer.Option("-p", "--pipeline")] = None,
+    pipeline: Annotated[str | None, typer.Option("-p", "--pipeline", help=PIPELINE_HELP)] = None,
     res: Annotated[str, typer.Option("--res")] = "1920x1080",
     frames: Annotated[int, typer.Option(min=1, max=1000, help="Timed frames after a warm-up.")] = 5,
     json_path: Annotated[str | None, typer.Option("--json", help="Write results here.")] = None,
@@ -238,7 +257,7 @@ def bench_frame(
     _run(frame_benchmark, stage or None, pipeline, res, frames, json_path)
 
 
-@bench_app.command("scene")
+@bench_app.command("scene", cls=_Command)
 def bench_scene(
     res: Annotated[str, typer.Option("--res")] = "1920x1080",
     frames: Annotated[int, typer.Option(min=1, max=1000)] = 5,
@@ -250,7 +269,7 @@ def bench_scene(
     _run(scene_benchmark, res, frames, json_path)
 
 
-class _CompareCommand(TyperCommand):
+class _CompareCommand(_Command):
     """compare's usage errors exit 4: its 2 means "the images differ", and a CI job must not
     read a typo in its own command line as a failed comparison."""
 
@@ -289,7 +308,7 @@ def compare_cmd(
 BENCH_MODES = ("forward", "fullscreen", "volumes", "tiled", "clustered")
 
 
-@bench_app.command("lights")
+@bench_app.command("lights", cls=_Command)
 def bench_lights(
     count: Annotated[str, typer.Option(help="Comma-separated light counts.")] = "10,100,1000,10000",
     modes: Annotated[str, typer.Option(help="Comma-separated: forward, fullscreen, volumes, tiled, "
