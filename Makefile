@@ -26,6 +26,7 @@ bench: $(STAMP)
 	$(BIN)/usdrender bench scene --res 1920x1080 --json out/bench_scene.json
 	$(BIN)/usdrender bench lights --count 10,100,1000,10000,100000 \
 		--res 1920x1080 --json out/bench_lights.json
+	$(BIN)/usdrender bench soak --frames 500 --res 320x180 --json out/bench_soak.json
 
 # Re-render tests/golden and write review reports to out/goldens-review (README: Comparing renders).
 # Exits 1 when a golden changed, unless ACCEPT=1.

@@ -305,6 +305,22 @@ def compare_cmd(
                           ignore_extra))
 
 
+@bench_app.command("soak", cls=_Command)
+def bench_soak(
+    stage: Annotated[str, typer.Option(help="Stage to render (default: scenes/default.usda).")] = "",
+    pipeline: Annotated[str | None, typer.Option("-p", "--pipeline", help=PIPELINE_HELP)] = None,
+    res: Annotated[str, typer.Option("--res")] = "320x180",
+    frames: Annotated[int, typer.Option(min=2, max=100000, help="Frames in the range.")] = 500,
+    warmup: Annotated[int, typer.Option(min=0, help="Frames before growth is measured.")] = 10,
+    json_path: Annotated[str | None, typer.Option("--json", help="Write results here.")] = None,
+) -> None:
+    """Memory over a long frame range: resident memory before every frame of a render, growth
+    after the warm-up (target under 2 % over 500 frames)."""
+    from usdrender.bench_soak import soak_benchmark
+
+    _run(soak_benchmark, stage or None, pipeline, res, frames, warmup, json_path)
+
+
 BENCH_MODES = ("forward", "fullscreen", "volumes", "tiled", "clustered")
 
 

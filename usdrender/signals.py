@@ -83,11 +83,28 @@ def check() -> None:
         raise _active.interrupted()
 
 
+_observers: list = []
+
+
 def progress(frames_done: int, frames_total: int) -> None:
-    """Record how far the render got (for the message), then check()."""
+    """The render loop's checkpoint before each frame (and after the last): record how far it
+    got (for the message), tell the observers, then check()."""
     if _active is not None:
         _active.frames_done, _active.frames_total = frames_done, frames_total
+    for observer in _observers:
+        observer(frames_done, frames_total)
     check()
+
+
+@contextmanager
+def observe_frames(observer) -> Iterator[None]:
+    """Call ``observer(frames_done, frames_total)`` at each checkpoint (bench soak samples the
+    process's memory with it)."""
+    _observers.append(observer)
+    try:
+        yield
+    finally:
+        _observers.remove(observer)
 
 
 @contextmanager

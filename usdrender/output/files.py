@@ -11,6 +11,7 @@ import os
 import re
 import socket
 import tempfile
+from collections import Counter
 from pathlib import Path
 
 from usdrender import log, signals
@@ -88,42 +89,43 @@ def remove_stale_partials(folders) -> list[Path]:
 class Staging:
     """Collects temporary files and renames them all on commit (or removes them on abort)."""
 
-    def __init__(self, folder: Path, finals: dict[str, Path] | None = None):
+    def __init__(self, folder: Path, finals: dict[str, str] | None = None):
         """``finals``: resolved final paths by name (usdrender.output.paths.OutputPlan.files)."""
         self.folder = folder
         self.finals = finals or {}
-        self._pending: list[tuple[Path, Path]] = []
+        # final paths as strings (each one's temporary name follows from it): a frame range
+        # keeps thousands until the commit, and Path objects cost several times as much
+        self._pending: list[str] = []
 
     def temp_path(self, name: str) -> Path:
         signals.check()  # a signal stops the render here: after one write, before the next
-        final = self.finals.get(name) or self.folder / name
+        final = Path(self.finals.get(name) or self.folder / name)
         try:
             final.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise InputError(f"{final.parent}: cannot create output folder ({exc.strerror})") from None
-        temp = partial_name(final)
-        self._pending.append((temp, final))
-        return temp
+        self._pending.append(str(final))
+        return partial_name(final)
 
     def commit(self) -> list[Path]:
         """Move every file into place, or none: a final name that cannot take its file (a
         folder there, a file another user owns in a sticky folder) puts back what was moved."""
-        finals = [final for _, final in self._pending]
-        clash = next((f for f in finals if f.is_dir() or finals.count(f) > 1), None)
+        twice = {f for f, n in Counter(self._pending).items() if n > 1}
+        clash = next((f for f in self._pending if f in twice or os.path.isdir(f)), None)
         if clash is not None:
             self.abort()
-            what = "is a folder" if clash.is_dir() else "is the name of two outputs"
+            what = "is a folder" if os.path.isdir(clash) else "is the name of two outputs"
             raise InputError(f"{clash}: {what}; nothing was written")
         moved: list[Path] = []
         kept: list[tuple[Path, Path]] = []  # (previous version, its final name)
         with signals.deferred():
             try:
-                for temp, final in self._pending:
+                for final in map(Path, self._pending):
                     if os.path.lexists(final):
                         previous = partial_name(final, tag=".previous")
                         os.replace(final, previous)
                         kept.append((previous, final))
-                    os.replace(temp, final)
+                    os.replace(partial_name(final), final)
                     moved.append(final)
             except OSError as exc:
                 for final in moved:
@@ -139,8 +141,8 @@ class Staging:
         return moved
 
     def abort(self) -> None:
-        for temp, _ in self._pending:
-            temp.unlink(missing_ok=True)
+        for final in self._pending:
+            partial_name(Path(final)).unlink(missing_ok=True)
         self._pending.clear()
 
     def __enter__(self) -> Staging:

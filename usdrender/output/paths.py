@@ -21,13 +21,15 @@ IMAGE_EXTENSIONS = (".exr", *DISPLAY_EXTENSIONS)
 @dataclass
 class OutputPlan:
     folder: Path
-    files: dict[str, Path] = field(default_factory=dict)  # name as the render writes it -> final
+    # name as the render writes it -> final path; strings, not Paths: a long frame range plans
+    # thousands, and every Path part is interned (sys.intern) as long as it lives
+    files: dict[str, str] = field(default_factory=dict)
     absolute: list[str] = field(default_factory=list)  # allowed by --allow-absolute-products
 
     def folders(self) -> list[Path]:
         """The output folder and every folder an output lands in (where partial files of
         earlier runs may lie)."""
-        return list(dict.fromkeys([self.folder, *(p.parent for p in self.files.values())]))
+        return list(dict.fromkeys([self.folder, *(Path(os.path.dirname(p)) for p in self.files.values())]))
 
     def manifest(self) -> dict:
         return {"absolute_products": list(self.absolute)} if self.absolute else {}
@@ -71,7 +73,7 @@ def plan_outputs(folder: Path, outputs: list[tuple[str, str]], allow_absolute: b
                              "folder of another")
         taken[key] = f"{owner} {name!r}"
         parents.update(ancestors)
-        plan.files[name] = Path(final)
+        plan.files[name] = final
         if os.path.isabs(name):
             plan.absolute.append(name)
     return plan

@@ -39,6 +39,11 @@ class FullScreen:
         self.ctx.enable_only(moderngl.BLEND if blend else moderngl.NOTHING)
         self.vao.render(vertices=3)
 
+    def release(self) -> None:
+        """Its vertex array and framebuffer (not the program or the textures it was given)."""
+        self.vao.release()
+        self.fbo.release()
+
 
 def upsample_by_depth(frame: Frame, prog: moderngl.Program, low: moderngl.Texture, scale: int,
                       empty: tuple[float, float, float, float]) -> np.ndarray:
@@ -53,6 +58,6 @@ def upsample_by_depth(frame: Frame, prog: moderngl.Program, low: moderngl.Textur
     bind_view_space(prog, frame, first_unit=1)
     draw.draw()
     pixels = read_texture(full, components=low.components)
-    draw.fbo.release()
+    draw.release()  # once per frame: a vertex array left behind grew the process every frame
     full.release()
     return pixels
