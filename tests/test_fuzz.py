@@ -1,0 +1,299 @@
+"""Fuzzing with Hypothesis over the three inputs a user or a downloaded file controls: pipeline
+YAML, --set values, and mesh topology (with product names that try to leave -o). For every
+example: exit 0 or 2, no traceback or internal error, no file outside -o, no partial file left.
+
+Bounded so the whole module runs in well under a minute here: renders are 16 x 16 or smaller,
+in-process (typer's CliRunner), derandomized (the same examples every run) and without an
+example database in the repository."""
+
+from __future__ import annotations
+
+import string
+import tempfile
+from pathlib import Path
+
+import yaml
+from conftest import write_stage
+from hypothesis import HealthCheck, event, example, given, settings
+from hypothesis import strategies as st
+from typer.testing import CliRunner
+
+from usdrender.cli import app
+from usdrender.passes import REGISTRY
+
+FUZZ = settings(max_examples=100, deadline=None, derandomize=True, database=None,
+                suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+
+CUBE = '''
+def Camera "Cam" {
+    double3 xformOp:translate = (0, 0, 6)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+def Cube "Box" {
+}
+def SphereLight "Light" {
+    float inputs:intensity = 20
+    double3 xformOp:translate = (2, 3, 4)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+'''
+
+# YAML values of every kind a mutation can put anywhere
+SCALARS = st.one_of(
+    st.none(), st.booleans(), st.integers(-(2**40), 2**40),
+    st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([0, 1, -1, 0.5, 1e300, -1e-300]),
+    st.text(string.printable, max_size=12),
+    st.sampled_from(["preview_surface", "blinn_phong", "tiled", "volumes", "clustered", "fullscreen",
+                     "reinhard", "aces_fitted", "none", "agx", "lighting", "hdr.ssr", "gbuffer.depth",
+                     "forward.depth", "hdr.transparent", "ssao", "16x16", "half", "float", "zip"]))
+VALUES = st.recursive(SCALARS, lambda inner: st.one_of(st.lists(inner, max_size=4),
+                                                       st.dictionaries(st.text(max_size=6), inner,
+                                                                       max_size=3)),
+                      max_leaves=8)
+
+
+def _plausible(model, field: str):
+    """Values near what a field takes: its default, numbers around it, other enum choices."""
+    info = model.model_fields[field]
+    default = info.default
+    choices = [default]
+    if isinstance(default, (int, float)) and not isinstance(default, bool):
+        return st.one_of(st.just(default), st.integers(0, 64), st.floats(0, 4 * float(default) + 1))
+    if isinstance(default, str):
+        choices += ["lighting", "hdr.ssr", "hdr.transparent", "gbuffer.depth", "blinn_phong", "gtao",
+                    "volumes", "clustered", "fullscreen", "aces_fitted", "agx", "none"]
+    if isinstance(default, bool):
+        choices.append(not default)
+    return st.sampled_from(choices)
+
+
+def _often(draw, likely, other):
+    """Mostly ``likely``, so that many examples get past validation and render."""
+    return draw(likely) if draw(st.sampled_from([True, True, True, False])) else draw(other)
+
+
+@st.composite
+def pass_params(draw, name: str, chaos: bool):
+    """Parameters of pass ``name``: plausible values, or (``chaos``) anything, unknown keys too."""
+    model = REGISTRY[name].Params
+    fields = [*model.model_fields, *(["junk"] if chaos else [])]
+    params = {}
+    for field in draw(st.lists(st.sampled_from(fields), max_size=3, unique=True)) if fields else []:
+        plausible = _plausible(model, field) if field != "junk" else VALUES
+        params[field] = _often(draw, plausible, VALUES) if chaos else draw(plausible)
+    return params
+
+
+@st.composite
+def pass_entries(draw, chaos: bool):
+    names = [*REGISTRY, *(["bogus"] if chaos else [])]
+    name = draw(st.sampled_from(names))
+    return {name: draw(pass_params(name, chaos)) if name in REGISTRY else draw(VALUES)}
+
+
+BASE_PASSES = [{"gbuffer": {}}, {"lighting": {}}, {"tonemap": {}}, {"display": {}}]
+DAMAGE = [b"&a ", b"*a", b"[", b"{", b": ", b"\t", b"\n  - ", b"<<: *a\n", b"\x00",
+          b"!!python/object:os.system ", b"\nversion: 1\n"]
+# whole-file damage: a Latin-1 comment (another editor's encoding), a deep list, an alias bomb
+WHOLE = [b"# caf\xe9\n", b"z: " + b"[" * 1000 + b"]" * 1000 + b"\n",
+         b"a: &a [l,l,l,l,l,l,l,l,l]\n" + b"".join(
+             f"{c}: &{c} [{','.join([f'*{p}'] * 9)}]\n".encode() for p, c in zip("abcdefg", "bcdefgh",
+                                                                               strict=True))]
+SETTINGS = {"ssaa": [1, 2, 4], "aovs": [["depth", "normal", "albedo"], ["lighting"], []],
+            "colour": [{"view": "Raw"}, {"display": "Display P3 - Display"},
+                       {"view": "ACES 2.0 - SDR 100 nits (Rec.709)"}],
+            "output": [{"exr_precision": "float", "compression": "piz"}, {"compression": "none"}],
+            "resolution": [[8, 8], "12x10"]}
+
+
+@st.composite
+def pipelines(draw) -> bytes:
+    """A valid pipeline changed: passes edited, inserted, replaced or removed and settings set,
+    with plausible values; one example in three is chaos (any value anywhere, unknown keys,
+    damaged bytes: YAML syntax, aliases, NUL, bad UTF-8, Python tags)."""
+    chaos = draw(st.sampled_from([False, False, True]))
+    doc = {"version": draw(VALUES) if chaos and draw(st.booleans()) else 1, "resolution": [16, 16],
+           "passes": list(BASE_PASSES)}
+    for _ in range(draw(st.integers(0, 3))):
+        i = draw(st.integers(0, len(doc["passes"])))
+        action = draw(st.sampled_from(["edit", "insert", "replace", "remove"]))
+        if action == "insert":
+            doc["passes"].insert(i, draw(pass_entries(chaos)))
+        elif i < len(doc["passes"]) and action == "remove":
+            doc["passes"].pop(i)
+        elif i < len(doc["passes"]) and action == "edit":
+            name = next(iter(doc["passes"][i]))
+            doc["passes"][i] = {name: draw(pass_params(name, chaos))}
+        elif i < len(doc["passes"]):
+            doc["passes"][i] = draw(pass_entries(chaos))
+    keys = [*SETTINGS, *(["zz"] if chaos else [])]
+    for key in draw(st.lists(st.sampled_from(keys), max_size=2, unique=True)):
+        plausible = st.sampled_from(SETTINGS.get(key, [None]))
+        doc[key] = _often(draw, plausible, VALUES) if chaos else draw(plausible)
+    text = yaml.safe_dump(doc, allow_unicode=True).encode()
+    for _ in range(draw(st.integers(0, 2)) if chaos else 0):
+        at = draw(st.integers(0, len(text)))
+        text = text[:at] + draw(st.sampled_from(DAMAGE)) + text[at:]
+    for whole in WHOLE if chaos else []:
+        if draw(st.booleans()):
+            text = whole + text
+    return text
+
+
+def _sandbox() -> tuple[Path, Path]:
+    """A fresh folder per example: the sandbox (watched) and -o inside it, two levels down, so
+    an escaping name lands where it can be seen."""
+    root = Path(tempfile.mkdtemp(prefix="fuzz-"))
+    (root / "a").mkdir()
+    return root, root / "a" / "out"
+
+
+def _files(root: Path) -> set[Path]:
+    return {p for p in root.rglob("*") if p.is_file()}
+
+
+def _check(result, root: Path, out: Path, inputs: set[Path]) -> None:
+    event(f"exit {result.exit_code}")  # --hypothesis-show-statistics: how many rendered
+    assert result.exit_code in (0, 2), result.output
+    assert "Traceback" not in result.output and "internal error" not in result.output, result.output
+    outside = {p for p in _files(root) - inputs if out not in p.parents}
+    assert not outside, outside
+    assert not [p for p in _files(root) if ".partial-" in p.name], result.output
+    if result.exit_code == 2:
+        assert not out.exists() or not any(out.iterdir()), result.output  # nothing written
+
+
+def _render(args) -> object:
+    return CliRunner().invoke(app, [str(a) for a in args])
+
+
+BASIC = yaml.safe_dump({"version": 1, "passes": BASE_PASSES}).encode()
+
+
+@FUZZ
+@given(text=pipelines())
+@example(text=WHOLE[2] + BASIC)  # what main could not survive, always among the examples
+@example(text=WHOLE[0] + BASIC)
+@example(text=WHOLE[1] + BASIC)
+def test_fuzzed_pipelines(text):
+    root, out = _sandbox()
+    stage = write_stage(root, CUBE)
+    pipe = root / "pipe.yaml"
+    pipe.write_bytes(text)
+    result = _render(["render", stage, "-p", pipe, "-o", out, "--res", "16x16"])
+    _check(result, root, out, {stage, pipe})
+
+
+SET_KEYS = [f"{name}.{field}" for name in ("gbuffer", "lighting", "tonemap", "display")
+            for field in REGISTRY[name].Params.model_fields] + [
+    "lighting.bogus", "ssao.radius", "resolution", "ssaa", "aovs", "colour.view", "colour.display",
+    "colour.working_space", "colour.config", "output.compression", "output.exr_precision", "version",
+    "passes", "nope.x", "lighting", "tonemap.exposure.x"]
+
+
+def _yaml_text(value) -> str:
+    return yaml.safe_dump(value, default_flow_style=True).strip().removesuffix("...").strip()
+
+
+@st.composite
+def set_values(draw) -> tuple[str, str]:
+    key = draw(st.sampled_from(SET_KEYS))
+    name, _, field = key.partition(".")
+    model = REGISTRY[name].Params if name in REGISTRY else None
+    plausible = _plausible(model, field) if model and field in model.model_fields else SCALARS
+    kind = draw(st.sampled_from(["plausible", "hostile", "plausible", "any"]))
+    if kind == "hostile":
+        return key, draw(st.sampled_from(HOSTILE_VALUES))
+    if kind == "any":
+        return key, draw(VALUES.map(_yaml_text) | st.text(max_size=10))
+    return key, draw(plausible.map(_yaml_text))
+
+
+# deep nesting (a RecursionError on main), Python tags, non-finite numbers, a recursive alias,
+# a duplicate key, an escaped non-UTF-8 byte
+HOSTILE_VALUES = ["[" * 1000 + "]" * 1000, "!!python/name:os.system", ".nan", "-.inf", "1e999",
+                  "&a [*a]", "{a: 1, a: 2}", "'\\xff'"]
+
+
+@FUZZ
+@given(sets=st.lists(set_values(), min_size=1, max_size=3))
+@example(sets=[("lighting.ambient", HOSTILE_VALUES[0])])
+@example(sets=[("tonemap.exposure", "&a [*a]")])
+def test_fuzzed_set_values(sets):
+    root, out = _sandbox()
+    stage = write_stage(root, CUBE)
+    args = ["render", stage, "-p", "deferred_basic", "-o", out, "--res", "16x16"]
+    for key, value in sets:
+        args += ["--set", f"{key}={value}"]
+    _check(_render(args), root, out, {stage})
+
+
+NUMBERS = st.one_of(st.floats(-10, 10), st.sampled_from([float("nan"), float("inf"), -float("inf"),
+                                                         1e38, -3e38, 1e39, 0.0, 1e-45]))
+
+
+def _usda_number(x: float) -> str:
+    return {"nan": "nan", "inf": "inf", "-inf": "-inf"}.get(repr(x), repr(x))
+
+
+@st.composite
+def meshes(draw) -> str:
+    n_points = draw(st.integers(0, 9))
+    points = draw(st.lists(st.tuples(NUMBERS, NUMBERS, NUMBERS), min_size=n_points, max_size=n_points))
+    counts = draw(st.lists(st.integers(-2, 6), max_size=5))
+    indices = draw(st.lists(st.integers(-2, 11) | st.sampled_from([2**31 - 1, 2**40]),
+                            max_size=sum(max(c, 0) for c in counts) + 2))
+    extra = ""
+    if draw(st.booleans()):
+        normals = draw(st.lists(st.tuples(NUMBERS, NUMBERS, NUMBERS), max_size=n_points + 1))
+        extra += "    normal3f[] normals = [" + ", ".join(
+            "(" + ", ".join(map(_usda_number, n)) + ")" for n in normals) + ']\n'
+    if draw(st.booleans()):
+        extra += f'    uniform token subdivisionScheme = "{draw(st.sampled_from(["none", "bilinear"]))}"\n'
+    if draw(st.booleans()):
+        extra += f'    token orientation = "{draw(st.sampled_from(["leftHanded", "rightHanded"]))}"\n'
+    if draw(st.booleans()):
+        t = draw(st.tuples(NUMBERS, NUMBERS, NUMBERS))
+        extra += (f"    double3 xformOp:translate = ({', '.join(map(_usda_number, t))})\n"
+                  '    uniform token[] xformOpOrder = ["xformOp:translate"]\n')
+    pts = ", ".join("(" + ", ".join(map(_usda_number, p)) + ")" for p in points)
+    return (f'def Mesh "M" {{\n    int[] faceVertexCounts = [{", ".join(map(str, counts))}]\n'
+            f'    int[] faceVertexIndices = [{", ".join(map(str, indices))}]\n'
+            f"    point3f[] points = [{pts}]\n{extra}}}\n")
+
+
+PRODUCT_NAMES = st.sampled_from([
+    "beauty.exr", "../escape.exr", "../../escape.exr", "sub/../../escape.exr", "render.json", "", ".",
+    "sub/", "{root}/abs.exr", "shot.$F4.exr", "x.png", "a.exr/b.exr", "..", "x.bmp"])
+
+
+NAN_TRIANGLE = ('def Mesh "M" {\n    int[] faceVertexCounts = [3]\n    int[] faceVertexIndices = [0, 1, 2]\n'
+                '    point3f[] points = [(0, 0, 0), (nan, 1, 0), (1, 0, 0)]\n}\n')
+
+
+@FUZZ
+@given(mesh=meshes(), product=st.none() | PRODUCT_NAMES, strict=st.booleans())
+@example(mesh=NAN_TRIANGLE, product="../escape.exr", strict=False)
+@example(mesh=NAN_TRIANGLE, product="render.json", strict=True)
+def test_fuzzed_mesh_topology_and_product_names(mesh, product, strict):
+    root, out = _sandbox()
+    body = CUBE + mesh
+    if product is not None:
+        body += f'''
+def RenderSettings "Settings" {{
+    int2 resolution = (8, 8)
+    rel products = </Settings/P>
+    def RenderProduct "P" {{
+        token productName = "{product.format(root=root)}"
+        rel orderedVars = </Settings/Color>
+    }}
+    def RenderVar "Color" {{
+        string sourceName = "Ci"
+    }}
+}}
+'''
+    stage = write_stage(root, body)
+    args = ["render", stage, "-p", "forward", "-o", out, "--res", "8x8"]
+    args += ["--settings", "/Settings"] if product is not None else []
+    args += ["--strict"] if strict else []
+    _check(_render(args), root, out, {stage})
