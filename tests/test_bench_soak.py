@@ -17,7 +17,7 @@ def test_bench_soak_records_memory_per_frame(tmp_path):
     assert result.exit_code == 0, result.output
     doc = json.loads(path.read_text())
     assert (doc["frames"], doc["warmup_frames"], doc["width"], doc["height"]) == (6, 2, 16, 16)
-    assert 0 < doc["rss_after_warmup_kib"] and 0 < doc["rss_end_kib"]
+    assert doc["rss_after_warmup_kib"] > 0 and doc["rss_end_kib"] > 0
     assert doc["growth_kib"] == doc["rss_end_kib"] - doc["rss_after_warmup_kib"]
     assert doc["growth_percent"] == 100 * doc["growth_kib"] / doc["rss_after_warmup_kib"]
     assert doc["met"] == (doc["growth_percent"] < doc["target_percent"] == 2.0)
