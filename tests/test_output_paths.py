@@ -101,7 +101,7 @@ def test_frames_that_would_write_one_file_are_refused(tmp_path):
     assert result.exit_code == 2
     assert "/Render/Main/P0.productName at frame 1.0002 'x.0001.000.exr': writes" in result.output
     assert "as /Render/Main/P0.productName at frame 1.0001 'x.0001.000.exr' does" in result.output
-    assert not (tmp_path / "out").exists()
+    assert not [p for p in (tmp_path / "out").rglob("*")]  # (a frame range locks the folder first)
 
 
 def test_absolute_products_when_allowed_are_written_and_recorded(tmp_path):

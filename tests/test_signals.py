@@ -2,6 +2,7 @@
 in one line what was complete and exit 128 + the signal number; a later run removes what a
 kill -9 left and names it."""
 
+import json
 import signal
 import subprocess
 import sys
@@ -42,9 +43,19 @@ def test_signal_stops_cleanly(tmp_path, signum):
     lines = [line for line in stderr.splitlines() if line.strip()]
     assert len(lines) == 1, stderr
     assert lines[0].startswith(f"interrupted: {signal.Signals(signum).name} after ")
-    assert "of 400 frame(s) were rendered; nothing was written" in lines[0]
+    assert "of 400 frame(s) were rendered; each frame render.json lists as done is complete" in lines[0]
     assert "Traceback" not in stderr
-    assert [p for p in out.rglob("*") if p.is_file()] == []  # no partial, no final file
+    assert _partials(out) == []
+    # frames commit one by one: what is on disk is exactly the frames render.json calls done
+    summary = json.loads((out / "render.json").read_text()) if (out / "render.json").exists() else {}
+    done = [f for f in summary.get("frames", []) if f["status"] == "done"]
+    listed = {f["file"] for frame in done for f in frame["files"]} | {f["manifest"] for f in done}
+    on_disk = {str(p.relative_to(out)) for p in out.rglob("*") if p.is_file() and p.name != "render.json"
+               and not p.name.startswith(".")}
+    assert on_disk == listed
+    for frame in done:
+        for f in frame["files"]:
+            assert (out / f["file"]).stat().st_size == f["bytes"]
 
 
 def test_partials_left_by_kill_9_are_removed_by_the_next_run(tmp_path):

@@ -25,9 +25,9 @@ def resident_kib() -> int:
 def soak_benchmark(stage: str | None, pipeline: str | None, res: str, frames: int, warmup: int,
                    json_path: str | None) -> dict:
     from usdrender import signals
-    from usdrender.builtin import data_dir
     from usdrender.errors import InputError
     from usdrender.render import RenderRequest, render
+    from usdrender.resources import data_dir
 
     if not 0 <= warmup < frames:
         raise InputError(f"--warmup {warmup}: must be at least 0 and below --frames {frames}")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import sys
@@ -13,15 +14,16 @@ from rich.markup import escape
 from typer.core import TyperCommand
 
 from usdrender import __version__, log
-from usdrender.builtin import builtin_pipelines
 from usdrender.errors import (
     EXIT_BAD_INPUT,
+    EXIT_FRAMES_FAILED,
     EXIT_INTERNAL,
     EXIT_UNUSABLE,
     InputError,
     UnusableInputError,
     UsdRenderError,
 )
+from usdrender.resources import builtin_pipelines
 
 # Plain (click) help, not rich's panels: those cut option names and help text with an
 # ellipsis on narrow terminals; click wraps every word at any width.
@@ -88,6 +90,7 @@ def _run(fn, *args, **kwargs):
     except UsdRenderError as exc:
         if _state["debug"]:
             traceback.print_exc()
+        log.error(str(exc))
         log.console.print(f"[red]error:[/red] {escape(str(exc))}", soft_wrap=True, markup=True)
         raise typer.Exit(exc.exit_code) from None
     except BrokenPipeError:  # `usdrender doctor --json | head`: the reader left, not our bug
@@ -110,7 +113,7 @@ def _check_yaml(pipeline: str | None = None, overrides: list[str] | None = None,
     before USD, OpenGL, OCIO or OIIO are imported; the full validation comes later."""
     from pathlib import Path
 
-    from usdrender.builtin import resolve_pipeline_path
+    from usdrender.pipeline import resolve_pipeline_path
     from usdrender.yaml_safe import parse_value, read_yaml
 
     if thresholds is None:
@@ -171,6 +174,31 @@ def render(
         "--allow-absolute-products", help="Let RenderProducts with absolute productNames write "
                                           "there (render.json lists them); names that lead out "
                                           "of OUTDIR are refused either way.")] = False,
+    shader_cache: Annotated[str | None, typer.Option(
+        "--shader-cache", help="Folder for the driver's compiled-shader cache, shared between "
+                               "runs and machines (default: $USDRENDER_SHADER_CACHE).")] = None,
+    resume: Annotated[bool, typer.Option(
+        "--resume", "--skip-existing", help="Frame ranges: keep frames whose manifest and files "
+                                            "are complete in OUTDIR; render the rest.")] = False,
+    force: Annotated[bool, typer.Option(
+        help="With --resume: go on although OUTDIR was rendered from another stage, pipeline "
+             "or settings.")] = False,
+    fail_fast: Annotated[bool, typer.Option(
+        "--fail-fast", help="Stop at the first frame that fails (else it is recorded and the "
+                            "range goes on).")] = False,
+    workers: Annotated[int, typer.Option(
+        help="Local worker processes rendering frames of a range in parallel.")] = 1,
+    scheduler: Annotated[str | None, typer.Option(
+        help="Dask scheduler address, tcp://HOST:PORT (default: $DASK_SCHEDULER_ADDRESS when "
+             "set with --workers unset): frames on its workers.")] = None,
+    chunk: Annotated[int, typer.Option(help="Frames per Dask task.")] = 1,
+    progress: Annotated[str, typer.Option(
+        help="Progress of a frame range: auto (a bar on a terminal), bar, json (one line per "
+             "frame event on stderr), alf (ALF_PROGRESS n%, as Tractor and husk), none.")] = "auto",
+    quiet: Annotated[bool, typer.Option("-q", "--quiet", help="Only errors on the terminal.")] = False,
+    verbose: Annotated[bool, typer.Option("-v", "--verbose", help="A line per frame.")] = False,
+    log_file: Annotated[str | None, typer.Option(
+        "--log-file", help="Also write every message, with times, to this file.")] = None,
 ) -> None:
     """Render STAGE through a pipeline into OUTDIR."""
     _state["debug"] = _state["debug"] or debug
@@ -181,9 +209,14 @@ def render(
     from usdrender.output.images import file_datetime
 
     _run(file_datetime)  # a malformed SOURCE_DATE_EPOCH fails before rendering
+    from usdrender.batch.options import check_batch_options
+    from usdrender.gpu.shader_cache import use_shader_cache
     from usdrender.render import RenderRequest
     from usdrender.render import render as do_render
 
+    _run(log.configure, quiet, verbose, log_file)
+    _run(use_shader_cache, shader_cache)
+    scheduler = _run(check_batch_options, frames, workers, scheduler, chunk, progress, resume)
     thresholds = None
     if compare_to is not None:  # bad thresholds or a missing reference fail before rendering
         from usdrender.compare.run import check_reference
@@ -201,21 +234,35 @@ def render(
                         headlight=headlight, overrides=list(set_ or []), display=display, view=view,
                         purposes=("default", *wanted) if wanted is not None else None,
                         load_payloads=payloads, variants=list(variant or []), strict=strict,
-                        settings=settings, conform=conform,
+                        settings=settings, conform=conform, resume=resume, force=force,
+                        fail_fast=fail_fast, workers=workers, scheduler=scheduler, chunk=chunk,
+                        progress="none" if quiet and progress == "auto" else progress,
                         allow_absolute_products=allow_absolute_products)
     from usdrender.signals import stop_on_signals
 
     with stop_on_signals():
         manifest = _run(do_render, req)
-    passes = ", ".join(f"{k} {v:.1f} ms" for k, v in manifest["timings_ms"]["passes"].items())
-    count = len(manifest.get("frames", [None]))
-    log.info(f"wrote {len(manifest['files'])} files to {outdir} "
-             f"({count} frame(s), {manifest['resolution'][0]}x{manifest['resolution'][1]}; {passes})")
+    log.info(summary_line(manifest, outdir))
+    failed = manifest.get("frame_counts", {}).get("failed", 0)
+    if failed:
+        raise typer.Exit(EXIT_FRAMES_FAILED)
     if compare_to is not None:
         from usdrender.compare.run import run_compare
 
         # the render writes every AOV; the folder decides which of them are approved
         raise typer.Exit(_run(run_compare, compare_to, outdir, thresholds, ignore_extra=True))
+
+
+def summary_line(manifest: dict, outdir: str) -> str:
+    """What a render wrote, in one line."""
+    size = f"{manifest['resolution'][0]}x{manifest['resolution'][1]}" if "resolution" in manifest else ""
+    counts = manifest.get("frame_counts")
+    if counts is None:
+        passes = ", ".join(f"{k} {v:.1f} ms" for k, v in manifest["timings_ms"]["passes"].items())
+        return f"wrote {len(manifest['files'])} files to {outdir} (1 frame, {size}; {passes})"
+    parts = [f"{counts['done']} done"] + [f"{counts[k]} {k}" for k in ("skipped", "failed") if counts[k]]
+    return (f"wrote {len(manifest['files'])} files to {outdir}: {counts['requested']} frame(s), "
+            f"{', '.join(parts)}{'; ' + size if size else ''}")
 
 
 @app.command(cls=_Command)
@@ -229,6 +276,51 @@ def info(
 
     _run(_check_paths, STAGE=stage)
     _run(print_info, stage, json_out, payloads)
+
+
+@app.command("passes", cls=_Command)
+def passes_cmd(
+    json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,
+    markdown: Annotated[bool, typer.Option("--markdown", help="Markdown tables (docs/passes.md).")] = False,
+    builtin_only: Annotated[bool, typer.Option("--builtin-only", help="Leave out plugin passes.")] = False,
+) -> None:
+    """Every pass type: its input and output ports, AOVs and parameters (types, defaults,
+    ranges, descriptions)."""
+    from usdrender.catalog import catalog, print_catalog
+    from usdrender.catalog import markdown as as_markdown
+
+    if json_out:
+        typer.echo(json.dumps(catalog(builtin_only), indent=2))
+    elif markdown:
+        typer.echo(as_markdown(builtin_only), nl=False)
+    else:
+        print_catalog()
+
+
+@app.command("schema", cls=_Command)
+def schema_cmd() -> None:
+    """The pipeline file's JSON Schema, for editors (`# yaml-language-server: $schema=FILE`)."""
+    from usdrender.catalog import schema_text
+
+    typer.echo(schema_text(), nl=False)
+
+
+@app.command(cls=_Command)
+def warmup(
+    stage: Annotated[str | None, typer.Argument(help="Stage to warm up for (default: the "
+                                                     "default scene).")] = None,
+    pipeline: Annotated[list[str] | None, typer.Option(
+        "-p", "--pipeline", help=f"{PIPELINE_HELP} Repeatable; default: default.")] = None,
+    shader_cache: Annotated[str | None, typer.Option(
+        "--shader-cache", help="Folder for the driver's compiled-shader cache (default: "
+                               "$USDRENDER_SHADER_CACHE, else the driver's own).")] = None,
+    res: Annotated[str | None, typer.Option(
+        "--res", help="Resolution the renders will use, WxH (default: the pipeline's).")] = None,
+) -> None:
+    """Compile every shader a render of STAGE will use into the shader cache, ahead of time."""
+    from usdrender.warmup import warmup as do_warmup
+
+    _run(do_warmup, stage, list(pipeline or []), shader_cache, res)
 
 
 @app.command(cls=_Command)

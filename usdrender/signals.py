@@ -46,12 +46,12 @@ class _Stop:
     def interrupted(self) -> Interrupted:
         name = signal.Signals(self.signum).name
         if self.frames_total:
-            done = f"after {self.frames_done} of {self.frames_total} frame(s) were rendered"
-        else:
-            done = "before the render was complete"
-        return Interrupted(self.signum, f"{name} {done}; nothing was written (files are moved into "
-                                        "place only when the whole render succeeds) and this run's "
-                                        "partial files were removed")
+            return Interrupted(self.signum, (
+                f"{name} after {self.frames_done} of {self.frames_total} frame(s) were rendered; "
+                "each frame render.json lists as done is complete, nothing else was written (this "
+                "run's partial files were removed); --resume renders the rest"))
+        return Interrupted(self.signum, f"{name} before the render was complete; nothing was "
+                                        "written (this run's partial files were removed)")
 
 
 _active: _Stop | None = None

@@ -4,22 +4,23 @@ material and light SSBOs, and an indirect command list so the whole scene is one
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import moderngl
 import numpy as np
 
+from usdrender.gpu.binder import BUFFER_BINDINGS, Program
+from usdrender.gpu.dome import DomeLighting
 from usdrender.gpu.materials import MaterialTextures
 from usdrender.scene import DISTANT, Scene
 from usdrender.scene.camera import camera_position, projection_matrix, view_matrix
 from usdrender.scene.materials import A_PRIMVAR_INPUTS, RGB_PRIMVAR_INPUTS, feed_bits
 
+if TYPE_CHECKING:
+    from usdrender.gpu.shaders import ProgramCache
+
 # in_primvar: the vertex colour, rgb and a from the material's primvar readers (PrimvarSource)
 VERTEX_LAYOUT = (("in_position", 3), ("in_normal", 3), ("in_uv", 2), ("in_primvar", 4))
-
-# SSBO binding points shared with shaders/common/scene.glsl
-OBJECTS_BINDING = 0
-MATERIALS_BINDING = 1
-LIGHTS_BINDING = 2
 
 
 def pack_materials(scene: Scene) -> np.ndarray:
@@ -125,20 +126,19 @@ def camera_data(scene: Scene, width: int, height: int, pixel_aspect: float = 1.0
     return CameraData(view, projection, camera_position(cam), cam.near, cam.far, planes)
 
 
-def gl_matrix(m: np.ndarray) -> bytes:
-    """Bytes of a column-vector-convention matrix as GLSL's column-major mat4 expects."""
-    return np.ascontiguousarray(m.T, dtype=np.float32).tobytes()
-
-
 class GpuScene:
     """All buffers of one scene on one context; ``update`` re-uploads only what changed."""
 
     NAMES = ("vbo", "ibo", "object_ids", "commands", "objects", "materials", "lights")
 
-    def __init__(self, ctx: moderngl.Context, scene: Scene):
+    def __init__(self, ctx: moderngl.Context, scene: Scene, programs: ProgramCache | None = None):
+        """``programs``: the session's cache, for the domes' prefilter (else a cache of its own)."""
         self.ctx = ctx
         self._bytes: dict[str, bytes] = {}
         self.textures = MaterialTextures(ctx, scene.texture_files)
+        # the DomeLights' IBL is scene data like the material textures: every shading pass
+        # (lighting, forward, transparent, ssr) binds it through DomeLighting.bind
+        self.dome = DomeLighting(ctx, programs)
         self.update(scene)
 
     def _contents(self, scene: Scene) -> dict[str, bytes]:
@@ -175,6 +175,8 @@ class GpuScene:
             changed.append(name)
         if "materials" in changed:
             self.textures.prepare(scene)
+        if self.dome.update(scene):
+            changed.append("dome")
         self.draw_count = len(self._bytes["commands"]) // 20
         self.light_count = len(scene.lights)
         self.distant_count = int(np.count_nonzero(scene.lights.kind == DISTANT))
@@ -182,11 +184,12 @@ class GpuScene:
         return changed
 
     def bind_storage(self) -> None:
-        self.objects.bind_to_storage_buffer(OBJECTS_BINDING)
-        self.materials.bind_to_storage_buffer(MATERIALS_BINDING)
-        self.lights.bind_to_storage_buffer(LIGHTS_BINDING)
+        """The scene's storage blocks (shaders/common/scene.glsl) at their BUFFER_BINDINGS."""
+        for block, buffer in (("Objects", self.objects), ("Materials", self.materials),
+                              ("Lights", self.lights)):
+            buffer.bind_to_storage_buffer(BUFFER_BINDINGS[block])
 
-    def vertex_array(self, program: moderngl.Program) -> moderngl.VertexArray:
+    def vertex_array(self, program: Program) -> moderngl.VertexArray:
         # attributes a program does not use become padding in the format
         fmt, names = [], []
         for name, size in VERTEX_LAYOUT:
@@ -196,27 +199,28 @@ class GpuScene:
             else:
                 fmt.append(f"{size * 4}x")
         return self.ctx.vertex_array(
-            program,
+            program.mgl,
             [(self.vbo, " ".join(fmt), *names), (self.object_ids, "1u /i", "in_object")],
             index_buffer=self.ibo, index_element_size=4,
         )
 
-    def draw(self, vao: moderngl.VertexArray) -> None:
+    def draw(self, program: Program, vao: moderngl.VertexArray) -> None:
         """The whole scene: one multi-draw per material, with that material's textures bound."""
         self.bind_storage()
         for material, first, count in self.runs:
-            self.textures.bind(vao.program, material)
+            self.textures.bind(program, material)
             vao.render_indirect(self.commands, mode=moderngl.TRIANGLES, count=count, first=first)
 
-    def draw_commands(self, vao: moderngl.VertexArray, commands: list[int]) -> None:
+    def draw_commands(self, program: Program, vao: moderngl.VertexArray, commands: list[int]) -> None:
         """Single commands in the given order (for sorted transparent draws)."""
         self.bind_storage()
         for c in commands:
             mesh, group = self.command_owners[c]
-            self.textures.bind(vao.program, self.scene.meshes[mesh].groups[group].material)
+            self.textures.bind(program, self.scene.meshes[mesh].groups[group].material)
             vao.render_indirect(self.commands, mode=moderngl.TRIANGLES, count=1, first=c)
 
     def release(self) -> None:
         for name in self.NAMES:
             getattr(self, name).release()
         self.textures.release()
+        self.dome.release()

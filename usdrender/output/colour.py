@@ -7,14 +7,12 @@ import os
 
 import numpy as np
 import PyOpenColorIO as ocio
-from pydantic import BaseModel, ConfigDict
 
 from usdrender import log
 from usdrender.errors import InputError
+from usdrender.pipeline.schema import DEFAULT_WORKING_SPACE, ColourSettings
 
 DEFAULT_CONFIG = "ocio://default"
-# USD colours are linear Rec.709 unless a stage says otherwise; scene_linear is the fallback.
-DEFAULT_WORKING_SPACE = "Linear Rec.709 (sRGB)"
 # The view a built-in OCIO config offers for an image that is already tone mapped.
 UNTONEMAPPED_VIEWS = ("Un-tone-mapped",)
 # What a config (a missing or broken file, a LUT it names that is missing) makes OCIO raise:
@@ -26,15 +24,6 @@ OCIO_ERRORS = (ocio.Exception, ocio.ExceptionMissingFile)
 PNG_INTEROP_IDS = ("srgb_rec709_display", "srgb_p3d65_display", "srgbe_p3d65_display",
                    "g22_rec709_display", "g24_rec709_display", "g26_p3d65_display",
                    "pq_rec2020_display", "pq_p3d65_display", "hlg_rec2020_display")
-
-
-class ColourSettings(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
-    config: str | None = None  # None: $OCIO, else ocio://default
-    display: str | None = None  # None: the config's default display
-    view: str | None = None  # None: see ColourManager.pick_view
-    working_space: str = DEFAULT_WORKING_SPACE
 
 
 def _load_config(source: str, origin: str) -> ocio.Config:

@@ -89,23 +89,28 @@ def remove_stale_partials(folders) -> list[Path]:
 class Staging:
     """Collects temporary files and renames them all on commit (or removes them on abort)."""
 
-    def __init__(self, folder: Path, finals: dict[str, str] | None = None):
-        """``finals``: resolved final paths by name (usdrender.output.paths.OutputPlan.files)."""
+    def __init__(self, folder: Path):
         self.folder = folder
-        self.finals = finals or {}
         # final paths as strings (each one's temporary name follows from it): a frame range
         # keeps thousands until the commit, and Path objects cost several times as much
         self._pending: list[str] = []
 
     def temp_path(self, name: str) -> Path:
         signals.check()  # a signal stops the render here: after one write, before the next
-        final = Path(self.finals.get(name) or self.folder / name)
+        # normalized: a name that usdrender.output.paths let through ("a/../b.exr") stays inside,
+        # and makes no folder on its way
+        final = Path(name) if os.path.isabs(name) else self.folder / os.path.normpath(name)
+        final = Path(os.path.normpath(final)) if final.is_absolute() else final
         try:
             final.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise InputError(f"{final.parent}: cannot create output folder ({exc.strerror})") from None
         self._pending.append(str(final))
         return partial_name(final)
+
+    def pending(self) -> list[tuple[Path, Path]]:
+        """(temporary, final) paths of the files written so far."""
+        return [(partial_name(Path(final)), Path(final)) for final in self._pending]
 
     def commit(self) -> list[Path]:
         """Move every file into place, or none: a final name that cannot take its file (a

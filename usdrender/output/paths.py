@@ -88,10 +88,13 @@ def _ancestors(final: str, root: str) -> list[str]:
     return out
 
 
-def render_outputs(products, aovs: list[str], frames: list[float], padding: int, numbered: bool
-                   ) -> list[tuple[str, str]]:
+def render_outputs(products, aov_files: dict[str, str], frames: list[float], padding: int,
+                   numbered: bool) -> list[tuple[str, str]]:
     """(owner, file name) of everything a render writes, every frame: the RenderProducts'
-    files when the stage has products, else the pipeline's AOVs and beauty.exr/png."""
+    files when the stage has products, else the pipeline's AOV files (AOV name -> its file
+    name, as AovSpec.filename gives it)."""
+    from usdrender.output.writer import numbered as with_suffix
+
     out = []
     for frame in frames:
         at = f" at frame {frame:g}" if numbered else ""
@@ -100,6 +103,5 @@ def render_outputs(products, aovs: list[str], frames: list[float], padding: int,
                     for p in products]
             continue
         suffix = f".{frame_suffix(frame, padding)}" if numbered else ""
-        out += [(f"AOV {aov}{at}", f"{aov}{suffix}.exr") for aov in dict.fromkeys([*aovs, "beauty"])]
-        out.append((f"AOV display{at}", f"beauty{suffix}.png"))
+        out += [(f"AOV {aov}{at}", with_suffix(name, suffix)) for aov, name in aov_files.items()]
     return out

@@ -17,11 +17,7 @@ import numpy as np
 from pxr import Gf, Usd, UsdGeom, UsdLux
 
 from usdrender import log
-from usdrender.scene.types import DISTANT, SPHERE, Light, LightSet
-
-# Irradiance (W/m^2 per unit colour, the units of E) where a sphere light's range ends:
-# a white Lambert surface under it reads 0.01 / pi, about 8.3 stops below one under E = pi.
-DEFAULT_CUTOFF = 0.01
+from usdrender.scene.types import DEFAULT_CUTOFF, DISTANT, SPHERE, Light, LightSet  # noqa: F401
 
 
 @lru_cache(maxsize=256)
@@ -47,18 +43,6 @@ def _emission(light: UsdLux.LightAPI, time: Usd.TimeCode) -> tuple[float, tuple[
     if light.GetEnableColorTemperatureAttr().Get(time):
         color = color * blackbody_rgb(float(light.GetColorTemperatureAttr().Get(time) or 6500.0))
     return intensity * 2.0**exposure, tuple(float(c) for c in color)
-
-
-def dome_radiance(prim: Usd.Prim, time: Usd.TimeCode) -> tuple[float, float, float]:
-    """A DomeLight as a uniform sky of radiance intensity * 2^exposure * color (diffuse only,
-    through the lighting's ambient term); an environment texture on it is not read."""
-    api = UsdLux.LightAPI(prim)
-    scale, color = _emission(api, time)
-    texture = UsdLux.DomeLight(prim).GetTextureFileAttr().Get(time)
-    if texture is not None and texture.path:
-        log.warn(f"{prim.GetPath()}: DomeLight texture {texture.path} is not read; the dome is "
-                 "drawn as a uniform sky of its color and intensity")
-    return tuple(float(c) * scale for c in color)
 
 
 def extract_light(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.XformCache) -> Light | None:
