@@ -3,23 +3,61 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 import traceback
 from typing import Annotated
 
 import typer
+from rich.markup import escape
+from typer.core import TyperCommand
 
 from usdrender import __version__, log
 from usdrender import cli_options as opt
-from usdrender.errors import EXIT_FRAMES_FAILED, EXIT_INTERNAL, UsdRenderError
+from usdrender.errors import (
+    EXIT_BAD_INPUT,
+    EXIT_FRAMES_FAILED,
+    EXIT_INTERNAL,
+    EXIT_UNUSABLE,
+    InputError,
+    UnusableInputError,
+    UsdRenderError,
+)
 
+# Plain (click) help, not rich's panels: those cut option names and help text with an
+# ellipsis on narrow terminals; click wraps every word at any width.
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  rich_markup_mode=None,
                   help="Deferred-shading renderer for USD stages: YAML pipelines in, EXR AOVs "
                        "and an OCIO display image out.")
-bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks (JSON results).")
+bench_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None,
+                        help="Benchmarks (JSON results).")
 app.add_typer(bench_app, name="bench")
 
 _state = {"debug": False}
+PIPELINE_HELP = opt.PIPELINE_HELP
+
+
+def _fail(message: str) -> None:
+    raise InputError(message)
+
+
+def _check_paths(**paths: str | None) -> None:
+    """Paths must be UTF-8: USD, OpenImageIO and OpenColorIO take no other (Python hands
+    other bytes over as surrogates, which they cannot encode)."""
+    for flag, value in paths.items():
+        try:
+            (value or "").encode("utf-8")
+        except UnicodeEncodeError:
+            raise InputError(f"{flag} {os.fsencode(value)!r}: not a UTF-8 path (USD and "
+                             "OpenImageIO take only UTF-8 paths)") from None
+
+
+class _Command(TyperCommand):
+    """Lists itself in full in the parent's help (click cuts a summary to fit one line)."""
+
+    def get_short_help_str(self, limit: int = 45) -> str:
+        return " ".join((self.short_help or self.help or "").split("\n\n")[0].split())
 
 
 def _version(value: bool) -> None:
@@ -39,25 +77,62 @@ def main_options(
 
 def _run(fn, *args, **kwargs):
     """Call fn; map errors to one line on stderr and the documented exit code."""
+    from usdrender.signals import Interrupted
+
     try:
         return fn(*args, **kwargs)
+    except Interrupted as exc:  # one line: what was complete
+        log.console.print(f"[yellow]interrupted:[/yellow] {escape(str(exc))}", soft_wrap=True,
+                          markup=True)
+        raise typer.Exit(exc.exit_code) from None
     except UsdRenderError as exc:
         if _state["debug"]:
             traceback.print_exc()
         log.error(str(exc))
-        log.console.print(f"[red]error:[/red] {exc}", soft_wrap=True, markup=True)
+        log.console.print(f"[red]error:[/red] {escape(str(exc))}", soft_wrap=True, markup=True)
         raise typer.Exit(exc.exit_code) from None
-    except KeyboardInterrupt:
+    except BrokenPipeError:  # `usdrender doctor --json | head`: the reader left, not our bug
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        raise typer.Exit(141) from None  # 128 + SIGPIPE, as a shell reports it
+    except KeyboardInterrupt:  # outside a render (see usdrender.signals)
+        log.console.print("[yellow]interrupted:[/yellow] SIGINT", markup=True)
         raise typer.Exit(130) from None
     except Exception as exc:  # an internal error: still one line unless --debug
         if _state["debug"]:
             traceback.print_exc()
-        log.console.print(f"[red]internal error:[/red] {type(exc).__name__}: {exc} "
+        log.console.print(f"[red]internal error:[/red] {type(exc).__name__}: {escape(str(exc))} "
                           "(run with --debug for the traceback)", soft_wrap=True)
         raise typer.Exit(EXIT_INTERNAL) from None
 
 
-@app.command()
+def _check_yaml(pipeline: str | None = None, overrides: list[str] | None = None,
+                thresholds: str | None = None) -> None:
+    """The YAML a command reads, checked (size, encoding, nesting, aliases, duplicate keys)
+    before USD, OpenGL, OCIO or OIIO are imported; the full validation comes later."""
+    from pathlib import Path
+
+    from usdrender.pipeline import resolve_pipeline_path
+    from usdrender.yaml_safe import parse_value, read_yaml
+
+    if thresholds is None:
+        read_yaml(resolve_pipeline_path(pipeline), "pipeline")
+    else:
+        read_yaml(Path(thresholds), "thresholds file")
+    for text in overrides or []:
+        parse_value(text.partition("=")[2], f"--set {text}")
+
+
+def _check_thresholds(path: str | None) -> None:
+    """A thresholds file that cannot be used is compare's exit 4, not 2 (images differ)."""
+    if path is None:
+        return
+    try:
+        _check_yaml(thresholds=path)
+    except InputError as exc:
+        raise UnusableInputError(str(exc)) from None
+
+
+@app.command(cls=_Command)
 def render(
     stage: opt.Stage,
     pipeline: opt.PipelineName = None,
@@ -84,6 +159,10 @@ def render(
         "--compare-to", help="Then compare OUTDIR with the approved AOVs in this folder (exit codes "
                              "as usdrender compare).")] = None,
     compare_config: opt.CompareConfig = None,
+    allow_absolute_products: Annotated[bool, typer.Option(
+        "--allow-absolute-products", help="Let RenderProducts with absolute productNames write "
+                                          "there (render.json lists them); names that lead out "
+                                          "of OUTDIR are refused either way.")] = False,
     shader_cache: opt.ShaderCache = None,
     resume: Annotated[bool, typer.Option(
         "--resume", "--skip-existing", help="Frame ranges: keep frames whose manifest and files "
@@ -108,12 +187,18 @@ def render(
     log_file: opt.LogFile = None,
 ) -> None:
     """Render STAGE through a pipeline into OUTDIR."""
-    from usdrender.render import RenderRequest
-    from usdrender.render import render as do_render
-
     _state["debug"] = _state["debug"] or debug
+    _run(_check_paths, STAGE=stage, **{"-o": outdir, "-p": pipeline, "--compare-to": compare_to,
+                                      "--compare-config": compare_config})
+    _run(_check_yaml, pipeline, set_)
+    _run(_check_thresholds, compare_config)
+    from usdrender.output.images import file_datetime
+
+    _run(file_datetime)  # a malformed SOURCE_DATE_EPOCH fails before rendering
     from usdrender.batch.options import check_batch_options
     from usdrender.gpu.shader_cache import use_shader_cache
+    from usdrender.render import RenderRequest
+    from usdrender.render import render as do_render
 
     _run(log.configure, quiet, verbose, log_file)
     _run(use_shader_cache, shader_cache)
@@ -123,6 +208,7 @@ def render(
         from usdrender.compare.run import check_reference
 
         thresholds = _run(check_reference, compare_to, compare_config)
+    _run(opt.check_time_and_purposes, time, purposes)
     req = RenderRequest(stage=stage, pipeline=pipeline, outdir=outdir, camera=camera,
                         resolution=res, time=time, frames=frames, frame_padding=frame_padding,
                         headlight=headlight, overrides=list(set_ or []), display=display, view=view,
@@ -131,8 +217,12 @@ def render(
                         settings=settings, conform=conform, material_purpose=material_purpose,
                         resume=resume, force=force, fail_fast=fail_fast, workers=workers,
                         scheduler=scheduler, chunk=chunk,
-                        progress="none" if quiet and progress == "auto" else progress)
-    manifest = _run(do_render, req)
+                        progress="none" if quiet and progress == "auto" else progress,
+                        allow_absolute_products=allow_absolute_products)
+    from usdrender.signals import stop_on_signals
+
+    with stop_on_signals():
+        manifest = _run(do_render, req)
     log.info(summary_line(manifest, outdir))
     failed = manifest.get("frame_counts", {}).get("failed", 0)
     if failed:
@@ -162,7 +252,7 @@ def summary_line(manifest: dict, outdir: str) -> str:
             f"{', '.join(parts)}{'; ' + size if size else ''}")
 
 
-@app.command()
+@app.command(cls=_Command)
 def sweep(
     stage: opt.Stage,
     vary: Annotated[list[str] | None, typer.Option(
@@ -212,6 +302,11 @@ def sweep(
     from usdrender.sweep.spec import load_sweep_file, parse_vary
 
     _state["debug"] = _state["debug"] or debug
+    _run(_check_paths, STAGE=stage, **{"-o": outdir, "-p": pipeline, "--sweep": sweep_file,
+                                      "--compare-config": compare_config})
+    _run(_check_yaml, pipeline, set_)
+    _run(_check_thresholds, compare_config)
+    _run(opt.check_time_and_purposes, time, purposes)
     _run(log.configure, quiet, verbose, log_file)
     _run(use_shader_cache, shader_cache)
     axes = [_run(parse_vary, text) for text in vary or []]
@@ -234,11 +329,14 @@ def sweep(
                          settings=settings, conform=conform, material_purpose=material_purpose)
     if score not in ("flip", "none"):
         _run(_refuse, f"--score {score}: expected flip or none")
-    summary = _run(run_sweep, base, axes, zip_, baseline, sheet_aovs, thresholds, yes, score)
+    from usdrender.signals import stop_on_signals
+
+    with stop_on_signals():
+        summary = _run(run_sweep, base, axes, zip_, baseline, sheet_aovs, thresholds, yes, score)
     raise typer.Exit(summary["exit_code"])
 
 
-@app.command()
+@app.command(cls=_Command)
 def info(
     stage: Annotated[str, typer.Argument(help="USD stage.")],
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,
@@ -248,10 +346,11 @@ def info(
     """Cameras, lights, materials, meshes, instancers, render settings, and what is skipped."""
     from usdrender.info import print_info
 
+    _run(_check_paths, STAGE=stage)
     _run(print_info, stage, json_out, payloads, material_purpose)
 
 
-@app.command("passes")
+@app.command("passes", cls=_Command)
 def passes_cmd(
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,
     markdown: Annotated[bool, typer.Option("--markdown", help="Markdown tables (docs/passes.md).")] = False,
@@ -270,7 +369,7 @@ def passes_cmd(
         print_catalog()
 
 
-@app.command("schema")
+@app.command("schema", cls=_Command)
 def schema_cmd() -> None:
     """The pipeline file's JSON Schema, for editors (`# yaml-language-server: $schema=FILE`)."""
     from usdrender.catalog import schema_text
@@ -278,12 +377,12 @@ def schema_cmd() -> None:
     typer.echo(schema_text(), nl=False)
 
 
-@app.command()
+@app.command(cls=_Command)
 def warmup(
     stage: Annotated[str | None, typer.Argument(help="Stage to warm up for (default: the "
                                                      "default scene).")] = None,
     pipeline: Annotated[list[str] | None, typer.Option(
-        "-p", "--pipeline", help="Pipeline file or built-in name (repeatable; default: default).")] = None,
+        "-p", "--pipeline", help=f"{PIPELINE_HELP} Repeatable; default: default.")] = None,
     shader_cache: Annotated[str | None, typer.Option(
         "--shader-cache", help="Folder for the driver's compiled-shader cache (default: "
                                "$USDRENDER_SHADER_CACHE, else the driver's own).")] = None,
@@ -296,19 +395,22 @@ def warmup(
     _run(do_warmup, stage, list(pipeline or []), shader_cache, res)
 
 
-@app.command()
-def doctor() -> None:
-    """Report the GL renderer and the versions of USD, OCIO, OIIO and the OCIO config."""
+@app.command(cls=_Command)
+def doctor(
+    json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,
+) -> None:
+    """Report the GL renderer and EGL devices, the versions of USD, OCIO and OIIO, and the OCIO
+    config with its displays and views."""
     from usdrender.doctor import report
 
-    ok = _run(report)
+    ok = _run(report, json_out)
     raise typer.Exit(0 if ok else 2)
 
 
-@bench_app.command("frame")
+@bench_app.command("frame", cls=_Command)
 def bench_frame(
     stage: Annotated[str, typer.Option(help="Stage to render.")] = "",
-    pipeline: Annotated[str | None, typer.Option("-p", "--pipeline")] = None,
+    pipeline: Annotated[str | None, typer.Option("-p", "--pipeline", help=PIPELINE_HELP)] = None,
     res: Annotated[str, typer.Option("--res")] = "1920x1080",
     frames: Annotated[int, typer.Option(min=1, max=1000, help="Timed frames after a warm-up.")] = 5,
     json_path: Annotated[str | None, typer.Option("--json", help="Write results here.")] = None,
@@ -319,7 +421,7 @@ def bench_frame(
     _run(frame_benchmark, stage or None, pipeline, res, frames, json_path)
 
 
-@bench_app.command("scene")
+@bench_app.command("scene", cls=_Command)
 def bench_scene(
     res: Annotated[str, typer.Option("--res")] = "1920x1080",
     frames: Annotated[int, typer.Option(min=1, max=1000)] = 5,
@@ -331,7 +433,7 @@ def bench_scene(
     _run(scene_benchmark, res, frames, json_path)
 
 
-@bench_app.command("batch")
+@bench_app.command("batch", cls=_Command)
 def bench_batch(
     res: Annotated[str, typer.Option("--res")] = "960x540",
     frames: Annotated[int, typer.Option(min=20, max=1000, help="Frames of the animated stage.")] = 100,
@@ -344,7 +446,7 @@ def bench_batch(
     _run(batch_benchmark, res, frames, json_path)
 
 
-@bench_app.command("sweep")
+@bench_app.command("sweep", cls=_Command)
 def bench_sweep(
     res: Annotated[str, typer.Option("--res")] = "960x540",
     json_path: Annotated[str | None, typer.Option("--json", help="Write results here.")] = None,
@@ -355,7 +457,20 @@ def bench_sweep(
     _run(sweep_benchmark, res, json_path)
 
 
-@app.command("compare")
+class _CompareCommand(_Command):
+    """compare's usage errors exit 4: its 2 means "the images differ", and a CI job must not
+    read a typo in its own command line as a failed comparison."""
+
+    def parse_args(self, ctx, args):
+        try:
+            return super().parse_args(ctx, args)
+        except typer.TyperException as exc:  # click's UsageError and its kinds (exit 2)
+            if getattr(exc, "exit_code", None) == EXIT_BAD_INPUT:
+                exc.exit_code = EXIT_UNUSABLE
+            raise
+
+
+@app.command("compare", cls=_CompareCommand)
 def compare_cmd(
     ref: Annotated[str, typer.Argument(help="Reference image or folder of EXR/PNG AOVs.")],
     test: Annotated[str, typer.Argument(help="Test image or folder, matched to REF by relative path.")],
@@ -368,18 +483,36 @@ def compare_cmd(
         "--ignore-extra", help="Images only TEST has are listed, not errors.")] = False,
     debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks for errors.")] = False,
 ) -> None:
-    """Compare AOVs: exit 0 pass, 1 warnings, 2 failure, 3 missing/mismatched, 4 unreadable."""
+    """Compare AOVs: exit 0 pass, 1 warnings, 2 failure, 3 missing/mismatched, 4 unreadable
+    input or a usage error."""
+    _state["debug"] = _state["debug"] or debug
+    _run(_check_thresholds, config)
     from usdrender.compare.run import run_compare
 
-    _state["debug"] = _state["debug"] or debug
     raise typer.Exit(_run(run_compare, ref, test, config, report, junit, as_json, warn_as_error,
                           ignore_extra))
+
+
+@bench_app.command("soak", cls=_Command)
+def bench_soak(
+    stage: Annotated[str, typer.Option(help="Stage to render (default: scenes/default.usda).")] = "",
+    pipeline: Annotated[str | None, typer.Option("-p", "--pipeline", help=PIPELINE_HELP)] = None,
+    res: Annotated[str, typer.Option("--res")] = "320x180",
+    frames: Annotated[int, typer.Option(min=2, max=100000, help="Frames in the range.")] = 500,
+    warmup: Annotated[int, typer.Option(min=0, help="Frames before growth is measured.")] = 10,
+    json_path: Annotated[str | None, typer.Option("--json", help="Write results here.")] = None,
+) -> None:
+    """Memory over a long frame range: resident memory before every frame of a render, growth
+    after the warm-up (target under 2 % over 500 frames)."""
+    from usdrender.bench_soak import soak_benchmark
+
+    _run(soak_benchmark, stage or None, pipeline, res, frames, warmup, json_path)
 
 
 BENCH_MODES = ("forward", "fullscreen", "volumes", "tiled", "clustered")
 
 
-@bench_app.command("lights")
+@bench_app.command("lights", cls=_Command)
 def bench_lights(
     count: Annotated[str, typer.Option(help="Comma-separated light counts.")] = "10,100,1000,10000",
     modes: Annotated[str, typer.Option(help="Comma-separated: forward, fullscreen, volumes, tiled, "

@@ -3,14 +3,17 @@ options), declared once."""
 
 from __future__ import annotations
 
+import math
 from typing import Annotated
 
 import typer
 
+from usdrender.resources import builtin_pipelines
+
 Stage = Annotated[str, typer.Argument(help="USD stage (.usda, .usdc, .usd, .usdz).")]
-PipelineName = Annotated[str | None, typer.Option(
-    "-p", "--pipeline", help="Pipeline YAML file or built-in name (default, deferred_basic, forward, "
-                             "fxaa, quality; examples/vignette, ...).")]
+PIPELINE_HELP = (f"Pipeline YAML file or built-in name: {', '.join(builtin_pipelines())}; "
+                 "examples/vignette, examples/heatmap, examples/outline.")
+PipelineName = Annotated[str | None, typer.Option("-p", "--pipeline", help=PIPELINE_HELP)]
 OutDir = Annotated[str, typer.Option("-o", "--outdir", help="Output folder.")]
 CameraOpt = Annotated[str | None, typer.Option("--camera", help="Camera prim path or name.")]
 Res = Annotated[str | None, typer.Option("--res", help="Resolution WxH, e.g. 1920x1080.")]
@@ -52,3 +55,18 @@ CompareConfig = Annotated[str | None, typer.Option(
 def purposes_tuple(text: str | None) -> tuple[str, ...] | None:
     wanted = tuple(p.strip() for p in text.split(",") if p.strip()) if text else None
     return ("default", *wanted) if wanted is not None else None
+
+
+PURPOSES = ("default", "render", "proxy", "guide")  # UsdGeom's; `default` is always drawn
+
+
+def check_time_and_purposes(time: float | None, purposes: str | None) -> None:
+    """--time and --purposes checked before the stage opens (exit 2 naming the value)."""
+    from usdrender.errors import InputError
+
+    if time is not None and not math.isfinite(time):
+        raise InputError(f"--time {time}: a time code must be a finite number")
+    unknown = sorted(set(purposes_tuple(purposes) or ()) - set(PURPOSES))
+    if unknown:
+        raise InputError(f"--purposes {purposes}: {', '.join(unknown)} is not a UsdGeom purpose "
+                         f"({', '.join(PURPOSES)})")

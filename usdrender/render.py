@@ -35,6 +35,7 @@ class RenderRequest:
     variants: list[str] = field(default_factory=list)  # "/Prim:set=value"
     strict: bool = False
     material_purpose: str = "preview"  # UsdShade binding purpose: preview (as Storm), full, all
+    allow_absolute_products: bool = False  # RenderProducts may name files outside outdir
     # frame ranges (usdrender/batch)
     resume: bool = False  # skip frames whose manifest and files are complete
     force: bool = False  # resume over a folder rendered with other settings

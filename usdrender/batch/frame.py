@@ -13,7 +13,8 @@ from pathlib import Path
 from usdrender import __version__
 from usdrender.batch.manifests import file_digest, frame_manifest_name
 from usdrender.frames import frame_suffix
-from usdrender.output.files import Staging
+from usdrender.output.files import Staging, remove_stale_partials
+from usdrender.output.paths import OutputPlan, plan_outputs, render_outputs
 from usdrender.output.writer import AovWriter, PendingFile
 from usdrender.plan import Prepared, make_plan, prepare, strict_check
 
@@ -61,6 +62,7 @@ class FrameRenderer:
             self.open_ms = (time.perf_counter() - start) * 1000
             self.plan = make_plan(req, self.pipeline, self.stage, self.timecode(self.first_time))
             bind_vars(self.plan.products, self.pipeline.wire().offered())
+            self.outputs = self.check_outputs()
         except BaseException:
             if self.owns_session:
                 self.session.close()
@@ -75,6 +77,20 @@ class FrameRenderer:
         self.framing = None
         self._framing_checked = not self.numbered
         self.transparent_opaque: bool | None = None  # opaque_fallback, decided at the first frame
+
+    def check_outputs(self) -> OutputPlan:
+        """Every file of every frame, resolved against the output folder and checked (inside
+        it, no collisions) before anything renders; then partial files of killed runs in
+        those folders are removed (usdrender/output/paths.py, files.py)."""
+        offered = self.pipeline.wire().offered()
+        names = [n for n in dict.fromkeys([*self.pipeline.spec.aovs, "beauty", "display"]) if n in offered]
+        times = self.prepared.times or [self.first_time]
+        numbers = [1.0 if self.timecode(t).IsDefault() else self.timecode(t).GetValue() for t in times]
+        outputs = plan_outputs(self.prepared.outdir, render_outputs(
+            self.plan.products, {n: offered[n].filename for n in names}, numbers,
+            self.req.frame_padding, self.numbered), getattr(self.req, "allow_absolute_products", False))
+        remove_stale_partials(outputs.folders())
+        return outputs
 
     @property
     def first_time(self) -> float | None:
@@ -201,6 +217,7 @@ class FrameRenderer:
                             "lights": len(scene.lights), "up_axis": scene.metadata["up_axis"],
                             "meters_per_unit": scene.metadata["meters_per_unit"],
                             "purposes": scene.metadata["purposes"]}
+        out.update(self.outputs.manifest())  # absolute_products, when allowed and used
         if plan.settings:
             out["render_settings"] = {"path": plan.settings.path, "conform": plan.conform,
                                       "pixel_aspect": plan.pixel_aspect,

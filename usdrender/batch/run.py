@@ -1,7 +1,7 @@
 """Running a frame range: serially on this process (file writing overlaps the next frame's
 render on a writer thread), on local worker processes (--workers N), or on Dask workers
-(--scheduler). Every frame is committed on its own as it completes; render.json, the summary, is
-rewritten after each one."""
+(--scheduler). Every frame is committed on its own as it completes (its manifest says so);
+render.json, the summary, is rewritten at most once a second and when the range ends or stops."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from usdrender import log
+from usdrender import log, signals
 from usdrender.batch.frame import FrameRenderer, commit_frame
 from usdrender.batch.manifests import (
     SUMMARY,
@@ -27,6 +27,10 @@ from usdrender.batch.progress import make_progress
 from usdrender.errors import UsdRenderError
 
 WRITE_QUEUE = 2  # frames read back and waiting for the writer: bounds memory
+# render.json is rewritten at most this often while a range runs (and always when it ends or
+# stops): each rewrite costs O(frames), so after every frame a 500-frame range spent most of its
+# writer's time there (170 ms a frame by its end at 320 x 180) and grew the process by it
+SUMMARY_EVERY_S = 1.0
 
 
 def digests(req, prepared) -> Digests:
@@ -47,11 +51,13 @@ class Batch:
     records: dict[float, dict] = field(default_factory=dict)
     header: dict = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    written: float = field(default=-SUMMARY_EVERY_S, repr=False)  # time.monotonic() of the last
 
     def add(self, record: dict) -> None:
         self.records[record["frame"]] = record
         self.warnings += [w for w in record.pop("warnings", []) if w not in self.warnings]
-        self.write()
+        if record["status"] != "done" or time.monotonic() - self.written >= SUMMARY_EVERY_S:
+            self.write()
 
     def counts(self) -> dict:
         statuses = [r["status"] for r in self.records.values()]
@@ -68,6 +74,7 @@ class Batch:
 
     def write(self) -> None:
         write_json_atomic(self.folder / SUMMARY, self.as_dict())
+        self.written = time.monotonic()
 
 
 def failed_record(number: float, padding: int, error: BaseException) -> dict:
@@ -111,7 +118,7 @@ def render_range(req, prepared) -> dict:
         finally:
             progress.finish()
             progress.close()
-        batch.write()
+            batch.write()  # also when the range stopped: what was committed is listed
         return batch.as_dict()
 
 
@@ -137,9 +144,10 @@ def run_serial(req, prepared, batch: Batch, todo: list[float], progress) -> None
     writer = threading.Thread(target=write_frames, name="usdrender-writer", daemon=True)
     writer.start()
     try:
-        for t in todo:
+        for i, t in enumerate(todo):
             if errors:
                 break
+            signals.progress(len(batch.times) - len(todo) + i, len(batch.times))
             start = time.perf_counter()
             try:
                 frame = renderer.render(t)

@@ -13,27 +13,25 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from usdrender.errors import InputError, UsdRenderError
+from usdrender.errors import EXIT_UNUSABLE, InputError, UnusableInputError
 from usdrender.pipeline import pydantic_message
 from usdrender.pipeline.source import Located, line_map, read_yaml
 
-EXIT_UNREADABLE = 4
+EXIT_UNREADABLE = EXIT_UNUSABLE
 
 # What an image is decides how it is compared: display-referred images perceptually with LDR
 # FLIP, scene-linear colour with HDR FLIP, everything else (depth, normals, ids) numerically.
 Kind = Literal["display", "colour", "data"]
 
 
-class ConfigError(UsdRenderError):
+class ConfigError(UnusableInputError):
     """The thresholds file cannot be used: treated like unreadable input (exit 4)."""
-
-    exit_code = EXIT_UNREADABLE
 
 
 class Thresholds(BaseModel):
     """Every key is optional in the file; unset keys keep the defaults of the image's kind."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
     # per pixel: a pixel's error is its largest channel error
     fail: float = Field(0.02, ge=0)          # a pixel with error > fail is a failing pixel
@@ -41,6 +39,10 @@ class Thresholds(BaseModel):
     warn: float = Field(0.005, ge=0)
     warnpercent: float = Field(1.0, ge=0, le=100)
     hardfail: float | None = Field(None, ge=0)  # any one pixel above this fails the image
+    # any cluster x cluster block of pixels all over `fail` fails the image: idiff fails a changed
+    # area however small (any pixel over 1e-6); this does too, while the thin lines of edge
+    # pixels that two GL implementations rasterise differently (one pixel wide) still pass
+    cluster: int | None = Field(None, ge=1, le=64)
     # relative: pixel error = |test - ref| / max(|ref|, 1), so HDR highlights and far depths are
     # judged relative to their size while values up to 1 keep absolute errors
     relative: bool = False
@@ -66,10 +68,11 @@ class Thresholds(BaseModel):
 # flipped, shifted or darkened image, or one in the wrong colour space, fails.
 DEFAULTS: dict[str, dict] = {
     "display": {"fail": 0.02, "failpercent": 1.0, "warn": 0.008, "warnpercent": 1.0,
-                "flip_mean": 0.02, "flip_warn": 0.01},
+                "cluster": 3, "flip_mean": 0.02, "flip_warn": 0.01},
     "colour": {"fail": 0.02, "failpercent": 1.0, "warn": 0.005, "warnpercent": 1.0,
-               "relative": True, "flip_mean": 0.02, "flip_warn": 0.01},
-    "data": {"fail": 4e-3, "failpercent": 1.0, "warn": 2e-3, "warnpercent": 1.0, "relative": True},
+               "cluster": 3, "relative": True, "flip_mean": 0.02, "flip_warn": 0.01},
+    "data": {"fail": 4e-3, "failpercent": 1.0, "warn": 2e-3, "warnpercent": 1.0, "cluster": 3,
+             "relative": True},
 }
 
 

@@ -1,13 +1,32 @@
-"""EXR and PNG writing with OpenImageIO."""
+"""EXR and PNG writing with OpenImageIO.
+
+Files are reproducible: the same input gives the same bytes. OpenImageIO stamps the current
+time into every EXR (DateTime, OpenEXR's capDate); here that is the time SOURCE_DATE_EPOCH
+gives (the reproducible-builds convention), and no time at all without it."""
 
 from __future__ import annotations
 
+import os
+import time
 from pathlib import Path
 
 import numpy as np
 import OpenImageIO as oiio
 
-from usdrender.errors import UsdRenderError
+from usdrender.errors import InputError
+
+
+def file_datetime() -> str:
+    """The DateTime to record: SOURCE_DATE_EPOCH as an EXIF date (UTC), else "" (none)."""
+    value = os.environ.get("SOURCE_DATE_EPOCH", "").strip()
+    if not value:
+        return ""
+    try:
+        seconds = int(value)
+        return time.strftime("%Y:%m:%d %H:%M:%S", time.gmtime(seconds))
+    except (ValueError, OverflowError, OSError):
+        raise InputError(f"SOURCE_DATE_EPOCH={value}: expected whole seconds since 1970-01-01 "
+                         "UTC, e.g. $(git log -1 --format=%ct)") from None
 
 
 def write_exr(path: Path, pixels: np.ndarray, channels: tuple[str, ...], precision: str = "half",
@@ -16,6 +35,7 @@ def write_exr(path: Path, pixels: np.ndarray, channels: tuple[str, ...], precisi
     spec = oiio.ImageSpec(w, h, c, "half" if precision == "half" else "float")
     spec.channelnames = tuple(channels)
     spec.attribute("compression", compression)
+    spec.attribute("DateTime", file_datetime())  # "" keeps OpenImageIO from stamping the time
     for key, value in (metadata or {}).items():
         if isinstance(value, np.ndarray) and value.shape == (4, 4):
             spec.attribute(key, oiio.TypeMatrix, tuple(float(v) for v in value.reshape(-1)))
@@ -41,19 +61,19 @@ def _write(path: Path, spec: oiio.ImageSpec, pixels: np.ndarray) -> None:
     out = oiio.ImageOutput.create(str(path))
     if out is None or not out.open(str(path), spec):
         message = oiio.geterror() if out is None else out.geterror()
-        raise UsdRenderError(f"{path}: cannot write image ({message})")
+        raise InputError(f"{path}: cannot write image ({message})")
     ok = out.write_image(pixels)
     message = out.geterror()
     out.close()
     if not ok:
-        raise UsdRenderError(f"{path}: cannot write image ({message})")
+        raise InputError(f"{path}: cannot write image ({message})")
 
 
 def read_image(path: Path) -> tuple[np.ndarray, tuple[str, ...], oiio.ImageSpec]:
     """Pixels (float32 H x W x C), channel names and spec of an image file."""
     inp = oiio.ImageInput.open(str(path))
     if inp is None:
-        raise UsdRenderError(f"{path}: cannot read image ({oiio.geterror()})")
+        raise InputError(f"{path}: cannot read image ({oiio.geterror()})")
     spec = inp.spec()
     pixels = inp.read_image(format="float")
     inp.close()

@@ -4,14 +4,13 @@ multi-channel file each."""
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from usdrender import __version__, log
-from usdrender.frames import frame_suffix
+from usdrender.frames import expand_frame_tokens
 from usdrender.output.files import Staging
 from usdrender.output.images import write_exr, write_png
 from usdrender.output.supersample import resolve
@@ -71,7 +70,8 @@ class AovWriter:
         }
 
     def png_metadata(self) -> dict:
-        return {"Software": f"usdrender {__version__}"}
+        """The display image's tag follows the OCIO display (sRGB, Display P3, PQ, none for Raw)."""
+        return {"Software": f"usdrender {__version__}", **self.colour.png_metadata()}
 
     def collect(self, graph, names: list[str], camera_path: str, suffix: str) -> list[PendingFile]:
         metadata = self.metadata(graph, camera_path)
@@ -107,7 +107,7 @@ class AovWriter:
                 continue
             if Path(name).suffix.lower() in (".png", ".jpg", ".jpeg", ".tif", ".tiff"):
                 aov = self.read(graph, "display")
-                files.append(PendingFile(name, aov.pixels, ("R", "G", "B"), "uint8", {},
+                files.append(PendingFile(name, aov.pixels, ("R", "G", "B"), "uint8", self.png_metadata(),
                                          {"product": product.path, "file": name,
                                           "channels": ["R", "G", "B"]}))
                 continue
@@ -132,13 +132,3 @@ class AovWriter:
             f.write(staging.temp_path(f.name), compression)
         return [f.record for f in files]
 
-
-def expand_frame_tokens(name: str, frame: float, padding: int, numbered: bool) -> str:
-    """husk-style $F / $F4 and #### in product names; in a frame range (``numbered``) a name
-    without a token gets the frame number before its extension."""
-    out, n = re.subn(r"\$F(\d?)", lambda m: frame_suffix(frame, int(m.group(1) or 1)), name)
-    out, k = re.subn(r"#+", lambda m: frame_suffix(frame, len(m.group(0))), out)
-    if n or k or not numbered:
-        return out
-    path = Path(name)
-    return str(path.with_name(f"{path.stem}.{frame_suffix(frame, padding)}{path.suffix}"))

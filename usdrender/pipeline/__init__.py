@@ -11,7 +11,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
 from pydantic import ValidationError
 
 from usdrender.errors import InputError
@@ -22,6 +21,7 @@ from usdrender.pipeline.schema import MAX_SIDE, PipelineFile, parse_resolution
 from usdrender.pipeline.source import Located
 from usdrender.pipeline.wiring import Wiring, WiringError, wire
 from usdrender.resources import builtin_pipelines, pipeline_dir
+from usdrender.yaml_safe import parse_value
 
 __all__ = ["MAX_SIDE", "PassSpec", "Pipeline", "PipelineFile", "load_pipeline", "parse_resolution",
            "resolve_pipeline_path"]
@@ -125,10 +125,7 @@ def _parse_override(text: str) -> tuple[list[str], Any]:
     key, sep, value = text.partition("=")
     if not sep or not key.strip():
         raise InputError(f"--set {text}: expected KEY=VALUE such as lighting.shading_model=blinn_phong")
-    try:
-        parsed = yaml.safe_load(value) if value.strip() else ""
-    except yaml.YAMLError:
-        parsed = value
+    parsed = parse_value(value, f"--set {text}") if value.strip() else ""
     return key.strip().split("."), parsed
 
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import yaml
 
 from usdrender.errors import InputError
+from usdrender.yaml_safe import read_yaml  # the one safe loader (limits, duplicate keys, UTF-8)
 
 Path_ = tuple  # a document path: keys and list indices
 
@@ -26,22 +26,6 @@ def line_map(node: yaml.Node, path: Path_ = (), out: dict | None = None) -> dict
         for i, item in enumerate(node.value):
             line_map(item, path + (i,), out)
     return out
-
-
-def read_yaml(path: Path, what: str) -> tuple[Any, yaml.Node | None]:
-    """The document and its node tree (for line numbers); errors name the file and line."""
-    source = str(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise InputError(f"{source}: cannot read {what} ({exc.strerror})") from None
-    try:
-        return yaml.safe_load(text), yaml.compose(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = f":{mark.line + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise InputError(f"{source}{line}: invalid YAML ({problem})") from None
 
 
 def dotted(path: Path_) -> str:

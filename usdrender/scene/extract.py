@@ -25,6 +25,8 @@ from usdrender.scene.mtlx_files import attach_materialx
 from usdrender.scene.points import PointSet, extract_points
 from usdrender.scene.texture_files import TextureFiles
 from usdrender.scene.types import PRIMVAR_A, PRIMVAR_RGB, Group, LightSet, Mesh, PrimvarSource, Scene
+from usdrender.scene.usd_errors import composition_error_text, not_utf8, tf_error_text
+from usdrender.scene.validate import check_camera, finite_instances
 
 DEFAULT_PURPOSES = ("default", "render")
 IDENTITY = np.eye(4)
@@ -41,15 +43,15 @@ def open_stage(path: str, load_payloads: bool = True,
     try:
         stage = Usd.Stage.Open(path, load)
     except Tf.ErrorException as exc:
-        detail = " ".join(str(exc).split())[:300]
-        raise InputError(f"{path}: cannot open stage ({detail})") from None
+        raise InputError(f"{path}: cannot open stage ({tf_error_text(exc, path)})") from None
     if stage is None:
-        raise InputError(f"{path}: cannot open stage")
+        where = not_utf8(path)
+        raise InputError(f"{path}: cannot open stage" + (f" (not UTF-8 text at {where})" if where else ""))
     select_variants(stage, variants or [])
     # MaterialX documents: read with the materialx package (usd-core cannot compose them)
     documents = attach_materialx(stage)
     for err in stage.GetCompositionErrors():
-        text = " ".join(str(err).split())
+        text = composition_error_text(err)
         if any(doc in text for doc in documents):
             continue  # a .mtlx reference, handled above
         log.warn(f"composition: {text}", True)
@@ -402,11 +404,15 @@ class _Walker:
                 arrays = extract_implicit(prim, self.time)
                 if arrays is not None:
                     arrays.colors[:] = primvar_color(prim, self.time, sources[key], same)
-            if arrays is not None:
-                self.make_mesh(key, prim, index, arrays, instances, subsets[key], sources[key])
-                if mask:
-                    self.meshes[key].instance_primvars = per_row
-                    self.meshes[key].instance_primvar_mask = mask
+            keep = finite_instances(key[0], instances) if arrays is not None else None
+            if keep is None:
+                continue
+            if per_row is not None:
+                per_row = per_row[keep]
+            self.make_mesh(key, prim, index, arrays, instances[keep], subsets[key], sources[key])
+            if mask:
+                self.meshes[key].instance_primvars = per_row
+                self.meshes[key].instance_primvar_mask = mask
 
     @staticmethod
     def geom_subsets(prim: Usd.Prim) -> list[UsdGeom.Subset]:
@@ -503,6 +509,7 @@ def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = Non
         cam = extract_camera(walker.cameras[0], time, walker.xforms)
     else:
         cam = framing_camera(*(bounds if framing_bounds is None else framing_bounds), up_axis)
+    check_camera(cam)
     lights = list(drop_invalid(LightSet.from_lights(walker.lights)))
     lit = bool(lights) or any(dome.emits for dome in walker.domes)
     if not lit and not force_headlight:
