@@ -96,11 +96,35 @@ def light_info(light, scene) -> dict:
         shaping["ies_angle_scale"] = light.ies_angle_scale
         shaping["ies_normalize"] = light.ies_scale != 1.0
     out = {"path": light.path, "kind": KIND_NAMES[light.kind], "radiant": light.radiant, **size,
-           "shaping": shaping or None,
+           "shaping": shaping or None, "shadow": shadow_info(light),
            "texture": scene.light_textures[light.texture].path if light.texture >= 0 else None}
     if light.kind != DISTANT and (light.diffuse != 1.0 or light.specular != 1.0):
         out.update(diffuse=light.diffuse, specular=light.specular)
     return out
+
+
+def shadow_info(light) -> dict:
+    """A light's ShadowAPI settings as `info` shows them: whether it casts shadows and, when it
+    does, its shadow colour and the distance limit and falloff where authored (None: no limit)."""
+    if not light.shadow_enable:
+        return {"enable": False}
+    return {"enable": True, "color": list(light.shadow_color),
+            "distance": light.shadow_distance if light.shadow_distance > 0.0 else None,
+            "falloff": light.shadow_falloff if light.shadow_falloff > 0.0 else None,
+            "falloff_gamma": light.shadow_falloff_gamma}
+
+
+def _shadow_text(shadow: dict) -> str:
+    if not shadow["enable"]:
+        return "no shadows"
+    parts = ["shadows"]
+    if any(shadow["color"]):
+        parts.append("colour " + " ".join(f"{c:g}" for c in shadow["color"]))
+    if shadow["distance"] is not None:
+        parts.append(f"distance {shadow['distance']:g}")
+    if shadow["falloff"] is not None:
+        parts.append(f"falloff {shadow['falloff']:g} (gamma {shadow['falloff_gamma']:g})")
+    return parts[0] + (" " + ", ".join(parts[1:]) if len(parts) > 1 else "")
 
 
 def _light_line(x: dict) -> str:
@@ -108,6 +132,7 @@ def _light_line(x: dict) -> str:
     parts = [f"{x['path']} ({x['kind']}{': ' + size if size else ''})"]
     if x["shaping"]:
         parts.append("shaping " + ", ".join(f"{k} {v}" for k, v in x["shaping"].items()))
+    parts.append(_shadow_text(x["shadow"]))
     if x["texture"]:
         parts.append(f"texture {x['texture']}")
     return "; ".join(parts)

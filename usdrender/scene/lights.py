@@ -158,6 +158,23 @@ def _shaping(prim: Usd.Prim, time: Usd.TimeCode, assets: LightAssets, path: str)
     return out
 
 
+_SHADOW = (("inputs:shadow:enable", "shadow_enable", True), ("inputs:shadow:color", "shadow_color",
+            (0.0, 0.0, 0.0)), ("inputs:shadow:distance", "shadow_distance", -1.0),
+           ("inputs:shadow:falloff", "shadow_falloff", -1.0),
+           ("inputs:shadow:falloffGamma", "shadow_falloff_gamma", 1.0))
+
+
+def _shadow(prim: Usd.Prim, time: Usd.TimeCode) -> dict:
+    """ShadowAPI inputs as Light fields, read whether or not the API is applied (an authored
+    input counts, as for shaping); the schema's fallbacks otherwise."""
+    out = {}
+    for name, field, fallback in _SHADOW:
+        value = _attr(prim, name, time, fallback)
+        out[field] = (tuple(float(c) for c in value) if isinstance(fallback, tuple)
+                      else float(value))
+    return out
+
+
 def extract_light(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.XformCache,
                   assets: LightAssets | None = None) -> Light | None:
     """A UsdLux light as a Light (docs/lights.md): sizes in world space, emitted radiance
@@ -174,14 +191,15 @@ def extract_light(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.XformCache
     direction = tuple(-z_axis / max(np.linalg.norm(z_axis), 1e-300))
     common = {"direction": direction, "position": tuple(pos), "source": _source(prim),
               "diffuse": float(_attr(prim, "inputs:diffuse", time, 1.0)),
-              "specular": float(_attr(prim, "inputs:specular", time, 1.0))}
+              "specular": float(_attr(prim, "inputs:specular", time, 1.0)),
+              **_shadow(prim, time)}
     if prim.IsA(UsdLux.DistantLight):
         angle = float(UsdLux.DistantLight(prim).GetAngleAttr().Get(time) or 0.0)
         half = math.radians(angle) / 2.0
         radiant = scale if (normalize or half <= 0.0) else scale * math.pi * math.sin(half) ** 2
         d = world.TransformDir(Gf.Vec3d(0.0, 0.0, -1.0)).GetNormalized()
-        return Light(path, DISTANT, color, radiant, direction=tuple(d), source=common["source"],
-                     diffuse=common["diffuse"], specular=common["specular"])
+        return Light(path, DISTANT, color, radiant, angle=max(half, 0.0),
+                     **{**common, "direction": tuple(d), "position": (0.0, 0.0, 0.0)})
     shape = _shape(prim, time, x_axis, y_axis, z_axis)
     if shape is None:
         log.warn(f"{path}: {prim.GetTypeName()} is not supported yet; light skipped")
@@ -267,7 +285,9 @@ def range_window(d2: np.ndarray, range2: np.ndarray) -> np.ndarray:
 def headlight(view_dir: np.ndarray) -> Light:
     """A camera light: a distant light along the view, irradiance pi (white Lambert reads 1)."""
     d = view_dir / np.linalg.norm(view_dir)
-    return Light("<headlight>", DISTANT, (1.0, 1.0, 1.0), math.pi, direction=tuple(float(c) for c in d))
+    # its shadows would hide behind what casts them: it casts none
+    return Light("<headlight>", DISTANT, (1.0, 1.0, 1.0), math.pi,
+                 direction=tuple(float(c) for c in d), shadow_enable=0.0)
 
 
 def drop_invalid(lights: LightSet) -> LightSet:
@@ -284,9 +304,10 @@ def drop_invalid(lights: LightSet) -> LightSet:
         "non-finite transform": ~finite(lights.position, lights.direction, lights.radius,
                                         lights.axis_u, lights.axis_v),
         "non-finite intensity or colour": ~finite(lights.radiant, lights.color),
-        "non-finite diffuse, specular or shaping input": ~finite(
+        "non-finite diffuse, specular, shaping or shadow input": ~finite(
             lights.diffuse, lights.specular, lights.cone, lights.focus, lights.focus_tint,
-            lights.ies_angle_scale, lights.ies_scale),
+            lights.ies_angle_scale, lights.ies_scale, lights.shadow_color,
+            lights.shadow_distance, lights.shadow_falloff, lights.shadow_falloff_gamma),
         "non-positive radius": (lights.kind == SPHERE) & ~(lights.radius > 0.0),
     }
     bad = np.zeros(len(lights), dtype=bool)

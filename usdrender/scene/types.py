@@ -172,13 +172,24 @@ class Light:
     ies_angle_scale: float = 0.0
     ies_scale: float = 1.0  # 1 / the profile's power with shaping:ies:normalize, else 1
     texture: int = -1  # index into Scene.light_textures (RectLight inputs:texture:file), -1: none
+    angle: float = 0.0  # DistantLight: half of inputs:angle (radians), the sun's disc; else 0
+    # UsdLux ShadowAPI (fallbacks as the schema's): whether the light casts shadows, the colour
+    # of its shadowed part, the occluder-to-receiver distance past which it casts none (-1: no
+    # limit), the zone before that distance over which shadows fade (<= 0: none), and the
+    # exponent of that fade
+    shadow_enable: float = 1.0
+    shadow_color: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    shadow_distance: float = -1.0
+    shadow_falloff: float = -1.0
+    shadow_falloff_gamma: float = 1.0
     source: str = ""  # the file whose spec defines the light, for messages
 
 
 LIGHT_COLUMNS = (("kind", 1), ("color", 3), ("radiant", 1), ("position", 3), ("direction", 3),
                  ("radius", 1), ("axis_u", 3), ("axis_v", 3), ("diffuse", 1), ("specular", 1),
                  ("cone", 2), ("focus", 1), ("focus_tint", 3), ("ies", 1), ("ies_angle_scale", 1),
-                 ("ies_scale", 1), ("texture", 1))
+                 ("ies_scale", 1), ("texture", 1), ("angle", 1), ("shadow_enable", 1), ("shadow_color", 3),
+                 ("shadow_distance", 1), ("shadow_falloff", 1), ("shadow_falloff_gamma", 1))
 _DEFAULTS = Light("", 0, (0.0, 0.0, 0.0), 0.0)
 
 
@@ -206,6 +217,12 @@ class LightSet:
     ies_angle_scale: np.ndarray | None = None  # (N,)
     ies_scale: np.ndarray | None = None  # (N,)
     texture: np.ndarray | None = None  # (N,) int32
+    angle: np.ndarray | None = None  # (N,) DistantLight half-angles, radians
+    shadow_enable: np.ndarray | None = None  # (N,) 1.0 or 0.0 (ShadowAPI, see Light)
+    shadow_color: np.ndarray | None = None  # (N, 3)
+    shadow_distance: np.ndarray | None = None  # (N,)
+    shadow_falloff: np.ndarray | None = None  # (N,)
+    shadow_falloff_gamma: np.ndarray | None = None  # (N,)
     sources: list[str] | None = None
 
     def __post_init__(self):
