@@ -42,7 +42,8 @@ def field(request, ctx):
     from usdrender.bench_lights import LightingRig
     from usdrender.scene.many_lights import light_field
 
-    scene = light_field(request.param, seed=7)
+    # with 100 lights, the 8 most important cast shadows (cube maps): every mode reads them
+    scene = light_field(request.param, seed=7, shadows=request.param == 100)
     if request.param == 100:
         scene.lights = _with_camera_light(scene)
         from usdrender.scene.lights import DEFAULT_CUTOFF
@@ -62,6 +63,7 @@ def test_mode_matches_fullscreen(field, mode):
     assert peak > 0 and lit >= (5 if count == 1 else 0.2 * reference[..., 0].size)
     assert (reference[..., 3] > 0).mean() > 0.5
     got = rig.image(mode)
+    assert rig.stats["shadows"]["shadowed"] == (8 if count == 100 else 0)
     keep = _away_from_bulbs(rig) if mode == "forward" else np.ones(got.shape[:2], bool)
     assert keep.mean() > 0.999
     assert np.abs(got - reference)[keep].max() < 1e-3 * peak
@@ -97,7 +99,7 @@ def area_field(ctx):
     from usdrender.bench_lights import LightingRig
     from usdrender.scene.many_lights import light_field
 
-    scene = light_field(300, seed=9, kinds=AREA_KINDS)
+    scene = light_field(300, seed=9, kinds=AREA_KINDS, shadows=True)  # the budget's 8 cast
     assert set(scene.lights.kind.tolist()) == {1, 2, 3, 4}
     rig = LightingRig(ctx, scene, *SIZE)
     yield rig, rig.image("fullscreen")
@@ -112,6 +114,7 @@ def test_mode_matches_fullscreen_with_every_area_light_kind(area_field, mode):
     peak = reference[..., :3].max()
     assert peak > 0 and (reference[..., :3].max(axis=-1) > 1e-3 * peak).mean() > 0.2
     got = rig.image(mode)
+    assert rig.stats["shadows"]["shadowed"] == 8 and rig.stats["shadows"]["maps"] > 8
     keep = _away_from_bulbs(rig) if mode == "forward" else np.ones(got.shape[:2], bool)
     assert keep.mean() > 0.999
     assert np.abs(got - reference)[keep].max() < 1e-3 * peak
@@ -258,6 +261,7 @@ def test_saved_light_field_reads_back_to_the_same_scene(tmp_path):
     np.testing.assert_allclose(b.position, a.position, atol=1e-9)
     np.testing.assert_allclose(b.color * b.radiant[:, None], a.color * a.radiant[:, None], rtol=1e-5)
     np.testing.assert_allclose(b.radius, a.radius, rtol=1e-6)
+    assert not b.shadow_enable.any()  # the field's lights cast no shadows, in the file too
     np.testing.assert_allclose(back.camera.world, scene.camera.world, atol=1e-9)
     assert light_field(25, seed=5).lights.position.tolist() == a.position.tolist()  # seeded
 

@@ -10,7 +10,9 @@ import math
 
 import numpy as np
 import pytest
-from conftest import FLOOR_VIEW, preview_material, write_stage
+from conftest import FLOOR_VIEW, preview_material, square_camera, write_stage
+
+from usdrender.output.images import channels_by_name
 
 DIFFUSE = ["lighting.shading_model=blinn_phong", "lighting.specular_strength=0",
            "lighting.cutoff=1e-6"]
@@ -74,6 +76,215 @@ def _sun_travel(elevation: float, azimuth: float = 0.0) -> np.ndarray:
     return np.array(m.TransformDir(Gf.Vec3d(0, 0, -1)).GetNormalized())
 
 
+def _render(render_to, stage, resolution: str, overrides=()):
+    out, _ = render_to(stage, pipeline="deferred_basic", resolution=resolution,
+                       overrides=[*DIFFUSE, *overrides])
+    rgb = channels_by_name(out / "lighting.exr", ("R", "G", "B"))
+    P = channels_by_name(out / "position.exr", ("P.x", "P.y", "P.z"))
+    return rgb, P, json.loads((out / "render.json").read_text())
+
+
+def _ratio(render_to, stage, resolution: str, on=(), off=()):
+    """Floor pixels' lighting with shadows over the lighting without: 1 lit, 0 in umbra."""
+    shadowed, P, manifest = _render(render_to, stage, resolution, on)
+    plain, _, _ = _render(render_to, stage, resolution, [*OFF, *off])
+    floor = (np.abs(P[..., 1]) < 1e-4) & (plain.max(axis=-1) > 1e-6)
+    ratio = np.where(floor[..., None], shadowed / np.maximum(plain, 1e-30), 1.0)
+    return ratio, P, floor, manifest
+
+
+def _ray_hits_box(P: np.ndarray, to_light: np.ndarray, lo, hi) -> np.ndarray:
+    """Whether the ray from each point towards the light meets the box (slab test)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / np.where(np.abs(to_light) > 1e-12, to_light, 1e-12)
+        t0 = (np.asarray(lo) - P) * inv
+        t1 = (np.asarray(hi) - P) * inv
+    near = np.minimum(t0, t1).max(axis=-1)
+    far = np.maximum(t0, t1).min(axis=-1)
+    return (far >= np.maximum(near, 0.0))
+
+
+def test_sphere_shadow_under_a_small_sphere_light_is_the_analytic_umbra(render_to, stage_dir):
+    """The floor points whose segment to a (nearly point) light passes through the ball: the
+    section of the light's tangent cone by the floor, an ellipse. IoU of the rendered shadow
+    (lit below half) with it >= 0.95, through the light's cube map."""
+    light, centre, radius = np.array([0.7, 2.6, 0.35]), np.array([0.0, 0.8, 0.0]), 0.3
+    attrs = "    float inputs:intensity = 40000\n    float inputs:radius = 0.005"
+    stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _ball(centre, radius)
+                        + _light("SphereLight", "Bulb", attrs, translate=light))
+    ratio, P, floor, manifest = _ratio(render_to, stage, "160x160",
+                                       on=["lighting.shadows.cube_size=1024"])
+    assert manifest["stats"]["shadows"]["shadowed"] == 1
+    seg = P - light  # from the light to each floor point
+    t = np.clip(np.sum((centre - light) * seg, axis=-1) / np.sum(seg * seg, axis=-1), 0.0, 1.0)
+    closest = light + seg * t[..., None]
+    umbra = floor & (np.linalg.norm(closest - centre, axis=-1) < radius)
+    rendered = floor & (ratio[..., 0] < 0.5)
+    assert umbra.sum() > 800  # a shadow of tens of pixels across
+    iou = (umbra & rendered).sum() / (umbra | rendered).sum()
+    assert iou >= 0.95, iou
+
+
+def test_rect_light_penumbra_width_matches_similar_triangles(render_to, stage_dir):
+    """A square RectLight of side w at height H over a strip at height h: the penumbra on the
+    floor beside the strip's edge is w h / (H - h) wide (the light's side projected through
+    the edge), rising linearly; its 10-90 % width is 0.8 of that, within 20 %."""
+    w, H, h = 1.0, 3.0, 0.5
+    light = np.array([-1.5, H, 0.0])
+    attrs = f"    float inputs:intensity = 20\n    float inputs:width = {w}\n    float inputs:height = {w}"
+    stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS
+                        + _box("Strip", (-0.2, h - 0.02, -3.0), (0.2, h, 3.0))
+                        + _light("RectLight", "Panel", attrs, translate=light, rotate=(-90, 0, 0)))
+    ratio, P, floor, _ = _ratio(render_to, stage, "192x192", on=["lighting.shadows.local_size=1024"])
+    edge = light[0] + (0.2 - light[0]) * H / (H - h)  # the strip's right edge seen from the centre
+    expected = w * h / (H - h)
+    band = floor & (np.abs(P[..., 2]) < 0.3) & (P[..., 0] > edge - expected) & (P[..., 0] < edge + expected)
+    x, r = P[..., 0][band], ratio[..., 0][band]
+    order = np.argsort(x)
+    x, r = x[order], r[order]
+    # the ramp's 10 % and 90 % crossings, from the points around each (the ramp rises with x)
+    x10, x90 = np.interp(0.1, r, x), np.interp(0.9, r, x)
+    assert r[:5].max() < 0.1 and r[-5:].min() > 0.9  # umbra on one side, lit on the other
+    width = x90 - x10
+    assert width == pytest.approx(0.8 * expected, rel=0.2), (width, 0.8 * expected)
+
+
+@pytest.mark.parametrize("light", ["distant", "sphere"])
+def test_no_acne_at_80_degrees_and_contact_shadows_stay(render_to, stage_dir, light):
+    """Light reaching the floor 80 degrees from its normal: every floor point the box does not
+    hide is as lit as without shadows; the floor just behind the box's foot is in shadow."""
+    box_lo, box_hi = (0.3, 0.0, -0.4), (0.7, 0.4, 0.4)
+    if light == "distant":
+        rig = _sun(10.0, angle=0.5)
+        to_light = -_sun_travel(10.0)
+    else:  # 80 degrees at the box: low and far to the side, a cube map
+        source = np.array([3.8, 0.6, 0.0])
+        rig = _light("SphereLight", "Bulb", "    float inputs:intensity = 400\n"
+                     "    float inputs:radius = 0.02", translate=source)
+        to_light = None
+    stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _box("Box", box_lo, box_hi) + rig)
+    ratio, P, floor, _ = _ratio(render_to, stage, "128x128")
+    direction = np.broadcast_to(to_light, P.shape) if to_light is not None else source - P
+    grow = np.array([0.06, 0.06, 0.06])
+    near_shadow = _ray_hits_box(P, direction, np.asarray(box_lo) - grow, np.asarray(box_hi) + grow)
+    lit = floor & ~near_shadow
+    if light == "sphere":  # the ray's angle on the floor by the box: about 80 degrees
+        d = source - np.array([0.7, 0.0, 0.0])
+        assert math.degrees(math.acos(d[1] / np.linalg.norm(d))) == pytest.approx(80, abs=1.5)
+    assert lit.sum() > 0.5 * floor.sum()
+    assert ratio[lit].min() > 0.98, ratio[lit].min()
+    # contact: a thin band of floor right behind the box's face turned from the light
+    towards = (to_light if to_light is not None else source)[0]
+    beyond = box_lo[0] - P[..., 0] if towards > 0 else P[..., 0] - box_hi[0]
+    foot = floor & (beyond > 0.01) & (beyond < 0.06) & (np.abs(P[..., 2]) < 0.3)
+    assert foot.sum() > 10
+    assert ratio[..., 0][foot].max() < 0.5
+
+
+def test_cascades_leave_no_gap_along_a_long_floor(render_to, stage_dir):
+    """A low camera looks down a 120-unit floor with a long rail on it, the sun from the side:
+    the rail's shadow is there all along, across every cascade, and the floor beside it lit."""
+    from usdrender.gpu.shadow_plan import cascade_splits
+
+    camera = square_camera("(0, 3, 12)", -12, focal=18)
+    floor = '''
+def Mesh "Floor" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    int[] faceVertexCounts = [4]
+    int[] faceVertexIndices = [0, 1, 2, 3]
+    point3f[] points = [(-8, 0, 20), (8, 0, 20), (8, 0, -100), (-8, 0, -100)]
+    rel material:binding = </Looks/Floor>
+}
+'''
+    lo, hi = (-0.3, 0.0, -95.0), (0.3, 1.0, 10.0)
+    stage = write_stage(stage_dir, camera + floor + LOOKS + _box("Rail", lo, hi) + _sun(40.0))
+    ratio, P, on_floor, manifest = _ratio(render_to, stage, "128x128")
+    to_light = np.broadcast_to(-_sun_travel(40.0), P.shape)
+    inner = _ray_hits_box(P, to_light, np.add(lo, (0.05, 0, 0)), np.subtract(hi, (0.05, 0.05, 0.5)))
+    outer = _ray_hits_box(P, to_light, np.subtract(lo, (0.25, 0, 0)), np.add(hi, (0.25, 0.25, 0.5)))
+    shadow = on_floor & inner
+    lit = on_floor & ~outer & (P[..., 2] > -95)
+    assert shadow.sum() > 200
+    assert ratio[..., 0][shadow].max() < 0.5
+    assert ratio[..., 0][lit].min() > 0.9
+    # the checked shadow crosses every cascade boundary (the camera sees 1 to 100 units)
+    depth = 12.0 - P[..., 2][shadow]
+    assert manifest["stats"]["shadows"]["maps"] == 4
+    splits = cascade_splits(1.0, 100.0, 4, 0.75)
+    for a, b in zip(splits[:-1], splits[1:], strict=True):
+        assert ((depth > a) & (depth < b)).sum() > 5, (a, b)
+
+
+def _ball_under_sun(stage_dir, extra_sun: str = "", ball: bool = True):
+    body = FLOOR_VIEW + LOOKS + (_ball((0.0, 0.6, 0.0), 0.35) if ball else "")
+    return write_stage(stage_dir, body + _sun(55.0, angle=1.0, extra=extra_sun),
+                       name="ball.usda" if ball else "floor.usda")
+
+
+def test_switches_and_shadow_colour(render_to, stage_dir):
+    """`lighting.shadows.enable: false` and ShadowAPI `inputs:shadow:enable = 0` both give
+    the floor the light it gets without the ball; shadow:color is what the umbra keeps."""
+    stage = _ball_under_sun(stage_dir)
+    without_ball, P0, _ = _render(render_to, _ball_under_sun(stage_dir, ball=False), "96x96")
+    shadowed, P, manifest = _render(render_to, stage, "96x96")
+    off, _, off_manifest = _render(render_to, stage, "96x96", OFF)
+    floor = np.abs(P[..., 1]) < 1e-4
+    assert np.abs(off - without_ball)[floor].max() < 1e-4 * without_ball.max()
+    assert off_manifest["stats"]["shadows"]["shadowed"] == 0
+    umbra = floor & (shadowed.max(axis=-1) < 1e-3 * without_ball.max())
+    assert umbra.sum() > 100 and manifest["stats"]["shadows"]["shadowed"] == 1
+    no_cast = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _ball((0.0, 0.6, 0.0), 0.35)
+                          + _sun(55.0, angle=1.0, extra="    bool inputs:shadow:enable = 0\n"),
+                          name="nocast.usda")
+    no_cast_rgb, _, no_cast_manifest = _render(render_to, no_cast, "96x96")
+    assert np.abs(no_cast_rgb - off).max() == 0.0
+    assert no_cast_manifest["stats"]["shadows"]["shadowed"] == 0
+    tint = (0.2, 0.5, 0.8)
+    tinted = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _ball((0.0, 0.6, 0.0), 0.35)
+                         + _sun(55.0, angle=1.0, extra=f"    color3f inputs:shadow:color = {tint}\n"),
+                         name="tinted.usda")
+    tinted_rgb, _, _ = _render(render_to, tinted, "96x96")
+    ratio = tinted_rgb[umbra] / off[umbra]
+    np.testing.assert_allclose(ratio, np.broadcast_to(tint, ratio.shape), atol=0.02)
+    lit = floor & (shadowed.min(axis=-1) > 0.999 * off.min(axis=-1))
+    np.testing.assert_allclose(tinted_rgb[lit], off[lit], rtol=2e-3)
+
+
+def test_shadow_distance_and_falloff(render_to, stage_dir):
+    """shadow:distance limits how far from its caster a shadow reaches; shadow:falloff fades it
+    over the zone before that distance. A shadow map sees the caster's side facing the light:
+    from the middle of the ball's shadow that is 0.6 / sin(55) + 0.35 = 1.08 up the sun's
+    ray. A distance of 0.1 removes the shadow, 5 keeps it whole, and a distance of 2 with a
+    falloff zone of 2 lets (2 - 1.08) / 2 of the shadow stay."""
+    def umbra_level(extra: str) -> float:
+        stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _ball((0.0, 0.6, 0.0), 0.35)
+                            + _sun(55.0, angle=1.0, extra=extra), name="distance.usda")
+        rgb, P, _ = _render(render_to, stage, "64x64")
+        off, _, _ = _render(render_to, stage, "64x64", OFF)
+        floor = (np.abs(P[..., 1]) < 1e-4)
+        centre = floor & (np.hypot(P[..., 0] - 0.42, P[..., 2]) < 0.1)
+        return float((rgb[centre] / off[centre]).mean())
+
+    assert umbra_level("    float inputs:shadow:distance = 5\n") < 0.01
+    assert umbra_level("    float inputs:shadow:distance = 0.1\n") == pytest.approx(1.0, abs=1e-4)
+    faded = umbra_level("    float inputs:shadow:distance = 2\n    float inputs:shadow:falloff = 2\n")
+    gap = 0.6 / math.sin(math.radians(55)) + 0.35
+    assert faded == pytest.approx(1.0 - (2.0 - gap) / 2.0, abs=0.04)
+    gamma = umbra_level("    float inputs:shadow:distance = 2\n    float inputs:shadow:falloff = 2\n"
+                        "    float inputs:shadow:falloffGamma = 2\n")
+    assert gamma == pytest.approx(1.0 - ((2.0 - gap) / 2.0) ** 2, abs=0.04)
+
+
+def test_budget_keeps_the_brightest_lights_and_counts_the_rest(render_to, stage_dir):
+    lights = "".join(_light("SphereLight", f"L{i}", f"    float inputs:intensity = {k}\n"
+                            "    float inputs:radius = 0.05", translate=(x, 2.0, 0.0))
+                     for i, (k, x) in enumerate([(5, -1.0), (50, 0.0), (20, 1.0)]))
+    stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _ball((0.0, 0.6, 0.0), 0.3) + lights)
+    _, _, manifest = _render(render_to, stage, "64x64", ["lighting.shadows.budget=2"])
+    stats = manifest["stats"]["shadows"]
+    assert stats["shadowed"] == 2 and stats["unshadowed_over_budget"] == 1
+    assert stats["lights"] == ["/L1", "/L2"] and stats["maps"] == 12  # two cube maps
+
+
 def test_shadow_api_is_read_into_the_light_set_and_listed_by_info(stage_dir):
     import os
     import subprocess
@@ -111,3 +322,34 @@ def test_shadow_api_is_read_into_the_light_set_and_listed_by_info(stage_dir):
     text = subprocess.run([sys.executable, "-m", "usdrender", "info", str(path)], capture_output=True,
                           text=True, timeout=120, env={**os.environ, "COLUMNS": "300"}).stdout
     assert "no shadows" in text and "distance 4, falloff 1.5 (gamma 2)" in text
+
+
+def test_shadow_aov_is_the_lit_fraction_of_the_most_important_light(render_to, stage_dir):
+    """shadow.exr: Y is the sun's lit fraction (it comes first), and a requested sphere
+    light's own channel is its lit fraction; both against the lighting ratio."""
+    bulb = _light("SphereLight", "Bulb", "    float inputs:intensity = 2000\n"
+                  "    float inputs:radius = 0.01", translate=(-0.8, 2.0, 0.3))
+    stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _ball((0.0, 0.6, 0.0), 0.35)
+                        + _sun(55.0, angle=1.0) + bulb)
+    out, _ = render_to(stage, pipeline="deferred_basic", resolution="64x64",
+                       overrides=[*DIFFUSE, "aovs=[lighting, shadow, position]",
+                                  "lighting.shadows.aov_lights=[/Bulb]"])
+    shadow = channels_by_name(out / "shadow.exr", ("Y", "Bulb"))
+    P = channels_by_name(out / "position.exr", ("P.x", "P.y", "P.z"))
+    floor = np.abs(P[..., 1]) < 1e-4
+    centre = np.array([0.0, 0.6, 0.0])
+
+    def hidden(to_light, radius):  # the ray from each point towards the light meets the ball
+        d = to_light / np.linalg.norm(to_light, axis=-1, keepdims=True)
+        along = np.sum((centre - P) * d, axis=-1)
+        miss = np.linalg.norm(centre - P - d * along[..., None], axis=-1)
+        return (along > 0) & (miss < radius)
+
+    sun = -_sun_travel(55.0)
+    bulb_at = np.array([-0.8, 2.0, 0.3])
+    for channel, to_light in ((0, np.broadcast_to(sun, P.shape)), (1, bulb_at - P)):
+        inside, outside = floor & hidden(to_light, 0.3), floor & ~hidden(to_light, 0.4)
+        assert inside.sum() > 20 and outside.sum() > 1000
+        assert shadow[..., channel][inside].max() < 0.05
+        assert shadow[..., channel][outside].min() > 0.95
+    assert shadow[..., 1][floor].max() == 1.0

@@ -13,7 +13,10 @@ RGBA = ("R", "G", "B", "A")
 # AO off: the G-buffer of the opaque renders holds the panels, so AO would differ
 BASE = ["aovs=[lighting, transparent]", "output.exr_precision=float", "lighting.occlusion=null",
         "lighting.ambient=[0.1, 0.1, 0.1]",
-        "transparent.ambient=[0.1, 0.1, 0.1]"]
+        "transparent.ambient=[0.1, 0.1, 0.1]",
+        # shadows off: an opaque panel casts and a transparent one does not, so the renders
+        # composed here would differ by the panels' shadows (tests/test_shadows.py has those)
+        "lighting.shadows.enable=false", "transparent.shadows.enable=false"]
 
 
 def _stage(folder, name, far_opacity=None, near_opacity=None, threshold=0.0):

@@ -33,12 +33,23 @@ def _range_text(schema: dict) -> str:
 
 
 def parameters(cls: type[RenderPass]) -> list[dict]:
+    """One row per parameter; a nested model's keys as ``outer.key`` (lighting.shadows.enable)."""
     schema = cls.Params.model_json_schema()
-    out = []
-    for name, prop in schema.get("properties", {}).items():
-        out.append({"name": name, "type": _type_text(prop), "default": prop.get("default"),
-                    "range": _range_text(prop), "description": prop.get("description", "")})
-    return out
+    defs = schema.get("$defs", {})
+
+    def rows(properties: dict, prefix: str) -> list[dict]:
+        out = []
+        for name, prop in properties.items():
+            ref = prop.get("$ref") or next((s.get("$ref") for s in prop.get("allOf", [])), None)
+            if ref:
+                out += rows(defs[ref.rsplit("/", 1)[-1]].get("properties", {}), f"{prefix}{name}.")
+                continue
+            out.append({"name": prefix + name, "type": _type_text(prop),
+                        "default": prop.get("default"), "range": _range_text(prop),
+                        "description": prop.get("description", "")})
+        return out
+
+    return rows(schema.get("properties", {}), "")
 
 
 def describe(type_name: str) -> dict:

@@ -70,10 +70,13 @@ class RenderSession:
         return self._ocio[key]
 
     def kept_gl_objects(self) -> list:
-        """GL objects the session keeps across graphs (compiled programs, OCIO programs)."""
+        """GL objects the session keeps across graphs (compiled programs, OCIO programs, the
+        scene's shadow maps, made by the first frame that needs them)."""
         kept = [p.mgl for p in (self._programs._programs.values() if self._programs else [])]
         for ocio in self._ocio.values():
             kept += [ocio.program.mgl, ocio.vao, *(tex for _, tex in ocio.textures)]
+        if getattr(self, "gpu_scene", None) is not None:
+            kept += self.gpu_scene.shadows.gl_objects()
         return kept
 
     @property

@@ -6,6 +6,7 @@
 #include "common/brdf.glsl"
 #include "common/light_range.glsl"
 #include "common/area_lights.glsl"
+#include "common/shadows.glsl"
 
 #ifndef BLINN_PHONG
 #define BLINN_PHONG 0
@@ -26,11 +27,17 @@ Shading prepare_shading(Surface s, vec3 V) {
 vec3 shade_prepared(Shading p, vec3 P, Light light, int index) {
     vec2 weights = light_has(light, LIGHT_WEIGHTED) ? light_details[index].weights.xy : vec2(1.0);
     int kind = light_kind(light);
+    bool shadowed = light_has(light, LIGHT_SHADOWED);
     if (kind == LIGHT_DISTANT) {
+        vec3 E = light.radiance.rgb;
+        // facing away, a distant light adds nothing to look up a shadow for
+        if (shadowed && dot(p.N, light.direction_radius.xyz) < 0.0) {
+            E *= light_shadow(index, P, p.N, vec3(0.0), light.direction_radius.xyz);
+        }
 #if BLINN_PHONG
-        return blinn_phong_lit(p, -light.direction_radius.xyz, light.radiance.rgb, weights);
+        return blinn_phong_lit(p, -light.direction_radius.xyz, E, weights);
 #else
-        return preview_surface_lit(p, -light.direction_radius.xyz, light.radiance.rgb, weights);
+        return preview_surface_lit(p, -light.direction_radius.xyz, E, weights);
 #endif
     }
     vec3 to_light = light.position_kind.xyz - P;
@@ -38,6 +45,9 @@ vec3 shade_prepared(Shading p, vec3 P, Light light, int index) {
     vec3 scale = vec3(range_window(d2, light_bound2(light)));
     if (light_has(light, LIGHT_SHAPED)) {
         scale *= light_shaping(light, light_details[index], -to_light * inversesqrt(max(d2, 1e-30)));
+    }
+    if (shadowed && max(scale.r, max(scale.g, scale.b)) > 0.0) {
+        scale *= light_shadow(index, P, p.N, light.position_kind.xyz, light.direction_radius.xyz);
     }
     if (kind == LIGHT_SPHERE && light.direction_radius.w <= 0.0) {
         // a point of intensity I: E = I / d^2

@@ -31,6 +31,7 @@ const int LIGHT_DISK = 3;
 const int LIGHT_CYLINDER = 4;
 const int LIGHT_SHAPED = 8;     // flags added to the kind: ShapingAPI cone, focus or IES
 const int LIGHT_WEIGHTED = 16;  // inputs:diffuse or inputs:specular other than 1
+const int LIGHT_SHADOWED = 32;  // has shadow maps this frame (LightDetail weights.w: its record)
 struct Light {
     vec4 position_kind;     // xyz: world position (the shape's centre), w: kind + flags
     vec4 direction_radius;  // xyz: direction light travels (local -Z), w: sphere or cylinder
@@ -48,7 +49,8 @@ struct LightDetail {
                             // no cone), z: focus exponent, w: IES layer or -1
     vec4 focus_tint_scale;  // rgb: focus tint, w: IES angleScale
     vec4 weights;           // x: inputs:diffuse, y: inputs:specular, z: IES scale (1 / power
-                            // with shaping:ies:normalize), w: shadow map index, -1: unshadowed
+                            // with shaping:ies:normalize), w: ShadowLight index
+                            // (common/shadows.glsl), -1: unshadowed
 };
 layout(std430, binding = BINDING_LIGHT_DETAILS) readonly buffer LightDetails {
     LightDetail light_details[];

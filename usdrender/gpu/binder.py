@@ -24,6 +24,7 @@ BUFFER_BINDINGS = {
     "BlockTotal": 6, "BlockRanges": 7, "BlockLights": 8,
     "LightDetails": 9,
     "NonFinite": 10,  # the HDR clamp's NaN counter (shaders/common/hdr_output.glsl)
+    "ShadowLights": 11, "ShadowMaps": 12,  # shaders/common/shadows.glsl
 }
 
 # GL enums of sampler and image uniform types (glGetActiveUniform)

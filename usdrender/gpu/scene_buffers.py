@@ -15,6 +15,7 @@ from usdrender.gpu.finite import NonFiniteCounter
 from usdrender.gpu.light_textures import LightTextures
 from usdrender.gpu.material_graphs import GraphRegistry
 from usdrender.gpu.materials import MaterialTextures
+from usdrender.gpu.shadow_maps import ShadowMaps
 from usdrender.scene import DISTANT, Scene
 from usdrender.scene.camera import camera_position, projection_matrix, view_matrix
 from usdrender.scene.lights import light_extent
@@ -59,7 +60,7 @@ def light_order(scene: Scene) -> np.ndarray:
 
 LIGHT_ROW = 32  # floats per light: shaders/common/scene.glsl's Light then its LightDetail
 LIGHT_HOT = 16  # the first 16 (Light) every light loop reads; LightDetail only where needed
-LIGHT_SHAPED, LIGHT_WEIGHTED = 8, 16  # flags added to the kind (scene.glsl)
+LIGHT_SHAPED, LIGHT_WEIGHTED, LIGHT_SHADOWED = 8, 16, 32  # flags added to the kind (scene.glsl)
 
 
 def pack_lights(scene: Scene) -> np.ndarray:
@@ -219,6 +220,10 @@ class GpuScene:
         # render: usdrender.passes.transparent.opaque_fallback)
         self.transparent_opaque = False
         self.nonfinite = NonFiniteCounter(ctx)  # NaNs the shading passes turned into 0
+        # the lights' shadow maps, made per frame by the first shading pass (gpu/shadow_maps.py)
+        self.shadows = ShadowMaps(ctx)
+        self.generation = 0  # counts the updates that changed any buffer (shadow maps' key)
+        self._shadow_records = b""
         self.update(scene)
 
     def _contents(self, scene: Scene) -> dict[str, bytes]:
@@ -226,7 +231,9 @@ class GpuScene:
                               for m in scene.meshes])
         indices = np.concatenate([m.indices.reshape(-1) for m in scene.meshes])
         objects, commands, self.runs, self.command_owners = pack_objects(scene)
-        lights, light_details = split_light_rows(pack_lights(scene))
+        self._light_rows = pack_lights(scene)
+        self._light_order = light_order(scene)
+        lights, light_details = split_light_rows(self._light_rows)
         return {
             "vbo": np.ascontiguousarray(vertices, dtype=np.float32).tobytes(),
             "ibo": indices.astype(np.uint32).tobytes(),
@@ -255,6 +262,9 @@ class GpuScene:
                 buffer.write(data)
             self._bytes[name] = data
             changed.append(name)
+        if changed:
+            self.generation += 1
+            self._shadow_records = b""  # re-uploaded light rows carry no shadow records
         if "materials" in changed or self.textures.stale():
             self.textures.prepare(scene)
         self.light_textures.prepare(scene)  # re-uploads only the files that changed
@@ -265,6 +275,31 @@ class GpuScene:
         self.distant_count = int(np.count_nonzero(scene.lights.kind == DISTANT))
         self.upload_bytes = sum(len(b) for b in self._bytes.values())
         return changed
+
+    @property
+    def packed_light_index(self) -> np.ndarray:
+        """Each light's row in the Lights buffer (light_order())."""
+        index = np.empty(len(self._light_order), dtype=np.int64)
+        index[self._light_order] = np.arange(len(self._light_order))
+        return index
+
+    def set_shadow_records(self, records: np.ndarray) -> None:
+        """Mark the lights with shadow maps this frame: ``records`` is each light's ShadowLight
+        index in the scene's light order (-1: unshadowed). Patches the light buffers in place
+        (their uploaded contents stay the comparison base of ``update``)."""
+        if not len(records):
+            return
+        ordered = records[self._light_order]
+        key = ordered.astype(np.int32).tobytes()
+        if key == self._shadow_records:
+            return
+        rows = self._light_rows.copy()
+        rows[:, 31] = ordered
+        rows[:, 3] += LIGHT_SHADOWED * (ordered >= 0)
+        lights, details = split_light_rows(rows)
+        self.lights.write(lights)
+        self.light_details.write(details)
+        self._shadow_records = key
 
     @property
     def shader_includes(self) -> dict[str, str]:
@@ -316,3 +351,4 @@ class GpuScene:
         self.dome.release()
         self.light_textures.release()
         self.nonfinite.release()
+        self.shadows.release()

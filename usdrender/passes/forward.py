@@ -8,7 +8,13 @@ import numpy as np
 from usdrender.gpu.conventions import CLEAR_DEPTH, DEPTH_FUNC
 from usdrender.passes.base import AovSpec, Output, Reflection, RenderPass, TextureFormat, shading_defines
 from usdrender.passes.gbuffer import DEPTH_AOVS, depth_aov
-from usdrender.passes.lighting import DOME_BACKGROUND, HDR, ShadingParams, apply_shading_uniforms
+from usdrender.passes.lighting import (
+    DOME_BACKGROUND,
+    HDR,
+    ShadingParams,
+    apply_shading_uniforms,
+    prepare_shadows,
+)
 
 
 class ForwardParams(ShadingParams):
@@ -48,6 +54,7 @@ class ForwardPass(RenderPass):
 
     def execute(self, io) -> None:
         ctx = io.ctx
+        prepare_shadows(self.params, io)
         self.fbo.use()
         self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=CLEAR_DEPTH)
         if self.background:

@@ -35,6 +35,36 @@ DOME_BACKGROUND = Field(True, description=(
     "show the stage's DomeLights where no geometry covers a pixel (alpha stays 0)"))
 
 
+class ShadowParams(PassParams):
+    """Shadow maps for the stage's lights (docs/lights.md, Shadows): which lights cast comes
+    from the stage (UsdLux ShadowAPI); these say how many and how fine."""
+
+    enable: bool = Field(True, description="render the shadows the stage's lights ask for")
+    cascade_size: int = Field(1024, ge=64, le=8192, description=(
+        "texels per side of each DistantLight cascade"))
+    local_size: int = Field(512, ge=32, le=8192, description=(
+        "texels per side of a spot, rect or disk light's perspective map"))
+    cube_size: int = Field(256, ge=32, le=4096, description=(
+        "texels per side of each face of a sphere or cylinder light's cube map"))
+    cascades: int = Field(4, ge=1, le=8, description="cascades per DistantLight")
+    split: float = Field(0.75, ge=0.0, le=1.0, description=(
+        "cascade split: 0 uniform in depth, 1 logarithmic (the practical split's lambda)"))
+    budget: int = Field(8, ge=0, le=256, description=(
+        "most lights shadowed per frame: DistantLights first, then by screen-space importance "
+        "(range-sphere area on screen x intensity); the rest unshadowed, counted in render.json"))
+    max_distance: float = Field(0.0, ge=0.0, description=(
+        "how far from the camera the cascades reach (0: to the end of the scene)"))
+    aov_lights: list[str] = Field(default_factory=list, max_length=3, description=(
+        "up to 3 light paths whose lit fraction the shadow AOV also writes, one channel each, "
+        "named after the path (/Lights/Sun: Lights_Sun)"))
+
+    def settings(self):
+        from usdrender.gpu.shadow_plan import ShadowSettings
+
+        return ShadowSettings(self.enable, self.cascade_size, self.local_size, self.cube_size,
+                              self.cascades, self.split, self.budget, self.max_distance)
+
+
 class ShadingParams(PassParams):
     """Shared by the lighting, forward and transparent passes so all shade alike."""
 
@@ -48,6 +78,9 @@ class ShadingParams(PassParams):
     ambient: tuple[float, float, float] = Field(
         (0.0, 0.0, 0.0), description="a uniform radiance, diffuse only, for experiments "
         "(ambient.glsl); the stage's DomeLights are image-based lighting (docs/lights.md)")
+
+    shadows: ShadowParams = Field(default_factory=ShadowParams, description=(
+        "shadow maps (the same keys under lighting, forward and transparent)"))
 
     @field_validator("ambient")
     @classmethod
@@ -76,9 +109,18 @@ def apply_shading_uniforms(prog, params: ShadingParams, io) -> None:
         # the ambient is a light too: the camera's exposure scales it like the others
         exposure = scene.scene.camera.exposure_scale
         prog.set("u_ambient", tuple(float(a) * exposure for a in params.ambient))
+    if prog.includes("common/shadows.glsl"):
+        scene.shadows.bind(prog)
     if prog.includes("common/ibl.glsl"):
         scene.dome.bind(prog)
         prog.set("u_dome_background", bool(getattr(params, "dome_background", False)))
+
+
+def prepare_shadows(params: ShadingParams, io) -> None:
+    """This frame's shadow maps (made by the first shading pass of the frame, reused by the
+    others), before the pass binds its own framebuffer; their figures go to render.json."""
+    io.scene.shadows.prepare(io, params.shadows.settings(), params.cutoff)
+    io.stats["shadows"] = io.scene.shadows.stats
 
 
 def bind_gbuffer(prog, io) -> None:
@@ -97,6 +139,18 @@ def bind_occlusion(prog, io) -> None:
     prog.set("u_use_occlusion", occlusion is not None)
     if occlusion is not None:
         prog.texture("u_occlusion", occlusion)
+
+
+def shadow_channel(path: str) -> str:
+    """The shadow AOV's channel for a light path: /Lights/Sun -> Lights_Sun."""
+    return path.strip("/").replace("/", "_") or "light"
+
+
+def shadow_aov(params: ShadowParams) -> AovSpec:
+    return AovSpec("shadow", ("Y", *(shadow_channel(p) for p in params.aov_lights)), "data",
+                   ssaa_filter="box", description=(
+                       "lit fraction (1 lit, 0 in shadow) for the most important shadowed light "
+                       "reaching each pixel, then one channel per light of shadows.aov_lights"))
 
 
 class LightingPass(RenderPass):
@@ -119,7 +173,8 @@ class LightingPass(RenderPass):
                             description="scene-linear HDR result")],
             internal=internal,
             aovs=[AovSpec("lighting", ("R", "G", "B", "A"), "colour", sources=("lighting",),
-                          description="scene-linear result of the lighting pass, A = coverage")])
+                          description="scene-linear result of the lighting pass, A = coverage"),
+                  shadow_aov(self.params.shadows)])
 
     def setup(self, io) -> None:
         from usdrender.gpu.light_grid import LightGrid
@@ -148,6 +203,7 @@ class LightingPass(RenderPass):
         self.unrefined = self.lists_program(io) if self.grid and self.grid.refine_program else None
         self.vao = io.fullscreen_vao(self.program)
         self.fbo = io.framebuffer([io.output("out")])
+        self.shadow_target = self.shadow_fbo = None  # the shadow AOV's, made when asked for
 
     def lists_program(self, io, **extra: object):
         """lighting_lists.frag for this mode's grid; ``extra`` defines select variants."""
@@ -159,6 +215,7 @@ class LightingPass(RenderPass):
     def execute(self, io) -> None:
         from usdrender.gpu.draw import gl_matrix
 
+        prepare_shadows(self.params, io)
         if self.volumes:
             prog = self.volumes.program
             bind_gbuffer(prog, io)
@@ -195,7 +252,35 @@ class LightingPass(RenderPass):
             vao.release()
 
     def read_aov(self, name: str, io) -> np.ndarray:
+        if name == "shadow":
+            return self.shadow_image(io)
         return io.read(io.output("out"))
+
+    def shadow_image(self, io) -> np.ndarray:
+        """The shadow AOV, drawn from the G-buffer and this frame's maps when asked for."""
+        shadows = io.scene.shadows
+        program = io.program("fullscreen.vert", "shadow_aov.frag", extended_defines(io))
+        if self.shadow_target is None:
+            self.shadow_target = io.new_texture(io.size, 4, dtype="f4")
+            self.shadow_fbo = io.framebuffer([self.shadow_target])
+        target, fbo = self.shadow_target, self.shadow_fbo
+        bind_gbuffer(program, io)
+        scene = io.scene
+        program.uniforms(u_light_count=scene.light_count, u_distant_count=scene.distant_count,
+                         u_light_cutoff=self.params.cutoff)
+        shadows.bind(program)
+        paths = scene.scene.lights.paths
+        planned = {paths[s.index]: k for k, s in enumerate(shadows.plan.lights)}
+        records = [planned.get(p, -1) for p in self.params.shadows.aov_lights]
+        program.set("u_shadow_count", len(shadows.plan.lights))
+        program.set("u_aov_records", records + [-1] * (3 - len(records)))
+        fbo.use()
+        io.ctx.enable_only(io.ctx.NOTHING)
+        io.scene.bind_storage()
+        vao = io.ctx.vertex_array(program.mgl, [])
+        vao.render(vertices=3)
+        vao.release()
+        return io.read(target, components=1 + len(records))
 
     def release(self) -> None:
         if self.grid is not None:

@@ -17,7 +17,7 @@ from usdrender.passes.base import (
     RenderPass,
     shading_defines,
 )
-from usdrender.passes.lighting import HDR, ShadingParams, apply_shading_uniforms
+from usdrender.passes.lighting import HDR, ShadingParams, apply_shading_uniforms, prepare_shadows
 
 
 def is_transparent(material) -> bool:
@@ -100,6 +100,7 @@ class TransparentPass(RenderPass):
         self._sort(io)
         if not self.order:
             return
+        prepare_shadows(self.params, io)
         self.fbo.use()
         ctx.enable_only(ctx.DEPTH_TEST | ctx.BLEND)
         ctx.depth_func = DEPTH_FUNC

@@ -105,10 +105,13 @@ def field_lights(count: int, rng: np.random.Generator, cutoff: float,
 
 
 def light_field(count: int, seed: int = 1, cutoff: float = DEFAULT_CUTOFF,
-                kinds: tuple[str, ...] | list[str] = ("sphere",)) -> Scene:
+                kinds: tuple[str, ...] | list[str] = ("sphere",), shadows: bool = False) -> Scene:
+    """``shadows``: whether the lights cast (ShadowAPI); off by default, since the field
+    measures light culling and its bulbs sit among the balls and boxes."""
     rng = np.random.default_rng(seed)
     meshes, materials = field_meshes(rng)
     lights = field_lights(count, np.random.default_rng([seed, count]), cutoff, tuple(kinds))
+    lights.shadow_enable[:] = float(shadows)
     camera = Camera("/Camera", _look_at(np.array([0.0, 7.0, 14.0]), np.array([0.0, 0.0, -4.0])),
                     focal_length=24.0, horizontal_aperture=36.0, vertical_aperture=20.25,
                     near=0.1, far=200.0)
@@ -171,6 +174,8 @@ def save_usda(scene: Scene, path: str) -> None:
             light.CreateRadiusAttr(float(lights.radius[i]))
         light.CreateIntensityAttr(float(lights.radiant[i] / area[i]))  # I = L * projected area
         light.CreateColorAttr(Gf.Vec3f(*lights.color[i]))
+        if not lights.shadow_enable[i]:
+            UsdLux.ShadowAPI.Apply(light.GetPrim()).CreateShadowEnableAttr(False)
         frame = np.eye(4)
         frame[0, :3] = u / hu if hu > 0 else (1, 0, 0)
         frame[1, :3] = v / hv if hv > 0 else (0, 1, 0)

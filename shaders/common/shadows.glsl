@@ -1,0 +1,182 @@
+// Shadow-map lookups shared by every lighting mode, forward and transparent (docs/lights.md,
+// "Shadows"). Maps store the caster's distance from the light in world units: along the light's
+// direction for a distant light's cascades, from the light's centre for perspective maps and
+// cube faces. Records are packed by usdrender/gpu/shadow_maps.py; a light's LightDetail
+// weights.w indexes its ShadowLight, and only lights flagged LIGHT_SHADOWED read one.
+// Filtering is PCSS (Fernando 2005): a blocker search, then a PCF kernel as wide as the
+// penumbra the light's size casts from the blockers' mean depth; every tap is a textureGather
+// compared against the receiver's plane (receiver-plane depth bias), bilinearly weighted.
+#include "common/scene.glsl"
+
+struct ShadowLight {
+    vec4 maps;     // x: first ShadowMap, y: map count, z: 0 cascades, 1 perspective, 2 cube,
+                   // w: 1 filters over a disc (round lights), 0 over a box (rect lights)
+    vec4 size;     // xy: penumbra size: tan(half angle) (distant), world half sizes along the
+                   // map's axes (others)
+    vec4 color;    // rgb: shadow:color
+    vec4 falloff;  // x: shadow:distance (<= 0: none), y: shadow:falloff (<= 0: none), z: gamma,
+                   // w: the light's index in the Lights buffer
+};
+layout(std430, binding = BINDING_SHADOW_LIGHTS) readonly buffer ShadowLights {
+    ShadowLight shadow_lights[];
+};
+struct ShadowMap {
+    mat4 view_projection;  // world to the map's clip space
+    vec4 right_layer;      // xyz: the map's x axis (world), w: layer in its array
+    vec4 up_scale;         // xyz: the map's y axis, w: map size / array size
+    vec4 info;             // x: size in texels, y: texel (world, or per unit distance),
+                           // z: 1 orthographic, w: the depth an orthographic map spans
+};
+layout(std430, binding = BINDING_SHADOW_MAPS) readonly buffer ShadowMaps {
+    ShadowMap shadow_maps[];
+};
+uniform sampler2DArray u_shadow_maps;   // cascades and perspective maps
+uniform sampler2DArray u_shadow_cubes;  // cube faces, six layers per light (+X -X +Y -Y +Z -Z)
+
+const float SHADOW_NORMAL_OFFSET = 1.5;  // texels along the normal at grazing light (Holbert)
+const float SHADOW_DEPTH_BIAS = 1.0;     // texels, on top of the receiver plane's slope
+const float SHADOW_MIN_FILTER = 0.75;    // texels: the PCF radius of a point light
+const float SHADOW_MAX_FILTER = 24.0;    // texels: the widest blocker search and PCF radius
+const float SHADOW_MAX_SLOPE = 8.0;      // receiver depth per lateral texel, clamped
+const float SHADOW_CASCADE_BLEND = 0.1;  // the outer part of a cascade blended into the next
+
+// Lit fraction of 2 x 2 texels around texel coordinate t, bilinearly weighted: each texel lit
+// where the caster is no nearer than the receiver's plane there (minus the bias).
+float shadow_tap(ShadowMap m, bool cube, vec2 t, float expected) {
+    vec2 base = floor(t - 0.5);
+    float size = m.info.x;
+    base = clamp(base, vec2(0.0), vec2(size - 2.0));
+    vec3 coord = vec3((base + 1.0) / size * m.up_scale.w, m.right_layer.w);
+    vec4 z = cube ? textureGather(u_shadow_cubes, coord) : textureGather(u_shadow_maps, coord);
+    // gather order: (0, 1), (1, 1), (1, 0), (0, 0)
+    vec4 lit = vec4(greaterThanEqual(z, vec4(expected)));
+    vec2 f = clamp(t - 0.5 - base, 0.0, 1.0);
+    return mix(mix(lit.w, lit.z, f.x), mix(lit.x, lit.y, f.x), f.y);
+}
+
+// Blocker depths within `radius` texels of t: (sum, count), over a 4 x 4 grid of gathers.
+vec2 shadow_blockers(ShadowMap m, bool cube, vec2 t, vec2 radius, float dR, vec2 grad, float bias) {
+    vec2 found = vec2(0.0);
+    float size = m.info.x;
+    for (int j = 0; j < 4; ++j) {
+        for (int i = 0; i < 4; ++i) {
+            vec2 o = (vec2(i, j) + 0.5) / 2.0 - 1.0;
+            vec2 tt = t + o * radius;
+            vec2 base = clamp(floor(tt - 0.5), vec2(0.0), vec2(size - 2.0));
+            vec3 coord = vec3((base + 1.0) / size * m.up_scale.w, m.right_layer.w);
+            vec4 z = cube ? textureGather(u_shadow_cubes, coord) : textureGather(u_shadow_maps, coord);
+            float expected = dR + dot(grad, o * radius) - bias;
+            vec4 blocked = vec4(lessThan(z, vec4(expected)));
+            found += vec2(dot(blocked, z), dot(blocked, vec4(1.0)));
+        }
+    }
+    return found;
+}
+
+// (lit fraction, caster-to-receiver distance) of P in one map.
+vec2 shadow_in_map(ShadowLight s, ShadowMap m, bool cube, vec3 P, vec3 N, vec3 origin, vec3 dir) {
+    bool ortho = m.info.z > 0.5;
+    vec3 w = ortho ? dir : normalize(P - origin);  // the light's ray at P
+    // a texel's world size at P: perspective texels grow with the depth along the map's axis
+    // (forward = up x right), so a plane facing the light gets the same kernel everywhere
+    float texel = ortho ? m.info.y
+                        : m.info.y * max(dot(P - origin, cross(m.up_scale.xyz, m.right_layer.xyz)), 1e-6);
+    float n_w = dot(N, w);
+    float sin_t = sqrt(clamp(1.0 - n_w * n_w, 0.0, 1.0));
+    vec3 Q = P + N * (SHADOW_NORMAL_OFFSET * texel * sin_t * (n_w <= 0.0 ? 1.0 : -1.0));
+    vec4 clip = m.view_projection * vec4(Q, 1.0);
+    if (clip.w <= 0.0) return vec2(1.0, 0.0);
+    vec2 ndc = clip.xy / clip.w;
+    if (any(greaterThan(abs(ndc), vec2(1.0)))) return vec2(1.0, 0.0);
+    float size = m.info.x;
+    vec2 t = (ndc * 0.5 + 0.5) * size;
+    float dR = ortho ? dot(Q, dir) : length(Q - origin);
+    // the receiver's plane: depth change per texel along the map's axes (receiver-plane bias)
+    vec3 u = m.right_layer.xyz, v = m.up_scale.xyz;
+    if (!ortho) {
+        u = normalize(u - w * dot(u, w));
+        v = normalize(cross(w, u)) * sign(dot(cross(w, u), v));
+    }
+    float facing = min(n_w, -0.1);  // light arrives against the normal (n.w < 0)
+    vec2 grad = clamp(-vec2(dot(N, u), dot(N, v)) / facing, -SHADOW_MAX_SLOPE, SHADOW_MAX_SLOPE) * texel;
+    float bias = SHADOW_DEPTH_BIAS * texel + 0.5 * (abs(grad.x) + abs(grad.y));
+    // blocker search: as far as the light's size lets a caster reach
+    vec2 light_texels = ortho ? s.size.xy * m.info.w / texel : s.size.xy / texel;
+    vec2 search = clamp(light_texels, vec2(1.0), vec2(SHADOW_MAX_FILTER));
+    vec2 found = shadow_blockers(m, cube, t, search, dR, grad, bias);
+    if (found.y <= 0.0) return vec2(1.0, 0.0);
+    float dB = found.x / found.y;
+    float gap = max(dR - dB, 0.0);
+    // the penumbra: similar triangles from the light's size through the blockers' depth
+    vec2 penumbra = ortho ? s.size.xy * gap / texel : s.size.xy * gap / max(dB, 1e-6) / texel;
+    vec2 radius = clamp(penumbra, vec2(SHADOW_MIN_FILTER), vec2(SHADOW_MAX_FILTER));
+    float lit = 0.0, weight = 0.0;
+    bool round_light = s.maps.w > 0.5;
+    for (int j = 0; j < 6; ++j) {
+        for (int i = 0; i < 6; ++i) {
+            vec2 o = (vec2(i, j) + 0.5) / 3.0 - 1.0;
+            if (round_light && dot(o, o) > 1.0) continue;
+            vec2 offset = o * radius;
+            lit += shadow_tap(m, cube, t + offset, dR + dot(grad, offset) - bias);
+            weight += 1.0;
+        }
+    }
+    return vec2(lit / weight, gap);
+}
+
+int cube_face(vec3 d) {
+    vec3 a = abs(d);
+    if (a.x >= a.y && a.x >= a.z) return d.x >= 0.0 ? 0 : 1;
+    if (a.y >= a.z) return d.y >= 0.0 ? 2 : 3;
+    return d.z >= 0.0 ? 4 : 5;
+}
+
+// (lit fraction, caster distance) of P for a shadowed light: its cascade (blended into the
+// next near a cascade's edge), its perspective map or its cube face.
+vec2 shadow_visibility(ShadowLight s, vec3 P, vec3 N, vec3 origin, vec3 dir) {
+    int first = int(s.maps.x), count = int(s.maps.y), kind = int(s.maps.z);
+    if (kind == 2) {
+        return shadow_in_map(s, shadow_maps[first + cube_face(P - origin)], true, P, N, origin, dir);
+    }
+    if (kind == 1) return shadow_in_map(s, shadow_maps[first], false, P, N, origin, dir);
+    for (int i = 0; i < count; ++i) {
+        ShadowMap m = shadow_maps[first + i];
+        vec4 clip = m.view_projection * vec4(P, 1.0);
+        float edge = max(abs(clip.x), abs(clip.y));
+        float limit = max(1.0 - (SHADOW_MAX_FILTER + 2.0) * 2.0 / m.info.x, 0.5);
+        if (edge > limit) continue;
+        vec2 here = shadow_in_map(s, m, false, P, N, origin, dir);
+        float blend = (edge - (limit - SHADOW_CASCADE_BLEND)) / SHADOW_CASCADE_BLEND;
+        if (blend > 0.0 && i + 1 < count) {
+            vec2 next = shadow_in_map(s, shadow_maps[first + i + 1], false, P, N, origin, dir);
+            return mix(here, next, clamp(blend, 0.0, 1.0));
+        }
+        return here;
+    }
+    return vec2(1.0, 0.0);
+}
+
+// The lit fraction of P for ShadowLight `record`, with shadow:distance and shadow:falloff
+// fading the shadow with the distance from its caster to P (UsdLux ShadowAPI).
+float shadow_lit(int record, vec3 P, vec3 N, vec3 origin, vec3 dir) {
+    ShadowLight s = shadow_lights[record];
+    vec2 vis = shadow_visibility(s, P, N, origin, dir);
+    float strength = 1.0;
+    float max_distance = s.falloff.x, zone = s.falloff.y;
+    if (max_distance > 0.0) {
+        if (zone > 0.0) {
+            float fade = clamp((max_distance - vis.y) / min(zone, max_distance), 0.0, 1.0);
+            strength = pow(fade, s.falloff.z);
+        } else {
+            strength = vis.y <= max_distance ? 1.0 : 0.0;
+        }
+    }
+    return 1.0 - (1.0 - vis.x) * strength;
+}
+
+// What multiplies a shadowed light's contribution at P: shadow:color where it is hidden,
+// white where lit.
+vec3 light_shadow(int index, vec3 P, vec3 N, vec3 origin, vec3 dir) {
+    int record = int(light_details[index].weights.w);
+    return mix(shadow_lights[record].color.rgb, vec3(1.0), shadow_lit(record, P, N, origin, dir));
+}

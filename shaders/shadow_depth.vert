@@ -1,0 +1,17 @@
+#version 430
+// Shadow maps: the scene's opaque casters, depth only, one indirect multi-draw per map
+// (usdrender/gpu/shadow_maps.py); the camera's clipping planes do not apply to the light.
+#include "common/scene.glsl"
+
+in vec3 in_position;
+in uint in_object;
+
+uniform mat4 u_light_view_projection;
+
+out vec3 v_world;
+
+void main() {
+    vec4 world = objects[in_object].model * vec4(in_position, 1.0);
+    v_world = world.xyz;
+    gl_Position = u_light_view_projection * world;
+}

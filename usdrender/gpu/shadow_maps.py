@@ -1,0 +1,244 @@
+"""Shadow maps on the GPU (docs/lights.md, Shadows; docs/architecture.md: who makes them).
+
+One object per GPU scene, like the domes' IBL: the first shading pass of a frame (lighting,
+forward or transparent) calls ``prepare`` with its ``shadows`` parameters, which plans the maps
+(usdrender.gpu.shadow_plan), renders them and uploads their records; the passes after it in
+the same frame find them made (same camera, scene and settings) and only bind them.
+
+- All 2D maps (cascades, perspective maps) are layers of one R32F texture array, all cube
+  faces layers of another (six per light): one depth-only indirect multi-draw of the scene's
+  opaque casters per layer. A smaller map uses the corner of a larger array's layer.
+- The light rows' LIGHT_SHADOWED flag and their ShadowLight index change per frame with the
+  budget: the two light buffers are patched in place when they do."""
+
+from __future__ import annotations
+
+import ctypes
+import time
+from functools import cache
+
+import moderngl
+import numpy as np
+
+from usdrender.gpu.binder import BUFFER_BINDINGS, Program
+from usdrender.gpu.conventions import DEPTH_FUNC
+from usdrender.gpu.shadow_plan import ShadowPlan, ShadowSettings, plan_shadows
+from usdrender.scene.types import DISTANT
+
+GL_FRAMEBUFFER = 0x8D40
+GL_COLOR_ATTACHMENT0 = 0x8CE0
+FAR = 3.0e38  # what an empty texel holds: nothing casts there
+LIGHT_SHADOWED = 32  # shaders/common/scene.glsl
+SHADOW_LIGHT_FLOATS = 16  # shaders/common/shadows.glsl ShadowLight
+SHADOW_MAP_FLOATS = 28  # ShadowMap: mat4 and three vec4
+
+
+@cache
+def _framebuffer_texture_layer():
+    egl = ctypes.CDLL("libEGL.so.1")
+    egl.eglGetProcAddress.restype = ctypes.c_void_p
+    egl.eglGetProcAddress.argtypes = [ctypes.c_char_p]
+    address = egl.eglGetProcAddress(b"glFramebufferTextureLayer")
+    if not address:
+        raise RuntimeError("OpenGL function glFramebufferTextureLayer is not available")
+    u, i = ctypes.c_uint, ctypes.c_int
+    return ctypes.CFUNCTYPE(None, u, u, u, i, i)(address)
+
+
+def pack_records(plan: ShadowPlan, lights, array_size: int,
+                 packed_index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(ShadowLight rows, ShadowMap rows) as shaders/common/shadows.glsl declares them;
+    ``packed_index``: each light's row in the Lights buffer (pack_lights' order)."""
+    light_rows = np.zeros((max(len(plan.lights), 1), SHADOW_LIGHT_FLOATS), dtype=np.float32)
+    map_rows = np.zeros((max(plan.maps, 1), SHADOW_MAP_FLOATS), dtype=np.float32)
+    first, layer_2d, layer_cube = 0, 0, 0
+    for k, shadowed in enumerate(plan.lights):
+        i = shadowed.index
+        light_rows[k, 0:4] = (first, len(shadowed.maps), shadowed.kind, float(shadowed.round))
+        light_rows[k, 4:6] = shadowed.size
+        light_rows[k, 8:11] = lights.shadow_color[i]
+        light_rows[k, 12:16] = (lights.shadow_distance[i], lights.shadow_falloff[i],
+                                lights.shadow_falloff_gamma[i], packed_index[i])
+        for m in shadowed.maps:
+            row = map_rows[first]
+            row[0:16] = m.view_projection.T.reshape(16)  # GLSL mat4 is column-major
+            if m.cube:
+                layer, layer_cube = layer_cube, layer_cube + 1
+                scale = 1.0
+            else:
+                layer, layer_2d = layer_2d, layer_2d + 1
+                scale = m.size / array_size
+            row[16:19], row[19] = m.right, layer
+            row[20:23], row[23] = m.up, scale
+            row[24:28] = (m.size, m.texel, float(m.ortho), m.depth_range)
+            first += 1
+    return light_rows, map_rows
+
+
+class ShadowMaps:
+    def __init__(self, ctx: moderngl.Context):
+        self.ctx = ctx
+        self.plan = ShadowPlan()
+        self.key = None
+        self.stats: dict = {"shadowed": 0, "unshadowed_over_budget": 0, "maps": 0}
+        self.ms = 0.0  # time of the last rendering of the maps
+        self._arrays: dict[str, tuple[tuple[int, int], moderngl.TextureArray]] = {}
+        # per map size: a framebuffer, its depth buffer and the stand-in colour buffer
+        self._targets: dict[int, tuple] = {}
+        self._vaos: dict[tuple[int, int], moderngl.VertexArray] = {}
+        self._casters: tuple[object, moderngl.Buffer | None, int] = (None, None, 0)
+        self.lights_buf = ctx.buffer(reserve=SHADOW_LIGHT_FLOATS * 4)
+        self.maps_buf = ctx.buffer(reserve=SHADOW_MAP_FLOATS * 4)
+        self.maps_2d = self._array("2d", 1, 1)
+        self.maps_cube = self._array("cube", 1, 1)
+
+    # -- resources ----------------------------------------------------------------------------
+    def _array(self, name: str, size: int, layers: int) -> moderngl.TextureArray:
+        held = self._arrays.get(name)
+        if held and held[0] == (size, layers):
+            return held[1]
+        if held:
+            held[1].release()
+        tex = self.ctx.texture_array((size, size, layers), 1, dtype="f4")
+        tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        tex.repeat_x = tex.repeat_y = False
+        self._arrays[name] = ((size, layers), tex)
+        return tex
+
+    def _target(self, size: int) -> moderngl.Framebuffer:
+        """A framebuffer with a depth buffer of ``size``; its colour attachment is replaced by
+        the layer being drawn (moderngl cannot attach one layer of an array)."""
+        if size not in self._targets:
+            depth = self.ctx.depth_renderbuffer((size, size))
+            # moderngl wants a colour attachment of the same size: the smallest kind
+            stand_in = self.ctx.renderbuffer((size, size), 1, dtype="f1")
+            fbo = self.ctx.framebuffer([stand_in], depth_attachment=depth)
+            self._targets[size] = (fbo, depth, stand_in)
+        return self._targets[size][0]
+
+    def _caster_commands(self, gpu) -> tuple[moderngl.Buffer | None, int]:
+        """The indirect commands of the opaque surfaces: transparent ones cast no shadow,
+        unless the pipeline draws them opaque (it has no transparent pass)."""
+        from usdrender.passes.transparent import transparent_commands
+
+        data = gpu._bytes["commands"]
+        key = (data, gpu.transparent_opaque)
+        if self._casters[0] != key:
+            see_through = set() if gpu.transparent_opaque else set(
+                transparent_commands(gpu.scene, gpu.command_owners))
+            rows = np.frombuffer(data, dtype=np.uint32).reshape(-1, 5)
+            keep = [c for c in range(len(rows)) if c not in see_through]
+            if self._casters[1] is not None:
+                self._casters[1].release()
+            buf = self.ctx.buffer(np.ascontiguousarray(rows[keep]).tobytes()) if keep else None
+            self._casters = (key, buf, len(keep))
+        return self._casters[1], self._casters[2]
+
+    # -- per frame ----------------------------------------------------------------------------
+    def prepare(self, io, settings: ShadowSettings, cutoff: float) -> None:
+        """Plan and render this frame's maps unless an earlier pass of the frame did."""
+        gpu = io.scene
+        camera = io.camera
+        key = (camera.view.tobytes(), camera.projection.tobytes(), settings, cutoff,
+               gpu.generation, io.size, gpu.transparent_opaque)
+        if key == self.key:
+            return
+        start = time.perf_counter()
+        scene = gpu.scene
+        plan = plan_shadows(scene.lights, camera, scene.bounds, settings,
+                            io.width / max(io.height, 1), cutoff)
+        self._render(io, plan)
+        self.plan, self.key = plan, key
+        gpu.set_shadow_records(self._records(scene.lights, plan))
+        self.ctx.finish()
+        self.ms = (time.perf_counter() - start) * 1000.0
+        self.stats = {"shadowed": len(plan.lights), "unshadowed_over_budget": plan.over_budget,
+                      "offscreen": plan.offscreen, "maps": plan.maps,
+                      "lights": [scene.lights.paths[s.index] for s in plan.lights],
+                      "ms": round(self.ms, 3)}
+
+    def _records(self, lights, plan: ShadowPlan) -> np.ndarray:
+        """Each light's ShadowLight index (-1: unshadowed), in the scene's light order."""
+        index = np.full(len(lights), -1, dtype=np.int64)
+        for k, shadowed in enumerate(plan.lights):
+            index[shadowed.index] = k
+        return index
+
+    def _render(self, io, plan: ShadowPlan) -> None:
+        flat = [m for light in plan.lights for m in light.maps if not m.cube]
+        cubes = [m for light in plan.lights for m in light.maps if m.cube]
+        size_2d = max((m.size for m in flat), default=1)
+        size_cube = max((m.size for m in cubes), default=1)
+        self.maps_2d = self._array("2d", size_2d, max(len(flat), 1))
+        self.maps_cube = self._array("cube", size_cube, max(len(cubes), 1))
+        light_rows, map_rows = pack_records(plan, io.scene.scene.lights, size_2d,
+                                            io.scene.packed_light_index)
+        for buf, rows in ((self.lights_buf, light_rows), (self.maps_buf, map_rows)):
+            data = rows.tobytes()
+            if buf.size != len(data):
+                buf.orphan(len(data))
+            buf.write(data)
+        if not plan.maps:
+            return
+        gpu = io.scene
+        commands, count = self._caster_commands(gpu)
+        program = io.program("shadow_depth.vert", "shadow_depth.frag")
+        key = (id(program), gpu.vbo.glo)
+        if key not in self._vaos:
+            self._vaos[key] = gpu.vertex_array(program)
+        vao = self._vaos[key]
+        ctx = self.ctx
+        attach = _framebuffer_texture_layer()
+        lights = gpu.scene.lights
+        layers = {"2d": 0, "cube": 0}
+        gpu.bind_storage()
+        ctx.enable_only(ctx.DEPTH_TEST)
+        ctx.depth_func = DEPTH_FUNC  # reversed Z, as the camera's
+        for shadowed in plan.lights:
+            i = shadowed.index
+            ortho = lights.kind[i] == DISTANT
+            program.set("u_light", (*(float(c) for c in lights.position[i]), float(ortho)))
+            program.set("u_direction", tuple(float(c) for c in lights.direction[i]))
+            for m in shadowed.maps:
+                which = "cube" if m.cube else "2d"
+                array = self.maps_cube if m.cube else self.maps_2d
+                fbo = self._target(array.width)
+                fbo.use()
+                attach(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, array.glo, 0, layers[which])
+                layers[which] += 1
+                fbo.clear(FAR, FAR, FAR, FAR, depth=0.0)
+                ctx.viewport = (0, 0, m.size, m.size)
+                program.set("u_light_view_projection",
+                            np.ascontiguousarray(m.view_projection.T, dtype=np.float32).tobytes())
+                if commands is not None:
+                    vao.render_indirect(commands, mode=moderngl.TRIANGLES, count=count)
+        ctx.disable(ctx.DEPTH_TEST)
+        ctx.viewport = (0, 0, *io.size)
+
+    def bind(self, program: Program) -> None:
+        """The maps and their records, for a program including common/shadows.glsl."""
+        program.texture("u_shadow_maps", self.maps_2d)
+        program.texture("u_shadow_cubes", self.maps_cube)
+        self.lights_buf.bind_to_storage_buffer(BUFFER_BINDINGS["ShadowLights"])
+        self.maps_buf.bind_to_storage_buffer(BUFFER_BINDINGS["ShadowMaps"])
+
+    def gl_objects(self) -> list:
+        """What it holds across frames (released with the GPU scene)."""
+        objects = [tex for _, tex in self._arrays.values()]
+        objects += [obj for target in self._targets.values() for obj in target]
+        objects += [*self._vaos.values(), self.lights_buf, self.maps_buf]
+        return objects + ([self._casters[1]] if self._casters[1] is not None else [])
+
+    def release(self) -> None:
+        for _, tex in self._arrays.values():
+            tex.release()
+        for fbo, depth, stand_in in self._targets.values():
+            fbo.release()
+            depth.release()
+            stand_in.release()
+        for vao in self._vaos.values():
+            vao.release()
+        if self._casters[1] is not None:
+            self._casters[1].release()
+        self.lights_buf.release()
+        self.maps_buf.release()

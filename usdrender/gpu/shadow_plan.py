@@ -1,0 +1,281 @@
+"""Which lights get shadow maps this frame and where each map looks (docs/lights.md, Shadows):
+numpy only, no GL, so the budget, the cascade fit and the map matrices are testable alone.
+
+- A DistantLight gets ``cascades`` orthographic maps fitted to slices of the view frustum
+  (the practical split: lambda between logarithmic and uniform), each a box around the
+  slice's bounding sphere whose radius is rounded up and whose centre is snapped to whole
+  texels in light space, so a moving camera does not make the shadow edges shimmer.
+- A light with a ShapingAPI cone narrower than WIDE_CONE, and every rect and disk light, gets
+  one perspective map along its direction; sphere and cylinder lights get a cube (six faces
+  of a little over 90 degrees, so that filters near a face's edge still find texels).
+- The budget keeps the most important lights: distant ones first (by irradiance), then by the
+  screen area of the light's range sphere times its peak intensity.
+
+Matrices use the column-vector convention and reversed Z (near 1, far 0), as the camera's."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from usdrender.scene.lights import light_extent, light_range
+from usdrender.scene.types import CYLINDER, DISK, DISTANT, NO_CONE, RECT, SPHERE
+
+ORTHO, PERSPECTIVE, CUBE = 0, 1, 2
+WIDE_CONE = math.radians(75.0)  # cones at least this wide, and unshaped rects/disks, use...
+HEMISPHERE_HALF_ANGLE = math.radians(75.0)  # ...a perspective map this wide (half angle)
+CUBE_OVERLAP_TEXELS = 4.0  # each cube face reaches this many texels past 90 degrees
+# (forward, up) of the cube faces, in the order the shader picks them: +X -X +Y -Y +Z -Z
+CUBE_FACES = (((1, 0, 0), (0, 1, 0)), ((-1, 0, 0), (0, 1, 0)), ((0, 1, 0), (0, 0, -1)),
+              ((0, -1, 0), (0, 0, 1)), ((0, 0, 1), (0, 1, 0)), ((0, 0, -1), (0, 1, 0)))
+
+
+@dataclass(frozen=True)
+class ShadowSettings:
+    """What a pass's ``shadows`` parameters ask for (usdrender.passes.lighting.ShadowParams)."""
+
+    enable: bool = True
+    cascade_size: int = 1024
+    local_size: int = 512
+    cube_size: int = 256
+    cascades: int = 4
+    split: float = 0.75
+    budget: int = 8
+    max_distance: float = 0.0  # how far from the camera cascades reach; 0: the scene's extent
+
+
+@dataclass
+class ShadowMap:
+    """One rendered view: a 2D layer (cascade or perspective map) or one cube face."""
+
+    view_projection: np.ndarray  # (4, 4) world to clip
+    right: np.ndarray  # (3,) the map's x axis in world space
+    up: np.ndarray  # (3,) the map's y axis
+    size: int  # texels per side
+    texel: float  # world size of a texel: absolute (ortho) or per unit distance (perspective)
+    ortho: bool
+    depth_range: float = 0.0  # ortho: the depth the box spans (bounds the blocker search)
+    cube: bool = False  # a face of a cube map (the cube array), else a 2D layer
+
+
+@dataclass
+class ShadowedLight:
+    """A light with maps: ``index`` into the scene's LightSet, its maps in order (cascades
+    near to far, or the six faces), and the size that sets its penumbra: tan of the half
+    angle (distant) or world half sizes along the map's axes (the others); ``round`` lights
+    filter over a disc, rects over a box."""
+
+    index: int
+    kind: int  # ORTHO (cascades), PERSPECTIVE or CUBE
+    maps: list[ShadowMap]
+    size: tuple[float, float]
+    round: bool = True
+
+
+@dataclass
+class ShadowPlan:
+    lights: list[ShadowedLight] = field(default_factory=list)
+    over_budget: int = 0  # shadow-casting lights left unshadowed by the budget
+    offscreen: int = 0  # shadow-casting lights whose range misses the view
+
+    @property
+    def maps(self) -> int:
+        return sum(len(light.maps) for light in self.lights)
+
+
+def _basis(forward: np.ndarray, hint: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(right, up) perpendicular to ``forward``, right along ``hint`` where it is usable."""
+    f = forward / np.linalg.norm(forward)
+    if hint is None or np.linalg.norm(np.cross(hint, f)) < 1e-6:
+        hint = np.array([0.0, 1.0, 0.0]) if abs(f[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        hint = np.cross(hint, f)
+    right = hint - f * np.dot(hint, f)
+    right /= np.linalg.norm(right)
+    # the view looks down -Z: back = -forward, and up = back x right keeps it right-handed
+    return right, np.cross(-f, right)
+
+
+def _look(eye: np.ndarray, forward: np.ndarray, right: np.ndarray, up: np.ndarray) -> np.ndarray:
+    view = np.eye(4)
+    view[0, :3], view[1, :3], view[2, :3] = right, up, -forward
+    view[:3, 3] = -view[:3, :3] @ eye
+    return view
+
+
+def perspective(tan_half: float, near: float, far: float) -> np.ndarray:
+    """Square reversed-Z perspective (near -> 1, far -> 0) of half-angle atan(tan_half)."""
+    s = 1.0 / tan_half
+    return np.array([[s, 0, 0, 0], [0, s, 0, 0],
+                     [0, 0, near / (far - near), far * near / (far - near)], [0, 0, -1, 0]])
+
+
+def _corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                     for z in (lo[2], hi[2])], dtype=np.float64)
+
+
+def cascade_splits(near: float, far: float, count: int, lam: float) -> np.ndarray:
+    """View depths bounding ``count`` cascades: the practical split, lam * logarithmic +
+    (1 - lam) * uniform (Zhang et al. 2006, as in Microsoft's CSM article)."""
+    i = np.arange(count + 1) / count
+    return lam * near * (far / near) ** i + (1.0 - lam) * (near + (far - near) * i)
+
+
+def slice_corners(camera, d0: float, d1: float) -> np.ndarray:
+    """The 8 world-space corners of the view frustum between view depths d0 and d1."""
+    inv_p = np.linalg.inv(camera.projection)
+    ndc = np.array([[x, y, 1.0, 1.0] for x in (-1, 1) for y in (-1, 1)]).T
+    p = inv_p @ ndc
+    p = (p[:3] / p[3]).T  # points on the near plane, camera space (z = -near)
+    ortho = abs(camera.projection[3, 3] - 1.0) < 1e-12
+    pts = []
+    for d in (d0, d1):
+        if ortho:
+            q = p.copy()
+            q[:, 2] = -d
+        else:
+            q = p * (d / -p[:, 2:3])
+        pts.append(q)
+    cam = np.vstack(pts)
+    world = np.linalg.inv(camera.view) @ np.hstack([cam, np.ones((8, 1))]).T
+    return (world[:3] / world[3]).T
+
+
+def cascade_maps(direction: np.ndarray, camera, bounds, settings: ShadowSettings) -> list[ShadowMap]:
+    """Orthographic maps for a distant light, one per slice of the view (near to far)."""
+    lo, hi = (np.asarray(b, dtype=np.float64) for b in bounds)
+    scene = _corners(lo, hi)
+    d = direction / np.linalg.norm(direction)
+    right, up = _basis(d)
+    view_depths = -(camera.view[:3, :3] @ scene.T + camera.view[:3, 3:4])[2]
+    near = max(camera.near, float(view_depths.min()), 1e-4 * max(float(np.abs(view_depths).max()), 1.0))
+    far = min(camera.far, float(view_depths.max()))
+    if settings.max_distance > 0.0:
+        far = min(far, settings.max_distance)
+    far = max(far, near * 1.001)
+    splits = cascade_splits(near, far, settings.cascades, settings.split)
+    along = scene @ d  # the scene's depth range along the light: every caster is in the box
+    d_min, d_max = float(along.min()), float(along.max())
+    margin = 1e-3 * max(d_max - d_min, 1e-6)
+    d_min, d_max = d_min - margin, d_max + margin
+    maps = []
+    for a, b in zip(splits[:-1], splits[1:], strict=True):
+        corners = slice_corners(camera, float(a), float(b))
+        centre = corners.mean(axis=0)
+        radius = float(np.linalg.norm(corners - centre, axis=1).max())
+        # a radius that only changes in steps, and a centre on whole texels: stable edges
+        step = 2.0 ** math.floor(math.log2(max(radius, 1e-9))) / 16.0
+        radius = math.ceil(radius / step) * step
+        texel = 2.0 * radius / settings.cascade_size
+        cx = math.floor(float(centre @ right) / texel) * texel
+        cy = math.floor(float(centre @ up) / texel) * texel
+        m = np.zeros((4, 4))
+        m[0, :3], m[0, 3] = right / radius, -cx / radius
+        m[1, :3], m[1, 3] = up / radius, -cy / radius
+        # reversed Z: the side facing the light (small d) is window depth 1
+        m[2, :3], m[2, 3] = -d / (d_max - d_min), d_max / (d_max - d_min)
+        m[3, 3] = 1.0
+        maps.append(ShadowMap(m, right, up, settings.cascade_size, texel, True, d_max - d_min))
+    return maps
+
+
+def _local_reach(lights, index: int, bounds, cutoff: float) -> tuple[float, float]:
+    """(near, far) of a local light's maps: from a sliver of the scene's size to where the
+    light's range or the scene ends."""
+    lo, hi = (np.asarray(b, dtype=np.float64) for b in bounds)
+    pos = lights.position[index]
+    farthest = float(np.linalg.norm(_corners(lo, hi) - pos, axis=1).max())
+    extent = float(light_extent(lights.select(np.isin(np.arange(len(lights)), [index])))[0])
+    reach = float(light_range((lights.color[index] * lights.radiant[index])[None], cutoff)[0])
+    far = max(min(farthest, reach + extent + lights.radius[index]), 1e-3)
+    near = max(far * 1e-4, 1e-4)
+    return near, far
+
+
+def local_maps(lights, index: int, bounds, settings: ShadowSettings,
+               cutoff: float) -> tuple[int, list[ShadowMap]]:
+    """A perspective map (cones, rects, disks) or the six cube faces (sphere, cylinder)."""
+    kind = int(lights.kind[index])
+    pos = lights.position[index]
+    near, far = _local_reach(lights, index, bounds, cutoff)
+    cone = float(lights.cone[index, 0])
+    if (cone < WIDE_CONE) or kind in (RECT, DISK):
+        half = min(cone * 1.05 + 1e-3, HEMISPHERE_HALF_ANGLE) if cone < NO_CONE else HEMISPHERE_HALF_ANGLE
+        tan_half = math.tan(half)
+        forward = lights.direction[index] / np.linalg.norm(lights.direction[index])
+        right, up = _basis(forward, lights.axis_u[index])
+        vp = perspective(tan_half, near, far) @ _look(pos, forward, right, up)
+        size = settings.local_size
+        return PERSPECTIVE, [ShadowMap(vp, right, up, size, 2.0 * tan_half / size, False)]
+    size = settings.cube_size
+    tan_half = 1.0 + 2.0 * CUBE_OVERLAP_TEXELS / size
+    maps = []
+    for forward, up_hint in CUBE_FACES:
+        f = np.asarray(forward, dtype=np.float64)
+        up = np.asarray(up_hint, dtype=np.float64)
+        right = np.cross(f, up)
+        vp = perspective(tan_half, near, far) @ _look(pos, f, right, up)
+        maps.append(ShadowMap(vp, right, up, size, 2.0 * tan_half / size, False, cube=True))
+    return CUBE, maps
+
+
+def importance(lights, camera, aspect: float, cutoff: float) -> np.ndarray:
+    """Screen-space importance of each local light: the fraction of the screen its range
+    sphere covers (1 with the camera inside it, 0 off screen) times its peak intensity."""
+    n = len(lights)
+    if n == 0:
+        return np.zeros(0)
+    intensity = lights.color * lights.radiant[:, None]
+    radius = light_range(intensity, cutoff) + light_extent(lights) + lights.radius
+    centre = np.hstack([lights.position, np.ones((n, 1))]) @ camera.view.T
+    depth = -centre[:, 2]
+    clip = centre @ camera.projection.T
+    w = np.where(np.abs(clip[:, 3]) > 1e-12, clip[:, 3], 1e-12)
+    x, y = clip[:, 0] / w * aspect, clip[:, 1] / w  # x scaled by the aspect: circles stay round
+    ortho = abs(camera.projection[3, 3] - 1.0) < 1e-12
+    r_ndc = radius * camera.projection[1, 1] / (1.0 if ortho else np.maximum(depth, 1e-9))
+    visible = (np.abs(x) - r_ndc < aspect) & (np.abs(y) - r_ndc < 1.0) & (depth + radius > 0)
+    area = np.minimum(np.pi * r_ndc**2 / (4.0 * aspect), 1.0)
+    # a range sphere reaching the camera's plane may cover any part of the screen: all of it
+    crossing = (depth < radius) & ~ortho
+    area = np.where(crossing, 1.0, np.where(visible, area, 0.0))
+    return area * intensity.max(axis=1)
+
+
+def plan_shadows(lights, camera, bounds, settings: ShadowSettings, aspect: float,
+                 cutoff: float, casts: np.ndarray | None = None) -> ShadowPlan:
+    """The lights to shadow this frame, by importance within the budget, and their maps.
+    ``casts``: which lights may cast (default: those with shadow:enable and any light)."""
+    plan = ShadowPlan()
+    n = len(lights)
+    if not settings.enable or n == 0:
+        return plan
+    emits = (lights.radiant > 0.0) & (lights.color.max(axis=1) > 0.0)
+    casting = (lights.shadow_enable > 0.0) & emits if casts is None else casts & emits
+    distant = casting & (lights.kind == DISTANT)
+    local = casting & (lights.kind != DISTANT)
+    score = importance(lights, camera, aspect, cutoff)
+    plan.offscreen = int(np.count_nonzero(local & (score <= 0.0)))
+    local &= score > 0.0
+    # distant lights first (brightest first), then local lights by importance
+    order = [*sorted(np.flatnonzero(distant), key=lambda i: -lights.radiant[i] * lights.color[i].max()),
+             *sorted(np.flatnonzero(local), key=lambda i: -score[i])]
+    chosen, plan.over_budget = order[: settings.budget], max(len(order) - settings.budget, 0)
+    for i in chosen:
+        i = int(i)
+        kind = int(lights.kind[i])
+        if kind == DISTANT:
+            maps = cascade_maps(lights.direction[i], camera, bounds, settings)
+            plan.lights.append(ShadowedLight(i, ORTHO, maps, (math.tan(lights.angle[i]),) * 2))
+            continue
+        map_kind, maps = local_maps(lights, i, bounds, settings, cutoff)
+        u, v = (float(np.linalg.norm(a)) for a in (lights.axis_u[i], lights.axis_v[i]))
+        if kind == RECT and map_kind == PERSPECTIVE:
+            plan.lights.append(ShadowedLight(i, map_kind, maps, (u, v), round=False))
+            continue
+        radius = {SPHERE: float(lights.radius[i]), DISK: max(u, v),
+                  CYLINDER: math.sqrt(u * float(lights.radius[i]))}.get(kind, math.sqrt(u * v))
+        plan.lights.append(ShadowedLight(i, map_kind, maps, (radius, radius)))
+    return plan
