@@ -353,3 +353,18 @@ def test_shadow_aov_is_the_lit_fraction_of_the_most_important_light(render_to, s
         assert shadow[..., channel][inside].max() < 0.05
         assert shadow[..., channel][outside].min() > 0.95
     assert shadow[..., 1][floor].max() == 1.0
+
+
+def test_a_bulb_inside_its_sphere_light_does_not_hide_it(render_to, stage_dir):
+    """Geometry inside a SphereLight's radius (a lamp's glass, as in scenes/default.usda) lies
+    within the light: its cube map starts past the radius, so the floor is lit as without it."""
+    bulb = _light("SphereLight", "Warm", "    float inputs:intensity = 200\n"
+                  "    float inputs:radius = 0.15", translate=(0.3, 1.5, 0.0))
+    glass = _ball((0.3, 1.5, 0.0), 0.12)
+    with_glass = write_stage(stage_dir, FLOOR_VIEW + LOOKS + glass + bulb, name="glass.usda")
+    bare = write_stage(stage_dir, FLOOR_VIEW + LOOKS + bulb, name="bare.usda")
+    lit, P, manifest = _render(render_to, with_glass, "64x64")
+    reference, _, _ = _render(render_to, bare, "64x64")
+    floor = np.abs(P[..., 1]) < 1e-4
+    assert manifest["stats"]["shadows"]["shadowed"] == 1 and floor.mean() > 0.9
+    np.testing.assert_allclose(lit[floor], reference[floor], rtol=1e-3)

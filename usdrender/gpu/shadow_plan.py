@@ -190,8 +190,9 @@ def _local_reach(lights, index: int, bounds, cutoff: float) -> tuple[float, floa
     extent = float(light_extent(lights.select(np.isin(np.arange(len(lights)), [index])))[0])
     reach = float(light_range((lights.color[index] * lights.radiant[index])[None], cutoff)[0])
     far = max(min(farthest, reach + extent + lights.radius[index]), 1e-3)
-    near = max(far * 1e-4, 1e-4)
-    return near, far
+    # what lies inside a sphere or cylinder light (its bulb's glass) cannot hide it from itself
+    near = max(far * 1e-4, 1e-4, 1.02 * float(lights.radius[index]))
+    return near, max(far, 2.0 * near)
 
 
 def local_maps(lights, index: int, bounds, settings: ShadowSettings,
