@@ -368,3 +368,24 @@ def test_a_bulb_inside_its_sphere_light_does_not_hide_it(render_to, stage_dir):
     floor = np.abs(P[..., 1]) < 1e-4
     assert manifest["stats"]["shadows"]["shadowed"] == 1 and floor.mean() > 0.9
     np.testing.assert_allclose(lit[floor], reference[floor], rtol=1e-3)
+
+
+def test_bench_frame_shadowed_reports_the_maps_against_the_gbuffer(tmp_path):
+    """`bench frame --shadowed`: the issue's scene (a sun's 4 cascades, 8 cube maps), every
+    frame making its maps, their time over the G-buffer pass's and the domes' share."""
+    from typer.testing import CliRunner
+
+    from usdrender.cli import app
+
+    out = tmp_path / "bench.json"
+    result = CliRunner().invoke(app, ["bench", "frame", "--shadowed", "--res", "32x18",
+                                      "-p", "deferred_basic", "--frames", "1", "--json", str(out)])
+    assert result.exit_code == 0, result.output
+    record = json.loads(out.read_text())[0]
+    shadows = record["shadows"]
+    assert shadows["shadowed"] == 9 and shadows["maps"] == 4 + 8 * 6
+    assert shadows["shadow_ratio"] == pytest.approx(shadows["shadow_maps_ms"] / shadows["gbuffer_ms"])
+    assert record["domes"]["dome_ratio"] is not None
+    assert "x the gbuffer pass" in result.output
+    clash = CliRunner().invoke(app, ["bench", "frame", "--shadowed", "--stage", "x.usda"])
+    assert clash.exit_code == 2 and "leave out --stage" in clash.output

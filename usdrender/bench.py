@@ -34,8 +34,56 @@ def post_ratio(per_pass: dict[str, float]) -> float | None:
     return sum(per_pass[n] for n in POST_PASSES) / sum(per_pass[n] for n in BASE_PASSES)
 
 
+def shadow_cost(graph, runs: list[dict], shadow_ms: list[float]) -> dict | None:
+    """Shadow-map rendering against the G-buffer pass, per frame of one run (None without
+    maps). Each timed frame re-renders the maps (as a moving camera would)."""
+    if not shadow_ms or "gbuffer" not in runs[0]:
+        return None
+    gbuffer = statistics.median(r["gbuffer"] for r in runs)
+    maps = statistics.median(shadow_ms)
+    stats = graph.stats.get("shadows", {})
+    return {"shadow_maps_ms": maps, "gbuffer_ms": gbuffer,
+            "shadow_ratio": maps / gbuffer if gbuffer > 0 else None,
+            "shadowed": stats.get("shadowed"), "maps": stats.get("maps")}
+
+
+def _timed_frames(graph, frames: int) -> tuple[list[dict], list[float]]:
+    """Per-pass timings of ``frames`` frames, each making its shadow maps anew, and the maps'
+    time in each (inside the pass that made them)."""
+    runs, shadow_ms = [], []
+    shadows = graph.gpu_scene.shadows
+    for _ in range(frames):
+        shadows.invalidate()
+        runs.append(graph.execute())
+        if shadows.plan.maps:
+            shadow_ms.append(shadows.ms)
+    return runs, shadow_ms
+
+
 def frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: int,
-                    json_path: str | None) -> dict:
+                    json_path: str | None, shadowed: bool = False) -> dict:
+    """``shadowed``: the issue's shadowed scene (usdrender.bench_shadows) instead of ``stage``."""
+    import tempfile
+
+    from usdrender import bench_shadows
+
+    if shadowed:
+        if stage:
+            from usdrender.errors import InputError
+
+            raise InputError("--shadowed renders its own scene: leave out --stage")
+        from usdrender.pipeline import load_pipeline
+
+        names = [p.name for p in load_pipeline(pipeline, [], res).passes]
+        with tempfile.TemporaryDirectory() as folder:
+            path = bench_shadows.write_stage(Path(folder))
+            return _frame_benchmark(str(path), pipeline, res, frames, json_path,
+                                    bench_shadows.pipeline_overrides(names))
+    return _frame_benchmark(stage, pipeline, res, frames, json_path, [])
+
+
+def _frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: int,
+                     json_path: str | None, overrides: list[str]) -> dict:
     from usdrender import log
     from usdrender.gpu.scene_buffers import camera_data
     from usdrender.output.colour import ColourManager
@@ -44,7 +92,7 @@ def frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: i
     from usdrender.session import RenderSession
 
     stage = stage or str(shader_dir().parent / DEFAULT_STAGE)
-    pl = load_pipeline(pipeline, [], res)
+    pl = load_pipeline(pipeline, overrides, res)
     width, height = (side * pl.spec.ssaa for side in pl.spec.resolution)
     colour = ColourManager(pl.spec.colour, tone_mapped=pl.tone_maps)
     with RenderSession() as session:
@@ -56,8 +104,9 @@ def frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: i
         graph = session.graph(pl, (width, height), colour)
         graph.camera = camera_data(scene, width, height)
         graph.execute()  # warm-up: shader compilation and first-touch allocation
-        runs = [graph.execute() for _ in range(frames)]
+        runs, shadow_ms = _timed_frames(graph, frames)
         per_pass = {name: statistics.median(r[name] for r in runs) for name in runs[0]}
+        shadows = shadow_cost(graph, runs, shadow_ms)
         domes = dome_cost(graph, frames)  # the shading pass again, domes on and off
         result = {
             "benchmark": "frame",
@@ -73,6 +122,7 @@ def frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: i
             "total_ms": sum(per_pass.values()),
             "post_ratio": post_ratio(per_pass),
             "domes": domes,
+            "shadows": shadows,
             "gbuffer_bytes_per_pixel": graph.stats.get("gbuffer_bytes_per_pixel"),
             "peak_rss_mib": _peak_rss_mib(),
             "gl_renderer": session.renderer,
@@ -91,6 +141,11 @@ def frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: i
     console.print(table)
     if result["post_ratio"] is not None:
         console.print(f"ssao + ssr + bloom = {result['post_ratio']:.2f} x (gbuffer + lighting)")
+    if shadows and shadows["shadow_ratio"] is not None:
+        console.print(f"shadow maps ({shadows['maps']} for {shadows['shadowed']} lights): "
+                      f"{shadows['shadow_maps_ms']:.1f} ms = {shadows['shadow_ratio']:.2f} x the "
+                      f"gbuffer pass's {shadows['gbuffer_ms']:.1f} ms (inside the pass that made them)",
+                      soft_wrap=True)
     if domes and domes["dome_ratio"] is not None:
         console.print(describe_domes(domes), soft_wrap=True)
     gbuffer = result["gbuffer_bytes_per_pixel"]

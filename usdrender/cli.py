@@ -414,11 +414,15 @@ def bench_frame(
     res: Annotated[str, typer.Option("--res")] = "1920x1080",
     frames: Annotated[int, typer.Option(min=1, max=1000, help="Timed frames after a warm-up.")] = 5,
     json_path: Annotated[str | None, typer.Option("--json", help="Write results here.")] = None,
+    shadowed: Annotated[bool, typer.Option(
+        "--shadowed", help="The shadowed scene instead of --stage: a sun with 4 cascades of 2048², "
+        "8 sphere lights with 512² cube maps, a textured dome.")] = False,
 ) -> None:
-    """Per-pass milliseconds, G-buffer bytes per pixel and peak memory of one render setup."""
+    """Per-pass milliseconds, G-buffer bytes per pixel and peak memory of one render setup; the
+    shadow maps' time against the G-buffer pass and the domes' share of the lighting pass."""
     from usdrender.bench import frame_benchmark
 
-    _run(frame_benchmark, stage or None, pipeline, res, frames, json_path)
+    _run(frame_benchmark, stage or None, pipeline, res, frames, json_path, shadowed)
 
 
 @bench_app.command("scene", cls=_Command)

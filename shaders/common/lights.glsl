@@ -11,6 +11,12 @@
 #ifndef BLINN_PHONG
 #define BLINN_PHONG 0
 #endif
+// SHADOWS is 1 where the scene has lights that cast (usdrender.passes.lighting.shadow_defines):
+// without, the lookups are left out of the loops (on llvmpipe their code slows the loop even
+// where no light takes it)
+#ifndef SHADOWS
+#define SHADOWS 1
+#endif
 
 Shading prepare_shading(Surface s, vec3 V) {
 #if BLINN_PHONG
@@ -27,13 +33,22 @@ Shading prepare_shading(Surface s, vec3 V) {
 vec3 shade_prepared(Shading p, vec3 P, Light light, int index) {
     vec2 weights = light_has(light, LIGHT_WEIGHTED) ? light_details[index].weights.xy : vec2(1.0);
     int kind = light_kind(light);
-    bool shadowed = light_has(light, LIGHT_SHADOWED);
-    if (kind == LIGHT_DISTANT) {
-        vec3 E = light.radiance.rgb;
-        // facing away, a distant light adds nothing to look up a shadow for
-        if (shadowed && dot(p.N, light.direction_radius.xyz) < 0.0) {
-            E *= light_shadow(index, P, p.N, vec3(0.0), light.direction_radius.xyz);
+    vec3 shadow = vec3(1.0);
+#if SHADOWS
+    if (light_has(light, LIGHT_SHADOWED)) {
+        // one lookup site, where the light reaches P from in front (a distant light facing
+        // away or a local light out of range adds nothing to look up a shadow for)
+        vec3 from = light.position_kind.xyz - P;
+        bool reaches = kind == LIGHT_DISTANT ? dot(p.N, light.direction_radius.xyz) < 0.0
+                                             : dot(from, from) < light_bound2(light);
+        if (reaches) {
+            shadow = light_shadow(index, P, p.N, light.position_kind.xyz,
+                                  light.direction_radius.xyz);
         }
+    }
+#endif
+    if (kind == LIGHT_DISTANT) {
+        vec3 E = light.radiance.rgb * shadow;
 #if BLINN_PHONG
         return blinn_phong_lit(p, -light.direction_radius.xyz, E, weights);
 #else
@@ -46,9 +61,7 @@ vec3 shade_prepared(Shading p, vec3 P, Light light, int index) {
     if (light_has(light, LIGHT_SHAPED)) {
         scale *= light_shaping(light, light_details[index], -to_light * inversesqrt(max(d2, 1e-30)));
     }
-    if (shadowed && max(scale.r, max(scale.g, scale.b)) > 0.0) {
-        scale *= light_shadow(index, P, p.N, light.position_kind.xyz, light.direction_radius.xyz);
-    }
+    scale *= shadow;
     if (kind == LIGHT_SPHERE && light.direction_radius.w <= 0.0) {
         // a point of intensity I: E = I / d^2
         vec3 L = to_light * inversesqrt(max(d2, 1e-20));

@@ -3,7 +3,8 @@
 // direction for a distant light's cascades, from the light's centre for perspective maps and
 // cube faces. Records are packed by usdrender/gpu/shadow_maps.py; a light's LightDetail
 // weights.w indexes its ShadowLight, and only lights flagged LIGHT_SHADOWED read one.
-// Filtering is PCSS (Fernando 2005): a blocker search, then a PCF kernel as wide as the
+// Filtering is PCSS (Fernando 2005): a blocker search (3 x 3 gathers), then a PCF kernel
+// (5 x 5 gathers, a disc of them for round lights) as wide as the
 // penumbra the light's size casts from the blockers' mean depth; every tap is a textureGather
 // compared against the receiver's plane (receiver-plane depth bias), bilinearly weighted.
 #include "common/scene.glsl"
@@ -54,13 +55,13 @@ float shadow_tap(ShadowMap m, bool cube, vec2 t, float expected) {
     return mix(mix(lit.w, lit.z, f.x), mix(lit.x, lit.y, f.x), f.y);
 }
 
-// Blocker depths within `radius` texels of t: (sum, count), over a 4 x 4 grid of gathers.
+// Blocker depths within `radius` texels of t: (sum, count), over a 3 x 3 grid of gathers.
 vec2 shadow_blockers(ShadowMap m, bool cube, vec2 t, vec2 radius, float dR, vec2 grad, float bias) {
     vec2 found = vec2(0.0);
     float size = m.info.x;
-    for (int j = 0; j < 4; ++j) {
-        for (int i = 0; i < 4; ++i) {
-            vec2 o = (vec2(i, j) + 0.5) / 2.0 - 1.0;
+    for (int j = 0; j < 3; ++j) {
+        for (int i = 0; i < 3; ++i) {
+            vec2 o = vec2(i, j) - 1.0;
             vec2 tt = t + o * radius;
             vec2 base = clamp(floor(tt - 0.5), vec2(0.0), vec2(size - 2.0));
             vec3 coord = vec3((base + 1.0) / size * m.up_scale.w, m.right_layer.w);
@@ -106,15 +107,18 @@ vec2 shadow_in_map(ShadowLight s, ShadowMap m, bool cube, vec3 P, vec3 N, vec3 o
     vec2 found = shadow_blockers(m, cube, t, search, dR, grad, bias);
     if (found.y <= 0.0) return vec2(1.0, 0.0);
     float dB = found.x / found.y;
+    // every texel of the search blocked, and the kernel within it: the umbra
+    bool umbra = found.y >= 36.0;
     float gap = max(dR - dB, 0.0);
     // the penumbra: similar triangles from the light's size through the blockers' depth
     vec2 penumbra = ortho ? s.size.xy * gap / texel : s.size.xy * gap / max(dB, 1e-6) / texel;
     vec2 radius = clamp(penumbra, vec2(SHADOW_MIN_FILTER), vec2(SHADOW_MAX_FILTER));
+    if (umbra && all(lessThanEqual(radius, search))) return vec2(0.0, gap);
     float lit = 0.0, weight = 0.0;
     bool round_light = s.maps.w > 0.5;
-    for (int j = 0; j < 6; ++j) {
-        for (int i = 0; i < 6; ++i) {
-            vec2 o = (vec2(i, j) + 0.5) / 3.0 - 1.0;
+    for (int j = 0; j < 5; ++j) {
+        for (int i = 0; i < 5; ++i) {
+            vec2 o = (vec2(i, j) + 0.5) / 2.5 - 1.0;
             if (round_light && dot(o, o) > 1.0) continue;
             vec2 offset = o * radius;
             lit += shadow_tap(m, cube, t + offset, dR + dot(grad, offset) - bias);

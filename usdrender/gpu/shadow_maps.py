@@ -157,6 +157,10 @@ class ShadowMaps:
                       "lights": [scene.lights.paths[s.index] for s in plan.lights],
                       "ms": round(self.ms, 3)}
 
+    def invalidate(self) -> None:
+        """Make the next ``prepare`` render the maps even for the same frame (benchmarks)."""
+        self.key = None
+
     def _records(self, lights, plan: ShadowPlan) -> np.ndarray:
         """Each light's ShadowLight index (-1: unshadowed), in the scene's light order."""
         index = np.full(len(lights), -1, dtype=np.int64)

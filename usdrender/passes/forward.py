@@ -14,6 +14,7 @@ from usdrender.passes.lighting import (
     ShadingParams,
     apply_shading_uniforms,
     prepare_shadows,
+    shadow_defines,
 )
 
 
@@ -41,7 +42,8 @@ class ForwardPass(RenderPass):
 
     def setup(self, io) -> None:
         self.program = io.program("geometry.vert", "forward.frag",
-                                  shading_defines(self.params.shading_model),
+                                  {**shading_defines(self.params.shading_model),
+                                   **shadow_defines(self.params, io)},
                                   includes=io.scene.shader_includes)
         self.graph_cases = io.scene.graphs.count  # the MaterialX graphs compiled in
         self.vao = io.scene_vao(self.program)

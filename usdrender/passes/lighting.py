@@ -116,6 +116,16 @@ def apply_shading_uniforms(prog, params: ShadingParams, io) -> None:
         prog.set("u_dome_background", bool(getattr(params, "dome_background", False)))
 
 
+def shadow_defines(params: ShadingParams, io) -> dict[str, object]:
+    """SHADOWS (shaders/common/lights.glsl): 1 where the pass renders shadows and the scene has
+    a light that casts, else the lookups are compiled out of the light loops. Decided per
+    graph: a stage whose lights start casting in a later frame needs a new graph."""
+    lights = io.scene.scene.lights
+    casts = bool(params.shadows.enable and params.shadows.budget > 0 and
+                 (lights.shadow_enable > 0.0).any())
+    return {"SHADOWS": int(casts)}
+
+
 def prepare_shadows(params: ShadingParams, io) -> None:
     """This frame's shadow maps (made by the first shading pass of the frame, reused by the
     others), before the pass binds its own framebuffer; their figures go to render.json."""
@@ -182,7 +192,7 @@ class LightingPass(RenderPass):
 
         mode = self.params.mode
         self.defines: dict[str, object] = {**shading_defines(self.params.shading_model),
-                                           **extended_defines(io)}
+                                           **extended_defines(io), **shadow_defines(self.params, io)}
         self.grid: LightGrid | None = None
         self.volumes: LightVolumes | None = None
         if mode == "fullscreen":

@@ -17,7 +17,13 @@ from usdrender.passes.base import (
     RenderPass,
     shading_defines,
 )
-from usdrender.passes.lighting import HDR, ShadingParams, apply_shading_uniforms, prepare_shadows
+from usdrender.passes.lighting import (
+    HDR,
+    ShadingParams,
+    apply_shading_uniforms,
+    prepare_shadows,
+    shadow_defines,
+)
 
 
 def is_transparent(material) -> bool:
@@ -78,7 +84,8 @@ class TransparentPass(RenderPass):
 
     def setup(self, io) -> None:
         self.program = io.program("geometry.vert", "transparent.frag",
-                                  shading_defines(self.params.shading_model),
+                                  {**shading_defines(self.params.shading_model),
+                                   **shadow_defines(self.params, io)},
                                   includes=io.scene.shader_includes)
         self.graph_cases = io.scene.graphs.count  # the MaterialX graphs compiled in
         self.vao = io.scene_vao(self.program)
