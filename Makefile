@@ -28,7 +28,7 @@ bench: $(STAMP)
 		--res 1920x1080 --json out/bench_lights.json
 	$(BIN)/usdrender bench soak --frames 500 --res 320x180 --json out/bench_soak.json
 
-# Re-render tests/golden and write review reports to out/goldens-review (README: Comparing renders).
+# Re-render tests/golden and write review reports to out/goldens-review (docs/compare.md#goldens).
 # Exits 1 when a golden changed, unless ACCEPT=1.
 goldens: $(STAMP)
 	$(BIN)/python tests/goldens.py $(if $(ACCEPT),--accept)

@@ -6,7 +6,7 @@ version: 1
 resolution: [960, 540]
 
 passes:
-  - gbuffer: {}                       # depth32F + normal RG16 + albedo/metallic RGBA16 + roughness/material RG16
+  - gbuffer: {}                       # depth32F + normal/material RGBA16UI + albedo/roughness RGBA16 (+ 3 targets a material may need)
   - ssao:
       method: ssao                    # hemisphere kernel (the lecture's); gtao: horizon-based
       radius: 0.5                     # world units
@@ -18,7 +18,7 @@ passes:
   - lighting:
       shading_model: preview_surface  # or blinn_phong (the lecture's shader)
       mode: tiled                     # fullscreen, volumes, tiled or clustered: same image, other speed
-      cutoff: 0.01                    # irradiance where a light's range ends (README "Many lights")
+      cutoff: 0.01                    # irradiance where a light's range ends (docs/many-lights.md)
       occlusion: ssao
   - ssr:                              # McGuire & Mara 2014 DDA over the depth buffer
       max_distance: 20.0              # world units

@@ -1,7 +1,7 @@
 """Process-wide memory settings for a batch renderer's large, short-lived numpy arrays.
 
 Scene extraction allocates and frees hundreds of megabytes of temporaries per frame. Two
-defaults make that cost more in the kernel than in numpy (measured in README, Performance):
+defaults make that cost more in the kernel than in numpy (measured in docs/benchmarks.md):
 - numpy asks for transparent huge pages (madvise) on every array over 4 MiB; where the kernel's
   THP ``defrag`` setting is ``madvise`` (a common default) each such first touch compacts
   memory synchronously, and the 2 MiB pages are zeroed whole;

@@ -1,5 +1,5 @@
 // Shading models. preview_surface is UsdPreviewSurface as Hydra Storm's previewSurface.glslfx
-// evaluates it; blinn_phong is the seed lecture's shader verbatim.
+// evaluates it; blinn_phong is the lecture's shader verbatim.
 #include "common/scene.glsl"
 #include "common/surface.glsl"
 #include "common/constants.glsl"
@@ -131,7 +131,7 @@ vec3 preview_surface_area(Shading p, AreaTerms t, vec3 L_e, vec2 weights) {
 uniform float u_shininess;
 uniform float u_specular_strength;
 
-// The seed's Blinn-Phong: diffuse is the albedo itself, no energy terms.
+// The lecture's Blinn-Phong: diffuse is the albedo itself, no energy terms.
 Shading blinn_phong_prepare(Surface s, vec3 V) {
     Shading p;
     p.N = s.normal;
@@ -150,7 +150,7 @@ vec3 blinn_phong_lit(Shading p, vec3 L, vec3 E, vec2 weights) {
     return diffuse * p.diffuse * weights.x + specular * weights.y;
 }
 
-// The seed's shader under an area light: diffuse from the light's irradiance (its clamped
+// The lecture's shader under an area light: diffuse from the light's irradiance (its clamped
 // form factor), the highlight at its representative direction scaled by the irradiance
 // facing it, as for a point light.
 vec3 blinn_phong_area(Shading p, AreaTerms t, vec3 L_e, vec2 weights) {

@@ -3,7 +3,7 @@
 // "nonfinite_pixels"), everything else, infinities included, is clamped to +-HDR_MAX, so no
 // NaN or Inf reaches bloom, the display or a file. HDR_MAX is 2^12, twelve stops above 1:
 // headroom for exposure changes in the EXRs, far below half float's 65504 so the additive
-// passes cannot overflow (README "No blown-out or lost pixels"; usdrender/gpu/finite.py).
+// passes cannot overflow (docs/post-processing.md, "No blown-out or lost pixels"; usdrender/gpu/finite.py).
 const float HDR_MAX = 4096.0;
 layout(std430, binding = BINDING_NON_FINITE) buffer NonFinite { uint nonfinite_writes; };
 

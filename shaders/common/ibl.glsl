@@ -52,7 +52,7 @@ float specular_occlusion(float n_dot_v, float ao, float roughness) {
 vec3 dome_light(Shading p, float ao) {
     if (!u_dome_enabled) return vec3(0.0);
 #if BLINN_PHONG
-    // the seed's model: a Lambert diffuse from the dome, no dome specular
+    // the lecture's model: a Lambert diffuse from the dome, no dome specular
     return p.diffuse / PI * dome_irradiance(p.N) * ao;
 #else
     vec3 lut = texture(u_dome_brdf, vec2(p.n_dot_e, p.roughness)).rgb;

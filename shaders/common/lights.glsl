@@ -1,5 +1,5 @@
 // The loop over lights shared by the forward pass and the deferred lighting pass.
-// BLINN_PHONG is defined to 1 by a pass whose shading model is the seed's blinn_phong;
+// BLINN_PHONG is defined to 1 by a pass whose shading model is the lecture's blinn_phong;
 // otherwise shading is UsdPreviewSurface.
 #include "common/scene.glsl"
 #include "common/surface.glsl"
@@ -77,7 +77,7 @@ vec3 shade_distant(Surface s, vec3 V) {
     return color;
 }
 
-// The seed's loop over every light (forward pass, fullscreen mode).
+// The lecture's loop over every light (forward pass, fullscreen mode).
 vec3 shade(Surface s, vec3 camera_position) {
     Shading p = prepare_shading(s, normalize(camera_position - s.position));
     vec3 color = s.emissive;

@@ -118,7 +118,8 @@ def render_range(req, prepared) -> dict:
         finally:
             progress.finish()
             progress.close()
-            batch.write()  # also when the range stopped: what was committed is listed
+            if batch.records or batch.header:  # also when it stopped: what was committed is listed
+                batch.write()  # (a range refused before its first frame writes nothing)
         return batch.as_dict()
 
 

@@ -63,7 +63,7 @@ class Thresholds(BaseModel):
         return {False: "off", True: "auto"}.get(v, v) if isinstance(v, bool) else v
 
 
-# Documented in the README. Chosen so llvmpipe and GPU drivers agree (a few edge pixels that
+# Documented in docs/compare.md. Chosen so llvmpipe and GPU drivers agree (a few edge pixels that
 # rasterise differently, one 8-bit code value or one half-float ulp of rounding) while a
 # flipped, shifted or darkened image, or one in the wrong colour space, fails.
 DEFAULTS: dict[str, dict] = {

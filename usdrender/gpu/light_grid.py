@@ -8,7 +8,7 @@ per-cell slots as long as the previous frame's longest list, with room to spare,
 frame the exact way when a slot overflows (the counts read back are exact either way).
 Tiled shading then refines each tile's list per 4 x 4 pixel block (light_refine.comp), by
 the block's box and, for UsdPreviewSurface, by its pixels' tangent planes: shading on llvmpipe
-costs what the lists hold, so tighter lists are the speed (README, Many lights).
+costs what the lists hold, so tighter lists are the speed (docs/many-lights.md).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from usdrender.gpu.draw import gl_matrix
 
 BLOCK = 4  # BLOCK_SIZE: side of a refined block in pixels
 # Block lists pay for reading every pixel once more where tile lists average this many lights
-# or more (measured break-even on the light field at 1080p: about 3.5; README, Many lights).
+# or more (measured break-even on the light field at 1080p: about 3.5; docs/many-lights.md).
 REFINE_MIN_LIGHTS_PER_TILE = 4.0
 MAX_STORAGE_BYTES = 128 * 2**20  # GL_MAX_SHADER_STORAGE_BLOCK_SIZE on llvmpipe
 CULL_GROUP = 64  # local_size_x of light_cull.comp

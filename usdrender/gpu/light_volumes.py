@@ -1,4 +1,4 @@
-"""Light volumes (the seed's design): one instanced draw of a low-poly sphere per sphere
+"""Light volumes (the lecture's design): one instanced draw of a low-poly sphere per sphere
 light, scaled to its range. Back faces are drawn where they lie behind the G-buffer surface
 (front-face culling, depth test against the G-buffer depth, no depth writes), so a camera
 inside a volume needs no special case; each fragment shades one light and is added into a
