@@ -31,7 +31,7 @@ bench: $(STAMP)
 # Re-render tests/golden and write review reports to out/goldens-review (docs/compare.md#goldens).
 # Exits 1 when a golden changed, unless ACCEPT=1.
 goldens: $(STAMP)
-	$(BIN)/python tests/goldens.py $(if $(ACCEPT),--accept)
+	$(BIN)/python tests/helpers/goldens.py $(if $(ACCEPT),--accept)
 
 lint: $(STAMP)
 	$(BIN)/ruff check usdrender tests

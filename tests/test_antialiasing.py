@@ -3,8 +3,10 @@
 import numpy as np
 import OpenImageIO as oiio
 import pytest
-from conftest import write_stage
-from scenes_post import look_at_camera, materials
+from helpers.scenes_post import look_at_camera, materials
+from helpers.stages import write_stage
+
+pytestmark = pytest.mark.gl
 
 SIZE = 64
 ANGLE = np.radians(20.0)

@@ -11,9 +11,11 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import floor_stage, preview_material, square_camera, write_stage
+from helpers.stages import floor_stage, preview_material, square_camera, write_stage
 
 from usdrender.output.images import channels_by_name, write_exr
+
+pytestmark = pytest.mark.gl
 
 SIZE = "96x96"
 DIFFUSE = ["lighting.shading_model=blinn_phong", "lighting.specular_strength=0",

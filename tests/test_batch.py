@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import DEFAULT_SCENE, write_stage
+from helpers.stages import DEFAULT_SCENE, write_stage
 
 from usdrender.batch.manifests import file_digest
 

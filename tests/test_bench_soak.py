@@ -3,10 +3,13 @@
 
 import json
 
-from conftest import DEFAULT_SCENE
+import pytest
+from helpers.stages import DEFAULT_SCENE
 from typer.testing import CliRunner
 
 from usdrender.cli import app
+
+pytestmark = pytest.mark.gl
 
 
 def test_bench_soak_records_memory_per_frame(tmp_path):

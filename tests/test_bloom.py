@@ -2,10 +2,13 @@
 bright spot, the bright pass threshold, and bloom added to the HDR image before tone mapping."""
 
 import numpy as np
-from conftest import write_stage
-from scenes_post import look_at_camera, materials
+import pytest
+from helpers.scenes_post import look_at_camera, materials
+from helpers.stages import write_stage
 
 from usdrender.output.images import channels_by_name
+
+pytestmark = pytest.mark.gl
 
 RGB = ("R", "G", "B")
 SIZE = 128  # a power of two: the downsample grid is symmetric about the centre

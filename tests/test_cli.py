@@ -1,23 +1,28 @@
-"""The command line as users and CI drive it: exit codes, one-line errors, no partial output."""
+"""The command line as users and CI drive it: exit codes, one-line errors, no partial output.
+Most cases run in-process (typer's CliRunner); a few smoke tests start the real program."""
 
 import subprocess
 import sys
 
 import pytest
-from conftest import DEFAULT_SCENE
+from helpers.cli import invoke
+from helpers.stages import DEFAULT_SCENE
 from typer.testing import CliRunner
 
 from usdrender.cli import app
 
+pytestmark = pytest.mark.gl
 
-def run(*args, env=None):
+
+def run_process(*args, env=None):
     return subprocess.run([sys.executable, "-m", "usdrender", *args], capture_output=True,
                           text=True, env=env, timeout=120)
 
 
 def test_render_success_writes_outputs(tmp_path):
+    """Smoke test: the installed module as a process."""
     out = tmp_path / "out"
-    result = run("render", str(DEFAULT_SCENE), "-o", str(out), "--res", "48x27")
+    result = run_process("render", str(DEFAULT_SCENE), "-o", str(out), "--res", "48x27")
     assert result.returncode == 0, result.stderr
     assert (out / "beauty.png").is_file() and (out / "render.json").is_file()
 
@@ -32,7 +37,7 @@ def test_render_success_writes_outputs(tmp_path):
     (["render", str(DEFAULT_SCENE), "--view", "Nope"], "colour.view: 'Nope' is not a view"),
 ])
 def test_bad_input_exits_2_with_one_line(tmp_path, args, message):
-    result = run(*args, "-o", str(tmp_path / "out"))
+    result = invoke(*args, "-o", str(tmp_path / "out"))
     assert result.returncode == 2
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and message in lines[0], result.stderr
@@ -46,7 +51,7 @@ def test_broken_stage_and_no_geometry(tmp_path):
     empty = tmp_path / "empty.usda"
     empty.write_text('#usda 1.0\ndef Xform "A" {\n}\n')
     for stage, message in ((broken, "cannot open stage"), (empty, "no renderable geometry")):
-        result = run("render", str(stage), "-o", str(tmp_path / "out"))
+        result = invoke("render", str(stage), "-o", str(tmp_path / "out"))
         assert result.returncode == 2 and message in result.stderr
         assert not (tmp_path / "out").exists()
 
@@ -54,14 +59,15 @@ def test_broken_stage_and_no_geometry(tmp_path):
 def test_unwritable_output_folder(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
-    result = run("render", str(DEFAULT_SCENE), "-o", str(blocker / "sub"))
+    result = invoke("render", str(DEFAULT_SCENE), "-o", str(blocker / "sub"))
     assert result.returncode == 2
     assert "exists and is not a folder" in result.stderr
     assert blocker.read_text() == "not a folder"
 
 
 def test_debug_shows_traceback():
-    result = run("--debug", "render", "missing.usda")
+    """Smoke test: --debug's traceback reaches a real process's stderr."""
+    result = run_process("--debug", "render", "missing.usda")
     assert result.returncode == 2 and "Traceback" in result.stderr
 
 
@@ -92,10 +98,12 @@ def test_missing_egl_is_one_clear_line(monkeypatch, tmp_path):
 
 
 def test_version_help_and_doctor():
-    assert run("--version").stdout.strip().startswith("usdrender ")
-    for args in (["--help"], ["render", "--help"], ["doctor", "--help"], ["bench", "frame", "--help"]):
-        assert run(*args).returncode == 0
-    doctor = run("doctor")
+    """Smoke test: --version and --help from a real process; doctor in-process."""
+    assert run_process("--version").stdout.strip().startswith("usdrender ")
+    assert run_process("--help").returncode == 0
+    for args in (["render", "--help"], ["doctor", "--help"], ["bench", "frame", "--help"]):
+        assert invoke(*args).returncode == 0
+    doctor = invoke("doctor")
     assert doctor.returncode == 0, doctor.stderr
     for key in ("GL renderer", "USD", "OpenColorIO", "OpenImageIO", "OCIO config"):
         assert key in doctor.stdout
@@ -104,15 +112,15 @@ def test_version_help_and_doctor():
 def test_info_json_lists_what_a_render_contains(tmp_path):
     import json
 
-    result = run("info", str(DEFAULT_SCENE), "--json")
+    result = invoke("info", str(DEFAULT_SCENE), "--json")
     assert result.returncode == 0, result.stderr
     info = json.loads(result.stdout)
     assert info["cameras"] == ["/World/Camera"]
     assert {light["kind"] for light in info["lights"]} == {"distant", "sphere"}
     assert len(info["materials"]) == 6 and info["meshes"] == 6 and info["triangles"] > 30000
-    table = run("info", str(DEFAULT_SCENE))
+    table = invoke("info", str(DEFAULT_SCENE))
     assert table.returncode == 0 and "/World/Camera" in table.stdout
-    assert run("info", "missing.usda").returncode == 2
+    assert invoke("info", "missing.usda").returncode == 2
 
 
 def test_strict_turns_stage_problems_into_exit_2(tmp_path):
@@ -121,8 +129,8 @@ def test_strict_turns_stage_problems_into_exit_2(tmp_path):
                      ' int[] faceVertexIndices = [0, 1, 9]\n'
                      ' point3f[] points = [(0,0,0), (1,0,0), (0,1,0)]\n}\n'
                      'def Cube "Good" {\n}\n')
-    ok = run("render", str(stage), "-o", str(tmp_path / "a"), "--res", "16x16")
+    ok = invoke("render", str(stage), "-o", str(tmp_path / "a"), "--res", "16x16")
     assert ok.returncode == 0 and "/Bad: face counts and indices do not match" in ok.stderr
-    strict = run("render", str(stage), "-o", str(tmp_path / "b"), "--res", "16x16", "--strict")
+    strict = invoke("render", str(stage), "-o", str(tmp_path / "b"), "--res", "16x16", "--strict")
     assert strict.returncode == 2 and "--strict: /Bad: face counts" in strict.stderr
     assert not (tmp_path / "b").exists()

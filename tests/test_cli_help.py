@@ -5,10 +5,12 @@ import json
 import re
 
 import pytest
-from conftest import REPO
+from helpers.stages import REPO
 from typer.testing import CliRunner
 
 from usdrender.cli import app
+
+pytestmark = pytest.mark.gl
 
 COMMANDS = [[], ["render"], ["info"], ["doctor"], ["compare"], ["bench"], ["bench", "frame"],
             ["bench", "scene"], ["bench", "lights"]]

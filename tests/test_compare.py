@@ -2,22 +2,20 @@
 own comparison, FLIP on RGB only, thresholds YAML, bad input, JUnit."""
 
 import json
-import subprocess
-import sys
 import xml.etree.ElementTree as ET
 
 import numpy as np
 import OpenImageIO as oiio
 import pytest
-from synthetic import H, W, gradient, write_set
+from helpers.cli import invoke
+from helpers.synthetic import H, W, gradient, write_set
 
 from usdrender.compare import compare
 from usdrender.output.images import write_exr, write_png
 
 
 def run(*args):
-    return subprocess.run([sys.executable, "-m", "usdrender", *args], capture_output=True, text=True,
-                          timeout=120)
+    return invoke(*args)
 
 
 @pytest.fixture

@@ -10,7 +10,7 @@ from html.parser import HTMLParser
 
 import numpy as np
 import pytest
-from synthetic import H, W, gradient, write_set
+from helpers.synthetic import H, W, gradient, write_set
 
 from usdrender.compare import compare
 from usdrender.compare.report import Views, write_report

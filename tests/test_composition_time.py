@@ -4,12 +4,14 @@ import json
 
 import numpy as np
 import pytest
-from conftest import write_stage
+from helpers.stages import write_stage
 from pxr import Usd
 
 from usdrender.errors import InputError
 from usdrender.frames import frame_suffix, parse_frames
 from usdrender.output.images import channels_by_name
+
+pytestmark = pytest.mark.gl
 
 ASSET = '''
 def Xform "Asset" (

@@ -7,12 +7,14 @@ import math
 
 import numpy as np
 import pytest
-from conftest import preview_material, square_camera, write_stage
-from reference import camera_rays, hit_sphere, interior
+from helpers.reference import camera_rays, hit_sphere, interior
+from helpers.stages import preview_material, square_camera, write_stage
 from test_envmap import guide_latlong, smooth_colour
 
 from usdrender.errors import InputError
 from usdrender.output.images import channels_by_name, write_exr
+
+pytestmark = pytest.mark.gl
 
 RGB = ("R", "G", "B")
 SIZE = 48

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import write_stage
+from helpers.stages import write_stage
 
 from usdrender.gpu.brdf_lut import brdf_lut
 from usdrender.scene import envmap

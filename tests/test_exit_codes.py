@@ -8,10 +8,12 @@ import textwrap
 from pathlib import Path
 
 import pytest
-from conftest import DEFAULT_SCENE
+from helpers.stages import DEFAULT_SCENE
 from typer.testing import CliRunner
 
 from usdrender.cli import app
+
+pytestmark = pytest.mark.gl
 
 GOOD = '''#usda 1.0
 def Camera "Cam" {

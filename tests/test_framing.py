@@ -3,10 +3,12 @@ the range, with a margin, so the view does not jump and nothing touches the fram
 
 import numpy as np
 import pytest
-from conftest import write_stage
+from helpers.stages import write_stage
 
 from usdrender.output.images import channels_by_name
 from usdrender.scene.camera import FRAMING_MARGIN, framing_camera, projection_matrix, view_matrix
+
+pytestmark = pytest.mark.gl
 
 MOVING = '''
 def Sphere "Ball" {

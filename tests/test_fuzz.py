@@ -12,14 +12,17 @@ import string
 import tempfile
 from pathlib import Path
 
+import pytest
 import yaml
-from conftest import write_stage
+from helpers.stages import write_stage
 from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from usdrender.cli import app
 from usdrender.passes import REGISTRY
+
+pytestmark = pytest.mark.gl
 
 FUZZ = settings(max_examples=100, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])

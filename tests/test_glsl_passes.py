@@ -9,7 +9,7 @@ import textwrap
 
 import numpy as np
 import pytest
-from conftest import DEFAULT_SCENE, REPO
+from helpers.stages import DEFAULT_SCENE, REPO
 
 from usdrender.errors import InputError
 from usdrender.output.images import channels_by_name

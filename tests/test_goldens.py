@@ -8,11 +8,13 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import REPO
-from goldens import GOLDEN, PIPELINE, SCENES, THRESHOLDS, render_scene
+from helpers.goldens import GOLDEN, PIPELINE, SCENES, THRESHOLDS, render_scene
+from helpers.stages import REPO
 
 from usdrender.compare import compare
 from usdrender.output.images import read_image, write_exr, write_png
+
+pytestmark = pytest.mark.gl
 
 DEFAULT = next(s for s in SCENES if s.name == "default")
 
@@ -197,7 +199,7 @@ def test_edges_rasterised_the_other_way_still_pass_at_320(fresh_320, tmp_path):
 
 
 def test_make_goldens_names_what_it_rewrote_and_fails_unless_accepted(tmp_path, monkeypatch, capsys):
-    import goldens
+    import helpers.goldens as goldens
 
     copy = tmp_path / "golden"
     shutil.copytree(GOLDEN, copy)

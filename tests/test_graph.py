@@ -11,7 +11,7 @@ import textwrap
 
 import numpy as np
 import pytest
-from conftest import DEFAULT_SCENE, REPO, write_stage
+from helpers.stages import DEFAULT_SCENE, REPO, write_stage
 
 from usdrender.errors import InputError
 from usdrender.output.images import channels_by_name

@@ -3,11 +3,14 @@ and within the documented HDR clamp through every pass, NaNs become 0 and are co
 nothing non-finite reaches bloom, the display or a file."""
 
 import numpy as np
-from conftest import FLOOR_VIEW, preview_material, write_stage
+import pytest
+from helpers.stages import FLOOR_VIEW, preview_material, write_stage
 from OpenImageIO import ImageBuf
 
 from usdrender.gpu.finite import HDR_MAX
 from usdrender.output.images import channels_by_name, write_exr
+
+pytestmark = pytest.mark.gl
 
 RGB = ("R", "G", "B")
 # a mirror floor seen from above, the light between camera and floor: its reflection is a

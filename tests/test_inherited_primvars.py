@@ -4,11 +4,13 @@ closer primvar winning, checked on the extracted scene and in the G-buffer's alb
 
 import numpy as np
 import pytest
-from conftest import preview_material, write_stage
+from helpers.stages import preview_material, write_stage
 from test_points_curves import ORTHO
 
 from usdrender.output.images import channels_by_name
 from usdrender.scene import extract_scene, open_stage, resolve_time
+
+pytestmark = pytest.mark.gl
 
 
 def _quad(name: str, x: float, y: float = 0.0, extra: str = "") -> str:

@@ -3,11 +3,13 @@ copies, drawn with instanced draws, and pixel-identical to the same scene writte
 
 import numpy as np
 import pytest
-from conftest import preview_material, write_stage
+from helpers.stages import preview_material, write_stage
 
 from usdrender.output.images import channels_by_name
 from usdrender.scene import extract_scene, open_stage, resolve_time
 from usdrender.scene.implicit import capsule, cone, cube, cylinder, plane, sphere
+
+pytestmark = pytest.mark.gl
 
 LOOKS = 'def Scope "Looks" {' + preview_material("Red", diffuseColor="(0.8, 0.1, 0.1)") \
     + preview_material("Blue", diffuseColor="(0.1, 0.2, 0.9)", roughness=0.3) + "}\n"

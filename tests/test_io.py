@@ -7,6 +7,8 @@ import pytest
 from usdrender.gpu import shaders
 from usdrender.output.images import channels_by_name, read_image, write_exr
 
+pytestmark = pytest.mark.gl
+
 
 @pytest.mark.parametrize("precision, tolerance", [("float", 0.0), ("half", 1e-3)])
 def test_exr_round_trip_channels_metadata_values(tmp_path, precision, tolerance):

@@ -5,11 +5,13 @@ import math
 
 import numpy as np
 import pytest
-from conftest import floor_stage
+from helpers.stages import floor_stage
 
 from usdrender.output.images import channels_by_name
 from usdrender.scene.lights import light_extent, light_range, range_window
 from usdrender.scene.types import DISTANT, LightSet
+
+pytestmark = pytest.mark.gl
 
 SIZE = (128, 72)
 CULLED = ("volumes", "tiled", "clustered")

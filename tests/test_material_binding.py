@@ -3,7 +3,7 @@ strength and binding purposes, each checked against the material USD's own API r
 same prim, plus --material-purpose on the command line and the rules `usdrender info` shows."""
 
 import pytest
-from conftest import preview_material, write_stage
+from helpers.stages import preview_material, write_stage
 from pxr import UsdShade
 from typer.testing import CliRunner
 
@@ -11,6 +11,8 @@ from usdrender.cli import app
 from usdrender.errors import InputError
 from usdrender.info import stage_info
 from usdrender.scene import extract_scene, open_stage, resolve_time
+
+pytestmark = pytest.mark.gl
 
 LOOKS = 'def Scope "Looks" {' + "".join(
     preview_material(name, diffuseColor=colour) for name, colour in (

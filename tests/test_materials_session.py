@@ -4,12 +4,15 @@ documents with other graph shapes, render as each would render alone; a frame ra
 camera-less stage the same whichever frame a worker renders first."""
 
 import numpy as np
-from conftest import write_stage
+import pytest
+from helpers.stages import write_stage
 from test_materialx import MTLX, _mtlx_stage
 from test_texture_colour import ACES_TEXELS, _file_with_space
 from test_textures import SIZE, _stage, _write_texture
 
 from usdrender.output.images import channels_by_name
+
+pytestmark = pytest.mark.gl
 
 
 def _sweep(stage, out, vary: str, **request):

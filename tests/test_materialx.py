@@ -4,11 +4,13 @@ forward, unsupported nodes, broken documents and missing node definitions, and .
 
 import numpy as np
 import pytest
-from conftest import write_stage
+from helpers.stages import write_stage
 from test_textures import SIZE, _albedo, _quadrants, _stage, _write_texture
 
 from usdrender.errors import InputError
 from usdrender.output.images import channels_by_name
+
+pytestmark = pytest.mark.gl
 
 SCENE = '''
 def Camera "Cam" {
@@ -350,7 +352,7 @@ def test_chess_set_renders_with_its_textures_and_colours(render_to, tmp_path):
     """The usd-wg OpenChessSet (standard_surface in .mtlx files with image graphs), seen from
     above the board: the squares alternate light and dark, black pieces are dark and the board
     is no longer the grey fallback."""
-    from conftest import SHARED_ASSETS
+    from helpers.assets import SHARED_ASSETS
 
     chess = SHARED_ASSETS / "usd-wg" / "OpenChessSet" / "chess_set.usda"
     wrapper = tmp_path / "chess_from_above.usda"

@@ -8,12 +8,14 @@ import subprocess
 import sys
 
 import pytest
-from conftest import write_stage
+from helpers.stages import write_stage
 from typer.testing import CliRunner
 
 from usdrender.cli import app
 from usdrender.errors import InputError
 from usdrender.output.files import Staging
+
+pytestmark = pytest.mark.gl
 
 
 def _products_stage(folder, *names):

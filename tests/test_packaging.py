@@ -5,7 +5,7 @@ import subprocess
 import sys
 import zipfile
 
-from conftest import REPO
+from helpers.stages import REPO
 
 
 def test_wheel_ships_shaders_and_pipelines(tmp_path):

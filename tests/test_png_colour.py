@@ -4,7 +4,9 @@ PQ, ...) and a Raw view writes none; a view that tone maps after our tone map is
 import struct
 
 import pytest
-from conftest import DEFAULT_SCENE
+from helpers.stages import DEFAULT_SCENE
+
+pytestmark = pytest.mark.gl
 
 COLOUR_CHUNKS = {b"sRGB", b"gAMA", b"cHRM", b"cICP", b"iCCP"}
 

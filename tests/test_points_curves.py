@@ -4,13 +4,15 @@ colours, and PointInstancer prototypes defined under an ``over``."""
 
 import numpy as np
 import pytest
-from conftest import write_stage
+from helpers.stages import write_stage
 from pxr import Usd
 
 from usdrender.output.images import channels_by_name
 from usdrender.scene import extract_scene, open_stage, resolve_time
 from usdrender.scene.curves import BASES, curve_topology, extract_curves
 from usdrender.scene.types import PrimvarSource
+
+pytestmark = pytest.mark.gl
 
 # 4 x 4 scene units seen straight down -Z over 80 x 80 pixels: 20 pixels per unit
 PIXELS_PER_UNIT = 20

@@ -8,11 +8,14 @@ import re
 
 import numpy as np
 import pytest
-from conftest import SHARED_ASSETS, preview_material, write_stage
+from helpers.assets import SHARED_ASSETS
+from helpers.stages import preview_material, write_stage
 
 from usdrender.output.images import channels_by_name
 from usdrender.scene import extract_scene, open_stage, resolve_time
 from usdrender.scene.types import PRIMVAR_A, PRIMVAR_RGB
+
+pytestmark = pytest.mark.gl
 
 RGB = ("R", "G", "B")
 RGBA = ("R", "G", "B", "A")

@@ -6,11 +6,13 @@ import math
 import numpy as np
 import OpenImageIO as oiio
 import pytest
-from conftest import DEFAULT_SCENE, floor_stage, preview_material, square_camera, write_stage
-from reference import camera_rays, hit_plane_y, hit_sphere, interior, preview_surface
+from helpers.reference import camera_rays, hit_plane_y, hit_sphere, interior, preview_surface
+from helpers.stages import DEFAULT_SCENE, floor_stage, preview_material, square_camera, write_stage
 
 from usdrender.output.images import channels_by_name
 from usdrender.scene.lights import DEFAULT_CUTOFF, range_window
+
+pytestmark = pytest.mark.gl
 
 RGB = ("R", "G", "B")
 

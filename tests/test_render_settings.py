@@ -4,11 +4,13 @@ import json
 
 import OpenImageIO as oiio
 import pytest
-from conftest import write_stage
+from helpers.stages import write_stage
 
 from usdrender.errors import InputError
 from usdrender.output.images import channels_by_name
 from usdrender.output.writer import expand_frame_tokens
+
+pytestmark = pytest.mark.gl
 
 SETTINGS = '''
 def Xform "World" {

@@ -5,10 +5,12 @@ import time
 
 import OpenImageIO as oiio
 import pytest
-from conftest import DEFAULT_SCENE
+from helpers.stages import DEFAULT_SCENE
 from typer.testing import CliRunner
 
 from usdrender.cli import app
+
+pytestmark = pytest.mark.gl
 
 
 def _images(folder):

@@ -4,7 +4,8 @@ import math
 
 import numpy as np
 import pytest
-from conftest import DEFAULT_SCENE, SHARED_ASSETS, write_stage
+from helpers.assets import SHARED_ASSETS
+from helpers.stages import DEFAULT_SCENE, write_stage
 from pxr import Gf, Usd, UsdGeom
 
 from usdrender.errors import InputError

@@ -6,7 +6,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import DEFAULT_SCENE
+from helpers.stages import DEFAULT_SCENE
 
 pytestmark = pytest.mark.gl
 

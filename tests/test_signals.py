@@ -9,7 +9,9 @@ import sys
 import time
 
 import pytest
-from conftest import DEFAULT_SCENE
+from helpers.stages import DEFAULT_SCENE
+
+pytestmark = pytest.mark.gl
 
 
 def _start(out):

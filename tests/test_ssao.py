@@ -3,11 +3,13 @@ the occlusion applied to the ambient term only."""
 
 import numpy as np
 import pytest
-from conftest import DEFAULT_SCENE
-from post_reference import raycast_ao
-from scenes_post import corner_boxes, corner_stage
+from helpers.post_reference import raycast_ao
+from helpers.scenes_post import corner_boxes, corner_stage
+from helpers.stages import DEFAULT_SCENE
 
 from usdrender.output.images import channels_by_name
+
+pytestmark = pytest.mark.gl
 
 RADIUS = 0.5
 # measured on llvmpipe at 120x90 (mean absolute error over all covered pixels / over the

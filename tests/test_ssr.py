@@ -4,11 +4,13 @@ buffer: a mirror floor under coloured boxes; Fresnel strength; roughness cut-off
 import numpy as np
 import OpenImageIO as oiio
 import pytest
-from conftest import write_stage
-from post_reference import brute_force_reflections
-from scenes_post import SUN, cube, look_at_camera, materials, quad
+from helpers.post_reference import brute_force_reflections
+from helpers.scenes_post import SUN, cube, look_at_camera, materials, quad
+from helpers.stages import write_stage
 
 from usdrender.output.images import channels_by_name
+
+pytestmark = pytest.mark.gl
 
 RGB = ("R", "G", "B")
 EYE = np.array([0.0, 2.2, 6.0])

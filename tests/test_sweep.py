@@ -14,7 +14,7 @@ import sys
 import numpy as np
 import OpenImageIO as oiio
 import pytest
-from conftest import DEFAULT_SCENE, REPO
+from helpers.stages import DEFAULT_SCENE, REPO
 
 pytestmark = pytest.mark.gl
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")

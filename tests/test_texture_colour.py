@@ -9,6 +9,8 @@ from test_textures import SIZE, _albedo, _quadrants, _stage, _write_texture, srg
 
 from usdrender.errors import InputError
 
+pytestmark = pytest.mark.gl
+
 # in-gamut colours in both spaces, so nothing clamps in the 16-bit albedo target
 ACES_BLOCKS = np.array([[[0.6, 0.2, 0.1], [0.2, 0.5, 0.15]], [[0.15, 0.2, 0.55], [0.4, 0.4, 0.4]]],
                        np.float32)

@@ -4,9 +4,11 @@ missing files, normal maps, usdz packages, and deferred against forward with tex
 import numpy as np
 import OpenImageIO as oiio
 import pytest
-from conftest import write_stage
+from helpers.stages import write_stage
 
 from usdrender.output.images import channels_by_name
+
+pytestmark = pytest.mark.gl
 
 # four 16x16 blocks, rows top first: top-left red, top-right green / bottom-left blue, grey
 BLOCKS = np.array([[[128, 0, 0], [0, 128, 0]], [[0, 0, 128], [128, 128, 128]]], np.uint8)

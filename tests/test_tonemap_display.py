@@ -5,10 +5,12 @@ import numpy as np
 import OpenImageIO as oiio
 import PyOpenColorIO as ocio
 import pytest
-from conftest import DEFAULT_SCENE
-from post_reference import tonemap_reference
+from helpers.post_reference import tonemap_reference
+from helpers.stages import DEFAULT_SCENE
 
 from usdrender.output.images import channels_by_name
+
+pytestmark = pytest.mark.gl
 
 RGB = ("R", "G", "B")
 OPERATORS = ["reinhard", "reinhard_extended", "aces_fitted", "khronos_pbr_neutral", "agx", "none"]

@@ -4,10 +4,12 @@ G-buffer."""
 
 import numpy as np
 import pytest
-from conftest import write_stage
-from scenes_post import SUN, look_at_camera, materials, quad
+from helpers.scenes_post import SUN, look_at_camera, materials, quad
+from helpers.stages import write_stage
 
 from usdrender.output.images import channels_by_name
+
+pytestmark = pytest.mark.gl
 
 RGBA = ("R", "G", "B", "A")
 # AO off: the G-buffer of the opaque renders holds the panels, so AO would differ

@@ -7,11 +7,11 @@ from pathlib import Path
 import numpy as np
 import OpenImageIO as oiio
 import pytest
-from conftest import SHARED_ASSETS
+from helpers.assets import SHARED_ASSETS
 
 from usdrender.output.images import channels_by_name
 
-pytestmark = pytest.mark.assets
+pytestmark = [pytest.mark.assets, pytest.mark.gl]
 
 SCHEMA_TESTS = SHARED_ASSETS / "usd-wg" / "schemaTests" / "usdGeom"
 # stage, screenshot, least intersection-over-union of the covered pixels

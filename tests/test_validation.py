@@ -5,13 +5,15 @@ fails) and skipped or given their defaults; pipeline floats refuse NaN and Inf."
 
 import numpy as np
 import pytest
-from conftest import floor_stage, write_stage
+from helpers.stages import floor_stage, write_stage
 
 from usdrender import log
 from usdrender.errors import InputError
 from usdrender.pipeline import load_pipeline
 from usdrender.scene import extract_scene, open_stage, resolve_time
 from usdrender.scene.meshes import smooth_point_normals
+
+pytestmark = pytest.mark.gl
 
 
 def _scene(path, **kwargs):

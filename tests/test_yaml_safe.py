@@ -6,12 +6,14 @@ import subprocess
 import sys
 
 import pytest
-from conftest import DEFAULT_SCENE
+from helpers.stages import DEFAULT_SCENE
 from typer.testing import CliRunner
 
 from usdrender.cli import app
 from usdrender.errors import InputError
 from usdrender.pipeline import load_pipeline
+
+pytestmark = pytest.mark.gl
 
 # 341 bytes that expand to 9^9 (390 million) strings
 BILLION_LAUGHS = "version: 1\npasses: [{display: {}}]\na: &a [l,l,l,l,l,l,l,l,l]\n" + "".join(

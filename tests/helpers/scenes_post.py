@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from conftest import preview_material, write_stage
+
+from helpers.stages import preview_material, write_stage
 
 
 def look_at_camera(eye, target, focal: float = 24.0, aperture: float = 36.0,

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 GOLDEN = REPO / "tests" / "golden"
 PIPELINE = GOLDEN / "pipeline.yaml"
 THRESHOLDS = GOLDEN / "thresholds.yaml"

@@ -1,0 +1,93 @@
+"""Small stages written on the fly: a preview material, a square camera, a lit floor."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+DEFAULT_SCENE = REPO / "scenes" / "default.usda"
+
+
+def write_stage(folder: Path, body: str, name: str = "stage.usda", up_axis: str = "Y") -> Path:
+    path = folder / name
+    path.write_text(f'#usda 1.0\n(\n    upAxis = "{up_axis}"\n    metersPerUnit = 1\n)\n'
+                    + textwrap.dedent(body))
+    return path
+
+
+COLOUR_INPUTS = ("diffuseColor", "emissiveColor", "specularColor")
+
+
+def _input_type(name: str) -> str:
+    if name in COLOUR_INPUTS:
+        return "color3f"
+    return "int" if name == "useSpecularWorkflow" else "float"
+
+
+def preview_material(name: str, readers: dict | None = None, **inputs) -> str:
+    """A UsdPreviewSurface Material prim (under /Looks) as usda text. ``readers``: input ->
+    (varname, fallback or None) for a UsdPrimvarReader_float3 on colour inputs and a
+    UsdPrimvarReader_float on the others."""
+    lines, nodes = [], []
+    for key, value in inputs.items():
+        lines.append(f"            {_input_type(key)} inputs:{key} = {value}")
+    for i, (key, (varname, fallback)) in enumerate((readers or {}).items()):
+        kind = "float3" if key in COLOUR_INPUTS else "float"
+        lines.append(f"            {_input_type(key)} inputs:{key}.connect = "
+                     f"</Looks/{name}/Reader{i}.outputs:result>")
+        fb = f"\n            {kind} inputs:fallback = {fallback}" if fallback is not None else ""
+        nodes.append(f'''
+        def Shader "Reader{i}"
+        {{
+            uniform token info:id = "UsdPrimvarReader_{kind}"
+            string inputs:varname = "{varname}"{fb}
+            {kind} outputs:result
+        }}''')
+    body = "\n".join(lines)
+    return f'''
+    def Material "{name}"
+    {{
+        token outputs:surface.connect = </Looks/{name}/Surface.outputs:surface>
+        def Shader "Surface"
+        {{
+            uniform token info:id = "UsdPreviewSurface"
+{body}
+            token outputs:surface
+        }}{"".join(nodes)}
+    }}
+'''
+
+
+def square_camera(translate: str, rotate_x: float | None = None, focal: float = 50) -> str:
+    """A camera (50 mm by default) with a 24 x 24 aperture, as usda text (tests/reference.py's
+    rays)."""
+    ops = '["xformOp:translate"]' if rotate_x is None else \
+        f'["xformOp:translate", "xformOp:rotateX"]\n    float xformOp:rotateX = {rotate_x}'
+    return f'''
+def Camera "Cam" {{
+    float focalLength = {focal}
+    float horizontalAperture = 24
+    float verticalAperture = 24
+    float2 clippingRange = (1, 100)
+    double3 xformOp:translate = {translate}
+    uniform token[] xformOpOrder = {ops}
+}}
+'''
+
+
+# A grey floor seen straight from above from y = 6: the closed-form sphere-light tests put
+# lights over it.
+FLOOR_VIEW = square_camera("(0, 6, 0)", -90) + '''
+def Mesh "Floor" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    int[] faceVertexCounts = [4]
+    int[] faceVertexIndices = [0, 1, 2, 3]
+    point3f[] points = [(-4, 0, 4), (4, 0, 4), (4, 0, -4), (-4, 0, -4)]
+    rel material:binding = </Looks/Floor>
+}
+'''
+
+
+def floor_stage(folder: Path, lights: str) -> Path:
+    looks = 'def Scope "Looks" {' + preview_material("Floor", diffuseColor="(0.5, 0.5, 0.5)") + "}\n"
+    return write_stage(folder, FLOOR_VIEW + looks + lights)
