@@ -218,3 +218,44 @@ def test_dask_workers_render_every_frame_even_when_one_dies(tmp_path, cluster):
     assert len(_complete_frames(out)) == 8
     for name in sorted(p.name for p in serial.glob("*.exr")):
         np.testing.assert_array_equal(_pixels(out / name), _pixels(serial / name), err_msg=name)
+
+
+def test_static_meshes_are_read_once_per_range_and_animated_ones_every_frame(tmp_path, render_to):
+    """Only meshes whose attributes might vary in time are read again (scene/mesh_cache.py):
+    a static set is reused from the second frame on, a deforming mesh and one whose colour is
+    animated are not, and every frame equals a render of that time alone."""
+    def quad(name, body):
+        return f'''
+def Mesh "{name}" {{
+    int[] faceVertexCounts = [4]
+    int[] faceVertexIndices = [0, 1, 2, 3]
+    uniform token subdivisionScheme = "none"
+    {body}
+}}'''
+    static_set = quad("Set", '''point3f[] points = [(-3, -2, -1), (3, -2, -1), (3, -1, -1), (-3, -1, -1)]
+    color3f[] primvars:displayColor = [(0.8, 0.8, 0.8)]''')
+    deforming = quad("Flag", '''point3f[] points.timeSamples = {
+        1: [(-1, 0, 0), (0, 0, 0), (0, 1, 0), (-1, 1, 0)],
+        3: [(-1, 0, 0), (1, 0, 0), (1, 2, 0), (-1, 2, 0)],
+    }
+    color3f[] primvars:displayColor = [(0.2, 0.4, 0.9)]''')
+    tinted = quad("Tint", '''point3f[] points = [(1, -1, 0), (2, -1, 0), (2, 0, 0), (1, 0, 0)]
+    color3f[] primvars:displayColor.timeSamples = { 1: [(1, 0, 0)], 3: [(0, 1, 0)] }''')
+    body = '''
+def Camera "Cam" {
+    double3 xformOp:translate = (0, 0, 8)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+def DistantLight "Sun" {
+    float inputs:intensity = 2
+}
+''' + static_set + deforming + tinted
+    stage = write_stage(tmp_path, body)
+    out, manifest = render_to(stage, frames="1:3", resolution="48x32", pipeline="deferred_basic")
+    reused = [json.loads((out / f"render.000{n}.json").read_text())["static_meshes_reused"]
+              for n in (1, 2, 3)]
+    assert reused == [0, 1, 1]
+    for n in (1, 2, 3):
+        alone, _ = render_to(stage, time=float(n), resolution="48x32", pipeline="deferred_basic")
+        assert np.array_equal(_pixels(out / f"beauty.000{n}.exr"), _pixels(alone / "beauty.exr")), n
+    assert not np.array_equal(_pixels(out / "beauty.0001.exr"), _pixels(out / "beauty.0002.exr"))

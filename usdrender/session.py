@@ -18,6 +18,7 @@ if TYPE_CHECKING:
 
 class RenderSession:
     def __init__(self, ctx: moderngl.Context | None = None):
+        from usdrender.scene.mesh_cache import StaticMeshCache
         from usdrender.scene.texture_files import TextureFiles
 
         self._ctx = ctx
@@ -30,6 +31,8 @@ class RenderSession:
         self.scene_key: tuple | None = None  # what the uploaded scene was extracted with
         self.gpu_scene = None
         self.texture_files = TextureFiles()  # each texture file decoded once per session
+        self.mesh_cache = StaticMeshCache()  # meshes that cannot vary, read once per composition
+        self._composition = 0  # counts stage opens and variant selections (the cache's key)
         self._programs = None
         self._persistent = None
         self._ocio: dict[str, object] = {}  # OCIO GPU programs by processor cache ID
@@ -91,6 +94,7 @@ class RenderSession:
             self.stage = open_stage(path, load_payloads, variants)
         self.stage_path, self.stage_key = path, (path, load_payloads)
         self.stage_opens += 1
+        self._composition += 1
         return self.stage
 
     def select_variants(self, variants) -> object:
@@ -102,6 +106,7 @@ class RenderSession:
         with captured():
             select_variants(self.stage, variants or [])
             attach_materialx(self.stage)  # a selected variant may reference .mtlx documents
+        self._composition += 1
         return self.stage
 
     def extract(self, timecode, **options) -> Scene:
@@ -109,9 +114,11 @@ class RenderSession:
         from usdrender.scene import extract_scene
         from usdrender.usd_diagnostics import captured
 
+        self.mesh_cache.begin(self._composition)
         with captured():
             return extract_scene(self.stage, timecode, stage_path=self.stage_path,
-                                 texture_files=self.texture_files, **options)
+                                 texture_files=self.texture_files, mesh_cache=self.mesh_cache,
+                                 **options)
 
     def upload(self, scene: Scene) -> list[str]:
         """Make ``scene`` the one on the GPU; returns the buffers that were (re)uploaded."""

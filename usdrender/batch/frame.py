@@ -131,10 +131,12 @@ class FrameRenderer:
             scene, uploaded = self.session.scene, []
             extract_ms = 0.0
         else:
+            hits = self.session.mesh_cache.hits
             scene = self.extract(timecode)
             strict_check(self.req.strict)
             extract_ms = (time.perf_counter() - start) * 1000
             uploaded = None
+            scene.metadata["static_meshes_reused"] = self.session.mesh_cache.hits - hits
         start = time.perf_counter()
         if uploaded is None:
             uploaded = self.session.upload(scene)
@@ -168,7 +170,8 @@ class FrameRenderer:
             files = self.writer.collect(graph, self.names(), scene.camera.path, suffix)
         record = {"time": scene.metadata["time"], "camera": camera_record(scene, graph.camera),
                   "timings_ms": {"extract": extract_ms, "passes": timings}, "uploaded": uploaded,
-                  "nonfinite_pixels": nonfinite}
+                  "nonfinite_pixels": nonfinite,
+                  "static_meshes_reused": scene.metadata.get("static_meshes_reused", 0)}
         return RenderedFrame(number, files, record)
 
     def extract(self, timecode):

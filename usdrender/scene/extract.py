@@ -20,6 +20,7 @@ from usdrender.scene.implicit import extract_implicit, is_implicit, primvar_colo
 from usdrender.scene.inherited import InheritedPrimvars, own_primvar
 from usdrender.scene.lights import LightAssets, drop_invalid, extract_light, headlight
 from usdrender.scene.materials import DEFAULT_MATERIAL_PURPOSE, MaterialTable
+from usdrender.scene.mesh_cache import StaticMeshCache
 from usdrender.scene.meshes import MeshArrays, extract_meshes
 from usdrender.scene.mtlx_files import attach_materialx
 from usdrender.scene.points import PointSet, extract_points
@@ -143,8 +144,10 @@ def _world_bounds(meshes: list[Mesh]) -> tuple[np.ndarray, np.ndarray]:
 
 class _Walker:
     def __init__(self, stage: Usd.Stage, time: Usd.TimeCode, purposes: tuple[str, ...],
-                 texture_files: TextureFiles | None, material_purpose: str = DEFAULT_MATERIAL_PURPOSE):
+                 texture_files: TextureFiles | None, material_purpose: str = DEFAULT_MATERIAL_PURPOSE,
+                 mesh_cache: StaticMeshCache | None = None):
         self.time = time
+        self.mesh_cache = mesh_cache
         self.purposes = set(purposes) | {"default"}
         self.xforms = UsdGeom.XformCache(time)
         self.materials = MaterialTable(time, texture_files, material_purpose)
@@ -383,7 +386,7 @@ class _Walker:
         arrays_by_key = dict(zip((k for k, _, _ in polygon), extract_meshes(
             [(UsdGeom.Mesh(prim), sources[key], self.materials.uv_primvar_for(index))
              for key, prim, index in polygon], self.time, self.authored_names,
-            [inherited[key][0] for key, _, _ in polygon]), strict=True))
+            [inherited[key][0] for key, _, _ in polygon], self.mesh_cache), strict=True))
         for key, (prim, index, instances, _) in self.pending.items():
             same, per_row, mask = inherited[key]
             instances = np.concatenate(instances)
@@ -481,12 +484,14 @@ def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = Non
                   purposes: tuple[str, ...] = DEFAULT_PURPOSES,
                   texture_files: TextureFiles | None = None,
                   material_purpose: str = DEFAULT_MATERIAL_PURPOSE,
-                  framing_bounds: tuple[np.ndarray, np.ndarray] | None = None) -> Scene:
+                  framing_bounds: tuple[np.ndarray, np.ndarray] | None = None,
+                  mesh_cache: StaticMeshCache | None = None) -> Scene:
     """``texture_files`` is shared between frames so each texture file is read once;
     ``material_purpose``: preview (as Storm), full or all (MATERIAL_PURPOSES);
     ``framing_bounds``: what a stage without a camera is framed by (default: this time's
-    bounds; a frame range passes the union over its frames so the framing does not move)."""
-    walker = _Walker(stage, time, purposes, texture_files, material_purpose)
+    bounds; a frame range passes the union over its frames so the framing does not move);
+    ``mesh_cache``: a frame range's static meshes (scene/mesh_cache.py)."""
+    walker = _Walker(stage, time, purposes, texture_files, material_purpose, mesh_cache)
     walker.walk(stage.GetPseudoRoot(), IDENTITY[None], IDENTITY, False, True)
     walker.finish()
     for type_name, count in sorted(walker.skipped.items()):

@@ -10,6 +10,7 @@ import numpy as np
 from pxr import Usd, UsdGeom
 
 from usdrender import log
+from usdrender.scene.mesh_cache import StaticMeshCache
 from usdrender.scene.types import FALLBACK_DISPLAY_COLOR, PrimvarSource
 
 
@@ -407,19 +408,28 @@ def _problems(raws: list[_Raw]) -> list[str | None]:
 
 def extract_meshes(requests: list[tuple[UsdGeom.Mesh, PrimvarSource, str]],
                    time: Usd.TimeCode, authored_names: dict | None = None,
-                   inherited: list[dict] | None = None) -> list[MeshArrays | None]:
+                   inherited: list[dict] | None = None,
+                   cache: StaticMeshCache | None = None) -> list[MeshArrays | None]:
     """Triangles and per-vertex attributes of meshes given as (mesh, the primvars its vertex
     colour carries, UV primvar name); None for a mesh that is unusable (with a warning) or
     empty. ``authored_names``: prim path -> its authored property names, where the caller has
     already asked USD for them; ``inherited``: per request, the constant primvars the mesh
-    inherits from its ancestors (UsdGeomPrimvarsAPI), used where it authors none of its own."""
+    inherits from its ancestors (UsdGeomPrimvarsAPI), used where it authors none of its own.
+    ``cache``: a frame range's static meshes, reused instead of read (scene/mesh_cache.py)."""
     authored_names = authored_names or {}
     out: list[MeshArrays | None] = [None] * len(requests)
     chunks: list[list[tuple[int, _Raw]]] = [[]]
     faces = 0
+    keep: dict[int, tuple] = {}  # request -> cache key, for static meshes read this time
     for i, (mesh, color, uv) in enumerate(requests):
-        raw = _read(mesh, time, color, uv, authored_names.get(mesh.GetPath()),
-                    inherited[i] if inherited else None)
+        above = inherited[i] if inherited else None
+        if cache is not None and cache.is_static(mesh, above):
+            key = cache.key(mesh, color, uv, above)
+            out[i] = cache.get(key)
+            if out[i] is not None:
+                continue
+            keep[i] = key
+        raw = _read(mesh, time, color, uv, authored_names.get(mesh.GetPath()), above)
         if raw is None:
             continue
         if faces >= _CHUNK_FACES:
@@ -434,6 +444,9 @@ def extract_meshes(requests: list[tuple[UsdGeom.Mesh, PrimvarSource, str]],
     for indices, future in (p for p in pending if p is not None):
         for i, arrays in zip(indices, future.result(), strict=True):
             out[i] = arrays
+    for i, key in keep.items():
+        if out[i] is not None:
+            cache.put(key, out[i])
     return out
 
 

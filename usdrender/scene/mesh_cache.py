@@ -1,0 +1,68 @@
+"""Triangulated meshes kept across the frames of a range: a mesh none of whose attributes can
+change over time is read and triangulated once per sequence.
+
+USD says what may vary: ``UsdAttribute.ValueMightBeTimeVarying()`` is true when an attribute has
+more than one time sample, or one sample and a value clip or spline that could add more. It can
+report a false "maybe" but never misses variation, so a mesh it calls static is static. Only the
+attributes that shape the triangles are asked (points, topology, normals, primvars and their
+indices, on the mesh and the constant primvars it inherits); transforms, visibility, materials
+and instancing are still read every frame by the scene walk.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from pxr import Usd, UsdGeom
+
+if TYPE_CHECKING:
+    from usdrender.scene.meshes import MeshArrays
+    from usdrender.scene.types import PrimvarSource
+
+
+def _varies(attr: Usd.Attribute) -> bool:
+    return attr.IsValid() and attr.ValueMightBeTimeVarying()
+
+
+class StaticMeshCache:
+    """The arrays of static meshes, keyed by prim path and by what the extraction asked of the
+    mesh (the primvars its vertex colour carries, its UV primvar, the primvars it inherits).
+    ``stage_key`` names the composed stage the entries belong to (its identity and variant
+    selections): another key clears the cache."""
+
+    def __init__(self) -> None:
+        self._arrays: dict[tuple, MeshArrays] = {}
+        self._static: dict[str, bool] = {}
+        self._stage_key: object = None
+        self.hits = 0
+
+    def begin(self, stage_key: object) -> None:
+        if stage_key != self._stage_key:
+            self._arrays.clear()
+            self._static.clear()
+            self._stage_key = stage_key
+
+    def is_static(self, mesh: UsdGeom.Mesh, inherited: dict | None) -> bool:
+        path = str(mesh.GetPath())
+        if path not in self._static:
+            own = any(_varies(a) for a in mesh.GetPrim().GetAuthoredAttributes())
+            above = any(_varies(pv.GetAttr()) or _varies(pv.GetIndicesAttr())
+                        for pv in (inherited or {}).values())
+            self._static[path] = not (own or above)
+        return self._static[path]
+
+    @staticmethod
+    def key(mesh: UsdGeom.Mesh, color: PrimvarSource, uv: str, inherited: dict | None) -> tuple:
+        return (str(mesh.GetPath()), color, uv, tuple(sorted(inherited or ())))
+
+    def get(self, key: tuple) -> MeshArrays | None:
+        arrays = self._arrays.get(key)
+        if arrays is not None:
+            self.hits += 1
+        return arrays
+
+    def put(self, key: tuple, arrays: MeshArrays) -> None:
+        self._arrays[key] = arrays
+
+    def __len__(self) -> int:
+        return len(self._arrays)
