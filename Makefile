@@ -24,8 +24,11 @@ bench: $(STAMP)
 	$(BIN)/usdrender bench frame -p deferred_basic --res 1920x1080 --json out/bench_frame_deferred_basic.json
 	$(BIN)/usdrender bench frame -p forward --res 1920x1080 --json out/bench_frame_forward.json
 	$(BIN)/usdrender bench scene --res 1920x1080 --json out/bench_scene.json
-	$(BIN)/usdrender bench lights --count 10,100,1000,10000,100000 \
-		--res 1920x1080 --json out/bench_lights.json
+	$(BIN)/usdrender bench lights --count 10,100,1000,10000 --res 1920x1080 --json out/bench_lights.json
+	$(BIN)/usdrender bench lights --kinds sphere,rect,disk --count 1000,10000 --res 1920x1080 \
+		--json out/bench_lights_area.json
+	$(BIN)/usdrender bench batch --res 960x540 --frames 100 --json out/bench_batch.json
+	$(BIN)/usdrender bench sweep --res 960x540 --json out/bench_sweep.json
 	$(BIN)/usdrender bench soak --frames 500 --res 320x180 --json out/bench_soak.json
 
 # Re-render tests/golden and write review reports to out/goldens-review (docs/compare.md#goldens).

@@ -222,8 +222,9 @@ def test_dask_workers_render_every_frame_even_when_one_dies(tmp_path, cluster):
 
 def test_static_meshes_are_read_once_per_range_and_animated_ones_every_frame(tmp_path, render_to):
     """Only meshes whose attributes might vary in time are read again (scene/mesh_cache.py):
-    a static set is reused from the second frame on, a deforming mesh and one whose colour is
-    animated are not, and every frame equals a render of that time alone."""
+    a static set, a mesh that only moves and a static cube are reused from the second frame on;
+    a deforming mesh, one whose colour is animated and a sphere whose radius is are not; every
+    frame equals a render of that time alone."""
     def quad(name, body):
         return f'''
 def Mesh "{name}" {{
@@ -241,6 +242,20 @@ def Mesh "{name}" {{
     color3f[] primvars:displayColor = [(0.2, 0.4, 0.9)]''')
     tinted = quad("Tint", '''point3f[] points = [(1, -1, 0), (2, -1, 0), (2, 0, 0), (1, 0, 0)]
     color3f[] primvars:displayColor.timeSamples = { 1: [(1, 0, 0)], 3: [(0, 1, 0)] }''')
+    moving = quad("Slide", '''point3f[] points = [(0, 0, 0), (0.5, 0, 0), (0.5, 0.5, 0), (0, 0.5, 0)]
+    double3 xformOp:translate.timeSamples = { 1: (-2.5, 1, 0), 3: (-1.5, 1.5, 0) }
+    uniform token[] xformOpOrder = ["xformOp:translate"]''')
+    implicit = '''
+def Cube "Box" {
+    double size = 0.5
+    double3 xformOp:translate = (2, 1.2, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+def Sphere "Pulse" {
+    double radius.timeSamples = { 1: 0.2, 3: 0.6 }
+    double3 xformOp:translate = (0.5, -1.4, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}'''
     body = '''
 def Camera "Cam" {
     double3 xformOp:translate = (0, 0, 8)
@@ -249,12 +264,12 @@ def Camera "Cam" {
 def DistantLight "Sun" {
     float inputs:intensity = 2
 }
-''' + static_set + deforming + tinted
+''' + static_set + deforming + tinted + moving + implicit
     stage = write_stage(tmp_path, body)
     out, manifest = render_to(stage, frames="1:3", resolution="48x32", pipeline="deferred_basic")
     reused = [json.loads((out / f"render.000{n}.json").read_text())["static_meshes_reused"]
               for n in (1, 2, 3)]
-    assert reused == [0, 1, 1]
+    assert reused == [0, 3, 3]  # Set, Slide, Box
     for n in (1, 2, 3):
         alone, _ = render_to(stage, time=float(n), resolution="48x32", pipeline="deferred_basic")
         assert np.array_equal(_pixels(out / f"beauty.000{n}.exr"), _pixels(alone / "beauty.exr")), n

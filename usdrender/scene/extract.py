@@ -404,7 +404,8 @@ class _Walker:
             elif prim.IsA(UsdGeom.BasisCurves):
                 arrays = extract_curves(prim, self.time, sources[key], same)
             else:
-                arrays = extract_implicit(prim, self.time)
+                arrays = extract_implicit(prim, self.time) if self.mesh_cache is None else \
+                    self.mesh_cache.implicit(prim, self.time, extract_implicit)
                 if arrays is not None:
                     arrays.colors[:] = primvar_color(prim, self.time, sources[key], same)
             keep = finite_instances(key[0], instances) if arrays is not None else None

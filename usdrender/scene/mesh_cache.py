@@ -5,12 +5,13 @@ USD says what may vary: ``UsdAttribute.ValueMightBeTimeVarying()`` is true when 
 more than one time sample, or one sample and a value clip or spline that could add more. It can
 report a false "maybe" but never misses variation, so a mesh it calls static is static. Only the
 attributes that shape the triangles are asked (points, topology, normals, primvars and their
-indices, on the mesh and the constant primvars it inherits); transforms, visibility, materials
-and instancing are still read every frame by the scene walk.
+indices, an implicit prim's size, on the prim and the constant primvars a mesh inherits);
+transforms, visibility, materials and instancing are still read every frame by the scene walk.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 from pxr import Usd, UsdGeom
@@ -18,6 +19,9 @@ from pxr import Usd, UsdGeom
 if TYPE_CHECKING:
     from usdrender.scene.meshes import MeshArrays
     from usdrender.scene.types import PrimvarSource
+
+
+_WALKED = ("xformOp", "visibility", "purpose")  # read by the scene walk, not kept here
 
 
 def _varies(attr: Usd.Attribute) -> bool:
@@ -42,10 +46,15 @@ class StaticMeshCache:
             self._static.clear()
             self._stage_key = stage_key
 
-    def is_static(self, mesh: UsdGeom.Mesh, inherited: dict | None) -> bool:
-        path = str(mesh.GetPath())
+    def is_static(self, gprim: UsdGeom.Gprim | Usd.Prim, inherited: dict | None) -> bool:
+        """Whether nothing that shapes the triangles of ``gprim`` (a mesh or an implicit
+        prim) can vary: its transform, visibility and purpose are read by the walk each frame
+        and do not count."""
+        prim = gprim if isinstance(gprim, Usd.Prim) else gprim.GetPrim()
+        path = str(prim.GetPath())
         if path not in self._static:
-            own = any(_varies(a) for a in mesh.GetPrim().GetAuthoredAttributes())
+            own = any(_varies(a) for a in prim.GetAuthoredAttributes()
+                      if not a.GetName().startswith(_WALKED))
             above = any(_varies(pv.GetAttr()) or _varies(pv.GetIndicesAttr())
                         for pv in (inherited or {}).values())
             self._static[path] = not (own or above)
@@ -54,6 +63,19 @@ class StaticMeshCache:
     @staticmethod
     def key(mesh: UsdGeom.Mesh, color: PrimvarSource, uv: str, inherited: dict | None) -> tuple:
         return (str(mesh.GetPath()), color, uv, tuple(sorted(inherited or ())))
+
+    def implicit(self, prim: Usd.Prim, time: Usd.TimeCode, extract) -> MeshArrays | None:
+        """An implicit prim's tessellation (``extract(prim, time)``), kept when static; the
+        caller gets its own colour array, which it fills in place each frame."""
+        if not self.is_static(prim, None):
+            return extract(prim, time)
+        key = ("implicit", str(prim.GetPath()))
+        arrays = self.get(key)
+        if arrays is None:
+            arrays = extract(prim, time)
+            if arrays is not None:
+                self.put(key, arrays)
+        return None if arrays is None else replace(arrays, colors=arrays.colors.copy())
 
     def get(self, key: tuple) -> MeshArrays | None:
         arrays = self._arrays.get(key)
