@@ -61,3 +61,15 @@ def _gl_tests_are_marked(request, monkeypatch):
         pytest.fail(f"{request.node.nodeid} makes an OpenGL context: mark it pytest.mark.gl")
 
     monkeypatch.setattr(moderngl, "create_standalone_context", refuse)
+
+
+@pytest.fixture(scope="session")
+def dask_cluster():
+    """A Dask LocalCluster of two worker processes on 127.0.0.1, for the tests that spread
+    frames or variants over it."""
+    import distributed
+
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                       host="127.0.0.1", dashboard_address=None)
+    yield cluster
+    cluster.close()

@@ -189,17 +189,8 @@ def test_usd_diagnostic_text_is_parsed_into_warnings():
                                    "USD coding error: a bug continued here"]
 
 
-@pytest.fixture(scope="module")
-def cluster():
-    import distributed
-
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                       host="127.0.0.1", dashboard_address=None)
-    yield cluster
-    cluster.close()
-
-
-def test_dask_workers_render_every_frame_even_when_one_dies(tmp_path, cluster):
+def test_dask_workers_render_every_frame_even_when_one_dies(tmp_path, dask_cluster):
+    cluster = dask_cluster
     from distributed import Client
 
     serial, out = tmp_path / "serial", tmp_path / "dask"

@@ -152,3 +152,33 @@ def test_a_sweep_file_and_zip_and_a_compare_config_failing_the_run(tmp_path):
     assert len(summary["variants"]) == 3 and summary["zip"]
     assert [v["compare"]["status"] for v in summary["variants"]] == ["pass", "pass", "fail"]
     assert result.returncode == 2  # a variant left the baseline's tolerance
+
+
+@pytest.mark.parametrize("how", ["workers", "dask"])
+def test_workers_and_dask_give_the_serial_sweep_pixels(sweep_3x2, tmp_path, how, request):
+    """--workers 2 and --scheduler: the same variants, each process opening the stage once."""
+    serial, serial_summary, _ = sweep_3x2
+    out = tmp_path / how
+    spread = ["--workers", "2"] if how == "workers" else \
+        ["--scheduler", request.getfixturevalue("dask_cluster").scheduler_address]
+    result = _cli("sweep", str(DEFAULT_SCENE), "-o", str(out), "--res", RES, *VARY, *spread)
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((out / "sweep.json").read_text())
+    assert [v["name"] for v in summary["variants"]] == [v["name"] for v in serial_summary["variants"]]
+    session = summary["session"]
+    assert 1 <= session["gl_contexts"] <= 2 and session["stage_opens"] == session["gl_contexts"]
+    for v in summary["variants"]:
+        for path in sorted((serial / v["folder"]).glob("*.exr")) + [serial / v["folder"] / "beauty.png"]:
+            np.testing.assert_array_equal(_pixels(out / v["folder"] / path.name), _pixels(path),
+                                          err_msg=f"{v['name']}/{path.name}")
+        assert v["compare"]["flip"] == next(s["compare"]["flip"] for s in serial_summary["variants"]
+                                            if s["name"] == v["name"])
+
+
+def test_bad_sweep_workers_are_exit_2(tmp_path):
+    for args, message in ((["--workers", "0"], "--workers 0: expected 1 to"),
+                          (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "choose local"),
+                          (["--scheduler", "nonsense"], "--scheduler nonsense: expected a Dask")):
+        result = _cli("sweep", str(DEFAULT_SCENE), "-o", str(tmp_path / "o"), "--res", RES, *VARY, *args)
+        assert result.returncode == 2 and message in result.stderr, result.stderr
+        assert not (tmp_path / "o").exists()

@@ -289,6 +289,12 @@ def sweep(
     view: opt.View = None,
     debug: opt.Debug = False,
     shader_cache: opt.ShaderCache = None,
+    workers: Annotated[int, typer.Option(
+        help="Local worker processes, each with its own GL context, taking variants as they "
+             "become free.")] = 1,
+    scheduler: Annotated[str | None, typer.Option(
+        help="Dask scheduler address, tcp://HOST:PORT: variants on its workers (the output "
+             "folder must be shared).")] = None,
     quiet: opt.Quiet = False,
     verbose: opt.Verbose = False,
     log_file: opt.LogFile = None,
@@ -298,6 +304,7 @@ def sweep(
     when --compare-config is given."""
     from usdrender.gpu.shader_cache import use_shader_cache
     from usdrender.render import RenderRequest
+    from usdrender.sweep.parallel import check_sweep_workers
     from usdrender.sweep.run import run_sweep
     from usdrender.sweep.spec import load_sweep_file, parse_vary
 
@@ -332,7 +339,9 @@ def sweep(
     from usdrender.signals import stop_on_signals
 
     with stop_on_signals():
-        summary = _run(run_sweep, base, axes, zip_, baseline, sheet_aovs, thresholds, yes, score)
+        scheduler = _run(check_sweep_workers, workers, scheduler)
+    summary = _run(run_sweep, base, axes, zip_, baseline, sheet_aovs, thresholds, yes, score,
+                   workers, scheduler)
     raise typer.Exit(summary["exit_code"])
 
 

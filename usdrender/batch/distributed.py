@@ -39,6 +39,7 @@ class RendererPlugin(WorkerPlugin):
         tune_for_batch()
         self.gl = ThreadPoolExecutor(1, thread_name_prefix="usdrender-gl")
         self.renderers: dict = {}
+        self._sweep = None  # a sweep's RenderSession (usdrender/sweep/parallel.py)
         log.begin_render()
 
     def teardown(self, worker=None) -> None:
@@ -47,9 +48,20 @@ class RendererPlugin(WorkerPlugin):
                 if not isinstance(renderer, BaseException):
                     renderer.close()
             self.renderers.clear()
+            if self._sweep is not None:
+                self._sweep.close()
+                self._sweep = None
 
         self.gl.submit(close).result()
         self.gl.shutdown()
+
+    def sweep_session(self):
+        """This worker's session for sweep variants, made on first use (GL thread)."""
+        if self._sweep is None:
+            from usdrender.session import RenderSession
+
+            self._sweep = RenderSession()
+        return self._sweep
 
     def renderer(self, req):
         """This worker's renderer for ``req``; called on the GL thread."""

@@ -48,15 +48,49 @@ def _compare(baseline: Path, folder: Path, thresholds, score: str) -> dict:
             "flip": flip, "results": {r.name: r.status for r in summary.results}}
 
 
+def _row(v: Variant, manifest: dict, render_ms: float, rss_mib: float, peak_rss_mib: float) -> dict:
+    passes = manifest["timings_ms"]["passes"]
+    return {"name": v.name, "folder": v.name, "params": v.params, "labels": v.labels,
+            "pass_ms": passes, "total_ms": sum(passes.values()), "render_ms": render_ms,
+            "extract_ms": manifest["timings_ms"]["extract"], "rss_mib": rss_mib,
+            "peak_rss_mib": peak_rss_mib, "files": [f["file"] for f in manifest["files"]],
+            "warnings": manifest["warnings"]}
+
+
+def _render_serial(session, variants: list[Variant]) -> list[dict]:
+    """Every variant in ``session``; each one's files are written on a writer thread while the
+    next one renders."""
+    from usdrender.batch.frame import resident_mib
+    from usdrender.render import commit_single_frame
+    from usdrender.sweep.parallel import render_one
+
+    rows = []
+    with ThreadPoolExecutor(1, thread_name_prefix="usdrender-writer") as writer:
+        pending = []
+        for v in variants:
+            renderer, frame, manifest, render_ms = render_one(session, v.request, v.prepared)
+            if len(pending) >= 2:  # bound the frames held in memory
+                pending[-2][1].result()
+            future = writer.submit(commit_single_frame, renderer.writer, frame, manifest,
+                                   Path(v.request.outdir))
+            pending.append((v, future, render_ms))
+            log.detail(f"variant {v.name}: {sum(manifest['timings_ms']['passes'].values()):.0f} ms")
+        for v, future, render_ms in pending:
+            rows.append(_row(v, future.result(), render_ms, resident_mib(),
+                             resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024))
+    return rows
+
+
 def run_sweep(base, axes, zipped: bool, baseline: str | None, sheet: list[str], thresholds,
-              confirmed: bool, score: str = "flip") -> dict:
+              confirmed: bool, score: str = "flip", workers: int = 1,
+              scheduler: str | None = None) -> dict:
     """``score``: flip (the FLIP of beauty.png against the baseline) or none (no comparison
-    unless ``thresholds`` ask for one; FLIP costs about a second per 960x540 image on a CPU)."""
-    from usdrender.batch.frame import FrameRenderer, resident_mib
+    unless ``thresholds`` ask for one; FLIP costs about a second per 960x540 image on a CPU).
+    ``workers`` > 1 or ``scheduler``: the variants on local processes or Dask workers
+    (sweep/parallel.py)."""
     from usdrender.batch.lock import FolderLock
     from usdrender.batch.manifests import write_json_atomic
     from usdrender.output.files import check_output_dir
-    from usdrender.render import commit_single_frame, render_frame_manifest
     from usdrender.session import RenderSession
     from usdrender.sweep.html import write_index
     from usdrender.sweep.sheet import write_contact_sheet, write_previews
@@ -77,35 +111,17 @@ def run_sweep(base, axes, zipped: bool, baseline: str | None, sheet: list[str], 
         session.open_stage(base.stage, base.load_payloads, variants[0].prepared.variants)
         _check_on_stage(session.stage, variants)
         phases["check"] = time.perf_counter() - started
-        # each variant's files are written on a writer thread while the next one renders
-        with ThreadPoolExecutor(1, thread_name_prefix="usdrender-writer") as writer:
-            pending = []
-            for v in variants:
-                renderer = FrameRenderer(v.request, v.prepared, session=session)
-                try:
-                    start = time.perf_counter()
-                    frame, manifest = render_frame_manifest(renderer)
-                    render_ms = (time.perf_counter() - start) * 1000
-                finally:
-                    renderer.close()
-                if len(pending) >= 2:  # bound the frames held in memory
-                    pending[-2][1].result()
-                future = writer.submit(commit_single_frame, renderer.writer, frame, manifest,
-                                       Path(v.request.outdir))
-                pending.append((v, future, render_ms))
-                log.detail(f"variant {v.name}: {sum(manifest['timings_ms']['passes'].values()):.0f} ms")
-            for v, future, render_ms in pending:
-                manifest = future.result()
-                passes = manifest["timings_ms"]["passes"]
-                rows.append({"name": v.name, "folder": v.name, "params": v.params, "labels": v.labels,
-                             "pass_ms": passes, "total_ms": sum(passes.values()), "render_ms": render_ms,
-                             "extract_ms": manifest["timings_ms"]["extract"],
-                             "rss_mib": resident_mib(),
-                             "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-                             "files": [f["file"] for f in manifest["files"]],
-                             "warnings": manifest["warnings"]})
-        session_info = {"stage_opens": session.stage_opens, "programs": len(session.programs),
-                        "gl_contexts": 1, "gl_renderer": session.renderer}
+        if workers > 1 or scheduler:
+            from usdrender.sweep.parallel import render_variants, session_record
+
+            results = render_variants([v.request for v in variants], workers, scheduler)
+            rows = [_row(v, r["manifest"], r["render_ms"], r["rss_mib"], r["peak_rss_mib"])
+                    for v, r in zip(variants, results, strict=True)]
+            session_info = session_record(results)
+        else:
+            rows = _render_serial(session, variants)
+            session_info = {"stage_opens": session.stage_opens, "programs": len(session.programs),
+                            "gl_contexts": 1, "gl_renderer": session.renderer}
         phases["render"] = time.perf_counter() - started - phases["check"]
         base_folder = folder / baseline
         mark = time.perf_counter()

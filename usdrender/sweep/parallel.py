@@ -1,0 +1,135 @@
+"""A sweep's variants on several processes: ``--workers N`` local processes or the workers of a
+Dask scheduler (``--scheduler``), as frame ranges use them (usdrender/batch). Each process keeps
+one RenderSession, so it opens the stage, uploads the scene and compiles each program once
+for all the variants it renders; each variant is committed into its own folder by the process
+that rendered it. The parent checks every variant before, and scores, lays out and indexes them
+after, as a serial sweep does."""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import resource
+import time
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+
+from usdrender import log
+from usdrender.errors import InputError
+
+_session = None  # a local worker process's RenderSession
+
+
+def render_one(session, request, prepared=None):
+    """One variant rendered in ``session`` and read back, nothing written yet: (the renderer,
+    whose writer writes it, the frame, its render.json, the render's milliseconds)."""
+    from usdrender.batch.frame import FrameRenderer
+    from usdrender.render import render_frame_manifest
+
+    renderer = FrameRenderer(request, prepared, session=session)
+    try:
+        start = time.perf_counter()
+        frame, manifest = render_frame_manifest(renderer)
+        return renderer, frame, manifest, (time.perf_counter() - start) * 1000
+    finally:
+        renderer.close()
+
+
+def render_variant(session, request) -> dict:
+    """Render one variant into its folder with ``session`` (this process's); what the parent's
+    sweep.json needs of it."""
+    from usdrender.batch.frame import resident_mib
+    from usdrender.render import commit_single_frame
+
+    renderer, frame, manifest, render_ms = render_one(session, request)
+    manifest = commit_single_frame(renderer.writer, frame, manifest, Path(request.outdir))
+    return {"manifest": manifest, "render_ms": render_ms, "rss_mib": resident_mib(),
+            "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            "process": f"{os.uname().nodename}:{os.getpid()}", "stage_opens": session.stage_opens,
+            "programs": len(session.programs), "gl_renderer": session.renderer}
+
+
+def _start() -> None:
+    from usdrender.memory import tune_for_batch
+    from usdrender.session import RenderSession
+
+    global _session
+    tune_for_batch()
+    log.begin_render()
+    _session = RenderSession()
+
+
+def _local_task(request) -> dict:
+    return render_variant(_session, request)
+
+
+def _run_local(requests: list, workers: int) -> list[dict]:
+    """Every variant once; those whose worker died go to a fresh pool once more."""
+    context = multiprocessing.get_context("spawn")  # a fresh process: no inherited GL state
+    results: dict[int, dict] = {}
+    for attempt in (1, 2):
+        todo = [i for i in range(len(requests)) if i not in results]
+        if not todo:
+            break
+        with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_start) as pool:
+            futures = {i: pool.submit(_local_task, requests[i]) for i in todo}
+            for i, future in futures.items():
+                try:
+                    results[i] = future.result()
+                except BrokenProcessPool:
+                    if attempt == 2:
+                        raise InputError(f"variant {Path(requests[i].outdir).name}: its worker "
+                                         "process died twice") from None
+    return [results[i] for i in range(len(requests))]
+
+
+def _dask_task(request) -> dict:
+    """On a Dask worker: render on the worker's GL thread with its sweep session."""
+    from distributed import get_worker
+
+    from usdrender.batch.distributed import PLUGIN
+
+    plugin = get_worker().plugins[PLUGIN]
+    return plugin.gl.submit(lambda: render_variant(plugin.sweep_session(), request)).result()
+
+
+def _run_dask(requests: list, address: str) -> list[dict]:
+    from usdrender.batch.distributed import PLUGIN, RendererPlugin, connect
+
+    client = connect(address)
+    try:
+        client.register_plugin(RendererPlugin(), name=PLUGIN)
+        futures = [client.submit(_dask_task, r, pure=False) for r in requests]
+        return client.gather(futures)
+    finally:
+        client.close()
+
+
+def check_sweep_workers(workers: int, scheduler: str | None) -> str | None:
+    """--workers and --scheduler of a sweep, checked before anything renders (exit 2)."""
+    from usdrender.batch.options import MAX_WORKERS, scheduler_address
+
+    if not 1 <= workers <= MAX_WORKERS:
+        raise InputError(f"--workers {workers}: expected 1 to {MAX_WORKERS} worker processes")
+    if workers > 1 and scheduler:
+        raise InputError("--workers and --scheduler: choose local workers or a Dask scheduler")
+    return scheduler_address(scheduler) if scheduler else None
+
+
+def render_variants(requests: list, workers: int, scheduler: str | None) -> list[dict]:
+    """Each request's render_variant() result, in order."""
+    if scheduler:
+        return _run_dask(requests, scheduler)
+    return _run_local(requests, workers)
+
+
+def session_record(results: list[dict]) -> dict:
+    """sweep.json's ``session``: per process, its stage loads and programs."""
+    processes: dict[str, dict] = {}
+    for r in results:  # a process's counters only grow: its last result has them all
+        processes[r["process"]] = {"stage_opens": r["stage_opens"], "programs": r["programs"]}
+    return {"stage_opens": sum(p["stage_opens"] for p in processes.values()),
+            "programs": sum(p["programs"] for p in processes.values()),
+            "gl_contexts": len(processes), "processes": processes,
+            "gl_renderer": results[0]["gl_renderer"] if results else None}
