@@ -23,7 +23,9 @@ def test_bench_soak_records_memory_per_frame(tmp_path):
     assert doc["rss_after_warmup_kib"] > 0 and doc["rss_end_kib"] > 0
     assert doc["growth_kib"] == doc["rss_end_kib"] - doc["rss_after_warmup_kib"]
     assert doc["growth_percent"] == 100 * doc["growth_kib"] / doc["rss_after_warmup_kib"]
-    assert doc["met"] == (doc["growth_percent"] < doc["target_percent"] == 2.0)
+    fitted = 100 * doc["growth_kib_per_frame"] * (6 - 2) / doc["rss_after_warmup_kib"]
+    assert doc["fitted_growth_percent"] == pytest.approx(fitted)
+    assert doc["met"] == (doc["fitted_growth_percent"] < doc["target_percent"] == 2.0)
     assert "bench soak: 6 frames at 16x16" in result.output
 
 

@@ -1,6 +1,6 @@
 """`usdrender bench soak`: a long frame range through `usdrender render`'s own code, with the
 process's resident memory sampled before every frame, so growth per frame shows (target: under
-2 % over 500 frames at 320 x 180 after the warm-up)."""
+2 % over 500 frames at 320 x 180 after the warm-up, by the least-squares trend)."""
 
 from __future__ import annotations
 
@@ -52,14 +52,19 @@ def soak_benchmark(stage: str | None, pipeline: str | None, res: str, frames: in
         "growth_kib": int(after[-1] - after[0]),
         "growth_percent": float(100.0 * (after[-1] - after[0]) / after[0]),
         "growth_kib_per_frame": slope,
+        # the trend over the range: a sample's own noise is the read-back buffers of the frames
+        # then queued for the writer thread (0 to 3 frames of them), several % of the RSS
+        "fitted_growth_percent": float(100.0 * slope * (frames - warmup) / after[0])
+        if after.size > 1 else 0.0,
         "target_percent": TARGET_PERCENT,
     }
-    result["met"] = result["growth_percent"] < TARGET_PERCENT
+    result["met"] = result["fitted_growth_percent"] < TARGET_PERCENT
     Console(highlight=False, soft_wrap=True).print(
         f"bench soak: {frames} frames at {result['width']}x{result['height']} in {seconds:.0f} s; RSS "
         f"{after[0] / 1024:.1f} MiB after {warmup} warm-up frame(s), {rss[-1] / 1024:.1f} MiB at the "
-        f"end: +{result['growth_percent']:.2f} % ({slope:.1f} KiB/frame), target < {TARGET_PERCENT} %"
-        f" ({'met' if result['met'] else 'NOT met'})")
+        f"end (+{result['growth_percent']:.2f} %); trend {slope:.1f} KiB/frame = "
+        f"+{result['fitted_growth_percent']:.2f} % over the range, target < {TARGET_PERCENT} % "
+        f"({'met' if result['met'] else 'NOT met'})")
     if json_path:
         Path(json_path).write_text(json.dumps(result, indent=2))
     return result
