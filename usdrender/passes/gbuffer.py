@@ -55,7 +55,7 @@ def needs_extended(scene) -> bool:
 
 def decode_octahedral(e: np.ndarray) -> np.ndarray:
     """numpy twin of decode_normal()."""
-    f = e.astype(np.float64) * 2.0 - 1.0
+    f = e.astype(np.float32) * np.float32(2.0) - np.float32(1.0)  # 18-bit input: float32 holds it
     n = np.concatenate([f, 1.0 - np.abs(f[..., :1]) - np.abs(f[..., 1:2])], axis=-1)
     t = np.clip(-n[..., 2:3], 0.0, 1.0)
     n[..., :2] += np.where(n[..., :2] >= 0.0, -t, t)
@@ -64,13 +64,13 @@ def decode_octahedral(e: np.ndarray) -> np.ndarray:
 
 def unpack_normal_material(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """numpy twin of unpack_normal_material(): normals, metallic, material index."""
-    p = p.astype(np.uint64)
+    p = p.astype(np.uint32)
     lo = p[..., 0] | (p[..., 1] << 16)
     hi = p[..., 2] | (p[..., 3] << 16)
     ux = lo & 0x3FFFF
     uy = (lo >> 18) | ((hi & 0xF) << 14)
-    normal = decode_octahedral(np.stack([ux, uy], axis=-1) / OCT_SCALE)
-    metallic = ((hi >> 4) & 0xFFF) / METALLIC_SCALE
+    normal = decode_octahedral(np.stack([ux, uy], axis=-1).astype(np.float32) / np.float32(OCT_SCALE))
+    metallic = ((hi >> 4) & 0xFFF).astype(np.float32) / np.float32(METALLIC_SCALE)
     return normal, metallic, hi >> 16
 
 
