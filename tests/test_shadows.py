@@ -10,9 +10,11 @@ import math
 
 import numpy as np
 import pytest
-from conftest import FLOOR_VIEW, preview_material, square_camera, write_stage
+from helpers.stages import FLOOR_VIEW, preview_material, square_camera, write_stage
 
 from usdrender.output.images import channels_by_name
+
+pytestmark = pytest.mark.gl
 
 DIFFUSE = ["lighting.shading_model=blinn_phong", "lighting.specular_strength=0",
            "lighting.cutoff=1e-6"]
@@ -286,9 +288,7 @@ def test_budget_keeps_the_brightest_lights_and_counts_the_rest(render_to, stage_
 
 
 def test_shadow_api_is_read_into_the_light_set_and_listed_by_info(stage_dir):
-    import os
-    import subprocess
-    import sys
+    from helpers.cli import invoke
 
     from usdrender.scene import extract_scene, open_stage, resolve_time
 
@@ -311,16 +311,14 @@ def test_shadow_api_is_read_into_the_light_set_and_listed_by_info(stage_dir):
     assert ls.shadow_color[sun].tolist() == [0, 0, 0] and ls.shadow_distance[sun] == -1.0
     assert ls.shadow_falloff[sun] == -1.0 and ls.shadow_falloff_gamma[sun] == 1.0
     assert ls.angle[sun] == pytest.approx(math.radians(0.25))  # half of inputs:angle
-    result = subprocess.run([sys.executable, "-m", "usdrender", "info", str(path), "--json"],
-                            capture_output=True, text=True, timeout=120)
+    result = invoke("info", path, "--json")
     assert result.returncode == 0, result.stderr
     info = {x["path"]: x["shadow"] for x in json.loads(result.stdout)["lights"]}
     assert info["/NoCast"] == {"enable": False}
     assert info["/Soft"] == {"enable": True, "color": pytest.approx([0.1, 0.2, 0.3]), "distance": 4.0,
                              "falloff": 1.5, "falloff_gamma": 2.0}
     assert info["/Sun"]["distance"] is None and info["/Sun"]["color"] == [0, 0, 0]
-    text = subprocess.run([sys.executable, "-m", "usdrender", "info", str(path)], capture_output=True,
-                          text=True, timeout=120, env={**os.environ, "COLUMNS": "300"}).stdout
+    text = invoke("info", path, env={"COLUMNS": "300"}).stdout
     assert "no shadows" in text and "distance 4, falloff 1.5 (gamma 2)" in text
 
 
@@ -373,19 +371,17 @@ def test_a_bulb_inside_its_sphere_light_does_not_hide_it(render_to, stage_dir):
 def test_bench_frame_shadowed_reports_the_maps_against_the_gbuffer(tmp_path):
     """`bench frame --shadowed`: the issue's scene (a sun's 4 cascades, 8 cube maps), every
     frame making its maps, their time over the G-buffer pass's and the domes' share."""
-    from typer.testing import CliRunner
-
-    from usdrender.cli import app
+    from helpers.cli import invoke
 
     out = tmp_path / "bench.json"
-    result = CliRunner().invoke(app, ["bench", "frame", "--shadowed", "--res", "32x18",
-                                      "-p", "deferred_basic", "--frames", "1", "--json", str(out)])
-    assert result.exit_code == 0, result.output
+    result = invoke("bench", "frame", "--shadowed", "--res", "32x18", "-p", "deferred_basic",
+                    "--frames", "1", "--json", out)
+    assert result.returncode == 0, result.stdout + result.stderr
     record = json.loads(out.read_text())[0]
     shadows = record["shadows"]
     assert shadows["shadowed"] == 9 and shadows["maps"] == 4 + 8 * 6
     assert shadows["shadow_ratio"] == pytest.approx(shadows["shadow_maps_ms"] / shadows["gbuffer_ms"])
     assert record["domes"]["dome_ratio"] is not None
-    assert "x the gbuffer pass" in result.output
-    clash = CliRunner().invoke(app, ["bench", "frame", "--shadowed", "--stage", "x.usda"])
-    assert clash.exit_code == 2 and "leave out --stage" in clash.output
+    assert "x the gbuffer pass" in result.stdout
+    clash = invoke("bench", "frame", "--shadowed", "--stage", "x.usda")
+    assert clash.returncode == 2 and "leave out --stage" in clash.stdout + clash.stderr
