@@ -116,7 +116,8 @@ def test_info_json_lists_what_a_render_contains(tmp_path):
     assert result.returncode == 0, result.stderr
     info = json.loads(result.stdout)
     assert info["cameras"] == ["/World/Camera"]
-    assert {light["kind"] for light in info["lights"]} == {"distant", "sphere"}
+    assert {light["kind"] for light in info["lights"]} == {"distant", "sphere", "rect"}
+    assert all(light["shadow"]["enable"] for light in info["lights"])
     assert len(info["materials"]) == 6 and info["meshes"] == 6 and info["triangles"] > 30000
     table = invoke("info", str(DEFAULT_SCENE))
     assert table.returncode == 0 and "/World/Camera" in table.stdout

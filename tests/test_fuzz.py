@@ -58,7 +58,9 @@ VALUES = st.recursive(SCALARS, lambda inner: st.one_of(st.lists(inner, max_size=
 def _plausible(model, field: str):
     """Values near what a field takes: its default, numbers around it, other enum choices."""
     info = model.model_fields[field]
-    default = info.default
+    default = info.get_default(call_default_factory=True)
+    if hasattr(default, "model_dump"):  # a nested model (lighting.shadows): its keys as a mapping
+        default = default.model_dump()
     choices = [default]
     if isinstance(default, (int, float)) and not isinstance(default, bool):
         return st.one_of(st.just(default), st.integers(0, 64), st.floats(0, 4 * float(default) + 1))

@@ -22,11 +22,15 @@ RGB = ("R", "G", "B")
                                            ("preview_surface", "[0.2, 0.3, 0.4]")])
 def test_deferred_equals_forward_on_default_scene(render_to, model, ambient):
     # effects off (pipelines/deferred_basic.yaml): SSAO, SSR and bloom have no forward twin
-    deferred, _ = render_to(DEFAULT_SCENE, pipeline="deferred_basic", resolution="240x135",
-                            overrides=[f"lighting.shading_model={model}",
-                                       f"lighting.ambient={ambient}"])
-    forward, _ = render_to(DEFAULT_SCENE, pipeline="forward", resolution="240x135",
-                           overrides=[f"forward.shading_model={model}", f"forward.ambient={ambient}"])
+    deferred, shadowed = render_to(DEFAULT_SCENE, pipeline="deferred_basic", resolution="240x135",
+                                   overrides=[f"lighting.shading_model={model}",
+                                              f"lighting.ambient={ambient}"])
+    forward, forward_manifest = render_to(DEFAULT_SCENE, pipeline="forward", resolution="240x135",
+                                          overrides=[f"forward.shading_model={model}",
+                                                     f"forward.ambient={ambient}"])
+    # with every light of the scene casting, through the same maps' code in both paths
+    assert shadowed["stats"]["shadows"]["shadowed"] == 4
+    assert forward_manifest["stats"]["shadows"]["shadowed"] == 4
     a = channels_by_name(deferred / "beauty.exr", ("R", "G", "B", "A"))
     b = channels_by_name(forward / "beauty.exr", ("R", "G", "B", "A"))
     peak = a[..., :3].max()

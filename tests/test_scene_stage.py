@@ -12,6 +12,7 @@ from usdrender.errors import InputError
 from usdrender.scene import DISTANT, SPHERE, extract_scene, open_stage, resolve_time
 from usdrender.scene.camera import conformed_apertures, framing_camera, projection_matrix, view_matrix
 from usdrender.scene.lights import blackbody_rgb
+from usdrender.scene.types import RECT
 
 QUAD = '''
 def Mesh "Quad" {
@@ -32,7 +33,7 @@ def _scene(path, **kwargs):
 def test_default_scene_has_materials_lights_and_camera():
     scene = _scene(DEFAULT_SCENE)
     assert scene.camera.path == "/World/Camera"
-    assert {light.kind for light in scene.lights} == {DISTANT, SPHERE}
+    assert {light.kind for light in scene.lights} == {DISTANT, SPHERE, RECT}
     by_path = {m.path: m for m in scene.materials}
     gold = by_path["/World/Looks/Gold"]
     assert gold.metallic == 1.0 and gold.roughness == pytest.approx(0.3)
@@ -162,7 +163,7 @@ def test_no_lights_gives_headlight_with_warning(stage_dir, capsys):
     assert [light.path for light in scene.lights] == ["<headlight>"]
     assert "no lights" in capsys.readouterr().err
     forced = _scene(DEFAULT_SCENE, force_headlight=True)
-    assert forced.lights[-1].path == "<headlight>" and len(forced.lights) == 4
+    assert forced.lights[-1].path == "<headlight>" and len(forced.lights) == 5
 
 
 def _gf_projection(cam_prim, aspect):

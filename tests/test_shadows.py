@@ -385,3 +385,33 @@ def test_bench_frame_shadowed_reports_the_maps_against_the_gbuffer(tmp_path):
     assert "x the gbuffer pass" in result.stdout
     clash = invoke("bench", "frame", "--shadowed", "--stage", "x.usda")
     assert clash.returncode == 2 and "leave out --stage" in clash.stdout + clash.stderr
+
+
+def test_cascades_move_in_whole_texels_as_the_camera_moves():
+    """Texel snapping (no GL): a camera moved by less than a texel, by more, or turned keeps
+    each cascade's size, and its box moves by whole texels in the light's frame, so the
+    rasterized shadow edges stay put instead of shimmering."""
+    from usdrender.gpu.scene_buffers import CameraData
+    from usdrender.gpu.shadow_plan import ShadowSettings, cascade_maps
+    from usdrender.scene.camera import projection_matrix, view_matrix
+    from usdrender.scene.types import Camera
+
+    def camera(x: float, turn: float) -> CameraData:
+        c, s = math.cos(math.radians(turn)), math.sin(math.radians(turn))
+        world = np.array([[c, 0, -s, 0], [0, 1, 0, 0], [s, 0, c, 0], [x, 2.0, 10.0, 1.0]])
+        cam = Camera("/Cam", world, near=0.1, far=100.0)
+        return CameraData(view_matrix(cam), projection_matrix(cam, 16 / 9), world[3, :3], 0.1, 100.0)
+
+    bounds = (np.array([-20.0, 0.0, -40.0]), np.array([20.0, 3.0, 12.0]))
+    direction = _sun_travel(40.0, 20.0)
+    # a fixed reach: the splits then do not follow the scene's depth as the camera moves
+    settings = ShadowSettings(cascade_size=512, max_distance=30.0)
+    base = cascade_maps(direction, camera(0.0, 0.0), bounds, settings)
+    for x, turn in ((0.003, 0.0), (0.37, 0.0), (0.0, 3.0)):
+        moved = cascade_maps(direction, camera(x, turn), bounds, settings)
+        for a, b in zip(base, moved, strict=True):
+            assert b.texel == a.texel  # the radius only changes in steps
+            # translation column over the texel's clip size: the box's centre in texels
+            shift = (b.view_projection[:2, 3] - a.view_projection[:2, 3]) * settings.cascade_size / 2
+            np.testing.assert_allclose(shift, np.round(shift), atol=1e-6)
+    assert len(base) == 4 and base[0].texel < base[-1].texel

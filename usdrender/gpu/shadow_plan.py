@@ -260,9 +260,11 @@ def plan_shadows(lights, camera, bounds, settings: ShadowSettings, aspect: float
     score = importance(lights, camera, aspect, cutoff)
     plan.offscreen = int(np.count_nonzero(local & (score <= 0.0)))
     local &= score > 0.0
-    # distant lights first (brightest first), then local lights by importance
-    order = [*sorted(np.flatnonzero(distant), key=lambda i: -lights.radiant[i] * lights.color[i].max()),
-             *sorted(np.flatnonzero(local), key=lambda i: -score[i])]
+    # distant lights first (brightest first), then local lights by importance (stable sorts)
+    d, loc = np.flatnonzero(distant), np.flatnonzero(local)
+    brightness = lights.radiant[d] * lights.color[d].max(axis=1)
+    order = np.concatenate([d[np.argsort(-brightness, kind="stable")],
+                            loc[np.argsort(-score[loc], kind="stable")]])
     chosen, plan.over_budget = order[: settings.budget], max(len(order) - settings.budget, 0)
     for i in chosen:
         i = int(i)
