@@ -6,9 +6,16 @@
 #include "common/brdf.glsl"
 #include "common/light_range.glsl"
 #include "common/area_lights.glsl"
+#include "common/shadows.glsl"
 
 #ifndef BLINN_PHONG
 #define BLINN_PHONG 0
+#endif
+// SHADOWS is 1 where the scene has lights that cast (usdrender.passes.lighting.shadow_defines):
+// without, the lookups are left out of the loops (on llvmpipe their code slows the loop even
+// where no light takes it)
+#ifndef SHADOWS
+#define SHADOWS 1
 #endif
 
 Shading prepare_shading(Surface s, vec3 V) {
@@ -26,11 +33,26 @@ Shading prepare_shading(Surface s, vec3 V) {
 vec3 shade_prepared(Shading p, vec3 P, Light light, int index) {
     vec2 weights = light_has(light, LIGHT_WEIGHTED) ? light_details[index].weights.xy : vec2(1.0);
     int kind = light_kind(light);
+    vec3 shadow = vec3(1.0);
+#if SHADOWS
+    if (light_has(light, LIGHT_SHADOWED)) {
+        // one lookup site, where the light reaches P from in front (a distant light facing
+        // away or a local light out of range adds nothing to look up a shadow for)
+        vec3 from = light.position_kind.xyz - P;
+        bool reaches = kind == LIGHT_DISTANT ? dot(p.N, light.direction_radius.xyz) < 0.0
+                                             : dot(from, from) < light_bound2(light);
+        if (reaches) {
+            shadow = light_shadow(index, P, p.N, light.position_kind.xyz,
+                                  light.direction_radius.xyz);
+        }
+    }
+#endif
     if (kind == LIGHT_DISTANT) {
+        vec3 E = light.radiance.rgb * shadow;
 #if BLINN_PHONG
-        return blinn_phong_lit(p, -light.direction_radius.xyz, light.radiance.rgb, weights);
+        return blinn_phong_lit(p, -light.direction_radius.xyz, E, weights);
 #else
-        return preview_surface_lit(p, -light.direction_radius.xyz, light.radiance.rgb, weights);
+        return preview_surface_lit(p, -light.direction_radius.xyz, E, weights);
 #endif
     }
     vec3 to_light = light.position_kind.xyz - P;
@@ -39,6 +61,7 @@ vec3 shade_prepared(Shading p, vec3 P, Light light, int index) {
     if (light_has(light, LIGHT_SHAPED)) {
         scale *= light_shaping(light, light_details[index], -to_light * inversesqrt(max(d2, 1e-30)));
     }
+    scale *= shadow;
     if (kind == LIGHT_SPHERE && light.direction_radius.w <= 0.0) {
         // a point of intensity I: E = I / d^2
         vec3 L = to_light * inversesqrt(max(d2, 1e-20));

@@ -8,7 +8,14 @@ import numpy as np
 from usdrender.gpu.conventions import CLEAR_DEPTH, DEPTH_FUNC
 from usdrender.passes.base import AovSpec, Output, Reflection, RenderPass, TextureFormat, shading_defines
 from usdrender.passes.gbuffer import DEPTH_AOVS, depth_aov
-from usdrender.passes.lighting import DOME_BACKGROUND, HDR, ShadingParams, apply_shading_uniforms
+from usdrender.passes.lighting import (
+    DOME_BACKGROUND,
+    HDR,
+    ShadingParams,
+    apply_shading_uniforms,
+    prepare_shadows,
+    shadow_defines,
+)
 
 
 class ForwardParams(ShadingParams):
@@ -35,7 +42,8 @@ class ForwardPass(RenderPass):
 
     def setup(self, io) -> None:
         self.program = io.program("geometry.vert", "forward.frag",
-                                  shading_defines(self.params.shading_model),
+                                  {**shading_defines(self.params.shading_model),
+                                   **shadow_defines(self.params, io)},
                                   includes=io.scene.shader_includes)
         self.graph_cases = io.scene.graphs.count  # the MaterialX graphs compiled in
         self.vao = io.scene_vao(self.program)
@@ -48,6 +56,7 @@ class ForwardPass(RenderPass):
 
     def execute(self, io) -> None:
         ctx = io.ctx
+        prepare_shadows(self.params, io)
         self.fbo.use()
         self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=CLEAR_DEPTH)
         if self.background:

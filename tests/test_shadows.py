@@ -1,0 +1,417 @@
+"""Shadows (docs/lights.md, Shadows) against geometry, not against themselves: the umbra of a
+sphere under a small light against the analytic cone's section, a rect light's penumbra
+against similar triangles, an unoccluded plane at 80 degrees against the same render
+without shadows, a shadow stripe along a long floor across every cascade, ShadowAPI inputs,
+the pipeline switch and the budget. Each compares the lit floor with shadows on against the
+same stage's lighting with shadows off (or without the occluder)."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from helpers.stages import FLOOR_VIEW, preview_material, square_camera, write_stage
+
+from usdrender.output.images import channels_by_name
+
+pytestmark = pytest.mark.gl
+
+DIFFUSE = ["lighting.shading_model=blinn_phong", "lighting.specular_strength=0",
+           "lighting.cutoff=1e-6"]
+LOOKS = 'def Scope "Looks" {' + preview_material("Floor", diffuseColor="(0.5, 0.5, 0.5)") + "}\n"
+OFF = ["lighting.shadows.enable=false"]
+
+
+def _ball(centre, radius) -> str:
+    return f'''
+def Sphere "Ball" {{
+    double radius = {radius}
+    double3 xformOp:translate = ({", ".join(f"{c:g}" for c in centre)})
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}}
+'''
+
+
+def _box(name: str, lo, hi) -> str:
+    """An axis-aligned box as a mesh (outward faces)."""
+    (x0, y0, z0), (x1, y1, z1) = lo, hi
+    pts = [(x0, y0, z0), (x1, y0, z0), (x1, y1, z0), (x0, y1, z0),
+           (x0, y0, z1), (x1, y0, z1), (x1, y1, z1), (x0, y1, z1)]
+    faces = [0, 3, 2, 1, 4, 5, 6, 7, 0, 1, 5, 4, 2, 3, 7, 6, 1, 2, 6, 5, 0, 4, 7, 3]
+    return f'''
+def Mesh "{name}" {{
+    int[] faceVertexCounts = [4, 4, 4, 4, 4, 4]
+    int[] faceVertexIndices = {faces}
+    point3f[] points = [{", ".join(f"({x:g}, {y:g}, {z:g})" for x, y, z in pts)}]
+    uniform token subdivisionScheme = "none"
+}}
+'''
+
+
+def _light(kind: str, name: str, attrs: str, translate=(0.0, 0.0, 0.0), rotate=(0.0, 0.0, 0.0),
+           schemas: str = "") -> str:
+    api = f' (prepend apiSchemas = ["{schemas}"])' if schemas else ""
+    return f'''
+def {kind} "{name}"{api} {{
+{attrs}
+    double3 xformOp:translate = ({", ".join(f"{float(c):.9g}" for c in translate)})
+    float3 xformOp:rotateXYZ = ({", ".join(f"{float(c):.9g}" for c in rotate)})
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
+}}
+'''
+
+
+def _sun(elevation: float, azimuth: float = 0.0, angle: float = 0.5, extra: str = "") -> str:
+    """A normalized DistantLight (E = 3) travelling down at ``elevation`` degrees, towards +x
+    turned by ``azimuth`` about +y."""
+    attrs = (f"    float inputs:intensity = 3\n    bool inputs:normalize = 1\n"
+             f"    float inputs:angle = {angle}\n{extra}")
+    # -Z tilted down about x, then turned to +x about y
+    return _light("DistantLight", "Sun", attrs, rotate=(-elevation, -90.0 + azimuth, 0.0))
+
+
+def _sun_travel(elevation: float, azimuth: float = 0.0) -> np.ndarray:
+    from pxr import Gf
+
+    m = Gf.Matrix4d().SetRotate(Gf.Rotation(Gf.Vec3d(1, 0, 0), -elevation)) * \
+        Gf.Matrix4d().SetRotate(Gf.Rotation(Gf.Vec3d(0, 1, 0), -90.0 + azimuth))
+    return np.array(m.TransformDir(Gf.Vec3d(0, 0, -1)).GetNormalized())
+
+
+def _render(render_to, stage, resolution: str, overrides=()):
+    out, _ = render_to(stage, pipeline="deferred_basic", resolution=resolution,
+                       overrides=[*DIFFUSE, *overrides])
+    rgb = channels_by_name(out / "lighting.exr", ("R", "G", "B"))
+    P = channels_by_name(out / "position.exr", ("P.x", "P.y", "P.z"))
+    return rgb, P, json.loads((out / "render.json").read_text())
+
+
+def _ratio(render_to, stage, resolution: str, on=(), off=()):
+    """Floor pixels' lighting with shadows over the lighting without: 1 lit, 0 in umbra."""
+    shadowed, P, manifest = _render(render_to, stage, resolution, on)
+    plain, _, _ = _render(render_to, stage, resolution, [*OFF, *off])
+    floor = (np.abs(P[..., 1]) < 1e-4) & (plain.max(axis=-1) > 1e-6)
+    ratio = np.where(floor[..., None], shadowed / np.maximum(plain, 1e-30), 1.0)
+    return ratio, P, floor, manifest
+
+
+def _ray_hits_box(P: np.ndarray, to_light: np.ndarray, lo, hi) -> np.ndarray:
+    """Whether the ray from each point towards the light meets the box (slab test)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / np.where(np.abs(to_light) > 1e-12, to_light, 1e-12)
+        t0 = (np.asarray(lo) - P) * inv
+        t1 = (np.asarray(hi) - P) * inv
+    near = np.minimum(t0, t1).max(axis=-1)
+    far = np.maximum(t0, t1).min(axis=-1)
+    return (far >= np.maximum(near, 0.0))
+
+
+def test_sphere_shadow_under_a_small_sphere_light_is_the_analytic_umbra(render_to, stage_dir):
+    """The floor points whose segment to a (nearly point) light passes through the ball: the
+    section of the light's tangent cone by the floor, an ellipse. IoU of the rendered shadow
+    (lit below half) with it >= 0.95, through the light's cube map."""
+    light, centre, radius = np.array([0.7, 2.6, 0.35]), np.array([0.0, 0.8, 0.0]), 0.3
+    attrs = "    float inputs:intensity = 40000\n    float inputs:radius = 0.005"
+    stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _ball(centre, radius)
+                        + _light("SphereLight", "Bulb", attrs, translate=light))
+    ratio, P, floor, manifest = _ratio(render_to, stage, "160x160",
+                                       on=["lighting.shadows.cube_size=1024"])
+    assert manifest["stats"]["shadows"]["shadowed"] == 1
+    seg = P - light  # from the light to each floor point
+    t = np.clip(np.sum((centre - light) * seg, axis=-1) / np.sum(seg * seg, axis=-1), 0.0, 1.0)
+    closest = light + seg * t[..., None]
+    umbra = floor & (np.linalg.norm(closest - centre, axis=-1) < radius)
+    rendered = floor & (ratio[..., 0] < 0.5)
+    assert umbra.sum() > 800  # a shadow of tens of pixels across
+    iou = (umbra & rendered).sum() / (umbra | rendered).sum()
+    assert iou >= 0.95, iou
+
+
+def test_rect_light_penumbra_width_matches_similar_triangles(render_to, stage_dir):
+    """A square RectLight of side w at height H over a strip at height h: the penumbra on the
+    floor beside the strip's edge is w h / (H - h) wide (the light's side projected through
+    the edge), rising linearly; its 10-90 % width is 0.8 of that, within 20 %."""
+    w, H, h = 1.0, 3.0, 0.5
+    light = np.array([-1.5, H, 0.0])
+    attrs = f"    float inputs:intensity = 20\n    float inputs:width = {w}\n    float inputs:height = {w}"
+    stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS
+                        + _box("Strip", (-0.2, h - 0.02, -3.0), (0.2, h, 3.0))
+                        + _light("RectLight", "Panel", attrs, translate=light, rotate=(-90, 0, 0)))
+    ratio, P, floor, _ = _ratio(render_to, stage, "192x192", on=["lighting.shadows.local_size=1024"])
+    edge = light[0] + (0.2 - light[0]) * H / (H - h)  # the strip's right edge seen from the centre
+    expected = w * h / (H - h)
+    band = floor & (np.abs(P[..., 2]) < 0.3) & (P[..., 0] > edge - expected) & (P[..., 0] < edge + expected)
+    x, r = P[..., 0][band], ratio[..., 0][band]
+    order = np.argsort(x)
+    x, r = x[order], r[order]
+    # the ramp's 10 % and 90 % crossings, from the points around each (the ramp rises with x)
+    x10, x90 = np.interp(0.1, r, x), np.interp(0.9, r, x)
+    assert r[:5].max() < 0.1 and r[-5:].min() > 0.9  # umbra on one side, lit on the other
+    width = x90 - x10
+    assert width == pytest.approx(0.8 * expected, rel=0.2), (width, 0.8 * expected)
+
+
+@pytest.mark.parametrize("light", ["distant", "sphere"])
+def test_no_acne_at_80_degrees_and_contact_shadows_stay(render_to, stage_dir, light):
+    """Light reaching the floor 80 degrees from its normal: every floor point the box does not
+    hide is as lit as without shadows; the floor just behind the box's foot is in shadow."""
+    box_lo, box_hi = (0.3, 0.0, -0.4), (0.7, 0.4, 0.4)
+    if light == "distant":
+        rig = _sun(10.0, angle=0.5)
+        to_light = -_sun_travel(10.0)
+    else:  # 80 degrees at the box: low and far to the side, a cube map
+        source = np.array([3.8, 0.6, 0.0])
+        rig = _light("SphereLight", "Bulb", "    float inputs:intensity = 400\n"
+                     "    float inputs:radius = 0.02", translate=source)
+        to_light = None
+    stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _box("Box", box_lo, box_hi) + rig)
+    ratio, P, floor, _ = _ratio(render_to, stage, "128x128")
+    direction = np.broadcast_to(to_light, P.shape) if to_light is not None else source - P
+    grow = np.array([0.06, 0.06, 0.06])
+    near_shadow = _ray_hits_box(P, direction, np.asarray(box_lo) - grow, np.asarray(box_hi) + grow)
+    lit = floor & ~near_shadow
+    if light == "sphere":  # the ray's angle on the floor by the box: about 80 degrees
+        d = source - np.array([0.7, 0.0, 0.0])
+        assert math.degrees(math.acos(d[1] / np.linalg.norm(d))) == pytest.approx(80, abs=1.5)
+    assert lit.sum() > 0.5 * floor.sum()
+    assert ratio[lit].min() > 0.98, ratio[lit].min()
+    # contact: a thin band of floor right behind the box's face turned from the light
+    towards = (to_light if to_light is not None else source)[0]
+    beyond = box_lo[0] - P[..., 0] if towards > 0 else P[..., 0] - box_hi[0]
+    foot = floor & (beyond > 0.01) & (beyond < 0.06) & (np.abs(P[..., 2]) < 0.3)
+    assert foot.sum() > 10
+    assert ratio[..., 0][foot].max() < 0.5
+
+
+def test_cascades_leave_no_gap_along_a_long_floor(render_to, stage_dir):
+    """A low camera looks down a 120-unit floor with a long rail on it, the sun from the side:
+    the rail's shadow is there all along, across every cascade, and the floor beside it lit."""
+    from usdrender.gpu.shadow_plan import cascade_splits
+
+    camera = square_camera("(0, 3, 12)", -12, focal=18)
+    floor = '''
+def Mesh "Floor" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    int[] faceVertexCounts = [4]
+    int[] faceVertexIndices = [0, 1, 2, 3]
+    point3f[] points = [(-8, 0, 20), (8, 0, 20), (8, 0, -100), (-8, 0, -100)]
+    rel material:binding = </Looks/Floor>
+}
+'''
+    lo, hi = (-0.3, 0.0, -95.0), (0.3, 1.0, 10.0)
+    stage = write_stage(stage_dir, camera + floor + LOOKS + _box("Rail", lo, hi) + _sun(40.0))
+    ratio, P, on_floor, manifest = _ratio(render_to, stage, "128x128")
+    to_light = np.broadcast_to(-_sun_travel(40.0), P.shape)
+    inner = _ray_hits_box(P, to_light, np.add(lo, (0.05, 0, 0)), np.subtract(hi, (0.05, 0.05, 0.5)))
+    outer = _ray_hits_box(P, to_light, np.subtract(lo, (0.25, 0, 0)), np.add(hi, (0.25, 0.25, 0.5)))
+    shadow = on_floor & inner
+    lit = on_floor & ~outer & (P[..., 2] > -95)
+    assert shadow.sum() > 200
+    assert ratio[..., 0][shadow].max() < 0.5
+    assert ratio[..., 0][lit].min() > 0.9
+    # the checked shadow crosses every cascade boundary (the camera sees 1 to 100 units)
+    depth = 12.0 - P[..., 2][shadow]
+    assert manifest["stats"]["shadows"]["maps"] == 4
+    splits = cascade_splits(1.0, 100.0, 4, 0.75)
+    for a, b in zip(splits[:-1], splits[1:], strict=True):
+        assert ((depth > a) & (depth < b)).sum() > 5, (a, b)
+
+
+def _ball_under_sun(stage_dir, extra_sun: str = "", ball: bool = True):
+    body = FLOOR_VIEW + LOOKS + (_ball((0.0, 0.6, 0.0), 0.35) if ball else "")
+    return write_stage(stage_dir, body + _sun(55.0, angle=1.0, extra=extra_sun),
+                       name="ball.usda" if ball else "floor.usda")
+
+
+def test_switches_and_shadow_colour(render_to, stage_dir):
+    """`lighting.shadows.enable: false` and ShadowAPI `inputs:shadow:enable = 0` both give
+    the floor the light it gets without the ball; shadow:color is what the umbra keeps."""
+    stage = _ball_under_sun(stage_dir)
+    without_ball, P0, _ = _render(render_to, _ball_under_sun(stage_dir, ball=False), "96x96")
+    shadowed, P, manifest = _render(render_to, stage, "96x96")
+    off, _, off_manifest = _render(render_to, stage, "96x96", OFF)
+    floor = np.abs(P[..., 1]) < 1e-4
+    assert np.abs(off - without_ball)[floor].max() < 1e-4 * without_ball.max()
+    assert off_manifest["stats"]["shadows"]["shadowed"] == 0
+    umbra = floor & (shadowed.max(axis=-1) < 1e-3 * without_ball.max())
+    assert umbra.sum() > 100 and manifest["stats"]["shadows"]["shadowed"] == 1
+    no_cast = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _ball((0.0, 0.6, 0.0), 0.35)
+                          + _sun(55.0, angle=1.0, extra="    bool inputs:shadow:enable = 0\n"),
+                          name="nocast.usda")
+    no_cast_rgb, _, no_cast_manifest = _render(render_to, no_cast, "96x96")
+    assert np.abs(no_cast_rgb - off).max() == 0.0
+    assert no_cast_manifest["stats"]["shadows"]["shadowed"] == 0
+    tint = (0.2, 0.5, 0.8)
+    tinted = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _ball((0.0, 0.6, 0.0), 0.35)
+                         + _sun(55.0, angle=1.0, extra=f"    color3f inputs:shadow:color = {tint}\n"),
+                         name="tinted.usda")
+    tinted_rgb, _, _ = _render(render_to, tinted, "96x96")
+    ratio = tinted_rgb[umbra] / off[umbra]
+    np.testing.assert_allclose(ratio, np.broadcast_to(tint, ratio.shape), atol=0.02)
+    lit = floor & (shadowed.min(axis=-1) > 0.999 * off.min(axis=-1))
+    np.testing.assert_allclose(tinted_rgb[lit], off[lit], rtol=2e-3)
+
+
+def test_shadow_distance_and_falloff(render_to, stage_dir):
+    """shadow:distance limits how far from its caster a shadow reaches; shadow:falloff fades it
+    over the zone before that distance. A shadow map sees the caster's side facing the light:
+    from the middle of the ball's shadow that is 0.6 / sin(55) + 0.35 = 1.08 up the sun's
+    ray. A distance of 0.1 removes the shadow, 5 keeps it whole, and a distance of 2 with a
+    falloff zone of 2 lets (2 - 1.08) / 2 of the shadow stay."""
+    def umbra_level(extra: str) -> float:
+        stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _ball((0.0, 0.6, 0.0), 0.35)
+                            + _sun(55.0, angle=1.0, extra=extra), name="distance.usda")
+        rgb, P, _ = _render(render_to, stage, "64x64")
+        off, _, _ = _render(render_to, stage, "64x64", OFF)
+        floor = (np.abs(P[..., 1]) < 1e-4)
+        centre = floor & (np.hypot(P[..., 0] - 0.42, P[..., 2]) < 0.1)
+        return float((rgb[centre] / off[centre]).mean())
+
+    assert umbra_level("    float inputs:shadow:distance = 5\n") < 0.01
+    assert umbra_level("    float inputs:shadow:distance = 0.1\n") == pytest.approx(1.0, abs=1e-4)
+    faded = umbra_level("    float inputs:shadow:distance = 2\n    float inputs:shadow:falloff = 2\n")
+    gap = 0.6 / math.sin(math.radians(55)) + 0.35
+    assert faded == pytest.approx(1.0 - (2.0 - gap) / 2.0, abs=0.04)
+    gamma = umbra_level("    float inputs:shadow:distance = 2\n    float inputs:shadow:falloff = 2\n"
+                        "    float inputs:shadow:falloffGamma = 2\n")
+    assert gamma == pytest.approx(1.0 - ((2.0 - gap) / 2.0) ** 2, abs=0.04)
+
+
+def test_budget_keeps_the_brightest_lights_and_counts_the_rest(render_to, stage_dir):
+    lights = "".join(_light("SphereLight", f"L{i}", f"    float inputs:intensity = {k}\n"
+                            "    float inputs:radius = 0.05", translate=(x, 2.0, 0.0))
+                     for i, (k, x) in enumerate([(5, -1.0), (50, 0.0), (20, 1.0)]))
+    stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _ball((0.0, 0.6, 0.0), 0.3) + lights)
+    _, _, manifest = _render(render_to, stage, "64x64", ["lighting.shadows.budget=2"])
+    stats = manifest["stats"]["shadows"]
+    assert stats["shadowed"] == 2 and stats["unshadowed_over_budget"] == 1
+    assert stats["lights"] == ["/L1", "/L2"] and stats["maps"] == 12  # two cube maps
+
+
+def test_shadow_api_is_read_into_the_light_set_and_listed_by_info(stage_dir):
+    from helpers.cli import invoke
+
+    from usdrender.scene import extract_scene, open_stage, resolve_time
+
+    lights = (_light("SphereLight", "Soft", "    float inputs:radius = 0.1\n"
+                     "    color3f inputs:shadow:color = (0.1, 0.2, 0.3)\n"
+                     "    float inputs:shadow:distance = 4\n    float inputs:shadow:falloff = 1.5\n"
+                     "    float inputs:shadow:falloffGamma = 2", schemas="ShadowAPI")
+              + _light("RectLight", "NoCast", "    bool inputs:shadow:enable = 0")
+              + _sun(45.0))
+    path = write_stage(stage_dir, FLOOR_VIEW + LOOKS + lights)
+    stage = open_stage(str(path))
+    scene = extract_scene(stage, resolve_time(stage, None), stage_path=str(path))
+    by_path = {p: i for i, p in enumerate(scene.lights.paths)}
+    soft, no_cast, sun = by_path["/Soft"], by_path["/NoCast"], by_path["/Sun"]
+    ls = scene.lights
+    assert ls.shadow_enable.tolist() == [1.0 if i != no_cast else 0.0 for i in range(3)]
+    np.testing.assert_allclose(ls.shadow_color[soft], (0.1, 0.2, 0.3), rtol=1e-6)
+    assert (ls.shadow_distance[soft], ls.shadow_falloff[soft], ls.shadow_falloff_gamma[soft]) == (4, 1.5, 2)
+    # the schema's fallbacks: black, no distance limit, no falloff, gamma 1
+    assert ls.shadow_color[sun].tolist() == [0, 0, 0] and ls.shadow_distance[sun] == -1.0
+    assert ls.shadow_falloff[sun] == -1.0 and ls.shadow_falloff_gamma[sun] == 1.0
+    assert ls.angle[sun] == pytest.approx(math.radians(0.25))  # half of inputs:angle
+    result = invoke("info", path, "--json")
+    assert result.returncode == 0, result.stderr
+    info = {x["path"]: x["shadow"] for x in json.loads(result.stdout)["lights"]}
+    assert info["/NoCast"] == {"enable": False}
+    assert info["/Soft"] == {"enable": True, "color": pytest.approx([0.1, 0.2, 0.3]), "distance": 4.0,
+                             "falloff": 1.5, "falloff_gamma": 2.0}
+    assert info["/Sun"]["distance"] is None and info["/Sun"]["color"] == [0, 0, 0]
+    text = invoke("info", path, env={"COLUMNS": "300"}).stdout
+    assert "no shadows" in text and "distance 4, falloff 1.5 (gamma 2)" in text
+
+
+def test_shadow_aov_is_the_lit_fraction_of_the_most_important_light(render_to, stage_dir):
+    """shadow.exr: Y is the sun's lit fraction (it comes first), and a requested sphere
+    light's own channel is its lit fraction; both against the lighting ratio."""
+    bulb = _light("SphereLight", "Bulb", "    float inputs:intensity = 2000\n"
+                  "    float inputs:radius = 0.01", translate=(-0.8, 2.0, 0.3))
+    stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _ball((0.0, 0.6, 0.0), 0.35)
+                        + _sun(55.0, angle=1.0) + bulb)
+    out, _ = render_to(stage, pipeline="deferred_basic", resolution="64x64",
+                       overrides=[*DIFFUSE, "aovs=[lighting, shadow, position]",
+                                  "lighting.shadows.aov_lights=[/Bulb]"])
+    shadow = channels_by_name(out / "shadow.exr", ("Y", "Bulb"))
+    P = channels_by_name(out / "position.exr", ("P.x", "P.y", "P.z"))
+    floor = np.abs(P[..., 1]) < 1e-4
+    centre = np.array([0.0, 0.6, 0.0])
+
+    def hidden(to_light, radius):  # the ray from each point towards the light meets the ball
+        d = to_light / np.linalg.norm(to_light, axis=-1, keepdims=True)
+        along = np.sum((centre - P) * d, axis=-1)
+        miss = np.linalg.norm(centre - P - d * along[..., None], axis=-1)
+        return (along > 0) & (miss < radius)
+
+    sun = -_sun_travel(55.0)
+    bulb_at = np.array([-0.8, 2.0, 0.3])
+    for channel, to_light in ((0, np.broadcast_to(sun, P.shape)), (1, bulb_at - P)):
+        inside, outside = floor & hidden(to_light, 0.3), floor & ~hidden(to_light, 0.4)
+        assert inside.sum() > 20 and outside.sum() > 1000
+        assert shadow[..., channel][inside].max() < 0.05
+        assert shadow[..., channel][outside].min() > 0.95
+    assert shadow[..., 1][floor].max() == 1.0
+
+
+def test_a_bulb_inside_its_sphere_light_does_not_hide_it(render_to, stage_dir):
+    """Geometry inside a SphereLight's radius (a lamp's glass, as in scenes/default.usda) lies
+    within the light: its cube map starts past the radius, so the floor is lit as without it."""
+    bulb = _light("SphereLight", "Warm", "    float inputs:intensity = 200\n"
+                  "    float inputs:radius = 0.15", translate=(0.3, 1.5, 0.0))
+    glass = _ball((0.3, 1.5, 0.0), 0.12)
+    with_glass = write_stage(stage_dir, FLOOR_VIEW + LOOKS + glass + bulb, name="glass.usda")
+    bare = write_stage(stage_dir, FLOOR_VIEW + LOOKS + bulb, name="bare.usda")
+    lit, P, manifest = _render(render_to, with_glass, "64x64")
+    reference, _, _ = _render(render_to, bare, "64x64")
+    floor = np.abs(P[..., 1]) < 1e-4
+    assert manifest["stats"]["shadows"]["shadowed"] == 1 and floor.mean() > 0.9
+    np.testing.assert_allclose(lit[floor], reference[floor], rtol=1e-3)
+
+
+def test_bench_frame_shadowed_reports_the_maps_against_the_gbuffer(tmp_path):
+    """`bench frame --shadowed`: the issue's scene (a sun's 4 cascades, 8 cube maps), every
+    frame making its maps, their time over the G-buffer pass's and the domes' share."""
+    from helpers.cli import invoke
+
+    out = tmp_path / "bench.json"
+    result = invoke("bench", "frame", "--shadowed", "--res", "32x18", "-p", "deferred_basic",
+                    "--frames", "1", "--json", out)
+    assert result.returncode == 0, result.stdout + result.stderr
+    record = json.loads(out.read_text())[0]
+    shadows = record["shadows"]
+    assert shadows["shadowed"] == 9 and shadows["maps"] == 4 + 8 * 6
+    assert shadows["shadow_ratio"] == pytest.approx(shadows["shadow_maps_ms"] / shadows["gbuffer_ms"])
+    assert record["domes"]["dome_ratio"] is not None
+    assert "x the gbuffer pass" in result.stdout
+    clash = invoke("bench", "frame", "--shadowed", "--stage", "x.usda")
+    assert clash.returncode == 2 and "leave out --stage" in clash.stdout + clash.stderr
+
+
+def test_cascades_move_in_whole_texels_as_the_camera_moves():
+    """Texel snapping (no GL): a camera moved by less than a texel, by more, or turned keeps
+    each cascade's size, and its box moves by whole texels in the light's frame, so the
+    rasterized shadow edges stay put instead of shimmering."""
+    from usdrender.gpu.scene_buffers import CameraData
+    from usdrender.gpu.shadow_plan import ShadowSettings, cascade_maps
+    from usdrender.scene.camera import projection_matrix, view_matrix
+    from usdrender.scene.types import Camera
+
+    def camera(x: float, turn: float) -> CameraData:
+        c, s = math.cos(math.radians(turn)), math.sin(math.radians(turn))
+        world = np.array([[c, 0, -s, 0], [0, 1, 0, 0], [s, 0, c, 0], [x, 2.0, 10.0, 1.0]])
+        cam = Camera("/Cam", world, near=0.1, far=100.0)
+        return CameraData(view_matrix(cam), projection_matrix(cam, 16 / 9), world[3, :3], 0.1, 100.0)
+
+    bounds = (np.array([-20.0, 0.0, -40.0]), np.array([20.0, 3.0, 12.0]))
+    direction = _sun_travel(40.0, 20.0)
+    # a fixed reach: the splits then do not follow the scene's depth as the camera moves
+    settings = ShadowSettings(cascade_size=512, max_distance=30.0)
+    base = cascade_maps(direction, camera(0.0, 0.0), bounds, settings)
+    for x, turn in ((0.003, 0.0), (0.37, 0.0), (0.0, 3.0)):
+        moved = cascade_maps(direction, camera(x, turn), bounds, settings)
+        for a, b in zip(base, moved, strict=True):
+            assert b.texel == a.texel  # the radius only changes in steps
+            # translation column over the texel's clip size: the box's centre in texels
+            shift = (b.view_projection[:2, 3] - a.view_projection[:2, 3]) * settings.cascade_size / 2
+            np.testing.assert_allclose(shift, np.round(shift), atol=1e-6)
+    assert len(base) == 4 and base[0].texel < base[-1].texel
