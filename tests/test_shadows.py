@@ -415,3 +415,21 @@ def test_cascades_move_in_whole_texels_as_the_camera_moves():
             shift = (b.view_projection[:2, 3] - a.view_projection[:2, 3]) * settings.cascade_size / 2
             np.testing.assert_allclose(shift, np.round(shift), atol=1e-6)
     assert len(base) == 4 and base[0].texel < base[-1].texel
+
+
+def test_a_light_that_starts_casting_mid_range_casts_from_that_frame(render_to, stage_dir):
+    """Shadow lookups are compiled in only while a light casts (SHADOWS): a frame range whose
+    sun's shadow:enable turns on at frame 2 renders frame 1 unshadowed and frame 2 as a render
+    of that time alone (the graph is made again when the scene's features change)."""
+    stage = _ball_under_sun(stage_dir, extra_sun="    bool inputs:shadow:enable.timeSamples = "
+                                                  "{ 1: 0, 2: 1 }\n")
+    out, _ = render_to(stage, frames="1:2", pipeline="deferred_basic", resolution="64x64",
+                       overrides=DIFFUSE)
+    unshadowed = channels_by_name(out / "lighting.0001.exr", ("R", "G", "B"))
+    shadowed = channels_by_name(out / "lighting.0002.exr", ("R", "G", "B"))
+    alone, _ = render_to(stage, time=2.0, pipeline="deferred_basic", resolution="64x64",
+                         overrides=DIFFUSE)
+    np.testing.assert_array_equal(shadowed, channels_by_name(alone / "lighting.exr", ("R", "G", "B")))
+    lit_before = unshadowed.min(axis=-1) > 0.5 * unshadowed.max()
+    umbra = lit_before & (shadowed.max(axis=-1) < 1e-3 * unshadowed.max())
+    assert umbra.sum() > 20  # frame 1 lit these floor pixels; frame 2 shadows them

@@ -22,7 +22,9 @@ if TYPE_CHECKING:
 def scene_features(scene) -> SceneFeatures:
     from usdrender.passes.gbuffer import needs_extended
 
-    return SceneFeatures(extended_gbuffer=needs_extended(scene))
+    enabled = scene.lights.shadow_enable
+    return SceneFeatures(extended_gbuffer=needs_extended(scene),
+                         casting_lights=enabled is not None and bool((enabled > 0.0).any()))
 
 
 class PersistentTextures:

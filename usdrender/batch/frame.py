@@ -120,6 +120,7 @@ class FrameRenderer:
     def render(self, t: float | None) -> RenderedFrame:
         """Render the frame at time ``t`` and read its AOVs back (GL thread)."""
         from usdrender.gpu.scene_buffers import camera_data
+        from usdrender.graph import scene_features
 
         timecode = self.timecode(t)
         start = time.perf_counter()
@@ -141,12 +142,18 @@ class FrameRenderer:
         if uploaded is None:
             uploaded = self.session.upload(scene)
             self.session.scene_key = key
+        if self.graph is not None and scene_features(scene) != self.graph.features:
+            # the scene asks for other shader variants now (a light starts casting, a material
+            # needs the extended G-buffer): a graph made for it
+            self.session.release_graph(self.graph)
+            self.graph = None
         if self.graph is None:
-            self.session.ctx.finish()
-            self.upload_ms = (time.perf_counter() - start) * 1000
+            if self.writer is None:  # the first frame: its upload is the render's start-up
+                self.session.ctx.finish()
+                self.upload_ms = (time.perf_counter() - start) * 1000
+                self.writer = AovWriter(self.pipeline, self.colour, self.session.renderer,
+                                        self.req.stage, self.pipeline.spec.ssaa)
             self.graph = self.session.graph(self.pipeline, self.size, self.colour)
-            self.writer = AovWriter(self.pipeline, self.colour, self.session.renderer, self.req.stage,
-                                    self.pipeline.spec.ssaa)
         self.scene = scene
         graph = self.graph
         graph.camera = camera_data(scene, *self.size, self.plan.pixel_aspect, self.plan.conform)

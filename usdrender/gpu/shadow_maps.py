@@ -31,6 +31,8 @@ FAR = 3.0e38  # what an empty texel holds: nothing casts there
 LIGHT_SHADOWED = 32  # shaders/common/scene.glsl
 SHADOW_LIGHT_FLOATS = 16  # shaders/common/shadows.glsl ShadowLight
 SHADOW_MAP_FLOATS = 28  # ShadowMap: mat4 and three vec4
+SHADOW_COLUMNS = ("shadow_enable", "shadow_color", "shadow_distance", "shadow_falloff",
+                  "shadow_falloff_gamma")  # LightSet's ShadowAPI values
 
 
 @cache
@@ -139,8 +141,11 @@ class ShadowMaps:
         """Plan and render this frame's maps unless an earlier pass of the frame did."""
         gpu = io.scene
         camera = io.camera
+        lights = gpu.scene.lights
+        # the ShadowAPI values may be animated where no GPU buffer changes (which lights cast)
+        casting = b"".join(getattr(lights, name).tobytes() for name in SHADOW_COLUMNS)
         key = (camera.view.tobytes(), camera.projection.tobytes(), settings, cutoff,
-               gpu.generation, io.size, gpu.transparent_opaque)
+               gpu.generation, io.size, gpu.transparent_opaque, casting)
         if key == self.key:
             return
         start = time.perf_counter()

@@ -154,6 +154,7 @@ class SceneFeatures:
     pipeline without a scene: passes then declare everything they might need)."""
 
     extended_gbuffer: bool = False
+    casting_lights: bool = False  # a light asks for shadows: shading passes compile lookups in
 
 
 class RenderPass:

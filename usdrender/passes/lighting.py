@@ -119,10 +119,9 @@ def apply_shading_uniforms(prog, params: ShadingParams, io) -> None:
 def shadow_defines(params: ShadingParams, io) -> dict[str, object]:
     """SHADOWS (shaders/common/lights.glsl): 1 where the pass renders shadows and the scene has
     a light that casts, else the lookups are compiled out of the light loops. Decided per
-    graph: a stage whose lights start casting in a later frame needs a new graph."""
-    lights = io.scene.scene.lights
-    casts = bool(params.shadows.enable and params.shadows.budget > 0 and
-                 (lights.shadow_enable > 0.0).any())
+    graph, from its scene features: a frame whose lights start or stop casting gets a new
+    graph (batch/frame.py)."""
+    casts = bool(params.shadows.enable and params.shadows.budget > 0 and io.features.casting_lights)
     return {"SHADOWS": int(casts)}
 
 
