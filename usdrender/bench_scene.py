@@ -83,11 +83,15 @@ def _measure(path: Path, res: str, frames: int) -> dict:
         t0 = time.perf_counter()
         stage = session.open_stage(str(path))
         t1 = time.perf_counter()
-        scene = session.extract(resolve_time(stage, None))
+        scene = session.extract(resolve_time(stage, None), keep_static=False)  # as one frame
         t2 = time.perf_counter()
         warm = time.perf_counter()
-        session.extract(resolve_time(stage, None))
+        session.extract(resolve_time(stage, None), keep_static=False)
         warm = time.perf_counter() - warm
+        session.extract(resolve_time(stage, None))  # a frame range's first frame: keeps them
+        cached = time.perf_counter()  # and its next frames: static meshes not read again
+        session.extract(resolve_time(stage, None))
+        cached = time.perf_counter() - cached
         t3 = time.perf_counter()
         session.upload(scene)
         session.ctx.finish()
@@ -103,6 +107,7 @@ def _measure(path: Path, res: str, frames: int) -> dict:
             "extract_triangles_per_s": triangles / max(t2 - t1, 1e-9),
             "reextract_ms": warm * 1000,
             "reextract_triangles_per_s": triangles / max(warm, 1e-9),
+            "static_reread_ms": cached * 1000,
             "upload_ms": (t4 - t3) * 1000,
             "gbuffer_ms": statistics.median(r["gbuffer"] for r in runs),
             "frame_ms": statistics.median(sum(r.values()) for r in runs)}
@@ -119,12 +124,13 @@ def scene_benchmark(res: str, frames: int, json_path: str | None) -> list[dict]:
     console = Console(width=140)
     console.print(f"bench scene at {res}, median of {frames} frames")
     table = Table()
-    for col in ("stage", "meshes", "triangles", "open ms", "extract ms", "again ms", "upload ms",
-                "gbuffer ms", "frame ms"):
+    for col in ("stage", "meshes", "triangles", "open ms", "extract ms", "again ms", "static ms",
+                "upload ms", "gbuffer ms", "frame ms"):
         table.add_column(col, justify="right")
     for r in results:
         table.add_row(r["stage"], str(r["meshes"]), f"{r['triangles']:,}", f"{r['stage_open_ms']:.0f}",
-                      f"{r['extract_ms']:.0f}", f"{r['reextract_ms']:.0f}", f"{r['upload_ms']:.0f}",
+                      f"{r['extract_ms']:.0f}", f"{r['reextract_ms']:.0f}",
+                      f"{r['static_reread_ms']:.0f}", f"{r['upload_ms']:.0f}",
                       f"{r['gbuffer_ms']:.1f}",
                       f"{r['frame_ms']:.1f}")
     console.print(table)

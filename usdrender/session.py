@@ -112,16 +112,18 @@ class RenderSession:
         self._composition += 1
         return self.stage
 
-    def extract(self, timecode, **options) -> Scene:
-        """The stage at ``timecode`` as plain data (options: see scene.extract_scene)."""
+    def extract(self, timecode, keep_static: bool = True, **options) -> Scene:
+        """The stage at ``timecode`` as plain data (options: see scene.extract_scene);
+        ``keep_static``: keep the meshes that cannot vary for the next extraction (a frame
+        range, a sweep), at about 50 us a mesh for asking USD."""
         from usdrender.scene import extract_scene
         from usdrender.usd_diagnostics import captured
 
         self.mesh_cache.begin(self._composition)
         with captured():
             return extract_scene(self.stage, timecode, stage_path=self.stage_path,
-                                 texture_files=self.texture_files, mesh_cache=self.mesh_cache,
-                                 **options)
+                                 texture_files=self.texture_files,
+                                 mesh_cache=self.mesh_cache if keep_static else None, **options)
 
     def upload(self, scene: Scene) -> list[str]:
         """Make ``scene`` the one on the GPU; returns the buffers that were (re)uploaded."""

@@ -188,7 +188,9 @@ class FrameRenderer:
         from usdrender.scene.camera import sequence_framing
 
         def at(tc, framing=None):
-            return self.session.extract(tc, camera=self.plan.camera,
+            # one frame alone reads every mesh once: asking USD which are static would not pay
+            return self.session.extract(tc, keep_static=self.numbered or not self.owns_session,
+                                        camera=self.plan.camera,
                                         force_headlight=self.req.headlight,
                                         purposes=self.plan.purposes,
                                         material_purpose=self.req.material_purpose,
