@@ -336,12 +336,12 @@ def sweep(
                          settings=settings, conform=conform, material_purpose=material_purpose)
     if score not in ("flip", "none"):
         _run(_refuse, f"--score {score}: expected flip or none")
+    scheduler = _run(check_sweep_workers, workers, scheduler)
     from usdrender.signals import stop_on_signals
 
     with stop_on_signals():
-        scheduler = _run(check_sweep_workers, workers, scheduler)
-    summary = _run(run_sweep, base, axes, zip_, baseline, sheet_aovs, thresholds, yes, score,
-                   workers, scheduler)
+        summary = _run(run_sweep, base, axes, zip_, baseline, sheet_aovs, thresholds, yes, score,
+                       workers, scheduler)
     raise typer.Exit(summary["exit_code"])
 
 

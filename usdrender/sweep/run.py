@@ -12,7 +12,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from usdrender import log
+from usdrender import log, signals
 from usdrender.errors import InputError
 from usdrender.sweep.spec import Variant, make_variants
 
@@ -68,6 +68,7 @@ def _render_serial(session, variants: list[Variant]) -> list[dict]:
     with ThreadPoolExecutor(1, thread_name_prefix="usdrender-writer") as writer:
         pending = []
         for v in variants:
+            signals.check()  # a signal stops the sweep between variants, not inside one
             renderer, frame, manifest, render_ms = render_one(session, v.request, v.prepared)
             if len(pending) >= 2:  # bound the frames held in memory
                 pending[-2][1].result()
