@@ -132,6 +132,42 @@ def _check_thresholds(path: str | None) -> None:
         raise UnusableInputError(str(exc)) from None
 
 
+def _preflight(debug: bool, stage: str, paths: dict[str, str | None], pipeline: str | None,
+               set_: list[str] | None, compare_config: str | None, time: float | None,
+               purposes: str | None, quiet: bool, verbose: bool, log_file: str | None,
+               shader_cache: str | None) -> None:
+    """What render and sweep check before USD, GL or OCIO are used (each one line, exit 2),
+    then the log and the shader cache they set up. The YAML is checked before anything heavy
+    (OpenImageIO, USD, GL) is imported."""
+    _state["debug"] = _state["debug"] or debug
+    _run(_check_paths, STAGE=stage, **paths)
+    _run(_check_yaml, pipeline, set_)
+    _run(_check_thresholds, compare_config)
+    from usdrender.gpu.shader_cache import use_shader_cache
+    from usdrender.output.images import file_datetime
+
+    _run(file_datetime)  # a malformed SOURCE_DATE_EPOCH fails before rendering
+    _run(opt.check_time_and_purposes, time, purposes)
+    _run(log.configure, quiet, verbose, log_file)
+    _run(use_shader_cache, shader_cache)
+
+
+def _request(stage: str, pipeline: str | None, outdir: str, camera: str | None, res: str | None,
+             time: float | None, purposes: str | None, payloads: bool, variant: list[str] | None,
+             settings: str | None, conform: str | None, strict: bool, headlight: bool,
+             material_purpose: str, set_: list[str] | None, display: str | None,
+             view: str | None, **more):
+    """The RenderRequest of the options render and sweep share (``more``: render's own)."""
+    from usdrender.render import RenderRequest
+
+    return RenderRequest(stage=stage, pipeline=pipeline, outdir=outdir, camera=camera,
+                         resolution=res, time=time, purposes=opt.purposes_tuple(purposes),
+                         load_payloads=payloads, variants=list(variant or []), settings=settings,
+                         conform=conform, strict=strict, headlight=headlight,
+                         material_purpose=material_purpose, overrides=list(set_ or []),
+                         display=display, view=view, **more)
+
+
 @app.command(cls=_Command)
 def render(
     stage: opt.Stage,
@@ -187,38 +223,24 @@ def render(
     log_file: opt.LogFile = None,
 ) -> None:
     """Render STAGE through a pipeline into OUTDIR."""
-    _state["debug"] = _state["debug"] or debug
-    _run(_check_paths, STAGE=stage, **{"-o": outdir, "-p": pipeline, "--compare-to": compare_to,
-                                      "--compare-config": compare_config})
-    _run(_check_yaml, pipeline, set_)
-    _run(_check_thresholds, compare_config)
-    from usdrender.output.images import file_datetime
-
-    _run(file_datetime)  # a malformed SOURCE_DATE_EPOCH fails before rendering
+    _preflight(debug, stage, {"-o": outdir, "-p": pipeline, "--compare-to": compare_to,
+                              "--compare-config": compare_config}, pipeline, set_,
+               compare_config, time, purposes, quiet, verbose, log_file, shader_cache)
     from usdrender.batch.options import check_batch_options
-    from usdrender.gpu.shader_cache import use_shader_cache
-    from usdrender.render import RenderRequest
     from usdrender.render import render as do_render
 
-    _run(log.configure, quiet, verbose, log_file)
-    _run(use_shader_cache, shader_cache)
     scheduler = _run(check_batch_options, frames, workers, scheduler, chunk, progress, resume)
     thresholds = None
     if compare_to is not None:  # bad thresholds or a missing reference fail before rendering
         from usdrender.compare.run import check_reference
 
         thresholds = _run(check_reference, compare_to, compare_config)
-    _run(opt.check_time_and_purposes, time, purposes)
-    req = RenderRequest(stage=stage, pipeline=pipeline, outdir=outdir, camera=camera,
-                        resolution=res, time=time, frames=frames, frame_padding=frame_padding,
-                        headlight=headlight, overrides=list(set_ or []), display=display, view=view,
-                        purposes=opt.purposes_tuple(purposes),
-                        load_payloads=payloads, variants=list(variant or []), strict=strict,
-                        settings=settings, conform=conform, material_purpose=material_purpose,
-                        resume=resume, force=force, fail_fast=fail_fast, workers=workers,
-                        scheduler=scheduler, chunk=chunk,
-                        progress="none" if quiet and progress == "auto" else progress,
-                        allow_absolute_products=allow_absolute_products)
+    req = _request(stage, pipeline, outdir, camera, res, time, purposes, payloads, variant,
+                   settings, conform, strict, headlight, material_purpose, set_, display, view,
+                   frames=frames, frame_padding=frame_padding, resume=resume, force=force,
+                   fail_fast=fail_fast, workers=workers, scheduler=scheduler, chunk=chunk,
+                   progress="none" if quiet and progress == "auto" else progress,
+                   allow_absolute_products=allow_absolute_products)
     from usdrender.signals import stop_on_signals
 
     with stop_on_signals():
@@ -302,20 +324,13 @@ def sweep(
     """Render STAGE once per combination of values, in one process, each variant in its own
     folder of OUTDIR, with sweep.json, contact_sheet.png and index.html; exit codes as compare
     when --compare-config is given."""
-    from usdrender.gpu.shader_cache import use_shader_cache
-    from usdrender.render import RenderRequest
     from usdrender.sweep.parallel import check_sweep_workers
     from usdrender.sweep.run import run_sweep
     from usdrender.sweep.spec import load_sweep_file, parse_vary
 
-    _state["debug"] = _state["debug"] or debug
-    _run(_check_paths, STAGE=stage, **{"-o": outdir, "-p": pipeline, "--sweep": sweep_file,
-                                      "--compare-config": compare_config})
-    _run(_check_yaml, pipeline, set_)
-    _run(_check_thresholds, compare_config)
-    _run(opt.check_time_and_purposes, time, purposes)
-    _run(log.configure, quiet, verbose, log_file)
-    _run(use_shader_cache, shader_cache)
+    _preflight(debug, stage, {"-o": outdir, "-p": pipeline, "--sweep": sweep_file,
+                              "--compare-config": compare_config}, pipeline, set_,
+               compare_config, time, purposes, quiet, verbose, log_file, shader_cache)
     axes = [_run(parse_vary, text) for text in vary or []]
     sheet_aovs = [a.strip() for a in sheet.split(",") if a.strip()] if sheet else None
     if sweep_file:
@@ -329,11 +344,8 @@ def sweep(
         from usdrender.compare.thresholds import load_thresholds
 
         thresholds = _run(load_thresholds, compare_config)
-    base = RenderRequest(stage=stage, pipeline=pipeline, outdir=outdir, camera=camera,
-                         resolution=res, time=time, headlight=headlight, overrides=list(set_ or []),
-                         display=display, view=view, purposes=opt.purposes_tuple(purposes),
-                         load_payloads=payloads, variants=list(variant or []), strict=strict,
-                         settings=settings, conform=conform, material_purpose=material_purpose)
+    base = _request(stage, pipeline, outdir, camera, res, time, purposes, payloads, variant,
+                    settings, conform, strict, headlight, material_purpose, set_, display, view)
     if score not in ("flip", "none"):
         _run(_refuse, f"--score {score}: expected flip or none")
     scheduler = _run(check_sweep_workers, workers, scheduler)
