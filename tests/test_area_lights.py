@@ -11,7 +11,7 @@ import sys
 
 import numpy as np
 import pytest
-from helpers.stages import floor_stage, preview_material, square_camera, write_stage
+from helpers.stages import floor_stage, light_prim, preview_material, square_camera, write_stage
 
 from usdrender.output.images import channels_by_name, write_exr
 
@@ -24,15 +24,8 @@ DIFFUSE = ["lighting.shading_model=blinn_phong", "lighting.specular_strength=0",
 
 def _light(kind: str, name: str, attrs: str, translate=(0.0, 1.5, 0.0), rotate_x=-90.0,
            schemas: str = "") -> str:
-    api = f' (prepend apiSchemas = ["{schemas}"])' if schemas else ""
-    return f'''
-def {kind} "{name}"{api} {{
-{attrs}
-    double3 xformOp:translate = ({", ".join(f"{float(c):.9g}" for c in translate)})
-    float xformOp:rotateX = {rotate_x}
-    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateX"]
-}}
-'''
+    """A light above the floor, facing down by default (its -Z turned by ``rotate_x``)."""
+    return light_prim(kind, name, attrs, translate, (rotate_x, 0.0, 0.0), schemas)
 
 
 def _floor_irradiance(render_to, stage, overrides=()):

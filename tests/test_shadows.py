@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers.stages import FLOOR_VIEW, preview_material, square_camera, write_stage
+from helpers.stages import FLOOR_VIEW, light_prim, preview_material, square_camera, write_stage
 
 from usdrender.output.images import channels_by_name
 
@@ -48,26 +48,13 @@ def Mesh "{name}" {{
 '''
 
 
-def _light(kind: str, name: str, attrs: str, translate=(0.0, 0.0, 0.0), rotate=(0.0, 0.0, 0.0),
-           schemas: str = "") -> str:
-    api = f' (prepend apiSchemas = ["{schemas}"])' if schemas else ""
-    return f'''
-def {kind} "{name}"{api} {{
-{attrs}
-    double3 xformOp:translate = ({", ".join(f"{float(c):.9g}" for c in translate)})
-    float3 xformOp:rotateXYZ = ({", ".join(f"{float(c):.9g}" for c in rotate)})
-    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
-}}
-'''
-
-
 def _sun(elevation: float, azimuth: float = 0.0, angle: float = 0.5, extra: str = "") -> str:
     """A normalized DistantLight (E = 3) travelling down at ``elevation`` degrees, towards +x
     turned by ``azimuth`` about +y."""
     attrs = (f"    float inputs:intensity = 3\n    bool inputs:normalize = 1\n"
              f"    float inputs:angle = {angle}\n{extra}")
     # -Z tilted down about x, then turned to +x about y
-    return _light("DistantLight", "Sun", attrs, rotate=(-elevation, -90.0 + azimuth, 0.0))
+    return light_prim("DistantLight", "Sun", attrs, rotate=(-elevation, -90.0 + azimuth, 0.0))
 
 
 def _sun_travel(elevation: float, azimuth: float = 0.0) -> np.ndarray:
@@ -113,7 +100,7 @@ def test_sphere_shadow_under_a_small_sphere_light_is_the_analytic_umbra(render_t
     light, centre, radius = np.array([0.7, 2.6, 0.35]), np.array([0.0, 0.8, 0.0]), 0.3
     attrs = "    float inputs:intensity = 40000\n    float inputs:radius = 0.005"
     stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _ball(centre, radius)
-                        + _light("SphereLight", "Bulb", attrs, translate=light))
+                        + light_prim("SphereLight", "Bulb", attrs, translate=light))
     ratio, P, floor, manifest = _ratio(render_to, stage, "160x160",
                                        on=["lighting.shadows.cube_size=1024"])
     assert manifest["stats"]["shadows"]["shadowed"] == 1
@@ -136,7 +123,7 @@ def test_rect_light_penumbra_width_matches_similar_triangles(render_to, stage_di
     attrs = f"    float inputs:intensity = 20\n    float inputs:width = {w}\n    float inputs:height = {w}"
     stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS
                         + _box("Strip", (-0.2, h - 0.02, -3.0), (0.2, h, 3.0))
-                        + _light("RectLight", "Panel", attrs, translate=light, rotate=(-90, 0, 0)))
+                        + light_prim("RectLight", "Panel", attrs, translate=light, rotate=(-90, 0, 0)))
     ratio, P, floor, _ = _ratio(render_to, stage, "192x192", on=["lighting.shadows.local_size=1024"])
     edge = light[0] + (0.2 - light[0]) * H / (H - h)  # the strip's right edge seen from the centre
     expected = w * h / (H - h)
@@ -161,7 +148,7 @@ def test_no_acne_at_80_degrees_and_contact_shadows_stay(render_to, stage_dir, li
         to_light = -_sun_travel(10.0)
     else:  # 80 degrees at the box: low and far to the side, a cube map
         source = np.array([3.8, 0.6, 0.0])
-        rig = _light("SphereLight", "Bulb", "    float inputs:intensity = 400\n"
+        rig = light_prim("SphereLight", "Bulb", "    float inputs:intensity = 400\n"
                      "    float inputs:radius = 0.02", translate=source)
         to_light = None
     stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _box("Box", box_lo, box_hi) + rig)
@@ -277,7 +264,7 @@ def test_shadow_distance_and_falloff(render_to, stage_dir):
 
 
 def test_budget_keeps_the_brightest_lights_and_counts_the_rest(render_to, stage_dir):
-    lights = "".join(_light("SphereLight", f"L{i}", f"    float inputs:intensity = {k}\n"
+    lights = "".join(light_prim("SphereLight", f"L{i}", f"    float inputs:intensity = {k}\n"
                             "    float inputs:radius = 0.05", translate=(x, 2.0, 0.0))
                      for i, (k, x) in enumerate([(5, -1.0), (50, 0.0), (20, 1.0)]))
     stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _ball((0.0, 0.6, 0.0), 0.3) + lights)
@@ -292,11 +279,11 @@ def test_shadow_api_is_read_into_the_light_set_and_listed_by_info(stage_dir):
 
     from usdrender.scene import extract_scene, open_stage, resolve_time
 
-    lights = (_light("SphereLight", "Soft", "    float inputs:radius = 0.1\n"
+    lights = (light_prim("SphereLight", "Soft", "    float inputs:radius = 0.1\n"
                      "    color3f inputs:shadow:color = (0.1, 0.2, 0.3)\n"
                      "    float inputs:shadow:distance = 4\n    float inputs:shadow:falloff = 1.5\n"
                      "    float inputs:shadow:falloffGamma = 2", schemas="ShadowAPI")
-              + _light("RectLight", "NoCast", "    bool inputs:shadow:enable = 0")
+              + light_prim("RectLight", "NoCast", "    bool inputs:shadow:enable = 0")
               + _sun(45.0))
     path = write_stage(stage_dir, FLOOR_VIEW + LOOKS + lights)
     stage = open_stage(str(path))
@@ -322,10 +309,10 @@ def test_shadow_api_is_read_into_the_light_set_and_listed_by_info(stage_dir):
     assert "no shadows" in text and "distance 4, falloff 1.5 (gamma 2)" in text
 
 
-def test_shadow_aov_is_the_lit_fraction_of_the_most_important_light(render_to, stage_dir):
+def test_shadow_aov_is_the_lit_fraction_of_the_most_importantlight_prim(render_to, stage_dir):
     """shadow.exr: Y is the sun's lit fraction (it comes first), and a requested sphere
     light's own channel is its lit fraction; both against the lighting ratio."""
-    bulb = _light("SphereLight", "Bulb", "    float inputs:intensity = 2000\n"
+    bulb = light_prim("SphereLight", "Bulb", "    float inputs:intensity = 2000\n"
                   "    float inputs:radius = 0.01", translate=(-0.8, 2.0, 0.3))
     stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _ball((0.0, 0.6, 0.0), 0.35)
                         + _sun(55.0, angle=1.0) + bulb)
@@ -356,7 +343,7 @@ def test_shadow_aov_is_the_lit_fraction_of_the_most_important_light(render_to, s
 def test_a_bulb_inside_its_sphere_light_does_not_hide_it(render_to, stage_dir):
     """Geometry inside a SphereLight's radius (a lamp's glass, as in scenes/default.usda) lies
     within the light: its cube map starts past the radius, so the floor is lit as without it."""
-    bulb = _light("SphereLight", "Warm", "    float inputs:intensity = 200\n"
+    bulb = light_prim("SphereLight", "Warm", "    float inputs:intensity = 200\n"
                   "    float inputs:radius = 0.15", translate=(0.3, 1.5, 0.0))
     glass = _ball((0.3, 1.5, 0.0), 0.12)
     with_glass = write_stage(stage_dir, FLOOR_VIEW + LOOKS + glass + bulb, name="glass.usda")

@@ -91,3 +91,18 @@ def Mesh "Floor" (prepend apiSchemas = ["MaterialBindingAPI"]) {
 def floor_stage(folder: Path, lights: str) -> Path:
     looks = 'def Scope "Looks" {' + preview_material("Floor", diffuseColor="(0.5, 0.5, 0.5)") + "}\n"
     return write_stage(folder, FLOOR_VIEW + looks + lights)
+
+
+def light_prim(kind: str, name: str, attrs: str, translate=(0.0, 0.0, 0.0), rotate=(0.0, 0.0, 0.0),
+               schemas: str = "") -> str:
+    """A UsdLux light prim as usda text: ``attrs`` (its inputs, one per line), placed by a
+    translate and an XYZ rotation (degrees); ``schemas``: an applied API such as ShapingAPI."""
+    api = f' (prepend apiSchemas = ["{schemas}"])' if schemas else ""
+    return f'''
+def {kind} "{name}"{api} {{
+{attrs}
+    double3 xformOp:translate = ({", ".join(f"{float(c):.9g}" for c in translate)})
+    float3 xformOp:rotateXYZ = ({", ".join(f"{float(c):.9g}" for c in rotate)})
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
+}}
+'''
