@@ -113,6 +113,14 @@ class PassContext:
         """The scene's vertex array for a program built on geometry.vert."""
         return self.own(self.scene.vertex_array(program))
 
+    def material_program(self, fragment: str, defines: dict[str, object] | None = None
+                         ) -> tuple[Program, moderngl.VertexArray, int]:
+        """A program that draws the scene's materials (geometry.vert, ``fragment``, the scene's
+        MaterialX graphs compiled in), its vertex array, and how many graphs it holds (the pass
+        checks that count before it draws: ``io.scene.graphs.check``)."""
+        program = self.program("geometry.vert", fragment, defines, includes=self.scene.shader_includes)
+        return program, self.scene_vao(program), self.scene.graphs.count
+
     def new_texture(self, size, components: int, data=None, dtype: str = "f1") -> moderngl.Texture:
         """A texture with contents the pass uploads itself (noise, lookup tables)."""
         return self.own(self.ctx.texture(size, components, data, dtype=dtype))

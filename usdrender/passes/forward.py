@@ -41,12 +41,8 @@ class ForwardPass(RenderPass):
                   *DEPTH_AOVS])
 
     def setup(self, io) -> None:
-        self.program = io.program("geometry.vert", "forward.frag",
-                                  {**shading_defines(self.params.shading_model),
-                                   **shadow_defines(self.params, io)},
-                                  includes=io.scene.shader_includes)
-        self.graph_cases = io.scene.graphs.count  # the MaterialX graphs compiled in
-        self.vao = io.scene_vao(self.program)
+        defines = {**shading_defines(self.params.shading_model), **shadow_defines(self.params, io)}
+        self.program, self.vao, self.graph_cases = io.material_program("forward.frag", defines)
         self.fbo = io.framebuffer([io.output("out")], io.output("depth"))
         self.background = None
         if self.params.dome_background:

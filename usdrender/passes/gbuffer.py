@@ -135,10 +135,7 @@ class GBufferPass(RenderPass):
         ])
 
     def setup(self, io) -> None:
-        self.program = io.program("geometry.vert", "gbuffer.frag",
-                                  includes=io.scene.shader_includes)
-        self.graph_cases = io.scene.graphs.count  # the MaterialX graphs compiled in
-        self.vao = io.scene_vao(self.program)
+        self.program, self.vao, self.graph_cases = io.material_program("gbuffer.frag")
         colour = [io.output(name) for name in TARGETS if name != "depth"]
         bytes_per_pixel = sum(f.bytes_per_texel for f in TARGETS.values())
         if io.features.extended_gbuffer:

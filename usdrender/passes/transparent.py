@@ -83,12 +83,8 @@ class TransparentPass(RenderPass):
                           description="HDR after transparency")])
 
     def setup(self, io) -> None:
-        self.program = io.program("geometry.vert", "transparent.frag",
-                                  {**shading_defines(self.params.shading_model),
-                                   **shadow_defines(self.params, io)},
-                                  includes=io.scene.shader_includes)
-        self.graph_cases = io.scene.graphs.count  # the MaterialX graphs compiled in
-        self.vao = io.scene_vao(self.program)
+        defines = {**shading_defines(self.params.shading_model), **shadow_defines(self.params, io)}
+        self.program, self.vao, self.graph_cases = io.material_program("transparent.frag", defines)
         self.source_fbo = io.framebuffer([io.input("source")])
         self.fbo = io.framebuffer([io.output("out")], io.input("depth"))
         self.order: list[int] = []
