@@ -119,6 +119,7 @@ def test_a_user_glsl_pass_varies_by_its_uniform(tmp_path):
     ("nosuch.key=1,2", "variant nosuch.key=1: --set nosuch.key=1: 'nosuch' is neither a pass"),
     ("camera=/World/Camera,/Nope", "variant camera=/Nope: --camera /Nope: no UsdGeomCamera"),
     ("res=64x36,0x1", "variant res=0x1: --res 0x1: each side must be"),
+    ("complexity=low,extreme", "variant complexity=extreme: --complexity extreme: expected one of"),
 ])
 def test_a_bad_value_is_exit_2_naming_the_variant_before_any_render(tmp_path, vary, message):
     out = tmp_path / "out"

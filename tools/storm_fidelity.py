@@ -7,6 +7,7 @@ Not needed by the tests or CI. Storm references are cached in OUT/<stage>/storm.
 
     python tools/storm_fidelity.py OUT [--storm-python /work/storm/bin/python]
         [--renderer NAME=PYTHON]... [--width 512] [--storm-timeout 900] [--only TEXT]
+        [--complexity auto|low|medium|high|veryhigh]
 
 ``--renderer`` adds another usdrender to compare side by side, the one installed for that
 Python interpreter (e.g. the code before a change, ``git archive``d and pip-installed into
@@ -87,8 +88,14 @@ def flip_mean(ref: np.ndarray, test: np.ndarray) -> tuple[float, np.ndarray]:
     return float(mean), np.asarray(fmap, np.float32)
 
 
-def render_ours(wrapper: Path, out: Path, width: int, python: str | None, timeout: float):
-    """usdrender through the stage's FrameCam with a camera light, as storm_ref.py renders."""
+# storm_ref.py's --complexity as usdrender's (usdrecord's names): the same refinement level
+COMPLEXITY_NAMES = {"1.0": "low", "1.1": "medium", "1.2": "high", "1.3": "veryhigh"}
+
+
+def render_ours(wrapper: Path, out: Path, width: int, python: str | None, timeout: float,
+                complexity: str = "low"):
+    """usdrender through the stage's FrameCam with a camera light, as storm_ref.py renders,
+    refining subdivision surfaces as far as Storm did."""
     env = dict(os.environ)
     if python is None:  # this checkout
         env["PYTHONPATH"] = str(REPO)
@@ -97,7 +104,11 @@ def render_ours(wrapper: Path, out: Path, width: int, python: str | None, timeou
            "--set", "tonemap.operator=none", "--set", "colour.view=Un-tone-mapped",
            # the small ambient of Storm's camera light (usdAppUtils' frame recorder: 0.01 scene
            # ambient on the 0.2 material ambient), which keeps back faces from going black
-           "--set", f"forward.ambient={AMBIENT}", "--set", f"transparent.ambient={AMBIENT}"]
+           "--set", f"forward.ambient={AMBIENT}", "--set", f"transparent.ambient={AMBIENT}",
+           # Storm draws no background for a dome without a texture (the one such stage here)
+           "--set", "forward.dome_background=false"]
+    if complexity != "low":  # usdrender from before --complexity existed only draws cages
+        cmd += ["--complexity", complexity]
     # run away from any checkout: python -m puts the working folder first on sys.path
     return run(cmd, timeout, env, cwd=out.parent)
 
@@ -121,26 +132,34 @@ def evaluate(stage: Path, out: Path, args, renderers: dict[str, str | None]) -> 
             record["error"] = f"frame_stage: {err.strip().splitlines()[-1] if err.strip() else code}"
             return record
     storm = folder / "storm.png"
+    storm_meta = folder / "storm.json"  # the complexity Storm rendered the cached image at
     # storm_ref.py's "very high" complexity (smooth implicit shapes, refined subdivision
     # surfaces); where that takes too long on llvmpipe, "low" (the cages, as usdrender draws them)
+    code = None
     for complexity in args.storm_complexity.split(","):
-        if storm.exists():
+        if storm.exists() or args.cached_only:
             break
         code, err, secs = run([args.storm_python, str(TOOLS / "storm_ref.py"), str(wrapper), str(storm),
                                "--width", str(args.width), "--camera", "/FrameCam", "--complexity",
                                complexity], args.storm_timeout)
         record["storm_s"] = round(secs, 1)
-        record["storm_complexity"] = complexity
+        if storm.exists():
+            storm_meta.write_text(json.dumps({"complexity": complexity, "seconds": round(secs, 1)}))
         if code != 124:
             break
     if not storm.exists():
-        record["storm"] = "timed out" if code == 124 else "failed"
+        record["storm"] = {None: "not cached", 124: "timed out"}.get(code, "failed")
         return record
+    storm_complexity = json.loads(storm_meta.read_text())["complexity"] if storm_meta.exists() \
+        else args.storm_complexity.split(",")[0]
+    record["storm_complexity"] = storm_complexity
     ref = normalised(load_rgb(storm))
     images = [ref]
     for name, python in renderers.items():
         dest = folder / name
-        code, err, secs = render_ours(wrapper, dest, args.width, python, args.timeout)
+        code, err, secs = render_ours(wrapper, dest, args.width, python, args.timeout,
+                                      COMPLEXITY_NAMES.get(storm_complexity, "low")
+                                      if args.complexity == "auto" else args.complexity)
         record[f"{name}_s"] = round(secs, 1)
         png = dest / "beauty.png"
         if code != 0 or not png.exists():
@@ -197,6 +216,10 @@ def main() -> None:
     ap.add_argument("--only", default="", help="only stages whose path contains this")
     ap.add_argument("--storm-complexity", default="1.3,1.0",
                     help="storm_ref.py complexities to try in turn while Storm times out")
+    ap.add_argument("--cached-only", action="store_true",
+                    help="skip stages without a cached Storm image instead of rendering one")
+    ap.add_argument("--complexity", default="auto",
+                    help="usdrender's --complexity; auto: the level Storm's reference used")
     args = ap.parse_args()
     renderers: dict[str, str | None] = {"ours": None}
     for item in args.renderer:

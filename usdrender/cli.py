@@ -187,6 +187,7 @@ def render(
     strict: opt.Strict = False,
     headlight: opt.Headlight = False,
     material_purpose: opt.MaterialPurpose = "preview",
+    complexity: opt.Complexity = "low",
     set_: opt.Sets = None,
     display: opt.Display = None,
     view: opt.View = None,
@@ -237,7 +238,8 @@ def render(
         thresholds = _run(check_reference, compare_to, compare_config)
     req = _request(stage, pipeline, outdir, camera, res, time, purposes, payloads, variant,
                    settings, conform, strict, headlight, material_purpose, set_, display, view,
-                   frames=frames, frame_padding=frame_padding, resume=resume, force=force,
+                   complexity=complexity, frames=frames, frame_padding=frame_padding,
+                   resume=resume, force=force,
                    fail_fast=fail_fast, workers=workers, scheduler=scheduler, chunk=chunk,
                    progress="none" if quiet and progress == "auto" else progress,
                    allow_absolute_products=allow_absolute_products)
@@ -278,7 +280,7 @@ def summary_line(manifest: dict, outdir: str) -> str:
 def sweep(
     stage: opt.Stage,
     vary: Annotated[list[str] | None, typer.Option(
-        "--vary", help="KEY=V1,V2,...: a pipeline key (ssao.radius), camera, time, res or "
+        "--vary", help="KEY=V1,V2,...: a pipeline key (ssao.radius), camera, time, res, complexity or "
                        "variant:/Prim:set, and its values (repeatable).")] = None,
     zip_: Annotated[bool, typer.Option(
         "--zip", help="Pair the --vary values (all the same length) instead of every combination.")] = False,
@@ -306,6 +308,7 @@ def sweep(
     strict: opt.Strict = False,
     headlight: opt.Headlight = False,
     material_purpose: opt.MaterialPurpose = "preview",
+    complexity: opt.Complexity = "low",
     set_: opt.Sets = None,
     display: opt.Display = None,
     view: opt.View = None,
@@ -345,7 +348,8 @@ def sweep(
 
         thresholds = _run(load_thresholds, compare_config)
     base = _request(stage, pipeline, outdir, camera, res, time, purposes, payloads, variant,
-                    settings, conform, strict, headlight, material_purpose, set_, display, view)
+                    settings, conform, strict, headlight, material_purpose, set_, display, view,
+                    complexity=complexity)
     if score not in ("flip", "none"):
         _run(_refuse, f"--score {score}: expected flip or none")
     scheduler = _run(check_sweep_workers, workers, scheduler)
@@ -363,12 +367,13 @@ def info(
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,
     payloads: Annotated[bool, typer.Option("--payloads/--no-payloads", help="Load payloads.")] = True,
     material_purpose: opt.MaterialPurpose = "preview",
+    complexity: opt.Complexity = "low",
 ) -> None:
     """Cameras, lights, materials, meshes, instancers, render settings, and what is skipped."""
     from usdrender.info import print_info
 
     _run(_check_paths, STAGE=stage)
-    _run(print_info, stage, json_out, payloads, material_purpose)
+    _run(print_info, stage, json_out, payloads, material_purpose, complexity)
 
 
 @app.command("passes", cls=_Command)

@@ -36,6 +36,9 @@ MaterialPurpose = Annotated[str, typer.Option(
     "--material-purpose",
     help="Material binding purpose: preview (as Storm), full (final-frame renderers) or all; "
          "preview and full fall back to all-purpose bindings.")]
+Complexity = Annotated[str, typer.Option(
+    "--complexity", help="Refinement of subdivision surfaces, as usdrecord's: low (their control "
+                         "cage), medium, high or veryhigh (1, 2 or 3 subdivision steps).")]
 Sets = Annotated[list[str] | None, typer.Option(
     "--set", help="Override a pipeline value: INSTANCE.KEY=VALUE or SECTION.KEY=VALUE.")]
 Display = Annotated[str | None, typer.Option("--display", help="OCIO display.")]

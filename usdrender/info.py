@@ -24,14 +24,20 @@ def dome_info(dome: Dome) -> dict:
             "radiance": list(dome.radiance)}
 
 
-def stage_info(path: str, load_payloads: bool = True, material_purpose: str = "preview") -> dict:
+def stage_info(path: str, load_payloads: bool = True, material_purpose: str = "preview",
+               complexity: str = "low") -> dict:
+    from usdrender.errors import InputError
+    from usdrender.scene.subdivision import COMPLEXITY_LEVELS
     from usdrender.usd_diagnostics import captured
 
+    if complexity not in COMPLEXITY_LEVELS:
+        raise InputError(f"--complexity {complexity}: expected one of {', '.join(COMPLEXITY_LEVELS)}")
     log.take_warnings()
     with captured():  # USD's own diagnostics become warnings, as in render
         stage = open_stage(path, load_payloads)
         time = resolve_time(stage, None)
-        scene = extract_scene(stage, time, stage_path=path, material_purpose=material_purpose)
+        scene = extract_scene(stage, time, stage_path=path, material_purpose=material_purpose,
+                              complexity=complexity)
     prims = list(Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies()))
     instancers = [p for p in prims if p.IsA(UsdGeom.PointInstancer)]
     settings = read_render_settings(stage, None, time)
@@ -45,6 +51,7 @@ def stage_info(path: str, load_payloads: bool = True, material_purpose: str = "p
         "lights": [light_info(light, scene) for light in scene.lights],
         "domes": [dome_info(d) for d in scene.domes],
         "material_purpose": material_purpose,
+        "complexity": complexity,
         "materials": [m.path for m in scene.materials if not m.is_fallback],
         # material -> the binding rules (direct or collection, purpose, strength) that bound it,
         # with how many prims each bound
@@ -139,8 +146,8 @@ def _light_line(x: dict) -> str:
 
 
 def print_info(path: str, as_json: bool, load_payloads: bool = True,
-               material_purpose: str = "preview") -> dict:
-    info = stage_info(path, load_payloads, material_purpose)
+               material_purpose: str = "preview", complexity: str = "low") -> dict:
+    info = stage_info(path, load_payloads, material_purpose, complexity)
     console = Console()
     if as_json:
         print(json.dumps(info, indent=2))

@@ -35,6 +35,7 @@ class RenderRequest:
     variants: list[str] = field(default_factory=list)  # "/Prim:set=value"
     strict: bool = False
     material_purpose: str = "preview"  # UsdShade binding purpose: preview (as Storm), full, all
+    complexity: str = "low"  # usdrecord's: low draws subdivision cages; medium..veryhigh refine
     allow_absolute_products: bool = False  # RenderProducts may name files outside outdir
     # frame ranges (usdrender/batch)
     resume: bool = False  # skip frames whose manifest and files are complete

@@ -127,7 +127,8 @@ class FrameRenderer:
         # what the scene depends on: a sweep's variants that change none of it reuse the scene
         key = (timecode.GetValue() if not timecode.IsDefault() else None, self.plan.camera,
                self.req.headlight, self.plan.purposes, tuple(self.prepared.variants),
-               self.req.material_purpose, self.session.texture_files.colour.key, self.req.frames)
+               self.req.material_purpose, self.req.complexity,
+               self.session.texture_files.colour.key, self.req.frames)
         if self.session.scene is not None and self.session.scene_key == key:
             scene, uploaded = self.session.scene, []
             extract_ms = 0.0
@@ -194,6 +195,7 @@ class FrameRenderer:
                                         force_headlight=self.req.headlight,
                                         purposes=self.plan.purposes,
                                         material_purpose=self.req.material_purpose,
+                                        complexity=self.req.complexity,
                                         framing_bounds=framing)
 
         scene = at(timecode, self.framing)
@@ -228,7 +230,9 @@ class FrameRenderer:
                             "materials": sum(not m.is_fallback for m in scene.materials),
                             "lights": len(scene.lights), "up_axis": scene.metadata["up_axis"],
                             "meters_per_unit": scene.metadata["meters_per_unit"],
-                            "purposes": scene.metadata["purposes"]}
+                            "purposes": scene.metadata["purposes"],
+                            "material_purpose": self.req.material_purpose,
+                            "complexity": self.req.complexity}
         out.update(self.outputs.manifest())  # absolute_products, when allowed and used
         if plan.settings:
             out["render_settings"] = {"path": plan.settings.path, "conform": plan.conform,

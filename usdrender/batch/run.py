@@ -36,7 +36,8 @@ SUMMARY_EVERY_S = 1.0
 def digests(req, prepared) -> Digests:
     settings = {k: getattr(req, k) for k in (
         "camera", "resolution", "frame_padding", "headlight", "display", "view", "purposes",
-        "load_payloads", "settings", "conform", "variants", "strict")}
+        "load_payloads", "settings", "conform", "variants", "strict", "material_purpose",
+        "complexity")}
     return Digests(stage_digest(req.stage), prepared.pipeline.digest, settings_digest(settings))
 
 

@@ -13,6 +13,7 @@ from pxr import Tf, Usd, UsdGeom, UsdLux
 
 from usdrender import log
 from usdrender.errors import InputError
+from usdrender.scene import subdivision
 from usdrender.scene.camera import extract_camera, framing_camera, view_direction
 from usdrender.scene.curves import extract_curves
 from usdrender.scene.dome import extract_dome, is_dome
@@ -145,9 +146,10 @@ def _world_bounds(meshes: list[Mesh]) -> tuple[np.ndarray, np.ndarray]:
 class _Walker:
     def __init__(self, stage: Usd.Stage, time: Usd.TimeCode, purposes: tuple[str, ...],
                  texture_files: TextureFiles | None, material_purpose: str = DEFAULT_MATERIAL_PURPOSE,
-                 mesh_cache: StaticMeshCache | None = None):
+                 mesh_cache: StaticMeshCache | None = None, refine_level: int = 0):
         self.time = time
         self.mesh_cache = mesh_cache
+        self.refine_level = refine_level
         self.purposes = set(purposes) | {"default"}
         self.xforms = UsdGeom.XformCache(time)
         self.materials = MaterialTable(time, texture_files, material_purpose)
@@ -386,7 +388,8 @@ class _Walker:
         arrays_by_key = dict(zip((k for k, _, _ in polygon), extract_meshes(
             [(UsdGeom.Mesh(prim), sources[key], self.materials.uv_primvar_for(index))
              for key, prim, index in polygon], self.time, self.authored_names,
-            [inherited[key][0] for key, _, _ in polygon], self.mesh_cache), strict=True))
+            [inherited[key][0] for key, _, _ in polygon], self.mesh_cache, self.refine_level),
+            strict=True))
         for key, (prim, index, instances, _) in self.pending.items():
             same, per_row, mask = inherited[key]
             instances = np.concatenate(instances)
@@ -486,20 +489,24 @@ def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = Non
                   texture_files: TextureFiles | None = None,
                   material_purpose: str = DEFAULT_MATERIAL_PURPOSE,
                   framing_bounds: tuple[np.ndarray, np.ndarray] | None = None,
-                  mesh_cache: StaticMeshCache | None = None) -> Scene:
+                  mesh_cache: StaticMeshCache | None = None, complexity: str = "low") -> Scene:
     """``texture_files`` is shared between frames so each texture file is read once;
     ``material_purpose``: preview (as Storm), full or all (MATERIAL_PURPOSES);
     ``framing_bounds``: what a stage without a camera is framed by (default: this time's
     bounds; a frame range passes the union over its frames so the framing does not move);
-    ``mesh_cache``: a frame range's static meshes (scene/mesh_cache.py)."""
-    walker = _Walker(stage, time, purposes, texture_files, material_purpose, mesh_cache)
+    ``mesh_cache``: a frame range's static meshes (scene/mesh_cache.py);
+    ``complexity``: usdrecord's refinement complexity (low draws subdivision surfaces' control
+    cages; medium, high and veryhigh refine them 1, 2 and 3 times: scene/subdivision.py)."""
+    walker = _Walker(stage, time, purposes, texture_files, material_purpose, mesh_cache,
+                     subdivision.refine_level(complexity))
     walker.walk(stage.GetPseudoRoot(), IDENTITY[None], IDENTITY, False, True)
     walker.finish()
     for type_name, count in sorted(walker.skipped.items()):
         log.warn(f"{count} {type_name} prim(s) skipped: type not supported yet")
     if walker.subdivided:
         log.warn(f"{len(walker.subdivided)} subdivision mesh(es) render their control cage "
-                 f"(first: {walker.subdivided[0]})")
+                 f"(first: {walker.subdivided[0]}); --complexity medium, high or veryhigh "
+                 "refines them")
     if walker.instanced_lights:
         log.warn(f"{walker.instanced_lights} light(s) inside instance prototypes skipped")
     meshes = list(walker.meshes.values())

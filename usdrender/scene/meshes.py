@@ -10,6 +10,7 @@ import numpy as np
 from pxr import Usd, UsdGeom
 
 from usdrender import log
+from usdrender.scene import subdivision
 from usdrender.scene.mesh_cache import StaticMeshCache
 from usdrender.scene.types import FALLBACK_DISPLAY_COLOR, PrimvarSource
 
@@ -156,7 +157,7 @@ class MeshArrays:
     colors: np.ndarray  # (V, 4): rgb, a as the PrimvarSource asked
     indices: np.ndarray
     tri_face: np.ndarray | None = None  # authored face of every triangle, for GeomSubsets
-    subdivided: bool = False  # a subdivision surface: these are its control cage's triangles
+    subdivided: bool = False  # a subdivision surface drawn as its control cage's triangles
     double_sided: bool = False  # drawn double-sided whatever the prim says (curve ribbons)
 
 
@@ -172,6 +173,9 @@ class _Raw:
     attrs: dict
     color_fallback: tuple[float, float, float, float]  # vertex colour where its primvars are missing
     subdivided: bool = False
+    tags: subdivision.SubdivTags | None = None  # set where the mesh is refined or has holes
+    level: int = 0  # refinement steps
+    face_parent: np.ndarray | None = None  # authored face of each face, once refined
 
     @property
     def per_corner(self) -> bool:
@@ -179,9 +183,10 @@ class _Raw:
 
 
 def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primvar: str,
-          authored_names=None, inherited: dict | None = None) -> _Raw | None:
+          authored_names=None, inherited: dict | None = None, level: int = 0) -> _Raw | None:
     """``authored_names``: the prim's GetAuthoredPropertyNames() where the caller has them;
-    ``inherited``: constant primvars from its ancestors, read where the mesh lacks them."""
+    ``inherited``: constant primvars from its ancestors, read where the mesh lacks them;
+    ``level``: refinement steps for a subdivision surface (0: its control cage)."""
     path = mesh.GetPath()
     points = mesh.GetPointsAttr().Get(time)
     counts = mesh.GetFaceVertexCountsAttr().Get(time)
@@ -241,7 +246,77 @@ def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primv
                 continue
             attrs[key] = found
             break
-    return _Raw(str(path), points, counts, indices, left, attrs, color.vertex_value(), subdivided)
+    raw = _Raw(str(path), points, counts, indices, left, attrs, color.vertex_value(), subdivided)
+    if (subdivided and level > 0) or "holeIndices" in names:
+        raw.tags = _subdivision_tags(mesh, time, names)
+        raw.level = level if subdivided else 0
+    return raw
+
+
+def _subdivision_tags(mesh: UsdGeom.Mesh, time: Usd.TimeCode, names: set) -> subdivision.SubdivTags:
+    """The mesh's authored scheme, boundary rule, creases, corners and holes."""
+    def ints(attr) -> np.ndarray:
+        value = attr.Get(time) if attr.GetName() in names else None
+        return np.zeros(0, np.int64) if value is None else np.asarray(value, np.int64).reshape(-1)
+
+    def floats(attr) -> np.ndarray:
+        value = attr.Get(time) if attr.GetName() in names else None
+        return np.zeros(0) if value is None else np.asarray(value, np.float64).reshape(-1)
+
+    def token(attr, fallback: str) -> str:
+        return str(attr.Get(time)) if attr.GetName() in names else fallback
+
+    return subdivision.SubdivTags(
+        scheme=token(mesh.GetSubdivisionSchemeAttr(), "catmullClark"),
+        boundary=token(mesh.GetInterpolateBoundaryAttr(), "edgeAndCorner"),
+        crease_indices=ints(mesh.GetCreaseIndicesAttr()),
+        crease_lengths=ints(mesh.GetCreaseLengthsAttr()),
+        crease_sharpness=floats(mesh.GetCreaseSharpnessesAttr()),
+        corner_indices=ints(mesh.GetCornerIndicesAttr()),
+        corner_sharpness=floats(mesh.GetCornerSharpnessesAttr()),
+        holes=ints(mesh.GetHoleIndicesAttr()))
+
+
+def _refined(raw: _Raw) -> _Raw:
+    """``raw`` refined ``raw.level`` times by its scheme, without its hole faces; its
+    primvars refined with it (vertex by the scheme's weights, varying and faceVarying
+    linearly, uniform from the face each face comes from)."""
+    tags, level = raw.tags, raw.level
+    if level and tags.scheme == "loop" and (raw.counts != 3).any():
+        log.warn(f"{raw.path}: loop subdivision needs triangles; drawn as its control cage", True)
+        level = 0
+    if level and raw.counts.min() < 3:
+        log.warn(f"{raw.path}: faces of fewer than 3 points; drawn as its control cage", True)
+        level = 0
+    if tags.scheme not in ("catmullClark", "loop"):
+        level = 0  # bilinear refinement does not change the surface
+    by_interp: dict[str, list[str]] = {}
+    for key, (_, interp) in raw.attrs.items():
+        by_interp.setdefault(interp, []).append(key)
+
+    def stacked(interp: str, first: np.ndarray | None = None) -> np.ndarray | None:
+        parts = ([first] if first is not None else []) + \
+            [raw.attrs[k][0].astype(np.float64) for k in by_interp.get(interp, [])]
+        return np.concatenate(parts, axis=1) if parts else None
+
+    mesh = subdivision.prepare(raw.counts, raw.indices, stacked("vertex", raw.points), tags,
+                               stacked("varying"), stacked("faceVarying"))
+    mesh = subdivision.drawn(subdivision.refine(mesh, tags.scheme, level))
+    attrs = dict(raw.attrs)
+
+    def split(interp: str, values: np.ndarray | None, column: int = 0) -> None:
+        for key in by_interp.get(interp, []):
+            width = raw.attrs[key][0].shape[1]
+            attrs[key] = (values[:, column:column + width], interp)
+            column += width
+
+    split("vertex", mesh.vertex, 3)
+    split("varying", mesh.varying)
+    split("faceVarying", mesh.face_varying)
+    for key in by_interp.get("uniform", []):
+        attrs[key] = (raw.attrs[key][0][mesh.parent_face], "uniform")
+    return _Raw(raw.path, mesh.vertex[:, :3], mesh.counts, mesh.indices, raw.left, attrs,
+                raw.color_fallback, raw.subdivided and level == 0, face_parent=mesh.parent_face)
 
 
 def _fill_attributes(raw: _Raw, gather, uvs: np.ndarray, colors: np.ndarray) -> None:
@@ -409,13 +484,15 @@ def _problems(raws: list[_Raw]) -> list[str | None]:
 def extract_meshes(requests: list[tuple[UsdGeom.Mesh, PrimvarSource, str]],
                    time: Usd.TimeCode, authored_names: dict | None = None,
                    inherited: list[dict] | None = None,
-                   cache: StaticMeshCache | None = None) -> list[MeshArrays | None]:
+                   cache: StaticMeshCache | None = None,
+                   refine_level: int = 0) -> list[MeshArrays | None]:
     """Triangles and per-vertex attributes of meshes given as (mesh, the primvars its vertex
     colour carries, UV primvar name); None for a mesh that is unusable (with a warning) or
     empty. ``authored_names``: prim path -> its authored property names, where the caller has
     already asked USD for them; ``inherited``: per request, the constant primvars the mesh
     inherits from its ancestors (UsdGeomPrimvarsAPI), used where it authors none of its own.
-    ``cache``: a frame range's static meshes, reused instead of read (scene/mesh_cache.py)."""
+    ``cache``: a frame range's static meshes, reused instead of read (scene/mesh_cache.py);
+    ``refine_level``: refinement steps for subdivision surfaces (scene/subdivision.py)."""
     authored_names = authored_names or {}
     out: list[MeshArrays | None] = [None] * len(requests)
     chunks: list[list[tuple[int, _Raw]]] = [[]]
@@ -424,12 +501,12 @@ def extract_meshes(requests: list[tuple[UsdGeom.Mesh, PrimvarSource, str]],
     for i, (mesh, color, uv) in enumerate(requests):
         above = inherited[i] if inherited else None
         if cache is not None and cache.is_static(mesh, above):
-            key = cache.key(mesh, color, uv, above)
+            key = cache.key(mesh, color, uv, above) + (refine_level,)
             out[i] = cache.get(key)
             if out[i] is not None:
                 continue
             keep[i] = key
-        raw = _read(mesh, time, color, uv, authored_names.get(mesh.GetPath()), above)
+        raw = _read(mesh, time, color, uv, authored_names.get(mesh.GetPath()), above, refine_level)
         if raw is None:
             continue
         if faces >= _CHUNK_FACES:
@@ -477,22 +554,31 @@ def _process(raws: list[_Raw]) -> list[MeshArrays | None]:
     primvars one by one, all others in one batch."""
     out: list[MeshArrays | None] = [None] * len(raws)
     simple = []
+    raws = list(raws)
     for i, (raw, problem) in enumerate(zip(raws, _problems(raws), strict=True)):
         if problem:
             log.warn(f"{raw.path}: {problem}; mesh skipped", True)
-        elif raw.per_corner:
+            continue
+        if raw.tags is not None:
+            raw = raws[i] = _refined(raw)
+            if raw.counts.size == 0:
+                continue  # every face a hole
+        if raw.per_corner:
             out[i] = _single(raw)
         else:
             simple.append(i)
     if simple:
         for i, arrays in zip(simple, _batch([raws[i] for i in simple]), strict=True):
             out[i] = arrays
+    for raw, arrays in zip(raws, out, strict=True):
+        if raw.face_parent is not None and arrays is not None:
+            arrays.tri_face = raw.face_parent[arrays.tri_face]  # GeomSubsets name authored faces
     return out
 
 
 def extract_mesh(mesh: UsdGeom.Mesh, time: Usd.TimeCode, use_display_color: bool,
-                 uv_primvar: str = "st") -> MeshArrays | None:
+                 uv_primvar: str = "st", refine_level: int = 0) -> MeshArrays | None:
     """Triangles and per-vertex attributes of one mesh; None (with a warning) if unusable."""
     color = PrimvarSource("displayColor", FALLBACK_DISPLAY_COLOR) if use_display_color \
         else PrimvarSource()
-    return extract_meshes([(mesh, color, uv_primvar)], time)[0]
+    return extract_meshes([(mesh, color, uv_primvar)], time, refine_level=refine_level)[0]

@@ -1,7 +1,7 @@
 """What a sweep renders: the variants of a base render request, made from `--vary KEY=V1,V2,...`
 (or a sweep file) as the cartesian product of the values, or pairwise with `--zip`. KEY is any
 pipeline key (`ssao.radius`, `tonemap.operator`, `vignette.strength`, `colour.view`), or `camera`,
-`time`, `res`, or `variant:/Prim:set` (a USD variant selection). Every variant is checked as a
+`time`, `res`, `complexity`, or `variant:/Prim:set` (a USD variant selection). Every variant is checked as a
 render would check it before anything is rendered, and named by its values."""
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from usdrender.errors import InputError
 
 CONFIRM_ABOVE = 100  # more variants than this need --yes
 MAX_VARIANTS = 10_000  # and more than this are refused
-SPECIAL = ("camera", "time", "res")
+SPECIAL = ("camera", "time", "res", "complexity")
 _UNSAFE = re.compile(r"[^A-Za-z0-9._=+-]+")
 
 
@@ -134,6 +134,8 @@ def variant_request(base, params: dict[str, Any], labels: dict[str, str], outdir
             changes["camera"] = str(value)
         elif key == "res":
             changes["resolution"] = str(value)
+        elif key == "complexity":
+            changes["complexity"] = str(value)
         elif key == "time":
             try:
                 changes["time"] = float(value)
