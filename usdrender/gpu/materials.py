@@ -44,6 +44,7 @@ class MaterialTextures:
         self.params: dict[int, list] = {}  # material -> its MaterialX graph parameters
         self.exposure = 1.0
         self.colour_key = None  # the texture colour conversion prepare() used
+        self._blanks: tuple | None = None  # 1 x 1 2D and array textures for untextured slots
 
     def stale(self) -> bool:
         """Whether the working space changed since prepare(): textures decode again."""
@@ -137,7 +138,9 @@ class MaterialTextures:
         channels, scales, biases = [-1] * n, [(1.0,) * 4] * n, [(0.0,) * 4] * n
         row0, row1, wrap = [(1.0, 0.0, 0.0)] * n, [(0.0, 1.0, 0.0)] * n, [(2, 2)] * n
         udim, layers = [0] * n, [-1] * (n * UDIM_TILES)
-        for slot, ref, wraps, _srgb, key in self.bindings.get(material, []):
+        bound = self.bindings.get(material, [])
+        self._bind_blanks(program, {slot for slot, *_ in bound})
+        for slot, ref, wraps, _srgb, key in bound:
             if key in self._udim_layers:
                 program.texture("u_tex_udim", self._textures[key], index=slot)
                 udim[slot] = 1
@@ -163,7 +166,24 @@ class MaterialTextures:
                 # the compiler may keep only the leading elements an array shader uses
                 member.value = value[: member.array_length] if member.array_length > 1 else value[0]
 
+    def _bind_blanks(self, program, used: set[int]) -> None:
+        """A 1 x 1 texture on the units of the slots the material leaves untextured. Whatever an
+        earlier pass left bound there (a render target, a large mipmapped map) would otherwise
+        be what those samplers see, and llvmpipe pays for sampling it even in untaken branches:
+        the G-buffer pass ran 3 to 5 times slower with the passes' targets on those units."""
+        if self._blanks is None:
+            self._blanks = (self.ctx.texture((1, 1), 4, bytes(4)),
+                            self.ctx.texture_array((1, 1, 1), 4, bytes(4)))
+        for slot in range(len(TEXTURED_INPUTS)):
+            if slot not in used:
+                program.texture("u_tex", self._blanks[0], index=slot)
+                program.texture("u_tex_udim", self._blanks[1], index=slot)
+
     def release(self) -> None:
+        if self._blanks is not None:
+            for blank in self._blanks:
+                blank.release()
+            self._blanks = None
         for tex in self._textures.values():
             tex.release()
         for sampler in self._samplers.values():
