@@ -420,3 +420,28 @@ def test_a_light_that_starts_casting_mid_range_casts_from_that_frame(render_to, 
     lit_before = unshadowed.min(axis=-1) > 0.5 * unshadowed.max()
     umbra = lit_before & (shadowed.max(axis=-1) < 1e-3 * unshadowed.max())
     assert umbra.sum() > 20  # frame 1 lit these floor pixels; frame 2 shadows them
+
+
+def test_each_cube_face_draws_only_the_casters_it_sees(render_to, stage_dir):
+    """Two boxes on either side of a point-like light, each across the edge between the cube's
+    -y and side faces, their shadows too: each shadow is where the rays from the floor to the
+    light meet its box (IoU >= 0.9), while the faces draw fewer casters
+    than every caster in every face."""
+    light = np.array([0.0, 0.8, 0.0])
+    boxes = {"East": ((0.3, 0.0, -0.2), (0.5, 0.4, 0.2)), "West": ((-0.5, 0.0, -0.2), (-0.3, 0.4, 0.2))}
+    attrs = "    float inputs:intensity = 40000\n    float inputs:radius = 0.002"
+    casters = "".join(_box(name, lo, hi) for name, (lo, hi) in boxes.items())
+    stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + casters
+                        + light_prim("SphereLight", "Bulb", attrs, translate=light))
+    ratio, P, floor, manifest = _ratio(render_to, stage, "160x160",
+                                       on=["lighting.shadows.cube_size=1024"])
+    stats = manifest["stats"]["shadows"]
+    assert stats["maps"] == 6 and 0 < stats["caster_instances"] < stats["caster_instances_unculled"]
+    expected = np.zeros(floor.shape, bool)
+    for lo, hi in boxes.values():
+        expected |= _ray_hits_box(P, light - P, lo, hi)
+    rendered = ratio[..., 0] < 0.5
+    side = floor & (np.abs(P[..., 0] - light[0]) > light[1])  # floor seen through the side faces
+    assert (expected & side).sum() > 100
+    iou = (expected & rendered & floor).sum() / ((expected | rendered) & floor).sum()
+    assert iou >= 0.9, iou

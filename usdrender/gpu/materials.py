@@ -44,7 +44,9 @@ class MaterialTextures:
         self.params: dict[int, list] = {}  # material -> its MaterialX graph parameters
         self.exposure = 1.0
         self.colour_key = None  # the texture colour conversion prepare() used
-        self._blanks: tuple | None = None  # 1 x 1 2D and array textures for untextured slots
+        # 1 x 1 2D and array textures for the slots a material leaves untextured (_bind_blanks)
+        self._blanks: tuple | None = (ctx.texture((1, 1), 4, bytes(4)),
+                                      ctx.texture_array((1, 1, 1), 4, bytes(4)))
 
     def stale(self) -> bool:
         """Whether the working space changed since prepare(): textures decode again."""
@@ -171,9 +173,8 @@ class MaterialTextures:
         earlier pass left bound there (a render target, a large mipmapped map) would otherwise
         be what those samplers see, and llvmpipe pays for sampling it even in untaken branches:
         the G-buffer pass ran 3 to 5 times slower with the passes' targets on those units."""
-        if self._blanks is None:
-            self._blanks = (self.ctx.texture((1, 1), 4, bytes(4)),
-                            self.ctx.texture_array((1, 1, 1), 4, bytes(4)))
+        if self._blanks is None:  # released
+            return
         for slot in range(len(TEXTURED_INPUTS)):
             if slot not in used:
                 program.texture("u_tex", self._blanks[0], index=slot)

@@ -329,6 +329,11 @@ class GpuScene:
             index_buffer=self.ibo, index_element_size=4,
         )
 
+    def command_rows(self) -> np.ndarray:
+        """(commands, 5) the indirect draw commands as uploaded (count, instanceCount,
+        firstIndex, baseVertex, baseInstance), in command_owners' order."""
+        return np.frombuffer(self._bytes["commands"], dtype=np.uint32).reshape(-1, 5)
+
     def draw(self, program: Program, vao: moderngl.VertexArray) -> None:
         """The whole scene: one multi-draw per material, with that material's textures bound."""
         self.bind_storage()

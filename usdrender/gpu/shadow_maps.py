@@ -22,6 +22,7 @@ import numpy as np
 
 from usdrender.gpu.binder import BUFFER_BINDINGS, Program
 from usdrender.gpu.conventions import DEPTH_FUNC
+from usdrender.gpu.shadow_culling import caster_bounds, visible_commands
 from usdrender.gpu.shadow_plan import ShadowPlan, ShadowSettings, plan_shadows
 from usdrender.scene.types import DISTANT
 
@@ -88,7 +89,9 @@ class ShadowMaps:
         # per map size: a framebuffer, its depth buffer and the stand-in colour buffer
         self._targets: dict[int, tuple] = {}
         self._vaos: dict[tuple[int, int], moderngl.VertexArray] = {}
-        self._casters: tuple[object, moderngl.Buffer | None, int] = (None, None, 0)
+        self._casters: tuple = (None, None, None)  # key, caster command rows, their bounds
+        self._commands: moderngl.Buffer | None = None  # every map's visible casters in turn
+        self.draws = (0, 0)  # caster instances the last maps drew, and every caster in every map
         self.lights_buf = ctx.buffer(reserve=SHADOW_LIGHT_FLOATS * 4)
         self.maps_buf = ctx.buffer(reserve=SHADOW_MAP_FLOATS * 4)
         self.maps_2d = self._array("2d", 1, 1)
@@ -118,23 +121,43 @@ class ShadowMaps:
             self._targets[size] = (fbo, depth, stand_in)
         return self._targets[size][0]
 
-    def _caster_commands(self, gpu) -> tuple[moderngl.Buffer | None, int]:
-        """The indirect commands of the opaque surfaces: transparent ones cast no shadow,
-        unless the pipeline draws them opaque (it has no transparent pass)."""
+    def _casters_of(self, gpu) -> tuple:
+        """The indirect command rows of the opaque surfaces (transparent ones cast no shadow,
+        unless the pipeline draws them opaque: it has no transparent pass) and their world
+        bounds, kept while the scene's buffers stay the same."""
         from usdrender.passes.transparent import transparent_commands
 
-        data = gpu._bytes["commands"]
-        key = (data, gpu.transparent_opaque)
+        key = (gpu.generation, gpu.transparent_opaque)
         if self._casters[0] != key:
             see_through = set() if gpu.transparent_opaque else set(
                 transparent_commands(gpu.scene, gpu.command_owners))
-            rows = np.frombuffer(data, dtype=np.uint32).reshape(-1, 5)
-            keep = [c for c in range(len(rows)) if c not in see_through]
-            if self._casters[1] is not None:
-                self._casters[1].release()
-            buf = self.ctx.buffer(np.ascontiguousarray(rows[keep]).tobytes()) if keep else None
-            self._casters = (key, buf, len(keep))
+            rows = gpu.command_rows()
+            keep = np.array([c for c in range(len(rows)) if c not in see_through], np.int64)
+            bounds = caster_bounds(gpu.scene.meshes, [gpu.command_owners[c] for c in keep])
+            self._casters = (key, rows[keep] if keep.size else rows[:0], bounds)
         return self._casters[1], self._casters[2]
+
+    def _map_commands(self, gpu, maps: list) -> tuple[moderngl.Buffer | None, list[tuple[int, int]]]:
+        """One buffer with each map's visible casters in turn, and (first, count) per map."""
+        rows, bounds = self._casters_of(gpu)
+        parts, spans, first = [], [], 0
+        for m in maps:
+            visible = visible_commands(rows, bounds, m.view_projection)
+            parts.append(visible)
+            spans.append((first, len(visible)))
+            first += len(visible)
+        instances = int(rows[:, 1].sum()) if len(rows) else 0
+        drawn = sum(int(p[:, 1].sum()) for p in parts)
+        self.draws = (drawn, instances * len(maps))
+        if first == 0:
+            return None, spans
+        data = np.ascontiguousarray(np.concatenate(parts), dtype=np.uint32).tobytes()
+        if self._commands is None or self._commands.size < len(data):
+            if self._commands is not None:
+                self._commands.release()
+            self._commands = self.ctx.buffer(reserve=len(data))
+        self._commands.write(data)
+        return self._commands, spans
 
     # -- per frame ----------------------------------------------------------------------------
     def prepare(self, io, settings: ShadowSettings, cutoff: float) -> None:
@@ -159,6 +182,8 @@ class ShadowMaps:
         self.ms = (time.perf_counter() - start) * 1000.0
         self.stats = {"shadowed": len(plan.lights), "unshadowed_over_budget": plan.over_budget,
                       "offscreen": plan.offscreen, "maps": plan.maps,
+                      "caster_instances": self.draws[0],
+                      "caster_instances_unculled": self.draws[1],
                       "lights": [scene.lights.paths[s.index] for s in plan.lights],
                       "ms": round(self.ms, 3)}
 
@@ -190,7 +215,9 @@ class ShadowMaps:
         if not plan.maps:
             return
         gpu = io.scene
-        commands, count = self._caster_commands(gpu)
+        ordered = [m for shadowed in plan.lights for m in shadowed.maps]
+        commands, spans = self._map_commands(gpu, ordered)
+        span = iter(spans)
         program = io.program("shadow_depth.vert", "shadow_depth.frag")
         key = (id(program), gpu.vbo.glo)
         if key not in self._vaos:
@@ -219,8 +246,9 @@ class ShadowMaps:
                 ctx.viewport = (0, 0, m.size, m.size)
                 program.set("u_light_view_projection",
                             np.ascontiguousarray(m.view_projection.T, dtype=np.float32).tobytes())
-                if commands is not None:
-                    vao.render_indirect(commands, mode=moderngl.TRIANGLES, count=count)
+                first, count = next(span)
+                if count:
+                    vao.render_indirect(commands, mode=moderngl.TRIANGLES, count=count, first=first)
         ctx.disable(ctx.DEPTH_TEST)
         ctx.viewport = (0, 0, *io.size)
 
@@ -236,7 +264,7 @@ class ShadowMaps:
         objects = [tex for _, tex in self._arrays.values()]
         objects += [obj for target in self._targets.values() for obj in target]
         objects += [*self._vaos.values(), self.lights_buf, self.maps_buf]
-        return objects + ([self._casters[1]] if self._casters[1] is not None else [])
+        return objects + ([self._commands] if self._commands is not None else [])
 
     def release(self) -> None:
         for _, tex in self._arrays.values():
@@ -247,7 +275,8 @@ class ShadowMaps:
             stand_in.release()
         for vao in self._vaos.values():
             vao.release()
-        if self._casters[1] is not None:
-            self._casters[1].release()
+        if self._commands is not None:
+            self._commands.release()
+            self._commands = None
         self.lights_buf.release()
         self.maps_buf.release()
