@@ -11,6 +11,7 @@ import textwrap
 
 import numpy as np
 import pytest
+from helpers.gl import alive, track_gl_objects
 from helpers.stages import DEFAULT_SCENE, REPO, write_stage
 
 from usdrender.errors import InputError
@@ -21,32 +22,6 @@ from usdrender.pipeline import Pipeline, load_pipeline
 pytestmark = pytest.mark.gl
 
 CHAIN = ["gbuffer", "ssao", "lighting", "ssr", "transparent", "bloom", "tonemap", "display", "fxaa"]
-CREATORS = ("texture", "texture_array", "texture3d", "texture_cube", "depth_texture", "buffer",
-            "framebuffer", "renderbuffer", "vertex_array", "program", "compute_shader", "sampler",
-            "query")
-
-
-def _track(ctx) -> list:
-    """Record every GL object made through ``ctx`` from now on."""
-    made = []
-    for name in CREATORS:
-        make = getattr(ctx, name)
-
-        def tracked(*args, _make=make, **kwargs):
-            obj = _make(*args, **kwargs)
-            made.append(obj)
-            return obj
-
-        setattr(ctx, name, tracked)
-    return made
-
-
-def _alive(objects) -> list:
-    import moderngl
-
-    return [o for o in objects if not isinstance(o.mglo, moderngl.mgl.InvalidObject)]
-
-
 def _instance(type_name: str):
     cls = REGISTRY[type_name]
     if type_name != "glsl":
@@ -78,7 +53,7 @@ def test_every_pass_reflects_allocates_runs_and_releases(type_name):
     from usdrender.session import RenderSession
 
     ctx = create_context()
-    made = _track(ctx)
+    made = track_gl_objects(ctx)
     session = RenderSession(ctx)
     stage = session.open_stage(str(DEFAULT_SCENE))
     scene = session.extract(resolve_time(stage, None))
@@ -99,10 +74,10 @@ def test_every_pass_reflects_allocates_runs_and_releases(type_name):
         assert image.pixels.shape == (16, 16, len(spec.channels)) and np.isfinite(image.pixels).all()
     programs = {id(o) for o in session.kept_gl_objects()}
     session.release_graph(graph)
-    leaked = [o for o in _alive(made[before:]) if id(o) not in programs]
+    leaked = [o for o in alive(made[before:]) if id(o) not in programs]
     assert leaked == [], f"{type_name} left {len(leaked)} GL objects: {leaked[:5]}"
     session.close()
-    assert _alive(made) == []
+    assert alive(made) == []
     ctx.release()
 
 

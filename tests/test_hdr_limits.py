@@ -4,11 +4,11 @@ nothing non-finite reaches bloom, the display or a file."""
 
 import numpy as np
 import pytest
-from helpers.stages import FLOOR_VIEW, preview_material, write_stage
+from helpers.stages import FLOOR_VIEW, nan_emissive_stage, preview_material, write_stage
 from OpenImageIO import ImageBuf
 
 from usdrender.gpu.finite import HDR_MAX
-from usdrender.output.images import channels_by_name, write_exr
+from usdrender.output.images import channels_by_name
 
 pytestmark = pytest.mark.gl
 
@@ -54,52 +54,7 @@ def test_forward_pipeline_clamps_too(render_to, stage_dir):
 def test_nan_becomes_zero_and_is_counted(render_to, stage_dir):
     """A NaN the CPU cannot see (material values are checked there) comes from a float texture's
     pixels: emissive red NaN over the whole quad, which the lighting pass makes 0 and counts."""
-    texels = np.zeros((4, 4, 3), np.float32)
-    texels[..., 0] = np.nan
-    write_exr(stage_dir / "nan.exr", texels, RGB, precision="float")
-    body = '''
-def Camera "Cam" {
-    token projection = "orthographic"
-    float horizontalAperture = 10
-    float verticalAperture = 10
-    double3 xformOp:translate = (0, 0, 5)
-    uniform token[] xformOpOrder = ["xformOp:translate"]
-}
-def DistantLight "Sun" {
-    float inputs:intensity = 1
-}
-def Scope "Looks" {
-    def Material "M" {
-        token outputs:surface.connect = </Looks/M/Surface.outputs:surface>
-        def Shader "Surface" {
-            uniform token info:id = "UsdPreviewSurface"
-            color3f inputs:emissiveColor.connect = </Looks/M/Tex.outputs:rgb>
-            token outputs:surface
-        }
-        def Shader "Reader" {
-            uniform token info:id = "UsdPrimvarReader_float2"
-            string inputs:varname = "uv"
-            float2 outputs:result
-        }
-        def Shader "Tex" {
-            uniform token info:id = "UsdUVTexture"
-            asset inputs:file = @./nan.exr@
-            token inputs:sourceColorSpace = "raw"
-            float2 inputs:st.connect = </Looks/M/Reader.outputs:result>
-            float3 outputs:rgb
-        }
-    }
-}
-def Mesh "Quad" (prepend apiSchemas = ["MaterialBindingAPI"]) {
-    int[] faceVertexCounts = [4]
-    int[] faceVertexIndices = [0, 1, 2, 3]
-    point3f[] points = [(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)]
-    texCoord2f[] primvars:uv = [(0, 0), (1, 0), (1, 1), (0, 1)] (interpolation = "vertex")
-    uniform token subdivisionScheme = "none"
-    rel material:binding = </Looks/M>
-}
-'''
-    out, manifest = render_to(write_stage(stage_dir, body), resolution="32x32",
+    out, manifest = render_to(nan_emissive_stage(stage_dir), resolution="32x32",
                               pipeline="deferred_basic")
     lighting = channels_by_name(out / "lighting.exr", RGB)
     covered = channels_by_name(out / "beauty.exr", ("A",))[..., 0] > 0

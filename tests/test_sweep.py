@@ -1,7 +1,7 @@
 """`usdrender sweep`: a 3 x 2 sweep in one session with its folders, sweep.json, contact sheet and
-index (loaded in headless Chromium), variants pixel-identical to separate renders, user GLSL
-passes varied by their uniforms, bad values named before anything renders, and the baseline
-comparison driving the exit code."""
+index (loaded in headless Chromium), variants pixel-identical to separate renders and to a sweep
+that runs every pass (--no-reuse), user GLSL passes varied by their uniforms, bad values named
+before anything renders, and the baseline comparison driving the exit code."""
 
 from __future__ import annotations
 
@@ -50,6 +50,10 @@ def test_a_3x2_sweep_writes_six_folders_one_session_a_sheet_and_a_table(sweep_3x
         assert set(v["params"]) == {"ssao.radius", "tonemap.operator"} and v["total_ms"] > 0
         assert {"pass_ms", "rss_mib", "peak_rss_mib", "files", "compare"} <= set(v)
     assert summary["session"]["stage_opens"] == 1 and summary["session"]["gl_contexts"] == 1
+    # only the tone map changes from the first variant to the second: the rest stands
+    assert summary["session"]["graph_reuse"] and summary["variants"][0]["reused"] == []
+    assert summary["variants"][1]["reused"] == ["gbuffer", "ssao", "lighting", "ssr", "transparent", "bloom"]
+    assert list(summary["variants"][1]["pass_ms"]) == ["tonemap", "display"]
     assert summary["variants"][0]["compare"]["flip"] == 0.0  # the baseline against itself
     assert summary["variants"][1]["compare"]["flip"] > 0.05  # agx against reinhard
     assert "ssao.radius=2__tonemap.operator=agx" in result.stderr  # the printed table
@@ -73,6 +77,21 @@ def test_variants_equal_separate_renders_of_the_same_values(sweep_3x2, tmp_path)
         assert _cli("render", str(DEFAULT_SCENE), "-o", str(alone), "--res", RES, *sets).returncode == 0
         for path in sorted(alone.glob("*.exr")) + sorted(alone.glob("*.png")):
             np.testing.assert_array_equal(_pixels(out / v["folder"] / path.name), _pixels(path),
+                                          err_msg=f"{v['name']}/{path.name}")
+
+
+def test_no_reuse_runs_every_pass_for_the_same_pixels(sweep_3x2, tmp_path):
+    reused, _, _ = sweep_3x2
+    out = tmp_path / "out"
+    result = _cli("sweep", str(DEFAULT_SCENE), "-o", str(out), "--res", RES, "--no-reuse", "--score",
+                  "none", "--vary", "ssao.radius=0.1", "--vary", "tonemap.operator=reinhard,agx")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((out / "sweep.json").read_text())
+    assert not summary["session"]["graph_reuse"]
+    for v in summary["variants"]:
+        assert v["reused"] == [] and len(v["pass_ms"]) == 8
+        for path in sorted((out / v["folder"]).glob("*.exr")) + [out / v["folder"] / "beauty.png"]:
+            np.testing.assert_array_equal(_pixels(path), _pixels(reused / v["folder"] / path.name),
                                           err_msg=f"{v['name']}/{path.name}")
 
 

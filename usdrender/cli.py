@@ -317,6 +317,10 @@ def sweep(
     scheduler: Annotated[str | None, typer.Option(
         help="Dask scheduler address, tcp://HOST:PORT: variants on its workers (the output "
              "folder must be shared).")] = None,
+    reuse: Annotated[bool, typer.Option(
+        "--reuse/--no-reuse", help="Run only the passes a variant's changes reach, keeping the "
+                                   "others' results from the variant before (same pixels); "
+                                   "--no-reuse runs every pass of every variant, for timings.")] = True,
     quiet: opt.Quiet = False,
     verbose: opt.Verbose = False,
     log_file: opt.LogFile = None,
@@ -353,7 +357,7 @@ def sweep(
 
     with stop_on_signals():
         summary = _run(run_sweep, base, axes, zip_, baseline, sheet_aovs, thresholds, yes, score,
-                       workers, scheduler)
+                       workers, scheduler, reuse)
     raise typer.Exit(summary["exit_code"])
 
 

@@ -73,11 +73,13 @@ class RenderGraph:
         self._internal: list[moderngl.Texture] = []
         self.fresh: set[tuple[str, str]] = set()
         self.contexts: dict[str, PassContext] = {}
+        # NaN writes execute() took from the scene's counter itself (a ReusableGraph counts per
+        # pass); the frame's count is this plus what is left in the counter
+        self.counted_nonfinite = 0
         try:
             self._allocate()
             for node in self.nodes:
-                self.contexts[node.name] = PassContext(self, node)
-                node.instance.setup(self.contexts[node.name])
+                self._setup_node(node)
         except BaseException:
             self.release()
             raise
@@ -99,6 +101,18 @@ class RenderGraph:
                 if new:
                     self.fresh.add((node.name, name))
 
+    def _setup_node(self, node: Node) -> None:
+        self.contexts[node.name] = PassContext(self, node)
+        node.instance.setup(self.contexts[node.name])
+
+    def _run_node(self, node: Node) -> float:
+        """Execute one live pass; its milliseconds, wall time bracketed by ctx.finish()."""
+        self.ctx.finish()
+        start = time.perf_counter()
+        node.instance.execute(self.contexts[node.name])
+        self.ctx.finish()
+        return (time.perf_counter() - start) * 1000.0
+
     @property
     def passes(self):
         """The live pass instances, in order."""
@@ -110,15 +124,8 @@ class RenderGraph:
     def execute(self) -> dict[str, float]:
         """Run every live pass once; milliseconds per pass instance, wall time bracketed by
         ctx.finish() (GL timer queries are unusable on llvmpipe)."""
-        timings: dict[str, float] = {}
-        ctx = self.ctx
-        ctx.viewport = (0, 0, *self.size)
-        for node in self.nodes:
-            ctx.finish()
-            start = time.perf_counter()
-            node.instance.execute(self.contexts[node.name])
-            ctx.finish()
-            timings[node.name] = (time.perf_counter() - start) * 1000.0
+        self.ctx.viewport = (0, 0, *self.size)
+        timings = {node.name: self._run_node(node) for node in self.nodes}
         self.fresh.clear()
         return timings
 

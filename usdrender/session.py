@@ -37,6 +37,9 @@ class RenderSession:
         self._persistent = None
         self._ocio: dict[str, object] = {}  # OCIO GPU programs by processor cache ID
         self.graphs: list[RenderGraph] = []
+        # keep a released graph for the next one to adopt (a sweep's variants: graph_reuse.py)
+        self.reuse_graphs = False
+        self._parked = None
 
     # -- GL, made on first use ------------------------------------------------------------------
     @property
@@ -149,19 +152,45 @@ class RenderSession:
               aovs: list[str] | None = None) -> RenderGraph:
         from usdrender.graph import RenderGraph
 
-        graph = RenderGraph(pipeline, self, size, colour, aovs)
+        if self.reuse_graphs:
+            graph = self._adopted(pipeline, size, colour, aovs)
+        else:
+            graph = RenderGraph(pipeline, self, size, colour, aovs)
         self.graphs.append(graph)
         return graph
 
+    def _adopted(self, pipeline: Pipeline, size: tuple[int, int], colour, aovs) -> RenderGraph:
+        """The parked graph when it can take ``pipeline`` over, else a new reusable one."""
+        from usdrender.graph_reuse import ReusableGraph
+
+        parked, self._parked = self._parked, None
+        if parked is not None:
+            try:
+                if parked.adopt(pipeline, size, colour, aovs):
+                    return parked
+            except BaseException:
+                parked.release()
+                raise
+            parked.release()
+        return ReusableGraph(pipeline, self, size, colour, aovs)
+
     def release_graph(self, graph: RenderGraph) -> None:
-        graph.release()
         if graph in self.graphs:
             self.graphs.remove(graph)
+        if self.reuse_graphs and hasattr(graph, "adopt"):
+            if self._parked is not None and self._parked is not graph:
+                self._parked.release()
+            self._parked = graph
+            return
+        graph.release()
 
     def close(self) -> None:
         for graph in self.graphs:
             graph.release()
         self.graphs.clear()
+        if self._parked is not None:
+            self._parked.release()
+            self._parked = None
         for program in self._ocio.values():
             program.release()
         self._ocio.clear()

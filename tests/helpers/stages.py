@@ -106,3 +106,60 @@ def {kind} "{name}"{api} {{
     uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
 }}
 '''
+
+
+def nan_emissive_stage(folder: Path) -> Path:
+    """A quad filling an orthographic view, its emissive red from a float texture of NaNs
+    (which the CPU cannot see: material values are checked there), under one distant light."""
+    import numpy as np
+
+    from usdrender.output.images import write_exr
+
+    texels = np.zeros((4, 4, 3), np.float32)
+    texels[..., 0] = np.nan
+    write_exr(folder / "nan.exr", texels, ("R", "G", "B"), precision="float")
+    return write_stage(folder, NAN_EMISSIVE)
+
+
+NAN_EMISSIVE = '''
+def Camera "Cam" {
+    token projection = "orthographic"
+    float horizontalAperture = 10
+    float verticalAperture = 10
+    double3 xformOp:translate = (0, 0, 5)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+def DistantLight "Sun" {
+    float inputs:intensity = 1
+}
+def Scope "Looks" {
+    def Material "M" {
+        token outputs:surface.connect = </Looks/M/Surface.outputs:surface>
+        def Shader "Surface" {
+            uniform token info:id = "UsdPreviewSurface"
+            color3f inputs:emissiveColor.connect = </Looks/M/Tex.outputs:rgb>
+            token outputs:surface
+        }
+        def Shader "Reader" {
+            uniform token info:id = "UsdPrimvarReader_float2"
+            string inputs:varname = "uv"
+            float2 outputs:result
+        }
+        def Shader "Tex" {
+            uniform token info:id = "UsdUVTexture"
+            asset inputs:file = @./nan.exr@
+            token inputs:sourceColorSpace = "raw"
+            float2 inputs:st.connect = </Looks/M/Reader.outputs:result>
+            float3 outputs:rgb
+        }
+    }
+}
+def Mesh "Quad" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    int[] faceVertexCounts = [4]
+    int[] faceVertexIndices = [0, 1, 2, 3]
+    point3f[] points = [(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)]
+    texCoord2f[] primvars:uv = [(0, 0), (1, 0), (1, 1), (0, 1)] (interpolation = "vertex")
+    uniform token subdivisionScheme = "none"
+    rel material:binding = </Looks/M>
+}
+'''

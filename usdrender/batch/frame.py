@@ -165,7 +165,8 @@ class FrameRenderer:
         if self.first_pass_at is None:
             self.first_pass_at = time.time()
         timings = graph.execute()
-        nonfinite = self.session.gpu_scene.nonfinite.take()  # NaNs the HDR clamp replaced
+        # NaNs the HDR clamp replaced (a reusing graph counted them per pass itself)
+        nonfinite = self.session.gpu_scene.nonfinite.take() + graph.counted_nonfinite
         graph.stats["nonfinite_pixels"] = graph.stats.get("nonfinite_pixels", 0) + nonfinite
         # $F of a single render is its time code, or frame 1 at the default time
         number = 1.0 if timecode.IsDefault() else timecode.GetValue()
@@ -179,6 +180,8 @@ class FrameRenderer:
                   "timings_ms": {"extract": extract_ms, "passes": timings}, "uploaded": uploaded,
                   "nonfinite_pixels": nonfinite,
                   "static_meshes_reused": scene.metadata.get("static_meshes_reused", 0)}
+        if getattr(graph, "reused", None):  # passes whose results stood from the last render
+            record["reused_passes"] = list(graph.reused)
         return RenderedFrame(number, files, record)
 
     def extract(self, timecode):
@@ -240,6 +243,8 @@ class FrameRenderer:
                         "timings_ms": {"stage_open": self.open_ms, "extract": timings["extract"],
                                        "upload": self.upload_ms, "passes": timings["passes"],
                                        **({"frame": timings["frame"]} if "frame" in timings else {})}})
+            if first.get("reused_passes"):
+                out["reused_passes"] = first["reused_passes"]
         return out
 
     def close(self) -> None:

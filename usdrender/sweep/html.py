@@ -19,7 +19,7 @@ def write_index(path: Path, summary: dict, aovs: list[str], previews: dict) -> N
                 for k, v in r["params"].items()}
         variants.append({**r, "sort": sort, "flip": r["compare"]["flip"],
                          "compare_status": r["compare"]["status"]})
-    pass_names = list(dict.fromkeys(p for r in summary["variants"] for p in r["pass_ms"]))
+    pass_names = list(dict.fromkeys(p for r in summary["variants"] for p in [*r["pass_ms"], *r["reused"]]))
     page = env.get_template("index.html.j2").render(
         stage_name=Path(summary["stage"]).name, pipeline=summary["pipeline"], keys=summary["keys"],
         baseline=summary["baseline"], variants=variants, aovs=aovs, previews=previews,

@@ -50,7 +50,7 @@ def render_variant(session, request) -> dict:
             "programs": len(session.programs), "gl_renderer": session.renderer}
 
 
-def _start() -> None:
+def _start(reuse: bool) -> None:
     from usdrender.memory import tune_for_batch
     from usdrender.session import RenderSession
 
@@ -58,13 +58,14 @@ def _start() -> None:
     tune_for_batch()
     log.begin_render()
     _session = RenderSession()
+    _session.reuse_graphs = reuse
 
 
 def _local_task(request) -> dict:
     return render_variant(_session, request)
 
 
-def _run_local(requests: list, workers: int) -> list[dict]:
+def _run_local(requests: list, workers: int, reuse: bool) -> list[dict]:
     """Every variant once; those whose worker died go to a fresh pool once more."""
     context = multiprocessing.get_context("spawn")  # a fresh process: no inherited GL state
     results: dict[int, dict] = {}
@@ -72,7 +73,8 @@ def _run_local(requests: list, workers: int) -> list[dict]:
         todo = [i for i in range(len(requests)) if i not in results]
         if not todo:
             break
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_start) as pool:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_start,
+                                 initargs=(reuse,)) as pool:
             futures = {i: pool.submit(_local_task, requests[i]) for i in todo}
             for i, future in futures.items():
                 try:
@@ -84,23 +86,29 @@ def _run_local(requests: list, workers: int) -> list[dict]:
     return [results[i] for i in range(len(requests))]
 
 
-def _dask_task(request) -> dict:
+def _dask_task(request, reuse: bool) -> dict:
     """On a Dask worker: render on the worker's GL thread with its sweep session."""
     from distributed import get_worker
 
     from usdrender.batch.distributed import PLUGIN
 
     plugin = get_worker().plugins[PLUGIN]
-    return plugin.gl.submit(lambda: render_variant(plugin.sweep_session(), request)).result()
+
+    def task():
+        session = plugin.sweep_session()
+        session.reuse_graphs = reuse
+        return render_variant(session, request)
+
+    return plugin.gl.submit(task).result()
 
 
-def _run_dask(requests: list, address: str) -> list[dict]:
+def _run_dask(requests: list, address: str, reuse: bool) -> list[dict]:
     from usdrender.batch.distributed import PLUGIN, RendererPlugin, connect
 
     client = connect(address)
     try:
         client.register_plugin(RendererPlugin(), name=PLUGIN)
-        futures = [client.submit(_dask_task, r, pure=False) for r in requests]
+        futures = [client.submit(_dask_task, r, reuse, pure=False) for r in requests]
         return client.gather(futures)
     finally:
         client.close()
@@ -117,11 +125,13 @@ def check_sweep_workers(workers: int, scheduler: str | None) -> str | None:
     return scheduler_address(scheduler) if scheduler else None
 
 
-def render_variants(requests: list, workers: int, scheduler: str | None) -> list[dict]:
-    """Each request's render_variant() result, in order."""
+def render_variants(requests: list, workers: int, scheduler: str | None,
+                    reuse: bool = True) -> list[dict]:
+    """Each request's render_variant() result, in order; ``reuse``: each process keeps its
+    graph from one variant to the next (graph_reuse.py)."""
     if scheduler:
-        return _run_dask(requests, scheduler)
-    return _run_local(requests, workers)
+        return _run_dask(requests, scheduler, reuse)
+    return _run_local(requests, workers, reuse)
 
 
 def session_record(results: list[dict]) -> dict:

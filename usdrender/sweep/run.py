@@ -51,7 +51,8 @@ def _compare(baseline: Path, folder: Path, thresholds, score: str) -> dict:
 def _row(v: Variant, manifest: dict, render_ms: float, rss_mib: float, peak_rss_mib: float) -> dict:
     passes = manifest["timings_ms"]["passes"]
     return {"name": v.name, "folder": v.name, "params": v.params, "labels": v.labels,
-            "pass_ms": passes, "total_ms": sum(passes.values()), "render_ms": render_ms,
+            "pass_ms": passes, "total_ms": sum(passes.values()),
+            "reused": manifest.get("reused_passes", []), "render_ms": render_ms,
             "extract_ms": manifest["timings_ms"]["extract"], "rss_mib": rss_mib,
             "peak_rss_mib": peak_rss_mib, "files": [f["file"] for f in manifest["files"]],
             "warnings": manifest["warnings"]}
@@ -84,11 +85,13 @@ def _render_serial(session, variants: list[Variant]) -> list[dict]:
 
 def run_sweep(base, axes, zipped: bool, baseline: str | None, sheet: list[str], thresholds,
               confirmed: bool, score: str = "flip", workers: int = 1,
-              scheduler: str | None = None) -> dict:
+              scheduler: str | None = None, reuse: bool = True) -> dict:
     """``score``: flip (the FLIP of beauty.png against the baseline) or none (no comparison
     unless ``thresholds`` ask for one; FLIP costs about a second per 960x540 image on a CPU).
     ``workers`` > 1 or ``scheduler``: the variants on local processes or Dask workers
-    (sweep/parallel.py)."""
+    (sweep/parallel.py). ``reuse``: keep the graph from one variant to the next and run only
+    the passes a variant's changes reach (graph_reuse.py); False runs every pass of every
+    variant (for timing studies)."""
     from usdrender.batch.lock import FolderLock
     from usdrender.batch.manifests import write_json_atomic
     from usdrender.output.files import check_output_dir
@@ -107,6 +110,7 @@ def run_sweep(base, axes, zipped: bool, baseline: str | None, sheet: list[str], 
     phases: dict[str, float] = {}
     rows = []
     with FolderLock(folder), RenderSession() as session:
+        session.reuse_graphs = reuse
         for v in variants:  # user shaders' errors before the stage is opened
             session.precompile(v.prepared.pipeline)
         session.open_stage(base.stage, base.load_payloads, variants[0].prepared.variants)
@@ -115,14 +119,14 @@ def run_sweep(base, axes, zipped: bool, baseline: str | None, sheet: list[str], 
         if workers > 1 or scheduler:
             from usdrender.sweep.parallel import render_variants, session_record
 
-            results = render_variants([v.request for v in variants], workers, scheduler)
+            results = render_variants([v.request for v in variants], workers, scheduler, reuse)
             rows = [_row(v, r["manifest"], r["render_ms"], r["rss_mib"], r["peak_rss_mib"])
                     for v, r in zip(variants, results, strict=True)]
-            session_info = session_record(results)
+            session_info = {**session_record(results), "graph_reuse": reuse}
         else:
             rows = _render_serial(session, variants)
             session_info = {"stage_opens": session.stage_opens, "programs": len(session.programs),
-                            "gl_contexts": 1, "gl_renderer": session.renderer}
+                            "gl_contexts": 1, "gl_renderer": session.renderer, "graph_reuse": reuse}
         phases["render"] = time.perf_counter() - started - phases["check"]
         base_folder = folder / baseline
         mark = time.perf_counter()
@@ -155,14 +159,15 @@ def _print_table(summary: dict) -> None:
 
     table = Table()
     table.add_column("variant")
-    names = sorted({p for r in summary["variants"] for p in r["pass_ms"]},
-                   key=lambda p: list(summary["variants"][0]["pass_ms"]).index(p)
-                   if p in summary["variants"][0]["pass_ms"] else 99)
+    first = summary["variants"][0]["pass_ms"]
+    names = sorted({p for r in summary["variants"] for p in [*r["pass_ms"], *r["reused"]]},
+                   key=lambda p: list(first).index(p) if p in first else 99)
     for col in ("total ms", *names, "FLIP", "vs baseline"):
         table.add_column(col, justify="right")
     for r in summary["variants"]:
         flip = r["compare"]["flip"]
-        table.add_row(r["name"], f"{r['total_ms']:.1f}", *(f"{r['pass_ms'].get(p, 0):.1f}" for p in names),
+        table.add_row(r["name"], f"{r['total_ms']:.1f}",
+                      *("reused" if p in r["reused"] else f"{r['pass_ms'].get(p, 0):.1f}" for p in names),
                       "–" if flip is None else f"{flip:.4f}", r["compare"]["status"])
     Console(stderr=True, width=max(log.console.width, 160)).print(table)
     s = summary["session"]

@@ -1,0 +1,155 @@
+"""A render graph kept from one render to the next on one session (a sweep's variants), so
+that only what changed runs again.
+
+When the next render's pipeline wires to the same shape (the same pass instances and types,
+ports, texture formats, culling and AOVs, at the same size, on the same uploaded scene), the
+graph adopts it instead of being rebuilt: a pass whose parameters (and wired inputs) are
+unchanged keeps its instance, its set-up GL objects and its textures; a pass whose parameters
+changed gets its new instance, set up afresh on the same textures. At execute time a pass
+runs again when it is new, when a pass it reads ran again, when it keeps persistent textures
+(history), or when the frame itself changed (camera, scene, transparency fallback); every
+other pass is skipped and its outputs, AOVs read back, stats and NaN count are those of its
+last run, which are what running it again would give (passes are deterministic functions of
+their parameters, inputs, scene and camera)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from usdrender.graph import RenderGraph, scene_features
+from usdrender.passes.base import AovImage
+from usdrender.pipeline.wiring import Node, Wiring
+
+if TYPE_CHECKING:
+    from usdrender.pipeline import Pipeline
+    from usdrender.session import RenderSession
+
+
+def wiring_shape(wiring: Wiring) -> list[tuple]:
+    """What two wirings must share for one graph's textures to serve both: per pass instance
+    its name, type, whether it is culled, its wired inputs, its declared ports and textures
+    (formats included) and the AOVs it offers."""
+    return [(n.name, type(n.instance), n.culled, n.inputs, n.reflection, n.aovs)
+            for n in wiring.nodes]
+
+
+def same_instance(a, b) -> bool:
+    """Two pass instances that render the same: one type, name, parameters and wiring."""
+    return type(a) is type(b) and a.name == b.name and a.params == b.params and a.wired == b.wired
+
+
+def _frame_key(graph: RenderGraph) -> tuple:
+    """What every pass reads besides its parameters and inputs."""
+    cam = graph.camera
+    camera = None if cam is None else tuple(
+        np.asarray(v).tobytes() if isinstance(v, np.ndarray) else v for v in vars(cam).values())
+    return (id(graph.gpu_scene), id(graph.gpu_scene.scene), camera, graph.size,
+            graph.gpu_scene.transparent_opaque)
+
+
+class ReusableGraph(RenderGraph):
+    def __init__(self, pipeline: Pipeline, session: RenderSession, size: tuple[int, int],
+                 colour=None, aovs: list[str] | None = None):
+        # what each pass put in stats when it was set up and when it last ran
+        self._setup_stats: dict[str, dict] = {}
+        self._run_stats: dict[str, dict] = {}
+        self._node_nonfinite: dict[str, int] = {}  # NaN writes of each pass's last run
+        self._aov_cache: dict[str, tuple[str, AovImage]] = {}  # AOV -> (owner, image read back)
+        self._valid: set[str] = set()  # passes whose outputs hold their current result
+        self._frame: tuple | None = None
+        self._requested = aovs
+        self.reused: list[str] = []  # the passes the last execute() skipped
+        self.adoptions = 0  # how many renders adopted this graph instead of building one
+        super().__init__(pipeline, session, size, colour, aovs)
+        self._scene = self.gpu_scene.scene  # kept, so that `is` compares the scene adopted on
+        self.stats = {}
+
+    # -- adopting the next render's pipeline ---------------------------------------------------
+    def adopt(self, pipeline: Pipeline, size: tuple[int, int], colour=None,
+              aovs: list[str] | None = None) -> bool:
+        """Take over ``pipeline`` when it wires to this graph's shape (else False, and nothing
+        changed): changed pass instances are set up afresh on the same textures."""
+        if size != self.size or aovs != self._requested or self.gpu_scene is not self.session.gpu_scene \
+                or self.gpu_scene.scene is not self._scene:
+            return False
+        features = scene_features(self.gpu_scene.scene)
+        if features != self.features:
+            return False
+        requested = list(pipeline.spec.aovs) + ["beauty", "display"] if aovs is None else list(aovs)
+        wiring = pipeline.wire(features, requested=requested)
+        if wiring_shape(wiring) != wiring_shape(self.wiring):
+            return False
+        # the colour settings reach passes through their set-up (OCIO programs): all anew
+        same_colour = _describe(colour) == _describe(self.colour)
+        self.pipeline, self.colour = pipeline, colour
+        for i, (old, new) in enumerate(zip(self.wiring.nodes, wiring.nodes, strict=True)):
+            if old.culled or (same_colour and same_instance(old.instance, new.instance)):
+                continue
+            self._forget(old.name)
+            old.instance.release()
+            self.contexts.pop(old.name).release()
+            self.wiring.nodes[i] = new
+            self._setup_node(new)
+        self.nodes = self.wiring.live()
+        self.adoptions += 1
+        return True
+
+    def _forget(self, name: str) -> None:
+        """A pass's results no longer stand (it runs again or was replaced)."""
+        self._valid.discard(name)
+        self._node_nonfinite.pop(name, None)
+        self._run_stats.pop(name, None)
+        for aov in [a for a, (owner, _) in self._aov_cache.items() if owner == name]:
+            del self._aov_cache[aov]
+
+    def _setup_node(self, node: Node) -> None:
+        self.stats = self._setup_stats[node.name] = {}
+        super()._setup_node(node)
+
+    # -- running what changed ------------------------------------------------------------------
+    def execute(self) -> dict[str, float]:
+        """Run the passes whose results do not stand; milliseconds of those that ran."""
+        frame = _frame_key(self)
+        if frame != self._frame:
+            for node in self.nodes:
+                self._forget(node.name)
+            self._frame = frame
+        timings: dict[str, float] = {}
+        ran: set[str] = set()
+        self.reused = []
+        for node in self.nodes:
+            producers = {key.rpartition(".")[0] for key in node.inputs.values()}
+            if node.name in self._valid and not node.reflection.persistent and not producers & ran:
+                self.reused.append(node.name)
+                continue
+            self._forget(node.name)
+            self.ctx.viewport = (0, 0, *self.size)
+            self.stats = self._run_stats[node.name] = {}
+            timings[node.name] = self._run_node(node)
+            self._node_nonfinite[node.name] = self.gpu_scene.nonfinite.take()
+            self._valid.add(node.name)
+            ran.add(node.name)
+        self.fresh.clear()
+        # the frame's stats as a graph built for it would hold them: set-up, then runs, in order
+        self.stats = {}
+        for part in (self._setup_stats, self._run_stats):
+            for node in self.nodes:
+                self.stats.update(part.get(node.name, {}))
+        self.counted_nonfinite = sum(self._node_nonfinite.get(n.name, 0) for n in self.nodes)
+        return timings
+
+    def read_aov(self, name: str) -> AovImage:
+        """The AOV read back; a skipped pass's from its last run (the same pixel array, so a
+        writer can tell the file is unchanged)."""
+        cached = self._aov_cache.get(name)
+        if cached is not None:
+            return cached[1]
+        image = super().read_aov(name)
+        self._aov_cache[name] = (self.aov_owner(name).name, image)
+        return image
+
+
+def _describe(colour) -> dict | None:
+    return None if colour is None else colour.describe()
