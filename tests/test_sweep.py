@@ -52,6 +52,7 @@ def test_a_3x2_sweep_writes_six_folders_one_session_a_sheet_and_a_table(sweep_3x
     assert summary["session"]["stage_opens"] == 1 and summary["session"]["gl_contexts"] == 1
     # only the tone map changes from the first variant to the second: the rest stands
     assert summary["session"]["graph_reuse"] and summary["variants"][0]["reused"] == []
+    assert summary["session"]["files_copied"] >= 5 * 6  # the G-buffer's at least, unchanged
     assert summary["variants"][1]["reused"] == ["gbuffer", "ssao", "lighting", "ssr", "transparent", "bloom"]
     assert list(summary["variants"][1]["pass_ms"]) == ["tonemap", "display"]
     assert summary["variants"][0]["compare"]["flip"] == 0.0  # the baseline against itself
@@ -80,7 +81,8 @@ def test_variants_equal_separate_renders_of_the_same_values(sweep_3x2, tmp_path)
                                           err_msg=f"{v['name']}/{path.name}")
 
 
-def test_no_reuse_runs_every_pass_for_the_same_pixels(sweep_3x2, tmp_path):
+def test_no_reuse_runs_every_pass_for_the_same_files(sweep_3x2, tmp_path):
+    """... and writes every file itself, which gives the bytes the reusing sweep copied."""
     reused, _, _ = sweep_3x2
     out = tmp_path / "out"
     result = _cli("sweep", str(DEFAULT_SCENE), "-o", str(out), "--res", RES, "--no-reuse", "--score",
@@ -91,8 +93,8 @@ def test_no_reuse_runs_every_pass_for_the_same_pixels(sweep_3x2, tmp_path):
     for v in summary["variants"]:
         assert v["reused"] == [] and len(v["pass_ms"]) == 8
         for path in sorted((out / v["folder"]).glob("*.exr")) + [out / v["folder"] / "beauty.png"]:
-            np.testing.assert_array_equal(_pixels(path), _pixels(reused / v["folder"] / path.name),
-                                          err_msg=f"{v['name']}/{path.name}")
+            assert path.read_bytes() == (reused / v["folder"] / path.name).read_bytes(), path
+    assert summary["session"]["files_copied"] == 0
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (.ci/run installs it)")

@@ -58,19 +58,24 @@ def _row(v: Variant, manifest: dict, render_ms: float, rss_mib: float, peak_rss_
             "warnings": manifest["warnings"]}
 
 
-def _render_serial(session, variants: list[Variant]) -> list[dict]:
+def _render_serial(session, variants: list[Variant]) -> tuple[list[dict], int]:
     """Every variant in ``session``; each one's files are written on a writer thread while the
-    next one renders."""
+    next one renders (copied from the variant before where they are unchanged: sweep/unchanged.py).
+    Returns the rows and how many files were copied."""
     from usdrender.batch.frame import resident_mib
     from usdrender.render import commit_single_frame
     from usdrender.sweep.parallel import render_one
+    from usdrender.sweep.unchanged import UnchangedFiles
 
     rows = []
+    unchanged = UnchangedFiles()
     with ThreadPoolExecutor(1, thread_name_prefix="usdrender-writer") as writer:
         pending = []
         for v in variants:
             signals.check()  # a signal stops the sweep between variants, not inside one
             renderer, frame, manifest, render_ms = render_one(session, v.request, v.prepared)
+            frame.files = unchanged.substitute(frame.files, Path(v.request.outdir),
+                                               renderer.pipeline.spec.output.compression)
             if len(pending) >= 2:  # bound the frames held in memory
                 pending[-2][1].result()
             future = writer.submit(commit_single_frame, renderer.writer, frame, manifest,
@@ -80,7 +85,7 @@ def _render_serial(session, variants: list[Variant]) -> list[dict]:
         for v, future, render_ms in pending:
             rows.append(_row(v, future.result(), render_ms, resident_mib(),
                              resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024))
-    return rows
+    return rows, unchanged.copied
 
 
 def run_sweep(base, axes, zipped: bool, baseline: str | None, sheet: list[str], thresholds,
@@ -124,9 +129,10 @@ def run_sweep(base, axes, zipped: bool, baseline: str | None, sheet: list[str], 
                     for v, r in zip(variants, results, strict=True)]
             session_info = {**session_record(results), "graph_reuse": reuse}
         else:
-            rows = _render_serial(session, variants)
+            rows, copied = _render_serial(session, variants)
             session_info = {"stage_opens": session.stage_opens, "programs": len(session.programs),
-                            "gl_contexts": 1, "gl_renderer": session.renderer, "graph_reuse": reuse}
+                            "gl_contexts": 1, "gl_renderer": session.renderer, "graph_reuse": reuse,
+                            "files_copied": copied}
         phases["render"] = time.perf_counter() - started - phases["check"]
         base_folder = folder / baseline
         mark = time.perf_counter()
