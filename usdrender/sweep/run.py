@@ -10,6 +10,7 @@ import json
 import resource
 import time
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import closing
 from pathlib import Path
 
 from usdrender import log, signals
@@ -33,21 +34,6 @@ def _check_on_stage(stage, variants: list[Variant]) -> None:
             raise InputError(f"variant {described}: {exc}") from None
 
 
-def _compare(baseline: Path, folder: Path, thresholds, score: str) -> dict:
-    from usdrender.compare import compare
-
-    if score == "none" and thresholds is None:
-        return {"status": "not compared", "exit_code": 0, "flip": None, "results": {}}
-    if thresholds is None:  # the FLIP score of the display image, default thresholds
-        summary = compare(baseline / "beauty.png", folder / "beauty.png")
-    else:
-        summary = compare(baseline, folder, thresholds)
-    flip = next((r.metrics.flip_mean for r in summary.results
-                 if r.name.endswith("beauty.png") and r.metrics), None)
-    return {"status": {0: "pass", 1: "warn"}.get(summary.exit_code, "fail"), "exit_code": summary.exit_code,
-            "flip": flip, "results": {r.name: r.status for r in summary.results}}
-
-
 def _row(v: Variant, manifest: dict, render_ms: float, rss_mib: float, peak_rss_mib: float) -> dict:
     passes = manifest["timings_ms"]["passes"]
     return {"name": v.name, "folder": v.name, "params": v.params, "labels": v.labels,
@@ -58,14 +44,19 @@ def _row(v: Variant, manifest: dict, render_ms: float, rss_mib: float, peak_rss_
             "warnings": manifest["warnings"]}
 
 
-def _render_serial(session, variants: list[Variant]) -> tuple[list[dict], int]:
+def _render_serial(session, variants: list[Variant], scorer) -> tuple[list[dict], int]:
     """Every variant in ``session``; each one's files are written on a writer thread while the
-    next one renders (copied from the variant before where they are unchanged: sweep/unchanged.py).
-    Returns the rows and how many files were copied."""
+    next one renders (copied from the variant before where they are unchanged: sweep/unchanged.py),
+    then handed to ``scorer``. Returns the rows and how many files were copied."""
     from usdrender.batch.frame import resident_mib
     from usdrender.render import commit_single_frame
     from usdrender.sweep.parallel import render_one
     from usdrender.sweep.unchanged import UnchangedFiles
+
+    def commit(v: Variant, renderer, frame, manifest: dict) -> dict:
+        manifest = commit_single_frame(renderer.writer, frame, manifest, Path(v.request.outdir))
+        scorer.committed(v.name)
+        return manifest
 
     rows = []
     unchanged = UnchangedFiles()
@@ -78,8 +69,7 @@ def _render_serial(session, variants: list[Variant]) -> tuple[list[dict], int]:
                                                renderer.pipeline.spec.output.compression)
             if len(pending) >= 2:  # bound the frames held in memory
                 pending[-2][1].result()
-            future = writer.submit(commit_single_frame, renderer.writer, frame, manifest,
-                                   Path(v.request.outdir))
+            future = writer.submit(commit, v, renderer, frame, manifest)
             pending.append((v, future, render_ms))
             log.detail(f"variant {v.name}: {sum(manifest['timings_ms']['passes'].values()):.0f} ms")
         for v, future, render_ms in pending:
@@ -102,6 +92,7 @@ def run_sweep(base, axes, zipped: bool, baseline: str | None, sheet: list[str], 
     from usdrender.output.files import check_output_dir
     from usdrender.session import RenderSession
     from usdrender.sweep.html import write_index
+    from usdrender.sweep.scoring import Scorer
     from usdrender.sweep.sheet import write_contact_sheet, write_previews
 
     log.begin_render()
@@ -114,7 +105,8 @@ def run_sweep(base, axes, zipped: bool, baseline: str | None, sheet: list[str], 
     started = time.perf_counter()
     phases: dict[str, float] = {}
     rows = []
-    with FolderLock(folder), RenderSession() as session:
+    with FolderLock(folder), RenderSession() as session, \
+            closing(Scorer(folder, baseline, thresholds, score)) as scorer:
         session.reuse_graphs = reuse
         for v in variants:  # user shaders' errors before the stage is opened
             session.precompile(v.prepared.pipeline)
@@ -128,25 +120,34 @@ def run_sweep(base, axes, zipped: bool, baseline: str | None, sheet: list[str], 
             rows = [_row(v, r["manifest"], r["render_ms"], r["rss_mib"], r["peak_rss_mib"])
                     for v, r in zip(variants, results, strict=True)]
             session_info = {**session_record(results), "graph_reuse": reuse}
+            for v in variants:
+                scorer.committed(v.name)
         else:
-            rows, copied = _render_serial(session, variants)
+            rows, copied = _render_serial(session, variants, scorer)
             session_info = {"stage_opens": session.stage_opens, "programs": len(session.programs),
                             "gl_contexts": 1, "gl_renderer": session.renderer, "graph_reuse": reuse,
                             "files_copied": copied}
         phases["render"] = time.perf_counter() - started - phases["check"]
-        base_folder = folder / baseline
-        mark = time.perf_counter()
-        for row in rows:
-            row["compare"] = _compare(base_folder, folder / row["folder"], thresholds, score)
-        phases["compare"] = time.perf_counter() - mark
-        seconds = time.perf_counter() - started
         aovs = sheet or ["beauty"]
         labelled = [(", ".join(f"{k}={val}" for k, val in r["labels"].items()), folder / r["folder"])
                     for r in rows]
+        timed: dict[str, float] = {}
+
+        def lay_out() -> tuple[dict, dict]:  # while the worker scores
+            mark = time.perf_counter()
+            layout = write_contact_sheet(folder / "contact_sheet.png", labelled, aovs)
+            previews = write_previews(folder, labelled, aovs)
+            timed["sheet"] = time.perf_counter() - mark
+            return layout, previews
+
         mark = time.perf_counter()
-        layout = write_contact_sheet(folder / "contact_sheet.png", labelled, aovs)
-        previews = write_previews(folder, labelled, aovs)
-        phases["sheet"] = time.perf_counter() - mark
+        scores, (layout, previews) = scorer.results([r["folder"] for r in rows], lay_out)
+        phases["sheet"] = timed["sheet"]
+        phases["compare"] = time.perf_counter() - mark - timed["sheet"]  # beyond the sheet
+        for row, result in zip(rows, scores, strict=True):
+            row["compare"] = result
+        seconds = time.perf_counter() - started
+        session_info["scored_in_worker"] = scorer.in_worker
         summary = {"stage": base.stage, "pipeline": base.pipeline or "default",
                    "keys": [a.key for a in axes], "zip": zipped, "baseline": baseline,
                    "variants": rows, "sheet": {"file": "contact_sheet.png", **layout},
