@@ -58,6 +58,11 @@ def test_a_3x2_sweep_writes_six_folders_one_session_a_sheet_and_a_table(sweep_3x
     assert summary["variants"][0]["compare"]["flip"] == 0.0  # the baseline against itself
     assert summary["variants"][1]["compare"]["flip"] > 0.05  # agx against reinhard
     assert "ssao.radius=2__tonemap.operator=agx" in result.stderr  # the printed table
+    for v in summary["variants"]:  # the index's pictures: beauty.png itself, the AO false-coloured
+        preview = out / "previews" / v["folder"]
+        np.testing.assert_array_equal(_pixels(preview / "beauty.png"),
+                                      _pixels(out / v["folder"] / "beauty.png"))
+        assert _pixels(preview / "ssao.png").shape == (36, 64, 3)
     sheet = _pixels(out / "contact_sheet.png")
     layout = summary["sheet"]
     cell_w, cell_h = layout["cell"]

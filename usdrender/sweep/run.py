@@ -93,7 +93,7 @@ def run_sweep(base, axes, zipped: bool, baseline: str | None, sheet: list[str], 
     from usdrender.session import RenderSession
     from usdrender.sweep.html import write_index
     from usdrender.sweep.scoring import Scorer
-    from usdrender.sweep.sheet import write_contact_sheet, write_previews
+    from usdrender.sweep.sheet import write_sheet_and_previews
 
     log.begin_render()
     folder = check_output_dir(Path(base.outdir))
@@ -135,10 +135,9 @@ def run_sweep(base, axes, zipped: bool, baseline: str | None, sheet: list[str], 
 
         def lay_out() -> tuple[dict, dict]:  # while the worker scores
             mark = time.perf_counter()
-            layout = write_contact_sheet(folder / "contact_sheet.png", labelled, aovs)
-            previews = write_previews(folder, labelled, aovs)
+            laid_out = write_sheet_and_previews(folder, labelled, aovs)
             timed["sheet"] = time.perf_counter() - mark
-            return layout, previews
+            return laid_out
 
         mark = time.perf_counter()
         scores, (layout, previews) = scorer.results([r["folder"] for r in rows], lay_out)
