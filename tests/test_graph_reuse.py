@@ -81,6 +81,16 @@ def test_a_reused_graph_renders_what_a_graph_built_for_each_render_renders(tmp_p
     assert reusing._parked.adoptions == len(STEPS) - 1
 
 
+def test_without_reusing_results_the_adopted_graph_runs_every_pass(tmp_path, sessions):
+    reusing, fresh = sessions
+    reusing.reuse_results = False
+    for i, (sets, _) in enumerate(STEPS[:3]):
+        got = _render(reusing, tmp_path / f"r{i}", sets)
+        _assert_same(got, _render(fresh, tmp_path / f"f{i}", sets))
+        assert "reused_passes" not in got[1] and list(got[1]["timings_ms"]["passes"]) == CHAIN
+    assert reusing._parked.adoptions == 2 and reusing.graphs_built == 1
+
+
 def test_a_skipped_pass_still_counts_its_nans(tmp_path, sessions):
     """The lighting pass turns a texture's NaNs into 0 and counts them; a render that changes
     only the tone map skips it, and reports the same count as a render of its own."""

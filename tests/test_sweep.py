@@ -51,7 +51,8 @@ def test_a_3x2_sweep_writes_six_folders_one_session_a_sheet_and_a_table(sweep_3x
         assert {"pass_ms", "rss_mib", "peak_rss_mib", "files", "compare"} <= set(v)
     assert summary["session"]["stage_opens"] == 1 and summary["session"]["gl_contexts"] == 1
     # only the tone map changes from the first variant to the second: the rest stands
-    assert summary["session"]["graph_reuse"] and summary["variants"][0]["reused"] == []
+    assert summary["session"]["reuse_results"] and summary["session"]["graphs_built"] == 1
+    assert summary["variants"][0]["reused"] == []
     assert summary["session"]["files_copied"] >= 5 * 6  # the G-buffer's at least, unchanged
     assert summary["variants"][1]["reused"] == ["gbuffer", "ssao", "lighting", "ssr", "transparent", "bloom"]
     assert list(summary["variants"][1]["pass_ms"]) == ["tonemap", "display"]
@@ -94,7 +95,7 @@ def test_no_reuse_runs_every_pass_for_the_same_files(sweep_3x2, tmp_path):
                   "none", "--vary", "ssao.radius=0.1", "--vary", "tonemap.operator=reinhard,agx")
     assert result.returncode == 0, result.stderr
     summary = json.loads((out / "sweep.json").read_text())
-    assert not summary["session"]["graph_reuse"]
+    assert not summary["session"]["reuse_results"] and summary["session"]["graphs_built"] == 1
     for v in summary["variants"]:
         assert v["reused"] == [] and len(v["pass_ms"]) == 8
         for path in sorted((out / v["folder"]).glob("*.exr")) + [out / v["folder"] / "beauty.png"]:

@@ -320,7 +320,7 @@ def sweep(
     reuse: Annotated[bool, typer.Option(
         "--reuse/--no-reuse", help="Run only the passes a variant's changes reach, keeping the "
                                    "others' results from the variant before (same pixels); "
-                                   "--no-reuse runs every pass of every variant, for timings.")] = True,
+                                   "--no-reuse runs every pass of every variant (for timings).")] = True,
     quiet: opt.Quiet = False,
     verbose: opt.Verbose = False,
     log_file: opt.LogFile = None,

@@ -5,12 +5,14 @@ When the next render's pipeline wires to the same shape (the same pass instances
 ports, texture formats, culling and AOVs, at the same size, on the same uploaded scene), the
 graph adopts it instead of being rebuilt: a pass whose parameters (and wired inputs) are
 unchanged keeps its instance, its set-up GL objects and its textures; a pass whose parameters
-changed gets its new instance, set up afresh on the same textures. At execute time a pass
+changed gets its new instance, set up afresh on the same textures.
+
+At execute time (unless the session's ``reuse_results`` is off: then every pass runs) a pass
 runs again when it is new, when a pass it reads ran again, when it keeps persistent textures
-(history), or when the frame itself changed (camera, scene, transparency fallback); every
-other pass is skipped and its outputs, AOVs read back, stats and NaN count are those of its
-last run, which are what running it again would give (passes are deterministic functions of
-their parameters, inputs, scene and camera)."""
+(history), or when the frame itself changed (camera, scene, transparency fallback). Every
+other pass is skipped, and its outputs, AOVs read back, stats and NaN count are those of its
+last run: what running it again would give, since a pass is a deterministic function of its
+parameters, inputs, scene and camera."""
 
 from __future__ import annotations
 
@@ -119,9 +121,10 @@ class ReusableGraph(RenderGraph):
         timings: dict[str, float] = {}
         ran: set[str] = set()
         self.reused = []
+        skip = self.session.reuse_results
         for node in self.nodes:
             producers = {key.rpartition(".")[0] for key in node.inputs.values()}
-            if node.name in self._valid and not node.reflection.persistent and not producers & ran:
+            if skip and node.name in self._valid and not node.reflection.persistent and not producers & ran:
                 self.reused.append(node.name)
                 continue
             self._forget(node.name)

@@ -37,8 +37,11 @@ class RenderSession:
         self._persistent = None
         self._ocio: dict[str, object] = {}  # OCIO GPU programs by processor cache ID
         self.graphs: list[RenderGraph] = []
-        # keep a released graph for the next one to adopt (a sweep's variants: graph_reuse.py)
+        # keep a released graph for the next one to adopt (a sweep's variants: graph_reuse.py),
+        # and with reuse_results skip the passes whose results stand from the render before
         self.reuse_graphs = False
+        self.reuse_results = True
+        self.graphs_built = 0
         self._parked = None
 
     # -- GL, made on first use ------------------------------------------------------------------
@@ -156,6 +159,7 @@ class RenderSession:
             graph = self._adopted(pipeline, size, colour, aovs)
         else:
             graph = RenderGraph(pipeline, self, size, colour, aovs)
+            self.graphs_built += 1
         self.graphs.append(graph)
         return graph
 
@@ -172,6 +176,7 @@ class RenderSession:
                 parked.release()
                 raise
             parked.release()
+        self.graphs_built += 1
         return ReusableGraph(pipeline, self, size, colour, aovs)
 
     def release_graph(self, graph: RenderGraph) -> None:

@@ -58,7 +58,7 @@ def _start(reuse: bool) -> None:
     tune_for_batch()
     log.begin_render()
     _session = RenderSession()
-    _session.reuse_graphs = reuse
+    _session.reuse_graphs, _session.reuse_results = True, reuse
 
 
 def _local_task(request) -> dict:
@@ -96,7 +96,7 @@ def _dask_task(request, reuse: bool) -> dict:
 
     def task():
         session = plugin.sweep_session()
-        session.reuse_graphs = reuse
+        session.reuse_graphs, session.reuse_results = True, reuse
         return render_variant(session, request)
 
     return plugin.gl.submit(task).result()
@@ -127,8 +127,8 @@ def check_sweep_workers(workers: int, scheduler: str | None) -> str | None:
 
 def render_variants(requests: list, workers: int, scheduler: str | None,
                     reuse: bool = True) -> list[dict]:
-    """Each request's render_variant() result, in order; ``reuse``: each process keeps its
-    graph from one variant to the next (graph_reuse.py)."""
+    """Each request's render_variant() result, in order. Each process keeps its graph from one
+    variant to the next (graph_reuse.py); ``reuse``: and skips the passes whose results stand."""
     if scheduler:
         return _run_dask(requests, scheduler, reuse)
     return _run_local(requests, workers, reuse)

@@ -84,8 +84,8 @@ def run_sweep(base, axes, zipped: bool, baseline: str | None, sheet: list[str], 
     """``score``: flip (the FLIP of beauty.png against the baseline) or none (no comparison
     unless ``thresholds`` ask for one; FLIP costs about a second per 960x540 image on a CPU).
     ``workers`` > 1 or ``scheduler``: the variants on local processes or Dask workers
-    (sweep/parallel.py). ``reuse``: keep the graph from one variant to the next and run only
-    the passes a variant's changes reach (graph_reuse.py); False runs every pass of every
+    (sweep/parallel.py). The graph is kept from one variant to the next (graph_reuse.py);
+    ``reuse``: run only the passes a variant's changes reach; False runs every pass of every
     variant (for timing studies)."""
     from usdrender.batch.lock import FolderLock
     from usdrender.batch.manifests import write_json_atomic
@@ -107,7 +107,7 @@ def run_sweep(base, axes, zipped: bool, baseline: str | None, sheet: list[str], 
     rows = []
     with FolderLock(folder), RenderSession() as session, \
             closing(Scorer(folder, baseline, thresholds, score)) as scorer:
-        session.reuse_graphs = reuse
+        session.reuse_graphs, session.reuse_results = True, reuse
         for v in variants:  # user shaders' errors before the stage is opened
             session.precompile(v.prepared.pipeline)
         session.open_stage(base.stage, base.load_payloads, variants[0].prepared.variants)
@@ -119,14 +119,14 @@ def run_sweep(base, axes, zipped: bool, baseline: str | None, sheet: list[str], 
             results = render_variants([v.request for v in variants], workers, scheduler, reuse)
             rows = [_row(v, r["manifest"], r["render_ms"], r["rss_mib"], r["peak_rss_mib"])
                     for v, r in zip(variants, results, strict=True)]
-            session_info = {**session_record(results), "graph_reuse": reuse}
+            session_info = {**session_record(results), "reuse_results": reuse}
             for v in variants:
                 scorer.committed(v.name)
         else:
             rows, copied = _render_serial(session, variants, scorer)
             session_info = {"stage_opens": session.stage_opens, "programs": len(session.programs),
-                            "gl_contexts": 1, "gl_renderer": session.renderer, "graph_reuse": reuse,
-                            "files_copied": copied}
+                            "gl_contexts": 1, "gl_renderer": session.renderer, "reuse_results": reuse,
+                            "graphs_built": session.graphs_built, "files_copied": copied}
         phases["render"] = time.perf_counter() - started - phases["check"]
         aovs = sheet or ["beauty"]
         labelled = [(", ".join(f"{k}={val}" for k, val in r["labels"].items()), folder / r["folder"])
