@@ -55,6 +55,7 @@ def _render_serial(session, variants: list[Variant], scorer) -> tuple[list[dict]
 
     def commit(v: Variant, renderer, frame, manifest: dict) -> dict:
         manifest = commit_single_frame(renderer.writer, frame, manifest, Path(v.request.outdir))
+        unchanged.committed(Path(v.request.outdir))
         scorer.committed(v.name)
         return manifest
 

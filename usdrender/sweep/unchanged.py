@@ -18,14 +18,14 @@ from usdrender.output.writer import PendingFile
 
 @dataclass
 class CopiedFile(PendingFile):
-    """A PendingFile whose bytes are already on disk at ``source`` (encoded if it is gone)."""
+    """A PendingFile whose bytes are already on disk at ``source``; written by copying it when
+    ``files`` says its folder was committed by this sweep (else encoded after all)."""
 
     source: Path | None = None
+    files: UnchangedFiles | None = None
 
     def write(self, path: Path, compression: str) -> None:
-        if self.source is not None and self.source.is_file():
-            shutil.copyfile(self.source, path)
-        else:
+        if not (self.files and self.files.copy(self.source, path)):
             super().write(path, compression)
 
 
@@ -37,12 +37,26 @@ def _same_metadata(a: dict, b: dict) -> bool:
 
 
 class UnchangedFiles:
-    """Remembers the files of the variant before (the sweep's writer thread writes variants in
-    order, so its folder is complete before the next variant's files are written)."""
+    """Remembers the files of the variant before. The sweep's writer thread writes variants in
+    order and reports each folder it committed; a file is copied only from a folder committed
+    by this sweep (not one a failed commit left as an earlier run had written it)."""
 
     def __init__(self):
         self._last: dict[str, tuple[PendingFile, Path, str]] = {}
-        self.copied = 0
+        self._committed: set[Path] = set()
+        self.copied = 0  # files copied (by the writer thread)
+
+    def committed(self, folder: Path) -> None:
+        """``folder``'s files are in place (the writer thread, in variant order)."""
+        self._committed.add(folder)
+
+    def copy(self, source: Path, target: Path) -> bool:
+        """Copy ``source`` to ``target`` if its folder was committed here; whether it was."""
+        if source.parent not in self._committed or not source.is_file():
+            return False
+        shutil.copyfile(source, target)
+        self.copied += 1
+        return True
 
     def substitute(self, files: list[PendingFile], folder: Path, compression: str) -> list[PendingFile]:
         out = []
@@ -52,8 +66,7 @@ class UnchangedFiles:
                     and before[0].channels == f.channels and before[0].precision == f.precision \
                     and _same_metadata(before[0].metadata, f.metadata):
                 f = CopiedFile(f.name, f.pixels, f.channels, f.precision, f.metadata, f.record,
-                               source=before[1] / f.name)
-                self.copied += 1
+                               source=before[1] / f.name, files=self)
             out.append(f)
             self._last[f.name] = (f, folder, compression)
         return out
