@@ -65,3 +65,25 @@ def test_score_none_compares_nothing(tmp_path):
         scorer.committed(name)
     scores, _ = scorer.results(names)
     assert [s["status"] for s in scores] == ["not compared"] * 2 and scorer.in_worker == 0
+
+
+def test_a_dead_worker_leaves_its_variants_to_the_sweeps_process(tmp_path):
+    """A worker that cannot start or is killed (a signal) breaks nothing: what it did not score
+    is scored in the sweep's own process, with the same answers."""
+    import os
+    import signal
+
+    names = _variants(tmp_path, 3)
+    scorer = Scorer(tmp_path, "v0", None, "flip")
+    deadline = time.monotonic() + 60
+    while not scorer._pool._processes and time.monotonic() < deadline:
+        time.sleep(0.02)
+    for pid in list(scorer._pool._processes):
+        os.kill(pid, signal.SIGKILL)
+    for name in names:
+        scorer.committed(name)
+    scores, _ = scorer.results(names)
+    assert scorer.in_worker == 0
+    for name, got in zip(names, scores, strict=True):
+        expected = compare(tmp_path / "v0" / "beauty.png", tmp_path / name / "beauty.png")
+        assert got["flip"] == expected.results[0].metrics.flip_mean

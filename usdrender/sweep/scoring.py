@@ -13,6 +13,7 @@ from __future__ import annotations
 import multiprocessing
 import threading
 from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 
@@ -77,18 +78,31 @@ class Scorer:
             return None
 
     def _feed(self) -> None:
-        """The feeder thread: hands queued variants to the worker process one at a time."""
+        """The feeder thread: hands queued variants to the worker process one at a time. If
+        the worker cannot start or dies (a signal), what it had is scored in this process."""
         while (name := self._take(wait=True)) is not None:
-            result: Future = Future()
-            with self._lock:
-                self._results[name] = result
             try:
                 work = self._pool.submit(score, self.folder / self.baseline, self.folder / name,
                                          self.thresholds, self.how)
-                result.set_result(work.result())
-                self.in_worker += 1
+                outcome = work.result()
+            except BrokenProcessPool:
+                with self._lock:
+                    self._queue.insert(0, name)
+                return
             except BaseException as exc:  # re-raised in order by results()
-                result.set_exception(exc)
+                self._store(name, exception=exc)
+                continue
+            self._store(name, outcome)
+            self.in_worker += 1
+
+    def _store(self, name: str, outcome: dict | None = None, exception: BaseException | None = None) -> None:
+        result: Future = Future()
+        if exception is not None:
+            result.set_exception(exception)
+        else:
+            result.set_result(outcome)
+        with self._lock:
+            self._results[name] = result
 
     def results(self, names: list[str], meanwhile=None) -> tuple[list[dict], object]:
         """Every variant's score, in ``names`` order, once all are committed; ``meanwhile``:
@@ -97,16 +111,17 @@ class Scorer:
         done = meanwhile() if meanwhile is not None else None
         if not self.needed:
             return [score(self.folder, self.folder, None, "none") for _ in names], done
-        while (name := self._take(wait=False)) is not None:
-            result: Future = Future()
+        while True:
+            while (name := self._take(wait=False)) is not None:
+                try:
+                    self._store(name, score(self.folder / self.baseline, self.folder / name,
+                                            self.thresholds, self.how))
+                except Exception as exc:
+                    self._store(name, exception=exc)
+            self.close()  # waits for the worker's last; one it could not score is queued again
             with self._lock:
-                self._results[name] = result
-            try:
-                result.set_result(score(self.folder / self.baseline, self.folder / name,
-                                        self.thresholds, self.how))
-            except BaseException as exc:
-                result.set_exception(exc)
-        self.close()
+                if not self._queue:
+                    break
         return [self._results[n].result() for n in names], done
 
     def close(self) -> None:
