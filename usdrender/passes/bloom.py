@@ -33,7 +33,14 @@ def bilinear_upsample(low: np.ndarray, width: int, height: int) -> np.ndarray:
     y0, y1, fy = axis(height, h)
     x0, x1, fx = axis(width, w)
     rows = low[y0] * (1 - fy[..., None]) + low[y1] * fy[..., None]
-    return rows[:, x0] * (1 - fx) + rows[:, x1] * fx
+    # the columns as rows[:, x0] * (1 - fx) + rows[:, x1] * fx, the same operations in place:
+    # take() gathers along an axis several times faster than fancy indexing does
+    out = np.take(rows, x0, axis=1)
+    out *= 1 - fx
+    right = np.take(rows, x1, axis=1)
+    right *= fx
+    out += right
+    return out
 
 
 def level_sizes(width: int, height: int, levels: int) -> list[tuple[int, int]]:
@@ -131,5 +138,6 @@ class BloomPass(RenderPass):
         """The bloom the composite added (before intensity): the half-resolution level
         bilinearly upsampled as GL's texture() does, over the level count."""
         low = io.read(self.levels[0][0], components=3)
-        pixels = bilinear_upsample(low, io.width, io.height) / np.float32(len(self.levels))
-        return pixels.astype(np.float32)
+        pixels = bilinear_upsample(low, io.width, io.height)
+        pixels /= np.float32(len(self.levels))
+        return pixels
