@@ -12,7 +12,7 @@ import pytest
 
 from usdrender.compare import compare
 from usdrender.output.images import write_png
-from usdrender.sweep.scoring import Scorer
+from usdrender.sweep.scoring import WORKERS, Scorer
 
 
 def _variants(folder, count: int) -> list[str]:
@@ -76,9 +76,9 @@ def test_a_dead_worker_leaves_its_variants_to_the_sweeps_process(tmp_path):
     names = _variants(tmp_path, 3)
     scorer = Scorer(tmp_path, "v0", None, "flip")
     deadline = time.monotonic() + 60
-    while not scorer._pool._processes and time.monotonic() < deadline:
+    while len(scorer._pool._processes) < WORKERS and time.monotonic() < deadline:
         time.sleep(0.02)
-    for pid in list(scorer._pool._processes):
+    for pid in list(scorer._pool._processes):  # every worker
         os.kill(pid, signal.SIGKILL)
     for name in names:
         scorer.committed(name)

@@ -1,20 +1,26 @@
 """A sweep's comparisons with its baseline: the compare engine and thresholds of `usdrender
 compare` (by default the FLIP mean of beauty.png), run while the sweep goes on.
 
-FLIP costs about half a second of one core per 960x540 pair and holds the GIL, so it runs in a
-worker process: each variant is queued as soon as its folder is complete and the baseline's
-is too, and the worker takes them one at a time while the GL thread renders the next variant
-(whose passes leave a core idle between them: read-backs, set-up, the writer). What is still
-queued when rendering ends is shared between the worker and this process, which also lays out
-the contact sheet meanwhile. The answers are the engine's, wherever they are computed."""
+FLIP costs about 0.7 s of CPU per 960x540 pair and holds the GIL, so it runs in worker
+processes: each variant is queued as soon as its folder and the baseline's are complete, and
+one worker takes them one at a time while the GL thread renders the next variants. A worker
+runs FLIP on one OpenMP thread: FLIP's answer does not depend on its thread count (checked
+bit for bit), and one thread leaves the other core to the passes, where two would spin-wait
+between FLIP's parallel loops (a third more CPU per pair on this machine's two cores). What
+is still queued when rendering ends goes to both workers at once, while this process lays out
+the contact sheet. Should the workers fail to start or die (a signal), this process scores
+what they left. The answers are the engine's wherever they are computed."""
 
 from __future__ import annotations
 
 import multiprocessing
+import os
 import threading
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
+
+WORKERS = 2  # one while rendering, both for what is left at the end
 
 
 def score(baseline: Path, folder: Path, thresholds, how: str) -> dict:
@@ -34,7 +40,9 @@ def score(baseline: Path, folder: Path, thresholds, how: str) -> dict:
 
 
 def _warm() -> None:
-    """A worker imports what comparing needs before its first variant arrives."""
+    """A worker's start: one OpenMP thread for FLIP (read when its library loads, so before
+    the import), and what comparing needs imported before the first variant arrives."""
+    os.environ["OMP_NUM_THREADS"] = "1"
     import flip_evaluator  # noqa: F401
 
     import usdrender.compare  # noqa: F401
@@ -48,17 +56,19 @@ class Scorer:
         self.folder, self.baseline, self.thresholds, self.how = folder, baseline, thresholds, how
         self.needed = not (how == "none" and thresholds is None)
         self._lock = threading.Condition()
-        self._queue: list[str] = []  # committed variants waiting for the baseline or a scorer
+        self._queue: list[str] = []  # committed variants waiting for the baseline or a worker
         self._baseline_ready = False
         self._closing = False
         self._results: dict[str, Future] = {}
-        self.in_worker = 0  # how many the worker process scored
+        self.in_worker = 0  # how many the worker processes scored
         self._pool = self._feeder = None
         if self.needed and worker:
-            # spawn: a fresh interpreter, none of this process's GL state or threads
-            self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
+            # spawn: fresh interpreters, none of this process's GL state or threads; both start
+            # now, while this process opens the stage
+            self._pool = ProcessPoolExecutor(WORKERS, mp_context=multiprocessing.get_context("spawn"),
                                              initializer=_warm)
-            self._pool.submit(_warm)  # start it now, while this process opens the stage
+            for _ in range(WORKERS):
+                self._pool.submit(_warm)
             self._feeder = threading.Thread(target=self._feed, name="usdrender-scores", daemon=True)
             self._feeder.start()
 
@@ -77,25 +87,42 @@ class Scorer:
                 return self._queue.pop(0)
             return None
 
-    def _feed(self) -> None:
-        """The feeder thread: hands queued variants to the worker process one at a time. If
-        the worker cannot start or dies (a signal), what it had is scored in this process."""
-        while (name := self._take(wait=True)) is not None:
-            try:
-                work = self._pool.submit(score, self.folder / self.baseline, self.folder / name,
-                                         self.thresholds, self.how)
-                outcome = work.result()
-            except BrokenProcessPool:
-                with self._lock:
-                    self._queue.insert(0, name)
-                return
-            except BaseException as exc:  # re-raised in order by results()
-                self._store(name, exception=exc)
-                continue
-            self._store(name, outcome)
-            self.in_worker += 1
+    def _submit(self, name: str) -> Future | None:
+        """``name`` to a worker; None (and ``name`` queued again) when the workers are gone."""
+        try:
+            return self._pool.submit(score, self.folder / self.baseline, self.folder / name,
+                                     self.thresholds, self.how)
+        except (BrokenProcessPool, RuntimeError):
+            self._requeue(name)
+            return None
 
-    def _store(self, name: str, outcome: dict | None = None, exception: BaseException | None = None) -> None:
+    def _requeue(self, name: str) -> None:
+        with self._lock:
+            self._queue.insert(0, name)
+
+    def _collect(self, name: str, work: Future) -> bool:
+        """A worker's answer for ``name`` stored; False when the worker died (``name`` queued
+        again for this process)."""
+        try:
+            self._store(name, work.result())
+        except BrokenProcessPool:
+            self._requeue(name)
+            return False
+        except BaseException as exc:  # re-raised in order by results()
+            self._store(name, exception=exc)
+            return True
+        self.in_worker += 1
+        return True
+
+    def _feed(self) -> None:
+        """While the sweep renders: queued variants to one worker, one at a time."""
+        while (name := self._take(wait=True)) is not None:
+            work = self._submit(name)
+            if work is None or not self._collect(name, work):
+                return
+
+    def _store(self, name: str, outcome: dict | None = None,
+               exception: BaseException | None = None) -> None:
         result: Future = Future()
         if exception is not None:
             result.set_exception(exception)
@@ -106,22 +133,25 @@ class Scorer:
 
     def results(self, names: list[str], meanwhile=None) -> tuple[list[dict], object]:
         """Every variant's score, in ``names`` order, once all are committed; ``meanwhile``:
-        work for this thread while the worker scores (the contact sheet), then this thread
-        scores what is still queued too. Returns (scores, what ``meanwhile`` returned)."""
-        done = meanwhile() if meanwhile is not None else None
+        work for this thread while the workers score (the contact sheet). Returns (scores,
+        what ``meanwhile`` returned)."""
         if not self.needed:
-            return [score(self.folder, self.folder, None, "none") for _ in names], done
-        while True:
-            while (name := self._take(wait=False)) is not None:
-                try:
-                    self._store(name, score(self.folder / self.baseline, self.folder / name,
-                                            self.thresholds, self.how))
-                except Exception as exc:
-                    self._store(name, exception=exc)
-            self.close()  # waits for the worker's last; one it could not score is queued again
-            with self._lock:
-                if not self._queue:
-                    break
+            return [score(self.folder, self.folder, None, "none") for _ in names], \
+                meanwhile() if meanwhile is not None else None
+        pending = {}
+        if self._pool is not None:  # what is left, to both workers at once
+            while (name := self._take(wait=False)) is not None and (work := self._submit(name)):
+                pending[name] = work
+        done = meanwhile() if meanwhile is not None else None
+        for name, work in pending.items():
+            self._collect(name, work)
+        self.close()  # the feeder's last variant scored (or queued again)
+        while (name := self._take(wait=False)) is not None:  # what no worker could score
+            try:
+                self._store(name, score(self.folder / self.baseline, self.folder / name,
+                                        self.thresholds, self.how))
+            except Exception as exc:
+                self._store(name, exception=exc)
         return [self._results[n].result() for n in names], done
 
     def close(self) -> None:
