@@ -83,7 +83,8 @@ def run_sweep(base, axes, zipped: bool, baseline: str | None, sheet: list[str], 
               confirmed: bool, score: str = "flip", workers: int = 1,
               scheduler: str | None = None, reuse: bool = True) -> dict:
     """``score``: flip (the FLIP of beauty.png against the baseline) or none (no comparison
-    unless ``thresholds`` ask for one; FLIP costs about a second per 960x540 image on a CPU).
+    unless ``thresholds`` ask for one; a score costs about 0.85 s of CPU per 960x540 pair:
+    sweep/scoring.py).
     ``workers`` > 1 or ``scheduler``: the variants on local processes or Dask workers
     (sweep/parallel.py). The graph is kept from one variant to the next (graph_reuse.py);
     ``reuse``: run only the passes a variant's changes reach; False runs every pass of every
