@@ -91,6 +91,44 @@ def test_without_reusing_results_the_adopted_graph_runs_every_pass(tmp_path, ses
     assert reusing._parked.adoptions == 2 and reusing.graphs_built == 1
 
 
+FRAMED = """\
+extends: default
+insert_after:
+  bloom:
+    - name: framed
+      type: glsl
+      shader: framed.frag
+      inputs: {source: bloom}
+      outputs: {out: {format: rgba16f}}
+      uniforms: {gain: 1.0}
+      aov: {name: framed, kind: colour}
+aovs: [framed]
+"""
+FRAMED_FRAG = """\
+#version 430
+uniform sampler2D u_source;
+uniform int u_frame;
+uniform float u_gain;
+out vec4 out_color;
+void main() {
+    out_color = u_gain * texelFetch(u_source, ivec2(gl_FragCoord.xy), 0) + vec4(float(u_frame));
+}
+"""
+
+
+def test_a_pass_that_runs_again_is_set_up_for_the_render(tmp_path, sessions):
+    """A user pass whose parameters did not change runs again when SSR before it changed: as
+    in a graph built for the render, its u_frame (the runs since set-up) is 0."""
+    reusing, fresh = sessions
+    (tmp_path / "framed.frag").write_text(FRAMED_FRAG)
+    (tmp_path / "framed.yaml").write_text(FRAMED)
+    options = {"pipeline": str(tmp_path / "framed.yaml")}
+    for i, sets in enumerate([(), ("ssr.max_steps=16",), ("ssr.max_steps=16", "framed.gain=2")]):
+        got = _render(reusing, tmp_path / f"r{i}", sets, **options)
+        assert "framed" in got[1]["timings_ms"]["passes"]
+        _assert_same(got, _render(fresh, tmp_path / f"f{i}", sets, **options))
+
+
 def test_a_skipped_pass_still_counts_its_nans(tmp_path, sessions):
     """The lighting pass turns a texture's NaNs into 0 and counts them; a render that changes
     only the tone map skips it, and reports the same count as a render of its own."""

@@ -5,7 +5,9 @@ When the next render's pipeline wires to the same shape (the same pass instances
 ports, texture formats, culling and AOVs, at the same size, on the same uploaded scene), the
 graph adopts it instead of being rebuilt: a pass whose parameters (and wired inputs) are
 unchanged keeps its instance, its set-up GL objects and its textures; a pass whose parameters
-changed gets its new instance, set up afresh on the same textures.
+changed gets its new instance, set up afresh on the same textures, and so does an unchanged
+pass once it has to run again (so that every pass that runs was set up for the render, as in a
+graph built for it: an instance may count its runs, as a user pass's u_frame does).
 
 At execute time (unless the session's ``reuse_results`` is off: then every pass runs) a pass
 runs again when it is new, when a pass it reads ran again, when it keeps persistent textures
@@ -60,6 +62,8 @@ class ReusableGraph(RenderGraph):
         self._node_nonfinite: dict[str, int] = {}  # NaN writes of each pass's last run
         self._aov_cache: dict[str, tuple[str, AovImage]] = {}  # AOV -> (owner, image read back)
         self._valid: set[str] = set()  # passes whose outputs hold their current result
+        # the render's own (not yet set up) node for each kept pass: swapped in if it runs
+        self._standby: dict[str, Node] = {}
         self._frame: tuple | None = None
         self._requested = aovs
         self.reused: list[str] = []  # the passes the last execute() skipped
@@ -86,17 +90,25 @@ class ReusableGraph(RenderGraph):
         # the colour settings reach passes through their set-up (OCIO programs): all anew
         same_colour = _describe(colour) == _describe(self.colour)
         self.pipeline, self.colour = pipeline, colour
-        for i, (old, new) in enumerate(zip(self.wiring.nodes, wiring.nodes, strict=True)):
-            if old.culled or (same_colour and same_instance(old.instance, new.instance)):
+        self._standby = {}
+        for old, new in zip(list(self.wiring.nodes), wiring.nodes, strict=True):
+            if old.culled:
                 continue
-            self._forget(old.name)
-            old.instance.release()
-            self.contexts.pop(old.name).release()
-            self.wiring.nodes[i] = new
-            self._setup_node(new)
+            if same_colour and same_instance(old.instance, new.instance):
+                self._standby[old.name] = new
+            else:
+                self._replace(old, new)
         self.nodes = self.wiring.live()
         self.adoptions += 1
         return True
+
+    def _replace(self, old: Node, new: Node) -> None:
+        """``new`` (same name and place) set up in ``old``'s stead, on its textures."""
+        self._forget(old.name)
+        old.instance.release()
+        self.contexts.pop(old.name).release()
+        self.wiring.nodes[old.index] = new
+        self._setup_node(new)
 
     def _forget(self, name: str) -> None:
         """A pass's results no longer stand (it runs again or was replaced)."""
@@ -122,11 +134,17 @@ class ReusableGraph(RenderGraph):
         ran: set[str] = set()
         self.reused = []
         skip = self.session.reuse_results
-        for node in self.nodes:
+        for position, node in enumerate(list(self.nodes)):
             producers = {key.rpartition(".")[0] for key in node.inputs.values()}
             if skip and node.name in self._valid and not node.reflection.persistent and not producers & ran:
                 self.reused.append(node.name)
                 continue
+            # a pass that runs is the render's own instance, set up for it and run once, as in
+            # a graph built for the render (an instance may count its runs: glsl's u_frame)
+            if node.name in self._standby:
+                fresh = self._standby.pop(node.name)
+                self._replace(node, fresh)
+                node = self.nodes[position] = fresh
             self._forget(node.name)
             self.ctx.viewport = (0, 0, *self.size)
             self.stats = self._run_stats[node.name] = {}
@@ -135,6 +153,7 @@ class ReusableGraph(RenderGraph):
             self._valid.add(node.name)
             ran.add(node.name)
         self.fresh.clear()
+        self._standby.clear()  # a later frame of this render runs the instances it has
         # the frame's stats as a graph built for it would hold them: set-up, then runs, in order
         self.stats = {}
         for part in (self._setup_stats, self._run_stats):
