@@ -145,7 +145,9 @@ def test_extraction_refines_by_the_authored_scheme_and_maps_faces_to_the_cage():
     np.testing.assert_allclose(np.linalg.norm(refined.normals, axis=1), 1.0, atol=1e-5)
     for scheme, triangles in (("none", 12), ("bilinear", 12)):
         mesh.CreateSubdivisionSchemeAttr(scheme)
-        assert extract_mesh(mesh, Usd.TimeCode.Default(), True, refine_level=2).indices.shape[0] == triangles
+        arrays = extract_mesh(mesh, Usd.TimeCode.Default(), True, refine_level=2)
+        # neither is a cage of a smoother surface (no "control cage" warning for them)
+        assert arrays.indices.shape[0] == triangles and not arrays.subdivided
 
 
 def test_loop_on_quads_warns_and_draws_the_cage():

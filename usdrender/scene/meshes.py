@@ -213,8 +213,9 @@ def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primv
     attrs: dict[str, tuple[np.ndarray, str]] = {}
     # subdivision surfaces ignore authored normals (UsdGeomMesh); their cage gets smooth ones;
     # unauthored, the scheme is the schema's fallback, catmullClark
-    subdivided = "subdivisionScheme" not in names or \
-        mesh.GetSubdivisionSchemeAttr().Get(time) != UsdGeom.Tokens.none
+    scheme = str(mesh.GetSubdivisionSchemeAttr().Get(time)) if "subdivisionScheme" in names \
+        else "catmullClark"
+    subdivided = scheme != UsdGeom.Tokens.none
     uv_names = tuple(dict.fromkeys((uv_primvar, "st", "st0", "UVMap")))
     has_primvars = any(n.startswith("primvars:") for n in names)
     authored = {pv.GetPrimvarName(): pv
@@ -246,7 +247,9 @@ def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primv
                 continue
             attrs[key] = found
             break
-    raw = _Raw(str(path), points, counts, indices, left, attrs, color.vertex_value(), subdivided)
+    # a bilinear surface is its polygons: drawn as they are, not a cage of something smoother
+    raw = _Raw(str(path), points, counts, indices, left, attrs, color.vertex_value(),
+               subdivided and scheme != "bilinear")
     if (subdivided and level > 0) or "holeIndices" in names:
         raw.tags = _subdivision_tags(mesh, time, names)
         raw.level = level if subdivided else 0
