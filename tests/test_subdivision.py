@@ -1,8 +1,11 @@
 """Subdivision surfaces (scene/subdivision.py): refinement against the schemes' analytic limit
 points, the subdivision tags, primvars refined with the mesh, and --complexity end to end."""
 
+import json
+
 import numpy as np
 import pytest
+from helpers.cli import invoke
 from helpers.stages import write_stage
 from pxr import Gf, Usd, UsdGeom
 
@@ -225,15 +228,20 @@ def Mesh "Cube" {{
 '''
 
 
+def _cube_stage(folder, points: np.ndarray):
+    """CUBE_STAGE with the cube's points."""
+    return write_stage(folder, CUBE_STAGE.format(
+        indices=str(np.concatenate(CUBE_FACES).tolist()),
+        points="[" + ", ".join(f"({x}, {y}, {z})" for x, y, z in points) + "]"))
+
+
 @pytest.mark.gl
 def test_complexity_refines_the_drawn_silhouette_and_keeps_subset_materials(render_to, stage_dir):
     """An orthographic view down -z of a cube of side 1 (view 3 x 3 units): the cage covers 1/9
     of the frame; refined, the silhouette is the projection of the refined surface, and the
     front face's subset material stays on the front face's children."""
     points = CUBE_POINTS * 0.5
-    stage = write_stage(stage_dir, CUBE_STAGE.format(
-        indices=str(np.concatenate(CUBE_FACES).tolist()),
-        points="[" + ", ".join(f"({x}, {y}, {z})" for x, y, z in points) + "]"))
+    stage = _cube_stage(stage_dir, points)
     res = 96
     coverage = {}
     for complexity in ("low", "veryhigh"):
@@ -265,13 +273,7 @@ def test_unknown_complexity_is_refused_before_rendering(tmp_path):
 
 @pytest.mark.gl
 def test_a_sweep_varies_complexity_like_separate_renders(render_to, stage_dir):
-    import json
-
-    from helpers.cli import invoke
-
-    stage = write_stage(stage_dir, CUBE_STAGE.format(
-        indices=str(np.concatenate(CUBE_FACES).tolist()),
-        points="[" + ", ".join(f"({x}, {y}, {z})" for x, y, z in CUBE_POINTS * 0.5) + "]"))
+    stage = _cube_stage(stage_dir, CUBE_POINTS * 0.5)
     out = stage_dir / "sweep"
     ran = invoke("sweep", stage, "-o", out, "--res", "48x48", "-p", "forward", "--score", "none",
                  "--vary", "complexity=low,high")
@@ -286,13 +288,7 @@ def test_a_sweep_varies_complexity_like_separate_renders(render_to, stage_dir):
 
 
 def test_info_counts_the_refined_triangles_and_refuses_an_unknown_complexity(stage_dir):
-    from helpers.cli import invoke
-
-    stage = write_stage(stage_dir, CUBE_STAGE.format(
-        indices=str(np.concatenate(CUBE_FACES).tolist()),
-        points="[" + ", ".join(f"({x}, {y}, {z})" for x, y, z in CUBE_POINTS * 0.5) + "]"))
-    import json
-
+    stage = _cube_stage(stage_dir, CUBE_POINTS * 0.5)
     counts = {}
     for complexity in ("low", "medium", "veryhigh"):
         ran = invoke("info", stage, "--json", "--complexity", complexity)

@@ -26,12 +26,10 @@ def dome_info(dome: Dome) -> dict:
 
 def stage_info(path: str, load_payloads: bool = True, material_purpose: str = "preview",
                complexity: str = "low") -> dict:
-    from usdrender.errors import InputError
-    from usdrender.scene.subdivision import COMPLEXITY_LEVELS
+    from usdrender.scene.subdivision import check_complexity
     from usdrender.usd_diagnostics import captured
 
-    if complexity not in COMPLEXITY_LEVELS:
-        raise InputError(f"--complexity {complexity}: expected one of {', '.join(COMPLEXITY_LEVELS)}")
+    check_complexity(complexity)
     log.take_warnings()
     with captured():  # USD's own diagnostics become warnings, as in render
         stage = open_stage(path, load_payloads)

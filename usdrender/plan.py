@@ -112,7 +112,7 @@ def prepare(req) -> Prepared:
     from usdrender.pipeline import load_pipeline
     from usdrender.scene.camera import CONFORM_POLICIES
     from usdrender.scene.materials import purpose_token
-    from usdrender.scene.subdivision import COMPLEXITY_LEVELS
+    from usdrender.scene.subdivision import check_complexity
 
     overrides = list(req.overrides)
     if req.display:
@@ -127,8 +127,6 @@ def prepare(req) -> Prepared:
     if req.conform is not None and req.conform not in CONFORM_POLICIES:
         raise InputError(f"--conform {req.conform}: expected one of {', '.join(CONFORM_POLICIES)}")
     purpose_token(req.material_purpose)  # an unknown purpose: exit 2 before the stage opens
-    if req.complexity not in COMPLEXITY_LEVELS:
-        raise InputError(f"--complexity {req.complexity}: expected one of "
-                         f"{', '.join(COMPLEXITY_LEVELS)}")
+    check_complexity(req.complexity)
     outdir = check_output_dir(Path(req.outdir))
     return Prepared(pipeline, times, variants, outdir)

@@ -83,6 +83,14 @@ def refine_level(complexity: str) -> int:
     return COMPLEXITY_LEVELS[complexity]
 
 
+def check_complexity(complexity: str) -> None:
+    """--complexity checked before a stage is opened (exit 2 naming the value)."""
+    from usdrender.errors import InputError
+
+    if complexity not in COMPLEXITY_LEVELS:
+        raise InputError(f"--complexity {complexity}: expected one of {', '.join(COMPLEXITY_LEVELS)}")
+
+
 def prepare(counts: np.ndarray, indices: np.ndarray, vertex: np.ndarray, tags: SubdivTags,
             varying: np.ndarray | None = None, face_varying: np.ndarray | None = None) -> SubdivMesh:
     """The control mesh with its tags in the form the refinement steps read."""
