@@ -47,9 +47,9 @@ def test_every_pass_reflects_allocates_runs_and_releases(type_name):
     with their declared channels; releasing the graph frees every GL object the graph and the
     passes made (programs stay in the session's cache until it closes)."""
     from usdrender.gpu.context import create_context
-    from usdrender.gpu.scene_buffers import camera_data
     from usdrender.output.colour import ColourManager
     from usdrender.scene import resolve_time
+    from usdrender.scene.camera import camera_data
     from usdrender.session import RenderSession
 
     ctx = create_context()
@@ -237,9 +237,9 @@ def test_persistent_textures_survive_a_new_graph(tmp_path, monkeypatch):
                 return io.read(io.texture("count"))
         '''))
     monkeypatch.setenv("USDRENDER_PASS_PATH", str(plugin))
-    from usdrender.gpu.scene_buffers import camera_data
     from usdrender.passes import load_plugins
     from usdrender.scene import resolve_time
+    from usdrender.scene.camera import camera_data
     from usdrender.session import RenderSession
 
     load_plugins()

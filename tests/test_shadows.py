@@ -378,9 +378,8 @@ def test_cascades_move_in_whole_texels_as_the_camera_moves():
     """Texel snapping (no GL): a camera moved by less than a texel, by more, or turned keeps
     each cascade's size, and its box moves by whole texels in the light's frame, so the
     rasterized shadow edges stay put instead of shimmering."""
-    from usdrender.gpu.scene_buffers import CameraData
     from usdrender.gpu.shadow_plan import ShadowSettings, cascade_maps
-    from usdrender.scene.camera import projection_matrix, view_matrix
+    from usdrender.scene.camera import CameraData, projection_matrix, view_matrix
     from usdrender.scene.types import Camera
 
     def camera(x: float, turn: float) -> CameraData:

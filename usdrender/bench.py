@@ -85,10 +85,10 @@ def frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: i
 def _frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: int,
                      json_path: str | None, overrides: list[str]) -> dict:
     from usdrender import log
-    from usdrender.gpu.scene_buffers import camera_data
     from usdrender.output.colour import ColourManager
     from usdrender.pipeline import load_pipeline
     from usdrender.scene import resolve_time
+    from usdrender.scene.camera import camera_data
     from usdrender.session import RenderSession
 
     stage = stage or str(shader_dir().parent / DEFAULT_STAGE)

@@ -50,7 +50,7 @@ class LightingRig:
     mode) or forward graphs built from code."""
 
     def __init__(self, ctx, scene, width: int, height: int):
-        from usdrender.gpu.scene_buffers import camera_data
+        from usdrender.scene.camera import camera_data
         from usdrender.session import RenderSession
 
         self.ctx = ctx

@@ -71,10 +71,10 @@ def build_stages(folder: Path, meshes: int = 1000, instances: int = 100_000):
 
 def _measure(path: Path, res: str, frames: int) -> dict:
     from usdrender import log
-    from usdrender.gpu.scene_buffers import camera_data
     from usdrender.output.colour import ColourManager
     from usdrender.pipeline import load_pipeline
     from usdrender.scene import resolve_time
+    from usdrender.scene.camera import camera_data
     from usdrender.session import RenderSession
 
     pl = load_pipeline(None, [], res)

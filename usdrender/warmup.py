@@ -18,10 +18,10 @@ SIZES = ((62, 34), (64, 32), (62, 32), (64, 34))
 
 def warmup(stage: str | None, pipelines: list[str], shader_cache: str | None,
            resolution: str | None = None) -> dict:
-    from usdrender.gpu.scene_buffers import camera_data
     from usdrender.output.colour import ColourManager
     from usdrender.pipeline import load_pipeline
     from usdrender.scene import resolve_time
+    from usdrender.scene.camera import camera_data
     from usdrender.session import RenderSession
 
     folder = use_shader_cache(shader_cache)

@@ -119,8 +119,8 @@ class FrameRenderer:
 
     def render(self, t: float | None) -> RenderedFrame:
         """Render the frame at time ``t`` and read its AOVs back (GL thread)."""
-        from usdrender.gpu.scene_buffers import camera_data
         from usdrender.graph import scene_features
+        from usdrender.scene.camera import camera_data
 
         timecode = self.timecode(t)
         start = time.perf_counter()

@@ -3,7 +3,6 @@ material and light SSBOs, and an indirect command list so the whole scene is one
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import moderngl
@@ -17,10 +16,9 @@ from usdrender.gpu.material_graphs import GraphRegistry
 from usdrender.gpu.materials import MaterialTextures
 from usdrender.gpu.shadow_maps import ShadowMaps
 from usdrender.scene import DISTANT, Scene
-from usdrender.scene.camera import camera_position, projection_matrix, view_matrix
-from usdrender.scene.lights import light_extent
+from usdrender.scene.lights import light_extent, projected_area
 from usdrender.scene.materials import A_PRIMVAR_INPUTS, RGB_PRIMVAR_INPUTS, feed_bits
-from usdrender.scene.types import CYLINDER, DISK, NO_CONE, RECT, SPHERE
+from usdrender.scene.types import NO_CONE
 
 if TYPE_CHECKING:
     from usdrender.gpu.shaders import ProgramCache
@@ -106,18 +104,6 @@ def split_light_rows(rows: np.ndarray) -> tuple[bytes, bytes]:
             np.ascontiguousarray(rows[:, LIGHT_HOT:]).tobytes())
 
 
-def projected_area(lights) -> np.ndarray:
-    """Area each light shows along its main direction (0 for distant lights and points): the
-    radiant intensity over the radiance (Light.radiant)."""
-    u = np.linalg.norm(lights.axis_u, axis=-1)
-    cross = np.linalg.norm(np.cross(lights.axis_u, lights.axis_v), axis=-1)
-    area = np.zeros(len(lights))
-    area = np.where(lights.kind == SPHERE, np.pi * lights.radius**2, area)
-    area = np.where(lights.kind == RECT, 4.0 * cross, area)
-    area = np.where(lights.kind == DISK, np.pi * cross, area)
-    return np.where(lights.kind == CYLINDER, 4.0 * u * lights.radius, area)
-
-
 def shaping_peak(scene: Scene) -> np.ndarray:
     """The largest factor each light's shaping applies in any direction (1 unshaped): what its
     range is widened by. Focus tints lie between the tint and white; cones only cut."""
@@ -172,30 +158,6 @@ def pack_objects(scene: Scene):
     runs = [(int(v), int(a), int(c)) for v, a, c in zip(values, starts, counts, strict=True)]
     return (np.concatenate(objects), np.asarray(commands, dtype=np.uint32)[order], runs,
             [owners[i] for i in order])
-
-
-@dataclass
-class CameraData:
-    view: np.ndarray
-    projection: np.ndarray
-    position: np.ndarray
-    near: float
-    far: float
-    clip_planes: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))  # world space
-
-    @property
-    def view_projection(self) -> np.ndarray:
-        return self.projection @ self.view
-
-
-def camera_data(scene: Scene, width: int, height: int, pixel_aspect: float = 1.0,
-                conform: str = "expandAperture") -> CameraData:
-    cam = scene.camera
-    projection = projection_matrix(cam, width * pixel_aspect / height, conform)
-    view = view_matrix(cam)
-    # a camera-space plane q keeps q . (V p) >= 0, i.e. the world plane V^T q
-    planes = np.asarray(cam.clipping_planes, dtype=np.float64).reshape(-1, 4) @ view
-    return CameraData(view, projection, camera_position(cam), cam.near, cam.far, planes)
 
 
 class GpuScene:

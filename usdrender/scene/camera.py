@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 from pxr import Usd, UsdGeom
 
-from usdrender.scene.types import Camera
+from usdrender.scene.types import Camera, Scene
 
 # USD apertures and focal length are in tenths of a scene unit (GfCamera::APERTURE_UNIT).
 APERTURE_UNIT = 0.1
@@ -150,3 +152,27 @@ def sequence_framing(scene, timecodes: list, extract) -> tuple[np.ndarray, np.nd
     own = scene.metadata["time"]
     others = [extract(t).bounds for t in timecodes if t.IsDefault() or t.GetValue() != own]
     return union_bounds([scene.bounds, *others])
+
+
+@dataclass
+class CameraData:
+    view: np.ndarray
+    projection: np.ndarray
+    position: np.ndarray
+    near: float
+    far: float
+    clip_planes: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))  # world space
+
+    @property
+    def view_projection(self) -> np.ndarray:
+        return self.projection @ self.view
+
+
+def camera_data(scene: Scene, width: int, height: int, pixel_aspect: float = 1.0,
+                conform: str = "expandAperture") -> CameraData:
+    cam = scene.camera
+    projection = projection_matrix(cam, width * pixel_aspect / height, conform)
+    view = view_matrix(cam)
+    # a camera-space plane q keeps q . (V p) >= 0, i.e. the world plane V^T q
+    planes = np.asarray(cam.clipping_planes, dtype=np.float64).reshape(-1, 4) @ view
+    return CameraData(view, projection, camera_position(cam), cam.near, cam.far, planes)

@@ -318,3 +318,15 @@ def drop_invalid(lights: LightSet) -> LightSet:
             log.warn(f"{lights.paths[i]}: {reason}; light skipped{where}", bad_input=True)
         bad |= mask
     return lights.select(~bad) if bad.any() else lights
+
+
+def projected_area(lights) -> np.ndarray:
+    """Area each light shows along its main direction (0 for distant lights and points): the
+    radiant intensity over the radiance (Light.radiant)."""
+    u = np.linalg.norm(lights.axis_u, axis=-1)
+    cross = np.linalg.norm(np.cross(lights.axis_u, lights.axis_v), axis=-1)
+    area = np.zeros(len(lights))
+    area = np.where(lights.kind == SPHERE, np.pi * lights.radius**2, area)
+    area = np.where(lights.kind == RECT, 4.0 * cross, area)
+    area = np.where(lights.kind == DISK, np.pi * cross, area)
+    return np.where(lights.kind == CYLINDER, 4.0 * u * lights.radius, area)

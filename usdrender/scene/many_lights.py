@@ -150,7 +150,7 @@ def save_usda(scene: Scene, path: str) -> None:
         prim.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(mesh.indices.reshape(-1).astype(np.int32)))
         prim.AddTranslateOp().Set(Gf.Vec3d(*mesh.world[3, :3]))
         UsdShade.MaterialBindingAPI.Apply(prim.GetPrim()).Bind(shaders[mesh.groups[0].material - 1])
-    from usdrender.gpu.scene_buffers import projected_area
+    from usdrender.scene.lights import projected_area
 
     lights = scene.lights
     area = projected_area(lights)
