@@ -109,7 +109,7 @@ class RenderSession:
     def select_variants(self, variants) -> object:
         """Variant selections on the open stage (in memory: the layers on disk are untouched)."""
         from usdrender.scene.extract import select_variants
-        from usdrender.scene.mtlx_files import attach_materialx
+        from usdrender.scene.materialx.files import attach_materialx
         from usdrender.usd_diagnostics import captured
 
         with captured():

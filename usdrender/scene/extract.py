@@ -21,9 +21,9 @@ from usdrender.scene.implicit import extract_implicit, is_implicit, primvar_colo
 from usdrender.scene.inherited import InheritedPrimvars, own_primvar
 from usdrender.scene.lights import LightAssets, drop_invalid, extract_light, headlight
 from usdrender.scene.materials import DEFAULT_MATERIAL_PURPOSE, MaterialTable
+from usdrender.scene.materialx.files import attach_materialx
 from usdrender.scene.mesh_cache import StaticMeshCache
 from usdrender.scene.meshes import MeshArrays, extract_meshes
-from usdrender.scene.mtlx_files import attach_materialx
 from usdrender.scene.points import PointSet, extract_points
 from usdrender.scene.texture_files import TextureFiles
 from usdrender.scene.types import PRIMVAR_A, PRIMVAR_RGB, Group, LightSet, Mesh, PrimvarSource, Scene

@@ -10,7 +10,7 @@ from pxr import Usd, UsdGeom, UsdShade
 
 from usdrender import log
 from usdrender.errors import InputError
-from usdrender.scene.mtlx_material import is_materialx_surface, read_materialx
+from usdrender.scene.materialx.material import is_materialx_surface, read_materialx
 from usdrender.scene.texture_files import TextureFiles
 from usdrender.scene.textures import CHANNELS, TextureRef, input_value, texture_for
 from usdrender.scene.types import FALLBACK_DISPLAY_COLOR, Material, PrimvarSource

@@ -17,8 +17,7 @@ from typing import TYPE_CHECKING
 from pxr import Usd, UsdGeom
 
 if TYPE_CHECKING:
-    from usdrender.scene.meshes import MeshArrays
-    from usdrender.scene.types import PrimvarSource
+    from usdrender.scene.types import MeshArrays, PrimvarSource
 
 
 _WALKED = ("xformOp", "visibility", "purpose")  # read by the scene walk, not kept here

@@ -12,7 +12,7 @@ from pxr import Usd, UsdGeom
 from usdrender import log
 from usdrender.scene import subdivision
 from usdrender.scene.mesh_cache import StaticMeshCache
-from usdrender.scene.types import FALLBACK_DISPLAY_COLOR, PrimvarSource
+from usdrender.scene.types import FALLBACK_DISPLAY_COLOR, MeshArrays, PrimvarSource
 
 
 @dataclass
@@ -147,18 +147,6 @@ def as_vectors(value, width: int) -> np.ndarray | None:
 def _expected_length(interp: str, n_points: int, n_faces: int, n_corners: int) -> int:
     return {"constant": 1, "uniform": n_faces, "vertex": n_points, "varying": n_points,
             "faceVarying": n_corners}.get(interp, -1)
-
-
-@dataclass
-class MeshArrays:
-    positions: np.ndarray
-    normals: np.ndarray
-    uvs: np.ndarray
-    colors: np.ndarray  # (V, 4): rgb, a as the PrimvarSource asked
-    indices: np.ndarray
-    tri_face: np.ndarray | None = None  # authored face of every triangle, for GeomSubsets
-    subdivided: bool = False  # a subdivision surface drawn as its control cage's triangles
-    double_sided: bool = False  # drawn double-sided whatever the prim says (curve ribbons)
 
 
 @dataclass

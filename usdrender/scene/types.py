@@ -31,6 +31,21 @@ class PrimvarSource:
         return (*self.rgb_fallback, self.a_fallback)
 
 
+@dataclass
+class MeshArrays:
+    """One mesh (or implicit prim, curve, point set) as triangles with per-vertex attributes:
+    what scene/meshes.py and its siblings extract, and scene/mesh_cache.py keeps across frames."""
+
+    positions: np.ndarray
+    normals: np.ndarray
+    uvs: np.ndarray
+    colors: np.ndarray  # (V, 4): rgb, a as the PrimvarSource asked
+    indices: np.ndarray
+    tri_face: np.ndarray | None = None  # authored face of every triangle, for GeomSubsets
+    subdivided: bool = False  # a subdivision surface drawn as its control cage's triangles
+    double_sided: bool = False  # drawn double-sided whatever the prim says (curve ribbons)
+
+
 # Bits of Group.primvars: the vertex colour's rgb / a hold what the group's material reads.
 PRIMVAR_RGB = 1
 PRIMVAR_A = 2
@@ -79,7 +94,7 @@ class Mesh:
 
 @dataclass(frozen=True)
 class MaterialGraph:
-    """A MaterialX pattern graph as GLSL (usdrender.scene.mtlx_graph): statements assigning
+    """A MaterialX pattern graph as GLSL (usdrender.scene.materialx.graph): statements assigning
     the Surface fields it drives per pixel, reading ``u_graph_param`` (``params``) and the
     images in u_tex[0..] (``images``, TextureRefs); materials of one graph shape share ``code``."""
 

@@ -4,8 +4,8 @@ MaterialGraph (GLSL, parameters, images) for the inputs its pattern graph drives
 from __future__ import annotations
 
 from usdrender import log
-from usdrender.scene.mtlx_graph import GraphError, field_code, is_materialx_surface, translate_surface
-from usdrender.scene.mtlx_values import FileValue, Unsupported
+from usdrender.scene.materialx.graph import GraphError, field_code, is_materialx_surface, translate_surface
+from usdrender.scene.materialx.values import FileValue, Unsupported
 from usdrender.scene.textures import TextureRef
 from usdrender.scene.types import Material, MaterialGraph, PrimvarSource
 

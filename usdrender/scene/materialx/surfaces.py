@@ -13,7 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import ClassVar
 
-from usdrender.scene.mtlx_values import Value, const
+from usdrender.scene.materialx.values import Value, const
 
 Input = Callable[[str], Value]
 Op = Callable[..., Value]

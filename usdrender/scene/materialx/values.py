@@ -131,7 +131,7 @@ class Builder:
     def reader(self, label: str, channel: str, name: str, fallback: tuple) -> bool:
         """Claim the vertex primvar's ``channel`` for primvar ``name``: the first reader of a
         channel owns it, later readers of the same (name, fallback) share it, others do not
-        (they read their fallback; mtlx_graph warns)."""
+        (they read their fallback; graph warns)."""
         for _, ch, other, fb in self.readers:
             if ch == channel:
                 ok = (other, fb) == (name, fallback)

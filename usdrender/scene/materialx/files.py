@@ -6,7 +6,7 @@ out as OpenUSD's usdMtlx plugin lays it out (``/MaterialX/Materials/<material>``
 surface shader and its node graphs as UsdShade prims, ``info:id`` the MaterialX node definition,
 file inputs absolute with their colour space as ``colorSpace`` metadata); the session layer then
 references that layer wherever the stage references the document. From there the material is a
-UsdShade MaterialX network like any authored in USD (usdrender/scene/mtlx_graph.py)."""
+UsdShade MaterialX network like any authored in USD (usdrender/scene/materialx/graph.py)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ import MaterialX as mx
 from pxr import Gf, Sdf, Usd
 
 from usdrender import log
-from usdrender.scene.mtlx_graph import library
+from usdrender.scene.materialx.graph import library
 from usdrender.usd_diagnostics import explain
 
 _SDF_TYPES = {

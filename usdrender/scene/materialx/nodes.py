@@ -1,7 +1,7 @@
 """The MaterialX nodes usdrender evaluates itself, each as a GLSL expression and, where every
 input is constant, as a numpy constant (folded before any GLSL is written). Nodes the MaterialX
 library defines as node graphs (place2d, tiledimage, separate3, UsdUVTexture, range, ...) are not
-here: usdrender/scene/mtlx_graph.py inlines their graphs, made of these."""
+here: usdrender/scene/materialx/graph.py inlines their graphs, made of these."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usdrender.scene.mtlx_values import (
+from usdrender.scene.materialx.values import (
     GLSL_TYPES,
     SIZES,
     Builder,
@@ -39,9 +39,6 @@ class Call:
         if v is None:
             raise Unsupported(self.node, f"input {name} has no value")
         return convert(v, type_, self.b) if type_ else v
-
-    def all_const(self, names) -> bool:
-        return all(not self.args[n].dynamic for n in names if n in self.args)
 
 
 def _np(v: Value):
@@ -254,7 +251,7 @@ MAX_IMAGES = 11  # the u_tex[] slots (TEXTURED_INPUTS) a material's draws bind
 def _image(call: Call) -> Value:
     """A texture read: the file's texel at the texcoord input, the default outside [0, 1] for
     'constant' address modes and where the file cannot be read (images are checked later,
-    see mtlx_graph.read_graph_material)."""
+    see graph.read_graph_material)."""
     file = call.arg("file").const
     default = convert(call.arg("default"), call.out_type, call.b)
     if not isinstance(file, FileValue) or not file.path:

@@ -1,6 +1,6 @@
 """MaterialX materials (``outputs:mtlx:surface``) read from their UsdShade networks: the surface
 node mapped onto the G-buffer's surface model (docs/materials.md) and its pattern graph
-translated to GLSL, node by node (mtlx_nodes.py), with the node graphs the MaterialX library
+translated to GLSL, node by node (nodes.py), with the node graphs the MaterialX library
 defines for the other nodes inlined.
 
 Node definitions come from the ``materialx`` package's standard libraries. The result is a
@@ -15,9 +15,9 @@ from functools import cache
 import MaterialX as mx
 from pxr import Sdf, Usd, UsdShade
 
-from usdrender.scene.mtlx_nodes import NODES, Call
-from usdrender.scene.mtlx_surfaces import SURFACES, Field
-from usdrender.scene.mtlx_values import (
+from usdrender.scene.materialx.nodes import NODES, Call
+from usdrender.scene.materialx.surfaces import SURFACES, Field
+from usdrender.scene.materialx.values import (
     SIZES,
     Builder,
     FileValue,
