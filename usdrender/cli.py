@@ -38,7 +38,7 @@ _state = {"debug": False}
 PIPELINE_HELP = opt.PIPELINE_HELP
 
 
-def _fail(message: str) -> None:
+def _refuse(message: str) -> None:
     raise InputError(message)
 
 
@@ -132,65 +132,49 @@ def _check_thresholds(path: str | None) -> None:
         raise UnusableInputError(str(exc)) from None
 
 
-def _preflight(debug: bool, stage: str, paths: dict[str, str | None], pipeline: str | None,
-               set_: list[str] | None, compare_config: str | None, time: float | None,
-               purposes: str | None, quiet: bool, verbose: bool, log_file: str | None,
-               shader_cache: str | None) -> None:
+def _preflight(debug: bool, stage: str, shot: opt.ShotOptions, stage_options: opt.StageOptions,
+               log_options: opt.LogOptions, compare_config: str | None, shader_cache: str | None,
+               paths: dict[str, str | None]) -> None:
     """What render and sweep check before USD, GL or OCIO are used (each one line, exit 2),
     then the log and the shader cache they set up. The YAML is checked before anything heavy
-    (OpenImageIO, USD, GL) is imported."""
+    (OpenImageIO, USD, GL) is imported. ``paths``: the command's own path options."""
     _state["debug"] = _state["debug"] or debug
-    _run(_check_paths, STAGE=stage, **paths)
-    _run(_check_yaml, pipeline, set_)
+    _run(_check_paths, STAGE=stage, **{"-o": shot.outdir, "-p": shot.pipeline, **paths,
+                                       "--compare-config": compare_config})
+    _run(_check_yaml, shot.pipeline, stage_options.set_)
     _run(_check_thresholds, compare_config)
     from usdrender.gpu.shader_cache import use_shader_cache
     from usdrender.output.images import file_datetime
 
     _run(file_datetime)  # a malformed SOURCE_DATE_EPOCH fails before rendering
-    _run(opt.check_time_and_purposes, time, purposes)
-    _run(log.configure, quiet, verbose, log_file)
+    _run(opt.check_time_and_purposes, shot.time, stage_options.purposes)
+    _run(log.configure, log_options.quiet, log_options.verbose, log_options.log_file)
     _run(use_shader_cache, shader_cache)
 
 
-def _request(stage: str, pipeline: str | None, outdir: str, camera: str | None, res: str | None,
-             time: float | None, purposes: str | None, payloads: bool, variant: list[str] | None,
-             settings: str | None, conform: str | None, strict: bool, headlight: bool,
-             material_purpose: str, set_: list[str] | None, display: str | None,
-             view: str | None, **more):
+def _request(stage: str, shot: opt.ShotOptions, stage_options: opt.StageOptions, **more):
     """The RenderRequest of the options render and sweep share (``more``: render's own)."""
     from usdrender.render import RenderRequest
 
-    return RenderRequest(stage=stage, pipeline=pipeline, outdir=outdir, camera=camera,
-                         resolution=res, time=time, purposes=opt.purposes_tuple(purposes),
-                         load_payloads=payloads, variants=list(variant or []), settings=settings,
-                         conform=conform, strict=strict, headlight=headlight,
-                         material_purpose=material_purpose, overrides=list(set_ or []),
-                         display=display, view=view, **more)
+    o = stage_options
+    return RenderRequest(stage=stage, pipeline=shot.pipeline, outdir=shot.outdir,
+                         camera=shot.camera, resolution=shot.res, time=shot.time,
+                         purposes=opt.purposes_tuple(o.purposes), load_payloads=o.payloads,
+                         variants=list(o.variant or []), settings=o.settings, conform=o.conform,
+                         strict=o.strict, headlight=o.headlight,
+                         material_purpose=o.material_purpose, complexity=o.complexity,
+                         overrides=list(o.set_ or []), display=o.display, view=o.view, **more)
 
 
 @app.command(cls=_Command)
+@opt.option_groups
 def render(
     stage: opt.Stage,
-    pipeline: opt.PipelineName = None,
-    outdir: opt.OutDir = "out",
-    camera: opt.CameraOpt = None,
-    res: opt.Res = None,
-    time: opt.Time = None,
+    shot: opt.ShotOptions = opt.RENDER_SHOT,
     frames: Annotated[str | None, typer.Option(
         help="Frames as usdrecord takes them: 1:10, 1:10x2, 1,5,9; files get frame numbers.")] = None,
     frame_padding: Annotated[int, typer.Option(min=1, max=9, help="Digits in frame numbers.")] = 4,
-    purposes: opt.Purposes = None,
-    payloads: opt.Payloads = True,
-    variant: opt.Variants = None,
-    settings: opt.Settings = None,
-    conform: opt.Conform = None,
-    strict: opt.Strict = False,
-    headlight: opt.Headlight = False,
-    material_purpose: opt.MaterialPurpose = "preview",
-    complexity: opt.Complexity = "low",
-    set_: opt.Sets = None,
-    display: opt.Display = None,
-    view: opt.View = None,
+    stage_options: opt.StageOptions = opt.STAGE_OPTIONS,
     debug: opt.Debug = False,
     compare_to: Annotated[str | None, typer.Option(
         "--compare-to", help="Then compare OUTDIR with the approved AOVs in this folder (exit codes "
@@ -219,14 +203,11 @@ def render(
     progress: Annotated[str, typer.Option(
         help="Progress of a frame range: auto (a bar on a terminal), bar, json (one line per "
              "frame event on stderr), alf (ALF_PROGRESS n%, as Tractor and husk), none.")] = "auto",
-    quiet: opt.Quiet = False,
-    verbose: opt.Verbose = False,
-    log_file: opt.LogFile = None,
+    log_options: opt.LogOptions = opt.LOG_OPTIONS,
 ) -> None:
     """Render STAGE through a pipeline into OUTDIR."""
-    _preflight(debug, stage, {"-o": outdir, "-p": pipeline, "--compare-to": compare_to,
-                              "--compare-config": compare_config}, pipeline, set_,
-               compare_config, time, purposes, quiet, verbose, log_file, shader_cache)
+    _preflight(debug, stage, shot, stage_options, log_options, compare_config, shader_cache,
+               {"--compare-to": compare_to})
     from usdrender.batch.options import check_batch_options
     from usdrender.render import render as do_render
 
@@ -236,18 +217,16 @@ def render(
         from usdrender.compare.run import check_reference
 
         thresholds = _run(check_reference, compare_to, compare_config)
-    req = _request(stage, pipeline, outdir, camera, res, time, purposes, payloads, variant,
-                   settings, conform, strict, headlight, material_purpose, set_, display, view,
-                   complexity=complexity, frames=frames, frame_padding=frame_padding,
-                   resume=resume, force=force,
-                   fail_fast=fail_fast, workers=workers, scheduler=scheduler, chunk=chunk,
-                   progress="none" if quiet and progress == "auto" else progress,
+    req = _request(stage, shot, stage_options, frames=frames, frame_padding=frame_padding,
+                   resume=resume, force=force, fail_fast=fail_fast, workers=workers,
+                   scheduler=scheduler, chunk=chunk,
+                   progress="none" if log_options.quiet and progress == "auto" else progress,
                    allow_absolute_products=allow_absolute_products)
     from usdrender.signals import stop_on_signals
 
     with stop_on_signals():
         manifest = _run(do_render, req)
-    log.info(summary_line(manifest, outdir))
+    log.info(summary_line(manifest, shot.outdir))
     failed = manifest.get("frame_counts", {}).get("failed", 0)
     if failed:
         raise typer.Exit(EXIT_FRAMES_FAILED)
@@ -255,13 +234,8 @@ def render(
         from usdrender.compare.run import run_compare
 
         # the render writes every AOV; the folder decides which of them are approved
-        raise typer.Exit(_run(run_compare, compare_to, outdir, thresholds, ignore_extra=True))
-
-
-def _refuse(message: str) -> None:
-    from usdrender.errors import InputError
-
-    raise InputError(message)
+        raise typer.Exit(_run(run_compare, compare_to, shot.outdir, thresholds,
+                              ignore_extra=True))
 
 
 def summary_line(manifest: dict, outdir: str) -> str:
@@ -277,6 +251,7 @@ def summary_line(manifest: dict, outdir: str) -> str:
 
 
 @app.command(cls=_Command)
+@opt.option_groups
 def sweep(
     stage: opt.Stage,
     vary: Annotated[list[str] | None, typer.Option(
@@ -295,23 +270,8 @@ def sweep(
     score: Annotated[str, typer.Option(
         help="flip: each variant's beauty.png against the baseline's (FLIP mean); none: no "
              "comparison unless --compare-config asks for one.")] = "flip",
-    pipeline: opt.PipelineName = None,
-    outdir: opt.OutDir = "sweep",
-    camera: opt.CameraOpt = None,
-    res: opt.Res = None,
-    time: opt.Time = None,
-    purposes: opt.Purposes = None,
-    payloads: opt.Payloads = True,
-    variant: opt.Variants = None,
-    settings: opt.Settings = None,
-    conform: opt.Conform = None,
-    strict: opt.Strict = False,
-    headlight: opt.Headlight = False,
-    material_purpose: opt.MaterialPurpose = "preview",
-    complexity: opt.Complexity = "low",
-    set_: opt.Sets = None,
-    display: opt.Display = None,
-    view: opt.View = None,
+    shot: opt.ShotOptions = opt.SWEEP_SHOT,
+    stage_options: opt.StageOptions = opt.STAGE_OPTIONS,
     debug: opt.Debug = False,
     shader_cache: opt.ShaderCache = None,
     workers: Annotated[int, typer.Option(
@@ -324,9 +284,7 @@ def sweep(
         "--reuse/--no-reuse", help="Run only the passes a variant's changes reach, keeping the "
                                    "others' results from the variant before (same pixels); "
                                    "--no-reuse runs every pass of every variant (for timings).")] = True,
-    quiet: opt.Quiet = False,
-    verbose: opt.Verbose = False,
-    log_file: opt.LogFile = None,
+    log_options: opt.LogOptions = opt.LOG_OPTIONS,
 ) -> None:
     """Render STAGE once per combination of values, in one process, each variant in its own
     folder of OUTDIR, with sweep.json, contact_sheet.png and index.html; exit codes as compare
@@ -335,9 +293,8 @@ def sweep(
     from usdrender.sweep.run import run_sweep
     from usdrender.sweep.spec import load_sweep_file, parse_vary
 
-    _preflight(debug, stage, {"-o": outdir, "-p": pipeline, "--sweep": sweep_file,
-                              "--compare-config": compare_config}, pipeline, set_,
-               compare_config, time, purposes, quiet, verbose, log_file, shader_cache)
+    _preflight(debug, stage, shot, stage_options, log_options, compare_config, shader_cache,
+               {"--sweep": sweep_file})
     axes = [_run(parse_vary, text) for text in vary or []]
     sheet_aovs = [a.strip() for a in sheet.split(",") if a.strip()] if sheet else None
     if sweep_file:
@@ -351,9 +308,7 @@ def sweep(
         from usdrender.compare.thresholds import load_thresholds
 
         thresholds = _run(load_thresholds, compare_config)
-    base = _request(stage, pipeline, outdir, camera, res, time, purposes, payloads, variant,
-                    settings, conform, strict, headlight, material_purpose, set_, display, view,
-                    complexity=complexity)
+    base = _request(stage, shot, stage_options)
     if score not in ("flip", "none"):
         _run(_refuse, f"--score {score}: expected flip or none")
     scheduler = _run(check_sweep_workers, workers, scheduler)
