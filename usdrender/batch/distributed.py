@@ -13,6 +13,12 @@ import pickle
 from concurrent.futures import ThreadPoolExecutor
 
 from usdrender import log
+from usdrender.batch.records import (
+    failed_record,
+    finish_record,
+    render_and_commit_record,
+    worker_failed_record,
+)
 from usdrender.errors import InputError, UsdRenderError
 
 PLUGIN = "usdrender-renderer"
@@ -80,30 +86,15 @@ class RendererPlugin(WorkerPlugin):
 
 
 def _render_chunk(plugin: RendererPlugin, req, frames: list[float]) -> list[dict]:
-    import time
-
-    from usdrender.batch.frame import commit_frame
-    from usdrender.batch.run import failed_record
-
     records = []
     for t in frames:
         for attempt in (1, 2):
             try:
-                renderer = plugin.renderer(req)
-                start = time.perf_counter()
-                frame = renderer.render(t)
-                frame.warnings = log.new_warnings()
-                ms = (time.perf_counter() - start) * 1000
-                record = commit_frame(renderer.prepared.outdir, renderer.writer, frame,
-                                      req.frame_padding)
-                record["timings_ms"]["frame"] = ms
-                record["header"] = renderer.summary(record)
-                records.append(record)
+                records.append(render_and_commit_record(plugin.renderer(req), t))
                 break
             except (UsdRenderError, OSError) as exc:
                 if attempt == 2:
-                    records.append({**failed_record(t, req.frame_padding, exc),
-                                    "warnings": log.new_warnings()})
+                    records.append(worker_failed_record(t, req.frame_padding, exc))
     return records
 
 
@@ -130,9 +121,7 @@ def connect(address: str):
 def run_distributed(req, prepared, batch, todo: list[float], progress) -> None:
     from distributed import as_completed
 
-    from usdrender.batch.local import _finish
     from usdrender.batch.options import scheduler_address
-    from usdrender.batch.run import failed_record
 
     address = scheduler_address(req.scheduler)
     client = connect(address)
@@ -147,6 +136,6 @@ def run_distributed(req, prepared, batch, todo: list[float], progress) -> None:
             except Exception as exc:  # noqa: BLE001  (the task's workers kept dying: KilledWorker)
                 records = [failed_record(t, req.frame_padding, exc) for t in chunk]
             for record in records:
-                _finish(req, batch, progress, record["frame"], record)
+                finish_record(req, batch, progress, record["frame"], record)
     finally:
         client.close()

@@ -6,13 +6,17 @@ that dies has its frame tried once more by a fresh pool; a frame that fails twic
 from __future__ import annotations
 
 import multiprocessing
-import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 
 from usdrender import log
-from usdrender.batch.run import failed_record
-from usdrender.errors import InputError, UsdRenderError
+from usdrender.batch.records import (
+    failed_record,
+    finish_record,
+    render_and_commit_record,
+    worker_failed_record,
+)
+from usdrender.errors import UsdRenderError
 
 _renderer = None  # the worker process's FrameRenderer
 
@@ -34,23 +38,13 @@ def _start(req) -> None:
 
 def render_and_commit(t: float) -> dict:
     """In a worker: render frame ``t`` and commit it; the frame's record (or its failure)."""
-    from usdrender.batch.frame import commit_frame
-
     renderer = _renderer
     if isinstance(renderer, BaseException):
         raise renderer
-    start = time.perf_counter()
     try:
-        frame = renderer.render(t)
-        frame.warnings = log.new_warnings()
-        ms = (time.perf_counter() - start) * 1000
-        record = commit_frame(renderer.prepared.outdir, renderer.writer, frame,
-                              renderer.req.frame_padding)
-        record["timings_ms"]["frame"] = ms
-        record["header"] = renderer.summary(record)
-        return record
+        return render_and_commit_record(renderer, t)
     except (UsdRenderError, OSError) as exc:
-        return {**failed_record(t, renderer.req.frame_padding, exc), "warnings": log.new_warnings()}
+        return worker_failed_record(t, renderer.req.frame_padding, exc)
 
 
 def run_local(req, prepared, batch, todo: list[float], progress) -> None:
@@ -72,25 +66,13 @@ def run_local(req, prepared, batch, todo: list[float], progress) -> None:
                     done, _ = wait(futures, return_when=FIRST_COMPLETED)
                     for future in done:
                         t = futures.pop(future)
-                        _finish(req, batch, progress, t, future.result())
+                        finish_record(req, batch, progress, t, future.result())
             except BrokenProcessPool:
                 # a worker died (killed, out of memory): its frames go to a fresh pool
                 for t in futures.values():
                     if attempts[t] >= 2:
                         record = failed_record(t, req.frame_padding,
                                                RuntimeError("its worker process died twice"))
-                        _finish(req, batch, progress, t, record)
+                        finish_record(req, batch, progress, t, record)
                     else:
                         queued.insert(0, t)
-
-
-def _finish(req, batch, progress, t: float, record: dict) -> None:
-    header = record.pop("header", None)
-    if header and not batch.header:
-        batch.header = header
-    batch.add(record)
-    progress.frame(t, record["status"], record.get("timings_ms", {}).get("frame"), record.get("error"))
-    if record["status"] == "failed":
-        log.warn(f"frame {t:g} failed: {record['error']}")
-        if req.fail_fast:
-            raise InputError(f"frame {t:g}: {record['error']}")

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from usdrender import log, signals
 from usdrender.batch.frame import FrameRenderer, commit_frame
+from usdrender.batch.local import run_local
 from usdrender.batch.manifests import (
     SUMMARY,
     Digests,
@@ -24,6 +25,7 @@ from usdrender.batch.manifests import (
     write_json_atomic,
 )
 from usdrender.batch.progress import make_progress
+from usdrender.batch.records import failed_record
 from usdrender.errors import UsdRenderError
 
 WRITE_QUEUE = 2  # frames read back and waiting for the writer: bounds memory
@@ -78,12 +80,6 @@ class Batch:
         self.written = time.monotonic()
 
 
-def failed_record(number: float, padding: int, error: BaseException) -> dict:
-    return {"frame": number, "status": "failed", "manifest": frame_manifest_name(number, padding),
-            "error": str(error) if isinstance(error, UsdRenderError) else
-            f"{type(error).__name__}: {error}"}
-
-
 def render_range(req, prepared) -> dict:
     """Render every frame of ``prepared.times`` into the output folder (see the module doc)."""
     from usdrender.batch.lock import FolderLock
@@ -107,12 +103,11 @@ def render_range(req, prepared) -> dict:
             progress.frame(t, "skipped")
         try:
             if req.scheduler:
+                # here, not at the top: Dask distributed takes about half a second to import
                 from usdrender.batch.distributed import run_distributed
 
                 run_distributed(req, prepared, batch, todo, progress)
             elif req.workers > 1:
-                from usdrender.batch.local import run_local
-
                 run_local(req, prepared, batch, todo, progress)
             else:
                 run_serial(req, prepared, batch, todo, progress)
