@@ -35,15 +35,6 @@ def file_digest(path: Path) -> str:
     return "sha256:" + h.hexdigest()
 
 
-def describe_files(folder: Path, files: list[dict]) -> list[dict]:
-    """The records of written files with their sizes and digests (paths relative to folder)."""
-    out = []
-    for record in files:
-        path = folder / record["file"]
-        out.append({**record, "bytes": path.stat().st_size, "digest": file_digest(path)})
-    return out
-
-
 def write_json_atomic(path: Path, data: dict) -> None:
     """Write under a temporary name in the same folder, then rename: readers see the old file
     or the new one, never half of one."""

@@ -13,10 +13,6 @@ DISPLAY_AOV = AovSpec("display", ("R", "G", "B"), "display", "uint8", file="beau
                       description="display-referred 8-bit image through the OCIO view")
 
 
-def quantize(display: np.ndarray) -> np.ndarray:
-    return np.clip(np.rint(display * 255.0), 0, 255).astype(np.uint8)
-
-
 class DisplayPass(RenderPass):
     """The OCIO display/view transform of the tone-mapped image (beauty.png)."""
 

@@ -160,10 +160,6 @@ class MaterialTable:
         self._index: dict[str, int] = {}
         self._display_opacity: int | None = None
 
-    def index_for(self, prim: Usd.Prim) -> int | None:
-        """Material index bound to ``prim``; None when nothing usable is bound."""
-        return self.indices_for([prim])[0]
-
     def indices_for(self, prims: list[Usd.Prim]) -> list[int | None]:
         """Material indices bound to ``prims`` for the table's purpose, resolved in one batched
         UsdShade call (direct and collection bindings, bindMaterialAs strength, the purpose's
@@ -178,11 +174,6 @@ class MaterialTable:
                 self.rules.setdefault(index, Counter())[binding_rule(rel)] += 1
             out.append(index)
         return out
-
-    def bound_path(self, prim: Usd.Prim) -> str:
-        """Path of the material bound to ``prim`` for the table's purpose ('' if none)."""
-        material, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial(self.purpose)
-        return str(material.GetPath()) if material else ""
 
     def _material_index(self, material: UsdShade.Material) -> int | None:
         key = str(material.GetPath())

@@ -6,7 +6,6 @@ HTML index."""
 
 from __future__ import annotations
 
-import json
 import resource
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -181,7 +180,3 @@ def _print_table(summary: dict) -> None:
     s = summary["session"]
     log.info(f"{len(summary['variants'])} variants in {summary['seconds']:.1f} s: one GL context, "
              f"{s['stage_opens']} stage load, {s['programs']} programs")
-
-
-def load_summary(folder: Path) -> dict:
-    return json.loads((folder / "sweep.json").read_text())
