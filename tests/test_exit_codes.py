@@ -136,7 +136,8 @@ def test_bad_input_exit_code(tmp_path, kind):
 
 @pytest.mark.parametrize("pipeline", ["default", "quality"])
 def test_a_one_pixel_image_renders(tmp_path, pipeline):
-    """The bloom chain of a 1 x N image had no level to read (an IndexError, exit 1)."""
+    """A 1 x N image still gives the bloom chain a level to read (without one: an IndexError,
+    exit 1)."""
     result = CliRunner().invoke(app, ["render", str(DEFAULT_SCENE), "-o", str(tmp_path / "o"), "--res",
                                       "1x1", "-p", pipeline])
     assert result.exit_code == 0, result.output

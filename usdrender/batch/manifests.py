@@ -3,9 +3,9 @@
 - ``render.NNNN.json`` per frame, written last, when every file of the frame is in place: the
   files with their sizes and SHA-256 digests, the frame's timings and camera. A frame is complete
   when its manifest is there and its files match it.
-- ``render.json``, the batch summary, rewritten atomically after every frame: the digests of
-  the stage, the pipeline and the settings, and per frame its status (done, failed, skipped),
-  time and error.
+- ``render.json``, the batch summary, rewritten atomically as the range goes (how often:
+  batch/run.py): the digests of the stage, the pipeline and the settings, and per frame its
+  status (done, failed, skipped), time and error.
 ``--resume`` trusts a frame only when its manifest's files are all there with their sizes and
 digests, and refuses a folder whose summary names another stage, pipeline or settings."""
 

@@ -30,8 +30,9 @@ from usdrender.errors import UsdRenderError
 
 WRITE_QUEUE = 2  # frames read back and waiting for the writer: bounds memory
 # render.json is rewritten at most this often while a range runs (and always when it ends or
-# stops): each rewrite costs O(frames), so after every frame a 500-frame range spent most of its
-# writer's time there (170 ms a frame by its end at 320 x 180) and grew the process by it
+# stops): each rewrite costs O(frames), so rewriting it after every frame would spend most of a
+# 500-frame range's writer time there (170 ms a frame by its end at 320 x 180) and grow the
+# process by it
 SUMMARY_EVERY_S = 1.0
 
 
