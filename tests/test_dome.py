@@ -588,7 +588,7 @@ def Sphere "Ball" (prepend apiSchemas = ["MaterialBindingAPI"]) {
 
 
 def test_bench_frame_reports_what_the_domes_cost(tmp_path):
-    from usdrender.bench import frame_benchmark
+    from usdrender.bench.frame import frame_benchmark
 
     result = frame_benchmark(None, "deferred_basic", "64x36", 1, str(tmp_path / "bench.json"))
     domes = result["domes"]

@@ -41,8 +41,8 @@ def _with_camera_light(scene) -> LightSet:
 
 @pytest.fixture(scope="module", params=[1, 100, 1000])
 def field(request, ctx):
-    from usdrender.bench_lights import LightingRig
-    from usdrender.scene.many_lights import light_field
+    from usdrender.bench.lights import LightingRig
+    from usdrender.bench.many_lights import light_field
 
     # with 100 lights, the 8 most important cast shadows (cube maps): every mode reads them
     scene = light_field(request.param, seed=7, shadows=request.param == 100)
@@ -97,9 +97,9 @@ AREA_KINDS = ("sphere", "rect", "disk", "cylinder")
 
 @pytest.fixture(scope="module")
 def area_field(ctx):
-    """300 lights of every area kind, tilted and turned (scene/many_lights.py)."""
-    from usdrender.bench_lights import LightingRig
-    from usdrender.scene.many_lights import light_field
+    """300 lights of every area kind, tilted and turned (bench/many_lights.py)."""
+    from usdrender.bench.lights import LightingRig
+    from usdrender.bench.many_lights import light_field
 
     scene = light_field(300, seed=9, kinds=AREA_KINDS, shadows=True)  # the budget's 8 cast
     assert set(scene.lights.kind.tolist()) == {1, 2, 3, 4}
@@ -128,11 +128,11 @@ def test_light_lists_count_every_light_that_reaches(ctx, refined):
     G-buffer positions; those from the 4 x 4 block lists equal the count of lights that reach
     the pixel and lie in front of its tangent plane (n.l > 0). No list misses a light that
     lights a pixel."""
-    from usdrender.bench_lights import LightingRig, lights_per_pixel
+    from usdrender.bench.lights import LightingRig, lights_per_pixel
+    from usdrender.bench.many_lights import light_field
     from usdrender.gpu.draw import read_texture
     from usdrender.passes.gbuffer import unpack_normal_material, world_positions
     from usdrender.scene.lights import DEFAULT_CUTOFF
-    from usdrender.scene.many_lights import light_field
 
     scene = light_field(300, seed=3, kinds=AREA_KINDS if refined else ("sphere",))
     rig = LightingRig(ctx, scene, *SIZE)
@@ -166,8 +166,8 @@ def test_block_lists_drop_lights_behind_the_surface_only_where_every_term_has_n_
     """UsdPreviewSurface's block lists leave out lights behind every pixel of a block; the
     seed's blinn_phong, whose specular term lacks n.l, keeps them and still matches the
     fullscreen loop."""
-    from usdrender.bench_lights import LightingRig
-    from usdrender.scene.many_lights import light_field
+    from usdrender.bench.lights import LightingRig
+    from usdrender.bench.many_lights import light_field
 
     # blocks as small in the scene as at 1080p cull by their tangent planes
     rig = LightingRig(ctx, light_field(300, seed=3), 480, 270)
@@ -248,8 +248,8 @@ def test_bad_lights_are_skipped_with_a_warning_in_every_mode(render_to, stage_di
 
 
 def test_saved_light_field_reads_back_to_the_same_scene(tmp_path):
+    from usdrender.bench.many_lights import light_field, save_usda
     from usdrender.scene import extract_scene, open_stage, resolve_time
-    from usdrender.scene.many_lights import light_field, save_usda
 
     scene = light_field(25, seed=5)
     assert 90_000 < scene.triangle_count < 110_000
@@ -273,8 +273,8 @@ def test_tiled_matches_fullscreen_at_other_tile_sizes(ctx, tile_size, size):
     """Tiles of 2 x 2 and 8 x 8 blocks refine their lists; 10-pixel tiles, not made of whole
     4 x 4 blocks, shade the tile lists; at 131 x 77 the last tiles and blocks are cut by the
     screen's edge. All give the fullscreen image."""
-    from usdrender.bench_lights import LightingRig
-    from usdrender.scene.many_lights import light_field
+    from usdrender.bench.lights import LightingRig
+    from usdrender.bench.many_lights import light_field
 
     rig = LightingRig(ctx, light_field(300, seed=5), *size)
     reference = rig.image("fullscreen")
@@ -293,9 +293,9 @@ def test_tiled_refines_only_long_tile_lists(ctx, count):
     """Tile lists averaging under REFINE_MIN_LIGHTS_PER_TILE lights are shaded as they are (the
     block lists would cost more to build than they save); longer ones are refined. Both give
     the fullscreen image."""
-    from usdrender.bench_lights import LightingRig
+    from usdrender.bench.lights import LightingRig
+    from usdrender.bench.many_lights import light_field
     from usdrender.gpu.light_grid import REFINE_MIN_LIGHTS_PER_TILE
-    from usdrender.scene.many_lights import light_field
 
     rig = LightingRig(ctx, light_field(count, seed=5), *SIZE)
     reference = rig.image("fullscreen")
@@ -314,10 +314,10 @@ def test_tiled_refines_only_long_tile_lists(ctx, count):
 def test_tiled_without_room_for_block_lists_shades_the_tile_lists(ctx, monkeypatch):
     """Where the block lists would not fit a storage buffer, tiled shading reads the tile
     lists instead, and gives the same image."""
-    from usdrender.bench_lights import LightingRig
+    from usdrender.bench.lights import LightingRig
+    from usdrender.bench.many_lights import light_field
     from usdrender.gpu import light_grid
     from usdrender.gpu.draw import read_texture
-    from usdrender.scene.many_lights import light_field
 
     rig = LightingRig(ctx, light_field(300, seed=5), *SIZE)
     reference = rig.image("fullscreen")
@@ -353,9 +353,9 @@ def test_tiled_without_room_for_block_lists_shades_the_tile_lists(ctx, monkeypat
 def test_later_frames_cull_in_one_pass_and_redo_an_overflowing_one(ctx, mode):
     """After the first frame sizes per-cell slots, frames cull in one pass; a frame whose lists
     outgrow the slots is redone exactly. Every frame gives the fullscreen image."""
-    from usdrender.bench_lights import LightingRig
+    from usdrender.bench.lights import LightingRig
+    from usdrender.bench.many_lights import light_field
     from usdrender.gpu.draw import read_texture
-    from usdrender.scene.many_lights import light_field
 
     rig = LightingRig(ctx, light_field(300, seed=11), *SIZE)
     reference = rig.image("fullscreen")

@@ -405,7 +405,7 @@ def bench_frame(
 ) -> None:
     """Per-pass milliseconds, G-buffer bytes per pixel and peak memory of one render setup; the
     shadow maps' time against the G-buffer pass and the domes' share of the lighting pass."""
-    from usdrender.bench import frame_benchmark
+    from usdrender.bench.frame import frame_benchmark
 
     _run(frame_benchmark, stage or None, pipeline, res, frames, json_path, shadowed)
 
@@ -417,7 +417,7 @@ def bench_scene(
     json_path: Annotated[str | None, typer.Option("--json", help="Write results here.")] = None,
 ) -> None:
     """1M triangles in 1,000 meshes and 100,000 instances: open, extract, upload, draw."""
-    from usdrender.bench_scene import scene_benchmark
+    from usdrender.bench.scene import scene_benchmark
 
     _run(scene_benchmark, res, frames, json_path)
 
@@ -430,7 +430,7 @@ def bench_batch(
 ) -> None:
     """Frame ranges as a farm runs them: an animated stage serially, with --workers 2 and on a
     Dask LocalCluster; frame period over pass time, start-up cold and warm, RSS."""
-    from usdrender.bench_batch import batch_benchmark
+    from usdrender.bench.batch import batch_benchmark
 
     _run(batch_benchmark, res, frames, json_path)
 
@@ -441,7 +441,7 @@ def bench_sweep(
     json_path: Annotated[str | None, typer.Option("--json", help="Write results here.")] = None,
 ) -> None:
     """A 3 x 3 sweep of SSAO and SSR parameters against 9 x one variant's pass time + start-up."""
-    from usdrender.bench_sweep import sweep_benchmark
+    from usdrender.bench.sweep import sweep_benchmark
 
     _run(sweep_benchmark, res, json_path)
 
@@ -493,7 +493,7 @@ def bench_soak(
 ) -> None:
     """Memory over a long frame range: resident memory before every frame of a render, growth
     after the warm-up (target under 2 % over 500 frames)."""
-    from usdrender.bench_soak import soak_benchmark
+    from usdrender.bench.soak import soak_benchmark
 
     _run(soak_benchmark, stage or None, pipeline, res, frames, warmup, json_path)
 
@@ -518,7 +518,7 @@ def bench_lights(
 ) -> None:
     """Many lights: every lighting mode and forward against the floor, on a field of ~100k
     triangles under N coloured area lights (sphere lights unless --kinds mixes others)."""
-    from usdrender.bench_lights import lights_benchmark
+    from usdrender.bench.lights import lights_benchmark
 
     _run(lights_benchmark, count, modes, res, frames, json_path, seed, save, unculled_max, kinds)
 

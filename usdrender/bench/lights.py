@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from usdrender.bench.many_lights import BYTES_PER_LIGHT
 from usdrender.errors import InputError
-from usdrender.scene.many_lights import BYTES_PER_LIGHT
 
 MODES = ("forward", "fullscreen", "volumes", "tiled", "clustered")
 UNCULLED = ("forward", "fullscreen")
@@ -203,9 +203,9 @@ def lights_benchmark(counts: str, modes: str, res: str, frames: int, json_path: 
     from rich.console import Console
 
     from usdrender import log
+    from usdrender.bench.many_lights import light_field, parse_kinds, save_usda
     from usdrender.gpu.context import create_context, renderer_string
     from usdrender.pipeline import parse_resolution
-    from usdrender.scene.many_lights import light_field, parse_kinds, save_usda
 
     light_counts, mode_list, kind_list = parse_counts(counts), parse_modes(modes), parse_kinds(kinds)
     try:

@@ -12,8 +12,8 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
-from usdrender.dome_cost import describe as describe_domes
-from usdrender.dome_cost import dome_cost
+from usdrender.bench.dome_cost import describe as describe_domes
+from usdrender.bench.dome_cost import dome_cost
 from usdrender.resources import shader_dir
 
 DEFAULT_STAGE = "scenes/default.usda"
@@ -62,10 +62,10 @@ def _timed_frames(graph, frames: int) -> tuple[list[dict], list[float]]:
 
 def frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: int,
                     json_path: str | None, shadowed: bool = False) -> dict:
-    """``shadowed``: the issue's shadowed scene (usdrender.bench_shadows) instead of ``stage``."""
+    """``shadowed``: the issue's shadowed scene (usdrender.bench.shadowed_stage) instead of ``stage``."""
     import tempfile
 
-    from usdrender import bench_shadows
+    from usdrender.bench import shadowed_stage
 
     if shadowed:
         if stage:
@@ -76,9 +76,9 @@ def frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: i
 
         names = [p.name for p in load_pipeline(pipeline, [], res).passes]
         with tempfile.TemporaryDirectory() as folder:
-            path = bench_shadows.write_stage(Path(folder))
+            path = shadowed_stage.write_stage(Path(folder))
             return _frame_benchmark(str(path), pipeline, res, frames, json_path,
-                                    bench_shadows.pipeline_overrides(names))
+                                    shadowed_stage.pipeline_overrides(names))
     return _frame_benchmark(stage, pipeline, res, frames, json_path, [])
 
 
