@@ -18,11 +18,9 @@ SIZES = ((62, 34), (64, 32), (62, 32), (64, 34))
 
 def warmup(stage: str | None, pipelines: list[str], shader_cache: str | None,
            resolution: str | None = None) -> dict:
-    from usdrender.output.colour import ColourManager
     from usdrender.pipeline import load_pipeline
-    from usdrender.scene import resolve_time
-    from usdrender.scene.camera import camera_data
     from usdrender.session import RenderSession
+    from usdrender.timed_frames import TimedFrames
 
     folder = use_shader_cache(shader_cache)
     loaded = [load_pipeline(name, [], resolution) for name in pipelines or ["default"]]
@@ -31,19 +29,15 @@ def warmup(stage: str | None, pipelines: list[str], shader_cache: str | None,
     with RenderSession() as session:
         for pipeline in loaded:
             session.precompile(pipeline)
-        usd = session.open_stage(stage)
-        scene = session.extract(resolve_time(usd, None))
-        session.upload(scene)
+        timing = TimedFrames(session)
+        timing.load(stage)
         for pipeline in loaded:
-            colour = ColourManager(pipeline.spec.colour, tone_mapped=pipeline.tone_maps)
-            full = tuple(side * pipeline.spec.ssaa for side in pipeline.spec.resolution)
-            for size in (full, *SIZES):
-                graph = session.graph(pipeline, size, colour)
-                graph.camera = camera_data(scene, *size)
-                graph.execute()
+            for size in (None, *SIZES):  # None: the pipeline's own render size
+                graph = timing.graph(pipeline, size)
+                timing.warm(graph)
                 for name in graph.aov_specs():
                     graph.read_aov(name)  # some readbacks draw (SSR's upsample)
-                session.release_graph(graph)
+                timing.release(graph)
         programs = len(session.programs)
     seconds = time.perf_counter() - start
     log.take_warnings()

@@ -1,7 +1,7 @@
 """What the stage's DomeLights cost the shading pass, for `usdrender bench frame`: the
 shading pass run with the domes on and off, alternating on one context, so that both medians
 see the same machine load (the issue's target: dome lighting <= 0.3 x the lighting
-pass). The prefilter, made once per render, is reported apart (``bake_ms``)."""
+pass). The prefilter, made once per render by the dome pass, is reported apart (``bake_ms``)."""
 
 from __future__ import annotations
 
@@ -16,9 +16,11 @@ def dome_cost(graph, frames: int) -> dict | None:
     scene has no emitting dome or the pipeline no shading pass. ``graph``: a RenderGraph that
     has run a frame. Only the shading pass is rerun (its inputs are the last frame's), so that
     more alternations fit the time of one frame and the machine's noise averages out."""
-    dome = graph.gpu_scene.dome
     node = next((n for n in graph.nodes if n.instance.type_name in SHADING_PASSES), None)
-    if not dome.active or node is None:
+    if node is None or "dome" not in node.inputs:
+        return None
+    dome = graph.resource(node.inputs["dome"])
+    if not dome.active:
         return None
     shading, io = node.instance, graph.contexts[node.name]
     ctx = graph.ctx

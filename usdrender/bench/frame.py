@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import resource
 import statistics
-import time
 from pathlib import Path
 
 from rich.console import Console
@@ -35,8 +34,9 @@ def post_ratio(per_pass: dict[str, float]) -> float | None:
 
 
 def shadow_cost(graph, runs: list[dict], shadow_ms: list[float]) -> dict | None:
-    """Shadow-map rendering against the G-buffer pass, per frame of one run (None without
-    maps). Each timed frame re-renders the maps (as a moving camera would)."""
+    """The shadows pass (the shadow maps' rendering) against the G-buffer pass, per frame of
+    one run (None without maps). Each timed frame re-renders the maps (as a moving camera
+    would)."""
     if not shadow_ms or "gbuffer" not in runs[0]:
         return None
     gbuffer = statistics.median(r["gbuffer"] for r in runs)
@@ -45,19 +45,6 @@ def shadow_cost(graph, runs: list[dict], shadow_ms: list[float]) -> dict | None:
     return {"shadow_maps_ms": maps, "gbuffer_ms": gbuffer,
             "shadow_ratio": maps / gbuffer if gbuffer > 0 else None,
             "shadowed": stats.get("shadowed"), "maps": stats.get("maps")}
-
-
-def _timed_frames(graph, frames: int) -> tuple[list[dict], list[float]]:
-    """Per-pass timings of ``frames`` frames, each making its shadow maps anew, and the maps'
-    time in each (inside the pass that made them)."""
-    runs, shadow_ms = [], []
-    shadows = graph.gpu_scene.shadows
-    for _ in range(frames):
-        shadows.invalidate()
-        runs.append(graph.execute())
-        if shadows.plan.maps:
-            shadow_ms.append(shadows.ms)
-    return runs, shadow_ms
 
 
 def frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: int,
@@ -85,27 +72,22 @@ def frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: i
 def _frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: int,
                      json_path: str | None, overrides: list[str]) -> dict:
     from usdrender import log
-    from usdrender.output.colour import ColourManager
     from usdrender.pipeline import load_pipeline
-    from usdrender.scene import resolve_time
-    from usdrender.scene.camera import camera_data
     from usdrender.session import RenderSession
+    from usdrender.timed_frames import TimedFrames
 
     stage = stage or str(shader_dir().parent / DEFAULT_STAGE)
     pl = load_pipeline(pipeline, overrides, res)
-    width, height = (side * pl.spec.ssaa for side in pl.spec.resolution)
-    colour = ColourManager(pl.spec.colour, tone_mapped=pl.tone_maps)
     with RenderSession() as session:
-        t0 = time.perf_counter()
-        usd = session.open_stage(stage)
-        scene = session.extract(resolve_time(usd, None))
-        t_extract = time.perf_counter() - t0
-        session.upload(scene)
-        graph = session.graph(pl, (width, height), colour)
-        graph.camera = camera_data(scene, width, height)
-        graph.execute()  # warm-up: shader compilation and first-touch allocation
-        runs, shadow_ms = _timed_frames(graph, frames)
+        timing = TimedFrames(session)
+        scene = timing.load(stage)
+        graph = timing.graph(pl)
+        width, height = graph.size
+        # each timed frame makes its shadow maps anew, as a moving camera would
+        runs = timing.run(graph, frames, before=graph.host.persistent.invalidate)
         per_pass = {name: statistics.median(r[name] for r in runs) for name in runs[0]}
+        has_maps = graph.stats.get("shadows", {}).get("maps")
+        shadow_ms = [r["shadows"] for r in runs if "shadows" in r] if has_maps else []
         shadows = shadow_cost(graph, runs, shadow_ms)
         domes = dome_cost(graph, frames)  # the shading pass again, domes on and off
         result = {
@@ -117,7 +99,7 @@ def _frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: 
             "frames": frames,
             "triangles": scene.triangle_count,
             "lights": len(scene.lights),
-            "extract_ms": t_extract * 1000.0,
+            "extract_ms": timing.ms["stage_open"] + timing.ms["extract"],
             "pass_ms": per_pass,
             "total_ms": sum(per_pass.values()),
             "post_ratio": post_ratio(per_pass),
@@ -144,7 +126,7 @@ def _frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: 
     if shadows and shadows["shadow_ratio"] is not None:
         console.print(f"shadow maps ({shadows['maps']} for {shadows['shadowed']} lights): "
                       f"{shadows['shadow_maps_ms']:.1f} ms = {shadows['shadow_ratio']:.2f} x the "
-                      f"gbuffer pass's {shadows['gbuffer_ms']:.1f} ms (inside the pass that made them)",
+                      f"gbuffer pass's {shadows['gbuffer_ms']:.1f} ms (the shadows pass)",
                       soft_wrap=True)
     if domes and domes["dome_ratio"] is not None:
         console.print(describe_domes(domes), soft_wrap=True)

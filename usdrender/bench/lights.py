@@ -50,19 +50,23 @@ class LightingRig:
     mode) or forward graphs built from code."""
 
     def __init__(self, ctx, scene, width: int, height: int):
-        from usdrender.scene.camera import camera_data
         from usdrender.session import RenderSession
+        from usdrender.timed_frames import TimedFrames
 
         self.ctx = ctx
         self.session = RenderSession(ctx)
-        self.session.upload(scene)
-        self.camera = camera_data(scene, width, height)
+        self.timing = TimedFrames(self.session)
+        self.timing.upload(scene)
         self.size = width, height
         self.stats: dict = {}
 
     @property
     def gpu(self):
         return self.session.gpu_scene
+
+    @property
+    def camera(self):
+        return self.timing.camera(self.size)
 
     def graph(self, mode: str, **params):
         from usdrender.passes.forward import ForwardPass
@@ -76,8 +80,8 @@ class LightingRig:
             passes = [GBufferPass(GBufferPass.Params()),
                       LightingPass(LightingPass.Params(mode=mode, **params))]
         pipeline = Pipeline.build(passes, ["lighting"], f"<bench {mode}>", self.size)
-        graph = self.session.graph(pipeline, self.size, aovs=["lighting"])
-        graph.camera = self.camera
+        # no colour transform: the graph ends at the lighting pass
+        graph = self.timing.graph(pipeline, self.size, aovs=["lighting"], colour=False)
         self.stats = graph.stats
         return graph
 
@@ -90,7 +94,7 @@ class LightingRig:
         return out
 
     def release_graph(self, graph) -> None:
-        self.session.release_graph(graph)
+        self.timing.release(graph)
 
     def release(self) -> None:
         self.session.close()
@@ -100,7 +104,7 @@ def lights_per_pixel(rig: LightingRig, graph, refined: bool = False) -> np.ndarr
     """Per covered pixel, how many lights reach it (from the tiled lists, tested per pixel), or
     with ``refined`` how many of its block's list reach it and lie in front of its tangent
     plane (all a block list must hold; without facing culling, those that reach)."""
-    from usdrender.gpu.draw import read_texture
+    from usdrender.gpu.textures import read_texture
 
     ctx, io = rig.ctx, graph.contexts["lighting"]
     lighting = graph.instance("lighting")
@@ -181,14 +185,10 @@ def time_mode(rig: LightingRig, mode: str, frames: int, floor: Floor) -> dict:
     floor, so that ratios to the floor hold on a machine whose load changes."""
     graph = rig.graph(mode)
     name = "forward" if mode == "forward" else "lighting"
-    start = time.perf_counter()
-    graph.execute()  # warm-up: shader compilation, first-touch allocation
-    if time.perf_counter() - start > SLOW_FRAME_S:
+    if rig.timing.warm(graph) > SLOW_FRAME_S:  # shader compilation, first-touch allocation
         frames = 1
-    runs, floors = [], []
-    for _ in range(frames):
-        runs.append(graph.execute())
-        floors.append(floor.run())
+    floors: list[float] = []
+    runs = rig.timing.timed(graph, frames, after=lambda: floors.append(floor.run()))
     grid = getattr(graph.passes[-1], "grid", None)
     entries = grid.shaded_entries() if grid is not None else None
     rig.release_graph(graph)

@@ -69,46 +69,40 @@ def build_stages(folder: Path, meshes: int = 1000, instances: int = 100_000):
     return folder / "meshes.usdc", folder / "instancer.usdc", folder / "merged.usdc"
 
 
+def time_s(call) -> float:
+    """Seconds ``call()`` takes."""
+    start = time.perf_counter()
+    call()
+    return time.perf_counter() - start
+
+
 def _measure(path: Path, res: str, frames: int) -> dict:
     from usdrender import log
-    from usdrender.output.colour import ColourManager
     from usdrender.pipeline import load_pipeline
     from usdrender.scene import resolve_time
-    from usdrender.scene.camera import camera_data
     from usdrender.session import RenderSession
+    from usdrender.timed_frames import TimedFrames
 
     pl = load_pipeline(None, [], res)
-    width, height = pl.spec.resolution
     with RenderSession() as session:
-        t0 = time.perf_counter()
-        stage = session.open_stage(str(path))
-        t1 = time.perf_counter()
-        scene = session.extract(resolve_time(stage, None), keep_static=False)  # as one frame
-        t2 = time.perf_counter()
-        warm = time.perf_counter()
-        session.extract(resolve_time(stage, None), keep_static=False)
-        warm = time.perf_counter() - warm
-        session.extract(resolve_time(stage, None))  # a frame range's first frame: keeps them
-        cached = time.perf_counter()  # and its next frames: static meshes not read again
-        session.extract(resolve_time(stage, None))
-        cached = time.perf_counter() - cached
-        t3 = time.perf_counter()
-        session.upload(scene)
-        session.ctx.finish()
-        t4 = time.perf_counter()
-        graph = session.graph(pl, (width, height), ColourManager(pl.spec.colour, tone_mapped=True))
-        graph.camera = camera_data(scene, width, height)
-        graph.execute()
-        runs = [graph.execute() for _ in range(frames)]
+        timing = TimedFrames(session)
+        scene = timing.open(str(path), keep_static=False)  # as one frame
+        timecode = resolve_time(session.stage, None)
+        warm = time_s(lambda: session.extract(timecode, keep_static=False))
+        session.extract(timecode)  # a frame range's first frame: keeps the static meshes
+        cached = time_s(lambda: session.extract(timecode))  # and its next frames: not read again
+        timing.upload()
+        graph = timing.graph(pl)
+        runs = timing.run(graph, frames)
     log.take_warnings()
     triangles = sum(m.indices.shape[0] for m in scene.meshes)
     return {"stage": path.name, "meshes": len(scene.meshes), "triangles": scene.triangle_count,
-            "stage_open_ms": (t1 - t0) * 1000, "extract_ms": (t2 - t1) * 1000,
-            "extract_triangles_per_s": triangles / max(t2 - t1, 1e-9),
+            "stage_open_ms": timing.ms["stage_open"], "extract_ms": timing.ms["extract"],
+            "extract_triangles_per_s": triangles / max(timing.ms["extract"] / 1000, 1e-9),
             "reextract_ms": warm * 1000,
             "reextract_triangles_per_s": triangles / max(warm, 1e-9),
             "static_reread_ms": cached * 1000,
-            "upload_ms": (t4 - t3) * 1000,
+            "upload_ms": timing.ms["upload"],
             "gbuffer_ms": statistics.median(r["gbuffer"] for r in runs),
             "frame_ms": statistics.median(sum(r.values()) for r in runs)}
 
