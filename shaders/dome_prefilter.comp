@@ -1,5 +1,5 @@
 #version 430
-// One level of the domes' GGX chain (usdrender/gpu/dome.py): each texel of the lat-long
+// One level of the domes' GGX chain (usdrender/gpu/dome_maps.py): each texel of the lat-long
 // level, as a direction N = V = R, integrates the environment over a GGX lobe of the level's
 // roughness, weighted by n.l (Karis 2013). Filtered importance sampling (Krivanek & Colbert
 // 2008) reads the environment's mip level whose texels match each sample's solid angle, so a

@@ -1,5 +1,5 @@
 #version 430
-// Deferred lighting, fullscreen mode (the lecture's design): one full-screen pass reads the
+// Deferred lighting, fullscreen mode: one full-screen pass reads the
 // G-buffer once per pixel and loops over all lights, with the same Surface, BRDF and light
 // code as forward.frag.
 #include "common/scene.glsl"

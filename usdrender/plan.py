@@ -8,8 +8,8 @@ from dataclasses import dataclass, field
 
 from usdrender import log
 from usdrender.errors import InputError
+from usdrender.framegraph.wiring import resource_bytes
 from usdrender.pipeline import Pipeline
-from usdrender.pipeline.wiring import resource_bytes
 
 # What a pixel costs beyond the pass targets: readback and conversion copies of the AOVs.
 READBACK_BYTES_PER_PIXEL = 96
@@ -18,7 +18,8 @@ READBACK_BYTES_PER_PIXEL = 96
 def check_memory(pipeline: Pipeline, width: int, height: int) -> None:
     """Every texture the graph would allocate (internal ones too) and the readback copies, at
     this resolution, against the machine's memory: before any GL work."""
-    need = resource_bytes(pipeline.wire(), width, height) + READBACK_BYTES_PER_PIXEL * width * height
+    need = resource_bytes(pipeline.validated_wiring, width, height)
+    need += READBACK_BYTES_PER_PIXEL * width * height
     try:
         have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     except (ValueError, OSError):
@@ -85,48 +86,3 @@ def make_plan(req, pipeline: Pipeline, stage, timecode) -> RenderPlan:
         settings=settings,
         products=settings.products if settings else [],
     )
-
-
-
-
-@dataclass
-class Prepared:
-    """A render request checked without USD or GL: its pipeline, frames and output folder."""
-
-    pipeline: Pipeline
-    times: list[float] | None  # None: one frame at --time (or the stage's start)
-    variants: list[tuple[str, str, str]]
-    outdir: object  # pathlib.Path
-
-    @property
-    def size_factor(self) -> int:
-        return self.pipeline.spec.ssaa
-
-
-def prepare(req) -> Prepared:
-    """Everything about a request that can be refused before a stage is opened."""
-    from pathlib import Path
-
-    from usdrender.frames import parse_frames
-    from usdrender.output.files import check_output_dir
-    from usdrender.pipeline import load_pipeline
-    from usdrender.scene.camera import CONFORM_POLICIES
-    from usdrender.scene.materials import purpose_token
-    from usdrender.scene.subdivision import check_complexity
-
-    overrides = list(req.overrides)
-    if req.display:
-        overrides.append(f"colour.display={req.display}")
-    if req.view:
-        overrides.append(f"colour.view={req.view}")
-    pipeline = load_pipeline(req.pipeline, overrides, req.resolution)
-    ssaa = pipeline.spec.ssaa
-    check_memory(pipeline, pipeline.spec.resolution[0] * ssaa, pipeline.spec.resolution[1] * ssaa)
-    variants = [parse_variant(v) for v in req.variants]
-    times = parse_frames(req.frames) if req.frames else None
-    if req.conform is not None and req.conform not in CONFORM_POLICIES:
-        raise InputError(f"--conform {req.conform}: expected one of {', '.join(CONFORM_POLICIES)}")
-    purpose_token(req.material_purpose)  # an unknown purpose: exit 2 before the stage opens
-    check_complexity(req.complexity)
-    outdir = check_output_dir(Path(req.outdir))
-    return Prepared(pipeline, times, variants, outdir)

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 from usdrender import log
 from usdrender.output.files import Staging
-from usdrender.plan import prepare
+from usdrender.prepare import prepare
 
 
 @dataclass
@@ -59,7 +59,7 @@ def render(req: RenderRequest) -> dict:
 
 def _render_one(req: RenderRequest, prepared) -> dict:
     """One frame: its files and render.json move into place together."""
-    from usdrender.batch.frame import FrameRenderer
+    from usdrender.frame_renderer import FrameRenderer
 
     renderer = FrameRenderer(req, prepared)
     try:

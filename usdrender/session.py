@@ -1,6 +1,8 @@
 """One render session: a stage (or a prepared Scene), one GL context, the scene's GPU upload,
-the texture-file and program caches, persistent textures, and the graphs built on them.
-`usdrender render` and every benchmark set up through here.
+the texture-file and program caches, what outlives a graph (persistent textures, shadow and
+dome maps), and the graphs built on them: the session wires a pipeline once per graph, for
+the scene's features, and hands the wiring to the frame graph. `usdrender render` and every
+benchmark set up through here.
 
 Nothing touches GL until the first upload, so a broken stage fails before a context exists."""
 
@@ -11,8 +13,9 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     import moderngl
 
-    from usdrender.graph import RenderGraph
+    from usdrender.framegraph.graph import RenderGraph
     from usdrender.pipeline import Pipeline
+    from usdrender.scene.features import SceneFeatures
     from usdrender.scene.types import Scene
 
 
@@ -37,7 +40,7 @@ class RenderSession:
         self._persistent = None
         self._ocio: dict[str, object] = {}  # OCIO GPU programs by processor cache ID
         self.graphs: list[RenderGraph] = []
-        # keep a released graph for the next one to adopt (a sweep's variants: graph_reuse.py),
+        # keep a released graph for the next one to adopt (a sweep's variants: framegraph/reuse.py),
         # and with reuse_results skip the passes whose results stand from the render before
         self.reuse_graphs = False
         self.reuse_results = True
@@ -63,10 +66,11 @@ class RenderSession:
 
     @property
     def persistent(self):
+        """Textures and Resource outputs kept across frames and graphs."""
         if self._persistent is None:
-            from usdrender.graph import PersistentTextures
+            from usdrender.framegraph.persistent import PersistentStore
 
-            self._persistent = PersistentTextures(self.ctx)
+            self._persistent = PersistentStore(self.ctx, self.programs)
         return self._persistent
 
     def ocio_program(self, processor):
@@ -79,13 +83,13 @@ class RenderSession:
         return self._ocio[key]
 
     def kept_gl_objects(self) -> list:
-        """GL objects the session keeps across graphs (compiled programs, OCIO programs, the
-        scene's shadow maps, made by the first frame that needs them)."""
-        kept = [p.mgl for p in (self._programs._programs.values() if self._programs else [])]
+        """GL objects the session keeps across graphs (compiled programs, OCIO programs, what
+        the persistent store holds: shadow and dome maps, temporal history)."""
+        kept = [p.mgl for p in (self._programs.linked() if self._programs else [])]
         for ocio in self._ocio.values():
             kept += [ocio.program.mgl, ocio.vao, *(tex for _, tex in ocio.textures)]
-        if getattr(self, "gpu_scene", None) is not None:
-            kept += self.gpu_scene.shadows.gl_objects()
+        if self._persistent is not None:
+            kept += self._persistent.gl_objects()
         return kept
 
     @property
@@ -137,7 +141,7 @@ class RenderSession:
 
         self.scene = scene
         if self.gpu_scene is None:
-            self.gpu_scene = GpuScene(self.ctx, scene, self.programs)
+            self.gpu_scene = GpuScene(self.ctx, scene)
             return list(GpuScene.NAMES)
         return self.gpu_scene.update(scene)
 
@@ -151,33 +155,44 @@ class RenderSession:
                 instance.precompile(self.programs)
 
     # -- graphs -------------------------------------------------------------------------------
+    def features(self, pipeline: Pipeline) -> SceneFeatures:
+        """What the uploaded scene asks of ``pipeline``'s passes (a frame whose features differ
+        from its graph's needs a new graph)."""
+        from usdrender.scene.features import scene_features
+
+        return scene_features(self.scene, pipeline.draws_transparent)
+
     def graph(self, pipeline: Pipeline, size: tuple[int, int], colour=None,
               aovs: list[str] | None = None) -> RenderGraph:
-        from usdrender.graph import RenderGraph
+        """A graph of ``pipeline`` for the uploaded scene, culled to ``aovs`` (None: the
+        pipeline's AOVs, beauty and display). The pipeline is wired here, once."""
+        from usdrender.framegraph.graph import RenderGraph
 
+        requested = list(pipeline.spec.aovs) + ["beauty", "display"] if aovs is None else list(aovs)
+        wiring = pipeline.wire(self.features(pipeline), requested=requested)
         if self.reuse_graphs:
-            graph = self._adopted(pipeline, size, colour, aovs)
+            graph = self._adopted(wiring, size, colour, aovs)
         else:
-            graph = RenderGraph(pipeline, self, size, colour, aovs)
+            graph = RenderGraph(wiring, self, size, colour)
             self.graphs_built += 1
         self.graphs.append(graph)
         return graph
 
-    def _adopted(self, pipeline: Pipeline, size: tuple[int, int], colour, aovs) -> RenderGraph:
-        """The parked graph when it can take ``pipeline`` over, else a new reusable one."""
-        from usdrender.graph_reuse import ReusableGraph
+    def _adopted(self, wiring, size: tuple[int, int], colour, aovs) -> RenderGraph:
+        """The parked graph when it can take ``wiring`` over, else a new reusable one."""
+        from usdrender.framegraph.reuse import ReusableGraph
 
         parked, self._parked = self._parked, None
         if parked is not None:
             try:
-                if parked.adopt(pipeline, size, colour, aovs):
+                if parked.adopt(wiring, size, colour, aovs):
                     return parked
             except BaseException:
                 parked.release()
                 raise
             parked.release()
         self.graphs_built += 1
-        return ReusableGraph(pipeline, self, size, colour, aovs)
+        return ReusableGraph(wiring, self, size, colour, aovs)
 
     def release_graph(self, graph: RenderGraph) -> None:
         if graph in self.graphs:

@@ -1,8 +1,9 @@
 """Render one scene N times and time each pass: the set-up that `usdrender bench frame`,
-`bench scene`, `bench lights` and `usdrender warmup` share (open a stage on a session, extract
-it at its default time, upload it, build a pipeline's graph with the pipeline's own colour
-transform and the scene's camera, run frames), written once so that they cannot drift apart
-(they had: one built its colour transform as if every pipeline tone mapped).
+`bench scene`, `bench lights`, `usdrender warmup` and the frame renderer of every render share
+(open a stage on a session, extract it at its default time, upload it, build a pipeline's graph
+with the pipeline's own colour transform and the scene's camera, run frames), written once so
+that they cannot drift apart (a colour transform made as if every pipeline tone mapped, for
+one).
 
     with RenderSession() as session:
         frames = TimedFrames(session)
@@ -13,8 +14,9 @@ transform and the scene's camera, run frames), written once so that they cannot 
 
 It is a command-layer module beside warmup.py, not part of usdrender/bench/: warmup is a
 command, not a benchmark, and nothing outside usdrender/bench/ and cli.py imports the bench
-package. `usdrender render` does not use it: a render's frames go through batch/, which also
-writes, checks and reuses what a benchmark does not."""
+package. A render's FrameRenderer (frame_renderer.py) extracts its scenes itself (variants,
+framing over a range, scenes reused between a sweep's variants) and takes the colour transform,
+the graph, the camera and the timed run from here."""
 
 from __future__ import annotations
 
@@ -80,21 +82,24 @@ class TimedFrames:
                                                                   tone_mapped=pipeline.tone_maps))
         return self._colour[id(pipeline)][1]
 
-    def camera(self, size: tuple[int, int]) -> CameraData:
+    def camera(self, size: tuple[int, int], pixel_aspect: float = 1.0,
+               conform: str = "expandAperture", scene: Scene | None = None) -> CameraData:
+        """The camera of ``scene`` (by default the one loaded) for a frame of ``size``."""
         from usdrender.scene.camera import camera_data
 
-        return camera_data(self.scene, *size)
+        return camera_data(scene if scene is not None else self.scene, *size, pixel_aspect, conform)
 
     def graph(self, pipeline: Pipeline, size: tuple[int, int] | None = None,
-              aovs: list[str] | None = None, colour: bool = True) -> RenderGraph:
+              aovs: list[str] | None = None, colour: bool = True,
+              scene: Scene | None = None) -> RenderGraph:
         """``pipeline``'s graph for the uploaded scene, at ``size`` (by default the pipeline's
-        render size, its resolution times its ssaa), with the scene's camera; ``aovs``: see
-        RenderSession.graph. ``colour``: False for a graph that ends before the display
-        transform (a benchmark's lighting pass alone)."""
+        render size, its resolution times its ssaa), with the camera of ``scene`` (by default
+        the one loaded); ``aovs``: see RenderSession.graph. ``colour``: False for a graph that
+        ends before the display transform (a benchmark's lighting pass alone)."""
         if size is None:
             size = tuple(side * pipeline.spec.ssaa for side in pipeline.spec.resolution)
         graph = self.session.graph(pipeline, size, self.colour(pipeline) if colour else None, aovs)
-        graph.camera = self.camera(size)
+        graph.camera = self.camera(size, scene=scene)
         return graph
 
     def release(self, graph: RenderGraph) -> None:

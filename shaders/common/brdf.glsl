@@ -1,5 +1,6 @@
 // Shading models. preview_surface is UsdPreviewSurface as Hydra Storm's previewSurface.glslfx
-// evaluates it; blinn_phong is the lecture's shader verbatim.
+// evaluates it; blinn_phong is the classic Blinn-Phong model (Lambert plus an (n.h)^shininess
+// lobe), kept to compare against.
 #include "common/scene.glsl"
 #include "common/surface.glsl"
 #include "common/constants.glsl"

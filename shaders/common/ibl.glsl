@@ -1,4 +1,4 @@
-// The stage's DomeLights as image-based lighting (usdrender/gpu/dome.py, docs/lights.md):
+// The stage's DomeLights as image-based lighting (usdrender/gpu/dome_maps.py, docs/lights.md):
 // - diffuse: irradiance from 9 SH coefficients (Ramamoorthi & Hanrahan 2001), already convolved
 //   with the clamped cosine, scaled and in world space;
 // - specular: the split sum (Karis 2013), a lat-long GGX mip chain (level k prefiltered at
@@ -52,7 +52,7 @@ float specular_occlusion(float n_dot_v, float ao, float roughness) {
 vec3 dome_light(Shading p, float ao) {
     if (!u_dome_enabled) return vec3(0.0);
 #if BLINN_PHONG
-    // the lecture's model: a Lambert diffuse from the dome, no dome specular
+    // Blinn-Phong has no Fresnel to split the dome's light: a Lambert diffuse from the dome, no dome specular
     return p.diffuse / PI * dome_irradiance(p.N) * ao;
 #else
     vec3 lut = texture(u_dome_brdf, vec2(p.n_dot_e, p.roughness)).rgb;

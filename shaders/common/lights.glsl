@@ -1,5 +1,5 @@
 // The loop over lights shared by the forward pass and the deferred lighting pass.
-// BLINN_PHONG is defined to 1 by a pass whose shading model is the lecture's blinn_phong;
+// BLINN_PHONG is defined to 1 by a pass whose shading model is blinn_phong;
 // otherwise shading is UsdPreviewSurface.
 #include "common/scene.glsl"
 #include "common/surface.glsl"

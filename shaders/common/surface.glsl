@@ -1,6 +1,6 @@
 // What the lighting needs at one shading point, whether it came from the G-buffer or a
 // forward-rasterized fragment: both paths build it with surface_from_material, which
-// evaluates the material's constants and the textured inputs (see gpu/materials.py).
+// evaluates the material's constants and the textured inputs (see gpu/material_textures.py).
 #include "common/scene.glsl"
 struct Surface {
     vec3 position;
@@ -128,7 +128,7 @@ vec3 perturb_normal(vec3 P, vec3 N, vec2 st, vec3 tangent_normal) {
 }
 
 // MaterialX graphs: a material's constants reach its generated GLSL as parameters, set with its
-// textures before its draws (usdrender/gpu/materials.py); Material.extra.z is its graph + 1.
+// textures before its draws (usdrender/gpu/material_textures.py); Material.extra.z is its graph + 1.
 // evaluate_graph is defined in common/material_graphs.glsl, included at the end of this file.
 uniform vec4 u_graph_param[64];
 void evaluate_graph(int graph, vec2 st, vec3 P, vec3 N, vec4 primvar, uint primvar_valid,

@@ -1,4 +1,4 @@
-# Thresholds for our own golden-image tests (tests/test_goldens.py). The defaults already
+# Thresholds for our own golden-image tests (tests/cli/test_goldens.py). The defaults already
 # tolerate llvmpipe against GPU drivers (a few edge pixels, one 8-bit code value, one half ulp);
 # these lines tighten what is exact by construction and say why.
 material.exr:

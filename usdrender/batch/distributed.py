@@ -71,7 +71,7 @@ class RendererPlugin(WorkerPlugin):
 
     def renderer(self, req):
         """This worker's renderer for ``req``; called on the GL thread."""
-        from usdrender.batch.frame import FrameRenderer
+        from usdrender.frame_renderer import FrameRenderer
 
         key = _key(req)
         if key not in self.renderers:

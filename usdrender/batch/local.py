@@ -29,7 +29,7 @@ def _start(req) -> None:
     log.begin_render()
     _renderer = None
     try:
-        from usdrender.batch.frame import FrameRenderer
+        from usdrender.frame_renderer import FrameRenderer
 
         _renderer = FrameRenderer(req)
     except UsdRenderError as exc:  # reported with the first frame this worker takes

@@ -27,7 +27,7 @@ def worker_failed_record(number: float, padding: int, error: BaseException) -> d
 def render_and_commit_record(renderer, t: float) -> dict:
     """In a worker: render frame ``t`` with ``renderer`` (a FrameRenderer) and commit it; its
     record, with the frame's milliseconds and the summary header the frame gives."""
-    from usdrender.batch.frame import commit_frame  # the pipeline and GL: only where frames render
+    from usdrender.batch.commit import commit_frame  # the pipeline and GL: only where frames render
 
     start = time.perf_counter()
     frame = renderer.render(t)

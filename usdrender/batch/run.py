@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from usdrender import log, signals
-from usdrender.batch.frame import FrameRenderer, commit_frame
+from usdrender.batch.commit import commit_frame
 from usdrender.batch.local import run_local
 from usdrender.batch.manifests import (
     SUMMARY,
@@ -27,6 +27,7 @@ from usdrender.batch.manifests import (
 from usdrender.batch.progress import make_progress
 from usdrender.batch.records import failed_record
 from usdrender.errors import UsdRenderError
+from usdrender.frame_renderer import FrameRenderer
 
 WRITE_QUEUE = 2  # frames read back and waiting for the writer: bounds memory
 # render.json is rewritten at most this often while a range runs (and always when it ends or

@@ -10,7 +10,7 @@ import PyOpenColorIO as ocio
 from usdrender.errors import InputError
 from usdrender.gpu.binder import Program
 from usdrender.gpu.shaders import ShaderError, strict_uniforms
-from usdrender.output.colour import OCIO_ERRORS
+from usdrender.scene.texture_colour import OCIO_ERRORS
 
 FUNCTION = "ocio_display"
 PREFIX = "ocio_"

@@ -3,25 +3,18 @@ material and light SSBOs, and an indirect command list so the whole scene is one
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import moderngl
 import numpy as np
 
 from usdrender.gpu.binder import BUFFER_BINDINGS, Program
-from usdrender.gpu.dome import DomeLighting
 from usdrender.gpu.finite import NonFiniteCounter
 from usdrender.gpu.light_textures import LightTextures
 from usdrender.gpu.material_graphs import GraphRegistry
-from usdrender.gpu.materials import MaterialTextures
-from usdrender.gpu.shadow_maps import ShadowMaps
+from usdrender.gpu.material_textures import MaterialTextures
 from usdrender.scene import DISTANT, Scene
 from usdrender.scene.lights import light_extent, projected_area
 from usdrender.scene.materials import A_PRIMVAR_INPUTS, RGB_PRIMVAR_INPUTS, feed_bits
 from usdrender.scene.types import NO_CONE
-
-if TYPE_CHECKING:
-    from usdrender.gpu.shaders import ProgramCache
 
 # in_primvar: the vertex colour, rgb and a from the material's primvar readers (PrimvarSource)
 VERTEX_LAYOUT = (("in_position", 3), ("in_normal", 3), ("in_uv", 2), ("in_primvar", 4))
@@ -166,24 +159,15 @@ class GpuScene:
     NAMES = ("vbo", "ibo", "object_ids", "commands", "objects", "materials", "lights",
              "light_details")
 
-    def __init__(self, ctx: moderngl.Context, scene: Scene, programs: ProgramCache | None = None):
-        """``programs``: the session's cache, for the domes' prefilter (else a cache of its own)."""
+    def __init__(self, ctx: moderngl.Context, scene: Scene):
         self.ctx = ctx
         self._bytes: dict[str, bytes] = {}
         self.textures = MaterialTextures(ctx, scene.texture_files)
-        # the DomeLights' IBL is scene data like the material textures: every shading pass
-        # (lighting, forward, transparent, ssr) binds it through DomeLighting.bind
-        self.dome = DomeLighting(ctx, programs)
         # LTC tables, IES profiles and RectLight textures, bound by LightTextures.bind
         self.light_textures = LightTextures(ctx)
         # MaterialX graphs: the passes drawing materials compile them into their programs
         self.graphs = GraphRegistry()
-        # pipelines without a transparent pass draw transparent materials opaque (set per
-        # render: usdrender.passes.transparent.opaque_fallback)
-        self.transparent_opaque = False
         self.nonfinite = NonFiniteCounter(ctx)  # NaNs the shading passes turned into 0
-        # the lights' shadow maps, made per frame by the first shading pass (gpu/shadow_maps.py)
-        self.shadows = ShadowMaps(ctx)
         self.generation = 0  # counts the updates that changed any buffer (shadow maps' key)
         self._shadow_records = b""
         self.update(scene)
@@ -230,8 +214,6 @@ class GpuScene:
         if "materials" in changed or self.textures.stale():
             self.textures.prepare(scene)
         self.light_textures.prepare(scene)  # re-uploads only the files that changed
-        if self.dome.update(scene):
-            changed.append("dome")
         self.draw_count = len(self._bytes["commands"]) // 20
         self.light_count = len(scene.lights)
         self.distant_count = int(np.count_nonzero(scene.lights.kind == DISTANT))
@@ -315,7 +297,5 @@ class GpuScene:
         for name in self.NAMES:
             getattr(self, name).release()
         self.textures.release()
-        self.dome.release()
         self.light_textures.release()
         self.nonfinite.release()
-        self.shadows.release()

@@ -187,6 +187,10 @@ class ProgramCache:
     def __len__(self) -> int:
         return len(self._programs)
 
+    def linked(self) -> list[Program]:
+        """Every program linked so far."""
+        return list(self._programs.values())
+
     def release(self) -> None:
         for prog in self._programs.values():
             prog.release()

@@ -1,9 +1,9 @@
-"""Shadow maps on the GPU (docs/lights.md, Shadows; docs/architecture.md: who makes them).
+"""Shadow maps on the GPU (docs/lights.md, Shadows).
 
-One object per GPU scene, like the domes' IBL: the first shading pass of a frame (lighting,
-forward or transparent) calls ``prepare`` with its ``shadows`` parameters, which plans the maps
-(usdrender.gpu.shadow_plan), renders them and uploads their records; the passes after it in
-the same frame find them made (same camera, scene and settings) and only bind them.
+One object per shadows pass, kept by the session: the pass calls ``prepare`` each frame, which
+plans the maps (usdrender.gpu.shadow_plan), renders them and uploads their records unless the
+camera, the scene and the settings are those it last rendered for; the shading passes bind
+them.
 
 - All 2D maps (cascades, perspective maps) are layers of one R32F texture array, all cube
   faces layers of another (six per light): one depth-only indirect multi-draw of the scene's
@@ -23,7 +23,9 @@ import numpy as np
 from usdrender.gpu.binder import BUFFER_BINDINGS, Program
 from usdrender.gpu.conventions import DEPTH_FUNC
 from usdrender.gpu.shadow_culling import caster_bounds, visible_commands
-from usdrender.gpu.shadow_plan import ShadowPlan, ShadowSettings, plan_shadows
+from usdrender.gpu.shadow_plan import ShadowPlan, plan_shadows
+from usdrender.gpu.shadow_settings import ShadowSettings
+from usdrender.scene.transparency import transparent_commands
 from usdrender.scene.types import DISTANT
 
 GL_FRAMEBUFFER = 0x8D40
@@ -79,7 +81,8 @@ def pack_records(plan: ShadowPlan, lights, array_size: int,
 
 
 class ShadowMaps:
-    def __init__(self, ctx: moderngl.Context):
+    def __init__(self, ctx: moderngl.Context, programs=None):
+        """``programs``: unused (a Resource's maker receives the session's cache)."""
         self.ctx = ctx
         self.plan = ShadowPlan()
         self.key = None
@@ -121,15 +124,13 @@ class ShadowMaps:
             self._targets[size] = (fbo, depth, stand_in)
         return self._targets[size][0]
 
-    def _casters_of(self, gpu) -> tuple:
+    def _casters_of(self, gpu, transparent_opaque: bool) -> tuple:
         """The indirect command rows of the opaque surfaces (transparent ones cast no shadow,
         unless the pipeline draws them opaque: it has no transparent pass) and their world
         bounds, kept while the scene's buffers stay the same."""
-        from usdrender.passes.transparent import transparent_commands
-
-        key = (gpu.generation, gpu.transparent_opaque)
+        key = (id(gpu), gpu.generation, transparent_opaque)
         if self._casters[0] != key:
-            see_through = set() if gpu.transparent_opaque else set(
+            see_through = set() if transparent_opaque else set(
                 transparent_commands(gpu.scene, gpu.command_owners))
             rows = gpu.command_rows()
             keep = np.array([c for c in range(len(rows)) if c not in see_through], np.int64)
@@ -137,9 +138,10 @@ class ShadowMaps:
             self._casters = (key, rows[keep] if keep.size else rows[:0], bounds)
         return self._casters[1], self._casters[2]
 
-    def _map_commands(self, gpu, maps: list) -> tuple[moderngl.Buffer | None, list[tuple[int, int]]]:
+    def _map_commands(self, gpu, maps: list, transparent_opaque: bool
+                      ) -> tuple[moderngl.Buffer | None, list[tuple[int, int]]]:
         """One buffer with each map's visible casters in turn, and (first, count) per map."""
-        rows, bounds = self._casters_of(gpu)
+        rows, bounds = self._casters_of(gpu, transparent_opaque)
         parts, spans, first = [], [], 0
         for m in maps:
             visible = visible_commands(rows, bounds, m.view_projection)
@@ -160,22 +162,23 @@ class ShadowMaps:
         return self._commands, spans
 
     # -- per frame ----------------------------------------------------------------------------
-    def prepare(self, io, settings: ShadowSettings, cutoff: float) -> None:
-        """Plan and render this frame's maps unless an earlier pass of the frame did."""
-        gpu = io.scene
-        camera = io.camera
+    def prepare(self, context, settings: ShadowSettings, cutoff: float, transparent_opaque: bool) -> bool:
+        """Plan and render this frame's maps unless they were made for the same camera, scene
+        and settings; True when they were rendered."""
+        gpu = context.scene
+        camera = context.camera
         lights = gpu.scene.lights
         # the ShadowAPI values may be animated where no GPU buffer changes (which lights cast)
         casting = b"".join(getattr(lights, name).tobytes() for name in SHADOW_COLUMNS)
-        key = (camera.view.tobytes(), camera.projection.tobytes(), settings, cutoff,
-               gpu.generation, io.size, gpu.transparent_opaque, casting)
+        key = (camera.view.tobytes(), camera.projection.tobytes(), settings, cutoff, id(gpu),
+               gpu.generation, context.size, transparent_opaque, casting)
         if key == self.key:
-            return
+            return False
         start = time.perf_counter()
         scene = gpu.scene
         plan = plan_shadows(scene.lights, camera, scene.bounds, settings,
-                            io.width / max(io.height, 1), cutoff)
-        self._render(io, plan)
+                            context.width / max(context.height, 1), cutoff)
+        self._render(context, plan, transparent_opaque)
         self.plan, self.key = plan, key
         gpu.set_shadow_records(self._records(scene.lights, plan))
         self.ctx.finish()
@@ -186,6 +189,7 @@ class ShadowMaps:
                       "caster_instances_unculled": self.draws[1],
                       "lights": [scene.lights.paths[s.index] for s in plan.lights],
                       "ms": round(self.ms, 3)}
+        return True
 
     def invalidate(self) -> None:
         """Make the next ``prepare`` render the maps even for the same frame (benchmarks)."""
@@ -198,15 +202,15 @@ class ShadowMaps:
             index[shadowed.index] = k
         return index
 
-    def _render(self, io, plan: ShadowPlan) -> None:
+    def _render(self, context, plan: ShadowPlan, transparent_opaque: bool) -> None:
         flat = [m for light in plan.lights for m in light.maps if not m.cube]
         cubes = [m for light in plan.lights for m in light.maps if m.cube]
         size_2d = max((m.size for m in flat), default=1)
         size_cube = max((m.size for m in cubes), default=1)
         self.maps_2d = self._array("2d", size_2d, max(len(flat), 1))
         self.maps_cube = self._array("cube", size_cube, max(len(cubes), 1))
-        light_rows, map_rows = pack_records(plan, io.scene.scene.lights, size_2d,
-                                            io.scene.packed_light_index)
+        light_rows, map_rows = pack_records(plan, context.scene.scene.lights, size_2d,
+                                            context.scene.packed_light_index)
         for buf, rows in ((self.lights_buf, light_rows), (self.maps_buf, map_rows)):
             data = rows.tobytes()
             if buf.size != len(data):
@@ -214,11 +218,11 @@ class ShadowMaps:
             buf.write(data)
         if not plan.maps:
             return
-        gpu = io.scene
+        gpu = context.scene
         ordered = [m for shadowed in plan.lights for m in shadowed.maps]
-        commands, spans = self._map_commands(gpu, ordered)
+        commands, spans = self._map_commands(gpu, ordered, transparent_opaque)
         span = iter(spans)
-        program = io.program("shadow_depth.vert", "shadow_depth.frag")
+        program = context.program("shadow_depth.vert", "shadow_depth.frag")
         key = (id(program), gpu.vbo.glo)
         if key not in self._vaos:
             self._vaos[key] = gpu.vertex_array(program)
@@ -250,7 +254,7 @@ class ShadowMaps:
                 if count:
                     vao.render_indirect(commands, mode=moderngl.TRIANGLES, count=count, first=first)
         ctx.disable(ctx.DEPTH_TEST)
-        ctx.viewport = (0, 0, *io.size)
+        ctx.viewport = (0, 0, *context.size)
 
     def bind(self, program: Program) -> None:
         """The maps and their records, for a program including common/shadows.glsl."""

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from usdrender.gpu.shadow_settings import ShadowSettings
 from usdrender.scene.lights import light_extent, light_range
 from usdrender.scene.types import CYLINDER, DISK, DISTANT, NO_CONE, RECT, SPHERE
 
@@ -30,20 +31,6 @@ CUBE_OVERLAP_TEXELS = 4.0  # each cube face reaches this many texels past 90 deg
 # (forward, up) of the cube faces, in the order the shader picks them: +X -X +Y -Y +Z -Z
 CUBE_FACES = (((1, 0, 0), (0, 1, 0)), ((-1, 0, 0), (0, 1, 0)), ((0, 1, 0), (0, 0, -1)),
               ((0, -1, 0), (0, 0, 1)), ((0, 0, 1), (0, 1, 0)), ((0, 0, -1), (0, 1, 0)))
-
-
-@dataclass(frozen=True)
-class ShadowSettings:
-    """What a pass's ``shadows`` parameters ask for (usdrender.passes.lighting.ShadowParams)."""
-
-    enable: bool = True
-    cascade_size: int = 1024
-    local_size: int = 512
-    cube_size: int = 256
-    cascades: int = 4
-    split: float = 0.75
-    budget: int = 8
-    max_distance: float = 0.0  # how far from the camera cascades reach; 0: the scene's extent
 
 
 @dataclass

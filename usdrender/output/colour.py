@@ -11,13 +11,11 @@ import PyOpenColorIO as ocio
 from usdrender import log
 from usdrender.errors import InputError
 from usdrender.pipeline.schema import DEFAULT_WORKING_SPACE, ColourSettings
+from usdrender.scene.texture_colour import OCIO_ERRORS
 
 DEFAULT_CONFIG = "ocio://default"
 # The view a built-in OCIO config offers for an image that is already tone mapped.
 UNTONEMAPPED_VIEWS = ("Un-tone-mapped",)
-# What a config (a missing or broken file, a LUT it names that is missing) makes OCIO raise:
-# ExceptionMissingFile is not a subclass of ocio.Exception.
-OCIO_ERRORS = (ocio.Exception, ocio.ExceptionMissingFile)
 # Colour interop IDs (the ASWF Color Interop Forum's names, which OCIO 2.5+ configs carry and
 # OpenImageIO understands) of display encodings a PNG can be tagged with: OpenImageIO writes an
 # sRGB chunk, gAMA, or cICP for each. "data" writes no colour chunk at all.

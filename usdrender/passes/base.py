@@ -1,23 +1,33 @@
-"""The render-pass contract, in the spirit of Falcor's RenderPass::reflect() and Frostbite's
+"""The render-pass plugin API, in the spirit of Falcor's RenderPass::reflect() and Frostbite's
 FrameGraph: a pass declares its parameters, named input and output ports, the textures it
-keeps for itself and the AOVs it can write. The graph (usdrender/graph.py) wires ports,
-allocates, checks memory for and releases everything; passes never reach into each other.
+keeps for itself and the AOVs it can write. The frame graph (usdrender/framegraph/) wires
+ports, allocates, checks memory for and releases everything; passes never reach into each
+other.
 
-This module holds no GL and no USD: pipelines are validated and passes listed without either.
-GL reaches a pass only through the PassContext (usdrender/gpu/pass_context.py) given to its
-``setup``, ``execute`` and ``read_aov``."""
+Nothing here makes GL calls, so pipelines are validated and passes listed without a context.
+GL reaches a pass only through the PassContext given to its ``setup``, ``execute`` and
+``read_aov``; its protocol below is all a pass may rely on."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, ClassVar, Literal
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, Protocol
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict
 
+from usdrender.gpu.formats import TextureFormat
+from usdrender.scene.features import SceneFeatures
+
 if TYPE_CHECKING:
-    from usdrender.gpu.pass_context import PassContext
+    import moderngl
+
+    from usdrender.gpu.binder import Program
+    from usdrender.gpu.draw import FullScreen
+    from usdrender.gpu.scene_buffers import GpuScene
+    from usdrender.scene.camera import CameraData
 
 REGISTRY: dict[str, type[RenderPass]] = {}
 
@@ -30,37 +40,21 @@ class PassParams(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
 
 
-_BYTES = {"f1": 1, "nu1": 1, "u1": 1, "f2": 2, "nu2": 2, "u2": 2, "f4": 4, "u4": 4, "i4": 4}
-
-
 @dataclass(frozen=True)
-class TextureFormat:
-    """A texture the graph allocates: components and moderngl dtype, a size of 1/scale of the
-    frame's (rounded up, or down for mip-like chains), and its sampling filter."""
+class Resource:
+    """What a port carries when it is not one texture the graph allocates per frame (a set of
+    shadow maps, a dome's prefiltered maps): an object ``make(ctx, programs)`` builds once per
+    session and the session keeps across frames and graphs, by pass instance and port, until it
+    closes. Its maker decides when its contents are stale."""
 
-    components: int
-    dtype: str  # moderngl dtype: f1, f2, f4, nu2, u2, ...
-    depth: bool = False
-    scale: int = 1
-    round_down: bool = False
-    linear: bool = False  # LINEAR filtering (else NEAREST)
-
-    def size(self, width: int, height: int) -> tuple[int, int]:
-        if self.round_down:
-            return width // self.scale, height // self.scale
-        return -(-width // self.scale), -(-height // self.scale)
-
-    @property
-    def bytes_per_texel(self) -> int:
-        return 4 if self.depth else _BYTES[self.dtype] * self.components
+    kind: str
+    make: Callable[..., Any]
 
     def bytes(self, width: int, height: int) -> int:
-        w, h = self.size(width, height)
-        return self.bytes_per_texel * w * h
+        return 0  # sized by the pass's parameters, not by the frame
 
     def describe(self) -> str:
-        kind = "depth32f" if self.depth else f"{self.components}x{self.dtype}"
-        return kind + (f" at 1/{self.scale}" if self.scale != 1 else "")
+        return self.kind
 
 
 @dataclass(frozen=True)
@@ -78,10 +72,12 @@ class Input:
 @dataclass(frozen=True)
 class Output:
     """A named output port. The ``primary`` output is the image a following pass reads by
-    default; ``alias`` is the resource name pipelines used before ports had names."""
+    default; ``alias`` is a second resource name for it (``lighting``, ``hdr.ssr``) that
+    pipelines may wire by. A ``Resource`` format is kept by the session instead of being
+    allocated per graph."""
 
     name: str
-    format: TextureFormat
+    format: TextureFormat | Resource
     primary: bool = False
     alias: str | None = None
     description: str = ""
@@ -148,13 +144,56 @@ class AovImage:
     precision: str = "half"  # "half", "float" or "uint8"
 
 
-@dataclass(frozen=True)
-class SceneFeatures:
-    """What a scene asks of the passes beyond their parameters (None while validating a
-    pipeline without a scene: passes then declare everything they might need)."""
+class PassContext(Protocol):
+    """What one pass instance sees of the frame: its wired inputs and outputs, the textures it
+    declared, programs from the session's cache, and GL objects it makes through here, which
+    are released with the graph."""
 
-    extended_gbuffer: bool = False
-    casting_lights: bool = False  # a light asks for shadows: shading passes compile lookups in
+    ctx: moderngl.Context
+    changed: bool  # set False by a pass whose run left its persistent outputs as they were
+
+    @property
+    def scene(self) -> GpuScene: ...  # the GPU scene; ``.scene`` is the extracted Scene
+    @property
+    def camera(self) -> CameraData: ...
+    @property
+    def width(self) -> int: ...
+    @property
+    def height(self) -> int: ...
+    @property
+    def size(self) -> tuple[int, int]: ...
+    @property
+    def colour(self) -> Any: ...  # the render's ColourManager
+    @property
+    def stats(self) -> dict: ...  # figures for render.json
+    @property
+    def features(self) -> SceneFeatures: ...
+    @property
+    def name(self) -> str: ...
+
+    def input(self, port: str) -> Any: ...  # a texture or Resource object; None if unbound
+    def output(self, port: str) -> Any: ...
+    def texture(self, name: str) -> moderngl.Texture: ...  # an internal or persistent texture
+    def is_new(self, name: str) -> bool: ...  # a persistent texture's contents are undefined
+    def program(self, vertex: str, fragment: str | None = None,
+                defines: dict[str, object] | None = None, root: Path | None = None,
+                includes: dict[str, str] | None = None) -> Program: ...
+    def compute(self, name: str, defines: dict[str, object] | None = None,
+                root: Path | None = None) -> Program: ...
+    def ocio_program(self, processor) -> Any: ...
+    def own(self, obj: Any) -> Any: ...
+    def framebuffer(self, color_attachments=(), depth_attachment=None) -> moderngl.Framebuffer: ...
+    def fullscreen(self, program: Program, target: moderngl.Texture,
+                   *more: moderngl.Texture) -> FullScreen: ...
+    def fullscreen_vao(self, program: Program) -> moderngl.VertexArray: ...
+    def scene_vao(self, program: Program) -> moderngl.VertexArray: ...
+    def material_program(self, fragment: str, defines: dict[str, object] | None = None
+                         ) -> tuple[Program, moderngl.VertexArray, int]: ...
+    def new_texture(self, size, components: int, data=None, dtype: str = "f1") -> moderngl.Texture: ...
+    def buffer(self, data=None, reserve: int = 0) -> moderngl.Buffer: ...
+    def draw_scene(self, program: Program, vao: moderngl.VertexArray,
+                   commands: list[int] | None = None) -> None: ...
+    def read(self, texture: moderngl.Texture, components: int | None = None) -> np.ndarray: ...
 
 
 class RenderPass:
@@ -164,6 +203,10 @@ class RenderPass:
     type_name: ClassVar[str] = ""
     Params: ClassVar[type[PassParams]] = PassParams
     renders_scene: ClassVar[bool] = False  # makes the first image of a chain (lighting, forward)
+    draws_transparent: ClassVar[bool] = False  # draws the surfaces the G-buffer skips
+    # pass types whose outputs this one reads without the pipeline listing them (shadow maps,
+    # the dome's maps): the pipeline adds an instance before the first pass that needs one
+    requires: ClassVar[tuple[str, ...]] = ()
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -179,6 +222,12 @@ class RenderPass:
     def param_path(cls, params: dict, key: str) -> tuple[str, ...]:
         """Where `--set INSTANCE.KEY=...` writes in the raw parameters (a pass may route keys)."""
         return (key,)
+
+    @classmethod
+    def required_params(cls, type_name: str, params: PassParams) -> dict:
+        """Parameters for the instance of ``type_name`` (one of ``requires``) added for a pass
+        with ``params``: a shading pass's ``shadows`` key becomes its shadow maps' parameters."""
+        return {}
 
     @classmethod
     def resolve_files(cls, params: PassParams, folder: Path) -> PassParams:
@@ -203,13 +252,13 @@ class RenderPass:
         return Reflection()
 
     # -- execution ---------------------------------------------------------------------------
-    def setup(self, io: PassContext) -> None:
+    def setup(self, context: PassContext) -> None:
         """Compile programs and make framebuffers; called once per graph."""
 
-    def execute(self, io: PassContext) -> None:
+    def execute(self, context: PassContext) -> None:
         raise NotImplementedError
 
-    def read_aov(self, name: str, io: PassContext) -> AovImage:
+    def read_aov(self, name: str, context: PassContext) -> AovImage:
         """Pixels of one of the AOVs this pass declared (by its declared name)."""
         raise KeyError(name)
 
@@ -241,31 +290,36 @@ class FullScreenPass(RenderPass):
     def defines(self) -> dict[str, object]:
         return {}
 
-    def uniforms(self, io: PassContext) -> dict[str, object]:
+    def uniforms(self, context: PassContext) -> dict[str, object]:
         return {f"u_{name}": value for name, value in self.params.model_dump().items()}
 
-    def setup(self, io: PassContext) -> None:
-        program = io.program("fullscreen.vert", self.shader, self.defines(), root=self.shader_root)
-        self.draw = io.fullscreen(program, io.output("out"))
-        ctx = io.ctx
-        self.linear = io.own(ctx.sampler(filter=(ctx.LINEAR, ctx.LINEAR), repeat_x=False,
+    def setup(self, context: PassContext) -> None:
+        program = context.program("fullscreen.vert", self.shader, self.defines(), root=self.shader_root)
+        self.draw = context.fullscreen(program, context.output("out"))
+        ctx = context.ctx
+        self.linear = context.own(ctx.sampler(filter=(ctx.LINEAR, ctx.LINEAR), repeat_x=False,
                                          repeat_y=False)) if self.linear_inputs else None
 
-    def execute(self, io: PassContext) -> None:
+    def execute(self, context: PassContext) -> None:
         program = self.draw.program
         for port in self.input_ports:
-            texture = io.input(port.name)
+            texture = context.input(port.name)
             if texture is not None:
                 sampler = self.linear if port.name in self.linear_inputs else None
                 program.texture(f"u_{port.name}", texture, sampler=sampler)
-        program.uniforms(**self.uniforms(io))
+        program.uniforms(**self.uniforms(context))
         self.draw.draw()
 
-    def read_aov(self, name: str, io: PassContext) -> np.ndarray:
+    def read_aov(self, name: str, context: PassContext) -> np.ndarray:
         channels = len(self.aov.channels) if self.aov else None
-        return io.read(io.output("out"), components=channels)
+        return context.read(context.output("out"), components=channels)
 
 
 def shading_defines(model: str) -> dict[str, object]:
     """Shader defines selecting a shading model (see shaders/common/lights.glsl)."""
     return {"BLINN_PHONG": int(model == "blinn_phong")}
+
+
+__all__ = ["PREVIOUS", "REGISTRY", "AovImage", "AovSpec", "FullScreenPass", "Input", "Output",
+           "PassContext", "PassParams", "Reflection", "RenderPass", "Resource", "SceneFeatures",
+           "TextureFormat", "shading_defines"]

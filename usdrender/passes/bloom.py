@@ -81,27 +81,27 @@ class BloomPass(RenderPass):
             aovs=[AovSpec("bloom", ("R", "G", "B"), "colour",
                           description="the bloom added to the HDR image (before intensity)")])
 
-    def setup(self, io) -> None:
-        ctx = io.ctx
-        self.down = io.program("fullscreen.vert", "bloom_down.frag")
-        self.up = io.program("fullscreen.vert", "bloom_up.frag")
-        self.composite = io.program("fullscreen.vert", "bloom_up.frag", {"COMPOSITE": 1})
-        count = len(level_sizes(io.width, io.height, self.params.levels))
+    def setup(self, context) -> None:
+        ctx = context.ctx
+        self.down = context.program("fullscreen.vert", "bloom_down.frag")
+        self.up = context.program("fullscreen.vert", "bloom_up.frag")
+        self.composite = context.program("fullscreen.vert", "bloom_up.frag", {"COMPOSITE": 1})
+        count = len(level_sizes(context.width, context.height, self.params.levels))
         self.levels = []
         for k in range(1, count + 1):
-            tex = io.texture(f"level{k}")
-            self.levels.append((tex, io.framebuffer([tex])))
-        self.vao_down = io.fullscreen_vao(self.down)
-        self.vao_up = io.fullscreen_vao(self.up)
-        self.vao_composite = io.fullscreen_vao(self.composite)
-        self.fbo = io.framebuffer([io.output("out")])
+            tex = context.texture(f"level{k}")
+            self.levels.append((tex, context.framebuffer([tex])))
+        self.vao_down = context.fullscreen_vao(self.down)
+        self.vao_up = context.fullscreen_vao(self.up)
+        self.vao_composite = context.fullscreen_vao(self.composite)
+        self.fbo = context.framebuffer([context.output("out")])
         # the source is read with filtering, whatever the filter its producer gave it
-        self.linear = io.own(ctx.sampler(filter=(ctx.LINEAR, ctx.LINEAR), repeat_x=False,
+        self.linear = context.own(ctx.sampler(filter=(ctx.LINEAR, ctx.LINEAR), repeat_x=False,
                                          repeat_y=False))
 
-    def execute(self, io) -> None:
-        ctx, p = io.ctx, self.params
-        source = io.input("source")
+    def execute(self, context) -> None:
+        ctx, p = context.ctx, self.params
+        source = context.input("source")
         ctx.enable_only(ctx.NOTHING)
         self.down.uniforms(u_threshold=p.threshold, u_knee=p.knee * p.threshold)
         previous = source
@@ -129,15 +129,15 @@ class BloomPass(RenderPass):
         prog.texture("u_hdr", source)
         prog.uniforms(u_radius=p.radius, u_intensity=p.intensity,
                       u_normalize=1.0 / len(self.levels),
-                      u_target_size=(float(io.width), float(io.height)))
+                      u_target_size=(float(context.width), float(context.height)))
         self.fbo.use()
-        ctx.viewport = (0, 0, io.width, io.height)
+        ctx.viewport = (0, 0, context.width, context.height)
         self.vao_composite.render(vertices=3)
 
-    def read_aov(self, name: str, io) -> np.ndarray:
+    def read_aov(self, name: str, context) -> np.ndarray:
         """The bloom the composite added (before intensity): the half-resolution level
         bilinearly upsampled as GL's texture() does, over the level count."""
-        low = io.read(self.levels[0][0], components=3)
-        pixels = bilinear_upsample(low, io.width, io.height)
+        low = context.read(self.levels[0][0], components=3)
+        pixels = bilinear_upsample(low, context.width, context.height)
         pixels /= np.float32(len(self.levels))
         return pixels

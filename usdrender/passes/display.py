@@ -28,24 +28,24 @@ class DisplayPass(RenderPass):
                             description="display-referred image")],
             aovs=[DISPLAY_AOV])
 
-    def setup(self, io) -> None:
+    def setup(self, context) -> None:
         self.gpu = None
         if self.params.gpu:
-            self.gpu = io.ocio_program(io.colour.processor)
-            self.fbo = io.framebuffer([io.output("out")])
-        io.stats["display"] = "ocio-gpu" if self.gpu else "ocio-cpu"
+            self.gpu = context.ocio_program(context.colour.processor)
+            self.fbo = context.framebuffer([context.output("out")])
+        context.stats["display"] = "ocio-gpu" if self.gpu else "ocio-cpu"
 
-    def execute(self, io) -> None:
+    def execute(self, context) -> None:
         if self.gpu is not None:
             self.fbo.use()
-            io.ctx.enable_only(io.ctx.NOTHING)
-            self.gpu.render(io.input("source"))
+            context.ctx.enable_only(context.ctx.NOTHING)
+            self.gpu.render(context.input("source"))
             return
-        image = io.read(io.input("source"))
-        rgb = io.colour.apply(image[..., :3])
+        image = context.read(context.input("source"))
+        rgb = context.colour.apply(image[..., :3])
         rgba = np.concatenate([rgb, np.ones(rgb.shape[:2] + (1,), np.float32)], -1)
         # back to GL's bottom-up row order
-        io.output("out").write(np.ascontiguousarray(rgba[::-1], np.float32).tobytes())
+        context.output("out").write(np.ascontiguousarray(rgba[::-1], np.float32).tobytes())
 
-    def read_aov(self, name: str, io) -> np.ndarray:
-        return io.read(io.output("out"), components=3)
+    def read_aov(self, name: str, context) -> np.ndarray:
+        return context.read(context.output("out"), components=3)

@@ -1,19 +1,20 @@
-"""The lecture's forward renderer: one pass, every fragment loops over every light. Kept as
-the reference for the deferred path and the baseline to beat."""
+"""Forward rendering: one pass, every fragment loops over every light. It is the reference the
+deferred path is tested against and the baseline it has to beat."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from usdrender.gpu.conventions import CLEAR_DEPTH, DEPTH_FUNC
-from usdrender.passes.base import AovSpec, Output, Reflection, RenderPass, TextureFormat, shading_defines
+from usdrender.passes.base import AovSpec, Output, Reflection, TextureFormat, shading_defines
 from usdrender.passes.gbuffer import DEPTH_AOVS, depth_aov
 from usdrender.passes.lighting import (
     DOME_BACKGROUND,
     HDR,
+    ShadesLights,
     ShadingParams,
     apply_shading_uniforms,
-    prepare_shadows,
+    light_inputs,
     shadow_defines,
 )
 
@@ -22,7 +23,7 @@ class ForwardParams(ShadingParams):
     dome_background: bool = DOME_BACKGROUND  # as lighting's
 
 
-class ForwardPass(RenderPass):
+class ForwardPass(ShadesLights):
     """Forward shading: every opaque fragment loops over every light with the same BRDF and
     light code as the deferred path (the reference deferred is tested against)."""
 
@@ -32,6 +33,7 @@ class ForwardPass(RenderPass):
 
     def reflect(self, features=None) -> Reflection:
         return Reflection(
+            inputs=light_inputs(),
             outputs=[Output("out", HDR, primary=True, alias="lighting",
                             description="scene-linear HDR result"),
                      Output("depth", TextureFormat(1, "f4", depth=True), alias="forward.depth",
@@ -40,33 +42,31 @@ class ForwardPass(RenderPass):
                           description="scene-linear result of the lighting pass, A = coverage"),
                   *DEPTH_AOVS])
 
-    def setup(self, io) -> None:
-        defines = {**shading_defines(self.params.shading_model), **shadow_defines(self.params, io)}
-        self.program, self.vao, self.graph_cases = io.material_program("forward.frag", defines)
-        self.fbo = io.framebuffer([io.output("out")], io.output("depth"))
+    def setup(self, context) -> None:
+        defines = {**shading_defines(self.params.shading_model), **shadow_defines(context)}
+        self.program, self.vao, self.graph_cases = context.material_program("forward.frag", defines)
+        self.fbo = context.framebuffer([context.output("out")], context.output("depth"))
         self.background = None
         if self.params.dome_background:
-            from usdrender.gpu.dome_background import DomeBackground
+            from usdrender.passes.common.dome_background import DomeBackground
 
-            self.background = DomeBackground(io)
+            self.background = DomeBackground(context)
 
-    def execute(self, io) -> None:
-        ctx = io.ctx
-        prepare_shadows(self.params, io)
+    def execute(self, context) -> None:
+        ctx = context.ctx
         self.fbo.use()
         self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=CLEAR_DEPTH)
         if self.background:
-            self.background.draw(io)
-        io.stats["dome"] = io.scene.dome.stats
+            self.background.draw(context)
         ctx.enable_only(ctx.DEPTH_TEST)
         ctx.depth_func = DEPTH_FUNC
-        apply_shading_uniforms(self.program, self.params, io)
-        self.program.set("u_transparent_opaque", io.scene.transparent_opaque)
-        io.scene.graphs.check(self.graph_cases)
-        io.draw_scene(self.program, self.vao)
+        apply_shading_uniforms(self.program, self.params, context)
+        self.program.set("u_transparent_opaque", context.features.transparent_opaque)
+        context.scene.graphs.check(self.graph_cases)
+        context.draw_scene(self.program, self.vao)
         ctx.disable(ctx.DEPTH_TEST)
 
-    def read_aov(self, name: str, io) -> np.ndarray:
+    def read_aov(self, name: str, context) -> np.ndarray:
         if name in ("depth", "position"):
-            return depth_aov(name, io, io.output("depth"))
-        return io.read(io.output("out"))
+            return depth_aov(name, context, context.output("depth"))
+        return context.read(context.output("out"))

@@ -14,7 +14,7 @@ TARGETS = {
     "albedo_roughness": TextureFormat(4, "nu2"),
 }
 # Added only when a material textures an input the two lean targets lack, or reads it from a
-# primvar (needs_extended).
+# primvar (usdrender.scene.features.needs_extended).
 EXTENDED = {
     "emissive_occlusion": TextureFormat(4, "f2"),
     "specular_ior": TextureFormat(4, "f2"),
@@ -34,23 +34,17 @@ def gbuffer_inputs(*names: str) -> list[Input]:
     return ports
 
 
-def extended_defines(io) -> dict[str, object]:
+def extended_defines(context) -> dict[str, object]:
     """EXTENDED_GBUFFER for shaders/common/gbuffer_inputs.glsl when the targets are wired."""
-    return {"EXTENDED_GBUFFER": 1} if io.input("emissive_occlusion") is not None else {}
+    return {"EXTENDED_GBUFFER": 1} if context.input("emissive_occlusion") is not None else {}
 
 
-def bind_extended(program, io) -> None:
+def bind_extended(program, context) -> None:
     """The extended targets, named as shaders/common/gbuffer_inputs.glsl reads them."""
     for name in EXTENDED:
-        texture = io.input(name)
+        texture = context.input(name)
         if texture is not None:
             program.texture(f"u_{name}", texture)
-
-
-def needs_extended(scene) -> bool:
-    from usdrender.scene.materials import EXTENDED_INPUTS
-
-    return any(m.per_pixel(name) for m in scene.materials for name in EXTENDED_INPUTS)
 
 
 def decode_octahedral(e: np.ndarray) -> np.ndarray:
@@ -84,19 +78,19 @@ def world_positions(depth: np.ndarray, inverse_vp: np.ndarray) -> np.ndarray:
     return world[..., :3] / world[..., 3:4]
 
 
-def depth_aovs(io, depth: np.ndarray) -> dict[str, np.ndarray]:
+def depth_aovs(context, depth: np.ndarray) -> dict[str, np.ndarray]:
     """``depth`` (camera-space Z) and ``position`` (world P) from a depth texture's pixels;
     0 where empty."""
     cov = (depth[..., 0] > CLEAR_DEPTH)[..., None].astype(np.float32)
-    world = world_positions(depth, np.linalg.inv(io.camera.view_projection))
-    view = io.camera.view
+    world = world_positions(depth, np.linalg.inv(context.camera.view_projection))
+    view = context.camera.view
     z = -(world @ view[2, :3] + view[2, 3])[..., None]
     return {"position": (world * cov).astype(np.float32), "depth": (z * cov).astype(np.float32)}
 
 
-def depth_aov(name: str, io, texture) -> np.ndarray:
+def depth_aov(name: str, context, texture) -> np.ndarray:
     """One of depth_aovs from a depth texture (the forward pass's)."""
-    return depth_aovs(io, io.read(texture))[name]
+    return depth_aovs(context, context.read(texture))[name]
 
 
 DEPTH_AOVS = (
@@ -134,45 +128,45 @@ class GBufferPass(RenderPass):
                     description="roughness and metallic as the G-buffer holds them"),
         ])
 
-    def setup(self, io) -> None:
-        self.program, self.vao, self.graph_cases = io.material_program("gbuffer.frag")
-        colour = [io.output(name) for name in TARGETS if name != "depth"]
+    def setup(self, context) -> None:
+        self.program, self.vao, self.graph_cases = context.material_program("gbuffer.frag")
+        colour = [context.output(name) for name in TARGETS if name != "depth"]
         bytes_per_pixel = sum(f.bytes_per_texel for f in TARGETS.values())
-        if io.features.extended_gbuffer:
+        if context.features.extended_gbuffer:
             # these inputs per pixel only for scenes whose materials texture them
-            colour += [io.output(name) for name in EXTENDED]
+            colour += [context.output(name) for name in EXTENDED]
             bytes_per_pixel += sum(f.bytes_per_texel for f in EXTENDED.values())
-        self.fbo = io.framebuffer(colour, io.output("depth"))
-        io.stats["gbuffer_bytes_per_pixel"] = bytes_per_pixel
+        self.fbo = context.framebuffer(colour, context.output("depth"))
+        context.stats["gbuffer_bytes_per_pixel"] = bytes_per_pixel
         self._cache = None
 
-    def execute(self, io) -> None:
-        ctx = io.ctx
+    def execute(self, context) -> None:
+        ctx = context.ctx
         self._cache = None
         self.fbo.use()
         self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=CLEAR_DEPTH)
         ctx.enable_only(ctx.DEPTH_TEST)
         ctx.depth_func = DEPTH_FUNC
-        self.program.set("u_transparent_opaque", io.scene.transparent_opaque)
-        io.scene.graphs.check(self.graph_cases)
-        io.draw_scene(self.program, self.vao)
+        self.program.set("u_transparent_opaque", context.features.transparent_opaque)
+        context.scene.graphs.check(self.graph_cases)
+        context.draw_scene(self.program, self.vao)
         ctx.disable(ctx.DEPTH_TEST)
 
-    def _decoded(self, io) -> dict:
+    def _decoded(self, context) -> dict:
         """The G-buffer read back and decoded once per frame, for all its AOVs."""
         if self._cache is None:
-            depth = io.read(io.output("depth"))
-            normal, metallic, _ = unpack_normal_material(io.read(io.output("normal_material")))
+            depth = context.read(context.output("depth"))
+            normal, metallic, _ = unpack_normal_material(context.read(context.output("normal_material")))
             self._cache = {"window_depth": depth, "normal": normal, "metallic": metallic,
                            "cov": (depth[..., 0] > CLEAR_DEPTH)[..., None].astype(np.float32),
-                           "ar": io.read(io.output("albedo_roughness"))}
+                           "ar": context.read(context.output("albedo_roughness"))}
         return self._cache
 
-    def read_aov(self, name: str, io) -> np.ndarray:
-        d = self._decoded(io)
+    def read_aov(self, name: str, context) -> np.ndarray:
+        d = self._decoded(context)
         if name in ("depth", "position"):  # both from one reconstruction of the world positions
             if "depth_aovs" not in d:
-                d["depth_aovs"] = depth_aovs(io, d["window_depth"])
+                d["depth_aovs"] = depth_aovs(context, d["window_depth"])
             return d["depth_aovs"][name]
         cov, ar = d["cov"], d["ar"]
         if name == "normal":

@@ -198,21 +198,21 @@ class GlslPass(RenderPass):
                 raise InputError(f"{self.name}.uniforms.{name}: {self.source}: {problem}")
         return program
 
-    def setup(self, io) -> None:
-        self.program = self.compile(io)
-        targets = [io.output(name) for name in self.params.outputs]
+    def setup(self, context) -> None:
+        self.program = self.compile(context)
+        targets = [context.output(name) for name in self.params.outputs]
         if self.params.compute is None:
-            self.fbo = io.framebuffer(targets)
-            self.vao = io.fullscreen_vao(self.program)
+            self.fbo = context.framebuffer(targets)
+            self.vao = context.fullscreen_vao(self.program)
         self.frame = 0
 
-    def execute(self, io) -> None:
-        from usdrender.gpu.draw import gl_matrix
+    def execute(self, context) -> None:
+        from usdrender.gpu.conventions import gl_matrix
 
-        prog, cam = self.program, io.camera
+        prog, cam = self.program, context.camera
         for port in self.wired:
-            prog.texture(f"u_{port}", io.input(port))
-        frame = {"u_size": (float(io.width), float(io.height)), "u_view": gl_matrix(cam.view),
+            prog.texture(f"u_{port}", context.input(port))
+        frame = {"u_size": (float(context.width), float(context.height)), "u_view": gl_matrix(cam.view),
                  "u_projection": gl_matrix(cam.projection),
                  "u_view_projection": gl_matrix(cam.view_projection),
                  "u_inverse_view_projection": gl_matrix(np.linalg.inv(cam.view_projection)),
@@ -222,22 +222,22 @@ class GlslPass(RenderPass):
         for name, value in self.params.uniforms.items():
             if f"u_{name}" in prog:
                 prog.set(f"u_{name}", tuple(value) if isinstance(value, list) else value)
-        ctx = io.ctx
+        ctx = context.ctx
         ctx.enable_only(ctx.NOTHING)
         if self.params.compute is not None:
             for name in self.params.outputs:
-                prog.image(f"u_{name}", io.output(name), read=False, write=True)
-            w, h = io.output(next(iter(self.params.outputs))).size
+                prog.image(f"u_{name}", context.output(name), read=False, write=True)
+            w, h = context.output(next(iter(self.params.outputs))).size
             gx, gy = self.params.workgroup
             prog.run(-(-w // gx), -(-h // gy), 1)
             ctx.memory_barrier()
         else:
             self.fbo.use()
-            ctx.viewport = (0, 0, *io.output(next(iter(self.params.outputs))).size)
+            ctx.viewport = (0, 0, *context.output(next(iter(self.params.outputs))).size)
             self.vao.render(vertices=3)
         self.frame += 1
 
-    def read_aov(self, name: str, io) -> np.ndarray:
+    def read_aov(self, name: str, context) -> np.ndarray:
         aov = self.params.aov
         output = aov.output or next(iter(self.params.outputs))
-        return io.read(io.output(output))
+        return context.read(context.output(output))

@@ -1,8 +1,8 @@
 """Deferred lighting from the G-buffer, in one of four modes that give the same image and
 differ only in which lights each pixel visits (docs/many-lights.md):
 
-- ``fullscreen``: the lecture's design, one full-screen pass looping over every light;
-- ``volumes``: the lecture's light volumes, one instanced sphere per light;
+- ``fullscreen``: one full-screen pass looping over every light;
+- ``volumes``: light volumes, one instanced sphere per light;
 - ``tiled``: per-tile light lists bounded by each tile's depth range;
 - ``clustered``: per-cluster lists, tiles times exponential depth slices.
 
@@ -15,6 +15,8 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, field_validator
 
+from usdrender.gpu.conventions import gl_matrix
+from usdrender.gpu.shadow_settings import ShadowSettings
 from usdrender.passes.base import (
     AovSpec,
     Input,
@@ -35,41 +37,11 @@ DOME_BACKGROUND = Field(True, description=(
     "show the stage's DomeLights where no geometry covers a pixel (alpha stays 0)"))
 
 
-class ShadowParams(PassParams):
-    """Shadow maps for the stage's lights (docs/lights.md, Shadows): which lights cast comes
-    from the stage (UsdLux ShadowAPI); these say how many and how fine."""
-
-    enable: bool = Field(True, description="render the shadows the stage's lights ask for")
-    cascade_size: int = Field(1024, ge=64, le=8192, description=(
-        "texels per side of each DistantLight cascade"))
-    local_size: int = Field(512, ge=32, le=8192, description=(
-        "texels per side of a spot, rect or disk light's perspective map"))
-    cube_size: int = Field(256, ge=32, le=4096, description=(
-        "texels per side of each face of a sphere or cylinder light's cube map"))
-    cascades: int = Field(4, ge=1, le=8, description="cascades per DistantLight")
-    split: float = Field(0.75, ge=0.0, le=1.0, description=(
-        "cascade split: 0 uniform in depth, 1 logarithmic (the practical split's lambda)"))
-    budget: int = Field(8, ge=0, le=256, description=(
-        "most lights shadowed per frame: DistantLights first, then by screen-space importance "
-        "(range-sphere area on screen x intensity); the rest unshadowed, counted in render.json"))
-    max_distance: float = Field(0.0, ge=0.0, description=(
-        "how far from the camera the cascades reach (0: to the end of the scene)"))
-    aov_lights: list[str] = Field(default_factory=list, max_length=3, description=(
-        "up to 3 light paths whose lit fraction the shadow AOV also writes, one channel each, "
-        "named after the path (/Lights/Sun: Lights_Sun)"))
-
-    def settings(self):
-        from usdrender.gpu.shadow_plan import ShadowSettings
-
-        return ShadowSettings(self.enable, self.cascade_size, self.local_size, self.cube_size,
-                              self.cascades, self.split, self.budget, self.max_distance)
-
-
 class ShadingParams(PassParams):
     """Shared by the lighting, forward and transparent passes so all shade alike."""
 
     shading_model: ShadingModel = Field("preview_surface", description=(
-        "UsdPreviewSurface as Hydra Storm shades it, or the lecture's Blinn-Phong"))
+        "UsdPreviewSurface as Hydra Storm shades it, or Blinn-Phong"))
     shininess: float = Field(32.0, gt=0.0, le=10000.0, description="blinn_phong exponent")
     specular_strength: float = Field(0.5, ge=0.0, le=100.0, description="blinn_phong weight")
     cutoff: float = Field(DEFAULT_CUTOFF, gt=0.0, le=1e6, description=(
@@ -79,8 +51,9 @@ class ShadingParams(PassParams):
         (0.0, 0.0, 0.0), description="a uniform radiance, diffuse only, for experiments "
         "(ambient.glsl); the stage's DomeLights are image-based lighting (docs/lights.md)")
 
-    shadows: ShadowParams = Field(default_factory=ShadowParams, description=(
-        "shadow maps (the same keys under lighting, forward and transparent)"))
+    shadows: ShadowSettings = Field(default_factory=ShadowSettings, description=(
+        "shadow maps (the same keys under lighting, forward and transparent, and in a "
+        "`shadows` pass): the parameters of the shadow-map pass added for this pass"))
 
     @field_validator("ambient")
     @classmethod
@@ -97,54 +70,67 @@ class LightingParams(ShadingParams):
     dome_background: bool = DOME_BACKGROUND
 
 
-def apply_shading_uniforms(prog, params: ShadingParams, io) -> None:
-    scene = io.scene
+def light_inputs() -> list[Input]:
+    """The ports of every pass that loops over the lights: shadow maps (unbound when no light
+    casts) and the domes' maps."""
+    return [Input("shadows", ("shadows",), optional=True,
+                  description="shadow maps (a shadows pass, added when the pipeline has none)"),
+            Input("dome", ("dome",), description="the DomeLights' maps (a dome pass, added when "
+                  "the pipeline has none)")]
+
+
+class ShadesLights(RenderPass):
+    """Base of the passes that loop over the stage's lights: they read the shadow maps and the
+    domes' maps, which the pipeline adds before the first of them."""
+
+    requires = ("shadows", "dome")
+
+    @classmethod
+    def required_params(cls, type_name: str, params: ShadingParams) -> dict:
+        if type_name == "shadows":
+            return {**params.shadows.model_dump(), "cutoff": params.cutoff}
+        return {}
+
+
+def apply_shading_uniforms(prog, params: ShadingParams, context) -> None:
+    scene = context.scene
     prog.uniforms(u_light_count=scene.light_count, u_distant_count=scene.distant_count,
                   u_light_cutoff=params.cutoff, u_shininess=params.shininess,
                   u_specular_strength=params.specular_strength,
-                  u_camera_position=tuple(float(c) for c in io.camera.position))
+                  u_camera_position=tuple(float(c) for c in context.camera.position))
     # LTC tables, IES profiles and RectLight textures, for the programs with the light loop
     scene.light_textures.bind(prog)
     if prog.includes("common/ambient.glsl"):
         # the ambient is a light too: the camera's exposure scales it like the others
         exposure = scene.scene.camera.exposure_scale
         prog.set("u_ambient", tuple(float(a) * exposure for a in params.ambient))
-    if prog.includes("common/shadows.glsl"):
-        scene.shadows.bind(prog)
+    shadows = context.input("shadows")
+    if shadows is not None and prog.includes("common/shadows.glsl"):
+        shadows.bind(prog)
     if prog.includes("common/ibl.glsl"):
-        scene.dome.bind(prog)
+        context.input("dome").bind(prog)
         prog.set("u_dome_background", bool(getattr(params, "dome_background", False)))
 
 
-def shadow_defines(params: ShadingParams, io) -> dict[str, object]:
-    """SHADOWS (shaders/common/lights.glsl): 1 where the pass renders shadows and the scene has
-    a light that casts, else the lookups are compiled out of the light loops. Decided per
-    graph, from its scene features: a frame whose lights start or stop casting gets a new
-    graph (batch/frame.py)."""
-    casts = bool(params.shadows.enable and params.shadows.budget > 0 and io.features.casting_lights)
-    return {"SHADOWS": int(casts)}
+def shadow_defines(context) -> dict[str, object]:
+    """SHADOWS (shaders/common/lights.glsl): 1 where shadow maps are wired, which they are only
+    when the pass renders shadows and the scene has a light that casts; else the lookups are
+    compiled out of the light loops. Decided per graph, from its scene features: a frame whose
+    lights start or stop casting gets a new graph."""
+    return {"SHADOWS": int(context.input("shadows") is not None)}
 
 
-def prepare_shadows(params: ShadingParams, io) -> None:
-    """This frame's shadow maps (made by the first shading pass of the frame, reused by the
-    others), before the pass binds its own framebuffer; their figures go to render.json."""
-    io.scene.shadows.prepare(io, params.shadows.settings(), params.cutoff)
-    io.stats["shadows"] = io.scene.shadows.stats
-
-
-def bind_gbuffer(prog, io) -> None:
+def bind_gbuffer(prog, context) -> None:
     """The G-buffer textures and what common/deferred.glsl needs to rebuild positions."""
-    from usdrender.gpu.draw import gl_matrix
-
-    prog.textures(u_depth=io.input("depth"), u_normal_material=io.input("normal_material"),
-                  u_albedo_roughness=io.input("albedo_roughness"))
-    prog.uniforms(u_inverse_view_projection=gl_matrix(np.linalg.inv(io.camera.view_projection)),
-                  u_size=(float(io.width), float(io.height)))
-    bind_extended(prog, io)
+    prog.textures(u_depth=context.input("depth"), u_normal_material=context.input("normal_material"),
+                  u_albedo_roughness=context.input("albedo_roughness"))
+    prog.uniforms(u_inverse_view_projection=gl_matrix(np.linalg.inv(context.camera.view_projection)),
+                  u_size=(float(context.width), float(context.height)))
+    bind_extended(prog, context)
 
 
-def bind_occlusion(prog, io) -> None:
-    occlusion = io.input("occlusion")
+def bind_occlusion(prog, context) -> None:
+    occlusion = context.input("occlusion")
     prog.set("u_use_occlusion", occlusion is not None)
     if occlusion is not None:
         prog.texture("u_occlusion", occlusion)
@@ -155,14 +141,14 @@ def shadow_channel(path: str) -> str:
     return path.strip("/").replace("/", "_") or "light"
 
 
-def shadow_aov(params: ShadowParams) -> AovSpec:
+def shadow_aov(params: ShadowSettings) -> AovSpec:
     return AovSpec("shadow", ("Y", *(shadow_channel(p) for p in params.aov_lights)), "data",
                    ssaa_filter="box", description=(
                        "lit fraction (1 lit, 0 in shadow) for the most important shadowed light "
                        "reaching each pixel, then one channel per light of shadows.aov_lights"))
 
 
-class LightingPass(RenderPass):
+class LightingPass(ShadesLights):
     """Shades every G-buffer pixel once with the stage's lights (UsdPreviewSurface or
     Blinn-Phong), in fullscreen, light-volume, tiled or clustered mode; emission, distant
     lights and the DomeLights (image-based) once per pixel, the ambient occlusion input on
@@ -177,7 +163,8 @@ class LightingPass(RenderPass):
         return Reflection(
             inputs=[*gbuffer_inputs(),
                     Input("occlusion", ("ssao",), optional=True,
-                          description="ambient occlusion (an ssao pass) on the domes and the ambient")],
+                          description="ambient occlusion (an ssao pass) on the domes and the ambient"),
+                    *light_inputs()],
             outputs=[Output("out", HDR, primary=True, alias="lighting",
                             description="scene-linear HDR result")],
             internal=internal,
@@ -185,96 +172,96 @@ class LightingPass(RenderPass):
                           description="scene-linear result of the lighting pass, A = coverage"),
                   shadow_aov(self.params.shadows)])
 
-    def setup(self, io) -> None:
-        from usdrender.gpu.light_grid import LightGrid
-        from usdrender.gpu.light_volumes import LightVolumes
+    def setup(self, context) -> None:
+        from usdrender.passes.common.light_grid import LightGrid
+        from usdrender.passes.common.light_volumes import LightVolumes
 
         mode = self.params.mode
         self.defines: dict[str, object] = {**shading_defines(self.params.shading_model),
-                                           **extended_defines(io), **shadow_defines(self.params, io)}
+                                           **extended_defines(context), **shadow_defines(context)}
         self.grid: LightGrid | None = None
         self.volumes: LightVolumes | None = None
         if mode == "fullscreen":
-            self.program = io.program("fullscreen.vert", "lighting.frag", self.defines)
+            self.program = context.program("fullscreen.vert", "lighting.frag", self.defines)
         elif mode == "volumes":
-            self.volumes = LightVolumes(io, self.defines, io.texture("accumulated"))
-            self.program = self.lists_program(io, VOLUMES=1)
+            self.volumes = LightVolumes(context, self.defines, context.texture("accumulated"))
+            self.program = self.lists_program(context, VOLUMES=1)
         else:
             slices = self.params.slices if mode == "clustered" else 1
             # blinn_phong's specular lacks the n.l factor: a light behind a surface still adds
-            self.grid = LightGrid(io, self.params.tile_size, slices,
+            self.grid = LightGrid(context, self.params.tile_size, slices,
                                   facing=self.params.shading_model != "blinn_phong")
             # tiled mode reads the block lists; the tile lists when those would not fit, or
             # when tiles are not made of whole blocks
-            self.program = self.lists_program(io, REFINED=int(self.grid.refine_program is not None))
+            self.program = self.lists_program(context, REFINED=int(self.grid.refine_program is not None))
         # the frames whose tile lists are too short to refine shade the tile lists: made here,
         # not at the first such frame, so that `usdrender warmup` compiles it
-        self.unrefined = self.lists_program(io) if self.grid and self.grid.refine_program else None
-        self.vao = io.fullscreen_vao(self.program)
-        self.fbo = io.framebuffer([io.output("out")])
+        self.unrefined = self.lists_program(context) if self.grid and self.grid.refine_program else None
+        self.vao = context.fullscreen_vao(self.program)
+        self.fbo = context.framebuffer([context.output("out")])
         self.shadow_target = self.shadow_fbo = None  # the shadow AOV's, made when asked for
 
-    def lists_program(self, io, **extra: object):
+    def lists_program(self, context, **extra: object):
         """lighting_lists.frag for this mode's grid; ``extra`` defines select variants."""
         grid = self.grid.defines if self.grid else {"TILE_SIZE": 16, "SLICES": 1}
         defines = {**self.defines, **grid, "VOLUMES": 0, "COUNT_ONLY": 0, "FLOOR": 0, "REFINED": 0,
                    **extra}
-        return io.program("fullscreen.vert", "lighting_lists.frag", defines)
+        return context.program("fullscreen.vert", "lighting_lists.frag", defines)
 
-    def execute(self, io) -> None:
-        from usdrender.gpu.draw import gl_matrix
-
-        prepare_shadows(self.params, io)
+    def execute(self, context) -> None:
         if self.volumes:
             prog = self.volumes.program
-            bind_gbuffer(prog, io)
-            apply_shading_uniforms(prog, self.params, io)
-            prog.set("u_view_projection", gl_matrix(io.camera.view_projection))
-            self.volumes.draw(io)
+            bind_gbuffer(prog, context)
+            apply_shading_uniforms(prog, self.params, context)
+            prog.set("u_view_projection", gl_matrix(context.camera.view_projection))
+            self.volumes.draw(context)
         prog = self.program
         if self.grid:
-            self.grid.build(io, self.params.cutoff)
-            io.stats["light_list_entries"] = self.grid.pairs
+            self.grid.build(context, self.params.cutoff)
+            context.stats["light_list_entries"] = self.grid.pairs
             if self.grid.refine_program is not None and not self.grid.refined:
                 prog = self.unrefined
-        self.shade(io, prog)
+        self.shade(context, prog)
 
-    def shade(self, io, prog, target=None) -> None:
+    def shade(self, context, prog, target=None) -> None:
         """The full-screen shading draw of the current mode (into the output by default)."""
-        bind_gbuffer(prog, io)
-        apply_shading_uniforms(prog, self.params, io)
+        bind_gbuffer(prog, context)
+        apply_shading_uniforms(prog, self.params, context)
         if self.volumes:
             prog.texture("u_accumulated", self.volumes.accumulated)
         if self.grid:
-            self.grid.set_uniforms(prog, io)
+            self.grid.set_uniforms(prog, context)
             self.grid.bind()
-        bind_occlusion(prog, io)
-        io.stats["dome"] = io.scene.dome.stats
+        bind_occlusion(prog, context)
         (target or self.fbo).use()
-        io.ctx.enable_only(io.ctx.NOTHING)
-        io.scene.bind_storage()
+        context.ctx.enable_only(context.ctx.NOTHING)
+        context.scene.bind_storage()
         if prog is self.program:
             self.vao.render(vertices=3)
         else:
-            vao = io.ctx.vertex_array(prog.mgl, [])
+            vao = context.ctx.vertex_array(prog.mgl, [])
             vao.render(vertices=3)
             vao.release()
 
-    def read_aov(self, name: str, io) -> np.ndarray:
+    def read_aov(self, name: str, context) -> np.ndarray:
         if name == "shadow":
-            return self.shadow_image(io)
-        return io.read(io.output("out"))
+            return self.shadow_image(context)
+        return context.read(context.output("out"))
 
-    def shadow_image(self, io) -> np.ndarray:
-        """The shadow AOV, drawn from the G-buffer and this frame's maps when asked for."""
-        shadows = io.scene.shadows
-        program = io.program("fullscreen.vert", "shadow_aov.frag", extended_defines(io))
+    def shadow_image(self, context) -> np.ndarray:
+        """The shadow AOV, drawn from the G-buffer and this frame's maps when asked for (every
+        pixel lit where no light casts)."""
+        shadows = context.input("shadows")
+        if shadows is None:
+            channels = 1 + len(self.params.shadows.aov_lights)
+            return np.ones((context.height, context.width, channels), np.float32)
+        program = context.program("fullscreen.vert", "shadow_aov.frag", extended_defines(context))
         if self.shadow_target is None:
-            self.shadow_target = io.new_texture(io.size, 4, dtype="f4")
-            self.shadow_fbo = io.framebuffer([self.shadow_target])
+            self.shadow_target = context.new_texture(context.size, 4, dtype="f4")
+            self.shadow_fbo = context.framebuffer([self.shadow_target])
         target, fbo = self.shadow_target, self.shadow_fbo
-        bind_gbuffer(program, io)
-        scene = io.scene
+        bind_gbuffer(program, context)
+        scene = context.scene
         program.uniforms(u_light_count=scene.light_count, u_distant_count=scene.distant_count,
                          u_light_cutoff=self.params.cutoff)
         shadows.bind(program)
@@ -284,12 +271,12 @@ class LightingPass(RenderPass):
         program.set("u_shadow_count", len(shadows.plan.lights))
         program.set("u_aov_records", records + [-1] * (3 - len(records)))
         fbo.use()
-        io.ctx.enable_only(io.ctx.NOTHING)
-        io.scene.bind_storage()
-        vao = io.ctx.vertex_array(program.mgl, [])
+        context.ctx.enable_only(context.ctx.NOTHING)
+        context.scene.bind_storage()
+        vao = context.ctx.vertex_array(program.mgl, [])
         vao.render(vertices=3)
         vao.release()
-        return io.read(target, components=1 + len(records))
+        return context.read(target, components=1 + len(records))
 
     def release(self) -> None:
         if self.grid is not None:

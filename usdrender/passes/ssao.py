@@ -1,4 +1,4 @@
-"""Screen-space ambient occlusion from the G-buffer: the lecture's hemisphere-kernel SSAO or
+"""Screen-space ambient occlusion from the G-buffer: hemisphere-kernel SSAO (Crytek's, normal-oriented) or
 horizon-based GTAO (Jimenez et al. 2016), then a depth-aware blur. The lighting pass
 multiplies only its ambient (dome) term by the result."""
 
@@ -32,7 +32,7 @@ def hemisphere_kernel(samples: int, rng: np.random.Generator) -> np.ndarray:
 
 
 class SsaoPass(RenderPass):
-    """Ambient visibility from the G-buffer (1 = open): the lecture's hemisphere kernel or
+    """Ambient visibility from the G-buffer (1 = open): a hemisphere kernel or
     horizon-based GTAO, at half or full resolution, then a depth- and normal-aware blur and a
     depth-aware upsample."""
 
@@ -66,16 +66,16 @@ class SsaoPass(RenderPass):
             aovs=[AovSpec("ssao", ("ao",), "data", sources=("ao", "ssao"), ssaa_filter="box",
                           description="ambient visibility after the blur, 1 = unoccluded")])
 
-    def setup(self, io) -> None:
+    def setup(self, context) -> None:
         defines = {"MAX_SAMPLES": MAX_SAMPLES, "NOISE_SIZE": NOISE_SIZE}
         shader = "ssao.frag" if self.params.method == "ssao" else "gtao.frag"
-        self.main = io.fullscreen(io.program("fullscreen.vert", shader, defines),
-                                  io.texture("raw"), io.texture("surface"))
-        blur = io.program("fullscreen.vert", "ssao_blur.frag")
-        self.blur_x = io.fullscreen(blur, io.texture("blurred_x"))
-        self.blur_y = io.fullscreen(blur, io.texture("blurred"))
-        self.upsample = io.fullscreen(io.program("fullscreen.vert", "depth_upsample.frag"),
-                                      io.output("out"))
+        self.main = context.fullscreen(context.program("fullscreen.vert", shader, defines),
+                                  context.texture("raw"), context.texture("surface"))
+        blur = context.program("fullscreen.vert", "ssao_blur.frag")
+        self.blur_x = context.fullscreen(blur, context.texture("blurred_x"))
+        self.blur_y = context.fullscreen(blur, context.texture("blurred"))
+        self.upsample = context.fullscreen(context.program("fullscreen.vert", "depth_upsample.frag"),
+                                      context.output("out"))
         rng = np.random.default_rng(SEED)
         if self.params.method == "ssao":
             noise = rng.uniform(-1.0, 1.0, (NOISE_SIZE, NOISE_SIZE, 3))
@@ -90,14 +90,14 @@ class SsaoPass(RenderPass):
             noise = np.stack([(order + 0.5) / order.size,
                               rng.permutation(order.size) / order.size + 0.5 / order.size,
                               np.zeros(order.size)], -1).reshape(NOISE_SIZE, NOISE_SIZE, 3)
-        self.noise = io.new_texture((NOISE_SIZE, NOISE_SIZE), 3,
+        self.noise = context.new_texture((NOISE_SIZE, NOISE_SIZE), 3,
                                     noise.astype(np.float32).tobytes(), dtype="f4")
 
-    def execute(self, io) -> None:
-        from usdrender.gpu.screen import bind_view_space
+    def execute(self, context) -> None:
+        from usdrender.passes.common.screen import bind_view_space
 
         p, prog = self.params, self.main.program
-        bind_view_space(prog, io)
+        bind_view_space(prog, context)
         prog.texture("u_noise", self.noise)
         prog.uniforms(u_radius=p.radius, u_power=p.power, u_scale=self.scale)
         if p.method == "ssao":
@@ -107,17 +107,17 @@ class SsaoPass(RenderPass):
         self.main.draw()
         blur = self.blur_x.program
         blur.set("u_blur_radius", p.blur_radius)
-        blur.texture("u_surface", io.texture("surface"))
-        for source, target, direction in ((io.texture("raw"), self.blur_x, (1, 0)),
-                                          (io.texture("blurred_x"), self.blur_y, (0, 1))):
+        blur.texture("u_surface", context.texture("surface"))
+        for source, target, direction in ((context.texture("raw"), self.blur_x, (1, 0)),
+                                          (context.texture("blurred_x"), self.blur_y, (0, 1))):
             blur.texture("u_ao", source)
             blur.set("u_direction", direction)
             target.draw()
         up = self.upsample.program
-        up.texture("u_low", io.texture("blurred"))
+        up.texture("u_low", context.texture("blurred"))
         up.uniforms(u_scale=self.scale, u_empty=(1.0, 1.0, 1.0, 1.0))
-        bind_view_space(up, io)
+        bind_view_space(up, context)
         self.upsample.draw()
 
-    def read_aov(self, name: str, io) -> np.ndarray:
-        return io.read(io.output("out"))
+    def read_aov(self, name: str, context) -> np.ndarray:
+        return context.read(context.output("out"))

@@ -26,6 +26,7 @@ class SsrPass(RenderPass):
     image."""
 
     type_name = "ssr"
+    requires = ("dome",)
 
     class Params(PassParams):
         max_distance: float = Field(20.0, gt=0.0, le=1e6, description="world units along the ray")
@@ -43,56 +44,59 @@ class SsrPass(RenderPass):
 
     def reflect(self, features=None) -> Reflection:
         return Reflection(
-            inputs=[*gbuffer_inputs(), Input("source", description="HDR image to reflect and add to")],
+            inputs=[*gbuffer_inputs(), Input("source", description="HDR image to reflect and add to"),
+                    Input("dome", ("dome",), description="the DomeLights' maps, whose reflection "
+                          "a hit replaces (a dome pass, added when the pipeline has none)")],
             outputs=[Output("out", HDR, primary=True, alias="hdr.ssr",
                             description="the HDR image with reflections added")],
             internal={"trace": TextureFormat(4, "f2", scale=self.scale)},
             aovs=[AovSpec("ssr", ("R", "G", "B", "hit"), "colour",
                           description="reflected colour at each ray's hit, and the hit mask")])
 
-    def setup(self, io) -> None:
-        self.trace = io.fullscreen(io.program("fullscreen.vert", "ssr.frag"), io.texture("trace"))
-        defines = {**shading_defines("preview_surface"), **extended_defines(io)}
-        self.composite = io.program("fullscreen.vert", "ssr_composite.frag", defines)
-        self.composite_vao = io.fullscreen_vao(self.composite)
-        self.fbo = io.framebuffer([io.output("out")])
-        self.source_fbo = io.framebuffer([io.input("source")])
-        self.upsample = io.program("fullscreen.vert", "depth_upsample.frag")
+    def setup(self, context) -> None:
+        self.trace = context.fullscreen(context.program("fullscreen.vert", "ssr.frag"),
+                                        context.texture("trace"))
+        defines = {**shading_defines("preview_surface"), **extended_defines(context)}
+        self.composite = context.program("fullscreen.vert", "ssr_composite.frag", defines)
+        self.composite_vao = context.fullscreen_vao(self.composite)
+        self.fbo = context.framebuffer([context.output("out")])
+        self.source_fbo = context.framebuffer([context.input("source")])
+        self.upsample = context.program("fullscreen.vert", "depth_upsample.frag")
 
-    def _bind(self, prog, io) -> None:
-        from usdrender.gpu.screen import bind_view_space
+    def _bind(self, prog, context) -> None:
+        from usdrender.passes.common.screen import bind_view_space
 
-        bind_view_space(prog, io)
-        prog.texture("u_albedo_roughness", io.input("albedo_roughness"))
+        bind_view_space(prog, context)
+        prog.texture("u_albedo_roughness", context.input("albedo_roughness"))
         prog.uniforms(u_scale=self.scale, u_max_roughness=self.params.max_roughness)
 
-    def execute(self, io) -> None:
-        p, prog, ctx = self.params, self.trace.program, io.ctx
-        self._bind(prog, io)
-        prog.texture("u_source", io.input("source"))
-        prog.uniforms(u_near=io.camera.near, u_max_distance=p.max_distance,
+    def execute(self, context) -> None:
+        p, prog, ctx = self.params, self.trace.program, context.ctx
+        self._bind(prog, context)
+        prog.texture("u_source", context.input("source"))
+        prog.uniforms(u_near=context.camera.near, u_max_distance=p.max_distance,
                       u_thickness=p.thickness, u_stride=p.stride * self.scale,
                       u_max_steps=p.max_steps, u_refine_steps=p.refine_steps,
                       u_edge_fade=p.edge_fade)
         self.trace.draw()
         ctx.copy_framebuffer(self.fbo, self.source_fbo)  # the composite adds onto the source
-        self._bind(self.composite, io)
-        self.composite.textures(u_trace=io.texture("trace"), u_source=io.input("source"))
-        bind_extended(self.composite, io)
-        io.scene.dome.bind(self.composite)  # the domes' reflection a hit replaces
-        io.scene.bind_storage()
+        self._bind(self.composite, context)
+        self.composite.textures(u_trace=context.texture("trace"), u_source=context.input("source"))
+        bind_extended(self.composite, context)
+        context.input("dome").bind(self.composite)  # the domes' reflection a hit replaces
+        context.scene.bind_storage()
         self.fbo.use()
-        ctx.viewport = (0, 0, io.width, io.height)
+        ctx.viewport = (0, 0, context.width, context.height)
         ctx.enable_only(ctx.BLEND)
         ctx.blend_func = ctx.ONE, ctx.ONE
         self.composite_vao.render(vertices=3)
         ctx.enable_only(ctx.NOTHING)
 
-    def read_aov(self, name: str, io) -> np.ndarray:
+    def read_aov(self, name: str, context) -> np.ndarray:
         """The traced colour and hit mask at full resolution, upsampled by depth as the
         composite reads them."""
-        from usdrender.gpu.screen import upsample_by_depth
+        from usdrender.passes.common.screen import upsample_by_depth
 
-        pixels = upsample_by_depth(io, self.upsample, io.texture("trace"), self.scale, (0.0,) * 4)
+        pixels = upsample_by_depth(context, self.upsample, context.texture("trace"), self.scale, (0.0,) * 4)
         pixels[..., 3] = pixels[..., 3] > 0.0  # alpha holds the fades; the AOV is the hit mask
         return pixels

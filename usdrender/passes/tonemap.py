@@ -1,5 +1,5 @@
-"""Tone mapping: exposure in stops, then a tone curve (the lecture's Reinhard and the usual
-real-time operators; formulas in shaders/tonemap.frag)."""
+"""Tone mapping: exposure in stops, then a tone curve (Reinhard and the usual real-time
+operators; formulas in shaders/tonemap.frag)."""
 
 from __future__ import annotations
 
@@ -45,10 +45,10 @@ class TonemapPass(FullScreenPass):
                     description="after exposure and the tone curve, before the display")]
         return refl
 
-    def uniforms(self, io) -> dict[str, object]:
+    def uniforms(self, context) -> dict[str, object]:
         p = self.params
         return {"u_exposure_scale": 2.0 ** p.exposure, "u_operator": OPERATORS[p.operator],
                 "u_white_point": p.white_point}
 
-    def read_aov(self, name: str, io) -> np.ndarray:
-        return io.read(io.output("out") if name == "tonemapped" else io.input("source"))
+    def read_aov(self, name: str, context) -> np.ndarray:
+        return context.read(context.output("out") if name == "tonemapped" else context.input("source"))

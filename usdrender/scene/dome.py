@@ -1,4 +1,4 @@
-"""UsdLux DomeLight and DomeLight_1 prims to Dome records (the IBL itself is gpu/dome.py's).
+"""UsdLux DomeLight and DomeLight_1 prims to Dome records (the IBL itself is gpu/dome_maps.py's).
 
 - Emission: radiance = intensity * 2^exposure * color (* the blackbody colour of
   colorTemperature when enabled), times each texel; ``inputs:diffuse`` and ``inputs:specular``

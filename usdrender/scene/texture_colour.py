@@ -28,6 +28,9 @@ TOKENS = ("auto", "raw", "sRGB")
 SRGB_TEXTURE = "srgb_texture"  # the MaterialX / OCIO CG config name of the sRGB texture space
 LINEAR = "linear"
 SRGB = "srgb"
+# What a config (a missing or broken file, a LUT it names that is missing) makes OCIO raise:
+# ExceptionMissingFile is not a subclass of ocio.Exception.
+OCIO_ERRORS = (ocio.Exception, ocio.ExceptionMissingFile)
 
 
 class TextureColour:

@@ -24,7 +24,7 @@ _session = None  # a local worker process's RenderSession
 def render_one(session, request, prepared=None):
     """One variant rendered in ``session`` and read back, nothing written yet: (the renderer,
     whose writer writes it, the frame, its render.json, the render's milliseconds)."""
-    from usdrender.batch.frame import FrameRenderer
+    from usdrender.frame_renderer import FrameRenderer
     from usdrender.render import render_frame_manifest
 
     renderer = FrameRenderer(request, prepared, session=session)
@@ -39,7 +39,7 @@ def render_one(session, request, prepared=None):
 def render_variant(session, request) -> dict:
     """Render one variant into its folder with ``session`` (this process's); what the parent's
     sweep.json needs of it."""
-    from usdrender.batch.frame import resident_mib
+    from usdrender.batch.commit import resident_mib
     from usdrender.render import commit_single_frame
 
     renderer, frame, manifest, render_ms = render_one(session, request)
@@ -128,7 +128,7 @@ def check_sweep_workers(workers: int, scheduler: str | None) -> str | None:
 def render_variants(requests: list, workers: int, scheduler: str | None,
                     reuse: bool = True) -> list[dict]:
     """Each request's render_variant() result, in order. Each process keeps its graph from one
-    variant to the next (graph_reuse.py); ``reuse``: and skips the passes whose results stand."""
+    variant to the next (framegraph/reuse.py); ``reuse``: and skips the passes whose results stand."""
     if scheduler:
         return _run_dask(requests, scheduler, reuse)
     return _run_local(requests, workers, reuse)

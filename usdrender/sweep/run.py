@@ -47,7 +47,7 @@ def _render_serial(session, variants: list[Variant], scorer) -> tuple[list[dict]
     """Every variant in ``session``; each one's files are written on a writer thread while the
     next one renders (copied from the variant before where they are unchanged: sweep/unchanged.py),
     then handed to ``scorer``. Returns the rows and how many files were copied."""
-    from usdrender.batch.frame import resident_mib
+    from usdrender.batch.commit import resident_mib
     from usdrender.render import commit_single_frame
     from usdrender.sweep.parallel import render_one
     from usdrender.sweep.unchanged import UnchangedFiles
@@ -85,7 +85,7 @@ def run_sweep(base, axes, zipped: bool, baseline: str | None, sheet: list[str], 
     unless ``thresholds`` ask for one; a score costs about 0.85 s of CPU per 960x540 pair:
     sweep/scoring.py).
     ``workers`` > 1 or ``scheduler``: the variants on local processes or Dask workers
-    (sweep/parallel.py). The graph is kept from one variant to the next (graph_reuse.py);
+    (sweep/parallel.py). The graph is kept from one variant to the next (framegraph/reuse.py);
     ``reuse``: run only the passes a variant's changes reach; False runs every pass of every
     variant (for timing studies)."""
     from usdrender.batch.lock import FolderLock
@@ -176,7 +176,9 @@ def _print_table(summary: dict) -> None:
         table.add_row(r["name"], f"{r['total_ms']:.1f}",
                       *("reused" if p in r["reused"] else f"{r['pass_ms'].get(p, 0):.1f}" for p in names),
                       "–" if flip is None else f"{flip:.4f}", r["compare"]["status"])
-    Console(stderr=True, width=max(log.console.width, 160)).print(table)
+    # as wide as the table needs (a column per pass): a cut-off name or figure helps nobody
+    natural = Console(width=10_000).measure(table).maximum
+    Console(stderr=True, width=max(log.console.width, natural)).print(table)
     s = summary["session"]
     log.info(f"{len(summary['variants'])} variants in {summary['seconds']:.1f} s: one GL context, "
              f"{s['stage_opens']} stage load, {s['programs']} programs")

@@ -152,7 +152,7 @@ def variant_request(base, params: dict[str, Any], labels: dict[str, str], outdir
 
 def make_variants(base, axes: list[Axis], zipped: bool, confirmed: bool) -> list[Variant]:
     """Every variant, checked as a render would check it (exit 2 naming the variant and key)."""
-    from usdrender.plan import prepare
+    from usdrender.prepare import prepare
 
     if not axes:
         raise InputError("sweep: nothing varies; give --vary KEY=V1,V2,... or --sweep FILE.yaml")

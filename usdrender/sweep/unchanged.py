@@ -1,5 +1,5 @@
 """A sweep's files that come out the same as the variant before's: an AOV whose pass did not run
-again (graph_reuse.py hands back the very pixel array it read for the variant before), written
+again (framegraph/reuse.py hands back the very pixel array it read for the variant before), written
 with the same channels, precision, metadata and compression, is copied from the variant
 before's folder instead of encoded again. The bytes are the same either way (files are
 reproducible: output/images.py); encoding a 960x540 float EXR costs tens of milliseconds of

@@ -1,22 +1,20 @@
-"""One process's renderer for a request: the stage opened once, the scene uploaded once (later
-frames upload only what changed), the graph built once; then one frame at a time, read back
-into PendingFiles on the GL thread and committed on its own (any thread)."""
+"""One process's renderer for a request, used by a single render, a frame range (batch/) and a
+sweep's variants alike: the stage opened once, the scene uploaded once (later frames upload
+only what changed), the graph built once; then one frame at a time, read back into
+PendingFiles on the GL thread, to be committed on its own (batch/commit.py, any thread)."""
 
 from __future__ import annotations
 
-import json
-import os
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from usdrender import __version__
-from usdrender.batch.manifests import file_digest, frame_manifest_name
 from usdrender.frames import frame_suffix
-from usdrender.output.files import Staging, remove_stale_partials
+from usdrender.output.files import remove_stale_partials
 from usdrender.output.paths import OutputPlan, plan_outputs, render_outputs
 from usdrender.output.writer import AovWriter, PendingFile
-from usdrender.plan import Prepared, make_plan, prepare, strict_check
+from usdrender.plan import make_plan, strict_check
+from usdrender.prepare import PreparedRequest, prepare
 
 
 @dataclass
@@ -38,18 +36,20 @@ class FrameRenderer:
     """``session``: a session to share (a sweep's variants): its stage is reused when it is the
     request's, with the request's variant selections applied, and it is not closed here."""
 
-    def __init__(self, req, prepared: Prepared | None = None, session=None):
-        from usdrender.output.colour import ColourManager
+    def __init__(self, req, prepared: PreparedRequest | None = None, session=None):
         from usdrender.scene.render_settings import bind_vars
         from usdrender.session import RenderSession
+        from usdrender.timed_frames import TimedFrames
 
         self.req = req
         self.prepared = prepared or prepare(req)
         self.pipeline = self.prepared.pipeline
-        self.colour = ColourManager(self.pipeline.spec.colour, tone_mapped=self.pipeline.tone_maps)
         self.owns_session = session is None
         self.shared_log = session is not None  # a sweep's variants: warnings per variant
         self.session = session or RenderSession()
+        # the graph, its colour transform, camera and timed runs as every benchmark makes them
+        self.frames = TimedFrames(self.session)
+        self.colour = self.frames.colour(self.pipeline)
         # textures decode into this render's working space
         self.session.texture_files.use_colour(self.colour.texture_colour())
         try:
@@ -61,7 +61,7 @@ class FrameRenderer:
                 self.stage = self.session.open_stage(req.stage, req.load_payloads, self.prepared.variants)
             self.open_ms = (time.perf_counter() - start) * 1000
             self.plan = make_plan(req, self.pipeline, self.stage, self.timecode(self.first_time))
-            bind_vars(self.plan.products, self.pipeline.wire().offered())
+            bind_vars(self.plan.products, self.pipeline.validated_wiring.offered())
             self.outputs = self.check_outputs()
         except BaseException:
             if self.owns_session:
@@ -76,13 +76,13 @@ class FrameRenderer:
         # range), found with the first frame rendered here, whichever it is
         self.framing = None
         self._framing_checked = not self.numbered
-        self.transparent_opaque: bool | None = None  # opaque_fallback, decided at the first frame
+        self._warned_opaque = False  # transparent prims a pipeline draws opaque: said once
 
     def check_outputs(self) -> OutputPlan:
         """Every file of every frame, resolved against the output folder and checked (inside
         it, no collisions) before anything renders; then partial files of killed runs in
         those folders are removed (usdrender/output/paths.py, files.py)."""
-        offered = self.pipeline.wire().offered()
+        offered = self.pipeline.validated_wiring.offered()
         names = [n for n in dict.fromkeys([*self.pipeline.spec.aovs, "beauty", "display"]) if n in offered]
         times = self.prepared.times or [self.first_time]
         numbers = [1.0 if self.timecode(t).IsDefault() else self.timecode(t).GetValue() for t in times]
@@ -119,9 +119,6 @@ class FrameRenderer:
 
     def render(self, t: float | None) -> RenderedFrame:
         """Render the frame at time ``t`` and read its AOVs back (GL thread)."""
-        from usdrender.graph import scene_features
-        from usdrender.scene.camera import camera_data
-
         timecode = self.timecode(t)
         start = time.perf_counter()
         # what the scene depends on: a sweep's variants that change none of it reuse the scene
@@ -143,7 +140,7 @@ class FrameRenderer:
         if uploaded is None:
             uploaded = self.session.upload(scene)
             self.session.scene_key = key
-        if self.graph is not None and scene_features(scene) != self.graph.features:
+        if self.graph is not None and self.session.features(self.pipeline) != self.graph.features:
             # the scene asks for other shader variants now (a light starts casting, a material
             # needs the extended G-buffer): a graph made for it
             self.session.release_graph(self.graph)
@@ -154,18 +151,16 @@ class FrameRenderer:
                 self.upload_ms = (time.perf_counter() - start) * 1000
                 self.writer = AovWriter(self.pipeline, self.colour, self.session.renderer,
                                         self.req.stage, self.pipeline.spec.ssaa)
-            self.graph = self.session.graph(self.pipeline, self.size, self.colour)
+            self.graph = self.frames.graph(self.pipeline, self.size, scene=scene)
         self.scene = scene
         graph = self.graph
-        graph.camera = camera_data(scene, *self.size, self.plan.pixel_aspect, self.plan.conform)
-        if self.transparent_opaque is None:
-            from usdrender.passes.transparent import opaque_fallback
-
-            self.transparent_opaque = opaque_fallback(self.pipeline.passes, scene)
-        self.session.gpu_scene.transparent_opaque = self.transparent_opaque
+        graph.camera = self.frames.camera(self.size, self.plan.pixel_aspect, self.plan.conform, scene)
+        if not self._warned_opaque:
+            self._warned_opaque = True
+            self.warn_transparent_drawn_opaque(scene)
         if self.first_pass_at is None:
             self.first_pass_at = time.time()
-        timings = graph.execute()
+        timings = self.frames.timed(graph, 1)[0]
         # NaNs the HDR clamp replaced (a reusing graph counted them per pass itself)
         nonfinite = self.session.gpu_scene.nonfinite.take() + graph.counted_nonfinite
         graph.stats["nonfinite_pixels"] = graph.stats.get("nonfinite_pixels", 0) + nonfinite
@@ -184,6 +179,20 @@ class FrameRenderer:
         if getattr(graph, "reused", None):  # passes whose results stood from the last render
             record["reused_passes"] = list(graph.reused)
         return RenderedFrame(number, files, record)
+
+    def warn_transparent_drawn_opaque(self, scene) -> None:
+        """A pipeline without a transparent pass draws transparent materials opaque (the
+        scene's features say so): say how many prims that concerns and the first."""
+        from usdrender.scene.transparency import transparent_prims
+
+        if self.pipeline.draws_transparent:
+            return
+        prims = transparent_prims(scene)
+        if prims:
+            from usdrender import log
+
+            log.warn(f"{len(prims)} prim(s) with transparent materials drawn opaque: the pipeline "
+                     f"has no transparent pass (first: {prims[0]})")
 
     def extract(self, timecode):
         """The scene at ``timecode``; a camera-less stage over a frame range is framed by the
@@ -257,31 +266,3 @@ class FrameRenderer:
         elif self.graph is not None:
             self.session.release_graph(self.graph)
             self.graph = None
-
-
-def commit_frame(folder: Path, writer: AovWriter, frame: RenderedFrame, padding: int) -> dict:
-    """Write a frame's files under temporary names, then its manifest (the files' sizes and
-    digests), and move them all into place, the manifest last: a frame whose manifest is in
-    place is complete. Returns the frame's record for the summary."""
-    manifest_name = frame_manifest_name(frame.number, padding)
-    with Staging(folder) as staging:
-        files = writer.write(frame.files, staging)
-        temps = {str(final.relative_to(folder)): temp for temp, final in staging.pending()}
-        described = [{**f, "bytes": temps[f["file"]].stat().st_size,
-                      "digest": file_digest(temps[f["file"]])} for f in files]
-        record = {"frame": frame.number, "status": "done", "manifest": manifest_name,
-                  **frame.record, "files": described}
-        with open(staging.temp_path(manifest_name), "w") as fh:
-            json.dump({**record, "warnings": frame.warnings}, fh, indent=2)
-        staging.commit()
-    return {**record, "committed_at": time.time(), "rss_mib": resident_mib(),
-            "warnings": frame.warnings}
-
-
-def resident_mib() -> float:
-    """This process's resident memory now (Linux), MiB."""
-    try:
-        with open("/proc/self/statm") as fh:
-            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
-    except (OSError, ValueError, IndexError):
-        return float("nan")

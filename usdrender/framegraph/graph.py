@@ -1,78 +1,56 @@
-"""The render graph: a pipeline's pass instances on one session, wired for the scene, culled to
-what the requested AOVs need, with every declared texture allocated (and counted by the memory
-check), set up once, run once per frame, timed per pass, and released as a whole."""
+"""The render graph: a wiring's live pass instances on one session's GPU resources, with every
+declared texture allocated (and counted by the memory check), set up once, run once per frame,
+timed per pass, and released as a whole."""
 
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
-import moderngl
-
-from usdrender.gpu.draw import allocate
-from usdrender.gpu.pass_context import PassContext
-from usdrender.passes.base import AovImage, AovSpec, SceneFeatures, TextureFormat
-from usdrender.pipeline import Pipeline
-from usdrender.pipeline.wiring import Node, resource_key
+from usdrender.framegraph.context import GraphPassContext
+from usdrender.framegraph.wiring import Node, Wiring, resource_key
+from usdrender.gpu.textures import allocate
+from usdrender.passes.base import AovImage, AovSpec, Resource
 
 if TYPE_CHECKING:
-    from usdrender.session import RenderSession
+    import moderngl
+
+    from usdrender.framegraph.persistent import PersistentStore
+    from usdrender.gpu.scene_buffers import GpuScene
+    from usdrender.gpu.shaders import ProgramCache
 
 
-def scene_features(scene) -> SceneFeatures:
-    from usdrender.passes.gbuffer import needs_extended
+class GraphHost(Protocol):
+    """The GPU resources a graph runs on (a RenderSession provides them)."""
 
-    enabled = scene.lights.shadow_enable
-    return SceneFeatures(extended_gbuffer=needs_extended(scene),
-                         casting_lights=enabled is not None and bool((enabled > 0.0).any()))
+    ctx: moderngl.Context
+    programs: ProgramCache
+    gpu_scene: GpuScene
+    persistent: PersistentStore
+    reuse_results: bool
 
-
-class PersistentTextures:
-    """Textures that outlive a graph (shadow maps, a prefiltered dome, temporal history):
-    kept per (pass instance, name) while their format and size stay the same."""
-
-    def __init__(self, ctx: moderngl.Context):
-        self.ctx = ctx
-        self._store: dict[tuple[str, str], tuple[TextureFormat, tuple[int, int], moderngl.Texture]] = {}
-
-    def get(self, key: tuple[str, str], fmt: TextureFormat,
-            frame_size: tuple[int, int]) -> tuple[moderngl.Texture, bool]:
-        """The texture and whether it is new (its contents undefined)."""
-        held = self._store.get(key)
-        if held and held[0] == fmt and held[1] == frame_size:
-            return held[2], False
-        if held:
-            held[2].release()
-        tex = allocate(self.ctx, fmt, frame_size)
-        self._store[key] = (fmt, frame_size, tex)
-        return tex, True
-
-    def release(self) -> None:
-        for _, _, tex in self._store.values():
-            tex.release()
-        self._store.clear()
+    def ocio_program(self, processor): ...
 
 
 class RenderGraph:
-    def __init__(self, pipeline: Pipeline, session: RenderSession, size: tuple[int, int],
-                 colour=None, aovs: list[str] | None = None):
-        """``aovs``: the AOVs that will be read (None: the pipeline's, beauty and display);
-        passes nothing needs for them are culled."""
-        self.pipeline, self.session = pipeline, session
-        self.ctx, self.programs = session.ctx, session.programs
-        self.gpu_scene = session.gpu_scene
+    def __init__(self, wiring: Wiring, host: GraphHost, size: tuple[int, int], colour=None):
+        """``wiring``: wired for the scene's features with the AOVs that will be read, so that
+        the passes nothing needs for them are culled."""
+        self.host = host
+        self.ctx, self.programs = host.ctx, host.programs
+        self.gpu_scene = host.gpu_scene
         self.size, self.colour = size, colour
-        self.camera = None  # set per frame (RenderSession.set_camera)
+        self.camera = None  # set per frame by the renderer
         self.stats: dict = {}
-        self.features = scene_features(self.gpu_scene.scene)
-        requested = list(pipeline.spec.aovs) + ["beauty", "display"] if aovs is None else list(aovs)
-        self.wiring = pipeline.wire(self.features, requested=requested)
+        self.wiring = wiring
+        self.features = wiring.features
         self.nodes: list[Node] = self.wiring.live()
-        self.textures: dict[str, moderngl.Texture] = {}
+        # per resource key: a texture, or the kept object of a Resource output
+        self.textures: dict[str, object] = {}
         self.private: dict[tuple[str, str], moderngl.Texture] = {}
         self._internal: list[moderngl.Texture] = []
         self.fresh: set[tuple[str, str]] = set()
-        self.contexts: dict[str, PassContext] = {}
+        self.contexts: dict[str, GraphPassContext] = {}
         # NaN writes execute() took from the scene's counter itself (a ReusableGraph counts per
         # pass); the frame's count is this plus what is left in the counter
         self.counted_nonfinite = 0
@@ -88,28 +66,35 @@ class RenderGraph:
         for node in self.nodes:
             refl = node.reflection
             for out in refl.outputs:
+                key = resource_key(node.name, out.name)
+                if isinstance(out.format, Resource):
+                    self.textures[key] = self.host.persistent.resource((node.name, out.name), out.format)
+                    continue
                 tex = allocate(self.ctx, out.format, self.size)
-                self.textures[resource_key(node.name, out.name)] = tex
+                self.textures[key] = tex
                 self._internal.append(tex)
             for name, fmt in refl.internal.items():
                 tex = allocate(self.ctx, fmt, self.size)
                 self.private[(node.name, name)] = tex
                 self._internal.append(tex)
             for name, fmt in refl.persistent.items():
-                tex, new = self.session.persistent.get((node.name, name), fmt, self.size)
+                tex, new = self.host.persistent.texture((node.name, name), fmt, self.size)
                 self.private[(node.name, name)] = tex
                 if new:
                     self.fresh.add((node.name, name))
 
     def _setup_node(self, node: Node) -> None:
-        self.contexts[node.name] = PassContext(self, node)
+        self.contexts[node.name] = GraphPassContext(self, node)
         node.instance.setup(self.contexts[node.name])
 
     def _run_node(self, node: Node) -> float:
         """Execute one live pass; its milliseconds, wall time bracketed by ctx.finish()."""
+        self.ctx.viewport = (0, 0, *self.size)  # a pass drawing maps of its own size resets it
+        context = self.contexts[node.name]
+        context.changed = True
         self.ctx.finish()
         start = time.perf_counter()
-        node.instance.execute(self.contexts[node.name])
+        node.instance.execute(context)
         self.ctx.finish()
         return (time.perf_counter() - start) * 1000.0
 
@@ -121,10 +106,13 @@ class RenderGraph:
     def instance(self, name: str):
         return next(n.instance for n in self.nodes if n.name == name)
 
+    def resource(self, key: str):
+        """What the live graph holds under ``instance.port`` (a texture or a kept object)."""
+        return self.textures[key]
+
     def execute(self) -> dict[str, float]:
         """Run every live pass once; milliseconds per pass instance, wall time bracketed by
         ctx.finish() (GL timer queries are unusable on llvmpipe)."""
-        self.ctx.viewport = (0, 0, *self.size)
         timings = {node.name: self._run_node(node) for node in self.nodes}
         self.fresh.clear()
         return timings

@@ -263,7 +263,7 @@ def test_complexity_refines_the_drawn_silhouette_and_keeps_subset_materials(rend
 
 
 def test_unknown_complexity_is_refused_before_rendering(tmp_path):
-    from usdrender.plan import prepare
+    from usdrender.prepare import prepare
     from usdrender.render import RenderRequest
 
     stage = write_stage(tmp_path, 'def Sphere "S" {}')

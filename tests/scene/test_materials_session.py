@@ -110,7 +110,7 @@ def Sphere "Ball" {
 def test_a_frame_range_is_framed_from_the_range_whichever_frame_comes_first(stage_dir, tmp_path):
     """Workers render frames out of order: a FrameRenderer whose first frame is the last of the
     range frames it as one that starts at the first."""
-    from usdrender.batch.frame import FrameRenderer
+    from usdrender.frame_renderer import FrameRenderer
     from usdrender.render import RenderRequest
 
     stage = write_stage(stage_dir, MOVING)

@@ -1,4 +1,4 @@
-"""Light volumes (the lecture's design): one instanced draw of a low-poly sphere per sphere
+"""Light volumes: one instanced draw of a low-poly sphere per sphere
 light, scaled to its range. Back faces are drawn where they lie behind the G-buffer surface
 (front-face culling, depth test against the G-buffer depth, no depth writes), so a camera
 inside a volume needs no special case; each fragment shades one light and is added into a
@@ -48,20 +48,20 @@ def icosphere(subdivisions: int = 1) -> tuple[np.ndarray, np.ndarray]:
 class LightVolumes:
     """The instanced sphere draw, into the lighting pass's float accumulation texture."""
 
-    def __init__(self, io, defines: dict[str, object], accumulated: moderngl.Texture):
-        ctx = io.ctx
-        self.program = io.program("light_volume.vert", "light_volume.frag", defines)
+    def __init__(self, context, defines: dict[str, object], accumulated: moderngl.Texture):
+        ctx = context.ctx
+        self.program = context.program("light_volume.vert", "light_volume.frag", defines)
         positions, faces = icosphere()
-        vbo = io.buffer(positions.tobytes())
-        ibo = io.buffer(faces.tobytes())
-        self.vao = io.own(ctx.vertex_array(self.program.mgl, [(vbo, "3f", "in_position")],
+        vbo = context.buffer(positions.tobytes())
+        ibo = context.buffer(faces.tobytes())
+        self.vao = context.own(ctx.vertex_array(self.program.mgl, [(vbo, "3f", "in_position")],
                                            index_buffer=ibo, index_element_size=4))
         self.accumulated = accumulated
-        self.clear_fbo = io.framebuffer([accumulated])
-        self.fbo = io.framebuffer([accumulated], io.input("depth"))
+        self.clear_fbo = context.framebuffer([accumulated])
+        self.fbo = context.framebuffer([accumulated], context.input("depth"))
 
-    def draw(self, io) -> None:
-        ctx, scene = io.ctx, io.scene
+    def draw(self, context) -> None:
+        ctx, scene = context.ctx, context.scene
         self.clear_fbo.use()
         self.clear_fbo.clear(0.0, 0.0, 0.0, 0.0)
         spheres = scene.light_count - scene.distant_count

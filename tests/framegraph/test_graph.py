@@ -34,6 +34,8 @@ def _instance(type_name: str):
 
 
 def _chain_for(type_name: str) -> list[str]:
+    if not _instance(type_name).reflect(None).aovs:  # shadow and dome maps: a consumer
+        return ["gbuffer", "lighting"]
     if type_name == "forward":
         return ["forward"]
     if type_name in CHAIN:
@@ -60,14 +62,13 @@ def test_every_pass_reflects_allocates_runs_and_releases(type_name):
     session.upload(scene)
     before = len(made)
     passes = [_instance(t) for t in _chain_for(type_name)]
-    target = passes[-1]
-    offered = [a.name for a in target.reflect(None).aovs]
+    offered = [a.name for a in passes[-1].reflect(None).aovs]
     pipeline = Pipeline.build(passes, offered, resolution=(16, 16))
     colour = ColourManager(pipeline.spec.colour, tone_mapped=True)
     graph = session.graph(pipeline, (16, 16), colour, aovs=offered)
     graph.camera = camera_data(scene, 16, 16)
     timings = graph.execute()
-    assert target.name in timings
+    assert type_name in timings  # the pipeline adds the passes its shading passes require
     for name in offered:
         image = graph.read_aov(name)
         spec = graph.aov_spec(name)
@@ -172,8 +173,8 @@ def test_extends_edits_passes_by_instance_name(tmp_path):
         colour: {view: Raw}
         """)
     p = load_pipeline(str(child))
-    assert [x.name for x in p.passes] == ["gbuffer", "ssao", "lighting", "transparent", "bloom",
-                                          "ao_again", "tonemap", "display"]
+    assert [x.name for x in p.passes] == ["gbuffer", "ssao", "shadows", "dome", "lighting",
+                                          "transparent", "bloom", "ao_again", "tonemap", "display"]
     assert p.pass_named("tonemap").params.operator == "agx"
     assert p.spec.colour.view == "Raw" and p.spec.colour.working_space == base.spec.colour.working_space
     rewired = _write(tmp_path, "extends: default\noverride:\n  lighting: {inputs: {occlusion: null}}\n",
@@ -228,13 +229,13 @@ def test_persistent_textures_survive_a_new_graph(tmp_path, monkeypatch):
                                   persistent={"count": fmt},
                                   aovs=[AovSpec("frame_count", ("n",), "data")])
 
-            def execute(self, io):
-                tex = io.texture("count")
-                n = 0.0 if io.is_new("count") else float(io.read(tex)[0, 0, 0])
+            def execute(self, context):
+                tex = context.texture("count")
+                n = 0.0 if context.is_new("count") else float(context.read(tex)[0, 0, 0])
                 tex.write(np.full(tex.size[::-1], n + 1.0, np.float32).tobytes())
 
-            def read_aov(self, name, io):
-                return io.read(io.texture("count"))
+            def read_aov(self, name, context):
+                return context.read(context.texture("count"))
         '''))
     monkeypatch.setenv("USDRENDER_PASS_PATH", str(plugin))
     from usdrender.passes import load_plugins

@@ -20,7 +20,7 @@ import numpy as np
 
 from usdrender.errors import InputError
 from usdrender.gpu.binder import BUFFER_BINDINGS, Program
-from usdrender.gpu.draw import gl_matrix
+from usdrender.gpu.conventions import gl_matrix
 
 BLOCK = 4  # BLOCK_SIZE: side of a refined block in pixels
 # Block lists pay for reading every pixel once more where tile lists average this many lights
@@ -30,32 +30,32 @@ MAX_STORAGE_BYTES = 128 * 2**20  # GL_MAX_SHADER_STORAGE_BLOCK_SIZE on llvmpipe
 CULL_GROUP = 64  # local_size_x of light_cull.comp
 
 
-def slicing(io, slices: int) -> tuple[float, float]:
+def slicing(context, slices: int) -> tuple[float, float]:
     """(depth where slice 1 starts, slices per e-fold of depth): slices 1..S-1 cover the view
     depths of the scene's bounding box exponentially; slice 0 holds everything nearer."""
-    lo, hi = io.scene.scene.bounds
+    lo, hi = context.scene.scene.bounds
     corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
                         for z in (lo[2], hi[2])])
-    depth = -(corners @ io.camera.view.T)[:, 2]
-    near = max(io.camera.near, float(depth.min()), 1e-6)
+    depth = -(corners @ context.camera.view.T)[:, 2]
+    near = max(context.camera.near, float(depth.min()), 1e-6)
     far = max(float(depth.max()), near * 1.001)
     return near, max(slices - 1, 1) / math.log(far / near)
 
 
 class LightGrid:
-    def __init__(self, io, tile_size: int, slices: int, facing: bool = True):
+    def __init__(self, context, tile_size: int, slices: int, facing: bool = True):
         """``facing``: block lists may drop lights behind every pixel of a block, right for
-        shading whose every term carries n.l (not the lecture's blinn_phong specular)."""
-        ctx, size = io.ctx, io.size
+        shading whose every term carries n.l (not blinn_phong's specular, which lacks it)."""
+        ctx, size = context.ctx, context.size
         self.ctx = ctx
         self.tile_size, self.slices = tile_size, slices
         self.tiles = (math.ceil(size[0] / tile_size), math.ceil(size[1] / tile_size))
         self.blocks = (math.ceil(size[0] / BLOCK), math.ceil(size[1] / BLOCK))
         self.cells = self.tiles[0] * self.tiles[1] * slices
         self.defines = {"TILE_SIZE": tile_size, "SLICES": slices, "FACING": int(facing)}
-        self.depth_program = io.compute("tile_depth.comp", self.defines)
-        self.count_program = io.compute("light_cull.comp", {**self.defines, "COUNT_PASS": 1})
-        self.fill_program = io.compute("light_cull.comp", {**self.defines, "COUNT_PASS": 0})
+        self.depth_program = context.compute("tile_depth.comp", self.defines)
+        self.count_program = context.compute("light_cull.comp", {**self.defines, "COUNT_PASS": 1})
+        self.fill_program = context.compute("light_cull.comp", {**self.defines, "COUNT_PASS": 0})
         self.tile_depth = ctx.buffer(reserve=self.tiles[0] * self.tiles[1] * 16)
         self.ranges = ctx.buffer(reserve=self.cells * 8)
         self.lists = ctx.buffer(reserve=4096)
@@ -63,7 +63,7 @@ class LightGrid:
         # tiled shading refines each tile's list per block (light_refine.comp); blocks must not
         # straddle tiles
         refines = slices == 1 and tile_size % BLOCK == 0
-        self.refine_program = io.compute("light_refine.comp", self.defines) if refines else None
+        self.refine_program = context.compute("light_refine.comp", self.defines) if refines else None
         self.block_total = ctx.buffer(reserve=4)
         self.block_ranges = ctx.buffer(reserve=self.blocks[0] * self.blocks[1] * 8)
         self.block_lists = ctx.buffer(reserve=4096)
@@ -73,9 +73,10 @@ class LightGrid:
         self.capacity = 0  # lights a cell's slot holds in one-pass culling; 0: not sized yet
         self._slots: tuple[int, bytes] = (0, b"")
 
-    def set_uniforms(self, prog: Program, io) -> None:
-        prog.uniforms(u_tiles=self.tiles, u_blocks=self.blocks, u_slicing=slicing(io, self.slices),
-                      u_view=gl_matrix(io.camera.view), u_projection=gl_matrix(io.camera.projection))
+    def set_uniforms(self, prog: Program, context) -> None:
+        prog.uniforms(u_tiles=self.tiles, u_blocks=self.blocks, u_slicing=slicing(context, self.slices),
+                      u_view=gl_matrix(context.camera.view),
+                      u_projection=gl_matrix(context.camera.projection))
 
     def bind(self) -> None:
         for block, buffer in (("TileDepths", self.tile_depth), ("CellRanges", self.ranges),
@@ -83,21 +84,21 @@ class LightGrid:
                               ("BlockRanges", self.block_ranges), ("BlockLights", self.block_lists)):
             buffer.bind_to_storage_buffer(BUFFER_BINDINGS[block])
 
-    def build(self, io, cutoff: float) -> None:
-        ctx, scene = self.ctx, io.scene
+    def build(self, context, cutoff: float) -> None:
+        ctx, scene = self.ctx, context.scene
         scene.bind_storage()
         self.bind()
         lights = dict(u_light_count=scene.light_count, u_distant_count=scene.distant_count,
-                      u_light_cutoff=cutoff, u_size=(float(io.width), float(io.height)))
-        self.set_uniforms(self.depth_program, io)
-        self.depth_program.texture("u_depth", io.input("depth"))
+                      u_light_cutoff=cutoff, u_size=(float(context.width), float(context.height)))
+        self.set_uniforms(self.depth_program, context)
+        self.depth_program.texture("u_depth", context.input("depth"))
         for prog in (self.count_program, self.fill_program):
-            self.set_uniforms(prog, io)
-            prog.uniforms(u_near=float(io.camera.near), **lights)
+            self.set_uniforms(prog, context)
+            prog.uniforms(u_near=float(context.camera.near), **lights)
         if self.refine_program is not None:
-            self.set_uniforms(self.refine_program, io)
-            self.refine_program.textures(u_depth=io.input("depth"),
-                                         u_normal_material=io.input("normal_material"))
+            self.set_uniforms(self.refine_program, context)
+            self.refine_program.textures(u_depth=context.input("depth"),
+                                         u_normal_material=context.input("normal_material"))
             self.refine_program.uniforms(**lights)
         self.depth_program.run(math.ceil(self.tiles[0] / 8), math.ceil(self.tiles[1] / 8))
         ctx.memory_barrier()
@@ -136,9 +137,9 @@ class LightGrid:
                 self.fill_program.run(groups)
                 ctx.memory_barrier()
             self.capacity = 1 << int(counts.max(initial=0) * 5 // 4).bit_length()
-        self.refined = self.refine_program is not None and self._refine(io)
+        self.refined = self.refine_program is not None and self._refine(context)
 
-    def _refine(self, io) -> bool:
+    def _refine(self, context) -> bool:
         """Block lists from the tile lists; False where they would not fit a storage buffer
         (the shading pass then reads the tile lists)."""
         prog, limit = self.refine_program, MAX_STORAGE_BYTES // 4
@@ -149,7 +150,7 @@ class LightGrid:
         if self.kept * bound > limit:
             return False  # the last frame's share of the bound would not fit: skip the dispatch
         reserve = min(self.block_capacity or bound // 2, bound, limit)
-        inverse = np.linalg.inv(io.camera.view)
+        inverse = np.linalg.inv(context.camera.view)
         prog.uniforms(u_inverse_view=gl_matrix(inverse),
                       u_view_scale=float(np.linalg.norm(inverse[:3, :3], 2)))
         for _ in range(2):

@@ -2,16 +2,17 @@
 an earlier instance, culled passes are found, and the AOVs each instance offers are named.
 
 A reference names a resource as ``instance.port``, ``instance`` (its primary output, else its
-first), or the
-alias an output had before ports had names (``hdr.ssr``, ``lighting``, ``ssao``); the latest
-earlier producer of a reference wins. An unwired port takes the first of its defaults that
-resolves; PREVIOUS is the primary output of the nearest earlier pass that has one."""
+first), or an output's alias (``hdr.ssr``, ``lighting``, ``ssao``); the latest earlier
+producer of a reference wins. An unwired port takes the first of its defaults that resolves;
+PREVIOUS is the primary output of the nearest earlier pass that has one. An optional port
+wired to an instance that offers nothing for this scene (shadow maps when no light casts)
+stays unbound."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from usdrender.passes.base import PREVIOUS, AovSpec, Reflection, RenderPass, SceneFeatures
+from usdrender.passes.base import PREVIOUS, REGISTRY, AovSpec, Reflection, RenderPass, SceneFeatures
 
 
 class WiringError(ValueError):
@@ -45,6 +46,7 @@ def resource_key(instance: str, port: str) -> str:
 @dataclass
 class Wiring:
     nodes: list[Node]
+    features: SceneFeatures | None = None  # what it was wired for (None: validation)
 
     def producer(self, key: str) -> tuple[Node, str]:
         instance, _, port = key.rpartition(".")
@@ -113,6 +115,7 @@ def wire(instances: list[RenderPass], explicit: list[dict[str, str | None]],
          features: SceneFeatures | None = None, requested: list[str] | None = None) -> Wiring:
     """Bind every input; with ``requested`` AOVs, mark the passes nothing needs as culled."""
     nodes = [Node(i, p, p.reflect(features)) for i, p in enumerate(instances)]
+    silent = set()  # instances that declare no output for this scene
     producers = _Producers()
     for node, wired in zip(nodes, explicit, strict=True):
         ports = {port.name: port for port in node.reflection.inputs}
@@ -130,11 +133,15 @@ def wire(instances: list[RenderPass], explicit: list[dict[str, str | None]],
             key = next((k for k in map(producers.resolve, refs) if k is not None), None)
             if key is not None:
                 node.inputs[port.name] = key
+            elif port.optional and refs[0] in silent:
+                continue
             elif port.name in wired or not port.optional:
                 raise WiringError(node.index, _unresolved(node, refs[0], nodes), port.name)
         node.aovs = _offered_aovs(node.instance, node.reflection)
         producers.add(node)
-    wiring = Wiring(nodes)
+        if not node.reflection.outputs:
+            silent.add(node.name)
+    wiring = Wiring(nodes, features)
     if requested is not None:
         _cull(wiring, requested)
     return wiring
@@ -159,8 +166,6 @@ def _unresolved(node: Node, ref: str, nodes: list[Node]) -> str:
 
 def producer_types(ref: str) -> list[str]:
     """Registered pass types whose default instance produces ``ref``."""
-    from usdrender.passes import REGISTRY
-
     found = []
     for type_name, cls in REGISTRY.items():
         probe = _Producers()
@@ -174,8 +179,6 @@ def producer_types(ref: str) -> list[str]:
 
 def first_image_types() -> list[str]:
     """Registered pass types that make an image from the scene (lighting, forward)."""
-    from usdrender.passes import REGISTRY
-
     return sorted(name for name, cls in REGISTRY.items() if cls.renders_scene)
 
 

@@ -218,7 +218,9 @@ def test_switches_and_shadow_colour(render_to, stage_dir):
     off, _, off_manifest = _render(render_to, stage, "96x96", OFF)
     floor = np.abs(P[..., 1]) < 1e-4
     assert np.abs(off - without_ball)[floor].max() < 1e-4 * without_ball.max()
-    assert off_manifest["stats"]["shadows"]["shadowed"] == 0
+    # nothing can cast: the shadows pass offers no maps, so it is culled and never runs
+    assert "shadows" in off_manifest["pipeline"]["culled"] and "shadows" not in off_manifest["stats"]
+    assert "shadows" not in off_manifest["timings_ms"]["passes"]
     umbra = floor & (shadowed.max(axis=-1) < 1e-3 * without_ball.max())
     assert umbra.sum() > 100 and manifest["stats"]["shadows"]["shadowed"] == 1
     no_cast = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _ball((0.0, 0.6, 0.0), 0.35)
@@ -226,7 +228,7 @@ def test_switches_and_shadow_colour(render_to, stage_dir):
                           name="nocast.usda")
     no_cast_rgb, _, no_cast_manifest = _render(render_to, no_cast, "96x96")
     assert np.abs(no_cast_rgb - off).max() == 0.0
-    assert no_cast_manifest["stats"]["shadows"]["shadowed"] == 0
+    assert "shadows" in no_cast_manifest["pipeline"]["culled"]
     tint = (0.2, 0.5, 0.8)
     tinted = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _ball((0.0, 0.6, 0.0), 0.35)
                          + _sun(55.0, angle=1.0, extra=f"    color3f inputs:shadow:color = {tint}\n"),
@@ -444,3 +446,49 @@ def test_each_cube_face_draws_only_the_casters_it_sees(render_to, stage_dir):
     assert (expected & side).sum() > 100
     iou = (expected & rendered & floor).sum() / ((expected | rendered) & floor).sum()
     assert iou >= 0.9, iou
+
+
+# -- the shadows pass ----------------------------------------------------------------------------
+
+def test_a_shadows_entry_in_the_pipeline_renders_what_the_shading_passes_key_does(
+        render_to, stage_dir, tmp_path):
+    """`- shadows: {cascade_size: 256}` listed in a pipeline gives the picture that
+    `lighting.shadows.cascade_size: 256` gives, and the pass it lists is the one that runs."""
+    stage = _ball_under_sun(stage_dir)
+    listed = tmp_path / "listed.yaml"
+    listed.write_text("extends: deferred_basic\ninsert_before:\n  lighting:\n"
+                      "    - shadows: {cascade_size: 256}\n")
+    by_key, _, key_manifest = _render(render_to, stage, "64x64", ["lighting.shadows.cascade_size=256"])
+    out, manifest = render_to(stage, pipeline=str(listed), resolution="64x64", overrides=DIFFUSE)
+    by_entry = channels_by_name(out / "lighting.exr", ("R", "G", "B"))
+    default, _, _ = _render(render_to, stage, "64x64")
+    assert np.array_equal(by_entry, by_key) and not np.array_equal(by_entry, default)
+    assert manifest["pipeline"]["passes"].count("shadows") == 1
+    assert "shadows" in manifest["timings_ms"]["passes"]
+    assert manifest["stats"]["shadows"]["maps"] == key_manifest["stats"]["shadows"]["maps"] == 4
+
+
+def test_shading_passes_with_other_shadow_parameters_get_maps_of_their_own():
+    """Added shadows passes: one per distinct `shadows` parameters, before the first pass with
+    them, each shading pass wired to its own; one listed in the pipeline serves every pass."""
+    from usdrender.passes.base import REGISTRY
+    from usdrender.pipeline import Pipeline
+
+    def chain(**transparent_shadows):
+        transparent = REGISTRY["transparent"](REGISTRY["transparent"].Params(shadows=transparent_shadows))
+        return Pipeline.build([REGISTRY["gbuffer"].example(), REGISTRY["lighting"].example(), transparent])
+
+    same = chain()
+    assert [p.name for p in same.passes] == ["gbuffer", "shadows", "dome", "lighting", "transparent"]
+    other = chain(budget=2)
+    assert [p.name for p in other.passes] == ["gbuffer", "shadows", "dome", "lighting",
+                                              "shadows_transparent", "transparent"]
+    wired = {n.name: n.inputs.get("shadows") for n in other.validated_wiring.nodes}
+    assert wired["lighting"] == "shadows.maps" and wired["transparent"] == "shadows_transparent.maps"
+    assert other.pass_named("shadows_transparent").params.budget == 2
+    assert other.pass_named("shadows").params.budget == 8
+    listed = Pipeline.build([REGISTRY["gbuffer"].example(),
+                             REGISTRY["shadows"](REGISTRY["shadows"].Params(budget=1), "sun_maps"),
+                             REGISTRY["lighting"].example()])
+    assert [p.name for p in listed.passes] == ["gbuffer", "sun_maps", "dome", "lighting"]
+    assert listed.validated_wiring.nodes[3].inputs["shadows"] == "sun_maps.maps"

@@ -1,26 +1,49 @@
-"""What one pass instance sees of the GL world: its wired inputs, its outputs, internal and
+"""The frame graph's implementation of the PassContext protocol (usdrender/passes/base.py):
+what one pass instance sees of the GL world: its wired inputs, its outputs, internal and
 persistent textures (all allocated by the graph), programs from the session's cache, and GL
 objects it makes through here, which are released with the graph."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Protocol
 
 import moderngl
 import numpy as np
 
 from usdrender.gpu.binder import Program
-from usdrender.gpu.draw import FullScreen, draw_scene, read_texture
+from usdrender.gpu.draw import FullScreen, draw_scene
+from usdrender.gpu.textures import read_texture
 
 if TYPE_CHECKING:
-    from usdrender.graph import RenderGraph
-    from usdrender.pipeline.wiring import Node
+    from usdrender.framegraph.wiring import Node
+    from usdrender.gpu.scene_buffers import GpuScene
+    from usdrender.gpu.shaders import ProgramCache
+    from usdrender.scene.camera import CameraData
+    from usdrender.scene.features import SceneFeatures
 
 
-class PassContext:
-    def __init__(self, graph: RenderGraph, node: Node):
+class GraphState(Protocol):
+    """What a context reads of its graph (usdrender.framegraph.graph.RenderGraph)."""
+
+    ctx: moderngl.Context
+    host: Any  # the session's resources (graph.GraphHost)
+    programs: ProgramCache
+    gpu_scene: GpuScene
+    camera: CameraData
+    size: tuple[int, int]
+    colour: Any
+    stats: dict
+    features: SceneFeatures
+    textures: dict[str, Any]
+    private: dict[tuple[str, str], moderngl.Texture]
+    fresh: set[tuple[str, str]]
+
+
+class GraphPassContext:
+    def __init__(self, graph: GraphState, node: Node):
         self._graph, self._node = graph, node
         self.ctx: moderngl.Context = graph.ctx
+        self.changed = True  # False after a run that left its persistent outputs unchanged
         self._owned: list = []
 
     # -- the frame ------------------------------------------------------------------------------
@@ -63,12 +86,13 @@ class PassContext:
         return self._node.name
 
     # -- resources ------------------------------------------------------------------------------
-    def input(self, port: str) -> moderngl.Texture | None:
-        """The texture wired to input ``port``; None for an unbound optional port."""
+    def input(self, port: str):
+        """The texture (or kept Resource object) wired to input ``port``; None for an unbound
+        optional port."""
         key = self._node.inputs.get(port)
         return None if key is None else self._graph.textures[key]
 
-    def output(self, port: str) -> moderngl.Texture:
+    def output(self, port: str):
         return self._graph.textures[f"{self.name}.{port}"]
 
     def texture(self, name: str) -> moderngl.Texture:
@@ -91,7 +115,7 @@ class PassContext:
 
     def ocio_program(self, processor):
         """The session's GPU program for an OCIO processor (kept for the session)."""
-        return self._graph.session.ocio_program(processor)
+        return self._graph.host.ocio_program(processor)
 
     def own(self, obj):
         """Release ``obj`` with the graph; returns it."""
@@ -117,7 +141,7 @@ class PassContext:
                          ) -> tuple[Program, moderngl.VertexArray, int]:
         """A program that draws the scene's materials (geometry.vert, ``fragment``, the scene's
         MaterialX graphs compiled in), its vertex array, and how many graphs it holds (the pass
-        checks that count before it draws: ``io.scene.graphs.check``)."""
+        checks that count before it draws: ``context.scene.graphs.check``)."""
         program = self.program("geometry.vert", fragment, defines, includes=self.scene.shader_includes)
         return program, self.scene_vao(program), self.scene.graphs.count
 

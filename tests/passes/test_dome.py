@@ -7,9 +7,9 @@ import math
 
 import numpy as np
 import pytest
+from helpers.latlong import guide_latlong, smooth_colour
 from helpers.reference import camera_rays, hit_sphere, interior
 from helpers.stages import preview_material, square_camera, write_stage
-from test_envmap import guide_latlong, smooth_colour
 
 from usdrender.errors import InputError
 from usdrender.output.images import channels_by_name, write_exr
@@ -417,22 +417,35 @@ def test_prefiltering_runs_once_per_render(render_to, stage_dir):
 
 def test_the_prefilter_is_compiled_once_in_the_sessions_program_cache(stage_dir):
     """The domes' compute program comes from the session's ProgramCache (so `usdrender warmup`
-    caches it), and a new texture rebuilds the maps without compiling it again."""
+    caches it), and a new texture rebuilds the maps in the dome pass without compiling it
+    again."""
+    from usdrender.passes.base import REGISTRY
+    from usdrender.pipeline import Pipeline
     from usdrender.scene import resolve_time
+    from usdrender.scene.camera import camera_data
     from usdrender.session import RenderSession
 
     write_env(stage_dir, "a.exr", guide_latlong(64, 32, gradient_sky))
     write_env(stage_dir, "b.exr", guide_latlong(64, 32, lambda d: blob(d, [1, 0, 0], 0.3)))
+    pipeline = Pipeline.build([REGISTRY["gbuffer"].example(), REGISTRY["lighting"].example()],
+                              ["lighting"], resolution=(16, 16))
+    compiled = []
     with RenderSession() as session:
-        uploaded = []
         for name in ("a", "b"):
             stage = sphere_stage(stage_dir, dome(f"{name}.exr"), name=f"{name}.usda")
             usd = session.open_stage(str(stage))
-            uploaded.append(session.upload(session.extract(resolve_time(usd, None))))
-            assert session.gpu_scene.dome.programs is session.programs
-            assert session.programs.compiled == 1  # dome_prefilter.comp, before any graph
-        assert "dome" in uploaded[1]
-        assert session.gpu_scene.dome.stats["textures"][0]["file"].endswith("b.exr")
+            scene = session.extract(resolve_time(usd, None))
+            session.upload(scene)
+            graph = session.graph(pipeline, (16, 16), aovs=["lighting"])
+            graph.camera = camera_data(scene, 16, 16)
+            timings = graph.execute()
+            maps = graph.resource("dome.maps")
+            assert "dome" in timings and graph.contexts["dome"].changed  # rebuilt for the texture
+            assert maps.programs is session.programs
+            assert graph.stats["dome"]["textures"][0]["file"].endswith(f"{name}.exr")
+            session.release_graph(graph)
+            compiled.append(session.programs.compiled)
+        assert compiled[1] == compiled[0]  # b's maps reuse the prefilter compiled for a's
 
 
 # -- the other passes and modes ------------------------------------------------------------------

@@ -8,25 +8,25 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from usdrender.gpu.draw import gl_matrix
+from usdrender.gpu.conventions import gl_matrix
 
 if TYPE_CHECKING:
-    from usdrender.gpu.pass_context import PassContext
+    from usdrender.passes.base import PassContext
 
 
 class DomeBackground:
     """The program and vertex array come from the pass's context and go with its graph."""
 
-    def __init__(self, io: PassContext):
-        self.program = io.program("fullscreen.vert", "dome_background.frag")
-        self.vao = io.fullscreen_vao(self.program)
+    def __init__(self, context: PassContext):
+        self.program = context.program("fullscreen.vert", "dome_background.frag")
+        self.vao = context.fullscreen_vao(self.program)
 
-    def draw(self, io: PassContext) -> None:
+    def draw(self, context: PassContext) -> None:
         """Into the bound framebuffer, every pixel, alpha 0; depth neither tested nor written."""
         prog = self.program
-        io.scene.dome.bind(prog)
+        context.input("dome").bind(prog)
         prog.uniforms(u_dome_background=True,
-                      u_inverse_view_projection=gl_matrix(np.linalg.inv(io.camera.view_projection)),
-                      u_size=(float(io.width), float(io.height)))
-        io.ctx.enable_only(io.ctx.NOTHING)
+                      u_inverse_view_projection=gl_matrix(np.linalg.inv(context.camera.view_projection)),
+                      u_size=(float(context.width), float(context.height)))
+        context.ctx.enable_only(context.ctx.NOTHING)
         self.vao.render(vertices=3)

@@ -17,7 +17,7 @@ BASE = ["aovs=[lighting, transparent]", "output.exr_precision=float", "lighting.
         "lighting.ambient=[0.1, 0.1, 0.1]",
         "transparent.ambient=[0.1, 0.1, 0.1]",
         # shadows off: an opaque panel casts and a transparent one does not, so the renders
-        # composed here would differ by the panels' shadows (tests/test_shadows.py has those)
+        # composed here would differ by the panels' shadows (tests/passes/test_shadows.py has those)
         "lighting.shadows.enable=false", "transparent.shadows.enable=false"]
 
 

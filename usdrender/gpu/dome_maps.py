@@ -223,6 +223,10 @@ class DomeLighting:
             u_dome_specular_scale=float(self.specular_scale),
             u_dome_max_lod=float(self.max_lod))
 
+    def gl_objects(self) -> list:
+        """What it holds across frames."""
+        return [self.environment, self.prefiltered, self.lut]
+
     def release(self) -> None:
         for tex in (self.environment, self.prefiltered, self.lut):
             tex.release()

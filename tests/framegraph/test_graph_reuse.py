@@ -1,4 +1,4 @@
-"""A sweep's graph kept from one render to the next (usdrender/graph_reuse.py): the passes a
+"""A sweep's graph kept from one render to the next (usdrender/framegraph/reuse.py): the passes a
 change does not reach are skipped, and every AOV, stat and NaN count is what a graph built for
 the render gives; a change of the graph's shape (formats, size) builds a new graph, a change of
 the camera runs every pass again; adopting and releasing leaks no GL object."""
@@ -13,13 +13,16 @@ import pytest
 from helpers.gl import alive, track_gl_objects
 from helpers.stages import DEFAULT_SCENE, nan_emissive_stage
 
+from usdrender.pipeline import load_pipeline
 from usdrender.render import RenderRequest
 from usdrender.session import RenderSession
 from usdrender.sweep.parallel import render_one
 
 pytestmark = pytest.mark.gl
 RES = "64x36"
-CHAIN = ["gbuffer", "ssao", "lighting", "ssr", "transparent", "bloom", "tonemap", "display"]
+# the default pipeline's passes with the shadow and dome passes it adds before lighting
+CHAIN = ["gbuffer", "ssao", "shadows", "dome", "lighting", "ssr", "transparent", "bloom", "tonemap",
+         "display"]
 
 
 def _render(session, folder, sets=(), resolution=RES, **options):
@@ -63,11 +66,11 @@ def _assert_same(got, expected) -> None:
 # each render's --set values, and the passes whose results stand from the render before it
 STEPS = [
     ((), []),
-    (("ssr.max_steps=16",), CHAIN[:3]),
-    (("ssr.max_steps=16", "ssao.radius=2"), CHAIN[:1]),
-    (("ssr.max_steps=16", "ssao.radius=2", "bloom.intensity=0.5"), CHAIN[:5]),
+    (("ssr.max_steps=16",), CHAIN[:5]),
+    (("ssr.max_steps=16", "ssao.radius=2"), ["gbuffer", "shadows", "dome"]),  # neither reads ssao
+    (("ssr.max_steps=16", "ssao.radius=2", "bloom.intensity=0.5"), CHAIN[:7]),
     (("ssr.max_steps=16", "ssao.radius=2", "bloom.intensity=0.5"), CHAIN),
-    (("ssr.max_steps=16", "ssao.radius=2", "tonemap.exposure=1"), CHAIN[:5]),
+    (("ssr.max_steps=16", "ssao.radius=2", "tonemap.exposure=1"), CHAIN[:7]),
 ]
 
 
@@ -137,7 +140,7 @@ def test_a_skipped_pass_still_counts_its_nans(tmp_path, sessions):
     reusing, fresh = sessions
     first = _render(reusing, tmp_path / "first", **options)
     got = _render(reusing, tmp_path / "second", ["tonemap.exposure=1"], **options)
-    assert got[1]["reused_passes"] == ["gbuffer", "lighting"]
+    assert got[1]["reused_passes"] == ["gbuffer", "shadows", "dome", "lighting"]
     assert got[1]["stats"]["nonfinite_pixels"] == first[1]["stats"]["nonfinite_pixels"] > 100
     _assert_same(got, _render(fresh, tmp_path / "alone", ["tonemap.exposure=1"], **options))
 
@@ -163,7 +166,8 @@ def test_another_camera_runs_every_pass_again(tmp_path):
         reusing.reuse_graphs = True
         _render(reusing, tmp_path / "first")
         parked = reusing._parked
-        graph = reusing.graph(parked.pipeline, parked.size, parked.colour)
+        pipeline = load_pipeline(None, [], RES)
+        graph = reusing.graph(pipeline, parked.size, parked.colour)
         assert graph is parked and graph.execute() == {} and graph.reused == CHAIN
         before = graph.read_aov("beauty").pixels
         moved = np.eye(4)
@@ -172,7 +176,7 @@ def test_another_camera_runs_every_pass_again(tmp_path):
         assert list(graph.execute()) == CHAIN and graph.reused == []
         after = graph.read_aov("beauty").pixels
         reusing.reuse_graphs = False
-        alone = reusing.graph(parked.pipeline, parked.size, parked.colour)
+        alone = reusing.graph(pipeline, parked.size, parked.colour)
         alone.camera = graph.camera
         alone.execute()
         np.testing.assert_array_equal(after, alone.read_aov("beauty").pixels)

@@ -1,7 +1,7 @@
 """A render graph kept from one render to the next on one session (a sweep's variants), so
 that only what changed runs again.
 
-When the next render's pipeline wires to the same shape (the same pass instances and types,
+When the next render's wiring has the same shape (the same pass instances and types,
 ports, texture formats, culling and AOVs, at the same size, on the same uploaded scene), the
 graph adopts it instead of being rebuilt: a pass whose parameters (and wired inputs) are
 unchanged keeps its instance, its set-up GL objects and its textures; a pass whose parameters
@@ -10,25 +10,20 @@ pass once it has to run again (so that every pass that runs was set up for the r
 graph built for it: an instance may count its runs, as a user pass's u_frame does).
 
 At execute time (unless the session's ``reuse_results`` is off: then every pass runs) a pass
-runs again when it is new, when a pass it reads ran again, when it keeps persistent textures
-(history), or when the frame itself changed (camera, scene, transparency fallback). Every
-other pass is skipped, and its outputs, AOVs read back, stats and NaN count are those of its
+runs again when it is new, when a pass it reads ran again and changed its outputs (a pass
+keeping Resource outputs, such as shadow maps, says whether it did), when it keeps persistent
+textures (history), or when the frame itself changed (camera, scene).
+Every other pass is skipped, and its outputs, AOVs read back, stats and NaN count are those of its
 last run: what running it again would give, since a pass is a deterministic function of its
 parameters, inputs, scene and camera."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
-from usdrender.graph import RenderGraph, scene_features
+from usdrender.framegraph.graph import GraphHost, RenderGraph
+from usdrender.framegraph.wiring import Node, Wiring
 from usdrender.passes.base import AovImage
-from usdrender.pipeline.wiring import Node, Wiring
-
-if TYPE_CHECKING:
-    from usdrender.pipeline import Pipeline
-    from usdrender.session import RenderSession
 
 
 def wiring_shape(wiring: Wiring) -> list[tuple]:
@@ -49,13 +44,21 @@ def _frame_key(graph: RenderGraph) -> tuple:
     cam = graph.camera
     camera = None if cam is None else tuple(
         np.asarray(v).tobytes() if isinstance(v, np.ndarray) else v for v in vars(cam).values())
-    return (id(graph.gpu_scene), id(graph.gpu_scene.scene), camera, graph.size,
-            graph.gpu_scene.transparent_opaque)
+    return (id(graph.gpu_scene), id(graph.gpu_scene.scene), camera, graph.size)
+
+
+def _keeps_history(node: Node) -> bool:
+    """A pass with persistent textures (temporal history) runs every frame. Resource outputs
+    (shadow and dome maps) are a function of the pass's parameters, scene and camera like any
+    output, so their passes are skipped by the same rule as the others."""
+    return bool(node.reflection.persistent)
 
 
 class ReusableGraph(RenderGraph):
-    def __init__(self, pipeline: Pipeline, session: RenderSession, size: tuple[int, int],
-                 colour=None, aovs: list[str] | None = None):
+    def __init__(self, wiring: Wiring, host: GraphHost, size: tuple[int, int], colour=None,
+                 aovs: list[str] | None = None):
+        """``aovs``: the AOVs the wiring was culled for (None: the pipeline's own), which a
+        render adopting this graph must ask for too."""
         # what each pass put in stats when it was set up and when it last ran
         self._setup_stats: dict[str, dict] = {}
         self._run_stats: dict[str, dict] = {}
@@ -68,28 +71,23 @@ class ReusableGraph(RenderGraph):
         self._requested = aovs
         self.reused: list[str] = []  # the passes the last execute() skipped
         self.adoptions = 0  # how many renders adopted this graph instead of building one
-        super().__init__(pipeline, session, size, colour, aovs)
+        super().__init__(wiring, host, size, colour)
         self._scene = self.gpu_scene.scene  # kept, so that `is` compares the scene adopted on
         self.stats = {}
 
     # -- adopting the next render's pipeline ---------------------------------------------------
-    def adopt(self, pipeline: Pipeline, size: tuple[int, int], colour=None,
+    def adopt(self, wiring: Wiring, size: tuple[int, int], colour=None,
               aovs: list[str] | None = None) -> bool:
-        """Take over ``pipeline`` when it wires to this graph's shape (else False, and nothing
+        """Take over ``wiring`` when it has this graph's shape (else False, and nothing
         changed): changed pass instances are set up afresh on the same textures."""
-        if size != self.size or aovs != self._requested or self.gpu_scene is not self.session.gpu_scene \
-                or self.gpu_scene.scene is not self._scene:
+        if size != self.size or aovs != self._requested or self.gpu_scene is not self.host.gpu_scene \
+                or self.gpu_scene.scene is not self._scene or wiring.features != self.features:
             return False
-        features = scene_features(self.gpu_scene.scene)
-        if features != self.features:
-            return False
-        requested = list(pipeline.spec.aovs) + ["beauty", "display"] if aovs is None else list(aovs)
-        wiring = pipeline.wire(features, requested=requested)
         if wiring_shape(wiring) != wiring_shape(self.wiring):
             return False
         # the colour settings reach passes through their set-up (OCIO programs): all anew
         same_colour = _describe(colour) == _describe(self.colour)
-        self.pipeline, self.colour = pipeline, colour
+        self.colour = colour
         self._standby = {}
         for old, new in zip(list(self.wiring.nodes), wiring.nodes, strict=True):
             if old.culled:
@@ -133,10 +131,10 @@ class ReusableGraph(RenderGraph):
         timings: dict[str, float] = {}
         ran: set[str] = set()
         self.reused = []
-        skip = self.session.reuse_results
+        skip = self.host.reuse_results
         for position, node in enumerate(list(self.nodes)):
             producers = {key.rpartition(".")[0] for key in node.inputs.values()}
-            if skip and node.name in self._valid and not node.reflection.persistent and not producers & ran:
+            if skip and node.name in self._valid and not _keeps_history(node) and not producers & ran:
                 self.reused.append(node.name)
                 continue
             # a pass that runs is the render's own instance, set up for it and run once, as in
@@ -151,7 +149,8 @@ class ReusableGraph(RenderGraph):
             timings[node.name] = self._run_node(node)
             self._node_nonfinite[node.name] = self.gpu_scene.nonfinite.take()
             self._valid.add(node.name)
-            ran.add(node.name)
+            if self.contexts[node.name].changed:
+                ran.add(node.name)
         self.fresh.clear()
         self._standby.clear()  # a later frame of this render runs the instances it has
         # the frame's stats as a graph built for it would hold them: set-up, then runs, in order

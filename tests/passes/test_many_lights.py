@@ -65,7 +65,10 @@ def test_mode_matches_fullscreen(field, mode):
     assert peak > 0 and lit >= (5 if count == 1 else 0.2 * reference[..., 0].size)
     assert (reference[..., 3] > 0).mean() > 0.5
     got = rig.image(mode)
-    assert rig.stats["shadows"]["shadowed"] == (8 if count == 100 else 0)
+    if count == 100:
+        assert rig.stats["shadows"]["shadowed"] == 8
+    else:  # no light casts: the shadows pass is culled
+        assert "shadows" not in rig.stats
     keep = _away_from_bulbs(rig) if mode == "forward" else np.ones(got.shape[:2], bool)
     assert keep.mean() > 0.999
     assert np.abs(got - reference)[keep].max() < 1e-3 * peak
@@ -130,7 +133,7 @@ def test_light_lists_count_every_light_that_reaches(ctx, refined):
     lights a pixel."""
     from usdrender.bench.lights import LightingRig, lights_per_pixel
     from usdrender.bench.many_lights import light_field
-    from usdrender.gpu.draw import read_texture
+    from usdrender.gpu.textures import read_texture
     from usdrender.passes.gbuffer import unpack_normal_material, world_positions
     from usdrender.scene.lights import DEFAULT_CUTOFF
 
@@ -295,7 +298,7 @@ def test_tiled_refines_only_long_tile_lists(ctx, count):
     the fullscreen image."""
     from usdrender.bench.lights import LightingRig
     from usdrender.bench.many_lights import light_field
-    from usdrender.gpu.light_grid import REFINE_MIN_LIGHTS_PER_TILE
+    from usdrender.passes.common.light_grid import REFINE_MIN_LIGHTS_PER_TILE
 
     rig = LightingRig(ctx, light_field(count, seed=5), *SIZE)
     reference = rig.image("fullscreen")
@@ -316,8 +319,8 @@ def test_tiled_without_room_for_block_lists_shades_the_tile_lists(ctx, monkeypat
     lists instead, and gives the same image."""
     from usdrender.bench.lights import LightingRig
     from usdrender.bench.many_lights import light_field
-    from usdrender.gpu import light_grid
-    from usdrender.gpu.draw import read_texture
+    from usdrender.gpu.textures import read_texture
+    from usdrender.passes.common import light_grid
 
     rig = LightingRig(ctx, light_field(300, seed=5), *SIZE)
     reference = rig.image("fullscreen")
@@ -355,7 +358,7 @@ def test_later_frames_cull_in_one_pass_and_redo_an_overflowing_one(ctx, mode):
     outgrow the slots is redone exactly. Every frame gives the fullscreen image."""
     from usdrender.bench.lights import LightingRig
     from usdrender.bench.many_lights import light_field
-    from usdrender.gpu.draw import read_texture
+    from usdrender.gpu.textures import read_texture
 
     rig = LightingRig(ctx, light_field(300, seed=11), *SIZE)
     reference = rig.image("fullscreen")
@@ -381,7 +384,7 @@ def test_later_frames_cull_in_one_pass_and_redo_an_overflowing_one(ctx, mode):
 
 
 def test_light_volume_polyhedron_contains_the_unit_sphere():
-    from usdrender.gpu.light_volumes import icosphere
+    from usdrender.passes.common.light_volumes import icosphere
 
     positions, faces = icosphere()
     tri = positions[faces].astype(np.float64)

@@ -1,0 +1,119 @@
+"""A validated pipeline as plain data: its settings and pass instances in order, made into GL
+passes only by the frame graph. Pass types a pass ``requires`` (shadow maps, the domes' maps)
+and the pipeline does not list are added here, so every wiring of the pipeline sees them."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+
+from usdrender.framegraph.wiring import Wiring, wire
+from usdrender.passes import load_builtin
+from usdrender.passes.base import REGISTRY, PassParams, RenderPass, SceneFeatures
+from usdrender.pipeline.schema import PipelineFile
+
+
+@dataclass
+class PassSpec:
+    """One validated pass instance: pure data, made into a GL pass by the graph."""
+
+    name: str
+    type_name: str
+    params: PassParams
+    inputs: dict[str, str] = field(default_factory=dict)  # ports the YAML wires explicitly
+    location: tuple = ()  # document path of its parameters, for errors
+    input_paths: dict[str, tuple] = field(default_factory=dict)
+    added: bool = False  # added for a pass that requires it, not listed in the pipeline
+
+    def instantiate(self) -> RenderPass:
+        instance = REGISTRY[self.type_name](self.params.model_copy(), self.name)
+        instance.wired = dict(self.inputs)
+        return instance
+
+
+class Pipeline:
+    """A validated pipeline: settings plus its pass instances in order."""
+
+    def __init__(self, source: str, spec: PipelineFile, passes: list[PassSpec], raw: dict):
+        self.source, self.spec, self.raw = source, spec, raw
+        self.passes = with_required_passes(passes)
+        self._validated: Wiring | None = None
+
+    @classmethod
+    def build(cls, passes: list[RenderPass], aovs: list[str] = (), source: str = "<code>",
+              resolution: tuple[int, int] = (960, 540), inputs: list[dict] | None = None) -> Pipeline:
+        """A pipeline made in code (benchmarks, tests) from pass instances."""
+        raw = {"passes": [{p.type_name: p.params.model_dump()} for p in passes],
+               "aovs": list(aovs), "resolution": list(resolution)}
+        specs = [PassSpec(p.name, p.type_name, p.params, {**p.wired, **(inputs or [{}] * len(passes))[i]})
+                 for i, p in enumerate(passes)]
+        pipeline = cls(source, PipelineFile.model_validate(raw), specs, raw)
+        _ = pipeline.validated_wiring  # raises WiringError on a broken chain
+        return pipeline
+
+    @property
+    def digest(self) -> str:
+        canonical = json.dumps(self.raw, sort_keys=True, separators=(",", ":"), default=str)
+        return "sha256:" + hashlib.sha256(canonical.encode()).hexdigest()
+
+    def pass_named(self, name: str) -> PassSpec | None:
+        """The instance called ``name``, else the first instance of the pass type ``name``."""
+        return next((p for p in self.passes if p.name == name),
+                    next((p for p in self.passes if p.type_name == name), None))
+
+    def instances(self) -> list[RenderPass]:
+        return [p.instantiate() for p in self.passes]
+
+    def wire(self, features: SceneFeatures | None = None, requested: list[str] | None = None) -> Wiring:
+        """Every port bound for a scene with ``features`` (None: any scene), the passes no
+        ``requested`` AOV needs culled (None: none culled)."""
+        return wire(self.instances(), [p.inputs for p in self.passes], features, requested)
+
+    @property
+    def validated_wiring(self) -> Wiring:
+        """The wiring for any scene, made once: what AOVs the pipeline offers, what it may
+        allocate."""
+        if self._validated is None:
+            self._validated = self.wire()
+        return self._validated
+
+    @property
+    def draws_transparent(self) -> bool:
+        """A pass draws the transparent surfaces (else every pass draws them opaque)."""
+        return any(REGISTRY[p.type_name].draws_transparent for p in self.passes)
+
+    @property
+    def tone_maps(self) -> bool:
+        """True when a pass applies a tone curve (the OCIO view need not tone map again)."""
+        return any(getattr(p, "tone_maps", False) for p in self.instances())
+
+
+
+
+def with_required_passes(passes: list[PassSpec]) -> list[PassSpec]:
+    """``passes`` with an instance of each pass type a pass ``requires`` added right before the
+    first pass needing it. An instance the pipeline lists itself, earlier, serves every later
+    pass; else added instances take their parameters from the pass needing them
+    (``lighting.shadows`` sets the shadow maps'), and a later pass needing other parameters gets
+    an instance of its own (``shadows_transparent``), wired to it."""
+    load_builtin()  # the required types may not be loaded yet (a pipeline built in code)
+    out = list(passes)
+    for spec in passes:
+        cls = REGISTRY[spec.type_name]
+        for type_name in cls.requires:
+            position = out.index(spec)
+            earlier = [p for p in out[:position] if p.type_name == type_name]
+            listed = [p for p in earlier if not p.added]
+            params = REGISTRY[type_name].Params.model_validate(
+                cls.required_params(type_name, spec.params))
+            same = [p for p in earlier if p.added and p.params == params]
+            serving = (listed or same or [None])[-1]
+            if serving is None:
+                taken = {p.name for p in out}
+                name = type_name if type_name not in taken else f"{type_name}_{spec.name}"
+                serving = PassSpec(name, type_name, params, added=True)
+                out.insert(position, serving)
+            if serving.name != type_name:  # the port's default finds an instance by its type name
+                spec.inputs.setdefault(type_name, serving.name)
+    return out

@@ -1,0 +1,131 @@
+"""Validation of a loaded pipeline document: schema, pass types and parameters, instance names,
+port wiring and requested AOVs, each error naming file, line and key."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+from usdrender.framegraph.wiring import WiringError
+from usdrender.passes import REGISTRY, load_plugins
+from usdrender.pipeline.model import PassSpec, Pipeline
+from usdrender.pipeline.schema import PipelineFile
+from usdrender.pipeline.source import Located
+
+INSTANCE_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def pydantic_message(err: dict) -> str:
+    msg = err["msg"]
+    if err["type"] == "extra_forbidden":
+        return "unknown key"
+    if err["type"] == "missing":
+        return "required key is missing"
+    if "input" in err and err["type"] not in ("value_error",):
+        return f"{msg[0].lower()}{msg[1:]} (got {err['input']!r})"
+    return msg.removeprefix("Value error, ")
+
+
+def validate(doc: Located) -> Pipeline:
+    try:
+        spec = PipelineFile.model_validate(doc.data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        raise doc.error(tuple(err["loc"]), pydantic_message(err)) from None
+    passes = [_pass_spec(i, item, doc) for i, item in enumerate(doc.data["passes"])]
+    seen: dict[str, int] = {}
+    for p in passes:
+        if p.name in seen:
+            hint = (" (a second pass of one type needs its own name: "
+                    f"`- {{name: {p.name}_2, type: {p.type_name}, ...}}`)")
+            raise doc.error(p.location, f"pass instance {p.name!r} appears twice{hint}")
+        seen[p.name] = 1
+    pipeline = Pipeline(doc.source, spec, passes, doc.data)
+    try:
+        wiring = pipeline.validated_wiring
+    except WiringError as exc:
+        # an added pass is not in the file: the error is the pass's after it that needed it
+        at = next(p for p in pipeline.passes[exc.index:] if not p.added)
+        raise doc.error(at.location, str(exc)) from None
+    offered = wiring.offered()
+    if doc.where.get(("aovs",), (doc.source,))[0] != doc.source and ("aovs",) not in doc.overrides:
+        # inherited from the pipeline this one extends: drop what its edits removed
+        spec.aovs = [a for a in spec.aovs if a in offered]
+        doc.data["aovs"] = list(spec.aovs)
+    for j, aov in enumerate(spec.aovs):
+        if aov not in offered:
+            raise doc.error(("aovs", j), f"no pass in this pipeline writes AOV {aov!r} "
+                            f"(available: {', '.join(sorted(offered))})")
+    return pipeline
+
+
+def _pass_spec(i: int, item: Any, doc: Located) -> PassSpec:
+    if not isinstance(item, dict) or not item:
+        raise doc.error(("passes", i), "expected {TYPE: {parameters}} or {name: NAME, type: TYPE, ...}")
+    if "type" in item:  # named form: {name: ao_wide, type: ssao, radius: 2}
+        params = dict(item)
+        type_name, location = params.pop("type"), ("passes", i)
+        name = params.pop("name", type_name)
+        type_path = location + ("type",)
+    else:
+        if len(item) != 1:
+            raise doc.error(("passes", i), f"passes[{i}] must be a mapping with one pass name, got "
+                            f"{list(item)}")
+        (type_name, params), = item.items()
+        name, location = type_name, ("passes", i, type_name)
+        type_path = location
+        if params is not None and not isinstance(params, dict):
+            raise doc.error(location, "expected a mapping of parameters")
+        params = dict(params or {})
+    if isinstance(type_name, str) and type_name not in REGISTRY:
+        load_plugins()  # an installed package's entry point may provide it
+    if not isinstance(type_name, str) or type_name not in REGISTRY:
+        raise doc.error(type_path, f"unknown pass (known passes: {', '.join(sorted(REGISTRY))})")
+    if not isinstance(name, str) or not INSTANCE_NAME.match(name):
+        raise doc.error(location + ("name",), f"instance names are letters, digits and _ (got {name!r})")
+    cls = REGISTRY[type_name]
+    ports = [p.name for p in cls.example().reflect(None).inputs]
+    inputs, input_paths = _explicit_inputs(params, ports, cls, location, doc)
+    try:
+        model = cls.Params.model_validate(params)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        message = pydantic_message(err)
+        if err["type"] == "extra_forbidden":
+            keys = [*cls.Params.model_fields, *ports, "inputs"]
+            message += f" for pass {type_name} (keys: {', '.join(keys)})"
+        raise doc.error(location + tuple(err["loc"]), message) from None
+    source = doc.where.get(location, (doc.source, None))[0]
+    try:
+        model = cls.resolve_files(model, Path(source).parent)
+    except ValueError as exc:
+        key, _, message = str(exc).partition(": ")
+        raise doc.error(location + (key,), message) from None
+    return PassSpec(name, type_name, model, inputs, location, input_paths)
+
+
+def _explicit_inputs(params: dict, ports: list[str], cls, location: tuple, doc: Located):
+    """Ports wired in the YAML: ``inputs: {port: ref}``, or a key named after a port (the
+    form pipelines had before ports, e.g. ``source: hdr.ssr``)."""
+    inputs, paths = {}, {}
+    wired = params.pop("inputs", None)
+    if wired is not None:
+        if not isinstance(wired, dict) or not all(v is None or isinstance(v, str)
+                                                  for v in wired.values()):
+            raise doc.error(location + ("inputs",), "expected a mapping from port names to "
+                            "resources such as lighting.out (null: unwired)")
+        for port, ref in wired.items():
+            inputs[port], paths[port] = ref, location + ("inputs", port)
+    for port in ports:
+        if port in params and port not in cls.Params.model_fields:
+            ref = params.pop(port)
+            if ref is not None and not isinstance(ref, str):
+                raise doc.error(location + (port,), f"expected the name of a resource, or null "
+                                f"to leave the port unwired (got {ref!r})")
+            if port in inputs:
+                raise doc.error(location + (port,), f"port {port!r} is wired twice (here and in inputs)")
+            inputs[port], paths[port] = ref, location + (port,)
+    return inputs, paths
