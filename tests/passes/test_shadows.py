@@ -358,7 +358,7 @@ def test_a_bulb_inside_its_sphere_light_does_not_hide_it(render_to, stage_dir):
 
 
 def test_bench_frame_shadowed_reports_the_maps_against_the_gbuffer(tmp_path):
-    """`bench frame --shadowed`: the issue's scene (a sun's 4 cascades, 8 cube maps), every
+    """`bench frame --shadowed`: the shadowed bench scene (a sun's 4 cascades, 8 cube maps), every
     frame making its maps, their time over the G-buffer pass's and the domes' share."""
     from helpers.cli import invoke
 

@@ -1,6 +1,6 @@
 """What the stage's DomeLights cost the shading pass, for `usdrender bench frame`: the
 shading pass run with the domes on and off, alternating on one context, so that both medians
-see the same machine load (the issue's target: dome lighting <= 0.3 x the lighting
+see the same machine load (docs/benchmarks.md's target: dome lighting <= 0.3 x the lighting
 pass). The prefilter, made once per render by the dome pass, is reported apart (``bake_ms``)."""
 
 from __future__ import annotations

@@ -27,7 +27,7 @@ BASE_PASSES = ("gbuffer", "lighting")
 
 
 def post_ratio(per_pass: dict[str, float]) -> float | None:
-    """(ssao + ssr + bloom) / (gbuffer + lighting), the issue's budget (target <= 1.5)."""
+    """(ssao + ssr + bloom) / (gbuffer + lighting), the post-processing budget (target <= 1.5)."""
     if not all(name in per_pass for name in POST_PASSES + BASE_PASSES):
         return None
     return sum(per_pass[n] for n in POST_PASSES) / sum(per_pass[n] for n in BASE_PASSES)
@@ -49,7 +49,7 @@ def shadow_cost(graph, runs: list[dict], shadow_ms: list[float]) -> dict | None:
 
 def frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: int,
                     json_path: str | None, shadowed: bool = False) -> dict:
-    """``shadowed``: the issue's shadowed scene (usdrender.bench.shadowed_stage) instead of ``stage``."""
+    """``shadowed``: the shadowed bench scene (usdrender.bench.shadowed_stage) instead of ``stage``."""
     import tempfile
 
     from usdrender.bench import shadowed_stage
