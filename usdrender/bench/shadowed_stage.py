@@ -1,7 +1,7 @@
 """The shadowed scene of `usdrender bench frame --shadowed`, for the shadow maps' cost against the
-G-buffer pass: a floor with a grid of balls and boxes under a sun with 4 cascades of 2048², 8 sphere lights with cube maps
-of 512² and the default scene's textured dome (scenes/sky.exr). Written as a stage, so the
-benchmark times the same path as a render."""
+G-buffer pass: a floor with a grid of balls and boxes under a sun with 4 cascades of 2048², 8
+sphere lights with cube maps of 512² and the default scene's textured dome (scenes/sky.exr).
+Written as a stage, so the benchmark times the same path as a render."""
 
 from __future__ import annotations
 
