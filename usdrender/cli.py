@@ -89,7 +89,7 @@ def _run(fn, *args, **kwargs):
         if _state["debug"]:
             traceback.print_exc()
         log.error(str(exc))
-        log.console.print(f"[red]error:[/red] {escape(str(exc))}", soft_wrap=True, markup=True)
+        log.say("error:", "red", str(exc))
         raise typer.Exit(exc.exit_code) from None
     except BrokenPipeError:  # `usdrender doctor --json | head`: the reader left, not our bug
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
@@ -100,8 +100,8 @@ def _run(fn, *args, **kwargs):
     except Exception as exc:  # an internal error: still one line unless --debug
         if _state["debug"]:
             traceback.print_exc()
-        log.console.print(f"[red]internal error:[/red] {type(exc).__name__}: {escape(str(exc))} "
-                          "(run with --debug for the traceback)", soft_wrap=True)
+        log.say("internal error:", "red", f"{type(exc).__name__}: {exc} (run with --debug for "
+                                          "the traceback)")
         raise typer.Exit(EXIT_INTERNAL) from None
 
 

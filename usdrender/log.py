@@ -8,11 +8,13 @@ from __future__ import annotations
 import time
 
 from rich.console import Console
-from rich.markup import escape
+from rich.text import Text
 
 from usdrender.errors import InputError
 
-console = Console(stderr=True, highlight=False)
+# Messages carry user text (paths, prim names, flag values): rich must read none of it as
+# emoji (":smile:") or markup ("[red]"), so emoji is off here and messages are printed as Text.
+console = Console(stderr=True, highlight=False, emoji=False)
 _settings = {"quiet": False, "verbose": False}
 _log_file = None
 _warnings: list[tuple[str, bool]] = []
@@ -37,8 +39,12 @@ def warn(message: str, bad_input: bool = False) -> None:
     _warnings.append((message, bad_input))
     _to_file("warning", message)
     if not _settings["quiet"]:
-        console.print(f"[yellow]warning:[/yellow] {escape(message)}", soft_wrap=True, markup=True,
-                      highlight=False)
+        say("warning:", "yellow", message)
+
+
+def say(label: str, style: str, message: str) -> None:
+    """One line on the terminal: a coloured ``label``, then ``message`` exactly as given."""
+    console.print(Text.assemble((label, style), " ", message), soft_wrap=True)
 
 
 def info(message: str) -> None:

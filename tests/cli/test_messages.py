@@ -1,0 +1,86 @@
+"""Messages as the command line prints them: user text shown as typed (no rich markup or
+emoji read from it), "not found" errors that list what exists, --strict errors that say the
+render stopped, and output that is never cut short."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from helpers.cli import invoke
+from helpers.stages import write_stage
+
+# rich would turn the first into an emoji and read the second as a style (as a path: the
+# folder ":smile:[red]x[" holding "red]...")
+HOSTILE = ":smile:[red]x[/red]"
+
+TEXTURED_QUAD = '''
+def Camera "Cam" {
+    token projection = "orthographic"
+    float horizontalAperture = 20
+    float verticalAperture = 20
+    double3 xformOp:translate = (0, 0, 5)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+def Scope "Looks" {
+    def Material "M" {
+        token outputs:surface.connect = </Looks/M/Surface.outputs:surface>
+        def Shader "Surface" {
+            uniform token info:id = "UsdPreviewSurface"
+            color3f inputs:diffuseColor.connect = </Looks/M/Tex.outputs:rgb>
+            token outputs:surface
+        }
+        def Shader "Tex" {
+            uniform token info:id = "UsdUVTexture"
+            asset inputs:file = @./TEXTURE@
+            float3 outputs:rgb
+        }
+    }
+}
+def Mesh "Quad" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points = [(-5, -5, 0), (5, -5, 0), (0, 5, 0)]
+    rel material:binding = </Looks/M>
+}
+def SphereLight "Light" {
+    float inputs:intensity = 10
+    double3 xformOp:translate = (0, 0, 4)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+'''
+
+
+def textured_stage(folder: Path, texture: str, name: str = "stage.usda") -> Path:
+    """A lit triangle whose material reads ``texture`` (relative to the stage), which is
+    missing: a bad-input warning naming it."""
+    return write_stage(folder, TEXTURED_QUAD.replace("TEXTURE", texture), name=name)
+
+
+# -- 1. user text is never markup or emoji ---------------------------------------------------------
+
+def test_error_shows_a_stage_path_as_typed(tmp_path):
+    stage = tmp_path / f"{HOSTILE}.usda"
+    result = invoke("render", stage, "-o", tmp_path / "out")
+    assert result.returncode == 2
+    assert result.stderr.strip() == f"error: {stage}: no such stage file", result.stderr
+
+
+def test_error_shows_a_flag_value_as_typed(tmp_path):
+    stage = textured_stage(tmp_path, "t.png")
+    result = invoke("render", stage, "-o", tmp_path / "out", "--frames", "1:a")
+    assert result.returncode == 2
+    assert "error: --frames 1:a: '1:a' is not a frame" in result.stderr, result.stderr
+
+
+@pytest.mark.gl
+def test_warnings_and_summary_show_user_text_as_typed(tmp_path):
+    (tmp_path / HOSTILE).parent.mkdir()
+    stage = textured_stage(tmp_path, f"{HOSTILE}.png", name=f"{HOSTILE}.usda")
+    out = tmp_path / HOSTILE
+    result = invoke("render", stage, "-o", out, "--res", "8x8", "-p", "forward")
+    assert result.returncode == 0, result.stderr
+    assert (f"warning: /Looks/M: texture ./{HOSTILE}.png for diffuseColor: no such file; its "
+            "fallback is used") in result.stderr.splitlines(), result.stderr
+    assert f" files to {out} (1 frame, 8x8;" in result.stderr
+    assert "😄" not in result.stderr + result.stdout
