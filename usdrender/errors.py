@@ -30,3 +30,14 @@ class UnusableInputError(UsdRenderError):
     """compare's input cannot be used at all (exit 4: 2 means the images differ)."""
 
     exit_code = EXIT_UNUSABLE
+
+
+def listing(items: list[str], noun: str, shown: int = 5) -> str:
+    """What exists, for a "not found" message: "1 camera: /A", "12 cameras, the first 5: /A,
+    /B, /C, /D, /E", "no cameras" (``noun`` singular; its plural adds an s)."""
+    if not items:
+        return f"no {noun}s"
+    counted = f"{len(items)} {noun}{'' if len(items) == 1 else 's'}"
+    if len(items) > shown:
+        counted += f", the first {shown}"
+    return f"{counted}: {', '.join(items[:shown])}"

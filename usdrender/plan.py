@@ -7,7 +7,7 @@ import os
 from dataclasses import dataclass, field
 
 from usdrender import log
-from usdrender.errors import InputError
+from usdrender.errors import InputError, listing
 from usdrender.framegraph.wiring import resource_bytes
 from usdrender.pipeline import Pipeline
 
@@ -37,6 +37,17 @@ def parse_variant(text: str) -> tuple[str, str, str]:
     return path, vset, value
 
 
+def check_settings_prim(stage, wanted: str) -> None:
+    """--settings names a RenderSettings prim; else exit 2 listing the ones there are."""
+    from pxr import UsdRender
+
+    if UsdRender.Settings(stage.GetPrimAtPath(wanted)):
+        return
+    found = [str(p.GetPath()) for p in stage.Traverse() if p.IsA(UsdRender.Settings)]
+    raise InputError(f"--settings {wanted}: no RenderSettings prim at that path (the stage has "
+                     f"{listing(found, 'RenderSettings prim')})")
+
+
 def strict_check(strict: bool) -> None:
     problems = log.bad_input_warnings()
     if strict and problems:
@@ -60,11 +71,13 @@ class RenderPlan:
 
 def make_plan(req, pipeline: Pipeline, stage, timecode) -> RenderPlan:
     from usdrender.pipeline import parse_resolution
-    from usdrender.scene.camera import CONFORM_POLICIES
+    from usdrender.scene.camera import CONFORM_POLICIES, check_camera
     from usdrender.scene.extract import DEFAULT_PURPOSES
     from usdrender.scene.render_settings import read_render_settings
 
     width, height = pipeline.spec.resolution
+    if req.settings:
+        check_settings_prim(stage, req.settings)
     settings = read_render_settings(stage, req.settings, timecode)
     if settings and settings.resolution and req.resolution is None:
         try:
@@ -76,9 +89,12 @@ def make_plan(req, pipeline: Pipeline, stage, timecode) -> RenderPlan:
     if conform not in CONFORM_POLICIES:
         raise InputError(f"{settings.path}.aspectRatioConformPolicy: {conform!r} is not one of "
                          f"{', '.join(CONFORM_POLICIES)}")
+    camera = req.camera or (settings.camera if settings else None)
+    if camera:  # before extraction: the message says where the name came from
+        check_camera(stage, camera, "--camera" if req.camera else f"{settings.path}.camera")
     return RenderPlan(
         width, height,
-        camera=req.camera or (settings.camera if settings else None),
+        camera=camera,
         purposes=req.purposes or (settings.purposes if settings and settings.purposes
                                   else DEFAULT_PURPOSES),
         conform=conform,

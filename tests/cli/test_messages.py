@@ -84,3 +84,79 @@ def test_warnings_and_summary_show_user_text_as_typed(tmp_path):
             "fallback is used") in result.stderr.splitlines(), result.stderr
     assert f" files to {out} (1 frame, 8x8;" in result.stderr
     assert "😄" not in result.stderr + result.stdout
+
+
+# -- 2. "not found" lists what exists ------------------------------------------------------------
+
+def _cameras(names: list[str]) -> str:
+    return "".join(f'def Camera "{name}" {{\n}}\n' for name in names)
+
+
+LOOKS = '''
+def Xform "McUsd" (variantSets = ["look"]) {
+    variantSet "look" = {
+        "red" {
+        }
+        "blue" {
+        }
+    }
+    def Camera "Camera" {
+    }
+    def Cube "Box" {
+    }
+}
+def Scope "Render" {
+    def RenderSettings "Final" {
+        rel camera = </McUsd/Gone>
+    }
+}
+'''
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--camera", "/McUsd/Cam"],
+     "--camera /McUsd/Cam: no UsdGeomCamera at that path (the stage has 1 camera: /McUsd/Camera)"),
+    (["--camera", "Cam"],
+     "--camera Cam: no camera of that name in the stage (the stage has 1 camera: /McUsd/Camera)"),
+    (["--settings", "/Render/Nope"], "--settings /Render/Nope: no RenderSettings prim at that path "
+                                     "(the stage has 1 RenderSettings prim: /Render/Final)"),
+    (["--settings", "/Render/Final"], "/Render/Final.camera /McUsd/Gone: no UsdGeomCamera at that "
+                                      "path (the stage has 1 camera: /McUsd/Camera)"),
+    (["--variant", "/McUsd:looks=red"],
+     "--variant /McUsd:looks=red: /McUsd has no variant set 'looks' (sets: look)"),
+    (["--variant", "/McUsd:look=green"],
+     "--variant /McUsd:look=green: no variant 'green' (variants: blue, red)"),
+])
+def test_not_found_lists_what_the_stage_has(tmp_path, args, message):
+    stage = write_stage(tmp_path, LOOKS)
+    result = invoke("render", stage, "-o", tmp_path / "out", *args)
+    assert result.returncode == 2
+    assert result.stderr.splitlines() == [f"error: {message}"], result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_many_cameras_are_counted_and_a_few_listed(tmp_path):
+    stage = write_stage(tmp_path, _cameras([f"Cam{i}" for i in range(7)]) + 'def Cube "Box" {\n}\n')
+    result = invoke("render", stage, "-o", tmp_path / "out", "--camera", "/Cam")
+    assert result.returncode == 2
+    assert ("--camera /Cam: no UsdGeomCamera at that path (the stage has 7 cameras, the first 5: "
+            "/Cam0, /Cam1, /Cam2, /Cam3, /Cam4)") in result.stderr, result.stderr
+
+
+def test_a_stage_without_cameras_says_so(tmp_path):
+    stage = write_stage(tmp_path, 'def Cube "Box" {\n}\n')
+    result = invoke("render", stage, "-o", tmp_path / "out", "--camera", "Main")
+    assert result.returncode == 2
+    assert "--camera Main: no camera of that name in the stage (the stage has no cameras)" \
+        in result.stderr, result.stderr
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--set", "nosuch.radius=1"], "'nosuch' is neither a pass of this pipeline (gbuffer, "),
+    (["--set", "ssao.bogus=1"], "unknown key for pass ssao (keys: method, radius"),
+    (["--set", "aovs=[bogus]"], "no pass in this pipeline writes AOV 'bogus' (available: albedo"),
+])
+def test_unknown_pass_key_or_aov_lists_the_known_ones(tmp_path, args, message):
+    stage = write_stage(tmp_path, LOOKS)
+    result = invoke("render", stage, "-o", tmp_path / "out", *args)
+    assert result.returncode == 2 and message in result.stderr, result.stderr

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pxr import Usd, UsdGeom
 
+from usdrender.errors import InputError, listing
 from usdrender.scene.types import Camera, Scene
 
 # USD apertures and focal length are in tenths of a scene unit (GfCamera::APERTURE_UNIT).
@@ -32,6 +33,27 @@ def extract_camera(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.XformCach
         clipping_planes=tuple(tuple(float(c) for c in p)
                               for p in (cam.GetClippingPlanesAttr().Get(time) or []))[:MAX_CLIP_PLANES],
     )
+
+
+def camera_paths(stage: Usd.Stage) -> list[str]:
+    """The cameras a render can look through (the stage's default traversal)."""
+    return [str(p.GetPath()) for p in stage.Traverse() if p.IsA(UsdGeom.Camera)]
+
+
+def check_camera(stage: Usd.Stage, wanted: str, source: str = "--camera") -> None:
+    """``wanted`` (a prim path or a camera's name) is a camera of the stage; else exit 2 naming
+    ``source`` (the flag, or the RenderSettings' camera relationship) and the cameras there are."""
+    if wanted.startswith("/"):
+        prim = stage.GetPrimAtPath(wanted)
+        if prim and prim.IsA(UsdGeom.Camera):
+            return
+        problem = "no UsdGeomCamera at that path"
+    else:
+        if any(path.rpartition("/")[2] == wanted for path in camera_paths(stage)):
+            return
+        problem = "no camera of that name in the stage"
+    raise InputError(f"{source} {wanted}: {problem} (the stage has "
+                     f"{listing(camera_paths(stage), 'camera')})")
 
 
 FRAMED = "<framed>"  # Camera.path of a camera made by framing_camera
