@@ -73,6 +73,7 @@ def main_options(
                                                     help="Print the version and exit.")] = None,
 ) -> None:
     _state["debug"] = debug
+    log.configure()  # nothing of an earlier command run in this process (tests) carries over
 
 
 def _run(fn, *args, **kwargs):
@@ -148,7 +149,8 @@ def _preflight(debug: bool, stage: str, shot: opt.ShotOptions, stage_options: op
 
     _run(file_datetime)  # a malformed SOURCE_DATE_EPOCH fails before rendering
     _run(opt.check_time_and_purposes, shot.time, stage_options.purposes)
-    _run(log.configure, log_options.quiet, log_options.verbose, log_options.log_file)
+    _run(log.configure, log_options.quiet, log_options.verbose, log_options.log_file,
+         stage_options.strict)
     _run(use_shader_cache, shader_cache)
 
 

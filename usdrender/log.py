@@ -15,7 +15,7 @@ from usdrender.errors import InputError
 # Messages carry user text (paths, prim names, flag values): rich must read none of it as
 # emoji (":smile:") or markup ("[red]"), so emoji is off here and messages are printed as Text.
 console = Console(stderr=True, highlight=False, emoji=False)
-_settings = {"quiet": False, "verbose": False}
+_settings = {"quiet": False, "verbose": False, "strict": False}
 _log_file = None
 _warnings: list[tuple[str, bool]] = []
 _once = False  # within a render, a message already given is not repeated
@@ -38,7 +38,9 @@ def warn(message: str, bad_input: bool = False) -> None:
         return
     _warnings.append((message, bad_input))
     _to_file("warning", message)
-    if not _settings["quiet"]:
+    # under --strict, bad input stops the render and plan.strict_check's error names it: this
+    # warning would say what is done instead ("its fallback is used"), which does not happen
+    if not _settings["quiet"] and not (bad_input and _settings["strict"]):
         say("warning:", "yellow", message)
 
 
@@ -64,9 +66,11 @@ def error(message: str) -> None:
     _to_file("error", message)
 
 
-def configure(quiet: bool = False, verbose: bool = False, log_file: str | None = None) -> None:
+def configure(quiet: bool = False, verbose: bool = False, log_file: str | None = None,
+              strict: bool = False) -> None:
+    """The command line's -q, -v, --log-file and --strict (see warn)."""
     global _log_file
-    _settings.update(quiet=quiet, verbose=verbose)
+    _settings.update(quiet=quiet, verbose=verbose, strict=strict)
     if log_file is not None:
         try:
             _log_file = open(log_file, "a", buffering=1)  # noqa: SIM115  (open for the process)

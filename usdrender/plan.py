@@ -48,11 +48,23 @@ def check_settings_prim(stage, wanted: str) -> None:
                      f"{listing(found, 'RenderSettings prim')})")
 
 
+# warnings whose text is USD's own: no "; what usdrender does instead" clause ends them
+_FOREIGN = ("composition: ", "USD ")
+
+
 def strict_check(strict: bool) -> None:
+    """Under --strict a problem in the stage is an error: exit 2 naming the first. Its warning
+    ends with what is done instead ("...; its fallback is used"), which --strict does not do:
+    that clause moves behind "without --strict"."""
     problems = log.bad_input_warnings()
-    if strict and problems:
-        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
-        raise InputError(f"--strict: {problems[0]}{more}")
+    if not (strict and problems):
+        return
+    problem, sep, instead = problems[0].rpartition("; ")
+    if not sep or ":" in instead or problems[0].startswith(_FOREIGN):
+        problem, instead = problems[0], ""
+    more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+    without = f" (without --strict: {instead})" if instead else ""
+    raise InputError(f"--strict: {problem}{more}; the render stopped{without}")
 
 
 @dataclass

@@ -38,6 +38,7 @@ def Scope "Looks" {
     }
 }
 def Mesh "Quad" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    uniform token subdivisionScheme = "none"
     int[] faceVertexCounts = [3]
     int[] faceVertexIndices = [0, 1, 2]
     point3f[] points = [(-5, -5, 0), (5, -5, 0), (0, 5, 0)]
@@ -160,3 +161,30 @@ def test_unknown_pass_key_or_aov_lists_the_known_ones(tmp_path, args, message):
     stage = write_stage(tmp_path, LOOKS)
     result = invoke("render", stage, "-o", tmp_path / "out", *args)
     assert result.returncode == 2 and message in result.stderr, result.stderr
+
+
+# -- 3. --strict: an error that stopped the render -----------------------------------------------
+
+def test_strict_missing_texture_reads_as_an_error_that_stopped_the_render(tmp_path):
+    stage = textured_stage(tmp_path, "nope.png")
+    result = invoke("render", stage, "-o", tmp_path / "out", "--res", "8x8", "--strict")
+    assert result.returncode == 2
+    assert result.stderr.splitlines() == [
+        "error: --strict: /Looks/M: texture ./nope.png for diffuseColor: no such file; the render "
+        "stopped (without --strict: its fallback is used)"], result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_strict_counts_the_other_problems(tmp_path):
+    body = TEXTURED_QUAD.replace("TEXTURE", "nope.png") + '''
+def Mesh "Bad" {
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 9]
+    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
+}
+'''
+    result = invoke("render", write_stage(tmp_path, body), "-o", tmp_path / "out", "--strict")
+    assert result.returncode == 2
+    (line,) = [line for line in result.stderr.splitlines() if "--strict" in line]
+    assert line.startswith("error: --strict: ") and " (and 1 more); the render stopped" in line
+    assert "fallback is used" not in line.partition("without --strict")[0], line
