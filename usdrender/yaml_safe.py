@@ -8,11 +8,16 @@ Limits, all checked while the document is composed, before anything is built fro
   alias that refers to the node it is inside;
 - no key twice in one mapping (PyYAML keeps the last one silently).
 
+``read_limited`` is how every file a user names is read (these, and GLSL passes' shaders):
+regular files only, never more than the limit read.
+
 This module imports only PyYAML, so the CLI can check a pipeline before USD, OpenGL, OCIO or
 OIIO are imported."""
 
 from __future__ import annotations
 
+import os
+import stat
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +30,78 @@ from usdrender.errors import InputError
 MAX_BYTES = 1 << 20  # a pipeline is a few KiB; a thresholds file rarely more than a few dozen
 MAX_DEPTH = 64
 MAX_NODES = 100_000
+# A GLSL file of a user's pass, and each file it includes (the largest of shaders/ is 6 KiB);
+# here, beside the reader, so that validating a pipeline checks it without importing GL.
+MAX_SHADER_BYTES = 1 << 20
+
+
+class UnreadableFile(InputError):
+    """A file that is not read: missing, not a regular file, over its size limit. ``reason``
+    is the message without the path, for callers that name the file their own way."""
+
+    def __init__(self, path: Path | str, reason: str):
+        super().__init__(f"{path}: {reason}")
+        self.path, self.reason = str(path), reason
+
+
+def _kind(mode: int) -> str:
+    if stat.S_ISDIR(mode):
+        return "a folder"
+    if stat.S_ISFIFO(mode):
+        return "a FIFO"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
+
+
+def _os_reason(exc: OSError) -> str:
+    if isinstance(exc, FileNotFoundError):
+        return "no such file"
+    if isinstance(exc, IsADirectoryError):
+        return "a folder, not a file"
+    if isinstance(exc, PermissionError):
+        return "permission denied"
+    return (exc.strerror or str(exc)).lower()
+
+
+# non-blocking: opening a FIFO for reading would otherwise wait for a writer, uninterruptibly
+_OPEN_FLAGS = (os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+               | getattr(os, "O_BINARY", 0))
+
+
+def read_limited(path: Path | str, limit: int, what: str = "files") -> bytes:
+    """The bytes of the regular file ``path``, at most ``limit`` of them. A FIFO, a device, a
+    socket or a folder is refused before anything is read, and at most ``limit`` + 1 bytes are
+    read, so /dev/zero or a file that grows while it is read cannot fill memory."""
+    try:
+        fd = os.open(path, _OPEN_FLAGS)
+    except OSError as exc:
+        raise UnreadableFile(path, _os_reason(exc)) from None
+    try:
+        info = os.fstat(fd)  # of what was opened: the name may have pointed elsewhere before
+        if not stat.S_ISREG(info.st_mode):
+            kind = _kind(info.st_mode)
+            raise UnreadableFile(path, kind if kind == "not a regular file"
+                                 else f"{kind}, not a regular file")
+        if info.st_size > limit:
+            raise UnreadableFile(path, f"{info.st_size:,} bytes, over the {limit:,}-byte limit "
+                                 f"for {what}")
+        chunks, total = [], 0
+        while total <= limit:
+            chunk = os.read(fd, limit + 1 - total)
+            if not chunk:
+                break
+            chunks.append(chunk)
+            total += len(chunk)
+    except OSError as exc:
+        raise UnreadableFile(path, _os_reason(exc)) from None
+    finally:
+        os.close(fd)
+    if total > limit:
+        raise UnreadableFile(path, f"over the {limit:,}-byte limit for {what}")
+    return b"".join(chunks)
 
 
 class LimitError(yaml.YAMLError):
@@ -116,18 +193,24 @@ def _problem(exc: yaml.YAMLError) -> str:
     return getattr(exc, "problem", None) or str(exc)
 
 
-def decode(data: bytes, source: str) -> str:
-    """UTF-8 text (a BOM is dropped); otherwise one line naming the file, line and byte."""
-    if len(data) > MAX_BYTES:
-        raise InputError(f"{source}: {len(data):,} bytes, over the {MAX_BYTES:,}-byte limit for "
-                         "YAML files")
+def utf8_text(data: bytes, source: str, bom: bool = False) -> str:
+    """``data`` as UTF-8 text (``bom``: a leading BOM is allowed and dropped); otherwise one
+    line naming the file, line, column and byte."""
     try:
-        return data.decode("utf-8-sig")
+        return data.decode("utf-8-sig" if bom else "utf-8")
     except UnicodeDecodeError as exc:
         line = data.count(b"\n", 0, exc.start) + 1
         column = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
         raise InputError(f"{source}:{line}:{column}: not UTF-8 text (byte 0x{data[exc.start]:02x})"
                          ) from None
+
+
+def decode(data: bytes, source: str) -> str:
+    """UTF-8 text (a BOM is dropped); otherwise one line naming the file, line and byte."""
+    if len(data) > MAX_BYTES:
+        raise InputError(f"{source}: {len(data):,} bytes, over the {MAX_BYTES:,}-byte limit for "
+                         "YAML files")
+    return utf8_text(data, source, bom=True)
 
 
 def load_text(text: str, source: str) -> tuple[Any, yaml.Node | None]:
@@ -164,10 +247,11 @@ def read_yaml(path: Path, what: str) -> tuple[Any, yaml.Node | None]:
     """The document in ``path`` and its node tree; errors name the file and line."""
     source = str(path)
     try:
-        with open(path, "rb") as fh:
-            data = fh.read(MAX_BYTES + 1)
-    except OSError as exc:
-        raise InputError(f"{source}: cannot read {what} ({exc.strerror})") from None
+        data = read_limited(path, MAX_BYTES, "YAML files")
+    except UnreadableFile as exc:
+        if "limit" in exc.reason:
+            raise
+        raise InputError(f"{source}: cannot read {what} ({exc.reason})") from None
     return load_text(decode(data, source), source)
 
 

@@ -4,16 +4,21 @@ the user's file before any stage is opened."""
 
 from __future__ import annotations
 
+import os
 import shutil
+import signal
 import textwrap
 
 import numpy as np
 import pytest
 from helpers.stages import DEFAULT_SCENE, REPO
+from typer.testing import CliRunner
 
+from usdrender.cli import app
 from usdrender.errors import InputError
 from usdrender.output.images import channels_by_name
 from usdrender.pipeline import load_pipeline
+from usdrender.yaml_safe import MAX_SHADER_BYTES
 
 pytestmark = pytest.mark.gl
 EXAMPLES = REPO / "pipelines" / "examples"
@@ -164,3 +169,77 @@ def test_examples_ship_in_the_package(tmp_path):
     for name in ("vignette", "heatmap", "outline"):
         assert load_pipeline(f"examples/{name}").pass_named(name).type_name == "glsl"
         assert load_pipeline(str(copy / f"{name}.yaml")).pass_named(name) is not None
+
+
+# ---- bad shader files: exit 2 naming the file and the including line, never a hang --------------
+
+def _cli(*args) -> object:
+    """`usdrender ARGS` in this process, stopped by SIGALRM after 60 s: a read that blocks (a
+    FIFO) fails the test instead of hanging the suite."""
+    def stop(signum, frame):
+        raise TimeoutError("usdrender did not return in 60 s")
+
+    previous = signal.signal(signal.SIGALRM, stop)
+    signal.alarm(60)
+    try:
+        return CliRunner().invoke(app, [str(a) for a in args])
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def _render_user_pass(tmp_path, frag: str):
+    path = _user_pass(tmp_path, frag)
+    return _cli("render", DEFAULT_SCENE, "-p", path, "-o", tmp_path / "out", "--res", "32x18")
+
+
+def _including(include: str) -> str:
+    return VIGNETTE.replace("#version 430\n", f'#version 430\n#include "{include}"\n', 1)
+
+
+def _bad_includes(folder):
+    os.mkfifo(folder / "fifo")
+    (folder / "sub").mkdir()
+    (folder / "latin1.glsl").write_bytes(b"// caf\xe9\n")
+    (folder / "big.glsl").write_bytes(b"//" + b" " * MAX_SHADER_BYTES + b"\n")
+    (folder / "deep0.glsl").write_text('#include "deep0.glsl"\n#include "deep1.glsl"\n')
+    for i in range(1, 40):
+        (folder / f"deep{i}.glsl").write_text(f'#include "deep{i + 1}.glsl"\n')
+    (folder / "deep40.glsl").write_text("\n")
+
+
+@pytest.mark.parametrize("include, message", [
+    ("fifo", "{mine}/fifo: a FIFO, not a regular file"),
+    ("/dev/zero", "/dev/zero: a device, not a regular file"),
+    ("sub", "{mine}/sub: a folder, not a regular file"),
+    ("big.glsl", "{mine}/big.glsl: 1,048,579 bytes, over the 1,048,576-byte limit for shader files"),
+    ("latin1.glsl", "{mine}/latin1.glsl:1:7: not UTF-8 text (byte 0xe9)"),
+    ("missing.glsl", "no such file (looked for {mine}/missing.glsl, then shaders/missing.glsl)"),
+    ("deep0.glsl", "{mine}/deep30.glsl:1: #include \"deep31.glsl\": includes nested deeper than "
+                   "32 files"),
+])
+def test_a_bad_include_is_exit_2_naming_the_including_line(tmp_path, include, message):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    _bad_includes(mine)
+    result = _render_user_pass(tmp_path, _including(include))
+    assert result.exit_code == 2, result.output
+    first = "" if include == "deep0.glsl" else f'{mine}/mine.frag:2: #include "{include}": '
+    assert f"error: {first}{message.format(mine=mine)}" in " ".join(result.output.split())
+    assert "Traceback" not in result.output and not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda p: (p.unlink(), os.mkfifo(p)), "passes[6].shader: {mine}/mine.frag: a FIFO, not a "
+                                           "regular file"),
+    (lambda p: (p.unlink(), p.mkdir()), "passes[6].shader: {mine}/mine.frag: a folder, not a "
+                                        "regular file"),
+    (lambda p: p.write_bytes(b"#version 430\n\xff\n"), "passes[6].shader: {mine}/mine.frag:2:1: not "
+                                                       "UTF-8 text (byte 0xff)"),
+])
+def test_a_bad_shader_file_is_named_at_its_yaml_line(tmp_path, make, message):
+    path = _user_pass(tmp_path, VIGNETTE)
+    make(tmp_path / "mine" / "mine.frag")
+    result = _cli("render", DEFAULT_SCENE, "-p", path, "-o", tmp_path / "out")
+    assert result.exit_code == 2, result.output
+    assert f"p.yaml:6: {message.format(mine=tmp_path / 'mine')}" in " ".join(result.output.split())

@@ -1,7 +1,9 @@
 """Hostile YAML (pipelines, thresholds, --set values) is refused with exit 2 (compare: 4), one
 line naming the file and line, before USD or OpenGL are imported, in bounded time and memory."""
 
+import os
 import resource
+import signal
 import subprocess
 import sys
 
@@ -81,6 +83,28 @@ def test_hostile_pipeline_is_one_line_and_exit_2(tmp_path, text, message):
     assert _one_line(result) == f"error: {tmp_path}/{message}" or \
         _one_line(result).startswith(f"error: {tmp_path}/{message}"), result.output
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("kind, make", [
+    ("a FIFO", lambda p: os.mkfifo(p)),
+    ("a folder", lambda p: p.mkdir()),
+])
+def test_a_pipeline_that_is_not_a_regular_file_is_refused_without_waiting(tmp_path, kind, make):
+    """A FIFO opened for reading waits for a writer: it must be refused, not read (SIGALRM
+    fails the test rather than hang the suite if it is opened)."""
+    make(tmp_path / "pipe.yaml")
+    (tmp_path / "child.yaml").write_text("extends: pipe.yaml\n")
+    for name in ("pipe.yaml", "child.yaml"):
+        signal.signal(signal.SIGALRM, signal.default_int_handler)
+        signal.alarm(30)
+        try:
+            result = _cli("render", DEFAULT_SCENE, "-p", tmp_path / name, "-o", tmp_path / "out")
+        finally:
+            signal.alarm(0)
+            signal.signal(signal.SIGALRM, signal.SIG_DFL)
+        assert result.exit_code == 2, result.output
+        assert _one_line(result) == f"error: {tmp_path}/pipe.yaml: cannot read pipeline ({kind}, " \
+                                    "not a regular file)"
 
 
 def test_size_limit(tmp_path):

@@ -13,6 +13,7 @@ import moderngl
 from usdrender.errors import InputError, UsdRenderError
 from usdrender.gpu.binder import BUFFER_BINDINGS, Program
 from usdrender.resources import shader_dir
+from usdrender.yaml_safe import MAX_SHADER_BYTES, read_limited, utf8_text
 
 _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$')
 _ERROR_REF = re.compile(r"\b(\d+):(\d+)\((\d+)\)")
@@ -37,16 +38,25 @@ def _snake(name: str) -> str:
     return re.sub(r"(?<!^)(?=[A-Z])", "_", name)
 
 
-_FILES: dict[tuple[str, int, int], list[str]] = {}
+# Limits on a user's shader (a glsl pass, a plugin's file) and what it includes, besides
+# MAX_SHADER_BYTES per file: bytes per expanded stage, files nested in files
+# (docs/security.md#limits).
+MAX_STAGE_BYTES = 4 << 20
+MAX_INCLUDE_DEPTH = 32
+
+_FILES: dict[tuple[str, int, int, int], list[str]] = {}
 
 
 def _lines(path: Path) -> list[str]:
     """A shader file's lines, read once per version of the file (graphs ask for the same
-    sources again and again: the program cache keys on the expanded text)."""
-    stat = path.stat()
-    key = (str(path), stat.st_mtime_ns, stat.st_size)
+    sources again and again: the program cache keys on the expanded text). Regular files of
+    UTF-8 text of at most MAX_SHADER_BYTES only (a FIFO or /dev/zero is refused before it is
+    read); InputError names the file (and the line of a byte that is not UTF-8)."""
+    info = os.stat(path)
+    key = (str(path), info.st_mtime_ns, info.st_size, info.st_ino)
     if key not in _FILES:
-        _FILES[key] = path.read_text().splitlines()
+        data = read_limited(path, MAX_SHADER_BYTES, "shader files")
+        _FILES[key] = utf8_text(data, str(path)).splitlines()
     return _FILES[key]
 
 
@@ -60,33 +70,60 @@ class ShaderSource:
                  root: Path | None = None, includes: dict[str, str] | None = None):
         self.files: list[str] = []
         self._seen: set[str] = set()
+        self._bytes = 0
         self.root = root
         self._includes = includes or {}
-        body = self._expand(name, entry=True)
+        body = self._expand(name) or ""
         version, _, rest = body.partition("\n")
         define_lines = "".join(f"#define {k} {v}\n" for k, v in (defines or {}).items())
         # #line 2 0: the line after #version is line 2 of file 0
         self.text = f"{version}\n{binding_defines()}{define_lines}#line 2 0\n{rest}"
 
-    def _path(self, name: str, entry: bool) -> tuple[Path, str]:
-        """The file and the name errors show for it: NAME under shaders/ (shown as
-        shaders/NAME), or the user's file by its path."""
-        builtin = shader_dir() / name
-        if self.root is not None:
-            local = self.root / name
-            if local.exists() or (entry and not builtin.exists()):
-                return local, str(local)
-        return builtin, name
+    def _candidates(self, name: str) -> list[tuple[Path, str]]:
+        """Where NAME is looked for, in order, with the name errors show for each: the user's
+        folder (shown by its path), then shaders/ (shown as shaders/NAME)."""
+        local = [(self.root / name, str(self.root / name))] if self.root is not None else []
+        return [*local, (shader_dir() / name, name)]
 
-    def _expand(self, name: str, entry: bool = False) -> str:
-        path, shown = self._path(name, entry)
-        try:
-            lines = (self._includes[name].splitlines() if name in self._includes
-                     else _lines(path))
-        except OSError as exc:
-            raise ShaderError(f"shader {self.shown(shown)}: {exc.strerror}") from None
-        except UnicodeDecodeError:
-            raise ShaderError(f"shader {self.shown(shown)}: not UTF-8 text") from None
+    def _fail(self, message: str) -> Exception:
+        """A user's shader's problem is bad input (exit 2); one of shaders/ is our bug."""
+        return (UserShaderError if self.root is not None else ShaderError)(message)
+
+    def _read(self, name: str, at: str) -> tuple[list[str], str] | None:
+        """NAME's lines and the name errors show for it; None when it is already in the stage
+        (the include guard). ``at`` begins every error: the including file and line
+        (`a.frag:3: #include "b.glsl"`), or `shader NAME` for the entry file."""
+        if name in self._includes:
+            key, lines, shown = f"<generated>{name}", self._includes[name].splitlines(), name
+        else:
+            candidates = self._candidates(name)
+            found = [(p, s) for p, s in candidates if os.path.exists(p)]
+            if not found:
+                looked = ", then ".join(self.shown(s) for _, s in candidates)
+                raise self._fail(f"{at}: no such file (looked for {looked})")
+            path, shown = found[0]
+            key = os.path.realpath(path)  # "a.glsl" and "./a.glsl" are one file
+            try:
+                lines = _lines(path)
+            except InputError as exc:  # not a regular file, too big, not UTF-8
+                raise self._fail(f"{at}: {exc}") from None
+            except OSError as exc:  # stat failed: a dangling link, a folder we may not enter
+                raise self._fail(f"{at}: {path}: {(exc.strerror or str(exc)).lower()}") from None
+        if key in self._seen:
+            return None
+        self._seen.add(key)
+        self._bytes += sum(len(line) + 1 for line in lines)
+        if self._bytes > MAX_STAGE_BYTES:
+            raise self._fail(f"{at}: the files of one shader stage come to over "
+                             f"{MAX_STAGE_BYTES:,} bytes, the limit")
+        return lines, shown
+
+    def _expand(self, name: str, at: str | None = None, depth: int = 0) -> str | None:
+        """The file NAME with its includes expanded; None when the stage has it already."""
+        read = self._read(name, at or f"shader {name}")
+        if read is None:
+            return None
+        lines, shown = read
         index = len(self.files)
         self.files.append(shown)
         out = []
@@ -95,11 +132,14 @@ class ShaderSource:
             if not m:
                 out.append(line)
                 continue
-            include = m.group(1)
-            if include not in self._seen:  # the include guard: each file once per stage
-                self._seen.add(include)
-                out.append(f"#line 1 {len(self.files)}")
-                out.append(self._expand(include))
+            where = f"{self.shown(shown)}:{number}: #include \"{m.group(1)}\""
+            if depth + 1 >= MAX_INCLUDE_DEPTH:
+                raise self._fail(f"{where}: includes nested deeper than {MAX_INCLUDE_DEPTH} files")
+            first = len(self.files)
+            text = self._expand(m.group(1), where, depth + 1)
+            if text is not None:
+                out.append(f"#line 1 {first}")
+                out.append(text)
             out.append(f"#line {number + 1} {index}")
         return "\n".join(out)
 

@@ -33,6 +33,7 @@ from usdrender.passes.base import (
     RenderPass,
     TextureFormat,
 )
+from usdrender.yaml_safe import MAX_SHADER_BYTES, UnreadableFile, read_limited, utf8_text
 
 FORMATS = {
     "r8": (1, "f1"), "rg8": (2, "f1"), "rgba8": (4, "f1"),
@@ -94,6 +95,19 @@ class GlslParams(PassParams):
         return self
 
 
+def _check_source(path: Path, key: str) -> None:
+    """The shader file is a regular file of UTF-8 text within the size limit: checked while
+    validating, so the error names the YAML's line (its includes are checked when compiled)."""
+    try:
+        utf8_text(read_limited(path, MAX_SHADER_BYTES, "shader files"), str(path))
+    except UnreadableFile as exc:
+        if exc.reason == "no such file":
+            raise ValueError(f"{key}: no such file {path}") from None
+        raise ValueError(f"{key}: {exc}") from None
+    except InputError as exc:  # not UTF-8
+        raise ValueError(f"{key}: {exc}") from None
+
+
 def _channels(aov: AovDecl, components: int) -> tuple[str, ...]:
     if aov.channels:
         return tuple(aov.channels)
@@ -142,8 +156,8 @@ class GlslPass(RenderPass):
         root = Path(params.root) if params.root else folder
         for key in ("shader", "compute"):
             name = getattr(params, key)
-            if name is not None and not (root / name).is_file():
-                raise ValueError(f"{key}: no such file {root / name}")
+            if name is not None:
+                _check_source(root / name, key)
         return params.model_copy(update={"root": str(root.resolve())})
 
     @classmethod

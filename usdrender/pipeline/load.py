@@ -31,6 +31,9 @@ def resolve_pipeline_path(name: str | None, relative_to: Path | None = None) -> 
     candidate = builtin / (name if name.endswith((".yaml", ".yml")) else f"{name}.yaml")
     if candidate.is_file() and not path.is_absolute():  # default, examples/vignette
         return candidate
+    for there in ([relative_to / path] if relative_to is not None else []) + [path]:
+        if there.exists():  # a FIFO, a folder: reading it says which, without waiting on it
+            return there
     raise InputError(f"{name}: no such pipeline file (built-in pipelines: "
                      f"{', '.join(builtin_pipelines())})")
 
