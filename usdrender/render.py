@@ -90,7 +90,6 @@ def commit_single_frame(writer, frame, manifest: dict, folder) -> dict:
     with Staging(folder) as staging:
         files = writer.write(frame.files, staging)
         manifest = {**manifest, "files": files + [{"file": "render.json"}]}
-        with open(staging.temp_path("render.json"), "w") as fh:
-            json.dump(manifest, fh, indent=2)
+        staging.write_bytes("render.json", json.dumps(manifest, indent=2).encode())
         staging.commit()
     return manifest

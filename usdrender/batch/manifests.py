@@ -19,6 +19,7 @@ from pathlib import Path
 
 from usdrender.errors import InputError
 from usdrender.frames import frame_suffix
+from usdrender.output.files import partial_name
 
 SUMMARY = "render.json"
 
@@ -37,9 +38,15 @@ def file_digest(path: Path) -> str:
 
 def write_json_atomic(path: Path, data: dict) -> None:
     """Write under a temporary name in the same folder, then rename: readers see the old file
-    or the new one, never half of one."""
-    temp = path.with_name(f".{path.name}.partial-{os.getpid()}")
-    with open(temp, "w") as fh:
+    or the new one, never half of one. The temporary file is named as every partial file is
+    (a later render removes it when this process is killed) and made new, so that no link
+    planted under its name can redirect the write."""
+    temp = partial_name(path)
+    if os.path.lexists(temp):
+        os.unlink(temp)
+    fd = os.open(temp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW
+                 | getattr(os, "O_CLOEXEC", 0), 0o644)
+    with os.fdopen(fd, "w") as fh:
         json.dump(data, fh, indent=2)
         fh.flush()
         os.fsync(fh.fileno())

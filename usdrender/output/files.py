@@ -106,7 +106,30 @@ class Staging:
         except OSError as exc:
             raise InputError(f"{final.parent}: cannot create output folder ({exc.strerror})") from None
         self._pending.append(str(final))
-        return partial_name(final)
+        temp = partial_name(final)
+        try:
+            # a name of this process's own is a leftover of an earlier process with the same
+            # id, or a link planted to redirect the write (OpenImageIO follows links): gone
+            # before anything is written under it
+            if os.path.lexists(temp):
+                os.unlink(temp)
+        except OSError as exc:
+            raise InputError(f"{temp}: cannot replace this temporary file ({exc.strerror})") from None
+        return temp
+
+    def write_bytes(self, name: str, data: bytes) -> Path:
+        """Write ``name`` (under its temporary name) as a new file that no link can redirect."""
+        temp = self.temp_path(name)
+        final = self._pending[-1]
+        try:
+            fd = os.open(temp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW
+                         | getattr(os, "O_CLOEXEC", 0), 0o644)
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+        except OSError as exc:
+            temp.unlink(missing_ok=True)
+            raise InputError(f"{final}: cannot write ({exc.strerror}); nothing was written") from None
+        return temp
 
     def pending(self) -> list[tuple[Path, Path]]:
         """(temporary, final) paths of the files written so far."""
