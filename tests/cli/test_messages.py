@@ -188,3 +188,42 @@ def Mesh "Bad" {
     (line,) = [line for line in result.stderr.splitlines() if "--strict" in line]
     assert line.startswith("error: --strict: ") and " (and 1 more); the render stopped" in line
     assert "fallback is used" not in line.partition("without --strict")[0], line
+
+
+# -- 4. camera values beyond float range -----------------------------------------------------------
+
+def _camera_stage(folder: Path, focal: str = "50", clipping: str = "(1, 100)") -> Path:
+    return write_stage(folder, f'''
+def Camera "Cam" {{
+    float focalLength = {focal}
+    float horizontalAperture = 24
+    float verticalAperture = 24
+    float2 clippingRange = {clipping}
+    double3 xformOp:translate = (0, 0, 5)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}}
+def Cube "Box" {{
+}}
+''')
+
+
+@pytest.mark.gl
+@pytest.mark.parametrize("values, message", [
+    ({"focal": "1e-38"}, "/Cam.focalLength: 1e-38 against apertures of 24 x 24 (as conformed to the "
+                         "image) gives a field of view beyond float range: focalLength / aperture "
+                         "must lie between 1e-30 and 1e+30"),
+    ({"focal": "1e38"}, "/Cam.focalLength: 1e+38 against apertures of 24 x 24"),
+    ({"clipping": "(1e-35, 1)"}, "/Cam.clippingRange: (1e-35, 1) is out of range"),
+])
+def test_camera_values_beyond_float_range_exit_2_naming_camera_and_attribute(tmp_path, values,
+                                                                               message):
+    import warnings
+
+    stage = _camera_stage(tmp_path, **values)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # numpy's overflow would be exit 1
+        result = invoke("render", stage, "-o", tmp_path / "out", "--res", "16x16", "-p", "forward")
+    assert result.returncode == 2, result.stderr
+    errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and errors[0].startswith(f"error: {message}"), result.stderr
+    assert "RuntimeWarning" not in result.stderr and not (tmp_path / "out").exists()

@@ -190,11 +190,77 @@ class CameraData:
         return self.projection @ self.view
 
 
+# How far inside float32's range (3.4e38) the projection's terms, their inverses and the
+# matrices made from them must stay: the passes invert the view-projection and multiply it
+# with scene coordinates, and the GPU gets all of it as float32.
+PROJECTION_LIMIT = 1e30
+
+
+def _in_range(value: float, invertible: bool = True) -> bool:
+    size = abs(value)
+    return size < PROJECTION_LIMIT and (not invertible or size > 1.0 / PROJECTION_LIMIT)
+
+
+def check_projection(cam: Camera, aspect: float, policy: str = "expandAperture") -> None:
+    """Exit 2 naming the camera and the attribute when the projection at this output aspect
+    would leave float range (scene/validate.py has checked each value alone: finite, positive
+    where it must be): a focal length of 1e-38 is positive, but the field of view it gives
+    is not a number a GPU can hold."""
+    h, v = conformed_apertures(cam, aspect, policy)
+    n, f = cam.near, cam.far
+    limits = f"between {1 / PROJECTION_LIMIT:g} and {PROJECTION_LIMIT:g}"
+    if cam.projection == "orthographic":
+        for attr, size in (("horizontalAperture", h), ("verticalAperture", v)):
+            if not _in_range(size * APERTURE_UNIT):
+                raise _out_of_range(cam, attr, f"{size:g} (as conformed to the image) is out of "
+                                    f"range for an orthographic camera: it must lie {limits}")
+        depth, invertible = (1.0 / (f - n), f / (f - n)), True
+    else:
+        focal = cam.focal_length
+        if not (_in_range(focal / h) and _in_range(focal / v)):
+            raise _out_of_range(cam, "focalLength", f"{focal:g} against apertures of {h:g} x "
+                                f"{v:g} (as conformed to the image) gives a field of view beyond "
+                                f"float range: focalLength / aperture must lie {limits}")
+        depth, invertible = (n / (f - n), f * n / (f - n)), False
+    for attr, offset, size in (("horizontalApertureOffset", cam.horizontal_aperture_offset, h),
+                               ("verticalApertureOffset", cam.vertical_aperture_offset, v)):
+        if not _in_range(offset / size, invertible=False):
+            raise _out_of_range(cam, attr, f"{offset:g} against an aperture of {size:g} is out "
+                                f"of range: offset / aperture must be below {PROJECTION_LIMIT:g}")
+    if not (_in_range(depth[0], invertible) and _in_range(depth[1])):
+        raise _out_of_range(cam, "clippingRange", f"({n:g}, {f:g}) is out of range: near, far and "
+                            f"far - near must lie {limits}")
+
+
+def _out_of_range(cam: Camera, attr: str, why: str) -> InputError:
+    if cam.path == FRAMED:  # no attribute of the user's to name: the bounds are at fault
+        return InputError(f"the stage's bounds are too large or too small for a camera to frame "
+                          f"them ({attr}: {why}); give the stage a camera")
+    return InputError(f"{cam.path}.{attr}: {why}")
+
+
+def _representable(*matrices: np.ndarray) -> bool:
+    return all(bool(np.isfinite(m).all()) and float(np.abs(m).max()) < PROJECTION_LIMIT
+               for m in matrices)
+
+
 def camera_data(scene: Scene, width: int, height: int, pixel_aspect: float = 1.0,
                 conform: str = "expandAperture") -> CameraData:
     cam = scene.camera
-    projection = projection_matrix(cam, width * pixel_aspect / height, conform)
-    view = view_matrix(cam)
+    aspect = width * pixel_aspect / height
+    check_projection(cam, aspect, conform)
+    # the checks above keep these finite; numpy must not print its own warning if not
+    with np.errstate(all="ignore"):
+        projection = projection_matrix(cam, aspect, conform)
+        view = view_matrix(cam)
+        view_projection = projection @ view
+        try:
+            inverse = np.linalg.inv(view_projection)
+        except np.linalg.LinAlgError:
+            inverse = np.full((4, 4), np.nan)
+    if not _representable(projection, view, view_projection, inverse):
+        raise _out_of_range(cam, "xformOp:*", f"its view and projection at {width}x{height} are "
+                            "beyond float range (with its focalLength, apertures and clippingRange)")
     # a camera-space plane q keeps q . (V p) >= 0, i.e. the world plane V^T q
     planes = np.asarray(cam.clipping_planes, dtype=np.float64).reshape(-1, 4) @ view
     return CameraData(view, projection, camera_position(cam), cam.near, cam.far, planes)
