@@ -11,6 +11,7 @@ import textwrap
 
 import numpy as np
 import pytest
+import yaml
 from helpers.stages import DEFAULT_SCENE, REPO
 from typer.testing import CliRunner
 
@@ -243,3 +244,55 @@ def test_a_bad_shader_file_is_named_at_its_yaml_line(tmp_path, make, message):
     result = _cli("render", DEFAULT_SCENE, "-p", path, "-o", tmp_path / "out")
     assert result.exit_code == 2, result.output
     assert f"p.yaml:6: {message.format(mine=tmp_path / 'mine')}" in " ".join(result.output.split())
+
+
+# ---- declarations GL cannot run: exit 2 at validation, with the valid range ---------------------
+
+def _declared(tmp_path, **entry) -> str:
+    """A pipeline extending default with one glsl pass `mine` of these keys after bloom; its
+    shaders are the vignette and outline examples."""
+    folder = tmp_path / "mine"
+    folder.mkdir(exist_ok=True)
+    (folder / "mine.frag").write_text(VIGNETTE)
+    (folder / "mine.comp").write_text((EXAMPLES / "outline.comp").read_text())
+    entry = {"name": "mine", "type": "glsl", "inputs": {"source": "bloom"}, **entry}
+    if "compute" not in entry:
+        entry.setdefault("shader", "mine.frag")
+    (folder / "p.yaml").write_text(yaml.safe_dump({"extends": "default",
+                                                   "insert_after": {"bloom": [entry]}}))
+    return str(folder / "p.yaml")
+
+
+def _outputs(n: int, fmt: str = "rgba32f", scales=()) -> dict:
+    return {f"o{i}": {"format": fmt, **({"scale": scales[i]} if i < len(scales) else {})}
+            for i in range(n)}
+
+
+@pytest.mark.parametrize("entry, message", [
+    ({"compute": "mine.comp", "workgroup": [0, 0]},
+     "passes[6].workgroup: each side is 1 to 1024 and x * y at most 1024, the invocations GL "
+     "guarantees (got [0, 0])"),
+    ({"compute": "mine.comp", "workgroup": [64, 64]}, "(got [64, 64])"),
+    ({"outputs": _outputs(64)},
+     "passes[6].outputs: a glsl pass has 1 to 8 outputs, the colour attachments (and compute image "
+     "units) GL guarantees (got 64)"),
+    ({"outputs": {}}, "passes[6].outputs: a glsl pass has 1 to 8 outputs"),
+    ({"outputs": _outputs(2, "rgba16f", (1, 2))},
+     "passes[6].outputs: a fragment shader draws all its outputs in one framebuffer, so they need "
+     "one scale (got o0: 1, o1: 2)"),
+    ({"outputs": {"a.b": {}}}, "passes[6].outputs: output names are letters, digits and _"),
+])
+def test_declarations_gl_cannot_run_are_exit_2_with_the_valid_range(tmp_path, entry, message):
+    result = _cli("render", DEFAULT_SCENE, "-p", _declared(tmp_path, **entry), "-o", tmp_path / "out")
+    assert result.exit_code == 2, result.output
+    text = " ".join(result.output.split())
+    assert text.startswith(f"error: {tmp_path / 'mine' / 'p.yaml'}:") and message in text, text
+
+
+def test_eight_outputs_render_and_a_context_with_fewer_is_named(tmp_path):
+    result = _cli("render", DEFAULT_SCENE, "-p", _declared(tmp_path, outputs=_outputs(8)),
+                  "-o", tmp_path / "out", "--res", "16x16")
+    assert result.exit_code == 0, result.output
+    spec = load_pipeline(_declared(tmp_path, outputs=_outputs(8))).pass_named("mine")
+    with pytest.raises(InputError, match=r"mine\.outputs: 8 outputs, over the 4 colour attachments"):
+        spec.instantiate()._check_gl_limits({"GL_MAX_COLOR_ATTACHMENTS": 4, "GL_MAX_DRAW_BUFFERS": 8})

@@ -17,11 +17,19 @@ and read the frame uniforms listed in FRAME_UNIFORMS."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from usdrender.errors import InputError
 from usdrender.passes.base import (
@@ -44,6 +52,11 @@ FORMATS = {
 FRAME_UNIFORMS = ("u_size", "u_view", "u_projection", "u_view_projection",
                   "u_inverse_view_projection", "u_camera_position", "u_near", "u_far", "u_frame")
 UniformValue = bool | int | float | list[int | float]
+NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+# What GL 4.3 guarantees every driver: colour attachments and draw buffers (8 on llvmpipe),
+# compute image uniforms, invocations per work group; a context's own limits are checked too.
+MAX_OUTPUTS = 8
+MAX_WORKGROUP = 1024
 _GL_FLOAT, _GL_INT, _GL_UINT, _GL_BOOL = 0x1406, 0x1404, 0x1405, 0x8B56
 _VECTORS = {0x8B50: ("float", 2), 0x8B51: ("float", 3), 0x8B52: ("float", 4),
             0x8B53: ("int", 2), 0x8B54: ("int", 3), 0x8B55: ("int", 4)}
@@ -78,11 +91,30 @@ class GlslParams(PassParams):
                                            "default; false for a side view (a heat map)"))
     root: str = Field("", description="folder the shader paths are relative to (set on load)")
 
+    @field_validator("workgroup")
+    @classmethod
+    def _workgroup_fits(cls, v):
+        x, y = v
+        if not (1 <= x <= MAX_WORKGROUP and 1 <= y <= MAX_WORKGROUP and x * y <= MAX_WORKGROUP):
+            raise ValueError(f"each side is 1 to {MAX_WORKGROUP} and x * y at most "
+                             f"{MAX_WORKGROUP}, the invocations GL guarantees (got [{x}, {y}])")
+        return v
+
     @field_validator("outputs")
     @classmethod
-    def _some_output(cls, v):
-        if not v:
-            raise ValueError("a glsl pass needs at least one output")
+    def _outputs_fit(cls, v, info: ValidationInfo):
+        if not 1 <= len(v) <= MAX_OUTPUTS:
+            raise ValueError(f"a glsl pass has 1 to {MAX_OUTPUTS} outputs, the colour attachments "
+                             f"(and compute image units) GL guarantees (got {len(v)})")
+        bad = [name for name in v if not NAME.match(name)]
+        if bad:
+            raise ValueError(f"output names are letters, digits and _, as they name GLSL images "
+                             f"and resources (got {bad[0]!r})")
+        scales = {name: o.scale for name, o in v.items()}
+        if info.data.get("compute") is None and len(set(scales.values())) > 1:
+            raise ValueError("a fragment shader draws all its outputs in one framebuffer, so they "
+                             "need one scale (got " + ", ".join(f"{k}: {s}" for k, s in
+                                                                scales.items()) + ")")
         return v
 
     @model_validator(mode="after")
@@ -196,6 +228,7 @@ class GlslPass(RenderPass):
         opened, so a user's error names the user's file and line first. ``programs``: the
         session's ProgramCache or a PassContext."""
         p = self.params
+        self._check_gl_limits(programs.ctx.info)
         root = Path(p.root) if p.root else None
         defines = dict(p.defines)
         program = (programs.compute(p.compute, defines, root) if p.compute else
@@ -211,6 +244,25 @@ class GlslPass(RenderPass):
             if problem:
                 raise InputError(f"{self.name}.uniforms.{name}: {self.source}: {problem}")
         return program
+
+    def _check_gl_limits(self, info: dict) -> None:
+        """The context's own limits: validation allowed what GL 4.3 guarantees, and a driver
+        may only offer more, but a context that offers less would fail obscurely."""
+        p = self.params
+        if p.compute is None:
+            limit = min(info.get("GL_MAX_COLOR_ATTACHMENTS", MAX_OUTPUTS),
+                        info.get("GL_MAX_DRAW_BUFFERS", MAX_OUTPUTS))
+            if len(p.outputs) > limit:
+                raise InputError(f"{self.name}.outputs: {len(p.outputs)} outputs, over the {limit} "
+                                 "colour attachments of this GL (GL_MAX_COLOR_ATTACHMENTS, "
+                                 "GL_MAX_DRAW_BUFFERS)")
+            return
+        x, y = p.workgroup
+        sizes = info.get("GL_MAX_COMPUTE_WORK_GROUP_SIZE", (MAX_WORKGROUP,) * 3)
+        invocations = info.get("GL_MAX_COMPUTE_WORK_GROUP_INVOCATIONS", MAX_WORKGROUP)
+        if x > sizes[0] or y > sizes[1] or x * y > invocations:
+            raise InputError(f"{self.name}.workgroup: [{x}, {y}] is over this GL's work group "
+                             f"limits ({sizes[0]} x {sizes[1]}, {invocations} invocations)")
 
     def setup(self, context) -> None:
         self.program = self.compile(context)
