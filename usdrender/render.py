@@ -58,20 +58,25 @@ def render(req: RenderRequest) -> dict:
 
 
 def _render_one(req: RenderRequest, prepared) -> dict:
-    """One frame: its files and render.json move into place together."""
+    """One frame: its files and render.json move into place together. The folder's lock is
+    held from before the stage opens to the end, as a frame range holds it, so a second render
+    into the folder is refused instead of overwriting this one's render.json."""
+    from usdrender.batch.lock import FolderLock
     from usdrender.frame_renderer import FrameRenderer
 
-    renderer = FrameRenderer(req, prepared)
-    try:
-        return render_single_frame(renderer, prepared.outdir)
-    finally:
-        renderer.close()
+    with FolderLock(prepared.outdir):
+        renderer = FrameRenderer(req, prepared)
+        try:
+            return render_single_frame(renderer, prepared.outdir)
+        finally:
+            renderer.close()
 
 
 def render_single_frame(renderer, folder) -> dict:
-    """Render ``renderer``'s frame and commit its files with their render.json, as one."""
+    """Render ``renderer``'s frame and commit its files with their render.json, as one (the
+    caller holds the folder's lock)."""
     frame, manifest = render_frame_manifest(renderer)
-    return commit_single_frame(renderer.writer, frame, manifest, folder)
+    return commit_single_frame(renderer.writer, frame, manifest, folder, lock=False)
 
 
 def render_frame_manifest(renderer):
@@ -84,9 +89,16 @@ def render_frame_manifest(renderer):
     return frame, manifest
 
 
-def commit_single_frame(writer, frame, manifest: dict, folder) -> dict:
+def commit_single_frame(writer, frame, manifest: dict, folder, lock: bool = True) -> dict:
     """Write a rendered frame's files and its render.json, and move them into place together
-    (any thread)."""
+    (any thread). ``lock``: hold the folder's lock while doing so (a sweep's variant folder,
+    below the folder the sweep holds), so that no other render's files interleave with these;
+    False where the caller holds it already."""
+    if lock:
+        from usdrender.batch.lock import FolderLock
+
+        with FolderLock(folder):
+            return commit_single_frame(writer, frame, manifest, folder, lock=False)
     with Staging(folder) as staging:
         files = writer.write(frame.files, staging)
         manifest = {**manifest, "files": files + [{"file": "render.json"}]}

@@ -6,7 +6,13 @@ message, and what is on disk afterwards, inside the output folder and outside it
 
 from __future__ import annotations
 
+import json
 import os
+import signal
+import socket
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -58,10 +64,40 @@ def _error_lines(output: str) -> list[str]:
     return [line for line in output.splitlines() if line.strip() and not line.startswith("warning:")]
 
 
+def _start_and_pause(out: Path, *args: str) -> subprocess.Popen:
+    """``usdrender ARGS -o OUT`` in a process of its own, stopped (SIGSTOP) as soon as it holds
+    OUT's lock: a render caught in the middle, for as long as the test needs."""
+    proc = subprocess.Popen([sys.executable, "-m", "usdrender", *args, "-o", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while True:
+        try:
+            if json.loads((out / ".usdrender.lock").read_text()).get("pid") == proc.pid:
+                break
+        except (OSError, ValueError):
+            pass
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail(f"the render never held its lock: {proc.communicate()}")
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGSTOP)
+    return proc
+
+
+def _resume(proc: subprocess.Popen) -> tuple[int, str]:
+    proc.send_signal(signal.SIGCONT)
+    _, stderr = proc.communicate(timeout=300)
+    return proc.returncode, stderr
+
+
+def _holder(proc: subprocess.Popen) -> str:
+    return f"another render is writing this folder (process {proc.pid} on {socket.gethostname()}, since "
+
+
 # 1. the lock file is never followed through a link
 
 @pytest.mark.parametrize("target", ["file outside", "dangling"])
-@pytest.mark.parametrize("frames", [["--frames", "1:2"]], ids=["range"])
+@pytest.mark.parametrize("frames", [["--frames", "1:2"], []], ids=["range", "single"])
 def test_a_link_named_like_the_lock_is_refused_and_its_target_untouched(tmp_path, target, frames):
     stage = _stage(tmp_path)
     outside = tmp_path / "outside"
@@ -101,3 +137,64 @@ def test_links_planted_under_this_process_s_temporary_names_are_not_followed(tmp
     assert _snapshot(outside) == {"victim.exr": ("file", b"not an image")}
     assert not [p for p in out.iterdir() if p.is_symlink() or p.name.startswith(".")]
     assert (out / "beauty.0001.exr").stat().st_size > 100 and (out / "render.json").is_file()
+
+
+# 2. every render holds its folder's lock
+
+@pytest.fixture
+def paused():
+    """Renders started by _start_and_pause, let go (and reaped) however the test ends."""
+    procs: list[subprocess.Popen] = []
+    yield procs
+    for proc in procs:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGCONT)
+            proc.kill()
+            proc.communicate()
+
+
+def test_a_single_frame_beside_a_frame_range_is_refused(tmp_path, paused):
+    stage, out = _stage(tmp_path), tmp_path / "out"
+    paused.append(_start_and_pause(out, "render", str(stage), "--res", RES, "-p", "forward",
+                                   "--frames", "1:20"))
+    result = _render(stage, out)
+    assert result.exit_code == 2, result.output
+    lines = _error_lines(result.output)
+    assert len(lines) == 1 and lines[0].startswith(f"error: {out}: {_holder(paused[0])}"), lines
+    code, stderr = _resume(paused[0])
+    assert code == 0, stderr
+    summary = json.loads((out / "render.json").read_text())  # the range's, not overwritten
+    assert summary["frame_counts"] == {"requested": 20, "done": 20, "failed": 0, "skipped": 0}
+    assert not (out / "beauty.exr").exists() and not list(out.glob(".*"))
+
+
+def test_two_single_frames_into_one_folder_the_second_is_refused(tmp_path, paused):
+    stage, out = _stage(tmp_path), tmp_path / "out"
+    paused.append(_start_and_pause(out, "render", str(stage), "--res", RES, "-p", "forward"))
+    result = _render(stage, out, "--res", "32x18")
+    assert result.exit_code == 2, result.output
+    lines = _error_lines(result.output)
+    assert len(lines) == 1 and lines[0].startswith(f"error: {out}: {_holder(paused[0])}"), lines
+    code, stderr = _resume(paused[0])
+    assert code == 0, stderr
+    assert json.loads((out / "render.json").read_text())["resolution"] == [16, 16]  # the first's
+    assert not list(out.glob(".*"))
+
+
+def test_a_sweep_holds_its_folder_and_locks_each_variant_folder_it_writes(tmp_path, paused):
+    """A sweep holds its own folder's lock throughout; each variant's files move into its
+    folder under that folder's lock, so a render writing there at the time makes the sweep
+    stop (exit 2, naming it) instead of mixing the two renders' files."""
+    stage, out = _stage(tmp_path), tmp_path / "sweep"
+    taken = out / "tonemap.exposure=1"
+    paused.append(_start_and_pause(taken, "render", str(stage), "--res", RES, "-p", "forward"))
+    result = CliRunner().invoke(app, ["sweep", str(stage), "-o", str(out), "--res", "32x18", "-p",
+                                      "forward", "--vary", "tonemap.exposure=0,1", "--score", "none"])
+    assert result.exit_code == 2, result.output
+    lines = _error_lines(result.output)
+    assert len(lines) == 1 and lines[0].startswith(f"error: {taken}: {_holder(paused[0])}"), lines
+    assert [p.name for p in taken.iterdir()] == [".usdrender.lock"]  # nothing of the sweep's
+    code, stderr = _resume(paused[0])
+    assert code == 0, stderr
+    assert json.loads((taken / "render.json").read_text())["resolution"] == [16, 16]
+    assert not (out / "sweep.json").exists() and not list(out.glob(".*"))
