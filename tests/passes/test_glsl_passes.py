@@ -8,6 +8,7 @@ import os
 import shutil
 import signal
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -296,3 +297,48 @@ def test_eight_outputs_render_and_a_context_with_fewer_is_named(tmp_path):
     spec = load_pipeline(_declared(tmp_path, outputs=_outputs(8))).pass_named("mine")
     with pytest.raises(InputError, match=r"mine\.outputs: 8 outputs, over the 4 colour attachments"):
         spec.instantiate()._check_gl_limits({"GL_MAX_COLOR_ATTACHMENTS": 4, "GL_MAX_DRAW_BUFFERS": 8})
+
+
+# ---- AOV names: never one another pass offers or the writer reserves ----------------------------
+
+TAKEN = ("albedo, beauty, bloom, depth, display, lighting, material, normal, position, shadow, ssao, "
+         "ssr, tonemapped, transparent")
+
+
+@pytest.mark.parametrize("name, by", [("depth", "pass gbuffer"), ("beauty", "pass tonemap"),
+                                      ("display", "pass display"), ("bloom", "pass bloom")])
+def test_an_aov_name_another_pass_offers_is_exit_2_listing_the_taken_names(tmp_path, name, by):
+    result = _cli("render", DEFAULT_SCENE, "-p", _declared(tmp_path, aov={"name": name}),
+                  "-o", tmp_path / "out")
+    assert result.exit_code == 2, result.output
+    assert f"passes[6].aov.name: AOV {name!r} is taken by {by}; name it otherwise (taken: " \
+           f"{TAKEN})" in " ".join(result.output.split())
+
+
+def test_two_glsl_passes_of_one_aov_name_name_the_second(tmp_path):
+    first = _declared(tmp_path, aov={"name": "mine"})
+    doc = yaml.safe_load(Path(first).read_text())
+    second = {**doc["insert_after"]["bloom"][0], "name": "again", "inputs": {"source": "mine"}}
+    doc["insert_after"]["bloom"].append(second)
+    (tmp_path / "mine" / "p.yaml").write_text(yaml.safe_dump(doc))
+    result = _cli("render", DEFAULT_SCENE, "-p", first, "-o", tmp_path / "out")
+    assert result.exit_code == 2, result.output
+    assert "passes[7].aov.name: AOV 'mine' is taken by pass mine;" in " ".join(result.output.split())
+
+
+def test_the_writers_names_are_reserved_without_the_passes_that_offer_them(tmp_path):
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    (folder / "mine.frag").write_text(VIGNETTE)
+    (folder / "p.yaml").write_text(textwrap.dedent("""\
+        passes:
+          - forward: {}
+          - {name: mine, type: glsl, shader: mine.frag, uniforms: {strength: 0.5},
+             aov: {name: beauty}}
+        aovs: []
+        """))
+    result = _cli("render", DEFAULT_SCENE, "-p", folder / "p.yaml", "-o", tmp_path / "out")
+    assert result.exit_code == 2, result.output
+    assert "p.yaml:4: passes[1].aov.name: AOV 'beauty' is taken by the writer (beauty.exr and " \
+           "beauty.png); name it otherwise (taken: beauty, depth, display, lighting, position)" \
+           in " ".join(result.output.split())

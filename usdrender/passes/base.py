@@ -207,6 +207,10 @@ class RenderPass:
     # pass types whose outputs this one reads without the pipeline listing them (shadow maps,
     # the dome's maps): the pipeline adds an instance before the first pass that needs one
     requires: ClassVar[tuple[str, ...]] = ()
+    # the parameter naming its AOV when the pipeline names it (a glsl pass's aov.name): such a
+    # name is refused when another pass offers it or the writer reserves it, where a built-in
+    # AOV replaces an earlier pass's of its name on purpose (fxaa's display)
+    aov_name_key: ClassVar[tuple[str, ...] | None] = None
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)

@@ -176,6 +176,7 @@ class GlslPass(RenderPass):
 
     type_name = "glsl"
     Params = GlslParams
+    aov_name_key = ("aov", "name")
 
     @classmethod
     def example(cls) -> GlslPass:

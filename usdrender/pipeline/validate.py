@@ -16,6 +16,7 @@ from usdrender.pipeline.schema import PipelineFile
 from usdrender.pipeline.source import Located
 
 INSTANCE_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+RESERVED_AOVS = ("beauty", "display")  # what the writer always writes: beauty.exr, beauty.png
 
 
 def pydantic_message(err: dict) -> str:
@@ -50,6 +51,7 @@ def validate(doc: Located) -> Pipeline:
         # an added pass is not in the file: the error is the pass's after it that needed it
         at = next(p for p in pipeline.passes[exc.index:] if not p.added)
         raise doc.error(at.location, str(exc)) from None
+    _refuse_taken_aov_names(doc, pipeline, wiring)
     offered = wiring.offered()
     if doc.where.get(("aovs",), (doc.source,))[0] != doc.source and ("aovs",) not in doc.overrides:
         # inherited from the pipeline this one extends: drop what its edits removed
@@ -60,6 +62,32 @@ def validate(doc: Located) -> Pipeline:
             raise doc.error(("aovs", j), f"no pass in this pipeline writes AOV {aov!r} "
                             f"(available: {', '.join(sorted(offered))})")
     return pipeline
+
+
+def _refuse_taken_aov_names(doc: Located, pipeline: Pipeline, wiring) -> None:
+    """An AOV the pipeline names (a glsl pass's aov.name) must not be one another pass offers
+    or the writer reserves: it would replace that image silently (the last owner wins)."""
+    owners: dict[str, list] = {}
+    for node in wiring.nodes:
+        for name in node.aovs:
+            owners.setdefault(name, []).append(node)
+    for node in wiring.nodes:
+        key = type(node.instance).aov_name_key
+        if key is None:
+            continue
+        for name in node.aovs:
+            # another user-named one clashes only once, at the later of the two
+            others = [n for n in owners[name] if n is not node and (
+                type(n.instance).aov_name_key is None or n.index < node.index)]
+            if name not in RESERVED_AOVS and not others:
+                continue
+            taken = sorted({n for n, nodes in owners.items() if nodes != [node]}
+                           | set(RESERVED_AOVS))
+            by = (f"pass {others[0].name}" if others else
+                  "the writer (beauty.exr and beauty.png)")
+            raise doc.error(pipeline.passes[node.index].location + key,
+                            f"AOV {name!r} is taken by {by}; name it otherwise (taken: "
+                            f"{', '.join(taken)})")
 
 
 def _pass_spec(i: int, item: Any, doc: Located) -> PassSpec:
