@@ -198,3 +198,62 @@ def test_a_sweep_holds_its_folder_and_locks_each_variant_folder_it_writes(tmp_pa
     assert code == 0, stderr
     assert json.loads((taken / "render.json").read_text())["resolution"] == [16, 16]
     assert not (out / "sweep.json").exists() and not list(out.glob(".*"))
+
+
+# 3. names longer than the file system takes are refused before anything renders
+
+def _product_stage(folder: Path, product_name: str) -> Path:
+    """The stage with RenderSettings whose one RenderProduct (the beauty) is ``product_name``."""
+    path = write_stage(folder, STAGE + f'''
+def Scope "Render" {{
+    def RenderSettings "Main" {{
+        rel products = </Render/Main/Beauty>
+        def RenderProduct "Beauty" {{
+            token productName = "{product_name}"
+            rel orderedVars = </Render/Vars/color>
+        }}
+    }}
+    def Scope "Vars" {{
+        def RenderVar "color" {{
+            string sourceName = "Ci"
+        }}
+    }}
+}}
+''')
+    path.write_text(path.read_text().replace(
+        "metersPerUnit = 1\n", 'metersPerUnit = 1\n    renderSettingsPrimPath = "/Render/Main"\n'))
+    return path
+
+
+@pytest.mark.parametrize("product, frames, message", [
+    ("a" * 300 + ".exr", [], "its file name is 304 bytes; the file system takes names of up to {max} "
+                             "bytes, less {overhead} for the temporary name it is first written under"),
+    # fits NAME_MAX, but not the temporary name ".NAME.partial-PID@HOST.EXT" written first
+    ("b" * 246 + ".exr", [], "its file name is 250 bytes; the file system takes names of up to "
+                             "{max} bytes, less"),
+    ("c" * 300 + "/beauty.exr", [], "the folder name cccccccccccccccccccc... is 300 bytes; the file "
+                                    "system takes names of up to {max} bytes"),
+    ("d" * 300 + ".$F4.exr", ["--frames", "1:2"], "at frame 1 'dddddddddd"),
+])
+def test_a_product_name_too_long_for_the_file_system_is_refused_before_rendering(
+        tmp_path, product, frames, message):
+    from usdrender.output.paths import _temporary_overhead
+
+    stage = _product_stage(tmp_path, product)
+    before = _snapshot(tmp_path)
+    result = _render(stage, tmp_path / "out", *frames)
+    assert result.exit_code == 2, result.output
+    lines = _error_lines(result.output)
+    expected = message.format(max=os.pathconf(tmp_path, "PC_NAME_MAX"), overhead=_temporary_overhead())
+    assert len(lines) == 1 and lines[0].startswith("error: /Render/Main/Beauty.productName"), lines
+    assert expected in lines[0] and "Traceback" not in result.output
+    assert _snapshot(tmp_path) == before  # nothing written, -o not even made
+
+
+def test_an_output_folder_name_too_long_is_exit_2(tmp_path):
+    out = tmp_path / ("o" * 300)
+    stage = _stage(tmp_path)
+    result = _render(stage, out)
+    assert result.exit_code == 2, result.output
+    assert _error_lines(result.output) == [f"error: {out}: cannot be the output folder (File name too long)"]
+    assert list(tmp_path.iterdir()) == [stage]

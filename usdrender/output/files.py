@@ -27,10 +27,13 @@ def check_output_dir(path: Path) -> Path:
     """Prove, before any rendering, that the folder exists or can be made and is writable,
     without leaving anything behind (the folder itself is made when files are written)."""
     probe_dir = path
-    while not probe_dir.exists():
-        if probe_dir.parent == probe_dir:
-            break
-        probe_dir = probe_dir.parent
+    try:
+        while not probe_dir.exists():
+            if probe_dir.parent == probe_dir:
+                break
+            probe_dir = probe_dir.parent
+    except OSError as exc:  # a name longer than the file system takes (ENAMETOOLONG), a loop
+        raise InputError(f"{path}: cannot be the output folder ({exc.strerror})") from None
     if not probe_dir.is_dir():
         what = "output path" if probe_dir == path else f"{probe_dir} (a parent of the output folder)"
         raise InputError(f"{path}: {what} exists and is not a folder")

@@ -6,6 +6,7 @@ would overwrite each other or render.json."""
 
 from __future__ import annotations
 
+import functools
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,6 +40,50 @@ def _real(path: str) -> str:
     return os.path.normcase(os.path.realpath(path))
 
 
+# what a file's temporary name adds to its own: ".NAME.partial-PID@HOST.previous.EXT"
+# (usdrender.output.files.partial_name, "previous" while a commit replaces an older file), with
+# room for the largest process id Linux gives (pid_max is at most 2**22: 7 digits)
+@functools.cache
+def _temporary_overhead() -> int:
+    from usdrender.output.files import HOST
+
+    return len(f"..partial-{2**22}@{HOST}.previous".encode())
+
+
+@functools.lru_cache(maxsize=256)  # a range asks once per file of every frame, in few folders
+def _limit(folder: str, name: str, default: int) -> int:
+    """``os.pathconf`` of the nearest folder that exists (NAME_MAX, PATH_MAX)."""
+    while folder and not os.path.isdir(folder) and os.path.dirname(folder) != folder:
+        folder = os.path.dirname(folder)
+    try:
+        return os.pathconf(folder or "/", name)
+    except (OSError, ValueError):
+        return default
+
+
+def _check_length(owner: str, name: str, final: str) -> None:
+    """ENAMETOOLONG before anything renders, not when the file is written: every folder name
+    on the way and the file's temporary name must fit the file system's NAME_MAX, the whole
+    temporary path its PATH_MAX."""
+    shown = name if len(name) <= 60 else f"{name[:40]}...{name[-12:]}"
+    name_max = _limit(os.path.dirname(final), "PC_NAME_MAX", 255)
+    overhead = _temporary_overhead()
+    parts = final.split(os.sep)
+    for i, part in enumerate(parts):
+        size = len(os.fsencode(part))
+        last = i == len(parts) - 1
+        if size + (overhead if last else 0) > name_max:
+            what = "its file name" if last else f"the folder name {part[:20]}..."
+            extra = f", less {overhead} for the temporary name it is first written under" if last else ""
+            raise InputError(f"{owner} {shown!r}: {what} is {size} bytes; the file system takes names "
+                             f"of up to {name_max} bytes{extra}")
+    path_max = _limit(os.path.dirname(final), "PC_PATH_MAX", 4096)
+    size = len(os.fsencode(final)) + overhead
+    if size >= path_max:
+        raise InputError(f"{owner} {shown!r}: the path it is written to would be {size} bytes; the "
+                         f"file system takes paths of up to {path_max - 1} bytes")
+
+
 def plan_outputs(folder: Path, outputs: list[tuple[str, str]], allow_absolute: bool = False
                  ) -> OutputPlan:
     """``outputs``: (who names it, file name) for every file of every frame. Raises InputError
@@ -61,6 +106,7 @@ def plan_outputs(folder: Path, outputs: list[tuple[str, str]], allow_absolute: b
             raise InputError(f"{owner} {name!r}: {where}")
         if name.endswith(("/", os.sep)) or os.path.isdir(final):
             raise InputError(f"{owner} {name!r}: names a folder, not a file")
+        _check_length(owner, name, final)
         key = final.casefold()  # names that differ only in case collide on macOS and Windows
         if key in taken:
             raise InputError(f"{owner} {name!r}: writes {final}, as {taken[key]} does")
