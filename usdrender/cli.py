@@ -54,10 +54,39 @@ def _check_paths(**paths: str | None) -> None:
 
 
 class _Command(TyperCommand):
-    """Lists itself in full in the parent's help (click cuts a summary to fit one line)."""
+    """Lists itself in full in the parent's help (click cuts a summary to fit one line), and
+    names its arguments by their metavars alone: `render [OPTIONS] STAGE`, not typer's
+    `{stage}` and `stage <str>`."""
 
     def get_short_help_str(self, limit: int = 45) -> str:
         return " ".join((self.short_help or self.help or "").split("\n\n")[0].split())
+
+    @staticmethod
+    def _argument_name(param) -> str:
+        name = param.metavar or param.name.upper()
+        return name if param.required else f"[{name}]"
+
+    def collect_usage_pieces(self, ctx) -> list[str]:
+        pieces = [self.options_metavar] if self.options_metavar else []
+        for param in self.get_params(ctx):
+            is_argument = param.param_type_name == "argument"
+            pieces += [self._argument_name(param)] if is_argument else param.get_usage_pieces(ctx)
+        return pieces
+
+    def format_options(self, ctx, formatter) -> None:
+        args, opts = [], []
+        for param in self.get_params(ctx):
+            record = param.get_help_record(ctx)
+            if record is None:
+                continue
+            if param.param_type_name == "argument":
+                args.append((self._argument_name(param), record[1]))
+            else:
+                opts.append(record)
+        for title, rows in (("Arguments", args), ("Options", opts)):
+            if rows:
+                with formatter.section(title):
+                    formatter.write_dl(rows)
 
 
 def _version(value: bool) -> None:
@@ -174,13 +203,16 @@ def render(
     stage: opt.Stage,
     shot: opt.ShotOptions = opt.RENDER_SHOT,
     frames: Annotated[str | None, typer.Option(
+        metavar="SPEC",
         help="Frames as usdrecord takes them: 1:10, 1:10x2, 1,5,9; files get frame numbers.")] = None,
-    frame_padding: Annotated[int, typer.Option(min=1, max=9, help="Digits in frame numbers.")] = 4,
+    frame_padding: Annotated[int, typer.Option(
+        metavar="N", min=1, max=9, help="Digits in frame numbers.")] = 4,
     stage_options: opt.StageOptions = opt.STAGE_OPTIONS,
     debug: opt.Debug = False,
     compare_to: Annotated[str | None, typer.Option(
-        "--compare-to", help="Then compare OUTDIR with the approved AOVs in this folder (exit codes "
-                             "as usdrender compare).")] = None,
+        "--compare-to", metavar="DIR",
+        help="Then compare OUTDIR with the approved AOVs in this folder (exit codes as usdrender "
+             "compare).")] = None,
     compare_config: opt.CompareConfig = None,
     allow_absolute_products: Annotated[bool, typer.Option(
         "--allow-absolute-products", help="Let RenderProducts with absolute productNames write "
@@ -197,13 +229,14 @@ def render(
         "--fail-fast", help="Stop at the first frame that fails (else it is recorded and the "
                             "range goes on).")] = False,
     workers: Annotated[int, typer.Option(
-        help="Local worker processes rendering frames of a range in parallel.")] = 1,
+        metavar="N", help="Local worker processes rendering frames of a range in parallel.")] = 1,
     scheduler: Annotated[str | None, typer.Option(
+        metavar="ADDRESS",
         help="Dask scheduler address, tcp://HOST:PORT (default: $DASK_SCHEDULER_ADDRESS when "
              "set with --workers unset): frames on its workers.")] = None,
-    chunk: Annotated[int, typer.Option(help="Frames per Dask task.")] = 1,
+    chunk: Annotated[int, typer.Option(metavar="N", help="Frames per Dask task.")] = 1,
     progress: Annotated[str, typer.Option(
-        help="Progress of a frame range: auto (a bar on a terminal), bar, json (one line per "
+        metavar="MODE", help="Progress of a frame range: auto (a bar on a terminal), bar, json (one line per "
              "frame event on stderr), alf (ALF_PROGRESS n%, as Tractor and husk), none.")] = "auto",
     log_options: opt.LogOptions = opt.LOG_OPTIONS,
 ) -> None:
@@ -257,29 +290,34 @@ def summary_line(manifest: dict, outdir: str) -> str:
 def sweep(
     stage: opt.Stage,
     vary: Annotated[list[str] | None, typer.Option(
-        "--vary", help="KEY=V1,V2,...: a pipeline key (ssao.radius), camera, time, res, complexity or "
-                       "variant:/Prim:set, and its values (repeatable).")] = None,
+        "--vary", metavar="KEY=V1,V2",
+        help="A pipeline key (ssao.radius), camera, time, res, complexity or variant:/Prim:set, "
+             "and its values (repeatable).")] = None,
     zip_: Annotated[bool, typer.Option(
         "--zip", help="Pair the --vary values (all the same length) instead of every combination.")] = False,
     sweep_file: Annotated[str | None, typer.Option(
-        "--sweep", help="A YAML file: {vary: {KEY: [V1, V2]}, zip, baseline, sheet}.")] = None,
+        "--sweep", metavar="FILE",
+        help="A YAML file: {vary: {KEY: [V1, V2]}, zip, baseline, sheet}.")] = None,
     baseline: Annotated[str | None, typer.Option(
+        metavar="NAME",
         help="The variant (folder name) the others are compared with (default: the first).")] = None,
     sheet: Annotated[str | None, typer.Option(
+        metavar="AOVS",
         help="AOVs in the contact sheet and the index, comma-separated (default: beauty).")] = None,
     compare_config: opt.CompareConfig = None,
     yes: Annotated[bool, typer.Option("--yes", help="Render more than 100 variants.")] = False,
     score: Annotated[str, typer.Option(
-        help="flip: each variant's beauty.png against the baseline's (FLIP mean); none: no "
+        metavar="METHOD", help="flip: each variant's beauty.png against the baseline's (FLIP mean); none: no "
              "comparison unless --compare-config asks for one.")] = "flip",
     shot: opt.ShotOptions = opt.SWEEP_SHOT,
     stage_options: opt.StageOptions = opt.STAGE_OPTIONS,
     debug: opt.Debug = False,
     shader_cache: opt.ShaderCache = None,
     workers: Annotated[int, typer.Option(
-        help="Local worker processes, each with its own GL context, taking variants as they "
+        metavar="N", help="Local worker processes, each with its own GL context, taking variants as they "
              "become free.")] = 1,
     scheduler: Annotated[str | None, typer.Option(
+        metavar="ADDRESS",
         help="Dask scheduler address, tcp://HOST:PORT: variants on its workers (the output "
              "folder must be shared).")] = None,
     reuse: Annotated[bool, typer.Option(
@@ -324,7 +362,7 @@ def sweep(
 
 @app.command(cls=_Command)
 def info(
-    stage: Annotated[str, typer.Argument(help="USD stage.")],
+    stage: Annotated[str, typer.Argument(metavar="STAGE", help="USD stage.")],
     json_out: Annotated[bool, typer.Option("--json", help="Machine-readable output.")] = False,
     payloads: Annotated[bool, typer.Option("--payloads/--no-payloads", help="Load payloads.")] = True,
     material_purpose: opt.MaterialPurpose = "preview",
@@ -366,15 +404,16 @@ def schema_cmd() -> None:
 
 @app.command(cls=_Command)
 def warmup(
-    stage: Annotated[str | None, typer.Argument(help="Stage to warm up for (default: the "
-                                                     "default scene).")] = None,
+    stage: Annotated[str | None, typer.Argument(
+        metavar="STAGE", help="Stage to warm up for (default: the default scene).")] = None,
     pipeline: Annotated[list[str] | None, typer.Option(
-        "-p", "--pipeline", help=f"{PIPELINE_HELP} Repeatable; default: default.")] = None,
+        "-p", "--pipeline", metavar="FILE|NAME",
+        help=f"{PIPELINE_HELP} Repeatable; default: default.")] = None,
     shader_cache: Annotated[str | None, typer.Option(
-        "--shader-cache", help="Folder for the driver's compiled-shader cache (default: "
+        "--shader-cache", metavar="DIR", help="Folder for the driver's compiled-shader cache (default: "
                                "$USDRENDER_SHADER_CACHE, else the driver's own).")] = None,
     res: Annotated[str | None, typer.Option(
-        "--res", help="Resolution the renders will use, WxH (default: the pipeline's).")] = None,
+        "--res", metavar="WxH", help="Resolution the renders will use (default: the pipeline's).")] = None,
 ) -> None:
     """Compile every shader a render of STAGE will use into the shader cache, ahead of time."""
     from usdrender.warmup import warmup as do_warmup
@@ -396,11 +435,13 @@ def doctor(
 
 @bench_app.command("frame", cls=_Command)
 def bench_frame(
-    stage: Annotated[str, typer.Option(help="Stage to render.")] = "",
-    pipeline: Annotated[str | None, typer.Option("-p", "--pipeline", help=PIPELINE_HELP)] = None,
-    res: Annotated[str, typer.Option("--res")] = "1920x1080",
-    frames: Annotated[int, typer.Option(min=1, max=1000, help="Timed frames after a warm-up.")] = 5,
-    json_path: Annotated[str | None, typer.Option("--json", help="Write results here.")] = None,
+    stage: Annotated[str, typer.Option(metavar="FILE", help="Stage to render.")] = "",
+    pipeline: Annotated[str | None, typer.Option(
+        "-p", "--pipeline", metavar="FILE|NAME", help=PIPELINE_HELP)] = None,
+    res: opt.BenchRes = "1920x1080",
+    frames: Annotated[int, typer.Option(
+        metavar="N", min=1, max=1000, help="Timed frames after a warm-up.")] = 5,
+    json_path: opt.BenchJson = None,
     shadowed: Annotated[bool, typer.Option(
         "--shadowed", help="The shadowed scene instead of --stage: a sun with 4 cascades of 2048², "
         "8 sphere lights with 512² cube maps, a textured dome.")] = False,
@@ -414,9 +455,9 @@ def bench_frame(
 
 @bench_app.command("scene", cls=_Command)
 def bench_scene(
-    res: Annotated[str, typer.Option("--res")] = "1920x1080",
-    frames: Annotated[int, typer.Option(min=1, max=1000)] = 5,
-    json_path: Annotated[str | None, typer.Option("--json", help="Write results here.")] = None,
+    res: opt.BenchRes = "1920x1080",
+    frames: Annotated[int, typer.Option(metavar="N", min=1, max=1000, help="Timed frames.")] = 5,
+    json_path: opt.BenchJson = None,
 ) -> None:
     """1M triangles in 1,000 meshes and 100,000 instances: open, extract, upload, draw."""
     from usdrender.bench.scene import scene_benchmark
@@ -426,9 +467,10 @@ def bench_scene(
 
 @bench_app.command("batch", cls=_Command)
 def bench_batch(
-    res: Annotated[str, typer.Option("--res")] = "960x540",
-    frames: Annotated[int, typer.Option(min=20, max=1000, help="Frames of the animated stage.")] = 100,
-    json_path: Annotated[str | None, typer.Option("--json", help="Write results here.")] = None,
+    res: opt.BenchRes = "960x540",
+    frames: Annotated[int, typer.Option(
+        metavar="N", min=20, max=1000, help="Frames of the animated stage.")] = 100,
+    json_path: opt.BenchJson = None,
 ) -> None:
     """Frame ranges as a farm runs them: an animated stage serially, with --workers 2 and on a
     Dask LocalCluster; frame period over pass time, start-up cold and warm, RSS."""
@@ -439,8 +481,8 @@ def bench_batch(
 
 @bench_app.command("sweep", cls=_Command)
 def bench_sweep(
-    res: Annotated[str, typer.Option("--res")] = "960x540",
-    json_path: Annotated[str | None, typer.Option("--json", help="Write results here.")] = None,
+    res: opt.BenchRes = "960x540",
+    json_path: opt.BenchJson = None,
 ) -> None:
     """A 3 x 3 sweep of SSAO and SSR parameters against 9 x one variant's pass time + start-up."""
     from usdrender.bench.sweep import sweep_benchmark
@@ -463,11 +505,14 @@ class _CompareCommand(_Command):
 
 @app.command("compare", cls=_CompareCommand)
 def compare_cmd(
-    ref: Annotated[str, typer.Argument(help="Reference image or folder of EXR/PNG AOVs.")],
-    test: Annotated[str, typer.Argument(help="Test image or folder, matched to REF by relative path.")],
-    config: Annotated[str | None, typer.Option("--config", help="Thresholds YAML.")] = None,
-    report: Annotated[str | None, typer.Option("--report", help="Write an HTML report here.")] = None,
-    junit: Annotated[str | None, typer.Option("--junit", help="Write JUnit XML here.")] = None,
+    ref: Annotated[str, typer.Argument(metavar="REF", help="Reference image or folder of EXR/PNG AOVs.")],
+    test: Annotated[str, typer.Argument(
+        metavar="TEST", help="Test image or folder, matched to REF by relative path.")],
+    config: Annotated[str | None, typer.Option("--config", metavar="FILE", help="Thresholds YAML.")] = None,
+    report: Annotated[str | None, typer.Option(
+        "--report", metavar="DIR", help="Write an HTML report here.")] = None,
+    junit: Annotated[str | None, typer.Option(
+        "--junit", metavar="FILE", help="Write JUnit XML here.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Results as JSON on stdout.")] = False,
     warn_as_error: Annotated[bool, typer.Option("--warn-as-error", help="Warnings fail (exit 2).")] = False,
     ignore_extra: Annotated[bool, typer.Option(
@@ -486,12 +531,16 @@ def compare_cmd(
 
 @bench_app.command("soak", cls=_Command)
 def bench_soak(
-    stage: Annotated[str, typer.Option(help="Stage to render (default: scenes/default.usda).")] = "",
-    pipeline: Annotated[str | None, typer.Option("-p", "--pipeline", help=PIPELINE_HELP)] = None,
-    res: Annotated[str, typer.Option("--res")] = "320x180",
-    frames: Annotated[int, typer.Option(min=2, max=100000, help="Frames in the range.")] = 500,
-    warmup: Annotated[int, typer.Option(min=0, help="Frames before growth is measured.")] = 10,
-    json_path: Annotated[str | None, typer.Option("--json", help="Write results here.")] = None,
+    stage: Annotated[str, typer.Option(
+        metavar="FILE", help="Stage to render (default: scenes/default.usda).")] = "",
+    pipeline: Annotated[str | None, typer.Option(
+        "-p", "--pipeline", metavar="FILE|NAME", help=PIPELINE_HELP)] = None,
+    res: opt.BenchRes = "320x180",
+    frames: Annotated[int, typer.Option(
+        metavar="N", min=2, max=100000, help="Frames in the range.")] = 500,
+    warmup: Annotated[int, typer.Option(
+        metavar="N", min=0, help="Frames before growth is measured.")] = 10,
+    json_path: opt.BenchJson = None,
 ) -> None:
     """Memory over a long frame range: resident memory before every frame of a render, growth
     after the warm-up (target under 2 % over 500 frames)."""
@@ -505,18 +554,24 @@ BENCH_MODES = ("forward", "fullscreen", "volumes", "tiled", "clustered")
 
 @bench_app.command("lights", cls=_Command)
 def bench_lights(
-    count: Annotated[str, typer.Option(help="Comma-separated light counts.")] = "10,100,1000,10000",
-    modes: Annotated[str, typer.Option(help="Comma-separated: forward, fullscreen, volumes, tiled, "
-                                            "clustered.")] = ",".join(BENCH_MODES),
-    res: Annotated[str, typer.Option("--res")] = "1920x1080",
-    frames: Annotated[int, typer.Option(min=1, max=100, help="Timed frames after a warm-up.")] = 5,
-    seed: Annotated[int, typer.Option(help="Seed of the scene's random lights and objects.")] = 1,
-    save: Annotated[str | None, typer.Option(help="Also save the scene (first count) as .usda.")] = None,
+    count: Annotated[str, typer.Option(
+        metavar="COUNTS", help="Comma-separated light counts.")] = "10,100,1000,10000",
+    modes: Annotated[str, typer.Option(
+        metavar="MODES",
+        help="Comma-separated: forward, fullscreen, volumes, tiled, clustered.")] = ",".join(BENCH_MODES),
+    res: opt.BenchRes = "1920x1080",
+    frames: Annotated[int, typer.Option(
+        metavar="N", min=1, max=100, help="Timed frames after a warm-up.")] = 5,
+    seed: Annotated[int, typer.Option(
+        metavar="N", help="Seed of the scene's random lights and objects.")] = 1,
+    save: Annotated[str | None, typer.Option(
+        metavar="FILE", help="Also save the scene (first count) as .usda.")] = None,
     unculled_max: Annotated[int, typer.Option(
-        help="Skip forward and fullscreen above this many lights.")] = 1000,
-    json_path: Annotated[str | None, typer.Option("--json", help="Write results here.")] = None,
-    kinds: Annotated[str, typer.Option(help="Comma-separated light kinds mixed in the field: "
-                                            "sphere, rect, disk, cylinder.")] = "sphere",
+        metavar="N", help="Skip forward and fullscreen above this many lights.")] = 1000,
+    json_path: opt.BenchJson = None,
+    kinds: Annotated[str, typer.Option(
+        metavar="KINDS",
+        help="Comma-separated light kinds mixed in the field: sphere, rect, disk, cylinder.")] = "sphere",
 ) -> None:
     """Many lights: every lighting mode and forward against the floor, on a field of ~100k
     triangles under N coloured area lights (sphere lights unless --kinds mixes others)."""

@@ -16,34 +16,42 @@ import typer
 
 from usdrender.resources import builtin_pipelines
 
-Stage = Annotated[str, typer.Argument(help="USD stage (.usda, .usdc, .usd, .usdz).")]
+Stage = Annotated[str, typer.Argument(metavar="STAGE",
+                                      help="USD stage (.usda, .usdc, .usd, .usdz).")]
 PIPELINE_HELP = (f"Pipeline YAML file or built-in name: {', '.join(builtin_pipelines())}; "
                  "examples/vignette, examples/heatmap, examples/outline.")
 MaterialPurpose = Annotated[str, typer.Option(
-    "--material-purpose",
+    "--material-purpose", metavar="PURPOSE",
     help="Material binding purpose: preview (as Storm), full (final-frame renderers) or all; "
          "preview and full fall back to all-purpose bindings.")]
 Complexity = Annotated[str, typer.Option(
-    "--complexity", help="Refinement of subdivision surfaces, as usdrecord's: low (their control "
-                         "cage), medium, high or veryhigh (1, 2 or 3 subdivision steps).")]
+    "--complexity", metavar="LEVEL",
+    help="Refinement of subdivision surfaces, as usdrecord's: low (their control cage), medium, "
+         "high or veryhigh (1, 2 or 3 subdivision steps).")]
 Debug = Annotated[bool, typer.Option("--debug", help="Show tracebacks for errors.")]
+BenchRes = Annotated[str, typer.Option("--res", metavar="WxH", help="Resolution.")]
+BenchJson = Annotated[str | None, typer.Option("--json", metavar="FILE", help="Write results here.")]
 ShaderCache = Annotated[str | None, typer.Option(
-    "--shader-cache", help="Folder for the driver's compiled-shader cache, shared between runs "
-                           "and machines (default: $USDRENDER_SHADER_CACHE).")]
+    "--shader-cache", metavar="DIR",
+    help="Folder for the driver's compiled-shader cache, shared between runs and machines "
+         "(default: $USDRENDER_SHADER_CACHE).")]
 CompareConfig = Annotated[str | None, typer.Option(
-    "--compare-config", help="Thresholds YAML (usdrender compare's) for the comparison.")]
+    "--compare-config", metavar="FILE",
+    help="Thresholds YAML (usdrender compare's) for the comparison.")]
 
 
 @dataclasses.dataclass(frozen=True)
 class ShotOptions:
     """-p, -o, --camera, --res, --time: the pipeline, the output folder and what is framed."""
 
-    pipeline: Annotated[str | None, typer.Option("-p", "--pipeline", help=PIPELINE_HELP)] = None
-    outdir: Annotated[str, typer.Option("-o", "--outdir", help="Output folder.")] = "out"
-    camera: Annotated[str | None, typer.Option("--camera", help="Camera prim path or name.")] = None
+    pipeline: Annotated[str | None, typer.Option(
+        "-p", "--pipeline", metavar="FILE|NAME", help=PIPELINE_HELP)] = None
+    outdir: Annotated[str, typer.Option("-o", "--outdir", metavar="DIR", help="Output folder.")] = "out"
+    camera: Annotated[str | None, typer.Option(
+        "--camera", metavar="PATH|NAME", help="Camera prim path or name.")] = None
     res: Annotated[str | None, typer.Option(
-        "--res", help="Resolution WxH, e.g. 1920x1080.")] = None
-    time: Annotated[float | None, typer.Option("--time", help="USD time code.")] = None
+        "--res", metavar="WxH", help="Resolution, e.g. 1920x1080.")] = None
+    time: Annotated[float | None, typer.Option("--time", metavar="TIME", help="USD time code.")] = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,17 +60,20 @@ class StageOptions:
     OCIO display and view."""
 
     purposes: Annotated[str | None, typer.Option(
-        "--purposes", help="Purposes to render besides default, comma-separated (default: the "
-                           "RenderSettings' includedPurposes, else render).")] = None
+        "--purposes", metavar="PURPOSES",
+        help="Purposes to render besides default, comma-separated (default: the RenderSettings' "
+             "includedPurposes, else render).")] = None
     payloads: Annotated[bool, typer.Option(
         "--payloads/--no-payloads", help="Load payloads.")] = True
     variant: Annotated[list[str] | None, typer.Option(
-        "--variant", help="Variant selection /Prim:set=value (repeatable).")] = None
+        "--variant", metavar="/PRIM:SET=VALUE", help="Select a variant (repeatable).")] = None
     settings: Annotated[str | None, typer.Option(
-        "--settings", help="RenderSettings prim (default: the stage's renderSettingsPrimPath).")] = None
+        "--settings", metavar="PRIM",
+        help="RenderSettings prim (default: the stage's renderSettingsPrimPath).")] = None
     conform: Annotated[str | None, typer.Option(
-        "--conform", help="Aspect-ratio conform policy: expandAperture, cropAperture, "
-                          "adjustApertureWidth, adjustApertureHeight, adjustPixelAspectRatio.")] = None
+        "--conform", metavar="POLICY",
+        help="Aspect-ratio conform policy: expandAperture, cropAperture, adjustApertureWidth, "
+             "adjustApertureHeight, adjustPixelAspectRatio.")] = None
     strict: Annotated[bool, typer.Option(
         "--strict", help="Treat problems in the stage (skipped prims, broken references) as "
                          "errors.")] = False
@@ -70,9 +81,11 @@ class StageOptions:
     material_purpose: MaterialPurpose = "preview"
     complexity: Complexity = "low"
     set_: Annotated[list[str] | None, typer.Option(
-        "--set", help="Override a pipeline value: INSTANCE.KEY=VALUE or SECTION.KEY=VALUE.")] = None
-    display: Annotated[str | None, typer.Option("--display", help="OCIO display.")] = None
-    view: Annotated[str | None, typer.Option("--view", help="OCIO view.")] = None
+        "--set", metavar="KEY=VALUE", help="Override a pipeline value: INSTANCE.KEY=VALUE or "
+                                           "SECTION.KEY=VALUE (repeatable).")] = None
+    display: Annotated[str | None, typer.Option(
+        "--display", metavar="NAME", help="OCIO display.")] = None
+    view: Annotated[str | None, typer.Option("--view", metavar="NAME", help="OCIO view.")] = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,7 +96,8 @@ class LogOptions:
     verbose: Annotated[bool, typer.Option(
         "-v", "--verbose", help="A line per frame or variant.")] = False
     log_file: Annotated[str | None, typer.Option(
-        "--log-file", help="Also write every message, with times, to this file.")] = None
+        "--log-file", metavar="FILE",
+        help="Also write every message, with times, to this file.")] = None
 
 
 # the groups' defaults as the commands declare them (module-level: one instance each)

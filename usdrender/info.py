@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 from pxr import Usd, UsdGeom
-from rich.console import Console
 from rich.table import Table
 
 from usdrender import log
@@ -146,7 +145,6 @@ def _light_line(x: dict) -> str:
 def print_info(path: str, as_json: bool, load_payloads: bool = True,
                material_purpose: str = "preview", complexity: str = "low") -> dict:
     info = stage_info(path, load_payloads, material_purpose, complexity)
-    console = Console()
     if as_json:
         print(json.dumps(info, indent=2))
         return info
@@ -173,5 +171,5 @@ def print_info(path: str, as_json: bool, load_payloads: bool = True,
     table.add_row("render settings", "none" if rs is None else
                   f"{rs['path']}: {', '.join(p['name'] for p in rs['products']) or 'no products'}")
     table.add_row("skipped / warnings", "\n".join(info["skipped"]) or "nothing")
-    console.print(table)
+    log.print_table(table)  # never cut short, not even in a pipe
     return info

@@ -49,6 +49,24 @@ def say(label: str, style: str, message: str) -> None:
     console.print(Text.assemble((label, style), " ", message), soft_wrap=True)
 
 
+def print_table(table, stderr: bool = False) -> None:
+    """A rich Table whole. On a terminal it fits the terminal's width, a cell too long for its
+    column folding onto the next line instead of being cut with "..."; anywhere else (a pipe,
+    a file) it is as wide as its longest row and title, so no cell is wrapped or cut. Cells
+    are plain text: paths and prim names are never read as markup or emoji."""
+    from rich.cells import cell_len
+
+    for column in table.columns:
+        column.overflow = "fold"
+    out = Console(stderr=stderr, markup=False, emoji=False, highlight=False)
+    if not out.is_terminal:
+        natural = Console(width=1_000_000).measure(table).maximum
+        title = cell_len(str(table.title)) if table.title else 0
+        out = Console(stderr=stderr, markup=False, emoji=False, highlight=False,
+                      width=max(natural, title, 1))
+    out.print(table)
+
+
 def info(message: str) -> None:
     _to_file("info", message)
     if not _settings["quiet"]:

@@ -38,7 +38,10 @@ def test_help_is_complete_at_any_width(path, columns):
     shown = _squeezed(result.output)
     command = _click_command(path)
     for param in command.params:
-        for opt in param.opts:
+        # an argument is shown by its metavar (STAGE), an option by its names
+        names = [param.metavar or param.name.upper()] if param.param_type_name == "argument" \
+            else param.opts
+        for opt in names:
             assert _squeezed(opt) in shown, (opt, result.output)
         if getattr(param, "help", None):
             assert _squeezed(param.help) in shown, (param.help, result.output)

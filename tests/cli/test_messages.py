@@ -227,3 +227,59 @@ def test_camera_values_beyond_float_range_exit_2_naming_camera_and_attribute(tmp
     errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
     assert len(errors) == 1 and errors[0].startswith(f"error: {message}"), result.stderr
     assert "RuntimeWarning" not in result.stderr and not (tmp_path / "out").exists()
+
+
+# -- 5. output never cut short; help with meaningful metavars ----------------------------------------
+
+def test_info_in_a_pipe_shows_a_long_dome_texture_path_whole(tmp_path):
+    """CliRunner's stdout is not a terminal, as `usdrender info ... | cat`: the table is as wide
+    as its longest row, whatever $COLUMNS says."""
+    import numpy as np
+    import OpenImageIO as oiio
+
+    folder = tmp_path.joinpath(*[f"a_rather_long_folder_name_{i}" for i in range(6)])
+    folder.mkdir(parents=True)
+    texture = folder / "sky.exr"
+    assert oiio.ImageBuf(np.ones((4, 8, 3), np.float32)).write(str(texture))
+    stage = write_stage(tmp_path, f'def DomeLight "Sky" {{\n    asset inputs:texture:file = '
+                                  f'@{texture}@\n}}\ndef Cube "Box" {{\n}}\n')
+    result = invoke("info", stage, env={"COLUMNS": "60"})
+    assert result.returncode == 0, result.stderr
+    assert f"/Sky: {texture} (latlong, 8x4)" in result.stdout, result.stdout
+    assert "…" not in result.stdout
+
+
+def _commands():
+    import typer.main
+
+    from usdrender.cli import app
+
+    def walk(command, path):
+        yield path, command
+        for name, sub in getattr(command, "commands", {}).items():
+            yield from walk(sub, [*path, name])
+
+    return list(walk(typer.main.get_command(app), []))
+
+
+COMMANDS = _commands()
+
+
+@pytest.mark.parametrize("path, command", COMMANDS,
+                         ids=[" ".join(path) or "usdrender" for path, _ in COMMANDS])
+def test_help_names_values_by_metavar_not_by_type(path, command):
+    import re
+
+    result = invoke(*path, "--help")
+    assert result.returncode == 0, result.stderr
+    assert not re.search(r"<[a-z][a-z \[\]]*>", result.stdout), result.stdout  # <str>, <list[str]>
+    assert "{" not in result.stdout.split("\n")[0], result.stdout  # typer's usage: {stage}
+    for param in command.params:
+        takes_value = param.param_type_name == "argument" or not getattr(param, "is_flag", True)
+        if takes_value:
+            assert param.metavar and param.metavar in result.stdout, (param.name, result.stdout)
+
+
+def test_usage_error_names_the_argument_by_its_metavar():
+    result = invoke("render")
+    assert result.returncode == 2 and "Missing argument 'STAGE'" in result.stderr, result.stderr
