@@ -10,13 +10,24 @@ GL reaches a pass only through the PassContext given to its ``setup``, ``execute
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar, Literal, Protocol
+from types import UnionType
+from typing import (
+    TYPE_CHECKING,
+    Annotated,
+    Any,
+    ClassVar,
+    Literal,
+    Protocol,
+    Union,
+    get_args,
+    get_origin,
+)
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, ValidationInfo, field_validator
 
 from usdrender.gpu.formats import TextureFormat
 from usdrender.scene.features import SceneFeatures
@@ -34,10 +45,96 @@ REGISTRY: dict[str, type[RenderPass]] = {}
 PREVIOUS = "previous"  # an input's default: the primary output of the nearest earlier pass
 
 
+def _takes_bool(annotation) -> bool:
+    if annotation in (bool, Any, object):
+        return True
+    return get_origin(annotation) is Literal and any(isinstance(v, bool)
+                                                     for v in get_args(annotation))
+
+
+def _number_kind(annotation) -> str | None:
+    """'an integer' or 'a number' where ``annotation`` is numeric, else None."""
+    if get_origin(annotation) is Literal:
+        values = [v for v in get_args(annotation) if not isinstance(v, bool)]
+        numbers = [v for v in values if isinstance(v, (int, float))]
+        return None if not numbers else (
+            "an integer" if all(isinstance(v, int) for v in numbers) else "a number")
+    if isinstance(annotation, type) and not issubclass(annotation, bool):
+        if issubclass(annotation, int):
+            return "an integer"
+        if issubclass(annotation, float):
+            return "a number"
+    return None
+
+
+def _fits(annotation, value) -> bool:
+    """Whether a container ``value`` could be an ``annotation`` (which union member to follow)."""
+    origin = get_origin(annotation) or annotation
+    if isinstance(value, (list, tuple)):
+        return origin in (list, tuple, set, frozenset, Sequence)
+    if isinstance(value, dict):
+        return origin in (dict, Mapping) or (isinstance(origin, type)
+                                             and issubclass(origin, BaseModel))
+    return False
+
+
+def bool_for_number(annotation, value) -> tuple[str, str, bool] | None:
+    """Where in ``value`` a YAML boolean stands for a number of ``annotation`` (pydantic's lax
+    mode takes true as 1): (path below value, 'an integer' or 'a number', the boolean); None
+    if nowhere."""
+    origin, args = get_origin(annotation), get_args(annotation)
+    if origin is Annotated:
+        return bool_for_number(args[0], value)
+    if origin in (Union, UnionType):
+        if isinstance(value, bool):
+            if any(_takes_bool(m) for m in args):
+                return None
+            kinds = [k for k in map(_number_kind, args) if k]
+            return ("", "a number" if "a number" in kinds else kinds[0], value) if kinds else None
+        found = [bool_for_number(m, value) for m in args if _fits(m, value)]
+        return found[0] if found and None not in found else None
+    if isinstance(value, bool):
+        kind = None if _takes_bool(annotation) else _number_kind(annotation)
+        return ("", kind, value) if kind else None
+    if isinstance(value, (list, tuple)) and _fits(annotation, value):
+        if origin is tuple and args and args[-1] is not Ellipsis:
+            items = zip(args, value, strict=False)
+        else:
+            items = ((args[0] if args else Any, v) for v in value)
+        for i, (item, v) in enumerate(items):
+            if (found := bool_for_number(item, v)) is not None:
+                return (f"[{i}]{found[0]}", *found[1:])
+    elif isinstance(value, dict) and _fits(annotation, value):
+        if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+            fields = {k: f.annotation for k, f in annotation.model_fields.items()}
+        else:
+            fields = {k: args[1] if len(args) == 2 else Any for k in value}
+        for key, v in value.items():
+            if key in fields and (found := bool_for_number(fields[key], v)) is not None:
+                return (f".{key}{found[0]}", *found[1:])
+    return None
+
+
+def refuse_bools_for_numbers(model: type[BaseModel], value, field_name: str):
+    """A before-validator's body: ``value`` unless a boolean stands for a number in it."""
+    found = bool_for_number(model.model_fields[field_name].annotation, value)
+    if found is None:
+        return value
+    path, kind, flag = found
+    raise ValueError(f"{path.lstrip('.') + ': ' if path else ''}expected {kind}, not a boolean "
+                     f"(got {str(flag).lower()})")
+
+
 class PassParams(BaseModel):
-    """Base for a pass's YAML parameters: unknown keys, NaN and infinity are errors."""
+    """Base for a pass's YAML parameters: unknown keys, NaN and infinity are errors, and so is
+    a boolean where a number belongs (pydantic alone takes `samples: true` as 1)."""
 
     model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _no_bools_for_numbers(cls, value, info: ValidationInfo):
+        return refuse_bools_for_numbers(cls, value, info.field_name)
 
 
 @dataclass(frozen=True)

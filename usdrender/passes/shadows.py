@@ -9,7 +9,14 @@ from __future__ import annotations
 from pydantic import Field
 
 from usdrender.gpu.shadow_settings import ShadowSettings
-from usdrender.passes.base import Output, Reflection, RenderPass, Resource, SceneFeatures
+from usdrender.passes.base import (
+    Output,
+    PassParams,
+    Reflection,
+    RenderPass,
+    Resource,
+    SceneFeatures,
+)
 from usdrender.scene.types import DEFAULT_CUTOFF
 
 
@@ -22,7 +29,7 @@ def _shadow_maps(ctx, programs):
 SHADOW_MAPS = Resource("shadow_maps", _shadow_maps)
 
 
-class ShadowMapParams(ShadowSettings):
+class ShadowMapParams(ShadowSettings, PassParams):
     cutoff: float = Field(DEFAULT_CUTOFF, gt=0.0, le=1e6, description=(
         "irradiance where a light's range ends, as the shading passes' cutoff: lights are "
         "ranked and their maps fitted to that range"))

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
+
+from usdrender.passes.base import refuse_bools_for_numbers
 
 MAX_SIDE = 16384  # GL_MAX_TEXTURE_SIZE on llvmpipe and common GPUs
 # USD colours are linear Rec.709 unless a stage says otherwise; scene_linear is the fallback.
@@ -60,6 +62,11 @@ class PipelineFile(BaseModel):
                             description="AOVs written besides beauty.exr and beauty.png")
     colour: ColourSettings = Field(default_factory=ColourSettings)
     output: OutputSettings = Field(default_factory=OutputSettings)
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _no_bools_for_numbers(cls, value, info: ValidationInfo):
+        return refuse_bools_for_numbers(cls, value, info.field_name)  # `ssaa: true` is not 1
 
     @field_validator("resolution", mode="before")
     @classmethod

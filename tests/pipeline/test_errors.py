@@ -1,0 +1,71 @@
+"""Pipelines as a user gets them wrong, through the command line: exit 2, each error naming the
+file, line and key and what would have been valid. No GL: they fail before any context."""
+
+from __future__ import annotations
+
+import textwrap
+
+import pytest
+from helpers.stages import DEFAULT_SCENE
+from typer.testing import CliRunner
+
+from usdrender.cli import app
+from usdrender.pipeline import load_pipeline
+
+GOOD = """\
+version: 1
+resolution: [64, 32]
+ssaa: 1
+passes:
+  - gbuffer: {}
+  - ssao: {samples: 8}
+  - lighting:
+      ambient: [0.1, 0.1, 0.1]
+      shadows: {budget: 2}
+  - tonemap: {exposure: 0.5}
+  - display: {}
+aovs: [depth, ssao]
+"""
+
+
+def _render(tmp_path, text: str, *args):
+    path = tmp_path / "p.yaml"
+    path.write_text(textwrap.dedent(text))
+    return CliRunner().invoke(app, ["render", str(DEFAULT_SCENE), "-p", str(path), "-o",
+                                    str(tmp_path / "out"), *args])
+
+
+def _errors(result) -> list[str]:
+    assert result.exit_code == 2, result.output
+    assert "Traceback" not in result.output
+    return [" ".join(line.split()) for line in result.output.splitlines() if line.strip()]
+
+
+# ---- a boolean is not a number ------------------------------------------------------------------
+
+@pytest.mark.parametrize("old, new, message", [
+    ("samples: 8", "samples: true",
+     "p.yaml:6: passes[1].ssao.samples: expected an integer, not a boolean (got true)"),
+    ("exposure: 0.5", "exposure: false",
+     "p.yaml:10: passes[3].tonemap.exposure: expected a number, not a boolean (got false)"),
+    ("ambient: [0.1, 0.1, 0.1]", "ambient: [0.1, true, 0.1]",
+     "p.yaml:8: passes[2].lighting.ambient: [1]: expected a number, not a boolean (got true)"),
+    ("budget: 2", "budget: yes",  # YAML 1.1: yes is true
+     "p.yaml:9: passes[2].lighting.shadows: budget: expected an integer, not a boolean (got true)"),
+    ("  - gbuffer: {}\n", "  - gbuffer: {}\n  - shadows: {budget: true}\n",
+     "p.yaml:6: passes[1].shadows.budget: expected an integer, not a boolean (got true)"),
+    ("ssaa: 1", "ssaa: true", "p.yaml:3: ssaa: expected an integer, not a boolean (got true)"),
+])
+def test_a_boolean_where_a_number_belongs_is_exit_2(tmp_path, old, new, message):
+    assert old in GOOD
+    errors = _errors(_render(tmp_path, GOOD.replace(old, new)))
+    assert errors == [f"error: {tmp_path}/{message}"]
+
+
+def test_a_boolean_from_set_is_refused_and_booleans_still_set_booleans(tmp_path):
+    errors = _errors(_render(tmp_path, GOOD, "--set", "ssao.samples=true"))
+    assert errors == ["error: --set ssao.samples=true: expected an integer, not a boolean (got true)"]
+    pipeline = load_pipeline(str(tmp_path / "p.yaml"), ["ssao.half_resolution=false",
+                                                        "lighting.shadows.enable=false"])
+    assert pipeline.pass_named("ssao").params.half_resolution is False
+    assert pipeline.pass_named("lighting").params.shadows.enable is False
