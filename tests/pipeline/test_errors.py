@@ -10,6 +10,7 @@ from helpers.stages import DEFAULT_SCENE
 from typer.testing import CliRunner
 
 from usdrender.cli import app
+from usdrender.errors import InputError
 from usdrender.pipeline import load_pipeline
 
 GOOD = """\
@@ -69,3 +70,34 @@ def test_a_boolean_from_set_is_refused_and_booleans_still_set_booleans(tmp_path)
                                                         "lighting.shadows.enable=false"])
     assert pipeline.pass_named("ssao").params.half_resolution is False
     assert pipeline.pass_named("lighting").params.shadows.enable is False
+
+
+# ---- extends: a deep chain is allowed, a cycle is a cycle ---------------------------------------
+
+def _chain(tmp_path, n: int, last: str = "extends: default\n") -> str:
+    """p0.yaml extends p1.yaml ... extends p{n-1}.yaml, which ``last`` ends: n files."""
+    for i in range(n - 1):
+        (tmp_path / f"p{i}.yaml").write_text(f"extends: p{i + 1}.yaml\n")
+    (tmp_path / f"p{n - 1}.yaml").write_text(last)
+    return str(tmp_path / "p0.yaml")
+
+
+def test_an_extends_chain_of_32_files_loads_and_33_is_refused_naming_the_depth(tmp_path):
+    # 31 files and the built-in default the last extends: 32 pipelines
+    assert load_pipeline(_chain(tmp_path, 31)).pass_named("ssao") is not None
+    errors = _errors(CliRunner().invoke(app, ["render", str(DEFAULT_SCENE), "-p",
+                                              _chain(tmp_path, 32), "-o", str(tmp_path / "o")]))
+    assert errors == [f"error: {tmp_path}/p31.yaml:1: extends: default: more than 32 pipelines "
+                      "extend one another from p0.yaml; at most 32 may"]
+
+
+def test_an_extends_cycle_is_named_as_one(tmp_path):
+    path = _chain(tmp_path, 3, "extends: p1.yaml\n")
+    errors = _errors(CliRunner().invoke(app, ["render", str(DEFAULT_SCENE), "-p", path, "-o",
+                                              str(tmp_path / "o")]))
+    assert errors == [f"error: {tmp_path}/p2.yaml:1: extends: p1.yaml: pipelines extend each other "
+                      "in a cycle (p1.yaml extends p2.yaml extends p1.yaml)"]
+    (tmp_path / "self.yaml").write_text("extends: self.yaml\n")
+    with pytest.raises(InputError, match=r"self\.yaml:1: extends: self\.yaml: pipelines extend each "
+                                         r"other in a cycle \(self\.yaml extends self\.yaml\)"):
+        load_pipeline(str(tmp_path / "self.yaml"))

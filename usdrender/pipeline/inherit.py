@@ -12,7 +12,7 @@ from usdrender.pipeline.source import Located
 
 EDIT_KEYS = ("remove", "override", "insert_before", "insert_after")
 MERGED_SECTIONS = ("colour", "output")  # mappings merged key by key; other settings replace
-MAX_DEPTH = 16
+MAX_DEPTH = 32  # pipelines in one extends chain, the first and the last included
 
 
 def item_name(item) -> str | None:
@@ -29,9 +29,9 @@ def _params_path(item) -> tuple:
     return () if "type" in item else (next(iter(item)),)
 
 
-def resolve_extends(doc: Located, resolve_path, depth: int = 0, chain: tuple = ()) -> Located:
+def resolve_extends(doc: Located, resolve_path, chain: tuple[Path, ...] = ()) -> Located:
     """``doc`` with its ``extends`` chain applied (``resolve_path(name, relative_to)`` finds a
-    built-in pipeline or a file)."""
+    built-in pipeline or a file). ``chain``: the files extending this one, outermost first."""
     if "extends" not in doc.data:
         for key in EDIT_KEYS:
             if key in doc.data:
@@ -42,11 +42,15 @@ def resolve_extends(doc: Located, resolve_path, depth: int = 0, chain: tuple = (
     if not isinstance(target, str) or not target:
         raise doc.error(("extends",), "expected the name of a built-in pipeline or a file")
     path = resolve_path(target, Path(doc.source).parent)
-    if path.resolve() in chain or depth >= MAX_DEPTH:
-        raise doc.error(("extends",), f"{target}: pipelines extend each other in a cycle")
-    base = resolve_extends(Located.load(path), resolve_path, depth + 1,
-                           chain + (Path(doc.source).resolve(),))
-    return _apply(base, doc)
+    chain = (*chain, Path(doc.source).resolve())
+    if path.resolve() in chain:
+        loop = [p.name for p in chain[chain.index(path.resolve()):]] + [path.name]
+        raise doc.error(("extends",), f"{target}: pipelines extend each other in a cycle "
+                        f"({' extends '.join(loop)})")
+    if len(chain) >= MAX_DEPTH:
+        raise doc.error(("extends",), f"{target}: more than {MAX_DEPTH} pipelines extend one "
+                        f"another from {chain[0].name}; at most {MAX_DEPTH} may")
+    return _apply(resolve_extends(Located.load(path), resolve_path, chain), doc)
 
 
 def _apply(base: Located, child: Located) -> Located:
