@@ -23,7 +23,7 @@ class UnreadableError(UsdRenderError):
 @dataclass
 class Image:
     path: Path
-    pixels: np.ndarray  # float32 H x W x C; integer formats are normalised to [0, 1] by OIIO
+    pixels: np.ndarray  # float32 H x W x C over the display window; integers normalised to [0, 1]
     channels: tuple[str, ...]
     kind: Kind
     colorspace: str | None
@@ -73,9 +73,34 @@ def load(path: Path) -> Image:
     pixels = np.asarray(pixels, dtype=np.float32)
     if pixels.ndim == 2:
         pixels = pixels[..., None]
+    pixels = _in_display_window(path, spec, pixels)
     channels = tuple(spec.channelnames)
     return Image(path, pixels, channels, classify(spec, channels),
                  spec.getattribute("oiio:ColorSpace") or None)
+
+
+def _window(x: int, y: int, width: int, height: int) -> str:
+    return f"({x}, {y})-({x + width - 1}, {y + height - 1})"  # corners, as exrheader shows them
+
+
+def _in_display_window(path: Path, spec: oiio.ImageSpec, pixels: np.ndarray) -> np.ndarray:
+    """An EXR's pixels cover its data window, which may start anywhere and cover only part of
+    the display window (the frame): they are placed in the display window's coordinates, so
+    two images of the same frame line up whatever their data windows, and a pixel outside the
+    data window is 0, as OpenEXR defines it. Pixels beyond the display window (overscan) have
+    no place there: such an image is refused (exit 4)."""
+    data = (spec.x, spec.y, spec.width, spec.height)
+    full = (spec.full_x, spec.full_y, spec.full_width, spec.full_height)
+    if data == full or spec.full_width <= 0 or spec.full_height <= 0:
+        return pixels
+    x0, y0 = spec.x - spec.full_x, spec.y - spec.full_y
+    if x0 < 0 or y0 < 0 or x0 + spec.width > spec.full_width or y0 + spec.height > spec.full_height:
+        raise UnreadableError(f"{path}: data window {_window(*data)} reaches outside the display "
+                              f"window {_window(*full)}; only a data window inside the display "
+                              "window can be compared")
+    out = np.zeros((spec.full_height, spec.full_width, pixels.shape[2]), np.float32)
+    out[y0:y0 + spec.height, x0:x0 + spec.width] = pixels
+    return out
 
 
 @contextlib.contextmanager
