@@ -101,3 +101,51 @@ def test_an_extends_cycle_is_named_as_one(tmp_path):
     with pytest.raises(InputError, match=r"self\.yaml:1: extends: self\.yaml: pipelines extend each "
                                          r"other in a cycle \(self\.yaml extends self\.yaml\)"):
         load_pipeline(str(tmp_path / "self.yaml"))
+
+
+# ---- every error of the file at once, one per line ----------------------------------------------
+
+def test_every_error_of_a_file_is_reported_at_once_in_the_order_of_the_file(tmp_path):
+    text = (GOOD.replace("samples: 8", "sampels: 8").replace("exposure: 0.5", "exposure: bright")
+            .replace("ssaa: 1", "ssaa: 9") + "colr: {}\n")
+    errors = _errors(_render(tmp_path, text))
+    p = tmp_path / "p.yaml"
+    assert errors[0].startswith(f"error: {p}:3: ssaa: input should be less than or equal to 4")
+    assert errors[1].startswith(f"{p}:6: passes[1].ssao.sampels: unknown key for pass ssao (keys: "
+                                "method, radius, bias, samples,")
+    assert errors[2].startswith(f"{p}:10: passes[3].tonemap.exposure: input should be a valid "
+                                "number") and "'bright'" in errors[2]
+    assert errors[3] == f"{p}:13: colr: unknown key"
+    assert len(errors) == 4
+
+
+def test_every_misnamed_instance_of_an_extending_file_is_reported(tmp_path):
+    errors = _errors(_render(tmp_path, """\
+        extends: default
+        remove: [sssr]
+        override:
+          tonemapp: {exposure: 1}
+          bloom: {strength: 0.1}
+        """))
+    p = tmp_path / "p.yaml"
+    assert errors[0].startswith(f"error: {p}:2: remove[0]: no pass instance named 'sssr' in the "
+                                "pipeline it extends (instances: gbuffer, ssao, lighting, ssr,")
+    assert errors[1].startswith(f"{p}:4: override.tonemapp: no pass instance named 'tonemapp'")
+    assert len(errors) == 2
+
+
+def test_wiring_and_aovs_are_checked_once_the_passes_are_valid_and_aovs_all_reported(tmp_path):
+    text = GOOD.replace("aovs: [depth, ssao]", "aovs: [depth, nromal, sao]")
+    twice = text.replace("  - display: {}\n", "  - display: {}\n  - {name: lighting, type: ssao}\n")
+    errors = _errors(_render(tmp_path, twice))
+    assert len(errors) == 1 and "passes[5]: pass instance 'lighting' appears twice" in errors[0]
+    errors = [e.removeprefix("error: ") for e in _errors(_render(tmp_path, text))]
+    assert [e.split(": ", 2)[1] for e in errors] == ["aovs[1]", "aovs[2]"]
+    assert "no pass in this pipeline writes AOV 'sao' (available: albedo," in errors[1]
+
+
+def test_a_file_of_many_errors_lists_the_first_50(tmp_path):
+    junk = "".join(f"  - tonemap: {{exposur{i}: 1}}\n" for i in range(60))
+    errors = _errors(_render(tmp_path, GOOD.replace("  - display: {}\n", junk + "  - display: {}\n")))
+    assert len(errors) == 51 and errors[-1] == "(and 10 more errors)"
+    assert errors[49].startswith(f"{tmp_path}/p.yaml:60: passes[53].tonemap.exposur49: unknown key")

@@ -8,7 +8,7 @@ import copy
 from pathlib import Path
 
 from usdrender.errors import InputError
-from usdrender.pipeline.source import Located
+from usdrender.pipeline.source import Located, PipelineErrors
 
 EDIT_KEYS = ("remove", "override", "insert_before", "insert_after")
 MERGED_SECTIONS = ("colour", "output")  # mappings merged key by key; other settings replace
@@ -91,19 +91,37 @@ def _find(entries, name, child: Located, path: tuple) -> int:
 
 
 def _edit_passes(entries: list, child: Located) -> list:
+    """``entries`` edited by the child's remove, override, insert_before and insert_after;
+    every misnamed instance is reported at once (PipelineErrors)."""
     data = child.data
+    errors: list[InputError] = []
+
+    def find(name, path: tuple) -> int | None:
+        try:
+            return _find(entries, name, child, path)
+        except InputError as exc:
+            errors.append(exc)
+            return None
+
+    edits = {}
     for key in EDIT_KEYS:
         expected = list if key == "remove" else dict
         if key in data and not isinstance(data[key], expected):
-            raise child.error((key,), "expected a list of instance names" if key == "remove"
-                              else "expected a mapping from instance names to "
-                              + ("parameters" if key == "override" else "lists of passes"))
-    for j, name in enumerate(data.get("remove", [])):
-        del entries[_find(entries, name, child, ("remove", j))]
-    for name, params in data.get("override", {}).items():
-        i = _find(entries, name, child, ("override", name))
+            errors.append(child.error((key,), "expected a list of instance names" if key == "remove"
+                                      else "expected a mapping from instance names to "
+                                      + ("parameters" if key == "override" else "lists of passes")))
+        else:
+            edits[key] = data.get(key) or expected()
+    for j, name in enumerate(edits.get("remove", [])):
+        if (i := find(name, ("remove", j))) is not None:
+            del entries[i]
+    for name, params in edits.get("override", {}).items():
+        i = find(name, ("override", name))
+        if i is None:
+            continue
         if not isinstance(params, dict):
-            raise child.error(("override", name), "expected a mapping of parameters")
+            errors.append(child.error(("override", name), "expected a mapping of parameters"))
+            continue
         item, where = entries[i]
         item = copy.deepcopy(item)
         inner = _params_path(item)
@@ -127,13 +145,16 @@ def _edit_passes(entries: list, child: Located) -> list:
                 where[inner + path] = w
         entries[i] = (item, where)
     for key, offset in (("insert_before", 0), ("insert_after", 1)):
-        for name, items in data.get(key, {}).items():
-            i = _find(entries, name, child, (key, name))
+        for name, items in edits.get(key, {}).items():
+            i = find(name, (key, name))
+            if i is None:
+                continue
             if not isinstance(items, list):
                 items = [items]
             new = [(copy.deepcopy(item), child.subtree((key, name, j) if isinstance(
                 data[key][name], list) else (key, name))) for j, item in enumerate(items)]
             entries[i + offset:i + offset] = new
+    PipelineErrors.raise_if_any(errors)
     taken = _names(entries)
     for name in taken:
         if name is not None and taken.count(name) > 1:

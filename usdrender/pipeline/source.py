@@ -35,6 +35,41 @@ def dotted(path: Path_) -> str:
     return text
 
 
+MAX_REPORTED = 50  # errors listed for one file; a generated file could have thousands
+
+
+class LocatedError(InputError):
+    """One error of a pipeline; ``order`` sorts several: the file's own by line, then those
+    of the files it extends, then those of --set."""
+
+    def __init__(self, message: str, order: tuple[int, str, int] = (2, "", 0)):
+        super().__init__(message)
+        self.order = order
+
+
+class PipelineErrors(InputError):
+    """Every error found in a pipeline, one per line, in the order of the file (exit 2)."""
+
+    def __init__(self, errors: list[InputError]):
+        self.errors = sorted(errors, key=lambda e: getattr(e, "order", (2, "", 0)))
+        lines = [str(e) for e in self.errors[:MAX_REPORTED]]
+        if len(self.errors) > MAX_REPORTED:
+            lines.append(f"(and {len(self.errors) - MAX_REPORTED} more errors)")
+        super().__init__("\n".join(lines))
+
+    @staticmethod
+    def of(exc: InputError) -> list[InputError]:
+        return exc.errors if isinstance(exc, PipelineErrors) else [exc]
+
+    @staticmethod
+    def raise_if_any(errors: list[InputError]) -> None:
+        """One error as itself, several as one PipelineErrors, none: nothing."""
+        if len(errors) == 1:
+            raise errors[0]
+        if errors:
+            raise PipelineErrors([e for exc in errors for e in PipelineErrors.of(exc)])
+
+
 @dataclass
 class Located:
     """A YAML mapping and, per document path, the (file, line) it was written at; paths that
@@ -65,10 +100,12 @@ class Located:
         self.where = {p: w for p, w in self.where.items() if p[:n] != path}
         self.where.update({path + p: w for p, w in locations.items()})
 
-    def error(self, path: Path_, message: str) -> InputError:
+    def error(self, path: Path_, message: str) -> LocatedError:
+        """One line naming the file, line and key of ``path`` (or the --set that wrote it);
+        ``order`` sorts several errors."""
         for opath, text in self.overrides.items():
             if path[: len(opath)] == opath or opath[: len(path)] == path:
-                return InputError(f"{text}: {message}")
+                return LocatedError(f"{text}: {message}")
         where = None
         for cut in range(len(path), -1, -1):
             if path[:cut] in self.where:
@@ -77,4 +114,5 @@ class Located:
         source, line = where if where else (self.source, None)
         prefix = f"{source}:{line}" if line else source
         key = dotted(path)
-        return InputError(f"{prefix}: {key}: {message}" if key else f"{prefix}: {message}")
+        return LocatedError(f"{prefix}: {key}: {message}" if key else f"{prefix}: {message}",
+                            (0, "", line or 0) if source == self.source else (1, source, line or 0))

@@ -9,11 +9,12 @@ from typing import Any
 
 from pydantic import ValidationError
 
+from usdrender.errors import InputError
 from usdrender.framegraph.wiring import WiringError
 from usdrender.passes import REGISTRY, load_plugins
 from usdrender.pipeline.model import PassSpec, Pipeline
 from usdrender.pipeline.schema import PipelineFile
-from usdrender.pipeline.source import Located
+from usdrender.pipeline.source import Located, PipelineErrors
 
 INSTANCE_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 RESERVED_AOVS = ("beauty", "display")  # what the writer always writes: beauty.exr, beauty.png
@@ -31,19 +32,34 @@ def pydantic_message(err: dict) -> str:
 
 
 def validate(doc: Located) -> Pipeline:
+    """The validated pipeline, or every error of the file at once (PipelineErrors, one per
+    line): the settings', each pass's, and then, when every pass is valid, the wiring's (which
+    stops at its first) and the AOVs'."""
+    errors: list[InputError] = []
+    passes_listed = isinstance(doc.data.get("passes"), list)
     try:
         spec = PipelineFile.model_validate(doc.data)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        raise doc.error(tuple(err["loc"]), pydantic_message(err)) from None
-    passes = [_pass_spec(i, item, doc) for i, item in enumerate(doc.data["passes"])]
-    seen: dict[str, int] = {}
+        spec = None
+        for err in exc.errors():
+            loc = tuple(err["loc"])
+            if passes_listed and loc[:1] == ("passes",) and len(loc) > 1:
+                continue  # each pass is checked below, with its type's own message
+            errors.append(doc.error(loc, pydantic_message(err)))
+    passes: list[PassSpec] = []
+    for i, item in enumerate(doc.data["passes"] if passes_listed else []):
+        try:
+            passes.append(_pass_spec(i, item, doc))
+        except InputError as exc:
+            errors.extend(PipelineErrors.of(exc))
+    seen: set[str] = set()
     for p in passes:
         if p.name in seen:
             hint = (" (a second pass of one type needs its own name: "
                     f"`- {{name: {p.name}_2, type: {p.type_name}, ...}}`)")
-            raise doc.error(p.location, f"pass instance {p.name!r} appears twice{hint}")
-        seen[p.name] = 1
+            errors.append(doc.error(p.location, f"pass instance {p.name!r} appears twice{hint}"))
+        seen.add(p.name)
+    PipelineErrors.raise_if_any(errors)
     pipeline = Pipeline(doc.source, spec, passes, doc.data)
     try:
         wiring = pipeline.validated_wiring
@@ -51,7 +67,7 @@ def validate(doc: Located) -> Pipeline:
         # an added pass is not in the file: the error is the pass's after it that needed it
         at = next(p for p in pipeline.passes[exc.index:] if not p.added)
         raise doc.error(at.location, str(exc)) from None
-    _refuse_taken_aov_names(doc, pipeline, wiring)
+    errors += _taken_aov_names(doc, pipeline, wiring)
     offered = wiring.offered()
     if doc.where.get(("aovs",), (doc.source,))[0] != doc.source and ("aovs",) not in doc.overrides:
         # inherited from the pipeline this one extends: drop what its edits removed
@@ -59,14 +75,16 @@ def validate(doc: Located) -> Pipeline:
         doc.data["aovs"] = list(spec.aovs)
     for j, aov in enumerate(spec.aovs):
         if aov not in offered:
-            raise doc.error(("aovs", j), f"no pass in this pipeline writes AOV {aov!r} "
-                            f"(available: {', '.join(sorted(offered))})")
+            errors.append(doc.error(("aovs", j), f"no pass in this pipeline writes AOV {aov!r} "
+                                    f"(available: {', '.join(sorted(offered))})"))
+    PipelineErrors.raise_if_any(errors)
     return pipeline
 
 
-def _refuse_taken_aov_names(doc: Located, pipeline: Pipeline, wiring) -> None:
+def _taken_aov_names(doc: Located, pipeline: Pipeline, wiring) -> list[InputError]:
     """An AOV the pipeline names (a glsl pass's aov.name) must not be one another pass offers
     or the writer reserves: it would replace that image silently (the last owner wins)."""
+    errors: list[InputError] = []
     owners: dict[str, list] = {}
     for node in wiring.nodes:
         for name in node.aovs:
@@ -85,9 +103,10 @@ def _refuse_taken_aov_names(doc: Located, pipeline: Pipeline, wiring) -> None:
                            | set(RESERVED_AOVS))
             by = (f"pass {others[0].name}" if others else
                   "the writer (beauty.exr and beauty.png)")
-            raise doc.error(pipeline.passes[node.index].location + key,
-                            f"AOV {name!r} is taken by {by}; name it otherwise (taken: "
-                            f"{', '.join(taken)})")
+            errors.append(doc.error(pipeline.passes[node.index].location + key,
+                                    f"AOV {name!r} is taken by {by}; name it otherwise (taken: "
+                                    f"{', '.join(taken)})"))
+    return errors
 
 
 def _pass_spec(i: int, item: Any, doc: Located) -> PassSpec:
@@ -120,12 +139,14 @@ def _pass_spec(i: int, item: Any, doc: Located) -> PassSpec:
     try:
         model = cls.Params.model_validate(params)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        message = pydantic_message(err)
-        if err["type"] == "extra_forbidden":
-            keys = [*cls.Params.model_fields, *ports, "inputs"]
-            message += f" for pass {type_name} (keys: {', '.join(keys)})"
-        raise doc.error(location + tuple(err["loc"]), message) from None
+        errors = []
+        for err in exc.errors():
+            message = pydantic_message(err)
+            if err["type"] == "extra_forbidden":
+                keys = [*cls.Params.model_fields, *ports, "inputs"]
+                message += f" for pass {type_name} (keys: {', '.join(keys)})"
+            errors.append(doc.error(location + tuple(err["loc"]), message))
+        PipelineErrors.raise_if_any(errors)
     source = doc.where.get(location, (doc.source, None))[0]
     try:
         model = cls.resolve_files(model, Path(source).parent)
