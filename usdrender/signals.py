@@ -6,10 +6,17 @@ before each file), so an image is never cut off half-way. A second signal stops 
 staging context still removes the partial files), except while files are being moved into
 place (deferred()), which is short and must not be torn. Handlers are installed by the command
 line around a render (stop_on_signals); check() is a no-op without them, so library callers
-keep Python's own behaviour."""
+keep Python's own behaviour.
+
+Worker processes (usdrender/batch/local.py) keep handlers of their own for their whole life
+(serve_as_worker): a worker has nothing to clean up but the files of the frame it is writing,
+so a signal ends it at once unless it is inside writing(), and right after that block
+otherwise. A thread that is told to stop by something other than a signal (a Dask task, whose
+client set its stop event) registers a StopFlag (stop_when), which check() reads too."""
 
 from __future__ import annotations
 
+import os
 import signal
 import threading
 from collections.abc import Iterator
@@ -30,28 +37,43 @@ class Interrupted(UsdRenderError):
         self.exit_code = 128 + signum
 
 
+def interrupted(signum: int, frames_done: int | None = None,
+                frames_total: int | None = None) -> Interrupted:
+    """The one wording of a stop: how many frames of a range are complete, or that nothing is."""
+    name = signal.Signals(signum).name
+    if frames_total:
+        return Interrupted(signum, (
+            f"{name} after {frames_done} of {frames_total} frame(s) were rendered; "
+            "each frame render.json lists as done is complete, nothing else was written (this "
+            "run's partial files were removed); --resume renders the rest"))
+    return Interrupted(signum, f"{name} before the render was complete; nothing was "
+                               "written (this run's partial files were removed)")
+
+
 class _Stop:
-    def __init__(self) -> None:
+    def __init__(self, worker: bool = False) -> None:
         self.signum: int | None = None
+        self.received = 0
         self.deferring = 0
+        self.writing = 0
+        self.worker = worker
         self.frames_done = 0
         self.frames_total: int | None = None
         self.previous: dict[int, object] = {}
 
     def handler(self, signum: int, frame) -> None:
+        self.received += 1
+        if self.worker:
+            self.signum = self.signum or signum
+            if not self.writing:
+                os._exit(128 + signum)  # nothing of this worker's is half-written
+            return  # writing(): check() stops it at the next file, then it exits
         if self.signum is not None and not self.deferring:
             raise self.interrupted()  # a second signal: now, not after the write
         self.signum = self.signum or signum
 
     def interrupted(self) -> Interrupted:
-        name = signal.Signals(self.signum).name
-        if self.frames_total:
-            return Interrupted(self.signum, (
-                f"{name} after {self.frames_done} of {self.frames_total} frame(s) were rendered; "
-                "each frame render.json lists as done is complete, nothing else was written (this "
-                "run's partial files were removed); --resume renders the rest"))
-        return Interrupted(self.signum, f"{name} before the render was complete; nothing was "
-                                        "written (this run's partial files were removed)")
+        return interrupted(self.signum, self.frames_done, self.frames_total)
 
 
 _active: _Stop | None = None
@@ -77,10 +99,91 @@ def stop_on_signals() -> Iterator[None]:
             signal.signal(signum, previous)
 
 
+def serve_as_worker() -> None:
+    """In a worker process, for the rest of its life: a signal ends it at once, or after the
+    files it is writing (writing()); then unblock the signals its parent held while it started
+    (held()), so one that came meanwhile is handled now."""
+    global _active
+    _active = _Stop(worker=True)
+    for signum in SIGNALS:
+        signal.signal(signum, _active.handler)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
+
+
+@contextmanager
+def held() -> Iterator[None]:
+    """Block the signals in this thread for the block: a process started inside inherits the
+    mask, so it starts with them held until its handlers are in place (serve_as_worker), and
+    this process gets those that came meanwhile when the block ends."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+@contextmanager
+def writing() -> Iterator[None]:
+    """A worker is writing files: a signal stops it at the next file (the staging removes the
+    partial ones) and it exits when the block ends, whether the files were committed or not."""
+    stop = _active
+    if stop is None or not stop.worker:
+        yield
+        return
+    stop.writing += 1
+    try:
+        yield
+    finally:
+        stop.writing -= 1
+        if stop.signum is not None and not stop.writing:
+            os._exit(128 + stop.signum)
+
+
+def stopping() -> int | None:
+    """The signal that asked this process to stop, if one did."""
+    return _active.signum if _active is not None else None
+
+
+def received() -> int:
+    """How many signals arrived since the handlers were installed (a second one: hurry)."""
+    return _active.received if _active is not None else 0
+
+
+class StopFlag:
+    """A stop asked of a thread from elsewhere (stop_when); ``signum`` the signal it stands for."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+
+    def set(self, signum: int = signal.SIGTERM) -> None:
+        self.signum = self.signum or signum
+
+
+_local = threading.local()
+
+
+@contextmanager
+def stop_when(flag: StopFlag) -> Iterator[None]:
+    """check() in this thread raises Interrupted once ``flag`` is set."""
+    previous = getattr(_local, "flag", None)
+    _local.flag = flag
+    try:
+        yield
+    finally:
+        _local.flag = previous
+
+
 def check() -> None:
     """Raise Interrupted if a signal arrived (between writes, never inside one)."""
     if _active is not None and _active.signum is not None and not _active.deferring:
         raise _active.interrupted()
+    flag = getattr(_local, "flag", None)
+    if flag is not None and flag.signum is not None:
+        raise interrupted(flag.signum)
 
 
 _observers: list = []

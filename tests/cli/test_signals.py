@@ -1,8 +1,10 @@
 """SIGTERM, SIGHUP and SIGINT stop a render after the current write, leave no partial file, say
 in one line what was complete and exit 128 + the signal number; a later run removes what a
-kill -9 left and names it."""
+kill -9 left and names it. With --workers and on Dask the workers and tasks stop too, and no
+process outlives the run, not even after a kill -9 of the parent."""
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -74,4 +76,197 @@ def test_partials_left_by_kill_9_are_removed_by_the_next_run(tmp_path):
     assert again.returncode == 0, again.stderr
     assert f"removed {len(left)} partial file(s) left by renders that were killed" in again.stderr
     assert str(left[0]) in again.stderr
+    assert _partials(out) == []
+
+
+# --- worker processes and Dask tasks ---------------------------------------------------------
+
+WORKER_RANGE = ["--res", "16x16", "--frames", "1:400", "-p", "deferred_basic"]
+
+
+def _spawn(out, *extra):
+    return subprocess.Popen([sys.executable, "-m", "usdrender", "render", str(DEFAULT_SCENE), "-o",
+                             str(out), *WORKER_RANGE, *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _committed(out):
+    return len(list(out.glob("render.0*.json"))) if out.exists() else 0
+
+
+def _wait_for_manifests(proc, out, count, timeout=120):
+    """Until ``count`` frames are committed: the workers are up and rendering."""
+    deadline = time.monotonic() + timeout
+    while _committed(out) < count:
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, f"fewer than {count} frames in {timeout} s"
+        time.sleep(0.02)
+
+
+def _descendants(pid):
+    """(pid, start time) of every process below ``pid`` (psutil when installed, else /proc)."""
+    try:
+        import psutil
+    except ImportError:
+        psutil = None
+    if psutil is not None:
+        return {(p.pid, p.create_time()) for p in psutil.Process(pid).children(recursive=True)}
+    children: dict[int, list[int]] = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            stat = _stat(int(entry))
+            if stat is not None:
+                children.setdefault(stat[0], []).append(int(entry))
+    found, todo = set(), [pid]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            if (stat := _stat(child)) is not None:
+                found.add((child, stat[1]))
+                todo.append(child)
+    return found
+
+
+def _stat(pid):
+    """(parent pid, start time) from /proc/PID/stat; None when it is gone or a zombie."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            fields = fh.read().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return None if fields[0] in "ZX" else (int(fields[1]), int(fields[19]))
+
+
+def _alive(processes):
+    """Those of ``processes`` (from _descendants) still running: not gone, not a zombie, and
+    not another process that took the pid."""
+    try:
+        import psutil
+    except ImportError:
+        psutil = None
+    left = set()
+    for pid, started in processes:
+        if psutil is not None:
+            try:
+                p = psutil.Process(pid)
+                if p.create_time() == started and p.status() != psutil.STATUS_ZOMBIE:
+                    left.add(pid)
+            except psutil.NoSuchProcess:
+                pass
+        elif (stat := _stat(pid)) is not None and stat[1] == started:
+            left.add(pid)
+    return left
+
+
+def _naming(path):
+    """Pids of the processes whose command line names ``path``."""
+    found = set()
+    for entry in os.listdir("/proc"):
+        try:
+            with open(f"/proc/{entry}/cmdline", "rb") as fh:
+                cmdline = fh.read().decode(errors="replace")
+        except OSError:
+            continue
+        if str(path) in cmdline and _stat(int(entry)) is not None and int(entry) != os.getpid():
+            found.add(int(entry))
+    return found
+
+
+def _none_left(processes, out, timeout=15):
+    deadline = time.monotonic() + timeout
+    while (_alive(processes) or _naming(out)) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not _alive(processes), f"left running: {_alive(processes)}"
+    assert not _naming(out), f"left running: {_naming(out)}"
+
+
+def _assert_stopped_cleanly(proc, out, signum, stderr, frames="400"):
+    """The documented stop: 128 + n, one line counting the committed frames, no partial file,
+    and render.json's done frames exactly the manifests on disk."""
+    assert proc.returncode == 128 + signum, stderr
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in stderr, stderr
+    name = signal.Signals(signum).name
+    assert lines[0].startswith(f"interrupted: {name} after "), lines[0]
+    assert f"of {frames} frame(s) were rendered; each frame render.json lists as done" in lines[0]
+    assert _partials(out) == []
+    summary = json.loads((out / "render.json").read_text())
+    done = {f["manifest"] for f in summary["frames"] if f["status"] == "done"}
+    assert done == {p.name for p in out.glob("render.0*.json")}
+    assert lines[0].split(" after ")[1].startswith(f"{len(done)} of ")
+    return done
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP],
+                         ids=["SIGTERM", "SIGINT", "SIGHUP"])
+def test_workers_stop_within_seconds_of_a_signal_and_leave_no_process(tmp_path, signum):
+    out = tmp_path / "out"
+    proc = _spawn(out, "--workers", "2")
+    _wait_for_manifests(proc, out, 2)
+    processes = _descendants(proc.pid)
+    assert len(processes) >= 3  # two workers and multiprocessing's resource tracker
+    sent = time.monotonic()
+    os.kill(proc.pid, signum)
+    _, stderr = proc.communicate(timeout=60)
+    assert time.monotonic() - sent < 15, "the workers went on rendering"
+    done = _assert_stopped_cleanly(proc, out, signum, stderr)
+    assert len(done) < 400
+    _none_left(processes, out)
+    time.sleep(0.3)  # nothing committed after the parent said what was complete
+    assert {p.name for p in out.glob("render.0*.json")} == done
+
+
+def test_workers_and_resource_tracker_end_when_the_parent_is_killed(tmp_path):
+    out = tmp_path / "out"
+    proc = _spawn(out, "--workers", "2")
+    _wait_for_manifests(proc, out, 2)
+    processes = _descendants(proc.pid)
+    assert len(processes) >= 3
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.communicate(timeout=60)
+    _none_left(processes, out)  # PR_SET_PDEATHSIG: SIGTERM; the tracker sees its pipe close
+    workers = {str(pid) for pid, _ in processes}
+    assert not [p for p in _partials(out) if p.name.split(".partial-")[1].split("@")[0] in workers]
+
+
+def test_dask_tasks_stop_on_a_signal_to_the_parent(tmp_path, dask_cluster):
+    from distributed import Client
+
+    out = tmp_path / "out"
+    proc = _spawn(out, "--scheduler", dask_cluster.scheduler_address, "--chunk", "50")
+    _wait_for_manifests(proc, out, 2)
+    sent = time.monotonic()
+    os.kill(proc.pid, signal.SIGTERM)
+    _, stderr = proc.communicate(timeout=90)
+    assert time.monotonic() - sent < 15, "the tasks went on rendering"
+    done = _assert_stopped_cleanly(proc, out, signal.SIGTERM, stderr)
+    with Client(dask_cluster) as client:  # the tasks ended: none runs, no frame comes after
+        deadline = time.monotonic() + 15
+        while any(client.processing().values()) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not any(client.processing().values())
+    assert {p.name for p in out.glob("render.0*.json")} == done
+    assert _partials(out) == []
+    assert not _naming(out)
+
+
+def test_sweep_workers_stop_on_a_signal(tmp_path):
+    out = tmp_path / "sweep"
+    values = ",".join(str(i / 10) for i in range(60))
+    proc = subprocess.Popen([sys.executable, "-m", "usdrender", "sweep", str(DEFAULT_SCENE), "-o",
+                             str(out), "--res", "16x16", "-p", "deferred_basic", "--vary",
+                             f"tonemap.exposure={values}", "--score", "none", "--yes",
+                             "--workers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + 120
+    while len(list(out.glob("*/render.json"))) < 2:
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline
+        time.sleep(0.02)
+    processes = _descendants(proc.pid)
+    os.kill(proc.pid, signal.SIGTERM)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 143, stderr
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("interrupted: SIGTERM"), stderr
+    _none_left(processes, out)
     assert _partials(out) == []

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import time
 
-from usdrender import log
+from usdrender import log, signals
 from usdrender.batch.manifests import frame_manifest_name
 from usdrender.errors import InputError, UsdRenderError
 
@@ -33,17 +33,18 @@ def render_and_commit_record(renderer, t: float) -> dict:
     frame = renderer.render(t)
     frame.warnings = log.new_warnings()
     ms = (time.perf_counter() - start) * 1000
-    record = commit_frame(renderer.prepared.outdir, renderer.writer, frame,
-                          renderer.req.frame_padding)
+    with signals.writing():  # a worker stopped now ends after these files, not half-way
+        record = commit_frame(renderer.prepared.outdir, renderer.writer, frame,
+                              renderer.req.frame_padding)
     record["timings_ms"]["frame"] = ms
     record["header"] = renderer.summary(record)
     return record
 
 
-def finish_record(req, batch, progress, t: float, record: dict) -> None:
+def finish_record(req, batch, progress, t: float, record: dict, fail_fast: bool = True) -> None:
     """A worker's record of frame ``t`` into ``batch`` (a batch.run.Batch) and ``progress``; the
     first header a worker sends becomes the summary's. A failed frame is warned about, and with
-    --fail-fast stops the range (exit 2)."""
+    --fail-fast stops the range (exit 2) unless ``fail_fast`` is False (the range is stopping)."""
     header = record.pop("header", None)
     if header and not batch.header:
         batch.header = header
@@ -51,5 +52,5 @@ def finish_record(req, batch, progress, t: float, record: dict) -> None:
     progress.frame(t, record["status"], record.get("timings_ms", {}).get("frame"), record.get("error"))
     if record["status"] == "failed":
         log.warn(f"frame {t:g} failed: {record['error']}")
-        if req.fail_fast:
+        if req.fail_fast and fail_fast:
             raise InputError(f"frame {t:g}: {record['error']}")

@@ -3,21 +3,23 @@ Dask scheduler (``--scheduler``), as frame ranges use them (usdrender/batch). Ea
 one RenderSession, so it opens the stage, uploads the scene and compiles each program once
 for all the variants it renders; each variant is committed into its own folder by the process
 that rendered it. The parent checks every variant before, and scores, lays out and indexes them
-after, as a serial sweep does."""
+after, as a serial sweep does. Signals stop the workers and tasks as they stop a frame range's
+(usdrender/batch/local.py, usdrender/batch/distributed.py)."""
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 import resource
+import signal
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
-from usdrender import log
+from usdrender import log, signals
 from usdrender.errors import InputError
 
+POLL_S = 0.2  # how often the parent looks for a signal while Dask tasks run
 _session = None  # a local worker process's RenderSession
 
 
@@ -43,18 +45,21 @@ def render_variant(session, request) -> dict:
     from usdrender.render import commit_single_frame
 
     renderer, frame, manifest, render_ms = render_one(session, request)
-    manifest = commit_single_frame(renderer.writer, frame, manifest, Path(request.outdir))
+    with signals.writing():  # a worker stopped now ends after these files, not half-way
+        manifest = commit_single_frame(renderer.writer, frame, manifest, Path(request.outdir))
     return {"manifest": manifest, "render_ms": render_ms, "rss_mib": resident_mib(),
             "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
             "process": f"{os.uname().nodename}:{os.getpid()}", "stage_opens": session.stage_opens,
             "programs": len(session.programs), "gl_renderer": session.renderer}
 
 
-def _start(reuse: bool) -> None:
+def _start(parent: int, reuse: bool) -> None:
+    from usdrender.batch.local import worker_started
     from usdrender.memory import tune_for_batch
     from usdrender.session import RenderSession
 
     global _session
+    worker_started(parent)
     tune_for_batch()
     log.begin_render()
     _session = RenderSession()
@@ -62,53 +67,85 @@ def _start(reuse: bool) -> None:
 
 
 def _local_task(request) -> dict:
+    from usdrender.batch.local import parent_alive
+
+    parent_alive()  # between variants: a worker whose parent is gone takes no other
     return render_variant(_session, request)
 
 
 def _run_local(requests: list, workers: int, reuse: bool) -> list[dict]:
-    """Every variant once; those whose worker died go to a fresh pool once more."""
-    context = multiprocessing.get_context("spawn")  # a fresh process: no inherited GL state
+    """Every variant once; those whose worker died go to a fresh pool once more. A signal
+    stops the workers (batch/local.py's stop_workers) and raises Interrupted."""
+    from usdrender.batch.local import POLL_S, start_pool, stop_workers, submit
+
     results: dict[int, dict] = {}
     for attempt in (1, 2):
         todo = [i for i in range(len(requests)) if i not in results]
         if not todo:
             break
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_start,
-                                 initargs=(reuse,)) as pool:
-            futures = {i: pool.submit(_local_task, requests[i]) for i in todo}
-            for i, future in futures.items():
-                try:
-                    results[i] = future.result()
-                except BrokenProcessPool:
-                    if attempt == 2:
-                        raise InputError(f"variant {Path(requests[i].outdir).name}: its worker "
-                                         "process died twice") from None
+        pool = start_pool(workers, _start, (reuse,))
+        try:
+            futures = {submit(pool, _local_task, requests[i]): i for i in todo}
+            pending = set(futures)
+            while pending:
+                done, pending = wait(pending, timeout=POLL_S, return_when=FIRST_COMPLETED)
+                for future in done:
+                    try:
+                        results[futures[future]] = future.result()
+                    except BrokenProcessPool:
+                        if attempt == 2 and signals.stopping() is None:
+                            name = Path(requests[futures[future]].outdir).name
+                            raise InputError(f"variant {name}: its worker process died "
+                                             "twice") from None
+                signals.check()
+        except BaseException:  # a signal, an error: the workers stop first
+            stop_workers(pool, signals.stopping() or signal.SIGTERM,
+                         [Path(r.outdir) for r in requests])
+            signals.check()
+            raise
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
     return [results[i] for i in range(len(requests))]
 
 
-def _dask_task(request, reuse: bool) -> dict:
-    """On a Dask worker: render on the worker's GL thread with its sweep session."""
+def _dask_task(request, reuse: bool, stop_name: str) -> dict | None:
+    """On a Dask worker: render on the worker's GL thread with its sweep session (None when
+    the sweep was stopped first)."""
     from distributed import get_worker
 
-    from usdrender.batch.distributed import PLUGIN
+    from usdrender.batch.distributed import PLUGIN, on_gl_thread
 
     plugin = get_worker().plugins[PLUGIN]
 
-    def task():
-        session = plugin.sweep_session()
-        session.reuse_graphs, session.reuse_results = True, reuse
-        return render_variant(session, request)
+    def task(flag: signals.StopFlag) -> dict | None:
+        with signals.stop_when(flag):
+            try:
+                signals.check()
+                session = plugin.sweep_session()
+                session.reuse_graphs, session.reuse_results = True, reuse
+                return render_variant(session, request)
+            except signals.Interrupted:  # its partial files are removed
+                return None
 
-    return plugin.gl.submit(task).result()
+    return on_gl_thread(plugin, stop_name, task)
 
 
 def _run_dask(requests: list, address: str, reuse: bool) -> list[dict]:
-    from usdrender.batch.distributed import PLUGIN, RendererPlugin, connect
+    from usdrender.batch.distributed import PLUGIN, RendererPlugin, Tasks, connect
 
     client = connect(address)
     try:
         client.register_plugin(RendererPlugin(), name=PLUGIN)
-        futures = [client.submit(_dask_task, r, reuse, pure=False) for r in requests]
+        stop_name = Tasks.stop_name()
+        futures = [client.submit(_dask_task, r, reuse, stop_name, pure=False) for r in requests]
+        tasks = Tasks(client, futures)
+        try:
+            while tasks.pending:
+                tasks.next(POLL_S)
+                signals.check()
+        except BaseException:  # a signal: the tasks stop first
+            tasks.stop(stop_name)
+            raise
         return client.gather(futures)
     finally:
         client.close()
