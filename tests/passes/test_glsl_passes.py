@@ -342,3 +342,40 @@ def test_the_writers_names_are_reserved_without_the_passes_that_offer_them(tmp_p
     assert "p.yaml:4: passes[1].aov.name: AOV 'beauty' is taken by the writer (beauty.exr and " \
            "beauty.png); name it otherwise (taken: beauty, depth, display, lighting, position)" \
            in " ".join(result.output.split())
+
+
+# ---- uniforms GL cannot hold and ports the shader does not declare ------------------------------
+
+COMPUTE = """#version 430
+layout(local_size_x = 8, local_size_y = 8) in;
+uniform sampler2D u_source;
+uniform int u_n;
+uniform uint u_u;
+uniform float u_f;
+layout(rgba16f) uniform writeonly image2D u_out;
+void main() {
+    ivec2 p = ivec2(gl_GlobalInvocationID.xy);
+    imageStore(u_out, p, texelFetch(u_source, p, 0) * float(u_n + int(u_u)) * u_f);
+}
+"""
+
+
+@pytest.mark.parametrize("entry, message", [
+    ({"uniforms": {"n": 2**40}}, "mine.uniforms.n: mine.comp: uniform u_n is an int in the shader, "
+                                 "not 1099511627776 (int: -2147483648 to 2147483647)"),
+    ({"uniforms": {"n": True}}, "uniform u_n is an int in the shader, not True"),
+    ({"uniforms": {"u": -1}}, "uniform u_u is a uint in the shader, not -1 (uint: 0 to 4294967295)"),
+    ({"uniforms": {"f": 1e39}}, "uniform u_f is a float in the shader, not 1e+39 (float: 3.4e38 at "
+                                "most)"),
+    ({"outputs": {"out": {}, "mask": {"format": "r8"}}},
+     "mine.outputs.mask: mine.comp declares no image u_mask for the output mask"),
+    ({"inputs": {"source": "bloom", "depth": "gbuffer.depth"}},
+     "mine.inputs.depth: mine.comp declares no sampler u_depth for the input depth"),
+])
+def test_values_gl_cannot_hold_and_undeclared_ports_are_exit_2(tmp_path, entry, message):
+    path = _declared(tmp_path, compute="mine.comp", **entry)
+    (tmp_path / "mine" / "mine.comp").write_text(COMPUTE)
+    result = _cli("render", DEFAULT_SCENE, "-p", path, "-o", tmp_path / "out", "--res", "16x16")
+    assert result.exit_code == 2, result.output
+    text = " ".join(result.output.split())
+    assert text.startswith("error: mine.") and message in text, text

@@ -148,26 +148,49 @@ def _channels(aov: AovDecl, components: int) -> tuple[str, ...]:
     return ("R", "G", "B", "A")[:components]
 
 
+_RANGES = {"int": (-(2**31), 2**31 - 1), "uint": (0, 2**32 - 1)}
+_FLOAT_MAX = 3.4028234663852886e38  # a larger value would be inf in the shader
+
+
+def _fits(value: Any, kind: str) -> bool:
+    """``value`` is a number GL's ``kind`` (int, uint, float) holds; a boolean is not one."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    if kind == "float":
+        return abs(value) <= _FLOAT_MAX
+    low, high = _RANGES[kind]
+    return isinstance(value, int) and low <= value <= high
+
+
+def _range(kind: str) -> str:
+    return "3.4e38 at most" if kind == "float" else "{} to {}".format(*_RANGES[kind])
+
+
 def _type_error(name: str, value: Any, gl_type: int) -> str | None:
     """Why ``value`` cannot set a uniform of GL type ``gl_type`` (None: it can)."""
     if gl_type == _GL_BOOL:
-        ok = isinstance(value, bool)
-        want = "bool"
-    elif gl_type in (_GL_INT, _GL_UINT):
-        ok = isinstance(value, (int, bool)) and not isinstance(value, float)
-        want = "int"
-    elif gl_type == _GL_FLOAT:
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-        want = "float"
+        ok, want, kind = isinstance(value, bool), "a bool", None
+    elif gl_type in (_GL_INT, _GL_UINT, _GL_FLOAT):
+        kind = {_GL_INT: "int", _GL_UINT: "uint", _GL_FLOAT: "float"}[gl_type]
+        ok, want = _fits(value, kind), f"{'an' if kind == 'int' else 'a'} {kind}"
     elif gl_type in _VECTORS:
         kind, n = _VECTORS[gl_type]
-        ok = isinstance(value, list) and len(value) == n and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value) and (
-            kind == "float" or all(isinstance(v, int) for v in value))
-        want = f"{'i' if kind == 'int' else ''}vec{n}"
+        ok = isinstance(value, list) and len(value) == n and all(_fits(v, kind) for v in value)
+        want = f"{'an i' if kind == 'int' else 'a '}vec{n}"
     else:
-        return f"uniform {name} has a type YAML values cannot set"
-    return None if ok else f"uniform {name} is a {want} in the shader, not {value!r}"
+        return (f"uniform {name} has a type YAML values cannot set (bool, int, uint, float, "
+                "vec2 to vec4 and ivec2 to ivec4 can be)")
+    if ok:
+        return None
+    vector = gl_type in _VECTORS
+    if isinstance(value, list) != vector or (vector and len(value) != _VECTORS[gl_type][1]):
+        return f"uniform {name} is {want} in the shader, not {value!r}"
+    numbers = value if vector else [value]
+    number = int if kind in _RANGES else (int, float)
+    out_of_range = kind is not None and all(isinstance(v, number) and not isinstance(v, bool)
+                                            for v in numbers)  # the right type, too large
+    hint = f" ({'each ' if vector else ''}{kind}: {_range(kind)})" if out_of_range else ""
+    return f"uniform {name} is {want} in the shader, not {value!r}{hint}"
 
 
 class GlslPass(RenderPass):
@@ -234,6 +257,17 @@ class GlslPass(RenderPass):
         defines = dict(p.defines)
         program = (programs.compute(p.compute, defines, root) if p.compute else
                    programs.program("fullscreen.vert", p.shader, defines, root))
+        def declares(uniform: str) -> bool:  # linked, or declared and dropped as unused
+            return uniform in program or uniform in program.declared
+
+        for port in self.wired:  # execute binds each wired input to its sampler
+            if not declares(f"u_{port}"):
+                raise InputError(f"{self.name}.inputs.{port}: {self.source} declares no sampler "
+                                 f"u_{port} for the input {port}")
+        for output in p.outputs if p.compute else ():  # and each output of a compute shader
+            if not declares(f"u_{output}"):
+                raise InputError(f"{self.name}.outputs.{output}: {self.source} declares no image "
+                                 f"u_{output} for the output {output}")
         for name, value in p.uniforms.items():
             uniform = f"u_{name}"
             if uniform not in program:
