@@ -1,5 +1,6 @@
 """Fuzzing with Hypothesis over the three inputs a user or a downloaded file controls: pipeline
-YAML, --set values, and mesh topology (with product names that try to leave -o). For every
+YAML, --set values, and mesh topology (with product names that try to leave -o); and GLSL pass
+declarations (shader files, includes, outputs, workgroups, AOV names, uniforms). For every
 example: exit 0 or 2, no traceback or internal error, no file outside -o, no partial file left.
 
 Bounded so the whole module runs in well under a minute here: renders are 16 x 16 or smaller,
@@ -8,6 +9,8 @@ example database in the repository."""
 
 from __future__ import annotations
 
+import os
+import signal
 import string
 import tempfile
 from pathlib import Path
@@ -302,3 +305,133 @@ def RenderSettings "Settings" {{
     args += ["--settings", "/Settings"] if product is not None else []
     args += ["--strict"] if strict else []
     _check(_render(args), root, out, {stage})
+
+
+# ---- GLSL pass declarations ---------------------------------------------------------------------
+
+def _fuzz_examples(default: int) -> int:
+    """`USDRENDER_FUZZ_EXAMPLES=1000 pytest tests/cli/test_fuzz.py` for a long run; `make test`
+    runs ``default``."""
+    return int(os.environ.get("USDRENDER_FUZZ_EXAMPLES") or default)
+
+
+GLSL_FUZZ = settings(FUZZ, max_examples=_fuzz_examples(40))
+GLSL_FORMATS = ["r8", "rg8", "rgba8", "r16f", "rg16f", "rgba16f", "r32f", "rg32f", "rgba32f"]
+# every kind of file an #include or a shader: key may name, made in the sandbox
+INCLUDES = ["common/view_space.glsl", "common/brdf.glsl", "lib.glsl", "missing.glsl", "fifo", "sub",
+            "/dev/zero", "latin1.glsl", "big.glsl", "self.glsl", "./lib.glsl", "../a/lib.glsl",
+            "dangling.glsl", "sub/../lib.glsl"]
+UNIFORM_VALUES = st.one_of(
+    st.sampled_from([0.5, 1, -1, 0, True, False, 2**31, 2**40, -(2**31) - 1, 1e300, 3.5e38, "text",
+                     [1.0, 0.0, 1.0], [1, 2, 3], [1, 2], [True, 1, 1], [], [1.0] * 5, None, {"a": 1}]),
+    SCALARS)
+
+
+def _glsl_files(root: Path) -> None:
+    """What INCLUDES name: a library, a FIFO, a folder, Latin-1 text, a file over the limit, a
+    dangling link, a file including itself."""
+    (root / "lib.glsl").write_text("float lib_scale() { return 1.0; }\n")
+    os.mkfifo(root / "fifo")
+    (root / "sub").mkdir()
+    (root / "latin1.glsl").write_bytes(b"// caf\xe9\n")
+    (root / "big.glsl").write_bytes(b"//" + b" " * (1 << 20) + b"\n")
+    (root / "self.glsl").write_text('#include "self.glsl"\n#include "./self.glsl"\n')
+    (root / "dangling.glsl").symlink_to(root / "nowhere.glsl")
+
+
+@st.composite
+def glsl_passes(draw) -> tuple[dict, str, str]:
+    """(the glsl pass's YAML entry, its shader file name, the shader's text): a fragment or compute
+    shader declaring some outputs and uniforms and including something; the entry's workgroup,
+    outputs, formats, AOV and uniforms near or off what the shader declares."""
+    compute = draw(st.booleans())
+    n_out = draw(st.sampled_from([1, 1, 2, 3, 8, 9, 0, 64]))
+    names = draw(st.lists(st.sampled_from(["out", "o1", "o2", "mask", "a.b", "", "u_x", "out "]),
+                          min_size=n_out, max_size=n_out, unique=True)) if n_out < 9 else [
+        f"o{i}" for i in range(n_out)]
+    outputs = {}
+    for name in names:
+        decl = {}
+        if draw(st.booleans()):
+            decl["format"] = draw(st.sampled_from([*GLSL_FORMATS, "rgb8", "depth32f", 3]))
+        if draw(st.sampled_from([False, False, True])):
+            decl["scale"] = draw(st.sampled_from([1, 2, 16, 0, 17, True, 1.5]))
+        outputs[name] = decl
+    workgroup = draw(st.sampled_from([[8, 8], [8, 8], [1, 1], [16, 4], [0, 0], [1024, 1], [32, 32],
+                                      [33, 32], [-1, 8], [8], [8, 8, 8], "8x8", [True, 8],
+                                      [2**40, 1]]))
+    uniforms = draw(st.dictionaries(st.sampled_from(["strength", "strenght", "ink", "n", "flag",
+                                                     "size", "u"]), UNIFORM_VALUES, max_size=3))
+    entry: dict = {"name": "mine", "type": "glsl", "inputs": {"source": "lighting"},
+                   "outputs": outputs, "uniforms": uniforms}
+    if compute:
+        entry["workgroup"] = workgroup
+    if draw(st.booleans()):
+        entry["aov"] = {"name": draw(st.sampled_from(["mine", "mine", "depth", "beauty", "display",
+                                                      "lighting", "glsl", "x.y", "1bad", "tonemapped"])),
+                        **({"kind": draw(st.sampled_from(["colour", "data", "depth"]))}
+                           if draw(st.booleans()) else {}),
+                        **({"output": draw(st.sampled_from([*names, "nope"]))}
+                           if names and draw(st.booleans()) else {})}
+    if draw(st.sampled_from([False, False, False, True])):
+        entry["chain"] = draw(st.sampled_from([False, 1, "no"]))
+    # the shader: declares the first few outputs and some uniforms, includes zero or more files
+    declared = [n for n in names if n.isidentifier()][:draw(st.integers(0, 3))]
+    includes = draw(st.lists(st.sampled_from(INCLUDES), max_size=2))
+    types = {"strength": "float", "ink": "vec3", "n": "int", "flag": "bool", "u": "uint"}
+    lines = ["#version 430", *[f'#include "{i}"' for i in includes], "uniform sampler2D u_source;"]
+    lines += [f"uniform {t} u_{n};" for n, t in types.items() if draw(st.booleans())]
+    if compute:
+        x, y = (workgroup if draw(st.booleans()) and isinstance(workgroup, list) and len(workgroup) == 2
+                and all(isinstance(v, int) and 1 <= v <= 64 for v in workgroup) else (8, 8))
+        lines.append(f"layout(local_size_x = {x}, local_size_y = {y}) in;")
+        lines += [f"layout(rgba16f) uniform writeonly image2D u_{n};" for n in declared]
+        body = "ivec2 p = ivec2(gl_GlobalInvocationID.xy);\n" + "".join(
+            f"imageStore(u_{n}, p, texelFetch(u_source, p, 0));\n" for n in declared)
+    else:
+        lines += [f"layout(location = {i}) out vec4 o_{n};" for i, n in enumerate(declared)]
+        body = "".join(f"o_{n} = texelFetch(u_source, ivec2(gl_FragCoord.xy), 0);\n" for n in declared)
+    text = "\n".join(lines) + "\nvoid main() {\n" + body + "}\n"
+    name = draw(st.sampled_from(["mine.comp" if compute else "mine.frag"] * 6 + [
+        "fifo", "sub", "/dev/zero", "latin1.glsl", "missing.frag"]))
+    entry["compute" if compute else "shader"] = name
+    return entry, name, text
+
+
+def _alarm(signum, frame):
+    raise TimeoutError("a render of a fuzzed glsl pass did not return in 60 s")
+
+
+@GLSL_FUZZ
+@given(declared=glsl_passes())
+@example(declared=({"name": "mine", "type": "glsl", "inputs": {"source": "lighting"},
+                    "compute": "mine.comp", "workgroup": [0, 0], "outputs": {"out": {}}},
+                   "mine.comp", "#version 430\nlayout(local_size_x = 8, local_size_y = 8) in;\n"
+                   "uniform sampler2D u_source;\nlayout(rgba16f) uniform writeonly image2D u_out;\n"
+                   "void main() {}\n"))
+@example(declared=({"name": "mine", "type": "glsl", "inputs": {"source": "lighting"},
+                    "shader": "mine.frag", "outputs": {"out": {}}, "uniforms": {"n": 2**40}},
+                   "mine.frag", '#version 430\n#include "fifo"\nuniform sampler2D u_source;\n'
+                   "uniform int u_n;\nvoid main() {}\n"))
+def test_fuzzed_glsl_passes(declared):
+    """Never exit 1, never a hang (SIGALRM after 60 s), whatever the glsl pass declares."""
+    entry, name, text = declared
+    root, out = _sandbox()
+    stage = write_stage(root, CUBE)
+    _glsl_files(root)
+    if name.startswith("mine."):
+        (root / name).write_text(text)
+    passes = [*BASE_PASSES[:2], entry, *BASE_PASSES[2:]]
+    aov = entry.get("aov", {}).get("name")
+    pipe = root / "pipe.yaml"
+    pipe.write_text(yaml.safe_dump({"version": 1, "resolution": [16, 16], "passes": passes,
+                                    "aovs": [aov] if isinstance(aov, str) else []}))
+    inputs = _files(root)
+    previous = signal.signal(signal.SIGALRM, _alarm)
+    signal.alarm(60)
+    try:
+        result = _render(["render", stage, "-p", pipe, "-o", out, "--res", "16x16"])
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+    _check(result, root, out, inputs)
