@@ -1,10 +1,21 @@
 """Command line: `usdrender render`, `usdrender doctor`, `usdrender bench`."""
 
+# ruff: noqa: E402  (the signal handlers go in before the other imports)
 from __future__ import annotations
 
-import json
 import os
 import sys
+
+from usdrender import signals
+
+# The program's first act, before typer and rich (a tenth of a second to import): a signal
+# while it starts exits 128 + n with one line, not a traceback or a bare kill. Only when this is
+# the program (the `usdrender` script; `python -m usdrender` does it in __main__.py): a process
+# that imports the module keeps its own handlers.
+if os.path.basename((sys.argv or [""])[0]).split(".")[0] == "usdrender":
+    signals.install()
+
+import json
 import traceback
 from typing import Annotated
 
@@ -581,10 +592,15 @@ def bench_lights(
 
 
 def main() -> None:
+    signals.install()  # (again: the module may have come in under another program's name)
     from usdrender.memory import tune_for_batch
 
     tune_for_batch()
+    signals.started()  # a signal now raises signals.Stopped: what is held is released
     try:
         app()
+    except signals.Stopped as exc:  # outside a render: the one line, 128 + n
+        log.console.print(f"[yellow]interrupted:[/yellow] {exc}", markup=True)
+        sys.exit(exc.exit_code)
     except SystemExit as exc:
         sys.exit(exc.code)

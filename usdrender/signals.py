@@ -12,7 +12,12 @@ Worker processes (usdrender/batch/local.py) keep handlers of their own for their
 (serve_as_worker): a worker has nothing to clean up but the files of the frame it is writing,
 so a signal ends it at once unless it is inside writing(), and right after that block
 otherwise. A thread that is told to stop by something other than a signal (a Dask task, whose
-client set its stop event) registers a StopFlag (stop_when), which check() reads too."""
+client set its stop event) registers a StopFlag (stop_when), which check() reads too.
+
+The program itself (usdrender/cli.py's main) installs handlers before its heavy imports
+(install): while it starts nothing is written, so a signal then ends it at once with one line.
+Once its command runs (started), a signal outside a render raises Stopped where the program is,
+as Ctrl-C raises KeyboardInterrupt, so that what it holds is released on the way out."""
 
 from __future__ import annotations
 
@@ -48,6 +53,44 @@ def interrupted(signum: int, frames_done: int | None = None,
             "run's partial files were removed); --resume renders the rest"))
     return Interrupted(signum, f"{name} before the render was complete; nothing was "
                                "written (this run's partial files were removed)")
+
+
+class Stopped(BaseException):
+    """A signal outside a render (see started()). Not an Exception, so that no ``except
+    Exception`` swallows it, and not a KeyboardInterrupt, which click turns into "Aborted!"
+    and exit code 1."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+        self.exit_code = 128 + signum
+
+
+def _while_starting(signum: int, frame) -> None:
+    # nothing to release or remove yet: the one line, straight to fd 2, and out
+    os.write(2, f"interrupted: {signal.Signals(signum).name} while starting; nothing was "
+                "written\n".encode())
+    os._exit(128 + signum)
+
+
+def _raise_stopped(signum: int, frame) -> None:
+    raise Stopped(signum)
+
+
+def install() -> None:
+    """The program's first act: until started(), a signal ends the process at once, 128 + its
+    number, with one line (main thread only; idempotent)."""
+    if threading.current_thread() is threading.main_thread() and _active is None:
+        for signum in SIGNALS:
+            signal.signal(signum, _while_starting)
+
+
+def started() -> None:
+    """The command runs: from now on a signal outside a render (stop_on_signals) raises
+    Stopped wherever the main thread is."""
+    if threading.current_thread() is threading.main_thread() and _active is None:
+        for signum in SIGNALS:
+            signal.signal(signum, _raise_stopped)
 
 
 class _Stop:

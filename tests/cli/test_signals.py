@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 from helpers.stages import DEFAULT_SCENE
@@ -77,6 +78,67 @@ def test_partials_left_by_kill_9_are_removed_by_the_next_run(tmp_path):
     assert f"removed {len(left)} partial file(s) left by renders that were killed" in again.stderr
     assert str(left[0]) in again.stderr
     assert _partials(out) == []
+
+
+# --- start-up -------------------------------------------------------------------------------
+
+def _handlers_installed(pid):
+    """usdrender's handlers are in: SIGTERM is caught (Python itself catches only SIGINT)."""
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            caught = next(line for line in fh if line.startswith("SigCgt:"))
+    except (OSError, StopIteration):
+        return True  # gone already: nothing to wait for
+    return bool(int(caught.split()[1], 16) >> (signal.SIGTERM - 1) & 1)
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT],
+                         ids=["SIGTERM", "SIGHUP", "SIGINT"])
+def test_a_signal_while_the_program_starts_exits_128_plus_n_with_one_line(tmp_path, signum):
+    """While it imports, parses its arguments and loads the pipeline: no traceback, no bare
+    kill, nothing written. The script and ``python -m`` alike, several times each."""
+    script = [str(Path(sys.executable).with_name("usdrender"))]
+    module = [sys.executable, "-m", "usdrender"]
+    runs = [(entry, delay) for delay in (0.05, 0.2, 0.4) for entry in (script, module, script)]
+    for i, (entry, delay) in enumerate(runs):
+        out = tmp_path / f"out{i}"
+        spawned = time.monotonic()
+        proc = subprocess.Popen([*entry, "render", str(DEFAULT_SCENE), "-o", str(out), "--res",
+                                 "16x16", "-p", "forward"], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        time.sleep(max(0.0, delay - (time.monotonic() - spawned)))
+        # a loaded machine may not even have run the interpreter's own start-up by then: no
+        # program can catch a signal before its first line runs
+        deadline = time.monotonic() + 10
+        while not _handlers_installed(proc.pid) and time.monotonic() < deadline:
+            time.sleep(0.005)
+        os.kill(proc.pid, signum)
+        _, stderr = proc.communicate(timeout=60)
+        name = signal.Signals(signum).name
+        assert proc.returncode == 128 + signum, (entry, delay, stderr)
+        lines = [line for line in stderr.splitlines() if line.strip()]
+        assert len(lines) == 1 and lines[0].startswith(f"interrupted: {name}"), (entry, delay, stderr)
+        assert "Traceback" not in stderr
+        assert _partials(out) == [] and not (out / "beauty.png").exists()
+
+
+def test_the_handlers_are_in_before_the_heavy_imports():
+    """What makes the start-up window small: the script's first import installs them, before
+    typer, rich or numpy load (the timing test above cannot tell a late install on a loaded
+    machine from a slow interpreter)."""
+    code = ("import builtins, signal, sys\n"
+            "sys.argv = ['usdrender', '--version']\n"
+            "real = builtins.__import__\n"
+            "def spy(name, *args, **kwargs):\n"
+            "    if name.split('.')[0] in ('typer', 'rich', 'numpy', 'click') and \\\n"
+            "            signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:\n"
+            "        print('late:', name)\n"
+            "    return real(name, *args, **kwargs)\n"
+            "builtins.__import__ = spy\n"
+            "import usdrender.cli\n"
+            "print('handled:', signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL)\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert result.stdout.split("\n")[0] == "handled: True", result.stdout + result.stderr
 
 
 # --- worker processes and Dask tasks ---------------------------------------------------------
