@@ -61,6 +61,9 @@ def test_signal_stops_cleanly(tmp_path, signum):
     for frame in done:
         for f in frame["files"]:
             assert (out / f["file"]).stat().st_size == f["bytes"]
+    # the count is of committed frames, not of frames rendered and still waiting to be written
+    assert lines[0].split(" after ")[1].startswith(f"{len(done)} of 400 "), lines[0]
+    assert len(done) == len(list(out.glob("render.0*.json")))
 
 
 def test_partials_left_by_kill_9_are_removed_by_the_next_run(tmp_path):

@@ -239,10 +239,8 @@ def run_distributed(req, prepared, batch, todo: list[float], progress) -> None:
                 if t not in batch.records and (record := committed_record(
                         folder, t, req.frame_padding, before)) is not None:
                     finish_record(req, batch, progress, t, record, fail_fast=False)
-            if (signum := signals.stopping()) is not None:
-                counts = batch.counts()
-                raise signals.interrupted(signum, counts["done"] + counts["skipped"],
-                                          counts["requested"]) from None
+            if (signum := signals.stopping()) is not None:  # batch/run.py counts the frames
+                raise signals.interrupted(signum) from None
             raise
     finally:
         client.close()

@@ -222,7 +222,7 @@ def run_local(req, prepared, batch, todo: list[float], progress) -> None:
 
 def _stop(req, batch, progress, pool, futures: dict, folder: Path, before: dict[str, int]) -> None:
     """Stop the workers, then record the frames in flight that they committed (their results,
-    else their manifests); after a signal, raise its Interrupted with the complete frames."""
+    else their manifests); after a signal, raise its Interrupted."""
     signum = signals.stopping()
     stop_workers(pool, signum or signal.SIGTERM, [folder])
     for future, t in futures.items():
@@ -235,5 +235,4 @@ def _stop(req, batch, progress, pool, futures: dict, folder: Path, before: dict[
             finish_record(req, batch, progress, t, record, fail_fast=False)
     futures.clear()
     if signum is not None:
-        counts = batch.counts()
-        raise signals.interrupted(signum, counts["done"] + counts["skipped"], counts["requested"])
+        raise signals.interrupted(signum)  # batch/run.py says how many frames are complete

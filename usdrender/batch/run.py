@@ -113,6 +113,12 @@ def render_range(req, prepared) -> dict:
                 run_local(req, prepared, batch, todo, progress)
             else:
                 run_serial(req, prepared, batch, todo, progress)
+        except signals.Interrupted as exc:
+            # counted here, once every way of running has stopped committing: the frames whose
+            # manifests are in place (a frame rendered but not yet written is not complete)
+            counts = batch.counts()
+            raise signals.interrupted(exc.signum, counts["done"] + counts["skipped"],
+                                      counts["requested"]) from None
         finally:
             progress.finish()
             progress.close()
