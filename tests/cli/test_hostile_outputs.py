@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -257,3 +258,123 @@ def test_an_output_folder_name_too_long_is_exit_2(tmp_path):
     assert result.exit_code == 2, result.output
     assert _error_lines(result.output) == [f"error: {out}: cannot be the output folder (File name too long)"]
     assert list(tmp_path.iterdir()) == [stage]
+
+
+# 4. a full disk or a file-size limit: a one-line error, no partial file, no hang
+
+# 64x64 with uncompressed EXRs: depth.exr alone is 16 KiB, render.json of failed frames 4 KiB
+BIG = ["--res", "64x64", "--set", "output.compression=none"]
+
+
+def _limited(limit: int, *args: str, timeout: float = 180) -> subprocess.CompletedProcess:
+    """``usdrender ARGS`` under ``ulimit -f`` (RLIMIT_FSIZE) with SIGXFSZ ignored, as a shell
+    with that limit runs it: writes past ``limit`` bytes fail with EFBIG."""
+    import resource
+
+    def limit_files() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    return subprocess.run([sys.executable, "-m", "usdrender", *args], preexec_fn=limit_files,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def _partials(root: Path) -> list[Path]:
+    return [p for p in root.rglob("*") if ".partial-" in p.name]
+
+
+@pytest.mark.parametrize("limit, args", [
+    (12000, BIG),  # OpenEXR notices the failed write
+    (600, ["--res", RES]),  # it does not (zip: one short write), and reports success: caught here
+], ids=["uncompressed", "zip"])
+def test_a_single_render_over_the_file_size_limit_is_exit_2_and_leaves_nothing(tmp_path, limit, args):
+    stage, out = _stage(tmp_path), tmp_path / "out"
+    before = _snapshot(tmp_path)
+    result = _limited(limit, "render", str(stage), "-o", str(out), "-p", "forward", *args)
+    assert result.returncode == 2, result.stderr
+    assert _error_lines(result.stderr) == [
+        f"error: {out}/depth.exr: cannot write (File too large); nothing was written"]
+    assert _snapshot(tmp_path) == before  # no partial file, no -o
+
+
+def test_a_frame_range_over_the_file_size_limit_fails_its_frames_without_hanging(tmp_path):
+    """Every frame's depth.exr is over the limit: each frame fails (exit 5) while the next ones
+    render, so the writer's queue fills up (a range used to hang here), and render.json, which
+    fits, says why."""
+    stage, out = _stage(tmp_path), tmp_path / "out"
+    result = _limited(12000, "render", str(stage), "-o", str(out), "-p", "forward", *BIG,
+                      "--frames", "1:6", timeout=120)
+    assert result.returncode == 5, result.stderr
+    warned = [line for line in result.stderr.splitlines() if line.startswith("warning: frame")]
+    assert warned == [f"warning: frame {n} failed: {out}/depth.000{n}.exr: cannot write (File too "
+                      "large); nothing was written" for n in range(1, 7)]
+    assert sorted(p.name for p in out.iterdir()) == ["render.json"] and not _partials(tmp_path)
+    summary = json.loads((out / "render.json").read_text())
+    assert summary["frame_counts"] == {"requested": 6, "done": 0, "failed": 6, "skipped": 0}
+    assert summary["frames"][0]["error"] == f"{out}/depth.0001.exr: cannot write (File too large); " \
+                                            "nothing was written"
+
+
+def test_a_frame_range_whose_summary_is_over_the_limit_stops_with_exit_2(tmp_path):
+    """render.json is the one file that grows with the range: when it cannot be written the
+    range stops there, naming it, and its partial file is gone; the frames with a manifest
+    are complete."""
+    stage, out = _stage(tmp_path), tmp_path / "out"
+    result = _limited(6000, "render", str(stage), "-o", str(out), "-p", "forward", "--res", RES,
+                      "--frames", "1:6", timeout=120)
+    assert result.returncode == 2, result.stderr
+    assert _error_lines(result.stderr) == [f"error: {out}/render.json: cannot write (File too large); "
+                                           "the previous version, if any, is kept"]
+    assert not _partials(tmp_path) and not (out / "render.json").exists()
+    for manifest in out.glob("render.*.json"):
+        for f in json.loads(manifest.read_text())["files"]:
+            assert (out / f["file"]).stat().st_size == f["bytes"]
+
+
+ENOSPC_DRIVER = r'''
+import json, os, subprocess, sys
+mount, free_kib, args = sys.argv[1], int(sys.argv[2]), sys.argv[3:]
+subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", mount], check=True)
+filler = os.path.join(mount, "filler")
+fd = os.open(filler, os.O_WRONLY | os.O_CREAT)  # fill the file system, then free free_kib
+try:
+    while True:
+        os.write(fd, b"x" * 4096)
+except OSError:
+    os.close(fd)
+os.truncate(filler, max(os.path.getsize(filler) - free_kib * 1024, 0))
+run = subprocess.run([sys.executable, "-m", "usdrender", *args], capture_output=True, text=True,
+                     timeout=120)
+files = {os.path.relpath(os.path.join(d, f), mount): os.path.getsize(os.path.join(d, f))
+         for d, _, names in os.walk(mount) for f in names}
+print(json.dumps({"rc": run.returncode, "stderr": run.stderr, "files": files}))
+'''
+
+
+def _on_a_full_tmpfs(tmp_path: Path, free_kib: int, *args: str) -> dict:
+    """``usdrender ARGS`` with its output on a 1 MiB tmpfs with ``free_kib`` KiB free, mounted
+    in a mount namespace of its own (unshare), so nothing outlives the test."""
+    probe = subprocess.run(["unshare", "-rm", "true"], capture_output=True) \
+        if shutil.which("unshare") else None
+    if probe is None or probe.returncode != 0:
+        pytest.skip("cannot make a mount namespace (unshare -rm) to mount a small tmpfs")
+    mount = tmp_path / "disk"
+    mount.mkdir()
+    ran = subprocess.run(["unshare", "-rm", sys.executable, "-c", ENOSPC_DRIVER, str(mount),
+                          str(free_kib), *args], capture_output=True, text=True, timeout=240)
+    assert ran.returncode == 0, ran.stderr
+    return json.loads(ran.stdout)
+
+
+@pytest.mark.parametrize("frames, code", [([], 2), (["--frames", "1:4"], 5)], ids=["single", "range"])
+def test_a_full_disk_is_a_one_line_error_and_leaves_no_partial_file(tmp_path, frames, code):
+    stage, out = _stage(tmp_path), tmp_path / "disk" / "out"
+    ran = _on_a_full_tmpfs(tmp_path, 16, "render", str(stage), "-o", str(out), "-p", "forward",
+                           *BIG, *frames)
+    assert ran["rc"] == code, ran["stderr"]
+    lines = [line for line in ran["stderr"].splitlines() if "cannot write" in line]
+    assert lines and all(line.endswith("cannot write (No space left on device); nothing was written")
+                         for line in lines), ran["stderr"]
+    assert not [name for name in ran["files"] if ".partial-" in name]
+    written = sorted(name for name in ran["files"] if name != "filler")
+    assert written == ([] if code == 2 else ["out/render.json"]), written

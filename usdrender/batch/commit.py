@@ -26,8 +26,8 @@ def commit_frame(folder: Path, writer: AovWriter, frame: RenderedFrame, padding:
                       "digest": file_digest(temps[f["file"]])} for f in files]
         record = {"frame": frame.number, "status": "done", "manifest": manifest_name,
                   **frame.record, "files": described}
-        with open(staging.temp_path(manifest_name), "w") as fh:
-            json.dump({**record, "warnings": frame.warnings}, fh, indent=2)
+        staging.write_bytes(manifest_name, json.dumps({**record, "warnings": frame.warnings},
+                                                      indent=2).encode())
         staging.commit()
     return {**record, "committed_at": time.time(), "rss_mib": resident_mib(),
             "warnings": frame.warnings}

@@ -11,6 +11,7 @@ digests, and refuses a folder whose summary names another stage, pipeline or set
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -42,15 +43,21 @@ def write_json_atomic(path: Path, data: dict) -> None:
     (a later render removes it when this process is killed) and made new, so that no link
     planted under its name can redirect the write."""
     temp = partial_name(path)
-    if os.path.lexists(temp):
-        os.unlink(temp)
-    fd = os.open(temp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW
-                 | getattr(os, "O_CLOEXEC", 0), 0o644)
-    with os.fdopen(fd, "w") as fh:
-        json.dump(data, fh, indent=2)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(temp, path)
+    try:
+        if os.path.lexists(temp):
+            os.unlink(temp)
+        fd = os.open(temp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW
+                     | getattr(os, "O_CLOEXEC", 0), 0o644)
+        with os.fdopen(fd, "w") as fh:
+            json.dump(data, fh, indent=2)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(temp, path)
+    except OSError as exc:  # a full disk, a file-size limit: the old file stays, no partial one
+        with contextlib.suppress(OSError):
+            os.unlink(temp)
+        raise InputError(f"{path}: cannot write ({exc.strerror}); the previous version, if any, "
+                         "is kept") from None
 
 
 def frame_is_complete(folder: Path, manifest_name: str) -> bool:

@@ -135,16 +135,28 @@ def run_serial(req, prepared, batch: Batch, todo: list[float], progress) -> None
     errors: list[BaseException] = []
 
     def write_frames() -> None:
+        # after an error the queue is still drained to its end: the render loop blocks on a
+        # full queue, and a writer that left would hang the range
         while (item := pending.get()) is not None:
+            if errors:
+                continue
             frame, ms = item
             try:
-                record = commit_frame(batch.folder, renderer.writer, frame, req.frame_padding)
-                record["timings_ms"]["frame"] = ms
+                try:
+                    record = commit_frame(batch.folder, renderer.writer, frame, req.frame_padding)
+                    record["timings_ms"]["frame"] = ms
+                except signals.Interrupted:
+                    raise
+                except (UsdRenderError, OSError) as exc:  # its files cannot be written: failed
+                    if req.fail_fast:
+                        raise
+                    record = failed_record(frame.number, req.frame_padding, exc)
+                    log.warn(f"frame {frame.number:g} failed: {record['error']}")
                 batch.add(record)
-                progress.frame(frame.number, "done", ms)
+                done = record["status"] == "done"
+                progress.frame(frame.number, record["status"], ms if done else None, record.get("error"))
             except BaseException as exc:  # noqa: BLE001  (handed to the main thread)
                 errors.append(exc)
-                return
 
     writer = threading.Thread(target=write_frames, name="usdrender-writer", daemon=True)
     writer.start()

@@ -123,7 +123,7 @@ class Staging:
     def write_bytes(self, name: str, data: bytes) -> Path:
         """Write ``name`` (under its temporary name) as a new file that no link can redirect."""
         temp = self.temp_path(name)
-        final = self._pending[-1]
+        final = self.last_final()
         try:
             fd = os.open(temp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW
                          | getattr(os, "O_CLOEXEC", 0), 0o644)
@@ -133,6 +133,10 @@ class Staging:
             temp.unlink(missing_ok=True)
             raise InputError(f"{final}: cannot write ({exc.strerror}); nothing was written") from None
         return temp
+
+    def last_final(self) -> Path:
+        """The final path of the file temp_path gave last."""
+        return Path(self._pending[-1])
 
     def pending(self) -> list[tuple[Path, Path]]:
         """(temporary, final) paths of the files written so far."""

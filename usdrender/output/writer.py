@@ -4,12 +4,14 @@ multi-channel file each."""
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from usdrender import __version__, log
+from usdrender.errors import InputError
 from usdrender.frames import expand_frame_tokens
 from usdrender.output.files import Staging
 from usdrender.output.images import write_exr, write_png
@@ -38,11 +40,74 @@ class PendingFile:
     metadata: dict
     record: dict  # what the manifest lists for it
 
-    def write(self, path: Path, compression: str) -> None:
-        if self.precision == "uint8":
-            write_png(path, self.pixels, self.metadata)
+    def write(self, path: Path, compression: str, final: Path | None = None) -> None:
+        """Write to ``path``, and prove the file whole: OpenImageIO reports success for a file
+        the file system cut short (ENOSPC, EFBIG under ``ulimit -f``). ``final``: the name
+        errors give (``path`` is its temporary name)."""
+        shown = final or path
+        try:
+            if self.precision == "uint8":
+                write_png(path, self.pixels, self.metadata)
+            else:
+                write_exr(path, self.pixels, self.channels, self.precision, compression, self.metadata)
+            problem = incomplete(path)
+        except InputError as exc:  # OpenImageIO could not open or write it: the system's reason
+            problem = refused(path) or str(exc).replace(str(path), str(shown))
+        except OSError as exc:
+            problem = exc.strerror or str(exc)
+        if problem:
+            raise InputError(f"{shown}: cannot write ({problem}); nothing was written")
+
+
+_PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"  # the IEND chunk every PNG ends with
+
+
+def incomplete(path: Path) -> str | None:
+    """Why the image file at ``path`` is not whole, or None. A PNG must end with its IEND
+    chunk; an EXR's last scanline must decode (OpenImageIO writes scanlines top down and
+    OpenEXR its offset table last, so a file cut short has a table pointing past its end);
+    any other format must read whole."""
+    import OpenImageIO as oiio
+
+    suffix = path.suffix.lower()
+    if suffix == ".png":
+        with open(path, "rb") as fh:
+            fh.seek(max(os.fstat(fh.fileno()).st_size - len(_PNG_END), 0))
+            ok = fh.read() == _PNG_END
+    else:
+        inp = oiio.ImageInput.open(str(path))
+        if inp is None:
+            oiio.geterror()  # taken, so OpenImageIO does not print it at exit
+            ok = False
         else:
-            write_exr(path, self.pixels, self.channels, self.precision, compression, self.metadata)
+            try:
+                spec = inp.spec()
+                if suffix == ".exr":
+                    ok = inp.read_scanline(spec.y + spec.height - 1, spec.z, oiio.FLOAT) is not None
+                else:
+                    ok = inp.read_image(oiio.FLOAT) is not None
+                inp.geterror()
+            finally:
+                inp.close()
+    return None if ok else refused(path) or "the file system kept only part of it"
+
+
+def refused(path: Path) -> str | None:
+    """Why the file system cuts ``path`` short, as it says when asked for one more byte (No
+    space left on device, File too large), the byte taken back; None when it takes it."""
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_NOFOLLOW)
+    except OSError:
+        return None
+    try:
+        size = os.fstat(fd).st_size
+        os.pwrite(fd, b"\0", size)
+        os.ftruncate(fd, size)
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    finally:
+        os.close(fd)
+    return None
 
 
 class AovWriter:
@@ -129,6 +194,7 @@ class AovWriter:
     def write(self, files: list[PendingFile], staging: Staging) -> list[dict]:
         compression = self.pipeline.spec.output.compression
         for f in files:
-            f.write(staging.temp_path(f.name), compression)
+            temp = staging.temp_path(f.name)
+            f.write(temp, compression, staging.last_final())
         return [f.record for f in files]
 
