@@ -378,3 +378,37 @@ def test_a_full_disk_is_a_one_line_error_and_leaves_no_partial_file(tmp_path, fr
     assert not [name for name in ran["files"] if ".partial-" in name]
     written = sorted(name for name in ran["files"] if name != "filler")
     assert written == ([] if code == 2 else ["out/render.json"]), written
+
+
+# 5. compare: an output it cannot write is exit 4 (its 2 says the images differ)
+
+@pytest.fixture
+def identical_images(tmp_path):
+    import numpy as np
+
+    from usdrender.output.images import write_exr
+
+    pixels = np.full((8, 8, 3), 0.5, np.float32)
+    for name in ("ref.exr", "test.exr"):
+        write_exr(tmp_path / name, pixels, ("R", "G", "B"))
+    return tmp_path / "ref.exr", tmp_path / "test.exr"
+
+
+@pytest.mark.parametrize("junit, message", [
+    ("reports", "--junit {path}: names a folder; give the path of the JUnit XML file to write"),
+    ("new/", "--junit {path}: names a folder; give the path of the JUnit XML file to write"),
+    ("a_file/junit.xml", "{root}/a_file: output path exists and is not a folder"),
+])
+def test_compare_junit_where_no_file_can_be_written_is_exit_4(tmp_path, identical_images, junit,
+                                                                message):
+    (tmp_path / "reports").mkdir()
+    (tmp_path / "a_file").write_text("a file, not a folder")
+    ref, test = identical_images
+    path = f"{tmp_path}/{junit}"
+    before = _snapshot(tmp_path)
+    result = CliRunner().invoke(app, ["compare", str(ref), str(test), "--junit", path])
+    assert result.exit_code == 4, result.output
+    assert _error_lines(result.output) == ["error: " + message.format(path=path, root=tmp_path)]
+    assert _snapshot(tmp_path) == before
+    ok = CliRunner().invoke(app, ["compare", str(ref), str(test), "--junit", f"{tmp_path}/reports/j.xml"])
+    assert ok.exit_code == 0 and (tmp_path / "reports" / "j.xml").is_file()  # the same images pass

@@ -8,6 +8,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from usdrender.compare.core import Summary
+from usdrender.errors import InputError, UnusableInputError
 from usdrender.output.files import Staging, check_output_dir
 
 SUITE = "usdrender compare"
@@ -50,8 +51,11 @@ def write_junit(summary: Summary, path: str | Path) -> Path:
     """Missing or unmatched AOVs are skipped test cases, so the pair's absence is listed;
     the run's exit code (3) still fails the job."""
     path = Path(path)
-    check_output_dir(path.parent if str(path.parent) else Path("."))
-    with Staging(path.parent) as staging:
-        staging.temp_path(path.name).write_bytes(junit_xml(summary))
-        staging.commit()
+    try:
+        check_output_dir(path.parent if str(path.parent) else Path("."))
+        with Staging(path.parent) as staging:
+            staging.write_bytes(path.name, junit_xml(summary))
+            staging.commit()
+    except InputError as exc:  # compare's 2 means "the images differ": what cannot be written is 4
+        raise UnusableInputError(str(exc)) from None
     return path

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 
 import typer
@@ -58,6 +59,16 @@ def writable(folder: Path) -> None:
         raise OutputError(str(exc)) from None
 
 
+def check_junit_path(junit: str) -> None:
+    """--junit names a file: a folder (or a name ending in /) there is a usage error, exit 4,
+    never the 2 that says the images differ."""
+    path = Path(junit)
+    if junit.endswith(("/", os.sep)) or path.is_dir():
+        raise OutputError(f"--junit {junit}: names a folder; give the path of the JUnit XML file to "
+                          "write")
+    writable(path.parent)
+
+
 def check_reference(folder: str | Path, config: str | None) -> ThresholdConfig:
     """For `render --compare-to`: the approved folder holds images and the thresholds load."""
     folder = Path(folder)
@@ -74,19 +85,23 @@ def run_compare(ref: str | Path, test: str | Path, config: str | ThresholdConfig
                 report: str | None = None, junit: str | None = None, as_json: bool = False,
                 warn_as_error: bool = False, ignore_extra: bool = False) -> int:
     """Compare, write what was asked for, print, and return the exit code."""
-    for target in (report, Path(junit).parent if junit else None):  # before any work
-        if target is not None:
-            writable(Path(target))
+    if report is not None:  # before any work
+        writable(Path(report))
+    if junit is not None:
+        check_junit_path(junit)
     summary = compare(ref, test, config, warn_as_error=warn_as_error, ignore_extra=ignore_extra,
                       keep_maps=report is not None)
-    if report is not None:
-        from usdrender.compare.report import write_report
+    try:  # what cannot be written is exit 4, apart from the verdicts
+        if report is not None:
+            from usdrender.compare.report import write_report
 
-        page = write_report(summary, report)
-    if junit is not None:
-        from usdrender.compare.junit import write_junit
+            page = write_report(summary, report)
+        if junit is not None:
+            from usdrender.compare.junit import write_junit
 
-        write_junit(summary, junit)
+            write_junit(summary, junit)
+    except InputError as exc:
+        raise OutputError(str(exc)) from None
     if as_json:
         typer.echo(summary_json(summary))
     else:
