@@ -73,7 +73,9 @@ def test_valid_cameras_pass(tmp_path):
     assert _scene(ortho).camera.projection == "orthographic"  # focal length unused, near may be 0
 
 
-def test_framing_a_stage_whose_bounds_overflow_is_an_error(tmp_path):
+def test_geometry_beyond_the_gpus_range_is_skipped(tmp_path):
+    """Points near the float limit are finite, but their differences and squares overflow on
+    the GPU (bounds, shadow maps, distances): the mesh is skipped, naming it."""
     path = write_stage(tmp_path, '''
 def Mesh "Huge" {
     int[] faceVertexCounts = [3]
@@ -81,8 +83,10 @@ def Mesh "Huge" {
     point3f[] points = [(-3e38, 0, 0), (3e38, 0, 0), (0, 3e38, 0)]
 }
 ''')
-    with pytest.raises(InputError, match="the stage's bounds are too large or not finite, so no camera"):
+    with pytest.raises(InputError, match="stage has no renderable geometry"):
         _scene(path)
+    assert any("/Huge: it reaches farther than 1e18 from the origin" in w
+               for w in log.bad_input_warnings())
 
 
 BAD_TRANSFORMS = '''
@@ -197,7 +201,7 @@ def SphereLight "NaN" {
     assert [light.path for light in scene.lights] == ["<headlight>"]
     bad = log.bad_input_warnings()
     assert any("/Negative: non-positive radius; light skipped" in w for w in bad)
-    assert any("/NaN: non-finite transform; light skipped" in w for w in bad)
+    assert any("/NaN: non-finite inputs:radius (nan); light skipped" in w for w in bad)
 
 
 def test_strict_turns_each_of_these_warnings_into_exit_2(render_to, tmp_path):

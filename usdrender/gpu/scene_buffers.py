@@ -40,7 +40,8 @@ def pack_materials(scene: Scene, graph_ids: list[int] | None = None) -> np.ndarr
             feed_bits(m.rgb_inputs, RGB_PRIMVAR_INPUTS), feed_bits(m.a_inputs, A_PRIMVAR_INPUTS),
             exposure, 0.0,
         ])
-    return np.asarray(rows, dtype=np.float32)
+    with np.errstate(over="ignore"):  # as in pack_lights: exposure times a finite emission
+        return np.asarray(rows, dtype=np.float32)
 
 
 def light_order(scene: Scene) -> np.ndarray:
@@ -88,7 +89,8 @@ def pack_lights(scene: Scene) -> np.ndarray:
     rows[:, 29] = lights.specular
     rows[:, 30] = lights.ies_scale
     rows[:, 31] = -1.0  # shadow map index: none yet
-    return rows[light_order(scene)].astype(np.float32)
+    with np.errstate(over="ignore"):  # each value is checked finite; the camera's exposure
+        return rows[light_order(scene)].astype(np.float32)  # may still push one past float32
 
 
 def split_light_rows(rows: np.ndarray) -> tuple[bytes, bytes]:
@@ -109,6 +111,23 @@ def shaping_peak(scene: Scene) -> np.ndarray:
     return peak * np.where(lights.texture >= 0, texture_peak[lights.texture], 1.0)
 
 
+def normal_matrices(instances: np.ndarray) -> np.ndarray:
+    """(N, 4, 4) inverse(M3)^T of each instance's 3 x 3, up to a positive factor (the shaders
+    normalize normals): the cofactor matrix (det * inverse^T) times the determinant's sign,
+    scaled to a largest entry of 1 so float32 holds it at any scale. Nothing is inverted, so a
+    singular transform (which the scene layer drops) cannot fail here."""
+    a = np.asarray(instances, dtype=np.float64)[:, :3, :3]
+    cof = np.stack([np.cross(a[:, 1], a[:, 2]), np.cross(a[:, 2], a[:, 0]),
+                    np.cross(a[:, 0], a[:, 1])], axis=1)
+    det = np.einsum("ni,ni->n", a[:, 0], cof[:, 0])
+    peak = np.abs(cof).reshape(len(a), -1).max(axis=1, initial=0.0)
+    scale = np.where(det < 0.0, -1.0, 1.0) / np.where(peak > 0.0, peak, 1.0)
+    normal = np.zeros((len(a), 4, 4))
+    normal[:, :3, :3] = cof * scale[:, None, None]
+    normal[:, 3, 3] = 1.0
+    return normal
+
+
 OBJECT_DTYPE = np.dtype([("model", "f4", (16,)), ("normal", "f4", (16,)), ("info", "u4", (4,)),
                          ("primvar", "f4", (4,))])
 
@@ -126,9 +145,7 @@ def pack_objects(scene: Scene):
         # USD row-vector matrices are already GL's column-major layout of the column-vector
         # matrix; the normal matrix inverse(M3)^T is stored the same way, as inverse(inst3)^T.
         model = inst.reshape(n, 16)
-        normal = np.zeros((n, 4, 4))
-        normal[:, :3, :3] = np.transpose(np.linalg.inv(inst[:, :3, :3]), (0, 2, 1))
-        normal[:, 3, 3] = 1.0
+        normal = normal_matrices(inst)
         for group_index, group in enumerate(mesh.groups):
             block = np.zeros(n, dtype=OBJECT_DTYPE)
             block["model"] = model
@@ -145,6 +162,8 @@ def pack_objects(scene: Scene):
             first_object += n
         base_vertex += mesh.positions.shape[0]
         first_index += mesh.indices.size
+    if not objects:  # every prim scaled to 0 this frame: nothing to draw
+        return np.zeros(0, dtype=OBJECT_DTYPE), np.zeros((0, 5), np.uint32), [], []
     order = np.argsort(np.asarray(materials), kind="stable")
     sorted_materials = np.asarray(materials)[order]
     values, starts, counts = np.unique(sorted_materials, return_index=True, return_counts=True)
@@ -173,9 +192,10 @@ class GpuScene:
         self.update(scene)
 
     def _contents(self, scene: Scene) -> dict[str, bytes]:
-        vertices = np.vstack([np.hstack([m.positions, m.normals, m.uvs, m.colors])
-                              for m in scene.meshes])
-        indices = np.concatenate([m.indices.reshape(-1) for m in scene.meshes])
+        vertices = np.vstack([np.zeros((0, 12), np.float32)] + [
+            np.hstack([m.positions, m.normals, m.uvs, m.colors]) for m in scene.meshes])
+        indices = np.concatenate([np.zeros(0, np.uint32)] + [m.indices.reshape(-1)
+                                                            for m in scene.meshes])
         objects, commands, self.runs, self.command_owners = pack_objects(scene)
         self._light_rows = pack_lights(scene)
         self._light_order = light_order(scene)
@@ -200,11 +220,14 @@ class GpuScene:
             if self._bytes.get(name) == data:
                 continue
             buffer = getattr(self, name, None)
+            # GL buffers cannot be empty: a frame with every prim scaled to 0 has no vertices
+            size = max(len(data), 16)
             if buffer is None:
-                setattr(self, name, self.ctx.buffer(data))
-            else:
-                if buffer.size != len(data):
-                    buffer.orphan(len(data))
+                buffer = self.ctx.buffer(reserve=size)
+                setattr(self, name, buffer)
+            elif buffer.size != size:
+                buffer.orphan(size)
+            if data:
                 buffer.write(data)
             self._bytes[name] = data
             changed.append(name)

@@ -28,10 +28,13 @@ from usdrender.scene.points import PointSet, extract_points
 from usdrender.scene.texture_files import TextureFiles
 from usdrender.scene.types import PRIMVAR_A, PRIMVAR_RGB, Group, LightSet, Mesh, PrimvarSource, Scene
 from usdrender.scene.usd_errors import composition_error_text, not_utf8, tf_error_text
-from usdrender.scene.validate import check_camera, finite_instances
+from usdrender.scene.validate import check_camera, finite_instances, singular_rows
 
 DEFAULT_PURPOSES = ("default", "render")
 IDENTITY = np.eye(4)
+# Drawn geometry stays this close to the origin: the GPU's squared distances (float32, up to
+# 3.4e38) overflow past about 1.8e19, and bounds, shadow maps and culling take differences.
+MAX_COORDINATE = 1e18
 
 
 def open_stage(path: str, load_payloads: bool = True,
@@ -126,9 +129,10 @@ def combine_per_instance(points: PointSet, per_row: np.ndarray | None, mask: int
 _CORNERS = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=bool)
 
 
-def _world_bounds(meshes: list[Mesh]) -> tuple[np.ndarray, np.ndarray]:
-    """Bounds of every instance's transformed box (extents are not trusted), for all meshes
-    in a few batched calls: scenes hold thousands of meshes."""
+def _instance_boxes(meshes: list[Mesh]) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 3) world-space min and max of every instance's transformed box, instances of all
+    meshes in order (extents are not trusted), in a few batched calls: scenes hold thousands
+    of meshes."""
     sizes = np.array([len(m.positions) for m in meshes])
     starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
     points = np.concatenate([m.positions for m in meshes])
@@ -139,8 +143,41 @@ def _world_bounds(meshes: list[Mesh]) -> tuple[np.ndarray, np.ndarray]:
     counts = np.array([m.instances.shape[0] for m in meshes])
     instances = np.concatenate([m.instances for m in meshes])  # (N, 4, 4)
     per_instance = np.repeat(corners, counts, axis=0)  # (N, 8, 4)
-    world = np.einsum("nci,nij->ncj", per_instance, instances)[..., :3].reshape(-1, 3)
-    return world.min(axis=0), world.max(axis=0)
+    world = np.einsum("nci,nij->ncj", per_instance, instances)[..., :3]
+    # the local box too: a huge mesh scaled down still overflows where its points are used
+    local = np.repeat(np.maximum(np.abs(lo_local), np.abs(hi_local)).max(axis=1), counts)
+    far = np.where(local > MAX_COORDINATE, np.inf, 0.0)[:, None]
+    return world.min(axis=1) - far, world.max(axis=1) + far
+
+
+def _near_enough(meshes: list[Mesh]) -> tuple[list[Mesh], tuple[np.ndarray, np.ndarray]]:
+    """The meshes without their instances that reach beyond MAX_COORDINATE (warned about, bad
+    input), and the world bounds of the rest; a frame whose every prim is scaled to 0 has
+    none: a point at the origin."""
+    if not meshes:
+        return meshes, (np.zeros(3), np.zeros(3))
+    lo, hi = _instance_boxes(meshes)
+    near = (np.abs(lo) <= MAX_COORDINATE).all(axis=1) & (np.abs(hi) <= MAX_COORDINATE).all(axis=1)
+    if not near.all():
+        kept = []
+        ends = np.cumsum([m.instances.shape[0] for m in meshes])
+        for mesh, end in zip(meshes, ends, strict=True):
+            rows = near[end - mesh.instances.shape[0]:end]
+            if rows.all():
+                kept.append(mesh)
+                continue
+            where = "it reaches" if not rows.any() else "instances that reach"
+            log.warn(f"{mesh.path}: {where} farther than 1e18 from the origin (squared distances "
+                     "overflow the GPU's floats there); not drawn", True)
+            if rows.any():
+                mesh.instances = mesh.instances[rows]
+                if mesh.instance_primvars is not None:
+                    mesh.instance_primvars = mesh.instance_primvars[rows]
+                kept.append(mesh)
+        meshes, lo, hi = kept, lo[near], hi[near]
+        if not meshes:
+            return meshes, (np.zeros(3), np.zeros(3))
+    return meshes, (lo.min(axis=0), hi.max(axis=0))
 
 
 class _Walker:
@@ -170,6 +207,7 @@ class _Walker:
         self.skipped: dict[str, int] = {}
         self.subdivided: list[str] = []
         self.instanced_lights = 0
+        self.hidden = 0  # meshes not drawn because every instance is scaled to 0
         self.domes = []
         self.authored_names: dict = {}  # mesh prim path -> its authored property names
 
@@ -183,10 +221,20 @@ class _Walker:
             self.chains.append(chain)
         return found
 
-    def walk(self, root: Usd.Prim, frame: np.ndarray, root_inv: np.ndarray, include_root: bool,
+    def relative(self, prim: Usd.Prim, base: Usd.Prim | None) -> np.ndarray:
+        """``prim``'s transform into ``base``'s space (None: the world), as the product of the
+        local transforms between them: inverting ``base``'s world transform would fail where
+        it is scaled to zero (a Scope of prototypes hidden that way)."""
+        if base is None:
+            return self.world(prim)
+        return np.array(self.xforms.ComputeRelativeTransform(prim, base)[0], dtype=np.float64)
+
+    def walk(self, root: Usd.Prim, frame: np.ndarray, base: Usd.Prim | None, include_root: bool,
              top_level: bool, proxies: tuple = (), rows: np.ndarray | None = None,
              defined_only: bool = True) -> None:
-        """``proxies``: (prototype path, instance path) of the instances entered so far,
+        """``frame`` takes ``base``'s space (None: the world, and inside a scenegraph prototype
+        the prototype's) to the world, once per instance;
+        ``proxies``: (prototype path, instance path) of the instances entered so far,
         innermost last, to find the instance proxies whose material bindings apply; ``rows``:
         the chain (self.chains) of each row of ``frame``; ``defined_only``: False for
         PointInstancer prototypes, which draw even when defined under an ``over`` (as in Storm)."""
@@ -214,14 +262,14 @@ class _Walker:
                 instance_prims.append(prim)
                 it.PruneChildren()
             elif prim.IsA(UsdGeom.PointInstancer):
-                rel = self.world(prim) @ root_inv
+                rel = self.relative(prim, base)
                 self.instancer(prim, np.matmul(rel, frame), proxies, rows)
                 it.PruneChildren()
             elif is_drawn_gprim(prim):
                 self.authored_names[prim.GetPath()] = names  # read again by the extraction
                 # at the top level the frame and root are identities: the world matrix itself
                 instances = self.world(prim)[None] if top_level else \
-                    np.matmul(self.world(prim) @ root_inv, frame)
+                    np.matmul(self.relative(prim, base), frame)
                 self.add_mesh(prim, instances, proxies, rows)
             elif prim.HasAPI(UsdLux.LightAPI):
                 if top_level and is_dome(prim):
@@ -246,7 +294,7 @@ class _Walker:
         outer, outer_rows = np.unique(rows, return_inverse=True)
         for prim, index in zip(instance_prims, bound, strict=True):
             proto = prim.GetPrototype()
-            rel = self.world(prim) @ root_inv
+            rel = self.relative(prim, base)
             group = groups.setdefault((str(proto.GetPath()), index), (proto, prim, [], []))
             group[2].append(np.matmul(rel, frame))
             step = ((proto.GetPath(), prim.GetPath()),)
@@ -254,7 +302,7 @@ class _Walker:
             group[3].append(ids[outer_rows.reshape(-1)])
         for proto, first, frames, chains in groups.values():
             # the first instance stands for the group when bindings are read through proxies
-            self.walk(proto, np.concatenate(frames), IDENTITY, False, False,
+            self.walk(proto, np.concatenate(frames), None, False, False,
                       proxies + ((proto.GetPath(), first.GetPath()),), np.concatenate(chains))
 
     def instancer(self, prim: Usd.Prim, frame: np.ndarray, proxies: tuple = (),
@@ -284,6 +332,11 @@ class _Walker:
             log.warn(f"{path}: {int(bad.sum())} protoIndices out of range; those instances skipped",
                      True)
             keep &= ~bad
+        singular = keep & singular_rows(inner)
+        if singular.any():  # hidden by a scale of 0 (an animator's way): not drawn, said once
+            log.warn(f"{path}: instances whose scales or orientations make their transform "
+                     "singular (scaled to 0 on some axis) are not drawn", True)
+            keep &= ~singular
         stage = prim.GetStage()
         for p, proto_path in enumerate(proto_paths):
             sel = keep & (indices == p)
@@ -295,8 +348,8 @@ class _Walker:
                 continue
             # row k * len(frame) + r: prototype instance k inside outer row r
             combined = np.matmul(inner[sel][:, None], frame[None]).reshape(-1, 4, 4)
-            parent_inv = np.linalg.inv(self.world(proto.GetParent()))
-            self.walk(proto, combined, parent_inv, True, False, proxies,
+            # a prototype's ancestors do not move it (ExcludeProtoXform keeps only its own)
+            self.walk(proto, combined, proto.GetParent(), True, False, proxies,
                       np.tile(rows, int(sel.sum())), defined_only=False)
 
     def add_mesh(self, prim: Usd.Prim, instances: np.ndarray, proxies: tuple = (),
@@ -414,6 +467,9 @@ class _Walker:
             keep = finite_instances(key[0], instances) if arrays is not None else None
             if keep is None:
                 continue
+            if not keep.any():
+                self.hidden += 1  # scaled to 0: a frame without it still renders
+                continue
             if per_row is not None:
                 per_row = per_row[keep]
             self.make_mesh(key, prim, index, arrays, instances[keep], subsets[key], sources[key])
@@ -499,7 +555,7 @@ def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = Non
     cages; medium, high and veryhigh refine them 1, 2 and 3 times: scene/subdivision.py)."""
     walker = _Walker(stage, time, purposes, texture_files, material_purpose, mesh_cache,
                      subdivision.refine_level(complexity))
-    walker.walk(stage.GetPseudoRoot(), IDENTITY[None], IDENTITY, False, True)
+    walker.walk(stage.GetPseudoRoot(), IDENTITY[None], None, False, True)
     walker.finish()
     for type_name, count in sorted(walker.skipped.items()):
         log.warn(f"{count} {type_name} prim(s) skipped: type not supported yet")
@@ -509,13 +565,12 @@ def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = Non
                  "refines them")
     if walker.instanced_lights:
         log.warn(f"{walker.instanced_lights} light(s) inside instance prototypes skipped")
-    meshes = list(walker.meshes.values())
-    if not meshes:
+    meshes, bounds = _near_enough(list(walker.meshes.values()))
+    if not meshes and not walker.hidden:
         raise InputError(f"{stage_path or stage.GetRootLayer().identifier}: "
                          "stage has no renderable geometry")
 
     up_axis = str(UsdGeom.GetStageUpAxis(stage))
-    bounds = _world_bounds(meshes)
     if camera:
         cam = extract_camera(find_camera(stage, camera), time, walker.xforms)
     elif walker.cameras:

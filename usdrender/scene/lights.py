@@ -34,6 +34,7 @@ from usdrender.scene.types import (  # noqa: F401  (DEFAULT_CUTOFF: its old home
     Light,
     LightSet,
 )
+from usdrender.scene.validate import SINGULAR_RATIO
 
 
 @lru_cache(maxsize=256)
@@ -187,6 +188,10 @@ def extract_light(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.XformCache
     normalize = bool(api.GetNormalizeAttr().Get(time))
     world = xforms.GetLocalToWorldTransform(prim)
     m = np.array(world, dtype=np.float64)
+    if _singular(m):  # hidden by a scale of 0: no direction or size to light with
+        log.warn(f"{path}: its transform is singular (scaled to 0 on some axis); light skipped "
+                 f"({_source(prim)})", bad_input=True)
+        return None
     x_axis, y_axis, z_axis, pos = m[0, :3], m[1, :3], m[2, :3], m[3, :3]
     direction = tuple(-z_axis / max(np.linalg.norm(z_axis), 1e-300))
     common = {"direction": direction, "position": tuple(pos), "source": _source(prim),
@@ -205,11 +210,21 @@ def extract_light(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.XformCache
         log.warn(f"{path}: {prim.GetTypeName()} is not supported yet; light skipped")
         return None
     kind, axis_u, axis_v, radius, area, projected, sizes = shape
-    if all(math.isfinite(x) for x in sizes) and min(sizes) <= 0.0:
+    for attr, value in zip(_SIZE_ATTRS[kind], sizes, strict=True):
+        if not _finite32(value):
+            log.warn(f"{path}: non-finite {attr} ({value!r}); light skipped "
+                     f"({common['source']})", bad_input=True)
+            return None
+    if min(sizes) <= 0.0:
         names = {SPHERE: "radius", RECT: "width or height", DISK: "radius",
                  CYLINDER: "length or radius"}
         log.warn(f"{path}: non-positive {names[kind]}; light skipped ({common['source']})",
                  bad_input=True)
+        return None
+    if not (_finite32(area) and _finite32(projected) and _finite32(radius)):
+        attrs = " and ".join(_SIZE_ATTRS[kind])
+        log.warn(f"{path}: {attrs} of {', '.join(f'{v:g}' for v in sizes)} give an area beyond "
+                 f"float range; light skipped ({common['source']})", bad_input=True)
         return None
     radiance = scale / area if (normalize and area > 0.0) else scale
     light = Light(path, kind, color, radiance * projected, radius=radius,
@@ -220,6 +235,30 @@ def extract_light(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.XformCache
         if texture is not None:
             light.texture = assets.texture(texture[0], path)
     return light
+
+
+_SIZE_ATTRS = {SPHERE: ("inputs:radius",), RECT: ("inputs:width", "inputs:height"),
+               DISK: ("inputs:radius",), CYLINDER: ("inputs:length", "inputs:radius")}
+
+
+def _finite32(value: float) -> bool:
+    """Finite as the GPU gets it (float32)."""
+    return math.isfinite(value) and abs(value) <= _FLOAT32_MAX
+
+
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def _singular(m: np.ndarray) -> bool:
+    """A finite 3 x 3 with no volume against its axes' lengths (scalar twin of
+    usdrender.scene.validate.singular_rows: one light at a time, without numpy's overhead);
+    a non-finite one is drop_invalid's to report."""
+    (a, b, c), (d, e, f), (g, h, i) = m[:3, :3].tolist()
+    if not all(math.isfinite(v) for v in (a, b, c, d, e, f, g, h, i)):
+        return False
+    volume = abs(a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g))
+    axes = math.hypot(a, b, c) * math.hypot(d, e, f) * math.hypot(g, h, i)
+    return not volume >= SINGULAR_RATIO * axes or axes == 0.0
 
 
 def _shape(prim: Usd.Prim, time: Usd.TimeCode, x: np.ndarray, y: np.ndarray, z: np.ndarray):
@@ -296,9 +335,12 @@ def drop_invalid(lights: LightSet) -> LightSet:
     naming it and its file (bad input: --strict fails; vectorized, so it is cheap for 100,000
     lights)."""
     def finite(*columns: np.ndarray) -> np.ndarray:
+        """Finite as the GPU gets them (float32): 1e39 overflows there."""
         if not len(lights):
             return np.zeros(0, dtype=bool)
-        return np.all([np.isfinite(a).reshape(len(lights), -1).all(axis=1) for a in columns], axis=0)
+        with np.errstate(over="ignore", invalid="ignore"):
+            return np.all([np.isfinite(np.asarray(a, np.float64).astype(np.float32))
+                           .reshape(len(lights), -1).all(axis=1) for a in columns], axis=0)
 
     reasons = {  # a broken transform also spoils the sizes and intensity: name it first
         "non-finite transform": ~finite(lights.position, lights.direction, lights.radius,

@@ -2,9 +2,10 @@
 become black or NaN pixels, or a division by zero in a projection matrix).
 
 - a camera that cannot make an image is an error naming the camera and the attribute;
-- a mesh whose transform is not finite is skipped, an implicit prim with a size that is not a
-  positive finite number is skipped, and a non-finite material value falls back to its spec
-  default: each with a warning about bad input, so --strict makes it exit 2.
+- a mesh whose transform is not finite is skipped, one scaled to zero (a singular transform)
+  is not drawn, an implicit prim with a size that is not a positive finite number is skipped,
+  and a non-finite material value falls back to its spec default: each with a warning about
+  bad input, so --strict makes it exit 2.
 
 Values are judged as float32, what the GPU receives: 1e39 is finite in the stage's doubles but
 infinite on the GPU."""
@@ -65,19 +66,44 @@ def check_camera(cam: Camera) -> None:
             raise bad("clippingPlanes", "each plane must be finite", plane)
 
 
+# A 3 x 3 whose volume, relative to the product of its axes' lengths, is below float32's
+# precision has a zero (or lost) axis: a prim scaled to zero, which animators do to hide it.
+SINGULAR_RATIO = 2.0 ** -23
+
+
+def singular_rows(matrices: np.ndarray) -> np.ndarray:
+    """Which (N, 4, 4) row-vector transforms have a singular 3 x 3 part, judged by the
+    determinant against the axes' lengths (Hadamard's bound), so no matrix is inverted."""
+    a = np.asarray(matrices, dtype=np.float64)[:, :3, :3]
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        volume = np.abs(np.einsum("ni,ni->n", a[:, 0], np.cross(a[:, 1], a[:, 2])))
+        axes = np.prod(np.linalg.norm(a, axis=2), axis=1)
+        ratio = volume / axes
+    return ~(ratio >= SINGULAR_RATIO)  # NaN (a zero axis: 0 / 0) is singular too
+
+
 def finite_instances(path: str, instances: np.ndarray) -> np.ndarray | None:
-    """Which instance transforms of a mesh are finite (as float32), as a row mask; None, with
-    a warning, when none are."""
+    """Which instance transforms of a mesh can be drawn, as a row mask: finite (as float32)
+    and not singular (a scale of 0), each problem warned about; None when none is finite, all
+    False when the rest are singular (the mesh is hidden, not broken). The singular messages
+    hold no counts, so a frame range meeting them in every frame warns once."""
     with np.errstate(over="ignore", invalid="ignore"):
         ok = np.isfinite(instances.astype(np.float32)).reshape(len(instances), -1).all(axis=1)
-    if ok.all():
-        return ok
-    if not ok.any():
-        log.warn(f"{path}: its transform is not finite (NaN, infinite or beyond float range); "
-                 "mesh skipped", True)
-        return None
-    log.warn(f"{path}: {int((~ok).sum())} of {len(ok)} instance transforms are not finite; "
-             "those instances skipped", True)
+    if not ok.all():
+        if not ok.any():
+            log.warn(f"{path}: its transform is not finite (NaN, infinite or beyond float range); "
+                     "mesh skipped", True)
+            return None
+        log.warn(f"{path}: {int((~ok).sum())} of {len(ok)} instance transforms are not finite; "
+                 "those instances skipped", True)
+    singular = ok & singular_rows(np.where(ok[:, None, None], instances, np.eye(4)))
+    if singular.any():
+        if singular.sum() == ok.sum():
+            log.warn(f"{path}: its transform is singular (scaled to 0 on some axis); not drawn", True)
+            return np.zeros(len(ok), dtype=bool)
+        log.warn(f"{path}: instances whose transform is singular (scaled to 0 on some axis) are "
+                 "not drawn", True)
+        ok &= ~singular
     return ok
 
 
