@@ -412,3 +412,58 @@ def test_compare_junit_where_no_file_can_be_written_is_exit_4(tmp_path, identica
     assert _snapshot(tmp_path) == before
     ok = CliRunner().invoke(app, ["compare", str(ref), str(test), "--junit", f"{tmp_path}/reports/j.xml"])
     assert ok.exit_code == 0 and (tmp_path / "reports" / "j.xml").is_file()  # the same images pass
+
+
+# 6. after a kill -9, the frame manifests are the truth; render.json catches up with them
+
+def _complete_manifests(out: Path) -> dict[float, dict]:
+    """Frame manifests whose files are all there with their sizes and digests."""
+    from usdrender.batch.manifests import file_digest
+
+    complete = {}
+    for path in out.glob("render.*.json"):
+        manifest = json.loads(path.read_text())
+        if all((out / f["file"]).is_file() and (out / f["file"]).stat().st_size == f["bytes"]
+               and file_digest(out / f["file"]) == f["digest"] for f in manifest["files"]):
+            complete[manifest["frame"]] = manifest
+    return complete
+
+
+def _done_in_summary(out: Path) -> set[float]:
+    try:
+        summary = json.loads((out / "render.json").read_text())
+    except (OSError, ValueError):
+        return set()
+    return {f["frame"] for f in summary["frames"] if f["status"] in ("done", "skipped")}
+
+
+def test_after_kill_9_a_resume_lists_every_committed_frame_as_its_manifest_does(tmp_path):
+    stage, out = _stage(tmp_path), tmp_path / "out"
+    args = ["render", str(stage), "-o", str(out), "--res", RES, "-p", "forward", "--frames", "1:30"]
+    proc = subprocess.Popen([sys.executable, "-m", "usdrender", *args], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    # killed when render.json lags the manifests by two frames (it is rewritten once a second)
+    while len(list(out.glob("render.*.json"))) < len(_done_in_summary(out)) + 3 or \
+            not _done_in_summary(out):
+        assert proc.poll() is None and time.monotonic() < deadline, "the range never got that far"
+        time.sleep(0.002)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    committed = _complete_manifests(out)
+    assert _done_in_summary(out) <= set(committed)  # render.json never claims an unwritten frame
+    resumed = subprocess.run([sys.executable, "-m", "usdrender", *args, "--resume"],
+                             capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    summary = json.loads((out / "render.json").read_text())
+    assert summary["frame_counts"] == {"requested": 30, "done": 30 - len(committed), "failed": 0,
+                                       "skipped": len(committed)}
+    manifests = _complete_manifests(out)
+    assert sorted(manifests) == [float(n) for n in range(1, 31)]
+    records = {r["frame"]: r for r in summary["frames"]}
+    for frame, manifest in manifests.items():  # every record lists its files as the manifest does
+        assert records[frame]["files"] == manifest["files"], frame
+    listed = {f["file"] for f in summary["files"]}
+    assert listed == {f["file"] for m in manifests.values() for f in m["files"]} | \
+        {m["manifest"] for m in manifests.values()} | {"render.json"}
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]

@@ -6,8 +6,10 @@
 - ``render.json``, the batch summary, rewritten atomically as the range goes (how often:
   batch/run.py): the digests of the stage, the pipeline and the settings, and per frame its
   status (done, failed, skipped), time and error.
-``--resume`` trusts a frame only when its manifest's files are all there with their sizes and
-digests, and refuses a folder whose summary names another stage, pipeline or settings."""
+The manifests are the truth: render.json may lag them (after a kill -9 it lacks the frames
+committed since it was last written), never lead them. ``--resume`` trusts a frame only when
+its manifest's files are all there with their sizes and digests, takes its record from the
+manifest, and refuses a folder whose summary names another stage, pipeline or settings."""
 
 from __future__ import annotations
 
@@ -100,20 +102,52 @@ def stage_digest(path: str) -> str:
 
 
 def check_resume(folder: Path, digests: Digests, force: bool) -> dict | None:
-    """The folder's previous summary, when --resume may trust its frames; None when there is
-    none. Raises (exit 2) naming what differs, unless ``force``."""
+    """The folder's previous summary, when --resume may trust its frames, with ``frames`` made
+    from the frame manifests in the folder (committed_frames); None when the folder holds
+    neither. Raises (exit 2) naming what differs, unless ``force``."""
     path = folder / SUMMARY
-    if not path.is_file():
+    previous: dict | None = None
+    if path.is_file():
+        try:
+            previous = json.loads(path.read_text())
+        except (OSError, ValueError):
+            previous = None
+    if isinstance(previous, dict):
+        old = previous.get("digests") or {}
+        differs = [name for name, value in digests.as_dict().items() if old.get(name) != value]
+        if differs and not force:
+            names = " and ".join(differs)
+            raise InputError(f"{folder}: --resume: the {names} differ{'s' if len(differs) == 1 else ''} "
+                             f"from the render already in this folder ({SUMMARY}); use --force to "
+                             "render over it anyway")
+    else:
+        previous = None
+    frames = committed_frames(folder, (previous or {}).get("frames") or [])
+    if previous is None and not frames:
         return None
-    try:
-        previous = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-    old = previous.get("digests") or {}
-    differs = [name for name, value in digests.as_dict().items() if old.get(name) != value]
-    if differs and not force:
-        names = " and ".join(differs)
-        raise InputError(f"{folder}: --resume: the {names} differ{'s' if len(differs) == 1 else ''} "
-                         f"from the render already in this folder ({SUMMARY}); use --force to "
-                         "render over it anyway")
-    return previous
+    return {**(previous or {}), "frames": frames}
+
+
+def committed_frames(folder: Path, summary_frames: list) -> list[dict]:
+    """The record of every frame whose manifest is in ``folder``, from the manifest: it is the
+    truth. render.json is rewritten only now and then while a range runs, so after a kill -9 it
+    lacks the frames committed since; its record of a frame adds what the manifest does not
+    hold (the frame's total time, when it was committed)."""
+    listed = {r.get("frame"): r for r in summary_frames if isinstance(r, dict)}
+    out = []
+    for path in sorted(folder.glob("render.*.json")):
+        try:
+            manifest = json.loads(path.read_text())
+            frame, name = manifest["frame"], manifest["manifest"]
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        if name != path.name or not isinstance(frame, (int, float)) or manifest.get("status") != "done":
+            continue
+        summary = listed.get(frame) or {}
+        if summary.get("manifest") != name:
+            summary = {}
+        record = {**summary, **{k: v for k, v in manifest.items() if k != "warnings"}}
+        if "frame" in summary.get("timings_ms", {}):
+            record["timings_ms"] = {**record.get("timings_ms", {}), "frame": summary["timings_ms"]["frame"]}
+        out.append(record)
+    return out
