@@ -40,11 +40,9 @@ class PendingFile:
     metadata: dict
     record: dict  # what the manifest lists for it
 
-    def write(self, path: Path, compression: str, final: Path | None = None) -> None:
+    def write(self, path: Path, compression: str) -> None:
         """Write to ``path``, and prove the file whole: OpenImageIO reports success for a file
-        the file system cut short (ENOSPC, EFBIG under ``ulimit -f``). ``final``: the name
-        errors give (``path`` is its temporary name)."""
-        shown = final or path
+        the file system cut short (ENOSPC, EFBIG under ``ulimit -f``)."""
         try:
             if self.precision == "uint8":
                 write_png(path, self.pixels, self.metadata)
@@ -52,11 +50,17 @@ class PendingFile:
                 write_exr(path, self.pixels, self.channels, self.precision, compression, self.metadata)
             problem = incomplete(path)
         except InputError as exc:  # OpenImageIO could not open or write it: the system's reason
-            problem = refused(path) or str(exc).replace(str(path), str(shown))
-        except OSError as exc:
-            problem = exc.strerror or str(exc)
+            problem = refused(path) or str(exc)
         if problem:
-            raise InputError(f"{shown}: cannot write ({problem}); nothing was written")
+            raise WriteError(path, problem)
+
+
+class WriteError(InputError):
+    """A file that cannot be written (exit 2; a failed frame in a range)."""
+
+    def __init__(self, path: Path, reason: str):
+        super().__init__(f"{path}: cannot write ({reason}); nothing was written")
+        self.reason = reason
 
 
 _PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"  # the IEND chunk every PNG ends with
@@ -195,6 +199,11 @@ class AovWriter:
         compression = self.pipeline.spec.output.compression
         for f in files:
             temp = staging.temp_path(f.name)
-            f.write(temp, compression, staging.last_final())
+            try:
+                f.write(temp, compression)
+            except WriteError as exc:  # named by its final name, not the temporary one
+                raise WriteError(staging.last_final(), exc.reason) from None
+            except OSError as exc:  # a file copied, not encoded (a sweep's unchanged AOV)
+                raise WriteError(staging.last_final(), exc.strerror or str(exc)) from None
         return [f.record for f in files]
 
