@@ -6,6 +6,10 @@ the pixels."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from helpers.stages import write_stage
@@ -205,3 +209,175 @@ def test_normal_matrices_invert_nothing():
         return a / np.linalg.norm(a, axis=(1, 2))[:, None, None]
 
     np.testing.assert_allclose(unit(normal[1:]), unit(reference), atol=1e-9)  # never flipped
+
+
+# ---- files that would hang or exhaust memory ----------------------------------------------------
+
+FILES_STAGE = '''
+def Cube "Box" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    double3 xformOp:translate = (1, 0, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+    rel material:binding = </Looks/M>
+}
+def Sphere "Looked" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    double3 xformOp:translate = (0, 1.2, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+    rel material:binding = </Mtlx/Mat>
+}
+def Scope "Mtlx" (
+    references = @./look.mtlx@</MaterialX/Materials>
+) {
+}
+def Scope "Looks" {
+    def Material "M" {
+        token outputs:surface.connect = </Looks/M/S.outputs:surface>
+        def Shader "S" {
+            uniform token info:id = "UsdPreviewSurface"
+            color3f inputs:diffuseColor.connect = </Looks/M/T.outputs:rgb>
+            token outputs:surface
+        }
+        def Shader "T" {
+            uniform token info:id = "UsdUVTexture"
+            asset inputs:file = @./colour.png@
+            float4 inputs:fallback = (0.2, 0.7, 0.3, 1)
+            float3 outputs:rgb
+        }
+    }
+}
+def DomeLight "Dome" {
+    asset inputs:texture:file = @./sky.exr@
+}
+def RectLight "Panel" {
+    float inputs:intensity = 4
+    asset inputs:texture:file = @./panel.png@
+    double3 xformOp:translate = (0, 0, 3)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+def SphereLight "Spot" (prepend apiSchemas = ["ShapingAPI"]) {
+    float inputs:intensity = 8
+    asset inputs:shaping:ies:file = @./spot.ies@
+    double3 xformOp:translate = (0, 2, 2)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+'''
+FILES = ("colour.png", "sky.exr", "panel.png", "spot.ies", "look.mtlx")
+
+
+def _subprocess(*args, timeout: float = 90) -> subprocess.CompletedProcess:
+    """The real program, killed if it hangs (a blocked open() does not return to Python)."""
+    return subprocess.run([sys.executable, "-m", "usdrender", *map(str, args)], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+@pytest.mark.parametrize("kind", ["fifo", "folder", "device"])
+def test_a_texture_dome_ies_or_mtlx_file_that_is_no_regular_file_is_refused(tmp_path, kind):
+    """A FIFO hung the render for ever (SIGTERM could not stop it): every file the stage names
+    must be a regular file, else it is warned about as a missing one is, with its fallback."""
+    bad, missing = tmp_path / "bad", tmp_path / "missing"
+    bad.mkdir()
+    missing.mkdir()
+    for name in FILES:
+        if kind == "fifo":
+            os.mkfifo(bad / name)
+        elif kind == "folder":
+            (bad / name).mkdir()
+        else:
+            (bad / name).symlink_to("/dev/zero")
+    stage = write_stage(bad, CAMERA_LIGHT + FILES_STAGE)
+    result = _subprocess("render", stage, "-o", tmp_path / "a", "--res", "16x16")
+    assert result.returncode == 0, result.stderr
+    what = {"fifo": "a FIFO", "folder": "a folder", "device": "a device"}[kind]
+    for name in FILES:
+        lines = [line for line in lines_with(result.stderr, f"not a regular file ({what})")
+                 if f"/{name}" in line]
+        assert len(lines) == 1, (name, result.stderr)
+    assert "Traceback" not in result.stderr
+    # each input gets what a missing file gives it
+    reference = run("render", write_stage(missing, CAMERA_LIGHT + FILES_STAGE), "-o", tmp_path / "b",
+                    "--res", "16x16")
+    assert reference.exit_code == 0, reference.output
+    np.testing.assert_array_equal(beauty(tmp_path / "a"), beauty(tmp_path / "b"))
+    if kind == "fifo":
+        strict = _subprocess("render", stage, "-o", tmp_path / "c", "--res", "16x16", "--strict")
+        assert strict.returncode == 2 and "not a regular file (a FIFO)" in strict.stderr, strict.stderr
+        info = _subprocess("info", stage)
+        assert info.returncode == 0 and "not a regular file" in info.stdout, info.stderr
+
+
+def test_a_stage_file_that_is_a_fifo_is_exit_2(tmp_path):
+    os.mkfifo(tmp_path / "stage.usda")
+    result = run("render", tmp_path / "stage.usda", "-o", tmp_path / "out")
+    assert result.exit_code == 2
+    assert "stage.usda: stage file is not a regular file (a FIFO)" in result.output
+
+
+def _split_png(path, width: int, height: int) -> None:
+    """Red on the left half, green on the right: the box filter keeps it exact."""
+    from usdrender.output.images import write_png
+
+    pixels = np.zeros((height, width, 3), np.uint8)
+    pixels[:, :width // 2, 0] = 230
+    pixels[:, width // 2:, 1] = 200
+    write_png(path, pixels)
+
+
+def test_a_texture_over_the_size_limit_is_read_downscaled(tmp_path, monkeypatch):
+    """The size is read from the header, before any pixel: a file over the limit (lowered here
+    through the variable, so the test stays small) is read reduced, with a warning naming it,
+    and renders as the same image made at that size."""
+    big, small = tmp_path / "big", tmp_path / "small"
+    big.mkdir()
+    small.mkdir()
+    _split_png(big / "colour.png", 512, 256)
+    _split_png(small / "colour.png", 64, 32)
+    body = CAMERA_LIGHT + FILES_STAGE[:FILES_STAGE.index('def DomeLight')].replace(
+        '"Looked"', '"Looked2"')
+    monkeypatch.setenv("USDRENDER_MAX_TEXTURE_SIZE", "64")
+    result = run("render", write_stage(big, body), "-o", tmp_path / "a", "--res", "16x16")
+    assert result.exit_code == 0, result.output
+    assert len(lines_with(result.output, f"texture {big / 'colour.png'}: 512x256 texels, more than "
+                                         "the 64 a side allowed (USDRENDER_MAX_TEXTURE_SIZE); read "
+                                         "at 64x32")) == 1, result.output
+    assert run("render", write_stage(small, body), "-o", tmp_path / "b", "--res", "16x16").exit_code == 0
+    np.testing.assert_array_equal(beauty(tmp_path / "a"), beauty(tmp_path / "b"))
+    # the limit itself is checked
+    monkeypatch.setenv("USDRENDER_MAX_TEXTURE_SIZE", "huge")
+    bad = run("render", write_stage(big, body), "-o", tmp_path / "c", "--res", "16x16")
+    assert bad.exit_code == 2
+    assert "USDRENDER_MAX_TEXTURE_SIZE='huge': expected a whole number of texels" in bad.output
+
+
+def test_a_texture_over_the_limit_is_reduced_by_box_averages_while_read(tmp_path, monkeypatch):
+    """Against numpy's box average of the whole image (the edge repeated), for 8-bit and float
+    files of odd sizes; a MIP-mapped file gives its first level that fits instead."""
+    import OpenImageIO as oiio
+
+    from usdrender.output.images import write_exr, write_png
+    from usdrender.scene.texture_files import TextureFiles
+
+    rng = np.random.default_rng(3)
+    monkeypatch.setenv("USDRENDER_MAX_TEXTURE_SIZE", "8")
+    for name, pixels in (("a.png", rng.integers(0, 256, (23, 37, 3), dtype=np.uint8)),
+                         ("b.exr", rng.random((41, 19, 4)).astype(np.float32))):
+        path = tmp_path / name
+        if name.endswith(".png"):
+            write_png(path, pixels)
+        else:
+            write_exr(path, pixels, ("R", "G", "B", "A"), precision="float")
+        image = TextureFiles().get(str(path))
+        factor = int(np.ceil(max(pixels.shape[:2]) / 8))
+        h, w = -(-pixels.shape[0] // factor) * factor, -(-pixels.shape[1] // factor) * factor
+        padded = np.pad(pixels.astype(np.float64), ((0, h - pixels.shape[0]), (0, w - pixels.shape[1]),
+                                                    (0, 0)), mode="edge")
+        expected = padded.reshape(h // factor, factor, w // factor, factor, -1).mean(axis=(1, 3))
+        assert max(image.pixels.shape[:2]) <= 8
+        if name.endswith(".png"):
+            assert image.eight_bit and np.abs(image.pixels - expected).max() <= 0.5 + 1e-6
+        else:
+            np.testing.assert_allclose(image.pixels, expected, rtol=1e-5)
+    mipped = tmp_path / "mip.exr"
+    source = oiio.ImageBuf(np.ones((64, 32, 3), np.float32) * 0.25)
+    assert oiio.ImageBufAlgo.make_texture(oiio.MakeTxTexture, source, str(mipped))
+    image = TextureFiles().get(str(mipped))
+    assert image.pixels.shape[:2] == (8, 4)
+    np.testing.assert_allclose(image.pixels[..., :3], 0.25, rtol=1e-6)

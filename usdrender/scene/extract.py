@@ -25,7 +25,7 @@ from usdrender.scene.materialx.files import attach_materialx
 from usdrender.scene.mesh_cache import StaticMeshCache
 from usdrender.scene.meshes import MeshArrays, extract_meshes
 from usdrender.scene.points import PointSet, extract_points
-from usdrender.scene.texture_files import TextureFiles
+from usdrender.scene.texture_files import TextureFiles, not_regular
 from usdrender.scene.types import PRIMVAR_A, PRIMVAR_RGB, Group, LightSet, Mesh, PrimvarSource, Scene
 from usdrender.scene.usd_errors import composition_error_text, not_utf8, tf_error_text
 from usdrender.scene.validate import check_camera, finite_instances, singular_rows
@@ -44,6 +44,9 @@ def open_stage(path: str, load_payloads: bool = True,
         raise InputError(f"{path}: no such stage file")
     if not os.access(path, os.R_OK) or os.path.isdir(path):
         raise InputError(f"{path}: stage file is not readable")
+    problem = not_regular(path)
+    if problem:  # USD would wait on a FIFO for ever
+        raise InputError(f"{path}: stage file is {problem}")
     load = Usd.Stage.LoadAll if load_payloads else Usd.Stage.LoadNone
     try:
         stage = Usd.Stage.Open(path, load)

@@ -11,6 +11,8 @@ read: they raise IesError like any other unreadable file."""
 from __future__ import annotations
 
 import math
+import os
+import stat
 from dataclasses import dataclass
 
 import numpy as np
@@ -93,13 +95,35 @@ def parse_ies(text: str, path: str = "<ies>") -> IesProfile:
     return IesProfile(path, vertical, horizontal, candela, _resample(vertical, horizontal, candela))
 
 
+MAX_IES_BYTES = 4 << 20  # real profiles are a few kilobytes; the largest some hundreds
+
+
 def read_ies(path: str) -> IesProfile:
+    """A regular file of at most MAX_IES_BYTES, opened without blocking: a FIFO or a device
+    would never end (and SIGTERM could not stop the read)."""
     try:
-        with open(path, encoding="latin-1") as fh:
-            text = fh.read()
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
     except OSError as exc:
         raise IesError(f"{path}: {exc.strerror or exc}") from None
-    return parse_ies(text, path)
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            mode = info.st_mode  # as texture_files.not_regular names them
+            kind = ("a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode) else
+                    "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "a socket")
+            raise IesError(f"{path}: not a regular file ({kind})")
+        if info.st_size > MAX_IES_BYTES:
+            raise IesError(f"{path}: {info.st_size:,} bytes, more than the {MAX_IES_BYTES >> 20} "
+                           "MiB an IES profile may have")
+        chunks = []  # a read may return less than asked for
+        while chunk := os.read(fd, MAX_IES_BYTES + 1 - sum(map(len, chunks))):
+            chunks.append(chunk)
+        data = b"".join(chunks)
+    except OSError as exc:
+        raise IesError(f"{path}: {exc.strerror or exc}") from None
+    finally:
+        os.close(fd)
+    return parse_ies(data.decode("latin-1"), path)
 
 
 def _full_circle(h: np.ndarray, c: np.ndarray, path: str) -> tuple[np.ndarray, np.ndarray]:

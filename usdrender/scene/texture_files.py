@@ -1,15 +1,95 @@
 """Texture images read with OpenImageIO, once per file per run (8/16-bit, half, float; grey,
-grey+alpha, RGB, RGBA; PNG/JPEG/TIFF/EXR/...), including files inside .usdz packages."""
+grey+alpha, RGB, RGBA; PNG/JPEG/TIFF/EXR/...), including files inside .usdz packages.
+
+A stage may name anything: only regular files are opened (a FIFO or a device would block for
+ever), and a file's size is read from its header before any pixel, so a small file declaring
+20,000 x 20,000 texels is read reduced to the limit (docs/security.md, Limits)."""
 
 from __future__ import annotations
 
 import contextlib
+import math
 import os
+import stat
 import tempfile
 from dataclasses import dataclass
 
 import numpy as np
 import OpenImageIO as oiio
+
+from usdrender import log
+from usdrender.errors import InputError
+
+LIMIT_VARIABLE = "USDRENDER_MAX_TEXTURE_SIZE"
+DEFAULT_MAX_TEXTURE_SIZE = 16384  # texels a side: 1 GiB as 8-bit RGBA, GL's common maximum
+_REDUCE_CHUNK_BYTES = 16 << 20  # rows read at a time while reducing a texture over the limit
+
+
+def max_texture_size() -> int:
+    """Texels a side a texture may have: $USDRENDER_MAX_TEXTURE_SIZE, else 16384."""
+    raw = os.environ.get(LIMIT_VARIABLE, "").strip()
+    if not raw:
+        return DEFAULT_MAX_TEXTURE_SIZE
+    try:
+        value = int(raw)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise InputError(f"{LIMIT_VARIABLE}={raw!r}: expected a whole number of texels a side, 1 "
+                         "or more")
+    return value
+
+
+def not_regular(path: str) -> str | None:
+    """Why ``path`` is no file to read (a FIFO or a device would block or never end), or None.
+    Symbolic links are followed: it is what they lead to that is read."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError as exc:
+        return f"cannot read it ({exc.strerror})"
+    if stat.S_ISREG(mode):
+        return None
+    kind = ("a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode) else
+            "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else
+            "a socket" if stat.S_ISSOCK(mode) else "not a file")
+    return f"not a regular file ({kind})"
+
+
+def _reduced(inp, spec, channels: int, limit: int, eight_bit: bool) -> np.ndarray:
+    """The image shrunk by a whole factor to at most ``limit`` texels a side, averaging
+    factor x factor boxes while reading a few rows at a time: the full image is never held."""
+    factor = math.ceil(max(spec.width, spec.height) / limit)
+    out_w, out_h = math.ceil(spec.width / factor), math.ceil(spec.height / factor)
+    texel = 1 if eight_bit else 4
+    rows_per_read = factor * max(1, _REDUCE_CHUNK_BYTES // (spec.width * channels * texel * factor))
+    out = np.empty((out_h, out_w, channels), np.uint8 if eight_bit else np.float32)
+    for y in range(0, spec.height, rows_per_read):
+        y_end = min(y + rows_per_read, spec.height)
+        rows = inp.read_scanlines(0, 0, spec.y + y, spec.y + y_end, spec.z, 0, channels,
+                                  "uint8" if eight_bit else "float")
+        if rows is None:
+            raise OSError(oiio.geterror())
+        rows = np.asarray(rows).reshape(y_end - y, spec.width, channels)
+        boxes = math.ceil((y_end - y) / factor)
+        # the last row and column of boxes repeat the edge
+        pad_y, pad_x = boxes * factor - (y_end - y), out_w * factor - spec.width
+        if pad_y or pad_x:
+            rows = np.pad(rows, ((0, pad_y), (0, pad_x), (0, 0)), mode="edge")
+        mean = _box_sum(rows, factor) / float(factor * factor)
+        out[y // factor:y // factor + boxes] = np.round(mean) if eight_bit else mean
+    return out
+
+
+def _box_sum(rows: np.ndarray, factor: int) -> np.ndarray:
+    """(B * factor, W * factor, C) -> (B, W, C) float32 sums of factor x factor boxes."""
+    if factor <= 4:  # a few strided adds: numpy's reductions over short axes are slow
+        acc = np.zeros((rows.shape[0] // factor, rows.shape[1] // factor, rows.shape[2]), np.float32)
+        for i in range(factor):
+            for j in range(factor):
+                acc += rows[i::factor, j::factor]
+        return acc
+    by_row = np.add.reduceat(rows, np.arange(0, rows.shape[0], factor), axis=0, dtype=np.float32)
+    return np.add.reduceat(by_row, np.arange(0, rows.shape[1], factor), axis=1)
 
 
 @dataclass
@@ -86,40 +166,74 @@ class TextureFiles:
         self._tmp.append(tmp)
         return tmp
 
-    def _read(self, path: str) -> TextureImage | str:
+    def _read(self, path: str, limit: int | None = None) -> TextureImage | str:
+        """``limit``: texels a side (a UDIM set's tiles share the budget of one texture)."""
         if "<UDIM>" in path:
             return self._read_udim(path)
         local = self._local(path)
         if not os.path.exists(local):
             return "no such file"
+        problem = not_regular(local)
+        if problem:
+            return problem
         inp = oiio.ImageInput.open(local)
         if inp is None:
             return f"cannot read it ({' '.join(oiio.geterror().split())[:120]})"
+        try:
+            return self._decode(path, inp, max_texture_size() if limit is None else limit)
+        finally:
+            inp.close()
+
+    def _decode(self, path: str, inp, limit: int) -> TextureImage | str:
+        """The pixels of an open file, its size checked from the header before any is read:
+        a file over ``limit`` texels a side is read from a MIP level that fits, else reduced
+        while it is read, with a warning; only the first four channels are read."""
         spec = inp.spec()
+        if spec.depth > 1:
+            return f"a volume image ({spec.width}x{spec.height}x{spec.depth}) is not a texture"
+        if spec.width < 1 or spec.height < 1 or spec.nchannels < 1:
+            return "it holds no pixels"
         eight_bit = spec.format == oiio.UINT8
-        pixels = inp.read_image(format="uint8" if eight_bit else "float")
-        inp.close()
+        fmt = "uint8" if eight_bit else "float"
+        channels = min(spec.nchannels, 4)
+        wrap = str(spec.getattribute("wrapmodes") or "")
+        modes = tuple((wrap.split(",") + [None, None])[:2] if wrap else [None, None])
+        level, size = 0, (spec.width, spec.height)
+        while max(size) > limit and inp.seek_subimage(0, level + 1):  # a smaller MIP level
+            level += 1
+            size = (inp.spec().width, inp.spec().height)
+        if max(size) > limit:
+            inp.seek_subimage(0, 0)
+            try:
+                pixels = _reduced(inp, spec, channels, limit, eight_bit)
+            except OSError as exc:
+                return f"cannot decode it ({' '.join(str(exc).split())[:120]})"
+        else:
+            pixels = inp.read_image(0, level, 0, channels, fmt)
         if pixels is None:
             return "cannot decode it"
         pixels = np.asarray(pixels)
         if pixels.ndim == 2:
             pixels = pixels[..., None]
-        wrap = str(spec.getattribute("wrapmodes") or "")
-        modes = (wrap.split(",") + [None, None])[:2] if wrap else [None, None]
-        return TextureImage(path, np.ascontiguousarray(pixels[:, :, :4]), eight_bit, tuple(modes))
+        if (spec.width, spec.height) != (pixels.shape[1], pixels.shape[0]):
+            log.warn(f"texture {path}: {spec.width}x{spec.height} texels, more than the {limit} a "
+                     f"side allowed ({LIMIT_VARIABLE}); read at {pixels.shape[1]}x{pixels.shape[0]}")
+        return TextureImage(path, np.ascontiguousarray(pixels), eight_bit, modes)
 
     def _read_udim(self, pattern: str) -> TextureImage | str:
-        """Tiles 1001-1100 of a <UDIM> path, resized to the largest tile, as layers."""
-        found = []
-        for tile in range(1001, 1101):
-            path = pattern.replace("<UDIM>", str(tile))
-            if os.path.exists(path):
-                image = self._read(path)
-                if isinstance(image, str):
-                    return f"tile {tile}: {image}"
-                found.append((tile, image))
-        if not found:
+        """Tiles 1001-1100 of a <UDIM> path, resized to the largest tile, as layers; together
+        they hold no more texels than one texture of the size limit."""
+        paths = [(tile, pattern.replace("<UDIM>", str(tile))) for tile in range(1001, 1101)]
+        paths = [(tile, path) for tile, path in paths if os.path.exists(path)]
+        if not paths:
             return "no UDIM tiles (1001-1100) found"
+        limit = max(1, int(max_texture_size() / math.sqrt(len(paths))))
+        found = []
+        for tile, path in paths:
+            image = self._read(path, limit)
+            if isinstance(image, str):
+                return f"tile {tile}: {image}"
+            found.append((tile, image))
         h = max(img.pixels.shape[0] for _, img in found)
         w = max(img.pixels.shape[1] for _, img in found)
         c = max(img.channels for _, img in found)

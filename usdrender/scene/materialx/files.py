@@ -18,6 +18,7 @@ from pxr import Gf, Sdf, Usd
 
 from usdrender import log
 from usdrender.scene.materialx.graph import library
+from usdrender.scene.texture_files import not_regular
 from usdrender.usd_diagnostics import explain
 
 _SDF_TYPES = {
@@ -178,6 +179,9 @@ def translate(path: str) -> Sdf.Layer | str:
         key = (path, os.path.getmtime(path))
     except OSError:
         return "no such file"
+    problem = not_regular(path)
+    if problem:  # a FIFO would block the XML reader for ever
+        return f"is {problem}"
     if key not in _LAYERS:
         doc = mx.createDocument()
         try:
