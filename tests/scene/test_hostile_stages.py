@@ -381,3 +381,115 @@ def test_a_texture_over_the_limit_is_reduced_by_box_averages_while_read(tmp_path
     image = TextureFiles().get(str(mipped))
     assert image.pixels.shape[:2] == (8, 4)
     np.testing.assert_allclose(image.pixels[..., :3], 0.25, rtol=1e-6)
+
+
+# ---- .usdz packages -----------------------------------------------------------------------------
+
+USDZ_LAYER = CAMERA_LIGHT + '''
+def Cube "Box" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    double3 xformOp:translate = (1, 0, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+    rel material:binding = </M>
+}
+def Material "M" {
+    token outputs:surface.connect = </M/S.outputs:surface>
+    def Shader "S" {
+        uniform token info:id = "UsdPreviewSurface"
+        color3f inputs:diffuseColor.connect = </M/T.outputs:rgb>
+        token outputs:surface
+    }
+    def Shader "T" {
+        uniform token info:id = "UsdUVTexture"
+        asset inputs:file = @./tex/red.png@
+        float3 outputs:rgb
+    }
+}
+'''
+
+
+def _usdz(folder, name: str, texture_compression: int):
+    """A package holding the layer (stored, as USD requires) and a texture entry stored or
+    deflated (other zip tools write that)."""
+    import zipfile
+
+    from usdrender.output.images import write_png
+
+    pixels = np.zeros((4, 4, 3), np.uint8)
+    pixels[..., 0] = 220
+    write_png(folder / "red.png", pixels)
+    layer = write_stage(folder, USDZ_LAYER, "layer.usda")
+    path = folder / name
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr(zipfile.ZipInfo("layer.usda"), layer.read_bytes())
+        info = zipfile.ZipInfo("tex/red.png")
+        info.compress_type = texture_compression
+        z.writestr(info, (folder / "red.png").read_bytes())
+    return path
+
+
+def test_a_deflated_texture_entry_in_a_usdz_is_read(tmp_path):
+    import zipfile
+
+    stored = _usdz(tmp_path, "stored.usdz", zipfile.ZIP_STORED)
+    deflated = _usdz(tmp_path, "deflated.usdz", zipfile.ZIP_DEFLATED)
+    for package, out in ((stored, "a"), (deflated, "b")):
+        result = render(package, tmp_path / out)
+        assert result.exit_code == 0 and "warning" not in result.output, result.output
+    np.testing.assert_array_equal(beauty(tmp_path / "a"), beauty(tmp_path / "b"))
+    red = beauty(tmp_path / "b")[8, 11]
+    assert red[0] > 5 * max(red[1], red[2])  # the texture, not the fallback
+    info = run("info", deflated, "--json")
+    assert info.exit_code == 0 and "red.png" not in info.output.split('"skipped"')[1], info.output
+
+
+def test_a_missing_or_broken_entry_in_a_usdz_warns_naming_package_and_entry(tmp_path, monkeypatch):
+    """A missing entry is reported missing, not read from the working folder (where a file of
+    that name happens to be here)."""
+    import zipfile
+
+    package = _usdz(tmp_path, "scene.usdz", zipfile.ZIP_STORED)
+    (tmp_path / "tex").mkdir()
+    (tmp_path / "tex" / "red.png").write_bytes((tmp_path / "red.png").read_bytes())
+    monkeypatch.chdir(tmp_path)
+    for name, entry in (("missing.usdz", None), ("broken.usdz", b"not a png at all")):
+        with zipfile.ZipFile(package) as z, zipfile.ZipFile(tmp_path / name, "w") as out:
+            out.writestr(zipfile.ZipInfo("layer.usda"), z.read("layer.usda"))
+            if entry is not None:
+                out.writestr(zipfile.ZipInfo("tex/red.png"), entry)
+        result = render(tmp_path / name, tmp_path / name.replace(".usdz", ""))
+        assert result.exit_code == 0, result.output
+        lines = lines_with(result.output, "/M: texture ./tex/red.png for diffuseColor:")
+        assert len(lines) == 1, result.output
+        if entry is None:
+            assert f"{tmp_path / name} has no entry tex/red.png; its fallback is used" in lines[0]
+        assert render(tmp_path / name, tmp_path / "strict", "--strict").exit_code == 2
+
+
+def test_textures_unpacked_from_a_usdz_live_in_a_private_folder_removed_after_a_kill(tmp_path):
+    """Each process copies package entries into $TMPDIR/usdrender-PID@HOST-*, removed when it
+    exits; after a kill -9 the next start removes the dead process's folder."""
+    import zipfile
+
+    package = _usdz(tmp_path, "scene.usdz", zipfile.ZIP_STORED)
+    tmp = tmp_path / "tmpdir"
+    tmp.mkdir()
+    env = {**os.environ, "TMPDIR": str(tmp)}
+    killed = subprocess.run([sys.executable, "-c", f'''
+import os, signal
+from usdrender.scene.texture_files import TextureFiles
+files = TextureFiles()
+image = files.get("{package}[tex/red.png]")
+assert not isinstance(image, str), image
+print(os.listdir("{tmp}"), flush=True)
+os.kill(os.getpid(), signal.SIGKILL)
+'''], capture_output=True, text=True, env=env, timeout=60)
+    assert killed.returncode == -9, killed.stderr
+    left = [p for p in tmp.iterdir() if p.name.startswith("usdrender-")]
+    assert len(left) == 1 and any(p.suffix == ".png" for p in left[0].iterdir()), killed.stdout
+    mine = tmp / f"usdrender-{os.getpid()}@{os.uname().nodename}-abcd1234"  # a live process's
+    mine.mkdir()
+    result = subprocess.run([sys.executable, "-m", "usdrender", "render", str(package), "-o",
+                             str(tmp_path / "out"), "--res", "16x16"], capture_output=True,
+                            text=True, env=env, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in tmp.iterdir()) == [mine.name]  # its own removed at exit too

@@ -23,6 +23,7 @@ from usdrender import log
 from usdrender.scene.envmap import AUTOMATIC, FORMATS, LATLONG, automatic_format, shape_problem
 from usdrender.scene.lights import blackbody_rgb
 from usdrender.scene.texture_files import TextureFiles
+from usdrender.scene.textures import anchored_path
 from usdrender.scene.types import Dome
 
 # +90 degrees about X (column vectors): the dome's +Y pole onto +Z, its +Z onto -Y
@@ -75,10 +76,11 @@ def _schema(prim: Usd.Prim) -> UsdLux.DomeLight | UsdLux.DomeLight_1:
 
 def _texture(prim: Usd.Prim, time: Usd.TimeCode) -> tuple[str, str] | None:
     """(file to read, path as authored) of inputs:texture:file, None when not authored."""
-    value = _value(_schema(prim).GetTextureFileAttr(), time, None)
+    attr = _schema(prim).GetTextureFileAttr()
+    value = _value(attr, time, None)
     if not isinstance(value, Sdf.AssetPath) or not value.path:
         return None
-    return (value.resolvedPath or value.path), value.path
+    return anchored_path(value, [attr], time), value.path
 
 
 def _format(prim: Usd.Prim, time: Usd.TimeCode) -> str:

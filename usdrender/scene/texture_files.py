@@ -7,11 +7,16 @@ ever), and a file's size is read from its header before any pixel, so a small fi
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import math
 import os
+import re
+import shutil
+import socket
 import stat
 import tempfile
+import zipfile
 from dataclasses import dataclass
 
 import numpy as np
@@ -92,6 +97,99 @@ def _box_sum(rows: np.ndarray, factor: int) -> np.ndarray:
     return np.add.reduceat(by_row, np.arange(0, rows.shape[1], factor), axis=1)
 
 
+MAX_UNPACKED_BYTES = 1 << 30  # a compressed package entry may unpack to this much at most
+_PRIVATE_PATTERN = re.compile(r"usdrender-(?P<pid>\d+)@(?P<host>.+)-[a-z0-9_]+")
+_private: tuple[int, str] | None = None  # (pid, folder): a forked worker makes its own
+
+
+def private_folder() -> str:
+    """This process's folder for files copied out of packages, in $TMPDIR, named
+    usdrender-PID@HOST-XXXXXXXX so a later start can tell a dead process's leftovers
+    (remove_stale_folders); removed when the process exits."""
+    global _private
+    if _private is None or _private[0] != os.getpid() or not os.path.isdir(_private[1]):
+        folder = tempfile.mkdtemp(prefix=f"usdrender-{os.getpid()}@{socket.gethostname()}-")
+        _private = (os.getpid(), folder)
+        atexit.register(shutil.rmtree, folder, True)
+    return _private[1]
+
+
+def remove_stale_folders() -> list[str]:
+    """Remove the private folders that processes of this host and user left behind when they
+    were killed (kill -9 runs no exit handler); others' and live processes' are left alone."""
+    host, removed = socket.gethostname(), []
+    try:
+        entries = list(os.scandir(tempfile.gettempdir()))
+    except OSError:
+        return removed
+    for entry in entries:
+        m = _PRIVATE_PATTERN.fullmatch(entry.name)
+        if not m or m["host"] != host or int(m["pid"]) == os.getpid() or _alive(int(m["pid"])):
+            continue
+        try:
+            if not entry.is_dir(follow_symlinks=False) or entry.stat(
+                    follow_symlinks=False).st_uid != os.getuid():
+                continue
+            shutil.rmtree(entry.path)
+        except OSError:
+            continue
+        removed.append(entry.path)
+    if removed:
+        log.detail(f"removed {len(removed)} texture folder(s) left by killed renders: "
+                   f"{', '.join(removed[:3])}")
+    return removed
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def _unpack(package: str, entry: str, out) -> str | None:
+    """Copy ``entry`` of a .usdz (a zip; ``entry`` may name a file inside a nested package,
+    inner.usdz[tex.png]) into ``out``; the reason it cannot be, naming package and entry.
+    USD writes entries stored; a deflated one (other zip tools) is read too, up to
+    MAX_UNPACKED_BYTES, so a small entry cannot fill the disk."""
+    outer = package
+    try:
+        with contextlib.ExitStack() as stack:
+            archive = stack.enter_context(zipfile.ZipFile(package))
+            while True:
+                inner, rest = _split_entry(entry)
+                try:
+                    info = archive.getinfo(inner)
+                except KeyError:
+                    return f"{package} has no entry {inner}"
+                source = stack.enter_context(archive.open(info))
+                if rest is None:
+                    break
+                archive = stack.enter_context(zipfile.ZipFile(source))  # a nested package
+                package, entry = f"{package}[{inner}]", rest
+            copied = 0
+            while chunk := source.read(1 << 20):
+                copied += len(chunk)
+                if copied > MAX_UNPACKED_BYTES and info.compress_type != zipfile.ZIP_STORED:
+                    return (f"{package}[{inner}] unpacks to more than {MAX_UNPACKED_BYTES >> 30} "
+                            "GiB")
+                out.write(chunk)
+    except (OSError, zipfile.BadZipFile, NotImplementedError, RuntimeError, EOFError) as exc:
+        return f"cannot read it from {outer} ({' '.join(str(exc).split())[:120]})"
+    return None
+
+
+def _split_entry(entry: str) -> tuple[str, str | None]:
+    """'inner.usdz[tex.png]' -> ('inner.usdz', 'tex.png'); 'tex.png' -> ('tex.png', None)."""
+    if entry.endswith("]") and "[" in entry:
+        head, _, rest = entry.partition("[")
+        return head, rest[:-1]
+    return entry, None
+
+
 @dataclass
 class TextureImage:
     path: str
@@ -111,7 +209,12 @@ class TextureFiles:
     converts textures into the working space (usdrender.scene.texture_colour); the built-in
     OCIO config (or $OCIO) and linear Rec.709 when not given."""
 
+    _cleaned = False  # dead processes' private folders are removed once per process
+
     def __init__(self, colour=None):
+        if not TextureFiles._cleaned:
+            TextureFiles._cleaned = True
+            remove_stale_folders()
         self._images: dict[str, TextureImage | str] = {}
         self._converted: dict[tuple[str, str, tuple], TextureImage] = {}
         self._tmp: list[str] = []
@@ -150,27 +253,31 @@ class TextureFiles:
             self._images[path] = self._read(path)
         return self._images[path]
 
-    def _local(self, path: str) -> str:
-        """A readable file for ``path``; assets inside packages (a.usdz[tex.png]) are copied out."""
+    def _local(self, path: str) -> tuple[str, str | None]:
+        """A readable file for ``path`` and None, or the path and why it cannot be read; a
+        file inside a package (a.usdz[tex.png], nested ones too) is copied out into this
+        process's private folder (private_folder())."""
         if "[" not in path or os.path.exists(path):
-            return path
+            return path, None
         from pxr import Ar
 
-        asset = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(path))
-        if asset is None:
-            return path
-        data = bytes(asset.GetBuffer())
-        fd, tmp = tempfile.mkstemp(suffix=os.path.splitext(path.rstrip("]"))[1])
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
+        package, entry = Ar.SplitPackageRelativePathOuter(path)
+        if not package:
+            return path, None
+        fd, tmp = tempfile.mkstemp(suffix=os.path.splitext(path.rstrip("]"))[1],
+                                   dir=private_folder())
         self._tmp.append(tmp)
-        return tmp
+        with os.fdopen(fd, "wb") as out:
+            problem = _unpack(package, entry, out)
+        return (path, problem) if problem else (tmp, None)
 
     def _read(self, path: str, limit: int | None = None) -> TextureImage | str:
         """``limit``: texels a side (a UDIM set's tiles share the budget of one texture)."""
         if "<UDIM>" in path:
             return self._read_udim(path)
-        local = self._local(path)
+        local, problem = self._local(path)
+        if problem:
+            return problem
         if not os.path.exists(local):
             return "no such file"
         problem = not_regular(local)

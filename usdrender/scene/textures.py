@@ -72,20 +72,26 @@ def texture_color_space(shader: UsdShade.Shader, time: Usd.TimeCode) -> str:
     return (asset_color_space(file_input) if file_input else "") or "auto"
 
 
+def anchored_path(value: Sdf.AssetPath, attrs, time: Usd.TimeCode) -> str:
+    """The resolved path of an asset value, else the authored one anchored to the layer that
+    authored it (one of ``attrs``): UDIM paths do not resolve as a whole, and a missing file
+    must be reported missing, not read from the process's working folder (or, inside a
+    .usdz, from beside the package)."""
+    if value.resolvedPath:
+        return value.resolvedPath
+    for attr in attrs:
+        stack = attr.GetPropertyStack(time) if attr else None
+        if stack:
+            return Sdf.ComputeAssetPathRelativeToLayer(stack[0].layer, value.path)
+    return value.path
+
+
 def _resolve_asset(inp: UsdShade.Input, time: Usd.TimeCode) -> tuple[str, str] | None:
     value = input_value(inp, time)
     if not isinstance(value, Sdf.AssetPath) or not value.path:
         return None
-    if value.resolvedPath:
-        return value.resolvedPath, value.path
-    if "<UDIM>" in value.path:
-        # UDIM paths do not resolve as a whole; anchor them to the layer that authored them
-        for attr in inp.GetValueProducingAttributes() or [inp.GetAttr()]:
-            stack = attr.GetPropertyStack(time)
-            if stack:
-                layer = stack[0].layer
-                return Sdf.ComputeAssetPathRelativeToLayer(layer, value.path), value.path
-    return value.path, value.path  # unresolved: loading will report it
+    attrs = inp.GetValueProducingAttributes() or [inp.GetAttr()]
+    return anchored_path(value, attrs, time), value.path  # unresolved: loading reports it
 
 
 def _uv_source(texture: UsdShade.Shader, time: Usd.TimeCode) -> tuple[str, tuple[float, ...]]:

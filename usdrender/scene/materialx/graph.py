@@ -27,7 +27,7 @@ from usdrender.scene.materialx.values import (
     const,
     convert,
 )
-from usdrender.scene.textures import asset_color_space
+from usdrender.scene.textures import anchored_path, asset_color_space
 
 # geomprops of unconnected inputs (MaterialX defaultgeomprop) as the fragment sees them
 _GEOMPROPS = {"UV0": Value("vector2", expr="st"), "Nworld": Value("vector3", expr="N"),
@@ -234,7 +234,8 @@ class Evaluator:
     def typed(self, type_: str, value, attr) -> Value:
         if type_ == "filename":
             if isinstance(value, Sdf.AssetPath):
-                path = value.resolvedPath or value.path
+                path = anchored_path(value, [attr.GetAttr()] if attr is not None else [],
+                                     self.time)
                 space = asset_color_space(attr) if attr is not None else ""
                 return Value("filename", FileValue(path, value.path, space))
             return Value("filename", FileValue(str(value), str(value), ""))
