@@ -493,3 +493,142 @@ os.kill(os.getpid(), signal.SIGKILL)
                             text=True, env=env, timeout=120)
     assert result.returncode == 0, result.stderr
     assert sorted(p.name for p in tmp.iterdir()) == [mine.name]  # its own removed at exit too
+
+
+# ---- deep nesting ------------------------------------------------------------------------------
+
+BOX = 'def Cube "Box" {\n    double3 xformOp:translate = (1, 0, 0)\n    uniform token[] xformOpOrder = ' \
+    '["xformOp:translate"]\n}\n'
+
+
+def test_prims_nested_1000_deep_render_and_show_in_info(tmp_path):
+    """Python's recursion limit (1,000 frames) was met by the walk up the ancestors for
+    inherited primvars: render and info failed with RecursionError."""
+    deep = "".join(f'def Xform "X{i}" {{\n' for i in range(1000)) + BOX + "}\n" * 1000
+    result = render(write_stage(tmp_path, CAMERA_LIGHT + deep, "deep.usda"), tmp_path / "a")
+    assert result.exit_code == 0, result.output
+    assert render(write_stage(tmp_path, CAMERA_LIGHT + BOX, "flat.usda"), tmp_path / "b").exit_code == 0
+    np.testing.assert_array_equal(beauty(tmp_path / "a"), beauty(tmp_path / "b"))
+    info = run("info", tmp_path / "deep.usda", "--json")
+    assert info.exit_code == 0 and '"meshes": 2' in info.output, info.output
+
+
+def _surface(roughness_source: str, nodes: str = "") -> str:
+    return f'''
+def Scope "Looks" {{
+    def Material "M" {{
+        token outputs:mtlx:surface.connect = </Looks/M/Surface.outputs:out>
+        def Shader "Surface" {{
+            uniform token info:id = "ND_standard_surface_surfaceshader"
+            float inputs:specular_roughness{roughness_source}
+            float inputs:specular = 1
+            token outputs:out
+        }}
+{nodes}
+    }}
+}}
+def Sphere "Ball" (prepend apiSchemas = ["MaterialBindingAPI"]) {{
+    rel material:binding = </Looks/M>
+}}
+'''
+
+
+def test_a_materialx_chain_of_300_nodes_is_evaluated(tmp_path):
+    """Each node was a few nested calls: 300 exceeded the recursion limit. The chain adds 0.001
+    300 times onto 0.1: the material equals one whose roughness is 0.4."""
+    nodes = "\n".join(f'''        def Shader "N{i}" {{
+            uniform token info:id = "ND_add_float"
+            float inputs:in1{f".connect = </Looks/M/N{i - 1}.outputs:out>" if i else " = 0.1"}
+            float inputs:in2 = 0.001
+            float outputs:out
+        }}''' for i in range(300))
+    chain = write_stage(tmp_path, CAMERA_LIGHT + _surface(".connect = </Looks/M/N299.outputs:out>",
+                                                          nodes), "chain.usda")
+    result = render(chain, tmp_path / "a")
+    assert result.exit_code == 0 and "warning" not in result.output, result.output
+    assert render(write_stage(tmp_path, CAMERA_LIGHT + _surface(" = 0.4"), "flat.usda"),
+                  tmp_path / "b").exit_code == 0
+    np.testing.assert_allclose(beauty(tmp_path / "a"), beauty(tmp_path / "b"), atol=1e-5)
+
+
+def test_a_mtlx_document_with_a_chain_of_1000_nodes_is_read(tmp_path):
+    nodes = "".join(f'<add name="n{i}" type="float"><input name="in1" type="float" '
+                    + (f'nodename="n{i - 1}"' if i else 'value="0.1"')
+                    + ' /><input name="in2" type="float" value="0.0003" /></add>\n' for i in range(1000))
+    (tmp_path / "chain.mtlx").write_text(f'''<?xml version="1.0"?>
+<materialx version="1.38">
+{nodes}  <standard_surface name="SR" type="surfaceshader">
+    <input name="specular_roughness" type="float" nodename="n999" />
+  </standard_surface>
+  <surfacematerial name="Mat" type="material">
+    <input name="surfaceshader" type="surfaceshader" nodename="SR" />
+  </surfacematerial>
+</materialx>
+''')
+    stage = write_stage(tmp_path, CAMERA_LIGHT + '''
+def Scope "Looks" (
+    references = @./chain.mtlx@</MaterialX/Materials>
+) {
+}
+def Sphere "Ball" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    rel material:binding = </Looks/Mat>
+}
+''')
+    result = render(stage, tmp_path / "a")
+    assert result.exit_code == 0 and "warning" not in result.output, result.output
+    flat = write_stage(tmp_path, CAMERA_LIGHT + _surface(" = 0.4").replace(
+        "float inputs:specular = 1\n", ""), "flat.usda")
+    assert render(flat, tmp_path / "b").exit_code == 0
+    np.testing.assert_allclose(beauty(tmp_path / "a"), beauty(tmp_path / "b"), atol=1e-5)
+
+
+def _nested_instancers(levels: int, points: int) -> str:
+    """PointInstancers each instancing the next one in its own prototype Scope."""
+    positions = "[" + ", ".join(["(0, 0, 0)"] * points) + "]"
+    ids = "[" + ", ".join(["0"] * points) + "]"
+    text, path = "", ""
+    for i in range(levels):
+        path += f"/I{i}"
+        inner = f"{path}/P/I{i + 1}" if i + 1 < levels else f"{path}/P/Ball"
+        text += (f'def PointInstancer "I{i}" {{\n    point3f[] positions = {positions}\n'
+                 f'    int[] protoIndices = {ids}\n    rel prototypes = <{inner}>\n'
+                 '    def Scope "P" {\n')
+        path += "/P"
+    return text + 'def Sphere "Ball" {\n    double radius = 0.5\n}\n' + "}\n}\n" * levels
+
+
+def test_instancers_nested_too_deep_or_too_many_are_exit_2(tmp_path):
+    deep = render(write_stage(tmp_path, CAMERA_LIGHT + _nested_instancers(150, 1), "deep.usda"),
+                  tmp_path / "a")
+    assert deep.exit_code == 2, deep.output
+    assert "instances and PointInstancers nested more than 100 deep" in deep.output
+    # three levels of 300 points would be 27 million instance transforms (3.5 GB)
+    many = render(write_stage(tmp_path, CAMERA_LIGHT + _nested_instancers(3, 300), "many.usda"),
+                  tmp_path / "b")
+    assert many.exit_code == 2, many.output
+    assert "/I0/P/I1/P/I2: the stage's instances would number more than 16,777,216" in many.output
+    fine = render(write_stage(tmp_path, CAMERA_LIGHT + _nested_instancers(90, 1), "fine.usda"),
+                  tmp_path / "c")
+    assert fine.exit_code == 0, fine.output
+
+
+def test_a_point_instancer_inside_its_own_prototype_is_a_warned_cycle(tmp_path):
+    """It recursed until memory ran out (each level doubling the instances)."""
+    stage = write_stage(tmp_path, CAMERA_LIGHT + '''
+def Xform "Root" {
+    def Sphere "Ball" {
+        double radius = 0.2
+    }
+    def PointInstancer "PI" {
+        point3f[] positions = [(0.6, 0, 0), (-0.6, 0, 0)]
+        int[] protoIndices = [0, 0]
+        rel prototypes = </Root>
+    }
+}
+''')
+    result = _subprocess("render", stage, "-o", tmp_path / "a", "--res", "16x16", timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert len(lines_with(result.stderr, "/Root/PI: a prototype of this PointInstancer holds the "
+                                         "instancer itself (a cycle)")) == 1, result.stderr
+    assert _subprocess("render", stage, "-o", tmp_path / "b", "--res", "16x16",
+                       "--strict").returncode == 2

@@ -35,6 +35,9 @@ IDENTITY = np.eye(4)
 # Drawn geometry stays this close to the origin: the GPU's squared distances (float32, up to
 # 3.4e38) overflow past about 1.8e19, and bounds, shadow maps and culling take differences.
 MAX_COORDINATE = 1e18
+INHERIT_STEP = 200  # levels InheritedPrimvars may recurse through at once
+MAX_NESTING = 100  # instances and PointInstancers inside each other's prototypes
+MAX_INSTANCES = 1 << 24  # instance transforms in a scene: about 300 bytes each on the way
 
 
 def open_stage(path: str, load_payloads: bool = True,
@@ -211,6 +214,8 @@ class _Walker:
         self.subdivided: list[str] = []
         self.instanced_lights = 0
         self.hidden = 0  # meshes not drawn because every instance is scaled to 0
+        self.expanding: set = set()  # PointInstancers whose prototypes are being walked
+        self.instance_total = 0  # instance transforms made so far (count_instances)
         self.domes = []
         self.authored_names: dict = {}  # mesh prim path -> its authored property names
 
@@ -234,13 +239,18 @@ class _Walker:
 
     def walk(self, root: Usd.Prim, frame: np.ndarray, base: Usd.Prim | None, include_root: bool,
              top_level: bool, proxies: tuple = (), rows: np.ndarray | None = None,
-             defined_only: bool = True) -> None:
+             defined_only: bool = True, depth: int = 0) -> None:
         """``frame`` takes ``base``'s space (None: the world, and inside a scenegraph prototype
         the prototype's) to the world, once per instance;
         ``proxies``: (prototype path, instance path) of the instances entered so far,
         innermost last, to find the instance proxies whose material bindings apply; ``rows``:
         the chain (self.chains) of each row of ``frame``; ``defined_only``: False for
-        PointInstancer prototypes, which draw even when defined under an ``over`` (as in Storm)."""
+        PointInstancer prototypes, which draw even when defined under an ``over`` (as in Storm);
+        ``depth``: the instances and instancers this walk is nested in."""
+        if depth > MAX_NESTING:  # each level is a few Python frames: stop well before the limit
+            raise InputError(f"{root.GetPath()}: instances and PointInstancers nested more than "
+                             f"{MAX_NESTING} deep, each inside the last one's prototype")
+        self.count_instances(root, len(frame))
         rows = np.zeros(len(frame), np.int32) if rows is None else rows
         predicate = Usd.PrimDefaultPredicate if defined_only else \
             Usd.PrimIsActive & Usd.PrimIsLoaded & ~Usd.PrimIsAbstract
@@ -266,7 +276,7 @@ class _Walker:
                 it.PruneChildren()
             elif prim.IsA(UsdGeom.PointInstancer):
                 rel = self.relative(prim, base)
-                self.instancer(prim, np.matmul(rel, frame), proxies, rows)
+                self.instancer(prim, np.matmul(rel, frame), proxies, rows, depth)
                 it.PruneChildren()
             elif is_drawn_gprim(prim):
                 self.authored_names[prim.GetPath()] = names  # read again by the extraction
@@ -306,10 +316,33 @@ class _Walker:
         for proto, first, frames, chains in groups.values():
             # the first instance stands for the group when bindings are read through proxies
             self.walk(proto, np.concatenate(frames), None, False, False,
-                      proxies + ((proto.GetPath(), first.GetPath()),), np.concatenate(chains))
+                      proxies + ((proto.GetPath(), first.GetPath()),), np.concatenate(chains),
+                      depth=depth + 1)
+
+    def count_instances(self, prim: Usd.Prim, count: int) -> None:
+        """Stop before instance transforms exhaust memory: nested PointInstancers multiply
+        (three levels of 1,000 points make 10^9), and a small file can nest many."""
+        self.instance_total += count
+        if count > MAX_INSTANCES or self.instance_total > MAX_INSTANCES:
+            raise InputError(f"{prim.GetPath()}: the stage's instances would number more than "
+                             f"{MAX_INSTANCES:,} (each nested PointInstancer or instance multiplies "
+                             "those it holds)")
 
     def instancer(self, prim: Usd.Prim, frame: np.ndarray, proxies: tuple = (),
-                  rows: np.ndarray | None = None) -> None:
+                  rows: np.ndarray | None = None, depth: int = 0) -> None:
+        path = prim.GetPath()
+        if path in self.expanding:
+            log.warn(f"{path}: a prototype of this PointInstancer holds the instancer itself (a "
+                     "cycle); its instances inside that prototype are skipped", True)
+            return
+        self.expanding.add(path)
+        try:
+            self._instancer(prim, frame, proxies, rows, depth)
+        finally:
+            self.expanding.discard(path)
+
+    def _instancer(self, prim: Usd.Prim, frame: np.ndarray, proxies: tuple,
+                   rows: np.ndarray | None, depth: int) -> None:
         rows = np.zeros(len(frame), np.int32) if rows is None else rows
         pi = UsdGeom.PointInstancer(prim)
         path = prim.GetPath()
@@ -350,10 +383,11 @@ class _Walker:
                 log.warn(f"{path}: prototype {proto_path} does not exist", True)
                 continue
             # row k * len(frame) + r: prototype instance k inside outer row r
+            self.count_instances(prim, int(sel.sum()) * len(frame))
             combined = np.matmul(inner[sel][:, None], frame[None]).reshape(-1, 4, 4)
             # a prototype's ancestors do not move it (ExcludeProtoXform keeps only its own)
             self.walk(proto, combined, proto.GetParent(), True, False, proxies,
-                      np.tile(rows, int(sel.sum())), defined_only=False)
+                      np.tile(rows, int(sel.sum())), defined_only=False, depth=depth + 1)
 
     def add_mesh(self, prim: Usd.Prim, instances: np.ndarray, proxies: tuple = (),
                  rows: np.ndarray | None = None) -> None:
@@ -384,7 +418,7 @@ class _Walker:
                 self.found, indices[:len(self.found)], subsets, strict=True):
             if index is None:
                 index = self.materials.unbound_index_for(
-                    prim, lambda binding=binding: self.inherited.of_parent(binding),
+                    prim, lambda binding=binding: self.inherited_of_parent(binding),
                     self.authored_names.get(prim.GetPath()))
             bound = [(subset, next(subset_indices)) for subset in found]
             # one mesh per prototype prim and its materials
@@ -396,6 +430,20 @@ class _Walker:
             self.pending[key] = (prim, index, [instances], [rows])
             self.subsets[key] = bound
         self.found.clear()
+
+    def inherited_of_parent(self, prim: Usd.Prim) -> dict:
+        """InheritedPrimvars.of_parent at any depth: it recurses once per ancestor not yet
+        seen, so for a deep prim (1,000 levels exceeded Python's recursion limit) the
+        ancestors are asked first, every INHERIT_STEP levels from the top, each reusing the
+        one above."""
+        path = prim.GetPath()
+        if path.pathElementCount > INHERIT_STEP:
+            stage = prim.GetStage()
+            for prefix in path.GetPrefixes()[INHERIT_STEP:-1:INHERIT_STEP]:
+                above = stage.GetPrimAtPath(prefix)
+                if above:
+                    self.inherited.of_parent(above)
+        return self.inherited.of_parent(prim)
 
     def inherited_for(self, prim: Usd.Prim, rows: np.ndarray, source: PrimvarSource):
         """The primvars of ``source`` that ``prim`` inherits instead of authoring: those every
@@ -413,7 +461,7 @@ class _Walker:
             if not name or (f"primvars:{name}" in names and own_primvar(prim, name)):
                 continue
             if sets is None:
-                sets = [self.inherited.of_parent(self.proxy_prim(prim, self.chains[c])) for c in chains]
+                sets = [self.inherited_of_parent(self.proxy_prim(prim, self.chains[c])) for c in chains]
             found = [inherited.get(name) for inherited in sets]
             if all(pv is None for pv in found):
                 continue

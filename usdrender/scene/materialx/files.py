@@ -53,6 +53,9 @@ class _Writer:
     def __init__(self, doc: mx.Document, folder: str, layer: Sdf.Layer):
         self.doc, self.folder, self.layer = doc, folder, layer
         self.written: set[str] = set()
+        # nodes whose prims are made and whose inputs are still to write: a work list, not
+        # recursion, so a chain of any length is written (1,000 nodes exceeded Python's limit)
+        self.pending: list[tuple] = []
 
     def prim(self, path: str, type_name: str) -> Sdf.PrimSpec:
         spec = Sdf.CreatePrimInLayer(self.layer, path)
@@ -85,9 +88,15 @@ class _Writer:
         node_id = nd.getName() if nd else f"<no definition for {node.getCategory()} ({node.getType()})>"
         Sdf.AttributeSpec(spec, "info:id", Sdf.ValueTypeNames.Token, variability=Sdf.VariabilityUniform
                           ).default = node_id
-        for inp in node.getInputs():
-            self.input(spec, path, inp, graph, graph_path, parent)
+        self.pending.append((spec, path, node, graph, graph_path, parent))
         return path
+
+    def drain(self) -> None:
+        """Write the inputs of the nodes made so far, and of the upstream nodes they reach."""
+        while self.pending:
+            spec, path, node, graph, graph_path, parent = self.pending.pop()
+            for inp in node.getInputs():
+                self.input(spec, path, inp, graph, graph_path, parent)
 
     def input(self, spec: Sdf.PrimSpec, path: str, inp: mx.Input, graph, graph_path, parent: str) -> None:
         type_ = inp.getType()
@@ -169,6 +178,7 @@ class _Writer:
             path = f"/MaterialX/Materials/{material.getName()}"
             spec = self.prim(path, "Material")
             shader = self.node(node, path, None, None)
+            self.drain()
             out = self.attr(spec, "outputs:mtlx:surface", "surfaceshader")
             out.connectionPathList.Prepend(self.output(shader, node, "out"))
 

@@ -10,6 +10,7 @@ constants, images and primvars."""
 
 from __future__ import annotations
 
+import contextlib
 from functools import cache
 
 import MaterialX as mx
@@ -162,6 +163,7 @@ class Evaluator:
         self.memo: dict[tuple[str, str], Value] = {}
         self.active: set[tuple[str, str]] = set()
         self.warned: set[str] = set()
+        self.upstream_first = False  # _upstream_first is running
 
     def output(self, node, output: str) -> Value:
         key = (node.key, output)
@@ -169,6 +171,10 @@ class Evaluator:
             return self.memo[key]
         if key in self.active:
             raise GraphError(f"{node.name} is part of a connection cycle")
+        if not self.active and not self.upstream_first and isinstance(node, UsdNode):
+            self._upstream_first(node, output)  # the outermost call: no deep recursion after
+            if key in self.memo:
+                return self.memo[key]
         self.active.add(key)
         try:
             value = self._evaluate(node, output)
@@ -176,6 +182,44 @@ class Evaluator:
             self.active.discard(key)
         self.memo[key] = value
         return value
+
+    def _upstream_first(self, node: UsdNode, output: str) -> None:
+        """Evaluate the authored nodes upstream of ``node`` bottom-up with a stack of our own,
+        in the order the recursion would (inputs in definition order, depth first), so that
+        evaluating ``node`` recurses through memoized values only: a chain of 300 nodes
+        exceeded Python's recursion limit. Errors are left for the evaluation to meet where
+        it always did (a cycle is named; an unsupported node warns where it is read)."""
+        self.upstream_first = True
+        try:
+            stack: list[tuple[UsdNode, str, bool]] = [(node, output, False)]
+            state: dict[tuple[str, str], bool] = {}  # False: inputs pending, True: done
+            while stack:
+                current, out, ready = stack.pop()
+                key = (current.key, out)
+                if key in self.memo:
+                    continue
+                if ready:
+                    with contextlib.suppress(Unsupported):  # its readers warn and fall back
+                        self.output(current, out)
+                    state[key] = True
+                    continue
+                if key in state:
+                    if not state[key]:  # on the path: a cycle, named by the evaluation
+                        raise GraphError(f"{current.name} is part of a connection cycle")
+                    continue
+                state[key] = False
+                stack.append((current, out, True))
+                upstream = []
+                for nd_input in current.nodedef.getActiveInputs():
+                    try:
+                        source = current.source(nd_input.getName())
+                    except (GraphError, Unsupported):
+                        break  # the evaluation meets it in the recursion's order
+                    if source is not None and source[0] == "node":
+                        upstream.append((source[1], source[2], False))
+                stack.extend(reversed(upstream))  # the first input is evaluated first
+        finally:
+            self.upstream_first = False
 
     def _evaluate(self, node, output: str) -> Value:
         nd = node.nodedef
