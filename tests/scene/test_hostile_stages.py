@@ -632,3 +632,133 @@ def Xform "Root" {
                                          "instancer itself (a cycle)")) == 1, result.stderr
     assert _subprocess("render", stage, "-o", tmp_path / "b", "--res", "16x16",
                        "--strict").returncode == 2
+
+
+# ---- bad values said, in our words -------------------------------------------------------------
+
+def render_quietly(stage, out, *flags):
+    """A render in which any numpy RuntimeWarning (a raw 'overflow encountered') is an error:
+    values are checked where they are read and warned about in usdrender's words."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        return render(stage, out, *flags)
+
+
+def test_huge_points_and_light_radii_warn_in_our_words(tmp_path):
+    stage = write_stage(tmp_path, CAMERA_LIGHT + '''
+def Points "Far" {
+    point3f[] points = [(3.4e38, 3.4e38, 3.4e38), (-3.4e38, 0, 0)]
+}
+def SphereLight "Huge" {
+    float inputs:radius = 1e38
+}
+def SphereLight "NaN" {
+    float inputs:radius = nan
+}
+''')
+    result = render_quietly(stage, tmp_path / "a")
+    assert result.exit_code == 0, result.output
+    assert "RuntimeWarning" not in result.output
+    for line in ("/Far: it reaches farther than 1e18 from the origin",
+                 "/Huge: its area from inputs:radius = 1e+38 is beyond float range; light skipped",
+                 "/NaN: non-finite inputs:radius (nan); light skipped"):
+        assert len(lines_with(result.output, line)) == 1, (line, result.output)
+    assert render(write_stage(tmp_path, CAMERA_LIGHT, "without.usda"), tmp_path / "b").exit_code == 0
+    np.testing.assert_array_equal(beauty(tmp_path / "a"), beauty(tmp_path / "b"))
+
+
+QUAD = '''
+def Mesh "Quad" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    int[] faceVertexCounts = [3, 3]
+    int[] faceVertexIndices = [0, 1, 2, 0, 2, 3]
+    point3f[] points = [(0, -1, 0), (2, -1, 0), (2, 1, 0), (0, 1, 0)]
+%s
+    def GeomSubset "Top" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+        uniform token elementType = "face"
+        uniform token familyName = "materialBind"
+        int[] indices = %s
+        rel material:binding = </Looks/Red>
+    }
+}
+def Scope "Looks" {
+    def Material "Red" {
+        token outputs:surface.connect = </Looks/Red/S.outputs:surface>
+        def Shader "S" {
+            uniform token info:id = "UsdPreviewSurface"
+            color3f inputs:diffuseColor = (0.9, 0.1, 0.1)
+            token outputs:surface
+        }
+    }
+}
+'''
+
+
+def test_geom_subset_indices_out_of_range_and_a_wrong_normal_count_warn(tmp_path):
+    broken = write_stage(tmp_path, CAMERA_LIGHT + QUAD % (
+        "    normal3f[] normals = [(0, 0, 1), (0, 0, 1)] (\n        interpolation = \"vertex\"\n    )",
+        "[1, 7, -1]"), "broken.usda")
+    result = render_quietly(broken, tmp_path / "a")
+    assert result.exit_code == 0, result.output
+    assert len(lines_with(result.output, "/Quad/Top: indices outside the mesh's 2 faces (0 to 1) "
+                                         "are ignored")) == 1, result.output
+    assert len(lines_with(result.output, "/Quad: primvar normals has 2 values for 'vertex' "
+                                         "interpolation; ignored")) == 1, result.output
+    valid = write_stage(tmp_path, CAMERA_LIGHT + QUAD % ("", "[1]"), "valid.usda")
+    assert render(valid, tmp_path / "b").exit_code == 0
+    np.testing.assert_array_equal(beauty(tmp_path / "a"), beauty(tmp_path / "b"))
+    assert render(broken, tmp_path / "c", "--strict").exit_code == 2
+
+
+def test_more_than_8_clipping_planes_warn(tmp_path):
+    def stage(count: int, name: str):
+        planes = ", ".join(["(1, 0, 0, 0.5)"] + ["(0, 0, -1, 100)"] * (count - 1))
+        return write_stage(tmp_path, CAMERA_LIGHT.replace(
+            "def Camera \"Cam\" {", f"def Camera \"Cam\" {{\n    float4[] clippingPlanes = [{planes}]")
+            + BOX, name)
+    result = render_quietly(stage(10, "ten.usda"), tmp_path / "a")
+    assert result.exit_code == 0, result.output
+    assert len(lines_with(result.output, "/Cam.clippingPlanes: 10 planes; the first 8 clip")) == 1
+    assert render(stage(8, "eight.usda"), tmp_path / "b").exit_code == 0
+    np.testing.assert_array_equal(beauty(tmp_path / "a"), beauty(tmp_path / "b"))
+
+
+@pytest.mark.parametrize("kind, value", [("float", "nan"), ("float", "inf"), ("string", '"rough"')])
+def test_nan_or_text_in_a_materialx_input_warns_and_uses_the_default(tmp_path, kind, value):
+    bad = write_stage(tmp_path, CAMERA_LIGHT + _surface(f" = 0.3\n            {kind} inputs:metalness "
+                                                        f"= {value}"), "bad.usda")
+    result = render_quietly(bad, tmp_path / "a")
+    assert result.exit_code == 0, result.output
+    assert len(lines_with(result.output, "/Looks/M: /Looks/M/Surface.inputs:metalness = ")) == 1
+    assert "is not a finite float; its default is used" in result.output
+    assert render(write_stage(tmp_path, CAMERA_LIGHT + _surface(" = 0.3"), "good.usda"),
+                  tmp_path / "b").exit_code == 0
+    np.testing.assert_array_equal(beauty(tmp_path / "a"), beauty(tmp_path / "b"))
+    assert render(bad, tmp_path / "c", "--strict").exit_code == 2
+
+
+def test_a_value_a_mtlx_document_cannot_parse_warns(tmp_path):
+    (tmp_path / "look.mtlx").write_text('''<?xml version="1.0"?>
+<materialx version="1.38">
+  <standard_surface name="SR" type="surfaceshader">
+    <input name="specular_roughness" type="float" value="nan" />
+  </standard_surface>
+  <surfacematerial name="Mat" type="material">
+    <input name="surfaceshader" type="surfaceshader" nodename="SR" />
+  </surfacematerial>
+</materialx>
+''')
+    stage = write_stage(tmp_path, CAMERA_LIGHT + '''
+def Scope "Looks" (
+    references = @./look.mtlx@</MaterialX/Materials>
+) {
+}
+def Sphere "Ball" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    rel material:binding = </Looks/Mat>
+}
+''')
+    result = render_quietly(stage, tmp_path / "a")
+    assert result.exit_code == 0, result.output
+    assert len(lines_with(result.output, "look.mtlx: SR.specular_roughness = 'nan' is not a float; "
+                                         "its default is used")) == 1, result.output

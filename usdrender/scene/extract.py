@@ -14,7 +14,7 @@ from pxr import Tf, Usd, UsdGeom, UsdLux
 from usdrender import log
 from usdrender.errors import InputError
 from usdrender.scene import subdivision
-from usdrender.scene.camera import extract_camera, framing_camera, view_direction
+from usdrender.scene.camera import MAX_CLIP_PLANES, extract_camera, framing_camera, view_direction
 from usdrender.scene.curves import extract_curves
 from usdrender.scene.dome import extract_dome, is_dome
 from usdrender.scene.implicit import extract_implicit, is_implicit, primvar_color
@@ -576,11 +576,19 @@ class _Walker:
         count = arrays.indices.shape[0]
         if arrays.tri_face is None or not subsets:
             return arrays.indices, (Group(0, count, default),)
-        n_faces = int(arrays.tri_face.max()) + 1
+        # the authored faces (subsets name those), not only the ones that made triangles
+        counts = UsdGeom.Mesh(subsets[0][0].GetPrim().GetParent()).GetFaceVertexCountsAttr().Get(
+            self.time)
+        authored = len(counts) if counts is not None else 0
+        n_faces = max(int(arrays.tri_face.max()) + 1, authored)
         face_material = np.full(n_faces, default, dtype=np.int64)
         for subset, index in subsets:
             faces = np.asarray(subset.GetIndicesAttr().Get(self.time) or [], dtype=np.int64)
-            faces = faces[(faces >= 0) & (faces < n_faces)]
+            inside = (faces >= 0) & (faces < n_faces)
+            if not inside.all():
+                log.warn(f"{subset.GetPath()}: indices outside the mesh's {n_faces} faces (0 to "
+                         f"{n_faces - 1}) are ignored", True)
+                faces = faces[inside]
             face_material[faces] = default if index is None else index
         tri_material = face_material[arrays.tri_face]
         order = np.argsort(tri_material, kind="stable")
@@ -588,6 +596,15 @@ class _Walker:
         groups = tuple(Group(int(s), int(c), int(v)) for v, s, c in zip(values, starts, counts,
                                                                         strict=True))
         return np.ascontiguousarray(arrays.indices[order]), groups
+
+
+def _check_clipping_planes(prim: Usd.Prim, time: Usd.TimeCode) -> None:
+    """The GPU clips by MAX_CLIP_PLANES planes at most (camera.py keeps the first ones): say so
+    rather than drop the rest quietly (a limit of usdrender, not a broken stage)."""
+    planes = UsdGeom.Camera(prim).GetClippingPlanesAttr().Get(time)
+    if planes is not None and len(planes) > MAX_CLIP_PLANES:
+        log.warn(f"{prim.GetPath()}.clippingPlanes: {len(planes)} planes; the first "
+                 f"{MAX_CLIP_PLANES} clip (the GPU's gl_ClipDistance slots), the rest are ignored")
 
 
 def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = None,
@@ -622,10 +639,10 @@ def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = Non
                          "stage has no renderable geometry")
 
     up_axis = str(UsdGeom.GetStageUpAxis(stage))
-    if camera:
-        cam = extract_camera(find_camera(stage, camera), time, walker.xforms)
-    elif walker.cameras:
-        cam = extract_camera(walker.cameras[0], time, walker.xforms)
+    chosen = find_camera(stage, camera) if camera else walker.cameras[0] if walker.cameras else None
+    if chosen is not None:
+        cam = extract_camera(chosen, time, walker.xforms)
+        _check_clipping_planes(chosen, time)
     else:
         cam = framing_camera(*(bounds if framing_bounds is None else framing_bounds), up_axis)
     check_camera(cam)

@@ -223,8 +223,8 @@ def extract_light(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.XformCache
         return None
     if not (_finite32(area) and _finite32(projected) and _finite32(radius)):
         attrs = " and ".join(_SIZE_ATTRS[kind])
-        log.warn(f"{path}: {attrs} of {', '.join(f'{v:g}' for v in sizes)} give an area beyond "
-                 f"float range; light skipped ({common['source']})", bad_input=True)
+        log.warn(f"{path}: its area from {attrs} = {', '.join(f'{v:g}' for v in sizes)} is "
+                 f"beyond float range; light skipped ({common['source']})", bad_input=True)
         return None
     radiance = scale / area if (normalize and area > 0.0) else scale
     light = Light(path, kind, color, radiance * projected, radius=radius,

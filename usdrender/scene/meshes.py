@@ -216,6 +216,7 @@ def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primv
                             ("colors", (color.rgb,) if color.rgb else ()),
                             ("alpha", (color.a,) if color.a else ())):
         if key == "normals" and subdivided:
+            _check_ignored_normals(mesh, time, names, authored, n_points, n_faces, n_corners)
             continue
         for name in candidates:
             found = primvar_values(authored, name, time, width.get(key, 3))
@@ -242,6 +243,23 @@ def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primv
         raw.tags = _subdivision_tags(mesh, time, names)
         raw.level = level if subdivided else 0
     return raw
+
+
+def _check_ignored_normals(mesh: UsdGeom.Mesh, time: Usd.TimeCode, names: set, authored: dict,
+                           n_points: int, n_faces: int, n_corners: int) -> None:
+    """A subdivision surface's authored normals are ignored (UsdGeomMesh), but a count that
+    fits no interpolation is still a broken stage: said, as for any mesh."""
+    if "normals" in authored:  # primvars:normals
+        found = primvar_values(authored, "normals", time, 3)
+    elif "normals" in names:
+        raw = as_vectors(mesh.GetNormalsAttr().Get(time), 3)
+        found = (raw, str(mesh.GetNormalsInterpolation())) if raw is not None and len(raw) else None
+    else:
+        return
+    if found is not None and found[0].shape[0] != _expected_length(found[1], n_points, n_faces,
+                                                                   n_corners):
+        log.warn(f"{mesh.GetPath()}: primvar normals has {found[0].shape[0]} values for "
+                 f"'{found[1]}' interpolation; ignored", True)
 
 
 def _subdivision_tags(mesh: UsdGeom.Mesh, time: Usd.TimeCode, names: set) -> subdivision.SubdivTags:

@@ -29,6 +29,7 @@ _SDF_TYPES = {
     "string": Sdf.ValueTypeNames.String, "filename": Sdf.ValueTypeNames.Asset,
     "matrix33": Sdf.ValueTypeNames.Matrix3d, "matrix44": Sdf.ValueTypeNames.Matrix4d,
 }
+_NUMBERS = ("float", "integer", "boolean", "color3", "color4", "vector2", "vector3", "vector4")
 _GF = {"color3": Gf.Vec3f, "vector3": Gf.Vec3f, "color4": Gf.Vec4f, "vector4": Gf.Vec4f,
        "vector2": Gf.Vec2f}
 # translated documents by file and modification time, kept alive for the stages referencing them
@@ -50,8 +51,8 @@ def _python(value, type_: str):
 class _Writer:
     """Writes one document's materials as UsdShade prims into ``layer``."""
 
-    def __init__(self, doc: mx.Document, folder: str, layer: Sdf.Layer):
-        self.doc, self.folder, self.layer = doc, folder, layer
+    def __init__(self, doc: mx.Document, folder: str, layer: Sdf.Layer, source: str = ""):
+        self.doc, self.folder, self.layer, self.source = doc, folder, layer, source
         self.written: set[str] = set()
         # nodes whose prims are made and whose inputs are still to write: a work list, not
         # recursion, so a chain of any length is written (1,000 nodes exceeded Python's limit)
@@ -135,8 +136,14 @@ class _Writer:
             if space:
                 attr.SetInfo("colorSpace", space)
             return
+        value = inp.getValue()
+        if value is None and type_ in _NUMBERS:  # MaterialX parses neither "nan" nor text
+            log.warn(f"MaterialX document {self.source}: {inp.getParent().getNamePath()}."
+                     f"{inp.getName()} = {inp.getValueString()!r} is not a {type_}; its default "
+                     "is used", True)
+            return
         with contextlib.suppress(Exception):  # an odd value (a matrix, ...): left unset
-            attr.default = _python(inp.getValue(), type_)
+            attr.default = _python(value, type_)
 
     def file(self, inp: mx.Input) -> str:
         """An absolute file path: MaterialX's fileprefix applies, unless only the unprefixed
@@ -202,7 +209,7 @@ def translate(path: str) -> Sdf.Layer | str:
         doc.setDataLibrary(library())
         layer = Sdf.Layer.CreateAnonymous(os.path.basename(path) + ".usda")
         with Sdf.ChangeBlock():
-            _Writer(doc, os.path.dirname(os.path.abspath(path)), layer).materials()
+            _Writer(doc, os.path.dirname(os.path.abspath(path)), layer, path).materials()
         layer.defaultPrim = "MaterialX"
         _LAYERS[key] = layer
     return _LAYERS[key]

@@ -14,6 +14,7 @@ import contextlib
 from functools import cache
 
 import MaterialX as mx
+import numpy as np
 from pxr import Sdf, Usd, UsdShade
 
 from usdrender.scene.materialx.nodes import NODES, Call
@@ -60,6 +61,18 @@ def _python(value):
         return tuple(float(c) for c in value)
     except TypeError:
         return value
+
+
+def _usable_number(type_: str, value) -> bool:
+    """Whether an authored value is a ``type_`` whose numbers are finite as float32."""
+    try:
+        number = const(type_, _python(value))
+    except (TypeError, ValueError, OverflowError):
+        return False
+    if type_ in ("integer", "boolean"):
+        return True
+    with np.errstate(over="ignore", invalid="ignore"):
+        return bool(np.isfinite(np.asarray(number.const, np.float64).astype(np.float32)).all())
 
 
 class UsdNode:
@@ -254,7 +267,7 @@ class Evaluator:
         (or geomprop). A connection usdrender cannot evaluate leaves the input its own value."""
         name = nd_input.getName()
         try:
-            return self._source_value(node.source(name), nd_input)
+            return self._source_value(node.source(name), nd_input, node)
         except Unsupported as exc:
             if isinstance(node, LibraryNode):
                 raise  # inside an inlined library graph: the authored node's input decides
@@ -262,9 +275,9 @@ class Evaluator:
                 self.warned.add(exc.node)
                 self.warn(f"{self.material}: {exc}; the value of {node.name}.{name} is used instead",
                           False)
-            return self._source_value(node.own_value(name), nd_input)
+            return self._source_value(node.own_value(name), nd_input, node)
 
-    def _source_value(self, source, nd_input: mx.Input) -> Value:
+    def _source_value(self, source, nd_input: mx.Input, node) -> Value:
         type_ = nd_input.getType()
         if source is None:
             return self.default(nd_input)
@@ -273,6 +286,11 @@ class Evaluator:
             return convert(self.output(payload, attr), type_, self.b)
         if kind == "bound":
             return convert(payload, type_, self.b)
+        if type_ in SIZES and not _usable_number(type_, payload):
+            # NaN reaches the shader as black or NaN pixels; text cannot be folded at all
+            self.warn(f"{self.material}: {node.name}.inputs:{nd_input.getName()} = {payload!r} is "
+                      f"not a finite {type_}; its default is used", True)
+            return self.default(nd_input)
         return self.typed(type_, payload, attr)
 
     def typed(self, type_: str, value, attr) -> Value:
