@@ -603,4 +603,8 @@ def main() -> None:
         log.console.print(f"[yellow]interrupted:[/yellow] {exc}", markup=True)
         sys.exit(exc.exit_code)
     except SystemExit as exc:
+        if (signum := signals.pending()) is not None:  # its Stopped was lost on the way
+            stopped = signals.Stopped(signum)
+            log.console.print(f"[yellow]interrupted:[/yellow] {stopped}", markup=True)
+            sys.exit(stopped.exit_code)
         sys.exit(exc.code)

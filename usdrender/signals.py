@@ -73,8 +73,21 @@ def _while_starting(signum: int, frame) -> None:
     os._exit(128 + signum)
 
 
+_pending: int | None = None  # the signal a Stopped was raised for
+
+
 def _raise_stopped(signum: int, frame) -> None:
+    # also recorded: CPython drops an exception a handler raises inside some of its C code (a
+    # module's compile, seen in one start-up of 25 under SIGINT), so stop_on_signals and the
+    # program's exit look at pending() too
+    global _pending
+    _pending = _pending or signum
     raise Stopped(signum)
+
+
+def pending() -> int | None:
+    """The signal that came while the command ran outside a render, if one did."""
+    return _pending
 
 
 def install() -> None:
@@ -130,6 +143,8 @@ def stop_on_signals() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread() or _active is not None:
         yield
         return
+    if _pending is not None:  # a signal before the render whose Stopped was lost
+        raise Stopped(_pending)
     stop = _Stop()
     for signum in SIGNALS:
         stop.previous[signum] = signal.signal(signum, stop.handler)

@@ -125,6 +125,26 @@ def test_a_signal_while_the_program_starts_exits_128_plus_n_with_one_line(tmp_pa
         assert _partials(out) == [] and not (out / "beauty.png").exists()
 
 
+@pytest.mark.parametrize("args", [["--version"], ["render", str(DEFAULT_SCENE), "--res", "16x16", "-o"]],
+                         ids=["version", "render"])
+def test_a_signal_whose_exception_python_dropped_still_stops_the_program(tmp_path, args):
+    """CPython loses an exception a handler raises inside some of its C code (a module's
+    compile): the signal is recorded too, so the render does not start (nothing is written),
+    and a command that went on exits 128 + n after all."""
+    out = tmp_path / "out"
+    argv = ["usdrender", *args] + ([str(out)] if args[-1] == "-o" else [])
+    code = (f"import sys\nsys.argv = {argv!r}\n"
+            "from usdrender import signals\n"
+            "from usdrender.cli import main\n"
+            "signals._pending = 15  # as if SIGTERM's Stopped had been dropped\n"
+            "main()\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 143, result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert lines == ["interrupted: SIGTERM"], result.stderr
+    assert not out.exists()
+
+
 def test_the_handlers_are_in_before_the_heavy_imports():
     """What makes the start-up window small: the script's first import installs them, before
     typer, rich or numpy load (the timing test above cannot tell a late install on a loaded
