@@ -13,6 +13,7 @@ reports complete is what is on disk. Dask workers are the cluster's processes: t
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import pickle
 import queue
@@ -34,6 +35,7 @@ from usdrender.errors import InputError, UsdRenderError
 PLUGIN = "usdrender-renderer"
 CONNECT_TIMEOUT = "10s"
 POLL_S = 0.2  # how often the parent looks for a signal while tasks run
+STOP_POLL_S = 0.5  # how often a running task looks at its run's stop Event
 STOP_WAIT_S = 30.0  # how long running tasks may take to stop
 
 try:  # the plugin's base class, when distributed is installed (workers always have it)
@@ -97,9 +99,10 @@ class RendererPlugin(WorkerPlugin):
         return found
 
 
-def _render_chunk(plugin: RendererPlugin, req, frames: list[float],
+def _render_chunk(plugin: RendererPlugin, req, frames: list[float], publish,
                   flag: signals.StopFlag) -> list[dict]:
-    """On the GL thread: the records of the frames committed, up to a stop (``flag``)."""
+    """On the GL thread: the records of the frames committed, up to a stop (``flag``); each
+    one is also handed to ``publish`` as soon as its frame is committed."""
     records: list[dict] = []
     with signals.stop_when(flag):
         for t in frames:
@@ -113,24 +116,43 @@ def _render_chunk(plugin: RendererPlugin, req, frames: list[float],
                 except (UsdRenderError, OSError) as exc:
                     if attempt == 2:
                         records.append(worker_failed_record(t, req.frame_padding, exc))
+            publish(records[-1])
     return records
 
 
-def on_gl_thread(plugin: RendererPlugin, stop_name: str, fn, *args):
+def new_run() -> str:
+    """A run's name: its stop Event and its frames' topic are named after it."""
+    return uuid.uuid4().hex
+
+
+def _stop_event(run: str) -> str:
+    return f"usdrender-stop-{run}"
+
+
+def _topic(run: str) -> str:
+    return f"usdrender-frames-{run}"
+
+
+def on_gl_thread(plugin: RendererPlugin, run: str, fn, *args):
     """In a Dask task: ``fn(*args, flag)`` on the worker's GL thread, its flag set when the
-    client sets the Event ``stop_name`` (a thread of the task waits on it)."""
+    client sets the run's stop Event (a thread of the task looks at it)."""
     from distributed import Event, get_client
 
-    stop = Event(stop_name, client=get_client())
+    stop = Event(_stop_event(run), client=get_client())
     flag = signals.StopFlag()
     if stop.is_set():  # the run stopped before this task started
         flag.set()
     finished = threading.Event()
 
     def watch() -> None:
-        while not finished.is_set():
-            if stop.wait(1.0):
-                flag.set()
+        # polled, not a blocking Event.wait: no request is left waiting on the scheduler when
+        # the task ends or the cluster closes
+        while not finished.wait(STOP_POLL_S):
+            try:
+                if stop.is_set():
+                    flag.set()
+                    return
+            except Exception:  # noqa: BLE001  (the scheduler is gone: no one can ask for a stop)
                 return
 
     threading.Thread(target=watch, name="usdrender-stop-watch", daemon=True).start()
@@ -140,12 +162,22 @@ def on_gl_thread(plugin: RendererPlugin, stop_name: str, fn, *args):
         finished.set()
 
 
-def render_chunk(req, frames: list[float], stop_name: str) -> list[dict]:
-    """The Dask task: render and commit ``frames`` on this worker's GL thread."""
+def render_chunk(req, frames: list[float], run: str) -> list[dict]:
+    """The Dask task: render and commit ``frames`` on this worker's GL thread, logging each
+    frame's record under the run's topic as it commits (the client gives its progress event
+    then, not when the whole chunk is done)."""
     from distributed import get_worker
 
-    plugin = get_worker().plugins[PLUGIN]
-    return on_gl_thread(plugin, stop_name, _render_chunk, plugin, req, frames)
+    worker = get_worker()
+    plugin = worker.plugins[PLUGIN]
+
+    def publish(record: dict) -> None:
+        # log_event may be called from any thread; a record it cannot serialize still comes
+        # back with the task's result, only later
+        with contextlib.suppress(TypeError):
+            worker.log_event(_topic(run), record)
+
+    return on_gl_thread(plugin, run, _render_chunk, plugin, req, frames, publish)
 
 
 def connect(address: str):
@@ -161,47 +193,60 @@ def connect(address: str):
 
 
 class Tasks:
-    """The futures of a run's tasks, their results read on this thread as they finish, and
-    the run's stop: its Event set, the tasks not yet running cancelled, the rest waited for."""
+    """A run's tasks on the client: what they report, read on this thread in the order it
+    comes (a task's end, and what its worker logs under the run's topic), and the run's stop:
+    its Event set, the tasks not yet running cancelled, the rest waited for."""
 
-    def __init__(self, client, futures: list) -> None:
-        self.client, self.futures = client, futures
-        self.pending = set(futures)
-        self.finished: queue.Queue = queue.Queue()
-        for future in futures:
-            future.add_done_callback(self.finished.put)  # called on another thread
+    def __init__(self, client, run: str, reports: bool = False) -> None:
+        self.client, self.run = client, run
+        self.pending: set = set()
+        self.reports: queue.Queue = queue.Queue()
+        self.subscribed = reports
+        if reports:  # before any task is submitted, so that none of its reports is missed
+            client.subscribe_topic(_topic(run), lambda event: self.reports.put(event[1]))
 
-    @staticmethod
-    def stop_name() -> str:
-        return f"usdrender-stop-{uuid.uuid4().hex}"
-
-    def next(self, timeout: float):
-        """The next task to finish, or None after ``timeout``."""
-        try:
-            future = self.finished.get(timeout=timeout)
-        except queue.Empty:
-            return None
-        self.pending.discard(future)
+    def submit(self, fn, *args):
+        future = self.client.submit(fn, *args, pure=False)
+        self.pending.add(future)
+        future.add_done_callback(self.reports.put)  # called on another thread
         return future
 
-    def stop(self, stop_name: str) -> list:
-        """Stop the run's tasks; the futures that finished meanwhile (the others are cancelled
-        after STOP_WAIT_S)."""
+    def next(self, timeout: float):
+        """The next report: a finished future or a logged message; None after ``timeout``."""
+        try:
+            report = self.reports.get(timeout=timeout)
+        except queue.Empty:
+            return None
+        if not isinstance(report, dict):
+            self.pending.discard(report)
+        return report
+
+    def stop(self) -> list:
+        """Stop the run's tasks; the reports that came meanwhile (the futures that finished
+        then, or that were cancelled after STOP_WAIT_S, and the messages)."""
         from distributed import Event
 
-        Event(stop_name, client=self.client).set()
+        Event(_stop_event(self.run), client=self.client).set()
         running = {key for keys in self.client.processing().values() for key in keys}
         self.client.cancel([f for f in self.pending if f.key not in running])
-        done, deadline = [], time.monotonic() + STOP_WAIT_S
+        reports, deadline = [], time.monotonic() + STOP_WAIT_S
         with signals.deferred():  # a second signal waits for this loop
             while self.pending and time.monotonic() < deadline:
-                if (future := self.next(POLL_S)) is not None:
-                    done.append(future)
+                if (report := self.next(POLL_S)) is not None:
+                    reports.append(report)
         self.client.cancel(list(self.pending))
-        return [f for f in done if f.status == "finished"]
+        while (report := self.next(0)) is not None:
+            reports.append(report)
+        return [r for r in reports if isinstance(r, dict) or r.status == "finished"]
+
+    def close(self) -> None:
+        if self.subscribed:
+            self.client.unsubscribe_topic(_topic(self.run))
 
 
 def run_distributed(req, prepared, batch, todo: list[float], progress) -> None:
+    """The chunks as tasks; each frame's record is finished (its progress event given) when
+    its worker logs it, as it commits, and the task's result fills in any that did not come."""
     from usdrender.batch.local import committed_record, manifest_inodes
     from usdrender.batch.options import scheduler_address
 
@@ -209,38 +254,52 @@ def run_distributed(req, prepared, batch, todo: list[float], progress) -> None:
     client = connect(address)
     folder = Path(prepared.outdir)
     before = manifest_inodes(folder)
+    tasks = None
     try:
         client.register_plugin(RendererPlugin(), name=PLUGIN)
-        stop_name = Tasks.stop_name()
-        chunks = [todo[i:i + req.chunk] for i in range(0, len(todo), req.chunk)]
-        futures = [client.submit(render_chunk, req, chunk, stop_name, pure=False)
-                   for chunk in chunks]
-        chunk_of = {future.key: chunk for future, chunk in zip(futures, chunks, strict=True)}
-        tasks = Tasks(client, futures)
+        tasks = Tasks(client, new_run(), reports=True)
+        chunk_of = {}
+        for chunk in (todo[i:i + req.chunk] for i in range(0, len(todo), req.chunk)):
+            chunk_of[tasks.submit(render_chunk, req, chunk, tasks.run).key] = chunk
+        seen: set[float] = set()
 
-        def finish(future, fail_fast: bool = True) -> None:
-            chunk = chunk_of[future.key]
+        def take(record: dict, fail_fast: bool = True) -> None:
+            t = record["frame"]
+            if t not in seen:
+                seen.add(t)
+                finish_record(req, batch, progress, t, record, fail_fast)
+            elif record["status"] == "done":  # committed again (a task the scheduler reran)
+                record.pop("header", None)
+                batch.add(record)
+
+        def take_report(report, fail_fast: bool = True) -> None:
+            if isinstance(report, dict):
+                take(report, fail_fast)
+                return
             try:
-                records = future.result()
+                records = report.result()
             except Exception as exc:  # noqa: BLE001  (the task's workers kept dying: KilledWorker)
-                records = [failed_record(t, req.frame_padding, exc) for t in chunk]
+                records = [failed_record(t, req.frame_padding, exc)
+                           for t in chunk_of[report.key] if t not in seen]
             for record in records:
-                finish_record(req, batch, progress, record["frame"], record, fail_fast)
+                take(record, fail_fast)
 
         try:
             while tasks.pending:
-                if (future := tasks.next(POLL_S)) is not None:
-                    finish(future)
+                if (report := tasks.next(POLL_S)) is not None:
+                    take_report(report)
                 signals.check()
         except BaseException:  # a signal, --fail-fast: the tasks stop first
-            for future in tasks.stop(stop_name):
-                finish(future, fail_fast=False)
+            for report in tasks.stop():
+                take_report(report, fail_fast=False)
             for t in todo:  # frames whose task was cut off after committing them
-                if t not in batch.records and (record := committed_record(
+                if t not in seen and (record := committed_record(
                         folder, t, req.frame_padding, before)) is not None:
-                    finish_record(req, batch, progress, t, record, fail_fast=False)
+                    take(record, fail_fast=False)
             if (signum := signals.stopping()) is not None:  # batch/run.py counts the frames
                 raise signals.interrupted(signum) from None
             raise
     finally:
+        if tasks is not None:
+            tasks.close()
         client.close()

@@ -26,17 +26,19 @@ def worker_failed_record(number: float, padding: int, error: BaseException) -> d
 
 def render_and_commit_record(renderer, t: float) -> dict:
     """In a worker: render frame ``t`` with ``renderer`` (a FrameRenderer) and commit it; its
-    record, with the frame's milliseconds and the summary header the frame gives."""
+    record, with the milliseconds of its render and of its commit, and the summary header the
+    frame gives."""
     from usdrender.batch.commit import commit_frame  # the pipeline and GL: only where frames render
 
     start = time.perf_counter()
     frame = renderer.render(t)
     frame.warnings = log.new_warnings()
     ms = (time.perf_counter() - start) * 1000
+    start = time.perf_counter()
     with signals.writing():  # a worker stopped now ends after these files, not half-way
         record = commit_frame(renderer.prepared.outdir, renderer.writer, frame,
                               renderer.req.frame_padding)
-    record["timings_ms"]["frame"] = ms
+    record["timings_ms"].update(frame=ms, commit=(time.perf_counter() - start) * 1000)
     record["header"] = renderer.summary(record)
     return record
 

@@ -1,12 +1,10 @@
-"""Running a frame range: serially on this process (file writing overlaps the next frame's
-render on a writer thread), on local worker processes (--workers N), or on Dask workers
-(--scheduler). Every frame is committed on its own as it completes (its manifest says so);
-render.json, the summary, is rewritten at most once a second and when the range ends or stops."""
+"""Running a frame range: serially on this process, on local worker processes (--workers N), or
+on Dask workers (--scheduler). Every frame is committed on its own as soon as it is rendered
+(its manifest says so), and its progress event given then; render.json, the summary, is
+rewritten at most once a second and when the range ends or stops."""
 
 from __future__ import annotations
 
-import queue
-import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,10 +27,9 @@ from usdrender.batch.records import failed_record
 from usdrender.errors import UsdRenderError
 from usdrender.frame_renderer import FrameRenderer
 
-WRITE_QUEUE = 2  # frames read back and waiting for the writer: bounds memory
 # render.json is rewritten at most this often while a range runs (and always when it ends or
 # stops): each rewrite costs O(frames), so rewriting it after every frame would spend most of a
-# 500-frame range's writer time there (170 ms a frame by its end at 320 x 180) and grow the
+# 500-frame range's commit time there (170 ms a frame by its end at 320 x 180) and grow the
 # process by it
 SUMMARY_EVERY_S = 1.0
 
@@ -128,62 +125,34 @@ def render_range(req, prepared) -> dict:
 
 
 def run_serial(req, prepared, batch: Batch, todo: list[float], progress) -> None:
-    """Frames in order on this process; a writer thread commits each frame while the next one
-    renders (OpenImageIO releases the GIL while it compresses)."""
+    """Frames in order on this process, each committed (and its progress event given) before
+    the next one renders, not on a writer thread alongside: the GL calls hold the GIL for up to
+    seconds each, which starves such a thread, so its frames (and what a farm manager sees of
+    them) would come several frames late, for no gain in throughput."""
     renderer = FrameRenderer(req, prepared)
-    pending: queue.Queue = queue.Queue(maxsize=WRITE_QUEUE)
-    errors: list[BaseException] = []
-
-    def write_frames() -> None:
-        # after an error the queue is still drained to its end: the render loop blocks on a
-        # full queue, and a writer that left would hang the range
-        while (item := pending.get()) is not None:
-            if errors:
-                continue
-            frame, ms = item
-            try:
-                try:
-                    record = commit_frame(batch.folder, renderer.writer, frame, req.frame_padding)
-                    record["timings_ms"]["frame"] = ms
-                except signals.Interrupted:
-                    raise
-                except (UsdRenderError, OSError) as exc:  # its files cannot be written: failed
-                    if req.fail_fast:
-                        raise
-                    record = failed_record(frame.number, req.frame_padding, exc)
-                    log.warn(f"frame {frame.number:g} failed: {record['error']}")
-                batch.add(record)
-                done = record["status"] == "done"
-                progress.frame(frame.number, record["status"], ms if done else None, record.get("error"))
-            except BaseException as exc:  # noqa: BLE001  (handed to the main thread)
-                errors.append(exc)
-
-    writer = threading.Thread(target=write_frames, name="usdrender-writer", daemon=True)
-    writer.start()
     try:
         for i, t in enumerate(todo):
-            if errors:
-                break
             signals.progress(len(batch.times) - len(todo) + i, len(batch.times))
             start = time.perf_counter()
             try:
                 frame = renderer.render(t)
-            except (UsdRenderError, OSError) as exc:
+                frame.warnings = log.new_warnings()
+                ms = (time.perf_counter() - start) * 1000
+                if not batch.header:
+                    batch.header = renderer.summary({**frame.record, "timings_ms": {
+                        **frame.record["timings_ms"], "frame": ms}})
+                start = time.perf_counter()
+                record = commit_frame(batch.folder, renderer.writer, frame, req.frame_padding)
+                record["timings_ms"].update(frame=ms, commit=(time.perf_counter() - start) * 1000)
+            except signals.Interrupted:
+                raise
+            except (UsdRenderError, OSError) as exc:  # bad input at this time, unwritable files
                 if req.fail_fast:
                     raise
-                batch.add(failed_record(t, req.frame_padding, exc))
-                progress.frame(t, "failed", error=batch.records[t]["error"])
-                log.warn(f"frame {t:g} failed: {batch.records[t]['error']}")
-                continue
-            frame.warnings = log.new_warnings()
-            ms = (time.perf_counter() - start) * 1000
-            if not batch.header:
-                batch.header = renderer.summary({**frame.record, "timings_ms": {
-                    **frame.record["timings_ms"], "frame": ms}})
-            pending.put((frame, ms))
+                record = failed_record(t, req.frame_padding, exc)
+                log.warn(f"frame {t:g} failed: {record['error']}")
+            batch.add(record)
+            done = record["status"] == "done"
+            progress.frame(t, record["status"], ms if done else None, record.get("error"))
     finally:
-        pending.put(None)
-        writer.join()
         renderer.close()
-    if errors:
-        raise errors[0]

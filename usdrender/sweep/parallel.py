@@ -108,7 +108,7 @@ def _run_local(requests: list, workers: int, reuse: bool) -> list[dict]:
     return [results[i] for i in range(len(requests))]
 
 
-def _dask_task(request, reuse: bool, stop_name: str) -> dict | None:
+def _dask_task(request, reuse: bool, run: str) -> dict | None:
     """On a Dask worker: render on the worker's GL thread with its sweep session (None when
     the sweep was stopped first)."""
     from distributed import get_worker
@@ -127,24 +127,23 @@ def _dask_task(request, reuse: bool, stop_name: str) -> dict | None:
             except signals.Interrupted:  # its partial files are removed
                 return None
 
-    return on_gl_thread(plugin, stop_name, task)
+    return on_gl_thread(plugin, run, task)
 
 
 def _run_dask(requests: list, address: str, reuse: bool) -> list[dict]:
-    from usdrender.batch.distributed import PLUGIN, RendererPlugin, Tasks, connect
+    from usdrender.batch.distributed import PLUGIN, RendererPlugin, Tasks, connect, new_run
 
     client = connect(address)
     try:
         client.register_plugin(RendererPlugin(), name=PLUGIN)
-        stop_name = Tasks.stop_name()
-        futures = [client.submit(_dask_task, r, reuse, stop_name, pure=False) for r in requests]
-        tasks = Tasks(client, futures)
+        tasks = Tasks(client, new_run())
+        futures = [tasks.submit(_dask_task, r, reuse, tasks.run) for r in requests]
         try:
             while tasks.pending:
                 tasks.next(POLL_S)
                 signals.check()
         except BaseException:  # a signal: the tasks stop first
-            tasks.stop(stop_name)
+            tasks.stop()
             raise
         return client.gather(futures)
     finally:
