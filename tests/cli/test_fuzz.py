@@ -1,7 +1,8 @@
 """Fuzzing with Hypothesis over the three inputs a user or a downloaded file controls: pipeline
 YAML, --set values, and mesh topology (with product names that try to leave -o); and GLSL pass
-declarations (shader files, includes, outputs, workgroups, AOV names, uniforms). For every
-example: exit 0 or 2, no traceback or internal error, no file outside -o, no partial file left.
+declarations (shader files, includes, outputs, workgroups, AOV names, uniforms); and transforms
+(zero, negative and huge scales on prims and PointInstancer entries). For every example: exit 0
+or 2, no traceback or internal error, no file outside -o, no partial file left.
 
 Bounded so the whole module runs in well under a minute here: renders are 16 x 16 or smaller,
 in-process (typer's CliRunner), derandomized (the same examples every run) and without an
@@ -10,6 +11,7 @@ example database in the repository."""
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import string
 import tempfile
@@ -435,3 +437,133 @@ def test_fuzzed_glsl_passes(declared):
         signal.alarm(0)
         signal.signal(signal.SIGALRM, previous)
     _check(result, root, out, inputs)
+
+
+# ---- transforms ---------------------------------------------------------------------------------
+
+# scales an animator, an exporter or a hostile file gives: zero (hiding), negative (mirroring),
+# denormal, huge, beyond float32 and non-finite
+SCALE_VALUES = st.one_of(st.floats(-3, 3), st.sampled_from([
+    0.0, -0.0, 1e-30, -1e-30, 1e-45, 1e30, -1e30, 1e38, 3.4e38, -3.4e38, 1e39, float("nan"),
+    float("inf"), -float("inf"), -1.0]))
+SCALES = st.tuples(SCALE_VALUES, SCALE_VALUES, SCALE_VALUES) | st.sampled_from(
+    [(0.0, 0.0, 0.0), (1.0, 0.0, 1.0), (-1.0, 1.0, 1.0), (1e-30, 1e-30, 1e-30), (1e30, 1e30, 1e30)])
+QUATERNIONS = st.sampled_from(["(1, 0, 0, 0)", "(0, 0, 0, 0)", "(0.7071, 0.7071, 0, 0)", "(nan, 0, 0, 0)",
+                               "(inf, 1, 0, 0)", "(-1, 0, 0, 0)", "(1e4, 0, 0, 1e4)"])
+
+
+def _vec(values) -> str:
+    return "(" + ", ".join(map(_usda_number, values)) + ")"
+
+
+@st.composite
+def transform_ops(draw, animated: bool) -> str:
+    """A scale (animated over frames 1-3 when ``animated``), maybe a translate and a rotate."""
+    if animated:
+        samples = draw(st.lists(SCALES, min_size=3, max_size=3))
+        ops = ["    float3 xformOp:scale.timeSamples = {" + ", ".join(
+            f"{t}: {_vec(s)}" for t, s in zip((1, 2, 3), samples, strict=True)) + "}"]
+    else:
+        ops = [f"    float3 xformOp:scale = {_vec(draw(SCALES))}"]
+    order = ["xformOp:scale"]
+    if draw(st.booleans()):
+        ops.append(f"    double3 xformOp:translate = {_vec(draw(st.tuples(NUMBERS, NUMBERS, NUMBERS)))}")
+        order.insert(0, "xformOp:translate")
+    if draw(st.booleans()):
+        ops.append(f"    float3 xformOp:rotateXYZ = {_vec(draw(st.tuples(NUMBERS, NUMBERS, NUMBERS)))}")
+        order.insert(len(order) - 1, "xformOp:rotateXYZ")
+    ops.append(f"    uniform token[] xformOpOrder = {order}".replace("'", '"'))
+    return "\n".join(ops) + "\n"
+
+
+@st.composite
+def transformed_stages(draw) -> tuple[str, bool]:
+    """(stage body, animated): a few prims and a PointInstancer under scales of every kind,
+    some inside a scaled Xform; animated ones are rendered as frames 1-3."""
+    animated = draw(st.booleans())
+    parts = []
+    for i, kind in enumerate(draw(st.lists(st.sampled_from(["Cube", "Sphere", "Mesh", "Points"]),
+                                           min_size=1, max_size=3))):
+        body = {"Mesh": '    int[] faceVertexCounts = [3]\n    int[] faceVertexIndices = [0, 1, 2]\n'
+                        '    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]\n',
+                "Points": '    point3f[] points = [(0, 0, 0), (1, 1, 0)]\n',
+                }.get(kind, "")
+        prim = f'def {kind} "P{i}" {{\n{body}{draw(transform_ops(animated and i == 0))}}}\n'
+        if draw(st.booleans()):  # inside a scaled parent
+            prim = f'def Xform "G{i}" {{\n{draw(transform_ops(False))}{prim}}}\n'
+        parts.append(prim)
+    if draw(st.booleans()):
+        n = draw(st.integers(1, 4))
+        scales = draw(st.lists(SCALES, min_size=n, max_size=n + draw(st.sampled_from([0, 0, 0, 1]))))
+        extra = ""
+        if draw(st.booleans()):
+            quats = draw(st.lists(QUATERNIONS, min_size=n, max_size=n))
+            extra = f"    quath[] orientations = [{', '.join(quats)}]\n"
+        parts.append(f'''def PointInstancer "PI" {{
+    point3f[] positions = [{", ".join(f"({k}, 0, 0)" for k in range(n))}]
+    float3[] scales = [{", ".join(map(_vec, scales))}]
+{extra}    int[] protoIndices = [{", ".join(["0"] * n)}]
+    rel prototypes = </PI/Protos/Ball>
+    def Xform "Protos" {{
+{draw(transform_ops(False))}        def Sphere "Ball" {{
+            double radius = 0.4
+        }}
+    }}
+}}
+''')
+    return "".join(parts), animated
+
+
+def _render_transforms(body: str, animated: bool, strict: bool) -> None:
+    """Render one fuzzed stage (8 x 8, forward): 0 or 2, or for frames 1-3 also 5 (some frames
+    failed: a frame with nothing left to draw); never 1, never a hang (SIGALRM after 60 s)."""
+    root, out = _sandbox()
+    try:
+        stage = write_stage(root, CUBE.replace('def Cube "Box" {\n}\n', "") + body)
+        args = ["render", stage, "-p", "forward", "-o", out, "--res", "8x8"]
+        args += ["--frames", "1:3"] if animated else []
+        args += ["--strict"] if strict else []
+        previous = signal.signal(signal.SIGALRM, _alarm)
+        signal.alarm(60)
+        try:
+            result = _render(args)
+        finally:
+            signal.alarm(0)
+            signal.signal(signal.SIGALRM, previous)
+        if animated and result.exit_code == 5:
+            event("exit 5")
+            assert "Traceback" not in result.output and "internal error" not in result.output, \
+                result.output
+            return
+        _check(result, root, out, {stage})
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+
+
+ZERO_SCALED = ('def Cube "P0" {\n    float3 xformOp:scale = (1, 0, 1)\n'
+               '    uniform token[] xformOpOrder = ["xformOp:scale"]\n}\n')
+ZERO_INSTANCE = ('def PointInstancer "PI" {\n    point3f[] positions = [(0, 0, 0), (1, 0, 0)]\n'
+                 '    float3[] scales = [(0, 0, 0), (1, 1, 1)]\n    int[] protoIndices = [0, 0]\n'
+                 '    rel prototypes = </PI/Ball>\n    def Sphere "Ball" {\n    }\n}\n')
+ZERO_FRAME = ('def Mesh "P0" {\n    int[] faceVertexCounts = [3]\n    int[] faceVertexIndices = [0, 1, 2]\n'
+              '    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]\n'
+              '    float3 xformOp:scale.timeSamples = {1: (1, 1, 1), 2: (0, 0, 0), 3: (1, 1, 1)}\n'
+              '    uniform token[] xformOpOrder = ["xformOp:scale"]\n}\n')
+
+
+@settings(FUZZ, max_examples=30)
+@given(stage=transformed_stages(), strict=st.booleans())
+@example(stage=(ZERO_SCALED, False), strict=False)  # each was exit 1 (LinAlgError) on main
+@example(stage=(ZERO_INSTANCE, False), strict=False)
+@example(stage=(ZERO_FRAME, True), strict=False)
+def test_fuzzed_transforms(stage, strict):
+    _render_transforms(*stage, strict)
+
+
+@pytest.mark.skipif(not os.environ.get("USDRENDER_FUZZ_EXAMPLES"),
+                    reason="the long run: USDRENDER_FUZZ_EXAMPLES=1000 (docs/testing.md)")
+@settings(FUZZ, max_examples=_fuzz_examples(1000))
+@given(stage=transformed_stages(), strict=st.booleans())
+def test_fuzzed_transforms_long(stage, strict):
+    """1,000 generated stages (or $USDRENDER_FUZZ_EXAMPLES), other ones than the short run's."""
+    _render_transforms(*stage, strict)
