@@ -226,22 +226,27 @@ class Tasks:
         then, or that were cancelled after STOP_WAIT_S, and the messages)."""
         from distributed import Event
 
-        Event(_stop_event(self.run), client=self.client).set()
-        running = {key for keys in self.client.processing().values() for key in keys}
-        self.client.cancel([f for f in self.pending if f.key not in running])
+        try:
+            Event(_stop_event(self.run), client=self.client).set()
+            running = {key for keys in self.client.processing().values() for key in keys}
+            self.client.cancel([f for f in self.pending if f.key not in running])
+        except Exception:  # noqa: BLE001  (the scheduler is gone: nothing more can be asked of it)
+            return []
         reports, deadline = [], time.monotonic() + STOP_WAIT_S
         with signals.deferred():  # a second signal waits for this loop
             while self.pending and time.monotonic() < deadline:
                 if (report := self.next(POLL_S)) is not None:
                     reports.append(report)
-        self.client.cancel(list(self.pending))
+        with contextlib.suppress(Exception):
+            self.client.cancel(list(self.pending))
         while (report := self.next(0)) is not None:
             reports.append(report)
         return [r for r in reports if isinstance(r, dict) or r.status == "finished"]
 
     def close(self) -> None:
         if self.subscribed:
-            self.client.unsubscribe_topic(_topic(self.run))
+            with contextlib.suppress(Exception):  # a client that lost its scheduler
+                self.client.unsubscribe_topic(_topic(self.run))
 
 
 def run_distributed(req, prepared, batch, todo: list[float], progress) -> None:
