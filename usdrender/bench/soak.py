@@ -52,8 +52,8 @@ def soak_benchmark(stage: str | None, pipeline: str | None, res: str, frames: in
         "growth_kib": int(after[-1] - after[0]),
         "growth_percent": float(100.0 * (after[-1] - after[0]) / after[0]),
         "growth_kib_per_frame": slope,
-        # the trend over the range: a sample's own noise is the read-back buffers of the frames
-        # then queued for the writer thread (0 to 3 frames of them), several % of the RSS
+        # the trend over the range: one sample's own noise (buffers the allocator keeps, a
+        # frame's read-backs) is several % of the RSS
         "fitted_growth_percent": float(100.0 * slope * (frames - warmup) / after[0])
         if after.size > 1 else 0.0,
         "target_percent": TARGET_PERCENT,
