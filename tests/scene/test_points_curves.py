@@ -194,6 +194,35 @@ def test_bad_curves_warn_and_skip(stage_dir):
     assert any("4 + 3n" in w for w in log.take_warnings())
 
 
+def _line_with_widths(widths: str):
+    stage = Usd.Stage.CreateInMemory()
+    _STAGES.append(stage)
+    stage.GetRootLayer().ImportFromString(f'''#usda 1.0
+def BasisCurves "C" {{
+    uniform token type = "linear"
+    int[] curveVertexCounts = [3]
+    point3f[] points = [(0, 0, 0), (0, 1, 0), (0, 2, 0)]
+    float[] widths = {widths} (interpolation = "vertex")
+}}''')
+    return extract_curves(stage.GetPrimAtPath("/C"), Usd.TimeCode.Default(), PrimvarSource())
+
+
+def test_non_finite_and_negative_widths_warn_and_take_the_default_width():
+    """A NaN width would make every bound of the tube NaN (and the tube vanish as 'too far'):
+    each bad width is the default width instead, with one warning naming the attribute."""
+    from usdrender import log
+    from usdrender.scene.curves import DEFAULT_WIDTH
+
+    log.take_warnings()
+    bad = _line_with_widths("[0.2, nan, -1]")
+    warnings = log.take_warnings()
+    good = _line_with_widths(f"[0.2, {DEFAULT_WIDTH}, {DEFAULT_WIDTH}]")
+    assert np.isfinite(bad.positions).all()
+    np.testing.assert_array_equal(bad.positions, good.positions)
+    assert [w for w in warnings if "widths" in w] == [
+        "/C: 2 of 3 widths are negative or not finite (first: nan); those use 1.0"]
+
+
 def test_point_instancer_prototypes_under_an_over_draw(stage_dir):
     body = '''
 def PointInstancer "Scatter" {

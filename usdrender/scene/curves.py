@@ -254,6 +254,12 @@ def extract_curves(prim: Usd.Prim, time: Usd.TimeCode, source: PrimvarSource,
     if widths_attr is not None and len(widths_attr):
         interp = str(schema.GetWidthsInterpolation())
         w = np.asarray(widths_attr, dtype=np.float64).reshape(-1, 1)
+        bad = ~np.isfinite(w) | (w < 0.0)
+        if bad.any():
+            # a NaN width would make every bound of the curve NaN; Storm's default width instead
+            log.warn(f"{path}: {int(bad.sum())} of {len(w)} widths are negative or not finite "
+                     f"(first: {float(w[bad][0])}); those use {DEFAULT_WIDTH}", True)
+            w = np.where(bad, DEFAULT_WIDTH, w)
         widths = primvar((w, "constant" if len(w) == 1 else interp), 1)
     widths = np.full(len(positions), DEFAULT_WIDTH) if widths is None else widths[:, 0]
     authored = {pv.GetPrimvarName(): pv for pv in UsdGeom.PrimvarsAPI(prim).GetPrimvarsWithAuthoredValues()}
