@@ -29,7 +29,14 @@ from usdrender.passes import REGISTRY
 
 pytestmark = pytest.mark.gl
 
-FUZZ = settings(max_examples=100, deadline=None, derandomize=True, database=None,
+
+def _fuzz_examples(default: int) -> int:
+    """`USDRENDER_FUZZ_EXAMPLES=1000 pytest tests/cli/test_fuzz.py` for a long run; `make test`
+    runs ``default``."""
+    return int(os.environ.get("USDRENDER_FUZZ_EXAMPLES") or default)
+
+
+FUZZ = settings(max_examples=_fuzz_examples(100), deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 
 CUBE = '''
@@ -310,12 +317,6 @@ def RenderSettings "Settings" {{
 
 
 # ---- GLSL pass declarations ---------------------------------------------------------------------
-
-def _fuzz_examples(default: int) -> int:
-    """`USDRENDER_FUZZ_EXAMPLES=1000 pytest tests/cli/test_fuzz.py` for a long run; `make test`
-    runs ``default``."""
-    return int(os.environ.get("USDRENDER_FUZZ_EXAMPLES") or default)
-
 
 GLSL_FUZZ = settings(FUZZ, max_examples=_fuzz_examples(40))
 GLSL_FORMATS = ["r8", "rg8", "rgba8", "r16f", "rg16f", "rgba16f", "r32f", "rg32f", "rgba32f"]
