@@ -262,7 +262,7 @@ class TextureFiles:
         from pxr import Ar
 
         package, entry = Ar.SplitPackageRelativePathOuter(path)
-        if not package:
+        if not package or not os.path.isfile(package):  # brackets in a plain file's name
             return path, None
         fd, tmp = tempfile.mkstemp(suffix=os.path.splitext(path.rstrip("]"))[1],
                                    dir=private_folder())
