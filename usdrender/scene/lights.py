@@ -188,6 +188,11 @@ def extract_light(prim: Usd.Prim, time: Usd.TimeCode, xforms: UsdGeom.XformCache
     normalize = bool(api.GetNormalizeAttr().Get(time))
     world = xforms.GetLocalToWorldTransform(prim)
     m = np.array(world, dtype=np.float64)
+    with np.errstate(over="ignore"):
+        broken = not np.isfinite(m.astype(np.float32)).all()
+    if broken:  # its sizes and area would be NaN too: name the cause (as drop_invalid does)
+        log.warn(f"{path}: non-finite transform; light skipped ({_source(prim)})", bad_input=True)
+        return None
     if _singular(m):  # hidden by a scale of 0: no direction or size to light with
         log.warn(f"{path}: its transform is singular (scaled to 0 on some axis); light skipped "
                  f"({_source(prim)})", bad_input=True)
