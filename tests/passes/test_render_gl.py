@@ -246,7 +246,7 @@ def test_failed_write_leaves_no_files(render_to, tmp_path, monkeypatch):
         return real(*args, **kwargs)
 
     monkeypatch.setattr(render_module, "write_exr", flaky)
-    with pytest.raises(OSError):
+    with pytest.raises(render_module.WriteError, match="disk full"):  # named, exit 2
         render_to(DEFAULT_SCENE, resolution="32x18")
     leftovers = [p for p in tmp_path.rglob("*") if p.is_file()]
     assert leftovers == []
