@@ -50,6 +50,15 @@ def render_to(tmp_path: Path):
 
 
 @pytest.fixture(autouse=True)
+def _fresh_log():
+    """Each test starts with no warnings given: a render's warn-once memory must not hide a
+    later test's warning (the order of tests must not matter)."""
+    from usdrender import log
+
+    log.reset()
+
+
+@pytest.fixture(autouse=True)
 def _gl_tests_are_marked(request, monkeypatch):
     """A test that makes an OpenGL context in this process must be marked ``gl``, so that
     ``pytest -m "not gl"`` runs where there is no EGL (the marker cannot drift out of date)."""

@@ -22,6 +22,15 @@ _once = False  # within a render, a message already given is not repeated
 _seen = 0  # how many of _warnings new_warnings() has handed out
 
 
+def reset() -> None:
+    """Forget every warning and setting (a process that runs several commands: the tests)."""
+    global _once, _seen
+    _warnings.clear()
+    _once = False
+    _seen = 0
+    _settings.update(quiet=False, verbose=False, strict=False)
+
+
 def begin_render() -> None:
     """Start collecting this render's warnings; repeats (the next frame meeting the same
     problem) are given once until take_warnings()."""
