@@ -16,7 +16,7 @@ render: $(STAMP)
 	$(BIN)/usdrender render scenes/default.usda -o out
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --maxprocesses 4
 
 bench: $(STAMP)
 	mkdir -p out
