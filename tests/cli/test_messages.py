@@ -67,6 +67,21 @@ def test_error_shows_a_stage_path_as_typed(tmp_path):
     assert result.stderr.strip() == f"error: {stage}: no such stage file", result.stderr
 
 
+def test_compare_shows_file_names_as_typed(tmp_path):
+    """compare's verdict lines: the label is coloured, the file names are shown as typed."""
+    import numpy as np
+    import OpenImageIO as oiio
+
+    for side in ("ref", "test"):
+        (tmp_path / side).mkdir()
+        image = oiio.ImageBuf(oiio.ImageSpec(4, 4, 3, "float"))
+        image.set_pixels(oiio.ROI(), np.full((4, 4, 3), 0.5, np.float32))
+        image.write(str(tmp_path / side / f"{HOSTILE.replace('/', '_')}.exr"))
+    result = invoke("compare", tmp_path / "ref", tmp_path / "test")
+    assert result.returncode == 0, result.stderr + result.stdout
+    assert f"PASS {HOSTILE.replace('/', '_')}.exr" in result.stdout, result.stdout
+
+
 def test_error_shows_a_flag_value_as_typed(tmp_path):
     stage = textured_stage(tmp_path, "t.png")
     result = invoke("render", stage, "-o", tmp_path / "out", "--frames", "1:a")
@@ -156,6 +171,8 @@ def test_a_stage_without_cameras_says_so(tmp_path):
     (["--set", "nosuch.radius=1"], "'nosuch' is neither a pass of this pipeline (gbuffer, "),
     (["--set", "ssao.bogus=1"], "unknown key for pass ssao (keys: method, radius"),
     (["--set", "aovs=[bogus]"], "no pass in this pipeline writes AOV 'bogus' (available: albedo"),
+    (["--set", "colour.bogus=1"], "colour.bogus=1: unknown key (keys: config, display, view, "
+                                  "working_space)"),
 ])
 def test_unknown_pass_key_or_aov_lists_the_known_ones(tmp_path, args, message):
     stage = write_stage(tmp_path, LOOKS)

@@ -37,13 +37,17 @@ def summary_json(summary: Summary) -> str:
     return json.dumps(_finite(summary.as_dict()), indent=2)
 
 
-def _line(r: Result) -> str:
+def _line(r: Result):
+    """The coloured verdict, then the file names and message as plain text (a file may be
+    called `[red]x[/red].exr`: rich must not read it as markup)."""
+    from rich.text import Text
+
     m = r.metrics
     nums = ""
     if m is not None:
         flip = f", flip {m.flip_mean:.4f}" if m.flip_mean is not None else ""
         nums = f" (max {m.max_abs:.3g}, rms {m.rms:.3g}, over fail {m.fail_percent:.2g}%{flip})"
-    return f"{LABEL[r.status]} {r.name}{nums}: {r.message}"
+    return Text.assemble(Text.from_markup(LABEL[r.status]), f" {r.name}{nums}: {r.message}")
 
 
 class OutputError(UsdRenderError):
@@ -105,8 +109,10 @@ def run_compare(ref: str | Path, test: str | Path, config: str | ThresholdConfig
     if as_json:
         typer.echo(summary_json(summary))
     else:
-        out = Console(highlight=False, soft_wrap=True)
+        from rich.text import Text
+
+        out = Console(highlight=False, soft_wrap=True, emoji=False)
         for r in summary.results:
             out.print(_line(r))
-        out.print(summary.line() + (f"; report {page}" if report is not None else ""))
+        out.print(Text(summary.line() + (f"; report {page}" if report is not None else "")))
     return summary.exit_code

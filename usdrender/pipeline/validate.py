@@ -20,6 +20,18 @@ INSTANCE_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 RESERVED_AOVS = ("beauty", "display")  # what the writer always writes: beauty.exr, beauty.png
 
 
+def _known_keys(where: tuple) -> str:
+    """" (keys: ...)" of the settings model at ``where`` in a pipeline file, for an unknown key."""
+    model = PipelineFile
+    for key in where:
+        field = model.model_fields.get(key) if isinstance(key, str) else None
+        annotation = getattr(field, "annotation", None)
+        if not (isinstance(annotation, type) and hasattr(annotation, "model_fields")):
+            return ""
+        model = annotation
+    return f" (keys: {', '.join(model.model_fields)})"
+
+
 def pydantic_message(err: dict) -> str:
     msg = err["msg"]
     if err["type"] == "extra_forbidden":
@@ -45,7 +57,10 @@ def validate(doc: Located) -> Pipeline:
             loc = tuple(err["loc"])
             if passes_listed and loc[:1] == ("passes",) and len(loc) > 1:
                 continue  # each pass is checked below, with its type's own message
-            errors.append(doc.error(loc, pydantic_message(err)))
+            message = pydantic_message(err)
+            if err["type"] == "extra_forbidden":
+                message += _known_keys(loc[:-1])
+            errors.append(doc.error(loc, message))
     passes: list[PassSpec] = []
     for i, item in enumerate(doc.data["passes"] if passes_listed else []):
         try:
