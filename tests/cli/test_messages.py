@@ -138,6 +138,8 @@ def Scope "Render" {
                                      "(the stage has 1 RenderSettings prim: /Render/Final)"),
     (["--settings", "/Render/Final"], "/Render/Final.camera /McUsd/Gone: no UsdGeomCamera at that "
                                       "path (the stage has 1 camera: /McUsd/Camera)"),
+    (["--variant", "/Nope:look=red"],
+     "--variant /Nope:look=red: no prim at /Nope (variant sets are on 1 prim: /McUsd)"),
     (["--variant", "/McUsd:looks=red"],
      "--variant /McUsd:looks=red: /McUsd has no variant set 'looks' (sets: look)"),
     (["--variant", "/McUsd:look=green"],

@@ -12,7 +12,7 @@ import numpy as np
 from pxr import Tf, Usd, UsdGeom, UsdLux
 
 from usdrender import log
-from usdrender.errors import InputError
+from usdrender.errors import InputError, listing
 from usdrender.scene import subdivision
 from usdrender.scene.camera import MAX_CLIP_PLANES, extract_camera, framing_camera, view_direction
 from usdrender.scene.curves import extract_curves
@@ -74,7 +74,9 @@ def select_variants(stage: Usd.Stage, variants: list[tuple[str, str, str]]) -> N
     for prim_path, vset, value in variants:
         prim = stage.GetPrimAtPath(prim_path)
         if not prim:
-            raise InputError(f"--variant {prim_path}:{vset}={value}: no prim at {prim_path}")
+            with_sets = [str(p.GetPath()) for p in stage.Traverse() if p.GetVariantSets().GetNames()]
+            raise InputError(f"--variant {prim_path}:{vset}={value}: no prim at {prim_path} "
+                             f"(variant sets are on {listing(with_sets, 'prim')})")
         sets = prim.GetVariantSets()
         if vset not in sets.GetNames():
             raise InputError(f"--variant {prim_path}:{vset}={value}: {prim_path} has no variant set "
