@@ -141,6 +141,24 @@ def test_a_user_glsl_pass_varies_by_its_uniform(tmp_path):
     assert dark[corner].mean() < 0.5 * light[corner].mean()
 
 
+def test_the_index_and_sheet_are_not_written_through_links_planted_in_the_folder(tmp_path):
+    """The sweep's own files go under the partial names every output gets: links planted where
+    fixed temporary names used to be written are neither followed nor left in the way."""
+    out = tmp_path / "out"
+    out.mkdir()
+    outside = {name: tmp_path / f"victim_{name}" for name in ("html", "png")}
+    for victim in outside.values():
+        victim.write_text("untouched")
+    (out / ".index.html.partial").symlink_to(outside["html"])
+    (out / ".contact_sheet.partial.png").symlink_to(outside["png"])
+    result = _cli("sweep", str(DEFAULT_SCENE), "-o", str(out), "--res", "16x16", "-p", "deferred_basic",
+                  "--vary", "tonemap.exposure=0,1", "--score", "none")
+    assert result.returncode == 0, result.stderr
+    assert all(v.read_text() == "untouched" for v in outside.values())
+    assert (out / "index.html").is_file() and (out / "contact_sheet.png").is_file()
+    assert not [p for p in out.glob(".*partial-*")]
+
+
 @pytest.mark.parametrize("vary, message", [
     ("ssao.radius=0.5,-1", "variant ssao.radius=-1: --set ssao.radius=-1: input should be greater than 0"),
     ("ssao.raduis=1,2", "variant ssao.raduis=1: --set ssao.raduis=1: unknown key for pass ssao"),

@@ -25,6 +25,10 @@ def write_index(path: Path, summary: dict, aovs: list[str], previews: dict) -> N
         baseline=summary["baseline"], variants=variants, aovs=aovs, previews=previews,
         pass_names=pass_names, exit_code=summary["exit_code"],
         previews_json=json.dumps(previews).replace("</", "<\\/"))
-    temp = path.with_name(f".{path.name}.partial")
-    temp.write_text(page)
-    temp.replace(path)
+    from usdrender.output.files import Staging
+
+    # under the partial name every output gets (a link planted there is not followed; a run
+    # killed meanwhile leaves a file the next run removes)
+    with Staging(path.parent) as staging:
+        staging.write_bytes(path.name, page.encode())
+        staging.commit()

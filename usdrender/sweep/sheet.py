@@ -139,9 +139,13 @@ def _write_sheet(path: Path, labels: list[str], cells: list[list[np.ndarray | No
 
 
 def _write(buf: oiio.ImageBuf, path: Path) -> None:
-    """8-bit PNG (the pictures are display-referred already), under a temporary name first."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temp = path.with_name(f".{path.stem}.partial{path.suffix}")
-    if not buf.write(str(temp), "uint8"):
-        raise OSError(f"{path}: cannot write ({buf.geterror()})")
-    temp.replace(path)
+    """8-bit PNG (the pictures are display-referred already), under the partial name every
+    output gets first (a link planted there is removed, not followed)."""
+    from usdrender.errors import InputError
+    from usdrender.output.files import Staging
+
+    with Staging(path.parent) as staging:
+        temp = staging.temp_path(path.name)
+        if not buf.write(str(temp), "uint8"):
+            raise InputError(f"{path}: cannot write ({buf.geterror()}); nothing was written")
+        staging.commit()
