@@ -115,7 +115,8 @@ def test_every_error_of_a_file_is_reported_at_once_in_the_order_of_the_file(tmp_
                                 "method, radius, bias, samples,")
     assert errors[2].startswith(f"{p}:10: passes[3].tonemap.exposure: input should be a valid "
                                 "number") and "'bright'" in errors[2]
-    assert errors[3] == f"{p}:13: colr: unknown key"
+    assert errors[3] == (f"{p}:13: colr: unknown key (keys: version, resolution, ssaa, passes, aovs, "
+                         "colour, output)")
     assert len(errors) == 4
 
 
