@@ -22,6 +22,7 @@ import yaml
 from helpers.stages import write_stage
 from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
+from pydantic_core import to_jsonable_python
 from typer.testing import CliRunner
 
 from usdrender.cli import app
@@ -70,9 +71,9 @@ VALUES = st.recursive(SCALARS, lambda inner: st.one_of(st.lists(inner, max_size=
 def _plausible(model, field: str):
     """Values near what a field takes: its default, numbers around it, other enum choices."""
     info = model.model_fields[field]
-    default = info.get_default(call_default_factory=True)
-    if hasattr(default, "model_dump"):  # a nested model (lighting.shadows): its keys as a mapping
-        default = default.model_dump()
+    # as YAML can hold it: a nested model (lighting.shadows) or a mapping of models (a GLSL
+    # pass's outputs) as mappings of their keys
+    default = to_jsonable_python(info.get_default(call_default_factory=True))
     choices = [default]
     if isinstance(default, (int, float)) and not isinstance(default, bool):
         return st.one_of(st.just(default), st.integers(0, 64), st.floats(0, 4 * float(default) + 1))
