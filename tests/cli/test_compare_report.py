@@ -65,7 +65,6 @@ class _Page(HTMLParser):
             self._count = None
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (.ci/run installs it)")
 def test_report_in_headless_chromium(tmp_path):
     ref, test = mixed_case(tmp_path)
     report = tmp_path / "report"
@@ -77,6 +76,7 @@ def test_report_in_headless_chromium(tmp_path):
     # a broken image of our own proves the probe can see one
     (report / "check.html").write_text(page.replace("</body>", '<img src="no-such.png">' + PROBE + "</body>"))
     profile = tmp_path / "chromium-profile"
+    assert CHROMIUM, "chromium not found: `apt-get install chromium` (.ci/run installs it)"
     dom = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu",
                           "--disable-background-networking", "--disable-component-update", "--disable-sync",
                           "--no-first-run", f"--user-data-dir={profile}", "--virtual-time-budget=5000",

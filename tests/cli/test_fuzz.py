@@ -553,7 +553,7 @@ ZERO_FRAME = ('def Mesh "P0" {\n    int[] faceVertexCounts = [3]\n    int[] face
               '    uniform token[] xformOpOrder = ["xformOp:scale"]\n}\n')
 
 
-@settings(FUZZ, max_examples=30)
+@settings(FUZZ, max_examples=_fuzz_examples(30))
 @given(stage=transformed_stages(), strict=st.booleans())
 @example(stage=(ZERO_SCALED, False), strict=False)  # each was exit 1 (LinAlgError) on main
 @example(stage=(ZERO_INSTANCE, False), strict=False)
@@ -561,11 +561,3 @@ ZERO_FRAME = ('def Mesh "P0" {\n    int[] faceVertexCounts = [3]\n    int[] face
 def test_fuzzed_transforms(stage, strict):
     _render_transforms(*stage, strict)
 
-
-@pytest.mark.skipif(not os.environ.get("USDRENDER_FUZZ_EXAMPLES"),
-                    reason="the long run: USDRENDER_FUZZ_EXAMPLES=1000 (docs/testing.md)")
-@settings(FUZZ, max_examples=_fuzz_examples(1000))
-@given(stage=transformed_stages(), strict=st.booleans())
-def test_fuzzed_transforms_long(stage, strict):
-    """1,000 generated stages (or $USDRENDER_FUZZ_EXAMPLES), other ones than the short run's."""
-    _render_transforms(*stage, strict)

@@ -357,7 +357,7 @@ def _on_a_full_tmpfs(tmp_path: Path, free_kib: int, *args: str) -> dict:
     probe = subprocess.run(["unshare", "-rm", "true"], capture_output=True) \
         if shutil.which("unshare") else None
     if probe is None or probe.returncode != 0:
-        pytest.skip("cannot make a mount namespace (unshare -rm) to mount a small tmpfs")
+        pytest.fail("cannot make a mount namespace (unshare -rm, util-linux) to mount a small tmpfs")
     mount = tmp_path / "disk"
     mount.mkdir()
     ran = subprocess.run(["unshare", "-rm", sys.executable, "-c", ENOSPC_DRIVER, str(mount),

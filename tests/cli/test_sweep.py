@@ -104,7 +104,6 @@ def test_no_reuse_runs_every_pass_for_the_same_files(sweep_3x2, tmp_path):
     assert summary["session"]["files_copied"] == 0
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (.ci/run installs it)")
 def test_the_index_loads_every_image_in_headless_chromium(sweep_3x2, tmp_path):
     out, summary, _ = sweep_3x2
     page = (out / "index.html").read_text()
@@ -115,6 +114,7 @@ def test_the_index_loads_every_image_in_headless_chromium(sweep_3x2, tmp_path):
              'sortable: document.querySelectorAll("table.sortable th").length,'
              'wipe: getComputedStyle(document.getElementById("wipe-over")).clipPath});});</script>')
     (out / "check.html").write_text(page.replace("</body>", probe + "</body>"))
+    assert CHROMIUM, "chromium not found: `apt-get install chromium` (.ci/run installs it)"
     dom = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu",
                           "--disable-background-networking", "--disable-component-update",
                           "--disable-sync", "--no-first-run", f"--user-data-dir={tmp_path / 'p'}",
