@@ -52,11 +52,9 @@ def test_serial_frames_are_reported_before_the_next_one_renders(tmp_path):
     assert [f["frame"] for f in commits] == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
     assert max(_commits_before_event(events, commits).values()) == 0, events
     for this, following in zip(commits, commits[1:], strict=False):
-        # the next frame began rendering its render and commit times before its commit ended:
-        # this frame was committed and reported by then, not while it rendered
-        timings = following["timings_ms"]
-        began = following["committed_at"] - (timings["frame"] + timings["commit"]) / 1000
-        assert events[this["frame"]]["time"] <= began + ROUNDING_S, (this["frame"], events)
+        # this frame was committed and reported before the next one began, not while it rendered
+        assert this["committed_at"] <= following["started_at"] < following["committed_at"]
+        assert events[this["frame"]]["time"] <= following["started_at"] + ROUNDING_S, events
 
 
 def test_worker_frames_are_reported_as_each_commits(tmp_path):

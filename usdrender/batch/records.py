@@ -30,7 +30,7 @@ def render_and_commit_record(renderer, t: float) -> dict:
     frame gives."""
     from usdrender.batch.commit import commit_frame  # the pipeline and GL: only where frames render
 
-    start = time.perf_counter()
+    started_at, start = time.time(), time.perf_counter()
     frame = renderer.render(t)
     frame.warnings = log.new_warnings()
     ms = (time.perf_counter() - start) * 1000
@@ -39,6 +39,7 @@ def render_and_commit_record(renderer, t: float) -> dict:
         record = commit_frame(renderer.prepared.outdir, renderer.writer, frame,
                               renderer.req.frame_padding)
     record["timings_ms"].update(frame=ms, commit=(time.perf_counter() - start) * 1000)
+    record["started_at"] = started_at
     record["header"] = renderer.summary(record)
     return record
 

@@ -133,7 +133,7 @@ def run_serial(req, prepared, batch: Batch, todo: list[float], progress) -> None
     try:
         for i, t in enumerate(todo):
             signals.progress(len(batch.times) - len(todo) + i, len(batch.times))
-            start = time.perf_counter()
+            started_at, start = time.time(), time.perf_counter()
             try:
                 frame = renderer.render(t)
                 frame.warnings = log.new_warnings()
@@ -144,6 +144,7 @@ def run_serial(req, prepared, batch: Batch, todo: list[float], progress) -> None
                 start = time.perf_counter()
                 record = commit_frame(batch.folder, renderer.writer, frame, req.frame_padding)
                 record["timings_ms"].update(frame=ms, commit=(time.perf_counter() - start) * 1000)
+                record["started_at"] = started_at
             except signals.Interrupted:
                 raise
             except (UsdRenderError, OSError) as exc:  # bad input at this time, unwritable files
