@@ -20,6 +20,11 @@ class InputError(UsdRenderError):
     exit_code = EXIT_BAD_INPUT
 
 
+class StrictError(InputError):
+    """A problem in the stage under --strict: it stops a frame range too (exit 2), where another
+    frame's failure would let the range go on (exit 5)."""
+
+
 class GLUnavailableError(UsdRenderError):
     """No usable OpenGL 4.3 context could be made."""
 

@@ -7,7 +7,7 @@ import os
 from dataclasses import dataclass, field
 
 from usdrender import log
-from usdrender.errors import InputError, listing
+from usdrender.errors import InputError, StrictError, listing
 from usdrender.framegraph.wiring import resource_bytes
 from usdrender.pipeline import Pipeline
 
@@ -64,7 +64,7 @@ def strict_check(strict: bool) -> None:
         problem, instead = problems[0], ""
     more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
     without = f" (without --strict: {instead})" if instead else ""
-    raise InputError(f"--strict: {problem}{more}; the render stopped{without}")
+    raise StrictError(f"--strict: {problem}{more}; the render stopped{without}")
 
 
 @dataclass

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers.stages import DEFAULT_SCENE, write_stage
+from helpers.stages import DEFAULT_SCENE, square_camera, write_stage
 
 from usdrender.batch.manifests import file_digest
 
@@ -265,3 +265,36 @@ def DistantLight "Sun" {
         alone, _ = render_to(stage, time=float(n), resolution="48x32", pipeline="deferred_basic")
         assert np.array_equal(_pixels(out / f"beauty.000{n}.exr"), _pixels(alone / "beauty.exr")), n
     assert not np.array_equal(_pixels(out / "beauty.0001.exr"), _pixels(out / "beauty.0002.exr"))
+
+
+NAN_AT_FRAME_2 = '''
+def Cube "Box" {
+}
+def Mesh "Tri" {
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points.timeSamples = {
+        1: [(0, 0, 0), (1, 0, 0), (0, 1, 0)],
+        2: [(0, 0, 0), (nan, 0, 0), (0, 1, 0)],
+    }
+}
+'''
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_strict_stops_a_range_at_the_frame_with_the_problem(tmp_path, workers):
+    # a camera: a camera-less range is framed by its bounds over every frame, read up front
+    stage = write_stage(tmp_path, square_camera("(0, 0, 10)") + NAN_AT_FRAME_2)
+    out = tmp_path / "out"
+    args = ["render", str(stage), "-o", str(out), "--res", "16x16", "--frames", "1:3",
+            "-p", "forward", "--workers", workers]
+    assert _cli(*args).returncode == 0  # without --strict: a warning, and every frame
+    result = _cli(*args, "--strict", "--force")
+    # exit 2 as for a single frame (a failed frame of a range would be 5), the frame named
+    assert result.returncode == 2, result.stderr
+    assert "frame 2" in result.stderr and "--strict" in result.stderr and "/Tri" in result.stderr
+    assert "Traceback" not in result.stderr
+    statuses = {f["frame"]: f["status"] for f in json.loads((out / "render.json").read_text())["frames"]}
+    assert statuses.get(2.0) == "failed", statuses
+    if workers == "1":  # with workers, frame 1 may still be rendering when frame 2 stops them
+        assert statuses == {1.0: "done", 2.0: "failed"}, statuses

@@ -10,13 +10,17 @@ import time
 
 from usdrender import log, signals
 from usdrender.batch.manifests import frame_manifest_name
-from usdrender.errors import InputError, UsdRenderError
+from usdrender.errors import InputError, StrictError, UsdRenderError
 
 
 def failed_record(number: float, padding: int, error: BaseException) -> dict:
-    return {"frame": number, "status": "failed", "manifest": frame_manifest_name(number, padding),
-            "error": str(error) if isinstance(error, UsdRenderError) else
-            f"{type(error).__name__}: {error}"}
+    """A failed frame's record; ``strict`` marks a --strict problem, which stops the range."""
+    record = {"frame": number, "status": "failed", "manifest": frame_manifest_name(number, padding),
+              "error": str(error) if isinstance(error, UsdRenderError) else
+              f"{type(error).__name__}: {error}"}
+    if isinstance(error, StrictError):
+        record["strict"] = True
+    return record
 
 
 def worker_failed_record(number: float, padding: int, error: BaseException) -> dict:
@@ -55,5 +59,5 @@ def finish_record(req, batch, progress, t: float, record: dict, fail_fast: bool 
     progress.frame(t, record["status"], record.get("timings_ms", {}).get("frame"), record.get("error"))
     if record["status"] == "failed":
         log.warn(f"frame {t:g} failed: {record['error']}")
-        if req.fail_fast and fail_fast:
+        if (req.fail_fast or record.get("strict")) and fail_fast:
             raise InputError(f"frame {t:g}: {record['error']}")

@@ -24,7 +24,7 @@ from usdrender.batch.manifests import (
 )
 from usdrender.batch.progress import make_progress
 from usdrender.batch.records import failed_record
-from usdrender.errors import UsdRenderError
+from usdrender.errors import StrictError, UsdRenderError
 from usdrender.frame_renderer import FrameRenderer
 
 # render.json is rewritten at most this often while a range runs (and always when it ends or
@@ -148,12 +148,15 @@ def run_serial(req, prepared, batch: Batch, todo: list[float], progress) -> None
             except signals.Interrupted:
                 raise
             except (UsdRenderError, OSError) as exc:  # bad input at this time, unwritable files
-                if req.fail_fast:
+                if req.fail_fast and not isinstance(exc, StrictError):
                     raise
                 record = failed_record(t, req.frame_padding, exc)
-                log.warn(f"frame {t:g} failed: {record['error']}")
+                if not record.get("strict"):
+                    log.warn(f"frame {t:g} failed: {record['error']}")
             batch.add(record)
             done = record["status"] == "done"
             progress.frame(t, record["status"], ms if done else None, record.get("error"))
+            if record.get("strict"):  # stops the range (exit 2) as it stops one frame
+                raise StrictError(f"frame {t:g}: {record['error']}")
     finally:
         renderer.close()
