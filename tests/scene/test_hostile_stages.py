@@ -311,6 +311,36 @@ def test_a_stage_file_that_is_a_fifo_is_exit_2(tmp_path):
     assert "stage.usda: stage file is not a regular file (a FIFO)" in result.output
 
 
+LAYER_ARCS = {
+    "sublayer": ('(\n    subLayers = [@./bad.usda@]\n)\n', ""),
+    "reference": ("", 'def Xform "R" (prepend references = @./bad.usda@) {\n}\n'),
+    "payload in a variant": ("", 'def Xform "V" (\n    variants = { string v = "a" }\n'
+                             '    prepend variantSets = "v"\n) {\n    variantSet "v" = {\n'
+                             '        "a" {\n            def Xform "P" (prepend payload = '
+                             '@./bad.usda@) {\n            }\n        }\n    }\n}\n'),
+    "sublayer of a reference": ("", 'def Xform "R" (prepend references = @./mid.usda@) {\n}\n'),
+}
+
+
+@pytest.mark.parametrize("arc, command", [("sublayer", "render"), ("reference", "info"),
+                                          ("payload in a variant", "render"),
+                                          ("sublayer of a reference", "info")])
+def test_a_layer_the_stage_composes_that_is_a_fifo_is_exit_2_not_a_hang(tmp_path, arc, command):
+    """USD opened the FIFO and waited on it for ever, deaf to SIGTERM."""
+    os.mkfifo(tmp_path / "bad.usda")
+    (tmp_path / "mid.usda").write_text('#usda 1.0\n(\n    subLayers = [@./bad.usda@]\n)\n')
+    metadata, prims = LAYER_ARCS[arc]
+    stage = tmp_path / "stage.usda"
+    stage.write_text(f'#usda 1.0\n{metadata}def Cube "C" {{\n}}\n{prims}')
+    args = [command, stage] + (["-o", tmp_path / "out", "--res", "8x8"] if command == "render" else [])
+    result = _subprocess(*args, timeout=60)
+    referrer = "mid.usda" if arc == "sublayer of a reference" else "stage.usda"
+    kind = "sublayer" if arc.startswith("sublayer") else arc.split()[0]
+    assert result.returncode == 2, result.stderr
+    assert f"{referrer}: {kind} @./bad.usda@ is not a regular file (a FIFO)" in result.stderr
+    assert "Traceback" not in result.stderr and not (tmp_path / "out").exists()
+
+
 def _split_png(path, width: int, height: int) -> None:
     """Red on the left half, green on the right: the box filter keeps it exact."""
     from usdrender.output.images import write_png

@@ -19,6 +19,7 @@ from usdrender.scene.curves import extract_curves
 from usdrender.scene.dome import extract_dome, is_dome
 from usdrender.scene.implicit import extract_implicit, is_implicit, primvar_color
 from usdrender.scene.inherited import InheritedPrimvars, own_primvar
+from usdrender.scene.layer_files import check_layer_files
 from usdrender.scene.lights import LightAssets, drop_invalid, extract_light, headlight
 from usdrender.scene.materials import DEFAULT_MATERIAL_PURPOSE, MaterialTable
 from usdrender.scene.materialx.files import attach_materialx
@@ -51,10 +52,12 @@ def open_stage(path: str, load_payloads: bool = True,
     if problem:  # USD would wait on a FIFO for ever
         raise InputError(f"{path}: stage file is {problem}")
     load = Usd.Stage.LoadAll if load_payloads else Usd.Stage.LoadNone
+    layers = check_layer_files(path, load_payloads)  # held open: the stage reuses them
     try:
         stage = Usd.Stage.Open(path, load)
     except Tf.ErrorException as exc:
         raise InputError(f"{path}: cannot open stage ({tf_error_text(exc, path)})") from None
+    del layers
     if stage is None:
         where = not_utf8(path)
         raise InputError(f"{path}: cannot open stage" + (f" (not UTF-8 text at {where})" if where else ""))
