@@ -153,6 +153,22 @@ def test_wiring_and_instance_errors_name_file_line_and_key(tmp_path, text, messa
     assert message in str(info.value)
 
 
+def test_every_wiring_error_is_reported_at_once(tmp_path):
+    text = (GOOD.replace("inputs: {occlusion: ao_wide}", "inputs: {occlusion: nowhere, shadow: x}")
+            .replace("  - tonemap: {}", "  - tonemap: {inputs: {source: gone}}")
+            .replace("aovs: [ssao, ao_wide, lighting]", "aovs: [ssao]"))
+    with pytest.raises(InputError) as info:
+        load_pipeline(str(_write(tmp_path, text)))
+    lines = [line.replace(f"{tmp_path}/", "") for line in str(info.value).splitlines()]
+    assert [line.split(" (")[0] for line in lines] == [
+        "p.yaml:7: passes[3].lighting: pass lighting has no input port 'shadow'",
+        "p.yaml:7: passes[3].lighting: pass lighting reads 'nowhere', which no earlier pass "
+        "produces; add a pass that produces it before lighting",
+        "p.yaml:10: passes[4].tonemap: pass tonemap reads 'gone', which no earlier pass produces; "
+        "add a pass that produces it before tonemap",
+    ], lines
+
+
 def test_extends_edits_passes_by_instance_name(tmp_path):
     base = load_pipeline("default")
     fxaa, quality = load_pipeline("fxaa"), load_pipeline("quality")

@@ -16,11 +16,14 @@ from usdrender.passes.base import PREVIOUS, REGISTRY, AovSpec, Reflection, Rende
 
 
 class WiringError(ValueError):
-    """``index``: the pass instance at fault; ``port``: its input port, when one is."""
+    """``index``: the pass instance at fault; ``port``: its input port, when one is;
+    ``others``: the errors of later passes, so that a pipeline's are all reported at once."""
 
     def __init__(self, index: int, message: str, port: str | None = None):
         super().__init__(message)
         self.index, self.port = index, port
+        self.cause = port  # errors of one pass with one cause are reported once
+        self.others: list[WiringError] = []
 
 
 @dataclass
@@ -117,17 +120,18 @@ def wire(instances: list[RenderPass], explicit: list[dict[str, str | None]],
     nodes = [Node(i, p, p.reflect(features)) for i, p in enumerate(instances)]
     silent = set()  # instances that declare no output for this scene
     producers = _Producers()
+    errors: list[WiringError] = []  # a port in error stays unbound and the wiring goes on
     for node, wired in zip(nodes, explicit, strict=True):
         ports = {port.name: port for port in node.reflection.inputs}
         for name in wired:
             if name not in ports:
-                raise WiringError(node.index, f"pass {node.name} has no input port {name!r} "
-                                  f"(ports: {', '.join(ports) or 'none'})", name)
+                errors.append(WiringError(node.index, f"pass {node.name} has no input port "
+                                          f"{name!r} (ports: {', '.join(ports) or 'none'})", name))
         for port in node.reflection.inputs:
             if port.name in wired and wired[port.name] is None:  # unwired on purpose (null)
                 if not port.optional:
-                    raise WiringError(node.index, f"pass {node.name} needs its input {port.name!r}",
-                                      port.name)
+                    errors.append(WiringError(node.index, f"pass {node.name} needs its input "
+                                              f"{port.name!r}", port.name))
                 continue
             refs = (wired[port.name],) if port.name in wired else port.default
             key = next((k for k in map(producers.resolve, refs) if k is not None), None)
@@ -136,11 +140,17 @@ def wire(instances: list[RenderPass], explicit: list[dict[str, str | None]],
             elif port.optional and refs[0] in silent:
                 continue
             elif port.name in wired or not port.optional:
-                raise WiringError(node.index, _unresolved(node, refs[0], nodes), port.name)
+                error = WiringError(node.index, _unresolved(node, refs[0], nodes), port.name)
+                error.cause = refs[0].split(".")[0]  # one missing pass, however many ports
+                errors.append(error)
         node.aovs = _offered_aovs(node.instance, node.reflection)
         producers.add(node)
         if not node.reflection.outputs:
             silent.add(node.name)
+    if errors:
+        first = list({(e.index, e.cause): e for e in reversed(errors)}.values())[::-1]
+        first[0].others = first[1:]
+        raise first[0]
     wiring = Wiring(nodes, features)
     if requested is not None:
         _cull(wiring, requested)

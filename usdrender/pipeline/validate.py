@@ -79,9 +79,12 @@ def validate(doc: Located) -> Pipeline:
     try:
         wiring = pipeline.validated_wiring
     except WiringError as exc:
-        # an added pass is not in the file: the error is the pass's after it that needed it
-        at = next(p for p in pipeline.passes[exc.index:] if not p.added)
-        raise doc.error(at.location, str(exc)) from None
+        for each in [exc, *exc.others]:
+            # an added pass is not in the file: the error is the pass's after it that needed it
+            at = next(p for p in pipeline.passes[each.index:] if not p.added)
+            errors.append(doc.error(at.location, str(each)))
+        # what the unbound passes would offer is unknown: the AOVs are checked once they wire
+        PipelineErrors.raise_if_any(errors)
     errors += _taken_aov_names(doc, pipeline, wiring)
     offered = wiring.offered()
     if doc.where.get(("aovs",), (doc.source,))[0] != doc.source and ("aovs",) not in doc.overrides:
