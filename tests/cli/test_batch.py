@@ -285,16 +285,19 @@ def Mesh "Tri" {
 def test_strict_stops_a_range_at_the_frame_with_the_problem(tmp_path, workers):
     # a camera: a camera-less range is framed by its bounds over every frame, read up front
     stage = write_stage(tmp_path, square_camera("(0, 0, 10)") + NAN_AT_FRAME_2)
+    args = ["render", str(stage), "--res", "16x16", "--frames", "1:3", "-p", "forward",
+            "--workers", workers]
+    assert _cli(*args, "-o", str(tmp_path / "lax")).returncode == 0  # a warning, every frame
     out = tmp_path / "out"
-    args = ["render", str(stage), "-o", str(out), "--res", "16x16", "--frames", "1:3",
-            "-p", "forward", "--workers", workers]
-    assert _cli(*args).returncode == 0  # without --strict: a warning, and every frame
-    result = _cli(*args, "--strict", "--force")
+    result = _cli(*args, "-o", str(out), "--strict")
     # exit 2 as for a single frame (a failed frame of a range would be 5), the frame named
     assert result.returncode == 2, result.stderr
     assert "frame 2" in result.stderr and "--strict" in result.stderr and "/Tri" in result.stderr
     assert "Traceback" not in result.stderr
-    statuses = {f["frame"]: f["status"] for f in json.loads((out / "render.json").read_text())["frames"]}
-    assert statuses.get(2.0) == "failed", statuses
+    # the frames committed before it are kept and listed; the frame with the problem is not
+    summary = out / "render.json"  # none when the workers stopped before a frame committed
+    frames = json.loads(summary.read_text())["frames"] if workers == "1" or summary.exists() else []
+    statuses = {f["frame"]: f["status"] for f in frames}
+    assert set(statuses.values()) <= {"done"} and 2.0 not in statuses, statuses
     if workers == "1":  # with workers, frame 1 may still be rendering when frame 2 stops them
-        assert statuses == {1.0: "done", 2.0: "failed"}, statuses
+        assert statuses == {1.0: "done"}, statuses

@@ -10,6 +10,7 @@ example database in the repository."""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
@@ -177,7 +178,11 @@ def _check(result, root: Path, out: Path, inputs: set[Path]) -> None:
     outside = {p for p in _files(root) - inputs if out not in p.parents}
     assert not outside, outside
     assert not [p for p in _files(root) if ".partial-" in p.name], result.output
-    if result.exit_code == 2:
+    if result.exit_code == 2 and (out / "render.json").exists() and "--strict" in result.output:
+        # a range stopped by --strict at a later frame keeps what it committed before, listed
+        listed = {f["file"] for f in json.loads((out / "render.json").read_text())["files"]}
+        assert {str(p.relative_to(out)) for p in _files(out)} <= listed | {".usdrender.lock"}
+    elif result.exit_code == 2:
         assert not out.exists() or not any(out.iterdir()), result.output  # nothing written
 
 

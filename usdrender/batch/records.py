@@ -14,7 +14,8 @@ from usdrender.errors import InputError, StrictError, UsdRenderError
 
 
 def failed_record(number: float, padding: int, error: BaseException) -> dict:
-    """A failed frame's record; ``strict`` marks a --strict problem, which stops the range."""
+    """A failed frame's record; ``strict`` marks a --strict problem (a worker's), which stops the
+    range as it would stop one frame."""
     record = {"frame": number, "status": "failed", "manifest": frame_manifest_name(number, padding),
               "error": str(error) if isinstance(error, UsdRenderError) else
               f"{type(error).__name__}: {error}"}
@@ -55,9 +56,13 @@ def finish_record(req, batch, progress, t: float, record: dict, fail_fast: bool 
     header = record.pop("header", None)
     if header and not batch.header:
         batch.header = header
+    if record.get("strict"):  # a --strict problem: exit 2, and the frame is not recorded
+        if fail_fast:
+            raise StrictError(f"frame {t:g}: {record['error']}")
+        return
     batch.add(record)
     progress.frame(t, record["status"], record.get("timings_ms", {}).get("frame"), record.get("error"))
     if record["status"] == "failed":
         log.warn(f"frame {t:g} failed: {record['error']}")
-        if (req.fail_fast or record.get("strict")) and fail_fast:
+        if req.fail_fast and fail_fast:
             raise InputError(f"frame {t:g}: {record['error']}")

@@ -148,15 +148,14 @@ def run_serial(req, prepared, batch: Batch, todo: list[float], progress) -> None
             except signals.Interrupted:
                 raise
             except (UsdRenderError, OSError) as exc:  # bad input at this time, unwritable files
-                if req.fail_fast and not isinstance(exc, StrictError):
+                if isinstance(exc, StrictError):  # stops the range (exit 2) as it stops one frame
+                    raise StrictError(f"frame {t:g}: {exc}") from None
+                if req.fail_fast:
                     raise
                 record = failed_record(t, req.frame_padding, exc)
-                if not record.get("strict"):
-                    log.warn(f"frame {t:g} failed: {record['error']}")
+                log.warn(f"frame {t:g} failed: {record['error']}")
             batch.add(record)
             done = record["status"] == "done"
             progress.frame(t, record["status"], ms if done else None, record.get("error"))
-            if record.get("strict"):  # stops the range (exit 2) as it stops one frame
-                raise StrictError(f"frame {t:g}: {record['error']}")
     finally:
         renderer.close()
