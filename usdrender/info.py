@@ -59,6 +59,7 @@ def stage_info(path: str, load_payloads: bool = True, material_purpose: str = "p
                                      **{name: m.primvars.a for name in m.a_inputs}}
                             for m in scene.materials
                             if not m.is_fallback and (m.rgb_inputs or m.a_inputs)},
+        "skeletons": skeleton_info(scene.skeletons),
         "meshes": len(scene.meshes),
         "instances": int(sum(m.instances.shape[0] for m in scene.meshes)),
         "triangles": scene.triangle_count,
@@ -71,6 +72,25 @@ def stage_info(path: str, load_payloads: bool = True, material_purpose: str = "p
                          for pr in settings.products]},
         "skipped": log.take_warnings(),
     }
+
+
+def skeleton_info(summary) -> dict:
+    """The UsdSkel skeletons, animations and skinned meshes that the render poses."""
+    if summary is None:
+        return {"skeletons": [], "animations": [], "skinned_meshes": [], "methods": {},
+                "blend_shapes": 0}
+    return {"skeletons": summary.skeletons, "animations": summary.animations,
+            "skinned_meshes": summary.skinned_meshes, "methods": summary.methods,
+            "blend_shapes": summary.blend_shapes}
+
+
+def _skeleton_line(skel: dict) -> str:
+    if not skel["skeletons"]:
+        return "none"
+    methods = ", ".join(f"{name} x{count}" for name, count in sorted(skel["methods"].items()))
+    return (f"{len(skel['skeletons'])} skeleton(s), {len(skel['animations'])} animation(s), "
+            f"{len(skel['skinned_meshes'])} skinned mesh(es)" + (f" ({methods})" if methods else "")
+            + (f", {skel['blend_shapes']} blend shape(s)" if skel["blend_shapes"] else ""))
 
 
 def light_info(light, scene) -> dict:
@@ -164,6 +184,7 @@ def print_info(path: str, as_json: bool, load_payloads: bool = True,
             f"{path}: " + ", ".join(f"{name} <- {pv}" for name, pv in inputs.items())
             for path, inputs in info["primvar_readers"].items()))
     table.add_row("meshes / instances", f"{info['meshes']} / {info['instances']}")
+    table.add_row("skeletons (UsdSkel)", _skeleton_line(info["skeletons"]))
     table.add_row("triangles drawn", f"{info['triangles']:,}")
     table.add_row("point instancers", ", ".join(f"{x['path']} ({x['instances']})"
                                                 for x in info["instancers"]) or "none")

@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from pxr import Tf, Usd, UsdGeom, UsdLux
+from pxr import Tf, Usd, UsdGeom, UsdLux, UsdSkel
 
 from usdrender import log
 from usdrender.errors import InputError, listing
@@ -25,6 +25,7 @@ from usdrender.scene.materialx.files import attach_materialx
 from usdrender.scene.mesh_cache import StaticMeshCache
 from usdrender.scene.meshes import MeshArrays, extract_meshes
 from usdrender.scene.points import PointSet, extract_points
+from usdrender.scene.skel import Skeletons
 from usdrender.scene.texture_files import TextureFiles, not_regular
 from usdrender.scene.types import PRIMVAR_A, PRIMVAR_RGB, Group, LightSet, Mesh, PrimvarSource, Scene
 from usdrender.scene.usd_errors import composition_error_text, not_utf8, tf_error_text
@@ -220,6 +221,9 @@ class _Walker:
         self.instance_total = 0  # instance transforms made so far (count_instances)
         self.domes = []
         self.authored_names: dict = {}  # mesh prim path -> its authored property names
+        self.skel_roots: list[Usd.Prim] = []  # SkelRoots outside instances (scene/skel.py)
+        self.skel_in_instances = 0
+        self.skeletons = mesh_cache.skeletons if mesh_cache is not None else Skeletons()
 
     def world(self, prim: Usd.Prim) -> np.ndarray:
         return np.array(self.xforms.GetLocalToWorldTransform(prim), dtype=np.float64)
@@ -300,6 +304,11 @@ class _Walker:
             elif prim.IsA(UsdGeom.Camera):
                 if top_level:
                     self.cameras.append(prim)
+            elif prim.IsA(UsdSkel.Root):  # walked on: its meshes are drawn, posed in finish()
+                if top_level:
+                    self.skel_roots.append(prim)
+                else:
+                    self.skel_in_instances += 1
             elif prim.IsA(UsdGeom.Gprim):
                 name = str(prim.GetTypeName())
                 self.skipped[name] = self.skipped.get(name, 0) + 1
@@ -491,14 +500,19 @@ class _Walker:
                      for key, (prim, _, _, rows) in self.pending.items()}
         polygon = [(key, prim, index) for key, (prim, index, _, _) in self.pending.items()
                    if prim.IsA(UsdGeom.Mesh)]
+        posed = self.skeletons.pose(self.skel_roots, self.time, self.xforms) \
+            if self.skel_roots else {}
         arrays_by_key = dict(zip((k for k, _, _ in polygon), extract_meshes(
             [(UsdGeom.Mesh(prim), sources[key], self.materials.uv_primvar_for(index))
              for key, prim, index in polygon], self.time, self.authored_names,
-            [inherited[key][0] for key, _, _ in polygon], self.mesh_cache, self.refine_level),
-            strict=True))
+            [inherited[key][0] for key, _, _ in polygon], self.mesh_cache, self.refine_level,
+            posed), strict=True))
         for key, (prim, index, instances, _) in self.pending.items():
             same, per_row, mask = inherited[key]
             instances = np.concatenate(instances)
+            pose = posed.get(key[0])
+            if pose is not None and pose.world is not None:
+                instances = pose.world[None]  # skinned points are in the skeleton's space
             if key in arrays_by_key:
                 arrays = arrays_by_key[key]
                 if arrays is not None and arrays.subdivided:
@@ -633,6 +647,9 @@ def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = Non
         log.warn(f"{len(walker.subdivided)} subdivision mesh(es) render their control cage "
                  f"(first: {walker.subdivided[0]}); --complexity medium, high or veryhigh "
                  "refines them")
+    if walker.skel_in_instances:
+        log.warn(f"{walker.skel_in_instances} SkelRoot(s) inside instance prototypes: their "
+                 "meshes are drawn in their bind pose")
     if walker.instanced_lights:
         log.warn(f"{walker.instanced_lights} light(s) inside instance prototypes skipped")
     meshes, bounds = _near_enough(list(walker.meshes.values()))
@@ -668,4 +685,5 @@ def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = Non
     scene.ies_profiles = walker.light_assets.ies_profiles
     scene.light_textures = walker.light_assets.textures
     scene.light_texture_peaks = walker.light_assets.texture_peaks
+    scene.skeletons = walker.skeletons.summary(walker.skel_roots)
     return scene

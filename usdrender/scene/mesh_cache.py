@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING
 
 from pxr import Usd, UsdGeom
 
+from usdrender.scene.skel import Skeletons
+
 if TYPE_CHECKING:
     from usdrender.scene.types import MeshArrays, PrimvarSource
 
@@ -38,12 +40,14 @@ class StaticMeshCache:
         self._static: dict[str, bool] = {}
         self._stage_key: object = None
         self.hits = 0
+        self.skeletons = Skeletons()  # skinned meshes' influences and bind poses (scene/skel.py)
 
     def begin(self, stage_key: object) -> None:
         if stage_key != self._stage_key:
             self._arrays.clear()
             self._static.clear()
             self._stage_key = stage_key
+            self.skeletons = Skeletons()
 
     def is_static(self, gprim: UsdGeom.Gprim | Usd.Prim, inherited: dict | None) -> bool:
         """Whether nothing that shapes the triangles of ``gprim`` (a mesh or an implicit

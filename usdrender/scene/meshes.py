@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import os
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from functools import partial
 
 import numpy as np
 from pxr import Usd, UsdGeom
@@ -12,6 +13,7 @@ from pxr import Usd, UsdGeom
 from usdrender import log
 from usdrender.scene import subdivision
 from usdrender.scene.mesh_cache import StaticMeshCache
+from usdrender.scene.skel import Pose
 from usdrender.scene.types import FALLBACK_DISPLAY_COLOR, MeshArrays, PrimvarSource
 
 
@@ -494,14 +496,17 @@ def extract_meshes(requests: list[tuple[UsdGeom.Mesh, PrimvarSource, str]],
                    time: Usd.TimeCode, authored_names: dict | None = None,
                    inherited: list[dict] | None = None,
                    cache: StaticMeshCache | None = None,
-                   refine_level: int = 0) -> list[MeshArrays | None]:
+                   refine_level: int = 0,
+                   posed: dict[str, Pose] | None = None) -> list[MeshArrays | None]:
     """Triangles and per-vertex attributes of meshes given as (mesh, the primvars its vertex
     colour carries, UV primvar name); None for a mesh that is unusable (with a warning) or
     empty. ``authored_names``: prim path -> its authored property names, where the caller has
     already asked USD for them; ``inherited``: per request, the constant primvars the mesh
     inherits from its ancestors (UsdGeomPrimvarsAPI), used where it authors none of its own.
     ``cache``: a frame range's static meshes, reused instead of read (scene/mesh_cache.py);
-    ``refine_level``: refinement steps for subdivision surfaces (scene/subdivision.py)."""
+    ``refine_level``: refinement steps for subdivision surfaces (scene/subdivision.py);
+    ``posed``: the skinned meshes at this time by path (scene/skel.py), read once and posed
+    each frame."""
     authored_names = authored_names or {}
     out: list[MeshArrays | None] = [None] * len(requests)
     chunks: list[list[tuple[int, _Raw]]] = [[]]
@@ -509,13 +514,20 @@ def extract_meshes(requests: list[tuple[UsdGeom.Mesh, PrimvarSource, str]],
     keep: dict[int, tuple] = {}  # request -> cache key, for static meshes read this time
     for i, (mesh, color, uv) in enumerate(requests):
         above = inherited[i] if inherited else None
-        if cache is not None and cache.is_static(mesh, above):
+        pose = posed.get(str(mesh.GetPath())) if posed else None
+        if pose is not None:
+            raw = _posed(pose, StaticMeshCache.key(mesh, color, uv, above) + (refine_level,),
+                         partial(_read, mesh, time, color, uv, authored_names.get(mesh.GetPath()),
+                                 above, refine_level))
+        elif cache is not None and cache.is_static(mesh, above):
             key = cache.key(mesh, color, uv, above) + (refine_level,)
             out[i] = cache.get(key)
             if out[i] is not None:
                 continue
             keep[i] = key
-        raw = _read(mesh, time, color, uv, authored_names.get(mesh.GetPath()), above, refine_level)
+        if pose is None:
+            raw = _read(mesh, time, color, uv, authored_names.get(mesh.GetPath()), above,
+                        refine_level)
         if raw is None:
             continue
         if faces >= _CHUNK_FACES:
@@ -534,6 +546,33 @@ def extract_meshes(requests: list[tuple[UsdGeom.Mesh, PrimvarSource, str]],
         if out[i] is not None:
             cache.put(key, out[i])
     return out
+
+
+def _posed(pose: Pose, key: tuple, read) -> _Raw | None:
+    """A skinned mesh as read (``read()``; once per ``key`` for a mesh that cannot vary), with
+    its points and authored normals posed: vertex and face-varying normals turn with their
+    points, others give way to smooth normals of the posed points."""
+    target = pose.target
+    raw = target.raw.get(key) if target.static else None
+    if raw is None:
+        raw = read()
+        if raw is None:
+            return None
+        if target.static:
+            target.raw[key] = raw
+    points = pose.points(raw.points)
+    if points is None:
+        return raw
+    attrs = dict(raw.attrs)
+    if "normals" in attrs:
+        values, interp = attrs["normals"]
+        if interp in ("vertex", "varying") and len(values) == len(points):
+            attrs["normals"] = (pose.normals(values), interp)
+        elif interp == "faceVarying":
+            attrs["normals"] = (pose.normals(values, raw.indices.astype(np.int64)), interp)
+        else:
+            del attrs["normals"]
+    return replace(raw, points=points.astype(np.float32), attrs=attrs)
 
 
 _WORKERS = max(1, min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")

@@ -350,6 +350,7 @@ class Scene:
     ies_profiles: list = field(default_factory=list)
     light_textures: list = field(default_factory=list)
     light_texture_peaks: list = field(default_factory=list)  # max channel of each one's mean
+    skeletons: object = None  # usdrender.scene.skel.SkelSummary: what is skinned, for info
 
     @property
     def triangle_count(self) -> int:
