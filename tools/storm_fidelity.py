@@ -48,6 +48,12 @@ def held_out_stages() -> list[Path]:
                wg / "StandardShaderBall" / "standard_shader_ball_scene.usda"])
 
 
+def animated_stages() -> list[tuple[Path, float]]:
+    """Stages that move, each at the times it is compared at (a skinned character)."""
+    elephant = SHARED / "usd-wg" / "ElephantWithMonochord" / "SoC-ElephantWithMonochord.usdc"
+    return [(elephant, 600.0), (elephant, 1500.0)]
+
+
 def stage_id(stage: Path) -> str:
     return str(stage.relative_to(SHARED)).replace("/", "__").rsplit(".", 1)[0]
 
@@ -93,7 +99,7 @@ COMPLEXITY_NAMES = {"1.0": "low", "1.1": "medium", "1.2": "high", "1.3": "veryhi
 
 
 def render_ours(wrapper: Path, out: Path, width: int, python: str | None, timeout: float,
-                complexity: str = "low"):
+                complexity: str = "low", at: float | None = None):
     """usdrender through the stage's FrameCam with a camera light, as storm_ref.py renders,
     refining subdivision surfaces as far as Storm did."""
     env = dict(os.environ)
@@ -109,6 +115,8 @@ def render_ours(wrapper: Path, out: Path, width: int, python: str | None, timeou
            "--set", "forward.dome_background=false"]
     if complexity != "low":  # usdrender from before --complexity existed only draws cages
         cmd += ["--complexity", complexity]
+    if at is not None:
+        cmd += ["--time", str(at)]
     # run away from any checkout: python -m puts the working folder first on sys.path
     return run(cmd, timeout, env, cwd=out.parent)
 
@@ -121,11 +129,15 @@ def side_by_side(images: list[np.ndarray], path: Path) -> None:
     buf.write(str(path))
 
 
-def evaluate(stage: Path, out: Path, args, renderers: dict[str, str | None]) -> dict:
-    folder = out / stage_id(stage)
+def evaluate(stage: Path, out: Path, args, renderers: dict[str, str | None],
+             at: float | None = None) -> dict:
+    """``at``: the time code both render (None: the stage's start, as usdrecord)."""
+    suffix = "" if at is None else f"@{at:g}"
+    folder = out / (stage_id(stage) + suffix)
     folder.mkdir(parents=True, exist_ok=True)
     wrapper = folder / "wrap.usda"
-    record: dict = {"stage": str(stage.relative_to(SHARED))}
+    record: dict = {"stage": str(stage.relative_to(SHARED)) + suffix}
+    timed = [] if at is None else ["--time", str(at)]
     if not wrapper.exists():
         code, err, _ = run([sys.executable, str(TOOLS / "frame_stage.py"), str(stage), str(wrapper)], 300)
         if code != 0:
@@ -141,7 +153,7 @@ def evaluate(stage: Path, out: Path, args, renderers: dict[str, str | None]) -> 
             break
         code, err, secs = run([args.storm_python, str(TOOLS / "storm_ref.py"), str(wrapper), str(storm),
                                "--width", str(args.width), "--camera", "/FrameCam", "--complexity",
-                               complexity], args.storm_timeout)
+                               complexity] + timed, args.storm_timeout)
         record["storm_s"] = round(secs, 1)
         if storm.exists():
             storm_meta.write_text(json.dumps({"complexity": complexity, "seconds": round(secs, 1)}))
@@ -159,7 +171,7 @@ def evaluate(stage: Path, out: Path, args, renderers: dict[str, str | None]) -> 
         dest = folder / name
         code, err, secs = render_ours(wrapper, dest, args.width, python, args.timeout,
                                       COMPLEXITY_NAMES.get(storm_complexity, "low")
-                                      if args.complexity == "auto" else args.complexity)
+                                      if args.complexity == "auto" else args.complexity, at)
         record[f"{name}_s"] = round(secs, 1)
         png = dest / "beauty.png"
         if code != 0 or not png.exists():
@@ -226,11 +238,12 @@ def main() -> None:
         name, _, path = item.partition("=")
         renderers[name] = path
     preview = {str(s.relative_to(SHARED)) for s in preview_surface_stages()}
-    stages = [s for s in preview_surface_stages() + held_out_stages() if args.only in str(s)]
+    stages = [(s, None) for s in preview_surface_stages() + held_out_stages()] + animated_stages()
+    stages = [(s, at) for s, at in stages if args.only in str(s)]
     args.out.mkdir(parents=True, exist_ok=True)
     records = []
-    for stage in stages:
-        record = evaluate(stage, args.out, args, renderers)
+    for stage, at in stages:
+        record = evaluate(stage, args.out, args, renderers, at)
         records.append(record)
         cells = "  ".join(f"{n} {record[n]:.3f}" if record.get(n) is not None else
                           f"{n} {record.get(n + '_error', record.get('storm', '-'))}" for n in renderers)
