@@ -29,7 +29,7 @@ from usdrender.scene.skel import Skeletons
 from usdrender.scene.texture_files import TextureFiles, not_regular
 from usdrender.scene.types import PRIMVAR_A, PRIMVAR_RGB, Group, LightSet, Mesh, PrimvarSource, Scene
 from usdrender.scene.usd_errors import composition_error_text, not_utf8, tf_error_text
-from usdrender.scene.validate import check_camera, finite_instances, singular_rows
+from usdrender.scene.validate import check_camera, finite_instances, instance_flags, singular_rows
 
 DEFAULT_PURPOSES = ("default", "render")
 IDENTITY = np.eye(4)
@@ -507,12 +507,18 @@ class _Walker:
              for key, prim, index in polygon], self.time, self.authored_names,
             [inherited[key][0] for key, _, _ in polygon], self.mesh_cache, self.refine_level,
             posed), strict=True))
-        for key, (prim, index, instances, _) in self.pending.items():
-            same, per_row, mask = inherited[key]
-            instances = np.concatenate(instances)
+        stacked = {}
+        for key, (_, _, instances, _) in self.pending.items():
             pose = posed.get(key[0])
-            if pose is not None and pose.world is not None:
-                instances = pose.world[None]  # skinned points are in the skeleton's space
+            # skinned points are in the skeleton's space
+            stacked[key] = pose.world[None] if pose is not None and pose.world is not None \
+                else np.concatenate(instances)
+        # every mesh's instances checked at once (points multiply theirs: checked on their own)
+        flags = dict(zip(stacked, instance_flags(list(stacked.values())), strict=True))
+        for key, (prim, index, _, _) in self.pending.items():
+            same, per_row, mask = inherited[key]
+            instances = stacked[key]
+            checked = flags[key]
             if key in arrays_by_key:
                 arrays = arrays_by_key[key]
                 if arrays is not None and arrays.subdivided:
@@ -524,6 +530,7 @@ class _Walker:
                 arrays = points.arrays
                 per_row, mask = combine_per_instance(points, per_row, mask, len(instances))
                 instances = np.matmul(points.transforms[:, None], instances[None]).reshape(-1, 4, 4)
+                checked = None
             elif prim.IsA(UsdGeom.BasisCurves):
                 arrays = extract_curves(prim, self.time, sources[key], same)
             else:
@@ -531,7 +538,7 @@ class _Walker:
                     self.mesh_cache.implicit(prim, self.time, extract_implicit)
                 if arrays is not None:
                     arrays.colors[:] = primvar_color(prim, self.time, sources[key], same)
-            keep = finite_instances(key[0], instances) if arrays is not None else None
+            keep = finite_instances(key[0], instances, checked) if arrays is not None else None
             if keep is None:
                 continue
             if not keep.any():
@@ -568,9 +575,17 @@ class _Walker:
             path=key[0], positions=arrays.positions, normals=arrays.normals, uvs=arrays.uvs,
             colors=arrays.colors, indices=indices, instances=instances,
             groups=tuple(self.primvar_group(key[0], g, source) for g in groups),
-            double_sided=arrays.double_sided or bool(UsdGeom.Gprim(prim).GetDoubleSidedAttr().Get(
-                self.time)),
+            double_sided=arrays.double_sided or self.double_sided(prim),
         )
+
+    def double_sided(self, prim: Usd.Prim) -> bool:
+        """The gprim's doubleSided; a mesh's fallback (False) without a USD call where the
+        walk's authored names show it unauthored (other schemas have their own: a Plane's is
+        true)."""
+        names = self.authored_names.get(prim.GetPath())
+        if names is not None and "doubleSided" not in names and prim.IsA(UsdGeom.Mesh):
+            return False
+        return bool(UsdGeom.Gprim(prim).GetDoubleSidedAttr().Get(self.time))
 
     def primvar_group(self, path: str, group: Group, source: PrimvarSource) -> Group:
         """``group`` with the channels of the vertex colour that hold what its material reads;

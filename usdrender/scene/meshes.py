@@ -106,10 +106,11 @@ def smooth_point_normals(points: np.ndarray, point_tris: np.ndarray,
 
 def _normalize(v: np.ndarray) -> np.ndarray:
     with np.errstate(over="ignore", invalid="ignore"):
-        length = np.sqrt(np.einsum("ij,ij->i", v, v))[:, None]
-        out = v / np.maximum(length, 1e-30)
-    # zero, and overflowed (points near the float limit), normals point up
-    bad = ~(length[:, 0] > 1e-20) | ~np.isfinite(out).all(axis=1)
+        length = np.sqrt(np.einsum("ij,ij->i", v, v))
+        out = v / np.maximum(length, 1e-30)[:, None]
+    # zero, and overflowed (points near the float limit), normals point up; a finite length
+    # above zero means finite components, so the length alone is checked
+    bad = ~((length > 1e-20) & (length < np.inf))
     if bad.any():
         out[bad] = (0.0, 0.0, 1.0)
     return out
@@ -419,8 +420,10 @@ def _batch(raws: list[_Raw]) -> list[MeshArrays | None]:
     n_corners = np.array([r.indices.size for r in raws])
     indices = np.concatenate([r.indices for r in raws]) + np.repeat(point_start[:-1], n_corners)
     topo = triangulate(counts, indices, False)
-    tri_face = np.repeat(np.arange(counts.size), np.maximum(counts - 2, 0))
-    tri_mesh = np.searchsorted(face_start, tri_face, side="right") - 1
+    tris_per_face = np.maximum(counts - 2, 0)
+    tri_face = np.repeat(np.arange(counts.size), tris_per_face)
+    tris_per_mesh = np.diff(np.concatenate([[0], np.cumsum(tris_per_face)])[face_start])
+    tri_mesh = np.repeat(np.arange(len(raws)), tris_per_mesh)  # a repeat, not a search per triangle
     left = np.array([r.left for r in raws])
     tris = topo.point_tris()
     if left.any():

@@ -76,19 +76,35 @@ def singular_rows(matrices: np.ndarray) -> np.ndarray:
     determinant against the axes' lengths (Hadamard's bound), so no matrix is inverted."""
     a = np.asarray(matrices, dtype=np.float64)[:, :3, :3]
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        volume = np.abs(np.einsum("ni,ni->n", a[:, 0], np.cross(a[:, 1], a[:, 2])))
+        volume = np.abs(np.linalg.det(a))
         axes = np.prod(np.linalg.norm(a, axis=2), axis=1)
         ratio = volume / axes
     return ~(ratio >= SINGULAR_RATIO)  # NaN (a zero axis: 0 / 0) is singular too
 
 
-def finite_instances(path: str, instances: np.ndarray) -> np.ndarray | None:
+def instance_flags(groups: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per (N, 4, 4) array of instance transforms: which rows are finite (as float32) and which
+    of those are singular, for all the arrays in one pass (a scene of thousands of meshes of
+    one instance each spent most of its validation in per-mesh numpy calls)."""
+    if not groups:
+        return []
+    rows = np.concatenate(groups)
+    with np.errstate(over="ignore", invalid="ignore"):
+        ok = np.isfinite(rows.astype(np.float32)).reshape(len(rows), -1).all(axis=1)
+    singular = ok & singular_rows(np.where(ok[:, None, None], rows, np.eye(4)))
+    ends = np.cumsum([len(g) for g in groups])[:-1]
+    return list(zip(np.split(ok, ends), np.split(singular, ends), strict=True))
+
+
+def finite_instances(path: str, instances: np.ndarray,
+                     flags: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray | None:
     """Which instance transforms of a mesh can be drawn, as a row mask: finite (as float32)
     and not singular (a scale of 0), each problem warned about; None when none is finite, all
     False when the rest are singular (the mesh is hidden, not broken). The singular messages
-    hold no counts, so a frame range meeting them in every frame warns once."""
-    with np.errstate(over="ignore", invalid="ignore"):
-        ok = np.isfinite(instances.astype(np.float32)).reshape(len(instances), -1).all(axis=1)
+    hold no counts, so a frame range meeting them in every frame warns once. ``flags``: the
+    rows' instance_flags, where the caller computed them for many meshes at once."""
+    ok, singular = instance_flags([instances])[0] if flags is None else flags
+    ok = ok.copy()
     if not ok.all():
         if not ok.any():
             log.warn(f"{path}: its transform is not finite (NaN, infinite or beyond float range); "
@@ -96,7 +112,6 @@ def finite_instances(path: str, instances: np.ndarray) -> np.ndarray | None:
             return None
         log.warn(f"{path}: {int((~ok).sum())} of {len(ok)} instance transforms are not finite; "
                  "those instances skipped", True)
-    singular = ok & singular_rows(np.where(ok[:, None, None], instances, np.eye(4)))
     if singular.any():
         if singular.sum() == ok.sum():
             log.warn(f"{path}: its transform is singular (scaled to 0 on some axis); not drawn", True)
