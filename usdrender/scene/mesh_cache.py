@@ -17,16 +17,11 @@ from typing import TYPE_CHECKING
 from pxr import Usd, UsdGeom
 
 from usdrender.scene.skel import Skeletons
+from usdrender.scene.time_varying import own_attributes_vary, varies
 
 if TYPE_CHECKING:
     from usdrender.scene.types import MeshArrays, PrimvarSource
 
-
-_WALKED = ("xformOp", "visibility", "purpose")  # read by the scene walk, not kept here
-
-
-def _varies(attr: Usd.Attribute) -> bool:
-    return attr.IsValid() and attr.ValueMightBeTimeVarying()
 
 
 class StaticMeshCache:
@@ -56,9 +51,8 @@ class StaticMeshCache:
         prim = gprim if isinstance(gprim, Usd.Prim) else gprim.GetPrim()
         path = str(prim.GetPath())
         if path not in self._static:
-            own = any(_varies(a) for a in prim.GetAuthoredAttributes()
-                      if not a.GetName().startswith(_WALKED))
-            above = any(_varies(pv.GetAttr()) or _varies(pv.GetIndicesAttr())
+            own = own_attributes_vary(prim)
+            above = any(varies(pv.GetAttr()) or varies(pv.GetIndicesAttr())
                         for pv in (inherited or {}).values())
             self._static[path] = not (own or above)
         return self._static[path]

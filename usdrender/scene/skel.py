@@ -19,8 +19,8 @@ from pxr import Usd, UsdGeom, UsdSkel, Vt
 
 from usdrender import log
 from usdrender.scene import skinning
+from usdrender.scene.time_varying import own_attributes_vary
 
-_WALKED = ("xformOp", "visibility", "purpose")
 _DUAL_QUATERNION = "dualQuaternion"
 
 
@@ -103,11 +103,6 @@ class SkelSummary:
     skinned_meshes: list[str] = field(default_factory=list)
     methods: dict[str, int] = field(default_factory=dict)
     blend_shapes: int = 0
-
-
-def _static(prim: Usd.Prim) -> bool:
-    return not any(a.ValueMightBeTimeVarying() for a in prim.GetAuthoredAttributes()
-                   if not a.GetName().startswith(_WALKED))
 
 
 def _array(value, dtype) -> np.ndarray:
@@ -249,7 +244,7 @@ class Skeletons:
             return None
         return SkinTarget(path, str(q.GetSkinningMethod()), n_points, joints, weights, joint_map,
                           np.array(q.GetGeomBindTransform(time), dtype=np.float64), shapes,
-                          _static(prim))
+                          not own_attributes_vary(prim))
 
     def summary(self, roots: list[Usd.Prim]) -> SkelSummary:
         out = SkelSummary()
