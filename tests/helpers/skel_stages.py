@@ -133,3 +133,85 @@ def shape_by_hand(time: int) -> np.ndarray:
     0.25 at weight 0.5, then from 0.25 to the full shape's 1 at weight 1."""
     w = SHAPE_WEIGHTS[time]
     return 0.25 * w / 0.5 if w <= 0.5 else 0.25 + (1 - 0.25) * (w - 0.5) / 0.5
+
+
+def features_stage(folder: Path, method: str = "classicLinear", name: str = "features.usda") -> Path:
+    """What the arm leaves out, for comparison with usd-core: a three-joint chain animated in
+    translation, rotation and uneven scale; a mesh naming its own joint order (``skel:joints``,
+    a subset in another order) with a geom bind transform; and a rigidly bound mesh (one
+    constant influence, on a joint it names)."""
+    joints = '["root", "root/mid", "root/mid/tip"]'
+    bind = [_IDENTITY, _AT_ELBOW, "( (1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (2, 0, 0, 1) )"]
+    rest = [_IDENTITY, _AT_ELBOW, _AT_ELBOW]
+    quats = {0: ((1, 0, 0, 0), (1, 0, 0, 0), (1, 0, 0, 0)),
+             1: ((0.9238795, 0, 0.3826834, 0), (0.7071068, 0.7071068, 0, 0), (0.5, 0.5, 0.5, 0.5))}
+    rotations = ", ".join(f"{t}: [" + ", ".join(f"({', '.join(map(str, q))})" for q in qs) + "]"
+                          for t, qs in quats.items())
+    points = [(x, y, z) for z in (0.0, 0.3) for y in (-0.2, 0.2) for x in (0.0, 0.8, 1.6, 2.4)]
+    n = len(points)
+    # per point, three influences, one on each of the mesh's joints (its order: tip, root, mid)
+    rng = np.random.default_rng(3)
+    weights = rng.uniform(0.1, 1.0, (n, 3))
+    weights /= weights.sum(axis=1, keepdims=True)
+    indices = ", ".join("0, 1, 2" for _ in range(n))
+    flat_weights = ", ".join(f"{w:.6f}" for w in weights.ravel())
+    geom_bind = "( (1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0.1, -0.2, 0.05, 1) )"
+    # two strips of three quads, at z = 0 and z = 0.3
+    faces = [i + s for s in (0, 8) for q in range(3) for i in (q, q + 1, q + 5, q + 4)]
+    body = f'''
+        def SkelRoot "Rig" (prepend apiSchemas = ["SkelBindingAPI"]) {{
+            double3 xformOp:translate = (0, 1, 0)
+            float xformOp:rotateY = 30
+            uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateY"]
+            def Skeleton "Skel" (prepend apiSchemas = ["SkelBindingAPI"]) {{
+                uniform token[] joints = {joints}
+                uniform matrix4d[] bindTransforms = [{", ".join(bind)}]
+                uniform matrix4d[] restTransforms = [{", ".join(rest)}]
+                rel skel:animationSource = </Rig/Skel/Anim>
+                def SkelAnimation "Anim" {{
+                    uniform token[] joints = {joints}
+                    float3[] translations.timeSamples = {{0: [(0, 0, 0), (1, 0, 0), (1, 0, 0)],
+                        1: [(0.2, 0.3, 0), (1, 0, 0), (1, 0.1, 0)]}}
+                    quatf[] rotations.timeSamples = {{{rotations}}}
+                    half3[] scales.timeSamples = {{0: [(1, 1, 1), (1, 1, 1), (1, 1, 1)],
+                        1: [(1, 1, 1), (1.5, 0.7, 1), (1, 1, 2)]}}
+                }}
+            }}
+            def Mesh "Skin" (prepend apiSchemas = ["SkelBindingAPI"]) {{
+                int[] faceVertexCounts = [4, 4, 4, 4, 4, 4]
+                int[] faceVertexIndices = {faces}
+                point3f[] points = {_vec(points)}
+                uniform token subdivisionScheme = "none"
+                uniform token primvars:skel:skinningMethod = "{method}"
+                uniform token[] skel:joints = ["root/mid/tip", "root", "root/mid"]
+                matrix4d primvars:skel:geomBindTransform = {geom_bind}
+                int[] primvars:skel:jointIndices = [{indices}] (
+                    elementSize = 3
+                    interpolation = "vertex"
+                )
+                float[] primvars:skel:jointWeights = [{flat_weights}] (
+                    elementSize = 3
+                    interpolation = "vertex"
+                )
+                rel skel:skeleton = </Rig/Skel>
+            }}
+            def Mesh "Rigid" (prepend apiSchemas = ["SkelBindingAPI"]) {{
+                int[] faceVertexCounts = [4]
+                int[] faceVertexIndices = [0, 1, 2, 3]
+                point3f[] points = [(2, -0.1, 0), (2.5, -0.1, 0), (2.5, 0.1, 0), (2, 0.1, 0)]
+                uniform token subdivisionScheme = "none"
+                uniform token primvars:skel:skinningMethod = "{method}"
+                uniform token[] skel:joints = ["root/mid/tip"]
+                int[] primvars:skel:jointIndices = [0] (
+                    elementSize = 1
+                    interpolation = "constant"
+                )
+                float[] primvars:skel:jointWeights = [1] (
+                    elementSize = 1
+                    interpolation = "constant"
+                )
+                rel skel:skeleton = </Rig/Skel>
+            }}
+        }}
+    '''
+    return write_stage(folder, body, name)

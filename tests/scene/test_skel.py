@@ -8,7 +8,15 @@ import json
 import numpy as np
 import pytest
 from helpers.assets import SHARED_ASSETS
-from helpers.skel_stages import ARM_POINTS, ELBOW_WEIGHT, SHAPE_POINTS, arm_by_hand, arm_stage, shape_by_hand
+from helpers.skel_stages import (
+    ARM_POINTS,
+    ELBOW_WEIGHT,
+    SHAPE_POINTS,
+    arm_by_hand,
+    arm_stage,
+    features_stage,
+    shape_by_hand,
+)
 from helpers.stages import square_camera
 from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
 
@@ -120,20 +128,24 @@ def _elephant_samples() -> list[float]:
 
 
 @pytest.mark.parametrize("case", ["arm_lbs_blend_shape", "arm_dqs", "elephant",
-                                  "elephant_between_samples", "arm_dqs_between_samples"])
+                                  "elephant_between_samples", "arm_dqs_between_samples",
+                                  "features_lbs", "features_dqs", "features_dqs_between_samples"])
 def test_skinned_points_match_usd_core(stage_dir, case):
     if case.startswith("elephant"):
         path = ELEPHANT
+    elif case.startswith("features"):
+        path = features_stage(stage_dir, "dualQuaternion" if "dqs" in case else "classicLinear")
     else:
         method = "dualQuaternion" if case.startswith("arm_dqs") else "classicLinear"
         path = arm_stage(stage_dir, method, blend_shape=method == "classicLinear",
                          skel_offset=OFFSET)
     stage = open_stage(str(path))
     if case.endswith("between_samples"):
-        times = [0.25, 1.5] if case.startswith("arm") else [250.0, 1733.0]
+        times = [250.0, 1733.0] if case.startswith("elephant") else [0.25, 0.5, 0.75]
         reference = _skinned_world_points(stage, times)
     else:
-        times = _elephant_samples() if case == "elephant" else [0.0, 1.0, 2.0]
+        times = _elephant_samples() if case == "elephant" else [0.0, 1.0] if \
+            case.startswith("features") else [0.0, 1.0, 2.0]
         reference = _baked_world_points(stage, times)
     cache = StaticMeshCache()
     cache.begin("stage")
