@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from pxr import Tf, Usd, UsdGeom, UsdLux
+from pxr import Tf, Usd, UsdGeom, UsdLux, UsdSkel
 
 from usdrender import log
 from usdrender.errors import InputError, listing
@@ -26,10 +26,11 @@ from usdrender.scene.materialx.files import attach_materialx
 from usdrender.scene.mesh_cache import StaticMeshCache
 from usdrender.scene.meshes import MeshArrays, extract_meshes
 from usdrender.scene.points import PointSet, extract_points
+from usdrender.scene.skel import Skeletons
 from usdrender.scene.texture_files import TextureFiles, not_regular
 from usdrender.scene.types import PRIMVAR_A, PRIMVAR_RGB, Group, LightSet, Mesh, PrimvarSource, Scene
 from usdrender.scene.usd_errors import composition_error_text, not_utf8, tf_error_text
-from usdrender.scene.validate import check_camera, finite_instances, singular_rows
+from usdrender.scene.validate import check_camera, finite_instances, instance_flags, singular_rows
 
 DEFAULT_PURPOSES = ("default", "render")
 IDENTITY = np.eye(4)
@@ -223,6 +224,9 @@ class _Walker:
         self.instance_total = 0  # instance transforms made so far (count_instances)
         self.domes = []
         self.authored_names: dict = {}  # mesh prim path -> its authored property names
+        self.skel_roots: list[Usd.Prim] = []  # SkelRoots outside instances (scene/skel.py)
+        self.skel_in_instances = 0
+        self.skeletons = mesh_cache.skeletons if mesh_cache is not None else Skeletons()
 
     def world(self, prim: Usd.Prim) -> np.ndarray:
         return np.array(self.xforms.GetLocalToWorldTransform(prim), dtype=np.float64)
@@ -303,6 +307,11 @@ class _Walker:
             elif prim.IsA(UsdGeom.Camera):
                 if top_level:
                     self.cameras.append(prim)
+            elif prim.IsA(UsdSkel.Root):  # walked on: its meshes are drawn, posed in finish()
+                if top_level:
+                    self.skel_roots.append(prim)
+                else:
+                    self.skel_in_instances += 1
             elif prim.IsA(UsdGeom.Gprim):
                 name = str(prim.GetTypeName())
                 self.skipped[name] = self.skipped.get(name, 0) + 1
@@ -494,14 +503,25 @@ class _Walker:
                      for key, (prim, _, _, rows) in self.pending.items()}
         polygon = [(key, prim, index) for key, (prim, index, _, _) in self.pending.items()
                    if prim.IsA(UsdGeom.Mesh)]
+        posed = self.skeletons.pose(self.skel_roots, self.time, self.xforms) \
+            if self.skel_roots else {}
         arrays_by_key = dict(zip((k for k, _, _ in polygon), extract_meshes(
             [(UsdGeom.Mesh(prim), sources[key], self.materials.uv_primvar_for(index))
              for key, prim, index in polygon], self.time, self.authored_names,
-            [inherited[key][0] for key, _, _ in polygon], self.mesh_cache, self.refine_level),
-            strict=True))
-        for key, (prim, index, instances, _) in self.pending.items():
+            [inherited[key][0] for key, _, _ in polygon], self.mesh_cache, self.refine_level,
+            posed), strict=True))
+        stacked = {}
+        for key, (_, _, instances, _) in self.pending.items():
+            pose = posed.get(key[0])
+            # skinned points are in the skeleton's space
+            stacked[key] = pose.world[None] if pose is not None and pose.world is not None \
+                else np.concatenate(instances)
+        # every mesh's instances checked at once (points multiply theirs: checked on their own)
+        flags = dict(zip(stacked, instance_flags(list(stacked.values())), strict=True))
+        for key, (prim, index, _, _) in self.pending.items():
             same, per_row, mask = inherited[key]
-            instances = np.concatenate(instances)
+            instances = stacked[key]
+            checked = flags[key]
             if key in arrays_by_key:
                 arrays = arrays_by_key[key]
                 if arrays is not None and arrays.subdivided:
@@ -513,6 +533,7 @@ class _Walker:
                 arrays = points.arrays
                 per_row, mask = combine_per_instance(points, per_row, mask, len(instances))
                 instances = np.matmul(points.transforms[:, None], instances[None]).reshape(-1, 4, 4)
+                checked = None
             elif prim.IsA(UsdGeom.BasisCurves):
                 arrays = extract_curves(prim, self.time, sources[key], same)
             else:
@@ -520,7 +541,7 @@ class _Walker:
                     self.mesh_cache.implicit(prim, self.time, extract_implicit)
                 if arrays is not None:
                     arrays.colors[:] = primvar_color(prim, self.time, sources[key], same)
-            keep = finite_instances(key[0], instances) if arrays is not None else None
+            keep = finite_instances(key[0], instances, checked) if arrays is not None else None
             if keep is None:
                 continue
             if not keep.any():
@@ -557,9 +578,17 @@ class _Walker:
             path=key[0], positions=arrays.positions, normals=arrays.normals, uvs=arrays.uvs,
             colors=arrays.colors, indices=indices, instances=instances,
             groups=tuple(self.primvar_group(key[0], g, source) for g in groups),
-            double_sided=arrays.double_sided or bool(UsdGeom.Gprim(prim).GetDoubleSidedAttr().Get(
-                self.time)),
+            double_sided=arrays.double_sided or self.double_sided(prim),
         )
+
+    def double_sided(self, prim: Usd.Prim) -> bool:
+        """The gprim's doubleSided; a mesh's fallback (False) without a USD call where the
+        walk's authored names show it unauthored (other schemas have their own: a Plane's is
+        true)."""
+        names = self.authored_names.get(prim.GetPath())
+        if names is not None and "doubleSided" not in names and prim.IsA(UsdGeom.Mesh):
+            return False
+        return bool(UsdGeom.Gprim(prim).GetDoubleSidedAttr().Get(self.time))
 
     def primvar_group(self, path: str, group: Group, source: PrimvarSource) -> Group:
         """``group`` with the channels of the vertex colour that hold what its material reads;
@@ -636,6 +665,9 @@ def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = Non
         log.warn(f"{len(walker.subdivided)} subdivision mesh(es) render their control cage "
                  f"(first: {walker.subdivided[0]}); --complexity medium, high or veryhigh "
                  "refines them")
+    if walker.skel_in_instances:
+        log.warn(f"{walker.skel_in_instances} SkelRoot(s) inside instance prototypes: their "
+                 "meshes are drawn in their bind pose")
     if walker.instanced_lights:
         log.warn(f"{walker.instanced_lights} light(s) inside instance prototypes skipped")
     meshes, bounds = _near_enough(list(walker.meshes.values()))
@@ -671,4 +703,5 @@ def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = Non
     scene.ies_profiles = walker.light_assets.ies_profiles
     scene.light_textures = walker.light_assets.textures
     scene.light_texture_peaks = walker.light_assets.texture_peaks
+    scene.skeletons = walker.skeletons.summary(walker.skel_roots)
     return scene
