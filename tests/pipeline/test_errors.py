@@ -150,3 +150,14 @@ def test_a_file_of_many_errors_lists_the_first_50(tmp_path):
     errors = _errors(_render(tmp_path, GOOD.replace("  - display: {}\n", junk + "  - display: {}\n")))
     assert len(errors) == 51 and errors[-1] == "(and 10 more errors)"
     assert errors[49].startswith(f"{tmp_path}/p.yaml:60: passes[53].tonemap.exposur49: unknown key")
+
+
+@pytest.mark.parametrize("shading_pass", ["lighting", "forward", "transparent"])
+def test_an_unknown_quality_is_exit_2_naming_the_key_and_the_choices(tmp_path, shading_pass):
+    passes = {"lighting": "  - gbuffer: {}\n  - lighting: {quality: best}\n",
+              "forward": "  - forward: {quality: best}\n",
+              "transparent": "  - gbuffer: {}\n  - lighting: {}\n  - transparent: {quality: best}\n"}
+    text = f"version: 1\nresolution: [16, 16]\npasses:\n{passes[shading_pass]}  - display: {{}}\n"
+    errors = _errors(_render(tmp_path, text))
+    line = next(e for e in errors if f"{shading_pass}.quality" in e)
+    assert "best" in line and "'fast'" in line and "'reference'" in line, errors

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from usdrender.gpu.conventions import CLEAR_DEPTH, DEPTH_FUNC
-from usdrender.passes.base import AovSpec, Output, Reflection, TextureFormat, shading_defines
+from usdrender.passes.base import AovSpec, Output, Reflection, TextureFormat
 from usdrender.passes.gbuffer import DEPTH_AOVS, depth_aov
 from usdrender.passes.lighting import (
     DOME_BACKGROUND,
@@ -15,7 +15,7 @@ from usdrender.passes.lighting import (
     ShadingParams,
     apply_shading_uniforms,
     light_inputs,
-    shadow_defines,
+    light_loop_defines,
 )
 
 
@@ -43,7 +43,7 @@ class ForwardPass(ShadesLights):
                   *DEPTH_AOVS])
 
     def setup(self, context) -> None:
-        defines = {**shading_defines(self.params.shading_model), **shadow_defines(context)}
+        defines = light_loop_defines(self.params, context)
         self.program, self.vao, self.graph_cases = context.material_program("forward.frag", defines)
         self.fbo = context.framebuffer([context.output("out")], context.output("depth"))
         self.background = None

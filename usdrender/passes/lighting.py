@@ -32,6 +32,7 @@ from usdrender.scene.types import DEFAULT_CUTOFF
 
 ShadingModel = Literal["preview_surface", "blinn_phong"]
 LightingMode = Literal["fullscreen", "volumes", "tiled", "clustered"]
+Quality = Literal["fast", "reference"]
 HDR = TextureFormat(4, "f2")
 DOME_BACKGROUND = Field(True, description=(
     "show the stage's DomeLights where no geometry covers a pixel (alpha stays 0)"))
@@ -51,6 +52,10 @@ class ShadingParams(PassParams):
         (0.0, 0.0, 0.0), description="a uniform radiance, diffuse only, for experiments "
         "(ambient.glsl); the stage's DomeLights are image-based lighting (docs/lights.md)")
 
+    quality: Quality = Field("fast", description=(
+        "fast: small lights shaded by closed forms and shadow filters that skip work, each "
+        "within its documented bound (docs/lights.md); reference: every area light "
+        "integrated over its shape, full PCSS (for comparisons)"))
     shadows: ShadowSettings = Field(default_factory=ShadowSettings, description=(
         "shadow maps (the same keys under lighting, forward and transparent, and in a "
         "`shadows` pass): the parameters of the shadow-map pass added for this pass"))
@@ -120,6 +125,19 @@ def shadow_defines(context) -> dict[str, object]:
     return {"SHADOWS": int(context.input("shadows") is not None)}
 
 
+def quality_defines(params: ShadingParams) -> dict[str, object]:
+    """QUALITY_REFERENCE 1 for ``quality: reference`` (lights.glsl, area_lights.glsl and
+    shadows.glsl keep their exact paths); left undefined for ``fast``, whose shortcuts sit
+    under ``#ifndef QUALITY_REFERENCE``."""
+    return {"QUALITY_REFERENCE": 1} if params.quality == "reference" else {}
+
+
+def light_loop_defines(params: ShadingParams, context) -> dict[str, object]:
+    """The defines of every program with the light loop: shading model, shadows, quality."""
+    return {**shading_defines(params.shading_model), **shadow_defines(context),
+            **quality_defines(params)}
+
+
 def bind_gbuffer(prog, context) -> None:
     """The G-buffer textures and what common/deferred.glsl needs to rebuild positions."""
     prog.textures(u_depth=context.input("depth"), u_normal_material=context.input("normal_material"),
@@ -177,8 +195,8 @@ class LightingPass(ShadesLights):
         from usdrender.passes.common.light_volumes import LightVolumes
 
         mode = self.params.mode
-        self.defines: dict[str, object] = {**shading_defines(self.params.shading_model),
-                                           **extended_defines(context), **shadow_defines(context)}
+        self.defines: dict[str, object] = {**light_loop_defines(self.params, context),
+                                           **extended_defines(context)}
         self.grid: LightGrid | None = None
         self.volumes: LightVolumes | None = None
         if mode == "fullscreen":

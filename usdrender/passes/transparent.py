@@ -8,14 +8,14 @@ from __future__ import annotations
 import numpy as np
 
 from usdrender.gpu.conventions import DEPTH_FUNC
-from usdrender.passes.base import AovSpec, Input, Output, Reflection, shading_defines
+from usdrender.passes.base import AovSpec, Input, Output, Reflection
 from usdrender.passes.lighting import (
     HDR,
     ShadesLights,
     ShadingParams,
     apply_shading_uniforms,
     light_inputs,
-    shadow_defines,
+    light_loop_defines,
 )
 from usdrender.scene.transparency import back_to_front, transparent_commands
 
@@ -40,7 +40,7 @@ class TransparentPass(ShadesLights):
                           description="HDR after transparency")])
 
     def setup(self, context) -> None:
-        defines = {**shading_defines(self.params.shading_model), **shadow_defines(context)}
+        defines = light_loop_defines(self.params, context)
         self.program, self.vao, self.graph_cases = context.material_program("transparent.frag", defines)
         self.source_fbo = context.framebuffer([context.input("source")])
         self.fbo = context.framebuffer([context.output("out")], context.input("depth"))
