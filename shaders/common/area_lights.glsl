@@ -50,7 +50,7 @@ AreaTerms area_light(Shading p, vec3 P, Light light, int index) {
     vec3 Fd = vec3(0.0);
     mat3 Mb = p.base.to_cosine, Mc = p.coat_lobe.to_cosine;
     vec3 Fs = vec3(0.0), Fc = vec3(0.0);
-    if (kind == LIGHT_SPHERE) {
+    if (HAS_PATH(PATH_SPHERE) && kind == LIGHT_SPHERE) {
         // inside the sphere the distance is held at the radius (just outside), where the
         // sphere fills the half of the directions around its centre's: continuous across it
         float d2 = max(dot(c, c), r * r * 1.000001);
@@ -66,13 +66,14 @@ AreaTerms area_light(Shading p, vec3 P, Light light, int index) {
         float rho = r * sqrt(1.0 - sin2);
         vec3 centre = c * (1.0 - sin2);
         Fs = ellipse_form_factor(Mb * centre, Mb * (t1 * rho), Mb * (t2 * rho));
-        if (p.coat > 0.0) Fc = ellipse_form_factor(Mc * centre, Mc * (t1 * rho), Mc * (t2 * rho));
+        if (HAS_PATH(PATH_COAT) && p.coat > 0.0) Fc = ellipse_form_factor(Mc * centre, Mc * (t1 * rho), Mc * (t2 * rho));
 #endif
-    } else {
+    }
+    if (HAS_PATH(PATH_RECT | PATH_DISK | PATH_CYLINDER) && kind != LIGHT_SPHERE) {
         if (kind != LIGHT_CYLINDER && dot(c, axis) >= 0.0) return t;  // behind a one-sided light
         vec4 v_texture = light_details[index].axis_v_texture;
         v = v_texture.xyz;
-        if (kind == LIGHT_CYLINDER) {
+        if (HAS_PATH(PATH_CYLINDER) && kind == LIGHT_CYLINDER) {
             // the cylinder as the rectangle of its silhouette facing P: between the two lines
             // where the tangent planes from P touch it, its length long
             float half_length = length(u);
@@ -84,24 +85,25 @@ AreaTerms area_light(Shading p, vec3 P, Light light, int index) {
             c += n * (r * r / d);
             v = cross(a, n) * (r * sqrt(1.0 - r * r / (d * d)));
         }
-        if (kind == LIGHT_DISK) {
+        if (HAS_PATH(PATH_DISK) && kind == LIGHT_DISK) {
             Fd = ellipse_form_factor(c, u, v);
 #if !BLINN_PHONG
             Fs = ellipse_form_factor(Mb * c, Mb * u, Mb * v);
-            if (p.coat > 0.0) Fc = ellipse_form_factor(Mc * c, Mc * u, Mc * v);
+            if (HAS_PATH(PATH_COAT) && p.coat > 0.0) Fc = ellipse_form_factor(Mc * c, Mc * u, Mc * v);
 #endif
-        } else {
+        }
+        if (HAS_PATH(PATH_RECT | PATH_CYLINDER) && kind != LIGHT_DISK) {
             // quads are clipped to the horizon exactly (area lights are often large)
             vec3 q0 = c - u - v, q1 = c + u - v, q2 = c + u + v, q3 = c - u + v;
             const vec3 Z = vec3(0.0, 0.0, 1.0);
             t.diffuse = quad_clamped(q0, q1, q2, q3, p.N, Fd);
 #if !BLINN_PHONG
             t.specular = quad_clamped(Mb * q0, Mb * q1, Mb * q2, Mb * q3, Z, Fs);
-            if (p.coat > 0.0) t.coat = quad_clamped(Mc * q0, Mc * q1, Mc * q2, Mc * q3, Z, Fc);
+            if (HAS_PATH(PATH_COAT) && p.coat > 0.0) t.coat = quad_clamped(Mc * q0, Mc * q1, Mc * q2, Mc * q3, Z, Fc);
 #endif
         }
         float layer = v_texture.w;
-        if (kind == LIGHT_RECT && layer >= 0.0) {
+        if (HAS_PATH(PATH_RECT_TEXTURE) && kind == LIGHT_RECT && layer >= 0.0) {
             t.tint_diffuse = rect_texture(layer, Fd, c, u, v);
 #if !BLINN_PHONG
             t.tint_specular = rect_texture(layer, Fs, Mb * c, Mb * u, Mb * v);
@@ -110,11 +112,12 @@ AreaTerms area_light(Shading p, vec3 P, Light light, int index) {
     }
     t.unclipped = length(Fd);
     t.L = t.unclipped > 0.0 ? Fd / t.unclipped : p.N;
-    if (kind == LIGHT_SPHERE || kind == LIGHT_DISK) {  // ellipses: the cap's horizon
+    if ((HAS_PATH(PATH_SPHERE) && kind == LIGHT_SPHERE) || (HAS_PATH(PATH_DISK) && kind == LIGHT_DISK)) {
+        // ellipses: the cap's horizon
         t.diffuse = horizon_clamped(Fd, dot(Fd, p.N));
 #if !BLINN_PHONG
         t.specular = horizon_clamped(Fs, Fs.z);
-        t.coat = p.coat > 0.0 ? horizon_clamped(Fc, Fc.z) : 0.0;
+        t.coat = HAS_PATH(PATH_COAT) && p.coat > 0.0 ? horizon_clamped(Fc, Fc.z) : 0.0;
 #endif
     }
     return t;
@@ -136,7 +139,7 @@ vec3 light_shaping(Light light, LightDetail detail, vec3 e) {
         float cone = theta > s.x ? 0.0 : (s.y < s.x ? 1.0 - smoothstep(s.y, s.x, theta) : 1.0);
         f *= cone;
     }
-    if (s.w >= 0.0) {
+    if (HAS_PATH(PATH_IES) && s.w >= 0.0) {
         vec3 x = light.axis_u_extent.xyz, y = detail.axis_v_texture.xyz;
         float lx = length(x), ly = length(y);
         float phi = lx > 0.0 && ly > 0.0 ? atan(dot(e, y) / ly, dot(e, x) / lx) : 0.0;

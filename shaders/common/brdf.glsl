@@ -80,9 +80,9 @@ Shading preview_surface_prepare(Surface s, vec3 V) {
     p.coat_roughness = max(0.001, s.clearcoat_roughness);
     p.coat_f0 = R * R;
     p.occlusion = s.occlusion;
-    if (u_area_lights) {  // uniform: a scene of distant lights and points skips the lookups
+    if (HAS_PATH(PATH_AREA) && u_area_lights) {  // uniform: a scene of distant lights and points skips the lookups
         p.base = ltc_lobe(p.N, V, p.n_dot_e, p.roughness);
-        p.coat_lobe = p.coat > 0.0 ? ltc_lobe(p.N, V, p.n_dot_e, p.coat_roughness) : p.base;
+        p.coat_lobe = HAS_PATH(PATH_COAT) && p.coat > 0.0 ? ltc_lobe(p.N, V, p.n_dot_e, p.coat_roughness) : p.base;
     }
     return p;
 }
@@ -98,7 +98,7 @@ vec3 preview_surface_lit(Shading p, vec3 L, vec3 E, vec2 weights) {
     vec3 s1 = specular_lobe(p.f0, p.f90, p.roughness, fresnel, n_dot_l, p.n_dot_e, n_dot_h);
     vec3 d = p.diffuse * (1.0 - mix(p.f0, p.f90, fresnel));
     vec3 s2 = vec3(0.0);
-    if (p.coat > 0.0) {
+    if (HAS_PATH(PATH_COAT) && p.coat > 0.0) {
         s2 = p.coat * specular_lobe(vec3(p.coat_f0), vec3(1.0), p.coat_roughness, fresnel,
                                     n_dot_l, p.n_dot_e, n_dot_h);
     }

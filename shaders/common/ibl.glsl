@@ -59,7 +59,7 @@ vec3 dome_light(Shading p, float ao) {
     vec3 diffuse = p.diffuse * dome_irradiance(p.N) * ((1.0 - p.f0) - (p.f90 - p.f0) * lut.b);
     vec3 R = reflect(-p.V, p.N);
     vec3 specular = dome_prefiltered(R, p.roughness) * (p.f0 * lut.r + p.f90 * lut.g);
-    if (p.coat > 0.0) {
+    if (HAS_PATH(PATH_COAT) && p.coat > 0.0) {
         vec2 coat = texture(u_dome_brdf, vec2(p.n_dot_e, p.coat_roughness)).rg;
         specular += p.coat * dome_prefiltered(R, p.coat_roughness) * (p.coat_f0 * coat.r + coat.g);
     }

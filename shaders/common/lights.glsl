@@ -31,7 +31,7 @@ Shading prepare_shading(Surface s, vec3 V) {
 // direction, area lights by their integrals (area_lights.glsl). Branches on the light's kind
 // and shaping cost nothing where no pixel of a SIMD group takes them (llvmpipe skips them).
 vec3 shade_prepared(Shading p, vec3 P, Light light, int index) {
-    vec2 weights = light_has(light, LIGHT_WEIGHTED) ? light_details[index].weights.xy : vec2(1.0);
+    vec2 weights = HAS_PATH(PATH_WEIGHTED) && light_has(light, LIGHT_WEIGHTED) ? light_details[index].weights.xy : vec2(1.0);
     int kind = light_kind(light);
     vec3 shadow = vec3(1.0);
 #if SHADOWS
@@ -58,11 +58,12 @@ vec3 shade_prepared(Shading p, vec3 P, Light light, int index) {
     vec3 to_light = light.position_kind.xyz - P;
     float d2 = dot(to_light, to_light);
     vec3 scale = vec3(range_window(d2, light_bound2(light)));
-    if (light_has(light, LIGHT_SHAPED)) {
+    if (HAS_PATH(PATH_SHAPING) && light_has(light, LIGHT_SHAPED)) {
         scale *= light_shaping(light, light_details[index], -to_light * inversesqrt(max(d2, 1e-30)));
     }
     scale *= shadow;
-    if (kind == LIGHT_SPHERE && light.direction_radius.w <= 0.0) {
+    if (!HAS_PATH(PATH_AREA)
+        || (HAS_PATH(PATH_POINT) && kind == LIGHT_SPHERE && light.direction_radius.w <= 0.0)) {
         // a point of intensity I: E = I / d^2
         vec3 L = to_light * inversesqrt(max(d2, 1e-20));
         vec3 E = light.radiance.rgb / max(d2, 1e-8) * scale;
@@ -72,11 +73,13 @@ vec3 shade_prepared(Shading p, vec3 P, Light light, int index) {
         return preview_surface_lit(p, L, E, weights);
 #endif
     }
+#if (LIGHT_PATHS & PATH_AREA) != 0
     AreaTerms t = area_light(p, P, light, index);
 #if BLINN_PHONG
     return blinn_phong_area(p, t, light.radiance.rgb * scale, weights);
 #else
     return preview_surface_area(p, t, light.radiance.rgb * scale, weights);
+#endif
 #endif
 }
 

@@ -64,5 +64,24 @@ bool light_has(Light light, int flag) {
     return (int(light.position_kind.w) & flag) != 0;
 }
 
+// LIGHT_PATHS: the code paths of the light loops that the scene's lights and materials take
+// (usdrender/scene/features.py light_paths); the others are compiled out, llvmpipe running both
+// sides of every branch. Undefined: all of them.
+#ifndef LIGHT_PATHS
+#define LIGHT_PATHS 1023
+#endif
+#define PATH_POINT 1
+#define PATH_SPHERE 2
+#define PATH_RECT 4
+#define PATH_DISK 8
+#define PATH_CYLINDER 16
+#define PATH_SHAPING 32
+#define PATH_IES 64
+#define PATH_RECT_TEXTURE 128
+#define PATH_WEIGHTED 256
+#define PATH_COAT 512
+#define PATH_AREA (PATH_SPHERE | PATH_RECT | PATH_DISK | PATH_CYLINDER)
+#define HAS_PATH(bits) ((LIGHT_PATHS & (bits)) != 0)
+
 uniform int u_light_count;
 uniform int u_distant_count;  // lights [0, u_distant_count) are distant (sorted on upload)

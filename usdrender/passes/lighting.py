@@ -133,9 +133,10 @@ def quality_defines(params: ShadingParams) -> dict[str, object]:
 
 
 def light_loop_defines(params: ShadingParams, context) -> dict[str, object]:
-    """The defines of every program with the light loop: shading model, shadows, quality."""
+    """The defines of every program with the light loop: shading model, shadows, quality, and
+    the code paths the scene's lights and materials take (usdrender.scene.features.light_paths)."""
     return {**shading_defines(params.shading_model), **shadow_defines(context),
-            **quality_defines(params)}
+            **quality_defines(params), "LIGHT_PATHS": context.features.light_paths}
 
 
 def bind_gbuffer(prog, context) -> None:

@@ -6,6 +6,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+# bits of LIGHT_PATHS (shaders/common/scene.glsl)
+PATH_POINT, PATH_SPHERE, PATH_RECT, PATH_DISK, PATH_CYLINDER = 1, 2, 4, 8, 16
+PATH_SHAPING, PATH_IES, PATH_RECT_TEXTURE, PATH_WEIGHTED, PATH_COAT = 32, 64, 128, 256, 512
+ALL_PATHS = 1023
+
 
 @dataclass(frozen=True)
 class SceneFeatures:
@@ -17,6 +22,9 @@ class SceneFeatures:
     # the pipeline has no pass that draws transparent surfaces, so every pass that draws the
     # scene draws them opaque (and they cast shadows)
     transparent_opaque: bool = False
+    # which code paths of the light loops the scene's lights and materials take (LIGHT_PATHS in
+    # shaders/common/scene.glsl; light_paths below): the others are compiled out
+    light_paths: int = ALL_PATHS
 
 
 def needs_extended(scene) -> bool:
@@ -27,9 +35,37 @@ def needs_extended(scene) -> bool:
     return any(m.per_pixel(name) for m in scene.materials for name in EXTENDED_INPUTS)
 
 
+def light_paths(scene) -> int:
+    """The LIGHT_PATHS bits the scene needs. llvmpipe runs both sides of every branch (masked),
+    so the code of a light kind, the shaping, the IES lookup or the clearcoat lobe costs every
+    light of every pixel even where no light or material takes it: a path no light or
+    material can take is left out of the programs (the picture is the same)."""
+    from usdrender.scene.types import CYLINDER, DISK, NO_CONE, RECT, SPHERE
+
+    lights = scene.lights
+    kind = lights.kind
+    bits = 0
+    if len(kind):
+        sphere = kind == SPHERE
+        bits |= PATH_POINT * bool((sphere & (lights.radius <= 0.0)).any())
+        bits |= PATH_SPHERE * bool((sphere & (lights.radius > 0.0)).any())
+        bits |= PATH_RECT * bool((kind == RECT).any()) | PATH_DISK * bool((kind == DISK).any())
+        bits |= PATH_CYLINDER * bool((kind == CYLINDER).any())
+        ies = lights.ies >= 0
+        shaped = (lights.cone[:, 0] < NO_CONE) | (lights.focus > 0.0) | ies
+        bits |= PATH_SHAPING * bool(shaped.any()) | PATH_IES * bool(ies.any())
+        bits |= PATH_RECT_TEXTURE * bool(((kind == RECT) & (lights.texture >= 0)).any())
+        weighted = (lights.diffuse != 1.0) | (lights.specular != 1.0)
+        bits |= PATH_WEIGHTED * bool(weighted.any())
+    if any(m.clearcoat > 0.0 or m.per_pixel("clearcoat") for m in scene.materials):
+        bits |= PATH_COAT
+    return bits
+
+
 def scene_features(scene, draws_transparent: bool) -> SceneFeatures:
     """``draws_transparent``: the pipeline has a pass that draws transparent surfaces."""
     enabled = scene.lights.shadow_enable
     return SceneFeatures(extended_gbuffer=needs_extended(scene),
                          casting_lights=enabled is not None and bool((enabled > 0.0).any()),
-                         transparent_opaque=not draws_transparent)
+                         transparent_opaque=not draws_transparent,
+                         light_paths=light_paths(scene))

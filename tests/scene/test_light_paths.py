@@ -1,0 +1,43 @@
+"""The light loops' code paths a scene needs (usdrender.scene.features.light_paths): exactly the
+kinds, shaping and lobes its lights and materials use, so the programs leave out the rest."""
+
+import dataclasses
+
+from usdrender.bench.many_lights import light_field
+from usdrender.scene.features import (
+    ALL_PATHS,
+    PATH_COAT,
+    PATH_CYLINDER,
+    PATH_DISK,
+    PATH_IES,
+    PATH_POINT,
+    PATH_RECT,
+    PATH_SHAPING,
+    PATH_SPHERE,
+    PATH_WEIGHTED,
+    SceneFeatures,
+    light_paths,
+)
+
+
+def test_each_kind_in_the_field_and_only_those_get_their_path():
+    assert light_paths(light_field(20, kinds=("sphere",))) == PATH_SPHERE
+    assert light_paths(light_field(20, kinds=("rect", "disk"))) == PATH_RECT | PATH_DISK
+    mixed = light_field(40, kinds=("sphere", "rect", "disk", "cylinder"))
+    assert light_paths(mixed) == PATH_SPHERE | PATH_RECT | PATH_DISK | PATH_CYLINDER
+
+
+def test_points_shaping_multipliers_and_clearcoat_add_their_paths():
+    scene = light_field(6, kinds=("sphere",))
+    lights = scene.lights
+    lights.radius[0] = 0.0  # a point
+    lights.cone[1] = (0.5, 0.4)
+    lights.specular[2] = 0.5
+    scene.materials[0] = dataclasses.replace(scene.materials[0], clearcoat=1.0)
+    assert light_paths(scene) == PATH_POINT | PATH_SPHERE | PATH_SHAPING | PATH_WEIGHTED | PATH_COAT
+    lights.ies[3] = 0
+    assert light_paths(scene) & (PATH_IES | PATH_SHAPING) == PATH_IES | PATH_SHAPING
+
+
+def test_features_made_without_a_scene_keep_every_path():
+    assert SceneFeatures().light_paths == ALL_PATHS
