@@ -15,12 +15,17 @@ uniform float u_near;
 uniform uint u_capacity;  // lights a cell's slot holds (one-pass culling); 0: exact lists
 
 // Does the sphere (view-space centre c, squared radius r2) meet the box spanned by the
-// NDC rectangle lo..hi between view depths z0 and z1?
-bool meets(vec3 c, float r2, vec2 lo, vec2 hi, float z0, float z1) {
+// NDC rectangle lo..hi between view depths z0 and z1, on the lit side of the plane through c
+// with view-space normal n (n = 0: no plane)? A one-sided light's box behind its plane holds
+// no pixel it lights.
+bool meets(vec3 c, float r2, vec3 n, vec2 lo, vec2 hi, float z0, float z1) {
     vec3 bmin, bmax;
     view_box(lo, hi, z0, z1, bmin, bmax);
     vec3 d = max(max(bmin - c, c - bmax), 0.0);
-    return dot(d, d) < r2;
+    vec3 centre = 0.5 * (bmin + bmax), half_size = 0.5 * (bmax - bmin);
+    // the box's farthest point in front of the plane, with the margin for rebuilt positions
+    float front = dot(centre - c, n) + dot(half_size, abs(n));
+    return dot(d, d) < r2 && front > -FRONT_MARGIN * length(centre - c);
 }
 
 void add(int cell, uint light) {
@@ -42,6 +47,9 @@ void main() {
     float r = sqrt(r2);
     vec3 c = (u_view * vec4(light.position_kind.xyz, 1.0)).xyz;
     float D = -c.z;
+    // the plane's normal in view space (inverse transpose: the view may scale)
+    vec3 n = one_sided(light) ? transpose(inverse(mat3(u_view))) * light.direction_radius.xyz
+                              : vec3(0.0);
     if (D + r <= u_near) return;  // wholly behind the near plane
 
     // screen rectangle: the projected corners of the light's view-space box, or the whole
@@ -79,12 +87,12 @@ void main() {
             vec2 nlo = vec2(tx, ty) * tile_ndc - 1.0;
             vec2 nhi = min(nlo + tile_ndc, vec2(1.0));
 #if SLICES == 1
-            if (meets(c, r2, nlo, nhi, z0, z1)) add(cell_index(ivec2(tx, ty), 0), j);
+            if (meets(c, r2, n, nlo, nhi, z0, z1)) add(cell_index(ivec2(tx, ty), 0), j);
 #else
             for (int s = slice_of(z0); s <= slice_of(z1); ++s) {
                 vec2 sb = slice_bounds(s);
                 float c0 = max(z0, sb.x), c1 = min(z1, sb.y);
-                if (c0 <= c1 && meets(c, r2, nlo, nhi, c0, c1)) add(cell_index(ivec2(tx, ty), s), j);
+                if (c0 <= c1 && meets(c, r2, n, nlo, nhi, c0, c1)) add(cell_index(ivec2(tx, ty), s), j);
             }
 #endif
         }

@@ -30,7 +30,10 @@ struct Block { vec3 lo; vec3 hi; vec3 c; vec3 a; float eps; float h; };
 bool keeps(Light light, Block b) {
     vec3 x = (u_view * vec4(light.position_kind.xyz, 1.0)).xyz;
     vec3 d = max(max(b.lo - x, x - b.hi), 0.0);
-    bool meets = dot(d, d) < light_bound2(light);
+    // a one-sided light's plane leaves the block's bounding sphere (world space) behind it
+    float front = front_distance(light, b.c) + b.h;
+    bool meets = dot(d, d) < light_bound2(light)
+                 && front > -FRONT_MARGIN * length(light.position_kind.xyz - b.c);
 #if FACING
     vec3 to = light.position_kind.xyz - b.c;
     float len = length(to);

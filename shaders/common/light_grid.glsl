@@ -13,6 +13,7 @@
 struct TileDepth { vec2 range; uint mask; uint pad; };
 layout(std430, binding = BINDING_TILE_DEPTHS) buffer TileDepths { TileDepth tile_depth[]; };
 const float DEPTH_MARGIN = 1e-4;  // relative: depths rebuilt in other passes round differently
+const float FRONT_MARGIN = 1e-4;  // relative: the same for the side of a one-sided light's plane
 
 // Bin (0..31) of depth z in a tile's range.
 int depth_bin(float z, vec2 range) {

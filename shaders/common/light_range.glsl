@@ -19,6 +19,19 @@ float light_bound2(Light light) {
     return R * R;
 }
 
+// Rect and disk lights emit only to the side their direction points to: a point behind their
+// plane (or in it) gets exactly 0 from them (area_lights.glsl), so no list need hold them there.
+bool one_sided(Light light) {
+    int kind = int(light.position_kind.w) & 7;
+    return kind == LIGHT_RECT || kind == LIGHT_DISK;
+}
+
+// How far P lies in front of the light's emitting plane (> 0: lit side); +1 for lights that
+// are not one-sided.
+float front_distance(Light light, vec3 P) {
+    return one_sided(light) ? dot(P - light.position_kind.xyz, light.direction_radius.xyz) : 1.0;
+}
+
 float range_window(float d2, float range2) {
     float x = d2 / max(range2, 1e-30);
     float w = clamp(1.0 - x * x, 0.0, 1.0);

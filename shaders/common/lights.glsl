@@ -40,7 +40,8 @@ vec3 shade_prepared(Shading p, vec3 P, Light light, int index) {
         // away or a local light out of range adds nothing to look up a shadow for)
         vec3 from = light.position_kind.xyz - P;
         bool reaches = kind == LIGHT_DISTANT ? dot(p.N, light.direction_radius.xyz) < 0.0
-                                             : dot(from, from) < light_bound2(light);
+                                             : dot(from, from) < light_bound2(light)
+                                               && front_distance(light, P) > 0.0;
         if (reaches) {
             shadow = light_shadow(index, P, p.N, light.position_kind.xyz,
                                   light.direction_radius.xyz);
@@ -87,10 +88,11 @@ vec3 shade_light(Surface s, vec3 V, int index) {
     return shade_prepared(prepare_shading(s, V), s.position, lights[index], index);
 }
 
-// False only where the window is exactly 0: culled modes skip such lights per pixel.
+// False only where the light adds exactly 0 (its window, or behind a one-sided light's
+// plane): culled modes skip such lights per pixel.
 bool light_reaches(Light light, vec3 P) {
     vec3 to_light = light.position_kind.xyz - P;
-    return dot(to_light, to_light) < light_bound2(light);
+    return dot(to_light, to_light) < light_bound2(light) && front_distance(light, P) > 0.0;
 }
 
 // Emission plus the distant lights: what every mode applies once per pixel.

@@ -469,3 +469,50 @@ def test_cylinder_light_irradiance_against_its_surface_integral(render_to, stage
     err = (got - expected) / peak
     assert err[beside].min() > -0.06 and err[beside].max() < 0.01  # low, as it should be
     assert np.abs(err).max() < 0.08
+
+
+def _standing_panel(stage_dir, facing_x: bool):
+    """A rect light standing on the floor's centre line facing +X (rotateY -90 turns its -Z to
+    +X), or the same panel above the floor facing down."""
+    attrs = "    float inputs:width = 1.0\n    float inputs:height = 0.6\n    float inputs:intensity = 20"
+    rotate = (0.0, -90.0, 0.0) if facing_x else (-90.0, 0.0, 0.0)
+    return floor_stage(stage_dir, light_prim("RectLight", "Panel", attrs, (0.0, 0.4, 0.0), rotate))
+
+
+@pytest.mark.parametrize("quality", ["fast", "reference"])
+@pytest.mark.parametrize("mode", ["tiled", "fullscreen"])
+def test_a_point_behind_a_rect_light_gets_exactly_nothing(render_to, stage_dir, mode, quality):
+    """The floor behind a panel's plane (x < 0) is exactly 0 in every mode and quality; in front
+    it is lit."""
+    stage = _standing_panel(stage_dir, facing_x=True)
+    P, E, _ = _floor_irradiance(render_to, stage, [f"lighting.mode={mode}",
+                                                   f"lighting.quality={quality}"])
+    behind, front = P[..., 0] < -1e-3, P[..., 0] > 0.05
+    assert behind.mean() > 0.3 and front.mean() > 0.3
+    assert np.all(E[behind] == 0.0)
+    assert (E[front][..., 0] > 0).mean() > 0.9
+
+
+def test_light_lists_leave_a_rect_light_out_of_the_tiles_behind_it(stage_dir):
+    """The tile lists hold a panel facing +X in the tiles on its lit side only: about half the
+    entries of the same panel facing the whole floor (its range sphere covers it all)."""
+    from usdrender.bench.lights import LightingRig
+    from usdrender.gpu.context import create_context
+    from usdrender.session import RenderSession
+    from usdrender.timed_frames import TimedFrames
+
+    ctx = create_context()
+    entries = {}
+    for facing_x in (True, False):
+        folder = stage_dir / f"facing_x_{facing_x}"
+        folder.mkdir()
+        with RenderSession(ctx) as session:
+            scene = TimedFrames(session).open(str(_standing_panel(folder, facing_x)))
+        rig = LightingRig(ctx, scene, 64, 64)
+        rig.image("tiled")
+        entries[facing_x] = rig.stats["light_list_entries"]
+        rig.release()
+    ctx.release()
+    assert entries[False] == 16  # the 4 x 4 tiles of 16 pixels
+    assert 8 <= entries[True] <= 12  # the two columns of tiles at x > 0, and the next at most
+

@@ -9,7 +9,7 @@ from helpers.stages import floor_stage
 
 from usdrender.output.images import channels_by_name
 from usdrender.scene.lights import light_extent, light_range, range_window
-from usdrender.scene.types import DISTANT, LightSet
+from usdrender.scene.types import DISK, DISTANT, RECT, LightSet
 
 pytestmark = pytest.mark.gl
 
@@ -128,9 +128,9 @@ def test_mode_matches_fullscreen_with_every_area_light_kind(area_field, mode):
 @pytest.mark.parametrize("refined", [False, True])
 def test_light_lists_count_every_light_that_reaches(ctx, refined):
     """Lights per pixel from the tiled lists equal a brute-force count over all lights from the
-    G-buffer positions; those from the 4 x 4 block lists equal the count of lights that reach
-    the pixel and lie in front of its tangent plane (n.l > 0). No list misses a light that
-    lights a pixel."""
+    G-buffer positions (rects and disks only on their lit side); those from the 4 x 4 block
+    lists equal the count of lights that reach the pixel and lie in front of its tangent plane
+    (n.l > 0). No list misses a light that lights a pixel."""
     from usdrender.bench.lights import LightingRig, lights_per_pixel
     from usdrender.bench.many_lights import light_field
     from usdrender.gpu.textures import read_texture
@@ -155,6 +155,9 @@ def test_light_lists_count_every_light_that_reaches(ctx, refined):
     r2 = (light_range(lights.color * lights.radiant[:, None], DEFAULT_CUTOFF) + extent) ** 2
     to_light = lights.position[None] - P[:, None, :]
     lit = (to_light * to_light).sum(-1) < r2[None]
+    # rects and disks light only the side their direction points to
+    one_sided = np.isin(lights.kind, (RECT, DISK))
+    lit &= ~one_sided[None] | ((-to_light * lights.direction[None]).sum(-1) > 0)
     facing = (to_light * N[:, None, :]).sum(-1) > -extent[None]
     brute = (lit & facing if refined else lit).sum(1)
     assert brute.mean() > 1.0 and (lit & ~facing).sum() > 0.1 * lit.sum()
