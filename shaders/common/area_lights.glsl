@@ -65,8 +65,10 @@ AreaTerms area_light(Shading p, vec3 P, Light light, int index) {
         vec3 t2 = cross(ch, t1);
         float rho = r * sqrt(1.0 - sin2);
         vec3 centre = c * (1.0 - sin2);
-        Fs = ellipse_form_factor(Mb * centre, Mb * (t1 * rho), Mb * (t2 * rho));
-        if (HAS_PATH(PATH_COAT) && p.coat > 0.0) Fc = ellipse_form_factor(Mc * centre, Mc * (t1 * rho), Mc * (t2 * rho));
+        Fs = ellipse_form_factor_fast(Mb * centre, Mb * (t1 * rho), Mb * (t2 * rho));
+        if (HAS_PATH(PATH_COAT) && p.coat > 0.0) {
+            Fc = ellipse_form_factor_fast(Mc * centre, Mc * (t1 * rho), Mc * (t2 * rho));
+        }
 #endif
     }
     if (HAS_PATH(PATH_RECT | PATH_DISK | PATH_CYLINDER) && kind != LIGHT_SPHERE) {
@@ -86,20 +88,19 @@ AreaTerms area_light(Shading p, vec3 P, Light light, int index) {
             v = cross(a, n) * (r * sqrt(1.0 - r * r / (d * d)));
         }
         if (HAS_PATH(PATH_DISK) && kind == LIGHT_DISK) {
-            Fd = ellipse_form_factor(c, u, v);
+            Fd = ellipse_form_factor_fast(c, u, v);
 #if !BLINN_PHONG
-            Fs = ellipse_form_factor(Mb * c, Mb * u, Mb * v);
-            if (HAS_PATH(PATH_COAT) && p.coat > 0.0) Fc = ellipse_form_factor(Mc * c, Mc * u, Mc * v);
+            Fs = ellipse_form_factor_fast(Mb * c, Mb * u, Mb * v);
+            if (HAS_PATH(PATH_COAT) && p.coat > 0.0) Fc = ellipse_form_factor_fast(Mc * c, Mc * u, Mc * v);
 #endif
         }
         if (HAS_PATH(PATH_RECT | PATH_CYLINDER) && kind != LIGHT_DISK) {
             // quads are clipped to the horizon exactly (area lights are often large)
-            vec3 q0 = c - u - v, q1 = c + u - v, q2 = c + u + v, q3 = c - u + v;
             const vec3 Z = vec3(0.0, 0.0, 1.0);
-            t.diffuse = quad_clamped(q0, q1, q2, q3, p.N, Fd);
+            t.diffuse = parallelogram_clamped(c, u, v, p.N, Fd);
 #if !BLINN_PHONG
-            t.specular = quad_clamped(Mb * q0, Mb * q1, Mb * q2, Mb * q3, Z, Fs);
-            if (HAS_PATH(PATH_COAT) && p.coat > 0.0) t.coat = quad_clamped(Mc * q0, Mc * q1, Mc * q2, Mc * q3, Z, Fc);
+            t.specular = parallelogram_clamped(Mb * c, Mb * u, Mb * v, Z, Fs);
+            if (HAS_PATH(PATH_COAT) && p.coat > 0.0) t.coat = parallelogram_clamped(Mc * c, Mc * u, Mc * v, Z, Fc);
 #endif
         }
         float layer = v_texture.w;

@@ -139,6 +139,46 @@ vec3 ellipse_form_factor(vec3 C, vec3 V1, vec3 V2) {
     return (dot(e, C) < 0.0 ? -e : e) * sqrt(max(F2, 0.0));
 }
 
+// Small lights (docs/lights.md, "Small lights"): a flat light of centre C and half axes V1, V2
+// (an ellipse, or a parallelogram of corners C +- V1 +- V2) seen from the origin has
+// smallness s2 = (|V1|^2 + |V2|^2) / |C|^2. Its vector form factor is then its first-order
+// term, C's direction times the projected area over pi |C|^2, within 0.75 s2 of its facing
+// value |area| / (pi |C|^2). Below SMALL_LIGHT that is under 0.75 / 512 = 1.5e-3 of the
+// light's facing term, less than half an 8-bit step (2e-3), so quality: fast takes it there.
+const float SMALL_LIGHT = 1.0 / 512.0;
+
+float light_smallness(vec3 C, vec3 V1, vec3 V2) {
+    return (dot(V1, V1) + dot(V2, V2)) / max(dot(C, C), 1e-30);
+}
+
+// The first-order vector form factor of a flat light of centre C and area vector a (normal
+// times area over pi, either way round), pointing towards the light.
+vec3 small_form_factor(vec3 C, vec3 a) {
+    float inv_d2 = 1.0 / max(dot(C, C), 1e-30);
+    vec3 Ch = C * sqrt(inv_d2);
+    return Ch * (abs(dot(a, Ch)) * inv_d2);
+}
+
+// ellipse_form_factor, by its first-order term where the ellipse is small (quality: fast).
+vec3 ellipse_form_factor_fast(vec3 C, vec3 V1, vec3 V2) {
+#ifndef QUALITY_REFERENCE
+    if (light_smallness(C, V1, V2) < SMALL_LIGHT) return small_form_factor(C, cross(V1, V2));
+#endif
+    return ellipse_form_factor(C, V1, V2);
+}
+
+// quad_clamped of the parallelogram C +- U +- V; with quality: fast, by its first-order term
+// where it is small and wholly above the plane n.x = 0 (crossing it, the exact clipping).
+float parallelogram_clamped(vec3 C, vec3 U, vec3 V, vec3 n, out vec3 F) {
+#ifndef QUALITY_REFERENCE
+    if (light_smallness(C, U, V) < SMALL_LIGHT && dot(C, n) > abs(dot(U, n)) + abs(dot(V, n))) {
+        F = small_form_factor(C, cross(U, V) * (4.0 / PI));
+        return dot(F, n);
+    }
+#endif
+    return quad_clamped(C - U - V, C + U - V, C + U + V, C - U + V, n, F);
+}
+
 // Clamped-cosine integral (1/pi) int max(cos, 0) dw of the light whose vector form factor is
 // F, with z = F's component along the normal: exact when the light is above the horizon, and
 // for a light crossing it, that of the spherical cap with the same vector form factor (Hill &

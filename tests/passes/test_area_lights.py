@@ -516,3 +516,52 @@ def test_light_lists_leave_a_rect_light_out_of_the_tiles_behind_it(stage_dir):
     assert entries[False] == 16  # the 4 x 4 tiles of 16 pixels
     assert 8 <= entries[True] <= 12  # the two columns of tiles at x > 0, and the next at most
 
+
+SMALL_LIGHT = 1.0 / 512.0  # shaders/common/ltc.glsl: below this smallness, the first-order form factor
+SMALL_ERROR = 0.75  # its error over smallness times the facing term (docs/lights.md, measured sup 0.74)
+
+
+def test_small_lights_stay_within_the_bound_of_their_exact_integrals(render_to, stage_dir):
+    """A small disk and a small rect over the floor, seen at 1.2 to 2.4 m (smallness s2 below
+    SMALL_LIGHT everywhere): quality fast takes their first-order form factors, and differs from
+    the reference's exact integrals by at most 0.75 s2 of each light's facing irradiance."""
+    r, Ld, disk = 0.04, 2000.0, np.array([0.5, 1.5, -0.3])
+    a, b, Lr, rect = 0.04, 0.03, 3000.0, np.array([-0.6, 1.2, 0.4])
+    disk_attrs = f"    float inputs:radius = {r}\n    float inputs:intensity = {Ld}"
+    rect_attrs = (f"    float inputs:width = {2 * a}\n    float inputs:height = {2 * b}\n"
+                  f"    float inputs:intensity = {Lr}")
+    lights = (_light("DiskLight", "Disk", disk_attrs, tuple(disk))
+              + _light("RectLight", "Panel", rect_attrs, tuple(rect)))
+    stage = floor_stage(stage_dir, lights)
+    P, fast, _ = _floor_irradiance(render_to, stage)
+    _, exact, _ = _floor_irradiance(render_to, stage, ["lighting.quality=reference"])
+    d2_disk = ((P - disk) ** 2).sum(-1)
+    d2_rect = ((P - rect) ** 2).sum(-1)
+    s2_disk, s2_rect = 2 * r * r / d2_disk, (a * a + b * b) / d2_rect
+    assert s2_disk.max() < SMALL_LIGHT and s2_rect.max() < SMALL_LIGHT
+    facing_disk = np.pi * Ld * r * r / d2_disk  # the irradiance facing each light
+    facing_rect = np.pi * Lr * 4 * a * b / (np.pi * d2_rect)
+    bound = SMALL_ERROR * (s2_disk * facing_disk + s2_rect * facing_rect)
+    err = np.abs(fast - exact).max(-1)
+    # the lighting target is half float: most pixels round to the same value, and the two
+    # roundings add up to one step (2^-10 of the value) on top of the bound
+    assert (err > 0).mean() > 0.1  # the fast path was taken
+    assert np.all(err <= bound + 2.0**-10 * exact.max(-1))
+
+
+def test_a_small_sphere_lights_a_metal_within_the_bound_in_either_quality(render_to, stage_dir):
+    """A small sphere over a rough metal floor: its specular through the first-order LTC form
+    factor (fast) against the exact cap (reference), within 2^-9 of the highlight's peak."""
+    attrs = "    float inputs:radius = 0.02\n    float inputs:intensity = 4000"
+    stage = _oblique_stage(stage_dir, {"diffuseColor": "(1, 1, 1)", "metallic": 1, "roughness": 0.5},
+                           _light("SphereLight", "Bulb", attrs, (0.0, 1.0, -1.5)))
+    images = {}
+    for quality in ("fast", "reference"):
+        out, _ = render_to(stage, pipeline="deferred_basic", resolution="48x48",
+                           overrides=["lighting.cutoff=1e-6", f"lighting.quality={quality}"])
+        images[quality] = channels_by_name(out / "lighting.exr", ("R",))[..., 0]
+    peak = images["reference"].max()
+    err = np.abs(images["fast"] - images["reference"])
+    assert peak > 0.05 and err.max() > 0
+    assert err.max() <= SMALL_LIGHT * peak
+
