@@ -447,8 +447,7 @@ def doctor(
 @bench_app.command("frame", cls=_Command)
 def bench_frame(
     stage: Annotated[str, typer.Option(metavar="FILE", help="Stage to render.")] = "",
-    pipeline: Annotated[str | None, typer.Option(
-        "-p", "--pipeline", metavar="FILE|NAME", help=PIPELINE_HELP)] = None,
+    pipeline: opt.BenchPipeline = None,
     res: opt.BenchRes = "1920x1080",
     frames: Annotated[int, typer.Option(
         metavar="N", min=1, max=1000, help="Timed frames after a warm-up.")] = 5,
@@ -462,6 +461,21 @@ def bench_frame(
     from usdrender.bench.frame import frame_benchmark
 
     _run(frame_benchmark, stage or None, pipeline, res, frames, json_path, shadowed)
+
+
+@bench_app.command("quality", cls=_Command)
+def bench_quality(
+    pipeline: opt.BenchPipeline = None,
+    res: opt.BenchRes = "1920x1080",
+    frames: Annotated[int, typer.Option(
+        metavar="N", min=1, max=1000, help="Timed frames of each quality, alternating.")] = 3,
+    json_path: opt.BenchJson = None,
+) -> None:
+    """quality: fast (the default) against quality: reference on the default scene and the
+    shadowed scene: lighting and G-buffer milliseconds of each, FLIP between their pictures."""
+    from usdrender.bench.quality import quality_benchmark
+
+    _run(quality_benchmark, pipeline, res, frames, json_path)
 
 
 @bench_app.command("scene", cls=_Command)

@@ -31,6 +31,8 @@ Complexity = Annotated[str, typer.Option(
 Debug = Annotated[bool, typer.Option("--debug", help="Show tracebacks for errors.")]
 BenchRes = Annotated[str, typer.Option("--res", metavar="WxH", help="Resolution.")]
 BenchJson = Annotated[str | None, typer.Option("--json", metavar="FILE", help="Write results here.")]
+BenchPipeline = Annotated[str | None, typer.Option("-p", "--pipeline", metavar="FILE|NAME",
+                                                   help=PIPELINE_HELP)]
 ShaderCache = Annotated[str | None, typer.Option(
     "--shader-cache", metavar="DIR",
     help="Folder for the driver's compiled-shader cache, shared between runs and machines "

@@ -565,3 +565,20 @@ def test_a_small_sphere_lights_a_metal_within_the_bound_in_either_quality(render
     assert peak > 0.05 and err.max() > 0
     assert err.max() <= SMALL_LIGHT * peak
 
+
+def test_the_default_scene_holds_its_picture_in_quality_fast(render_to):
+    """The default scene (sun, sphere lights, a softbox, the sky; shadows) through the default
+    pipeline: quality fast against quality reference within the issue's FLIP bound."""
+    from helpers.stages import DEFAULT_SCENE
+
+    from usdrender.bench.quality import FLIP_MEAN_BOUND, FLIP_P99_BOUND, flip_stats
+    from usdrender.output.images import read_image
+
+    images = {}
+    for quality in ("fast", "reference"):
+        out, _ = render_to(DEFAULT_SCENE, resolution="64x36",
+                           overrides=[f"lighting.quality={quality}", f"transparent.quality={quality}"])
+        images[quality] = read_image(out / "beauty.png")[0][..., :3]  # float, 0..1
+    assert images["reference"].mean() > 0.05
+    stats = flip_stats(images["reference"], images["fast"])
+    assert stats["flip_mean"] <= FLIP_MEAN_BOUND and stats["flip_p99"] <= FLIP_P99_BOUND, stats
