@@ -274,7 +274,9 @@ class LightingPass(ShadesLights):
         if shadows is None:
             channels = 1 + len(self.params.shadows.aov_lights)
             return np.ones((context.height, context.width, channels), np.float32)
-        program = context.program("fullscreen.vert", "shadow_aov.frag", extended_defines(context))
+        # the same shadow filtering as the shading (quality_defines: shadows.glsl's shortcuts)
+        program = context.program("fullscreen.vert", "shadow_aov.frag",
+                                  {**extended_defines(context), **quality_defines(self.params)})
         if self.shadow_target is None:
             self.shadow_target = context.new_texture(context.size, 4, dtype="f4")
             self.shadow_fbo = context.framebuffer([self.shadow_target])
