@@ -31,7 +31,7 @@ Shading prepare_shading(Surface s, vec3 V) {
 // direction, area lights by their integrals (area_lights.glsl). Branches on the light's kind
 // and shaping cost nothing where no pixel of a SIMD group takes them (llvmpipe skips them).
 vec3 shade_prepared(Shading p, vec3 P, Light light, int index) {
-    vec2 weights = light_has(light, LIGHT_WEIGHTED) ? light_details[index].weights.xy : vec2(1.0);
+    vec2 weights = HAS_PATH(PATH_WEIGHTED) && light_has(light, LIGHT_WEIGHTED) ? light_details[index].weights.xy : vec2(1.0);
     int kind = light_kind(light);
     vec3 shadow = vec3(1.0);
 #if SHADOWS
@@ -40,7 +40,8 @@ vec3 shade_prepared(Shading p, vec3 P, Light light, int index) {
         // away or a local light out of range adds nothing to look up a shadow for)
         vec3 from = light.position_kind.xyz - P;
         bool reaches = kind == LIGHT_DISTANT ? dot(p.N, light.direction_radius.xyz) < 0.0
-                                             : dot(from, from) < light_bound2(light);
+                                             : dot(from, from) < light_bound2(light)
+                                               && front_distance(light, P) > 0.0;
         if (reaches) {
             shadow = light_shadow(index, P, p.N, light.position_kind.xyz,
                                   light.direction_radius.xyz);
@@ -58,11 +59,12 @@ vec3 shade_prepared(Shading p, vec3 P, Light light, int index) {
     vec3 to_light = light.position_kind.xyz - P;
     float d2 = dot(to_light, to_light);
     vec3 scale = vec3(range_window(d2, light_bound2(light)));
-    if (light_has(light, LIGHT_SHAPED)) {
+    if (HAS_PATH(PATH_SHAPING) && light_has(light, LIGHT_SHAPED)) {
         scale *= light_shaping(light, light_details[index], -to_light * inversesqrt(max(d2, 1e-30)));
     }
     scale *= shadow;
-    if (kind == LIGHT_SPHERE && light.direction_radius.w <= 0.0) {
+    if (!HAS_PATH(PATH_AREA)
+        || (HAS_PATH(PATH_POINT) && kind == LIGHT_SPHERE && light.direction_radius.w <= 0.0)) {
         // a point of intensity I: E = I / d^2
         vec3 L = to_light * inversesqrt(max(d2, 1e-20));
         vec3 E = light.radiance.rgb / max(d2, 1e-8) * scale;
@@ -72,11 +74,13 @@ vec3 shade_prepared(Shading p, vec3 P, Light light, int index) {
         return preview_surface_lit(p, L, E, weights);
 #endif
     }
+#if (LIGHT_PATHS & PATH_AREA) != 0
     AreaTerms t = area_light(p, P, light, index);
 #if BLINN_PHONG
     return blinn_phong_area(p, t, light.radiance.rgb * scale, weights);
 #else
     return preview_surface_area(p, t, light.radiance.rgb * scale, weights);
+#endif
 #endif
 }
 
@@ -84,10 +88,11 @@ vec3 shade_light(Surface s, vec3 V, int index) {
     return shade_prepared(prepare_shading(s, V), s.position, lights[index], index);
 }
 
-// False only where the window is exactly 0: culled modes skip such lights per pixel.
+// False only where the light adds exactly 0 (its window, or behind a one-sided light's
+// plane): culled modes skip such lights per pixel.
 bool light_reaches(Light light, vec3 P) {
     vec3 to_light = light.position_kind.xyz - P;
-    return dot(to_light, to_light) < light_bound2(light);
+    return dot(to_light, to_light) < light_bound2(light) && front_distance(light, P) > 0.0;
 }
 
 // Emission plus the distant lights: what every mode applies once per pixel.
