@@ -8,10 +8,6 @@ in uint in_object;
 
 uniform mat4 u_light_view_projection;
 
-out vec3 v_world;
-
 void main() {
-    vec4 world = objects[in_object].model * vec4(in_position, 1.0);
-    v_world = world.xyz;
-    gl_Position = u_light_view_projection * world;
+    gl_Position = u_light_view_projection * (objects[in_object].model * vec4(in_position, 1.0));
 }

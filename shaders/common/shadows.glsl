@@ -1,7 +1,7 @@
 // Shadow-map lookups shared by every lighting mode, forward and transparent (docs/lights.md,
-// "Shadows"). Maps store the caster's distance from the light in world units: along the light's
-// direction for a distant light's cascades, from the light's centre for perspective maps and
-// cube faces. Records are packed by usdrender/gpu/shadow_maps.py; a light's LightDetail
+// "Shadows"). Maps are depth only; shadow_gather turns their window depths into the caster's
+// distance from the light in world units: along the light's direction for a distant light's
+// cascades, from the light's centre for perspective maps and cube faces. Records are packed by usdrender/gpu/shadow_maps.py; a light's LightDetail
 // weights.w indexes its ShadowLight, and only lights flagged LIGHT_SHADOWED read one.
 // Filtering is PCSS (Fernando 2005): a blocker search (3 x 3 gathers), then a PCF kernel
 // (5 x 5 gathers, a disc of them for round lights) as wide as the
@@ -27,6 +27,8 @@ struct ShadowMap {
     vec4 up_scale;         // xyz: the map's y axis, w: map size / array size
     vec4 info;             // x: size in texels, y: texel (world, or per unit distance),
                            // z: 1 orthographic, w: the depth an orthographic map spans
+    vec4 linear;           // xy: window depth z to distance: ortho x + y z, else x / (z + y)
+                           // along the map's axis; z: tan of a perspective map's half angle
 };
 layout(std430, binding = BINDING_SHADOW_MAPS) readonly buffer ShadowMaps {
     ShadowMap shadow_maps[];
@@ -41,15 +43,28 @@ const float SHADOW_MAX_FILTER = 24.0;    // texels: the widest blocker search an
 const float SHADOW_MAX_SLOPE = 8.0;      // receiver depth per lateral texel, clamped
 const float SHADOW_CASCADE_BLEND = 0.1;  // the outer part of a cascade blended into the next
 
+// The casters' distances in the 2 x 2 texels from texel `base` (gather order: (0, 1), (1, 1),
+// (1, 0), (0, 0)): the stored window depth made linear by the map's projection, and for a
+// perspective map or cube face stretched from the distance along the map's axis to the
+// distance along each texel's ray (what the maps stored when they held distances).
+vec4 shadow_gather(ShadowMap m, bool cube, vec2 base) {
+    float size = m.info.x;
+    vec3 coord = vec3((base + 1.0) / size * m.up_scale.w, m.right_layer.w);
+    vec4 z = cube ? textureGather(u_shadow_cubes, coord) : textureGather(u_shadow_maps, coord);
+    if (m.info.z > 0.5) return m.linear.x + m.linear.y * z;
+    vec4 along = m.linear.x / (z + m.linear.y);
+    // the texel centres' ray slopes (tan) along the map's axes
+    vec2 lo = ((base + 0.5) * (2.0 / size) - 1.0) * m.linear.z;
+    vec2 hi = lo + (2.0 / size) * m.linear.z;
+    vec4 x = vec4(lo.x, hi.x, hi.x, lo.x), y = vec4(hi.y, hi.y, lo.y, lo.y);
+    return along * sqrt(1.0 + x * x + y * y);
+}
+
 // Lit fraction of 2 x 2 texels around texel coordinate t, bilinearly weighted: each texel lit
 // where the caster is no nearer than the receiver's plane there (minus the bias).
 float shadow_tap(ShadowMap m, bool cube, vec2 t, float expected) {
-    vec2 base = floor(t - 0.5);
-    float size = m.info.x;
-    base = clamp(base, vec2(0.0), vec2(size - 2.0));
-    vec3 coord = vec3((base + 1.0) / size * m.up_scale.w, m.right_layer.w);
-    vec4 z = cube ? textureGather(u_shadow_cubes, coord) : textureGather(u_shadow_maps, coord);
-    // gather order: (0, 1), (1, 1), (1, 0), (0, 0)
+    vec2 base = clamp(floor(t - 0.5), vec2(0.0), vec2(m.info.x - 2.0));
+    vec4 z = shadow_gather(m, cube, base);
     vec4 lit = vec4(greaterThanEqual(z, vec4(expected)));
     vec2 f = clamp(t - 0.5 - base, 0.0, 1.0);
     return mix(mix(lit.w, lit.z, f.x), mix(lit.x, lit.y, f.x), f.y);
@@ -64,8 +79,7 @@ vec2 shadow_blockers(ShadowMap m, bool cube, vec2 t, vec2 radius, float dR, vec2
             vec2 o = vec2(i, j) - 1.0;
             vec2 tt = t + o * radius;
             vec2 base = clamp(floor(tt - 0.5), vec2(0.0), vec2(size - 2.0));
-            vec3 coord = vec3((base + 1.0) / size * m.up_scale.w, m.right_layer.w);
-            vec4 z = cube ? textureGather(u_shadow_cubes, coord) : textureGather(u_shadow_maps, coord);
+            vec4 z = shadow_gather(m, cube, base);
             float expected = dR + dot(grad, o * radius) - bias;
             vec4 blocked = vec4(lessThan(z, vec4(expected)));
             found += vec2(dot(blocked, z), dot(blocked, vec4(1.0)));

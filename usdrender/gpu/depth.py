@@ -17,6 +17,7 @@ import moderngl
 from usdrender.gpu.conventions import CLEAR_DEPTH, DEPTH_FUNC  # noqa: F401  (re-exported)
 
 GL_TEXTURE_2D = 0x0DE1
+GL_TEXTURE_2D_ARRAY = 0x8C1A
 GL_DEPTH_COMPONENT = 0x1902
 GL_DEPTH_COMPONENT32F = 0x8CAC
 GL_FLOAT = 0x1406
@@ -43,6 +44,7 @@ def _gl():
         "ClipControl": fn(b"glClipControl", u, u),
         "BindTexture": fn(b"glBindTexture", u, u),
         "TexImage2D": fn(b"glTexImage2D", u, i, i, i, i, i, u, u, p),
+        "TexImage3D": fn(b"glTexImage3D", u, i, i, i, i, i, i, u, u, p),
     }
 
 
@@ -70,3 +72,17 @@ def enable_clip_planes(count: int, slots: int = 8) -> None:
     gl = _gl()
     for i in range(slots):
         (gl["Enable"] if i < count else gl["Disable"])(GL_CLIP_DISTANCE0 + i)
+
+
+def float_depth_texture_array(ctx: moderngl.Context, size: tuple[int, int],
+                              layers: int) -> moderngl.TextureArray:
+    """A moderngl texture array whose storage is re-specified as DEPTH_COMPONENT32F: a layer
+    attached as a framebuffer's depth attachment, sampled as a sampler2DArray (compare mode
+    off, so texture() and textureGather() return the window depths)."""
+    tex = ctx.texture_array((size[0], size[1], layers), 1, dtype="f4")
+    gl = _gl()
+    gl["BindTexture"](GL_TEXTURE_2D_ARRAY, tex.glo)
+    gl["TexImage3D"](GL_TEXTURE_2D_ARRAY, 0, GL_DEPTH_COMPONENT32F, size[0], size[1], layers,
+                     0, GL_DEPTH_COMPONENT, GL_FLOAT, None)
+    gl["BindTexture"](GL_TEXTURE_2D_ARRAY, 0)
+    return tex

@@ -5,9 +5,11 @@ plans the maps (usdrender.gpu.shadow_plan), renders them and uploads their recor
 camera, the scene and the settings are those it last rendered for; the shading passes bind
 them.
 
-- All 2D maps (cascades, perspective maps) are layers of one R32F texture array, all cube
-  faces layers of another (six per light): one depth-only indirect multi-draw of the scene's
-  opaque casters per layer. A smaller map uses the corner of a larger array's layer.
+- All 2D maps (cascades, perspective maps) are layers of one DEPTH_COMPONENT32F texture
+  array, all cube faces layers of another (six per light): one indirect multi-draw of the
+  scene's opaque casters per layer into the layer as the framebuffer's only attachment (no
+  colour target: the shaders turn the window depth back into a distance, see
+  ShadowMap.depth_to_distance). A smaller map uses the corner of a larger array's layer.
 - The light rows' LIGHT_SHADOWED flag and their ShadowLight index change per frame with the
   budget: the two light buffers are patched in place when they do."""
 
@@ -21,19 +23,18 @@ import moderngl
 import numpy as np
 
 from usdrender.gpu.binder import BUFFER_BINDINGS, Program
-from usdrender.gpu.conventions import DEPTH_FUNC
+from usdrender.gpu.conventions import CLEAR_DEPTH, DEPTH_FUNC
+from usdrender.gpu.depth import float_depth_texture_array
 from usdrender.gpu.shadow_culling import caster_bounds, visible_commands
 from usdrender.gpu.shadow_plan import ShadowPlan, plan_shadows
 from usdrender.gpu.shadow_settings import ShadowSettings
 from usdrender.scene.transparency import transparent_commands
-from usdrender.scene.types import DISTANT
 
 GL_FRAMEBUFFER = 0x8D40
-GL_COLOR_ATTACHMENT0 = 0x8CE0
-FAR = 3.0e38  # what an empty texel holds: nothing casts there
+GL_DEPTH_ATTACHMENT = 0x8D00
 LIGHT_SHADOWED = 32  # shaders/common/scene.glsl
 SHADOW_LIGHT_FLOATS = 16  # shaders/common/shadows.glsl ShadowLight
-SHADOW_MAP_FLOATS = 28  # ShadowMap: mat4 and three vec4
+SHADOW_MAP_FLOATS = 32  # ShadowMap: mat4 and four vec4
 SHADOW_COLUMNS = ("shadow_enable", "shadow_color", "shadow_distance", "shadow_falloff",
                   "shadow_falloff_gamma")  # LightSet's ShadowAPI values
 
@@ -76,6 +77,8 @@ def pack_records(plan: ShadowPlan, lights, array_size: int,
             row[16:19], row[19] = m.right, layer
             row[20:23], row[23] = m.up, scale
             row[24:28] = (m.size, m.texel, float(m.ortho), m.depth_range)
+            row[28:30] = m.depth_to_distance
+            row[30] = 0.5 * m.texel * m.size  # perspective: tan of the half angle
             first += 1
     return light_rows, map_rows
 
@@ -89,7 +92,7 @@ class ShadowMaps:
         self.stats: dict = {"shadowed": 0, "unshadowed_over_budget": 0, "maps": 0}
         self.ms = 0.0  # time of the last rendering of the maps
         self._arrays: dict[str, tuple[tuple[int, int], moderngl.TextureArray]] = {}
-        # per map size: a framebuffer, its depth buffer and the stand-in colour buffer
+        # per map size: a depth-only framebuffer and the stand-in depth buffer it was made with
         self._targets: dict[int, tuple] = {}
         self._vaos: dict[tuple[int, int], moderngl.VertexArray] = {}
         self._casters: tuple = (None, None, None)  # key, caster command rows, their bounds
@@ -107,21 +110,19 @@ class ShadowMaps:
             return held[1]
         if held:
             held[1].release()
-        tex = self.ctx.texture_array((size, size, layers), 1, dtype="f4")
+        tex = float_depth_texture_array(self.ctx, (size, size), layers)
         tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
         tex.repeat_x = tex.repeat_y = False
         self._arrays[name] = ((size, layers), tex)
         return tex
 
     def _target(self, size: int) -> moderngl.Framebuffer:
-        """A framebuffer with a depth buffer of ``size``; its colour attachment is replaced by
-        the layer being drawn (moderngl cannot attach one layer of an array)."""
+        """A depth-only framebuffer of ``size``; its depth attachment is replaced by the layer
+        being drawn (moderngl cannot attach one layer of an array)."""
         if size not in self._targets:
-            depth = self.ctx.depth_renderbuffer((size, size))
-            # moderngl wants a colour attachment of the same size: the smallest kind
-            stand_in = self.ctx.renderbuffer((size, size), 1, dtype="f1")
-            fbo = self.ctx.framebuffer([stand_in], depth_attachment=depth)
-            self._targets[size] = (fbo, depth, stand_in)
+            stand_in = self.ctx.depth_renderbuffer((size, size))
+            fbo = self.ctx.framebuffer([], depth_attachment=stand_in)
+            self._targets[size] = (fbo, stand_in)
         return self._targets[size][0]
 
     def _casters_of(self, gpu, transparent_opaque: bool) -> tuple:
@@ -229,24 +230,20 @@ class ShadowMaps:
         vao = self._vaos[key]
         ctx = self.ctx
         attach = _framebuffer_texture_layer()
-        lights = gpu.scene.lights
         layers = {"2d": 0, "cube": 0}
         gpu.bind_storage()
         ctx.enable_only(ctx.DEPTH_TEST)
         ctx.depth_func = DEPTH_FUNC  # reversed Z, as the camera's
         for shadowed in plan.lights:
-            i = shadowed.index
-            ortho = lights.kind[i] == DISTANT
-            program.set("u_light", (*(float(c) for c in lights.position[i]), float(ortho)))
-            program.set("u_direction", tuple(float(c) for c in lights.direction[i]))
             for m in shadowed.maps:
                 which = "cube" if m.cube else "2d"
                 array = self.maps_cube if m.cube else self.maps_2d
                 fbo = self._target(array.width)
                 fbo.use()
-                attach(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, array.glo, 0, layers[which])
+                attach(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, array.glo, 0, layers[which])
                 layers[which] += 1
-                fbo.clear(FAR, FAR, FAR, FAR, depth=0.0)
+                # the far plane: nothing casts there (only the map's corner of the layer)
+                fbo.clear(depth=CLEAR_DEPTH, viewport=(0, 0, m.size, m.size))
                 ctx.viewport = (0, 0, m.size, m.size)
                 program.set("u_light_view_projection",
                             np.ascontiguousarray(m.view_projection.T, dtype=np.float32).tobytes())
@@ -273,9 +270,8 @@ class ShadowMaps:
     def release(self) -> None:
         for _, tex in self._arrays.values():
             tex.release()
-        for fbo, depth, stand_in in self._targets.values():
+        for fbo, stand_in in self._targets.values():
             fbo.release()
-            depth.release()
             stand_in.release()
         for vao in self._vaos.values():
             vao.release()

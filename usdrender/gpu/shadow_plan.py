@@ -45,6 +45,10 @@ class ShadowMap:
     ortho: bool
     depth_range: float = 0.0  # ortho: the depth the box spans (bounds the blocker search)
     cube: bool = False  # a face of a cube map (the cube array), else a 2D layer
+    # what turns a stored window depth z back into a distance (shadow_distance in
+    # shaders/common/shadows.glsl): ortho a + b z along the light; perspective a / (z + b)
+    # along the map's axis
+    depth_to_distance: tuple[float, float] = (0.0, 0.0)
 
 
 @dataclass
@@ -89,6 +93,13 @@ def _look(eye: np.ndarray, forward: np.ndarray, right: np.ndarray, up: np.ndarra
     view[0, :3], view[1, :3], view[2, :3] = right, up, -forward
     view[:3, 3] = -view[:3, :3] @ eye
     return view
+
+
+def perspective_depth_to_distance(near: float, far: float) -> tuple[float, float]:
+    """(a, b) with distance = a / (z + b) along the axis for ``perspective``'s window depth z:
+    z = b (far / d - 1) with b = near / (far - near), a = far b."""
+    b = near / (far - near)
+    return far * b, b
 
 
 def perspective(tan_half: float, near: float, far: float) -> np.ndarray:
@@ -164,7 +175,8 @@ def cascade_maps(direction: np.ndarray, camera, bounds, settings: ShadowSettings
         # reversed Z: the side facing the light (small d) is window depth 1
         m[2, :3], m[2, 3] = -d / (d_max - d_min), d_max / (d_max - d_min)
         m[3, 3] = 1.0
-        maps.append(ShadowMap(m, right, up, settings.cascade_size, texel, True, d_max - d_min))
+        maps.append(ShadowMap(m, right, up, settings.cascade_size, texel, True, d_max - d_min,
+                              depth_to_distance=(d_max, -(d_max - d_min))))
     return maps
 
 
@@ -188,6 +200,7 @@ def local_maps(lights, index: int, bounds, settings: ShadowSettings,
     kind = int(lights.kind[index])
     pos = lights.position[index]
     near, far = _local_reach(lights, index, bounds, cutoff)
+    linear = perspective_depth_to_distance(near, far)
     cone = float(lights.cone[index, 0])
     if (cone < WIDE_CONE) or kind in (RECT, DISK):
         half = min(cone * 1.05 + 1e-3, HEMISPHERE_HALF_ANGLE) if cone < NO_CONE else HEMISPHERE_HALF_ANGLE
@@ -196,7 +209,8 @@ def local_maps(lights, index: int, bounds, settings: ShadowSettings,
         right, up = _basis(forward, lights.axis_u[index])
         vp = perspective(tan_half, near, far) @ _look(pos, forward, right, up)
         size = settings.local_size
-        return PERSPECTIVE, [ShadowMap(vp, right, up, size, 2.0 * tan_half / size, False)]
+        return PERSPECTIVE, [ShadowMap(vp, right, up, size, 2.0 * tan_half / size, False,
+                                       depth_to_distance=linear)]
     size = settings.cube_size
     tan_half = 1.0 + 2.0 * CUBE_OVERLAP_TEXELS / size
     maps = []
@@ -205,7 +219,8 @@ def local_maps(lights, index: int, bounds, settings: ShadowSettings,
         up = np.asarray(up_hint, dtype=np.float64)
         right = np.cross(f, up)
         vp = perspective(tan_half, near, far) @ _look(pos, f, right, up)
-        maps.append(ShadowMap(vp, right, up, size, 2.0 * tan_half / size, False, cube=True))
+        maps.append(ShadowMap(vp, right, up, size, 2.0 * tan_half / size, False, cube=True,
+                              depth_to_distance=linear))
     return CUBE, maps
 
 
