@@ -114,6 +114,34 @@ def test_sphere_shadow_under_a_small_sphere_light_is_the_analytic_umbra(render_t
     assert iou >= 0.95, iou
 
 
+@pytest.mark.parametrize("light", ["spot", "distant"])
+def test_a_plates_shadow_is_where_the_rays_to_a_point_like_light_meet_it(render_to, stage_dir, light):
+    """A thin plate over the floor under a point-like spot light (a perspective map) or a
+    sun of a tiny angle (cascades): the shadow is where each floor point's ray to the light
+    meets the plate (IoU >= 0.9: the shadow loses about a pixel along its edge to the bias,
+    as it did before), from depth-only maps whose window depths the lookups turn
+    back into distances (the maps held distances before)."""
+    lo, hi = (-0.6, 0.9, -0.4), (0.5, 0.92, 0.7)
+    if light == "spot":
+        at = np.array([0.4, 2.4, 0.2])
+        attrs = ("    float inputs:intensity = 40000\n    float inputs:radius = 0.002\n"
+                 "    float inputs:shaping:cone:angle = 50")
+        prim = light_prim("SphereLight", "Spot", attrs, translate=at, rotate=(-90.0, 0.0, 0.0),
+                          schemas="ShapingAPI")
+        maps = 1
+    else:
+        prim, maps = _sun(62.0, azimuth=20.0, angle=0.02), 4
+    stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _box("Plate", lo, hi) + prim)
+    ratio, P, floor, manifest = _ratio(render_to, stage, "96x96")
+    assert manifest["stats"]["shadows"]["maps"] == maps
+    to_light = at - P if light == "spot" else np.broadcast_to(-_sun_travel(62.0, 20.0), P.shape)
+    expected = floor & _ray_hits_box(P, to_light, lo, hi)
+    rendered = floor & (ratio[..., 0] < 0.5)
+    assert expected.sum() > 300
+    iou = (expected & rendered).sum() / (expected | rendered).sum()
+    assert iou >= 0.9, iou
+
+
 def test_rect_light_penumbra_width_matches_similar_triangles(render_to, stage_dir):
     """A square RectLight of side w at height H over a strip at height h: the penumbra on the
     floor beside the strip's edge is w h / (H - h) wide (the light's side projected through

@@ -1,0 +1,116 @@
+"""Shadow filtering's shortcuts (shaders/common/shadows.glsl, outside QUALITY_REFERENCE) against
+the full PCSS that `quality: reference` keeps: the tiles' depth ranges they rely on hold the
+true nearest and farthest caster of every tile, a pixel the reference finds fully lit is
+exactly 1.0, one it finds fully hidden exactly 0.0, and the penumbrae agree."""
+
+import numpy as np
+import pytest
+from helpers.stages import FLOOR_VIEW, light_prim, preview_material, write_stage
+
+from usdrender.output.images import channels_by_name
+
+pytestmark = pytest.mark.gl
+
+LOOKS = 'def Scope "Looks" {' + preview_material("Floor", diffuseColor="(0.5, 0.5, 0.5)") + "}\n"
+BALL = '''
+def Sphere "Ball" {
+    double radius = 0.45
+    double3 xformOp:translate = (0.2, 0.8, -0.1)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+'''
+# a soft sun (cascades) and a sphere light of some size (a cube map): wide penumbrae, umbrae
+LIGHTS = (light_prim("DistantLight", "Sun", "    float inputs:intensity = 3\n"
+                     "    float inputs:angle = 4", rotate=(-60.0, -70.0, 0.0))
+          + light_prim("SphereLight", "Bulb", "    float inputs:intensity = 500\n"
+                       "    float inputs:radius = 0.12", translate=(-0.9, 2.2, 0.4)))
+# the programs `quality: reference` compiles with QUALITY_REFERENCE 1 (passes/lighting.py)
+SHADING_PROGRAMS = ("lighting.frag", "lighting_lists.frag", "forward.frag", "transparent.frag",
+                    "shadow_aov.frag")
+
+
+def _as_reference(monkeypatch) -> None:
+    """Make every shading program from now on as `quality: reference` does: QUALITY_REFERENCE 1
+    among its defines, added where the program cache makes programs."""
+    from usdrender.gpu.shaders import ProgramCache
+
+    make = ProgramCache.program
+
+    def program(self, vertex, fragment=None, defines=None, *args, **kwargs):
+        if fragment in SHADING_PROGRAMS:
+            defines = {**(defines or {}), "QUALITY_REFERENCE": 1}
+        return make(self, vertex, fragment, defines, *args, **kwargs)
+
+    monkeypatch.setattr(ProgramCache, "program", program)
+
+
+def _shadow_aov(render_to, stage) -> np.ndarray:
+    """(H, W, 2): the sun's and the bulb's lit fractions."""
+    out, _ = render_to(stage, pipeline="deferred_basic", resolution="64x64",
+                       overrides=["aovs=[shadow, position]", "lighting.cutoff=1e-6",
+                                  "lighting.shadows.aov_lights=[/Sun, /Bulb]"])
+    return channels_by_name(out / "shadow.exr", ("Sun", "Bulb"))
+
+
+def test_fast_filtering_is_exact_where_lit_or_hidden_and_matches_the_penumbra(
+        render_to, stage_dir, monkeypatch):
+    stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + BALL + LIGHTS)
+    fast = _shadow_aov(render_to, stage)
+    _as_reference(monkeypatch)
+    reference = _shadow_aov(render_to, stage)
+    for k in range(2):
+        f, r = fast[..., k], reference[..., k]
+        lit, hidden = r == 1.0, r == 0.0
+        penumbra = (r > 0.02) & (r < 0.98)
+        assert lit.sum() > 1000 and hidden.sum() > 20 and penumbra.sum() > 40, k
+        assert (f[lit] == 1.0).all(), k  # the provable early-out and the blocker search agree
+        assert (f[hidden] == 0.0).all(), k
+        error = np.abs(f - r)[penumbra]
+        assert error.mean() < 0.02 and error.max() < 0.15, (k, error.mean(), error.max())
+
+
+def test_tile_ranges_hold_each_tiles_nearest_and_farthest_caster(stage_dir):
+    """Level 0 of the maps' depth ranges against the depth layers read back: per tile of 4 x 4
+    texels, the largest and the smallest window depth."""
+    from usdrender.gpu.shadow_maps import RANGE_TILE
+    from usdrender.pipeline import load_pipeline
+    from usdrender.session import RenderSession
+    from usdrender.timed_frames import TimedFrames
+
+    stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + BALL + LIGHTS)
+    pipeline = load_pipeline("deferred_basic", ["lighting.shadows.cascade_size=128",
+                                                "lighting.shadows.cube_size=64"], "32x32")
+    with RenderSession() as session:
+        frames = TimedFrames(session)
+        frames.load(str(stage))
+        graph = frames.graph(pipeline)
+        graph.execute()
+        node = next(n for n in graph.nodes if n.instance.type_name == "lighting")
+        maps = graph.resource(node.inputs["shadows"])
+        checked = 0
+        for depth, ranges in ((maps.maps_2d, maps.ranges_2d), (maps.maps_cube, maps.ranges_cube)):
+            size, layers = depth.width, depth.layers
+            held = np.frombuffer(ranges.read(), np.float32).reshape(layers, ranges.height,
+                                                                     ranges.width, 2)
+            for layer in range(layers):
+                z = _depth_layer(graph.ctx, depth, layer).reshape(
+                    size // RANGE_TILE, RANGE_TILE, size // RANGE_TILE, RANGE_TILE)
+                np.testing.assert_array_equal(held[layer, ..., 0], z.max(axis=(1, 3)))
+                np.testing.assert_array_equal(held[layer, ..., 1], z.min(axis=(1, 3)))
+                checked += int((z.max(axis=(1, 3)) > 0.0).sum())  # tiles with a caster
+        assert checked > 50
+        frames.release(graph)
+
+
+def _depth_layer(ctx, array, layer: int) -> np.ndarray:
+    """One layer of a depth texture array, read through a framebuffer."""
+    from usdrender.gpu.shadow_maps import GL_DEPTH_ATTACHMENT, GL_FRAMEBUFFER, _framebuffer_texture_layer
+
+    stand_in = ctx.depth_renderbuffer((array.width, array.height))
+    fbo = ctx.framebuffer([], depth_attachment=stand_in)
+    fbo.use()
+    _framebuffer_texture_layer()(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, array.glo, 0, layer)
+    data = np.frombuffer(fbo.read(components=1, dtype="f4", attachment=-1), np.float32)
+    fbo.release()
+    stand_in.release()
+    return data.reshape(array.height, array.width)
