@@ -35,11 +35,6 @@ layout(std430, binding = BINDING_SHADOW_MAPS) readonly buffer ShadowMaps {
 };
 uniform sampler2DArray u_shadow_maps;   // cascades and perspective maps
 uniform sampler2DArray u_shadow_cubes;  // cube faces, six layers per light (+X -X +Y -Y +Z -Z)
-// per layer, mip level L: the largest and smallest window depth (nearest and farthest caster)
-// of each tile of 4 << L texels (shaders/shadow_range.comp)
-uniform sampler2DArray u_shadow_ranges;
-uniform sampler2DArray u_shadow_cube_ranges;
-const int SHADOW_RANGE_LEVELS = 5;  // tiles of 4 .. 64 texels
 
 const float SHADOW_NORMAL_OFFSET = 1.5;  // texels along the normal at grazing light (Holbert)
 const float SHADOW_DEPTH_BIAS = 1.0;     // texels, on top of the receiver plane's slope
@@ -74,39 +69,6 @@ float shadow_tap(ShadowMap m, bool cube, vec2 t, float expected) {
     vec2 f = clamp(t - 0.5 - base, 0.0, 1.0);
     return mix(mix(lit.w, lit.z, f.x), mix(lit.x, lit.y, f.x), f.y);
 }
-
-#ifndef QUALITY_REFERENCE
-// Bounds on the casters' distances over the texels [lo, hi] of a map: (no nearer than, no
-// farther than), from the tiles that cover them (2 x 2 tiles of the first level whose tiles are
-// as wide as the span), and (-1e30, 1e30) when the span is wider than the coarsest tile.
-vec2 shadow_caster_bounds(ShadowMap m, bool cube, vec2 lo, vec2 hi) {
-    float span = max(hi.x - lo.x, hi.y - lo.y) + 1.0;
-    int level = max(int(ceil(log2(span))) - 2, 0);
-    int levels = cube ? textureQueryLevels(u_shadow_cube_ranges) : textureQueryLevels(u_shadow_ranges);
-    if (level >= min(levels, SHADOW_RANGE_LEVELS)) return vec2(-1e30, 1e30);
-    ivec2 a = ivec2(lo) >> (level + 2), b = ivec2(hi) >> (level + 2);
-    int layer = int(m.right_layer.w);
-    vec2 r = vec2(0.0, 1.0);
-    for (int j = 0; j < 2; ++j) {
-        for (int i = 0; i < 2; ++i) {
-            ivec3 tile = ivec3(min(a + ivec2(i, j), b), layer);
-            vec2 q = cube ? texelFetch(u_shadow_cube_ranges, tile, level).xy
-                          : texelFetch(u_shadow_ranges, tile, level).xy;
-            r = vec2(max(r.x, q.x), min(r.y, q.y));
-        }
-    }
-    if (m.info.z > 0.5) return m.linear.x + m.linear.y * r;  // reversed Z: the largest is nearest
-    vec2 along = m.linear.x / (r + m.linear.y);
-    // the rays' slopes over the span: a ray's distance is its distance along the axis times
-    // sqrt(1 + slope^2), least at the slope nearest the map's centre
-    float size = m.info.x;
-    vec2 s0 = ((lo + 0.5) * (2.0 / size) - 1.0) * m.linear.z;
-    vec2 s1 = ((hi + 0.5) * (2.0 / size) - 1.0) * m.linear.z;
-    vec2 least = max(max(s0, -s1), vec2(0.0));  // 0 where the span crosses the centre
-    vec2 most = max(abs(s0), abs(s1));
-    return along * sqrt(1.0 + vec2(dot(least, least), dot(most, most)));
-}
-#endif
 
 // Blocker depths within `radius` texels of t: (sum, count), over a 3 x 3 grid of gathers.
 vec2 shadow_blockers(ShadowMap m, bool cube, vec2 t, vec2 radius, float dR, vec2 grad, float bias) {
@@ -156,25 +118,6 @@ vec2 shadow_in_map(ShadowLight s, ShadowMap m, bool cube, vec3 P, vec3 N, vec3 o
     // blocker search: as far as the light's size lets a caster reach
     vec2 light_texels = ortho ? s.size.xy * m.info.w / texel : s.size.xy / texel;
     vec2 search = clamp(light_texels, vec2(1.0), vec2(SHADOW_MAX_FILTER));
-#ifndef QUALITY_REFERENCE
-    // Provably lit: every texel the blocker search reads (the 2 x 2 texels of gathers at up to
-    // `search` from t) holds a caster no nearer than the highest receiver plane it would be
-    // compared with, so the search would find no blocker. Provably hidden (when no
-    // shadow:distance needs the blockers' depth): every texel the search or the widest PCF
-    // kernel reads is nearer than the lowest; the full filter would return 0.
-    vec2 top = vec2(m.info.x - 2.0);
-    vec2 lo = clamp(floor(t - search - 0.5), vec2(0.0), top);
-    vec2 hi = clamp(floor(t + search - 0.5), vec2(0.0), top) + 1.0;
-    vec2 casters = shadow_caster_bounds(m, cube, lo, hi);
-    if (casters.x >= dR + dot(abs(grad), search) - bias) return vec2(1.0, 0.0);
-    if (s.falloff.x <= 0.0) {
-        vec2 reach = max(search, vec2(0.8 * SHADOW_MAX_FILTER));
-        vec2 lo_all = clamp(floor(t - reach - 0.5), vec2(0.0), top);
-        vec2 hi_all = clamp(floor(t + reach - 0.5), vec2(0.0), top) + 1.0;
-        float farthest = shadow_caster_bounds(m, cube, lo_all, hi_all).y;
-        if (farthest < dR - dot(abs(grad), reach) - bias) return vec2(0.0, 0.0);
-    }
-#endif
     vec2 found = shadow_blockers(m, cube, t, search, dR, grad, bias);
     if (found.y <= 0.0) return vec2(1.0, 0.0);
     float dB = found.x / found.y;
@@ -206,6 +149,31 @@ vec2 shadow_in_map(ShadowLight s, ShadowMap m, bool cube, vec3 P, vec3 N, vec3 o
     return vec2(lit / weight, gap);
 }
 
+// The faces' axes (usdrender/gpu/shadow_plan.py CUBE_FACES: forward, up; right = forward x up)
+const vec3 CUBE_FORWARD[6] = vec3[6](vec3(1, 0, 0), vec3(-1, 0, 0), vec3(0, 1, 0), vec3(0, -1, 0),
+                                     vec3(0, 0, 1), vec3(0, 0, -1));
+const vec3 CUBE_UP[6] = vec3[6](vec3(0, 1, 0), vec3(0, 1, 0), vec3(0, 0, -1), vec3(0, 0, 1),
+                                vec3(0, 1, 0), vec3(0, 1, 0));
+
+// Face `face` of the cube whose first face's record is `m`, built here rather than read: the
+// faces share size, texel, scale and projection, so every pixel reads the same record (one
+// load for all lanes) instead of the record of its own face (a load per lane); the matrix is
+// the one shadow_plan.py makes, perspective(tan, near, far) @ look(origin, forward, right, up).
+ShadowMap cube_face_map(ShadowMap m, int face, vec3 origin) {
+    vec3 f = CUBE_FORWARD[face], up = CUBE_UP[face], right = cross(f, up);
+    float s = 1.0 / m.linear.z;
+    // reversed Z: clip z = (near / (far - near)) z_view + far near / (far - near)
+    float a = m.linear.y, b = m.linear.x;
+    vec4 r0 = s * vec4(right, -dot(right, origin));
+    vec4 r1 = s * vec4(up, -dot(up, origin));
+    vec4 r3 = vec4(f, -dot(f, origin));
+    vec4 r2 = a * vec4(-f, dot(f, origin)) + vec4(0.0, 0.0, 0.0, b);
+    m.view_projection = transpose(mat4(r0, r1, r2, r3));
+    m.right_layer = vec4(right, m.right_layer.w + float(face));
+    m.up_scale.xyz = up;
+    return m;
+}
+
 int cube_face(vec3 d) {
     vec3 a = abs(d);
     if (a.x >= a.y && a.x >= a.z) return d.x >= 0.0 ? 0 : 1;
@@ -218,7 +186,8 @@ int cube_face(vec3 d) {
 vec2 shadow_visibility(ShadowLight s, vec3 P, vec3 N, vec3 origin, vec3 dir) {
     int first = int(s.maps.x), count = int(s.maps.y), kind = int(s.maps.z);
     if (kind == 2) {
-        return shadow_in_map(s, shadow_maps[first + cube_face(P - origin)], true, P, N, origin, dir);
+        int face = cube_face(P - origin);
+        return shadow_in_map(s, cube_face_map(shadow_maps[first], face, origin), true, P, N, origin, dir);
     }
     if (kind == 1) return shadow_in_map(s, shadow_maps[first], false, P, N, origin, dir);
     for (int i = 0; i < count; ++i) {

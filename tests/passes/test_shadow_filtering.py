@@ -1,7 +1,8 @@
-"""Shadow filtering's shortcuts (shaders/common/shadows.glsl, outside QUALITY_REFERENCE) against
-the full PCSS that `quality: reference` keeps: the tiles' depth ranges they rely on hold the
-true nearest and farthest caster of every tile, a pixel the reference finds fully lit is
-exactly 1.0, one it finds fully hidden exactly 0.0, and the penumbrae agree."""
+"""Shadow filtering's shortcuts (shaders/common/shadows.glsl, outside QUALITY_REFERENCE: PCF
+kernels of as few taps as their width in texels needs) against the full PCSS that
+`quality: reference` keeps: a pixel the reference finds fully lit is exactly 1.0 (the blocker
+search found nothing: no kernel), one it finds fully hidden exactly 0.0, and the penumbrae
+agree."""
 
 import numpy as np
 import pytest
@@ -67,50 +68,3 @@ def test_fast_filtering_is_exact_where_lit_or_hidden_and_matches_the_penumbra(
         assert (f[hidden] == 0.0).all(), k
         error = np.abs(f - r)[penumbra]
         assert error.mean() < 0.02 and error.max() < 0.15, (k, error.mean(), error.max())
-
-
-def test_tile_ranges_hold_each_tiles_nearest_and_farthest_caster(stage_dir):
-    """Level 0 of the maps' depth ranges against the depth layers read back: per tile of 4 x 4
-    texels, the largest and the smallest window depth."""
-    from usdrender.gpu.shadow_maps import RANGE_TILE
-    from usdrender.pipeline import load_pipeline
-    from usdrender.session import RenderSession
-    from usdrender.timed_frames import TimedFrames
-
-    stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + BALL + LIGHTS)
-    pipeline = load_pipeline("deferred_basic", ["lighting.shadows.cascade_size=128",
-                                                "lighting.shadows.cube_size=64"], "32x32")
-    with RenderSession() as session:
-        frames = TimedFrames(session)
-        frames.load(str(stage))
-        graph = frames.graph(pipeline)
-        graph.execute()
-        node = next(n for n in graph.nodes if n.instance.type_name == "lighting")
-        maps = graph.resource(node.inputs["shadows"])
-        checked = 0
-        for depth, ranges in ((maps.maps_2d, maps.ranges_2d), (maps.maps_cube, maps.ranges_cube)):
-            size, layers = depth.width, depth.layers
-            held = np.frombuffer(ranges.read(), np.float32).reshape(layers, ranges.height,
-                                                                     ranges.width, 2)
-            for layer in range(layers):
-                z = _depth_layer(graph.ctx, depth, layer).reshape(
-                    size // RANGE_TILE, RANGE_TILE, size // RANGE_TILE, RANGE_TILE)
-                np.testing.assert_array_equal(held[layer, ..., 0], z.max(axis=(1, 3)))
-                np.testing.assert_array_equal(held[layer, ..., 1], z.min(axis=(1, 3)))
-                checked += int((z.max(axis=(1, 3)) > 0.0).sum())  # tiles with a caster
-        assert checked > 50
-        frames.release(graph)
-
-
-def _depth_layer(ctx, array, layer: int) -> np.ndarray:
-    """One layer of a depth texture array, read through a framebuffer."""
-    from usdrender.gpu.shadow_maps import GL_DEPTH_ATTACHMENT, GL_FRAMEBUFFER, _framebuffer_texture_layer
-
-    stand_in = ctx.depth_renderbuffer((array.width, array.height))
-    fbo = ctx.framebuffer([], depth_attachment=stand_in)
-    fbo.use()
-    _framebuffer_texture_layer()(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, array.glo, 0, layer)
-    data = np.frombuffer(fbo.read(components=1, dtype="f4", attachment=-1), np.float32)
-    fbo.release()
-    stand_in.release()
-    return data.reshape(array.height, array.width)

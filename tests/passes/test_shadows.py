@@ -397,6 +397,9 @@ def test_bench_frame_shadowed_reports_the_maps_against_the_gbuffer(tmp_path):
     record = json.loads(out.read_text())[0]
     shadows = record["shadows"]
     assert shadows["shadowed"] == 9 and shadows["maps"] == 4 + 8 * 6
+    # every light's range holds the camera: the maps keep the scene's sizes (2048, 512)
+    assert shadows["texels"] == 4 * 2048**2 + 8 * 6 * 512**2
+    assert 0 < shadows["caster_instances"] < shadows["caster_instances_unculled"]
     assert shadows["shadow_ratio"] == pytest.approx(shadows["shadow_maps_ms"] / shadows["gbuffer_ms"])
     assert record["domes"]["dome_ratio"] is not None
     assert "x the gbuffer pass" in result.stdout

@@ -44,7 +44,11 @@ def shadow_cost(graph, runs: list[dict], shadow_ms: list[float]) -> dict | None:
     stats = graph.stats.get("shadows", {})
     return {"shadow_maps_ms": maps, "gbuffer_ms": gbuffer,
             "shadow_ratio": maps / gbuffer if gbuffer > 0 else None,
-            "shadowed": stats.get("shadowed"), "maps": stats.get("maps")}
+            "shadowed": stats.get("shadowed"), "maps": stats.get("maps"),
+            # what the maps cost: texels filled (depth only), and the caster instances drawn
+            # of every caster in every map
+            "texels": stats.get("texels"), "caster_instances": stats.get("caster_instances"),
+            "caster_instances_unculled": stats.get("caster_instances_unculled")}
 
 
 def frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: int,
@@ -126,7 +130,8 @@ def _frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: 
     if shadows and shadows["shadow_ratio"] is not None:
         console.print(f"shadow maps ({shadows['maps']} for {shadows['shadowed']} lights): "
                       f"{shadows['shadow_maps_ms']:.1f} ms = {shadows['shadow_ratio']:.2f} x the "
-                      f"gbuffer pass's {shadows['gbuffer_ms']:.1f} ms (the shadows pass)",
+                      f"gbuffer pass's {shadows['gbuffer_ms']:.1f} ms (the shadows pass; "
+                      f"{shadows['texels'] / 1e6:.1f} M texels, depth only)",
                       soft_wrap=True)
     if domes and domes["dome_ratio"] is not None:
         console.print(describe_domes(domes), soft_wrap=True)

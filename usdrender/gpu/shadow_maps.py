@@ -32,15 +32,9 @@ from usdrender.scene.transparency import transparent_commands
 
 GL_FRAMEBUFFER = 0x8D40
 GL_DEPTH_ATTACHMENT = 0x8D00
-GL_READ_ONLY, GL_WRITE_ONLY, GL_RG32F = 0x88B8, 0x88B9, 0x8230
 LIGHT_SHADOWED = 32  # shaders/common/scene.glsl
 SHADOW_LIGHT_FLOATS = 16  # shaders/common/shadows.glsl ShadowLight
 SHADOW_MAP_FLOATS = 32  # ShadowMap: mat4 and four vec4
-RANGE_TILE = 4  # texels per side of a level-0 tile of the maps' depth ranges
-RANGE_LEVELS = 5  # tiles of 4 .. 64 texels (shaders/common/shadows.glsl SHADOW_RANGE_LEVELS)
-# shadow_range.comp's image units, fixed by layout(binding): the value the binder gives an image
-# uniform after linking did not reach the shader here (its stores went nowhere)
-FINER_UNIT, RANGE_UNIT = 0, 1
 SHADOW_COLUMNS = ("shadow_enable", "shadow_color", "shadow_distance", "shadow_falloff",
                   "shadow_falloff_gamma")  # LightSet's ShadowAPI values
 
@@ -57,21 +51,16 @@ def _gl_function(name: bytes, *argtypes):
     return ctypes.CFUNCTYPE(None, *argtypes)(address)
 
 
-def _bind_image_texture():
-    """glBindImageTexture, for a whole mip level of an array (layered)."""
-    u, i, b = ctypes.c_uint, ctypes.c_int, ctypes.c_ubyte
-    return _gl_function(b"glBindImageTexture", u, u, i, b, i, u, u)
-
-
 def _framebuffer_texture_layer():
     u, i = ctypes.c_uint, ctypes.c_int
     return _gl_function(b"glFramebufferTextureLayer", u, u, u, i, i)
 
 
-def pack_records(plan: ShadowPlan, lights, array_size: int,
-                 packed_index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def pack_records(plan: ShadowPlan, lights, array_size: int, packed_index: np.ndarray,
+                 cube_array_size: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(ShadowLight rows, ShadowMap rows) as shaders/common/shadows.glsl declares them;
-    ``packed_index``: each light's row in the Lights buffer (pack_lights' order)."""
+    ``packed_index``: each light's row in the Lights buffer (pack_lights' order); the array
+    sizes: the 2D and the cube arrays' layer sizes (a smaller map uses a layer's corner)."""
     light_rows = np.zeros((max(len(plan.lights), 1), SHADOW_LIGHT_FLOATS), dtype=np.float32)
     map_rows = np.zeros((max(plan.maps, 1), SHADOW_MAP_FLOATS), dtype=np.float32)
     first, layer_2d, layer_cube = 0, 0, 0
@@ -87,7 +76,7 @@ def pack_records(plan: ShadowPlan, lights, array_size: int,
             row[0:16] = m.view_projection.T.reshape(16)  # GLSL mat4 is column-major
             if m.cube:
                 layer, layer_cube = layer_cube, layer_cube + 1
-                scale = 1.0
+                scale = m.size / (cube_array_size or m.size)
             else:
                 layer, layer_2d = layer_2d, layer_2d + 1
                 scale = m.size / array_size
@@ -108,7 +97,6 @@ class ShadowMaps:
         self.key = None
         self.stats: dict = {"shadowed": 0, "unshadowed_over_budget": 0, "maps": 0}
         self.ms = 0.0  # time of the last rendering of the maps
-        self.ranges_ms = 0.0  # the part of it that made their tiles' depth ranges
         self._arrays: dict[str, tuple[tuple[int, int], moderngl.TextureArray]] = {}
         # per map size: a depth-only framebuffer and the stand-in depth buffer it was made with
         self._targets: dict[int, tuple] = {}
@@ -120,8 +108,6 @@ class ShadowMaps:
         self.maps_buf = ctx.buffer(reserve=SHADOW_MAP_FLOATS * 4)
         self.maps_2d = self._array("2d", 1, 1)
         self.maps_cube = self._array("cube", 1, 1)
-        self.ranges_2d = self._range_array("2d", 1, 1)
-        self.ranges_cube = self._range_array("cube", 1, 1)
 
     # -- resources ----------------------------------------------------------------------------
     def _array(self, name: str, size: int, layers: int) -> moderngl.TextureArray:
@@ -135,51 +121,6 @@ class ShadowMaps:
         tex.repeat_x = tex.repeat_y = False
         self._arrays[name] = ((size, layers), tex)
         return tex
-
-    def _range_array(self, name: str, size: int, layers: int) -> moderngl.TextureArray:
-        """The tiles' depth ranges of the maps in array ``name`` (shaders/shadow_range.comp):
-        RANGE_LEVELS mip levels, tiles of 4 texels at level 0."""
-        key = f"{name}_range"
-        tiles = max(-(-size // RANGE_TILE), 1)
-        held = self._arrays.get(key)
-        if held and held[0] == (tiles, layers):
-            return held[1]
-        if held:
-            held[1].release()
-        tex = self.ctx.texture_array((tiles, tiles, layers), 2, dtype="f4")
-        tex.build_mipmaps(0, RANGE_LEVELS - 1)  # allocates the levels; their contents are made
-        tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        tex.repeat_x = tex.repeat_y = False
-        self._arrays[key] = ((tiles, layers), tex)
-        return tex
-
-    def _build_ranges(self, context, plan: ShadowPlan) -> None:
-        """Each map's tile ranges, level by level, all layers of a level before the next."""
-        program = context.compute("shadow_range.comp")
-        bind = _bind_image_texture()
-        layers = []  # (depth array, range array, layer, map size)
-        counters = {"2d": 0, "cube": 0}
-        for m in (m for shadowed in plan.lights for m in shadowed.maps):
-            which = "cube" if m.cube else "2d"
-            depth, ranges = ((self.maps_cube, self.ranges_cube) if m.cube
-                             else (self.maps_2d, self.ranges_2d))
-            layers.append((depth, ranges, counters[which], m.size))
-            counters[which] += 1
-        for level in range(RANGE_LEVELS):
-            program.set("u_level", level)
-            for depth, ranges, layer, size in layers:
-                if level >= ranges.width.bit_length():  # past the array's 1 x 1 level
-                    continue
-                tiles = max(-(-size // (RANGE_TILE << level)), 1)
-                program.texture("u_depth", depth)
-                if level:
-                    bind(FINER_UNIT, ranges.glo, level - 1, 1, 0, GL_READ_ONLY, GL_RG32F)
-                bind(RANGE_UNIT, ranges.glo, level, 1, 0, GL_WRITE_ONLY, GL_RG32F)
-                program.set("u_layer", layer)
-                program.set("u_tiles", (tiles, tiles))
-                groups = -(-tiles // 8)
-                program.run(groups, groups, 1)
-            self.ctx.memory_barrier()
 
     def _target(self, size: int) -> moderngl.Framebuffer:
         """A depth-only framebuffer of ``size``; its depth attachment is replaced by the layer
@@ -243,7 +184,7 @@ class ShadowMaps:
         start = time.perf_counter()
         scene = gpu.scene
         plan = plan_shadows(scene.lights, camera, scene.bounds, settings,
-                            context.width / max(context.height, 1), cutoff)
+                            context.width / max(context.height, 1), cutoff, height=context.height)
         self._render(context, plan, transparent_opaque)
         self.plan, self.key = plan, key
         gpu.set_shadow_records(self._records(scene.lights, plan))
@@ -254,7 +195,6 @@ class ShadowMaps:
                       "caster_instances": self.draws[0],
                       "caster_instances_unculled": self.draws[1],
                       "texels": sum(m.size * m.size for s in plan.lights for m in s.maps),
-                      "ranges_ms": round(self.ranges_ms, 3),
                       "lights": [scene.lights.paths[s.index] for s in plan.lights],
                       "ms": round(self.ms, 3)}
         return True
@@ -271,17 +211,14 @@ class ShadowMaps:
         return index
 
     def _render(self, context, plan: ShadowPlan, transparent_opaque: bool) -> None:
-        self.ranges_ms = 0.0
         flat = [m for light in plan.lights for m in light.maps if not m.cube]
         cubes = [m for light in plan.lights for m in light.maps if m.cube]
         size_2d = max((m.size for m in flat), default=1)
         size_cube = max((m.size for m in cubes), default=1)
         self.maps_2d = self._array("2d", size_2d, max(len(flat), 1))
         self.maps_cube = self._array("cube", size_cube, max(len(cubes), 1))
-        self.ranges_2d = self._range_array("2d", size_2d, max(len(flat), 1))
-        self.ranges_cube = self._range_array("cube", size_cube, max(len(cubes), 1))
         light_rows, map_rows = pack_records(plan, context.scene.scene.lights, size_2d,
-                                            context.scene.packed_light_index)
+                                            context.scene.packed_light_index, size_cube)
         for buf, rows in ((self.lights_buf, light_rows), (self.maps_buf, map_rows)):
             data = rows.tobytes()
             if buf.size != len(data):
@@ -321,19 +258,12 @@ class ShadowMaps:
                 if count:
                     vao.render_indirect(commands, mode=moderngl.TRIANGLES, count=count, first=first)
         ctx.disable(ctx.DEPTH_TEST)
-        ctx.finish()
-        start = time.perf_counter()
-        self._build_ranges(context, plan)
-        ctx.finish()
-        self.ranges_ms = (time.perf_counter() - start) * 1000.0
         ctx.viewport = (0, 0, *context.size)
 
     def bind(self, program: Program) -> None:
         """The maps and their records, for a program including common/shadows.glsl."""
         program.texture("u_shadow_maps", self.maps_2d)
         program.texture("u_shadow_cubes", self.maps_cube)
-        program.texture("u_shadow_ranges", self.ranges_2d)
-        program.texture("u_shadow_cube_ranges", self.ranges_cube)
         self.lights_buf.bind_to_storage_buffer(BUFFER_BINDINGS["ShadowLights"])
         self.maps_buf.bind_to_storage_buffer(BUFFER_BINDINGS["ShadowMaps"])
 

@@ -27,6 +27,7 @@ from usdrender.scene.types import CYLINDER, DISK, DISTANT, NO_CONE, RECT, SPHERE
 ORTHO, PERSPECTIVE, CUBE = 0, 1, 2
 WIDE_CONE = math.radians(75.0)  # cones at least this wide, and unshaped rects/disks, use...
 HEMISPHERE_HALF_ANGLE = math.radians(75.0)  # ...a perspective map this wide (half angle)
+MIN_MAP_SIZE = 64  # the fewest texels per side map_size gives a local light's map
 CUBE_OVERLAP_TEXELS = 4.0  # each cube face reaches this many texels past 90 degrees
 # (forward, up) of the cube faces, in the order the shader picks them: +X -X +Y -Y +Z -Z
 CUBE_FACES = (((1, 0, 0), (0, 1, 0)), ((-1, 0, 0), (0, 1, 0)), ((0, 1, 0), (0, 0, -1)),
@@ -194,9 +195,29 @@ def _local_reach(lights, index: int, bounds, cutoff: float) -> tuple[float, floa
     return near, max(far, 2.0 * near)
 
 
+def map_size(limit: int, tan_half: float, reach: float, light_position, camera,
+             height: int) -> int:
+    """Texels per side that a local light's map needs, up to ``limit``: a texel at the map's
+    reach (the farthest a receiver can be from the light) no wider than a pixel of a
+    ``height``-pixel view at the nearest such a receiver can be to the camera, rounded up to a
+    power of two. A light whose range the camera is inside, or ``height`` 0, gets ``limit``;
+    a far light whose range covers a few pixels gets a map of as few texels (MIN_MAP_SIZE)."""
+    if height <= 0:
+        return limit
+    pixel = 2.0 / (float(camera.projection[1, 1]) * height)  # per unit depth, or world (ortho)
+    if abs(camera.projection[3, 3] - 1.0) > 1e-12:
+        gap = float(np.linalg.norm(np.asarray(camera.position) - light_position)) - reach
+        if gap <= max(camera.near, 1e-9):
+            return limit
+        pixel *= gap
+    need = 2.0 * tan_half * reach / pixel
+    return int(min(limit, max(2 ** math.ceil(math.log2(max(need, 1.0))), MIN_MAP_SIZE)))
+
+
 def local_maps(lights, index: int, bounds, settings: ShadowSettings,
-               cutoff: float) -> tuple[int, list[ShadowMap]]:
-    """A perspective map (cones, rects, disks) or the six cube faces (sphere, cylinder)."""
+               cutoff: float, camera=None, height: int = 0) -> tuple[int, list[ShadowMap]]:
+    """A perspective map (cones, rects, disks) or the six cube faces (sphere, cylinder), each
+    sized to the ``height``-pixel view of ``camera`` (map_size; 0: the settings' sizes)."""
     kind = int(lights.kind[index])
     pos = lights.position[index]
     near, far = _local_reach(lights, index, bounds, cutoff)
@@ -208,10 +229,10 @@ def local_maps(lights, index: int, bounds, settings: ShadowSettings,
         forward = lights.direction[index] / np.linalg.norm(lights.direction[index])
         right, up = _basis(forward, lights.axis_u[index])
         vp = perspective(tan_half, near, far) @ _look(pos, forward, right, up)
-        size = settings.local_size
+        size = map_size(settings.local_size, tan_half, far, pos, camera, height)
         return PERSPECTIVE, [ShadowMap(vp, right, up, size, 2.0 * tan_half / size, False,
                                        depth_to_distance=linear)]
-    size = settings.cube_size
+    size = map_size(settings.cube_size, 1.0, far, pos, camera, height)
     tan_half = 1.0 + 2.0 * CUBE_OVERLAP_TEXELS / size
     maps = []
     for forward, up_hint in CUBE_FACES:
@@ -248,7 +269,7 @@ def importance(lights, camera, aspect: float, cutoff: float) -> np.ndarray:
 
 
 def plan_shadows(lights, camera, bounds, settings: ShadowSettings, aspect: float,
-                 cutoff: float, casts: np.ndarray | None = None) -> ShadowPlan:
+                 cutoff: float, casts: np.ndarray | None = None, height: int = 0) -> ShadowPlan:
     """The lights to shadow this frame, by importance within the budget, and their maps.
     ``casts``: which lights may cast (default: those with shadow:enable and any light)."""
     plan = ShadowPlan()
@@ -275,7 +296,7 @@ def plan_shadows(lights, camera, bounds, settings: ShadowSettings, aspect: float
             maps = cascade_maps(lights.direction[i], camera, bounds, settings)
             plan.lights.append(ShadowedLight(i, ORTHO, maps, (math.tan(lights.angle[i]),) * 2))
             continue
-        map_kind, maps = local_maps(lights, i, bounds, settings, cutoff)
+        map_kind, maps = local_maps(lights, i, bounds, settings, cutoff, camera, height)
         u, v = (float(np.linalg.norm(a)) for a in (lights.axis_u[i], lights.axis_v[i]))
         if kind == RECT and map_kind == PERSPECTIVE:
             plan.lights.append(ShadowedLight(i, map_kind, maps, (u, v), round=False))

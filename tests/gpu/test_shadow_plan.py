@@ -1,0 +1,70 @@
+"""Shadow-map planning without GL (gpu/shadow_plan.py): the window depth a map stores turns back
+into the distance it replaced, and local maps are sized to what their light covers on screen."""
+
+import math
+
+import numpy as np
+
+from usdrender.gpu.shadow_plan import (
+    MIN_MAP_SIZE,
+    ShadowSettings,
+    cascade_maps,
+    map_size,
+    perspective,
+    perspective_depth_to_distance,
+)
+from usdrender.scene.camera import CameraData, projection_matrix, view_matrix
+from usdrender.scene.types import Camera
+
+
+def _camera(height: float = 2.0, depth: float = 10.0) -> CameraData:
+    world = np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0.0, height, depth, 1.0]])
+    cam = Camera("/Cam", world, near=0.1, far=1000.0)
+    return CameraData(view_matrix(cam), projection_matrix(cam, 16 / 9), world[3, :3], 0.1, 1000.0)
+
+
+def _window_depth(view_projection: np.ndarray, points: np.ndarray) -> np.ndarray:
+    clip = np.hstack([points, np.ones((len(points), 1))]) @ view_projection.T
+    return clip[:, 2] / clip[:, 3]  # glClipControl ZERO_TO_ONE: window depth is NDC z
+
+
+def test_perspective_window_depth_turns_back_into_the_distance_along_the_axis():
+    near, far = 0.05, 40.0
+    a, b = perspective_depth_to_distance(near, far)
+    d = np.geomspace(near, far, 50)
+    points = np.stack([0.3 * d, -0.2 * d, -d], axis=1)  # off the axis: the depth is along it
+    z = _window_depth(perspective(1.0, near, far), points)
+    np.testing.assert_allclose(z[[0, -1]], [1.0, 0.0], atol=1e-12)  # reversed Z
+    np.testing.assert_allclose(a / (z + b), d, rtol=1e-9)
+
+
+def test_cascade_window_depth_turns_back_into_the_distance_along_the_light():
+    direction = np.array([0.3, -0.8, 0.2]) / np.linalg.norm([0.3, -0.8, 0.2])
+    bounds = (np.array([-10.0, 0.0, -10.0]), np.array([10.0, 3.0, 10.0]))
+    rng = np.random.default_rng(1)
+    points = rng.uniform(bounds[0], bounds[1], (100, 3))
+    for m in cascade_maps(direction, _camera(), bounds, ShadowSettings(cascade_size=256)):
+        a, b = m.depth_to_distance
+        z = _window_depth(m.view_projection, points)
+        assert ((z >= 0.0) & (z <= 1.0)).all()  # the box holds the whole scene along the light
+        np.testing.assert_allclose(a + b * z, points @ direction, atol=1e-9)
+
+
+def test_a_far_lights_map_is_as_fine_as_the_pixels_its_range_covers():
+    camera, height = _camera(), 1080
+    pixel = 2.0 / (camera.projection[1, 1] * height)  # a pixel's width per unit of distance
+    reach = 2.0
+    for distance in (60.0, 200.0, 2000.0):
+        light = camera.position + np.array([0.0, 0.0, -distance])
+        size = map_size(2048, 1.0, reach, light, camera, height)
+        gap = distance - reach  # the nearest a receiver in range is to the camera
+        assert 2.0 * reach / size <= pixel * gap  # a texel at the reach no wider than a pixel
+        assert size == MIN_MAP_SIZE or 2.0 * reach / (size / 2) > pixel * gap  # and no finer
+        assert size < 2048
+    assert map_size(2048, 1.0, reach, camera.position + np.array([0.0, 0.0, -2000.0]), camera,
+                    height) == MIN_MAP_SIZE
+    # the camera inside the light's range, or no view size: the settings' size
+    assert map_size(512, 1.0, reach, camera.position + np.array([0.0, 1.0, 0.0]), camera, height) == 512
+    assert map_size(512, 1.0, reach, camera.position + np.array([0.0, 0.0, -60.0]), camera, 0) == 512
+    assert math.log2(map_size(4096, 0.5, reach, camera.position + np.array([0, 0, -30.0]), camera,
+                              height)).is_integer()
