@@ -17,9 +17,11 @@ class ShadowSettings(BaseModel):
     cascade_size: int = Field(1024, ge=64, le=8192, description=(
         "texels per side of each DistantLight cascade"))
     local_size: int = Field(512, ge=32, le=8192, description=(
-        "texels per side of a spot, rect or disk light's perspective map"))
+        "texels per side of a spot, rect or disk light's perspective map, at most: a light "
+        "whose range covers few pixels gets fewer"))
     cube_size: int = Field(256, ge=32, le=4096, description=(
-        "texels per side of each face of a sphere or cylinder light's cube map"))
+        "texels per side of each face of a sphere or cylinder light's cube map, at most: a "
+        "light whose range covers few pixels gets fewer"))
     cascades: int = Field(4, ge=1, le=8, description="cascades per DistantLight")
     split: float = Field(0.75, ge=0.0, le=1.0, description=(
         "cascade split: 0 uniform in depth, 1 logarithmic (the practical split's lambda)"))
