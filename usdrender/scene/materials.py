@@ -49,15 +49,14 @@ def _coerce(field: str, value):
     return float(value)
 
 
-def _fallback_value(ref: TextureRef, field: str | None):
-    """What a texture that cannot be read yields: its fallback, channel-selected."""
-    pick = {"r": 0, "g": 1, "b": 2, "a": 3}
-    if ref.channel == "rgb":
-        return tuple(ref.fallback[:3])
-    value = ref.fallback[pick[ref.channel]]
-    if field and "tuple" in str(_FIELD_TYPES[field]):
-        return (value, value, value)
-    return value
+def _fallback_value(ref: TextureRef, field: str):
+    """What a texture without an image yields for ``field``: its fallback, channel-selected
+    (a single channel on a colour input fills all three)."""
+    value = ref.fallback_value()
+    colour = "tuple" in str(_FIELD_TYPES[field])
+    if isinstance(value, tuple):
+        return value if colour else _coerce(field, value[0])
+    return (value, value, value) if colour else _coerce(field, value)
 
 
 def _primvar_reader(inp: UsdShade.Input, time: Usd.TimeCode):
@@ -80,8 +79,10 @@ def _primvar_reader(inp: UsdShade.Input, time: Usd.TimeCode):
 RGB_PRIMVAR_INPUTS = ("diffuseColor", "emissiveColor", "specularColor")
 A_PRIMVAR_INPUTS = ("opacity", "roughness", "metallic", "clearcoat", "clearcoatRoughness", "ior",
                     "occlusion")
+# (normal, point and vector are float3 underneath, the specification says)
 _READER_CHANNEL = {"UsdPrimvarReader_float": "a", "UsdPrimvarReader_float3": "rgb",
-                   "UsdPrimvarReader_float4": "rgb"}
+                   "UsdPrimvarReader_float4": "rgb", "UsdPrimvarReader_normal": "rgb",
+                   "UsdPrimvarReader_point": "rgb", "UsdPrimvarReader_vector": "rgb"}
 
 
 def feed_bits(inputs: tuple[str, ...], names: tuple[str, ...]) -> int:
@@ -263,6 +264,13 @@ class MaterialTable:
                 return None
             field = _INPUTS.get(name)
             ref = texture_for(inp, self.time)
+            if ref is not None and not ref.file:
+                # no file is no fault: the specification makes the fallback the value
+                log.detail(f"{path}: the UsdUVTexture on {name} names no file; its fallback "
+                           f"{ref.fallback} ({ref.channel}) is the value")
+                if field:
+                    values[field] = _fallback_value(ref, field)
+                continue
             if ref is not None:
                 image = self.files.get(ref.file)
                 if isinstance(image, str):

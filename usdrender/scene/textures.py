@@ -10,21 +10,32 @@ import numpy as np
 from pxr import Sdf, Usd, UsdShade
 
 CHANNELS = ("r", "g", "b", "a", "rgb")
+# UsdUVTexture's fallback (the UsdPreviewSurface specification): the value of every output,
+# per channel, where no image is read; a float3 fallback (as authored in OpenUSD's own tests)
+# keeps the default's alpha
+DEFAULT_FALLBACK = (0.0, 0.0, 0.0, 1.0)
 
 
 @dataclass(frozen=True)
 class TextureRef:
-    file: str  # resolved path; may hold <UDIM>, or an Ar package path like a.usdz[tex.png]
+    file: str  # resolved path; may hold <UDIM>, or an Ar package path like a.usdz[tex.png];
+    #            "" where the UsdUVTexture names no file (its fallback is the value)
     authored: str  # as written in the stage, for messages
     channel: str  # r, g, b, a or rgb
     scale: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
     bias: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
-    fallback: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+    fallback: tuple[float, float, float, float] = DEFAULT_FALLBACK
     wrap_s: str = "useMetadata"
     wrap_t: str = "useMetadata"
     color_space: str = "auto"  # raw, sRGB, auto or an OCIO colour space (texture_colour.py)
     uv_primvar: str = "st"
     uv_transform: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0)  # 2x3, row-major
+
+    def fallback_value(self) -> float | tuple[float, float, float]:
+        """The output's value where no image is read: the fallback's channel, or its rgb."""
+        if self.channel == "rgb":
+            return tuple(self.fallback[:3])
+        return self.fallback[CHANNELS.index(self.channel)]
 
     def transform_matrix(self) -> np.ndarray:
         m = np.eye(3)
@@ -114,8 +125,16 @@ def _uv_source(texture: UsdShade.Shader, time: Usd.TimeCode) -> tuple[str, tuple
     return name, transform
 
 
+def padded4(value, default: tuple[float, ...]) -> tuple[float, float, float, float]:
+    """A float4 input's value; a scalar or a shorter vector (a float3 fallback) keeps the
+    default's remaining components."""
+    given = [float(v) for v in value] if hasattr(value, "__len__") else [float(value)]
+    return tuple(given[:4] + list(default[len(given):4]))
+
+
 def texture_for(inp: UsdShade.Input, time: Usd.TimeCode) -> TextureRef | None:
-    """The texture reference driving a UsdPreviewSurface input, if any."""
+    """The texture reference driving a UsdPreviewSurface input, if any; a UsdUVTexture that
+    names no file (unauthored or empty) gives a reference whose ``file`` is ""."""
     source = _source_output(inp)
     if source is None:
         return None
@@ -123,17 +142,16 @@ def texture_for(inp: UsdShade.Input, time: Usd.TimeCode) -> TextureRef | None:
     if shader.GetIdAttr().Get() != "UsdUVTexture" or output not in CHANNELS:
         return None
     asset = _resolve_asset(shader.GetInput("file"), time) if shader.GetInput("file") else None
-    if asset is None:
-        return None
+    asset = asset or ("", "")
     uv_primvar, uv_transform = _uv_source(shader, time)
 
     def vec4(name, default):
-        return tuple(float(v) for v in input_value(shader.GetInput(name), time, default))
+        return padded4(input_value(shader.GetInput(name), time, default), default)
 
     return TextureRef(
         file=asset[0], authored=asset[1], channel=output,
         scale=vec4("scale", (1, 1, 1, 1)), bias=vec4("bias", (0, 0, 0, 0)),
-        fallback=vec4("fallback", (0, 0, 0, 1)),
+        fallback=vec4("fallback", DEFAULT_FALLBACK),
         wrap_s=str(input_value(shader.GetInput("wrapS"), time, "useMetadata")),
         wrap_t=str(input_value(shader.GetInput("wrapT"), time, "useMetadata")),
         color_space=texture_color_space(shader, time),
