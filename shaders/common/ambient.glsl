@@ -8,7 +8,7 @@ uniform vec3 u_ambient;
 
 vec3 ambient_term(Surface s) {
     Material m = materials[s.material];
-    float metallic = m.specular_workflow.w < 0.5 ? s.metallic : 0.0;
+    float metallic = metallic_workflow(m) ? s.metallic : 0.0;
     return u_ambient * s.albedo * (1.0 - metallic) * s.occlusion;
 }
 

@@ -38,10 +38,12 @@ vec3 specular_lobe(vec3 f0, vec3 f90, float roughness, float fresnel,
 void specular_colors(Surface s, Material m, out vec3 f0, out vec3 f90) {
     f0 = s.specular;
     f90 = vec3(1.0);
-    if (m.specular_workflow.w < 0.5) {
+    if (metallic_workflow(m)) {
         float ior = s.ior;
         float R = (1.0 - ior) / (1.0 + ior);
-        vec3 spec_color = mix(vec3(1.0), s.albedo, s.metallic);
+        // a MaterialX surface's specular weight and colour tint its dielectric lobe
+        vec3 dielectric = m.specular_workflow.w > 1.5 ? s.specular : vec3(1.0);
+        vec3 spec_color = mix(dielectric, s.albedo, s.metallic);
         f0 = mix(R * R * spec_color, spec_color, s.metallic);
         f90 = spec_color;
     }
@@ -73,7 +75,7 @@ Shading preview_surface_prepare(Surface s, vec3 V) {
     p.n_dot_e = max(0.0, dot(s.normal, V));
     specular_colors(s, m, p.f0, p.f90);
     p.diffuse = s.albedo / PI;
-    if (m.specular_workflow.w < 0.5) p.diffuse *= 1.0 - s.metallic;
+    if (metallic_workflow(m)) p.diffuse *= 1.0 - s.metallic;
     p.roughness = max(0.001, s.roughness);
     float R = (1.0 - s.ior) / (1.0 + s.ior);
     p.coat = s.clearcoat;

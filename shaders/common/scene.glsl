@@ -12,7 +12,8 @@ layout(std430, binding = BINDING_OBJECTS) readonly buffer Objects { Object objec
 struct Material {
     vec4 diffuse_opacity;
     vec4 emissive_ior;
-    vec4 specular_workflow;  // rgb: specularColor, w: useSpecularWorkflow
+    vec4 specular_workflow;  // rgb: specularColor, w: 0 metallic workflow, 1 specular workflow,
+                             // 2 metallic workflow whose dielectric lobe rgb tints (MaterialX)
     vec4 params;             // metallic, roughness, clearcoat, clearcoatRoughness
     vec4 extra;              // occlusion, opacityThreshold, MaterialX graph + 1 (0: none),
                              // flags (opacity.glsl MATERIAL_GRAPH_OPACITY)
@@ -20,6 +21,8 @@ struct Material {
                              // z: camera exposure, for primvar emission
 };
 layout(std430, binding = BINDING_MATERIALS) readonly buffer Materials { Material materials[]; };
+
+bool metallic_workflow(Material m) { return abs(m.specular_workflow.w - 1.0) > 0.5; }
 
 // Lights (docs/lights.md); rows packed by usdrender/gpu/scene_buffers.py pack_lights(). Every
 // light loop reads Light; only lights that need them read their LightDetail (same index): on

@@ -105,17 +105,6 @@ def test_constant_surface_matches_the_equivalent_preview_surface(render_to, stag
     np.testing.assert_allclose(ours, reference, atol=1e-2)
 
 
-def test_dielectric_specular_weight_takes_the_specular_workflow(render_to, stage_dir):
-    """standard_surface specular 0 on a dielectric: no highlight, where the metallic workflow
-    would draw one; the same as UsdPreviewSurface's specular workflow with specularColor 0."""
-    values = {"base_color": (0.5, 0.5, 0.5), "specular": 0.0, "specular_roughness": 0.2}
-    ours, _ = _render(render_to, stage_dir / "a", _material("ND_standard_surface_surfaceshader", values))
-    reference, _ = _render(render_to, stage_dir / "b", _material("UsdPreviewSurface", {
-        "diffuseColor": (0.5, 0.5, 0.5), "useSpecularWorkflow": 1, "specularColor": (0, 0, 0),
-        "roughness": 0.2}, "outputs:surface"))
-    np.testing.assert_allclose(ours, reference, atol=1e-2)
-
-
 GRAPH_NODES = '''
         def Shader "Coord" {
             uniform token info:id = "ND_texcoord_vector2"

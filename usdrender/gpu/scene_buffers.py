@@ -22,6 +22,17 @@ VERTEX_LAYOUT = (("in_position", 3), ("in_normal", 3), ("in_uv", 2), ("in_primva
 MATERIAL_GRAPH_OPACITY = 1  # Material.extra.w flag, shaders/common/opacity.glsl
 
 
+# Material.specular_workflow.w (shaders/common/scene.glsl): UsdPreviewSurface's metallic and
+# specular workflows, and the metallic workflow with a tinted dielectric lobe (MaterialX)
+METALLIC_WORKFLOW, SPECULAR_WORKFLOW, TINTED_METALLIC_WORKFLOW = 0.0, 1.0, 2.0
+
+
+def workflow_code(m) -> float:
+    if m.use_specular_workflow:
+        return SPECULAR_WORKFLOW
+    return TINTED_METALLIC_WORKFLOW if m.specular_tinted else METALLIC_WORKFLOW
+
+
 def pack_materials(scene: Scene, graph_ids: list[int] | None = None) -> np.ndarray:
     """(N, 24) float32 rows as shaders/common/scene.glsl's Material; ``graph_ids``: each
     material's MaterialX graph case (GraphRegistry), -1 for none."""
@@ -33,7 +44,7 @@ def pack_materials(scene: Scene, graph_ids: list[int] | None = None) -> np.ndarr
         rows.append([
             *m.diffuse_color, m.opacity,
             *(np.asarray(m.emissive_color) * exposure), m.ior,
-            *m.specular_color, float(m.use_specular_workflow),
+            *m.specular_color, workflow_code(m),
             m.metallic, m.roughness, m.clearcoat, m.clearcoat_roughness,
             m.occlusion, m.opacity_threshold, float(graph + 1), float(flags),
             # small integers, exact in a float

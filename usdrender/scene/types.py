@@ -114,6 +114,10 @@ class Material:
     emissive_color: tuple[float, float, float] = (0.0, 0.0, 0.0)
     use_specular_workflow: bool = False
     specular_color: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # MaterialX standard_surface and open_pbr_surface: the metallic workflow with its dielectric
+    # lobe (F0 and F90 alike) tinted by specular_color, the surface's specular weight times its
+    # specular colour, where UsdPreviewSurface's is white (docs/materials.md)
+    specular_tinted: bool = False
     metallic: float = 0.0
     roughness: float = 0.5
     clearcoat: float = 0.0

@@ -47,6 +47,8 @@ for _f in (
     Field("emissiveColor", "color3", "emissive_color", "s.emissive = {} * exposure;"),
     Field("specularColor", "color3", "specular_color", "s.specular = {};"),
     Field("useSpecularWorkflow", "integer", "use_specular_workflow", None),
+    # not a UsdPreviewSurface input: specularColor tints the metallic workflow's dielectric lobe
+    Field("specularTinted", "integer", "specular_tinted", None),
     Field("metallic", "float", "metallic", "s.metallic = clamp({}, 0.0, 1.0);"),
     Field("roughness", "float", "roughness", "s.roughness = clamp({}, 0.0, 1.0);"),
     Field("clearcoat", "float", "clearcoat", "s.clearcoat = {};"),
@@ -64,20 +66,20 @@ ONE3 = const("color3", 1.0)
 THIRD = const("vector3", 1.0 / 3.0)
 
 
-def _dielectric_specular(weight: Value, colour: Value, ior: Value, metalness: Value) -> dict[str, Value]:
-    """A specular weight or colour other than 1 on a constant dielectric: UsdPreviewSurface's
-    specular workflow with specularColor = weight * colour * F0(ior) (F90 = 1) is the same
-    lobe as the metallic workflow at weight 1 and scales it otherwise; metals and per-pixel
-    weights keep the metallic workflow (the weight is not modelled there)."""
-    if any(v.dynamic for v in (weight, colour, ior, metalness)) or metalness.floats()[0] != 0.0:
-        return {}
-    tint = tuple(weight.floats()[0] * c for c in colour.floats()[:3])
-    if all(abs(c - 1.0) < 1e-6 for c in tint):
-        return {}
-    n = ior.floats()[0]
-    f0 = ((n - 1.0) / (n + 1.0)) ** 2
-    return {"useSpecularWorkflow": const("integer", 1),
-            "specularColor": const("color3", [c * f0 for c in tint])}
+def _specular_weights(inp: Input, op: Op, n: dict[str, str], base: Value, metalness: Value
+                      ) -> tuple[Value, dict[str, Value]]:
+    """The specular weight w and colour c as UsdPreviewSurface's metallic workflow with a
+    tinted dielectric lobe: its F0 and F90 times w c, which is standard_surface's dielectric
+    specular (weight times tint times Fresnel) and open_pbr_surface's at w 0 and 1 (it scales
+    F0 by w through the IOR, leaving F90 at 1 for any w above 0). open_pbr_surface weights its
+    metal lobe by w too: the metallic workflow's metal F0 is the base colour, scaled here by
+    mix(1, w, metalness), exact for metalness 0 and 1. Returns the base colour and the fields."""
+    weight = inp(n["specular"])
+    tint = op("multiply", "color3", in1=inp("specular_color"), in2=weight)
+    if n["weights_metal"]:
+        base = op("multiply", "color3", in1=base,
+                  in2=op("mix", "float", fg=weight, bg=const("float", 1.0), mix=metalness))
+    return base, {"specularColor": tint, "specularTinted": const("integer", 1)}
 
 
 def _world_normal(value: Value) -> dict[str, Value]:
@@ -90,7 +92,9 @@ def _layered(inp: Input, op: Op, n: dict[str, str]) -> dict[str, Value]:
     """standard_surface and open_pbr_surface share one layering; ``n`` names their inputs."""
     coat = inp(n["coat"])
     coat_tint = op("mix", "color3", fg=inp("coat_color"), bg=ONE3, mix=coat)
+    metalness = inp(n["metalness"])
     base = op("multiply", "color3", in1=inp("base_color"), in2=inp(n["base"]))
+    base, specular = _specular_weights(inp, op, n, base, metalness)
     base = op("mix", "color3", fg=inp("subsurface_color"), bg=base, mix=inp(n["subsurface"]))
     emission = op("multiply", "color3", in1=inp("emission_color"), in2=inp(n["emission"]))
     opacity = inp(n["opacity"])
@@ -103,7 +107,7 @@ def _layered(inp: Input, op: Op, n: dict[str, str]) -> dict[str, Value]:
         if n["coat_tints_clearcoat"] else coat
     return {
         "diffuseColor": op("multiply", "color3", in1=base, in2=coat_tint),
-        "metallic": inp(n["metalness"]),
+        "metallic": metalness,
         "roughness": inp("specular_roughness"),
         "ior": inp(n["ior"]),
         "clearcoat": clearcoat,
@@ -111,8 +115,7 @@ def _layered(inp: Input, op: Op, n: dict[str, str]) -> dict[str, Value]:
         "emissiveColor": op("multiply", "color3", in1=emission, in2=coat_tint),
         "opacity": opacity,
         **_world_normal(inp(n["normal"])),
-        **_dielectric_specular(inp(n["specular"]), inp("specular_color"), inp(n["ior"]),
-                               inp(n["metalness"])),
+        **specular,
     }
 
 
@@ -121,7 +124,7 @@ def standard_surface(inp: Input, op: Op) -> dict[str, Value]:
                               "emission": "emission", "opacity": "opacity",
                               "transmission": "transmission", "metalness": "metalness",
                               "ior": "specular_IOR", "normal": "normal", "specular": "specular",
-                              "coat_tints_clearcoat": True})
+                              "coat_tints_clearcoat": True, "weights_metal": False})
 
 
 def open_pbr_surface(inp: Input, op: Op) -> dict[str, Value]:
@@ -130,7 +133,7 @@ def open_pbr_surface(inp: Input, op: Op) -> dict[str, Value]:
                               "opacity": "geometry_opacity", "transmission": "transmission_weight",
                               "metalness": "base_metalness", "ior": "specular_ior",
                               "normal": "geometry_normal", "specular": "specular_weight",
-                              "coat_tints_clearcoat": False})
+                              "coat_tints_clearcoat": False, "weights_metal": True})
 
 
 def gltf_pbr(inp: Input, op: Op) -> dict[str, Value]:
