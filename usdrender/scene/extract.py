@@ -14,13 +14,13 @@ from pxr import Tf, Usd, UsdGeom, UsdLux, UsdSkel
 from usdrender import log
 from usdrender.errors import InputError, listing
 from usdrender.scene import subdivision
-from usdrender.scene.camera import MAX_CLIP_PLANES, extract_camera, framing_camera, view_direction
+from usdrender.scene.camera import MAX_CLIP_PLANES, extract_camera, framing_camera
 from usdrender.scene.curves import extract_curves
 from usdrender.scene.dome import extract_dome, is_dome
 from usdrender.scene.implicit import extract_implicit, is_implicit, primvar_color
 from usdrender.scene.inherited import InheritedPrimvars, own_primvar
 from usdrender.scene.layer_files import check_layer_files
-from usdrender.scene.lights import LightAssets, drop_invalid, extract_light, headlight
+from usdrender.scene.lights import LightAssets, drop_invalid, extract_light, headlight, headlight_bounds
 from usdrender.scene.materials import DEFAULT_MATERIAL_PURPOSE, MaterialTable
 from usdrender.scene.materialx.files import attach_materialx
 from usdrender.scene.mesh_cache import StaticMeshCache
@@ -688,7 +688,7 @@ def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = Non
     if not lit and not force_headlight:
         log.warn("stage has no lights; using a camera headlight (--headlight forces it)")
     if force_headlight or not lit:
-        lights.append(headlight(view_direction(cam)))
+        lights.append(headlight(cam, headlight_bounds(stage, purposes, bounds)))
     metadata = {
         "stage": stage_path,
         "time": "default" if time.IsDefault() else float(time.GetValue()),
