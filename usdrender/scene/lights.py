@@ -336,20 +336,14 @@ STORM_CAMERA_IRRADIANCE = 1.0
 
 def headlight_bounds(stage: Usd.Stage, purposes, fallback: tuple[np.ndarray, np.ndarray]
                      ) -> tuple[np.ndarray, np.ndarray]:
-    """What the headlight's intensity is set by: the bounds of the stage's geometry at its first
-    time code, the same for every frame, so geometry moving in a frame range does not change the
-    light on the rest (and the light buffer stays as it was); UsdLux lights, boundable too, are
-    left out (--headlight on a lit stage). ``fallback`` (this frame's) when they are empty or
-    not finite."""
+    """What the headlight's intensity is set by: the stage's bounds at its first time code, the
+    same for every frame, so geometry moving in a frame range does not change the light on the
+    rest (and the light buffer stays as it was); ``fallback`` (this frame's) when they are
+    empty or not finite."""
     first = Usd.TimeCode(stage.GetStartTimeCode()) if stage.HasAuthoredTimeCodeRange() \
         else Usd.TimeCode.Default()
-    cache = UsdGeom.BBoxCache(first, [str(p) for p in purposes] + ["default"])
-    box = Gf.Range3d()
-    prims = iter(Usd.PrimRange(stage.GetPseudoRoot(), Usd.TraverseInstanceProxies()))
-    for prim in prims:
-        if prim.IsA(UsdGeom.Gprim) or prim.IsA(UsdGeom.PointInstancer):
-            box.UnionWith(cache.ComputeWorldBound(prim).ComputeAlignedRange())
-            prims.PruneChildren()
+    box = UsdGeom.BBoxCache(first, [str(p) for p in purposes] + ["default"]).ComputeWorldBound(
+        stage.GetPseudoRoot()).ComputeAlignedRange()
     if box.IsEmpty():
         return fallback
     lo, hi = np.array(box.GetMin(), np.float64), np.array(box.GetMax(), np.float64)
