@@ -20,7 +20,7 @@ from usdrender.scene.dome import extract_dome, is_dome
 from usdrender.scene.implicit import extract_implicit, is_implicit, primvar_color
 from usdrender.scene.inherited import InheritedPrimvars, own_primvar
 from usdrender.scene.layer_files import check_layer_files
-from usdrender.scene.lights import LightAssets, drop_invalid, extract_light, headlight, headlight_bounds
+from usdrender.scene.lights import LightAssets, drop_invalid, extract_light, headlight
 from usdrender.scene.materials import DEFAULT_MATERIAL_PURPOSE, MaterialTable
 from usdrender.scene.materialx.files import attach_materialx
 from usdrender.scene.mesh_cache import StaticMeshCache
@@ -688,7 +688,7 @@ def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = Non
     if not lit and not force_headlight:
         log.warn("stage has no lights; using a camera headlight (--headlight forces it)")
     if force_headlight or not lit:
-        lights.append(headlight(cam, headlight_bounds(stage, purposes, bounds)))
+        lights.append(headlight(cam, bounds))
     metadata = {
         "stage": stage_path,
         "time": "default" if time.IsDefault() else float(time.GetValue()),

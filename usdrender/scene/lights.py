@@ -334,27 +334,11 @@ def range_window(d2: np.ndarray, range2: np.ndarray) -> np.ndarray:
 STORM_CAMERA_IRRADIANCE = 1.0
 
 
-def headlight_bounds(stage: Usd.Stage, purposes, fallback: tuple[np.ndarray, np.ndarray]
-                     ) -> tuple[np.ndarray, np.ndarray]:
-    """What the headlight's intensity is set by: the stage's bounds at its first time code, the
-    same for every frame, so geometry moving in a frame range does not change the light on the
-    rest (and the light buffer stays as it was); ``fallback`` (this frame's) when they are
-    empty or not finite."""
-    first = Usd.TimeCode(stage.GetStartTimeCode()) if stage.HasAuthoredTimeCodeRange() \
-        else Usd.TimeCode.Default()
-    box = UsdGeom.BBoxCache(first, [str(p) for p in purposes] + ["default"]).ComputeWorldBound(
-        stage.GetPseudoRoot()).ComputeAlignedRange()
-    if box.IsEmpty():
-        return fallback
-    lo, hi = np.array(box.GetMin(), np.float64), np.array(box.GetMax(), np.float64)
-    return (lo, hi) if np.isfinite(lo).all() and np.isfinite(hi).all() else fallback
-
-
 def headlight(cam: Camera, bounds: tuple[np.ndarray, np.ndarray]) -> Light:
     """The camera light of a stage without lights, as Storm's: a point light at the camera
     (``cam``). Storm's does not fall off with distance, which no point
     light does; this one falls off as 1 / d^2 and has the intensity that gives Storm's
-    irradiance at the centre of ``bounds`` (headlight_bounds; at a tenth of their radius when the
+    irradiance at the centre of the scene's ``bounds`` (at a tenth of their radius when the
     camera is nearer, so a camera inside the scene is not blinded)."""
     eye = np.asarray(cam.world, np.float64)[3, :3]
     lo, hi = (np.asarray(b, np.float64) for b in bounds)
