@@ -20,7 +20,6 @@ import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
 
 from usdrender import log
-from usdrender.scene.camera import view_direction
 from usdrender.scene.envmap import radiance_rgb
 from usdrender.scene.ies import IesError, IesProfile, read_ies
 from usdrender.scene.texture_files import TextureFiles, TextureImage
@@ -32,7 +31,6 @@ from usdrender.scene.types import (  # noqa: F401  (DEFAULT_CUTOFF: its old home
     NO_CONE,
     RECT,
     SPHERE,
-    Camera,
     Light,
     LightSet,
 )
@@ -328,27 +326,12 @@ def range_window(d2: np.ndarray, range2: np.ndarray) -> np.ndarray:
     return np.clip(1.0 - x * x, 0.0, 1.0) ** 2
 
 
-# Storm's camera light (usdAppUtils' frame recorder, as usdview): a GlfSimpleLight at the
-# camera with its defaults, diffuse and specular 1 and constant attenuation, so the
-# previewSurface shader sees irradiance 1 (a white Lambert surface facing it reads 1 / pi)
-STORM_CAMERA_IRRADIANCE = 1.0
-
-
-def headlight(cam: Camera, bounds: tuple[np.ndarray, np.ndarray]) -> Light:
-    """The camera light of a stage without lights, as Storm's: a point light at the camera
-    (``cam``). Storm's does not fall off with distance, which no point
-    light does; this one falls off as 1 / d^2 and has the intensity that gives Storm's
-    irradiance at the centre of the scene's ``bounds`` (at a tenth of their radius when the
-    camera is nearer, so a camera inside the scene is not blinded)."""
-    eye = np.asarray(cam.world, np.float64)[3, :3]
-    lo, hi = (np.asarray(b, np.float64) for b in bounds)
-    centre, radius = (lo + hi) / 2.0, float(np.linalg.norm(hi - lo)) / 2.0
-    reference = max(float(np.linalg.norm(centre - eye)), 0.1 * radius, 1e-6)
+def headlight(view_dir: np.ndarray) -> Light:
+    """A camera light: a distant light along the view, irradiance pi (white Lambert reads 1)."""
+    d = view_dir / np.linalg.norm(view_dir)
     # its shadows would hide behind what casts them: it casts none
-    return Light("<headlight>", SPHERE, (1.0, 1.0, 1.0), STORM_CAMERA_IRRADIANCE * reference ** 2,
-                 position=tuple(float(c) for c in eye),
-                 direction=tuple(float(c) for c in view_direction(cam)), radius=0.0,
-                 shadow_enable=0.0)
+    return Light("<headlight>", DISTANT, (1.0, 1.0, 1.0), math.pi,
+                 direction=tuple(float(c) for c in d), shadow_enable=0.0)
 
 
 def drop_invalid(lights: LightSet) -> LightSet:
