@@ -46,7 +46,17 @@ uniform sampler2DArray u_tex_udim[TEX_COUNT];
 uniform int u_tex_is_udim[TEX_COUNT];
 uniform int u_udim_layer[TEX_COUNT * 100];
 
+// A material program variant (usdrender/gpu/material_variants.py) knows at compile time which
+// inputs its materials texture and which of those are UDIM sets: the untaken texture branches and
+// their samplers are compiled out. Without MATERIAL_VARIANT (a plugin's material_program) both
+// are read per draw from the uniforms.
+#ifdef MATERIAL_VARIANT
+bool textured(int i) { return ((MATERIAL_TEXTURED >> i) & 1) != 0; }
+bool udim_input(int i) { return ((MATERIAL_UDIM >> i) & 1) != 0; }
+#else
 bool textured(int i) { return u_tex_channel[i] >= 0; }
+bool udim_input(int i) { return u_tex_is_udim[i] != 0; }
+#endif
 
 // UsdPrimvarReader inputs: the vertex primvar (rgb: a float3 reader's primvar, a: a float
 // reader's) feeds the inputs whose bits are set in the material's primvar.xy, in the order of
@@ -70,7 +80,7 @@ float mirror_wrap(float x) { return 1.0 - abs(mod(x, 2.0) - 1.0); }
 // UsdUVTexture: texel * scale + bias, after the wrap modes; 'black' outside [0, 1] is 0.
 vec4 texture_input(int i, vec2 st) {
     vec2 uv = vec2(dot(u_tex_row0[i], vec3(st, 1.0)), dot(u_tex_row1[i], vec3(st, 1.0)));
-    if (u_tex_is_udim[i] != 0) {
+    if (udim_input(i)) {
         ivec2 cell = ivec2(floor(uv));
         int tile = cell.x + 10 * cell.y;  // tile 1001 + u + 10 v
         int layer = (cell.x >= 0 && cell.x < 10 && tile >= 0 && tile < 100) ?
@@ -163,7 +173,11 @@ Surface surface_from_material(uint material, vec4 primvar, uint primvar_valid, v
     if (textured(TEX_NORMAL)) {
         s.normal = perturb_normal(position, normal, st, texture_input(TEX_NORMAL, st).xyz);
     }
+#ifdef MATERIAL_VARIANT
+    int graph = MATERIAL_GRAPH;  // the variant's one graph case, -1: none
+#else
     int graph = int(m.extra.z) - 1;
+#endif
     if (graph >= 0) {
         evaluate_graph(graph, st, position, normal, primvar, primvar_valid, m.primvar.z, s);
     }

@@ -155,7 +155,11 @@ class GraphPassContext:
     # -- drawing and reading ----------------------------------------------------------------------
     def draw_scene(self, program: Program, vao: moderngl.VertexArray,
                    commands: list[int] | None = None) -> None:
-        draw_scene(self.scene, self.camera, program, vao, commands)
+        draw_scene(self.scene, self.camera, lambda _variant: (program, vao), commands)
+
+    def draw_materials(self, select, commands: list[int] | None = None,
+                       opaque_only: bool = False) -> None:
+        draw_scene(self.scene, self.camera, select, commands, opaque_only)
 
     def read(self, texture: moderngl.Texture, components: int | None = None) -> np.ndarray:
         return read_texture(texture, components)

@@ -32,19 +32,28 @@ class FullScreen:
         self.fbo.release()
 
 
-def draw_scene(scene, camera, program: Program, vao: moderngl.VertexArray,
-               commands: list[int] | None = None) -> None:
-    """Draw the scene (or only ``commands``, in that order) with a program built on
-    geometry.vert: camera uniforms, the camera's clipping planes enabled only for these draws."""
-    program.set("u_view_projection", gl_matrix(camera.view_projection))
+def draw_scene(scene, camera, select, commands: list[int] | None = None,
+               opaque_only: bool = False) -> None:
+    """Draw the scene (or only ``commands``, in that order) with programs built on
+    geometry.vert, one per material variant: ``select(variant)`` returns the variant's program,
+    ready to draw, and its vertex array (usdrender.gpu.scene_buffers.SelectProgram); the camera's
+    uniforms are set here, its clipping planes enabled only for these draws."""
+    view_projection = gl_matrix(camera.view_projection)
     planes = np.zeros((8, 4), dtype=np.float32)
     planes[: len(camera.clip_planes)] = camera.clip_planes
-    program.set("u_clip_planes", [tuple(p) for p in planes])
+    clip_planes = [tuple(p) for p in planes]
+
+    def with_camera(variant):
+        program, vao = select(variant)
+        program.set("u_view_projection", view_projection)
+        program.set("u_clip_planes", clip_planes)
+        return program, vao
+
     enable_clip_planes(len(camera.clip_planes))
     try:
         if commands is None:
-            scene.draw(program, vao)
+            scene.draw(with_camera, opaque_only)
         else:
-            scene.draw_commands(program, vao, commands)
+            scene.draw_commands(with_camera, commands)
     finally:
         enable_clip_planes(0)

@@ -7,6 +7,7 @@ import moderngl
 import numpy as np
 
 from usdrender.gpu.material_graphs import PARAM_VEC4, graph_params
+from usdrender.gpu.material_variants import MaterialVariant, material_variant
 from usdrender.scene.materials import TEXTURED_INPUTS
 from usdrender.scene.texture_colour import LINEAR, SRGB
 from usdrender.scene.texture_files import TextureFiles
@@ -87,6 +88,14 @@ class MaterialTextures:
                 self.bindings[index] = slots
             if material.graph is not None:
                 self.params[index] = graph_params(material)
+
+    def variant(self, material: int, graph: int) -> MaterialVariant:
+        """The program variant of material ``material`` (its MaterialX graph case ``graph``):
+        the slots prepare() bound it, not the ones it names, so a file that failed to load
+        leaves its input constant as the uniforms did."""
+        bound = self.bindings.get(material, [])
+        return material_variant([slot for slot, ref, *_ in bound if ref.channel != "graph"],
+                                [slot for slot, *_, key in bound if key in self._udim_layers], graph)
 
     def _upload(self, image, srgb: bool) -> moderngl.Texture:
         h, w, c = image.pixels.shape

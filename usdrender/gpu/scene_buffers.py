@@ -3,6 +3,9 @@ material and light SSBOs, and an indirect command list so the whole scene is one
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from itertools import groupby
+
 import moderngl
 import numpy as np
 
@@ -11,6 +14,7 @@ from usdrender.gpu.finite import NonFiniteCounter
 from usdrender.gpu.light_textures import LightTextures
 from usdrender.gpu.material_graphs import GraphRegistry
 from usdrender.gpu.material_textures import MaterialTextures
+from usdrender.gpu.material_variants import MaterialVariant, shader_transparent
 from usdrender.scene import DISTANT, Scene
 from usdrender.scene.lights import light_extent, projected_area
 from usdrender.scene.materials import A_PRIMVAR_INPUTS, RGB_PRIMVAR_INPUTS, feed_bits
@@ -20,6 +24,8 @@ from usdrender.scene.types import NO_CONE
 VERTEX_LAYOUT = (("in_position", 3), ("in_normal", 3), ("in_uv", 2), ("in_primvar", 4))
 
 MATERIAL_GRAPH_OPACITY = 1  # Material.extra.w flag, shaders/common/opacity.glsl
+# a material program variant -> its program, ready to draw, and vertex array (GpuScene.draw)
+SelectProgram = Callable[[MaterialVariant], tuple[Program, moderngl.VertexArray]]
 
 
 def pack_materials(scene: Scene, graph_ids: list[int] | None = None) -> np.ndarray:
@@ -197,6 +203,7 @@ class GpuScene:
         indices = np.concatenate([np.zeros(0, np.uint32)] + [m.indices.reshape(-1)
                                                             for m in scene.meshes])
         objects, commands, self.runs, self.command_owners = pack_objects(scene)
+        self._graph_ids = self.graphs.graph_ids(scene)
         self._light_rows = pack_lights(scene)
         self._light_order = light_order(scene)
         lights, light_details = split_light_rows(self._light_rows)
@@ -207,7 +214,7 @@ class GpuScene:
             "object_ids": np.arange(len(objects), dtype=np.uint32).tobytes(),
             "commands": commands.tobytes(),
             "objects": objects.tobytes(),
-            "materials": pack_materials(scene, self.graphs.graph_ids(scene)).tobytes(),
+            "materials": pack_materials(scene, self._graph_ids).tobytes(),
             "lights": lights,
             "light_details": light_details,
         }
@@ -236,6 +243,10 @@ class GpuScene:
             self._shadow_records = b""  # re-uploaded light rows carry no shadow records
         if "materials" in changed or self.textures.stale():
             self.textures.prepare(scene)
+        # per material: its program variant and whether the shaders' is_transparent() holds
+        self.variants = [self.textures.variant(i, g) for i, g in enumerate(self._graph_ids)]
+        self.transparent = [shader_transparent(m, v)
+                            for m, v in zip(scene.materials, self.variants, strict=True)]
         self.light_textures.prepare(scene)  # re-uploads only the files that changed
         self.draw_count = len(self._bytes["commands"]) // 20
         self.light_count = len(scene.lights)
@@ -301,19 +312,38 @@ class GpuScene:
         firstIndex, baseVertex, baseInstance), in command_owners' order."""
         return np.frombuffer(self._bytes["commands"], dtype=np.uint32).reshape(-1, 5)
 
-    def draw(self, program: Program, vao: moderngl.VertexArray) -> None:
-        """The whole scene: one multi-draw per material, with that material's textures bound."""
-        self.bind_storage()
-        for material, first, count in self.runs:
-            self.textures.bind(program, material)
-            vao.render_indirect(self.commands, mode=moderngl.TRIANGLES, count=count, first=first)
+    def variants_drawn(self, opaque_only: bool = False) -> list[MaterialVariant]:
+        """The program variants of the materials the scene's draws use (``opaque_only``:
+        leaving out the transparent ones), in the order ``draw`` draws them."""
+        return sorted({self.variants[m] for m, _, _ in self.runs
+                       if not (opaque_only and self.transparent[m])})
 
-    def draw_commands(self, program: Program, vao: moderngl.VertexArray, commands: list[int]) -> None:
-        """Single commands in the given order (for sorted transparent draws)."""
+    def draw(self, select: SelectProgram, opaque_only: bool = False) -> None:
+        """The whole scene: one multi-draw per material, with that material's textures bound,
+        grouped by program variant; ``select(variant)`` makes the variant's program ready to
+        draw (once per variant and frame) and returns it with its vertex array. ``opaque_only``:
+        the transparent materials' draws are left out (their fragments would all discard)."""
         self.bind_storage()
+        runs = [r for r in self.runs if not (opaque_only and self.transparent[r[0]])]
+        runs.sort(key=lambda run: self.variants[run[0]])  # stable: materials in order within
+        for variant, group in groupby(runs, key=lambda run: self.variants[run[0]]):
+            program, vao = select(variant)
+            for material, first, count in group:
+                self.textures.bind(program, material)
+                vao.render_indirect(self.commands, mode=moderngl.TRIANGLES, count=count, first=first)
+
+    def draw_commands(self, select: SelectProgram, commands: list[int]) -> None:
+        """Single commands in the given order (for sorted transparent draws); ``select`` as in
+        ``draw``, called again whenever the variant changes from one command to the next."""
+        self.bind_storage()
+        current = None
         for c in commands:
             mesh, group = self.command_owners[c]
-            self.textures.bind(program, self.scene.meshes[mesh].groups[group].material)
+            material = self.scene.meshes[mesh].groups[group].material
+            if self.variants[material] != current:
+                current = self.variants[material]
+                program, vao = select(current)
+            self.textures.bind(program, material)
             vao.render_indirect(self.commands, mode=moderngl.TRIANGLES, count=1, first=c)
 
     def release(self) -> None:

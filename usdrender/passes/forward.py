@@ -7,6 +7,7 @@ import numpy as np
 
 from usdrender.gpu.conventions import CLEAR_DEPTH, DEPTH_FUNC
 from usdrender.passes.base import AovSpec, Output, Reflection, TextureFormat, shading_defines
+from usdrender.passes.common.material_programs import MaterialPrograms
 from usdrender.passes.gbuffer import DEPTH_AOVS, depth_aov
 from usdrender.passes.lighting import (
     DOME_BACKGROUND,
@@ -44,7 +45,7 @@ class ForwardPass(ShadesLights):
 
     def setup(self, context) -> None:
         defines = {**shading_defines(self.params.shading_model), **shadow_defines(context)}
-        self.program, self.vao, self.graph_cases = context.material_program("forward.frag", defines)
+        self.programs = MaterialPrograms("forward.frag", defines)
         self.fbo = context.framebuffer([context.output("out")], context.output("depth"))
         self.background = None
         if self.params.dome_background:
@@ -60,10 +61,13 @@ class ForwardPass(ShadesLights):
             self.background.draw(context)
         ctx.enable_only(ctx.DEPTH_TEST)
         ctx.depth_func = DEPTH_FUNC
-        apply_shading_uniforms(self.program, self.params, context)
-        self.program.set("u_transparent_opaque", context.features.transparent_opaque)
-        context.scene.graphs.check(self.graph_cases)
-        context.draw_scene(self.program, self.vao)
+        opaque = context.features.transparent_opaque
+
+        def prepare(program) -> None:
+            apply_shading_uniforms(program, self.params, context)
+            program.set("u_transparent_opaque", opaque)
+
+        self.programs.draw(context, prepare, opaque_only=not opaque)
         ctx.disable(ctx.DEPTH_TEST)
 
     def read_aov(self, name: str, context) -> np.ndarray:

@@ -6,6 +6,7 @@ import numpy as np
 
 from usdrender.gpu.conventions import CLEAR_DEPTH, DEPTH_FUNC
 from usdrender.passes.base import AovSpec, Input, Output, PassParams, Reflection, RenderPass, TextureFormat
+from usdrender.passes.common.material_programs import MaterialPrograms
 
 # See shaders/common/gbuffer.glsl for the packing; the numpy twins below decode it.
 TARGETS = {
@@ -129,7 +130,7 @@ class GBufferPass(RenderPass):
         ])
 
     def setup(self, context) -> None:
-        self.program, self.vao, self.graph_cases = context.material_program("gbuffer.frag")
+        self.programs = MaterialPrograms("gbuffer.frag")
         colour = [context.output(name) for name in TARGETS if name != "depth"]
         bytes_per_pixel = sum(f.bytes_per_texel for f in TARGETS.values())
         if context.features.extended_gbuffer:
@@ -147,9 +148,9 @@ class GBufferPass(RenderPass):
         self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=CLEAR_DEPTH)
         ctx.enable_only(ctx.DEPTH_TEST)
         ctx.depth_func = DEPTH_FUNC
-        self.program.set("u_transparent_opaque", context.features.transparent_opaque)
-        context.scene.graphs.check(self.graph_cases)
-        context.draw_scene(self.program, self.vao)
+        opaque = context.features.transparent_opaque
+        self.programs.draw(context, lambda program: program.set("u_transparent_opaque", opaque),
+                           opaque_only=not opaque)
         ctx.disable(ctx.DEPTH_TEST)
 
     def _decoded(self, context) -> dict:

@@ -9,6 +9,7 @@ import numpy as np
 
 from usdrender.gpu.conventions import DEPTH_FUNC
 from usdrender.passes.base import AovSpec, Input, Output, Reflection, shading_defines
+from usdrender.passes.common.material_programs import MaterialPrograms
 from usdrender.passes.lighting import (
     HDR,
     ShadesLights,
@@ -41,7 +42,7 @@ class TransparentPass(ShadesLights):
 
     def setup(self, context) -> None:
         defines = {**shading_defines(self.params.shading_model), **shadow_defines(context)}
-        self.program, self.vao, self.graph_cases = context.material_program("transparent.frag", defines)
+        self.programs = MaterialPrograms("transparent.frag", defines)
         self.source_fbo = context.framebuffer([context.input("source")])
         self.fbo = context.framebuffer([context.output("out")], context.input("depth"))
         self.order: list[int] = []
@@ -65,9 +66,8 @@ class TransparentPass(ShadesLights):
         ctx.depth_func = DEPTH_FUNC
         self.fbo.depth_mask = False
         ctx.blend_func = ctx.ONE, ctx.ONE_MINUS_SRC_ALPHA
-        apply_shading_uniforms(self.program, self.params, context)
-        context.scene.graphs.check(self.graph_cases)
-        context.draw_scene(self.program, self.vao, commands=self.order)
+        self.programs.draw(context, lambda program: apply_shading_uniforms(program, self.params, context),
+                           commands=self.order)
         self.fbo.depth_mask = True
         ctx.enable_only(ctx.NOTHING)
 
