@@ -8,6 +8,7 @@ import pytest
 from helpers.stages import write_stage
 
 from usdrender.gpu.material_variants import CONSTANT
+from usdrender.passes.common.material_programs import DYNAMIC
 
 pytestmark = pytest.mark.gl
 
@@ -106,6 +107,12 @@ def test_materials_differing_in_constants_share_a_program_and_a_texture_makes_an
         # one program per variant drawn: two, not one per material (four)
         assert session.programs.compiled - before == 2
         albedo = graph.read_aov("albedo").pixels
+        # the one dynamic program (every texture branch chosen per draw, the code before
+        # variants) draws the same G-buffer
+        gbuffer = next(n.instance for n in graph.nodes if n.name == "gbuffer")
+        gbuffer.programs.override = DYNAMIC
+        graph.execute()
+        np.testing.assert_array_equal(graph.read_aov("albedo").pixels, albedo)
         frames.release(graph)
     row = albedo[8]
     # the constants still differ per material, the texture (times each one's scale) per texel

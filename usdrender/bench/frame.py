@@ -13,6 +13,8 @@ from rich.table import Table
 
 from usdrender.bench.dome_cost import describe as describe_domes
 from usdrender.bench.dome_cost import dome_cost
+from usdrender.bench.texture_code import describe as describe_texture_code
+from usdrender.bench.texture_code import texture_code_cost
 from usdrender.resources import shader_dir
 
 DEFAULT_STAGE = "scenes/default.usda"
@@ -90,6 +92,7 @@ def _frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: 
         shadow_ms = [r["shadows"] for r in runs if "shadows" in r] if has_maps else []
         shadows = shadow_cost(graph, runs, shadow_ms)
         domes = dome_cost(graph, frames)  # the shading pass again, domes on and off
+        texture_code = texture_code_cost(graph, frames)  # the G-buffer pass, three ways
         result = {
             "benchmark": "frame",
             "stage": stage,
@@ -105,6 +108,7 @@ def _frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: 
             "post_ratio": post_ratio(per_pass),
             "domes": domes,
             "shadows": shadows,
+            "texture_code": texture_code,
             "gbuffer_bytes_per_pixel": graph.stats.get("gbuffer_bytes_per_pixel"),
             "peak_rss_mib": _peak_rss_mib(),
             "gl_renderer": session.renderer,
@@ -128,6 +132,8 @@ def _frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: 
                       f"{shadows['shadow_maps_ms']:.1f} ms = {shadows['shadow_ratio']:.2f} x the "
                       f"gbuffer pass's {shadows['gbuffer_ms']:.1f} ms (the shadows pass)",
                       soft_wrap=True)
+    if texture_code and texture_code["variants_ratio"] is not None:
+        console.print(describe_texture_code(texture_code), soft_wrap=True)
     if domes and domes["dome_ratio"] is not None:
         console.print(describe_domes(domes), soft_wrap=True)
     gbuffer = result["gbuffer_bytes_per_pixel"]

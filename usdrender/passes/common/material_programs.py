@@ -13,28 +13,37 @@ import moderngl
 from usdrender.gpu.binder import Program
 from usdrender.gpu.material_variants import MaterialVariant
 
+DYNAMIC = "dynamic"
+
 
 class MaterialPrograms:
     """Holds no context (a pass instance outlives its graph): each call is handed the pass's."""
 
     def __init__(self, fragment: str, defines: dict[str, object] | None = None):
         self.fragment, self.defines = fragment, dict(defines or {})
-        self._built: dict[MaterialVariant, tuple[Program, moderngl.VertexArray]] = {}
+        self._built: dict[object, tuple[Program, moderngl.VertexArray]] = {}
+        # for benchmarks: draw every material with this variant, or with DYNAMIC (one program
+        # choosing each input's texture branch per draw from uniforms: the code before variants)
+        self.override: MaterialVariant | str | None = None
 
     def get(self, context, variant: MaterialVariant) -> tuple[Program, moderngl.VertexArray]:
         """The variant's program and vertex array (owned by ``context``), compiled at its
         first use."""
+        variant = self.override or variant
         if variant not in self._built:
-            program = context.program("geometry.vert", self.fragment,
-                                      {**self.defines, **variant.defines()},
-                                      includes=context.scene.graphs.includes(variant.graph))
+            if variant == DYNAMIC:
+                defines, includes = self.defines, context.scene.graphs.includes()
+            else:
+                defines = {**self.defines, **variant.defines()}
+                includes = context.scene.graphs.includes(variant.graph)
+            program = context.program("geometry.vert", self.fragment, defines, includes=includes)
             self._built[variant] = (program, context.scene_vao(program))
         return self._built[variant]
 
     @property
     def variants(self) -> list[MaterialVariant]:
         """The variants compiled so far."""
-        return sorted(self._built)
+        return sorted(v for v in self._built if v != DYNAMIC)
 
     def draw(self, context, prepare: Callable[[Program], None], commands: list[int] | None = None,
              opaque_only: bool = False) -> None:
