@@ -464,6 +464,23 @@ def bench_frame(
     _run(frame_benchmark, stage or None, pipeline, res, frames, json_path, shadowed)
 
 
+@bench_app.command("programs", cls=_Command)
+def bench_programs(
+    stage: Annotated[str, typer.Option(metavar="FILE", help="Stage to render.")] = "",
+    pipeline: Annotated[str | None, typer.Option(
+        "-p", "--pipeline", metavar="FILE|NAME", help=PIPELINE_HELP)] = None,
+    res: opt.BenchRes = "960x540",
+    repeats: Annotated[int, typer.Option(
+        metavar="N", min=1, max=20, help="Pairs of processes: an empty cache, then filled.")] = 2,
+    json_path: opt.BenchJson = None,
+) -> None:
+    """What llvmpipe spends compiling each program and at its first draws, and the first
+    picture's whole process with an empty and with a filled shader cache."""
+    from usdrender.bench.programs import programs_benchmark
+
+    _run(programs_benchmark, stage or None, pipeline, res, repeats, json_path)
+
+
 @bench_app.command("scene", cls=_Command)
 def bench_scene(
     res: opt.BenchRes = "1920x1080",

@@ -68,6 +68,7 @@ class Program:
                  strict: bool = False, files: tuple[str, ...] = ()):
         self.mgl, self.label, self.strict = mgl, label, strict
         self.files = frozenset(files)  # the shader files it was built from (relative to shaders/)
+        self.link_ms = 0.0  # what compiling and linking it took (set by the program cache)
         self.declared = declared_uniforms(source)
         self.units: dict[str, int] = {}
         self.image_units: dict[str, int] = {}

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import re
+import time
 from pathlib import Path
 
 import moderngl
@@ -193,6 +194,10 @@ class ProgramCache:
         self.ctx = ctx
         self._programs: dict[tuple[str, ...], Program] = {}
         self.compiled = 0
+        # (label, milliseconds) of each compile and link, in order: what the driver spent
+        # before any draw (llvmpipe compiles each program's fragment code again per state at
+        # its first draws: `usdrender bench programs` measures both)
+        self.link_ms: list[tuple[str, float]] = []
 
     def program(self, vertex: str, fragment: str | None = None,
                 defines: dict[str, object] | None = None, root: Path | None = None,
@@ -206,8 +211,11 @@ class ProgramCache:
             label = fragment or vertex
             sources = vs.text + (fs.text if fs else "")
             files = tuple(vs.files) + (tuple(fs.files) if fs else ())
-            self._programs[key] = Program(_link(self.ctx, vs, fs), sources, label, strict_uniforms(),
-                                          files)
+            start = time.perf_counter()
+            linked = _link(self.ctx, vs, fs)
+            self.link_ms.append((label, (time.perf_counter() - start) * 1000.0))
+            self._programs[key] = Program(linked, sources, label, strict_uniforms(), files)
+            self._programs[key].link_ms = self.link_ms[-1][1]
             self.compiled += 1
         return self._programs[key]
 
@@ -216,10 +224,12 @@ class ProgramCache:
         src = ShaderSource(name, defines, root)
         key = ("compute", src.text)
         if key not in self._programs:
+            start = time.perf_counter()
             try:
                 shader = self.ctx.compute_shader(src.text)
             except moderngl.Error as exc:
                 raise _error(src)(compile_message(str(exc), src)) from None
+            self.link_ms.append((name, (time.perf_counter() - start) * 1000.0))
             self._programs[key] = Program(shader, src.text, name, strict_uniforms(), tuple(src.files))
             self.compiled += 1
         return self._programs[key]
