@@ -25,6 +25,7 @@ bench: $(STAMP)
 	$(BIN)/usdrender bench frame -p forward --res 1920x1080 --json out/bench_frame_forward.json
 	$(BIN)/usdrender bench frame --shadowed --res 1920x1080 --json out/bench_frame_shadowed.json
 	$(BIN)/usdrender bench scene --res 1920x1080 --json out/bench_scene.json
+	$(BIN)/usdrender bench programs --res 960x540 --json out/bench_programs.json
 	$(BIN)/usdrender bench lights --count 10,100,1000,10000 --res 1920x1080 --json out/bench_lights.json
 	$(BIN)/usdrender bench lights --kinds sphere,rect,disk --count 1000,10000 --res 1920x1080 \
 		--json out/bench_lights_area.json

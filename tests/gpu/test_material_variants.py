@@ -15,10 +15,10 @@ pytestmark = pytest.mark.gl
 TEXELS = np.full((8, 8, 3), (200, 40, 40), np.uint8)
 
 
-def _material(name: str, diffuse: str) -> str:
+def _material(name: str, diffuse: str, scope: str = "Looks") -> str:
     return f'''
     def Material "{name}" {{
-        token outputs:surface.connect = </Looks/{name}/Surface.outputs:surface>
+        token outputs:surface.connect = </{scope}/{name}/Surface.outputs:surface>
         def Shader "Surface" {{
             uniform token info:id = "UsdPreviewSurface"
             {diffuse}
@@ -32,11 +32,24 @@ def _material(name: str, diffuse: str) -> str:
         def Shader "Tex" {{
             uniform token info:id = "UsdUVTexture"
             asset inputs:file = @./tex.png@
-            float2 inputs:st.connect = </Looks/{name}/Reader.outputs:result>
+            float2 inputs:st.connect = </{scope}/{name}/Reader.outputs:result>
             float4 inputs:scale = (0.5, 0.5, 0.5, 1)
             float3 outputs:rgb
         }}
     }}'''
+
+
+def textured_material(scope: str, name: str, extra: str = "") -> str:
+    """Material ``name`` under ``scope`` whose diffuseColor reads ./tex.png at half scale."""
+    return _material(name, f"color3f inputs:diffuseColor.connect = </{scope}/{name}/Tex.outputs:rgb>"
+                     + extra, scope)
+
+
+def write_texture(path, texels) -> None:
+    out = oiio.ImageOutput.create(str(path))
+    out.open(str(path), oiio.ImageSpec(texels.shape[1], texels.shape[0], texels.shape[2], "uint8"))
+    out.write_image(np.ascontiguousarray(texels))
+    out.close()
 
 
 def _quad(name: str, x: float, material: str) -> str:
@@ -51,19 +64,15 @@ def Mesh "{name}" (prepend apiSchemas = ["MaterialBindingAPI"]) {{
 }}'''
 
 
-def _stage(folder):
-    """Four quads left to right: two constant materials (red, blue), two textured ones (one
-    with a tint the other lacks, as a constant)."""
-    out = oiio.ImageOutput.create(str(folder / "tex.png"))
-    out.open(str(folder / "tex.png"), oiio.ImageSpec(8, 8, 3, "uint8"))
-    out.write_image(TEXELS)
-    out.close()
-    tex = "color3f inputs:diffuseColor.connect = </Looks/{}/Tex.outputs:rgb>"
+def textured_stage(folder):
+    """Four quads left to right: two constant materials (red, blue), two textured ones (the
+    second metallic, a constant the first lacks)."""
+    write_texture(folder / "tex.png", TEXELS)
     looks = "".join([_material("Red", "color3f inputs:diffuseColor = (1, 0, 0)"),
                      _material("Blue", "color3f inputs:diffuseColor = (0, 0, 1)\n"
                                        "            float inputs:roughness = 0.2"),
-                     _material("TexA", tex.format("TexA")),
-                     _material("TexB", tex.format("TexB") + "\n            float inputs:metallic = 1")])
+                     textured_material("Looks", "TexA"),
+                     textured_material("Looks", "TexB", "\n            float inputs:metallic = 1")])
     quads = "".join(_quad(n, x, m) for n, x, m in (("A", -2, "Red"), ("B", -1, "Blue"),
                                                    ("C", 0, "TexA"), ("D", 1, "TexB")))
     return write_stage(folder, f'''
@@ -91,7 +100,7 @@ def test_materials_differing_in_constants_share_a_program_and_a_texture_makes_an
     from usdrender.session import RenderSession
     from usdrender.timed_frames import TimedFrames
 
-    stage = _stage(stage_dir)
+    stage = textured_stage(stage_dir)
     with RenderSession() as session:
         frames = TimedFrames(session)
         frames.load(str(stage))
@@ -129,7 +138,7 @@ def test_a_warm_session_compiles_nothing_for_the_same_stage(stage_dir):
     from usdrender.session import RenderSession
     from usdrender.timed_frames import TimedFrames
 
-    stage = _stage(stage_dir)
+    stage = textured_stage(stage_dir)
     with RenderSession() as session:
         frames = TimedFrames(session)
         frames.load(str(stage))

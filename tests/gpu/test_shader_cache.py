@@ -7,6 +7,7 @@ import sys
 
 import pytest
 from helpers.stages import DEFAULT_SCENE
+from test_material_variants import TEXELS, textured_material, write_texture
 
 pytestmark = pytest.mark.gl
 
@@ -18,6 +19,28 @@ def _cli(*args, env=None):
 
 def _files(folder):
     return sorted(p.relative_to(folder) for p in folder.rglob("*") if p.is_file())
+
+
+def _with_a_textured_quad(folder):
+    """The default scene with one more quad, textured: the same programs but one G-buffer
+    variant more."""
+    write_texture(folder / "tex.png", TEXELS)
+    stage = folder / "textured.usda"
+    stage.write_text(f'''#usda 1.0
+(
+    subLayers = [@{DEFAULT_SCENE}@]
+)
+def Scope "TexturedLooks" {{{textured_material("TexturedLooks", "Tex")}
+}}
+def Mesh "TexturedQuad" (prepend apiSchemas = ["MaterialBindingAPI"]) {{
+    int[] faceVertexCounts = [4]
+    int[] faceVertexIndices = [0, 1, 2, 3]
+    point3f[] points = [(-0.5, 0, 0), (0.5, 0, 0), (0.5, 1, 0), (-0.5, 1, 0)]
+    texCoord2f[] primvars:st = [(0, 0), (1, 0), (1, 1), (0, 1)] (interpolation = "vertex")
+    rel material:binding = </TexturedLooks/Tex>
+}}
+''')
+    return stage
 
 
 def test_warmup_compiles_everything_a_render_then_needs(tmp_path):
@@ -33,9 +56,11 @@ def test_warmup_compiles_everything_a_render_then_needs(tmp_path):
                       str(tmp_path / res), "--shader-cache", str(cache))
         assert render.returncode == 0, render.stderr
         assert _files(cache) == primed  # nothing left to compile: the first render starts warm
-    other = _cli("render", str(DEFAULT_SCENE), "-p", "forward", "--res", "48x27", "-o",
-                 str(tmp_path / "out2"), "--shader-cache", str(cache))
-    assert other.returncode == 0 and len(_files(cache)) > len(primed)  # and it is the cache used
+    # and it is the cache used: a stage with a textured material adds its G-buffer variant (one
+    # small program; the forward pipeline's programs took longer than the rest of this test)
+    other = _cli("render", str(_with_a_textured_quad(tmp_path)), "-p", "deferred_basic", "--res", "48x27",
+                 "-o", str(tmp_path / "out2"), "--shader-cache", str(cache))
+    assert other.returncode == 0 and len(_files(cache)) > len(primed), other.stderr
 
 
 def test_an_unwritable_shader_cache_is_exit_2(tmp_path):
