@@ -609,8 +609,8 @@ def test_bench_frame_reports_what_the_domes_cost(tmp_path):
     assert domes["dome_ms"] == pytest.approx(domes["with_domes_ms"] - domes["without_domes_ms"])
     assert domes["environment"] == [256, 128] and domes["bake_ms"] > 0
     assert json.loads((tmp_path / "bench.json").read_text())[0]["domes"] == domes
-    # and the G-buffer pass's untaken texture branches: the default scene's materials are
-    # constant, so its one variant is the compiled-out program
+    # and the G-buffer pass's untaken texture branches: the default scene's six materials (and
+    # the fallback of its unbound prims) are constant, so its one variant is the compiled-out one
     texture_code = result["texture_code"]
-    assert texture_code["variants"] == ["constant"] and texture_code["materials"] == 6
+    assert texture_code["variants"] == ["constant"] and texture_code["materials"] == 7
     assert min(texture_code[f"{m}_ms"] for m in ("variants", "compiled_out", "dynamic")) > 0
