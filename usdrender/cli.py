@@ -425,11 +425,14 @@ def warmup(
                                "$USDRENDER_SHADER_CACHE, else the driver's own).")] = None,
     res: Annotated[str | None, typer.Option(
         "--res", metavar="WxH", help="Resolution the renders will use (default: the pipeline's).")] = None,
+    any_size: Annotated[bool, typer.Option(
+        "--any-size", help="Also small frames of every power-of-two class of width and height, "
+        "so renders at any resolution start warm (about four times the compile time).")] = False,
 ) -> None:
     """Compile every shader a render of STAGE will use into the shader cache, ahead of time."""
     from usdrender.warmup import warmup as do_warmup
 
-    _run(do_warmup, stage, list(pipeline or []), shader_cache, res)
+    _run(do_warmup, stage, list(pipeline or []), shader_cache, res, any_size)
 
 
 @app.command(cls=_Command)

@@ -1,7 +1,11 @@
 """`usdrender warmup`: compile ahead of time every program a render of STAGE through the given
 pipelines will use, into the driver's disk cache (`--shader-cache DIR`), so that the first real
-render on this or another machine sharing DIR starts warm. It renders one small frame of each
-pipeline (llvmpipe compiles some variants only at their first draw) and writes nothing else."""
+render on this or another machine sharing DIR starts warm. It renders one frame of each pipeline
+at the resolution given (llvmpipe compiles fragment code again at the first draws, per state of
+the textures a program samples: a render's first frame compiles no more) and writes nothing
+else: one pass, no slower than that render. ``any_size`` adds small frames of each power-of-two
+class of width and height (llvmpipe's state tells a power-of-two texture from another), so that a
+render at any resolution finds its programs, at about four times the compile time."""
 
 from __future__ import annotations
 
@@ -17,7 +21,7 @@ SIZES = ((62, 34), (64, 32), (62, 32), (64, 34))
 
 
 def warmup(stage: str | None, pipelines: list[str], shader_cache: str | None,
-           resolution: str | None = None) -> dict:
+           resolution: str | None = None, any_size: bool = False) -> dict:
     from usdrender.pipeline import load_pipeline
     from usdrender.session import RenderSession
     from usdrender.timed_frames import TimedFrames
@@ -32,7 +36,7 @@ def warmup(stage: str | None, pipelines: list[str], shader_cache: str | None,
         timing = TimedFrames(session)
         timing.load(stage)
         for pipeline in loaded:
-            for size in (None, *SIZES):  # None: the pipeline's own render size
+            for size in (None, *(SIZES if any_size else ())):  # None: the pipeline's own size
                 graph = timing.graph(pipeline, size)
                 timing.warm(graph)
                 for name in graph.aov_specs():
@@ -42,6 +46,7 @@ def warmup(stage: str | None, pipelines: list[str], shader_cache: str | None,
     seconds = time.perf_counter() - start
     log.take_warnings()
     result = {"stage": stage, "pipelines": [p.source for p in loaded], "programs": programs,
+              "any_size": any_size,
               "seconds": seconds, "shader_cache": str(folder) if folder else None,
               "cache_files": cache_files(folder) if folder else None}
     where = f"into {folder} ({result['cache_files']} files)" if folder else \

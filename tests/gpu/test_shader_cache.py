@@ -45,8 +45,10 @@ def Mesh "TexturedQuad" (prepend apiSchemas = ["MaterialBindingAPI"]) {{
 
 def test_warmup_compiles_everything_a_render_then_needs(tmp_path):
     cache = tmp_path / "cache"
+    # --any-size: the 96x54 render below differs from 240x135 in the power-of-two class of
+    # some targets (the light grid's tiles)
     result = _cli("warmup", str(DEFAULT_SCENE), "-p", "deferred_basic", "--shader-cache", str(cache),
-                  "--res", "240x135")
+                  "--res", "240x135", "--any-size")
     assert result.returncode == 0, result.stderr
     assert "programs for 1 pipeline(s)" in result.stderr and str(cache) in result.stderr
     primed = _files(cache)
