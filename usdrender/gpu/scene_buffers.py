@@ -325,7 +325,7 @@ class GpuScene:
         the transparent materials' draws are left out (their fragments would all discard)."""
         self.bind_storage()
         runs = [r for r in self.runs if not (opaque_only and self.transparent[r[0]])]
-        runs.sort(key=lambda run: self.variants[run[0]])  # stable: materials in order within
+        runs.sort(key=lambda run: self.variants[run[0]])  # stable: each variant in material order
         for variant, group in groupby(runs, key=lambda run: self.variants[run[0]]):
             program, vao = select(variant)
             for material, first, count in group:
