@@ -7,11 +7,13 @@ else; the session's program cache shares the programs between passes and graphs.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
-import moderngl
+if TYPE_CHECKING:  # pass modules load without GL or USD (a pipeline is validated without them)
+    import moderngl
 
-from usdrender.gpu.binder import Program
-from usdrender.gpu.material_variants import MaterialVariant
+    from usdrender.gpu.binder import Program
+    from usdrender.gpu.material_variants import MaterialVariant
 
 DYNAMIC = "dynamic"
 
