@@ -425,11 +425,14 @@ def warmup(
                                "$USDRENDER_SHADER_CACHE, else the driver's own).")] = None,
     res: Annotated[str | None, typer.Option(
         "--res", metavar="WxH", help="Resolution the renders will use (default: the pipeline's).")] = None,
+    any_size: Annotated[bool, typer.Option(
+        "--any-size", help="Also small frames of every power-of-two class of width and height, "
+        "so renders at any resolution start warm (about four times the compile time).")] = False,
 ) -> None:
     """Compile every shader a render of STAGE will use into the shader cache, ahead of time."""
     from usdrender.warmup import warmup as do_warmup
 
-    _run(do_warmup, stage, list(pipeline or []), shader_cache, res)
+    _run(do_warmup, stage, list(pipeline or []), shader_cache, res, any_size)
 
 
 @app.command(cls=_Command)
@@ -476,6 +479,23 @@ def bench_quality(
     from usdrender.bench.quality import quality_benchmark
 
     _run(quality_benchmark, pipeline, res, frames, json_path)
+
+
+@bench_app.command("programs", cls=_Command)
+def bench_programs(
+    stage: Annotated[str, typer.Option(metavar="FILE", help="Stage to render.")] = "",
+    pipeline: Annotated[str | None, typer.Option(
+        "-p", "--pipeline", metavar="FILE|NAME", help=PIPELINE_HELP)] = None,
+    res: opt.BenchRes = "960x540",
+    repeats: Annotated[int, typer.Option(
+        metavar="N", min=1, max=20, help="Pairs of processes: an empty cache, then filled.")] = 2,
+    json_path: opt.BenchJson = None,
+) -> None:
+    """What llvmpipe spends compiling each program and at its first draws, and the first
+    picture's whole process with an empty and with a filled shader cache."""
+    from usdrender.bench.programs import programs_benchmark
+
+    _run(programs_benchmark, stage or None, pipeline, res, repeats, json_path)
 
 
 @bench_app.command("scene", cls=_Command)
