@@ -229,6 +229,10 @@ def render(
         "--allow-absolute-products", help="Let RenderProducts with absolute productNames write "
                                           "there (render.json lists them); names that lead out "
                                           "of OUTDIR are refused either way.")] = False,
+    aov_file: Annotated[str, typer.Option(
+        "--aov-file", metavar="LAYOUT",
+        help="per-aov: an EXR per AOV; single: every AOV in one multi-layer render.exr (a layer "
+             "per AOV, as Nuke reads it). RenderProducts decide for themselves.")] = "per-aov",
     shader_cache: opt.ShaderCache = None,
     resume: Annotated[bool, typer.Option(
         "--resume", "--skip-existing", help="Frame ranges: keep frames whose manifest and files "
@@ -258,6 +262,8 @@ def render(
     from usdrender.render import render as do_render
 
     scheduler = _run(check_batch_options, frames, workers, scheduler, chunk, progress, resume)
+    if aov_file not in ("per-aov", "single"):
+        _run(_refuse, f"--aov-file {aov_file}: expected per-aov or single")
     thresholds = None
     if compare_to is not None:  # bad thresholds or a missing reference fail before rendering
         from usdrender.compare.run import check_reference
@@ -267,7 +273,7 @@ def render(
                    resume=resume, force=force, fail_fast=fail_fast, workers=workers,
                    scheduler=scheduler, chunk=chunk,
                    progress="none" if log_options.quiet and progress == "auto" else progress,
-                   allow_absolute_products=allow_absolute_products)
+                   allow_absolute_products=allow_absolute_products, aov_file=aov_file)
     from usdrender.signals import stop_on_signals
 
     with stop_on_signals():

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from usdrender import __version__
 from usdrender.frames import frame_suffix
 from usdrender.output.files import remove_stale_partials
+from usdrender.output.layers import SINGLE_FILE
 from usdrender.output.paths import OutputPlan, plan_outputs, render_outputs
 from usdrender.output.writer import AovWriter, PendingFile
 from usdrender.plan import make_plan, strict_check
@@ -86,11 +87,20 @@ class FrameRenderer:
         names = [n for n in dict.fromkeys([*self.pipeline.spec.aovs, "beauty", "display"]) if n in offered]
         times = self.prepared.times or [self.first_time]
         numbers = [1.0 if self.timecode(t).IsDefault() else self.timecode(t).GetValue() for t in times]
+        files = {n: offered[n].filename for n in names}
+        if self.single_file:
+            files = {n: f for n, f in files.items() if offered[n].kind == "display"}
+            files["the multi-layer file"] = SINGLE_FILE
         outputs = plan_outputs(self.prepared.outdir, render_outputs(
-            self.plan.products, {n: offered[n].filename for n in names}, numbers,
+            self.plan.products, files, numbers,
             self.req.frame_padding, self.numbered), getattr(self.req, "allow_absolute_products", False))
         remove_stale_partials(outputs.folders())
         return outputs
+
+    @property
+    def single_file(self) -> bool:
+        """--aov-file single, for a render without RenderProducts (which decide the files)."""
+        return getattr(self.req, "aov_file", "per-aov") == "single" and not self.plan.products
 
     @property
     def first_time(self) -> float | None:
@@ -171,7 +181,8 @@ class FrameRenderer:
                                                  self.req.frame_padding, self.numbered)
         else:
             suffix = f".{frame_suffix(number, self.req.frame_padding)}" if self.numbered else ""
-            files = self.writer.collect(graph, self.names(), scene.camera.path, suffix)
+            collect = self.writer.collect_single if self.single_file else self.writer.collect
+            files = collect(graph, self.names(), scene.camera.path, suffix)
         record = {"time": scene.metadata["time"], "camera": camera_record(scene, graph.camera),
                   "timings_ms": {"extract": extract_ms, "passes": timings}, "uploaded": uploaded,
                   "nonfinite_pixels": nonfinite,

@@ -37,6 +37,7 @@ class RenderRequest:
     material_purpose: str = "preview"  # UsdShade binding purpose: preview (as Storm), full, all
     complexity: str = "low"  # usdrecord's: low draws subdivision cages; medium..veryhigh refine
     allow_absolute_products: bool = False  # RenderProducts may name files outside outdir
+    aov_file: str = "per-aov"  # per-aov: a file per AOV; single: one multi-layer render.exr
     # frame ranges (usdrender/batch)
     resume: bool = False  # skip frames whose manifest and files are complete
     force: bool = False  # resume over a folder rendered with other settings

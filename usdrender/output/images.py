@@ -14,6 +14,7 @@ import numpy as np
 import OpenImageIO as oiio
 
 from usdrender.errors import InputError
+from usdrender.output.exr_uint import PATCHABLE, put_uint_channels
 
 
 def file_datetime() -> str:
@@ -29,10 +30,25 @@ def file_datetime() -> str:
                          "UTC, e.g. $(git log -1 --format=%ct)") from None
 
 
+CHANNEL_TYPES = {"half": oiio.TypeHalf, "float": oiio.TypeFloat, "uint32": oiio.TypeUInt}
+
+
 def write_exr(path: Path, pixels: np.ndarray, channels: tuple[str, ...], precision: str = "half",
-              compression: str = "zip", metadata: dict | None = None) -> None:
+              compression: str = "zip", metadata: dict | None = None,
+              formats: tuple[str, ...] | None = None) -> None:
+    """``formats``: a type per channel (half, float, uint32) for a file mixing them; None:
+    every channel ``precision``. A uint32 channel's pixels are its 32 bits held in a float32
+    array (``ids.view(np.float32)``), so one array carries every layer."""
     h, w, c = pixels.shape
-    spec = oiio.ImageSpec(w, h, c, "half" if precision == "half" else "float")
+    formats = tuple(formats) if formats is not None else (precision,) * c
+    uints = [i for i, f in enumerate(formats) if f == "uint32"]
+    if uints and compression.split(":")[0] not in PATCHABLE:
+        compression = "zip"  # lossless, and a layout the integer channels can be placed in
+    spec = oiio.ImageSpec(w, h, c, "half" if set(formats) == {"half"} else "float")
+    if len(set(formats)) > 1:
+        spec.channelformats = tuple(CHANNEL_TYPES[f] for f in formats)
+    elif formats and formats[0] == "uint32":
+        spec = oiio.ImageSpec(w, h, c, "uint")
     spec.channelnames = tuple(channels)
     spec.attribute("compression", compression)
     spec.attribute("DateTime", file_datetime())  # "" keeps OpenImageIO from stamping the time
@@ -43,7 +59,15 @@ def write_exr(path: Path, pixels: np.ndarray, channels: tuple[str, ...], precisi
             spec.attribute(key, float(value))
         else:
             spec.attribute(key, str(value))
-    _write(path, spec, np.ascontiguousarray(pixels, dtype=np.float32))
+    pixels = np.ascontiguousarray(pixels, dtype=np.float32)
+    if uints and len(uints) == c:  # all integer: OpenImageIO writes a uint32 buffer exactly
+        _write(path, spec, pixels.view(np.uint32))
+        return
+    buffer = pixels.copy()
+    buffer[..., uints] = 0.0  # placed exactly below: through float they would lose bits
+    _write(path, spec, buffer)
+    if uints:
+        put_uint_channels(path, {channels[i]: pixels[..., i].view(np.uint32) for i in uints})
 
 
 def write_png(path: Path, pixels: np.ndarray, metadata: dict | None = None) -> None:

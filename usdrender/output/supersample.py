@@ -14,10 +14,10 @@ def resolve(image: AovImage, factor: int, nearest: bool) -> AovImage:
     if factor == 1:
         return image
     h, w, c = image.pixels.shape
-    if nearest:
+    if nearest:  # integer AOVs (IDs) keep their type: a float32 would round them past 2**24
         pixels = image.pixels[factor // 2::factor, factor // 2::factor]
-    else:
-        blocks = image.pixels.astype(np.float64).reshape(h // factor, factor, w // factor, factor, c)
-        pixels = blocks.mean(axis=(1, 3))
+        return AovImage(image.name, np.ascontiguousarray(pixels), image.channels, image.precision)
+    blocks = image.pixels.astype(np.float64).reshape(h // factor, factor, w // factor, factor, c)
+    pixels = blocks.mean(axis=(1, 3))
     return AovImage(image.name, np.ascontiguousarray(pixels, dtype=np.float32), image.channels,
                     image.precision)

@@ -15,6 +15,7 @@ from usdrender.errors import InputError
 from usdrender.frames import expand_frame_tokens
 from usdrender.output.files import Staging
 from usdrender.output.images import write_exr, write_png
+from usdrender.output.layers import SINGLE_FILE, Layer, as_float32, assemble, channel_format
 from usdrender.output.supersample import resolve
 
 
@@ -36,9 +37,10 @@ class PendingFile:
     name: str  # relative to the output folder
     pixels: np.ndarray
     channels: tuple[str, ...]
-    precision: str  # half, float or uint8 (PNG)
+    precision: str  # half, float, uint32 or uint8 (PNG)
     metadata: dict
     record: dict  # what the manifest lists for it
+    formats: tuple[str, ...] | None = None  # per channel, for a file mixing types (layers.py)
 
     def write(self, path: Path, compression: str) -> None:
         """Write to ``path``, and prove the file whole: OpenImageIO reports success for a file
@@ -47,7 +49,8 @@ class PendingFile:
             if self.precision == "uint8":
                 write_png(path, self.pixels, self.metadata)
             else:
-                write_exr(path, self.pixels, self.channels, self.precision, compression, self.metadata)
+                write_exr(path, self.pixels, self.channels, self.precision, compression, self.metadata,
+                          self.formats)
             problem = incomplete(path)
         except InputError as exc:  # OpenImageIO could not open or write it: the system's reason
             problem = refused(path) or str(exc)
@@ -155,11 +158,36 @@ class AovWriter:
                 files.append(PendingFile(filename, image.pixels, image.channels, "uint8",
                                          self.png_metadata(), record))
                 continue
-            precision = "float" if spec.precision == "float" else output.exr_precision
+            precision = channel_format(spec, image.pixels, output.exr_precision)
             extra = {"oiio:ColorSpace": self.colour.working_space} if spec.kind == "colour" else {}
-            files.append(PendingFile(filename, image.pixels, image.channels, precision,
+            files.append(PendingFile(filename, as_float32(image.pixels), image.channels, precision,
                                      {**metadata, **extra}, record))
         return files
+
+    def collect_single(self, graph, names: list[str], camera_path: str, suffix: str,
+                       filename: str = SINGLE_FILE) -> list[PendingFile]:
+        """``--aov-file single``: every AOV but the display image in one multi-layer EXR (beauty
+        first, its R G B A unprefixed), and the display image as its own PNG."""
+        exr = [n for n in names if graph.aov_spec(n).kind != "display"]
+        exr.sort(key=lambda n: n != "beauty")
+        precision = self.pipeline.spec.output.exr_precision
+        layers = [Layer(n, self.read(graph, n), graph.aov_spec(n), None) for n in exr]
+        files = self.collect(graph, [n for n in names if n not in exr], camera_path, suffix)
+        if layers:
+            files.append(self.layered_file(numbered(filename, suffix), layers, precision,
+                                           self.metadata(graph, camera_path), {"aovs": exr}))
+        return files
+
+    def layered_file(self, name: str, layers: list[Layer], precision: str, metadata: dict,
+                     record: dict) -> PendingFile:
+        pixels, channels, formats, by_layer = assemble(layers, precision)
+        if any(layer.spec.kind == "colour" for layer in layers):
+            metadata = {**metadata, "oiio:ColorSpace": self.colour.working_space}
+        uniform = formats[0] if len(set(formats)) == 1 else "float"
+        return PendingFile(name, pixels, channels, uniform, metadata,
+                           {**record, "file": name, "channels": list(channels),
+                            "layers": by_layer, "channel_types": dict(zip(channels, formats, strict=True))},
+                           formats if len(set(formats)) > 1 else None)
 
     def collect_products(self, graph, products, camera_path: str, frame: float, padding: int,
                          numbered: bool) -> list[PendingFile]:
@@ -180,19 +208,10 @@ class AovWriter:
                                          {"product": product.path, "file": name,
                                           "channels": ["R", "G", "B"]}))
                 continue
-            pixels, channels = [], []
-            for var in available:
-                aov = self.read(graph, var.aov)
-                prefix = var.name + "." if (channels and aov.channels[0] in ("R", "A")) else ""
-                names = [prefix + c for c in aov.channels]
-                if set(names) & set(channels):
-                    names = [f"{var.name}.{c}" for c in aov.channels]
-                pixels.append(aov.pixels)
-                channels += names
-            precision = "float" if any(v.precision == "float" for v in available) else "half"
-            files.append(PendingFile(name, np.concatenate(pixels, axis=-1), tuple(channels),
-                                     precision, self.metadata(graph, camera_path),
-                                     {"product": product.path, "file": name, "channels": channels}))
+            layers = [Layer(var.name, self.read(graph, var.aov), graph.aov_spec(var.aov), var.precision)
+                      for var in available]
+            files.append(self.layered_file(name, layers, "half", self.metadata(graph, camera_path),
+                                           {"product": product.path}))
         return files
 
     def write(self, files: list[PendingFile], staging: Staging) -> list[dict]:
