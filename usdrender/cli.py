@@ -534,6 +534,9 @@ def compare_cmd(
     warn_as_error: Annotated[bool, typer.Option("--warn-as-error", help="Warnings fail (exit 2).")] = False,
     ignore_extra: Annotated[bool, typer.Option(
         "--ignore-extra", help="Images only TEST has are listed, not errors.")] = False,
+    channels: Annotated[str | None, typer.Option(
+        "--channels", metavar="NAMES",
+        help="Compare only these channels, comma-separated (R,G,B): each image's that it has.")] = None,
     debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks for errors.")] = False,
 ) -> None:
     """Compare AOVs: exit 0 pass, 1 warnings, 2 failure, 3 missing/mismatched, 4 unreadable
@@ -543,7 +546,7 @@ def compare_cmd(
     from usdrender.compare.run import run_compare
 
     raise typer.Exit(_run(run_compare, ref, test, config, report, junit, as_json, warn_as_error,
-                          ignore_extra))
+                          ignore_extra, channels))
 
 
 @bench_app.command("soak", cls=_Command)

@@ -56,7 +56,11 @@ def test_broken_display_image_fails_with_exit_2(ref, tmp_path, change):
     result = run("compare", str(ref), str(test), "--json")
     assert result.returncode == 2
     png = by_name(as_json(result))["beauty.png"]
-    assert png["status"] == "fail" and png["metrics"]["flip_mean"] > 0.02
+    # the pixel errors decide: FLIP is not run, unless a score asks for it
+    assert png["status"] == "fail" and png["metrics"]["flip_mean"] is None
+    assert png["notes"] == ["FLIP not run: the pixel errors already fail the image"]
+    scored = compare(ref / "beauty.png", test / "beauty.png", always_flip=True).results[0]
+    assert scored.status == "fail" and scored.metrics.flip_mean > 0.02
     assert all(r["status"] == "pass" for r in as_json(result)["results"] if r["name"] != "beauty.png")
 
 
@@ -132,7 +136,7 @@ def test_flip_sees_rgb_only_and_matches_the_reference_implementation(tmp_path):
     alpha_a, alpha_b = np.ones((H, W, 1), np.float32), np.zeros((H, W, 1), np.float32)
     write_exr(tmp_path / "a.exr", np.concatenate([rgb, alpha_a], -1), ("R", "G", "B", "A"), "float")
     write_exr(tmp_path / "b.exr", np.concatenate([rgb2, alpha_b], -1), ("R", "G", "B", "A"), "float")
-    (r,) = compare(tmp_path / "a.exr", tmp_path / "b.exr").results
+    (r,) = compare(tmp_path / "a.exr", tmp_path / "b.exr", always_flip=True).results
     _, expected, _ = flip.evaluate(np.ascontiguousarray(rgb), np.ascontiguousarray(rgb2), "HDR")
     assert r.metrics.flip_mean == pytest.approx(expected, rel=1e-6) and expected > 0.01
     assert r.metrics.per_channel["A"]["max_abs"] == 1.0  # alpha is compared numerically
@@ -145,7 +149,9 @@ def test_black_hdr_reference_does_not_kill_the_process(tmp_path):
     lit[4:8, 4:8] = 2.0
     write_exr(tmp_path / "a.exr", black, ("R", "G", "B"), "half")
     write_exr(tmp_path / "b.exr", lit, ("R", "G", "B"), "half")
-    result = run("compare", str(tmp_path / "a.exr"), str(tmp_path / "b.exr"), "--json")
+    loose = _cfg(tmp_path, "'*': {fail: 100, warn: 100}")  # the pixels pass: FLIP decides
+    result = run("compare", str(tmp_path / "a.exr"), str(tmp_path / "b.exr"), "--json",
+                 "--config", str(loose))
     assert result.returncode == 2
     assert as_json(result)["results"][0]["metrics"]["flip_mean"] > 0.05
     assert run("compare", str(tmp_path / "a.exr"), str(tmp_path / "a.exr")).returncode == 0
@@ -201,7 +207,9 @@ def test_different_resolution_and_missing_channel_exit_3(ref, tmp_path):
     doc = by_name(as_json(result))
     assert doc["beauty.png"]["status"] == "mismatch"
     assert doc["beauty.png"]["message"] == "resolution 32x24 in the reference, 30x24 in the test"
-    assert doc["beauty.exr"]["message"] == "the test lacks channel A"
+    # another renderer's RGB against an RGBA reference: the colour channels, with a note
+    assert doc["beauty.exr"]["notes"][0] == "only the reference has an alpha channel: compared R, G, B"
+    assert doc["beauty.exr"]["channels"] == ["R", "G", "B"] and doc["beauty.exr"]["status"] == "fail"
     assert doc["depth.exr"]["status"] == "pass"
     assert as_json(result)["results"][0]["status"] == "mismatch"  # worst first
 

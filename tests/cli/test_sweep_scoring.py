@@ -40,9 +40,12 @@ def test_scores_are_the_compare_engines_in_order(tmp_path, worker):
     assert (scorer.in_worker > 0) == worker
     assert sheet == "laid out"
     for name, got in zip(names, scores, strict=True):
-        expected = compare(tmp_path / "v3" / "beauty.png", tmp_path / name / "beauty.png")
+        expected = compare(tmp_path / "v3" / "beauty.png", tmp_path / name / "beauty.png",
+                           always_flip=True)
         assert got["flip"] == expected.results[0].metrics.flip_mean
-        assert got["exit_code"] == expected.exit_code
+        # no thresholds: a difference is a score, not a failure
+        assert got["exit_code"] == 0 and expected.exit_code == (0 if name == "v3" else 2)
+        assert got["status"] == ("same" if name == "v3" else "differs")
     assert scores[3]["flip"] == 0.0 and min(s["flip"] for i, s in enumerate(scores) if i != 3) > 0
 
 
@@ -54,7 +57,7 @@ def test_an_unreadable_variant_is_compares_exit_4(tmp_path):
         scorer.committed(name)
     scores, _ = scorer.results(names)
     assert scores[0]["exit_code"] == 0 and scores[1]["exit_code"] != 4
-    assert scores[2] == {"status": "fail", "exit_code": 4, "flip": None,
+    assert scores[2] == {"status": "unreadable", "exit_code": 4, "flip": None,
                          "results": {"beauty.png": "unreadable"}}
 
 
@@ -85,5 +88,6 @@ def test_a_dead_worker_leaves_its_variants_to_the_sweeps_process(tmp_path):
     scores, _ = scorer.results(names)
     assert scorer.in_worker == 0
     for name, got in zip(names, scores, strict=True):
-        expected = compare(tmp_path / "v0" / "beauty.png", tmp_path / name / "beauty.png")
+        expected = compare(tmp_path / "v0" / "beauty.png", tmp_path / name / "beauty.png",
+                           always_flip=True)
         assert got["flip"] == expected.results[0].metrics.flip_mean

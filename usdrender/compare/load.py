@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +27,8 @@ class Image:
     channels: tuple[str, ...]
     kind: Kind
     colorspace: str | None
+    # uint32 channels (IDs) by name, their exact values; ``pixels`` holds them as float32
+    ints: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
 
     @property
     def size(self) -> tuple[int, int]:
@@ -47,9 +49,9 @@ class Image:
 
 
 def classify(spec: oiio.ImageSpec, channels: tuple[str, ...]) -> Kind:
-    """Integer files (PNG, 8/16-bit) are display-referred; float files with R, G, B are
-    scene-linear colour; anything else (Z, N.x, P.x, roughness, ids) is data."""
-    if spec.format.basetype not in (oiio.FLOAT, oiio.HALF, oiio.DOUBLE):
+    """8- and 16-bit files (PNG) are display-referred; float files with R, G, B are
+    scene-linear colour; anything else (Z, N.x, P.x, roughness, uint32 ids) is data."""
+    if spec.format.basetype in (oiio.UINT8, oiio.UINT16, oiio.INT8, oiio.INT16):
         return "display"
     return "colour" if all(c in channels for c in COLOUR_CHANNELS) else "data"
 
@@ -73,10 +75,31 @@ def load(path: Path) -> Image:
     pixels = np.asarray(pixels, dtype=np.float32)
     if pixels.ndim == 2:
         pixels = pixels[..., None]
-    pixels = _in_display_window(path, spec, pixels)
     channels = tuple(spec.channelnames)
+    ints = _uint_channels(path, spec, channels)
+    for name, values in ints.items():  # read as float, OpenImageIO scales integers to [0, 1]
+        pixels[..., channels.index(name)] = values
+    pixels = _in_display_window(path, spec, pixels)
+    ints = {n: _in_display_window(path, spec, v[..., None].astype(np.float64))[..., 0].astype(np.uint32)
+            for n, v in ints.items()}
     return Image(path, pixels, channels, classify(spec, channels),
-                 spec.getattribute("oiio:ColorSpace") or None)
+                 spec.getattribute("oiio:ColorSpace") or None, ints)
+
+
+def _uint_channels(path: Path, spec: oiio.ImageSpec, channels: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """The EXR's uint32 channels, read as integers (exact, where float would round them)."""
+    if path.suffix.lower() != ".exr":
+        return {}
+    formats = [f.basetype for f in spec.channelformats] or [spec.format.basetype] * len(channels)
+    wanted = [i for i, f in enumerate(formats) if f == oiio.UINT32]
+    if not wanted:
+        return {}
+    inp = oiio.ImageInput.open(str(path))
+    try:
+        return {channels[i]: np.asarray(inp.read_image(0, 0, i, i + 1, oiio.TypeUInt))[..., 0]
+                for i in wanted}
+    finally:
+        inp.close()
 
 
 def _window(x: int, y: int, width: int, height: int) -> str:

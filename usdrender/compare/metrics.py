@@ -94,7 +94,8 @@ def full_blocks(mask: np.ndarray, k: int) -> int:
 
 
 def compute(ref: Image, test: Image, th: Thresholds, maps: bool = True) -> Metrics:
-    """ref and test must have the same size and channel names (checked by the caller)."""
+    """ref and test must have the same size and channel names (checked by the caller). The
+    pixel metrics only: FLIP is run_flip's, where they leave the verdict open."""
     channels = ref.channels
     r = ref.pixels
     t = test.take(channels)
@@ -124,9 +125,11 @@ def compute(ref: Image, test: Image, th: Thresholds, maps: bool = True) -> Metri
         hardfail_pixels=int((err > th.hardfail).sum()) if th.hardfail is not None else 0,
         cluster_blocks=full_blocks(err > th.fail, th.cluster) if th.cluster else 0,
         nonfinite=nonfinite, error_map=err.astype(np.float32) if maps else None)
-    mode = flip_mode(th, ref)
-    if mode is not None:
-        fmap, m.flip_mean = _flip(ref.take(ref.rgb), test.take(ref.rgb), mode)
-        m.flip_mode = mode
-        m.flip_map = fmap if maps else None
     return m
+
+
+def run_flip(m: Metrics, ref: Image, test: Image, mode: str, keep_map: bool) -> None:
+    """FLIP of the pair (once, at the images' own resolution) into ``m``."""
+    fmap, m.flip_mean = _flip(ref.take(ref.rgb), test.take(ref.rgb), mode)
+    m.flip_mode = mode
+    m.flip_map = fmap if keep_map else None

@@ -25,6 +25,7 @@ from usdrender.output.images import write_png
 MAGMA = np.array([[0.001, 0.000, 0.014], [0.232, 0.060, 0.437], [0.550, 0.161, 0.506],
                   [0.868, 0.288, 0.409], [0.994, 0.624, 0.427], [0.987, 0.991, 0.750]], np.float32)
 NONFINITE_RGB = (1.0, 0.0, 1.0)  # NaN / Inf pixels are magenta in the pictures
+MATTE = np.array([[0, 0, 0], [0.55, 0.55, 0.55], [1.0, 0.1, 0.1]], np.float32)  # off, on, differs
 
 
 def magma(x: np.ndarray) -> np.ndarray:
@@ -135,6 +136,12 @@ def write_report(summary: Summary, folder: str | Path, colour: ColourSettings | 
                     file = f"{slug}.diff.png"
                     write_png(staging.temp_path(file), heat)
                     figures.append((label, file))
+                if result.matte is not None:
+                    worst = next(p["prim"] for p in result.prims if p["id"])
+                    file = f"{slug}.matte.png"
+                    write_png(staging.temp_path(file), MATTE[result.matte])
+                    figures.append((f"matte of {worst} (grey: the prim in either render, red: its "
+                                    "differing pixels)", file))
             sections.append(_section(i, result, figures))
         page = _page(summary, sections)
         staging.temp_path("index.html").write_text(page, encoding="utf-8")
@@ -161,6 +168,13 @@ def _section(index: int, r: Result, figures: list[tuple[str, str]]) -> str:
                  (f"pixels over warn {th.warn:g}", f"{m.warn_percent:.3g}% (allowed {th.warnpercent:g}%)"),
                  ("non-finite pixels", str(m.nonfinite_pixels))]
         rows += "<dl>" + "".join(f"<dt>{k}</dt><dd>{html.escape(v)}</dd>" for k, v in facts) + "</dl>"
+    if r.prims:
+        cells = "".join(f"<tr><td class=prim>{html.escape(p['prim'])}</td><td>{p['pixels']}</td>"
+                        f"<td>{100 * p['share']:.1f} %</td></tr>" for p in r.prims)
+        rows += ("<table class=prims><tr><th>prim</th><th>differing pixels</th><th>share</th></tr>"
+                 f"{cells}</table>")
+    if r.notes:
+        rows += "".join(f"<p class=note>{html.escape(n)}</p>" for n in r.notes)
     size = f"{r.size[0]}×{r.size[1]}, " if r.size else ""
     what = f"{size}{', '.join(r.channels)}, {r.kind}" if r.channels else ""
     return (f'<section class="aov {r.status}" id="aov{index}" data-status="{r.status}" '
@@ -177,7 +191,8 @@ section.aov{background:#fff;border-left:6px solid #888;padding:8px 16px;margin:1
 .pass{border-color:#2a2!important}.warn{border-color:#e90!important}.fail,.mismatch{border-color:#d22!important}
 .missing,.unmatched,.unreadable{border-color:#a2a!important}
 dl{display:grid;grid-template-columns:auto 1fr;gap:2px 12px}
-dt{color:#555}dd{margin:0}"""
+dt{color:#555}dd{margin:0}td.prim{text-align:left;font-family:ui-monospace,monospace}
+.note{color:#555;font-size:12px}"""
 
 
 def _page(summary: Summary, sections: list[str]) -> str:

@@ -47,7 +47,8 @@ def _line(r: Result):
     if m is not None:
         flip = f", flip {m.flip_mean:.4f}" if m.flip_mean is not None else ""
         nums = f" (max {m.max_abs:.3g}, rms {m.rms:.3g}, over fail {m.fail_percent:.2g}%{flip})"
-    return Text.assemble(Text.from_markup(LABEL[r.status]), f" {r.name}{nums}: {r.message}")
+    notes = f" ({'; '.join(r.notes)})" if r.notes else ""
+    return Text.assemble(Text.from_markup(LABEL[r.status]), f" {r.name}{nums}: {r.message}{notes}")
 
 
 class OutputError(UsdRenderError):
@@ -87,14 +88,18 @@ def check_reference(folder: str | Path, config: str | None) -> ThresholdConfig:
 
 def run_compare(ref: str | Path, test: str | Path, config: str | ThresholdConfig | None = None,
                 report: str | None = None, junit: str | None = None, as_json: bool = False,
-                warn_as_error: bool = False, ignore_extra: bool = False) -> int:
+                warn_as_error: bool = False, ignore_extra: bool = False,
+                channels: str | None = None) -> int:
     """Compare, write what was asked for, print, and return the exit code."""
     if report is not None:  # before any work
         writable(Path(report))
     if junit is not None:
         check_junit_path(junit)
+    picked = tuple(c.strip() for c in channels.split(",") if c.strip()) if channels else None
+    if channels is not None and not picked:
+        raise OutputError(f"--channels {channels!r}: name channels, e.g. R,G,B")
     summary = compare(ref, test, config, warn_as_error=warn_as_error, ignore_extra=ignore_extra,
-                      keep_maps=report is not None)
+                      keep_maps=report is not None, channels=picked)
     try:  # what cannot be written is exit 4, apart from the verdicts
         if report is not None:
             from usdrender.compare.report import write_report

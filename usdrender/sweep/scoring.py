@@ -24,19 +24,30 @@ WORKERS = 2  # one while rendering, both for what is left at the end
 
 
 def score(baseline: Path, folder: Path, thresholds, how: str) -> dict:
-    """One variant's comparison with the baseline, as sweep.json records it."""
+    """One variant's comparison with the baseline, as sweep.json records it. Without
+    thresholds a variant is scored, not judged: beauty.png's FLIP against the baseline's and
+    "same" or "differs" (exit code 0; only an image that cannot be compared is an error, with
+    compare's code); with thresholds its verdict and exit code are compare's."""
     from usdrender.compare import compare
 
     if how == "none" and thresholds is None:
         return {"status": "not compared", "exit_code": 0, "flip": None, "results": {}}
-    if thresholds is None:  # the FLIP score of the display image, default thresholds
-        summary = compare(baseline / "beauty.png", folder / "beauty.png")
-    else:
-        summary = compare(baseline, folder, thresholds)
+    if thresholds is None:  # the FLIP score of the display image
+        summary = compare(baseline / "beauty.png", folder / "beauty.png", always_flip=True)
+    else:  # beauty.png's FLIP is the variant's score, whatever decides its verdict
+        summary = compare(baseline, folder, thresholds, always_flip=("beauty.png",))
     flip = next((r.metrics.flip_mean for r in summary.results
                  if r.name.endswith("beauty.png") and r.metrics), None)
-    return {"status": {0: "pass", 1: "warn"}.get(summary.exit_code, "fail"), "exit_code": summary.exit_code,
-            "flip": flip, "results": {r.name: r.status for r in summary.results}}
+    results = {r.name: r.status for r in summary.results}
+    if thresholds is not None:
+        status, code = {0: "pass", 1: "warn"}.get(summary.exit_code, "fail"), summary.exit_code
+    else:
+        (result,) = summary.results
+        if result.metrics is None:  # unreadable, missing, mismatched: not a score
+            status, code = result.status, summary.exit_code
+        else:
+            status, code = ("same" if result.metrics.max_abs == 0 else "differs"), 0
+    return {"status": status, "exit_code": code, "flip": flip, "results": results}
 
 
 def _warm() -> None:
