@@ -59,6 +59,9 @@ def test_a_3x2_sweep_writes_six_folders_one_session_a_sheet_and_a_table(sweep_3x
     assert list(summary["variants"][1]["pass_ms"]) == ["tonemap", "display"]
     assert summary["variants"][0]["compare"]["flip"] == 0.0  # the baseline against itself
     assert summary["variants"][1]["compare"]["flip"] > 0.05  # agx against reinhard
+    # without thresholds the variants are scored as differences, not failed: exit 0
+    assert [v["compare"]["status"] for v in summary["variants"]] == ["same"] + ["differs"] * 5
+    assert summary["exit_code"] == 0
     assert "ssao.radius=2__tonemap.operator=agx" in result.stderr  # the printed table
     for v in summary["variants"]:  # the index's pictures: beauty.png itself, the AO false-coloured
         preview = out / "previews" / v["folder"]
@@ -112,12 +115,17 @@ def test_the_index_loads_every_image_in_headless_chromium(sweep_3x2, tmp_path):
              'images: Array.from(document.images).filter(i => i.getAttribute("src")).map(i => ({'
              'src: i.getAttribute("src"), w: i.naturalWidth})),'
              'sortable: document.querySelectorAll("table.sortable th").length,'
+             'page: document.documentElement.scrollWidth, window: window.innerWidth,'
+             'table: document.getElementById("timings").scrollWidth,'
+             'box: document.getElementById("timings").parentElement.clientWidth,'
+             'scrolls: getComputedStyle(document.getElementById("timings").parentElement).overflowX,'
              'wipe: getComputedStyle(document.getElementById("wipe-over")).clipPath});});</script>')
     (out / "check.html").write_text(page.replace("</body>", probe + "</body>"))
     assert CHROMIUM, "chromium not found: `apt-get install chromium` (.ci/run installs it)"
     dom = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu",
                           "--disable-background-networking", "--disable-component-update",
                           "--disable-sync", "--no-first-run", f"--user-data-dir={tmp_path / 'p'}",
+                          "--window-size=640,600",
                           "--virtual-time-budget=5000", "--dump-dom", (out / "check.html").as_uri()],
                          capture_output=True, text=True, timeout=120).stdout
     found = re.search(r'<pre id="probe">(.*?)</pre>', dom, re.S)
@@ -126,6 +134,10 @@ def test_the_index_loads_every_image_in_headless_chromium(sweep_3x2, tmp_path):
     grid = [i for i in data["images"] if i["src"].startswith("previews/")]
     assert len(grid) >= 12 and all(i["w"] > 0 for i in data["images"]), data["images"]
     assert data["sortable"] > 5 and "inset" in data["wipe"]
+    # the timing table is wider than a 640 px window, and scrolls inside its box instead of
+    # running the page past the window (its FLIP and verdict columns out of reach)
+    assert data["table"] > data["box"] and data["scrolls"] == "auto", data
+    assert data["page"] <= data["window"], data
     (out / "check.html").unlink()
 
 

@@ -152,8 +152,7 @@ def run_sweep(base, axes, zipped: bool, baseline: str | None, sheet: list[str], 
                    "keys": [a.key for a in axes], "zip": zipped, "baseline": baseline,
                    "variants": rows, "sheet": {"file": "contact_sheet.png", **layout},
                    "session": session_info, "seconds": seconds, "phases_s": phases,
-                   "exit_code": max((r["compare"]["exit_code"] for r in rows), default=0)
-                   if thresholds is not None else 0}
+                   "exit_code": max((r["compare"]["exit_code"] for r in rows), default=0)}
         write_json_atomic(folder / "sweep.json", summary)
         write_index(folder / INDEX, summary, aovs, previews)
     _print_table(summary)
