@@ -30,6 +30,7 @@ bench: $(STAMP)
 		--json out/bench_lights_area.json
 	$(BIN)/usdrender bench batch --res 960x540 --frames 100 --json out/bench_batch.json
 	$(BIN)/usdrender bench sweep --res 960x540 --json out/bench_sweep.json
+	$(BIN)/usdrender bench compare --res 640x360 --json out/bench_compare.json
 	$(BIN)/usdrender bench soak --frames 500 --res 320x180 --json out/bench_soak.json
 
 # Re-render tests/golden and write review reports to out/goldens-review (docs/compare.md#goldens).

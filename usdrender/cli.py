@@ -507,6 +507,18 @@ def bench_sweep(
     _run(sweep_benchmark, res, json_path)
 
 
+@bench_app.command("compare", cls=_Command)
+def bench_compare(
+    res: opt.BenchRes = "640x360",
+    json_path: opt.BenchJson = None,
+) -> None:
+    """compare of a sweep variant's 11 files with its baseline's: FLIP on every pair (before)
+    against FLIP where the pixel metrics leave the verdict open (after), A B A B."""
+    from usdrender.bench.compare import compare_benchmark
+
+    _run(compare_benchmark, res, json_path)
+
+
 class _CompareCommand(_Command):
     """compare's usage errors exit 4: its 2 means "the images differ", and a CI job must not
     read a typo in its own command line as a failed comparison."""

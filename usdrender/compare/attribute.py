@@ -72,7 +72,7 @@ def attribute(result, failing: np.ndarray, files: tuple[Image, Image], keep_matt
     # each differing pixel counts once per distinct prim under it (ref's and test's)
     both = np.concatenate([under_ref, under_test[under_test != under_ref]])
     ids, counts = np.unique(both, return_counts=True)
-    order = np.lexsort((ids, -counts))
+    order = np.lexsort((ids, ids == 0, -counts))  # most pixels first; a prim before "(no prim)"
     names = {**paths_of(files[1]), **paths_of(files[0])}
     prims = [{"id": int(ids[i]), "prim": NO_PRIM if ids[i] == 0 else names.get(int(ids[i]), f"id {ids[i]}"),
               "pixels": int(counts[i]), "share": float(counts[i]) / total} for i in order]
