@@ -86,7 +86,10 @@ def test_products_vars_resolution_camera_purposes(render_to, stage_dir):
     spec = oiio.ImageInput.open(str(exr)).spec()
     assert (spec.width, spec.height) == (64, 48)
     assert set(spec.channelnames) == {"R", "G", "B", "A", "Z", "N.x", "N.y", "N.z"}
-    assert str(spec.format) == "float"  # depth asks for float
+    # one file, each var's channels in the type its dataType asks: half4 colour, float depth
+    types = dict(zip(spec.channelnames, (str(f) for f in spec.channelformats), strict=True))
+    assert types == {"R": "half", "G": "half", "B": "half", "A": "half", "Z": "float",
+                     "N.x": "float", "N.y": "float", "N.z": "float"}
     assert manifest["camera"]["path"] == "/World/Close"
     assert manifest["scene"]["meshes"] == 2  # the proxy ball is included
     assert any("primId" in w for w in manifest["warnings"])

@@ -5,7 +5,9 @@
 - ``scene``: `bench scene`, 1M triangles in meshes and instances;
 - ``lights``: `bench lights`, every lighting mode on ``many_lights``'s generated field;
 - ``batch``, ``sweep``, ``soak``: frame ranges as a farm runs them, a sweep against its variants
-  alone, memory over a long range.
+  alone, memory over a long range;
+- ``compare``: `bench compare`, compare of a sweep variant's files with FLIP on every pair against
+  FLIP where the pixel metrics leave the verdict open (``results``: the `--json` file).
 
 The package is in the top ("commands") layer: it may import anything in usdrender, and nothing
 outside it but usdrender/cli.py imports it. What a benchmark shares with `usdrender warmup` (open a

@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from usdrender.bench.results import write_json
+
 FRAMES = 100
 IMPORTS = "import pxr.Usd, pxr.UsdGeom, OpenImageIO, PyOpenColorIO, moderngl"
 
@@ -190,7 +192,5 @@ def batch_benchmark(res: str, frames: int, json_path: str | None) -> dict:
                   f"warm {s['warm']:.2f} s; bare imports {s['bare_imports']:.2f} s "
                   f"(warm ÷ imports {result['ratios']['warm_over_imports']:.2f}, primed ÷ warm "
                   f"{result['ratios']['primed_over_warm']:.2f})", soft_wrap=True)
-    if json_path:
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps(result, indent=2))
+    write_json(json_path, result)
     return result

@@ -10,7 +10,6 @@ image into a passing one."""
 
 from __future__ import annotations
 
-import json
 import statistics
 import subprocess
 import sys
@@ -18,6 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from usdrender.bench.results import write_json
 from usdrender.resources import data_dir
 
 VARIANT = "ssao.radius=1"
@@ -70,7 +70,5 @@ def compare_benchmark(res: str, json_path: str | None) -> dict:
     console.print(f"  before (FLIP on every colour pair, {seen['before']['flip_runs']} runs): "
                   f"{times['before']} s; after ({seen['after']['flip_runs']} FLIP runs): {times['after']} s; "
                   f"{result['speedup']:.1f} x; verdicts agree: {result['verdicts_agree']}", soft_wrap=True)
-    if json_path:
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps(result, indent=2))
+    write_json(json_path, result)
     return result
