@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -126,15 +127,26 @@ def _in_display_window(path: Path, spec: oiio.ImageSpec, pixels: np.ndarray) -> 
     return out
 
 
+_quiet = {"lock": threading.Lock(), "depth": 0, "saved": -1}
+
+
 @contextlib.contextmanager
 def _quiet_stderr():
     """libpng prints its own error line on fd 2 before OIIO reports it; keep stderr to our one
-    line (OIIO's geterror() still carries the message)."""
-    saved = os.dup(2)
+    line (OIIO's geterror() still carries the message). fd 2 is the process's: compare reads
+    pairs on several threads, so the first to enter silences it and the last to leave restores
+    it (each saving and restoring on its own would restore another's silenced fd for good)."""
+    with _quiet["lock"]:
+        if _quiet["depth"] == 0:
+            _quiet["saved"] = os.dup(2)
+            with open(os.devnull, "w") as null:
+                os.dup2(null.fileno(), 2)
+        _quiet["depth"] += 1
     try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 2)
-            yield
+        yield
     finally:
-        os.dup2(saved, 2)
-        os.close(saved)
+        with _quiet["lock"]:
+            _quiet["depth"] -= 1
+            if _quiet["depth"] == 0:
+                os.dup2(_quiet["saved"], 2)
+                os.close(_quiet["saved"])
