@@ -95,3 +95,14 @@ def test_aov_file_single_holds_what_per_aov_writes(render_to, stage_dir):
         for mine, theirs in zip(channels, own_order[aov], strict=True):
             assert np.array_equal(layered[..., names.index(mine)], pixels[..., own.index(theirs)]), mine
     assert (single / "beauty.png").read_bytes() == (per / "beauty.png").read_bytes()
+
+
+def test_aov_file_takes_single_or_per_aov(tmp_path):
+    from helpers.cli import invoke
+
+    from usdrender.resources import data_dir
+
+    stage = data_dir("scenes") / "default.usda"
+    result = invoke("render", stage, "-o", tmp_path / "out", "--aov-file", "one")
+    assert result.returncode == 2 and "--aov-file one: expected per-aov or single" in result.stderr
+    assert not (tmp_path / "out").exists()
