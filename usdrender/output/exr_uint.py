@@ -35,7 +35,7 @@ def _header(data: bytes) -> tuple[dict[str, tuple[str, bytes]], int]:
     if data[:4] != MAGIC:
         raise ValueError("not an OpenEXR file")
     flags = struct.unpack_from("<I", data, 4)[0]
-    if flags & 0x1E00:  # tiled, long names, deep or multi-part
+    if flags & 0x1A00:  # tiled, deep or multi-part (long names read the same)
         raise ValueError(f"unsupported OpenEXR layout (flags {flags:#x})")
     attrs, pos = {}, 8
     while data[pos] != 0:
