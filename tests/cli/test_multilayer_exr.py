@@ -47,6 +47,15 @@ def test_mixed_types_round_trip_bit_exact(tmp_path, compression):
         assert spec.getattribute("compression") == "zip"
 
 
+def test_long_channel_names_keep_exact_ids(tmp_path):
+    ids = np.arange(2**32 - 48, 2**32, dtype=np.uint64).astype(np.uint32).reshape(6, 8)
+    long_name = "a_user_pass_with_a_long_layer_name.R"  # over 31 characters: OpenEXR's long names
+    pixels = np.stack([np.full((6, 8), 0.25, np.float32), ids.view(np.float32)], -1)
+    write_exr(tmp_path / "l.exr", pixels, (long_name, "primId"), formats=("half", "uint32"))
+    assert np.array_equal(_read(tmp_path / "l.exr", "primId", oiio.TypeUInt), ids)
+    assert (_read(tmp_path / "l.exr", long_name, oiio.TypeFloat) == 0.25).all()
+
+
 def test_uint_only_file(tmp_path):
     ids = np.arange(2**32 - 64, 2**32, dtype=np.uint64).astype(np.uint32).reshape(8, 8)
     write_exr(tmp_path / "primId.exr", ids[..., None].view(np.float32), ("primId",), "uint32")
