@@ -229,6 +229,10 @@ def render(
         "--allow-absolute-products", help="Let RenderProducts with absolute productNames write "
                                           "there (render.json lists them); names that lead out "
                                           "of OUTDIR are refused either way.")] = False,
+    aov_file: Annotated[str, typer.Option(
+        "--aov-file", metavar="LAYOUT",
+        help="per-aov: an EXR per AOV; single: every AOV in one multi-layer render.exr (a layer "
+             "per AOV, as Nuke reads it). RenderProducts decide for themselves.")] = "per-aov",
     shader_cache: opt.ShaderCache = None,
     resume: Annotated[bool, typer.Option(
         "--resume", "--skip-existing", help="Frame ranges: keep frames whose manifest and files "
@@ -258,6 +262,8 @@ def render(
     from usdrender.render import render as do_render
 
     scheduler = _run(check_batch_options, frames, workers, scheduler, chunk, progress, resume)
+    if aov_file not in ("per-aov", "single"):
+        _run(_refuse, f"--aov-file {aov_file}: expected per-aov or single")
     thresholds = None
     if compare_to is not None:  # bad thresholds or a missing reference fail before rendering
         from usdrender.compare.run import check_reference
@@ -267,7 +273,7 @@ def render(
                    resume=resume, force=force, fail_fast=fail_fast, workers=workers,
                    scheduler=scheduler, chunk=chunk,
                    progress="none" if log_options.quiet and progress == "auto" else progress,
-                   allow_absolute_products=allow_absolute_products)
+                   allow_absolute_products=allow_absolute_products, aov_file=aov_file)
     from usdrender.signals import stop_on_signals
 
     with stop_on_signals():
@@ -535,6 +541,18 @@ def bench_sweep(
     _run(sweep_benchmark, res, json_path)
 
 
+@bench_app.command("compare", cls=_Command)
+def bench_compare(
+    res: opt.BenchRes = "640x360",
+    json_path: opt.BenchJson = None,
+) -> None:
+    """compare of a sweep variant's 11 files with its baseline's: FLIP on every pair (before)
+    against FLIP where the pixel metrics leave the verdict open (after), A B A B."""
+    from usdrender.bench.compare import compare_benchmark
+
+    _run(compare_benchmark, res, json_path)
+
+
 class _CompareCommand(_Command):
     """compare's usage errors exit 4: its 2 means "the images differ", and a CI job must not
     read a typo in its own command line as a failed comparison."""
@@ -562,6 +580,9 @@ def compare_cmd(
     warn_as_error: Annotated[bool, typer.Option("--warn-as-error", help="Warnings fail (exit 2).")] = False,
     ignore_extra: Annotated[bool, typer.Option(
         "--ignore-extra", help="Images only TEST has are listed, not errors.")] = False,
+    channels: Annotated[str | None, typer.Option(
+        "--channels", metavar="NAMES",
+        help="Compare only these channels, comma-separated (R,G,B): each image's that it has.")] = None,
     debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks for errors.")] = False,
 ) -> None:
     """Compare AOVs: exit 0 pass, 1 warnings, 2 failure, 3 missing/mismatched, 4 unreadable
@@ -571,7 +592,7 @@ def compare_cmd(
     from usdrender.compare.run import run_compare
 
     raise typer.Exit(_run(run_compare, ref, test, config, report, junit, as_json, warn_as_error,
-                          ignore_extra))
+                          ignore_extra, channels))
 
 
 @bench_app.command("soak", cls=_Command)
