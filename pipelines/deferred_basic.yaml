@@ -11,5 +11,6 @@ passes:
       operator: reinhard
       exposure: 0.0
   - display: {}
+  - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
 
 aovs: [depth, normal, albedo, material, position, lighting]

@@ -11,6 +11,7 @@ passes:
       operator: reinhard
       exposure: 0.0
   - display: {}
+  - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
 
 aovs: [depth, lighting]
 

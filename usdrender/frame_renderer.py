@@ -223,6 +223,8 @@ class FrameRenderer:
         """What render.json says about the whole render: the first frame's scene and graph,
         and with ``first`` (a frame's record) its time, camera and timings."""
         scene, pipeline, plan = self.scene, self.pipeline, self.plan
+        stats = dict(self.graph.stats) if self.graph else {}
+        ids = stats.pop("ids", None)  # the ids pass's tables: their own key (docs/outputs.md)
         out = {
             "usdrender": __version__,
             "stage": self.req.stage,
@@ -234,7 +236,7 @@ class FrameRenderer:
             "ssaa": pipeline.spec.ssaa,
             "colour": self.colour.describe(),
             "gl_renderer": self.session.renderer,
-            "stats": self.graph.stats if self.graph else {},
+            "stats": stats,
             "started_first_pass_at": self.first_pass_at,
         }
         if scene is not None:
@@ -245,6 +247,8 @@ class FrameRenderer:
                             "purposes": scene.metadata["purposes"],
                             "material_purpose": self.req.material_purpose,
                             "complexity": self.req.complexity}
+        if ids is not None:
+            out["ids"] = ids
         out.update(self.outputs.manifest())  # absolute_products, when allowed and used
         if plan.settings:
             out["render_settings"] = {"path": plan.settings.path, "conform": plan.conform,

@@ -139,6 +139,9 @@ class RenderGraph:
             raise KeyError(name)
         declared = owner.aovs[name]
         pixels = owner.instance.read_aov(declared.name, self.contexts[owner.name])
+        if isinstance(pixels, AovImage):  # per-sample data the writer's filter turns into the
+            # declared channels (Cryptomatte's ranks), with header attributes of its own
+            return AovImage(name, pixels.pixels, pixels.channels, declared.precision, pixels.metadata)
         return AovImage(name, pixels, declared.channels, declared.precision)
 
     def release(self) -> None:

@@ -25,6 +25,7 @@ BUFFER_BINDINGS = {
     "LightDetails": 9,
     "NonFinite": 10,  # the HDR clamp's NaN counter (shaders/common/hdr_output.glsl)
     "ShadowLights": 11, "ShadowMaps": 12,  # shaders/common/shadows.glsl
+    "ObjectIds": 13, "TriangleFaces": 14,  # shaders/ids.frag
 }
 
 # GL enums of sampler and image uniform types (glGetActiveUniform)

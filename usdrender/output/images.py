@@ -32,7 +32,7 @@ def file_datetime() -> str:
 def write_exr(path: Path, pixels: np.ndarray, channels: tuple[str, ...], precision: str = "half",
               compression: str = "zip", metadata: dict | None = None) -> None:
     h, w, c = pixels.shape
-    spec = oiio.ImageSpec(w, h, c, "half" if precision == "half" else "float")
+    spec = oiio.ImageSpec(w, h, c, {"half": "half", "uint32": "uint"}.get(precision, "float"))
     spec.channelnames = tuple(channels)
     spec.attribute("compression", compression)
     spec.attribute("DateTime", file_datetime())  # "" keeps OpenImageIO from stamping the time
@@ -43,7 +43,9 @@ def write_exr(path: Path, pixels: np.ndarray, channels: tuple[str, ...], precisi
             spec.attribute(key, float(value))
         else:
             spec.attribute(key, str(value))
-    _write(path, spec, np.ascontiguousarray(pixels, dtype=np.float32))
+    # uint32 pixels (IDs) are written as they are: through float32 they would lose bits
+    dtype = np.uint32 if precision == "uint32" else np.float32
+    _write(path, spec, np.ascontiguousarray(pixels, dtype=dtype))
 
 
 def write_png(path: Path, pixels: np.ndarray, metadata: dict | None = None) -> None:

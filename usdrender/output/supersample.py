@@ -5,19 +5,26 @@ from __future__ import annotations
 import numpy as np
 
 from usdrender.passes.base import AovImage
+from usdrender.passes.common.cryptomatte import rank_samples
 
 
-def resolve(image: AovImage, factor: int, nearest: bool) -> AovImage:
+def resolve(image: AovImage, factor: int, filter: str = "box", channels: tuple[str, ...] = ()
+            ) -> AovImage:
     """Box filter over each factor x factor block (for the display image: in display space,
-    before quantizing, the usual SSAA resolve); ``nearest`` AOVs (depth, position, normals)
-    keep the block's sample nearest the pixel centre."""
+    before quantizing, the usual SSAA resolve); ``nearest`` AOVs (depth, position, normals,
+    IDs) keep the block's sample nearest the pixel centre, in their own type; ``rank`` is
+    Cryptomatte's ranking filter, into ``channels`` (two per rank), at any factor."""
+    if filter == "rank":
+        ranked = rank_samples(image.pixels, factor, len(channels) // 2)
+        return AovImage(image.name, ranked, channels, "float", image.metadata)
     if factor == 1:
         return image
     h, w, c = image.pixels.shape
-    if nearest:
+    if filter == "nearest":
         pixels = image.pixels[factor // 2::factor, factor // 2::factor]
+        dtype = image.pixels.dtype if image.precision == "uint32" else np.float32
     else:
         blocks = image.pixels.astype(np.float64).reshape(h // factor, factor, w // factor, factor, c)
-        pixels = blocks.mean(axis=(1, 3))
-    return AovImage(image.name, np.ascontiguousarray(pixels, dtype=np.float32), image.channels,
-                    image.precision)
+        pixels, dtype = blocks.mean(axis=(1, 3)), np.float32
+    return AovImage(image.name, np.ascontiguousarray(pixels, dtype=dtype), image.channels,
+                    image.precision, image.metadata)

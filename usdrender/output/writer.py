@@ -17,6 +17,9 @@ from usdrender.output.files import Staging
 from usdrender.output.images import write_exr, write_png
 from usdrender.output.supersample import resolve
 
+EXACT = ("float", "uint32")  # AOV precisions the pipeline's exr_precision does not lower
+LOSSY = ("dwaa", "dwab")  # EXR compressions that change float pixels
+
 
 def ndc_matrix() -> np.ndarray:
     """Clip space to RenderMan/OIIO NDC: [0, 1] with (0, 0) at the top-left."""
@@ -42,7 +45,10 @@ class PendingFile:
 
     def write(self, path: Path, compression: str) -> None:
         """Write to ``path``, and prove the file whole: OpenImageIO reports success for a file
-        the file system cut short (ENOSPC, EFBIG under ``ulimit -f``)."""
+        the file system cut short (ENOSPC, EFBIG under ``ulimit -f``). IDs and Cryptomatte keep
+        their bits: a lossy compression is replaced by zip for them."""
+        if self.precision == "uint32" or any(k.startswith("cryptomatte/") for k in self.metadata):
+            compression = "zip" if compression in LOSSY else compression
         try:
             if self.precision == "uint8":
                 write_png(path, self.pixels, self.metadata)
@@ -125,7 +131,7 @@ class AovWriter:
 
     def read(self, graph, name: str):
         spec = graph.aov_spec(name)
-        return resolve(graph.read_aov(name), self.ssaa, spec.resolve_filter == "nearest")
+        return resolve(graph.read_aov(name), self.ssaa, spec.resolve_filter, spec.channels)
 
     def metadata(self, graph, camera_path: str) -> dict:
         cam = graph.camera
@@ -155,10 +161,10 @@ class AovWriter:
                 files.append(PendingFile(filename, image.pixels, image.channels, "uint8",
                                          self.png_metadata(), record))
                 continue
-            precision = "float" if spec.precision == "float" else output.exr_precision
+            precision = spec.precision if spec.precision in EXACT else output.exr_precision
             extra = {"oiio:ColorSpace": self.colour.working_space} if spec.kind == "colour" else {}
             files.append(PendingFile(filename, image.pixels, image.channels, precision,
-                                     {**metadata, **extra}, record))
+                                     {**metadata, **extra, **image.metadata}, record))
         return files
 
     def collect_products(self, graph, products, camera_path: str, frame: float, padding: int,

@@ -192,13 +192,14 @@ class AovSpec:
     name: str
     channels: tuple[str, ...]
     kind: AovKind = "colour"
-    precision: Literal["half", "float", "uint8"] = "half"
+    precision: Literal["half", "float", "uint8", "uint32"] = "half"
     sources: tuple[str, ...] = ()
     description: str = ""
     file: str | None = None  # None: NAME.exr
     # SSAA resolve: "box" averages each block (colour, display, AO); "nearest" keeps one sample,
-    # since averaging depths, positions or normals across a silhouette invents surfaces
-    ssaa_filter: Literal["box", "nearest"] | None = None
+    # since averaging depths, positions or normals across a silhouette invents surfaces (and
+    # IDs); "rank" is Cryptomatte's ranking filter over (ID, weight) pairs per sample
+    ssaa_filter: Literal["box", "nearest", "rank"] | None = None
 
     @property
     def filename(self) -> str:
@@ -233,12 +234,14 @@ class Reflection:
 
 @dataclass
 class AovImage:
-    """An image ready for a writer: float32 H x W x C pixels (top row first) and channels."""
+    """An image ready for a writer: float32 H x W x C pixels (top row first; uint32 for
+    uint32 precision) and channels, and header attributes of its own (Cryptomatte's)."""
 
     name: str
     pixels: np.ndarray
     channels: tuple[str, ...]
-    precision: str = "half"  # "half", "float" or "uint8"
+    precision: str = "half"  # "half", "float", "uint8" or "uint32"
+    metadata: dict = field(default_factory=dict)
 
 
 class PassContext(Protocol):

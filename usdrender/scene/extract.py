@@ -17,6 +17,7 @@ from usdrender.scene import subdivision
 from usdrender.scene.camera import MAX_CLIP_PLANES, extract_camera, framing_camera, view_direction
 from usdrender.scene.curves import extract_curves
 from usdrender.scene.dome import extract_dome, is_dome
+from usdrender.scene.identity import NOT_INSTANCED, AssetLookup, InstanceLabels, instance_names
 from usdrender.scene.implicit import extract_implicit, is_implicit, primvar_color
 from usdrender.scene.inherited import InheritedPrimvars, own_primvar
 from usdrender.scene.lights import LightAssets, drop_invalid, extract_light, headlight
@@ -202,8 +203,12 @@ class _Walker:
         self.meshes: dict[tuple, Mesh] = {}
         # gprims met in the walk: (prim, prim whose bindings apply, instance transforms, the
         # chain of each instance); their materials are resolved together in finish()
-        self.found: list[tuple[Usd.Prim, Usd.Prim, np.ndarray, np.ndarray]] = []
-        self.pending: dict[tuple, tuple[Usd.Prim, int | None, list[np.ndarray], list[np.ndarray]]] = {}
+        # and each instance's label (scene/identity.py)
+        self.found: list[tuple[Usd.Prim, Usd.Prim, np.ndarray, np.ndarray, np.ndarray]] = []
+        self.pending: dict[tuple, tuple[Usd.Prim, int | None, list[np.ndarray], list[np.ndarray],
+                                        list[np.ndarray]]] = {}
+        self.labels = InstanceLabels()
+        self.assets = AssetLookup(stage)
         self.subsets: dict[tuple, list] = {}
         # instance chains: per instance transform, the (prototype, instance) pairs entered to
         # reach it, outermost first, so each instance's inherited primvars can be found
@@ -241,19 +246,21 @@ class _Walker:
 
     def walk(self, root: Usd.Prim, frame: np.ndarray, base: Usd.Prim | None, include_root: bool,
              top_level: bool, proxies: tuple = (), rows: np.ndarray | None = None,
-             defined_only: bool = True, depth: int = 0) -> None:
+             defined_only: bool = True, depth: int = 0, labels: np.ndarray | None = None) -> None:
         """``frame`` takes ``base``'s space (None: the world, and inside a scenegraph prototype
         the prototype's) to the world, once per instance;
         ``proxies``: (prototype path, instance path) of the instances entered so far,
         innermost last, to find the instance proxies whose material bindings apply; ``rows``:
         the chain (self.chains) of each row of ``frame``; ``defined_only``: False for
         PointInstancer prototypes, which draw even when defined under an ``over`` (as in Storm);
-        ``depth``: the instances and instancers this walk is nested in."""
+        ``depth``: the instances and instancers this walk is nested in; ``labels``: each row's
+        instance label (the innermost PointInstancer's, else the outermost native instance's)."""
         if depth > MAX_NESTING:  # each level is a few Python frames: stop well before the limit
             raise InputError(f"{root.GetPath()}: instances and PointInstancers nested more than "
                              f"{MAX_NESTING} deep, each inside the last one's prototype")
         self.count_instances(root, len(frame))
         rows = np.zeros(len(frame), np.int32) if rows is None else rows
+        labels = np.full(len(frame), NOT_INSTANCED, np.int64) if labels is None else labels
         predicate = Usd.PrimDefaultPredicate if defined_only else \
             Usd.PrimIsActive & Usd.PrimIsLoaded & ~Usd.PrimIsAbstract
         it = iter(Usd.PrimRange(root, predicate))
@@ -278,14 +285,14 @@ class _Walker:
                 it.PruneChildren()
             elif prim.IsA(UsdGeom.PointInstancer):
                 rel = self.relative(prim, base)
-                self.instancer(prim, np.matmul(rel, frame), proxies, rows, depth)
+                self.instancer(prim, np.matmul(rel, frame), proxies, rows, depth, labels)
                 it.PruneChildren()
             elif is_drawn_gprim(prim):
                 self.authored_names[prim.GetPath()] = names  # read again by the extraction
                 # at the top level the frame and root are identities: the world matrix itself
                 instances = self.world(prim)[None] if top_level else \
                     np.matmul(self.relative(prim, base), frame)
-                self.add_mesh(prim, instances, proxies, rows)
+                self.add_mesh(prim, instances, proxies, rows, labels)
             elif prim.HasAPI(UsdLux.LightAPI):
                 if top_level and is_dome(prim):
                     dome = extract_dome(prim, self.time, self.world(prim), self.materials.files)
@@ -304,22 +311,25 @@ class _Walker:
                 name = str(prim.GetTypeName())
                 self.skipped[name] = self.skipped.get(name, 0) + 1
         # instances of one prototype (and one inherited material) are walked once, together
-        groups: dict[tuple, tuple[Usd.Prim, Usd.Prim, list[np.ndarray], list[np.ndarray]]] = {}
+        groups: dict[tuple, tuple[Usd.Prim, Usd.Prim, list[np.ndarray], list[np.ndarray],
+                                  list[np.ndarray]]] = {}
         bound = self.materials.indices_for(instance_prims)
         outer, outer_rows = np.unique(rows, return_inverse=True)
         for prim, index in zip(instance_prims, bound, strict=True):
             proto = prim.GetPrototype()
             rel = self.relative(prim, base)
-            group = groups.setdefault((str(proto.GetPath()), index), (proto, prim, [], []))
+            group = groups.setdefault((str(proto.GetPath()), index), (proto, prim, [], [], []))
             group[2].append(np.matmul(rel, frame))
+            own = self.labels.add(str(prim.GetPath()), 1, False) if (labels < 0).any() else 0
+            group[4].append(np.where(labels < 0, own, labels))
             step = ((proto.GetPath(), prim.GetPath()),)
             ids = np.array([self.chain_id(self.chains[c] + step) for c in outer], np.int32)
             group[3].append(ids[outer_rows.reshape(-1)])
-        for proto, first, frames, chains in groups.values():
+        for proto, first, frames, chains, inner in groups.values():
             # the first instance stands for the group when bindings are read through proxies
             self.walk(proto, np.concatenate(frames), None, False, False,
                       proxies + ((proto.GetPath(), first.GetPath()),), np.concatenate(chains),
-                      depth=depth + 1)
+                      depth=depth + 1, labels=np.concatenate(inner))
 
     def count_instances(self, prim: Usd.Prim, count: int) -> None:
         """Stop before instance transforms exhaust memory: nested PointInstancers multiply
@@ -331,7 +341,8 @@ class _Walker:
                              "those it holds)")
 
     def instancer(self, prim: Usd.Prim, frame: np.ndarray, proxies: tuple = (),
-                  rows: np.ndarray | None = None, depth: int = 0) -> None:
+                  rows: np.ndarray | None = None, depth: int = 0,
+                  labels: np.ndarray | None = None) -> None:
         path = prim.GetPath()
         if path in self.expanding:
             log.warn(f"{path}: a prototype of this PointInstancer holds the instancer itself (a "
@@ -376,6 +387,7 @@ class _Walker:
                      "singular (scaled to 0 on some axis) are not drawn", True)
             keep &= ~singular
         stage = prim.GetStage()
+        base = self.labels.add(str(path), indices.size, True)  # instance k: label base + k
         for p, proto_path in enumerate(proto_paths):
             sel = keep & (indices == p)
             if not sel.any():
@@ -389,13 +401,15 @@ class _Walker:
             combined = np.matmul(inner[sel][:, None], frame[None]).reshape(-1, 4, 4)
             # a prototype's ancestors do not move it (ExcludeProtoXform keeps only its own)
             self.walk(proto, combined, proto.GetParent(), True, False, proxies,
-                      np.tile(rows, int(sel.sum())), defined_only=False, depth=depth + 1)
+                      np.tile(rows, int(sel.sum())), defined_only=False, depth=depth + 1,
+                      labels=np.repeat(base + np.flatnonzero(sel), len(frame)))
 
     def add_mesh(self, prim: Usd.Prim, instances: np.ndarray, proxies: tuple = (),
-                 rows: np.ndarray | None = None) -> None:
+                 rows: np.ndarray | None = None, labels: np.ndarray | None = None) -> None:
         binding_prim = self.proxy_prim(prim, proxies)
         rows = np.zeros(len(instances), np.int32) if rows is None else rows
-        self.found.append((prim, binding_prim, instances, rows))
+        labels = np.full(len(instances), NOT_INSTANCED, np.int64) if labels is None else labels
+        self.found.append((prim, binding_prim, instances, rows, labels))
 
     @staticmethod
     def proxy_prim(prim: Usd.Prim, chain: tuple) -> Usd.Prim:
@@ -412,11 +426,11 @@ class _Walker:
     def bind_found(self) -> None:
         """Materials of every gprim and GeomSubset met in the walk, in one batched UsdShade call;
         then one pending mesh per prototype prim, material and subset materials."""
-        subsets = [self.geom_subsets(binding) for _, binding, _, _ in self.found]
+        subsets = [self.geom_subsets(binding) for _, binding, *_ in self.found]
         flat = [s.GetPrim() for found in subsets for s in found]
-        indices = self.materials.indices_for([b for _, b, _, _ in self.found] + flat)
+        indices = self.materials.indices_for([b for _, b, *_ in self.found] + flat)
         subset_indices = iter(indices[len(self.found):])
-        for (prim, binding, instances, rows), index, found in zip(
+        for (prim, binding, instances, rows, labels), index, found in zip(
                 self.found, indices[:len(self.found)], subsets, strict=True):
             if index is None:
                 index = self.materials.unbound_index_for(
@@ -428,8 +442,9 @@ class _Walker:
             if key in self.pending:  # the same prototype reached again: only more instances
                 self.pending[key][2].append(instances)
                 self.pending[key][3].append(rows)
+                self.pending[key][4].append(labels)
                 continue
-            self.pending[key] = (prim, index, [instances], [rows])
+            self.pending[key] = (prim, index, [instances], [rows], [labels])
             self.subsets[key] = bound
         self.found.clear()
 
@@ -486,19 +501,20 @@ class _Walker:
         self.materials.finish()
         subsets = self.subsets
         sources = {key: self.primvar_source(index, subsets[key])
-                   for key, (_, index, _, _) in self.pending.items()}
+                   for key, (_, index, *_) in self.pending.items()}
         inherited = {key: self.inherited_for(prim, np.concatenate(rows), sources[key])
-                     for key, (prim, _, _, rows) in self.pending.items()}
-        polygon = [(key, prim, index) for key, (prim, index, _, _) in self.pending.items()
+                     for key, (prim, _, _, rows, _) in self.pending.items()}
+        polygon = [(key, prim, index) for key, (prim, index, *_) in self.pending.items()
                    if prim.IsA(UsdGeom.Mesh)]
         arrays_by_key = dict(zip((k for k, _, _ in polygon), extract_meshes(
             [(UsdGeom.Mesh(prim), sources[key], self.materials.uv_primvar_for(index))
              for key, prim, index in polygon], self.time, self.authored_names,
             [inherited[key][0] for key, _, _ in polygon], self.mesh_cache, self.refine_level),
             strict=True))
-        for key, (prim, index, instances, _) in self.pending.items():
+        for key, (prim, index, instances, rows, labels) in self.pending.items():
             same, per_row, mask = inherited[key]
             instances = np.concatenate(instances)
+            rows, labels = np.concatenate(rows), np.concatenate(labels)
             if key in arrays_by_key:
                 arrays = arrays_by_key[key]
                 if arrays is not None and arrays.subdivided:
@@ -509,6 +525,8 @@ class _Walker:
                     continue
                 arrays = points.arrays
                 per_row, mask = combine_per_instance(points, per_row, mask, len(instances))
+                count = len(points.transforms)  # instance k * rows + r: point k in row r
+                rows, labels = np.tile(rows, count), np.tile(labels, count)
                 instances = np.matmul(points.transforms[:, None], instances[None]).reshape(-1, 4, 4)
             elif prim.IsA(UsdGeom.BasisCurves):
                 arrays = extract_curves(prim, self.time, sources[key], same)
@@ -526,6 +544,9 @@ class _Walker:
             if per_row is not None:
                 per_row = per_row[keep]
             self.make_mesh(key, prim, index, arrays, instances[keep], subsets[key], sources[key])
+            mesh = self.meshes[key]
+            mesh.instance_labels = labels[keep]
+            mesh.names, mesh.name_index = instance_names(key[0], self.chains, rows[keep], self.assets)
             if mask:
                 self.meshes[key].instance_primvars = per_row
                 self.meshes[key].instance_primvar_mask = mask
@@ -549,10 +570,11 @@ class _Walker:
 
     def make_mesh(self, key: tuple, prim: Usd.Prim, index: int | None, arrays: MeshArrays,
                   instances: np.ndarray, subsets: list, source: PrimvarSource) -> None:
-        indices, groups = self.material_groups(arrays, 0 if index is None else index, subsets)
+        indices, groups, tri_face = self.material_groups(arrays, 0 if index is None else index,
+                                                         subsets)
         self.meshes[key] = Mesh(
             path=key[0], positions=arrays.positions, normals=arrays.normals, uvs=arrays.uvs,
-            colors=arrays.colors, indices=indices, instances=instances,
+            colors=arrays.colors, indices=indices, instances=instances, tri_face=tri_face,
             groups=tuple(self.primvar_group(key[0], g, source) for g in groups),
             double_sided=arrays.double_sided or bool(UsdGeom.Gprim(prim).GetDoubleSidedAttr().Get(
                 self.time)),
@@ -577,7 +599,7 @@ class _Walker:
         """Triangles sorted by material: GeomSubsets of family materialBind override the mesh's."""
         count = arrays.indices.shape[0]
         if arrays.tri_face is None or not subsets:
-            return arrays.indices, (Group(0, count, default),)
+            return arrays.indices, (Group(0, count, default),), arrays.tri_face
         # the authored faces (subsets name those), not only the ones that made triangles
         counts = UsdGeom.Mesh(subsets[0][0].GetPrim().GetParent()).GetFaceVertexCountsAttr().Get(
             self.time)
@@ -597,7 +619,7 @@ class _Walker:
         values, starts, counts = np.unique(tri_material[order], return_index=True, return_counts=True)
         groups = tuple(Group(int(s), int(c), int(v)) for v, s, c in zip(values, starts, counts,
                                                                         strict=True))
-        return np.ascontiguousarray(arrays.indices[order]), groups
+        return np.ascontiguousarray(arrays.indices[order]), groups, arrays.tri_face[order]
 
 
 def _check_clipping_planes(prim: Usd.Prim, time: Usd.TimeCode) -> None:
@@ -668,4 +690,5 @@ def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = Non
     scene.ies_profiles = walker.light_assets.ies_profiles
     scene.light_textures = walker.light_assets.textures
     scene.light_texture_peaks = walker.light_assets.texture_peaks
+    scene.instance_labels = walker.labels
     return scene

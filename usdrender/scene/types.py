@@ -80,6 +80,13 @@ class Mesh:
     # PRIMVAR_RGB / PRIMVAR_A (points' per-point colours, primvars inherited from instance roots)
     instance_primvars: np.ndarray | None = None  # (N, 4) float32
     instance_primvar_mask: int = 0
+    # what the ID AOVs name (scene/identity.py): each triangle's authored face (None: the
+    # triangle's own index), each instance's label in Scene.instance_labels (-1: none), and
+    # (prim path, asset path) pairs with each instance's index into them (None: the mesh's path)
+    tri_face: np.ndarray | None = None  # (T,) int, in ``indices``' order
+    instance_labels: np.ndarray | None = None  # (N,) int64
+    names: tuple[tuple[str, str], ...] = ()
+    name_index: np.ndarray | None = None  # (N,) int32
 
     @property
     def triangle_count(self) -> int:
@@ -350,6 +357,7 @@ class Scene:
     ies_profiles: list = field(default_factory=list)
     light_textures: list = field(default_factory=list)
     light_texture_peaks: list = field(default_factory=list)  # max channel of each one's mean
+    instance_labels: object = None  # usdrender.scene.identity.InstanceLabels of Mesh.instance_labels
 
     @property
     def triangle_count(self) -> int:

@@ -1,0 +1,91 @@
+"""What the ID and Cryptomatte AOVs name: each drawn instance's prim path (the instance proxy's
+for native instances), its asset (the nearest ancestor with a ``kind``) and its instance label
+(``/World/Trees[12]`` for a PointInstancer's instance 12, ``/World/Chair_3`` for a native
+instance). Read during extraction (scene/extract.py); plain data afterwards."""
+
+from __future__ import annotations
+
+import bisect
+from dataclasses import dataclass, field
+
+import numpy as np
+
+NOT_INSTANCED = -1
+
+
+@dataclass
+class InstanceLabels:
+    """Ranges of instance labels: a PointInstancer registers one per instance it draws (by its
+    protoIndices index), a native instance one; labels are small integers, looked up lazily so
+    a million point instances cost an integer each, not a string."""
+
+    bases: list[int] = field(default_factory=list)
+    paths: list[str] = field(default_factory=list)
+    indexed: list[bool] = field(default_factory=list)
+    total: int = 0
+
+    def add(self, path: str, count: int, indexed: bool) -> int:
+        """Register ``count`` labels for ``path``; returns the first."""
+        base = self.total
+        self.bases.append(base)
+        self.paths.append(path)
+        self.indexed.append(indexed)
+        self.total += count
+        return base
+
+    def name(self, label: int) -> str:
+        """``path[index]`` for an instancer's instance, ``path`` for a native instance."""
+        i = bisect.bisect_right(self.bases, label) - 1
+        if i < 0 or label >= self.total:
+            raise KeyError(label)
+        return f"{self.paths[i]}[{label - self.bases[i]}]" if self.indexed[i] else self.paths[i]
+
+
+def proxy_path(path: str, chain: tuple) -> str:
+    """The instance proxy path of a prototype prim's ``path`` through ``chain`` ((prototype
+    path, instance path) pairs, outermost first), as ``_Walker.proxy_prim`` resolves it."""
+    for proto, instance in reversed(chain):
+        proto, instance = str(proto), str(instance)
+        if path == proto or path.startswith(proto + "/"):
+            path = instance + path[len(proto):]
+    return path
+
+
+class AssetLookup:
+    """The CryptoAsset name of a prim: its nearest ancestor (itself included) with an authored
+    ``kind`` (a model: component, assembly, group, or a subcomponent), else the prim itself;
+    ancestors asked once per stage walk."""
+
+    def __init__(self, stage):
+        self.stage = stage
+        self._kind: dict[str, bool] = {}
+
+    def has_kind(self, path: str) -> bool:
+        found = self._kind.get(path)
+        if found is None:
+            prim = self.stage.GetPrimAtPath(path)
+            from pxr import Usd
+
+            found = bool(prim) and bool(Usd.ModelAPI(prim).GetKind())
+            self._kind[path] = found
+        return found
+
+    def asset(self, path: str) -> str:
+        current = path
+        while current and current != "/":
+            if self.has_kind(current):
+                return current
+            current = current.rsplit("/", 1)[0]
+        return path
+
+
+def instance_names(mesh_path: str, chains: list[tuple], rows: np.ndarray, assets: AssetLookup
+                   ) -> tuple[tuple[tuple[str, str], ...], np.ndarray]:
+    """Per distinct instance chain of a mesh's rows: (prim path, asset path); and each row's
+    index into them."""
+    unique, index = np.unique(rows, return_inverse=True)
+    names = []
+    for chain in unique:
+        path = proxy_path(mesh_path, chains[int(chain)])
+        names.append((path, assets.asset(path)))
+    return tuple(names), index.reshape(-1).astype(np.int32)
