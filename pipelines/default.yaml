@@ -39,8 +39,8 @@ passes:
   - tonemap:                          # its input is beauty.exr
       operator: reinhard              # L / (1 + L), per channel; `none` leaves it to the OCIO view
       exposure: 0.0                   # stops
-  - display: {}                       # OpenColorIO display transform -> beauty.png
   - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
+  - display: {}                       # OpenColorIO display transform -> beauty.png
 
 # AOVs written as <name>.exr besides beauty.exr and beauty.png
 aovs: [depth, normal, albedo, material, position, lighting, ssao, ssr, bloom]

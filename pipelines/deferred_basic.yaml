@@ -10,7 +10,7 @@ passes:
   - tonemap:
       operator: reinhard
       exposure: 0.0
-  - display: {}
   - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
+  - display: {}
 
 aovs: [depth, normal, albedo, material, position, lighting]

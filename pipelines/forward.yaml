@@ -10,8 +10,8 @@ passes:
   - tonemap:
       operator: reinhard
       exposure: 0.0
-  - display: {}
   - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
+  - display: {}
 
 aovs: [depth, lighting]
 

@@ -456,12 +456,15 @@ def bench_frame(
     shadowed: Annotated[bool, typer.Option(
         "--shadowed", help="The shadowed scene instead of --stage: a sun with 4 cascades of 2048², "
         "8 sphere lights with 512² cube maps, a textured dome.")] = False,
+    ids: Annotated[bool, typer.Option(
+        "--ids", help="Also time the ID and Cryptomatte AOVs against the G-buffer pass.")] = False,
 ) -> None:
     """Per-pass milliseconds, G-buffer bytes per pixel and peak memory of one render setup; the
-    shadow maps' time against the G-buffer pass and the domes' share of the lighting pass."""
+    shadow maps' time against the G-buffer pass and the domes' share of the lighting pass; with
+    --ids the ids pass against the G-buffer pass."""
     from usdrender.bench.frame import frame_benchmark
 
-    _run(frame_benchmark, stage or None, pipeline, res, frames, json_path, shadowed)
+    _run(frame_benchmark, stage or None, pipeline, res, frames, json_path, shadowed, ids)
 
 
 @bench_app.command("scene", cls=_Command)

@@ -150,9 +150,13 @@ class CryptoReader:
 def test_ids_name_prims_instances_and_faces(tmp_path, render_to):
     stage = write_stage(tmp_path, WORLD)
     out, _ = render_to(stage, pipeline="deferred_basic", resolution="48x48",
-                       overrides=["aovs=[primId,instanceId,elementId]"])
+                       overrides=["aovs=[primId,instanceId,elementId,albedo]"])
     prim, spec = read(out / "primId.exr", oiio.UINT)
     assert spec.format == oiio.UINT and spec.channelnames == ("primId",)
+    # a prim wherever the G-buffer drew a surface, and nowhere else (the ids pass tests for
+    # the G-buffer's depth)
+    albedo, _ = read(out / "albedo.exr")
+    assert ((prim[..., 0] != 0) == (albedo[..., 3] > 0)).all() and (prim != 0).mean() > 0.3
     instance, _ = read(out / "instanceId.exr", oiio.UINT)
     element, _ = read(out / "elementId.exr", oiio.UINT)
     prim, instance, element = prim[..., 0], instance[..., 0], element[..., 0]

@@ -13,6 +13,8 @@ from rich.table import Table
 
 from usdrender.bench.dome_cost import describe as describe_domes
 from usdrender.bench.dome_cost import dome_cost
+from usdrender.bench.ids_cost import describe as describe_ids
+from usdrender.bench.ids_cost import ids_cost
 from usdrender.resources import shader_dir
 
 DEFAULT_STAGE = "scenes/default.usda"
@@ -48,8 +50,9 @@ def shadow_cost(graph, runs: list[dict], shadow_ms: list[float]) -> dict | None:
 
 
 def frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: int,
-                    json_path: str | None, shadowed: bool = False) -> dict:
-    """``shadowed``: the shadowed bench scene (usdrender.bench.shadowed_stage) instead of ``stage``."""
+                    json_path: str | None, shadowed: bool = False, ids: bool = False) -> dict:
+    """``shadowed``: the shadowed bench scene (usdrender.bench.shadowed_stage) instead of ``stage``;
+    ``ids``: also what the ID and Cryptomatte AOVs cost (usdrender.bench.ids_cost)."""
     import tempfile
 
     from usdrender.bench import shadowed_stage
@@ -65,12 +68,12 @@ def frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: i
         with tempfile.TemporaryDirectory() as folder:
             path = shadowed_stage.write_stage(Path(folder))
             return _frame_benchmark(str(path), pipeline, res, frames, json_path,
-                                    shadowed_stage.pipeline_overrides(names))
-    return _frame_benchmark(stage, pipeline, res, frames, json_path, [])
+                                    shadowed_stage.pipeline_overrides(names), ids)
+    return _frame_benchmark(stage, pipeline, res, frames, json_path, [], ids)
 
 
 def _frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: int,
-                     json_path: str | None, overrides: list[str]) -> dict:
+                     json_path: str | None, overrides: list[str], ids: bool = False) -> dict:
     from usdrender import log
     from usdrender.pipeline import load_pipeline
     from usdrender.session import RenderSession
@@ -90,6 +93,8 @@ def _frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: 
         shadow_ms = [r["shadows"] for r in runs if "shadows" in r] if has_maps else []
         shadows = shadow_cost(graph, runs, shadow_ms)
         domes = dome_cost(graph, frames)  # the shading pass again, domes on and off
+        timing.release(graph)
+        id_aovs = ids_cost(timing, pl, frames, per_pass) if ids else None
         result = {
             "benchmark": "frame",
             "stage": stage,
@@ -105,6 +110,7 @@ def _frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: 
             "post_ratio": post_ratio(per_pass),
             "domes": domes,
             "shadows": shadows,
+            "ids": id_aovs,
             "gbuffer_bytes_per_pixel": graph.stats.get("gbuffer_bytes_per_pixel"),
             "peak_rss_mib": _peak_rss_mib(),
             "gl_renderer": session.renderer,
@@ -130,6 +136,8 @@ def _frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: 
                       soft_wrap=True)
     if domes and domes["dome_ratio"] is not None:
         console.print(describe_domes(domes), soft_wrap=True)
+    if id_aovs and id_aovs["ids_ratio"] is not None:
+        console.print(describe_ids(id_aovs), soft_wrap=True)
     gbuffer = result["gbuffer_bytes_per_pixel"]
     layout = f"{gbuffer} bytes/pixel" if gbuffer else "none (forward)"
     console.print(f"G-buffer: {layout}; peak RSS "

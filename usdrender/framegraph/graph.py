@@ -139,9 +139,8 @@ class RenderGraph:
             raise KeyError(name)
         declared = owner.aovs[name]
         pixels = owner.instance.read_aov(declared.name, self.contexts[owner.name])
-        if isinstance(pixels, AovImage):  # per-sample data the writer's filter turns into the
-            # declared channels (Cryptomatte's ranks), with header attributes of its own
-            return AovImage(name, pixels.pixels, pixels.channels, declared.precision, pixels.metadata)
+        if isinstance(pixels, AovImage):  # with header attributes of its own (Cryptomatte's)
+            return AovImage(name, pixels.pixels, declared.channels, declared.precision, pixels.metadata)
         return AovImage(name, pixels, declared.channels, declared.precision)
 
     def release(self) -> None:

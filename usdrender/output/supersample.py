@@ -8,17 +8,16 @@ from usdrender.passes.base import AovImage
 from usdrender.passes.common.cryptomatte import rank_samples
 
 
-def resolve(image: AovImage, factor: int, filter: str = "box", channels: tuple[str, ...] = ()
-            ) -> AovImage:
+def resolve(image: AovImage, factor: int, filter: str = "box") -> AovImage:
     """Box filter over each factor x factor block (for the display image: in display space,
     before quantizing, the usual SSAA resolve); ``nearest`` AOVs (depth, position, normals,
     IDs) keep the block's sample nearest the pixel centre, in their own type; ``rank`` is
-    Cryptomatte's ranking filter, into ``channels`` (two per rank), at any factor."""
-    if filter == "rank":
-        ranked = rank_samples(image.pixels, factor, len(channels) // 2)
-        return AovImage(image.name, ranked, channels, "float", image.metadata)
+    Cryptomatte's ranking filter over every (ID, coverage) pair of the block's samples."""
     if factor == 1:
         return image
+    if filter == "rank":
+        ranked = rank_samples(image.pixels, factor, len(image.channels) // 2)
+        return AovImage(image.name, ranked, image.channels, "float", image.metadata)
     h, w, c = image.pixels.shape
     if filter == "nearest":
         pixels = image.pixels[factor // 2::factor, factor // 2::factor]

@@ -131,7 +131,7 @@ class AovWriter:
 
     def read(self, graph, name: str):
         spec = graph.aov_spec(name)
-        return resolve(graph.read_aov(name), self.ssaa, spec.resolve_filter, spec.channels)
+        return resolve(graph.read_aov(name), self.ssaa, spec.resolve_filter)
 
     def metadata(self, graph, camera_path: str) -> dict:
         cam = graph.camera

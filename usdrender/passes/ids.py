@@ -1,27 +1,37 @@
 """The ids pass: primId, instanceId and elementId AOVs (uint32, with Hydra Storm's meanings)
 and Cryptomatte's CryptoObject, CryptoMaterial and CryptoAsset, from one draw of the scene into
-uint32 targets. Culled, so free, unless one of its AOVs is asked for."""
+a uint32 target. Culled, so free, unless one of its AOVs is asked for."""
 
 from __future__ import annotations
 
 import numpy as np
+from pydantic import Field
 
 from usdrender.gpu.binder import BUFFER_BINDINGS
-from usdrender.gpu.conventions import CLEAR_DEPTH, DEPTH_FUNC
-from usdrender.passes.base import AovImage, AovSpec, Output, PassParams, Reflection, RenderPass, TextureFormat
-from usdrender.passes.common.cryptomatte import float_bits, header, murmur3_32, rank_channels
-from usdrender.scene.transparency import transparent_commands
+from usdrender.gpu.conventions import DEPTH_FUNC
+from usdrender.passes.base import (
+    AovImage,
+    AovSpec,
+    Input,
+    Output,
+    PassParams,
+    Reflection,
+    RenderPass,
+    TextureFormat,
+)
+from usdrender.passes.common.cryptomatte import float_bits, header, murmur3_32, rank_channels, rank_samples
+from usdrender.scene.transparency import back_to_front, transparent_commands
 
-ID_TARGET = TextureFormat(4, "u4")  # primId, instanceId, elementId, CryptoObject
-NAME_TARGET = TextureFormat(4, "u4")  # CryptoMaterial, CryptoAsset, opacity bits, 0
-ID_AOVS = {"primId": 0, "instanceId": 1, "elementId": 2}
-CRYPTO_LAYERS = {"CryptoObject": (0, 3), "CryptoMaterial": (1, 0), "CryptoAsset": (1, 1)}
-OBJECT_ID_DTYPE = np.dtype([("ids", "u4", (4,)), ("names", "u4", (4,))])
+OPAQUE_TARGET = TextureFormat(2, "u4")  # object + 1 (0: none), elementId
+FRONT_TARGET = TextureFormat(4, "u4")  # the same for the transparent surface, its opacity bits
+ID_AOVS = ("primId", "instanceId", "elementId")
+CRYPTO_LAYERS = ("CryptoObject", "CryptoMaterial", "CryptoAsset")
 
 
 class IdTables:
-    """The scene's per-object IDs as the ObjectIds and TriangleFaces storage buffers want them
-    (in GpuScene's object order: mesh, then group, then instance), and the tables naming them."""
+    """The scene's IDs per object (mesh group and instance, in GpuScene's object order): primId,
+    instanceId, the Cryptomatte IDs of its prim, material and asset, and its first triangle in
+    the face table; and the names behind them."""
 
     def __init__(self):
         self._hashes: dict[str, int] = {}
@@ -32,20 +42,21 @@ class IdTables:
             found = self._hashes[name] = murmur3_32(name.encode("utf-8"))
         return found
 
-    def build(self, scene) -> tuple[np.ndarray, np.ndarray]:
-        rows, faces = [], []
+    def build(self, scene) -> None:
+        columns = {k: [] for k in ("primId", "instanceId", *CRYPTO_LAYERS, "first_triangle")}
+        faces = []
         self.prims: dict[int, str] = {}
-        self.names = {"CryptoObject": set(), "CryptoMaterial": set(), "CryptoAsset": set()}
+        self.names = {layer: set() for layer in CRYPTO_LAYERS}
         triangle_base = 0
         for mesh in scene.meshes:
             n = mesh.instances.shape[0]
             names = mesh.names or ((mesh.path, mesh.path),)
             index = mesh.name_index if mesh.name_index is not None else np.zeros(n, np.int32)
             prim_hash = np.array([self.hash(p) for p, _ in names], np.uint32)
+            prim_id = np.where(prim_hash == 0, 1, prim_hash)  # 0 is "no prim"
             prim_bits = np.array([float_bits(int(h)) for h in prim_hash], np.uint32)
             asset_bits = np.array([float_bits(self.hash(a)) for _, a in names], np.uint32)
-            prim_id = np.where(prim_hash == 0, 1, prim_hash)[index]  # 0 is "no prim"
-            for (path, asset), pid in zip(names, np.where(prim_hash == 0, 1, prim_hash), strict=True):
+            for (path, asset), pid in zip(names, prim_id, strict=True):
                 self.prims[int(pid)] = path
                 self.names["CryptoObject"].add(path)
                 self.names["CryptoAsset"].add(asset)
@@ -53,39 +64,40 @@ class IdTables:
             for group in mesh.groups:
                 material = scene.materials[group.material].path
                 self.names["CryptoMaterial"].add(material)
-                block = np.zeros(n, dtype=OBJECT_ID_DTYPE)
-                block["ids"][:, 0] = prim_id
-                block["ids"][:, 1] = labels + 1  # 0: not instanced
-                block["ids"][:, 2] = triangle_base + group.start
-                block["names"][:, 0] = prim_bits[index]
-                block["names"][:, 1] = float_bits(self.hash(material))
-                block["names"][:, 2] = asset_bits[index]
-                rows.append(block)
+                columns["primId"].append(prim_id[index])
+                columns["instanceId"].append(labels + 1)  # 0: not instanced
+                columns["CryptoObject"].append(prim_bits[index])
+                columns["CryptoMaterial"].append(np.full(n, float_bits(self.hash(material))))
+                columns["CryptoAsset"].append(asset_bits[index])
+                columns["first_triangle"].append(np.full(n, triangle_base + group.start))
             count = mesh.indices.shape[0]
             faces.append(np.arange(count) if mesh.tri_face is None else mesh.tri_face)
             triangle_base += count
-        objects = np.concatenate(rows) if rows else np.zeros(1, OBJECT_ID_DTYPE)
-        face_table = np.concatenate(faces).astype(np.uint32) if faces else np.zeros(1, np.uint32)
-        return objects, face_table
+        # row 0 is "no object" (the target holds object + 1)
+        self.columns = {k: np.concatenate([np.zeros(1), *v]).astype(np.uint32)
+                        for k, v in columns.items()}
+        self.first_triangle = self.columns.pop("first_triangle")[1:]
+        self.faces = np.concatenate([np.zeros(0), *faces]).astype(np.uint32)
 
 
 class IdsPass(RenderPass):
-    """Draws the scene once more into uint32 targets: per sample the nearest opaque surface's
-    prim, instance and face, the Cryptomatte IDs of its prim, material and asset, and the
-    nearest transparent surface in front with its opacity. Its AOVs: primId, instanceId,
-    elementId (uint32; render.json's ``ids`` names them) and CryptoObject, CryptoMaterial,
-    CryptoAsset (Cryptomatte 1.2, ranked over the ssaa x ssaa samples of each pixel)."""
+    """Draws the scene again where the G-buffer (or forward) pass drew it, into a uint32 target:
+    per sample the object (prim, instance, material) and the authored face, and the nearest
+    transparent surface in front with its opacity. Its AOVs: primId, instanceId, elementId
+    (uint32; render.json's ``ids`` names them) and CryptoObject, CryptoMaterial, CryptoAsset
+    (Cryptomatte 1.2, ranked over the ssaa x ssaa samples of each pixel)."""
 
     type_name = "ids"
 
     class Params(PassParams):
-        ranks: int = 6  # the specification's suggested default: 6 ranks in 3 RGBA layers
+        # the specification's suggested default: 6 ranks, in the RGBA layers 00, 01 and 02
+        ranks: int = Field(6, ge=1, le=32, description="Cryptomatte ranks (ID, coverage pairs), "
+                           "two per RGBA layer")
 
     def reflect(self, features=None) -> Reflection:
-        transparent = features is None or not features.transparent_opaque
-        internal = {"depth": TextureFormat(1, "f4", depth=True)}
-        if transparent:
-            internal.update({"front_ids": ID_TARGET, "front_names": NAME_TARGET})
+        internal = {}
+        if features is None or not features.transparent_opaque:
+            internal["front"] = FRONT_TARGET
         descriptions = {
             "primId": "the prim drawn in the pixel (render.json ids.primId names it), 0: none",
             "instanceId": "its instance (render.json ids.instanceId names it), 0: not instanced",
@@ -94,99 +106,115 @@ class IdsPass(RenderPass):
                 for name, text in descriptions.items()]
         aovs += [AovSpec(layer, rank_channels(layer, self.params.ranks), "data", "float",
                          ssaa_filter="rank", description=f"Cryptomatte {layer}: {what}")
-                 for layer, what in (("CryptoObject", "prim paths"),
-                                     ("CryptoMaterial", "bound material paths"),
-                                     ("CryptoAsset", "nearest ancestor with a kind"))]
-        return Reflection(outputs=[Output("ids", ID_TARGET, description="per-sample IDs"),
-                                   Output("names", NAME_TARGET, description="Cryptomatte IDs")],
-                          internal=internal, aovs=aovs)
+                 for layer, what in zip(CRYPTO_LAYERS, ("prim paths", "bound material paths",
+                                                        "nearest ancestor with a kind"), strict=True)]
+        return Reflection(
+            inputs=[Input("depth", ("gbuffer.depth", "forward.depth"),
+                          description="the depth the scene was drawn with: the surfaces to name")],
+            outputs=[Output("ids", OPAQUE_TARGET, description="object + 1 and face per sample")],
+            internal=internal, aovs=aovs)
 
     def setup(self, context) -> None:
-        self.program, self.vao, self.graph_cases = context.material_program("ids.frag")
-        depth = context.texture("depth")
-        self.fbo = context.framebuffer([context.output("ids"), context.output("names")], depth)
+        self.program, self.vao, self.graph_cases = context.material_program(
+            "ids.frag", {"OPAQUE_LAYER": 1})
+        depth = context.input("depth")
+        self.fbo = context.framebuffer([context.output("ids")], depth)
+        self.clear = context.framebuffer([context.output("ids")])  # clears it, not the depth
         self.front_fbo = self.front_clear = None
         if not context.features.transparent_opaque:
-            front = [context.texture("front_ids"), context.texture("front_names")]
-            self.front_fbo = context.framebuffer(front, depth)
-            self.front_clear = context.framebuffer(front)  # clears them, not the opaque depth
+            self.front_program, self.front_vao, _ = context.material_program("ids.frag")
+            self.front_fbo = context.framebuffer([context.texture("front")], depth)
+            self.front_clear = context.framebuffer([context.texture("front")])
         self.tables = IdTables()
         self._generation = None
         self._cache = None
-        self.object_ids = self.faces = None
+        self.buffers: dict = {}
 
     def _upload(self, context) -> None:
         gpu = context.scene
-        if self._generation == gpu.generation and self.object_ids is not None:
+        if self._generation == gpu.generation:
             return
-        objects, faces = self.tables.build(gpu.scene)
-        for name, data in (("object_ids", objects), ("faces", faces)):
-            buffer = getattr(self, name)
+        self.tables.build(gpu.scene)
+        for block, data in (("ObjectIds", self.tables.first_triangle), ("TriangleFaces", self.tables.faces)):
+            data = data if data.size else np.zeros(1, np.uint32)
+            buffer = self.buffers.get(block)
             if buffer is None or buffer.size != data.nbytes:
                 if buffer is not None:
                     buffer.release()
-                buffer = self.ctx.buffer(reserve=data.nbytes)
-                setattr(self, name, buffer)
+                buffer = self.buffers[block] = context.ctx.buffer(reserve=data.nbytes)
             buffer.write(data.tobytes())
         self._generation = gpu.generation
         self.front_commands = transparent_commands(gpu.scene, gpu.command_owners) \
             if self.front_fbo is not None else []
 
     def execute(self, context) -> None:
-        ctx = self.ctx = context.ctx
+        ctx = context.ctx
         self._cache = None
         self._upload(context)
-        self.object_ids.bind_to_storage_buffer(BUFFER_BINDINGS["ObjectIds"])
-        self.faces.bind_to_storage_buffer(BUFFER_BINDINGS["TriangleFaces"])
+        for block, buffer in self.buffers.items():
+            buffer.bind_to_storage_buffer(BUFFER_BINDINGS[block])
         ctx.enable_only(ctx.DEPTH_TEST)
-        ctx.depth_func = DEPTH_FUNC
-        self.program.set("u_transparent_opaque", context.features.transparent_opaque)
         context.scene.graphs.check(self.graph_cases)
+        self.clear.clear()
+        self.fbo.depth_mask = False  # the depth is the shading pass's: tested, never written
         self.fbo.use()
-        self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=CLEAR_DEPTH)
-        self.program.set("u_layer", 0)
+        ctx.depth_func = "=="  # exactly the surfaces it kept: the same vertex shader drew them
+        self.program.set("u_transparent_opaque", context.features.transparent_opaque)
         context.draw_scene(self.program, self.vao)
+        self.fbo.depth_mask = True
         if self.front_fbo is not None:
-            self.front_clear.clear(0.0, 0.0, 0.0, 0.0)
-            if self.front_commands:  # tested against the opaque depth: the nearest in front
+            self.front_clear.clear()
+            if self.front_commands:  # nearer than the opaque depth; back to front, the nearest last
+                order = back_to_front(context.scene.scene, self.front_commands,
+                                      context.scene.command_owners, context.camera.view)
+                self.front_fbo.depth_mask = False
                 self.front_fbo.use()
-                self.program.set("u_layer", 1)
-                context.draw_scene(self.program, self.vao, commands=self.front_commands)
+                ctx.depth_func = DEPTH_FUNC
+                self.front_program.set("u_transparent_opaque", False)
+                context.draw_scene(self.front_program, self.front_vao, commands=order)
+                self.front_fbo.depth_mask = True
         ctx.disable(ctx.DEPTH_TEST)
         context.stats["ids"] = {"primId": {str(k): v for k, v in sorted(self.tables.prims.items())}}
 
     def _read(self, context) -> dict:
+        """The targets read back once per frame: each sample's object row (0: none), face, and
+        the transparent surface's row and opacity where there is one."""
         if self._cache is None:
-            read = {"ids": context.output("ids"), "names": context.output("names")}
-            if self.front_fbo is not None:
-                read.update(front_ids=context.texture("front_ids"),
-                            front_names=context.texture("front_names"))
-            self._cache = {k: uint_pixels(t) for k, t in read.items()}
+            ids = uint_pixels(context.output("ids"))
+            self._cache = {"object": ids[..., 0], "element": ids[..., 1]}
+            if self.front_fbo is not None and self.front_commands:
+                front = uint_pixels(context.texture("front"))
+                if front[..., 0].any():
+                    self._cache.update(front=front[..., 0], front_element=front[..., 1],
+                                       opacity=front[..., 2].view(np.float32))
         return self._cache
 
     def read_aov(self, name: str, context) -> np.ndarray | AovImage:
         d = self._read(context)
+        columns = self.tables.columns
+        # the nearest surface names the pixel: a transparent one where it is in front
+        nearest = d["object"] if "front" not in d else np.where(d["front"] != 0, d["front"], d["object"])
+        if name == "elementId":
+            element = d["element"] if "front" not in d else \
+                np.where(d["front"] != 0, d["front_element"], d["element"])
+            return np.where(nearest != 0, element, 0)[..., None].astype(np.uint32)
         if name in ID_AOVS:
-            ids = d["ids"]
-            if "front_ids" in d:  # the nearest surface: a transparent one where it is in front
-                ids = np.where((d["front_ids"][..., :1] != 0), d["front_ids"], ids)
-            image = np.ascontiguousarray(ids[..., ID_AOVS[name]:ID_AOVS[name] + 1])
+            image = columns[name][nearest][..., None]
             if name == "instanceId":
                 self._name_instances(context, image)
             return image
-        target, channel = CRYPTO_LAYERS[name]
-        key = ("ids", "names")[target]
-        back = d[key][..., channel]
-        samples = np.zeros(back.shape + (4,), np.float32)
-        bits = samples.view(np.uint32)
-        if "front_ids" in d:
-            front = d["front_" + key][..., channel]
-            alpha = np.where(front != 0, d["front_names"][..., 2].view(np.float32), 0.0)
-            bits[..., 0], samples[..., 1] = front, alpha
-            bits[..., 2], samples[..., 3] = back, np.where(back != 0, 1.0 - alpha, 0.0)
-        else:
-            bits[..., 0], samples[..., 1] = back, (back != 0)
-        return AovImage(name, samples, ("id0", "coverage0", "id1", "coverage1"), "float",
+        ranks = self.params.ranks
+        back = columns[name][d["object"]]
+        if "front" in d:  # two surfaces per sample: rank them
+            alpha = np.where(d["front"] != 0, d["opacity"], 0.0).astype(np.float32)
+            samples = np.stack([columns[name][d["front"]].view(np.float32), alpha,
+                                back.view(np.float32), np.where(back != 0, 1.0 - alpha, 0.0)], -1)
+            ranked = rank_samples(samples.astype(np.float32), 1, ranks)
+        else:  # one surface per sample: rank 0 is all of it
+            ranked = np.zeros(back.shape + (2 * ranks,), np.float32)
+            ranked[..., 0] = back.view(np.float32)
+            ranked[..., 1] = back != 0
+        return AovImage(name, ranked, rank_channels(name, ranks), "float",
                         metadata=header(name, self.tables.names[name]))
 
     def _name_instances(self, context, image: np.ndarray) -> None:
@@ -197,10 +225,9 @@ class IdsPass(RenderPass):
         context.stats.setdefault("ids", {})["instanceId"] = named
 
     def release(self) -> None:
-        for buffer in (self.object_ids, self.faces):
-            if buffer is not None:
-                buffer.release()
-        self.object_ids = self.faces = None
+        for buffer in self.buffers.values():
+            buffer.release()
+        self.buffers = {}
 
 
 def uint_pixels(texture) -> np.ndarray:

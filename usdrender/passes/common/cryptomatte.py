@@ -68,7 +68,7 @@ def rank_channels(layer: str, ranks: int) -> tuple[str, ...]:
 
 def rank_samples(samples: np.ndarray, factor: int, ranks: int) -> np.ndarray:
     """The ranking filter: ``samples`` (H*f, W*f, 2*L) float32 (ID bits, weight) pairs per
-    sample, L layers of surfaces (a transparent one in front of an opaque one); per output pixel
+    sample (L surfaces: a transparent one and the opaque one behind, or L ranks); per output pixel
     the weights of each distinct ID summed over its f x f samples and normalized by their
     count, the IDs ranked by coverage (ties by ID bits), ``ranks`` (ID, coverage) pairs out.
     ID 0 is no object and is never ranked."""
@@ -88,11 +88,12 @@ def rank_samples(samples: np.ndarray, factor: int, ranks: int) -> np.ndarray:
     first = np.ones(ids.shape, dtype=bool)
     first[:, 1:] = ids[:, 1:] != ids[:, :-1]
     run = np.cumsum(first, axis=1) - 1
-    rows = np.broadcast_to(np.arange(ids.shape[0])[:, None], ids.shape)
+    starts = np.flatnonzero(first)  # runs in row order: each run's total at its place in its row
+    rows = starts // ids.shape[1]
     totals = np.zeros(ids.shape)
-    np.add.at(totals, (rows, run), weights)
+    totals[rows, run.reshape(-1)[starts]] = np.add.reduceat(weights.reshape(-1), starts)
     run_ids = np.zeros(ids.shape, dtype=np.uint32)
-    run_ids[rows[first], run[first]] = ids[first]
+    run_ids[rows, run.reshape(-1)[starts]] = ids.reshape(-1)[starts]
     totals = np.where(run_ids == 0, 0.0, totals) / (factor * factor)
     # rank: largest coverage first (lexsort's last key is the primary one)
     best = np.lexsort((run_ids, -totals), axis=1)[:, :ranks]
