@@ -7,6 +7,7 @@ resolution: [960, 540]
 
 passes:
   - gbuffer: {}                       # depth32F + normal/material RGBA16UI + albedo/roughness RGBA16 (+ 3 targets a material may need)
+  - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
   - ssao:
       method: ssao                    # hemisphere kernel (the lecture's); gtao: horizon-based
       radius: 0.5                     # world units
@@ -39,7 +40,6 @@ passes:
   - tonemap:                          # its input is beauty.exr
       operator: reinhard              # L / (1 + L), per channel; `none` leaves it to the OCIO view
       exposure: 0.0                   # stops
-  - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
   - display: {}                       # OpenColorIO display transform -> beauty.png
 
 # AOVs written as <name>.exr besides beauty.exr and beauty.png

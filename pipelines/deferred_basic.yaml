@@ -5,12 +5,12 @@ resolution: [960, 540]
 
 passes:
   - gbuffer: {}
+  - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
   - lighting:
       shading_model: preview_surface
   - tonemap:
       operator: reinhard
       exposure: 0.0
-  - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
   - display: {}
 
 aovs: [depth, normal, albedo, material, position, lighting]

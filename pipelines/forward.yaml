@@ -6,11 +6,11 @@ resolution: [960, 540]
 passes:
   - forward:
       shading_model: preview_surface
+  - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
   - transparent: {}                   # tests against the forward pass's depth
   - tonemap:
       operator: reinhard
       exposure: 0.0
-  - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
   - display: {}
 
 aovs: [depth, lighting]

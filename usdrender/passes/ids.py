@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
-from usdrender.gpu.binder import BUFFER_BINDINGS
+from usdrender import log
 from usdrender.gpu.conventions import DEPTH_FUNC
 from usdrender.passes.base import (
     AovImage,
@@ -57,7 +57,9 @@ class IdTables:
             prim_bits = np.array([float_bits(int(h)) for h in prim_hash], np.uint32)
             asset_bits = np.array([float_bits(self.hash(a)) for _, a in names], np.uint32)
             for (path, asset), pid in zip(names, prim_id, strict=True):
-                self.prims[int(pid)] = path
+                if self.prims.setdefault(int(pid), path) != path:
+                    log.warn(f"{path} and {self.prims[int(pid)]}: the same primId {int(pid)} (their "
+                             "paths' hashes collide); render.json names the first")
                 self.names["CryptoObject"].add(path)
                 self.names["CryptoAsset"].add(asset)
             labels = mesh.instance_labels if mesh.instance_labels is not None else np.full(n, -1)
@@ -151,6 +153,8 @@ class IdsPass(RenderPass):
         ctx = context.ctx
         self._cache = None
         self._upload(context)
+        from usdrender.gpu.binder import BUFFER_BINDINGS  # GL: not while a pipeline is validated
+
         for block, buffer in self.buffers.items():
             buffer.bind_to_storage_buffer(BUFFER_BINDINGS[block])
         ctx.enable_only(ctx.DEPTH_TEST)
