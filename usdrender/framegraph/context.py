@@ -154,8 +154,8 @@ class GraphPassContext:
 
     # -- drawing and reading ----------------------------------------------------------------------
     def draw_scene(self, program: Program, vao: moderngl.VertexArray,
-                   commands: list[int] | None = None) -> None:
-        draw_scene(self.scene, self.camera, program, vao, commands)
+                   commands: list[int] | None = None, textures: bool = True) -> None:
+        draw_scene(self.scene, self.camera, program, vao, commands, textures)
 
     def read(self, texture: moderngl.Texture, components: int | None = None) -> np.ndarray:
         return read_texture(texture, components)

@@ -33,16 +33,19 @@ class FullScreen:
 
 
 def draw_scene(scene, camera, program: Program, vao: moderngl.VertexArray,
-               commands: list[int] | None = None) -> None:
+               commands: list[int] | None = None, textures: bool = True) -> None:
     """Draw the scene (or only ``commands``, in that order) with a program built on
-    geometry.vert: camera uniforms, the camera's clipping planes enabled only for these draws."""
+    geometry.vert: camera uniforms, the camera's clipping planes enabled only for these draws.
+    ``textures``: False for a program that reads no material (one multi-draw of everything)."""
     program.set("u_view_projection", gl_matrix(camera.view_projection))
     planes = np.zeros((8, 4), dtype=np.float32)
     planes[: len(camera.clip_planes)] = camera.clip_planes
     program.set("u_clip_planes", [tuple(p) for p in planes])
     enable_clip_planes(len(camera.clip_planes))
     try:
-        if commands is None:
+        if commands is None and not textures:
+            scene.draw_untextured(vao)
+        elif commands is None:
             scene.draw(program, vao)
         else:
             scene.draw_commands(program, vao, commands)

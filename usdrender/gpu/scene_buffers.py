@@ -308,6 +308,12 @@ class GpuScene:
             self.textures.bind(program, material)
             vao.render_indirect(self.commands, mode=moderngl.TRIANGLES, count=count, first=first)
 
+    def draw_untextured(self, vao: moderngl.VertexArray) -> None:
+        """The whole scene in one multi-draw, for programs that bind no material textures."""
+        self.bind_storage()
+        if self.draw_count:
+            vao.render_indirect(self.commands, mode=moderngl.TRIANGLES, count=self.draw_count)
+
     def draw_commands(self, program: Program, vao: moderngl.VertexArray, commands: list[int]) -> None:
         """Single commands in the given order (for sorted transparent draws)."""
         self.bind_storage()

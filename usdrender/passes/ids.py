@@ -117,14 +117,15 @@ class IdsPass(RenderPass):
             internal=internal, aovs=aovs)
 
     def setup(self, context) -> None:
-        self.program, self.vao, self.graph_cases = context.material_program(
-            "ids.frag", {"OPAQUE_LAYER": 1})
+        self.program = context.program("ids.vert", "ids.frag")
+        self.vao = context.scene_vao(self.program)
         depth = context.input("depth")
         self.fbo = context.framebuffer([context.output("ids")], depth)
         self.clear = context.framebuffer([context.output("ids")])  # clears it, not the depth
         self.front_fbo = self.front_clear = None
         if not context.features.transparent_opaque:
-            self.front_program, self.front_vao, _ = context.material_program("ids.frag")
+            self.front_program, self.front_vao, self.graph_cases = \
+                context.material_program("ids_front.frag")
             self.front_fbo = context.framebuffer([context.texture("front")], depth)
             self.front_clear = context.framebuffer([context.texture("front")])
         self.tables = IdTables()
@@ -158,13 +159,11 @@ class IdsPass(RenderPass):
         for block, buffer in self.buffers.items():
             buffer.bind_to_storage_buffer(BUFFER_BINDINGS[block])
         ctx.enable_only(ctx.DEPTH_TEST)
-        context.scene.graphs.check(self.graph_cases)
         self.clear.clear()
         self.fbo.depth_mask = False  # the depth is the shading pass's: tested, never written
         self.fbo.use()
-        ctx.depth_func = "=="  # exactly the surfaces it kept: the same vertex shader drew them
-        self.program.set("u_transparent_opaque", context.features.transparent_opaque)
-        context.draw_scene(self.program, self.vao)
+        ctx.depth_func = "=="  # exactly the surfaces it kept: the same positions drew them
+        context.draw_scene(self.program, self.vao, textures=False)
         self.fbo.depth_mask = True
         if self.front_fbo is not None:
             self.front_clear.clear()
@@ -174,6 +173,7 @@ class IdsPass(RenderPass):
                 self.front_fbo.depth_mask = False
                 self.front_fbo.use()
                 ctx.depth_func = DEPTH_FUNC
+                context.scene.graphs.check(self.graph_cases)
                 self.front_program.set("u_transparent_opaque", False)
                 context.draw_scene(self.front_program, self.front_vao, commands=order)
                 self.front_fbo.depth_mask = True
