@@ -42,10 +42,9 @@ def ids_cost(timing, pipeline, frames: int, base_passes: dict[str, float]) -> di
                     node.instance.execute(graph.contexts[node.name]), ctx.finish())))
         graph.execute()  # every target as a full frame made it, for the read-back
         ssaa = pipeline.spec.ssaa
-        readback = {}
+        readback = {}  # as a frame's writer reads them: the target once, then each AOV
         for name in ID_AOVS:
             filter_ = graph.aov_spec(name).resolve_filter
-            nodes["ids"].instance._cache = None  # each AOV's read-back timed from the GPU
             readback[name] = _ms(lambda name=name, f=filter_: resolve(graph.read_aov(name), ssaa, f))
         ids_ms, reference_ms = statistics.median(timed["ids"]), statistics.median(timed[reference.name])
         return {
@@ -56,6 +55,7 @@ def ids_cost(timing, pipeline, frames: int, base_passes: dict[str, float]) -> di
             "ids_ratio": ids_ms / reference_ms if reference_ms > 0 else None,
             "fastest_ratio": min(timed["ids"]) / min(timed[reference.name]),
             "readback_ms": readback,
+            "readback_total_ms": sum(readback.values()),
             "objects": len(nodes["ids"].instance.tables.prims),
             "not_requested_ms": base_passes.get("ids", 0.0),
             "culled_when_not_requested": "ids" not in base_passes,
@@ -65,7 +65,8 @@ def ids_cost(timing, pipeline, frames: int, base_passes: dict[str, float]) -> di
 
 
 def describe(cost: dict) -> str:
-    reads = ", ".join(f"{k} {v:.0f}" for k, v in cost["readback_ms"].items())
+    reads = ", ".join(f"{k} {v:.0f}" for k, v in cost["readback_ms"].items()) + \
+        f" (total {cost['readback_total_ms']:.0f})"
     return (f"ids pass: {cost['ids_pass_ms']:.1f} ms = {cost['ids_ratio']:.2f} x the "
             f"{cost['reference_pass']} pass's {cost['reference_pass_ms']:.1f} (fastest runs "
             f"{cost['fastest_ratio']:.2f} x, {cost['runs']} runs each); read-back and resolve ms: "
