@@ -7,7 +7,6 @@ resolution: [960, 540]
 
 passes:
   - gbuffer: {}                       # depth32F + normal/material RGBA16UI + albedo/roughness RGBA16 (+ 3 targets a material may need)
-  - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
   - ssao:
       method: ssao                    # hemisphere kernel (the lecture's); gtao: horizon-based
       radius: 0.5                     # world units
@@ -31,6 +30,7 @@ passes:
       max_roughness: 0.6              # fades out from half of this
       half_resolution: true           # trace at half resolution, upsampled by depth
   - transparent: {}                   # forward-shaded opacity < 1, blended back to front
+  - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
   - bloom:                            # Jimenez 2014, added to the HDR image before tone mapping
       intensity: 0.04
       threshold: 0.0                  # bright pass off (physically based); > 0 with a soft knee

@@ -5,9 +5,9 @@ resolution: [960, 540]
 
 passes:
   - gbuffer: {}
-  - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
   - lighting:
       shading_model: preview_surface
+  - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
   - tonemap:
       operator: reinhard
       exposure: 0.0

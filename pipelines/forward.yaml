@@ -6,8 +6,8 @@ resolution: [960, 540]
 passes:
   - forward:
       shading_model: preview_surface
-  - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
   - transparent: {}                   # tests against the forward pass's depth
+  - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
   - tonemap:
       operator: reinhard
       exposure: 0.0
