@@ -166,7 +166,8 @@ def test_aov_files_channels_and_metadata(render_to):
     assert sorted(p.name for p in out.iterdir()) == sorted(names)  # no temporaries left
     on_disk = json.loads((out / "render.json").read_text())
     assert on_disk["resolution"] == [64, 36] and on_disk["stats"]["gbuffer_bytes_per_pixel"] == 20
-    assert list(on_disk["timings_ms"]["passes"]) == on_disk["pipeline"]["passes"]
+    ran = [p for p in on_disk["pipeline"]["passes"] if p not in on_disk["pipeline"]["culled"]]
+    assert list(on_disk["timings_ms"]["passes"]) == ran and on_disk["pipeline"]["culled"] == ["ids"]
     assert "llvmpipe" in on_disk["gl_renderer"] or on_disk["gl_renderer"]
     expected = {"depth.exr": (("Z",), "float"), "position.exr": (("P.x", "P.y", "P.z"), "float"),
                 "normal.exr": (("N.x", "N.y", "N.z"), "half"),
