@@ -7,6 +7,7 @@ passes:
   - gbuffer: {}
   - lighting:
       shading_model: preview_surface
+  - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
   - tonemap:
       operator: reinhard
       exposure: 0.0

@@ -7,6 +7,7 @@ passes:
   - forward:
       shading_model: preview_surface
   - transparent: {}                   # tests against the forward pass's depth
+  - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
   - tonemap:
       operator: reinhard
       exposure: 0.0

@@ -154,8 +154,9 @@ class GraphPassContext:
 
     # -- drawing and reading ----------------------------------------------------------------------
     def draw_scene(self, program: Program, vao: moderngl.VertexArray,
-                   commands: list[int] | None = None) -> None:
-        draw_scene(self.scene, self.camera, lambda _variant: (program, vao), commands)
+                   commands: list[int] | None = None, textures: bool = True) -> None:
+        draw_scene(self.scene, self.camera, lambda _variant: (program, vao), commands,
+                   textures=textures)
 
     def draw_materials(self, select, commands: list[int] | None = None,
                        opaque_only: bool = False) -> None:

@@ -33,11 +33,12 @@ class FullScreen:
 
 
 def draw_scene(scene, camera, select, commands: list[int] | None = None,
-               opaque_only: bool = False) -> None:
+               opaque_only: bool = False, textures: bool = True) -> None:
     """Draw the scene (or only ``commands``, in that order) with programs built on
     geometry.vert, one per material variant: ``select(variant)`` returns the variant's program,
     ready to draw, and its vertex array (usdrender.gpu.scene_buffers.SelectProgram); the camera's
-    uniforms are set here, its clipping planes enabled only for these draws."""
+    uniforms are set here, its clipping planes enabled only for these draws. ``textures``: False
+    for a program that reads no material (one multi-draw of everything)."""
     view_projection = gl_matrix(camera.view_projection)
     planes = np.zeros((8, 4), dtype=np.float32)
     planes[: len(camera.clip_planes)] = camera.clip_planes
@@ -51,7 +52,9 @@ def draw_scene(scene, camera, select, commands: list[int] | None = None,
 
     enable_clip_planes(len(camera.clip_planes))
     try:
-        if commands is None:
+        if commands is None and not textures:
+            scene.draw_untextured(with_camera(None)[1])
+        elif commands is None:
             scene.draw(with_camera, opaque_only)
         else:
             scene.draw_commands(with_camera, commands)

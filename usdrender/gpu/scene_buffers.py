@@ -329,6 +329,12 @@ class GpuScene:
         return sorted({self.variants[m] for m, _, _ in self.runs
                        if not (opaque_only and self.transparent[m])})
 
+    def draw_untextured(self, vao: moderngl.VertexArray) -> None:
+        """The whole scene in one multi-draw, for programs that bind no material textures."""
+        self.bind_storage()
+        if self.draw_count:
+            vao.render_indirect(self.commands, mode=moderngl.TRIANGLES, count=self.draw_count)
+
     def draw(self, select: SelectProgram, opaque_only: bool = False) -> None:
         """The whole scene: one multi-draw per material, with that material's textures bound,
         grouped by program variant; ``select(variant)`` makes the variant's program ready to

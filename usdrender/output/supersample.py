@@ -5,19 +5,25 @@ from __future__ import annotations
 import numpy as np
 
 from usdrender.passes.base import AovImage
+from usdrender.passes.common.cryptomatte import rank_samples
 
 
-def resolve(image: AovImage, factor: int, nearest: bool) -> AovImage:
+def resolve(image: AovImage, factor: int, filter: str = "box") -> AovImage:
     """Box filter over each factor x factor block (for the display image: in display space,
-    before quantizing, the usual SSAA resolve); ``nearest`` AOVs (depth, position, normals)
-    keep the block's sample nearest the pixel centre."""
+    before quantizing, the usual SSAA resolve); ``nearest`` AOVs (depth, position, normals,
+    IDs) keep the block's sample nearest the pixel centre, in their own type; ``rank`` is
+    Cryptomatte's ranking filter over every (ID, coverage) pair of the block's samples."""
     if factor == 1:
         return image
+    if filter == "rank":
+        ranked = rank_samples(image.pixels, factor, len(image.channels) // 2)
+        return AovImage(image.name, ranked, image.channels, "float", image.metadata)
     h, w, c = image.pixels.shape
-    if nearest:  # integer AOVs (IDs) keep their type: a float32 would round them past 2**24
+    if filter == "nearest":  # integer AOVs (IDs) keep their type: float32 rounds them past 2**24
         pixels = image.pixels[factor // 2::factor, factor // 2::factor]
-        return AovImage(image.name, np.ascontiguousarray(pixels), image.channels, image.precision)
+        return AovImage(image.name, np.ascontiguousarray(pixels), image.channels, image.precision,
+                        image.metadata)
     blocks = image.pixels.astype(np.float64).reshape(h // factor, factor, w // factor, factor, c)
     pixels = blocks.mean(axis=(1, 3))
     return AovImage(image.name, np.ascontiguousarray(pixels, dtype=np.float32), image.channels,
-                    image.precision)
+                    image.precision, image.metadata)

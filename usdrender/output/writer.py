@@ -18,6 +18,9 @@ from usdrender.output.images import write_exr, write_png
 from usdrender.output.layers import SINGLE_FILE, Layer, as_float32, assemble, channel_format
 from usdrender.output.supersample import resolve
 
+EXACT = ("float", "uint32")  # AOV precisions the pipeline's exr_precision does not lower
+LOSSY = ("dwaa", "dwab")  # EXR compressions that change float pixels
+
 
 def ndc_matrix() -> np.ndarray:
     """Clip space to RenderMan/OIIO NDC: [0, 1] with (0, 0) at the top-left."""
@@ -44,7 +47,10 @@ class PendingFile:
 
     def write(self, path: Path, compression: str) -> None:
         """Write to ``path``, and prove the file whole: OpenImageIO reports success for a file
-        the file system cut short (ENOSPC, EFBIG under ``ulimit -f``)."""
+        the file system cut short (ENOSPC, EFBIG under ``ulimit -f``). IDs and Cryptomatte keep
+        their bits: a lossy compression is replaced by zip for them."""
+        if self.precision == "uint32" or any(k.startswith("cryptomatte/") for k in self.metadata):
+            compression = "zip" if compression in LOSSY else compression
         try:
             if self.precision == "uint8":
                 write_png(path, self.pixels, self.metadata)
@@ -128,7 +134,7 @@ class AovWriter:
 
     def read(self, graph, name: str):
         spec = graph.aov_spec(name)
-        return resolve(graph.read_aov(name), self.ssaa, spec.resolve_filter == "nearest")
+        return resolve(graph.read_aov(name), self.ssaa, spec.resolve_filter)
 
     def metadata(self, graph, camera_path: str) -> dict:
         cam = graph.camera
@@ -161,7 +167,7 @@ class AovWriter:
             precision = channel_format(spec, image.pixels, output.exr_precision)
             extra = {"oiio:ColorSpace": self.colour.working_space} if spec.kind == "colour" else {}
             files.append(PendingFile(filename, as_float32(image.pixels), image.channels, precision,
-                                     {**metadata, **extra}, record))
+                                     {**metadata, **extra, **image.metadata}, record))
         return files
 
     def collect_single(self, graph, names: list[str], camera_path: str, suffix: str,

@@ -1,0 +1,240 @@
+"""The ids pass: primId, instanceId and elementId AOVs (uint32, with Hydra Storm's meanings)
+and Cryptomatte's CryptoObject, CryptoMaterial and CryptoAsset, from one draw of the scene into
+a uint32 target. Culled, so free, unless one of its AOVs is asked for."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import Field
+
+from usdrender import log
+from usdrender.gpu.conventions import DEPTH_FUNC
+from usdrender.passes.base import (
+    AovImage,
+    AovSpec,
+    Input,
+    Output,
+    PassParams,
+    Reflection,
+    RenderPass,
+    TextureFormat,
+)
+from usdrender.passes.common.cryptomatte import float_bits, header, murmur3_32, rank_channels, rank_samples
+from usdrender.scene.transparency import back_to_front, transparent_commands
+
+OPAQUE_TARGET = TextureFormat(2, "u4")  # object + 1 (0: none), elementId
+FRONT_TARGET = TextureFormat(4, "u4")  # the same for the transparent surface, its opacity bits
+ID_AOVS = ("primId", "instanceId", "elementId")
+CRYPTO_LAYERS = ("CryptoObject", "CryptoMaterial", "CryptoAsset")
+
+
+class IdTables:
+    """The scene's IDs per object (mesh group and instance, in GpuScene's object order): primId,
+    instanceId, the Cryptomatte IDs of its prim, material and asset, and its first triangle in
+    the face table; and the names behind them."""
+
+    def __init__(self):
+        self._hashes: dict[str, int] = {}
+
+    def hash(self, name: str) -> int:
+        found = self._hashes.get(name)
+        if found is None:
+            found = self._hashes[name] = murmur3_32(name.encode("utf-8"))
+        return found
+
+    def build(self, scene) -> None:
+        columns = {k: [] for k in ("primId", "instanceId", *CRYPTO_LAYERS, "first_triangle")}
+        faces = []
+        self.prims: dict[int, str] = {}
+        self.names = {layer: set() for layer in CRYPTO_LAYERS}
+        triangle_base = 0
+        for mesh in scene.meshes:
+            n = mesh.instances.shape[0]
+            names = mesh.names or ((mesh.path, mesh.path),)
+            index = mesh.name_index if mesh.name_index is not None else np.zeros(n, np.int32)
+            prim_hash = np.array([self.hash(p) for p, _ in names], np.uint32)
+            prim_id = np.where(prim_hash == 0, 1, prim_hash)  # 0 is "no prim"
+            prim_bits = np.array([float_bits(int(h)) for h in prim_hash], np.uint32)
+            asset_bits = np.array([float_bits(self.hash(a)) for _, a in names], np.uint32)
+            for (path, asset), pid in zip(names, prim_id, strict=True):
+                if self.prims.setdefault(int(pid), path) != path:
+                    log.warn(f"{path} and {self.prims[int(pid)]}: the same primId {int(pid)} (their "
+                             "paths' hashes collide); render.json names the first")
+                self.names["CryptoObject"].add(path)
+                self.names["CryptoAsset"].add(asset)
+            labels = mesh.instance_labels if mesh.instance_labels is not None else np.full(n, -1)
+            for group in mesh.groups:
+                material = scene.materials[group.material].path
+                self.names["CryptoMaterial"].add(material)
+                columns["primId"].append(prim_id[index])
+                columns["instanceId"].append(labels + 1)  # 0: not instanced
+                columns["CryptoObject"].append(prim_bits[index])
+                columns["CryptoMaterial"].append(np.full(n, float_bits(self.hash(material))))
+                columns["CryptoAsset"].append(asset_bits[index])
+                columns["first_triangle"].append(np.full(n, triangle_base + group.start))
+            count = mesh.indices.shape[0]
+            faces.append(np.arange(count) if mesh.tri_face is None else mesh.tri_face)
+            triangle_base += count
+        # row 0 is "no object" (the target holds object + 1)
+        self.columns = {k: np.concatenate([np.zeros(1), *v]).astype(np.uint32)
+                        for k, v in columns.items()}
+        self.first_triangle = self.columns.pop("first_triangle")[1:]
+        self.faces = np.concatenate([np.zeros(0), *faces]).astype(np.uint32)
+
+
+class IdsPass(RenderPass):
+    """Draws the scene again where the G-buffer (or forward) pass drew it, into a uint32 target:
+    per sample the object (prim, instance, material) and the authored face, and the nearest
+    transparent surface in front with its opacity. Its AOVs: primId, instanceId, elementId
+    (uint32; render.json's ``ids`` names them) and CryptoObject, CryptoMaterial, CryptoAsset
+    (Cryptomatte 1.2, ranked over the ssaa x ssaa samples of each pixel)."""
+
+    type_name = "ids"
+
+    class Params(PassParams):
+        # the specification's suggested default: 6 ranks, in the RGBA layers 00, 01 and 02
+        ranks: int = Field(6, ge=1, le=32, description="Cryptomatte ranks (ID, coverage pairs), "
+                           "two per RGBA layer")
+
+    def reflect(self, features=None) -> Reflection:
+        internal = {}
+        if features is None or not features.transparent_opaque:
+            internal["front"] = FRONT_TARGET
+        descriptions = {
+            "primId": "the prim drawn in the pixel (render.json ids.primId names it), 0: none",
+            "instanceId": "its instance (render.json ids.instanceId names it), 0: not instanced",
+            "elementId": "its face index in the authored mesh (read with primId)"}
+        aovs = [AovSpec(name, (name,), "data", "uint32", description=text)
+                for name, text in descriptions.items()]
+        aovs += [AovSpec(layer, rank_channels(layer, self.params.ranks), "data", "float",
+                         ssaa_filter="rank", description=f"Cryptomatte {layer}: {what}")
+                 for layer, what in zip(CRYPTO_LAYERS, ("prim paths", "bound material paths",
+                                                        "nearest ancestor with a kind"), strict=True)]
+        return Reflection(
+            inputs=[Input("depth", ("gbuffer.depth", "forward.depth"),
+                          description="the depth the scene was drawn with: the surfaces to name")],
+            outputs=[Output("ids", OPAQUE_TARGET, description="object + 1 and face per sample")],
+            internal=internal, aovs=aovs)
+
+    def setup(self, context) -> None:
+        self.program = context.program("ids.vert", "ids.frag")
+        self.vao = context.scene_vao(self.program)
+        depth = context.input("depth")
+        self.fbo = context.framebuffer([context.output("ids")], depth)
+        self.clear = context.framebuffer([context.output("ids")])  # clears it, not the depth
+        self.front_fbo = self.front_clear = None
+        if not context.features.transparent_opaque:
+            self.front_program, self.front_vao, self.graph_cases = \
+                context.material_program("ids_front.frag")
+            self.front_fbo = context.framebuffer([context.texture("front")], depth)
+            self.front_clear = context.framebuffer([context.texture("front")])
+        self.tables = IdTables()
+        self._generation = None
+        self._cache = None
+        self.buffers: dict = {}
+
+    def _upload(self, context) -> None:
+        gpu = context.scene
+        if self._generation == gpu.generation:
+            return
+        self.tables.build(gpu.scene)
+        for block, data in (("ObjectIds", self.tables.first_triangle), ("TriangleFaces", self.tables.faces)):
+            data = data if data.size else np.zeros(1, np.uint32)
+            buffer = self.buffers.get(block)
+            if buffer is None or buffer.size != data.nbytes:
+                if buffer is not None:
+                    buffer.release()
+                buffer = self.buffers[block] = context.ctx.buffer(reserve=data.nbytes)
+            buffer.write(data.tobytes())
+        self._generation = gpu.generation
+        self.front_commands = transparent_commands(gpu.scene, gpu.command_owners) \
+            if self.front_fbo is not None else []
+
+    def execute(self, context) -> None:
+        ctx = context.ctx
+        self._cache = None
+        self._upload(context)
+        from usdrender.gpu.binder import BUFFER_BINDINGS  # GL: not while a pipeline is validated
+
+        for block, buffer in self.buffers.items():
+            buffer.bind_to_storage_buffer(BUFFER_BINDINGS[block])
+        ctx.enable_only(ctx.DEPTH_TEST)
+        self.clear.clear()
+        self.fbo.depth_mask = False  # the depth is the shading pass's: tested, never written
+        self.fbo.use()
+        ctx.depth_func = "=="  # exactly the surfaces it kept: the same positions drew them
+        context.draw_scene(self.program, self.vao, textures=False)
+        self.fbo.depth_mask = True
+        if self.front_fbo is not None:
+            self.front_clear.clear()
+            if self.front_commands:  # nearer than the opaque depth; back to front, the nearest last
+                order = back_to_front(context.scene.scene, self.front_commands,
+                                      context.scene.command_owners, context.camera.view)
+                self.front_fbo.depth_mask = False
+                self.front_fbo.use()
+                ctx.depth_func = DEPTH_FUNC
+                context.scene.graphs.check(self.graph_cases)
+                self.front_program.set("u_transparent_opaque", False)
+                context.draw_scene(self.front_program, self.front_vao, commands=order)
+                self.front_fbo.depth_mask = True
+        ctx.disable(ctx.DEPTH_TEST)
+        context.stats["ids"] = {"primId": {str(k): v for k, v in sorted(self.tables.prims.items())}}
+
+    def _read(self, context) -> dict:
+        """The targets read back once per frame: each sample's object row (0: none), face, and
+        the transparent surface's row and opacity where there is one."""
+        if self._cache is None:
+            ids = uint_pixels(context.output("ids"))
+            self._cache = {"object": ids[..., 0], "element": ids[..., 1]}
+            if self.front_fbo is not None and self.front_commands:
+                front = uint_pixels(context.texture("front"))
+                if front[..., 0].any():
+                    self._cache.update(front=front[..., 0], front_element=front[..., 1],
+                                       opacity=front[..., 2].view(np.float32))
+        return self._cache
+
+    def read_aov(self, name: str, context) -> np.ndarray | AovImage:
+        d = self._read(context)
+        columns = self.tables.columns
+        # the nearest surface names the pixel: a transparent one where it is in front
+        nearest = d["object"] if "front" not in d else np.where(d["front"] != 0, d["front"], d["object"])
+        if name == "elementId":
+            element = d["element"] if "front" not in d else \
+                np.where(d["front"] != 0, d["front_element"], d["element"])
+            return np.where(nearest != 0, element, 0)[..., None].astype(np.uint32)
+        if name in ID_AOVS:
+            image = columns[name][nearest][..., None]
+            if name == "instanceId":
+                self._name_instances(context, image)
+            return image
+        ranks = self.params.ranks
+        back = columns[name][d["object"]]
+        if "front" in d:  # two surfaces per sample: rank them
+            alpha = np.where(d["front"] != 0, d["opacity"], 0.0).astype(np.float32)
+            samples = np.stack([columns[name][d["front"]].view(np.float32), alpha,
+                                back.view(np.float32), np.where(back != 0, 1.0 - alpha, 0.0)], -1)
+            ranked = rank_samples(samples.astype(np.float32), 1, ranks)
+        else:  # one surface per sample: rank 0 is all of it
+            ranked = np.zeros(back.shape + (2 * ranks,), np.float32)
+            ranked[..., 0] = back.view(np.float32)
+            ranked[..., 1] = back != 0
+        return AovImage(name, ranked, rank_channels(name, ranks), "float",
+                        metadata=header(name, self.tables.names[name]))
+
+    def _name_instances(self, context, image: np.ndarray) -> None:
+        """render.json's ids.instanceId: every instance ID in the image, named."""
+        labels = context.scene.scene.instance_labels
+        seen = np.unique(image)
+        named = {str(int(i)): labels.name(int(i) - 1) for i in seen if i != 0 and labels is not None}
+        context.stats.setdefault("ids", {})["instanceId"] = named
+
+    def release(self) -> None:
+        for buffer in self.buffers.values():
+            buffer.release()
+        self.buffers = {}
+
+
+def uint_pixels(texture) -> np.ndarray:
+    """A uint32 texture's texels as they are, top row first (read_texture gives floats)."""
+    data = np.frombuffer(texture.read(), dtype=np.uint32)
+    return np.ascontiguousarray(data.reshape(texture.height, texture.width, texture.components)[::-1])
