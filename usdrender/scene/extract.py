@@ -552,7 +552,8 @@ class _Walker:
                 per_row, mask = combine_per_instance(points, per_row, mask, len(instances))
                 count = len(points.transforms)  # instance k * rows + r: point k in row r
                 rows, labels = np.tile(rows, count), np.tile(labels, count)
-                instances = np.matmul(points.transforms[:, None], instances[None]).reshape(-1, 4, 4)
+                with np.errstate(invalid="ignore", over="ignore"):  # checked whole just below
+                    instances = np.matmul(points.transforms[:, None], instances[None]).reshape(-1, 4, 4)
                 checked = None
             elif prim.IsA(UsdGeom.BasisCurves):
                 arrays = extract_curves(prim, self.time, sources[key], same)
