@@ -243,6 +243,24 @@ def test_cryptomatte_mattes_match_coverage(tmp_path, render_to):
 
 
 @pytest.mark.gl
+def test_a_multi_layer_file_keeps_every_cryptomatte_manifest_and_bit(tmp_path, render_to):
+    stage = write_stage(tmp_path, WORLD)
+    aovs = ["aovs=[CryptoObject,CryptoMaterial]"]
+    single, _ = render_to(stage, pipeline="deferred_basic", resolution="16x16", overrides=aovs,
+                          aov_file="single")
+    apart, _ = render_to(stage, pipeline="deferred_basic", resolution="16x16", overrides=aovs)
+    layered, spec = read(single / "render.exr", oiio.UINT)
+    attrs = {a.name: a.value for a in spec.extra_attribs}
+    for layer in ("CryptoObject", "CryptoMaterial"):
+        own, own_spec = read(apart / f"{layer}.exr", oiio.UINT)
+        for a in own_spec.extra_attribs:
+            if a.name.startswith("cryptomatte/"):
+                assert attrs[a.name] == a.value, a.name  # name, hash, conversion, manifest
+        for i, channel in enumerate(own_spec.channelnames):  # the IDs' float32 bits, exactly
+            np.testing.assert_array_equal(layered[..., spec.channelnames.index(channel)], own[..., i])
+
+
+@pytest.mark.gl
 def test_transparent_surface_shares_coverage(tmp_path, render_to):
     body = LOOKS + CAMERA + quad("Back", -3, 3, -3, 3) + quad("Pane", -1, 1, -1, 1, z=2, material="Glass")
     out, manifest = render_to(write_stage(tmp_path, body), pipeline="forward", resolution="16x16",

@@ -187,6 +187,8 @@ class AovWriter:
     def layered_file(self, name: str, layers: list[Layer], precision: str, metadata: dict,
                      record: dict) -> PendingFile:
         pixels, channels, formats, by_layer = assemble(layers, precision)
+        for layer in layers:  # a Cryptomatte layer's manifest and names go in the header
+            metadata = {**metadata, **layer.image.metadata}
         if any(layer.spec.kind == "colour" for layer in layers):
             metadata = {**metadata, "oiio:ColorSpace": self.colour.working_space}
         uniform = formats[0] if len(set(formats)) == 1 else "float"
