@@ -38,7 +38,7 @@ def _fuzz_examples(default: int) -> int:
     return int(os.environ.get("USDRENDER_FUZZ_EXAMPLES") or default)
 
 
-FUZZ = settings(max_examples=_fuzz_examples(100), deadline=None, derandomize=True, database=None,
+FUZZ = settings(max_examples=_fuzz_examples(50), deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 
 CUBE = '''

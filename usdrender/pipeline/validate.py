@@ -94,7 +94,7 @@ def validate(doc: Located) -> Pipeline:
     for j, aov in enumerate(spec.aovs):
         if aov not in offered:
             errors.append(doc.error(("aovs", j), f"no pass in this pipeline writes AOV {aov!r} "
-                                    f"(available: {', '.join(sorted(offered))})"))
+                                    f"(available: {', '.join(sorted(offered, key=str.lower))})"))
     PipelineErrors.raise_if_any(errors)
     return pipeline
 
