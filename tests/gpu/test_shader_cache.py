@@ -6,7 +6,7 @@ import subprocess
 import sys
 
 import pytest
-from helpers.stages import DEFAULT_SCENE
+from helpers.stages import DEFAULT_SCENE, square_camera, write_stage
 from test_material_variants import TEXELS, textured_material, write_texture
 
 pytestmark = pytest.mark.gl
@@ -21,14 +21,25 @@ def _files(folder):
     return sorted(p.relative_to(folder) for p in folder.rglob("*") if p.is_file())
 
 
-def _with_a_textured_quad(folder):
-    """The default scene with one more quad, textured: the same programs but one G-buffer
-    variant more."""
+def _small_stage(folder):
+    """A cube under a distant light: few programs to compile (no dome, one light kind), which
+    is all the warm-up test needs of a stage."""
+    return write_stage(folder, square_camera("(0, 0, 6)") + '''
+def DistantLight "Sun" {
+    float inputs:intensity = 2
+}
+def Cube "Box" {
+}
+''', "small.usda")
+
+
+def _with_a_textured_quad(folder, base):
+    """``base`` with one more quad, textured: the same programs but one G-buffer variant more."""
     write_texture(folder / "tex.png", TEXELS)
     stage = folder / "textured.usda"
     stage.write_text(f'''#usda 1.0
 (
-    subLayers = [@{DEFAULT_SCENE}@]
+    subLayers = [@{base}@]
 )
 def Scope "TexturedLooks" {{{textured_material("TexturedLooks", "Tex")}
 }}
@@ -44,24 +55,24 @@ def Mesh "TexturedQuad" (prepend apiSchemas = ["MaterialBindingAPI"]) {{
 
 
 def test_warmup_compiles_everything_a_render_then_needs(tmp_path):
-    cache = tmp_path / "cache"
+    cache, stage = tmp_path / "cache", _small_stage(tmp_path)
     # --any-size: the 96x54 render below differs from 240x135 in the power-of-two class of
     # some targets (the light grid's tiles)
-    result = _cli("warmup", str(DEFAULT_SCENE), "-p", "deferred_basic", "--shader-cache", str(cache),
+    result = _cli("warmup", str(stage), "-p", "deferred_basic", "--shader-cache", str(cache),
                   "--res", "240x135", "--any-size")
     assert result.returncode == 0, result.stderr
     assert "programs for 1 pipeline(s)" in result.stderr and str(cache) in result.stderr
     primed = _files(cache)
     assert len(primed) > 5
     for res in ("240x135", "96x54"):
-        render = _cli("render", str(DEFAULT_SCENE), "-p", "deferred_basic", "--res", res, "-o",
+        render = _cli("render", str(stage), "-p", "deferred_basic", "--res", res, "-o",
                       str(tmp_path / res), "--shader-cache", str(cache))
         assert render.returncode == 0, render.stderr
         assert _files(cache) == primed  # nothing left to compile: the first render starts warm
     # and it is the cache used: a stage with a textured material adds its G-buffer variant (one
     # small program; the forward pipeline's programs took longer than the rest of this test)
-    other = _cli("render", str(_with_a_textured_quad(tmp_path)), "-p", "deferred_basic", "--res", "48x27",
-                 "-o", str(tmp_path / "out2"), "--shader-cache", str(cache))
+    other = _cli("render", str(_with_a_textured_quad(tmp_path, stage)), "-p", "deferred_basic",
+                 "--res", "48x27", "-o", str(tmp_path / "out2"), "--shader-cache", str(cache))
     assert other.returncode == 0 and len(_files(cache)) > len(primed), other.stderr
 
 
