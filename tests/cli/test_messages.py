@@ -8,20 +8,13 @@ from pathlib import Path
 
 import pytest
 from helpers.cli import invoke
-from helpers.stages import write_stage
+from helpers.stages import ortho_camera, write_stage
 
 # rich would turn the first into an emoji and read the second as a style (as a path: the
 # folder ":smile:[red]x[" holding "red]...")
 HOSTILE = ":smile:[red]x[/red]"
 
-TEXTURED_QUAD = '''
-def Camera "Cam" {
-    token projection = "orthographic"
-    float horizontalAperture = 20
-    float verticalAperture = 20
-    double3 xformOp:translate = (0, 0, 5)
-    uniform token[] xformOpOrder = ["xformOp:translate"]
-}
+TEXTURED_QUAD = ortho_camera(20) + '''
 def Scope "Looks" {
     def Material "M" {
         token outputs:surface.connect = </Looks/M/Surface.outputs:surface>

@@ -59,6 +59,19 @@ def preview_material(name: str, readers: dict | None = None, **inputs) -> str:
 '''
 
 
+def ortho_camera(aperture: float) -> str:
+    """An orthographic camera 5 units up +Z looking down -Z, ``aperture`` units square."""
+    return f'''
+def Camera "Cam" {{
+    token projection = "orthographic"
+    float horizontalAperture = {aperture:g}
+    float verticalAperture = {aperture:g}
+    double3 xformOp:translate = (0, 0, 5)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}}
+'''
+
+
 def square_camera(translate: str, rotate_x: float | None = None, focal: float = 50) -> str:
     """A camera (50 mm by default) with a 24 x 24 aperture, as usda text (tests/reference.py's
     rays)."""
@@ -121,14 +134,7 @@ def nan_emissive_stage(folder: Path) -> Path:
     return write_stage(folder, NAN_EMISSIVE)
 
 
-NAN_EMISSIVE = '''
-def Camera "Cam" {
-    token projection = "orthographic"
-    float horizontalAperture = 10
-    float verticalAperture = 10
-    double3 xformOp:translate = (0, 0, 5)
-    uniform token[] xformOpOrder = ["xformOp:translate"]
-}
+NAN_EMISSIVE = ortho_camera(10) + '''
 def DistantLight "Sun" {
     float inputs:intensity = 1
 }

@@ -263,6 +263,30 @@ def SphereLight "Spot" (prepend apiSchemas = ["ShapingAPI"]) {
 FILES = ("colour.png", "sky.exr", "panel.png", "spot.ies", "look.mtlx")
 
 
+def _sphere_with_mtlx(folder, name: str, roughness: str, nodes: str = ""):
+    """A sphere bound to a standard_surface in the .mtlx document ``name``, its
+    specular_roughness input given ``roughness`` (a value or a nodename, after ``nodes``)."""
+    (folder / name).write_text(f'''<?xml version="1.0"?>
+<materialx version="1.38">
+{nodes}  <standard_surface name="SR" type="surfaceshader">
+    <input name="specular_roughness" type="float" {roughness} />
+  </standard_surface>
+  <surfacematerial name="Mat" type="material">
+    <input name="surfaceshader" type="surfaceshader" nodename="SR" />
+  </surfacematerial>
+</materialx>
+''')
+    return write_stage(folder, CAMERA_LIGHT + f'''
+def Scope "Looks" (
+    references = @./{name}@</MaterialX/Materials>
+) {{
+}}
+def Sphere "Ball" (prepend apiSchemas = ["MaterialBindingAPI"]) {{
+    rel material:binding = </Looks/Mat>
+}}
+''')
+
+
 def _subprocess(*args, timeout: float = 90) -> subprocess.CompletedProcess:
     """The real program, killed if it hangs (a blocked open() does not return to Python)."""
     return subprocess.run([sys.executable, "-m", "usdrender", *map(str, args)], capture_output=True,
@@ -585,25 +609,7 @@ def test_a_mtlx_document_with_a_chain_of_1000_nodes_is_read(tmp_path):
     nodes = "".join(f'<add name="n{i}" type="float"><input name="in1" type="float" '
                     + (f'nodename="n{i - 1}"' if i else 'value="0.1"')
                     + ' /><input name="in2" type="float" value="0.0003" /></add>\n' for i in range(1000))
-    (tmp_path / "chain.mtlx").write_text(f'''<?xml version="1.0"?>
-<materialx version="1.38">
-{nodes}  <standard_surface name="SR" type="surfaceshader">
-    <input name="specular_roughness" type="float" nodename="n999" />
-  </standard_surface>
-  <surfacematerial name="Mat" type="material">
-    <input name="surfaceshader" type="surfaceshader" nodename="SR" />
-  </surfacematerial>
-</materialx>
-''')
-    stage = write_stage(tmp_path, CAMERA_LIGHT + '''
-def Scope "Looks" (
-    references = @./chain.mtlx@</MaterialX/Materials>
-) {
-}
-def Sphere "Ball" (prepend apiSchemas = ["MaterialBindingAPI"]) {
-    rel material:binding = </Looks/Mat>
-}
-''')
+    stage = _sphere_with_mtlx(tmp_path, "chain.mtlx", 'nodename="n999"', nodes)
     result = render(stage, tmp_path / "a")
     assert result.exit_code == 0 and "warning" not in result.output, result.output
     flat = write_stage(tmp_path, CAMERA_LIGHT + _surface(" = 0.4").replace(
@@ -769,25 +775,7 @@ def test_nan_or_text_in_a_materialx_input_warns_and_uses_the_default(tmp_path, k
 
 
 def test_a_value_a_mtlx_document_cannot_parse_warns(tmp_path):
-    (tmp_path / "look.mtlx").write_text('''<?xml version="1.0"?>
-<materialx version="1.38">
-  <standard_surface name="SR" type="surfaceshader">
-    <input name="specular_roughness" type="float" value="nan" />
-  </standard_surface>
-  <surfacematerial name="Mat" type="material">
-    <input name="surfaceshader" type="surfaceshader" nodename="SR" />
-  </surfacematerial>
-</materialx>
-''')
-    stage = write_stage(tmp_path, CAMERA_LIGHT + '''
-def Scope "Looks" (
-    references = @./look.mtlx@</MaterialX/Materials>
-) {
-}
-def Sphere "Ball" (prepend apiSchemas = ["MaterialBindingAPI"]) {
-    rel material:binding = </Looks/Mat>
-}
-''')
+    stage = _sphere_with_mtlx(tmp_path, "look.mtlx", 'value="nan"')
     result = render_quietly(stage, tmp_path / "a")
     assert result.exit_code == 0, result.output
     assert len(lines_with(result.output, "look.mtlx: SR.specular_roughness = 'nan' is not a float; "

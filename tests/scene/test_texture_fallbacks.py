@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from helpers.cli import invoke
-from helpers.stages import write_stage
+from helpers.stages import ortho_camera, write_stage
 
 from usdrender import log
 from usdrender.output.images import channels_by_name
@@ -17,15 +17,7 @@ from usdrender.scene import extract_scene, open_stage, resolve_time
 FALLBACK = (0.2, 0.4, 0.6, 0.8)
 FILES = {"no file": "", "empty": "asset inputs:file = @@",
          "unreadable": "asset inputs:file = @./broken.png@"}
-CAMERA = '''
-def Camera "Cam" {
-    token projection = "orthographic"
-    float horizontalAperture = 20
-    float verticalAperture = 20
-    double3 xformOp:translate = (0, 0, 5)
-    uniform token[] xformOpOrder = ["xformOp:translate"]
-}
-'''
+CAMERA = ortho_camera(20)
 
 
 def _stage(folder, file_line: str, channel: str, fallback: str = "float4 inputs:fallback = "
