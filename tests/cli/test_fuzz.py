@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import signal
 import string
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -159,12 +160,14 @@ def pipelines(draw) -> bytes:
     return text
 
 
-def _sandbox() -> tuple[Path, Path]:
-    """A fresh folder per example: the sandbox (watched) and -o inside it, two levels down, so
-    an escaping name lands where it can be seen."""
-    root = Path(tempfile.mkdtemp(prefix="fuzz-"))
-    (root / "a").mkdir()
-    return root, root / "a" / "out"
+@contextmanager
+def _sandbox() -> Iterator[tuple[Path, Path]]:
+    """A fresh folder per example, removed after it: the sandbox (watched) and -o inside it, two
+    levels down, so an escaping name lands where it can be seen."""
+    with tempfile.TemporaryDirectory(prefix="fuzz-", ignore_cleanup_errors=True) as name:
+        root = Path(name)
+        (root / "a").mkdir()
+        yield root, root / "a" / "out"
 
 
 def _files(root: Path) -> set[Path]:
@@ -199,12 +202,12 @@ BASIC = yaml.safe_dump({"version": 1, "passes": BASE_PASSES}).encode()
 @example(text=WHOLE[0] + BASIC)
 @example(text=WHOLE[1] + BASIC)
 def test_fuzzed_pipelines(text):
-    root, out = _sandbox()
-    stage = write_stage(root, CUBE)
-    pipe = root / "pipe.yaml"
-    pipe.write_bytes(text)
-    result = _render(["render", stage, "-p", pipe, "-o", out, "--res", "16x16"])
-    _check(result, root, out, {stage, pipe})
+    with _sandbox() as (root, out):
+        stage = write_stage(root, CUBE)
+        pipe = root / "pipe.yaml"
+        pipe.write_bytes(text)
+        result = _render(["render", stage, "-p", pipe, "-o", out, "--res", "16x16"])
+        _check(result, root, out, {stage, pipe})
 
 
 SET_KEYS = [f"{name}.{field}" for name in ("gbuffer", "lighting", "tonemap", "display")
@@ -243,12 +246,12 @@ HOSTILE_VALUES = ["[" * 1000 + "]" * 1000, "!!python/name:os.system", ".nan", "-
 @example(sets=[("lighting.ambient", HOSTILE_VALUES[0])])
 @example(sets=[("tonemap.exposure", "&a [*a]")])
 def test_fuzzed_set_values(sets):
-    root, out = _sandbox()
-    stage = write_stage(root, CUBE)
-    args = ["render", stage, "-p", "deferred_basic", "-o", out, "--res", "16x16"]
-    for key, value in sets:
-        args += ["--set", f"{key}={value}"]
-    _check(_render(args), root, out, {stage})
+    with _sandbox() as (root, out):
+        stage = write_stage(root, CUBE)
+        args = ["render", stage, "-p", "deferred_basic", "-o", out, "--res", "16x16"]
+        for key, value in sets:
+            args += ["--set", f"{key}={value}"]
+        _check(_render(args), root, out, {stage})
 
 
 NUMBERS = st.one_of(st.floats(-10, 10), st.sampled_from([float("nan"), float("inf"), -float("inf"),
@@ -299,10 +302,10 @@ NAN_TRIANGLE = ('def Mesh "M" {\n    int[] faceVertexCounts = [3]\n    int[] fac
 @example(mesh=NAN_TRIANGLE, product="../escape.exr", strict=False)
 @example(mesh=NAN_TRIANGLE, product="render.json", strict=True)
 def test_fuzzed_mesh_topology_and_product_names(mesh, product, strict):
-    root, out = _sandbox()
-    body = CUBE + mesh
-    if product is not None:
-        body += f'''
+    with _sandbox() as (root, out):
+        body = CUBE + mesh
+        if product is not None:
+            body += f'''
 def RenderSettings "Settings" {{
     int2 resolution = (8, 8)
     rel products = </Settings/P>
@@ -315,11 +318,11 @@ def RenderSettings "Settings" {{
     }}
 }}
 '''
-    stage = write_stage(root, body)
-    args = ["render", stage, "-p", "forward", "-o", out, "--res", "8x8"]
-    args += ["--settings", "/Settings"] if product is not None else []
-    args += ["--strict"] if strict else []
-    _check(_render(args), root, out, {stage})
+        stage = write_stage(root, body)
+        args = ["render", stage, "-p", "forward", "-o", out, "--res", "8x8"]
+        args += ["--settings", "/Settings"] if product is not None else []
+        args += ["--strict"] if strict else []
+        _check(_render(args), root, out, {stage})
 
 
 # ---- GLSL pass declarations ---------------------------------------------------------------------
@@ -425,25 +428,25 @@ def _alarm(signum, frame):
 def test_fuzzed_glsl_passes(declared):
     """Never exit 1, never a hang (SIGALRM after 60 s), whatever the glsl pass declares."""
     entry, name, text = declared
-    root, out = _sandbox()
-    stage = write_stage(root, CUBE)
-    _glsl_files(root)
-    if name.startswith("mine."):
-        (root / name).write_text(text)
-    passes = [*BASE_PASSES[:2], entry, *BASE_PASSES[2:]]
-    aov = entry.get("aov", {}).get("name")
-    pipe = root / "pipe.yaml"
-    pipe.write_text(yaml.safe_dump({"version": 1, "resolution": [16, 16], "passes": passes,
-                                    "aovs": [aov] if isinstance(aov, str) else []}))
-    inputs = _files(root)
-    previous = signal.signal(signal.SIGALRM, _alarm)
-    signal.alarm(60)
-    try:
-        result = _render(["render", stage, "-p", pipe, "-o", out, "--res", "16x16"])
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, previous)
-    _check(result, root, out, inputs)
+    with _sandbox() as (root, out):
+        stage = write_stage(root, CUBE)
+        _glsl_files(root)
+        if name.startswith("mine."):
+            (root / name).write_text(text)
+        passes = [*BASE_PASSES[:2], entry, *BASE_PASSES[2:]]
+        aov = entry.get("aov", {}).get("name")
+        pipe = root / "pipe.yaml"
+        pipe.write_text(yaml.safe_dump({"version": 1, "resolution": [16, 16], "passes": passes,
+                                        "aovs": [aov] if isinstance(aov, str) else []}))
+        inputs = _files(root)
+        previous = signal.signal(signal.SIGALRM, _alarm)
+        signal.alarm(60)
+        try:
+            result = _render(["render", stage, "-p", pipe, "-o", out, "--res", "16x16"])
+        finally:
+            signal.alarm(0)
+            signal.signal(signal.SIGALRM, previous)
+        _check(result, root, out, inputs)
 
 
 # ---- transforms ---------------------------------------------------------------------------------
@@ -524,8 +527,7 @@ def transformed_stages(draw) -> tuple[str, bool]:
 def _render_transforms(body: str, animated: bool, strict: bool) -> None:
     """Render one fuzzed stage (8 x 8, forward): 0 or 2, or for frames 1-3 also 5 (some frames
     failed: a frame with nothing left to draw); never 1, never a hang (SIGALRM after 60 s)."""
-    root, out = _sandbox()
-    try:
+    with _sandbox() as (root, out):
         stage = write_stage(root, CUBE.replace('def Cube "Box" {\n}\n', "") + body)
         args = ["render", stage, "-p", "forward", "-o", out, "--res", "8x8"]
         args += ["--frames", "1:3"] if animated else []
@@ -543,8 +545,6 @@ def _render_transforms(body: str, animated: bool, strict: bool) -> None:
                 result.output
             return
         _check(result, root, out, {stage})
-    finally:
-        shutil.rmtree(root, ignore_errors=True)
 
 
 ZERO_SCALED = ('def Cube "P0" {\n    float3 xformOp:scale = (1, 0, 1)\n'
