@@ -6,69 +6,30 @@ graph, which does not ask for them, where the pass is culled."""
 
 from __future__ import annotations
 
-import statistics
-import time
-
+from usdrender.bench.alternation import alternation, timed_ms
 from usdrender.output.supersample import resolve
 
 ID_AOVS = ("primId", "instanceId", "elementId", "CryptoObject", "CryptoMaterial", "CryptoAsset")
-REFERENCE_PASSES = ("gbuffer", "forward")  # what the ids pass is compared with: the scene's draw
-
-
-def _ms(run) -> float:
-    start = time.perf_counter()
-    run()
-    return (time.perf_counter() - start) * 1000.0
-
-
-def alternating_ms(graph, nodes: list, frames: int) -> dict[str, list[float]]:
-    """Each node's pass run on its own, the nodes in turn, max(2 frames, 6) times each: both
-    medians then see the same machine load (this machine's load moves by 30 %)."""
-    ctx = graph.ctx
-    timed = {node.name: [] for node in nodes}
-    for _ in range(max(2 * frames, 6)):
-        for node in nodes:
-            ctx.viewport = (0, 0, *graph.size)
-            ctx.finish()
-            timed[node.name].append(_ms(lambda node=node: (
-                node.instance.execute(graph.contexts[node.name]), ctx.finish())))
-    return timed
 
 
 def ids_cost(timing, pipeline, frames: int, base_passes: dict[str, float]) -> dict | None:
     """Medians over alternating runs; None when the pipeline has no ids pass. ``base_passes``:
     the pass milliseconds of the pipeline's graph without the ID AOVs."""
-    requested = [*pipeline.spec.aovs, "beauty", "display"]
-    graph = timing.graph(pipeline, aovs=[*requested, *ID_AOVS])
-    try:
-        nodes = {n.instance.type_name: n for n in graph.nodes if not n.culled}
-        reference = next((nodes[t] for t in REFERENCE_PASSES if t in nodes), None)
-        if "ids" not in nodes or reference is None:
+    with alternation(timing, pipeline, ID_AOVS, "ids", frames) as run:
+        if run is None:
             return None
-        timing.warm(graph)
-        timed = alternating_ms(graph, [nodes["ids"], reference], frames)
-        graph.execute()  # every target as a full frame made it, for the read-back
+        run.graph.execute()  # every target as a full frame made it, for the read-back
         ssaa = pipeline.spec.ssaa
         readback = {}  # as a frame's writer reads them: the target once, then each AOV
         for name in ID_AOVS:
-            filter_ = graph.aov_spec(name).resolve_filter
-            readback[name] = _ms(lambda name=name, f=filter_: resolve(graph.read_aov(name), ssaa, f))
-        ids_ms, reference_ms = statistics.median(timed["ids"]), statistics.median(timed[reference.name])
+            filter_ = run.graph.aov_spec(name).resolve_filter
+            readback[name] = timed_ms(lambda name=name, f=filter_: resolve(run.graph.read_aov(name), ssaa, f))
         return {
-            "reference_pass": reference.name,
-            "runs": len(timed["ids"]),
-            "ids_pass_ms": ids_ms,
-            "reference_pass_ms": reference_ms,
-            "ids_ratio": ids_ms / reference_ms if reference_ms > 0 else None,
-            "fastest_ratio": min(timed["ids"]) / min(timed[reference.name]),
+            **run.figures("ids", base_passes),
             "readback_ms": readback,
             "readback_total_ms": sum(readback.values()),
-            "objects": len(nodes["ids"].instance.tables.prims),
-            "not_requested_ms": base_passes.get("ids", 0.0),
-            "culled_when_not_requested": "ids" not in base_passes,
+            "objects": len(run.node.instance.tables.prims),
         }
-    finally:
-        timing.release(graph)
 
 
 def describe(cost: dict) -> str:

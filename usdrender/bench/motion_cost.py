@@ -1,15 +1,14 @@
 """What the motion AOV costs, for `usdrender bench frame --motion`: the motion pass and the
-G-buffer pass run alternately on one graph that asks for motion (usdrender.bench.ids_cost's
+G-buffer pass run alternately on one graph that asks for motion (usdrender.bench.alternation's
 alternating runs); the scene read at the shutter's close beside the frame's own read, with the
 static-mesh cache warm as a frame range has it, and matched against it; and the pipeline's own
 graph, which does not ask for motion, where the pass is culled."""
 
 from __future__ import annotations
 
-import statistics
 import time
 
-from usdrender.bench.ids_cost import REFERENCE_PASSES, alternating_ms
+from usdrender.bench.alternation import alternation
 
 FRAME, CLOSE = 1.0, 2.0  # the frame and the shutter's close one frame on (no shutter authored)
 
@@ -34,36 +33,18 @@ def motion_cost(timing, pipeline, frames: int, base_passes: dict[str, float]) ->
     motion = match_motion(frame, None, close, (0.0, 1.0), blur_scales(session.stage, frame,
                                                                       Usd.TimeCode(FRAME)))
     match_ms = (time.perf_counter() - start) * 1000.0
-    requested = [*pipeline.spec.aovs, "beauty", "display"]
-    graph = timing.graph(pipeline, aovs=[*requested, "motion"])
-    try:
-        nodes = {n.instance.type_name: n for n in graph.nodes if not n.culled}
-        reference = next((nodes[t] for t in REFERENCE_PASSES if t in nodes), None)
-        if "motion" not in nodes or reference is None:
+    with alternation(timing, pipeline, ["motion"], "motion", frames) as run:
+        if run is None:
             return None
-        timing.warm(graph)
-        mover = nodes["motion"]
-        timed = alternating_ms(graph, [mover, reference], frames)
-        motion_ms = statistics.median(timed[mover.name])
-        reference_ms = statistics.median(timed[reference.name])
         return {
-            "reference_pass": reference.name,
-            "runs": len(timed[mover.name]),
-            "motion_pass_ms": motion_ms,
-            "reference_pass_ms": reference_ms,
-            "motion_ratio": motion_ms / reference_ms if reference_ms > 0 else None,
-            "fastest_ratio": min(timed[mover.name]) / min(timed[reference.name]),
+            **run.figures("motion", base_passes),
             "extract_frame_ms": frame_ms,
             "extract_close_ms": close_ms,
             "extract_ratio": close_ms / frame_ms if frame_ms > 0 else None,
             "match_ms": match_ms,
             "moving_meshes": motion.moving(),
             "meshes": len(frame.meshes),
-            "not_requested_ms": base_passes.get(mover.name, 0.0),
-            "culled_when_not_requested": mover.name not in base_passes,
         }
-    finally:
-        timing.release(graph)
 
 
 def describe(cost: dict) -> str:
