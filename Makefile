@@ -35,6 +35,9 @@ bench: $(STAMP)
 	$(BIN)/usdrender bench sweep --res 960x540 --json out/bench_sweep.json
 	$(BIN)/usdrender bench compare --res 640x360 --json out/bench_compare.json
 	$(BIN)/usdrender bench soak --frames 500 --res 320x180 --json out/bench_soak.json
+	@if [ -n "$$USDRENDER_STORM_PYTHON" ]; then \
+		$(BIN)/usdrender bench storm --res 960x540,1920x1080 --json out/bench_storm.json; \
+	else echo "bench storm skipped: set USDRENDER_STORM_PYTHON to a bpy venv's python"; fi
 
 # Re-render tests/golden and write review reports to out/goldens-review (docs/compare.md#goldens).
 # Exits 1 when a golden changed, unless ACCEPT=1.

@@ -563,6 +563,29 @@ def bench_compare(
     _run(compare_benchmark, res, json_path)
 
 
+@bench_app.command("storm", cls=_Command)
+def bench_storm(
+    stage: Annotated[str, typer.Option(metavar="FILE", help="Stage to render.")] = "",
+    res: Annotated[str, typer.Option(
+        "--res", metavar="WxH[,WxH...]", help="Resolutions, comma-separated.")] = "960x540,1920x1080",
+    repeats: Annotated[int, typer.Option(
+        metavar="N", min=2, max=20, help="Processes of each renderer per resolution, alternating.")] = 2,
+    storm_python: Annotated[str | None, typer.Option(
+        "--storm-python", metavar="FILE",
+        help="Python of a venv with bpy [$USDRENDER_STORM_PYTHON].")] = None,
+    storm_ref: Annotated[str | None, typer.Option(
+        "--storm-ref", metavar="FILE",
+        help="storm_ref.py [$USDRENDER_STORM_REF; ../shared/tools/storm_ref.py].")] = None,
+    camera: Annotated[str | None, typer.Option(metavar="PATH", help="Camera prim for both.")] = None,
+    json_path: opt.BenchJson = None,
+) -> None:
+    """Whole `usdrender render` processes against Hydra Storm's (storm_ref.py) on one stage, A B A
+    B: from empty shader caches first, then with the caches filled; wall and CPU seconds."""
+    from usdrender.bench.storm import storm_benchmark
+
+    _run(storm_benchmark, stage or None, res, repeats, storm_python, storm_ref, camera, json_path)
+
+
 class _CompareCommand(_Command):
     """compare's usage errors exit 4: its 2 means "the images differ", and a CI job must not
     read a typo in its own command line as a failed comparison."""

@@ -135,3 +135,15 @@ def test_strict_turns_stage_problems_into_exit_2(tmp_path):
     strict = invoke("render", str(stage), "-o", str(tmp_path / "b"), "--res", "16x16", "--strict")
     assert strict.returncode == 2 and "--strict: /Bad: face counts" in strict.stderr
     assert not (tmp_path / "b").exists()
+
+
+def test_bench_storm_names_what_it_needs(tmp_path, monkeypatch):
+    """Without a bpy venv's python, `bench storm` says how to make one (exit 2, one line); with a
+    missing one it names the file."""
+    monkeypatch.delenv("USDRENDER_STORM_PYTHON", raising=False)
+    result = CliRunner().invoke(app, ["bench", "storm", "--json", str(tmp_path / "s.json")])
+    assert result.exit_code == 2 and "--storm-python" in result.output and "pip install bpy" in result.output
+    missing = tmp_path / "nope" / "python"
+    result = CliRunner().invoke(app, ["bench", "storm", "--storm-python", str(missing)])
+    assert result.exit_code == 2 and f"{missing}: no such file" in result.output
+    assert "Traceback" not in result.output and not (tmp_path / "s.json").exists()
