@@ -112,13 +112,23 @@ def _surface_depth(depth_z: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndar
     return np.where(same, smooth, nearest)
 
 
+def _project(X, world_to_ndc, world_to_camera):
+    """NDC (x right, y down) and camera-space depth of world points."""
+    homog = np.concatenate([X, np.ones_like(X[:, :1])], -1)
+    ndc = homog @ world_to_ndc
+    return ndc[:, :2] / ndc[:, 3:4], -(homog @ world_to_camera)[:, 2]
+
+
 def brute_force_reflections(P, N, cam_pos, depth_z, world_to_ndc, world_to_camera, lighting,
-                            max_distance: float, thickness: float, step: float = 0.004):
-    """Reflection colour and hit mask per pixel: march each reflected ray in small world-space
-    steps, project every point with worldtoNDC, and take the first point that passes from in
-    front of the depth buffer's surface to behind it (by less than ``thickness``); the colour
-    is the lit image there. Returns colour, hit mask and the hit's NDC (x right, y down).
-    Rows of P, N: the pixels to trace (world space); depth_z: camera-space depth image."""
+                            max_distance: float, thickness: float, step: float = 0.05,
+                            refinements: int = 8):
+    """Reflection colour and hit mask per pixel: march each reflected ray in world-space steps
+    (shorter than ``thickness``, so a surface the ray passes behind cannot be stepped over),
+    project every point with worldtoNDC, and take the first step that passes from in front of
+    the depth buffer's surface to behind it (by less than ``thickness``); bisecting that step
+    ``refinements`` times places the hit within step / 2^refinements. The colour is the lit
+    image there. Returns colour, hit mask and the hit's NDC (x right, y down). Rows of P, N:
+    the pixels to trace (world space); depth_z: camera-space depth image."""
     h, w = depth_z.shape
     V = P - cam_pos
     V /= np.linalg.norm(V, axis=-1, keepdims=True)
@@ -129,25 +139,33 @@ def brute_force_reflections(P, N, cam_pos, depth_z, world_to_ndc, world_to_camer
     alive = np.ones(P.shape[0], bool)
     was_in_front = np.zeros(P.shape[0], bool)
     origin = P + N * 1e-3
+
+    def depths(idx, t):
+        ndc, ray_z = _project(origin[idx] + R[idx] * t[:, None], world_to_ndc, world_to_camera)
+        return ndc, ray_z, _surface_depth(depth_z, ndc[:, 0] * w - 0.5, ndc[:, 1] * h - 0.5)
+
     for t in np.arange(step, max_distance, step):
         if not alive.any():
             break
-        X = origin[alive] + R[alive] * t
-        homog = np.concatenate([X, np.ones_like(X[:, :1])], -1)
-        ndc = homog @ world_to_ndc
-        ndc = ndc[:, :2] / ndc[:, 3:4]
-        ray_z = -(homog @ world_to_camera)[:, 2]
-        inside = (ndc > 0).all(-1) & (ndc < 1).all(-1) & (ray_z > 0)
-        ix = np.clip((ndc[:, 0] * w).astype(int), 0, w - 1)
-        iy = np.clip((ndc[:, 1] * h).astype(int), 0, h - 1)
-        scene = _surface_depth(depth_z, ndc[:, 0] * w - 0.5, ndc[:, 1] * h - 0.5)
         idx = np.flatnonzero(alive)
+        ndc, ray_z, scene = depths(idx, np.full(idx.size, t))
+        inside = (ndc > 0).all(-1) & (ndc < 1).all(-1) & (ray_z > 0)
         behind = (inside & (scene > 0) & (ray_z >= scene) & (ray_z <= scene + thickness)
                   & was_in_front[idx])
         was_in_front[idx] = (ray_z < scene) | (scene <= 0)
-        colour[idx[behind]] = lighting[iy[behind], ix[behind]]
-        hit[idx[behind]] = True
-        hit_ndc[idx[behind]] = ndc[behind]
-        gone = behind | ~inside
-        alive[idx[gone]] = False
+        if behind.any():
+            found = idx[behind]
+            lo, hi = np.full(found.size, t - step), np.full(found.size, t)
+            for _ in range(refinements):  # in front at lo, behind at hi
+                mid = 0.5 * (lo + hi)
+                _, mid_z, mid_scene = depths(found, mid)
+                back = (mid_scene > 0) & (mid_z >= mid_scene)
+                lo, hi = np.where(back, lo, mid), np.where(back, mid, hi)
+            at, _, _ = depths(found, hi)
+            ix = np.clip((at[:, 0] * w).astype(int), 0, w - 1)
+            iy = np.clip((at[:, 1] * h).astype(int), 0, h - 1)
+            colour[found] = lighting[iy, ix]
+            hit[found] = True
+            hit_ndc[found] = at
+        alive[idx[behind | ~inside]] = False
     return colour, hit, hit_ndc

@@ -87,8 +87,8 @@ def test_mirror_floor_reflects_the_colours_the_cpu_trace_finds(render_to, stage_
     err = np.abs(gpu[:, :3] - colour)[both]
     print(f"ssr half={half}: hit masks agree on {agree:.3f} of {floor.sum()} floor pixels; "
           f"colour MAE {err.mean():.4f}, {(err.max(-1) > 0.05).mean():.3f} off by > 0.05")
-    # measured: full resolution 0.999 / 0.004 / 0.024, half resolution (traced at 80x60 and
-    # upsampled, so reflected edges soften) 0.979 / 0.016 / 0.16
+    # measured: full resolution 0.993 / 0.0014 / 0.012, half resolution (traced at 80x60 and
+    # upsampled, so reflected edges soften) 0.972 / 0.0087 / 0.11
     mae_bound, off_bound = (0.025, 0.25) if half else (0.01, 0.05)
     assert hit.mean() > 0.3 and agree > 0.95
     assert err.mean() < mae_bound and (err.max(-1) > 0.05).mean() < off_bound
