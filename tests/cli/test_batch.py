@@ -66,7 +66,8 @@ def test_each_frame_is_committed_with_its_manifest_and_the_summary_counts_them(t
     assert summary["digests"]["pipeline"] == summary["pipeline"]["digest"]
     assert not list(out.glob(".*"))  # no partial or lock file left
     single = tmp_path / "single"
-    assert _cli("render", str(DEFAULT_SCENE), "-o", str(single), "--res", RES).returncode == 0
+    assert _cli("render", str(DEFAULT_SCENE), "-o", str(single), "--res", RES,
+                "-p", "deferred_basic").returncode == 0
     assert not list(single.glob("render.*.json")) and (single / "render.json").is_file()
 
 
