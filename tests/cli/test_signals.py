@@ -283,17 +283,20 @@ def _assert_stopped_cleanly(proc, out, signum, stderr, frames="400"):
 
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP],
                          ids=["SIGTERM", "SIGINT", "SIGHUP"])
-def test_workers_stop_within_seconds_of_a_signal_and_leave_no_process(tmp_path, signum):
+def test_workers_stop_at_a_signal_and_leave_no_process(tmp_path, signum):
     out = tmp_path / "out"
     proc = _spawn(out, "--workers", "2")
     _wait_for_manifests(proc, out, 2)
     processes = _descendants(proc.pid)
     assert len(processes) >= 3  # two workers and multiprocessing's resource tracker
-    sent = time.monotonic()
+    before = _committed(out)
     os.kill(proc.pid, signum)
-    _, stderr = proc.communicate(timeout=60)
-    assert time.monotonic() - sent < 15, "the workers went on rendering"
+    _, stderr = proc.communicate(timeout=60)  # a hang fails here
     done = _assert_stopped_cleanly(proc, out, signum, stderr)
+    # the workers stop at once, not after their queue: the frames in flight are dropped (at
+    # most one a worker commits between the count above and the signal). A count, not a time
+    # bound: on a loaded machine the stop took 1 s and committed nothing more
+    assert len(done) <= before + 2, "the workers went on rendering"
     assert len(done) < 400
     _none_left(processes, out)
     time.sleep(0.3)  # nothing committed after the parent said what was complete
@@ -319,11 +322,13 @@ def test_dask_tasks_stop_on_a_signal_to_the_parent(tmp_path, dask_cluster):
     out = tmp_path / "out"
     proc = _spawn(out, "--scheduler", dask_cluster.scheduler_address, "--chunk", "50")
     _wait_for_manifests(proc, out, 2)
-    sent = time.monotonic()
+    before = _committed(out)
     os.kill(proc.pid, signal.SIGTERM)
-    _, stderr = proc.communicate(timeout=90)
-    assert time.monotonic() - sent < 15, "the tasks went on rendering"
+    _, stderr = proc.communicate(timeout=90)  # a hang fails here
     done = _assert_stopped_cleanly(proc, out, signal.SIGTERM, stderr)
+    # a task finishes the frame it is on (two workers; and one each may commit between the
+    # count above and the signal), then stops: measured 2 -> 4 on a loaded machine
+    assert len(done) <= before + 4, "the tasks went on rendering"
     with Client(dask_cluster) as client:  # the tasks ended: none runs, no frame comes after
         deadline = time.monotonic() + 15
         while any(client.processing().values()) and time.monotonic() < deadline:
