@@ -25,6 +25,16 @@ class StrictError(InputError):
     frame's failure would let the range go on (exit 5)."""
 
 
+class PassParamError(InputError):
+    """A pass instance's parameter is wrong where only GL can tell (a shader that does not
+    compile, a uniform it does not declare). ``key``: the parameter's path in the pass's
+    entry, so that the pipeline can name its file and line."""
+
+    def __init__(self, key: tuple, message: str):
+        super().__init__(message)
+        self.key, self.detail = tuple(key), message
+
+
 class GLUnavailableError(UsdRenderError):
     """No usable OpenGL 4.3 context could be made."""
 

@@ -148,11 +148,15 @@ class RenderSession:
     def precompile(self, pipeline: Pipeline) -> None:
         """Compile the pipeline's user shaders now, before a stage is opened, so that their
         errors come first (the context is made only if a pass has something to compile)."""
+        from usdrender.errors import PassParamError
         from usdrender.passes.base import RenderPass
 
-        for instance in pipeline.instances():
+        for spec, instance in zip(pipeline.passes, pipeline.instances(), strict=True):
             if type(instance).precompile is not RenderPass.precompile:
-                instance.precompile(self.programs)
+                try:
+                    instance.precompile(self.programs)
+                except PassParamError as exc:
+                    raise pipeline.located(spec, exc) from None
 
     # -- graphs -------------------------------------------------------------------------------
     def features(self, pipeline: Pipeline) -> SceneFeatures:

@@ -137,13 +137,14 @@ def test_a_syntax_error_names_the_users_file_and_line_before_the_stage_opens(tmp
         render_to(tmp_path / "no_such_stage.usda", pipeline=path, resolution=RES)
     line = 1 + broken.splitlines().index(next(x for x in broken.splitlines() if "r2 = )" in x))
     assert f"{tmp_path / 'mine' / 'mine.frag'}:{line}:" in str(info.value)
+    assert "p.yaml:6: passes[8].shader: shader compile error: " in str(info.value)  # the YAML's key
     assert "no_such_stage" not in str(info.value)
 
 
 @pytest.mark.parametrize("uniforms, message", [
-    ("{strength: [1, 2]}", "mine.uniforms.strength: mine.frag: uniform u_strength is a float in the "
-                           "shader, not [1, 2]"),
-    ("{strenght: 0.5}", "mine.uniforms.strenght: mine.frag declares no uniform u_strenght"),
+    ("{strength: [1, 2]}", "p.yaml:8: passes[8].uniforms.strength: mine.frag: uniform u_strength is a "
+                           "float in the shader, not [1, 2]"),
+    ("{strenght: 0.5}", "p.yaml:8: passes[8].uniforms.strenght: mine.frag declares no uniform u_strenght"),
 ])
 def test_uniforms_are_typed_from_their_yaml_values(tmp_path, render_to, uniforms, message):
     with pytest.raises(InputError) as info:
@@ -227,7 +228,9 @@ def test_a_bad_include_is_exit_2_naming_the_including_line(tmp_path, include, me
     result = _render_user_pass(tmp_path, _including(include))
     assert result.exit_code == 2, result.output
     first = "" if include == "deep0.glsl" else f'{mine}/mine.frag:2: #include "{include}": '
-    assert f"error: {first}{message.format(mine=mine)}" in " ".join(result.output.split())
+    text = " ".join(result.output.split())
+    assert f"error: {mine}/p.yaml:6: passes[8].shader: " in text  # the YAML's key, then the file's line
+    assert f"{first}{message.format(mine=mine)}" in text
     assert "Traceback" not in result.output and not (tmp_path / "out").exists()
 
 
@@ -294,9 +297,12 @@ def test_eight_outputs_render_and_a_context_with_fewer_is_named(tmp_path):
     result = _cli("render", DEFAULT_SCENE, "-p", _declared(tmp_path, outputs=_outputs(8)),
                   "-o", tmp_path / "out", "--res", "16x16")
     assert result.exit_code == 0, result.output
-    spec = load_pipeline(_declared(tmp_path, outputs=_outputs(8))).pass_named("mine")
-    with pytest.raises(InputError, match=r"mine\.outputs: 8 outputs, over the 4 colour attachments"):
+    pipeline = load_pipeline(_declared(tmp_path, outputs=_outputs(8)))
+    spec = pipeline.pass_named("mine")
+    with pytest.raises(InputError) as info:
         spec.instantiate()._check_gl_limits({"GL_MAX_COLOR_ATTACHMENTS": 4, "GL_MAX_DRAW_BUFFERS": 8})
+    located = str(pipeline.located(spec, info.value))
+    assert "p.yaml:" in located and "passes[8].outputs: 8 outputs, over the 4 colour attachments" in located
 
 
 # ---- AOV names: never one another pass offers or the writer reserves ----------------------------
@@ -365,16 +371,16 @@ void main() {
 
 
 @pytest.mark.parametrize("entry, message", [
-    ({"uniforms": {"n": 2**40}}, "mine.uniforms.n: mine.comp: uniform u_n is an int in the shader, "
+    ({"uniforms": {"n": 2**40}}, "passes[8].uniforms.n: mine.comp: uniform u_n is an int in the shader, "
                                  "not 1099511627776 (int: -2147483648 to 2147483647)"),
     ({"uniforms": {"n": True}}, "uniform u_n is an int in the shader, not True"),
     ({"uniforms": {"u": -1}}, "uniform u_u is a uint in the shader, not -1 (uint: 0 to 4294967295)"),
     ({"uniforms": {"f": 1e39}}, "uniform u_f is a float in the shader, not 1e+39 (float: 3.4e38 at "
                                 "most)"),
     ({"outputs": {"out": {}, "mask": {"format": "r8"}}},
-     "mine.outputs.mask: mine.comp declares no image u_mask for the output mask"),
+     "passes[8].outputs.mask: mine.comp declares no image u_mask for the output mask"),
     ({"inputs": {"source": "bloom", "depth": "gbuffer.depth"}},
-     "mine.inputs.depth: mine.comp declares no sampler u_depth for the input depth"),
+     "passes[8].inputs.depth: mine.comp declares no sampler u_depth for the input depth"),
 ])
 def test_values_gl_cannot_hold_and_undeclared_ports_are_exit_2(tmp_path, entry, message):
     path = _declared(tmp_path, compute="mine.comp", **entry)
@@ -382,4 +388,4 @@ def test_values_gl_cannot_hold_and_undeclared_ports_are_exit_2(tmp_path, entry, 
     result = _cli("render", DEFAULT_SCENE, "-p", path, "-o", tmp_path / "out", "--res", "16x16")
     assert result.exit_code == 2, result.output
     text = " ".join(result.output.split())
-    assert text.startswith("error: mine.") and message in text, text
+    assert text.startswith("error: ") and "p.yaml:" in text and message in text, text

@@ -31,7 +31,7 @@ from pydantic import (
     model_validator,
 )
 
-from usdrender.errors import InputError
+from usdrender.errors import InputError, PassParamError
 from usdrender.passes.base import (
     AovSpec,
     Input,
@@ -251,33 +251,37 @@ class GlslPass(RenderPass):
         """Compile (and check the uniforms' types) without a scene: done before any stage is
         opened, so a user's error names the user's file and line first. ``programs``: the
         session's ProgramCache or a PassContext."""
+        from usdrender.gpu.shaders import UserShaderError  # GL: imported only once it is needed
+
         p = self.params
         self._check_gl_limits(programs.ctx.info)
         root = Path(p.root) if p.root else None
         defines = dict(p.defines)
-        program = (programs.compute(p.compute, defines, root) if p.compute else
-                   programs.program("fullscreen.vert", p.shader, defines, root))
+        try:
+            program = (programs.compute(p.compute, defines, root) if p.compute else
+                       programs.program("fullscreen.vert", p.shader, defines, root))
+        except UserShaderError as exc:
+            raise PassParamError(("compute" if p.compute else "shader",), str(exc)) from None
         def declares(uniform: str) -> bool:  # linked, or declared and dropped as unused
             return uniform in program or uniform in program.declared
 
         for port in self.wired:  # execute binds each wired input to its sampler
             if not declares(f"u_{port}"):
-                raise InputError(f"{self.name}.inputs.{port}: {self.source} declares no sampler "
-                                 f"u_{port} for the input {port}")
+                raise PassParamError(("inputs", port), f"{self.source} declares no sampler u_{port} "
+                                     f"for the input {port}")
         for output in p.outputs if p.compute else ():  # and each output of a compute shader
             if not declares(f"u_{output}"):
-                raise InputError(f"{self.name}.outputs.{output}: {self.source} declares no image "
-                                 f"u_{output} for the output {output}")
+                raise PassParamError(("outputs", output), f"{self.source} declares no image "
+                                     f"u_{output} for the output {output}")
         for name, value in p.uniforms.items():
             uniform = f"u_{name}"
             if uniform not in program:
                 if uniform in program.declared:
                     continue  # declared, unused: the compiler dropped it
-                raise InputError(f"{self.name}.uniforms.{name}: {self.source} declares no uniform "
-                                 f"{uniform}")
+                raise PassParamError(("uniforms", name), f"{self.source} declares no uniform {uniform}")
             problem = _type_error(uniform, value, program[uniform].gl_type)
             if problem:
-                raise InputError(f"{self.name}.uniforms.{name}: {self.source}: {problem}")
+                raise PassParamError(("uniforms", name), f"{self.source}: {problem}")
         return program
 
     def _check_gl_limits(self, info: dict) -> None:
@@ -288,16 +292,16 @@ class GlslPass(RenderPass):
             limit = min(info.get("GL_MAX_COLOR_ATTACHMENTS", MAX_OUTPUTS),
                         info.get("GL_MAX_DRAW_BUFFERS", MAX_OUTPUTS))
             if len(p.outputs) > limit:
-                raise InputError(f"{self.name}.outputs: {len(p.outputs)} outputs, over the {limit} "
-                                 "colour attachments of this GL (GL_MAX_COLOR_ATTACHMENTS, "
-                                 "GL_MAX_DRAW_BUFFERS)")
+                raise PassParamError(("outputs",), f"{len(p.outputs)} outputs, over the {limit} colour "
+                                     "attachments of this GL (GL_MAX_COLOR_ATTACHMENTS, "
+                                     "GL_MAX_DRAW_BUFFERS)")
             return
         x, y = p.workgroup
         sizes = info.get("GL_MAX_COMPUTE_WORK_GROUP_SIZE", (MAX_WORKGROUP,) * 3)
         invocations = info.get("GL_MAX_COMPUTE_WORK_GROUP_INVOCATIONS", MAX_WORKGROUP)
         if x > sizes[0] or y > sizes[1] or x * y > invocations:
-            raise InputError(f"{self.name}.workgroup: [{x}, {y}] is over this GL's work group "
-                             f"limits ({sizes[0]} x {sizes[1]}, {invocations} invocations)")
+            raise PassParamError(("workgroup",), f"[{x}, {y}] is over this GL's work group limits "
+                                 f"({sizes[0]} x {sizes[1]}, {invocations} invocations)")
 
     def setup(self, context) -> None:
         self.program = self.compile(context)

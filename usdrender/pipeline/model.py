@@ -6,8 +6,10 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from usdrender.errors import InputError, PassParamError
 from usdrender.framegraph.wiring import Wiring, wire
 from usdrender.passes import load_builtin
 from usdrender.passes.base import REGISTRY, PassParams, RenderPass, SceneFeatures
@@ -35,10 +37,13 @@ class PassSpec:
 class Pipeline:
     """A validated pipeline: settings plus its pass instances in order."""
 
-    def __init__(self, source: str, spec: PipelineFile, passes: list[PassSpec], raw: dict):
+    def __init__(self, source: str, spec: PipelineFile, passes: list[PassSpec], raw: dict,
+                 locate: Callable[[tuple, str], InputError] | None = None):
         self.source, self.spec, self.raw = source, spec, raw
         self.passes = with_required_passes(passes)
         self._validated: Wiring | None = None
+        # the file, line and key of a document path (Located.error), for errors found later
+        self._locate = locate
 
     @classmethod
     def build(cls, passes: list[RenderPass], aovs: list[str] = (), source: str = "<code>",
@@ -64,6 +69,14 @@ class Pipeline:
 
     def instances(self) -> list[RenderPass]:
         return [p.instantiate() for p in self.passes]
+
+    def located(self, spec: PassSpec, error: PassParamError) -> InputError:
+        """``error`` of pass ``spec``'s parameter, naming its file, line and key as the
+        pipeline's own errors do."""
+        if self._locate is None or spec.added:
+            return InputError(f"{self.source}: {spec.name}.{'.'.join(map(str, error.key))}: "
+                              f"{error.detail}")
+        return self._locate(spec.location + error.key, error.detail)
 
     def wire(self, features: SceneFeatures | None = None, requested: list[str] | None = None) -> Wiring:
         """Every port bound for a scene with ``features`` (None: any scene), the passes no

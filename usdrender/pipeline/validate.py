@@ -75,7 +75,7 @@ def validate(doc: Located) -> Pipeline:
             errors.append(doc.error(p.location, f"pass instance {p.name!r} appears twice{hint}"))
         seen.add(p.name)
     PipelineErrors.raise_if_any(errors)
-    pipeline = Pipeline(doc.source, spec, passes, doc.data)
+    pipeline = Pipeline(doc.source, spec, passes, doc.data, doc.error)
     try:
         wiring = pipeline.validated_wiring
     except WiringError as exc:
