@@ -52,6 +52,13 @@ def held_out_stages() -> list[Path]:
                wg / "StandardShaderBall" / "standard_shader_ball_scene.usda"])
 
 
+def own_camera_stages() -> list[tuple[Path, str]]:
+    """Stages also compared through a camera of their own, as their author framed them: the
+    framing camera sees the StandardShaderBall's walls from outside."""
+    ball = SHARED / "usd-wg" / "StandardShaderBall" / "standard_shader_ball_scene.usda"
+    return [(ball, "/standard_shader_ball_scene/camera")]
+
+
 def animated_stages() -> list[tuple[Path, float]]:
     """Stages that move, each at the times it is compared at (a skinned character)."""
     elephant = SHARED / "usd-wg" / "ElephantWithMonochord" / "SoC-ElephantWithMonochord.usdc"
@@ -103,7 +110,8 @@ COMPLEXITY_NAMES = {"1.0": "low", "1.1": "medium", "1.2": "high", "1.3": "veryhi
 
 
 def render_ours(wrapper: Path, out: Path, width: int, python: str | None, timeout: float,
-                complexity: str = "low", at: float | None = None, specular: str = "storm"):
+                complexity: str = "low", at: float | None = None, specular: str = "storm",
+                camera: str = "/FrameCam"):
     """usdrender through the stage's FrameCam with a camera light, as storm_ref.py renders,
     refining subdivision surfaces as far as Storm did, shading with the ``specular`` lobe
     given (Storm's by default)."""
@@ -117,7 +125,7 @@ def render_ours(wrapper: Path, out: Path, width: int, python: str | None, timeou
         "-p", "forward", "--set", "tonemap.operator=none", "--set", "colour.view=Un-tone-mapped",
         "--set", f"forward.ambient={AMBIENT}", "--set", f"transparent.ambient={AMBIENT}"]
     cmd = [python or sys.executable, "-m", "usdrender", "render", str(wrapper), "-o", str(out),
-           "--camera", "/FrameCam", "--res", f"{width}x{width}", "--headlight", *look,
+           "--camera", camera, "--res", f"{width}x{width}", "--headlight", *look,
            # Storm draws no background for a dome without a texture (the one such stage here)
            "--set", "forward.dome_background=false"]
     if specular != "none":
@@ -139,12 +147,14 @@ def side_by_side(images: list[np.ndarray], path: Path) -> None:
 
 
 def evaluate(stage: Path, out: Path, args, renderers: dict[str, str | None],
-             at: float | None = None) -> dict:
-    """``at``: the time code both render (None: the stage's start, as usdrecord)."""
-    suffix = "" if at is None else f"@{at:g}"
-    folder = out / (stage_id(stage) + suffix)
+             at: float | None = None, camera: str | None = None) -> dict:
+    """``at``: the time code both render (None: the stage's start, as usdrecord); ``camera``:
+    one of the stage's own (None: the framing camera of a wrapper stage)."""
+    suffix = ("" if at is None else f"@{at:g}") + ("" if camera is None else f"@{camera}")
+    folder = out / (stage_id(stage) + suffix.replace("/", "_"))
     folder.mkdir(parents=True, exist_ok=True)
-    wrapper = folder / "wrap.usda"
+    wrapper = folder / "wrap.usda" if camera is None else stage
+    camera = camera or "/FrameCam"
     record: dict = {"stage": str(stage.relative_to(SHARED)) + suffix}
     timed = [] if at is None else ["--time", str(at)]
     if not wrapper.exists():
@@ -161,7 +171,7 @@ def evaluate(stage: Path, out: Path, args, renderers: dict[str, str | None],
         if storm.exists() or args.cached_only:
             break
         code, err, secs = run([args.storm_python, str(TOOLS / "storm_ref.py"), str(wrapper), str(storm),
-                               "--width", str(args.width), "--camera", "/FrameCam", "--complexity",
+                               "--width", str(args.width), "--camera", camera, "--complexity",
                                complexity] + timed, args.storm_timeout)
         record["storm_s"] = round(secs, 1)
         if storm.exists():
@@ -181,7 +191,7 @@ def evaluate(stage: Path, out: Path, args, renderers: dict[str, str | None],
         code, err, secs = render_ours(wrapper, dest, args.width, python, args.timeout,
                                       COMPLEXITY_NAMES.get(storm_complexity, "low")
                                       if args.complexity == "auto" else args.complexity, at,
-                                      args.specular)
+                                      args.specular, camera)
         record[f"{name}_s"] = round(secs, 1)
         png = dest / "beauty.png"
         if code != 0 or not png.exists():
@@ -250,12 +260,14 @@ def main() -> None:
         name, _, path = item.partition("=")
         renderers[name] = path
     preview = {str(s.relative_to(SHARED)) for s in preview_surface_stages()}
-    stages = [(s, None) for s in preview_surface_stages() + held_out_stages()] + animated_stages()
-    stages = [(s, at) for s, at in stages if args.only in str(s)]
+    stages = ([(s, None, None) for s in preview_surface_stages() + held_out_stages()]
+              + [(s, at, None) for s, at in animated_stages()]
+              + [(s, None, camera) for s, camera in own_camera_stages()])
+    stages = [entry for entry in stages if args.only in str(entry[0])]
     args.out.mkdir(parents=True, exist_ok=True)
     records = []
-    for stage, at in stages:
-        record = evaluate(stage, args.out, args, renderers, at)
+    for stage, at, camera in stages:
+        record = evaluate(stage, args.out, args, renderers, at, camera)
         records.append(record)
         cells = "  ".join(f"{n} {record[n]:.3f}" if record.get(n) is not None else
                           f"{n} {record.get(n + '_error', record.get('storm', '-'))}" for n in renderers)

@@ -53,6 +53,9 @@ def test_the_neutral_pipeline_is_forward_without_effects_or_tone_curve():
     assert neutral.pass_named("transparent").params.ambient == (0.02, 0.02, 0.02)
     assert neutral.pass_named("tonemap").params.operator == "none"
     assert neutral.spec.colour.view == "Un-tone-mapped"
+    # usdrecord's Storm draws no shadows from the stage's lights
+    assert not neutral.pass_named("forward").params.shadows.enable
+    assert not neutral.pass_named("transparent").params.shadows.enable
 
 
 def test_good_file_and_overrides(tmp_path):
