@@ -150,6 +150,9 @@ def test_missing_pipeline_file():
     ("tonemap.exposure=abc", "--set tonemap.exposure=abc: input should be a valid number"),
     ("forward.shading_model=x", "--set forward.shading_model=x: pass 'forward' is not in this "
                                 "pipeline"),
+    ("shadows.enable=false", "--set shadows.enable=false: pass 'shadows' is not in this pipeline "
+                             "(passes: gbuffer, lighting, tonemap, display); the pipeline adds it "
+                             "for other passes: set lighting.shadows.*"),
     ("nosuch.key=1", "--set nosuch.key=1: 'nosuch' is neither a pass of this pipeline"),
     ("lighting=1", "--set lighting=1: expected PASS.KEY=VALUE"),
     ("justtext", "--set justtext: expected KEY=VALUE"),

@@ -317,6 +317,8 @@ class RenderPass:
     # pass types whose outputs this one reads without the pipeline listing them (shadow maps,
     # the dome's maps): the pipeline adds an instance before the first pass that needs one
     requires: ClassVar[tuple[str, ...]] = ()
+    # the parameter that holds the settings of each required pass added for this one
+    required_keys: ClassVar[dict[str, str]] = {}
     # the parameter naming its AOV when the pipeline names it (a glsl pass's aov.name): such a
     # name is refused when another pass offers it or the writer reserves it, where a built-in
     # AOV replaces an earlier pass's of its name on purpose (fxaa's display)

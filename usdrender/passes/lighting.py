@@ -111,6 +111,7 @@ class ShadesLights(RenderPass):
     domes' maps, which the pipeline adds before the first of them."""
 
     requires = ("shadows", "dome", "dome_visibility")
+    required_keys = {"shadows": "shadows", "dome_visibility": "dome_occlusion"}
 
     @classmethod
     def required_params(cls, type_name: str, params: ShadingParams) -> dict:

@@ -59,6 +59,17 @@ def _parse_override(text: str) -> tuple[list[str], Any]:
     return key.strip().split("."), parsed
 
 
+def _required_hint(passes: list, names: list, type_name: str) -> str:
+    """Where the settings of a pass the pipeline adds for others (shadow maps) are set."""
+    hosts = []
+    for item, name in zip(passes, names, strict=True):
+        kind = item.get("type") if isinstance(item, dict) and "type" in item else name
+        key = getattr(REGISTRY.get(kind), "required_keys", {}).get(type_name)
+        if key:
+            hosts.append(f"{name}.{key}.*")
+    return f"; the pipeline adds it for other passes: set {' or '.join(hosts)}" if hosts else ""
+
+
 def _apply_override(raw: dict, keys: list[str], value: Any, text: str) -> tuple:
     """Write one --set into the document; returns the document path it touched."""
     passes = raw.get("passes") if isinstance(raw.get("passes"), list) else []
@@ -84,7 +95,8 @@ def _apply_override(raw: dict, keys: list[str], value: Any, text: str) -> tuple:
         return path + tuple(keys[1:])
     if keys[0] in REGISTRY:
         raise InputError(f"--set {text}: pass {keys[0]!r} is not in this pipeline "
-                         f"(passes: {', '.join(str(n) for n in names)})")
+                         f"(passes: {', '.join(str(n) for n in names)})"
+                         + _required_hint(passes, names, keys[0]))
     if keys[0] not in PipelineFile.model_fields:
         raise InputError(f"--set {text}: {keys[0]!r} is neither a pass of this pipeline "
                          f"({', '.join(str(n) for n in names)}) nor a setting "
