@@ -94,9 +94,8 @@ class AssetLookup:
         found = self._kind.get(path)
         if found is None:
             prim = self.stage.GetPrimAtPath(path)
-            from pxr import Usd
-
-            found = bool(prim) and bool(Usd.ModelAPI(prim).GetKind())
+            # the metadata itself: UsdModelAPI.GetKind costs 5 x as much, per mesh
+            found = bool(prim) and prim.HasAuthoredMetadata("kind") and bool(prim.GetMetadata("kind"))
             self._kind[path] = found
         return found
 
@@ -113,7 +112,10 @@ def instance_names(mesh_path: str, chains: list[tuple], rows: np.ndarray, assets
                    ) -> tuple[tuple[tuple[str, str], ...], np.ndarray]:
     """Per distinct instance chain of a mesh's rows: (prim path, asset path); and each row's
     index into them."""
-    unique, index = np.unique(rows, return_inverse=True)
+    if rows.size == 1:  # a mesh drawn once (most): np.unique costs more than the rest here
+        unique, index = rows.reshape(1), np.zeros(1, np.int32)
+    else:
+        unique, index = np.unique(rows, return_inverse=True)
     names = []
     for chain in unique:
         path = proxy_path(mesh_path, chains[int(chain)])

@@ -25,7 +25,11 @@ class InheritedPrimvars:
         path = prim.GetPath()
         found = self._parents.get(path)
         if found is None:
-            found = self._parents[path] = self._of(prim.GetParent())
+            # siblings share their parent's set: found by its path, not by making its prim
+            found = self._sets.get(path.GetParentPath())
+            if found is None:
+                found = self._of(prim.GetParent())
+            self._parents[path] = found
         return found
 
     def _of(self, prim: Usd.Prim) -> dict:
