@@ -60,7 +60,8 @@ def preview_material(name: str, readers: dict | None = None, **inputs) -> str:
 
 
 def ortho_camera(aperture: float) -> str:
-    """An orthographic camera 5 units up +Z looking down -Z, ``aperture`` units square."""
+    """An orthographic camera 5 units up +Z looking down -Z, ``aperture`` square in USD's
+    orthographic aperture units, tenths of a scene unit (3.0 sees 0.3 units across)."""
     return f'''
 def Camera "Cam" {{
     token projection = "orthographic"
