@@ -193,6 +193,48 @@ def test_motion_of_moving_objects_matches_their_analytic_motion(render_to, tmp_p
     assert stats == {"shutter": [0.0, 0.5], "moving_meshes": 3}
 
 
+# meshes and points moved by their own velocities (units per second: 24 is a unit a frame), as
+# a simulation cache writes them: Sim has one sample, Splash's topology changes at every sample
+# (interpolation cannot move it), Spray is a UsdGeomPoints
+BY_VELOCITY = f'''
+{quad("Sim", -3.5, 1.0, 2.0, ".timeSamples = { 1: [(-3.5, 1, 0), (-1.5, 1, 0), (-1.5, 3, 0), (-3.5, 3, 0)] }",
+      "vector3f[] velocities.timeSamples = { 1: [(24, 0, 0), (24, 0, 0), (24, 0, 0), (24, 0, 0)] }")}
+def Mesh "Splash" {{
+    uniform token subdivisionScheme = "none"
+    int[] faceVertexCounts.timeSamples = {{ 1: [4], 2: [3] }}
+    int[] faceVertexIndices.timeSamples = {{ 1: [0, 1, 2, 3], 2: [0, 1, 2] }}
+    point3f[] points.timeSamples = {{ 1: [(1, 1, 0), (3, 1, 0), (3, 3, 0), (1, 3, 0)],
+        2: [(1, 1, 0), (3, 1, 0), (3, 3, 0)] }}
+    vector3f[] velocities.timeSamples = {{ 1: [(0, -12, 0), (0, -12, 0), (0, -12, 0), (0, -12, 0)],
+        2: [(0, 0, 0), (0, 0, 0), (0, 0, 0)] }}
+}}
+def Points "Spray" {{
+    point3f[] points.timeSamples = {{ 1: [(0, -2.5, 0)] }}
+    vector3f[] velocities.timeSamples = {{ 1: [(-48, 0, 0)] }}
+    float[] widths = [1.6]
+}}
+'''
+
+
+@pytest.mark.gl
+def test_meshes_and_points_move_by_their_velocities(render_to, tmp_path):
+    """USD's rule (UsdGeomPointBased::ComputePointsAtTime): points with velocities move from
+    the sample at or before the frame, so a cache whose topology changes still has motion."""
+    body = camera(" = (0, 0, 20)", "double shutter:close = 0.5") + BY_VELOCITY
+    motion, P, covered, manifest, _ = rendered(render_to, tmp_path, body, ssaa=1, time=1.0)
+    cam = translation(0, 0, 20)
+    regions = {"Sim": ((P[..., 0] < -1.4) & (P[..., 1] > 0.9), (0.5, 0.0, 0.0)),
+               "Splash": ((P[..., 0] > 0.9) & (P[..., 1] > 0.9), (0.0, -0.25, 0.0)),
+               "Spray": (P[..., 1] < -1.5, (-1.0, 0.0, 0.0))}  # over the shutter, half a frame
+    for name, (pixels, move) in regions.items():
+        pixels &= covered
+        assert pixels.sum() > 10, name
+        expected = (project(P[pixels] + np.asarray(move), cam) - project(P[pixels], cam)) / 0.5
+        assert np.abs(motion[pixels] - expected).max() < 0.05, name
+        assert np.abs(expected).max() > 1.0, name
+    assert not any("topology changes" in w for w in manifest["warnings"])
+
+
 @pytest.mark.gl
 def test_moving_camera_over_a_static_scene_is_its_reprojection(render_to, tmp_path):
     # the RenderSettings' shutter (-0.25 .. 0.25) over the camera's: both ends away from the frame;

@@ -202,6 +202,7 @@ class _Walker:
         # PointInstancers' samples (protoIndices, positions, velocities) are read here and moved
         # by their velocities to ``time``: the frame's, for the scene at a shutter time
         self.instance_time = time if velocity_base is None else velocity_base
+        self.velocity_base = velocity_base  # meshes and points with velocities move from it too
         self.mesh_cache = mesh_cache
         self.refine_level = refine_level
         self.purposes = set(purposes) | {"default"}
@@ -531,7 +532,7 @@ class _Walker:
             [(UsdGeom.Mesh(prim), sources[key], self.materials.uv_primvar_for(index))
              for key, prim, index in polygon], self.time, self.authored_names,
             [inherited[key][0] for key, _, _ in polygon], self.mesh_cache, self.refine_level,
-            posed), strict=True))
+            posed, self.velocity_base), strict=True))
         stacked = {}
         for key, (_, _, instances, _, _) in self.pending.items():
             pose = posed.get(key[0])
@@ -552,7 +553,7 @@ class _Walker:
                 if arrays is not None and arrays.subdivided:
                     self.subdivided.append(key[0])
             elif prim.IsA(UsdGeom.Points):
-                points = extract_points(prim, self.time, sources[key], same)
+                points = extract_points(prim, self.time, sources[key], same, self.velocity_base)
                 if points is None:
                     continue
                 arrays = points.arrays

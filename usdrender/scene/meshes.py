@@ -14,6 +14,7 @@ from usdrender import log
 from usdrender.scene import subdivision
 from usdrender.scene.mesh_cache import StaticMeshCache
 from usdrender.scene.skel import Pose
+from usdrender.scene.time_varying import moves_by_velocity, points_at
 from usdrender.scene.types import FALLBACK_DISPLAY_COLOR, MeshArrays, PrimvarSource
 
 
@@ -174,12 +175,14 @@ class _Raw:
 
 
 def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primvar: str,
-          authored_names=None, inherited: dict | None = None, level: int = 0) -> _Raw | None:
+          authored_names=None, inherited: dict | None = None, level: int = 0,
+          velocity_base: Usd.TimeCode | None = None) -> _Raw | None:
     """``authored_names``: the prim's GetAuthoredPropertyNames() where the caller has them;
     ``inherited``: constant primvars from its ancestors, read where the mesh lacks them;
-    ``level``: refinement steps for a subdivision surface (0: its control cage)."""
+    ``level``: refinement steps for a subdivision surface (0: its control cage);
+    ``velocity_base``: the frame of a scene read at a shutter time (time_varying.points_at)."""
     path = mesh.GetPath()
-    points = mesh.GetPointsAttr().Get(time)
+    points = points_at(mesh, time, velocity_base)
     counts = mesh.GetFaceVertexCountsAttr().Get(time)
     indices = mesh.GetFaceVertexIndicesAttr().Get(time)
     if points is None or counts is None or indices is None:
@@ -500,7 +503,8 @@ def extract_meshes(requests: list[tuple[UsdGeom.Mesh, PrimvarSource, str]],
                    inherited: list[dict] | None = None,
                    cache: StaticMeshCache | None = None,
                    refine_level: int = 0,
-                   posed: dict[str, Pose] | None = None) -> list[MeshArrays | None]:
+                   posed: dict[str, Pose] | None = None,
+                   velocity_base: Usd.TimeCode | None = None) -> list[MeshArrays | None]:
     """Triangles and per-vertex attributes of meshes given as (mesh, the primvars its vertex
     colour carries, UV primvar name); None for a mesh that is unusable (with a warning) or
     empty. ``authored_names``: prim path -> its authored property names, where the caller has
@@ -509,7 +513,8 @@ def extract_meshes(requests: list[tuple[UsdGeom.Mesh, PrimvarSource, str]],
     ``cache``: a frame range's static meshes, reused instead of read (scene/mesh_cache.py);
     ``refine_level``: refinement steps for subdivision surfaces (scene/subdivision.py);
     ``posed``: the skinned meshes at this time by path (scene/skel.py), read once and posed
-    each frame."""
+    each frame; ``velocity_base``: the frame of a scene read at a shutter time, from which
+    meshes with velocities move (time_varying.points_at)."""
     authored_names = authored_names or {}
     out: list[MeshArrays | None] = [None] * len(requests)
     chunks: list[list[tuple[int, _Raw]]] = [[]]
@@ -522,7 +527,8 @@ def extract_meshes(requests: list[tuple[UsdGeom.Mesh, PrimvarSource, str]],
             raw = _posed(pose, StaticMeshCache.key(mesh, color, uv, above) + (refine_level,),
                          partial(_read, mesh, time, color, uv, authored_names.get(mesh.GetPath()),
                                  above, refine_level))
-        elif cache is not None and cache.is_static(mesh, above):
+        elif cache is not None and cache.is_static(mesh, above) \
+                and not moves_by_velocity(mesh, velocity_base):
             key = cache.key(mesh, color, uv, above) + (refine_level,)
             out[i] = cache.get(key)
             if out[i] is not None:
@@ -530,7 +536,7 @@ def extract_meshes(requests: list[tuple[UsdGeom.Mesh, PrimvarSource, str]],
             keep[i] = key
         if pose is None:
             raw = _read(mesh, time, color, uv, authored_names.get(mesh.GetPath()), above,
-                        refine_level)
+                        refine_level, velocity_base)
         if raw is None:
             continue
         if faces >= _CHUNK_FACES:

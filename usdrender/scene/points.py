@@ -14,6 +14,7 @@ from pxr import Usd, UsdGeom
 
 from usdrender import log
 from usdrender.scene.meshes import MeshArrays, as_vectors, primvar_values
+from usdrender.scene.time_varying import points_at
 from usdrender.scene.types import PRIMVAR_A, PRIMVAR_RGB, PrimvarSource
 
 # UsdGeomPoints without widths: Storm's default width, one scene unit
@@ -74,12 +75,14 @@ def _per_point(authored: dict, name: str | None, time: Usd.TimeCode, width: int,
 
 
 def extract_points(prim: Usd.Prim, time: Usd.TimeCode, source: PrimvarSource,
-                   inherited: dict | None = None) -> PointSet | None:
+                   inherited: dict | None = None,
+                   velocity_base: Usd.TimeCode | None = None) -> PointSet | None:
     """The sphere mesh and per-point transforms and primvars of a UsdGeomPoints; None (with a
     warning for bad data) when there is nothing to draw. ``inherited``: constant primvars from
-    the ancestors, for names the prim does not author."""
+    the ancestors, for names the prim does not author; ``velocity_base``: the frame of a scene
+    read at a shutter time (time_varying.points_at)."""
     points_schema = UsdGeom.Points(prim)
-    points = as_vectors(points_schema.GetPointsAttr().Get(time), 3)
+    points = as_vectors(points_at(points_schema, time, velocity_base), 3)
     if points is None or not len(points):
         return None
     if not np.isfinite(points).all():
