@@ -19,3 +19,4 @@ def test_wheel_ships_shaders_and_pipelines(tmp_path):
     assert "usdrender/pipelines/default.yaml" in names and "usdrender/pipelines/forward.yaml" in names
     for lobe in ("spec", "storm"):  # read by usdrender/gpu/light_textures.py
         assert f"usdrender/data/ltc_{lobe}.npz" in names
+    assert "usdrender/data/brdf_lut.npz" in names  # read by usdrender/gpu/brdf_lut.py

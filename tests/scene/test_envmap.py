@@ -9,7 +9,7 @@ import pytest
 from helpers.latlong import guide_latlong, smooth_colour
 from helpers.stages import write_stage
 
-from usdrender.gpu.brdf_lut import brdf_lut
+from usdrender.gpu.brdf_lut import brdf_lut, compute_brdf_lut
 from usdrender.scene import envmap
 from usdrender.scene.texture_files import TextureFiles
 
@@ -167,6 +167,12 @@ def brute_force_albedo(n_dot_v, roughness, f0, f90, n=400):
     f = F * G * D / (4 * nl * n_dot_v)  # nl > 0 at every midpoint
     d_omega = np.sin(t) * (math.pi / 2 / n) * (2 * math.pi / (2 * n))
     return float(np.sum(f * nl * d_omega))
+
+
+def test_the_shipped_brdf_table_is_the_integral_of_brdf_lut_py():
+    """usdrender/data/brdf_lut.npz is what `python -m usdrender.gpu.brdf_lut` writes: a change
+    to the integration without writing the table again fails here."""
+    np.testing.assert_allclose(brdf_lut(), compute_brdf_lut(), rtol=0, atol=1e-6)
 
 
 @pytest.mark.parametrize("n_dot_v, roughness", [(0.9, 0.3), (0.5, 0.5), (0.25, 0.8), (0.7, 1.0)])

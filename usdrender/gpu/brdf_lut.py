@@ -24,10 +24,12 @@ inverse CDFs of D (for A and B) and of the cosine (for C)."""
 from __future__ import annotations
 
 from functools import cache
+from pathlib import Path
 
 import numpy as np
 
 LUT_SIZE = 64
+LUT_PATH = Path(__file__).resolve().parents[1] / "data" / "brdf_lut.npz"
 POLAR, AZIMUTH = 256, 8  # 2048 points per texel: A within 3e-3 of a 1024 x 512 grid
 
 
@@ -77,8 +79,7 @@ def diffuse_fresnel(n_dot_v: np.ndarray, polar: int = POLAR, azimuth: int = AZIM
     return (np.clip(1.0 - v_dot_h, 0.0, 1.0) ** 5).mean(axis=1)
 
 
-@cache
-def brdf_lut(size: int = LUT_SIZE, polar: int = POLAR, azimuth: int = AZIMUTH) -> np.ndarray:
+def compute_brdf_lut(size: int = LUT_SIZE, polar: int = POLAR, azimuth: int = AZIMUTH) -> np.ndarray:
     """(size, size, 3) float32, row j = roughness (j + 0.5) / size, column i = n.v: A, B, C."""
     centres = (np.arange(size) + 0.5) / size
     out = np.empty((size, size, 3), dtype=np.float32)
@@ -86,3 +87,17 @@ def brdf_lut(size: int = LUT_SIZE, polar: int = POLAR, azimuth: int = AZIMUTH) -
     for j, roughness in enumerate(centres):
         out[j, :, 0], out[j, :, 1] = specular_terms(centres, float(roughness), polar, azimuth)
     return out
+
+
+@cache
+def brdf_lut() -> np.ndarray:
+    """The table as shipped (usdrender/data/brdf_lut.npz, written by ``python -m
+    usdrender.gpu.brdf_lut``): integrating it costs about half a second, which every process's
+    first dome would pay; tests/scene/test_envmap.py checks it against compute_brdf_lut()."""
+    with np.load(LUT_PATH) as data:
+        return data["table"].astype(np.float32)
+
+
+if __name__ == "__main__":
+    np.savez_compressed(LUT_PATH, table=compute_brdf_lut())
+    print(f"wrote {LUT_PATH}")

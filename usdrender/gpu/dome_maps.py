@@ -8,7 +8,7 @@ call each of them makes:
   first textured dome so that one dome is never resampled; mipmapped, it is the background;
 - the GGX chain: the environment prefiltered on the GPU (dome_prefilter.comp), level k at
   roughness k / (levels - 1), the coarsest level 16 texels wide;
-- the BRDF table of brdf.glsl's lobe (gpu/brdf_lut.py, made once per process);
+- the BRDF table of brdf.glsl's lobe (gpu/brdf_lut.py, shipped in usdrender/data);
 - 9 SH coefficients of the domes' irradiance in world space (each dome scaled by its radiance
   and ``inputs:diffuse``), from each texture's coefficients rotated by its dome's transform.
 
@@ -144,10 +144,11 @@ class DomeLighting:
         if not self._lut_ready:
             lut = brdf_lut()
             self.lut.release()
-            self.lut = self.ctx.texture(lut.shape[1::-1], 3, lut.tobytes(), dtype="f4")
+            padded = np.concatenate([lut, np.ones(lut.shape[:2] + (1,), np.float32)], axis=-1)
+            self.lut = self.ctx.texture(lut.shape[1::-1], 4, padded.tobytes(), dtype="f4")
             self.lut.repeat_x = self.lut.repeat_y = False
             self._lut_ready = True
-        start = time.perf_counter()  # the table is once per process, this once per texture
+        start = time.perf_counter()  # the table is read once per process, this once per texture
         sources = [self._source_for(d) if d.image is not None else None for d in domes]
         widths = [s.latlong.shape[1] for s in sources if s is not None]
         width = max(widths) if widths else UNIFORM_WIDTH
@@ -165,8 +166,10 @@ class DomeLighting:
         self.luminance = luminance_map(env) if widths else None
         self.builds += 1
         self.environment.release()
-        self.environment = self.ctx.texture((width, height), 3, np.ascontiguousarray(env).tobytes(),
-                                            dtype="f4")
+        # RGBA as the prefiltered chain: llvmpipe compiles its mipmap generation once per format
+        # and process (0.3-0.5 s each on this machine, never from the shader cache)
+        rgba = np.concatenate([env, np.ones((height, width, 1), np.float32)], axis=-1)
+        self.environment = self.ctx.texture((width, height), 4, rgba.tobytes(), dtype="f4")
         self.environment.build_mipmaps()
         self._latlong_sampler(self.environment)
         first = UNIFORM_WIDTH if not widths else int(np.clip(
@@ -204,7 +207,9 @@ class DomeLighting:
         return chain
 
     def _constant_map(self, colour: np.ndarray) -> moderngl.Texture:
-        tex = self.ctx.texture((1, 1), 3, np.asarray(colour, dtype=np.float32).tobytes(), dtype="f4")
+        # the maps' own format, so that a program bound to either is one variant of llvmpipe's
+        tex = self.ctx.texture((1, 1), 4, np.append(np.asarray(colour, np.float32), 1.0).astype(np.float32)
+                               .tobytes(), dtype="f4")
         self._latlong_sampler(tex)
         return tex
 
