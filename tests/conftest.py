@@ -11,6 +11,11 @@ from helpers.assets import SHARED_ASSETS
 
 # a uniform, texture or buffer name no shader declares is an error in the tests (a misspelling)
 os.environ.setdefault("USDRENDER_STRICT_SHADERS", "1")
+# llvmpipe without LLVM's optimization passes: the tests render a few thousand pixels per
+# program and compile hundreds of programs, so compiling is most of their time. The pixels are
+# the same (docs/testing.md); Mesa keys its shader cache by these flags, so a render outside the
+# tests never gets these programs. GALLIVM_PERF= (empty) tests the optimized ones.
+os.environ.setdefault("GALLIVM_PERF", "nopt")
 
 
 def pytest_collection_modifyitems(config, items):
