@@ -24,6 +24,10 @@ passes:
         enable: true
         directions: 32
         size: 256                     # texels per side of each direction's map
+      indirect:                       # one bounce of diffuse light: reflective shadow maps of the shadowed lights
+        enable: true
+        size: 16                      # texels per side of each light's map, one virtual point light each
+        scale: 4                      # gathered at 1/4 of the resolution, upsampled by depth
   - ssr:                              # McGuire & Mara 2014 DDA over the depth buffer
       max_distance: 20.0              # world units
       thickness: 0.3                  # world units
@@ -36,6 +40,7 @@ passes:
       filter_radius: 2                # trace texels averaged each side, wider with roughness (no stair-steps)
   - transparent:                      # forward-shaded opacity < 1, blended back to front
       dome_occlusion: {enable: true}  # the same maps as lighting's (same keys)
+      indirect: {enable: true}        # the same virtual point lights, gathered per fragment
   - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
   - motion: {}                        # motion vectors over the shutter: drawn (and extracted) only when asked for
   - bloom:                            # Jimenez 2014, energy-conserving, before tone mapping

@@ -7,6 +7,7 @@
 #include "common/lights.glsl"
 #include "common/ambient.glsl"
 #include "common/ibl.glsl"
+#include "common/indirect.glsl"
 #include "common/fragment_input.glsl"
 #include "common/hdr_output.glsl"
 
@@ -24,7 +25,8 @@ void main() {
     if (is_transparent(material) && !u_transparent_opaque) discard;
     Surface s = fragment_surface(N);
     if (cut_out(s)) discard;
-    vec3 dome = dome_light(prepare_shading(s, normalize(u_camera_position - s.position)), s.position, 1.0);
+    Shading p = prepare_shading(s, normalize(u_camera_position - s.position));
+    vec3 dome = dome_light(p, s.position, 1.0) + indirect_light(p, s.position);
     out_color = vec4(finite_hdr(shade(s, u_camera_position) + ambient_term(s) + dome), 1.0);
 #if AOV_SPLITS
     split_write(s.emissive, ambient_term(s), vec3(0.0));

@@ -10,6 +10,7 @@
 #include "common/deferred.glsl"
 #include "common/ambient.glsl"
 #include "common/ibl.glsl"
+#include "common/indirect_deferred.glsl"
 #include "common/hdr_output.glsl"
 
 uniform vec3 u_camera_position;
@@ -31,8 +32,10 @@ void main() {
     }
     float ao = occlusion_at(px);
     vec3 V = normalize(u_camera_position - s.position);
-    vec3 ambient = ambient_term(s) * ao + dome_light(prepare_shading(s, V), s.position, ao);
-    out_color = vec4(finite_hdr(shade(s, u_camera_position) + ambient), 1.0);
+    Shading p = prepare_shading(s, V);
+    vec3 ambient = ambient_term(s) * ao + dome_light(p, s.position, ao);
+    vec3 indirect = indirect_at_pixel(p, px);
+    out_color = vec4(finite_hdr(shade(s, u_camera_position) + ambient + indirect), 1.0);
 #if AOV_SPLITS
     split_write(s.emissive, ambient_term(s) * ao, vec3(0.0));
 #endif

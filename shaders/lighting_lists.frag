@@ -16,6 +16,7 @@
 #include "common/light_grid.glsl"
 #include "common/ambient.glsl"
 #include "common/ibl.glsl"
+#include "common/indirect_deferred.glsl"
 #include "common/hdr_output.glsl"
 
 uniform vec3 u_camera_position;
@@ -48,7 +49,8 @@ void main() {
     float ao = occlusion_at(px);
 #if VOLUMES
     vec3 V = normalize(u_camera_position - s.position);
-    vec3 ambient = ambient_term(s) * ao + dome_light(prepare_shading(s, V), s.position, ao);
+    Shading p = prepare_shading(s, V);
+    vec3 ambient = ambient_term(s) * ao + dome_light(p, s.position, ao) + indirect_at_pixel(p, px);
     out_color = vec4(finite_hdr(shade_distant(s, V) + ambient + texelFetch(u_accumulated, px, 0).rgb),
                      1.0);
 #if AOV_SPLITS
@@ -83,7 +85,7 @@ void main() {
     out_color = vec4(float(reached), 0.0, 0.0, 1.0);
 #else
     Shading p = prepare_shading(s, normalize(u_camera_position - s.position));
-    vec3 color = s.emissive + ambient_term(s) * ao + dome_light(p, s.position, ao);
+    vec3 color = s.emissive + ambient_term(s) * ao + dome_light(p, s.position, ao) + indirect_at_pixel(p, px);
     uint distant = uint(u_distant_count);
     // one loop for the distant lights and the cell's list: a second copy of the BRDF in a
     // second loop costs llvmpipe about 16 ms a 1080p frame even when it runs no iteration

@@ -27,6 +27,8 @@ vec3 split_lights = vec3(0.0);          // every light's result, summed
 vec3 split_lights_diffuse = vec3(0.0);  // their diffuse parts
 vec3 split_dome = vec3(0.0);
 vec3 split_dome_diffuse = vec3(0.0);
+vec3 split_indirect = vec3(0.0);  // the indirect light (common/indirect.glsl): not a lobe of
+                                  // diffuse, its own AOV; in the default group
 #if GROUP_SLOTS > 0
 vec3 split_groups[GROUP_SLOTS] = vec3[GROUP_SLOTS](vec3(0.0)
 #if GROUP_SLOTS > 1
@@ -136,7 +138,7 @@ void split_write(vec3 emission, vec3 ambient, vec3 sky) {
     out_diffuse = vec4(split_finite(diffuse), 0.0);
     out_specular = vec4(split_finite(specular), 0.0);
     out_emission = vec4(split_finite(emission + sky), 0.0);
-    split_to_group(u_default_group, emission + ambient);
+    split_to_group(u_default_group, emission + ambient + split_indirect);
     split_to_group(u_dome_group, sky);
     split_write_groups();
 }

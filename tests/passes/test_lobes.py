@@ -71,9 +71,14 @@ def test_lobes_and_light_groups_sum_to_lighting(frames, name, mode):
     scene = frames.scene
     groups = light_groups(tuple(scene.lights.paths), tuple(scene.lights.groups), "", per_light)
     assert len(groups.names) == (6 if per_light else 2)
-    images = _render(frames, name, sets, ["lighting", *LOBES, *groups.aovs])
+    # the lighting pass's indirect light is its own AOV, not part of diffuse
+    spec = next(p for p in pipeline.passes if p.name == instance)
+    parts = [*LOBES, *(["indirect"] if instance == "lighting" and spec.params.indirect.enable else [])]
+    images = _render(frames, name, sets, ["lighting", *parts, *groups.aovs])
     assert images["lighting"].max() > 1.0
-    _assert_sums(images, list(LOBES))
+    _assert_sums(images, parts)
+    if "indirect" in parts:
+        assert images["indirect"].max() > 0
     _assert_sums(images, list(groups.aovs))
     assert images["emission"].max() > 0 and images["specular"].max() > 0
     assert all(images[a].max() > 0 for a in groups.aovs if a != "lightgroup_default")

@@ -103,10 +103,12 @@ def test_default_pipeline_is_the_full_chain():
     assert [p.type_name for p in pipeline.passes if not p.added] == [
         "gbuffer", "ssao", "lighting", "ssr", "transparent", "ids", "motion", "bloom", "tonemap",
         "display"]
-    # the shadow, dome and dome visibility maps the shading passes read, added before the
-    # first of them; transparent's dome_occlusion is lighting's, so it shares their maps
+    # the shadow, dome, dome visibility and indirect maps the shading passes read, added before
+    # the first of them; transparent's dome_occlusion and indirect are lighting's, so it shares
+    # their maps
     assert [p.type_name for p in pipeline.passes] == [
-        "gbuffer", "ssao", "shadows", "dome", "dome_visibility", "lighting", "ssr", "transparent",
+        "gbuffer", "ssao", "shadows", "dome", "dome_visibility", "indirect_maps", "lighting", "ssr",
+        "transparent",
         "ids", "motion", "bloom", "tonemap", "display"]
     assert {"ssao", "ssr", "bloom"} <= set(pipeline.spec.aovs)
 

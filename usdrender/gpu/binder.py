@@ -29,6 +29,7 @@ BUFFER_BINDINGS = {
     "LightGroups": 15,  # shaders/common/aov_splits.glsl
     "DomeDirections": 16,  # a uniform block: shaders/common/dome_visibility.glsl
     "MotionObjects": 17,  # shaders/motion.vert
+    "Vpls": 18,  # a uniform block: shaders/common/indirect.glsl
 }
 
 # GL enums of sampler and image uniform types (glGetActiveUniform)

@@ -31,6 +31,7 @@ from usdrender.passes.base import (
 from usdrender.passes.common.aov_splits import FLOAT_HDR, AovSplits, split_aovs
 from usdrender.passes.dome_visibility import DomeOcclusionSettings
 from usdrender.passes.gbuffer import bind_extended, extended_defines, gbuffer_inputs
+from usdrender.passes.indirect_maps import IndirectSettings
 from usdrender.scene.light_groups import path_label
 from usdrender.scene.types import DEFAULT_CUTOFF
 
@@ -76,6 +77,10 @@ class ShadingParams(PassParams):
         "the DomeLights occluded by the scene (the same keys under lighting, forward and "
         "transparent, and in a `dome_visibility` pass): the parameters of the pass added for "
         "this one"))
+    indirect: IndirectSettings = Field(default_factory=IndirectSettings, description=(
+        "one bounce of indirect diffuse light from the shadowed lights (the same keys under "
+        "lighting, forward and transparent, and in an `indirect_maps` pass): the parameters of "
+        "the pass added for this one"))
 
     @field_validator("ambient")
     @classmethod
@@ -103,14 +108,17 @@ def light_inputs() -> list[Input]:
                   "the pipeline has none)"),
             Input("dome_visibility", ("dome_visibility",), optional=True, description=(
                 "the domes' visibility maps (a dome_visibility pass, added when the pipeline "
-                "has none)"))]
+                "has none)")),
+            Input("indirect_maps", ("indirect_maps",), optional=True, description=(
+                "the virtual point lights of the indirect light (an indirect_maps pass, added "
+                "when the pipeline has none)"))]
 
 
 class ShadesLights(RenderPass):
     """Base of the passes that loop over the stage's lights: they read the shadow maps and the
     domes' maps, which the pipeline adds before the first of them."""
 
-    requires = ("shadows", "dome", "dome_visibility")
+    requires = ("shadows", "dome", "dome_visibility", "indirect_maps")
 
     @classmethod
     def required_params(cls, type_name: str, params: ShadingParams) -> dict:
@@ -118,10 +126,14 @@ class ShadesLights(RenderPass):
             return {**params.shadows.model_dump(), "cutoff": params.cutoff}
         if type_name == "dome_visibility":
             return params.dome_occlusion.model_dump()
+        if type_name == "indirect_maps":
+            return params.indirect.model_dump()
         return {}
 
     @classmethod
     def reads_required(cls, type_name: str, params: ShadingParams) -> bool:
+        if type_name == "indirect_maps":
+            return params.indirect.enable
         return type_name != "dome_visibility" or params.dome_occlusion.enable
 
 
@@ -146,6 +158,21 @@ def apply_shading_uniforms(prog, params: ShadingParams, context) -> None:
         visibility = context.input("dome_visibility")
         if visibility is not None:
             visibility.bind(prog)
+    vpls = context.input("indirect_maps")
+    if vpls is not None and prog.includes("common/indirect.glsl"):
+        vpls.bind(prog)
+
+
+def indirect_internal(settings: IndirectSettings, features) -> dict[str, TextureFormat]:
+    """The gathered irradiance at 1/scale of the frame, where the pass may read indirect light."""
+    if not settings.enable or (features is not None and not features.casting_lights):
+        return {}
+    return {"indirect": TextureFormat(4, "f2", scale=settings.scale)}
+
+
+INDIRECT_AOV = AovSpec("indirect", ("R", "G", "B"), "colour", description=(
+    "one bounce of indirect diffuse light, 0 with indirect.enable false (part of lighting; "
+    "with diffuse, specular and emission it sums to lighting)"))
 
 
 def asked_splits(params: LightingParams, features) -> AovSplits | None:
@@ -183,7 +210,9 @@ def light_loop_defines(params: ShadingParams, context) -> dict[str, object]:
             **shadow_defines(context), **quality_defines(params),
             "LIGHT_PATHS": context.features.light_paths,
             # common/dome_visibility.glsl: the lookups only where the maps are wired
-            "DOME_OCCLUSION": int(context.input("dome_visibility") is not None)}
+            "DOME_OCCLUSION": int(context.input("dome_visibility") is not None),
+            # common/indirect.glsl: the gather only where the virtual point lights are wired
+            "INDIRECT": int(context.input("indirect_maps") is not None)}
 
 
 def bind_gbuffer(prog, context) -> None:
@@ -254,10 +283,11 @@ class LightingPass(ShadesLights):
                     *light_inputs()],
             outputs=[Output("out", HDR if splits is None else FLOAT_HDR, primary=True,
                             alias="lighting", description="scene-linear HDR result")],
-            internal=internal,
+            internal={**internal, **indirect_internal(self.params.indirect, features)},
             aovs=[AovSpec("lighting", ("R", "G", "B", "A"), "colour", sources=("lighting",),
                           description="scene-linear result of the lighting pass, A = coverage"),
-                  shadow_aov(self.params.shadows), *split_aovs(features, self.per_light)])
+                  shadow_aov(self.params.shadows), *split_aovs(features, self.per_light),
+                  INDIRECT_AOV])
 
     @property
     def per_light(self) -> bool:
@@ -280,7 +310,12 @@ class LightingPass(ShadesLights):
         batches = self.splits.batches if self.splits else [None]
         self.draws = [self._draw(context, base, batch) for batch in batches]
         self.program, self.volumes = self.draws[0].program, self.draws[0].volumes
-        self.shadow_target = self.shadow_fbo = None  # the shadow AOV's, made when asked for
+        self.aov_targets: dict[str, tuple] = {}  # the shadow and indirect AOVs', made when asked for
+        self.gather = None
+        if base["INDIRECT"]:
+            program = context.program("fullscreen.vert", "indirect_gather.frag",
+                                      {**base, **extended_defines(context)})
+            self.gather = context.fullscreen(program, context.texture("indirect"))
 
     def _draw(self, context, base: dict[str, object], batch: range | None) -> ShadingDraw:
         """The programs and targets of one shading draw (``batch``: its light groups)."""
@@ -321,6 +356,14 @@ class LightingPass(ShadesLights):
         if self.grid:
             self.grid.build(context, self.params.cutoff)
             context.stats["light_list_entries"] = self.grid.pairs
+        vpls = context.input("indirect_maps")
+        if self.gather is not None and vpls.enabled and vpls.count:
+            prog = self.gather.program
+            bind_gbuffer(prog, context)
+            vpls.bind(prog)
+            prog.set("u_indirect_scale", self.params.indirect.scale)
+            context.scene.bind_storage()
+            self.gather.draw()
         for draw in self.draws:
             if draw.volumes:
                 prog = draw.volumes.program
@@ -355,6 +398,7 @@ class LightingPass(ShadesLights):
             self.grid.set_uniforms(prog, context)
             self.grid.bind()
         bind_occlusion(prog, context)
+        self.bind_indirect(prog, context)
         (target or draw.fbo).use()
         context.ctx.enable_only(context.ctx.NOTHING)
         context.scene.bind_storage()
@@ -365,11 +409,32 @@ class LightingPass(ShadesLights):
             vao.render(vertices=3)
             vao.release()
 
+    def bind_indirect(self, prog, context) -> None:
+        """The gathered irradiance, for programs including common/indirect_deferred.glsl."""
+        if self.gather is not None and prog.includes("common/indirect_deferred.glsl"):
+            prog.texture("u_indirect", context.texture("indirect"))
+            prog.uniforms(u_indirect_scale=self.params.indirect.scale,
+                          u_projection=gl_matrix(context.camera.projection))
+
     def read_aov(self, name: str, context) -> np.ndarray:
         if name == "shadow":
             return self.shadow_image(context)
+        if name == "indirect":
+            return self.indirect_image(context)
         split = self.splits.read(name, context) if self.splits is not None else None
         return split if split is not None else context.read(context.output("out"))
+
+    def indirect_image(self, context) -> np.ndarray:
+        """The indirect AOV: the term the shading added, drawn again alone (0 where nothing
+        bounces light: no light casts)."""
+        if self.gather is None:
+            return np.zeros((context.height, context.width, 3), np.float32)
+        program = context.program("fullscreen.vert", "indirect_aov.frag",
+                                  {**light_loop_defines(self.params, context), **extended_defines(context)})
+        bind_gbuffer(program, context)
+        apply_shading_uniforms(program, self.params, context)
+        self.bind_indirect(program, context)
+        return self.draw_aov(context, program, "indirect", 3)
 
     def shadow_image(self, context) -> np.ndarray:
         """The shadow AOV, drawn from the G-buffer and this frame's maps when asked for (every
@@ -381,10 +446,6 @@ class LightingPass(ShadesLights):
         # the same shadow filtering as the shading (quality_defines: shadows.glsl's shortcuts)
         program = context.program("fullscreen.vert", "shadow_aov.frag",
                                   {**extended_defines(context), **quality_defines(self.params)})
-        if self.shadow_target is None:
-            self.shadow_target = context.new_texture(context.size, 4, dtype="f4")
-            self.shadow_fbo = context.framebuffer([self.shadow_target])
-        target, fbo = self.shadow_target, self.shadow_fbo
         bind_gbuffer(program, context)
         scene = context.scene
         program.uniforms(u_light_count=scene.light_count, u_distant_count=scene.distant_count,
@@ -395,13 +456,22 @@ class LightingPass(ShadesLights):
         records = [planned.get(p, -1) for p in self.params.shadows.aov_lights]
         program.set("u_shadow_count", len(shadows.plan.lights))
         program.set("u_aov_records", records + [-1] * (3 - len(records)))
+        return self.draw_aov(context, program, "shadow", 1 + len(records))
+
+    def draw_aov(self, context, program, name: str, components: int) -> np.ndarray:
+        """One full-screen draw of ``program`` into the AOV ``name``'s float target (made at
+        its first read) and its pixels."""
+        if name not in self.aov_targets:
+            target = context.new_texture(context.size, 4, dtype="f4")
+            self.aov_targets[name] = (target, context.framebuffer([target]))
+        target, fbo = self.aov_targets[name]
         fbo.use()
         context.ctx.enable_only(context.ctx.NOTHING)
         context.scene.bind_storage()
         vao = context.ctx.vertex_array(program.mgl, [])
         vao.render(vertices=3)
         vao.release()
-        return context.read(target, components=1 + len(records))
+        return context.read(target, components=components)
 
     def release(self) -> None:
         if self.grid is not None:

@@ -1,0 +1,190 @@
+"""Reflective shadow maps on the GPU (docs/lights.md, "Indirect light"): per shadowed light, a
+small map of what the light sees (world position, normal, reflected flux: diffuse albedo x the
+light's power through the texel), turned into virtual point lights that the shading passes
+gather through shaders/common/indirect.glsl.
+
+One object per indirect_maps pass, kept by the session. ``prepare`` renders the maps again only
+when the scene's buffers, the shadow plan's views of the lights or the settings change. The
+maps are an atlas of three RGBA32F targets, one tile per view; they are read back (a few
+thousand texels) and the lit texels packed into a uniform block (llvmpipe reads a uniform block
+indexed by a loop counter once per draw, a storage buffer once per lane)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+from usdrender.gpu.binder import BUFFER_BINDINGS, Program
+from usdrender.gpu.depth_layers import DepthLayers
+from usdrender.gpu.shadow_plan import visibility_map
+from usdrender.scene.types import DISTANT
+
+MAX_VPLS = 1024  # shaders/common/indirect.glsl: three vec4 arrays of this length (48 KiB)
+ATLAS_COLUMNS = 16
+SEED = 20050403  # the thinning of more lit texels than MAX_VPLS: the same frame, the same VPLs
+
+
+@dataclass(frozen=True)
+class RsmView:
+    """One tile of the atlas: the light (its row in the Lights buffer and its intensity), the
+    view (world to clip), and the footprint of a texel: its world area across an orthographic
+    view, or its solid angle at the centre of a perspective one (times cos^3 off the axis)."""
+
+    light_row: int
+    intensity: tuple[float, float, float]
+    view_projection: np.ndarray
+    size: int
+    ortho: bool
+    texel_area: float
+    axis: tuple[float, float, float]  # a perspective view's forward direction
+
+
+def rsm_views(scene, plan, packed_index: np.ndarray, size: int) -> list[RsmView]:
+    """The views of the shadow plan's lights: one orthographic view over the whole scene per
+    distant light (so surfaces off screen bounce light too, and the map does not follow the
+    camera), and the plan's own perspective views (spots, rects, disks) and cube faces
+    (spheres, cylinders, at half the size) for the others."""
+    lights = scene.lights
+    exposure = scene.camera.exposure_scale
+    bounds = scene.bounds
+    views: list[RsmView] = []
+    for shadowed in plan.lights:
+        i = shadowed.index
+        intensity = tuple(float(c) for c in lights.color[i] * lights.radiant[i] * exposure)
+        row = int(packed_index[i])
+        if lights.kind[i] == DISTANT:
+            view = visibility_map(-lights.direction[i], bounds, bounds, size)
+            views.append(RsmView(row, intensity, view.view_projection, size, True,
+                                 view.texel ** 2, (0.0, 0.0, 0.0)))
+            continue
+        for m in shadowed.maps:
+            side = max(2, size // 2) if m.cube else size
+            tan_half = 0.5 * m.texel * m.size  # the view's half angle (shadow_maps.pack_records)
+            inverse = np.linalg.inv(m.view_projection)
+            centre = inverse @ np.array([0.0, 0.0, 0.5, 1.0])
+            axis = centre[:3] / centre[3] - lights.position[i]
+            axis /= np.linalg.norm(axis)
+            views.append(RsmView(row, intensity, m.view_projection, side, False,
+                                 (2.0 * tan_half / side) ** 2, tuple(float(a) for a in axis)))
+    return views
+
+
+def pack_vpls(position: np.ndarray, normal: np.ndarray, flux: np.ndarray) -> tuple[bytes, int]:
+    """The VPL block's bytes from the atlas' texels (N, 4) each: the texels with flux, thinned
+    to MAX_VPLS at random with their flux scaled up to keep the sum's expectation."""
+    lit = np.flatnonzero(flux[:, :3].max(axis=1) > 0.0)
+    scale = 1.0
+    if lit.size > MAX_VPLS:
+        rng = np.random.default_rng(SEED)
+        scale = lit.size / MAX_VPLS
+        lit = np.sort(rng.choice(lit, MAX_VPLS, replace=False))
+    block = np.zeros((3, MAX_VPLS, 4), np.float32)
+    count = lit.size
+    block[0, :count] = position[lit]
+    block[1, :count] = normal[lit]
+    block[2, :count] = flux[lit] * scale
+    return block.tobytes(), count
+
+
+class IndirectMaps:
+    def __init__(self, ctx: moderngl.Context, programs=None):
+        """``programs``: unused (a Resource's maker receives the session's cache)."""
+        self.ctx = ctx
+        self.layers = DepthLayers(ctx)  # the casters' culled draw commands
+        self.buffer = ctx.buffer(reserve=3 * MAX_VPLS * 16)
+        self.atlas: tuple = (None, None)  # (size, (position, normal, flux, depth, framebuffer))
+        self.key = None
+        self.count = 0
+        self.enabled = True  # bench frame turns the indirect light off to time it
+        self.vpls = (np.zeros((0, 4)),) * 3  # position, normal, flux of the last maps (numpy)
+        self.ms = 0.0
+        self.stats: dict = {"vpls": 0}
+
+    def prepare(self, context, shadows, size: int, transparent_opaque: bool) -> bool:
+        """Render the maps unless they were made for the same scene, lights and settings;
+        ``shadows``: this frame's ShadowMaps (their plan names the lights and views)."""
+        gpu = context.scene
+        views = rsm_views(gpu.scene, shadows.plan, gpu.packed_light_index, size) if shadows else []
+        key = (id(gpu), gpu.generation, size, transparent_opaque,
+               tuple((v.light_row, v.intensity, v.view_projection.tobytes(), v.size) for v in views))
+        if key == self.key:
+            return False
+        start = time.perf_counter()
+        texels = self._render(context, views, transparent_opaque) if views else None
+        if texels is None:
+            data, count = bytes(3 * MAX_VPLS * 16), 0
+            self.vpls = (np.zeros((0, 4)),) * 3
+        else:
+            data, count = pack_vpls(*texels)
+            block = np.frombuffer(data, np.float32).reshape(3, MAX_VPLS, 4)[:, :count]
+            self.vpls = tuple(block)
+        self.buffer.write(data)
+        self.key, self.count = key, count
+        self.ms = (time.perf_counter() - start) * 1000.0
+        self.stats = {"vpls": count, "views": len(views), "size": size, "ms": round(self.ms, 3)}
+        return True
+
+    def invalidate(self) -> None:
+        """Make the next ``prepare`` render the maps even for the same frame (benchmarks)."""
+        self.key = None
+
+    def _targets(self, width: int, height: int) -> tuple:
+        if self.atlas[0] != (width, height):
+            for obj in self.atlas[1] or ():
+                obj.release()
+            textures = [self.ctx.texture((width, height), 4, dtype="f4") for _ in range(3)]
+            depth = self.ctx.depth_renderbuffer((width, height))
+            fbo = self.ctx.framebuffer(textures, depth_attachment=depth)
+            self.atlas = ((width, height), (*textures, depth, fbo))
+        return self.atlas[1]
+
+    def _render(self, context, views: list[RsmView], transparent_opaque: bool) -> tuple:
+        """Draw each view into its tile; the atlas' texels as (N, 4) float arrays."""
+        from usdrender.gpu.conventions import CLEAR_DEPTH, DEPTH_FUNC
+
+        side = max(v.size for v in views)
+        columns = min(len(views), ATLAS_COLUMNS)
+        rows = -(-len(views) // columns)
+        *textures, _depth, fbo = self._targets(columns * side, rows * side)
+        gpu = context.scene
+        commands, spans = self.layers._view_commands(gpu, views, transparent_opaque)
+        program = context.program("geometry.vert", "rsm.frag")
+        vao = gpu.vertex_array(program)
+        gpu.light_textures.bind(program, "spec")  # light_shaping's IES profiles
+        ctx = self.ctx
+        fbo.use()
+        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=CLEAR_DEPTH)
+        gpu.bind_storage()
+        ctx.enable_only(ctx.DEPTH_TEST)
+        ctx.depth_func = DEPTH_FUNC
+        for k, (view, (first, count)) in enumerate(zip(views, spans, strict=True)):
+            x, y = (k % columns) * side, (k // columns) * side
+            ctx.viewport = (x, y, view.size, view.size)
+            matrix = np.ascontiguousarray(view.view_projection.T, np.float32).tobytes()
+            program.uniforms(u_view_projection=matrix,
+                             u_light_row=view.light_row, u_intensity=view.intensity,
+                             u_ortho=view.ortho, u_texel_area=float(view.texel_area),
+                             u_axis=view.axis)
+            if count:
+                vao.render_indirect(commands, mode=moderngl.TRIANGLES, count=count, first=first)
+        ctx.disable(ctx.DEPTH_TEST)
+        ctx.viewport = (0, 0, *context.size)
+        vao.release()
+        return tuple(np.frombuffer(t.read(), np.float32).reshape(-1, 4) for t in textures)
+
+    def bind(self, program: Program) -> None:
+        """The VPLs, for a program including common/indirect.glsl with INDIRECT 1."""
+        program.set("u_vpl_count", int(self.count) if self.enabled else 0)
+        self.buffer.bind_to_uniform_block(BUFFER_BINDINGS["Vpls"])
+
+    def gl_objects(self) -> list:
+        return [*self.layers.gl_objects(), self.buffer, *(self.atlas[1] or ())]
+
+    def release(self) -> None:
+        self.layers.release()
+        self.buffer.release()
+        for obj in self.atlas[1] or ():
+            obj.release()

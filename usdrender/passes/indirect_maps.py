@@ -1,0 +1,70 @@
+"""One bounce of indirect diffuse light as a pass of its own: reflective shadow maps of the
+shadowed lights (docs/lights.md, "Indirect light"), published as a Resource of virtual point
+lights the shading passes read through their ``indirect_maps`` port. A pipeline need not list
+it: one is added before the first shading pass whose ``indirect.enable`` is set, with that
+pass's ``indirect`` parameters. It offers nothing (and the shading passes compile the gather
+out) when no light can cast a shadow."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from usdrender.passes.base import Input, Output, PassParams, Reflection, RenderPass, Resource
+
+
+def _indirect_maps(ctx, programs):
+    from usdrender.gpu.indirect_maps import IndirectMaps  # GL, loaded when a graph is built
+
+    return IndirectMaps(ctx, programs)
+
+
+INDIRECT_MAPS = Resource("indirect_maps", _indirect_maps)
+
+
+class IndirectSettings(BaseModel):
+    """The indirect light of a shading pass (the same keys under lighting, forward and
+    transparent's ``indirect``, and in an ``indirect_maps`` pass)."""
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
+
+    enable: bool = Field(False, description=(
+        "one bounce of diffuse light from every light with shadow maps: reflective shadow maps "
+        "whose texels are virtual point lights"))
+    size: int = Field(16, ge=2, le=32, description=(
+        "texels per side of each light's map (a cube face: half), each one virtual point "
+        "light; the gather's cost is linear in their number (at most 1024 in all)"))
+    scale: Literal[1, 2, 4] = Field(4, description=(
+        "the lighting pass gathers at 1/scale of the resolution and upsamples by depth "
+        "(the forward and transparent passes gather per fragment)"))
+
+
+class IndirectMapsParams(IndirectSettings, PassParams):
+    pass
+
+
+class IndirectMapsPass(RenderPass):
+    """Renders a small reflective shadow map per shadowed light (position, normal, reflected
+    flux) and packs its lit texels as virtual point lights for the shading passes; rendered
+    again only when the scene, the lights or their shadow views change."""
+
+    type_name = "indirect_maps"
+    Params = IndirectMapsParams
+    requires = ("shadows",)
+
+    def reflect(self, features=None) -> Reflection:
+        if features is not None and not (self.params.enable and features.casting_lights):
+            return Reflection()
+        return Reflection(
+            inputs=[Input("shadows", ("shadows",), optional=True, description=(
+                "the shadow maps' plan: which lights, seen how"))],
+            outputs=[Output("maps", INDIRECT_MAPS, description=(
+                "the virtual point lights of the lights' reflective shadow maps"))])
+
+    def execute(self, context) -> None:
+        maps = context.output("maps")
+        context.changed = maps.prepare(context, context.input("shadows"), self.params.size,
+                                       context.features.transparent_opaque)
+        context.stats["indirect_maps"] = maps.stats
+
