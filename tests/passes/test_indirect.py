@@ -141,3 +141,28 @@ def DistantLight "Sun" {
     assert on.max() > 0.1
     assert np.abs(indirect).max() == 0.0
     np.testing.assert_array_equal(on, off)
+
+
+def test_vpls_are_the_lit_texels_thinned_to_the_block_with_their_flux_kept():
+    """Unlit texels are dropped; more lit ones than the uniform block holds are thinned at
+    random with the flux scaled up by the ratio, so the total stays (exactly, for equal texels)."""
+    from usdrender.gpu.indirect_maps import MAX_VPLS, pack_vpls
+
+    texels = 3000
+    position = np.random.default_rng(1).uniform(-1, 1, (texels, 4)).astype(np.float32)
+    normal = np.tile(np.float32([0, 0, 1, 0]), (texels, 1))
+    flux = np.zeros((texels, 4), np.float32)
+    flux[::2, :3] = 0.25  # every other texel lit
+    data, count = pack_vpls(position, normal, flux)
+    block = np.frombuffer(data, np.float32).reshape(3, MAX_VPLS, 4)
+    assert count == MAX_VPLS
+    np.testing.assert_allclose(block[2, :, :3].sum(axis=0), flux[:, :3].sum(axis=0), rtol=1e-5)
+    # each kept VPL is a lit texel, with its own position
+    kept = {tuple(p) for p in position[::2]}
+    assert all(tuple(p) in kept for p in block[0])
+    few = flux.copy()
+    few[100:] = 0.0
+    data, count = pack_vpls(position, normal, few)
+    assert count == 50
+    np.testing.assert_array_equal(np.frombuffer(data, np.float32).reshape(3, MAX_VPLS, 4)[0, :count],
+                                  position[:100:2])

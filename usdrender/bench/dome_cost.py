@@ -70,39 +70,51 @@ def describe(cost: dict) -> str:
             f"({cost['environment'][0]}x{cost['environment'][1]} environment)")
 
 
+def switched_cost(graph, runs: list[dict], frames: int, port: str, switch) -> dict:
+    """What a feature read through the shading pass's ``port`` costs: its maps (the pass
+    feeding ``port``, its median over ``runs``, the timed frames, which made them anew each)
+    plus the shading pass's extra work, the pass rerun with ``switch`` (the port's resource) on
+    and off, alternating; as a ratio to the G-buffer pass."""
+    node = next(n for n in graph.nodes if n.instance.type_name in SHADING_PASSES)
+    maps_pass = next(n.name for n in graph.nodes if n.instance.type_name == port)
+    maps_ms = statistics.median(r[maps_pass] for r in runs)
+    on, off = alternate(graph, node, switch, frames)
+    gbuffer = next((n.name for n in graph.nodes if n.instance.type_name == "gbuffer"), None)
+    gbuffer_ms = statistics.median(r[gbuffer] for r in runs) if gbuffer else None
+    shading_ms = statistics.median(on) - statistics.median(off)
+    total = maps_ms + shading_ms
+    return {"pass": node.name, "runs": len(on), "maps_ms": maps_ms,
+            "with_ms": statistics.median(on), "without_ms": statistics.median(off),
+            "shading_ms": shading_ms, "fastest_shading_ms": min(on) - min(off),
+            "total_ms": total, "gbuffer_ms": gbuffer_ms,
+            "gbuffer_ratio": total / gbuffer_ms if gbuffer_ms else None}
+
+
 def occlusion_cost(graph, runs: list[dict], frames: int) -> dict | None:
     """What the domes' occlusion costs (docs/lights.md, DomeLight "Occlusion"): the visibility
-    maps (the dome_visibility pass's median over ``runs``, the timed frames, which made them
-    anew each) plus the shading pass's extra work, measured as dome_cost measures the domes:
-    the shading pass rerun with the occlusion on and off, alternating. As a ratio to the
-    G-buffer pass (the issue's target: occlusion and indirect light <= 1.0 x the G-buffer).
-    None when the pipeline's shading pass reads no visibility maps."""
+    maps plus the shading pass's lookups (switched_cost), as dome_cost measures the domes. The
+    issue's target: occlusion and indirect light <= 1.0 x the G-buffer pass. None when the
+    pipeline's shading pass reads no visibility maps."""
     node = next((n for n in graph.nodes if n.instance.type_name in SHADING_PASSES), None)
     if node is None or not node.inputs.get("dome_visibility"):
         return None
     visibility = graph.resource(node.inputs["dome_visibility"])
     if not visibility.count:
         return None
-    maps_pass = next(n.name for n in graph.nodes if n.instance.type_name == "dome_visibility")
-    maps_ms = statistics.median(r[maps_pass] for r in runs)
-    on, off = alternate(graph, node, visibility, frames)
-    gbuffer = next((n.name for n in graph.nodes if n.instance.type_name == "gbuffer"), None)
-    gbuffer_ms = statistics.median(r[gbuffer] for r in runs) if gbuffer else None
-    shading_ms = statistics.median(on) - statistics.median(off)
-    total = maps_ms + shading_ms
+    cost = switched_cost(graph, runs, frames, "dome_visibility", visibility)
     return {
-        "pass": node.name,
+        "pass": cost["pass"],
         "directions": visibility.count,
         "size": visibility.stats.get("size"),
-        "runs": len(on),
-        "maps_ms": maps_ms,
-        "with_occlusion_ms": statistics.median(on),
-        "without_occlusion_ms": statistics.median(off),
-        "shading_ms": shading_ms,
-        "fastest_shading_ms": min(on) - min(off),
-        "occlusion_ms": total,
-        "gbuffer_ms": gbuffer_ms,
-        "gbuffer_ratio": total / gbuffer_ms if gbuffer_ms else None,
+        "runs": cost["runs"],
+        "maps_ms": cost["maps_ms"],
+        "with_occlusion_ms": cost["with_ms"],
+        "without_occlusion_ms": cost["without_ms"],
+        "shading_ms": cost["shading_ms"],
+        "fastest_shading_ms": cost["fastest_shading_ms"],
+        "occlusion_ms": cost["total_ms"],
+        "gbuffer_ms": cost["gbuffer_ms"],
+        "gbuffer_ratio": cost["gbuffer_ratio"],
     }
 
 

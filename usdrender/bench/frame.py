@@ -15,6 +15,7 @@ from usdrender.bench.dome_cost import describe as describe_domes
 from usdrender.bench.dome_cost import describe_occlusion, dome_cost, occlusion_cost
 from usdrender.bench.ids_cost import describe as describe_ids
 from usdrender.bench.ids_cost import ids_cost
+from usdrender.bench.indirect_cost import describe_indirect, indirect_cost, with_occlusion
 from usdrender.bench.motion_cost import describe as describe_motion
 from usdrender.bench.motion_cost import motion_cost
 from usdrender.bench.texture_code import describe as describe_texture_code
@@ -111,6 +112,7 @@ def _frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: 
         shadows = shadow_cost(graph, runs, shadow_ms)
         domes = dome_cost(graph, frames)  # the shading pass again, domes on and off
         occlusion = occlusion_cost(graph, runs, frames)  # and the domes' occlusion on and off
+        indirect = indirect_cost(graph, runs, frames)  # and the indirect light on and off
         texture_code = texture_code_cost(graph, frames)  # the G-buffer pass, three ways
         timing.release(graph)
         id_aovs = ids_cost(timing, pl, frames, per_pass) if ids else None
@@ -130,6 +132,8 @@ def _frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: 
             "post_ratio": post_ratio(per_pass),
             "domes": domes,
             "dome_occlusion": occlusion,
+            "indirect": indirect,
+            "occlusion_and_indirect_gbuffer_ratio": with_occlusion(indirect, occlusion),
             "shadows": shadows,
             "texture_code": texture_code,
             "ids": id_aovs,
@@ -164,6 +168,9 @@ def _frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: 
         console.print(describe_domes(domes), soft_wrap=True)
     if occlusion:
         console.print(describe_occlusion(occlusion), soft_wrap=True)
+    if indirect:
+        console.print(describe_indirect(indirect, result["occlusion_and_indirect_gbuffer_ratio"]),
+                      soft_wrap=True)
     if id_aovs and id_aovs["ids_ratio"] is not None:
         console.print(describe_ids(id_aovs), soft_wrap=True)
     if motion_aov and motion_aov["motion_ratio"] is not None:

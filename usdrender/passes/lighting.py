@@ -356,14 +356,7 @@ class LightingPass(ShadesLights):
         if self.grid:
             self.grid.build(context, self.params.cutoff)
             context.stats["light_list_entries"] = self.grid.pairs
-        vpls = context.input("indirect_maps")
-        if self.gather is not None and vpls.enabled and vpls.count:
-            prog = self.gather.program
-            bind_gbuffer(prog, context)
-            vpls.bind(prog)
-            prog.set("u_indirect_scale", self.params.indirect.scale)
-            context.scene.bind_storage()
-            self.gather.draw()
+        self.gather_indirect(context)
         for draw in self.draws:
             if draw.volumes:
                 prog = draw.volumes.program
@@ -376,6 +369,20 @@ class LightingPass(ShadesLights):
             if self.grid and self.grid.refine_program is not None and not self.grid.refined:
                 prog = draw.unrefined
             self.shade(context, prog, draw=draw)
+
+    def gather_indirect(self, context) -> bool:
+        """The indirect irradiance at 1/scale of the frame from the virtual point lights (none
+        to gather: the shading skips the term by a uniform); True when it drew."""
+        vpls = context.input("indirect_maps")
+        if self.gather is None or not (vpls.enabled and vpls.count):
+            return False
+        prog = self.gather.program
+        bind_gbuffer(prog, context)
+        vpls.bind(prog)
+        prog.set("u_indirect_scale", self.params.indirect.scale)
+        context.scene.bind_storage()
+        self.gather.draw()
+        return True
 
     def bind_splits(self, prog, draw: ShadingDraw) -> None:
         if draw.batch is not None:
