@@ -64,6 +64,8 @@ def test_every_pass_reflects_allocates_runs_and_releases(type_name):
     passes = [_instance(t) for t in _chain_for(type_name)]
     if type_name == "dome_visibility":  # added for a shading pass that occludes its domes
         passes[-1] = REGISTRY["lighting"](REGISTRY["lighting"].Params(dome_occlusion={"enable": True}))
+    if type_name == "indirect_maps":  # added for a shading pass with indirect light
+        passes[-1] = REGISTRY["lighting"](REGISTRY["lighting"].Params(indirect={"enable": True}))
     # a family (lightgroup_*) is named per scene, not asked for as such
     offered = [a.name for a in passes[-1].reflect(None).aovs if not a.name.endswith("*")]
     pipeline = Pipeline.build(passes, offered, resolution=(16, 16))
@@ -193,8 +195,8 @@ def test_extends_edits_passes_by_instance_name(tmp_path):
         """)
     p = load_pipeline(str(child))
     assert [x.name for x in p.passes] == ["gbuffer", "ssao", "shadows", "dome", "dome_visibility",
-                                          "lighting", "transparent", "ids", "motion", "bloom", "ao_again",
-                                          "tonemap", "display"]
+                                          "indirect_maps", "lighting", "transparent", "ids", "motion",
+                                          "bloom", "ao_again", "tonemap", "display"]
     assert p.pass_named("tonemap").params.operator == "agx"
     assert p.spec.colour.view == "Raw" and p.spec.colour.working_space == base.spec.colour.working_space
     rewired = _write(tmp_path, "extends: default\noverride:\n  lighting: {inputs: {occlusion: null}}\n",
