@@ -81,9 +81,10 @@ def floor_irradiance(x: np.ndarray, n: int, offset=(0.5, 0.5), patch: bool = Fal
 
 
 def test_the_numpy_integral_converges():
-    """The reference: the midpoint rule at 400 x 400 cells agrees with 800 x 800 to 1e-4."""
-    x = np.array([-0.5, 0.0, 0.5])
-    np.testing.assert_allclose(floor_irradiance(x, 400), floor_irradiance(x, 800), rtol=1e-4)
+    """The reference: the midpoint rule at 200 x 200 cells agrees with 400 x 400 to 1e-4, down
+    to the test's nearest point (0.28 from the wall)."""
+    x = np.array([-0.72, 0.0, 0.5])
+    np.testing.assert_allclose(floor_irradiance(x, 200), floor_irradiance(x, 400), rtol=1e-4)
 
 
 def test_a_plate_lit_by_its_neighbours_bounce_is_the_radiosity_integral(render_to, stage_dir):
@@ -98,7 +99,7 @@ def test_a_plate_lit_by_its_neighbours_bounce_is_the_radiosity_integral(render_t
     x = -1.0 + (columns + 0.5) * 2.0 / SIZE
     rows = [SIZE // 2 - 1, SIZE // 2]  # y = -/+ 1/SIZE: within 0.2 % of y = 0 here
     got = on[rows][:, columns].mean(axis=0) / (RHO_FLOOR / np.pi * RHO_WALL)
-    truth = floor_irradiance(x, 400)
+    truth = floor_irradiance(x, 200)
     # The tolerance: the VPLs are the texels of a 16 x 16 map over the scene's 2 x 2 side, a
     # midpoint rule on cells of about 0.14 units placed where the map's texels fall. The same
     # rule in numpy at any placement of its samples misses the integral by up to `quadrature`;
