@@ -31,6 +31,39 @@ vec3 rect_texture(float layer, vec3 F, vec3 c, vec3 u, vec3 v) {
     return textureLod(u_light_textures, vec3(st, layer), min(lod, u_light_texture_size.y)).rgb;
 }
 
+// The tail of a lobe's linearly transformed cosine, corrected (docs/lights.md, "Grazing
+// views"): at grazing views the fitted cosine keeps a broad tail towards the viewer's side,
+// 5 to 200 x the lobe there, and its Fresnel weight B / A is the forward peak's. A light seen
+// there (a softbox between the camera and the far floor) is weighted by the true lobe over the
+// LTC at the integral's representative direction (F, in cosine space, carried back by M), for
+// A and for B (Schlick's weight at that direction), never raised: where the light covers the
+// peak the ratio is about 1 and the fitted integral stands.
+vec2 ltc_tail_weights(Lobe lobe, vec3 F) {
+    float len = length(F);
+    if (len < 1e-30) return vec2(1.0);
+    vec3 f = F / len;
+    vec3 l = lobe.from_cosine * f;
+    float l_len = length(l);
+    l /= l_len;
+    float density = max(f.z, 0.0) / PI * lobe.det_minv * l_len * l_len * l_len;
+    float n_v = lobe.n_dot_v, n_l = max(l.z, 0.0);
+    vec3 V = vec3(sqrt(max(1.0 - n_v * n_v, 0.0)), 0.0, n_v);  // the tangent frame's view
+    vec3 H = normalize(V + l);
+    // the lobe the table is fitted to: D without Storm's epsilon (ab_fitted has none either)
+    float alpha = lobe.roughness * lobe.roughness, alpha2 = alpha * alpha;
+    float cos2 = H.z * H.z;
+    float denom_d = (1.0 - cos2) + cos2 * alpha2;
+    float D = alpha2 / (PI * denom_d * denom_d);
+    float denom = 4.0 * n_l * n_v + LOBE_EPSILON;
+    float g = denom > 0.0 ? D * smith_schlick(lobe.roughness, n_l, n_v) / denom * n_l : 0.0;
+    vec2 fitted = lobe.ab_fitted * density;
+    vec2 lobe_here = vec2(g, g * schlick_fresnel(max(dot(V, H), 0.0)));
+    // r (1 + r): the ratio r itself in the tail, 1 from r = 0.62 on, where the LTC is near its
+    // fit's accuracy (a pointwise ratio there would only undo the L1 fit's integral)
+    vec2 ratio = lobe_here / max(fitted, vec2(1e-30));
+    return min(ratio * (1.0 + ratio), vec2(1.0));
+}
+
 // The integrals of one area light at P (every vector relative to P). BLINN_PHONG needs only
 // the diffuse's.
 AreaTerms area_light(Shading p, vec3 P, Light light, int index) {
@@ -39,6 +72,8 @@ AreaTerms area_light(Shading p, vec3 P, Light light, int index) {
     t.unclipped = 0.0;
     t.specular = 0.0;
     t.coat = 0.0;
+    t.specular_ab = vec2(1.0);
+    t.coat_ab = vec2(1.0);
     t.L = p.N;
     t.tint_diffuse = vec3(1.0);
     t.tint_specular = vec3(1.0);
@@ -121,6 +156,10 @@ AreaTerms area_light(Shading p, vec3 P, Light light, int index) {
         t.coat = HAS_PATH(PATH_COAT) && p.coat > 0.0 ? horizon_clamped(Fc, Fc.z) : 0.0;
 #endif
     }
+#if !BLINN_PHONG
+    if (t.specular > 0.0) t.specular_ab = ltc_tail_weights(p.base, Fs);
+    if (HAS_PATH(PATH_COAT) && t.coat > 0.0) t.coat_ab = ltc_tail_weights(p.coat_lobe, Fc);
+#endif
     return t;
 }
 

@@ -123,6 +123,8 @@ struct AreaTerms {
     float unclipped;   // |vector form factor|: irradiance / (pi L) facing the light
     float specular;    // integral of the base lobe's LTC over the light
     float coat;        // the same for the clearcoat lobe
+    vec2 specular_ab;  // the weights of the lobe's (A, B) for its tail (area_lights.glsl)
+    vec2 coat_ab;
     vec3 tint_diffuse;   // the light's texture as each integral sees it (1: untextured)
     vec3 tint_specular;
 };
@@ -134,9 +136,10 @@ vec3 preview_surface_area(Shading p, AreaTerms t, vec3 L_e, vec2 weights) {
     vec3 H = normalize(p.V + t.L);
     float fresnel = schlick_fresnel(max(0.0, dot(p.V, H)));
     vec3 d = p.diffuse * (1.0 - mix(p.f0, p.f90, fresnel)) * (PI * t.diffuse) * t.tint_diffuse;
-    vec3 s1 = (p.f0 * p.base.ab.x + (p.f90 - p.f0) * p.base.ab.y) * t.specular * t.tint_specular;
-    vec3 s2 = vec3(p.coat * (p.coat_f0 * p.coat_lobe.ab.x + (1.0 - p.coat_f0) * p.coat_lobe.ab.y)
-                   * t.coat) * t.tint_specular;
+    vec2 ab = p.base.ab * t.specular_ab, coat_ab = p.coat_lobe.ab * t.coat_ab;
+    vec3 s1 = (p.f0 * ab.x + (p.f90 - p.f0) * ab.y) * t.specular * t.tint_specular;
+    vec3 s2 = vec3(p.coat * (p.coat_f0 * coat_ab.x + (1.0 - p.coat_f0) * coat_ab.y) * t.coat)
+            * t.tint_specular;
 #if AOV_SPLITS
     split_diffuse = p.occlusion * (d * weights.x) * L_e;
 #endif

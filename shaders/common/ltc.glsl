@@ -17,6 +17,13 @@ uniform bool u_area_lights;  // the scene has area lights (else the lobes are no
 struct Lobe {
     mat3 to_cosine;  // world -> the lobe's cosine space (M^-1 times the tangent frame)
     vec2 ab;         // (A, B), Storm's epsilon in D included (SPECULAR_STORM)
+    // for the tail's correction (area_lights.glsl, ltc_tail_weights): the cosine space back to
+    // the tangent frame (M), det M^-1, the table's (A, B), n.v and the roughness fitted
+    mat3 from_cosine;
+    float det_minv;
+    vec2 ab_fitted;
+    float n_dot_v;
+    float roughness;
 };
 
 // The lobe of roughness r (already clamped to Storm's 0.001) for normal N and view V.
@@ -40,6 +47,12 @@ Lobe ltc_lobe(vec3 N, vec3 V, float n_dot_v, float r) {
     // (1 with the specification's lobe, whose epsilon is 0)
     float alpha2 = r * r * r * r;
     lobe.ab = ab * (1.0 + LOBE_EPSILON / alpha2);
+    float det = m.x * m.w - m.y * m.z;
+    lobe.from_cosine = mat3(vec3(m.w, 0.0, -m.z), vec3(0.0, det, 0.0), vec3(-m.y, 0.0, m.x)) / det;
+    lobe.det_minv = det;
+    lobe.ab_fitted = ab;
+    lobe.n_dot_v = n_dot_v;
+    lobe.roughness = max(r, u_ltc_grid.y);
     return lobe;
 }
 

@@ -580,3 +580,71 @@ def test_the_default_scene_holds_its_picture_in_quality_fast(render_to):
     assert images["reference"].mean() > 0.05
     stats = flip_stats(images["reference"], images["fast"])
     assert stats["flip_mean"] <= FLIP_MEAN_BOUND and stats["flip_p99"] <= FLIP_P99_BOUND, stats
+
+
+# Floor strips side by side (x range, roughness, metallic) under one softbox, seen at grazing
+# views beyond it: two grey dielectrics and a white metal
+GRAZING_STRIPS = ((-6.0, -2.0, 0.2, 0), (-2.0, 2.0, 0.45, 0), (2.0, 6.0, 0.3, 1))
+
+
+def _grazing_stage(stage_dir, eye, centre, w, L):
+    body = square_camera(f"({eye[0]}, {eye[1]}, {eye[2]})", -8, focal=20)
+    looks = []
+    for i, (x0, x1, rough, metal) in enumerate(GRAZING_STRIPS):
+        body += f'''
+def Mesh "Floor{i}" (prepend apiSchemas = ["MaterialBindingAPI"]) {{
+    int[] faceVertexCounts = [4]
+    int[] faceVertexIndices = [0, 1, 2, 3]
+    point3f[] points = [({x0}, 0, 6), ({x1}, 0, 6), ({x1}, 0, -30), ({x0}, 0, -30)]
+    rel material:binding = </Looks/M{i}>
+}}
+'''
+        albedo = 1.0 if metal else 0.5
+        looks.append(preview_material(f"M{i}", diffuseColor=f"({albedo}, {albedo}, {albedo})",
+                                      metallic=metal, roughness=rough))
+    attrs = f"    float inputs:width = {w}\n    float inputs:height = {w}\n    float inputs:intensity = {L}"
+    body += 'def Scope "Looks" {' + "".join(looks) + "}\n"
+    return write_stage(stage_dir, body + _light("RectLight", "Softbox", attrs, tuple(centre)))
+
+
+def test_rect_light_specular_at_grazing_views_matches_the_lobe_integral(render_to, stage_dir):
+    """The far floor beyond a softbox, seen at n.v 0.02 to 0.2 with the light on the viewer's
+    side: each pixel against a 32 x 32 integral of the BRDF over the rectangle. The fitted
+    cosines' tail there was 5 to 200 x the lobe, with the forward peak's Fresnel weight: the
+    dielectric floors came out up to 500 x too bright, the metal 7 x in sum (docs/lights.md)."""
+    w, L = 1.5, 3.0
+    centre, eye = np.array([0.0, 1.5, 1.0]), np.array([0.0, 0.6, 4.0])
+    out, _ = render_to(_grazing_stage(stage_dir, eye, centre, w, L), pipeline="deferred_basic",
+                       resolution="64x64", overrides=["lighting.cutoff=1e-6"])
+    P = channels_by_name(out / "position.exr", ("P.x", "P.y", "P.z"))
+    got = channels_by_name(out / "lighting.exr", ("R",))[..., 0]
+    covered = channels_by_name(out / "lighting.exr", ("A",))[..., 0] > 0
+    s = (np.arange(32) + 0.5) / 32 * 2 - 1
+    pts = (centre + s[:, None, None] * np.array([w / 2, 0, 0])
+           + s[None, :, None] * np.array([0, 0, w / 2])).reshape(-1, 3)
+    dA = w * w / len(pts)
+    N = np.array([0.0, 1.0, 0.0])
+    ys, xs = np.nonzero(covered)
+    for x0, x1, rough, metallic in GRAZING_STRIPS:
+        ref, test = [], []
+        for y, x in zip(ys[::2], xs[::2], strict=True):
+            p = P[y, x]
+            if not x0 + 0.1 < p[0] < x1 - 0.1 or p[2] > centre[2] + 0.5:  # the far floor only
+                continue
+            to = pts - p
+            d2 = (to * to).sum(-1)
+            Ls = to / np.sqrt(d2)[:, None]
+            V = (eye - p) / np.linalg.norm(eye - p)
+            f0 = 1.0 if metallic else 0.04
+            f, fresnel = _specular(N, V, Ls, rough, f0, 1.0, "spec")
+            if not metallic:
+                f = f + 0.5 / np.pi * (1 - (f0 + (1 - f0) * fresnel)) * np.maximum(Ls @ N, 0)
+            ref.append(L * np.sum(f * np.maximum(Ls[:, 1], 0) / d2) * dA)
+            test.append(got[y, x])
+        ratio = np.array(test) / np.array(ref)
+        assert len(ratio) > 30
+        if metallic:  # the specular alone: the tail's correction is an estimate, never raised
+            assert ratio.min() > 0.4 and ratio.max() < 1.1 and 0.5 < sum(test) / sum(ref) < 1.1
+        else:  # the diffuse and the specular: right to a few per cent
+            assert np.abs(ratio - 1).max() < 0.05
+
