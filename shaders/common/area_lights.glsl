@@ -163,10 +163,33 @@ AreaTerms area_light(Shading p, vec3 P, Light light, int index) {
     return t;
 }
 
+// The variance of the emission angle theta (from the light's axis a) over an area light's
+// points, seen from distance d along the unit e (from its centre to the shaded point): a point
+// q of a flat light moved by dq in its plane turns theta by -cos(theta) (e_perp . dq) / d, with
+// e_perp e's part across a; a disk's points spread along a line with variance |extent|^2 / 4,
+// a rect's with / 3 (its half axes' projections u.x, v.x), a sphere's silhouette across e by
+// r^2 / 4 (docs/lights.md, "ShapingAPI").
+float emission_angle_variance(Light light, LightDetail detail, vec3 e, float d, float cos_off) {
+    int kind = light_kind(light);
+    vec3 a = light.direction_radius.xyz;
+    float r = light.direction_radius.w;
+    if (kind == LIGHT_SPHERE) return r * r / (4.0 * d * d);
+    if (kind != LIGHT_DISK && kind != LIGHT_RECT) return 0.0;
+    vec3 u = light.axis_u_extent.xyz, v = detail.axis_v_texture.xyz;
+    vec3 across = e - a * cos_off;
+    float len = length(across);
+    across = len > 1e-6 ? across / len : normalize(u);  // on the axis: any direction in the plane
+    float x = dot(across, u), y = dot(across, v);
+    return cos_off * cos_off * (x * x + y * y) / (d * d) * (kind == LIGHT_DISK ? 0.25 : 1.0 / 3.0);
+}
+
 // UsdLux ShapingAPI for the emission direction e (unit, world space, from the light's centre
-// towards the shaded point): focus with its tint, the cone with its softness, the IES profile.
-// Area lights take it at their centre's direction (docs/lights.md).
-vec3 light_shaping(Light light, LightDetail detail, vec3 e) {
+// towards the shaded point, at distance d): focus with its tint, the cone with its softness,
+// the IES profile. The cone applies per point of an area light, as UsdLux's reference does: its
+// edge, 1 - smoothstep over the softness, is widened by the spread of the emission angles over
+// the light's points (matching variances: smoothstep's ramp of width w has w^2 / 20). Focus and
+// IES are taken at the centre's direction (docs/lights.md).
+vec3 light_shaping(Light light, LightDetail detail, vec3 e, float d) {
     vec4 s = detail.cone_focus_ies;
     float cos_off = clamp(dot(e, light.direction_radius.xyz), -1.0, 1.0);
     vec3 f = vec3(1.0);
@@ -176,7 +199,11 @@ vec3 light_shaping(Light light, LightDetail detail, vec3 e) {
     }
     float theta = acos(cos_off);
     if (s.x < PI + 0.5) {
-        float cone = theta > s.x ? 0.0 : (s.y < s.x ? 1.0 - smoothstep(s.y, s.x, theta) : 1.0);
+        float spread2 = HAS_PATH(PATH_AREA) ? emission_angle_variance(light, detail, e, d, cos_off) : 0.0;
+        float ramp = s.x - s.y, mid = 0.5 * (s.x + s.y);
+        float width = sqrt(ramp * ramp + 20.0 * spread2);
+        float cone = width > 0.0 ? 1.0 - smoothstep(mid - 0.5 * width, mid + 0.5 * width, theta)
+                                 : (theta > s.x ? 0.0 : 1.0);
         f *= cone;
     }
     if (HAS_PATH(PATH_IES) && s.w >= 0.0) {

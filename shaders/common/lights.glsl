@@ -69,7 +69,8 @@ vec3 shade_prepared(Shading p, vec3 P, Light light, int index) {
     float d2 = dot(to_light, to_light);
     vec3 scale = vec3(range_window(d2, light_bound2(light)));
     if (HAS_PATH(PATH_SHAPING) && light_has(light, LIGHT_SHAPED)) {
-        scale *= light_shaping(light, light_details[index], -to_light * inversesqrt(max(d2, 1e-30)));
+        scale *= light_shaping(light, light_details[index], -to_light * inversesqrt(max(d2, 1e-30)),
+                              sqrt(d2));
     }
     scale *= shadow;
     if (!HAS_PATH(PATH_AREA)

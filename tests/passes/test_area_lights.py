@@ -648,3 +648,35 @@ def test_rect_light_specular_at_grazing_views_matches_the_lobe_integral(render_t
         else:  # the diffuse and the specular: right to a few per cent
             assert np.abs(ratio - 1).max() < 0.05
 
+
+def test_shaped_disk_applies_its_cone_per_point_of_the_emitter(render_to, stage_dir):
+    """A wide DiskLight with a 30 degree cone (softness 0.15) over the floor: its irradiance
+    against an integral over the disk (64 x 64 points) with the cone taken at each point's own
+    emission direction, as UsdLux's reference does."""
+    r, L, centre, cone, softness = 0.5, 4.0, np.array([0.2, 1.3, -0.1]), 30.0, 0.15
+    attrs = (f"    float inputs:radius = {r}\n    float inputs:intensity = {L}\n"
+             f"    float inputs:shaping:cone:angle = {cone}\n"
+             f"    float inputs:shaping:cone:softness = {softness}")
+    stage = floor_stage(stage_dir, _light("DiskLight", "Spot", attrs, tuple(centre), schemas="ShapingAPI"))
+    P, E, _ = _floor_irradiance(render_to, stage)
+    rho = np.sqrt((np.arange(64) + 0.5) / 64) * r  # equal areas
+    phi = (np.arange(64) + 0.5) / 64 * 2 * np.pi
+    q = centre + np.stack([np.outer(rho, np.cos(phi)), np.zeros((64, 64)), np.outer(rho, np.sin(phi))],
+                          -1).reshape(-1, 3)
+    dA = np.pi * r * r / len(q)
+    cut, start = math.radians(cone), math.radians(cone) * (1 - softness)
+    expected = np.zeros(P.shape[:2])
+    for y in range(0, P.shape[0], 3):  # every third row
+        to = q[None] - P[y][:, None]  # (pixels, emitter points, 3)
+        d2 = (to * to).sum(-1)
+        cos_emit = to[..., 1] / np.sqrt(d2)  # the emission angle at each point, from -Z (down)
+        theta = np.arccos(np.clip(cos_emit, -1, 1))
+        t = np.clip((theta - start) / (cut - start), 0, 1)
+        weight = np.where(theta > cut, 0.0, 1 - t * t * (3 - 2 * t))
+        expected[y] = L * (weight * cos_emit * cos_emit / d2).sum(-1) * dA  # both cosines: floor up
+    got = E[::3, :, 0]
+    edge = (expected[::3] > 0.05 * expected.max()) & (expected[::3] < 0.8 * expected.max())
+    assert edge.sum() > 50 and (expected[::3] < 1e-3 * expected.max()).mean() > 0.2
+    # the edge's spread is matched by its variance (docs/lights.md): 4.4 % of the peak at most
+    # here; the centre's direction alone is 25 % off
+    np.testing.assert_allclose(got, expected[::3], rtol=0, atol=0.06 * expected.max())
