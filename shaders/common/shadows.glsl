@@ -1,12 +1,14 @@
 // Shadow-map lookups shared by every lighting mode, forward and transparent (docs/lights.md,
 // "Shadows"). Maps are depth only; shadow_gather turns their window depths into the caster's
 // distance from the light in world units: along the light's direction for a distant light's
-// cascades, from the light's centre for perspective maps and cube faces. Records are packed by usdrender/gpu/shadow_maps.py; a light's LightDetail
-// weights.w indexes its ShadowLight, and only lights flagged LIGHT_SHADOWED read one.
-// Filtering is PCSS (Fernando 2005): a blocker search (3 x 3 gathers), then a PCF kernel
-// (5 x 5 gathers, a disc of them for round lights) as wide as the
-// penumbra the light's size casts from the blockers' mean depth; every tap is a textureGather
-// compared against the receiver's plane (receiver-plane depth bias), bilinearly weighted.
+// cascades, from the light's centre for perspective maps and cube faces. Records are packed by
+// usdrender/gpu/shadow_maps.py; a light's LightDetail weights.w indexes its ShadowLight, and
+// only lights flagged LIGHT_SHADOWED read one.
+// Filtering is PCSS (Fernando 2005): a blocker search, then a PCF kernel (a box, a disc for
+// round lights, the lighting part of a tube along its axis) as wide as the penumbra the light's
+// size casts from the blockers' mean depth; both take their taps on a lattice fixed in the map
+// (shadow_lattice), each a textureGather compared against the receiver's plane
+// (receiver-plane depth bias), bilinearly weighted.
 #include "common/scene.glsl"
 
 struct ShadowLight {
@@ -40,6 +42,7 @@ const float SHADOW_NORMAL_OFFSET = 1.5;  // texels along the normal at grazing l
 const float SHADOW_DEPTH_BIAS = 1.0;     // texels, on top of the receiver plane's slope
 const float SHADOW_MIN_FILTER = 0.75;    // texels: the PCF radius of a point light
 const float SHADOW_MAX_FILTER = 24.0;    // texels: the widest blocker search and PCF radius
+const float SHADOW_TUBE_FILTER = 96.0;   // the same along a tube (its taps spread along it)
 const float SHADOW_MAX_SLOPE = 8.0;      // receiver depth per lateral texel, clamped
 const float SHADOW_CASCADE_BLEND = 0.1;  // the outer part of a cascade blended into the next
 
@@ -70,22 +73,141 @@ float shadow_tap(ShadowMap m, bool cube, vec2 t, float expected) {
     return mix(mix(lit.w, lit.z, f.x), mix(lit.x, lit.y, f.x), f.y);
 }
 
-// Blocker depths within `radius` texels of t: (sum, count), over a 3 x 3 grid of gathers.
-vec2 shadow_blockers(ShadowMap m, bool cube, vec2 t, vec2 radius, float dR, vec2 grad, float bias) {
-    vec2 found = vec2(0.0);
+// A filter region in texel coordinates around the point's texel: its centre's offset and two
+// half axes (along the map's axes for a box or disc; a tube's along its axis as the map sees it).
+struct ShadowKernel {
+    vec2 centre;
+    vec2 x;
+    vec2 y;
+};
+
+// Smooth filtering: taps on a lattice fixed in the map, whose weights slide as P moves (taps
+// that moved with P, each a texel wide and several apart, made a penumbra rise in steps:
+// bands, and rings for a disc). Along each of the kernel's axes the spacing is a power of two
+// of texels, the two nearest the kernel's half width R (s0 <= R < 2 s0, and 2 s0), blended by
+// where R lies between them; the coarser lattice is every other tap of the finer, so one set
+// of taps serves both. A tap's weight on a lattice of spacing s is a box of half width
+// sqrt(R^2 - s^2 / 4) with an edge one spacing wide: its variance is the box of half width R's
+// at either spacing (docs/lights.md, "Shadows").
+struct LatticeAxis {
+    vec2 e;       // unit axis in texel space
+    float s;      // the finer spacing s0, texels
+    float c;      // the kernel's centre along e, in units of s
+    vec2 half_w;  // the box's half width on each lattice (fine, coarse), in its own units
+    float f;      // the coarse lattice's share
+};
+
+LatticeAxis lattice_axis(vec2 e, float R, vec2 centre) {
+    LatticeAxis a;
+    a.e = e;
+    float level = log2(max(R, 1.0));
+    a.s = exp2(floor(level));
+    a.f = level - floor(level);
+    a.c = dot(centre, e) / a.s;
+    float r = R / a.s;  // 1 <= r < 2, or less below a texel
+    a.half_w = vec2(sqrt(max(r * r - 0.25, 0.0)), sqrt(max(0.25 * r * r - 0.25, 0.0)));
+    return a;
+}
+
+// The weights of fine tap q on the two lattices (0 on the coarse one at odd q).
+vec2 lattice_weights(LatticeAxis a, float q) {
+    float fine = clamp(a.half_w.x + 0.5 - abs(q - a.c), 0.0, 1.0);
+    float coarse = mod(q, 2.0) < 0.5 ? clamp(a.half_w.y + 0.5 - abs(0.5 * (q - a.c)), 0.0, 1.0) : 0.0;
+    return vec2(fine, coarse);
+}
+
+const int LATTICE_TAPS = 6;  // fine taps per axis: the coarse lattice's reach, |q - c| < 2.74
+
+// The kernel's lit fraction (or, with `blockers`, its blockers' depth: (sum, count, taps)) from
+// the lattice taps around t: each a 2 x 2 gather compared against the receiver's plane. A tap
+// whose pairs of lattices all have a share of 0 (a kernel within one octave) is not gathered.
+vec3 shadow_lattice(ShadowMap m, bool cube, vec2 t, ShadowKernel k, bool round_kernel, bool blockers,
+                    float dR, vec2 grad, float bias) {
     float size = m.info.x;
-    for (int j = 0; j < 3; ++j) {
-        for (int i = 0; i < 3; ++i) {
-            vec2 o = vec2(i, j) - 1.0;
-            vec2 tt = t + o * radius;
-            vec2 base = clamp(floor(tt - 0.5), vec2(0.0), vec2(size - 2.0));
-            vec4 z = shadow_gather(m, cube, base);
-            float expected = dR + dot(grad, o * radius) - bias;
-            vec4 blocked = vec4(lessThan(z, vec4(expected)));
-            found += vec2(dot(blocked, z), dot(blocked, vec4(1.0)));
+    vec2 len = vec2(length(k.x), length(k.y));
+    vec2 e1 = len.x > 1e-6 ? k.x / len.x : vec2(1.0, 0.0);
+    vec2 e2 = len.y > 1e-6 ? k.y / len.y : vec2(-e1.y, e1.x);
+    vec2 C = t + k.centre;
+    LatticeAxis a1 = lattice_axis(e1, len.x, C), a2 = lattice_axis(e2, len.y, C);
+    float first1 = floor(a1.c - 2.74) + 1.0, first2 = floor(a2.c - 2.74) + 1.0;
+    // each pair's share: where it is 0 a tap's weight is counted without gathering
+    vec4 share = vec4((1.0 - a1.f) * (1.0 - a2.f), (1.0 - a1.f) * a2.f, a1.f * (1.0 - a2.f), a1.f * a2.f);
+    // sums for each pair of lattices (fine or coarse along each axis): x lit or blocker depth,
+    // y weight (blocked weight for blockers), z all the weight
+    vec3 ff = vec3(0.0), fc = vec3(0.0), cf = vec3(0.0), cc = vec3(0.0);
+    for (int j = 0; j < LATTICE_TAPS; ++j) {
+        float q2 = first2 + float(j);
+        vec2 w2 = lattice_weights(a2, q2);
+        for (int i = 0; i < LATTICE_TAPS; ++i) {
+            float q1 = first1 + float(i);
+            vec2 w1 = lattice_weights(a1, q1);
+            if (round_kernel) {  // a disc: the radial distance on each lattice (same spacing)
+                vec2 d = vec2(q1 - a1.c, q2 - a2.c);
+                float fine = clamp(a1.half_w.x + 0.5 - length(d), 0.0, 1.0);
+                bool even = mod(q1, 2.0) < 0.5 && mod(q2, 2.0) < 0.5;
+                float coarse = even ? clamp(a1.half_w.y + 0.5 - 0.5 * length(d), 0.0, 1.0) : 0.0;
+                w1 = vec2(fine, coarse);
+                w2 = vec2(1.0);
+            }
+            vec4 w = vec4(w1.x * w2.x, w1.x * w2.y, w1.y * w2.x, w1.y * w2.y);
+            if (all(lessThanEqual(w * share, vec4(0.0)))) {
+                vec4 total = w * (blockers ? 4.0 : 1.0);
+                ff.z += total.x;
+                fc.z += total.y;
+                cf.z += total.z;
+                cc.z += total.w;
+                continue;
+            }
+            vec2 X = q1 * a1.s * e1 + q2 * a2.s * e2;
+            float expected = dR + dot(grad, X - t) - bias;
+            vec3 v;
+            if (blockers) {
+                vec2 base = clamp(floor(X - 0.5), vec2(0.0), vec2(size - 2.0));
+                vec4 z = shadow_gather(m, cube, base);
+                vec4 blocked = vec4(lessThan(z, vec4(expected)));
+                v = vec3(dot(blocked, z), dot(blocked, vec4(1.0)), 4.0);
+            } else {
+                v = vec3(shadow_tap(m, cube, X, expected), 1.0, 1.0);
+            }
+            ff += w.x * v;
+            fc += w.y * v;
+            cf += w.z * v;
+            cc += w.w * v;
         }
     }
-    return found;
+    if (round_kernel) {  // one level for both axes: the fine and the coarse disc
+        vec3 n_ff = ff / max(ff.z, 1e-9), n_cc = cc / max(cc.z, 1e-9);
+        return blockers ? mix(n_ff, n_cc, a1.f) : vec3(mix(n_ff.x, n_cc.x, a1.f));
+    }
+    if (blockers) {  // blocker sums, each lattice's normalised by its weight
+        vec3 n_ff = ff / max(ff.z, 1e-9), n_fc = fc / max(fc.z, 1e-9), n_cf = cf / max(cf.z, 1e-9),
+             n_cc = cc / max(cc.z, 1e-9);
+        return mix(mix(n_ff, n_fc, a2.f), mix(n_cf, n_cc, a2.f), a1.f);
+    }
+    float l_ff = ff.x / max(ff.z, 1e-9), l_fc = fc.x / max(fc.z, 1e-9), l_cf = cf.x / max(cf.z, 1e-9),
+          l_cc = cc.x / max(cc.z, 1e-9);
+    return vec3(mix(mix(l_ff, l_fc, a2.f), mix(l_cf, l_cc, a2.f), a1.f));
+}
+
+// The part of a tube (a CylinderLight of half length `half_length` along unit a, centred at
+// `origin`) that lights P, as (its centre along a, its half length): the mean and the spread
+// (a box of the same variance) of the tube's points weighted by what each gives P, h / d^4 at
+// perpendicular distance h (a line source seen by a receiver facing it), in closed form.
+vec2 tube_segment(vec3 P, vec3 origin, vec3 a, float half_length, float radius) {
+    vec3 rel = P - origin;
+    float x = dot(rel, a);
+    float h = max(length(rel - a * x), radius);
+    float h2 = h * h;
+    vec2 y = vec2(-half_length, half_length) - x;  // the tube's ends, from P's foot on the axis
+    vec2 d2 = h2 + y * y;
+    vec2 at = atan(y / h) / h;
+    vec2 f0 = (y / d2 + at) / (2.0 * h2);
+    vec2 f1 = -0.5 / d2;
+    vec2 f2 = 0.5 * (at - y / d2);
+    float w0 = max(f0.y - f0.x, 1e-30);
+    float mean = (f1.y - f1.x) / w0;
+    float variance = max((f2.y - f2.x) / w0 - mean * mean, 0.0);
+    return vec2(x + mean, sqrt(3.0 * variance));
 }
 
 // (lit fraction, caster-to-receiver distance) of P in one map.
@@ -115,38 +237,55 @@ vec2 shadow_in_map(ShadowLight s, ShadowMap m, bool cube, vec3 P, vec3 N, vec3 o
     float facing = min(n_w, -0.1);  // light arrives against the normal (n.w < 0)
     vec2 grad = clamp(-vec2(dot(N, u), dot(N, v)) / facing, -SHADOW_MAX_SLOPE, SHADOW_MAX_SLOPE) * texel;
     float bias = SHADOW_DEPTH_BIAS * texel + 0.5 * (abs(grad.x) + abs(grad.y));
-    // blocker search: as far as the light's size lets a caster reach
+    // blocker search: as far as the light's size lets a caster reach (the kernel with a
+    // blocker halfway: its gap over its distance 1)
     vec2 light_texels = ortho ? s.size.xy * m.info.w / texel : s.size.xy / texel;
-    vec2 search = clamp(light_texels, vec2(1.0), vec2(SHADOW_MAX_FILTER));
-    vec2 found = shadow_blockers(m, cube, t, search, dR, grad, bias);
+    bool tube = s.maps.w > 1.5;
+    ShadowKernel unit = ShadowKernel(vec2(0.0), vec2(light_texels.x, 0.0), vec2(0.0, light_texels.y));
+    ShadowKernel search = ShadowKernel(vec2(0.0), vec2(clamp(light_texels.x, 1.0, SHADOW_MAX_FILTER), 0.0),
+                                       vec2(0.0, clamp(light_texels.y, 1.0, SHADOW_MAX_FILTER)));
+    if (tube) {
+        // a CylinderLight: the part of its length that lights P, seen along its axis in the map
+        // (docs/lights.md, "Shadows"); a caster at gap / distance k shifts and stretches it by k
+        vec3 a = normalize(lights[int(s.falloff.w)].axis_u_extent.xyz);
+        vec2 seg = tube_segment(P, origin, a, s.size.x, s.size.y);
+        vec2 along = vec2(dot(a, u), dot(a, v));  // foreshortened: |along| = sin(a, w)
+        float len = length(along);
+        // the kernel's axes from the map's own (not P's ray's): one lattice over the map
+        vec2 nominal = vec2(dot(a, m.right_layer.xyz), dot(a, m.up_scale.xyz));
+        vec2 e = length(nominal) > 1e-4 ? normalize(nominal) : vec2(1.0, 0.0);
+        vec2 e_across = vec2(-e.y, e.x);
+        unit = ShadowKernel(along * seg.x / texel, e * (len * seg.y / texel), e_across * (s.size.y / texel));
+        // the search covers the kernels of every k up to 1, from P's own texel to the unit's
+        float c1 = dot(unit.centre, e), h1 = length(unit.x);
+        float lo = min(0.0, c1 - h1), hi = max(0.0, c1 + h1);
+        float extent = clamp(0.5 * (hi - lo), 1.0, SHADOW_TUBE_FILTER);
+        search = ShadowKernel(e * clamp(0.5 * (lo + hi), -SHADOW_TUBE_FILTER, SHADOW_TUBE_FILTER), e * extent,
+                              e_across * clamp(s.size.y / texel, 1.0, SHADOW_TUBE_FILTER));
+    }
+    vec3 found = shadow_lattice(m, cube, t, search, false, true, dR, grad, bias);
     if (found.y <= 0.0) return vec2(1.0, 0.0);
     float dB = found.x / found.y;
     // every texel of the search blocked, and the kernel within it: the umbra
-    bool umbra = found.y >= 36.0;
+    bool umbra = found.y >= found.z * 0.9999;
     float gap = max(dR - dB, 0.0);
     // the penumbra: similar triangles from the light's size through the blockers' depth
-    vec2 penumbra = ortho ? s.size.xy * gap / texel : s.size.xy * gap / max(dB, 1e-6) / texel;
-    vec2 radius = clamp(penumbra, vec2(SHADOW_MIN_FILTER), vec2(SHADOW_MAX_FILTER));
-    if (umbra && all(lessThanEqual(radius, search))) return vec2(0.0, gap);
-    float lit = 0.0, weight = 0.0;
-    bool round_light = s.maps.w > 0.5;
-#ifdef QUALITY_REFERENCE
-    const int taps = 5;
-#else
-    // taps per side as the kernel is wide: no more than a texel apart (each tap is a bilinear
-    // 2 x 2 gather), 5 from a radius of 2 texels on, as the reference always takes
-    int taps = clamp(int(ceil(2.0 * max(radius.x, radius.y))), 2, 5);
-#endif
-    for (int j = 0; j < taps; ++j) {
-        for (int i = 0; i < taps; ++i) {
-            vec2 o = (vec2(i, j) + 0.5) * (2.0 / float(taps)) - 1.0;
-            if (round_light && dot(o, o) > 1.0) continue;
-            vec2 offset = o * radius;
-            lit += shadow_tap(m, cube, t + offset, dR + dot(grad, offset) - bias);
-            weight += 1.0;
-        }
+    float k = ortho ? gap / m.info.w : gap / max(dB, 1e-6);
+    ShadowKernel kernel;
+    if (tube) {
+        kernel = ShadowKernel(unit.centre * k, unit.x * k, unit.y * k);
+        float along_len = length(kernel.x), across_len = length(kernel.y);
+        kernel.x *= clamp(along_len, SHADOW_MIN_FILTER, SHADOW_TUBE_FILTER) / max(along_len, 1e-6);
+        kernel.y *= clamp(across_len, SHADOW_MIN_FILTER, SHADOW_MAX_FILTER) / max(across_len, 1e-6);
+        float shift = length(kernel.centre);
+        kernel.centre *= min(shift, SHADOW_TUBE_FILTER) / max(shift, 1e-6);
+    } else {
+        vec2 radius = clamp(light_texels * k, vec2(SHADOW_MIN_FILTER), vec2(SHADOW_MAX_FILTER));
+        kernel = ShadowKernel(vec2(0.0), vec2(radius.x, 0.0), vec2(0.0, radius.y));
+        if (umbra && all(lessThanEqual(radius, vec2(search.x.x, search.y.y)))) return vec2(0.0, gap);
     }
-    return vec2(lit / weight, gap);
+    bool round_light = s.maps.w > 0.5 && !tube;
+    return vec2(shadow_lattice(m, cube, t, kernel, round_light, false, dR, grad, bias).x, gap);
 }
 
 // The faces' axes (usdrender/gpu/shadow_plan.py CUBE_FACES: forward, up; right = forward x up)

@@ -1,8 +1,7 @@
-"""Shadow filtering's shortcuts (shaders/common/shadows.glsl, outside QUALITY_REFERENCE: PCF
-kernels of as few taps as their width in texels needs) against the full PCSS that
-`quality: reference` keeps: a pixel the reference finds fully lit is exactly 1.0 (the blocker
-search found nothing: no kernel), one it finds fully hidden exactly 0.0, and the penumbrae
-agree."""
+"""Shadow filtering (shaders/common/shadows.glsl): since its taps lie on a lattice fixed in the
+map (issue 22's banded penumbrae), `quality: fast` and `quality: reference` filter alike, and
+the filter still gives exactly 1.0 where nothing is near (the blocker search found nothing)
+and exactly 0.0 in an umbra, with penumbrae between."""
 
 import numpy as np
 import pytest
@@ -34,18 +33,13 @@ def _shadow_aov(render_to, stage, quality: str = "fast") -> np.ndarray:
     return channels_by_name(out / "shadow.exr", ("Sun", "Bulb"))
 
 
-def test_fast_filtering_is_exact_where_lit_or_hidden_and_matches_the_penumbra(
-        render_to, stage_dir):
+def test_both_qualities_filter_alike_exact_where_lit_or_hidden(render_to, stage_dir):
     stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + BALL + LIGHTS)
     fast = _shadow_aov(render_to, stage)
     reference = _shadow_aov(render_to, stage, "reference")
-    assert not np.array_equal(fast, reference)  # two filterings, not one twice
+    np.testing.assert_array_equal(fast, reference)  # one filter: the lattice's
     for k in range(2):
-        f, r = fast[..., k], reference[..., k]
+        r = reference[..., k]
         lit, hidden = r == 1.0, r == 0.0
         penumbra = (r > 0.02) & (r < 0.98)
         assert lit.sum() > 1000 and hidden.sum() > 20 and penumbra.sum() > 40, k
-        assert (f[lit] == 1.0).all(), k  # the provable early-out and the blocker search agree
-        assert (f[hidden] == 0.0).all(), k
-        error = np.abs(f - r)[penumbra]
-        assert error.mean() < 0.02 and error.max() < 0.15, (k, error.mean(), error.max())

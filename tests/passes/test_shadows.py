@@ -523,3 +523,84 @@ def test_shading_passes_with_other_shadow_parameters_get_maps_of_their_own():
                              REGISTRY["lighting"].example()])
     assert [p.name for p in listed.passes] == ["gbuffer", "sun_maps", "dome", "lighting"]
     assert listed.validated_wiring.nodes[3].inputs["shadows"] == "sun_maps.maps"
+
+
+def _tube_visibility(P: np.ndarray, half_length: float, height: float, ball, radius: float,
+                     n: int = 96) -> np.ndarray:
+    """The lit fraction of a thin tube along x at ``height`` (centre above the origin) seen
+    from floor points P (..., 3): its points' rays to P tested against the ball, each weighted
+    by what it gives P (the silhouette's width times its sine to the axis, the floor's cosine,
+    over the squared distance)."""
+    s = (np.arange(n) + 0.5) / n * 2 - 1
+    q = np.stack([s * half_length, np.full(n, height), np.zeros(n)], -1)  # (n, 3)
+    d = q - P[..., None, :]  # (..., n, 3)
+    d2 = (d * d).sum(-1)
+    dist = np.sqrt(d2)
+    sin_axis = np.sqrt(np.maximum(1 - (d[..., 0] / dist) ** 2, 0))
+    weight = sin_axis * (d[..., 1] / dist) / d2
+    # the segment P -> q meets the ball where its nearest point to the centre lies within it
+    c = np.asarray(ball, float) - P[..., None, :]
+    t = np.clip((c * d).sum(-1) / d2, 0, 1)
+    miss = ((c - d * t[..., None]) ** 2).sum(-1) > radius * radius
+    return (weight * miss).sum(-1) / weight.sum(-1)
+
+
+def test_cylinder_light_shadow_matches_a_ray_cast_penumbra(render_to, stage_dir):
+    """A 2 m CylinderLight along x, 2 m over the floor, and a ball off its middle: the floor's
+    lit fraction against the tube's visible share from each point (ray-cast in numpy). The
+    tube casts a short, soft shadow under the ball, not the dark disc a point at its centre
+    would cast 2 x further out."""
+    half, height, ball, radius = 1.0, 2.0, (0.55, 1.0, 0.15), 0.2
+    attrs = (f"    float inputs:intensity = 30\n    float inputs:radius = 0.03\n"
+             f"    float inputs:length = {2 * half}")
+    stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _ball(ball, radius)
+                        + light_prim("CylinderLight", "Tube", attrs, translate=(0, height, 0)))
+    ratio, P, floor, _ = _ratio(render_to, stage, "64x64")
+    ball_shadow = floor & (np.hypot(P[..., 0] - ball[0], P[..., 2] - ball[2]) > radius + 0.05)
+    got = ratio[..., 0][ball_shadow]
+    expected = _tube_visibility(P[ball_shadow], half, height, ball, radius)
+    assert expected.min() < 0.7 and (expected < 0.98).mean() > 0.05
+    err = np.abs(got - expected)
+    # measured: mean 0.019, 95th percentile 0.13 (the worst near the cube face's edge, where the
+    # kernel's shifted taps are clamped to the face); from the tube's centre 0.045 and 0.33
+    assert err.mean() < 0.025 and np.percentile(err, 95) < 0.2, (err.mean(), np.percentile(err, 95))
+
+
+def _rect_visibility(P: np.ndarray, centre, half: float, ball, radius: float, n: int = 24) -> np.ndarray:
+    """The lit fraction of a square RectLight facing down (side 2 ``half``) from floor points P
+    (N, 3), ray-cast against the ball, each of its points weighted by its irradiance."""
+    s = (np.arange(n) + 0.5) / n * 2 - 1
+    q = (np.asarray(centre, float) + np.stack(np.meshgrid(s * half, 0.0, s * half, indexing="ij"), -1)
+         .reshape(-1, 3))
+    d = q[None] - P[:, None]
+    d2 = (d * d).sum(-1)
+    weight = (d[..., 1] / np.sqrt(d2)) ** 2 / d2
+    c = np.asarray(ball, float)[None, None] - P[:, None]
+    t = np.clip((c * d).sum(-1) / d2, 0, 1)
+    miss = ((c - d * t[..., None]) ** 2).sum(-1) > radius * radius
+    return (weight * miss).sum(-1) / weight.sum(-1)
+
+
+def test_a_softbox_penumbra_rises_smoothly_as_the_ray_cast_one(render_to, stage_dir):
+    """A ball under a 1 m softbox: across its penumbra on the floor the lit fraction follows
+    the ray-cast one and rises without steps (the filter's taps used to move with the pixel,
+    each a texel wide and several texels apart: bands)."""
+    centre, half, ball, radius = (0.0, 2.5, 0.0), 0.5, (0.3, 0.8, 0.0), 0.3
+    attrs = (f"    float inputs:intensity = 20\n    float inputs:width = {2 * half}\n"
+             f"    float inputs:height = {2 * half}")
+    stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _ball(ball, radius)
+                        + light_prim("RectLight", "Softbox", attrs, translate=centre, rotate=(-90, 0, 0)))
+    ratio, P, floor, _ = _ratio(render_to, stage, "96x96")
+    row = int(np.argmin(np.abs(P[:, 48, 2])))  # the floor's line through the shadow's middle
+    line = floor[row] & (P[row, :, 0] > 0.0)
+    got = ratio[row, line, 0]
+    expected = _rect_visibility(P[row, line], centre, half, ball, radius)
+    assert expected.min() < 0.3 and expected.max() > 0.99
+    err = np.abs(got - expected)
+    assert err.mean() < 0.07 and err.max() < 0.12, (err.mean(), err.max())  # PCSS's own accuracy
+    assert np.all(np.diff(got) > -0.01)  # monotonic
+    # smooth: its slope changes no faster than the ray-cast one's, give or take 0.02 (the steps
+    # of a tap grid that moves with the pixel changed it by 0.06)
+    bumps = np.abs(np.diff(got, 2)).max()
+    assert bumps < 1.5 * np.abs(np.diff(expected, 2)).max() + 0.02, bumps
+

@@ -42,7 +42,7 @@ def pack_records(plan: ShadowPlan, lights, array_size: int, packed_index: np.nda
     first, layer_2d, layer_cube = 0, 0, 0
     for k, shadowed in enumerate(plan.lights):
         i = shadowed.index
-        light_rows[k, 0:4] = (first, len(shadowed.maps), shadowed.kind, float(shadowed.round))
+        light_rows[k, 0:4] = (first, len(shadowed.maps), shadowed.kind, shadowed.filter)
         light_rows[k, 4:6] = shadowed.size
         light_rows[k, 8:11] = lights.shadow_color[i]
         light_rows[k, 12:16] = (lights.shadow_distance[i], lights.shadow_falloff[i],

@@ -57,13 +57,20 @@ class ShadowedLight:
     """A light with maps: ``index`` into the scene's LightSet, its maps in order (cascades
     near to far, or the six faces), and the size that sets its penumbra: tan of the half
     angle (distant) or world half sizes along the map's axes (the others); ``round`` lights
-    filter over a disc, rects over a box."""
+    filter over a disc, rects over a box; a ``tube`` (a CylinderLight: size its half length
+    and radius) over the part of its length that lights each point (shaders/common/shadows.glsl)."""
 
     index: int
     kind: int  # ORTHO (cascades), PERSPECTIVE or CUBE
     maps: list[ShadowMap]
     size: tuple[float, float]
     round: bool = True
+    tube: bool = False
+
+    @property
+    def filter(self) -> float:
+        """ShadowLight.maps.w: 0 a box, 1 a disc, 2 a tube."""
+        return 2.0 if self.tube else float(self.round)
 
 
 @dataclass
@@ -348,7 +355,9 @@ def plan_shadows(lights, camera, bounds, settings: ShadowSettings, aspect: float
         if kind == RECT and map_kind == PERSPECTIVE:
             plan.lights.append(ShadowedLight(i, map_kind, maps, (u, v), round=False))
             continue
-        radius = {SPHERE: float(lights.radius[i]), DISK: max(u, v),
-                  CYLINDER: math.sqrt(u * float(lights.radius[i]))}.get(kind, math.sqrt(u * v))
+        if kind == CYLINDER:
+            plan.lights.append(ShadowedLight(i, map_kind, maps, (u, float(lights.radius[i])), tube=True))
+            continue
+        radius = {SPHERE: float(lights.radius[i]), DISK: max(u, v)}.get(kind, math.sqrt(u * v))
         plan.lights.append(ShadowedLight(i, map_kind, maps, (radius, radius)))
     return plan

@@ -66,9 +66,9 @@ class ShadingParams(PassParams):
         "(ambient.glsl); the stage's DomeLights are image-based lighting (docs/lights.md)")
 
     quality: Quality = Field("fast", description=(
-        "fast: small lights shaded by closed forms and shadow filters that skip work, each "
-        "within its documented bound (docs/lights.md); reference: every area light "
-        "integrated over its shape, full PCSS (for comparisons)"))
+        "fast: small lights shaded by closed forms, within their documented bound "
+        "(docs/lights.md); reference: every area light integrated over its shape (for "
+        "comparisons); shadows are filtered alike in both"))
     shadows: ShadowSettings = Field(default_factory=ShadowSettings, description=(
         "shadow maps (the same keys under lighting, forward and transparent, and in a "
         "`shadows` pass): the parameters of the shadow-map pass added for this pass"))
