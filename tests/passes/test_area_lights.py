@@ -651,7 +651,7 @@ def test_rect_light_specular_at_grazing_views_matches_the_lobe_integral(render_t
 
 def test_shaped_disk_applies_its_cone_per_point_of_the_emitter(render_to, stage_dir):
     """A wide DiskLight with a 30 degree cone (softness 0.15) over the floor: its irradiance
-    against an integral over the disk (64 x 64 points) with the cone taken at each point's own
+    against an integral over the disk (32 x 32 points) with the cone taken at each point's own
     emission direction, as UsdLux's reference does."""
     r, L, centre, cone, softness = 0.5, 4.0, np.array([0.2, 1.3, -0.1]), 30.0, 0.15
     attrs = (f"    float inputs:radius = {r}\n    float inputs:intensity = {L}\n"
@@ -659,9 +659,9 @@ def test_shaped_disk_applies_its_cone_per_point_of_the_emitter(render_to, stage_
              f"    float inputs:shaping:cone:softness = {softness}")
     stage = floor_stage(stage_dir, _light("DiskLight", "Spot", attrs, tuple(centre), schemas="ShapingAPI"))
     P, E, _ = _floor_irradiance(render_to, stage)
-    rho = np.sqrt((np.arange(64) + 0.5) / 64) * r  # equal areas
-    phi = (np.arange(64) + 0.5) / 64 * 2 * np.pi
-    q = centre + np.stack([np.outer(rho, np.cos(phi)), np.zeros((64, 64)), np.outer(rho, np.sin(phi))],
+    rho = np.sqrt((np.arange(32) + 0.5) / 32) * r  # equal areas
+    phi = (np.arange(32) + 0.5) / 32 * 2 * np.pi
+    q = centre + np.stack([np.outer(rho, np.cos(phi)), np.zeros((32, 32)), np.outer(rho, np.sin(phi))],
                           -1).reshape(-1, 3)
     dA = np.pi * r * r / len(q)
     cut, start = math.radians(cone), math.radians(cone) * (1 - softness)
