@@ -31,6 +31,39 @@ vec3 rect_texture(float layer, vec3 F, vec3 c, vec3 u, vec3 v) {
     return textureLod(u_light_textures, vec3(st, layer), min(lod, u_light_texture_size.y)).rgb;
 }
 
+// The tail of a lobe's linearly transformed cosine, corrected (docs/lights.md, "Grazing
+// views"): at grazing views the fitted cosine keeps a broad tail towards the viewer's side,
+// 5 to 200 x the lobe there, and its Fresnel weight B / A is the forward peak's. A light seen
+// there (a softbox between the camera and the far floor) is weighted by the true lobe over the
+// LTC at the integral's representative direction (F, in cosine space, carried back by M), for
+// A and for B (Schlick's weight at that direction), never raised: where the light covers the
+// peak the ratio is about 1 and the fitted integral stands.
+vec2 ltc_tail_weights(Lobe lobe, vec3 F) {
+    float len = length(F);
+    if (len < 1e-30) return vec2(1.0);
+    vec3 f = F / len;
+    vec3 l = lobe.from_cosine * f;
+    float l_len = length(l);
+    l /= l_len;
+    float density = max(f.z, 0.0) / PI * lobe.det_minv * l_len * l_len * l_len;
+    float n_v = lobe.n_dot_v, n_l = max(l.z, 0.0);
+    vec3 V = vec3(sqrt(max(1.0 - n_v * n_v, 0.0)), 0.0, n_v);  // the tangent frame's view
+    vec3 H = normalize(V + l);
+    // the lobe the table is fitted to: D without Storm's epsilon (ab_fitted has none either)
+    float alpha = lobe.roughness * lobe.roughness, alpha2 = alpha * alpha;
+    float cos2 = H.z * H.z;
+    float denom_d = (1.0 - cos2) + cos2 * alpha2;
+    float D = alpha2 / (PI * denom_d * denom_d);
+    float denom = 4.0 * n_l * n_v + LOBE_EPSILON;
+    float g = denom > 0.0 ? D * smith_schlick(lobe.roughness, n_l, n_v) / denom * n_l : 0.0;
+    vec2 fitted = lobe.ab_fitted * density;
+    vec2 lobe_here = vec2(g, g * schlick_fresnel(max(dot(V, H), 0.0)));
+    // r (1 + r): the ratio r itself in the tail, 1 from r = 0.62 on, where the LTC is near its
+    // fit's accuracy (a pointwise ratio there would only undo the L1 fit's integral)
+    vec2 ratio = lobe_here / max(fitted, vec2(1e-30));
+    return min(ratio * (1.0 + ratio), vec2(1.0));
+}
+
 // The integrals of one area light at P (every vector relative to P). BLINN_PHONG needs only
 // the diffuse's.
 AreaTerms area_light(Shading p, vec3 P, Light light, int index) {
@@ -39,6 +72,8 @@ AreaTerms area_light(Shading p, vec3 P, Light light, int index) {
     t.unclipped = 0.0;
     t.specular = 0.0;
     t.coat = 0.0;
+    t.specular_ab = vec2(1.0);
+    t.coat_ab = vec2(1.0);
     t.L = p.N;
     t.tint_diffuse = vec3(1.0);
     t.tint_specular = vec3(1.0);
@@ -121,13 +156,40 @@ AreaTerms area_light(Shading p, vec3 P, Light light, int index) {
         t.coat = HAS_PATH(PATH_COAT) && p.coat > 0.0 ? horizon_clamped(Fc, Fc.z) : 0.0;
 #endif
     }
+#if !BLINN_PHONG
+    if (t.specular > 0.0) t.specular_ab = ltc_tail_weights(p.base, Fs);
+    if (HAS_PATH(PATH_COAT) && t.coat > 0.0) t.coat_ab = ltc_tail_weights(p.coat_lobe, Fc);
+#endif
     return t;
 }
 
+// The variance of the emission angle theta (from the light's axis a) over an area light's
+// points, seen from distance d along the unit e (from its centre to the shaded point): a point
+// q of a flat light moved by dq in its plane turns theta by -cos(theta) (e_perp . dq) / d, with
+// e_perp e's part across a; a disk's points spread along a line with variance |extent|^2 / 4,
+// a rect's with / 3 (its half axes' projections u.x, v.x), a sphere's silhouette across e by
+// r^2 / 4 (docs/lights.md, "ShapingAPI").
+float emission_angle_variance(Light light, LightDetail detail, vec3 e, float d, float cos_off) {
+    int kind = light_kind(light);
+    vec3 a = light.direction_radius.xyz;
+    float r = light.direction_radius.w;
+    if (kind == LIGHT_SPHERE) return r * r / (4.0 * d * d);
+    if (kind != LIGHT_DISK && kind != LIGHT_RECT) return 0.0;
+    vec3 u = light.axis_u_extent.xyz, v = detail.axis_v_texture.xyz;
+    vec3 across = e - a * cos_off;
+    float len = length(across);
+    across = len > 1e-6 ? across / len : normalize(u);  // on the axis: any direction in the plane
+    float x = dot(across, u), y = dot(across, v);
+    return cos_off * cos_off * (x * x + y * y) / (d * d) * (kind == LIGHT_DISK ? 0.25 : 1.0 / 3.0);
+}
+
 // UsdLux ShapingAPI for the emission direction e (unit, world space, from the light's centre
-// towards the shaded point): focus with its tint, the cone with its softness, the IES profile.
-// Area lights take it at their centre's direction (docs/lights.md).
-vec3 light_shaping(Light light, LightDetail detail, vec3 e) {
+// towards the shaded point, at distance d): focus with its tint, the cone with its softness,
+// the IES profile. The cone applies per point of an area light, as UsdLux's reference does: its
+// edge, 1 - smoothstep over the softness, is widened by the spread of the emission angles over
+// the light's points (matching variances: smoothstep's ramp of width w has w^2 / 20). Focus and
+// IES are taken at the centre's direction (docs/lights.md).
+vec3 light_shaping(Light light, LightDetail detail, vec3 e, float d) {
     vec4 s = detail.cone_focus_ies;
     float cos_off = clamp(dot(e, light.direction_radius.xyz), -1.0, 1.0);
     vec3 f = vec3(1.0);
@@ -137,7 +199,11 @@ vec3 light_shaping(Light light, LightDetail detail, vec3 e) {
     }
     float theta = acos(cos_off);
     if (s.x < PI + 0.5) {
-        float cone = theta > s.x ? 0.0 : (s.y < s.x ? 1.0 - smoothstep(s.y, s.x, theta) : 1.0);
+        float spread2 = HAS_PATH(PATH_AREA) ? emission_angle_variance(light, detail, e, d, cos_off) : 0.0;
+        float ramp = s.x - s.y, mid = 0.5 * (s.x + s.y);
+        float width = sqrt(ramp * ramp + 20.0 * spread2);
+        float cone = width > 0.0 ? 1.0 - smoothstep(mid - 0.5 * width, mid + 0.5 * width, theta)
+                                 : (theta > s.x ? 0.0 : 1.0);
         f *= cone;
     }
     if (HAS_PATH(PATH_IES) && s.w >= 0.0) {
