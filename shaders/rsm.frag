@@ -34,7 +34,7 @@ vec3 emission_factor(Light light, LightDetail detail, vec3 e, float d2) {
     if (kind == LIGHT_RECT || kind == LIGHT_DISK) f = vec3(max(0.0, dot(e, light.direction_radius.xyz)));
     if (kind == LIGHT_CYLINDER) f = vec3(length(cross(e, normalize(light.axis_u_extent.xyz))));
     f *= range_window(d2, light_bound2(light));
-    if (light_has(light, LIGHT_SHAPED)) f *= light_shaping(light, detail, e);
+    if (light_has(light, LIGHT_SHAPED)) f *= light_shaping(light, detail, e, sqrt(d2));
     return f;
 }
 
