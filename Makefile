@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN     = $(VENV)/bin
 STAMP   = $(VENV)/.installed
 
-.PHONY: render test bench lint clean goldens
+.PHONY: render test bench lint clean goldens fidelity-cycles
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -40,6 +40,12 @@ bench: $(STAMP)
 # Exits 1 when a golden changed, unless ACCEPT=1.
 goldens: $(STAMP)
 	$(BIN)/python tests/helpers/goldens.py $(if $(ACCEPT),--accept)
+
+# usdrender, Storm and Cycles on tools/cycles_scenes (docs/fidelity.md); needs a venv with bpy.
+# References are cached in out/cycles_fidelity/cache: a re-run renders only usdrender.
+BPY_PYTHON ?= /work/.storm/bin/python
+fidelity-cycles: $(STAMP)
+	$(BIN)/python tools/cycles_fidelity.py out/cycles_fidelity --bpy-python $(BPY_PYTHON)
 
 lint: $(STAMP)
 	$(BIN)/ruff check usdrender tests
