@@ -19,7 +19,13 @@ usdrender draws no dome behind empty pixels here), then put through one fixed di
 the sRGB view without a tone curve (clip to [0, 1], the sRGB encoding: Blender's "Standard",
 OCIO's "Un-tone-mapped"), and compared with FLIP's LDR mean (``flip-evaluator``), the reference
 being Cycles. The noise floor is FLIP between Cycles with seed 0 and seed 1 at the same spp:
-the figures mean something only well above it.
+the figures mean something only well above it. ``--noise-floor`` chooses which comparisons
+render that second seed (all by default; a second seed already cached is always used).
+
+Cold, on two shared CPU cores, the references take about an hour and a half with the noise floor
+(a 4-bounce Cycles render 2.5-5 minutes at 128 px and 1024 spp, a direct one 1-4 minutes, Storm
+seconds); the indirect-light part of Cycles' noise needs more samples than that to resolve
+issue 22's 4-bounce targets (docs/fidelity.md), so give ``--spp-bounces 4096`` once they are near.
 
 The references are cached in OUT/cache/, named by a hash of the stage's bytes, every file it
 depends on (its textures), the reference script's bytes and its options; re-running after a
@@ -121,14 +127,15 @@ class References:
         self.args = args
         self.timings = timings
 
-    def cycles(self, stage: Path, bounces: int, seed: int) -> Path:
+    def cycles(self, stage: Path, bounces: int, seed: int, render: bool = True) -> Path | None:
+        """The cached render (made first unless ``render`` is false: then None if not cached)."""
         spp = self.args.spp_direct if bounces == 0 else self.args.spp_bounces
         options = {"width": self.args.width, "spp": spp, "bounces": bounces, "seed": seed,
                    "camera": "/World/cam"}
         script = SHARED_TOOLS / "cycles_ref.py"
         return self._render("cycles", script, stage, options, [
             "--width", str(self.args.width), "--spp", str(spp), "--camera", "/World/cam",
-            "--bounces", str(bounces), "--seed", str(seed)])
+            "--bounces", str(bounces), "--seed", str(seed)], render)
 
     def storm(self, stage: Path) -> Path:
         options = {"width": self.args.width, "camera": "/World/cam", "camera_light": False,
@@ -138,10 +145,11 @@ class References:
             "--width", str(self.args.width), "--camera", "/World/cam", "--no-camera-light",
             "--color", "disabled", "--complexity", "1.3"])
 
-    def _render(self, renderer: str, script: Path, stage: Path, options: dict, flags: list[str]) -> Path:
+    def _render(self, renderer: str, script: Path, stage: Path, options: dict, flags: list[str],
+                render: bool = True) -> Path | None:
         out = self.cache / f"{stage.stem}-{renderer}-{cache_key(renderer, script, stage, options)}.exr"
-        if out.exists():
-            return out
+        if out.exists() or not render:
+            return out if out.exists() else None
         tmp = out.with_suffix(".partial.exr")
         code, err, secs = run([self.args.bpy_python, str(script), str(stage), str(tmp), *flags],
                               self.args.timeout, cwd=self.cache)
@@ -190,9 +198,10 @@ def evaluate(stage: Path, out: Path, refs: References, args, timings: dict) -> d
         ours = load_linear(render_usdrender(stage, folder / mode, mode, args, timings))
         record[f"{mode}_usdrender"], ours_map = flip_mean(cycles, ours)
         record[f"{mode}_storm"], storm_map = flip_mean(cycles, storm)
-        if args.noise_floor == "all" or args.noise_floor == mode:
-            other_seed = load_linear(refs.cycles(stage, spec["bounces"], 1))
-            record[f"{mode}_noise"] = flip_mean(cycles, other_seed)[0]
+        # the second seed where asked for, or where it is cached anyway
+        other_seed = refs.cycles(stage, spec["bounces"], 1, render=args.noise_floor in ("all", mode))
+        if other_seed is not None:
+            record[f"{mode}_noise"] = flip_mean(cycles, load_linear(other_seed))[0]
         rows.append([display(cycles), display(ours), ours_map, display(storm), storm_map])
     side_by_side(rows, folder / "side_by_side.png")
     return {k: round(v, 4) if isinstance(v, float) else v for k, v in record.items()}
@@ -222,15 +231,20 @@ def table(records: list[dict], totals: dict, args) -> str:
             for w, name in (("usdrender", "usdrender"), ("storm", "Storm"), ("noise", "noise"))]
     cols = [c for c in cols if any(c[0] in r for r in records)]
     lines = ["| stage | " + " | ".join(name for _, name in cols) + " |", "|---|" + "---|" * len(cols)]
+    def cell(key: str, value: float) -> str:  # the noise floor is far smaller: one more digit
+        return f"{value:.4f}" if key.endswith("_noise") else f"{value:.3f}"
+
     for r in records:
-        lines.append(f"| {r['stage']} | " + " | ".join(f"{r[key]:.3f}" for key, _ in cols) + " |")
+        lines.append(f"| {r['stage']} | " + " | ".join(cell(key, r[key]) if key in r else "–"
+                                                          for key, _ in cols) + " |")
     for what in ("median", "worst"):
-        cells = " | ".join(f"**{totals[f'{key}_{what}']:.3f}**" for key, _ in cols)
+        cells = " | ".join(f"**{cell(key, totals[f'{key}_{what}'])}**" for key, _ in cols)
         lines.append(f"| **{what}** | {cells} |")
     lines.append("")
     lines.append(f"FLIP (LDR mean) against Cycles, {args.width} x {args.width} pixels, Cycles at "
                  f"{args.spp_direct} spp (direct) and {args.spp_bounces} spp (4 bounces); noise: "
-                 "Cycles seed 0 against seed 1. Targets (issue 22): direct median <= 0.012, every "
+                 "Cycles seed 0 against seed 1 at the same spp (–: not rendered, `--noise-floor`). "
+                 "Targets (issue 22): direct median <= 0.012, every "
                  "stage <= 0.04; 4 bounces median <= 0.04, every stage <= 0.08.")
     return "\n".join(lines)
 
@@ -245,7 +259,7 @@ def main() -> int:
     ap.add_argument("--spp-bounces", type=int, default=1024, help="Cycles samples, --bounces 4")
     ap.add_argument("--only", default="", help="only the stages whose name contains this")
     ap.add_argument("--noise-floor", choices=("all", "direct", "none"), default="all",
-                    help="which comparisons also render Cycles' second seed")
+                    help="which comparisons render Cycles' second seed (one cached is always used)")
     ap.add_argument("--set", action="append", default=[], metavar="PASS.KEY=VALUE",
                     help="passed to both usdrender renders")
     ap.add_argument("--timeout", type=float, default=3600, help="seconds per render")
