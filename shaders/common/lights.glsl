@@ -7,6 +7,7 @@
 #include "common/light_range.glsl"
 #include "common/area_lights.glsl"
 #include "common/shadows.glsl"
+#include "common/shadow_mask.glsl"
 
 #ifndef BLINN_PHONG
 #define BLINN_PHONG 0
@@ -26,6 +27,16 @@ Shading prepare_shading(Surface s, vec3 V) {
 #endif
 }
 
+// Where a shadowed light's shadow is looked up: where the light reaches P from in front (a
+// distant light facing away or a local light out of range adds nothing to look up a shadow
+// for). The shadow mask (shaders/shadow_mask.frag) resolves it where this holds.
+bool shadow_reaches(Light light, vec3 P, vec3 N) {
+    vec3 from = light.position_kind.xyz - P;
+    return light_kind(light) == LIGHT_DISTANT ? dot(N, light.direction_radius.xyz) < 0.0
+                                              : dot(from, from) < light_bound2(light)
+                                                && front_distance(light, P) > 0.0;
+}
+
 #if AOV_SPLITS
 // shade_prepared below is then the whole light, and the shade_prepared after it also sums it
 // by lobe and group for the split AOVs (common/aov_splits.glsl)
@@ -41,17 +52,12 @@ vec3 shade_prepared(Shading p, vec3 P, Light light, int index) {
     int kind = light_kind(light);
     vec3 shadow = vec3(1.0);
 #if SHADOWS
-    if (light_has(light, LIGHT_SHADOWED)) {
-        // one lookup site, where the light reaches P from in front (a distant light facing
-        // away or a local light out of range adds nothing to look up a shadow for)
-        vec3 from = light.position_kind.xyz - P;
-        bool reaches = kind == LIGHT_DISTANT ? dot(p.N, light.direction_radius.xyz) < 0.0
-                                             : dot(from, from) < light_bound2(light)
-                                               && front_distance(light, P) > 0.0;
-        if (reaches) {
-            shadow = light_shadow(index, P, p.N, light.position_kind.xyz,
-                                  light.direction_radius.xyz);
-        }
+    if (light_has(light, LIGHT_SHADOWED) && shadow_reaches(light, P, p.N)) {
+#if SHADOW_MASK
+        shadow = light_shadow_masked(index);
+#else
+        shadow = light_shadow(index, P, p.N, light.position_kind.xyz, light.direction_radius.xyz);
+#endif
     }
 #endif
     if (kind == LIGHT_DISTANT) {

@@ -18,9 +18,23 @@ struct ShadowLight {
     vec4 falloff;  // x: shadow:distance (<= 0: none), y: shadow:falloff (<= 0: none), z: gamma,
                    // w: the light's index in the Lights buffer
 };
+// SHADOW_RECORDS_UNIFORM 1: the records in uniform blocks, for a program whose every pixel
+// reads the same record in turn (shaders/shadow_mask.frag), which llvmpipe then loads once for
+// all its lanes instead of once per lane; the plan must fit (usdrender/gpu/shadow_maps.py)
+#ifndef SHADOW_RECORDS_UNIFORM
+#define SHADOW_RECORDS_UNIFORM 0
+#endif
+const int MAX_UNIFORM_SHADOW_LIGHTS = 256;  // ShadowSettings.budget's bound: 16 KiB
+const int MAX_UNIFORM_SHADOW_MAPS = 512;    // 64 KiB, the smallest uniform block GL allows
+#if SHADOW_RECORDS_UNIFORM
+layout(std140, binding = BINDING_SHADOW_LIGHTS) uniform ShadowLights {
+    ShadowLight shadow_lights[MAX_UNIFORM_SHADOW_LIGHTS];
+};
+#else
 layout(std430, binding = BINDING_SHADOW_LIGHTS) readonly buffer ShadowLights {
     ShadowLight shadow_lights[];
 };
+#endif
 struct ShadowMap {
     mat4 view_projection;  // world to the map's clip space
     vec4 right_layer;      // xyz: the map's x axis (world), w: layer in its array
@@ -30,9 +44,15 @@ struct ShadowMap {
     vec4 linear;           // xy: window depth z to distance: ortho x + y z, else x / (z + y)
                            // along the map's axis; z: tan of a perspective map's half angle
 };
+#if SHADOW_RECORDS_UNIFORM
+layout(std140, binding = BINDING_SHADOW_MAPS) uniform ShadowMaps {
+    ShadowMap shadow_maps[MAX_UNIFORM_SHADOW_MAPS];
+};
+#else
 layout(std430, binding = BINDING_SHADOW_MAPS) readonly buffer ShadowMaps {
     ShadowMap shadow_maps[];
 };
+#endif
 uniform sampler2DArray u_shadow_maps;   // cascades and perspective maps
 uniform sampler2DArray u_shadow_cubes;  // cube faces, six layers per light (+X -X +Y -Y +Z -Z)
 

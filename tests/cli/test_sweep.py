@@ -54,8 +54,8 @@ def test_a_3x2_sweep_writes_six_folders_one_session_a_sheet_and_a_table(sweep_3x
     assert summary["session"]["reuse_results"] and summary["session"]["graphs_built"] == 1
     assert summary["variants"][0]["reused"] == []
     assert summary["session"]["files_copied"] >= 5 * 6  # the G-buffer's at least, unchanged
-    assert summary["variants"][1]["reused"] == ["gbuffer", "ssao", "shadows", "dome", "dome_visibility",
-                                                "lighting", "ssr", "transparent", "bloom"]
+    assert summary["variants"][1]["reused"] == ["gbuffer", "ssao", "shadows", "shadow_mask", "dome",
+                                                "dome_visibility", "lighting", "ssr", "transparent", "bloom"]
     assert list(summary["variants"][1]["pass_ms"]) == ["tonemap", "display"]
     assert summary["variants"][0]["compare"]["flip"] == 0.0  # the baseline against itself
     assert summary["variants"][1]["compare"]["flip"] > 0.05  # agx against reinhard

@@ -20,10 +20,10 @@ from usdrender.sweep.parallel import render_one
 
 pytestmark = pytest.mark.gl
 RES = "64x36"
-# the default pipeline's passes with the shadow, dome and dome visibility passes it adds before
-# lighting
-CHAIN = ["gbuffer", "ssao", "shadows", "dome", "dome_visibility", "lighting", "ssr", "transparent",
-         "bloom", "tonemap", "display"]
+# the default pipeline's passes with the shadow, shadow mask, dome and dome visibility passes it
+# adds before lighting
+CHAIN = ["gbuffer", "ssao", "shadows", "shadow_mask", "dome", "dome_visibility", "lighting", "ssr",
+         "transparent", "bloom", "tonemap", "display"]
 
 
 def _render(session, folder, sets=(), resolution=RES, **options):
@@ -67,12 +67,13 @@ def _assert_same(got, expected) -> None:
 # each render's --set values, and the passes whose results stand from the render before it
 STEPS = [
     ((), []),
-    (("ssr.max_steps=16",), CHAIN[:6]),
+    (("ssr.max_steps=16",), CHAIN[:7]),
     # none of these reads ssao
-    (("ssr.max_steps=16", "ssao.radius=2"), ["gbuffer", "shadows", "dome", "dome_visibility"]),
-    (("ssr.max_steps=16", "ssao.radius=2", "bloom.intensity=0.5"), CHAIN[:8]),
+    (("ssr.max_steps=16", "ssao.radius=2"),
+     ["gbuffer", "shadows", "shadow_mask", "dome", "dome_visibility"]),
+    (("ssr.max_steps=16", "ssao.radius=2", "bloom.intensity=0.5"), CHAIN[:9]),
     (("ssr.max_steps=16", "ssao.radius=2", "bloom.intensity=0.5"), CHAIN),
-    (("ssr.max_steps=16", "ssao.radius=2", "tonemap.exposure=1"), CHAIN[:8]),
+    (("ssr.max_steps=16", "ssao.radius=2", "tonemap.exposure=1"), CHAIN[:9]),
 ]
 
 
@@ -142,7 +143,7 @@ def test_a_skipped_pass_still_counts_its_nans(tmp_path, sessions):
     reusing, fresh = sessions
     first = _render(reusing, tmp_path / "first", **options)
     got = _render(reusing, tmp_path / "second", ["tonemap.exposure=1"], **options)
-    assert got[1]["reused_passes"] == ["gbuffer", "shadows", "dome", "lighting"]
+    assert got[1]["reused_passes"] == ["gbuffer", "shadows", "shadow_mask", "dome", "lighting"]
     assert got[1]["stats"]["nonfinite_pixels"] == first[1]["stats"]["nonfinite_pixels"] > 100
     _assert_same(got, _render(fresh, tmp_path / "alone", ["tonemap.exposure=1"], **options))
 

@@ -402,6 +402,10 @@ def test_bench_frame_shadowed_reports_the_maps_against_the_gbuffer(tmp_path):
     assert 0 < shadows["caster_instances"] < shadows["caster_instances_unculled"]
     assert shadows["shadow_ratio"] == pytest.approx(shadows["shadow_maps_ms"] / shadows["gbuffer_ms"])
     assert record["domes"]["dome_ratio"] is not None
+    # the lighting's ratio counts the shadow mask it reads (9 lights: two draws of 8 at most)
+    lighting, ms = record["lighting"], record["pass_ms"]
+    assert lighting["lighting_over_gbuffer"] == pytest.approx(
+        (ms["lighting"] + ms["shadow_mask"]) / ms["gbuffer"])
     assert "x the gbuffer pass" in result.stdout
     clash = invoke("bench", "frame", "--shadowed", "--stage", "x.usda")
     assert clash.returncode == 2 and "leave out --stage" in clash.stdout + clash.stderr
@@ -510,9 +514,10 @@ def test_shading_passes_with_other_shadow_parameters_get_maps_of_their_own():
         return Pipeline.build([REGISTRY["gbuffer"].example(), REGISTRY["lighting"].example(), transparent])
 
     same = chain()
-    assert [p.name for p in same.passes] == ["gbuffer", "shadows", "dome", "lighting", "transparent"]
+    assert [p.name for p in same.passes] == ["gbuffer", "shadows", "shadow_mask", "dome", "lighting",
+                                             "transparent"]
     other = chain(budget=2)
-    assert [p.name for p in other.passes] == ["gbuffer", "shadows", "dome", "lighting",
+    assert [p.name for p in other.passes] == ["gbuffer", "shadows", "shadow_mask", "dome", "lighting",
                                               "shadows_transparent", "transparent"]
     wired = {n.name: n.inputs.get("shadows") for n in other.validated_wiring.nodes}
     assert wired["lighting"] == "shadows.maps" and wired["transparent"] == "shadows_transparent.maps"
@@ -521,5 +526,30 @@ def test_shading_passes_with_other_shadow_parameters_get_maps_of_their_own():
     listed = Pipeline.build([REGISTRY["gbuffer"].example(),
                              REGISTRY["shadows"](REGISTRY["shadows"].Params(budget=1), "sun_maps"),
                              REGISTRY["lighting"].example()])
-    assert [p.name for p in listed.passes] == ["gbuffer", "sun_maps", "dome", "lighting"]
-    assert listed.validated_wiring.nodes[3].inputs["shadows"] == "sun_maps.maps"
+    assert [p.name for p in listed.passes] == ["gbuffer", "sun_maps", "shadow_mask", "dome", "lighting"]
+    assert listed.validated_wiring.nodes[4].inputs["shadows"] == "sun_maps.maps"
+    # the lighting's shadow mask resolves the maps the lighting reads
+    assert listed.validated_wiring.nodes[2].inputs["shadows"] == "sun_maps.maps"
+
+
+def test_the_shadow_mask_gives_the_light_loops_shadows(render_to, stage_dir):
+    """quality fast reads each shadowed light's lit fraction from the shadow_mask pass: at full
+    resolution the light loop's own lookup (to the mask's half-float precision), at half
+    resolution upsampled where surface and shadow are smooth and looked up elsewhere; both
+    against the shadows filtered in the loop (shadow_mask: none)."""
+    bulb = light_prim("SphereLight", "Bulb", "    float inputs:intensity = 2000\n"
+                      "    float inputs:radius = 0.05", translate=(-0.8, 2.0, 0.3))
+    stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _ball((0.0, 0.6, 0.0), 0.35)
+                        + _sun(55.0, angle=1.0) + bulb)
+    images = {}
+    for mode in ("none", "full", "half"):
+        rgb, _, manifest = _render(render_to, stage, "48x48", [f"lighting.shadow_mask={mode}"])
+        images[mode] = rgb
+        masked = "shadow_mask" in manifest["stats"]
+        assert masked == (mode != "none")
+    exact = images["none"]
+    scale = exact.max()
+    assert (exact < 0.2 * scale).sum() > 50  # shadows to compare
+    assert np.abs(images["full"] - exact).max() <= 2e-3 * scale
+    error = np.abs(images["half"] - exact).max(axis=-1) / scale
+    assert error.mean() < 0.005 and np.percentile(error, 99) < 0.05

@@ -39,6 +39,17 @@ def post_ratio(per_pass: dict[str, float]) -> float | None:
     return sum(per_pass[n] for n in POST_PASSES) / sum(per_pass[n] for n in BASE_PASSES)
 
 
+def lighting_cost(per_pass: dict[str, float]) -> dict | None:
+    """The lighting pass with the shadow mask it reads (the shadows it filtered in its light
+    loop before the mask was a pass) against the G-buffer pass: the issue's lighting ratio
+    (targets 3 x on the default scene, 4 x on the shadowed one)."""
+    if "lighting" not in per_pass or not per_pass.get("gbuffer"):
+        return None
+    mask = per_pass.get("shadow_mask", 0.0)
+    return {"lighting_ms": per_pass["lighting"], "shadow_mask_ms": mask, "gbuffer_ms": per_pass["gbuffer"],
+            "lighting_over_gbuffer": (per_pass["lighting"] + mask) / per_pass["gbuffer"]}
+
+
 def shadow_cost(graph, runs: list[dict], shadow_ms: list[float]) -> dict | None:
     """The shadows pass (the shadow maps' rendering) against the G-buffer pass, per frame of
     one run (None without maps). Each timed frame re-renders the maps (as a moving camera
@@ -128,6 +139,7 @@ def _frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: 
             "pass_ms": per_pass,
             "total_ms": sum(per_pass.values()),
             "post_ratio": post_ratio(per_pass),
+            "lighting": lighting_cost(per_pass),
             "domes": domes,
             "dome_occlusion": occlusion,
             "shadows": shadows,
@@ -152,6 +164,10 @@ def _frame_benchmark(stage: str | None, pipeline: str | None, res: str, frames: 
     console.print(table)
     if result["post_ratio"] is not None:
         console.print(f"ssao + ssr + bloom = {result['post_ratio']:.2f} x (gbuffer + lighting)")
+    if result["lighting"]:
+        c = result["lighting"]
+        console.print(f"lighting {c['lighting_ms']:.1f} + shadow mask {c['shadow_mask_ms']:.1f} ms = "
+                      f"{c['lighting_over_gbuffer']:.2f} x the gbuffer pass", soft_wrap=True)
     if shadows and shadows["shadow_ratio"] is not None:
         console.print(f"shadow maps ({shadows['maps']} for {shadows['shadowed']} lights): "
                       f"{shadows['shadow_maps_ms']:.1f} ms = {shadows['shadow_ratio']:.2f} x the "

@@ -1,8 +1,9 @@
 """`usdrender bench quality`: the default ``quality: fast`` against ``quality: reference`` (every
 area light integrated over its shape, full PCSS) on the default scene and the shadowed bench
-scene, side by side in one run: the lighting and G-buffer passes' milliseconds of each (their
-frames alternate, so a loaded machine weighs on both alike) and FLIP between their displayed
-images (mean and 99th percentile; docs/benchmarks.md bounds them at 0.01 and 0.05)."""
+scene, side by side in one run: the lighting (with the shadow mask it reads) and G-buffer
+passes' milliseconds of each (their frames alternate, so a loaded machine weighs on both alike)
+and FLIP between their displayed images (mean and 99th percentile; docs/benchmarks.md bounds
+them at 0.01 and 0.05)."""
 
 from __future__ import annotations
 
@@ -65,9 +66,11 @@ def _compare(name: str, stage: str, pipeline: str | None, overrides: list[str], 
             timing.release(graph)
     result: dict = {"scene": name, "stage": stage, "width": width, "height": height, "frames": frames}
     for q in QUALITIES:
-        lighting = statistics.median(r["lighting"] for r in runs[q])
+        # the shadow mask is the lighting's shadow filtering, moved out of its light loop
+        lighting = statistics.median(r["lighting"] + r.get("shadow_mask", 0.0) for r in runs[q])
         gbuffer = statistics.median(r["gbuffer"] for r in runs[q])
         result[q] = {"lighting_ms": lighting, "gbuffer_ms": gbuffer,
+                     "shadow_mask_ms": statistics.median(r.get("shadow_mask", 0.0) for r in runs[q]),
                      "lighting_over_gbuffer": lighting / gbuffer if gbuffer > 0 else None,
                      "total_ms": statistics.median(sum(r.values()) for r in runs[q])}
     result["fast_over_reference_lighting"] = (result["fast"]["lighting_ms"]
@@ -93,7 +96,7 @@ def quality_benchmark(pipeline: str | None, res: str, frames: int, json_path: st
 
     console = Console(width=140)
     table = Table(title=f"quality: fast against reference, median of {frames} alternating frames")
-    for column in ("scene", "size", "fast lighting ms", "fast gbuffer ms", "fast ratio",
+    for column in ("scene", "size", "fast lighting + mask ms", "fast gbuffer ms", "fast ratio",
                    "reference lighting ms", "reference gbuffer ms", "reference ratio",
                    "fast / reference", "FLIP mean", "FLIP p99"):
         table.add_column(column, justify="left" if column == "scene" else "right")

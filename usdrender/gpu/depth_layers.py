@@ -35,7 +35,8 @@ def _gl_function(name: bytes, *argtypes):
     return ctypes.CFUNCTYPE(None, *argtypes)(address)
 
 
-def _framebuffer_texture_layer():
+def framebuffer_texture_layer():
+    """glFramebufferTextureLayer: one layer of an array as a framebuffer's attachment."""
     u, i = ctypes.c_uint, ctypes.c_int
     return _gl_function(b"glFramebufferTextureLayer", u, u, u, i, i)
 
@@ -127,7 +128,7 @@ class DepthLayers:
             self._vaos[key] = gpu.vertex_array(program)
         vao = self._vaos[key]
         ctx = self.ctx
-        attach = _framebuffer_texture_layer()
+        attach = framebuffer_texture_layer()
         gpu.bind_storage()
         ctx.enable_only(ctx.DEPTH_TEST)
         ctx.depth_func = DEPTH_FUNC  # reversed Z, as the camera's

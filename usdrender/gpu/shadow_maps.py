@@ -28,6 +28,9 @@ from usdrender.gpu.shadow_settings import ShadowSettings
 LIGHT_SHADOWED = 32  # shaders/common/scene.glsl
 SHADOW_LIGHT_FLOATS = 16  # shaders/common/shadows.glsl ShadowLight
 SHADOW_MAP_FLOATS = 32  # ShadowMap: mat4 and four vec4
+# the records' uniform blocks (SHADOW_RECORDS_UNIFORM in shaders/common/shadows.glsl): the
+# buffers hold at least that much, as GL asks of a buffer bound to a block
+MAX_UNIFORM_SHADOW_LIGHTS, MAX_UNIFORM_SHADOW_MAPS = 256, 512
 SHADOW_COLUMNS = ("shadow_enable", "shadow_color", "shadow_distance", "shadow_falloff",
                   "shadow_falloff_gamma")  # LightSet's ShadowAPI values
 
@@ -74,8 +77,8 @@ class ShadowMaps:
         self.stats: dict = {"shadowed": 0, "unshadowed_over_budget": 0, "maps": 0}
         self.ms = 0.0  # time of the last rendering of the maps
         self.layers = DepthLayers(ctx)
-        self.lights_buf = ctx.buffer(reserve=SHADOW_LIGHT_FLOATS * 4)
-        self.maps_buf = ctx.buffer(reserve=SHADOW_MAP_FLOATS * 4)
+        self.lights_buf = ctx.buffer(reserve=SHADOW_LIGHT_FLOATS * 4 * MAX_UNIFORM_SHADOW_LIGHTS)
+        self.maps_buf = ctx.buffer(reserve=SHADOW_MAP_FLOATS * 4 * MAX_UNIFORM_SHADOW_MAPS)
         self.maps_2d = self.layers.array("2d", 1, 1)
         self.maps_cube = self.layers.array("cube", 1, 1)
 
@@ -130,10 +133,12 @@ class ShadowMaps:
         self.maps_cube = self.layers.array("cube", size_cube, max(len(cubes), 1))
         light_rows, map_rows = pack_records(plan, context.scene.scene.lights, size_2d,
                                             context.scene.packed_light_index, size_cube)
-        for buf, rows in ((self.lights_buf, light_rows), (self.maps_buf, map_rows)):
+        for buf, rows, held in ((self.lights_buf, light_rows, MAX_UNIFORM_SHADOW_LIGHTS),
+                                (self.maps_buf, map_rows, MAX_UNIFORM_SHADOW_MAPS)):
             data = rows.tobytes()
-            if buf.size != len(data):
-                buf.orphan(len(data))
+            size = max(len(data), held * rows.shape[1] * 4)
+            if buf.size != size:
+                buf.orphan(size)
             buf.write(data)
         # each map's layer, in the order pack_records numbered them
         layers = {"2d": 0, "cube": 0}
@@ -145,12 +150,22 @@ class ShadowMaps:
                 layers[which] += 1
         self.layers.render(context, views, transparent_opaque)
 
-    def bind(self, program: Program) -> None:
-        """The maps and their records, for a program including common/shadows.glsl."""
+    @property
+    def records_fit_uniform(self) -> bool:
+        """Whether this frame's records fit the uniform blocks of SHADOW_RECORDS_UNIFORM."""
+        plan = self.plan
+        return len(plan.lights) <= MAX_UNIFORM_SHADOW_LIGHTS and plan.maps <= MAX_UNIFORM_SHADOW_MAPS
+
+    def bind(self, program: Program, uniform: bool = False) -> None:
+        """The maps and their records, for a program including common/shadows.glsl;
+        ``uniform``: one compiled with SHADOW_RECORDS_UNIFORM (records_fit_uniform)."""
         program.texture("u_shadow_maps", self.maps_2d)
         program.texture("u_shadow_cubes", self.maps_cube)
-        self.lights_buf.bind_to_storage_buffer(BUFFER_BINDINGS["ShadowLights"])
-        self.maps_buf.bind_to_storage_buffer(BUFFER_BINDINGS["ShadowMaps"])
+        for buf, block in ((self.lights_buf, "ShadowLights"), (self.maps_buf, "ShadowMaps")):
+            if uniform:
+                buf.bind_to_uniform_block(BUFFER_BINDINGS[block])
+            else:
+                buf.bind_to_storage_buffer(BUFFER_BINDINGS[block])
 
     def gl_objects(self) -> list:
         """What it holds across frames (released with the GPU scene)."""

@@ -39,6 +39,7 @@ SpecularLobe = Literal["spec", "storm"]
 LightingMode = Literal["fullscreen", "volumes", "tiled", "clustered"]
 LightGroupMode = Literal["attribute", "per_light"]
 Quality = Literal["fast", "reference"]
+ShadowMaskMode = Literal["half", "full", "none"]
 HDR = TextureFormat(4, "f2")
 DOME_BACKGROUND = Field(True, description=(
     "show the stage's DomeLights where no geometry covers a pixel (alpha stays 0)"))
@@ -91,6 +92,18 @@ class LightingParams(ShadingParams):
     slices: int = Field(16, ge=2, le=128, description="exponential depth slices (clustered)")
     dome_background: bool = DOME_BACKGROUND
     light_groups: LightGroupMode = LIGHT_GROUPS
+    shadow_mask: ShadowMaskMode = Field("half", description=(
+        "quality fast: each shadowed light's shadow filtered once per pixel into a "
+        "screen-space mask (a shadow_mask pass) before the light loop, at half resolution "
+        "upsampled where surface and shadow are smooth, or full; none: filtered in the loop "
+        "(as quality reference)"))
+
+
+def uses_shadow_mask(params: ShadingParams) -> bool:
+    """Whether a pass with ``params`` reads a shadow mask: the lighting pass's, quality fast,
+    with maps."""
+    mode = getattr(params, "shadow_mask", "none")
+    return mode != "none" and params.quality == "fast" and params.shadows.casts
 
 
 def light_inputs() -> list[Input]:
@@ -118,10 +131,14 @@ class ShadesLights(RenderPass):
             return {**params.shadows.model_dump(), "cutoff": params.cutoff}
         if type_name == "dome_visibility":
             return params.dome_occlusion.model_dump()
+        if type_name == "shadow_mask":
+            return {"cutoff": params.cutoff, "resolution": params.shadow_mask}
         return {}
 
     @classmethod
     def reads_required(cls, type_name: str, params: ShadingParams) -> bool:
+        if type_name == "shadow_mask":
+            return uses_shadow_mask(params)
         return type_name != "dome_visibility" or params.dome_occlusion.enable
 
 
@@ -160,6 +177,20 @@ def shadow_defines(context) -> dict[str, object]:
     compiled out of the light loops. Decided per graph, from its scene features: a frame whose
     lights start or stop casting gets a new graph."""
     return {"SHADOWS": int(context.input("shadows") is not None)}
+
+
+def shadow_mask_defines(context) -> dict[str, object]:
+    """SHADOW_MASK (shaders/common/shadow_mask.glsl): 1 where the lighting pass reads the
+    shadow mask (quality fast, maps wired), so its light loop reads a texel per shadowed light
+    instead of filtering the maps."""
+    return {"SHADOW_MASK": int(context.input("shadow_mask") is not None
+                               and context.input("shadows") is not None)}
+
+
+def bind_shadow_mask(prog, context) -> None:
+    mask = context.input("shadow_mask")
+    if mask is not None and prog.includes("common/shadow_mask.glsl"):
+        mask.bind(prog)
 
 
 def quality_defines(params: ShadingParams) -> dict[str, object]:
@@ -238,6 +269,8 @@ class LightingPass(ShadesLights):
     type_name = "lighting"
     renders_scene = True
     Params = LightingParams
+    # the shadow mask after the maps, before this pass (quality fast: reads_required)
+    requires = ("shadows", "shadow_mask", "dome", "dome_visibility")
 
     def reflect(self, features=None) -> Reflection:
         internal = {"accumulated": TextureFormat(4, "f4")} if self.params.mode == "volumes" else {}
@@ -251,13 +284,22 @@ class LightingPass(ShadesLights):
             inputs=[*gbuffer_inputs(),
                     Input("occlusion", ("ssao",), optional=True,
                           description="ambient occlusion (an ssao pass) on the domes and the ambient"),
-                    *light_inputs()],
+                    *light_inputs(), *self.mask_input()],
             outputs=[Output("out", HDR if splits is None else FLOAT_HDR, primary=True,
                             alias="lighting", description="scene-linear HDR result")],
             internal=internal,
             aovs=[AovSpec("lighting", ("R", "G", "B", "A"), "colour", sources=("lighting",),
                           description="scene-linear result of the lighting pass, A = coverage"),
                   shadow_aov(self.params.shadows), *split_aovs(features, self.per_light)])
+
+    def mask_input(self) -> list[Input]:
+        """The shadow mask's port, for ``quality: fast`` only: the reference filters the maps
+        in its light loop."""
+        if not uses_shadow_mask(self.params):
+            return []
+        return [Input("shadow_mask", ("shadow_mask",), optional=True, description=(
+            "each shadowed light's lit fraction per pixel (a shadow_mask pass, added when the "
+            "pipeline has none)"))]
 
     @property
     def per_light(self) -> bool:
@@ -268,6 +310,8 @@ class LightingPass(ShadesLights):
 
         mode = self.params.mode
         base: dict[str, object] = {**light_loop_defines(self.params, context), **extended_defines(context)}
+        if uses_shadow_mask(self.params):
+            base.update(shadow_mask_defines(context))
         self.splits = asked_splits(self.params, context.features)
         self.group_buffer = None
         self.grid: LightGrid | None = None
@@ -326,6 +370,7 @@ class LightingPass(ShadesLights):
                 prog = draw.volumes.program
                 bind_gbuffer(prog, context)
                 apply_shading_uniforms(prog, self.params, context)
+                bind_shadow_mask(prog, context)
                 self.bind_splits(prog, draw)
                 prog.set("u_view_projection", gl_matrix(context.camera.view_projection))
                 draw.volumes.draw(context)
@@ -343,6 +388,7 @@ class LightingPass(ShadesLights):
         draw = draw or self.draws[0]
         bind_gbuffer(prog, context)
         apply_shading_uniforms(prog, self.params, context)
+        bind_shadow_mask(prog, context)
         self.bind_splits(prog, draw)
         if draw.volumes:
             prog.texture("u_accumulated", draw.volumes.accumulated)

@@ -115,6 +115,11 @@ def with_required_passes(passes: list[PassSpec]) -> list[PassSpec]:
                 taken = {p.name for p in out}
                 name = type_name if type_name not in taken else f"{type_name}_{spec.name}"
                 serving = PassSpec(name, type_name, params, added=True)
+                # what it requires itself, it reads from where the pass needing it does (the
+                # shadow mask: that pass's shadow maps)
+                for port in REGISTRY[type_name].requires:
+                    if port in spec.inputs:
+                        serving.inputs.setdefault(port, spec.inputs[port])
                 out.insert(position, serving)
             if serving.name != type_name:  # the port's default finds an instance by its type name
                 spec.inputs.setdefault(type_name, serving.name)

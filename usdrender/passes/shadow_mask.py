@@ -1,0 +1,115 @@
+"""The screen-space shadow mask as a pass of its own (docs/lights.md, "Shadow mask"): each
+shadowed light's lit fraction at every G-buffer pixel, resolved once per light from this
+frame's shadow maps with the light loop's own filtering, into one layer per light. The lighting
+pass with ``quality: fast`` reads one texel per shadowed light from it instead of filtering the
+maps inside its light loop, where each lane reads another light's records. A pipeline need not
+list it: one is added before the lighting pass, after its shadow maps; ``quality: reference``
+keeps the filtering in the loop (none is added)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Literal
+
+from pydantic import Field
+
+from usdrender.passes.base import Input, Output, PassParams, Reflection, RenderPass, Resource
+from usdrender.passes.gbuffer import extended_defines, gbuffer_inputs
+from usdrender.scene.types import DEFAULT_CUTOFF
+
+
+def _shadow_mask(ctx, programs):
+    from usdrender.gpu.shadow_mask import ShadowMask  # GL, loaded when a graph is built
+
+    return ShadowMask(ctx)
+
+
+SHADOW_MASK = Resource("shadow_mask", _shadow_mask)
+
+
+class ShadowMaskParams(PassParams):
+    cutoff: float = Field(DEFAULT_CUTOFF, gt=0.0, le=1e6, description=(
+        "irradiance where a light's range ends, as the lighting pass's cutoff: the mask is "
+        "resolved only where a light reaches"))
+    resolution: Literal["half", "full"] = Field("half", description=(
+        "half: the lights' shadows filtered at every other pixel and upsampled where the "
+        "surface and the shadow are smooth (each other pixel filtered as at full); full: "
+        "filtered at every pixel"))
+
+
+class ShadowMaskPass(RenderPass):
+    """Resolves every shadowed light's lit fraction per G-buffer pixel (PCSS from the shadow
+    maps, shadow:distance and shadow:falloff applied) into a texture array, one layer per
+    light, for the lighting pass; nothing is offered when no light casts."""
+
+    type_name = "shadow_mask"
+    Params = ShadowMaskParams
+    requires = ("shadows",)  # added by the lighting pass after its maps, wired to them
+
+    def reflect(self, features=None) -> Reflection:
+        if features is not None and not features.casting_lights:
+            return Reflection()
+        # optional only so that a pipeline without a G-buffer hears of it once, from the
+        # lighting pass (which this pass is added for)
+        gbuffer = [replace(port, optional=True) for port in gbuffer_inputs()]
+        return Reflection(
+            inputs=[*gbuffer,
+                    Input("shadows", ("shadows",), description="the shadow maps to resolve")],
+            outputs=[Output("mask", SHADOW_MASK, description=(
+                "the lit fraction of each pixel, one layer per shadowed light"))])
+
+    def setup(self, context) -> None:
+        self.programs: dict[tuple[str, bool], tuple] = {}
+        self.defines = extended_defines(context)
+
+    def program(self, context, fragment: str, uniform: bool, **defines: int) -> tuple:
+        """``fragment`` with the records in uniform blocks (when the frame's fit) or in storage
+        buffers, and its vertex array, made at the first frame that needs it."""
+        key = (fragment, uniform, *defines.items())
+        if key not in self.programs:
+            program = context.program("fullscreen.vert", fragment,
+                                      {**self.defines, "SHADOW_RECORDS_UNIFORM": int(uniform), **defines})
+            self.programs[key] = (program, context.fullscreen_vao(program))
+        return self.programs[key]
+
+    def execute(self, context) -> None:
+        mask = context.output("mask")
+        shadows = context.input("shadows")
+        half = self.params.resolution == "half"
+        mask.allocate(context.size, len(shadows.plan.lights), half)
+        batches = mask.batches()
+        context.stats["shadow_mask"] = {"layers": mask.layers, "draws": len(batches) * (1 + 2 * half)}
+        if not batches:
+            return
+        uniform = shadows.records_fit_uniform
+        resolve = self.program(context, "shadow_mask.frag", uniform)
+        # at half resolution: the lights' shadows at even pixels, the estimate from them where
+        # it holds, then the pixels where it does not
+        draws = [(resolve, mask.half if half else mask.full)]
+        if half:
+            draws += [(self.program(context, "shadow_mask_upsample.frag", uniform, EXACT=exact), mask.full)
+                      for exact in (0, 1)]
+        for (program, _), _layers in draws:
+            self.bind(program, context, shadows, uniform)
+        resolve[0].set("u_step", 2 if half else 1)
+        for (program, _), _layers in draws[1:]:
+            program.texture("u_shadow_mask_half", mask.half.array)
+        context.ctx.enable_only(context.ctx.NOTHING)
+        context.scene.bind_storage()
+        for batch in batches:
+            for (program, vao), layers in draws:
+                layers.target(batch)
+                program.uniforms(u_first_record=batch.start, u_records=len(batch))
+                vao.render(vertices=3)
+        context.ctx.viewport = (0, 0, *context.size)
+
+    def bind(self, program, context, shadows, uniform: bool) -> None:
+        from usdrender.passes.lighting import bind_gbuffer
+
+        bind_gbuffer(program, context)
+        shadows.bind(program, uniform)
+        scene = context.scene
+        program.uniforms(u_light_cutoff=self.params.cutoff, u_light_count=scene.light_count,
+                         u_distant_count=scene.distant_count)
+        if "u_camera_position" in program:  # the upsample's view distance
+            program.set("u_camera_position", tuple(float(c) for c in context.camera.position))
