@@ -192,9 +192,9 @@ def test_extends_edits_passes_by_instance_name(tmp_path):
         colour: {view: Raw}
         """)
     p = load_pipeline(str(child))
-    assert [x.name for x in p.passes] == ["gbuffer", "ssao", "shadows", "shadow_mask", "dome",
-                                          "dome_visibility", "lighting", "transparent", "ids", "motion", "bloom", "ao_again",
-                                          "tonemap", "display"]
+    assert [x.name for x in p.passes] == [
+        "gbuffer", "ssao", "shadows", "shadow_mask", "dome", "dome_visibility", "lighting",
+        "transparent", "ids", "motion", "bloom", "ao_again", "tonemap", "display"]
     assert p.pass_named("tonemap").params.operator == "agx"
     assert p.spec.colour.view == "Raw" and p.spec.colour.working_space == base.spec.colour.working_space
     rewired = _write(tmp_path, "extends: default\noverride:\n  lighting: {inputs: {occlusion: null}}\n",
