@@ -101,7 +101,7 @@ def test_no_reuse_runs_every_pass_for_the_same_files(sweep_3x2, tmp_path):
     summary = json.loads((out / "sweep.json").read_text())
     assert not summary["session"]["reuse_results"] and summary["session"]["graphs_built"] == 1
     for v in summary["variants"]:
-        assert v["reused"] == [] and len(v["pass_ms"]) == 11  # with the passes it adds (maps)
+        assert v["reused"] == [] and len(v["pass_ms"]) == 12  # with the passes it adds (maps, mask)
         for path in sorted((out / v["folder"]).glob("*.exr")) + [out / v["folder"] / "beauty.png"]:
             assert path.read_bytes() == (reused / v["folder"] / path.name).read_bytes(), path
     assert summary["session"]["files_copied"] == 0
