@@ -69,6 +69,10 @@ def test_mode_matches_fullscreen(field, mode):
         assert rig.stats["shadows"]["shadowed"] == 8
     else:  # no light casts: the shadows pass is culled
         assert "shadows" not in rig.stats
+    if mode == "forward" and count == 100:
+        # forward filters the shadows in its light loop: against the lighting doing the same
+        # (every lighting mode reads the same shadow mask)
+        reference = rig.image("fullscreen", shadow_mask="none")
     keep = _away_from_bulbs(rig) if mode == "forward" else np.ones(got.shape[:2], bool)
     assert keep.mean() > 0.999
     assert np.abs(got - reference)[keep].max() < 1e-3 * peak
@@ -120,6 +124,10 @@ def test_mode_matches_fullscreen_with_every_area_light_kind(area_field, mode):
     assert peak > 0 and (reference[..., :3].max(axis=-1) > 1e-3 * peak).mean() > 0.2
     got = rig.image(mode)
     assert rig.stats["shadows"]["shadowed"] == 8 and rig.stats["shadows"]["maps"] > 8
+    if mode == "forward":
+        # forward filters the shadows in its light loop: against the lighting doing the same
+        # (every lighting mode reads the same shadow mask)
+        reference = rig.image("fullscreen", shadow_mask="none")
     keep = _away_from_bulbs(rig) if mode == "forward" else np.ones(got.shape[:2], bool)
     assert keep.mean() > 0.999
     assert np.abs(got - reference)[keep].max() < 1e-3 * peak

@@ -21,10 +21,13 @@ RGB = ("R", "G", "B")
                                            ("blinn_phong", "[0, 0, 0]"),
                                            ("preview_surface", "[0.2, 0.3, 0.4]")])
 def test_deferred_equals_forward_on_default_scene(render_to, model, ambient):
-    # effects off (pipelines/deferred_basic.yaml): SSAO, SSR and bloom have no forward twin
+    # effects off (pipelines/deferred_basic.yaml): SSAO, SSR and bloom have no forward twin;
+    # the shadows filtered in the light loop as forward filters them (the shadow mask against
+    # the loop: tests/passes/test_shadows.py)
     deferred, shadowed = render_to(DEFAULT_SCENE, pipeline="deferred_basic", resolution="240x135",
                                    overrides=[f"lighting.shading_model={model}",
-                                              f"lighting.ambient={ambient}"])
+                                              f"lighting.ambient={ambient}",
+                                              "lighting.shadow_mask=none"])
     forward, forward_manifest = render_to(DEFAULT_SCENE, pipeline="forward", resolution="240x135",
                                           overrides=[f"forward.shading_model={model}",
                                                      f"forward.ambient={ambient}"])
