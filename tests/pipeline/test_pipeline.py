@@ -107,12 +107,11 @@ def test_default_pipeline_is_the_full_chain():
         "gbuffer", "ssao", "lighting", "ssr", "transparent", "ids", "motion", "bloom", "tonemap",
         "display"]
     # the shadow, dome, dome visibility and indirect maps the shading passes read, added before
-    # the first of them; transparent's dome_occlusion and indirect are lighting's, so it shares
-    # their maps
+    # the first of them, and the lighting's shadow mask; transparent's dome_occlusion and
+    # indirect are lighting's, so it shares their maps
     assert [p.type_name for p in pipeline.passes] == [
-        "gbuffer", "ssao", "shadows", "dome", "dome_visibility", "indirect_maps", "lighting", "ssr",
-        "transparent",
-        "ids", "motion", "bloom", "tonemap", "display"]
+        "gbuffer", "ssao", "shadows", "shadow_mask", "dome", "dome_visibility", "indirect_maps",
+        "lighting", "ssr", "transparent", "ids", "motion", "bloom", "tonemap", "display"]
     assert {"ssao", "ssr", "bloom"} <= set(pipeline.spec.aovs)
 
 
