@@ -25,6 +25,7 @@ bench: $(STAMP)
 	$(BIN)/usdrender bench frame --glass --ids --res 1920x1080 --json out/bench_frame_glass.json
 	$(BIN)/usdrender bench frame -p forward --res 1920x1080 --json out/bench_frame_forward.json
 	$(BIN)/usdrender bench frame --shadowed --res 1920x1080 --json out/bench_frame_shadowed.json
+	$(BIN)/usdrender bench dome --res 1920x1080 --json out/bench_dome.json
 	$(BIN)/usdrender bench quality --res 1920x1080 --json out/bench_quality.json
 	$(BIN)/usdrender bench scene --res 1920x1080 --json out/bench_scene.json
 	$(BIN)/usdrender bench programs --res 960x540 --json out/bench_programs.json

@@ -23,7 +23,7 @@ passes:
       dome_occlusion:                 # the DomeLights occluded by the scene: shadow-mapped directions over the sky
         enable: true
         directions: 32
-        size: 256                     # texels per side of each direction's map
+        size: auto                    # texels per side of each direction's map: auto follows the image, 64 to 256
   - ssr:                              # McGuire & Mara 2014 DDA over the depth buffer
       max_distance: 20.0              # world units
       thickness: 0.3                  # world units

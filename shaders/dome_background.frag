@@ -4,7 +4,7 @@
 #include "common/hdr_output.glsl"
 
 uniform mat4 u_inverse_view_projection;
-uniform vec2 u_size;
+#include "common/gbuffer_textures.glsl"
 #if AOV_SPLITS
 layout(location = 0)
 #endif

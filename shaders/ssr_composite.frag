@@ -4,7 +4,9 @@
 // F0/F90, common/brdf.glsl), the fades, a roughness fade and the surface's occlusion. Where a
 // ray hits, its reflection replaces the domes' (common/ibl.glsl) base-lobe reflection that the
 // lighting pass added: the hit geometry hides that part of the sky. The domes' term is taken
-// without the AO's specular occlusion (SSR does not read AO), and never more than the pixel has.
+// as occluded as the lighting pass took it (the dome_occlusion pass's resolved visibility, or
+// the maps per pixel, as wired: common/dome_visibility.glsl), without the AO's specular
+// occlusion (SSR does not read AO), and never more than the pixel has.
 #include "common/scene.glsl"
 #include "common/surface.glsl"
 #include "common/gbuffer.glsl"
@@ -59,8 +61,11 @@ void main() {
     if (u_dome_enabled) {
         float roughness = max(0.001, s.roughness);
         vec2 ab = texture(u_dome_brdf, vec2(n_dot_v, roughness)).rg;
-        vec3 R = transpose(mat3(u_view)) * reflect(-V, s.normal);  // to world space
-        hidden = dome_prefiltered(R, roughness) * (f0 * ab.x + f90 * ab.y) * s.occlusion;
+        mat3 to_world = transpose(mat3(u_view));
+        vec3 R = to_world * reflect(-V, s.normal);
+        vec3 P = to_world * (s.position - u_view[3].xyz);
+        float visible = dome_visibility(P, to_world * s.normal, R, roughness).y;
+        hidden = dome_prefiltered(R, roughness) * (f0 * ab.x + f90 * ab.y) * s.occlusion * visible;
         hidden = min(fade * hidden, texelFetch(u_source, px, 0).rgb);
     }
     // added by blending: limited so that the sum stays within HDR_MAX

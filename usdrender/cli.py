@@ -482,6 +482,27 @@ def bench_frame(
          glass)
 
 
+@bench_app.command("dome", cls=_Command)
+def bench_dome(
+    stage: Annotated[str, typer.Option(
+        metavar="FILE", help="Stage to render (default: scenes/default.usda).")] = "",
+    pipeline: opt.BenchPipeline = None,
+    res: opt.BenchRes = "1920x1080",
+    frames: Annotated[int, typer.Option(
+        metavar="N", min=1, max=1000, help="Timed frames of each resolution after a warm-up.")] = 5,
+    resolutions: Annotated[str, typer.Option(
+        metavar="LIST", help="Comma-separated lighting.dome_occlusion.resolution values: full, "
+        "half, quarter.")] = "full,half,quarter",
+    json_path: opt.BenchJson = None,
+) -> None:
+    """The domes' occlusion resolved per pixel in the lighting pass (full) and in the
+    dome_occlusion pass at half and quarter resolution, side by side in one session: maps,
+    resolve and the lighting pass's extra work, as ratios to the G-buffer pass."""
+    from usdrender.bench.dome import dome_benchmark
+
+    _run(dome_benchmark, stage or None, pipeline, res, frames, resolutions, json_path)
+
+
 @bench_app.command("quality", cls=_Command)
 def bench_quality(
     pipeline: opt.BenchPipeline = None,

@@ -1,12 +1,16 @@
 // The dome's visibility (usdrender/gpu/dome_visibility.py, docs/lights.md "Occlusion"): the
 // scene's depth seen orthographically from a fixed set of directions over the sky, each with
 // a weight (their density and the dome's luminance: Σ wᵢ f(dᵢ) estimates the luminance-
-// weighted integral of f). DOME_OCCLUSION 0 (no maps wired) compiles it out: both fractions 1.
+// weighted integral of f). DOME_OCCLUSION 1 looks the maps up per pixel; 2 reads what the
+// dome_occlusion pass resolved from them at a reduced resolution (common/dome_resolved.glsl);
+// 0 (nothing wired) compiles it out: both fractions 1.
 #ifndef DOME_OCCLUSION
 #define DOME_OCCLUSION 0
 #endif
+// included whatever the mode (an include is expanded once, whatever #if it sits in)
+#include "common/dome_resolved.glsl"
 
-#if DOME_OCCLUSION
+#if DOME_OCCLUSION == 1
 struct DomeDirection {
     vec4 map_x;      // world to the map's x, y and window depth (orthographic, reversed Z):
     vec4 map_y;      //   dot(row, vec4(P, 1)) for each
@@ -28,10 +32,38 @@ uniform sampler2DArray u_dome_visibility_maps;  // layer i: direction i
 const float DOME_NORMAL_OFFSET = 1.5;  // texels along the normal at grazing directions
 const float DOME_DEPTH_BIAS = 1.5;     // texels, plus the receiver's slope over the 2 x 2 taps
 const float DOME_MAX_SLOPE = 8.0;
+const float DOME_SEARCH_HEIGHT = 24.0; // texels: the blocker height a lit point's search reaches
+uniform float u_dome_cone_tan;  // tan of the half-angle of the cone each direction stands for
 
-// Lit fraction of P toward direction i (n_w = N.d > 0): P's window depth along the light,
-// biased toward it, against the 2 x 2 texels around it, bilinearly weighted (reversed Z: a
-// texel is lit where no caster is nearer the light, i.e. its depth is not larger).
+// Lit fraction, bilinearly weighted, of the 2 x 2 texels around map point t (texels) for a
+// receiver at window depth ``depth`` (reversed Z: a texel is lit where no caster is nearer the
+// light, i.e. its depth is not larger), and in ``height`` the blocker's height above it
+// (window depth), 0 where none.
+float dome_taps_lit(int layer, vec2 t, float size, float depth, out float height) {
+    vec2 base = clamp(floor(t - 0.5), vec2(0.0), vec2(size - 2.0));
+    vec4 z = textureGather(u_dome_visibility_maps, vec3((base + 1.0) / size, float(layer)));
+    vec4 lit = vec4(lessThanEqual(z, vec4(depth)));
+    height = max(0.0, max(max(z.x, z.y), max(z.z, z.w)) - depth);
+    vec2 f = clamp(t - 0.5 - base, 0.0, 1.0);
+    return mix(mix(lit.w, lit.z, f.x), mix(lit.x, lit.y, f.x), f.y);
+}
+
+// Interleaved gradient noise (Jimenez 2014): a per-pixel value in [0, 1) whose neighbours
+// differ, so the upsample and the sum over directions average it out.
+float dome_noise(vec2 pixel) {
+    return fract(52.9829189 * fract(dot(pixel, vec2(0.06711056, 0.00583715))));
+}
+
+// Lit fraction of P toward direction i (n_w = N.d > 0), softened over the cone of directions
+// the map stands for (percentage-closer soft shadows with one blocker tap and one filter tap):
+// - the 2 x 2 taps at P: where a blocker is above P (height h), the cone's footprint at its
+//   height is the disk of radius c = h tan(cone), and the lit fraction of a point jittered
+//   over that disk estimates the cone's;
+// - where P is lit, a point jittered over a search disk of radius s (a blocker
+//   DOME_SEARCH_HEIGHT texels up): a blocker found there at height h, within its own footprint
+//   c = h tan(cone) of P, hides the fraction (s / c)² of the cone it stands for (the disk
+//   sampled against the footprint's area; at most all of it).
+// The jittered point moves along the receiver's plane, so its depth is the plane's there.
 float dome_direction_lit(DomeDirection d, int layer, vec3 P, vec3 N, float n_w) {
     float texel = d.info.x;
     float sin_t = sqrt(clamp(1.0 - n_w * n_w, 0.0, 1.0));
@@ -39,13 +71,31 @@ float dome_direction_lit(DomeDirection d, int layer, vec3 P, vec3 N, float n_w) 
     vec2 ndc = vec2(dot(d.map_x, Q), dot(d.map_y, Q));
     if (any(greaterThan(abs(ndc), vec2(1.0)))) return 1.0;
     float size = float(textureSize(u_dome_visibility_maps, 0).x);
-    vec2 t = (ndc * 0.5 + 0.5) * size;
-    vec2 base = clamp(floor(t - 0.5), vec2(0.0), vec2(size - 2.0));
-    vec4 z = textureGather(u_dome_visibility_maps, vec3((base + 1.0) / size, float(layer)));
     float bias = texel * (DOME_DEPTH_BIAS + min(sin_t / n_w, DOME_MAX_SLOPE)) * d.info.y;
-    vec4 lit = vec4(lessThanEqual(z, vec4(dot(d.map_depth, Q) + bias)));
-    vec2 f = clamp(t - 0.5 - base, 0.0, 1.0);
-    return mix(mix(lit.w, lit.z, f.x), mix(lit.x, lit.y, f.x), f.y);
+    float depth = dot(d.map_depth, Q) + bias;
+    float height;  // window depth
+    float centre = dome_taps_lit(layer, (ndc * 0.5 + 0.5) * size, size, depth, height);
+    // at grazing directions the receiver's plane rises faster than the bias covers: hard
+    if (sin_t > DOME_MAX_SLOPE * n_w) return centre;
+    bool blocked = centre < 1.0;
+    // world units: the disk the jittered tap covers
+    float radius = u_dome_cone_tan * (blocked ? height / d.info.y : DOME_SEARCH_HEIGHT * texel);
+    float angle = 6.2831853 * dome_noise(gl_FragCoord.xy + float(layer) * vec2(5.588, 3.131));
+    float u = dome_noise(gl_FragCoord.yx + float(layer) * vec2(2.237, 7.713));
+    float r = radius * sqrt(u);
+    // an offset across the map (map_x and map_y's world directions are orthogonal to d)
+    vec3 across = normalize(cos(angle) * d.map_x.xyz + sin(angle) * d.map_y.xyz) * r;
+    // along the receiver's plane: back toward the light by the plane's rise over the offset
+    vec3 along = across - d.direction.xyz * (dot(across, N) / n_w);
+    vec4 J = vec4(Q.xyz + along, 1.0);
+    vec2 jittered = vec2(dot(d.map_x, J), dot(d.map_y, J));
+    float found;
+    float soft = dome_taps_lit(layer, (jittered * 0.5 + 0.5) * size, size, dot(d.map_depth, J) + bias, found);
+    if (blocked) return soft;
+    float footprint = u_dome_cone_tan * found / d.info.y;
+    if (soft >= 1.0 || r > footprint) return 1.0;
+    float share = radius / max(footprint, 1e-6);
+    return 1.0 - min(1.0, (1.0 - soft) * share * share);
 }
 
 // (diffuse, specular) visibility of the dome at P with normal N: the unoccluded fraction of
@@ -71,6 +121,6 @@ vec2 dome_visibility(vec3 P, vec3 N, vec3 R, float roughness) {
     float specular = (sums.z + KERNEL_FLOOR * sums.y * diffuse) / max(sums.w + KERNEL_FLOOR * sums.y, 1e-20);
     return vec2(diffuse, sums.y > 0.0 ? specular : 1.0);
 }
-#else
+#elif DOME_OCCLUSION == 0
 vec2 dome_visibility(vec3 P, vec3 N, vec3 R, float roughness) { return vec2(1.0); }
 #endif

@@ -55,7 +55,7 @@ def test_a_3x2_sweep_writes_six_folders_one_session_a_sheet_and_a_table(sweep_3x
     assert summary["variants"][0]["reused"] == []
     assert summary["session"]["files_copied"] >= 5 * 6  # the G-buffer's at least, unchanged
     assert summary["variants"][1]["reused"] == ["gbuffer", "ssao", "shadows", "dome", "dome_visibility",
-                                                "lighting", "ssr", "transparent", "bloom"]
+                                                "dome_occlusion", "lighting", "ssr", "transparent", "bloom"]
     assert list(summary["variants"][1]["pass_ms"]) == ["tonemap", "display"]
     assert summary["variants"][0]["compare"]["flip"] == 0.0  # the baseline against itself
     assert summary["variants"][1]["compare"]["flip"] > 0.05  # agx against reinhard
@@ -101,7 +101,7 @@ def test_no_reuse_runs_every_pass_for_the_same_files(sweep_3x2, tmp_path):
     summary = json.loads((out / "sweep.json").read_text())
     assert not summary["session"]["reuse_results"] and summary["session"]["graphs_built"] == 1
     for v in summary["variants"]:
-        assert v["reused"] == [] and len(v["pass_ms"]) == 11  # with the passes it adds (maps)
+        assert v["reused"] == [] and len(v["pass_ms"]) == 12  # with the passes it adds (maps)
         for path in sorted((out / v["folder"]).glob("*.exr")) + [out / v["folder"] / "beauty.png"]:
             assert path.read_bytes() == (reused / v["folder"] / path.name).read_bytes(), path
     assert summary["session"]["files_copied"] == 0

@@ -193,8 +193,8 @@ def test_extends_edits_passes_by_instance_name(tmp_path):
         """)
     p = load_pipeline(str(child))
     assert [x.name for x in p.passes] == ["gbuffer", "ssao", "shadows", "dome", "dome_visibility",
-                                          "lighting", "transparent", "ids", "motion", "bloom", "ao_again",
-                                          "tonemap", "display"]
+                                          "dome_occlusion", "lighting", "transparent", "ids", "motion",
+                                          "bloom", "ao_again", "tonemap", "display"]
     assert p.pass_named("tonemap").params.operator == "agx"
     assert p.spec.colour.view == "Raw" and p.spec.colour.working_space == base.spec.colour.working_space
     rewired = _write(tmp_path, "extends: default\noverride:\n  lighting: {inputs: {occlusion: null}}\n",

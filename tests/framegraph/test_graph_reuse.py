@@ -22,8 +22,8 @@ pytestmark = pytest.mark.gl
 RES = "64x36"
 # the default pipeline's passes with the shadow, dome and dome visibility passes it adds before
 # lighting
-CHAIN = ["gbuffer", "ssao", "shadows", "dome", "dome_visibility", "lighting", "ssr", "transparent",
-         "bloom", "tonemap", "display"]
+CHAIN = ["gbuffer", "ssao", "shadows", "dome", "dome_visibility", "dome_occlusion", "lighting", "ssr",
+         "transparent", "bloom", "tonemap", "display"]
 
 
 def _render(session, folder, sets=(), resolution=RES, **options):
@@ -67,12 +67,13 @@ def _assert_same(got, expected) -> None:
 # each render's --set values, and the passes whose results stand from the render before it
 STEPS = [
     ((), []),
-    (("ssr.max_steps=16",), CHAIN[:6]),
+    (("ssr.max_steps=16",), CHAIN[:7]),
     # none of these reads ssao
-    (("ssr.max_steps=16", "ssao.radius=2"), ["gbuffer", "shadows", "dome", "dome_visibility"]),
-    (("ssr.max_steps=16", "ssao.radius=2", "bloom.intensity=0.5"), CHAIN[:8]),
+    (("ssr.max_steps=16", "ssao.radius=2"),
+     ["gbuffer", "shadows", "dome", "dome_visibility", "dome_occlusion"]),
+    (("ssr.max_steps=16", "ssao.radius=2", "bloom.intensity=0.5"), CHAIN[:9]),
     (("ssr.max_steps=16", "ssao.radius=2", "bloom.intensity=0.5"), CHAIN),
-    (("ssr.max_steps=16", "ssao.radius=2", "tonemap.exposure=1"), CHAIN[:8]),
+    (("ssr.max_steps=16", "ssao.radius=2", "tonemap.exposure=1"), CHAIN[:9]),
 ]
 
 

@@ -106,7 +106,8 @@ def test_plane_beside_a_sphere_sees_the_sky_as_the_hemisphere_integral(render_to
     got = np.array([ratio[np.abs(distance - d) < 0.1].mean() for d in rings])
     # the tolerance: what DIRECTIONS directions can resolve. The same estimator in numpy over
     # the render's own directions, each ring averaged like the pixels, misses the integral by
-    # up to `quadrature`; the maps' texels (8 / 64 units of the view over 256) add a little.
+    # up to `quadrature`; the maps' texels (8 / 64 units of the view over `auto`'s 64) and the
+    # half-resolution resolve add a little.
     directions = fibonacci_sphere(DIRECTIONS)
     angles = np.linspace(0.0, 2 * np.pi, 64, endpoint=False)
     estimates = []
@@ -134,7 +135,8 @@ def test_unoccluded_plane_is_unchanged(render_to, stage_dir):
 def test_mirror_ball_reflects_the_floor_below_its_horizon(render_to, stage_dir):
     """A mirror ball resting on a floor: where its reflection points into the floor the sky
     is hidden (darker); where it points up, it is the sky as without occlusion. The forward
-    pass occludes as the lighting pass does."""
+    pass occludes as the lighting pass does per pixel, and the half-resolution resolve
+    (the default) nearly so."""
     size = 48
     floor_y = FLOOR.replace("(-30, -30, 0), (30, -30, 0), (30, 30, 0), (-30, 30, 0)",
                             "(-30, 0, 30), (30, 0, 30), (30, 0, -30), (-30, 0, -30)")
@@ -142,7 +144,9 @@ def test_mirror_ball_reflects_the_floor_below_its_horizon(render_to, stage_dir):
         Grey=GREY,
         Mirror={"diffuseColor": "(1, 1, 1)", "metallic": 1, "roughness": 0})
         + floor_y + BALL.format(radius=RADIUS, centre=(0, 1, 0), material="Mirror") + SKY)
-    extra = [f"lighting.dome_occlusion.directions={DIRECTIONS}"]
+    # the floor reaches the horizon: maps over what the camera sees need more texels than a
+    # 48-pixel image's automatic 64 for the ball's contact with it
+    extra = [f"lighting.dome_occlusion.directions={DIRECTIONS}", "lighting.dome_occlusion.size=256"]
     on, _ = render_lighting(render_to, stage, size, [*extra, *OCCLUSION_ON])
     off, _ = render_lighting(render_to, stage, size, extra)
     origins, dirs = camera_rays(size, size, 50, 24, 24, (0, 1, 8))
@@ -155,14 +159,26 @@ def test_mirror_ball_reflects_the_floor_below_its_horizon(render_to, stage_dir):
     down = inside & (R[..., 1] < -0.5)
     up = inside & (R[..., 1] > 0.4) & (N[..., 1] > 0.3)
     assert down.sum() > 10 and up.sum() > 10
-    assert np.median(ratio[down]) < 0.3
+    # the hard lookups gave 0.29 here; softened over each direction's cone 0.34 per pixel and
+    # 0.42 resolved at half resolution (the lobe's kernel is never narrower than the
+    # directions' spacing, so the reflection toward the floor keeps some sky)
+    assert np.median(ratio[down]) < 0.45
     assert np.median(ratio[up]) > 0.95
     forward, _ = render_lighting(render_to, stage, size, ["forward.dome_occlusion.enable=true",
-                                                          f"forward.dome_occlusion.directions={DIRECTIONS}"],
+                                                          f"forward.dome_occlusion.directions={DIRECTIONS}",
+                                                          "forward.dome_occlusion.size=256"],
                                  pipeline="forward")
+    per_pixel, _ = render_lighting(render_to, stage, size, [*extra, *OCCLUSION_ON,
+                                                            "lighting.dome_occlusion.resolution=full"])
     # the G-buffer's quantized normals move a mirror's reflection of a map's texel edge
-    difference = np.abs(forward[inside] - on[inside])
+    difference = np.abs(forward[inside] - per_pixel[inside])
     assert difference.mean() < 0.01 and np.percentile(difference, 95) < 0.03
+    # resolved at half resolution: a mirror's reflection turns within a 2 x 2 block, and one
+    # or two directions carry its kernel, so the softening's jitter is least averaged: the
+    # worst case for the resolve (0.069 mean here; 0.013 with hard lookups)
+    difference = np.abs(on[inside] - per_pixel[inside])
+    assert difference.mean() < 0.09, difference.mean()
+    assert np.percentile(difference, 95) < 0.3, np.percentile(difference, 95)
 
 
 def test_visibility_pass_offers_maps_only_with_a_dome_and_occlusion_on():
@@ -193,3 +209,57 @@ def test_textured_dome_directions_follow_its_luminance():
     mass = lum * texel_solid_angles(w, h)
     mean_up = (np.maximum(dirs[..., 1], 0) * mass).sum() / mass.sum()
     assert abs((weights * np.maximum(d[:, 1], 0)).mean() - mean_up) < 0.05
+
+
+@pytest.mark.gl
+def test_ssr_takes_away_the_dome_reflection_the_lighting_pass_added(render_to, stage_dir):
+    """Where an SSR ray hits, the composite replaces the dome's reflection with the hit's:
+    it must take away what the lighting pass added, the occluded reflection. A glossy
+    dielectric floor under a sun and a specular-only sky reflects a box that shines by its
+    emission alone, so the reflected colour is the same with occlusion on and off, and the
+    image after SSR must be too (where occlusion darkened the lighting pass's reflection,
+    taking away the unoccluded one darkened it twice)."""
+    from helpers.scenes_post import SUN, cube, look_at_camera, materials, quad
+
+    sky = 'def DomeLight "Sky" {\n    float inputs:diffuse = 0\n}\n'
+    stage = write_stage(stage_dir, look_at_camera((0.0, 1.2, 5.0), (0, 0.4, 0), focal=30) + SUN + sky
+                        + materials(Floor={"diffuseColor": "(0.5, 0.5, 0.5)", "roughness": 0.0},
+                                    Glow={"diffuseColor": "(0, 0, 0)", "emissiveColor": "(1.5, 0.3, 0.2)",
+                                          "roughness": 1.0})
+                        + quad("Floor", [(-4, 0, -4), (-4, 0, 4), (4, 0, 4), (4, 0, -4)], "Floor")
+                        + cube("Box", (0, 0.6, 0), 1.2, "Glow"))
+    aovs = "aovs=[ssr, lighting, transparent]"
+    common = [aovs, "lighting.occlusion=null", "ssr.half_resolution=false", "ssr.filter_radius=0",
+              "bloom.intensity=0"]
+
+    def render(*extra):
+        out, _ = render_to(stage, resolution="64x48", overrides=[*common, *extra])
+        return {name: channels_by_name(out / f"{name}.exr", ch) for name, ch in (
+            ("ssr", ("R", "G", "B", "hit")), ("lighting", RGB), ("transparent", RGB))}
+
+    on = render("lighting.dome_occlusion.enable=true")
+    off = render("lighting.dome_occlusion.enable=false")
+    # the floor's pixels whose rays hit the box, away from the hit mask's edges (its fades)
+    hit = (on["ssr"][..., 3] > 0) & (off["ssr"][..., 3] > 0) & (on["ssr"][..., 0] > 0.5)
+    hit = interior(hit, 2)
+    assert hit.sum() > 15
+    dimmed = (off["lighting"] - on["lighting"])[hit].mean()
+    assert dimmed > 0.02  # the box hides the sky: the lighting pass reflects less of it
+    after = np.abs(on["transparent"] - off["transparent"])[hit]
+    assert after.mean() < 0.1 * dimmed and np.percentile(after, 95) < 0.3 * dimmed
+
+
+def test_map_size_follows_the_image_and_resolved_scales_are_recovered():
+    """``size: auto`` is a quarter of the longer side in multiples of 32, within 64 and 256; a
+    given size is kept. The scale a resolved texture was made at is found again from its
+    width, whatever the frame's width (TextureFormat rounds up)."""
+    from usdrender.gpu.dome_visibility import map_size
+    from usdrender.passes.dome_visibility import resolved_scale
+
+    sizes = ((32, 32), (64, 48), (480, 270), (960, 540), (1920, 1080))
+    assert [map_size("auto", w, h) for w, h in sizes] == [64, 64, 128, 256, 256]
+    assert map_size(512, 64, 64) == 512
+    for width in (1, 5, 33, 64, 1921):
+        for scale in (1, 2, 4):
+            low = -(-width // scale)
+            assert -(-width // resolved_scale(width, low)) == low

@@ -104,10 +104,11 @@ def test_default_pipeline_is_the_full_chain():
         "gbuffer", "ssao", "lighting", "ssr", "transparent", "ids", "motion", "bloom", "tonemap",
         "display"]
     # the shadow, dome and dome visibility maps the shading passes read, added before the
-    # first of them; transparent's dome_occlusion is lighting's, so it shares their maps
+    # first of them, and the visibility resolved at half resolution for the lighting pass;
+    # transparent's dome_occlusion is lighting's, so it shares their maps
     assert [p.type_name for p in pipeline.passes] == [
-        "gbuffer", "ssao", "shadows", "dome", "dome_visibility", "lighting", "ssr", "transparent",
-        "ids", "motion", "bloom", "tonemap", "display"]
+        "gbuffer", "ssao", "shadows", "dome", "dome_visibility", "dome_occlusion", "lighting", "ssr",
+        "transparent", "ids", "motion", "bloom", "tonemap", "display"]
     assert {"ssao", "ssr", "bloom"} <= set(pipeline.spec.aovs)
 
 

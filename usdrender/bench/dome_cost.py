@@ -70,46 +70,65 @@ def describe(cost: dict) -> str:
             f"({cost['environment'][0]}x{cost['environment'][1]} environment)")
 
 
+def resolved_at(graph, node) -> str:
+    """Where the shading pass ``node``'s dome visibility is resolved: its dome_occlusion
+    pass's resolution, else per pixel (full)."""
+    resolved = node.inputs.get("dome_occlusion")
+    return graph.instance(resolved.split(".")[0]).params.resolution if resolved else "full"
+
+
 def occlusion_cost(graph, runs: list[dict], frames: int) -> dict | None:
     """What the domes' occlusion costs (docs/lights.md, DomeLight "Occlusion"): the visibility
     maps (the dome_visibility pass's median over ``runs``, the timed frames, which made them
-    anew each) plus the shading pass's extra work, measured as dome_cost measures the domes:
-    the shading pass rerun with the occlusion on and off, alternating. As a ratio to the
-    G-buffer pass (the issue's target: occlusion and indirect light <= 1.0 x the G-buffer).
-    None when the pipeline's shading pass reads no visibility maps."""
+    anew each), the dome_occlusion pass resolving them at a reduced resolution where there is
+    one, plus the shading pass's extra work (the per-pixel lookups, or the upsample), measured
+    as dome_cost measures the domes: the shading pass rerun with the occlusion on and off,
+    alternating. As ratios to the G-buffer pass (the issue's target: occlusion and indirect
+    light <= 1.0 x the G-buffer), with the maps (a moving camera or scene) and without them (a
+    still one keeps its maps). None when the pipeline's shading pass reads no visibility maps."""
     node = next((n for n in graph.nodes if n.instance.type_name in SHADING_PASSES), None)
     if node is None or not node.inputs.get("dome_visibility"):
         return None
     visibility = graph.resource(node.inputs["dome_visibility"])
     if not visibility.count:
         return None
-    maps_pass = next(n.name for n in graph.nodes if n.instance.type_name == "dome_visibility")
-    maps_ms = statistics.median(r[maps_pass] for r in runs)
+
+    def median_of(type_name: str) -> float | None:
+        name = next((n.name for n in graph.nodes if n.instance.type_name == type_name), None)
+        return statistics.median(r[name] for r in runs) if name in runs[0] else None
+
+    maps_ms, resolve_ms, gbuffer_ms = (median_of(t) for t in ("dome_visibility", "dome_occlusion", "gbuffer"))
     on, off = alternate(graph, node, visibility, frames)
-    gbuffer = next((n.name for n in graph.nodes if n.instance.type_name == "gbuffer"), None)
-    gbuffer_ms = statistics.median(r[gbuffer] for r in runs) if gbuffer else None
     shading_ms = statistics.median(on) - statistics.median(off)
-    total = maps_ms + shading_ms
+    still = (resolve_ms or 0.0) + shading_ms
+    total = maps_ms + still
     return {
         "pass": node.name,
         "directions": visibility.count,
         "size": visibility.stats.get("size"),
+        "resolved_at": resolved_at(graph, node),
         "runs": len(on),
         "maps_ms": maps_ms,
+        "resolve_ms": resolve_ms,
         "with_occlusion_ms": statistics.median(on),
         "without_occlusion_ms": statistics.median(off),
         "shading_ms": shading_ms,
         "fastest_shading_ms": min(on) - min(off),
         "occlusion_ms": total,
+        "still_ms": still,
         "gbuffer_ms": gbuffer_ms,
         "gbuffer_ratio": total / gbuffer_ms if gbuffer_ms else None,
+        "still_ratio": still / gbuffer_ms if gbuffer_ms else None,
     }
 
 
 def describe_occlusion(cost: dict) -> str:
     ratio = (f" = {cost['gbuffer_ratio']:.2f} x the gbuffer pass's {cost['gbuffer_ms']:.1f} ms"
+             f" ({cost['still_ratio']:.2f} x with the maps kept)"
              if cost["gbuffer_ratio"] is not None else "")
-    return (f"dome occlusion ({cost['directions']} directions, {cost['size']}^2 maps): "
-            f"{cost['occlusion_ms']:.1f} ms{ratio} (maps {cost['maps_ms']:.1f} ms, {cost['pass']} "
-            f"{cost['with_occlusion_ms']:.1f} ms with, {cost['without_occlusion_ms']:.1f} without; "
-            f"fastest runs {cost['fastest_shading_ms']:.1f} ms, {cost['runs']} runs each)")
+    resolve = f", resolve {cost['resolve_ms']:.1f} ms" if cost["resolve_ms"] is not None else ""
+    return (f"dome occlusion ({cost['directions']} directions, {cost['size']}^2 maps, resolved at "
+            f"{cost['resolved_at']} resolution): {cost['occlusion_ms']:.1f} ms{ratio} (maps "
+            f"{cost['maps_ms']:.1f} ms{resolve}, {cost['pass']} {cost['with_occlusion_ms']:.1f} ms "
+            f"with, {cost['without_occlusion_ms']:.1f} without; fastest runs "
+            f"{cost['fastest_shading_ms']:.1f} ms, {cost['runs']} runs each)")

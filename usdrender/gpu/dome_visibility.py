@@ -23,12 +23,33 @@ from usdrender.scene.dome_directions import dome_directions
 
 DIRECTION_FLOATS = 20  # shaders/common/dome_visibility.glsl DomeDirection: five vec4
 MAX_DIRECTIONS = 256  # its uniform block's length, DomeOcclusionSettings.directions' bound
+AUTO_SIZES = (64, 256)  # texels: the bounds of ``size: auto``
+
+
+def map_size(size: int | str, width: int, height: int) -> int:
+    """Texels per side of each direction's map for a ``width`` x ``height`` image: ``size``, or
+    for ``auto`` a quarter of the image's longer side rounded up to a multiple of 32, within
+    AUTO_SIZES (below 64 a sphere's contact shadow is a texel or two wide; 256 is as much as a
+    1080p frame's half-resolution resolve tells apart). A 64-pixel test render then fills 32
+    maps of 64² rather than 256²."""
+    if size != "auto":
+        return int(size)
+    quarter = -(-max(width, height) // 4)
+    return min(AUTO_SIZES[1], max(AUTO_SIZES[0], -(-quarter // 32) * 32))
 
 
 def lobe_limit(count: int) -> float:
     """The sharpest reflection kernel exp(κ (cos θ − 1)) the directions resolve: about as wide
     as their spacing, √(4π / count) radians (κ = 2 / spacing²)."""
     return count / (2.0 * math.pi)
+
+
+def cone_tan(count: int) -> float:
+    """tan of the half-angle of the cone each of ``count`` directions stands for: the cone of
+    solid angle 4 pi / count, 2 pi (1 - cos a) = 4 pi / count (the softening's radius per unit
+    of blocker height, common/dome_visibility.glsl)."""
+    cos_a = max(1.0 - 2.0 / count, -1.0 + 1e-6)
+    return math.tan(min(math.acos(cos_a), 0.45 * math.pi))
 
 
 def pack_directions(views: list, directions: np.ndarray, weights: np.ndarray) -> np.ndarray:
@@ -56,16 +77,18 @@ class DomeVisibility:
         self.directions = np.zeros((0, 3))  # world space, toward the sky
         self.weights = np.zeros(0)
         self.ms = 0.0  # time of the last rendering of the maps
+        self.renders = 0  # times the maps were rendered (bench dome checks a still frame keeps them)
         self.stats: dict = {"directions": 0}
         self._sampled: tuple = (None, None)  # (key, (directions, weights) in the dome's frame)
 
-    def prepare(self, context, dome, count: int, size: int, transparent_opaque: bool) -> bool:
+    def prepare(self, context, dome, count: int, size: int | str, transparent_opaque: bool) -> bool:
         """Render the maps for this frame unless they were made for the same view, scene and
         dome; ``dome``: the frame's DomeLighting. True when they were rendered."""
         if not dome.active:
             self.count, self.key = 0, None
             self.stats = {"directions": 0}
             return False
+        size = map_size(size, context.width, context.height)
         gpu = context.scene
         bounds = gpu.scene.bounds
         receivers = receiver_box(context.camera, bounds)
@@ -88,6 +111,7 @@ class DomeVisibility:
                            transparent_opaque)
         self.ctx.finish()
         self.key, self.count = key, count
+        self.renders += 1
         self.directions, self.weights = directions, weights
         self.ms = (time.perf_counter() - start) * 1000.0
         self.stats = {"directions": count, "size": size, "texel": views[0].texel,
@@ -104,6 +128,7 @@ class DomeVisibility:
         program.set("u_dome_occlusion", bool(self.enabled and self.count > 0))
         program.set("u_dome_direction_count", int(self.count))
         program.set("u_dome_lobe_limit", lobe_limit(max(self.count, 1)))
+        program.set("u_dome_cone_tan", cone_tan(max(self.count, 1)))
         program.texture("u_dome_visibility_maps", self.maps)
         self.buffer.bind_to_uniform_block(BUFFER_BINDINGS["DomeDirections"])
 

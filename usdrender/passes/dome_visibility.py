@@ -7,8 +7,11 @@ passes compile the lookups out) when occlusion is off or the scene has no emitti
 
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict, Field
+from typing import Literal
 
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from usdrender.gpu.conventions import gl_matrix
 from usdrender.passes.base import Input, Output, PassParams, Reflection, RenderPass, Resource, SceneFeatures
 
 
@@ -21,9 +24,13 @@ def _dome_visibility(ctx, programs):
 DOME_VISIBILITY = Resource("dome_visibility", _dome_visibility)
 
 
-class DomeOcclusionSettings(BaseModel):
-    """How the domes' light is occluded by the scene (the same keys under lighting, forward and
-    transparent's ``dome_occlusion``, and in a ``dome_visibility`` pass)."""
+OcclusionResolution = Literal["full", "half", "quarter"]
+RESOLUTION_SCALE = {"full": 1, "half": 2, "quarter": 4}
+
+
+class DomeMapSettings(BaseModel):
+    """The domes' visibility maps (a ``dome_visibility`` pass's keys, and those of lighting,
+    forward and transparent's ``dome_occlusion`` but ``resolution``)."""
 
     model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
 
@@ -33,19 +40,37 @@ class DomeOcclusionSettings(BaseModel):
     directions: int = Field(32, ge=1, le=256, description=(
         "directions over the whole sphere: a quarter uniform, the rest importance-sampled "
         "from a textured dome's luminance (all uniform for an untextured dome)"))
-    size: int = Field(256, ge=32, le=4096, description=(
+    size: int | Literal["auto"] = Field("auto", description=(
         "texels per side of each direction's orthographic depth map (it covers what the "
-        "camera sees of the scene)"))
+        "camera sees of the scene), 32 to 4096; auto: a quarter of the image's longer side, "
+        "64 to 256 (a 64-pixel render fills 64² maps, a 1080p one 256²)"))
+
+    @field_validator("size")
+    @classmethod
+    def _size_in_range(cls, v):
+        if v != "auto" and not 32 <= v <= 4096:
+            raise ValueError(f"must be auto or 32 to 4096, got {v}")
+        return v
 
 
-def occludes(settings: DomeOcclusionSettings, features: SceneFeatures | None) -> bool:
+class DomeOcclusionSettings(DomeMapSettings):
+    """How the domes' light is occluded by the scene (the same keys under lighting, forward and
+    transparent's ``dome_occlusion``)."""
+
+    resolution: OcclusionResolution = Field("half", description=(
+        "lighting only: where the visibility is resolved: in a dome_occlusion pass at half or "
+        "quarter resolution, upsampled by depth and normal as the lighting pass reads it, or "
+        "per pixel in the lighting pass (full); forward and transparent resolve it per pixel"))
+
+
+def occludes(settings: DomeMapSettings, features: SceneFeatures | None) -> bool:
     """Whether maps can exist: None while validating (the pass declares its port: `usdrender
     passes` lists it, and ``--set ...enable=true`` may turn it on later), else occlusion on and a
     scene with an emitting dome."""
     return features is None or (settings.enable and features.domes)
 
 
-class DomeVisibilityParams(DomeOcclusionSettings, PassParams):
+class DomeVisibilityParams(DomeMapSettings, PassParams):
     pass
 
 
@@ -72,3 +97,21 @@ class DomeVisibilityPass(RenderPass):
         context.changed = maps.prepare(context, context.input("dome"), self.params.directions,
                                        self.params.size, context.features.transparent_opaque)
         context.stats["dome_visibility"] = maps.stats
+
+
+def resolved_scale(width: int, low_width: int) -> int:
+    """The scale a texture ``low_width`` wide was resolved at for a frame ``width`` wide
+    (TextureFormat rounds the size up)."""
+    return next((s for s in RESOLUTION_SCALE.values() if -(-width // s) == low_width), 1)
+
+
+def bind_resolved(prog, visibility, resolved, context) -> None:
+    """What common/dome_resolved.glsl reads (DOME_OCCLUSION 2): the resolved visibility, its
+    scale, the G-buffer and the camera's matrices for the upsample's weights; off while
+    ``visibility`` (the maps) is disabled or empty."""
+    camera = context.camera
+    prog.set("u_dome_occlusion", bool(visibility.enabled and visibility.count > 0))
+    prog.set("u_dome_resolved_scale", resolved_scale(context.width, resolved.width))
+    prog.textures(u_dome_resolved=resolved, u_depth=context.input("depth"),
+                  u_normal_material=context.input("normal_material"))
+    prog.uniforms(u_view=gl_matrix(camera.view), u_projection=gl_matrix(camera.projection))

@@ -29,7 +29,7 @@ from usdrender.passes.base import (
     shading_defines,
 )
 from usdrender.passes.common.aov_splits import FLOAT_HDR, AovSplits, split_aovs
-from usdrender.passes.dome_visibility import DomeOcclusionSettings
+from usdrender.passes.dome_visibility import DomeOcclusionSettings, bind_resolved
 from usdrender.passes.gbuffer import bind_extended, extended_defines, gbuffer_inputs
 from usdrender.scene.light_groups import path_label
 from usdrender.scene.types import DEFAULT_CUTOFF
@@ -106,6 +106,12 @@ def light_inputs() -> list[Input]:
                 "has none)"))]
 
 
+# the lighting pass's and SSR's: what a dome_occlusion pass resolved (unbound at resolution: full)
+RESOLVED_INPUT = Input("dome_occlusion", ("dome_occlusion",), optional=True, description=(
+    "the domes' visibility resolved at half or quarter resolution (a dome_occlusion pass, added "
+    "when the pipeline has none); unbound, the maps are looked up per pixel"))
+
+
 class ShadesLights(RenderPass):
     """Base of the passes that loop over the stage's lights: they read the shadow maps and the
     domes' maps, which the pipeline adds before the first of them."""
@@ -116,8 +122,10 @@ class ShadesLights(RenderPass):
     def required_params(cls, type_name: str, params: ShadingParams) -> dict:
         if type_name == "shadows":
             return {**params.shadows.model_dump(), "cutoff": params.cutoff}
-        if type_name == "dome_visibility":
-            return params.dome_occlusion.model_dump()
+        if type_name == "dome_visibility":  # the maps: every key but where they are resolved
+            return params.dome_occlusion.model_dump(exclude={"resolution"})
+        if type_name == "dome_occlusion":
+            return {"resolution": params.dome_occlusion.resolution}
         return {}
 
     @classmethod
@@ -143,9 +151,26 @@ def apply_shading_uniforms(prog, params: ShadingParams, context) -> None:
     if prog.includes("common/ibl.glsl"):
         context.input("dome").bind(prog)
         prog.set("u_dome_background", bool(getattr(params, "dome_background", False)))
-        visibility = context.input("dome_visibility")
-        if visibility is not None:
-            visibility.bind(prog)
+        bind_dome_visibility(prog, context)
+
+
+def bind_dome_visibility(prog, context) -> None:
+    """The domes' occlusion as dome_occlusion_defines compiled it: the resolved visibility
+    where a dome_occlusion pass is wired, else the maps, else nothing."""
+    visibility, resolved = context.input("dome_visibility"), context.input("dome_occlusion")
+    if resolved is not None and visibility is not None:
+        bind_resolved(prog, visibility, resolved, context)
+    elif visibility is not None:
+        visibility.bind(prog)
+
+
+def dome_occlusion_defines(context) -> dict[str, object]:
+    """DOME_OCCLUSION (common/dome_visibility.glsl): 2 where a dome_occlusion pass's resolved
+    visibility is wired (the lighting pass, SSR), 1 where only the maps are (per-pixel
+    lookups), 0 without either."""
+    if context.input("dome_visibility") is None:
+        return {"DOME_OCCLUSION": 0}
+    return {"DOME_OCCLUSION": 2 if context.input("dome_occlusion") is not None else 1}
 
 
 def asked_splits(params: LightingParams, features) -> AovSplits | None:
@@ -181,9 +206,7 @@ def light_loop_defines(params: ShadingParams, context) -> dict[str, object]:
     (usdrender.scene.features.light_paths)."""
     return {**shading_defines(params.shading_model), **specular_defines(params),
             **shadow_defines(context), **quality_defines(params),
-            "LIGHT_PATHS": context.features.light_paths,
-            # common/dome_visibility.glsl: the lookups only where the maps are wired
-            "DOME_OCCLUSION": int(context.input("dome_visibility") is not None)}
+            "LIGHT_PATHS": context.features.light_paths, **dome_occlusion_defines(context)}
 
 
 def bind_gbuffer(prog, context) -> None:
@@ -238,6 +261,15 @@ class LightingPass(ShadesLights):
     type_name = "lighting"
     renders_scene = True
     Params = LightingParams
+    # the domes' visibility resolved at a reduced resolution (forward and transparent, which
+    # have no G-buffer to resolve it from, look the maps up per pixel)
+    requires = (*ShadesLights.requires, "dome_occlusion")
+
+    @classmethod
+    def reads_required(cls, type_name: str, params: ShadingParams) -> bool:
+        if type_name == "dome_occlusion":
+            return params.dome_occlusion.enable and params.dome_occlusion.resolution != "full"
+        return super().reads_required(type_name, params)
 
     def reflect(self, features=None) -> Reflection:
         internal = {"accumulated": TextureFormat(4, "f4")} if self.params.mode == "volumes" else {}
@@ -251,7 +283,7 @@ class LightingPass(ShadesLights):
             inputs=[*gbuffer_inputs(),
                     Input("occlusion", ("ssao",), optional=True,
                           description="ambient occlusion (an ssao pass) on the domes and the ambient"),
-                    *light_inputs()],
+                    *light_inputs(), RESOLVED_INPUT],
             outputs=[Output("out", HDR if splits is None else FLOAT_HDR, primary=True,
                             alias="lighting", description="scene-linear HDR result")],
             internal=internal,

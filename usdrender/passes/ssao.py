@@ -94,7 +94,7 @@ class SsaoPass(RenderPass):
                                     noise.astype(np.float32).tobytes(), dtype="f4")
 
     def execute(self, context) -> None:
-        from usdrender.passes.common.screen import bind_view_space
+        from usdrender.passes.common.screen import bind_view_space, separable_blur
 
         p, prog = self.params, self.main.program
         bind_view_space(prog, context)
@@ -105,14 +105,7 @@ class SsaoPass(RenderPass):
         else:
             prog.uniforms(u_slices=p.slices, u_steps=p.steps)
         self.main.draw()
-        blur = self.blur_x.program
-        blur.set("u_blur_radius", p.blur_radius)
-        blur.texture("u_surface", context.texture("surface"))
-        for source, target, direction in ((context.texture("raw"), self.blur_x, (1, 0)),
-                                          (context.texture("blurred_x"), self.blur_y, (0, 1))):
-            blur.texture("u_ao", source)
-            blur.set("u_direction", direction)
-            target.draw()
+        separable_blur(context, self.blur_x, self.blur_y, p.blur_radius)
         up = self.upsample.program
         up.texture("u_low", context.texture("blurred"))
         up.uniforms(u_scale=self.scale, u_empty=(1.0, 1.0, 1.0, 1.0))

@@ -17,7 +17,12 @@ from usdrender.passes.base import (
     shading_defines,
 )
 from usdrender.passes.gbuffer import bind_extended, extended_defines, gbuffer_inputs
-from usdrender.passes.lighting import HDR
+from usdrender.passes.lighting import (
+    HDR,
+    RESOLVED_INPUT,
+    bind_dome_visibility,
+    dome_occlusion_defines,
+)
 
 
 class SsrPass(RenderPass):
@@ -49,7 +54,11 @@ class SsrPass(RenderPass):
         return Reflection(
             inputs=[*gbuffer_inputs(), Input("source", description="HDR image to reflect and add to"),
                     Input("dome", ("dome",), description="the DomeLights' maps, whose reflection "
-                          "a hit replaces (a dome pass, added when the pipeline has none)")],
+                          "a hit replaces (a dome pass, added when the pipeline has none)"),
+                    # the occlusion the lighting pass applied to that reflection
+                    Input("dome_visibility", ("dome_visibility",), optional=True, description=(
+                        "the domes' visibility maps, where the lighting pass occludes its domes")),
+                    RESOLVED_INPUT],
             outputs=[Output("out", HDR, primary=True, alias="hdr.ssr",
                             description="the HDR image with reflections added")],
             internal={"trace": TextureFormat(4, "f2", scale=self.scale)},
@@ -59,7 +68,8 @@ class SsrPass(RenderPass):
     def setup(self, context) -> None:
         self.trace = context.fullscreen(context.program("fullscreen.vert", "ssr.frag"),
                                         context.texture("trace"))
-        defines = {**shading_defines("preview_surface"), **extended_defines(context)}
+        defines = {**shading_defines("preview_surface"), **extended_defines(context),
+                   **dome_occlusion_defines(context)}
         self.composite = context.program("fullscreen.vert", "ssr_composite.frag", defines)
         self.composite_vao = context.fullscreen_vao(self.composite)
         self.fbo = context.framebuffer([context.output("out")])
@@ -88,6 +98,7 @@ class SsrPass(RenderPass):
         self.composite.set("u_filter_radius", p.filter_radius)
         bind_extended(self.composite, context)
         context.input("dome").bind(self.composite)  # the domes' reflection a hit replaces
+        bind_dome_visibility(self.composite, context)  # as far as the lighting pass added it
         context.scene.bind_storage()
         self.fbo.use()
         ctx.viewport = (0, 0, context.width, context.height)

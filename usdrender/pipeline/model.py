@@ -93,29 +93,37 @@ class Pipeline:
 
 def with_required_passes(passes: list[PassSpec]) -> list[PassSpec]:
     """``passes`` with an instance of each pass type a pass ``requires`` added right before the
-    first pass needing it. An instance the pipeline lists itself, earlier, serves every later
-    pass; else added instances take their parameters from the pass needing them
-    (``lighting.shadows`` sets the shadow maps'), and a later pass needing other parameters gets
-    an instance of its own (``shadows_transparent``), wired to it."""
+    first pass needing it (and, in turn, what an added pass requires, from the nearest earlier
+    instance of its type). An instance the pipeline
+    lists itself, earlier, serves every later pass; else added instances take their parameters
+    from the pass needing them (``lighting.shadows`` sets the shadow maps'), and a later pass
+    needing other parameters gets an instance of its own (``shadows_transparent``), wired to it."""
     load_builtin()  # the required types may not be loaded yet (a pipeline built in code)
     out = list(passes)
     for spec in passes:
-        cls = REGISTRY[spec.type_name]
-        for type_name in cls.requires:
-            if not cls.reads_required(type_name, spec.params):
-                continue
-            position = out.index(spec)
-            earlier = [p for p in out[:position] if p.type_name == type_name]
-            listed = [p for p in earlier if not p.added]
-            params = REGISTRY[type_name].Params.model_validate(
-                cls.required_params(type_name, spec.params))
-            same = [p for p in earlier if p.added and p.params == params]
-            serving = (listed or same or [None])[-1]
-            if serving is None:
-                taken = {p.name for p in out}
-                name = type_name if type_name not in taken else f"{type_name}_{spec.name}"
-                serving = PassSpec(name, type_name, params, added=True)
-                out.insert(position, serving)
-            if serving.name != type_name:  # the port's default finds an instance by its type name
-                spec.inputs.setdefault(type_name, serving.name)
+        _add_required(out, spec)
     return out
+
+
+def _add_required(out: list[PassSpec], spec: PassSpec) -> None:
+    cls = REGISTRY[spec.type_name]
+    for type_name in cls.requires:
+        if not cls.reads_required(type_name, spec.params):
+            continue
+        position = out.index(spec)
+        earlier = [p for p in out[:position] if p.type_name == type_name]
+        listed = [p for p in earlier if not p.added]
+        params = REGISTRY[type_name].Params.model_validate(
+            cls.required_params(type_name, spec.params))
+        same = [p for p in earlier if p.added and p.params == params]
+        # an added pass takes the nearest earlier instance: added for the same consumer (the
+        # dome_occlusion pass added for lighting reads the maps added for lighting)
+        serving = ((earlier if spec.added else []) or listed or same or [None])[-1]
+        if serving is None:
+            taken = {p.name for p in out}
+            name = type_name if type_name not in taken else f"{type_name}_{spec.name}"
+            serving = PassSpec(name, type_name, params, added=True)
+            out.insert(position, serving)
+            _add_required(out, serving)
+        if serving.name != type_name:  # the port's default finds an instance by its type name
+            spec.inputs.setdefault(type_name, serving.name)
