@@ -13,7 +13,6 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from usdrender.gpu.conventions import gl_matrix
 from usdrender.passes.base import (
     AovSpec,
     Input,
@@ -24,7 +23,6 @@ from usdrender.passes.base import (
     TextureFormat,
     shading_defines,
 )
-from usdrender.passes.common.screen import separable_blur
 from usdrender.passes.dome_visibility import RESOLUTION_SCALE, bind_resolved
 from usdrender.passes.gbuffer import extended_defines, gbuffer_inputs
 
@@ -83,6 +81,8 @@ class DomeOcclusionPass(RenderPass):
                                         {"DOME_OCCLUSION": 2})
 
     def execute(self, context) -> None:
+        from usdrender.gpu.conventions import gl_matrix  # GL: not loaded while validating
+        from usdrender.passes.common.screen import separable_blur
         from usdrender.passes.lighting import bind_gbuffer
 
         prog, maps = self.resolve.program, context.input("dome_visibility")

@@ -11,7 +11,6 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from usdrender.gpu.conventions import gl_matrix
 from usdrender.passes.base import Input, Output, PassParams, Reflection, RenderPass, Resource, SceneFeatures
 
 
@@ -109,6 +108,8 @@ def bind_resolved(prog, visibility, resolved, context) -> None:
     """What common/dome_resolved.glsl reads (DOME_OCCLUSION 2): the resolved visibility, its
     scale, the G-buffer and the camera's matrices for the upsample's weights; off while
     ``visibility`` (the maps) is disabled or empty."""
+    from usdrender.gpu.conventions import gl_matrix  # GL: not loaded while validating
+
     camera = context.camera
     prog.set("u_dome_occlusion", bool(visibility.enabled and visibility.count > 0))
     prog.set("u_dome_resolved_scale", resolved_scale(context.width, resolved.width))
