@@ -302,8 +302,8 @@ def test_eight_outputs_render_and_a_context_with_fewer_is_named(tmp_path):
 # ---- AOV names: never one another pass offers or the writer reserves ----------------------------
 
 TAKEN = ("CryptoAsset, CryptoMaterial, CryptoObject, albedo, beauty, bloom, depth, diffuse, "
-         "display, elementId, emission, instanceId, lightgroup_*, lighting, material, motion, "
-         "normal, position, primId, shadow, specular, ssao, ssr, tonemapped, transmission, "
+         "display, dome_occlusion, elementId, emission, instanceId, lightgroup_*, lighting, "
+         "material, motion, normal, position, primId, shadow, specular, ssao, ssr, tonemapped, transmission, "
          "transparent")
 
 
