@@ -23,7 +23,7 @@ passes:
       dome_occlusion:                 # the DomeLights occluded by the scene: shadow-mapped directions over the sky
         enable: true
         directions: 32
-        size: 256                     # texels per side of each direction's map
+        size: auto                    # texels per side of each direction's map: auto follows the image, 64 to 256
       indirect:                       # one bounce of diffuse light: reflective shadow maps of the shadowed lights
         enable: true
         size: 16                      # texels per side of each light's map, one virtual point light each

@@ -29,7 +29,7 @@ from usdrender.passes.base import (
     shading_defines,
 )
 from usdrender.passes.common.aov_splits import FLOAT_HDR, AovSplits, split_aovs
-from usdrender.passes.dome_visibility import DomeOcclusionSettings
+from usdrender.passes.dome_visibility import DomeOcclusionSettings, bind_resolved
 from usdrender.passes.gbuffer import bind_extended, extended_defines, gbuffer_inputs
 from usdrender.passes.indirect_maps import IndirectSettings
 from usdrender.scene.light_groups import path_label
@@ -127,6 +127,12 @@ def light_inputs() -> list[Input]:
                 "when the pipeline has none)"))]
 
 
+# the lighting pass's and SSR's: what a dome_occlusion pass resolved (unbound at resolution: full)
+RESOLVED_INPUT = Input("dome_occlusion", ("dome_occlusion",), optional=True, description=(
+    "the domes' visibility resolved at half or quarter resolution (a dome_occlusion pass, added "
+    "when the pipeline has none); unbound, the maps are looked up per pixel"))
+
+
 class ShadesLights(RenderPass):
     """Base of the passes that loop over the stage's lights: they read the shadow maps and the
     domes' maps, which the pipeline adds before the first of them."""
@@ -138,8 +144,10 @@ class ShadesLights(RenderPass):
     def required_params(cls, type_name: str, params: ShadingParams) -> dict:
         if type_name == "shadows":
             return {**params.shadows.model_dump(), "cutoff": params.cutoff}
-        if type_name == "dome_visibility":
-            return params.dome_occlusion.model_dump()
+        if type_name == "dome_visibility":  # the maps: every key but where they are resolved
+            return params.dome_occlusion.model_dump(exclude={"resolution"})
+        if type_name == "dome_occlusion":
+            return {"resolution": params.dome_occlusion.resolution}
         if type_name == "indirect_maps":
             return params.indirect.model_dump()
         if type_name == "shadow_mask":
@@ -173,12 +181,29 @@ def apply_shading_uniforms(prog, params: ShadingParams, context) -> None:
     if prog.includes("common/ibl.glsl"):
         context.input("dome").bind(prog)
         prog.set("u_dome_background", bool(getattr(params, "dome_background", False)))
-        visibility = context.input("dome_visibility")
-        if visibility is not None:
-            visibility.bind(prog)
+        bind_dome_visibility(prog, context)
     vpls = context.input("indirect_maps")
     if vpls is not None and prog.includes("common/indirect.glsl"):
         vpls.bind(prog)
+
+
+def bind_dome_visibility(prog, context) -> None:
+    """The domes' occlusion as dome_occlusion_defines compiled it: the resolved visibility
+    where a dome_occlusion pass is wired, else the maps, else nothing."""
+    visibility, resolved = context.input("dome_visibility"), context.input("dome_occlusion")
+    if resolved is not None and visibility is not None:
+        bind_resolved(prog, visibility, resolved, context)
+    elif visibility is not None:
+        visibility.bind(prog)
+
+
+def dome_occlusion_defines(context) -> dict[str, object]:
+    """DOME_OCCLUSION (common/dome_visibility.glsl): 2 where a dome_occlusion pass's resolved
+    visibility is wired (the lighting pass, SSR), 1 where only the maps are (per-pixel
+    lookups), 0 without either."""
+    if context.input("dome_visibility") is None:
+        return {"DOME_OCCLUSION": 0}
+    return {"DOME_OCCLUSION": 2 if context.input("dome_occlusion") is not None else 1}
 
 
 def indirect_internal(settings: IndirectSettings, features) -> dict[str, TextureFormat]:
@@ -240,9 +265,7 @@ def light_loop_defines(params: ShadingParams, context) -> dict[str, object]:
     (usdrender.scene.features.light_paths)."""
     return {**shading_defines(params.shading_model), **specular_defines(params),
             **shadow_defines(context), **quality_defines(params),
-            "LIGHT_PATHS": context.features.light_paths,
-            # common/dome_visibility.glsl: the lookups only where the maps are wired
-            "DOME_OCCLUSION": int(context.input("dome_visibility") is not None),
+            "LIGHT_PATHS": context.features.light_paths, **dome_occlusion_defines(context),
             # common/indirect.glsl: the gather only where the virtual point lights are wired
             "INDIRECT": int(context.input("indirect_maps") is not None)}
 
@@ -299,8 +322,16 @@ class LightingPass(ShadesLights):
     type_name = "lighting"
     renders_scene = True
     Params = LightingParams
-    # the shadow mask after the maps, before this pass (quality fast: reads_required)
-    requires = ("shadows", "shadow_mask", "dome", "dome_visibility", "indirect_maps")
+    # the shadow mask after the maps (quality fast: reads_required), and the domes' visibility
+    # resolved at a reduced resolution (forward and transparent, which have no G-buffer to
+    # resolve it from, look the maps up per pixel), before this pass
+    requires = ("shadows", "shadow_mask", "dome", "dome_visibility", "dome_occlusion", "indirect_maps")
+
+    @classmethod
+    def reads_required(cls, type_name: str, params: ShadingParams) -> bool:
+        if type_name == "dome_occlusion":
+            return params.dome_occlusion.enable and params.dome_occlusion.resolution != "full"
+        return super().reads_required(type_name, params)
 
     def reflect(self, features=None) -> Reflection:
         internal = {"accumulated": TextureFormat(4, "f4")} if self.params.mode == "volumes" else {}
@@ -314,7 +345,7 @@ class LightingPass(ShadesLights):
             inputs=[*gbuffer_inputs(),
                     Input("occlusion", ("ssao",), optional=True,
                           description="ambient occlusion (an ssao pass) on the domes and the ambient"),
-                    *light_inputs(), *self.mask_input()],
+                    *light_inputs(), *self.mask_input(), RESOLVED_INPUT],
             outputs=[Output("out", HDR if splits is None else FLOAT_HDR, primary=True,
                             alias="lighting", description="scene-linear HDR result")],
             internal={**internal, **indirect_internal(self.params.indirect, features)},
