@@ -111,26 +111,32 @@ def area_field(ctx):
     scene = light_field(300, seed=9, kinds=AREA_KINDS, shadows=True)  # the budget's 8 cast
     assert set(scene.lights.kind.tolist()) == {1, 2, 3, 4}
     rig = LightingRig(ctx, scene, *SIZE)
-    yield rig, rig.image("fullscreen")
+    yield rig, rig.image("fullscreen"), scene
     rig.release()
 
 
 @pytest.mark.parametrize("mode", ["forward", *CULLED])
-def test_mode_matches_fullscreen_with_every_area_light_kind(area_field, mode):
+def test_mode_matches_fullscreen_with_every_area_light_kind(ctx, area_field, mode):
     """Rect, disk, cylinder and sphere lights: every culled mode and the forward pass give the
     fullscreen image (deferred = forward), so the culling bounds hold their shapes."""
-    rig, reference = area_field
+    from usdrender.bench.lights import LightingRig
+
+    rig, reference, scene = area_field
     peak = reference[..., :3].max()
     assert peak > 0 and (reference[..., :3].max(axis=-1) > 1e-3 * peak).mean() > 0.2
+    if mode == "forward":
+        # forward shades every fragment with all 300 lights, so at a quarter of the pixels (a
+        # third of the suite's slowest test); it filters the shadows in its light loop: against
+        # the lighting doing the same (every lighting mode reads the same shadow mask)
+        rig = LightingRig(ctx, scene, SIZE[0] // 2, SIZE[1] // 2)
+        reference = rig.image("fullscreen", shadow_mask="none")
     got = rig.image(mode)
     assert rig.stats["shadows"]["shadowed"] == 8 and rig.stats["shadows"]["maps"] > 8
-    if mode == "forward":
-        # forward filters the shadows in its light loop: against the lighting doing the same
-        # (every lighting mode reads the same shadow mask)
-        reference = rig.image("fullscreen", shadow_mask="none")
     keep = _away_from_bulbs(rig) if mode == "forward" else np.ones(got.shape[:2], bool)
     assert keep.mean() > 0.999
     assert np.abs(got - reference)[keep].max() < 1e-3 * peak
+    if mode == "forward":
+        rig.release()
 
 
 @pytest.mark.parametrize("refined", [False, True])
