@@ -53,32 +53,39 @@ def field(request, ctx):
         assert np.linalg.norm(scene.lights.position[-2] - scene.camera.world[3, :3]) < r[0]
     rig = LightingRig(ctx, scene, *SIZE)
     reference = rig.image("fullscreen")
-    yield request.param, rig, reference
+    yield request.param, rig, reference, scene
     rig.release()
 
 
 @pytest.mark.parametrize("mode", ["forward", *CULLED])
-def test_mode_matches_fullscreen(field, mode):
-    count, rig, reference = field
+def test_mode_matches_fullscreen(ctx, field, mode):
+    from usdrender.bench.lights import LightingRig
+
+    count, rig, reference, scene = field
     peak = reference[..., :3].max()
     lit = (reference[..., :3].max(axis=-1) > 1e-3 * peak).sum()
     assert peak > 0 and lit >= (5 if count == 1 else 0.2 * reference[..., 0].size)
     assert (reference[..., 3] > 0).mean() > 0.5
+    forward = mode == "forward" and count > 1
+    if forward:
+        # forward shades every fragment with every light: at a quarter of the pixels; it
+        # filters the shadows in its light loop, against the lighting doing the same (every
+        # lighting mode reads the same shadow mask)
+        rig = LightingRig(ctx, scene, SIZE[0] // 2, SIZE[1] // 2)
+        reference = rig.image("fullscreen", **({"shadow_mask": "none"} if count == 100 else {}))
     got = rig.image(mode)
     if count == 100:
         assert rig.stats["shadows"]["shadowed"] == 8
     else:  # no light casts: the shadows pass is culled
         assert "shadows" not in rig.stats
-    if mode == "forward" and count == 100:
-        # forward filters the shadows in its light loop: against the lighting doing the same
-        # (every lighting mode reads the same shadow mask)
-        reference = rig.image("fullscreen", shadow_mask="none")
     keep = _away_from_bulbs(rig) if mode == "forward" else np.ones(got.shape[:2], bool)
-    assert keep.mean() > 0.999
+    assert keep.mean() > 0.995  # the pixels a bulb touches: a few, more of a quarter-size image
     assert np.abs(got - reference)[keep].max() < 1e-3 * peak
     if mode in ("tiled", "clustered") and count == 1000:
         entries, cells = rig.stats["light_list_entries"], math.prod(rig.size) / 16**2
         assert 0 < entries < 0.2 * cells * count  # the lists cull: far from every light everywhere
+    if forward:
+        rig.release()
 
 
 def _away_from_bulbs(rig) -> np.ndarray:
@@ -133,7 +140,7 @@ def test_mode_matches_fullscreen_with_every_area_light_kind(ctx, area_field, mod
     got = rig.image(mode)
     assert rig.stats["shadows"]["shadowed"] == 8 and rig.stats["shadows"]["maps"] > 8
     keep = _away_from_bulbs(rig) if mode == "forward" else np.ones(got.shape[:2], bool)
-    assert keep.mean() > 0.999
+    assert keep.mean() > 0.995  # the pixels a bulb touches: a few, more of a quarter-size image
     assert np.abs(got - reference)[keep].max() < 1e-3 * peak
     if mode == "forward":
         rig.release()
