@@ -113,27 +113,24 @@ def occlusion_cost(graph, runs: list[dict], frames: int) -> dict | None:
     if not visibility.count:
         return None
 
-    def median_of(type_name: str) -> float | None:
-        name = next((n.name for n in graph.nodes if n.instance.type_name == type_name), None)
-        return statistics.median(r[name] for r in runs) if name in runs[0] else None
-
-    maps_ms, resolve_ms, gbuffer_ms = (median_of(t) for t in ("dome_visibility", "dome_occlusion", "gbuffer"))
-    on, off = alternate(graph, node, visibility, frames)
-    shading_ms = statistics.median(on) - statistics.median(off)
-    still = (resolve_ms or 0.0) + shading_ms
-    total = maps_ms + still
+    cost = switched_cost(graph, runs, frames, "dome_visibility", visibility)
+    resolver = next((n.name for n in graph.nodes if n.instance.type_name == "dome_occlusion"), None)
+    resolve_ms = statistics.median(r[resolver] for r in runs) if resolver in runs[0] else None
+    gbuffer_ms = cost["gbuffer_ms"]
+    still = (resolve_ms or 0.0) + cost["shading_ms"]
+    total = cost["maps_ms"] + still
     return {
         "pass": node.name,
         "directions": visibility.count,
         "size": visibility.stats.get("size"),
         "resolved_at": resolved_at(graph, node),
-        "runs": len(on),
-        "maps_ms": maps_ms,
+        "runs": cost["runs"],
+        "maps_ms": cost["maps_ms"],
         "resolve_ms": resolve_ms,
-        "with_occlusion_ms": statistics.median(on),
-        "without_occlusion_ms": statistics.median(off),
-        "shading_ms": shading_ms,
-        "fastest_shading_ms": min(on) - min(off),
+        "with_occlusion_ms": cost["with_ms"],
+        "without_occlusion_ms": cost["without_ms"],
+        "shading_ms": cost["shading_ms"],
+        "fastest_shading_ms": cost["fastest_shading_ms"],
         "occlusion_ms": total,
         "still_ms": still,
         "gbuffer_ms": gbuffer_ms,
