@@ -326,9 +326,10 @@ def test_dask_tasks_stop_on_a_signal_to_the_parent(tmp_path, dask_cluster):
     os.kill(proc.pid, signal.SIGTERM)
     _, stderr = proc.communicate(timeout=90)  # a hang fails here
     done = _assert_stopped_cleanly(proc, out, signal.SIGTERM, stderr)
-    # a task finishes the frame it is on (two workers; and one each may commit between the
-    # count above and the signal), then stops: measured 2 -> 4 on a loaded machine
-    assert len(done) <= before + 4, "the tasks went on rendering"
+    # a task stops at its next look at the run's Event (every 0.5 s, a scheduler round trip):
+    # measured 2 -> 4 at load 2 and 2 -> 9 at load 7, where the scheduler's loop stalled for
+    # 3 s. Each task holds 50 frames, so one that did not stop would commit dozens more
+    assert len(done) <= before + 12, "the tasks went on rendering"
     with Client(dask_cluster) as client:  # the tasks ended: none runs, no frame comes after
         deadline = time.monotonic() + 15
         while any(client.processing().values()) and time.monotonic() < deadline:

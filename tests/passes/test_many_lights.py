@@ -367,7 +367,9 @@ def test_tiled_without_room_for_block_lists_shades_the_tile_lists(ctx, monkeypat
     monkeypatch.setattr(grid.refine_program, "run", lambda *a: (dispatches.append(a), run(*a)))
     graph.execute()
     assert not grid.refined and dispatches == []
-    np.testing.assert_array_equal(read_texture(graph.textures["lighting.out"]), unrefined)
+    # the same lists, each in the order the culling's atomics filled it: equal to rounding
+    np.testing.assert_allclose(read_texture(graph.textures["lighting.out"]), unrefined,
+                               rtol=1e-5, atol=1e-7)
     rig.release_graph(graph)
     rig.release()
     peak = reference[..., :3].max()
