@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+from functools import cache
 from importlib import resources
 from pathlib import Path
 
 
+@cache
 def data_dir(name: str) -> Path:
+    """Where the package's NAME folder is; fixed for the process (a program's sources ask for
+    it once per included file: hundreds of times a graph)."""
     packaged = Path(str(resources.files("usdrender"))) / name
     if packaged.is_dir():
         return packaged

@@ -46,6 +46,7 @@ MAX_STAGE_BYTES = 4 << 20
 MAX_INCLUDE_DEPTH = 32
 
 _FILES: dict[tuple[str, int, int, int], list[str]] = {}
+_EXPANDED: dict[tuple, tuple[tuple[str, ...], str]] = {}
 
 
 def _lines(path: Path) -> list[str]:
@@ -74,11 +75,21 @@ class ShaderSource:
         self._bytes = 0
         self.root = root
         self._includes = includes or {}
+        # shaders/ is fixed for the process, so its expansions are kept: a graph asks for the
+        # same few sources dozens of times (each include a stat and a realpath). A user's
+        # folder is read again each time: its files may change between renders.
+        key = None if root is not None else (str(shader_dir()), name, repr(sorted(
+            (defines or {}).items())), tuple(sorted(self._includes.items())))
+        if key is not None and key in _EXPANDED:
+            self.files, self.text = list(_EXPANDED[key][0]), _EXPANDED[key][1]
+            return
         body = self._expand(name) or ""
         version, _, rest = body.partition("\n")
         define_lines = "".join(f"#define {k} {v}\n" for k, v in (defines or {}).items())
         # #line 2 0: the line after #version is line 2 of file 0
         self.text = f"{version}\n{binding_defines()}{define_lines}#line 2 0\n{rest}"
+        if key is not None:
+            _EXPANDED[key] = (tuple(self.files), self.text)
 
     def _candidates(self, name: str) -> list[tuple[Path, str]]:
         """Where NAME is looked for, in order, with the name errors show for each: the user's
