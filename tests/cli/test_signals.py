@@ -281,8 +281,8 @@ def _assert_stopped_cleanly(proc, out, signum, stderr, frames="400"):
     return done
 
 
-@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP],
-                         ids=["SIGTERM", "SIGINT", "SIGHUP"])
+# SIGHUP takes SIGTERM's path (signals.py), tested serially in test_signal_stops_cleanly
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_workers_stop_at_a_signal_and_leave_no_process(tmp_path, signum):
     out = tmp_path / "out"
     proc = _spawn(out, "--workers", "2")

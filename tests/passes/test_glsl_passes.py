@@ -35,7 +35,7 @@ def _uv(h: int, w: int) -> np.ndarray:
 def test_vignette_example_matches_numpy_and_takes_set(render_to):
     base, _ = render_to(DEFAULT_SCENE, resolution=RES, overrides=["aovs=[]"])
     source = channels_by_name(base / "beauty.exr", ("R", "G", "B"))
-    for strength in (0.6, 0.9):
+    for strength in (0.9,):  # not the example's 0.6: --set reaches the uniform
         out, manifest = render_to(DEFAULT_SCENE, pipeline=str(EXAMPLES / "vignette.yaml"),
                                   resolution=RES, overrides=[f"vignette.strength={strength}"])
         got = channels_by_name(out / "vignette.exr", ("R", "G", "B"))

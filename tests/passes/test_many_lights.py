@@ -26,6 +26,25 @@ def ctx():
     context.release()
 
 
+@pytest.fixture(scope="module")
+def fullscreen_of(ctx):
+    """fullscreen_of(count, seed, size): the fullscreen image of light_field(count, seed) at
+    size, made once per module (several tests compare their modes with the same one)."""
+    from usdrender.bench.lights import LightingRig
+    from usdrender.bench.many_lights import light_field
+
+    made = {}
+
+    def get(count: int, seed: int, size: tuple[int, int]) -> np.ndarray:
+        if (count, seed, size) not in made:
+            rig = LightingRig(ctx, light_field(count, seed=seed), *size)
+            made[count, seed, size] = rig.image("fullscreen")
+            rig.release()
+        return made[count, seed, size]
+
+    return get
+
+
 def _with_camera_light(scene) -> LightSet:
     """Add a bright sphere light whose range holds the camera, and a dim distant light."""
     eye = scene.camera.world[3, :3]
@@ -127,16 +146,21 @@ def test_mode_matches_fullscreen_with_every_area_light_kind(ctx, area_field, mod
     """Rect, disk, cylinder and sphere lights: every culled mode and the forward pass give the
     fullscreen image (deferred = forward), so the culling bounds hold their shapes."""
     from usdrender.bench.lights import LightingRig
+    from usdrender.bench.many_lights import light_field
 
     rig, reference, scene = area_field
     peak = reference[..., :3].max()
     assert peak > 0 and (reference[..., :3].max(axis=-1) > 1e-3 * peak).mean() > 0.2
     if mode == "forward":
-        # forward shades every fragment with all 300 lights, so at a quarter of the pixels (a
-        # third of the suite's slowest test); it filters the shadows in its light loop: against
-        # the lighting doing the same (every lighting mode reads the same shadow mask)
+        # forward shades every fragment with every light, so 60 of every kind at a quarter of
+        # the pixels (all 300 took a third of the suite's slowest test); it filters the shadows
+        # in its light loop: against the lighting doing the same (every lighting mode reads the
+        # same shadow mask)
+        scene = light_field(60, seed=9, kinds=AREA_KINDS, shadows=True)
+        assert set(scene.lights.kind.tolist()) == {1, 2, 3, 4}
         rig = LightingRig(ctx, scene, SIZE[0] // 2, SIZE[1] // 2)
         reference = rig.image("fullscreen", shadow_mask="none")
+        peak = reference[..., :3].max()
     got = rig.image(mode)
     assert rig.stats["shadows"]["shadowed"] == 8 and rig.stats["shadows"]["maps"] > 8
     keep = _away_from_bulbs(rig) if mode == "forward" else np.ones(got.shape[:2], bool)
@@ -296,7 +320,7 @@ def test_saved_light_field_reads_back_to_the_same_scene(tmp_path):
 
 
 @pytest.mark.parametrize(("tile_size", "size"), [(8, SIZE), (10, SIZE), (32, SIZE), (16, (131, 77))])
-def test_tiled_matches_fullscreen_at_other_tile_sizes(ctx, tile_size, size):
+def test_tiled_matches_fullscreen_at_other_tile_sizes(ctx, fullscreen_of, tile_size, size):
     """Tiles of 2 x 2 and 8 x 8 blocks refine their lists; 10-pixel tiles, not made of whole
     4 x 4 blocks, shade the tile lists; at 131 x 77 the last tiles and blocks are cut by the
     screen's edge. All give the fullscreen image."""
@@ -304,7 +328,7 @@ def test_tiled_matches_fullscreen_at_other_tile_sizes(ctx, tile_size, size):
     from usdrender.bench.many_lights import light_field
 
     rig = LightingRig(ctx, light_field(300, seed=5), *size)
-    reference = rig.image("fullscreen")
+    reference = fullscreen_of(300, 5, size)
     graph = rig.graph("tiled", tile_size=tile_size)
     graph.execute()
     assert graph.passes[-1].grid.refined == (tile_size % 4 == 0)
@@ -316,7 +340,7 @@ def test_tiled_matches_fullscreen_at_other_tile_sizes(ctx, tile_size, size):
 
 
 @pytest.mark.parametrize("count", [3, 300])
-def test_tiled_refines_only_long_tile_lists(ctx, count):
+def test_tiled_refines_only_long_tile_lists(ctx, fullscreen_of, count):
     """Tile lists averaging under REFINE_MIN_LIGHTS_PER_TILE lights are shaded as they are (the
     block lists would cost more to build than they save); longer ones are refined. Both give
     the fullscreen image."""
@@ -325,7 +349,7 @@ def test_tiled_refines_only_long_tile_lists(ctx, count):
     from usdrender.passes.common.light_grid import REFINE_MIN_LIGHTS_PER_TILE
 
     rig = LightingRig(ctx, light_field(count, seed=5), *SIZE)
-    reference = rig.image("fullscreen")
+    reference = fullscreen_of(count, 5, SIZE)
     graph = rig.graph("tiled")
     graph.execute()
     grid = graph.passes[-1].grid
@@ -338,7 +362,7 @@ def test_tiled_refines_only_long_tile_lists(ctx, count):
     assert peak > 0 and np.abs(got - reference).max() < 1e-3 * peak
 
 
-def test_tiled_without_room_for_block_lists_shades_the_tile_lists(ctx, monkeypatch):
+def test_tiled_without_room_for_block_lists_shades_the_tile_lists(ctx, fullscreen_of, monkeypatch):
     """Where the block lists would not fit a storage buffer, tiled shading reads the tile
     lists instead, and gives the same image."""
     from usdrender.bench.lights import LightingRig
@@ -347,7 +371,7 @@ def test_tiled_without_room_for_block_lists_shades_the_tile_lists(ctx, monkeypat
     from usdrender.passes.common import light_grid
 
     rig = LightingRig(ctx, light_field(300, seed=5), *SIZE)
-    reference = rig.image("fullscreen")
+    reference = fullscreen_of(300, 5, SIZE)
     refined = rig.image("tiled")
     graph = rig.graph("tiled")
     graph.execute()

@@ -24,11 +24,11 @@ def test_deferred_equals_forward_on_default_scene(render_to, model, ambient):
     # effects off (pipelines/deferred_basic.yaml): SSAO, SSR and bloom have no forward twin;
     # the shadows filtered in the light loop as forward filters them (the shadow mask against
     # the loop: tests/passes/test_shadows.py)
-    deferred, shadowed = render_to(DEFAULT_SCENE, pipeline="deferred_basic", resolution="240x135",
+    deferred, shadowed = render_to(DEFAULT_SCENE, pipeline="deferred_basic", resolution="160x90",
                                    overrides=[f"lighting.shading_model={model}",
                                               f"lighting.ambient={ambient}",
                                               "lighting.shadow_mask=none"])
-    forward, forward_manifest = render_to(DEFAULT_SCENE, pipeline="forward", resolution="240x135",
+    forward, forward_manifest = render_to(DEFAULT_SCENE, pipeline="forward", resolution="160x90",
                                           overrides=[f"forward.shading_model={model}",
                                                      f"forward.ambient={ambient}"])
     # with every light of the scene casting, through the same maps' code in both paths
