@@ -138,6 +138,16 @@ vec2 lattice_weights(LatticeAxis a, float q) {
 
 const int LATTICE_TAPS = 6;  // fine taps per axis: the coarse lattice's reach, |q - c| < 2.74
 
+// How far from the centre (in fine spacings) a tap can weigh on a lattice whose share is not
+// 0: the fine box's half width and half a tap, or the coarse one's (twice that) where the
+// coarse lattice has a share. Taps beyond it add nothing that the result keeps, so the loops
+// below stop there: a kernel of a texel or less (a point light's search) gathers 3 x 3 taps
+// in 3 x 3 iterations instead of 36 (docs/lights.md, "Shadows").
+float lattice_reach(LatticeAxis a) {
+    float fine = a.half_w.x + 0.5;
+    return a.f > 0.0 ? max(fine, 2.0 * (a.half_w.y + 0.5)) : fine;
+}
+
 // The kernel's lit fraction (or, with `blockers`, its blockers' depth: (sum, count, taps)) from
 // the lattice taps around t: each a 2 x 2 gather compared against the receiver's plane. A tap
 // whose pairs of lattices all have a share of 0 (a kernel within one octave) is not gathered.
@@ -149,16 +159,21 @@ vec3 shadow_lattice(ShadowMap m, bool cube, vec2 t, ShadowKernel k, bool round_k
     vec2 e2 = len.y > 1e-6 ? k.y / len.y : vec2(-e1.y, e1.x);
     vec2 C = t + k.centre;
     LatticeAxis a1 = lattice_axis(e1, len.x, C), a2 = lattice_axis(e2, len.y, C);
-    float first1 = floor(a1.c - 2.74) + 1.0, first2 = floor(a2.c - 2.74) + 1.0;
+    // the taps within reach (a disc's weights are a1's along both axes): a subset of the
+    // LATTICE_TAPS from floor(c - 2.74) + 1 that holds every tap with a weight that counts
+    vec2 reach = vec2(lattice_reach(a1), lattice_reach(round_kernel ? a1 : a2));
+    float first1 = floor(a1.c - reach.x) + 1.0, first2 = floor(a2.c - reach.y) + 1.0;
+    int taps1 = min(int(ceil(a1.c + reach.x) - first1), LATTICE_TAPS);
+    int taps2 = min(int(ceil(a2.c + reach.y) - first2), LATTICE_TAPS);
     // each pair's share: where it is 0 a tap's weight is counted without gathering
     vec4 share = vec4((1.0 - a1.f) * (1.0 - a2.f), (1.0 - a1.f) * a2.f, a1.f * (1.0 - a2.f), a1.f * a2.f);
     // sums for each pair of lattices (fine or coarse along each axis): x lit or blocker depth,
     // y weight (blocked weight for blockers), z all the weight
     vec3 ff = vec3(0.0), fc = vec3(0.0), cf = vec3(0.0), cc = vec3(0.0);
-    for (int j = 0; j < LATTICE_TAPS; ++j) {
+    for (int j = 0; j < taps2; ++j) {
         float q2 = first2 + float(j);
         vec2 w2 = lattice_weights(a2, q2);
-        for (int i = 0; i < LATTICE_TAPS; ++i) {
+        for (int i = 0; i < taps1; ++i) {
             float q1 = first1 + float(i);
             vec2 w1 = lattice_weights(a1, q1);
             if (round_kernel) {  // a disc: the radial distance on each lattice (same spacing)
