@@ -26,15 +26,17 @@ void write_lit(float lit[8]) {
     out_lit7 = lit[7];
 }
 
-// The lit fraction of s for each record of the draw: the light loop's lookup, where the light
-// reaches (common/lights.glsl shadow_reaches; elsewhere lit stays as it is).
+// The lit fraction of s for ShadowLight `record`: the light loop's lookup where the light
+// reaches (common/lights.glsl shadow_reaches), 1 elsewhere.
+float resolve_record(Surface s, int record) {
+    Light light = lights[int(shadow_lights[record].falloff.w)];
+    if (!shadow_reaches(light, s.position, s.normal)) return 1.0;
+    return shadow_lit(record, s.position, s.normal, light.position_kind.xyz, light.direction_radius.xyz);
+}
+
+// The lit fraction of s for each record of the draw.
 void resolve_lit(Surface s, inout float lit[8]) {
     for (int k = 0; k < u_records; ++k) {
-        int record = u_first_record + k;
-        Light light = lights[int(shadow_lights[record].falloff.w)];
-        if (shadow_reaches(light, s.position, s.normal)) {
-            lit[k] = shadow_lit(record, s.position, s.normal, light.position_kind.xyz,
-                                light.direction_radius.xyz);
-        }
+        lit[k] = resolve_record(s, u_first_record + k);
     }
 }
