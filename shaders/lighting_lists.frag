@@ -96,10 +96,10 @@ void main() {
 #if FLOOR
         color += shade_prepared(p, s.position, light, int(index));  // the benchmark's floor: every light reaches
 #else
-        // A light that does not reach the pixel adds exactly 0 (its window). llvmpipe runs
-        // both sides of a branch masked (a group vote making it uniform, a loop skipping to
-        // the next reaching light, and scalarized list reads were all measured no faster), so
-        // the test saves nothing there; GPUs that branch per SIMD group skip the BRDF.
+        // A light that does not reach the pixel adds exactly 0 (its window). llvmpipe, like
+        // GPUs, skips the BRDF for a block of pixels none of which the light reaches, and runs
+        // it masked where they disagree (a group vote making it uniform, a loop skipping to the
+        // next reaching light, and scalarized list reads were all measured no faster).
         if (is_distant || light_reaches(light, s.position)) color += shade_prepared(p, s.position, light, int(index));
 #endif
     }

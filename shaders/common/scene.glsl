@@ -71,8 +71,9 @@ bool light_has(Light light, int flag) {
 }
 
 // LIGHT_PATHS: the code paths of the light loops that the scene's lights and materials take
-// (usdrender/scene/features.py light_paths); the others are compiled out, llvmpipe running both
-// sides of every branch. Undefined: all of them.
+// (usdrender/scene/features.py light_paths); the others are compiled out: on llvmpipe their
+// code slows the loop even where no light takes it (docs/lights.md, "Code paths compiled per
+// scene"). Undefined: all of them.
 #ifndef LIGHT_PATHS
 #define LIGHT_PATHS 1023
 #endif
