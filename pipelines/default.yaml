@@ -24,9 +24,11 @@ passes:
         enable: true
         directions: 32
         size: auto                    # texels per side of each direction's map: auto follows the image, 64 to 256
-      indirect:                       # one bounce of diffuse light: reflective shadow maps of the shadowed lights
+      indirect:                       # diffuse light's bounces: reflective shadow maps of the shadowed lights
         enable: true
         size: 16                      # texels per side of each light's map, one virtual point light each
+        bounces: 4                    # the first from the maps, the later ones from surfels solved in numpy
+        surfels: 256                  # virtual point lights of the later bounces
         scale: 4                      # gathered at 1/4 of the resolution, upsampled by depth
   - ssr:                              # McGuire & Mara 2014 DDA over the depth buffer
       max_distance: 20.0              # world units
@@ -40,7 +42,7 @@ passes:
       filter_radius: 2                # trace texels averaged each side, wider with roughness (no stair-steps)
   - transparent:                      # forward-shaded opacity < 1, blended back to front
       dome_occlusion: {enable: true}  # the same maps as lighting's (same keys)
-      indirect: {enable: true}        # the same virtual point lights, gathered per fragment
+      indirect: {enable: true, bounces: 4}  # the same virtual point lights, gathered per fragment
   - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
   - motion: {}                        # motion vectors over the shutter: drawn (and extracted) only when asked for
   - bloom:                            # Jimenez 2014, energy-conserving, before tone mapping

@@ -18,6 +18,7 @@
 #endif
 #if INDIRECT
 #define MAX_VPLS 1024
+#define PATCH_MARGIN 0.02  // of the patch's side (usdrender/scene/radiosity.py has none)
 layout(std140, binding = BINDING_VPLS) uniform Vpls {
     vec4 vpl_position[MAX_VPLS];  // xyz, w: the patch's area
     vec4 vpl_normal[MAX_VPLS];
@@ -31,8 +32,11 @@ vec3 indirect_irradiance(vec3 P, vec3 N) {
         vec4 q = vpl_position[i];
         vec3 d = P - q.xyz;
         float d2 = dot(d, d);
-        // both cosines times |d|; a hair off the VPL's plane still counts as in it
-        float cos_p = max(0.0, dot(vpl_normal[i].xyz, d) - 1e-4 * sqrt(d2));
+        // both cosines times |d|; a hair off the VPL's plane still counts as in it, where the
+        // hair grows with the patch's size: a thin wall's far side (its own VPLs, where the
+        // depth buffer's imprecision puts points of the near side) would light the near side
+        // in a spot at each VPL
+        float cos_p = max(0.0, dot(vpl_normal[i].xyz, d) - 1e-4 * sqrt(d2) - PATCH_MARGIN * sqrt(q.w));
         float cos_x = max(0.0, -dot(N, d));
         E += vpl_flux[i].rgb * (cos_p * cos_x / max(d2 * (PI * d2 + q.w), 1e-30));
     }

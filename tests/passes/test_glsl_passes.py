@@ -350,7 +350,7 @@ def test_the_writers_names_are_reserved_without_the_passes_that_offer_them(tmp_p
     assert result.exit_code == 2, result.output
     assert "p.yaml:4: passes[1].aov.name: AOV 'beauty' is taken by the writer (beauty.exr and " \
            "beauty.png); name it otherwise (taken: beauty, depth, diffuse, display, emission, " \
-           "lightgroup_*, lighting, position, specular)" \
+           "indirect, lightgroup_*, lighting, position, specular)" \
            in " ".join(result.output.split())
 
 

@@ -1,8 +1,10 @@
-"""One bounce of indirect diffuse light (docs/lights.md, "Indirect light"): the radiance of a
-plate lit only by the light its perpendicular neighbour reflects, against the one-bounce
-radiosity integral in numpy; the forward pass and the reduced-resolution gather against the
-deferred one at full resolution; a lone lit plane gets none (so the light oracles, which have no
-second surface, are unchanged)."""
+"""Indirect diffuse light (docs/lights.md, "Indirect light"): the radiance of a plate lit only
+by the light its perpendicular neighbour reflects, against the one-bounce radiosity integral in
+numpy, and the second bounce back on the lit plate against the double integral; the later
+bounces' solve inside a closed sphere against its closed form; the forward pass (its image and
+its `indirect` AOV) and the reduced-resolution gather against the deferred one at full
+resolution; a lone lit plane gets none (so the light oracles, which have no second surface, are
+unchanged)."""
 
 import numpy as np
 import pytest
@@ -147,15 +149,14 @@ def DistantLight "Sun" {
 def test_vpls_are_the_lit_texels_thinned_to_the_block_with_their_flux_kept():
     """Unlit texels are dropped; more lit ones than the uniform block holds are thinned at
     random with the flux scaled up by the ratio, so the total stays (exactly, for equal texels)."""
-    from usdrender.gpu.indirect_maps import MAX_VPLS, pack_vpls
+    from usdrender.gpu.indirect_maps import MAX_VPLS, block_bytes, pack_vpls
 
     texels = 3000
     position = np.random.default_rng(1).uniform(-1, 1, (texels, 4)).astype(np.float32)
     normal = np.tile(np.float32([0, 0, 1, 0]), (texels, 1))
     flux = np.zeros((texels, 4), np.float32)
     flux[::2, :3] = 0.25  # every other texel lit
-    data, count = pack_vpls(position, normal, flux)
-    block = np.frombuffer(data, np.float32).reshape(3, MAX_VPLS, 4)
+    block, count = pack_vpls(position, normal, flux)
     assert count == MAX_VPLS
     np.testing.assert_allclose(block[2, :, :3].sum(axis=0), flux[:, :3].sum(axis=0), rtol=1e-5)
     # each kept VPL is a lit texel, with its own position
@@ -163,7 +164,132 @@ def test_vpls_are_the_lit_texels_thinned_to_the_block_with_their_flux_kept():
     assert all(tuple(p) in kept for p in block[0])
     few = flux.copy()
     few[100:] = 0.0
-    data, count = pack_vpls(position, normal, few)
+    block, count = pack_vpls(position, normal, few)
     assert count == 50
-    np.testing.assert_array_equal(np.frombuffer(data, np.float32).reshape(3, MAX_VPLS, 4)[0, :count],
-                                  position[:100:2])
+    np.testing.assert_array_equal(block[0], position[:100:2])
+    # the surfels' VPLs follow the first bounce's in the block; a limit leaves them room
+    thinned, count = pack_vpls(position, normal, flux, MAX_VPLS - 256)
+    assert count == MAX_VPLS - 256
+    data, total = block_bytes(thinned, block)
+    packed = np.frombuffer(data, np.float32).reshape(3, MAX_VPLS, 4)
+    assert total == MAX_VPLS - 206
+    np.testing.assert_array_equal(packed[:, count:total], block)
+    assert not packed[:, total:].any()
+
+
+def sphere_patches(count: int, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fibonacci points over a sphere, their inward normals and equal shares of its area."""
+    k = np.arange(count) + 0.5
+    z = 1.0 - 2.0 * k / count
+    r = np.sqrt(1.0 - z * z)
+    phi = k * np.pi * (3.0 - np.sqrt(5.0))
+    p = radius * np.c_[r * np.cos(phi), r * np.sin(phi), z]
+    return p, -p / radius, np.full(count, 4.0 * np.pi * radius**2 / count)
+
+
+def test_later_bounces_inside_a_sphere_are_its_closed_form():
+    """Inside a closed diffuse sphere every patch sees every other with the form factor
+    dA / (4 pi R^2), so whatever lights its first bounce, each bounce k after arrives uniform:
+    E = Phi_1 / (4 pi R^2) (1 + rho + ... + rho^(B-1)) for B bounces, Phi_1 the first bounce's
+    reflected flux. The surfels' solve meets it within 4 % at 256 surfels (the kernel's near-
+    field bound), one bounce exactly the first term, each channel with its own albedo."""
+    from usdrender.scene.radiosity import Patches, irradiance, later_bounces
+
+    radius, rho = 1.5, np.array([0.7, 0.5, 0.2])
+    p, n, a = sphere_patches(256, radius)
+    surfels = Patches(p, n, np.tile(rho, (len(a), 1)), a)
+    q, m, b = sphere_patches(1024, radius)
+    cap = q[:, 2] > 0.6 * radius  # a lit cap: the first bounce far from uniform
+    first = Patches(q[cap], m[cap], np.tile([1.0, 0.5, 0.25], (cap.sum(), 1)), b[cap])
+    x, nx, _ = sphere_patches(97, radius * 0.999)
+    area = 4.0 * np.pi * radius**2
+    for bounces in (1, 2, 4):
+        later = later_bounces(surfels, first, bounces)
+        got = irradiance(x, nx, first) + irradiance(x, nx, Patches(p, n, later, a))
+        truth = first.value.sum(axis=0) / area * sum(rho**k for k in range(bounces))
+        np.testing.assert_allclose(got / truth, 1.0, atol=0.04)
+        if bounces == 1:
+            assert not later.any()
+
+
+def test_surfels_share_the_surfaces_by_area(stage_dir):
+    """The floor and the wall of the plates (4 m^2 each) get half of the surfels each, spread
+    over them, with their front faces' normals and their materials' albedos."""
+    from pxr import Usd
+
+    from usdrender.scene import extract_scene, resolve_time
+    from usdrender.scene.radiosity import sample_surfels
+
+    stage = Usd.Stage.Open(str(plates(stage_dir)))
+    scene = extract_scene(stage, resolve_time(stage, None))
+    surfels = sample_surfels(scene, 64)
+    np.testing.assert_allclose(surfels.area, 8.0 / 64)
+    on_floor = np.abs(surfels.position[:, 2]) < 1e-6
+    on_wall = np.abs(surfels.position[:, 0] + 1.0) < 1e-6
+    assert on_floor.sum() == 32 and on_wall.sum() == 32
+    np.testing.assert_allclose(surfels.normal[on_floor], np.tile([0, 0, 1], (32, 1)), atol=1e-6)
+    np.testing.assert_allclose(surfels.normal[on_wall], np.tile([1, 0, 0], (32, 1)), atol=1e-6)
+    np.testing.assert_allclose(surfels.value[on_wall], np.tile(RHO_WALL, (32, 1)))
+    # spread: every quarter of the floor holds some
+    quarters = (surfels.position[on_floor, 0] > 0) * 2 + (surfels.position[on_floor, 1] > 0)
+    assert np.bincount(quarters, minlength=4).min() >= 4
+
+
+SIDE_CAMERA = '''
+def Camera "Cam" {
+    token projection = "orthographic"
+    float horizontalAperture = 20
+    float verticalAperture = 20
+    double3 xformOp:translate = (5, 0, 1)
+    float3 xformOp:rotateXYZ = (0, 90, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
+}
+'''
+
+
+def wall_second_bounce(y: np.ndarray, z: np.ndarray, n: int = 48) -> np.ndarray:
+    """E at wall points (-1, y, z) from the floor's radiosity rho_f E_1, E_1 the floor's
+    irradiance from the sunlit wall (radiosity rho_w E_sun), per unit rho_w rho_f: two
+    midpoint rules on n x n cells of each plate, the point kernel cos cos / (pi d^2)."""
+    h = 2.0 / n
+    t = (np.arange(n) + 0.5) * h
+    wy, wz = (g.ravel() for g in np.meshgrid(t - 1.0, t, indexing="ij"))  # the wall's cells
+    fx, fy = (g.ravel() for g in np.meshgrid(t - 1.0, t - 1.0, indexing="ij"))  # the floor's
+
+    def wall_to_floor(px, py, qy, qz):  # receivers on the floor, sources on the wall
+        dx, dy, dz = px[:, None] + 1.0, py[:, None] - qy[None], qz[None]
+        d2 = dx**2 + dy**2 + dz**2
+        return dx * dz / (np.pi * d2 * d2) * h * h  # cos_w = dx/d, cos_f = dz/d
+
+    e1 = E_SUN * wall_to_floor(fx, fy, wy, wz).sum(axis=1)
+    return (wall_to_floor(fx, fy, y, z).T * e1[None]).sum(axis=1)  # the same kernel, reversed
+
+
+def test_the_second_bounce_reaches_the_sunlit_wall_back_from_the_floor(render_to, stage_dir):
+    """Seen face on, the sunlit wall's `indirect` AOV is the floor's reflection of what the
+    wall gave it (the floor itself is unlit: the sun grazes it): 0 with one bounce, with two
+    the double radiosity integral rho_w^2 rho_f / pi E_2 within 8 % (2-6 % under it: the 256 surfels' share of
+    the plates is 0.03 m^2, and their kernel's near-field bound). The forward pass's indirect
+    AOV is the lighting pass's, and with the lobes it sums to its lighting."""
+    stage = write_stage(stage_dir, SIDE_CAMERA + LOOKS + PLATES + WALL + SUN)
+    sets = [*LAMBERT, "lighting.indirect.enable=true", "lighting.indirect.scale=1"]
+    one, = render(render_to, stage, [*sets, "lighting.indirect.bounces=1"], aovs=("indirect",))
+    assert np.abs(one).max() == 0.0
+    two, = render(render_to, stage, [*sets, "lighting.indirect.bounces=2"], aovs=("indirect",))
+    rows, columns = np.array([8, 16, 24]), np.array([8, 16, 24])
+    y = 1.0 - (rows + 0.5) * 2.0 / SIZE
+    z = 2.0 - (columns + 0.5) * 2.0 / SIZE
+    yy, zz = np.meshgrid(y, z, indexing="ij")
+    truth = wall_second_bounce(yy.ravel(), zz.ravel())[:, None] * (RHO_WALL**2 * RHO_FLOOR / np.pi)
+    got = two[rows][:, columns].reshape(-1, 3)
+    np.testing.assert_allclose(got / truth, 1.0, atol=0.08)
+
+    forward_sets = ["forward.shading_model=blinn_phong", "forward.specular_strength=0",
+                    "forward.indirect.enable=true", "forward.indirect.bounces=2"]
+    lighting, indirect, *lobes = render(
+        render_to, stage, forward_sets, pipeline="forward",
+        aovs=("lighting", "indirect", "diffuse", "specular", "emission"))
+    peak = two.max()
+    np.testing.assert_allclose(indirect, two, atol=2e-3 * peak)
+    np.testing.assert_allclose(sum(lobes) + indirect, lighting, atol=2e-3 * lighting.max())
+    assert lighting.max() > 10.0 * peak  # the wall's direct light is in the lobes

@@ -20,6 +20,7 @@ import numpy as np
 from usdrender.gpu.binder import BUFFER_BINDINGS, Program
 from usdrender.gpu.depth_layers import DepthLayers
 from usdrender.gpu.shadow_plan import visibility_map
+from usdrender.scene.radiosity import Patches, later_bounces, sample_surfels
 from usdrender.scene.types import DISTANT
 
 MAX_VPLS = 1024  # shaders/common/indirect.glsl: three vec4 arrays of this length (48 KiB)
@@ -72,21 +73,47 @@ def rsm_views(scene, plan, packed_index: np.ndarray, size: int) -> list[RsmView]
     return views
 
 
-def pack_vpls(position: np.ndarray, normal: np.ndarray, flux: np.ndarray) -> tuple[bytes, int]:
-    """The VPL block's bytes from the atlas' texels (N, 4) each: the texels with flux, thinned
-    to MAX_VPLS at random with their flux scaled up to keep the sum's expectation."""
+def pack_vpls(position: np.ndarray, normal: np.ndarray, flux: np.ndarray,
+              limit: int = MAX_VPLS) -> tuple[np.ndarray, int]:
+    """The first bounce's VPLs from the atlas' texels (N, 4) each, as a (3, count, 4) block:
+    the texels with flux, thinned to ``limit`` at random with their flux scaled up to keep the
+    sum's expectation."""
     lit = np.flatnonzero(flux[:, :3].max(axis=1) > 0.0)
     scale = 1.0
-    if lit.size > MAX_VPLS:
+    if lit.size > limit:
         rng = np.random.default_rng(SEED)
-        scale = lit.size / MAX_VPLS
-        lit = np.sort(rng.choice(lit, MAX_VPLS, replace=False))
+        scale = lit.size / limit
+        lit = np.sort(rng.choice(lit, limit, replace=False))
+    block = np.zeros((3, lit.size, 4), np.float32)
+    block[0] = position[lit]
+    block[1] = normal[lit]
+    block[2] = flux[lit] * scale
+    return block, lit.size
+
+
+def block_bytes(*parts: np.ndarray) -> tuple[bytes, int]:
+    """The uniform block's bytes (shaders/common/indirect.glsl) of (3, n, 4) VPL blocks, one
+    after the other, and their count."""
     block = np.zeros((3, MAX_VPLS, 4), np.float32)
-    count = lit.size
-    block[0, :count] = position[lit]
-    block[1, :count] = normal[lit]
-    block[2, :count] = flux[lit] * scale
+    count = 0
+    for part in parts:
+        block[:, count:count + part.shape[1]] = part
+        count += part.shape[1]
     return block.tobytes(), count
+
+
+def surfel_vpls(surfels: Patches, first: np.ndarray, bounces: int) -> np.ndarray:
+    """The surfels as VPLs of bounces 2 .. ``bounces`` (a (3, n, 4) block; those that carry
+    no flux are left out), lit by the first bounce's block ``first``."""
+    sources = Patches(first[0, :, :3].astype(np.float64), first[1, :, :3].astype(np.float64),
+                      first[2, :, :3].astype(np.float64), first[0, :, 3].astype(np.float64))
+    flux = later_bounces(surfels, sources, bounces)
+    lit = np.flatnonzero(flux.max(axis=1) > 0.0)
+    block = np.zeros((3, lit.size, 4), np.float32)
+    block[0, :, :3], block[0, :, 3] = surfels.position[lit], surfels.area[lit]
+    block[1, :, :3] = surfels.normal[lit]
+    block[2, :, :3] = flux[lit]
+    return block
 
 
 class IndirectMaps:
@@ -100,32 +127,45 @@ class IndirectMaps:
         self.count = 0
         self.enabled = True  # bench frame turns the indirect light off to time it
         self.vpls = (np.zeros((0, 4)),) * 3  # position, normal, flux of the last maps (numpy)
+        self.surfels: tuple = (None, None)  # (scene key, Patches): resampled when the scene changes
         self.ms = 0.0
         self.stats: dict = {"vpls": 0}
 
-    def prepare(self, context, shadows, size: int, transparent_opaque: bool) -> bool:
-        """Render the maps unless they were made for the same scene, lights and settings;
-        ``shadows``: this frame's ShadowMaps (their plan names the lights and views)."""
+    def prepare(self, context, shadows, settings, transparent_opaque: bool) -> bool:
+        """Render the maps unless they were made for the same scene, lights and settings
+        (``settings``: the pass's IndirectSettings); ``shadows``: this frame's ShadowMaps (their
+        plan names the lights and views). With ``settings.bounces`` above 1, the surfels' solve
+        follows the maps."""
         gpu = context.scene
+        size = settings.size
         views = rsm_views(gpu.scene, shadows.plan, gpu.packed_light_index, size) if shadows else []
-        key = (id(gpu), gpu.generation, size, transparent_opaque,
+        key = (id(gpu), gpu.generation, size, settings.bounces, settings.surfels, transparent_opaque,
                tuple((v.light_row, v.intensity, v.view_projection.tobytes(), v.size) for v in views))
         if key == self.key:
             return False
         start = time.perf_counter()
         texels = self._render(context, views, transparent_opaque) if views else None
-        if texels is None:
-            data, count = bytes(3 * MAX_VPLS * 16), 0
-            self.vpls = (np.zeros((0, 4)),) * 3
-        else:
-            data, count = pack_vpls(*texels)
-            block = np.frombuffer(data, np.float32).reshape(3, MAX_VPLS, 4)[:, :count]
-            self.vpls = tuple(block)
+        later_bounces = texels is not None and settings.bounces > 1
+        surfels = self._surfels(gpu, settings, transparent_opaque) if later_bounces else None
+        first_limit = MAX_VPLS - (len(surfels) if surfels is not None else 0)
+        none = np.zeros((3, 0, 4))
+        first = pack_vpls(*texels, first_limit)[0] if texels is not None else none
+        later = surfel_vpls(surfels, first, settings.bounces) if surfels is not None else none
+        data, count = block_bytes(first, later)
+        self.vpls = tuple(np.concatenate([first, later], axis=1))
         self.buffer.write(data)
         self.key, self.count = key, count
         self.ms = (time.perf_counter() - start) * 1000.0
-        self.stats = {"vpls": count, "views": len(views), "size": size, "ms": round(self.ms, 3)}
+        self.stats = {"vpls": count, "surfel_vpls": later.shape[1], "views": len(views),
+                      "size": size, "bounces": settings.bounces, "ms": round(self.ms, 3)}
         return True
+
+    def _surfels(self, gpu, settings, transparent_opaque: bool) -> Patches:
+        """The scene's surfels, sampled again only when its buffers change."""
+        key = (id(gpu), gpu.generation, settings.surfels, transparent_opaque)
+        if self.surfels[0] != key:
+            self.surfels = (key, sample_surfels(gpu.scene, settings.surfels, transparent_opaque))
+        return self.surfels[1]
 
     def invalidate(self) -> None:
         """Make the next ``prepare`` render the maps even for the same frame (benchmarks)."""

@@ -13,6 +13,7 @@ from usdrender.passes.gbuffer import DEPTH_AOVS, depth_aov
 from usdrender.passes.lighting import (
     DOME_BACKGROUND,
     HDR,
+    INDIRECT_AOV,
     LIGHT_GROUPS,
     LightGroupMode,
     ShadesLights,
@@ -47,7 +48,8 @@ class ForwardPass(ShadesLights):
                             description="depth of the opaque surfaces")],
             aovs=[AovSpec("lighting", ("R", "G", "B", "A"), "colour", sources=("lighting",),
                           description="scene-linear result of the lighting pass, A = coverage"),
-                  *DEPTH_AOVS, *split_aovs(features, self.params.light_groups == "per_light")],
+                  *DEPTH_AOVS, *split_aovs(features, self.params.light_groups == "per_light"),
+                  INDIRECT_AOV],
             internal=splits.internal() if splits is not None else {})
 
     def setup(self, context) -> None:
@@ -58,6 +60,8 @@ class ForwardPass(ShadesLights):
         self.draws = [self._draw(context, defines, batch)
                       for batch in (self.splits.batches if self.splits else [None])]
         self.programs, self.fbo, self.background = self.draws[0][:3]
+        self.indirect_aov = None  # (programs, target, framebuffer), made at the AOV's first read
+        self.defines = defines
 
     def _draw(self, context, defines: dict[str, object], batch: range | None):
         """(material programs, framebuffer, dome background, light groups) of one draw."""
@@ -78,13 +82,18 @@ class ForwardPass(ShadesLights):
             self.draw(context, programs, fbo, background, batch)
 
     def draw(self, context, programs, fbo, background, batch: range | None) -> None:
-        ctx = context.ctx
         fbo.use()
         fbo.clear(0.0, 0.0, 0.0, 0.0, depth=CLEAR_DEPTH)
         if background:
             if batch is not None:
                 self.splits.bind(background.program, batch, self.group_buffer)
             background.draw(context)
+        self.draw_opaque(context, programs, batch)
+
+    def draw_opaque(self, context, programs, batch: range | None = None) -> None:
+        """Draw the opaque surfaces (all, where the pipeline draws transparent ones opaque)
+        with ``programs``, the depth test on; ``batch``: the light groups the draw splits."""
+        ctx = context.ctx
         ctx.enable_only(ctx.DEPTH_TEST)
         ctx.depth_func = DEPTH_FUNC
         opaque = context.features.transparent_opaque
@@ -101,5 +110,25 @@ class ForwardPass(ShadesLights):
     def read_aov(self, name: str, context) -> np.ndarray:
         if name in ("depth", "position"):
             return depth_aov(name, context, context.output("depth"))
+        if name == "indirect":
+            return self.indirect_image(context)
         split = self.splits.read(name, context) if self.splits is not None else None
         return split if split is not None else context.read(context.output("out"))
+
+    def indirect_image(self, context) -> np.ndarray:
+        """The indirect AOV: the scene drawn again with the term forward.frag added alone (0
+        where no virtual point lights are wired), into a float target of its own."""
+        if context.input("indirect_maps") is None:
+            return np.zeros((*context.size[::-1], 3), np.float32)
+        if self.indirect_aov is None:
+            from usdrender.gpu.depth import float_depth_texture  # GL, loaded when drawn
+
+            target = context.new_texture(context.size, 4, dtype="f4")
+            depth = context.own(float_depth_texture(context.ctx, context.size))
+            self.indirect_aov = (MaterialPrograms("indirect_forward.frag", self.defines), target,
+                                 context.framebuffer([target], depth))
+        programs, target, fbo = self.indirect_aov
+        fbo.use()
+        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=CLEAR_DEPTH)
+        self.draw_opaque(context, programs)
+        return context.read(target)[..., :3]

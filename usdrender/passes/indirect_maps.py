@@ -1,9 +1,10 @@
-"""One bounce of indirect diffuse light as a pass of its own: reflective shadow maps of the
-shadowed lights (docs/lights.md, "Indirect light"), published as a Resource of virtual point
-lights the shading passes read through their ``indirect_maps`` port. A pipeline need not list
-it: one is added before the first shading pass whose ``indirect.enable`` is set, with that
-pass's ``indirect`` parameters. It offers nothing (and the shading passes compile the gather
-out) when no light can cast a shadow."""
+"""Indirect diffuse light as a pass of its own: reflective shadow maps of the shadowed lights
+(docs/lights.md, "Indirect light") for the first bounce, surfels solved in numpy for the later
+ones (usdrender/scene/radiosity.py), published as a Resource of virtual point lights the shading
+passes read through their ``indirect_maps`` port. A pipeline need not list it: one is added
+before the first shading pass whose ``indirect.enable`` is set, with that pass's ``indirect``
+parameters. It offers nothing (and the shading passes compile the gather out) when no light can
+cast a shadow."""
 
 from __future__ import annotations
 
@@ -30,11 +31,18 @@ class IndirectSettings(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
 
     enable: bool = Field(False, description=(
-        "one bounce of diffuse light from every light with shadow maps: reflective shadow maps "
-        "whose texels are virtual point lights"))
+        "indirect diffuse light from every light with shadow maps: reflective shadow maps whose "
+        "texels are virtual point lights (the first bounce; `bounces` adds the later ones)"))
     size: int = Field(16, ge=2, le=32, description=(
         "texels per side of each light's map (a cube face: half), each one virtual point "
         "light; the gather's cost is linear in their number (at most 1024 in all)"))
+    bounces: int = Field(1, ge=1, le=8, description=(
+        "bounces of the light in all: 1, the reflective shadow maps alone; more adds the later "
+        "bounces from surfels spread over the scene by area, solved in numpy (a path tracer's "
+        "bounces: the default pipeline's 4 are Cycles' --bounces 4)"))
+    surfels: int = Field(256, ge=16, le=512, description=(
+        "with bounces above 1, the surfels that carry the later bounces (virtual point lights "
+        "of their own: the gather's cost grows by their number)"))
     scale: Literal[1, 2, 4] = Field(4, description=(
         "the lighting pass gathers at 1/scale of the resolution and upsamples by depth "
         "(the forward and transparent passes gather per fragment)"))
@@ -64,7 +72,7 @@ class IndirectMapsPass(RenderPass):
 
     def execute(self, context) -> None:
         maps = context.output("maps")
-        context.changed = maps.prepare(context, context.input("shadows"), self.params.size,
+        context.changed = maps.prepare(context, context.input("shadows"), self.params,
                                        context.features.transparent_opaque)
         context.stats["indirect_maps"] = maps.stats
 

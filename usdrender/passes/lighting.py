@@ -214,7 +214,7 @@ def indirect_internal(settings: IndirectSettings, features) -> dict[str, Texture
 
 
 INDIRECT_AOV = AovSpec("indirect", ("R", "G", "B"), "colour", description=(
-    "one bounce of indirect diffuse light, 0 with indirect.enable false (part of lighting; "
+    "indirect diffuse light (indirect.bounces of it), 0 with indirect.enable false (part of lighting; "
     "with diffuse, specular and emission it sums to lighting)"))
 
 

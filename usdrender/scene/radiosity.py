@@ -1,0 +1,164 @@
+"""The second and later bounces of the indirect light, in numpy (docs/lights.md, "Indirect
+light"): surfels spread over every opaque surface of the scene by area, lit by the reflective
+shadow maps' virtual point lights (the first bounce), then a radiosity solve among themselves,
+truncated at the asked number of bounces. The surfels carry bounces 2 and later to the shading
+passes as virtual point lights of their own (usdrender/gpu/indirect_maps.py).
+
+Why surfels and not the VPLs alone: the reflective shadow maps hold only the surfaces a light
+sees, so a solve among them misses every surface lit by bounce alone (the walls and ceiling of a
+room lit through its door), which is where the second bounce matters most. The transfer between
+patches is the kernel the shaders gather with (shaders/common/indirect.glsl), without
+visibility, as the first bounce has none."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from usdrender.scene.transparency import is_transparent
+
+GOLDEN = 1.32471795724474602596  # the plastic number: R2's low-discrepancy sequence
+# as the shader: a receiver a hair off a source's plane counts as in it, the hair 1e-4 of the
+# distance (the shader adds 0.02 of the patch's side for a depth buffer's imprecision, which
+# the surfels' exact positions lack)
+PLANE_MARGIN = 1e-4
+
+
+@dataclass(frozen=True)
+class Patches:
+    """Diffuse patches: (N, 3) position, unit normal and RGB albedo (or flux), (N,) area."""
+
+    position: np.ndarray
+    normal: np.ndarray
+    value: np.ndarray
+    area: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.area)
+
+
+def transfer(position: np.ndarray, normal: np.ndarray, sources: Patches) -> np.ndarray:
+    """(R, S) irradiance at receivers (``position``, ``normal``: (R, 3)) per unit flux of each
+    source patch: cos_p cos_x / (d^2 (pi d^2 + A)) with the cosines times d (the shader's
+    indirect_irradiance); 0 behind either patch or in the source's plane."""
+    d = position[:, None, :] - sources.position[None, :, :]
+    d2 = np.einsum("rsk,rsk->rs", d, d)
+    cos_p = np.maximum(0.0, np.einsum("rsk,sk->rs", d, sources.normal) - PLANE_MARGIN * np.sqrt(d2))
+    cos_x = np.maximum(0.0, -np.einsum("rsk,rk->rs", d, normal))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = cos_p * cos_x / np.maximum(d2 * (np.pi * d2 + sources.area[None, :]), 1e-30)
+    return k
+
+
+def irradiance(position: np.ndarray, normal: np.ndarray, sources: Patches) -> np.ndarray:
+    """(R, 3) irradiance at the receivers from source patches whose ``value`` is their flux."""
+    return transfer(position, normal, sources) @ sources.value
+
+
+def later_bounces(surfels: Patches, first: Patches, bounces: int) -> np.ndarray:
+    """(S, 3) flux the surfels (``value``: albedo) reflect over bounces 2 .. ``bounces``, lit
+    by ``first`` (the first bounce's patches, ``value``: their reflected flux): the Neumann
+    series of the radiosity system truncated where a path tracer with that many bounces stops
+    (Jacobi iterations: the k-th term is exactly the k-th bounce)."""
+    if bounces < 2 or not len(surfels) or not len(first):
+        return np.zeros((len(surfels), 3))
+    reflect = surfels.value * surfels.area[:, None]  # rho A: irradiance to reflected flux
+    flux = reflect * irradiance(surfels.position, surfels.normal, first)  # bounce 2
+    total = flux.copy()
+    between = transfer(surfels.position, surfels.normal, Patches(
+        surfels.position, surfels.normal, surfels.value, surfels.area))
+    for _ in range(bounces - 2):
+        flux = reflect * (between @ flux)
+        total += flux
+    return total
+
+
+def _r2(count: int) -> np.ndarray:
+    """(count, 2) points of the R2 sequence in [0, 1)^2: consecutive points spread evenly."""
+    k = np.arange(1, count + 1, dtype=np.float64)[:, None]
+    alpha = np.array([1.0 / GOLDEN, 1.0 / GOLDEN**2])
+    return (0.5 + k * alpha) % 1.0
+
+
+def _albedo(material) -> np.ndarray:
+    """The diffuse albedo of a material's constants, as shaders/rsm.frag takes it."""
+    albedo = np.clip(np.asarray(material.diffuse_color, np.float64), 0.0, 1.0)
+    if not material.use_specular_workflow:
+        albedo = albedo * (1.0 - np.clip(material.metallic, 0.0, 1.0))
+    return albedo
+
+
+def _triangles(scene, transparent_opaque: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every opaque world-space triangle: (T, 3, 3) corners, (T, 3, 3) corner albedos, (T,)
+    bool, double-sided, and (T,) the sign that turns the corners' cross product into the front
+    face's normal (-1 under a mirroring instance). One array op per mesh and its instances."""
+    corners, albedos, sided, signs = [], [], [], []
+    for mesh in scene.meshes:
+        if not len(mesh.indices):
+            continue
+        keep = np.zeros(len(mesh.indices), bool)
+        tri_albedo = np.zeros((len(mesh.indices), 3, 3))
+        for group in mesh.groups:
+            material = scene.materials[group.material]
+            if is_transparent(material) and not transparent_opaque:
+                continue
+            span = slice(group.start, group.start + group.count)
+            keep[span] = True
+            if "diffuseColor" in material.rgb_inputs and len(mesh.colors):
+                tri_albedo[span] = np.clip(mesh.colors[mesh.indices[span], :3], 0.0, 1.0)
+                if not material.use_specular_workflow:
+                    tri_albedo[span] *= 1.0 - np.clip(material.metallic, 0.0, 1.0)
+            else:
+                tri_albedo[span] = _albedo(material)
+        if not keep.any():
+            continue
+        local = np.c_[mesh.positions.astype(np.float64), np.ones(len(mesh.positions))]
+        world = np.einsum("vk,nkj->nvj", local, mesh.instances)[..., :3]  # row vectors
+        tris = world[:, mesh.indices[keep]]  # (N, T, 3, 3)
+        corners.append(tris.reshape(-1, 3, 3))
+        albedos.append(np.broadcast_to(tri_albedo[keep], tris.shape).reshape(-1, 3, 3))
+        sided.append(np.full(len(corners[-1]), mesh.double_sided))
+        mirrored = np.sign(np.linalg.det(mesh.instances[:, :3, :3]))
+        signs.append(np.repeat(np.where(mirrored < 0.0, -1.0, 1.0), tris.shape[1]))
+    if not corners:
+        return np.zeros((0, 3, 3)), np.zeros((0, 3, 3)), np.zeros(0, bool), np.zeros(0)
+    return (np.concatenate(corners), np.concatenate(albedos), np.concatenate(sided),
+            np.concatenate(signs))
+
+
+def sample_surfels(scene, count: int, transparent_opaque: bool = False) -> Patches:
+    """``count`` surfels over the scene's opaque surfaces, each of an equal share of the area:
+    systematic sampling along the triangles' cumulative area (so every triangle gets its share
+    within one surfel), at R2 points inside each (so one triangle's surfels spread evenly). The
+    normal is the front face's (counter-clockwise); a double-sided triangle counts twice, once
+    per face. The albedo is the material's constant diffuse colour or its primvar reader's,
+    interpolated (textures are not read, as in the reflective shadow maps). Transparent
+    surfaces bounce no light unless ``transparent_opaque`` (a pipeline drawing them opaque)."""
+    corners, albedos, sided, signs = _triangles(scene, transparent_opaque)
+    if count <= 0 or not len(corners):
+        return Patches(*(np.zeros((0, 3)),) * 3, np.zeros(0))
+    e1, e2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
+    cross = np.cross(e1, e2)
+    area = 0.5 * np.linalg.norm(cross, axis=1)
+    normal = cross * (signs / np.maximum(2.0 * area, 1e-30))[:, None]
+    # a double-sided triangle's back face as a triangle of its own
+    back = np.flatnonzero(sided)
+    faces = np.r_[np.arange(len(area)), back]
+    face_sign = np.r_[np.ones(len(area)), -np.ones(len(back))]
+    face_area = area[faces]
+    cumulative = np.cumsum(face_area)
+    total = cumulative[-1]
+    if total <= 0.0:
+        return Patches(*(np.zeros((0, 3)),) * 3, np.zeros(0))
+    along = (np.arange(count) + 0.5) * (total / count)
+    pick = np.minimum(np.searchsorted(cumulative, along, side="right"), len(faces) - 1)
+    u, v = _r2(count).T
+    flip = u + v > 1.0
+    u, v = np.where(flip, 1.0 - u, u), np.where(flip, 1.0 - v, v)
+    tri = faces[pick]
+    weights = np.stack([1.0 - u - v, u, v], axis=1)
+    position = np.einsum("sc,sck->sk", weights, corners[tri])
+    albedo = np.einsum("sc,sck->sk", weights, albedos[tri])
+    return Patches(position, normal[tri] * face_sign[pick, None], albedo,
+                   np.full(count, total / count))
