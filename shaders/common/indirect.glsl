@@ -32,11 +32,14 @@ vec3 indirect_irradiance(vec3 P, vec3 N) {
         vec4 q = vpl_position[i];
         vec3 d = P - q.xyz;
         float d2 = dot(d, d);
-        // both cosines times |d|; a hair off the VPL's plane still counts as in it, where the
-        // hair grows with the patch's size: a thin wall's far side (its own VPLs, where the
-        // depth buffer's imprecision puts points of the near side) would light the near side
-        // in a spot at each VPL
-        float cos_p = max(0.0, dot(vpl_normal[i].xyz, d) - 1e-4 * sqrt(d2) - PATCH_MARGIN * sqrt(q.w));
+        // both cosines times |d|; a hair off the VPL's plane still counts as in it. The hair
+        // grows with the patch's size where the receiver faces away from the VPL: a thin
+        // wall's far side (its own VPLs, where the depth buffer's imprecision puts points of
+        // the near side) would light the near side in a spot at each VPL; a perpendicular
+        // join (a floor lighting its wall) keeps all of its light
+        vec3 n_p = vpl_normal[i].xyz;
+        float hair = 1e-4 * sqrt(d2) + PATCH_MARGIN * sqrt(q.w) * max(0.0, -dot(n_p, N));
+        float cos_p = max(0.0, dot(n_p, d) - hair);
         float cos_x = max(0.0, -dot(N, d));
         E += vpl_flux[i].rgb * (cos_p * cos_x / max(d2 * (PI * d2 + q.w), 1e-30));
     }

@@ -293,3 +293,43 @@ def test_the_second_bounce_reaches_the_sunlit_wall_back_from_the_floor(render_to
     np.testing.assert_allclose(indirect, two, atol=2e-3 * peak)
     np.testing.assert_allclose(sum(lobes) + indirect, lighting, atol=2e-3 * lighting.max())
     assert lighting.max() > 10.0 * peak  # the wall's direct light is in the lobes
+
+
+def test_a_nested_map_takes_over_its_footprint_from_the_outer_one():
+    """A distant light's map over a 40 m plane and its nested map over the 4 m the camera sees:
+    the outer map's texels inside the nested footprint are left out, so the plane's reflected
+    flux is counted once (within the outer texels the footprint's edge cuts) and the VPLs near
+    the camera are the nested map's, 16 x finer in area."""
+    from usdrender.gpu.indirect_maps import RsmView, leave_out_nested
+    from usdrender.gpu.shadow_plan import visibility_map
+
+    bounds = (np.array([-20.0, -20.0, -1.0]), np.array([20.0, 20.0, 1.0]))
+    seen = (np.array([-2.0, -2.0, -1.0]), np.array([2.0, 2.0, 1.0]))
+    sky = np.array([0.0, 0.0, 1.0])  # the light travels down onto the plane z = 0
+    outer, inner = (visibility_map(sky, box, bounds, MAP_SIZE) for box in (bounds, seen))
+    assert inner.texel < outer.texel / 4
+    views = [RsmView(0, (1.0, 1.0, 1.0), outer.view_projection, MAP_SIZE, True, outer.texel**2,
+                     (0.0, 0.0, 0.0), inner.view_projection),
+             RsmView(0, (1.0, 1.0, 1.0), inner.view_projection, MAP_SIZE, True, inner.texel**2,
+                     (0.0, 0.0, 0.0))]
+    # the atlas as _render reads it back: one row of two tiles, each texel where its centre's
+    # ray meets the plane, its flux its area (unit irradiance, albedo 1)
+    y, x = np.divmod(np.arange(MAP_SIZE * 2 * MAP_SIZE), 2 * MAP_SIZE)
+    tile = x // MAP_SIZE
+    ndc = np.c_[((x % MAP_SIZE) + 0.5) / MAP_SIZE * 2 - 1, (y + 0.5) / MAP_SIZE * 2 - 1,
+                np.zeros(len(x)), np.ones(len(x))]
+    position = np.zeros((len(x), 4))
+    for k, view in enumerate(views):
+        world = ndc[tile == k] @ np.linalg.inv(view.view_projection).T
+        position[tile == k, :2] = world[:, :2] / world[:, 3:4]
+    flux = np.zeros((len(x), 4))
+    flux[:, :3] = np.where(tile == 0, outer.texel**2, inner.texel**2)[:, None]
+    normal = np.tile([0.0, 0.0, 1.0, 0.0], (len(x), 1))
+    _, _, kept = leave_out_nested(views, position, normal, flux)
+    assert np.array_equal(kept[tile == 1], flux[tile == 1])  # the nested map keeps all
+    inside = np.all(np.abs(position[:, :2]) < 2.0 * inner.texel * MAP_SIZE / 4, axis=1)
+    assert not kept[(tile == 0) & inside].any()
+    total = (outer.texel * MAP_SIZE) ** 2
+    edge = 4 * inner.texel * MAP_SIZE * outer.texel / 2  # the cut outer texels, at most
+    assert abs(kept[:, 0].sum() - total) < edge
+    assert edge < 0.03 * total

@@ -25,6 +25,7 @@ from usdrender.scene.types import DISTANT
 
 MAX_VPLS = 1024  # shaders/common/indirect.glsl: three vec4 arrays of this length (48 KiB)
 ATLAS_COLUMNS = 16
+NESTED = 0.5  # a distant light's nested map over the camera's box, where it is this or less across
 SEED = 20050403  # the thinning of more lit texels than MAX_VPLS: the same frame, the same VPLs
 
 
@@ -41,25 +42,35 @@ class RsmView:
     ortho: bool
     texel_area: float
     axis: tuple[float, float, float]  # a perspective view's forward direction
+    nested: np.ndarray | None = None  # the world to clip of a view whose footprint this one leaves out
 
 
-def rsm_views(scene, plan, packed_index: np.ndarray, size: int) -> list[RsmView]:
-    """The views of the shadow plan's lights: one orthographic view over the whole scene per
-    distant light (so surfaces off screen bounce light too, and the map does not follow the
-    camera), and the plan's own perspective views (spots, rects, disks) and cube faces
-    (spheres, cylinders, at half the size) for the others."""
+def rsm_views(scene, plan, packed_index: np.ndarray, size: int, seen=None) -> list[RsmView]:
+    """The views of the shadow plan's lights. Per distant light, an orthographic view over the
+    whole scene (so surfaces off screen bounce light too), and, where ``seen`` (the box of what
+    the camera sees: IndirectMapsPass.seen_box) is at most half as wide, a nested one over it
+    (the outer view's texels inside its footprint left out), so the bounce near the camera
+    comes from VPLs as fine as the view, not the scene, allows. The plan's own perspective
+    views (spots, rects, disks) and cube faces (spheres, cylinders, at half the size) for the
+    others."""
     lights = scene.lights
     exposure = scene.camera.exposure_scale
     bounds = scene.bounds
+    seen = bounds if seen is None else seen
     views: list[RsmView] = []
     for shadowed in plan.lights:
         i = shadowed.index
         intensity = tuple(float(c) for c in lights.color[i] * lights.radiant[i] * exposure)
         row = int(packed_index[i])
         if lights.kind[i] == DISTANT:
-            view = visibility_map(-lights.direction[i], bounds, bounds, size)
-            views.append(RsmView(row, intensity, view.view_projection, size, True,
-                                 view.texel ** 2, (0.0, 0.0, 0.0)))
+            outer = visibility_map(-lights.direction[i], bounds, bounds, size)
+            inner = visibility_map(-lights.direction[i], seen, bounds, size)
+            nested = inner.texel <= NESTED * outer.texel
+            views.append(RsmView(row, intensity, outer.view_projection, size, True, outer.texel ** 2,
+                                 (0.0, 0.0, 0.0), inner.view_projection if nested else None))
+            if nested:
+                views.append(RsmView(row, intensity, inner.view_projection, size, True,
+                                     inner.texel ** 2, (0.0, 0.0, 0.0)))
             continue
         for m in shadowed.maps:
             side = max(2, size // 2) if m.cube else size
@@ -89,6 +100,35 @@ def pack_vpls(position: np.ndarray, normal: np.ndarray, flux: np.ndarray,
     block[1] = normal[lit]
     block[2] = flux[lit] * scale
     return block, lit.size
+
+
+def atlas_tiles(views: list[RsmView], count: int) -> np.ndarray:
+    """(count,) the view of each texel of the atlas ``_render`` draws (-1: outside every
+    view's square), in the order its textures read back."""
+    side = max(v.size for v in views)
+    columns = min(len(views), ATLAS_COLUMNS)
+    width = columns * side
+    y, x = np.divmod(np.arange(count), width)
+    tile = (y // side) * columns + x // side
+    inside = np.array([v.size for v in views])[np.minimum(tile, len(views) - 1)]
+    ok = (tile < len(views)) & (x % side < inside) & (y % side < inside)
+    return np.where(ok, tile, -1)
+
+
+def leave_out_nested(views: list[RsmView], position: np.ndarray, normal: np.ndarray,
+                     flux: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The atlas' texels with the flux of each outer view's texels inside its nested view's
+    footprint set to 0 (the nested view has them, finer), so no surface bounces twice."""
+    tiles = atlas_tiles(views, len(position))
+    flux = flux.copy()
+    for k, view in enumerate(views):
+        if view.nested is None:
+            continue
+        mine = np.flatnonzero(tiles == k)
+        clip = np.c_[position[mine, :3], np.ones(len(mine))] @ view.nested.T
+        inside = np.all(np.abs(clip[:, :2]) < clip[:, 3:4], axis=1)
+        flux[mine[inside]] = 0.0
+    return position, normal, flux
 
 
 def block_bytes(*parts: np.ndarray) -> tuple[bytes, int]:
@@ -131,20 +171,23 @@ class IndirectMaps:
         self.ms = 0.0
         self.stats: dict = {"vpls": 0}
 
-    def prepare(self, context, shadows, settings, transparent_opaque: bool) -> bool:
+    def prepare(self, context, shadows, settings, transparent_opaque: bool, seen=None) -> bool:
         """Render the maps unless they were made for the same scene, lights and settings
         (``settings``: the pass's IndirectSettings); ``shadows``: this frame's ShadowMaps (their
-        plan names the lights and views). With ``settings.bounces`` above 1, the surfels' solve
-        follows the maps."""
+        plan names the lights and views); ``seen``: the box of what the camera sees, if known.
+        With ``settings.bounces`` above 1, the surfels' solve follows the maps."""
         gpu = context.scene
         size = settings.size
-        views = rsm_views(gpu.scene, shadows.plan, gpu.packed_light_index, size) if shadows else []
+        views = rsm_views(gpu.scene, shadows.plan, gpu.packed_light_index, size,
+                          seen) if shadows else []
         key = (id(gpu), gpu.generation, size, settings.bounces, settings.surfels, transparent_opaque,
                tuple((v.light_row, v.intensity, v.view_projection.tobytes(), v.size) for v in views))
         if key == self.key:
             return False
         start = time.perf_counter()
         texels = self._render(context, views, transparent_opaque) if views else None
+        if texels is not None:
+            texels = leave_out_nested(views, *texels)
         later_bounces = texels is not None and settings.bounces > 1
         surfels = self._surfels(gpu, settings, transparent_opaque) if later_bounces else None
         first_limit = MAX_VPLS - (len(surfels) if surfels is not None else 0)

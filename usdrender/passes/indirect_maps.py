@@ -8,8 +8,10 @@ cast a shadow."""
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from usdrender.passes.base import Input, Output, PassParams, Reflection, RenderPass, Resource
@@ -66,13 +68,49 @@ class IndirectMapsPass(RenderPass):
             return Reflection()
         return Reflection(
             inputs=[Input("shadows", ("shadows",), optional=True, description=(
-                "the shadow maps' plan: which lights, seen how"))],
+                "the shadow maps' plan: which lights, seen how")),
+                    Input("depth", ("gbuffer.depth",), optional=True, description=(
+                        "what the camera sees (a G-buffer's depth), where a distant light's "
+                        "nested map puts its finer VPLs"))],
             outputs=[Output("maps", INDIRECT_MAPS, description=(
                 "the virtual point lights of the lights' reflective shadow maps"))])
+
+    def setup(self, context) -> None:
+        self.seen = (None, None)  # (camera and scene key, box) of the last depth read
 
     def execute(self, context) -> None:
         maps = context.output("maps")
         context.changed = maps.prepare(context, context.input("shadows"), self.params,
-                                       context.features.transparent_opaque)
+                                       context.features.transparent_opaque, self.seen_box(context))
         context.stats["indirect_maps"] = maps.stats
+
+    def seen_box(self, context):
+        """The box of the G-buffer's surfaces (every 4th pixel each way), snapped as
+        snapped_box does; read again only when the camera or the scene changed; None
+        without a G-buffer (the forward pass) or where it is empty."""
+        depth = context.input("depth")
+        if depth is None:
+            return None
+        camera, gpu = context.camera, context.scene
+        key = (camera.view.tobytes(), camera.projection.tobytes(), id(gpu), gpu.generation)
+        if self.seen[0] != key:
+            from usdrender.gpu.conventions import CLEAR_DEPTH
+            from usdrender.passes.gbuffer import world_positions
+
+            pixels = context.read(depth)[::4, ::4]
+            covered = pixels[..., 0] > CLEAR_DEPTH
+            box = None
+            if covered.any():
+                world = world_positions(pixels, np.linalg.inv(camera.view_projection))[covered]
+                box = snapped_box(world.min(axis=0), world.max(axis=0), gpu.scene.bounds)
+            self.seen = (key, box)
+        return self.seen[1]
+
+
+def snapped_box(lo: np.ndarray, hi: np.ndarray, bounds) -> tuple[np.ndarray, np.ndarray]:
+    """A box grown to multiples of an eighth of its largest side rounded up to a power of
+    two, within ``bounds``: a camera moving a little keeps it, and the maps with it."""
+    step = 2.0 ** math.ceil(math.log2(max(float((hi - lo).max()), 1e-9))) / 8.0
+    a, b = np.floor(lo / step) * step, np.ceil(hi / step) * step
+    return np.maximum(bounds[0], a), np.minimum(bounds[1], b)
 
