@@ -28,6 +28,7 @@ passes:
         enable: true
         size: 16                      # texels per side of each light's map, one virtual point light each
         bounces: 4                    # the first from the maps, the later ones from surfels solved in numpy
+        dome: true                    # the domes' light bounces too (the surfels see the sky)
         surfels: 256                  # virtual point lights of the later bounces
         scale: 4                      # gathered at 1/4 of the resolution, upsampled by depth
   - ssr:                              # McGuire & Mara 2014 DDA over the depth buffer
@@ -42,7 +43,7 @@ passes:
       filter_radius: 2                # trace texels averaged each side, wider with roughness (no stair-steps)
   - transparent:                      # forward-shaded opacity < 1, blended back to front
       dome_occlusion: {enable: true}  # the same maps as lighting's (same keys)
-      indirect: {enable: true, bounces: 4}  # the same virtual point lights, gathered per fragment
+      indirect: {enable: true, bounces: 4, dome: true}  # the same virtual point lights, gathered per fragment
   - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
   - motion: {}                        # motion vectors over the shutter: drawn (and extracted) only when asked for
   - bloom:                            # Jimenez 2014, energy-conserving, before tone mapping

@@ -247,22 +247,40 @@ def Camera "Cam" {
 '''
 
 
+def plate_cells(n: int) -> tuple[float, tuple, tuple]:
+    """The midpoint rule's cells on n x n per plate: their side, the floor's (x, y) and the
+    wall's (y, z) centres, flattened."""
+    h = 2.0 / n
+    t = (np.arange(n) + 0.5) * h
+    floor = tuple(g.ravel() for g in np.meshgrid(t - 1.0, t - 1.0, indexing="ij"))
+    wall = tuple(g.ravel() for g in np.meshgrid(t - 1.0, t, indexing="ij"))
+    return h, floor, wall
+
+
+def floor_wall_kernel(px, py, qy, qz, h: float) -> np.ndarray:
+    """(floor points, wall points): the point kernel cos cos / (pi d^2) between floor points
+    (px, py, 0) and wall points (-1, qy, qz), times a cell's area h^2 (symmetric: either way)."""
+    dx, dy, dz = px[:, None] + 1.0, py[:, None] - qy[None], qz[None]
+    d2 = dx**2 + dy**2 + dz**2
+    return dx * dz / (np.pi * d2 * d2) * h * h  # cos_w = dx/d, cos_f = dz/d
+
+
+def wall_pixels() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Rows and columns of SIDE_CAMERA's image on the wall, and their points' y and z."""
+    rows, columns = np.array([8, 16, 24]), np.array([8, 16, 24])
+    y = 1.0 - (rows + 0.5) * 2.0 / SIZE
+    z = 2.0 - (columns + 0.5) * 2.0 / SIZE
+    yy, zz = np.meshgrid(y, z, indexing="ij")
+    return rows, columns, yy.ravel(), zz.ravel()
+
+
 def wall_second_bounce(y: np.ndarray, z: np.ndarray, n: int = 48) -> np.ndarray:
     """E at wall points (-1, y, z) from the floor's radiosity rho_f E_1, E_1 the floor's
     irradiance from the sunlit wall (radiosity rho_w E_sun), per unit rho_w rho_f: two
-    midpoint rules on n x n cells of each plate, the point kernel cos cos / (pi d^2)."""
-    h = 2.0 / n
-    t = (np.arange(n) + 0.5) * h
-    wy, wz = (g.ravel() for g in np.meshgrid(t - 1.0, t, indexing="ij"))  # the wall's cells
-    fx, fy = (g.ravel() for g in np.meshgrid(t - 1.0, t - 1.0, indexing="ij"))  # the floor's
-
-    def wall_to_floor(px, py, qy, qz):  # receivers on the floor, sources on the wall
-        dx, dy, dz = px[:, None] + 1.0, py[:, None] - qy[None], qz[None]
-        d2 = dx**2 + dy**2 + dz**2
-        return dx * dz / (np.pi * d2 * d2) * h * h  # cos_w = dx/d, cos_f = dz/d
-
-    e1 = E_SUN * wall_to_floor(fx, fy, wy, wz).sum(axis=1)
-    return (wall_to_floor(fx, fy, y, z).T * e1[None]).sum(axis=1)  # the same kernel, reversed
+    midpoint rules on n x n cells of each plate."""
+    h, (fx, fy), (wy, wz) = plate_cells(n)
+    e1 = E_SUN * floor_wall_kernel(fx, fy, wy, wz, h).sum(axis=1)
+    return (floor_wall_kernel(fx, fy, y, z, h) * e1[:, None]).sum(axis=0)
 
 
 def test_the_second_bounce_reaches_the_sunlit_wall_back_from_the_floor(render_to, stage_dir):
@@ -276,11 +294,8 @@ def test_the_second_bounce_reaches_the_sunlit_wall_back_from_the_floor(render_to
     one, = render(render_to, stage, [*sets, "lighting.indirect.bounces=1"], aovs=("indirect",))
     assert np.abs(one).max() == 0.0
     two, = render(render_to, stage, [*sets, "lighting.indirect.bounces=2"], aovs=("indirect",))
-    rows, columns = np.array([8, 16, 24]), np.array([8, 16, 24])
-    y = 1.0 - (rows + 0.5) * 2.0 / SIZE
-    z = 2.0 - (columns + 0.5) * 2.0 / SIZE
-    yy, zz = np.meshgrid(y, z, indexing="ij")
-    truth = wall_second_bounce(yy.ravel(), zz.ravel())[:, None] * (RHO_WALL**2 * RHO_FLOOR / np.pi)
+    rows, columns, y, z = wall_pixels()
+    truth = wall_second_bounce(y, z)[:, None] * (RHO_WALL**2 * RHO_FLOOR / np.pi)
     got = two[rows][:, columns].reshape(-1, 3)
     np.testing.assert_allclose(got / truth, 1.0, atol=0.08)
 
@@ -333,3 +348,35 @@ def test_a_nested_map_takes_over_its_footprint_from_the_outer_one():
     edge = 4 * inner.texel * MAP_SIZE * outer.texel / 2  # the cut outer texels, at most
     assert abs(kept[:, 0].sum() - total) < edge
     assert edge < 0.03 * total
+
+
+SKY = '''
+def DomeLight "Sky" {
+    float inputs:intensity = 1
+}
+'''
+
+
+def test_the_domes_light_bounces_off_the_floor_onto_the_wall(render_to, stage_dir):
+    """Under a uniform white sky (radiance 1), with one bounce and `dome`, the wall's
+    `indirect` AOV is the floor's reflection of the sky it sees: B_f = rho_f pi (1 - F_fw),
+    F_fw the floor point's form factor to the wall (the sky the wall hides), and the wall gets
+    rho_w / pi of the integral of B_f over the floor. Met within 8 % (1-5 % over it: the 32
+    sky directions' and the surfels' quadrature); the same integral without the wall's
+    occlusion of the sky is 17-26 % over the render. Without `dome` the sky bounces nothing."""
+    stage = write_stage(stage_dir, SIDE_CAMERA + LOOKS + PLATES + WALL + SKY)
+    sets = [*LAMBERT, "lighting.indirect.enable=true", "lighting.indirect.scale=1",
+            "lighting.indirect.bounces=1"]
+    off, = render(render_to, stage, sets, aovs=("indirect",))
+    assert np.abs(off).max() == 0.0
+    on, = render(render_to, stage, [*sets, "lighting.indirect.dome=true"], aovs=("indirect",))
+    rows, columns, y, z = wall_pixels()
+    h, (fx, fy), (wy, wz) = plate_cells(48)
+    hidden = floor_wall_kernel(fx, fy, wy, wz, h).sum(axis=1)  # F_fw: the floor's view of the wall
+    assert 0.1 < hidden.mean() < 0.3
+    to_wall = floor_wall_kernel(fx, fy, y, z, h)  # (floor cell, wall point): E per unit B
+    truth = (to_wall * (RHO_FLOOR * np.pi * (1.0 - hidden))[:, None]).sum(axis=0)
+    unoccluded = (to_wall * RHO_FLOOR * np.pi).sum(axis=0)
+    got = on[rows][:, columns].reshape(-1, 3) / (RHO_WALL / np.pi)
+    np.testing.assert_allclose(got / truth[:, None], 1.0, atol=0.08)
+    assert np.abs(got / truth[:, None] - 1).mean() < np.abs(got / unoccluded[:, None] - 1).mean()

@@ -20,12 +20,15 @@ import numpy as np
 from usdrender.gpu.binder import BUFFER_BINDINGS, Program
 from usdrender.gpu.depth_layers import DepthLayers
 from usdrender.gpu.shadow_plan import visibility_map
+from usdrender.scene.dome_directions import fibonacci_sphere
+from usdrender.scene.envmap import sh9_basis
 from usdrender.scene.radiosity import Patches, later_bounces, sample_surfels
 from usdrender.scene.types import DISTANT
 
 MAX_VPLS = 1024  # shaders/common/indirect.glsl: three vec4 arrays of this length (48 KiB)
 ATLAS_COLUMNS = 16
 NESTED = 0.5  # a distant light's nested map over the camera's box, where it is this or less across
+SKY_DIRECTIONS, SKY_MAP = 32, 32  # the domes' visibility at the surfels: orthographic maps
 SEED = 20050403  # the thinning of more lit texels than MAX_VPLS: the same frame, the same VPLs
 
 
@@ -102,6 +105,48 @@ def pack_vpls(position: np.ndarray, normal: np.ndarray, flux: np.ndarray,
     return block, lit.size
 
 
+def sky_views(bounds) -> tuple[np.ndarray, list[RsmView]]:
+    """The directions toward the sky (uniform over the sphere) and their orthographic views
+    over the whole scene, for the domes' visibility at the surfels (no flux: positions only)."""
+    directions = fibonacci_sphere(SKY_DIRECTIONS)
+    views = []
+    for d in directions:
+        m = visibility_map(d, bounds, bounds, SKY_MAP)
+        views.append(RsmView(0, (0.0, 0.0, 0.0), m.view_projection, SKY_MAP, True, m.texel ** 2,
+                             (0.0, 0.0, 0.0)))
+    return directions, views
+
+
+def sky_irradiance(surfels: Patches, sh: np.ndarray, directions: np.ndarray, views: list[RsmView],
+                   first: int, position: np.ndarray) -> np.ndarray:
+    """(S, 3) the domes' irradiance at the surfels, the SH irradiance of their normals (``sh``:
+    DomeLighting's, cosine and exposure in) times the cosine-weighted fraction of the sky
+    directions over their hemisphere that they see: a surfel sees the sky along a direction
+    where its view's texel (views[first + k] of the atlas ``position``) holds nothing, or a
+    surface no higher toward the sky than the surfel, within a texel and its slope."""
+    side = max(v.size for v in views)
+    columns = min(len(views), ATLAS_COLUMNS)
+    seen = np.zeros(len(surfels))
+    weight = np.zeros(len(surfels))
+    points = np.c_[surfels.position, np.ones(len(surfels))]
+    for k, direction in enumerate(directions):
+        view = views[first + k]
+        cos = surfels.normal @ direction
+        clip = points @ view.view_projection.T
+        ij = np.clip(((clip[:, :2] / clip[:, 3:4] + 1.0) * 0.5 * view.size).astype(int), 0, view.size - 1)
+        tile = first + k
+        x0, y0 = (tile % columns) * side, (tile // columns) * side
+        texel = position[(y0 + ij[:, 1]) * columns * side + x0 + ij[:, 0]]
+        above = (texel[:, :3] - surfels.position) @ direction
+        slope = np.minimum(np.sqrt(np.maximum(1.0 - cos**2, 0.0)) / np.maximum(cos, 1e-3), 3.0)
+        visible = (texel[:, 3] <= 0.0) | (above < np.sqrt(view.texel_area) * (1.0 + slope))
+        facing = np.maximum(cos, 0.0)
+        seen += facing * visible
+        weight += facing
+    fraction = np.where(weight > 0.0, seen / np.maximum(weight, 1e-30), 0.0)
+    return np.maximum(sh9_basis(surfels.normal) @ sh, 0.0) * fraction[:, None]
+
+
 def atlas_tiles(views: list[RsmView], count: int) -> np.ndarray:
     """(count,) the view of each texel of the atlas ``_render`` draws (-1: outside every
     view's square), in the order its textures read back."""
@@ -142,12 +187,14 @@ def block_bytes(*parts: np.ndarray) -> tuple[bytes, int]:
     return block.tobytes(), count
 
 
-def surfel_vpls(surfels: Patches, first: np.ndarray, bounces: int) -> np.ndarray:
+def surfel_vpls(surfels: Patches, first: np.ndarray, bounces: int,
+                sky: np.ndarray | None = None) -> np.ndarray:
     """The surfels as VPLs of bounces 2 .. ``bounces`` (a (3, n, 4) block; those that carry
-    no flux are left out), lit by the first bounce's block ``first``."""
+    no flux are left out), lit by the first bounce's block ``first``, and of bounces 1 ..
+    ``bounces`` of the domes' light, ``sky`` the irradiance they see of it (None: none)."""
     sources = Patches(first[0, :, :3].astype(np.float64), first[1, :, :3].astype(np.float64),
                       first[2, :, :3].astype(np.float64), first[0, :, 3].astype(np.float64))
-    flux = later_bounces(surfels, sources, bounces)
+    flux = later_bounces(surfels, sources, bounces, sky)
     lit = np.flatnonzero(flux.max(axis=1) > 0.0)
     block = np.zeros((3, lit.size, 4), np.float32)
     block[0, :, :3], block[0, :, 3] = surfels.position[lit], surfels.area[lit]
@@ -171,36 +218,48 @@ class IndirectMaps:
         self.ms = 0.0
         self.stats: dict = {"vpls": 0}
 
-    def prepare(self, context, shadows, settings, transparent_opaque: bool, seen=None) -> bool:
+    def prepare(self, context, shadows, settings, transparent_opaque: bool, seen=None,
+                dome=None) -> bool:
         """Render the maps unless they were made for the same scene, lights and settings
         (``settings``: the pass's IndirectSettings); ``shadows``: this frame's ShadowMaps (their
-        plan names the lights and views); ``seen``: the box of what the camera sees, if known.
-        With ``settings.bounces`` above 1, the surfels' solve follows the maps."""
+        plan names the lights and views); ``seen``: the box of what the camera sees, if known;
+        ``dome``: the DomeLighting whose light bounces (``settings.dome``), else None. With
+        ``settings.bounces`` above 1 or a dome, the surfels' solve follows the maps."""
         gpu = context.scene
         size = settings.size
         views = rsm_views(gpu.scene, shadows.plan, gpu.packed_light_index, size,
                           seen) if shadows else []
+        directions, skies = sky_views(gpu.scene.bounds) if dome is not None else (None, [])
         key = (id(gpu), gpu.generation, size, settings.bounces, settings.surfels, transparent_opaque,
-               tuple((v.light_row, v.intensity, v.view_projection.tobytes(), v.size) for v in views))
+               tuple((v.light_row, v.intensity, v.view_projection.tobytes(), v.size) for v in views),
+               None if dome is None else dome.sh.tobytes())
         if key == self.key:
             return False
         start = time.perf_counter()
-        texels = self._render(context, views, transparent_opaque) if views else None
+        every = views + skies
+        texels = self._render(context, every, transparent_opaque) if every else None
         if texels is not None:
-            texels = leave_out_nested(views, *texels)
-        later_bounces = texels is not None and settings.bounces > 1
-        surfels = self._surfels(gpu, settings, transparent_opaque) if later_bounces else None
+            position, normal, flux = leave_out_nested(every, *texels)
+            flux[atlas_tiles(every, len(flux)) >= len(views)] = 0.0  # the sky views': positions only
+            texels = (position, normal, flux)
+        solve = texels is not None and (settings.bounces > 1 or dome is not None)
+        surfels = self._surfels(gpu, settings, transparent_opaque) if solve else None
         first_limit = MAX_VPLS - (len(surfels) if surfels is not None else 0)
         none = np.zeros((3, 0, 4))
         first = pack_vpls(*texels, first_limit)[0] if texels is not None else none
-        later = surfel_vpls(surfels, first, settings.bounces) if surfels is not None else none
+        later = none
+        if surfels is not None:
+            sky = None if dome is None else sky_irradiance(surfels, dome.sh, directions, every,
+                                                           len(views), texels[0])
+            later = surfel_vpls(surfels, first, settings.bounces, sky)
         data, count = block_bytes(first, later)
         self.vpls = tuple(np.concatenate([first, later], axis=1))
         self.buffer.write(data)
         self.key, self.count = key, count
         self.ms = (time.perf_counter() - start) * 1000.0
         self.stats = {"vpls": count, "surfel_vpls": later.shape[1], "views": len(views),
-                      "size": size, "bounces": settings.bounces, "ms": round(self.ms, 3)}
+                      "sky_views": len(skies), "size": size, "bounces": settings.bounces,
+                      "ms": round(self.ms, 3)}
         return True
 
     def _surfels(self, gpu, settings, transparent_opaque: bool) -> Patches:

@@ -42,6 +42,9 @@ class IndirectSettings(BaseModel):
         "bounces of the light in all: 1, the reflective shadow maps alone; more adds the later "
         "bounces from surfels spread over the scene by area, solved in numpy (a path tracer's "
         "bounces: the default pipeline's 4 are Cycles' --bounces 4)"))
+    dome: bool = Field(False, description=(
+        "the DomeLights' light bounces too: the surfels take what they see of the sky (32 "
+        "orthographic visibility maps over the scene) and reflect it, as many bounces"))
     surfels: int = Field(256, ge=16, le=512, description=(
         "with bounces above 1, the surfels that carry the later bounces (virtual point lights "
         "of their own: the gather's cost grows by their number)"))
@@ -54,6 +57,14 @@ class IndirectMapsParams(IndirectSettings, PassParams):
     pass
 
 
+def offers_indirect(settings: IndirectSettings, features) -> bool:
+    """Whether there is indirect light to gather: a light that casts shadows, or with
+    ``dome`` a DomeLight (None features: validating, for any scene)."""
+    if not settings.enable:
+        return False
+    return features is None or features.casting_lights or (settings.dome and features.domes)
+
+
 class IndirectMapsPass(RenderPass):
     """Renders a small reflective shadow map per shadowed light (position, normal, reflected
     flux) and packs its lit texels as virtual point lights for the shading passes; rendered
@@ -61,14 +72,16 @@ class IndirectMapsPass(RenderPass):
 
     type_name = "indirect_maps"
     Params = IndirectMapsParams
-    requires = ("shadows",)
+    requires = ("shadows", "dome")
 
     def reflect(self, features=None) -> Reflection:
-        if features is not None and not (self.params.enable and features.casting_lights):
+        if features is not None and not offers_indirect(self.params, features):
             return Reflection()
         return Reflection(
             inputs=[Input("shadows", ("shadows",), optional=True, description=(
                 "the shadow maps' plan: which lights, seen how")),
+                    Input("dome", ("dome",), optional=True, description=(
+                        "the DomeLights' maps (their irradiance, with `dome`)")),
                     Input("depth", ("gbuffer.depth",), optional=True, description=(
                         "what the camera sees (a G-buffer's depth), where a distant light's "
                         "nested map puts its finer VPLs"))],
@@ -80,8 +93,10 @@ class IndirectMapsPass(RenderPass):
 
     def execute(self, context) -> None:
         maps = context.output("maps")
+        dome = context.input("dome") if self.params.dome else None
         context.changed = maps.prepare(context, context.input("shadows"), self.params,
-                                       context.features.transparent_opaque, self.seen_box(context))
+                                       context.features.transparent_opaque, self.seen_box(context),
+                                       dome if dome is not None and dome.active else None)
         context.stats["indirect_maps"] = maps.stats
 
     def seen_box(self, context):

@@ -31,7 +31,7 @@ from usdrender.passes.base import (
 from usdrender.passes.common.aov_splits import FLOAT_HDR, AovSplits, split_aovs
 from usdrender.passes.dome_visibility import DomeOcclusionSettings, bind_resolved
 from usdrender.passes.gbuffer import bind_extended, extended_defines, gbuffer_inputs
-from usdrender.passes.indirect_maps import IndirectSettings
+from usdrender.passes.indirect_maps import IndirectSettings, offers_indirect
 from usdrender.scene.light_groups import path_label
 from usdrender.scene.types import DEFAULT_CUTOFF
 
@@ -208,7 +208,7 @@ def dome_occlusion_defines(context) -> dict[str, object]:
 
 def indirect_internal(settings: IndirectSettings, features) -> dict[str, TextureFormat]:
     """The gathered irradiance at 1/scale of the frame, where the pass may read indirect light."""
-    if not settings.enable or (features is not None and not features.casting_lights):
+    if not offers_indirect(settings, features):
         return {}
     return {"indirect": TextureFormat(4, "f2", scale=settings.scale)}
 

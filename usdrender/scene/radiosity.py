@@ -56,21 +56,32 @@ def irradiance(position: np.ndarray, normal: np.ndarray, sources: Patches) -> np
     return transfer(position, normal, sources) @ sources.value
 
 
-def later_bounces(surfels: Patches, first: Patches, bounces: int) -> np.ndarray:
-    """(S, 3) flux the surfels (``value``: albedo) reflect over bounces 2 .. ``bounces``, lit
-    by ``first`` (the first bounce's patches, ``value``: their reflected flux): the Neumann
-    series of the radiosity system truncated where a path tracer with that many bounces stops
-    (Jacobi iterations: the k-th term is exactly the k-th bounce)."""
-    if bounces < 2 or not len(surfels) or not len(first):
-        return np.zeros((len(surfels), 3))
+def later_bounces(surfels: Patches, first: Patches, bounces: int,
+                  sky: np.ndarray | None = None) -> np.ndarray:
+    """(S, 3) flux the surfels (``value``: albedo) reflect over bounces 2 .. ``bounces`` of
+    the light lit by ``first`` (the first bounce's patches, ``value``: their reflected flux),
+    and over bounces 1 .. ``bounces`` of the light ``sky`` ((S, 3) irradiance at each surfel
+    from the domes, what it sees of them): the Neumann series of the radiosity system
+    truncated where a path tracer with that many bounces stops (Jacobi iterations: the k-th
+    term is exactly the k-th bounce)."""
+    total = np.zeros((len(surfels), 3))
+    if not len(surfels):
+        return total
     reflect = surfels.value * surfels.area[:, None]  # rho A: irradiance to reflected flux
-    flux = reflect * irradiance(surfels.position, surfels.normal, first)  # bounce 2
-    total = flux.copy()
+    series = []  # (flux of the bounce, bounces still to come)
+    if bounces >= 2 and len(first):
+        series.append((reflect * irradiance(surfels.position, surfels.normal, first), bounces - 2))
+    if sky is not None and bounces >= 1:
+        series.append((reflect * sky, bounces - 1))
+    if not series:
+        return total
     between = transfer(surfels.position, surfels.normal, Patches(
         surfels.position, surfels.normal, surfels.value, surfels.area))
-    for _ in range(bounces - 2):
-        flux = reflect * (between @ flux)
+    for flux, more in series:
         total += flux
+        for _ in range(more):
+            flux = reflect * (between @ flux)
+            total += flux
     return total
 
 
