@@ -361,9 +361,9 @@ def test_the_domes_light_bounces_off_the_floor_onto_the_wall(render_to, stage_di
     """Under a uniform white sky (radiance 1), with one bounce and `dome`, the wall's
     `indirect` AOV is the floor's reflection of the sky it sees: B_f = rho_f pi (1 - F_fw),
     F_fw the floor point's form factor to the wall (the sky the wall hides), and the wall gets
-    rho_w / pi of the integral of B_f over the floor. Met within 8 % (1-5 % over it: the 32
+    rho_w / pi of the integral of B_f over the floor. Met within 6 % (0.3-3 % over it: the 24
     sky directions' and the surfels' quadrature); the same integral without the wall's
-    occlusion of the sky is 17-26 % over the render. Without `dome` the sky bounces nothing."""
+    occlusion of the sky is 22-36 % over the render. Without `dome` the sky bounces nothing."""
     stage = write_stage(stage_dir, SIDE_CAMERA + LOOKS + PLATES + WALL + SKY)
     sets = [*LAMBERT, "lighting.indirect.enable=true", "lighting.indirect.scale=1",
             "lighting.indirect.bounces=1"]
@@ -378,5 +378,5 @@ def test_the_domes_light_bounces_off_the_floor_onto_the_wall(render_to, stage_di
     truth = (to_wall * (RHO_FLOOR * np.pi * (1.0 - hidden))[:, None]).sum(axis=0)
     unoccluded = (to_wall * RHO_FLOOR * np.pi).sum(axis=0)
     got = on[rows][:, columns].reshape(-1, 3) / (RHO_WALL / np.pi)
-    np.testing.assert_allclose(got / truth[:, None], 1.0, atol=0.08)
+    np.testing.assert_allclose(got / truth[:, None], 1.0, atol=0.06)
     assert np.abs(got / truth[:, None] - 1).mean() < np.abs(got / unoccluded[:, None] - 1).mean()

@@ -28,7 +28,7 @@ from usdrender.scene.types import DISTANT
 MAX_VPLS = 1024  # shaders/common/indirect.glsl: three vec4 arrays of this length (48 KiB)
 ATLAS_COLUMNS = 16
 NESTED = 0.5  # a distant light's nested map over the camera's box, where it is this or less across
-SKY_DIRECTIONS, SKY_MAP = 32, 32  # the domes' visibility at the surfels: orthographic maps
+SKY_DIRECTIONS, SKY_MAP = 24, 32  # the domes' visibility at the surfels: orthographic maps
 SEED = 20050403  # the thinning of more lit texels than MAX_VPLS: the same frame, the same VPLs
 
 

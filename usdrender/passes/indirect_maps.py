@@ -43,7 +43,7 @@ class IndirectSettings(BaseModel):
         "bounces from surfels spread over the scene by area, solved in numpy (a path tracer's "
         "bounces: the default pipeline's 4 are Cycles' --bounces 4)"))
     dome: bool = Field(False, description=(
-        "the DomeLights' light bounces too: the surfels take what they see of the sky (32 "
+        "the DomeLights' light bounces too: the surfels take what they see of the sky (24 "
         "orthographic visibility maps over the scene) and reflect it, as many bounces"))
     surfels: int = Field(256, ge=16, le=512, description=(
         "with bounces above 1, the surfels that carry the later bounces (virtual point lights "
