@@ -28,6 +28,9 @@ def indirect_cost(graph, runs: list[dict], frames: int) -> dict | None:
         "pass": cost["pass"],
         "vpls": vpls.count,
         "views": vpls.stats.get("views"),
+        # of the VPLs, the surfels' (the later bounces and the domes'), and the sky's maps
+        "surfel_vpls": vpls.stats.get("surfel_vpls", 0),
+        "sky_views": vpls.stats.get("sky_views", 0),
         "scale": node.instance.params.indirect.scale,
         "runs": cost["runs"],
         "maps_ms": cost["maps_ms"],
@@ -79,7 +82,9 @@ def describe_indirect(cost: dict, together: float | None) -> str:
     if cost.get("gather_ms") is not None:
         gather = (f"; the gather alone {cost['gather_ms']:.1f} ms, with the maps "
                   f"{cost['maps_and_gather_gbuffer_ratio']:.2f} x")
-    return (f"indirect light ({cost['vpls']} VPLs from {cost['views']} maps, gathered at "
+    surfels = (f", {cost['surfel_vpls']} of them surfels, {cost['sky_views']} sky maps"
+               if cost.get("surfel_vpls") else "")
+    return (f"indirect light ({cost['vpls']} VPLs from {cost['views']} maps{surfels}, gathered at "
             f"1/{cost['scale']}): {cost['indirect_ms']:.1f} ms{ratio} (maps {cost['maps_ms']:.1f} ms, "
             f"{cost['pass']} {cost['with_indirect_ms']:.1f} ms with, {cost['without_indirect_ms']:.1f} "
             f"without; fastest runs {cost['fastest_shading_ms']:.1f} ms, {cost['runs']} runs "
