@@ -1,8 +1,10 @@
-"""One bounce of indirect diffuse light (docs/lights.md, "Indirect light"): the radiance of a
-plate lit only by the light its perpendicular neighbour reflects, against the one-bounce
-radiosity integral in numpy; the forward pass and the reduced-resolution gather against the
-deferred one at full resolution; a lone lit plane gets none (so the light oracles, which have no
-second surface, are unchanged)."""
+"""Indirect diffuse light (docs/lights.md, "Indirect light"): the radiance of a plate lit only
+by the light its perpendicular neighbour reflects, against the one-bounce radiosity integral in
+numpy, and the second bounce back on the lit plate against the double integral; the later
+bounces' solve inside a closed sphere against its closed form; the forward pass (its image and
+its `indirect` AOV) and the reduced-resolution gather against the deferred one at full
+resolution; a lone lit plane gets none (so the light oracles, which have no second surface, are
+unchanged)."""
 
 import numpy as np
 import pytest
@@ -147,15 +149,14 @@ def DistantLight "Sun" {
 def test_vpls_are_the_lit_texels_thinned_to_the_block_with_their_flux_kept():
     """Unlit texels are dropped; more lit ones than the uniform block holds are thinned at
     random with the flux scaled up by the ratio, so the total stays (exactly, for equal texels)."""
-    from usdrender.gpu.indirect_maps import MAX_VPLS, pack_vpls
+    from usdrender.gpu.indirect_maps import MAX_VPLS, block_bytes, pack_vpls
 
     texels = 3000
     position = np.random.default_rng(1).uniform(-1, 1, (texels, 4)).astype(np.float32)
     normal = np.tile(np.float32([0, 0, 1, 0]), (texels, 1))
     flux = np.zeros((texels, 4), np.float32)
     flux[::2, :3] = 0.25  # every other texel lit
-    data, count = pack_vpls(position, normal, flux)
-    block = np.frombuffer(data, np.float32).reshape(3, MAX_VPLS, 4)
+    block, count = pack_vpls(position, normal, flux)
     assert count == MAX_VPLS
     np.testing.assert_allclose(block[2, :, :3].sum(axis=0), flux[:, :3].sum(axis=0), rtol=1e-5)
     # each kept VPL is a lit texel, with its own position
@@ -163,7 +164,219 @@ def test_vpls_are_the_lit_texels_thinned_to_the_block_with_their_flux_kept():
     assert all(tuple(p) in kept for p in block[0])
     few = flux.copy()
     few[100:] = 0.0
-    data, count = pack_vpls(position, normal, few)
+    block, count = pack_vpls(position, normal, few)
     assert count == 50
-    np.testing.assert_array_equal(np.frombuffer(data, np.float32).reshape(3, MAX_VPLS, 4)[0, :count],
-                                  position[:100:2])
+    np.testing.assert_array_equal(block[0], position[:100:2])
+    # the surfels' VPLs follow the first bounce's in the block; a limit leaves them room
+    thinned, count = pack_vpls(position, normal, flux, MAX_VPLS - 256)
+    assert count == MAX_VPLS - 256
+    data, total = block_bytes(thinned, block)
+    packed = np.frombuffer(data, np.float32).reshape(3, MAX_VPLS, 4)
+    assert total == MAX_VPLS - 206
+    np.testing.assert_array_equal(packed[:, count:total], block)
+    assert not packed[:, total:].any()
+
+
+def sphere_patches(count: int, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fibonacci points over a sphere, their inward normals and equal shares of its area."""
+    k = np.arange(count) + 0.5
+    z = 1.0 - 2.0 * k / count
+    r = np.sqrt(1.0 - z * z)
+    phi = k * np.pi * (3.0 - np.sqrt(5.0))
+    p = radius * np.c_[r * np.cos(phi), r * np.sin(phi), z]
+    return p, -p / radius, np.full(count, 4.0 * np.pi * radius**2 / count)
+
+
+def test_later_bounces_inside_a_sphere_are_its_closed_form():
+    """Inside a closed diffuse sphere every patch sees every other with the form factor
+    dA / (4 pi R^2), so whatever lights its first bounce, each bounce k after arrives uniform:
+    E = Phi_1 / (4 pi R^2) (1 + rho + ... + rho^(B-1)) for B bounces, Phi_1 the first bounce's
+    reflected flux. The surfels' solve meets it within 4 % at 256 surfels (the kernel's near-
+    field bound), one bounce exactly the first term, each channel with its own albedo."""
+    from usdrender.scene.radiosity import Patches, irradiance, later_bounces
+
+    radius, rho = 1.5, np.array([0.7, 0.5, 0.2])
+    p, n, a = sphere_patches(256, radius)
+    surfels = Patches(p, n, np.tile(rho, (len(a), 1)), a)
+    q, m, b = sphere_patches(1024, radius)
+    cap = q[:, 2] > 0.6 * radius  # a lit cap: the first bounce far from uniform
+    first = Patches(q[cap], m[cap], np.tile([1.0, 0.5, 0.25], (cap.sum(), 1)), b[cap])
+    x, nx, _ = sphere_patches(97, radius * 0.999)
+    area = 4.0 * np.pi * radius**2
+    for bounces in (1, 2, 4):
+        later = later_bounces(surfels, first, bounces)
+        got = irradiance(x, nx, first) + irradiance(x, nx, Patches(p, n, later, a))
+        truth = first.value.sum(axis=0) / area * sum(rho**k for k in range(bounces))
+        np.testing.assert_allclose(got / truth, 1.0, atol=0.04)
+        if bounces == 1:
+            assert not later.any()
+
+
+def test_surfels_share_the_surfaces_by_area(stage_dir):
+    """The floor and the wall of the plates (4 m^2 each) get half of the surfels each, spread
+    over them, with their front faces' normals and their materials' albedos."""
+    from pxr import Usd
+
+    from usdrender.scene import extract_scene, resolve_time
+    from usdrender.scene.radiosity import sample_surfels
+
+    stage = Usd.Stage.Open(str(plates(stage_dir)))
+    scene = extract_scene(stage, resolve_time(stage, None))
+    surfels = sample_surfels(scene, 64)
+    np.testing.assert_allclose(surfels.area, 8.0 / 64)
+    on_floor = np.abs(surfels.position[:, 2]) < 1e-6
+    on_wall = np.abs(surfels.position[:, 0] + 1.0) < 1e-6
+    assert on_floor.sum() == 32 and on_wall.sum() == 32
+    np.testing.assert_allclose(surfels.normal[on_floor], np.tile([0, 0, 1], (32, 1)), atol=1e-6)
+    np.testing.assert_allclose(surfels.normal[on_wall], np.tile([1, 0, 0], (32, 1)), atol=1e-6)
+    np.testing.assert_allclose(surfels.value[on_wall], np.tile(RHO_WALL, (32, 1)))
+    # spread: every quarter of the floor holds some
+    quarters = (surfels.position[on_floor, 0] > 0) * 2 + (surfels.position[on_floor, 1] > 0)
+    assert np.bincount(quarters, minlength=4).min() >= 4
+
+
+SIDE_CAMERA = '''
+def Camera "Cam" {
+    token projection = "orthographic"
+    float horizontalAperture = 20
+    float verticalAperture = 20
+    double3 xformOp:translate = (5, 0, 1)
+    float3 xformOp:rotateXYZ = (0, 90, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
+}
+'''
+
+
+def plate_cells(n: int) -> tuple[float, tuple, tuple]:
+    """The midpoint rule's cells on n x n per plate: their side, the floor's (x, y) and the
+    wall's (y, z) centres, flattened."""
+    h = 2.0 / n
+    t = (np.arange(n) + 0.5) * h
+    floor = tuple(g.ravel() for g in np.meshgrid(t - 1.0, t - 1.0, indexing="ij"))
+    wall = tuple(g.ravel() for g in np.meshgrid(t - 1.0, t, indexing="ij"))
+    return h, floor, wall
+
+
+def floor_wall_kernel(px, py, qy, qz, h: float) -> np.ndarray:
+    """(floor points, wall points): the point kernel cos cos / (pi d^2) between floor points
+    (px, py, 0) and wall points (-1, qy, qz), times a cell's area h^2 (symmetric: either way)."""
+    dx, dy, dz = px[:, None] + 1.0, py[:, None] - qy[None], qz[None]
+    d2 = dx**2 + dy**2 + dz**2
+    return dx * dz / (np.pi * d2 * d2) * h * h  # cos_w = dx/d, cos_f = dz/d
+
+
+def wall_pixels() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Rows and columns of SIDE_CAMERA's image on the wall, and their points' y and z."""
+    rows, columns = np.array([8, 16, 24]), np.array([8, 16, 24])
+    y = 1.0 - (rows + 0.5) * 2.0 / SIZE
+    z = 2.0 - (columns + 0.5) * 2.0 / SIZE
+    yy, zz = np.meshgrid(y, z, indexing="ij")
+    return rows, columns, yy.ravel(), zz.ravel()
+
+
+def wall_second_bounce(y: np.ndarray, z: np.ndarray, n: int = 48) -> np.ndarray:
+    """E at wall points (-1, y, z) from the floor's radiosity rho_f E_1, E_1 the floor's
+    irradiance from the sunlit wall (radiosity rho_w E_sun), per unit rho_w rho_f: two
+    midpoint rules on n x n cells of each plate."""
+    h, (fx, fy), (wy, wz) = plate_cells(n)
+    e1 = E_SUN * floor_wall_kernel(fx, fy, wy, wz, h).sum(axis=1)
+    return (floor_wall_kernel(fx, fy, y, z, h) * e1[:, None]).sum(axis=0)
+
+
+def test_the_second_bounce_reaches_the_sunlit_wall_back_from_the_floor(render_to, stage_dir):
+    """Seen face on, the sunlit wall's `indirect` AOV is the floor's reflection of what the
+    wall gave it (the floor itself is unlit: the sun grazes it): 0 with one bounce, with two
+    the double radiosity integral rho_w^2 rho_f / pi E_2 within 8 % (2-6 % under it: the 256 surfels' share of
+    the plates is 0.03 m^2, and their kernel's near-field bound). The forward pass's indirect
+    AOV is the lighting pass's, and with the lobes it sums to its lighting."""
+    stage = write_stage(stage_dir, SIDE_CAMERA + LOOKS + PLATES + WALL + SUN)
+    sets = [*LAMBERT, "lighting.indirect.enable=true", "lighting.indirect.scale=1"]
+    one, = render(render_to, stage, [*sets, "lighting.indirect.bounces=1"], aovs=("indirect",))
+    assert np.abs(one).max() == 0.0
+    two, = render(render_to, stage, [*sets, "lighting.indirect.bounces=2"], aovs=("indirect",))
+    rows, columns, y, z = wall_pixels()
+    truth = wall_second_bounce(y, z)[:, None] * (RHO_WALL**2 * RHO_FLOOR / np.pi)
+    got = two[rows][:, columns].reshape(-1, 3)
+    np.testing.assert_allclose(got / truth, 1.0, atol=0.08)
+
+    forward_sets = ["forward.shading_model=blinn_phong", "forward.specular_strength=0",
+                    "forward.indirect.enable=true", "forward.indirect.bounces=2"]
+    lighting, indirect, *lobes = render(
+        render_to, stage, forward_sets, pipeline="forward",
+        aovs=("lighting", "indirect", "diffuse", "specular", "emission"))
+    peak = two.max()
+    np.testing.assert_allclose(indirect, two, atol=2e-3 * peak)
+    np.testing.assert_allclose(sum(lobes) + indirect, lighting, atol=2e-3 * lighting.max())
+    assert lighting.max() > 10.0 * peak  # the wall's direct light is in the lobes
+
+
+def test_a_nested_map_takes_over_its_footprint_from_the_outer_one():
+    """A distant light's map over a 40 m plane and its nested map over the 4 m the camera sees:
+    the outer map's texels inside the nested footprint are left out, so the plane's reflected
+    flux is counted once (within the outer texels the footprint's edge cuts) and the VPLs near
+    the camera are the nested map's, 16 x finer in area."""
+    from usdrender.gpu.indirect_maps import RsmView, leave_out_nested
+    from usdrender.gpu.shadow_plan import visibility_map
+
+    bounds = (np.array([-20.0, -20.0, -1.0]), np.array([20.0, 20.0, 1.0]))
+    seen = (np.array([-2.0, -2.0, -1.0]), np.array([2.0, 2.0, 1.0]))
+    sky = np.array([0.0, 0.0, 1.0])  # the light travels down onto the plane z = 0
+    outer, inner = (visibility_map(sky, box, bounds, MAP_SIZE) for box in (bounds, seen))
+    assert inner.texel < outer.texel / 4
+    views = [RsmView(0, (1.0, 1.0, 1.0), outer.view_projection, MAP_SIZE, True, outer.texel**2,
+                     (0.0, 0.0, 0.0), inner.view_projection),
+             RsmView(0, (1.0, 1.0, 1.0), inner.view_projection, MAP_SIZE, True, inner.texel**2,
+                     (0.0, 0.0, 0.0))]
+    # the atlas as _render reads it back: one row of two tiles, each texel where its centre's
+    # ray meets the plane, its flux its area (unit irradiance, albedo 1)
+    y, x = np.divmod(np.arange(MAP_SIZE * 2 * MAP_SIZE), 2 * MAP_SIZE)
+    tile = x // MAP_SIZE
+    ndc = np.c_[((x % MAP_SIZE) + 0.5) / MAP_SIZE * 2 - 1, (y + 0.5) / MAP_SIZE * 2 - 1,
+                np.zeros(len(x)), np.ones(len(x))]
+    position = np.zeros((len(x), 4))
+    for k, view in enumerate(views):
+        world = ndc[tile == k] @ np.linalg.inv(view.view_projection).T
+        position[tile == k, :2] = world[:, :2] / world[:, 3:4]
+    flux = np.zeros((len(x), 4))
+    flux[:, :3] = np.where(tile == 0, outer.texel**2, inner.texel**2)[:, None]
+    normal = np.tile([0.0, 0.0, 1.0, 0.0], (len(x), 1))
+    _, _, kept = leave_out_nested(views, position, normal, flux)
+    assert np.array_equal(kept[tile == 1], flux[tile == 1])  # the nested map keeps all
+    inside = np.all(np.abs(position[:, :2]) < 2.0 * inner.texel * MAP_SIZE / 4, axis=1)
+    assert not kept[(tile == 0) & inside].any()
+    total = (outer.texel * MAP_SIZE) ** 2
+    edge = 4 * inner.texel * MAP_SIZE * outer.texel / 2  # the cut outer texels, at most
+    assert abs(kept[:, 0].sum() - total) < edge
+    assert edge < 0.03 * total
+
+
+SKY = '''
+def DomeLight "Sky" {
+    float inputs:intensity = 1
+}
+'''
+
+
+def test_the_domes_light_bounces_off_the_floor_onto_the_wall(render_to, stage_dir):
+    """Under a uniform white sky (radiance 1), with one bounce and `dome`, the wall's
+    `indirect` AOV is the floor's reflection of the sky it sees: B_f = rho_f pi (1 - F_fw),
+    F_fw the floor point's form factor to the wall (the sky the wall hides), and the wall gets
+    rho_w / pi of the integral of B_f over the floor. Met within 6 % (0.3-3 % over it: the 24
+    sky directions' and the surfels' quadrature); the same integral without the wall's
+    occlusion of the sky is 22-36 % over the render. Without `dome` the sky bounces nothing."""
+    stage = write_stage(stage_dir, SIDE_CAMERA + LOOKS + PLATES + WALL + SKY)
+    sets = [*LAMBERT, "lighting.indirect.enable=true", "lighting.indirect.scale=1",
+            "lighting.indirect.bounces=1"]
+    off, = render(render_to, stage, sets, aovs=("indirect",))
+    assert np.abs(off).max() == 0.0
+    on, = render(render_to, stage, [*sets, "lighting.indirect.dome=true"], aovs=("indirect",))
+    rows, columns, y, z = wall_pixels()
+    h, (fx, fy), (wy, wz) = plate_cells(48)
+    hidden = floor_wall_kernel(fx, fy, wy, wz, h).sum(axis=1)  # F_fw: the floor's view of the wall
+    assert 0.1 < hidden.mean() < 0.3
+    to_wall = floor_wall_kernel(fx, fy, y, z, h)  # (floor cell, wall point): E per unit B
+    truth = (to_wall * (RHO_FLOOR * np.pi * (1.0 - hidden))[:, None]).sum(axis=0)
+    unoccluded = (to_wall * RHO_FLOOR * np.pi).sum(axis=0)
+    got = on[rows][:, columns].reshape(-1, 3) / (RHO_WALL / np.pi)
+    np.testing.assert_allclose(got / truth[:, None], 1.0, atol=0.06)
+    assert np.abs(got / truth[:, None] - 1).mean() < np.abs(got / unoccluded[:, None] - 1).mean()
