@@ -19,13 +19,15 @@ struct DomeDirection {
     vec4 info;       // x: texel (world), y: window depth per world unit along the light
 };
 // a uniform block, not a storage buffer: every pixel reads the same record in turn, which
-// llvmpipe loads once for all its lanes
+// llvmpipe loads once for all its lanes. Records (and layers) [0, count) are the first
+// cascade's, [count, 2 count) the far one's where there are two (u_dome_cascades).
 const int MAX_DOME_DIRECTIONS = 256;  // DomeOcclusionSettings.directions' bound
 layout(std140, binding = BINDING_DOME_DIRECTIONS) uniform DomeDirections {
-    DomeDirection dome_directions[MAX_DOME_DIRECTIONS];
+    DomeDirection dome_directions[2 * MAX_DOME_DIRECTIONS];
 };
 uniform bool u_dome_occlusion;
 uniform int u_dome_direction_count;
+uniform int u_dome_cascades;  // 1, or 2: a near cascade first, then the far one
 uniform float u_dome_lobe_limit;  // the sharpest reflection kernel the directions resolve
 uniform sampler2DArray u_dome_visibility_maps;  // layer i: direction i
 
@@ -64,12 +66,13 @@ float dome_noise(vec2 pixel) {
 //   c = h tan(cone) of P, hides the fraction (s / c)² of the cone it stands for (the disk
 //   sampled against the footprint's area; at most all of it).
 // The jittered point moves along the receiver's plane, so its depth is the plane's there.
-float dome_direction_lit(DomeDirection d, int layer, vec3 P, vec3 N, float n_w) {
+// -1 where P lies outside the map's ``reach`` (in its normalized coordinates).
+float dome_direction_lit(DomeDirection d, int layer, vec3 P, vec3 N, float n_w, float reach) {
     float texel = d.info.x;
     float sin_t = sqrt(clamp(1.0 - n_w * n_w, 0.0, 1.0));
     vec4 Q = vec4(P + N * (DOME_NORMAL_OFFSET * texel * sin_t), 1.0);
     vec2 ndc = vec2(dot(d.map_x, Q), dot(d.map_y, Q));
-    if (any(greaterThan(abs(ndc), vec2(1.0)))) return 1.0;
+    if (any(greaterThan(abs(ndc), vec2(reach)))) return -1.0;
     float size = float(textureSize(u_dome_visibility_maps, 0).x);
     float bias = texel * (DOME_DEPTH_BIAS + min(sin_t / n_w, DOME_MAX_SLOPE)) * d.info.y;
     float depth = dot(d.map_depth, Q) + bias;
@@ -111,7 +114,14 @@ vec2 dome_visibility(vec3 P, vec3 N, vec3 R, float roughness) {
         DomeDirection d = dome_directions[i];
         float n_w = dot(N, d.direction.xyz);
         if (n_w <= 0.0) continue;
-        float v = dome_direction_lit(d, i, P, N, n_w);
+        // the near cascade where P is inside it (short of its edge, which the jittered taps
+        // would cross), else the far one; lit outside both
+        float v = dome_direction_lit(d, i, P, N, n_w, u_dome_cascades > 1 ? 0.9 : 1.0);
+        if (v < 0.0 && u_dome_cascades > 1) {
+            int far = i + u_dome_direction_count;
+            v = dome_direction_lit(dome_directions[far], far, P, N, n_w, 1.0);
+        }
+        if (v < 0.0) v = 1.0;
         vec2 weight = d.direction.w * n_w * vec2(1.0, exp(kappa * (dot(d.direction.xyz, R) - 1.0)));
         sums += vec4(weight.x * v, weight.x, weight.y * v, weight.y);
     }

@@ -93,3 +93,24 @@ def test_dome_visibility_maps_cover_what_the_camera_sees_and_the_whole_scene_in_
         assert depth.min() >= 0.0 and depth.max() <= 1.0
         # reversed Z: the corner farthest toward the sky is nearest the light (depth 1)
         assert np.argmax(depth) == np.argmax(scene @ direction)
+
+
+def test_solid_reach_leaves_flat_casters_out_and_grows_by_each_size():
+    """The dome's near cascade: around the casters with volume, each grown by its largest
+    side; a floor and a wall (flat boxes) count for nothing, alone or beside them."""
+    from usdrender.gpu.shadow_plan import receiver_box, solid_reach
+
+    floor = [[-40.0, 0.0, -40.0], [40.0, 0.0, 40.0]]
+    wall = [[-40.0, 0.0, -40.0], [40.0, 10.0, -40.0]]
+    ball = [[-1.0, 0.0, -1.0], [1.0, 2.0, 1.0]]
+    block = [[3.0, 0.0, 0.0], [3.5, 0.5, 0.5]]
+    assert solid_reach(np.array([floor, wall])) is None
+    lo, hi = solid_reach(np.array([floor, ball, wall, block]))
+    np.testing.assert_allclose(lo, [-3.0, -2.0, -3.0])
+    np.testing.assert_allclose(hi, [4.0, 4.0, 3.0])
+    # the receivers' box within it: far smaller than the whole view over the floor
+    bounds = (np.array([-40.0, 0.0, -40.0]), np.array([40.0, 10.0, 40.0]))
+    near = receiver_box(_camera(), bounds, (lo, hi))
+    whole = receiver_box(_camera(), bounds)
+    assert np.all(near[0] >= whole[0]) and np.all(near[1] <= whole[1])
+    assert (near[1] - near[0]).max() <= 0.25 * (whole[1] - whole[0]).max()

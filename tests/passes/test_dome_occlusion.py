@@ -123,6 +123,37 @@ def test_plane_beside_a_sphere_sees_the_sky_as_the_hemisphere_integral(render_to
 
 
 @pytest.mark.gl
+def test_contact_shadow_holds_on_a_floor_that_reaches_the_horizon(render_to, stage_dir):
+    """Seen in perspective, a floor reaching the horizon makes what the camera sees tens of
+    units across: maps over all of it at ``size: auto`` had texels as wide as the sphere's
+    contact shadow (0.4 of its radius at 1.3 radii from the contact, 0.08 at 2.6). A near
+    cascade around the solid casters resolves it as the orthographic view above does."""
+    size, pitch = 48, -25.0
+    floor_y = FLOOR.replace("(-30, -30, 0), (30, -30, 0), (30, 30, 0), (-30, 30, 0)",
+                            "(-30, 0, 30), (30, 0, 30), (30, 0, -30), (-30, 0, -30)")
+    eye = (0.0, 3.0, 6.0)
+    stage = write_stage(stage_dir, square_camera(str(eye), rotate_x=pitch, focal=24)
+                        + looks(Grey=GREY) + floor_y
+                        + BALL.format(radius=RADIUS, centre=(0, RADIUS, 0), material="Grey") + SKY)
+    on, out = render_lighting(render_to, stage, size, [*LAMBERT, *OCCLUSION_ON])
+    assert json.loads((out / "render.json").read_text())["stats"]["dome_visibility"]["size"] == 64
+    origins, dirs = camera_rays(size, size, 24, 24, 24, eye)
+    c, s_ = np.cos(np.radians(pitch)), np.sin(np.radians(pitch))
+    dirs = dirs @ np.array([[1, 0, 0], [0, c, s_], [0, -s_, c]])  # USD's rotateX, row vectors
+    t_floor = np.where(dirs[..., 1] < 0, -origins[..., 1] / np.minimum(dirs[..., 1], -1e-9), np.nan)
+    floor = ~np.isnan(t_floor) & np.isnan(hit_sphere(origins, dirs, (0, RADIUS, 0), RADIUS))
+    hit = origins + dirs * np.nan_to_num(t_floor)[..., None]
+    distance = np.hypot(hit[..., 0], hit[..., 2])
+    rings = np.array([1.3, 1.6, 2.0, 2.6])
+    truth = 1.0 - (RADIUS / np.hypot(rings, RADIUS)) ** 3
+    ratio = on[..., 1] / 0.5
+    got = np.array([ratio[floor & (np.abs(distance - d) < 0.15)].mean() for d in rings])
+    # the orthographic test's tolerance (its quadrature error of 32 directions, under 0.03,
+    # plus 0.02); the maps over the whole view saw no contact shadow (0.998 at 1.3 radii)
+    np.testing.assert_allclose(got, truth, atol=0.05)
+
+
+@pytest.mark.gl
 def test_unoccluded_plane_is_unchanged(render_to, stage_dir):
     stage = write_stage(stage_dir, ortho_camera(10 * APERTURE) + looks(Grey=GREY)
                         + FLOOR + SKY)

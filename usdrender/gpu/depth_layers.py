@@ -91,6 +91,10 @@ class DepthLayers:
             self._casters = (key, rows[keep] if keep.size else rows[:0], bounds)
         return self._casters[1], self._casters[2]
 
+    def caster_boxes(self, gpu, transparent_opaque: bool) -> np.ndarray:
+        """(K, 2, 3) world boxes of the casters (per instance, or per mesh for many)."""
+        return self._casters_of(gpu, transparent_opaque)[1].boxes
+
     def _view_commands(self, gpu, views: list, transparent_opaque: bool
                        ) -> tuple[moderngl.Buffer | None, list[tuple[int, int]]]:
         """One buffer with each view's visible casters in turn, and (first, count) per view."""

@@ -18,11 +18,12 @@ import numpy as np
 
 from usdrender.gpu.binder import BUFFER_BINDINGS, Program
 from usdrender.gpu.depth_layers import DepthLayers
-from usdrender.gpu.shadow_plan import receiver_box, visibility_map
+from usdrender.gpu.shadow_plan import receiver_box, solid_reach, visibility_map
 from usdrender.scene.dome_directions import dome_directions
 
 DIRECTION_FLOATS = 20  # shaders/common/dome_visibility.glsl DomeDirection: five vec4
-MAX_DIRECTIONS = 256  # its uniform block's length, DomeOcclusionSettings.directions' bound
+MAX_DIRECTIONS = 256  # DomeOcclusionSettings.directions' bound
+MAX_CASCADES = 2  # the uniform block holds MAX_CASCADES * MAX_DIRECTIONS records
 AUTO_SIZES = (64, 256)  # texels: the bounds of ``size: auto``
 
 
@@ -64,15 +65,20 @@ def pack_directions(views: list, directions: np.ndarray, weights: np.ndarray) ->
     return rows
 
 
+def _span(box) -> float:
+    return float(np.max(np.asarray(box[1]) - np.asarray(box[0])))
+
+
 class DomeVisibility:
     def __init__(self, ctx: moderngl.Context, programs=None):
         """``programs``: unused (a Resource's maker receives the session's cache)."""
         self.ctx = ctx
         self.layers = DepthLayers(ctx)
         self.maps = self.layers.array("dome", 1, 1)
-        self.buffer = ctx.buffer(reserve=MAX_DIRECTIONS * DIRECTION_FLOATS * 4)
+        self.buffer = ctx.buffer(reserve=MAX_CASCADES * MAX_DIRECTIONS * DIRECTION_FLOATS * 4)
         self.key = None
         self.count = 0  # directions of the last maps (0: no dome, nothing to occlude)
+        self.cascades = 1  # 2: a near set of maps, then the far one (records and layers)
         self.enabled = True  # bench frame turns the occlusion off to time it
         self.directions = np.zeros((0, 3))  # world space, toward the sky
         self.weights = np.zeros(0)
@@ -92,8 +98,14 @@ class DomeVisibility:
         gpu = context.scene
         bounds = gpu.scene.bounds
         receivers = receiver_box(context.camera, bounds)
-        # the receivers' box moves in coarse steps: a camera moving within it keeps the maps
-        key = (np.asarray(receivers).tobytes(), id(gpu), gpu.generation, dome.builds,
+        # under a sky over a wide floor the maps over what the camera sees span the horizon
+        # (1.4 m texels at 64² on an 80 m floor): a near cascade covers what the solid casters
+        # shade, unless that is no smaller than half of it
+        reach = solid_reach(self.layers.caster_boxes(gpu, transparent_opaque))
+        near = receivers if reach is None else receiver_box(context.camera, bounds, reach)
+        boxes = [near, receivers] if _span(near) <= 0.5 * _span(receivers) else [receivers]
+        # the receivers' boxes move in coarse steps: a camera moving within them keeps the maps
+        key = (np.asarray(boxes).tobytes(), id(gpu), gpu.generation, dome.builds,
                dome.world_to_env.tobytes(), count, size, transparent_opaque)
         if key == self.key:
             return False
@@ -103,18 +115,20 @@ class DomeVisibility:
         local, weights = self._sampled[1]
         # env = world_to_env @ world: row vectors go back to world by the same matrix
         directions = local @ dome.world_to_env
-        views = [visibility_map(d, receivers, bounds, size) for d in directions]
-        self.maps = self.layers.array("dome", size, count)
-        data = pack_directions(views, directions, weights).tobytes()
+        views = [visibility_map(d, box, bounds, size) for box in boxes for d in directions]
+        self.maps = self.layers.array("dome", size, len(views))
+        data = pack_directions(views, np.tile(directions, (len(boxes), 1)),
+                               np.tile(weights, len(boxes))).tobytes()
         self.buffer.write(data)  # a uniform block's size: as many directions as it can hold
         self.layers.render(context, [(v, self.maps, i) for i, v in enumerate(views)],
                            transparent_opaque)
         self.ctx.finish()
-        self.key, self.count = key, count
+        self.key, self.count, self.cascades = key, count, len(boxes)
         self.renders += 1
         self.directions, self.weights = directions, weights
         self.ms = (time.perf_counter() - start) * 1000.0
-        self.stats = {"directions": count, "size": size, "texel": views[0].texel,
+        self.stats = {"directions": count, "size": size, "cascades": len(boxes),
+                      "texel": [views[i * count].texel for i in range(len(boxes))],
                       "caster_instances": self.layers.draws[0], "ms": round(self.ms, 3)}
         return True
 
@@ -127,6 +141,7 @@ class DomeVisibility:
         with DOME_OCCLUSION 1."""
         program.set("u_dome_occlusion", bool(self.enabled and self.count > 0))
         program.set("u_dome_direction_count", int(self.count))
+        program.set("u_dome_cascades", int(self.cascades))
         program.set("u_dome_lobe_limit", lobe_limit(max(self.count, 1)))
         program.set("u_dome_cone_tan", cone_tan(max(self.count, 1)))
         program.texture("u_dome_visibility_maps", self.maps)

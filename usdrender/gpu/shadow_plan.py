@@ -196,11 +196,11 @@ def _ortho_map(d: np.ndarray, right: np.ndarray, up: np.ndarray, centre: tuple[f
                      depth_to_distance=(d_max, -(d_max - d_min)))
 
 
-def receiver_box(camera, bounds) -> tuple[np.ndarray, np.ndarray]:
-    """The part of the scene's box the camera can see, on a coarse grid so that a camera moving
-    a little keeps it: the box around the view frustum (to the scene's far side), grown to
-    multiples of a quarter of its largest side rounded up to a power of two, clipped to the
-    scene's box (the scene's box where they miss)."""
+def receiver_box(camera, bounds, focus=None) -> tuple[np.ndarray, np.ndarray]:
+    """The part of the scene's box the camera can see (and of the box ``focus``, if given), on
+    a coarse grid so that a camera moving a little keeps it: the box around the view frustum
+    (to the scene's far side), grown to multiples of a quarter of its largest side rounded up
+    to a power of two, clipped to the scene's box (the scene's box where they miss)."""
     lo, hi = (np.asarray(b, dtype=np.float64) for b in bounds)
     view_depths = -(camera.view[:3, :3] @ _corners(lo, hi).T + camera.view[:3, 3:4])[2]
     far = min(camera.far, float(view_depths.max()))
@@ -208,11 +208,28 @@ def receiver_box(camera, bounds) -> tuple[np.ndarray, np.ndarray]:
         return lo, hi
     frustum = slice_corners(camera, camera.near, far)
     a, b = np.maximum(lo, frustum.min(axis=0)), np.minimum(hi, frustum.max(axis=0))
+    if focus is not None:
+        a, b = np.maximum(a, focus[0]), np.minimum(b, focus[1])
     if np.any(b < a):
         return lo, hi
     step = 2.0 ** math.ceil(math.log2(max(float((b - a).max()), 1e-9))) / 4.0
     a, b = np.floor(a / step) * step, np.ceil(b / step) * step
     return np.maximum(lo, a), np.minimum(hi, b)
+
+
+def solid_reach(boxes: np.ndarray, flat: float = 0.01) -> tuple[np.ndarray, np.ndarray] | None:
+    """The box where casters with volume shade the sky of what is near them: the union of the
+    (K, 2, 3) world ``boxes`` whose smallest side is at least ``flat`` of their largest, each
+    grown by its largest side (a sphere's view factor (r / D)³ from a plane is 4 % at D = 3 r).
+    Flat casters (a floor, a wall) leave out: a plane hides the sky only from what lies beyond
+    it. None when every caster is flat."""
+    sides = boxes[:, 1] - boxes[:, 0]
+    largest = sides.max(axis=1)
+    solid = sides.min(axis=1) >= flat * largest
+    if not solid.any():
+        return None
+    grow = largest[solid, None]
+    return (boxes[solid, 0] - grow).min(axis=0), (boxes[solid, 1] + grow).max(axis=0)
 
 
 def visibility_map(direction: np.ndarray, receivers, bounds, size: int) -> ShadowMap:
