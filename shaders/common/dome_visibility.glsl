@@ -101,6 +101,30 @@ float dome_direction_lit(DomeDirection d, int layer, vec3 P, vec3 N, float n_w, 
     return 1.0 - min(1.0, (1.0 - soft) * share * share);
 }
 
+// Whether the ray from P along R leaves the scene, marched through map ``d`` (one where P is
+// lit): a point of the ray behind the map's surface (farther from the light than what the map
+// saw there, by more than the bias) is inside or beneath a caster. Geometric steps from two
+// texels to the map's width; out of the map the ray is taken as free. 0 or 1.
+const int DOME_RAY_STEPS = 12;
+float dome_ray_lit(DomeDirection d, int layer, vec3 P, vec3 N, vec3 R) {
+    float texel = d.info.x;
+    float size = float(textureSize(u_dome_visibility_maps, 0).x);
+    float step_ratio = pow(0.5 * size, 1.0 / float(DOME_RAY_STEPS - 1));
+    vec3 origin = P + N * (DOME_NORMAL_OFFSET * texel);
+    float bias = DOME_DEPTH_BIAS * 2.0 * texel * d.info.y;
+    float t = 2.0 * texel;
+    for (int k = 0; k < DOME_RAY_STEPS; ++k, t *= step_ratio) {
+        vec4 X = vec4(origin + R * t, 1.0);
+        vec2 ndc = vec2(dot(d.map_x, X), dot(d.map_y, X));
+        if (any(greaterThan(abs(ndc), vec2(1.0)))) return 1.0;
+        ivec2 texel_at = clamp(ivec2((ndc * 0.5 + 0.5) * size), ivec2(0), ivec2(size - 1.0));
+        float caster = texelFetch(u_dome_visibility_maps, ivec3(texel_at, layer), 0).r;
+        // reversed Z: larger is nearer the light
+        if (caster > dot(d.map_depth, X) + bias) return 0.0;
+    }
+    return 1.0;
+}
+
 // (diffuse, specular) visibility of the dome at P with normal N: the unoccluded fraction of
 // Σ wᵢ max(0, N.dᵢ) (the irradiance's cosine) and of Σ wᵢ max(0, N.dᵢ) exp(κ (R.dᵢ − 1)) (a
 // kernel around the reflection R as wide as the GGX lobe, α = roughness², κ = 1 / (2 α²), but
@@ -110,25 +134,38 @@ vec2 dome_visibility(vec3 P, vec3 N, vec3 R, float roughness) {
     float alpha = roughness * roughness;
     float kappa = min(0.5 / max(alpha * alpha, 1e-6), u_dome_lobe_limit);
     vec4 sums = vec4(0.0);  // diffuse visible, diffuse total, specular visible, specular total
+    int ray_layer = -1;  // the map the reflection ray is marched in: P lit there, nearest R
+    float ray_cos = -2.0;
     for (int i = 0; i < u_dome_direction_count; ++i) {
         DomeDirection d = dome_directions[i];
         float n_w = dot(N, d.direction.xyz);
         if (n_w <= 0.0) continue;
         // the near cascade where P is inside it (short of its edge, which the jittered taps
         // would cross), else the far one; lit outside both
+        int layer = i;
         float v = dome_direction_lit(d, i, P, N, n_w, u_dome_cascades > 1 ? 0.9 : 1.0);
         if (v < 0.0 && u_dome_cascades > 1) {
-            int far = i + u_dome_direction_count;
-            v = dome_direction_lit(dome_directions[far], far, P, N, n_w, 1.0);
+            layer = i + u_dome_direction_count;
+            v = dome_direction_lit(dome_directions[layer], layer, P, N, n_w, 1.0);
+        }
+        float r_w = dot(d.direction.xyz, R);
+        if (v > 0.5 && r_w > ray_cos) {
+            ray_cos = r_w;
+            ray_layer = layer;
         }
         if (v < 0.0) v = 1.0;
-        vec2 weight = d.direction.w * n_w * vec2(1.0, exp(kappa * (dot(d.direction.xyz, R) - 1.0)));
+        vec2 weight = d.direction.w * n_w * vec2(1.0, exp(kappa * (r_w - 1.0)));
         sums += vec4(weight.x * v, weight.x, weight.y * v, weight.y);
     }
     float diffuse = sums.y > 0.0 ? sums.x / sums.y : 1.0;
     // where the kernel reaches no direction, the diffuse fraction stands in
     const float KERNEL_FLOOR = 1e-4;
     float specular = (sums.z + KERNEL_FLOOR * sums.y * diffuse) / max(sums.w + KERNEL_FLOOR * sums.y, 1e-20);
+    // a lobe narrower than the directions resolve: its own ray decides, by the share of the
+    // lobe the kernel cannot follow (all of a mirror's, a third at roughness 0.5 for 32)
+    float sharp = clamp(1.0 - u_dome_lobe_limit * 2.0 * alpha * alpha, 0.0, 1.0);
+    if (sharp > 0.0 && ray_layer >= 0 && ray_cos > 0.0)
+        specular = mix(specular, specular * dome_ray_lit(dome_directions[ray_layer], ray_layer, P, N, R), sharp);
     return vec2(diffuse, sums.y > 0.0 ? specular : 1.0);
 }
 #elif DOME_OCCLUSION == 0

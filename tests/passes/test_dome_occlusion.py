@@ -190,10 +190,10 @@ def test_mirror_ball_reflects_the_floor_below_its_horizon(render_to, stage_dir):
     down = inside & (R[..., 1] < -0.5)
     up = inside & (R[..., 1] > 0.4) & (N[..., 1] > 0.3)
     assert down.sum() > 10 and up.sum() > 10
-    # the hard lookups gave 0.29 here; softened over each direction's cone 0.34 per pixel and
-    # 0.42 resolved at half resolution (the lobe's kernel is never narrower than the
-    # directions' spacing, so the reflection toward the floor keeps some sky)
-    assert np.median(ratio[down]) < 0.45
+    # the lobe's kernel is never narrower than the directions' spacing, so alone it kept some
+    # sky in the reflection toward the floor (0.11 here); the mirror's own ray, marched
+    # through a map where the point is lit, meets the floor
+    assert np.median(ratio[down]) < 0.05
     assert np.median(ratio[up]) > 0.95
     forward, _ = render_lighting(render_to, stage, size, ["forward.dome_occlusion.enable=true",
                                                           f"forward.dome_occlusion.directions={DIRECTIONS}",
