@@ -65,6 +65,7 @@ const float SHADOW_MAX_FILTER = 24.0;    // texels: the widest blocker search an
 const float SHADOW_TUBE_FILTER = 96.0;   // the same along a tube (its taps spread along it)
 const float SHADOW_MAX_SLOPE = 8.0;      // receiver depth per lateral texel, clamped
 const float SHADOW_CASCADE_BLEND = 0.1;  // the outer part of a cascade blended into the next
+const float SHADOW_PLANE_TOLERANCE = 2.0; // biases: how near a caster's plane passes the receiver
 
 // The casters' distances in the 2 x 2 texels from texel `base` (gather order: (0, 1), (1, 1),
 // (1, 0), (0, 0)): the stored window depth made linear by the map's projection, and for a
@@ -83,12 +84,35 @@ vec4 shadow_gather(ShadowMap m, bool cube, vec2 base) {
     return along * sqrt(1.0 + x * x + y * y);
 }
 
+// The receiver as the filters see it: its texel coordinate, its distance from the light and
+// how near a caster's plane must pass to it to be taken for a surface through it.
+struct ShadowReceiver {
+    vec2 t;
+    float dR;
+    float tolerance;
+};
+
+// 1 where the 2 x 2 texels from `base` (gather order) are one plane that, carried on to the
+// receiver's texel, meets the receiver's ray at the receiver or just beyond it (the receiver
+// on the plane's lit side): the other wall at a concave join, which the receiver's own plane
+// runs on behind and so reads as a caster (a dark line along the join, 0.74 lit where nothing
+// hides the light). 0 for anything else: a caster's edge (not a plane), and a plane the
+// receiver lies behind (a wall between the sun and the floor inside it).
+float shadow_through_receiver(vec2 base, vec4 z, ShadowReceiver r) {
+    if (abs(z.x + z.z - z.y - z.w) > r.tolerance) return 0.0;
+    vec2 grad = 0.5 * vec2(z.y - z.x + z.z - z.w, z.x - z.w + z.y - z.z);
+    float at = dot(z, vec4(0.25)) + dot(grad, r.t - (base + 1.0));
+    float beyond = at - r.dR;
+    return beyond >= -0.25 * r.tolerance && beyond <= r.tolerance ? 1.0 : 0.0;
+}
+
 // Lit fraction of 2 x 2 texels around texel coordinate t, bilinearly weighted: each texel lit
-// where the caster is no nearer than the receiver's plane there (minus the bias).
-float shadow_tap(ShadowMap m, bool cube, vec2 t, float expected) {
+// where the caster is no nearer than the receiver's plane there (minus the bias), or where
+// they are a surface through the receiver.
+float shadow_tap(ShadowMap m, bool cube, vec2 t, float expected, ShadowReceiver r) {
     vec2 base = clamp(floor(t - 0.5), vec2(0.0), vec2(m.info.x - 2.0));
     vec4 z = shadow_gather(m, cube, base);
-    vec4 lit = vec4(greaterThanEqual(z, vec4(expected)));
+    vec4 lit = max(vec4(greaterThanEqual(z, vec4(expected))), shadow_through_receiver(base, z, r));
     vec2 f = clamp(t - 0.5 - base, 0.0, 1.0);
     return mix(mix(lit.w, lit.z, f.x), mix(lit.x, lit.y, f.x), f.y);
 }
@@ -142,7 +166,7 @@ const int LATTICE_TAPS = 6;  // fine taps per axis: the coarse lattice's reach, 
 // the lattice taps around t: each a 2 x 2 gather compared against the receiver's plane. A tap
 // whose pairs of lattices all have a share of 0 (a kernel within one octave) is not gathered.
 vec3 shadow_lattice(ShadowMap m, bool cube, vec2 t, ShadowKernel k, bool round_kernel, bool blockers,
-                    float dR, vec2 grad, float bias) {
+                    float dR, vec2 grad, float bias, ShadowReceiver receiver) {
     float size = m.info.x;
     vec2 len = vec2(length(k.x), length(k.y));
     vec2 e1 = len.x > 1e-6 ? k.x / len.x : vec2(1.0, 0.0);
@@ -187,7 +211,7 @@ vec3 shadow_lattice(ShadowMap m, bool cube, vec2 t, ShadowKernel k, bool round_k
                 vec4 blocked = vec4(lessThan(z, vec4(expected)));
                 v = vec3(dot(blocked, z), dot(blocked, vec4(1.0)), 4.0);
             } else {
-                v = vec3(shadow_tap(m, cube, X, expected), 1.0, 1.0);
+                v = vec3(shadow_tap(m, cube, X, expected, receiver), 1.0, 1.0);
             }
             ff += w.x * v;
             fc += w.y * v;
@@ -283,7 +307,11 @@ vec2 shadow_in_map(ShadowLight s, ShadowMap m, bool cube, vec3 P, vec3 N, vec3 o
         search = ShadowKernel(e * clamp(0.5 * (lo + hi), -SHADOW_TUBE_FILTER, SHADOW_TUBE_FILTER), e * extent,
                               e_across * clamp(s.size.y / texel, 1.0, SHADOW_TUBE_FILTER));
     }
-    vec3 found = shadow_lattice(m, cube, t, search, false, true, dR, grad, bias);
+    // only the kernel drops a surface through the receiver: the search keeps it in the
+    // blockers' depth, so a penumbra keeps its width (dropping it there too darkened a band
+    // of a softbox's floor)
+    ShadowReceiver receiver = ShadowReceiver(t, dR, SHADOW_PLANE_TOLERANCE * bias);
+    vec3 found = shadow_lattice(m, cube, t, search, false, true, dR, grad, bias, receiver);
     if (found.y <= 0.0) return vec2(1.0, 0.0);
     float dB = found.x / found.y;
     // every texel of the search blocked, and the kernel within it: the umbra
@@ -305,7 +333,7 @@ vec2 shadow_in_map(ShadowLight s, ShadowMap m, bool cube, vec3 P, vec3 N, vec3 o
         if (umbra && all(lessThanEqual(radius, vec2(search.x.x, search.y.y)))) return vec2(0.0, gap);
     }
     bool round_light = s.maps.w > 0.5 && !tube;
-    return vec2(shadow_lattice(m, cube, t, kernel, round_light, false, dR, grad, bias).x, gap);
+    return vec2(shadow_lattice(m, cube, t, kernel, round_light, false, dR, grad, bias, receiver).x, gap);
 }
 
 // The faces' axes (usdrender/gpu/shadow_plan.py CUBE_FACES: forward, up; right = forward x up)

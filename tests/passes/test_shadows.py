@@ -634,3 +634,29 @@ def test_the_shadow_mask_gives_the_light_loops_shadows(render_to, stage_dir):
     assert np.abs(images["full"] - exact).max() <= 2e-3 * scale
     error = np.abs(images["half"] - exact).max(axis=-1) / scale
     assert error.mean() < 0.005 and np.percentile(error, 99) < 0.05
+
+
+@pytest.mark.gl
+def test_a_room_corner_under_its_light_casts_no_line_along_its_joins(render_to, stage_dir):
+    """A floor and two walls meeting in a corner, a RectLight near the ceiling and nothing else:
+    nothing hides the light from any point, so the lit fraction is 1 everywhere (the shadow
+    AOV). The filter read the other wall as a caster: lines 0.89 lit along the joins here
+    (0.74 on tools/cycles_scenes/room_corner.usda at 128 x 128)."""
+    from helpers.scenes_post import look_at_camera, quad
+
+    floor = quad("Floor", [(-2, 0, -2), (-2, 0, 2), (2, 0, 2), (2, 0, -2)], "Floor")
+    back = quad("Back", [(-2, 0, -2), (2, 0, -2), (2, 3, -2), (-2, 3, -2)], "Floor")
+    side = quad("Side", [(-2, 0, 2), (-2, 0, -2), (-2, 3, -2), (-2, 3, 2)], "Floor")
+    panel = light_prim("RectLight", "Panel", "    float inputs:intensity = 30\n"
+                       "    float inputs:width = 1\n    float inputs:height = 1",
+                       translate=(0.0, 2.95, -0.3), rotate=(-90, 0, 0))
+    stage = write_stage(stage_dir, look_at_camera((1.2, 2.2, 3.6), (-1.2, 1.0, -1.6), aperture=36,
+                                                  vertical_aperture=36)
+                        + LOOKS + floor + back + side + panel)
+    out, _ = render_to(stage, pipeline="deferred_basic", resolution="64x64",
+                       overrides=[*DIFFUSE, "aovs=[shadow, normal]"])
+    lit = channels_by_name(out / "shadow.exr", ("Y",))[..., 0]
+    normal = channels_by_name(out / "normal.exr", ("N.x", "N.y", "N.z"))
+    drawn = np.linalg.norm(normal, axis=-1) > 0.5
+    assert drawn.sum() > 0.6 * drawn.size
+    assert lit[drawn].min() > 0.95, np.sort(lit[drawn])[:5]
