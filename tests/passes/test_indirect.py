@@ -235,6 +235,44 @@ def test_surfels_share_the_surfaces_by_area(stage_dir):
     assert np.bincount(quarters, minlength=4).min() >= 4
 
 
+
+INSTANCED_QUADS = '''
+def PointInstancer "Tiles" {
+    rel prototypes = [</Tiles/Quad>]
+    int[] protoIndices = [0, 0, 0]
+    point3f[] positions = [(0, 0, 0), (5, 0, 0), (10, 0, 0)]
+    float3[] scales = [(1, 1, 1), (2, 2, 1), (3, 3, 1)]
+    def Mesh "Quad" {
+        uniform token subdivisionScheme = "none"
+        int[] faceVertexCounts = [4]
+        int[] faceVertexIndices = [0, 1, 2, 3]
+        point3f[] points = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)]
+    }
+}
+'''
+
+
+def test_surfels_share_instances_by_area_a_chunk_at_a_time(stage_dir, monkeypatch):
+    """A PointInstancer's quads of 1, 4 and 9 m^2 get 10, 40 and 90 of 140 surfels, inside each
+    instance; the area pass taking one triangle at a time (bounded memory for any instance
+    count) gives the same surfels."""
+    from pxr import Usd
+
+    from usdrender.scene import extract_scene, radiosity, resolve_time
+
+    stage = Usd.Stage.Open(str(write_stage(stage_dir, ortho_camera(20.0) + INSTANCED_QUADS)))
+    scene = extract_scene(stage, resolve_time(stage, None))
+    surfels = radiosity.sample_surfels(scene, 140)
+    np.testing.assert_allclose(surfels.area, 14.0 / 140)
+    x = surfels.position[:, 0]
+    counts = [((x >= lo) & (x <= hi)).sum() for lo, hi in ((0, 1), (5, 7), (10, 13))]
+    assert counts == [10, 40, 90]
+    np.testing.assert_allclose(surfels.position[:, 2], 0.0, atol=1e-9)
+    np.testing.assert_allclose(surfels.normal, np.tile([0, 0, 1], (140, 1)), atol=1e-9)
+    monkeypatch.setattr(radiosity, "CHUNK_TRIANGLES", 1)
+    again = radiosity.sample_surfels(scene, 140)
+    np.testing.assert_array_equal(again.position, surfels.position)
+
 SIDE_CAMERA = '''
 def Camera "Cam" {
     token projection = "orthographic"

@@ -92,6 +92,34 @@ def _r2(count: int) -> np.ndarray:
     return (0.5 + k * alpha) % 1.0
 
 
+# triangles (times instances) whose corners one step of the area pass holds: bounded memory
+# however many instances a PointInstancer has (1e9 instanced triangles would be 72 GB at once)
+CHUNK_TRIANGLES = 1 << 18
+
+
+@dataclass(frozen=True)
+class _Mesh:
+    """One mesh's opaque triangles in its local space and its instances."""
+
+    corners: np.ndarray  # (T, 3, 4) homogeneous local corners
+    albedo: np.ndarray  # (T, 3, 3) corner albedos
+    double_sided: bool
+    instances: np.ndarray  # (N, 4, 4) row-vector transforms
+
+    def world(self, instances: slice) -> tuple[np.ndarray, np.ndarray]:
+        """(n, T, 3, 3) world corners of ``instances`` and (n, T) twice the triangles' areas
+        times the sign that makes the corners' cross product their front face's normal."""
+        xforms = self.instances[instances]
+        world = np.einsum("tck,nkj->ntcj", self.corners, xforms)[..., :3]
+        return world, np.sign(np.linalg.det(xforms[:, :3, :3]))
+
+    def areas(self, instances: slice) -> np.ndarray:
+        """(n,) area of each of ``instances``, back faces of a double-sided mesh counted."""
+        world, _ = self.world(instances)
+        cross = np.cross(world[:, :, 1] - world[:, :, 0], world[:, :, 2] - world[:, :, 0])
+        return 0.5 * np.linalg.norm(cross, axis=-1).sum(axis=1) * (2.0 if self.double_sided else 1.0)
+
+
 def _albedo(material) -> np.ndarray:
     """The diffuse albedo of a material's constants, as shaders/rsm.frag takes it."""
     albedo = np.clip(np.asarray(material.diffuse_color, np.float64), 0.0, 1.0)
@@ -100,13 +128,11 @@ def _albedo(material) -> np.ndarray:
     return albedo
 
 
-def _triangles(scene, transparent_opaque: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Every opaque world-space triangle: (T, 3, 3) corners, (T, 3, 3) corner albedos, (T,)
-    bool, double-sided, and (T,) the sign that turns the corners' cross product into the front
-    face's normal (-1 under a mirroring instance). One array op per mesh and its instances."""
-    corners, albedos, sided, signs = [], [], [], []
+def _meshes(scene, transparent_opaque: bool) -> list[_Mesh]:
+    """Every mesh's opaque triangles with their corner albedos, unexpanded by its instances."""
+    meshes = []
     for mesh in scene.meshes:
-        if not len(mesh.indices):
+        if not len(mesh.indices) or not len(mesh.instances):
             continue
         keep = np.zeros(len(mesh.indices), bool)
         tri_albedo = np.zeros((len(mesh.indices), 3, 3))
@@ -125,51 +151,70 @@ def _triangles(scene, transparent_opaque: bool) -> tuple[np.ndarray, np.ndarray,
         if not keep.any():
             continue
         local = np.c_[mesh.positions.astype(np.float64), np.ones(len(mesh.positions))]
-        world = np.einsum("vk,nkj->nvj", local, mesh.instances)[..., :3]  # row vectors
-        tris = world[:, mesh.indices[keep]]  # (N, T, 3, 3)
-        corners.append(tris.reshape(-1, 3, 3))
-        albedos.append(np.broadcast_to(tri_albedo[keep], tris.shape).reshape(-1, 3, 3))
-        sided.append(np.full(len(corners[-1]), mesh.double_sided))
-        mirrored = np.sign(np.linalg.det(mesh.instances[:, :3, :3]))
-        signs.append(np.repeat(np.where(mirrored < 0.0, -1.0, 1.0), tris.shape[1]))
-    if not corners:
-        return np.zeros((0, 3, 3)), np.zeros((0, 3, 3)), np.zeros(0, bool), np.zeros(0)
-    return (np.concatenate(corners), np.concatenate(albedos), np.concatenate(sided),
-            np.concatenate(signs))
+        meshes.append(_Mesh(local[mesh.indices[keep]], tri_albedo[keep], bool(mesh.double_sided),
+                            np.asarray(mesh.instances, np.float64)))
+    return meshes
 
 
-def sample_surfels(scene, count: int, transparent_opaque: bool = False) -> Patches:
-    """``count`` surfels over the scene's opaque surfaces, each of an equal share of the area:
-    systematic sampling along the triangles' cumulative area (so every triangle gets its share
-    within one surfel), at R2 points inside each (so one triangle's surfels spread evenly). The
-    normal is the front face's (counter-clockwise); a double-sided triangle counts twice, once
-    per face. The albedo is the material's constant diffuse colour or its primvar reader's,
-    interpolated (textures are not read, as in the reflective shadow maps). Transparent
-    surfaces bounce no light unless ``transparent_opaque`` (a pipeline drawing them opaque)."""
-    corners, albedos, sided, signs = _triangles(scene, transparent_opaque)
-    if count <= 0 or not len(corners):
-        return Patches(*(np.zeros((0, 3)),) * 3, np.zeros(0))
-    e1, e2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
-    cross = np.cross(e1, e2)
-    area = 0.5 * np.linalg.norm(cross, axis=1)
-    normal = cross * (signs / np.maximum(2.0 * area, 1e-30))[:, None]
-    # a double-sided triangle's back face as a triangle of its own
-    back = np.flatnonzero(sided)
-    faces = np.r_[np.arange(len(area)), back]
-    face_sign = np.r_[np.ones(len(area)), -np.ones(len(back))]
-    face_area = area[faces]
-    cumulative = np.cumsum(face_area)
-    total = cumulative[-1]
-    if total <= 0.0:
-        return Patches(*(np.zeros((0, 3)),) * 3, np.zeros(0))
-    along = (np.arange(count) + 0.5) * (total / count)
-    pick = np.minimum(np.searchsorted(cumulative, along, side="right"), len(faces) - 1)
-    u, v = _r2(count).T
+def _instance_areas(mesh: _Mesh) -> np.ndarray:
+    """(N,) each instance's area, a chunk of instances at a time."""
+    step = max(1, CHUNK_TRIANGLES // len(mesh.corners))
+    return np.concatenate([mesh.areas(slice(i, i + step))
+                           for i in range(0, len(mesh.instances), step)])
+
+
+def _place(mesh: _Mesh, instance: int, offsets: np.ndarray, uv: np.ndarray) -> tuple:
+    """Surfels at area ``offsets`` into one instance (its front faces, then a double-sided
+    mesh's back faces, in triangle order): position, normal and albedo, (k, 3) each."""
+    world, sign = mesh.world(slice(instance, instance + 1))
+    world = world[0]
+    cross = np.cross(world[:, 1] - world[:, 0], world[:, 2] - world[:, 0])
+    twice = np.linalg.norm(cross, axis=1)
+    normal = cross * (sign[0] / np.maximum(twice, 1e-30))[:, None]
+    faces = np.r_[np.arange(len(twice)), np.arange(len(twice))] if mesh.double_sided else \
+        np.arange(len(twice))
+    face_sign = np.r_[np.ones(len(twice)), -np.ones(len(faces) - len(twice))]
+    cumulative = np.cumsum(0.5 * twice[faces])
+    pick = np.minimum(np.searchsorted(cumulative, offsets, side="right"), len(faces) - 1)
+    u, v = uv.T
     flip = u + v > 1.0
     u, v = np.where(flip, 1.0 - u, u), np.where(flip, 1.0 - v, v)
     tri = faces[pick]
     weights = np.stack([1.0 - u - v, u, v], axis=1)
-    position = np.einsum("sc,sck->sk", weights, corners[tri])
-    albedo = np.einsum("sc,sck->sk", weights, albedos[tri])
-    return Patches(position, normal[tri] * face_sign[pick, None], albedo,
-                   np.full(count, total / count))
+    return (np.einsum("sc,sck->sk", weights, world[tri]),
+            normal[tri] * face_sign[pick, None],
+            np.einsum("sc,sck->sk", weights, mesh.albedo[tri]))
+
+
+def sample_surfels(scene, count: int, transparent_opaque: bool = False) -> Patches:
+    """``count`` surfels over the scene's opaque surfaces, each of an equal share of the area:
+    systematic sampling along the cumulative area of the instances, then of the triangles of
+    each instance that gets a surfel (so every triangle gets its share within one surfel, and
+    the memory is one instance's triangles, not every instance's), at R2 points inside each (so
+    one triangle's surfels spread evenly). The normal is the front face's (counter-clockwise);
+    a double-sided triangle counts twice, once per face. The albedo is the material's constant
+    diffuse colour or its primvar reader's, interpolated (textures are not read, as in the
+    reflective shadow maps). Transparent surfaces bounce no light unless
+    ``transparent_opaque`` (a pipeline drawing them opaque)."""
+    empty = Patches(*(np.zeros((0, 3)),) * 3, np.zeros(0))
+    meshes = _meshes(scene, transparent_opaque) if count > 0 else []
+    if not meshes:
+        return empty
+    areas = [_instance_areas(mesh) for mesh in meshes]
+    owner = np.concatenate([np.full(len(a), i) for i, a in enumerate(areas)])
+    instance = np.concatenate([np.arange(len(a)) for a in areas])
+    cumulative = np.cumsum(np.concatenate(areas))
+    total = cumulative[-1]
+    if total <= 0.0:
+        return empty
+    along = (np.arange(count) + 0.5) * (total / count)
+    block = np.minimum(np.searchsorted(cumulative, along, side="right"), len(cumulative) - 1)
+    begins = cumulative - np.concatenate(areas)
+    uv = _r2(count)
+    parts = [np.zeros((count, 3)) for _ in range(3)]
+    for b in np.unique(block):
+        mine = np.flatnonzero(block == b)
+        placed = _place(meshes[owner[b]], int(instance[b]), along[mine] - begins[b], uv[mine])
+        for part, values in zip(parts, placed, strict=True):
+            part[mine] = values
+    return Patches(*parts, np.full(count, total / count))
