@@ -8,7 +8,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
-from helpers.stages import DEFAULT_SCENE
+from helpers.stages import DEFAULT_SCENE, small_lit_stage
 from typer.testing import CliRunner
 
 from usdrender.cli import app
@@ -138,7 +138,7 @@ def test_bad_input_exit_code(tmp_path, kind):
 def test_a_one_pixel_image_renders(tmp_path, pipeline):
     """A 1 x N image still gives the bloom chain a level to read (without one: an IndexError,
     exit 1)."""
-    result = CliRunner().invoke(app, ["render", str(DEFAULT_SCENE), "-o", str(tmp_path / "o"), "--res",
-                                      "1x1", "-p", pipeline])
+    result = CliRunner().invoke(app, ["render", str(small_lit_stage(tmp_path)), "-o", str(tmp_path / "o"),
+                                      "--res", "1x1", "-p", pipeline])
     assert result.exit_code == 0, result.output
     assert (tmp_path / "o" / "beauty.png").is_file()

@@ -14,7 +14,7 @@ import sys
 import numpy as np
 import OpenImageIO as oiio
 import pytest
-from helpers.stages import DEFAULT_SCENE, REPO
+from helpers.stages import DEFAULT_SCENE, REPO, small_lit_stage
 
 pytestmark = pytest.mark.gl
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -32,9 +32,16 @@ def _pixels(path):
 
 
 @pytest.fixture(scope="module")
-def sweep_3x2(tmp_path_factory):
+def small_stage(tmp_path_factory):
+    """Every pass of the default pipeline at work, on a few hundred triangles: a sweep's
+    mechanics, not the default scene's picture, are what these tests check."""
+    return small_lit_stage(tmp_path_factory.mktemp("stage"))
+
+
+@pytest.fixture(scope="module")
+def sweep_3x2(tmp_path_factory, small_stage):
     out = tmp_path_factory.mktemp("sweep") / "out"
-    result = _cli("sweep", str(DEFAULT_SCENE), "-o", str(out), "--res", RES, *VARY,
+    result = _cli("sweep", str(small_stage), "-o", str(out), "--res", RES, *VARY,
                   "--sheet", "beauty,ssao")
     assert result.returncode == 0, result.stderr
     return out, json.loads((out / "sweep.json").read_text()), result
@@ -81,22 +88,22 @@ def test_a_3x2_sweep_writes_six_folders_one_session_a_sheet_and_a_table(sweep_3x
         assert sheet[top + label:top + label + cell_h].std() > 0.02
 
 
-def test_variants_equal_separate_renders_of_the_same_values(sweep_3x2, tmp_path):
+def test_variants_equal_separate_renders_of_the_same_values(sweep_3x2, small_stage, tmp_path):
     out, summary, _ = sweep_3x2
     for v in (summary["variants"][0], summary["variants"][5]):
         sets = [x for key, value in v["labels"].items() for x in ("--set", f"{key}={value}")]
         alone = tmp_path / v["name"]
-        assert _cli("render", str(DEFAULT_SCENE), "-o", str(alone), "--res", RES, *sets).returncode == 0
+        assert _cli("render", str(small_stage), "-o", str(alone), "--res", RES, *sets).returncode == 0
         for path in sorted(alone.glob("*.exr")) + sorted(alone.glob("*.png")):
             np.testing.assert_array_equal(_pixels(out / v["folder"] / path.name), _pixels(path),
                                           err_msg=f"{v['name']}/{path.name}")
 
 
-def test_no_reuse_runs_every_pass_for_the_same_files(sweep_3x2, tmp_path):
+def test_no_reuse_runs_every_pass_for_the_same_files(sweep_3x2, small_stage, tmp_path):
     """... and writes every file itself, which gives the bytes the reusing sweep copied."""
     reused, _, _ = sweep_3x2
     out = tmp_path / "out"
-    result = _cli("sweep", str(DEFAULT_SCENE), "-o", str(out), "--res", RES, "--no-reuse", "--score",
+    result = _cli("sweep", str(small_stage), "-o", str(out), "--res", RES, "--no-reuse", "--score",
                   "none", "--vary", "ssao.radius=0.1", "--vary", "tonemap.operator=reinhard,agx")
     assert result.returncode == 0, result.stderr
     summary = json.loads((out / "sweep.json").read_text())
@@ -142,9 +149,9 @@ def test_the_index_loads_every_image_in_headless_chromium(sweep_3x2, tmp_path):
     (out / "check.html").unlink()
 
 
-def test_a_user_glsl_pass_varies_by_its_uniform(tmp_path):
+def test_a_user_glsl_pass_varies_by_its_uniform(small_stage, tmp_path):
     out = tmp_path / "out"
-    result = _cli("sweep", str(DEFAULT_SCENE), "-o", str(out), "--res", RES, "-p",
+    result = _cli("sweep", str(small_stage), "-o", str(out), "--res", RES, "-p",
                   str(REPO / "pipelines" / "examples" / "vignette.yaml"),
                   "--vary", "vignette.strength=0,0.9", "--sheet", "beauty,vignette")
     assert result.returncode == 0, result.stderr
@@ -199,14 +206,14 @@ def test_many_variants_need_yes_and_too_many_are_refused(tmp_path):
     assert result.returncode == 2 and "more than the limit of 10,000" in result.stderr
 
 
-def test_a_sweep_file_and_zip_and_a_compare_config_failing_the_run(tmp_path):
+def test_a_sweep_file_and_zip_and_a_compare_config_failing_the_run(small_stage, tmp_path):
     spec = tmp_path / "sweep.yaml"
     spec.write_text("vary:\n  tonemap.exposure: [0, 0, 2]\n  bloom.levels: [6, 6, 6]\nzip: true\n"
                     "sheet: [beauty]\n")
     thresholds = tmp_path / "t.yaml"
     thresholds.write_text('"*": {flip: off}\n')
     out = tmp_path / "out"
-    result = _cli("sweep", str(DEFAULT_SCENE), "-o", str(out), "--res", RES, "--sweep", str(spec),
+    result = _cli("sweep", str(small_stage), "-o", str(out), "--res", RES, "--sweep", str(spec),
                   "--compare-config", str(thresholds))
     summary = json.loads((out / "sweep.json").read_text())
     assert len(summary["variants"]) == 3 and summary["zip"]
@@ -215,13 +222,13 @@ def test_a_sweep_file_and_zip_and_a_compare_config_failing_the_run(tmp_path):
 
 
 @pytest.mark.parametrize("how", ["workers", "dask"])
-def test_workers_and_dask_give_the_serial_sweep_pixels(sweep_3x2, tmp_path, how, request):
+def test_workers_and_dask_give_the_serial_sweep_pixels(sweep_3x2, small_stage, tmp_path, how, request):
     """--workers 2 and --scheduler: the same variants, each process opening the stage once."""
     serial, serial_summary, _ = sweep_3x2
     out = tmp_path / how
     spread = ["--workers", "2"] if how == "workers" else \
         ["--scheduler", request.getfixturevalue("dask_cluster").scheduler_address]
-    result = _cli("sweep", str(DEFAULT_SCENE), "-o", str(out), "--res", RES, *VARY, *spread)
+    result = _cli("sweep", str(small_stage), "-o", str(out), "--res", RES, *VARY, *spread)
     assert result.returncode == 0, result.stderr
     summary = json.loads((out / "sweep.json").read_text())
     assert [v["name"] for v in summary["variants"]] == [v["name"] for v in serial_summary["variants"]]

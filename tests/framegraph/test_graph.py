@@ -12,7 +12,7 @@ import textwrap
 import numpy as np
 import pytest
 from helpers.gl import alive, track_gl_objects
-from helpers.stages import DEFAULT_SCENE, REPO, write_stage
+from helpers.stages import DEFAULT_SCENE, REPO, small_lit_stage, write_stage
 
 from usdrender.errors import InputError
 from usdrender.output.images import channels_by_name
@@ -127,7 +127,7 @@ def test_a_removed_pass_is_bypassed_by_default_wiring(tmp_path, render_to):
     """tonemap reads the previous pass's image: without bloom it is transparent's, so
     beauty.exr equals transparent.exr."""
     path = _write(tmp_path, "extends: default\nremove: [bloom]\naovs: [transparent]\n")
-    out, manifest = render_to(DEFAULT_SCENE, pipeline=str(path), resolution="48x27")
+    out, manifest = render_to(small_lit_stage(tmp_path), pipeline=str(path), resolution="48x27")
     assert "bloom" not in manifest["pipeline"]["passes"]
     beauty = channels_by_name(out / "beauty.exr", ("R", "G", "B", "A"))
     np.testing.assert_array_equal(beauty, channels_by_name(out / "transparent.exr", ("R", "G", "B", "A")))
@@ -135,7 +135,7 @@ def test_a_removed_pass_is_bypassed_by_default_wiring(tmp_path, render_to):
 
 def test_passes_nothing_reads_are_culled(tmp_path, render_to):
     path = _write(tmp_path, GOOD.replace("aovs: [ssao, ao_wide, lighting]", "aovs: [lighting]"))
-    _, manifest = render_to(DEFAULT_SCENE, pipeline=str(path))
+    _, manifest = render_to(small_lit_stage(tmp_path), pipeline=str(path), resolution="48x27")
     assert manifest["pipeline"]["culled"] == ["ssao"]
     assert "ssao" not in manifest["timings_ms"]["passes"] and "ao_wide" in manifest["timings_ms"]["passes"]
 
@@ -332,14 +332,15 @@ def test_a_new_post_pass_is_a_module_a_shader_and_a_yaml_line(tmp_path, monkeypa
     monkeypatch.setenv("USDRENDER_PASS_PATH", str(plugins))
     yaml_path = _write(tmp_path, "extends: default\ninsert_after:\n  bloom: [{vignette: {}}]\n"
                                  "aovs: [vignette]\n")
+    stage = small_lit_stage(tmp_path)
+    source = _render_without_vignette(render_to, stage)
     for strength in (0.6, 0.25):
-        out, manifest = render_to(DEFAULT_SCENE, pipeline=str(yaml_path), resolution="64x36",
+        out, manifest = render_to(stage, pipeline=str(yaml_path), resolution="64x36",
                                   overrides=[f"vignette.strength={strength}"])
         assert manifest["pipeline"]["passes"][-3:] == ["vignette", "tonemap", "display"]
         got = channels_by_name(out / "vignette.exr", ("R", "G", "B"))
         beauty = channels_by_name(out / "beauty.exr", ("R", "G", "B"))
         np.testing.assert_array_equal(got, beauty)  # tonemap reads the vignette's image
-        source = _render_without_vignette(render_to)
         h, w = got.shape[:2]
         ys, xs = np.mgrid[0:h, 0:w]
         uv = np.stack([(xs + 0.5) / w, 1.0 - (ys + 0.5) / h], -1)  # GL's origin is bottom-left
@@ -351,8 +352,8 @@ def test_a_new_post_pass_is_a_module_a_shader_and_a_yaml_line(tmp_path, monkeypa
                                         env={**__import__("os").environ}).stdout
 
 
-def _render_without_vignette(render_to):
-    out, _ = render_to(DEFAULT_SCENE, pipeline="default", resolution="64x36", overrides=["aovs=[bloom]"])
+def _render_without_vignette(render_to, stage):
+    out, _ = render_to(stage, pipeline="default", resolution="64x36", overrides=["aovs=[bloom]"])
     return channels_by_name(out / "beauty.exr", ("R", "G", "B"))
 
 

@@ -11,7 +11,7 @@ import json
 import numpy as np
 import pytest
 from helpers.gl import alive, track_gl_objects
-from helpers.stages import DEFAULT_SCENE, nan_emissive_stage
+from helpers.stages import nan_emissive_stage, small_lit_stage
 
 from usdrender.pipeline import load_pipeline
 from usdrender.render import RenderRequest
@@ -26,9 +26,17 @@ CHAIN = ["gbuffer", "ssao", "shadows", "shadow_mask", "dome", "dome_visibility",
          "indirect_maps", "lighting", "ssr", "transparent", "bloom", "tonemap", "display"]
 
 
+STAGE: dict = {}  # the stage the renders default to (small: the mechanics are the point)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _small_stage(tmp_path_factory):
+    STAGE["path"] = small_lit_stage(tmp_path_factory.mktemp("stage"))
+
+
 def _render(session, folder, sets=(), resolution=RES, **options):
     """One render in ``session``, as a sweep's variant: (frame, render.json)."""
-    request = RenderRequest(stage=str(options.pop("stage", DEFAULT_SCENE)), outdir=str(folder),
+    request = RenderRequest(stage=str(options.pop("stage", STAGE["path"])), outdir=str(folder),
                             resolution=resolution, overrides=list(sets), **options)
     _, frame, manifest, _ = render_one(session, request)
     return frame, manifest

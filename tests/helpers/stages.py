@@ -170,3 +170,49 @@ def Mesh "Quad" (prepend apiSchemas = ["MaterialBindingAPI"]) {
     rel material:binding = </Looks/M>
 }
 '''
+
+
+def small_lit_stage(folder: Path) -> Path:
+    """A few hundred triangles that every pass of the default pipeline works on: a floor, a box
+    and a glass pane (Y up), a shadowing sphere light, an emissive patch above bloom's
+    threshold and the default scene's textured sky dome. For tests of the pipeline's mechanics,
+    which the default scene's 36,000 triangles drawn into its ~120 shadow, occlusion and
+    bounce views only make slower."""
+    looks = 'def Scope "Looks" {' + preview_material("Grey", diffuseColor="(0.5, 0.5, 0.5)", roughness=0.4) \
+        + preview_material("Glass", diffuseColor="(0.2, 0.5, 0.9)", opacity=0.4, roughness=0.2) \
+        + preview_material("Lamp", diffuseColor="(0, 0, 0)", emissiveColor="(8, 6, 4)") + "}\n"
+    quad = '''
+def Mesh "{name}" (prepend apiSchemas = ["MaterialBindingAPI"]) {{
+    uniform token subdivisionScheme = "none"
+    int[] faceVertexCounts = [4]
+    int[] faceVertexIndices = [0, 1, 2, 3]
+    point3f[] points = {points}
+    rel material:binding = </Looks/{material}>
+}}
+'''
+    body = square_camera("(0, 1.5, 7)", -10) + looks + quad.format(
+        name="Floor", material="Grey", points="[(-4, 0, 4), (4, 0, 4), (4, 0, -4), (-4, 0, -4)]") \
+        + quad.format(name="Pane", material="Glass",
+                      points="[(-2.5, 0, 1.5), (-0.5, 0, 1.5), (-0.5, 1.5, 1.5), (-2.5, 1.5, 1.5)]") \
+        + quad.format(name="Patch", material="Lamp",
+                      points="[(1.2, 1, 0.5), (1.8, 1, 0.5), (1.8, 1.6, 0.5), (1.2, 1.6, 0.5)]") + f'''
+def Cube "Box" (prepend apiSchemas = ["MaterialBindingAPI"]) {{
+    double size = 1
+    double3 xformOp:translate = (0.3, 0.5, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+    rel material:binding = </Looks/Grey>
+}}
+def SphereLight "Bulb" (prepend apiSchemas = ["ShadowAPI"]) {{
+    float inputs:intensity = 300
+    float inputs:radius = 0.1
+    bool inputs:shadow:enable = true
+    double3 xformOp:translate = (-1, 3, 1)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}}
+def DomeLight "Sky" {{
+    float inputs:intensity = 1
+    asset inputs:texture:file = @{REPO / "scenes" / "sky.exr"}@
+    token inputs:texture:format = "latlong"
+}}
+'''
+    return write_stage(folder, body, "small_lit.usda")

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from helpers.stages import DEFAULT_SCENE, REPO
+from helpers.stages import DEFAULT_SCENE, REPO, small_lit_stage
 from typer.testing import CliRunner
 
 from usdrender.cli import app
@@ -32,11 +32,12 @@ def _uv(h: int, w: int) -> np.ndarray:
     return np.stack([(xs + 0.5) / w, 1.0 - (ys + 0.5) / h], -1)  # GL's origin is bottom-left
 
 
-def test_vignette_example_matches_numpy_and_takes_set(render_to):
-    base, _ = render_to(DEFAULT_SCENE, resolution=RES, overrides=["aovs=[]"])
+def test_vignette_example_matches_numpy_and_takes_set(render_to, tmp_path):
+    stage = small_lit_stage(tmp_path)
+    base, _ = render_to(stage, resolution=RES, overrides=["aovs=[]"])
     source = channels_by_name(base / "beauty.exr", ("R", "G", "B"))
     for strength in (0.9,):  # not the example's 0.6: --set reaches the uniform
-        out, manifest = render_to(DEFAULT_SCENE, pipeline=str(EXAMPLES / "vignette.yaml"),
+        out, manifest = render_to(stage, pipeline=str(EXAMPLES / "vignette.yaml"),
                                   resolution=RES, overrides=[f"vignette.strength={strength}"])
         got = channels_by_name(out / "vignette.exr", ("R", "G", "B"))
         r2 = 2.0 * ((_uv(*got.shape[:2]) - 0.5) ** 2).sum(-1)
@@ -126,7 +127,7 @@ VIGNETTE = (EXAMPLES / "vignette.frag").read_text()
 
 
 def test_a_user_pass_from_a_temporary_folder_renders(tmp_path, render_to):
-    out, _ = render_to(DEFAULT_SCENE, pipeline=_user_pass(tmp_path, VIGNETTE), resolution=RES)
+    out, _ = render_to(small_lit_stage(tmp_path), pipeline=_user_pass(tmp_path, VIGNETTE), resolution=RES)
     assert channels_by_name(out / "mine.exr", ("R",)).max() > 0
 
 
@@ -193,7 +194,7 @@ def _cli(*args) -> object:
 
 def _render_user_pass(tmp_path, frag: str):
     path = _user_pass(tmp_path, frag)
-    return _cli("render", DEFAULT_SCENE, "-p", path, "-o", tmp_path / "out", "--res", "32x18")
+    return _cli("render", small_lit_stage(tmp_path), "-p", path, "-o", tmp_path / "out", "--res", "32x18")
 
 
 def _including(include: str) -> str:
@@ -294,7 +295,7 @@ def test_declarations_gl_cannot_run_are_exit_2_with_the_valid_range(tmp_path, en
 
 
 def test_eight_outputs_render_and_a_context_with_fewer_is_named(tmp_path):
-    result = _cli("render", DEFAULT_SCENE, "-p", _declared(tmp_path, outputs=_outputs(8)),
+    result = _cli("render", small_lit_stage(tmp_path), "-p", _declared(tmp_path, outputs=_outputs(8)),
                   "-o", tmp_path / "out", "--res", "16x16")
     assert result.exit_code == 0, result.output
     pipeline = load_pipeline(_declared(tmp_path, outputs=_outputs(8)))

@@ -6,7 +6,7 @@ import OpenImageIO as oiio
 import PyOpenColorIO as ocio
 import pytest
 from helpers.post_reference import tonemap_reference
-from helpers.stages import DEFAULT_SCENE
+from helpers.stages import small_lit_stage
 
 from usdrender.output.images import channels_by_name
 
@@ -16,9 +16,16 @@ RGB = ("R", "G", "B")
 OPERATORS = ["reinhard", "reinhard_extended", "aces_fitted", "khronos_pbr_neutral", "agx", "none"]
 
 
+@pytest.fixture(scope="module")
+def stage(tmp_path_factory):
+    """The default pipeline's every pass on a small stage with a sky and an emissive patch
+    (values past 3 after exposure), so the tone curves' bright ends are exercised."""
+    return small_lit_stage(tmp_path_factory.mktemp("stage"))
+
+
 @pytest.mark.parametrize("operator", OPERATORS)
-def test_tonemap_operator_matches_formula(render_to, operator):
-    out, _ = render_to(DEFAULT_SCENE, resolution="64x36",
+def test_tonemap_operator_matches_formula(render_to, stage, operator):
+    out, _ = render_to(stage, resolution="64x36",
                        overrides=[f"tonemap.operator={operator}", "tonemap.exposure=1.5",
                                   "tonemap.white_point=3", "output.exr_precision=float",
                                   "aovs=[tonemapped]"])
@@ -50,8 +57,8 @@ def _cpu_display(image: np.ndarray, config: str, colour: dict) -> np.ndarray:
     [],                                   # our tone map, then the Un-tone-mapped view
     ["tonemap.operator=none"],            # ACES 2.0 SDR: OCIO's 2D LUT textures on the GPU
 ], ids=["untonemapped_view", "aces2_view"])
-def test_gpu_display_matches_ocio_cpu(render_to, overrides):
-    out, manifest = render_to(DEFAULT_SCENE, resolution="96x54",
+def test_gpu_display_matches_ocio_cpu(render_to, stage, overrides):
+    out, manifest = render_to(stage, resolution="96x54",
                               overrides=overrides + ["aovs=[tonemapped]", "output.exr_precision=float"])
     assert manifest["stats"]["display"] == "ocio-gpu"
     tonemapped = channels_by_name(out / "tonemapped.exr", RGB)
@@ -87,9 +94,9 @@ colorspaces:
     return str(folder / "lut.ocio")
 
 
-def test_gpu_display_with_3d_lut_matches_ocio_cpu(render_to, tmp_path):
+def test_gpu_display_with_3d_lut_matches_ocio_cpu(render_to, stage, tmp_path):
     config = _lut_config(tmp_path)
-    out, manifest = render_to(DEFAULT_SCENE, resolution="96x54",
+    out, manifest = render_to(stage, resolution="96x54",
                               overrides=[f"colour.config={config}", "colour.working_space=lin",
                                          "aovs=[tonemapped]", "output.exr_precision=float"])
     tonemapped = channels_by_name(out / "tonemapped.exr", RGB)
@@ -100,8 +107,8 @@ def test_gpu_display_with_3d_lut_matches_ocio_cpu(render_to, tmp_path):
     assert np.abs(got - np.clip(np.rint(tonemapped * 255), 0, 255)).max() > 20
 
 
-def test_cpu_display_fallback_equals_gpu(render_to):
-    gpu, _ = render_to(DEFAULT_SCENE, resolution="64x36")
-    cpu, manifest = render_to(DEFAULT_SCENE, resolution="64x36", overrides=["display.gpu=false"])
+def test_cpu_display_fallback_equals_gpu(render_to, stage):
+    gpu, _ = render_to(stage, resolution="64x36")
+    cpu, manifest = render_to(stage, resolution="64x36", overrides=["display.gpu=false"])
     assert manifest["stats"]["display"] == "ocio-cpu"
     assert np.abs(_read_png(gpu / "beauty.png") - _read_png(cpu / "beauty.png")).max() <= 1.0
