@@ -14,11 +14,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers.stages import DEFAULT_SCENE, square_camera, write_stage
+from helpers.stages import small_lit_stage, square_camera, write_stage
 
 from usdrender.batch.manifests import file_digest
 
 pytestmark = pytest.mark.gl
+STAGE: dict = {}  # the ranges' stage: small, the frames' bookkeeping is the point
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _small_stage(tmp_path_factory):
+    STAGE["path"] = small_lit_stage(tmp_path_factory.mktemp("stage"), glass=False)
 RES = "48x27"
 
 
@@ -28,7 +34,7 @@ def _cli(*args, **kwargs):
 
 
 def _render(out, frames="1:3", *extra):
-    return _cli("render", str(DEFAULT_SCENE), "-o", str(out), "--res", RES, "--frames", frames,
+    return _cli("render", str(STAGE["path"]), "-o", str(out), "--res", RES, "--frames", frames,
                 "-p", "deferred_basic", *extra)
 
 
@@ -66,14 +72,14 @@ def test_each_frame_is_committed_with_its_manifest_and_the_summary_counts_them(t
     assert summary["digests"]["pipeline"] == summary["pipeline"]["digest"]
     assert not list(out.glob(".*"))  # no partial or lock file left
     single = tmp_path / "single"
-    assert _cli("render", str(DEFAULT_SCENE), "-o", str(single), "--res", RES,
+    assert _cli("render", str(STAGE["path"]), "-o", str(single), "--res", RES,
                 "-p", "deferred_basic").returncode == 0
     assert not list(single.glob("render.*.json")) and (single / "render.json").is_file()
 
 
 def test_kill_9_leaves_only_complete_frames_and_the_next_run_finishes_them(tmp_path):
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "usdrender", "render", str(DEFAULT_SCENE), "-o", str(out),
+    cmd = [sys.executable, "-m", "usdrender", "render", str(STAGE["path"]), "-o", str(out),
            "--res", RES, "--frames", "1:40", "-p", "deferred_basic"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 240
@@ -196,7 +202,7 @@ def test_dask_workers_render_every_frame_even_when_one_dies(tmp_path, dask_clust
 
     serial, out = tmp_path / "serial", tmp_path / "dask"
     assert _render(serial, "1:8").returncode == 0
-    cmd = [sys.executable, "-m", "usdrender", "render", str(DEFAULT_SCENE), "-o", str(out), "--res",
+    cmd = [sys.executable, "-m", "usdrender", "render", str(STAGE["path"]), "-o", str(out), "--res",
            RES, "--frames", "1:8", "-p", "deferred_basic", "--scheduler", cluster.scheduler_address]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     with Client(cluster) as client:

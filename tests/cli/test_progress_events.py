@@ -9,16 +9,22 @@ import subprocess
 import sys
 
 import pytest
-from helpers.stages import DEFAULT_SCENE
+from helpers.stages import small_lit_stage
 
 pytestmark = pytest.mark.gl
+STAGE: dict = {}  # the ranges' stage: small, the frames' bookkeeping is the point
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _small_stage(tmp_path_factory):
+    STAGE["path"] = small_lit_stage(tmp_path_factory.mktemp("stage"), glass=False)
 ROUNDING_S = 0.002  # events carry their time to the millisecond
 
 
 def _run(out, frames, *extra):
     """Run a range with --progress json, reading its events line by line as they come; the
     frame events by frame, and the frames' records from render.json in commit order."""
-    proc = subprocess.Popen([sys.executable, "-m", "usdrender", "render", str(DEFAULT_SCENE), "-o",
+    proc = subprocess.Popen([sys.executable, "-m", "usdrender", "render", str(STAGE["path"]), "-o",
                              str(out), "--res", "16x16", "--frames", frames, "-p", "deferred_basic",
                              "--progress", "json", *extra],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)

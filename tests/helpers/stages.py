@@ -172,12 +172,13 @@ def Mesh "Quad" (prepend apiSchemas = ["MaterialBindingAPI"]) {
 '''
 
 
-def small_lit_stage(folder: Path) -> Path:
+def small_lit_stage(folder: Path, glass: bool = True) -> Path:
     """A few hundred triangles that every pass of the default pipeline works on: a floor, a box
     and a glass pane (Y up), a shadowing sphere light, an emissive patch above bloom's
     threshold and the default scene's textured sky dome. For tests of the pipeline's mechanics,
     which the default scene's 36,000 triangles drawn into its ~120 shadow, occlusion and
-    bounce views only make slower."""
+    bounce views only make slower. ``glass``: False leaves the pane out (a pipeline without a
+    transparent pass warns that it draws it opaque)."""
     looks = 'def Scope "Looks" {' + preview_material("Grey", diffuseColor="(0.5, 0.5, 0.5)", roughness=0.4) \
         + preview_material("Glass", diffuseColor="(0.2, 0.5, 0.9)", opacity=0.4, roughness=0.2) \
         + preview_material("Lamp", diffuseColor="(0, 0, 0)", emissiveColor="(8, 6, 4)") + "}\n"
@@ -192,8 +193,9 @@ def Mesh "{name}" (prepend apiSchemas = ["MaterialBindingAPI"]) {{
 '''
     body = square_camera("(0, 1.5, 7)", -10) + looks + quad.format(
         name="Floor", material="Grey", points="[(-4, 0, 4), (4, 0, 4), (4, 0, -4), (-4, 0, -4)]") \
-        + quad.format(name="Pane", material="Glass",
-                      points="[(-2.5, 0, 1.5), (-0.5, 0, 1.5), (-0.5, 1.5, 1.5), (-2.5, 1.5, 1.5)]") \
+        + (quad.format(name="Pane", material="Glass",
+                       points="[(-2.5, 0, 1.5), (-0.5, 0, 1.5), (-0.5, 1.5, 1.5), (-2.5, 1.5, 1.5)]")
+           if glass else "") \
         + quad.format(name="Patch", material="Lamp",
                       points="[(1.2, 1, 0.5), (1.8, 1, 0.5), (1.8, 1.6, 0.5), (1.2, 1.6, 0.5)]") + f'''
 def Cube "Box" (prepend apiSchemas = ["MaterialBindingAPI"]) {{
