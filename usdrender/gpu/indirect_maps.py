@@ -161,10 +161,12 @@ def atlas_tiles(views: list[RsmView], count: int) -> np.ndarray:
 
 
 def leave_out_nested(views: list[RsmView], position: np.ndarray, normal: np.ndarray,
-                     flux: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                     flux: np.ndarray, tiles: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The atlas' texels with the flux of each outer view's texels inside its nested view's
-    footprint set to 0 (the nested view has them, finer), so no surface bounces twice."""
-    tiles = atlas_tiles(views, len(position))
+    footprint set to 0 (the nested view has them, finer), so no surface bounces twice.
+    ``tiles``: atlas_tiles of the views, if the caller has them."""
+    tiles = atlas_tiles(views, len(position)) if tiles is None else tiles
     flux = flux.copy()
     for k, view in enumerate(views):
         if view.nested is None:
@@ -229,18 +231,20 @@ class IndirectMaps:
         size = settings.size
         views = rsm_views(gpu.scene, shadows.plan, gpu.packed_light_index, size,
                           seen) if shadows else []
-        directions, skies = sky_views(gpu.scene.bounds) if dome is not None else (None, [])
+        # the sky views follow the scene's bounds (its generation): made only for new maps
         key = (id(gpu), gpu.generation, size, settings.bounces, settings.surfels, transparent_opaque,
                tuple((v.light_row, v.intensity, v.view_projection.tobytes(), v.size) for v in views),
                None if dome is None else dome.sh.tobytes())
         if key == self.key:
             return False
         start = time.perf_counter()
+        directions, skies = sky_views(gpu.scene.bounds) if dome is not None else (None, [])
         every = views + skies
         texels = self._render(context, every, transparent_opaque) if every else None
         if texels is not None:
-            position, normal, flux = leave_out_nested(every, *texels)
-            flux[atlas_tiles(every, len(flux)) >= len(views)] = 0.0  # the sky views': positions only
+            tiles = atlas_tiles(every, len(texels[0]))
+            position, normal, flux = leave_out_nested(every, *texels, tiles)
+            flux[tiles >= len(views)] = 0.0  # the sky views': positions only
             texels = (position, normal, flux)
         solve = texels is not None and (settings.bounces > 1 or dome is not None)
         surfels = self._surfels(gpu, settings, transparent_opaque) if solve else None
