@@ -94,8 +94,9 @@ def install() -> None:
     """The program's first act: until started(), a signal ends the process at once, 128 + its
     number, with one line (main thread only; idempotent)."""
     if threading.current_thread() is threading.main_thread() and _active is None:
-        for signum in SIGNALS:
-            signal.signal(signum, _while_starting)
+        with held():  # all in as one: a SIGHUP just after SIGTERM's went in waits for its own
+            for signum in SIGNALS:
+                signal.signal(signum, _while_starting)
 
 
 def started() -> None:

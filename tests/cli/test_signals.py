@@ -85,18 +85,15 @@ def test_partials_left_by_kill_9_are_removed_by_the_next_run(tmp_path):
 
 # --- start-up -------------------------------------------------------------------------------
 
-def _handlers_installed(pid, signum=signal.SIGTERM):
-    """usdrender's handler for ``signum`` is in. Each goes in on its own call (signals.SIGNALS'
-    order: SIGTERM, SIGHUP, SIGINT), so SIGTERM's being in does not mean SIGHUP's is: a SIGHUP
-    between the two kills the process. Python itself catches SIGINT, so for it the one before
-    it, SIGHUP's, tells."""
+def _handlers_installed(pid):
+    """usdrender's handlers are in: SIGTERM is caught (Python itself catches only SIGINT). They
+    go in as one, so a SIGHUP sent the moment SIGTERM's is in still finds its own."""
     try:
         with open(f"/proc/{pid}/status") as fh:
             caught = next(line for line in fh if line.startswith("SigCgt:"))
     except (OSError, StopIteration):
         return True  # gone already: nothing to wait for
-    bit = signal.SIGHUP if signum == signal.SIGINT else signum
-    return bool(int(caught.split()[1], 16) >> (bit - 1) & 1)
+    return bool(int(caught.split()[1], 16) >> (signal.SIGTERM - 1) & 1)
 
 
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT],
@@ -117,7 +114,7 @@ def test_a_signal_while_the_program_starts_exits_128_plus_n_with_one_line(tmp_pa
         # a loaded machine may not even have run the interpreter's own start-up by then: no
         # program can catch a signal before its first line runs
         deadline = time.monotonic() + 10
-        while not _handlers_installed(proc.pid, signum) and time.monotonic() < deadline:
+        while not _handlers_installed(proc.pid) and time.monotonic() < deadline:
             time.sleep(0.005)
         os.kill(proc.pid, signum)
         _, stderr = proc.communicate(timeout=60)
