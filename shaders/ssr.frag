@@ -7,6 +7,7 @@
 // result by the material's Schlick Fresnel at n.v and adds it.
 #include "common/gbuffer.glsl"
 #include "common/view_space.glsl"
+#include "common/noise.glsl"
 
 uniform sampler2D u_albedo_roughness;
 uniform sampler2D u_source;  // HDR radiance to reflect
@@ -121,8 +122,7 @@ void main() {
     // rays back toward the eye mostly find the unseen back sides of objects: fade them out
     float toward_camera = 1.0 - smoothstep(0.5, 0.9, R.z);
     if (toward_camera <= 0.0) return;
-    // interleaved gradient noise (Jimenez 2014): a per-pixel start offset for the stride
-    float jitter = fract(52.9829189 * fract(dot(gl_FragCoord.xy, vec2(0.06711056, 0.00583715))));
+    float jitter = interleaved_gradient_noise(gl_FragCoord.xy);  // the stride's start offset
     vec3 O = P + N * (0.002 * abs(P.z));
     vec2 hit;
     if (!trace(O, R, u_stride > 1.0 ? jitter : 0.0, hit)) return;

@@ -9,6 +9,7 @@
 #endif
 // included whatever the mode (an include is expanded once, whatever #if it sits in)
 #include "common/dome_resolved.glsl"
+#include "common/noise.glsl"
 
 #if DOME_OCCLUSION == 1
 struct DomeDirection {
@@ -50,11 +51,6 @@ float dome_taps_lit(int layer, vec2 t, float size, float depth, out float height
     return mix(mix(lit.w, lit.z, f.x), mix(lit.x, lit.y, f.x), f.y);
 }
 
-// Interleaved gradient noise (Jimenez 2014): a per-pixel value in [0, 1) whose neighbours
-// differ, so the upsample and the sum over directions average it out.
-float dome_noise(vec2 pixel) {
-    return fract(52.9829189 * fract(dot(pixel, vec2(0.06711056, 0.00583715))));
-}
 
 // Lit fraction of P toward direction i (n_w = N.d > 0), softened over the cone of directions
 // the map stands for (percentage-closer soft shadows with one blocker tap and one filter tap):
@@ -83,8 +79,9 @@ float dome_direction_lit(DomeDirection d, int layer, vec3 P, vec3 N, float n_w, 
     bool blocked = centre < 1.0;
     // world units: the disk the jittered tap covers
     float radius = u_dome_cone_tan * (blocked ? height / d.info.y : DOME_SEARCH_HEIGHT * texel);
-    float angle = 6.2831853 * dome_noise(gl_FragCoord.xy + float(layer) * vec2(5.588, 3.131));
-    float u = dome_noise(gl_FragCoord.yx + float(layer) * vec2(2.237, 7.713));
+    vec2 shift = float(layer) * vec2(5.588, 3.131);
+    float angle = 6.2831853 * interleaved_gradient_noise(gl_FragCoord.xy + shift);
+    float u = interleaved_gradient_noise(gl_FragCoord.yx + float(layer) * vec2(2.237, 7.713));
     float r = radius * sqrt(u);
     // an offset across the map (map_x and map_y's world directions are orthogonal to d)
     vec3 across = normalize(cos(angle) * d.map_x.xyz + sin(angle) * d.map_y.xyz) * r;
