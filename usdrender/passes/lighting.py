@@ -436,10 +436,7 @@ class LightingPass(ShadesLights):
         for draw in self.draws:
             if draw.volumes:
                 prog = draw.volumes.program
-                bind_gbuffer(prog, context)
-                apply_shading_uniforms(prog, self.params, context)
-                bind_shadow_mask(prog, context)
-                self.bind_splits(prog, draw)
+                self.bind_shading(context, prog, draw)
                 prog.set("u_view_projection", gl_matrix(context.camera.view_projection))
                 draw.volumes.draw(context)
             prog = draw.program
@@ -461,17 +458,19 @@ class LightingPass(ShadesLights):
         self.gather.draw()
         return True
 
-    def bind_splits(self, prog, draw: ShadingDraw) -> None:
+    def bind_shading(self, context, prog, draw: ShadingDraw) -> None:
+        """What the light volumes' draw and the full-screen draw both read: the G-buffer, the
+        shading uniforms, the shadow mask and the draw's light groups."""
+        bind_gbuffer(prog, context)
+        apply_shading_uniforms(prog, self.params, context)
+        bind_shadow_mask(prog, context)
         if draw.batch is not None:
             self.splits.bind(prog, draw.batch, self.group_buffer)
 
     def shade(self, context, prog, target=None, draw: ShadingDraw | None = None) -> None:
         """The full-screen shading draw of the current mode (into the output by default)."""
         draw = draw or self.draws[0]
-        bind_gbuffer(prog, context)
-        apply_shading_uniforms(prog, self.params, context)
-        bind_shadow_mask(prog, context)
-        self.bind_splits(prog, draw)
+        self.bind_shading(context, prog, draw)
         if draw.volumes:
             prog.texture("u_accumulated", draw.volumes.accumulated)
             if draw.batch is not None:
