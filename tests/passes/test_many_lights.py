@@ -391,9 +391,8 @@ def test_tiled_without_room_for_block_lists_shades_the_tile_lists(ctx, fullscree
     monkeypatch.setattr(grid.refine_program, "run", lambda *a: (dispatches.append(a), run(*a)))
     graph.execute()
     assert not grid.refined and dispatches == []
-    # the same lists, each in the order the culling's atomics filled it: equal to rounding
-    np.testing.assert_allclose(read_texture(graph.textures["lighting.out"]), unrefined,
-                               rtol=1e-5, atol=1e-7)
+    # the same lists, sorted (test_any_order_the_culling_fills_a_list_in_gives_the_same_bits)
+    np.testing.assert_array_equal(read_texture(graph.textures["lighting.out"]), unrefined)
     rig.release_graph(graph)
     rig.release()
     peak = reference[..., :3].max()
@@ -515,3 +514,39 @@ def test_modes_agree_under_an_orthographic_camera(render_to, stage_dir):
     assert peak > 0 and 0.05 < (ref.max(axis=-1) == 0).mean() < 0.95  # ranges end in view
     for mode in CULLED:
         assert np.abs(images[mode] - ref).max() < 1e-3 * peak, mode
+
+
+def test_any_order_the_culling_fills_a_list_in_gives_the_same_bits(ctx, monkeypatch):
+    """The culling's atomics fill each cell's list in whatever order its invocations ran, and
+    the shading adds lights in list order: the lists are sorted before shading, so lists
+    shuffled before the sort give the image of unshuffled ones to the bit. Lists of up to
+    SHORT_LIST lights and longer ones (sorted two ways) are both shuffled here."""
+    from usdrender.bench.lights import LightingRig
+    from usdrender.bench.many_lights import light_field
+    from usdrender.passes.common import light_grid
+    from usdrender.passes.common.light_grid import LightGrid
+
+    monkeypatch.setattr(light_grid, "SHORT_LIST", SHORT_LIST := 32)  # both ways at this size
+    rig = LightingRig(ctx, light_field(300, seed=5), *SIZE)
+    plain = rig.image("tiled")
+    sort, seen = LightGrid._sort, []
+
+    def shuffled_then_sorted(grid, context, counts):
+        lists = np.frombuffer(grid.lists.read(), np.uint32).copy()
+        ranges = np.frombuffer(grid.ranges.read(), np.uint32).reshape(-1, 2)
+        rng = np.random.default_rng(1)
+        for offset, count in ranges[counts >= 2]:
+            lists[offset:offset + count] = rng.permutation(lists[offset:offset + count])
+        grid.lists.write(lists.tobytes())
+        sort(grid, context, counts)
+        after = np.frombuffer(grid.lists.read(), np.uint32)
+        seen.append((counts, [np.sort(lists[o:o + c]).tolist() == after[o:o + c].tolist()
+                              for o, c in ranges]))
+
+    monkeypatch.setattr(LightGrid, "_sort", shuffled_then_sorted)
+    got = rig.image("tiled")
+    rig.release()
+    (counts, sorted_lists), = seen
+    assert counts.max() > SHORT_LIST and ((counts >= 2) & (counts <= SHORT_LIST)).any()
+    assert all(sorted_lists)
+    np.testing.assert_array_equal(got, plain)

@@ -30,6 +30,7 @@ BUFFER_BINDINGS = {
     "DomeDirections": 16,  # a uniform block: shaders/common/dome_visibility.glsl
     "MotionObjects": 17,  # shaders/motion.vert
     "Vpls": 18,  # a uniform block: shaders/common/indirect.glsl
+    "SortCells": 19,  # shaders/light_sort.comp
 }
 
 # GL enums of sampler and image uniform types (glGetActiveUniform)

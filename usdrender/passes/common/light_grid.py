@@ -27,7 +27,12 @@ BLOCK = 4  # BLOCK_SIZE: side of a refined block in pixels
 # or more (measured break-even on the light field at 1080p: about 3.5; docs/many-lights.md).
 REFINE_MIN_LIGHTS_PER_TILE = 4.0
 MAX_STORAGE_BYTES = 128 * 2**20  # GL_MAX_SHADER_STORAGE_BLOCK_SIZE on llvmpipe
-CULL_GROUP = 64  # local_size_x of light_cull.comp
+CULL_GROUP = 64  # local_size_x of light_cull.comp, and of light_sort.comp
+# Lists up to this long are sorted one per invocation (insertion: the culling fills them nearly
+# in order, and llvmpipe's barriers make a work group's bitonic sort the slower below this),
+# longer ones by a work group (bitonic: bounded for any order)
+SHORT_LIST = 256
+MAX_GROUPS = 65535  # GL_MAX_COMPUTE_WORK_GROUP_COUNT's least guaranteed x
 
 
 def slicing(context, slices: int) -> tuple[float, float]:
@@ -71,6 +76,8 @@ class LightGrid:
         self.kept = 0.0  # the last refinement's entries over their bound; 0: none yet
         self.refined = False
         self.capacity = 0  # lights a cell's slot holds in one-pass culling; 0: not sized yet
+        self.sort_cells = ctx.buffer(reserve=4096)
+        self.sort_programs: dict[int, Program] = {}  # by LONG, compiled when first needed
         self._slots: tuple[int, bytes] = (0, b"")
 
     def set_uniforms(self, prog: Program, context) -> None:
@@ -137,7 +144,37 @@ class LightGrid:
                 self.fill_program.run(groups)
                 ctx.memory_barrier()
             self.capacity = 1 << int(counts.max(initial=0) * 5 // 4).bit_length()
+        self._sort(context, counts)
         self.refined = self.refine_program is not None and self._refine(context)
+
+    def _sort(self, context, counts: np.ndarray) -> None:
+        """Each list of two lights or more in ascending light order (light_sort.comp): the
+        culling's atomics fill a list in any order, and the shading adds the lights in list
+        order, so without this a render with many lights per cell is not reproducible to the
+        bit. Only the cells that need it are dispatched, short lists one per invocation."""
+        cells = np.flatnonzero(counts >= 2)
+        if not cells.size:
+            return
+        short = counts[cells] <= SHORT_LIST
+        order = np.concatenate([cells[short], cells[~short]]).astype(np.uint32)
+        self.sort_cells = self._grown(self.sort_cells, order.nbytes)
+        self.sort_cells.write(order.tobytes())
+        self.sort_cells.bind_to_storage_buffer(BUFFER_BINDINGS["SortCells"])
+        n_short = int(short.sum())
+        for long, first, total, per_group in ((0, 0, n_short, CULL_GROUP),
+                                              (1, n_short, order.size - n_short, 1)):
+            if not total:
+                continue
+            prog = self.sort_programs.get(long)
+            if prog is None:
+                prog = self.sort_programs[long] = context.compute(
+                    "light_sort.comp", {**self.defines, "LONG": long})
+            step = MAX_GROUPS * per_group
+            for start in range(0, total, step):
+                cells_now = min(step, total - start)
+                prog.uniforms(u_first=first + start, u_cells=cells_now)
+                prog.run(math.ceil(cells_now / per_group))
+        self.ctx.memory_barrier()
 
     def _refine(self, context) -> bool:
         """Block lists from the tile lists; False where they would not fit a storage buffer
@@ -213,5 +250,5 @@ class LightGrid:
     def release(self) -> None:
         # the programs belong to the session's cache
         for b in (self.tile_depth, self.ranges, self.lists, self.block_total, self.block_ranges,
-                  self.block_lists):
+                  self.block_lists, self.sort_cells):
             b.release()
