@@ -1,6 +1,6 @@
 // The stage's DomeLights as image-based lighting (usdrender/gpu/dome_maps.py, docs/lights.md):
-// - diffuse: irradiance from 9 SH coefficients (Ramamoorthi & Hanrahan 2001), already convolved
-//   with the clamped cosine, scaled and in world space;
+// - diffuse: the irradiance map (the domes' radiance convolved with the clamped cosine exactly,
+//   envmap.py's irradiance_latlong: lat-long columns, rows from pole to pole inclusive);
 // - specular: the split sum (Karis 2013), a lat-long GGX mip chain (level k prefiltered at
 //   roughness k / max_lod) times the BRDF table of brdf.glsl's lobe (gpu/brdf_lut.py), for the
 //   base lobe and the clearcoat;
@@ -19,23 +19,21 @@
 #endif
 
 uniform bool u_dome_enabled;
-uniform vec3 u_dome_sh[9];
 uniform mat3 u_dome_world_to_env;   // the maps are stored in the first textured dome's frame
 uniform float u_dome_specular_scale;
+uniform float u_dome_diffuse_scale;
 uniform float u_dome_max_lod;
 uniform sampler2D u_dome_environment;  // lat-long radiance, mipmapped (the background)
 uniform sampler2D u_dome_prefiltered;  // the GGX chain
 uniform sampler2D u_dome_brdf;         // A, B, C at (n.v, roughness)
+uniform sampler2D u_dome_irradiance;   // E(n), one level
 
 vec3 dome_irradiance(vec3 n) {
-    // the basis of usdrender/scene/envmap.py's sh9_basis, in its order
-    vec3 e = 0.28209479177 * u_dome_sh[0]
-           + 0.48860251190 * (u_dome_sh[1] * n.y + u_dome_sh[2] * n.z + u_dome_sh[3] * n.x)
-           + 1.09254843059 * (u_dome_sh[4] * (n.x * n.y) + u_dome_sh[5] * (n.y * n.z)
-                              + u_dome_sh[7] * (n.x * n.z))
-           + 0.31539156525 * u_dome_sh[6] * (3.0 * n.z * n.z - 1.0)
-           + 0.54627421529 * u_dome_sh[8] * (n.x * n.x - n.y * n.y);
-    return max(e, vec3(0.0));
+    vec2 uv = latlong_uv(u_dome_world_to_env * n);
+    // rows at the poles and every pi / (rows - 1) between (envmap.py's sample_irradiance)
+    float rows = float(textureSize(u_dome_irradiance, 0).y);
+    uv.y = (0.5 + uv.y * (rows - 1.0)) / rows;
+    return textureLod(u_dome_irradiance, uv, 0.0).rgb * u_dome_diffuse_scale;
 }
 
 // Radiance along a world direction, prefiltered for a GGX lobe of this roughness.

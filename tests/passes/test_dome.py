@@ -79,9 +79,10 @@ def test_constant_dome_lights_lambert_to_albedo_times_radiance(render_to, stage_
     assert alpha[~hit].max() == 0.0 and alpha[inside].min() == 1.0
 
 
-def test_half_white_dome_against_integrated_irradiance(render_to, stage_dir):
+def test_half_white_dome_with_a_bright_horizon_against_integrated_irradiance(render_to, stage_dir):
     env = np.zeros((32, 64, 3))
     env[:16] = 1.5  # the upper hemisphere
+    env[13:16] = 6.0  # a bright band above a hard horizon: 9 SH coefficients ring by 4 % here
     write_env(stage_dir, "half.exr", env)
     out, _ = render_to(sphere_stage(stage_dir, dome("half.exr")), pipeline="deferred_basic",
                        resolution=f"{SIZE}x{SIZE}", overrides=LAMBERT)
@@ -93,10 +94,9 @@ def test_half_white_dome_against_integrated_irradiance(render_to, stage_dir):
     edges = np.pi / 2 - np.pi * np.arange(33) / 32
     omega = np.repeat((np.sin(edges[:-1]) - np.sin(edges[1:])) * 2 * np.pi / 64, 64)
     E = np.maximum(n @ d.T, 0.0) @ (env.reshape(-1, 3)[:, 0] * omega)
-    np.testing.assert_allclose(E, 1.5 * np.pi * (1 + n[:, 1]) / 2, rtol=0.02)  # GUIDE.md's form
     expected = np.array([0.8, 0.6, 0.4]) / np.pi * E[:, None]
-    err = np.abs(got[inside] - expected)
-    assert err.max() < 0.02 * expected.max() and err.mean() < 5e-3 * expected.max()
+    err = np.abs(got[inside] - expected) / expected
+    assert err.max() < 4e-3 and err.mean() < 1e-3, (err.max(), err.mean())
 
 
 # -- the split sum against Monte Carlo ------------------------------------------------------------
@@ -261,7 +261,9 @@ def test_a_dome_turned_90_degrees_moves_its_bright_spot_90_degrees(render_to, st
     assert _angle(peaks[0], spot) < 4.0
     # +90 degrees about Y takes (-1, 0, 1) to (1, 0, 1), both facing the camera
     assert _angle(peaks[1], [1 / math.sqrt(2), 0.0, 1 / math.sqrt(2)]) < 4.0
-    assert _angle(peaks[0], peaks[1]) == pytest.approx(90.0, abs=4.0)
+    # the two views are mirror images in x, so the peak estimate's own bias toward the camera
+    # (2.6 degrees for the exact irradiance of this spot, in numpy) cancels here
+    assert _angle(peaks[1], peaks[0] * [-1.0, 1.0, 1.0]) < 1.0
 
 
 def _looking(rotate_y, rotate_x=0.0):

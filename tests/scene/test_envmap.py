@@ -1,5 +1,6 @@
 """Environment maps without GL: the UsdLux lat-long convention, every texture format against
-re-projections written here independently of the converter, SH9 irradiance against closed forms,
+re-projections written here independently of the converter, the irradiance map and SH9 against
+closed forms and the cosine integral,
 the split-sum table against a brute-force integral, and DomeLight prims read from USD."""
 
 import math
@@ -115,6 +116,59 @@ def test_rotated_latlong_matches_the_rotated_function():
                                        ((200, 200), "angular"), ((300, 100), None)])
 def test_automatic_format_by_aspect(size, fmt):
     assert envmap.automatic_format(*size) == fmt
+
+
+# -- the irradiance map ------------------------------------------------------------------------
+
+
+def _horizon_sky(d):
+    """A hard horizon, a bright band above it and a low sun off to one side (nothing symmetric
+    in longitude), as scenes/sky.exr has."""
+    sky = np.where(d[..., 1:2] > 0, [0.3, 0.45, 0.9], [0.2, 0.18, 0.16])
+    band = (d[..., 1:2] > 0) & (d[..., 1:2] < 0.15)
+    sun = 40.0 * (d @ np.array([0.6, 0.3, -0.74]) / np.linalg.norm([0.6, 0.3, -0.74]) > 0.99)
+    return sky + 1.5 * band + sun[..., None]
+
+
+def _cosine_integral(image, n):
+    """E(n) = sum over the texels of L max(n.l, 0) times the texel's exact solid angle."""
+    h, w = image.shape[:2]
+    d = guide_latlong(w, h, lambda x: x).reshape(-1, 3)
+    omega = np.broadcast_to(envmap.texel_solid_angles(w, h), (h, w)).reshape(-1, 1)
+    return np.maximum(n @ d.T, 0.0) @ (image.reshape(-1, image.shape[-1]) * omega)
+
+
+def test_irradiance_map_of_a_hard_horizon_is_the_cosine_integral_where_sh9_rings():
+    image = guide_latlong(256, 128, _horizon_sky)
+    rng = np.random.default_rng(3)
+    n = np.concatenate([rng.normal(size=(100, 3)), [[0, 1, 0], [0, -1, 0], [0, 0.05, 1]]])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    exact = _cosine_integral(image, n)
+    got = envmap.sample_irradiance(envmap.irradiance_latlong(image), n)
+    np.testing.assert_allclose(got, exact, rtol=2e-3, atol=1e-3 * exact.max())
+    sh9 = envmap.sh9_irradiance(envmap.sh9_project(image), n)
+    assert np.abs(sh9 / exact - 1.0).max() > 0.03  # what the map replaces in the shading
+
+
+def test_irradiance_map_of_a_half_white_dome_is_the_closed_form_to_the_poles():
+    half = guide_latlong(64, 32, lambda d: np.repeat((d[..., 1:2] > 0).astype(float), 3, -1))
+    E = envmap.irradiance_latlong(half)
+    assert E.shape == (65, 128, 3)
+    # row i is latitude pi / 2 - pi i / 64, the poles included: E = pi (1 + sin(latitude)) / 2
+    latitude = np.pi / 2 - np.pi * np.arange(65) / 64
+    np.testing.assert_allclose(E[..., 0], np.broadcast_to((np.pi * (1 + np.sin(latitude)) / 2)[:, None],
+                                                         (65, 128)), atol=2e-3 * np.pi)
+    np.testing.assert_allclose(E[0], np.pi, rtol=1e-3)  # straight up: the whole white half
+
+
+def test_reduced_latlong_keeps_the_radiant_power():
+    image = guide_latlong(512, 256, _horizon_sky)
+    power = (image * envmap.texel_solid_angles(512, 256)[..., None]).sum(axis=(0, 1))
+    for width in (128, 1024):
+        small = envmap.reduce_latlong(image, width)
+        assert small.shape == (width // 2, width, 3)
+        got = (small * envmap.texel_solid_angles(width, width // 2)[..., None]).sum(axis=(0, 1))
+        np.testing.assert_allclose(got, power, rtol=1e-5)
 
 
 # -- SH9 ------------------------------------------------------------------------------------------

@@ -9,12 +9,17 @@ call each of them makes:
 - the GGX chain: the environment prefiltered on the GPU (dome_prefilter.comp), level k at
   roughness k / (levels - 1), the coarsest level 16 texels wide;
 - the BRDF table of brdf.glsl's lobe (gpu/brdf_lut.py, shipped in usdrender/data);
-- 9 SH coefficients of the domes' irradiance in world space (each dome scaled by its radiance
-  and ``inputs:diffuse``), from each texture's coefficients rotated by its dome's transform.
+- the irradiance map: the domes' radiance (each scaled by its radiance and ``inputs:diffuse``)
+  convolved with the clamped cosine exactly (scene/envmap.py's irradiance_latlong, 128 x 65,
+  in the environment's frame; milliseconds per build), read by the shading's diffuse;
+- 9 SH coefficients of the same irradiance in world space, from each texture's coefficients
+  rotated by its dome's transform, for the indirect maps' surfels (band-limited: under a hard
+  horizon they ring by a few per cent, which the shading's map does not).
 
 The maps are rebuilt only when the domes' textures, formats, relative orientations or relative
-colours change: a render's frames reuse them, and a single dome that turns or brightens over
-the frames only changes uniforms (its rotation, its scale and the rotated SH)."""
+colours (specular and diffuse) change: a render's frames reuse them, and a single dome that
+turns or brightens over the frames only changes uniforms (its rotation, its scales and the
+rotated SH)."""
 
 from __future__ import annotations
 
@@ -30,9 +35,12 @@ from usdrender.gpu.brdf_lut import brdf_lut
 from usdrender.gpu.shaders import ProgramCache
 from usdrender.scene.dome_directions import luminance_map
 from usdrender.scene.envmap import (
+    IRRADIANCE_WIDTH,
     SH_COSINE,
     SH_Y0,
+    irradiance_latlong,
     radiance_rgb,
+    reduce_latlong,
     rotate_latlong,
     sh9_project,
     sh9_rotation,
@@ -54,6 +62,7 @@ class _Source:
 
     latlong: np.ndarray  # (H, W, 3) float32
     sh: np.ndarray  # (9, 3) in the dome's own frame
+    reduced: np.ndarray  # the lat-long at the irradiance's width, area-weighted
 
 
 def _halve(image: np.ndarray) -> np.ndarray:
@@ -66,7 +75,7 @@ def _source(dome: Dome) -> _Source:
     while latlong.shape[1] > MAX_ENVIRONMENT_WIDTH:
         latlong = _halve(latlong)
     latlong = np.ascontiguousarray(latlong, dtype=np.float32)
-    return _Source(latlong, sh9_project(latlong))
+    return _Source(latlong, sh9_project(latlong), reduce_latlong(latlong, IRRADIANCE_WIDTH))
 
 
 def _key_array(a: np.ndarray) -> tuple:
@@ -86,11 +95,13 @@ class DomeLighting:
         self._lut_ready = False
         self.environment = self._constant_map(np.zeros(3))
         self.prefiltered = self._constant_map(np.zeros(3))
+        self.irradiance = self._constant_map(np.zeros(3))
         self.enabled = True  # bench frame turns the domes off to time them
         self.active = False  # the scene has an emitting dome
         self.sh = np.zeros((9, 3))
         self.world_to_env = np.eye(3)
         self.specular_scale = 0.0
+        self.diffuse_scale = 0.0
         self.max_lod = 0.0
         self.stats: dict = {"domes": 0}
         # the environment's luminance, small, for the occlusion's directions (None: constant)
@@ -108,16 +119,20 @@ class DomeLighting:
         textured = [d for d in domes if d.image is not None]
         frame = textured[0].rotation if textured else np.eye(3)
         specular = [np.asarray(d.radiance) * d.specular for d in domes]
+        diffuse = [np.asarray(d.radiance) * d.diffuse for d in domes]
         scale = max(float(s.max()) for s in specular) or 1.0
+        diffuse_scale = max(float(s.max()) for s in diffuse) or 1.0
         parts = tuple((d.texture, d.format, _key_array(frame.T @ d.rotation) if d.image is not None
-                       else (), _key_array(s / scale)) for d, s in zip(domes, specular, strict=True))
+                       else (), _key_array(s / scale), _key_array(e / diffuse_scale))
+                      for d, s, e in zip(domes, specular, diffuse, strict=True))
         rebuilt = parts != self._key
         if rebuilt:
-            self._build(domes, frame, [s / scale for s in specular])
+            self._build(domes, frame, [s / scale for s in specular], [e / diffuse_scale for e in diffuse])
             self._key = parts
         exposure = scene.camera.exposure_scale
         self.world_to_env = frame.T
         self.specular_scale = scale * exposure
+        self.diffuse_scale = diffuse_scale * exposure
         self.sh = self._irradiance_sh(domes) * SH_COSINE[:, None] * exposure
         self.stats["domes"] = len(domes)
         return rebuilt
@@ -140,7 +155,8 @@ class DomeLighting:
         return self._sources[key]
 
     # -- the maps ----------------------------------------------------------------------------
-    def _build(self, domes: list[Dome], frame: np.ndarray, colours: list[np.ndarray]) -> None:
+    def _build(self, domes: list[Dome], frame: np.ndarray, colours: list[np.ndarray],
+               diffuse_colours: list[np.ndarray]) -> None:
         if not self._lut_ready:
             lut = brdf_lut()
             self.lut.release()
@@ -176,6 +192,10 @@ class DomeLighting:
             2 ** math.ceil(math.log2(width)), *PREFILTER_WIDTHS))
         self.prefiltered.release()
         self.prefiltered = self._prefilter(first)
+        irradiance_start = time.perf_counter()
+        self.irradiance.release()
+        self.irradiance = self._irradiance_map(domes, frame, sources, diffuse_colours)
+        irradiance_ms = (time.perf_counter() - irradiance_start) * 1000.0
         self.stats = {
             "domes": len(domes),
             "textures": [{"dome": d.path, "file": d.texture, "format": d.format,
@@ -184,7 +204,31 @@ class DomeLighting:
             "prefiltered": [first, first // 2],
             "levels": int(self.max_lod) + 1,
             "bake_ms": (time.perf_counter() - start) * 1000.0,
+            "irradiance_ms": irradiance_ms,
         }
+
+    def _irradiance_map(self, domes: list[Dome], frame: np.ndarray, sources: list[_Source | None],
+                        colours: list[np.ndarray]) -> moderngl.Texture:
+        """The domes' diffuse radiance at IRRADIANCE_WIDTH in the environment's frame,
+        convolved with the clamped cosine (irradiance_latlong's layout: poles included)."""
+        width, height = IRRADIANCE_WIDTH, IRRADIANCE_WIDTH // 2
+        radiance = np.zeros((height, width, 3))
+        for dome, source, colour in zip(domes, sources, colours, strict=True):
+            if source is None:
+                radiance += colour
+                continue
+            relative = frame.T @ dome.rotation
+            image = source.reduced
+            if not np.allclose(relative, np.eye(3), atol=1e-9):
+                image = rotate_latlong(image, relative, width, height)
+            radiance += image * colour
+        irradiance = irradiance_latlong(radiance, width).astype(np.float32)
+        rgba = np.concatenate([irradiance, np.ones(irradiance.shape[:2] + (1,), np.float32)], axis=-1)
+        tex = self.ctx.texture((width, irradiance.shape[0]), 4, np.ascontiguousarray(rgba).tobytes(),
+                               dtype="f4")
+        self._latlong_sampler(tex)
+        tex.build_mipmaps(0, 0)  # one level: complete under the maps' mipmapped filter
+        return tex
 
     def _prefilter(self, width: int) -> moderngl.Texture:
         """The GGX chain: level k, (width >> k) wide, at roughness k / (levels - 1)."""
@@ -227,19 +271,20 @@ class DomeLighting:
         program.texture("u_dome_environment", self.environment)
         program.texture("u_dome_prefiltered", self.prefiltered)
         program.texture("u_dome_brdf", self.lut)
+        program.texture("u_dome_irradiance", self.irradiance)
         program.uniforms(
-            u_dome_sh=[tuple(float(c) for c in row) for row in self.sh],
             # GLSL reads a mat3 column by column: world_to_env.T in C order
             u_dome_world_to_env=np.ascontiguousarray(self.world_to_env.T, dtype=np.float32).tobytes(),
             u_dome_specular_scale=float(self.specular_scale),
+            u_dome_diffuse_scale=float(self.diffuse_scale),
             u_dome_max_lod=float(self.max_lod))
 
     def gl_objects(self) -> list:
         """What it holds across frames."""
-        return [self.environment, self.prefiltered, self.lut]
+        return [self.environment, self.prefiltered, self.irradiance, self.lut]
 
     def release(self) -> None:
-        for tex in (self.environment, self.prefiltered, self.lut):
+        for tex in (self.environment, self.prefiltered, self.irradiance, self.lut):
             tex.release()
         if self._own_programs:
             self.programs.release()

@@ -18,6 +18,8 @@ Everything is vectorized over pixels; directions are unit vectors in the last ax
 
 from __future__ import annotations
 
+from functools import cache
+
 import numpy as np
 
 LATLONG = "latlong"
@@ -205,6 +207,70 @@ def radiance_rgb(pixels: np.ndarray, eight_bit: bool) -> np.ndarray:
     rgb = px[..., :3] if channels >= 3 else np.repeat(px[..., :1], 3, axis=-1)
     rgb = np.where(np.isfinite(rgb), rgb, 0.0)
     return np.ascontiguousarray(np.maximum(rgb, 0.0), dtype=np.float32)
+
+
+# -- irradiance (the clamped cosine's convolution, exact) ------------------------------------
+
+IRRADIANCE_WIDTH = 128  # the radiance is reduced to this before the convolution (and the map is as wide)
+
+
+def reduce_latlong(image: np.ndarray, width: int) -> np.ndarray:
+    """The lat-long at ``width`` x ``width / 2``, each texel the solid-angle-weighted mean of
+    the texels it covers, or a smaller map's texels repeated (float32; resampled bilinearly
+    where the sizes do not divide)."""
+    h, w = image.shape[:2]
+    if w < width and width % w == 0 and h * (width // w) == width // 2:
+        k = width // w  # a smaller map's texels repeated: the same radiance over the same bands
+        return np.repeat(np.repeat(np.asarray(image, np.float32), k, axis=0), k, axis=1)
+    f = max(1, w // width)
+    if (w, h) != (f * width, f * (width // 2)):
+        image = rotate_latlong(image, np.eye(3), f * width, f * (width // 2))
+        h, w = image.shape[:2]
+    if f == 1:
+        return np.asarray(image, np.float32)
+    weights = texel_solid_angles(w, h).astype(np.float32)  # (H, 1)
+    total = (np.asarray(image, np.float32) * weights[..., None]).reshape(
+        h // f, f, w // f, f, -1).sum(axis=(1, 3))
+    area = weights.reshape(h // f, f).sum(axis=1) * f  # the f x f texels' solid angle
+    return total / area[:, None, None]
+
+
+def irradiance_latlong(latlong: np.ndarray, width: int = IRRADIANCE_WIDTH) -> np.ndarray:
+    """(width / 2 + 1, width, C) irradiance E(n) = integral of L max(n.l, 0) dl of a lat-long
+    radiance map: the map convolved with the clamped cosine exactly (no band limit, so a hard
+    horizon does not ring as 9 SH coefficients do). Columns are the lat-long's (u = (j + 0.5) /
+    width); rows i run from latitude +pi/2 to -pi/2 in equal steps, poles included, so that a
+    bilinear lookup (sample_irradiance) is second-order accurate up to the poles.
+
+    The radiance is first reduced to ``width`` (reduce_latlong); the cosine depends on the
+    longitudes only through their difference, so each pair of rows is a circular convolution
+    along the longitude, done by FFT: milliseconds for a 128 x 65 map."""
+    source = reduce_latlong(latlong, width).astype(np.float64)
+    h, w = source.shape[:2]
+    radiance = source * texel_solid_angles(w, h)[..., None]  # L dl per texel
+    spectrum = np.fft.rfft(radiance, axis=1).transpose(1, 0, 2)  # (w // 2 + 1, rows in, C)
+    # per frequency: (rows out x rows in) @ (rows in x C)
+    return np.fft.irfft(np.matmul(_cosine_spectrum(w), spectrum), n=w, axis=0).transpose(1, 0, 2)
+
+
+@cache
+def _cosine_spectrum(width: int) -> np.ndarray:
+    """(width // 2 + 1, width / 2 + 1, width / 2) FFT along the longitude difference of
+    max(n.l, 0) between the irradiance map's rows (poles included) and a lat-long's rows."""
+    h = width // 2
+    source_lat = np.pi * (0.5 - (np.arange(h) + 0.5) / h)
+    lat = np.pi * (0.5 - np.arange(h + 1) / h)
+    delta = 2.0 * np.pi * np.arange(width) / width  # longitude differences between columns
+    cosine = (np.sin(lat)[:, None, None] * np.sin(source_lat)[None, :, None] +
+              np.cos(lat)[:, None, None] * np.cos(source_lat)[None, :, None] * np.cos(delta))
+    return np.fft.rfft(np.maximum(cosine, 0.0), axis=-1).transpose(2, 0, 1).copy()
+
+
+def sample_irradiance(irradiance: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """E along unit normals n from an irradiance_latlong map (bilinear, as ibl.glsl reads it)."""
+    u, v = direction_to_latlong(n)
+    h, w = irradiance.shape[:2]
+    return bilinear(irradiance, u * w, 0.5 + v * (h - 1), wrap_x=True)
 
 
 # -- spherical harmonics (Ramamoorthi & Hanrahan 2001) -----------------------------------------
