@@ -139,7 +139,7 @@ def _cosine_integral(image, n):
 
 
 def test_irradiance_map_of_a_hard_horizon_is_the_cosine_integral_where_sh9_rings():
-    image = guide_latlong(256, 128, _horizon_sky)
+    image = guide_latlong(128, 64, _horizon_sky)
     rng = np.random.default_rng(3)
     n = np.concatenate([rng.normal(size=(100, 3)), [[0, 1, 0], [0, -1, 0], [0, 0.05, 1]]])
     n /= np.linalg.norm(n, axis=1, keepdims=True)
