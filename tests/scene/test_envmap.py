@@ -162,9 +162,9 @@ def test_irradiance_map_of_a_half_white_dome_is_the_closed_form_to_the_poles():
 
 
 def test_reduced_latlong_keeps_the_radiant_power():
-    image = guide_latlong(512, 256, _horizon_sky)
-    power = (image * envmap.texel_solid_angles(512, 256)[..., None]).sum(axis=(0, 1))
-    for width in (128, 1024):
+    image = guide_latlong(256, 128, _horizon_sky)
+    power = (image * envmap.texel_solid_angles(256, 128)[..., None]).sum(axis=(0, 1))
+    for width in (64, 512):
         small = envmap.reduce_latlong(image, width)
         assert small.shape == (width // 2, width, 3)
         got = (small * envmap.texel_solid_angles(width, width // 2)[..., None]).sum(axis=(0, 1))
