@@ -513,10 +513,18 @@ def test_shading_passes_with_other_shadow_parameters_get_maps_of_their_own():
         transparent = REGISTRY["transparent"](REGISTRY["transparent"].Params(shadows=transparent_shadows))
         return Pipeline.build([REGISTRY["gbuffer"].example(), REGISTRY["lighting"].example(), transparent])
 
+    from usdrender import log
+
+    log.take_warnings()
     same = chain()
     assert [p.name for p in same.passes] == ["gbuffer", "shadows", "shadow_mask", "dome", "lighting",
                                              "transparent"]
+    assert log.take_warnings() == []
     other = chain(budget=2)
+    # a second set of maps costs as much again: the user hears why
+    assert log.take_warnings() == [
+        "pipeline: transparent needs its own shadows pass (budget 2 against 8), which costs as "
+        "much again; give transparent the same settings to share one"]
     assert [p.name for p in other.passes] == ["gbuffer", "shadows", "shadow_mask", "dome", "lighting",
                                               "shadows_transparent", "transparent"]
     wired = {n.name: n.inputs.get("shadows") for n in other.validated_wiring.nodes}

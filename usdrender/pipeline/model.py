@@ -9,6 +9,7 @@ import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from usdrender import log
 from usdrender.errors import InputError, PassParamError
 from usdrender.framegraph.wiring import Wiring, wire
 from usdrender.passes import load_builtin
@@ -133,6 +134,7 @@ def _add_required(out: list[PassSpec], spec: PassSpec) -> None:
         # dome_occlusion pass added for lighting reads the maps added for lighting)
         serving = ((earlier if spec.added else []) or listed or same or [None])[-1]
         if serving is None:
+            _warn_second_instance(earlier, spec, type_name, params)
             taken = {p.name for p in out}
             name = type_name if type_name not in taken else f"{type_name}_{spec.name}"
             serving = PassSpec(name, type_name, params, added=True)
@@ -145,3 +147,20 @@ def _add_required(out: list[PassSpec], spec: PassSpec) -> None:
             _add_required(out, serving)
         if serving.name != type_name:  # the port's default finds an instance by its type name
             spec.inputs.setdefault(type_name, serving.name)
+
+
+def _warn_second_instance(earlier: list[PassSpec], spec: PassSpec, type_name: str,
+                          params: PassParams) -> None:
+    """A pass needing a required pass with other parameters than the instance added for an
+    earlier pass gets a second one, which costs as much again (a second set of shadow maps, or
+    of the indirect light's maps): say so, naming the first differing keys, since an override
+    of one pass's settings alone (``--set lighting.indirect.bounces=2``) does this."""
+    added = [p for p in earlier if p.added]
+    if not added:
+        return
+    first, mine = added[-1].params.model_dump(), params.model_dump()
+    keys = [k for k in mine if mine[k] != first.get(k)][:3]
+    differences = ", ".join(f"{k} {mine[k]!r} against {first.get(k)!r}" for k in keys)
+    log.warn(f"pipeline: {spec.name} needs its own {type_name} pass ({differences}), which "
+             f"costs as much again; give {spec.name} the same settings to share one")
+
