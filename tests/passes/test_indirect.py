@@ -395,19 +395,26 @@ def DomeLight "Sky" {
 '''
 
 
-def test_the_domes_light_bounces_off_the_floor_onto_the_wall(render_to, stage_dir):
+@pytest.mark.parametrize("occlusion", [False, True], ids=["own_sky_maps", "occlusion_maps"])
+def test_the_domes_light_bounces_off_the_floor_onto_the_wall(render_to, stage_dir, occlusion):
     """Under a uniform white sky (radiance 1), with one bounce and `dome`, the wall's
     `indirect` AOV is the floor's reflection of the sky it sees: B_f = rho_f pi (1 - F_fw),
     F_fw the floor point's form factor to the wall (the sky the wall hides), and the wall gets
     rho_w / pi of the integral of B_f over the floor. Met within 6 % (0.3-3 % over it: the 24
     sky directions' and the surfels' quadrature); the same integral without the wall's
-    occlusion of the sky is 22-36 % over the render. Without `dome` the sky bounces nothing."""
+    occlusion of the sky is 22-36 % over the render. Without `dome` the sky bounces nothing.
+    With the dome occlusion on, the surfels read its maps (32 directions) instead of drawing
+    their own, to the same tolerance."""
     stage = write_stage(stage_dir, SIDE_CAMERA + LOOKS + PLATES + WALL + SKY)
     sets = [*LAMBERT, "lighting.indirect.enable=true", "lighting.indirect.scale=1",
-            "lighting.indirect.bounces=1"]
-    off, = render(render_to, stage, sets, aovs=("indirect",))
-    assert np.abs(off).max() == 0.0
-    on, = render(render_to, stage, [*sets, "lighting.indirect.dome=true"], aovs=("indirect",))
+            "lighting.indirect.bounces=1", f"lighting.dome_occlusion.enable={str(occlusion).lower()}"]
+    if not occlusion:  # the same either way
+        off, = render(render_to, stage, sets, aovs=("indirect",))
+        assert np.abs(off).max() == 0.0
+    out, manifest = render_to(stage, pipeline="deferred_basic", resolution=f"{SIZE}x{SIZE}",
+                              overrides=[*sets, "lighting.indirect.dome=true", "aovs=[indirect]"])
+    assert manifest["stats"]["indirect_maps"]["sky_maps"] == ("dome_visibility" if occlusion else "own")
+    on = channels_by_name(out / "indirect.exr", RGB).astype(np.float64)
     rows, columns, y, z = wall_pixels()
     h, (fx, fy), (wy, wz) = plate_cells(48)
     hidden = floor_wall_kernel(fx, fy, wy, wz, h).sum(axis=1)  # F_fw: the floor's view of the wall

@@ -13,6 +13,7 @@ import ctypes
 from functools import cache
 
 import moderngl
+import numpy as np
 
 from usdrender.gpu.conventions import CLEAR_DEPTH, DEPTH_FUNC  # noqa: F401  (re-exported)
 
@@ -45,6 +46,7 @@ def _gl():
         "BindTexture": fn(b"glBindTexture", u, u),
         "TexImage2D": fn(b"glTexImage2D", u, i, i, i, i, i, u, u, p),
         "TexImage3D": fn(b"glTexImage3D", u, i, i, i, i, i, i, u, u, p),
+        "GetTexImage": fn(b"glGetTexImage", u, i, u, u, p),
     }
 
 
@@ -62,6 +64,17 @@ def float_depth_texture(ctx: moderngl.Context, size: tuple[int, int]) -> moderng
                      GL_DEPTH_COMPONENT, GL_FLOAT, None)
     gl["BindTexture"](GL_TEXTURE_2D, 0)
     return tex
+
+
+def read_depth_array(tex: moderngl.TextureArray) -> np.ndarray:
+    """(layers, height, width) window depths of a float_depth_texture_array (moderngl's own
+    read asks for a colour format, which GL refuses for a depth texture)."""
+    out = np.empty((tex.layers, tex.height, tex.width), np.float32)
+    gl = _gl()
+    gl["BindTexture"](GL_TEXTURE_2D_ARRAY, tex.glo)
+    gl["GetTexImage"](GL_TEXTURE_2D_ARRAY, 0, GL_DEPTH_COMPONENT, GL_FLOAT, out.ctypes.data)
+    gl["BindTexture"](GL_TEXTURE_2D_ARRAY, 0)
+    return out
 
 
 GL_CLIP_DISTANCE0 = 0x3000

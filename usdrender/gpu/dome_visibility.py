@@ -86,6 +86,8 @@ class DomeVisibility:
         self.renders = 0  # times the maps were rendered (bench dome checks a still frame keeps them)
         self.stats: dict = {"directions": 0}
         self._sampled: tuple = (None, None)  # (key, (directions, weights) in the dome's frame)
+        self.views: list = []  # the last maps' views, cascade by cascade (near first)
+        self._sky: tuple = (None, None)  # (renders, SkyMaps): the maps read back for the domes' bounce
 
     def prepare(self, context, dome, count: int, size: int | str, transparent_opaque: bool) -> bool:
         """Render the maps for this frame unless they were made for the same view, scene and
@@ -125,12 +127,27 @@ class DomeVisibility:
         self.ctx.finish()
         self.key, self.count, self.cascades = key, count, len(boxes)
         self.renders += 1
-        self.directions, self.weights = directions, weights
+        self.directions, self.weights, self.views = directions, weights, views
         self.ms = (time.perf_counter() - start) * 1000.0
         self.stats = {"directions": count, "size": size, "cascades": len(boxes),
                       "texel": [views[i * count].texel for i in range(len(boxes))],
                       "caster_instances": self.layers.draws[0], "ms": round(self.ms, 3)}
         return True
+
+    def sky_maps(self):
+        """The maps as SkyMaps (gpu/sky_visibility.py), read back once per rendering; None
+        while there are none (no emitting dome)."""
+        if self.count == 0:
+            return None
+        if self._sky[0] != self.renders:
+            from usdrender.gpu.depth import read_depth_array
+            from usdrender.gpu.sky_visibility import SkyMaps
+
+            n = self.count
+            cascades = tuple(tuple(self.views[c * n:(c + 1) * n]) for c in range(self.cascades))
+            self._sky = (self.renders, SkyMaps(self.directions, self.weights, cascades,
+                                               read_depth_array(self.maps)))
+        return self._sky[1]
 
     def invalidate(self) -> None:
         """Make the next ``prepare`` render the maps even for the same frame (benchmarks)."""

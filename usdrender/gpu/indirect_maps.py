@@ -20,7 +20,7 @@ import numpy as np
 from usdrender.gpu.binder import BUFFER_BINDINGS, Program
 from usdrender.gpu.depth_layers import DepthLayers
 from usdrender.gpu.shadow_plan import visibility_map
-from usdrender.scene.dome_directions import fibonacci_sphere
+from usdrender.gpu.sky_visibility import SkyMaps, own_sky_maps, sky_fraction
 from usdrender.scene.envmap import sh9_basis
 from usdrender.scene.radiosity import Patches, later_bounces, sample_surfels
 from usdrender.scene.types import DISTANT
@@ -28,7 +28,6 @@ from usdrender.scene.types import DISTANT
 MAX_VPLS = 1024  # shaders/common/indirect.glsl: three vec4 arrays of this length (48 KiB)
 ATLAS_COLUMNS = 16
 NESTED = 0.5  # a distant light's nested map over the camera's box, where it is this or less across
-SKY_DIRECTIONS, SKY_MAP = 24, 32  # the domes' visibility at the surfels: orthographic maps
 SEED = 20050403  # the thinning of more lit texels than MAX_VPLS: the same frame, the same VPLs
 
 
@@ -105,45 +104,11 @@ def pack_vpls(position: np.ndarray, normal: np.ndarray, flux: np.ndarray,
     return block, lit.size
 
 
-def sky_views(bounds) -> tuple[np.ndarray, list[RsmView]]:
-    """The directions toward the sky (uniform over the sphere) and their orthographic views
-    over the whole scene, for the domes' visibility at the surfels (no flux: positions only)."""
-    directions = fibonacci_sphere(SKY_DIRECTIONS)
-    views = []
-    for d in directions:
-        m = visibility_map(d, bounds, bounds, SKY_MAP)
-        views.append(RsmView(0, (0.0, 0.0, 0.0), m.view_projection, SKY_MAP, True, m.texel ** 2,
-                             (0.0, 0.0, 0.0)))
-    return directions, views
-
-
-def sky_irradiance(surfels: Patches, sh: np.ndarray, directions: np.ndarray, views: list[RsmView],
-                   first: int, position: np.ndarray) -> np.ndarray:
-    """(S, 3) the domes' irradiance at the surfels, the SH irradiance of their normals (``sh``:
-    DomeLighting's, cosine and exposure in) times the cosine-weighted fraction of the sky
-    directions over their hemisphere that they see: a surfel sees the sky along a direction
-    where its view's texel (views[first + k] of the atlas ``position``) holds nothing, or a
-    surface no higher toward the sky than the surfel, within a texel and its slope."""
-    side = max(v.size for v in views)
-    columns = min(len(views), ATLAS_COLUMNS)
-    seen = np.zeros(len(surfels))
-    weight = np.zeros(len(surfels))
-    points = np.c_[surfels.position, np.ones(len(surfels))]
-    for k, direction in enumerate(directions):
-        view = views[first + k]
-        cos = surfels.normal @ direction
-        clip = points @ view.view_projection.T
-        ij = np.clip(((clip[:, :2] / clip[:, 3:4] + 1.0) * 0.5 * view.size).astype(int), 0, view.size - 1)
-        tile = first + k
-        x0, y0 = (tile % columns) * side, (tile // columns) * side
-        texel = position[(y0 + ij[:, 1]) * columns * side + x0 + ij[:, 0]]
-        above = (texel[:, :3] - surfels.position) @ direction
-        slope = np.minimum(np.sqrt(np.maximum(1.0 - cos**2, 0.0)) / np.maximum(cos, 1e-3), 3.0)
-        visible = (texel[:, 3] <= 0.0) | (above < np.sqrt(view.texel_area) * (1.0 + slope))
-        facing = np.maximum(cos, 0.0)
-        seen += facing * visible
-        weight += facing
-    fraction = np.where(weight > 0.0, seen / np.maximum(weight, 1e-30), 0.0)
+def sky_irradiance(surfels: Patches, sh: np.ndarray, sky: SkyMaps) -> np.ndarray:
+    """(S, 3) the domes' irradiance at the surfels: the SH irradiance of their normals (``sh``:
+    DomeLighting's, cosine and exposure in) times the share of the sky they see in ``sky``'s
+    maps (sky_visibility.sky_fraction)."""
+    fraction = sky_fraction(surfels.position, surfels.normal, sky)
     return np.maximum(sh9_basis(surfels.normal) @ sh, 0.0) * fraction[:, None]
 
 
@@ -217,54 +182,73 @@ class IndirectMaps:
         self.enabled = True  # bench frame turns the indirect light off to time it
         self.vpls = (np.zeros((0, 4)),) * 3  # position, normal, flux of the last maps (numpy)
         self.surfels: tuple = (None, None)  # (scene key, Patches): resampled when the scene changes
+        self.lit: tuple = (None, None)  # (key, the lights' atlas texels): kept while they stand still
+        self.own: tuple = (None, None)  # (scene key, SkyMaps): the sky maps of its own, if any
         self.ms = 0.0
         self.stats: dict = {"vpls": 0}
 
     def prepare(self, context, shadows, settings, transparent_opaque: bool, seen=None,
-                dome=None) -> bool:
+                dome=None, visibility=None) -> bool:
         """Render the maps unless they were made for the same scene, lights and settings
         (``settings``: the pass's IndirectSettings); ``shadows``: this frame's ShadowMaps (their
         plan names the lights and views); ``seen``: the box of what the camera sees, if known;
-        ``dome``: the DomeLighting whose light bounces (``settings.dome``), else None. With
-        ``settings.bounces`` above 1 or a dome, the surfels' solve follows the maps."""
+        ``dome``: the DomeLighting whose light bounces (``settings.dome``), else None, and
+        ``visibility``: the dome occlusion's DomeVisibility, whose maps give the surfels' sky
+        (else None: the pass draws its own). With ``settings.bounces`` above 1 or a dome, the
+        surfels' solve follows the maps."""
         gpu = context.scene
         size = settings.size
         views = rsm_views(gpu.scene, shadows.plan, gpu.packed_light_index, size,
                           seen) if shadows else []
-        # the sky views follow the scene's bounds (its generation): made only for new maps
-        key = (id(gpu), gpu.generation, size, settings.bounces, settings.surfels, transparent_opaque,
-               tuple((v.light_row, v.intensity, v.view_projection.tobytes(), v.size) for v in views),
-               None if dome is None else dome.sh.tobytes())
+        lit_key = (id(gpu), gpu.generation, size, transparent_opaque,
+                   tuple((v.light_row, v.intensity, v.view_projection.tobytes(), v.size) for v in views))
+        shared = visibility if visibility is not None and visibility.count > 0 else None
+        # the own sky maps follow the scene's bounds (its generation, in lit_key); the shared
+        # ones are new with each rendering of the occlusion's maps
+        sky_key = None if dome is None else (dome.sh.tobytes(), None if shared is None else
+                                             (id(shared), shared.renders))
+        key = (lit_key, settings.bounces, settings.surfels, sky_key)
         if key == self.key:
             return False
         start = time.perf_counter()
-        directions, skies = sky_views(gpu.scene.bounds) if dome is not None else (None, [])
-        every = views + skies
-        texels = self._render(context, every, transparent_opaque) if every else None
-        if texels is not None:
-            tiles = atlas_tiles(every, len(texels[0]))
-            position, normal, flux = leave_out_nested(every, *texels, tiles)
-            flux[tiles >= len(views)] = 0.0  # the sky views': positions only
-            texels = (position, normal, flux)
-        solve = texels is not None and (settings.bounces > 1 or dome is not None)
+        if self.lit[0] != lit_key:
+            texels = None
+            if views:
+                texels = leave_out_nested(views, *self._render(context, views, transparent_opaque))
+            self.lit = (lit_key, texels)
+        texels = self.lit[1]
+        sky = None
+        if dome is not None:
+            sky = shared.sky_maps() if shared is not None else self._own_sky(context, transparent_opaque)
+        solve = (texels is not None and settings.bounces > 1) or sky is not None
         surfels = self._surfels(gpu, settings, transparent_opaque) if solve else None
         first_limit = MAX_VPLS - (len(surfels) if surfels is not None else 0)
         none = np.zeros((3, 0, 4))
         first = pack_vpls(*texels, first_limit)[0] if texels is not None else none
         later = none
         if surfels is not None:
-            sky = None if dome is None else sky_irradiance(surfels, dome.sh, directions, every,
-                                                           len(views), texels[0])
-            later = surfel_vpls(surfels, first, settings.bounces, sky)
+            irradiance = None if sky is None else sky_irradiance(surfels, dome.sh, sky)
+            later = surfel_vpls(surfels, first, settings.bounces, irradiance)
         data, count = block_bytes(first, later)
         self.vpls = tuple(np.concatenate([first, later], axis=1))
         self.buffer.write(data)
         self.key, self.count = key, count
         self.ms = (time.perf_counter() - start) * 1000.0
+        own = dome is not None and shared is None
         self.stats = {"vpls": count, "surfel_vpls": later.shape[1], "views": len(views),
-                      "sky_views": len(skies), "size": size, "bounces": settings.bounces,
-                      "ms": round(self.ms, 3)}
+                      "sky_views": len(self.own[1].directions) if own else 0,
+                      "sky_maps": None if dome is None else "own" if own else "dome_visibility",
+                      "size": size, "bounces": settings.bounces, "ms": round(self.ms, 3)}
         return True
+
+    def _own_sky(self, context, transparent_opaque: bool) -> SkyMaps:
+        """The pass's own sky maps (sky_visibility.own_sky_maps), drawn again only when the
+        scene's buffers change."""
+        gpu = context.scene
+        key = (id(gpu), gpu.generation, transparent_opaque)
+        if self.own[0] != key:
+            self.own = (key, own_sky_maps(context, self.layers, transparent_opaque))
+        return self.own[1]
 
     def _surfels(self, gpu, settings, transparent_opaque: bool) -> Patches:
         """The scene's surfels, sampled again only when its buffers change."""
@@ -276,6 +260,7 @@ class IndirectMaps:
     def invalidate(self) -> None:
         """Make the next ``prepare`` render the maps even for the same frame (benchmarks)."""
         self.key = None
+        self.lit, self.own = (None, None), (None, None)
 
     def _targets(self, width: int, height: int) -> tuple:
         if self.atlas[0] != (width, height):

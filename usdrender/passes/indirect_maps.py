@@ -43,8 +43,9 @@ class IndirectSettings(BaseModel):
         "bounces from surfels spread over the scene by area, solved in numpy (a path tracer's "
         "bounces: the default pipeline's 4 are Cycles' --bounces 4)"))
     dome: bool = Field(False, description=(
-        "the DomeLights' light bounces too: the surfels take what they see of the sky (24 "
-        "orthographic visibility maps over the scene) and reflect it, as many bounces"))
+        "the DomeLights' light bounces too: the surfels take what they see of the sky (the "
+        "dome occlusion's maps where it is on, else 24 orthographic depth maps over the scene) "
+        "and reflect it, as many bounces"))
     surfels: int = Field(256, ge=16, le=512, description=(
         "with bounces above 1, the surfels that carry the later bounces (virtual point lights "
         "of their own: the gather's cost grows by their number)"))
@@ -82,6 +83,9 @@ class IndirectMapsPass(RenderPass):
                 "the shadow maps' plan: which lights, seen how")),
                     Input("dome", ("dome",), optional=True, description=(
                         "the DomeLights' maps (their irradiance, with `dome`)")),
+                    Input("dome_visibility", ("dome_visibility",), optional=True, description=(
+                        "the dome occlusion's maps, where the pipeline has them: with `dome`, "
+                        "the surfels' sky is read from them (else the pass draws its own)")),
                     Input("depth", ("gbuffer.depth",), optional=True, description=(
                         "what the camera sees (a G-buffer's depth), where a distant light's "
                         "nested map puts its finer VPLs"))],
@@ -96,7 +100,8 @@ class IndirectMapsPass(RenderPass):
         dome = context.input("dome") if self.params.dome else None
         context.changed = maps.prepare(context, context.input("shadows"), self.params,
                                        context.features.transparent_opaque, self.seen_box(context),
-                                       dome if dome is not None and dome.active else None)
+                                       dome if dome is not None and dome.active else None,
+                                       context.input("dome_visibility") if self.params.dome else None)
         context.stats["indirect_maps"] = maps.stats
 
     def seen_box(self, context):
