@@ -127,7 +127,8 @@ def test_contact_shadow_holds_on_a_floor_that_reaches_the_horizon(render_to, sta
     """Seen in perspective, a floor reaching the horizon makes what the camera sees tens of
     units across: maps over all of it at ``size: auto`` had texels as wide as the sphere's
     contact shadow (0.4 of its radius at 1.3 radii from the contact, 0.08 at 2.6). A near
-    cascade around the solid casters resolves it as the orthographic view above does."""
+    cascade around the solid casters resolves it as the orthographic view above does; the
+    far one, read only beyond the ball's reach, draws the floor alone."""
     size, pitch = 48, -25.0
     floor_y = FLOOR.replace("(-30, -30, 0), (30, -30, 0), (30, 30, 0), (-30, 30, 0)",
                             "(-30, 0, 30), (30, 0, 30), (30, 0, -30), (-30, 0, -30)")
@@ -136,7 +137,10 @@ def test_contact_shadow_holds_on_a_floor_that_reaches_the_horizon(render_to, sta
                         + looks(Grey=GREY) + floor_y
                         + BALL.format(radius=RADIUS, centre=(0, RADIUS, 0), material="Grey") + SKY)
     on, out = render_lighting(render_to, stage, size, [*LAMBERT, *OCCLUSION_ON])
-    assert json.loads((out / "render.json").read_text())["stats"]["dome_visibility"]["size"] == 64
+    stats = json.loads((out / "render.json").read_text())["stats"]["dome_visibility"]
+    assert stats["size"] == 64 and stats["cascades"] == 2
+    # each near map draws the floor and the ball, each far one the flat floor alone
+    assert stats["caster_instances"] == 3 * stats["directions"]
     origins, dirs = camera_rays(size, size, 24, 24, 24, eye)
     c, s_ = np.cos(np.radians(pitch)), np.sin(np.radians(pitch))
     dirs = dirs @ np.array([[1, 0, 0], [0, c, s_], [0, -s_, c]])  # USD's rotateX, row vectors

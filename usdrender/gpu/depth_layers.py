@@ -16,7 +16,7 @@ import numpy as np
 
 from usdrender.gpu.conventions import CLEAR_DEPTH, DEPTH_FUNC
 from usdrender.gpu.depth import float_depth_texture_array
-from usdrender.gpu.shadow_culling import caster_bounds, visible_commands
+from usdrender.gpu.shadow_culling import caster_bounds, in_frustum, instance_runs
 from usdrender.scene.transparency import transparent_commands
 
 GL_FRAMEBUFFER = 0x8D40
@@ -95,13 +95,17 @@ class DepthLayers:
         """(K, 2, 3) world boxes of the casters (per instance, or per mesh for many)."""
         return self._casters_of(gpu, transparent_opaque)[1].boxes
 
-    def _view_commands(self, gpu, views: list, transparent_opaque: bool
+    def _view_commands(self, gpu, views: list, transparent_opaque: bool, keep: list | None = None
                        ) -> tuple[moderngl.Buffer | None, list[tuple[int, int]]]:
-        """One buffer with each view's visible casters in turn, and (first, count) per view."""
+        """One buffer with each view's visible casters in turn, and (first, count) per view;
+        ``keep``: per view, None or a (K,) mask of the caster_boxes it may draw."""
         rows, bounds = self._casters_of(gpu, transparent_opaque)
         parts, spans, first = [], [], 0
-        for m in views:
-            visible = visible_commands(rows, bounds, m.view_projection)
+        for k, m in enumerate(views):
+            seen = in_frustum(bounds.boxes, m.view_projection)
+            if keep is not None and keep[k] is not None:
+                seen &= keep[k]
+            visible = instance_runs(rows, bounds, seen)
             parts.append(visible)
             spans.append((first, len(visible)))
             first += len(visible)
@@ -119,13 +123,14 @@ class DepthLayers:
         return self._commands, spans
 
     def render(self, context, views: list[tuple[object, moderngl.TextureArray, int]],
-               transparent_opaque: bool) -> None:
+               transparent_opaque: bool, keep: list | None = None) -> None:
         """Draw each (view, array, layer): a view has ``view_projection`` (world to clip,
-        reversed Z) and ``size`` (texels per side, at most the array's)."""
+        reversed Z) and ``size`` (texels per side, at most the array's); ``keep``: per view,
+        None (every caster) or a mask of the caster_boxes it draws."""
         if not views:
             return
         gpu = context.scene
-        commands, spans = self._view_commands(gpu, [v for v, _, _ in views], transparent_opaque)
+        commands, spans = self._view_commands(gpu, [v for v, _, _ in views], transparent_opaque, keep)
         program = context.program("shadow_depth.vert", "shadow_depth.frag")
         key = (id(program), gpu.vbo.glo)
         if key not in self._vaos:

@@ -18,7 +18,7 @@ import numpy as np
 
 from usdrender.gpu.binder import BUFFER_BINDINGS, Program
 from usdrender.gpu.depth_layers import DepthLayers
-from usdrender.gpu.shadow_plan import receiver_box, solid_reach, visibility_map
+from usdrender.gpu.shadow_plan import flat_boxes, receiver_box, solid_reach, visibility_map
 from usdrender.scene.dome_directions import dome_directions
 
 DIRECTION_FLOATS = 20  # shaders/common/dome_visibility.glsl DomeDirection: five vec4
@@ -122,8 +122,14 @@ class DomeVisibility:
         data = pack_directions(views, np.tile(directions, (len(boxes), 1)),
                                np.tile(weights, len(boxes))).tobytes()
         self.buffer.write(data)  # a uniform block's size: as many directions as it can hold
+        # behind a near cascade the far one is read only beyond the solid casters' reach, where
+        # they hide little sky (solid_reach): it draws the flat casters alone
+        far_keep = None
+        if len(boxes) > 1:
+            far_keep = flat_boxes(self.layers.caster_boxes(gpu, transparent_opaque))
+        keep = [None] * count * (len(boxes) - 1) + [far_keep] * count
         self.layers.render(context, [(v, self.maps, i) for i, v in enumerate(views)],
-                           transparent_opaque)
+                           transparent_opaque, keep)
         self.ctx.finish()
         self.key, self.count, self.cascades = key, count, len(boxes)
         self.renders += 1

@@ -217,15 +217,21 @@ def receiver_box(camera, bounds, focus=None) -> tuple[np.ndarray, np.ndarray]:
     return np.maximum(lo, a), np.minimum(hi, b)
 
 
+def flat_boxes(boxes: np.ndarray, flat: float = 0.01) -> np.ndarray:
+    """(K,) whether each of the (K, 2, 3) boxes is flat: its smallest side under ``flat`` of
+    its largest (a floor, a wall)."""
+    sides = boxes[:, 1] - boxes[:, 0]
+    return sides.min(axis=1) < flat * sides.max(axis=1)
+
+
 def solid_reach(boxes: np.ndarray, flat: float = 0.01) -> tuple[np.ndarray, np.ndarray] | None:
     """The box where casters with volume shade the sky of what is near them: the union of the
     (K, 2, 3) world ``boxes`` whose smallest side is at least ``flat`` of their largest, each
     grown by its largest side (a sphere's view factor (r / D)³ from a plane is 4 % at D = 3 r).
     Flat casters (a floor, a wall) leave out: a plane hides the sky only from what lies beyond
     it. None when every caster is flat."""
-    sides = boxes[:, 1] - boxes[:, 0]
-    largest = sides.max(axis=1)
-    solid = sides.min(axis=1) >= flat * largest
+    solid = ~flat_boxes(boxes, flat)
+    largest = (boxes[:, 1] - boxes[:, 0]).max(axis=1)
     if not solid.any():
         return None
     grow = largest[solid, None]
