@@ -1,9 +1,9 @@
 // The indirect light of a G-buffer pixel: the irradiance the lighting pass gathered at
-// 1/u_indirect_scale of the resolution (indirect_gather.frag), upsampled by depth, times the
+// 1/u_indirect_scale of the resolution (indirect_gather.frag), upsampled by depth and normal, times the
 // pixel's diffuse lobe (common/indirect.glsl).
 #include "common/indirect.glsl"
 #include "common/gbuffer_textures.glsl"
-#include "common/upsample.glsl"
+#include "common/surface_upsample.glsl"
 #if INDIRECT
 uniform sampler2D u_indirect;
 uniform int u_indirect_scale;
@@ -12,8 +12,12 @@ uniform int u_indirect_scale;
 vec3 indirect_at_pixel(Shading p, ivec2 px) {
 #if INDIRECT
     if (u_vpl_count == 0) return vec3(0.0);  // a uniform branch: nothing gathered
-    float depth = texelFetch(u_depth, px, 0).r;
-    return indirect_radiance(p, upsample(u_indirect, u_depth, px, u_indirect_scale, view_z(depth)).rgb);
+    // by depth and normal: the two sides of a join (a floor's foot of a wall, lit by the
+    // wall, and the wall's, lit by the floor) are not mixed; texel q is its block's centre,
+    // on the depth of pixel q * scale + scale / 2 (indirect_gather.frag)
+    int at = u_indirect_scale / 2;
+    return indirect_radiance(p, upsample_by_surface_at(u_indirect, px, u_indirect_scale, p.N, at,
+                                                       0.5 * float(u_indirect_scale)).rgb);
 #else
     return vec3(0.0);
 #endif

@@ -7,11 +7,12 @@
 #include "common/gbuffer_textures.glsl"
 #include "common/view_z.glsl"
 
-// ``normal``: this pixel's, in the G-buffer's (world) space.
-vec4 upsample_by_surface(sampler2D low, ivec2 px, int scale, vec3 normal) {
+// ``normal``: this pixel's, in the G-buffer's (world) space; texel q holds the value at
+// ``where`` pixels from its block's corner, with the depth and normal of pixel q * scale + at
+// (upsample_by_surface: its first pixel's value, 0.5 and 0, not its block's centre's).
+vec4 upsample_by_surface_at(sampler2D low, ivec2 px, int scale, vec3 normal, int at, float where) {
     float z = view_z(texelFetch(u_depth, px, 0).r);
-    // texel q holds pixel q * scale's value (not its block's centre's)
-    vec2 c = vec2(px) / float(scale);
+    vec2 c = (vec2(px) + 0.5 - where) / float(scale);
     ivec2 base = ivec2(floor(c));
     vec2 f = c - vec2(base);
     ivec2 hi = textureSize(low, 0) - 1;
@@ -22,7 +23,7 @@ vec4 upsample_by_surface(sampler2D low, ivec2 px, int scale, vec3 normal) {
     for (int j = 0; j < 2; ++j) {
         for (int i = 0; i < 2; ++i) {
             ivec2 q = clamp(base + ivec2(i, j), ivec2(0), hi);
-            ivec2 g = q * scale;
+            ivec2 g = min(q * scale + at, ivec2(u_size) - 1);
             float dq = texelFetch(u_depth, g, 0).r;
             if (dq <= 0.0) continue;
             vec3 nq;
@@ -42,4 +43,8 @@ vec4 upsample_by_surface(sampler2D low, ivec2 px, int scale, vec3 normal) {
         }
     }
     return weight > 1e-4 ? sum / weight : alike;
+}
+
+vec4 upsample_by_surface(sampler2D low, ivec2 px, int scale, vec3 normal) {
+    return upsample_by_surface_at(low, px, scale, normal, 0, 0.5);
 }

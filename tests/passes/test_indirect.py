@@ -92,9 +92,9 @@ def test_the_numpy_integral_converges():
 def test_a_plate_lit_by_its_neighbours_bounce_is_the_radiosity_integral(render_to, stage_dir):
     """The floor's radiance is rho_f / pi * E, E the one-bounce integral over the lit wall; the
     wall's tint reaches it (colour bleeding). The forward pass gathers per fragment what the
-    lighting pass gathers per pixel; at 1/4 of the resolution, upsampled by depth, the smooth
-    bounce light stays within 3 %. The indirect AOV is what the shading added: all of the
-    floor's light, the sun grazing it."""
+    lighting pass gathers per pixel; at 1/4 of the resolution, upsampled by depth and normal,
+    the smooth bounce light stays within 3 %. The indirect AOV is what the shading added: all
+    of the floor's light, the sun grazing it."""
     stage = plates(stage_dir)
     on, = render(render_to, stage, [*LAMBERT, *INDIRECT, "lighting.indirect.scale=1"])
     columns = np.array([4, 8, 16, 24])
@@ -126,6 +126,23 @@ def test_a_plate_lit_by_its_neighbours_bounce_is_the_radiosity_integral(render_t
     np.testing.assert_allclose(quarter[inner], full[inner], rtol=0.03, atol=2e-3 * peak)
     # the AOV is what the shading added (all of it here: no direct light on the floor)
     np.testing.assert_allclose(indirect, quarter, atol=1e-3 * peak)
+
+
+def test_the_quarter_gather_keeps_the_floors_silhouette(render_to, stage_dir):
+    """The plates from above with empty frame around them (3.2 units across: the floor's edge
+    x = 1 falls between a gather block's first pixel and its centre, the join x = -1 on a
+    block's centre): no floor pixel of the 1/4-resolution gather, upsampled by depth and normal
+    read at the pixels it gathered on, is darker than 0.75 x the full-resolution one. Read at
+    each block's first pixel, the empty centre's 0 took full weight, a dark rim at the floor's
+    edge; gathered at the centre on one pixel's depth, the join's own line got no light. (The
+    steep bounce beside the wall, 0.16 to 0.03 over the floor, is interpolated between texels
+    0.4 apart: within 0.75-1.6 x here, 3 % where a texel is a smaller share of it.)"""
+    stage = write_stage(stage_dir, ortho_camera(32.0) + LOOKS + PLATES + WALL + SUN)
+    full, = render(render_to, stage, [*LAMBERT, *INDIRECT, "lighting.indirect.scale=1"])
+    quarter, = render(render_to, stage, [*LAMBERT, *INDIRECT, "lighting.indirect.scale=4"])
+    floor = full[..., 0] > 0.0
+    assert floor.sum() == 20 * 20  # pixels 6 .. 25 each way
+    assert (quarter[floor] / full[floor]).min() > 0.75
 
 
 def test_a_lone_lit_plane_gets_no_indirect_light(render_to, stage_dir):
