@@ -89,6 +89,61 @@ def test_the_numpy_integral_converges():
     np.testing.assert_allclose(floor_irradiance(x, 200), floor_irradiance(x, 400), rtol=1e-4)
 
 
+def square_integral(c, normal, source_normal, side, n=400):
+    """The form factor from a receiver at the origin (``normal``) to the square of ``side``
+    centred ``c``, facing ``source_normal``, two sides along normal x source_normal (any, for
+    parallel planes, as radiosity.patch_form_factor takes them): the integral of
+    cos_x cos_p / (pi d^2) over it by the midpoint rule on n x n cells, clipped to the
+    receiver's horizon."""
+    t1 = np.cross(normal, source_normal)
+    if np.linalg.norm(t1) < 1e-4:
+        t1 = np.cross(source_normal, [1.0, 0.0, 0.0] if abs(source_normal[0]) < 0.9 else [0.0, 1.0, 0.0])
+    t1 /= np.linalg.norm(t1)
+    t2 = np.cross(source_normal, t1)
+    u = ((np.arange(n) + 0.5) / n - 0.5) * side
+    y = c + u[:, None, None] * t1 + u[None, :, None] * t2
+    d2 = np.einsum("ijk,ijk->ij", y, y)
+    cos_x = np.maximum(0.0, y @ normal)
+    cos_p = np.maximum(0.0, -(y @ source_normal))
+    return (cos_x * cos_p / (np.pi * d2 * d2)).sum() * (side / n) ** 2
+
+
+@pytest.mark.parametrize("c, normal, source_normal", [
+    ((0.0, 0.5, -0.05), (0, 1, 0), (0, 0, 1)),  # a wall's lowest patch, the floor at its foot
+    ((0.0, 0.5, -0.02), (0, 1, 0), (0, 0, 1)),  # ... nearer
+    ((0.1, 0.3, -0.3), (0, 1, 0), (0, 0, 1)),  # ... straddling the floor's horizon: clipped
+    ((0.4, 1.2, -1.5), (0, 1, 0), (0, 0, 1)),  # ... two sides away: the point's limit
+    ((0.3, 0.8, 0.1), (0, 1, 0), (0, -1, 0)),  # facing planes
+    ((0.2, 0.5, -0.6), (0, 1, 0), (0, 0.3 / 1.044031, 1 / 1.044031)),  # tilted
+])
+def test_a_square_patchs_form_factor_is_its_integral(c, normal, source_normal):
+    """The surfels' near-field kernel (radiosity.patch_form_factor) is the exact form factor of
+    a unit square patch, horizon-clipped, over its area: within 1e-3 of the integral over the
+    square, near a join (where the point kernel falls to 0) too."""
+    from usdrender.scene.radiosity import patch_form_factor
+
+    c, normal, source_normal = (np.array(v, np.float64) for v in (c, normal, source_normal))
+    got = patch_form_factor(c[None], normal[None], source_normal[None], np.ones(1))[0]
+    truth = square_integral(c, normal, source_normal, 1.0)
+    assert truth > 0.01
+    np.testing.assert_allclose(got, truth, rtol=1e-3)
+
+
+def test_a_square_patch_at_contact_fills_half_the_hemisphere():
+    """A floor point 1e-4 in front of a unit wall patch whose lower side lies on the floor
+    sees it fill the half of its hemisphere on the wall's side: form factor 1 / 2 (the limit a
+    room's floor reaches at its walls' foot), where the point kernel gives nearly 0."""
+    from usdrender.scene.radiosity import Patches, patch_form_factor, transfer
+
+    got = patch_form_factor(np.array([[0.0, 0.5, -1e-4]]), np.array([[0.0, 1.0, 0.0]]),
+                            np.array([[0.0, 0.0, 1.0]]), np.ones(1))[0]
+    np.testing.assert_allclose(got, 0.5, atol=1e-3)
+    # in the kernel: the receiver at the origin, the patch's centre 1e-4 behind it
+    wall = Patches(np.array([[0.0, 0.5, -1e-4]]), np.array([[0.0, 0.0, 1.0]]), np.ones((1, 3)), np.ones(1))
+    np.testing.assert_allclose(transfer(np.zeros((1, 3)), np.array([[0.0, 1.0, 0.0]]), wall), 0.5,
+                               atol=1e-3)
+
+
 def test_a_plate_lit_by_its_neighbours_bounce_is_the_radiosity_integral(render_to, stage_dir):
     """The floor's radiance is rho_f / pi * E, E the one-bounce integral over the lit wall; the
     wall's tint reaches it (colour bleeding). The forward pass gathers per fragment what the

@@ -8,7 +8,10 @@ Why surfels and not the VPLs alone: the reflective shadow maps hold only the sur
 sees, so a solve among them misses every surface lit by bounce alone (the walls and ceiling of a
 room lit through its door), which is where the second bounce matters most. The transfer between
 patches is the kernel the shaders gather with (shaders/common/indirect.glsl), without
-visibility, as the first bounce has none."""
+visibility, as the first bounce has none, but for the near field of a join: nearer than
+NEAR_FIELD patch sides the source is a square whose form factor is integrated exactly (the
+shaders keep the point kernel there, its cost a branch llvmpipe would pay for every VPL:
+docs/lights.md, "Near field of the surfels' solve")."""
 
 from __future__ import annotations
 
@@ -23,6 +26,11 @@ GOLDEN = 1.32471795724474602596  # the plastic number: R2's low-discrepancy sequ
 # distance (the shader adds 0.02 of the patch's side for a depth buffer's imprecision, which
 # the surfels' exact positions lack)
 PLANE_MARGIN = 1e-4
+# patch sides: nearer than this a source is a square integrated exactly (patch_form_factor)...
+NEAR_FIELD = 2.0
+# ... where the planes meet at more than 45 degrees (n . n_p above -cos 45): a join. Nearly
+# facing planes keep the coaxial bound, exact for them
+NEAR_FACING = -0.7
 
 
 @dataclass(frozen=True)
@@ -38,16 +46,62 @@ class Patches:
         return len(self.area)
 
 
+def _arcs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(..., 3) the vector form factor of great-circle arcs a -> b (times 2 pi): their unit
+    normal times their angle."""
+    c = np.cross(a, b)
+    s = np.linalg.norm(c, axis=-1, keepdims=True)
+    angle = np.arctan2(s, np.einsum("...k,...k->...", a, b)[..., None])
+    return c * np.where(s > 1e-20, angle / np.maximum(s, 1e-30), 0.0)
+
+
+def patch_form_factor(c: np.ndarray, normal: np.ndarray, source_normal: np.ndarray,
+                      area: np.ndarray) -> np.ndarray:
+    """(M,) the form factor / A at receivers of normal ``normal`` of squares of ``area`` centred
+    ``c`` from them (all (M, 3) but ``area``), in the planes of ``source_normal``, two sides along
+    each receiver's horizon so that its clipping leaves a rectangle: the exact irradiance per unit
+    flux of a Lambertian square patch: the point kernel's limit far away, 1/2 at contact
+    beside a perpendicular patch."""
+    t1 = np.cross(normal, source_normal)
+    l2 = np.einsum("mk,mk->m", t1, t1)
+    # parallel planes: any side will do
+    helper = np.where((np.abs(source_normal[:, 0]) < 0.9)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    other = np.cross(source_normal, helper)
+    t1 = np.where((l2 > 1e-8)[:, None], t1, other)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(source_normal, t1)
+    h = 0.5 * np.sqrt(area)
+    a = np.einsum("mk,mk->m", normal, c)
+    b = h * np.einsum("mk,mk->m", normal, t2)  # heights above the receiver's plane: a + v b
+    visible = np.maximum(a - b, a + b) > 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cut = np.where(b != 0.0, -a / b, 0.0)
+    v0 = np.where(a - b < 0.0, cut, -1.0)
+    v1 = np.where(a + b < 0.0, cut, 1.0)
+    u, w = h[:, None] * t1, h[:, None] * t2
+    corners = [c - u + v0[:, None] * w, c + u + v0[:, None] * w, c + u + v1[:, None] * w,
+               c - u + v1[:, None] * w]
+    unit = [q / np.maximum(np.linalg.norm(q, axis=1, keepdims=True), 1e-30) for q in corners]
+    F = sum(_arcs(unit[i], unit[(i + 1) % 4]) for i in range(4)) / (2.0 * np.pi)
+    return np.where(visible, np.abs(np.einsum("mk,mk->m", F, normal)), 0.0) / area
+
+
 def transfer(position: np.ndarray, normal: np.ndarray, sources: Patches) -> np.ndarray:
     """(R, S) irradiance at receivers (``position``, ``normal``: (R, 3)) per unit flux of each
     source patch: cos_p cos_x / (d^2 (pi d^2 + A)) with the cosines times d (the shader's
-    indirect_irradiance); 0 behind either patch or in the source's plane."""
+    indirect_irradiance), and nearer than NEAR_FIELD patch sides, where the planes meet at a
+    join (NEAR_FACING), the square patch's exact form factor; 0 behind either patch or in the
+    source's plane."""
     d = position[:, None, :] - sources.position[None, :, :]
     d2 = np.einsum("rsk,rsk->rs", d, d)
     cos_p = np.maximum(0.0, np.einsum("rsk,sk->rs", d, sources.normal) - PLANE_MARGIN * np.sqrt(d2))
     cos_x = np.maximum(0.0, -np.einsum("rsk,rk->rs", d, normal))
     with np.errstate(divide="ignore", invalid="ignore"):
         k = cos_p * cos_x / np.maximum(d2 * (np.pi * d2 + sources.area[None, :]), 1e-30)
+    near = (d2 < NEAR_FIELD**2 * sources.area[None, :]) & (cos_p > 0.0) & (
+        normal @ sources.normal.T > NEAR_FACING)
+    r, s = np.nonzero(near)
+    k[r, s] = patch_form_factor(-d[r, s], normal[r], sources.normal[s], sources.area[s])
     return k
 
 
