@@ -33,30 +33,58 @@ uniform float u_dome_lobe_limit;  // the sharpest reflection kernel the directio
 uniform sampler2DArray u_dome_visibility_maps;  // layer i: direction i
 
 const float DOME_NORMAL_OFFSET = 1.5;  // texels along the normal at grazing directions
-const float DOME_DEPTH_BIAS = 1.5;     // texels, plus the receiver's slope over the 2 x 2 taps
+const float DOME_DEPTH_BIAS = 0.25;    // texels, plus DOME_SLOPE_BIAS x the receiver's slope
+const float DOME_SLOPE_BIAS = 0.25;    //   (each tap is compared with the receiver's plane)
+const float DOME_HEIGHT_BIAS = 1.5;    // texels (and the slope): where the softening's heights start
 const float DOME_MAX_SLOPE = 8.0;
-const float DOME_SEARCH_HEIGHT = 24.0; // texels: the blocker height a lit point's search reaches
+// texels: the blocker height a lit point's search reaches, and the farthest blocker a shadowed
+// point's penumbra widens with (the search cannot see a floor below a point, so for a blocker
+// farther than that the cone's lit part was not balanced by a shadowed part: the floor, far
+// along the directions just below the horizon, left a sphere's lower half open)
+const float DOME_SEARCH_HEIGHT = 24.0;
 uniform float u_dome_cone_tan;  // tan of the half-angle of the cone each direction stands for
 
 // Lit fraction, bilinearly weighted, of the 2 x 2 texels around map point t (texels) for a
-// receiver at window depth ``depth`` (reversed Z: a texel is lit where no caster is nearer the
-// light, i.e. its depth is not larger), and in ``height`` the blocker's height above it
-// (window depth), 0 where none.
-float dome_taps_lit(int layer, vec2 t, float size, float depth, out float height) {
+// receiver at window depth ``depth`` there (reversed Z: a texel is lit where no caster is
+// nearer the light, i.e. its depth is not larger), and in ``height`` the blocker's height above
+// it (window depth), 0 where none. Each texel is compared with the receiver's plane at its
+// centre (``slope``: the plane's window depth per texel along the map's x and y), so a
+// receiver does not shadow itself and the constant bias can stay small: a slope-scaled bias
+// large enough for the farthest tap let the floor under a sphere's lower half through.
+float dome_taps_lit(int layer, vec2 t, float size, float depth, vec2 slope, float lift,
+                    out float height) {
     vec2 base = clamp(floor(t - 0.5), vec2(0.0), vec2(size - 2.0));
     vec4 z = textureGather(u_dome_visibility_maps, vec3((base + 1.0) / size, float(layer)));
-    vec4 lit = vec4(lessThanEqual(z, vec4(depth)));
-    height = max(0.0, max(max(z.x, z.y), max(z.z, z.w)) - depth);
+    // textureGather's order: (0, 1), (1, 1), (1, 0), (0, 0) from base
+    vec2 at = base + 0.5 - t;
+    vec4 plane = depth + vec4(dot(slope, at + vec2(0.0, 1.0)), dot(slope, at + vec2(1.0, 1.0)),
+                              dot(slope, at + vec2(1.0, 0.0)), dot(slope, at));
+    vec4 lit = vec4(lessThanEqual(z, plane));
+    vec4 above = max(z - plane - lift, vec4(0.0));
+    height = max(max(above.x, above.y), max(above.z, above.w));
     vec2 f = clamp(t - 0.5 - base, 0.0, 1.0);
     return mix(mix(lit.w, lit.z, f.x), mix(lit.x, lit.y, f.x), f.y);
+}
+
+// The window depth per texel, along the map's x and y, of the plane through a receiver with
+// normal N (n_w = N.d), as steep as DOME_MAX_SLOPE at most.
+vec2 dome_plane_slope(DomeDirection d, vec3 N, float n_w, float size) {
+    // world offsets of one texel along the map's x and y (its rows are orthogonal to d)
+    vec3 ax = d.map_x.xyz * (2.0 / (size * dot(d.map_x.xyz, d.map_x.xyz)));
+    vec3 ay = d.map_y.xyz * (2.0 / (size * dot(d.map_y.xyz, d.map_y.xyz)));
+    // along the plane: back toward the light by the plane's rise over the offset
+    vec2 slope = vec2(dot(d.map_depth.xyz, ax - d.direction.xyz * (dot(ax, N) / n_w)),
+                      dot(d.map_depth.xyz, ay - d.direction.xyz * (dot(ay, N) / n_w)));
+    float limit = DOME_MAX_SLOPE * d.info.x * d.info.y;
+    return clamp(slope, vec2(-limit), vec2(limit));
 }
 
 
 // Lit fraction of P toward direction i (n_w = N.d > 0), softened over the cone of directions
 // the map stands for (percentage-closer soft shadows with one blocker tap and one filter tap):
-// - the 2 x 2 taps at P: where a blocker is above P (height h), the cone's footprint at its
-//   height is the disk of radius c = h tan(cone), and the lit fraction of a point jittered
-//   over that disk estimates the cone's;
+// - the 2 x 2 taps at P: where a blocker is above P (height h, at most DOME_SEARCH_HEIGHT
+//   texels), the cone's footprint at its height is the disk of radius c = h tan(cone), and
+//   the lit fraction of a point jittered over that disk estimates the cone's;
 // - where P is lit, a point jittered over a search disk of radius s (a blocker
 //   DOME_SEARCH_HEIGHT texels up): a blocker found there at height h, within its own footprint
 //   c = h tan(cone) of P, hides the fraction (s / c)² of the cone it stands for (the disk
@@ -70,15 +98,21 @@ float dome_direction_lit(DomeDirection d, int layer, vec3 P, vec3 N, float n_w, 
     vec2 ndc = vec2(dot(d.map_x, Q), dot(d.map_y, Q));
     if (any(greaterThan(abs(ndc), vec2(reach)))) return -1.0;
     float size = float(textureSize(u_dome_visibility_maps, 0).x);
-    float bias = texel * (DOME_DEPTH_BIAS + min(sin_t / n_w, DOME_MAX_SLOPE)) * d.info.y;
+    float bias = texel * (DOME_DEPTH_BIAS + DOME_SLOPE_BIAS * min(sin_t / n_w, DOME_MAX_SLOPE)) * d.info.y;
     float depth = dot(d.map_depth, Q) + bias;
+    vec2 slope = dome_plane_slope(d, N, n_w, size);
+    // the softening's heights start above the shadow maps' bias (1.5 texels and the slope), as
+    // it was fitted to the hemisphere integral with (from the receiver, the plane beside a
+    // sphere reads 0.04 more open than the integral)
+    float lift = max(0.0, texel * (DOME_HEIGHT_BIAS + min(sin_t / n_w, DOME_MAX_SLOPE)) * d.info.y - bias);
     float height;  // window depth
-    float centre = dome_taps_lit(layer, (ndc * 0.5 + 0.5) * size, size, depth, height);
+    float centre = dome_taps_lit(layer, (ndc * 0.5 + 0.5) * size, size, depth, slope, lift, height);
     // at grazing directions the receiver's plane rises faster than the bias covers: hard
     if (sin_t > DOME_MAX_SLOPE * n_w) return centre;
     bool blocked = centre < 1.0;
     // world units: the disk the jittered tap covers
-    float radius = u_dome_cone_tan * (blocked ? height / d.info.y : DOME_SEARCH_HEIGHT * texel);
+    float search = DOME_SEARCH_HEIGHT * texel;
+    float radius = u_dome_cone_tan * (blocked ? min(height / d.info.y, search) : search);
     vec2 shift = float(layer) * vec2(5.588, 3.131);
     float angle = 6.2831853 * interleaved_gradient_noise(gl_FragCoord.xy + shift);
     float u = interleaved_gradient_noise(gl_FragCoord.yx + float(layer) * vec2(2.237, 7.713));
@@ -90,7 +124,7 @@ float dome_direction_lit(DomeDirection d, int layer, vec3 P, vec3 N, float n_w, 
     vec4 J = vec4(Q.xyz + along, 1.0);
     vec2 jittered = vec2(dot(d.map_x, J), dot(d.map_y, J));
     float found;
-    float soft = dome_taps_lit(layer, (jittered * 0.5 + 0.5) * size, size, dot(d.map_depth, J) + bias, found);
+    float soft = dome_taps_lit(layer, (jittered * 0.5 + 0.5) * size, size, dot(d.map_depth, J) + bias, slope, lift, found);
     if (blocked) return soft;
     float footprint = u_dome_cone_tan * found / d.info.y;
     if (soft >= 1.0 || r > footprint) return 1.0;

@@ -151,6 +151,29 @@ def test_contact_shadow_holds_on_a_floor_that_reaches_the_horizon(render_to, sta
     # the orthographic test's tolerance (its quadrature error of 32 directions, under 0.03,
     # plus 0.02); the maps over the whole view saw no contact shadow (0.998 at 1.3 radii)
     np.testing.assert_allclose(got, truth, atol=0.05)
+    # the sphere itself: the floor hides the sky below its horizon (from the sphere's side,
+    # 2-30 degrees down as the 60-unit floor ends) and the sphere, convex, nothing of its own.
+    # Against the estimator over the render's own directions (a uniform dome's set, the
+    # dome's frame the world's): the lower half read 0.16 too open when each direction's depth
+    # bias was as large as its farthest tap needed, and the penumbra of a far blocker (the
+    # floor, seen near the horizon) opened it further (common/dome_visibility.glsl); now the
+    # half-resolution resolve's mixing with the floor's pixels is most of what is left there.
+    t_ball = hit_sphere(origins, dirs, (0, RADIUS, 0), RADIUS)
+    ball = interior(~np.isnan(t_ball))
+    point = origins + dirs * np.nan_to_num(t_ball)[..., None]
+    normal = (point - np.array([0.0, RADIUS, 0.0])) / RADIUS
+    sky = fibonacci_sphere(DIRECTIONS)
+    down = np.minimum(sky[:, 1], -1e-9)
+    reach = -point[..., 1:2] / down  # along each direction below the horizon, to the floor
+    floor_hit = np.maximum(np.abs(point[..., 0:1] + reach * sky[:, 0]),
+                           np.abs(point[..., 2:3] + reach * sky[:, 2]))
+    seen = (sky[:, 1] > 0.0) | (floor_hit > 30.0)
+    cos = np.maximum(normal @ sky.T, 0.0)
+    estimate = (cos * seen).sum(axis=-1) / np.maximum(cos.sum(axis=-1), 1e-9)
+    bands = [ball & (normal[..., 1] > lo) & (normal[..., 1] < lo + 0.3) for lo in (-0.45, -0.15, 0.15)]
+    got = np.array([ratio[band].mean() for band in bands])
+    want = np.array([estimate[band].mean() for band in bands])
+    assert np.all(np.abs(got - want) < [0.11, 0.05, 0.05]), (got, want)
 
 
 @pytest.mark.gl
