@@ -1,5 +1,5 @@
 #version 430
-// The domes' visibility (common/dome_visibility.glsl: diffuse and specular fractions) at
+// The domes' visibility (common/dome_visibility.glsl: diffuse RGB and specular fractions) at
 // 1/u_scale of the G-buffer's resolution: texel q resolves G-buffer pixel q * u_scale, as
 // common/surface_upsample.glsl reads it back. Empty pixels are open (1). The jittered taps'
 // noise is then blurred by shaders/ssao_blur.frag, with the surface written here.
@@ -9,14 +9,14 @@
 uniform int u_scale;
 uniform vec3 u_camera_position;
 
-layout(location = 0) out vec2 out_visibility;
+layout(location = 0) out vec4 out_visibility;  // diffuse RGB, specular
 layout(location = 1) out vec4 out_surface;  // view-space normal and z, for the blur (0: empty)
 
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy) * u_scale;
     Surface s;
     if (!gbuffer_surface(px, s)) {
-        out_visibility = vec2(1.0);
+        out_visibility = vec4(1.0);
         out_surface = vec4(0.0);
         return;
     }

@@ -64,7 +64,7 @@ void main() {
         mat3 to_world = transpose(mat3(u_view));
         vec3 R = to_world * reflect(-V, s.normal);
         vec3 P = to_world * (s.position - u_view[3].xyz);
-        float visible = dome_visibility(P, to_world * s.normal, R, roughness).y;
+        float visible = dome_visibility(P, to_world * s.normal, R, roughness).w;
         hidden = dome_prefiltered(R, roughness) * (f0 * ab.x + f90 * ab.y) * s.occlusion * visible;
         hidden = min(fade * hidden, texelFetch(u_source, px, 0).rgb);
     }

@@ -8,13 +8,13 @@
 #endif
 #if DOME_OCCLUSION == 2
 uniform bool u_dome_occlusion;
-uniform sampler2D u_dome_resolved;  // (diffuse, specular) at texel q for pixel q * scale
+uniform sampler2D u_dome_resolved;  // (diffuse RGB, specular) at texel q for pixel q * scale
 uniform int u_dome_resolved_scale;
 
 // The signature of common/dome_visibility.glsl's per-pixel lookup: N is the G-buffer's normal
 // here; P, R and the roughness were those of the resolved pixels.
-vec2 dome_visibility(vec3 P, vec3 N, vec3 R, float roughness) {
-    if (!u_dome_occlusion) return vec2(1.0);
-    return upsample_by_surface(u_dome_resolved, ivec2(gl_FragCoord.xy), u_dome_resolved_scale, N).xy;
+vec4 dome_visibility(vec3 P, vec3 N, vec3 R, float roughness) {
+    if (!u_dome_occlusion) return vec4(1.0);
+    return upsample_by_surface(u_dome_resolved, ivec2(gl_FragCoord.xy), u_dome_resolved_scale, N);
 }
 #endif

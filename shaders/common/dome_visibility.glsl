@@ -3,7 +3,7 @@
 // a weight (their density and the dome's luminance: Σ wᵢ f(dᵢ) estimates the luminance-
 // weighted integral of f). DOME_OCCLUSION 1 looks the maps up per pixel; 2 reads what the
 // dome_occlusion pass resolved from them at a reduced resolution (common/dome_resolved.glsl);
-// 0 (nothing wired) compiles it out: both fractions 1.
+// 0 (nothing wired) compiles it out: every fraction 1.
 #ifndef DOME_OCCLUSION
 #define DOME_OCCLUSION 0
 #endif
@@ -17,7 +17,8 @@ struct DomeDirection {
     vec4 map_y;      //   dot(row, vec4(P, 1)) for each
     vec4 map_depth;
     vec4 direction;  // xyz: toward the sky (world), w: weight
-    vec4 info;       // x: texel (world), y: window depth per world unit along the light
+    vec4 info;       // x: texel (world), y: window depth per world unit along the light,
+                     // z, w: the sky's red and blue there over its luminance
 };
 // a uniform block, not a storage buffer: every pixel reads the same record in turn, which
 // llvmpipe loads once for all its lanes. Records (and layers) [0, count) are the first
@@ -156,15 +157,23 @@ float dome_ray_lit(DomeDirection d, int layer, vec3 P, vec3 N, vec3 R) {
     return 1.0;
 }
 
-// (diffuse, specular) visibility of the dome at P with normal N: the unoccluded fraction of
-// Σ wᵢ max(0, N.dᵢ) (the irradiance's cosine) and of Σ wᵢ max(0, N.dᵢ) exp(κ (R.dᵢ − 1)) (a
-// kernel around the reflection R as wide as the GGX lobe, α = roughness², κ = 1 / (2 α²), but
-// never narrower than the directions resolve).
-vec2 dome_visibility(vec3 P, vec3 N, vec3 R, float roughness) {
-    if (!u_dome_occlusion) return vec2(1.0);
+// The sky's RGB over its luminance toward direction d (green from the luminance being 1).
+vec3 dome_direction_colour(DomeDirection d) {
+    return vec3(d.info.z, (1.0 - 0.2126 * d.info.z - 0.0722 * d.info.w) / 0.7152, d.info.w);
+}
+
+// (diffuse R, G, B, specular) visibility of the dome at P with normal N: the unoccluded
+// fraction, per channel, of Σ wᵢ cᵢ max(0, N.dᵢ) (the irradiance, cᵢ the sky's colour over its
+// luminance toward dᵢ: the part of the sky hidden has its own colour, a floor hides a beige
+// ground and leaves a blue sky) and of Σ wᵢ max(0, N.dᵢ) exp(κ (R.dᵢ − 1)) (a kernel around
+// the reflection R as wide as the GGX lobe, α = roughness², κ = 1 / (2 α²), but never narrower
+// than the directions resolve).
+vec4 dome_visibility(vec3 P, vec3 N, vec3 R, float roughness) {
+    if (!u_dome_occlusion) return vec4(1.0);
     float alpha = roughness * roughness;
     float kappa = min(0.5 / max(alpha * alpha, 1e-6), u_dome_lobe_limit);
-    vec4 sums = vec4(0.0);  // diffuse visible, diffuse total, specular visible, specular total
+    vec3 diffuse_visible = vec3(0.0), diffuse_total = vec3(0.0);
+    vec3 sums = vec3(0.0);  // diffuse total (luminance), specular visible, specular total
     int ray_layer = -1;  // the map the reflection ray is marched in: P lit there, nearest R
     float ray_cos = -2.0;
     for (int i = 0; i < u_dome_direction_count; ++i) {
@@ -186,19 +195,26 @@ vec2 dome_visibility(vec3 P, vec3 N, vec3 R, float roughness) {
         }
         if (v < 0.0) v = 1.0;
         vec2 weight = d.direction.w * n_w * vec2(1.0, exp(kappa * (r_w - 1.0)));
-        sums += vec4(weight.x * v, weight.x, weight.y * v, weight.y);
+        vec3 coloured = weight.x * dome_direction_colour(d);
+        diffuse_visible += coloured * v;
+        diffuse_total += coloured;
+        sums += vec3(weight.x, weight.y * v, weight.y);
     }
-    float diffuse = sums.y > 0.0 ? sums.x / sums.y : 1.0;
+    if (sums.x <= 0.0) return vec4(1.0);
+    vec3 diffuse_rgb = mix(vec3(1.0), diffuse_visible / max(diffuse_total, vec3(1e-30)),
+                           greaterThan(diffuse_total, vec3(0.0)));
+    // the luminance's: Σ wᵢ cᵢ has a luminance of Σ wᵢ
+    float diffuse = dot(diffuse_visible, vec3(0.2126, 0.7152, 0.0722)) / sums.x;
     // where the kernel reaches no direction, the diffuse fraction stands in
     const float KERNEL_FLOOR = 1e-4;
-    float specular = (sums.z + KERNEL_FLOOR * sums.y * diffuse) / max(sums.w + KERNEL_FLOOR * sums.y, 1e-20);
+    float specular = (sums.y + KERNEL_FLOOR * sums.x * diffuse) / max(sums.z + KERNEL_FLOOR * sums.x, 1e-20);
     // a lobe narrower than the directions resolve: its own ray decides, by the share of the
     // lobe the kernel cannot follow (all of a mirror's, a third at roughness 0.5 for 32)
     float sharp = clamp(1.0 - u_dome_lobe_limit * 2.0 * alpha * alpha, 0.0, 1.0);
     if (sharp > 0.0 && ray_layer >= 0 && ray_cos > 0.0)
         specular = mix(specular, specular * dome_ray_lit(dome_directions[ray_layer], ray_layer, P, N, R), sharp);
-    return vec2(diffuse, sums.y > 0.0 ? specular : 1.0);
+    return vec4(diffuse_rgb, specular);
 }
 #elif DOME_OCCLUSION == 0
-vec2 dome_visibility(vec3 P, vec3 N, vec3 R, float roughness) { return vec2(1.0); }
+vec4 dome_visibility(vec3 P, vec3 N, vec3 R, float roughness) { return vec4(1.0); }
 #endif

@@ -58,13 +58,13 @@ float specular_occlusion(float n_dot_v, float ao, float roughness) {
 vec3 dome_light(Shading p, vec3 P, float ao) {
     if (!u_dome_enabled) return vec3(0.0);
     vec3 R = reflect(-p.V, p.N);
-    vec2 visible = dome_visibility(P, p.N, R, p.roughness);
+    vec4 visible = dome_visibility(P, p.N, R, p.roughness);  // diffuse RGB, specular
 #if BLINN_PHONG
     // Blinn-Phong has no Fresnel to split the dome's light: a Lambert diffuse from the dome, no dome specular
 #if AOV_SPLITS
-    split_diffuse = p.diffuse / PI * dome_irradiance(p.N) * min(ao, visible.x);
+    split_diffuse = p.diffuse / PI * dome_irradiance(p.N) * min(vec3(ao), visible.rgb);
 #endif
-    return p.diffuse / PI * dome_irradiance(p.N) * min(ao, visible.x);
+    return p.diffuse / PI * dome_irradiance(p.N) * min(vec3(ao), visible.rgb);
 #else
     vec3 lut = texture(u_dome_brdf, vec2(p.n_dot_e, p.roughness)).rgb;
     vec3 diffuse = p.diffuse * dome_irradiance(p.N) * ((1.0 - p.f0) - (p.f90 - p.f0) * lut.b);
@@ -73,11 +73,11 @@ vec3 dome_light(Shading p, vec3 P, float ao) {
         vec2 coat = texture(u_dome_brdf, vec2(p.n_dot_e, p.coat_roughness)).rg;
         specular += p.coat * dome_prefiltered(R, p.coat_roughness) * (p.coat_f0 * coat.r + coat.g);
     }
-    float so = min(specular_occlusion(p.n_dot_e, ao, p.roughness), visible.y);
+    float so = min(specular_occlusion(p.n_dot_e, ao, p.roughness), visible.w);
 #if AOV_SPLITS
-    split_diffuse = p.occlusion * (diffuse * min(ao, visible.x));
+    split_diffuse = p.occlusion * (diffuse * min(vec3(ao), visible.rgb));
 #endif
-    return p.occlusion * (diffuse * min(ao, visible.x) + specular * so);
+    return p.occlusion * (diffuse * min(vec3(ao), visible.rgb) + specular * so);
 #endif
 }
 #if AOV_SPLITS

@@ -10,15 +10,22 @@ import pytest
 from helpers.reference import camera_rays, hit_sphere, interior
 from helpers.stages import ortho_camera, preview_material, square_camera, write_stage
 
-from usdrender.output.images import channels_by_name
+from usdrender.output.images import channels_by_name, write_exr
 from usdrender.passes.base import SceneFeatures
-from usdrender.scene.dome_directions import dome_directions, fibonacci_sphere
+from usdrender.scene.dome_directions import (
+    REC709_LUMA,
+    direction_colours,
+    dome_directions,
+    fibonacci_sphere,
+    reduced_radiance,
+)
 
 RGB = ("R", "G", "B")
 LAMBERT = ["lighting.shading_model=blinn_phong", "lighting.specular_strength=0"]
 OCCLUSION_ON = ["lighting.dome_occlusion.enable=true"]
 DIRECTIONS = 32  # the default
 SKY = 'def DomeLight "Sky" {\n}\n'  # untextured: a uniform white sky, L = 1
+SKY_BLUE, GROUND_BEIGE = (0.2, 0.4, 1.0), (1.0, 0.8, 0.5)  # a two-coloured sky's halves
 RADIUS = 1.0
 GREY = {"diffuseColor": "(0.5, 0.5, 0.5)"}
 APERTURE = 8.0  # the orthographic view's side, units (USD gives it in tenths of a unit)
@@ -127,15 +134,22 @@ def test_contact_shadow_holds_on_a_floor_that_reaches_the_horizon(render_to, sta
     """Seen in perspective, a floor reaching the horizon makes what the camera sees tens of
     units across: maps over all of it at ``size: auto`` had texels as wide as the sphere's
     contact shadow (0.4 of its radius at 1.3 radii from the contact, 0.08 at 2.6). A near
-    cascade around the solid casters resolves it as the orthographic view above does."""
+    cascade around the solid casters resolves it as the orthographic view above does. The
+    sky has two colours, a blue one above the horizon and a beige ground below, so the
+    sphere's visible fraction differs per channel where the floor hides the ground."""
     size, pitch = 48, -25.0
     floor_y = FLOOR.replace("(-30, -30, 0), (30, -30, 0), (30, 30, 0), (-30, 30, 0)",
                             "(-30, 0, 30), (30, 0, 30), (30, 0, -30), (-30, 0, -30)")
     eye = (0.0, 3.0, 6.0)
+    env = np.empty((32, 64, 3), np.float32)
+    env[:16], env[16:] = SKY_BLUE, GROUND_BEIGE
+    write_exr(stage_dir / "sky.exr", env, RGB, "float")
+    sky = 'def DomeLight "Sky" {\n    asset inputs:texture:file = @sky.exr@\n}\n'
     stage = write_stage(stage_dir, square_camera(str(eye), rotate_x=pitch, focal=24)
                         + looks(Grey=GREY) + floor_y
-                        + BALL.format(radius=RADIUS, centre=(0, RADIUS, 0), material="Grey") + SKY)
-    on, out = render_lighting(render_to, stage, size, [*LAMBERT, *OCCLUSION_ON])
+                        + BALL.format(radius=RADIUS, centre=(0, RADIUS, 0), material="Grey") + sky)
+    on, out = render_lighting(render_to, stage, size, [*LAMBERT, *OCCLUSION_ON,
+                                                       "aovs=[lighting, dome_occlusion]"])
     assert json.loads((out / "render.json").read_text())["stats"]["dome_visibility"]["size"] == 64
     origins, dirs = camera_rays(size, size, 24, 24, 24, eye)
     c, s_ = np.cos(np.radians(pitch)), np.sin(np.radians(pitch))
@@ -146,34 +160,44 @@ def test_contact_shadow_holds_on_a_floor_that_reaches_the_horizon(render_to, sta
     distance = np.hypot(hit[..., 0], hit[..., 2])
     rings = np.array([1.3, 1.6, 2.0, 2.6])
     truth = 1.0 - (RADIUS / np.hypot(rings, RADIUS)) ** 3
-    ratio = on[..., 1] / 0.5
-    got = np.array([ratio[floor & (np.abs(distance - d) < 0.15)].mean() for d in rings])
+    # the floor sees the blue sky alone, uniform: albedo x blue unoccluded, as under a white sky
+    ratio = on / (0.5 * np.array(SKY_BLUE))
+    got = np.array([ratio[floor & (np.abs(distance - d) < 0.15)].mean(axis=0) for d in rings])
     # the orthographic test's tolerance (its quadrature error of 32 directions, under 0.03,
     # plus 0.02); the maps over the whole view saw no contact shadow (0.998 at 1.3 radii)
-    np.testing.assert_allclose(got, truth, atol=0.05)
-    # the sphere itself: the floor hides the sky below its horizon (from the sphere's side,
-    # 2-30 degrees down as the 60-unit floor ends) and the sphere, convex, nothing of its own.
-    # Against the estimator over the render's own directions (a uniform dome's set, the
-    # dome's frame the world's): the lower half read 0.16 too open when each direction's depth
-    # bias was as large as its farthest tap needed, and the penumbra of a far blocker (the
-    # floor, seen near the horizon) opened it further (common/dome_visibility.glsl); now the
-    # half-resolution resolve's mixing with the floor's pixels is most of what is left there.
+    np.testing.assert_allclose(got, np.repeat(truth[:, None], 3, axis=1), atol=0.05)
+    # the sphere: the floor hides the ground below its horizon (from the sphere's side, 2-30
+    # degrees down as the 60-unit floor ends), the sphere, convex, nothing of its own. Against
+    # the estimator over the render's own directions and colours (dome_directions): the lower
+    # half read 0.16 too open when each direction's depth bias was as large as its farthest
+    # tap needed, and the penumbra of a far blocker (the floor, seen near the horizon) opened
+    # it further (common/dome_visibility.glsl); the half-resolution resolve's mixing with the
+    # floor's pixels is most of what is left there. A luminance-weighted fraction, one for all
+    # channels, took the ground away as if it were as blue as the sky.
     t_ball = hit_sphere(origins, dirs, (0, RADIUS, 0), RADIUS)
     ball = interior(~np.isnan(t_ball))
     point = origins + dirs * np.nan_to_num(t_ball)[..., None]
     normal = (point - np.array([0.0, RADIUS, 0.0])) / RADIUS
-    sky = fibonacci_sphere(DIRECTIONS)
-    down = np.minimum(sky[:, 1], -1e-9)
+    radiance = reduced_radiance(env)
+    sky_dirs, weights = dome_directions(DIRECTIONS, radiance @ REC709_LUMA)
+    red_blue = direction_colours(radiance, sky_dirs)
+    colours = np.stack([red_blue[:, 0], (1.0 - red_blue @ REC709_LUMA[[0, 2]]) / REC709_LUMA[1],
+                        red_blue[:, 1]], axis=-1) * weights[:, None]
+    down = np.minimum(sky_dirs[:, 1], -1e-9)
     reach = -point[..., 1:2] / down  # along each direction below the horizon, to the floor
-    floor_hit = np.maximum(np.abs(point[..., 0:1] + reach * sky[:, 0]),
-                           np.abs(point[..., 2:3] + reach * sky[:, 2]))
-    seen = (sky[:, 1] > 0.0) | (floor_hit > 30.0)
-    cos = np.maximum(normal @ sky.T, 0.0)
-    estimate = (cos * seen).sum(axis=-1) / np.maximum(cos.sum(axis=-1), 1e-9)
+    floor_hit = np.maximum(np.abs(point[..., 0:1] + reach * sky_dirs[:, 0]),
+                           np.abs(point[..., 2:3] + reach * sky_dirs[:, 2]))
+    seen = (sky_dirs[:, 1] > 0.0) | (floor_hit > 30.0)
+    cos = np.maximum(normal @ sky_dirs.T, 0.0)
+    estimate = ((cos * seen) @ colours) / np.maximum(cos @ colours, 1e-9)
+    visible = channels_by_name(out / "dome_occlusion.exr", ("diffuse.R", "diffuse.G", "diffuse.B"))
     bands = [ball & (normal[..., 1] > lo) & (normal[..., 1] < lo + 0.3) for lo in (-0.45, -0.15, 0.15)]
-    got = np.array([ratio[band].mean() for band in bands])
-    want = np.array([estimate[band].mean() for band in bands])
-    assert np.all(np.abs(got - want) < [0.11, 0.05, 0.05]), (got, want)
+    got = np.array([visible[band].mean(axis=0) for band in bands])
+    want = np.array([estimate[band].mean(axis=0) for band in bands])
+    # red, mostly the ground's, is the most open (0.04-0.07): the directions just below the
+    # horizon, each a cone partly above it, are softened open where those just above it stay
+    # whole (a lit point's search cannot see a floor below it)
+    assert np.all(np.abs(got - want) < np.array([[0.11], [0.07], [0.07]])), (got, want)
 
 
 @pytest.mark.gl

@@ -33,7 +33,7 @@ import numpy as np
 from usdrender.gpu.binder import Program
 from usdrender.gpu.brdf_lut import brdf_lut
 from usdrender.gpu.shaders import ProgramCache
-from usdrender.scene.dome_directions import luminance_map
+from usdrender.scene.dome_directions import REC709_LUMA, reduced_radiance
 from usdrender.scene.envmap import (
     IRRADIANCE_WIDTH,
     SH_COSINE,
@@ -104,7 +104,9 @@ class DomeLighting:
         self.diffuse_scale = 0.0
         self.max_lod = 0.0
         self.stats: dict = {"domes": 0}
-        # the environment's luminance, small, for the occlusion's directions (None: constant)
+        # the environment's RGB and luminance, small, for the occlusion's directions (None:
+        # constant)
+        self.radiance: np.ndarray | None = None
         self.luminance: np.ndarray | None = None
         self.builds = 0  # counts the rebuilds of the maps (the visibility directions' key)
 
@@ -179,7 +181,8 @@ class DomeLighting:
             if not (np.allclose(relative, np.eye(3), atol=1e-9) and image.shape[:2] == (height, width)):
                 image = rotate_latlong(image, relative, width, height)
             env += image * colour.astype(np.float32)
-        self.luminance = luminance_map(env) if widths else None
+        self.radiance = reduced_radiance(env) if widths else None
+        self.luminance = None if self.radiance is None else self.radiance @ REC709_LUMA
         self.builds += 1
         self.environment.release()
         # RGBA as the prefiltered chain: llvmpipe compiles its mipmap generation once per format

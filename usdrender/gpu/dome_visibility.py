@@ -19,7 +19,7 @@ import numpy as np
 from usdrender.gpu.binder import BUFFER_BINDINGS, Program
 from usdrender.gpu.depth_layers import DepthLayers
 from usdrender.gpu.shadow_plan import receiver_box, solid_reach, visibility_map
-from usdrender.scene.dome_directions import dome_directions
+from usdrender.scene.dome_directions import direction_colours, dome_directions
 
 DIRECTION_FLOATS = 20  # shaders/common/dome_visibility.glsl DomeDirection: five vec4
 MAX_DIRECTIONS = 256  # DomeOcclusionSettings.directions' bound
@@ -53,15 +53,18 @@ def cone_tan(count: int) -> float:
     return math.tan(min(math.acos(cos_a), 0.45 * math.pi))
 
 
-def pack_directions(views: list, directions: np.ndarray, weights: np.ndarray) -> np.ndarray:
+def pack_directions(views: list, directions: np.ndarray, weights: np.ndarray,
+                    colours: np.ndarray) -> np.ndarray:
     """The DomeDirection rows: the orthographic view-projection's x, y and depth rows (clip w
-    is 1), the direction toward the sky and its weight, the texel's world size and the window
-    depth per world unit along the light."""
+    is 1), the direction toward the sky and its weight, the texel's world size, the window
+    depth per world unit along the light, and the sky's red and blue over its luminance there
+    (dome_directions.direction_colours)."""
     rows = np.zeros((max(len(views), 1), DIRECTION_FLOATS), dtype=np.float32)
-    for row, view, d, w in zip(rows, views, directions, weights, strict=True):
+    for row, view, d, w, c in zip(rows, views, directions, weights, colours, strict=True):
         row[0:12] = view.view_projection[:3].reshape(12)
         row[12:15], row[15] = d, w
         row[16], row[17] = view.texel, 1.0 / view.depth_range
+        row[18:20] = c
     return rows
 
 
@@ -85,7 +88,8 @@ class DomeVisibility:
         self.ms = 0.0  # time of the last rendering of the maps
         self.renders = 0  # times the maps were rendered (bench dome checks a still frame keeps them)
         self.stats: dict = {"directions": 0}
-        self._sampled: tuple = (None, None)  # (key, (directions, weights) in the dome's frame)
+        # (key, (directions, weights, colours) in the dome's frame)
+        self._sampled: tuple = (None, None)
 
     def prepare(self, context, dome, count: int, size: int | str, transparent_opaque: bool) -> bool:
         """Render the maps for this frame unless they were made for the same view, scene and
@@ -111,14 +115,15 @@ class DomeVisibility:
             return False
         start = time.perf_counter()
         if self._sampled[0] != (dome.builds, count):
-            self._sampled = ((dome.builds, count), dome_directions(count, dome.luminance))
-        local, weights = self._sampled[1]
+            local, weights = dome_directions(count, dome.luminance)
+            self._sampled = ((dome.builds, count), (local, weights, direction_colours(dome.radiance, local)))
+        local, weights, colours = self._sampled[1]
         # env = world_to_env @ world: row vectors go back to world by the same matrix
         directions = local @ dome.world_to_env
         views = [visibility_map(d, box, bounds, size) for box in boxes for d in directions]
         self.maps = self.layers.array("dome", size, len(views))
         data = pack_directions(views, np.tile(directions, (len(boxes), 1)),
-                               np.tile(weights, len(boxes))).tobytes()
+                               np.tile(weights, len(boxes)), np.tile(colours, (len(boxes), 1))).tobytes()
         self.buffer.write(data)  # a uniform block's size: as many directions as it can hold
         self.layers.render(context, [(v, self.maps, i) for i, v in enumerate(views)],
                            transparent_opaque)

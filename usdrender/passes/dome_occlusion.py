@@ -53,20 +53,22 @@ class DomeOcclusionPass(RenderPass):
     def reflect(self, features=None) -> Reflection:
         if features is not None and not features.domes:
             return Reflection()
-        low = TextureFormat(2, "f2", scale=self.scale)
+        low = TextureFormat(4, "f2", scale=self.scale)
         return Reflection(
             inputs=[*gbuffer_inputs(),
                     Input("dome_visibility", ("dome_visibility",), description=(
                         "the domes' visibility maps (a dome_visibility pass, added when the "
                         "pipeline has none)"))],
             # 16-bit: 8 would band a slow gradient under a bright sky
-            outputs=[Output("out", low, description="(diffuse, specular) visibility of the "
-                            "domes at 1/scale resolution, 1 = open")],
+            outputs=[Output("out", low, description="(diffuse R, G, B, specular) visibility "
+                            "of the domes at 1/scale resolution, 1 = open")],
             # the resolved visibility, the blur's first half, each texel's view normal and z
             internal={"raw": low, "blurred_x": low, "surface": TextureFormat(4, "f4", scale=self.scale)},
-            aovs=[AovSpec("dome_occlusion", ("diffuse", "specular"), "data", ssaa_filter="box",
-                          description="the domes' visible fraction of the irradiance and of "
-                          "the reflection, upsampled as the lighting pass reads it, 1 = open")])
+            aovs=[AovSpec("dome_occlusion", ("diffuse.R", "diffuse.G", "diffuse.B", "specular"),
+                          "data", ssaa_filter="box",
+                          description="the domes' visible fraction of the irradiance (per "
+                          "channel) and of the reflection, upsampled as the lighting pass "
+                          "reads it, 1 = open")])
 
     def setup(self, context) -> None:
         defines = {**shading_defines("preview_surface"), **extended_defines(context),
@@ -102,11 +104,11 @@ class DomeOcclusionPass(RenderPass):
         from usdrender.gpu.draw import FullScreen
         from usdrender.gpu.textures import read_texture
 
-        full = context.ctx.texture(context.size, 2, dtype="f4")
+        full = context.ctx.texture(context.size, 4, dtype="f4")
         draw = FullScreen(context.ctx, self.upsample, full)
         bind_resolved(self.upsample, context.input("dome_visibility"), context.output("out"), context)
         draw.draw()
-        pixels = read_texture(full, components=2)
+        pixels = read_texture(full, components=4)
         draw.release()
         full.release()
         return pixels

@@ -40,22 +40,39 @@ def _radical_inverse(i: np.ndarray) -> np.ndarray:
     return bits.astype(np.float64) / 2.0 ** 32
 
 
-def luminance_map(latlong: np.ndarray) -> np.ndarray:
-    """(H, W) luminance of a lat-long, averaged down to at most MAX_CDF_WIDTH wide."""
-    y = np.asarray(latlong, np.float64)[..., :3] @ REC709_LUMA
-    while y.shape[1] > MAX_CDF_WIDTH and y.shape[0] >= 2:
-        h, w = y.shape[0] // 2 * 2, y.shape[1] // 2 * 2
-        y = y[:h, :w].reshape(h // 2, 2, w // 2, 2).mean(axis=(1, 3))
-    return np.maximum(y, 0.0)
+def reduced_radiance(latlong: np.ndarray) -> np.ndarray:
+    """(H, W, 3) RGB of a lat-long (negatives as 0), averaged down to at most MAX_CDF_WIDTH
+    wide: what the directions' luminance and colours are read from."""
+    rgb = np.maximum(np.asarray(latlong, np.float64)[..., :3], 0.0)
+    while rgb.shape[1] > MAX_CDF_WIDTH and rgb.shape[0] >= 2:
+        h, w = rgb.shape[0] // 2 * 2, rgb.shape[1] // 2 * 2
+        rgb = rgb[:h, :w].reshape(h // 2, 2, w // 2, 2, 3).mean(axis=(1, 3))
+    return rgb
 
 
-def _luminance_at(luminance: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """The lat-long's luminance at unit directions d (its texel, unfiltered, as sampled)."""
-    h, w = luminance.shape
+def _texel_at(image: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """The lat-long's texel at unit directions d (unfiltered, as sampled)."""
+    h, w = image.shape[:2]
     u, v = direction_to_latlong(d)
     col = np.clip((u * w).astype(np.int64), 0, w - 1)
     row = np.clip((v * h).astype(np.int64), 0, h - 1)
-    return luminance[row, col]
+    return image[row, col]
+
+
+def direction_colours(radiance: np.ndarray | None, d: np.ndarray) -> np.ndarray:
+    """(count, 2): red and blue over the luminance of the reduced_radiance at directions d
+    (green follows from the Rec. 709 luminance being 1), so that each weight times its colour
+    estimates the RGB integral where the weight alone estimates the luminance one: the
+    visible irradiance per channel. (1, 1), grey, for a constant dome and where the sky is
+    black."""
+    colours = np.ones((len(d), 2))
+    if radiance is None:
+        return colours
+    rgb = _texel_at(radiance, d)
+    y = rgb @ REC709_LUMA
+    lit = y > 1e-30
+    colours[lit] = rgb[lit][:, [0, 2]] / y[lit, None]
+    return colours
 
 
 def _sample_latlong(luminance: np.ndarray, count: int) -> np.ndarray:
@@ -81,7 +98,7 @@ def _sample_latlong(luminance: np.ndarray, count: int) -> np.ndarray:
 
 def dome_directions(count: int, luminance: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     """(directions (count, 3), weights (count,)) in the lat-long's frame; ``luminance``: the
-    dome's (H, W) luminance_map, None for a constant dome."""
+    dome's (H, W) luminance (of its reduced_radiance), None for a constant dome."""
     if count < 1:
         raise ValueError(f"the dome's occlusion needs at least 1 direction, got {count}")
     if luminance is None or float(luminance.max()) <= 0.0 or np.ptp(luminance) <= 1e-6 * luminance.max():
@@ -89,7 +106,7 @@ def dome_directions(count: int, luminance: np.ndarray | None) -> tuple[np.ndarra
     uniform = max(1, round(UNIFORM_SHARE * count)) if count > 1 else count
     sampled = count - uniform
     d = np.concatenate([fibonacci_sphere(uniform), _sample_latlong(luminance, sampled)])
-    value = _luminance_at(luminance, d)
+    value = _texel_at(luminance, d)
     # sampling texels by luminance x solid angle: a density per steradian of L / Σ L ΔΩ
     pdf_l = value / float((luminance * texel_solid_angles(luminance.shape[1], luminance.shape[0])).sum())
     weights = value / (uniform / (4.0 * math.pi) + sampled * pdf_l)
