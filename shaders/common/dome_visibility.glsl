@@ -68,15 +68,14 @@ float dome_taps_lit(int layer, vec2 t, float size, float depth, vec2 slope, floa
 }
 
 // The window depth per texel, along the map's x and y, of the plane through a receiver with
-// normal N (n_w = N.d), as steep as DOME_MAX_SLOPE at most.
+// normal N (n_w = N.d), as steep as DOME_MAX_SLOPE at most: a texel's step across the map,
+// t ê (ê = map_x.xyz / |map_x.xyz|, |map_x.xyz| = 2 / (t size)), rises along the plane by
+// −t (ê.N) / n_w along d, whose window depth per world unit is map_depth.d.
 vec2 dome_plane_slope(DomeDirection d, vec3 N, float n_w, float size) {
-    // world offsets of one texel along the map's x and y (its rows are orthogonal to d)
-    vec3 ax = d.map_x.xyz * (2.0 / (size * dot(d.map_x.xyz, d.map_x.xyz)));
-    vec3 ay = d.map_y.xyz * (2.0 / (size * dot(d.map_y.xyz, d.map_y.xyz)));
-    // along the plane: back toward the light by the plane's rise over the offset
-    vec2 slope = vec2(dot(d.map_depth.xyz, ax - d.direction.xyz * (dot(ax, N) / n_w)),
-                      dot(d.map_depth.xyz, ay - d.direction.xyz * (dot(ay, N) / n_w)));
-    float limit = DOME_MAX_SLOPE * d.info.x * d.info.y;
+    float texel = d.info.x;
+    float rise = -dot(d.map_depth.xyz, d.direction.xyz) * (0.5 * texel * texel * size) / n_w;
+    vec2 slope = rise * vec2(dot(d.map_x.xyz, N), dot(d.map_y.xyz, N));
+    float limit = DOME_MAX_SLOPE * texel * d.info.y;
     return clamp(slope, vec2(-limit), vec2(limit));
 }
 
