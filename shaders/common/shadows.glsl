@@ -65,6 +65,7 @@ const float SHADOW_MAX_FILTER = 24.0;    // texels: the widest blocker search an
 const float SHADOW_MAX_SLOPE = 8.0;      // receiver depth per lateral texel, clamped
 const float SHADOW_CASCADE_BLEND = 0.1;  // the outer part of a cascade blended into the next
 const float SHADOW_PLANE_TOLERANCE = 2.0; // biases: how near a caster's plane passes the receiver
+const float SHADOW_JOIN_TURN = 0.05;    // tolerances: a join's other wall's slope from the receiver's
 
 // The casters' distances in the 2 x 2 texels from texel `base` (gather order: (0, 1), (1, 1),
 // (1, 0), (0, 0)): the stored window depth made linear by the map's projection, and for a
@@ -89,29 +90,38 @@ struct ShadowReceiver {
     vec2 t;
     float dR;
     float tolerance;
+    vec2 grad;  // the receiver's plane: depth per texel along the map's axes
+    bool exact;  // an orthographic map, where a plane's depths are linear in the texels
 };
 
-// 1 where the 2 x 2 texels from `base` (gather order) are one plane that, carried on to the
-// receiver's texel, meets the receiver's ray at the receiver or just beyond it (the receiver
-// on the plane's lit side): the other wall at a concave join, which the receiver's own plane
-// runs on behind and so reads as a caster (a dark line along the join, 0.74 lit where nothing
-// hides the light). 0 for anything else: a caster's edge (not a plane), and a plane the
-// receiver lies behind (a wall between the sun and the floor inside it).
-float shadow_through_receiver(vec2 base, vec4 z, ShadowReceiver r) {
+// Where the 2 x 2 texels from `base` (gather order) are one plane, what it is to the receiver:
+// 1 (lit) where, carried on to the receiver's texel, it meets the receiver's ray at the
+// receiver or just beyond it (the receiver on its lit side): the other wall at a concave join,
+// which the receiver's own plane runs on behind and so reads as a caster (a dark line along
+// the join, 0.74 lit where nothing hides the light). -1 (hidden) where a plane turned from the
+// receiver's passes in front of it there, by less than the bias: the other wall of a join that
+// hides the light (a room's thin walls under a sun outside), which the bias let through along
+// the join (a band up to 5 cm wide). 0 for anything else: a caster's edge (not a plane), the
+// receiver's own surface, and a plane far from the receiver (the depth test decides).
+float shadow_join(vec2 base, vec4 z, ShadowReceiver r) {
     if (abs(z.x + z.z - z.y - z.w) > r.tolerance) return 0.0;
     vec2 grad = 0.5 * vec2(z.y - z.x + z.z - z.w, z.x - z.w + z.y - z.z);
     float at = dot(z, vec4(0.25)) + dot(grad, r.t - (base + 1.0));
     float beyond = at - r.dR;
+    // only where planes are exact: a perspective map's curve read a lit join as hidden
+    bool turned = r.exact && length(grad - r.grad) > SHADOW_JOIN_TURN * r.tolerance;
+    if (turned && beyond < 0.0 && beyond > -r.tolerance) return -1.0;
     return beyond >= -0.25 * r.tolerance && beyond <= r.tolerance ? 1.0 : 0.0;
 }
 
 // Lit fraction of 2 x 2 texels around texel coordinate t, bilinearly weighted: each texel lit
-// where the caster is no nearer than the receiver's plane there (minus the bias), or where
-// they are a surface through the receiver.
+// where the caster is no nearer than the receiver's plane there (minus the bias); all four as
+// shadow_join says where they are a plane through the receiver or a join's other wall.
 float shadow_tap(ShadowMap m, bool cube, vec2 t, float expected, ShadowReceiver r) {
     vec2 base = clamp(floor(t - 0.5), vec2(0.0), vec2(m.info.x - 2.0));
     vec4 z = shadow_gather(m, cube, base);
-    vec4 lit = max(vec4(greaterThanEqual(z, vec4(expected))), shadow_through_receiver(base, z, r));
+    float join = shadow_join(base, z, r);
+    vec4 lit = join != 0.0 ? vec4(max(join, 0.0)) : vec4(greaterThanEqual(z, vec4(expected)));
     vec2 f = clamp(t - 0.5 - base, 0.0, 1.0);
     return mix(mix(lit.w, lit.z, f.x), mix(lit.x, lit.y, f.x), f.y);
 }
@@ -222,7 +232,7 @@ vec3 shadow_lattice(ShadowMap m, bool cube, vec2 t, ShadowKernel k, bool round_k
             if (blockers) {
                 vec2 base = clamp(floor(X - 0.5), vec2(0.0), vec2(size - 2.0));
                 vec4 z = shadow_gather(m, cube, base);
-                vec4 blocked = vec4(lessThan(z, vec4(expected)));
+                vec4 blocked = shadow_join(base, z, receiver) < 0.0 ? vec4(1.0) : vec4(lessThan(z, vec4(expected)));
                 v = vec3(dot(blocked, z), dot(blocked, vec4(1.0)), 4.0);
             } else {
                 v = vec3(shadow_tap(m, cube, X, expected, receiver), 1.0, 1.0);
@@ -277,7 +287,8 @@ const float TUBE_THICKNESS = 0.5; // a caster's unseen depth behind its deepest 
 vec2 shadow_blocked_tap(ShadowMap m, bool cube, vec2 X, float expected, ShadowReceiver r) {
     vec2 base = clamp(floor(X - 0.5), vec2(0.0), vec2(m.info.x - 2.0));
     vec4 z = shadow_gather(m, cube, base);
-    vec4 lit = max(vec4(greaterThanEqual(z, vec4(expected))), shadow_through_receiver(base, z, r));
+    float join = shadow_join(base, z, r);
+    vec4 lit = join != 0.0 ? vec4(max(join, 0.0)) : vec4(greaterThanEqual(z, vec4(expected)));
     vec2 f = clamp(X - 0.5 - base, 0.0, 1.0);
     vec4 w = vec4((1.0 - f.x) * f.y, f.x * f.y, f.x * (1.0 - f.y), (1.0 - f.x) * (1.0 - f.y)) * (1.0 - lit);
     float b = dot(w, vec4(1.0));
@@ -440,7 +451,7 @@ vec2 shadow_in_map(ShadowLight s, ShadowMap m, bool cube, vec3 P, vec3 N, vec3 o
         vec2 e = length(nominal) > 1e-4 ? normalize(nominal) : vec2(1.0, 0.0);
         vec2 light = vec2(dot(along, e) * seg.x, length(along) * seg.y) / texel;
         float depth_scale = ortho ? m.info.w : 0.0;
-        ShadowReceiver receiver = ShadowReceiver(t, dR, SHADOW_PLANE_TOLERANCE * bias);
+        ShadowReceiver receiver = ShadowReceiver(t, dR, SHADOW_PLANE_TOLERANCE * bias, grad, ortho);
         return tube_back_projected(m, cube, t, e, light, depth_scale, dR, grad, bias, receiver);
     }
     // blocker search: as far as the light's size lets a caster reach (the kernel with a
@@ -451,7 +462,7 @@ vec2 shadow_in_map(ShadowLight s, ShadowMap m, bool cube, vec3 P, vec3 N, vec3 o
     // only the kernel drops a surface through the receiver: the search keeps it in the
     // blockers' depth, so a penumbra keeps its width (dropping it there too darkened a band
     // of a softbox's floor)
-    ShadowReceiver receiver = ShadowReceiver(t, dR, SHADOW_PLANE_TOLERANCE * bias);
+    ShadowReceiver receiver = ShadowReceiver(t, dR, SHADOW_PLANE_TOLERANCE * bias, grad, ortho);
     vec3 found = shadow_lattice(m, cube, t, search, false, true, dR, grad, bias, receiver);
     if (found.y <= 0.0) return vec2(1.0, 0.0);
     float dB = found.x / found.y;

@@ -670,3 +670,35 @@ def test_a_room_corner_under_its_light_casts_no_line_along_its_joins(render_to, 
     drawn = np.linalg.norm(normal, axis=-1) > 0.5
     assert drawn.sum() > 0.6 * drawn.size
     assert lit[drawn].min() > 0.95, np.sort(lit[drawn])[:5]
+
+
+
+@pytest.mark.gl
+def test_a_closed_room_under_a_sun_outside_is_dark_inside(render_to, stage_dir):
+    """A closed room of single quads (no thickness) with the sun outside it, seen from inside:
+    no light reaches any wall, so every pixel that faces the sun is in shadow (the shadow AOV
+    0). The bias let the sun in along the joins where another wall hides it: 9 pixels of
+    these up to 1.0 lit, bands up to 5 cm wide lit 0.1-0.3 along the joins of
+    tools/cycles_scenes/door.usda."""
+    from helpers.scenes_post import look_at_camera, quad
+
+    x0, x1, y1 = -2.0, 2.0, 3.0
+    walls = [("Floor", [(x0, 0, x0), (x0, 0, x1), (x1, 0, x1), (x1, 0, x0)]),
+             ("Ceiling", [(x0, y1, x0), (x1, y1, x0), (x1, y1, x1), (x0, y1, x1)]),
+             ("Back", [(x0, 0, x0), (x1, 0, x0), (x1, y1, x0), (x0, y1, x0)]),
+             ("Front", [(x1, 0, x1), (x0, 0, x1), (x0, y1, x1), (x1, y1, x1)]),
+             ("Left", [(x0, 0, x1), (x0, 0, x0), (x0, y1, x0), (x0, y1, x1)]),
+             ("Right", [(x1, 0, x0), (x1, 0, x1), (x1, y1, x1), (x1, y1, x0)])]
+    camera = look_at_camera((-1.5, 1.0, 1.5), (2.0, 0.5, -2.0), aperture=36, vertical_aperture=36)
+    room = "".join(quad(name, corners, "Floor") for name, corners in walls)
+    stage = write_stage(stage_dir, camera + LOOKS + room + _sun(38.0, azimuth=14.0, angle=1.0))
+    out, _ = render_to(stage, pipeline="deferred_basic", resolution="48x48",
+                       overrides=[*DIFFUSE, "aovs=[shadow, normal]"])
+    lit = channels_by_name(out / "shadow.exr", ("Y",))[..., 0]
+    normal = channels_by_name(out / "normal.exr", ("N.x", "N.y", "N.z"))
+    facing = normal @ -_sun_travel(38.0, 14.0) > 0.05  # walls the sun would light, but for the room
+    assert facing.sum() > 0.4 * facing.size
+    # measured: 3 pixels of 2,182 above 0 (0.21, 0.13, 0.06), within 5 cm of the ceiling, where
+    # the ceiling's edge in the map runs through the texels about the point (not one plane)
+    inside = lit[facing]
+    assert inside.max() < 0.25 and inside.mean() < 1e-3, (np.count_nonzero(inside), inside.max())
