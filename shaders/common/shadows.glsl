@@ -232,7 +232,8 @@ vec3 shadow_lattice(ShadowMap m, bool cube, vec2 t, ShadowKernel k, bool round_k
             if (blockers) {
                 vec2 base = clamp(floor(X - 0.5), vec2(0.0), vec2(size - 2.0));
                 vec4 z = shadow_gather(m, cube, base);
-                vec4 blocked = shadow_join(base, z, receiver) < 0.0 ? vec4(1.0) : vec4(lessThan(z, vec4(expected)));
+                bool join = receiver.exact && shadow_join(base, z, receiver) < 0.0;  // hides only there
+                vec4 blocked = join ? vec4(1.0) : vec4(lessThan(z, vec4(expected)));
                 v = vec3(dot(blocked, z), dot(blocked, vec4(1.0)), 4.0);
             } else {
                 v = vec3(shadow_tap(m, cube, X, expected, receiver), 1.0, 1.0);
