@@ -232,7 +232,9 @@ vec3 shadow_lattice(ShadowMap m, bool cube, vec2 t, ShadowKernel k, bool round_k
             if (blockers) {
                 vec2 base = clamp(floor(X - 0.5), vec2(0.0), vec2(size - 2.0));
                 vec4 z = shadow_gather(m, cube, base);
-                bool join = receiver.exact && shadow_join(base, z, receiver) < 0.0;  // hides only there
+                // a join's other wall within the bias of P (shadow_join), looked for in the taps
+                // about P's texel only (the kernel's taps look for it again)
+                bool join = receiver.exact && dot(X - t, X - t) <= 2.0 && shadow_join(base, z, receiver) < 0.0;
                 vec4 blocked = join ? vec4(1.0) : vec4(lessThan(z, vec4(expected)));
                 v = vec3(dot(blocked, z), dot(blocked, vec4(1.0)), 4.0);
             } else {
