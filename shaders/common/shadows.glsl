@@ -5,10 +5,10 @@
 // usdrender/gpu/shadow_maps.py; a light's LightDetail weights.w indexes its ShadowLight, and
 // only lights flagged LIGHT_SHADOWED read one.
 // Filtering is PCSS (Fernando 2005): a blocker search, then a PCF kernel (a box, a disc for
-// round lights) as wide as the penumbra the light's size casts from the blockers' mean depth;
-// both take their taps on a lattice fixed in the map (shadow_lattice), each a textureGather
-// compared against the receiver's plane (receiver-plane depth bias), bilinearly weighted. A
-// tube's casters are back-projected onto it instead (tube_back_projected).
+// round lights, the lighting part of a tube along its axis) as wide as the penumbra the light's
+// size casts from the blockers' mean depth; both take their taps on a lattice fixed in the map
+// (shadow_lattice), each a textureGather compared against the receiver's plane
+// (receiver-plane depth bias), bilinearly weighted.
 #include "common/scene.glsl"
 
 struct ShadowLight {
@@ -62,10 +62,11 @@ const float SHADOW_NORMAL_OFFSET = 1.5;  // texels along the normal at grazing l
 const float SHADOW_DEPTH_BIAS = 1.0;     // texels, on top of the receiver plane's slope
 const float SHADOW_MIN_FILTER = 0.75;    // texels: the PCF radius of a point light
 const float SHADOW_MAX_FILTER = 24.0;    // texels: the widest blocker search and PCF radius
+const float SHADOW_TUBE_FILTER = 96.0;   // the same along a tube (its taps spread along it)
 const float SHADOW_MAX_SLOPE = 8.0;      // receiver depth per lateral texel, clamped
 const float SHADOW_CASCADE_BLEND = 0.1;  // the outer part of a cascade blended into the next
 const float SHADOW_PLANE_TOLERANCE = 2.0; // biases: how near a caster's plane passes the receiver
-const float SHADOW_JOIN_TURN = 0.05;    // tolerances: a join's other wall's slope from the receiver's
+const float SHADOW_JOIN_TURN = 0.25;    // tolerances: a join's other wall's slope from the receiver's
 
 // The casters' distances in the 2 x 2 texels from texel `base` (gather order: (0, 1), (1, 1),
 // (1, 0), (0, 0)): the stored window depth made linear by the map's projection, and for a
@@ -127,7 +128,7 @@ float shadow_tap(ShadowMap m, bool cube, vec2 t, float expected, ShadowReceiver 
 }
 
 // A filter region in texel coordinates around the point's texel: its centre's offset and two
-// half axes (along the map's axes for a box or disc).
+// half axes (along the map's axes for a box or disc; a tube's along its axis as the map sees it).
 struct ShadowKernel {
     vec2 centre;
     vec2 x;
@@ -281,141 +282,6 @@ vec2 tube_segment(vec3 P, vec3 origin, vec3 a, float half_length, float radius) 
     return vec2(x + mean, sqrt(3.0 * variance));
 }
 
-const int TUBE_TAPS = 21;         // taps along a tube's line: W / s0 < 16 spacings, and margins
-const int TUBE_EDGE_STEPS = 6;    // halvings of a run's end: to a texel from spacings up to 64
-const float TUBE_THICKNESS = 0.5; // a caster's unseen depth behind its deepest front, per depth range
-
-// (blocked fraction, the blocked texels' mean depth) of the 2 x 2 texels around X, bilinearly
-// weighted, each compared against the receiver's plane there (as shadow_tap).
-vec2 shadow_blocked_tap(ShadowMap m, bool cube, vec2 X, float expected, ShadowReceiver r) {
-    vec2 base = clamp(floor(X - 0.5), vec2(0.0), vec2(m.info.x - 2.0));
-    vec4 z = shadow_gather(m, cube, base);
-    float join = shadow_join(base, z, r);
-    vec4 lit = join != 0.0 ? vec4(max(join, 0.0)) : vec4(greaterThanEqual(z, vec4(expected)));
-    vec2 f = clamp(X - 0.5 - base, 0.0, 1.0);
-    vec4 w = vec4((1.0 - f.x) * f.y, f.x * f.y, f.x * (1.0 - f.y), (1.0 - f.x) * (1.0 - f.y)) * (1.0 - lit);
-    float b = dot(w, vec4(1.0));
-    return vec2(b, b > 0.0 ? dot(w, z) / b : 0.0);
-}
-
-// The length of [a, b] (either order) inside [seg.x, seg.y].
-float tube_cover(float a, float b, vec2 seg) {
-    return max(min(max(a, b), seg.y) - max(min(a, b), seg.x), 0.0);
-}
-
-// A tube's line in the map (tube_back_projected): the row through P's texel, its direction and
-// P's place along it, and how its taps are compared.
-struct TubeLine {
-    vec2 e;        // unit direction in texel space
-    vec2 origin;   // the texel where x = 0 on the row
-    vec2 t;        // P's texel
-    float dR;      // P's distance
-    vec2 grad;     // the receiver's plane
-    float bias;
-};
-
-// (hidden fraction, depth) of the tap at x along the line.
-vec2 tube_tap(ShadowMap m, bool cube, TubeLine line, float x, ShadowReceiver receiver) {
-    vec2 X = line.origin + x * line.e;
-    return shadow_blocked_tap(m, cube, X, line.dR + dot(line.grad, X - line.t) - line.bias, receiver);
-}
-
-// The edge between hidden tap x_hidden and lit tap x_lit, halved down to a texel: (x, depth
-// of the hidden side). A run's ends at its taps would move in steps of the spacing from one
-// row to the next (bands in the penumbra).
-vec2 tube_edge(ShadowMap m, bool cube, TubeLine line, float x_hidden, float x_lit, float z,
-               ShadowReceiver receiver) {
-    for (int i = 0; i < TUBE_EDGE_STEPS && abs(x_lit - x_hidden) > 1.0; ++i) {
-        float x = 0.5 * (x_hidden + x_lit);
-        vec2 tap = tube_tap(m, cube, line, x, receiver);
-        if (tap.x >= 0.5) {
-            x_hidden = x;
-            z = tap.y;
-        } else {
-            x_lit = x;
-        }
-    }
-    return vec2(0.5 * (x_hidden + x_lit), z);
-}
-
-// The part of the tube (seg, at k = 1) that a run of hidden taps from ends.x to ends.y (their
-// front depths `front`, the run's depths from `range.x` to `range.y`) hides from P, the caster
-// taken as solid from its front down to the run's deepest depth and half as far again (a
-// round caster's back, unseen from the light's centre): an end facing away from P's texel
-// hides the tube through that depth, an end facing it through its front.
-float tube_run_hidden(vec2 ends, vec2 front, vec2 range, float dR, float depth_scale, vec2 seg) {
-    float back = min(range.y + TUBE_THICKNESS * (range.y - range.x), dR);
-    vec2 z = vec2(ends.x < 0.0 ? back : front.x, ends.y > 0.0 ? back : front.y);
-    vec2 k = max((dR - z) / (depth_scale > 0.0 ? vec2(depth_scale) : max(z, vec2(1e-6))), vec2(1e-4));
-    return tube_cover(ends.x / k.x, ends.y / k.y, seg);
-}
-
-// (lit fraction, caster-to-receiver distance) of P under a tube, by back-projection: a caster
-// at offset x along the tube's line in the map (texels at P's depth) and depth z hides the
-// tube's point at x / k, k = (dR - z) / z (similar triangles). Taps along the line, on a
-// lattice fixed in the map (spacing s0, a power of two, W / 16 < s0 <= W / 8 for the line's
-// length W), make runs of hidden taps, their ends found to a texel (tube_edge), each a caster
-// solid behind its front (tube_run_hidden); the tube is a box along its axis, `light` (its
-// centre, half length) in texels at k = 1 (tube_segment). Across the line, the two rows
-// about P, by distance. A PCSS kernel of the casters' mean depth hid a ball's cap-shaped
-// front as if all of it were as near the tube as its top: a light core where the tube is
-// hidden.
-vec2 tube_back_projected(ShadowMap m, bool cube, vec2 t, vec2 e, vec2 light, float depth_scale,
-                         float dR, vec2 grad, float bias, ShadowReceiver receiver) {
-    float half_length = max(light.y, 0.25);
-    vec2 seg = vec2(light.x - half_length, light.x + half_length);
-    // casters up to halfway (k <= 1) can hide the tube from P: the line from P's texel on
-    float lo = min(0.0, seg.x), hi = max(0.0, seg.y);
-    float s0 = exp2(floor(log2(max((hi - lo) / 8.0, 1.0))));
-    vec2 across = vec2(-e.y, e.x);
-    float te = dot(t, e), ta = dot(t, across);
-    float first = floor((te + lo) / s0) - 1.0;
-    int taps = min(int(ceil((te + hi) / s0 - first)) + 2, TUBE_TAPS);
-    float row0 = floor(ta), fa = ta - row0;
-    float hidden = 0.0;
-    vec2 depth = vec2(0.0);  // the hidden taps' depth sum and weight (the gap)
-    for (int r = 0; r < 2; ++r) {
-        float row_weight = r == 0 ? 1.0 - fa : fa;
-        if (row_weight <= 0.0) continue;
-        TubeLine line = TubeLine(e, (row0 + float(r)) * across + te * e, t, dR, grad, bias);
-        float sum = 0.0;
-        bool open = false;
-        vec2 ends = vec2(0.0), front = vec2(0.0), range = vec2(0.0);
-        vec2 previous = vec2(0.0);  // the last tap: x, depth
-        for (int i = 0; i < taps; ++i) {
-            float x = (first + float(i)) * s0 - te;  // along the line from P's texel
-            vec2 tap = tube_tap(m, cube, line, x, receiver);
-            bool hides = tap.x >= 0.5;
-            if (hides && !open) {
-                vec2 edge = i > 0 ? tube_edge(m, cube, line, x, previous.x, tap.y, receiver)
-                                  : vec2(x - 0.5 * s0, tap.y);
-                open = true;
-                ends.x = edge.x;
-                front.x = edge.y;
-                range = vec2(min(tap.y, edge.y), max(tap.y, edge.y));
-            } else if (!hides && open) {
-                vec2 edge = tube_edge(m, cube, line, previous.x, x, previous.y, receiver);
-                range = vec2(min(range.x, edge.y), max(range.y, edge.y));
-                sum += tube_run_hidden(vec2(ends.x, edge.x), vec2(front.x, edge.y), range, dR, depth_scale, seg);
-                open = false;
-            }
-            if (hides) {
-                range = vec2(min(range.x, tap.y), max(range.y, tap.y));
-                depth += row_weight * vec2(tap.y, 1.0);
-            }
-            previous = vec2(x, tap.y);
-        }
-        if (open) {
-            sum += tube_run_hidden(vec2(ends.x, previous.x + 0.5 * s0), vec2(front.x, previous.y), range, dR,
-                                   depth_scale, seg);
-        }
-        hidden += row_weight * sum;
-    }
-    if (depth.y <= 0.0) return vec2(1.0, 0.0);
-    float lit = clamp(1.0 - hidden / (2.0 * half_length), 0.0, 1.0);
-    return vec2(lit, max(dR - depth.x / depth.y, 0.0));
-}
-
 // (lit fraction, caster-to-receiver distance) of P in one map.
 vec2 shadow_in_map(ShadowLight s, ShadowMap m, bool cube, vec3 P, vec3 N, vec3 origin, vec3 dir) {
     bool ortho = m.info.z > 0.5;
@@ -443,25 +309,32 @@ vec2 shadow_in_map(ShadowLight s, ShadowMap m, bool cube, vec3 P, vec3 N, vec3 o
     float facing = min(n_w, -0.1);  // light arrives against the normal (n.w < 0)
     vec2 grad = clamp(-vec2(dot(N, u), dot(N, v)) / facing, -SHADOW_MAX_SLOPE, SHADOW_MAX_SLOPE) * texel;
     float bias = SHADOW_DEPTH_BIAS * texel + 0.5 * (abs(grad.x) + abs(grad.y));
-    if (s.maps.w > 1.5) {
-        // a CylinderLight: the part of its length that lights P, seen along its axis in the map
-        // (docs/lights.md, "Shadows"), back-projected from the casters along that line
-        vec3 a = normalize(lights[int(s.falloff.w)].axis_u_extent.xyz);
-        vec2 seg = tube_segment(P, origin, a, s.size.x, s.size.y);
-        vec2 along = vec2(dot(a, u), dot(a, v));  // foreshortened: |along| = sin(a, w)
-        // the line's direction from the map's own axes (not P's ray's): one lattice over the map
-        vec2 nominal = vec2(dot(a, m.right_layer.xyz), dot(a, m.up_scale.xyz));
-        vec2 e = length(nominal) > 1e-4 ? normalize(nominal) : vec2(1.0, 0.0);
-        vec2 light = vec2(dot(along, e) * seg.x, length(along) * seg.y) / texel;
-        float depth_scale = ortho ? m.info.w : 0.0;
-        ShadowReceiver receiver = ShadowReceiver(t, dR, SHADOW_PLANE_TOLERANCE * bias, grad, ortho);
-        return tube_back_projected(m, cube, t, e, light, depth_scale, dR, grad, bias, receiver);
-    }
     // blocker search: as far as the light's size lets a caster reach (the kernel with a
     // blocker halfway: its gap over its distance 1)
     vec2 light_texels = ortho ? s.size.xy * m.info.w / texel : s.size.xy / texel;
+    bool tube = s.maps.w > 1.5;
+    ShadowKernel unit = ShadowKernel(vec2(0.0), vec2(light_texels.x, 0.0), vec2(0.0, light_texels.y));
     ShadowKernel search = ShadowKernel(vec2(0.0), vec2(clamp(light_texels.x, 1.0, SHADOW_MAX_FILTER), 0.0),
                                        vec2(0.0, clamp(light_texels.y, 1.0, SHADOW_MAX_FILTER)));
+    if (tube) {
+        // a CylinderLight: the part of its length that lights P, seen along its axis in the map
+        // (docs/lights.md, "Shadows"); a caster at gap / distance k shifts and stretches it by k
+        vec3 a = normalize(lights[int(s.falloff.w)].axis_u_extent.xyz);
+        vec2 seg = tube_segment(P, origin, a, s.size.x, s.size.y);
+        vec2 along = vec2(dot(a, u), dot(a, v));  // foreshortened: |along| = sin(a, w)
+        float len = length(along);
+        // the kernel's axes from the map's own (not P's ray's): one lattice over the map
+        vec2 nominal = vec2(dot(a, m.right_layer.xyz), dot(a, m.up_scale.xyz));
+        vec2 e = length(nominal) > 1e-4 ? normalize(nominal) : vec2(1.0, 0.0);
+        vec2 e_across = vec2(-e.y, e.x);
+        unit = ShadowKernel(along * seg.x / texel, e * (len * seg.y / texel), e_across * (s.size.y / texel));
+        // the search covers the kernels of every k up to 1, from P's own texel to the unit's
+        float c1 = dot(unit.centre, e), h1 = length(unit.x);
+        float lo = min(0.0, c1 - h1), hi = max(0.0, c1 + h1);
+        float extent = clamp(0.5 * (hi - lo), 1.0, SHADOW_TUBE_FILTER);
+        search = ShadowKernel(e * clamp(0.5 * (lo + hi), -SHADOW_TUBE_FILTER, SHADOW_TUBE_FILTER), e * extent,
+                              e_across * clamp(s.size.y / texel, 1.0, SHADOW_TUBE_FILTER));
+    }
     // only the kernel drops a surface through the receiver: the search keeps it in the
     // blockers' depth, so a penumbra keeps its width (dropping it there too darkened a band
     // of a softbox's floor)
@@ -474,10 +347,20 @@ vec2 shadow_in_map(ShadowLight s, ShadowMap m, bool cube, vec3 P, vec3 N, vec3 o
     float gap = max(dR - dB, 0.0);
     // the penumbra: similar triangles from the light's size through the blockers' depth
     float k = ortho ? gap / m.info.w : gap / max(dB, 1e-6);
-    vec2 radius = clamp(light_texels * k, vec2(SHADOW_MIN_FILTER), vec2(SHADOW_MAX_FILTER));
-    ShadowKernel kernel = ShadowKernel(vec2(0.0), vec2(radius.x, 0.0), vec2(0.0, radius.y));
-    if (umbra && all(lessThanEqual(radius, vec2(search.x.x, search.y.y)))) return vec2(0.0, gap);
-    bool round_light = s.maps.w > 0.5;
+    ShadowKernel kernel;
+    if (tube) {
+        kernel = ShadowKernel(unit.centre * k, unit.x * k, unit.y * k);
+        float along_len = length(kernel.x), across_len = length(kernel.y);
+        kernel.x *= clamp(along_len, SHADOW_MIN_FILTER, SHADOW_TUBE_FILTER) / max(along_len, 1e-6);
+        kernel.y *= clamp(across_len, SHADOW_MIN_FILTER, SHADOW_MAX_FILTER) / max(across_len, 1e-6);
+        float shift = length(kernel.centre);
+        kernel.centre *= min(shift, SHADOW_TUBE_FILTER) / max(shift, 1e-6);
+    } else {
+        vec2 radius = clamp(light_texels * k, vec2(SHADOW_MIN_FILTER), vec2(SHADOW_MAX_FILTER));
+        kernel = ShadowKernel(vec2(0.0), vec2(radius.x, 0.0), vec2(0.0, radius.y));
+        if (umbra && all(lessThanEqual(radius, vec2(search.x.x, search.y.y)))) return vec2(0.0, gap);
+    }
+    bool round_light = s.maps.w > 0.5 && !tube;
     return vec2(shadow_lattice(m, cube, t, kernel, round_light, false, dR, grad, bias, receiver).x, gap);
 }
 
