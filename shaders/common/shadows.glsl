@@ -185,8 +185,9 @@ float lattice_reach(LatticeAxis a) {
 // The kernel's lit fraction (or, with `blockers`, its blockers' depth: (sum, count, taps)) from
 // the lattice taps around t: each a 2 x 2 gather compared against the receiver's plane. A tap
 // whose pairs of lattices all have a share of 0 (a kernel within one octave) is not gathered.
-vec3 shadow_lattice(ShadowMap m, bool cube, vec2 t, ShadowKernel k, bool round_kernel, bool blockers,
-                    float dR, vec2 grad, float bias, ShadowReceiver receiver) {
+vec3 shadow_lattice(ShadowMap m, bool cube, ShadowKernel k, bool round_kernel, bool blockers,
+                    float bias, ShadowReceiver receiver) {
+    vec2 t = receiver.t;
     float size = m.info.x;
     vec2 len = vec2(length(k.x), length(k.y));
     vec2 e1 = len.x > 1e-6 ? k.x / len.x : vec2(1.0, 0.0);
@@ -228,7 +229,7 @@ vec3 shadow_lattice(ShadowMap m, bool cube, vec2 t, ShadowKernel k, bool round_k
                 continue;
             }
             vec2 X = q1 * a1.s * e1 + q2 * a2.s * e2;
-            float expected = dR + dot(grad, X - t) - bias;
+            float expected = receiver.dR + dot(receiver.grad, X - t) - bias;
             vec3 v;
             if (blockers) {
                 vec2 base = clamp(floor(X - 0.5), vec2(0.0), vec2(size - 2.0));
@@ -339,7 +340,7 @@ vec2 shadow_in_map(ShadowLight s, ShadowMap m, bool cube, vec3 P, vec3 N, vec3 o
     // blockers' depth, so a penumbra keeps its width (dropping it there too darkened a band
     // of a softbox's floor)
     ShadowReceiver receiver = ShadowReceiver(t, dR, SHADOW_PLANE_TOLERANCE * bias, grad, ortho);
-    vec3 found = shadow_lattice(m, cube, t, search, false, true, dR, grad, bias, receiver);
+    vec3 found = shadow_lattice(m, cube, search, false, true, bias, receiver);
     if (found.y <= 0.0) return vec2(1.0, 0.0);
     float dB = found.x / found.y;
     // every texel of the search blocked, and the kernel within it: the umbra
@@ -361,7 +362,7 @@ vec2 shadow_in_map(ShadowLight s, ShadowMap m, bool cube, vec3 P, vec3 N, vec3 o
         if (umbra && all(lessThanEqual(radius, vec2(search.x.x, search.y.y)))) return vec2(0.0, gap);
     }
     bool round_light = s.maps.w > 0.5 && !tube;
-    return vec2(shadow_lattice(m, cube, t, kernel, round_light, false, dR, grad, bias, receiver).x, gap);
+    return vec2(shadow_lattice(m, cube, kernel, round_light, false, bias, receiver).x, gap);
 }
 
 // The faces' axes (usdrender/gpu/shadow_plan.py CUBE_FACES: forward, up; right = forward x up)

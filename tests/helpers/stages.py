@@ -59,16 +59,19 @@ def preview_material(name: str, readers: dict | None = None, **inputs) -> str:
 '''
 
 
-def ortho_camera(aperture: float) -> str:
-    """An orthographic camera 5 units up +Z looking down -Z, ``aperture`` square in USD's
-    orthographic aperture units, tenths of a scene unit (3.0 sees 0.3 units across)."""
+def ortho_camera(aperture: float, translate: str = "(0, 0, 5)", rotate_xyz: str | None = None) -> str:
+    """An orthographic camera, by default 5 units up +Z looking down -Z, ``aperture`` square in
+    USD's orthographic aperture units, tenths of a scene unit (3.0 sees 0.3 units across);
+    ``rotate_xyz``: a rotateXYZ op after the translation."""
+    ops = '["xformOp:translate"]' if rotate_xyz is None else \
+        f'["xformOp:translate", "xformOp:rotateXYZ"]\n    float3 xformOp:rotateXYZ = {rotate_xyz}'
     return f'''
 def Camera "Cam" {{
     token projection = "orthographic"
     float horizontalAperture = {aperture:g}
     float verticalAperture = {aperture:g}
-    double3 xformOp:translate = (0, 0, 5)
-    uniform token[] xformOpOrder = ["xformOp:translate"]
+    double3 xformOp:translate = {translate}
+    uniform token[] xformOpOrder = {ops}
 }}
 '''
 

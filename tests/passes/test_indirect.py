@@ -345,16 +345,7 @@ def test_surfels_share_instances_by_area_a_chunk_at_a_time(stage_dir, monkeypatc
     again = radiosity.sample_surfels(scene, 140)
     np.testing.assert_array_equal(again.position, surfels.position)
 
-SIDE_CAMERA = '''
-def Camera "Cam" {
-    token projection = "orthographic"
-    float horizontalAperture = 20
-    float verticalAperture = 20
-    double3 xformOp:translate = (5, 0, 1)
-    float3 xformOp:rotateXYZ = (0, 90, 0)
-    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
-}
-'''
+SIDE_CAMERA = ortho_camera(20, "(5, 0, 1)", rotate_xyz="(0, 90, 0)")
 
 
 def plate_cells(n: int) -> tuple[float, tuple, tuple]:

@@ -38,6 +38,7 @@ from usdrender.scene.envmap import (
     IRRADIANCE_WIDTH,
     SH_COSINE,
     SH_Y0,
+    halve_latlong,
     irradiance_latlong,
     radiance_rgb,
     reduce_latlong,
@@ -65,15 +66,10 @@ class _Source:
     reduced: np.ndarray  # the lat-long at the irradiance's width, area-weighted
 
 
-def _halve(image: np.ndarray) -> np.ndarray:
-    h, w = image.shape[0] // 2 * 2, image.shape[1] // 2 * 2
-    return image[:h, :w].reshape(h // 2, 2, w // 2, 2, -1).mean(axis=(1, 3))
-
-
 def _source(dome: Dome) -> _Source:
     latlong = to_latlong(radiance_rgb(dome.image.pixels, dome.image.eight_bit), dome.format)
     while latlong.shape[1] > MAX_ENVIRONMENT_WIDTH:
-        latlong = _halve(latlong)
+        latlong = halve_latlong(latlong)
     latlong = np.ascontiguousarray(latlong, dtype=np.float32)
     return _Source(latlong, sh9_project(latlong), reduce_latlong(latlong, IRRADIANCE_WIDTH))
 

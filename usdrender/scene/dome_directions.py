@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from usdrender.scene.envmap import direction_to_latlong, latlong_direction, texel_solid_angles
+from usdrender.scene.envmap import direction_to_latlong, halve_latlong, latlong_direction, texel_solid_angles
 
 REC709_LUMA = np.array([0.2126, 0.7152, 0.0722])
 UNIFORM_SHARE = 0.25  # of the directions, for a textured dome
@@ -45,8 +45,7 @@ def reduced_radiance(latlong: np.ndarray) -> np.ndarray:
     wide: what the directions' luminance and colours are read from."""
     rgb = np.maximum(np.asarray(latlong, np.float64)[..., :3], 0.0)
     while rgb.shape[1] > MAX_CDF_WIDTH and rgb.shape[0] >= 2:
-        h, w = rgb.shape[0] // 2 * 2, rgb.shape[1] // 2 * 2
-        rgb = rgb[:h, :w].reshape(h // 2, 2, w // 2, 2, 3).mean(axis=(1, 3))
+        rgb = halve_latlong(rgb)
     return rgb
 
 

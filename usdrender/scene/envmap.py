@@ -209,6 +209,13 @@ def radiance_rgb(pixels: np.ndarray, eight_bit: bool) -> np.ndarray:
     return np.ascontiguousarray(np.maximum(rgb, 0.0), dtype=np.float32)
 
 
+def halve_latlong(image: np.ndarray) -> np.ndarray:
+    """A lat-long at half the size each way, each texel the mean of 2 x 2 (an odd last row or
+    column dropped)."""
+    h, w = image.shape[0] // 2 * 2, image.shape[1] // 2 * 2
+    return image[:h, :w].reshape(h // 2, 2, w // 2, 2, -1).mean(axis=(1, 3))
+
+
 # -- irradiance (the clamped cosine's convolution, exact) ------------------------------------
 
 IRRADIANCE_WIDTH = 128  # the radiance is reduced to this before the convolution (and the map is as wide)

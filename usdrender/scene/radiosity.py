@@ -174,9 +174,10 @@ class _Mesh:
         return 0.5 * np.linalg.norm(cross, axis=-1).sum(axis=1) * (2.0 if self.double_sided else 1.0)
 
 
-def _albedo(material) -> np.ndarray:
-    """The diffuse albedo of a material's constants, as shaders/rsm.frag takes it."""
-    albedo = np.clip(np.asarray(material.diffuse_color, np.float64), 0.0, 1.0)
+def _albedo(material, colour) -> np.ndarray:
+    """The diffuse albedo of a diffuse colour (the material's constant or its primvar's), as
+    shaders/rsm.frag takes it: a metal reflects no diffuse light."""
+    albedo = np.clip(np.asarray(colour, np.float64), 0.0, 1.0)
     if not material.use_specular_workflow:
         albedo = albedo * (1.0 - np.clip(material.metallic, 0.0, 1.0))
     return albedo
@@ -196,12 +197,9 @@ def _meshes(scene, transparent_opaque: bool) -> list[_Mesh]:
                 continue
             span = slice(group.start, group.start + group.count)
             keep[span] = True
-            if "diffuseColor" in material.rgb_inputs and len(mesh.colors):
-                tri_albedo[span] = np.clip(mesh.colors[mesh.indices[span], :3], 0.0, 1.0)
-                if not material.use_specular_workflow:
-                    tri_albedo[span] *= 1.0 - np.clip(material.metallic, 0.0, 1.0)
-            else:
-                tri_albedo[span] = _albedo(material)
+            primvar = "diffuseColor" in material.rgb_inputs and len(mesh.colors)
+            tri_albedo[span] = _albedo(material, mesh.colors[mesh.indices[span], :3] if primvar
+                                       else material.diffuse_color)
         if not keep.any():
             continue
         local = np.c_[mesh.positions.astype(np.float64), np.ones(len(mesh.positions))]
