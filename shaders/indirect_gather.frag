@@ -9,13 +9,6 @@
 uniform int u_indirect_scale;
 out vec4 out_irradiance;
 
-// The world point of pixel px on its depth.
-vec3 pixel_point(ivec2 px) {
-    vec3 ndc = vec3((vec2(px) + 0.5) / u_size * 2.0 - 1.0, texelFetch(u_depth, px, 0).r);
-    vec4 world = u_inverse_view_projection * vec4(ndc, 1.0);
-    return world.xyz / world.w;
-}
-
 void main() {
     // the block's centre, where the upsample's bilinear weights place the texel: the mean of
     // the pixels around it where they lie in one plane (then it is on the surface), else the
@@ -30,15 +23,16 @@ void main() {
         out_irradiance = vec4(0.0);
         return;
     }
-    vec3 P = pixel_point(px);
+    vec3 P = s.position;
     if (half_scale > 0) {
         vec3 sum = vec3(0.0);
         bool planar = true;
         for (int j = 0; j < 2; ++j) {
             for (int i = 0; i < 2; ++i) {
                 ivec2 q = max(px - ivec2(i, j), ivec2(0));
-                vec3 W = pixel_point(q);
-                planar = planar && texelFetch(u_depth, q, 0).r > 0.0
+                float depth = texelFetch(u_depth, q, 0).r;
+                vec3 W = pixel_position(q, depth);
+                planar = planar && depth > 0.0
                          && abs(dot(s.normal, W - P)) <= 0.05 * length(W - P);
                 sum += W;
             }

@@ -25,13 +25,6 @@ const float SAME_NORMAL = 0.95;  // cosine between the normals
 const float SAME_PLANE = 0.01;   // distance from p's tangent plane, per unit of view distance
 const float SMOOTH = 0.05;       // largest difference between the samples' lit fractions
 
-// The world position at pixel q (reversed-Z depth > 0 there), as gbuffer_surface rebuilds it.
-vec3 pixel_position(ivec2 q, float depth) {
-    vec3 ndc = vec3((vec2(q) + 0.5) / u_size * 2.0 - 1.0, depth);
-    vec4 world = u_inverse_view_projection * vec4(ndc, 1.0);
-    return world.xyz / world.w;
-}
-
 // Whether the sample at pixel q lies on the surface at P with normal N (view distance d).
 bool same_surface(ivec2 q, vec3 P, vec3 N, float d) {
     float depth = texelFetch(u_depth, q, 0).r;
