@@ -6,6 +6,7 @@
 // 1 / (1 + luma) (Karis 2014): a lone very bright pixel (a firefly) then blooms as its
 // neighbourhood does instead of as a dot.
 #include "common/bloom_bright.glsl"
+#include "common/colour.glsl"
 uniform sampler2D u_source;  // linear filtering, clamped to the edge
 uniform vec2 u_texel;        // one texel of the source, in uv
 uniform bool u_prefilter;
@@ -33,7 +34,7 @@ vec3 box(ivec2 corner, int x, int y) {
 // for little against its twelve neighbours wherever it lies (per box, as Jimenez weighs them,
 // a firefly in the centre texels is in all five boxes and passes whole)
 float karis(vec3 c) {
-    return u_karis ? 1.0 / (1.0 + dot(c, vec3(0.2126, 0.7152, 0.0722))) : 1.0;
+    return u_karis ? 1.0 / (1.0 + dot(c, REC709_LUMA)) : 1.0;
 }
 
 void main() {

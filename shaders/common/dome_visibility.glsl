@@ -10,6 +10,7 @@
 // included whatever the mode (an include is expanded once, whatever #if it sits in)
 #include "common/dome_resolved.glsl"
 #include "common/noise.glsl"
+#include "common/colour.glsl"
 
 #if DOME_OCCLUSION == 1
 struct DomeDirection {
@@ -158,7 +159,7 @@ float dome_ray_lit(DomeDirection d, int layer, vec3 P, vec3 N, vec3 R) {
 
 // The sky's RGB over its luminance toward direction d (green from the luminance being 1).
 vec3 dome_direction_colour(DomeDirection d) {
-    return vec3(d.info.z, (1.0 - 0.2126 * d.info.z - 0.0722 * d.info.w) / 0.7152, d.info.w);
+    return vec3(d.info.z, (1.0 - REC709_LUMA.r * d.info.z - REC709_LUMA.b * d.info.w) / REC709_LUMA.g, d.info.w);
 }
 
 // (diffuse R, G, B, specular) visibility of the dome at P with normal N: the unoccluded
@@ -203,7 +204,7 @@ vec4 dome_visibility(vec3 P, vec3 N, vec3 R, float roughness) {
     vec3 diffuse_rgb = mix(vec3(1.0), diffuse_visible / max(diffuse_total, vec3(1e-30)),
                            greaterThan(diffuse_total, vec3(0.0)));
     // the luminance's: Σ wᵢ cᵢ has a luminance of Σ wᵢ
-    float diffuse = dot(diffuse_visible, vec3(0.2126, 0.7152, 0.0722)) / sums.x;
+    float diffuse = dot(diffuse_visible, REC709_LUMA) / sums.x;
     // where the kernel reaches no direction, the diffuse fraction stands in
     const float KERNEL_FLOOR = 1e-4;
     float specular = (sums.y + KERNEL_FLOOR * sums.x * diffuse) / max(sums.z + KERNEL_FLOOR * sums.x, 1e-20);
