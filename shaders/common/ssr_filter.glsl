@@ -5,9 +5,10 @@
 // creases). Hits and misses then blend over a few pixels instead of meeting in the steps of
 // the trace's grid, and the per-pixel jitter of the ray starts averages out.
 #include "common/view_space.glsl"
+#include "common/upsample.glsl"
 vec4 filtered_reflection(sampler2D trace, sampler2D depth, ivec2 px, int scale, float z,
                          vec3 normal, float sigma, int radius) {
-    vec2 c = (vec2(px) + 0.5) / float(scale) - 0.5;
+    vec2 c = reduced_position(px, scale);
     ivec2 base = ivec2(floor(c));
     ivec2 hi = textureSize(trace, 0) - 1;
     vec4 sum = vec4(0.0);

@@ -3,8 +3,16 @@
 // depth-similarity weight, so values do not leak across silhouettes. Needs view_z.glsl.
 // depth: the full-resolution depth buffer; z: this pixel's view-space z.
 #include "common/view_z.glsl"
+
+// Where pixel px lies among the reduced texels, in texel units: each reduced pass (SSAO, SSR)
+// computes texel q at G-buffer pixel q * scale, not at its block's centre, so pixel q * scale
+// must land on texel q exactly.
+vec2 reduced_position(ivec2 px, int scale) {
+    return vec2(px) / float(scale);
+}
+
 vec4 upsample(sampler2D low, sampler2D depth, ivec2 px, int scale, float z) {
-    vec2 c = (vec2(px) + 0.5) / float(scale) - 0.5;
+    vec2 c = reduced_position(px, scale);
     ivec2 base = ivec2(floor(c));
     vec2 f = c - vec2(base);
     ivec2 hi = textureSize(low, 0) - 1;

@@ -14,7 +14,7 @@ pytestmark = pytest.mark.gl
 RADIUS = 0.5
 # measured on llvmpipe at 120x90 (mean absolute error over all covered pixels / over the
 # pixels the reference sees occluded): full resolution ssao 0.018 / 0.093, gtao 0.019 / 0.108;
-# half resolution (AO at 60x45, upsampled) ssao 0.023 / 0.122, gtao 0.023 / 0.132
+# half resolution (AO at 60x45, upsampled) ssao 0.021 / 0.111, gtao 0.022 / 0.130
 BOUNDS = {("ssao", False): (0.03, 0.13), ("gtao", False): (0.03, 0.15),
           ("ssao", True): (0.035, 0.16), ("gtao", True): (0.035, 0.17)}
 
@@ -83,3 +83,43 @@ def test_default_scene_writes_ssao_aov(render_to):
     assert "ssao.exr" in {f["file"] for f in manifest["files"]}
     ao = channels_by_name(out / "ssao.exr", ("ao",))
     assert 0.0 < ao.min() < 0.9 and ao.max() == 1.0  # contact shadows under the spheres
+
+
+def test_the_upsample_puts_each_reduced_texel_at_the_pixel_it_was_computed_for():
+    """SSAO and SSR compute reduced texel q at G-buffer pixel q * scale; their upsample must
+    put it there (a block's centre is half a pixel off at scale 2). On a surface of one depth
+    the bilinear weights then rebuild a field linear in the pixel's position exactly: here
+    each texel holds its pixel's coordinates, so the upsample must return each pixel's own."""
+    from usdrender.gpu.context import create_context
+    from usdrender.gpu.shaders import ProgramCache
+
+    scale, low_size = 2, (12, 8)
+    size = (low_size[0] * scale, low_size[1] * scale)
+    ctx = create_context()
+    try:
+        program = ProgramCache(ctx).program("fullscreen.vert", "depth_upsample.frag")
+        qx, qy = np.meshgrid(np.arange(low_size[0]), np.arange(low_size[1]))
+        low = np.stack([qx * scale, qy * scale, np.zeros_like(qx), np.ones_like(qx)], -1)
+        low_tex = ctx.texture(low_size, 4, low.astype(np.float32).tobytes(), dtype="f4")
+        depth = ctx.texture(size, 1, np.full(size[::-1], 0.5, np.float32).tobytes(), dtype="f4")
+        for tex in (low_tex, depth):
+            tex.filter = (ctx.NEAREST, ctx.NEAREST)
+        target = ctx.texture(size, 4, dtype="f4")
+        fbo = ctx.framebuffer([target])
+        near, far = 0.1, 100.0  # a perspective projection, column-major as GLSL reads it
+        projection = np.array([[1, 0, 0, 0], [0, 1, 0, 0],
+                               [0, 0, -(far + near) / (far - near), -1],
+                               [0, 0, -2 * far * near / (far - near), 0]], np.float32)
+        program.textures(u_low=low_tex, u_depth=depth)
+        program.set("u_projection", projection.tobytes())
+        program.uniforms(u_scale=scale, u_empty=(0.0, 0.0, 0.0, 0.0))
+        fbo.use()
+        ctx.vertex_array(program.mgl, []).render(vertices=3)
+        got = np.frombuffer(fbo.read(components=4, dtype="f4"), np.float32).reshape(
+            size[1], size[0], 4)
+    finally:
+        ctx.release()
+    px, py = np.meshgrid(np.arange(size[0]), np.arange(size[1]))
+    inside = (slice(0, size[1] - scale), slice(0, size[0] - scale))  # the last texel clamps
+    np.testing.assert_allclose(got[..., 0][inside], px[inside], atol=1e-4)
+    np.testing.assert_allclose(got[..., 1][inside], py[inside], atol=1e-4)
