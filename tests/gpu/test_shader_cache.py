@@ -56,16 +56,21 @@ def Mesh "TexturedQuad" (prepend apiSchemas = ["MaterialBindingAPI"]) {{
 
 def test_warmup_compiles_everything_a_render_then_needs(tmp_path):
     cache, stage = tmp_path / "cache", _small_stage(tmp_path)
+    # bloom: its upsample is one of the programs for which llvmpipe compiles a variant more
+    # when the program comes from the cache than when it was just linked
+    pipeline = tmp_path / "basic_bloom.yaml"
+    pipeline.write_text("version: 1\npasses:\n  - gbuffer: {}\n"
+                        "  - lighting: {}\n  - bloom: {}\n  - tonemap: {}\n  - display: {}\n")
     # --any-size: the 96x54 render below differs from 240x135 in the power-of-two class of
     # some targets (the light grid's tiles)
-    result = _cli("warmup", str(stage), "-p", "deferred_basic", "--shader-cache", str(cache),
+    result = _cli("warmup", str(stage), "-p", str(pipeline), "--shader-cache", str(cache),
                   "--res", "240x135", "--any-size")
     assert result.returncode == 0, result.stderr
     assert "programs for 1 pipeline(s)" in result.stderr and str(cache) in result.stderr
     primed = _files(cache)
     assert len(primed) > 5
     for res in ("240x135", "96x54"):
-        render = _cli("render", str(stage), "-p", "deferred_basic", "--res", res, "-o",
+        render = _cli("render", str(stage), "-p", str(pipeline), "--res", res, "-o",
                       str(tmp_path / res), "--shader-cache", str(cache))
         assert render.returncode == 0, render.stderr
         assert _files(cache) == primed  # nothing left to compile: the first render starts warm
