@@ -139,9 +139,6 @@ def combine_per_instance(points: PointSet, per_row: np.ndarray | None, mask: int
     return base, mask | points.mask
 
 
-_CORNERS = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=bool)
-
-
 def _instance_boxes(meshes: list[Mesh]) -> tuple[np.ndarray, np.ndarray]:
     """(N, 3) world-space min and max of every instance's transformed box, instances of all
     meshes in order (extents are not trusted), in a few batched calls: scenes hold thousands
@@ -151,16 +148,42 @@ def _instance_boxes(meshes: list[Mesh]) -> tuple[np.ndarray, np.ndarray]:
     points = np.concatenate([m.positions for m in meshes])
     lo_local = np.minimum.reduceat(points, starts).astype(np.float64)  # (M, 3)
     hi_local = np.maximum.reduceat(points, starts).astype(np.float64)
-    corners = np.where(_CORNERS[None], hi_local[:, None], lo_local[:, None])  # (M, 8, 3)
-    corners = np.concatenate([corners, np.ones(corners.shape[:2] + (1,))], axis=-1)
     counts = np.array([m.instances.shape[0] for m in meshes])
     instances = np.concatenate([m.instances for m in meshes])  # (N, 4, 4)
-    per_instance = np.repeat(corners, counts, axis=0)  # (N, 8, 4)
-    world = np.einsum("nci,nij->ncj", per_instance, instances)[..., :3]
+    lo = np.repeat(lo_local, counts, axis=0)
+    hi = np.repeat(hi_local, counts, axis=0)
+    # a corner's world coordinate is the sum of one term per local axis (x m0 + y m1 + z m2 +
+    # m3): the box's min and max take each term's min and max, with no corner made. Summed in
+    # that order, as a corner is, and rounding being monotonic, the result is the corners' own
+    # min and max to the bit (a PointInstancer's 100,000 instances took 8 corners each before)
+    world_lo = world_hi = None
+    for axis in range(3):
+        row = instances[:, axis, :3]
+        low, high = lo[:, axis:axis + 1] * row, hi[:, axis:axis + 1] * row
+        low, high = np.minimum(low, high), np.maximum(low, high)
+        if world_lo is None:
+            world_lo, world_hi = low, high
+        else:
+            world_lo += low
+            world_hi += high
+    world_lo += instances[:, 3, :3]
+    world_hi += instances[:, 3, :3]
     # the local box too: a huge mesh scaled down still overflows where its points are used
     local = np.repeat(np.maximum(np.abs(lo_local), np.abs(hi_local)).max(axis=1), counts)
     far = np.where(local > MAX_COORDINATE, np.inf, 0.0)[:, None]
-    return world.min(axis=1) - far, world.max(axis=1) + far
+    return world_lo - far, world_hi + far
+
+
+def _is_identity(matrix: np.ndarray) -> bool:
+    return bool(np.array_equal(matrix, IDENTITY))
+
+
+def _compose(relative: np.ndarray, frame: np.ndarray) -> np.ndarray:
+    """``relative`` (4, 4) then each of ``frame``'s (N, 4, 4) transforms; the frame itself where
+    ``relative`` is the identity (a prototype's untransformed prims: a PointInstancer's 100,000
+    rows were multiplied by it), which only a signed zero or a non-finite row (dropped either
+    way) could tell apart."""
+    return frame if _is_identity(relative) else np.matmul(relative, frame)
 
 
 def _near_enough(meshes: list[Mesh]) -> tuple[list[Mesh], tuple[np.ndarray, np.ndarray]]:
@@ -297,13 +320,13 @@ class _Walker:
                 it.PruneChildren()
             elif prim.IsA(UsdGeom.PointInstancer):
                 rel = self.relative(prim, base)
-                self.instancer(prim, np.matmul(rel, frame), proxies, rows, depth, labels)
+                self.instancer(prim, _compose(rel, frame), proxies, rows, depth, labels)
                 it.PruneChildren()
             elif is_drawn_gprim(prim):
                 self.authored_names[prim.GetPath()] = names  # read again by the extraction
                 # at the top level the frame and root are identities: the world matrix itself
                 instances = self.world(prim)[None] if top_level else \
-                    np.matmul(self.relative(prim, base), frame)
+                    _compose(self.relative(prim, base), frame)
                 self.add_mesh(prim, instances, proxies, rows, labels)
             elif prim.HasAPI(UsdLux.LightAPI):
                 if top_level and is_dome(prim):
@@ -336,7 +359,7 @@ class _Walker:
             proto = prim.GetPrototype()
             rel = self.relative(prim, base)
             group = groups.setdefault((str(proto.GetPath()), index), (proto, prim, [], [], []))
-            group[2].append(np.matmul(rel, frame))
+            group[2].append(_compose(rel, frame))
             own = self.labels.add(str(prim.GetPath()), 1, False, proxy_path(str(prim.GetPath()), proxies)) \
                 if (labels < 0).any() else 0
             group[4].append(np.where(labels < 0, own, labels))
@@ -418,7 +441,8 @@ class _Walker:
                 continue
             # row k * len(frame) + r: prototype instance k inside outer row r
             self.count_instances(prim, int(sel.sum()) * len(frame))
-            combined = np.matmul(inner[sel][:, None], frame[None]).reshape(-1, 4, 4)
+            combined = inner[sel] if len(frame) == 1 and _is_identity(frame[0]) else \
+                np.matmul(inner[sel][:, None], frame[None]).reshape(-1, 4, 4)
             # a prototype's ancestors do not move it (ExcludeProtoXform keeps only its own)
             self.walk(proto, combined, proto.GetParent(), True, False, proxies,
                       np.tile(rows, int(sel.sum())), defined_only=False, depth=depth + 1,

@@ -74,10 +74,14 @@ SINGULAR_RATIO = 2.0 ** -23
 def singular_rows(matrices: np.ndarray) -> np.ndarray:
     """Which (N, 4, 4) row-vector transforms have a singular 3 x 3 part, judged by the
     determinant against the axes' lengths (Hadamard's bound), so no matrix is inverted."""
-    a = np.asarray(matrices, dtype=np.float64)[:, :3, :3]
+    m = np.asarray(matrices, dtype=np.float64)
+    # the cofactor expansion by components, as lights._singular does for one light: batched
+    # np.linalg.det and norm cost several times more on a PointInstancer's 100,000 rows
+    (a, b, c), (d, e, f), (g, h, i) = [[m[:, r, k] for k in range(3)] for r in range(3)]
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        volume = np.abs(np.linalg.det(a))
-        axes = np.prod(np.linalg.norm(a, axis=2), axis=1)
+        volume = np.abs(a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g))
+        axes = np.sqrt(a * a + b * b + c * c) * np.sqrt(d * d + e * e + f * f) * \
+            np.sqrt(g * g + h * h + i * i)
         ratio = volume / axes
     return ~(ratio >= SINGULAR_RATIO)  # NaN (a zero axis: 0 / 0) is singular too
 
