@@ -18,7 +18,7 @@ from usdrender.scene.camera import MAX_CLIP_PLANES, extract_camera, framing_came
 from usdrender.scene.curves import extract_curves
 from usdrender.scene.dome import extract_dome, is_dome
 from usdrender.scene.identity import NOT_INSTANCED, AssetLookup, InstanceLabels, instance_names, proxy_path
-from usdrender.scene.implicit import extract_implicit, is_implicit, primvar_color
+from usdrender.scene.implicit import IMPLICIT_TYPES, extract_implicit, primvar_color
 from usdrender.scene.inherited import InheritedPrimvars, own_primvar
 from usdrender.scene.layer_files import check_layer_files
 from usdrender.scene.lights import LightAssets, drop_invalid, extract_light, headlight
@@ -113,10 +113,7 @@ def find_camera(stage: Usd.Stage, wanted: str) -> Usd.Prim:
     return matches[0]
 
 
-def is_drawn_gprim(prim: Usd.Prim) -> bool:
-    """Gprims drawn as triangles: meshes, the implicit shapes, points (spheres), basis curves."""
-    return prim.IsA(UsdGeom.Mesh) or is_implicit(prim) or prim.IsA(UsdGeom.Points) or \
-        prim.IsA(UsdGeom.BasisCurves)
+_DRAWN_TYPES = (UsdGeom.Mesh, *IMPLICIT_TYPES, UsdGeom.Points, UsdGeom.BasisCurves)
 
 
 def combine_per_instance(points: PointSet, per_row: np.ndarray | None, mask: int, rows: int):
@@ -260,6 +257,23 @@ class _Walker:
         self.skel_roots: list[Usd.Prim] = []  # SkelRoots outside instances (scene/skel.py)
         self.skel_in_instances = 0
         self.skeletons = mesh_cache.skeletons if mesh_cache is not None else Skeletons()
+        self._types: dict[tuple, bool] = {}  # (prim type name, schema) -> IsA (see is_a)
+
+    def is_a(self, prim: Usd.Prim, schema) -> bool:
+        """``prim.IsA(schema)``, asked of USD once per prim type name: a typed schema's IsA
+        follows from the type name (and, for a type this USD lacks, the stage's fallback
+        types: one stage a walk), and USD's call costs several times the look-up, several
+        times a prim."""
+        key = (prim.GetTypeName(), schema)
+        found = self._types.get(key)
+        if found is None:
+            found = self._types[key] = bool(prim.IsA(schema))
+        return found
+
+    def drawn_gprim(self, prim: Usd.Prim) -> bool:
+        """Gprims drawn as triangles: meshes, the implicit shapes, points (spheres), basis
+        curves."""
+        return any(self.is_a(prim, t) for t in _DRAWN_TYPES)
 
     def world(self, prim: Usd.Prim) -> np.ndarray:
         return np.array(self.xforms.GetLocalToWorldTransform(prim), dtype=np.float64)
@@ -303,7 +317,7 @@ class _Walker:
             next(it)
         instance_prims: list[Usd.Prim] = []
         for prim in it:
-            if prim.IsA(UsdGeom.Imageable):
+            if self.is_a(prim, UsdGeom.Imageable):
                 img = UsdGeom.Imageable(prim)
                 names = prim.GetAuthoredPropertyNames()
                 # unauthored visibility is inherited and an unauthored purpose is the parent's,
@@ -318,11 +332,11 @@ class _Walker:
             if prim.IsInstance():
                 instance_prims.append(prim)
                 it.PruneChildren()
-            elif prim.IsA(UsdGeom.PointInstancer):
+            elif self.is_a(prim, UsdGeom.PointInstancer):
                 rel = self.relative(prim, base)
                 self.instancer(prim, _compose(rel, frame), proxies, rows, depth, labels)
                 it.PruneChildren()
-            elif is_drawn_gprim(prim):
+            elif self.drawn_gprim(prim):
                 self.authored_names[prim.GetPath()] = names  # read again by the extraction
                 # at the top level the frame and root are identities: the world matrix itself
                 instances = self.world(prim)[None] if top_level else \
@@ -339,15 +353,15 @@ class _Walker:
                         self.lights.append(light)
                 else:
                     self.instanced_lights += 1
-            elif prim.IsA(UsdGeom.Camera):
+            elif self.is_a(prim, UsdGeom.Camera):
                 if top_level:
                     self.cameras.append(prim)
-            elif prim.IsA(UsdSkel.Root):  # walked on: its meshes are drawn, posed in finish()
+            elif self.is_a(prim, UsdSkel.Root):  # walked on: its meshes are drawn, posed in finish()
                 if top_level:
                     self.skel_roots.append(prim)
                 else:
                     self.skel_in_instances += 1
-            elif prim.IsA(UsdGeom.Gprim):
+            elif self.is_a(prim, UsdGeom.Gprim):
                 name = str(prim.GetTypeName())
                 self.skipped[name] = self.skipped.get(name, 0) + 1
         # instances of one prototype (and one inherited material) are walked once, together
@@ -549,7 +563,7 @@ class _Walker:
         inherited = {key: self.inherited_for(prim, np.concatenate(rows), sources[key])
                      for key, (prim, _, _, rows, _) in self.pending.items()}
         polygon = [(key, prim, index) for key, (prim, index, *_) in self.pending.items()
-                   if prim.IsA(UsdGeom.Mesh)]
+                   if self.is_a(prim, UsdGeom.Mesh)]
         posed = self.skeletons.pose(self.skel_roots, self.time, self.xforms) \
             if self.skel_roots else {}
         arrays_by_key = dict(zip((k for k, _, _ in polygon), extract_meshes(
@@ -576,7 +590,7 @@ class _Walker:
                 arrays = arrays_by_key[key]
                 if arrays is not None and arrays.subdivided:
                     self.subdivided.append(key[0])
-            elif prim.IsA(UsdGeom.Points):
+            elif self.is_a(prim, UsdGeom.Points):
                 points = extract_points(prim, self.time, sources[key], same, self.velocity_base)
                 if points is None:
                     continue
@@ -587,7 +601,7 @@ class _Walker:
                 with np.errstate(invalid="ignore", over="ignore"):  # checked whole just below
                     instances = np.matmul(points.transforms[:, None], instances[None]).reshape(-1, 4, 4)
                 checked = None
-            elif prim.IsA(UsdGeom.BasisCurves):
+            elif self.is_a(prim, UsdGeom.BasisCurves):
                 arrays = extract_curves(prim, self.time, sources[key], same)
             else:
                 arrays = extract_implicit(prim, self.time) if self.mesh_cache is None else \
@@ -610,10 +624,9 @@ class _Walker:
                 self.meshes[key].instance_primvars = per_row
                 self.meshes[key].instance_primvar_mask = mask
 
-    @staticmethod
-    def geom_subsets(prim: Usd.Prim) -> list[UsdGeom.Subset]:
+    def geom_subsets(self, prim: Usd.Prim) -> list[UsdGeom.Subset]:
         """GeomSubsets of family materialBind (their bound materials override the mesh's)."""
-        if not prim.IsA(UsdGeom.Mesh) or not prim.GetChildrenNames():
+        if not self.is_a(prim, UsdGeom.Mesh) or not prim.GetChildrenNames():
             return []
         return UsdGeom.Subset.GetGeomSubsets(UsdGeom.Imageable(prim), UsdGeom.Tokens.face,
                                              "materialBind")
@@ -643,7 +656,7 @@ class _Walker:
         walk's authored names show it unauthored (other schemas have their own: a Plane's is
         true)."""
         names = self.authored_names.get(prim.GetPath())
-        if names is not None and "doubleSided" not in names and prim.IsA(UsdGeom.Mesh):
+        if names is not None and "doubleSided" not in names and self.is_a(prim, UsdGeom.Mesh):
             return False
         return bool(UsdGeom.Gprim(prim).GetDoubleSidedAttr().Get(self.time))
 

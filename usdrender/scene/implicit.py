@@ -140,10 +140,6 @@ IMPLICIT_TYPES = (UsdGeom.Sphere, UsdGeom.Cube, UsdGeom.Cylinder, UsdGeom.Cone, 
                   UsdGeom.Plane)
 
 
-def is_implicit(prim: Usd.Prim) -> bool:
-    return any(prim.IsA(t) for t in IMPLICIT_TYPES)
-
-
 def extract_implicit(prim: Usd.Prim, time: Usd.TimeCode) -> MeshArrays | None:
     def get(schema, name):
         return float(getattr(schema, f"Get{name}Attr")().Get(time))

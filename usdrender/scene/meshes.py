@@ -80,13 +80,29 @@ def face_normals(points: np.ndarray, point_tris: np.ndarray) -> np.ndarray:
     """Unnormalized triangle normals; their length is twice the triangle's area."""
     # np.take is several times faster than fancy indexing for row gathers
     p0 = np.take(points, point_tris[:, 0], axis=0)
+    out = np.empty(p0.shape, dtype=p0.dtype)
     with np.errstate(over="ignore", invalid="ignore"):  # points near the float limit overflow
-        e1 = np.take(points, point_tris[:, 1], axis=0) - p0
-        e2 = np.take(points, point_tris[:, 2], axis=0) - p0
+        e1 = np.take(points, point_tris[:, 1], axis=0)
+        e1 -= p0
+        e2 = np.take(points, point_tris[:, 2], axis=0)
+        e2 -= p0
+        del p0  # freed for the products below: a first read pays a page fault per new page
         # by components: np.cross is several times slower on (N, 3) arrays
-        return np.stack([e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1],
-                         e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2],
-                         e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]], axis=1)
+        out[:, 0] = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
+        out[:, 1] = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
+        out[:, 2] = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    return out
+
+
+def _zero_area(face_n: np.ndarray) -> np.ndarray:
+    """Triangles whose normal's squared length is 0 (underflowed too: no direction to give).
+    A sum of squares is 0 exactly when each square is, so the order of the sum cannot
+    matter; by columns it is several times faster than np.einsum in float32."""
+    x, y, z = face_n[:, 0], face_n[:, 1], face_n[:, 2]
+    squared = x * x
+    squared += y * y
+    squared += z * z
+    return squared == 0.0
 
 
 def smooth_point_normals(points: np.ndarray, point_tris: np.ndarray,
@@ -95,20 +111,21 @@ def smooth_point_normals(points: np.ndarray, point_tris: np.ndarray,
     if face_n is None:
         face_n = face_normals(points, point_tris)
     n = points.shape[0]
-    corners = [np.ascontiguousarray(point_tris[:, c]) for c in range(3)]
-    components = np.ascontiguousarray(face_n.T, dtype=np.float64)
+    corners = [np.ascontiguousarray(point_tris[:, c], dtype=np.intp) for c in range(3)]
     normals = np.empty((n, 3), dtype=np.float64)
     for axis in range(3):
-        # one bincount per corner column: no repeated weights array
-        normals[:, axis] = sum(np.bincount(c, weights=components[axis], minlength=n)
-                               for c in corners)
-    return _normalize(normals)
+        # one bincount per corner column: no repeated weights array; one axis's weights at a
+        # time (the three at once were as large as the normals)
+        weights = np.ascontiguousarray(face_n[:, axis], dtype=np.float64)
+        normals[:, axis] = sum(np.bincount(c, weights=weights, minlength=n) for c in corners)
+    return _normalize(normals, in_place=True)
 
 
-def _normalize(v: np.ndarray) -> np.ndarray:
+def _normalize(v: np.ndarray, in_place: bool = False) -> np.ndarray:
+    """``v``'s rows at unit length (in ``v`` itself where ``in_place``: a temporary's)."""
     with np.errstate(over="ignore", invalid="ignore"):
         length = np.sqrt(np.einsum("ij,ij->i", v, v))
-        out = v / np.maximum(length, 1e-30)[:, None]
+        out = np.divide(v, np.maximum(length, 1e-30)[:, None], out=v if in_place else None)
     # zero, and overflowed (points near the float limit), normals point up; a finite length
     # above zero means finite components, so the length alone is checked
     bad = ~((length > 1e-20) & (length < np.inf))
@@ -389,7 +406,7 @@ def _single(raw: _Raw) -> MeshArrays | None:
     # zero-area triangles draw nothing and would give NaN normals: drop them
     point_tris = tris if vertex_point is None else np.take(topo.face_vertex_indices, topo.corner_tris)
     face_n = face_normals(points, point_tris)
-    degenerate = np.einsum("ij,ij->i", face_n, face_n) == 0.0
+    degenerate = _zero_area(face_n)
     tri_face = np.repeat(np.arange(raw.counts.size), np.maximum(raw.counts - 2, 0))
     if degenerate.any():
         log.warn(f"{raw.path}: {int(degenerate.sum())} zero-area triangle(s) dropped", True)
@@ -418,11 +435,10 @@ def _batch(raws: list[_Raw]) -> list[MeshArrays | None]:
     point_start = np.concatenate([[0], np.cumsum(n_points)])
     n_faces = np.array([r.counts.size for r in raws])
     face_start = np.concatenate([[0], np.cumsum(n_faces)])
-    points = np.concatenate([r.points for r in raws]).astype(np.float32, copy=False)
-    counts = np.concatenate([r.counts for r in raws])
-    n_corners = np.array([r.indices.size for r in raws])
-    indices = np.concatenate([r.indices for r in raws]) + np.repeat(point_start[:-1], n_corners)
+    points, counts, indices = _joined(raws, offset_indices=True)
+    points = points.astype(np.float32, copy=False)
     topo = triangulate(counts, indices, False)
+    del indices
     tris_per_face = np.maximum(counts - 2, 0)
     tri_face = np.repeat(np.arange(counts.size), tris_per_face)
     tris_per_mesh = np.diff(np.concatenate([[0], np.cumsum(tris_per_face)])[face_start])
@@ -433,7 +449,7 @@ def _batch(raws: list[_Raw]) -> list[MeshArrays | None]:
         flip = left[tri_mesh]
         tris[flip] = tris[flip][:, [0, 2, 1]]
     face_n = face_normals(points, tris)
-    degenerate = np.einsum("ij,ij->i", face_n, face_n) == 0.0
+    degenerate = _zero_area(face_n)
     if degenerate.any():
         for i in np.flatnonzero(np.bincount(tri_mesh[degenerate], minlength=len(raws))):
             count = int(np.count_nonzero(degenerate & (tri_mesh == i)))
@@ -442,8 +458,13 @@ def _batch(raws: list[_Raw]) -> list[MeshArrays | None]:
         tris, tri_face, tri_mesh, face_n = tris[keep], tri_face[keep], tri_mesh[keep], face_n[keep]
     # the final dtypes once for all meshes: the per-mesh slices below are then views
     smooth = smooth_point_normals(points, tris, face_n).astype(np.float32)
-    local_tris = (tris - point_start[tri_mesh][:, None]).astype(np.uint32)
-    local_face = tri_face - face_start[tri_mesh]
+    del face_n
+    if len(raws) == 1:  # one large mesh: its own indices, without a batch's offsets
+        local_tris, local_face = tris.astype(np.uint32), tri_face
+    else:
+        local_tris = (tris - point_start[tri_mesh][:, None]).astype(np.uint32)
+        local_face = tri_face - face_start[tri_mesh]
+    del tris
     tri_bounds = np.searchsorted(tri_mesh, np.arange(len(raws) + 1))
     # per-vertex attributes for the whole batch, then views per mesh: per-mesh numpy calls hold
     # the GIL and would serialize the worker threads (see extract_meshes)
@@ -451,6 +472,7 @@ def _batch(raws: list[_Raw]) -> list[MeshArrays | None]:
     uvs = np.zeros((points.shape[0], 2), dtype=np.float32)
     colors = np.repeat(np.array([r.color_fallback for r in raws], dtype=np.float32), n_points, axis=0)
     out: list[MeshArrays | None] = []
+    tri_bounds, point_start = tri_bounds.tolist(), point_start.tolist()  # Python ints slice faster
     for i, raw in enumerate(raws):
         a, b = tri_bounds[i], tri_bounds[i + 1]
         if a == b:
@@ -473,6 +495,19 @@ def _batch(raws: list[_Raw]) -> list[MeshArrays | None]:
     return out
 
 
+def _joined(raws: list[_Raw], offset_indices: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The meshes' points, face counts and indices end to end (``offset_indices``: into the
+    joined points); one mesh's own arrays, not copies (a large mesh is one chunk)."""
+    if len(raws) == 1:
+        return raws[0].points, raws[0].counts, raws[0].indices
+    indices = np.concatenate([r.indices for r in raws])
+    if offset_indices:
+        starts = np.concatenate([[0], np.cumsum([len(r.points) for r in raws])[:-1]])
+        indices = indices + np.repeat(starts, [r.indices.size for r in raws])
+    return (np.concatenate([r.points for r in raws]), np.concatenate([r.counts for r in raws]),
+            indices)
+
+
 _NAN = "points contain NaN or infinite values"
 _TOPOLOGY = "face counts and indices do not match the points"
 
@@ -482,10 +517,11 @@ def _problems(raws: list[_Raw]) -> list[str | None]:
     point_start = np.concatenate([[0], np.cumsum([len(r.points) for r in raws])[:-1]])
     face_start = np.concatenate([[0], np.cumsum([r.counts.size for r in raws])[:-1]])
     corner_start = np.concatenate([[0], np.cumsum([r.indices.size for r in raws])[:-1]])
-    points = np.concatenate([r.points for r in raws])
-    counts = np.concatenate([r.counts for r in raws])
-    indices = np.concatenate([r.indices for r in raws])
-    finite = np.logical_and.reduceat(np.isfinite(points).all(axis=1), point_start)
+    points, counts, indices = _joined(raws, offset_indices=False)
+    finite = np.isfinite(points)
+    # the common case in one reduction; rows (a slow reduction over 3 columns) only if needed
+    finite = np.ones(len(raws), dtype=bool) if finite.all() else \
+        np.logical_and.reduceat(finite.all(axis=1), point_start)
     corners = np.add.reduceat(counts, face_start)
     low = np.minimum.reduceat(indices, corner_start)
     high = np.maximum.reduceat(indices, corner_start)
