@@ -6,7 +6,10 @@ instance transforms instead of N copies of the mesh."""
 
 from __future__ import annotations
 
+import gc
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numpy as np
 from pxr import Tf, Usd, UsdGeom, UsdLux, UsdSkel
@@ -711,6 +714,21 @@ def _check_clipping_planes(prim: Usd.Prim, time: Usd.TimeCode) -> None:
                  f"{MAX_CLIP_PLANES} clip (the GPU's gl_ClipDistance slots), the rest are ignored")
 
 
+@contextmanager
+def _collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off while the walk makes its thousands of small,
+    acyclic objects (a Mesh, its Groups and arrays per prim): its collections, one of them a
+    full one over every object in the process, were a fifth of the main thread's time on
+    1,000 meshes. Cycles made meanwhile are collected when it is back on."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
 def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = None,
                   force_headlight: bool = False, stage_path: str = "",
                   purposes: tuple[str, ...] = DEFAULT_PURPOSES,
@@ -730,8 +748,9 @@ def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = Non
     by their velocities (scene/motion.py), so that their instances match the frame's."""
     walker = _Walker(stage, time, purposes, texture_files, material_purpose, mesh_cache,
                      subdivision.refine_level(complexity), velocity_base)
-    walker.walk(stage.GetPseudoRoot(), IDENTITY[None], None, False, True)
-    walker.finish()
+    with _collector_paused():
+        walker.walk(stage.GetPseudoRoot(), IDENTITY[None], None, False, True)
+        walker.finish()
     for type_name, count in sorted(walker.skipped.items()):
         log.warn(f"{count} {type_name} prim(s) skipped: type not supported yet")
     if walker.subdivided:
