@@ -34,7 +34,7 @@ from usdrender.scene.skel import Skeletons
 from usdrender.scene.texture_files import TextureFiles, not_regular
 from usdrender.scene.types import PRIMVAR_A, PRIMVAR_RGB, Group, LightSet, Mesh, PrimvarSource, Scene
 from usdrender.scene.usd_errors import composition_error_text, not_utf8, tf_error_text
-from usdrender.scene.validate import check_camera, finite_instances, instance_flags, singular_rows
+from usdrender.scene.validate import check_camera, checked_instances, finite_instances, singular_rows
 
 DEFAULT_PURPOSES = ("default", "render")
 IDENTITY = np.eye(4)
@@ -172,6 +172,11 @@ def _instance_boxes(meshes: list[Mesh]) -> tuple[np.ndarray, np.ndarray]:
     local = np.repeat(np.maximum(np.abs(lo_local), np.abs(hi_local)).max(axis=1), counts)
     far = np.where(local > MAX_COORDINATE, np.inf, 0.0)[:, None]
     return world_lo - far, world_hi + far
+
+
+def _joined(parts: list[np.ndarray]) -> np.ndarray:
+    """np.concatenate, without a copy of the one part most meshes have."""
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
 
 def _is_identity(matrix: np.ndarray) -> bool:
@@ -579,16 +584,17 @@ class _Walker:
             pose = posed.get(key[0])
             # skinned points are in the skeleton's space
             stacked[key] = pose.world[None] if pose is not None and pose.world is not None \
-                else np.concatenate(instances)
+                else _joined(instances)
         # every mesh's instances checked at once (points multiply theirs: checked on their own)
-        flags = dict(zip(stacked, instance_flags(list(stacked.values())), strict=True))
+        checks, clean = checked_instances(list(stacked.values()))
+        flags = dict(zip(stacked, zip(checks, clean.tolist(), strict=True), strict=True))
         for key, (prim, index, _, rows, labels) in self.pending.items():
             same, per_row, mask = inherited[key]
             instances = stacked[key]
-            checked = flags[key]
+            checked, drawable = flags[key]
             # a skinned mesh is one instance, at its skeleton
-            rows = np.concatenate(rows)[:len(instances)]
-            labels = np.concatenate(labels)[:len(instances)]
+            rows = _joined(rows)[:len(instances)]
+            labels = _joined(labels)[:len(instances)]
             if key in arrays_by_key:
                 arrays = arrays_by_key[key]
                 if arrays is not None and arrays.subdivided:
@@ -603,7 +609,7 @@ class _Walker:
                 rows, labels = np.tile(rows, count), np.tile(labels, count)
                 with np.errstate(invalid="ignore", over="ignore"):  # checked whole just below
                     instances = np.matmul(points.transforms[:, None], instances[None]).reshape(-1, 4, 4)
-                checked = None
+                checked, drawable = None, False
             elif self.is_a(prim, UsdGeom.BasisCurves):
                 arrays = extract_curves(prim, self.time, sources[key], same)
             else:
@@ -611,18 +617,22 @@ class _Walker:
                     self.mesh_cache.implicit(prim, self.time, extract_implicit)
                 if arrays is not None:
                     arrays.colors[:] = primvar_color(prim, self.time, sources[key], same)
-            keep = finite_instances(key[0], instances, checked) if arrays is not None else None
-            if keep is None:
+            if arrays is None:
                 continue
-            if not keep.any():
-                self.hidden += 1  # scaled to 0: a frame without it still renders
-                continue
-            if per_row is not None:
-                per_row = per_row[keep]
-            self.make_mesh(key, prim, index, arrays, instances[keep], subsets[key], sources[key])
+            if not drawable:  # some instance not finite or singular: warned about, left out
+                keep = finite_instances(key[0], instances, checked)
+                if keep is None:
+                    continue
+                if not keep.any():
+                    self.hidden += 1  # scaled to 0: a frame without it still renders
+                    continue
+                instances, rows, labels = instances[keep], rows[keep], labels[keep]
+                if per_row is not None:
+                    per_row = per_row[keep]
+            self.make_mesh(key, prim, index, arrays, instances, subsets[key], sources[key])
             mesh = self.meshes[key]
-            mesh.instance_labels = labels[keep]
-            mesh.names, mesh.name_index = instance_names(key[0], self.chains, rows[keep], self.assets)
+            mesh.instance_labels = labels
+            mesh.names, mesh.name_index = instance_names(key[0], self.chains, rows, self.assets)
             if mask:
                 self.meshes[key].instance_primvars = per_row
                 self.meshes[key].instance_primvar_mask = mask

@@ -90,14 +90,27 @@ def instance_flags(groups: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarra
     """Per (N, 4, 4) array of instance transforms: which rows are finite (as float32) and which
     of those are singular, for all the arrays in one pass (a scene of thousands of meshes of
     one instance each spent most of its validation in per-mesh numpy calls)."""
+    return checked_instances(groups)[0]
+
+
+def checked_instances(groups: list[np.ndarray]) -> tuple[list[tuple[np.ndarray, np.ndarray]],
+                                                         np.ndarray]:
+    """instance_flags, and per array whether every row is finite and not singular (drawn as
+    it is: finite_instances has nothing to say of it)."""
     if not groups:
-        return []
+        return [], np.zeros(0, dtype=bool)
     rows = np.concatenate(groups)
     with np.errstate(over="ignore", invalid="ignore"):
         ok = np.isfinite(rows.astype(np.float32)).reshape(len(rows), -1).all(axis=1)
-    singular = ok & singular_rows(np.where(ok[:, None, None], rows, np.eye(4)))
-    ends = np.cumsum([len(g) for g in groups])[:-1]
-    return list(zip(np.split(ok, ends), np.split(singular, ends), strict=True))
+    every = bool(ok.all())
+    singular = ok & singular_rows(rows if every else np.where(ok[:, None, None], rows, np.eye(4)))
+    sizes = [len(g) for g in groups]
+    ends = np.cumsum(sizes)[:-1]
+    starts = np.concatenate([[0], ends])
+    clean = ~np.logical_or.reduceat(~ok | singular, starts) if min(sizes) > 0 else \
+        np.array([bool(g_ok.all() and not g_s.any()) for g_ok, g_s in
+                  zip(np.split(ok, ends), np.split(singular, ends), strict=True)])
+    return list(zip(np.split(ok, ends), np.split(singular, ends), strict=True)), clean
 
 
 def finite_instances(path: str, instances: np.ndarray,
