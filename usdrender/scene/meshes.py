@@ -52,7 +52,9 @@ class Topology:
 def triangulate(counts: np.ndarray, indices: np.ndarray, left_handed: bool) -> Topology:
     """Fan-triangulate faces of any size (faces with fewer than 3 corners are dropped)."""
     counts = np.asarray(counts, dtype=np.int64)
-    indices = np.asarray(indices, dtype=np.int64)
+    indices = np.asarray(indices)
+    # USD's int32 as it is (half the memory of a widened copy: a first read pays per page)
+    indices = indices if indices.dtype == np.int32 else np.asarray(indices, dtype=np.int64)
     if counts.size and counts.min() == counts.max() and counts[0] >= 3:
         return _triangulate_uniform(int(counts[0]), counts, indices, left_handed)
     starts = np.cumsum(counts) - counts
@@ -441,31 +443,40 @@ def _batch(raws: list[_Raw]) -> list[MeshArrays | None]:
     del indices
     tris_per_face = np.maximum(counts - 2, 0)
     tri_face = np.repeat(np.arange(counts.size), tris_per_face)
-    tris_per_mesh = np.diff(np.concatenate([[0], np.cumsum(tris_per_face)])[face_start])
-    tri_mesh = np.repeat(np.arange(len(raws)), tris_per_mesh)  # a repeat, not a search per triangle
+    # each triangle's mesh: a repeat, not a search per triangle; none for one large mesh
+    single = len(raws) == 1
+    tri_mesh = None if single else np.repeat(
+        np.arange(len(raws)), np.diff(np.concatenate([[0], np.cumsum(tris_per_face)])[face_start]))
     left = np.array([r.left for r in raws])
     tris = topo.point_tris()
     if left.any():
-        flip = left[tri_mesh]
-        tris[flip] = tris[flip][:, [0, 2, 1]]
+        if single:
+            tris = tris[:, [0, 2, 1]]
+        else:
+            flip = left[tri_mesh]
+            tris[flip] = tris[flip][:, [0, 2, 1]]
     face_n = face_normals(points, tris)
     degenerate = _zero_area(face_n)
     if degenerate.any():
-        for i in np.flatnonzero(np.bincount(tri_mesh[degenerate], minlength=len(raws))):
-            count = int(np.count_nonzero(degenerate & (tri_mesh == i)))
-            log.warn(f"{raws[i].path}: {count} zero-area triangle(s) dropped", True)
+        dropped = [int(degenerate.sum())] if single else \
+            np.bincount(tri_mesh[degenerate], minlength=len(raws)).tolist()
+        for raw, count in zip(raws, dropped, strict=True):
+            if count:
+                log.warn(f"{raw.path}: {count} zero-area triangle(s) dropped", True)
         keep = ~degenerate
-        tris, tri_face, tri_mesh, face_n = tris[keep], tri_face[keep], tri_mesh[keep], face_n[keep]
+        tris, tri_face, face_n = tris[keep], tri_face[keep], face_n[keep]
+        tri_mesh = None if single else tri_mesh[keep]
     # the final dtypes once for all meshes: the per-mesh slices below are then views
     smooth = smooth_point_normals(points, tris, face_n).astype(np.float32)
     del face_n
-    if len(raws) == 1:  # one large mesh: its own indices, without a batch's offsets
+    if single:  # one large mesh: its own indices, without a batch's offsets
         local_tris, local_face = tris.astype(np.uint32), tri_face
+        tri_bounds = np.array([0, len(tris)])
     else:
         local_tris = (tris - point_start[tri_mesh][:, None]).astype(np.uint32)
         local_face = tri_face - face_start[tri_mesh]
+        tri_bounds = np.searchsorted(tri_mesh, np.arange(len(raws) + 1))
     del tris
-    tri_bounds = np.searchsorted(tri_mesh, np.arange(len(raws) + 1))
     # per-vertex attributes for the whole batch, then views per mesh: per-mesh numpy calls hold
     # the GIL and would serialize the worker threads (see extract_meshes)
     positions = np.ascontiguousarray(points, dtype=np.float32)
