@@ -69,6 +69,9 @@ def build_stages(folder: Path, meshes: int = 1000, instances: int = 100_000):
     return folder / "meshes.usdc", folder / "instancer.usdc", folder / "merged.usdc"
 
 
+EXTRACT_TARGET = 6.0  # M triangles/s on the first read, every stage (issue 21)
+
+
 def time_s(call) -> float:
     """Seconds ``call()`` takes."""
     start = time.perf_counter()
@@ -101,6 +104,8 @@ def _measure(path: Path, res: str, frames: int) -> dict:
             "extract_triangles_per_s": triangles / max(timing.ms["extract"] / 1000, 1e-9),
             "reextract_ms": warm * 1000,
             "reextract_triangles_per_s": triangles / max(warm, 1e-9),
+            # the triangles drawn (instances times theirs): what issue 21's target counts per stage
+            "extract_drawn_Mtri_per_s": scene.triangle_count / max(timing.ms["extract"], 1e-6) / 1e3,
             "static_reread_ms": cached * 1000,
             "upload_ms": timing.ms["upload"],
             "gbuffer_ms": statistics.median(r["gbuffer"] for r in runs),
@@ -114,7 +119,10 @@ def scene_benchmark(res: str, frames: int, json_path: str | None) -> list[dict]:
     many, inst, merged = results
     summary = {"extract_Mtri_per_s": many["extract_triangles_per_s"] / 1e6,
                "reextract_Mtri_per_s": many["reextract_triangles_per_s"] / 1e6,
-               "instanced_over_merged_gbuffer": inst["gbuffer_ms"] / merged["gbuffer_ms"]}
+               "instanced_over_merged_gbuffer": inst["gbuffer_ms"] / merged["gbuffer_ms"],
+               "extract_drawn_Mtri_per_s_by_stage": {r["stage"]: r["extract_drawn_Mtri_per_s"]
+                                                     for r in results},
+               "extract_target_Mtri_per_s": EXTRACT_TARGET}
     console = Console(width=140)
     console.print(f"bench scene at {res}, median of {frames} frames")
     table = Table()
@@ -129,9 +137,13 @@ def scene_benchmark(res: str, frames: int, json_path: str | None) -> list[dict]:
                       f"{r['frame_ms']:.1f}")
     console.print(table)
     console.print(f"extraction: {summary['extract_Mtri_per_s']:.1f} M triangles/s first, "
-                  f"{summary['reextract_Mtri_per_s']:.1f} again (target >= 5); "
+                  f"{summary['reextract_Mtri_per_s']:.1f} again; "
                   f"instanced / one mesh G-buffer time: {summary['instanced_over_merged_gbuffer']:.2f} "
                   "(target <= 3)")
+    console.print("first read of the drawn triangles, per stage (target >= "
+                  f"{EXTRACT_TARGET:g} M/s): " + ", ".join(
+                      f"{stage} {rate:.1f} M/s ({'met' if rate >= EXTRACT_TARGET else 'not met'})"
+                      for stage, rate in summary["extract_drawn_Mtri_per_s_by_stage"].items()))
     out = results + [{"summary": summary}]
     if json_path:
         Path(json_path).parent.mkdir(parents=True, exist_ok=True)
