@@ -113,9 +113,9 @@ def instance_names(mesh_path: str, chains: list[tuple], rows: np.ndarray, assets
     """Per distinct instance chain of a mesh's rows: (prim path, asset path); and each row's
     index into them."""
     if rows.size == 1:  # a mesh drawn once (most): np.unique costs more than the rest here
-        unique, index = rows.reshape(1), np.zeros(1, np.int32)
-    else:
-        unique, index = np.unique(rows, return_inverse=True)
+        path = proxy_path(mesh_path, chains[int(rows.reshape(-1)[0])])
+        return ((path, assets.asset(path)),), np.zeros(1, np.int32)
+    unique, index = np.unique(rows, return_inverse=True)
     names = []
     for chain in unique:
         path = proxy_path(mesh_path, chains[int(chain)])
