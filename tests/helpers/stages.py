@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import textwrap
 from pathlib import Path
 
@@ -221,3 +222,13 @@ def DomeLight "Sky" {{
 }}
 '''
     return write_stage(folder, body, "small_lit.usda")
+
+
+@functools.cache
+def default_scene_extracted():
+    """The default scene as extract_scene gives it, once per test process: shared, so read it,
+    never change it."""
+    from usdrender.scene import extract_scene, open_stage, resolve_time
+
+    stage = open_stage(str(DEFAULT_SCENE))
+    return extract_scene(stage, resolve_time(stage, None), stage_path=str(DEFAULT_SCENE))

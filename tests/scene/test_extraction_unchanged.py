@@ -16,8 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[2]
-GOLDEN = REPO / "tests" / "golden" / "extraction.npz"
+GOLDEN = Path(__file__).resolve().parents[1] / "golden" / "extraction.npz"
 
 MIXED = """#usda 1.0
 (
@@ -183,22 +182,25 @@ def DistantLight "Sun" {
 """
 
 
-def _stages(folder: Path) -> dict[str, Path]:
-    stages = {"default": REPO / "scenes" / "default.usda"}
-    for name, text in (("mixed", MIXED), ("instanced", INSTANCED)):
-        stages[name] = folder / f"{name}.usda"
-        stages[name].write_text(text)
-    return stages
+def _scenes(folder: Path) -> dict:
+    """The stages' scenes as extraction gives them (the default scene's shared with
+    test_scene_stage: extracted once)."""
+    from helpers.stages import default_scene_extracted
 
-
-def _arrays(stage_path: Path) -> dict[str, np.ndarray]:
-    """Every array of the extracted scene, by stage-independent names."""
     from usdrender import log
     from usdrender.scene import extract_scene, open_stage, resolve_time
 
-    stage = open_stage(str(stage_path))
-    scene = extract_scene(stage, resolve_time(stage, None))
+    scenes = {"default": default_scene_extracted()}
+    for name, text in (("mixed", MIXED), ("instanced", INSTANCED)):
+        (folder / f"{name}.usda").write_text(text)
+        stage = open_stage(str(folder / f"{name}.usda"))
+        scenes[name] = extract_scene(stage, resolve_time(stage, None))
     log.take_warnings()
+    return scenes
+
+
+def _arrays(scene) -> dict[str, np.ndarray]:
+    """Every array of an extracted scene, by stage-independent names."""
     out = {"bounds": np.array(scene.bounds), "camera": np.asarray(scene.camera.world),
            "clipping": np.array([scene.camera.near, scene.camera.far])}
     for mesh in sorted(scene.meshes, key=lambda m: m.path):
@@ -215,8 +217,8 @@ def _arrays(stage_path: Path) -> dict[str, np.ndarray]:
 
 def _all_arrays() -> dict[str, np.ndarray]:
     with tempfile.TemporaryDirectory() as tmp:
-        return {f"{name}|{key}": value for name, path in _stages(Path(tmp)).items()
-                for key, value in _arrays(path).items()}
+        return {f"{name}|{key}": value for name, scene in _scenes(Path(tmp)).items()
+                for key, value in _arrays(scene).items()}
 
 
 def test_extraction_gives_what_it_gave():
@@ -233,6 +235,7 @@ def test_extraction_gives_what_it_gave():
 
 
 if __name__ == "__main__":
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # helpers, as conftest.py adds it
     if sys.argv[1:] != ["--write"]:
         sys.exit(f"usage: {sys.argv[0]} --write  (rewrites {GOLDEN})")
     arrays = _all_arrays()

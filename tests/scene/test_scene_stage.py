@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 from helpers.assets import SHARED_ASSETS
-from helpers.stages import DEFAULT_SCENE, write_stage
+from helpers.stages import DEFAULT_SCENE, default_scene_extracted, write_stage
 from pxr import Gf, Usd, UsdGeom
 
 from usdrender.errors import InputError
@@ -31,7 +31,7 @@ def _scene(path, **kwargs):
 
 
 def test_default_scene_has_materials_lights_and_camera():
-    scene = _scene(DEFAULT_SCENE)
+    scene = default_scene_extracted()  # shared with test_extraction_unchanged
     assert scene.camera.path == "/World/Camera"
     assert {light.kind for light in scene.lights} == {DISTANT, SPHERE, RECT}
     by_path = {m.path: m for m in scene.materials}

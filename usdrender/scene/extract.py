@@ -727,9 +727,9 @@ def _check_clipping_planes(prim: Usd.Prim, time: Usd.TimeCode) -> None:
 @contextmanager
 def _collector_paused() -> Iterator[None]:
     """Python's cyclic garbage collector off while the walk makes its thousands of small,
-    acyclic objects (a Mesh, its Groups and arrays per prim): its collections, one of them a
-    full one over every object in the process, were a fifth of the main thread's time on
-    1,000 meshes. Cycles made meanwhile are collected when it is back on."""
+    acyclic objects (a Mesh, its Groups and arrays per prim): its 54 collections, one of them a
+    full one over every object in the process, took about a fifth of the main thread's CPU
+    time on 1,000 meshes. Cycles made meanwhile are collected when it is back on."""
     was_enabled = gc.isenabled()
     gc.disable()
     try:
