@@ -6,7 +6,10 @@ instance transforms instead of N copies of the mesh."""
 
 from __future__ import annotations
 
+import gc
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numpy as np
 from pxr import Tf, Usd, UsdGeom, UsdLux, UsdSkel
@@ -18,7 +21,7 @@ from usdrender.scene.camera import MAX_CLIP_PLANES, extract_camera, framing_came
 from usdrender.scene.curves import extract_curves
 from usdrender.scene.dome import extract_dome, is_dome
 from usdrender.scene.identity import NOT_INSTANCED, AssetLookup, InstanceLabels, instance_names, proxy_path
-from usdrender.scene.implicit import extract_implicit, is_implicit, primvar_color
+from usdrender.scene.implicit import IMPLICIT_TYPES, extract_implicit, primvar_color
 from usdrender.scene.inherited import InheritedPrimvars, own_primvar
 from usdrender.scene.layer_files import check_layer_files
 from usdrender.scene.lights import LightAssets, drop_invalid, extract_light, headlight
@@ -31,7 +34,7 @@ from usdrender.scene.skel import Skeletons
 from usdrender.scene.texture_files import TextureFiles, not_regular
 from usdrender.scene.types import PRIMVAR_A, PRIMVAR_RGB, Group, LightSet, Mesh, PrimvarSource, Scene
 from usdrender.scene.usd_errors import composition_error_text, not_utf8, tf_error_text
-from usdrender.scene.validate import check_camera, finite_instances, instance_flags, singular_rows
+from usdrender.scene.validate import check_camera, checked_instances, finite_instances, singular_rows
 
 DEFAULT_PURPOSES = ("default", "render")
 IDENTITY = np.eye(4)
@@ -113,10 +116,7 @@ def find_camera(stage: Usd.Stage, wanted: str) -> Usd.Prim:
     return matches[0]
 
 
-def is_drawn_gprim(prim: Usd.Prim) -> bool:
-    """Gprims drawn as triangles: meshes, the implicit shapes, points (spheres), basis curves."""
-    return prim.IsA(UsdGeom.Mesh) or is_implicit(prim) or prim.IsA(UsdGeom.Points) or \
-        prim.IsA(UsdGeom.BasisCurves)
+_DRAWN_TYPES = (UsdGeom.Mesh, *IMPLICIT_TYPES, UsdGeom.Points, UsdGeom.BasisCurves)
 
 
 def combine_per_instance(points: PointSet, per_row: np.ndarray | None, mask: int, rows: int):
@@ -139,9 +139,6 @@ def combine_per_instance(points: PointSet, per_row: np.ndarray | None, mask: int
     return base, mask | points.mask
 
 
-_CORNERS = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=bool)
-
-
 def _instance_boxes(meshes: list[Mesh]) -> tuple[np.ndarray, np.ndarray]:
     """(N, 3) world-space min and max of every instance's transformed box, instances of all
     meshes in order (extents are not trusted), in a few batched calls: scenes hold thousands
@@ -151,16 +148,47 @@ def _instance_boxes(meshes: list[Mesh]) -> tuple[np.ndarray, np.ndarray]:
     points = np.concatenate([m.positions for m in meshes])
     lo_local = np.minimum.reduceat(points, starts).astype(np.float64)  # (M, 3)
     hi_local = np.maximum.reduceat(points, starts).astype(np.float64)
-    corners = np.where(_CORNERS[None], hi_local[:, None], lo_local[:, None])  # (M, 8, 3)
-    corners = np.concatenate([corners, np.ones(corners.shape[:2] + (1,))], axis=-1)
     counts = np.array([m.instances.shape[0] for m in meshes])
     instances = np.concatenate([m.instances for m in meshes])  # (N, 4, 4)
-    per_instance = np.repeat(corners, counts, axis=0)  # (N, 8, 4)
-    world = np.einsum("nci,nij->ncj", per_instance, instances)[..., :3]
+    lo = np.repeat(lo_local, counts, axis=0)
+    hi = np.repeat(hi_local, counts, axis=0)
+    # a corner's world coordinate is the sum of one term per local axis (x m0 + y m1 + z m2 +
+    # m3): the box's min and max take each term's min and max, with no corner made. Summed in
+    # that order, as a corner is, and rounding being monotonic, the result is the corners' own
+    # min and max to the bit (a PointInstancer's 100,000 instances took 8 corners each before)
+    world_lo = world_hi = None
+    for axis in range(3):
+        row = instances[:, axis, :3]
+        low, high = lo[:, axis:axis + 1] * row, hi[:, axis:axis + 1] * row
+        low, high = np.minimum(low, high), np.maximum(low, high)
+        if world_lo is None:
+            world_lo, world_hi = low, high
+        else:
+            world_lo += low
+            world_hi += high
+    world_lo += instances[:, 3, :3]
+    world_hi += instances[:, 3, :3]
     # the local box too: a huge mesh scaled down still overflows where its points are used
     local = np.repeat(np.maximum(np.abs(lo_local), np.abs(hi_local)).max(axis=1), counts)
     far = np.where(local > MAX_COORDINATE, np.inf, 0.0)[:, None]
-    return world.min(axis=1) - far, world.max(axis=1) + far
+    return world_lo - far, world_hi + far
+
+
+def _joined(parts: list[np.ndarray]) -> np.ndarray:
+    """np.concatenate, without a copy of the one part most meshes have."""
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+
+def _is_identity(matrix: np.ndarray) -> bool:
+    return bool(np.array_equal(matrix, IDENTITY))
+
+
+def _compose(relative: np.ndarray, frame: np.ndarray) -> np.ndarray:
+    """``relative`` (4, 4) then each of ``frame``'s (N, 4, 4) transforms; the frame itself where
+    ``relative`` is the identity (a prototype's untransformed prims: a PointInstancer's 100,000
+    rows were multiplied by it), which only a signed zero or a non-finite row (dropped either
+    way) could tell apart."""
+    return frame if _is_identity(relative) else np.matmul(relative, frame)
 
 
 def _near_enough(meshes: list[Mesh]) -> tuple[list[Mesh], tuple[np.ndarray, np.ndarray]]:
@@ -237,6 +265,23 @@ class _Walker:
         self.skel_roots: list[Usd.Prim] = []  # SkelRoots outside instances (scene/skel.py)
         self.skel_in_instances = 0
         self.skeletons = mesh_cache.skeletons if mesh_cache is not None else Skeletons()
+        self._types: dict[tuple, bool] = {}  # (prim type name, schema) -> IsA (see is_a)
+
+    def is_a(self, prim: Usd.Prim, schema) -> bool:
+        """``prim.IsA(schema)``, asked of USD once per prim type name: a typed schema's IsA
+        follows from the type name (and, for a type this USD lacks, the stage's fallback
+        types: one stage a walk), and USD's call costs several times the look-up, several
+        times a prim."""
+        key = (prim.GetTypeName(), schema)
+        found = self._types.get(key)
+        if found is None:
+            found = self._types[key] = bool(prim.IsA(schema))
+        return found
+
+    def drawn_gprim(self, prim: Usd.Prim) -> bool:
+        """Gprims drawn as triangles: meshes, the implicit shapes, points (spheres), basis
+        curves."""
+        return any(self.is_a(prim, t) for t in _DRAWN_TYPES)
 
     def world(self, prim: Usd.Prim) -> np.ndarray:
         return np.array(self.xforms.GetLocalToWorldTransform(prim), dtype=np.float64)
@@ -280,7 +325,7 @@ class _Walker:
             next(it)
         instance_prims: list[Usd.Prim] = []
         for prim in it:
-            if prim.IsA(UsdGeom.Imageable):
+            if self.is_a(prim, UsdGeom.Imageable):
                 img = UsdGeom.Imageable(prim)
                 names = prim.GetAuthoredPropertyNames()
                 # unauthored visibility is inherited and an unauthored purpose is the parent's,
@@ -295,15 +340,15 @@ class _Walker:
             if prim.IsInstance():
                 instance_prims.append(prim)
                 it.PruneChildren()
-            elif prim.IsA(UsdGeom.PointInstancer):
+            elif self.is_a(prim, UsdGeom.PointInstancer):
                 rel = self.relative(prim, base)
-                self.instancer(prim, np.matmul(rel, frame), proxies, rows, depth, labels)
+                self.instancer(prim, _compose(rel, frame), proxies, rows, depth, labels)
                 it.PruneChildren()
-            elif is_drawn_gprim(prim):
+            elif self.drawn_gprim(prim):
                 self.authored_names[prim.GetPath()] = names  # read again by the extraction
                 # at the top level the frame and root are identities: the world matrix itself
                 instances = self.world(prim)[None] if top_level else \
-                    np.matmul(self.relative(prim, base), frame)
+                    _compose(self.relative(prim, base), frame)
                 self.add_mesh(prim, instances, proxies, rows, labels)
             elif prim.HasAPI(UsdLux.LightAPI):
                 if top_level and is_dome(prim):
@@ -316,15 +361,15 @@ class _Walker:
                         self.lights.append(light)
                 else:
                     self.instanced_lights += 1
-            elif prim.IsA(UsdGeom.Camera):
+            elif self.is_a(prim, UsdGeom.Camera):
                 if top_level:
                     self.cameras.append(prim)
-            elif prim.IsA(UsdSkel.Root):  # walked on: its meshes are drawn, posed in finish()
+            elif self.is_a(prim, UsdSkel.Root):  # walked on: its meshes are drawn, posed in finish()
                 if top_level:
                     self.skel_roots.append(prim)
                 else:
                     self.skel_in_instances += 1
-            elif prim.IsA(UsdGeom.Gprim):
+            elif self.is_a(prim, UsdGeom.Gprim):
                 name = str(prim.GetTypeName())
                 self.skipped[name] = self.skipped.get(name, 0) + 1
         # instances of one prototype (and one inherited material) are walked once, together
@@ -336,7 +381,7 @@ class _Walker:
             proto = prim.GetPrototype()
             rel = self.relative(prim, base)
             group = groups.setdefault((str(proto.GetPath()), index), (proto, prim, [], [], []))
-            group[2].append(np.matmul(rel, frame))
+            group[2].append(_compose(rel, frame))
             own = self.labels.add(str(prim.GetPath()), 1, False, proxy_path(str(prim.GetPath()), proxies)) \
                 if (labels < 0).any() else 0
             group[4].append(np.where(labels < 0, own, labels))
@@ -418,7 +463,8 @@ class _Walker:
                 continue
             # row k * len(frame) + r: prototype instance k inside outer row r
             self.count_instances(prim, int(sel.sum()) * len(frame))
-            combined = np.matmul(inner[sel][:, None], frame[None]).reshape(-1, 4, 4)
+            combined = inner[sel] if len(frame) == 1 and _is_identity(frame[0]) else \
+                np.matmul(inner[sel][:, None], frame[None]).reshape(-1, 4, 4)
             # a prototype's ancestors do not move it (ExcludeProtoXform keeps only its own)
             self.walk(proto, combined, proto.GetParent(), True, False, proxies,
                       np.tile(rows, int(sel.sum())), defined_only=False, depth=depth + 1,
@@ -525,7 +571,7 @@ class _Walker:
         inherited = {key: self.inherited_for(prim, np.concatenate(rows), sources[key])
                      for key, (prim, _, _, rows, _) in self.pending.items()}
         polygon = [(key, prim, index) for key, (prim, index, *_) in self.pending.items()
-                   if prim.IsA(UsdGeom.Mesh)]
+                   if self.is_a(prim, UsdGeom.Mesh)]
         posed = self.skeletons.pose(self.skel_roots, self.time, self.xforms) \
             if self.skel_roots else {}
         arrays_by_key = dict(zip((k for k, _, _ in polygon), extract_meshes(
@@ -538,21 +584,22 @@ class _Walker:
             pose = posed.get(key[0])
             # skinned points are in the skeleton's space
             stacked[key] = pose.world[None] if pose is not None and pose.world is not None \
-                else np.concatenate(instances)
+                else _joined(instances)
         # every mesh's instances checked at once (points multiply theirs: checked on their own)
-        flags = dict(zip(stacked, instance_flags(list(stacked.values())), strict=True))
+        checks, clean = checked_instances(list(stacked.values()))
+        flags = dict(zip(stacked, zip(checks, clean.tolist(), strict=True), strict=True))
         for key, (prim, index, _, rows, labels) in self.pending.items():
             same, per_row, mask = inherited[key]
             instances = stacked[key]
-            checked = flags[key]
+            checked, drawable = flags[key]
             # a skinned mesh is one instance, at its skeleton
-            rows = np.concatenate(rows)[:len(instances)]
-            labels = np.concatenate(labels)[:len(instances)]
+            rows = _joined(rows)[:len(instances)]
+            labels = _joined(labels)[:len(instances)]
             if key in arrays_by_key:
                 arrays = arrays_by_key[key]
                 if arrays is not None and arrays.subdivided:
                     self.subdivided.append(key[0])
-            elif prim.IsA(UsdGeom.Points):
+            elif self.is_a(prim, UsdGeom.Points):
                 points = extract_points(prim, self.time, sources[key], same, self.velocity_base)
                 if points is None:
                     continue
@@ -562,34 +609,37 @@ class _Walker:
                 rows, labels = np.tile(rows, count), np.tile(labels, count)
                 with np.errstate(invalid="ignore", over="ignore"):  # checked whole just below
                     instances = np.matmul(points.transforms[:, None], instances[None]).reshape(-1, 4, 4)
-                checked = None
-            elif prim.IsA(UsdGeom.BasisCurves):
+                checked, drawable = None, False
+            elif self.is_a(prim, UsdGeom.BasisCurves):
                 arrays = extract_curves(prim, self.time, sources[key], same)
             else:
                 arrays = extract_implicit(prim, self.time) if self.mesh_cache is None else \
                     self.mesh_cache.implicit(prim, self.time, extract_implicit)
                 if arrays is not None:
                     arrays.colors[:] = primvar_color(prim, self.time, sources[key], same)
-            keep = finite_instances(key[0], instances, checked) if arrays is not None else None
-            if keep is None:
+            if arrays is None:
                 continue
-            if not keep.any():
-                self.hidden += 1  # scaled to 0: a frame without it still renders
-                continue
-            if per_row is not None:
-                per_row = per_row[keep]
-            self.make_mesh(key, prim, index, arrays, instances[keep], subsets[key], sources[key])
+            if not drawable:  # some instance not finite or singular: warned about, left out
+                keep = finite_instances(key[0], instances, checked)
+                if keep is None:
+                    continue
+                if not keep.any():
+                    self.hidden += 1  # scaled to 0: a frame without it still renders
+                    continue
+                instances, rows, labels = instances[keep], rows[keep], labels[keep]
+                if per_row is not None:
+                    per_row = per_row[keep]
+            self.make_mesh(key, prim, index, arrays, instances, subsets[key], sources[key])
             mesh = self.meshes[key]
-            mesh.instance_labels = labels[keep]
-            mesh.names, mesh.name_index = instance_names(key[0], self.chains, rows[keep], self.assets)
+            mesh.instance_labels = labels
+            mesh.names, mesh.name_index = instance_names(key[0], self.chains, rows, self.assets)
             if mask:
                 self.meshes[key].instance_primvars = per_row
                 self.meshes[key].instance_primvar_mask = mask
 
-    @staticmethod
-    def geom_subsets(prim: Usd.Prim) -> list[UsdGeom.Subset]:
+    def geom_subsets(self, prim: Usd.Prim) -> list[UsdGeom.Subset]:
         """GeomSubsets of family materialBind (their bound materials override the mesh's)."""
-        if not prim.IsA(UsdGeom.Mesh) or not prim.GetChildrenNames():
+        if not self.is_a(prim, UsdGeom.Mesh) or not prim.GetChildrenNames():
             return []
         return UsdGeom.Subset.GetGeomSubsets(UsdGeom.Imageable(prim), UsdGeom.Tokens.face,
                                              "materialBind")
@@ -619,7 +669,7 @@ class _Walker:
         walk's authored names show it unauthored (other schemas have their own: a Plane's is
         true)."""
         names = self.authored_names.get(prim.GetPath())
-        if names is not None and "doubleSided" not in names and prim.IsA(UsdGeom.Mesh):
+        if names is not None and "doubleSided" not in names and self.is_a(prim, UsdGeom.Mesh):
             return False
         return bool(UsdGeom.Gprim(prim).GetDoubleSidedAttr().Get(self.time))
 
@@ -674,6 +724,21 @@ def _check_clipping_planes(prim: Usd.Prim, time: Usd.TimeCode) -> None:
                  f"{MAX_CLIP_PLANES} clip (the GPU's gl_ClipDistance slots), the rest are ignored")
 
 
+@contextmanager
+def _collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off while the walk makes its thousands of small,
+    acyclic objects (a Mesh, its Groups and arrays per prim): its 54 collections, one of them a
+    full one over every object in the process, took about a fifth of the main thread's CPU
+    time on 1,000 meshes. Cycles made meanwhile are collected when it is back on."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
 def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = None,
                   force_headlight: bool = False, stage_path: str = "",
                   purposes: tuple[str, ...] = DEFAULT_PURPOSES,
@@ -693,8 +758,9 @@ def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = Non
     by their velocities (scene/motion.py), so that their instances match the frame's."""
     walker = _Walker(stage, time, purposes, texture_files, material_purpose, mesh_cache,
                      subdivision.refine_level(complexity), velocity_base)
-    walker.walk(stage.GetPseudoRoot(), IDENTITY[None], None, False, True)
-    walker.finish()
+    with _collector_paused():
+        walker.walk(stage.GetPseudoRoot(), IDENTITY[None], None, False, True)
+        walker.finish()
     for type_name, count in sorted(walker.skipped.items()):
         log.warn(f"{count} {type_name} prim(s) skipped: type not supported yet")
     if walker.subdivided:

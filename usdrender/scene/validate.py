@@ -74,10 +74,14 @@ SINGULAR_RATIO = 2.0 ** -23
 def singular_rows(matrices: np.ndarray) -> np.ndarray:
     """Which (N, 4, 4) row-vector transforms have a singular 3 x 3 part, judged by the
     determinant against the axes' lengths (Hadamard's bound), so no matrix is inverted."""
-    a = np.asarray(matrices, dtype=np.float64)[:, :3, :3]
+    m = np.asarray(matrices, dtype=np.float64)
+    # the cofactor expansion by components, as lights._singular does for one light: batched
+    # np.linalg.det and norm cost several times more on a PointInstancer's 100,000 rows
+    (a, b, c), (d, e, f), (g, h, i) = [[m[:, r, k] for k in range(3)] for r in range(3)]
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        volume = np.abs(np.linalg.det(a))
-        axes = np.prod(np.linalg.norm(a, axis=2), axis=1)
+        volume = np.abs(a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g))
+        axes = np.sqrt(a * a + b * b + c * c) * np.sqrt(d * d + e * e + f * f) * \
+            np.sqrt(g * g + h * h + i * i)
         ratio = volume / axes
     return ~(ratio >= SINGULAR_RATIO)  # NaN (a zero axis: 0 / 0) is singular too
 
@@ -86,14 +90,27 @@ def instance_flags(groups: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarra
     """Per (N, 4, 4) array of instance transforms: which rows are finite (as float32) and which
     of those are singular, for all the arrays in one pass (a scene of thousands of meshes of
     one instance each spent most of its validation in per-mesh numpy calls)."""
+    return checked_instances(groups)[0]
+
+
+def checked_instances(groups: list[np.ndarray]) -> tuple[list[tuple[np.ndarray, np.ndarray]],
+                                                         np.ndarray]:
+    """instance_flags, and per array whether every row is finite and not singular (drawn as
+    it is: finite_instances has nothing to say of it)."""
     if not groups:
-        return []
+        return [], np.zeros(0, dtype=bool)
     rows = np.concatenate(groups)
     with np.errstate(over="ignore", invalid="ignore"):
         ok = np.isfinite(rows.astype(np.float32)).reshape(len(rows), -1).all(axis=1)
-    singular = ok & singular_rows(np.where(ok[:, None, None], rows, np.eye(4)))
-    ends = np.cumsum([len(g) for g in groups])[:-1]
-    return list(zip(np.split(ok, ends), np.split(singular, ends), strict=True))
+    every = bool(ok.all())
+    singular = ok & singular_rows(rows if every else np.where(ok[:, None, None], rows, np.eye(4)))
+    sizes = [len(g) for g in groups]
+    ends = np.cumsum(sizes)[:-1]
+    starts = np.concatenate([[0], ends])
+    clean = ~np.logical_or.reduceat(~ok | singular, starts) if min(sizes) > 0 else \
+        np.array([bool(g_ok.all() and not g_s.any()) for g_ok, g_s in
+                  zip(np.split(ok, ends), np.split(singular, ends), strict=True)])
+    return list(zip(np.split(ok, ends), np.split(singular, ends), strict=True)), clean
 
 
 def finite_instances(path: str, instances: np.ndarray,
