@@ -221,17 +221,43 @@ def _all_arrays() -> dict[str, np.ndarray]:
                 for key, value in _arrays(scene).items()}
 
 
+SAME_AS = "same_as"  # (key, key of the equal array stored) for the arrays stored once
+
+
+def _stored(arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The arrays with each repeated one stored once (the default scene's spheres share their
+    tessellation: the golden stays within tests/golden's size limit)."""
+    first: dict[bytes, str] = {}
+    out, same = {}, []
+    for key, value in arrays.items():
+        digest = value.dtype.str.encode() + str(value.shape).encode() + value.tobytes()
+        if digest in first:
+            same.append((key, first[digest]))
+        else:
+            first[digest] = key
+            out[key] = value
+    out[SAME_AS] = np.array(same, dtype=str).reshape(-1, 2)
+    return out
+
+
+def _golden() -> dict[str, np.ndarray]:
+    with np.load(GOLDEN) as stored:
+        arrays = {key: stored[key] for key in stored.files if key != SAME_AS}
+        for key, original in stored[SAME_AS]:
+            arrays[str(key)] = arrays[str(original)]
+    return arrays
+
+
 def test_extraction_gives_what_it_gave():
     got = _all_arrays()
-    with np.load(GOLDEN) as golden:
-        assert sorted(got) == sorted(golden.files)
-        for key in golden.files:
-            want = golden[key]
-            assert got[key].shape == want.shape and got[key].dtype == want.dtype, key
-            if want.dtype.kind == "f":
-                np.testing.assert_allclose(got[key], want, rtol=1e-6, atol=1e-7, err_msg=key)
-            else:
-                np.testing.assert_array_equal(got[key], want, err_msg=key)
+    golden = _golden()
+    assert sorted(got) == sorted(golden)
+    for key, want in golden.items():
+        assert got[key].shape == want.shape and got[key].dtype == want.dtype, key
+        if want.dtype.kind == "f":
+            np.testing.assert_allclose(got[key], want, rtol=1e-6, atol=1e-7, err_msg=key)
+        else:
+            np.testing.assert_array_equal(got[key], want, err_msg=key)
 
 
 if __name__ == "__main__":
@@ -239,5 +265,5 @@ if __name__ == "__main__":
     if sys.argv[1:] != ["--write"]:
         sys.exit(f"usage: {sys.argv[0]} --write  (rewrites {GOLDEN})")
     arrays = _all_arrays()
-    np.savez_compressed(GOLDEN, **arrays)
+    np.savez_compressed(GOLDEN, **_stored(arrays))
     print(f"{GOLDEN}: {len(arrays)} arrays")
