@@ -32,13 +32,18 @@ vec3 rect_texture(float layer, vec3 F, vec3 c, vec3 u, vec3 v) {
 }
 
 // The tail of a lobe's linearly transformed cosine, corrected (docs/lights.md, "Grazing
-// views"): at grazing views the fitted cosine keeps a broad tail towards the viewer's side,
-// 5 to 200 x the lobe there, and its Fresnel weight B / A is the forward peak's. A light seen
-// there (a softbox between the camera and the far floor) is weighted by the true lobe over the
-// LTC at the integral's representative direction (F, in cosine space, carried back by M), for
-// A and for B (Schlick's weight at that direction), never raised: where the light covers the
-// peak the ratio is about 1 and the fitted integral stands.
-vec2 ltc_tail_weights(Lobe lobe, vec3 F) {
+// views"): the fitted cosine follows the lobe near its peak but not in its tail. At grazing
+// views it keeps a broad tail towards the viewer's side, 5 to 200 x the lobe there, with the
+// forward peak's Fresnel weight B / A (a softbox between the camera and the far floor); away
+// from the mirror direction it falls off faster than GGX's long tail (a sphere light 60 degrees
+// off a metal's highlight: up to 100 x below the lobe). Each magnitude is weighted by r, the
+// true lobe over the LTC at the integral's representative direction (F, in cosine space,
+// carried back by M), for A and for B (Schlick's weight at that direction). Where the light
+// holds a tenth of the fitted lobe's mass (t.specular) or more, it covers the peak, where the
+// fitted integral stands and a pointwise ratio would only undo the L1 fit: there r is taken
+// through a dead zone, r (1 + r) below 1 and its mirror image r^2 / (1 + r) above, 1 for r in
+// 0.62 .. 1.62; below that mass the weight moves to r itself.
+vec2 ltc_tail_weights(Lobe lobe, vec3 F, float mass) {
     float len = length(F);
     if (len < 1e-30) return vec2(1.0);
     vec3 f = F / len;
@@ -58,10 +63,26 @@ vec2 ltc_tail_weights(Lobe lobe, vec3 F) {
     float g = denom > 0.0 ? D * smith_schlick(lobe.roughness, n_l, n_v) / denom * n_l : 0.0;
     vec2 fitted = lobe.ab_fitted * density;
     vec2 lobe_here = vec2(g, g * schlick_fresnel(max(dot(V, H), 0.0)));
-    // r (1 + r): the ratio r itself in the tail, 1 from r = 0.62 on, where the LTC is near its
-    // fit's accuracy (a pointwise ratio there would only undo the L1 fit's integral)
     vec2 ratio = lobe_here / max(fitted, vec2(1e-30));
-    return min(ratio * (1.0 + ratio), vec2(1.0));
+    vec2 dead_zone = mix(min(ratio * (1.0 + ratio), vec2(1.0)),
+                         max(ratio * ratio / (1.0 + ratio), vec2(1.0)), greaterThan(ratio, vec2(1.0)));
+    return mix(ratio, dead_zone, clamp(mass * 10.0, 0.0, 1.0));
+}
+
+// The direction a cap's clamped integral comes from (for ltc_tail_weights): its centre's, or
+// where the cap crosses the horizon, the middle of its part above (from the horizon to its top
+// edge), where the fitted cosine is not 0.
+vec3 cap_representative(vec3 F) {
+    float len = length(F);
+    if (len < 1e-30) return F;
+    vec3 f = F / len;
+    float half_angle = asin(sqrt(min(len, 1.0)));
+    float elevation = asin(clamp(f.z, -1.0, 1.0));
+    if (elevation >= half_angle) return f;
+    float mid = 0.5 * (elevation + half_angle);
+    float across = length(f.xy);
+    vec2 xy = across > 1e-6 ? f.xy / across : vec2(1.0, 0.0);
+    return vec3(xy * cos(mid), sin(mid));
 }
 
 // The integrals of one area light at P (every vector relative to P). BLINN_PHONG needs only
@@ -157,8 +178,9 @@ AreaTerms area_light(Shading p, vec3 P, Light light, int index) {
 #endif
     }
 #if !BLINN_PHONG
-    if (t.specular > 0.0) t.specular_ab = ltc_tail_weights(p.base, Fs);
-    if (HAS_PATH(PATH_COAT) && t.coat > 0.0) t.coat_ab = ltc_tail_weights(p.coat_lobe, Fc);
+    bool cap = (HAS_PATH(PATH_SPHERE) && kind == LIGHT_SPHERE) || (HAS_PATH(PATH_DISK) && kind == LIGHT_DISK);
+    if (t.specular > 0.0) t.specular_ab = ltc_tail_weights(p.base, cap ? cap_representative(Fs) : Fs, t.specular);
+    if (HAS_PATH(PATH_COAT) && t.coat > 0.0) t.coat_ab = ltc_tail_weights(p.coat_lobe, cap ? cap_representative(Fc) : Fc, t.coat);
 #endif
     return t;
 }

@@ -643,7 +643,7 @@ def test_rect_light_specular_at_grazing_views_matches_the_lobe_integral(render_t
             test.append(got[y, x])
         ratio = np.array(test) / np.array(ref)
         assert len(ratio) > 30
-        if metallic:  # the specular alone: the tail's correction is an estimate, never raised
+        if metallic:  # the specular alone: the tail's correction is an estimate
             assert ratio.min() > 0.4 and ratio.max() < 1.1 and 0.5 < sum(test) / sum(ref) < 1.1
         else:  # the diffuse and the specular: right to a few per cent
             assert np.abs(ratio - 1).max() < 0.05
@@ -680,3 +680,52 @@ def test_shaped_disk_applies_its_cone_per_point_of_the_emitter(render_to, stage_
     # the edge's spread is matched by its variance (docs/lights.md): 4.4 % of the peak at most
     # here; the centre's direction alone is 25 % off
     np.testing.assert_allclose(got, expected[::3], rtol=0, atol=0.06 * expected.max())
+
+
+def test_sphere_light_specular_in_the_lobes_tail_matches_the_lobe_integral(render_to, stage_dir):
+    """A white metal floor (roughness 0.3) seen from above, a sphere light low beside the view:
+    where the light sits over 40 degrees from the mirror direction, in the GGX lobe's tail, the
+    fitted cosine falls off faster than the lobe (and is 0 where the light is below the
+    cosine's horizon): each pixel against an integral of the lobe over the sphere's solid angle
+    (docs/lights.md, "Grazing views: the fitted cosine's tail")."""
+    r, L, centre = 0.25, 60.0, np.array([-1.6, 0.35, -0.6])
+    attrs = f"    float inputs:radius = {r}\n    float inputs:intensity = {L}"
+    stage = _oblique_stage(stage_dir, {"diffuseColor": "(1, 1, 1)", "metallic": 1, "roughness": 0.3},
+                           _light("SphereLight", "Bulb", attrs, tuple(centre)))
+    out, _ = render_to(stage, pipeline="deferred_basic", resolution="32x32",
+                       overrides=["lighting.cutoff=1e-6"])
+    P = channels_by_name(out / "position.exr", ("P.x", "P.y", "P.z"))
+    got = channels_by_name(out / "lighting.exr", ("R",))[..., 0]
+    covered = channels_by_name(out / "lighting.exr", ("A",))[..., 0] > 0
+    eye, N = np.array([0.0, 2.2, 4.0]), np.array([0.0, 1.0, 0.0])
+    p = P[covered]
+    test = got[covered]
+    to, V = centre - p, eye - p
+    V /= np.linalg.norm(V, axis=-1, keepdims=True)
+    d = np.linalg.norm(to, axis=-1, keepdims=True)
+    w = to / d
+    cos_max = np.sqrt(1 - (r / d) ** 2)  # (pixels, 1)
+    t1 = np.cross(w, [0.0, 0.0, 1.0])
+    t1 /= np.linalg.norm(t1, axis=-1, keepdims=True)
+    t2 = np.cross(w, t1)
+    u = (np.arange(24) + 0.5) / 24
+    cos_t = 1 - u[:, None] * (1 - cos_max[:, None, :])  # uniform over the cap's solid angle
+    sin_t = np.sqrt(1 - cos_t**2)
+    phi = 2 * np.pi * u[None, None, :]
+    Ls = ((np.cos(phi) * sin_t)[..., None] * t1[:, None, None] + (np.sin(phi) * sin_t)[..., None]
+          * t2[:, None, None] + cos_t[..., None] * w[:, None, None]).reshape(len(p), -1, 3)
+    H = V[:, None] + Ls
+    H /= np.linalg.norm(H, axis=-1, keepdims=True)
+    n_l, n_e, n_h = Ls @ N, np.maximum(V @ N, 0)[:, None], np.maximum(H @ N, 0)
+    fresnel = np.maximum(0, 1 - np.maximum((H * V[:, None]).sum(-1), 0)) ** 5
+    f = ggx_lobe(np.maximum(n_l, 0), n_e, n_h, fresnel, 1.0, 1.0, 0.3) * np.maximum(n_l, 0)
+    ref = L * f.mean(-1) * 2 * np.pi * (1 - cos_max[:, 0])
+    mirror = 2 * (V @ N)[:, None] * N - V
+    off_mirror = np.degrees(np.arccos(np.clip((mirror * w).sum(-1), -1, 1)))
+    tail = (off_mirror > 40) & (ref > 1e-3)
+    assert tail.sum() > 100 and off_mirror.max() > 80
+    ratio = test[tail] / ref[tail]
+    # before: 0.11 to 1.59 x the integral, median 0.56; now 0.70 to 1.19 (the highest under the
+    # light, whose cap spans a steep part of the tail), median 1.02
+    assert np.median(np.abs(ratio - 1)) < 0.05, np.percentile(ratio, [0, 5, 50, 95, 100])
+    assert np.percentile(ratio, 5) > 0.85 and ratio.max() < 1.3, np.percentile(ratio, [0, 5, 50, 95, 100])
