@@ -138,13 +138,14 @@ def Mesh "Floor" (prepend apiSchemas = ["MaterialBindingAPI"]) {
 
 
 def _specular(N, V, Ls, rough, f0, f90, specular):
-    """The specular lobe times n.l (helpers.reference's, vectorized over light samples)."""
+    """The specular lobe times n.l (helpers.reference's, vectorized over light samples Ls
+    (..., samples, 3), for one view V (3,) or one per pixel (pixels, 1, 3))."""
     H = V + Ls
     H /= np.linalg.norm(H, axis=-1, keepdims=True)
     n_l = np.maximum(Ls @ N, 0)
-    n_e = max(float(V @ N), 0.0)
+    n_e = np.maximum(V @ N, 0.0)
     n_h = np.maximum(H @ N, 0)
-    fresnel = np.maximum(0, 1 - np.maximum(H @ V, 0)) ** 5
+    fresnel = np.maximum(0, 1 - np.maximum((H * V).sum(-1), 0)) ** 5
     return ggx_lobe(n_l, n_e, n_h, fresnel, f0, f90, rough, specular) * n_l, fresnel
 
 
@@ -714,11 +715,7 @@ def test_sphere_light_specular_in_the_lobes_tail_matches_the_lobe_integral(rende
     phi = 2 * np.pi * u[None, None, :]
     Ls = ((np.cos(phi) * sin_t)[..., None] * t1[:, None, None] + (np.sin(phi) * sin_t)[..., None]
           * t2[:, None, None] + cos_t[..., None] * w[:, None, None]).reshape(len(p), -1, 3)
-    H = V[:, None] + Ls
-    H /= np.linalg.norm(H, axis=-1, keepdims=True)
-    n_l, n_e, n_h = Ls @ N, np.maximum(V @ N, 0)[:, None], np.maximum(H @ N, 0)
-    fresnel = np.maximum(0, 1 - np.maximum((H * V[:, None]).sum(-1), 0)) ** 5
-    f = ggx_lobe(np.maximum(n_l, 0), n_e, n_h, fresnel, 1.0, 1.0, 0.3) * np.maximum(n_l, 0)
+    f, _ = _specular(N, V[:, None], Ls, 0.3, 1.0, 1.0, "spec")
     ref = L * f.mean(-1) * 2 * np.pi * (1 - cos_max[:, 0])
     mirror = 2 * (V @ N)[:, None] * N - V
     off_mirror = np.degrees(np.arccos(np.clip((mirror * w).sum(-1), -1, 1)))
