@@ -182,10 +182,11 @@ float lattice_reach(LatticeAxis a) {
     return a.f > 0.0 ? max(fine, 2.0 * (a.half_w.y + 0.5)) : fine;
 }
 
-// The kernel's lit fraction (or, with `blockers`, its blockers' depth: (sum, count, taps)) from
+// The kernel's lit fraction (or, with `blockers`, its blockers' depth: (sum, count, taps, sum of
+// the squared differences from the receiver's depth)) from
 // the lattice taps around t: each a 2 x 2 gather compared against the receiver's plane. A tap
 // whose pairs of lattices all have a share of 0 (a kernel within one octave) is not gathered.
-vec3 shadow_lattice(ShadowMap m, bool cube, ShadowKernel k, bool round_kernel, bool blockers,
+vec4 shadow_lattice(ShadowMap m, bool cube, ShadowKernel k, bool round_kernel, bool blockers,
                     float bias, ShadowReceiver receiver) {
     vec2 t = receiver.t;
     float size = m.info.x;
@@ -204,7 +205,7 @@ vec3 shadow_lattice(ShadowMap m, bool cube, ShadowKernel k, bool round_kernel, b
     vec4 share = vec4((1.0 - a1.f) * (1.0 - a2.f), (1.0 - a1.f) * a2.f, a1.f * (1.0 - a2.f), a1.f * a2.f);
     // sums for each pair of lattices (fine or coarse along each axis): x lit or blocker depth,
     // y weight (blocked weight for blockers), z all the weight
-    vec3 ff = vec3(0.0), fc = vec3(0.0), cf = vec3(0.0), cc = vec3(0.0);
+    vec4 ff = vec4(0.0), fc = vec4(0.0), cf = vec4(0.0), cc = vec4(0.0);
     for (int j = 0; j < taps2; ++j) {
         float q2 = first2 + float(j);
         vec2 w2 = lattice_weights(a2, q2);
@@ -230,7 +231,7 @@ vec3 shadow_lattice(ShadowMap m, bool cube, ShadowKernel k, bool round_kernel, b
             }
             vec2 X = q1 * a1.s * e1 + q2 * a2.s * e2;
             float expected = receiver.dR + dot(receiver.grad, X - t) - bias;
-            vec3 v;
+            vec4 v;
             if (blockers) {
                 vec2 base = clamp(floor(X - 0.5), vec2(0.0), vec2(size - 2.0));
                 vec4 z = shadow_gather(m, cube, base);
@@ -238,9 +239,10 @@ vec3 shadow_lattice(ShadowMap m, bool cube, ShadowKernel k, bool round_kernel, b
                 // about P's texel only (the kernel's taps look for it again)
                 bool join = receiver.exact && dot(X - t, X - t) <= 2.0 && shadow_join(base, z, receiver) < 0.0;
                 vec4 blocked = join ? vec4(1.0) : vec4(lessThan(z, vec4(expected)));
-                v = vec3(dot(blocked, z), dot(blocked, vec4(1.0)), 4.0);
+                vec4 g = z - receiver.dR;  // the spread about the receiver's depth: small numbers
+                v = vec4(dot(blocked, z), dot(blocked, vec4(1.0)), 4.0, dot(blocked, g * g));
             } else {
-                v = vec3(shadow_tap(m, cube, X, expected, receiver), 1.0, 1.0);
+                v = vec4(shadow_tap(m, cube, X, expected, receiver), 1.0, 1.0, 0.0);
             }
             ff += w.x * v;
             fc += w.y * v;
@@ -249,17 +251,17 @@ vec3 shadow_lattice(ShadowMap m, bool cube, ShadowKernel k, bool round_kernel, b
         }
     }
     if (round_kernel) {  // one level for both axes: the fine and the coarse disc
-        vec3 n_ff = ff / max(ff.z, 1e-9), n_cc = cc / max(cc.z, 1e-9);
-        return blockers ? mix(n_ff, n_cc, a1.f) : vec3(mix(n_ff.x, n_cc.x, a1.f));
+        vec4 n_ff = ff / max(ff.z, 1e-9), n_cc = cc / max(cc.z, 1e-9);
+        return blockers ? mix(n_ff, n_cc, a1.f) : vec4(mix(n_ff.x, n_cc.x, a1.f));
     }
     if (blockers) {  // blocker sums, each lattice's normalised by its weight
-        vec3 n_ff = ff / max(ff.z, 1e-9), n_fc = fc / max(fc.z, 1e-9), n_cf = cf / max(cf.z, 1e-9),
+        vec4 n_ff = ff / max(ff.z, 1e-9), n_fc = fc / max(fc.z, 1e-9), n_cf = cf / max(cf.z, 1e-9),
              n_cc = cc / max(cc.z, 1e-9);
         return mix(mix(n_ff, n_fc, a2.f), mix(n_cf, n_cc, a2.f), a1.f);
     }
     float l_ff = ff.x / max(ff.z, 1e-9), l_fc = fc.x / max(fc.z, 1e-9), l_cf = cf.x / max(cf.z, 1e-9),
           l_cc = cc.x / max(cc.z, 1e-9);
-    return vec3(mix(mix(l_ff, l_fc, a2.f), mix(l_cf, l_cc, a2.f), a1.f));
+    return vec4(mix(mix(l_ff, l_fc, a2.f), mix(l_cf, l_cc, a2.f), a1.f));
 }
 
 // The part of a tube (a CylinderLight of half length `half_length` along unit a, centred at
@@ -340,9 +342,16 @@ vec2 shadow_in_map(ShadowLight s, ShadowMap m, bool cube, vec3 P, vec3 N, vec3 o
     // blockers' depth, so a penumbra keeps its width (dropping it there too darkened a band
     // of a softbox's floor)
     ShadowReceiver receiver = ShadowReceiver(t, dR, SHADOW_PLANE_TOLERANCE * bias, grad, ortho);
-    vec3 found = shadow_lattice(m, cube, search, false, true, bias, receiver);
+    vec4 found = shadow_lattice(m, cube, search, false, true, bias, receiver);
     if (found.y <= 0.0) return vec2(1.0, 0.0);
+    // the blockers' depth: the far end of a uniform spread of their mean and variance (mean +
+    // sqrt(3) sigma), not their mean. A sphere's blockers run from its cap to its silhouette,
+    // and the penumbra's outer edge is the silhouette's: from the mean the penumbra came out too
+    // wide (docs/lights.md, "Filtering (PCSS)"); one flat blocker has no spread and is as before
     float dB = found.x / found.y;
+    float mean_gap = dB - dR;
+    float spread = sqrt(max(found.w / found.y - mean_gap * mean_gap, 0.0));
+    dB = min(dB + 1.7320508 * spread, dR);
     // every texel of the search blocked, and the kernel within it: the umbra
     bool umbra = found.y >= found.z * 0.9999;
     float gap = max(dR - dB, 0.0);
