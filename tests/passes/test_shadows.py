@@ -613,6 +613,10 @@ def test_a_softbox_penumbra_rises_smoothly_as_the_ray_cast_one(render_to, stage_
     assert expected.min() < 0.3 and expected.max() > 0.99
     err = np.abs(got - expected)
     assert err.mean() < 0.07 and err.max() < 0.12, (err.mean(), err.max())  # PCSS's own accuracy
+    # the outer penumbra, sized from the blockers' far end (mean + sqrt(3) sigma of their
+    # depths): 0.068 darker than the ray cast on average, 0.088 from their mean depth
+    outer = (expected > 0.8) & (expected < 0.99)
+    assert outer.sum() >= 3 and (got - expected)[outer].mean() > -0.078
     assert np.all(np.diff(got) > -0.01)  # monotonic
     # smooth: its slope changes no faster than the ray-cast one's, give or take 0.02 (the steps
     # of a tap grid that moves with the pixel changed it by 0.06)
