@@ -3,7 +3,9 @@ helper. Helpers the tests import are in helpers/."""
 
 from __future__ import annotations
 
+import importlib.util
 import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -16,6 +18,20 @@ os.environ.setdefault("USDRENDER_STRICT_SHADERS", "1")
 # the same (docs/testing.md); Mesa keys its shader cache by these flags, so a render outside the
 # tests never gets these programs. GALLIVM_PERF= (empty) tests the optimized ones.
 os.environ.setdefault("GALLIVM_PERF", "nopt")
+
+
+def pytest_configure(config):
+    """With PYTHONDONTWRITEBYTECODE set (as in this project's containers) no process writes the
+    package's .pyc files, so each of the few hundred ``usdrender`` processes the suite starts
+    compiled its ~140 modules from source again (about 0.3 s each). Compiled once here, before
+    xdist starts its workers, every process loads them; __pycache__ is ignored by git."""
+    if not sys.dont_write_bytecode or hasattr(config, "workerinput"):
+        return
+    import compileall
+
+    spec = importlib.util.find_spec("usdrender")
+    for folder in (spec.submodule_search_locations or []) if spec else []:
+        compileall.compile_dir(folder, quiet=2)  # an unwritable install is left as it is
 
 
 def pytest_collection_modifyitems(config, items):
