@@ -9,6 +9,7 @@ import sys
 import numpy as np
 import pytest
 from helpers.goldens import GOLDEN, PIPELINE, SCENES, THRESHOLDS, render_scene
+from helpers.once import made_once
 from helpers.stages import REPO
 
 from usdrender.compare import compare
@@ -19,11 +20,19 @@ pytestmark = pytest.mark.gl
 DEFAULT = next(s for s in SCENES if s.name == "default")
 
 
+def _rendered_once(tmp_path_factory, name, scene):
+    """A golden scene rendered once per run for every worker (the tests copy what they break)."""
+    def make(folder):
+        with pytest.MonkeyPatch.context() as mp:
+            mp.chdir(REPO)
+            render_scene(scene, folder)
+
+    return made_once(tmp_path_factory, name, make)
+
+
 @pytest.fixture(scope="module")
 def fresh_default(tmp_path_factory):
-    with pytest.MonkeyPatch.context() as mp:
-        mp.chdir(REPO)
-        return render_scene(DEFAULT, tmp_path_factory.mktemp("fresh") / "default")
+    return _rendered_once(tmp_path_factory, "golden_default", DEFAULT)
 
 
 def test_goldens_are_small_and_complete():
@@ -34,9 +43,12 @@ def test_goldens_are_small_and_complete():
 
 
 @pytest.mark.parametrize("scene", SCENES, ids=[s.name for s in SCENES])
-def test_fresh_render_matches_goldens(scene, tmp_path, monkeypatch):
-    monkeypatch.chdir(REPO)
-    out = render_scene(scene, tmp_path / scene.name)
+def test_fresh_render_matches_goldens(scene, tmp_path, monkeypatch, request):
+    if scene is DEFAULT:  # the same render_scene call the breakage tests below start from
+        out = request.getfixturevalue("fresh_default")
+    else:
+        monkeypatch.chdir(REPO)
+        out = render_scene(scene, tmp_path / scene.name)
     summary = compare(scene.folder, out, THRESHOLDS, ignore_extra=True)
     compared = {r.name: r.status for r in summary.results if r.status != "skipped"}
     assert compared == dict.fromkeys(scene.files, "pass"), summary.line()
@@ -148,9 +160,7 @@ def fresh_320(tmp_path_factory):
     """The default golden scene at 320 x 180: 100 pixels are 0.17 % of it, under failpercent."""
     from dataclasses import replace
 
-    with pytest.MonkeyPatch.context() as mp:
-        mp.chdir(REPO)
-        return render_scene(replace(DEFAULT, resolution="320x180"), tmp_path_factory.mktemp("f320") / "d")
+    return _rendered_once(tmp_path_factory, "golden_default_320", replace(DEFAULT, resolution="320x180"))
 
 
 def _patched(fresh, tmp_path, name, delta):
