@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers.once import made_once
 from helpers.stages import small_lit_stage, square_camera, write_stage
 
 from usdrender.batch.manifests import file_digest
@@ -134,15 +135,25 @@ def test_progress_as_farms_read_it(tmp_path):
     assert "info: wrote" in log and "frame(s)" in log
 
 
-def test_local_workers_give_the_serial_pixels(tmp_path):
-    serial, parallel = tmp_path / "serial", tmp_path / "parallel"
-    assert _render(serial, "1:4").returncode == 0
+@pytest.fixture(scope="module")
+def serial_frames(tmp_path_factory) -> Path:
+    """Frames 1 to 8 rendered serially, once per run: the pixels workers and Dask must give."""
+    def make(folder):
+        result = _render(folder, "1:8")
+        assert result.returncode == 0, result.stderr
+
+    return made_once(tmp_path_factory, "batch_serial_frames", make)
+
+
+def test_local_workers_give_the_serial_pixels(tmp_path, serial_frames):
+    parallel = tmp_path / "parallel"
     result = _render(parallel, "1:4", "--workers", "2")
     assert result.returncode == 0, result.stderr
-    files = sorted(p.name for p in serial.glob("*.exr")) + sorted(p.name for p in serial.glob("*.png"))
+    files = sorted(p.name for p in parallel.glob("*.exr")) + sorted(p.name for p in parallel.glob("*.png"))
     assert len(files) == 32
     for name in files:
-        np.testing.assert_array_equal(_pixels(parallel / name), _pixels(serial / name), err_msg=name)
+        np.testing.assert_array_equal(_pixels(parallel / name), _pixels(serial_frames / name),
+                                      err_msg=name)
     assert len(_complete_frames(parallel)) == 4
 
 
@@ -196,12 +207,11 @@ def test_usd_diagnostic_text_is_parsed_into_warnings():
                                    "USD coding error: a bug continued here"]
 
 
-def test_dask_workers_render_every_frame_even_when_one_dies(tmp_path, dask_cluster):
+def test_dask_workers_render_every_frame_even_when_one_dies(tmp_path, dask_cluster, serial_frames):
     cluster = dask_cluster
     from distributed import Client
 
-    serial, out = tmp_path / "serial", tmp_path / "dask"
-    assert _render(serial, "1:8").returncode == 0
+    serial, out = serial_frames, tmp_path / "dask"
     cmd = [sys.executable, "-m", "usdrender", "render", str(STAGE["path"]), "-o", str(out), "--res",
            RES, "--frames", "1:8", "-p", "deferred_basic", "--scheduler", cluster.scheduler_address]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
