@@ -149,8 +149,7 @@ def test_a_plate_lit_by_its_neighbours_bounce_is_the_radiosity_integral(render_t
     wall's tint reaches it (colour bleeding). The forward pass gathers per fragment what the
     lighting pass gathers per pixel; at 1/4 of the resolution, upsampled by depth and normal,
     the smooth bounce light stays within 3 %. The indirect AOV is what the shading added: all
-    of the floor's light, the sun grazing it. At the wall's foot, nearer than the VPLs' spacing,
-    the near field of the gather keeps the integral."""
+    of the floor's light, the sun grazing it."""
     stage = plates(stage_dir)
     on, = render(render_to, stage, [*LAMBERT, *INDIRECT, "lighting.indirect.scale=1"])
     columns = np.array([4, 8, 16, 24])
@@ -168,13 +167,6 @@ def test_a_plate_lit_by_its_neighbours_bounce_is_the_radiosity_integral(render_t
     assert quadrature < 0.1
     for channel in range(3):
         np.testing.assert_allclose(got[:, channel], truth, rtol=quadrature + 0.01)
-    # at the wall's foot (0.03 and 0.09 from it), nearer than the VPLs' spacing, the point
-    # kernel alone gave 0.55 and 0.94 of the integral; the maps' texels around the pixel's
-    # own, as the squares they are (the gather's near field), give 0.99 and 0.975
-    foot = np.array([0, 1])
-    near = on[rows][:, foot].mean(axis=0) / (RHO_FLOOR / np.pi * RHO_WALL)
-    foot_truth = floor_irradiance(-1.0 + (foot + 0.5) * 2.0 / SIZE, 400)
-    np.testing.assert_allclose(near, np.repeat(foot_truth[:, None], 3, axis=1), rtol=0.04)
 
     full = on
     quarter, indirect = render(render_to, stage, [*LAMBERT, *INDIRECT, "lighting.indirect.scale=4"],

@@ -186,8 +186,6 @@ class IndirectMaps:
         self.own: tuple = (None, None)  # (scene key, SkyMaps): the sky maps of its own, if any
         self.ms = 0.0
         self.stats: dict = {"vpls": 0}
-        # the near field's textures (common/indirect.glsl): the maps' texels and their views
-        self.near: tuple = (None, None, 0)  # (texels, views, view count)
 
     def prepare(self, context, shadows, settings, transparent_opaque: bool, seen=None,
                 dome=None, visibility=None) -> bool:
@@ -218,7 +216,6 @@ class IndirectMaps:
             if views:
                 texels = leave_out_nested(views, *self._render(context, views, transparent_opaque))
             self.lit = (lit_key, texels)
-            self._near_textures(views, texels)
         texels = self.lit[1]
         sky = None
         if dome is not None:
@@ -243,33 +240,6 @@ class IndirectMaps:
                       "sky_maps": None if dome is None else "own" if own else "dome_visibility",
                       "size": size, "bounces": settings.bounces, "ms": round(self.ms, 3)}
         return True
-
-    def _near_textures(self, views: list[RsmView], texels) -> None:
-        """The maps' texels (position, normal and flux stacked, the nested views' left-out
-        texels at 0) and per view its world to clip and its tile, for the gather's near field
-        (common/indirect.glsl); the textures are kept while their sizes are."""
-        if texels is None:
-            self.near = (*self.near[:2], 0)
-            return
-        width, height = self.atlas[0]
-        stacked = np.concatenate([np.asarray(t, np.float32).reshape(height, width, 4) for t in texels])
-        columns = min(len(views), ATLAS_COLUMNS)
-        side = max(v.size for v in views)
-        rows = np.zeros((len(views), 5, 4), np.float32)
-        for k, view in enumerate(views):
-            rows[k, :4] = view.view_projection  # its rows: the shader dots them with the point
-            rows[k, 4, :3] = ((k % columns) * side, (k // columns) * side, view.size)
-        textures = []
-        for old, data, size in zip(self.near[:2], (stacked, rows), ((width, 3 * height), (5, len(views))),
-                                   strict=True):
-            if old is None or old.size != size:
-                if old is not None:
-                    old.release()
-                old = self.ctx.texture(size, 4, dtype="f4")
-                old.filter = (moderngl.NEAREST, moderngl.NEAREST)
-            old.write(data.tobytes())
-            textures.append(old)
-        self.near = (*textures, len(views))
 
     def _own_sky(self, context, transparent_opaque: bool) -> SkyMaps:
         """The pass's own sky maps (sky_visibility.own_sky_maps), drawn again only when the
@@ -340,16 +310,12 @@ class IndirectMaps:
         """The VPLs, for a program including common/indirect.glsl with INDIRECT 1."""
         program.set("u_vpl_count", int(self.count) if self.enabled else 0)
         self.buffer.bind_to_uniform_block(BUFFER_BINDINGS["Vpls"])
-        texels, views, count = self.near
-        program.set("u_vpl_view_count", count if self.enabled else 0)
-        program.textures(u_vpl_texels=texels, u_vpl_views=views)
 
     def gl_objects(self) -> list:
-        return [*self.layers.gl_objects(), self.buffer, *(self.atlas[1] or ()),
-                *(t for t in self.near[:2] if t is not None)]
+        return [*self.layers.gl_objects(), self.buffer, *(self.atlas[1] or ())]
 
     def release(self) -> None:
         self.layers.release()
         self.buffer.release()
-        for obj in [*(self.atlas[1] or ()), *(t for t in self.near[:2] if t is not None)]:
+        for obj in self.atlas[1] or ():
             obj.release()
