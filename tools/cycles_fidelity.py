@@ -76,7 +76,8 @@ def display(linear: np.ndarray) -> np.ndarray:
 
 
 def flip_mean(reference: np.ndarray, test: np.ndarray) -> tuple[float, np.ndarray]:
-    """FLIP's LDR mean (and its error map) of two linear RGB images through display()."""
+    """FLIP's LDR mean of two linear RGB images through display(), and its error map coloured
+    for the side-by-side picture (magma): per-pixel values need ``applyMagma=False``."""
     import flip_evaluator as flip
 
     fmap, mean, _ = flip.evaluate(np.ascontiguousarray(display(reference)),
