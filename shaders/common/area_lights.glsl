@@ -76,9 +76,12 @@ vec3 cap_representative(vec3 F) {
     float len = length(F);
     if (len < 1e-30) return F;
     vec3 f = F / len;
-    float half_angle = asin(sqrt(min(len, 1.0)));
+    // above the horizon: the elevation is at least the half angle, compared by their sines
+    // (asin rises with its argument), so a cap clear of it costs no asin
+    float sin_half = sqrt(min(len, 1.0));
+    if (f.z >= sin_half) return f;
+    float half_angle = asin(sin_half);
     float elevation = asin(clamp(f.z, -1.0, 1.0));
-    if (elevation >= half_angle) return f;
     float mid = 0.5 * (elevation + half_angle);
     float across = length(f.xy);
     vec2 xy = across > 1e-6 ? f.xy / across : vec2(1.0, 0.0);

@@ -437,7 +437,7 @@ def _batch(raws: list[_Raw]) -> list[MeshArrays | None]:
     point_start = np.concatenate([[0], np.cumsum(n_points)])
     n_faces = np.array([r.counts.size for r in raws])
     face_start = np.concatenate([[0], np.cumsum(n_faces)])
-    points, counts, indices = _joined(raws, offset_indices=True)
+    points, counts, indices = _end_to_end(raws, point_start[:-1])
     points = points.astype(np.float32, copy=False)
     topo = triangulate(counts, indices, False)
     del indices
@@ -506,15 +506,16 @@ def _batch(raws: list[_Raw]) -> list[MeshArrays | None]:
     return out
 
 
-def _joined(raws: list[_Raw], offset_indices: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The meshes' points, face counts and indices end to end (``offset_indices``: into the
-    joined points); one mesh's own arrays, not copies (a large mesh is one chunk)."""
+def _end_to_end(raws: list[_Raw], point_offsets: np.ndarray | None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The meshes' points, face counts and indices end to end, the indices offset into the
+    joined points by each mesh's ``point_offsets`` (None: left as they are); one mesh's own
+    arrays, not copies (a large mesh is one chunk)."""
     if len(raws) == 1:
         return raws[0].points, raws[0].counts, raws[0].indices
     indices = np.concatenate([r.indices for r in raws])
-    if offset_indices:
-        starts = np.concatenate([[0], np.cumsum([len(r.points) for r in raws])[:-1]])
-        indices = indices + np.repeat(starts, [r.indices.size for r in raws])
+    if point_offsets is not None:
+        indices = indices + np.repeat(point_offsets, [r.indices.size for r in raws])
     return (np.concatenate([r.points for r in raws]), np.concatenate([r.counts for r in raws]),
             indices)
 
@@ -528,7 +529,7 @@ def _problems(raws: list[_Raw]) -> list[str | None]:
     point_start = np.concatenate([[0], np.cumsum([len(r.points) for r in raws])[:-1]])
     face_start = np.concatenate([[0], np.cumsum([r.counts.size for r in raws])[:-1]])
     corner_start = np.concatenate([[0], np.cumsum([r.indices.size for r in raws])[:-1]])
-    points, counts, indices = _joined(raws, offset_indices=False)
+    points, counts, indices = _end_to_end(raws, None)
     finite = np.isfinite(points)
     # the common case in one reduction; rows (a slow reduction over 3 columns) only if needed
     finite = np.ones(len(raws), dtype=bool) if finite.all() else \

@@ -86,30 +86,24 @@ def singular_rows(matrices: np.ndarray) -> np.ndarray:
     return ~(ratio >= SINGULAR_RATIO)  # NaN (a zero axis: 0 / 0) is singular too
 
 
-def instance_flags(groups: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per (N, 4, 4) array of instance transforms: which rows are finite (as float32) and which
-    of those are singular, for all the arrays in one pass (a scene of thousands of meshes of
-    one instance each spent most of its validation in per-mesh numpy calls)."""
-    return checked_instances(groups)[0]
-
-
 def checked_instances(groups: list[np.ndarray]) -> tuple[list[tuple[np.ndarray, np.ndarray]],
                                                          np.ndarray]:
-    """instance_flags, and per array whether every row is finite and not singular (drawn as
-    it is: finite_instances has nothing to say of it)."""
+    """Per (N, 4, 4) array of instance transforms: which rows are finite (as float32) and which
+    of those are singular, and whether every row is finite and not singular (drawn as it is:
+    finite_instances has nothing to say of it), for all the arrays in one pass (a scene of
+    thousands of meshes of one instance each spent most of its validation in per-mesh numpy
+    calls)."""
     if not groups:
         return [], np.zeros(0, dtype=bool)
     rows = np.concatenate(groups)
     with np.errstate(over="ignore", invalid="ignore"):
         ok = np.isfinite(rows.astype(np.float32)).reshape(len(rows), -1).all(axis=1)
-    every = bool(ok.all())
-    singular = ok & singular_rows(rows if every else np.where(ok[:, None, None], rows, np.eye(4)))
-    sizes = [len(g) for g in groups]
-    ends = np.cumsum(sizes)[:-1]
-    starts = np.concatenate([[0], ends])
-    clean = ~np.logical_or.reduceat(~ok | singular, starts) if min(sizes) > 0 else \
-        np.array([bool(g_ok.all() and not g_s.any()) for g_ok, g_s in
-                  zip(np.split(ok, ends), np.split(singular, ends), strict=True)])
+    singular = ok & singular_rows(rows if ok.all() else np.where(ok[:, None, None], rows, np.eye(4)))
+    bounds = np.concatenate([[0], np.cumsum([len(g) for g in groups])])
+    # the bad rows before each array's start and end (an empty array has none)
+    bad_before = np.concatenate([[0], np.cumsum(~ok | singular)])
+    clean = bad_before[bounds[1:]] == bad_before[bounds[:-1]]
+    ends = bounds[1:-1]
     return list(zip(np.split(ok, ends), np.split(singular, ends), strict=True)), clean
 
 
@@ -119,8 +113,8 @@ def finite_instances(path: str, instances: np.ndarray,
     and not singular (a scale of 0), each problem warned about; None when none is finite, all
     False when the rest are singular (the mesh is hidden, not broken). The singular messages
     hold no counts, so a frame range meeting them in every frame warns once. ``flags``: the
-    rows' instance_flags, where the caller computed them for many meshes at once."""
-    ok, singular = instance_flags([instances])[0] if flags is None else flags
+    rows' checked_instances, where the caller computed them for many meshes at once."""
+    ok, singular = checked_instances([instances])[0][0] if flags is None else flags
     ok = ok.copy()
     if not ok.all():
         if not ok.any():
