@@ -91,9 +91,13 @@ def test_kill_9_leaves_only_complete_frames_and_the_next_run_finishes_them(tmp_p
     done = _complete_frames(out)
     assert 4 <= len(done) < 40
     numbers = {name.split(".")[1] for name in done}
+    # the frame being committed when the kill came may have some files in place already (they
+    # are moved one by one, its manifest last): it is not complete, and no other frame is there
+    committing = f"{max(int(n) for n in numbers) + 1:0{len(next(iter(numbers)))}d}"
     for path in out.iterdir():
         if not path.name.startswith("."):
-            assert path.name == "render.json" or path.name.split(".")[1] in numbers, path.name
+            assert path.name == "render.json" or path.name.split(".")[1] in numbers | {committing}, \
+                path.name
     resumed = _cli(*cmd[3:], "--resume", "--progress", "json")
     assert resumed.returncode == 0, resumed.stderr
     events = [json.loads(line) for line in resumed.stderr.splitlines() if line.startswith("{")]
