@@ -434,11 +434,14 @@ def warmup(
     any_size: Annotated[bool, typer.Option(
         "--any-size", help="Also small frames of every power-of-two class of width and height, "
         "so renders at any resolution start warm (about four times the compile time).")] = False,
+    all_aovs: Annotated[bool, typer.Option(
+        "--all-aovs", help="Also every AOV the pipeline offers, not only those a render of STAGE "
+        "writes (its pipeline's and its RenderProducts'), for renders that ask for more.")] = False,
 ) -> None:
     """Compile every shader a render of STAGE will use into the shader cache, ahead of time."""
     from usdrender.warmup import warmup as do_warmup
 
-    _run(do_warmup, stage, list(pipeline or []), shader_cache, res, any_size)
+    _run(do_warmup, stage, list(pipeline or []), shader_cache, res, any_size, all_aovs)
 
 
 @app.command(cls=_Command)

@@ -90,3 +90,53 @@ def test_an_unwritable_shader_cache_is_exit_2(tmp_path):
         assert result.returncode == 2 and len(lines) == 1, result.stderr
         assert "--shader-cache" in lines[0] and "not a writable folder" in lines[0]
         assert not (tmp_path / "o").exists()
+
+
+SETTINGS = '''
+def Scope "Render" {
+    def RenderSettings "Main" {
+        int2 resolution = (64, 48)
+        rel products = </Render/Main/Exr>
+        def RenderProduct "Exr" {
+            token productName = "shot.exr"
+            rel orderedVars = [</Render/Vars/color>, </Render/Vars/depth>, </Render/Vars/N>,
+                               </Render/Vars/id>]
+        }
+    }
+    def Scope "Vars" {
+        def RenderVar "color" {
+            string sourceName = "Ci"
+        }
+        def RenderVar "depth" {
+            string sourceName = "depth"
+        }
+        def RenderVar "N" {
+            string sourceName = "N"
+        }
+        def RenderVar "id" {
+            string sourceName = "curvature"
+        }
+    }
+}
+'''
+
+
+def test_warmup_draws_at_the_size_and_reads_the_aovs_a_render_of_the_stage_would(tmp_path):
+    """The stage's RenderSettings decide both: its resolution (unless --res), and the AOVs its
+    RenderProducts' vars ask for beside the pipeline's own."""
+    from pxr import Usd
+
+    from usdrender.pipeline import load_pipeline
+    from usdrender.warmup import _render_settings, _render_size, _rendered_aovs
+
+    stage = Usd.Stage.Open(str(write_stage(tmp_path, SETTINGS)))
+    stage.SetMetadata("renderSettingsPrimPath", "/Render/Main")
+    settings = _render_settings(stage)
+    pipeline = load_pipeline("deferred_basic", [], None)
+    assert _render_size(pipeline, settings, None) == (64, 48)
+    assert _render_size(pipeline, settings, "32x16") == pipeline.spec.resolution  # --res wins
+    aovs = _rendered_aovs(pipeline, settings)
+    assert aovs[:len(pipeline.spec.aovs)] == list(pipeline.spec.aovs)
+    assert {"beauty", "display", "depth", "normal"} <= set(aovs)  # Ci, depth and N vars
+    assert "curvature" not in aovs and len(aovs) == len(set(aovs))
+    assert _rendered_aovs(pipeline, None) == list(dict.fromkeys([*pipeline.spec.aovs, "beauty", "display"]))

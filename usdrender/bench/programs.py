@@ -4,11 +4,18 @@ filled. Each run is a fresh process (the driver reads its cache's location when 
 it renders one frame, then a second, and reports per program its compile and link time, per
 pass its first frame's time less its second's (llvmpipe compiles a program's fragment code
 again at its first draws, per texture and target state), and per material program variant
-both. The parent times each process whole, A B A B: empty, filled, empty, filled."""
+both. The parent times each process whole, A B A B: empty, filled, empty, filled. Then, as
+whole `usdrender` processes in turn, each with a cache of its own: a render from an empty
+cache, `usdrender warmup` into an empty cache, and a render from the cache the warm-up
+filled (issue 21: the warm-up no slower than the render, and the render after it adding no
+file), in wall and CPU seconds (user + system, llvmpipe's threads included: steadier than
+wall time on a shared machine)."""
 
 from __future__ import annotations
 
 import json
+import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -79,6 +86,45 @@ def _child(stage: str, pipeline: str | None, res: str, cache: str) -> tuple[dict
     return json.loads(done.stdout.strip().splitlines()[-1]), seconds
 
 
+def _process(args: list[str]) -> dict:
+    """One whole `usdrender` process: wall and CPU seconds."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    done = subprocess.run([sys.executable, "-m", "usdrender", *args], capture_output=True,
+                          text=True, check=False)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if done.returncode != 0:
+        raise RuntimeError(f"bench programs: usdrender {args[0]} failed: {done.stderr.strip()[-400:]}")
+    cpu = after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
+    return {"wall_s": wall, "cpu_s": cpu}
+
+
+def warmup_runs(stage: str, pipeline: str | None, res: str, repeats: int) -> dict:
+    """A cold render, a warm-up and the render after it, ``repeats`` times in turn."""
+    from usdrender.gpu.shader_cache import cache_files
+
+    runs = []
+    common = ["-p", pipeline or "default", "--res", res]
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory(prefix="usdrender-bench-warmup-") as tmp:
+            caches = {kind: os.path.join(tmp, kind) for kind in ("cold", "warmed")}
+            run = {"render_cold": _process(["render", stage, *common, "-o", os.path.join(tmp, "a"),
+                                            "--shader-cache", caches["cold"]]),
+                   "warmup": _process(["warmup", stage, *common, "--shader-cache", caches["warmed"]])}
+            primed = cache_files(Path(caches["warmed"]))
+            run["render_after_warmup"] = _process(["render", stage, *common, "-o", os.path.join(tmp, "b"),
+                                                   "--shader-cache", caches["warmed"]])
+            run["files_added_after_warmup"] = cache_files(Path(caches["warmed"])) - primed
+            runs.append(run)
+    median = {kind: {unit: statistics.median(r[kind][unit] for r in runs) for unit in ("wall_s", "cpu_s")}
+              for kind in ("render_cold", "warmup", "render_after_warmup")}
+    return {"runs": runs, "median": median,
+            "warmup_over_render": {unit: median["warmup"][unit] / median["render_cold"][unit]
+                                   for unit in ("wall_s", "cpu_s")},
+            "files_added_after_warmup": max(r["files_added_after_warmup"] for r in runs)}
+
+
 def programs_benchmark(stage: str | None, pipeline: str | None, res: str, repeats: int,
                        json_path: str | None) -> dict:
     stage = stage or str(shader_dir().parent / DEFAULT_STAGE)
@@ -101,6 +147,7 @@ def programs_benchmark(stage: str | None, pipeline: str | None, res: str, repeat
         "programs": empty[0]["programs"], "materials": empty[0]["materials"],
         "material_variants": empty[0]["material_variants"],
         "runs": runs,
+        "warmup": warmup_runs(stage, pipeline, res, repeats),
     }
     console = Console(width=140)
     console.print(f"bench programs: {Path(stage).name} at {res}, {result['materials']} materials, "
@@ -120,6 +167,15 @@ def programs_benchmark(stage: str | None, pipeline: str | None, res: str, repeat
     for row in result["material_variants"]:
         variants.add_row(row["pass"], row["variant"], f"{row['link_ms']:.0f}")
     console.print(variants)
+    warm = result["warmup"]
+    ratio = warm["warmup_over_render"]
+    cold, warmed = warm["median"]["render_cold"], warm["median"]["warmup"]
+    console.print(
+        f"whole processes, medians: render from an empty cache {cold['wall_s']:.2f} s "
+        f"({cold['cpu_s']:.2f} s CPU), warmup {warmed['wall_s']:.2f} s ({warmed['cpu_s']:.2f} s CPU): "
+        f"{ratio['wall_s']:.2f} x the render ({ratio['cpu_s']:.2f} x in CPU); the render after it "
+        f"{warm['median']['render_after_warmup']['wall_s']:.2f} s, adding "
+        f"{warm['files_added_after_warmup']} cache files", soft_wrap=True)
     if json_path:
         Path(json_path).parent.mkdir(parents=True, exist_ok=True)
         Path(json_path).write_text(json.dumps([result], indent=2))
