@@ -150,8 +150,8 @@ def test_uniform_faces_triangulate_like_mixed_ones(left):
 
 
 def test_chunked_parallel_extraction_equals_one_batch(monkeypatch, capsys):
-    """Large scenes are read in chunks triangulated on worker threads: the results, and the
-    warnings for broken meshes, are those of one serial batch."""
+    """Large scenes are read in chunks triangulated on worker threads while the next chunk is
+    read: the results, and the warnings for broken meshes, are those of one serial batch."""
     from usdrender import log
     from usdrender.scene import meshes
 
@@ -177,11 +177,15 @@ def test_chunked_parallel_extraction_equals_one_batch(monkeypatch, capsys):
         requests.append((mesh, PrimvarSource("displayColor", (0.5, 0.5, 0.5)), "st"))
     time = Usd.TimeCode.Default()
     log.take_warnings()
-    serial = meshes.extract_meshes(requests, time)
+    serial = meshes.start_meshes(requests, time)
+    serial = [serial.get(i) for i in range(len(requests))]
     serial_warnings = log.take_warnings()
     monkeypatch.setattr(meshes, "_CHUNK_FACES", 5)
     monkeypatch.setattr(meshes, "_WORKERS", 2)
-    chunked = meshes.extract_meshes(requests, time)
+    # each chunk starts on the pool as soon as it is read; asked last first, the answers wait
+    # for the chunks they are in
+    chunked = meshes.start_meshes(requests, time)
+    chunked = [chunked.get(i) for i in reversed(range(len(requests)))][::-1]
     assert sorted(log.take_warnings()) == sorted(serial_warnings)
     assert any("/M5" in w for w in serial_warnings)
     assert serial[5] is None and chunked[5] is None

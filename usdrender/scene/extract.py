@@ -10,9 +10,10 @@ import gc
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import NamedTuple
 
 import numpy as np
-from pxr import Tf, Usd, UsdGeom, UsdLux, UsdSkel
+from pxr import Sdf, Tf, Usd, UsdGeom, UsdLux, UsdSkel
 
 from usdrender import log
 from usdrender.errors import InputError, listing
@@ -28,7 +29,7 @@ from usdrender.scene.lights import LightAssets, drop_invalid, extract_light, hea
 from usdrender.scene.materials import DEFAULT_MATERIAL_PURPOSE, MaterialTable
 from usdrender.scene.materialx.files import attach_materialx
 from usdrender.scene.mesh_cache import StaticMeshCache
-from usdrender.scene.meshes import MeshArrays, extract_meshes
+from usdrender.scene.meshes import MeshArrays, gil_handed_over, start_meshes
 from usdrender.scene.points import PointSet, extract_points
 from usdrender.scene.skel import Skeletons
 from usdrender.scene.texture_files import TextureFiles, not_regular
@@ -116,7 +117,24 @@ def find_camera(stage: Usd.Stage, wanted: str) -> Usd.Prim:
     return matches[0]
 
 
+# Gprims drawn as triangles: meshes, the implicit shapes, points (spheres), basis curves
 _DRAWN_TYPES = (UsdGeom.Mesh, *IMPLICIT_TYPES, UsdGeom.Points, UsdGeom.BasisCurves)
+
+
+class _Kind(NamedTuple):
+    """What a prim's type makes of it in the walk (_Walker.kind)."""
+
+    imageable: bool
+    instancer: bool
+    drawn: bool
+    camera: bool
+    skel_root: bool
+    gprim: bool
+    subset: bool
+
+
+_KIND_SCHEMAS = ((UsdGeom.Imageable,), (UsdGeom.PointInstancer,), _DRAWN_TYPES, (UsdGeom.Camera,),
+                 (UsdSkel.Root,), (UsdGeom.Gprim,), (UsdGeom.Subset,))
 
 
 def combine_per_instance(points: PointSet, per_row: np.ndarray | None, mask: int, rows: int):
@@ -241,12 +259,14 @@ class _Walker:
         # gprims met in the walk: (prim, prim whose bindings apply, instance transforms, the
         # chain of each instance); their materials are resolved together in finish()
         # and each instance's label (scene/identity.py)
-        self.found: list[tuple[Usd.Prim, Usd.Prim, np.ndarray, np.ndarray, np.ndarray]] = []
+        self.found: list[tuple[Usd.Prim, Usd.Prim, Sdf.Path, np.ndarray, np.ndarray,
+                               np.ndarray]] = []
         self.pending: dict[tuple, tuple[Usd.Prim, int | None, list[np.ndarray], list[np.ndarray],
                                         list[np.ndarray]]] = {}
         self.labels = InstanceLabels()
         self.assets = AssetLookup(stage)
         self.subsets: dict[tuple, list] = {}
+        self.paths: dict[tuple, Sdf.Path] = {}  # pending key -> its prim's path
         # instance chains: per instance transform, the (prototype, instance) pairs entered to
         # reach it, outermost first, so each instance's inherited primvars can be found
         self.chains: list[tuple] = [()]
@@ -266,22 +286,28 @@ class _Walker:
         self.skel_in_instances = 0
         self.skeletons = mesh_cache.skeletons if mesh_cache is not None else Skeletons()
         self._types: dict[tuple, bool] = {}  # (prim type name, schema) -> IsA (see is_a)
+        self._kinds: dict[str, _Kind] = {}  # prim type name -> what the walk does with it
+        # prims with a GeomSubset child met in the walk: only they can have materialBind subsets
+        self.subset_parents: set = set()
 
-    def is_a(self, prim: Usd.Prim, schema) -> bool:
+    def is_a(self, prim: Usd.Prim, schema, type_name: str | None = None) -> bool:
         """``prim.IsA(schema)``, asked of USD once per prim type name: a typed schema's IsA
         follows from the type name (and, for a type this USD lacks, the stage's fallback
         types: one stage a walk), and USD's call costs several times the look-up, several
-        times a prim."""
-        key = (prim.GetTypeName(), schema)
+        times a prim. ``type_name``: the prim's, where the caller has it."""
+        key = (prim.GetTypeName() if type_name is None else type_name, schema)
         found = self._types.get(key)
         if found is None:
             found = self._types[key] = bool(prim.IsA(schema))
         return found
 
-    def drawn_gprim(self, prim: Usd.Prim) -> bool:
-        """Gprims drawn as triangles: meshes, the implicit shapes, points (spheres), basis
-        curves."""
-        return any(self.is_a(prim, t) for t in _DRAWN_TYPES)
+    def kind(self, prim: Usd.Prim, type_name: str) -> _Kind:
+        """The walk's questions about a prim's type, answered once per type name."""
+        found = self._kinds.get(type_name)
+        if found is None:
+            found = self._kinds[type_name] = _Kind(*(
+                any(self.is_a(prim, t, type_name) for t in schemas) for schemas in _KIND_SCHEMAS))
+        return found
 
     def world(self, prim: Usd.Prim) -> np.ndarray:
         return np.array(self.xforms.GetLocalToWorldTransform(prim), dtype=np.float64)
@@ -325,31 +351,34 @@ class _Walker:
             next(it)
         instance_prims: list[Usd.Prim] = []
         for prim in it:
-            if self.is_a(prim, UsdGeom.Imageable):
-                img = UsdGeom.Imageable(prim)
+            kind = self.kind(prim, prim.GetTypeName())  # one type name a prim, its answers kept
+            if kind.subset:
+                self.subset_parents.add(prim.GetPath().GetParentPath())
+            if kind.imageable:
                 names = prim.GetAuthoredPropertyNames()
                 # unauthored visibility is inherited and an unauthored purpose is the parent's,
                 # both of which were kept: only authored ones can exclude a subtree
                 # (ComputePurpose walks the ancestors, so ask it then)
-                if ("visibility" in names and
-                        img.GetVisibilityAttr().Get(self.time) == UsdGeom.Tokens.invisible) or (
-                        "purpose" in names and img.GetPurposeAttr().HasAuthoredValue() and
-                        str(img.ComputePurpose()) not in self.purposes):
+                if ("visibility" in names and prim.GetAttribute("visibility").Get(self.time)
+                        == UsdGeom.Tokens.invisible) or (
+                        "purpose" in names and prim.GetAttribute("purpose").HasAuthoredValue() and
+                        str(UsdGeom.Imageable(prim).ComputePurpose()) not in self.purposes):
                     it.PruneChildren()
                     continue
             if prim.IsInstance():
                 instance_prims.append(prim)
                 it.PruneChildren()
-            elif self.is_a(prim, UsdGeom.PointInstancer):
+            elif kind.instancer:
                 rel = self.relative(prim, base)
                 self.instancer(prim, _compose(rel, frame), proxies, rows, depth, labels)
                 it.PruneChildren()
-            elif self.drawn_gprim(prim):
-                self.authored_names[prim.GetPath()] = names  # read again by the extraction
+            elif kind.drawn:
+                path = prim.GetPath()
+                self.authored_names[path] = names  # read again by the extraction
                 # at the top level the frame and root are identities: the world matrix itself
                 instances = self.world(prim)[None] if top_level else \
                     _compose(self.relative(prim, base), frame)
-                self.add_mesh(prim, instances, proxies, rows, labels)
+                self.add_mesh(prim, instances, proxies, rows, labels, path)
             elif prim.HasAPI(UsdLux.LightAPI):
                 if top_level and is_dome(prim):
                     dome = extract_dome(prim, self.time, self.world(prim), self.materials.files)
@@ -361,15 +390,15 @@ class _Walker:
                         self.lights.append(light)
                 else:
                     self.instanced_lights += 1
-            elif self.is_a(prim, UsdGeom.Camera):
+            elif kind.camera:
                 if top_level:
                     self.cameras.append(prim)
-            elif self.is_a(prim, UsdSkel.Root):  # walked on: its meshes are drawn, posed in finish()
+            elif kind.skel_root:  # walked on: its meshes are drawn, posed in finish()
                 if top_level:
                     self.skel_roots.append(prim)
                 else:
                     self.skel_in_instances += 1
-            elif self.is_a(prim, UsdGeom.Gprim):
+            elif kind.gprim:
                 name = str(prim.GetTypeName())
                 self.skipped[name] = self.skipped.get(name, 0) + 1
         # instances of one prototype (and one inherited material) are walked once, together
@@ -471,11 +500,14 @@ class _Walker:
                       labels=np.repeat(base + np.flatnonzero(sel), len(frame)))
 
     def add_mesh(self, prim: Usd.Prim, instances: np.ndarray, proxies: tuple = (),
-                 rows: np.ndarray | None = None, labels: np.ndarray | None = None) -> None:
+                 rows: np.ndarray | None = None, labels: np.ndarray | None = None,
+                 path: Sdf.Path | None = None) -> None:
+        """``path``: the prim's, where the caller has it."""
         binding_prim = self.proxy_prim(prim, proxies)
         rows = np.zeros(len(instances), np.int32) if rows is None else rows
         labels = np.full(len(instances), NOT_INSTANCED, np.int64) if labels is None else labels
-        self.found.append((prim, binding_prim, instances, rows, labels))
+        self.found.append((prim, binding_prim, prim.GetPath() if path is None else path,
+                           instances, rows, labels))
 
     @staticmethod
     def proxy_prim(prim: Usd.Prim, chain: tuple) -> Usd.Prim:
@@ -492,19 +524,20 @@ class _Walker:
     def bind_found(self) -> None:
         """Materials of every gprim and GeomSubset met in the walk, in one batched UsdShade call;
         then one pending mesh per prototype prim, material and subset materials."""
-        subsets = [self.geom_subsets(binding) for _, binding, *_ in self.found]
+        subsets = [self.geom_subsets(binding, path) for _, binding, path, *_ in self.found]
         flat = [s.GetPrim() for found in subsets for s in found]
         indices = self.materials.indices_for([b for _, b, *_ in self.found] + flat)
         subset_indices = iter(indices[len(self.found):])
-        for (prim, binding, instances, rows, labels), index, found in zip(
+        for (prim, binding, path, instances, rows, labels), index, found in zip(
                 self.found, indices[:len(self.found)], subsets, strict=True):
             if index is None:
+                own = path if binding is prim else None  # a proxy has its own path
                 index = self.materials.unbound_index_for(
-                    prim, lambda binding=binding: self.inherited_of_parent(binding),
-                    self.authored_names.get(prim.GetPath()))
-            bound = [(subset, next(subset_indices)) for subset in found]
-            # one mesh per prototype prim and its materials
-            key = (str(prim.GetPath()), index, tuple(i for _, i in bound))
+                    prim, lambda binding=binding, own=own: self.inherited_of_parent(binding, own),
+                    self.authored_names.get(path))
+            bound = [(subset, next(subset_indices)) for subset in found] if found else []
+            # one mesh per prototype prim and its materials (pathString: str() costs more)
+            key = (path.pathString, index, tuple(i for _, i in bound))
             if key in self.pending:  # the same prototype reached again: only more instances
                 self.pending[key][2].append(instances)
                 self.pending[key][3].append(rows)
@@ -512,30 +545,33 @@ class _Walker:
                 continue
             self.pending[key] = (prim, index, [instances], [rows], [labels])
             self.subsets[key] = bound
+            self.paths[key] = path
         self.found.clear()
 
-    def inherited_of_parent(self, prim: Usd.Prim) -> dict:
+    def inherited_of_parent(self, prim: Usd.Prim, path: Sdf.Path | None = None) -> dict:
         """InheritedPrimvars.of_parent at any depth: it recurses once per ancestor not yet
         seen, so for a deep prim (1,000 levels exceeded Python's recursion limit) the
         ancestors are asked first, every INHERIT_STEP levels from the top, each reusing the
-        one above."""
-        path = prim.GetPath()
+        one above. ``path``: the prim's, where the caller has it."""
+        path = prim.GetPath() if path is None else path
         if path.pathElementCount > INHERIT_STEP:
             stage = prim.GetStage()
             for prefix in path.GetPrefixes()[INHERIT_STEP:-1:INHERIT_STEP]:
                 above = stage.GetPrimAtPath(prefix)
                 if above:
                     self.inherited.of_parent(above)
-        return self.inherited.of_parent(prim)
+        return self.inherited.of_parent(prim, path)
 
-    def inherited_for(self, prim: Usd.Prim, rows: np.ndarray, source: PrimvarSource):
-        """The primvars of ``source`` that ``prim`` inherits instead of authoring: those every
-        instance inherits alike ({name: primvar}, read like the prim's own), and per instance
-        the ones that differ between instances ((N, 4) values and their PRIMVAR_* channels)."""
+    def inherited_for(self, prim: Usd.Prim, rows: np.ndarray, source: PrimvarSource,
+                      path: Sdf.Path):
+        """The primvars of ``source`` that ``prim`` (at ``path``) inherits instead of
+        authoring: those every instance inherits alike ({name: primvar}, read like the prim's
+        own), and per instance the ones that differ between instances ((N, 4) values and their
+        PRIMVAR_* channels)."""
         same: dict = {}
         per_row = None
         mask = 0
-        names = self.authored_names.get(prim.GetPath(), ())
+        names = self.authored_names.get(path, ())
         chains = np.unique(rows) if len(rows) > 1 else rows
         sets = None
         for name, channels, bit in ((source.rgb, slice(0, 3), PRIMVAR_RGB),
@@ -544,7 +580,8 @@ class _Walker:
             if not name or (f"primvars:{name}" in names and own_primvar(prim, name)):
                 continue
             if sets is None:
-                sets = [self.inherited_of_parent(self.proxy_prim(prim, self.chains[c])) for c in chains]
+                sets = [self.inherited_of_parent(self.proxy_prim(prim, self.chains[c]),
+                                                 None if self.chains[c] else path) for c in chains]
             found = [inherited.get(name) for inherited in sets]
             if all(pv is None for pv in found):
                 continue
@@ -568,17 +605,20 @@ class _Walker:
         subsets = self.subsets
         sources = {key: self.primvar_source(index, subsets[key])
                    for key, (_, index, *_) in self.pending.items()}
-        inherited = {key: self.inherited_for(prim, np.concatenate(rows), sources[key])
+        inherited = {key: self.inherited_for(prim, _joined(rows), sources[key], self.paths[key])
                      for key, (prim, _, _, rows, _) in self.pending.items()}
         polygon = [(key, prim, index) for key, (prim, index, *_) in self.pending.items()
                    if self.is_a(prim, UsdGeom.Mesh)]
         posed = self.skeletons.pose(self.skel_roots, self.time, self.xforms) \
             if self.skel_roots else {}
-        arrays_by_key = dict(zip((k for k, _, _ in polygon), extract_meshes(
-            [(UsdGeom.Mesh(prim), sources[key], self.materials.uv_primvar_for(index))
+        # the meshes' arrays as their chunks finish: the loop below finishes the first meshes
+        # while the workers triangulate the others
+        results = start_meshes(
+            [(prim, sources[key], self.materials.uv_primvar_for(index))
              for key, prim, index in polygon], self.time, self.authored_names,
             [inherited[key][0] for key, _, _ in polygon], self.mesh_cache, self.refine_level,
-            posed, self.velocity_base), strict=True))
+            posed, self.velocity_base)
+        request_of = {key: i for i, (key, _, _) in enumerate(polygon)}
         stacked = {}
         for key, (_, _, instances, _, _) in self.pending.items():
             pose = posed.get(key[0])
@@ -595,8 +635,8 @@ class _Walker:
             # a skinned mesh is one instance, at its skeleton
             rows = _joined(rows)[:len(instances)]
             labels = _joined(labels)[:len(instances)]
-            if key in arrays_by_key:
-                arrays = arrays_by_key[key]
+            if key in request_of:
+                arrays = results.get(request_of[key])
                 if arrays is not None and arrays.subdivided:
                     self.subdivided.append(key[0])
             elif self.is_a(prim, UsdGeom.Points):
@@ -632,14 +672,18 @@ class _Walker:
             self.make_mesh(key, prim, index, arrays, instances, subsets[key], sources[key])
             mesh = self.meshes[key]
             mesh.instance_labels = labels
-            mesh.names, mesh.name_index = instance_names(key[0], self.chains, rows, self.assets)
+            mesh.names, mesh.name_index = instance_names(key[0], self.chains, rows, self.assets, prim)
             if mask:
                 self.meshes[key].instance_primvars = per_row
                 self.meshes[key].instance_primvar_mask = mask
 
-    def geom_subsets(self, prim: Usd.Prim) -> list[UsdGeom.Subset]:
-        """GeomSubsets of family materialBind (their bound materials override the mesh's)."""
-        if not self.is_a(prim, UsdGeom.Mesh) or not prim.GetChildrenNames():
+    def geom_subsets(self, prim: Usd.Prim, walked: Sdf.Path) -> list[UsdGeom.Subset]:
+        """GeomSubsets of family materialBind (their bound materials override the mesh's);
+        ``walked``: the path of the prim the walk met (``prim`` is its instance proxy where
+        bindings come through one), whose children it saw: none a GeomSubset, there is no call
+        to make."""
+        if walked not in self.subset_parents or not self.is_a(prim, UsdGeom.Mesh) \
+                or not prim.GetChildrenNames():
             return []
         return UsdGeom.Subset.GetGeomSubsets(UsdGeom.Imageable(prim), UsdGeom.Tokens.face,
                                              "materialBind")
@@ -661,14 +705,14 @@ class _Walker:
             path=key[0], positions=arrays.positions, normals=arrays.normals, uvs=arrays.uvs,
             colors=arrays.colors, indices=indices, instances=instances, tri_face=tri_face,
             groups=tuple(self.primvar_group(key[0], g, source) for g in groups),
-            double_sided=arrays.double_sided or self.double_sided(prim),
+            double_sided=arrays.double_sided or self.double_sided(prim, self.paths[key]),
         )
 
-    def double_sided(self, prim: Usd.Prim) -> bool:
+    def double_sided(self, prim: Usd.Prim, path: Sdf.Path) -> bool:
         """The gprim's doubleSided; a mesh's fallback (False) without a USD call where the
         walk's authored names show it unauthored (other schemas have their own: a Plane's is
         true)."""
-        names = self.authored_names.get(prim.GetPath())
+        names = self.authored_names.get(path)
         if names is not None and "doubleSided" not in names and self.is_a(prim, UsdGeom.Mesh):
             return False
         return bool(UsdGeom.Gprim(prim).GetDoubleSidedAttr().Get(self.time))
@@ -758,7 +802,7 @@ def extract_scene(stage: Usd.Stage, time: Usd.TimeCode, camera: str | None = Non
     by their velocities (scene/motion.py), so that their instances match the frame's."""
     walker = _Walker(stage, time, purposes, texture_files, material_purpose, mesh_cache,
                      subdivision.refine_level(complexity), velocity_base)
-    with _collector_paused():
+    with _collector_paused(), gil_handed_over():
         walker.walk(stage.GetPseudoRoot(), IDENTITY[None], None, False, True)
         walker.finish()
     for type_name, count in sorted(walker.skipped.items()):

@@ -90,17 +90,21 @@ class AssetLookup:
         self.stage = stage
         self._kind: dict[str, bool] = {}
 
-    def has_kind(self, path: str) -> bool:
+    def has_kind(self, path: str, prim=None) -> bool:
+        """``prim``: the one at ``path``, where the caller has it."""
         found = self._kind.get(path)
         if found is None:
-            prim = self.stage.GetPrimAtPath(path)
+            prim = self.stage.GetPrimAtPath(path) if prim is None else prim
             # the metadata itself: UsdModelAPI.GetKind costs 5 x as much, per mesh
             found = bool(prim) and prim.HasAuthoredMetadata("kind") and bool(prim.GetMetadata("kind"))
             self._kind[path] = found
         return found
 
-    def asset(self, path: str) -> str:
-        current = path
+    def asset(self, path: str, prim=None) -> str:
+        """``prim``: the one at ``path``, where the caller has it (not for a proxy path)."""
+        if prim is not None and self.has_kind(path, prim):
+            return path
+        current = path if prim is None else path.rsplit("/", 1)[0]
         while current and current != "/":
             if self.has_kind(current):
                 return current
@@ -108,13 +112,14 @@ class AssetLookup:
         return path
 
 
-def instance_names(mesh_path: str, chains: list[tuple], rows: np.ndarray, assets: AssetLookup
-                   ) -> tuple[tuple[tuple[str, str], ...], np.ndarray]:
+def instance_names(mesh_path: str, chains: list[tuple], rows: np.ndarray, assets: AssetLookup,
+                   prim=None) -> tuple[tuple[tuple[str, str], ...], np.ndarray]:
     """Per distinct instance chain of a mesh's rows: (prim path, asset path); and each row's
-    index into them."""
+    index into them. ``prim``: the mesh's (spares finding it again where it is its own path)."""
     if rows.size == 1:  # a mesh drawn once (most): np.unique costs more than the rest here
-        path = proxy_path(mesh_path, chains[int(rows.reshape(-1)[0])])
-        return ((path, assets.asset(path)),), np.zeros(1, np.int32)
+        chain = chains[int(rows.reshape(-1)[0])]
+        path = proxy_path(mesh_path, chain)
+        return ((path, assets.asset(path, None if chain else prim)),), np.zeros(1, np.int32)
     unique, index = np.unique(rows, return_inverse=True)
     names = []
     for chain in unique:

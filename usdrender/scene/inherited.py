@@ -6,7 +6,7 @@ proxy: the prototype's own prims, then the instance root and its ancestors."""
 from __future__ import annotations
 
 import numpy as np
-from pxr import Usd, UsdGeom
+from pxr import Sdf, Usd, UsdGeom
 
 from usdrender.scene.meshes import primvar_values
 
@@ -20,9 +20,10 @@ class InheritedPrimvars:
         self._sets: dict = {}  # prim path -> {name: UsdGeom.Primvar}
         self._parents: dict = {}  # prim path -> its parent's set
 
-    def of_parent(self, prim: Usd.Prim) -> dict:
-        """Primvars ``prim`` inherits: its ancestors' constant primvars, nearest first."""
-        path = prim.GetPath()
+    def of_parent(self, prim: Usd.Prim, path: Sdf.Path | None = None) -> dict:
+        """Primvars ``prim`` inherits: its ancestors' constant primvars, nearest first.
+        ``path``: the prim's, where the caller has it."""
+        path = prim.GetPath() if path is None else path
         found = self._parents.get(path)
         if found is None:
             # siblings share their parent's set: found by its path, not by making its prim

@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import os
+import sys
+from collections.abc import Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from functools import partial
+from itertools import repeat
 
 import numpy as np
 from pxr import Usd, UsdGeom
@@ -39,6 +43,17 @@ class Topology:
     def face_of_corner(self) -> np.ndarray:
         """(C,) face id of every corner (only per-corner primvars need it)."""
         return np.repeat(np.arange(self.counts.size), self.counts)
+
+    def corner_columns(self) -> list[np.ndarray]:
+        """The point indices of the triangles' first, second and third corners: three
+        contiguous (T,) arrays, the columns of point_tris()."""
+        if self.uniform_fan is not None:
+            # one gather per corner along the faces' rows: (F, n - 2), contiguous, in
+            # point_tris' order (face by face, fan triangle by fan triangle)
+            faces = self.face_vertex_indices.reshape(self.counts.size, -1)
+            return [np.take(faces, self.uniform_fan[:, c], axis=1).reshape(-1) for c in range(3)]
+        corner_tris = self.corner_tris
+        return [np.take(self.face_vertex_indices, corner_tris[:, c]) for c in range(3)]
 
     def point_tris(self) -> np.ndarray:
         """(T, 3) point indices of the triangles."""
@@ -94,6 +109,53 @@ def face_normals(points: np.ndarray, point_tris: np.ndarray) -> np.ndarray:
         out[:, 1] = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
         out[:, 2] = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
     return out
+
+
+def _face_normal_columns(points: np.ndarray, corners: list[np.ndarray]) -> list[np.ndarray]:
+    """face_normals by components: the x, y and z of each triangle's unnormalized normal from
+    its corners' columns, in the same operations on the same values (so the same bits), each
+    on contiguous (T,) arrays."""
+    with np.errstate(over="ignore", invalid="ignore"):  # points near the float limit overflow
+        e1, e2 = [], []
+        for a in range(3):
+            # one axis of the points at a time: each freed block is the next one's (a first
+            # read pays a page fault per new page)
+            axis = np.ascontiguousarray(points[:, a])
+            p0 = np.take(axis, corners[0])
+            edge = np.take(axis, corners[1])
+            edge -= p0
+            e1.append(edge)
+            edge = np.take(axis, corners[2])
+            edge -= p0
+            e2.append(edge)
+            del axis, p0
+        x = e1[1] * e2[2]
+        x -= e1[2] * e2[1]
+        y = e1[2] * e2[0]
+        y -= e1[0] * e2[2]
+        z = e1[0] * e2[1]
+        z -= e1[1] * e2[0]
+    return [x, y, z]
+
+
+def _zero_area_columns(face_n: list[np.ndarray]) -> np.ndarray:
+    """_zero_area of face normals given by components."""
+    x, y, z = face_n
+    squared = x * x
+    squared += y * y
+    squared += z * z
+    return squared == 0.0
+
+
+def _smooth_normals_by_columns(n: int, corners: list[np.ndarray],
+                               face_n: list[np.ndarray]) -> np.ndarray:
+    """smooth_point_normals from corner and face normal columns, summed in the same order."""
+    corners = [np.asarray(c, dtype=np.intp) for c in corners]  # bincount's index type
+    normals = np.empty((n, 3), dtype=np.float64)
+    for axis in range(3):
+        weights = face_n[axis].astype(np.float64)
+        normals[:, axis] = sum(np.bincount(c, weights=weights, minlength=n) for c in corners)
+    return _normalize(normals, in_place=True)
 
 
 def _zero_area(face_n: np.ndarray) -> np.ndarray:
@@ -193,24 +255,32 @@ class _Raw:
         return any(interp in ("faceVarying", "uniform") for _, interp in self.attrs.values())
 
 
-def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primvar: str,
-          authored_names=None, inherited: dict | None = None, level: int = 0,
+def _read(mesh: UsdGeom.Mesh | Usd.Prim, time: Usd.TimeCode, color: PrimvarSource,
+          uv_primvar: str, authored_names=None, inherited: dict | None = None, level: int = 0,
           velocity_base: Usd.TimeCode | None = None) -> _Raw | None:
-    """``authored_names``: the prim's GetAuthoredPropertyNames() where the caller has them;
+    """``mesh``: a UsdGeomMesh or its prim;
+    ``authored_names``: the prim's GetAuthoredPropertyNames() where the caller has them;
     ``inherited``: constant primvars from its ancestors, read where the mesh lacks them;
     ``level``: refinement steps for a subdivision surface (0: its control cage);
     ``velocity_base``: the frame of a scene read at a shutter time (time_varying.points_at)."""
-    path = mesh.GetPath()
-    points = points_at(mesh, time, velocity_base)
-    counts = mesh.GetFaceVertexCountsAttr().Get(time)
-    indices = mesh.GetFaceVertexIndicesAttr().Get(time)
+    # the prim's own attributes, not the schema's getters: each getter makes an object, and a
+    # stage of many small meshes pays for every call (the schema only where a rare case needs it)
+    prim = mesh if isinstance(mesh, Usd.Prim) else mesh.GetPrim()
+    path = prim.GetPath()
+    if velocity_base is None:
+        points = prim.GetAttribute("points").Get(time)
+    else:
+        mesh = UsdGeom.Mesh(prim)
+        points = points_at(mesh, time, velocity_base)
+    counts = prim.GetAttribute("faceVertexCounts").Get(time)
+    indices = prim.GetAttribute("faceVertexIndices").Get(time)
     if points is None or counts is None or indices is None:
         return None
     points = as_vectors(points, 3)
     if points is None:
         log.warn(f"{path}: points value is not an array of 3-vectors; mesh skipped", True)
         return None
-    # int32 views of USD's arrays: widened later, on the worker threads (see extract_meshes)
+    # int32 views of USD's arrays: widened later, on the worker threads (see start_meshes)
     counts = np.asarray(counts)
     indices = np.asarray(indices)
     if len(points) == 0 or counts.size == 0 or indices.size == 0:
@@ -219,23 +289,45 @@ def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primv
     n_points, n_faces, n_corners = len(points), counts.size, indices.size
     # one call for what is authored: the schema's fallbacks for the rest, without a Get each
     # (these calls are most of the per-mesh time in scenes of many small meshes)
-    names = set(mesh.GetPrim().GetAuthoredPropertyNames() if authored_names is None
-                else authored_names)
-    left = "orientation" in names and mesh.GetOrientationAttr().Get(time) == UsdGeom.Tokens.leftHanded
+    names = set(prim.GetAuthoredPropertyNames() if authored_names is None else authored_names)
+    left = "orientation" in names and \
+        prim.GetAttribute("orientation").Get(time) == UsdGeom.Tokens.leftHanded
 
     attrs: dict[str, tuple[np.ndarray, str]] = {}
     # subdivision surfaces ignore authored normals (UsdGeomMesh); their cage gets smooth ones;
     # unauthored, the scheme is the schema's fallback, catmullClark
-    scheme = str(mesh.GetSubdivisionSchemeAttr().Get(time)) if "subdivisionScheme" in names \
+    scheme = str(prim.GetAttribute("subdivisionScheme").Get(time)) if "subdivisionScheme" in names \
         else "catmullClark"
     subdivided = scheme != UsdGeom.Tokens.none
-    uv_names = tuple(dict.fromkeys((uv_primvar, "st", "st0", "UVMap")))
-    has_primvars = any(n.startswith("primvars:") for n in names)
+    has_primvars = any(map(str.startswith, names, repeat("primvars:")))
     authored = {pv.GetPrimvarName(): pv
-                for pv in UsdGeom.PrimvarsAPI(mesh.GetPrim()).GetPrimvarsWithAuthoredValues()
+                for pv in UsdGeom.PrimvarsAPI(prim).GetPrimvarsWithAuthoredValues()
                 } if has_primvars else {}
     for name, pv in (inherited or {}).items():
         authored.setdefault(name, pv)
+    if authored or "normals" in names:  # else no primvar or normals to look for
+        if not isinstance(mesh, UsdGeom.Mesh):
+            mesh = UsdGeom.Mesh(prim)
+        _read_primvars(mesh, time, color, uv_primvar, names, authored, subdivided, attrs,
+                       (n_points, n_faces, n_corners))
+    # a bilinear surface is its polygons: drawn as they are, not a cage of something smoother
+    raw = _Raw(path.pathString, points, counts, indices, left, attrs, color.vertex_value(),
+               subdivided and scheme != "bilinear")
+    if (subdivided and level > 0) or "holeIndices" in names:
+        raw.tags = _subdivision_tags(UsdGeom.Mesh(prim), time, names)
+        raw.level = level if subdivided else 0
+    return raw
+
+
+def _read_primvars(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primvar: str,
+                   names: set, authored: dict, subdivided: bool, attrs: dict,
+                   sizes: tuple[int, int, int]) -> None:
+    """The mesh's normals, uvs and vertex colour primvars into ``attrs`` (key -> (values,
+    interpolation)), each checked against the mesh's ``sizes`` (points, faces, corners):
+    one of the wrong length or with non-finite values is warned about and ignored."""
+    path = mesh.GetPath()
+    n_points, n_faces, n_corners = sizes
+    uv_names = tuple(dict.fromkeys((uv_primvar, "st", "st0", "UVMap")))
     width = {"uvs": 2, "alpha": 1}
     for key, candidates in (("normals", ("normals",)), ("uvs", uv_names),
                             ("colors", (color.rgb,) if color.rgb else ()),
@@ -261,13 +353,6 @@ def _read(mesh: UsdGeom.Mesh, time: Usd.TimeCode, color: PrimvarSource, uv_primv
                 continue
             attrs[key] = found
             break
-    # a bilinear surface is its polygons: drawn as they are, not a cage of something smoother
-    raw = _Raw(str(path), points, counts, indices, left, attrs, color.vertex_value(),
-               subdivided and scheme != "bilinear")
-    if (subdivided and level > 0) or "holeIndices" in names:
-        raw.tags = _subdivision_tags(mesh, time, names)
-        raw.level = level if subdivided else 0
-    return raw
 
 
 def _check_ignored_normals(mesh: UsdGeom.Mesh, time: Usd.TimeCode, names: set, authored: dict,
@@ -448,15 +533,15 @@ def _batch(raws: list[_Raw]) -> list[MeshArrays | None]:
     tri_mesh = None if single else np.repeat(
         np.arange(len(raws)), np.diff(np.concatenate([[0], np.cumsum(tris_per_face)])[face_start]))
     left = np.array([r.left for r in raws])
-    tris = topo.point_tris()
+    # the triangles' corners as three contiguous columns, not (T, 3) rows: gathers, products
+    # and bincounts then run on contiguous arrays (strided columns cost a copy or a slow loop)
+    corners = topo.corner_columns()
     if left.any():
-        if single:
-            tris = tris[:, [0, 2, 1]]
-        else:
-            flip = left[tri_mesh]
-            tris[flip] = tris[flip][:, [0, 2, 1]]
-    face_n = face_normals(points, tris)
-    degenerate = _zero_area(face_n)
+        flip = True if single else left[tri_mesh]
+        corners[1], corners[2] = np.where(flip, corners[2], corners[1]), \
+            np.where(flip, corners[1], corners[2])
+    face_n = _face_normal_columns(points, corners)
+    degenerate = _zero_area_columns(face_n)
     if degenerate.any():
         dropped = [int(degenerate.sum())] if single else \
             np.bincount(tri_mesh[degenerate], minlength=len(raws)).tolist()
@@ -464,21 +549,28 @@ def _batch(raws: list[_Raw]) -> list[MeshArrays | None]:
             if count:
                 log.warn(f"{raw.path}: {count} zero-area triangle(s) dropped", True)
         keep = ~degenerate
-        tris, tri_face, face_n = tris[keep], tri_face[keep], face_n[keep]
+        corners, face_n = [c[keep] for c in corners], [f[keep] for f in face_n]
+        tri_face = tri_face[keep]
         tri_mesh = None if single else tri_mesh[keep]
     # the final dtypes once for all meshes: the per-mesh slices below are then views
-    smooth = smooth_point_normals(points, tris, face_n).astype(np.float32)
+    smooth = _smooth_normals_by_columns(points.shape[0], corners, face_n).astype(np.float32)
     del face_n
+    local_tris = np.empty((len(tri_face), 3), np.uint32)
     if single:  # one large mesh: its own indices, without a batch's offsets
-        local_tris, local_face = tris.astype(np.uint32), tri_face
-        tri_bounds = np.array([0, len(tris)])
+        for c, column in enumerate(corners):
+            local_tris[:, c] = column
+        local_face = tri_face
+        tri_bounds = np.array([0, len(tri_face)])
     else:
-        local_tris = (tris - point_start[tri_mesh][:, None]).astype(np.uint32)
+        offsets = point_start[tri_mesh]
+        for c, column in enumerate(corners):
+            local_tris[:, c] = column - offsets
+        del offsets
         local_face = tri_face - face_start[tri_mesh]
         tri_bounds = np.searchsorted(tri_mesh, np.arange(len(raws) + 1))
-    del tris
+    del corners
     # per-vertex attributes for the whole batch, then views per mesh: per-mesh numpy calls hold
-    # the GIL and would serialize the worker threads (see extract_meshes)
+    # the GIL and would serialize the worker threads (see start_meshes)
     positions = np.ascontiguousarray(points, dtype=np.float32)
     uvs = np.zeros((points.shape[0], 2), dtype=np.float32)
     colors = np.repeat(np.array([r.color_fallback for r in raws], dtype=np.float32), n_points, axis=0)
@@ -546,16 +638,41 @@ def _problems(raws: list[_Raw]) -> list[str | None]:
     return out
 
 
-def extract_meshes(requests: list[tuple[UsdGeom.Mesh, PrimvarSource, str]],
-                   time: Usd.TimeCode, authored_names: dict | None = None,
-                   inherited: list[dict] | None = None,
-                   cache: StaticMeshCache | None = None,
-                   refine_level: int = 0,
-                   posed: dict[str, Pose] | None = None,
-                   velocity_base: Usd.TimeCode | None = None) -> list[MeshArrays | None]:
-    """Triangles and per-vertex attributes of meshes given as (mesh, the primvars its vertex
-    colour carries, UV primvar name); None for a mesh that is unusable (with a warning) or
-    empty. ``authored_names``: prim path -> its authored property names, where the caller has
+class MeshResults:
+    """start_meshes' answers, by request: each chunk of meshes is triangulated on the worker
+    pool as soon as it is read, so a caller that takes them in order finishes the first
+    meshes (on the main thread, which holds the GIL for USD) while later chunks run."""
+
+    def __init__(self, count: int, cache: StaticMeshCache | None):
+        self._out: list[MeshArrays | None] = [None] * count
+        self._running: dict[int, tuple[list[int], Future]] = {}  # request -> its chunk
+        self._keep: dict[int, tuple] = {}  # request -> cache key, for static meshes read now
+        self._cache = cache
+
+    def get(self, i: int) -> MeshArrays | None:
+        """Request ``i``'s arrays, waiting for its chunk if it is still running."""
+        chunk = self._running.get(i)
+        if chunk is not None:
+            indices, future = chunk
+            for j, arrays in zip(indices, future.result(), strict=True):
+                self._out[j] = arrays
+                del self._running[j]
+        key = self._keep.pop(i, None)
+        if key is not None and self._out[i] is not None:
+            self._cache.put(key, self._out[i])
+        return self._out[i]
+
+def start_meshes(requests: list[tuple[UsdGeom.Mesh | Usd.Prim, PrimvarSource, str]],
+                 time: Usd.TimeCode, authored_names: dict | None = None,
+                 inherited: list[dict] | None = None,
+                 cache: StaticMeshCache | None = None,
+                 refine_level: int = 0,
+                 posed: dict[str, Pose] | None = None,
+                 velocity_base: Usd.TimeCode | None = None) -> MeshResults:
+    """Read the meshes given as (mesh or its prim, the primvars its vertex colour carries, UV
+    primvar name) and start triangulating them: their triangles and per-vertex attributes,
+    None for a mesh that is unusable (with a warning) or empty, come from the MeshResults.
+    ``authored_names``: prim path -> its authored property names, where the caller has
     already asked USD for them; ``inherited``: per request, the constant primvars the mesh
     inherits from its ancestors (UsdGeomPrimvarsAPI), used where it authors none of its own.
     ``cache``: a frame range's static meshes, reused instead of read (scene/mesh_cache.py);
@@ -564,10 +681,10 @@ def extract_meshes(requests: list[tuple[UsdGeom.Mesh, PrimvarSource, str]],
     each frame; ``velocity_base``: the frame of a scene read at a shutter time, from which
     meshes with velocities move (time_varying.points_at)."""
     authored_names = authored_names or {}
-    out: list[MeshArrays | None] = [None] * len(requests)
-    chunks: list[list[tuple[int, _Raw]]] = [[]]
+    results = MeshResults(len(requests), cache)
+    chunk: list[tuple[int, _Raw]] = []
+    started = False  # a chunk is on the pool: so is every later one
     faces = 0
-    keep: dict[int, tuple] = {}  # request -> cache key, for static meshes read this time
     for i, (mesh, color, uv) in enumerate(requests):
         above = inherited[i] if inherited else None
         pose = posed.get(str(mesh.GetPath())) if posed else None
@@ -578,31 +695,25 @@ def extract_meshes(requests: list[tuple[UsdGeom.Mesh, PrimvarSource, str]],
         elif cache is not None and cache.is_static(mesh, above) \
                 and not moves_by_velocity(mesh, velocity_base):
             key = cache.key(mesh, color, uv, above) + (refine_level,)
-            out[i] = cache.get(key)
-            if out[i] is not None:
+            found = cache.get(key)
+            if found is not None:
+                results._out[i] = found
                 continue
-            keep[i] = key
+            results._keep[i] = key
         if pose is None:
             raw = _read(mesh, time, color, uv, authored_names.get(mesh.GetPath()), above,
                         refine_level, velocity_base)
         if raw is None:
             continue
         if faces >= _CHUNK_FACES:
-            chunks.append([])
-            faces = 0
-        chunks[-1].append((i, raw))
+            # Reading holds the GIL (USD's Python API); triangulation is numpy, which releases
+            # it in its large operations: a full chunk runs on the pool while the next is read
+            _submit(chunk, results, parallel=True)
+            started, chunk, faces = True, [], 0
+        chunk.append((i, raw))
         faces += raw.counts.size
-    # Reading holds the GIL (USD's Python API), so it is done first, alone: overlapped with
-    # the workers it waited for the GIL at every call. Triangulation is numpy, which releases
-    # the GIL in its large operations: the chunks run on one worker per core.
-    pending = [_submit(chunk, out, parallel=len(chunks) > 1) for chunk in chunks]
-    for indices, future in (p for p in pending if p is not None):
-        for i, arrays in zip(indices, future.result(), strict=True):
-            out[i] = arrays
-    for i, key in keep.items():
-        if out[i] is not None:
-            cache.put(key, out[i])
-    return out
+    _submit(chunk, results, parallel=started)
+    return results
 
 
 def _posed(pose: Pose, key: tuple, read) -> _Raw | None:
@@ -636,22 +747,37 @@ _WORKERS = max(1, min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_geta
                       else os.cpu_count() or 1))
 _CHUNK_FACES = 50_000  # below this, handing work to a thread costs more than it gains
 _POOL: ThreadPoolExecutor | None = None
+_SWITCH_INTERVAL = float(os.environ.get("X_SWITCH", "0.0005"))  # s; measured in docs/benchmarks.md
 
 
-def _submit(chunk: list[tuple[int, _Raw]], out: list, parallel: bool) -> tuple[list[int], Future] | None:
+def _submit(chunk: list[tuple[int, _Raw]], results: MeshResults, parallel: bool) -> None:
     """Check and triangulate a chunk of read meshes: started on the worker pool (parallel),
-    else done here, straight into out."""
+    else done here, straight into ``results``."""
     if not chunk:
-        return None
+        return
     indices, raws = [i for i, _ in chunk], [r for _, r in chunk]
     if not parallel or _WORKERS == 1:
         for i, arrays in zip(indices, _process(raws), strict=True):
-            out[i] = arrays
-        return None
+            results._out[i] = arrays
+        return
     global _POOL
     if _POOL is None:
         _POOL = ThreadPoolExecutor(_WORKERS, thread_name_prefix="usdrender-meshes")
-    return indices, _POOL.submit(_process, raws)
+    running = (indices, _POOL.submit(_process, raws))
+    results._running.update(dict.fromkeys(indices, running))
+
+
+@contextmanager
+def gil_handed_over() -> Iterator[None]:
+    """A shorter GIL switch interval while the main thread reads USD beside the mesh workers:
+    a worker wanting the GIL back after each large numpy operation otherwise waits for the
+    main thread's Python to give it up, up to the default 5 ms, dozens of times a chunk."""
+    was = sys.getswitchinterval()
+    sys.setswitchinterval(min(was, _SWITCH_INTERVAL))
+    try:
+        yield
+    finally:
+        sys.setswitchinterval(was)
 
 
 def _process(raws: list[_Raw]) -> list[MeshArrays | None]:
@@ -686,4 +812,4 @@ def extract_mesh(mesh: UsdGeom.Mesh, time: Usd.TimeCode, use_display_color: bool
     """Triangles and per-vertex attributes of one mesh; None (with a warning) if unusable."""
     color = PrimvarSource("displayColor", FALLBACK_DISPLAY_COLOR) if use_display_color \
         else PrimvarSource()
-    return extract_meshes([(mesh, color, uv_primvar)], time, refine_level=refine_level)[0]
+    return start_meshes([(mesh, color, uv_primvar)], time, refine_level=refine_level).get(0)

@@ -25,7 +25,7 @@ def points_at(schema, time: Usd.TimeCode, velocity_base: Usd.TimeCode | None):
     read at a shutter time) and authored velocities, moved by them from the sample at or
     before it, as UsdGeomPointBased::ComputePointsAtTime does: a simulation cache whose
     topology changes between samples still moves within the shutter."""
-    if velocity_base is not None and velocity_base != time and schema.GetVelocitiesAttr().HasAuthoredValue():
+    if velocity_base is not None and velocity_base != time and _velocities(schema).HasAuthoredValue():
         from pxr import UsdGeom
 
         moved = UsdGeom.PointBased(schema.GetPrim()).ComputePointsAtTime(time, velocity_base)
@@ -37,4 +37,10 @@ def points_at(schema, time: Usd.TimeCode, velocity_base: Usd.TimeCode | None):
 def moves_by_velocity(schema, velocity_base: Usd.TimeCode | None) -> bool:
     """Whether a scene read at a shutter time moves these points by their velocities (so a
     frame range's cache of static meshes must not answer for them)."""
-    return velocity_base is not None and schema.GetVelocitiesAttr().HasAuthoredValue()
+    return velocity_base is not None and _velocities(schema).HasAuthoredValue()
+
+
+def _velocities(schema) -> Usd.Attribute:
+    """A UsdGeomPointBased's (or its prim's) velocities attribute."""
+    return schema.GetAttribute("velocities") if isinstance(schema, Usd.Prim) else \
+        schema.GetVelocitiesAttr()
