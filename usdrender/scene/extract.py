@@ -161,11 +161,18 @@ def _instance_boxes(meshes: list[Mesh]) -> tuple[np.ndarray, np.ndarray]:
     """(N, 3) world-space min and max of every instance's transformed box, instances of all
     meshes in order (extents are not trusted), in a few batched calls: scenes hold thousands
     of meshes."""
-    sizes = np.array([len(m.positions) for m in meshes])
-    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
-    points = np.concatenate([m.positions for m in meshes])
-    lo_local = np.minimum.reduceat(points, starts).astype(np.float64)  # (M, 3)
-    hi_local = np.maximum.reduceat(points, starts).astype(np.float64)
+    box = np.empty((len(meshes), 2, 3))  # (M, 2, 3): each mesh's local min and max
+    found = [i for i, m in enumerate(meshes) if m.local_bounds is not None]
+    if found:  # by the triangulation's workers
+        box[found] = np.stack([meshes[i].local_bounds for i in found])
+    if len(found) < len(meshes):
+        missing = [i for i, m in enumerate(meshes) if m.local_bounds is None]
+        sizes = np.array([len(meshes[i].positions) for i in missing])
+        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        points = np.concatenate([meshes[i].positions for i in missing])
+        box[missing, 0] = np.minimum.reduceat(points, starts)
+        box[missing, 1] = np.maximum.reduceat(points, starts)
+    lo_local, hi_local = box[:, 0], box[:, 1]
     counts = np.array([m.instances.shape[0] for m in meshes])
     instances = np.concatenate([m.instances for m in meshes])  # (N, 4, 4)
     lo = np.repeat(lo_local, counts, axis=0)
@@ -706,6 +713,7 @@ class _Walker:
             colors=arrays.colors, indices=indices, instances=instances, tri_face=tri_face,
             groups=tuple(self.primvar_group(key[0], g, source) for g in groups),
             double_sided=arrays.double_sided or self.double_sided(prim, self.paths[key]),
+            local_bounds=arrays.bounds,
         )
 
     def double_sided(self, prim: Usd.Prim, path: Sdf.Path) -> bool:

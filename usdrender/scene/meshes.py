@@ -574,6 +574,9 @@ def _batch(raws: list[_Raw]) -> list[MeshArrays | None]:
     positions = np.ascontiguousarray(points, dtype=np.float32)
     uvs = np.zeros((points.shape[0], 2), dtype=np.float32)
     colors = np.repeat(np.array([r.color_fallback for r in raws], dtype=np.float32), n_points, axis=0)
+    # each mesh's box here, off the main thread (extract_scene bounds every instance by it)
+    bounds = np.stack([np.minimum.reduceat(positions, point_start[:-1]),
+                       np.maximum.reduceat(positions, point_start[:-1])], axis=1).astype(np.float64)
     out: list[MeshArrays | None] = []
     tri_bounds, point_start = tri_bounds.tolist(), point_start.tolist()  # Python ints slice faster
     for i, raw in enumerate(raws):
@@ -594,7 +597,7 @@ def _batch(raws: list[_Raw]) -> list[MeshArrays | None]:
             _fill_attributes(raw, gather, uvs[p0:p1], colors[p0:p1])
         out.append(MeshArrays(positions=positions[p0:p1], normals=normals, uvs=uvs[p0:p1],
                               colors=colors[p0:p1], indices=local_tris[a:b], tri_face=local_face[a:b],
-                              subdivided=raw.subdivided))
+                              subdivided=raw.subdivided, bounds=bounds[i]))
     return out
 
 

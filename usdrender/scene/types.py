@@ -44,6 +44,7 @@ class MeshArrays:
     tri_face: np.ndarray | None = None  # authored face of every triangle, for GeomSubsets
     subdivided: bool = False  # a subdivision surface drawn as its control cage's triangles
     double_sided: bool = False  # drawn double-sided whatever the prim says (curve ribbons)
+    bounds: np.ndarray | None = None  # (2, 3) float64 min and max of positions, where known
 
 
 # Bits of Group.primvars: the vertex colour's rgb / a hold what the group's material reads.
@@ -87,6 +88,9 @@ class Mesh:
     instance_labels: np.ndarray | None = None  # (N,) int64
     names: tuple[tuple[str, str], ...] = ()
     name_index: np.ndarray | None = None  # (N,) int32
+    # (2, 3) float64 min and max of positions where the triangulation found them (on its
+    # worker threads, for many meshes at once); None: extract_scene finds them
+    local_bounds: np.ndarray | None = None
 
     @property
     def triangle_count(self) -> int:
