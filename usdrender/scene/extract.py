@@ -699,6 +699,8 @@ class _Walker:
         """The primvars a mesh's one vertex colour carries: its material's, and for a channel
         that material reads nothing into, the first GeomSubset material's that does."""
         own = self.materials.color_source_for(index)
+        if not subsets:  # the material's own (frozen: shared, not copied)
+            return own
         sources = [own] + [self.materials.color_source_for(i) for _, i in subsets if i is not None]
         rgb = next((src for src in sources if src.rgb), own)
         a = next((src for src in sources if src.a), own)

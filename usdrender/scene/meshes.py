@@ -750,7 +750,7 @@ _WORKERS = max(1, min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_geta
                       else os.cpu_count() or 1))
 _CHUNK_FACES = 50_000  # below this, handing work to a thread costs more than it gains
 _POOL: ThreadPoolExecutor | None = None
-_SWITCH_INTERVAL = float(os.environ.get("X_SWITCH", "0.0005"))  # s; measured in docs/benchmarks.md
+_SWITCH_INTERVAL = 0.0005  # s, during extraction (docs/benchmarks.md)
 
 
 def _submit(chunk: list[tuple[int, _Raw]], results: MeshResults, parallel: bool) -> None:

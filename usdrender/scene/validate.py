@@ -86,13 +86,13 @@ def singular_rows(matrices: np.ndarray) -> np.ndarray:
     return ~(ratio >= SINGULAR_RATIO)  # NaN (a zero axis: 0 / 0) is singular too
 
 
-def checked_instances(groups: list[np.ndarray]) -> tuple[list[tuple[np.ndarray, np.ndarray]],
-                                                         np.ndarray]:
+def checked_instances(groups: list[np.ndarray]
+                      ) -> tuple[list[tuple[np.ndarray, np.ndarray] | None], np.ndarray]:
     """Per (N, 4, 4) array of instance transforms: which rows are finite (as float32) and which
-    of those are singular, and whether every row is finite and not singular (drawn as it is:
-    finite_instances has nothing to say of it), for all the arrays in one pass (a scene of
-    thousands of meshes of one instance each spent most of its validation in per-mesh numpy
-    calls)."""
+    of those are singular (None for an array whose every row is finite and not singular: drawn
+    as it is, finite_instances has nothing to say of it), and whether each array is so, for all
+    the arrays in one pass (a scene of thousands of meshes of one instance each spent most of
+    its validation in per-mesh numpy calls)."""
     if not groups:
         return [], np.zeros(0, dtype=bool)
     rows = np.concatenate(groups)
@@ -103,8 +103,10 @@ def checked_instances(groups: list[np.ndarray]) -> tuple[list[tuple[np.ndarray, 
     # the bad rows before each array's start and end (an empty array has none)
     bad_before = np.concatenate([[0], np.cumsum(~ok | singular)])
     clean = bad_before[bounds[1:]] == bad_before[bounds[:-1]]
-    ends = bounds[1:-1]
-    return list(zip(np.split(ok, ends), np.split(singular, ends), strict=True)), clean
+    checks: list[tuple[np.ndarray, np.ndarray] | None] = [None] * len(groups)
+    for i in np.flatnonzero(~clean).tolist():  # the few arrays with something to say
+        checks[i] = ok[bounds[i]:bounds[i + 1]], singular[bounds[i]:bounds[i + 1]]
+    return checks, clean
 
 
 def finite_instances(path: str, instances: np.ndarray,
@@ -114,7 +116,11 @@ def finite_instances(path: str, instances: np.ndarray,
     False when the rest are singular (the mesh is hidden, not broken). The singular messages
     hold no counts, so a frame range meeting them in every frame warns once. ``flags``: the
     rows' checked_instances, where the caller computed them for many meshes at once."""
-    ok, singular = checked_instances([instances])[0][0] if flags is None else flags
+    if flags is None:
+        flags = checked_instances([instances])[0][0]
+        if flags is None:  # every row finite and not singular
+            return np.ones(len(instances), dtype=bool)
+    ok, singular = flags
     ok = ok.copy()
     if not ok.all():
         if not ok.any():
