@@ -121,6 +121,19 @@ def find_camera(stage: Usd.Stage, wanted: str) -> Usd.Prim:
 _DRAWN_TYPES = (UsdGeom.Mesh, *IMPLICIT_TYPES, UsdGeom.Points, UsdGeom.BasisCurves)
 
 
+class _Found(NamedTuple):
+    """A gprim met in the walk (_Walker.add_mesh)."""
+
+    prim: Usd.Prim
+    binding: Usd.Prim  # the prim whose bindings apply: its instance proxy through instances
+    path: Sdf.Path
+    text: str  # path.pathString: dicts keyed by it hash without a USD call
+    type_name: str
+    instances: np.ndarray
+    rows: np.ndarray
+    labels: np.ndarray
+
+
 class _Kind(NamedTuple):
     """What a prim's type makes of it in the walk (_Walker.kind)."""
 
@@ -266,14 +279,14 @@ class _Walker:
         # gprims met in the walk: (prim, prim whose bindings apply, instance transforms, the
         # chain of each instance); their materials are resolved together in finish()
         # and each instance's label (scene/identity.py)
-        self.found: list[tuple[Usd.Prim, Usd.Prim, Sdf.Path, np.ndarray, np.ndarray,
-                               np.ndarray]] = []
+        self.found: list[_Found] = []
         self.pending: dict[tuple, tuple[Usd.Prim, int | None, list[np.ndarray], list[np.ndarray],
                                         list[np.ndarray]]] = {}
         self.labels = InstanceLabels()
         self.assets = AssetLookup(stage)
         self.subsets: dict[tuple, list] = {}
         self.paths: dict[tuple, Sdf.Path] = {}  # pending key -> its prim's path
+        self.type_names: dict[tuple, str] = {}  # pending key -> its prim's type name
         # instance chains: per instance transform, the (prototype, instance) pairs entered to
         # reach it, outermost first, so each instance's inherited primvars can be found
         self.chains: list[tuple] = [()]
@@ -288,7 +301,7 @@ class _Walker:
         self.expanding: set = set()  # PointInstancers whose prototypes are being walked
         self.instance_total = 0  # instance transforms made so far (count_instances)
         self.domes = []
-        self.authored_names: dict = {}  # mesh prim path -> its authored property names
+        self.authored_names: dict = {}  # gprim path (pathString) -> its authored property names
         self.skel_roots: list[Usd.Prim] = []  # SkelRoots outside instances (scene/skel.py)
         self.skel_in_instances = 0
         self.skeletons = mesh_cache.skeletons if mesh_cache is not None else Skeletons()
@@ -358,9 +371,10 @@ class _Walker:
             next(it)
         instance_prims: list[Usd.Prim] = []
         for prim in it:
-            kind = self.kind(prim, prim.GetTypeName())  # one type name a prim, its answers kept
+            type_name = prim.GetTypeName()
+            kind = self.kind(prim, type_name)  # one type name a prim, its answers kept
             if kind.subset:
-                self.subset_parents.add(prim.GetPath().GetParentPath())
+                self.subset_parents.add(prim.GetPath().GetParentPath().pathString)
             if kind.imageable:
                 names = prim.GetAuthoredPropertyNames()
                 # unauthored visibility is inherited and an unauthored purpose is the parent's,
@@ -381,11 +395,12 @@ class _Walker:
                 it.PruneChildren()
             elif kind.drawn:
                 path = prim.GetPath()
-                self.authored_names[path] = names  # read again by the extraction
+                text = path.pathString
+                self.authored_names[text] = names  # read again by the extraction
                 # at the top level the frame and root are identities: the world matrix itself
                 instances = self.world(prim)[None] if top_level else \
                     _compose(self.relative(prim, base), frame)
-                self.add_mesh(prim, instances, proxies, rows, labels, path)
+                self.add_mesh(prim, instances, proxies, rows, labels, path, type_name, text)
             elif prim.HasAPI(UsdLux.LightAPI):
                 if top_level and is_dome(prim):
                     dome = extract_dome(prim, self.time, self.world(prim), self.materials.files)
@@ -508,13 +523,17 @@ class _Walker:
 
     def add_mesh(self, prim: Usd.Prim, instances: np.ndarray, proxies: tuple = (),
                  rows: np.ndarray | None = None, labels: np.ndarray | None = None,
-                 path: Sdf.Path | None = None) -> None:
-        """``path``: the prim's, where the caller has it."""
+                 path: Sdf.Path | None = None, type_name: str | None = None,
+                 text: str | None = None) -> None:
+        """``path``, ``type_name``, ``text`` (the path's pathString): the prim's, where the
+        caller has them."""
         binding_prim = self.proxy_prim(prim, proxies)
         rows = np.zeros(len(instances), np.int32) if rows is None else rows
         labels = np.full(len(instances), NOT_INSTANCED, np.int64) if labels is None else labels
-        self.found.append((prim, binding_prim, prim.GetPath() if path is None else path,
-                           instances, rows, labels))
+        path = prim.GetPath() if path is None else path
+        self.found.append(_Found(prim, binding_prim, path, path.pathString if text is None else text,
+                                 prim.GetTypeName() if type_name is None else type_name,
+                                 instances, rows, labels))
 
     @staticmethod
     def proxy_prim(prim: Usd.Prim, chain: tuple) -> Usd.Prim:
@@ -531,28 +550,29 @@ class _Walker:
     def bind_found(self) -> None:
         """Materials of every gprim and GeomSubset met in the walk, in one batched UsdShade call;
         then one pending mesh per prototype prim, material and subset materials."""
-        subsets = [self.geom_subsets(binding, path) for _, binding, path, *_ in self.found]
+        subsets = [self.geom_subsets(f.binding, f.text, f.type_name) for f in self.found]
         flat = [s.GetPrim() for found in subsets for s in found]
-        indices = self.materials.indices_for([b for _, b, *_ in self.found] + flat)
+        indices = self.materials.indices_for([f.binding for f in self.found] + flat)
         subset_indices = iter(indices[len(self.found):])
-        for (prim, binding, path, instances, rows, labels), index, found in zip(
-                self.found, indices[:len(self.found)], subsets, strict=True):
+        for f, index, found in zip(self.found, indices[:len(self.found)], subsets, strict=True):
+            prim, binding = f.prim, f.binding
             if index is None:
-                own = path if binding is prim else None  # a proxy has its own path
+                own = f.path if binding is prim else None  # a proxy has its own path
                 index = self.materials.unbound_index_for(
                     prim, lambda binding=binding, own=own: self.inherited_of_parent(binding, own),
-                    self.authored_names.get(path))
+                    self.authored_names.get(f.text))
             bound = [(subset, next(subset_indices)) for subset in found] if found else []
-            # one mesh per prototype prim and its materials (pathString: str() costs more)
-            key = (path.pathString, index, tuple(i for _, i in bound))
+            # one mesh per prototype prim and its materials
+            key = (f.text, index, tuple(i for _, i in bound))
             if key in self.pending:  # the same prototype reached again: only more instances
-                self.pending[key][2].append(instances)
-                self.pending[key][3].append(rows)
-                self.pending[key][4].append(labels)
+                self.pending[key][2].append(f.instances)
+                self.pending[key][3].append(f.rows)
+                self.pending[key][4].append(f.labels)
                 continue
-            self.pending[key] = (prim, index, [instances], [rows], [labels])
+            self.pending[key] = (prim, index, [f.instances], [f.rows], [f.labels])
             self.subsets[key] = bound
-            self.paths[key] = path
+            self.paths[key] = f.path
+            self.type_names[key] = f.type_name
         self.found.clear()
 
     def inherited_of_parent(self, prim: Usd.Prim, path: Sdf.Path | None = None) -> dict:
@@ -570,15 +590,15 @@ class _Walker:
         return self.inherited.of_parent(prim, path)
 
     def inherited_for(self, prim: Usd.Prim, rows: np.ndarray, source: PrimvarSource,
-                      path: Sdf.Path):
-        """The primvars of ``source`` that ``prim`` (at ``path``) inherits instead of
-        authoring: those every instance inherits alike ({name: primvar}, read like the prim's
-        own), and per instance the ones that differ between instances ((N, 4) values and their
-        PRIMVAR_* channels)."""
+                      path: Sdf.Path, key_path: str):
+        """The primvars of ``source`` that ``prim`` (at ``path``, ``key_path`` its pathString)
+        inherits instead of authoring: those every instance inherits alike ({name: primvar},
+        read like the prim's own), and per instance the ones that differ between instances
+        ((N, 4) values and their PRIMVAR_* channels)."""
         same: dict = {}
         per_row = None
         mask = 0
-        names = self.authored_names.get(path, ())
+        names = self.authored_names.get(key_path, ())
         chains = np.unique(rows) if len(rows) > 1 else rows
         sets = None
         for name, channels, bit in ((source.rgb, slice(0, 3), PRIMVAR_RGB),
@@ -612,17 +632,19 @@ class _Walker:
         subsets = self.subsets
         sources = {key: self.primvar_source(index, subsets[key])
                    for key, (_, index, *_) in self.pending.items()}
-        inherited = {key: self.inherited_for(prim, _joined(rows), sources[key], self.paths[key])
+        inherited = {key: self.inherited_for(prim, _joined(rows), sources[key], self.paths[key],
+                                             key[0])
                      for key, (prim, _, _, rows, _) in self.pending.items()}
         polygon = [(key, prim, index) for key, (prim, index, *_) in self.pending.items()
-                   if self.is_a(prim, UsdGeom.Mesh)]
+                   if self.is_a(prim, UsdGeom.Mesh, self.type_names[key])]
         posed = self.skeletons.pose(self.skel_roots, self.time, self.xforms) \
             if self.skel_roots else {}
         # the meshes' arrays as their chunks finish: the loop below finishes the first meshes
         # while the workers triangulate the others
         results = start_meshes(
             [(prim, sources[key], self.materials.uv_primvar_for(index))
-             for key, prim, index in polygon], self.time, self.authored_names,
+             for key, prim, index in polygon], self.time,
+            [self.authored_names.get(key[0]) for key, _, _ in polygon],
             [inherited[key][0] for key, _, _ in polygon], self.mesh_cache, self.refine_level,
             posed, self.velocity_base)
         request_of = {key: i for i, (key, _, _) in enumerate(polygon)}
@@ -684,12 +706,12 @@ class _Walker:
                 self.meshes[key].instance_primvars = per_row
                 self.meshes[key].instance_primvar_mask = mask
 
-    def geom_subsets(self, prim: Usd.Prim, walked: Sdf.Path) -> list[UsdGeom.Subset]:
+    def geom_subsets(self, prim: Usd.Prim, walked: str, type_name: str) -> list[UsdGeom.Subset]:
         """GeomSubsets of family materialBind (their bound materials override the mesh's);
-        ``walked``: the path of the prim the walk met (``prim`` is its instance proxy where
-        bindings come through one), whose children it saw: none a GeomSubset, there is no call
-        to make."""
-        if walked not in self.subset_parents or not self.is_a(prim, UsdGeom.Mesh) \
+        ``walked``, ``type_name``: the path (pathString) and type of the prim the walk met
+        (``prim`` is its instance proxy where bindings come through one), whose children it
+        saw: none a GeomSubset, there is no call to make."""
+        if walked not in self.subset_parents or not self.is_a(prim, UsdGeom.Mesh, type_name) \
                 or not prim.GetChildrenNames():
             return []
         return UsdGeom.Subset.GetGeomSubsets(UsdGeom.Imageable(prim), UsdGeom.Tokens.face,
@@ -714,16 +736,17 @@ class _Walker:
             path=key[0], positions=arrays.positions, normals=arrays.normals, uvs=arrays.uvs,
             colors=arrays.colors, indices=indices, instances=instances, tri_face=tri_face,
             groups=tuple(self.primvar_group(key[0], g, source) for g in groups),
-            double_sided=arrays.double_sided or self.double_sided(prim, self.paths[key]),
+            double_sided=arrays.double_sided or self.double_sided(prim, key),
             local_bounds=arrays.bounds,
         )
 
-    def double_sided(self, prim: Usd.Prim, path: Sdf.Path) -> bool:
-        """The gprim's doubleSided; a mesh's fallback (False) without a USD call where the
-        walk's authored names show it unauthored (other schemas have their own: a Plane's is
-        true)."""
-        names = self.authored_names.get(path)
-        if names is not None and "doubleSided" not in names and self.is_a(prim, UsdGeom.Mesh):
+    def double_sided(self, prim: Usd.Prim, key: tuple) -> bool:
+        """The doubleSided of the gprim pending at ``key``; a mesh's fallback (False) without a
+        USD call where the walk's authored names show it unauthored (other schemas have their
+        own: a Plane's is true)."""
+        names = self.authored_names.get(key[0])
+        if names is not None and "doubleSided" not in names and \
+                self.is_a(prim, UsdGeom.Mesh, self.type_names[key]):
             return False
         return bool(UsdGeom.Gprim(prim).GetDoubleSidedAttr().Get(self.time))
 

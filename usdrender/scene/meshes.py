@@ -666,7 +666,7 @@ class MeshResults:
         return self._out[i]
 
 def start_meshes(requests: list[tuple[UsdGeom.Mesh | Usd.Prim, PrimvarSource, str]],
-                 time: Usd.TimeCode, authored_names: dict | None = None,
+                 time: Usd.TimeCode, authored_names: list | None = None,
                  inherited: list[dict] | None = None,
                  cache: StaticMeshCache | None = None,
                  refine_level: int = 0,
@@ -675,15 +675,15 @@ def start_meshes(requests: list[tuple[UsdGeom.Mesh | Usd.Prim, PrimvarSource, st
     """Read the meshes given as (mesh or its prim, the primvars its vertex colour carries, UV
     primvar name) and start triangulating them: their triangles and per-vertex attributes,
     None for a mesh that is unusable (with a warning) or empty, come from the MeshResults.
-    ``authored_names``: prim path -> its authored property names, where the caller has
-    already asked USD for them; ``inherited``: per request, the constant primvars the mesh
-    inherits from its ancestors (UsdGeomPrimvarsAPI), used where it authors none of its own.
+    ``authored_names``: per request, its prim's authored property names where the caller has
+    already asked USD for them (None: asked here); ``inherited``: per request, the constant
+    primvars the mesh inherits from its ancestors (UsdGeomPrimvarsAPI), used where it authors
+    none of its own.
     ``cache``: a frame range's static meshes, reused instead of read (scene/mesh_cache.py);
     ``refine_level``: refinement steps for subdivision surfaces (scene/subdivision.py);
     ``posed``: the skinned meshes at this time by path (scene/skel.py), read once and posed
     each frame; ``velocity_base``: the frame of a scene read at a shutter time, from which
     meshes with velocities move (time_varying.points_at)."""
-    authored_names = authored_names or {}
     results = MeshResults(len(requests), cache)
     chunk: list[tuple[int, _Raw]] = []
     started = False  # a chunk is on the pool: so is every later one
@@ -693,8 +693,8 @@ def start_meshes(requests: list[tuple[UsdGeom.Mesh | Usd.Prim, PrimvarSource, st
         pose = posed.get(str(mesh.GetPath())) if posed else None
         if pose is not None:
             raw = _posed(pose, StaticMeshCache.key(mesh, color, uv, above) + (refine_level,),
-                         partial(_read, mesh, time, color, uv, authored_names.get(mesh.GetPath()),
-                                 above, refine_level))
+                         partial(_read, mesh, time, color, uv,
+                                 authored_names[i] if authored_names else None, above, refine_level))
         elif cache is not None and cache.is_static(mesh, above) \
                 and not moves_by_velocity(mesh, velocity_base):
             key = cache.key(mesh, color, uv, above) + (refine_level,)
@@ -704,8 +704,8 @@ def start_meshes(requests: list[tuple[UsdGeom.Mesh | Usd.Prim, PrimvarSource, st
                 continue
             results._keep[i] = key
         if pose is None:
-            raw = _read(mesh, time, color, uv, authored_names.get(mesh.GetPath()), above,
-                        refine_level, velocity_base)
+            raw = _read(mesh, time, color, uv, authored_names[i] if authored_names else None,
+                        above, refine_level, velocity_base)
         if raw is None:
             continue
         if faces >= _CHUNK_FACES:
