@@ -276,9 +276,9 @@ class _Walker:
         self.materials = MaterialTable(time, texture_files, material_purpose)
         self.light_assets = LightAssets(self.materials.files)  # IES profiles, RectLight textures
         self.meshes: dict[tuple, Mesh] = {}
-        # gprims met in the walk: (prim, prim whose bindings apply, instance transforms, the
-        # chain of each instance); their materials are resolved together in finish()
-        # and each instance's label (scene/identity.py)
+        # gprims met in the walk (_Found: the prim, the prim whose bindings apply, its path,
+        # type, instance transforms, the chain of each instance and each instance's label,
+        # scene/identity.py); their materials are resolved together in finish()
         self.found: list[_Found] = []
         self.pending: dict[tuple, tuple[Usd.Prim, int | None, list[np.ndarray], list[np.ndarray],
                                         list[np.ndarray]]] = {}
@@ -421,7 +421,7 @@ class _Walker:
                 else:
                     self.skel_in_instances += 1
             elif kind.gprim:
-                name = str(prim.GetTypeName())
+                name = str(type_name)
                 self.skipped[name] = self.skipped.get(name, 0) + 1
         # instances of one prototype (and one inherited material) are walked once, together
         groups: dict[tuple, tuple[Usd.Prim, Usd.Prim, list[np.ndarray], list[np.ndarray],

@@ -93,28 +93,19 @@ def _triangulate_uniform(n: int, counts: np.ndarray, indices: np.ndarray, left_h
     return Topology(None, counts, indices, fan)
 
 
+def _columns(rows: np.ndarray) -> list[np.ndarray]:
+    return [rows[:, c] for c in range(3)]
+
+
 def face_normals(points: np.ndarray, point_tris: np.ndarray) -> np.ndarray:
-    """Unnormalized triangle normals; their length is twice the triangle's area."""
-    # np.take is several times faster than fancy indexing for row gathers
-    p0 = np.take(points, point_tris[:, 0], axis=0)
-    out = np.empty(p0.shape, dtype=p0.dtype)
-    with np.errstate(over="ignore", invalid="ignore"):  # points near the float limit overflow
-        e1 = np.take(points, point_tris[:, 1], axis=0)
-        e1 -= p0
-        e2 = np.take(points, point_tris[:, 2], axis=0)
-        e2 -= p0
-        del p0  # freed for the products below: a first read pays a page fault per new page
-        # by components: np.cross is several times slower on (N, 3) arrays
-        out[:, 0] = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
-        out[:, 1] = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
-        out[:, 2] = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    return out
+    """Unnormalized triangle normals, (T, 3); their length is twice the triangle's area."""
+    return np.stack(_face_normal_columns(points, _columns(point_tris)), axis=1)
 
 
 def _face_normal_columns(points: np.ndarray, corners: list[np.ndarray]) -> list[np.ndarray]:
-    """face_normals by components: the x, y and z of each triangle's unnormalized normal from
-    its corners' columns, in the same operations on the same values (so the same bits), each
-    on contiguous (T,) arrays."""
+    """The x, y and z of each triangle's unnormalized normal from its corners' point indices,
+    each a contiguous (T,) array (by components: np.cross is several times slower on (N, 3)
+    arrays, and strided columns cost a copy or a slow loop)."""
     with np.errstate(over="ignore", invalid="ignore"):  # points near the float limit overflow
         e1, e2 = [], []
         for a in range(3):
@@ -139,7 +130,9 @@ def _face_normal_columns(points: np.ndarray, corners: list[np.ndarray]) -> list[
 
 
 def _zero_area_columns(face_n: list[np.ndarray]) -> np.ndarray:
-    """_zero_area of face normals given by components."""
+    """Triangles whose normal (by components) has a squared length of 0 (underflowed too: no
+    direction to give). A sum of squares is 0 exactly when each square is, so the order of the
+    sum cannot matter; by columns it is several times faster than np.einsum in float32."""
     x, y, z = face_n
     squared = x * x
     squared += y * y
@@ -149,40 +142,29 @@ def _zero_area_columns(face_n: list[np.ndarray]) -> np.ndarray:
 
 def _smooth_normals_by_columns(n: int, corners: list[np.ndarray],
                                face_n: list[np.ndarray]) -> np.ndarray:
-    """smooth_point_normals from corner and face normal columns, summed in the same order."""
-    corners = [np.asarray(c, dtype=np.intp) for c in corners]  # bincount's index type
+    """Area-weighted normals of ``n`` points from the triangles' corner columns and their face
+    normals' components."""
+    corners = [np.ascontiguousarray(c, dtype=np.intp) for c in corners]  # bincount's index type
     normals = np.empty((n, 3), dtype=np.float64)
     for axis in range(3):
-        weights = face_n[axis].astype(np.float64)
+        # one bincount per corner column: no repeated weights array; one axis's weights at a
+        # time (the three at once were as large as the normals)
+        weights = np.ascontiguousarray(face_n[axis], dtype=np.float64)
         normals[:, axis] = sum(np.bincount(c, weights=weights, minlength=n) for c in corners)
     return _normalize(normals, in_place=True)
 
 
 def _zero_area(face_n: np.ndarray) -> np.ndarray:
-    """Triangles whose normal's squared length is 0 (underflowed too: no direction to give).
-    A sum of squares is 0 exactly when each square is, so the order of the sum cannot
-    matter; by columns it is several times faster than np.einsum in float32."""
-    x, y, z = face_n[:, 0], face_n[:, 1], face_n[:, 2]
-    squared = x * x
-    squared += y * y
-    squared += z * z
-    return squared == 0.0
+    """_zero_area_columns of (T, 3) face normals."""
+    return _zero_area_columns(_columns(face_n))
 
 
 def smooth_point_normals(points: np.ndarray, point_tris: np.ndarray,
                          face_n: np.ndarray | None = None) -> np.ndarray:
     """Area-weighted vertex normals."""
-    if face_n is None:
-        face_n = face_normals(points, point_tris)
-    n = points.shape[0]
-    corners = [np.ascontiguousarray(point_tris[:, c], dtype=np.intp) for c in range(3)]
-    normals = np.empty((n, 3), dtype=np.float64)
-    for axis in range(3):
-        # one bincount per corner column: no repeated weights array; one axis's weights at a
-        # time (the three at once were as large as the normals)
-        weights = np.ascontiguousarray(face_n[:, axis], dtype=np.float64)
-        normals[:, axis] = sum(np.bincount(c, weights=weights, minlength=n) for c in corners)
-    return _normalize(normals, in_place=True)
+    corners = _columns(point_tris)
+    columns = _face_normal_columns(points, corners) if face_n is None else _columns(face_n)
+    return _smooth_normals_by_columns(points.shape[0], corners, columns)
 
 
 def _normalize(v: np.ndarray, in_place: bool = False) -> np.ndarray:
