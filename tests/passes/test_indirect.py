@@ -149,7 +149,8 @@ def test_a_plate_lit_by_its_neighbours_bounce_is_the_radiosity_integral(render_t
     wall's tint reaches it (colour bleeding). The forward pass gathers per fragment what the
     lighting pass gathers per pixel; at 1/4 of the resolution, upsampled by depth and normal,
     the smooth bounce light stays within 3 %. The indirect AOV is what the shading added: all
-    of the floor's light, the sun grazing it."""
+    of the floor's light, the sun grazing it. At the wall's foot, nearer than the VPLs' spacing,
+    the near field of the gather keeps the integral."""
     stage = plates(stage_dir)
     on, = render(render_to, stage, [*LAMBERT, *INDIRECT, "lighting.indirect.scale=1"])
     columns = np.array([4, 8, 16, 24])
@@ -167,6 +168,13 @@ def test_a_plate_lit_by_its_neighbours_bounce_is_the_radiosity_integral(render_t
     assert quadrature < 0.1
     for channel in range(3):
         np.testing.assert_allclose(got[:, channel], truth, rtol=quadrature + 0.01)
+    # at the wall's foot (0.03 and 0.09 from it), nearer than the VPLs' spacing, the point
+    # kernel alone gave 0.55 and 0.94 of the integral; the maps' texels around the pixel's
+    # own, as the squares they are (the gather's near field), give 0.99 and 0.97
+    foot = np.array([0, 1])
+    near = on[rows][:, foot].mean(axis=0) / (RHO_FLOOR / np.pi * RHO_WALL)
+    foot_truth = floor_irradiance(-1.0 + (foot + 0.5) * 2.0 / SIZE, 400)
+    np.testing.assert_allclose(near, np.repeat(foot_truth[:, None], 3, axis=1), rtol=0.04)
 
     full = on
     quarter, indirect = render(render_to, stage, [*LAMBERT, *INDIRECT, "lighting.indirect.scale=4"],
@@ -216,6 +224,40 @@ def DistantLight "Sun" {
     assert on.max() > 0.1
     assert np.abs(indirect).max() == 0.0
     np.testing.assert_array_equal(on, off)
+
+
+def test_a_texel_is_flat_as_far_as_its_neighbours_lie_in_its_plane():
+    """flat_texels: 1 for a plane's texels, 0 for a sphere's (normals 20 degrees apart), none
+    counted across two views' tiles or from an empty texel, and partly flat for neighbours a
+    little out of the plane."""
+    from usdrender.gpu.indirect_maps import flat_texels
+
+    side = 4
+    tiles = np.zeros((side, 2 * side), int)
+    tiles[:, side:] = 1  # two views side by side
+    position = np.zeros((side, 2 * side, 4), np.float32)
+    normal = np.zeros((side, 2 * side, 4), np.float32)
+    y, x = np.mgrid[0:side, 0:side].astype(np.float32)
+    position[:, :side, :3] = np.stack([x, y, np.zeros_like(x)], axis=-1)  # a plane z = 0
+    normal[:, :side, 2] = 1.0
+    angle = np.radians(20.0) * np.stack([x - 1.5, y - 1.5], axis=-1)  # a sphere of radius 3
+    sphere = np.stack([np.sin(angle[..., 0]), np.sin(angle[..., 1]),
+                       np.cos(angle[..., 0]) * np.cos(angle[..., 1])], axis=-1)
+    sphere /= np.linalg.norm(sphere, axis=-1, keepdims=True)
+    position[:, side:, :3], normal[:, side:, :3] = 3.0 * sphere, sphere
+    flat = flat_texels(position, normal, tiles)
+    np.testing.assert_array_equal(flat[:, :side], 1.0)
+    np.testing.assert_array_equal(flat[:, side:], 0.0)
+    # a texel whose neighbours are empty or in the other tile is not flat
+    alone = normal.copy()
+    alone[:, :side] = 0.0
+    alone[1, side - 1, 2] = 1.0
+    assert flat_texels(position, alone, tiles)[1, side - 1] == 0.0
+    # a checkerboard 0.01 of the spacing off the plane: half flat (the slope's bound is 0.02)
+    raised = position.copy()
+    raised[:, :side, 2] = 0.01 * ((x + y) % 2)
+    got = flat_texels(raised, normal, tiles)[:, :side]
+    np.testing.assert_allclose(got, 1.0 - 0.01 / np.sqrt(1.0001) / 0.02, atol=1e-4)
 
 
 def test_vpls_are_the_lit_texels_thinned_to_the_block_with_their_flux_kept():

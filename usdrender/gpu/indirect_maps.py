@@ -143,6 +143,35 @@ def leave_out_nested(views: list[RsmView], position: np.ndarray, normal: np.ndar
     return position, normal, flux
 
 
+# a neighbour in the map lies in a texel's plane: normals within FLAT_COS (fading over
+# FLAT_FADE) and the offset between them within FLAT_SLOPE of its length off the plane
+FLAT_COS, FLAT_FADE, FLAT_SLOPE = 0.98, 0.015, 0.02
+
+
+def flat_texels(position: np.ndarray, normal: np.ndarray, tiles: np.ndarray) -> np.ndarray:
+    """(H, W) how flat each texel of the atlas' (H, W, 4) maps is, 0 to 1: the most of its four
+    neighbours in the same view that lies in its plane with its normal. The gather's near field
+    treats a texel as the flat square it stands for only as far as it is one: a sphere's texels
+    (smooth normals over a curved surface) would light the sphere itself and the floor beside it
+    through squares that stick out of it (a bright patch under the default scene's spheres)."""
+    flat = np.zeros(tiles.shape, np.float32)
+    n, p = normal[..., :3], position[..., :3]
+    lit = (tiles >= 0) & (np.abs(n).sum(axis=-1) > 0.0)
+    for axis, step in ((0, 1), (0, -1), (1, 1), (1, -1)):
+        n2, p2 = np.roll(n, step, axis), np.roll(p, step, axis)
+        same = lit & np.roll(lit, step, axis) & (np.roll(tiles, step, axis) == tiles)
+        edge = [slice(None)] * 2
+        edge[axis] = 0 if step == 1 else -1  # np.roll wraps the opposite edge in
+        same[tuple(edge)] = False
+        delta = p2 - p
+        length = np.linalg.norm(delta, axis=-1)
+        aligned = np.clip((np.einsum("hwk,hwk->hw", n, n2) - FLAT_COS) / FLAT_FADE, 0.0, 1.0)
+        off = np.abs(np.einsum("hwk,hwk->hw", n, delta)) / np.maximum(length, 1e-30)
+        coplanar = np.clip(1.0 - off / FLAT_SLOPE, 0.0, 1.0)
+        flat = np.maximum(flat, np.where(same, aligned * coplanar, 0.0))
+    return flat
+
+
 def block_bytes(*parts: np.ndarray) -> tuple[bytes, int]:
     """The uniform block's bytes (shaders/common/indirect.glsl) of (3, n, 4) VPL blocks, one
     after the other, and their count."""
@@ -186,6 +215,8 @@ class IndirectMaps:
         self.own: tuple = (None, None)  # (scene key, SkyMaps): the sky maps of its own, if any
         self.ms = 0.0
         self.stats: dict = {"vpls": 0}
+        # the near field's textures (common/indirect.glsl): the maps' texels and their views
+        self.near: tuple = (None, None, 0)  # (texels, views, view count)
 
     def prepare(self, context, shadows, settings, transparent_opaque: bool, seen=None,
                 dome=None, visibility=None) -> bool:
@@ -216,6 +247,7 @@ class IndirectMaps:
             if views:
                 texels = leave_out_nested(views, *self._render(context, views, transparent_opaque))
             self.lit = (lit_key, texels)
+            self._near_textures(views, texels)
         texels = self.lit[1]
         sky = None
         if dome is not None:
@@ -240,6 +272,37 @@ class IndirectMaps:
                       "sky_maps": None if dome is None else "own" if own else "dome_visibility",
                       "size": size, "bounces": settings.bounces, "ms": round(self.ms, 3)}
         return True
+
+    def _near_textures(self, views: list[RsmView], texels) -> None:
+        """The maps' texels (position, normal and flux stacked, the nested views' left-out
+        texels at 0) and per view its world to clip and its tile, for the gather's near field
+        (common/indirect.glsl); the textures are kept while their sizes are."""
+        if texels is None:
+            self.near = (*self.near[:2], 0)
+            return
+        width, height = self.atlas[0]
+        position, normal, flux = (np.asarray(t, np.float32).reshape(height, width, 4) for t in texels)
+        normal = normal.copy()
+        tiles = atlas_tiles(views, width * height).reshape(height, width)
+        normal[..., 3] = flat_texels(position, normal, tiles)  # the near field's squares: flat ones
+        stacked = np.concatenate([position, normal, flux])
+        columns = min(len(views), ATLAS_COLUMNS)
+        side = max(v.size for v in views)
+        rows = np.zeros((len(views), 5, 4), np.float32)
+        for k, view in enumerate(views):
+            rows[k, :4] = view.view_projection  # its rows: the shader dots them with the point
+            rows[k, 4, :3] = ((k % columns) * side, (k // columns) * side, view.size)
+        textures = []
+        for old, data, size in zip(self.near[:2], (stacked, rows), ((width, 3 * height), (5, len(views))),
+                                   strict=True):
+            if old is None or old.size != size:
+                if old is not None:
+                    old.release()
+                old = self.ctx.texture(size, 4, dtype="f4")
+                old.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            old.write(data.tobytes())
+            textures.append(old)
+        self.near = (*textures, len(views))
 
     def _own_sky(self, context, transparent_opaque: bool) -> SkyMaps:
         """The pass's own sky maps (sky_visibility.own_sky_maps), drawn again only when the
@@ -310,12 +373,16 @@ class IndirectMaps:
         """The VPLs, for a program including common/indirect.glsl with INDIRECT 1."""
         program.set("u_vpl_count", int(self.count) if self.enabled else 0)
         self.buffer.bind_to_uniform_block(BUFFER_BINDINGS["Vpls"])
+        texels, views, count = self.near
+        program.set("u_vpl_view_count", count if self.enabled else 0)
+        program.textures(u_vpl_texels=texels, u_vpl_views=views)
 
     def gl_objects(self) -> list:
-        return [*self.layers.gl_objects(), self.buffer, *(self.atlas[1] or ())]
+        return [*self.layers.gl_objects(), self.buffer, *(self.atlas[1] or ()),
+                *(t for t in self.near[:2] if t is not None)]
 
     def release(self) -> None:
         self.layers.release()
         self.buffer.release()
-        for obj in self.atlas[1] or ():
+        for obj in [*(self.atlas[1] or ()), *(t for t in self.near[:2] if t is not None)]:
             obj.release()

@@ -10,8 +10,8 @@ room lit through its door), which is where the second bounce matters most. The t
 patches is the kernel the shaders gather with (shaders/common/indirect.glsl), without
 visibility, as the first bounce has none, but for the near field of a join: nearer than
 NEAR_FIELD patch sides the source is a square whose form factor is integrated exactly (the
-shaders keep the point kernel there, its cost a branch llvmpipe would pay for every VPL:
-docs/lights.md, "Near field of the surfels' solve")."""
+shaders do the same for the maps' texels around a pixel's own, a fixed few per map, and keep
+the point kernel for the surfels' VPLs: docs/lights.md, "Near field of the gather")."""
 
 from __future__ import annotations
 
