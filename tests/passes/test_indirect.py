@@ -260,6 +260,45 @@ def test_a_texel_is_flat_as_far_as_its_neighbours_lie_in_its_plane():
     np.testing.assert_allclose(got, 1.0 - 0.01 / np.sqrt(1.0001) / 0.02, atol=1e-4)
 
 
+def test_a_rect_lights_maps_cover_its_hemisphere_once():
+    """A rect or disk light's shadow map reaches 75 degrees from its axis; its reflective
+    shadow maps are the five cube faces around its axis (hemicube_views), which hold every
+    direction of its front hemisphere exactly once (no texel bounces twice), those beyond 75
+    degrees too, and whose texels' solid angles (rsm.frag's texel area times cos^3 off each
+    face's axis) sum to the five faces' 5/6 of the sphere."""
+    from usdrender.gpu.indirect_maps import hemicube_views, hemisphere_map
+    from usdrender.gpu.shadow_plan import HEMISPHERE_HALF_ANGLE, ShadowMap, perspective_depth_to_distance
+
+    forward, right = np.array([0.0, -0.6, -0.8]), np.array([1.0, 0.0, 0.0])
+    up = np.cross(right, forward)
+    position = np.array([0.5, 2.0, -1.0])
+    tan_half = np.tan(HEMISPHERE_HALF_ANGLE)
+    shadow = ShadowMap(np.eye(4), right, up, 64, 2.0 * tan_half / 64, False,
+                       depth_to_distance=perspective_depth_to_distance(0.05, 20.0))
+    assert hemisphere_map([shadow])
+    views = hemicube_views(3, (1.0, 1.0, 1.0), shadow, position, MAP_SIZE)
+    assert len(views) == 5 and all(v.size == MAP_SIZE // 2 and v.light_row == 3 for v in views)
+    # Fibonacci directions at 1 m (between the views' near and far planes)
+    k = np.arange(4000) + 0.5
+    z = 1.0 - 2.0 * k / len(k)
+    phi = np.pi * (1.0 + 5.0**0.5) * k
+    d = np.stack([np.sqrt(1.0 - z * z) * np.cos(phi), np.sqrt(1.0 - z * z) * np.sin(phi), z], axis=1)
+    points = np.c_[position + d, np.ones(len(d))]
+    held = np.zeros(len(d), int)
+    for view in views:
+        clip = points @ view.view_projection.T
+        w = clip[:, 3]
+        held += (w > 0) & np.all(np.abs(clip[:, :3]) < w[:, None], axis=1)
+    front = d @ forward > 1e-3
+    assert (held[front] == 1).all()
+    assert (d[front] @ forward < np.cos(HEMISPHERE_HALF_ANGLE)).sum() > 100  # beyond the map's reach
+    side = MAP_SIZE // 2
+    u = (np.arange(side) + 0.5) / side * 2.0 - 1.0
+    c = 1.0 / np.sqrt(1.0 + u[:, None] ** 2 + u[None, :] ** 2)
+    solid = sum(v.texel_area * (c**3).sum() for v in views)
+    np.testing.assert_allclose(solid, 5.0 / 6.0 * 4.0 * np.pi, rtol=0.01)
+
+
 def test_vpls_are_the_lit_texels_thinned_to_the_block_with_their_flux_kept():
     """Unlit texels are dropped; more lit ones than the uniform block holds are thinned at
     random with the flux scaled up by the ratio, so the total stays (exactly, for equal texels)."""

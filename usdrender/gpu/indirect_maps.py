@@ -11,6 +11,7 @@ indexed by a loop counter once per draw, a storage buffer once per lane)."""
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -19,11 +20,11 @@ import numpy as np
 
 from usdrender.gpu.binder import BUFFER_BINDINGS, Program
 from usdrender.gpu.depth_layers import DepthLayers
-from usdrender.gpu.shadow_plan import visibility_map
+from usdrender.gpu.shadow_plan import CUBE_FACES, HEMISPHERE_HALF_ANGLE, _look, perspective, visibility_map
 from usdrender.gpu.sky_visibility import SkyMaps, own_sky_maps, sky_fraction
 from usdrender.scene.envmap import sh9_basis
 from usdrender.scene.radiosity import Patches, later_bounces, sample_surfels
-from usdrender.scene.types import DISTANT
+from usdrender.scene.types import DISK, DISTANT, RECT
 
 MAX_VPLS = 1024  # shaders/common/indirect.glsl: three vec4 arrays of this length (48 KiB)
 ATLAS_COLUMNS = 16
@@ -74,6 +75,9 @@ def rsm_views(scene, plan, packed_index: np.ndarray, size: int, seen=None) -> li
                 views.append(RsmView(row, intensity, inner.view_projection, size, True,
                                      inner.texel ** 2, (0.0, 0.0, 0.0)))
             continue
+        if lights.kind[i] in (RECT, DISK) and hemisphere_map(shadowed.maps):
+            views.extend(hemicube_views(row, intensity, shadowed.maps[0], lights.position[i], size))
+            continue
         for m in shadowed.maps:
             side = max(2, size // 2) if m.cube else size
             tan_half = 0.5 * m.texel * m.size  # the view's half angle (shadow_maps.pack_records)
@@ -83,6 +87,38 @@ def rsm_views(scene, plan, packed_index: np.ndarray, size: int, seen=None) -> li
             axis /= np.linalg.norm(axis)
             views.append(RsmView(row, intensity, m.view_projection, side, False,
                                  (2.0 * tan_half / side) ** 2, tuple(float(a) for a in axis)))
+    return views
+
+
+def hemisphere_map(maps) -> bool:
+    """Whether a light's shadow maps are the one perspective map of an unshaped (or widely
+    shaped) rect or disk light, over HEMISPHERE_HALF_ANGLE of its axis (shadow_plan.local_maps)."""
+    if len(maps) != 1 or maps[0].cube or maps[0].ortho:
+        return False
+    return 0.5 * maps[0].texel * maps[0].size >= 0.999 * math.tan(HEMISPHERE_HALF_ANGLE)
+
+
+def hemicube_views(row: int, intensity, m, position: np.ndarray, size: int) -> list[RsmView]:
+    """A rect or disk light's five cube faces around its axis (the back one sees nothing it
+    emits toward), 90 degrees each and ``size`` / 2 texels a side, for its whole hemisphere:
+    its shadow map ``m`` reaches 75 degrees from the axis (shadow_plan.HEMISPHERE_HALF_ANGLE),
+    and what the light grazes beyond (a room's walls near its ceiling) bounces light too."""
+    a, b = m.depth_to_distance  # perspective_depth_to_distance: far = a / b
+    far = a / b
+    near = b * far / (1.0 + b)
+    forward = np.cross(m.up, m.right)  # _look: the view's -z is forward
+    basis = np.stack([m.right, m.up, -forward], axis=1)  # light space (x right, y up, z back)
+    side = max(2, size // 2)
+    projection = perspective(1.0, near, far)
+    views = []
+    for face_forward, face_up in CUBE_FACES:
+        f = basis @ np.asarray(face_forward, np.float64)
+        if f @ forward < -0.5:
+            continue  # the face behind the emitter
+        up = basis @ np.asarray(face_up, np.float64)
+        vp = projection @ _look(position, f, np.cross(f, up), up)
+        views.append(RsmView(row, intensity, vp, side, False, (2.0 / side) ** 2,
+                             tuple(float(c) for c in f)))
     return views
 
 
