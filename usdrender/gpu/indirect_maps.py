@@ -11,6 +11,7 @@ indexed by a loop counter once per draw, a storage buffer once per lane)."""
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -19,11 +20,11 @@ import numpy as np
 
 from usdrender.gpu.binder import BUFFER_BINDINGS, Program
 from usdrender.gpu.depth_layers import DepthLayers
-from usdrender.gpu.shadow_plan import visibility_map
+from usdrender.gpu.shadow_plan import CUBE_FACES, HEMISPHERE_HALF_ANGLE, _look, perspective, visibility_map
 from usdrender.gpu.sky_visibility import SkyMaps, own_sky_maps, sky_fraction
 from usdrender.scene.envmap import sh9_basis
 from usdrender.scene.radiosity import Patches, later_bounces, sample_surfels
-from usdrender.scene.types import DISTANT
+from usdrender.scene.types import DISK, DISTANT, RECT
 
 MAX_VPLS = 1024  # shaders/common/indirect.glsl: three vec4 arrays of this length (48 KiB)
 ATLAS_COLUMNS = 16
@@ -74,6 +75,9 @@ def rsm_views(scene, plan, packed_index: np.ndarray, size: int, seen=None) -> li
                 views.append(RsmView(row, intensity, inner.view_projection, size, True,
                                      inner.texel ** 2, (0.0, 0.0, 0.0)))
             continue
+        if lights.kind[i] in (RECT, DISK) and hemisphere_map(shadowed.maps):
+            views.extend(hemicube_views(row, intensity, shadowed.maps[0], lights.position[i], size))
+            continue
         for m in shadowed.maps:
             side = max(2, size // 2) if m.cube else size
             tan_half = 0.5 * m.texel * m.size  # the view's half angle (shadow_maps.pack_records)
@@ -83,6 +87,38 @@ def rsm_views(scene, plan, packed_index: np.ndarray, size: int, seen=None) -> li
             axis /= np.linalg.norm(axis)
             views.append(RsmView(row, intensity, m.view_projection, side, False,
                                  (2.0 * tan_half / side) ** 2, tuple(float(a) for a in axis)))
+    return views
+
+
+def hemisphere_map(maps) -> bool:
+    """Whether a light's shadow maps are the one perspective map of an unshaped (or widely
+    shaped) rect or disk light, over HEMISPHERE_HALF_ANGLE of its axis (shadow_plan.local_maps)."""
+    if len(maps) != 1 or maps[0].cube or maps[0].ortho:
+        return False
+    return 0.5 * maps[0].texel * maps[0].size >= 0.999 * math.tan(HEMISPHERE_HALF_ANGLE)
+
+
+def hemicube_views(row: int, intensity, m, position: np.ndarray, size: int) -> list[RsmView]:
+    """A rect or disk light's five cube faces around its axis (the back one sees nothing it
+    emits toward), 90 degrees each and ``size`` / 2 texels a side, for its whole hemisphere:
+    its shadow map ``m`` reaches 75 degrees from the axis (shadow_plan.HEMISPHERE_HALF_ANGLE),
+    and what the light grazes beyond (a room's walls near its ceiling) bounces light too."""
+    a, b = m.depth_to_distance  # perspective_depth_to_distance: far = a / b
+    far = a / b
+    near = b * far / (1.0 + b)
+    forward = np.cross(m.up, m.right)  # _look: the view's -z is forward
+    basis = np.stack([m.right, m.up, -forward], axis=1)  # light space (x right, y up, z back)
+    side = max(2, size // 2)
+    projection = perspective(1.0, near, far)
+    views = []
+    for face_forward, face_up in CUBE_FACES:
+        f = basis @ np.asarray(face_forward, np.float64)
+        if f @ forward < -0.5:
+            continue  # the face behind the emitter
+        up = basis @ np.asarray(face_up, np.float64)
+        vp = projection @ _look(position, f, np.cross(f, up), up)
+        views.append(RsmView(row, intensity, vp, side, False, (2.0 / side) ** 2,
+                             tuple(float(c) for c in f)))
     return views
 
 
@@ -143,6 +179,35 @@ def leave_out_nested(views: list[RsmView], position: np.ndarray, normal: np.ndar
     return position, normal, flux
 
 
+# a neighbour in the map lies in a texel's plane: normals within FLAT_COS (fading over
+# FLAT_FADE) and the offset between them within FLAT_SLOPE of its length off the plane
+FLAT_COS, FLAT_FADE, FLAT_SLOPE = 0.98, 0.015, 0.02
+
+
+def flat_texels(position: np.ndarray, normal: np.ndarray, tiles: np.ndarray) -> np.ndarray:
+    """(H, W) how flat each texel of the atlas' (H, W, 4) maps is, 0 to 1: the most of its four
+    neighbours in the same view that lies in its plane with its normal. The gather's near field
+    treats a texel as the flat square it stands for only as far as it is one: a sphere's texels
+    (smooth normals over a curved surface) would light the sphere itself and the floor beside it
+    through squares that stick out of it (a bright patch under the default scene's spheres)."""
+    flat = np.zeros(tiles.shape, np.float32)
+    n, p = normal[..., :3], position[..., :3]
+    lit = (tiles >= 0) & (np.abs(n).sum(axis=-1) > 0.0)
+    for axis, step in ((0, 1), (0, -1), (1, 1), (1, -1)):
+        n2, p2 = np.roll(n, step, axis), np.roll(p, step, axis)
+        same = lit & np.roll(lit, step, axis) & (np.roll(tiles, step, axis) == tiles)
+        edge = [slice(None)] * 2
+        edge[axis] = 0 if step == 1 else -1  # np.roll wraps the opposite edge in
+        same[tuple(edge)] = False
+        delta = p2 - p
+        length = np.linalg.norm(delta, axis=-1)
+        aligned = np.clip((np.einsum("hwk,hwk->hw", n, n2) - FLAT_COS) / FLAT_FADE, 0.0, 1.0)
+        off = np.abs(np.einsum("hwk,hwk->hw", n, delta)) / np.maximum(length, 1e-30)
+        coplanar = np.clip(1.0 - off / FLAT_SLOPE, 0.0, 1.0)
+        flat = np.maximum(flat, np.where(same, aligned * coplanar, 0.0))
+    return flat
+
+
 def block_bytes(*parts: np.ndarray) -> tuple[bytes, int]:
     """The uniform block's bytes (shaders/common/indirect.glsl) of (3, n, 4) VPL blocks, one
     after the other, and their count."""
@@ -186,6 +251,8 @@ class IndirectMaps:
         self.own: tuple = (None, None)  # (scene key, SkyMaps): the sky maps of its own, if any
         self.ms = 0.0
         self.stats: dict = {"vpls": 0}
+        # the near field's textures (common/indirect.glsl): the maps' texels and their views
+        self.near: tuple = (None, None, 0)  # (texels, views, view count)
 
     def prepare(self, context, shadows, settings, transparent_opaque: bool, seen=None,
                 dome=None, visibility=None) -> bool:
@@ -216,6 +283,7 @@ class IndirectMaps:
             if views:
                 texels = leave_out_nested(views, *self._render(context, views, transparent_opaque))
             self.lit = (lit_key, texels)
+            self._near_textures(views, texels)
         texels = self.lit[1]
         sky = None
         if dome is not None:
@@ -240,6 +308,37 @@ class IndirectMaps:
                       "sky_maps": None if dome is None else "own" if own else "dome_visibility",
                       "size": size, "bounces": settings.bounces, "ms": round(self.ms, 3)}
         return True
+
+    def _near_textures(self, views: list[RsmView], texels) -> None:
+        """The maps' texels (position, normal and flux stacked, the nested views' left-out
+        texels at 0) and per view its world to clip and its tile, for the gather's near field
+        (common/indirect.glsl); the textures are kept while their sizes are."""
+        if texels is None:
+            self.near = (*self.near[:2], 0)
+            return
+        width, height = self.atlas[0]
+        position, normal, flux = (np.asarray(t, np.float32).reshape(height, width, 4) for t in texels)
+        normal = normal.copy()
+        tiles = atlas_tiles(views, width * height).reshape(height, width)
+        normal[..., 3] = flat_texels(position, normal, tiles)  # the near field's squares: flat ones
+        stacked = np.concatenate([position, normal, flux])
+        columns = min(len(views), ATLAS_COLUMNS)
+        side = max(v.size for v in views)
+        rows = np.zeros((len(views), 5, 4), np.float32)
+        for k, view in enumerate(views):
+            rows[k, :4] = view.view_projection  # its rows: the shader dots them with the point
+            rows[k, 4, :3] = ((k % columns) * side, (k // columns) * side, view.size)
+        textures = []
+        for old, data, size in zip(self.near[:2], (stacked, rows), ((width, 3 * height), (5, len(views))),
+                                   strict=True):
+            if old is None or old.size != size:
+                if old is not None:
+                    old.release()
+                old = self.ctx.texture(size, 4, dtype="f4")
+                old.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            old.write(data.tobytes())
+            textures.append(old)
+        self.near = (*textures, len(views))
 
     def _own_sky(self, context, transparent_opaque: bool) -> SkyMaps:
         """The pass's own sky maps (sky_visibility.own_sky_maps), drawn again only when the
@@ -310,12 +409,16 @@ class IndirectMaps:
         """The VPLs, for a program including common/indirect.glsl with INDIRECT 1."""
         program.set("u_vpl_count", int(self.count) if self.enabled else 0)
         self.buffer.bind_to_uniform_block(BUFFER_BINDINGS["Vpls"])
+        texels, views, count = self.near
+        program.set("u_vpl_view_count", count if self.enabled else 0)
+        program.textures(u_vpl_texels=texels, u_vpl_views=views)
 
     def gl_objects(self) -> list:
-        return [*self.layers.gl_objects(), self.buffer, *(self.atlas[1] or ())]
+        return [*self.layers.gl_objects(), self.buffer, *(self.atlas[1] or ()),
+                *(t for t in self.near[:2] if t is not None)]
 
     def release(self) -> None:
         self.layers.release()
         self.buffer.release()
-        for obj in self.atlas[1] or ():
+        for obj in [*(self.atlas[1] or ()), *(t for t in self.near[:2] if t is not None)]:
             obj.release()
