@@ -4,8 +4,8 @@
 // colour attachment (a layer of the mask) each. The same lookup and the same test of where the
 // light reaches as the light loop's (common/lights.glsl): the lighting pass then reads one
 // texel per light. The record index is uniform across the draw, so its records' reads are too.
-// At half resolution (u_step 2) texel q holds the lit fractions at pixel 2q, which
-// shadow_mask_upsample.frag reads.
+// Below full resolution (u_step 2 or 4) texel q holds the lit fractions at pixel u_step q, which
+// shadow_mask_upsample.frag brings up level by level.
 #include "common/scene.glsl"
 #include "common/surface.glsl"
 #include "common/gbuffer.glsl"
@@ -13,7 +13,7 @@
 #include "common/deferred.glsl"
 #include "common/shadow_mask_draw.glsl"
 
-uniform int u_step;     // pixels per mask texel: 1 (full resolution) or 2
+uniform int u_step;     // pixels per mask texel: 1 (full resolution), 2 or 4
 
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy) * u_step;

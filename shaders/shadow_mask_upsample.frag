@@ -1,16 +1,20 @@
 #version 430
-// The half-resolution shadow mask brought to full resolution (usdrender/passes/shadow_mask.py):
-// pixel p reads the lit fractions computed at its up to four nearest even pixels (texel q of
-// the half-resolution mask is pixel 2q) with bilinear weights, where every one of them lies on
-// p's surface (normals within SAME_NORMAL, positions within SAME_PLANE of p's tangent plane,
-// relative to the view distance) and their lit fractions differ by SMOOTH at most: the shadow
-// is smooth there, and the bilinear estimate is within a fraction of that of the filtered one.
-// Elsewhere a second draw (EXACT 1), which discards the pixels the first one took, makes the
-// pixel's own lookups as at full resolution: for every light at a geometric edge, and at a
-// shadow edge for each light whose samples differ by more (the others' estimates stand).
-// llvmpipe skips a branch that no pixel of its block takes, and what follows a discard for a
-// block whose pixels all discard, so each light's lookups cost only the blocks at its own
-// edges. An even pixel copies its own texel.
+// A level of the shadow mask from the level below it, at half its resolution
+// (usdrender/passes/shadow_mask.py): texel t of this level is pixel p = t u_step (u_step 1 at
+// full resolution, 2 at half), texel q of the coarser level pixel 2 q u_step. Texel t reads
+// the lit fractions of its up to four nearest coarser texels with bilinear weights, where
+// every one of them lies on p's surface (normals within SAME_NORMAL, positions within
+// SAME_PLANE of p's tangent plane, relative to the view distance) and their lit fractions
+// differ by SMOOTH at most: the shadow is smooth there, and the bilinear estimate is within
+// a fraction of that of the filtered one. This draw (EXACT 0) writes those texels and, by
+// the depth it writes with them, keeps them from a second draw (EXACT 1), which makes the
+// other texels' own lookups as at full resolution: for every light at a geometric edge, and
+// at a shadow edge for each light whose samples differ by more (the others' estimates
+// stand). llvmpipe tests depth before a shader that neither discards nor writes depth and
+// skips a block of pixels that all fail it (a discard inside the shader saved half as much:
+// every pixel still ran the test of all its lights first), and it skips a branch that no
+// pixel of a block takes, so each light's lookups cost only the blocks at its own edges. A
+// texel at even t copies its own coarser texel.
 #include "common/scene.glsl"
 #include "common/surface.glsl"
 #include "common/gbuffer.glsl"
@@ -19,7 +23,8 @@
 #include "common/shadow_mask_draw.glsl"
 
 uniform vec3 u_camera_position;
-uniform sampler2DArray u_shadow_mask_half;
+uniform sampler2DArray u_shadow_mask_coarse;
+uniform int u_step;  // pixels per texel of this level
 
 const float SAME_NORMAL = 0.95;  // cosine between the normals
 const float SAME_PLANE = 0.01;   // distance from p's tangent plane, per unit of view distance
@@ -37,26 +42,27 @@ bool same_surface(ivec2 q, vec3 P, vec3 N, float d) {
            && abs(dot(pixel_position(q, depth) - P, N)) <= SAME_PLANE * d;
 }
 
-// The half-resolution mask's layer at texels q0, (q1.x, q0.y), (q0.x, q1.y) and q1.
+// The coarser level's layer at texels q0, (q1.x, q0.y), (q0.x, q1.y) and q1.
 vec4 samples(ivec2 q0, ivec2 q1, int layer) {
-    return vec4(texelFetch(u_shadow_mask_half, ivec3(q0, layer), 0).r,
-                texelFetch(u_shadow_mask_half, ivec3(q1.x, q0.y, layer), 0).r,
-                texelFetch(u_shadow_mask_half, ivec3(q0.x, q1.y, layer), 0).r,
-                texelFetch(u_shadow_mask_half, ivec3(q1, layer), 0).r);
+    return vec4(texelFetch(u_shadow_mask_coarse, ivec3(q0, layer), 0).r,
+                texelFetch(u_shadow_mask_coarse, ivec3(q1.x, q0.y, layer), 0).r,
+                texelFetch(u_shadow_mask_coarse, ivec3(q0.x, q1.y, layer), 0).r,
+                texelFetch(u_shadow_mask_coarse, ivec3(q1, layer), 0).r);
 }
 
-// Whether pixel px's samples lie on its surface s: q0, q1 its texels of the half-resolution
-// mask, f its bilinear weights (an even pixel: its own texel, on it).
-bool on_surface(ivec2 px, Surface s, out ivec2 q0, out ivec2 q1, out vec2 f) {
-    q0 = px / 2;
-    ivec2 odd = px - 2 * q0;  // 1 where p lies between two samples along that axis
-    q1 = min(q0 + odd, textureSize(u_shadow_mask_half, 0).xy - 1);
+// Whether texel t's samples lie on its pixel's surface s: q0, q1 its texels of the coarser
+// level, f its bilinear weights (an even t: its own texel, on it).
+bool on_surface(ivec2 t, Surface s, out ivec2 q0, out ivec2 q1, out vec2 f) {
+    q0 = t / 2;
+    ivec2 odd = t - 2 * q0;  // 1 where t lies between two samples along that axis
+    q1 = min(q0 + odd, textureSize(u_shadow_mask_coarse, 0).xy - 1);
     f = vec2(odd) * 0.5;
     if (odd == ivec2(0)) return true;  // its own sample
     float d = length(s.position - u_camera_position);
-    return same_surface(ivec2(2 * q1.x, 2 * q0.y), s.position, s.normal, d)
-           && same_surface(ivec2(2 * q0.x, 2 * q1.y), s.position, s.normal, d)
-           && same_surface(2 * q1, s.position, s.normal, d);
+    int to_pixel = 2 * u_step;
+    return same_surface(ivec2(q1.x, q0.y) * to_pixel, s.position, s.normal, d)
+           && same_surface(ivec2(q0.x, q1.y) * to_pixel, s.position, s.normal, d)
+           && same_surface(q1 * to_pixel, s.position, s.normal, d);
 }
 
 // Whether a light's four samples v are within SMOOTH of each other.
@@ -69,27 +75,30 @@ float bilinear(vec4 v, vec2 f) {
 }
 
 void main() {
-    ivec2 px = ivec2(gl_FragCoord.xy);
+    ivec2 t = ivec2(gl_FragCoord.xy);
     float lit[8] = float[8](1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0);
     Surface s;
-    bool surface = gbuffer_surface(px, s);
+    bool surface = gbuffer_surface(t * u_step, s);
     ivec2 q0, q1;
     vec2 f;
-    bool same = surface && on_surface(px, s, q0, q1, f);
-    bool estimate = same;  // every light's samples smooth on the pixel's surface
-    for (int k = 0; k < u_records && estimate; ++k) {
-        estimate = smooth_samples(samples(q0, q1, u_first_record + k));
-    }
+    bool same = surface && on_surface(t, s, q0, q1, f);
 #if EXACT
-    // per light: the estimate where its samples are smooth, its own lookup where not (a light
-    // whose samples are smooth over a whole pixel block skips the lookup there)
-    if (!surface || estimate) discard;
-    for (int k = 0; k < u_records; ++k) {
-        int record = u_first_record + k;
-        vec4 v = same ? samples(q0, q1, record) : vec4(0.0, 1.0, 0.0, 1.0);
-        lit[k] = smooth_samples(v) ? bilinear(v, f) : resolve_record(s, record);
+    // the texels the estimate left (the depth test holds the others back): per light, the
+    // estimate where its samples are smooth, its own lookup where not (a light whose samples
+    // are smooth over a whole pixel block skips the lookup there)
+    if (surface) {
+        for (int k = 0; k < u_records; ++k) {
+            int record = u_first_record + k;
+            vec4 v = same ? samples(q0, q1, record) : vec4(0.0, 1.0, 0.0, 1.0);
+            lit[k] = same && smooth_samples(v) ? bilinear(v, f) : resolve_record(s, record);
+        }
     }
 #else
+    bool estimate = same;  // every light's samples smooth on the pixel's surface
+    for (int k = 0; k < u_records && estimate; ++k) {
+        int layer = u_first_record + k;
+        estimate = smooth_samples(samples(q0, q1, layer));
+    }
     if (surface && !estimate) discard;  // the exact draw's
     if (surface) {
         for (int k = 0; k < u_records; ++k) {

@@ -628,14 +628,15 @@ def test_a_softbox_penumbra_rises_smoothly_as_the_ray_cast_one(render_to, stage_
 def test_the_shadow_mask_gives_the_light_loops_shadows(render_to, stage_dir):
     """quality fast reads each shadowed light's lit fraction from the shadow_mask pass: at full
     resolution the light loop's own lookup (to the mask's half-float precision), at half
-    resolution upsampled where surface and shadow are smooth and looked up elsewhere; both
-    against the shadows filtered in the loop (shadow_mask: none)."""
+    and quarter resolution upsampled where surface and shadow are smooth and looked up
+    elsewhere (quarter: twice, through half resolution); all against the shadows filtered in
+    the loop (shadow_mask: none)."""
     bulb = light_prim("SphereLight", "Bulb", "    float inputs:intensity = 2000\n"
                       "    float inputs:radius = 0.05", translate=(-0.8, 2.0, 0.3))
     stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _ball((0.0, 0.6, 0.0), 0.35)
                         + _sun(55.0, angle=1.0) + bulb)
     images = {}
-    for mode in ("none", "full", "half"):
+    for mode in ("none", "full", "half", "quarter"):
         rgb, _, manifest = _render(render_to, stage, "48x48", [f"lighting.shadow_mask={mode}"])
         images[mode] = rgb
         masked = "shadow_mask" in manifest["stats"]
@@ -644,8 +645,9 @@ def test_the_shadow_mask_gives_the_light_loops_shadows(render_to, stage_dir):
     scale = exact.max()
     assert (exact < 0.2 * scale).sum() > 50  # shadows to compare
     assert np.abs(images["full"] - exact).max() <= 2e-3 * scale
-    error = np.abs(images["half"] - exact).max(axis=-1) / scale
-    assert error.mean() < 0.005 and np.percentile(error, 99) < 0.05
+    for mode in ("half", "quarter"):
+        error = np.abs(images[mode] - exact).max(axis=-1) / scale
+        assert error.mean() < 0.005 and np.percentile(error, 99) < 0.05, (mode, error.mean())
 
 
 @pytest.mark.gl

@@ -1,8 +1,8 @@
 """The screen-space shadow mask on the GPU (docs/lights.md, "Shadow mask"): one half-float
 layer per shadowed light (ShadowLight record k in layer k), each texel the lit fraction of the
 G-buffer's surface at that pixel, which the lighting pass reads in place of filtering the maps.
-At half resolution a second array holds the lights' lit fractions at every other pixel, which
-the full-resolution layers are upsampled from.
+At half or quarter resolution coarser arrays hold the lights' lit fractions at every other (every
+fourth) pixel, which the full-resolution layers are upsampled from, level by level.
 
 Up to ``LAYERS_PER_DRAW`` layers are written by one full-screen draw, each layer attached to
 its own colour attachment (moderngl cannot attach one layer of an array: its framebuffer's
@@ -21,7 +21,10 @@ LAYERS_PER_DRAW = 8  # GL's minimum of MAX_DRAW_BUFFERS (llvmpipe's too)
 
 class MaskLayers:
     """A half-float texture array (kept while its size and layer count stay the same) and a
-    framebuffer per count of layers a draw writes."""
+    framebuffer per count of layers a draw writes, with a depth buffer: the upsample's
+    estimate marks the texels it wrote in it, so that the exact draw after it shades only the
+    others (llvmpipe tests depth before a shader that neither discards nor writes depth, and
+    skips it for a block of pixels that all fail)."""
 
     def __init__(self, ctx: moderngl.Context):
         self.ctx = ctx
@@ -42,8 +45,10 @@ class MaskLayers:
         viewport the array's size)."""
         held = self._targets.get(len(batch))
         if held is None:
-            stand_ins = [self.ctx.renderbuffer(self.array.size[:2], 1, dtype="f2") for _ in batch]
-            held = (self.ctx.framebuffer(stand_ins), stand_ins)
+            size = self.array.size[:2]
+            stand_ins = [self.ctx.renderbuffer(size, 1, dtype="f2") for _ in batch]
+            depth = self.ctx.depth_renderbuffer(size)
+            held = (self.ctx.framebuffer(stand_ins, depth), [*stand_ins, depth])
             self._targets[len(batch)] = held
         fbo = held[0]
         fbo.use()
@@ -68,22 +73,28 @@ class MaskLayers:
 
 
 class ShadowMask:
-    """The mask the lighting pass reads (``full``) and, at half resolution, the lit fractions
-    it is upsampled from (``half``)."""
+    """The mask the lighting pass reads (``full``) and, below full resolution, the coarser
+    levels it is upsampled from: ``levels[i]`` holds every 2^i-th pixel in x and y
+    (``levels[0]`` is ``full``); the coarsest is filtered, each finer one upsampled from the
+    one below it."""
 
     def __init__(self, ctx: moderngl.Context, programs=None):
         """``programs``: unused (a Resource's maker receives the session's cache)."""
+        self.ctx = ctx
         self.full = MaskLayers(ctx)
-        self.half = MaskLayers(ctx)
+        self.levels: list[MaskLayers] = [self.full]
         self.layers = 0  # records resolved this frame
 
-    def allocate(self, size: tuple[int, int], layers: int, half: bool) -> None:
-        """The arrays for ``layers`` records at the frame's ``size``."""
-        self.full.allocate(size, layers)
-        if half:
-            self.half.allocate(((size[0] + 1) // 2, (size[1] + 1) // 2), layers)
-        else:
-            self.half.release()
+    def allocate(self, size: tuple[int, int], layers: int, steps: int) -> None:
+        """The arrays for ``layers`` records at the frame's ``size``, with ``steps`` levels
+        below full resolution (0: full, 1: half, 2: quarter)."""
+        while len(self.levels) > steps + 1:
+            self.levels.pop().release()
+        while len(self.levels) < steps + 1:
+            self.levels.append(MaskLayers(self.ctx))
+        for level, layers_of in enumerate(self.levels):
+            scale = 1 << level
+            layers_of.allocate(((size[0] + scale - 1) // scale, (size[1] + scale - 1) // scale), layers)
         self.layers = layers
 
     def batches(self) -> list[range]:
@@ -96,8 +107,9 @@ class ShadowMask:
         program.texture("u_shadow_mask", self.full.array)
 
     def gl_objects(self) -> list:
-        return [*self.full.gl_objects(), *self.half.gl_objects()]
+        return [obj for level in self.levels for obj in level.gl_objects()]
 
     def release(self) -> None:
-        self.full.release()
-        self.half.release()
+        for level in self.levels:
+            level.release()
+        del self.levels[1:]

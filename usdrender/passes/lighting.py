@@ -40,7 +40,7 @@ SpecularLobe = Literal["spec", "storm"]
 LightingMode = Literal["fullscreen", "volumes", "tiled", "clustered"]
 LightGroupMode = Literal["attribute", "per_light"]
 Quality = Literal["fast", "reference"]
-ShadowMaskMode = Literal["half", "full", "none"]
+ShadowMaskMode = Literal["quarter", "half", "full", "none"]
 HDR = TextureFormat(4, "f2")
 DOME_BACKGROUND = Field(True, description=(
     "show the stage's DomeLights where no geometry covers a pixel (alpha stays 0)"))
@@ -97,11 +97,11 @@ class LightingParams(ShadingParams):
     slices: int = Field(16, ge=2, le=128, description="exponential depth slices (clustered)")
     dome_background: bool = DOME_BACKGROUND
     light_groups: LightGroupMode = LIGHT_GROUPS
-    shadow_mask: ShadowMaskMode = Field("half", description=(
+    shadow_mask: ShadowMaskMode = Field("quarter", description=(
         "quality fast: each shadowed light's shadow filtered once per pixel into a "
-        "screen-space mask (a shadow_mask pass) before the light loop, at half resolution "
-        "upsampled where surface and shadow are smooth, or full; none: filtered in the loop "
-        "(as quality reference)"))
+        "screen-space mask (a shadow_mask pass) before the light loop, at quarter or half "
+        "resolution upsampled where surface and shadow are smooth, or full; none: filtered "
+        "in the loop (as quality reference)"))
 
 
 def uses_shadow_mask(params: ShadingParams) -> bool:

@@ -8,7 +8,7 @@ keeps the filtering in the loop (none is added)."""
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Literal
 
 from pydantic import Field
@@ -16,6 +16,19 @@ from pydantic import Field
 from usdrender.passes.base import Input, Output, PassParams, Reflection, RenderPass, Resource
 from usdrender.passes.gbuffer import extended_defines, gbuffer_inputs
 from usdrender.scene.types import DEFAULT_CUTOFF
+
+
+@dataclass(frozen=True)
+class Draw:
+    """One full-screen draw of the mask: its program and vertex array, the level it writes,
+    the coarser level it reads (None: it filters the maps) and that level's pixels per texel;
+    ``exact``: None for the filtering draw, 0 for an upsample's estimate, 1 for its lookups."""
+
+    program: tuple
+    layers: object
+    coarser: object | None
+    step: int
+    exact: int | None = None
 
 
 def _shadow_mask(ctx, programs):
@@ -27,14 +40,19 @@ def _shadow_mask(ctx, programs):
 SHADOW_MASK = Resource("shadow_mask", _shadow_mask)
 
 
+MaskResolution = Literal["quarter", "half", "full"]
+STEPS = {"full": 0, "half": 1, "quarter": 2}  # levels below full resolution
+
+
 class ShadowMaskParams(PassParams):
     cutoff: float = Field(DEFAULT_CUTOFF, gt=0.0, le=1e6, description=(
         "irradiance where a light's range ends, as the lighting pass's cutoff: the mask is "
         "resolved only where a light reaches"))
-    resolution: Literal["half", "full"] = Field("half", description=(
+    resolution: MaskResolution = Field("quarter", description=(
         "half: the lights' shadows filtered at every other pixel and upsampled where the "
-        "surface and the shadow are smooth (each other pixel filtered as at full); full: "
-        "filtered at every pixel"))
+        "surface and the shadow are smooth (each other pixel filtered as at full); quarter: "
+        "filtered at every fourth pixel and upsampled the same way twice, to half resolution "
+        "and to full; full: filtered at every pixel"))
 
 
 class ShadowMaskPass(RenderPass):
@@ -75,33 +93,42 @@ class ShadowMaskPass(RenderPass):
     def execute(self, context) -> None:
         mask = context.output("mask")
         shadows = context.input("shadows")
-        half = self.params.resolution == "half"
-        mask.allocate(context.size, len(shadows.plan.lights), half)
+        steps = STEPS[self.params.resolution]
+        mask.allocate(context.size, len(shadows.plan.lights), steps)
         batches = mask.batches()
-        context.stats["shadow_mask"] = {"layers": mask.layers, "draws": len(batches) * (1 + 2 * half)}
+        context.stats["shadow_mask"] = {"layers": mask.layers, "draws": len(batches) * (1 + 2 * steps)}
         if not batches:
             return
         uniform = shadows.records_fit_uniform
+        # the lights' shadows at the coarsest level's pixels, then at each finer level the
+        # estimate from the level below where it holds and the lookups where it does not
         resolve = self.program(context, "shadow_mask.frag", uniform)
-        # at half resolution: the lights' shadows at even pixels, the estimate from them where
-        # it holds, then the pixels where it does not
-        draws = [(resolve, mask.half if half else mask.full)]
-        if half:
-            draws += [(self.program(context, "shadow_mask_upsample.frag", uniform, EXACT=exact), mask.full)
+        draws = [Draw(resolve, mask.levels[steps], None, 1 << steps)]
+        for level in range(steps - 1, -1, -1):
+            draws += [Draw(self.program(context, "shadow_mask_upsample.frag", uniform, EXACT=exact),
+                           mask.levels[level], mask.levels[level + 1], 1 << level, exact)
                       for exact in (0, 1)]
-        for (program, _), _layers in draws:
-            self.bind(program, context, shadows, uniform)
-        resolve[0].set("u_step", 2 if half else 1)
-        for (program, _), _layers in draws[1:]:
-            program.texture("u_shadow_mask_half", mask.half.array)
-        context.ctx.enable_only(context.ctx.NOTHING)
+        ctx = context.ctx
         context.scene.bind_storage()
         for batch in batches:
-            for (program, vao), layers in draws:
-                layers.target(batch)
-                program.uniforms(u_first_record=batch.start, u_records=len(batch))
+            for draw in draws:
+                (program, vao), fbo = draw.program, draw.layers.target(batch)
+                if draw.exact is None:
+                    ctx.enable_only(ctx.NOTHING)
+                elif draw.exact == 0:  # the estimate marks the texels it writes
+                    fbo.clear(depth=1.0)
+                    ctx.enable_only(ctx.DEPTH_TEST)
+                    ctx.depth_func = "1"
+                else:  # the lookups only where the estimate left the depth cleared
+                    ctx.depth_func = "<"
+                # units are per program: bind each program's textures before its own draw
+                self.bind(program, context, shadows, uniform)
+                if draw.coarser is not None:
+                    program.texture("u_shadow_mask_coarse", draw.coarser.array)
+                program.uniforms(u_first_record=batch.start, u_records=len(batch), u_step=draw.step)
                 vao.render(vertices=3)
-        context.ctx.viewport = (0, 0, *context.size)
+        ctx.enable_only(ctx.NOTHING)
+        ctx.viewport = (0, 0, *context.size)
 
     def bind(self, program, context, shadows, uniform: bool) -> None:
         from usdrender.passes.lighting import bind_gbuffer
