@@ -21,18 +21,22 @@ LAYERS_PER_DRAW = 8  # GL's minimum of MAX_DRAW_BUFFERS (llvmpipe's too)
 
 class MaskLayers:
     """A half-float texture array (kept while its size and layer count stay the same) and a
-    framebuffer per count of layers a draw writes, with a depth buffer: the upsample's
-    estimate marks the texels it wrote in it, so that the exact draw after it shades only the
-    others (llvmpipe tests depth before a shader that neither discards nor writes depth, and
-    skips it for a block of pixels that all fail)."""
+    framebuffer per count of layers a draw writes, with a depth buffer where the level is
+    upsampled from a coarser one: the upsample's estimate marks the texels it wrote in it, so
+    that the exact draw after it shades only the others (llvmpipe tests depth before a shader
+    that neither discards nor writes depth, and skips it for a block of pixels that all fail)."""
 
     def __init__(self, ctx: moderngl.Context):
         self.ctx = ctx
         self.array: moderngl.TextureArray | None = None
         self._targets: dict[int, tuple[moderngl.Framebuffer, list]] = {}
+        self.depth = False  # whether its framebuffers have a depth buffer (upsampled levels)
 
-    def allocate(self, size: tuple[int, int], layers: int) -> moderngl.TextureArray:
+    def allocate(self, size: tuple[int, int], layers: int, depth: bool = False) -> moderngl.TextureArray:
         shape = (size[0], size[1], max(layers, 1))  # a layer at least: always a valid texture
+        if depth != self.depth:
+            self._release_targets()
+            self.depth = depth
         if self.array is None or self.array.size != shape:
             self.release()
             self.array = self.ctx.texture_array(shape, 1, dtype="f2")
@@ -47,8 +51,8 @@ class MaskLayers:
         if held is None:
             size = self.array.size[:2]
             stand_ins = [self.ctx.renderbuffer(size, 1, dtype="f2") for _ in batch]
-            depth = self.ctx.depth_renderbuffer(size)
-            held = (self.ctx.framebuffer(stand_ins, depth), [*stand_ins, depth])
+            depth = [self.ctx.depth_renderbuffer(size)] if self.depth else []
+            held = (self.ctx.framebuffer(stand_ins, *depth), [*stand_ins, *depth])
             self._targets[len(batch)] = held
         fbo = held[0]
         fbo.use()
@@ -61,12 +65,15 @@ class MaskLayers:
         objects = [self.array] if self.array is not None else []
         return objects + [obj for fbo, stand_ins in self._targets.values() for obj in (fbo, *stand_ins)]
 
-    def release(self) -> None:
+    def _release_targets(self) -> None:
         for fbo, stand_ins in self._targets.values():
             fbo.release()
             for rb in stand_ins:
                 rb.release()
         self._targets.clear()
+
+    def release(self) -> None:
+        self._release_targets()
         if self.array is not None:
             self.array.release()
             self.array = None
@@ -94,7 +101,9 @@ class ShadowMask:
             self.levels.append(MaskLayers(self.ctx))
         for level, layers_of in enumerate(self.levels):
             scale = 1 << level
-            layers_of.allocate(((size[0] + scale - 1) // scale, (size[1] + scale - 1) // scale), layers)
+            # a depth buffer where a level is upsampled (not the coarsest, filtered)
+            layers_of.allocate(((size[0] + scale - 1) // scale, (size[1] + scale - 1) // scale), layers,
+                               depth=level < steps)
         self.layers = layers
 
     def batches(self) -> list[range]:
