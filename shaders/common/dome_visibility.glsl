@@ -11,6 +11,10 @@
 #include "common/dome_resolved.glsl"
 #include "common/noise.glsl"
 #include "common/colour.glsl"
+// the pixel the jitter's noise follows (a compute shader defines its own)
+#ifndef DOME_PIXEL
+#define DOME_PIXEL gl_FragCoord.xy
+#endif
 
 #if DOME_OCCLUSION == 1
 struct DomeDirection {
@@ -20,6 +24,7 @@ struct DomeDirection {
     vec4 direction;  // xyz: toward the sky (world), w: weight
     vec4 info;       // x: texel (world), y: window depth per world unit along the light,
                      // z, w: the sky's red and blue there over its luminance
+    vec4 casters;    // the outline of the casters the map holds (its x, y min and max)
 };
 // a uniform block, not a storage buffer: every pixel reads the same record in turn, which
 // llvmpipe loads once for all its lanes. Records (and layers) [0, count) are the first
@@ -99,6 +104,11 @@ float dome_direction_lit(DomeDirection d, int layer, vec3 P, vec3 N, float n_w, 
     vec2 ndc = vec2(dot(d.map_x, Q), dot(d.map_y, Q));
     if (any(greaterThan(abs(ndc), vec2(reach)))) return -1.0;
     float size = float(textureSize(u_dome_visibility_maps, 0).x);
+    // every tap (the jittered one within the search's disk, each 2 x 2 texels) beyond the
+    // casters' outline reads the cleared far plane: lit, without a fetch
+    float margin = (u_dome_cone_tan * DOME_SEARCH_HEIGHT + 2.0) * 2.0 / size;
+    if (any(lessThan(ndc, d.casters.xy - margin)) || any(greaterThan(ndc, d.casters.zw + margin)))
+        return 1.0;
     float bias = texel * (DOME_DEPTH_BIAS + DOME_SLOPE_BIAS * min(sin_t / n_w, DOME_MAX_SLOPE)) * d.info.y;
     float depth = dot(d.map_depth, Q) + bias;
     vec2 slope = dome_plane_slope(d, N, n_w, size);
@@ -115,8 +125,8 @@ float dome_direction_lit(DomeDirection d, int layer, vec3 P, vec3 N, float n_w, 
     float search = DOME_SEARCH_HEIGHT * texel;
     float radius = u_dome_cone_tan * (blocked ? min(height / d.info.y, search) : search);
     vec2 shift = float(layer) * vec2(5.588, 3.131);
-    float angle = 6.2831853 * interleaved_gradient_noise(gl_FragCoord.xy + shift);
-    float u = interleaved_gradient_noise(gl_FragCoord.yx + float(layer) * vec2(2.237, 7.713));
+    float angle = 6.2831853 * interleaved_gradient_noise(DOME_PIXEL + shift);
+    float u = interleaved_gradient_noise(DOME_PIXEL.yx + float(layer) * vec2(2.237, 7.713));
     float r = radius * sqrt(u);
     // an offset across the map (map_x and map_y's world directions are orthogonal to d)
     vec3 across = normalize(cos(angle) * d.map_x.xyz + sin(angle) * d.map_y.xyz) * r;

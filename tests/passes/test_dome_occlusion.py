@@ -345,3 +345,47 @@ def test_map_size_follows_the_image_and_resolved_scales_are_recovered():
         for scale in (1, 2, 4):
             low = -(-width // scale)
             assert -(-width // resolved_scale(width, low)) == low
+
+
+def test_refining_levels_follow_the_frame_size():
+    """Coarser passes are made only where they keep MIN_COARSE_TEXELS along the longer side:
+    none for the suite's small renders, one at 960 x 540, two at 1080p; none with refine off."""
+    from usdrender.passes.dome_occlusion import DomeOcclusionParams as Params
+    from usdrender.passes.dome_occlusion import DomeOcclusionPass
+
+    half = DomeOcclusionPass(Params())
+    assert [half.levels_for(w, h) for w, h in ((64, 64), (508, 96), (512, 96), (960, 540), (1920, 1080))] \
+        == [0, 0, 1, 1, 2]
+    assert DomeOcclusionPass(Params(resolution="quarter")).levels_for(1920, 1080) == 1
+    assert DomeOcclusionPass(Params(refine=False)).levels_for(1920, 1080) == 0
+
+
+@pytest.mark.gl
+def test_refined_resolve_meets_the_half_resolution_one(render_to, stage_dir):
+    """Resolved at quarter resolution and refined at half only where the quarter texels
+    disagree (512 pixels wide: one coarser pass), a mirror ball on a floor (its contact shadow,
+    its reflection's horizon, its silhouette) meets the half-resolution resolve; the quarter
+    resolution alone, which the refinement starts from, misses it by more."""
+    floor_y = FLOOR.replace("(-30, -30, 0), (30, -30, 0), (30, 30, 0), (-30, 30, 0)",
+                            "(-30, 0, 30), (30, 0, 30), (30, 0, -30), (-30, 0, -30)")
+    stage = write_stage(stage_dir, square_camera("(0, 1.2, 5)", rotate_x=-8) + looks(
+        Grey=GREY, Mirror={"diffuseColor": "(1, 1, 1)", "metallic": 1, "roughness": 0})
+        + floor_y + BALL.format(radius=RADIUS, centre=(0, 1, 0), material="Mirror") + SKY)
+    common = [*OCCLUSION_ON, "lighting.dome_occlusion.size=128"]
+
+    def render(*extra):
+        out, manifest = render_to(stage, pipeline="deferred_basic", resolution="512x64",
+                                  overrides=[*common, *extra])
+        assert not manifest["warnings"]
+        return channels_by_name(out / "lighting.exr", RGB)
+
+    half = render("lighting.dome_occlusion.refine=false")
+    refined = render()
+    quarter = render("lighting.dome_occlusion.refine=false", "lighting.dome_occlusion.resolution=quarter")
+    scale = np.maximum(half, 0.05)
+    refined_error = np.abs(refined - half) / scale
+    quarter_error = np.abs(quarter - half) / scale
+    # here 0.0003 and 0.010, against the quarter resolution's 0.029 and 0.71
+    assert refined_error.mean() < 0.005, refined_error.mean()
+    assert np.percentile(refined_error, 99) < 0.05, np.percentile(refined_error, 99)
+    assert np.percentile(refined_error, 99) < 0.25 * np.percentile(quarter_error, 99)

@@ -31,6 +31,7 @@ BUFFER_BINDINGS = {
     "MotionObjects": 17,  # shaders/motion.vert
     "Vpls": 18,  # a uniform block: shaders/common/indirect.glsl
     "SortCells": 19,  # shaders/light_sort.comp
+    "DomeRefine": 20,  # shaders/dome_occlusion.frag and dome_occlusion_refine.comp
 }
 
 # GL enums of sampler and image uniform types (glGetActiveUniform)

@@ -18,10 +18,11 @@ import numpy as np
 
 from usdrender.gpu.binder import BUFFER_BINDINGS, Program
 from usdrender.gpu.depth_layers import DepthLayers
+from usdrender.gpu.dome_casters import casting, outline
 from usdrender.gpu.shadow_plan import flat_boxes, receiver_box, solid_reach, visibility_map
 from usdrender.scene.dome_directions import direction_colours, dome_directions
 
-DIRECTION_FLOATS = 20  # shaders/common/dome_visibility.glsl DomeDirection: five vec4
+DIRECTION_FLOATS = 24  # shaders/common/dome_visibility.glsl DomeDirection: six vec4
 MAX_DIRECTIONS = 256  # DomeOcclusionSettings.directions' bound
 MAX_CASCADES = 2  # the uniform block holds MAX_CASCADES * MAX_DIRECTIONS records
 AUTO_SIZES = (64, 256)  # texels: the bounds of ``size: auto``
@@ -54,17 +55,19 @@ def cone_tan(count: int) -> float:
 
 
 def pack_directions(views: list, directions: np.ndarray, weights: np.ndarray,
-                    colours: np.ndarray) -> np.ndarray:
+                    colours: np.ndarray, outlines: list) -> np.ndarray:
     """The DomeDirection rows: the orthographic view-projection's x, y and depth rows (clip w
     is 1), the direction toward the sky and its weight, the texel's world size, the window
-    depth per world unit along the light, and the sky's red and blue over its luminance there
-    (dome_directions.direction_colours)."""
+    depth per world unit along the light, the sky's red and blue over its luminance there
+    (dome_directions.direction_colours), and the outline of the casters drawn in the map
+    (dome_casters.outline)."""
     rows = np.zeros((max(len(views), 1), DIRECTION_FLOATS), dtype=np.float32)
-    for row, view, d, w, c in zip(rows, views, directions, weights, colours, strict=True):
+    for row, view, d, w, c, o in zip(rows, views, directions, weights, colours, outlines, strict=True):
         row[0:12] = view.view_projection[:3].reshape(12)
         row[12:15], row[15] = d, w
         row[16], row[17] = view.texel, 1.0 / view.depth_range
         row[18:20] = c
+        row[20:24] = o
     return rows
 
 
@@ -124,15 +127,20 @@ class DomeVisibility:
         directions = local @ dome.world_to_env
         views = [visibility_map(d, box, bounds, size) for box in boxes for d in directions]
         self.maps = self.layers.array("dome", size, len(views))
-        data = pack_directions(views, np.tile(directions, (len(boxes), 1)),
-                               np.tile(weights, len(boxes)), np.tile(colours, (len(boxes), 1))).tobytes()
-        self.buffer.write(data)  # a uniform block's size: as many directions as it can hold
+        casters = self.layers.caster_boxes(gpu, transparent_opaque)
         # behind a near cascade the far one is read only beyond the solid casters' reach, where
         # they hide little sky (solid_reach): it draws the flat casters alone
-        far_keep = None
-        if len(boxes) > 1:
-            far_keep = flat_boxes(self.layers.caster_boxes(gpu, transparent_opaque))
+        far_keep = flat_boxes(casters) if len(boxes) > 1 else np.ones(len(casters), bool)
         keep = [None] * count * (len(boxes) - 1) + [far_keep] * count
+        # per direction the outline of what can hide the sky from some point of the scene (its
+        # box: the indirect light's surfels read the maps off screen too); the maps still draw
+        # the rest, as a mirror's reflection ray marched through them must meet a floor
+        drawn = [far_keep if c == len(boxes) - 1 else np.ones(len(casters), bool) for c in range(len(boxes))]
+        outlines = [outline(casters[casting(casters, d, bounds) & drawn[k // count]], v.view_projection)
+                    for k, (d, v) in enumerate(zip(np.tile(directions, (len(boxes), 1)), views, strict=True))]
+        data = pack_directions(views, np.tile(directions, (len(boxes), 1)), np.tile(weights, len(boxes)),
+                               np.tile(colours, (len(boxes), 1)), outlines).tobytes()
+        self.buffer.write(data)  # a uniform block's size: as many directions as it can hold
         self.layers.render(context, [(v, self.maps, i) for i, v in enumerate(views)],
                            transparent_opaque, keep)
         self.ctx.finish()

@@ -60,6 +60,10 @@ class DomeOcclusionSettings(DomeMapSettings):
         "lighting only: where the visibility is resolved: in a dome_occlusion pass at half or "
         "quarter resolution, upsampled by depth and normal as the lighting pass reads it, or "
         "per pixel in the lighting pass (full); forward and transparent resolve it per pixel"))
+    refine: bool = Field(True, description=(
+        "lighting at half or quarter only: resolve the visibility coarser first, and look the "
+        "maps up at `resolution` only where the coarse texels disagree (the dome_occlusion "
+        "pass's `refine`)"))
 
 
 def occludes(settings: DomeMapSettings, features: SceneFeatures | None) -> bool:

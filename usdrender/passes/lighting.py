@@ -145,9 +145,9 @@ class ShadesLights(RenderPass):
         if type_name == "shadows":
             return {**params.shadows.model_dump(), "cutoff": params.cutoff}
         if type_name == "dome_visibility":  # the maps: every key but where they are resolved
-            return params.dome_occlusion.model_dump(exclude={"resolution"})
+            return params.dome_occlusion.model_dump(exclude={"resolution", "refine"})
         if type_name == "dome_occlusion":
-            return {"resolution": params.dome_occlusion.resolution}
+            return params.dome_occlusion.model_dump(include={"resolution", "refine"})
         if type_name == "indirect_maps":
             return params.indirect.model_dump()
         if type_name == "shadow_mask":

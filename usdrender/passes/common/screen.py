@@ -19,15 +19,18 @@ def bind_view_space(prog: Program, context) -> None:
                   u_size=(float(context.width), float(context.height)))
 
 
-def separable_blur(context, first, second, radius: int) -> None:
+def separable_blur(context, first, second, radius: int,
+                   textures: tuple[str, str, str] = ("raw", "blurred_x", "surface")) -> None:
     """shaders/ssao_blur.frag along x into ``first``, then along y into ``second`` (FullScreen
     draws of the same program), from the pass's internal ``raw`` texture through
-    ``blurred_x``, weighted by its ``surface`` texture (view normal and z per texel)."""
+    ``blurred_x``, weighted by its ``surface`` texture (view normal and z per texel);
+    ``textures``: those three internal textures' names."""
+    raw, blurred_x, surface = textures
     blur = first.program
     blur.set("u_blur_radius", radius)
-    blur.texture("u_surface", context.texture("surface"))
-    for source, target, direction in ((context.texture("raw"), first, (1, 0)),
-                                      (context.texture("blurred_x"), second, (0, 1))):
+    blur.texture("u_surface", context.texture(surface))
+    for source, target, direction in ((context.texture(raw), first, (1, 0)),
+                                      (context.texture(blurred_x), second, (0, 1))):
         blur.texture("u_ao", source)
         blur.set("u_direction", direction)
         target.draw()
