@@ -1,6 +1,8 @@
 // The domes' visibility (common/dome_visibility.glsl) of a G-buffer surface, for the point as
 // the lighting pass prepares it (common/brdf.glsl, common/ibl.glsl): shaders/dome_occlusion.frag
-// and shaders/dome_occlusion_refine.comp. Needs common/deferred.glsl's Surface.
+// and shaders/dome_occlusion_refine.comp.
+#include "common/deferred.glsl"
+#include "common/dome_visibility.glsl"
 uniform vec3 u_camera_position;
 
 vec4 surface_dome_visibility(Surface s) {
