@@ -20,7 +20,13 @@ import numpy as np
 
 from usdrender.gpu.binder import BUFFER_BINDINGS, Program
 from usdrender.gpu.depth_layers import DepthLayers
-from usdrender.gpu.shadow_plan import CUBE_FACES, HEMISPHERE_HALF_ANGLE, _look, perspective, visibility_map
+from usdrender.gpu.shadow_plan import (
+    CUBE_FACES,
+    HEMISPHERE_HALF_ANGLE,
+    look_along,
+    perspective,
+    visibility_map,
+)
 from usdrender.gpu.sky_visibility import SkyMaps, own_sky_maps, sky_fraction
 from usdrender.scene.envmap import sh9_basis
 from usdrender.scene.radiosity import Patches, later_bounces, sample_surfels
@@ -106,7 +112,7 @@ def hemicube_views(row: int, intensity, m, position: np.ndarray, size: int) -> l
     a, b = m.depth_to_distance  # perspective_depth_to_distance: far = a / b
     far = a / b
     near = b * far / (1.0 + b)
-    forward = np.cross(m.up, m.right)  # _look: the view's -z is forward
+    forward = np.cross(m.up, m.right)  # look_along: the view's -z is forward
     basis = np.stack([m.right, m.up, -forward], axis=1)  # light space (x right, y up, z back)
     side = max(2, size // 2)
     projection = perspective(1.0, near, far)
@@ -116,7 +122,7 @@ def hemicube_views(row: int, intensity, m, position: np.ndarray, size: int) -> l
         if f @ forward < -0.5:
             continue  # the face behind the emitter
         up = basis @ np.asarray(face_up, np.float64)
-        vp = projection @ _look(position, f, np.cross(f, up), up)
+        vp = projection @ look_along(position, f, np.cross(f, up), up)
         views.append(RsmView(row, intensity, vp, side, False, (2.0 / side) ** 2,
                              tuple(float(c) for c in f)))
     return views

@@ -96,7 +96,8 @@ def _basis(forward: np.ndarray, hint: np.ndarray | None = None) -> tuple[np.ndar
     return right, np.cross(-f, right)
 
 
-def _look(eye: np.ndarray, forward: np.ndarray, right: np.ndarray, up: np.ndarray) -> np.ndarray:
+def look_along(eye: np.ndarray, forward: np.ndarray, right: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """The view matrix of a camera at ``eye`` with that orthonormal frame (it looks down -Z)."""
     view = np.eye(4)
     view[0, :3], view[1, :3], view[2, :3] = right, up, -forward
     view[:3, 3] = -view[:3, :3] @ eye
@@ -305,7 +306,7 @@ def local_maps(lights, index: int, bounds, settings: ShadowSettings,
         tan_half = math.tan(half)
         forward = lights.direction[index] / np.linalg.norm(lights.direction[index])
         right, up = _basis(forward, lights.axis_u[index])
-        vp = perspective(tan_half, near, far) @ _look(pos, forward, right, up)
+        vp = perspective(tan_half, near, far) @ look_along(pos, forward, right, up)
         size = map_size(settings.local_size, tan_half, far, pos, camera, height)
         return PERSPECTIVE, [ShadowMap(vp, right, up, size, 2.0 * tan_half / size, False,
                                        depth_to_distance=linear)]
@@ -316,7 +317,7 @@ def local_maps(lights, index: int, bounds, settings: ShadowSettings,
         f = np.asarray(forward, dtype=np.float64)
         up = np.asarray(up_hint, dtype=np.float64)
         right = np.cross(f, up)
-        vp = perspective(tan_half, near, far) @ _look(pos, f, right, up)
+        vp = perspective(tan_half, near, far) @ look_along(pos, f, right, up)
         maps.append(ShadowMap(vp, right, up, size, 2.0 * tan_half / size, False, cube=True,
                               depth_to_distance=linear))
     return CUBE, maps
