@@ -14,7 +14,7 @@ from usdrender.output.files import remove_stale_partials
 from usdrender.output.layers import SINGLE_FILE
 from usdrender.output.paths import OutputPlan, plan_outputs, render_outputs
 from usdrender.output.writer import AovWriter, PendingFile
-from usdrender.plan import make_plan, strict_check
+from usdrender.plan import make_plan, requested_aovs, strict_check
 from usdrender.prepare import PreparedRequest, prepare
 
 
@@ -240,8 +240,7 @@ class FrameRenderer:
     def requested(self) -> list[str]:
         """The AOVs the graph keeps passes for: the pipeline's, beauty and display, and those
         the RenderProducts' vars answer to (a husk-style stage asks through its RenderVars)."""
-        from_vars = [var.aov for product in self.plan.products for var in product.vars if var.aov]
-        return list(dict.fromkeys([*self.pipeline.spec.aovs, "beauty", "display", *from_vars]))
+        return requested_aovs(self.pipeline, self.plan.products)
 
     @property
     def needs_motion(self) -> bool:

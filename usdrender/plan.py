@@ -81,22 +81,37 @@ class RenderPlan:
     products: list = field(default_factory=list)
 
 
-def make_plan(req, pipeline: Pipeline, stage, timecode) -> RenderPlan:
+def settings_resolution(pipeline: Pipeline, settings, explicit: bool) -> tuple[int, int]:
+    """The pipeline's resolution (already --res's where ``explicit``), else the RenderSettings'
+    where they give one, checked against the machine's memory."""
     from usdrender.pipeline import parse_resolution
-    from usdrender.scene.camera import CONFORM_POLICIES, check_camera
-    from usdrender.scene.extract import DEFAULT_PURPOSES
-    from usdrender.scene.render_settings import read_render_settings
 
     width, height = pipeline.spec.resolution
-    if req.settings:
-        check_settings_prim(stage, req.settings)
-    settings = read_render_settings(stage, req.settings, timecode)
-    if settings and settings.resolution and req.resolution is None:
+    if settings and settings.resolution and not explicit:
         try:
             width, height = parse_resolution(list(settings.resolution))
         except ValueError as exc:
             raise InputError(f"{settings.path}.resolution: {exc}") from None
         check_memory(pipeline, width * pipeline.spec.ssaa, height * pipeline.spec.ssaa)
+    return width, height
+
+
+def requested_aovs(pipeline: Pipeline, products: list) -> list[str]:
+    """The AOVs a render keeps passes for: the pipeline's, beauty and display, and those the
+    RenderProducts' bound vars (render_settings.bind_vars) answer to."""
+    from_vars = [var.aov for product in products for var in product.vars if var.aov]
+    return list(dict.fromkeys([*pipeline.spec.aovs, "beauty", "display", *from_vars]))
+
+
+def make_plan(req, pipeline: Pipeline, stage, timecode) -> RenderPlan:
+    from usdrender.scene.camera import CONFORM_POLICIES, check_camera
+    from usdrender.scene.extract import DEFAULT_PURPOSES
+    from usdrender.scene.render_settings import read_render_settings
+
+    if req.settings:
+        check_settings_prim(stage, req.settings)
+    settings = read_render_settings(stage, req.settings, timecode)
+    width, height = settings_resolution(pipeline, settings, req.resolution is not None)
     conform = req.conform or (settings.conform if settings else "expandAperture")
     if conform not in CONFORM_POLICIES:
         raise InputError(f"{settings.path}.aspectRatioConformPolicy: {conform!r} is not one of "

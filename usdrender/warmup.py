@@ -12,6 +12,7 @@ compile time."""
 
 from __future__ import annotations
 
+import copy
 import time
 
 from usdrender import log
@@ -91,22 +92,18 @@ def _render_settings(stage):
 def _render_size(pipeline, settings, resolution: str | None) -> tuple[int, int]:
     """The size a render draws at: --res, else the RenderSettings' resolution, else the
     pipeline's; times its supersampling."""
-    from usdrender.pipeline import parse_resolution
+    from usdrender.plan import settings_resolution
 
-    width, height = pipeline.spec.resolution
-    if resolution is None and settings is not None and settings.resolution:
-        width, height = parse_resolution(list(settings.resolution))
+    width, height = settings_resolution(pipeline, settings, resolution is not None)
     return width * pipeline.spec.ssaa, height * pipeline.spec.ssaa
 
 
 def _rendered_aovs(pipeline, settings) -> list[str]:
-    """What a render of the stage writes (FrameRenderer.requested): the pipeline's AOVs,
-    beauty, display and those the stage's RenderProducts ask for through their RenderVars."""
-    import copy
-
+    """What a render of the stage writes (plan.requested_aovs), each pipeline binding the
+    RenderProducts' vars for itself."""
+    from usdrender.plan import requested_aovs
     from usdrender.scene.render_settings import bind_vars
 
     products = copy.deepcopy(settings.products) if settings is not None else []
-    bind_vars(products, pipeline.validated_wiring.offered())  # each pipeline binds its own
-    from_vars = [var.aov for product in products for var in product.vars if var.aov]
-    return list(dict.fromkeys([*pipeline.spec.aovs, "beauty", "display", *from_vars]))
+    bind_vars(products, pipeline.validated_wiring.offered())
+    return requested_aovs(pipeline, products)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 EMPTY_OUTLINE = (2.0, 2.0, -2.0, -2.0)  # a map with no caster: every point is outside it
+_CORNERS = np.array([[i >> k & 1 for k in range(3)] for i in range(8)])  # (8, 3): lo or hi per axis
 
 
 def casting(boxes: np.ndarray, direction: np.ndarray, receivers) -> np.ndarray:
@@ -40,7 +41,6 @@ def outline(boxes: np.ndarray, view_projection: np.ndarray) -> np.ndarray:
     EMPTY_OUTLINE for none."""
     if len(boxes) == 0:
         return np.array(EMPTY_OUTLINE)
-    pick = np.array([[i >> k & 1 for k in range(3)] for i in range(8)])  # (8, 3) lo or hi
-    corners = np.where(pick[None], boxes[:, None, 1], boxes[:, None, 0]).reshape(-1, 3)
+    corners = np.where(_CORNERS[None], boxes[:, None, 1], boxes[:, None, 0]).reshape(-1, 3)
     xy = corners @ view_projection[:2, :3].T + view_projection[:2, 3]
     return np.r_[xy.min(axis=0), xy.max(axis=0)]
