@@ -88,6 +88,68 @@ vec3 cap_representative(vec3 F) {
     return vec3(xy * cos(mid), sin(mid));
 }
 
+// A CylinderLight's end rims (docs/lights.md, "A CylinderLight's outline"). The side's part
+// that faces P (every point of it is seen: the tube is convex) is outlined by the silhouette
+// rectangle's long edges and, at each end, the rim's arc facing P between the tangent points,
+// where the rectangle has the chord. Seen from P the side is the rectangle plus each end's
+// circular segment between chord and arc, or minus it where P is beyond that end (the segment
+// then faces P and hides what the rectangle holds behind it): one ray enters and leaves the
+// solid these four faces bound. Each segment is a polygon of m(rho) arc steps, rho the rim's
+// angular radius from P: 3 + 6 rho of them, 3 to 8 (16 with quality: reference), which keeps
+// the tube within 0.4 % of its surface integral (docs/lights.md).
+struct TubeEnds {
+    vec3 centre0, centre1;  // the rims' centres, from P
+    vec3 e1, e2;            // the rims' radius vectors towards P (t = 0) and across
+    float phi0;             // the tangent points' angle from e1
+    vec2 scale;             // tube_rim_scale of each end
+    vec2 sign;              // +1 adds the segment, -1 (P beyond that end) takes it away
+    ivec2 steps;
+};
+
+int tube_rim_steps(vec3 centre, float r) {
+#ifdef QUALITY_REFERENCE
+    return 16;
+#endif
+    float rho = r * inversesqrt(max(dot(centre, centre), 1e-30));
+    return int(clamp(ceil(3.0 + 6.0 * rho), 3.0, 8.0));
+}
+
+// c: the tube's centre from P, a its unit axis, n the unit direction from the axis to P, d P's
+// distance from the axis (> r).
+TubeEnds tube_ends(vec3 c, vec3 a, float half_length, vec3 n, float d, float r) {
+    TubeEnds e;
+    e.centre0 = c - a * half_length;
+    e.centre1 = c + a * half_length;
+    e.e1 = n * r;
+    e.e2 = cross(a, n) * r;
+    e.phi0 = acos(clamp(r / d, 0.0, 1.0));
+    e.sign = vec2(dot(e.centre0, a) > 0.0 ? -1.0 : 1.0, dot(e.centre1, a) < 0.0 ? -1.0 : 1.0);
+    e.steps = ivec2(tube_rim_steps(e.centre0, r), tube_rim_steps(e.centre1, r));
+    e.scale = vec2(tube_rim_scale(e.phi0, e.steps.x), tube_rim_scale(e.phi0, e.steps.y));
+    return e;
+}
+
+// The two segments' clamped integral (signed) above n.x = 0 in the space M carries them to
+// (identity: world space; a lobe's to_cosine), added to the rectangle's integral and F.
+void add_tube_ends(TubeEnds e, mat3 M, vec3 n, inout float integral, inout vec3 F) {
+    vec3 e1 = M * e.e1, e2 = M * e.e2;
+    vec3 F0, F1;
+    float z0 = segment_clamped(M * e.centre0, e1, e2, e.phi0, e.scale.x, e.steps.x, n, F0);
+    float z1 = segment_clamped(M * e.centre1, e1, e2, e.phi0, e.scale.y, e.steps.y, n, F1);
+    integral = max(integral + e.sign.x * z0 + e.sign.y * z1, 0.0);
+    F += e.sign.x * F0 + e.sign.y * F1;
+}
+
+// Whether a cylinder's silhouette rectangle C +- U +- V is small enough for quality: fast's
+// first-order term (parallelogram_clamped): there the ends' segments cancel to first order
+// (seen from afar the side projects to the rectangle's 2 r x length), so they are left out.
+bool tube_is_small(vec3 C, vec3 U, vec3 V) {
+#ifndef QUALITY_REFERENCE
+    return light_smallness(C, U, V) < SMALL_LIGHT;
+#endif
+    return false;
+}
+
 // The integrals of one area light at P (every vector relative to P). BLINN_PHONG needs only
 // the diffuse's.
 AreaTerms area_light(Shading p, vec3 P, Light light, int index) {
@@ -134,15 +196,17 @@ AreaTerms area_light(Shading p, vec3 P, Light light, int index) {
         if (kind != LIGHT_CYLINDER && dot(c, axis) >= 0.0) return t;  // behind a one-sided light
         vec4 v_texture = light_details[index].axis_v_texture;
         v = v_texture.xyz;
+        TubeEnds ends;
         if (HAS_PATH(PATH_CYLINDER) && kind == LIGHT_CYLINDER) {
-            // the cylinder as the rectangle of its silhouette facing P: between the two lines
-            // where the tangent planes from P touch it, its length long
+            // the cylinder as the rectangle of its silhouette facing P (between the two lines
+            // where the tangent planes from P touch it, its length long) and its ends' segments
             float half_length = length(u);
             vec3 a = u / max(half_length, 1e-30);
             vec3 w = -c - a * dot(-c, a);  // from the axis to P, across it
             float d = length(w);
             if (d <= r) return t;  // inside the (infinite) cylinder: its outside faces away
             vec3 n = w / d;
+            ends = tube_ends(c, a, half_length, n, d, r);
             c += n * (r * r / d);
             v = cross(a, n) * (r * sqrt(1.0 - r * r / (d * d)));
         }
@@ -161,6 +225,15 @@ AreaTerms area_light(Shading p, vec3 P, Light light, int index) {
             t.specular = parallelogram_clamped(Mb * c, Mb * u, Mb * v, Z, Fs);
             if (HAS_PATH(PATH_COAT) && p.coat > 0.0) t.coat = parallelogram_clamped(Mc * c, Mc * u, Mc * v, Z, Fc);
 #endif
+            if (HAS_PATH(PATH_CYLINDER) && kind == LIGHT_CYLINDER) {
+                if (!tube_is_small(c, u, v)) add_tube_ends(ends, mat3(1.0), p.N, t.diffuse, Fd);
+#if !BLINN_PHONG
+                if (!tube_is_small(Mb * c, Mb * u, Mb * v)) add_tube_ends(ends, Mb, Z, t.specular, Fs);
+                if (HAS_PATH(PATH_COAT) && p.coat > 0.0 && !tube_is_small(Mc * c, Mc * u, Mc * v)) {
+                    add_tube_ends(ends, Mc, Z, t.coat, Fc);
+                }
+#endif
+            }
         }
         float layer = v_texture.w;
         if (HAS_PATH(PATH_RECT_TEXTURE) && kind == LIGHT_RECT && layer >= 0.0) {

@@ -135,6 +135,55 @@ float quad_clamped(vec3 q0, vec3 q1, vec3 q2, vec3 q3, vec3 n, out vec3 F) {
     return z;
 }
 
+// A circular segment's clamped-cosine integral above the plane n.x = 0 (as quad_clamped), the
+// part of the circle ce + rho (cos t e1 + sin t e2) between its chord at t = +-phi0 and its arc
+// through t = 0 (a CylinderLight's end rim: area_lights.glsl, tube_ends): the convex polygon of
+// the chord's ends and m - 1 points of the arc between them, those at the radius scale s that
+// gives the polygon the segment's area (tube_rim_scale). Its edges are clipped as a quad's, in a
+// loop that keeps only the previous vertex (no arrays). F: the vector form factor above.
+float segment_clamped(vec3 ce, vec3 e1, vec3 e2, float phi0, float s, int m, vec3 n, out vec3 F) {
+    float step_angle = 2.0 * phi0 / float(m);
+    vec3 first = ce + cos(phi0) * e1 - sin(phi0) * e2;
+    vec3 a = first;
+    float ha = dot(a, n);
+    vec3 leave = vec3(0.0), enter = vec3(0.0);
+    F = vec3(0.0);
+    bool crosses = false;
+    for (int i = 1; i <= m; ++i) {
+        float t = -phi0 + float(i) * step_angle;
+        float rho = i == m ? 1.0 : s;
+        vec3 b = ce + rho * (cos(t) * e1 + sin(t) * e2);
+        float hb = dot(b, n);
+        crosses = crosses || (ha < 0.0) != (hb < 0.0);
+        F += clipped_arc(a, b, ha, hb, leave, enter);
+        a = b;
+        ha = hb;
+    }
+    float h0 = dot(first, n);
+    crosses = crosses || (ha < 0.0) != (h0 < 0.0);
+    F += clipped_arc(a, first, ha, h0, leave, enter);
+    if (crosses) F += arc_form_factor(leave, enter);
+    F *= 0.5 / PI;
+    float z = dot(F, n);
+    if (z < 0.0) {  // wound the other way round as seen from the origin
+        F = -F;
+        z = -z;
+    }
+    return z;
+}
+
+// The radius scale of segment_clamped's m - 1 arc points for which its polygon has the
+// circular segment's area: with the chord's ends on the circle and the others at s times its
+// radius, the polygon's area over rho^2 is (2 s + (m - 2) s^2) sin(h) / 2 - sin(2 phi0) / 2 for
+// steps h = 2 phi0 / m, the segment's phi0 - sin(2 phi0) / 2; equal when
+// (m - 2) s^2 + 2 s = m h / sin(h) (a linear map keeps the ratio of areas, so the same s serves
+// every lobe's cosine space).
+float tube_rim_scale(float phi0, int m) {
+    float h = 2.0 * phi0 / float(m);
+    float q = float(m) * (h > 1e-4 ? h / sin(h) : 1.0 + h * h / 6.0);
+    return q / (1.0 + sqrt(1.0 + float(m - 2) * q));
+}
+
 // Vector form factor of the ellipse C + cos(t) V1 + sin(t) V2 (seen from the origin), exact:
 // the cone through it is the quadric of K^-1 = V1 V1^T + V2 V2^T - C C^T, whose one negative
 // eigenvalue -m3 has the cone's axis for eigenvector, and whose others m1, m2 give its

@@ -196,14 +196,20 @@ def test_ltc_specular_matches_monte_carlo_of_the_brdf(render_to, stage_dir, roug
         expected[y, x] = L * np.sum(f * cos_src / d2) * dA
     sampled = np.zeros_like(covered)
     sampled[ys[::3], xs[::3]] = True
-    ref, test = expected[sampled], got[sampled]
+    # LTC is an approximation: these bounds are its accuracy here, measured (docs/lights.md)
+    _assert_highlight_within(got[sampled], expected[sampled], total=0.06, mean=0.03, largest=0.25)
+
+
+def _assert_highlight_within(test, ref, total: float, mean: float, largest: float):
+    """The shaded pixels against the lobe's integral: the highlight's sum (pixels above a tenth
+    of the peak) within ``total`` of it, the errors' mean and largest within those fractions
+    of the peak."""
     peak = ref.max()
     bright = ref > 0.1 * peak
     assert peak > 0.1 and bright.sum() > 20
-    # LTC is an approximation: these bounds are its accuracy here, measured (docs/lights.md)
-    assert abs(test[bright].sum() / ref[bright].sum() - 1) < 0.06
-    assert np.abs(test - ref).mean() < 0.03 * peak
-    assert np.abs(test - ref).max() < 0.25 * peak
+    assert abs(test[bright].sum() / ref[bright].sum() - 1) < total
+    assert np.abs(test - ref).mean() < mean * peak
+    assert np.abs(test - ref).max() < largest * peak
 
 
 SPOT = '''    float inputs:radius = 0.01
@@ -435,39 +441,105 @@ def test_info_lists_each_light_with_type_size_shaping_and_texture(stage_dir):
     assert "/Tube (cylinder: length 3, radius 0.1)" in text and "cone_angle 30" in text
 
 
-def test_cylinder_light_irradiance_against_its_surface_integral(render_to, stage_dir):
-    """A CylinderLight (along local X) over the floor against a numpy integral over its side
-    (the part facing each point). The silhouette rectangle is exact for an infinitely long
-    cylinder; the finite one's ends subtend a little less from the rectangle's plane than from
-    the nearer side, which leaves it about 4 % low here (r / d = 0.19, docs/lights.md)."""
-    length, r, L, centre = 2.0, 0.15, 6.0, np.array([0.2, 0.8, -0.1])
-    attrs = (f"    float inputs:length = {length}\n    float inputs:radius = {r}\n"
-             f"    float inputs:intensity = {L}")
-    stage = floor_stage(stage_dir, _light("CylinderLight", "Tube", attrs, tuple(centre), rotate_x=0.0))
-    P, E, _ = _floor_irradiance(render_to, stage)
-    x = centre[0] + (np.arange(200) + 0.5) / 200 * length - length / 2
-    phi = (np.arange(120) + 0.5) / 120 * 2 * np.pi
-    n_s = np.stack([np.zeros_like(phi), np.cos(phi), np.sin(phi)], -1)  # outward normals
-    pts = (np.stack([x[:, None].repeat(len(phi), 1), centre[1] + r * n_s[None, :, 1].repeat(len(x), 0),
-                     centre[2] + r * n_s[None, :, 2].repeat(len(x), 0)], -1)).reshape(-1, 3)
+def _tube_side_irradiance(points, centre, axis, length, r, L, normal=(0.0, 1.0, 0.0)):
+    """Irradiance at ``points`` (receivers of the given normal) from a cylinder's emitting
+    side, each of its points counted where it faces the receiver and the receiver faces it
+    (midpoint rule, 300 x 100 points)."""
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    b1 = np.cross(axis, [0.0, 0.0, 1.0] if abs(axis[2]) < 0.9 else [1.0, 0.0, 0.0])
+    b1 /= np.linalg.norm(b1)
+    b2 = np.cross(axis, b1)
+    x = ((np.arange(300) + 0.5) / 300 - 0.5) * length
+    phi = (np.arange(100) + 0.5) / 100 * 2 * np.pi
+    n_s = (np.cos(phi)[:, None] * b1 + np.sin(phi)[:, None] * b2)  # outward normals
+    pts = (np.asarray(centre) + x[:, None, None] * axis + r * n_s[None]).reshape(-1, 3)
     normals = np.tile(n_s, (len(x), 1))
     dA = length * 2 * np.pi * r / len(pts)
-    flat = P.reshape(-1, 3)[::7]
-    expected = np.empty(len(flat))
-    for i, p in enumerate(flat):
-        to = p - pts
+    out = np.empty(len(points))
+    for i in range(0, len(points), 64):
+        to = points[i:i + 64, None, :] - pts[None]
         d2 = (to * to).sum(-1)
-        w = to / np.sqrt(d2)[:, None]
+        w = to / np.sqrt(d2)[..., None]
         cos_s = np.maximum((w * normals).sum(-1), 0)  # the side faces the point
-        cos_r = np.maximum(-w[:, 1], 0)  # the floor's normal is +Y
-        expected[i] = L * np.sum(cos_s * cos_r / d2) * dA
-    got = E.reshape(-1, 3)[::7, 0]
-    peak = expected.max()
-    beside = np.abs(flat[:, 0] - centre[0]) < 0.6 * length / 2  # away from the ends
-    assert beside.mean() > 0.2
-    err = (got - expected) / peak
-    assert err[beside].min() > -0.06 and err[beside].max() < 0.01  # low, as it should be
-    assert np.abs(err).max() < 0.08
+        cos_r = np.maximum(-(w @ np.asarray(normal, float)), 0)
+        out[i:i + 64] = L * dA * (cos_s * cos_r / d2).sum(-1)
+    return out
+
+
+@pytest.mark.parametrize("height, tilt", [(0.8, 0.0), (0.6, 40.0)])
+def test_cylinder_light_irradiance_against_its_surface_integral(render_to, stage_dir, height, tilt):
+    """A CylinderLight over the floor against a numpy integral over its side (the part facing
+    each point): level at 0.8, its ends inside the view, and tilted 40 degrees so that its low
+    end comes through the floor (the outline crosses the receivers' horizon). Its outline is
+    the silhouette rectangle's long edges and the end rims' arcs: the rectangle alone, the ends
+    cut square, was 3-4 % low beside it and up to 1.4 x beyond its ends (docs/lights.md)."""
+    length, r, L = 2.0, 0.15, 6.0
+    centre = np.array([0.2, height, -0.1])
+    attrs = (f"    float inputs:length = {length}\n    float inputs:radius = {r}\n"
+             f"    float inputs:intensity = {L}")
+    tube = light_prim("CylinderLight", "Tube", attrs, tuple(centre), (0.0, 0.0, tilt))
+    stage = floor_stage(stage_dir, tube)
+    P, E, _ = _floor_irradiance(render_to, stage)
+    axis = np.array([np.cos(np.radians(tilt)), np.sin(np.radians(tilt)), 0.0])  # local X turned about Z
+    flat = P.reshape(-1, 3)[::29]
+    expected = _tube_side_irradiance(flat, centre, axis, length, r, L)
+    got = E.reshape(-1, 3)[::29, 0]
+    along = (flat - centre) @ axis
+    beyond = np.abs(along) > length / 2 + 0.05
+    assert beyond.mean() > 0.05
+    # points within 0.1 of the side (where the tilted tube meets the floor) are left out: the
+    # midpoint rule's spacing, 7-9 mm, is no longer small there
+    radial = np.linalg.norm((flat - centre) - along[:, None] * axis, axis=1)
+    clear = (radial > r + 0.1) | (np.abs(along) > length / 2 + 0.1)
+    lit = (expected > 0.02 * expected.max()) & clear
+    rel = (got - expected) / np.maximum(expected, 1e-30)
+    assert np.abs(rel[lit]).max() < 0.005  # measured: 0.0013 level, 0.0019 tilted
+    assert np.abs(rel[lit & beyond]).max() < 0.005
+    assert np.abs(got - expected)[clear].max() < 1e-3 * expected.max()
+
+
+def _metal_floor(render_to, stage_dir, roughness: float, resolution: str, light: str):
+    """A white metal floor of ``roughness`` under ``light`` through _oblique_stage's camera: its
+    positions, its lighting (red) and where the floor covers the frame."""
+    stage = _oblique_stage(stage_dir, {"diffuseColor": "(1, 1, 1)", "metallic": 1, "roughness": roughness},
+                           light)
+    out, _ = render_to(stage, pipeline="deferred_basic", resolution=resolution,
+                       overrides=["lighting.cutoff=1e-6"])
+    P = channels_by_name(out / "position.exr", ("P.x", "P.y", "P.z"))
+    got = channels_by_name(out / "lighting.exr", ("R",))[..., 0]
+    return P, got, channels_by_name(out / "lighting.exr", ("A",))[..., 0] > 0
+
+
+def test_cylinder_light_specular_matches_the_lobe_over_its_side(render_to, stage_dir):
+    """A white metal floor (roughness 0.5) under a short, thick tube, seen at 30 to 60 degrees:
+    every third pixel against the lobe integrated over the tube's side (the part facing it),
+    where its outline's end arcs count (docs/lights.md, "A CylinderLight's outline")."""
+    length, r, L = 0.6, 0.25, 3.0
+    centre = np.array([0.0, 0.35, -0.8])
+    attrs = (f"    float inputs:length = {length}\n    float inputs:radius = {r}\n"
+             f"    float inputs:intensity = {L}")
+    P, got, covered = _metal_floor(render_to, stage_dir, 0.5, "48x48",
+                                   light_prim("CylinderLight", "Tube", attrs, tuple(centre)))
+    x = ((np.arange(96) + 0.5) / 96 - 0.5) * length
+    phi = (np.arange(48) + 0.5) / 48 * 2 * np.pi
+    n_s = np.stack([np.zeros_like(phi), np.cos(phi), np.sin(phi)], -1)  # outward normals
+    pts = (centre + x[:, None, None] * np.array([1.0, 0.0, 0.0]) + r * n_s[None]).reshape(-1, 3)
+    normals = np.tile(n_s, (len(x), 1))
+    dA = length * 2 * np.pi * r / len(pts)
+    ys, xs = np.nonzero(covered)
+    ys, xs = ys[::3], xs[::3]
+    p = P[ys, xs][:, None, :]  # (pixels, 1, 3)
+    to = pts[None] - p
+    d2 = (to * to).sum(-1)
+    Ls = to / np.sqrt(d2)[..., None]
+    cos_src = np.maximum(-(Ls * normals).sum(-1), 0)  # the side faces the pixel
+    V = np.array([0.0, 2.2, 4.0]) - p
+    V /= np.linalg.norm(V, axis=-1, keepdims=True)
+    f, _ = _specular(np.array([0.0, 1.0, 0.0]), V, Ls, 0.5, 1.0, 1.0, "spec")
+    ref = L * (f * cos_src / d2).sum(-1) * dA
+    # measured: the sum 0.95 x (the LTC fit's own accuracy, as for the rect above), mean error
+    # 0.0016 and largest 0.052 of the peak; with the rectangle alone 0.90 x, 0.0036 and 0.12
+    _assert_highlight_within(got[ys, xs], ref, total=0.07, mean=0.0025, largest=0.08)
 
 
 def _standing_panel(stage_dir, facing_x: bool):
@@ -691,13 +763,8 @@ def test_sphere_light_specular_in_the_lobes_tail_matches_the_lobe_integral(rende
     (docs/lights.md, "Grazing views: the fitted cosine's tail")."""
     r, L, centre = 0.25, 60.0, np.array([-1.6, 0.35, -0.6])
     attrs = f"    float inputs:radius = {r}\n    float inputs:intensity = {L}"
-    stage = _oblique_stage(stage_dir, {"diffuseColor": "(1, 1, 1)", "metallic": 1, "roughness": 0.3},
-                           _light("SphereLight", "Bulb", attrs, tuple(centre)))
-    out, _ = render_to(stage, pipeline="deferred_basic", resolution="32x32",
-                       overrides=["lighting.cutoff=1e-6"])
-    P = channels_by_name(out / "position.exr", ("P.x", "P.y", "P.z"))
-    got = channels_by_name(out / "lighting.exr", ("R",))[..., 0]
-    covered = channels_by_name(out / "lighting.exr", ("A",))[..., 0] > 0
+    P, got, covered = _metal_floor(render_to, stage_dir, 0.3, "32x32",
+                                   _light("SphereLight", "Bulb", attrs, tuple(centre)))
     eye, N = np.array([0.0, 2.2, 4.0]), np.array([0.0, 1.0, 0.0])
     p = P[covered]
     test = got[covered]
