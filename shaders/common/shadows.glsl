@@ -5,11 +5,17 @@
 // usdrender/gpu/shadow_maps.py; a light's LightDetail weights.w indexes its ShadowLight, and
 // only lights flagged LIGHT_SHADOWED read one.
 // Filtering is PCSS (Fernando 2005): a blocker search, then a PCF kernel (a box, a disc for
-// round lights, the lighting part of a tube along its axis) as wide as the penumbra the light's
-// size casts from the blockers' mean depth; both take their taps on a lattice fixed in the map
-// (shadow_lattice), each a textureGather compared against the receiver's plane
-// (receiver-plane depth bias), bilinearly weighted.
+// round lights) as wide as the penumbra the light's size casts from the blockers' depth; both
+// take their taps on a lattice fixed in the map (shadow_lattice), each a textureGather compared
+// against the receiver's plane (receiver-plane depth bias), bilinearly weighted. A tube's
+// casters are back-projected onto it instead (tube_back_projected), in programs compiled with
+// TUBE_SHADOWS 1: only for scenes with a shadowed CylinderLight, since its code slowed the
+// light loop of every other scene (docs/lights.md, "A CylinderLight's shadows").
 #include "common/scene.glsl"
+
+#ifndef TUBE_SHADOWS
+#define TUBE_SHADOWS 0
+#endif
 
 struct ShadowLight {
     vec4 maps;     // x: first ShadowMap, y: map count, z: 0 cascades, 1 perspective, 2 cube,
@@ -62,7 +68,6 @@ const float SHADOW_NORMAL_OFFSET = 1.5;  // texels along the normal at grazing l
 const float SHADOW_DEPTH_BIAS = 1.0;     // texels, on top of the receiver plane's slope
 const float SHADOW_MIN_FILTER = 0.75;    // texels: the PCF radius of a point light
 const float SHADOW_MAX_FILTER = 24.0;    // texels: the widest blocker search and PCF radius
-const float SHADOW_TUBE_FILTER = 96.0;   // the same along a tube (its taps spread along it)
 const float SHADOW_MAX_SLOPE = 8.0;      // receiver depth per lateral texel, clamped
 const float SHADOW_CASCADE_BLEND = 0.1;  // the outer part of a cascade blended into the next
 const float SHADOW_PLANE_TOLERANCE = 2.0; // biases: how near a caster's plane passes the receiver
@@ -115,20 +120,29 @@ float shadow_join(vec2 base, vec4 z, ShadowReceiver r) {
     return beyond >= -0.25 * r.tolerance && beyond <= r.tolerance ? 1.0 : 0.0;
 }
 
-// Lit fraction of 2 x 2 texels around texel coordinate t, bilinearly weighted: each texel lit
-// where the caster is no nearer than the receiver's plane there (minus the bias); all four as
-// shadow_join says where they are a plane through the receiver or a join's other wall.
-float shadow_tap(ShadowMap m, bool cube, vec2 t, float expected, ShadowReceiver r) {
+// The 2 x 2 texels around texel coordinate t (gather order): each lit (1) where the caster is
+// no nearer than `expected` (the receiver's plane there, minus the bias), all four as
+// shadow_join says where they are a plane through the receiver or a join's other wall; their
+// depths z and t's place between their centres f.
+vec4 shadow_texels_lit(ShadowMap m, bool cube, vec2 t, float expected, ShadowReceiver r, out vec4 z, out vec2 f) {
     vec2 base = clamp(floor(t - 0.5), vec2(0.0), vec2(m.info.x - 2.0));
-    vec4 z = shadow_gather(m, cube, base);
+    z = shadow_gather(m, cube, base);
     float join = shadow_join(base, z, r);
-    vec4 lit = join != 0.0 ? vec4(max(join, 0.0)) : vec4(greaterThanEqual(z, vec4(expected)));
-    vec2 f = clamp(t - 0.5 - base, 0.0, 1.0);
+    f = clamp(t - 0.5 - base, 0.0, 1.0);
+    return join != 0.0 ? vec4(max(join, 0.0)) : vec4(greaterThanEqual(z, vec4(expected)));
+}
+
+// Lit fraction of 2 x 2 texels around texel coordinate t, bilinearly weighted
+// (shadow_texels_lit).
+float shadow_tap(ShadowMap m, bool cube, vec2 t, float expected, ShadowReceiver r) {
+    vec4 z;
+    vec2 f;
+    vec4 lit = shadow_texels_lit(m, cube, t, expected, r, z, f);
     return mix(mix(lit.w, lit.z, f.x), mix(lit.x, lit.y, f.x), f.y);
 }
 
 // A filter region in texel coordinates around the point's texel: its centre's offset and two
-// half axes (along the map's axes for a box or disc; a tube's along its axis as the map sees it).
+// half axes (along the map's axes for a box or disc).
 struct ShadowKernel {
     vec2 centre;
     vec2 x;
@@ -285,95 +299,6 @@ vec2 tube_segment(vec3 P, vec3 origin, vec3 a, float half_length, float radius) 
     return vec2(x + mean, sqrt(3.0 * variance));
 }
 
-// (lit fraction, caster-to-receiver distance) of P in one map.
-vec2 shadow_in_map(ShadowLight s, ShadowMap m, bool cube, vec3 P, vec3 N, vec3 origin, vec3 dir) {
-    bool ortho = m.info.z > 0.5;
-    vec3 w = ortho ? dir : normalize(P - origin);  // the light's ray at P
-    // a texel's world size at P: perspective texels grow with the depth along the map's axis
-    // (forward = up x right), so a plane facing the light gets the same kernel everywhere
-    float texel = ortho ? m.info.y
-                        : m.info.y * max(dot(P - origin, cross(m.up_scale.xyz, m.right_layer.xyz)), 1e-6);
-    float n_w = dot(N, w);
-    float sin_t = sqrt(clamp(1.0 - n_w * n_w, 0.0, 1.0));
-    vec3 Q = P + N * (SHADOW_NORMAL_OFFSET * texel * sin_t * (n_w <= 0.0 ? 1.0 : -1.0));
-    vec4 clip = m.view_projection * vec4(Q, 1.0);
-    if (clip.w <= 0.0) return vec2(1.0, 0.0);
-    vec2 ndc = clip.xy / clip.w;
-    if (any(greaterThan(abs(ndc), vec2(1.0)))) return vec2(1.0, 0.0);
-    float size = m.info.x;
-    vec2 t = (ndc * 0.5 + 0.5) * size;
-    float dR = ortho ? dot(Q, dir) : length(Q - origin);
-    // the receiver's plane: depth change per texel along the map's axes (receiver-plane bias)
-    vec3 u = m.right_layer.xyz, v = m.up_scale.xyz;
-    if (!ortho) {
-        u = normalize(u - w * dot(u, w));
-        v = normalize(cross(w, u)) * sign(dot(cross(w, u), v));
-    }
-    float facing = min(n_w, -0.1);  // light arrives against the normal (n.w < 0)
-    vec2 grad = clamp(-vec2(dot(N, u), dot(N, v)) / facing, -SHADOW_MAX_SLOPE, SHADOW_MAX_SLOPE) * texel;
-    float bias = SHADOW_DEPTH_BIAS * texel + 0.5 * (abs(grad.x) + abs(grad.y));
-    // blocker search: as far as the light's size lets a caster reach (the kernel with a
-    // blocker halfway: its gap over its distance 1)
-    vec2 light_texels = ortho ? s.size.xy * m.info.w / texel : s.size.xy / texel;
-    bool tube = s.maps.w > 1.5;
-    ShadowKernel unit = ShadowKernel(vec2(0.0), vec2(light_texels.x, 0.0), vec2(0.0, light_texels.y));
-    ShadowKernel search = ShadowKernel(vec2(0.0), vec2(clamp(light_texels.x, 1.0, SHADOW_MAX_FILTER), 0.0),
-                                       vec2(0.0, clamp(light_texels.y, 1.0, SHADOW_MAX_FILTER)));
-    if (tube) {
-        // a CylinderLight: the part of its length that lights P, seen along its axis in the map
-        // (docs/lights.md, "Shadows"); a caster at gap / distance k shifts and stretches it by k
-        vec3 a = normalize(lights[int(s.falloff.w)].axis_u_extent.xyz);
-        vec2 seg = tube_segment(P, origin, a, s.size.x, s.size.y);
-        vec2 along = vec2(dot(a, u), dot(a, v));  // foreshortened: |along| = sin(a, w)
-        float len = length(along);
-        // the kernel's axes from the map's own (not P's ray's): one lattice over the map
-        vec2 nominal = vec2(dot(a, m.right_layer.xyz), dot(a, m.up_scale.xyz));
-        vec2 e = length(nominal) > 1e-4 ? normalize(nominal) : vec2(1.0, 0.0);
-        vec2 e_across = vec2(-e.y, e.x);
-        unit = ShadowKernel(along * seg.x / texel, e * (len * seg.y / texel), e_across * (s.size.y / texel));
-        // the search covers the kernels of every k up to 1, from P's own texel to the unit's
-        float c1 = dot(unit.centre, e), h1 = length(unit.x);
-        float lo = min(0.0, c1 - h1), hi = max(0.0, c1 + h1);
-        float extent = clamp(0.5 * (hi - lo), 1.0, SHADOW_TUBE_FILTER);
-        search = ShadowKernel(e * clamp(0.5 * (lo + hi), -SHADOW_TUBE_FILTER, SHADOW_TUBE_FILTER), e * extent,
-                              e_across * clamp(s.size.y / texel, 1.0, SHADOW_TUBE_FILTER));
-    }
-    // only the kernel drops a surface through the receiver: the search keeps it in the
-    // blockers' depth, so a penumbra keeps its width (dropping it there too darkened a band
-    // of a softbox's floor)
-    ShadowReceiver receiver = ShadowReceiver(t, dR, SHADOW_PLANE_TOLERANCE * bias, grad, ortho);
-    vec4 found = shadow_lattice(m, cube, search, false, true, bias, receiver);
-    if (found.y <= 0.0) return vec2(1.0, 0.0);
-    // the blockers' depth: the far end of a uniform spread of their mean and variance (mean +
-    // sqrt(3) sigma), not their mean. A sphere's blockers run from its cap to its silhouette,
-    // and the penumbra's outer edge is the silhouette's: from the mean the penumbra came out too
-    // wide (docs/lights.md, "Filtering (PCSS)"); one flat blocker has no spread and is as before
-    float dB = found.x / found.y;
-    float mean_gap = dB - dR;
-    float spread = sqrt(max(found.w / found.y - mean_gap * mean_gap, 0.0));
-    dB = min(dB + 1.7320508 * spread, dR);
-    // every texel of the search blocked, and the kernel within it: the umbra
-    bool umbra = found.y >= found.z * 0.9999;
-    float gap = max(dR - dB, 0.0);
-    // the penumbra: similar triangles from the light's size through the blockers' depth
-    float k = ortho ? gap / m.info.w : gap / max(dB, 1e-6);
-    ShadowKernel kernel;
-    if (tube) {
-        kernel = ShadowKernel(unit.centre * k, unit.x * k, unit.y * k);
-        float along_len = length(kernel.x), across_len = length(kernel.y);
-        kernel.x *= clamp(along_len, SHADOW_MIN_FILTER, SHADOW_TUBE_FILTER) / max(along_len, 1e-6);
-        kernel.y *= clamp(across_len, SHADOW_MIN_FILTER, SHADOW_MAX_FILTER) / max(across_len, 1e-6);
-        float shift = length(kernel.centre);
-        kernel.centre *= min(shift, SHADOW_TUBE_FILTER) / max(shift, 1e-6);
-    } else {
-        vec2 radius = clamp(light_texels * k, vec2(SHADOW_MIN_FILTER), vec2(SHADOW_MAX_FILTER));
-        kernel = ShadowKernel(vec2(0.0), vec2(radius.x, 0.0), vec2(0.0, radius.y));
-        if (umbra && all(lessThanEqual(radius, vec2(search.x.x, search.y.y)))) return vec2(0.0, gap);
-    }
-    bool round_light = s.maps.w > 0.5 && !tube;
-    return vec2(shadow_lattice(m, cube, kernel, round_light, false, bias, receiver).x, gap);
-}
-
 // The faces' axes (usdrender/gpu/shadow_plan.py CUBE_FACES: forward, up; right = forward x up)
 const vec3 CUBE_FORWARD[6] = vec3[6](vec3(1, 0, 0), vec3(-1, 0, 0), vec3(0, 1, 0), vec3(0, -1, 0),
                                      vec3(0, 0, 1), vec3(0, 0, -1));
@@ -404,6 +329,240 @@ int cube_face(vec3 d) {
     if (a.x >= a.y && a.x >= a.z) return d.x >= 0.0 ? 0 : 1;
     if (a.y >= a.z) return d.y >= 0.0 ? 2 : 3;
     return d.z >= 0.0 ? 4 : 5;
+}
+
+#if TUBE_SHADOWS
+const int TUBE_TAPS = 21;         // taps along a tube's line: W / s0 < 16 spacings, and margins
+const int TUBE_EDGE_STEPS = 6;    // halvings of a run's end: to a texel from spacings up to 64
+const float TUBE_THICKNESS = 0.5; // a caster's unseen depth behind its deepest front, per depth range
+
+// (blocked fraction, the blocked texels' mean depth) of the 2 x 2 texels around X, bilinearly
+// weighted, each compared against the receiver's plane there (as shadow_tap).
+vec2 shadow_blocked_tap(ShadowMap m, bool cube, vec2 X, float expected, ShadowReceiver r) {
+    vec4 z;
+    vec2 f;
+    vec4 lit = shadow_texels_lit(m, cube, X, expected, r, z, f);
+    vec4 w = vec4((1.0 - f.x) * f.y, f.x * f.y, f.x * (1.0 - f.y), (1.0 - f.x) * (1.0 - f.y)) * (1.0 - lit);
+    float b = dot(w, vec4(1.0));
+    return vec2(b, b > 0.0 ? dot(w, z) / b : 0.0);
+}
+
+// The length of [a, b] (either order) inside [seg.x, seg.y].
+float tube_cover(float a, float b, vec2 seg) {
+    return max(min(max(a, b), seg.y) - max(min(a, b), seg.x), 0.0);
+}
+
+// A tube's line in the map (tube_back_projected): the row through P's texel, its direction and
+// P's place along it, and how its taps are compared.
+struct TubeLine {
+    vec2 e;        // unit direction in texel space
+    vec2 origin;   // the texel where x = 0 on the row
+    vec2 t;        // P's texel
+    float dR;      // P's distance
+    vec2 grad;     // the receiver's plane
+    float bias;
+    int first;     // the cube's first face record, and its centre (cube_face_map)
+    vec3 centre;
+};
+
+// (hidden fraction, depth) of the tap at x along the line. A tap off the face (the line runs
+// as far as the tube's image, which may leave it) is read in the face its ray goes through
+// (the depths are distances along each texel's ray in every face), without shadow_join (its
+// planes are in the receiver's face); clamped to the face's edge it read the edge's casters
+// (a step in a post's shadow where the receivers' face changed).
+vec2 tube_tap(ShadowMap m, bool cube, TubeLine line, float x, ShadowReceiver receiver) {
+    vec2 X = line.origin + x * line.e;
+    float expected = line.dR + dot(line.grad, X - line.t) - line.bias;
+    float size = m.info.x;
+    if (cube && (any(lessThan(X, vec2(1.0))) || any(greaterThan(X, vec2(size - 1.0))))) {
+        vec3 right = m.right_layer.xyz, up = m.up_scale.xyz;
+        vec2 ndc = (X / size * 2.0 - 1.0) * m.linear.z;
+        vec3 d = cross(up, right) + ndc.x * right + ndc.y * up;
+        ShadowMap n = cube_face_map(shadow_maps[line.first], cube_face(d), line.centre);
+        vec3 forward = cross(n.up_scale.xyz, n.right_layer.xyz);
+        vec2 there = vec2(dot(d, n.right_layer.xyz), dot(d, n.up_scale.xyz)) / (dot(d, forward) * m.linear.z);
+        ShadowReceiver elsewhere = receiver;
+        elsewhere.tolerance = -1.0;  // no plane is taken for the receiver's (shadow_join)
+        return shadow_blocked_tap(n, cube, (there * 0.5 + 0.5) * size, expected, elsewhere);
+    }
+    return shadow_blocked_tap(m, cube, X, expected, receiver);
+}
+
+// The edge between hidden tap x_hidden and lit tap x_lit, halved down to a texel: (x, depth
+// of the hidden side). A run's ends at its taps would move in steps of the spacing from one
+// row to the next (bands in the penumbra).
+vec2 tube_edge(ShadowMap m, bool cube, TubeLine line, float x_hidden, float x_lit, float z,
+               ShadowReceiver receiver) {
+    for (int i = 0; i < TUBE_EDGE_STEPS && abs(x_lit - x_hidden) > 1.0; ++i) {
+        float x = 0.5 * (x_hidden + x_lit);
+        vec2 tap = tube_tap(m, cube, line, x, receiver);
+        if (tap.x >= 0.5) {
+            x_hidden = x;
+            z = tap.y;
+        } else {
+            x_lit = x;
+        }
+    }
+    return vec2(0.5 * (x_hidden + x_lit), z);
+}
+
+// The part of the tube (seg, at k = 1) that a run of hidden taps from ends.x to ends.y (their
+// front depths `front`, the run's depths from `range.x` to `range.y`) hides from P, the caster
+// taken as solid from its front down to the run's deepest depth and half as far again (a
+// round caster's back, unseen from the light's centre): an end facing away from P's texel
+// hides the tube through that depth, an end facing it through its front.
+float tube_run_hidden(vec2 ends, vec2 front, vec2 range, float dR, float depth_scale, vec2 seg) {
+    float back = min(range.y + TUBE_THICKNESS * (range.y - range.x), dR);
+    vec2 z = vec2(ends.x < 0.0 ? back : front.x, ends.y > 0.0 ? back : front.y);
+    vec2 k = max((dR - z) / (depth_scale > 0.0 ? vec2(depth_scale) : max(z, vec2(1e-6))), vec2(1e-4));
+    return tube_cover(ends.x / k.x, ends.y / k.y, seg);
+}
+
+// (lit fraction, caster-to-receiver distance) of P under a tube, by back-projection: a caster
+// at offset x along the tube's line in the map (texels at P's depth) and depth z hides the
+// tube's point at x / k, k = (dR - z) / z (similar triangles). Taps along the line, on a
+// lattice fixed in the map (spacing s0, a power of two, W / 16 < s0 <= W / 8 for the line's
+// length W), make runs of hidden taps, their ends found to a texel (tube_edge), each a caster
+// solid behind its front (tube_run_hidden); the tube is a box along its axis, `light` (its
+// centre, half length) in texels at k = 1 (tube_segment). Across the line, the two rows
+// about P, by distance. A PCSS kernel of the casters' mean depth hid a ball's cap-shaped
+// front as if all of it were as near the tube as its top: a light core where the tube is
+// hidden.
+vec2 tube_back_projected(ShadowMap m, bool cube, vec2 t, vec2 e, vec2 light, float depth_scale,
+                         float dR, vec2 grad, float bias, ShadowReceiver receiver, int first_face, vec3 centre) {
+    float half_length = max(light.y, 0.25);
+    vec2 seg = vec2(light.x - half_length, light.x + half_length);
+    // casters up to halfway (k <= 1) can hide the tube from P: the line from P's texel on
+    float lo = min(0.0, seg.x), hi = max(0.0, seg.y);
+    float s0 = exp2(floor(log2(max((hi - lo) / 8.0, 1.0))));
+    vec2 across = vec2(-e.y, e.x);
+    float te = dot(t, e), ta = dot(t, across);
+    float first = floor((te + lo) / s0) - 1.0;
+    int taps = min(int(ceil((te + hi) / s0 - first)) + 2, TUBE_TAPS);
+    float row0 = floor(ta), fa = ta - row0;
+    float hidden = 0.0;
+    vec2 depth = vec2(0.0);  // the hidden taps' depth sum and weight (the gap)
+    for (int r = 0; r < 2; ++r) {
+        float row_weight = r == 0 ? 1.0 - fa : fa;
+        if (row_weight <= 0.0) continue;
+        TubeLine line = TubeLine(e, (row0 + float(r)) * across + te * e, t, dR, grad, bias, first_face, centre);
+        float sum = 0.0;
+        bool open = false;
+        vec2 ends = vec2(0.0), front = vec2(0.0), range = vec2(0.0);
+        vec2 previous = vec2(0.0);  // the last tap: x, depth
+        for (int i = 0; i < taps; ++i) {
+            float x = (first + float(i)) * s0 - te;  // along the line from P's texel
+            vec2 tap = tube_tap(m, cube, line, x, receiver);
+            bool hides = tap.x >= 0.5;
+            if (hides && !open) {
+                vec2 edge = i > 0 ? tube_edge(m, cube, line, x, previous.x, tap.y, receiver)
+                                  : vec2(x - 0.5 * s0, tap.y);
+                open = true;
+                ends.x = edge.x;
+                front.x = edge.y;
+                range = vec2(min(tap.y, edge.y), max(tap.y, edge.y));
+            } else if (!hides && open) {
+                vec2 edge = tube_edge(m, cube, line, previous.x, x, previous.y, receiver);
+                range = vec2(min(range.x, edge.y), max(range.y, edge.y));
+                sum += tube_run_hidden(vec2(ends.x, edge.x), vec2(front.x, edge.y), range, dR, depth_scale, seg);
+                open = false;
+            }
+            if (hides) {
+                range = vec2(min(range.x, tap.y), max(range.y, tap.y));
+                depth += row_weight * vec2(tap.y, 1.0);
+            }
+            previous = vec2(x, tap.y);
+        }
+        if (open) {
+            sum += tube_run_hidden(vec2(ends.x, previous.x + 0.5 * s0), vec2(front.x, previous.y), range, dR,
+                                   depth_scale, seg);
+        }
+        hidden += row_weight * sum;
+    }
+    if (depth.y <= 0.0) return vec2(1.0, 0.0);
+    float lit = clamp(1.0 - hidden / (2.0 * half_length), 0.0, 1.0);
+    return vec2(lit, max(dR - depth.x / depth.y, 0.0));
+}
+
+#endif
+
+// (lit fraction, caster-to-receiver distance) of P in one map.
+vec2 shadow_in_map(ShadowLight s, ShadowMap m, bool cube, vec3 P, vec3 N, vec3 origin, vec3 dir) {
+    bool ortho = m.info.z > 0.5;
+    vec3 w = ortho ? dir : normalize(P - origin);  // the light's ray at P
+    // a texel's world size at P: perspective texels grow with the depth along the map's axis
+    // (forward = up x right), so a plane facing the light gets the same kernel everywhere
+    float texel = ortho ? m.info.y
+                        : m.info.y * max(dot(P - origin, cross(m.up_scale.xyz, m.right_layer.xyz)), 1e-6);
+    float n_w = dot(N, w);
+    float sin_t = sqrt(clamp(1.0 - n_w * n_w, 0.0, 1.0));
+    vec3 Q = P + N * (SHADOW_NORMAL_OFFSET * texel * sin_t * (n_w <= 0.0 ? 1.0 : -1.0));
+    vec4 clip = m.view_projection * vec4(Q, 1.0);
+    if (clip.w <= 0.0) return vec2(1.0, 0.0);
+    vec2 ndc = clip.xy / clip.w;
+    if (any(greaterThan(abs(ndc), vec2(1.0)))) return vec2(1.0, 0.0);
+    float size = m.info.x;
+    vec2 t = (ndc * 0.5 + 0.5) * size;
+    float dR = ortho ? dot(Q, dir) : length(Q - origin);
+    // the receiver's plane: depth change per texel along the map's axes (receiver-plane bias)
+    vec3 u = m.right_layer.xyz, v = m.up_scale.xyz;
+    if (!ortho) {
+        u = normalize(u - w * dot(u, w));
+        v = normalize(cross(w, u)) * sign(dot(cross(w, u), v));
+    }
+    float facing = min(n_w, -0.1);  // light arrives against the normal (n.w < 0)
+    vec2 grad = clamp(-vec2(dot(N, u), dot(N, v)) / facing, -SHADOW_MAX_SLOPE, SHADOW_MAX_SLOPE) * texel;
+    float bias = SHADOW_DEPTH_BIAS * texel + 0.5 * (abs(grad.x) + abs(grad.y));
+    ShadowReceiver receiver = ShadowReceiver(t, dR, SHADOW_PLANE_TOLERANCE * bias, grad, ortho);
+#if TUBE_SHADOWS
+    if (s.maps.w > 1.5) {
+        // a CylinderLight: the part of its length that lights P, seen along its axis in the map
+        // (docs/lights.md, "Shadows"), back-projected from the casters along that line
+        vec3 a = normalize(lights[int(s.falloff.w)].axis_u_extent.xyz);
+        vec2 seg = tube_segment(P, origin, a, s.size.x, s.size.y);
+        vec2 along = vec2(dot(a, u), dot(a, v));  // foreshortened: |along| = sin(a, w)
+        // the line's direction at P's texel: the image of the plane through the light's centre,
+        // P and the axis, which holds every ray from P to the tube (in a cube face the map of a
+        // + delta a about P's ray w; the map's own axes alone run the wrong way in the faces the
+        // axis points into, where the tube's image runs from P's texel to the face's centre)
+        vec3 right = m.right_layer.xyz, up = m.up_scale.xyz, forward = cross(up, right);
+        float wf = ortho ? 1.0 : dot(w, forward), af = ortho ? 0.0 : dot(a, forward);
+        vec2 image = vec2(dot(a, right) * wf - dot(w, right) * af, dot(a, up) * wf - dot(w, up) * af);
+        vec2 e = length(image) > 1e-6 ? normalize(image) : vec2(1.0, 0.0);
+        vec2 light = vec2(dot(along, e) * seg.x, length(along) * seg.y) / texel;
+        float depth_scale = ortho ? m.info.w : 0.0;
+        return tube_back_projected(m, cube, t, e, light, depth_scale, dR, grad, bias, receiver, int(s.maps.x),
+                                   origin);
+    }
+#endif
+    // blocker search: as far as the light's size lets a caster reach (the kernel with a
+    // blocker halfway: its gap over its distance 1)
+    vec2 light_texels = ortho ? s.size.xy * m.info.w / texel : s.size.xy / texel;
+    ShadowKernel search = ShadowKernel(vec2(0.0), vec2(clamp(light_texels.x, 1.0, SHADOW_MAX_FILTER), 0.0),
+                                       vec2(0.0, clamp(light_texels.y, 1.0, SHADOW_MAX_FILTER)));
+    // only the kernel drops a surface through the receiver: the search keeps it in the
+    // blockers' depth, so a penumbra keeps its width (dropping it there too darkened a band
+    // of a softbox's floor)
+    vec4 found = shadow_lattice(m, cube, search, false, true, bias, receiver);
+    if (found.y <= 0.0) return vec2(1.0, 0.0);
+    // the blockers' depth: the far end of a uniform spread of their mean and variance (mean +
+    // sqrt(3) sigma), not their mean. A sphere's blockers run from its cap to its silhouette,
+    // and the penumbra's outer edge is the silhouette's: from the mean the penumbra came out too
+    // wide (docs/lights.md, "Filtering (PCSS)"); one flat blocker has no spread and is as before
+    float dB = found.x / found.y;
+    float mean_gap = dB - dR;
+    float spread = sqrt(max(found.w / found.y - mean_gap * mean_gap, 0.0));
+    dB = min(dB + 1.7320508 * spread, dR);
+    // every texel of the search blocked, and the kernel within it: the umbra
+    bool umbra = found.y >= found.z * 0.9999;
+    float gap = max(dR - dB, 0.0);
+    // the penumbra: similar triangles from the light's size through the blockers' depth
+    float k = ortho ? gap / m.info.w : gap / max(dB, 1e-6);
+    vec2 radius = clamp(light_texels * k, vec2(SHADOW_MIN_FILTER), vec2(SHADOW_MAX_FILTER));
+    ShadowKernel kernel = ShadowKernel(vec2(0.0), vec2(radius.x, 0.0), vec2(0.0, radius.y));
+    if (umbra && all(lessThanEqual(radius, vec2(search.x.x, search.y.y)))) return vec2(0.0, gap);
+    bool round_light = s.maps.w > 0.5;
+    return vec2(shadow_lattice(m, cube, kernel, round_light, false, bias, receiver).x, gap);
 }
 
 // (lit fraction, caster distance) of P for a shadowed light: its cascade (blended into the

@@ -540,12 +540,11 @@ def test_shading_passes_with_other_shadow_parameters_get_maps_of_their_own():
     assert listed.validated_wiring.nodes[2].inputs["shadows"] == "sun_maps.maps"
 
 
-def _tube_visibility(P: np.ndarray, half_length: float, height: float, ball, radius: float,
-                     n: int = 96) -> np.ndarray:
+def _tube_visibility(P: np.ndarray, half_length: float, height: float, balls, n: int = 96) -> np.ndarray:
     """The lit fraction of a thin tube along x at ``height`` (centre above the origin) seen
-    from floor points P (..., 3): its points' rays to P tested against the ball, each weighted
-    by what it gives P (the silhouette's width times its sine to the axis, the floor's cosine,
-    over the squared distance)."""
+    from floor points P (..., 3): its points' rays to P tested against the balls ((centre,
+    radius) pairs), each weighted by what it gives P (the silhouette's width times its sine to
+    the axis, the floor's cosine, over the squared distance)."""
     s = (np.arange(n) + 0.5) / n * 2 - 1
     q = np.stack([s * half_length, np.full(n, height), np.zeros(n)], -1)  # (n, 3)
     d = q - P[..., None, :]  # (..., n, 3)
@@ -553,32 +552,44 @@ def _tube_visibility(P: np.ndarray, half_length: float, height: float, ball, rad
     dist = np.sqrt(d2)
     sin_axis = np.sqrt(np.maximum(1 - (d[..., 0] / dist) ** 2, 0))
     weight = sin_axis * (d[..., 1] / dist) / d2
-    # the segment P -> q meets the ball where its nearest point to the centre lies within it
-    c = np.asarray(ball, float) - P[..., None, :]
-    t = np.clip((c * d).sum(-1) / d2, 0, 1)
-    miss = ((c - d * t[..., None]) ** 2).sum(-1) > radius * radius
+    miss = np.ones(d2.shape, bool)
+    for ball, radius in balls:
+        # the segment P -> q meets the ball where its nearest point to the centre lies within it
+        c = np.asarray(ball, float) - P[..., None, :]
+        t = np.clip((c * d).sum(-1) / d2, 0, 1)
+        miss &= ((c - d * t[..., None]) ** 2).sum(-1) > radius * radius
     return (weight * miss).sum(-1) / weight.sum(-1)
 
 
 def test_cylinder_light_shadow_matches_a_ray_cast_penumbra(render_to, stage_dir):
-    """A 2 m CylinderLight along x, 2 m over the floor, and a ball off its middle: the floor's
-    lit fraction against the tube's visible share from each point (ray-cast in numpy). The
-    tube casts a short, soft shadow under the ball, not the dark disc a point at its centre
-    would cast 2 x further out."""
-    half, height, ball, radius = 1.0, 2.0, (0.55, 1.0, 0.15), 0.2
+    """A 1.6 m CylinderLight along x, 2 m over the floor, a small ball off its middle and a big
+    one beside it (as in tools/cycles_scenes/cylinder.usda): the floor's lit fraction against
+    the tube's visible share from each point (ray-cast in numpy). The tube casts short, soft
+    shadows, not the dark discs a point at its centre would cast 2 x further out, and the big
+    ball's has a dark core, where it hides all of the tube."""
+    half, height = 0.8, 2.0
+    balls = [((0.55, 1.0, 0.15), 0.2), ((0.0, 0.9, -0.7), 0.35)]
     attrs = (f"    float inputs:intensity = 30\n    float inputs:radius = 0.03\n"
              f"    float inputs:length = {2 * half}")
-    stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + _ball(ball, radius)
+    view = FLOOR_VIEW.replace(square_camera("(0, 6, 0)", -90), square_camera("(0, 6, -0.9)", -90))
+    big = _ball(*balls[1]).replace('"Ball"', '"Big"')
+    stage = write_stage(stage_dir, view + LOOKS + _ball(*balls[0]) + big
                         + light_prim("CylinderLight", "Tube", attrs, translate=(0, height, 0)))
     ratio, P, floor, _ = _ratio(render_to, stage, "64x64")
-    ball_shadow = floor & (np.hypot(P[..., 0] - ball[0], P[..., 2] - ball[2]) > radius + 0.05)
-    got = ratio[..., 0][ball_shadow]
-    expected = _tube_visibility(P[ball_shadow], half, height, ball, radius)
-    assert expected.min() < 0.7 and (expected < 0.98).mean() > 0.05
+    shadows = floor.copy()
+    for (x, _, z), radius in balls:
+        shadows &= np.hypot(P[..., 0] - x, P[..., 2] - z) > radius + 0.05
+    got = ratio[..., 0][shadows]
+    expected = _tube_visibility(P[shadows], half, height, balls)
+    core = expected < 0.1
+    assert core.sum() > 20 and (expected < 0.98).mean() > 0.05
     err = np.abs(got - expected)
-    # measured: mean 0.019, 95th percentile 0.13 (the worst near the cube face's edge, where the
-    # kernel's shifted taps are clamped to the face); from the tube's centre 0.045 and 0.33
-    assert err.mean() < 0.025 and np.percentile(err, 95) < 0.2, (err.mean(), np.percentile(err, 95))
+    # measured: mean 0.027, 95th percentile 0.15, the core 0.02 lit against 0.05 (with
+    # shadow_mask: full, the filter alone: 0.022 and 0.08). With a PCSS kernel of the part of
+    # the tube that lights P, the blockers' depth shifting and stretching it (before): mean
+    # 0.065, 95th percentile 0.24, the core 0.31 lit
+    assert err.mean() < 0.035 and np.percentile(err, 95) < 0.18, (err.mean(), np.percentile(err, 95))
+    assert got[core].mean() < 0.1, got[core].mean()
 
 
 def _rect_visibility(P: np.ndarray, centre, half: float, ball, radius: float, n: int = 24) -> np.ndarray:

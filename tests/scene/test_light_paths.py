@@ -17,6 +17,7 @@ from usdrender.scene.features import (
     PATH_WEIGHTED,
     SceneFeatures,
     light_paths,
+    scene_features,
 )
 
 
@@ -41,3 +42,22 @@ def test_points_shaping_multipliers_and_clearcoat_add_their_paths():
 
 def test_features_made_without_a_scene_keep_every_path():
     assert SceneFeatures().light_paths == ALL_PATHS
+
+
+def test_only_a_shadowed_cylinder_light_asks_for_the_tubes_shadow_code():
+    """TUBE_SHADOWS (the back-projection, shaders/common/shadows.glsl) is compiled only for a
+    scene where a CylinderLight casts: not for casting lights of other kinds, nor for a tube
+    whose shadows are off."""
+    def tubes(kinds, shadows, cast_tube=True):
+        scene = light_field(8, kinds=kinds, shadows=shadows)
+        if not cast_tube:
+            from usdrender.scene.types import CYLINDER
+
+            scene.lights.shadow_enable[scene.lights.kind == CYLINDER] = 0.0
+        return scene_features(scene, draws_transparent=True).shadowed_tubes
+
+    assert tubes(("sphere", "cylinder"), shadows=True)
+    assert not tubes(("sphere", "rect", "disk"), shadows=True)
+    assert not tubes(("sphere", "cylinder"), shadows=False)
+    assert not tubes(("sphere", "cylinder"), shadows=True, cast_tube=False)
+    assert SceneFeatures().shadowed_tubes  # without a scene, everything

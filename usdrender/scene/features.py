@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 # bits of LIGHT_PATHS (shaders/common/scene.glsl)
 PATH_POINT, PATH_SPHERE, PATH_RECT, PATH_DISK, PATH_CYLINDER = 1, 2, 4, 8, 16
 PATH_SHAPING, PATH_IES, PATH_RECT_TEXTURE, PATH_WEIGHTED, PATH_COAT = 32, 64, 128, 256, 512
@@ -19,6 +21,9 @@ class SceneFeatures:
 
     extended_gbuffer: bool = False  # a material textures an input the lean G-buffer lacks
     casting_lights: bool = False  # a light asks for shadows: shading passes compile lookups in
+    # a CylinderLight asks for shadows: the lookups compile its back-projection in (TUBE_SHADOWS
+    # in shaders/common/shadows.glsl, a cost every other scene is spared); True without a scene
+    shadowed_tubes: bool = True
     # the pipeline has no pass that draws transparent surfaces, so every pass that draws the
     # scene draws them opaque (and they cast shadows)
     transparent_opaque: bool = False
@@ -80,10 +85,14 @@ def light_paths(scene) -> int:
 
 def scene_features(scene, draws_transparent: bool) -> SceneFeatures:
     """``draws_transparent``: the pipeline has a pass that draws transparent surfaces."""
+    from usdrender.scene.types import CYLINDER
+
     enabled = scene.lights.shadow_enable
+    casting = np.zeros(len(scene.lights.kind), bool) if enabled is None else enabled > 0.0
     domes = [d for d in scene.domes if d.emits]
     return SceneFeatures(extended_gbuffer=needs_extended(scene),
-                         casting_lights=enabled is not None and bool((enabled > 0.0).any()),
+                         casting_lights=bool(casting.any()),
+                         shadowed_tubes=bool((casting & (scene.lights.kind == CYLINDER)).any()),
                          transparent_opaque=not draws_transparent,
                          light_paths=light_paths(scene),
                          light_names=tuple(scene.lights.paths), light_tags=tuple(scene.lights.groups),
