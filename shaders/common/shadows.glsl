@@ -522,9 +522,9 @@ vec2 shadow_in_map(ShadowLight s, ShadowMap m, bool cube, vec3 P, vec3 N, vec3 o
         vec2 seg = tube_segment(P, origin, a, s.size.x, s.size.y);
         vec2 along = vec2(dot(a, u), dot(a, v));  // foreshortened: |along| = sin(a, w)
         // the line's direction at P's texel: the image of the plane through the light's centre,
-        // P and the axis, which holds every ray from P to the tube (in a cube face the map of a
-        // + delta a about P's ray w; the map's own axes alone run the wrong way in the faces the
-        // axis points into, where the tube's image runs from P's texel to the face's centre)
+        // P and the axis, which holds every ray from P to the tube (the map's image of w + delta
+        // a about P's ray w). In the faces the axis points into it runs from P's texel to the
+        // face's centre, where the axis has no component along the map's own axes
         vec3 right = m.right_layer.xyz, up = m.up_scale.xyz, forward = cross(up, right);
         float wf = ortho ? 1.0 : dot(w, forward), af = ortho ? 0.0 : dot(a, forward);
         vec2 image = vec2(dot(a, right) * wf - dot(w, right) * af, dot(a, up) * wf - dot(w, up) * af);
