@@ -6,7 +6,9 @@
 // COUNT_ONLY writes the number of lights that reach the pixel instead (for k_mean); FLOOR
 // shades every listed light without the test (the benchmark's floor). REFINED reads the
 // lists of 4 x 4 pixel blocks (tiled mode, see light_refine.comp) instead of the cells'; with
-// FACING those hold only lights in front of a pixel, and COUNT_ONLY counts those.
+// FACING those hold only lights in front of a pixel, and COUNT_ONLY counts those. LIGHT_PARTS
+// shades every other pixel's lights alone, their diffuse and specular parts apart
+// (common/light_rate.glsl).
 #include "common/scene.glsl"
 #include "common/surface.glsl"
 #include "common/gbuffer.glsl"
@@ -19,6 +21,10 @@
 #include "common/indirect_deferred.glsl"
 #include "common/hdr_output.glsl"
 
+// the depth test before the shader, though finite_hdr may write a storage buffer: the last
+// draw of the half-rate loop shades only the pixels its estimate left (lighting_upsample.frag)
+layout(early_fragment_tests) in;
+
 uniform vec3 u_camera_position;
 #if VOLUMES
 uniform sampler2D u_accumulated;
@@ -30,19 +36,25 @@ uniform sampler2D u_accumulated_group2;
 uniform sampler2D u_accumulated_group3;
 #endif
 #endif
+#if !LIGHT_PARTS
 #if AOV_SPLITS
 layout(location = 0)
 #endif
 out vec4 out_color;
+#endif
 
 void main() {
-    ivec2 px = ivec2(gl_FragCoord.xy);
+    ivec2 px = shaded_pixel();  // LIGHT_PARTS: every other pixel (common/light_rate.glsl)
     Surface s;
     if (!gbuffer_surface(px, s)) {
+#if LIGHT_PARTS
+        write_light_parts(vec3(0.0));
+#else
         vec3 sky = dome_background_at(u_inverse_view_projection, u_size, gl_FragCoord.xy);
         out_color = vec4(finite_hdr(sky), 0.0);
 #if AOV_SPLITS
         split_write(vec3(0.0), vec3(0.0), sky);
+#endif
 #endif
         return;
     }
@@ -85,7 +97,13 @@ void main() {
     out_color = vec4(float(reached), 0.0, 0.0, 1.0);
 #else
     Shading p = prepare_shading(s, normalize(u_camera_position - s.position));
+#if LIGHT_PARTS
+    // the lights alone, before the albedo and occlusion (the rest is lighting_upsample.frag's)
+    p = loop_parts_shading(p);
+    vec3 color = vec3(0.0);
+#else
     vec3 color = s.emissive + ambient_term(s) * ao + dome_light(p, s.position, ao) + indirect_at_pixel(p, px);
+#endif
     uint distant = uint(u_distant_count);
     // one loop for the distant lights and the cell's list: a second copy of the BRDF in a
     // second loop costs llvmpipe about 16 ms a 1080p frame even when it runs no iteration
@@ -103,7 +121,11 @@ void main() {
         if (is_distant || light_reaches(light, s.position)) color += shade_prepared(p, s.position, light, int(index));
 #endif
     }
+#if LIGHT_PARTS
+    write_light_parts(color);
+#else
     out_color = vec4(finite_hdr(color), 1.0);
+#endif
 #if AOV_SPLITS
     split_write(s.emissive, ambient_term(s) * ao, vec3(0.0));
 #endif

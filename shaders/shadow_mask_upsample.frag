@@ -21,26 +21,13 @@
 #include "common/lights.glsl"
 #include "common/deferred.glsl"
 #include "common/shadow_mask_draw.glsl"
+#include "common/coarse_samples.glsl"
 
 uniform vec3 u_camera_position;
 uniform sampler2DArray u_shadow_mask_coarse;
 uniform int u_step;  // pixels per texel of this level
 
-const float SAME_NORMAL = 0.95;  // cosine between the normals
-const float SAME_PLANE = 0.01;   // distance from p's tangent plane, per unit of view distance
 const float SMOOTH = 0.05;       // largest difference between the samples' lit fractions
-
-// Whether the sample at pixel q lies on the surface at P with normal N (view distance d).
-bool same_surface(ivec2 q, vec3 P, vec3 N, float d) {
-    float depth = texelFetch(u_depth, q, 0).r;
-    if (depth <= 0.0) return false;
-    vec3 n;
-    float metallic;
-    uint material;
-    unpack_normal_material(texelFetch(u_normal_material, q, 0), n, metallic, material);
-    return dot(n, N) >= SAME_NORMAL
-           && abs(dot(pixel_position(q, depth) - P, N)) <= SAME_PLANE * d;
-}
 
 // The coarser level's layer at texels q0, (q1.x, q0.y), (q0.x, q1.y) and q1.
 vec4 samples(ivec2 q0, ivec2 q1, int layer) {
@@ -50,28 +37,9 @@ vec4 samples(ivec2 q0, ivec2 q1, int layer) {
                 texelFetch(u_shadow_mask_coarse, ivec3(q1, layer), 0).r);
 }
 
-// Whether texel t's samples lie on its pixel's surface s: q0, q1 its texels of the coarser
-// level, f its bilinear weights (an even t: its own texel, on it).
-bool on_surface(ivec2 t, Surface s, out ivec2 q0, out ivec2 q1, out vec2 f) {
-    q0 = t / 2;
-    ivec2 odd = t - 2 * q0;  // 1 where t lies between two samples along that axis
-    q1 = min(q0 + odd, textureSize(u_shadow_mask_coarse, 0).xy - 1);
-    f = vec2(odd) * 0.5;
-    if (odd == ivec2(0)) return true;  // its own sample
-    float d = length(s.position - u_camera_position);
-    int to_pixel = 2 * u_step;
-    return same_surface(ivec2(q1.x, q0.y) * to_pixel, s.position, s.normal, d)
-           && same_surface(ivec2(q0.x, q1.y) * to_pixel, s.position, s.normal, d)
-           && same_surface(q1 * to_pixel, s.position, s.normal, d);
-}
-
 // Whether a light's four samples v are within SMOOTH of each other.
 bool smooth_samples(vec4 v) {
     return max(max(v.x, v.y), max(v.z, v.w)) - min(min(v.x, v.y), min(v.z, v.w)) <= SMOOTH;
-}
-
-float bilinear(vec4 v, vec2 f) {
-    return mix(mix(v.x, v.y, f.x), mix(v.z, v.w, f.x), f.y);
 }
 
 void main() {
@@ -81,7 +49,8 @@ void main() {
     bool surface = gbuffer_surface(t * u_step, s);
     ivec2 q0, q1;
     vec2 f;
-    bool same = surface && on_surface(t, s, q0, q1, f);
+    bool same = surface && on_surface(t, s, textureSize(u_shadow_mask_coarse, 0).xy, u_step,
+                                     u_camera_position, q0, q1, f);
 #if EXACT
     // the texels the estimate left (the depth test holds the others back): per light, the
     // estimate where its samples are smooth, its own lookup where not (a light whose samples

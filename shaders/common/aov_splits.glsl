@@ -7,8 +7,12 @@
 // GROUP_SLOTS (0-4): how many light groups one draw writes, groups u_group_base ... + SLOTS-1;
 // a pass with more groups draws again with the next base. Each light's group is its entry in
 // the LightGroups buffer (one int per light, in the Lights buffer's order).
+#include "common/light_rate.glsl"
 #ifndef AOV_SPLITS
 #define AOV_SPLITS 0
+#endif
+#if LIGHT_PARTS && !AOV_SPLITS
+vec3 split_diffuse;  // the diffuse part of the last light result (brdf.glsl), for the loop's parts
 #endif
 #if AOV_SPLITS
 #ifndef GROUP_SLOTS

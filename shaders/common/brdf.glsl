@@ -110,7 +110,7 @@ vec3 preview_surface_lit(Shading p, vec3 L, vec3 E, vec2 weights) {
         s2 = p.coat * specular_lobe(vec3(p.coat_f0), vec3(1.0), p.coat_roughness, fresnel,
                                     n_dot_l, p.n_dot_e, n_dot_h);
     }
-#if AOV_SPLITS
+#if AOV_SPLITS || LIGHT_PARTS
     split_diffuse = p.occlusion * n_dot_l * (d * weights.x) * E;
 #endif
     return p.occlusion * n_dot_l * (d * weights.x + (s1 + s2) * weights.y) * E;
@@ -140,7 +140,7 @@ vec3 preview_surface_area(Shading p, AreaTerms t, vec3 L_e, vec2 weights) {
     vec3 s1 = (p.f0 * ab.x + (p.f90 - p.f0) * ab.y) * t.specular * t.tint_specular;
     vec3 s2 = vec3(p.coat * (p.coat_f0 * coat_ab.x + (1.0 - p.coat_f0) * coat_ab.y) * t.coat)
             * t.tint_specular;
-#if AOV_SPLITS
+#if AOV_SPLITS || LIGHT_PARTS
     split_diffuse = p.occlusion * (d * weights.x) * L_e;
 #endif
     return p.occlusion * (d * weights.x + (s1 + s2) * weights.y) * L_e;
@@ -165,7 +165,7 @@ vec3 blinn_phong_lit(Shading p, vec3 L, vec3 E, vec2 weights) {
     vec3 halfway_dir = normalize(L + p.V);
     float spec = pow(max(dot(p.N, halfway_dir), 0.0), u_shininess);
     vec3 specular = spec * u_specular_strength * E;
-#if AOV_SPLITS
+#if AOV_SPLITS || LIGHT_PARTS
     split_diffuse = diffuse * p.diffuse * weights.x;
 #endif
     return diffuse * p.diffuse * weights.x + specular * weights.y;
@@ -177,7 +177,7 @@ vec3 blinn_phong_lit(Shading p, vec3 L, vec3 E, vec2 weights) {
 vec3 blinn_phong_area(Shading p, AreaTerms t, vec3 L_e, vec2 weights) {
     vec3 E = PI * L_e * t.tint_diffuse;
     float spec = pow(max(dot(p.N, normalize(t.L + p.V)), 0.0), u_shininess);
-#if AOV_SPLITS
+#if AOV_SPLITS || LIGHT_PARTS
     split_diffuse = p.diffuse * (t.diffuse * E) * weights.x;
 #endif
     return p.diffuse * (t.diffuse * E) * weights.x + spec * u_specular_strength * (t.unclipped * E) * weights.y;

@@ -37,9 +37,10 @@ bool shadow_reaches(Light light, vec3 P, vec3 N) {
                                                 && front_distance(light, P) > 0.0;
 }
 
-#if AOV_SPLITS
+#if AOV_SPLITS || LIGHT_PARTS
 // shade_prepared below is then the whole light, and the shade_prepared after it also sums it
-// by lobe and group for the split AOVs (common/aov_splits.glsl)
+// by lobe and group for the split AOVs (common/aov_splits.glsl), or its diffuse part for the
+// loop's half-rate draw (common/light_rate.glsl)
 #define shade_prepared shade_prepared_whole
 #endif
 // One light's radiance towards the viewer at P, for a point prepared once for all its lights:
@@ -100,13 +101,27 @@ vec3 shade_prepared(Shading p, vec3 P, Light light, int index) {
 #endif
 }
 
-#if AOV_SPLITS
+#if AOV_SPLITS || LIGHT_PARTS
 #undef shade_prepared
 vec3 shade_prepared(Shading p, vec3 P, Light light, int index) {
     split_diffuse = vec3(0.0);
     vec3 c = shade_prepared_whole(p, P, light, index);
+#if AOV_SPLITS
     split_light(c, index);
+#else
+    loop_diffuse += split_diffuse;
+#endif
     return c;
+}
+#endif
+
+#if LIGHT_PARTS
+// The Shading of the loop's half-rate draw: its diffuse and specular light before the
+// surface's albedo and occlusion, which lighting_upsample.frag applies per pixel.
+Shading loop_parts_shading(Shading p) {
+    p.diffuse = vec3(1.0);
+    p.occlusion = 1.0;
+    return p;
 }
 #endif
 

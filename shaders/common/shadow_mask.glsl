@@ -4,6 +4,7 @@
 // the loop reads that texel instead of filtering the maps.
 #include "common/scene.glsl"
 #include "common/shadows.glsl"
+#include "common/light_rate.glsl"
 
 #ifndef SHADOW_MASK
 #define SHADOW_MASK 0
@@ -12,10 +13,10 @@
 uniform sampler2DArray u_shadow_mask;
 
 // What multiplies light `index`'s contribution at this fragment's pixel: shadow:color where
-// it is hidden, white where lit (as light_shadow).
+// it is hidden, white where lit (as light_shadow), at the pixel the fragment shades.
 vec3 light_shadow_masked(int index) {
     int record = int(light_details[index].weights.w);
-    float lit = texelFetch(u_shadow_mask, ivec3(ivec2(gl_FragCoord.xy), record), 0).r;
+    float lit = texelFetch(u_shadow_mask, ivec3(shaded_pixel(), record), 0).r;
     return mix(shadow_lights[record].color.rgb, vec3(1.0), lit);
 }
 #endif

@@ -19,8 +19,10 @@ from usdrender.output.images import channels_by_name, write_exr
 pytestmark = pytest.mark.gl
 
 SIZE = "96x96"
+# irradiance times albedo 0.5, no range window to speak of, every pixel's own loop (the
+# oracles' tolerances are under the half-rate estimate's bound, docs/lights.md "Shading rate")
 DIFFUSE = ["lighting.shading_model=blinn_phong", "lighting.specular_strength=0",
-           "lighting.cutoff=1e-6"]  # irradiance times albedo 0.5, no range window to speak of
+           "lighting.cutoff=1e-6", "lighting.shading_rate=full"]
 
 
 def _light(kind: str, name: str, attrs: str, translate=(0.0, 1.5, 0.0), rotate_x=-90.0,

@@ -254,7 +254,8 @@ def test_light_range_window_matches_closed_form(render_to, stage_dir, mode):
     stage = floor_stage(stage_dir, BULB % ("Bulb", 0.1, 400, "(0.5, 1.5, -0.25)"))
     out, _ = render_to(stage, pipeline="deferred_basic", resolution="96x96", overrides=[
         "lighting.shading_model=blinn_phong", "lighting.specular_strength=0",
-        f"lighting.cutoff={cutoff}", f"lighting.mode={mode}"])
+        f"lighting.cutoff={cutoff}", f"lighting.mode={mode}",
+        "lighting.shading_rate=full"])  # the closed form to 2e-3: every pixel's own loop
     P = channels_by_name(out / "position.exr", ("P.x", "P.y", "P.z"))
     to_light = np.array([0.5, 1.5, -0.25]) - P
     d2 = np.sum(to_light * to_light, axis=-1)
@@ -281,13 +282,15 @@ def test_bad_lights_are_skipped_with_a_warning_in_every_mode(render_to, stage_di
     dirty_dir.mkdir()
     clean = floor_stage(clean_dir, good)
     dirty = floor_stage(dirty_dir, good + bad)
+    # every pixel's own loop: volumes shades no other way, and the modes are compared bit for bit
+    full = "lighting.shading_rate=full"
     ref, _ = render_to(clean, pipeline="deferred_basic", resolution="48x48",
-                       overrides=["lighting.mode=fullscreen"])
+                       overrides=["lighting.mode=fullscreen", full])
     expected = channels_by_name(ref / "lighting.exr", ("R", "G", "B", "A"))
     assert expected[..., :3].max() > 0
     for mode in ("fullscreen", *CULLED):
         out, manifest = render_to(dirty, pipeline="deferred_basic", resolution="48x48",
-                                  overrides=[f"lighting.mode={mode}"])
+                                  overrides=[f"lighting.mode={mode}", full])
         got = channels_by_name(out / "lighting.exr", ("R", "G", "B", "A"))
         np.testing.assert_array_equal(got, expected)
         assert manifest["scene"]["lights"] == 1

@@ -23,11 +23,12 @@ RGB = ("R", "G", "B")
 def test_deferred_equals_forward_on_default_scene(render_to, model, ambient):
     # effects off (pipelines/deferred_basic.yaml): SSAO, SSR and bloom have no forward twin;
     # the shadows filtered in the light loop as forward filters them (the shadow mask against
-    # the loop: tests/passes/test_shadows.py)
+    # the loop: tests/passes/test_shadows.py), every pixel's own loop as forward's fragments
+    # (the half-rate estimate against it: tests/passes/test_shading_rate.py)
     deferred, shadowed = render_to(DEFAULT_SCENE, pipeline="deferred_basic", resolution="160x90",
                                    overrides=[f"lighting.shading_model={model}",
                                               f"lighting.ambient={ambient}",
-                                              "lighting.shadow_mask=none"])
+                                              "lighting.shadow_mask=none", "lighting.shading_rate=full"])
     forward, forward_manifest = render_to(DEFAULT_SCENE, pipeline="forward", resolution="160x90",
                                           overrides=[f"forward.shading_model={model}",
                                                      f"forward.ambient={ambient}"])
@@ -142,7 +143,8 @@ def SphereLight "Bulb" {
 ''')
     out, manifest = render_to(stage, pipeline="deferred_basic", resolution=f"{SIZE}x{SIZE}",
                               overrides=["lighting.shading_model=blinn_phong",
-                                         "lighting.specular_strength=0"])
+                                         "lighting.specular_strength=0",
+                                         "lighting.shading_rate=full"])  # the closed form to 2e-3
     P = channels_by_name(out / "position.exr", ("P.x", "P.y", "P.z"))
     covered = channels_by_name(out / "lighting.exr", ("A",))[..., 0] > 0
     assert covered.all()  # the floor fills the view

@@ -378,8 +378,11 @@ def test_a_bulb_inside_its_sphere_light_does_not_hide_it(render_to, stage_dir):
     glass = _ball((0.3, 1.5, 0.0), 0.12)
     with_glass = write_stage(stage_dir, FLOOR_VIEW + LOOKS + glass + bulb, name="glass.usda")
     bare = write_stage(stage_dir, FLOOR_VIEW + LOOKS + bulb, name="bare.usda")
-    lit, P, manifest = _render(render_to, with_glass, "64x64")
-    reference, _, _ = _render(render_to, bare, "64x64")
+    # every pixel's own loop: the glass's outline sends the floor around it to the full loop
+    # in one render and not in the other, and the two are compared to 1e-3
+    full = ["lighting.shading_rate=full"]
+    lit, P, manifest = _render(render_to, with_glass, "64x64", full)
+    reference, _, _ = _render(render_to, bare, "64x64", full)
     floor = np.abs(P[..., 1]) < 1e-4
     assert manifest["stats"]["shadows"]["shadowed"] == 1 and floor.mean() > 0.9
     np.testing.assert_allclose(lit[floor], reference[floor], rtol=1e-3)

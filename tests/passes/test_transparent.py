@@ -18,7 +18,10 @@ BASE = ["aovs=[lighting, transparent]", "output.exr_precision=float", "lighting.
         "transparent.ambient=[0.1, 0.1, 0.1]",
         # shadows off: an opaque panel casts and a transparent one does not, so the renders
         # composed here would differ by the panels' shadows (tests/passes/test_shadows.py has those)
-        "lighting.shadows.enable=false", "transparent.shadows.enable=false"]
+        "lighting.shadows.enable=false", "transparent.shadows.enable=false",
+        # every pixel's own loop: an opaque panel's outline sends the wall around it to the full
+        # loop in one render and not in another, and the renders are composed to 2e-3
+        "lighting.shading_rate=full"]
 
 
 def _stage(folder, name, far_opacity=None, near_opacity=None, threshold=0.0):

@@ -77,6 +77,9 @@ class LightingRig:
         if mode == "forward":
             passes = [ForwardPass(ForwardPass.Params(**params))]
         else:
+            # every pixel's own loop (unless asked): the modes and forward are compared pixel by
+            # pixel, and a light's cost per pixel is what the benchmark measures
+            params = {"shading_rate": "full", **params}
             passes = [GBufferPass(GBufferPass.Params()),
                       LightingPass(LightingPass.Params(mode=mode, **params))]
         pipeline = Pipeline.build(passes, ["lighting"], f"<bench {mode}>", self.size)

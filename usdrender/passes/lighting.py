@@ -32,6 +32,7 @@ from usdrender.passes.common.aov_splits import FLOAT_HDR, AovSplits, split_aovs
 from usdrender.passes.dome_visibility import DomeOcclusionSettings, bind_resolved
 from usdrender.passes.gbuffer import bind_extended, extended_defines, gbuffer_inputs
 from usdrender.passes.indirect_maps import IndirectSettings, offers_indirect
+from usdrender.passes.lighting_rate import RATE_TEXTURES, HalfRate
 from usdrender.scene.light_groups import path_label
 from usdrender.scene.types import DEFAULT_CUTOFF
 
@@ -41,6 +42,7 @@ LightingMode = Literal["fullscreen", "volumes", "tiled", "clustered"]
 LightGroupMode = Literal["attribute", "per_light"]
 Quality = Literal["fast", "reference"]
 ShadowMaskMode = Literal["quarter", "half", "full", "none"]
+ShadingRate = Literal["half", "full"]
 HDR = TextureFormat(4, "f2")
 DOME_BACKGROUND = Field(True, description=(
     "show the stage's DomeLights where no geometry covers a pixel (alpha stays 0)"))
@@ -102,6 +104,19 @@ class LightingParams(ShadingParams):
         "screen-space mask (a shadow_mask pass) before the light loop, at quarter or half "
         "resolution upsampled where surface and shadow are smooth, or full; none: filtered "
         "in the loop (as quality reference)"))
+    shading_rate: ShadingRate = Field("half", description=(
+        "quality fast: the light loop shaded at every other pixel in x and y and brought to "
+        "full resolution where the surface, its shading inputs and the light are smooth (within "
+        "1/128 of the pixel's value), the full loop elsewhere; full: at every pixel, as quality "
+        "reference, the volumes mode and the lobe and light-group AOVs always are"))
+
+
+def half_rate(params: LightingParams, features) -> bool:
+    """Whether the lighting pass shades its light loop at half rate: ``shading_rate: half``
+    with quality fast, in a mode that loops per pixel (not volumes), no split AOVs asked for
+    (they are summed per pixel)."""
+    return (params.shading_rate == "half" and params.quality == "fast" and params.mode != "volumes"
+            and asked_splits(params, features) is None)
 
 
 def uses_shadow_mask(params: ShadingParams) -> bool:
@@ -311,6 +326,7 @@ class ShadingDraw:
     volumes: object
     fbo: object
     batch: range | None
+    rate: HalfRate | None = None  # the light loop at half rate (lighting_rate.py)
 
 
 class LightingPass(ShadesLights):
@@ -348,7 +364,8 @@ class LightingPass(ShadesLights):
                     *light_inputs(), *self.mask_input(), RESOLVED_INPUT],
             outputs=[Output("out", HDR if splits is None else FLOAT_HDR, primary=True,
                             alias="lighting", description="scene-linear HDR result")],
-            internal={**internal, **indirect_internal(self.params.indirect, features)},
+            internal={**internal, **indirect_internal(self.params.indirect, features),
+                      **(RATE_TEXTURES if half_rate(self.params, features) else {})},
             aovs=[AovSpec("lighting", ("R", "G", "B", "A"), "colour", sources=("lighting",),
                           description="scene-linear result of the lighting pass, A = coverage"),
                   shadow_aov(self.params.shadows), *split_aovs(features, self.per_light),
@@ -385,6 +402,8 @@ class LightingPass(ShadesLights):
         # one draw, or one per batch of light groups when the split AOVs are asked for
         batches = self.splits.batches if self.splits else [None]
         self.draws = [self._draw(context, base, batch) for batch in batches]
+        if half_rate(self.params, context.features):  # one draw: no split AOVs
+            self.draws[0].rate = self._half_rate(context, self.draws[0])
         self.program, self.volumes = self.draws[0].program, self.draws[0].volumes
         self.aov_targets: dict[str, tuple] = {}  # the shadow and indirect AOVs', made when asked for
         self.gather = None
@@ -419,6 +438,18 @@ class LightingPass(ShadesLights):
         return ShadingDraw(program, context.fullscreen_vao(program), unrefined, volumes,
                            context.framebuffer(targets), batch)
 
+    def _half_rate(self, context, draw: ShadingDraw) -> HalfRate:
+        """The half-rate programs of the mode's draw: its program and its tile-list variant with
+        LIGHT_PARTS, and the upsample's."""
+        if self.params.mode == "fullscreen":
+            parts = context.program("fullscreen.vert", "lighting.frag", {**self.defines, "LIGHT_PARTS": 1})
+            unrefined = None
+        else:
+            parts = self.lists_program(context, LIGHT_PARTS=1,
+                                       REFINED=int(self.grid.refine_program is not None))
+            unrefined = self.lists_program(context, LIGHT_PARTS=1) if draw.unrefined else None
+        return HalfRate.make(context, self.defines, parts, unrefined)
+
     def lists_program(self, context, **extra: object):
         """lighting_lists.frag for this mode's grid; ``extra`` defines select variants."""
         grid = self.grid.defines if self.grid else {"TILE_SIZE": 16, "SLICES": 1}
@@ -439,10 +470,36 @@ class LightingPass(ShadesLights):
                 self.bind_shading(context, prog, draw)
                 prog.set("u_view_projection", gl_matrix(context.camera.view_projection))
                 draw.volumes.draw(context)
-            prog = draw.program
-            if self.grid and self.grid.refine_program is not None and not self.grid.refined:
-                prog = draw.unrefined
-            self.shade(context, prog, draw=draw)
+            unrefined = self.grid and self.grid.refine_program is not None and not self.grid.refined
+            prog = draw.unrefined if unrefined else draw.program
+            if draw.rate is not None:
+                self.shade_half_rate(context, draw, unrefined)
+            self.shade(context, prog, draw=draw, depth_test=draw.rate is not None)
+        context.ctx.enable_only(context.ctx.NOTHING)
+
+    def shade_half_rate(self, context, draw: ShadingDraw, unrefined: bool) -> None:
+        """The light loop's parts at half rate, where their estimate holds, then the estimate at
+        full resolution there (marking those pixels in the depth the last, full draw tests)."""
+        rate = draw.rate
+        self.shade(context, rate.parts_unrefined if unrefined else rate.parts, target=rate.parts_fbo,
+                   draw=draw)
+
+        def bind(program) -> None:
+            bind_gbuffer(program, context)
+            if program.includes("common/lights.glsl"):
+                apply_shading_uniforms(program, self.params, context)
+                program.set("u_area_lights", False)  # they shade no light: no lobe to look up
+            else:  # the samples' tests: their view distance
+                program.set("u_camera_position", tuple(float(c) for c in context.camera.position))
+
+        rate.draw_smoothness(context, bind)
+
+        def bind_estimate(program) -> None:
+            bind(program)
+            bind_occlusion(program, context)
+            self.bind_indirect(program, context)
+
+        rate.draw_estimate(context, bind_estimate)
 
     def gather_indirect(self, context) -> bool:
         """The indirect irradiance at 1/scale of the frame from the virtual point lights (none
@@ -467,8 +524,10 @@ class LightingPass(ShadesLights):
         if draw.batch is not None:
             self.splits.bind(prog, draw.batch, self.group_buffer)
 
-    def shade(self, context, prog, target=None, draw: ShadingDraw | None = None) -> None:
-        """The full-screen shading draw of the current mode (into the output by default)."""
+    def shade(self, context, prog, target=None, draw: ShadingDraw | None = None,
+              depth_test: bool = False) -> None:
+        """The full-screen shading draw of the current mode (into the output by default;
+        ``depth_test``: only where the half-rate estimate left the depth cleared)."""
         draw = draw or self.draws[0]
         self.bind_shading(context, prog, draw)
         if draw.volumes:
@@ -483,8 +542,11 @@ class LightingPass(ShadesLights):
             self.grid.bind()
         bind_occlusion(prog, context)
         self.bind_indirect(prog, context)
-        (target or draw.fbo).use()
-        context.ctx.enable_only(context.ctx.NOTHING)
+        if depth_test:
+            draw.rate.begin_rest(context)
+        else:
+            (target or draw.fbo).use()
+            context.ctx.enable_only(context.ctx.NOTHING)
         context.scene.bind_storage()
         if prog is draw.program:
             draw.vao.render(vertices=3)

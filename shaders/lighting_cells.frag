@@ -1,0 +1,60 @@
+#version 430
+// Which full-resolution pixels take the light loop's half-rate estimate (usdrender/passes/
+// lighting.py, docs/lights.md "Shading rate"): texel q decides for the pixels between its
+// samples, 2 q + (1, 0), 2 q + (0, 1) and 2 q + (1, 1) (r, g and b), which mix samples q and
+// q + (1, 0), q and q + (0, 1), and all four of q ... q + (1, 1). A pixel takes it where its
+// samples and the pixel itself lie on one surface (common/coarse_samples.glsl: sample q's,
+// normals within 18 degrees, positions within 1 % of the view distance of its tangent plane)
+// with one set of shading inputs, and the light is a smooth ramp at each sample
+// (lighting_curvature.frag): the bilinear estimate is then within LIGHT_ERROR of the loop's
+// value. A pixel with no surface takes it too (the estimate's draw gives it the domes'
+// background). Deciding here, at a quarter of the pixels, leaves lighting_upsample.frag one fetch.
+#include "common/scene.glsl"
+#include "common/surface.glsl"
+#include "common/gbuffer.glsl"
+#include "common/deferred.glsl"
+#include "common/coarse_samples.glsl"
+
+uniform vec3 u_camera_position;
+uniform sampler2D u_light_curvature;  // each sample's relative second differences
+out vec4 out_cells;
+
+// Largest error of the estimate, relative to the pixel's light: 1/128, under one 8-bit step of
+// the display (2.2 / 255 relative at full scale) at any brightness. Bilinear interpolation
+// between samples is off by at most an eighth of their relative second differences.
+const float LIGHT_ERROR = 1.0 / 128.0;
+
+// Whether sample q + o (pixel 2 (q + o)) exists, shades as s and has a smooth light (past the
+// frame's last sample a pixel has none to mix: the full loop's).
+bool smooth_sample(ivec2 q, ivec2 o, Surface s, float d, ivec2 hi) {
+    ivec2 at = q + o;
+    return all(lessThanEqual(at, hi)) && texelFetch(u_light_curvature, at, 0).r <= 8.0 * LIGHT_ERROR
+           && same_shading(2 * at, s, d);
+}
+
+// Whether pixel 2 q + o, inside the frame, takes the estimate: where it has no surface (the
+// estimate's draw gives it the domes' background), or where its samples ``hold`` and it
+// shades as s (none: sample q has no surface).
+bool takes(ivec2 q, ivec2 o, bool hold, Surface s, float d, bool surface) {
+    ivec2 g = 2 * q + o;
+    if (any(greaterThanEqual(g, ivec2(u_size)))) return false;
+    if (texelFetch(u_depth, g, 0).r <= 0.0) return true;
+    return surface && hold && same_shading(g, s, d);
+}
+
+void main() {
+    ivec2 q = ivec2(gl_FragCoord.xy);
+    Surface s;
+    ivec2 hi = textureSize(u_light_curvature, 0) - 1;
+    bool surface = gbuffer_surface(2 * q, s);
+    bool x = false, y = false, xy = false;
+    float d = surface ? length(s.position - u_camera_position) : 0.0;
+    if (surface && texelFetch(u_light_curvature, q, 0).r <= 8.0 * LIGHT_ERROR) {
+        x = smooth_sample(q, ivec2(1, 0), s, d, hi);
+        y = smooth_sample(q, ivec2(0, 1), s, d, hi);
+        xy = x && y && smooth_sample(q, ivec2(1, 1), s, d, hi);
+    }
+    out_cells = vec4(float(takes(q, ivec2(1, 0), x, s, d, surface)),
+                     float(takes(q, ivec2(0, 1), y, s, d, surface)),
+                     float(takes(q, ivec2(1, 1), xy, s, d, surface)), 0.0);
+}
