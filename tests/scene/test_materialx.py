@@ -183,7 +183,9 @@ def test_image_graph_with_place2d_matches_uv_texture_with_transform2d(render_to,
 def test_graph_material_deferred_equals_forward(render_to, stage_dir):
     _write_texture(stage_dir)
     stage = _image_graph_stage(stage_dir, extra_input='float inputs:specular_roughness = 0.3')
-    deferred, _ = render_to(stage, resolution=f"{SIZE}x{SIZE}", pipeline="deferred_basic")
+    # every pixel's own loop, as forward's fragments
+    deferred, _ = render_to(stage, resolution=f"{SIZE}x{SIZE}", pipeline="deferred_basic",
+                            overrides=["lighting.shading_rate=full"])
     forward, _ = render_to(stage, resolution=f"{SIZE}x{SIZE}", pipeline="forward")
     a = channels_by_name(deferred / "lighting.exr", ("R", "G", "B"))
     b = channels_by_name(forward / "lighting.exr", ("R", "G", "B"))

@@ -247,7 +247,10 @@ def _opacity_stage(opacity_values, threshold: float, reader: bool, interpolation
 
 
 def test_opacity_from_display_opacity_cutout_matches_the_constant(render_to, stage_dir):
-    ov = ["aovs=[lighting]", "output.exr_precision=float", "lighting.occlusion=null"]
+    # every pixel's own loop: the panel's outline sends the wall around it to the full loop in
+    # one render and not in another, and the renders are compared closely
+    ov = ["aovs=[lighting]", "output.exr_precision=float", "lighting.occlusion=null",
+          "lighting.shading_rate=full"]
 
     def render(name, *args):
         return _render(render_to, stage_dir, name, _opacity_stage(*args), pipeline="default",

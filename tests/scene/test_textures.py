@@ -215,7 +215,9 @@ def test_normal_map_tilts_normals_and_deferred_matches_forward(render_to, stage_
             float3 outputs:rgb
         }'''
     stage = _stage(stage_dir, extra_nodes=node, normal_map=normal)
-    out, _ = render_to(stage, pipeline="deferred_basic", resolution=f"{SIZE}x{SIZE}", headlight=True)
+    # every pixel's own loop, as forward's fragments
+    out, _ = render_to(stage, pipeline="deferred_basic", resolution=f"{SIZE}x{SIZE}", headlight=True,
+                       overrides=["lighting.shading_rate=full"])
     n = channels_by_name(out / "normal.exr", ("N.x", "N.y", "N.z"))[28:36, 28:36].mean((0, 1))
     np.testing.assert_allclose(n, [0.6, 0.0, 0.8], atol=0.02)
     fwd, _ = render_to(stage, pipeline="forward", resolution=f"{SIZE}x{SIZE}", headlight=True)
@@ -366,8 +368,9 @@ def test_specular_clearcoat_ior_textures_deferred_equals_forward(render_to, stag
     stage = _stage(stage_dir, 'token inputs:sourceColorSpace = "raw"\n'
                               '            float4 inputs:scale = (1, 1, 3, 1)\n'
                               '            float4 inputs:bias = (0, 0, 1, 0)', normal_map=extra)
+    # every pixel's own loop, as forward's fragments
     out, manifest = render_to(stage, pipeline="deferred_basic", resolution=f"{SIZE}x{SIZE}",
-                              headlight=True)
+                              headlight=True, overrides=["lighting.shading_rate=full"])
     assert manifest["stats"]["gbuffer_bytes_per_pixel"] == 40
     fwd, _ = render_to(stage, pipeline="forward", resolution=f"{SIZE}x{SIZE}", headlight=True)
     a = channels_by_name(out / "lighting.exr", ("R", "G", "B"))

@@ -470,7 +470,7 @@ class LightingPass(ShadesLights):
                 self.bind_shading(context, prog, draw)
                 prog.set("u_view_projection", gl_matrix(context.camera.view_projection))
                 draw.volumes.draw(context)
-            unrefined = self.grid and self.grid.refine_program is not None and not self.grid.refined
+            unrefined = bool(self.grid and self.grid.refine_program is not None and not self.grid.refined)
             prog = draw.unrefined if unrefined else draw.program
             if draw.rate is not None:
                 self.shade_half_rate(context, draw, unrefined)
