@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 import pytest
-from helpers.reference import camera_rays, hit_sphere, interior
+from helpers.reference import camera_rays, hit_plane_y, hit_sphere, interior
 from helpers.stages import ortho_camera, preview_material, square_camera, write_stage
 
 from usdrender.output.images import channels_by_name, write_exr
@@ -215,10 +215,11 @@ def test_unoccluded_plane_is_unchanged(render_to, stage_dir):
 
 @pytest.mark.gl
 def test_mirror_ball_reflects_the_floor_below_its_horizon(render_to, stage_dir):
-    """A mirror ball resting on a floor: where its reflection points into the floor the sky
-    is hidden (darker); where it points up, it is the sky as without occlusion. The forward
-    pass occludes as the lighting pass does per pixel, and the half-resolution resolve
-    (the default) nearly so."""
+    """A mirror ball resting on a floor under a uniform sky: per pixel, its reflection's
+    visibility is whether the reflected ray meets the floor (numpy's ray-plane intersection):
+    0 where it does, 1 where it leaves for the sky, in the lighting pass at half resolution
+    (the default: the ray is marched per pixel there too), per pixel, and in the forward
+    pass."""
     size = 48
     floor_y = FLOOR.replace("(-30, -30, 0), (30, -30, 0), (30, 30, 0), (-30, 30, 0)",
                             "(-30, 0, 30), (30, 0, 30), (30, 0, -30), (-30, 0, -30)")
@@ -229,38 +230,45 @@ def test_mirror_ball_reflects_the_floor_below_its_horizon(render_to, stage_dir):
     # the floor reaches the horizon: maps over what the camera sees need more texels than a
     # 48-pixel image's automatic 64 for the ball's contact with it
     extra = [f"lighting.dome_occlusion.directions={DIRECTIONS}", "lighting.dome_occlusion.size=256"]
-    on, _ = render_lighting(render_to, stage, size, [*extra, *OCCLUSION_ON])
+    on, out = render_lighting(render_to, stage, size, [*extra, *OCCLUSION_ON,
+                                                       "aovs=[lighting, dome_occlusion]"])
     off, _ = render_lighting(render_to, stage, size, extra)
     origins, dirs = camera_rays(size, size, 50, 24, 24, (0, 1, 8))
     t = hit_sphere(origins, dirs, (0, 1, 0), RADIUS)
-    hit = ~np.isnan(t)
-    inside = interior(hit, 1)
-    N = (origins + dirs * np.nan_to_num(t)[..., None]) - np.array([0, 1, 0])
+    inside = interior(~np.isnan(t), 1)
+    P = origins + dirs * np.nan_to_num(t)[..., None]
+    N = P - np.array([0, 1, 0])
     R = dirs - 2 * np.sum(dirs * N, -1, keepdims=True) * N
+    meets_floor = ~np.isnan(hit_plane_y(P, R))
+    # a pixel's reflection spans about two pixels' worth of normals: away from the horizon
+    clear = inside & (np.abs(R[..., 1]) > 0.1)
+    down, up = clear & meets_floor, clear & ~meets_floor
+    assert down.sum() > 100 and up.sum() > 100
+    visible = channels_by_name(out / "dome_occlusion.exr", ("specular",))[..., 0]
+    # the lobe's kernel is never narrower than the directions' spacing: alone it kept 0.11 of
+    # the sky where the reflection meets the floor and took 0.2-0.5 of it just above the
+    # horizon; the mirror's own ray decides all of a mirror's visibility
+    assert visible[down].max() < 0.02, np.sort(visible[down])[-5:]
+    assert visible[up].min() > 0.98, np.sort(visible[up])[:5]
     ratio = on[..., 1] / np.maximum(off[..., 1], 1e-6)
-    down = inside & (R[..., 1] < -0.5)
-    up = inside & (R[..., 1] > 0.4) & (N[..., 1] > 0.3)
-    assert down.sum() > 10 and up.sum() > 10
-    # the lobe's kernel is never narrower than the directions' spacing, so alone it kept some
-    # sky in the reflection toward the floor (0.11 here); the mirror's own ray, marched
-    # through a map where the point is lit, meets the floor
-    assert np.median(ratio[down]) < 0.05
-    assert np.median(ratio[up]) > 0.95
+    assert ratio[down].max() < 0.02 and ratio[up].min() > 0.98
     forward, _ = render_lighting(render_to, stage, size, ["forward.dome_occlusion.enable=true",
                                                           f"forward.dome_occlusion.directions={DIRECTIONS}",
                                                           "forward.dome_occlusion.size=256"],
                                  pipeline="forward")
     per_pixel, _ = render_lighting(render_to, stage, size, [*extra, *OCCLUSION_ON,
                                                             "lighting.dome_occlusion.resolution=full"])
+    for image in (forward, per_pixel):
+        ratio = image[..., 1] / np.maximum(off[..., 1], 1e-6)
+        assert ratio[down].max() < 0.02 and ratio[up].min() > 0.98
     # the G-buffer's quantized normals move a mirror's reflection of a map's texel edge
     difference = np.abs(forward[inside] - per_pixel[inside])
     assert difference.mean() < 0.01 and np.percentile(difference, 95) < 0.03
-    # resolved at half resolution: a mirror's reflection turns within a 2 x 2 block, and one
-    # or two directions carry its kernel, so the softening's jitter is least averaged: the
-    # worst case for the resolve (0.069 mean here; 0.013 with hard lookups)
+    # resolved at half resolution, the ray per pixel: only the kernel's share (none for a
+    # mirror) and the diffuse (none for a metal) are upsampled
     difference = np.abs(on[inside] - per_pixel[inside])
-    assert difference.mean() < 0.09, difference.mean()
-    assert np.percentile(difference, 95) < 0.3, np.percentile(difference, 95)
+    assert difference.mean() < 0.01, difference.mean()
+    assert np.percentile(difference, 95) < 0.03, np.percentile(difference, 95)
 
 
 def test_visibility_pass_offers_maps_only_with_a_dome_and_occlusion_on():

@@ -120,8 +120,10 @@ class DomeOcclusionPass(RenderPass):
         return textures
 
     def setup(self, context) -> None:
-        defines = {**shading_defines("preview_surface"), **extended_defines(context),
-                   "DOME_OCCLUSION": 1}
+        surface_defines = {**shading_defines("preview_surface"), **extended_defines(context)}
+        # the sharp lobes' reflection ray is the lighting pass's, per pixel: resolved here, a
+        # mirror's reflection would turn within a block
+        defines = {**surface_defines, "DOME_OCCLUSION": 1, "DOME_SHARP_RAY": 0}
         plain = context.program("fullscreen.vert", "dome_occlusion.frag", defines)
         levels = self.levels_for(context.width, context.height)
         refine = context.program("fullscreen.vert", "dome_occlusion.frag", {**defines, "DOME_REFINE": 1}) \
@@ -138,7 +140,7 @@ class DomeOcclusionPass(RenderPass):
                                 context.fullscreen(blur, context.texture(blurred_x)),
                                 context.fullscreen(blur, target), (raw, blurred_x, surface)))
         self.upsample = context.program("fullscreen.vert", "dome_occlusion_aov.frag",
-                                        {"DOME_OCCLUSION": 2})
+                                        {**surface_defines, "DOME_OCCLUSION": 2})
         self.lookups = self.texel_list = None
         if levels:
             # the refined passes' leftover texels: a count, then one (x, y) word each
@@ -191,14 +193,18 @@ class DomeOcclusionPass(RenderPass):
             coarser = (blur_y.target, context.texture(textures[2]))
 
     def read_aov(self, name: str, context) -> np.ndarray:
-        """The visibility at full resolution, upsampled as the lighting pass reads it (1 where
-        nothing was drawn)."""
+        """The visibility at full resolution as the lighting pass takes it: upsampled, with a
+        sharp lobe's reflection ray per pixel (1 where nothing was drawn)."""
         from usdrender.gpu.draw import FullScreen
         from usdrender.gpu.textures import read_texture
+        from usdrender.passes.lighting import bind_gbuffer
 
         full = context.ctx.texture(context.size, 4, dtype="f4")
         draw = FullScreen(context.ctx, self.upsample, full)
+        context.scene.bind_storage()
+        bind_gbuffer(self.upsample, context)
         bind_resolved(self.upsample, context.input("dome_visibility"), context.output("out"), context)
+        self.upsample.set("u_camera_position", tuple(float(c) for c in context.camera.position))
         draw.draw()
         pixels = read_texture(full, components=4)
         draw.release()

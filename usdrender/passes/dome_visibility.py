@@ -110,12 +110,13 @@ def resolved_scale(width: int, low_width: int) -> int:
 
 def bind_resolved(prog, visibility, resolved, context) -> None:
     """What common/dome_resolved.glsl reads (DOME_OCCLUSION 2): the resolved visibility, its
-    scale, the G-buffer and the camera's matrices for the upsample's weights; off while
-    ``visibility`` (the maps) is disabled or empty."""
+    scale, the G-buffer and the camera's matrices for the upsample's weights, and the maps
+    (a sharp lobe's reflection ray is marched per pixel); off while ``visibility`` (the maps)
+    is disabled or empty."""
     from usdrender.gpu.conventions import gl_matrix  # GL: not loaded while validating
 
     camera = context.camera
-    prog.set("u_dome_occlusion", bool(visibility.enabled and visibility.count > 0))
+    visibility.bind(prog)
     prog.set("u_dome_resolved_scale", resolved_scale(context.width, resolved.width))
     prog.textures(u_dome_resolved=resolved, u_depth=context.input("depth"),
                   u_normal_material=context.input("normal_material"))
