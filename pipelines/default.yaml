@@ -24,11 +24,12 @@ passes:
         enable: true
         directions: 32
         size: auto                    # texels per side of each direction's map: auto follows the image, 64 to 256
+        bounce: true                  # what hides the sky reflects the domes' light in its place (the first two bounces)
       indirect:                       # diffuse light's bounces: reflective shadow maps of the shadowed lights
         enable: true
         size: 16                      # texels per side of each light's map, one virtual point light each
         bounces: 4                    # the first from the maps, the later ones from surfels solved in numpy
-        dome: true                    # the domes' light bounces too (the surfels see the sky)
+        dome: true                    # the domes' light bounces too (the surfels see the sky; from the third bounce with dome_occlusion.bounce)
         surfels: 256                  # virtual point lights of the later bounces
         scale: 4                      # gathered at 1/4 of the resolution, upsampled by depth
   - ssr:                              # McGuire & Mara 2014 DDA over the depth buffer
@@ -42,7 +43,7 @@ passes:
       half_resolution: true           # trace at half resolution, upsampled by depth
       filter_radius: 2                # trace texels averaged each side, wider with roughness (no stair-steps)
   - transparent:                      # forward-shaded opacity < 1, blended back to front
-      dome_occlusion: {enable: true}  # the same maps as lighting's (same keys)
+      dome_occlusion: {enable: true, bounce: true}  # the same maps as lighting's (same keys)
       indirect: {enable: true, bounces: 4, dome: true}  # the same virtual point lights, gathered per fragment
   - ids: {}                           # primId, instanceId, elementId, Cryptomatte: drawn only when asked for
   - motion: {}                        # motion vectors over the shutter: drawn (and extracted) only when asked for

@@ -8,6 +8,7 @@
 #include "common/surface.glsl"
 #include "common/light_range.glsl"
 #include "common/area_lights.glsl"
+#include "common/diffuse_albedo.glsl"
 
 in vec3 v_world;
 in vec3 v_normal;
@@ -60,14 +61,7 @@ void main() {
     }
     vec3 N = normalize(v_normal);
     if (dot(N, toward) < 0.0) N = -N;  // the side the light sees reflects
-    Object o = objects[v_object];
-    Material m = materials[o.info.x];
-    // the material's constant diffuseColor, or its primvar reader's value (textures are not
-    // read here: docs/lights.md)
-    uint rgb = (o.info.z & PRIMVAR_RGB) != 0u ? uint(m.primvar.x) : 0u;
-    vec3 albedo = (rgb & PV_DIFFUSE) != 0u ? v_primvar.rgb : m.diffuse_opacity.rgb;
-    albedo = clamp(albedo, 0.0, 1.0);
-    if (metallic_workflow(m)) albedo *= 1.0 - clamp(m.params.x, 0.0, 1.0);
+    vec3 albedo = diffuse_albedo(v_object, v_primvar);
     // a grazing surface's texel is long; the gather only uses this area to bound the near field
     float area = across / max(dot(N, toward), 0.25);
     out_position = vec4(v_world, area);

@@ -65,7 +65,9 @@ void main() {
         vec3 R = to_world * reflect(-V, s.normal);
         vec3 P = to_world * (s.position - u_view[3].xyz);
         float visible = dome_visibility(P, to_world * s.normal, R, roughness).w;
-        hidden = dome_prefiltered(R, roughness) * (f0 * ab.x + f90 * ab.y) * s.occlusion * visible;
+        // and what the lighting pass added where a sharp reflection met a caster
+        hidden = (dome_prefiltered(R, roughness) * visible + dome_reflected_occluder * u_dome_specular_scale)
+               * (f0 * ab.x + f90 * ab.y) * s.occlusion;
         hidden = min(fade * hidden, texelFetch(u_source, px, 0).rgb);
     }
     // added by blending: limited so that the sum stays within HDR_MAX

@@ -14,6 +14,9 @@
 #ifndef DOME_PIXEL
 #define DOME_PIXEL gl_FragCoord.xy
 #endif
+// the radiance a sharp lobe's reflection ray met where the sky was hidden, set by every
+// dome_visibility (0 where none, or where the maps carry no radiance)
+vec3 dome_reflected_occluder = vec3(0.0);
 
 #if DOME_OCCLUSION >= 1
 struct DomeDirection {
@@ -24,6 +27,8 @@ struct DomeDirection {
     vec4 info;       // x: texel (world), y: window depth per world unit along the light,
                      // z, w: the sky's red and blue there over its luminance
     vec4 casters;    // the outline of the casters the map holds (its x, y min and max)
+    vec4 share;      // x: the direction's share of the sphere in the weights' units (weight =
+                     // share x the sky's luminance there), for the occluders' radiance
 };
 // a uniform block, not a storage buffer: every pixel reads the same record in turn, which
 // llvmpipe loads once for all its lanes. Records (and layers) [0, count) are the first
@@ -37,6 +42,9 @@ uniform int u_dome_direction_count;
 uniform int u_dome_cascades;  // 1, or 2: a near cascade first, then the far one
 uniform float u_dome_lobe_limit;  // the sharpest reflection kernel the directions resolve
 uniform sampler2DArray u_dome_visibility_maps;  // layer i: direction i
+// the occluders' radiance (shaders/dome_radiance.frag), where the maps carry it
+uniform bool u_dome_bounce;
+uniform sampler2DArray u_dome_radiance_maps;
 
 const float DOME_NORMAL_OFFSET = 1.5;  // texels along the normal at grazing directions
 const float DOME_DEPTH_BIAS = 0.25;    // texels, plus DOME_SLOPE_BIAS x the receiver's slope
@@ -139,10 +147,13 @@ float dome_receiver(DomeDirection d, vec3 P, vec3 N, float n_w, float reach, boo
 //   c = h tan(cone) of P, hides the fraction (s / c)² of the cone it stands for (the disk
 //   sampled against the footprint's area; at most all of it).
 // The jittered point moves along the receiver's plane, so its depth is the plane's there.
-// -1 where P lies outside the map's ``reach`` (in its normalized coordinates).
-float dome_direction_lit(DomeDirection d, int layer, vec3 P, vec3 N, float n_w, float reach) {
+// -1 where P lies outside the map's ``reach`` (in its normalized coordinates). ``ndc``: where
+// P falls on the map.
+float dome_direction_lit(DomeDirection d, int layer, vec3 P, vec3 N, float n_w, float reach,
+                         out vec2 ndc) {
     DomeReceiver rc;
     float outside = dome_receiver(d, P, N, n_w, reach, false, rc);
+    ndc = rc.ndc;
     if (outside != 0.0) return outside;
     float texel = d.info.x;
     float height;  // window depth
@@ -153,6 +164,10 @@ float dome_direction_lit(DomeDirection d, int layer, vec3 P, vec3 N, float n_w, 
     // world units: the disk the jittered tap covers
     float search = DOME_SEARCH_HEIGHT * texel;
     float radius = u_dome_cone_tan * (blocked ? min(height / d.info.y, search) : search);
+    // a shadowed point's jitter moves along its plane, toward the light by up to its slope
+    // times the radius: never past half the blocker's height (on a curved receiver the plane
+    // rose through the blocker: a sphere's underside read the floor below it as open)
+    if (blocked) radius = min(radius, 0.5 * (height / d.info.y) * n_w / max(rc.sin_t, 1e-4));
     vec2 shift = float(layer) * vec2(5.588, 3.131);
     float angle = 6.2831853 * interleaved_gradient_noise(DOME_PIXEL + shift);
     float u = interleaved_gradient_noise(DOME_PIXEL.yx + float(layer) * vec2(2.237, 7.713));
@@ -175,15 +190,24 @@ float dome_direction_lit(DomeDirection d, int layer, vec3 P, vec3 N, float n_w, 
 
 // The cascade P is looked up in for direction i (n_w = N.dᵢ > 0): the near one where P is
 // inside it (short of its edge, which the jittered taps would cross), else the far one.
-// Returns the soft lit fraction there (1 outside both).
-float dome_direction_visible(int i, vec3 P, vec3 N, float n_w) {
+// Returns the soft lit fraction there (1 outside both), and in ``hidden`` the radiance of what
+// hides the rest (common/dome_radiance.frag's, in the environment's units; 0 without it).
+float dome_direction_visible(int i, vec3 P, vec3 N, float n_w, out vec3 hidden) {
     int layer = i;
-    float v = dome_direction_lit(dome_directions[i], i, P, N, n_w, u_dome_cascades > 1 ? 0.9 : 1.0);
+    vec2 ndc;
+    float v = dome_direction_lit(dome_directions[i], i, P, N, n_w, u_dome_cascades > 1 ? 0.9 : 1.0, ndc);
     if (v < 0.0 && u_dome_cascades > 1) {
         layer = i + u_dome_direction_count;
-        v = dome_direction_lit(dome_directions[layer], layer, P, N, n_w, 1.0);
+        v = dome_direction_lit(dome_directions[layer], layer, P, N, n_w, 1.0, ndc);
     }
-    return v < 0.0 ? 1.0 : v;
+    hidden = vec3(0.0);
+    if (v < 0.0) return 1.0;
+    if (u_dome_bounce && v < 1.0) {
+        float size = float(textureSize(u_dome_radiance_maps, 0).x);
+        ivec2 at = clamp(ivec2((ndc * 0.5 + 0.5) * size), ivec2(0), ivec2(size - 1.0));
+        hidden = texelFetch(u_dome_radiance_maps, ivec3(at, layer), 0).rgb;
+    }
+    return v;
 }
 
 // Whether P is lit toward direction i by the 2 x 2 taps at it alone, strictly (no softening,
@@ -210,9 +234,11 @@ bool dome_direction_open(int i, vec3 P, vec3 N, float n_w, out int layer) {
 // P's own plane (the lobe's part below it is the BRDF's, not a caster's), and the step sees
 // clamp(1/2 − Δ / 2r) of it (hard for a mirror). Geometric steps from two texels to the map's
 // width in each; out of the map the ray is taken as free.
+// ``met``: the point of the ray where it was hidden most (P where it was not).
 const int DOME_RAY_STEPS = 12;
-float dome_ray_lit(int layer, vec3 P, vec3 N, vec3 R, float spread) {
+float dome_ray_lit(int layer, vec3 P, vec3 N, vec3 R, float spread, out vec3 met) {
     float visible = 1.0;
+    met = P;
     float t = 0.0;  // where the march goes on in the far map
     float rise = max(dot(R, N), 0.0);
     vec3 origin = P + N * (DOME_NORMAL_OFFSET * dome_directions[layer].info.x);
@@ -235,7 +261,11 @@ float dome_ray_lit(int layer, vec3 P, vec3 N, vec3 R, float spread) {
             // reversed Z: larger is nearer the light
             float behind = (caster - dot(d.map_depth, X)) / d.info.y - bias;
             float radius = max(min(s * spread, offset + s * rise), 1e-3 * texel);
-            visible = min(visible, clamp(0.5 - 0.5 * behind / radius, 0.0, 1.0));
+            float here = clamp(0.5 - 0.5 * behind / radius, 0.0, 1.0);
+            if (here < visible) {
+                visible = here;
+                met = X.xyz;
+            }
             if (visible <= 0.0) return 0.0;
         }
         if (layer >= u_dome_direction_count || u_dome_cascades < 2) break;
@@ -244,16 +274,39 @@ float dome_ray_lit(int layer, vec3 P, vec3 N, vec3 R, float spread) {
     return visible;
 }
 
+// The occluders' radiance at X in the maps of direction i (the near cascade's where X is in
+// it): that of the first face turned away from dᵢ seen from its sky (shaders/dome_radiance.frag),
+// which for dᵢ nearest a ray's R is the face the ray meets at X (a floor's top, under a
+// mirror ball's reflection); beyond the map, its nearest edge texel.
+vec3 dome_radiance_toward(int i, vec3 X) {
+    vec4 Q = vec4(X, 1.0);
+    int layer = i;
+    vec2 ndc = vec2(dot(dome_directions[i].map_x, Q), dot(dome_directions[i].map_y, Q));
+    if (u_dome_cascades > 1 && any(greaterThan(abs(ndc), vec2(1.0)))) {
+        layer = i + u_dome_direction_count;
+        ndc = vec2(dot(dome_directions[layer].map_x, Q), dot(dome_directions[layer].map_y, Q));
+    }
+    // beyond the far map's edge (past what the camera sees) its edge stands in: a floor to the
+    // horizon reads on as at the edge
+    ivec2 extent = textureSize(u_dome_radiance_maps, 0).xy;
+    ivec2 at = clamp(ivec2((ndc * 0.5 + 0.5) * vec2(extent)), ivec2(0), extent - 1);
+    return texelFetch(u_dome_radiance_maps, ivec3(at, layer), 0).rgb;
+}
+
 // The visibility along a reflection R at P: the ray of dome_ray_lit with a cone of half-angle
 // tangent ``spread``, marched through the map of the direction nearest R where P is lit, among
 // the DOME_RAY_CANDIDATES nearest R that face P by DOME_RAY_MIN_COS at least (a map where P is
 // lit sees the ray leave from a lit surface, so a floor under a ball hides it; where a
 // direction grazes P, its plane rises so fast across the map that a curved receiver a few
 // texels above a floor reads lit from under it); 0 where P is lit in none of them (the sky
-// around R is hidden), -1 where no direction faces P so.
+// around R is hidden), -1 where no direction faces P so; ``met``: where the maps carry their
+// occluders' radiance, that of the caster the ray met (dome_radiance_toward), else 0.
 const int DOME_RAY_CANDIDATES = 4;
 const float DOME_RAY_MIN_COS = 0.3;
-float dome_reflection_lit(vec3 P, vec3 N, vec3 R, float spread) {
+float dome_reflection_lit(vec3 P, vec3 N, vec3 R, float spread, out vec3 met) {
+    met = vec3(0.0);
+    int along = 0;  // the direction nearest R, whichever way it faces P
+    float along_cos = -2.0;
     int nearest[DOME_RAY_CANDIDATES];
     float cosines[DOME_RAY_CANDIDATES];
     for (int k = 0; k < DOME_RAY_CANDIDATES; ++k) {
@@ -262,8 +315,12 @@ float dome_reflection_lit(vec3 P, vec3 N, vec3 R, float spread) {
     }
     for (int i = 0; i < u_dome_direction_count; ++i) {
         vec3 w = dome_directions[i].direction.xyz;
-        if (dot(N, w) < DOME_RAY_MIN_COS) continue;
         float c = dot(w, R);
+        if (c > along_cos) {
+            along_cos = c;
+            along = i;
+        }
+        if (dot(N, w) < DOME_RAY_MIN_COS) continue;
         if (c <= cosines[DOME_RAY_CANDIDATES - 1]) continue;
         int k = DOME_RAY_CANDIDATES - 1;
         for (; k > 0 && c > cosines[k - 1]; --k) {
@@ -274,13 +331,18 @@ float dome_reflection_lit(vec3 P, vec3 N, vec3 R, float spread) {
         nearest[k] = i;
     }
     if (nearest[0] < 0) return -1.0;
+    float visible = 0.0;
+    vec3 hit = P;  // where the ray is hidden: at P where it is lit in no map
     for (int k = 0; k < DOME_RAY_CANDIDATES && nearest[k] >= 0; ++k) {
         int i = nearest[k];
         int layer;
-        if (dome_direction_open(i, P, N, dot(N, dome_directions[i].direction.xyz), layer))
-            return dome_ray_lit(layer, P, N, R, spread);
+        if (dome_direction_open(i, P, N, dot(N, dome_directions[i].direction.xyz), layer)) {
+            visible = dome_ray_lit(layer, P, N, R, spread, hit);
+            break;
+        }
     }
-    return 0.0;
+    if (u_dome_bounce && visible < 1.0) met = dome_radiance_toward(along, hit);
+    return visible;
 }
 
 // The lobe's share its own reflection ray decides: what the reflection kernel, never sharper
@@ -294,12 +356,19 @@ vec2 dome_sharp_lobe(float roughness) {
 }
 
 // The specular visibility of a lobe of this roughness at P: the kernel's (``kernel``, from
-// the directions' sum) for its wide part, its reflection ray's for the sharp part.
+// the directions' sum) for its wide part, its reflection ray's for the sharp part. Where the
+// maps carry their occluders' radiance, what the ray met takes the sky's place in the sharp
+// part: dome_reflected_occluder, in the environment's units, for the shading pass to add as
+// it adds the sky's reflection (common/ibl.glsl; SSR's composite takes it away with it).
 float dome_specular_visibility(vec3 P, vec3 N, vec3 R, float roughness, float kernel) {
+    dome_reflected_occluder = vec3(0.0);
     vec2 sharp = dome_sharp_lobe(roughness);
     if (sharp.x <= 0.0) return kernel;
-    float ray = dome_reflection_lit(P, N, R, sharp.y);
-    return ray < 0.0 ? kernel : mix(kernel, ray, sharp.x);
+    vec3 met;
+    float ray = dome_reflection_lit(P, N, R, sharp.y, met);
+    if (ray < 0.0) return kernel;
+    dome_reflected_occluder = sharp.x * (1.0 - ray) * met;
+    return mix(kernel, ray, sharp.x);
 }
 
 // The sky's RGB over its luminance toward direction d (green from the luminance being 1).

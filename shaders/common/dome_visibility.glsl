@@ -19,7 +19,9 @@
 // (diffuse R, G, B, specular) visibility of the dome at P with normal N: the unoccluded
 // fraction, per channel, of Σ wᵢ cᵢ max(0, N.dᵢ) (the irradiance, cᵢ the sky's colour over its
 // luminance toward dᵢ: the part of the sky hidden has its own colour, a floor hides a beige
-// ground and leaves a blue sky) and of Σ wᵢ max(0, N.dᵢ) exp(κ (R.dᵢ − 1)) (a kernel around
+// ground and leaves a blue sky), plus where the maps carry their occluders' radiance Lᵢ, what
+// those reflect, Σ sᵢ Lᵢ (1 − Vᵢ) max(0, N.dᵢ) over the same sum (sᵢ the direction's share
+// of the sphere: the first bounce of the dome's light, relative to its irradiance), and of Σ wᵢ max(0, N.dᵢ) exp(κ (R.dᵢ − 1)) (a kernel around
 // the reflection R as wide as the GGX lobe, α = roughness², κ = 1 / (2 α²), but never narrower
 // than the directions resolve).
 vec4 dome_visibility(vec3 P, vec3 N, vec3 R, float roughness) {
@@ -32,11 +34,14 @@ vec4 dome_visibility(vec3 P, vec3 N, vec3 R, float roughness) {
         DomeDirection d = dome_directions[i];
         float n_w = dot(N, d.direction.xyz);
         if (n_w <= 0.0) continue;
-        float v = dome_direction_visible(i, P, N, n_w);
+        vec3 hidden;
+        float v = dome_direction_visible(i, P, N, n_w, hidden);
         float r_w = dot(d.direction.xyz, R);
         vec2 weight = d.direction.w * n_w * vec2(1.0, exp(kappa * (r_w - 1.0)));
         vec3 coloured = weight.x * dome_direction_colour(d);
-        diffuse_visible += coloured * v;
+        // the occluders' bounce: their radiance where the sky is hidden (share x radiance
+        // estimates the plain integral as weight x colour estimates the sky's)
+        diffuse_visible += coloured * v + (d.share.x * n_w * (1.0 - v)) * hidden;
         diffuse_total += coloured;
         sums += vec3(weight.x, weight.y * v, weight.y);
     }
@@ -44,7 +49,7 @@ vec4 dome_visibility(vec3 P, vec3 N, vec3 R, float roughness) {
     vec3 diffuse_rgb = mix(vec3(1.0), diffuse_visible / max(diffuse_total, vec3(1e-30)),
                            greaterThan(diffuse_total, vec3(0.0)));
     // the luminance's: Σ wᵢ cᵢ has a luminance of Σ wᵢ
-    float diffuse = dot(diffuse_visible, REC709_LUMA) / sums.x;
+    float diffuse = min(1.0, dot(diffuse_visible, REC709_LUMA) / sums.x);
     // where the kernel reaches no direction, the diffuse fraction stands in
     const float KERNEL_FLOOR = 1e-4;
     float specular = (sums.y + KERNEL_FLOOR * sums.x * diffuse) / max(sums.z + KERNEL_FLOOR * sums.x, 1e-20);

@@ -69,6 +69,8 @@ vec3 dome_light(Shading p, vec3 P, float ao) {
     vec3 lut = texture(u_dome_brdf, vec2(p.n_dot_e, p.roughness)).rgb;
     vec3 diffuse = p.diffuse * dome_irradiance(p.N) * ((1.0 - p.f0) - (p.f90 - p.f0) * lut.b);
     vec3 specular = dome_prefiltered(R, p.roughness) * (p.f0 * lut.r + p.f90 * lut.g);
+    // what a sharp reflection meets where the sky is hidden (common/dome_maps.glsl)
+    vec3 reflected = dome_reflected_occluder * u_dome_specular_scale * (p.f0 * lut.r + p.f90 * lut.g);
     if (HAS_PATH(PATH_COAT) && p.coat > 0.0) {
         vec2 coat = texture(u_dome_brdf, vec2(p.n_dot_e, p.coat_roughness)).rg;
         specular += p.coat * dome_prefiltered(R, p.coat_roughness) * (p.coat_f0 * coat.r + coat.g);
@@ -77,7 +79,7 @@ vec3 dome_light(Shading p, vec3 P, float ao) {
 #if AOV_SPLITS
     split_diffuse = p.occlusion * (diffuse * min(vec3(ao), visible.rgb));
 #endif
-    return p.occlusion * (diffuse * min(vec3(ao), visible.rgb) + specular * so);
+    return p.occlusion * (diffuse * min(vec3(ao), visible.rgb) + specular * so + reflected);
 #endif
 }
 #if AOV_SPLITS

@@ -15,6 +15,7 @@ from usdrender.passes.base import SceneFeatures
 from usdrender.scene.dome_directions import (
     REC709_LUMA,
     direction_colours,
+    direction_solid_angles,
     dome_directions,
     fibonacci_sphere,
     reduced_radiance,
@@ -252,6 +253,17 @@ def test_mirror_ball_reflects_the_floor_below_its_horizon(render_to, stage_dir):
     assert visible[up].min() > 0.98, np.sort(visible[up])[:5]
     ratio = on[..., 1] / np.maximum(off[..., 1], 1e-6)
     assert ratio[down].max() < 0.02 and ratio[up].min() > 0.98
+    # with the occluders' bounce the reflection below the horizon is the floor's radiance,
+    # ρ times the sky it sees beside the ball, 1 − (r/D)³ (the closed form of the hemisphere
+    # test above), over the sky's 1
+    bounced, _ = render_lighting(render_to, stage, size, [*extra, *OCCLUSION_ON,
+                                                          "lighting.dome_occlusion.bounce=true"])
+    ratio = bounced[..., 1] / np.maximum(off[..., 1], 1e-6)
+    floor_at = P + R * np.nan_to_num(hit_plane_y(P, R))[..., None]
+    D = np.linalg.norm(floor_at - np.array([0, 1, 0]), axis=-1)
+    expected = 0.5 * (1 - (RADIUS / np.maximum(D, RADIUS)) ** 3)
+    assert np.median(np.abs(ratio[down] - expected[down])) < 0.04, np.median(np.abs(ratio[down] - expected[down]))
+    assert ratio[up].min() > 0.98
     forward, _ = render_lighting(render_to, stage, size, ["forward.dome_occlusion.enable=true",
                                                           f"forward.dome_occlusion.directions={DIRECTIONS}",
                                                           "forward.dome_occlusion.size=256"],
@@ -397,3 +409,81 @@ def test_refined_resolve_meets_the_half_resolution_one(render_to, stage_dir):
     assert refined_error.mean() < 0.005, refined_error.mean()
     assert np.percentile(refined_error, 99) < 0.05, np.percentile(refined_error, 99)
     assert np.percentile(refined_error, 99) < 0.25 * np.percentile(quarter_error, 99)
+
+
+def test_direction_shares_integrate_the_sphere_also_where_the_sky_is_black():
+    """Each direction's share of the sphere times the sky's luminance there is its weight, and
+    the shares sum a plain integral (what the occluders' radiance is summed with) where the
+    sky is black too: ∫ 1 = 4π, ∫ max(0, y) = π, in the weights' units (they sum to the count
+    of directions where the luminance's integral is ∫ L)."""
+    from usdrender.scene.envmap import texel_solid_angles
+
+    h, w = 64, 128
+    lum = np.full((h, w), 1.0)
+    lum[h // 2:] = 0.0  # a black ground
+    lum[: h // 4, : w // 4] = 20.0
+    d, weights = dome_directions(DIRECTIONS, lum)
+    shares = direction_solid_angles(DIRECTIONS, lum, 0.0)
+    np.testing.assert_allclose(shares * reduced_luminance_at(lum, d), weights, rtol=1e-9)
+    units = DIRECTIONS / (lum * texel_solid_angles(w, h)).sum()
+    # the uniform quarter alone covers the ground: a coarse estimate, but not 0
+    ground = shares[d[:, 1] < 0].sum() / units
+    assert 0.5 * 2 * np.pi < ground < 1.5 * 2 * np.pi
+    assert abs(shares.sum() / units / (4 * np.pi) - 1) < 0.2
+    assert abs((shares * np.maximum(d[:, 1], 0)).sum() / units / np.pi - 1) < 0.2
+    constant = direction_solid_angles(DIRECTIONS, None, 2.0)
+    np.testing.assert_allclose(constant * 2.0, dome_directions(DIRECTIONS, None)[1])
+
+
+def reduced_luminance_at(lum: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """The luminance texel at each direction (unfiltered, as the directions were sampled)."""
+    from usdrender.scene.envmap import direction_to_latlong
+
+    u, v = direction_to_latlong(d)
+    h, w = lum.shape
+    return lum[np.clip((v * h).astype(int), 0, h - 1), np.clip((u * w).astype(int), 0, w - 1)]
+
+
+@pytest.mark.gl
+def test_a_floor_bounces_the_sky_it_hides_onto_a_sphere_above_it(render_to, stage_dir):
+    """A sphere floating over a coloured floor under a uniform white dome (L = 1), with the
+    occluders' bounce: where the floor hides the sky, its radiance ρ (ρ E / π, E = π) takes the
+    sky's place, so the diffuse visibility at a normal n is the sky's share (1 + n_y) / 2 plus
+    ρ times the floor's (1 − n_y) / 2 (per channel: ρ is the floor's colour), within the 32
+    directions' own quadrature error, as numpy evaluates it with the same directions. Without
+    the bounce it is the sky's share alone. The floor reaches far enough to stand for an
+    infinite plane (at 60 m the sky past its edge opened the underside by 0.09)."""
+    size, albedo = 48, np.array([0.8, 0.4, 0.2])
+    floor_y = FLOOR.replace("(-30, -30, 0), (30, -30, 0), (30, 30, 0), (-30, 30, 0)",
+                            "(-300, 0, 300), (300, 0, 300), (300, 0, -300), (-300, 0, -300)")
+    stage = write_stage(stage_dir, square_camera("(0, 5, 10)") + looks(
+        Grey={"diffuseColor": "(0.8, 0.4, 0.2)"}, Ball=GREY)
+        + floor_y + BALL.format(radius=RADIUS, centre=(0, 5, 0), material="Ball") + SKY)
+    on = [*OCCLUSION_ON, "aovs=[lighting, dome_occlusion]"]
+    visibility = {}
+    for bounce in (True, False):
+        _, out = render_lighting(render_to, stage, size, [*on, f"lighting.dome_occlusion.bounce={bounce}"])
+        visibility[bounce] = channels_by_name(out / "dome_occlusion.exr",
+                                              ("diffuse.R", "diffuse.G", "diffuse.B"))
+    origins, dirs = camera_rays(size, size, 50, 24, 24, (0, 5, 10))
+    t = hit_sphere(origins, dirs, (0, 5, 0), RADIUS)
+    inside = interior(~np.isnan(t), 1)
+    n = (origins + dirs * np.nan_to_num(t)[..., None] - np.array([0, 5, 0]))[inside]
+    sky_share = (1 + n[:, 1:2]) / 2
+    expected = sky_share + albedo * (1 - n[:, 1:2]) / 2
+    # the same estimate over the 32 uniform directions (an untextured dome), per point
+    d = fibonacci_sphere(DIRECTIONS)
+    cos = np.maximum(n @ d.T, 0.0)
+    up = (d[:, 1] > 0).astype(float)
+    quadrature = (cos * up).sum(axis=1, keepdims=True) / cos.sum(axis=1, keepdims=True)
+    quadrature = quadrature + albedo * (1 - quadrature)
+    tolerance = np.abs(quadrature - expected).max(axis=0) + 0.03
+    error = np.abs(visibility[True][inside] - expected)
+    assert np.all(error.mean(axis=0) < tolerance), (error.mean(axis=0), tolerance)
+    # the underside sees the floor's colour: red over blue as the floor's
+    under = n[:, 1] < -0.5
+    assert under.sum() > 10
+    bounced = visibility[True][inside][under] - visibility[False][inside][under]
+    np.testing.assert_allclose(bounced.mean(axis=0) / bounced.mean(axis=0)[0], albedo / albedo[0], atol=0.05)
+    error = np.abs(visibility[False][inside] - sky_share)
+    assert np.all(error.mean(axis=0) < 0.04), error.mean(axis=0)

@@ -21,6 +21,7 @@ from usdrender.scene.transparency import transparent_commands
 
 GL_FRAMEBUFFER = 0x8D40
 GL_DEPTH_ATTACHMENT = 0x8D00
+GL_COLOR_ATTACHMENT0 = 0x8CE0
 
 
 @cache
@@ -155,6 +156,62 @@ class DepthLayers:
         ctx.disable(ctx.DEPTH_TEST)
         ctx.viewport = (0, 0, *context.size)
 
+    def colour_array(self, name: str, size: int, layers: int) -> moderngl.TextureArray:
+        """The RGBA16F array ``name`` with ``layers`` layers of size x size (kept while the
+        same), bilinearly filtered, for what a view's surfaces carry besides their depth."""
+        held = self._arrays.get(name)
+        if held and held[0] == (size, layers):
+            return held[1]
+        if held:
+            held[1].release()
+        tex = self.ctx.texture_array((size, size, layers), 4, dtype="f2")
+        tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        tex.repeat_x = tex.repeat_y = False
+        self._arrays[name] = ((size, layers), tex)
+        return tex
+
+    def _colour_target(self, size: int) -> moderngl.Framebuffer:
+        """A framebuffer of ``size`` with a colour and a depth stand-in; its colour attachment is
+        replaced by the layer being drawn, its depth is its own (the depth arrays are read)."""
+        key = -size  # beside the depth-only targets
+        if key not in self._targets:
+            colour = self.ctx.renderbuffer((size, size), 4, dtype="f2")
+            depth = self.ctx.depth_renderbuffer((size, size))
+            self._targets[key] = (self.ctx.framebuffer([colour], depth_attachment=depth), colour, depth)
+        return self._targets[key][0]
+
+    def render_colour(self, context, views: list[tuple[object, moderngl.TextureArray, int]],
+                      program, transparent_opaque: bool, keep: list | None = None,
+                      each=None) -> None:
+        """Draw each (view, array, layer) as ``render`` does, with ``program`` (geometry.vert's
+        outputs, ``u_view_projection``) into the colour ``array``'s layer, cleared to 0;
+        ``each(k)`` sets the program's uniforms of view k."""
+        if not views:
+            return
+        gpu = context.scene
+        commands, spans = self._view_commands(gpu, [v for v, _, _ in views], transparent_opaque, keep)
+        vao = gpu.vertex_array(program)
+        ctx = self.ctx
+        attach = framebuffer_texture_layer()
+        gpu.bind_storage()
+        ctx.enable_only(ctx.DEPTH_TEST)
+        ctx.depth_func = DEPTH_FUNC
+        for k, ((view, array, layer), (first, count)) in enumerate(zip(views, spans, strict=True)):
+            fbo = self._colour_target(array.width)
+            fbo.use()
+            attach(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, array.glo, 0, layer)
+            fbo.clear(0.0, 0.0, 0.0, 0.0, depth=CLEAR_DEPTH, viewport=(0, 0, view.size, view.size))
+            ctx.viewport = (0, 0, view.size, view.size)
+            program.set("u_view_projection",
+                        np.ascontiguousarray(view.view_projection.T, dtype=np.float32).tobytes())
+            if each is not None:
+                each(k)
+            if count:
+                vao.render_indirect(commands, mode=moderngl.TRIANGLES, count=count, first=first)
+        ctx.disable(ctx.DEPTH_TEST)
+        ctx.viewport = (0, 0, *context.size)
+        vao.release()
+
     def gl_objects(self) -> list:
         objects = [tex for _, tex in self._arrays.values()]
         objects += [obj for target in self._targets.values() for obj in target]
@@ -164,9 +221,9 @@ class DepthLayers:
     def release(self) -> None:
         for _, tex in self._arrays.values():
             tex.release()
-        for fbo, stand_in in self._targets.values():
-            fbo.release()
-            stand_in.release()
+        for target in self._targets.values():
+            for obj in target:
+                obj.release()
         for vao in self._vaos.values():
             vao.release()
         if self._commands is not None:

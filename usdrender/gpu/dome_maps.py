@@ -104,6 +104,7 @@ class DomeLighting:
         # constant)
         self.radiance: np.ndarray | None = None
         self.luminance: np.ndarray | None = None
+        self.mean_radiance = np.zeros(3)  # the environment's mean RGB (a constant dome's colour)
         self.builds = 0  # counts the rebuilds of the maps (the visibility directions' key)
 
     # -- per frame ---------------------------------------------------------------------------
@@ -178,6 +179,7 @@ class DomeLighting:
                 image = rotate_latlong(image, relative, width, height)
             env += image * colour.astype(np.float32)
         self.radiance = reduced_radiance(env) if widths else None
+        self.mean_radiance = env.reshape(-1, 3).mean(axis=0).astype(np.float64)
         self.luminance = None if self.radiance is None else self.radiance @ REC709_LUMA
         self.builds += 1
         self.environment.release()

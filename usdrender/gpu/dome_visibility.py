@@ -20,12 +20,18 @@ from usdrender.gpu.binder import BUFFER_BINDINGS, Program
 from usdrender.gpu.depth_layers import DepthLayers
 from usdrender.gpu.dome_casters import casting, outline
 from usdrender.gpu.shadow_plan import flat_boxes, receiver_box, solid_reach, visibility_map
-from usdrender.scene.dome_directions import direction_colours, dome_directions
+from usdrender.scene.dome_directions import (
+    REC709_LUMA,
+    direction_colours,
+    direction_solid_angles,
+    dome_directions,
+)
 
-DIRECTION_FLOATS = 24  # shaders/common/dome_visibility.glsl DomeDirection: six vec4
+DIRECTION_FLOATS = 28  # shaders/common/dome_maps.glsl DomeDirection: seven vec4
 MAX_DIRECTIONS = 256  # DomeOcclusionSettings.directions' bound
 MAX_CASCADES = 2  # the uniform block holds MAX_CASCADES * MAX_DIRECTIONS records
 AUTO_SIZES = (64, 256)  # texels: the bounds of ``size: auto``
+RADIANCE_BOUNCES = 2  # the occluders' radiance is drawn twice: what they see of the sky, then of each other
 
 
 def map_size(size: int | str, width: int, height: int) -> int:
@@ -55,19 +61,22 @@ def cone_tan(count: int) -> float:
 
 
 def pack_directions(views: list, directions: np.ndarray, weights: np.ndarray,
-                    colours: np.ndarray, outlines: list) -> np.ndarray:
+                    colours: np.ndarray, outlines: list, shares: np.ndarray) -> np.ndarray:
     """The DomeDirection rows: the orthographic view-projection's x, y and depth rows (clip w
     is 1), the direction toward the sky and its weight, the texel's world size, the window
     depth per world unit along the light, the sky's red and blue over its luminance there
-    (dome_directions.direction_colours), and the outline of the casters drawn in the map
-    (dome_casters.outline)."""
+    (dome_directions.direction_colours), the outline of the casters drawn in the map
+    (dome_casters.outline), and its share of the sphere in the weights' units
+    (dome_directions.direction_solid_angles: what the occluders' radiance is summed with)."""
     rows = np.zeros((max(len(views), 1), DIRECTION_FLOATS), dtype=np.float32)
-    for row, view, d, w, c, o in zip(rows, views, directions, weights, colours, outlines, strict=True):
+    for row, view, d, w, c, o, y in zip(rows, views, directions, weights, colours, outlines,
+                                        shares, strict=True):
         row[0:12] = view.view_projection[:3].reshape(12)
         row[12:15], row[15] = d, w
         row[16], row[17] = view.texel, 1.0 / view.depth_range
         row[18:20] = c
         row[20:24] = o
+        row[24] = y
     return rows
 
 
@@ -81,6 +90,13 @@ class DomeVisibility:
         self.ctx = ctx
         self.layers = DepthLayers(ctx)
         self.maps = self.layers.array("dome", 1, 1)
+        # the occluders' radiance per texel (``bounce``), else a 1-texel stand-in
+        self.radiance = self.layers.colour_array("dome_radiance", 1, 1)
+        self.bounce = False
+        # the domes' bounces a shading pass takes from the radiance: 1 from what the occluders
+        # see of the sky, 2 from what they see of each other (the indirect light's surfels
+        # carry the later ones)
+        self.bounces = 0
         self.buffer = ctx.buffer(reserve=MAX_CASCADES * MAX_DIRECTIONS * DIRECTION_FLOATS * 4)
         self.key = None
         self.count = 0  # directions of the last maps (0: no dome, nothing to occlude)
@@ -96,9 +112,11 @@ class DomeVisibility:
         self.views: list = []  # the last maps' views, cascade by cascade (near first)
         self._sky: tuple = (None, None)  # (renders, SkyMaps): the maps read back for the domes' bounce
 
-    def prepare(self, context, dome, count: int, size: int | str, transparent_opaque: bool) -> bool:
+    def prepare(self, context, dome, count: int, size: int | str, transparent_opaque: bool,
+                bounce: bool = False) -> bool:
         """Render the maps for this frame unless they were made for the same view, scene and
-        dome; ``dome``: the frame's DomeLighting. True when they were rendered."""
+        dome; ``dome``: the frame's DomeLighting; ``bounce``: the maps carry their occluders'
+        radiance too (shaders/dome_radiance.frag). True when they were rendered."""
         if not dome.active:
             self.count, self.key = 0, None
             self.stats = {"directions": 0}
@@ -115,14 +133,17 @@ class DomeVisibility:
         boxes = [near, receivers] if _span(near) <= 0.5 * _span(receivers) else [receivers]
         # the receivers' boxes move in coarse steps: a camera moving within them keeps the maps
         key = (np.asarray(boxes).tobytes(), id(gpu), gpu.generation, dome.builds,
-               dome.world_to_env.tobytes(), count, size, transparent_opaque)
+               dome.world_to_env.tobytes(), count, size, transparent_opaque, bounce,
+               (dome.diffuse_scale / max(dome.specular_scale, 1e-30)) if bounce else None)
         if key == self.key:
             return False
         start = time.perf_counter()
         if self._sampled[0] != (dome.builds, count):
             local, weights = dome_directions(count, dome.luminance)
-            self._sampled = ((dome.builds, count), (local, weights, direction_colours(dome.radiance, local)))
-        local, weights, colours = self._sampled[1]
+            self._sampled = ((dome.builds, count), (local, weights, direction_colours(dome.radiance, local),
+                                                    direction_solid_angles(count, dome.luminance,
+                                                                           dome.mean_radiance @ REC709_LUMA)))
+        local, weights, colours, shares = self._sampled[1]
         # env = world_to_env @ world: row vectors go back to world by the same matrix
         directions = local @ dome.world_to_env
         views = [visibility_map(d, box, bounds, size) for box in boxes for d in directions]
@@ -139,12 +160,18 @@ class DomeVisibility:
         outlines = [outline(casters[casting(casters, d, bounds) & drawn[k // count]], v.view_projection)
                     for k, (d, v) in enumerate(zip(np.tile(directions, (len(boxes), 1)), views, strict=True))]
         data = pack_directions(views, np.tile(directions, (len(boxes), 1)), np.tile(weights, len(boxes)),
-                               np.tile(colours, (len(boxes), 1)), outlines).tobytes()
+                               np.tile(colours, (len(boxes), 1)), outlines,
+                               np.tile(shares, len(boxes))).tobytes()
         self.buffer.write(data)  # a uniform block's size: as many directions as it can hold
         self.layers.render(context, [(v, self.maps, i) for i, v in enumerate(views)],
                            transparent_opaque, keep)
+        self.count, self.cascades, self.bounce = count, len(boxes), bounce
+        self.bounces = RADIANCE_BOUNCES if bounce else 0
+        if bounce:
+            self._render_radiance(context, dome, views, np.tile(directions, (len(boxes), 1)),
+                                  transparent_opaque, keep)
         self.ctx.finish()
-        self.key, self.count, self.cascades = key, count, len(boxes)
+        self.key = key
         self.renders += 1
         self.directions, self.weights, self.views = directions, weights, views
         self.ms = (time.perf_counter() - start) * 1000.0
@@ -152,6 +179,29 @@ class DomeVisibility:
                       "texel": [views[i * count].texel for i in range(len(boxes))],
                       "caster_instances": self.layers.draws[0], "ms": round(self.ms, 3)}
         return True
+
+    def _render_radiance(self, context, dome, views: list, directions: np.ndarray,
+                         transparent_opaque: bool, keep: list) -> None:
+        """The occluders' radiance into the colour layers, after every depth layer exists (the
+        radiance of a caster is lit by what it sees of the sky in them)."""
+        size = views[0].size
+        program = context.program("geometry.vert", "dome_radiance.frag", {"DOME_OCCLUSION": 1})
+        dome.bind(program)
+        self._bind_maps(program)
+
+        def each(k: int) -> None:
+            program.set("u_map_direction", tuple(float(c) for c in directions[k]))
+
+        # twice: lit by the sky they see, then also by what the first draw says hides the rest
+        # (a sphere's underside over a floor shines with the floor's light onto the floor)
+        first = self.layers.colour_array("dome_radiance_first", size, len(views))
+        last = self.layers.colour_array("dome_radiance", size, len(views))
+        for target, bounce in ((first, False), (last, True)):
+            program.set("u_dome_bounce", bounce)
+            program.texture("u_dome_radiance_maps", last if target is first else first)
+            self.layers.render_colour(context, [(v, target, i) for i, v in enumerate(views)],
+                                      program, transparent_opaque, keep, each)
+            self.radiance = target
 
     def sky_maps(self):
         """The maps as SkyMaps (gpu/sky_visibility.py), read back once per rendering; None
@@ -174,7 +224,12 @@ class DomeVisibility:
 
     def bind(self, program: Program) -> None:
         """The maps and their records, for a program including common/dome_visibility.glsl
-        with DOME_OCCLUSION 1."""
+        with DOME_OCCLUSION 1 or 2, and the occluders' radiance where the maps carry it."""
+        self._bind_maps(program)
+        program.set("u_dome_bounce", bool(self.bounce))
+        program.texture("u_dome_radiance_maps", self.radiance)
+
+    def _bind_maps(self, program: Program) -> None:
         program.set("u_dome_occlusion", bool(self.enabled and self.count > 0))
         program.set("u_dome_direction_count", int(self.count))
         program.set("u_dome_cascades", int(self.cascades))

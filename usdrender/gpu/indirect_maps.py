@@ -226,13 +226,14 @@ def block_bytes(*parts: np.ndarray) -> tuple[bytes, int]:
 
 
 def surfel_vpls(surfels: Patches, first: np.ndarray, bounces: int,
-                sky: np.ndarray | None = None) -> np.ndarray:
+                sky: np.ndarray | None = None, sky_from: int = 1) -> np.ndarray:
     """The surfels as VPLs of bounces 2 .. ``bounces`` (a (3, n, 4) block; those that carry
-    no flux are left out), lit by the first bounce's block ``first``, and of bounces 1 ..
-    ``bounces`` of the domes' light, ``sky`` the irradiance they see of it (None: none)."""
+    no flux are left out), lit by the first bounce's block ``first``, and of bounces
+    ``sky_from`` .. ``bounces`` of the domes' light, ``sky`` the irradiance they see of it
+    (None: none)."""
     sources = Patches(first[0, :, :3].astype(np.float64), first[1, :, :3].astype(np.float64),
                       first[2, :, :3].astype(np.float64), first[0, :, 3].astype(np.float64))
-    flux = later_bounces(surfels, sources, bounces, sky)
+    flux = later_bounces(surfels, sources, bounces, sky, sky_from)
     lit = np.flatnonzero(flux.max(axis=1) > 0.0)
     block = np.zeros((3, lit.size, 4), np.float32)
     block[0, :, :3], block[0, :, 3] = surfels.position[lit], surfels.area[lit]
@@ -279,7 +280,7 @@ class IndirectMaps:
         # the own sky maps follow the scene's bounds (its generation, in lit_key); the shared
         # ones are new with each rendering of the occlusion's maps
         sky_key = None if dome is None else (dome.sh.tobytes(), None if shared is None else
-                                             (id(shared), shared.renders))
+                                             (id(shared), shared.renders, shared.bounces))
         key = (lit_key, settings.bounces, settings.surfels, sky_key)
         if key == self.key:
             return False
@@ -302,7 +303,10 @@ class IndirectMaps:
         later = none
         if surfels is not None:
             irradiance = None if sky is None else sky_irradiance(surfels, dome.sh, sky)
-            later = surfel_vpls(surfels, first, settings.bounces, irradiance)
+            # the occlusion's maps carry their occluders' radiance: the shading passes take the
+            # domes' first bounces per pixel from them, the surfels the later ones
+            sky_from = 1 + (shared.bounces if shared is not None else 0)
+            later = surfel_vpls(surfels, first, settings.bounces, irradiance, sky_from)
         data, count = block_bytes(first, later)
         self.vpls = tuple(np.concatenate([first, later], axis=1))
         self.buffer.write(data)

@@ -44,6 +44,13 @@ class DomeMapSettings(BaseModel):
         "camera sees of the scene), 32 to 4096; auto: a quarter of the image's longer side, "
         "64 to 256 (a 64-pixel render fills 64² maps, a 1080p one 256²)"))
 
+    bounce: bool = Field(False, description=(
+        "the domes' light bounced by what hides the sky: where a direction's map hides it, the "
+        "occluder's diffuse radiance (its albedo times the domes' light it sees, with that "
+        "bounced once by what it sees, over pi) takes the sky's place in the diffuse and in a "
+        "sharp reflection (the first two bounces); the indirect light's surfels carry the "
+        "domes' light from the third bounce on"))
+
     @field_validator("size")
     @classmethod
     def _size_in_range(cls, v):
@@ -98,7 +105,8 @@ class DomeVisibilityPass(RenderPass):
     def execute(self, context) -> None:
         maps = context.output("maps")
         context.changed = maps.prepare(context, context.input("dome"), self.params.directions,
-                                       self.params.size, context.features.transparent_opaque)
+                                       self.params.size, context.features.transparent_opaque,
+                                       self.params.bounce)
         context.stats["dome_visibility"] = maps.stats
 
 

@@ -95,18 +95,41 @@ def _sample_latlong(luminance: np.ndarray, count: int) -> np.ndarray:
     return latlong_direction(u, v)
 
 
-def dome_directions(count: int, luminance: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-    """(directions (count, 3), weights (count,)) in the lat-long's frame; ``luminance``: the
-    dome's (H, W) luminance (of its reduced_radiance), None for a constant dome."""
+def _sampling(count: int, luminance: np.ndarray | None):
+    """(directions, luminance there, density per steradian) of ``count`` directions over a
+    textured dome's ``luminance`` (the balance heuristic's denominator: Σ nₖ pₖ), or None for a
+    constant dome (all uniform)."""
     if count < 1:
         raise ValueError(f"the dome's occlusion needs at least 1 direction, got {count}")
     if luminance is None or float(luminance.max()) <= 0.0 or np.ptp(luminance) <= 1e-6 * luminance.max():
-        return fibonacci_sphere(count), np.ones(count)
+        return None
     uniform = max(1, round(UNIFORM_SHARE * count)) if count > 1 else count
     sampled = count - uniform
     d = np.concatenate([fibonacci_sphere(uniform), _sample_latlong(luminance, sampled)])
     value = _texel_at(luminance, d)
     # sampling texels by luminance x solid angle: a density per steradian of L / Σ L ΔΩ
     pdf_l = value / float((luminance * texel_solid_angles(luminance.shape[1], luminance.shape[0])).sum())
-    weights = value / (uniform / (4.0 * math.pi) + sampled * pdf_l)
+    return d, value, uniform / (4.0 * math.pi) + sampled * pdf_l
+
+
+def dome_directions(count: int, luminance: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """(directions (count, 3), weights (count,)) in the lat-long's frame; ``luminance``: the
+    dome's (H, W) luminance (of its reduced_radiance), None for a constant dome."""
+    sampling = _sampling(count, luminance)
+    if sampling is None:
+        return fibonacci_sphere(count), np.ones(count)
+    d, value, density = sampling
+    weights = value / density
     return d, weights * (count / max(float(weights.sum()), 1e-30))
+
+
+def direction_solid_angles(count: int, luminance: np.ndarray | None, constant: float) -> np.ndarray:
+    """(count,) each of dome_directions' directions' share of the sphere in the units its
+    weights are normalized to (weight = share x the sky's luminance there), also where the sky
+    is black: Σ shareᵢ f(dᵢ) estimates the plain integral of f, what the radiance of an
+    occluder is summed with. ``constant``: a constant dome's luminance."""
+    sampling = _sampling(count, luminance)
+    if sampling is None:
+        return np.full(count, 1.0 / max(float(constant), 1e-30))
+    _, value, density = sampling
+    return (count / max(float((value / density).sum()), 1e-30)) / density

@@ -111,31 +111,34 @@ def irradiance(position: np.ndarray, normal: np.ndarray, sources: Patches) -> np
 
 
 def later_bounces(surfels: Patches, first: Patches, bounces: int,
-                  sky: np.ndarray | None = None) -> np.ndarray:
+                  sky: np.ndarray | None = None, sky_from: int = 1) -> np.ndarray:
     """(S, 3) flux the surfels (``value``: albedo) reflect over bounces 2 .. ``bounces`` of
     the light lit by ``first`` (the first bounce's patches, ``value``: their reflected flux),
-    and over bounces 1 .. ``bounces`` of the light ``sky`` ((S, 3) irradiance at each surfel
-    from the domes, what it sees of them): the Neumann series of the radiosity system
-    truncated where a path tracer with that many bounces stops (Jacobi iterations: the k-th
-    term is exactly the k-th bounce)."""
+    and over bounces ``sky_from`` .. ``bounces`` of the light ``sky`` ((S, 3) irradiance at
+    each surfel from the domes, what it sees of them; ``sky_from`` 2 where the shading passes
+    take the domes' first bounce from the occlusion's maps): the Neumann series of the
+    radiosity system truncated where a path tracer with that many bounces stops (Jacobi
+    iterations: the k-th term is exactly the k-th bounce)."""
     total = np.zeros((len(surfels), 3))
     if not len(surfels):
         return total
     reflect = surfels.value * surfels.area[:, None]  # rho A: irradiance to reflected flux
-    series = []  # (flux of the bounce, bounces still to come)
+    # (the flux of a first bounce, the bounces after it, the terms left out at the start)
+    series = []
     if bounces >= 2 and len(first):
-        series.append((reflect * irradiance(surfels.position, surfels.normal, first), bounces - 2))
-    if sky is not None and bounces >= 1:
-        series.append((reflect * sky, bounces - 1))
+        series.append((reflect * irradiance(surfels.position, surfels.normal, first), bounces - 2, 0))
+    if sky is not None and bounces >= sky_from:
+        series.append((reflect * sky, bounces - 1, sky_from - 1))
     if not series:
         return total
     between = transfer(surfels.position, surfels.normal, Patches(
         surfels.position, surfels.normal, surfels.value, surfels.area))
-    for flux, more in series:
-        total += flux
-        for _ in range(more):
-            flux = reflect * (between @ flux)
-            total += flux
+    for flux, more, skip in series:
+        for k in range(more + 1):
+            if k:
+                flux = reflect * (between @ flux)
+            if k >= skip:
+                total += flux
     return total
 
 
