@@ -262,7 +262,8 @@ def test_mirror_ball_reflects_the_floor_below_its_horizon(render_to, stage_dir):
     floor_at = P + R * np.nan_to_num(hit_plane_y(P, R))[..., None]
     D = np.linalg.norm(floor_at - np.array([0, 1, 0]), axis=-1)
     expected = 0.5 * (1 - (RADIUS / np.maximum(D, RADIUS)) ** 3)
-    assert np.median(np.abs(ratio[down] - expected[down])) < 0.04, np.median(np.abs(ratio[down] - expected[down]))
+    error = np.abs(ratio[down] - expected[down])
+    assert np.median(error) < 0.04, np.median(error)
     assert ratio[up].min() > 0.98
     forward, _ = render_lighting(render_to, stage, size, ["forward.dome_occlusion.enable=true",
                                                           f"forward.dome_occlusion.directions={DIRECTIONS}",

@@ -156,52 +156,55 @@ class DepthLayers:
         ctx.disable(ctx.DEPTH_TEST)
         ctx.viewport = (0, 0, *context.size)
 
-    def colour_array(self, name: str, size: int, layers: int) -> moderngl.TextureArray:
-        """The RGBA16F array ``name`` with ``layers`` layers of size x size (kept while the
-        same), bilinearly filtered, for what a view's surfaces carry besides their depth."""
+    def colour_array(self, name: str, size: int, layers: int, dtype: str = "f2") -> moderngl.TextureArray:
+        """The RGBA array ``name`` (``dtype`` "f2" or "f4") with ``layers`` layers of size x
+        size (kept while the same), for what a view's surfaces carry besides their depth."""
         held = self._arrays.get(name)
-        if held and held[0] == (size, layers):
+        if held and held[0] == (size, layers, dtype):
             return held[1]
         if held:
             held[1].release()
-        tex = self.ctx.texture_array((size, size, layers), 4, dtype="f2")
+        tex = self.ctx.texture_array((size, size, layers), 4, dtype=dtype)
         tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
         tex.repeat_x = tex.repeat_y = False
-        self._arrays[name] = ((size, layers), tex)
+        self._arrays[name] = ((size, layers, dtype), tex)
         return tex
 
-    def _colour_target(self, size: int) -> moderngl.Framebuffer:
-        """A framebuffer of ``size`` with a colour and a depth stand-in; its colour attachment is
-        replaced by the layer being drawn, its depth is its own (the depth arrays are read)."""
-        key = -size  # beside the depth-only targets
+    def _colour_target(self, size: int, dtypes: tuple[str, ...]) -> moderngl.Framebuffer:
+        """A framebuffer of ``size`` with colour stand-ins of ``dtypes`` and a depth stand-in;
+        its colour attachments are replaced by the layers being drawn, its depth is its own."""
+        key = (size, dtypes)  # beside the depth-only targets, keyed by size alone
         if key not in self._targets:
-            colour = self.ctx.renderbuffer((size, size), 4, dtype="f2")
+            colours = [self.ctx.renderbuffer((size, size), 4, dtype=d) for d in dtypes]
             depth = self.ctx.depth_renderbuffer((size, size))
-            self._targets[key] = (self.ctx.framebuffer([colour], depth_attachment=depth), colour, depth)
+            self._targets[key] = (self.ctx.framebuffer(colours, depth_attachment=depth), *colours, depth)
         return self._targets[key][0]
 
-    def render_colour(self, context, views: list[tuple[object, moderngl.TextureArray, int]],
-                      program, transparent_opaque: bool, keep: list | None = None,
-                      each=None) -> None:
-        """Draw each (view, array, layer) as ``render`` does, with ``program`` (geometry.vert's
-        outputs, ``u_view_projection``) into the colour ``array``'s layer, cleared to 0;
-        ``each(k)`` sets the program's uniforms of view k."""
+    def render_colour(self, context, views: list[tuple[object, int]],
+                      arrays: list[moderngl.TextureArray], program, transparent_opaque: bool,
+                      keep: list | None = None, each=None) -> None:
+        """Draw each (view, layer) as ``render`` does, with ``program`` (``u_view_projection``,
+        one output per array) into that layer of every one of ``arrays`` (of one size, at most
+        the views'), cleared to 0, the view's square scaled to them; ``each(k)`` sets the
+        program's uniforms of view k."""
         if not views:
             return
         gpu = context.scene
-        commands, spans = self._view_commands(gpu, [v for v, _, _ in views], transparent_opaque, keep)
+        commands, spans = self._view_commands(gpu, [v for v, _ in views], transparent_opaque, keep)
         vao = gpu.vertex_array(program)
         ctx = self.ctx
         attach = framebuffer_texture_layer()
         gpu.bind_storage()
         ctx.enable_only(ctx.DEPTH_TEST)
         ctx.depth_func = DEPTH_FUNC
-        for k, ((view, array, layer), (first, count)) in enumerate(zip(views, spans, strict=True)):
-            fbo = self._colour_target(array.width)
-            fbo.use()
-            attach(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, array.glo, 0, layer)
-            fbo.clear(0.0, 0.0, 0.0, 0.0, depth=CLEAR_DEPTH, viewport=(0, 0, view.size, view.size))
-            ctx.viewport = (0, 0, view.size, view.size)
+        side = arrays[0].width
+        fbo = self._colour_target(side, tuple(a.dtype for a in arrays))
+        fbo.use()
+        for k, ((view, layer), (first, count)) in enumerate(zip(views, spans, strict=True)):
+            for i, array in enumerate(arrays):
+                attach(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0 + i, array.glo, 0, layer)
+            fbo.clear(0.0, 0.0, 0.0, 0.0, depth=CLEAR_DEPTH, viewport=(0, 0, side, side))
+            ctx.viewport = (0, 0, side, side)
             program.set("u_view_projection",
                         np.ascontiguousarray(view.view_projection.T, dtype=np.float32).tobytes())
             if each is not None:

@@ -32,6 +32,16 @@ MAX_DIRECTIONS = 256  # DomeOcclusionSettings.directions' bound
 MAX_CASCADES = 2  # the uniform block holds MAX_CASCADES * MAX_DIRECTIONS records
 AUTO_SIZES = (64, 256)  # texels: the bounds of ``size: auto``
 RADIANCE_BOUNCES = 2  # the occluders' radiance is drawn twice: what they see of the sky, then of each other
+# the radiance layers' texels per side: a quarter of the depth maps', at least 32 (each texel
+# sums the sky over the directions: 256² layers cost 16 s a frame on llvmpipe at 960 x 540,
+# lit as their faces were drawn)
+RADIANCE_SCALE, RADIANCE_MIN = 4, 32
+RADIANCE_GROUP = 8  # local_size_x and _y of shaders/dome_radiance.comp
+
+
+def radiance_size(size: int) -> int:
+    """Texels per side of the occluders' radiance layers for depth maps of ``size``."""
+    return min(size, max(RADIANCE_MIN, size // RADIANCE_SCALE))
 
 
 def map_size(size: int | str, width: int, height: int) -> int:
@@ -182,26 +192,36 @@ class DomeVisibility:
 
     def _render_radiance(self, context, dome, views: list, directions: np.ndarray,
                          transparent_opaque: bool, keep: list) -> None:
-        """The occluders' radiance into the colour layers, after every depth layer exists (the
-        radiance of a caster is lit by what it sees of the sky in them)."""
-        size = views[0].size
-        program = context.program("geometry.vert", "dome_radiance.frag", {"DOME_OCCLUSION": 1})
-        dome.bind(program)
-        self._bind_maps(program)
+        """The occluders' radiance layers, after every depth layer exists (a caster is lit by
+        what it sees of the sky in them): the faces turned away from each direction drawn into
+        layers of albedo, normal and position, then lit per texel by a compute pass, twice (by
+        the sky they see, then also by what the first lighting says hides the rest: a sphere's
+        underside over a floor shines with the floor's light onto the floor)."""
+        size = radiance_size(views[0].size)
+        count = len(views)
+        faces = [self.layers.colour_array(name, size, count, dtype) for name, dtype in
+                 (("dome_face_albedo", "f2"), ("dome_face_normal", "f2"), ("dome_face_position", "f4"))]
+        draw = context.program("dome_faces.vert", "dome_faces.frag")
 
         def each(k: int) -> None:
-            program.set("u_map_direction", tuple(float(c) for c in directions[k]))
+            draw.set("u_map_direction", tuple(float(c) for c in directions[k]))
 
-        # twice: lit by the sky they see, then also by what the first draw says hides the rest
-        # (a sphere's underside over a floor shines with the floor's light onto the floor)
-        first = self.layers.colour_array("dome_radiance_first", size, len(views))
-        last = self.layers.colour_array("dome_radiance", size, len(views))
+        self.layers.render_colour(context, [(v, i) for i, v in enumerate(views)], faces, draw,
+                                  transparent_opaque, keep, each)
+        light = context.compute("dome_radiance.comp", {"DOME_OCCLUSION": 1})
+        dome.bind(light)
+        self._bind_maps(light)
+        light.textures(u_face_albedo=faces[0], u_face_normal=faces[1], u_face_position=faces[2])
+        first = self.layers.colour_array("dome_radiance_first", size, count)
+        last = self.layers.colour_array("dome_radiance", size, count)
+        groups = -(-size // RADIANCE_GROUP)
         for target, bounce in ((first, False), (last, True)):
-            program.set("u_dome_bounce", bounce)
-            program.texture("u_dome_radiance_maps", last if target is first else first)
-            self.layers.render_colour(context, [(v, target, i) for i, v in enumerate(views)],
-                                      program, transparent_opaque, keep, each)
-            self.radiance = target
+            light.set("u_dome_bounce", bounce)
+            light.texture("u_dome_radiance_maps", last if target is first else first)
+            light.image("u_radiance", target, read=False, write=True)
+            light.run(groups, groups, count)
+            self.ctx.memory_barrier()
+        self.radiance = last
 
     def sky_maps(self):
         """The maps as SkyMaps (gpu/sky_visibility.py), read back once per rendering; None
