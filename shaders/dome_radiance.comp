@@ -60,5 +60,5 @@ void main() {
         vec3 irradiance = dome_irradiance(n) / max(u_dome_specular_scale, 1e-30);
         radiance = albedo.rgb * irradiance / PI * seen_sky(P, n);
     }
-    imageStore(u_radiance, texel, vec4(radiance, 1.0));
+    imageStore(u_radiance, texel, vec4(radiance, albedo.a > 0.0 ? 1.0 : 0.0));  // a: a face is there
 }

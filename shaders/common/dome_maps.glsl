@@ -251,21 +251,34 @@ float dome_ray_lit(int layer, vec3 P, vec3 N, vec3 R, float spread, out vec3 met
         float first = max(t, 2.0 * texel), last = size * texel;
         float step_ratio = pow(max(last / first, 1.0), 1.0 / float(DOME_RAY_STEPS - 1));
         float s = first;
+        float last_behind = -1.0;
         for (int k = 0; k < DOME_RAY_STEPS; ++k, s *= step_ratio) {
             vec4 X = vec4(origin + R * s, 1.0);
             vec2 ndc = vec2(dot(d.map_x, X), dot(d.map_y, X));
             t = s;
             if (any(greaterThan(abs(ndc), vec2(1.0)))) break;
-            ivec2 texel_at = clamp(ivec2((ndc * 0.5 + 0.5) * size), ivec2(0), ivec2(size - 1.0));
-            float caster = texelFetch(u_dome_visibility_maps, ivec3(texel_at, layer), 0).r;
+            // the map's depth bilinearly between its texels: the nearest one stepped a glossy
+            // reflection's horizon along the texels' rows
+            vec2 tc = (ndc * 0.5 + 0.5) * size - 0.5;
+            vec2 base = clamp(floor(tc), vec2(0.0), vec2(size - 2.0));
+            vec2 f = clamp(tc - base, 0.0, 1.0);
+            vec4 z = textureGather(u_dome_visibility_maps, vec3((base + 1.0) / size, float(layer)));
+            // textureGather's order: (0, 1), (1, 1), (1, 0), (0, 0) from base
+            float caster = mix(mix(z.w, z.z, f.x), mix(z.x, z.y, f.x), f.y);
             // reversed Z: larger is nearer the light
             float behind = (caster - dot(d.map_depth, X)) / d.info.y - bias;
             float radius = max(min(s * spread, offset + s * rise), 1e-3 * texel);
             float here = clamp(0.5 - 0.5 * behind / radius, 0.0, 1.0);
             if (here < visible) {
                 visible = here;
-                met = X.xyz;
+                // where the ray crossed the surface, between this step and the last (the steps'
+                // own points drew a floor's reflection in patches, one per step)
+                float before = s / step_ratio;
+                float cross = behind > 0.0 && last_behind < 0.0 && k > 0
+                            ? mix(before, s, last_behind / (last_behind - behind)) : s;
+                met = origin + R * cross;
             }
+            last_behind = behind;
             if (visible <= 0.0) return 0.0;
         }
         if (layer >= u_dome_direction_count || u_dome_cascades < 2) break;
@@ -278,7 +291,7 @@ float dome_ray_lit(int layer, vec3 P, vec3 N, vec3 R, float spread, out vec3 met
 // it): that of the first face turned away from dᵢ seen from its sky (shaders/dome_radiance.frag),
 // which for dᵢ nearest a ray's R is the face the ray meets at X (a floor's top, under a
 // mirror ball's reflection); beyond the map, its nearest edge texel.
-vec3 dome_radiance_toward(int i, vec3 X) {
+vec4 dome_radiance_toward(int i, vec3 X) {
     vec4 Q = vec4(X, 1.0);
     int layer = i;
     vec2 ndc = vec2(dot(dome_directions[i].map_x, Q), dot(dome_directions[i].map_y, Q));
@@ -286,11 +299,10 @@ vec3 dome_radiance_toward(int i, vec3 X) {
         layer = i + u_dome_direction_count;
         ndc = vec2(dot(dome_directions[layer].map_x, Q), dot(dome_directions[layer].map_y, Q));
     }
-    // beyond the far map's edge (past what the camera sees) its edge stands in: a floor to the
-    // horizon reads on as at the edge
-    ivec2 extent = textureSize(u_dome_radiance_maps, 0).xy;
-    ivec2 at = clamp(ivec2((ndc * 0.5 + 0.5) * vec2(extent)), ivec2(0), extent - 1);
-    return texelFetch(u_dome_radiance_maps, ivec3(at, layer), 0).rgb;
+    // bilinear (the layers are a quarter of the maps' texels: the nearest one drew a glossy
+    // reflection of the floor in blocks); beyond the far map's edge (past what the camera sees)
+    // its edge stands in: a floor to the horizon reads on as at the edge
+    return texture(u_dome_radiance_maps, vec3(clamp(ndc * 0.5 + 0.5, 0.0, 1.0), float(layer)));
 }
 
 // The visibility along a reflection R at P: the ray of dome_ray_lit with a cone of half-angle
@@ -331,18 +343,36 @@ float dome_reflection_lit(vec3 P, vec3 N, vec3 R, float spread, out vec3 met) {
         nearest[k] = i;
     }
     if (nearest[0] < 0) return -1.0;
-    float visible = 0.0;
+    // the two nearest maps where P is lit, weighted by how near R each is: one map alone
+    // switched from pixel to pixel where two were as near, and their answers for a grazing ray
+    // differ by their texels and bias (a stepped, jagged horizon on a glossy ball)
+    vec2 visible = vec2(0.0), weight = vec2(0.0);
     vec3 hit = P;  // where the ray is hidden: at P where it is lit in no map
-    for (int k = 0; k < DOME_RAY_CANDIDATES && nearest[k] >= 0; ++k) {
+    int found = 0;
+    for (int k = 0; k < DOME_RAY_CANDIDATES && nearest[k] >= 0 && found < 2; ++k) {
         int i = nearest[k];
         int layer;
         if (dome_direction_open(i, P, N, dot(N, dome_directions[i].direction.xyz), layer)) {
-            visible = dome_ray_lit(layer, P, N, R, spread, hit);
-            break;
+            vec3 at;
+            visible[found] = dome_ray_lit(layer, P, N, R, spread, at);
+            weight[found] = exp(u_dome_lobe_limit * (cosines[k] - 1.0));
+            if (found == 0 || visible[1] < visible[0]) hit = at;
+            ++found;
         }
     }
-    if (u_dome_bounce && visible < 1.0) met = dome_radiance_toward(along, hit);
-    return visible;
+    if (found == 0) hit = P;
+    // the second map's weight fades in only where it is about as near R as the first
+    if (found == 2) weight.y *= clamp(1.0 - (weight.x - weight.y) / max(weight.x, 1e-6) * 4.0, 0.0, 1.0);
+    float v = found == 0 ? 0.0 : dot(visible, weight) / max(weight.x + weight.y, 1e-30);
+    // the first of the nearest directions whose layer holds a face at the hit: a ray grazing a
+    // floor meets its top, which the nearest direction, just above the horizon, does not hold
+    if (u_dome_bounce && v < 1.0) {
+        vec4 there = dome_radiance_toward(along, hit);
+        for (int k = 0; k < DOME_RAY_CANDIDATES && nearest[k] >= 0 && there.a < 0.5; ++k)
+            if (nearest[k] != along) there = dome_radiance_toward(nearest[k], hit);
+        met = there.a > 0.0 ? there.rgb / there.a : vec3(0.0);
+    }
+    return v;
 }
 
 // The lobe's share its own reflection ray decides: what the reflection kernel, never sharper

@@ -222,6 +222,8 @@ class DomeVisibility:
             light.run(groups, groups, count)
             self.ctx.memory_barrier()
         self.radiance = last
+        # a sharp reflection reads it between texels (common/dome_maps.glsl)
+        last.filter = (moderngl.LINEAR, moderngl.LINEAR)
 
     def sky_maps(self):
         """The maps as SkyMaps (gpu/sky_visibility.py), read back once per rendering; None
