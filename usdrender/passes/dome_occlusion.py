@@ -94,8 +94,9 @@ class DomeOcclusionPass(RenderPass):
             aovs=[AovSpec("dome_occlusion", ("diffuse.R", "diffuse.G", "diffuse.B", "specular"),
                           "data", ssaa_filter="box",
                           description="the domes' visible fraction of the irradiance (per "
-                          "channel) and of the reflection, upsampled as the lighting pass "
-                          "reads it, 1 = open")])
+                          "channel, with `bounce` plus what the occluders reflect in its place, "
+                          "relative to it) and of the reflection (a sharp lobe's from its ray), as "
+                          "the lighting pass takes them, 1 = open")])
 
     @property
     def levels(self) -> int:
