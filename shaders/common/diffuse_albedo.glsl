@@ -1,7 +1,7 @@
 // The diffuse albedo a surface bounces light with, from its material's constant diffuseColor
 // or its primvar reader's value (textures are not read: docs/lights.md "Indirect light"); a
 // metal reflects none diffusely. Shared by the reflective shadow maps (shaders/rsm.frag) and
-// the dome's visibility maps' radiance (shaders/dome_radiance.frag), as
+// the faces the dome's visibility maps light (shaders/dome_faces.frag), as
 // usdrender/scene/radiosity.py's _albedo takes it for the surfels.
 #include "common/scene.glsl"
 #include "common/surface.glsl"

@@ -42,7 +42,7 @@ uniform int u_dome_direction_count;
 uniform int u_dome_cascades;  // 1, or 2: a near cascade first, then the far one
 uniform float u_dome_lobe_limit;  // the sharpest reflection kernel the directions resolve
 uniform sampler2DArray u_dome_visibility_maps;  // layer i: direction i
-// the occluders' radiance (shaders/dome_radiance.frag), where the maps carry it
+// the occluders' radiance (shaders/dome_radiance.comp), where the maps carry it
 uniform bool u_dome_bounce;
 uniform sampler2DArray u_dome_radiance_maps;
 
@@ -191,7 +191,7 @@ float dome_direction_lit(DomeDirection d, int layer, vec3 P, vec3 N, float n_w, 
 // The cascade P is looked up in for direction i (n_w = N.dᵢ > 0): the near one where P is
 // inside it (short of its edge, which the jittered taps would cross), else the far one.
 // Returns the soft lit fraction there (1 outside both), and in ``hidden`` the radiance of what
-// hides the rest (common/dome_radiance.frag's, in the environment's units; 0 without it).
+// hides the rest (shaders/dome_radiance.comp's, in the environment's units; 0 without it).
 float dome_direction_visible(int i, vec3 P, vec3 N, float n_w, out vec3 hidden) {
     int layer = i;
     vec2 ndc;
@@ -288,9 +288,10 @@ float dome_ray_lit(int layer, vec3 P, vec3 N, vec3 R, float spread, out vec3 met
 }
 
 // The occluders' radiance at X in the maps of direction i (the near cascade's where X is in
-// it): that of the first face turned away from dᵢ seen from its sky (shaders/dome_radiance.frag),
+// it): that of the first face turned away from dᵢ seen from its sky (shaders/dome_faces.frag),
 // which for dᵢ nearest a ray's R is the face the ray meets at X (a floor's top, under a
-// mirror ball's reflection); beyond the map, its nearest edge texel.
+// mirror ball's reflection), and in a whether a face is there (both bilinear); beyond the
+// map, its nearest edge texel.
 vec4 dome_radiance_toward(int i, vec3 X) {
     vec4 Q = vec4(X, 1.0);
     int layer = i;

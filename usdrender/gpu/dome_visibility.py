@@ -126,7 +126,8 @@ class DomeVisibility:
                 bounce: bool = False) -> bool:
         """Render the maps for this frame unless they were made for the same view, scene and
         dome; ``dome``: the frame's DomeLighting; ``bounce``: the maps carry their occluders'
-        radiance too (shaders/dome_radiance.frag). True when they were rendered."""
+        radiance too (shaders/dome_faces.frag, shaders/dome_radiance.comp). True when they were
+        rendered."""
         if not dome.active:
             self.count, self.key = 0, None
             self.stats = {"directions": 0}
