@@ -7,10 +7,9 @@
 #define LIGHT_PARTS 0
 #endif
 
-// The G-buffer pixel this fragment shades.
-ivec2 shaded_pixel() {
-    return ivec2(gl_FragCoord.xy) * (LIGHT_PARTS != 0 ? 2 : 1);
-}
+// The G-buffer pixel this fragment shades: a macro, not a function, so that the compute
+// shaders that include the BRDF (and so this file) never see gl_FragCoord.
+#define shaded_pixel() (ivec2(gl_FragCoord.xy) * (LIGHT_PARTS != 0 ? 2 : 1))
 
 #if LIGHT_PARTS
 vec3 loop_diffuse = vec3(0.0);  // the lights' diffuse parts, summed (common/lights.glsl)
