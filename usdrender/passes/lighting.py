@@ -10,7 +10,7 @@ Every mode shares its BRDF, light range and falloff with the forward pass."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -318,17 +318,20 @@ def shadow_aov(params: ShadowSettings) -> AovSpec:
 
 @dataclass
 class ShadingDraw:
-    """One full-screen shading draw of the lighting pass: its program (``unrefined``: for
-    frames whose tile lists are too short to refine), vertex array, light volumes, targets, and
-    the light groups it writes (None: the split AOVs are not asked for)."""
+    """One full-screen shading draw of the lighting pass: its program, vertex array, light
+    volumes, targets, the light groups it writes (None: the split AOVs are not asked for), its
+    defines, and whether a frame may shade its tile lists unrefined (``unrefined``: those
+    variants, compiled at the first such frame: most renders have none)."""
 
     program: object
     vao: object
-    unrefined: object
+    refines: bool
     volumes: object
     fbo: object
     batch: range | None
+    defines: dict[str, object]
     rate: HalfRate | None = None  # the light loop at half rate (lighting_rate.py)
+    unrefined: dict[tuple, object] = field(default_factory=dict)
 
 
 class LightingPass(ShadesLights):
@@ -420,7 +423,7 @@ class LightingPass(ShadesLights):
 
         self.defines = {**base, **(AovSplits.defines(batch) if batch is not None else {})}
         targets = [context.output("out"), *(self.splits.targets(context, batch) if batch is not None else [])]
-        volumes = unrefined = None
+        volumes = None
         if self.params.mode == "fullscreen":
             program = context.program("fullscreen.vert", "lighting.frag", self.defines)
         elif self.params.mode == "volumes":
@@ -434,29 +437,34 @@ class LightingPass(ShadesLights):
             # tiled mode reads the block lists; the tile lists when those would not fit, or
             # when tiles are not made of whole blocks
             program = self.lists_program(context, REFINED=int(self.grid.refine_program is not None))
-            # the frames whose tile lists are too short to refine shade the tile lists: made
-            # here, not at the first such frame, so that `usdrender warmup` compiles it
-            unrefined = self.lists_program(context) if self.grid.refine_program else None
-        return ShadingDraw(program, context.fullscreen_vao(program), unrefined, volumes,
-                           context.framebuffer(targets), batch)
+        refines = bool(self.grid and self.grid.refine_program is not None)
+        return ShadingDraw(program, context.fullscreen_vao(program), refines, volumes,
+                           context.framebuffer(targets), batch, self.defines)
+
+    def unrefined(self, context, draw: ShadingDraw, **extra: object):
+        """The tile-list variant of ``draw``'s program (``extra``: LIGHT_PARTS), for the frames
+        whose tile lists are too short to refine: compiled at the first such frame."""
+        key = tuple(sorted(extra.items()))
+        if key not in draw.unrefined:
+            draw.unrefined[key] = self.lists_program(context, base=draw.defines, **extra)
+        return draw.unrefined[key]
 
     def _half_rate(self, context, draw: ShadingDraw) -> HalfRate:
         """The half-rate programs of the mode's draw: its program and its tile-list variant with
         LIGHT_PARTS, and the upsample's."""
         if self.params.mode == "fullscreen":
             parts = context.program("fullscreen.vert", "lighting.frag", {**self.defines, "LIGHT_PARTS": 1})
-            unrefined = None
         else:
             parts = self.lists_program(context, LIGHT_PARTS=1,
                                        REFINED=int(self.grid.refine_program is not None))
-            unrefined = self.lists_program(context, LIGHT_PARTS=1) if draw.unrefined else None
-        return HalfRate.make(context, self.defines, parts, unrefined)
+        return HalfRate.make(context, self.defines, parts)
 
-    def lists_program(self, context, **extra: object):
-        """lighting_lists.frag for this mode's grid; ``extra`` defines select variants."""
+    def lists_program(self, context, base: dict[str, object] | None = None, **extra: object):
+        """lighting_lists.frag for this mode's grid on ``base`` (the pass's defines by default);
+        ``extra`` defines select variants."""
         grid = self.grid.defines if self.grid else {"TILE_SIZE": 16, "SLICES": 1}
-        defines = {**self.defines, **grid, "VOLUMES": 0, "COUNT_ONLY": 0, "FLOOR": 0, "REFINED": 0,
-                   **extra}
+        defines = {**(self.defines if base is None else base), **grid, "VOLUMES": 0, "COUNT_ONLY": 0,
+                   "FLOOR": 0, "REFINED": 0, **extra}
         return context.program("fullscreen.vert", "lighting_lists.frag", defines)
 
     def execute(self, context) -> None:
@@ -472,8 +480,8 @@ class LightingPass(ShadesLights):
                 self.bind_shading(context, prog, draw)
                 prog.set("u_view_projection", gl_matrix(context.camera.view_projection))
                 draw.volumes.draw(context)
-            unrefined = bool(self.grid and self.grid.refine_program is not None and not self.grid.refined)
-            prog = draw.unrefined if unrefined else draw.program
+            unrefined = draw.refines and not self.grid.refined
+            prog = self.unrefined(context, draw) if unrefined else draw.program
             if draw.rate is not None:
                 self.shade_half_rate(context, draw, unrefined)
             self.shade(context, prog, draw=draw, depth_test=draw.rate is not None)
@@ -483,7 +491,8 @@ class LightingPass(ShadesLights):
         """The light loop's parts at half rate, where their estimate holds, then the estimate at
         full resolution there (marking those pixels in the depth the last, full draw tests)."""
         rate = draw.rate
-        self.shade(context, rate.parts_unrefined if unrefined else rate.parts, target=rate.parts_fbo,
+        self.shade(context, self.unrefined(context, draw, LIGHT_PARTS=1) if unrefined else rate.parts,
+                   target=rate.parts_fbo,
                    draw=draw)
 
         def bind(program) -> None:

@@ -27,12 +27,11 @@ RATE_TEXTURES = {"light_diffuse": TextureFormat(4, "f2", scale=2, linear=True),
 @dataclass
 class HalfRate:
     """One shading draw's half-rate programs and targets: ``parts`` the draw's program with
-    LIGHT_PARTS (``parts_unrefined``: its tile-list variant, tiled mode) and its targets
+    LIGHT_PARTS (its tile-list variant: LightingPass.unrefined) and its targets
     (``parts_fbo``), the samples' ``curvature`` and ``cells`` draws, the ``estimate``'s program
     and vertex array, and ``fbo``: the output with the depth that marks the estimated pixels."""
 
     parts: object
-    parts_unrefined: object | None
     parts_fbo: object
     curvature: object
     cells: object
@@ -41,14 +40,14 @@ class HalfRate:
     fbo: object
 
     @classmethod
-    def make(cls, context, defines: dict[str, object], parts, parts_unrefined) -> HalfRate:
+    def make(cls, context, defines: dict[str, object], parts) -> HalfRate:
         def half_rate_draw(fragment: str, *targets: str):
             return context.fullscreen(context.program("fullscreen.vert", fragment, defines),
                                       *map(context.texture, targets))
 
         estimate = context.program("fullscreen.vert", "lighting_upsample.frag", defines)
         halves = [context.texture("light_diffuse"), context.texture("light_specular")]
-        return cls(parts, parts_unrefined, context.framebuffer(halves),
+        return cls(parts, context.framebuffer(halves),
                    half_rate_draw("lighting_curvature.frag", "light_curvature"),
                    half_rate_draw("lighting_cells.frag", "light_cells"),
                    estimate, context.fullscreen_vao(estimate),
