@@ -51,6 +51,7 @@ void main() {
     vec3 V = normalize(u_camera_position - s.position);
     Shading p = prepare_shading(s, V);
     vec3 ambient = ambient_term(s) * ao + dome_light(p, s.position, ao);
+    write_dome_specular(px);  // for SSR's composite, where it reads it (DOME_SPECULAR_OUT)
     vec3 indirect = indirect_at_pixel(p, px);
     out_color = vec4(finite_hdr(shade(s, u_camera_position) + ambient + indirect), 1.0);
 #if AOV_SPLITS

@@ -63,6 +63,7 @@ void main() {
     vec3 V = normalize(u_camera_position - s.position);
     Shading p = prepare_shading(s, V);
     vec3 ambient = ambient_term(s) * ao + dome_light(p, s.position, ao) + indirect_at_pixel(p, px);
+    write_dome_specular(px);  // for SSR's composite, where it reads it (DOME_SPECULAR_OUT)
     out_color = vec4(finite_hdr(shade_distant(s, V) + ambient + texelFetch(u_accumulated, px, 0).rgb),
                      1.0);
 #if AOV_SPLITS
@@ -103,6 +104,7 @@ void main() {
     vec3 color = vec3(0.0);
 #else
     vec3 color = s.emissive + ambient_term(s) * ao + dome_light(p, s.position, ao) + indirect_at_pixel(p, px);
+    write_dome_specular(px);
 #endif
     uint distant = uint(u_distant_count);
     // one loop for the distant lights and the cell's list: a second copy of the BRDF in a

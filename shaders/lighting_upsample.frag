@@ -46,6 +46,7 @@ void main() {
     float ao = occlusion_at(px);
     Shading p = prepare_shading(s, normalize(u_camera_position - s.position));
     vec3 base = s.emissive + ambient_term(s) * ao + dome_light(p, s.position, ao) + indirect_at_pixel(p, px);
+    write_dome_specular(px);  // for SSR's composite, where it reads it (DOME_SPECULAR_OUT)
     float occlusion = BLINN_PHONG != 0 ? 1.0 : p.occlusion;
     // the albedo's lobe (blinn_phong: the albedo) times the diffuse light, plus the specular
     out_color = vec4(finite_hdr(base + occlusion * (p.diffuse * diffuse + specular)), 1.0);

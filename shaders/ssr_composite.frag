@@ -3,10 +3,12 @@
 // to the HDR image, weighted by the material's Schlick Fresnel at n.v (UsdPreviewSurface's
 // F0/F90, common/brdf.glsl), the fades, a roughness fade and the surface's occlusion. Where a
 // ray hits, its reflection replaces the domes' (common/ibl.glsl) base-lobe reflection that the
-// lighting pass added: the hit geometry hides that part of the sky. The domes' term is taken
-// as occluded as the lighting pass took it (the dome_occlusion pass's resolved visibility, or
-// the maps per pixel, as wired: common/dome_visibility.glsl), without the AO's specular
-// occlusion (SSR does not read AO), and never more than the pixel has.
+// lighting pass added: the hit geometry hides that part of the sky. With DOME_SPECULAR_IN the
+// lighting pass wrote that term per pixel (common/ibl.glsl's dome_specular); else (the forward
+// pass, a lighting pass that does not write it) it is evaluated again here, occluded as the
+// lighting pass took it (the dome_occlusion pass's resolved visibility, or the maps per pixel
+// with the sharp lobe's ray marched again: common/dome_visibility.glsl). Both leave out the
+// AO's specular occlusion (SSR does not read AO), and never take more than the pixel has.
 #include "common/scene.glsl"
 #include "common/surface.glsl"
 #include "common/gbuffer.glsl"
@@ -24,6 +26,12 @@ uniform sampler2D u_source;  // the lit image this adds onto
 uniform int u_scale;
 uniform float u_max_roughness;
 uniform int u_filter_radius;  // trace texels; 0: the joint bilateral upsample alone
+#ifndef DOME_SPECULAR_IN
+#define DOME_SPECULAR_IN 0
+#endif
+#if DOME_SPECULAR_IN
+uniform sampler2D u_dome_specular;  // the domes' base-lobe reflection the lighting pass added
+#endif
 
 out vec4 out_hdr;
 
@@ -57,6 +65,10 @@ void main() {
     vec3 V = -normalize(s.position);
     float n_dot_v = max(dot(s.normal, V), 0.0);
     vec3 F = mix(f0, f90, schlick_fresnel(n_dot_v));
+    vec3 source = texelFetch(u_source, px, 0).rgb;
+#if DOME_SPECULAR_IN
+    vec3 hidden = min(fade * texelFetch(u_dome_specular, px, 0).rgb, source);
+#else
     vec3 hidden = vec3(0.0);
     if (u_dome_enabled) {
         float roughness = max(0.001, s.roughness);
@@ -68,9 +80,10 @@ void main() {
         // and what the lighting pass added where a sharp reflection met a caster
         hidden = (dome_prefiltered(R, roughness) * visible + dome_reflected_occluder * u_dome_specular_scale)
                * (f0 * ab.x + f90 * ab.y) * s.occlusion;
-        hidden = min(fade * hidden, texelFetch(u_source, px, 0).rgb);
+        hidden = min(fade * hidden, source);
     }
+#endif
     // added by blending: limited so that the sum stays within HDR_MAX
-    vec3 below = max(vec3(HDR_MAX) - texelFetch(u_source, px, 0).rgb, vec3(0.0));
+    vec3 below = max(vec3(HDR_MAX) - source, vec3(0.0));
     out_hdr = vec4(min(finite_hdr(F * fade * reflection.rgb * s.occlusion - hidden), below), 0.0);
 }

@@ -48,6 +48,25 @@ float specular_occlusion(float n_dot_v, float ao, float roughness) {
     return clamp(pow(n_dot_v + ao, exp2(-16.0 * alpha - 1.0)) - 1.0 + ao, 0.0, 1.0);
 }
 
+// The domes' base-lobe reflection that dome_light added: the split sum times the domes'
+// specular visibility, plus what a sharp reflection met where the sky is hidden, times the
+// material's occlusion (the screen-space AO's specular occlusion left out: SSR's composite,
+// which replaces this where its ray hits, never read the AO). With DOME_SPECULAR_OUT the
+// lighting pass writes it per shaded pixel for that composite (usdrender/passes/ssr.py),
+// which would otherwise march the sharp lobe's reflection ray a second time.
+vec3 dome_specular = vec3(0.0);
+#ifndef DOME_SPECULAR_OUT
+#define DOME_SPECULAR_OUT 0
+#endif
+#if DOME_SPECULAR_OUT
+layout(rgba16f) uniform writeonly image2D u_dome_specular_out;
+#endif
+void write_dome_specular(ivec2 px) {
+#if DOME_SPECULAR_OUT
+    imageStore(u_dome_specular_out, px, vec4(dome_specular, 0.0));
+#endif
+}
+
 #if AOV_SPLITS
 // dome_light below is then the domes' light alone, and the dome_light after it also sums it by
 // lobe and group for the split AOVs (common/aov_splits.glsl)
@@ -71,6 +90,7 @@ vec3 dome_light(Shading p, vec3 P, float ao) {
     vec3 specular = dome_prefiltered(R, p.roughness) * (p.f0 * lut.r + p.f90 * lut.g);
     // what a sharp reflection meets where the sky is hidden (common/dome_maps.glsl)
     vec3 reflected = dome_reflected_occluder * u_dome_specular_scale * (p.f0 * lut.r + p.f90 * lut.g);
+    dome_specular = p.occlusion * (specular * visible.w + reflected);
     if (HAS_PATH(PATH_COAT) && p.coat > 0.0) {
         vec2 coat = texture(u_dome_brdf, vec2(p.n_dot_e, p.coat_roughness)).rg;
         specular += p.coat * dome_prefiltered(R, p.coat_roughness) * (p.coat_f0 * coat.r + coat.g);

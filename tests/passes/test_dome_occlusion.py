@@ -314,42 +314,115 @@ def test_textured_dome_directions_follow_its_luminance():
     assert abs((weights * np.maximum(d[:, 1], 0)).mean() - mean_up) < 0.05
 
 
+def _glowing_box_stage(stage_dir, floor_roughness: float = 0.0, box: str = "(0, 0, 0)",
+                       sky_diffuse: float = 0.0):
+    """A dielectric floor (mirror-smooth by default) under a sun and a sky (specular only by
+    default), and on it a box that shines by its emission (alone, by default: black)."""
+    from helpers.scenes_post import SUN, cube, look_at_camera, materials, quad
+
+    sky = f'def DomeLight "Sky" {{\n    float inputs:diffuse = {sky_diffuse}\n}}\n'
+    return write_stage(stage_dir, look_at_camera((0.0, 1.2, 5.0), (0, 0.4, 0), focal=30) + SUN + sky
+                       + materials(Floor={"diffuseColor": "(0.5, 0.5, 0.5)", "roughness": floor_roughness},
+                                   Glow={"diffuseColor": box, "emissiveColor": "(1.5, 0.3, 0.2)",
+                                         "roughness": 1.0})
+                       + quad("Floor", [(-4, 0, -4), (-4, 0, 4), (4, 0, 4), (4, 0, -4)], "Floor")
+                       + cube("Box", (0, 0.6, 0), 1.2, "Glow"))
+
+
+@pytest.fixture(scope="module")
+def ssr_frames():
+    """One render session for the SSR tests below: their graphs share its compiled programs."""
+    from usdrender.gpu.context import create_context
+    from usdrender.session import RenderSession
+    from usdrender.timed_frames import TimedFrames
+
+    with RenderSession(create_context()) as session:
+        yield TimedFrames(session)
+
+
+OCCLUDED = {"dome_occlusion": {"enable": True, "bounce": True}}
+
+
+def ssr_frame(frames, size, lighting: dict, aovs: tuple[str, ...] = (), ssr: dict | None = None,
+              again: bool = False) -> dict[str, np.ndarray]:
+    """One frame of the G-buffer, lighting (``lighting``: its parameters) and SSR (``ssr``: its
+    parameters) on the uploaded stage, and with ``again`` a second SSR instance, ``ssr_again``,
+    that evaluates the domes' reflection again (its dome_specular port unwired): each pass's
+    HDR output (RGB, top row first), the ssr AOV, and the lighting's dome_specular if allocated."""
+    from usdrender.gpu.textures import read_texture
+    from usdrender.passes.gbuffer import GBufferPass
+    from usdrender.passes.lighting import LightingPass
+    from usdrender.passes.ssr import SsrPass
+    from usdrender.pipeline import Pipeline
+
+    passes = [GBufferPass(GBufferPass.Params()), LightingPass(LightingPass.Params(**lighting)),
+              SsrPass(SsrPass.Params(**(ssr or {})))]
+    if again:
+        passes.append(SsrPass(SsrPass.Params(**(ssr or {})), "ssr_again"))
+        passes[-1].wired = {"dome_specular": None, "source": "lighting"}
+    aovs = ["lighting", *(p.name for p in passes[2:]), *aovs]
+    graph = frames.graph(Pipeline.build(passes, aovs, "<test>", size), size, aovs, colour=False)
+    graph.execute()
+    out = {p.name: read_texture(graph.resource(f"{p.name}.out"))[..., :3] for p in passes[1:]}
+    out["ssr_aov"] = graph.read_aov("ssr").pixels
+    if "lighting.dome_specular" in graph.textures:
+        out["dome_specular"] = read_texture(graph.resource("lighting.dome_specular"))[..., :3]
+    frames.release(graph)
+    return out
+
+
 @pytest.mark.gl
-def test_ssr_takes_away_the_dome_reflection_the_lighting_pass_added(render_to, stage_dir):
+def test_ssr_takes_away_the_dome_reflection_the_lighting_pass_added(ssr_frames, stage_dir):
     """Where an SSR ray hits, the composite replaces the dome's reflection with the hit's:
     it must take away what the lighting pass added, the occluded reflection. A glossy
     dielectric floor under a sun and a specular-only sky reflects a box that shines by its
     emission alone, so the reflected colour is the same with occlusion on and off, and the
     image after SSR must be too (where occlusion darkened the lighting pass's reflection,
     taking away the unoccluded one darkened it twice)."""
-    from helpers.scenes_post import SUN, cube, look_at_camera, materials, quad
-
-    sky = 'def DomeLight "Sky" {\n    float inputs:diffuse = 0\n}\n'
-    stage = write_stage(stage_dir, look_at_camera((0.0, 1.2, 5.0), (0, 0.4, 0), focal=30) + SUN + sky
-                        + materials(Floor={"diffuseColor": "(0.5, 0.5, 0.5)", "roughness": 0.0},
-                                    Glow={"diffuseColor": "(0, 0, 0)", "emissiveColor": "(1.5, 0.3, 0.2)",
-                                          "roughness": 1.0})
-                        + quad("Floor", [(-4, 0, -4), (-4, 0, 4), (4, 0, 4), (4, 0, -4)], "Floor")
-                        + cube("Box", (0, 0.6, 0), 1.2, "Glow"))
-    aovs = "aovs=[ssr, lighting, transparent]"
-    common = [aovs, "lighting.occlusion=null", "ssr.half_resolution=false", "ssr.filter_radius=0",
-              "bloom.intensity=0"]
-
-    def render(*extra):
-        out, _ = render_to(stage, resolution="64x48", overrides=[*common, *extra])
-        return {name: channels_by_name(out / f"{name}.exr", ch) for name, ch in (
-            ("ssr", ("R", "G", "B", "hit")), ("lighting", RGB), ("transparent", RGB))}
-
-    on = render("lighting.dome_occlusion.enable=true")
-    off = render("lighting.dome_occlusion.enable=false")
+    ssr_frames.load(str(_glowing_box_stage(stage_dir)))
+    ssr = {"half_resolution": False, "filter_radius": 0}
+    on = ssr_frame(ssr_frames, (64, 48), OCCLUDED, ssr=ssr)
+    off = ssr_frame(ssr_frames, (64, 48), {"dome_occlusion": {"enable": False}}, ssr=ssr)
     # the floor's pixels whose rays hit the box, away from the hit mask's edges (its fades)
-    hit = (on["ssr"][..., 3] > 0) & (off["ssr"][..., 3] > 0) & (on["ssr"][..., 0] > 0.5)
+    hit = (on["ssr_aov"][..., 3] > 0) & (off["ssr_aov"][..., 3] > 0) & (on["ssr_aov"][..., 0] > 0.5)
     hit = interior(hit, 2)
     assert hit.sum() > 15
     dimmed = (off["lighting"] - on["lighting"])[hit].mean()
     assert dimmed > 0.02  # the box hides the sky: the lighting pass reflects less of it
-    after = np.abs(on["transparent"] - off["transparent"])[hit]
+    after = np.abs(on["ssr"] - off["ssr"])[hit]
     assert after.mean() < 0.1 * dimmed and np.percentile(after, 95) < 0.3 * dimmed
+
+
+@pytest.mark.gl
+def test_ssr_reads_the_dome_reflection_the_lighting_pass_wrote(ssr_frames, stage_dir):
+    """The lighting pass writes the domes' reflection it added (its ``dome_specular`` output)
+    and SSR's composite takes that away where a ray hits, instead of marching the sharp lobe's
+    reflection ray again: in one graph, an SSR instance reading it and one evaluating it again
+    (the port unwired) give one image, to half-float rounding, for each light loop that writes
+    it (the tiled loop at half rate: its estimate and its full loop; the full-screen loop with
+    the split AOVs; the light volumes). Without a reader the output is not allocated."""
+    # a glossy floor: the sky's reflection around a ray that hits the box is partly hidden (the
+    # sharp lobe's ray, the kernel), and the lit box bounces the sky in its place
+    ssr_frames.load(str(_glowing_box_stage(stage_dir, floor_roughness=0.2, box="(0.5, 0.5, 0.5)",
+                                           sky_diffuse=1.0)))
+    size = (48, 36)
+    for mode, aovs in (("tiled", ()), ("fullscreen", ("diffuse",)), ("volumes", ())):
+        frame = ssr_frame(ssr_frames, size, {"mode": mode, **OCCLUDED}, aovs, again=True)
+        read, evaluated, term = frame["ssr"], frame["ssr_again"], frame["dome_specular"]
+        # where a ray's hit replaced the sky's reflection, which the lighting pass wrote there
+        replaced = np.abs(evaluated - frame["lighting"]).max(axis=-1) > 0.05
+        assert replaced.sum() > 20 and (term[replaced].min(axis=-1) > 0.05).sum() > 10, mode
+        np.testing.assert_allclose(read, evaluated, rtol=2e-3, atol=2e-3, err_msg=mode)
+    # the lighting pass and no SSR: the output is offered, not allocated
+    from usdrender.passes.gbuffer import GBufferPass
+    from usdrender.passes.lighting import LightingPass
+    from usdrender.pipeline import Pipeline
+
+    passes = [GBufferPass(GBufferPass.Params()), LightingPass(LightingPass.Params(**OCCLUDED))]
+    lit_only = Pipeline.build(passes, ["lighting"], "<test>", size)
+    graph = ssr_frames.graph(lit_only, size, ["lighting"], colour=False)
+    assert "lighting.dome_specular" not in graph.textures and graph.resource("lighting.out") is not None
+    ssr_frames.release(graph)
 
 
 def test_map_size_follows_the_image_and_resolved_scales_are_recovered():

@@ -93,7 +93,9 @@ class GraphPassContext:
         return None if key is None else self._graph.textures[key]
 
     def output(self, port: str):
-        return self._graph.textures[f"{self.name}.{port}"]
+        """The texture (or kept Resource object) of output ``port``; None for an on-demand
+        output that no live pass reads (not allocated)."""
+        return self._graph.textures.get(f"{self.name}.{port}")
 
     def texture(self, name: str) -> moderngl.Texture:
         """An internal or persistent texture this pass declared."""

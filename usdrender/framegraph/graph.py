@@ -66,6 +66,8 @@ class RenderGraph:
         for node in self.nodes:
             refl = node.reflection
             for out in refl.outputs:
+                if not self.wiring.allocates(node, out):
+                    continue  # an on-demand output nothing reads: context.output gives None
                 key = resource_key(node.name, out.name)
                 if isinstance(out.format, Resource):
                     self.textures[key] = self.host.persistent.resource((node.name, out.name), out.format)

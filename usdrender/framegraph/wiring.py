@@ -12,7 +12,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-from usdrender.passes.base import PREVIOUS, REGISTRY, AovSpec, Reflection, RenderPass, SceneFeatures
+from usdrender.passes.base import (
+    PREVIOUS,
+    REGISTRY,
+    AovSpec,
+    Output,
+    Reflection,
+    RenderPass,
+    SceneFeatures,
+)
 
 
 class WiringError(ValueError):
@@ -79,6 +87,12 @@ class Wiring:
 
     def live(self) -> list[Node]:
         return [n for n in self.nodes if not n.culled]
+
+    def allocates(self, node: Node, output: Output) -> bool:
+        """Whether the graph allocates ``output`` of live ``node``: an on-demand output only
+        where a live pass reads it."""
+        key = resource_key(node.name, output.name)
+        return not output.on_demand or any(key in n.inputs.values() for n in self.live())
 
 
 def in_family(name: str, offered: str) -> bool:
@@ -227,7 +241,7 @@ def resource_bytes(wiring: Wiring, width: int, height: int) -> int:
     total = 0
     for node in wiring.live():
         refl = node.reflection
-        formats = [o.format for o in refl.outputs] + list(refl.internal.values()) + \
-            list(refl.persistent.values())
+        formats = [o.format for o in refl.outputs if wiring.allocates(node, o)] + \
+            list(refl.internal.values()) + list(refl.persistent.values())
         total += sum(f.bytes(width, height) for f in formats)
     return total

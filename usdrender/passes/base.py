@@ -171,13 +171,15 @@ class Output:
     """A named output port. The ``primary`` output is the image a following pass reads by
     default; ``alias`` is a second resource name for it (``lighting``, ``hdr.ssr``) that
     pipelines may wire by. A ``Resource`` format is kept by the session instead of being
-    allocated per graph."""
+    allocated per graph. An ``on_demand`` texture is allocated only where a live pass reads it
+    (``context.output`` gives None elsewhere): a by-product the pass writes only when asked."""
 
     name: str
     format: TextureFormat | Resource
     primary: bool = False
     alias: str | None = None
     description: str = ""
+    on_demand: bool = False
 
 
 AovKind = Literal["colour", "data", "depth", "display"]
@@ -275,7 +277,7 @@ class PassContext(Protocol):
     def name(self) -> str: ...
 
     def input(self, port: str) -> Any: ...  # a texture or Resource object; None if unbound
-    def output(self, port: str) -> Any: ...
+    def output(self, port: str) -> Any: ...  # None for an on-demand output nothing reads
     def texture(self, name: str) -> moderngl.Texture: ...  # an internal or persistent texture
     def is_new(self, name: str) -> bool: ...  # a persistent texture's contents are undefined
     def program(self, vertex: str, fragment: str | None = None,

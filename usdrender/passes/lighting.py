@@ -143,6 +143,23 @@ def light_inputs() -> list[Input]:
                 "when the pipeline has none)"))]
 
 
+# the domes' base-lobe reflection the lighting pass added (common/ibl.glsl's dome_specular),
+# which SSR's composite replaces where its ray hits
+DOME_SPECULAR = "dome_specular"
+DOME_SPECULAR_FORMAT = TextureFormat(4, "f2")  # an image2D's rgba16f: no RGB image format
+
+
+def dome_specular_output(features) -> list[Output]:
+    """The lighting pass's dome reflection, offered for scenes with a dome (and while
+    validating) and allocated only where a pass reads it (SSR), so it is written only then."""
+    if features is not None and not features.domes:
+        return []
+    return [Output(DOME_SPECULAR, DOME_SPECULAR_FORMAT, alias=DOME_SPECULAR, on_demand=True, description=(
+        "the domes' base-lobe reflection that out holds (occluded as there, without the AO's "
+        "specular occlusion), where a surface is shaded; allocated and written only where a "
+        "pass reads it (ssr, which replaces it where a ray hits)"))]
+
+
 # the lighting pass's and SSR's: what a dome_occlusion pass resolved (unbound at resolution: full)
 RESOLVED_INPUT = Input("dome_occlusion", ("dome_occlusion",), optional=True, description=(
     "the domes' visibility resolved at half or quarter resolution (a dome_occlusion pass, added "
@@ -368,7 +385,8 @@ class LightingPass(ShadesLights):
                           description="ambient occlusion (an ssao pass) on the domes and the ambient"),
                     *light_inputs(), *self.mask_input(), RESOLVED_INPUT],
             outputs=[Output("out", HDR if splits is None else FLOAT_HDR, primary=True,
-                            alias="lighting", description="scene-linear HDR result")],
+                            alias="lighting", description="scene-linear HDR result"),
+                     *dome_specular_output(features)],
             internal={**internal, **indirect_internal(self.params.indirect, features),
                       **(RATE_TEXTURES if half_rate(self.params, features) else {})},
             aovs=[AovSpec("lighting", ("R", "G", "B", "A"), "colour", sources=("lighting",),
@@ -397,6 +415,10 @@ class LightingPass(ShadesLights):
         if uses_shadow_mask(self.params):
             base.update(shadow_mask_defines(context))
         self.splits = asked_splits(self.params, context.features)
+        # the programs that call dome_light per pixel also write its reflection where SSR reads
+        # it (the light loop's parts, the volumes' and the samples' draws do not: no define)
+        self.dome_specular = context.output(DOME_SPECULAR)  # None: no dome, or nothing reads it
+        self.out_defines = {"DOME_SPECULAR_OUT": 1} if self.dome_specular is not None else {}
         self.group_buffer = None
         self.grid: LightGrid | None = None
         if mode in ("tiled", "clustered"):
@@ -425,7 +447,8 @@ class LightingPass(ShadesLights):
         targets = [context.output("out"), *(self.splits.targets(context, batch) if batch is not None else [])]
         volumes = None
         if self.params.mode == "fullscreen":
-            program = context.program("fullscreen.vert", "lighting.frag", self.defines)
+            program = context.program("fullscreen.vert", "lighting.frag",
+                                      {**self.defines, **self.out_defines})
         elif self.params.mode == "volumes":
             sums = [context.texture("accumulated")]
             if batch is not None:
@@ -457,14 +480,15 @@ class LightingPass(ShadesLights):
         else:
             parts = self.lists_program(context, LIGHT_PARTS=1,
                                        REFINED=int(self.grid.refine_program is not None))
-        return HalfRate.make(context, self.defines, parts)
+        return HalfRate.make(context, self.defines, parts, self.out_defines)
 
     def lists_program(self, context, base: dict[str, object] | None = None, **extra: object):
         """lighting_lists.frag for this mode's grid on ``base`` (the pass's defines by default);
         ``extra`` defines select variants."""
         grid = self.grid.defines if self.grid else {"TILE_SIZE": 16, "SLICES": 1}
+        shades_dome = not any(extra.get(k) for k in ("LIGHT_PARTS", "COUNT_ONLY", "FLOOR"))
         defines = {**(self.defines if base is None else base), **grid, "VOLUMES": 0, "COUNT_ONLY": 0,
-                   "FLOOR": 0, "REFINED": 0, **extra}
+                   "FLOOR": 0, "REFINED": 0, **extra, **(self.out_defines if shades_dome else {})}
         return context.program("fullscreen.vert", "lighting_lists.frag", defines)
 
     def execute(self, context) -> None:
@@ -486,6 +510,8 @@ class LightingPass(ShadesLights):
                 self.shade_half_rate(context, draw, unrefined)
             self.shade(context, prog, draw=draw, depth_test=draw.rate is not None)
         context.ctx.enable_only(context.ctx.NOTHING)
+        if self.dome_specular is not None:  # image stores, before SSR's composite fetches them
+            context.ctx.memory_barrier()
 
     def shade_half_rate(self, context, draw: ShadingDraw, unrefined: bool) -> None:
         """The light loop's parts at half rate, where their estimate holds, then the estimate at
@@ -509,6 +535,7 @@ class LightingPass(ShadesLights):
             bind(program)
             bind_occlusion(program, context)
             self.bind_indirect(program, context)
+            self.bind_dome_specular(program)
 
         rate.draw_estimate(context, bind_estimate)
 
@@ -532,6 +559,7 @@ class LightingPass(ShadesLights):
         bind_gbuffer(prog, context)
         apply_shading_uniforms(prog, self.params, context)
         bind_shadow_mask(prog, context)
+        self.bind_dome_specular(prog)
         if draw.batch is not None:
             self.splits.bind(prog, draw.batch, self.group_buffer)
 
@@ -565,6 +593,11 @@ class LightingPass(ShadesLights):
             vao = context.ctx.vertex_array(prog.mgl, [])
             vao.render(vertices=3)
             vao.release()
+
+    def bind_dome_specular(self, prog) -> None:
+        """The image the programs with DOME_SPECULAR_OUT write the domes' reflection to."""
+        if self.dome_specular is not None and "u_dome_specular_out" in prog:
+            prog.image("u_dome_specular_out", self.dome_specular, read=False)
 
     def bind_indirect(self, prog, context) -> None:
         """The gathered irradiance, for programs including common/indirect_deferred.glsl."""

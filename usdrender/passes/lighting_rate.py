@@ -40,12 +40,15 @@ class HalfRate:
     fbo: object
 
     @classmethod
-    def make(cls, context, defines: dict[str, object], parts) -> HalfRate:
+    def make(cls, context, defines: dict[str, object], parts,
+             estimate_defines: dict[str, object] | None = None) -> HalfRate:
+        """``estimate_defines``: the estimate's own (it shades the domes: DOME_SPECULAR_OUT)."""
         def half_rate_draw(fragment: str, *targets: str):
             return context.fullscreen(context.program("fullscreen.vert", fragment, defines),
                                       *map(context.texture, targets))
 
-        estimate = context.program("fullscreen.vert", "lighting_upsample.frag", defines)
+        estimate = context.program("fullscreen.vert", "lighting_upsample.frag",
+                                   {**defines, **(estimate_defines or {})})
         halves = [context.texture("light_diffuse"), context.texture("light_specular")]
         return cls(parts, context.framebuffer(halves),
                    half_rate_draw("lighting_curvature.frag", "light_curvature"),

@@ -18,6 +18,7 @@ from usdrender.passes.base import (
 )
 from usdrender.passes.gbuffer import bind_extended, extended_defines, gbuffer_inputs
 from usdrender.passes.lighting import (
+    DOME_SPECULAR,
     HDR,
     RESOLVED_INPUT,
     bind_dome_visibility,
@@ -58,7 +59,11 @@ class SsrPass(RenderPass):
                     # the occlusion the lighting pass applied to that reflection
                     Input("dome_visibility", ("dome_visibility",), optional=True, description=(
                         "the domes' visibility maps, where the lighting pass occludes its domes")),
-                    RESOLVED_INPUT],
+                    RESOLVED_INPUT,
+                    Input(DOME_SPECULAR, (DOME_SPECULAR,), optional=True, description=(
+                        "the domes' reflection as the lighting pass added it, which a hit "
+                        "replaces; unbound (no dome, or a shading pass that does not write it), "
+                        "it is evaluated again here, a sharp lobe's ray marched again"))],
             outputs=[Output("out", HDR, primary=True, alias="hdr.ssr",
                             description="the HDR image with reflections added")],
             internal={"trace": TextureFormat(4, "f2", scale=self.scale)},
@@ -68,8 +73,10 @@ class SsrPass(RenderPass):
     def setup(self, context) -> None:
         self.trace = context.fullscreen(context.program("fullscreen.vert", "ssr.frag"),
                                         context.texture("trace"))
+        # the domes' reflection the lighting pass wrote, else evaluated again here
+        self.written = context.input(DOME_SPECULAR) is not None
         defines = {**shading_defines("preview_surface"), **extended_defines(context),
-                   **dome_occlusion_defines(context)}
+                   **({"DOME_SPECULAR_IN": 1} if self.written else dome_occlusion_defines(context))}
         self.composite = context.program("fullscreen.vert", "ssr_composite.frag", defines)
         self.composite_vao = context.fullscreen_vao(self.composite)
         self.fbo = context.framebuffer([context.output("out")])
@@ -97,8 +104,11 @@ class SsrPass(RenderPass):
         self.composite.textures(u_trace=context.texture("trace"), u_source=context.input("source"))
         self.composite.set("u_filter_radius", p.filter_radius)
         bind_extended(self.composite, context)
-        context.input("dome").bind(self.composite)  # the domes' reflection a hit replaces
-        bind_dome_visibility(self.composite, context)  # as far as the lighting pass added it
+        if self.written:  # the domes' reflection a hit replaces, as the lighting pass added it
+            self.composite.texture("u_dome_specular", context.input(DOME_SPECULAR))
+        else:  # evaluated again: the domes' maps, occluded as far as the lighting pass did
+            context.input("dome").bind(self.composite)
+            bind_dome_visibility(self.composite, context)
         context.scene.bind_storage()
         self.fbo.use()
         ctx.viewport = (0, 0, context.width, context.height)
