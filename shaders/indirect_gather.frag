@@ -1,13 +1,17 @@
 #version 430
 // The indirect irradiance of the G-buffer at 1/u_indirect_scale of its resolution: each texel
-// gathers the virtual point lights at the centre of the block of pixels it stands for.
+// gathers the virtual point lights at the centre of the block of pixels it stands for, about
+// the normal and about the specular lobe's direction (common/indirect.glsl), from the view of
+// the pixel whose depth and normal the upsample compares.
 #include "common/scene.glsl"
 #include "common/surface.glsl"
 #include "common/deferred.glsl"
 #include "common/indirect.glsl"
 
 uniform int u_indirect_scale;
-out vec4 out_irradiance;
+uniform vec3 u_camera_position;
+layout(location = 0) out vec4 out_irradiance;
+layout(location = 1) out vec4 out_specular;
 
 void main() {
     // the block's centre, where the upsample's bilinear weights place the texel: the mean of
@@ -21,6 +25,7 @@ void main() {
     Surface s;
     if (!gbuffer_surface(px, s)) {
         out_irradiance = vec4(0.0);
+        out_specular = vec4(0.0);
         return;
     }
     vec3 P = s.position;
@@ -39,5 +44,8 @@ void main() {
         }
         if (planar) P = 0.25 * sum;
     }
-    out_irradiance = vec4(indirect_irradiance(P, s.normal), 1.0);
+    vec3 D = specular_direction(s.normal, normalize(u_camera_position - s.position), s.roughness);
+    vec3 L_spec;
+    out_irradiance = vec4(indirect_irradiance(P, s.normal, D, L_spec), 1.0);
+    out_specular = vec4(L_spec, 1.0);
 }

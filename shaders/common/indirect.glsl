@@ -9,6 +9,9 @@
 // visibility between the two: light leaks through thin walls (the known limit of the method).
 // A VPL in x's own plane gives exactly 0 (cos_p = 0), so a lone plane has no indirect light.
 // Near a join, the maps' texels around x's own are the squares they are (near_field).
+// The specular lobe reflects the same VPLs (preview_surface only, rough lobes: the sharp ones
+// are SSR's): a split sum whose incident light is the VPLs' mean radiance about the lobe's
+// dominant direction D, cosine-weighted over the directions above x's horizon.
 #include "common/constants.glsl"
 #include "common/brdf.glsl"
 #ifndef BLINN_PHONG
@@ -152,35 +155,72 @@ vec3 near_field(vec3 P, vec3 N) {
     return E;
 }
 
-vec3 indirect_irradiance(vec3 P, vec3 N) {
+// The specular lobe's share of the indirect light: none below SPECULAR_FROM (SSR reflects
+// those lobes; its default max_roughness 0.6 fades out from 0.3), all of it from SPECULAR_FULL
+#define SPECULAR_FROM 0.3
+#define SPECULAR_FULL 0.6
+uniform sampler2D u_vpl_brdf;  // the split sum's A, B and the diffuse's Fresnel loss C (gpu/brdf_lut.py)
+
+// the direction a GGX lobe's reflection of diffuse surroundings comes from (between N and the
+// mirror direction, nearer N as the lobe widens: Lagarde & de Rousiers 2014); N where the
+// lobe takes no indirect light
+vec3 specular_direction(vec3 N, vec3 V, float roughness) {
+    if (BLINN_PHONG == 1 || roughness <= SPECULAR_FROM) return N;
+    float s = (1.0 - roughness) * (sqrt(1.0 - roughness) + roughness);
+    return normalize(mix(N, reflect(-V, N), s));
+}
+
+// The VPLs' irradiance at P of normal N, and in L_spec their mean radiance about D over N's
+// hemisphere (the specular lobe's incident light, indirect_radiance): their irradiance on a
+// receiver facing D from over N's horizon over that of a uniform radiance of 1, the clamped
+// cosine about D over the hemisphere about N, pi (1 + N.D) / 2
+vec3 indirect_irradiance(vec3 P, vec3 N, vec3 D, out vec3 L_spec) {
     vec3 E = vec3(0.0);
+    vec3 E_spec = vec3(0.0);
     for (int i = 0; i < u_vpl_count; ++i) {
         float cos_p;
-        E += vpl_flux[i].rgb * vpl_kernel(P, N, vpl_position[i], vpl_normal[i].xyz, cos_p);
+        vec4 q = vpl_position[i];
+        float k = vpl_kernel(P, N, q, vpl_normal[i].xyz, cos_p);
+        vec3 d = P - q.xyz;
+        float d2 = dot(d, d);
+        float cos_d = max(0.0, -dot(D, d));
+        float k_spec = -dot(N, d) > 0.0 ? cos_p * cos_d / max(d2 * (PI * d2 + q.w), 1e-30) : 0.0;
+        E += vpl_flux[i].rgb * k;
+        E_spec += vpl_flux[i].rgb * k_spec;
     }
+    L_spec = max(E_spec, vec3(0.0)) * (2.0 / (PI * max(1.0 + dot(N, D), 1e-3)));
     return max(E + near_field(P, N), vec3(0.0));
 }
-#endif
 
-// The radiance the diffuse lobe reflects of irradiance E (Lambert: the lobe's albedo over pi,
-// without the diffuse's Fresnel weight), for a point prepared by prepare_shading.
+// The radiance the lobes reflect of irradiance E and of mean radiance L_spec about the
+// specular's direction (indirect_irradiance), for a point prepared by prepare_shading: the
+// diffuse with its Fresnel loss and the specular's split sum, as the domes' (common/ibl.glsl);
+// under a uniform radiance L (L_spec = L, E = pi L) it reflects L times the lobes' directional
+// albedo. Blinn-Phong: Lambert, no specular.
 // In the split AOVs it is the `indirect` AOV, in the default light group (split_indirect).
-vec3 indirect_radiance(Shading p, vec3 E) {
+vec3 indirect_radiance(Shading p, vec3 E, vec3 L_spec) {
 #if BLINN_PHONG
     vec3 c = p.diffuse / PI * E;
 #else
-    vec3 c = p.occlusion * p.diffuse * E;
+    vec3 lut = texture(u_vpl_brdf, vec2(p.n_dot_e, p.roughness)).rgb;
+    vec3 diffuse = p.diffuse * E * ((1.0 - p.f0) - (p.f90 - p.f0) * lut.b);
+    float rough = smoothstep(SPECULAR_FROM, SPECULAR_FULL, p.roughness);
+    vec3 specular = rough * (p.f0 * lut.r + p.f90 * lut.g) * L_spec;
+    vec3 c = p.occlusion * (diffuse + specular);
 #endif
 #if AOV_SPLITS
     split_indirect = c;
 #endif
     return c;
 }
+#endif
 
 // The indirect light of a forward-shaded point.
 vec3 indirect_light(Shading p, vec3 P) {
 #if INDIRECT
-    return indirect_radiance(p, indirect_irradiance(P, p.N));
+    vec3 L_spec;
+    vec3 E = indirect_irradiance(P, p.N, specular_direction(p.N, p.V, p.roughness), L_spec);
+    return indirect_radiance(p, E, L_spec);
 #else
     return vec3(0.0);
 #endif

@@ -8,7 +8,7 @@ unchanged)."""
 
 import numpy as np
 import pytest
-from helpers.stages import ortho_camera, preview_material, write_stage
+from helpers.stages import light_prim, ortho_camera, preview_material, square_camera, write_stage
 
 from usdrender.output.images import channels_by_name
 
@@ -59,8 +59,8 @@ def plates(folder, wall: bool = True):
     return write_stage(folder, ortho_camera(20.0) + LOOKS + PLATES + (WALL if wall else "") + SUN)
 
 
-def render(render_to, stage, sets, pipeline="deferred_basic", aovs=("lighting",)):
-    out, manifest = render_to(stage, pipeline=pipeline, resolution=f"{SIZE}x{SIZE}",
+def render(render_to, stage, sets, pipeline="deferred_basic", aovs=("lighting",), size=SIZE):
+    out, manifest = render_to(stage, pipeline=pipeline, resolution=f"{size}x{size}",
                               overrides=[*sets, f"aovs=[{', '.join(aovs)}]"])
     assert not manifest["warnings"]
     return [channels_by_name(out / f"{a}.exr", RGB).astype(np.float64) for a in aovs]
@@ -569,3 +569,100 @@ def test_the_domes_light_bounces_off_the_floor_onto_the_wall(render_to, stage_di
     got = on[rows][:, columns].reshape(-1, 3) / (RHO_WALL / np.pi)
     np.testing.assert_allclose(got / truth[:, None], 1.0, atol=0.06)
     assert np.abs(got / truth[:, None] - 1).mean() < np.abs(got / unoccluded[:, None] - 1).mean()
+
+
+def inward_sphere(radius: float, rings: int = 16, segments: int = 32) -> str:
+    """A closed sphere mesh whose faces look inward (their normals toward its centre), as usda."""
+    theta = np.linspace(0.0, np.pi, rings + 1)[1:-1]
+    phi = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
+    t, f = np.meshgrid(theta, phi, indexing="ij")
+    ring_points = radius * np.stack([np.sin(t) * np.cos(f), np.cos(t), np.sin(t) * np.sin(f)], -1)
+    points = np.concatenate([[[0.0, radius, 0.0]], ring_points.reshape(-1, 3), [[0.0, -radius, 0.0]]])
+    ring = lambda r, s: 1 + r * segments + s % segments  # noqa: E731
+    faces = [(0, ring(0, s), ring(0, s + 1)) for s in range(segments)]
+    faces += [(ring(r, s), ring(r + 1, s), ring(r + 1, s + 1), ring(r, s + 1))
+              for r in range(rings - 2) for s in range(segments)]
+    last = len(points) - 1
+    faces += [(last, ring(rings - 2, s + 1), ring(rings - 2, s)) for s in range(segments)]
+    return f'''
+def Mesh "Shell" (prepend apiSchemas = ["MaterialBindingAPI"]) {{
+    uniform token subdivisionScheme = "none"
+    int[] faceVertexCounts = [{", ".join(str(len(x)) for x in faces)}]
+    int[] faceVertexIndices = [{", ".join(str(i) for x in faces for i in x)}]
+    point3f[] points = [{", ".join(f"({p[0]:.6f}, {p[1]:.6f}, {p[2]:.6f})" for p in points)}]
+    rel material:binding = </Looks/Shell>
+}}
+'''
+
+
+def split_sum(table: np.ndarray, n_dot_v: np.ndarray, roughness: float) -> np.ndarray:
+    """(..., 3) the BRDF table's A, B and C at each n.v and one roughness, sampled as the GPU
+    does: linearly between texel centres (i + 0.5) / N, clamped at the edges."""
+    size = table.shape[0]
+    centres = (np.arange(size) + 0.5) / size
+    rows = np.stack([[np.interp(roughness, centres, table[:, i, c]) for c in range(3)]
+                     for i in range(size)])  # (n.v, 3) at this roughness
+    return np.stack([np.interp(n_dot_v, centres, rows[:, c]) for c in range(3)], -1)
+
+
+SHELL_RHO, SHELL_ROUGHNESS, BALL_F0, BALL_ROUGHNESS = 0.5, 1.0, 0.9, 0.7
+
+
+def test_the_specular_lobe_reflects_a_uniform_bounce_by_its_directional_albedo(render_to, stage_dir):
+    """Inside a closed diffuse sphere lit by a small bulb near its centre the first bounce
+    arrives nearly uniform (every patch sees every other with the form factor dA / 4 pi R^2):
+    radiance L from every direction. A rough metal ball inside (no diffuse lobe: its indirect
+    light is its specular's alone) then reflects L (f0 A + f90 B) of the split sum's table at
+    each pixel's n.v, and the shell's own pixels L (rho ((1 - f0) - (f90 - f0) C) + f0 A + f90 B).
+    L is read off the shell, so the ball's ratio checks the specular's incident light, mean
+    radiance about the lobe's direction D over the horizon (2 E_D / (pi (1 + N.D))), against
+    the diffuse's: 1.02-1.04 over the ball's upper half at n.v from 0.2 to 1 (its underside sees
+    the patch of shell its own shadow darkens), within 5 % and 4 % of each other whatever the
+    view; without the horizon's share taken out it would fall with n.v. Before the specular
+    lobe took indirect light, the ball's was 0 (a metal reflects no diffuse light). The forward
+    pass, per fragment, gives the ball the same within 2 %."""
+    from usdrender.gpu.brdf_lut import brdf_lut
+
+    looks = 'def Scope "Looks" {' + preview_material(
+        "Shell", diffuseColor=f"({SHELL_RHO}, {SHELL_RHO}, {SHELL_RHO})", roughness=SHELL_ROUGHNESS) + \
+        preview_material("Ball", diffuseColor=f"({BALL_F0}, {BALL_F0}, {BALL_F0})", metallic=1.0,
+                         roughness=BALL_ROUGHNESS) + "}\n"
+    ball = '''
+def Sphere "Ball" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    double radius = 0.3
+    double3 xformOp:translate = (0, -1, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+    rel material:binding = </Looks/Ball>
+}
+'''
+    bulb = light_prim("SphereLight", "Bulb", "\n".join(["    float inputs:intensity = 300",
+                                                        "    float inputs:radius = 0.05"]))
+    camera = square_camera("(0, -0.6, 1.6)", focal=30)
+    stage = write_stage(stage_dir, camera + looks + inward_sphere(2.0) + ball + bulb)
+    out, manifest = render_to(stage, pipeline="deferred_basic", resolution="48x48", overrides=[
+        "lighting.indirect.enable=true", "lighting.indirect.scale=1", "aovs=[indirect, normal, position]"])
+    assert not manifest["warnings"]
+    indirect = channels_by_name(out / "indirect.exr", RGB).astype(np.float64)
+    normal, position = (channels_by_name(out / f"{name}.exr", tuple(f"{prefix}.{k}" for k in "xyz"))
+                        .astype(np.float64) for name, prefix in (("normal", "N"), ("position", "P")))
+    radius = np.linalg.norm(position, axis=-1)
+    from_ball = np.linalg.norm(position - [0.0, -1.0, 0.0], axis=-1)
+    view = np.array([0.0, -0.6, 1.6]) - position
+    n_dot_v = np.clip(np.einsum("hwk,hwk->hw", normal, view) / np.linalg.norm(view, axis=-1), 0.0, 1.0)
+    table = brdf_lut()
+    shell = radius > 1.9
+    a, b, c = np.moveaxis(split_sum(table, n_dot_v[shell], SHELL_ROUGHNESS), -1, 0)
+    f0 = ((1.0 - 1.5) / (1.0 + 1.5)) ** 2
+    uniform = indirect[shell] / (SHELL_RHO * ((1.0 - f0) - (1.0 - f0) * c) + f0 * a + b)[:, None]
+    L = np.median(uniform, axis=0)
+    assert L.min() > 0.05
+    np.testing.assert_allclose(uniform / L, 1.0, atol=0.06)  # uniform, within the maps' texels
+    upper = (from_ball < 0.31) & (normal[..., 1] > 0.0)  # its underside sees its shadow's patch
+    assert upper.sum() > 100 and np.ptp(n_dot_v[upper]) > 0.6
+    a, b, _ = np.moveaxis(split_sum(table, n_dot_v[upper], BALL_ROUGHNESS), -1, 0)
+    ratio = indirect[upper] / (L * (BALL_F0 * (a + b))[:, None])
+    np.testing.assert_allclose(ratio, 1.0, atol=0.05)
+    assert np.ptp(ratio) < 0.04  # whatever the view: the horizon's share of the lobe is taken out
+    forward, = render(render_to, stage, ["forward.indirect.enable=true"], pipeline="forward",
+                      aovs=("indirect",), size=48)  # per fragment, the same sums
+    np.testing.assert_allclose(forward[upper], indirect[upper], rtol=0.02)

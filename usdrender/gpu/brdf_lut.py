@@ -25,8 +25,12 @@ from __future__ import annotations
 
 from functools import cache
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    import moderngl
 
 LUT_SIZE = 64
 LUT_PATH = Path(__file__).resolve().parents[1] / "data" / "brdf_lut.npz"
@@ -96,6 +100,17 @@ def brdf_lut() -> np.ndarray:
     first dome would pay; tests/scene/test_envmap.py checks it against compute_brdf_lut()."""
     with np.load(LUT_PATH) as data:
         return data["table"].astype(np.float32)
+
+
+def brdf_texture(ctx: moderngl.Context) -> moderngl.Texture:
+    """The shipped table as an RGBA32F texture of ``ctx`` (a moderngl context): A, B, C and 1,
+    clamped at the edges, sampled linearly at (n.v, roughness) as the shaders read it (the
+    domes' split sum, common/ibl.glsl, and the indirect light's, common/indirect.glsl)."""
+    lut = brdf_lut()
+    padded = np.concatenate([lut, np.ones(lut.shape[:2] + (1,), np.float32)], axis=-1)
+    texture = ctx.texture(lut.shape[1::-1], 4, padded.tobytes(), dtype="f4")
+    texture.repeat_x = texture.repeat_y = False
+    return texture
 
 
 if __name__ == "__main__":

@@ -31,7 +31,7 @@ import moderngl
 import numpy as np
 
 from usdrender.gpu.binder import Program
-from usdrender.gpu.brdf_lut import brdf_lut
+from usdrender.gpu.brdf_lut import brdf_texture
 from usdrender.gpu.shaders import ProgramCache
 from usdrender.scene.dome_directions import REC709_LUMA, reduced_radiance
 from usdrender.scene.envmap import (
@@ -157,11 +157,8 @@ class DomeLighting:
     def _build(self, domes: list[Dome], frame: np.ndarray, colours: list[np.ndarray],
                diffuse_colours: list[np.ndarray]) -> None:
         if not self._lut_ready:
-            lut = brdf_lut()
             self.lut.release()
-            padded = np.concatenate([lut, np.ones(lut.shape[:2] + (1,), np.float32)], axis=-1)
-            self.lut = self.ctx.texture(lut.shape[1::-1], 4, padded.tobytes(), dtype="f4")
-            self.lut.repeat_x = self.lut.repeat_y = False
+            self.lut = brdf_texture(self.ctx)
             self._lut_ready = True
         start = time.perf_counter()  # the table is read once per process, this once per texture
         sources = [self._source_for(d) if d.image is not None else None for d in domes]

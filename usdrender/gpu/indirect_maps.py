@@ -19,6 +19,7 @@ import moderngl
 import numpy as np
 
 from usdrender.gpu.binder import BUFFER_BINDINGS, Program
+from usdrender.gpu.brdf_lut import brdf_texture
 from usdrender.gpu.depth_layers import DepthLayers
 from usdrender.gpu.shadow_plan import (
     CUBE_FACES,
@@ -260,6 +261,7 @@ class IndirectMaps:
         self.stats: dict = {"vpls": 0}
         # the near field's textures (common/indirect.glsl): the maps' texels and their views
         self.near: tuple = (None, None, 0)  # (texels, views, view count)
+        self.brdf = brdf_texture(ctx)  # the specular lobe's split sum (common/indirect.glsl)
 
     def prepare(self, context, shadows, settings, transparent_opaque: bool, seen=None,
                 dome=None, visibility=None) -> bool:
@@ -421,14 +423,15 @@ class IndirectMaps:
         self.buffer.bind_to_uniform_block(BUFFER_BINDINGS["Vpls"])
         texels, views, count = self.near
         program.set("u_vpl_view_count", count if self.enabled else 0)
-        program.textures(u_vpl_texels=texels, u_vpl_views=views)
+        program.textures(u_vpl_texels=texels, u_vpl_views=views, u_vpl_brdf=self.brdf)
 
     def gl_objects(self) -> list:
-        return [*self.layers.gl_objects(), self.buffer, *(self.atlas[1] or ()),
+        return [*self.layers.gl_objects(), self.buffer, self.brdf, *(self.atlas[1] or ()),
                 *(t for t in self.near[:2] if t is not None)]
 
     def release(self) -> None:
         self.layers.release()
         self.buffer.release()
+        self.brdf.release()
         for obj in [*(self.atlas[1] or ()), *(t for t in self.near[:2] if t is not None)]:
             obj.release()

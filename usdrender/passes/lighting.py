@@ -226,11 +226,14 @@ def indirect_internal(settings: IndirectSettings, features) -> dict[str, Texture
     """The gathered irradiance at 1/scale of the frame, where the pass may read indirect light."""
     if not offers_indirect(settings, features):
         return {}
-    return {"indirect": TextureFormat(4, "f2", scale=settings.scale)}
+    # the irradiance about the normal, and the mean radiance about the specular lobe's direction
+    # (indirect_gather.frag)
+    return {name: TextureFormat(4, "f2", scale=settings.scale) for name in ("indirect", "indirect_specular")}
 
 
 INDIRECT_AOV = AovSpec("indirect", ("R", "G", "B"), "colour", description=(
-    "indirect diffuse light (indirect.bounces of it), 0 with indirect.enable false (part of lighting; "
+    "indirect light (indirect.bounces of it), reflected by the diffuse lobe and by specular lobes rougher "
+    "than 0.3, 0 with indirect.enable false (part of lighting; "
     "with diffuse, specular and emission it sums to lighting)"))
 
 
@@ -415,7 +418,8 @@ class LightingPass(ShadesLights):
         if base["INDIRECT"]:
             program = context.program("fullscreen.vert", "indirect_gather.frag",
                                       {**base, **extended_defines(context)})
-            self.gather = context.fullscreen(program, context.texture("indirect"))
+            self.gather = context.fullscreen(program, context.texture("indirect"),
+                                             context.texture("indirect_specular"))
 
     def _draw(self, context, base: dict[str, object], batch: range | None) -> ShadingDraw:
         """The programs and targets of one shading draw (``batch``: its light groups)."""
@@ -522,6 +526,7 @@ class LightingPass(ShadesLights):
         bind_gbuffer(prog, context)
         vpls.bind(prog)
         prog.set("u_indirect_scale", self.params.indirect.scale)
+        prog.set("u_camera_position", tuple(float(c) for c in context.camera.position))
         context.scene.bind_storage()
         self.gather.draw()
         return True
@@ -569,7 +574,8 @@ class LightingPass(ShadesLights):
     def bind_indirect(self, prog, context) -> None:
         """The gathered irradiance, for programs including common/indirect_deferred.glsl."""
         if self.gather is not None and prog.includes("common/indirect_deferred.glsl"):
-            prog.texture("u_indirect", context.texture("indirect"))
+            prog.textures(u_indirect=context.texture("indirect"),
+                          u_indirect_specular=context.texture("indirect_specular"))
             prog.uniforms(u_indirect_scale=self.params.indirect.scale,
                           u_projection=gl_matrix(context.camera.projection))
 
