@@ -12,7 +12,7 @@
 #ifndef BLINN_PHONG
 #define BLINN_PHONG 0
 #endif
-// SHADOWS is 1 where the scene has lights that cast (usdrender.passes.lighting.shadow_defines):
+// SHADOWS is 1 where the scene has lights that cast (usdrender.passes.common.shadow_defines):
 // without, the lookups are left out of the loops (on llvmpipe their code slows the loop even
 // where no light takes it)
 #ifndef SHADOWS

@@ -564,35 +564,80 @@ def _tube_visibility(P: np.ndarray, half_length: float, height: float, balls, n:
     return (weight * miss).sum(-1) / weight.sum(-1)
 
 
+def _split_floor() -> str:
+    """The floor in two halves: z < 0 opaque (/Looks/Floor), z > 0 half transparent
+    (/Looks/Glass), so that the forward pipeline shades the one with its forward pass and the
+    other with its transparent pass; deferred_basic, which has no transparent pass, draws both
+    opaque."""
+    looks = ('def Scope "Looks" {' + preview_material("Floor", diffuseColor="(0.5, 0.5, 0.5)")
+             + preview_material("Glass", diffuseColor="(0.5, 0.5, 0.5)", opacity="0.5") + "}\n")
+    half = FLOOR_VIEW[FLOOR_VIEW.index('def Mesh "Floor"'):]
+    far = half.replace("(-4, 0, 4), (4, 0, 4)", "(-4, 0, 0), (4, 0, 0)")
+    near = (half.replace('"Floor"', '"GlassFloor"').replace("</Looks/Floor>", "</Looks/Glass>")
+            .replace("(4, 0, -4), (-4, 0, -4)", "(4, 0, 0), (-4, 0, 0)"))
+    return looks + far + near
+
+
 def test_cylinder_light_shadow_matches_a_ray_cast_penumbra(render_to, stage_dir):
     """A 1.6 m CylinderLight along x, 2 m over the floor, a small ball off its middle and a big
     one beside it (as in tools/cycles_scenes/cylinder.usda): the floor's lit fraction against
     the tube's visible share from each point (ray-cast in numpy). The tube casts short, soft
     shadows, not the dark discs a point at its centre would cast 2 x further out, and the big
-    ball's has a dark core, where it hides all of the tube."""
+    ball's has a dark core, where it hides all of the tube. Every program that filters the
+    maps must back-project the tube's casters (passes/common/shadow_defines.py): the shadow
+    mask (the lighting at quality fast), the shadow AOV, the light loop (shadow_mask: none),
+    and the forward pipeline's forward and transparent passes (one half of the floor each)."""
     half, height = 0.8, 2.0
     balls = [((0.55, 1.0, 0.15), 0.2), ((0.0, 0.9, -0.7), 0.35)]
     attrs = (f"    float inputs:intensity = 30\n    float inputs:radius = 0.03\n"
              f"    float inputs:length = {2 * half}")
-    view = FLOOR_VIEW.replace(square_camera("(0, 6, 0)", -90), square_camera("(0, 6, -0.9)", -90))
+    camera = square_camera("(0, 6, -0.9)", -90)
     big = _ball(*balls[1]).replace('"Ball"', '"Big"')
-    stage = write_stage(stage_dir, view + LOOKS + _ball(*balls[0]) + big
+    stage = write_stage(stage_dir, camera + _split_floor() + _ball(*balls[0]) + big
                         + light_prim("CylinderLight", "Tube", attrs, translate=(0, height, 0)))
-    ratio, P, floor, _ = _ratio(render_to, stage, "64x64")
+    # at full shading rate: one lighting program a render (the half rate's estimate takes four)
+    full_rate = "lighting.shading_rate=full"
+    out, _ = render_to(stage, pipeline="deferred_basic", resolution="64x64",
+                       overrides=[*DIFFUSE, "aovs=[lighting, shadow, position]", full_rate])
+    masked = channels_by_name(out / "lighting.exr", ("R", "G", "B"))
+    aov = channels_by_name(out / "shadow.exr", ("Y",))[..., 0]
+    P = channels_by_name(out / "position.exr", ("P.x", "P.y", "P.z"))
+    plain, _, _ = _render(render_to, stage, "64x64", [*OFF, full_rate])
+    looped, _, _ = _render(render_to, stage, "64x64", ["lighting.shadow_mask=none", full_rate])
+    forward_out, _ = render_to(stage, pipeline="forward", resolution="64x64", overrides=[
+        f"{shading}.{key}" for shading in ("forward", "transparent") for key in
+        ("shading_model=blinn_phong", "specular_strength=0", "cutoff=1e-6")] + ["aovs=[transparent]"])
+    forward = channels_by_name(forward_out / "transparent.exr", ("R", "G", "B"))
+    # the transparent half is blended premultiplied over black: half its light
+    forward = np.where((P[..., 2] > 0)[..., None], 2.0 * forward, forward)
+
+    floor = (np.abs(P[..., 1]) < 1e-4) & (plain.max(axis=-1) > 1e-6)
     shadows = floor.copy()
     for (x, _, z), radius in balls:
         shadows &= np.hypot(P[..., 0] - x, P[..., 2] - z) > radius + 0.05
-    got = ratio[..., 0][shadows]
+    # the forward pipeline's halves meet at z = 0, where a pixel may show either
+    shadows &= np.abs(P[..., 2]) > 0.1
+    for side in (P[..., 2] > 0, P[..., 2] < 0):  # shadows on both
+        assert (_tube_visibility(P[shadows & side], half, height, balls) < 0.9).sum() > 20
     expected = _tube_visibility(P[shadows], half, height, balls)
     core = expected < 0.1
     assert core.sum() > 20 and (expected < 0.98).mean() > 0.05
-    err = np.abs(got - expected)
-    # measured: mean 0.027, 95th percentile 0.15, the core 0.02 lit against 0.05 (with
-    # shadow_mask: full, the filter alone: 0.022 and 0.08). With a PCSS kernel of the part of
-    # the tube that lights P, the blockers' depth shifting and stretching it (before): mean
-    # 0.065, 95th percentile 0.24, the core 0.31 lit
-    assert err.mean() < 0.035 and np.percentile(err, 95) < 0.18, (err.mean(), np.percentile(err, 95))
-    assert got[core].mean() < 0.1, got[core].mean()
+    unshadowed = np.maximum(plain[..., 0][shadows], 1e-30)
+    loop = looped[..., 0][shadows] / unshadowed
+    for name, lit in (("mask", masked[..., 0][shadows] / unshadowed), ("aov", aov[shadows]), ("loop", loop)):
+        err = np.abs(lit - expected)
+        # measured: mean 0.022, 95th percentile 0.073, the core 0.023 lit (the mask, the AOV
+        # and the loop alike). Without TUBE_SHADOWS in one program (PCSS over the tube as
+        # over a sphere light): that one's mean 0.12, 95th percentile 0.37
+        assert err.mean() < 0.035 and np.percentile(err, 95) < 0.18, (name, err.mean())
+        assert lit[core].mean() < 0.1, (name, lit[core].mean())
+    # forward and transparent against the light loop, each on its half of the floor
+    forward = forward[..., 0][shadows] / unshadowed
+    for name, side in (("forward", P[..., 2][shadows] < 0), ("transparent", P[..., 2][shadows] > 0)):
+        err = np.abs(forward[side] - loop[side])
+        # measured: mean 0.0003 and 0.0002, 99th percentile 0.010 and 0.008 (interpolated
+        # positions against the depth's); 0.09-0.10 mean without the tube's define
+        assert err.mean() < 0.005 and np.percentile(err, 99) < 0.03, (name, err.mean())
 
 
 def _rect_visibility(P: np.ndarray, centre, half: float, ball, radius: float, n: int = 24) -> np.ndarray:

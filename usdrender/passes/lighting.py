@@ -29,7 +29,7 @@ from usdrender.passes.base import (
     shading_defines,
 )
 from usdrender.passes.common.aov_splits import FLOAT_HDR, AovSplits, split_aovs
-from usdrender.passes.common.shadow_defines import tube_shadow_defines
+from usdrender.passes.common.shadow_defines import shadow_defines
 from usdrender.passes.dome_visibility import DomeOcclusionSettings, bind_resolved
 from usdrender.passes.gbuffer import bind_extended, extended_defines, gbuffer_inputs
 from usdrender.passes.indirect_maps import IndirectSettings, offers_indirect
@@ -238,15 +238,6 @@ def asked_splits(params: LightingParams, features) -> AovSplits | None:
     """The lobe and light-group AOVs the render reads of a pass shading with ``params`` (the
     lighting's, or the forward pass's)."""
     return AovSplits.asked(features, params.light_groups == "per_light")
-
-
-def shadow_defines(context) -> dict[str, object]:
-    """SHADOWS (shaders/common/lights.glsl): 1 where shadow maps are wired, which they are only
-    when the pass renders shadows and the scene has a light that casts; else the lookups are
-    compiled out of the light loops. Decided per graph, from its scene features: a frame whose
-    lights start or stop casting gets a new graph. With them, tube_shadow_defines."""
-    wired = context.input("shadows") is not None
-    return {"SHADOWS": int(wired), **(tube_shadow_defines(context) if wired else {})}
 
 
 def shadow_mask_defines(context) -> dict[str, object]:
@@ -600,10 +591,10 @@ class LightingPass(ShadesLights):
         if shadows is None:
             channels = 1 + len(self.params.shadows.aov_lights)
             return np.ones((context.height, context.width, channels), np.float32)
-        # the same shadow filtering as the shading (quality_defines: shadows.glsl's shortcuts)
+        # the same shadow filtering as the shading's
         program = context.program("fullscreen.vert", "shadow_aov.frag",
                                   {**extended_defines(context), **quality_defines(self.params),
-                                   **tube_shadow_defines(context)})
+                                   **shadow_defines(context)})
         bind_gbuffer(program, context)
         scene = context.scene
         program.uniforms(u_light_count=scene.light_count, u_distant_count=scene.distant_count,

@@ -14,7 +14,7 @@ from typing import Literal
 from pydantic import Field
 
 from usdrender.passes.base import Input, Output, PassParams, Reflection, RenderPass, Resource
-from usdrender.passes.common.shadow_defines import tube_shadow_defines
+from usdrender.passes.common.shadow_defines import shadow_defines
 from usdrender.passes.gbuffer import extended_defines, gbuffer_inputs
 from usdrender.scene.types import DEFAULT_CUTOFF
 
@@ -79,7 +79,7 @@ class ShadowMaskPass(RenderPass):
 
     def setup(self, context) -> None:
         self.programs: dict[tuple[str, bool], tuple] = {}
-        self.defines = {**extended_defines(context), **tube_shadow_defines(context)}
+        self.defines = {**extended_defines(context), **shadow_defines(context)}
 
     def program(self, context, fragment: str, uniform: bool, **defines: int) -> tuple:
         """``fragment`` with the records in uniform blocks (when the frame's fit) or in storage
