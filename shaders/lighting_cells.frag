@@ -30,9 +30,11 @@ const float SAME_DETAIL = 0.99996;
 
 // Whether sample q + o (pixel 2 (q + o)) exists, shades as s and has a smooth light (past the
 // frame's last sample a pixel has none to mix: the full loop's).
-bool smooth_sample(ivec2 q, ivec2 o, Surface s, float d, ivec2 hi) {
-    ivec2 at = q + o;
-    return all(lessThanEqual(at, hi)) && texelFetch(u_light_curvature, at, 0).r <= 8.0 * LIGHT_ERROR
+bool smooth_sample(ivec2 q, ivec2 o, Surface s, float d, ivec2 size) {
+    ivec2 own, at;  // pixel 2 q + o's samples: q and q + o (common/coarse_select.glsl)
+    vec2 f;
+    return coarse_samples(2 * q + o, size, own, at, f)
+           && texelFetch(u_light_curvature, at, 0).r <= 8.0 * LIGHT_ERROR
            && same_shading(2 * at, s, d);
 }
 
@@ -59,15 +61,15 @@ bool takes(ivec2 q, ivec2 o, bool hold, Surface s, float d, bool surface, vec3 m
 void main() {
     ivec2 q = ivec2(gl_FragCoord.xy);
     Surface s;
-    ivec2 hi = textureSize(u_light_curvature, 0) - 1;
+    ivec2 size = textureSize(u_light_curvature, 0);
     bool surface = gbuffer_surface(2 * q, s);
     bool x = false, y = false, xy = false;
     float d = surface ? length(s.position - u_camera_position) : 0.0;
     vec3 nx = s.normal, ny = s.normal, nxy = s.normal;  // the samples' normals (when they hold)
     if (surface && texelFetch(u_light_curvature, q, 0).r <= 8.0 * LIGHT_ERROR) {
-        x = smooth_sample(q, ivec2(1, 0), s, d, hi);
-        y = smooth_sample(q, ivec2(0, 1), s, d, hi);
-        xy = x && y && smooth_sample(q, ivec2(1, 1), s, d, hi);
+        x = smooth_sample(q, ivec2(1, 0), s, d, size);
+        y = smooth_sample(q, ivec2(0, 1), s, d, size);
+        xy = x && y && smooth_sample(q, ivec2(1, 1), s, d, size);
         nx = x ? normal_at(2 * (q + ivec2(1, 0))) : nx;
         ny = y ? normal_at(2 * (q + ivec2(0, 1))) : ny;
         nxy = xy ? normal_at(2 * (q + 1)) : nxy;

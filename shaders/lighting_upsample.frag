@@ -19,6 +19,7 @@
 #include "common/ibl.glsl"
 #include "common/indirect_deferred.glsl"
 #include "common/hdr_output.glsl"
+#include "common/coarse_select.glsl"
 
 uniform vec3 u_camera_position;
 uniform sampler2D u_light_diffuse;   // the parts at half rate (linear filtering): texel q is pixel 2 q
@@ -28,8 +29,11 @@ out vec4 out_color;
 
 void main() {
     ivec2 px = ivec2(gl_FragCoord.xy);
-    ivec2 q = px / 2;
-    ivec2 odd = px - 2 * q;  // 1 where the pixel lies between two samples along that axis
+    ivec2 q, q1;
+    vec2 f;
+    // past the frame's last sample lighting_cells.frag gave the pixel to the full loop
+    coarse_samples(px, textureSize(u_light_diffuse, 0), q, q1, f);
+    ivec2 odd = q1 - q;  // 1 where the pixel lies between two samples along that axis
     if (odd != ivec2(0)) {  // else its own sample
         vec4 cell = texelFetch(u_light_cells, q, 0);
         if ((odd.y == 0 ? cell.r : odd.x == 0 ? cell.g : cell.b) < 0.5) discard;  // the full loop's
@@ -40,7 +44,7 @@ void main() {
         return;
     }
     // the bilinear mix of the samples around (weights 0 or 1/2: filtered exactly)
-    vec2 at = (vec2(px) * 0.5 + 0.5) / vec2(textureSize(u_light_diffuse, 0));
+    vec2 at = (vec2(q) + f + 0.5) / vec2(textureSize(u_light_diffuse, 0));
     vec3 diffuse = textureLod(u_light_diffuse, at, 0.0).rgb;
     vec3 specular = textureLod(u_light_specular, at, 0.0).rgb;
     float ao = occlusion_at(px);

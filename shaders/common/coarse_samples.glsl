@@ -6,6 +6,7 @@
 #include "common/gbuffer_textures.glsl"
 #include "common/deferred.glsl"
 #include "common/gbuffer_inputs.glsl"
+#include "common/coarse_select.glsl"
 
 const float SAME_NORMAL = 0.95;  // cosine between the normals
 const float SAME_PLANE = 0.01;   // distance from p's tangent plane, per unit of view distance
@@ -22,16 +23,14 @@ bool same_surface(ivec2 q, vec3 P, vec3 N, float d) {
            && abs(dot(pixel_position(q, depth) - P, N)) <= SAME_PLANE * d;
 }
 
-// Whether texel t's samples lie on its pixel's surface s, seen from ``camera``: q0, q1 its
-// samples in the coarser level (of ``coarse_size`` texels), f its bilinear weights; ``step``:
-// pixels per texel of t's level (an even t: its own sample, on it).
+// Whether texel t's samples exist and lie on its pixel's surface s, seen from ``camera``: q0,
+// q1 its samples in the coarser level (of ``coarse_size`` texels, common/coarse_select.glsl),
+// f its bilinear weights; ``step``: pixels per texel of t's level (an even t: its own sample,
+// on it; an odd t on the frame's last row or column: none beyond it, so not).
 bool on_surface(ivec2 t, Surface s, ivec2 coarse_size, int step, vec3 camera,
                 out ivec2 q0, out ivec2 q1, out vec2 f) {
-    q0 = t / 2;
-    ivec2 odd = t - 2 * q0;  // 1 where t lies between two samples along that axis
-    q1 = min(q0 + odd, coarse_size - 1);
-    f = vec2(odd) * 0.5;
-    if (odd == ivec2(0)) return true;  // its own sample
+    if (!coarse_samples(t, coarse_size, q0, q1, f)) return false;
+    if (q1 == q0) return true;  // its own sample
     float d = length(s.position - camera);
     int to_pixel = 2 * step;
     return same_surface(ivec2(q1.x, q0.y) * to_pixel, s.position, s.normal, d)

@@ -709,6 +709,41 @@ def test_the_shadow_mask_gives_the_light_loops_shadows(render_to, stage_dir):
         assert error.mean() < 0.005 and np.percentile(error, 99) < 0.05, (mode, error.mean())
 
 
+def test_the_shadow_masks_last_odd_row_and_column_are_looked_up_not_copied(render_to, stage_dir):
+    """At half resolution (and at quarter, level by level) a texel of the mask between two
+    coarser samples mixes them; on the frame's last row and column at an even size (48 pixels:
+    pixel 47 lies beyond the last sample, pixel 46) there is none to mix, so it takes its own
+    lookup, as at full resolution, and not a copy of its neighbour's sample
+    (common/coarse_select.glsl). A plate above the camera, its edge across the frame, under a
+    1.5 m softbox high above casts a broad penumbra that changes from each pixel to the next
+    along both axes."""
+    plate = """
+def Mesh "Plate" {
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points = [(-9, 7, 9), (9, 7, -9), (-9, 7, -9)]
+    uniform bool doubleSided = 1
+}
+"""
+    softbox = light_prim("RectLight", "Softbox", "    float inputs:intensity = 100\n"
+                         "    float inputs:width = 1.5\n    float inputs:height = 1.5",
+                         translate=(0.0, 12.0, 0.0), rotate=(-90, 0, 0))
+    stage = write_stage(stage_dir, FLOOR_VIEW + LOOKS + plate + softbox)
+    # (the light loop's half-rate estimate leaves them to the loop too: lighting_cells.frag)
+    images = {mode: _render(render_to, stage, "48x48", [f"lighting.shadow_mask={mode}"])[0][..., 0]
+              for mode in ("full", "half")}
+    full = images["full"]
+    scale = full.max()
+    last = (np.s_[:, -1], np.s_[0])  # the last column; the last row (GL's top: the image's first)
+    step = np.concatenate([full[:, -1] - full[:, -2], full[0] - full[1]]) / scale
+    # a copy of the neighbour's sample would be off by this: measured a median of 0.012
+    assert np.median(np.abs(step)) > 0.006, np.median(np.abs(step))
+    err = np.abs(images["half"] - full) / scale
+    # measured 0 (the same lookup); before, copies: up to 0.032 (0.082 at quarter, whose levels
+    # are each upsampled by the same code)
+    assert max(err[at].max() for at in last) <= 1e-3
+
+
 @pytest.mark.gl
 def test_a_room_corner_under_its_light_casts_no_line_along_its_joins(render_to, stage_dir):
     """A floor and two walls meeting in a corner, a RectLight near the ceiling and nothing else:
