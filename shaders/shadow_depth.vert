@@ -6,8 +6,8 @@
 in vec3 in_position;
 in uint in_object;
 
-uniform mat4 u_light_view_projection;
+uniform mat4 u_view_projection;
 
 void main() {
-    gl_Position = u_light_view_projection * (objects[in_object].model * vec4(in_position, 1.0));
+    gl_Position = u_view_projection * (objects[in_object].model * vec4(in_position, 1.0));
 }

@@ -1,14 +1,17 @@
-"""Depth-only views of the scene's opaque casters rendered into layers of depth texture arrays:
+"""Views of the scene's opaque casters rendered into layers of texture arrays: depth only for
 the shadow maps' cascades, perspective maps and cube faces (gpu/shadow_maps.py) and the dome's
-visibility directions (gpu/dome_visibility.py).
+visibility directions (gpu/dome_visibility.py), and with colour targets for the surfaces the
+dome's bounce lights (the same views, gpu/dome_visibility.py).
 
 Each view is one indirect multi-draw of the casters it sees (gpu/shadow_culling.py) into one
-layer as the framebuffer's only attachment (no colour target); a smaller view uses the corner
-of a larger array's layer."""
+layer: as the framebuffer's only attachment (no colour target), where a smaller view uses the
+corner of a larger array's layer, or as its colour attachments over a depth buffer of its own."""
 
 from __future__ import annotations
 
 import ctypes
+from collections.abc import Callable
+from dataclasses import dataclass
 from functools import cache
 
 import moderngl
@@ -40,6 +43,16 @@ def framebuffer_texture_layer():
     """glFramebufferTextureLayer: one layer of an array as a framebuffer's attachment."""
     u, i = ctypes.c_uint, ctypes.c_int
     return _gl_function(b"glFramebufferTextureLayer", u, u, u, i, i)
+
+
+@dataclass(frozen=True)
+class ColourTargets:
+    """What DepthLayers.render draws besides depth: ``program`` (``u_view_projection``, one
+    output per array) into ``arrays``; ``each(k)`` sets the program's uniforms of view k."""
+
+    program: object
+    arrays: list[moderngl.TextureArray]
+    each: Callable[[int], None] | None = None
 
 
 class DepthLayers:
@@ -123,16 +136,21 @@ class DepthLayers:
         self._commands.write(data)
         return self._commands, spans
 
-    def render(self, context, views: list[tuple[object, moderngl.TextureArray, int]],
-               transparent_opaque: bool, keep: list | None = None) -> None:
-        """Draw each (view, array, layer): a view has ``view_projection`` (world to clip,
-        reversed Z) and ``size`` (texels per side, at most the array's); ``keep``: per view,
-        None (every caster) or a mask of the caster_boxes it draws."""
+    def render(self, context, views: list[tuple], transparent_opaque: bool, keep: list | None = None,
+               colour: ColourTargets | None = None) -> None:
+        """Draw each view's casters. A view has ``view_projection`` (world to clip, reversed Z)
+        and ``size`` (texels per side). Depth only (no ``colour``): each (view, array, layer)
+        into that layer of a depth array, in its corner of ``size`` (at most the array's).
+        With ``colour``: each (view, layer) with its program into that layer of every one of
+        its arrays (of one size, at most the views'), cleared to 0, the view's square scaled to
+        them, over a depth buffer of their own. ``keep``: per view, None (every caster) or a
+        mask of the caster_boxes it draws."""
         if not views:
             return
         gpu = context.scene
-        commands, spans = self._view_commands(gpu, [v for v, _, _ in views], transparent_opaque, keep)
-        program = context.program("shadow_depth.vert", "shadow_depth.frag")
+        commands, spans = self._view_commands(gpu, [v[0] for v in views], transparent_opaque, keep)
+        program = colour.program if colour is not None else context.program("shadow_depth.vert",
+                                                                             "shadow_depth.frag")
         key = (id(program), gpu.vbo.glo)
         if key not in self._vaos:
             self._vaos[key] = gpu.vertex_array(program)
@@ -142,19 +160,37 @@ class DepthLayers:
         gpu.bind_storage()
         ctx.enable_only(ctx.DEPTH_TEST)
         ctx.depth_func = DEPTH_FUNC  # reversed Z, as the camera's
-        for (view, array, layer), (first, count) in zip(views, spans, strict=True):
+        for k, (entry, (first, count)) in enumerate(zip(views, spans, strict=True)):
+            side = self._use_layer(attach, entry, colour)
+            ctx.viewport = (0, 0, side, side)
+            program.set("u_view_projection",
+                        np.ascontiguousarray(entry[0].view_projection.T, dtype=np.float32).tobytes())
+            if colour is not None and colour.each is not None:
+                colour.each(k)
+            if count:
+                vao.render_indirect(commands, mode=moderngl.TRIANGLES, count=count, first=first)
+        ctx.disable(ctx.DEPTH_TEST)
+        ctx.viewport = (0, 0, *context.size)
+
+    def _use_layer(self, attach, entry: tuple, colour: ColourTargets | None) -> int:
+        """The framebuffer of one view of ``render`` in use, its layers attached and cleared:
+        the side of the square it draws."""
+        if colour is None:
+            view, array, layer = entry
             fbo = self._target(array.width)
             fbo.use()
             attach(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, array.glo, 0, layer)
             # the far plane: nothing casts there (only the view's corner of the layer)
             fbo.clear(depth=CLEAR_DEPTH, viewport=(0, 0, view.size, view.size))
-            ctx.viewport = (0, 0, view.size, view.size)
-            program.set("u_light_view_projection",
-                        np.ascontiguousarray(view.view_projection.T, dtype=np.float32).tobytes())
-            if count:
-                vao.render_indirect(commands, mode=moderngl.TRIANGLES, count=count, first=first)
-        ctx.disable(ctx.DEPTH_TEST)
-        ctx.viewport = (0, 0, *context.size)
+            return view.size
+        _, layer = entry
+        side = colour.arrays[0].width
+        fbo = self._colour_target(side, tuple(a.dtype for a in colour.arrays))
+        fbo.use()
+        for i, array in enumerate(colour.arrays):
+            attach(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0 + i, array.glo, 0, layer)
+        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=CLEAR_DEPTH, viewport=(0, 0, side, side))
+        return side
 
     def colour_array(self, name: str, size: int, layers: int, dtype: str = "f2") -> moderngl.TextureArray:
         """The RGBA array ``name`` (``dtype`` "f2" or "f4") with ``layers`` layers of size x
@@ -179,41 +215,6 @@ class DepthLayers:
             depth = self.ctx.depth_renderbuffer((size, size))
             self._targets[key] = (self.ctx.framebuffer(colours, depth_attachment=depth), *colours, depth)
         return self._targets[key][0]
-
-    def render_colour(self, context, views: list[tuple[object, int]],
-                      arrays: list[moderngl.TextureArray], program, transparent_opaque: bool,
-                      keep: list | None = None, each=None) -> None:
-        """Draw each (view, layer) as ``render`` does, with ``program`` (``u_view_projection``,
-        one output per array) into that layer of every one of ``arrays`` (of one size, at most
-        the views'), cleared to 0, the view's square scaled to them; ``each(k)`` sets the
-        program's uniforms of view k."""
-        if not views:
-            return
-        gpu = context.scene
-        commands, spans = self._view_commands(gpu, [v for v, _ in views], transparent_opaque, keep)
-        vao = gpu.vertex_array(program)
-        ctx = self.ctx
-        attach = framebuffer_texture_layer()
-        gpu.bind_storage()
-        ctx.enable_only(ctx.DEPTH_TEST)
-        ctx.depth_func = DEPTH_FUNC
-        side = arrays[0].width
-        fbo = self._colour_target(side, tuple(a.dtype for a in arrays))
-        fbo.use()
-        for k, ((view, layer), (first, count)) in enumerate(zip(views, spans, strict=True)):
-            for i, array in enumerate(arrays):
-                attach(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0 + i, array.glo, 0, layer)
-            fbo.clear(0.0, 0.0, 0.0, 0.0, depth=CLEAR_DEPTH, viewport=(0, 0, side, side))
-            ctx.viewport = (0, 0, side, side)
-            program.set("u_view_projection",
-                        np.ascontiguousarray(view.view_projection.T, dtype=np.float32).tobytes())
-            if each is not None:
-                each(k)
-            if count:
-                vao.render_indirect(commands, mode=moderngl.TRIANGLES, count=count, first=first)
-        ctx.disable(ctx.DEPTH_TEST)
-        ctx.viewport = (0, 0, *context.size)
-        vao.release()
 
     def gl_objects(self) -> list:
         objects = [tex for _, tex in self._arrays.values()]

@@ -17,7 +17,7 @@ import moderngl
 import numpy as np
 
 from usdrender.gpu.binder import BUFFER_BINDINGS, Program
-from usdrender.gpu.depth_layers import DepthLayers
+from usdrender.gpu.depth_layers import ColourTargets, DepthLayers
 from usdrender.gpu.dome_casters import casting, outline
 from usdrender.gpu.shadow_plan import flat_boxes, receiver_box, solid_reach, visibility_map
 from usdrender.scene.dome_directions import (
@@ -207,8 +207,8 @@ class DomeVisibility:
         def each(k: int) -> None:
             draw.set("u_map_direction", tuple(float(c) for c in directions[k]))
 
-        self.layers.render_colour(context, [(v, i) for i, v in enumerate(views)], faces, draw,
-                                  transparent_opaque, keep, each)
+        self.layers.render(context, [(v, i) for i, v in enumerate(views)], transparent_opaque, keep,
+                           ColourTargets(draw, faces, each))
         light = context.compute("dome_radiance.comp", {"DOME_OCCLUSION": 1})
         dome.bind(light)
         self._bind_maps(light)
