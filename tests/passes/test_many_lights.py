@@ -365,29 +365,33 @@ def test_tiled_refines_only_long_tile_lists(ctx, fullscreen_of, count):
     assert peak > 0 and np.abs(got - reference).max() < 1e-3 * peak
 
 
-def test_tiled_without_room_for_block_lists_shades_the_tile_lists(ctx, fullscreen_of, monkeypatch):
+@pytest.mark.parametrize("rate", ["full", "half"])
+def test_tiled_without_room_for_block_lists_shades_the_tile_lists(ctx, fullscreen_of, monkeypatch, rate):
     """Where the block lists would not fit a storage buffer, tiled shading reads the tile
-    lists instead, and gives the same image."""
+    lists instead (the unrefined programs, compiled at the first such frame), at full and at
+    half shading rate, and gives the refined lists' image to the bit: a light a block's list
+    leaves out adds exactly 0 to its pixels, and both lists hold the lights in one order."""
     from usdrender.bench.lights import LightingRig
     from usdrender.bench.many_lights import light_field
     from usdrender.gpu.textures import read_texture
     from usdrender.passes.common import light_grid
 
     rig = LightingRig(ctx, light_field(300, seed=5), *SIZE)
-    reference = fullscreen_of(300, 5, SIZE)
-    refined = rig.image("tiled")
-    graph = rig.graph("tiled")
+    graph = rig.graph("tiled", shading_rate=rate)
     graph.execute()
     grid = graph.passes[-1].grid
+    assert grid.refined and (graph.passes[-1].draws[0].rate is not None) == (rate == "half")
+    refined = read_texture(graph.textures["lighting.out"])
     pairs, entries = grid.pairs, grid.shaded_entries()
     rig.release_graph(graph)
     assert entries > 2 * pairs
     monkeypatch.setattr(light_grid, "MAX_STORAGE_BYTES", 8 * pairs)  # tile lists fit, blocks not
-    graph = rig.graph("tiled")
+    graph = rig.graph("tiled", shading_rate=rate)
     graph.execute()
     grid = graph.passes[-1].grid
     assert not grid.refined
     unrefined = read_texture(graph.textures["lighting.out"])
+    np.testing.assert_array_equal(unrefined, refined)
     # the next frame knows the block lists would not fit and skips their dispatch
     dispatches = []
     run = grid.refine_program.run
@@ -398,10 +402,10 @@ def test_tiled_without_room_for_block_lists_shades_the_tile_lists(ctx, fullscree
     np.testing.assert_array_equal(read_texture(graph.textures["lighting.out"]), unrefined)
     rig.release_graph(graph)
     rig.release()
-    peak = reference[..., :3].max()
-    assert peak > 0
-    assert np.abs(refined - reference).max() < 1e-3 * peak
-    assert np.abs(unrefined - reference).max() < 1e-3 * peak
+    if rate == "full":  # the half rate's estimate is the loop's within its own bound
+        reference = fullscreen_of(300, 5, SIZE)
+        peak = reference[..., :3].max()
+        assert peak > 0 and np.abs(unrefined - reference).max() < 1e-3 * peak
 
 
 @pytest.mark.parametrize("mode", ["tiled", "clustered"])
