@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers.cli import invoke
 from helpers.stages import floor_stage
 
 from usdrender.output.images import channels_by_name
@@ -486,22 +487,28 @@ def test_bench_lights_bad_input_exits_2_before_allocating(tmp_path, args, messag
 
 
 def test_bench_lights_writes_records(tmp_path):
+    """The records' shape, with each mode's cost per light and pixel against the same field
+    under point lights (two modes: each adds its programs for both fields; in-process, since
+    the process is not the subject)."""
     import json
 
     path = tmp_path / "b.json"
-    result = _cli("bench", "lights", "--count", "40", "--modes", "forward,tiled,clustered",
-                  "--res", "96x54", "--frames", "1", "--json", str(path))
+    result = invoke("bench", "lights", "--count", "40", "--modes", "forward,tiled",
+                    "--res", "96x54", "--frames", "1", "--json", path)
     assert result.returncode == 0, result.stderr
     records = json.loads(path.read_text())
-    assert [r["mode"] for r in records] == ["forward", "tiled", "clustered"]
+    assert [r["mode"] for r in records] == ["forward", "tiled"]
     for r in records:
         assert {"mode", "lights", "width", "height", "gbuffer_ms", "lighting_ms", "total_ms",
-                "k_mean", "ideal_ms"} <= set(r)
+                "k_mean", "ideal_ms", "point_lighting_ms", "point_k_mean", "area_vs_point"} <= set(r)
         assert (r["lights"], r["width"], r["height"]) == (40, 96, 54)
         assert r["lighting_ms"] > 0 and r["ideal_ms"] > 0 and 0 < r["k_mean"] < 40
         assert r["total_ms"] == pytest.approx(r["gbuffer_ms"] + r["lighting_ms"])
+        assert r["point_lighting_ms"] > 0 and 0 < r["point_k_mean"] < 40
+        per_pair, point_per_pair = r["lighting_ms"] / r["k_mean"], r["point_lighting_ms"] / r["point_k_mean"]
+        assert r["area_vs_point"] == pytest.approx(per_pair / point_per_pair)
     assert records[0]["gbuffer_ms"] == 0 and records[1]["gbuffer_ms"] > 0  # forward has none
-    assert "clustered" in result.stdout and "k_mean" in result.stdout
+    assert "÷ point" in result.stdout and "tiled" in result.stdout and "k_mean" in result.stdout
 
 
 def test_modes_agree_under_an_orthographic_camera(render_to, stage_dir):

@@ -3,7 +3,7 @@ kinds, shaping and lobes its lights and materials use, so the programs leave out
 
 import dataclasses
 
-from usdrender.bench.many_lights import light_field
+from usdrender.bench.many_lights import as_point_lights, light_field
 from usdrender.scene.features import (
     ALL_PATHS,
     PATH_COAT,
@@ -26,6 +26,17 @@ def test_each_kind_in_the_field_and_only_those_get_their_path():
     assert light_paths(light_field(20, kinds=("rect", "disk"))) == PATH_RECT | PATH_DISK
     mixed = light_field(40, kinds=("sphere", "rect", "disk", "cylinder"))
     assert light_paths(mixed) == PATH_SPHERE | PATH_RECT | PATH_DISK | PATH_CYLINDER
+
+
+def test_the_bench_fields_point_lights_keep_its_layout():
+    """bench lights' point-light field (as_point_lights): the lights where they were, of the
+    same colour and power, every one a point."""
+    field = light_field(30, seed=4, kinds=("sphere", "rect", "disk", "cylinder"))
+    assert light_paths(field) == PATH_SPHERE | PATH_RECT | PATH_DISK | PATH_CYLINDER
+    columns = {c: getattr(field.lights, c).tolist() for c in ("position", "color", "radiant")}
+    points = as_point_lights(field)
+    assert light_paths(points) == PATH_POINT
+    assert {c: getattr(points.lights, c).tolist() for c in columns} == columns
 
 
 def test_points_shaping_multipliers_and_clearcoat_add_their_paths():

@@ -1,6 +1,8 @@
 """`usdrender bench lights`: the lighting modes and the forward pass on the many-lights scene,
 against the floor of any culling scheme (a full-screen pass shading exactly round(k_mean)
-lights at every covered pixel, k_mean being the mean number of lights that reach one)."""
+lights at every covered pixel, k_mean being the mean number of lights that reach one), and
+against the same field with every light a point (the cost of an area light per light and
+pixel against a point's)."""
 
 from __future__ import annotations
 
@@ -181,23 +183,62 @@ class Record:
     frames: int
     list_entries: int | None = None
     kinds: str = "sphere"
+    # the same field and mode under point lights (many_lights.as_point_lights), timed frame
+    # by frame beside it, and the cost per light and pixel against theirs:
+    # (lighting_ms / k_mean) / (point_lighting_ms / point_k_mean)
+    point_lighting_ms: float | None = None
+    point_k_mean: float | None = None
+    area_vs_point: float | None = None
 
 
-def time_mode(rig: LightingRig, mode: str, frames: int, floor: Floor) -> dict:
+def time_mode(rig: LightingRig, mode: str, frames: int, floor: Floor,
+              points: LightingRig | None = None) -> dict:
     """Medians over timed frames after a warm-up; each frame is followed by a frame of the
-    floor, so that ratios to the floor hold on a machine whose load changes."""
+    floor and, with ``points`` (the same field under point lights), by a frame of that rig in
+    the same mode, so that ratios to both hold on a machine whose load changes."""
     graph = rig.graph(mode)
+    point_graph = points.graph(mode) if points is not None else None
     name = "forward" if mode == "forward" else "lighting"
     if rig.timing.warm(graph) > SLOW_FRAME_S:  # shader compilation, first-touch allocation
         frames = 1
+    if point_graph is not None:
+        points.timing.warm(point_graph)
     floors: list[float] = []
-    runs = rig.timing.timed(graph, frames, after=lambda: floors.append(floor.run()))
+    point_runs: list[dict[str, float]] = []
+
+    def after() -> None:
+        floors.append(floor.run())
+        if point_graph is not None:
+            point_runs.append(point_graph.execute())
+
+    runs = rig.timing.timed(graph, frames, after=after)
     grid = getattr(graph.passes[-1], "grid", None)
     entries = grid.shaded_entries() if grid is not None else None
     rig.release_graph(graph)
+    if point_graph is not None:
+        points.release_graph(point_graph)
     return {"gbuffer_ms": statistics.median(r.get("gbuffer", 0.0) for r in runs),
             "lighting_ms": statistics.median(r[name] for r in runs),
-            "ideal_ms": statistics.median(floors), "frames": frames, "list_entries": entries}
+            "ideal_ms": statistics.median(floors), "frames": frames, "list_entries": entries,
+            "point_lighting_ms": statistics.median(r[name] for r in point_runs) if point_runs else None}
+
+
+def per_light_and_pixel(ms: float, k_mean: float, point_ms: float | None,
+                        point_k_mean: float) -> float | None:
+    """A mode's lighting time per (pixel, light) pair it shades over the same under point
+    lights: what an area light costs against a point, per light and pixel."""
+    if point_ms is None or not (ms > 0 and k_mean > 0 and point_ms > 0 and point_k_mean > 0):
+        return None
+    return (ms / k_mean) / (point_ms / point_k_mean)
+
+
+def mean_lights_per_pixel(rig: LightingRig) -> float:
+    """k_mean: the lights that reach a covered pixel, on average (the tiled lists, per pixel)."""
+    graph = rig.graph("tiled")
+    graph.execute()
+    counts = lights_per_pixel(rig, graph)
+    rig.release_graph(graph)
+    return float(counts.mean()) if counts.size else 0.0
 
 
 def lights_benchmark(counts: str, modes: str, res: str, frames: int, json_path: str | None,
@@ -206,7 +247,7 @@ def lights_benchmark(counts: str, modes: str, res: str, frames: int, json_path: 
     from rich.console import Console
 
     from usdrender import log
-    from usdrender.bench.many_lights import light_field, parse_kinds, save_usda
+    from usdrender.bench.many_lights import as_point_lights, light_field, parse_kinds, save_usda
     from usdrender.gpu.context import create_context, renderer_string
     from usdrender.pipeline import parse_resolution
 
@@ -224,25 +265,26 @@ def lights_benchmark(counts: str, modes: str, res: str, frames: int, json_path: 
     records: list[Record] = []
     skipped: list[str] = []
     for n in light_counts:
-        scene = light_field(n, seed, kinds=kind_list)
-        rig = LightingRig(ctx, scene, width, height)
-        graph = rig.graph("tiled")
-        graph.execute()
-        counts_px = lights_per_pixel(rig, graph)
-        rig.release_graph(graph)
-        k_mean = float(counts_px.mean()) if counts_px.size else 0.0
+        rig = LightingRig(ctx, light_field(n, seed, kinds=kind_list), width, height)
+        k_mean = mean_lights_per_pixel(rig)
+        points = LightingRig(ctx, as_point_lights(light_field(n, seed, kinds=kind_list)), width, height)
+        point_k_mean = mean_lights_per_pixel(points)
         floor = Floor(rig, round(k_mean))
         for mode in mode_list:
             if mode in UNCULLED and n > skip_unculled_above:
                 skipped.append(f"{mode} at {n:,} lights")
                 continue
-            t = time_mode(rig, mode, frames, floor)
+            t = time_mode(rig, mode, frames, floor, points)
+            ratio = per_light_and_pixel(t["lighting_ms"], k_mean, t["point_lighting_ms"], point_k_mean)
             records.append(Record(mode, n, width, height, t["gbuffer_ms"], t["lighting_ms"],
                                   t["gbuffer_ms"] + t["lighting_ms"], k_mean, t["ideal_ms"],
-                                  t["frames"], t["list_entries"], ",".join(kind_list)))
+                                  t["frames"], t["list_entries"], ",".join(kind_list),
+                                  t["point_lighting_ms"], point_k_mean, ratio))
             console.print(f"  {mode:>10} {n:>7,} lights: {t['lighting_ms']:9.1f} ms "
-                          f"(k_mean {k_mean:.2f}, floor {t['ideal_ms']:.1f} ms)")
+                          f"(k_mean {k_mean:.2f}, floor {t['ideal_ms']:.1f} ms; points "
+                          f"{t['point_lighting_ms']:.1f} ms, k_mean {point_k_mean:.2f})")
         floor.release()
+        points.release()
         rig.release()
     renderer = renderer_string(ctx)
     ctx.release()
@@ -266,7 +308,7 @@ def _print_table(console, records: list[Record], width: int, height: int, frames
                   f"{renderer}", soft_wrap=True)
     table = Table()
     for col in ("mode", "lights", "G-buffer ms", "lighting ms", "total ms", "k_mean", "floor ms",
-                "÷ floor", "forward ÷"):
+                "÷ floor", "forward ÷", "points ms", "÷ point"):
         table.add_column(col, justify="left" if col == "mode" else "right")
     forward = {r.lights: r.lighting_ms for r in records if r.mode == "forward"}
     for r in records:
@@ -274,8 +316,14 @@ def _print_table(console, records: list[Record], width: int, height: int, frames
         table.add_row(r.mode, f"{r.lights:,}", f"{r.gbuffer_ms:.1f}", f"{r.lighting_ms:.1f}",
                       f"{r.total_ms:.1f}", f"{r.k_mean:.2f}", f"{r.ideal_ms:.1f}",
                       f"{r.lighting_ms / r.ideal_ms:.2f}" if r.ideal_ms > 0 else "-",
-                      f"{vs_forward / r.lighting_ms:.0f}" if vs_forward and r.mode != "forward" else "")
+                      f"{vs_forward / r.lighting_ms:.0f}" if vs_forward and r.mode != "forward" else "",
+                      f"{r.point_lighting_ms:.1f}" if r.point_lighting_ms is not None else "-",
+                      f"{r.area_vs_point:.2f}" if r.area_vs_point is not None else "-")
     console.print(table)
+    console.print("÷ point: the lighting pass's time per (pixel, light) pair it shades (ms ÷ k_mean) "
+                  "over the same on the field with every light a point where it was (points ms, "
+                  "timed frame by frame beside it): an area light's cost against a point's",
+                  soft_wrap=True)
     if skipped:
         console.print(f"skipped (loops over every light, over {limit:,} lights they take minutes "
                       f"a frame): {', '.join(skipped)}", soft_wrap=True)

@@ -122,6 +122,18 @@ def light_field(count: int, seed: int = 1, cutoff: float = DEFAULT_CUTOFF,
                   "up_axis": "Y", "meters_per_unit": 1.0})
 
 
+def as_point_lights(scene: Scene) -> Scene:
+    """The same field with every light a point (a SphereLight of radius 0) where it was, of the
+    same colour and power, so of the same range: what an area light's cost per light and pixel
+    is measured against (``bench lights``)."""
+    lights = scene.lights
+    lights.kind[:] = SPHERE
+    lights.radius[:] = 0.0
+    lights.axis_u[:] = 0.0
+    lights.axis_v[:] = 0.0
+    return scene
+
+
 def save_usda(scene: Scene, path: str) -> None:
     """The scene as a .usda stage (meshes, UsdPreviewSurface materials, SphereLights, camera)."""
     from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade, Vt
