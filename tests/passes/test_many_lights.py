@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers.cli import invoke
 from helpers.stages import floor_stage
 
 from usdrender.output.images import channels_by_name
@@ -365,29 +366,33 @@ def test_tiled_refines_only_long_tile_lists(ctx, fullscreen_of, count):
     assert peak > 0 and np.abs(got - reference).max() < 1e-3 * peak
 
 
-def test_tiled_without_room_for_block_lists_shades_the_tile_lists(ctx, fullscreen_of, monkeypatch):
+@pytest.mark.parametrize("rate", ["full", "half"])
+def test_tiled_without_room_for_block_lists_shades_the_tile_lists(ctx, fullscreen_of, monkeypatch, rate):
     """Where the block lists would not fit a storage buffer, tiled shading reads the tile
-    lists instead, and gives the same image."""
+    lists instead (the unrefined programs, compiled at the first such frame), at full and at
+    half shading rate, and gives the refined lists' image to the bit: a light a block's list
+    leaves out adds exactly 0 to its pixels, and both lists hold the lights in one order."""
     from usdrender.bench.lights import LightingRig
     from usdrender.bench.many_lights import light_field
     from usdrender.gpu.textures import read_texture
     from usdrender.passes.common import light_grid
 
     rig = LightingRig(ctx, light_field(300, seed=5), *SIZE)
-    reference = fullscreen_of(300, 5, SIZE)
-    refined = rig.image("tiled")
-    graph = rig.graph("tiled")
+    graph = rig.graph("tiled", shading_rate=rate)
     graph.execute()
     grid = graph.passes[-1].grid
+    assert grid.refined and (graph.passes[-1].draws[0].rate is not None) == (rate == "half")
+    refined = read_texture(graph.textures["lighting.out"])
     pairs, entries = grid.pairs, grid.shaded_entries()
     rig.release_graph(graph)
     assert entries > 2 * pairs
     monkeypatch.setattr(light_grid, "MAX_STORAGE_BYTES", 8 * pairs)  # tile lists fit, blocks not
-    graph = rig.graph("tiled")
+    graph = rig.graph("tiled", shading_rate=rate)
     graph.execute()
     grid = graph.passes[-1].grid
     assert not grid.refined
     unrefined = read_texture(graph.textures["lighting.out"])
+    np.testing.assert_array_equal(unrefined, refined)
     # the next frame knows the block lists would not fit and skips their dispatch
     dispatches = []
     run = grid.refine_program.run
@@ -398,10 +403,10 @@ def test_tiled_without_room_for_block_lists_shades_the_tile_lists(ctx, fullscree
     np.testing.assert_array_equal(read_texture(graph.textures["lighting.out"]), unrefined)
     rig.release_graph(graph)
     rig.release()
-    peak = reference[..., :3].max()
-    assert peak > 0
-    assert np.abs(refined - reference).max() < 1e-3 * peak
-    assert np.abs(unrefined - reference).max() < 1e-3 * peak
+    if rate == "full":  # the half rate's estimate is the loop's within its own bound
+        reference = fullscreen_of(300, 5, SIZE)
+        peak = reference[..., :3].max()
+        assert peak > 0 and np.abs(unrefined - reference).max() < 1e-3 * peak
 
 
 @pytest.mark.parametrize("mode", ["tiled", "clustered"])
@@ -482,22 +487,28 @@ def test_bench_lights_bad_input_exits_2_before_allocating(tmp_path, args, messag
 
 
 def test_bench_lights_writes_records(tmp_path):
+    """The records' shape, with each mode's cost per light and pixel against the same field
+    under point lights (two modes: each adds its programs for both fields; in-process, since
+    the process is not the subject)."""
     import json
 
     path = tmp_path / "b.json"
-    result = _cli("bench", "lights", "--count", "40", "--modes", "forward,tiled,clustered",
-                  "--res", "96x54", "--frames", "1", "--json", str(path))
+    result = invoke("bench", "lights", "--count", "40", "--modes", "forward,tiled",
+                    "--res", "96x54", "--frames", "1", "--json", path)
     assert result.returncode == 0, result.stderr
     records = json.loads(path.read_text())
-    assert [r["mode"] for r in records] == ["forward", "tiled", "clustered"]
+    assert [r["mode"] for r in records] == ["forward", "tiled"]
     for r in records:
         assert {"mode", "lights", "width", "height", "gbuffer_ms", "lighting_ms", "total_ms",
-                "k_mean", "ideal_ms"} <= set(r)
+                "k_mean", "ideal_ms", "point_lighting_ms", "point_k_mean", "area_vs_point"} <= set(r)
         assert (r["lights"], r["width"], r["height"]) == (40, 96, 54)
         assert r["lighting_ms"] > 0 and r["ideal_ms"] > 0 and 0 < r["k_mean"] < 40
         assert r["total_ms"] == pytest.approx(r["gbuffer_ms"] + r["lighting_ms"])
+        assert r["point_lighting_ms"] > 0 and 0 < r["point_k_mean"] < 40
+        per_pair, point_per_pair = r["lighting_ms"] / r["k_mean"], r["point_lighting_ms"] / r["point_k_mean"]
+        assert r["area_vs_point"] == pytest.approx(per_pair / point_per_pair)
     assert records[0]["gbuffer_ms"] == 0 and records[1]["gbuffer_ms"] > 0  # forward has none
-    assert "clustered" in result.stdout and "k_mean" in result.stdout
+    assert "÷ point" in result.stdout and "tiled" in result.stdout and "k_mean" in result.stdout
 
 
 def test_modes_agree_under_an_orthographic_camera(render_to, stage_dir):
