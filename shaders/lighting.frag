@@ -8,9 +8,7 @@
 #include "common/brdf.glsl"
 #include "common/lights.glsl"
 #include "common/deferred.glsl"
-#include "common/ambient.glsl"
-#include "common/ibl.glsl"
-#include "common/indirect_deferred.glsl"
+#include "common/pixel_ambient.glsl"
 #include "common/hdr_output.glsl"
 
 // the depth test before the shader, though finite_hdr may write a storage buffer: the last
@@ -50,10 +48,7 @@ void main() {
     float ao = occlusion_at(px);
     vec3 V = normalize(u_camera_position - s.position);
     Shading p = prepare_shading(s, V);
-    vec3 ambient = ambient_term(s) * ao + dome_light(p, s.position, ao);
-    write_dome_specular(px);  // for SSR's composite, where it reads it (DOME_SPECULAR_OUT)
-    vec3 indirect = indirect_at_pixel(p, px);
-    out_color = vec4(finite_hdr(shade(s, u_camera_position) + ambient + indirect), 1.0);
+    out_color = vec4(finite_hdr(shade(s, u_camera_position) + pixel_ambient(s, p, px, ao)), 1.0);
 #if AOV_SPLITS
     split_write(s.emissive, ambient_term(s) * ao, vec3(0.0));
 #endif

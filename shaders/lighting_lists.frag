@@ -16,9 +16,7 @@
 #include "common/lights.glsl"
 #include "common/deferred.glsl"
 #include "common/light_grid.glsl"
-#include "common/ambient.glsl"
-#include "common/ibl.glsl"
-#include "common/indirect_deferred.glsl"
+#include "common/pixel_ambient.glsl"
 #include "common/hdr_output.glsl"
 
 // the depth test before the shader, though finite_hdr may write a storage buffer: the last
@@ -62,8 +60,7 @@ void main() {
 #if VOLUMES
     vec3 V = normalize(u_camera_position - s.position);
     Shading p = prepare_shading(s, V);
-    vec3 ambient = ambient_term(s) * ao + dome_light(p, s.position, ao) + indirect_at_pixel(p, px);
-    write_dome_specular(px);  // for SSR's composite, where it reads it (DOME_SPECULAR_OUT)
+    vec3 ambient = pixel_ambient(s, p, px, ao);
     out_color = vec4(finite_hdr(shade_distant(s, V) + ambient + texelFetch(u_accumulated, px, 0).rgb),
                      1.0);
 #if AOV_SPLITS
@@ -103,8 +100,7 @@ void main() {
     p = loop_parts_shading(p);
     vec3 color = vec3(0.0);
 #else
-    vec3 color = s.emissive + ambient_term(s) * ao + dome_light(p, s.position, ao) + indirect_at_pixel(p, px);
-    write_dome_specular(px);
+    vec3 color = s.emissive + pixel_ambient(s, p, px, ao);
 #endif
     uint distant = uint(u_distant_count);
     // one loop for the distant lights and the cell's list: a second copy of the BRDF in a

@@ -15,9 +15,7 @@
 #include "common/brdf.glsl"
 #include "common/lights.glsl"
 #include "common/deferred.glsl"
-#include "common/ambient.glsl"
-#include "common/ibl.glsl"
-#include "common/indirect_deferred.glsl"
+#include "common/pixel_ambient.glsl"
 #include "common/hdr_output.glsl"
 #include "common/coarse_select.glsl"
 
@@ -49,8 +47,7 @@ void main() {
     vec3 specular = textureLod(u_light_specular, at, 0.0).rgb;
     float ao = occlusion_at(px);
     Shading p = prepare_shading(s, normalize(u_camera_position - s.position));
-    vec3 base = s.emissive + ambient_term(s) * ao + dome_light(p, s.position, ao) + indirect_at_pixel(p, px);
-    write_dome_specular(px);  // for SSR's composite, where it reads it (DOME_SPECULAR_OUT)
+    vec3 base = s.emissive + pixel_ambient(s, p, px, ao);
     float occlusion = BLINN_PHONG != 0 ? 1.0 : p.occlusion;
     // the albedo's lobe (blinn_phong: the albedo) times the diffuse light, plus the specular
     out_color = vec4(finite_hdr(base + occlusion * (p.diffuse * diffuse + specular)), 1.0);
