@@ -468,14 +468,14 @@ class LightingPass(ShadesLights):
         return draw.unrefined[key]
 
     def _half_rate(self, context, draw: ShadingDraw) -> HalfRate:
-        """The half-rate programs of the mode's draw: its program and its tile-list variant with
-        LIGHT_PARTS, and the upsample's."""
+        """The half-rate programs of the mode's draw, on its own defines: its program and its
+        tile-list variant with LIGHT_PARTS, and the upsample's."""
         if self.params.mode == "fullscreen":
-            parts = context.program("fullscreen.vert", "lighting.frag", {**self.defines, "LIGHT_PARTS": 1})
+            parts = context.program("fullscreen.vert", "lighting.frag", {**draw.defines, "LIGHT_PARTS": 1})
         else:
-            parts = self.lists_program(context, LIGHT_PARTS=1,
-                                       REFINED=int(self.grid.refine_program is not None))
-        return HalfRate.make(context, self.defines, parts, self.out_defines)
+            parts = self.lists_program(context, base=draw.defines, LIGHT_PARTS=1,
+                                       REFINED=int(draw.refines))
+        return HalfRate.make(context, draw.defines, parts, self.out_defines)
 
     def lists_program(self, context, base: dict[str, object] | None = None, **extra: object):
         """lighting_lists.frag for this mode's grid on ``base`` (the pass's defines by default);
